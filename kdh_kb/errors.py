@@ -1,0 +1,46 @@
+"""The exception tree of kdh_kb: every failure a user can cause or meet says what, where and why."""
+from __future__ import annotations
+
+
+class KdhError(Exception):
+    """Base of every error kdh_kb raises on purpose."""
+
+
+class TaskError(KdhError):
+    """A task (or sweep) file that cannot be used: names the file, the key path and the line."""
+
+    def __init__(self, message, path=None, key_path=None, line=None):
+        self.path, self.key_path, self.line, self.reason = path, key_path, line, message
+        where = []
+        if path:
+            where.append(str(path) + (f":{line}" if line else ""))
+        if key_path:
+            where.append(f"at '{key_path}'")
+        super().__init__((" ".join(where) + ": " if where else "") + message)
+
+
+class UnreachableError(KdhError):
+    """A contact that a finger cannot reach: names the finger and the distance left."""
+
+    def __init__(self, finger, distance, target=None):
+        self.finger, self.distance, self.target = finger, float(distance), target
+        msg = f"finger {finger} cannot reach its contact: the fingertip centre stays {distance:.3g} away from the target"
+        if target is not None:
+            msg += " (" + ", ".join(f"{x:.4g}" for x in target) + " in the hand frame)"
+        super().__init__(msg)
+
+
+class GraspError(KdhError):
+    """A grasp that is geometrically or statically unusable (rank, collinearity, ...)."""
+
+
+class InfeasibleError(KdhError):
+    """No contact forces satisfy the constraints: carries a verdict in words."""
+
+
+class RuleEngineError(KdhError):
+    """The CLIPS engine reported an error, or a Python helper called from a rule raised."""
+
+
+class BudgetError(KdhError):
+    """A search would exceed its candidate budget."""

@@ -1,0 +1,203 @@
+"""JSON Schema (draft 2020-12) of task files.  docs/task-files.md explains every key.
+
+Each later capability owns its section here (``planner``, ``optimizer``, ``motions``, ``rules``,
+``tolerances``); unknown keys are refused everywhere so that a typo is an error, not a silent default.
+"""
+from __future__ import annotations
+
+NUMBER = {"type": "number"}
+VEC3 = {"type": "array", "items": NUMBER, "minItems": 3, "maxItems": 3}
+VEC6 = {"type": "array", "items": NUMBER, "minItems": 6, "maxItems": 6}
+MAT3 = {"type": "array", "items": VEC3, "minItems": 3, "maxItems": 3}
+RANGE = {"type": "array", "items": NUMBER, "minItems": 2, "maxItems": 2}
+NAME = {"type": ["string", "integer"]}
+
+ROTATION = {
+    "description": "a 3x3 matrix (columns = the frame's axes) or {rpy: [roll, pitch, yaw]} (task angle units)",
+    "oneOf": [
+        MAT3,
+        {"type": "object", "additionalProperties": False, "required": ["rpy"], "properties": {"rpy": VEC3}},
+    ],
+}
+
+POSE = {
+    "type": "object",
+    "additionalProperties": False,
+    "required": ["position"],
+    "properties": {"position": VEC3, "rotation": ROTATION},
+}
+
+JOINT = {
+    "type": "object",
+    "additionalProperties": False,
+    "required": ["a", "alpha"],
+    "properties": {
+        "a": NUMBER, "alpha": NUMBER, "d": NUMBER, "offset": NUMBER,
+        "q_min": NUMBER, "q_max": NUMBER, "tau_min": NUMBER, "tau_max": NUMBER,
+    },
+}
+
+FINGER = {
+    "type": "object",
+    "additionalProperties": False,
+    "required": ["name", "base", "joints"],
+    "properties": {
+        "name": NAME,
+        "base": POSE,
+        "joints": {"type": "array", "items": JOINT, "minItems": 1},
+        "tip_radius": {"type": "number", "minimum": 0},
+        "elbow": {"enum": [-1, 1]},
+    },
+}
+
+HAND = {
+    "oneOf": [
+        {"const": "none"},
+        {
+            "type": "object",
+            "additionalProperties": False,
+            "required": ["builtin"],
+            "properties": {
+                "builtin": {"enum": ["kdh"]},
+                "tau_limit": {"type": "number", "exclusiveMinimum": 0},
+            },
+        },
+        {
+            "type": "object",
+            "additionalProperties": False,
+            "required": ["name", "fingers"],
+            "properties": {"name": {"type": "string"}, "fingers": {"type": "array", "items": FINGER, "minItems": 1}},
+        },
+    ]
+}
+
+OBJECT = {
+    "type": "object",
+    "additionalProperties": False,
+    "required": ["shape", "position"],
+    "properties": {
+        "name": {"type": "string"},
+        "shape": {"enum": ["sphere", "cylinder", "box", "ellipsoid"]},
+        "radius": {"type": "number", "exclusiveMinimum": 0},
+        "length": {"type": "number", "exclusiveMinimum": 0},
+        "size": {"type": "array", "items": {"type": "number", "exclusiveMinimum": 0}, "minItems": 3, "maxItems": 3},
+        "semi_axes": {"type": "array", "items": {"type": "number", "exclusiveMinimum": 0},
+                      "minItems": 3, "maxItems": 3},
+        "position": VEC3,
+        "rotation": ROTATION,
+        "mass": {"type": "number", "minimum": 0},
+    },
+}
+
+CONTACT = {
+    "type": "object",
+    "additionalProperties": False,
+    "required": ["model"],
+    "properties": {
+        "finger": {"anyOf": [NAME, {"type": "null"}]},
+        "name": {"type": "string"},
+        "model": {"enum": ["P", "PF", "SF"]},
+        "surface": {"type": "string"},
+        "u": {"type": "array", "items": NUMBER, "minItems": 2, "maxItems": 2},
+        "point": VEC3,
+        "mu_t": {"type": "number", "minimum": 0},
+        "mu_n": {"type": "number", "minimum": 0},
+        "f_max": {"type": "number", "exclusiveMinimum": 0},
+        "x_axis": VEC3,
+    },
+    "oneOf": [{"required": ["u"]}, {"required": ["point"]}],
+}
+
+WRENCH_KEYS = ["fx", "fy", "fz", "mx", "my", "mz"]
+
+FORCE_AREA = {
+    "type": "object",
+    "additionalProperties": False,
+    "properties": {
+        "box": {
+            "type": "object",
+            "additionalProperties": False,
+            "required": WRENCH_KEYS,
+            "properties": {k: RANGE for k in WRENCH_KEYS},
+        },
+        "vertices": {"type": "array", "items": VEC6, "minItems": 1},
+        "keep": {"enum": ["all", "distinct", "extreme"]},
+        "scale": {"type": "number", "minimum": 0},
+        "source": {"type": "string"},
+    },
+    "oneOf": [{"required": ["box"]}, {"required": ["vertices"]}],
+}
+
+PLANNER = {
+    "type": "object",
+    "additionalProperties": False,
+    "properties": {
+        "eps0": {"type": "number", "exclusiveMinimum": 0},
+        "omega0": {"type": "number", "minimum": 0},
+        "grid": {"type": "integer", "minimum": 2},
+        "budget": {"type": "integer", "minimum": 1},
+        "refine": {"type": "integer", "minimum": 0},
+        "pyramid": {"enum": ["inscribed", "circumscribed"]},
+        "interval_when_unstable": {"type": "boolean"},
+    },
+}
+
+OPTIMIZER = {
+    "type": "object",
+    "additionalProperties": False,
+    "properties": {
+        "solver": {"enum": ["lp", "socp", "hooke-jeeves", "parallel-hooke-jeeves"]},
+        "objective": {"enum": ["margin", "min-max-normal", "min-sum-normal"]},
+        "distance": {"enum": ["geometric", "literal"]},
+        "pyramid": {"enum": ["inscribed", "circumscribed"]},
+        "mode": {"enum": ["robust", "per-vertex"]},
+        "torque_limits": {"type": "boolean"},
+        "hj": {
+            "type": "object",
+            "additionalProperties": False,
+            "properties": {
+                "step": {"type": "number", "exclusiveMinimum": 0},
+                "tol": {"type": "number", "exclusiveMinimum": 0},
+                "max_iter": {"type": "integer", "minimum": 1},
+                "starts": {"type": "integer", "minimum": 1},
+                "workers": {"type": "integer", "minimum": 1},
+                "seed": {"type": "integer"},
+                "start": {"type": "array", "items": NUMBER},
+            },
+        },
+    },
+}
+
+TASK_SCHEMA = {
+    "$schema": "https://json-schema.org/draft/2020-12/schema",
+    "title": "kdh_kb task file",
+    "type": "object",
+    "additionalProperties": False,
+    "required": ["task", "object", "contacts", "force_area"],
+    "properties": {
+        "task": {"type": "string", "minLength": 1},
+        "description": {"type": "string"},
+        "units": {
+            "type": "object",
+            "additionalProperties": False,
+            "properties": {
+                "length": {"type": "string"},
+                "force": {"type": "string"},
+                "moment": {"type": "string"},
+                "angle": {"enum": ["deg", "rad"]},
+            },
+        },
+        "hand": HAND,
+        "object": OBJECT,
+        "contacts": {"type": "array", "items": CONTACT, "minItems": 1},
+        "joint_angles": {"type": "object", "additionalProperties": {"type": "array", "items": NUMBER}},
+        "null_basis": {"enum": ["auto", "triangle", "svd"]},
+        "force_area": FORCE_AREA,
+        "planner": PLANNER,
+        "optimizer": OPTIMIZER,
+        "rules": {"type": "array", "items": {"type": "string"}},
+        "motions": {"type": "array"},
+        "tolerances": {"type": "object"},
+        "simulator": {"type": "object"},
+    },
+}

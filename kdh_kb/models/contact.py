@@ -1,0 +1,139 @@
+"""Contact models P, PF and SF (sections 4.1 and 6.1).
+
+A contact force ``f_i`` is given in the contact frame oi (origin at the contact point on the object,
+z = the object's outward normal) and is the force the finger exerts on the object.  A pushing finger
+has ``f_z <= 0`` (the paper's sign).  Components per model:
+
+- P  (cmod 1): ``(f_z,)``
+- PF (cmod 3): ``(f_x, f_y, f_z)``
+- SF (cmod 4): ``(f_x, f_y, f_z, m_r)`` with m_r the torsion about the normal.
+
+The exact model constraints (4.1) are ``f_z <= 0``, ``|f_z| <= f_max``, ``|f_t| <= mu_t |f_z|`` and,
+for SF, ``|m_r| <= mu_n |f_z|``.  Section 6.1 replaces the circular cone by a four-sided pyramid,
+``F_i f_i >= c_i``.  The printed SF rows ``(0, 0, +-mu_n, 1)`` would demand ``m_r >= mu_n |f_z|``;
+the rows derived from ``|m_r| <= -mu_n f_z`` are ``(0, 0, -mu_n, +-1)``.
+"""
+from __future__ import annotations
+
+import numpy as np
+
+CMOD = {"P": 1, "PF": 3, "SF": 4}
+MODELS = tuple(CMOD)
+
+# Pyramid choices: "inscribed" (mu' = mu/sqrt(2): the pyramid lies inside the cone, conservative,
+# the paper's Fig. 7) and "circumscribed" (mu' = mu: the pyramid's edges reach outside the cone).
+PYRAMIDS = {"inscribed": 1.0 / np.sqrt(2.0), "circumscribed": 1.0}
+
+
+def check_model(model):
+    if model not in CMOD:
+        raise ValueError(f"contact model must be one of P, PF, SF, got {model!r}")
+    return model
+
+
+def contact_matrix(model):
+    """Q_i (6 x cmod_i): maps the contact force components to a wrench (force, moment) in frame oi."""
+    check_model(model)
+    if model == "P":
+        Q = np.zeros((6, 1))
+        Q[2, 0] = 1.0
+    elif model == "PF":
+        Q = np.zeros((6, 3))
+        Q[:3, :3] = np.eye(3)
+    else:
+        Q = np.zeros((6, 4))
+        Q[:3, :3] = np.eye(3)
+        Q[5, 3] = 1.0
+    return Q
+
+
+def friction_constraints(model, mu_t, mu_n, f_max, pyramid="inscribed"):
+    """Friction matrix F_i (2 cmod x cmod) and constraint vector c_i with ``F_i f_i >= c_i`` (6.1).
+
+    Row order: pushing (-f_z >= 0); for PF/SF the four pyramid sides (+f_x, -f_x, +f_y, -f_y);
+    for SF the two torsion rows (+m_r, -m_r); last the force limit (f_z >= -f_max).
+
+    >>> F, c = friction_constraints("P", 0.0, 0.0, 10.0)
+    >>> F.ravel().tolist(), c.tolist()
+    ([-1.0, 1.0], [0.0, -10.0])
+    """
+    check_model(model)
+    if pyramid not in PYRAMIDS:
+        raise ValueError(f"pyramid must be one of {sorted(PYRAMIDS)}, got {pyramid!r}")
+    m = PYRAMIDS[pyramid] * mu_t
+    if model == "P":
+        F = np.array([[-1.0], [1.0]])
+        c = np.array([0.0, -f_max])
+        return F, c
+    rows = [
+        [0.0, 0.0, -1.0],
+        [1.0, 0.0, -m],
+        [-1.0, 0.0, -m],
+        [0.0, 1.0, -m],
+        [0.0, -1.0, -m],
+    ]
+    if model == "PF":
+        rows.append([0.0, 0.0, 1.0])
+        return np.array(rows), np.array([0, 0, 0, 0, 0, -f_max], dtype=float)
+    rows = [r + [0.0] for r in rows]
+    rows += [[0.0, 0.0, -mu_n, 1.0], [0.0, 0.0, -mu_n, -1.0], [0.0, 0.0, 1.0, 0.0]]
+    return np.array(rows), np.array([0, 0, 0, 0, 0, 0, 0, -f_max], dtype=float)
+
+
+FRICTION_ROW_NAMES = {
+    "P": ["push (f_z <= 0)", "force limit (|f_z| <= f_max)"],
+    "PF": ["push (f_z <= 0)", "friction +x", "friction -x", "friction +y", "friction -y",
+           "force limit (|f_z| <= f_max)"],
+    "SF": ["push (f_z <= 0)", "friction +x", "friction -x", "friction +y", "friction -y",
+           "torsion +", "torsion -", "force limit (|f_z| <= f_max)"],
+}
+
+
+def split_components(model, f):
+    """(f_t (2,), f_z, m_r) of a contact force; absent components are 0."""
+    f = np.asarray(f, dtype=float)
+    if f.shape[-1] != CMOD[check_model(model)]:
+        raise ValueError(f"a {model} contact force has {CMOD[model]} components, got {f.shape[-1]}")
+    if model == "P":
+        return np.zeros(f.shape[:-1] + (2,)), f[..., 0], np.zeros(f.shape[:-1])
+    m_r = f[..., 3] if model == "SF" else np.zeros(f.shape[:-1])
+    return f[..., :2], f[..., 2], m_r
+
+
+def cone_margins(model, f, mu_t, mu_n, f_max):
+    """Signed margins of the exact (circular-cone) constraints; all >= 0 inside.
+
+    Returns a dict of arrays (broadcast over leading axes of ``f``):
+
+    - ``push``: -f_z (the normal force pushes)
+    - ``side``: Euclidean distance to the cone's side surface, (mu_t |f_z| - |f_t|)/sqrt(1 + mu_t^2)
+      (for P the tangential force is 0 and the side is not a constraint: +inf)
+    - ``limit``: f_max - |f_z| (distance to the bottom face of the truncated cone at f_max)
+    - ``torsion`` (SF only): mu_n |f_z| - |m_r|
+    """
+    f_t, f_z, m_r = split_components(model, f)
+    push = -f_z
+    limit = f_max - np.abs(f_z)
+    out = {"push": push, "limit": limit}
+    if model == "P":
+        out["side"] = np.full(np.shape(f_z), np.inf)
+    else:
+        out["side"] = (mu_t * push - np.linalg.norm(f_t, axis=-1)) / np.sqrt(1.0 + mu_t**2)
+    if model == "SF":
+        out["torsion"] = mu_n * push - np.abs(m_r)
+    return out
+
+
+def in_cone(model, f, mu_t, mu_n, f_max, tol=0.0):
+    """True where the force satisfies the exact model constraints of 4.1 (within ``tol``)."""
+    margins = cone_margins(model, f, mu_t, mu_n, f_max)
+    ok = np.ones(np.shape(margins["push"]), dtype=bool)
+    for v in margins.values():
+        ok &= v >= -tol
+    return ok
+
+
+def in_pyramid(model, f, mu_t, mu_n, f_max, pyramid="inscribed", tol=0.0):
+    """True where ``F_i f >= c_i`` (the linearised constraints of 6.1)."""
+    F, c = friction_constraints(model, mu_t, mu_n, f_max, pyramid)
+    return np.all(np.asarray(f, float) @ F.T - c >= -tol, axis=-1)

@@ -1,0 +1,204 @@
+"""Grasp statics of section 4: grip matrix G, right inverse G*, null matrix N, D, f = f_p + N lambda.
+
+Conventions (guide section 2): contact forces per contact in its frame oi, pushing f_z < 0;
+``G f = w_o = -w_ext`` (the contact forces balance the external wrench on the object, object frame);
+``tau = D f`` are the joint torques the motors must give.
+
+Null basis.  For three non-collinear PF contacts we use the paper's triangle basis: column j is a unit
+squeezing pair along edge j, edges ordered (1,2), (2,3), (3,1), so lambda_j is the squeezing force in
+mN between those two contacts.  Otherwise an orthonormal SVD basis of null(G), with rank tolerance
+``RANK_RTOL * sigma_max``.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ..errors import GraspError
+from ..math.rigid import check_rotation, check_vector3, wrench_transform
+from .contact import CMOD, check_model, contact_matrix
+
+RANK_RTOL = 1e-9
+TRIANGLE_EDGES = ((0, 1), (1, 2), (2, 0))
+
+
+@dataclass
+class Contact:
+    """One contact: where it is on the object, how it transmits force, which finger makes it."""
+
+    model: str
+    r_oi_o: np.ndarray           # contact point in the object frame
+    A_oi_o: np.ndarray           # contact frame axes in object coordinates; z = outward normal
+    mu_t: float = 0.0
+    mu_n: float = 0.0
+    f_max: float = np.inf
+    finger: str | None = None    # finger name in the hand, None for a bare contact
+    name: str = ""
+
+    def __post_init__(self):
+        check_model(self.model)
+        self.r_oi_o = check_vector3(self.r_oi_o, f"contact {self.name} position")
+        self.A_oi_o = check_rotation(self.A_oi_o, f"contact {self.name} rotation")
+
+    @property
+    def cmod(self):
+        return CMOD[self.model]
+
+    @property
+    def normal_o(self):
+        return self.A_oi_o[:, 2]
+
+
+@dataclass
+class Grasp:
+    """A hand (optional) holding an object at fixed contacts; every matrix of section 4."""
+
+    contacts: list
+    hand: object = None                     # kinematics.Hand or None (object-only analysis)
+    r_o_h: np.ndarray = field(default_factory=lambda: np.zeros(3))
+    A_o_h: np.ndarray = field(default_factory=lambda: np.eye(3))
+    joint_angles: dict = None               # finger name -> q; computed by IK when None
+    null_basis: str = "auto"                # "auto", "triangle" or "svd"
+
+    def __post_init__(self):
+        if not self.contacts:
+            raise GraspError("a grasp needs at least one contact")
+        self.r_o_h = check_vector3(self.r_o_h, "object position")
+        self.A_o_h = check_rotation(self.A_o_h, "object rotation")
+        sizes = [c.cmod for c in self.contacts]
+        offsets = np.concatenate([[0], np.cumsum(sizes)])
+        self.slices = [slice(int(a), int(b)) for a, b in zip(offsets[:-1], offsets[1:])]
+        self.m = int(offsets[-1])
+        self._fingers_of_contacts()
+        self.G = self.grip_matrix()
+        self._null_space()
+        self.D, self.tau_min, self.tau_max, self.joint_slices = self._torque_map()
+
+    # --------------------------------------------------------------------------------------------
+    def _fingers_of_contacts(self):
+        used = [c.finger for c in self.contacts if c.finger is not None]
+        if len(set(used)) != len(used):
+            raise GraspError(f"each finger makes at most one contact; fingers used: {used}")
+        if used and self.hand is None:
+            raise GraspError("contacts name fingers but the grasp has no hand")
+        if self.hand is not None:
+            for c in self.contacts:
+                if c.finger is not None:
+                    self.hand.finger(c.finger)  # KeyError names the finger
+
+    def contact_point_h(self, c):
+        return self.r_o_h + self.A_o_h @ c.r_oi_o
+
+    def A_oi_h(self, c):
+        return self.A_o_h @ c.A_oi_o
+
+    def grip_submatrix(self, c):
+        """G_i = T_oi,o Q_i (6 x cmod_i)."""
+        return wrench_transform(c.A_oi_o, c.r_oi_o) @ contact_matrix(c.model)
+
+    def grip_matrix(self):
+        return np.hstack([self.grip_submatrix(c) for c in self.contacts])
+
+    def _null_space(self):
+        U, s, Vt = np.linalg.svd(self.G)
+        tol = RANK_RTOL * (s[0] if s.size else 0.0)
+        self.rank = int(np.sum(s > tol))
+        self.singular_values = s
+        self.G_pinv = np.linalg.pinv(self.G, rcond=RANK_RTOL)
+        null_svd = Vt[self.rank:].T
+        triangle_ok = (len(self.contacts) == 3 and all(c.model == "PF" for c in self.contacts)
+                       and self.rank == 6)
+        if self.null_basis == "triangle" and not triangle_ok:
+            raise GraspError("the triangle null basis needs exactly three non-collinear PF contacts")
+        if self.null_basis in ("auto", "triangle") and triangle_ok:
+            self.N = self.triangle_basis()
+            self.null_kind = "triangle"
+        elif self.null_basis in ("auto", "svd"):
+            self.N = null_svd
+            self.null_kind = "svd"
+        else:
+            raise GraspError(f"null_basis must be auto, triangle or svd, got {self.null_basis!r}")
+        self.ndim = self.N.shape[1]
+        self.N_pinv = np.linalg.pinv(self.N) if self.ndim else np.zeros((0, self.m))
+
+    def triangle_basis(self):
+        """The paper's basis: column j squeezes the contacts of edge j with unit forces."""
+        N = np.zeros((self.m, 3))
+        for j, (a, b) in enumerate(TRIANGLE_EDGES):
+            ca, cb = self.contacts[a], self.contacts[b]
+            u = cb.r_oi_o - ca.r_oi_o
+            u = u / np.linalg.norm(u)
+            N[self.slices[a], j] = ca.A_oi_o.T @ u      # finger a pushes towards b
+            N[self.slices[b], j] = cb.A_oi_o.T @ (-u)   # finger b pushes towards a
+        return N
+
+    def _torque_map(self):
+        """D = diag(D_i), D_i = J_c^T diag(A_oi_h, A_oi_h) Q_i; J_c the finger Jacobian at the contact."""
+        if self.hand is None:
+            return np.zeros((0, self.m)), np.zeros(0), np.zeros(0), [slice(0, 0)] * len(self.contacts)
+        if self.joint_angles is None:
+            self.joint_angles = {}
+        blocks, tmin, tmax, jslices, row = [], [], [], [], 0
+        for c in self.contacts:
+            if c.finger is None:
+                jslices.append(slice(row, row))
+                continue
+            finger = self.hand.finger(c.finger)
+            if c.finger not in self.joint_angles:
+                self.joint_angles[c.finger] = finger.inverse(self.tip_center_target(c))
+            q = np.asarray(self.joint_angles[c.finger], float)
+            blocks.append(self.finger_torque_submatrix(c, finger, q))
+            tmin.append(finger.tau_min)
+            tmax.append(finger.tau_max)
+            jslices.append(slice(row, row + finger.jno))
+            row += finger.jno
+        D = np.zeros((row, self.m))
+        for c, sl, js in zip(self.contacts, self.slices, jslices):
+            if c.finger is not None:
+                D[js, sl] = blocks.pop(0)
+        tau_min = np.concatenate(tmin) if tmin else np.zeros(0)
+        tau_max = np.concatenate(tmax) if tmax else np.zeros(0)
+        return D, tau_min, tau_max, jslices
+
+    def tip_center_target(self, c):
+        """Fingertip sphere centre for contact c: on the outward normal, one tip radius off the object."""
+        finger = self.hand.finger(c.finger)
+        return self.contact_point_h(c) + finger.tip_radius * (self.A_oi_h(c)[:, 2])
+
+    def finger_torque_submatrix(self, c, finger, q):
+        r_f_h, A_f_h = finger.forward_hand(q)
+        point_f = A_f_h.T @ (self.contact_point_h(c) - r_f_h)
+        J_c = finger.jacobian(q, point_f)
+        A = self.A_oi_h(c)
+        rot6 = np.zeros((6, 6))
+        rot6[:3, :3] = A
+        rot6[3:, 3:] = A
+        return J_c.T @ rot6 @ contact_matrix(c.model)
+
+    # --------------------------------------------------------------------------------------------
+    def manipulation_force(self, w_ext):
+        """f_p = G* w_o = -G* w_ext for external wrench(es) of shape (..., 6)."""
+        return -np.asarray(w_ext, float) @ self.G_pinv.T
+
+    def contact_force(self, w_ext, lam):
+        """f = f_p + N lambda (section 4.3)."""
+        return self.manipulation_force(w_ext) + np.asarray(lam, float) @ self.N.T
+
+    def joint_torques(self, f):
+        """tau = D f (section 4.2); shape (..., sum jno_i)."""
+        return np.asarray(f, float) @ self.D.T
+
+    def equilibrium_residual(self, f, w_ext):
+        """G f + w_ext, zero when the contact forces balance the external wrench."""
+        return np.asarray(f, float) @ self.G.T + np.asarray(w_ext, float)
+
+    def split(self, f):
+        """Per-contact pieces of a stacked contact force vector (..., m)."""
+        f = np.asarray(f, float)
+        return [f[..., sl] for sl in self.slices]
+
+    def joint_angles_of(self, c):
+        if c.finger is None or self.hand is None:
+            return np.zeros(0)
+        return np.asarray(self.joint_angles[c.finger], float)

@@ -1,0 +1,229 @@
+"""Hand and finger kinematics (sections 3.2 and 7).
+
+A finger is a serial chain of revolute joints described by standard Denavit-Hartenberg parameters
+(our documented choice): joint j turns about the z axis of frame j-1, and frame j-1 -> j is
+``Rz(q_j + offset_j) Tz(d_j) Tx(a_j) Rx(alpha_j)``.  Frame 0 is the finger base b_i, placed in the hand
+frame h by ``(r_b_h, A_b_h)``; the last frame is the fingertip frame f_i.  The fingertip surface is a
+sphere of radius ``tip_radius`` about ``tip_center`` (in f_i coordinates).
+
+For the Karlsruhe Dextrous Hand the DH rows (a, alpha, d) = (l1, 90 deg, 0), (l2, 0, 0), (l3, 0, 0)
+reproduce the closed form of section 7 exactly (see tests/test_kinematics.py).
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ..errors import UnreachableError
+from ..math.rigid import check_rotation, check_vector3, rot_x, rot_z
+from ..math.surfaces import Sphere
+
+
+@dataclass(frozen=True)
+class Joint:
+    """One revolute joint: DH parameters (a, alpha, d, offset), limits and torque limits."""
+
+    a: float
+    alpha: float
+    d: float = 0.0
+    offset: float = 0.0
+    q_min: float = -np.pi
+    q_max: float = np.pi
+    tau_min: float = -np.inf
+    tau_max: float = np.inf
+
+    def transform(self, q):
+        """(A_j_jm1, r_j_jm1): frame j in frame j-1 for joint angle q."""
+        A = rot_z(q + self.offset) @ rot_x(self.alpha)
+        r = rot_z(q + self.offset) @ np.array([self.a, 0.0, self.d])
+        return A, r
+
+
+@dataclass(frozen=True)
+class Finger:
+    """A finger: base pose in the hand frame, a chain of revolute joints, a spherical fingertip."""
+
+    name: str
+    r_b_h: np.ndarray
+    A_b_h: np.ndarray
+    joints: tuple
+    tip_radius: float = 0.0
+    tip_center: np.ndarray = field(default_factory=lambda: np.zeros(3))
+    elbow: float = -1.0  # closed-form IK branch: sign of the last joint angle (KDH: -1 curls inward)
+    closed_form: str | None = None  # "kdh" when the KDH closed-form IK applies
+
+    def __post_init__(self):
+        object.__setattr__(self, "r_b_h", check_vector3(self.r_b_h, f"finger {self.name} base position"))
+        object.__setattr__(self, "A_b_h", check_rotation(self.A_b_h, f"finger {self.name} base rotation"))
+        object.__setattr__(self, "tip_center", check_vector3(self.tip_center, f"finger {self.name} tip centre"))
+        object.__setattr__(self, "joints", tuple(self.joints))
+
+    @property
+    def jno(self):
+        return len(self.joints)
+
+    @property
+    def q_min(self):
+        return np.array([j.q_min for j in self.joints])
+
+    @property
+    def q_max(self):
+        return np.array([j.q_max for j in self.joints])
+
+    @property
+    def tau_min(self):
+        return np.array([j.tau_min for j in self.joints])
+
+    @property
+    def tau_max(self):
+        return np.array([j.tau_max for j in self.joints])
+
+    @property
+    def tip_surface(self):
+        return Sphere(self.tip_radius)
+
+    def check_q(self, q):
+        q = np.asarray(q, dtype=float)
+        if q.shape != (self.jno,):
+            raise ValueError(f"finger {self.name} has {self.jno} joints, got joint angles of shape {q.shape}")
+        return q
+
+    def joint_frames(self, q):
+        """Frames 0..jno in the base frame: lists of A_j_b (3x3) and r_j_b (3,)."""
+        q = self.check_q(q)
+        A, r = np.eye(3), np.zeros(3)
+        As, rs = [A], [r]
+        for joint, qj in zip(self.joints, q):
+            A_j, r_j = joint.transform(qj)
+            r = r + A @ r_j
+            A = A @ A_j
+            As.append(A)
+            rs.append(r)
+        return As, rs
+
+    def forward(self, q):
+        """Direct kinematics (r_f_b, A_f_b) of the fingertip frame in the base frame."""
+        As, rs = self.joint_frames(q)
+        return rs[-1], As[-1]
+
+    def forward_hand(self, q):
+        """(r_f_h, A_f_h): ``r_f_h = r_b_h + A_b_h r_f_b(q)``, ``A_f_h = A_b_h A_f_b(q)`` (3.2)."""
+        r_f_b, A_f_b = self.forward(q)
+        return self.r_b_h + self.A_b_h @ r_f_b, self.A_b_h @ A_f_b
+
+    def jacobian(self, q, point_f=None):
+        """Geometric Jacobian (6 x jno) in the hand frame of a point fixed to the fingertip frame.
+
+        Rows 0-2: linear velocity of the point (J_v); rows 3-5: angular velocity (J_w).
+        ``point_f`` is given in fingertip coordinates (default: the fingertip frame origin).
+        """
+        As, rs = self.joint_frames(q)
+        p_b = rs[-1] + (As[-1] @ point_f if point_f is not None else 0.0)
+        J = np.zeros((6, self.jno))
+        for j in range(self.jno):
+            z = As[j][:, 2]
+            J[:3, j] = np.cross(z, p_b - rs[j])
+            J[3:, j] = z
+        J[:3] = self.A_b_h @ J[:3]
+        J[3:] = self.A_b_h @ J[3:]
+        return J
+
+    def tip_center_hand(self, q):
+        r_f_h, A_f_h = self.forward_hand(q)
+        return r_f_h + A_f_h @ self.tip_center
+
+    def within_limits(self, q, tol=1e-9):
+        q = self.check_q(q)
+        return bool(np.all(q >= self.q_min - tol) and np.all(q <= self.q_max + tol))
+
+    # ----------------------------------------------------------------------------------------------
+    # inverse kinematics
+    def inverse(self, target_h, q0=None):
+        """Joint angles that put the fingertip sphere's centre at ``target_h`` (hand frame).
+
+        Closed form for the KDH finger, damped least squares otherwise (and as a fallback when the
+        closed form's solutions break a joint limit).  Raises :class:`UnreachableError` naming the
+        finger and how far the target is out of reach.
+        """
+        target_h = check_vector3(target_h, "IK target")
+        if self.closed_form == "kdh":
+            q = self._inverse_kdh(target_h)
+            if q is not None:
+                return q
+        return self.inverse_dls(target_h, q0=q0)
+
+    def _inverse_kdh(self, target_h):
+        """Closed-form IK of the KDH finger (base revolute + planar two-link), tip centre at origin of f."""
+        if np.linalg.norm(self.tip_center) > 0:
+            return None
+        p = self.A_b_h.T @ (target_h - self.r_b_h)
+        l1, l2, l3 = (j.a for j in self.joints)
+        candidates = []
+        base = np.arctan2(p[1], p[0])
+        rho_xy = np.hypot(p[0], p[1])
+        for q1, rho in ((base, rho_xy - l1), (base + np.pi, -rho_xy - l1)):
+            z = p[2]
+            c3 = (rho**2 + z**2 - l2**2 - l3**2) / (2 * l2 * l3)
+            if abs(c3) > 1.0 + 1e-12:
+                continue
+            c3 = float(np.clip(c3, -1.0, 1.0))
+            for sign in (self.elbow, -self.elbow):
+                q3 = sign * np.arccos(c3)
+                q2 = np.arctan2(z, rho) - np.arctan2(l3 * np.sin(q3), l2 + l3 * np.cos(q3))
+                q = np.array([q1, q2, q3]) - np.array([j.offset for j in self.joints])
+                q = (q + np.pi) % (2 * np.pi) - np.pi
+                if self.within_limits(q):
+                    candidates.append(q)
+        if not candidates:
+            return None
+        return candidates[0]
+
+    def inverse_dls(self, target_h, q0=None, damping=1e-2, tol=1e-9, max_iter=500):
+        """Damped least-squares IK on the tip centre, with joint limits clamped at every step."""
+        q = np.clip(np.zeros(self.jno) if q0 is None else np.asarray(q0, float), self.q_min, self.q_max)
+        best_q, best_err = q.copy(), np.inf
+        scale = max(sum(abs(j.a) + abs(j.d) for j in self.joints), 1.0)
+        for _ in range(max_iter):
+            e = target_h - self.tip_center_hand(q)
+            err = np.linalg.norm(e)
+            if err < best_err:
+                best_q, best_err = q.copy(), err
+            if err < tol * scale:
+                return q
+            J = self.jacobian(q, self.tip_center)[:3]
+            lam2 = (damping * scale) ** 2 * (1.0 if err > 1e-3 * scale else 1e-4)
+            dq = J.T @ np.linalg.solve(J @ J.T + lam2 * np.eye(3), e)
+            q = np.clip(q + dq, self.q_min, self.q_max)
+        if best_err < 1e-6 * scale:
+            return best_q
+        raise UnreachableError(self.name, best_err, target_h)
+
+
+@dataclass(frozen=True)
+class Hand:
+    """A hand: any number of fingers (fno), each with its own number of joints (jno_i)."""
+
+    name: str
+    fingers: tuple
+
+    def __post_init__(self):
+        object.__setattr__(self, "fingers", tuple(self.fingers))
+        names = [f.name for f in self.fingers]
+        if len(set(names)) != len(names):
+            raise ValueError(f"hand {self.name}: finger names must be unique, got {names}")
+
+    @property
+    def fno(self):
+        return len(self.fingers)
+
+    def finger(self, key):
+        """Finger by 1-based index (int) or by name."""
+        if isinstance(key, (int, np.integer)) and not isinstance(key, bool):
+            if not 1 <= key <= self.fno:
+                raise KeyError(f"hand {self.name} has fingers 1..{self.fno}, not {key}")
+            return self.fingers[key - 1]
+        for f in self.fingers:
+            if f.name == str(key):
+                return f
+        raise KeyError(f"hand {self.name} has no finger {key!r} (fingers: {[f.name for f in self.fingers]})")

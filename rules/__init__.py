@@ -1,0 +1,1 @@
+"""The bundled CLIPS knowledge base (shipped as kdh_kb.rules; see kdh_kb/resources.py)."""

@@ -1,0 +1,63 @@
+# Peg-in-hole insertion with the Karlsruhe Dextrous Hand (section 7 of the paper).
+#
+# Given by the paper: the hand (built in: bases, rotations, l1..l3 = 20/55/54 mm, tip radius 10 mm),
+# the tolerances of the peg location and the ranges of the external forces and moments
+# (fx in [0, 550] mN, fz in [0, 320] mN, my in [0, -33000] mN*mm), giving a task polytope of
+# 2^6 = 64 vertices.  The paper's result: lambda = (5400, 6300, 5200) mN, stability interval [0, 1100].
+#
+# NOT given by the paper, assumed here (change them and re-plan; the README compares the results):
+#   - the peg: a cylinder of radius 12.5 mm and length 120 mm, its frame at the centre of mass with
+#     z along the peg axis, parallel to the hand's z axis; the hole side is its lower end, 60 mm below
+#     the centre, so that a lateral force of 550 mN there gives the paper's moment of -33000 mN*mm;
+#   - the peg position: 175 mm below the hand frame, centred under the hand;
+#   - the contact points: on the peg's side at the height of the centre of mass, facing the fingers
+#     (angles 90, 210 and 330 deg about the peg axis);
+#   - point contacts with friction (PF, the paper's case), mu_t = 0.3 (steel/plastic-like), f_max = 10000 mN
+#     per finger;
+#   - joint torque limits |tau| <= 1.5e6 mN*mm (1.5 N m) and joint limits (see kdh_kb/models/kdh.py);
+#   - no gravity on the peg (the paper's force area has none).
+task: peg_in_hole
+description: Peg-in-hole insertion with the Karlsruhe Dextrous Hand (paper section 7)
+units: {length: mm, force: mN, moment: mN*mm, angle: deg}
+
+hand:
+  builtin: kdh
+  tau_limit: 1.5e6          # mN*mm, assumed (the paper gives none)
+
+object:
+  name: peg
+  shape: cylinder
+  radius: 12.5              # mm, assumed
+  length: 120               # mm, assumed (tip 60 mm below the centre of mass)
+  position: [0, 0, -175]    # r_o_h in mm, assumed
+  rotation: {rpy: [0, 0, 0]}
+
+contacts:                   # PF contacts on the peg's side, u = [angle about the axis (deg), height (mm)]
+  - {finger: 1, model: PF, surface: side, u: [90, 0], mu_t: 0.3, f_max: 10000}
+  - {finger: 2, model: PF, surface: side, u: [210, 0], mu_t: 0.3, f_max: 10000}
+  - {finger: 3, model: PF, surface: side, u: [330, 0], mu_t: 0.3, f_max: 10000}
+
+# Task force area EA: the external wrench on the peg (object frame) as a box per component,
+# expanded to the paper's 2^6 = 64 vertices (keep: distinct leaves the 8 different ones).
+force_area:
+  box:
+    fx: [0, 550]
+    fy: [0, 0]
+    fz: [0, 320]
+    mx: [0, 0]
+    my: [0, -33000]
+    mz: [0, 0]
+  keep: all
+
+# Tolerances of the peg location (paper, section 7): positions in mm, angles in deg.
+tolerances:
+  x: [-5, 5]
+  y: [0, 0]
+  z: [-3, 3]
+  phi_x: [0, 0]
+  phi_y: [-7, 7]
+  phi_z: [0, 0]
+
+planner:
+  eps0: 0.01                # desired accuracy of the interval search (paper: 0.01)
+  omega0: 0                 # minimum security of the first stability search (paper: 0)
