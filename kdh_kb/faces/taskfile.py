@@ -51,6 +51,9 @@ TaskLoader.add_implicit_resolver(
 )
 
 
+_PLAIN_TAGS = {f"tag:yaml.org,2002:{t}" for t in ("str", "int", "float", "bool", "null", "seq", "map", "merge")}
+
+
 def load_yaml_with_lines(text, source="<string>"):
     """Parse YAML safely; return (data, lines) where lines maps key-path tuples to 1-based lines."""
     loader = TaskLoader(text)
@@ -67,6 +70,9 @@ def load_yaml_with_lines(text, source="<string>"):
 
         def build(n, path):
             lines[path] = n.start_mark.line + 1
+            if n.tag not in _PLAIN_TAGS:
+                raise TaskError(f"not valid YAML: the tag {n.tag!r} is not allowed (safe loading only)",
+                                source, key_path_str(path) or None, n.start_mark.line + 1)
             if isinstance(n, yaml.MappingNode):
                 loader.flatten_mapping(n)
                 out = {}
@@ -84,7 +90,11 @@ def load_yaml_with_lines(text, source="<string>"):
                 return out
             if isinstance(n, yaml.SequenceNode):
                 return [build(v, path + (i,)) for i, v in enumerate(n.value)]
-            return loader.construct_object(n, deep=True)
+            try:
+                return loader.construct_object(n, deep=True)
+            except yaml.YAMLError as exc:
+                raise TaskError(f"not valid YAML: {getattr(exc, 'problem', exc)}", source,
+                                key_path_str(path) or None, n.start_mark.line + 1) from None
 
         data = build(node, ())
     finally:
@@ -167,13 +177,13 @@ def _explain(e):
         allowed = sorted(e.schema.get("properties", {}))
         extra = sorted(set(e.instance) - set(allowed))
         return f"unknown key(s) {extra}; allowed keys are {allowed}"
+    if e.validator == "oneOf" and all(set(sub) == {"required"} for sub in e.validator_value):
+        keys = [k for sub in e.validator_value for k in sub["required"]]
+        return f"give exactly one of {keys}"
     if e.validator in ("oneOf", "anyOf") and e.context:
         # the most specific sub-error is the most helpful: skip branches refused only for their type
         specific = [c for c in e.context if c.validator not in ("const", "type", "enum")] or list(e.context)
         best = jsonschema.exceptions.best_match(specific)
-        if e.validator == "oneOf" and all(c.validator == "required" for c in e.context):
-            keys = [c.message.split("'")[1] for c in e.context]
-            return f"give exactly one of {keys}"
         return best.message
     return e.message
 

@@ -179,25 +179,46 @@ class Finger:
             return None
         return candidates[0]
 
-    def inverse_dls(self, target_h, q0=None, damping=1e-2, tol=1e-9, max_iter=500):
-        """Damped least-squares IK on the tip centre, with joint limits clamped at every step."""
-        q = np.clip(np.zeros(self.jno) if q0 is None else np.asarray(q0, float), self.q_min, self.q_max)
+    def inverse_dls(self, target_h, q0=None, damping=1e-2, tol=1e-9, max_iter=300, restarts=8):
+        """Damped least-squares IK on the tip centre, joint limits clamped at every step.
+
+        Clamped DLS can stall in a local minimum; it restarts from the middle of the joint ranges and from
+        seeded random points (deterministic), and reports the closest approach when all fail.
+        """
+        starts = [np.zeros(self.jno) if q0 is None else np.asarray(q0, float)]
+        lo = np.where(np.isfinite(self.q_min), self.q_min, -np.pi)
+        hi = np.where(np.isfinite(self.q_max), self.q_max, np.pi)
+        starts.append((lo + hi) / 2)
+        rng = np.random.default_rng(12345)
+        starts += [rng.uniform(lo, hi) for _ in range(restarts)]
+        best_q, best_err = None, np.inf
+        for q_start in starts:
+            q, err = self._dls_from(target_h, q_start, damping, tol, max_iter)
+            if err < best_err:
+                best_q, best_err = q, err
+            if err < 1e-6 * self._scale():
+                return q
+        raise UnreachableError(self.name, best_err, target_h)
+
+    def _scale(self):
+        return max(sum(abs(j.a) + abs(j.d) for j in self.joints), 1.0)
+
+    def _dls_from(self, target_h, q, damping, tol, max_iter):
+        q = np.clip(q, self.q_min, self.q_max)
         best_q, best_err = q.copy(), np.inf
-        scale = max(sum(abs(j.a) + abs(j.d) for j in self.joints), 1.0)
+        scale = self._scale()
         for _ in range(max_iter):
             e = target_h - self.tip_center_hand(q)
             err = np.linalg.norm(e)
             if err < best_err:
                 best_q, best_err = q.copy(), err
             if err < tol * scale:
-                return q
+                return q, err
             J = self.jacobian(q, self.tip_center)[:3]
             lam2 = (damping * scale) ** 2 * (1.0 if err > 1e-3 * scale else 1e-4)
             dq = J.T @ np.linalg.solve(J @ J.T + lam2 * np.eye(3), e)
             q = np.clip(q + dq, self.q_min, self.q_max)
-        if best_err < 1e-6 * scale:
-            return best_q
-        raise UnreachableError(self.name, best_err, target_h)
+        return best_q, best_err
 
 
 @dataclass(frozen=True)

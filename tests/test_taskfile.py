@@ -1,0 +1,134 @@
+import textwrap
+
+import numpy as np
+import pytest
+
+from kdh_kb.errors import TaskError
+from kdh_kb.faces.taskfile import box_vertices, extreme_rows, load_task, load_task_text
+from conftest import PEG
+
+BASE = textwrap.dedent("""\
+    task: t
+    units: {angle: deg}
+    object: {shape: sphere, radius: 20, position: [0, 0, 0]}
+    contacts:
+      - {model: PF, u: [0, 0], mu_t: 0.5, f_max: 100}
+      - {model: PF, u: [120, 0], mu_t: 0.5, f_max: 100}
+      - {model: PF, u: [240, 0], mu_t: 0.5, f_max: 100}
+    force_area:
+      vertices: [[0, 0, -1, 0, 0, 0]]
+    """)
+
+
+def fails(text, *needles, line=None, key=None):
+    with pytest.raises(TaskError) as err:
+        load_task_text(text, "bad.yaml")
+    msg = str(err.value)
+    for n in needles:
+        assert n in msg, msg
+    if line is not None:
+        assert f"bad.yaml:{line}" in msg, msg
+    if key is not None:
+        assert key in msg, msg
+    return msg
+
+
+def test_bare_contacts_without_hand_load():
+    t = load_task_text(BASE)
+    assert t.grasp.hand is None and t.grasp.ndim == 3 and t.grasp.D.shape == (0, 9)
+    assert np.allclose(t.grasp.contacts[1].normal_o, [np.cos(np.deg2rad(120)), np.sin(np.deg2rad(120)), 0])
+
+
+def test_peg_task_has_the_papers_64_vertices():
+    t = load_task(PEG)
+    V = t.force_area.vertices
+    assert V.shape == (64, 6)
+    assert len(np.unique(V, axis=0)) == 8  # fy, mx, mz ranges are [0, 0]
+    assert V[:, 0].min() == 0 and V[:, 0].max() == 550
+    assert V[:, 4].min() == -33000 and V[:, 4].max() == 0
+    assert t.grasp.hand.fno == 3 and t.grasp.ndim == 3
+
+
+def test_box_keep_options():
+    ranges = [(0, 1), (0, 0), (0, 2), (0, 0), (-3, 0), (0, 0)]
+    assert box_vertices(ranges, "all").shape == (64, 6)
+    assert box_vertices(ranges, "distinct").shape == (8, 6)
+    V = np.array([[0, 0, 0, 0, 0, 0], [1, 0, 0, 0, 0, 0], [0, 1, 0, 0, 0, 0], [0.2, 0.2, 0, 0, 0, 0],
+                  [1, 0, 0, 0, 0, 0]], float)
+    E = extreme_rows(V)
+    assert len(E) == 3 and not any(np.allclose(e, [0.2, 0.2, 0, 0, 0, 0]) for e in E)
+
+
+def test_unknown_key_is_a_typo_with_its_line():
+    text = BASE.replace("mu_t: 0.5, f_max: 100}\n  - {model: PF, u: [120", "mu_t: 0.5, fmax: 100}\n  - {model: PF, u: [120")
+    fails(text, "unknown key(s) ['fmax']", "contacts[0]", line=5)
+
+
+def test_duplicate_keys_are_refused_with_both_lines():
+    text = BASE.replace("units: {angle: deg}\n", "units: {angle: deg}\ntask: again\n")
+    fails(text, "duplicate key 'task'", "first given on line 1", line=3)
+
+
+def test_wrong_type_and_shape():
+    fails(BASE.replace("radius: 20", "radius: big"), "object.radius", "'big' is not of type 'number'", line=3)
+    fails(BASE.replace("position: [0, 0, 0]", "position: [0, 0]"), "object.position", "too short", line=3)
+
+
+def test_physically_meaningless_values():
+    fails(BASE.replace("mu_t: 0.5, f_max: 100}\n  - {model: PF, u: [120", "mu_t: -0.5, f_max: 100}\n  - {model: PF, u: [120"),
+          "contacts[0].mu_t", "less than the minimum of 0", line=5)
+    fails(BASE.replace("u: [240, 0], mu_t: 0.5, f_max: 100", "u: [240, 0], mu_t: 0.5, f_max: 0"),
+          "contacts[2].f_max", "less than or equal to the minimum of 0", line=7)
+
+
+def test_contact_point_off_its_surface():
+    text = BASE.replace("u: [0, 0]", "point: [25, 0, 0]")
+    fails(text, "contacts[0].point", "off the sphere", line=5)
+
+
+def test_contact_point_on_surface_by_point():
+    t = load_task_text(BASE.replace("u: [0, 0]", "point: [20, 0, 0]"))
+    assert np.allclose(t.grasp.contacts[0].r_oi_o, [20, 0, 0])
+
+
+def test_contact_needs_exactly_one_of_u_and_point():
+    fails(BASE.replace("u: [0, 0]", "u: [0, 0], point: [20, 0, 0]"), "contacts[0]", "exactly one of")
+
+
+def test_unknown_surface_and_finger():
+    peg = PEG.read_text()
+    fails(peg.replace("surface: side, u: [90, 0]", "surface: rim, u: [90, 0]"), "surfaces ['side', 'top', 'bottom']",
+          "contacts[0].surface")
+    fails(peg.replace("{finger: 3,", "{finger: 7,"), "fingers 1..3", "contacts[2].finger")
+
+
+def test_unreachable_contact_names_finger_and_distance():
+    peg = PEG.read_text().replace("position: [0, 0, -175]", "position: [0, 0, -400]")
+    msg = fails(peg, "finger 1 cannot reach", "contacts[0]")
+    assert "away from the target" in msg
+
+
+def test_not_yaml_and_not_a_mapping():
+    fails("task: [unclosed", "not valid YAML")
+    fails("- just\n- a list\n", "a task file is a mapping")
+    fails("", "empty")
+    with pytest.raises(TaskError, match="cannot read"):
+        load_task("/nonexistent/task.yaml")
+
+
+def test_yaml_is_loaded_safely():
+    fails("task: !!python/object/apply:os.system ['echo hi']\n", "not valid YAML")
+
+
+def test_scientific_notation_is_a_number():
+    t = load_task_text(BASE.replace("f_max: 100}\n  - {model: PF, u: [120", "f_max: 1e2}\n  - {model: PF, u: [120"))
+    assert t.grasp.contacts[0].f_max == 100.0
+
+
+def test_every_bundled_task_validates():
+    from kdh_kb.resources import tasks_dir
+    import yaml
+    for path in sorted(tasks_dir().glob("*.yaml")):
+        head = yaml.safe_load(path.read_text())
+        if isinstance(head, dict) and "task" in head:   # sweep specs and the like have their own loader
+            load_task(path)
