@@ -1,0 +1,91 @@
+"""``kdh-plan plot TASK --out DIR [--format png|svg] [--report] [--vertex K] [--no-animation]``.
+
+Runs every command that is installed on the task -- grasp always; plan, optimize and simulate when their
+modules exist and the task gives them what they need -- and draws everything each document holds
+(:func:`kdh_kb.faces.plots.plot_document`).  ``--report`` also writes ``DIR/TASK_report.html``, one
+self-contained file with every picture and the numbers.  A command that cannot run on the task is skipped
+with its reason printed (and written in the report); the grasp pictures are always made.
+"""
+from __future__ import annotations
+
+import importlib
+import sys
+from pathlib import Path
+
+from ..errors import KdhError
+from ..resources import find_task
+from .taskfile import load_task
+
+# (command, module, document function); the later ones are written by other issues and may be absent
+COMMANDS = [
+    ("grasp", "kdh_kb.faces.cmd_grasp", "grasp_document"),
+    ("plan", "kdh_kb.faces.cmd_plan", "plan_document"),
+    ("optimize", "kdh_kb.faces.cmd_optimize", "optimize_document"),
+    ("simulate", "kdh_kb.faces.cmd_simulate", "simulate_document"),
+]
+
+
+def register(sub):
+    p = sub.add_parser("plot", help="draw Fig. 8 / Fig. 9, motion plots and an animation; --report for HTML")
+    p.add_argument("task", help="task file (or the name of a bundled task, e.g. peg_in_hole)")
+    p.add_argument("--out", required=True, help="directory for the pictures (created if missing)")
+    p.add_argument("--format", choices=["png", "svg"], default="png", help="picture format (default png)")
+    p.add_argument("--report", action="store_true", help="also write one self-contained HTML report")
+    p.add_argument("--vertex", type=int, default=None,
+                   help="draw only this force-area vertex (0-based; default: all vertices)")
+    p.add_argument("--no-animation", dest="animate", action="store_false", help="no GIF of the motion")
+    p.add_argument("--only", nargs="+", choices=[c for c, _, _ in COMMANDS], default=None,
+                   help="run only these commands (default: all that are available)")
+    p.set_defaults(func=run_plot)
+
+
+def document_function(module, func):
+    """The document function of a command module, or None when the module does not exist (yet)."""
+    try:
+        mod = importlib.import_module(module)
+    except ModuleNotFoundError as exc:
+        if exc.name == module:
+            return None
+        raise
+    return getattr(mod, func, None)
+
+
+def collect_documents(task, only=None):
+    """[(command, doc)] for every available command, and the notes on those skipped."""
+    docs, notes = [], []
+    for command, module, func in COMMANDS:
+        if only and command not in only:
+            continue
+        make = document_function(module, func)
+        if make is None:
+            notes.append(f"{command}: not available in this installation ({module}.{func} missing)")
+            continue
+        try:
+            docs.append((command, make(task)))
+        except KdhError as exc:
+            if command == "grasp":
+                raise
+            notes.append(f"{command}: skipped, {exc}")
+    return docs, notes
+
+
+def run_plot(args):
+    from .plots import plot_document, require_matplotlib
+    from .report import write_report
+
+    require_matplotlib()
+    task = load_task(find_task(args.task))
+    docs, notes = collect_documents(task, args.only)
+    for n in notes:
+        print(f"kdh-plan plot: {n}", file=sys.stderr)
+    sections = []
+    for command, doc in docs:
+        pictures = []
+        paths = plot_document(task, doc, args.out, command, fmt=args.format, vertex=args.vertex,
+                              animate=args.animate, collect=pictures)
+        sections.append({"command": command, "doc": doc, "pictures": pictures})
+        for p in paths:
+            print(p)
+    if args.report:
+        print(write_report(Path(args.out) / f"{task.name}_report.html", task.name, sections, notes=notes))
+    return 0

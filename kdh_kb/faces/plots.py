@@ -1,0 +1,631 @@
+"""Pictures of grasps, plans, optimisations and motions (the paper's Fig. 8 and Fig. 9, and more).
+
+Everything works from a command's JSON document (``grasp``, ``plan``, ``optimize``, ``simulate``), before
+or after ``jsonable`` (an absent f_max may be ``inf`` or ``None``), plus the task for the geometry that the
+document does not carry (the hand's links, the object's shape, the hole).  matplotlib is an optional extra:
+``pip install "kdh_kb[plot]"``; the Agg backend is used, so nothing needs a display.
+
+Pictures (each function returns the figure and a dict of the artists it added, so tests can count them;
+every artist also carries a ``gid``):
+
+- :func:`friction_cone_figure` -- Fig. 8: per contact the perpendicular projection of its friction cone onto
+  the tangent plane (x_oi, y_oi): the outer circle of radius mu_t f_max (the cone's border at the height of the
+  maximal contact force), the inner circle of radius mu_t |f_z| (the border at the height of the superposed
+  force f = f_p + f_h), the tangential forces as arrows, and beside it a strip with the normal forces |f_z|
+  against f_max.  One panel per search (stability and security side by side when the plan carries both).
+- :func:`scene_figure` -- Fig. 9: a 3-D view of the hand (palm, links, joints, fingertip spheres), the object,
+  the hole and the contact forces as arrows.
+- :func:`motion_figure` -- time plots along a motion: joint angles, torques against their limits, contact-force
+  margins, lambda.
+- :func:`write_animation` -- a GIF of a simulated motion (PillowWriter).
+
+:func:`plot_document` draws what a document holds and writes the files.
+"""
+from __future__ import annotations
+
+import io
+import math
+from pathlib import Path
+
+import numpy as np
+
+from ..errors import KdhError
+from ..models.contact import CMOD, in_cone, split_components
+
+FORMATS = ("png", "svg")
+ARROW_GID, OUTER_GID, INNER_GID, NORMAL_GID = "force-arrow", "cone-outer", "cone-inner", "normal-force"
+SCENE_ARROW_GID = "scene-force"
+ANIMATION_MAX_FRAMES = 40          # a GIF to hand on, not a film: subsample longer motions
+DPI = 90
+
+
+def require_matplotlib():
+    """Import matplotlib with the headless Agg backend; a missing install becomes a KdhError."""
+    try:
+        import matplotlib
+        matplotlib.use("Agg", force=True)
+        import matplotlib.pyplot as plt
+    except ImportError as exc:
+        raise KdhError(f"pictures need matplotlib ({exc}); install it with: pip install \"kdh_kb[plot]\"") from None
+    return plt
+
+
+# ------------------------------------------------------------------------------------------------
+# reading documents (numpy or jsonable form)
+def _float(x, default=math.inf):
+    """A number from a document; None (jsonable's inf) becomes ``default``."""
+    return default if x is None else float(x)
+
+
+def _array(x, dtype=float):
+    return np.asarray([np.nan if v is None else v for v in np.ravel(np.asarray(x, dtype=object))],
+                      dtype=dtype).reshape(np.shape(np.asarray(x, dtype=object)))
+
+
+def contact_forces_of(doc):
+    """(label, forces) of a document: forces a list over vertices of per-contact force arrays.
+
+    plan / optimize documents carry ``contact_forces``; a grasp document only the manipulation forces f_p.
+    """
+    if doc.get("contact_forces") is not None:
+        return "f = f_p + f_h", doc["contact_forces"]
+    if doc.get("manipulation_forces") is not None:
+        return "f_p (manipulation force, no grip force)", doc["manipulation_forces"]
+    raise KdhError(f"the {doc.get('command', '?')} document has neither 'contact_forces' nor "
+                   f"'manipulation_forces': nothing to draw in the friction cones")
+
+
+def search_panels(doc):
+    """The panels of Fig. 8: [(title, forces)], stability and security side by side when present.
+
+    A plan document may carry ``searches``: a dict ``{name: {"contact_forces": ..., ...}}`` or a list of
+    dicts with a ``name``; every search with contact forces becomes a panel (stability first).
+    """
+    searches = doc.get("searches")
+    panels = []
+    if isinstance(searches, dict):
+        searches = [dict(v, name=v.get("name", k)) for k, v in searches.items() if isinstance(v, dict)]
+    for s in searches or []:
+        if s.get("contact_forces") is not None:
+            panels.append((f"{s['name']} search", s["contact_forces"], s))
+    panels.sort(key=lambda p: (0 if "stab" in p[0] else 1 if "secur" in p[0] else 2))
+    if not panels:
+        label, F = contact_forces_of(doc)
+        panels.append((f"{doc.get('command', 'grasp')}: {label}", F, doc))
+    return panels
+
+
+def per_contact(forces, contacts):
+    """A list over vertices of per-contact forces -> a list over contacts of (K, cmod) arrays."""
+    K = len(forces)
+    out = []
+    for i, c in enumerate(contacts):
+        cmod = CMOD[c["model"]]
+        Fi = np.asarray([np.asarray(forces[k][i], float) for k in range(K)], float).reshape(K, cmod)
+        out.append(Fi)
+    return out
+
+
+# ------------------------------------------------------------------------------------------------
+# Fig. 8
+def _outer_radius(c, Fi_all):
+    """mu_t f_max; without an f_max, the largest |f_z| drawn (said so in the legend)."""
+    f_max = _float(c.get("f_max"))
+    if math.isfinite(f_max):
+        return c["mu_t"] * f_max, f_max, "f_max"
+    fz = max([np.abs(F[:, -1 if c["model"] == "P" else 2]).max(initial=0.0) for F in Fi_all] + [1.0])
+    return c["mu_t"] * fz, fz, "max |f_z| (no f_max)"
+
+
+def friction_cone_figure(contacts, panels, *, vertex=None, units=None, title=None):
+    """Fig. 8: the friction cones of every contact projected onto their tangent planes.
+
+    Parameters
+    ----------
+    contacts : list of dict
+        The document's ``contacts`` entries (model, mu_t, mu_n, f_max, name).
+    panels : list of (str, forces[, dict])
+        One panel per search; ``forces`` is a list over the K force-area vertices of per-contact forces
+        (each of the contact's cmod components, in its contact frame oi, pushing f_z < 0).
+    vertex : int or None
+        Draw only this vertex (the inner circle is then exactly at its height); by default all K
+        vertices, with the inner circle at the smallest |f_z| over the vertices (the tightest cone: a
+        tangential arrow inside it is inside its own cone).
+    units : dict, optional
+        The task's units (for the axis labels).
+
+    Returns
+    -------
+    fig : matplotlib Figure
+    handles : dict
+        ``outer``, ``inner`` (one circle per contact and panel), ``arrows`` (one per contact, vertex and
+        panel), ``normals`` (one Line2D per contact and panel, K points), ``inside`` (panel, contact) ->
+        number of vertices whose force lies in its exact cone.
+    """
+    plt = require_matplotlib()
+    from matplotlib.patches import Circle, FancyArrowPatch
+
+    force_unit = (units or {}).get("force", "")
+    n = len(contacts)
+    P = len(panels)
+    per_panel = [per_contact(p[1], contacts) for p in panels]
+    if vertex is not None:
+        K = len(panels[0][1])
+        if not 0 <= vertex < K:
+            raise KdhError(f"vertex {vertex} does not exist: the force area has vertices 0..{K - 1}")
+        per_panel = [[Fi[vertex:vertex + 1] for Fi in pp] for pp in per_panel]
+    fig = plt.figure(figsize=(2.9 * n * P + 0.4, 3.6), dpi=DPI)
+    outer_gs = fig.add_gridspec(1, P, wspace=0.25)
+    handles = {"outer": [], "inner": [], "arrows": [], "normals": [], "inside": {}, "axes": []}
+    for p, ((ptitle, *_), Fs) in enumerate(zip(panels, per_panel)):
+        gs = outer_gs[p].subgridspec(1, 2 * n, width_ratios=[5, 1] * n, wspace=0.35)
+        for i, (c, Fi) in enumerate(zip(contacts, Fs)):
+            ax = fig.add_subplot(gs[0, 2 * i])
+            axn = fig.add_subplot(gs[0, 2 * i + 1])
+            handles["axes"].append(ax)
+            mu_t = float(c["mu_t"])
+            R_out, f_ref, ref_name = _outer_radius(c, [F[i] for F in per_panel])
+            f_t, f_z, _ = split_components(c["model"], Fi)
+            fz_abs = np.abs(f_z)
+            R_in = mu_t * fz_abs.min(initial=np.inf) if len(fz_abs) else 0.0
+            ok = in_cone(c["model"], Fi, mu_t, float(c.get("mu_n") or 0.0), _float(c.get("f_max")), tol=1e-9)
+            handles["inside"][(p, i)] = int(ok.sum())
+            outer = Circle((0, 0), R_out, fill=False, lw=1.6, color="0.15", gid=OUTER_GID,
+                           label=f"cone at {ref_name}")
+            inner = Circle((0, 0), R_in, fill=False, lw=1.2, ls="--", color="tab:blue", gid=INNER_GID,
+                           label="cone at " + ("|f_z|" if len(fz_abs) == 1 else "min |f_z|"))
+            ax.add_patch(outer)
+            ax.add_patch(inner)
+            handles["outer"].append(outer)
+            handles["inner"].append(inner)
+            for k in range(len(Fi)):
+                color = "tab:green" if ok[k] else "tab:red"
+                a = FancyArrowPatch((0, 0), tuple(f_t[k]), arrowstyle="-|>", mutation_scale=7, lw=0.8,
+                                    color=color, alpha=0.8, gid=ARROW_GID)
+                ax.add_patch(a)
+                handles["arrows"].append(a)
+            lim = 1.12 * max(R_out, np.abs(f_t).max(initial=0.0), 1e-9)
+            ax.set_xlim(-lim, lim)
+            ax.set_ylim(-lim, lim)
+            ax.set_aspect("equal")
+            ax.axhline(0, color="0.8", lw=0.5, zorder=0)
+            ax.axvline(0, color="0.8", lw=0.5, zorder=0)
+            ax.set_title(f"{c.get('name') or 'c%d' % (i + 1)} ({c['model']}, mu_t={mu_t:g})", fontsize=8)
+            ax.set_xlabel(f"f_x [{force_unit}]", fontsize=7)
+            ax.set_ylabel(f"f_y [{force_unit}]", fontsize=7)
+            ax.tick_params(labelsize=6)
+            ax.text(0.02, 0.02, f"in cone {int(ok.sum())}/{len(Fi)}", transform=ax.transAxes, fontsize=7,
+                    color="tab:green" if ok.all() else "tab:red")
+            # the normal force along the cone axis: |f_z| of every vertex against f_max
+            xs = np.linspace(-0.3, 0.3, len(fz_abs)) if len(fz_abs) > 1 else np.zeros(1)
+            (ln,) = axn.plot(xs, fz_abs, "_", ms=8, color="tab:blue", gid=NORMAL_GID, label="|f_z|")
+            handles["normals"].append(ln)
+            axn.axhline(f_ref, color="0.15", lw=1.6, label=ref_name)
+            axn.set_ylim(0, 1.08 * max(f_ref, fz_abs.max(initial=0.0), 1e-9))
+            axn.set_xlim(-0.5, 0.5)
+            axn.set_xticks([])
+            axn.tick_params(labelsize=6)
+            axn.set_title("|f_z|", fontsize=7)
+            if i == 0:
+                ax.legend(handles=[outer, inner], fontsize=6, loc="upper left", framealpha=0.6)
+        fig.text((p + 0.5) / P, 0.97, ptitle, ha="center", va="top", fontsize=9, weight="bold")
+    if title:
+        fig.suptitle(title, y=1.02, fontsize=10)
+    fig.subplots_adjust(left=0.05, right=0.98, bottom=0.14, top=0.82)
+    return fig, handles
+
+
+# ------------------------------------------------------------------------------------------------
+# Fig. 9
+def _transform(points_o, r_o_h, A_o_h):
+    return points_o @ np.asarray(A_o_h).T + np.asarray(r_o_h)
+
+
+def object_mesh(obj, n=24):
+    """Surface meshes (X, Y, Z) in the object frame for a task's object section (cylinder, box, sphere)."""
+    shape = obj["shape"]
+    if shape == "cylinder":
+        R, L = float(obj["radius"]), float(obj["length"])
+        th, z = np.meshgrid(np.linspace(0, 2 * np.pi, n), np.linspace(-L / 2, L / 2, 2))
+        side = (R * np.cos(th), R * np.sin(th), z)
+        rr, th2 = np.meshgrid([0.0, R], np.linspace(0, 2 * np.pi, n))
+        caps = [(rr * np.cos(th2), rr * np.sin(th2), np.full_like(rr, s * L / 2)) for s in (-1, 1)]
+        return [side] + caps
+    if shape in ("sphere", "ellipsoid"):
+        a = np.broadcast_to(np.asarray(obj.get("semi_axes", [obj.get("radius", 1.0)] * 3), float), (3,))
+        u, v = np.meshgrid(np.linspace(0, 2 * np.pi, n), np.linspace(0, np.pi, n // 2))
+        return [(a[0] * np.cos(u) * np.sin(v), a[1] * np.sin(u) * np.sin(v), a[2] * np.cos(v))]
+    h = np.asarray(obj["size"], float) / 2
+    meshes = []
+    for k in range(3):
+        i, j = [a for a in range(3) if a != k]
+        for s in (-1, 1):
+            g1, g2 = np.meshgrid([-h[i], h[i]], [-h[j], h[j]])
+            P = [None] * 3
+            P[i], P[j], P[k] = g1, g2, np.full_like(g1, s * h[k])
+            meshes.append(tuple(P))
+    return meshes
+
+
+def hole_geometry(task, r_o_h, A_o_h):
+    """(centre (3,), axis (3,), radius, depth) of the hole in the hand frame, or None.
+
+    Read from the task's ``simulator.hole`` (keys ``radius`` or ``diameter`` or ``clearance`` beside the
+    peg radius, ``depth``, ``position`` in the hand frame); without a position the hole's mouth is put on the
+    peg's axis just below its lower end.
+    """
+    sim = task.simulator or {}
+    hole = sim.get("hole")
+    if not isinstance(hole, dict):
+        return None
+    obj = task.object
+    peg_R = float(obj.get("radius", 10.0))
+    if "radius" in hole:
+        R = float(hole["radius"])
+    elif "diameter" in hole:
+        R = float(hole["diameter"]) / 2
+    else:
+        R = peg_R + float(hole.get("clearance", 0.1 * peg_R))
+    depth = float(hole.get("depth", obj.get("length", 4 * peg_R)))
+    axis = np.asarray(A_o_h)[:, 2]
+    if "position" in hole:
+        centre = np.asarray(hole["position"], float)
+    else:
+        L = float(obj.get("length", 0.0))
+        centre = np.asarray(r_o_h) - axis * (L / 2 + 5.0)
+    return centre, axis, R, depth
+
+
+def _frame_from_axis(z):
+    z = np.asarray(z, float) / np.linalg.norm(z)
+    x = np.cross([0.0, 1.0, 0.0], z) if abs(z[1]) < 0.9 else np.cross([1.0, 0.0, 0.0], z)
+    x /= np.linalg.norm(x)
+    return np.column_stack([x, np.cross(z, x), z])
+
+
+def draw_scene(ax, task, *, joint_angles=None, r_o_h=None, A_o_h=None, forces=None, contacts=None,
+               contact_points_h=None, force_scale=None):
+    """Draw hand, object, hole and contact-force arrows into a 3-D axes; returns the handles.
+
+    Parameters
+    ----------
+    joint_angles : dict finger -> (jno,), optional (default: the grasp's)
+    r_o_h, A_o_h : (3,), (3, 3), optional -- the object pose in the hand frame (default: the grasp's)
+    forces : list over vertices of per-contact forces (contact frames), optional
+    contacts : the document's contact entries (model, rotation A_oi_o, position r_oi_o)
+    contact_points_h : (n, 3), optional -- contact points in the hand frame (default: r_o_h + A_o_h r_oi_o)
+    force_scale : float, optional -- length per force unit of the arrows (default: the largest force
+        drawn is a third of the object's size)
+
+    Returns
+    -------
+    dict with ``links`` (one Line per finger), ``joints``, ``tips`` (one per finger), ``object``,
+    ``hole``, ``arrows`` (one per contact and vertex).
+    """
+    g = task.grasp
+    r_o_h = g.r_o_h if r_o_h is None else np.asarray(r_o_h, float)
+    A_o_h = g.A_o_h if A_o_h is None else np.asarray(A_o_h, float)
+    joint_angles = dict(g.joint_angles or {}) if joint_angles is None else joint_angles
+    h = {"links": [], "joints": [], "tips": [], "object": [], "hole": [], "arrows": [], "palm": []}
+    pts = [np.asarray(r_o_h)[None, :]]
+    hand = g.hand
+    if hand is not None:
+        bases = np.array([f.r_b_h for f in hand.fingers])
+        if len(bases) >= 3:
+            from mpl_toolkits.mplot3d.art3d import Poly3DCollection
+            palm = Poly3DCollection([bases], facecolor="0.75", edgecolor="0.4", alpha=0.5, gid="palm")
+            ax.add_collection3d(palm)
+            h["palm"].append(palm)
+        for f in hand.fingers:
+            if f.name not in joint_angles:
+                continue
+            q = np.asarray(joint_angles[f.name], float)
+            As, rs = f.joint_frames(q)
+            r_j_h = np.array([f.r_b_h + f.A_b_h @ r for r in rs])
+            (ln,) = ax.plot(*r_j_h.T, "-", color="0.25", lw=3, gid="finger-link")
+            h["links"].append(ln)
+            h["joints"].append(ax.scatter(*r_j_h[:-1].T, s=18, color="tab:orange", depthshade=False,
+                                          gid="finger-joint"))
+            c = f.tip_center_hand(q)
+            u, v = np.meshgrid(np.linspace(0, 2 * np.pi, 12), np.linspace(0, np.pi, 7))
+            R = f.tip_radius or 1.0
+            tip = ax.plot_wireframe(c[0] + R * np.cos(u) * np.sin(v), c[1] + R * np.sin(u) * np.sin(v),
+                                    c[2] + R * np.cos(v), color="tab:orange", lw=0.5, gid="fingertip")
+            h["tips"].append(tip)
+            pts.append(r_j_h)
+    for X, Y, Z in object_mesh(task.object):
+        P = _transform(np.stack([X, Y, Z], -1).reshape(-1, 3), r_o_h, A_o_h).reshape(X.shape + (3,))
+        h["object"].append(ax.plot_surface(P[..., 0], P[..., 1], P[..., 2], color="tab:cyan", alpha=0.35,
+                                           linewidth=0, gid="object"))
+        pts.append(P.reshape(-1, 3))
+    hole = hole_geometry(task, r_o_h, A_o_h)
+    if hole is not None:
+        centre, axis, R, depth = hole
+        A = _frame_from_axis(axis)
+        th, s = np.meshgrid(np.linspace(0, 2 * np.pi, 30), np.array([0.0, -depth]))
+        wall = centre + (R * np.cos(th))[..., None] * A[:, 0] + (R * np.sin(th))[..., None] * A[:, 1] \
+            + s[..., None] * A[:, 2]
+        h["hole"].append(ax.plot_surface(wall[..., 0], wall[..., 1], wall[..., 2], color="tab:brown", alpha=0.3,
+                                         linewidth=0, gid="hole"))
+        rr, th2 = np.meshgrid([R, 2.5 * R], np.linspace(0, 2 * np.pi, 30))
+        ring = centre + (rr * np.cos(th2))[..., None] * A[:, 0] + (rr * np.sin(th2))[..., None] * A[:, 1]
+        h["hole"].append(ax.plot_surface(ring[..., 0], ring[..., 1], ring[..., 2], color="tab:brown", alpha=0.5,
+                                         linewidth=0, gid="hole"))
+        pts.append(wall.reshape(-1, 3))
+    if forces is not None and contacts is not None:
+        if contact_points_h is None:
+            contact_points_h = [r_o_h + A_o_h @ np.asarray(c["position"], float) for c in contacts]
+        Fs = per_contact(forces, contacts)
+        vecs = []
+        for c, Fi in zip(contacts, Fs):
+            A_oi_h = A_o_h @ np.asarray(c["rotation"], float)
+            f_t, f_z, _ = split_components(c["model"], Fi)
+            f_oi = np.column_stack([f_t, f_z])
+            vecs.append(f_oi @ A_oi_h.T)   # force of the finger on the object, hand frame
+        fmax = max([np.linalg.norm(v, axis=1).max(initial=0.0) for v in vecs] + [1e-12])
+        if force_scale is None:
+            span = np.ptp(np.concatenate(pts[1:] or pts), axis=0).max()
+            force_scale = 0.35 * span / fmax
+        for p, v in zip(contact_points_h, vecs):
+            for vk in v:
+                # the arrow ends at the contact point: the finger pushes on the object
+                a = ax.quiver(*(p - force_scale * vk), *(force_scale * vk), color="tab:red", lw=1.0,
+                              arrow_length_ratio=0.25, gid=SCENE_ARROW_GID)
+                h["arrows"].append(a)
+        h["force_scale"] = force_scale
+    allp = np.concatenate(pts)
+    centre, half = (allp.max(0) + allp.min(0)) / 2, np.ptp(allp, axis=0).max() / 2 * 1.05
+    ax.set_xlim(centre[0] - half, centre[0] + half)
+    ax.set_ylim(centre[1] - half, centre[1] + half)
+    ax.set_zlim(centre[2] - half, centre[2] + half)
+    ax.set_box_aspect((1, 1, 1))
+    length = (task.units or {}).get("length", "")
+    ax.set_xlabel(f"x_h [{length}]", fontsize=7)
+    ax.set_ylabel(f"y_h [{length}]", fontsize=7)
+    ax.set_zlabel(f"z_h [{length}]", fontsize=7)
+    ax.tick_params(labelsize=6)
+    return h
+
+
+def scene_figure(task, doc=None, *, vertex=None, title=None, elev=18, azim=-60):
+    """Fig. 9: the hand holding the object (and the hole), with the contact forces of the document.
+
+    ``vertex`` None draws the forces of every vertex (one arrow per contact and vertex); an int only that
+    vertex's.  Returns (fig, handles) as :func:`draw_scene`.
+    """
+    plt = require_matplotlib()
+    fig = plt.figure(figsize=(6.0, 6.0), dpi=DPI)
+    ax = fig.add_subplot(projection="3d")
+    forces = contacts = None
+    label = ""
+    if doc is not None:
+        contacts = doc["contacts"]
+        label, forces = contact_forces_of(doc)
+        if vertex is not None:
+            if not 0 <= vertex < len(forces):
+                raise KdhError(f"vertex {vertex} does not exist: the force area has vertices 0..{len(forces) - 1}")
+            forces = forces[vertex:vertex + 1]
+    h = draw_scene(ax, task, forces=forces, contacts=contacts)
+    ax.view_init(elev=elev, azim=azim)
+    which = "all vertices" if vertex is None else f"vertex {vertex}"
+    ax.set_title(title or f"{task.name}: hand, object, contact forces {label} ({which})", fontsize=8)
+    return fig, h
+
+
+# ------------------------------------------------------------------------------------------------
+# motions (simulate documents)
+_STEP_KEYS = {
+    "t": ("t", "time"),
+    "q": ("joint_angles", "q"),
+    "tau": ("joint_torques", "tau", "torques"),
+    "margin": ("margins", "margin", "contact_margins"),
+    "lam": ("lambda", "lam"),
+    "r_o_h": ("object_position", "r_o_h", "position"),
+    "A_o_h": ("object_rotation", "A_o_h", "rotation"),
+    "F": ("contact_forces", "forces", "f"),
+    "points": ("contact_points", "contact_points_h"),
+}
+
+
+def _get(step, what):
+    for k in _STEP_KEYS[what]:
+        if k in step and step[k] is not None:
+            return step[k]
+    pose = step.get("object_pose") or step.get("pose")
+    if isinstance(pose, dict) and what in ("r_o_h", "A_o_h"):
+        for k in _STEP_KEYS[what]:
+            if k in pose:
+                return pose[k]
+    return None
+
+
+def steps_of(doc):
+    """The steps of a simulate document as a list of dicts (a dict of columns is accepted too)."""
+    steps = doc.get("steps")
+    if steps is None:
+        raise KdhError("the document has no 'steps': only a simulate document holds a motion to draw")
+    if isinstance(steps, dict):   # columns -> rows
+        n = len(next(iter(steps.values())))
+        steps = [{k: v[i] for k, v in steps.items()} for i in range(n)]
+    if not steps:
+        raise KdhError("the simulate document has no steps: the motion is empty")
+    return steps
+
+
+def _flat_series(steps, what):
+    """(T, ...) array of a per-step quantity; per-finger dicts / per-contact lists are flattened in order."""
+    rows = []
+    for s in steps:
+        v = _get(s, what)
+        if v is None:
+            return None
+        if isinstance(v, dict):
+            v = [v[k] for k in v]
+        if isinstance(v, (list, tuple)) and v and isinstance(v[0], dict):   # per contact dicts of margins
+            v = [min(_float(x, math.inf) for x in d.values()) for d in v]
+        rows.append(np.concatenate([np.atleast_1d(np.asarray(_array(x), float)).ravel() for x in v])
+                    if isinstance(v, (list, tuple)) else np.atleast_1d(_array(v)).ravel())
+    return np.array(rows, float)
+
+
+def motion_figure(doc):
+    """Time plots along a motion: joint angles, torques with their limits, contact-force margins, lambda.
+
+    Returns (fig, handles); handles[name] lists the lines of each of the four plots (empty when the steps
+    lack the quantity).
+    """
+    plt = require_matplotlib()
+    steps = steps_of(doc)
+    t = _flat_series(steps, "t")
+    t = np.arange(len(steps), dtype=float) if t is None else t[:, 0]
+    fig, axes = plt.subplots(4, 1, figsize=(7.0, 8.5), dpi=DPI, sharex=True)
+    units = doc.get("units", {})
+    handles = {"q": [], "tau": [], "margin": [], "lam": [], "limits": []}
+    contacts = doc.get("contacts", [])
+    tau_min = np.concatenate([_array(c.get("tau_min", [])).ravel() for c in contacts]) if contacts else np.zeros(0)
+    tau_max = np.concatenate([_array(c.get("tau_max", [])).ravel() for c in contacts]) if contacts else np.zeros(0)
+    names = [f"{c.get('finger', i + 1)}.{j + 1}" for i, c in enumerate(contacts)
+             for j in range(len(np.ravel(c.get("joint_angles", []))))]
+    spec = [("q", "joint angles [deg]", np.rad2deg), ("tau", f"joint torques [{units.get('moment', '')}]", None),
+            ("margin", f"smallest cone margin [{units.get('force', '')}]", None),
+            ("lam", f"lambda [{units.get('force', '')}]", None)]
+    for ax, (key, ylabel, conv) in zip(axes, spec):
+        Y = _flat_series(steps, key)
+        ax.set_ylabel(ylabel, fontsize=8)
+        ax.tick_params(labelsize=7)
+        ax.grid(alpha=0.3)
+        if Y is None or Y.size == 0:
+            ax.text(0.5, 0.5, f"no '{key}' in the steps", ha="center", va="center", transform=ax.transAxes)
+            continue
+        Y = conv(Y) if conv else Y
+        for j in range(Y.shape[1]):
+            lab = names[j] if key in ("q", "tau") and j < len(names) else f"{key}[{j + 1}]"
+            (ln,) = ax.plot(t, Y[:, j], lw=1.2, label=lab, gid=f"motion-{key}")
+            handles[key].append(ln)
+            if key == "tau" and j < len(tau_max):
+                for lim in (tau_min[j], tau_max[j]):
+                    if np.isfinite(lim):
+                        handles["limits"].append(ax.axhline(lim, color=ln.get_color(), ls=":", lw=0.8,
+                                                            gid="torque-limit"))
+        if key == "margin":
+            ax.axhline(0.0, color="tab:red", lw=1.0, ls="--")
+        ax.legend(fontsize=6, ncol=min(Y.shape[1], 9), loc="best")
+    axes[-1].set_xlabel("t" + (" [s]" if _flat_series(steps, "t") is not None else " (step)"), fontsize=8)
+    fig.suptitle(f"{doc.get('task', '')}: motion ({len(steps)} steps)", fontsize=10)
+    fig.tight_layout()
+    return fig, handles
+
+
+def _step_joint_angles(step, task):
+    q = _get(step, "q")
+    if q is None:
+        return None
+    names = [f.name for f in task.grasp.hand.fingers] if task.grasp.hand is not None else []
+    if isinstance(q, dict):
+        return {str(k): np.asarray(v, float) for k, v in q.items()}
+    fingers = [c.finger for c in task.grasp.contacts if c.finger is not None] or names
+    return {f: np.asarray(v, float) for f, v in zip(fingers, q)}
+
+
+def write_animation(task, doc, path, *, max_frames=ANIMATION_MAX_FRAMES, fps=8):
+    """A GIF of a simulated motion: the hand, the object at its pose and the contact forces at every step.
+
+    Returns the path and the number of frames written.
+    """
+    plt = require_matplotlib()
+    from matplotlib.animation import FuncAnimation, PillowWriter
+
+    steps = steps_of(doc)
+    idx = np.unique(np.linspace(0, len(steps) - 1, min(max_frames, len(steps))).round().astype(int))
+    fig = plt.figure(figsize=(4.8, 4.8), dpi=70)
+    ax = fig.add_subplot(projection="3d")
+    t_all = _flat_series(steps, "t")
+
+    def frame(n):
+        ax.cla()
+        s = steps[idx[n]]
+        F = _get(s, "F")
+        pts = _get(s, "points")
+        draw_scene(ax, task, joint_angles=_step_joint_angles(s, task), r_o_h=_get(s, "r_o_h"),
+                   A_o_h=_get(s, "A_o_h"), forces=[F] if F is not None else None,
+                   contacts=doc["contacts"] if F is not None else None,
+                   contact_points_h=np.asarray(pts, float) if pts is not None else None)
+        ax.view_init(elev=18, azim=-60)
+        tt = t_all[idx[n], 0] if t_all is not None else idx[n]
+        ax.set_title(f"{task.name}: step {idx[n]} (t = {tt:.3g})", fontsize=8)
+        return []
+
+    anim = FuncAnimation(fig, frame, frames=len(idx), blit=False)
+    path = Path(path)
+    anim.save(path, writer=PillowWriter(fps=fps))
+    plt.close(fig)
+    return path, len(idx)
+
+
+# ------------------------------------------------------------------------------------------------
+def figures_for_document(task, doc, command, *, vertex=None):
+    """[(name, title, fig, handles)] for everything a document holds.  The caller closes the figures."""
+    out = []
+    name = command
+    units = doc.get("units", task.units)
+    if command in ("grasp", "plan", "optimize") or doc.get("contact_forces") is not None:
+        panels = search_panels(doc)
+        fig, h = friction_cone_figure(doc["contacts"], panels, vertex=vertex, units=units,
+                                      title=f"{task.name}: friction cones ({command})")
+        out.append((f"{name}_cones", "Friction cones of every contact (Fig. 8)", fig, h))
+        fig, h = scene_figure(task, doc, vertex=vertex)
+        out.append((f"{name}_scene", "Hand, object and contact forces (Fig. 9)", fig, h))
+    if command == "simulate" or doc.get("steps") is not None:
+        if doc.get("steps") is not None:
+            fig, h = motion_figure(doc)
+            out.append((f"{name}_motion", "Along the motion", fig, h))
+        if doc.get("contact_forces") is None:
+            fig, h = scene_figure(task, None, title=f"{task.name}: the grasp at the start of the motion")
+            out.append((f"{name}_scene", "Hand and object (Fig. 9)", fig, h))
+    return out
+
+
+def png_bytes(fig):
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png", dpi=fig.dpi, bbox_inches="tight")
+    return buf.getvalue()
+
+
+def plot_document(task, doc, outdir, command, *, fmt="png", vertex=None, animate=True, collect=None):
+    """Draw what a command's document holds into ``outdir``; returns the files written.
+
+    Parameters
+    ----------
+    task : Task
+    doc : dict -- the command's document (before or after ``jsonable``)
+    outdir : path -- created if missing
+    command : "grasp", "plan", "optimize" or "simulate"
+    fmt : "png" or "svg"
+    vertex : int, optional -- draw only this force-area vertex
+    animate : bool -- write a GIF of a simulate document's steps
+    collect : list, optional -- receives (name, title, png bytes) of every picture (for the report)
+    """
+    plt = require_matplotlib()
+    if fmt not in FORMATS:
+        raise KdhError(f"picture format must be one of {list(FORMATS)}, got {fmt!r}")
+    outdir = Path(outdir)
+    try:
+        outdir.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise KdhError(f"cannot create the picture directory {outdir}: {exc.strerror}") from None
+    paths = []
+    for name, title, fig, _ in figures_for_document(task, doc, command, vertex=vertex):
+        try:
+            p = outdir / f"{task.name}_{name}.{fmt}"
+            fig.savefig(p, format=fmt, dpi=fig.dpi, bbox_inches="tight")
+            paths.append(p)
+            if collect is not None:
+                collect.append((name, title, p.read_bytes() if fmt == "png" else png_bytes(fig)))
+        finally:
+            plt.close(fig)
+    if animate and doc.get("steps") is not None:
+        p, _ = write_animation(task, doc, outdir / f"{task.name}_{command}_motion.gif")
+        paths.append(p)
+        if collect is not None:
+            collect.append((f"{command}_animation", "The simulated motion (animation)", p.read_bytes()))
+    return paths
