@@ -11,12 +11,10 @@ class TaskError(KdhError):
 
     def __init__(self, message, path=None, key_path=None, line=None):
         self.path, self.key_path, self.line, self.reason = path, key_path, line, message
-        where = []
-        if path:
-            where.append(str(path) + (f":{line}" if line else ""))
+        prefix = (str(path) + (f":{line}" if line else "") + ": ") if path else ""
         if key_path:
-            where.append(f"at '{key_path}'")
-        super().__init__((" ".join(where) + ": " if where else "") + message)
+            prefix += f"at '{key_path}': "
+        super().__init__(prefix + message)
 
 
 class UnreachableError(KdhError):

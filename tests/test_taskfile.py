@@ -132,3 +132,51 @@ def test_every_bundled_task_validates():
         head = yaml.safe_load(path.read_text())
         if isinstance(head, dict) and "task" in head:   # sweep specs and the like have their own loader
             load_task(path)
+
+
+INLINE = textwrap.dedent("""\
+    task: inline
+    units: {angle: deg}
+    hand:
+      name: pincer
+      fingers:
+        - name: left
+          base: {position: [-40, 0, 0], rotation: {rpy: [0, 0, 0]}}
+          joints:
+            - {a: 0, alpha: 90, d: 0, q_min: -90, q_max: 90, tau_min: -5e5, tau_max: 5e5}
+            - {a: 30, alpha: 0, q_min: -170, q_max: 170, tau_min: -5e5, tau_max: 5e5}
+            - {a: 30, alpha: 0, q_min: -170, q_max: 170, tau_min: -5e5, tau_max: 5e5}
+          tip_radius: 5
+        - name: right
+          base: {position: [40, 0, 0], rotation: {rpy: [0, 0, 180]}}
+          joints:
+            - {a: 0, alpha: 90, q_min: -90, q_max: 90}
+            - {a: 30, alpha: 0, q_min: -170, q_max: 170}
+            - {a: 30, alpha: 0, q_min: -170, q_max: 170}
+          tip_radius: 5
+    object: {shape: box, size: [20, 20, 20], position: [0, 0, 30]}
+    contacts:
+      - {finger: left, model: SF, surface: "-x", u: [0, 0], mu_t: 0.5, mu_n: 2, f_max: 5000}
+      - {finger: right, model: SF, surface: "+x", u: [0, 0], mu_t: 0.5, mu_n: 2, f_max: 5000}
+    force_area:
+      vertices: [[0, 0, -100, 0, 0, 0]]
+    """)
+
+
+def test_inline_hand_with_soft_fingers():
+    t = load_task_text(INLINE)
+    g = t.grasp
+    assert g.hand.fno == 2 and [f.jno for f in g.hand.fingers] == [3, 3]
+    assert g.m == 8 and g.rank == 6 and g.ndim == 2 and g.D.shape == (6, 8)
+    assert np.allclose(g.G @ g.N, 0, atol=1e-10)
+    assert np.allclose(g.tau_max[:3], 5e5) and np.all(np.isinf(g.tau_max[3:]))
+    for c in g.contacts:   # IK (damped least squares) put each fingertip on its contact
+        f = g.hand.finger(c.finger)
+        centre = f.tip_center_hand(g.joint_angles[c.finger])
+        assert np.isclose(np.linalg.norm(centre - g.contact_point_h(c)), f.tip_radius, atol=1e-6)
+
+
+def test_inline_hand_bad_limits_and_missing_finger():
+    fails(INLINE.replace("q_min: -90, q_max: 90, tau_min", "q_min: 90, q_max: -90, tau_min"),
+          "q_min is larger than q_max", "hand.fingers[0].joints[0]", line=9)
+    fails(INLINE.replace("{finger: right, model: SF", "{model: SF"), "every contact names its finger", "contacts[1]")
