@@ -154,7 +154,7 @@ def friction_cone_figure(contacts, panels, *, vertex=None, units=None, title=Non
         if not 0 <= vertex < K:
             raise KdhError(f"vertex {vertex} does not exist: the force area has vertices 0..{K - 1}")
         per_panel = [[Fi[vertex:vertex + 1] for Fi in pp] for pp in per_panel]
-    fig = plt.figure(figsize=(2.9 * n * P + 0.4, 3.6), dpi=DPI)
+    fig = plt.figure(figsize=(3.3 * n * P + 0.4, 4.0), dpi=DPI)
     outer_gs = fig.add_gridspec(1, P, wspace=0.25)
     handles = {"outer": [], "inner": [], "arrows": [], "normals": [], "inside": {}, "axes": []}
     for p, ((ptitle, *_), Fs) in enumerate(zip(panels, per_panel)):
@@ -208,10 +208,10 @@ def friction_cone_figure(contacts, panels, *, vertex=None, units=None, title=Non
             axn.set_title("|f_z|", fontsize=7)
             if i == 0:
                 ax.legend(handles=[outer, inner], fontsize=6, loc="upper left", framealpha=0.6)
-        fig.text((p + 0.5) / P, 0.97, ptitle, ha="center", va="top", fontsize=9, weight="bold")
+        fig.text((p + 0.5) / P, 0.885, ptitle, ha="center", va="bottom", fontsize=9, weight="bold")
     if title:
-        fig.suptitle(title, y=1.02, fontsize=10)
-    fig.subplots_adjust(left=0.05, right=0.98, bottom=0.14, top=0.82)
+        fig.suptitle(title, y=0.995, fontsize=10)
+    fig.subplots_adjust(left=0.05, right=0.98, bottom=0.13, top=0.76)
     return fig, handles
 
 

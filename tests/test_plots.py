@@ -1,0 +1,267 @@
+"""Pictures render headless and show what they claim (issue 6).
+
+Every picture is checked for: being written, not blank (pixel variance), and its content -- the number of
+artists drawn (by the handles the functions return and, independently, by gid in the figure), and their
+geometry against numbers computed here from the foundation (circle radii mu_t f_max and mu_t min|f_z|,
+arrow tips at (f_x, f_y), scene arrows ending at the contact points along A_oi_h f).
+"""
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+matplotlib = pytest.importorskip("matplotlib")
+from PIL import Image  # noqa: E402
+
+from kdh_kb.errors import KdhError  # noqa: E402
+from kdh_kb.faces import plots  # noqa: E402
+from kdh_kb.faces.cmd_grasp import grasp_document  # noqa: E402
+from kdh_kb.faces.contract import jsonable  # noqa: E402
+from kdh_kb.faces.taskfile import load_task  # noqa: E402
+from kdh_kb.resources import find_task  # noqa: E402
+from test_plots_helpers import plan_like_document, simulate_like_document  # noqa: E402
+
+plt = plots.require_matplotlib()
+
+
+@pytest.fixture(scope="module")
+def task():
+    return load_task(find_task("peg_in_hole"))
+
+
+@pytest.fixture(scope="module")
+def plan_doc(task):
+    return plan_like_document(task)
+
+
+def by_gid(fig, gid):
+    return fig.findobj(lambda a: a.get_gid() == gid)
+
+
+def pixel_std(path_or_fig):
+    if hasattr(path_or_fig, "savefig"):
+        import io
+        buf = io.BytesIO()
+        path_or_fig.savefig(buf, format="png")
+        buf.seek(0)
+        img = Image.open(buf)
+    else:
+        img = Image.open(path_or_fig)
+    return float(np.asarray(img.convert("L"), float).std())
+
+
+# ------------------------------------------------------------------------------------------------ Fig. 8
+def test_cones_of_a_grasp_document_one_panel(task):
+    doc = grasp_document(task)
+    n, K = len(task.grasp.contacts), len(task.force_area.vertices)
+    fig, h = plots.friction_cone_figure(doc["contacts"], plots.search_panels(doc))
+    try:
+        assert len(h["outer"]) == len(h["inner"]) == n
+        assert len(by_gid(fig, plots.OUTER_GID)) + len(by_gid(fig, plots.INNER_GID)) == 2 * n
+        assert len(h["arrows"]) == len(by_gid(fig, plots.ARROW_GID)) == n * K
+        assert pixel_std(fig) > 5.0
+    finally:
+        plt.close(fig)
+
+
+def test_cones_radii_arrows_and_counts_follow_the_forces(task, plan_doc):
+    """Outer radius mu_t f_max, inner mu_t min_k |f_z|, arrow tips (f_x, f_y), cone count |f_t| <= mu_t|f_z|."""
+    g = task.grasp
+    W = task.force_area.vertices
+    F = g.contact_force(W, plan_doc["lambda"])          # recomputed here, not read from the document
+    fig, h = plots.friction_cone_figure(plan_doc["contacts"], [("one", plan_doc["contact_forces"])])
+    try:
+        K = len(W)
+        for i, (c, sl) in enumerate(zip(g.contacts, g.slices)):
+            Fi = F[:, sl]
+            assert h["outer"][i].get_radius() == pytest.approx(c.mu_t * c.f_max)
+            assert h["inner"][i].get_radius() == pytest.approx(c.mu_t * np.abs(Fi[:, 2]).min())
+            for k in range(K):
+                (x0, y0), (x1, y1) = h["arrows"][i * K + k]._posA_posB
+                assert (x0, y0) == (0, 0)
+                assert (x1, y1) == pytest.approx(tuple(Fi[k, :2]), abs=1e-9)
+            inside = int(np.sum((np.linalg.norm(Fi[:, :2], axis=1) <= c.mu_t * -Fi[:, 2] + 1e-9)
+                                & (-Fi[:, 2] <= c.f_max + 1e-9) & (Fi[:, 2] <= 1e-9)))
+            assert h["inside"][(0, i)] == inside
+            assert np.allclose(h["normals"][i].get_ydata(), np.abs(Fi[:, 2]))
+    finally:
+        plt.close(fig)
+
+
+def test_stability_and_security_side_by_side(task, plan_doc):
+    panels = plots.search_panels(plan_doc)
+    assert [p[0] for p in panels] == ["stability search", "security search"]
+    n, K = len(task.grasp.contacts), len(task.force_area.vertices)
+    fig, h = plots.friction_cone_figure(plan_doc["contacts"], panels)
+    try:
+        assert len(by_gid(fig, plots.OUTER_GID)) == len(by_gid(fig, plots.INNER_GID)) == 2 * n
+        assert len(by_gid(fig, plots.ARROW_GID)) == 2 * n * K
+        # the stability search squeezes harder: its inner circles are the larger ones (Fig. 8's reading)
+        for i in range(n):
+            assert h["inner"][i].get_radius() > h["inner"][n + i].get_radius()
+    finally:
+        plt.close(fig)
+
+
+def test_single_vertex_inner_circle_is_at_its_height(task, plan_doc):
+    k = 5
+    fig, h = plots.friction_cone_figure(plan_doc["contacts"], [("v", plan_doc["contact_forces"])], vertex=k)
+    try:
+        assert len(h["arrows"]) == len(task.grasp.contacts)
+        for i, c in enumerate(task.grasp.contacts):
+            f = np.asarray(plan_doc["contact_forces"][k][i])
+            assert h["inner"][i].get_radius() == pytest.approx(c.mu_t * abs(f[2]))
+    finally:
+        plt.close(fig)
+
+
+def test_a_missing_vertex_is_refused_with_its_range(task, plan_doc):
+    K = len(task.force_area.vertices)
+    with pytest.raises(KdhError, match=rf"vertex {K} does not exist: the force area has vertices 0..{K - 1}"):
+        plots.friction_cone_figure(plan_doc["contacts"], [("v", plan_doc["contact_forces"])], vertex=K)
+
+
+def test_jsonable_document_draws_the_same_and_absent_f_max_is_handled(task, plan_doc):
+    doc = json.loads(json.dumps(jsonable(plan_doc)))
+    doc["contacts"][0]["f_max"] = None                  # jsonable's form of an infinite f_max
+    fig, h = plots.friction_cone_figure(doc["contacts"], plots.search_panels(doc))
+    try:
+        n, K = len(doc["contacts"]), len(doc["force_area"]["vertices"])
+        assert len(h["arrows"]) == 2 * n * K
+        assert all(np.isfinite(c.get_radius()) for c in h["outer"])
+        fz = max(abs(f[0][2]) for s in doc["searches"].values() for f in s["contact_forces"])
+        assert h["outer"][0].get_radius() == pytest.approx(doc["contacts"][0]["mu_t"] * fz)
+    finally:
+        plt.close(fig)
+
+
+def test_document_without_forces_is_refused():
+    with pytest.raises(KdhError, match="neither 'contact_forces' nor 'manipulation_forces'"):
+        plots.contact_forces_of({"command": "optimize"})
+
+
+# ------------------------------------------------------------------------------------------------ Fig. 9
+def test_scene_arrows_end_at_the_contacts_along_the_forces(task, plan_doc):
+    g = task.grasp
+    W = task.force_area.vertices
+    n, K = len(g.contacts), len(W)
+    fig, h = plots.scene_figure(task, plan_doc)
+    try:
+        assert len(h["arrows"]) == len(by_gid(fig, plots.SCENE_ARROW_GID)) == n * K
+        assert len(h["links"]) == len(h["tips"]) == g.hand.fno
+        F = g.contact_force(W, plan_doc["lambda"])
+        s = h["force_scale"]
+        for i, c in enumerate(g.contacts):
+            p_h = g.contact_point_h(c)
+            for k in range(K):
+                f_h = g.A_oi_h(c) @ F[k, g.slices[i]]
+                head, tail = np.asarray(h["arrows"][i * K + k]._segments3d)[0]   # the shaft (mpl order)
+                assert np.allclose(head, p_h, atol=1e-9)
+                assert np.allclose(head - tail, s * f_h, atol=1e-9)
+        # links end at the fingertip frame origins, which sit one tip radius off the contact points
+        for c in g.contacts:
+            f = g.hand.finger(c.finger)
+            ln = h["links"][[x.name for x in g.hand.fingers].index(f.name)]
+            tip = np.array([a[-1] for a in ln.get_data_3d()])
+            assert np.allclose(tip, f.forward_hand(g.joint_angles[f.name])[0])
+            assert np.linalg.norm(tip - g.contact_point_h(c)) == pytest.approx(f.tip_radius, abs=1e-6)
+        assert pixel_std(fig) > 5.0
+    finally:
+        plt.close(fig)
+
+
+def test_scene_draws_the_hole_when_the_task_has_one(task):
+    import copy
+    t2 = copy.copy(task)
+    t2.simulator = {"hole": {"clearance": 0.5, "depth": 40}}
+    fig, h = plots.scene_figure(t2)
+    try:
+        assert len(h["hole"]) == 2 and len(by_gid(fig, "hole")) == 2
+        centre, axis, R, depth = plots.hole_geometry(t2, t2.grasp.r_o_h, t2.grasp.A_o_h)
+        assert R == pytest.approx(task.object["radius"] + 0.5) and depth == 40
+        assert axis @ (t2.grasp.r_o_h - centre) > task.object["length"] / 2   # below the peg's end
+    finally:
+        plt.close(fig)
+    fig, h = plots.scene_figure(task)
+    try:
+        assert h["hole"] == [] if not (task.simulator or {}).get("hole") else len(h["hole"]) == 2
+    finally:
+        plt.close(fig)
+
+
+# ------------------------------------------------------------------------------------------------ motion
+def test_motion_plots_show_every_joint_torque_limit_margin_and_lambda(task):
+    doc = simulate_like_document(task, n_steps=7)
+    fig, h = plots.motion_figure(doc)
+    try:
+        n_joints = sum(f.jno for f in task.grasp.hand.fingers)
+        assert len(h["q"]) == len(h["tau"]) == n_joints
+        assert len(h["limits"]) == 2 * n_joints                  # every joint has finite limits here
+        assert len(h["margin"]) == len(task.grasp.contacts)
+        assert len(h["lam"]) == task.grasp.ndim
+        q_11 = [np.rad2deg(s["joint_angles"]["1"][0]) for s in doc["steps"]]
+        assert np.allclose(h["q"][0].get_ydata(), q_11)
+        assert np.allclose(h["lam"][1].get_ydata(), [s["lambda"][1] for s in doc["steps"]])
+        assert np.allclose(h["q"][0].get_xdata(), [s["t"] for s in doc["steps"]])
+        assert pixel_std(fig) > 5.0
+    finally:
+        plt.close(fig)
+
+
+def test_document_without_steps_is_refused():
+    with pytest.raises(KdhError, match="no 'steps'"):
+        plots.steps_of({})
+    with pytest.raises(KdhError, match="no steps"):
+        plots.steps_of({"steps": []})
+
+
+def test_animation_is_a_gif_with_one_frame_per_step(task, tmp_path):
+    doc = simulate_like_document(task, n_steps=5)
+    path, frames = plots.write_animation(task, doc, tmp_path / "m.gif")
+    img = Image.open(path)
+    assert img.format == "GIF" and frames == 5 and img.n_frames == 5
+    stds = []
+    for k in (0, 4):
+        img.seek(k)
+        stds.append(float(np.asarray(img.convert("L"), float).std()))
+    assert min(stds) > 5.0
+    # frames differ: the object moved
+    img.seek(0)
+    a = np.asarray(img.convert("L"), float)
+    img.seek(4)
+    assert np.abs(a - np.asarray(img.convert("L"), float)).mean() > 0.1
+
+
+def test_animation_subsamples_long_motions(task, tmp_path):
+    doc = simulate_like_document(task, n_steps=plots.ANIMATION_MAX_FRAMES + 9)
+    _, frames = plots.write_animation(task, doc, tmp_path / "m.gif", max_frames=6)
+    assert frames == 6 and Image.open(tmp_path / "m.gif").n_frames == 6
+
+
+# ------------------------------------------------------------------------------------------------ files
+@pytest.mark.parametrize("fmt", ["png", "svg"])
+def test_plot_document_writes_each_picture(task, plan_doc, tmp_path, fmt):
+    collected = []
+    paths = plots.plot_document(task, plan_doc, tmp_path, "plan", fmt=fmt, collect=collected)
+    assert [p.name for p in paths] == [f"peg_in_hole_plan_cones.{fmt}", f"peg_in_hole_plan_scene.{fmt}"]
+    for p in paths:
+        assert p.stat().st_size > 1000
+        if fmt == "png":
+            assert pixel_std(p) > 5.0
+        else:
+            assert p.read_text().lstrip().startswith("<?xml") and "<svg" in p.read_text()
+    assert [c[2][:4] for c in collected] == [b"\x89PNG"] * 2        # the report always gets PNGs
+
+
+def test_plot_document_refuses_an_unknown_format(task, plan_doc, tmp_path):
+    with pytest.raises(KdhError, match=r"picture format must be one of \['png', 'svg'\], got 'jpg'"):
+        plots.plot_document(task, plan_doc, tmp_path, "plan", fmt="jpg")
+
+
+def test_missing_matplotlib_names_the_extra(monkeypatch):
+    import sys
+    monkeypatch.setitem(sys.modules, "matplotlib", None)      # import matplotlib -> ImportError
+    with pytest.raises(KdhError, match=r'pip install "kdh_kb\[plot\]"'):
+        plots.require_matplotlib()
