@@ -17,6 +17,7 @@ COMMAND_MODULES = [
     "kdh_kb.faces.cmd_grasp",
     "kdh_kb.faces.cmd_plot",
     "kdh_kb.faces.bench",
+    "kdh_kb.faces.cmd_batch",
 ]
 
 EXIT_OK, EXIT_NO_ANSWER, EXIT_BAD_INPUT = 0, 1, 2

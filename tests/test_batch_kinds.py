@@ -1,0 +1,25 @@
+"""Job kinds for the batch tests (imported by the helper processes through PYTHONPATH; no tests here).
+
+``mixed_document`` is the grasp document except for two friction values chosen by the sweep:
+mu_t = 0.5 raises, mu_t = 0.7 sleeps far past any test's time limit, mu_t = 0.9 kills its process.
+"""
+import os
+import time
+
+from kdh_kb.faces.cmd_grasp import grasp_document
+
+
+def mixed_document(task):
+    mu = task.grasp.contacts[0].mu_t
+    if mu == 0.5:
+        raise ValueError("mu_t 0.5 is refused on purpose")
+    if mu == 0.7:
+        time.sleep(60)
+    if mu == 0.9:
+        os._exit(3)
+    return grasp_document(task)
+
+
+def sleepy_document(task, seconds=0.05):
+    time.sleep(seconds)
+    return {"mu": task.grasp.contacts[0].mu_t, "success": task.grasp.contacts[0].mu_t >= 0.3}
