@@ -210,6 +210,32 @@ def test_motion_plots_show_every_joint_torque_limit_margin_and_lambda(task):
         plt.close(fig)
 
 
+def test_motion_plots_read_per_finger_steps_and_mark_events(task):
+    """The same motion with its quantities under ``fingers`` draws the same curves."""
+    doc = simulate_like_document(task, n_steps=5)
+    flat = simulate_like_document(task, n_steps=5)
+    for s in doc["steps"]:
+        tau = np.split(np.asarray(s.pop("joint_torques")), 3)
+        s["fingers"] = [{"finger": c.finger, "q": s["joint_angles"][c.finger], "torque": tau[i],
+                         "contact_force": s["contact_forces"][i], "margin": s["margins"][i]}
+                        for i, c in enumerate(task.grasp.contacts)]
+        del s["joint_angles"], s["contact_forces"], s["margins"]
+        s["object"] = {"position": s.pop("object_position"), "rotation": s.pop("object_rotation")}
+    fig, h = plots.motion_figure(doc)
+    fig2, h2 = plots.motion_figure(flat)
+    try:
+        for key in ("q", "tau", "margin", "lam"):
+            assert len(h[key]) == len(h2[key]) > 0
+            for a, b in zip(h[key], h2[key]):
+                assert np.allclose(a.get_ydata(), b.get_ydata())
+        assert len(h["events"]) == 4                              # one event, marked on the four plots
+        assert h["events"][0].get_xdata()[0] == pytest.approx(doc["steps"][-1]["t"])
+        assert plots._get(doc["steps"][2], "r_o_h") is doc["steps"][2]["object"]["position"]
+    finally:
+        plt.close(fig)
+        plt.close(fig2)
+
+
 def test_document_without_steps_is_refused():
     with pytest.raises(KdhError, match="no 'steps'"):
         plots.steps_of({})

@@ -256,11 +256,14 @@ def hole_geometry(task, r_o_h, A_o_h):
     """
     sim = task.simulator or {}
     hole = sim.get("hole")
-    if not isinstance(hole, dict):
-        return None
+    if not isinstance(hole, dict):   # a flat simulator section: hole_radius, R, hole_depth, ...
+        hole = {k.removeprefix("hole_"): v for k, v in sim.items()}
+        hole.setdefault("radius", hole.get("R"))
+        if hole["radius"] is None and "clearance" not in hole and "depth" not in hole:
+            return None
     obj = task.object
     peg_R = float(obj.get("radius", 10.0))
-    if "radius" in hole:
+    if hole.get("radius") is not None:
         R = float(hole["radius"])
     elif "diameter" in hole:
         R = float(hole["diameter"]) / 2
@@ -268,7 +271,7 @@ def hole_geometry(task, r_o_h, A_o_h):
         R = peg_R + float(hole.get("clearance", 0.1 * peg_R))
     depth = float(hole.get("depth", obj.get("length", 4 * peg_R)))
     axis = np.asarray(A_o_h)[:, 2]
-    if "position" in hole:
+    if hole.get("position") is not None:
         centre = np.asarray(hole["position"], float)
     else:
         L = float(obj.get("length", 0.0))
@@ -427,15 +430,41 @@ _STEP_KEYS = {
 }
 
 
+_FINGER_KEYS = {
+    "q": ("q", "joint_angles"),
+    "tau": ("tau", "torque", "torques", "joint_torques"),
+    "margin": ("margin", "margins"),
+    "F": ("contact_force", "force", "f"),
+    "points": ("contact_point", "contact_point_h", "point"),
+}
+
+
 def _get(step, what):
+    """A quantity of one motion step, wherever the simulate document keeps it (None when absent).
+
+    Accepted layouts: top-level keys (``joint_angles``, ``contact_forces``, ...), an ``object_pose`` /
+    ``object`` dict for the pose, and per-finger entries under ``fingers`` (a list or a dict of dicts).
+    """
     for k in _STEP_KEYS[what]:
-        if k in step and step[k] is not None:
+        if k in step and step[k] is not None and not (what in ("r_o_h", "A_o_h") and isinstance(step[k], dict)):
             return step[k]
-    pose = step.get("object_pose") or step.get("pose")
-    if isinstance(pose, dict) and what in ("r_o_h", "A_o_h"):
-        for k in _STEP_KEYS[what]:
-            if k in pose:
-                return pose[k]
+    for pk in ("object_pose", "pose", "object"):
+        pose = step.get(pk)
+        if isinstance(pose, dict) and what in ("r_o_h", "A_o_h"):
+            for k in _STEP_KEYS[what]:
+                if pose.get(k) is not None:
+                    return pose[k]
+    fingers = step.get("fingers")
+    if what in _FINGER_KEYS and fingers:
+        entries = list(fingers.items()) if isinstance(fingers, dict) else \
+            [(f.get("finger", f.get("name", i + 1)), f) for i, f in enumerate(fingers)]
+        vals = []
+        for name, f in entries:
+            v = next((f[k] for k in _FINGER_KEYS[what] if f.get(k) is not None), None)
+            if v is None:
+                return None
+            vals.append((str(name), v))
+        return dict(vals) if what == "q" else [v for _, v in vals]
     return None
 
 
@@ -510,6 +539,21 @@ def motion_figure(doc):
         if key == "margin":
             ax.axhline(0.0, color="tab:red", lw=1.0, ls="--")
         ax.legend(fontsize=6, ncol=min(Y.shape[1], 9), loc="best")
+    for ev in doc.get("events") or []:   # guarded-move terminations, limits met: a mark on every plot
+        if not isinstance(ev, dict):
+            continue
+        if ev.get("t") is not None:
+            te = float(ev["t"])
+        elif ev.get("step") is not None and 0 <= int(ev["step"]) < len(t):
+            te = float(t[int(ev["step"])])
+        else:
+            continue
+        for ax in axes:
+            handles.setdefault("events", []).append(ax.axvline(te, color="tab:purple", lw=0.8, ls="-.",
+                                                               gid="motion-event"))
+        what = ev.get("kind") or ev.get("type") or ev.get("event") or ev.get("message") or ""
+        axes[0].annotate(str(what)[:30], (te, 1.0), xycoords=("data", "axes fraction"), fontsize=6,
+                         rotation=90, va="top", ha="right", color="tab:purple")
     axes[-1].set_xlabel("t" + (" [s]" if _flat_series(steps, "t") is not None else " (step)"), fontsize=8)
     fig.suptitle(f"{doc.get('task', '')}: motion ({len(steps)} steps)", fontsize=10)
     fig.tight_layout()
