@@ -1,0 +1,166 @@
+"""The rule-based grasp force planner of section 5: ``plan_grasp`` and ``plan_task``.
+
+The CLIPS knowledge base (``rules/*.clp``) drives the phases and Rules 1-5; the numbers come from
+:mod:`kdh_kb.methods.grasp_planning`.  Reading of the paper (docs/planner.md): when the most stable grasp
+force fails, the interval search still runs (section 7) over [0, min_k max_c Psi[c, k]] unless the
+setting ``interval_when_unstable`` is false (section 5).
+"""
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from ..errors import KdhError, TaskError
+from ..methods.grasp_planning import PlanningProblem, psi
+from ..methods.grasp_planning import omega as omega_of
+from .engine import RuleEngine
+
+
+@dataclass
+class PlanResult:
+    """The answer of the rule-based planner.
+
+    ``lam`` (ndim,), ``f_h`` (m,) the optimal grasp force, ``stability_interval`` (2,) the initial
+    interval [psi_min, psi_max] of the interval search (the paper's [0, 1100]), ``final_interval`` where the
+    bisection ended, ``psi`` the smallest Psi over all vertices of the final forces, ``omega`` = Omega(f_h),
+    ``F`` (K, m) contact forces per vertex (order of W), ``tau`` (K, n_joints).  On failure the arrays hold
+    the best attempt (the most stable force, if one was formed) and ``failure`` names the rule, the vertex
+    with its wrench, the contact and the constraint.
+    """
+
+    success: bool
+    lam: np.ndarray
+    f_h: np.ndarray
+    stability_interval: np.ndarray
+    psi: float
+    omega: float
+    F: np.ndarray
+    tau: np.ndarray
+    explanation: list
+    verdict: str
+    time_total: float
+    time_engine: float
+    rules_fired: int
+    final_interval: np.ndarray = None
+    failed_rule: str = ""
+    failure: dict = field(default_factory=dict)
+    bisection_steps: int = 0
+    n_candidates: int = 0
+    trace: str = ""
+
+
+def plan_grasp(grasp, W, settings: dict | None = None, *, explain=False, trace=None, extra_rules=()) -> PlanResult:
+    """Plan the internal force lambda_opt for a grasp and a task force area with the CLIPS knowledge base.
+
+    Parameters
+    ----------
+    grasp : Grasp
+    W : array (K, 6) external wrenches (object frame), the vertices of the task force area EA
+    settings : the planner section (eps0, omega0, grid, budget, refine, interval_when_unstable)
+    explain : add the per-vertex answers of the most stable search to the explanation
+    trace : None, a path, or a writable text stream: receives rule firings and fact changes
+    extra_rules : rule files loaded after the built-in ones (the caller checks that they are allowed)
+    """
+    t0 = time.perf_counter()
+    problem = PlanningProblem(grasp, W, settings)
+    engine = RuleEngine(problem, extra_rules=extra_rules, trace=trace is not None)
+    fired, t_engine, _ = engine.run()
+    result = _collect(engine, problem, explain)
+    result.rules_fired, result.time_engine = int(fired), float(t_engine)
+    result.trace = engine.trace_text
+    if trace is not None:
+        _write_trace(trace, result.trace)
+    result.time_total = time.perf_counter() - t0
+    return result
+
+
+def _write_trace(trace, text):
+    if hasattr(trace, "write"):
+        trace.write(text)
+        return
+    try:
+        Path(trace).write_text(text)
+    except OSError as exc:
+        raise KdhError(f"cannot write the trace file {trace}: {exc.strerror}") from None
+
+
+def _collect(engine, problem, explain):
+    g = problem.grasp
+    verdicts = engine.facts("verdict")
+    if not verdicts:
+        raise KdhError("the knowledge base finished without a verdict (a task rule file may have stopped it)")
+    failures = [v for v in verdicts if str(v["status"]) == "failure"]
+    v = failures[0] if failures else verdicts[0]
+    success = not failures
+    intervals = engine.facts("interval")
+    optimum = engine.facts("optimum")
+    if optimum:
+        sid = int(optimum[0]["search"])
+    else:  # the best attempt: the most stable force, when it could be formed
+        sid = next((s.id for s in problem.searches.values() if s.lam is not None), 0)
+    if sid:
+        lam, f_h, F, tau = problem.map_backward(sid)
+    else:
+        lam, f_h = np.zeros(g.ndim), np.zeros(g.m)
+        F = g.manipulation_force(problem.W)
+        tau = g.joint_torques(F)
+    psi_all = psi(g, F)
+    if intervals:
+        iv = intervals[0]
+        interval = np.array([0.0, float(iv["initial-hi"])])
+        final = np.array([float(iv["lo"]), float(iv["hi"])])
+        steps = int(iv["steps"])
+    else:
+        interval, final, steps = np.zeros(2), np.zeros(2), 0
+    explanation = [m for _, m in engine.notes()]
+    if explain and problem.searches:
+        first = problem.searches[1]
+        for k, (ok, val) in enumerate(zip(first.found, first.value_k)):
+            K = np.flatnonzero(problem.index == k)
+            lam_k = "none" if not ok else "(" + ", ".join(f"{x:.4g}" for x in first.lam_k[k]) + ")"
+            explanation.append(f"  Rule 2, most stable search, vertex {K[0]} ({len(K)} entries): lambda = {lam_k}, "
+                               f"Psi = {val if ok else 0.0:.4g}")
+    explanation.append(("Verdict: " if success else f"Verdict: FAILED in {v['rule']}: ") + str(v["message"]))
+    failure = {}
+    if not success:
+        s = problem.searches.get(sid) if sid else None
+        if s is None and problem.searches:
+            s = problem.searches[1]
+        failure = {"rule": str(v["rule"]), "message": str(v["message"])}
+        if s is not None and s.worst:
+            failure.update({k: s.worst[k] for k in ("vertex", "wrench", "contact", "constraint", "margin")})
+    return PlanResult(
+        success=success, lam=lam, f_h=f_h, stability_interval=interval,
+        psi=float(psi_all.min()) if len(psi_all) else 0.0, omega=float(omega_of(g, f_h)), F=F, tau=tau,
+        explanation=explanation, verdict=str(v["message"]), time_total=0.0, time_engine=0.0, rules_fired=0,
+        final_interval=final, failed_rule="" if success else str(v["rule"]), failure=failure,
+        bisection_steps=steps, n_candidates=0 if problem.Lam is None else len(problem.Lam))
+
+
+def task_rule_files(task, allow_rules=False):
+    """The task's own rule files (key ``rules``), resolved against the task's folder; refused unless allowed."""
+    if not task.rules:
+        return []
+    src, line = (str(task.path) if task.path else None), task.lines.get(("rules",))
+    if not allow_rules:
+        raise TaskError(f"the task adds its own rule files {task.rules}; CLIPS rules can run system commands, "
+                        f"so they are loaded only with --allow-rules (allow_rules=True)", src, "rules", line)
+    paths = []
+    for i, name in enumerate(task.rules):
+        p = Path(name)
+        p = p if p.is_absolute() else task.base_dir / p
+        if not p.is_file():
+            raise TaskError(f"rule file {name} not found (looked for {p})", src, f"rules[{i}]",
+                            task.lines.get(("rules", i), line))
+        paths.append(p)
+    return paths
+
+
+def plan_task(task, *, explain=False, trace=None, allow_rules=False) -> PlanResult:
+    """``plan_grasp`` on a loaded Task: its grasp, force_area.vertices, planner section and rule files."""
+    extra = task_rule_files(task, allow_rules)
+    return plan_grasp(task.grasp, task.force_area.vertices, task.planner, explain=explain, trace=trace,
+                      extra_rules=extra)
