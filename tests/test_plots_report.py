@@ -148,3 +148,19 @@ def test_unavailable_or_failing_commands_are_skipped_with_their_reason(task, mon
     monkeypatch.setattr(cmd_plot, "document_function", lambda m, f: failing if "grasp" not in m else grasp_document)
     docs, notes = cmd_plot.collect_documents(task)
     assert notes == ["plan: skipped, no motions in the task"]
+
+
+def test_plot_command_lambda_draws_f_p_plus_N_lambda(task, tmp_path):
+    lam = [5400.0, 6300.0, 5200.0]
+    doc = cmd_plot.lambda_document(task, lam)
+    F = task.grasp.contact_force(task.force_area.vertices, lam)
+    assert np.allclose([np.concatenate(fk) for fk in doc["contact_forces"]], F)
+    assert doc["equilibrium_residual"] < 1e-6 * np.abs(task.force_area.vertices).max()
+    assert main(["plot", "peg_in_hole", "--out", str(tmp_path), "--only", "grasp", "--lambda", *map(str, lam)]) == 0
+    assert (tmp_path / "peg_in_hole_lambda_cones.png").exists()
+
+
+def test_plot_command_lambda_of_the_wrong_size_exits_2(tmp_path, capsys):
+    assert main(["plot", "peg_in_hole", "--out", str(tmp_path), "--only", "grasp", "--lambda", "1", "2"]) == 2
+    assert "--lambda needs ndim = 3 numbers for this grasp (triangle null basis), got 2" in capsys.readouterr().err
+    assert not (tmp_path / "peg_in_hole_grasp_cones.png").exists()     # refused before drawing anything

@@ -1,10 +1,11 @@
-"""``kdh-plan plot TASK --out DIR [--format png|svg] [--report] [--vertex K] [--no-animation]``.
+"""``kdh-plan plot TASK --out DIR [--format png|svg] [--report] [--vertex K] [--lambda L..] [--no-animation]``.
 
 Runs every command that is installed on the task -- grasp always; plan, optimize and simulate when their
 modules exist and the task gives them what they need -- and draws everything each document holds
 (:func:`kdh_kb.faces.plots.plot_document`).  ``--report`` also writes ``DIR/TASK_report.html``, one
 self-contained file with every picture and the numbers.  A command that cannot run on the task is skipped
-with its reason printed (and written in the report); the grasp pictures are always made.
+with its reason printed (and written in the report); the grasp pictures are always made.  ``--lambda``
+adds the forces of a given internal force (e.g. the paper's result on our assumed peg geometry).
 """
 from __future__ import annotations
 
@@ -34,6 +35,9 @@ def register(sub):
     p.add_argument("--vertex", type=int, default=None,
                    help="draw only this force-area vertex (0-based; default: all vertices)")
     p.add_argument("--no-animation", dest="animate", action="store_false", help="no GIF of the motion")
+    p.add_argument("--lambda", dest="lam", nargs="+", type=float, default=None, metavar="L",
+                   help="also draw the contact forces f = f_p + N lambda for this internal force (ndim numbers, "
+                        "e.g. the paper's 5400 6300 5200)")
     p.add_argument("--only", nargs="+", choices=[c for c, _, _ in COMMANDS], default=None,
                    help="run only these commands (default: all that are available)")
     p.set_defaults(func=run_plot)
@@ -48,6 +52,28 @@ def document_function(module, func):
             return None
         raise
     return getattr(mod, func, None)
+
+
+def lambda_document(task, lam):
+    """The grasp document plus the contact forces f = f_p + N lambda of a given internal force, per vertex."""
+    import numpy as np
+
+    from .cmd_grasp import grasp_document
+    from .contract import per_vertex_contact_forces
+
+    g = task.grasp
+    lam = np.asarray(lam, float)
+    if lam.shape != (g.ndim,):
+        raise KdhError(f"--lambda needs ndim = {g.ndim} numbers for this grasp ({g.null_kind} null basis), "
+                       f"got {lam.size}")
+    if not np.all(np.isfinite(lam)):
+        raise KdhError(f"--lambda must be finite numbers, got {lam.tolist()}")
+    F = g.contact_force(task.force_area.vertices, lam)
+    doc = grasp_document(task)
+    doc.update({"command": "lambda", "lambda": lam, "contact_forces": per_vertex_contact_forces(g, F),
+                "joint_torques": g.joint_torques(F),
+                "equilibrium_residual": float(np.abs(g.equilibrium_residual(F, task.force_area.vertices)).max())})
+    return doc
 
 
 def collect_documents(task, only=None):
@@ -75,7 +101,10 @@ def run_plot(args):
 
     require_matplotlib()
     task = load_task(find_task(args.task))
+    given = lambda_document(task, args.lam) if args.lam is not None else None   # refuse a bad --lambda first
     docs, notes = collect_documents(task, args.only)
+    if given is not None:
+        docs.append(("lambda", given))
     for n in notes:
         print(f"kdh-plan plot: {n}", file=sys.stderr)
     sections = []

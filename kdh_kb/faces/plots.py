@@ -158,7 +158,7 @@ def friction_cone_figure(contacts, panels, *, vertex=None, units=None, title=Non
     outer_gs = fig.add_gridspec(1, P, wspace=0.25)
     handles = {"outer": [], "inner": [], "arrows": [], "normals": [], "inside": {}, "axes": []}
     for p, ((ptitle, *_), Fs) in enumerate(zip(panels, per_panel)):
-        gs = outer_gs[p].subgridspec(1, 2 * n, width_ratios=[5, 1] * n, wspace=0.35)
+        gs = outer_gs[p].subgridspec(1, 2 * n, width_ratios=[5, 1] * n, wspace=0.45)
         for i, (c, Fi) in enumerate(zip(contacts, Fs)):
             ax = fig.add_subplot(gs[0, 2 * i])
             axn = fig.add_subplot(gs[0, 2 * i + 1])
@@ -192,7 +192,8 @@ def friction_cone_figure(contacts, panels, *, vertex=None, units=None, title=Non
             ax.axvline(0, color="0.8", lw=0.5, zorder=0)
             ax.set_title(f"{c.get('name') or 'c%d' % (i + 1)} ({c['model']}, mu_t={mu_t:g})", fontsize=8)
             ax.set_xlabel(f"f_x [{force_unit}]", fontsize=7)
-            ax.set_ylabel(f"f_y [{force_unit}]", fontsize=7)
+            if i == 0:   # the neighbours share it; their labels would fall on the normal-force strips
+                ax.set_ylabel(f"f_y [{force_unit}]", fontsize=7)
             ax.tick_params(labelsize=6)
             ax.text(0.02, 0.02, f"in cone {int(ok.sum())}/{len(Fi)}", transform=ax.transAxes, fontsize=7,
                     color="tab:green" if ok.all() else "tab:red")
@@ -612,7 +613,7 @@ def figures_for_document(task, doc, command, *, vertex=None):
     out = []
     name = command
     units = doc.get("units", task.units)
-    if command in ("grasp", "plan", "optimize") or doc.get("contact_forces") is not None:
+    if command in ("grasp", "plan", "optimize", "lambda") or doc.get("contact_forces") is not None:
         panels = search_panels(doc)
         fig, h = friction_cone_figure(doc["contacts"], panels, vertex=vertex, units=units,
                                       title=f"{task.name}: friction cones ({command})")

@@ -102,6 +102,7 @@ SUMMARY_KEYS = {
     "optimize": ["method", "solver", "objective", "mode", "success", "status", "lambda", "value", "iterations",
                  "time"],
     "simulate": ["method", "success"],
+    "lambda": ["lambda", "equilibrium_residual"],
 }
 
 
