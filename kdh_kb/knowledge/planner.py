@@ -50,6 +50,7 @@ class PlanResult:
     bisection_steps: int = 0
     n_candidates: int = 0
     trace: str = ""
+    extra: dict = field(default_factory=dict)   # most_stable / most_secure lambda (Fig. 8 panels)
 
 
 def plan_grasp(grasp, W, settings: dict | None = None, *, explain=False, trace=None, extra_rules=()) -> PlanResult:
@@ -132,8 +133,14 @@ def _collect(engine, problem, explain):
         failure = {"rule": str(v["rule"]), "message": str(v["message"])}
         if s is not None and s.worst:
             failure.update({k: s.worst[k] for k in ("vertex", "wrench", "contact", "constraint", "margin")})
+    secure = [s for s in problem.searches.values() if s.kind == "security" and s.lam is not None]
+    best_secure = [s for s in secure if s.success]
+    extra = {"most_stable": problem.searches[1].lam if problem.searches else None,
+             "most_secure": (best_secure or secure or [None])[-1]}
+    if extra["most_secure"] is not None:
+        extra["most_secure"] = extra["most_secure"].lam
     return PlanResult(
-        success=success, lam=lam, f_h=f_h, stability_interval=interval,
+        extra=extra, success=success, lam=lam, f_h=f_h, stability_interval=interval,
         psi=float(psi_all.min()) if len(psi_all) else 0.0, omega=float(omega_of(g, f_h)), F=F, tau=tau,
         explanation=explanation, verdict=str(v["message"]), time_total=0.0, time_engine=0.0, rules_fired=0,
         final_interval=final, failed_rule="" if success else str(v["rule"]), failure=failure,
