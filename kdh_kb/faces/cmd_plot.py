@@ -87,7 +87,10 @@ def collect_documents(task, only=None):
             notes.append(f"{command}: not available in this installation ({module}.{func} missing)")
             continue
         try:
-            docs.append((command, make(task)))
+            doc = make(task)
+            if isinstance(doc, tuple):   # a (doc, result) pair: the document is the dict in it
+                doc = next(d for d in doc if isinstance(d, dict))
+            docs.append((command, doc))
         except KdhError as exc:
             if command == "grasp":
                 raise

@@ -1,0 +1,70 @@
+"""The pictures of the real plan / optimize / simulate documents (skipped while a command is absent)."""
+from __future__ import annotations
+
+import importlib
+
+import numpy as np
+import pytest
+
+pytest.importorskip("matplotlib")
+
+from kdh_kb.faces import plots  # noqa: E402
+from kdh_kb.faces.cmd_plot import COMMANDS, document_function  # noqa: E402
+from kdh_kb.faces.taskfile import load_task  # noqa: E402
+from kdh_kb.resources import find_task  # noqa: E402
+
+plt = plots.require_matplotlib()
+
+
+def real_document(command, task):
+    _, module, func = next(c for c in COMMANDS if c[0] == command)
+    try:
+        make = document_function(module, func)
+    except ImportError as exc:            # the module exists but its own dependencies are not there yet
+        pytest.skip(f"{module} cannot be imported yet: {exc}")
+    if make is None:
+        pytest.skip(f"{module} is not there yet")
+    if command == "simulate" and not task.motions:
+        pytest.skip("the peg task has no motions yet")
+    doc = make(task)
+    return doc[0] if isinstance(doc, tuple) else doc
+
+
+@pytest.fixture(scope="module")
+def task():
+    return load_task(find_task("peg_in_hole"))
+
+
+@pytest.mark.parametrize("command", ["plan", "optimize"])
+def test_real_document_cones_and_scene_show_every_force(task, command):
+    doc = real_document(command, task)
+    n, K = len(doc["contacts"]), len(doc["force_area"]["vertices"])
+    panels = plots.search_panels(doc)
+    fig, h = plots.friction_cone_figure(doc["contacts"], panels)
+    try:
+        assert len(h["outer"]) == len(h["inner"]) == n * len(panels)
+        assert len(h["arrows"]) == n * K * len(panels)
+        F = np.array([np.concatenate(fk) for fk in doc["contact_forces"]])
+        g = task.grasp
+        # the last panel of a plan is its security search; the document's forces are drawn there
+        last = len(panels) - 1
+        for i, sl in enumerate(g.slices):
+            arrows = h["arrows"][(last * n + i) * K:(last * n + i + 1) * K]
+            if command == "optimize" or panels[-1][0] == "plan: f = f_p + f_h":
+                tips = np.array([a._posA_posB[1] for a in arrows])
+                assert np.allclose(tips, F[:, sl][:, :2])
+    finally:
+        plt.close(fig)
+    if command == "plan":
+        assert [p[0] for p in panels] == ["stability search", "security search"]
+
+
+def test_real_simulate_document_plots_and_animation(task, tmp_path):
+    doc = real_document("simulate", task)
+    fig, h = plots.motion_figure(doc)
+    try:
+        assert len(h["q"]) == sum(len(np.ravel(c["joint_angles"])) for c in doc["contacts"])
+    finally:
+        plt.close(fig)
+    path, frames = plots.write_animation(task, doc, tmp_path / "m.gif", max_frames=4)
+    assert path.exists() and frames == min(4, len(plots.steps_of(doc)))
