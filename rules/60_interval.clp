@@ -19,6 +19,7 @@
 (defrule INTERVAL::interval-when-most-stable-fails
    (search (id ?s) (purpose most-stable) (status ranged))
    (range-result (search ?s) (status failure))
+   (not (compensation (search ?s) (status none)))
    (setting (name interval-when-unstable) (value TRUE))
    (not (interval))
    =>
@@ -33,6 +34,17 @@
    =>
    (assert (verdict (status failure) (rule rule-4-most-stable-grasp-force)
                     (message (str-cat "Rule 4 failed (section 5 reading: no interval search without a stable grip): " ?m)))))
+
+;;; Rule 2 failed for a vertex: no applicable grasp force is stable there, so psi_max = 0 and no common
+;;; grasp force exists either; the interval search would have nothing to search.
+(defrule INTERVAL::rule-2-no-single-compensating-grasp-force
+   (search (id ?s) (purpose most-stable) (status ranged))
+   (range-result (search ?s) (status failure) (message ?m))
+   (compensation (search ?s) (status none))
+   (not (interval))
+   =>
+   (assert (verdict (status failure) (rule rule-2-single-compensating-grasp-force)
+                    (message (str-cat "the grasp cannot hold the task force area. " ?m)))))
 
 ;;; Rule 5 [Grasp forces for secure grips]: one bisection step, the most secure grasp force at psi0.
 (defrule INTERVAL::rule-5-most-secure-grasp-force

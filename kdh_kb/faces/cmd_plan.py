@@ -86,7 +86,10 @@ def run_plan(args):
     lo, hi = doc["stability_interval"]
     state = "success" if doc["success"] else f"FAILED ({doc['failed_rule']})"
     print(f"task {task.name}: rule-based plan {state}", file=out)
-    print(f"  lambda_opt = ({lam}) {unit}", file=out)
+    if doc["success"] or np.any(np.asarray(doc["lambda"]) != 0):
+        print(f"  lambda{'_opt' if doc['success'] else ' (best attempt)'} = ({lam}) {unit}", file=out)
+    else:
+        print("  no lambda_opt: no common grasp force was formed", file=out)
     print(f"  stability interval [{lo:.4g}, {hi:.4g}] {unit}, bisection ended at "
           f"[{doc['final_interval'][0]:.6g}, {doc['final_interval'][1]:.6g}] after {doc['bisection_steps']} steps",
           file=out)

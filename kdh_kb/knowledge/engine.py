@@ -138,9 +138,10 @@ class PlannerHelpers:
                  f"force-area entries), contact {w['contact']}, {w['constraint_text']}")
         if "reason" in w:
             need = "Psi > 0 with Omega > omega0" if s.kind == "stability" else f"Psi > {s.threshold:.6g} with Omega > 0"
-            return (f"Rule 2 failed in the {what}: no applicable grasp force gives {need} at {where}; the best "
-                    f"applicable candidate reaches Psi = {w['best_single_psi']:.4g} there (margin "
-                    f"{w['margin']:.4g} on that constraint).")
+            miss = (f"still breaks it by {-w['margin']:.4g}" if w["margin"] < 0
+                    else f"only touches it (margin {w['margin']:.4g})")
+            return (f"Rule 2 failed in the {what}: no applicable grasp force gives {need} at {where}: the closest "
+                    f"applicable candidate (largest signed margin) {miss}, force there {_vec(w['force'])}.")
         need = 0.0 if s.kind == "stability" else s.threshold
         head = (f"Rule 3: {what}: mean of {len(s.lam_k)} per-vertex answers lambda = {_vec(s.lam)}, "
                 f"Omega = {s.omega:.4g}, min Psi over the area = {s.psi:.4g}")

@@ -72,6 +72,16 @@ def margins_of(c, f):
     return out
 
 
+def signed_margin(grasp, F):
+    """min over contacts and constraints of the unclipped margins: > 0 inside, < 0 outside; array (...)."""
+    F = np.asarray(F, float)
+    low = None
+    for c, sl in zip(grasp.contacts, grasp.slices):
+        m = np.min(np.stack(list(margins_of(c, F[..., sl]).values()), axis=-1), axis=-1)
+        low = m if low is None else np.minimum(low, m)
+    return low
+
+
 def constraint_keys(c):
     return ["side", "limit", "push"] + (["torsion"] if c.model == "SF" else [])
 
@@ -387,19 +397,20 @@ class PlanningProblem:
         out = {"vertex": int(K_all[0]), "vertices": K_all.tolist(), "distinct": int(k),
                "wrench": self.W_d[k].copy()}
         if lam is None:
-            # the best any applicable candidate reaches at this vertex, and where it binds
-            c_best = int(np.argmax(self.Psi[:, k]))
+            # the applicable candidate that comes closest at this vertex (largest signed margin), and
+            # the constraint it breaks or touches
+            c_best = int(np.argmax(signed_margin(g, self.F_p[k] + self.Lam @ g.N.T)))
             lam = self.Lam[c_best]
             out["best_single_psi"] = float(self.Psi[c_best, k])
         f = self.F_p[k] + g.N @ lam
-        psi_i, bind = contact_psi(g, f)
-        i = int(np.argmin(psi_i))
-        c = g.contacts[i]
-        key = constraint_keys(c)[int(bind[i])]
-        margin = float(margins_of(c, f[g.slices[i]])[key])
+        # the contact and constraint with the smallest signed margin: broken (< 0) or binding (>= 0)
+        lows = [min(margins_of(c, f[sl]).items(), key=lambda kv: float(kv[1]))
+                for c, sl in zip(g.contacts, g.slices)]
+        i = int(np.argmin([float(v) for _, v in lows]))
+        c, (key, margin) = g.contacts[i], lows[i]
         out.update({"contact": c.name, "contact_index": i, "constraint": key,
-                    "constraint_text": CONSTRAINT_NAMES[key], "margin": margin, "psi_contact": float(psi_i[i]),
-                    "force": f[g.slices[i]].copy()})
+                    "constraint_text": CONSTRAINT_NAMES[key], "margin": float(margin),
+                    "psi_contact": max(float(margin), 0.0), "force": f[g.slices[i]].copy()})
         return out
 
     def best_single_stability(self):
