@@ -220,3 +220,18 @@ def test_threshold_not_monotone_is_said():
     rows = [{"mu": 0.1, "success_rate": 1.0}, {"mu": 0.2, "success_rate": 0.0}, {"mu": 0.3, "success_rate": 1.0}]
     (t,) = batch.thresholds(rows, ["mu"], "mu")
     assert t["smallest_success"] == 0.1 and t["largest_failure"] == 0.2 and not t["monotone"]
+
+
+def test_bundled_sweep_specs_expand():
+    """Every tasks/sweep_*.yaml loads and expands (to grasp jobs when its own kind is not there yet)."""
+    from kdh_kb.resources import tasks_dir
+    specs = sorted(tasks_dir().glob("sweep_*.yaml"))
+    assert specs
+    for path in specs:
+        kind = yaml.safe_load(path.read_text()).get("kind", "plan")
+        try:
+            batch.resolve_kind(kind)
+        except batch.BatchError:
+            kind = "grasp"
+        jobs, (spec,) = batch.load_jobs([path], kind=kind)
+        assert len(jobs) == (spec.samples or np.prod([len(a) for a in batch.parameter_axes(spec)]))

@@ -73,7 +73,7 @@ def test_local_workers_and_dask_local_cluster_give_identical_records(tmp_path):
     check_mixed(local, jobs)
 
     with LocalCluster(n_workers=2, threads_per_worker=1, processes=True, host="127.0.0.1",
-                      dashboard_address=None) as cluster, Client(cluster) as client:
+                      dashboard_address="127.0.0.1:0") as cluster, Client(cluster) as client:
         counts = batch.run_batch(jobs, tmp_path / "dask.jsonl", client=client, progress=False)
         workers = {w["host"] for w in client.scheduler_info()["workers"].values()}
     assert workers == {"127.0.0.1"}

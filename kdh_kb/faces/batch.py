@@ -557,11 +557,20 @@ def dask_client(scheduler=None, local=None):
         raise BatchError('the Dask back-end needs dask.distributed: pip install "kdh_kb[dask]"') from None
     if scheduler:
         try:
-            return Client(scheduler, timeout="20s"), None
+            client = Client(scheduler, timeout="20s")
         except (OSError, TimeoutError) as exc:
             raise BatchError(f"cannot reach the Dask scheduler at {scheduler}: {exc}") from None
+        try:
+            client.wait_for_workers(1, timeout=60)
+        except TimeoutError:
+            client.close()
+            raise BatchError(f"the Dask scheduler at {scheduler} has no workers after 60 s: start some with "
+                             f"'dask worker {scheduler} --nthreads 1 --nworkers N'") from None
+        return client, None
+    # dashboard_address=None does not disable the dashboard (dask/distributed#8136): a random loopback
+    # port at least never collides with another cluster's :8787
     cluster = LocalCluster(n_workers=local, threads_per_worker=1, processes=True, host="127.0.0.1",
-                           dashboard_address=None, silence_logs=logging.ERROR)
+                           dashboard_address="127.0.0.1:0", silence_logs=logging.ERROR)
     return Client(cluster), cluster
 
 
@@ -894,37 +903,59 @@ def plot_summary(rows, keys, figures, path):
 
 # ------------------------------------------------------------------------------------------------
 # bench
-def _bench_jobs(n):
+def _bench_jobs(n, kind="grasp"):
+    """``n`` peg jobs of ``kind``, friction swept over [0.1, 0.8]."""
     path = find_task("peg_in_hole")
     text, data, _ = _read_yaml(path)
     jobs = []
     for i, mu in enumerate(np.linspace(0.1, 0.8, n)):
         d = set_key(copy.deepcopy(data), ["contacts", "*", "mu_t"], float(mu))
-        jobs.append({"kind": "grasp", "options": {}, "data": d, "path": str(path), "params": {"mu": float(mu)},
-                     "source": "bench", "index": i, "hash": job_hash("grasp", {}, d)})
+        jobs.append({"kind": kind, "options": {}, "data": d, "path": str(path), "params": {"mu": float(mu)},
+                     "source": "bench", "index": i, "hash": job_hash(kind, {}, d)})
     return jobs
 
 
+def _throughput(parts, jobs, out):
+    """Jobs per second of draining ``parts`` into a results file, as run_batch does (fsync per line)."""
+    by_hash = {j["hash"]: j for j in jobs}
+    results = ResultsFile(out, overwrite=True)
+    t0 = time.perf_counter()
+    n = 0
+    for part in parts:
+        results.append(make_record(by_hash[part["hash"]], part))
+        n += 1
+    dt = time.perf_counter() - t0
+    results.close()
+    return n / dt
+
+
 def bench_batch(quick=False):
-    """Batch throughput (peg grasp jobs) with 1 and 2 worker processes vs the serial in-process loop,
-    same run."""
-    n = 24 if quick else 96
-    jobs = _bench_jobs(n)
+    """Batch throughput (peg jobs, results written as run_batch does) with 1 and 2 worker processes vs
+    the serial in-process loop, same run; workers started before the clock runs."""
+    import tempfile
 
-    def rate(run):
-        t0 = time.perf_counter()
-        k = sum(1 for _ in run(jobs))
-        return k / (time.perf_counter() - t0)
-
-    list(run_serial(jobs[:2]))   # warm the imports of this process
-    serial = rate(run_serial)
-    rows = [{"what": f"serial in-process loop, {n} jobs", "value": serial, "unit": "jobs/s"}]
-    for k in (1, 2):
-        with LocalPool(k) as pool:      # started (imports done) before the clock runs
-            r = rate(pool.run)
-        rows.append({"what": f"{k} worker process{'es' if k > 1 else ''}, {n} jobs", "value": r, "unit": "jobs/s",
-                     "baseline": serial, "baseline_what": "serial in-process loop", "ratio": r / serial})
-    rows.append({"what": "2 vs 1 worker processes", "value": rows[2]["value"] / rows[1]["value"], "unit": "x"})
+    rows = []
+    with tempfile.TemporaryDirectory() as tmp:
+        out = Path(tmp) / "bench.jsonl"
+        for kind, n in (("grasp", 24 if quick else 96), ("optimize", 8 if quick else 32),
+                        ("plan", 4 if quick else 16)):
+            try:
+                resolve_kind(kind)
+            except BatchError:
+                continue
+            jobs = _bench_jobs(n, kind)
+            if execute_job(jobs[0])["status"] != "ok":   # also warms this process's imports
+                continue
+            serial = _throughput(run_serial(jobs), jobs, out)
+            rows.append({"what": f"{kind}: serial in-process loop, {n} jobs", "value": serial, "unit": "jobs/s"})
+            rates = {}
+            for k in (1, 2):
+                with LocalPool(k) as pool:
+                    rates[k] = _throughput(pool.run(jobs), jobs, out)
+                rows.append({"what": f"{kind}: {k} worker process{'es' if k > 1 else ''}, {n} jobs",
+                             "value": rates[k], "unit": "jobs/s", "baseline": serial,
+                             "baseline_what": "serial in-process loop", "ratio": rates[k] / serial})
+            rows.append({"what": f"{kind}: 2 vs 1 worker processes", "value": rates[2] / rates[1], "unit": "x"})
     return rows
 
 
