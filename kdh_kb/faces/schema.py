@@ -131,14 +131,21 @@ FORCE_AREA = {
 PLANNER = {
     "type": "object",
     "additionalProperties": False,
+    "description": "the rule-based planner of section 5 (docs/planner.md); Psi uses the exact truncated cones",
     "properties": {
-        "eps0": {"type": "number", "exclusiveMinimum": 0},
-        "omega0": {"type": "number", "minimum": 0},
-        "grid": {"type": "integer", "minimum": 2},
-        "budget": {"type": "integer", "minimum": 1},
-        "refine": {"type": "integer", "minimum": 0},
-        "pyramid": {"enum": ["inscribed", "circumscribed"]},
-        "interval_when_unstable": {"type": "boolean"},
+        "eps0": {"type": "number", "exclusiveMinimum": 0,
+                 "description": "accuracy of the interval search (width of the final stability interval)"},
+        "omega0": {"type": "number", "minimum": 0,
+                   "description": "minimum security of the first (most stable) search"},
+        "grid": {"type": "integer", "minimum": 2, "maximum": 10000,
+                 "description": "points per axis of the applicable-grasp-force enumeration"},
+        "budget": {"type": "integer", "minimum": 1,
+                   "description": "largest grid^ndim the enumeration may use (BudgetError above it)"},
+        "refine": {"type": "integer", "minimum": 0, "maximum": 30,
+                   "description": "local refinements (grid step halved each time) of every per-vertex answer"},
+        "interval_when_unstable": {"type": "boolean",
+                                   "description": "run the interval search when the most stable force fails "
+                                                  "(section 7; false: section 5)"},
     },
 }
 
