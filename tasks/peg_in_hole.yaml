@@ -58,6 +58,47 @@ tolerances:
   phi_y: [-7, 7]
   phi_z: [0, 0]
 
+# The force simulator of `kdh-plan forces` (docs/force-simulator.md): a quasi-static, planar (x-z) model of
+# inserting the compliantly held peg; it regenerates the force area from the tolerances above
+# (tasks/peg_in_hole_simulated.yaml).  The paper gives none of these values: every one is assumed.
+simulator:
+  model: peg_in_hole
+  hole_radius: 12.6         # mm, assumed: 0.1 mm radial clearance on the 12.5 mm peg
+  chamfer: {width: 6, angle: 45}   # mm and deg from the hole axis, assumed: catches a 5 mm tip error
+  hole_depth: 30            # mm below the top face, assumed; the insertion is commanded to the bottom
+  mu: 0.2                   # peg/hole friction, assumed (steel on steel, lubricated)
+  stiffness: {x: 100, z: 100, phi: 3.0e5}   # mN/mm, mN/mm, mN*mm/rad of the hand's stiffness control, assumed
+  compliance_centre: 0      # z (mm, object frame) of the compliance centre, assumed: the grasp, at the CoM
+  tolerance_pivot: tip      # assumed: the tolerances locate the peg's tip; phi_y turns the peg about it
+  depth: {start: -1, end: 30, step: 0.25}  # commanded tip depth below the top face (mm), assumed
+  stop_force: 500           # mN, assumed: the controller stops pushing at this axial force (jam, bottom)
+  sampling: {x: 2.5, z: 3, phi_y: 3.5}     # lattice steps of the tolerance sweep (mm, mm, deg)
+
 planner:
   eps0: 0.01                # desired accuracy of the interval search (paper: 0.01)
   omega0: 0                 # minimum security of the first stability search (paper: 0)
+
+# Motions (sections 2 and 3): screws in the object frame at the start of each move; s in mm, phi in deg,
+# wrenches in the object frame (mN, mN*mm).  Assumed (the paper shows the insertion, Fig. 9, but gives no
+# numbers): the hole's entrance 250 mm below the hand frame (the peg tip starts at z = -235 mm), a 10 mm
+# approach, a guarded move that stops when the peg tip reaches the entrance plane, and a 20 mm compliant
+# insertion in which the task's force area acts (the nominal wrench grows to its extreme corner) on a
+# hand/peg stiffness of 500 mN/mm and 1e6 mN*mm/rad (about 1.1 mm and 1.9 deg of deflection at the end).
+motions:
+  - type: FREE_MOVE
+    name: approach
+    motion_spec: {axis_direction: [0, 0, 1], axis_point: [0, 0, 0], s_ges: -10, phi_ges: 0,
+                  time_law: quintic, duration: 1.0, steps: 100}
+    force_spec: {wrench: [0, 0, 0, 0, 0, 0]}
+  - type: GUARDED_MOVE
+    name: insert-guarded
+    motion_spec: {axis_direction: [0, 0, 1], s_ges: -20, time_law: linear, duration: 2.0, steps: 200}
+    force_spec: {wrench: [0, 0, 0, 0, 0, 0]}
+    sensor_spec:
+      - {kind: plane, point: [0, 0, -60], normal: [0, 0, 1], offset: -250}   # peg tip at the entrance
+      - {kind: margin, below: 0}                                             # the grip is about to slip
+  - type: COMPLIANT_MOVE
+    name: insert-compliant
+    motion_spec: {axis_direction: [0, 0, 1], s_ges: -20, time_law: linear, duration: 8.5, steps: 850}
+    force_spec: {force_area: task, wrench_start: [0, 0, 0, 0, 0, 0], wrench: [550, 0, 320, 0, -33000, 0]}
+    stiffness_spec: {translational: 500, rotational: 1.0e6}

@@ -175,6 +175,120 @@ OPTIMIZER = {
     },
 }
 
+MOTION_SPEC = {
+    "description": "screw motion (section 3.1): axis in the object frame at the start of the move",
+    "type": "object",
+    "additionalProperties": False,
+    "properties": {
+        "axis_direction": VEC3, "axis_point": VEC3,
+        "phi_ges": NUMBER, "s_ges": NUMBER,
+        "time_law": {"enum": ["linear", "cubic", "quintic"]},
+        "duration": {"type": "number", "exclusiveMinimum": 0},
+        "steps": {"type": "integer", "minimum": 1},
+    },
+}
+
+FORCE_SPEC = {
+    "description": "external wrench on the object (object frame) along the move",
+    "type": "object",
+    "additionalProperties": False,
+    "properties": {"wrench": VEC6, "wrench_start": VEC6, "force_area": {"enum": ["task", "none"]}},
+}
+
+SENSOR = {
+    "type": "object",
+    "additionalProperties": False,
+    "required": ["kind"],
+    "properties": {
+        "kind": {"enum": ["plane", "target", "margin", "joint_limit", "torque_limit", "force", "external_force"]},
+        "point": VEC3, "normal": VEC3, "offset": NUMBER,            # plane: n . (object point in h) <= offset
+        "position": VEC3, "tol": {"type": "number", "exclusiveMinimum": 0},   # target
+        "below": NUMBER,                                          # margin
+        "within": {"type": "number", "minimum": 0},               # joint_limit (task angle units)
+        "fraction": {"type": "number", "exclusiveMinimum": 0},    # torque_limit
+        "above": NUMBER, "finger": NAME,                          # force, external_force
+    },
+    "allOf": [
+        {"if": {"properties": {"kind": {"const": "plane"}}}, "then": {"required": ["normal", "offset"]}},
+        {"if": {"properties": {"kind": {"const": "target"}}}, "then": {"required": ["position"]}},
+        {"if": {"properties": {"kind": {"const": "margin"}}}, "then": {"required": ["below"]}},
+        {"if": {"properties": {"kind": {"enum": ["force", "external_force"]}}}, "then": {"required": ["above"]}},
+    ],
+}
+
+STIFFNESS_SPEC = {
+    "description": "diagonal Cartesian stiffness in the object frame (force/length, moment/rad)",
+    "type": "object",
+    "additionalProperties": False,
+    "required": ["translational", "rotational"],
+    "properties": {
+        "translational": {"oneOf": [{"type": "number", "exclusiveMinimum": 0},
+                                    {"type": "array", "items": {"type": "number", "exclusiveMinimum": 0},
+                                     "minItems": 3, "maxItems": 3}]},
+        "rotational": {"oneOf": [{"type": "number", "exclusiveMinimum": 0},
+                                 {"type": "array", "items": {"type": "number", "exclusiveMinimum": 0},
+                                  "minItems": 3, "maxItems": 3}]},
+    },
+}
+
+MOVE = {
+    "type": "object",
+    "additionalProperties": False,
+    "required": ["type", "motion_spec"],
+    "properties": {
+        "type": {"enum": ["FREE_MOVE", "GUARDED_MOVE", "COMPLIANT_MOVE"]},
+        "name": {"type": "string"},
+        "motion_spec": MOTION_SPEC,
+        "force_spec": FORCE_SPEC,
+        "sensor_spec": {"type": "array", "items": SENSOR, "minItems": 1},
+        "stiffness_spec": STIFFNESS_SPEC,
+    },
+}
+
+POSITIVE = {"type": "number", "exclusiveMinimum": 0}
+
+TOLERANCES = {
+    "description": "tolerances of the object's location (object frame origin): positions in length units, "
+                   "angles in the task's angle units; each a range [lo, hi] (docs/force-simulator.md)",
+    "type": "object",
+    "additionalProperties": False,
+    "properties": {k: RANGE for k in ("x", "y", "z", "phi_x", "phi_y", "phi_z")},
+}
+
+SIMULATOR = {
+    "description": "the quasi-static peg-in-hole force simulator of `kdh-plan forces` (docs/force-simulator.md)",
+    "type": "object",
+    "additionalProperties": False,
+    "required": ["hole_radius", "chamfer", "hole_depth", "mu", "stiffness", "depth"],
+    "properties": {
+        "model": {"enum": ["peg_in_hole"]},
+        "peg_radius": POSITIVE,
+        "tip": NUMBER,
+        "hole_radius": POSITIVE,
+        "chamfer": {
+            "type": "object", "additionalProperties": False, "required": ["width", "angle"],
+            "properties": {"width": {"type": "number", "minimum": 0}, "angle": POSITIVE},
+        },
+        "hole_depth": POSITIVE,
+        "mu": {"type": "number", "minimum": 0},
+        "stiffness": {
+            "type": "object", "additionalProperties": False, "required": ["x", "z", "phi"],
+            "properties": {"x": POSITIVE, "z": POSITIVE, "phi": POSITIVE},
+        },
+        "compliance_centre": NUMBER,
+        "tolerance_pivot": {"anyOf": [{"enum": ["tip", "com"]}, NUMBER]},
+        "depth": {
+            "type": "object", "additionalProperties": False, "required": ["start", "end", "step"],
+            "properties": {"start": NUMBER, "end": NUMBER, "step": POSITIVE},
+        },
+        "stop_force": POSITIVE,
+        "sampling": {
+            "type": "object", "additionalProperties": False,
+            "properties": {k: POSITIVE for k in ("x", "y", "z", "phi_x", "phi_y", "phi_z")},
+        },
+    },
+}
+
 TASK_SCHEMA = {
     "$schema": "https://json-schema.org/draft/2020-12/schema",
     "title": "kdh_kb task file",
@@ -203,7 +317,7 @@ TASK_SCHEMA = {
         "planner": PLANNER,
         "optimizer": OPTIMIZER,
         "rules": {"type": "array", "items": {"type": "string"}},
-        "motions": {"type": "array"},
+        "motions": {"type": "array", "items": MOVE},
         "tolerances": {"type": "object"},
         "simulator": {"type": "object"},
     },

@@ -1,0 +1,238 @@
+"""``kdh-plan simulate TASK [--json] [--csv DIR] [--plot DIR] [--planner rules] [--kinematics ik]``.
+
+Runs the task's ``motions`` (FREE_MOVE, GUARDED_MOVE, COMPLIANT_MOVE; section 2) with rolling fingertips
+(section 3) and the grasp forces at every step (section 6 optimiser, or the section 5 planner with
+``--planner rules``).  The JSON document is the contract plus ``steps`` (one record per motion step) and
+``events`` (guarded-move terminations, limits met, lost contacts), plus ``moves`` (how each move ended).
+"""
+from __future__ import annotations
+
+import csv
+import sys
+from pathlib import Path
+
+import numpy as np
+
+from ..errors import KdhError, TaskError
+from ..methods.motion import Move, rotation_vector, simulate
+from ..methods.rolling import RollingContact
+from ..resources import find_task
+from .contract import base_document, dumps
+from .taskfile import _object_surfaces, key_path_str, line_of, load_task
+
+
+def register(sub):
+    p = sub.add_parser("simulate", help="the task's motions: rolling fingertips, forces and torques at every step")
+    p.add_argument("task", help="task file (or the name of a bundled task, e.g. peg_in_hole)")
+    p.add_argument("--json", action="store_true", help="print the JSON document (contract + steps + events)")
+    p.add_argument("--csv", metavar="DIR", help="write the time series as CSV files into DIR")
+    p.add_argument("--plot", metavar="DIR", help="draw the motion plots into DIR")
+    p.add_argument("--planner", choices=["optimizer", "rules"], default="optimizer",
+                   help="grasp forces at every step: the section 6 optimiser (default) or the section 5 rules")
+    p.add_argument("--forces", choices=["on", "off"], default="on", help="off: kinematics only")
+    p.add_argument("--kinematics", choices=["rolling", "ik"], default="rolling",
+                   help="rolling (RK4 of section 3.3, default) or ik (the simple method: no rolling)")
+    p.set_defaults(func=run_simulate)
+
+
+# ------------------------------------------------------------------------------------------------
+def _fail(task, message, path):
+    raise TaskError(message, task.path, key_path_str(path), line_of(task.lines, path))
+
+
+def moves_from_task(task):
+    """The task's ``motions`` as a list of :class:`Move` (schema-validated; task angle units applied)."""
+    ang = np.pi / 180.0 if task.units.get("angle") == "deg" else 1.0
+    moves = []
+    for i, m in enumerate(task.motions):
+        path = ("motions", i)
+        ms = m["motion_spec"]
+        fs = m.get("force_spec", {})
+        kind = m["type"]
+        if kind == "GUARDED_MOVE" and not m.get("sensor_spec"):
+            _fail(task, "a GUARDED_MOVE needs a sensor_spec (its termination conditions)", path)
+        if kind == "COMPLIANT_MOVE" and "stiffness_spec" not in m:
+            _fail(task, "a COMPLIANT_MOVE needs a stiffness_spec", path)
+        if kind != "GUARDED_MOVE" and "sensor_spec" in m:
+            _fail(task, f"only a GUARDED_MOVE takes a sensor_spec (this is a {kind})", path + ("sensor_spec",))
+        if kind != "COMPLIANT_MOVE" and "stiffness_spec" in m:
+            _fail(task, f"only a COMPLIANT_MOVE takes a stiffness_spec (this is a {kind})",
+                  path + ("stiffness_spec",))
+        direction = np.asarray(ms.get("axis_direction", [0.0, 0.0, 1.0]), float)
+        if np.linalg.norm(direction) < 1e-12:
+            _fail(task, "the screw axis direction must not be the zero vector",
+                  path + ("motion_spec", "axis_direction"))
+        for j, s in enumerate(m.get("sensor_spec", [])):
+            if s["kind"] == "plane" and np.linalg.norm(s["normal"]) < 1e-12:
+                _fail(task, "a plane's normal must not be the zero vector", path + ("sensor_spec", j, "normal"))
+        w_end = np.asarray(fs.get("wrench", np.zeros(6)), float)
+        w_start = np.asarray(fs.get("wrench_start", w_end), float)
+        stiffness = None
+        if "stiffness_spec" in m:
+            ss = m["stiffness_spec"]
+            stiffness = np.concatenate([np.broadcast_to(np.asarray(ss["translational"], float), (3,)),
+                                        np.broadcast_to(np.asarray(ss["rotational"], float), (3,))])
+        sensors = []
+        for j, s in enumerate(m.get("sensor_spec", [])):
+            s = dict(s)
+            if s["kind"] == "joint_limit" and "within" in s:
+                s["within"] = float(s["within"]) * ang
+            s["index"] = j
+            sensors.append(s)
+        moves.append(Move(
+            kind=kind, name=str(m.get("name", f"move{i + 1}")), direction=direction,
+            point=np.asarray(ms.get("axis_point", [0.0, 0.0, 0.0]), float),
+            phi_ges=float(ms.get("phi_ges", 0.0)) * ang, s_ges=float(ms.get("s_ges", 0.0)),
+            law=ms.get("time_law", "quintic"), duration=float(ms.get("duration", 1.0)),
+            steps=int(ms.get("steps", 100)), wrench_start=w_start, wrench_end=w_end,
+            use_force_area=fs.get("force_area") == "task", sensors=sensors, stiffness=stiffness, index=i))
+    return moves
+
+
+def rolling_contacts(task):
+    """One :class:`RollingContact` per contact: the finger and the object surface the contact lies on."""
+    g = task.grasp
+    if g.hand is None:
+        _fail(task, "a motion needs a hand (the task has hand: none)", ("hand",))
+    surfaces = _object_surfaces(task.object, None)
+    out = []
+    for i, (c, spec) in enumerate(zip(g.contacts, task.raw["contacts"])):
+        if "surface" in spec:
+            surf = surfaces[spec["surface"]]
+        else:  # the nearest surface, as the loader chose it
+            surf = surfaces[min(surfaces, key=lambda n: surfaces[n].on_surface_error(c.r_oi_o))]
+        A_gauss = surf.frame(surf.parameters_of(c.r_oi_o))
+        x_off = float(np.arctan2(A_gauss[:, 1] @ c.A_oi_o[:, 0], A_gauss[:, 0] @ c.A_oi_o[:, 0]))
+        out.append(RollingContact(g.hand.finger(c.finger), surf, c.name, x_offset=x_off))
+    return out
+
+
+def simulate_task(task, *, planner="optimizer", forces=True, kinematics="rolling", record=True):
+    """Run a task's motions (a :class:`kdh_kb.methods.motion.SimResult`)."""
+    if not task.motions:
+        _fail(task, "the task has no motions: add a 'motions' section (FREE_MOVE, GUARDED_MOVE, COMPLIANT_MOVE)",
+              ())
+    method = "none" if not forces else ("planner" if planner == "rules" else "optimizer")
+    opts = {k: v for k, v in task.optimizer.items() if k != "hj"}
+    return simulate(task.grasp, rolling_contacts(task), moves_from_task(task), task.force_area.vertices,
+                    kinematics=kinematics, forces=method, record=record, solver_options=opts,
+                    planner_settings=task.planner)
+
+
+def simulate_document(task, **opts):
+    """The contract document plus ``steps``, ``events`` and ``moves``."""
+    res = simulate_task(task, **opts)
+    doc = base_document(task)
+    doc.update({
+        "command": "simulate",
+        "kinematics": res.kinematics,
+        "force_method": res.force_method,
+        "fingers": [c.finger for c in task.grasp.contacts],
+        "moves": res.moves,
+        "steps": res.steps,
+        "events": res.events,
+        "summary": summary(res),
+    })
+    return doc
+
+
+def summary(res):
+    res_pos = [r["position"] for s in res.steps for r in s["residuals"]]
+    res_nrm = [r["normal"] for s in res.steps for r in s["residuals"]]
+    margins = [m for s in res.steps if s["margins"] is not None for m in s["margins"]]
+    return {
+        "steps": res.n_steps,
+        "time_total": res.time_total,
+        "time_per_step": res.time_total / max(res.n_steps, 1),
+        "max_residual_position": max(res_pos) if res_pos else None,
+        "max_residual_normal": max(res_nrm) if res_nrm else None,
+        "min_margin": min(margins) if margins else None,
+        "events": len(res.events),
+    }
+
+
+# ------------------------------------------------------------------------------------------------
+def write_csv(doc, outdir):
+    """steps.csv (one row per step) and events.csv into ``outdir``; returns the two paths."""
+    out = Path(outdir)
+    out.mkdir(parents=True, exist_ok=True)
+    fingers = doc["fingers"]
+    ndim = doc["ndim"]
+    head = ["step", "t", "move", "x", "y", "z", "rot_x", "rot_y", "rot_z"]
+    contacts = doc["contacts"]
+    for f, c in zip(fingers, contacts):
+        nj = len(np.ravel(c["joint_angles"]))
+        head += [f"q{j + 1}_{f}" for j in range(nj)]
+        head += [f"eta1_{f}", f"eta2_{f}", f"xi1_{f}", f"xi2_{f}", f"gamma_{f}"]
+        head += [f"f{j + 1}_{f}" for j in range(c["cmod"])]
+        head += [f"tau{j + 1}_{f}" for j in range(nj)]
+        head += [f"margin_{f}", f"res_pos_{f}", f"res_normal_{f}", f"cond_{f}"]
+    head += [f"lambda{j + 1}" for j in range(ndim)]
+    p_steps = out / "steps.csv"
+    with p_steps.open("w", newline="") as fh:
+        w = csv.writer(fh)
+        w.writerow(head)
+        for s in doc["steps"]:
+            pose = s["object_pose"]
+            row = [s["step"], s["t"], s["move"], *np.asarray(pose["position"], float),
+                   *rotation_vector(np.asarray(pose["rotation"], float))]
+            for i, c in enumerate(contacts):
+                nj = len(np.ravel(c["joint_angles"]))
+                row += list(s["joint_angles"][i]) + list(s["eta"][i]) + list(s["xi"][i]) + [s["gamma"][i]]
+                row += list(s["contact_forces"][i]) if s["contact_forces"] is not None else [""] * c["cmod"]
+                row += list(s["joint_torques"][i]) if s["joint_torques"] is not None else [""] * nj
+                row += [s["margins"][i] if s["margins"] is not None else "", s["residuals"][i]["position"],
+                        s["residuals"][i]["normal"], s["condition"][i] if s["condition"][i] is not None else ""]
+            row += list(s["lambda"]) if s["lambda"] is not None else [""] * ndim
+            w.writerow([_cell(v) for v in row])
+    p_events = out / "events.csv"
+    keys = ["step", "t", "move", "kind", "finger", "quantity", "value", "limit", "stop", "message"]
+    with p_events.open("w", newline="") as fh:
+        w = csv.writer(fh)
+        w.writerow(keys)
+        for e in doc["events"]:
+            w.writerow([_cell(e.get(k)) for k in keys])
+    return [p_steps, p_events]
+
+
+def _cell(v):
+    if v is None:
+        return ""
+    if isinstance(v, (float, np.floating)):
+        return repr(float(v)) if np.isfinite(v) else ""
+    return v
+
+
+def run_simulate(args):
+    task = load_task(find_task(args.task))
+    doc = simulate_document(task, planner="rules" if args.planner == "rules" else "optimizer",
+                            forces=args.forces == "on", kinematics=args.kinematics)
+    if args.csv:
+        for p in write_csv(doc, args.csv):
+            print(f"wrote {p}", file=sys.stderr)
+    if args.plot:
+        try:
+            from .plots import plot_document
+        except ImportError as exc:
+            raise KdhError(f"--plot needs matplotlib ({exc}); install it with: pip install \"kdh_kb[plot]\"") from None
+        for p in plot_document(task, doc, args.plot, "simulate"):
+            print(f"wrote {p}", file=sys.stderr)
+    if args.json:
+        print(dumps(doc))
+        return 0
+    sm = doc["summary"]
+    print(f"task {task.name}: {sm['steps']} steps in {sm['time_total']:.3g} s "
+          f"({1e3 * sm['time_per_step']:.3g} ms/step; kinematics {doc['kinematics']}, forces {doc['force_method']})")
+    for m in doc["moves"]:
+        print(f"  {m['type']:<14} {m['name']}: {m['steps']} steps, t = {m['t_start']:.4g} .. {m['t_end']:.4g}, "
+              f"ended by {m['ended_by']}")
+    print(f"  largest contact residuals: points {_fmt(sm['max_residual_position'])}, "
+          f"normals {_fmt(sm['max_residual_normal'])}; smallest cone margin {_fmt(sm['min_margin'])}")
+    for e in doc["events"]:
+        print(f"  event step {e['step']} (t = {e['t']:.4g}, {e['move']}): {e['kind']}: {e['message']}")
+    stops = [e for e in doc["events"] if e["stop"] or e["kind"] == "no_forces"]
+    return 1 if stops else 0
+
+
+def _fmt(v):
+    return "n/a" if v is None else f"{v:.3g}"

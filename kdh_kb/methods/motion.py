@@ -1,0 +1,515 @@
+"""Move sequences of section 2 and the motion computation of section 3, with forces at every step.
+
+A task's ``motions`` is a list of moves::
+
+    FREE_MOVE      ::= motion_spec force_spec
+    GUARDED_MOVE   ::= motion_spec force_spec sensor_spec
+    COMPLIANT_MOVE ::= motion_spec force_spec stiffness_spec
+
+- motion_spec: a screw (axis direction and point in the object frame at the start of the move, the total
+  angle phi_ges and length s_ges), a time law, the duration and the number of steps
+  (:mod:`kdh_kb.methods.trajectory`).
+- force_spec: the external wrench on the object along the move (object frame): ``wrench`` (reached at the
+  end; ``wrench_start`` at the start, default the same, linear in the time law in between) and/or
+  ``force_area: task`` (the grasp forces must then hold every vertex of the task's force area).
+- sensor_spec (guarded moves): termination conditions on simulated quantities, checked after every step;
+  the first that holds ends the move (an event) and the next move starts from there.
+- stiffness_spec (compliant moves): a diagonal Cartesian stiffness (translational, rotational) in the
+  object frame.  The object deflects quasi-statically from its commanded pose by
+  ``delta = K^{-1} (w(t) - w(0))`` (measured from the start of the move so that the pose is continuous),
+  ``A = A_cmd exp(S(delta_rot))``, ``r = r_cmd + A_cmd delta_trans``; the twist of that pose is exact
+  (right Jacobian of SO(3)), so the rolling constraints hold along the executed motion.
+
+At every step: the rolling state of every finger (RK4 of M'_i, R'_i, :mod:`kdh_kb.methods.rolling`,
+or the simple IK method for comparison), the step's contacts and a :class:`Grasp` with the integrated
+joint angles (so G, N, D follow the motion - the paper's D_i updated at every motion step), the grasp
+forces (section 6 optimiser by default, section 5 planner on request), joint torques, and the checks:
+joint limits, torque limits, loss of reach (the contact leaves the object surface or the tip's half
+sphere, or the contact residual grows), singular configurations (condition number of the contact
+Jacobian) and friction-cone violations, each an event with step, finger and quantity.
+"""
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ..errors import GraspError, KdhError, UnreachableError
+from ..math.rigid import rotation_about_axis, rotation_angle_axis, skew
+from ..models.contact import cone_margins, in_cone
+from ..models.grasp import Contact, Grasp
+from .rolling import RollingContact
+from .trajectory import ScrewTrajectory, step_times, time_law
+
+MOVE_TYPES = ("FREE_MOVE", "GUARDED_MOVE", "COMPLIANT_MOVE")
+COND_MAX = 1e3            # condition number of the contact Jacobian above which a finger is "singular"
+RESIDUAL_MAX = 1e-3       # contact residual (length units) above which the contact counts as lost
+CONE_TOL = 1e-6           # relative tolerance of the friction-cone test (times f_max or the force size)
+SENSOR_KINDS = ("plane", "target", "margin", "joint_limit", "torque_limit", "force", "external_force")
+
+
+# ------------------------------------------------------------------------------------------------
+# move specifications
+@dataclass
+class Move:
+    """One move of a sequence (angles in radians, wrenches in the object frame)."""
+
+    kind: str
+    name: str
+    direction: np.ndarray
+    point: np.ndarray
+    phi_ges: float
+    s_ges: float
+    law: str
+    duration: float
+    steps: int
+    wrench_start: np.ndarray = field(default_factory=lambda: np.zeros(6))
+    wrench_end: np.ndarray = field(default_factory=lambda: np.zeros(6))
+    use_force_area: bool = False
+    sensors: list = field(default_factory=list)
+    stiffness: np.ndarray | None = None     # (6,) diagonal: translational then rotational
+    index: int = 0
+
+    def wrench(self, t):
+        """External wrench at time t of the move and its time derivative, both (6,)."""
+        sig, dsig = time_law(self.law, t / self.duration)
+        dw = self.wrench_end - self.wrench_start
+        return self.wrench_start + sig * dw, dsig / self.duration * dw
+
+
+# ------------------------------------------------------------------------------------------------
+# executed object motion (commanded screw plus the compliant deflection)
+def so3_right_jacobian(theta):
+    """J_r(theta) with d/dt exp(S(theta)) = exp(S(theta)) S(J_r(theta) theta'), shape (3, 3)."""
+    a = float(np.linalg.norm(theta))
+    S = skew(theta)
+    if a < 1e-8:
+        return np.eye(3) - 0.5 * S + S @ S / 6.0
+    return np.eye(3) - (1 - np.cos(a)) / a**2 * S + (a - np.sin(a)) / a**3 * S @ S
+
+
+def so3_exp(theta):
+    a = float(np.linalg.norm(theta))
+    return np.eye(3) if a < 1e-15 else rotation_about_axis(np.asarray(theta) / a, a)
+
+
+@dataclass
+class ExecutedMotion:
+    """Pose and twist of the object along one move: the screw, deflected when a stiffness is given."""
+
+    trajectory: ScrewTrajectory
+    move: Move
+
+    def deflection(self, t):
+        """(delta (6,), delta' (6,)) in the object frame: K^{-1} (w(t) - w(0)), zero without stiffness."""
+        if self.move.stiffness is None:
+            return np.zeros(6), np.zeros(6)
+        w, dw = self.move.wrench(t)
+        return (w - self.move.wrench_start) / self.move.stiffness, dw / self.move.stiffness
+
+    def __call__(self, t):
+        """(r_o_h, A_o_h, twist (6,)) at time t of the move."""
+        r_c, A_c, V = self.trajectory.pose_twist(t)
+        if self.move.stiffness is None:
+            return r_c, A_c, V
+        d, dd = self.deflection(t)
+        E = so3_exp(d[3:])
+        A = A_c @ E
+        r = r_c + A_c @ d[:3]
+        w = V[3:] + A @ (so3_right_jacobian(d[3:]) @ dd[3:])
+        v = V[:3] + skew(V[3:]) @ (A_c @ d[:3]) + A_c @ dd[:3]
+        return r, A, np.concatenate([v, w])
+
+
+# ------------------------------------------------------------------------------------------------
+# forces at a step
+class ForceSolver:
+    """Grasp forces for a step's grasp: the section 6 optimiser (default) or the section 5 planner."""
+
+    def __init__(self, method="optimizer", options=None, planner_settings=None):
+        self.method = method
+        self.options = dict(options or {})
+        self.settings = dict(planner_settings or {})
+        self.stream = None
+        if method == "optimizer":
+            try:
+                from . import optimize as opt_mod
+            except ImportError as exc:
+                raise KdhError("forces along the motion need the section 6 optimiser "
+                               f"(kdh_kb.methods.optimize), which could not be imported: {exc}") from None
+            self.opt = opt_mod
+        elif method == "planner":
+            try:
+                from ..knowledge.planner import plan_grasp
+            except ImportError as exc:
+                raise KdhError("forces by the section 5 planner need kdh_kb.knowledge.planner, which could "
+                               f"not be imported: {exc}") from None
+            self.plan_grasp = plan_grasp
+        elif method != "none":
+            raise KdhError(f"force method must be optimizer, planner or none, got {method!r}")
+
+    def solve(self, grasp, W):
+        """(success, lam (ndim,) or None, F (K, m) or None, tau (K, n) or None, message)."""
+        if self.method == "none":
+            return True, None, None, None, ""
+        if self.method == "planner":
+            res = self.plan_grasp(grasp, W, self.settings or None)
+            lam = np.asarray(res.lam, float)
+            return bool(res.success), lam, np.asarray(res.F, float), np.asarray(res.tau, float), res.verdict
+        plain = set(self.options) <= {"solver", "objective", "distance", "pyramid", "torque_limits", "mode"} and \
+            self.options.get("solver", "lp") == "lp" and self.options.get("objective", "margin") == "margin" \
+            and self.options.get("mode", "robust") == "robust"
+        if plain and hasattr(self.opt, "MarginStream"):
+            if self.stream is None:
+                kw = {k: v for k, v in self.options.items() if k in ("distance", "pyramid", "torque_limits")}
+                self.stream = self.opt.MarginStream(grasp, **kw)
+            try:
+                res = self.stream.solve(grasp, W)
+            except KdhError as exc:
+                return False, None, None, None, str(exc)
+        else:
+            try:
+                res = self.opt.optimize(grasp, W, **self.options)
+            except KdhError as exc:
+                return False, None, None, None, str(exc)
+        lam = np.asarray(res.lam, float) if res.lam is not None else None
+        if lam is not None and lam.ndim == 2:  # per-vertex mode: report the mean (forces stay per vertex)
+            lam = lam.mean(axis=0)
+        F = np.asarray(res.F, float) if res.F is not None else None
+        tau = np.asarray(res.tau, float) if res.tau is not None else None
+        return bool(res.success), lam, F, tau, str(res.message)
+
+
+# ------------------------------------------------------------------------------------------------
+@dataclass
+class SimResult:
+    steps: list
+    events: list
+    moves: list
+    time_total: float = 0.0
+    time_forces: float = 0.0
+    n_steps: int = 0
+    kinematics: str = "rolling"
+    force_method: str = "optimizer"
+
+
+class Simulator:
+    """Runs a task's move sequence; see :func:`simulate`."""
+
+    def __init__(self, grasp, contacts, moves, W_area=None, *, kinematics="rolling", forces="optimizer",
+                 solver_options=None, planner_settings=None, cond_max=COND_MAX, residual_max=RESIDUAL_MAX):
+        if kinematics not in ("rolling", "ik"):
+            raise KdhError(f"kinematics must be rolling or ik, got {kinematics!r}")
+        if grasp.hand is None:
+            raise KdhError("a motion needs a hand: the grasp has contacts without fingers")
+        if len(contacts) != len(grasp.contacts):
+            raise KdhError(f"{len(contacts)} rolling contacts for a grasp of {len(grasp.contacts)} contacts")
+        self.grasp0 = grasp
+        self.kinematics = kinematics
+        self.rcs = list(contacts)
+        self.moves = list(moves)
+        self.W_area = np.zeros((0, 6)) if W_area is None else np.atleast_2d(np.asarray(W_area, float))
+        self.forces = ForceSolver(forces, solver_options, planner_settings)
+        self.cond_max, self.residual_max = cond_max, residual_max
+        self.events = []
+        self._seen = set()      # keys of events reported once per move (a limit met stays met)
+
+    # ---------------------------------------------------------------------------------------------
+    def step_grasp(self, X, r_o_h, A_o_h):
+        """The step's contacts (contact points from xi, frames from the surface) and its Grasp."""
+        contacts = []
+        for rc, c, x in zip(self.rcs, self.grasp0.contacts, X):
+            _, _, xi = rc.split(x)
+            contacts.append(Contact(model=c.model, r_oi_o=rc.surface.point(xi), A_oi_o=rc.object_contact_frame(xi),
+                                    mu_t=c.mu_t, mu_n=c.mu_n, f_max=c.f_max, finger=c.finger, name=c.name))
+        q = {c.finger: rc.split(x)[0].copy() for rc, c, x in zip(self.rcs, self.grasp0.contacts, X)}
+        return Grasp(contacts, self.grasp0.hand, r_o_h, A_o_h, joint_angles=q, null_basis=self.grasp0.null_basis)
+
+    def event(self, kind, step, t, move, message, finger=None, quantity=None, value=None, limit=None,
+              once_key=None, stop=False):
+        if once_key is not None:
+            if once_key in self._seen:
+                return
+            self._seen.add(once_key)
+        self.events.append({"kind": kind, "step": step, "t": t, "move": move.name, "finger": finger,
+                            "quantity": quantity, "value": value, "limit": limit, "message": message,
+                            "stop": stop})
+
+    # ---------------------------------------------------------------------------------------------
+    def run(self, record=True):
+        t_start = time.perf_counter()
+        g0 = self.grasp0
+        r_o_h, A_o_h = g0.r_o_h.copy(), g0.A_o_h.copy()
+        X = [rc.initial_state(g0.joint_angles[c.finger], c.r_oi_o, r_o_h, A_o_h)
+             for rc, c in zip(self.rcs, g0.contacts)]
+        steps, t_global, k_global, t_forces = [], 0.0, 0, 0.0
+        stopped = False
+        summaries = []
+        for move in self.moves:
+            traj = ScrewTrajectory(r_o_h, A_o_h, move.direction, move.point, move.phi_ges, move.s_ges,
+                                   move.duration, move.law)
+            motion = ExecutedMotion(traj, move)
+            times = step_times(move.duration, move.steps)
+            W_area = self.W_area
+            ended_by, k_move = "completed", 0
+            for k, t in enumerate(times):
+                if k > 0:
+                    X = self.advance(X, motion, times[k - 1], t)
+                elif move is not self.moves[0]:
+                    continue   # the previous move's last step is this move's first: recorded once
+                r_o_h, A_o_h, _ = motion(t)
+                bad = [i for i, x in enumerate(X) if not np.all(np.isfinite(x))]
+                if bad:
+                    self.event("integration_failed", k_global, t_global + t, move,
+                               f"finger {self.rcs[bad[0]].finger.name}: the state is not finite", stop=True,
+                               finger=self.rcs[bad[0]].finger.name)
+                    stopped = True
+                    break
+                w_nom, _ = move.wrench(t)
+                W = np.vstack([W_area, w_nom[None]]) if move.use_force_area else w_nom[None]
+                t0 = time.perf_counter()
+                rec, stop = self.evaluate(k_global, t_global + t, move, X, r_o_h, A_o_h, W, motion.deflection(t)[0])
+                t_forces += time.perf_counter() - t0
+                if record:
+                    steps.append(rec)
+                k_global += 1
+                k_move = k
+                if stop:
+                    stopped = True
+                    ended_by = "stopped"
+                    break
+                if move.kind == "GUARDED_MOVE" and k > 0:
+                    hit = self.sensor_hit(move, rec, r_o_h, A_o_h, w_nom)
+                    if hit is not None:
+                        s, value = hit
+                        self.event("guarded_stop", k_global - 1, t_global + t, move,
+                                   f"{move.name}: sensor condition {s['index'] + 1} ({s['kind']}) met, "
+                                   f"{describe_sensor(s)}; value {value:.6g}", quantity=s["kind"], value=value)
+                        ended_by = "sensor"
+                        break
+            summaries.append({"name": move.name, "type": move.kind, "steps": k_move, "ended_by": ended_by,
+                              "t_start": t_global, "t_end": t_global + times[k_move]})
+            t_global += times[k_move]
+            # the next move starts from the executed pose, recomputed exactly (no drift from the trajectory)
+            r_o_h, A_o_h, _ = motion(times[k_move])
+            if stopped:
+                break
+        res = SimResult(steps=steps, events=self.events, moves=summaries,
+                        time_total=time.perf_counter() - t_start, time_forces=t_forces, n_steps=k_global,
+                        kinematics=self.kinematics, force_method=self.forces.method)
+        return res
+
+    def advance(self, X, motion, t0, t1):
+        """States at t1 from states at t0: one RK4 step of the rolling equations, or the IK method."""
+        if self.kinematics == "rolling":
+            from .rolling import rk4_step
+
+            return rk4_step(self.rcs, X, motion, t0, t1 - t0)
+        r, A, _ = motion(t1)
+        out = []
+        for rc, x in zip(self.rcs, X):
+            q, _, xi = rc.split(x)
+            try:
+                q_new = rc.ik_joint_angles(xi, r, A, q0=q)
+            except UnreachableError:
+                q_new = np.full_like(q, np.nan)   # reported as integration_failed just after
+            out.append(np.concatenate([q_new, rc.split(rc.initial_state(q_new, rc.surface.point(xi), r, A))[1]
+                                       if np.all(np.isfinite(q_new)) else [np.nan, np.nan], xi]))
+        return out
+
+    # ---------------------------------------------------------------------------------------------
+    def evaluate(self, k, t, move, X, r_o_h, A_o_h, W, deflection):
+        """Everything of one step (a record for the JSON document) and whether the run must stop."""
+        stop = False
+        per = {key: [] for key in ("joint_angles", "eta", "xi", "gamma", "contact_points", "residuals",
+                                   "condition")}
+        for rc, x in zip(self.rcs, X):
+            g = rc.geometry(x, r_o_h, A_o_h)
+            name = rc.finger.name
+            pos, nrm = rc.residuals(x, r_o_h, A_o_h, g)
+            gamma, _ = rc.contact_angle(x, r_o_h, A_o_h)
+            sv = np.linalg.svd(g["J_c"], compute_uv=False)
+            cond = float(sv[0] / sv[-1]) if sv[-1] > 0 else float("inf")
+            per["joint_angles"].append(g["q"].copy())
+            per["eta"].append(g["eta"].copy())
+            per["xi"].append(g["xi"].copy())
+            per["gamma"].append(gamma)
+            per["contact_points"].append(g["p_obj_h"])
+            per["residuals"].append({"position": pos, "normal": nrm})
+            per["condition"].append(cond if np.isfinite(cond) else None)
+            f = rc.finger
+            for j in range(f.jno):
+                qj = g["q"][j]
+                key = ("joint_limit", name, j)
+                if qj < f.q_min[j] or qj > f.q_max[j]:
+                    lim = f.q_min[j] if qj < f.q_min[j] else f.q_max[j]
+                    self.event("joint_limit", k, t, move, f"finger {name} joint {j + 1}: q = {np.rad2deg(qj):.4g} deg "
+                               f"beyond its limit {np.rad2deg(lim):.4g} deg", finger=name,
+                               quantity=f"q{j + 1}", value=qj, limit=lim, once_key=(move.index,) + key)
+            if not rc.surface.in_domain(g["xi"]):
+                self.event("loss_of_reach", k, t, move, f"finger {name}: the contact left the object surface "
+                           f"(xi = {np.round(g['xi'], 4).tolist()})", finger=name, quantity="xi", stop=True)
+                stop = True
+            if not rc.on_hemisphere(g["eta"]):
+                self.event("loss_of_reach", k, t, move, f"finger {name}: the contact left the fingertip's half "
+                           f"sphere (eta = {np.round(g['eta'], 4).tolist()})", finger=name, quantity="eta", stop=True)
+                stop = True
+            if max(pos, nrm * max(rc.finger.tip_radius, 1.0)) > self.residual_max:
+                self.event("loss_of_reach", k, t, move, f"finger {name}: contact residual {pos:.3g} (points), "
+                           f"{nrm:.3g} (normals) exceeds {self.residual_max:g}", finger=name,
+                           quantity="residual", value=max(pos, nrm), limit=self.residual_max, stop=True)
+                stop = True
+            if not cond < self.cond_max:
+                self.event("singular", k, t, move, f"finger {name}: contact Jacobian condition number "
+                           f"{cond:.4g} above {self.cond_max:g}", finger=name, quantity="condition",
+                           value=cond, limit=self.cond_max, once_key=(move.index, "singular", name))
+        rec = {"step": k, "t": t, "move": move.name,
+               "object_pose": {"position": r_o_h.copy(), "rotation": A_o_h.copy()},
+               "deflection": deflection, **per,
+               "lambda": None, "contact_forces": None, "joint_torques": None, "margins": None,
+               "forces_ok": None}
+        if stop or self.forces.method == "none":
+            return rec, stop
+        try:
+            grasp = self.step_grasp(X, r_o_h, A_o_h)
+        except GraspError as exc:
+            self.event("grasp_lost", k, t, move, f"the step's grasp is unusable: {exc}", stop=True)
+            return rec, True
+        ok, lam, F, tau, msg = self.forces.solve(grasp, W)
+        rec["forces_ok"] = ok
+        if F is None or not np.all(np.isfinite(F)):
+            self.event("no_forces", k, t, move, f"no grasp forces at this step: {msg}",
+                       once_key=(move.index, "no_forces"))
+            return rec, stop
+        if not ok:
+            self.event("no_forces", k, t, move, f"the force computation failed: {msg}",
+                       once_key=(move.index, "no_forces"))
+        if tau is None or not np.all(np.isfinite(tau)):
+            tau = grasp.joint_torques(F)
+        rec["lambda"] = lam
+        nominal = len(W) - 1                    # the move's own wrench is the last row of W
+        rec["contact_forces"] = [F[nominal, sl] for sl in grasp.slices]
+        rec["joint_torques"] = [tau[nominal, js] for js in grasp.joint_slices]
+        margins = []
+        for i, (c, sl, js) in enumerate(zip(grasp.contacts, grasp.slices, grasp.joint_slices)):
+            m = cone_margins(c.model, F[:, sl], c.mu_t, c.mu_n, c.f_max)
+            worst = np.minimum.reduce([np.asarray(v, float) for v in m.values()])
+            margins.append(float(np.min(worst)))
+            scale = c.f_max if np.isfinite(c.f_max) else max(1.0, float(np.abs(F[:, sl]).max()))
+            inside = in_cone(c.model, F[:, sl], c.mu_t, c.mu_n, c.f_max, tol=CONE_TOL * scale)
+            if not np.all(inside):
+                v = int(np.argmin(worst))
+                self.event("friction_cone", k, t, move, f"finger {c.finger}: the contact force of vertex {v} "
+                           f"leaves the friction cone (margin {worst[v]:.4g})", finger=c.finger,
+                           quantity="margin", value=float(worst[v]), limit=0.0,
+                           once_key=(move.index, "friction_cone", c.finger))
+            T = tau[:, js]
+            fing = self.grasp0.hand.finger(c.finger)
+            over = (T > fing.tau_max + 1e-9 * np.abs(fing.tau_max)) | (T < fing.tau_min - 1e-9 * np.abs(fing.tau_min))
+            if np.any(over):
+                v, j = map(int, np.argwhere(over)[0])
+                lim = fing.tau_max[j] if T[v, j] > 0 else fing.tau_min[j]
+                self.event("torque_limit", k, t, move, f"finger {c.finger} joint {j + 1}: torque {T[v, j]:.6g} of "
+                           f"vertex {v} beyond its limit {lim:.6g}", finger=c.finger, quantity=f"tau{j + 1}",
+                           value=float(T[v, j]), limit=float(lim), once_key=(move.index, "torque_limit", c.finger))
+        rec["margins"] = margins
+        return rec, stop
+
+    # ---------------------------------------------------------------------------------------------
+    def sensor_hit(self, move, rec, r_o_h, A_o_h, w_nom):
+        """The first sensor condition of a guarded move that holds at this step, with its value."""
+        for s in move.sensors:
+            kind = s["kind"]
+            value = None
+            if kind == "plane":
+                p_h = r_o_h + A_o_h @ np.asarray(s.get("point", [0, 0, 0]), float)
+                n = np.asarray(s["normal"], float)
+                value = float(n @ p_h / np.linalg.norm(n) - s["offset"])
+                hit = value <= 0.0
+            elif kind == "target":
+                value = float(np.linalg.norm(r_o_h - np.asarray(s["position"], float)))
+                hit = value <= s.get("tol", 1e-3)
+            elif kind == "margin":
+                if rec["margins"] is None:
+                    continue
+                value = float(min(rec["margins"]))
+                hit = value < s["below"]
+            elif kind == "joint_limit":
+                within = s.get("within", 0.0)
+                gaps = []
+                for rc, q in zip(self.rcs, rec["joint_angles"]):
+                    gaps.append(np.min(np.minimum(q - rc.finger.q_min, rc.finger.q_max - q)))
+                value = float(min(gaps))
+                hit = value <= within
+            elif kind == "torque_limit":
+                if rec["joint_torques"] is None:
+                    continue
+                frac = s.get("fraction", 1.0)
+                ratios = []
+                for rc, tau in zip(self.rcs, rec["joint_torques"]):
+                    lim = np.where(tau >= 0, rc.finger.tau_max, -rc.finger.tau_min)
+                    ratios.append(np.max(np.abs(tau) / lim))
+                value = float(max(ratios))
+                hit = value >= frac
+            elif kind == "force":
+                if rec["contact_forces"] is None:
+                    continue
+                vals = [abs(float(f[-1 if c.model == "P" else 2])) for f, c in
+                        zip(rec["contact_forces"], self.grasp0.contacts)
+                        if s.get("finger") is None or str(s.get("finger")) == c.finger]
+                value = max(vals) if vals else 0.0
+                hit = value >= s["above"]
+            else:  # external_force
+                value = float(np.linalg.norm(w_nom[:3]))
+                hit = value >= s["above"]
+            if hit:
+                return s, value
+        return None
+
+
+def describe_sensor(s):
+    kind = s["kind"]
+    if kind == "plane":
+        return f"object point {s.get('point', [0, 0, 0])} reached the plane n = {s['normal']}, offset {s['offset']}"
+    if kind == "target":
+        return f"object within {s.get('tol', 1e-3)} of {s['position']}"
+    if kind == "margin":
+        return f"smallest cone margin below {s['below']}"
+    if kind == "joint_limit":
+        return f"a joint within {np.rad2deg(s.get('within', 0.0)):.4g} deg of its limit"
+    if kind == "torque_limit":
+        return f"a joint torque at {s.get('fraction', 1.0):g} of its limit"
+    if kind == "force":
+        return f"a normal contact force of at least {s['above']}" + (f" on finger {s['finger']}" if s.get("finger") else "")
+    return f"external force of at least {s['above']}"
+
+
+def simulate(grasp, contacts, moves, W_area=None, *, kinematics="rolling", forces="optimizer", record=True,
+             **options):
+    """Run a move sequence from a grasp.
+
+    Parameters
+    ----------
+    grasp : Grasp, the start (contacts, joint angles, object pose)
+    contacts : list of RollingContact, one per grasp contact (same order)
+    moves : list of Move
+    W_area : (K, 6) external wrenches of the force area (object frame), used by moves with
+        ``use_force_area``
+    kinematics : "rolling" (RK4 of section 3.3, default) or "ik" (the simple method of 3.2: contact points
+        fixed on the object, no rolling)
+    forces : "optimizer" (section 6, default), "planner" (section 5) or "none" (kinematics only)
+    record : keep every step's record (False for benchmarks)
+
+    Returns a :class:`SimResult`.
+    """
+    if not moves:
+        raise KdhError("no moves to simulate")
+    sim = Simulator(grasp, contacts, moves, W_area, kinematics=kinematics, forces=forces, **options)
+    return sim.run(record=record)
+
+
+def rotation_vector(A):
+    """Rotation vector (axis * angle, (3,)) of a rotation matrix (for the CSV time series)."""
+    angle, axis = rotation_angle_axis(A)
+    return angle * axis

@@ -1,0 +1,297 @@
+"""Rolling and slipping fingertips (sections 3.2-3.4).
+
+For every finger i the state is ``x_i = (q_i, eta_i, xi_i)``: the joint angles, the contact parameters
+on the fingertip surface (eta, in the fingertip frame f_i) and on the object surface (xi, in the
+object frame o).  Given the object pose (r_o_h, A_o_h) and twist (v_o_h, w_o_h) (hand frame), the
+three constraints of 3.3 - the contact points have the same velocity (point contact with friction:
+no slip), the contact points coincide, the normals stay opposite - give nine equations in
+``jno_i + 4`` unknowns:
+
+.. math::  M'_i \\, (\\dot q_i, \\dot\\eta_i, \\dot\\xi_i) = R'_i \\, (v_{o,h}, w_{o,h})
+
+    M'_i = \\begin{pmatrix} J_{v,i} - S(A_{f,h} r_t) J_{w,i} & 0 & 0 \\\\
+                           0 & A_{f,h} J_{r,t} & -A_{o,h} J_{r,o} \\\\
+                           -S(A_{f,h} n_t) J_{w,i} & A_{f,h} J_{n,t} & A_{o,h} J_{n,o} \\end{pmatrix},
+    \\quad
+    R'_i = \\begin{pmatrix} I_3 & -S(A_{o,h} r_{oi,o}) \\\\ 0 & 0 \\\\ 0 & S(A_{o,h} n_o) \\end{pmatrix}
+
+solved with the left generalised inverse ``(M'^T M')^{-1} M'^T`` (a least-squares solve; the nine
+equations are consistent and of rank 7 on the contact manifold: the position and normal rows have one
+redundant component each, along the normal) and integrated with the classical Runge-Kutta method
+(four evaluations per motion step, as the paper says).
+
+Difference from the printed formulas: the paper writes ``A_{f,h} S(r_t) hw_f``, mixing frames (hw_f is
+in hand coordinates); the correct hand-frame term is ``S(A_{f,h} r_t) hw_f = A_{f,h} S(r_t) A_{f,h}^T hw_f``,
+which is what we use (the same for the normal rows and for R').
+
+A fingertip of radius 0 is a point: it has no normal, eta is not used (kept at 0) and the rows reduce
+to the no-slip and coincidence rows, so xi stays constant - the simple IK method's assumption.
+
+Slipping (3.4): the contact angle gamma_i between the x axes of the tip contact frame t_i and the object
+contact frame oi (both Gauss frames of their surfaces, z = outward normal) and the rotation
+``A_oi,ti = [[c, s, 0], [s, -c, 0], [0, 0, -1]]``.  We return the signed angle (atan2 about z_ti);
+the paper's ``cos^-1`` is its absolute value.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from math import cos, sin
+
+import numpy as np
+
+from ..errors import KdhError
+from ..math.rigid import skew, wrench_transform
+from ..math.surfaces import Sphere, Surface
+from ..models.contact import contact_matrix
+from ..models.kinematics import Finger
+
+HEMISPHERE_COS = 0.0   # the KDH tip is a half sphere about link 3's x axis (paper, section 7)
+
+
+@dataclass(frozen=True)
+class RollingContact:
+    """Static geometry of one finger's contact: the finger, its tip surface, the object surface.
+
+    Parameters
+    ----------
+    finger : Finger
+        The chain; its ``tip_radius`` and ``tip_center`` define the fingertip sphere in frame f.
+    surface : Surface
+        The object surface the tip touches, in object coordinates.
+    name : str
+        The contact's name (for messages).
+    x_offset : float
+        Angle (rad) about the normal from the surface's Gauss frame to the task's contact frame
+        (0 unless the task gave an ``x_axis``); kept constant while the contact rolls.
+    """
+
+    finger: Finger
+    surface: Surface
+    name: str = ""
+    x_offset: float = 0.0
+    tip: Surface = field(init=False)
+
+    def __post_init__(self):
+        object.__setattr__(self, "tip", Sphere(self.finger.tip_radius))
+        object.__setattr__(self, "_calpha", [(cos(j.alpha), sin(j.alpha)) for j in self.finger.joints])
+
+    @property
+    def jno(self):
+        return self.finger.jno
+
+    @property
+    def point_tip(self):
+        return self.finger.tip_radius <= 0.0
+
+    def split(self, x):
+        """(q, eta, xi) of a state vector of length jno + 4."""
+        j = self.jno
+        return x[:j], x[j:j + 2], x[j + 2:j + 4]
+
+    # -------------------------------------------------------------------------------------------
+    def kinematics(self, q):
+        """(r_f_h, A_f_h, J_v, J_w): fingertip frame pose and the Jacobian of its origin (hand frame).
+
+        The same DH chain as :meth:`Finger.joint_frames` (frame j-1 -> j is Rz(q_j + offset) Tz(d) Tx(a)
+        Rx(alpha)), written out with scalar sines and cosines because it runs 12 times per motion step.
+        """
+        f = self.finger
+        n = f.jno
+        A = f.A_b_h.copy()
+        r = f.r_b_h.copy()
+        Z = np.empty((3, n))
+        P = np.empty((3, n))
+        for j, joint in enumerate(f.joints):
+            Z[:, j] = A[:, 2]
+            P[:, j] = r
+            th = q[j] + joint.offset
+            ct, st = cos(th), sin(th)
+            ca, sa = self._calpha[j]
+            # Rz(th) Rx(alpha) and its translation Rz(th) (a, 0, d)
+            T = np.array([[ct, -st * ca, st * sa], [st, ct * ca, -ct * sa], [0.0, sa, ca]])
+            r = r + A @ np.array([joint.a * ct, joint.a * st, joint.d])
+            A = A @ T
+        d = r[:, None] - P
+        Jv = np.array([Z[1] * d[2] - Z[2] * d[1], Z[2] * d[0] - Z[0] * d[2], Z[0] * d[1] - Z[1] * d[0]])
+        return r, A, Jv, Z
+
+    def tip_point_f(self, eta):
+        """Contact point on the tip in fingertip coordinates, r_t_f(eta)."""
+        if self.point_tip:
+            return self.finger.tip_center.copy()
+        return self.finger.tip_center + self.tip.point(eta)
+
+    def geometry(self, x, r_o_h, A_o_h):
+        """Every quantity of the contact at state x: a dict of hand-frame vectors and Jacobians."""
+        q, eta, xi = self.split(x)
+        r_f_h, A_f_h, Jv, Jw = self.kinematics(q)
+        r_t_f = self.tip_point_f(eta)
+        r_t_h = A_f_h @ r_t_f                                  # from the f origin, hand axes
+        s = self.surface
+        r_oi_o = s.point(xi)
+        g = {
+            "q": q, "eta": eta, "xi": xi, "r_f_h": r_f_h, "A_f_h": A_f_h, "Jv": Jv, "Jw": Jw,
+            "r_t_f": r_t_f, "r_oi_o": r_oi_o, "n_o": s.normal(xi),
+            "J_ro": s.jacobian_point(xi), "J_no": s.jacobian_normal(xi),
+            "p_tip_h": r_f_h + r_t_h, "p_obj_h": r_o_h + A_o_h @ r_oi_o,
+            "J_c": Jv - skew(r_t_h) @ Jw,                       # velocity of the tip's contact point
+        }
+        if not self.point_tip:
+            g["n_t_f"] = self.tip.normal(eta)
+            g["J_rt"] = self.tip.jacobian_point(eta)
+            g["J_nt"] = self.tip.jacobian_normal(eta)
+        return g
+
+    def rolling_matrices(self, x, r_o_h, A_o_h, g=None):
+        """The paper's M'_i (9 x (jno+4)) and R'_i (9 x 6) of 3.3 at state x.
+
+        For a point tip the normal rows are zero (there is no tip normal) and the eta columns too.
+        """
+        g = self.geometry(x, r_o_h, A_o_h) if g is None else g
+        j = self.jno
+        A_f_h = g["A_f_h"]
+        M = np.zeros((9, j + 4))
+        R = np.zeros((9, 6))
+        M[0:3, :j] = g["J_c"]
+        M[3:6, j + 2:] = -A_o_h @ g["J_ro"]
+        R[0:3, :3] = np.eye(3)
+        R[0:3, 3:] = -skew(A_o_h @ g["r_oi_o"])
+        if not self.point_tip:
+            M[3:6, j:j + 2] = A_f_h @ g["J_rt"]
+            M[6:9, :j] = -skew(A_f_h @ g["n_t_f"]) @ g["Jw"]
+            M[6:9, j:j + 2] = A_f_h @ g["J_nt"]
+            M[6:9, j + 2:] = A_o_h @ g["J_no"]
+            R[6:9, 3:] = skew(A_o_h @ g["n_o"])
+        return M, R
+
+    def rate(self, x, r_o_h, A_o_h, twist):
+        """(q', eta', xi') = M'^+ R' (v_o_h, w_o_h): the left generalised inverse (least squares)."""
+        M, R = self.rolling_matrices(x, r_o_h, A_o_h)
+        if self.point_tip:
+            M = np.delete(M, np.s_[self.jno:self.jno + 2], axis=1)
+            dx = left_inverse_solve(M[:6], R[:6] @ twist)
+            return np.concatenate([dx[:self.jno], [0.0, 0.0], dx[self.jno:]])
+        return left_inverse_solve(M, R @ twist)
+
+    # -------------------------------------------------------------------------------------------
+    def initial_state(self, q, r_oi_o, r_o_h, A_o_h):
+        """State (q, eta, xi) for joint angles q touching the object point r_oi_o (object frame)."""
+        q = self.finger.check_q(q)
+        xi = self.surface.parameters_of(r_oi_o)
+        if self.point_tip:
+            eta = np.zeros(2)
+        else:
+            r_f_h, A_f_h, _, _ = self.kinematics(q)
+            p_h = r_o_h + A_o_h @ r_oi_o
+            eta = self.tip.parameters_of(A_f_h.T @ (p_h - r_f_h) - self.finger.tip_center)
+        return np.concatenate([q, eta, xi])
+
+    def residuals(self, x, r_o_h, A_o_h, g=None):
+        """(position, normal) residuals: |p_tip - p_obj| and |n_t + n_o| (hand frame, both 0 in contact)."""
+        g = self.geometry(x, r_o_h, A_o_h) if g is None else g
+        pos = float(np.linalg.norm(g["p_tip_h"] - g["p_obj_h"]))
+        if self.point_tip:
+            return pos, 0.0
+        nrm = float(np.linalg.norm(g["A_f_h"] @ g["n_t_f"] + A_o_h @ g["n_o"]))
+        return pos, nrm
+
+    def object_contact_frame(self, xi):
+        """A_oi_o at xi: the surface's Gauss frame turned by ``x_offset`` about the normal."""
+        A = self.surface.frame(xi)
+        if self.x_offset:
+            c, s = np.cos(self.x_offset), np.sin(self.x_offset)
+            A = A @ np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+        return A
+
+    def tip_contact_frame(self, eta):
+        """A_t_f at eta: the tip sphere's Gauss frame (z = the tip's outward normal)."""
+        if self.point_tip:
+            return np.eye(3)
+        return self.tip.frame(eta)
+
+    def contact_angle(self, x, r_o_h, A_o_h):
+        """(gamma_i, A_oi_ti) of 3.4: the angle from x_ti to x_oi about z_ti and the relative rotation."""
+        q, eta, xi = self.split(x)
+        _, A_f_h, _, _ = self.kinematics(q)
+        A_ti_h = A_f_h @ self.tip_contact_frame(eta)
+        A_oi_h = A_o_h @ self.object_contact_frame(xi)
+        x_t, x_o, z_t = A_ti_h[:, 0], A_oi_h[:, 0], A_ti_h[:, 2]
+        gamma = float(np.arctan2(np.linalg.det(np.column_stack([x_t, x_o, z_t])), x_t @ x_o))
+        return gamma, contact_angle_rotation(gamma)
+
+    def on_hemisphere(self, eta, cos_min=HEMISPHERE_COS):
+        """True while the tip contact lies on the half sphere facing along the fingertip x axis."""
+        if self.point_tip:
+            return True
+        return bool(self.tip.normal(eta)[0] >= cos_min)
+
+    def ik_joint_angles(self, xi, r_o_h, A_o_h, q0=None):
+        """The simple method of 3.2: joint angles putting the tip centre at contact + radius * normal
+        for the object contact xi (no rolling: the contact point on the tip is not tracked)."""
+        p_h = r_o_h + A_o_h @ self.surface.point(xi)
+        n_h = A_o_h @ self.surface.normal(xi)
+        return self.finger.inverse(p_h + self.finger.tip_radius * n_h, q0=q0)
+
+
+def left_inverse_solve(M, b):
+    """x = (M^T M)^{-1} M^T b, the paper's left generalised inverse (Gaussian elimination on the normal
+    equations, as the paper solves it); falls back to a least-squares SVD solve when M^T M is singular."""
+    try:
+        return np.linalg.solve(M.T @ M, M.T @ b)
+    except np.linalg.LinAlgError:
+        return np.linalg.lstsq(M, b, rcond=None)[0]
+
+
+def contact_angle_rotation(gamma):
+    """A_oi,ti of 3.4: frame oi in frame ti when the normals are opposite and x_oi is x_ti turned by gamma."""
+    c, s = np.cos(gamma), np.sin(gamma)
+    return np.array([[c, s, 0.0], [s, -c, 0.0], [0.0, 0.0, -1.0]])
+
+
+def torque_matrix_paper(rc, x, A_oi_ti, model="PF"):
+    """D_i = f_J^T T_ti,fi T_oi,ti Q_i (section 4.2), with the Jacobian in fingertip coordinates.
+
+    Used to check that the chain of 3.4/4.2 gives the same torques as the hand-frame D of grasp.py.
+    """
+    q, eta, _ = rc.split(x)
+    _, A_f_h, Jv, Jw = rc.kinematics(q)
+    J_f = np.vstack([A_f_h.T @ Jv, A_f_h.T @ Jw])              # f_J: twist of the f origin in f axes
+    T_t_f = wrench_transform(rc.tip_contact_frame(eta), rc.tip_point_f(eta))
+    T_oi_t = wrench_transform(A_oi_ti, np.zeros(3))
+    return J_f.T @ T_t_f @ T_oi_t @ contact_matrix(model)
+
+
+def rk4_step(contacts, X, pose_rate, t, h):
+    """One classical Runge-Kutta step for all fingers.
+
+    Parameters
+    ----------
+    contacts : list of RollingContact
+    X : list of (jno_i + 4,) arrays, the states at time t
+    pose_rate : callable t -> (r_o_h, A_o_h, twist (6,))
+    t, h : float, the time and the step
+
+    Returns the list of states at t + h.
+    """
+    def f(tt, XX):
+        r, A, V = pose_rate(tt)
+        return [rc.rate(x, r, A, V) for rc, x in zip(contacts, XX)]
+
+    k1 = f(t, X)
+    k2 = f(t + h / 2, [x + h / 2 * k for x, k in zip(X, k1)])
+    k3 = f(t + h / 2, [x + h / 2 * k for x, k in zip(X, k2)])
+    k4 = f(t + h, [x + h * k for x, k in zip(X, k3)])
+    return [x + h / 6 * (a + 2 * b + 2 * c + d) for x, a, b, c, d in zip(X, k1, k2, k3, k4)]
+
+
+def integrate(contacts, X0, pose_rate, t0, t1, steps):
+    """Integrate from t0 to t1 in ``steps`` RK4 steps; returns the list of state lists (steps + 1)."""
+    if steps < 1:
+        raise KdhError(f"rolling integration needs at least one step, got {steps}")
+    h = (t1 - t0) / steps
+    out = [list(X0)]
+    X = list(X0)
+    for k in range(steps):
+        X = rk4_step(contacts, X, pose_rate, t0 + k * h, h)
+        out.append(X)
+    return out
