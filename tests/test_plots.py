@@ -176,17 +176,41 @@ def test_scene_draws_the_hole_when_the_task_has_one(task):
     import copy
     t2 = copy.copy(task)
     t2.simulator = {"hole": {"clearance": 0.5, "depth": 40}}
+    t2.motions = []
     fig, h = plots.scene_figure(t2)
     try:
-        assert len(h["hole"]) == 2 and len(by_gid(fig, "hole")) == 2
-        centre, axis, R, depth = plots.hole_geometry(t2, t2.grasp.r_o_h, t2.grasp.A_o_h)
-        assert R == pytest.approx(task.object["radius"] + 0.5) and depth == 40
-        assert axis @ (t2.grasp.r_o_h - centre) > task.object["length"] / 2   # below the peg's end
+        assert len(h["hole"]) == 2 and len(by_gid(fig, "hole")) == 2      # wall and top face, no chamfer
+        hole = plots.hole_geometry(t2)
+        assert hole["radius"] == pytest.approx(task.object["radius"] + 0.5) and hole["depth"] == 40
+        assert hole["axis"] @ (t2.grasp.r_o_h - hole["centre"]) == pytest.approx(task.object["length"] / 2 + 5)
     finally:
         plt.close(fig)
-    fig, h = plots.scene_figure(task)
+    t2.simulator = {}
+    fig, h = plots.scene_figure(t2)
     try:
-        assert h["hole"] == [] if not (task.simulator or {}).get("hole") else len(h["hole"]) == 2
+        assert h["hole"] == [] and plots.hole_geometry(t2) is None
+    finally:
+        plt.close(fig)
+
+
+def test_hole_mouth_on_the_guarded_moves_entrance_plane(task):
+    """The entrance plane n . p = offset of a guarded move meets the peg's axis at the hole's mouth."""
+    import copy
+    t2 = copy.copy(task)
+    t2.simulator = {"hole_radius": 13.0, "hole_depth": 30, "chamfer": {"width": 2, "angle": 45}}
+    t2.motions = [{"type": "GUARDED_MOVE", "name": "g",
+                   "sensor_spec": [{"kind": "plane", "point": [0, 0, -60], "normal": [0, 0, 2], "offset": -250}]}]
+    hole = plots.hole_geometry(t2)
+    assert hole["centre"] == pytest.approx([0.0, 0.0, -250.0])
+    assert hole["chamfer_depth"] == pytest.approx(2.0)                     # w / tan(45 deg)
+    fig, h = plots.scene_figure(t2)
+    try:
+        assert len(h["hole"]) == 3                                          # wall, top face, chamfer
+        wall, top, chamfer = h["hole_meshes"]
+        assert wall[..., 2].min() == pytest.approx(-280.0) and wall[..., 2].max() == pytest.approx(-252.0)
+        assert np.allclose(np.hypot(wall[..., 0], wall[..., 1]), 13.0)
+        assert np.allclose(top[..., 2], -250.0)
+        assert np.hypot(chamfer[..., 0], chamfer[..., 1]).max() == pytest.approx(15.0)
     finally:
         plt.close(fig)
 

@@ -248,36 +248,56 @@ def object_mesh(obj, n=24):
     return meshes
 
 
-def hole_geometry(task, r_o_h, A_o_h):
-    """(centre (3,), axis (3,), radius, depth) of the hole in the hand frame, or None.
+def hole_geometry(task):
+    """The hole of a peg task in the hand frame (fixed: it does not follow the peg), or None.
 
-    Read from the task's ``simulator.hole`` (keys ``radius`` or ``diameter`` or ``clearance`` beside the
-    peg radius, ``depth``, ``position`` in the hand frame); without a position the hole's mouth is put on the
-    peg's axis just below its lower end.
+    Read from the task's ``simulator`` section: ``hole_radius`` (or ``hole: {radius | diameter |
+    clearance}``), ``hole_depth``, ``chamfer: {width, angle (task angle units, from the hole axis)}`` and
+    an optional ``hole_position`` (the centre of the hole's mouth, hand frame).  Without a position the
+    mouth lies on the peg's initial axis: where that axis meets the plane of the first GUARDED_MOVE plane
+    sensor (the entrance the insertion is guarded against), else 5 length units below the peg's lower end.
+
+    Returns
+    -------
+    dict or None
+        ``centre`` (3,), ``axis`` (3,) unit, pointing out of the hole (the peg's initial z axis),
+        ``radius``, ``depth``, ``chamfer_width``, ``chamfer_depth``, ``source`` (how the centre was found).
     """
     sim = task.simulator or {}
-    hole = sim.get("hole")
-    if not isinstance(hole, dict):   # a flat simulator section: hole_radius, R, hole_depth, ...
-        hole = {k.removeprefix("hole_"): v for k, v in sim.items()}
-        hole.setdefault("radius", hole.get("R"))
-        if hole["radius"] is None and "clearance" not in hole and "depth" not in hole:
-            return None
+    hole = sim.get("hole") if isinstance(sim.get("hole"), dict) else {}
+    radius = sim.get("hole_radius", hole.get("radius"))
+    if radius is None and "diameter" in hole:
+        radius = float(hole["diameter"]) / 2
     obj = task.object
-    peg_R = float(obj.get("radius", 10.0))
-    if hole.get("radius") is not None:
-        R = float(hole["radius"])
-    elif "diameter" in hole:
-        R = float(hole["diameter"]) / 2
+    peg_R = float(obj.get("radius", 0.0))
+    if radius is None and ("clearance" in hole or "clearance" in sim):
+        radius = peg_R + float(hole.get("clearance", sim.get("clearance")))
+    if radius is None:
+        return None
+    L = float(obj.get("length", 0.0))
+    depth = float(sim.get("hole_depth", hole.get("depth", L or 4 * float(radius))))
+    ang = np.pi / 180.0 if (task.units or {}).get("angle") == "deg" else 1.0
+    ch = sim.get("chamfer", hole.get("chamfer")) or {}
+    w = float(ch.get("width", 0.0))
+    h_ch = w / np.tan(float(ch["angle"]) * ang) if w > 0 and ch.get("angle") else 0.0
+    r_o_h, A_o_h = task.grasp.r_o_h, task.grasp.A_o_h
+    axis = A_o_h[:, 2]
+    position = sim.get("hole_position", hole.get("position"))
+    if position is not None:
+        centre, source = np.asarray(position, float), "hole_position"
     else:
-        R = peg_R + float(hole.get("clearance", 0.1 * peg_R))
-    depth = float(hole.get("depth", obj.get("length", 4 * peg_R)))
-    axis = np.asarray(A_o_h)[:, 2]
-    if hole.get("position") is not None:
-        centre = np.asarray(hole["position"], float)
-    else:
-        L = float(obj.get("length", 0.0))
-        centre = np.asarray(r_o_h) - axis * (L / 2 + 5.0)
-    return centre, axis, R, depth
+        centre, source = r_o_h - axis * (L / 2 + 5.0), "below the peg"
+        for m in task.motions or []:
+            plane = next((x for x in m.get("sensor_spec", []) if x.get("kind") == "plane"), None)
+            if m.get("type") == "GUARDED_MOVE" and plane is not None:
+                n = np.asarray(plane["normal"], float)
+                n = n / np.linalg.norm(n)
+                if abs(n @ axis) > 1e-6:    # the entrance plane n . p = offset met by the peg's axis
+                    s_hit = (float(plane["offset"]) - n @ r_o_h) / (n @ axis)
+                    centre, source = r_o_h + s_hit * axis, f"plane sensor of move {m.get('name', '?')}"
+                break
+    return {"centre": centre, "axis": axis, "radius": float(radius), "depth": depth, "chamfer_width": w,
+            "chamfer_depth": h_ch, "source": source}
 
 
 def _frame_from_axis(z):
@@ -342,20 +362,28 @@ def draw_scene(ax, task, *, joint_angles=None, r_o_h=None, A_o_h=None, forces=No
         h["object"].append(ax.plot_surface(P[..., 0], P[..., 1], P[..., 2], color="tab:cyan", alpha=0.35,
                                            linewidth=0, gid="object"))
         pts.append(P.reshape(-1, 3))
-    hole = hole_geometry(task, r_o_h, A_o_h)
+    hole = hole_geometry(task)
     if hole is not None:
-        centre, axis, R, depth = hole
-        A = _frame_from_axis(axis)
-        th, s = np.meshgrid(np.linspace(0, 2 * np.pi, 30), np.array([0.0, -depth]))
-        wall = centre + (R * np.cos(th))[..., None] * A[:, 0] + (R * np.sin(th))[..., None] * A[:, 1] \
-            + s[..., None] * A[:, 2]
-        h["hole"].append(ax.plot_surface(wall[..., 0], wall[..., 1], wall[..., 2], color="tab:brown", alpha=0.3,
-                                         linewidth=0, gid="hole"))
-        rr, th2 = np.meshgrid([R, 2.5 * R], np.linspace(0, 2 * np.pi, 30))
-        ring = centre + (rr * np.cos(th2))[..., None] * A[:, 0] + (rr * np.sin(th2))[..., None] * A[:, 1]
-        h["hole"].append(ax.plot_surface(ring[..., 0], ring[..., 1], ring[..., 2], color="tab:brown", alpha=0.5,
-                                         linewidth=0, gid="hole"))
-        pts.append(wall.reshape(-1, 3))
+        A = _frame_from_axis(hole["axis"])
+        R, w, h_ch = hole["radius"], hole["chamfer_width"], hole["chamfer_depth"]
+        th = np.linspace(0, 2 * np.pi, 30)
+
+        def ring(radii, depths):
+            """A surface of revolution about the hole axis through (radius, depth below the mouth)."""
+            rr, tt = np.meshgrid(radii, th)
+            dd = np.broadcast_to(np.asarray(depths, float), rr.shape)
+            return (hole["centre"] + (rr * np.cos(tt))[..., None] * A[:, 0] + (rr * np.sin(tt))[..., None] * A[:, 1]
+                    - dd[..., None] * A[:, 2])
+
+        parts = [ring([R, R], [h_ch, hole["depth"]]),                 # the wall
+                 ring([R + w, 2.5 * R + w], [0.0, 0.0])]              # the top face
+        if w > 0:
+            parts.append(ring([R, R + w], [h_ch, 0.0]))               # the chamfer
+        h["hole_meshes"] = parts
+        for P, alpha in zip(parts, (0.3, 0.5, 0.4)):
+            h["hole"].append(ax.plot_surface(P[..., 0], P[..., 1], P[..., 2], color="tab:brown", alpha=alpha,
+                                             linewidth=0, gid="hole"))
+            pts.append(P.reshape(-1, 3))
     if forces is not None and contacts is not None:
         if contact_points_h is None:
             contact_points_h = [r_o_h + A_o_h @ np.asarray(c["position"], float) for c in contacts]
@@ -487,15 +515,20 @@ def _flat_series(steps, what):
     rows = []
     for s in steps:
         v = _get(s, what)
-        if v is None:
-            return None
+        if v is None:   # e.g. a step without forces (kinematics only, or the run stopped): a gap
+            rows.append(None)
+            continue
         if isinstance(v, dict):
             v = [v[k] for k in v]
         if isinstance(v, (list, tuple)) and v and isinstance(v[0], dict):   # per contact dicts of margins
             v = [min(_float(x, math.inf) for x in d.values()) for d in v]
         rows.append(np.concatenate([np.atleast_1d(np.asarray(_array(x), float)).ravel() for x in v])
                     if isinstance(v, (list, tuple)) else np.atleast_1d(_array(v)).ravel())
-    return np.array(rows, float)
+    width = max((len(r) for r in rows if r is not None), default=None)
+    if width is None:
+        return None
+    # gaps and ragged rows become NaN, which matplotlib leaves out of the lines (never written to a file)
+    return np.array([np.full(width, np.nan) if r is None or len(r) != width else r for r in rows], float)
 
 
 def motion_figure(doc):
@@ -540,8 +573,9 @@ def motion_figure(doc):
         if key == "margin":
             ax.axhline(0.0, color="tab:red", lw=1.0, ls="--")
         ax.legend(fontsize=6, ncol=min(Y.shape[1], 9), loc="best")
+    marked = set()
     for ev in doc.get("events") or []:   # guarded-move terminations, limits met: a mark on every plot
-        if not isinstance(ev, dict):
+        if not isinstance(ev, dict) or len(marked) >= 12:
             continue
         if ev.get("t") is not None:
             te = float(ev["t"])
@@ -549,6 +583,9 @@ def motion_figure(doc):
             te = float(t[int(ev["step"])])
         else:
             continue
+        if te in marked:
+            continue
+        marked.add(te)
         for ax in axes:
             handles.setdefault("events", []).append(ax.axvline(te, color="tab:purple", lw=0.8, ls="-.",
                                                                gid="motion-event"))
