@@ -313,7 +313,10 @@ def execute_job(job):
         if fn is None:
             fn = _KIND_CACHE[job["kind"]] = resolve_kind(job["kind"])
         task = build_task(copy.deepcopy(job["data"]), Path(job["path"]) if job.get("path") else None)
-        out["result"] = jsonable(fn(task, **job["options"]))
+        doc = fn(task, **job["options"])
+        if isinstance(doc, tuple):      # optimize_document returns (doc, OptResult): keep the document
+            doc = doc[0]
+        out["result"] = jsonable(doc)
         json.dumps(out["result"], allow_nan=False)    # must be writable: catch non-JSON values here
     except Exception as exc:  # a job's failure is data, the batch goes on
         out["status"] = "error"
@@ -770,14 +773,14 @@ def record_success(rec):
 
 
 def default_figures(records):
-    """Top-level finite numbers of the ok documents (psi, omega, value, ...), ``success`` left out."""
+    """Top-level numbers of the ok documents (psi, omega, value, ...); success, ndim and times left out."""
     names = []
     for r in records:
         res = r.get("result")
         if r.get("status") == "ok" and isinstance(res, dict):
             for k, v in res.items():
-                if isinstance(v, (int, float)) and not isinstance(v, bool) and k not in names and k != "success" \
-                        and not k.startswith("time"):
+                if isinstance(v, (int, float)) and not isinstance(v, bool) and k not in names \
+                        and k not in ("success", "ndim") and not k.startswith("time"):
                     names.append(k)
     return names
 
