@@ -50,6 +50,7 @@ class PlanResult:
     bisection_steps: int = 0
     n_candidates: int = 0
     trace: str = ""
+    time_setup: float = 0.0        # creating the CLIPS environment and loading the rule files
     extra: dict = field(default_factory=dict)   # most_stable / most_secure lambda (Fig. 8 panels)
 
 
@@ -67,10 +68,12 @@ def plan_grasp(grasp, W, settings: dict | None = None, *, explain=False, trace=N
     """
     t0 = time.perf_counter()
     problem = PlanningProblem(grasp, W, settings)
+    t1 = time.perf_counter()
     engine = RuleEngine(problem, extra_rules=extra_rules, trace=trace is not None)
+    t_setup = time.perf_counter() - t1
     fired, t_engine, _ = engine.run()
     result = _collect(engine, problem, explain)
-    result.rules_fired, result.time_engine = int(fired), float(t_engine)
+    result.rules_fired, result.time_engine, result.time_setup = int(fired), float(t_engine), t_setup
     result.trace = engine.trace_text
     if trace is not None:
         _write_trace(trace, result.trace)

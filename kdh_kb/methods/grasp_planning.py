@@ -72,23 +72,36 @@ def margins_of(c, f):
     return out
 
 
+def constraint_keys(c):
+    return ["side", "limit", "push"] + (["torsion"] if c.model == "SF" else [])
+
+
+def min_margin(c, f):
+    """min of ``margins_of(c, f)`` written out (the hot loop of the Psi matrix); array (...)."""
+    if c.model == "P":
+        push = -f[..., 0]
+        return np.minimum(push, c.f_max - np.abs(f[..., 0]))
+    push = -f[..., 2]
+    side = (c.mu_t * push - np.hypot(f[..., 0], f[..., 1])) / np.sqrt(1.0 + c.mu_t**2)
+    low = np.minimum(np.minimum(side, c.f_max - np.abs(f[..., 2])), push)
+    if c.model == "SF":
+        low = np.minimum(low, (c.mu_n * push - np.abs(f[..., 3])) / np.sqrt(1.0 + c.mu_n**2))
+    return low
+
+
 def signed_margin(grasp, F):
     """min over contacts and constraints of the unclipped margins: > 0 inside, < 0 outside; array (...)."""
     F = np.asarray(F, float)
     low = None
     for c, sl in zip(grasp.contacts, grasp.slices):
-        m = np.min(np.stack(list(margins_of(c, F[..., sl]).values()), axis=-1), axis=-1)
+        m = min_margin(c, F[..., sl])
         low = m if low is None else np.minimum(low, m)
     return low
 
 
-def constraint_keys(c):
-    return ["side", "limit", "push"] + (["torsion"] if c.model == "SF" else [])
-
-
 def psi(grasp, F):
-    """Psi(f) = min over contacts of Psi_i(f_i); array (...)."""
-    return contact_psi(grasp, F)[0].min(axis=-1)
+    """Psi(f) = min over contacts of Psi_i(f_i) = max(signed margin, 0); array (...)."""
+    return np.maximum(signed_margin(grasp, F), 0.0)
 
 
 def omega_max(grasp):
