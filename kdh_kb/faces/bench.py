@@ -17,7 +17,8 @@ import numpy as np
 from ..resources import find_task
 
 CASES = {}
-CASE_MODULES = ["kdh_kb.faces.bench", "kdh_kb.faces.batch", "kdh_kb.knowledge.bench_plan"]
+CASE_MODULES = ["kdh_kb.faces.bench", "kdh_kb.faces.batch", "kdh_kb.methods.bench_optimize",
+                "kdh_kb.knowledge.bench_plan"]
 
 
 def bench_case(name):

@@ -16,6 +16,7 @@ from ..errors import KdhError
 COMMAND_MODULES = [
     "kdh_kb.faces.cmd_grasp",
     "kdh_kb.faces.cmd_plan",
+    "kdh_kb.faces.cmd_optimize",
     "kdh_kb.faces.cmd_simulate",
     "kdh_kb.faces.cmd_plot",
     "kdh_kb.faces.bench",

@@ -155,7 +155,7 @@ OPTIMIZER = {
     "properties": {
         "solver": {"enum": ["lp", "socp", "hooke-jeeves", "parallel-hooke-jeeves"]},
         "objective": {"enum": ["margin", "min-max-normal", "min-sum-normal"]},
-        "distance": {"enum": ["geometric", "literal"]},
+        "distance": {"enum": ["geometric", "literal", "force"]},
         "pyramid": {"enum": ["inscribed", "circumscribed"]},
         "mode": {"enum": ["robust", "per-vertex"]},
         "torque_limits": {"type": "boolean"},

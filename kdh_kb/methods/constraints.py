@@ -150,7 +150,8 @@ def row_scales(A, b, distance="geometric", H=None):
         raise ValueError(f"distance must be one of {DISTANCES}, got {distance!r}")
     if distance == "literal":
         return np.ones(len(b))
-    norms = np.linalg.norm(A if distance == "geometric" else H, axis=1)
+    X = A if distance == "geometric" else H
+    norms = np.sqrt(np.einsum("ij,ij->i", X, X))
     zero = norms <= ZERO_ROW_RTOL * max(norms.max(initial=0.0), 1.0)
     if distance == "force":
         zero = zero | (np.linalg.norm(A, axis=1) <= ZERO_ROW_RTOL * max(np.abs(A).max(initial=0.0), 1.0))

@@ -12,6 +12,10 @@ restarts from the previous optimal basis), then runs the dual simplex from that 
 """
 from __future__ import annotations
 
+import ctypes
+import os
+import sys
+
 import numpy as np
 
 try:
@@ -22,6 +26,32 @@ except ImportError:  # pragma: no cover - highspy is a dependency; said plainly 
 from ..errors import KdhError
 
 INF = 1e30 if highspy is None else highspy.kHighsInf
+_banner_done = False
+
+
+def new_highs():
+    """A silent highspy.Highs.  The first one in a process prints HiGHS's banner on the C-level stdout
+    (it would corrupt ``--json`` output), so that construction runs with file descriptor 1 on /dev/null."""
+    global _banner_done
+    if _banner_done:
+        h = highspy.Highs()
+    else:
+        sys.stdout.flush()
+        saved = os.dup(1)
+        try:
+            with open(os.devnull, "w") as null:
+                os.dup2(null.fileno(), 1)
+                h = highspy.Highs()
+                try:
+                    ctypes.CDLL(None).fflush(None)   # the banner sits in C's stdout buffer
+                except (OSError, AttributeError):  # pragma: no cover - no libc symbol table
+                    pass
+        finally:
+            os.dup2(saved, 1)
+            os.close(saved)
+        _banner_done = True
+    h.silent()
+    return h
 
 
 class HighsLP:
@@ -40,8 +70,7 @@ class HighsLP:
             raise KdhError('the LP solver needs highspy: pip install "highspy>=1.7"')
         M = np.asarray(M, float)
         self.r, self.n = M.shape
-        self.h = highspy.Highs()
-        self.h.silent()
+        self.h = new_highs()
         self.h.setOptionValue("presolve", "off")
         lp = highspy.HighsLp()
         lp.num_col_, lp.num_row_ = self.n, self.r
@@ -97,7 +126,7 @@ class HighsLP:
         sol = self.h.getSolution()
         x = np.asarray(sol.col_value, float) if status == "optimal" else np.zeros(self.n)
         y = np.asarray(sol.row_dual, float) if status == "optimal" else np.zeros(self.r)
-        return status, x, y, int(self.h.getInfo().simplex_iteration_count)
+        return status, x, y, int(self.h.getInfoValue("simplex_iteration_count")[1])
 
 
 def margin_lp(A, b, s):

@@ -107,14 +107,15 @@ def binding_rows(d, value, tol):
     return np.flatnonzero(d <= value + tol)
 
 
-def binding_list(rows, labels, vertex, A, b, s, lam):
-    res = A[rows] @ lam - b[rows]
+def binding_list(rows, labels, vertex, res, d):
+    """Binding rows as dicts: vertex, contact, finger, constraint, kind, slack (raw residual), distance."""
     out = []
-    for j, r, dj in zip(rows, res, margins(A[rows], b[rows], s[rows], lam)):
+    for j in rows:
         lab = labels[j]
+        dj = d[j]
         out.append({"vertex": int(vertex[j]), "contact": lab["contact"], "finger": lab["finger"],
-                    "constraint": lab["constraint"], "kind": lab["kind"], "slack": float(r),
-                    "distance": float(dj) if np.isfinite(dj) else None, "row": int(j)})
+                    "constraint": lab["constraint"], "kind": lab["kind"], "slack": float(res[j]),
+                    "distance": float(dj) if dj != np.inf else None, "row": int(j)})
     return out
 
 
@@ -250,20 +251,25 @@ def _solve_one(solver, ctx, B, vertices):
 
 
 def _result(ctx, A, b, s, vertex, lam, value, iters, details, y=None, status=None):
-    d = margins(A, b, s, lam)
-    scale = max(1.0, np.abs(b).max(initial=0.0) / max(np.abs(s).max(initial=1.0), 1e-300))
-    tol = BINDING_RTOL * max(1.0, abs(value))
-    rows = binding_rows(d, value, tol) if ctx["objective"] == "margin" else tight_rows(A, b, lam)
-    binding = binding_list(rows, ctx["cs"].labels, vertex, A, b, s, lam)
-    feasible = bool(np.all(A @ lam - b >= -FEAS_RTOL * max(1.0, np.abs(b).max(initial=0.0))))
+    """Binding rows, feasibility and the message (or the verdict) of an answer lambda."""
+    res = A @ lam - b
+    pos = s > 0
+    d = np.full(len(b), np.inf)
+    d[pos] = res[pos] / s[pos]
+    b_scale = max(1.0, float(np.abs(b).max(initial=0.0)))
     if ctx["objective"] == "margin":
-        feasible = feasible or value >= -FEAS_RTOL * scale
+        rows = np.flatnonzero(d <= value + BINDING_RTOL * max(1.0, abs(value)))
+        feasible = value >= -FEAS_RTOL * b_scale or bool(res.min(initial=0.0) >= -FEAS_RTOL * b_scale)
+    else:
+        rows = tight_rows(A, b, lam)
+        feasible = bool(res.min(initial=0.0) >= -FEAS_RTOL * b_scale)
+    binding = binding_list(rows, ctx["cs"].labels, vertex, res, d)
     if feasible:
         message = success_message(binding, value, ctx["objective"], ctx["distance"])
         return dict(lam=lam, value=value, binding=binding, success=True, status=status or "optimal",
                     message=message, iterations=iters, details=details)
     cert = None
-    if y is not None and farkas_check(A[rows], b[rows], y[rows]) and np.abs(y).sum() > 0:
+    if y is not None and farkas_check(A[rows], b[rows], y[rows]):
         cert = {int(j) for j in rows[np.abs(y[rows]) > 1e-9 * np.abs(y).max()]}
         details["certificate_rows"] = sorted(cert)
     message = verdict(binding, ctx["units"], cert)
@@ -372,7 +378,8 @@ def _solve_socp(ctx, B, b, s, vertex, vertices):
     tol = BINDING_RTOL * max(1.0, abs(value)) * 10
     rows = lin[np.flatnonzero(d_lin <= value + tol)] if ctx["objective"] == "margin" else lin[
         tight_rows(A_lin, b_lin, lam, rtol=1e-6)]
-    binding = binding_list(rows, cs.labels, vertex, ctx["A"], b, scales, lam)
+    res_all = ctx["A"] @ lam - b
+    binding = binding_list(rows, cs.labels, vertex, res_all, margins(ctx["A"], b, scales, lam))
     sigma_tol = tol
     for m_side, i in sides:
         c = grasp.contacts[i]
@@ -404,72 +411,111 @@ class MarginStream:
     The structure (contacts, models, friction coefficients, fingers, joints, the rows kept) is fixed at
     construction; each ``solve(grasp, W)`` takes a grasp of the same structure (new G, N, D from a
     motion step) and the wrenches W (K, 6), rebuilds ``A = H N`` and ``b = max_k (g - H f_p(w_k))``
-    with a few numpy products, passes the new values to HiGHS and restarts the dual simplex from the
-    previous optimal basis (typically 0-2 iterations).  Use it for the motion simulator::
+    with a few numpy products and solves the margin LP:
+
+    1. warm active set: the ndim + 1 rows binding at the previous optimum give a square system
+       ``[A_J, -s_J] x = b_J``; its solution is accepted only if it is certified optimal (every row
+       ``A lambda - s t >= b`` holds and the multipliers of J are non-negative: the LP's KKT conditions),
+       which is exact, not an approximation;
+    2. otherwise HiGHS: the new values are passed to the model built once and the dual simplex restarts
+       from the previous optimal basis.
+
+    Use it for the motion simulator::
 
         stream = MarginStream(task.grasp)
         for grasp_t, W_t in steps:
             r = stream.solve(grasp_t, W_t)      # r.lam, r.F (K, m), r.tau, r.value, r.success
 
-    Only the margin objective with the LP; the result's binding rows and message are as for ``optimize``.
+    ``stream.warm_hits`` / ``stream.solves`` count the certified warm answers; ``warm=False`` always
+    calls HiGHS.  Only the margin objective
+    with the LP; the result's binding rows and message are as for ``optimize``.
     """
 
-    def __init__(self, grasp, *, distance="geometric", pyramid="inscribed", torque_limits=True, units=None):
+    KKT_RTOL = 1e-9
+
+    def __init__(self, grasp, *, distance="geometric", pyramid="inscribed", torque_limits=True, units=None,
+                 warm=True):
         check_choice("distance", distance, DISTANCES)
-        self.distance, self.pyramid, self.torque_limits = distance, pyramid, torque_limits
+        self.distance, self.pyramid, self.torque_limits, self.warm = distance, pyramid, torque_limits, warm
         self.cs = constraint_system(grasp, pyramid, torque_limits)
         self.nf = len(self.cs.friction_rows)
-        self.F_block = self.cs.H[: self.nf].copy()
         self.t_joint = self.cs.torque_joint[self.nf:]
         self.t_sign = self.cs.torque_sign[self.nf:, None]
         self.signature = self._signature(grasp)
         self.units = _units({"units": units})
+        self.ctx = {"cs": self.cs, "objective": "margin", "distance": distance, "units": self.units}
         self.lp = None
         self.H = self.cs.H.copy()
-        self.solves = 0
+        self.c = np.zeros(grasp.ndim + 1)
+        self.c[-1] = -1.0
+        self.active = None
+        self.solves = self.warm_hits = 0
 
     @staticmethod
     def _signature(grasp):
         return (tuple((c.model, c.mu_t, c.mu_n, c.f_max, c.finger) for c in grasp.contacts), grasp.m, grasp.ndim,
                 grasp.D.shape)
 
+    def _warm(self, M, b):
+        """Certified optimum from the previous active set, or None."""
+        J = self.active
+        if J is None or not self.warm:
+            return None
+        M_J = M[J]
+        try:
+            M_J_inv = np.linalg.inv(M_J)
+        except np.linalg.LinAlgError:
+            return None
+        x = M_J_inv @ b[J]
+        y = self.c @ M_J_inv                          # c = M_J^T y; optimal for min c^T x iff y >= 0
+        tol = self.KKT_RTOL * max(1.0, float(np.abs(b).max()))
+        if (M @ x - b).min() < -tol or y.min() < -self.KKT_RTOL * max(1.0, float(np.abs(y).max())):
+            return None
+        return x
+
     def solve(self, grasp, W):
         """Re-solve for a grasp of the same structure; returns OptResult (robust mode)."""
         t0 = time.perf_counter()
         if grasp.m != self.H.shape[1] or grasp.ndim != self.signature[2] or grasp.D.shape != self.signature[3]:
-            if self._signature(grasp) != self.signature:
-                raise GraspError("MarginStream: the grasp's structure changed (contacts, models, ndim or joints); "
-                                 "build a new stream")
+            raise GraspError("MarginStream: the grasp's structure changed (contacts, models, ndim or joints); "
+                             "build a new stream")
         W = np.atleast_2d(W)
         H = self.H
         if len(self.t_joint):
             H[self.nf:] = self.t_sign * grasp.D[self.t_joint]
         N = grasp.N
         A = H @ N
-        F_p = -W @ grasp.G_pinv.T
-        B = self.cs.g - F_p @ H.T
+        F_p = W @ (-grasp.G_pinv.T)
+        B = self.cs.g + W @ (H @ grasp.G_pinv).T           # g - H f_p(w_k), every vertex
         which = B.argmax(axis=0)
         b = B[which, np.arange(B.shape[1])]
         s = row_scales(A, b, self.distance, H)
-        M = np.hstack([A, -s[:, None]])
-        if self.lp is None:
-            c = np.zeros(A.shape[1] + 1)
-            c[-1] = -1.0
-            from .lp import HighsLP
-            self.lp = HighsLP(M, b, c)
-        else:
-            self.lp.set_matrix(M, b)
-        status, x, y, iters = self.lp.solve()
+        M = np.empty((A.shape[0], A.shape[1] + 1))
+        M[:, :-1] = A
+        M[:, -1] = -s
         self.solves += 1
-        if status == "unbounded":
-            raise UnboundedError(unbounded_message(grasp, self.torque_limits))
-        if status != "optimal":
-            raise SolverError(f"HiGHS stopped with status {status} on the margin LP")
+        x = self._warm(M, b)
+        y = None
+        if x is not None:
+            self.warm_hits += 1
+            iters = 0
+        else:
+            if self.lp is None:
+                from .lp import HighsLP
+                self.lp = HighsLP(M, b, self.c)
+            else:
+                self.lp.set_matrix(M, b)
+            status, x, y, iters = self.lp.solve()
+            if status == "unbounded":
+                raise UnboundedError(unbounded_message(grasp, self.torque_limits))
+            if status != "optimal":
+                raise SolverError(f"HiGHS stopped with status {status} on the margin LP")
         lam, value = x[:-1], float(x[-1])
+        r = _result(self.ctx, A, b, s, which, lam, value, iters, {}, y)
+        rows = [e["row"] for e in r["binding"]]
+        self.active = np.array(rows) if len(rows) == len(x) else None
         F = F_p + lam @ N.T
-        ctx = {"cs": self.cs, "objective": "margin", "distance": self.distance, "units": self.units}
-        r = _result(ctx, A, b, s, which, lam, value, iters, {}, y)
         return OptResult(success=r["success"], status=r["status"], message=r["message"], lam=lam, value=value,
                          F=F, tau=F @ grasp.D.T, binding=r["binding"], iterations=iters,
                          time=time.perf_counter() - t0, solver="lp", objective="margin", distance=self.distance,
-                         pyramid=self.pyramid, mode="robust")
+                         pyramid=self.pyramid, mode="robust", details={"warm": iters == 0 and y is None})
