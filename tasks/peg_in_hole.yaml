@@ -58,6 +58,22 @@ tolerances:
   phi_y: [-7, 7]
   phi_z: [0, 0]
 
+# The force simulator of `kdh-plan forces` (docs/force-simulator.md): a quasi-static, planar (x-z) model of
+# inserting the compliantly held peg; it regenerates the force area from the tolerances above
+# (tasks/peg_in_hole_simulated.yaml).  The paper gives none of these values: every one is assumed.
+simulator:
+  model: peg_in_hole
+  hole_radius: 12.6         # mm, assumed: 0.1 mm radial clearance on the 12.5 mm peg
+  chamfer: {width: 6, angle: 45}   # mm and deg from the hole axis, assumed: catches a 5 mm tip error
+  hole_depth: 30            # mm below the top face, assumed; the insertion is commanded to the bottom
+  mu: 0.2                   # peg/hole friction, assumed (steel on steel, lubricated)
+  stiffness: {x: 100, z: 100, phi: 3.0e5}   # mN/mm, mN/mm, mN*mm/rad of the hand's stiffness control, assumed
+  compliance_centre: 0      # z (mm, object frame) of the compliance centre, assumed: the grasp, at the CoM
+  tolerance_pivot: tip      # assumed: the tolerances locate the peg's tip; phi_y turns the peg about it
+  depth: {start: -1, end: 30, step: 0.25}  # commanded tip depth below the top face (mm), assumed
+  stop_force: 500           # mN, assumed: the controller stops pushing at this axial force (jam, bottom)
+  sampling: {x: 2.5, z: 3, phi_y: 3.5}     # lattice steps of the tolerance sweep (mm, mm, deg)
+
 planner:
   eps0: 0.01                # desired accuracy of the interval search (paper: 0.01)
   omega0: 0                 # minimum security of the first stability search (paper: 0)

@@ -15,6 +15,7 @@ from ..errors import KdhError
 
 COMMAND_MODULES = [
     "kdh_kb.faces.cmd_grasp",
+    "kdh_kb.faces.cmd_forces",
     "kdh_kb.faces.cmd_plan",
     "kdh_kb.faces.cmd_optimize",
     "kdh_kb.faces.cmd_simulate",
