@@ -286,50 +286,6 @@ SIMULATOR = {
             "type": "object", "additionalProperties": False,
             "properties": {k: POSITIVE for k in ("x", "y", "z", "phi_x", "phi_y", "phi_z")},
         },
-    },
-}
-
-POSITIVE = {"type": "number", "exclusiveMinimum": 0}
-
-TOLERANCES = {
-    "description": "tolerances of the object's location (object frame origin): positions in length units, "
-                   "angles in the task's angle units; each a range [lo, hi] (docs/force-simulator.md)",
-    "type": "object",
-    "additionalProperties": False,
-    "properties": {k: RANGE for k in ("x", "y", "z", "phi_x", "phi_y", "phi_z")},
-}
-
-SIMULATOR = {
-    "description": "the quasi-static peg-in-hole force simulator of `kdh-plan forces` (docs/force-simulator.md)",
-    "type": "object",
-    "additionalProperties": False,
-    "required": ["hole_radius", "chamfer", "hole_depth", "mu", "stiffness", "depth"],
-    "properties": {
-        "model": {"enum": ["peg_in_hole"]},
-        "peg_radius": POSITIVE,
-        "tip": NUMBER,
-        "hole_radius": POSITIVE,
-        "chamfer": {
-            "type": "object", "additionalProperties": False, "required": ["width", "angle"],
-            "properties": {"width": {"type": "number", "minimum": 0}, "angle": POSITIVE},
-        },
-        "hole_depth": POSITIVE,
-        "mu": {"type": "number", "minimum": 0},
-        "stiffness": {
-            "type": "object", "additionalProperties": False, "required": ["x", "z", "phi"],
-            "properties": {"x": POSITIVE, "z": POSITIVE, "phi": POSITIVE},
-        },
-        "compliance_centre": NUMBER,
-        "tolerance_pivot": {"anyOf": [{"enum": ["tip", "com"]}, NUMBER]},
-        "depth": {
-            "type": "object", "additionalProperties": False, "required": ["start", "end", "step"],
-            "properties": {"start": NUMBER, "end": NUMBER, "step": POSITIVE},
-        },
-        "stop_force": POSITIVE,
-        "sampling": {
-            "type": "object", "additionalProperties": False,
-            "properties": {k: POSITIVE for k in ("x", "y", "z", "phi_x", "phi_y", "phi_z")},
-        },
         "hole_position": VEC3,
     },
 }
