@@ -284,6 +284,24 @@ def test_animation_is_a_gif_with_one_frame_per_step(task, tmp_path):
     assert np.abs(a - np.asarray(img.convert("L"), float)).mean() > 0.1
 
 
+def test_motion_scene_draws_the_step_with_its_forces_at_its_pose(task):
+    doc = simulate_like_document(task, n_steps=4)
+    g = task.grasp
+    fig, h = plots.motion_scene_figure(task, doc, -1)
+    try:
+        last = doc["steps"][-1]
+        assert len(h["arrows"]) == len(g.contacts)
+        A_o_h, r_o_h = last["object_rotation"], last["object_position"]
+        for i, c in enumerate(g.contacts):
+            head, tail = np.asarray(h["arrows"][i]._segments3d)[0]
+            assert np.allclose(head, r_o_h + A_o_h @ c.r_oi_o)
+            assert np.allclose(head - tail, h["force_scale"] * (A_o_h @ c.A_oi_o @ last["contact_forces"][i]))
+        tip = np.array([a[-1] for a in h["links"][0].get_data_3d()])
+        assert np.allclose(tip, g.hand.finger("1").forward_hand(last["joint_angles"]["1"])[0])
+    finally:
+        plt.close(fig)
+
+
 def test_animation_subsamples_long_motions(task, tmp_path):
     doc = simulate_like_document(task, n_steps=plots.ANIMATION_MAX_FRAMES + 9)
     _, frames = plots.write_animation(task, doc, tmp_path / "m.gif", max_frames=6)

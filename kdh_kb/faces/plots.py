@@ -308,7 +308,7 @@ def _frame_from_axis(z):
 
 
 def draw_scene(ax, task, *, joint_angles=None, r_o_h=None, A_o_h=None, forces=None, contacts=None,
-               contact_points_h=None, force_scale=None):
+               contact_points_h=None, force_scale=None, bounds=None):
     """Draw hand, object, hole and contact-force arrows into a 3-D axes; returns the handles.
 
     Parameters
@@ -320,6 +320,7 @@ def draw_scene(ax, task, *, joint_angles=None, r_o_h=None, A_o_h=None, forces=No
     contact_points_h : (n, 3), optional -- contact points in the hand frame (default: r_o_h + A_o_h r_oi_o)
     force_scale : float, optional -- length per force unit of the arrows (default: the largest force
         drawn is a third of the object's size)
+    bounds : ((3,), (3,)), optional -- the view box (lo, hi); default: everything drawn
 
     Returns
     -------
@@ -406,7 +407,9 @@ def draw_scene(ax, task, *, joint_angles=None, r_o_h=None, A_o_h=None, forces=No
                 h["arrows"].append(a)
         h["force_scale"] = force_scale
     allp = np.concatenate(pts)
-    centre, half = (allp.max(0) + allp.min(0)) / 2, np.ptp(allp, axis=0).max() / 2 * 1.05
+    h["bounds"] = (allp.min(0), allp.max(0))
+    lo, hi = (allp.min(0), allp.max(0)) if bounds is None else bounds
+    centre, half = (np.asarray(hi) + lo) / 2, np.max(np.asarray(hi) - lo) / 2 * 1.05
     ax.set_xlim(centre[0] - half, centre[0] + half)
     ax.set_ylim(centre[1] - half, centre[1] + half)
     ax.set_zlim(centre[2] - half, centre[2] + half)
@@ -573,6 +576,13 @@ def motion_figure(doc):
         if key == "margin":
             ax.axhline(0.0, color="tab:red", lw=1.0, ls="--")
         ax.legend(fontsize=6, ncol=min(Y.shape[1], 9), loc="best")
+    for j, mv in enumerate(doc.get("moves") or []):   # the moves of the motion, shaded in turn
+        if isinstance(mv, dict) and mv.get("t_start") is not None and mv.get("t_end") is not None:
+            for ax in axes:
+                if j % 2:
+                    ax.axvspan(float(mv["t_start"]), float(mv["t_end"]), color="0.92", zorder=0)
+            axes[-1].text((float(mv["t_start"]) + float(mv["t_end"])) / 2, 0.02, str(mv.get("name", "")),
+                          transform=axes[-1].get_xaxis_transform(), ha="center", fontsize=6, color="0.4")
     marked = set()
     for ev in doc.get("events") or []:   # guarded-move terminations, limits met: a mark on every plot
         if not isinstance(ev, dict) or len(marked) >= 12:
@@ -609,39 +619,83 @@ def _step_joint_angles(step, task):
     return {f: np.asarray(v, float) for f, v in zip(fingers, q)}
 
 
-def write_animation(task, doc, path, *, max_frames=ANIMATION_MAX_FRAMES, fps=8):
+def step_scene(ax, task, doc, index, *, bounds=None, force_scale=None):
+    """Draw motion step ``index`` of a simulate document: hand, object at its pose, the step's forces."""
+    steps = steps_of(doc)
+    s = steps[index]
+    F = _get(s, "F")
+    pts = _get(s, "points")
+    h = draw_scene(ax, task, joint_angles=_step_joint_angles(s, task), r_o_h=_get(s, "r_o_h"),
+                   A_o_h=_get(s, "A_o_h"), forces=[F] if F is not None else None,
+                   contacts=doc["contacts"] if F is not None else None,
+                   contact_points_h=np.asarray(pts, float) if pts is not None else None,
+                   force_scale=force_scale, bounds=bounds)
+    t = _get(s, "t")
+    ax.set_title(f"{task.name}: step {index}" + (f" (t = {float(t):.3g})" if t is not None else "")
+                 + (f", {s['move']}" if s.get("move") else ""), fontsize=8)
+    return h
+
+
+def _motion_view(task, doc, idx):
+    """One view box and one force scale for every frame (the picture must not jump between frames)."""
+    plt = require_matplotlib()
+    fig = plt.figure()
+    ax = fig.add_subplot(projection="3d")
+    lo, hi, fmax = np.full(3, np.inf), np.full(3, -np.inf), 0.0
+    steps = steps_of(doc)
+    for i in sorted({int(idx[0]), int(idx[len(idx) // 2]), int(idx[-1])}):
+        h = step_scene(ax, task, doc, i)
+        lo, hi = np.minimum(lo, h["bounds"][0]), np.maximum(hi, h["bounds"][1])
+        ax.cla()
+    for i in idx:
+        F = _get(steps[i], "F")
+        if F is not None:
+            for c, Fi in zip(doc["contacts"], per_contact([F], doc["contacts"])):
+                f_t, f_z, _ = split_components(c["model"], Fi)
+                fmax = max(fmax, float(np.hypot(np.linalg.norm(f_t, axis=-1), f_z).max()))
+    plt.close(fig)
+    scale = 0.35 * np.max(hi - lo) / fmax if fmax > 0 else None
+    return (lo, hi), scale
+
+
+def write_animation(task, doc, path, *, max_frames=ANIMATION_MAX_FRAMES, fps=8, dpi=60):
     """A GIF of a simulated motion: the hand, the object at its pose and the contact forces at every step.
 
-    Returns the path and the number of frames written.
+    At most ``max_frames`` frames (steps evenly subsampled, the first and last always in), one view box
+    and one force scale for all.  Returns the path and the number of frames written.
     """
     plt = require_matplotlib()
     from matplotlib.animation import FuncAnimation, PillowWriter
 
     steps = steps_of(doc)
     idx = np.unique(np.linspace(0, len(steps) - 1, min(max_frames, len(steps))).round().astype(int))
-    fig = plt.figure(figsize=(4.8, 4.8), dpi=70)
+    bounds, scale = _motion_view(task, doc, idx)
+    fig = plt.figure(figsize=(4.8, 4.8), dpi=dpi)
     ax = fig.add_subplot(projection="3d")
-    t_all = _flat_series(steps, "t")
 
     def frame(n):
         ax.cla()
-        s = steps[idx[n]]
-        F = _get(s, "F")
-        pts = _get(s, "points")
-        draw_scene(ax, task, joint_angles=_step_joint_angles(s, task), r_o_h=_get(s, "r_o_h"),
-                   A_o_h=_get(s, "A_o_h"), forces=[F] if F is not None else None,
-                   contacts=doc["contacts"] if F is not None else None,
-                   contact_points_h=np.asarray(pts, float) if pts is not None else None)
+        step_scene(ax, task, doc, int(idx[n]), bounds=bounds, force_scale=scale)
         ax.view_init(elev=18, azim=-60)
-        tt = t_all[idx[n], 0] if t_all is not None else idx[n]
-        ax.set_title(f"{task.name}: step {idx[n]} (t = {tt:.3g})", fontsize=8)
         return []
 
     anim = FuncAnimation(fig, frame, frames=len(idx), blit=False)
     path = Path(path)
-    anim.save(path, writer=PillowWriter(fps=fps))
+    anim.save(path, writer=PillowWriter(fps=fps), dpi=dpi)
     plt.close(fig)
     return path, len(idx)
+
+
+def motion_scene_figure(task, doc, index=-1):
+    """Fig. 9 of a motion: one step (default the last) with its contact forces."""
+    plt = require_matplotlib()
+    steps = steps_of(doc)
+    index = index % len(steps)
+    fig = plt.figure(figsize=(6.0, 6.0), dpi=DPI)
+    ax = fig.add_subplot(projection="3d")
+    h = step_scene(ax, task, doc, index)
+    ax.view_init(elev=18, azim=-60)
+    return fig, h
 
 
 # ------------------------------------------------------------------------------------------------
@@ -662,8 +716,8 @@ def figures_for_document(task, doc, command, *, vertex=None):
             fig, h = motion_figure(doc)
             out.append((f"{name}_motion", "Along the motion", fig, h))
         if doc.get("contact_forces") is None:
-            fig, h = scene_figure(task, None, title=f"{task.name}: the grasp at the start of the motion")
-            out.append((f"{name}_scene", "Hand and object (Fig. 9)", fig, h))
+            fig, h = motion_scene_figure(task, doc, -1)
+            out.append((f"{name}_scene", "Hand, object, hole and contact forces at the last step (Fig. 9)", fig, h))
     return out
 
 
