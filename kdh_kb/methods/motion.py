@@ -150,12 +150,15 @@ class ForceSolver:
             raise KdhError(f"force method must be optimizer, planner or none, got {method!r}")
 
     def solve(self, grasp, W):
-        """(success, lam (ndim,) or None, F (K, m) or None, tau (K, n) or None, message)."""
+        """(success, lam (ndim,) or None, F (K, m) or None, tau (K, n) or None, message); the objective
+        value (the optimiser's margin, or the planner's psi) is kept in ``self.value``."""
+        self.value = None
         if self.method == "none":
             return True, None, None, None, ""
         if self.method == "planner":
             res = self.plan_grasp(grasp, W, self.settings or None)
             lam = np.asarray(res.lam, float)
+            self.value = float(res.psi) if res.psi is not None else None
             return bool(res.success), lam, np.asarray(res.F, float), np.asarray(res.tau, float), res.verdict
         plain = set(self.options) <= {"solver", "objective", "distance", "pyramid", "torque_limits", "mode"} and \
             self.options.get("solver", "lp") == "lp" and self.options.get("objective", "margin") == "margin" \
@@ -174,6 +177,7 @@ class ForceSolver:
             except KdhError as exc:
                 return False, None, None, None, str(exc)
         lam = np.asarray(res.lam, float) if res.lam is not None else None
+        self.value = float(res.value) if res.value is not None and np.isfinite(res.value) else None
         if lam is not None and lam.ndim == 2:  # per-vertex mode: report the mean (forces stay per vertex)
             lam = lam.mean(axis=0)
         F = np.asarray(res.F, float) if res.F is not None else None
@@ -214,6 +218,7 @@ class Simulator:
         self.cond_max, self.residual_max = cond_max, residual_max
         self.events = []
         self._seen = set()      # keys of events reported once per move (a limit met stays met)
+        self._det = {}          # det J_c of every finger at the last step (singularity crossings)
 
     # ---------------------------------------------------------------------------------------------
     def step_grasp(self, X, r_o_h, A_o_h):
@@ -364,10 +369,22 @@ class Simulator:
                 self.event("singular", k, t, move, f"finger {name}: contact Jacobian condition number "
                            f"{cond:.4g} above {self.cond_max:g}", finger=name, quantity="condition",
                            value=cond, limit=self.cond_max, once_key=(move.index, "singular", name))
+            if g["J_c"].shape[0] == g["J_c"].shape[1]:
+                # a sign change of det J_c between two steps: the finger passed through a singular
+                # configuration (e.g. stretched straight) that the discrete steps may not sample
+                det = float(np.linalg.det(g["J_c"]))
+                prev = self._det.get(name)
+                self._det[name] = det
+                if prev is not None and det * prev < 0:
+                    self.event("singular", k, t, move, f"finger {name}: passed through a singular configuration "
+                               f"(det of the contact Jacobian changed sign; condition number now {cond:.4g}): "
+                               f"the object left the finger's reach", finger=name, quantity="det J_c", value=det,
+                               stop=True)
+                    stop = True
         rec = {"step": k, "t": t, "move": move.name,
                "object_pose": {"position": r_o_h.copy(), "rotation": A_o_h.copy()},
                "deflection": deflection, **per,
-               "lambda": None, "contact_forces": None, "joint_torques": None, "margins": None,
+               "lambda": None, "objective": None, "contact_forces": None, "joint_torques": None, "margins": None,
                "forces_ok": None}
         if stop or self.forces.method == "none":
             return rec, stop
@@ -388,6 +405,7 @@ class Simulator:
         if tau is None or not np.all(np.isfinite(tau)):
             tau = grasp.joint_torques(F)
         rec["lambda"] = lam
+        rec["objective"] = self.forces.value
         nominal = len(W) - 1                    # the move's own wrench is the last row of W
         rec["contact_forces"] = [F[nominal, sl] for sl in grasp.slices]
         rec["joint_torques"] = [tau[nominal, js] for js in grasp.joint_slices]

@@ -1,0 +1,243 @@
+"""Move sequences (section 2) with forces at every step: kdh-plan simulate, events, the JSON contract."""
+import copy
+import json
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from kdh_kb.errors import TaskError
+from kdh_kb.faces.cli import main
+from kdh_kb.faces.cmd_simulate import simulate_document, simulate_task, write_csv
+from kdh_kb.faces.contract import dumps
+from kdh_kb.faces.taskfile import build_task, load_task, load_task_text, load_yaml_with_lines
+from kdh_kb.methods.motion import ExecutedMotion, Move, so3_exp, so3_right_jacobian
+from kdh_kb.methods.constraints import constraint_system, lambda_system, margin, robust_rhs, row_scales
+from kdh_kb.methods.optimize import optimize
+from kdh_kb.methods.trajectory import ScrewTrajectory
+from kdh_kb.models.grasp import Contact, Grasp
+
+from conftest import PEG
+
+CHECKER = "/work/shared/contract/check_contract.py"
+RAW = load_yaml_with_lines(PEG.read_text())[0]
+
+
+def peg_with(motions, **top):
+    d = copy.deepcopy(RAW)
+    d["motions"] = motions
+    d.update(top)
+    return build_task(d)
+
+
+def down(s, steps=20, **extra):
+    return [{"type": "FREE_MOVE", "name": "down",
+             "motion_spec": {"axis_direction": [0, 0, 1], "s_ges": s, "steps": steps, "time_law": "linear"}, **extra}]
+
+
+@pytest.fixture(scope="module")
+def peg_doc():
+    return simulate_document(load_task(PEG))
+
+
+# ------------------------------------------------------------------------------------------------
+def test_peg_motion_keeps_the_contract_and_the_contacts(peg_doc, tmp_path):
+    text = dumps(peg_doc)                         # allow_nan=False: raises on any NaN
+    assert "NaN" not in text
+    path = tmp_path / "sim.json"
+    path.write_text(text)
+    out = subprocess.run([sys.executable, CHECKER, "--command", "simulate", str(path)], capture_output=True, text=True)
+    assert out.returncode == 0, out.stdout
+    assert [m["type"] for m in peg_doc["moves"]] == ["FREE_MOVE", "GUARDED_MOVE", "COMPLIANT_MOVE"]
+    steps = peg_doc["steps"]
+    assert len(steps) > 900
+    assert max(r["position"] for s in steps for r in s["residuals"]) < 1e-6
+    assert max(r["normal"] for s in steps for r in s["residuals"]) < 1e-9
+    assert all(s["forces_ok"] for s in steps)
+    assert min(m for s in steps for m in s["margins"]) > 0
+    ts = [s["t"] for s in steps]
+    assert all(b > a for a, b in zip(ts, ts[1:]))  # one record per step, in time order
+
+
+def test_guarded_move_stops_when_the_peg_tip_reaches_the_entrance_plane(peg_doc):
+    stops = [e for e in peg_doc["events"] if e["kind"] == "guarded_stop"]
+    assert len(stops) == 1 and stops[0]["move"] == "insert-guarded" and stops[0]["quantity"] == "plane"
+    guarded = [s for s in peg_doc["steps"] if s["move"] == "insert-guarded"]
+    tip_z = [np.asarray(s["object_pose"]["position"])[2] + (np.asarray(s["object_pose"]["rotation"]) @ [0, 0, -60])[2]
+             for s in guarded]
+    # 0.1 mm per step (20 mm in 200 linear steps): the move ends at the first step at or below -250
+    assert tip_z[-1] <= -250 + 1e-9 and tip_z[-2] > -250
+    assert peg_doc["moves"][1]["ended_by"] == "sensor"
+    assert peg_doc["moves"][1]["steps"] == 50
+
+
+def test_forces_at_a_step_are_the_optimisers_answer_for_that_steps_grasp(peg_doc):
+    task = load_task(PEG)
+    s = peg_doc["steps"][700]
+    contacts = []
+    for c, p in zip(task.grasp.contacts, s["contact_points"]):
+        r = np.asarray(s["object_pose"]["position"])
+        A = np.asarray(s["object_pose"]["rotation"])
+        p_o = A.T @ (np.asarray(p) - r)
+        n = np.array([p_o[0], p_o[1], 0.0]) / np.hypot(p_o[0], p_o[1])   # the cylinder's outward normal
+        x = np.array([-n[1], n[0], 0.0])
+        contacts.append(Contact("PF", p_o, np.column_stack([x, np.cross(n, x), n]), mu_t=c.mu_t, f_max=c.f_max,
+                                finger=c.finger, name=c.name))
+    q = {c.finger: np.asarray(qq) for c, qq in zip(task.grasp.contacts, s["joint_angles"])}
+    g = Grasp(contacts, task.grasp.hand, r, A, joint_angles=q)
+    deflection_w = np.asarray([550, 0, 320, 0, -33000, 0.0]) * (s["t"] - 1.5) / 8.5
+    W = np.vstack([task.force_area.vertices, deflection_w])
+    ref = optimize(g, W)
+    # the max-min optimum is unique in value, not always in lambda (the warm-started stream may end on
+    # another point of the optimal face): same margin, and the step's lambda reaches it
+    assert s["objective"] == pytest.approx(ref.value, rel=1e-7)
+    cs = constraint_system(g)
+    A, B = lambda_system(g, W, cs)
+    b, _ = robust_rhs(B)
+    d = margin(A, b, row_scales(A, b, "geometric", cs.H), np.asarray(s["lambda"]))
+    assert d == pytest.approx(ref.value, rel=1e-7)
+    f = np.concatenate(s["contact_forces"])
+    assert np.abs(g.G @ f + deflection_w).max() < 1e-6 * np.abs(f).max()          # equilibrium G f + w = 0
+    assert np.allclose(np.concatenate(s["joint_torques"]), g.D @ f, rtol=1e-9, atol=1e-6)
+
+
+def test_compliant_move_deflects_by_the_stiffness_and_its_twist_is_exact():
+    assert np.allclose(so3_right_jacobian(np.zeros(3)), np.eye(3))
+    th, dth, h = np.array([0.2, -0.5, 0.3]), np.array([0.7, 0.1, -0.4]), 1e-6
+    E = so3_exp(th)
+    dE = (so3_exp(th + h * dth) - so3_exp(th - h * dth)) / (2 * h)
+    S = E.T @ dE
+    assert np.allclose([S[2, 1], S[0, 2], S[1, 0]], so3_right_jacobian(th) @ dth, atol=1e-8)
+    move = Move(kind="COMPLIANT_MOVE", name="c", direction=np.array([0, 0, 1.0]), point=np.zeros(3),
+                phi_ges=0.3, s_ges=-10.0, law="cubic", duration=2.0, steps=10,
+                wrench_start=np.zeros(6), wrench_end=np.array([550.0, 0, 320, 0, -33000, 0]),
+                stiffness=np.array([500.0, 500, 500, 1e6, 1e6, 1e6]))
+    tr = ScrewTrajectory([0, 0, -175.0], np.eye(3), [0, 0, 1], [0, 0, 0], 0.3, -10.0, 2.0, "cubic")
+    ex = ExecutedMotion(tr, move)
+    r_end, A_end, _ = ex(2.0)
+    r_c, A_c = tr.pose(2.0)
+    assert np.allclose(A_c.T @ (r_end - r_c), [1.1, 0.0, 0.64])                  # f / k
+    assert np.allclose(A_c.T @ A_end, so3_exp([0, -0.033, 0]))                    # m / k
+    for t in (0.5, 1.3):
+        (r1, A1, _), (r2, A2, _), (_, A, V) = ex(t - h), ex(t + h), ex(t)
+        W = (A2 - A1) / (2 * h) @ A.T
+        assert np.allclose(V[:3], (r2 - r1) / (2 * h), atol=1e-6)
+        assert np.allclose(V[3:], [W[2, 1], W[0, 2], W[1, 0]], atol=1e-8)
+
+
+def test_ik_kinematics_keeps_the_object_contacts_and_rolling_moves_them():
+    task = peg_with(down(-10, 10))
+    ik = simulate_task(task, forces=False, kinematics="ik")
+    roll = simulate_task(task, forces=False)
+    xi0 = np.array(ik.steps[0]["xi"])
+    assert np.allclose(np.array(ik.steps[-1]["xi"]), xi0)
+    assert np.abs(np.array(roll.steps[-1]["xi"]) - xi0).max() > 0.5      # the tips rolled up the peg
+    # both put the tip sphere on the peg: the residuals of the IK answer are small too
+    assert max(r["position"] for r in ik.steps[-1]["residuals"]) < 1e-6
+
+
+# ------------------------------------------------------------------------------------------------
+def test_an_infeasible_wrench_reports_no_forces_and_friction_cone_violations_with_finger_and_vertex():
+    task = peg_with([{"type": "FREE_MOVE", "name": "heavy", "motion_spec": {"s_ges": -2, "steps": 2},
+                      "force_spec": {"wrench": [0, 0, 20000, 0, 0, 0]}}])
+    res = simulate_task(task)
+    kinds = {e["kind"] for e in res.events}
+    assert {"no_forces", "friction_cone"} <= kinds
+    cone = [e for e in res.events if e["kind"] == "friction_cone"]
+    assert {e["finger"] for e in cone} == {"1", "2", "3"}
+    assert all("vertex 0 leaves the friction cone" in e["message"] and e["value"] < 0 for e in cone)
+    json.loads(dumps({"events": res.events, "steps": res.steps}))       # still no NaN
+
+
+def test_torque_limits_met_along_the_motion_are_reported_with_finger_joint_and_value():
+    task = peg_with(down(-2, 2), hand={"builtin": "kdh", "tau_limit": 2e4}, optimizer={"torque_limits": False})
+    res = simulate_task(task)
+    tl = [e for e in res.events if e["kind"] == "torque_limit"]
+    assert tl and all(abs(e["value"]) > 2e4 and abs(e["limit"]) == 2e4 for e in tl)
+    assert "joint" in tl[0]["message"] and "beyond its limit" in tl[0]["message"]
+
+
+def test_joint_limits_met_along_the_motion_are_reported():
+    hand = {"name": "narrow", "fingers": []}
+    # the KDH fingers written out, with q3 limited to [-90, -80] deg: lifting the peg stretches q3 past -80
+    from kdh_kb.models.kdh import BASES
+    for name, (r, A) in BASES.items():
+        hand["fingers"].append({"name": name, "tip_radius": 10.0,
+                                "base": {"position": r.tolist(), "rotation": A.T.T.tolist()},
+                                "joints": [{"a": 20, "alpha": 90, "q_min": -90, "q_max": 90},
+                                           {"a": 55, "alpha": 0, "q_min": -120, "q_max": 120},
+                                           {"a": 54, "alpha": 0, "q_min": -90, "q_max": -80}]})
+    task = peg_with(down(-10, 10), hand=hand)
+    res = simulate_task(task, forces=False)
+    jl = [e for e in res.events if e["kind"] == "joint_limit"]
+    assert {e["finger"] for e in jl} == {"1", "2", "3"} and all(e["quantity"] == "q3" for e in jl)
+    assert all(np.rad2deg(e["limit"]) == pytest.approx(-80.0) for e in jl)
+
+
+def test_moving_the_peg_out_of_reach_stops_with_a_loss_of_reach_event():
+    res = simulate_task(peg_with(down(-150, 100)), forces=False)
+    lost = [e for e in res.events if e["stop"]]
+    assert lost and lost[0]["kind"] in ("loss_of_reach", "singular") and lost[0]["finger"] in ("1", "2", "3")
+    assert res.n_steps < 101
+    ik = simulate_task(peg_with(down(-150, 100)), forces=False, kinematics="ik")
+    assert any(e["kind"] == "integration_failed" and e["stop"] for e in ik.events)
+    assert all(np.all(np.isfinite(np.concatenate(s["joint_angles"]))) for s in ik.steps)
+
+
+def test_sensor_conditions_on_margin_joint_limit_and_force():
+    mk = lambda sensor: peg_with([{"type": "GUARDED_MOVE", "name": "g", "motion_spec": {"s_ges": -5, "steps": 10},
+                                   "force_spec": {"wrench_start": [0, 0, 0, 0, 0, 0], "wrench": [0, 0, 300, 0, 0, 0]},
+                                   "sensor_spec": [sensor]}])
+    r = simulate_task(mk({"kind": "force", "above": 1.0}))
+    assert r.moves[0]["ended_by"] == "sensor" and r.moves[0]["steps"] == 1
+    r = simulate_task(mk({"kind": "external_force", "above": 150.0}))
+    assert r.moves[0]["ended_by"] == "sensor" and r.moves[0]["steps"] == 5       # 300 * sigma(t) >= 150
+    r = simulate_task(mk({"kind": "joint_limit", "within": 200}))
+    assert r.moves[0]["ended_by"] == "sensor"
+    r = simulate_task(mk({"kind": "margin", "below": -1.0}))
+    assert r.moves[0]["ended_by"] == "completed"
+
+
+# ------------------------------------------------------------------------------------------------
+def test_motion_spec_mistakes_are_reported_with_key_and_line():
+    text = PEG.read_text()
+    bad = text.replace("time_law: quintic, duration: 1.0, steps: 100}", "time_law: quintic, duration: 1.0, stepz: 100}")
+    with pytest.raises(TaskError) as e:
+        load_task_text(bad, "peg.yaml")
+    assert "motions[0].motion_spec" in str(e.value) and "stepz" in str(e.value) and "peg.yaml:" in str(e.value)
+    with pytest.raises(TaskError, match="needs a sensor_spec"):
+        simulate_task(peg_with([{"type": "GUARDED_MOVE", "motion_spec": {"s_ges": 1}}]))
+    with pytest.raises(TaskError, match="needs a stiffness_spec"):
+        simulate_task(peg_with([{"type": "COMPLIANT_MOVE", "motion_spec": {"s_ges": 1}}]))
+    with pytest.raises(TaskError, match="only a GUARDED_MOVE takes a sensor_spec"):
+        simulate_task(peg_with([{"type": "FREE_MOVE", "motion_spec": {"s_ges": 1},
+                                 "sensor_spec": [{"kind": "margin", "below": 0}]}]))
+    with pytest.raises(TaskError, match=r"motions\[0\].motion_spec.axis_direction.*zero vector"):
+        simulate_task(peg_with([{"type": "FREE_MOVE", "motion_spec": {"axis_direction": [0, 0, 0]}}]))
+    with pytest.raises(TaskError, match="no motions"):
+        simulate_task(peg_with([]))
+
+
+def test_cli_simulate_json_and_csv(tmp_path, capsys):
+    task = tmp_path / "short.yaml"
+    text = PEG.read_text()
+    text = text[:text.index("motions:")] + "motions:\n" + "\n".join("  " + line for line in """\
+- type: FREE_MOVE
+  motion_spec: {s_ges: -3, steps: 6}
+- type: GUARDED_MOVE
+  motion_spec: {s_ges: -3, steps: 6, time_law: linear}
+  sensor_spec: [{kind: target, position: [0, 0, -179.5], tol: 0.01}]""".splitlines()) + "\n"
+    task.write_text(text)
+    assert main(["simulate", str(task), "--json", "--csv", str(tmp_path / "csv")]) == 0
+    doc = json.loads(capsys.readouterr().out)
+    assert len(doc["steps"]) == 7 + 3                   # 0.5 mm per guarded step: the target after 3
+    assert [e["kind"] for e in doc["events"]] == ["guarded_stop"]
+    rows = (tmp_path / "csv" / "steps.csv").read_text().splitlines()
+    assert len(rows) == 1 + len(doc["steps"]) and "q1_1" in rows[0] and "lambda3" in rows[0]
+    assert "nan" not in "".join(rows).lower()
+    assert (tmp_path / "csv" / "events.csv").exists()
+    no_motion = tmp_path / "none.yaml"
+    no_motion.write_text(text[:text.index("motions:")])
+    assert main(["simulate", str(no_motion)]) == 2
+    assert "no motions" in capsys.readouterr().err
