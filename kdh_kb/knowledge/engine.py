@@ -21,7 +21,7 @@ from ..methods.grasp_planning import CONSTRAINT_NAMES, describe_wrench
 from ..resources import rules_dir
 
 TRACE_NAMES = ("stdout", "wtrace", "wdisplay")
-ERROR_NAMES = ("werror", "wwarning")
+ERROR_NAMES = ("stderr", "stdwrn", "werror", "wwarning")   # CLIPS 6.4 names and the older ones
 
 
 def builtin_rule_files():
@@ -236,7 +236,8 @@ class RuleEngine:
         try:
             self.env.load(str(path))
         except clips.CLIPSError as exc:
-            raise RuleEngineError(f"rule file {path} does not load: {exc} {self.errors.text.strip()}") from None
+            detail = " ".join(f"{exc} {self.errors.text}".split())   # CLIPS' own message, on one line
+            raise RuleEngineError(f"rule file {path} does not load: {detail}") from None
 
     def assert_settings(self, settings):
         tpl = self.env.find_template("setting")
