@@ -35,6 +35,8 @@ def register(sub):
     p.add_argument("--vertex", type=int, default=None,
                    help="draw only this force-area vertex (0-based; default: all vertices)")
     p.add_argument("--no-animation", dest="animate", action="store_false", help="no GIF of the motion")
+    p.add_argument("--frames", type=int, default=None,
+                   help="at most this many frames in the GIF (default 40; the steps are subsampled evenly)")
     p.add_argument("--lambda", dest="lam", nargs="+", type=float, default=None, metavar="L",
                    help="also draw the contact forces f = f_p + N lambda for this internal force (ndim numbers, "
                         "e.g. the paper's 5400 6300 5200)")
@@ -104,6 +106,8 @@ def run_plot(args):
 
     require_matplotlib()
     task = load_task(find_task(args.task))
+    if args.frames is not None and args.frames < 1:
+        raise KdhError(f"--frames must be at least 1, got {args.frames}")
     given = lambda_document(task, args.lam) if args.lam is not None else None   # refuse a bad --lambda first
     docs, notes = collect_documents(task, args.only)
     if given is not None:
@@ -114,7 +118,7 @@ def run_plot(args):
     for command, doc in docs:
         pictures = []
         paths = plot_document(task, doc, args.out, command, fmt=args.format, vertex=args.vertex,
-                              animate=args.animate, collect=pictures)
+                              animate=args.animate, collect=pictures, frames=args.frames)
         sections.append({"command": command, "doc": doc, "pictures": pictures})
         for p in paths:
             print(p)

@@ -670,8 +670,9 @@ def write_animation(task, doc, path, *, max_frames=ANIMATION_MAX_FRAMES, fps=8, 
     steps = steps_of(doc)
     idx = np.unique(np.linspace(0, len(steps) - 1, min(max_frames, len(steps))).round().astype(int))
     bounds, scale = _motion_view(task, doc, idx)
-    fig = plt.figure(figsize=(4.8, 4.8), dpi=dpi)
+    fig = plt.figure(figsize=(5.0, 5.0), dpi=dpi)
     ax = fig.add_subplot(projection="3d")
+    fig.subplots_adjust(left=0.0, right=0.95, bottom=0.02, top=0.97)   # the 3-D box fills the frame
 
     def frame(n):
         ax.cla()
@@ -727,7 +728,7 @@ def png_bytes(fig):
     return buf.getvalue()
 
 
-def plot_document(task, doc, outdir, command, *, fmt="png", vertex=None, animate=True, collect=None):
+def plot_document(task, doc, outdir, command, *, fmt="png", vertex=None, animate=True, collect=None, frames=None):
     """Draw what a command's document holds into ``outdir``; returns the files written.
 
     Parameters
@@ -740,6 +741,7 @@ def plot_document(task, doc, outdir, command, *, fmt="png", vertex=None, animate
     vertex : int, optional -- draw only this force-area vertex
     animate : bool -- write a GIF of a simulate document's steps
     collect : list, optional -- receives (name, title, png bytes) of every picture (for the report)
+    frames : int, optional -- at most this many GIF frames (default ANIMATION_MAX_FRAMES)
     """
     plt = require_matplotlib()
     if fmt not in FORMATS:
@@ -760,7 +762,8 @@ def plot_document(task, doc, outdir, command, *, fmt="png", vertex=None, animate
         finally:
             plt.close(fig)
     if animate and doc.get("steps") is not None:
-        p, _ = write_animation(task, doc, outdir / f"{task.name}_{command}_motion.gif")
+        p, _ = write_animation(task, doc, outdir / f"{task.name}_{command}_motion.gif",
+                               max_frames=frames or ANIMATION_MAX_FRAMES)
         paths.append(p)
         if collect is not None:
             collect.append((f"{command}_animation", "The simulated motion (animation)", p.read_bytes()))
