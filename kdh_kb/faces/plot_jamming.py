@@ -25,34 +25,53 @@ def require_matplotlib():
     return plt
 
 
+def normalised_point(p):
+    """A state in the lambda-free diagram: x = s F_x/F_z, y = (s M/(r F_z) + lambda) / (1 + lambda), with
+    s = +1 when the tip corner is on the +x wall (else the state is mirrored).  Every state's own
+    two-point line becomes y = mu x: sliding states lie on it, jammed ones below, wedged ones anywhere."""
+    s, lam = p["corner_side"], p["lam"]
+    return s * p["fx_fz"], (s * p["m_rfz"] + lam) / (1 + lam)
+
+
 def jamming_figure(doc):
-    """Figure of the diagram in the (F_x/F_z, M/(r F_z)) plane: the two-point lines for the median
-    lambda of the simulated states and the states coloured by kind."""
+    """Two panels: the lambda-free jamming diagram with every simulated two-point state, and Whitney's
+    parallelogram in the (F_x/F_z, M/(r F_z)) plane for the median lambda with the states near it."""
     if "jamming" not in doc:
         raise KdhError("the document has no 'jamming' section: only a `kdh-plan forces` document holds one")
     plt = require_matplotlib()
     jam = doc["jamming"]
-    mu, pts = float(jam["mu"]), jam["points"]
-    fig, ax = plt.subplots(figsize=(7, 5.5))
-    lams = [p["lam"] for p in pts if np.isfinite(p["lam"])]
-    shown = [(float(np.median(lams)), "-"), (float(min(lams)), ":")] if lams else []
-    for lam, style in shown:
-        (a1, b), (a2, _) = jamming_lines(mu, lam)
-        x = np.array([-1 / mu, 1 / mu])
-        ax.plot(x, a1 + b * x, "k" + style, lw=1.2, label=f"two-point lines, lambda = {lam:.3g}")
-        ax.plot(x, a2 + b * x, "k" + style, lw=1.2)
-    ax.axvline(1 / mu, color="grey", lw=0.8, ls="--")
-    ax.axvline(-1 / mu, color="grey", lw=0.8, ls="--", label="|F_x/F_z| = 1/mu")
+    mu, pts = float(jam["mu"]), [p for p in jam["points"] if np.isfinite(p["lam"])]
+    fig, (ax0, ax1) = plt.subplots(1, 2, figsize=(12, 5.2))
+    x = np.array([-1 / mu, 1 / mu])
+    ax0.plot(x, mu * x, "k-", lw=1.2, label="two-point line y = mu x (slides above, jams below)")
     for state, colour in COLOURS.items():
-        sel = [p for p in pts if p["state"] == state]
+        sel = [normalised_point(p) for p in pts if p["state"] == state]
         if sel:
-            ax.scatter([p["fx_fz"] for p in sel], [p["m_rfz"] for p in sel], s=9, color=colour,
-                       label=f"{state} ({len(sel)})")
-    ax.set_xlabel("F_x / F_z")
-    ax.set_ylabel("M / (r F_z)")
-    ax.set_title(f"Jamming diagram (Whitney 1982), mu = {mu:g}: simulated two-point states")
-    ax.grid(alpha=0.3)
-    ax.legend(fontsize=8, loc="best")
+            ax0.scatter(*np.array(sel).T, s=9, color=colour, label=f"{state} ({len(sel)})")
+    ax0.set_xlabel("s F_x / F_z")
+    ax0.set_ylabel("(s M / (r F_z) + lambda) / (1 + lambda)")
+    ax0.set_title("every two-point state against its own lambda")
+    if pts:
+        lam = float(np.median([p["lam"] for p in pts]))
+        (a1, b), (a2, _) = jamming_lines(mu, lam)
+        ax1.plot(x, a1 + b * x, "k-", lw=1.2, label=f"two-point lines, lambda = {lam:.3g}")
+        ax1.plot(x, a2 + b * x, "k-", lw=1.2)
+        near = [p for p in pts if abs(p["lam"] - lam) <= 0.2 * lam]
+        for state, colour in COLOURS.items():
+            sel = [p for p in near if p["state"] == state]
+            if sel:
+                ax1.scatter([p["fx_fz"] for p in sel], [p["m_rfz"] for p in sel], s=9, color=colour,
+                            label=f"{state}, lambda within 20 % ({len(sel)})")
+    ax1.set_xlabel("F_x / F_z")
+    ax1.set_ylabel("M / (r F_z)")
+    ax1.set_title("Whitney's parallelogram (support on the peg, about the tip)")
+    for ax in (ax0, ax1):
+        ax.axvline(1 / mu, color="grey", lw=0.8, ls="--")
+        ax.axvline(-1 / mu, color="grey", lw=0.8, ls="--")
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=7, loc="best")
+    fig.suptitle(f"Jamming diagram (Whitney 1982), mu = {mu:g}: simulated peg-in-hole states")
+    fig.tight_layout()
     return fig
 
 
