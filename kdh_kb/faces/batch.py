@@ -362,17 +362,18 @@ class WorkerProcess:
         env = dict(os.environ, PYTHONUNBUFFERED="1")
         self.proc = subprocess.Popen([sys.executable, "-m", "kdh_kb.faces.batch"], stdin=subprocess.PIPE,
                                      stdout=subprocess.PIPE, env=env, bufsize=0)
-        line = self._read_line(None)
+        line = self._read_line(self.proc, None)
         if line is None:
             code = self.proc.wait()
             self.proc = None
             raise BatchError(f"a batch worker process could not start (exit code {code}); is kdh_kb installed "
                              f"for {sys.executable}?")
 
-    def _read_line(self, deadline):
-        """One line from the helper, or None at end of output; TimeoutError past ``deadline``."""
+    @staticmethod
+    def _read_line(proc, deadline):
+        """One line from the helper ``proc``, or None at end of output; TimeoutError past ``deadline``."""
         buf = bytearray()
-        fd = self.proc.stdout.fileno()
+        fd = proc.stdout.fileno()
         while True:
             wait = None if deadline is None else max(0.0, deadline - time.monotonic())
             ready, _, _ = select.select([fd], [], [], wait)
@@ -394,20 +395,22 @@ class WorkerProcess:
         with self._lock:
             if self.proc is None or self.proc.poll() is not None:
                 self.start()
+            proc = self.proc        # kill() from another thread (Ctrl-C) may reset self.proc meanwhile
             t0 = time.monotonic()
             deadline = None if timeout is None else t0 + timeout
             try:
-                self.proc.stdin.write((json.dumps(job, allow_nan=False) + "\n").encode())
-                line = self._read_line(deadline)
+                proc.stdin.write((json.dumps(job, allow_nan=False) + "\n").encode())
+                line = self._read_line(proc, deadline)
             except TimeoutError:
                 self.kill()
                 return self._failed(job, "timeout", f"the job passed its time limit of {timeout:g} s; its worker "
                                                     f"process was stopped (and is restarted for the next job)", t0)
-            except BrokenPipeError:
+            except (BrokenPipeError, ValueError, OSError):   # the pipe closed under us: the helper is gone
                 line = None
             if line is None:
-                code = self.proc.wait()
-                self.proc = None
+                code = proc.wait()
+                if self.proc is proc:
+                    self.proc = None
                 return self._failed(job, "error", f"the worker process died (exit code {code}) while running "
                                                   f"the job", t0)
             return json.loads(line)
@@ -418,13 +421,18 @@ class WorkerProcess:
                 "time": time.monotonic() - t0, "worker": f"{socket.gethostname()}:{os.getpid()}"}
 
     def kill(self):
-        if self.proc is not None:
+        proc, self.proc = self.proc, None
+        if proc is not None:
             try:
-                self.proc.kill()
-                self.proc.wait()
+                proc.kill()
+                proc.wait()
             except OSError:
                 pass
-            self.proc = None
+            for pipe in (proc.stdin, proc.stdout):   # many timeouts must not leak file descriptors
+                try:
+                    pipe.close()
+                except OSError:
+                    pass
 
     def close(self):
         if self.proc is not None:
@@ -477,8 +485,10 @@ class LocalPool:
                     break
                 try:
                     rec = worker.run(job, timeout)
-                except BatchError as exc:
-                    rec = WorkerProcess._failed(job, "error", str(exc), time.monotonic())
+                except Exception as exc:  # no thread may die with a traceback; the job is recorded
+                    if stop.is_set():
+                        break
+                    rec = WorkerProcess._failed(job, "error", f"{type(exc).__name__}: {exc}", time.monotonic())
                 if not stop.is_set():
                     done.put(rec)
             done.put(None)
@@ -934,14 +944,16 @@ def _throughput(parts, jobs, out):
 
 def bench_batch(quick=False):
     """Batch throughput (peg jobs, results written as run_batch does) with 1 and 2 worker processes vs
-    the serial in-process loop, same run; workers started before the clock runs."""
+    the serial in-process loop, same run: best of 3 interleaved rounds, workers started and warmed (one
+    job each) before the clock runs."""
     import tempfile
 
+    rounds = 1 if quick else 3
     rows = []
     with tempfile.TemporaryDirectory() as tmp:
         out = Path(tmp) / "bench.jsonl"
         for kind, n in (("grasp", 24 if quick else 96), ("optimize", 8 if quick else 32),
-                        ("plan", 4 if quick else 16)):
+                        ("plan", 4 if quick else 8)):
             try:
                 resolve_kind(kind)
             except BatchError:
@@ -949,16 +961,24 @@ def bench_batch(quick=False):
             jobs = _bench_jobs(n, kind)
             if execute_job(jobs[0])["status"] != "ok":   # also warms this process's imports
                 continue
-            serial = _throughput(run_serial(jobs), jobs, out)
-            rows.append({"what": f"{kind}: serial in-process loop, {n} jobs", "value": serial, "unit": "jobs/s"})
-            rates = {}
+            pools = {k: LocalPool(k).start() for k in (1, 2)}
+            try:
+                for k, pool in pools.items():
+                    list(pool.run(jobs[:k]))    # each worker's first job pays the kind's imports (CLIPS load)
+                best = {0: 0.0, 1: 0.0, 2: 0.0}
+                for _ in range(rounds):         # interleaved, so a change of load hits every variant
+                    best[0] = max(best[0], _throughput(run_serial(jobs), jobs, out))
+                    for k, pool in pools.items():
+                        best[k] = max(best[k], _throughput(pool.run(jobs), jobs, out))
+            finally:
+                for pool in pools.values():
+                    pool.close()
+            rows.append({"what": f"{kind}: serial in-process loop, {n} jobs", "value": best[0], "unit": "jobs/s"})
             for k in (1, 2):
-                with LocalPool(k) as pool:
-                    rates[k] = _throughput(pool.run(jobs), jobs, out)
                 rows.append({"what": f"{kind}: {k} worker process{'es' if k > 1 else ''}, {n} jobs",
-                             "value": rates[k], "unit": "jobs/s", "baseline": serial,
-                             "baseline_what": "serial in-process loop", "ratio": rates[k] / serial})
-            rows.append({"what": f"{kind}: 2 vs 1 worker processes", "value": rates[2] / rates[1], "unit": "x"})
+                             "value": best[k], "unit": "jobs/s", "baseline": best[0],
+                             "baseline_what": "serial in-process loop", "ratio": best[k] / best[0]})
+            rows.append({"what": f"{kind}: 2 vs 1 worker processes", "value": best[2] / best[1], "unit": "x"})
     return rows
 
 
