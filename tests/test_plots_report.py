@@ -92,6 +92,10 @@ def test_report_numbers_never_read_nan_and_infinity_reads_as_such():
     assert report._fmt(np.array([1.0, np.inf])) == "(1, &infin;)"
 
 
+def test_report_tables_show_round_off_as_zero_but_keep_small_real_values():
+    assert report._fmt(report._clean([5.7e-14, 1524.2, -1e-3])) == "(0, 1524, -0.001)"
+
+
 def test_report_refuses_a_picture_it_cannot_embed(tmp_path):
     with pytest.raises(KdhError, match="PNG and GIF pictures only"):
         report.img_tag(b"<svg/>", "x")
@@ -164,3 +168,8 @@ def test_plot_command_lambda_of_the_wrong_size_exits_2(tmp_path, capsys):
     assert main(["plot", "peg_in_hole", "--out", str(tmp_path), "--only", "grasp", "--lambda", "1", "2"]) == 2
     assert "--lambda needs ndim = 3 numbers for this grasp (triangle null basis), got 2" in capsys.readouterr().err
     assert not (tmp_path / "peg_in_hole_grasp_cones.png").exists()     # refused before drawing anything
+
+
+def test_plot_command_frames_below_one_exits_2(tmp_path, capsys):
+    assert main(["plot", "peg_in_hole", "--out", str(tmp_path), "--only", "grasp", "--frames", "0"]) == 2
+    assert "--frames must be at least 1, got 0" in capsys.readouterr().err

@@ -58,6 +58,13 @@ def _fmt(x, digits=4):
     return html.escape(str(x))
 
 
+def _clean(a, scale=None):
+    """Round-off (below 1e-9 of the largest magnitude) shown as 0: a table reads 0, not 5.7e-14."""
+    a = np.asarray(a, float)
+    scale = np.abs(a[np.isfinite(a)]).max(initial=0.0) if scale is None else scale
+    return np.where(np.abs(a) < 1e-9 * scale, 0.0, a)
+
+
 def table(header, rows, left=()):
     """An HTML table; ``left`` names the columns to align left (text)."""
     th = "".join(f'<th class="{"l" if i in left else ""}">{html.escape(h)}</th>' for i, h in enumerate(header))
@@ -79,7 +86,7 @@ def contacts_table(doc):
         q = np.rad2deg(np.asarray(c.get("joint_angles", []), float))
         rows.append([html.escape(str(c.get("name") or f"c{i + 1}")), html.escape(str(c.get("finger"))),
                      c["model"], _fmt(c.get("mu_t")), _fmt(c.get("mu_n")), _fmt(c.get("f_max")),
-                     _fmt(c.get("position")), _fmt(q)])
+                     _fmt(_clean(c.get("position"))), _fmt(q)])
     return table(["contact", "finger", "model", "mu_t", "mu_n", "f_max", "position (object frame)",
                   "joint angles [deg]"], rows, left=(0, 1, 2))
 
@@ -91,7 +98,8 @@ def forces_table(doc, key="contact_forces"):
         return ""
     V = doc["force_area"]["vertices"]
     names = [str(c.get("name") or f"c{i + 1}") for i, c in enumerate(doc["contacts"])]
-    rows = [[str(k), _fmt(V[k], 5)] + [_fmt(f, 5) for f in F[k]] for k in range(len(F))]
+    scale = max(float(np.abs(np.asarray(f, float)).max(initial=0.0)) for fk in F for f in fk)
+    rows = [[str(k), _fmt(V[k], 5)] + [_fmt(_clean(f, scale), 5) for f in F[k]] for k in range(len(F))]
     t = table(["vertex", "w_ext (fx, fy, fz, mx, my, mz)"] + [f"f {n}" for n in names], rows)
     return f"<details><summary>{html.escape(key)} for all {len(F)} vertices</summary>{t}</details>"
 
