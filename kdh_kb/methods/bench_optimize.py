@@ -113,3 +113,58 @@ def bench_optimize(quick=False):
         {"what": "1000 motion steps with forces (stream)", "value": t_stream * 1000, "unit": "s"},
     ]
     return rows
+
+
+@bench_case("hooke-jeeves-gap")
+def bench_hooke_jeeves_gap(quick=False):
+    """Hooke-Jeeves (the paper's method) against the exact LP on the peg: gap over random starts, time,
+    and the parallel multi-start search with 2 processes against the same starts in one process."""
+    import time
+
+    from ..faces.taskfile import load_task
+    from .constraints import constraint_system, lambda_system, margin_function, robust_rhs, row_scales
+    from .hooke_jeeves import hooke_jeeves
+    from .lp import margin_lp
+    from .optimize import _search_box
+    from .parallel_search import parallel_hooke_jeeves
+
+    task = load_task(find_task("peg_in_hole"))
+    g, W = task.grasp, task.force_area.vertices
+    cs = constraint_system(g)
+    A, B = lambda_system(g, W, cs)
+    b, _ = robust_rhs(B)
+    rows = []
+    for distance in ("geometric", "literal"):
+        s = row_scales(A, b, distance, cs.H)
+        lp = margin_lp(A, b, s)
+        t_lp = best_time(lambda: lp.solve(), 3)
+        best = lp.solve()[1][-1]
+        center, R = _search_box(A, b, s)
+        rng = np.random.default_rng(0)
+        starts = rng.uniform(-R, R, size=(40 if quick else 200, A.shape[1]))
+        f = margin_function(A, b, s)
+        t0 = time.perf_counter()
+        vals = np.array([hooke_jeeves(f, x0, step=R / 4, tol=1e-9 * R, max_iter=20000).value for x0 in starts])
+        t_hj = (time.perf_counter() - t0) / len(starts)
+        gap = best - vals
+        rows += [
+            {"what": f"{distance}: starts ending > 1e-3 below the LP optimum ({len(starts)} random starts)",
+             "value": 100.0 * np.mean(gap > 1e-3), "unit": "%"},
+            {"what": f"{distance}: median gap to the LP optimum {best:.6g} (worst {gap.max():.3g})",
+             "value": float(np.median(gap)), "unit": "mN"},
+            {"what": f"{distance}: one Hooke-Jeeves run (vs the LP re-solve)", "value": t_hj * 1e3, "unit": "ms",
+             "baseline": t_lp * 1e3, "baseline_what": "HiGHS margin LP", "ratio": t_hj / t_lp},
+        ]
+    s = row_scales(A, b, "geometric")
+    center, R = _search_box(A, b, s)
+    n = 8 if quick else 32
+    t0 = time.perf_counter()
+    one = parallel_hooke_jeeves(A, b, s, center=center, half_width=R, starts=n, workers=1)
+    t_one = time.perf_counter() - t0
+    t0 = time.perf_counter()
+    two = parallel_hooke_jeeves(A, b, s, center=center, half_width=R, starts=n, workers=2)
+    t_two = time.perf_counter() - t0
+    rows.append({"what": f"parallel Hooke-Jeeves, {one['starts']} starts in {one['regions']} regions, 2 processes "
+                         f"(vs 1; same answer: {one['value'] == two['value']})", "value": t_two * 1e3, "unit": "ms",
+                 "baseline": t_one * 1e3, "baseline_what": "one process", "ratio": t_one / t_two})
+    return rows

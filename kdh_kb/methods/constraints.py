@@ -170,6 +170,21 @@ def margin(A, b, s, lam):
     return np.min(margins(A, b, s, lam), axis=-1)
 
 
+def margin_function(A, b, s):
+    """A fast d(lambda) for direct search: the rows pre-divided by their scales, rows of scale 0 dropped.
+
+    >>> d = margin_function(np.eye(2), np.zeros(2), np.ones(2))
+    >>> float(d(np.array([3.0, 1.0])))
+    1.0
+    """
+    keep = s > 0
+    A_s = np.ascontiguousarray(A[keep] / s[keep, None])
+    b_s = b[keep] / s[keep]
+    if not keep.any():
+        return lambda lam: np.inf
+    return lambda lam: float((A_s @ lam - b_s).min())
+
+
 def describe_row(label, vertex=None):
     """'vertex 3, contact c1 (finger 1): friction +x' for messages."""
     who = f"contact {label['contact']}" + (f" (finger {label['finger']})" if label["finger"] is not None else "")

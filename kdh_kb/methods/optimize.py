@@ -286,7 +286,7 @@ def _search_box(A, b, s):
 
 
 def _solve_hj(solver, A, b, s, ctx):
-    from .constraints import margin
+    from .constraints import margin_function
     from .hooke_jeeves import hooke_jeeves
     from .parallel_search import parallel_hooke_jeeves
 
@@ -299,7 +299,7 @@ def _solve_hj(solver, A, b, s, ctx):
         start = np.asarray(opts.get("start", np.zeros(A.shape[1])), float)
         if start.shape != (A.shape[1],):
             raise KdhError(f"the Hooke-Jeeves start must have ndim = {A.shape[1]} numbers, got {start.tolist()}")
-        r = hooke_jeeves(lambda lam: float(margin(A, b, s, lam)), start, step=step, tol=tol, max_iter=max_iter)
+        r = hooke_jeeves(margin_function(A, b, s), start, step=step, tol=tol, max_iter=max_iter)
         details = {"evaluations": r.evaluations, "reason": r.reason, "start": start}
         value, lam, iters = r.value, r.x, r.iterations
     else:

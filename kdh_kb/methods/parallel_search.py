@@ -14,7 +14,7 @@ from concurrent.futures import ProcessPoolExecutor
 
 import numpy as np
 
-from .constraints import margin
+from .constraints import margin_function
 from .hooke_jeeves import hooke_jeeves
 
 MAX_SPLIT_AXES = 4
@@ -40,7 +40,7 @@ def regions(center, half_width, ndim):
 
 def search_region(A, b, s, starts, step, tol, max_iter):
     """Hooke-Jeeves on d(lambda) from each start of one region; the best (x, value, iterations, evals)."""
-    f = lambda lam: float(margin(A, b, s, lam))  # noqa: E731
+    f = margin_function(A, b, s)
     best, its, evals = None, 0, 0
     for x0 in starts:
         r = hooke_jeeves(f, x0, step=step, tol=tol, max_iter=max_iter)

@@ -1,0 +1,216 @@
+"""Each solver against an independent optimum: closed-form Chebyshev centres, scipy's linprog, polygonal
+LPs around the exact cone, and Hooke-Jeeves against the exact LP (its gap measured, never hidden)."""
+import numpy as np
+import pytest
+from scipy.optimize import linprog
+
+from kdh_kb.faces.taskfile import load_task
+from kdh_kb.methods.constraints import constraint_system, lambda_system, margin, robust_rhs, row_scales
+from kdh_kb.methods.hooke_jeeves import exploratory_move, hooke_jeeves
+from kdh_kb.methods.lp import HighsLP, margin_lp
+from kdh_kb.methods.optimize import optimize
+from kdh_kb.methods.parallel_search import parallel_hooke_jeeves, regions
+
+from conftest import PEG, TASKS
+
+RNG = np.random.default_rng(11)
+
+
+def chebyshev_lp(A, b):
+    s = np.linalg.norm(A, axis=1)
+    status, x, y, it = margin_lp(A, b, s).solve()
+    assert status == "optimal"
+    return x[:-1], x[-1]
+
+
+def test_chebyshev_centre_of_a_box_and_of_a_3_4_5_triangle():
+    # box [2, 8] x [-1, 3]: the largest ball has radius 2 (the short side / 2), centre x anywhere in [4, 6]
+    A = np.array([[1.0, 0], [-1, 0], [0, 1], [0, -1]])
+    b = np.array([2.0, -8, -1, -3])
+    lam, r = chebyshev_lp(A, b)
+    assert r == pytest.approx(2.0, abs=1e-9) and lam[1] == pytest.approx(1.0, abs=1e-9) and 4 - 1e-9 <= lam[0] <= 6 + 1e-9
+    # right triangle with legs 3 and 4 at the origin: incentre (1, 1), inradius (3 + 4 - 5) / 2 = 1
+    A = np.array([[1.0, 0], [0, 1], [-4, -3]])        # x >= 0, y >= 0, 4x + 3y <= 12
+    b = np.array([0.0, 0, -12])
+    lam, r = chebyshev_lp(A, b)
+    assert r == pytest.approx(1.0, abs=1e-9) and np.allclose(lam, [1.0, 1.0], atol=1e-9)
+    # scaled rows do not change the geometric answer, they do change the literal one
+    A2, b2 = A * np.array([[10.0], [1.0], [0.1]]), b * np.array([10.0, 1.0, 0.1])
+    lam2, r2 = chebyshev_lp(A2, b2)
+    assert r2 == pytest.approx(1.0, abs=1e-9)
+    _, x, _, _ = margin_lp(A2, b2, np.ones(3)).solve()
+    assert x[-1] != pytest.approx(1.0, abs=1e-3)
+
+
+def test_margin_lp_matches_linprog_on_random_problems():
+    for trial in range(30):
+        n, r = RNG.integers(1, 6), RNG.integers(8, 40)
+        A = RNG.normal(size=(r, n))
+        b = RNG.normal(size=r) - 1.0
+        s = np.abs(RNG.normal(size=r)) + 0.1
+        M = np.hstack([A, -s[:, None]])
+        c = np.r_[np.zeros(n), -1.0]
+        ref = linprog(c, A_ub=-M, b_ub=-b, bounds=(None, None), method="highs")
+        status, x, y, it = margin_lp(A, b, s).solve()
+        if ref.status == 3:
+            assert status == "unbounded"
+            continue
+        assert ref.status == 0 and status == "optimal"
+        assert x[-1] == pytest.approx(-ref.fun, rel=1e-9, abs=1e-9)
+        assert np.all(M @ x >= b - 1e-9)
+
+
+def test_highs_resolves_equal_fresh_solves():
+    """set_rhs and set_matrix (warm basis) give the same optimum as a model built from scratch."""
+    n, r = 3, 30
+    A = RNG.normal(size=(r, n))
+    s = np.linalg.norm(A, axis=1)
+    lp = margin_lp(A, -np.abs(RNG.normal(size=r)), s)
+    lp.solve()
+    for _ in range(20):
+        b = -np.abs(RNG.normal(size=r)) + 0.1 * RNG.normal(size=r)
+        lp.set_rhs(b)                               # the model's matrix is A (it is reset below)
+        got = lp.solve()[1][-1]
+        assert got == pytest.approx(margin_lp(A, b, s).solve()[1][-1], abs=1e-10)
+        A2 = A + 0.05 * RNG.normal(size=A.shape)
+        M2 = np.hstack([A2, -np.linalg.norm(A2, axis=1)[:, None]])
+        lp.set_matrix(M2, b)
+        got = lp.solve()[1][-1]
+        assert got == pytest.approx(margin_lp(A2, b, np.linalg.norm(A2, axis=1)).solve()[1][-1], abs=1e-10)
+        lp.set_matrix(np.hstack([A, -s[:, None]]))
+
+
+def test_highs_lp_general_form_against_linprog():
+    """HighsLP itself: min c x, M x >= lo, bounded columns."""
+    M = RNG.normal(size=(12, 4))
+    lo = -np.abs(RNG.normal(size=12))
+    c = RNG.normal(size=4)
+    status, x, y, it = HighsLP(M, lo, c, x_lower=-np.ones(4), x_upper=np.ones(4)).solve()
+    ref = linprog(c, A_ub=-M, b_ub=-lo, bounds=[(-1, 1)] * 4, method="highs")
+    assert status == "optimal" and c @ x == pytest.approx(ref.fun, abs=1e-9)
+
+
+# ---------------------------------------------------------------------------------------------------
+def test_hooke_jeeves_finds_a_smooth_maximum_from_far_away():
+    f = lambda x: -((x[0] - 3.0) ** 2 + 10 * (x[1] + 1.0) ** 2 + (x[2] - 0.5) ** 2)  # noqa: E731
+    r = hooke_jeeves(f, [40.0, -30.0, 12.0], step=2.0, tol=1e-10)
+    assert np.allclose(r.x, [3.0, -1.0, 0.5], atol=1e-6) and r.reason == "step below tolerance"
+
+
+def test_exploratory_move_is_coordinate_wise_and_keeps_only_improvements():
+    f = lambda x: -abs(x[0] - 1.0) - abs(x[1] + 1.0)  # noqa: E731
+    x, fx, n = exploratory_move(f, np.zeros(2), f(np.zeros(2)), 1.0)
+    assert np.allclose(x, [1.0, -1.0]) and n == 3       # +x improves (1 evaluation); +y fails, -y improves
+    x, fx2, n = exploratory_move(f, x, fx, 0.5)
+    assert np.allclose(x, [1.0, -1.0]) and n == 4 and fx2 == fx   # nothing improves: all four tried
+
+
+def test_hooke_jeeves_pattern_moves_accelerate():
+    """On a linear ramp the pattern move doubles the stride: far fewer exploratory moves than plain steps."""
+    f = lambda x: min(x[0] + x[1], 1000.0)  # noqa: E731
+    r = hooke_jeeves(f, [0.0, 0.0], step=1.0, tol=1e-3)
+    assert r.value == pytest.approx(1000.0) and r.iterations < 60    # coordinate steps of 1 would need 500+
+
+
+def test_hooke_jeeves_from_an_infeasible_start_against_the_lp_on_the_peg():
+    """The paper's method reaches the exact optimum's neighbourhood; the gap to the LP is measured and bounded
+    by the LP (the LP is the optimum: Hooke-Jeeves can never beat it)."""
+    t = load_task(PEG)
+    g, W = t.grasp, t.force_area.vertices
+    cs = constraint_system(g)
+    A, B = lambda_system(g, W, cs)
+    b, _ = robust_rhs(B)
+    s = row_scales(A, b)
+    assert margin(A, b, s, np.zeros(3)) < 0          # lambda = 0: the start is infeasible
+    exact = optimize(g, W, solver="lp")
+    hj = optimize(g, W, solver="hooke-jeeves")
+    assert hj.value <= exact.value + 1e-9 * exact.value
+    assert hj.value == pytest.approx(float(margin(A, b, s, hj.lam)), rel=1e-12)   # the value is the lambda's
+    gap = exact.value - hj.value
+    print(f"peg: LP margin {exact.value:.6f}, Hooke-Jeeves {hj.value:.6f}, gap {gap:.3g} mN")
+    assert hj.success
+
+
+def test_hooke_jeeves_gap_on_random_max_min_problems_is_measured():
+    """100 starts on random Chebyshev problems: Hooke-Jeeves never beats the LP and its value is its lambda's;
+    the fraction that stalls on a kink more than 1e-3 below it is measured and printed, not asserted
+    (`kdh-plan bench --case hooke-jeeves-gap` reports it with the default budget)."""
+    stalled, budget, n = 0, 0, 0
+    for trial in range(5):
+        A = RNG.normal(size=(14, 3))
+        b = RNG.normal(size=14) - 2.0
+        s = np.linalg.norm(A, axis=1)
+        status, x, _, _ = margin_lp(A, b, s).solve()
+        if status != "optimal":
+            continue
+        for x0 in RNG.normal(scale=5.0, size=(20, 3)):
+            r = hooke_jeeves(lambda lam: float(margin(A, b, s, lam)), x0, step=1.0, tol=1e-9, max_iter=1000)
+            assert r.value <= x[-1] + 1e-9
+            assert r.value == float(margin(A, b, s, r.x))
+            stalled += r.value < x[-1] - 1e-3
+            budget += r.reason == "iteration budget spent"
+            n += 1
+    print(f"Hooke-Jeeves ended more than 1e-3 below the LP in {stalled} of {n} starts "
+          f"({budget} spent their budget of 1000 moves creeping along a kink)")
+    assert n >= 60
+
+
+def test_parallel_search_regions_and_processes():
+    cells = regions(np.zeros(3), 2.0, 3)
+    assert len(cells) == 8
+    lo = np.array([c[0] for c in cells])
+    hi = np.array([c[1] for c in cells])
+    assert np.all(hi - lo == 2.0)                  # each axis halved
+    assert np.prod(hi - lo, axis=1).sum() == pytest.approx(4.0 ** 3)   # the cells tile the box
+    A = np.array([[1.0, 0, 0], [-1, 0, 0], [0, 1, 0], [0, -1, 0], [0, 0, 1], [0, 0, -1]])
+    b = np.array([-1.0, -1, -2, -2, -3, -3])         # box [-1,1] x [-2,2] x [-3,3]: radius 1
+    s = np.ones(6)
+    one = parallel_hooke_jeeves(A, b, s, center=np.zeros(3), half_width=10.0, starts=8, workers=1, seed=3)
+    two = parallel_hooke_jeeves(A, b, s, center=np.zeros(3), half_width=10.0, starts=8, workers=2, seed=3)
+    assert one["value"] == two["value"] and np.array_equal(one["x"], two["x"])   # same seeds, same answer
+    assert one["value"] == pytest.approx(1.0, abs=1e-6) and one["regions"] == 8 and two["workers"] == 2
+
+
+# ---------------------------------------------------------------------------------------------------
+def polygon_lp(grasp, W, sides, inscribed, torque_limits=True):
+    """Independent force-distance LP with an n-gon for every friction cone (scipy linprog, not our rows):
+    inscribed n-gon (mu cos(pi/n)) inside the cone, circumscribed n-gon (mu) around it."""
+    cs = constraint_system(grasp, torque_limits=torque_limits)
+    keep = [i for i, lab in enumerate(cs.labels) if not lab["constraint"].startswith("friction ")]
+    rows, rhs = [cs.H[keep]], [cs.g[keep]]
+    for c, sl in zip(grasp.contacts, grasp.slices):
+        if c.model == "P":
+            continue
+        mu = c.mu_t * (np.cos(np.pi / sides) if inscribed else 1.0)
+        for th in np.arange(sides) * 2 * np.pi / sides:
+            row = np.zeros(grasp.m)                 # mu (-f_z) - (cos, sin) . f_t >= 0
+            row[sl.start:sl.start + 3] = [-np.cos(th), -np.sin(th), -mu]
+            rows.append(row[None, :])
+            rhs.append([0.0])
+    H, g = np.vstack(rows), np.concatenate(rhs)
+    A = H @ grasp.N
+    B = g[None, :] - grasp.manipulation_force(W) @ H.T
+    b = B.max(axis=0)
+    s = np.linalg.norm(H, axis=1)
+    M = np.hstack([A, -s[:, None]])
+    c = np.r_[np.zeros(grasp.ndim), -1.0]
+    res = linprog(c, A_ub=-M, b_ub=-b, bounds=(None, None), method="highs")
+    assert res.status == 0
+    return -res.fun
+
+
+@pytest.mark.parametrize("name", ["peg_in_hole.yaml", "bare_box_mixed.yaml", "four_finger_box.yaml"])
+def test_socp_between_the_pyramids_and_between_fine_polygons(name):
+    t = load_task(TASKS / name)
+    g, W = t.grasp, t.force_area.vertices
+    ins = optimize(g, W, solver="lp", distance="force", pyramid="inscribed").value
+    circ = optimize(g, W, solver="lp", distance="force", pyramid="circumscribed").value
+    cone = optimize(g, W, solver="socp", distance="force")
+    assert ins <= cone.value + 1e-6 * abs(cone.value) and cone.value <= circ + 1e-6 * abs(circ)
+    lo, hi = polygon_lp(g, W, 256, True), polygon_lp(g, W, 256, False)
+    assert lo - 1e-6 * abs(lo) <= cone.value <= hi + 1e-6 * abs(hi)
+    assert hi - lo < 1e-3 * abs(hi) + 1e-6          # the sandwich is tight: the SOCP value is pinned down
+    lit_ins = optimize(g, W, solver="lp", distance="literal").value
+    lit_circ = optimize(g, W, solver="lp", distance="literal", pyramid="circumscribed").value
+    lit_cone = optimize(g, W, solver="socp", distance="literal").value
+    assert lit_ins <= lit_cone + 1e-6 * abs(lit_cone) <= lit_circ + 2e-6 * abs(lit_circ)
