@@ -105,6 +105,15 @@ def test_stability_and_security_side_by_side(task, plan_doc):
         plt.close(fig)
 
 
+def test_the_plan_result_gets_its_own_panel_unless_a_search_is_it(task, plan_doc):
+    import copy
+    doc = copy.deepcopy(plan_doc)
+    assert len(plots.search_panels(doc)) == 2                 # the security search is the result here
+    doc["searches"] = {"stability": doc["searches"]["stability"]}
+    titles = [p[0] for p in plots.search_panels(doc)]
+    assert titles == ["stability search", "plan result"]
+
+
 def test_single_vertex_inner_circle_is_at_its_height(task, plan_doc):
     k = 5
     fig, h = plots.friction_cone_figure(plan_doc["contacts"], [("v", plan_doc["contact_forces"])], vertex=k)

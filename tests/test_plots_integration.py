@@ -57,6 +57,10 @@ def test_real_document_cones_and_scene_show_every_force(task, command):
         plt.close(fig)
     if command == "plan":
         assert [p[0] for p in panels] == ["stability search", "security search"]
+        # the paper's reading of Fig. 8: the stability search's forces are the longer ones, so its inner
+        # circles lie closer to the outer ones than the security search's
+        for i in range(n):
+            assert h["inner"][i].get_radius() > h["inner"][n + i].get_radius()
 
 
 def test_real_simulate_document_plots_and_animation(task, tmp_path):

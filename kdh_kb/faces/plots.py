@@ -89,6 +89,13 @@ def search_panels(doc):
         if s.get("contact_forces") is not None:
             panels.append((f"{s['name']} search", s["contact_forces"], s))
     panels.sort(key=lambda p: (0 if "stab" in p[0] else 1 if "secur" in p[0] else 2))
+    if panels and doc.get("contact_forces") is not None:
+        # the document's own answer gets a panel of its own unless one of the searches is that answer
+        same = [np.allclose(np.asarray(_array(p[1]), float), np.asarray(_array(doc["contact_forces"]), float),
+                            rtol=1e-9, atol=1e-9) if np.shape(p[1]) == np.shape(doc["contact_forces"]) else False
+                for p in panels]
+        if not any(same):
+            panels.append((f"{doc.get('command', 'plan')} result", doc["contact_forces"], doc))
     if not panels:
         label, F = contact_forces_of(doc)
         panels.append((f"{doc.get('command', 'grasp')}: {label}", F, doc))
