@@ -21,4 +21,5 @@ parameters:
   - key: force_area.scale
     uniform: [0.5, 1.5]
 summary:
+  figures: [value]            # the optimised margin (mN); >= 0 where the grasp holds
   threshold: contacts[*].mu_t

@@ -235,3 +235,35 @@ def test_bundled_sweep_specs_expand():
             kind = "grasp"
         jobs, (spec,) = batch.load_jobs([path], kind=kind)
         assert len(jobs) == (spec.samples or np.prod([len(a) for a in batch.parameter_axes(spec)]))
+
+
+def test_binned_success_counts_by_hand():
+    recs = [{"params": {"mu": mu}, "status": "ok", "result": {"success": ok}}
+            for mu, ok in [(0.0, False), (0.1, False), (0.45, True), (0.5, False), (0.95, True), (1.0, True)]]
+    b = batch.binned_success(recs, "mu", bins=2)           # [0, 0.5) and [0.5, 1]
+    assert [(x["lo"], x["hi"], x["n"]) for x in b] == [(0.0, 0.5, 3), (0.5, 1.0, 3)]
+    assert [x["success_rate"] for x in b] == pytest.approx([1 / 3, 2 / 3])
+
+
+def test_summary_groups_by_kind_and_task_when_mixed():
+    recs = [{"kind": k, "task": "peg", "params": {"mu": 0.3}, "status": "ok", "result": {"success": k == "plan"}}
+            for k in ("plan", "optimize")]
+    rows, _ = batch.summarize(recs, ["kind", "mu"])
+    assert [(r["kind"], r["success_rate"]) for r in rows] == [("optimize", 0.0), ("plan", 1.0)]
+
+
+def test_progress_lines_and_bar():
+    import io
+    s = io.StringIO()
+    p = batch.Progress(20, stream=s, bar=False)
+    for k in range(20):
+        p.update("error" if k == 3 else "ok")
+    lines = s.getvalue().splitlines()
+    assert len(lines) == 10 and lines[-1].startswith("batch: 20/20 jobs (19 ok, 1 error), ")
+    assert "jobs/s" in lines[0] and "ETA" in lines[0]
+    s = io.StringIO()
+    p = batch.Progress(4, initial=1, stream=s, bar=True)
+    for _ in range(3):
+        p.update("ok")
+    p.close()
+    assert "4/4" in s.getvalue() and "job/s" in s.getvalue()

@@ -802,13 +802,15 @@ def _sort_key(v):
 def summarize(records, keys, figures=None):
     """One row per parameter point: n, ok, errors, timeouts, success rate, mean of each figure.
 
-    ``keys``: the swept key paths (the grouping); ``figures``: key paths into the result documents
+    ``keys``: the swept key paths and record fields (the grouping); ``figures``: key paths into the result documents
     (default: every top-level number).  Returns (rows, figures).
     """
     figures = list(figures) if figures is not None else default_figures(records)
     groups = {}
     for r in records:
-        point = tuple(canonical_json(r.get("params", {}).get(k)) for k in keys)
+        params = r.get("params", {})
+        # a key is a swept key path, or a record field (``kind``, ``task``) when the batch mixes them
+        point = tuple(canonical_json(params[k] if k in params else r.get(k)) for k in keys)
         groups.setdefault(point, []).append(r)
     rows = []
     for point, recs in groups.items():
@@ -845,8 +847,24 @@ def thresholds(rows, keys, key):
         smallest = min(ok) if ok else None
         out.append({"others": {k: json.loads(v) for k, v in zip(others, g)}, "smallest_success": smallest,
                     "largest_failure": max(bad) if bad else None,
-                    "monotone": smallest is not None and all(b < smallest for b in bad)})
+                    "monotone": smallest is not None and all(b < smallest for b in bad), "values": len(grp)})
     return out
+
+
+def binned_success(records, key, bins=10):
+    """Success rate of the jobs in ``bins`` equal intervals of the numeric swept ``key`` (a random
+    sample has one job per point, so a threshold per point says nothing; this does).  Returns a list of
+    dicts (lo, hi, n, success_rate), empty bins left out."""
+    pts = [(r["params"][key], record_success(r)) for r in records
+           if isinstance(r.get("params", {}).get(key), (int, float)) and not isinstance(r["params"][key], bool)]
+    if not pts:
+        return []
+    x = np.array([p[0] for p in pts], float)
+    ok = np.array([p[1] for p in pts], bool)
+    edges = np.linspace(x.min(), x.max(), bins + 1)
+    idx = np.clip(np.searchsorted(edges, x, side="right") - 1, 0, bins - 1)
+    return [{"lo": float(edges[b]), "hi": float(edges[b + 1]), "n": int(np.sum(idx == b)),
+             "success_rate": float(ok[idx == b].mean())} for b in range(bins) if np.any(idx == b)]
 
 
 def _fmt(v):
@@ -895,6 +913,29 @@ def plot_summary(rows, keys, figures, path):
         groups.setdefault(tuple(_fmt(r[k]) for k in others), []).append(r)
     panels = ["success_rate"] + [f for f in figures if any(r.get(f) is not None for r in rows)][:3]
     fig, axes = plt.subplots(len(panels), 1, figsize=(6, 2.2 * len(panels) + 0.6), sharex=True, squeeze=False)
+    if len(groups) > 8 and all(len(g) == 1 for g in groups.values()):
+        # a random sample: the success rate in bins, each figure as a scatter coloured by success
+        fake = [{"params": {x_key: r[x_key]}, "status": "ok", "result": {"success": r["success_rate"] == 1.0}}
+                for r in rows]
+        b = binned_success(fake, x_key)
+        axes[0, 0].step([v["lo"] for v in b] + [b[-1]["hi"]], [v["success_rate"] for v in b] + [b[-1]["success_rate"]],
+                        where="post")
+        axes[0, 0].set_ylabel("success rate (binned)")
+        for ax, name in zip(axes[1:, 0], panels[1:]):
+            for ok, colour in ((True, "tab:green"), (False, "tab:red")):
+                pts = [(r[x_key], r[name]) for r in rows if r.get(name) is not None and (r["success_rate"] == 1.0) == ok]
+                if pts:
+                    ax.scatter(*zip(*pts), s=8, c=colour, label="succeeds" if ok else "fails")
+            ax.set_ylabel(name)
+            ax.legend(fontsize=7)
+        for ax in axes[:, 0]:
+            ax.grid(alpha=0.3)
+        axes[0, 0].set_ylim(-0.05, 1.05)
+        axes[-1, 0].set_xlabel(x_key)
+        fig.tight_layout()
+        fig.savefig(path, dpi=120)
+        plt.close(fig)
+        return Path(path)
     for ax, name in zip(axes[:, 0], panels):
         for g, grp in list(groups.items())[:8]:
             grp = sorted(grp, key=lambda r: r[x_key])

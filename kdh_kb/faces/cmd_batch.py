@@ -78,7 +78,8 @@ def write_summary(jobs, specs, results_path, csv_path, out):
     """The summary of this batch's jobs as recorded in ``results_path`` (one record per job)."""
     hashes = {j["hash"] for j in jobs}
     records = [r for r in batch.read_records(results_path) if r.get("hash") in hashes]
-    keys = []
+    keys = [k for k, values in (("kind", {j["kind"] for j in jobs}), ("task", {j["data"].get("task") for j in jobs}))
+            if len(values) > 1]                      # a batch of several kinds or tasks: one row each
     for j in jobs:
         keys += [k for k in j["params"] if k not in keys]
     figures = next((s.figures for s in specs if s.figures), None)
@@ -93,17 +94,37 @@ def write_summary(jobs, specs, results_path, csv_path, out):
                                                    for r in rows)]
         threshold = numeric[0] if len(numeric) == 1 else None
     if threshold is not None:
-        for t in batch.thresholds(rows, keys, threshold):
-            at = ", ".join(f"{k}={batch._fmt(v)}" for k, v in t["others"].items())
-            at = f" (at {at})" if at else ""
-            if t["smallest_success"] is None:
-                print(f"no value of {threshold} succeeds{at}", file=out)
-            else:
-                note = "" if t["monotone"] else f"; but {t['largest_failure']:g} above it fails (not monotone)"
-                print(f"smallest {threshold} at which every job succeeds{at}: {t['smallest_success']:g}"
-                      f"{note}", file=out)
+        report_threshold(records, rows, keys, threshold, out)
     if csv_path:
         path = batch.write_csv(rows, keys, figures, csv_path)
         png = batch.plot_summary(rows, keys, figures, Path(csv_path).with_suffix(".png"))
         print(f"summary: {path}" + (f", {png}" if png else " (no plot: matplotlib is not installed)"), file=out)
     return rows
+
+
+MAX_THRESHOLD_LINES = 10
+
+
+def report_threshold(records, rows, keys, key, out):
+    """The smallest value of ``key`` at which every job succeeds, per setting of the other keys; for a
+    random sample (one job per setting) the success rate in bins of ``key`` instead."""
+    found = batch.thresholds(rows, keys, key)
+    if len(found) > 1 and all(t["values"] == 1 for t in found):
+        ok = [r["params"][key] for r in records if batch.record_success(r) and key in r.get("params", {})]
+        print(f"success rate against {key} (a random sample: {len(records)} jobs in bins)", file=out)
+        for b in batch.binned_success(records, key):
+            print(f"  [{b['lo']:.4g}, {b['hi']:.4g}]: {b['n']:4d} jobs, success rate {b['success_rate']:.2f}",
+                  file=out)
+        print(f"smallest {key} of a successful job: {min(ok):g}" if ok else "no job succeeds", file=out)
+        return
+    for t in found[:MAX_THRESHOLD_LINES]:
+        at = ", ".join(f"{k}={batch._fmt(v)}" for k, v in t["others"].items())
+        at = f" (at {at})" if at else ""
+        if t["smallest_success"] is None:
+            print(f"no value of {key} succeeds{at}", file=out)
+        else:
+            note = "" if t["monotone"] else f"; but {t['largest_failure']:g} above it fails (not monotone)"
+            print(f"smallest {key} at which every job succeeds{at}: {t['smallest_success']:g}{note}", file=out)
+    if len(found) > MAX_THRESHOLD_LINES:
+        print(f"... ({len(found) - MAX_THRESHOLD_LINES} more settings of the other keys; see --summary CSV)",
+              file=out)
