@@ -380,21 +380,19 @@ def _solve_socp(ctx, B, b, s, vertex, vertices):
         tight_rows(A_lin, b_lin, lam, rtol=1e-6)]
     res_all = ctx["A"] @ lam - b
     binding = binding_list(rows, cs.labels, vertex, res_all, margins(ctx["A"], b, scales, lam))
-    sigma_tol = tol
     for m_side, i in sides:
         c = grasp.contacts[i]
-        sig = np.sqrt(1 + c.mu_t ** 2) if ctx["distance"] == "force" else 1.0
-        d_side = m_side * np.sqrt(1 + c.mu_t ** 2) / sig
-        if ctx["objective"] == "margin" and d_side <= value + sigma_tol:
+        raw = m_side * np.sqrt(1 + c.mu_t ** 2)               # mu (-f_z) - |f_t| at the worst vertex
+        d_side = raw / (np.sqrt(1 + c.mu_t ** 2) if ctx["distance"] == "force" else 1.0)
+        tight = (d_side <= value + tol) if ctx["objective"] == "margin" else (
+            raw <= 1e-6 * max(1.0, float(np.abs(F[:, grasp.slices[i]]).max())))
+        if tight:
             binding.append({"vertex": None, "contact": c.name, "finger": c.finger, "constraint": "friction cone",
-                            "kind": "friction", "slack": float(m_side * np.sqrt(1 + c.mu_t ** 2)),
-                            "distance": float(d_side), "row": None})
+                            "kind": "friction", "slack": float(raw), "distance": float(d_side), "row": None})
     details = {"solve_time": t_solve, "cone_side_margin": {grasp.contacts[i].name: m for m, i in sides}}
     if value >= -FEAS_RTOL * max(1.0, np.abs(bcl).max(initial=0.0)) or ctx["objective"] != "margin":
-        return dict(lam=lam, value=value, binding=binding, success=True, status="optimal",
-                    message=success_message([e for e in binding if e["vertex"] is not None] or binding, value,
-                                            ctx["objective"], ctx["distance"]) if binding and binding[0]["vertex"]
-                    is not None else f"optimal: value {value:.6g} ({ctx['distance']} distance, exact cones)",
+        message = success_message(binding, value, ctx["objective"], ctx["distance"]) + " (exact cones)"
+        return dict(lam=lam, value=value, binding=binding, success=True, status="optimal", message=message,
                     iterations=iters, details=details)
     parts = [describe_row(e, e["vertex"]) + f" (short by {-e['slack']:.4g} {ctx['units'][e['kind']]})"
              for e in binding]
