@@ -34,6 +34,7 @@ from ..errors import KdhError
 STATES = ("free", "chamfer", "one-point", "two-point", "bottom", "jammed", "wedged", "stuck", "missed")
 GAP_TOL = 1e-9        # mm: a candidate with a gap below this after the solve is in contact
 NEWTON_TOL = 1e-9     # mm (and rad): convergence of the re-linearised contact solve
+NEAR_GAP = 1.0       # mm: candidates this close are tried as active first (all of them only if that fails)
 NEWTON_MAX = 300     # near jamming the fixed-point iteration converges slowly (geometric stiffness left out)
 
 
@@ -92,7 +93,7 @@ class PegHole:
 
     @property
     def K(self):
-        return np.diag([self.k_x, self.k_z, self.k_theta])
+        return np.diag([self.k_x, self.k_z, self.k_theta])   # (3, 3) on (x_C, z_C, theta)
 
 
 @dataclass
@@ -233,10 +234,11 @@ def solve_sliding(model, q_start, q_cmd, first_sets=()):
         cands = contact_candidates(model, q)
         # the LCP may have several solutions: keep the previous active set while it stays consistent,
         # else take the consistent set that moves the peg least (continuity of the quasi-static path)
-        idx = range(len(cands))
-        all_sets = [s for n in range(0, 4) for s in itertools.combinations(idx, n)]
+        near = [i for i, c in enumerate(cands) if c["gap"] < NEAR_GAP]
+        near_sets = [s for n in range(0, 4) for s in itertools.combinations(near, n)]
+        all_sets = [s for n in range(0, 4) for s in itertools.combinations(range(len(cands)), n)]
         found = None
-        for group in ([tuple(s) for s in first_sets], all_sets):
+        for group in ([tuple(s) for s in first_sets], near_sets, all_sets):
             best = None
             for S in group:
                 res = _consistent(model, q, q_cmd, cands, S, mu)
@@ -345,6 +347,9 @@ def _finish(model, s, q, q_cmd, cands, active, forces, sliding, state=None):
 
 def step(model, s, q_prev, q_cmd, prev_active_kinds=()):
     """One quasi-static step: slide if the sliding balance is consistent and moves the peg in, else stick."""
+    cands_cmd = contact_candidates(model, q_cmd)
+    if min(c["gap"] for c in cands_cmd) > 0 and min(c["gap"] for c in contact_candidates(model, q_prev)) > 0:
+        return _finish(model, s, q_cmd.copy(), q_cmd, cands_cmd, (), [], sliding=True)   # free: nothing touches
     cands_prev = contact_candidates(model, q_prev)
     first = []
     if prev_active_kinds:
