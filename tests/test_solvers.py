@@ -214,3 +214,34 @@ def test_socp_between_the_pyramids_and_between_fine_polygons(name):
     lit_circ = optimize(g, W, solver="lp", distance="literal", pyramid="circumscribed").value
     lit_cone = optimize(g, W, solver="socp", distance="literal").value
     assert lit_ins <= lit_cone + 1e-6 * abs(lit_cone) <= lit_circ + 2e-6 * abs(lit_circ)
+
+
+def test_lexicographic_margin_picks_the_middle_of_the_optimal_face():
+    """Box [2, 8] x [-1, 3]: every centre (x, 1) with 4 <= x <= 6 has radius 2; lexicographic max-min is (5, 1)."""
+    from kdh_kb.methods.lp import lexicographic_margin
+    A = np.array([[1.0, 0], [-1, 0], [0, 1], [0, -1]])
+    b = np.array([2.0, -8, -1, -3])
+    status, lam, levels, _ = lexicographic_margin(A, b, np.ones(4))
+    assert status == "optimal" and np.allclose(lam, [5.0, 1.0], atol=1e-9) and np.allclose(levels, [2.0, 3.0])
+
+
+def test_lexicographic_lambda_is_unique_on_the_peg():
+    """The same LP with its rows shuffled: the simplex may end on another vertex of the optimal face, the
+    lexicographic point is the same; its smallest margin is the LP optimum."""
+    from kdh_kb.methods.lp import lexicographic_margin
+    t = load_task(PEG)
+    g, W = t.grasp, t.force_area.vertices
+    cs = constraint_system(g)
+    A, B = lambda_system(g, W, cs)
+    b, _ = robust_rhs(B)
+    s = row_scales(A, b)
+    best = margin_lp(A, b, s).solve()[1][-1]
+    _, lam, levels, _ = lexicographic_margin(A, b, s)
+    assert margin(A, b, s, lam) == pytest.approx(best, rel=1e-9) and levels[0] == pytest.approx(best, rel=1e-9)
+    for seed in range(3):
+        p = np.random.default_rng(seed).permutation(len(b))
+        _, lam_p, _, _ = lexicographic_margin(A[p], b[p], s[p])
+        assert np.allclose(lam_p, lam, rtol=1e-6, atol=1e-6 * np.abs(lam).max())
+    plain = optimize(g, W, lexicographic=False)
+    lex = optimize(g, W)
+    assert plain.value == pytest.approx(lex.value, rel=1e-9) and np.allclose(lex.lam, lam)

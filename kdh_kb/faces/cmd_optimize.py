@@ -29,6 +29,8 @@ def register(sub):
     p.add_argument("--pyramid", choices=("inscribed", "circumscribed"))
     p.add_argument("--mode", choices=MODES)
     p.add_argument("--no-torque-limits", action="store_true", help="leave the joint-torque rows out")
+    p.add_argument("--no-lexicographic", action="store_true",
+                   help="LP: keep the simplex's vertex of the optimal face instead of the lexicographic max-min point")
     p.add_argument("--starts", type=int, help="parallel Hooke-Jeeves: start points in all")
     p.add_argument("--workers", type=int, help="parallel Hooke-Jeeves: processes")
     p.add_argument("--seed", type=int, help="parallel Hooke-Jeeves: random seed")
@@ -46,7 +48,7 @@ def options_of(task, **overrides):
     sec = dict(task.optimizer)
     hj = sec.pop("hj", {})
     opts = {k: v for k, v in sec.items() if k in ("solver", "objective", "distance", "pyramid", "mode",
-                                                 "torque_limits")}
+                                                 "torque_limits", "lexicographic")}
     opts.update({k: hj[k] for k in HJ_KEYS if k in hj})
     opts.update({k: v for k, v in overrides.items() if v is not None})
     return opts
@@ -119,6 +121,8 @@ def run_optimize(args):
                      mode=args.mode, starts=args.starts, workers=args.workers, seed=args.seed)
     if args.no_torque_limits:
         overrides["torque_limits"] = False
+    if args.no_lexicographic:
+        overrides["lexicographic"] = False
     doc, r = optimize_document(task, **overrides)
     if args.plot:
         for p in _plot(task, doc, args.plot, "optimize"):
@@ -166,7 +170,7 @@ def compare_rows(task):
         except KdhError as exc:
             rows.append({"method": "planner (section 5)", "available": False, "note": f"failed: {exc}"})
     opts = options_of(task)
-    base = {k: v for k, v in opts.items() if k in ("pyramid", "torque_limits")}
+    base = {k: v for k, v in opts.items() if k in ("pyramid", "torque_limits", "lexicographic")}
     hj = {k: v for k, v in opts.items() if k in ("step", "tol", "max_iter", "start")}
     for label, kw in (("hooke-jeeves", dict(solver="hooke-jeeves", **hj)),
                       ("lp (geometric)", dict(solver="lp")),

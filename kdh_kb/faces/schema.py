@@ -159,6 +159,7 @@ OPTIMIZER = {
         "pyramid": {"enum": ["inscribed", "circumscribed"]},
         "mode": {"enum": ["robust", "per-vertex"]},
         "torque_limits": {"type": "boolean"},
+        "lexicographic": {"type": "boolean"},
         "hj": {
             "type": "object",
             "additionalProperties": False,

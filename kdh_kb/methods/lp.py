@@ -152,3 +152,48 @@ def normal_lp(A, b, Nz, nz_rhs):
     c = np.zeros(ndim + 1)
     c[-1] = 1.0
     return HighsLP(M, np.concatenate([b, nz_rhs]), c)
+
+
+def lexicographic_margin(A, b, s, dual_tol=1e-9, max_stages=None):
+    """Lexicographic max-min: maximise the smallest distance, then (rows that are tight in *every* optimum
+    held at their level) the next smallest, and so on; a unique lambda instead of an arbitrary vertex of
+    the optimal face.
+
+    Rows with a positive dual at a stage's optimum are tight in every optimum of that stage
+    (complementary slackness), so they are fixed at the stage's level ``t_k`` (``A_j lambda - s_j t_k
+    >= b_j``) and the next stage maximises the margin of the others.  Stops when the fixed rows
+    determine lambda (rank ndim), when no row is left, or after ``max_stages``.
+
+    Returns
+    -------
+    (status, lam (ndim,), levels (list of t_k), iterations)
+    """
+    A, b, s = np.asarray(A, float), np.asarray(b, float), np.asarray(s, float)
+    r, ndim = A.shape
+    level = np.full(r, np.nan)             # the level a fixed row is held at
+    levels, iters, lam = [], 0, None
+    for stage in range(max_stages or ndim + 1):
+        free = np.isnan(level) & (s > 0)
+        if not free.any():
+            break
+        shift = np.where(np.isnan(level), 0.0, s * np.nan_to_num(level))
+        lo = b + shift
+        M = np.hstack([A, np.where(free, -s, 0.0)[:, None]])
+        c = np.zeros(ndim + 1)
+        c[-1] = -1.0
+        status, x, y, it = HighsLP(M, lo, c).solve()
+        iters += it
+        if status != "optimal":
+            if stage == 0:
+                return status, np.zeros(ndim), levels, iters
+            break                           # the remaining rows do not bound the margin: keep the last lambda
+        lam, t = x[:-1], x[-1]
+        levels.append(float(t))
+        tight = free & (np.abs(y) > dual_tol * max(1.0, np.abs(y).max()))
+        if not tight.any():
+            break
+        level[tight] = t
+        fixed = ~np.isnan(level)
+        if np.linalg.matrix_rank(A[fixed]) >= ndim:
+            break
+    return "optimal", lam, levels, iters

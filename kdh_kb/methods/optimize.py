@@ -28,7 +28,7 @@ import numpy as np
 from ..errors import GraspError, InfeasibleError, KdhError
 from .constraints import (DISTANCES, constraint_system, describe_row, lambda_system, margins, robust_rhs,
                           row_scales)
-from .lp import margin_lp, normal_lp
+from .lp import lexicographic_margin, margin_lp, normal_lp
 
 SOLVERS = ("lp", "socp", "hooke-jeeves", "parallel-hooke-jeeves")
 OBJECTIVES = ("margin", "min-max-normal", "min-sum-normal")
@@ -162,8 +162,10 @@ def optimize(grasp, W, *, solver="lp", objective="margin", distance="geometric",
     pyramid : "inscribed" | "circumscribed" (LP and Hooke-Jeeves; the SOCP uses the exact cone)
     torque_limits : include the joint-torque rows (where the grasp has a hand)
     mode : "robust" | "per-vertex"
-    solver_options : Hooke-Jeeves ``step``, ``tol``, ``max_iter``, ``start``; parallel ``starts``,
-        ``workers``, ``seed``; ``units`` (the task's units, for messages)
+    solver_options : LP ``lexicographic`` (default True: among the optimal lambdas take the lexicographic
+        max-min one, unique; False: whichever vertex of the optimal face the simplex ends on);
+        Hooke-Jeeves ``step``, ``tol``, ``max_iter``, ``start``; parallel ``starts``, ``workers``,
+        ``seed``; ``units`` (the task's units, for messages)
 
     Returns
     -------
@@ -244,6 +246,11 @@ def _solve_one(solver, ctx, B, vertices):
         if status != "optimal":
             raise SolverError(f"HiGHS stopped with status {status} on the margin LP")
         lam, value, details = x[:-1], float(x[-1]), {"duals": y}
+        if ctx["opts"].get("lexicographic", True):
+            # the optimal face is often more than a point: take its lexicographic max-min point
+            st, lam_lex, levels, it2 = lexicographic_margin(A, b, s)
+            if st == "optimal" and float(margins(A, b, s, lam_lex).min()) >= value - BINDING_RTOL * max(1, abs(value)):
+                lam, iters, details["levels"] = lam_lex, iters + it2, levels
     else:
         lam, value, iters, details = _solve_hj(solver, A, b, s, ctx)
         y = None
