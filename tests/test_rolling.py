@@ -313,3 +313,31 @@ def test_tip_contact_off_the_half_sphere_is_detected():
     rc = RollingContact(finger, Cylinder(12.5, 120.0))
     assert rc.on_hemisphere(np.array([0.0, 0.0]))          # the front of the tip (along link 3)
     assert not rc.on_hemisphere(np.array([np.pi, 0.0]))    # behind it: inside the finger
+
+
+def test_fast_paths_equal_the_foundation_and_each_other():
+    """kinematics = Finger.forward_hand / jacobian, gauss_frame = Surface.frame, the assembled rate =
+    the left inverse of rolling_matrices, and the stacked RollingHand = finger by finger."""
+    from kdh_kb.methods.rolling import RollingHand, gauss_frame, left_inverse_solve
+
+    rng = np.random.default_rng(7)
+    hand = kdh_hand()
+    surf = Cylinder(12.5, 120.0)
+    rcs = [RollingContact(hand.finger(n), surf) for n in ("1", "2", "3")]
+    r_o_h, A_o_h = np.array([1.0, -2.0, -170.0]), ScrewTrajectory(np.zeros(3), np.eye(3), [1, 2, 3], [0, 0, 0],
+                                                                    0.4, 0, 1, "linear").pose(1.0)[1]
+    V = rng.normal(size=6)
+    X = [np.concatenate([Q0 + rng.normal(size=3) * 0.2, rng.normal(size=2) * 0.4, rng.normal(size=2)]) for _ in rcs]
+    for rc, x in zip(rcs, X):
+        r_f, A_f, Jv, Jw = rc.kinematics(x[:3])
+        r_ref, A_ref = rc.finger.forward_hand(x[:3])
+        J_ref = rc.finger.jacobian(x[:3])
+        assert np.allclose(r_f, r_ref, atol=1e-12) and np.allclose(A_f, A_ref, atol=1e-14)
+        assert np.allclose(np.vstack([Jv, Jw]), J_ref, atol=1e-12)
+        M, R = rc.rolling_matrices(x, r_o_h, A_o_h)
+        assert np.allclose(rc.rate(x, r_o_h, A_o_h, V), left_inverse_solve(M, R @ V), atol=1e-10)
+        assert np.allclose(rc.rate(x, r_o_h, A_o_h, V), np.linalg.lstsq(M, R @ V, rcond=None)[0], atol=1e-8)
+    for s, u in ((surf, [0.3, 2.0]), (Sphere(10.0), [0.4, -0.3]), (BoxFace((1, 2, 3), "-y"), [0.1, 0.2])):
+        assert np.allclose(gauss_frame(s, np.array(u)), s.frame(np.array(u)), atol=1e-15)
+    batch = RollingHand(rcs).rates(np.array(X), r_o_h, A_o_h, V)
+    assert np.allclose(batch, np.stack([rc.rate(x, r_o_h, A_o_h, V) for rc, x in zip(rcs, X)]), atol=1e-10)

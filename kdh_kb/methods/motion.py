@@ -37,9 +37,9 @@ import numpy as np
 
 from ..errors import GraspError, KdhError, UnreachableError
 from ..math.rigid import rotation_about_axis, rotation_angle_axis, skew
-from ..models.contact import cone_margins, in_cone
+from ..models.contact import cone_margins, contact_matrix, in_cone
 from ..models.grasp import Contact, Grasp
-from .rolling import RollingContact
+from .rolling import RollingContact, RollingHand, batchable, rk4_step
 from .trajectory import ScrewTrajectory, step_times, time_law
 
 MOVE_TYPES = ("FREE_MOVE", "GUARDED_MOVE", "COMPLIANT_MOVE")
@@ -198,6 +198,24 @@ class SimResult:
     force_method: str = "optimizer"
 
 
+class StepGrasp(Grasp):
+    """A :class:`Grasp` whose D_i uses the contact Jacobians already computed for the step (same formula as
+    :meth:`Grasp.finger_torque_submatrix`: ``D_i = J_c^T diag(A_oi_h, A_oi_h) Q_i``, J_c the geometric
+    Jacobian of the finger point at the contact), instead of recomputing the finger kinematics."""
+
+    def __init__(self, *args, jacobians=None, **kw):
+        self._jacobians = jacobians or {}
+        super().__init__(*args, **kw)
+
+    def finger_torque_submatrix(self, c, finger, q):
+        J = self._jacobians.get(c.finger)
+        if J is None:
+            return super().finger_torque_submatrix(c, finger, q)
+        A = self.A_oi_h(c)
+        Q = contact_matrix(c.model)
+        return J[:3].T @ (A @ Q[:3]) + J[3:].T @ (A @ Q[3:])
+
+
 class Simulator:
     """Runs a task's move sequence; see :func:`simulate`."""
 
@@ -212,6 +230,7 @@ class Simulator:
         self.grasp0 = grasp
         self.kinematics = kinematics
         self.rcs = list(contacts)
+        self.hand = RollingHand(self.rcs) if batchable(self.rcs) else None   # all fingers in one evaluation
         self.moves = list(moves)
         self.W_area = np.zeros((0, 6)) if W_area is None else np.atleast_2d(np.asarray(W_area, float))
         self.forces = ForceSolver(forces, solver_options, planner_settings)
@@ -221,15 +240,19 @@ class Simulator:
         self._det = {}          # det J_c of every finger at the last step (singularity crossings)
 
     # ---------------------------------------------------------------------------------------------
-    def step_grasp(self, X, r_o_h, A_o_h):
-        """The step's contacts (contact points from xi, frames from the surface) and its Grasp."""
+    def step_grasp(self, X, r_o_h, A_o_h, jacobians=None):
+        """The step's contacts (contact points from xi, frames from the surface) and its Grasp.
+
+        ``jacobians``: finger name -> (6, jno) Jacobian of the finger point at the contact (hand frame),
+        when the caller has it already."""
         contacts = []
         for rc, c, x in zip(self.rcs, self.grasp0.contacts, X):
             _, _, xi = rc.split(x)
             contacts.append(Contact(model=c.model, r_oi_o=rc.surface.point(xi), A_oi_o=rc.object_contact_frame(xi),
                                     mu_t=c.mu_t, mu_n=c.mu_n, f_max=c.f_max, finger=c.finger, name=c.name))
         q = {c.finger: rc.split(x)[0].copy() for rc, c, x in zip(self.rcs, self.grasp0.contacts, X)}
-        return Grasp(contacts, self.grasp0.hand, r_o_h, A_o_h, joint_angles=q, null_basis=self.grasp0.null_basis)
+        return StepGrasp(contacts, self.grasp0.hand, r_o_h, A_o_h, joint_angles=q, null_basis=self.grasp0.null_basis,
+                         jacobians=jacobians)
 
     def event(self, kind, step, t, move, message, finger=None, quantity=None, value=None, limit=None,
               once_key=None, stop=False):
@@ -308,9 +331,7 @@ class Simulator:
     def advance(self, X, motion, t0, t1):
         """States at t1 from states at t0: one RK4 step of the rolling equations, or the IK method."""
         if self.kinematics == "rolling":
-            from .rolling import rk4_step
-
-            return rk4_step(self.rcs, X, motion, t0, t1 - t0)
+            return rk4_step(self.hand if self.hand is not None else self.rcs, X, motion, t0, t1 - t0)
         r, A, _ = motion(t1)
         out = []
         for rc, x in zip(self.rcs, X):
@@ -329,11 +350,13 @@ class Simulator:
         stop = False
         per = {key: [] for key in ("joint_angles", "eta", "xi", "gamma", "contact_points", "residuals",
                                    "condition")}
+        jacobians = {}
         for rc, x in zip(self.rcs, X):
             g = rc.geometry(x, r_o_h, A_o_h)
             name = rc.finger.name
+            jacobians[name] = np.vstack([g["J_c"], g["Jw"]])
             pos, nrm = rc.residuals(x, r_o_h, A_o_h, g)
-            gamma, _ = rc.contact_angle(x, r_o_h, A_o_h)
+            gamma, _ = rc.contact_angle(x, r_o_h, A_o_h, g)
             sv = np.linalg.svd(g["J_c"], compute_uv=False)
             cond = float(sv[0] / sv[-1]) if sv[-1] > 0 else float("inf")
             per["joint_angles"].append(g["q"].copy())
@@ -389,7 +412,7 @@ class Simulator:
         if stop or self.forces.method == "none":
             return rec, stop
         try:
-            grasp = self.step_grasp(X, r_o_h, A_o_h)
+            grasp = self.step_grasp(X, r_o_h, A_o_h, jacobians)
         except GraspError as exc:
             self.event("grasp_lost", k, t, move, f"the step's grasp is unusable: {exc}", stop=True)
             return rec, True

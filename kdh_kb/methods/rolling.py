@@ -73,7 +73,8 @@ class RollingContact:
 
     def __post_init__(self):
         object.__setattr__(self, "tip", Sphere(self.finger.tip_radius))
-        object.__setattr__(self, "_calpha", [(cos(j.alpha), sin(j.alpha)) for j in self.finger.joints])
+        object.__setattr__(self, "_dh", [(cos(j.alpha), sin(j.alpha), j.a, j.d) for j in self.finger.joints])
+        object.__setattr__(self, "_offsets", np.array([j.offset for j in self.finger.joints]))
 
     @property
     def jno(self):
@@ -97,22 +98,18 @@ class RollingContact:
         """
         f = self.finger
         n = f.jno
-        A = f.A_b_h.copy()
-        r = f.r_b_h.copy()
+        A = f.A_b_h
+        r = f.r_b_h
         Z = np.empty((3, n))
         P = np.empty((3, n))
-        for j, joint in enumerate(f.joints):
+        for j, (th, (ca, sa, a, d)) in enumerate(zip((q + self._offsets).tolist(), self._dh)):
             Z[:, j] = A[:, 2]
             P[:, j] = r
-            th = q[j] + joint.offset
             ct, st = cos(th), sin(th)
-            ca, sa = self._calpha[j]
-            # Rz(th) Rx(alpha) and its translation Rz(th) (a, 0, d)
-            T = np.array([[ct, -st * ca, st * sa], [st, ct * ca, -ct * sa], [0.0, sa, ca]])
-            r = r + A @ np.array([joint.a * ct, joint.a * st, joint.d])
-            A = A @ T
-        d = r[:, None] - P
-        Jv = np.array([Z[1] * d[2] - Z[2] * d[1], Z[2] * d[0] - Z[0] * d[2], Z[0] * d[1] - Z[1] * d[0]])
+            # frame j-1 -> j: Rz(th) Rx(alpha), origin Rz(th) (a, 0, d)
+            r = r + A @ np.array([a * ct, a * st, d])
+            A = A @ np.array([[ct, -st * ca, st * sa], [st, ct * ca, -ct * sa], [0.0, sa, ca]])
+        Jv = _cols_cross(Z, r[:, None] - P)
         return r, A, Jv, Z
 
     def tip_point_f(self, eta):
@@ -165,13 +162,39 @@ class RollingContact:
         return M, R
 
     def rate(self, x, r_o_h, A_o_h, twist):
-        """(q', eta', xi') = M'^+ R' (v_o_h, w_o_h): the left generalised inverse (least squares)."""
-        M, R = self.rolling_matrices(x, r_o_h, A_o_h)
+        """(q', eta', xi') = M'^+ R' (v_o_h, w_o_h): the left generalised inverse (least squares).
+
+        The same M' and R' V as :meth:`rolling_matrices` (tests hold the two together), assembled
+        directly because this runs four times per finger and motion step.
+        """
         if self.point_tip:
+            M, R = self.rolling_matrices(x, r_o_h, A_o_h)
             M = np.delete(M, np.s_[self.jno:self.jno + 2], axis=1)
             dx = left_inverse_solve(M[:6], R[:6] @ twist)
             return np.concatenate([dx[:self.jno], [0.0, 0.0], dx[self.jno:]])
-        return left_inverse_solve(M, R @ twist)
+        j = self.jno
+        _, A_f_h, Jv, Jw = self.kinematics(x[:j])
+        n_t_f, J_nt = sphere_normal_and_jacobian(float(x[j]), float(x[j + 1]))
+        rho = self.finger.tip_radius
+        r_t_h = A_f_h @ (self.finger.tip_center + rho * n_t_f)
+        n_t_h = A_f_h @ n_t_f
+        s = self.surface
+        xi = x[j + 2:j + 4]
+        r_oi_h = A_o_h @ s.point(xi)
+        n_o_h = A_o_h @ s.normal(xi)
+        AJn = A_f_h @ J_nt
+        M = np.zeros((9, j + 4))
+        M[0:3, :j] = Jv - skew_times(r_t_h, Jw)
+        M[3:6, j:j + 2] = rho * AJn
+        M[3:6, j + 2:] = -A_o_h @ s.jacobian_point(xi)
+        M[6:9, :j] = -skew_times(n_t_h, Jw)
+        M[6:9, j:j + 2] = AJn
+        M[6:9, j + 2:] = A_o_h @ s.jacobian_normal(xi)
+        v, w = twist[:3], twist[3:]
+        b = np.zeros(9)
+        b[0:3] = v + cross3(w, r_oi_h)        # I v - S(A r_oi) w
+        b[6:9] = cross3(n_o_h, w)             # S(A n_o) w
+        return left_inverse_solve(M, b)
 
     # -------------------------------------------------------------------------------------------
     def initial_state(self, q, r_oi_o, r_o_h, A_o_h):
@@ -197,7 +220,7 @@ class RollingContact:
 
     def object_contact_frame(self, xi):
         """A_oi_o at xi: the surface's Gauss frame turned by ``x_offset`` about the normal."""
-        A = self.surface.frame(xi)
+        A = gauss_frame(self.surface, xi)
         if self.x_offset:
             c, s = np.cos(self.x_offset), np.sin(self.x_offset)
             A = A @ np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
@@ -207,12 +230,12 @@ class RollingContact:
         """A_t_f at eta: the tip sphere's Gauss frame (z = the tip's outward normal)."""
         if self.point_tip:
             return np.eye(3)
-        return self.tip.frame(eta)
+        return gauss_frame(self.tip, eta)
 
-    def contact_angle(self, x, r_o_h, A_o_h):
+    def contact_angle(self, x, r_o_h, A_o_h, g=None):
         """(gamma_i, A_oi_ti) of 3.4: the angle from x_ti to x_oi about z_ti and the relative rotation."""
         q, eta, xi = self.split(x)
-        _, A_f_h, _, _ = self.kinematics(q)
+        A_f_h = self.kinematics(q)[1] if g is None else g["A_f_h"]
         A_ti_h = A_f_h @ self.tip_contact_frame(eta)
         A_oi_h = A_o_h @ self.object_contact_frame(xi)
         x_t, x_o, z_t = A_ti_h[:, 0], A_oi_h[:, 0], A_ti_h[:, 2]
@@ -231,6 +254,44 @@ class RollingContact:
         p_h = r_o_h + A_o_h @ self.surface.point(xi)
         n_h = A_o_h @ self.surface.normal(xi)
         return self.finger.inverse(p_h + self.finger.tip_radius * n_h, q0=q0)
+
+
+def _cols_cross(Z, D):
+    """Column-wise cross products Z[:, j] x D[:, j], shape (3, n)."""
+    return np.array([Z[1] * D[2] - Z[2] * D[1], Z[2] * D[0] - Z[0] * D[2], Z[0] * D[1] - Z[1] * D[0]])
+
+
+def sphere_normal_and_jacobian(u1, u2):
+    """Unit-sphere normal n(u) and J_n = dn/du (the :class:`Sphere` parametrisation), shapes (3,), (3, 2)."""
+    c1, s1, c2, s2 = cos(u1), sin(u1), cos(u2), sin(u2)
+    n = np.array([c2 * c1, c2 * s1, s2])
+    J = np.array([[-c2 * s1, -s2 * c1], [c2 * c1, -s2 * s1], [0.0, c2]])
+    return n, J
+
+
+def skew_times(r, J):
+    """S(r) @ J for a 3-vector r and a (3, n) matrix J."""
+    x, y, z = r.tolist()
+    return np.array([[0.0, -z, y], [z, 0.0, -x], [-y, x, 0.0]]) @ J
+
+
+def cross3(a, b):
+    """a x b for 3-vectors (numpy's cross costs ~20 us of axis handling on such small arrays)."""
+    (a0, a1, a2), (b0, b1, b2) = a.tolist(), b.tolist()
+    return np.array([a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0])
+
+
+def gauss_frame(surface, u):
+    """The same frame as :meth:`Surface.frame` (x along dr/du1 in the tangent plane, z the normal),
+    computed with :func:`cross3`."""
+    n = surface.normal(u)
+    J = surface.jacobian_point(u)
+    x = J[:, 0] - (J[:, 0] @ n) * n
+    if x @ x < 1e-24:  # degenerate parameter line (pole): use the second one
+        x = J[:, 1] - (J[:, 1] @ n) * n
+        x = cross3(x, n)
+    x = x / np.sqrt(x @ x)
+    return np.column_stack([x, cross3(n, x), n])
 
 
 def left_inverse_solve(M, b):
@@ -261,18 +322,122 @@ def torque_matrix_paper(rc, x, A_oi_ti, model="PF"):
     return J_f.T @ T_t_f @ T_oi_t @ contact_matrix(model)
 
 
+class RollingHand:
+    """All fingers of a hand at once: the same M'_i and R'_i V as :meth:`RollingContact.rate`, evaluated
+    for every finger with stacked arrays (one numpy call serves all fingers), then one batched solve.
+
+    Needs every finger to have the same number of joints and a spherical tip (radius > 0); use
+    :func:`batchable` to check.  The object surfaces are evaluated finger by finger (they may differ).
+    """
+
+    def __init__(self, contacts):
+        if not batchable(contacts):
+            raise KdhError("a RollingHand needs fingers with the same number of joints and spherical tips")
+        self.contacts = list(contacts)
+        f0 = contacts[0].finger
+        self.jno = f0.jno
+        fs = [rc.finger for rc in contacts]
+        self.A_b = np.stack([f.A_b_h for f in fs])
+        self.r_b = np.stack([f.r_b_h for f in fs])
+        dh = np.array([[(np.cos(j.alpha), np.sin(j.alpha), j.a, j.d, j.offset) for j in f.joints] for f in fs])
+        self.ca, self.sa, self.a, self.d, self.off = (dh[:, :, k] for k in range(5))
+        self.rho = np.array([f.tip_radius for f in fs])
+        self.c_t = np.stack([f.tip_center for f in fs])
+
+    def rates(self, X, r_o_h, A_o_h, twist):
+        """States (F, jno + 4) -> rates (F, jno + 4) for the object pose and twist."""
+        X = np.asarray(X)
+        F, j = len(X), self.jno
+        th = X[:, :j] + self.off
+        ct, st = np.cos(th), np.sin(th)
+        A, r = self.A_b, self.r_b
+        Z = np.empty((F, 3, j))
+        P = np.empty((F, 3, j))
+        T = np.zeros((F, 3, 3))
+        for k in range(j):
+            Z[:, :, k] = A[:, :, 2]
+            P[:, :, k] = r
+            c, s, ca, sa = ct[:, k], st[:, k], self.ca[:, k], self.sa[:, k]
+            loc = np.empty((F, 3, 1))
+            loc[:, 0, 0], loc[:, 1, 0], loc[:, 2, 0] = self.a[:, k] * c, self.a[:, k] * s, self.d[:, k]
+            r = r + (A @ loc)[:, :, 0]
+            T[:, 0, 0], T[:, 0, 1], T[:, 0, 2] = c, -s * ca, s * sa
+            T[:, 1, 0], T[:, 1, 1], T[:, 1, 2] = s, c * ca, -c * sa
+            T[:, 2, 1], T[:, 2, 2] = sa, ca
+            A = A @ T
+        Dv = r[:, :, None] - P
+        Jv = _batch_cross(Z, Dv)
+        u1, u2 = X[:, j], X[:, j + 1]
+        c1, s1, c2, s2 = np.cos(u1), np.sin(u1), np.cos(u2), np.sin(u2)
+        n_t_f = np.empty((F, 3))
+        n_t_f[:, 0], n_t_f[:, 1], n_t_f[:, 2] = c2 * c1, c2 * s1, s2
+        J_nt = np.zeros((F, 3, 2))
+        J_nt[:, 0, 0], J_nt[:, 0, 1] = -c2 * s1, -s2 * c1
+        J_nt[:, 1, 0], J_nt[:, 1, 1] = c2 * c1, -s2 * s1
+        J_nt[:, 2, 1] = c2
+        r_t_h = (A @ (self.c_t + self.rho[:, None] * n_t_f)[:, :, None])[:, :, 0]
+        n_t_h = (A @ n_t_f[:, :, None])[:, :, 0]
+        AJn = A @ J_nt
+        obj = [(rc.surface.point(x[j + 2:]), rc.surface.normal(x[j + 2:]), rc.surface.jacobian_point(x[j + 2:]),
+                rc.surface.jacobian_normal(x[j + 2:])) for rc, x in zip(self.contacts, X)]
+        r_oi_h = np.stack([o[0] for o in obj]) @ A_o_h.T
+        n_o_h = np.stack([o[1] for o in obj]) @ A_o_h.T
+        M = np.zeros((F, 9, j + 4))
+        M[:, 0:3, :j] = Jv - _batch_cross(r_t_h[:, :, None], Z)
+        M[:, 3:6, j:j + 2] = self.rho[:, None, None] * AJn
+        M[:, 3:6, j + 2:] = -(A_o_h @ np.stack([o[2] for o in obj]))
+        M[:, 6:9, :j] = -_batch_cross(n_t_h[:, :, None], Z)
+        M[:, 6:9, j:j + 2] = AJn
+        M[:, 6:9, j + 2:] = A_o_h @ np.stack([o[3] for o in obj])
+        v, w = twist[:3], twist[3:]
+        b = np.zeros((F, 9))
+        b[:, 0:3] = v - _batch_cross(r_oi_h[:, :, None], w[None, :, None])[:, :, 0]
+        b[:, 6:9] = _batch_cross(n_o_h[:, :, None], w[None, :, None])[:, :, 0]
+        Mt = np.swapaxes(M, 1, 2)
+        try:
+            return np.linalg.solve(Mt @ M, (Mt @ b[:, :, None]))[:, :, 0]
+        except np.linalg.LinAlgError:
+            return np.stack([left_inverse_solve(Mi, bi) for Mi, bi in zip(M, b)])
+
+
+def batchable(contacts):
+    """True when :class:`RollingHand` can take these contacts."""
+    return bool(contacts) and all(rc.finger.jno == contacts[0].finger.jno and not rc.point_tip for rc in contacts)
+
+
+_I1, _I2 = [1, 2, 0], [2, 0, 1]
+
+
+def _batch_cross(Z, D):
+    """Column-wise cross products over a batch: Z (F, 3, n) x D (F, 3, n) (either broadcasts), (F, 3, n)."""
+    return Z[:, _I1] * D[:, _I2] - Z[:, _I2] * D[:, _I1]
+
+
 def rk4_step(contacts, X, pose_rate, t, h):
     """One classical Runge-Kutta step for all fingers.
 
     Parameters
     ----------
-    contacts : list of RollingContact
+    contacts : list of RollingContact, or a RollingHand (all fingers in one evaluation)
     X : list of (jno_i + 4,) arrays, the states at time t
     pose_rate : callable t -> (r_o_h, A_o_h, twist (6,))
     t, h : float, the time and the step
 
     Returns the list of states at t + h.
     """
+    if isinstance(contacts, RollingHand):
+        X = np.asarray(X)
+
+        def f(tt, XX):
+            r, A, V = pose_rate(tt)
+            return contacts.rates(XX, r, A, V)
+
+        k1 = f(t, X)
+        k2 = f(t + h / 2, X + h / 2 * k1)
+        k3 = f(t + h / 2, X + h / 2 * k2)
+        k4 = f(t + h, X + h * k3)
+        return list(X + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4))
+
     def f(tt, XX):
         r, A, V = pose_rate(tt)
         return [rc.rate(x, r, A, V) for rc, x in zip(contacts, XX)]
