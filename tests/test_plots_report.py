@@ -173,3 +173,25 @@ def test_plot_command_lambda_of_the_wrong_size_exits_2(tmp_path, capsys):
 def test_plot_command_frames_below_one_exits_2(tmp_path, capsys):
     assert main(["plot", "peg_in_hole", "--out", str(tmp_path), "--only", "grasp", "--frames", "0"]) == 2
     assert "--frames must be at least 1, got 0" in capsys.readouterr().err
+
+
+def test_forces_documents_get_the_jamming_diagram_and_need_a_simulator(task, monkeypatch):
+    import copy
+
+    from kdh_kb.faces import plot_jamming
+    drawn = []
+
+    def fake_jamming_figure(doc):
+        drawn.append(doc)
+        return plots.require_matplotlib().figure()
+
+    monkeypatch.setattr(plot_jamming, "jamming_figure", fake_jamming_figure)
+    doc = dict(grasp_document(task), command="forces", jamming={"mu": 0.2, "points": []})
+    figs = plots.figures_for_document(task, doc, "forces")
+    assert [f[0] for f in figs] == ["forces_jamming"] and drawn == [doc]
+    for f in figs:
+        plots.require_matplotlib().close(f[2])
+    t2 = copy.copy(task)
+    t2.simulator = {}
+    docs, notes = cmd_plot.collect_documents(t2, only=["forces"])
+    assert docs == [] and notes == ["forces: skipped, the task has no simulator section (no insertion to simulate)"]

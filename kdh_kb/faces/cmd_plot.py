@@ -1,7 +1,8 @@
 """``kdh-plan plot TASK --out DIR [--format png|svg] [--report] [--vertex K] [--lambda L..] [--no-animation]``.
 
-Runs every command that is installed on the task -- grasp always; plan, optimize and simulate when their
-modules exist and the task gives them what they need -- and draws everything each document holds
+Runs every command that is installed on the task -- grasp always; forces (the insertion simulator's jamming
+diagram), plan, optimize and simulate when their modules exist and the task gives them what they need --
+and draws everything each document holds
 (:func:`kdh_kb.faces.plots.plot_document`).  ``--report`` also writes ``DIR/TASK_report.html``, one
 self-contained file with every picture and the numbers.  A command that cannot run on the task is skipped
 with its reason printed (and written in the report); the grasp pictures are always made.  ``--lambda``
@@ -20,6 +21,7 @@ from .taskfile import load_task
 # (command, module, document function); the later ones are written by other issues and may be absent
 COMMANDS = [
     ("grasp", "kdh_kb.faces.cmd_grasp", "grasp_document"),
+    ("forces", "kdh_kb.faces.cmd_forces", "forces_document"),
     ("plan", "kdh_kb.faces.cmd_plan", "plan_document"),
     ("optimize", "kdh_kb.faces.cmd_optimize", "optimize_document"),
     ("simulate", "kdh_kb.faces.cmd_simulate", "simulate_document"),
@@ -87,6 +89,9 @@ def collect_documents(task, only=None):
         make = document_function(module, func)
         if make is None:
             notes.append(f"{command}: not available in this installation ({module}.{func} missing)")
+            continue
+        if command == "forces" and not task.simulator:
+            notes.append("forces: skipped, the task has no simulator section (no insertion to simulate)")
             continue
         try:
             doc = make(task)

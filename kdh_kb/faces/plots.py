@@ -719,6 +719,9 @@ def figures_for_document(task, doc, command, *, vertex=None):
         out.append((f"{name}_cones", "Friction cones of every contact (Fig. 8)", fig, h))
         fig, h = scene_figure(task, doc, vertex=vertex)
         out.append((f"{name}_scene", "Hand, object and contact forces (Fig. 9)", fig, h))
+    if doc.get("jamming") is not None:   # a `kdh-plan forces` document: the simulator's own picture
+        from .plot_jamming import jamming_figure
+        out.append((f"{name}_jamming", "Jamming diagram of the simulated insertion states", jamming_figure(doc), {}))
     if command == "simulate" or doc.get("steps") is not None:
         if doc.get("steps") is not None:
             fig, h = motion_figure(doc)

@@ -124,6 +124,10 @@ def summary_table(doc, command):
                 rows.append([k, html.escape(v)])
                 continue
             rows.append([html.escape(k), _fmt(v)])
+    if command == "forces" and isinstance(doc.get("simulated"), dict):
+        for k, v in doc["simulated"].items():
+            if isinstance(v, (int, float, str, np.integer, np.floating)) or v is None:
+                rows.append([html.escape(f"simulated {k}"), _fmt(v)])
     if command == "simulate" and "steps" in doc:
         steps = doc["steps"]
         rows.append(["steps", str(len(steps) if not isinstance(steps, dict) else len(next(iter(steps.values()))))])
