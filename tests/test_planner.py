@@ -142,6 +142,11 @@ def test_section_7_reading_runs_the_interval_search_after_a_failed_stability_sea
     assert res.stability_interval[1] == pytest.approx(bound)
     np.testing.assert_allclose(res.final_interval, end)
     assert res.success == (best > 0)
+    # a common grasp force exists although the paper's mean-of-answers does not find it (docs/planner.md)
+    common = np.min([gp.psi(g, g.manipulation_force(w) + Lam @ g.N.T) for w in W], axis=0)
+    assert common.max() > 0 and not res.success
+    squeeze = -735.0 * np.sign(g.N[2, 0])          # SVD sign is arbitrary: push at contact 1 (f_z < 0)
+    assert gp.psi(g, g.contact_force(W, np.array([squeeze]))).min() > 0
     # section 5 reading: no interval search, the failure is Rule 4's
     res5 = plan_grasp(g, W, dict(task.planner, interval_when_unstable=False))
     assert not res5.success and res5.failed_rule == "rule-4-most-stable-grasp-force"
