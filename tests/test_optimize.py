@@ -280,3 +280,9 @@ def test_compare_command_prints_one_table(capsys):
     for name in ("planner (section 5)", "hooke-jeeves", "lp (geometric)", "lp (literal)", "socp (exact cone)"):
         assert name in out
     assert "worst cone margin" in out and "max|tau|/lim" in out
+
+
+def test_optimize_plot_option_draws_pictures(tmp_path, capsys):
+    assert main(["optimize", str(PEG), "--plot", str(tmp_path / "pics")]) == 0
+    files = sorted(p.name for p in (tmp_path / "pics").iterdir())
+    assert files and all(f.startswith("peg_in_hole_optimize") for f in files)

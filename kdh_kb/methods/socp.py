@@ -93,7 +93,7 @@ def solve_socp(A, b, cones, q, tol=1e-9):
     P = sp.csc_matrix((n, n))
     solver = clarabel.DefaultSolver(P, q, A, b, cones, settings)
     sol = solver.solve()
-    st = str(sol.status)
+    st = str(sol.status).split(".")[-1]       # "Solved" (older releases print "SolverStatus.Solved")
     if st in ("Solved", "AlmostSolved"):
         status = "optimal"
     elif "DualInfeasible" in st:
