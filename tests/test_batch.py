@@ -3,6 +3,7 @@ summary and thresholds."""
 import copy
 import hashlib
 import json
+import re
 
 import numpy as np
 import pytest
@@ -13,7 +14,7 @@ from kdh_kb import __version__
 from kdh_kb.errors import TaskError
 from kdh_kb.faces import batch
 from kdh_kb.faces.cmd_grasp import grasp_document
-from kdh_kb.faces.sweep_schema import load_sweep_text, parse_key_path
+from kdh_kb.faces.sweep_schema import parse_key_path
 from kdh_kb.faces.taskfile import build_task, load_task
 
 
@@ -142,7 +143,6 @@ def test_bad_spec_says_file_key_line(tmp_path, change, where, message):
         batch.load_jobs([p])
     text = str(exc.value)
     assert f"{p}{where}" in text, text
-    import re
     assert re.search(message, text), text
 
 

@@ -1,6 +1,5 @@
 """Batch jobs in worker processes and on a real Dask LocalCluster: identical results, a job that raises
 or dies does not stop the others, time limits, a batch SIGKILLed mid-run and resumed, Ctrl-C."""
-import json
 import os
 import signal
 import subprocess
@@ -138,7 +137,10 @@ def test_resume_reruns_failed_jobs_without_duplicates(tmp_path):
     assert again[ok] == first[ok]       # the ok job was skipped, the failed one ran again
 
 
-def test_ctrl_c_stops_cleanly_and_keeps_finished_jobs(tmp_path):
+@pytest.mark.parametrize("backend", [["--jobs", "2"], ["--dask-local", "2"]])
+def test_ctrl_c_stops_cleanly_and_keeps_finished_jobs(tmp_path, backend):
+    """SIGINT to the whole process group, as a terminal's Ctrl-C does: exit 130, no traceback from
+    any process, every finished job kept, and --resume finishes the rest."""
     spec = tmp_path / "slow.yaml"
     spec.write_text(f"""sweep: slow
 base: {PEG}
@@ -149,18 +151,22 @@ parameters:
     linspace: [0.1, 0.6, 12]
 """)
     out = tmp_path / "r.jsonl"
-    cmd = [sys.executable, "-m", "kdh_kb.faces.cli", "batch", str(spec), "--out", str(out), "--jobs", "2"]
-    proc = subprocess.Popen(cmd, cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    cmd = [sys.executable, "-m", "kdh_kb.faces.cli", "batch", str(spec), "--out", str(out)] + backend
+    proc = subprocess.Popen(cmd, cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            start_new_session=True)
     t_end = time.monotonic() + 60
     while time.monotonic() < t_end and (not out.exists() or len(batch.read_records(out)) < 2):
         time.sleep(0.05)
-    proc.send_signal(signal.SIGINT)
-    stdout, stderr = proc.communicate(timeout=30)
+    os.killpg(proc.pid, signal.SIGINT)
+    stdout, stderr = proc.communicate(timeout=60)
     assert proc.returncode == 130, stderr
-    assert "interrupted:" in stderr and "Run again with --resume" in stderr and "Traceback" not in stderr
+    assert "interrupted:" in stderr and "Run again with --resume" in stderr and "Traceback" not in stderr, stderr
     kept = batch.read_records(out)
     assert 2 <= len(kept) < 12 and all(r["status"] == "ok" for r in kept)
     assert out.read_text().endswith("\n")
+    assert main(["batch", str(spec), "--out", str(out), "--resume", "--jobs", "2", "--no-progress"]) == 0
+    after = by_hash(out)
+    assert len(after) == 12 and all(after[r["hash"]] == r for r in kept)
 
 
 def test_cli_summary_csv_and_threshold(tmp_path):

@@ -47,7 +47,7 @@ from .. import __version__
 from ..errors import KdhError, TaskError
 from ..resources import find_task
 from .contract import jsonable
-from .sweep_schema import is_sweep_data, load_sweep_text, parse_key_path, sweep_from_data
+from .sweep_schema import is_sweep_data, parse_key_path, sweep_from_data
 from .taskfile import build_task, key_path_str, load_task_text, load_yaml_with_lines, validate
 
 KIND_FUNCTIONS = {
@@ -360,8 +360,9 @@ class WorkerProcess:
 
     def start(self):
         env = dict(os.environ, PYTHONUNBUFFERED="1")
+        # a session of its own: a terminal's Ctrl-C reaches only the batch, which stops the helpers itself
         self.proc = subprocess.Popen([sys.executable, "-m", "kdh_kb.faces.batch"], stdin=subprocess.PIPE,
-                                     stdout=subprocess.PIPE, env=env, bufsize=0)
+                                     stdout=subprocess.PIPE, env=env, bufsize=0, start_new_session=True)
         line = self._read_line(self.proc, None)
         if line is None:
             code = self.proc.wait()
@@ -582,8 +583,16 @@ def dask_client(scheduler=None, local=None):
         return client, None
     # dashboard_address=None does not disable the dashboard (dask/distributed#8136): a random loopback
     # port at least never collides with another cluster's :8787
-    cluster = LocalCluster(n_workers=local, threads_per_worker=1, processes=True, host="127.0.0.1",
-                           dashboard_address="127.0.0.1:0", silence_logs=logging.ERROR)
+    # the worker processes inherit an ignored SIGINT: a terminal's Ctrl-C (sent to the whole process group)
+    # then stops the batch here, cleanly, instead of killing every Dask worker with a traceback
+    main = threading.current_thread() is threading.main_thread()
+    old = signal.signal(signal.SIGINT, signal.SIG_IGN) if main else None
+    try:
+        cluster = LocalCluster(n_workers=local, threads_per_worker=1, processes=True, host="127.0.0.1",
+                               dashboard_address="127.0.0.1:0", silence_logs=logging.ERROR)
+    finally:
+        if main:
+            signal.signal(signal.SIGINT, old)
     return Client(cluster), cluster
 
 
@@ -649,9 +658,13 @@ class ResultsFile:
         self.done = by_hash
 
     def append(self, record):
-        self.fh.write(json.dumps(record, allow_nan=False) + "\n")
-        self.fh.flush()
-        os.fsync(self.fh.fileno())
+        try:
+            self.fh.write(json.dumps(record, allow_nan=False) + "\n")
+            self.fh.flush()
+            os.fsync(self.fh.fileno())
+        except OSError as exc:
+            raise BatchError(f"cannot write the results file {self.path}: {exc.strerror}; the jobs recorded so "
+                             f"far are kept, --resume goes on") from None
 
     def close(self):
         self.fh.close()
