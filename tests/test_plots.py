@@ -269,6 +269,22 @@ def test_motion_plots_read_per_finger_steps_and_mark_events(task):
         plt.close(fig2)
 
 
+def test_motion_plots_of_a_json_document_equal_those_of_the_numpy_one(task):
+    doc = simulate_like_document(task, n_steps=4)
+    doc["steps"][1]["contact_forces"] = doc["steps"][1]["margins"] = None     # a step without forces
+    back = json.loads(json.dumps(jsonable(doc)))
+    fig, h = plots.motion_figure(doc)
+    fig2, h2 = plots.motion_figure(back)
+    try:
+        for key in ("q", "tau", "margin", "lam"):
+            for a, b in zip(h[key], h2[key]):
+                assert np.allclose(a.get_ydata(), b.get_ydata(), equal_nan=True)
+        assert np.isnan(h["margin"][0].get_ydata()[1]) and np.isfinite(h["margin"][0].get_ydata()[[0, 2, 3]]).all()
+    finally:
+        plt.close(fig)
+        plt.close(fig2)
+
+
 def test_document_without_steps_is_refused():
     with pytest.raises(KdhError, match="no 'steps'"):
         plots.steps_of({})
