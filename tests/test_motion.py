@@ -241,3 +241,21 @@ def test_cli_simulate_json_and_csv(tmp_path, capsys):
     no_motion.write_text(text[:text.index("motions:")])
     assert main(["simulate", str(no_motion)]) == 2
     assert "no motions" in capsys.readouterr().err
+
+
+def test_coarse_steps_give_a_drift_warning_not_a_stop():
+    tilt = lambda steps: [{"type": "FREE_MOVE", "motion_spec": {"axis_direction": [0, 1, 0], "phi_ges": 20,
+                                                                "steps": steps}}]
+    res = simulate_task(peg_with(tilt(3)), forces=False)     # 20 deg in 3 steps: RK4 error above 0.01 mm
+    drift = [e for e in res.events if e["kind"] == "contact_drift"]
+    assert drift and not any(e["stop"] for e in res.events) and "more steps" in drift[0]["message"]
+    fine = simulate_task(peg_with(tilt(40)), forces=False)
+    assert not [e for e in fine.events if e["kind"] == "contact_drift"]
+
+
+def test_forces_by_the_section_5_planner_on_request():
+    task = peg_with([{"type": "FREE_MOVE", "motion_spec": {"s_ges": -2, "steps": 2}, "force_spec": {"force_area": "task"}}])
+    res = simulate_task(task, planner="rules")
+    assert res.force_method == "planner" and len(res.steps) == 3
+    for s in res.steps:
+        assert s["forces_ok"] and len(s["lambda"]) == 3 and min(s["margins"]) > 0

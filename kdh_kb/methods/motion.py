@@ -44,7 +44,8 @@ from .trajectory import ScrewTrajectory, step_times, time_law
 
 MOVE_TYPES = ("FREE_MOVE", "GUARDED_MOVE", "COMPLIANT_MOVE")
 COND_MAX = 1e3            # condition number of the contact Jacobian above which a finger is "singular"
-RESIDUAL_MAX = 1e-3       # contact residual (length units) above which the contact counts as lost
+RESIDUAL_DRIFT = 1e-3     # contact residual / tip radius above which the steps are too coarse (a warning)
+RESIDUAL_MAX = 0.1        # contact residual / tip radius above which the contact counts as lost (a stop)
 CONE_TOL = 1e-6           # relative tolerance of the friction-cone test (times f_max or the force size)
 SENSOR_KINDS = ("plane", "target", "margin", "joint_limit", "torque_limit", "force", "external_force")
 
@@ -220,7 +221,7 @@ class Simulator:
     """Runs a task's move sequence; see :func:`simulate`."""
 
     def __init__(self, grasp, contacts, moves, W_area=None, *, kinematics="rolling", forces="optimizer",
-                 solver_options=None, planner_settings=None, cond_max=COND_MAX, residual_max=RESIDUAL_MAX):
+                 solver_options=None, planner_settings=None, cond_max=COND_MAX, residual_max=RESIDUAL_MAX, residual_drift=RESIDUAL_DRIFT):
         if kinematics not in ("rolling", "ik"):
             raise KdhError(f"kinematics must be rolling or ik, got {kinematics!r}")
         if grasp.hand is None:
@@ -234,7 +235,7 @@ class Simulator:
         self.moves = list(moves)
         self.W_area = np.zeros((0, 6)) if W_area is None else np.atleast_2d(np.asarray(W_area, float))
         self.forces = ForceSolver(forces, solver_options, planner_settings)
-        self.cond_max, self.residual_max = cond_max, residual_max
+        self.cond_max, self.residual_max, self.residual_drift = cond_max, residual_max, residual_drift
         self.events = []
         self._seen = set()      # keys of events reported once per move (a limit met stays met)
         self._det = {}          # det J_c of every finger at the last step (singularity crossings)
@@ -383,11 +384,19 @@ class Simulator:
                 self.event("loss_of_reach", k, t, move, f"finger {name}: the contact left the fingertip's half "
                            f"sphere (eta = {np.round(g['eta'], 4).tolist()})", finger=name, quantity="eta", stop=True)
                 stop = True
-            if max(pos, nrm * max(rc.finger.tip_radius, 1.0)) > self.residual_max:
-                self.event("loss_of_reach", k, t, move, f"finger {name}: contact residual {pos:.3g} (points), "
-                           f"{nrm:.3g} (normals) exceeds {self.residual_max:g}", finger=name,
-                           quantity="residual", value=max(pos, nrm), limit=self.residual_max, stop=True)
+            # residuals in tip radii (points) and radians (normals)
+            scale = rc.finger.tip_radius if rc.finger.tip_radius > 0 else 1.0
+            worst = max(pos / scale, nrm)
+            if worst > self.residual_max:
+                self.event("loss_of_reach", k, t, move, f"finger {name}: contact lost: residual {pos:.3g} (points), "
+                           f"{nrm:.3g} (normals) exceeds {self.residual_max:g} tip radii", finger=name,
+                           quantity="residual", value=worst, limit=self.residual_max, stop=True)
                 stop = True
+            elif worst > self.residual_drift:
+                self.event("contact_drift", k, t, move, f"finger {name}: contact residual {pos:.3g} (points), "
+                           f"{nrm:.3g} (normals) exceeds {self.residual_drift:g} tip radii: the steps are too "
+                           f"coarse for the motion (give the move more steps)", finger=name, quantity="residual",
+                           value=worst, limit=self.residual_drift, once_key=(move.index, "drift", name))
             if not cond < self.cond_max:
                 self.event("singular", k, t, move, f"finger {name}: contact Jacobian condition number "
                            f"{cond:.4g} above {self.cond_max:g}", finger=name, quantity="condition",
