@@ -170,11 +170,13 @@ def test_infeasible_verdict_names_the_constraints_and_its_certificate_holds(weak
 
 def test_infeasible_other_objectives_and_modes_also_explain(weak):
     g, W = weak.grasp, weak.force_area.vertices
-    for kw in (dict(objective="min-max-normal"), dict(mode="per-vertex"), dict(solver="socp"),
-               dict(solver="hooke-jeeves")):
+    for kw in (dict(objective="min-max-normal"), dict(mode="per-vertex"), dict(solver="socp")):
         r = optimize(g, W, **kw)
-        assert not r.success and "infeasible" in r.message and "short by" in r.message, kw
+        assert not r.success and r.status == "infeasible" and "short by" in r.message, kw
         assert np.all(np.isfinite(r.F))
+    hj = optimize(g, W, solver="hooke-jeeves")
+    assert not hj.success and hj.status == "no feasible point found"
+    assert "cannot prove infeasibility" in hj.message and "short by" in hj.message
     pv = optimize(g, W, mode="per-vertex")
     assert "infeasible at 32 of 64 vertices" in pv.message
 
@@ -286,3 +288,19 @@ def test_optimize_plot_option_draws_pictures(tmp_path, capsys):
     assert main(["optimize", str(PEG), "--plot", str(tmp_path / "pics")]) == 0
     files = sorted(p.name for p in (tmp_path / "pics").iterdir())
     assert files and all(f.startswith("peg_in_hole_optimize") for f in files)
+
+
+def test_hooke_jeeves_failing_on_a_feasible_task_says_it_found_nothing(peg):
+    """Per vertex from lambda = 0 the direct search ends below zero at some vertices although the LP shows
+    every vertex feasible: those are reported as 'no feasible point found', never as 'infeasible'."""
+    g, W = peg.grasp, peg.force_area.vertices
+    lp = optimize(g, W, mode="per-vertex")
+    hj = optimize(g, W, solver="hooke-jeeves", mode="per-vertex")
+    assert lp.success and np.all(lp.vertex_values > 0)
+    assert np.all(hj.vertex_values <= lp.vertex_values * (1 + 1e-12))
+    stalled = np.flatnonzero(hj.vertex_values < 0)
+    print(f"Hooke-Jeeves from lambda = 0 found no feasible point at {len(stalled)} of 64 feasible vertices")
+    if len(stalled):
+        assert hj.status == "no feasible point found" and "cannot prove infeasibility" in hj.message
+    else:
+        assert hj.success

@@ -20,6 +20,7 @@ exception call ``result.raise_if_infeasible()`` (InfeasibleError carrying the ve
 """
 from __future__ import annotations
 
+import os
 import time
 from dataclasses import dataclass, field
 
@@ -201,7 +202,14 @@ def optimize(grasp, W, *, solver="lp", objective="margin", distance="geometric",
                                                     res["iterations"])
         details = res["details"]
     else:
-        rs = [_solve_one(solver, ctx, B[k:k + 1], vertices=np.array([k])) for k in range(len(W))]
+        workers = solver_options.get("workers")
+        if solver == "parallel-hooke-jeeves" and (workers is None or workers > 1):
+            from concurrent.futures import ProcessPoolExecutor
+            with ProcessPoolExecutor(max_workers=workers or min(8, os.cpu_count() or 1)) as pool:
+                ctx["pool"] = pool          # one pool for all vertices: start-up paid once
+                rs = [_solve_one(solver, ctx, B[k:k + 1], vertices=np.array([k])) for k in range(len(W))]
+        else:
+            rs = [_solve_one(solver, ctx, B[k:k + 1], vertices=np.array([k])) for k in range(len(W))]
         lam = np.array([r["lam"] for r in rs]).reshape(len(W), grasp.ndim)
         F = grasp.manipulation_force(W) + lam @ grasp.N.T
         vertex_values = np.array([r["value"] for r in rs])
@@ -210,11 +218,12 @@ def optimize(grasp, W, *, solver="lp", objective="margin", distance="geometric",
         binding = [e for r in rs for e in r["binding"]]
         failed = [k for k, r in enumerate(rs) if not r["success"]]
         success, iters = not failed, sum(r["iterations"] for r in rs)
-        status = "optimal" if success else "infeasible"
+        status = "optimal" if success else rs[failed[0]]["status"]
         if success:
             message = f"optimal at every vertex; the worst vertex is {worst}: " + rs[worst]["message"]
         else:
-            message = (f"infeasible at {len(failed)} of {len(W)} vertices ({failed[:10]}"
+            message = (f"{'infeasible' if status == 'infeasible' else 'no feasible point found'} at {len(failed)} "
+                       f"of {len(W)} vertices ({failed[:10]}"
                        f"{' ...' if len(failed) > 10 else ''}); vertex {failed[0]}: " + rs[failed[0]]["message"])
         details = {}
     if note:
@@ -253,7 +262,13 @@ def _solve_one(solver, ctx, B, vertices):
                 lam, iters, details["levels"] = lam_lex, iters + it2, levels
     else:
         lam, value, iters, details = _solve_hj(solver, A, b, s, ctx)
-        y = None
+        res = _result(ctx, A, b, s, vertex, lam, value, iters, details)
+        if not res["success"]:      # a direct search that ends below 0 has not shown that nothing is above 0
+            res["status"] = "no feasible point found"
+            res["message"] = (f"{solver} found no feasible lambda (it cannot prove infeasibility: the exact LP can, "
+                              f"run --solver lp); at its best point these constraints miss by: "
+                              + res["message"].split("they miss by: ", 1)[-1])
+        return res
     return _result(ctx, A, b, s, vertex, lam, value, iters, details, y)
 
 
@@ -301,7 +316,7 @@ def _solve_hj(solver, A, b, s, ctx):
     center, R = _search_box(A, b, s)
     step = float(opts.get("step", R / 4))
     tol = float(opts.get("tol", 1e-9 * R))
-    max_iter = int(opts.get("max_iter", 20000))
+    max_iter = int(opts.get("max_iter", 5000))   # a search creeping along a kink can use them all
     if solver == "hooke-jeeves":
         start = np.asarray(opts.get("start", np.zeros(A.shape[1])), float)
         if start.shape != (A.shape[1],):
@@ -312,7 +327,7 @@ def _solve_hj(solver, A, b, s, ctx):
     else:
         out = parallel_hooke_jeeves(A, b, s, center=center, half_width=R, starts=int(opts.get("starts", 8)),
                                     workers=opts.get("workers"), seed=int(opts.get("seed", 0)), step=step, tol=tol,
-                                    max_iter=max_iter)
+                                    max_iter=max_iter, pool=ctx.get("pool"))
         lam, value, iters = out.pop("x"), out.pop("value"), out.pop("iterations")
         details = out
     if not np.isfinite(value) or value > 1e6 * R * max(1.0, np.abs(s).max(initial=1.0)):

@@ -52,8 +52,11 @@ def search_region(A, b, s, starts, step, tol, max_iter):
 
 
 def parallel_hooke_jeeves(A, b, s, *, center, half_width, starts=8, workers=None, seed=0, step=None, tol=None,
-                          max_iter=100000):
+                          max_iter=100000, pool=None):
     """Multi-start Hooke-Jeeves over the cells of a box, one process per cell (``workers`` at a time).
+
+    ``pool``: an open ``concurrent.futures`` executor to use instead of starting one (many problems in a
+    row, e.g. per-vertex mode, pay the process start-up once).
 
     Returns
     -------
@@ -67,7 +70,9 @@ def parallel_hooke_jeeves(A, b, s, *, center, half_width, starts=8, workers=None
     tol = 1e-9 * max(float(np.max(half_width)), 1.0) if tol is None else tol
     jobs = [(A, b, s, rng.uniform(lo, hi, size=(per_cell, ndim)), step, tol, max_iter) for lo, hi in cells]
     workers = workers or min(len(cells), os.cpu_count() or 1)
-    if workers <= 1:
+    if pool is not None:
+        results = list(pool.map(search_region, *zip(*jobs)))
+    elif workers <= 1:
         results = [search_region(*job) for job in jobs]
     else:
         with ProcessPoolExecutor(max_workers=workers) as pool:
