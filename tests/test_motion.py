@@ -181,7 +181,8 @@ def test_moving_the_peg_out_of_reach_stops_with_a_loss_of_reach_event():
     assert lost and lost[0]["kind"] in ("loss_of_reach", "singular") and lost[0]["finger"] in ("1", "2", "3")
     assert res.n_steps < 101
     ik = simulate_task(peg_with(down(-150, 100)), forces=False, kinematics="ik")
-    assert any(e["kind"] == "integration_failed" and e["stop"] for e in ik.events)
+    assert any(e["kind"] == "loss_of_reach" and e["stop"] and "cannot reach its contact" in e["message"]
+               for e in ik.events)
     assert all(np.all(np.isfinite(np.concatenate(s["joint_angles"]))) for s in ik.steps)
 
 

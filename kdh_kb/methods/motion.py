@@ -239,6 +239,7 @@ class Simulator:
         self.events = []
         self._seen = set()      # keys of events reported once per move (a limit met stays met)
         self._det = {}          # det J_c of every finger at the last step (singularity crossings)
+        self._failure = {}      # finger -> why its state could not be computed (IK method)
 
     # ---------------------------------------------------------------------------------------------
     def step_grasp(self, X, r_o_h, A_o_h, jacobians=None):
@@ -290,9 +291,11 @@ class Simulator:
                 r_o_h, A_o_h, _ = motion(t)
                 bad = [i for i, x in enumerate(X) if not np.all(np.isfinite(x))]
                 if bad:
-                    self.event("integration_failed", k_global, t_global + t, move,
-                               f"finger {self.rcs[bad[0]].finger.name}: the state is not finite", stop=True,
-                               finger=self.rcs[bad[0]].finger.name)
+                    for i in bad:
+                        name = self.rcs[i].finger.name
+                        why = self._failure.pop(name, "the integrated state is not finite (a singular M'_i)")
+                        self.event("loss_of_reach" if self.kinematics == "ik" else "integration_failed", k_global,
+                                   t_global + t, move, f"finger {name}: {why}", stop=True, finger=name)
                     stopped = True
                     break
                 w_nom, _ = move.wrench(t)
@@ -339,8 +342,9 @@ class Simulator:
             q, _, xi = rc.split(x)
             try:
                 q_new = rc.ik_joint_angles(xi, r, A, q0=q)
-            except UnreachableError:
-                q_new = np.full_like(q, np.nan)   # reported as integration_failed just after
+            except UnreachableError as exc:
+                q_new = np.full_like(q, np.nan)   # reported as a loss of reach just after
+                self._failure[rc.finger.name] = f"the simple IK method found no joint angles: {exc}"
             out.append(np.concatenate([q_new, rc.split(rc.initial_state(q_new, rc.surface.point(xi), r, A))[1]
                                        if np.all(np.isfinite(q_new)) else [np.nan, np.nan], xi]))
         return out
