@@ -10,7 +10,7 @@ from scipy.optimize import linprog
 
 from kdh_kb.errors import GraspError, InfeasibleError, KdhError, TaskError
 from kdh_kb.faces.cli import main
-from kdh_kb.faces.cmd_optimize import optimize_document
+from kdh_kb.faces.cmd_optimize import optimize_document, optimize_run
 from kdh_kb.faces.taskfile import load_task, load_task_text
 from kdh_kb.methods.bench_optimize import peg_stream
 from kdh_kb.methods.constraints import constraint_system
@@ -266,10 +266,10 @@ def test_optimize_command_text_and_verdict_exit_codes(weak, tmp_path, capsys):
 def test_task_optimizer_section_is_used_and_checked(tmp_path, capsys):
     text = PEG.read_text() + "\noptimizer:\n  solver: socp\n  distance: literal\n  hj: {step: 100}\n"
     t = load_task_text(text)
-    doc, r = optimize_document(t)
+    doc, r = optimize_run(t)
     assert r.solver == "socp" and r.distance == "literal"
-    doc, r = optimize_document(t, solver="lp")
-    assert r.solver == "lp"
+    doc = optimize_document(t, solver="lp")
+    assert isinstance(doc, dict) and doc["solver"] == "lp" and doc["lambda"].shape == (3,)
     with pytest.raises(TaskError, match="optimizer.*unknown key"):
         load_task_text(PEG.read_text() + "\noptimizer:\n  solvr: lp\n")
     with pytest.raises(TaskError, match="optimizer.distance"):

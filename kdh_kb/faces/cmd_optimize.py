@@ -73,9 +73,12 @@ def quality(grasp, F, tau):
 
 
 def optimize_document(task, **opts):
-    """The optimize JSON document (before jsonable): the contract plus the optimisation's keys.
+    """The optimize JSON document (before jsonable): the contract plus the optimisation's keys."""
+    return optimize_run(task, **opts)[0]
 
-    Returns (doc, OptResult)."""
+
+def optimize_run(task, **opts):
+    """(document, OptResult) of ``optimize_document``."""
     opts = options_of(task, **opts)
     r = optimize(task.grasp, task.force_area.vertices, units=task.units, **opts)
     g, W = task.grasp, task.force_area.vertices
@@ -123,7 +126,7 @@ def run_optimize(args):
         overrides["torque_limits"] = False
     if args.no_lexicographic:
         overrides["lexicographic"] = False
-    doc, r = optimize_document(task, **overrides)
+    doc, r = optimize_run(task, **overrides)
     if args.plot:
         for p in _plot(task, doc, args.plot, "optimize"):
             print(f"wrote {p}", file=sys.stderr)
