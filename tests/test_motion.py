@@ -260,3 +260,16 @@ def test_forces_by_the_section_5_planner_on_request():
     assert res.force_method == "planner" and len(res.steps) == 3
     for s in res.steps:
         assert s["forces_ok"] and len(s["lambda"]) == 3 and min(s["margins"]) > 0
+
+
+def test_cli_exit_code_1_when_the_motion_stops(tmp_path, capsys):
+    text = PEG.read_text()
+    text = text[:text.index("motions:")] + "motions:\n  - {type: FREE_MOVE, motion_spec: {s_ges: -150, steps: 60}}\n"
+    task = tmp_path / "far.yaml"
+    task.write_text(text)
+    assert main(["simulate", str(task), "--forces", "off"]) == 1
+    out = capsys.readouterr().out
+    assert "loss_of_reach" in out or "singular" in out
+    assert main(["simulate", str(task), "--forces", "off", "--json"]) == 1
+    doc = json.loads(capsys.readouterr().out)
+    assert doc["moves"][0]["ended_by"] == "stopped"

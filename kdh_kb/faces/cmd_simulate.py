@@ -217,9 +217,10 @@ def run_simulate(args):
             raise KdhError(f"--plot needs matplotlib ({exc}); install it with: pip install \"kdh_kb[plot]\"") from None
         for p in plot_document(task, doc, args.plot, "simulate"):
             print(f"wrote {p}", file=sys.stderr)
+    stops = [e for e in doc["events"] if e["stop"] or e["kind"] == "no_forces"]
     if args.json:
         print(dumps(doc))
-        return 0
+        return 1 if stops else 0
     sm = doc["summary"]
     print(f"task {task.name}: {sm['steps']} steps in {sm['time_total']:.3g} s "
           f"({1e3 * sm['time_per_step']:.3g} ms/step; kinematics {doc['kinematics']}, forces {doc['force_method']})")
@@ -230,7 +231,6 @@ def run_simulate(args):
           f"normals {_fmt(sm['max_residual_normal'])}; smallest cone margin {_fmt(sm['min_margin'])}")
     for e in doc["events"]:
         print(f"  event step {e['step']} (t = {e['t']:.4g}, {e['move']}): {e['kind']}: {e['message']}")
-    stops = [e for e in doc["events"] if e["stop"] or e["kind"] == "no_forces"]
     return 1 if stops else 0
 
 
