@@ -187,9 +187,9 @@ def friction_cone_figure(contacts, panels, *, vertex=None, units=None, title=Non
             handles["inner"].append(inner)
             for k in range(len(Fi)):
                 color = "tab:green" if ok[k] else "tab:red"
-                a = FancyArrowPatch((0, 0), tuple(f_t[k]), arrowstyle="-|>", mutation_scale=7, lw=0.8,
+                a = FancyArrowPatch((0, 0), tuple(f_t[k]), arrowstyle="-|>", mutation_scale=7, lw=0.8, shrinkA=0, shrinkB=0,
                                     color=color, alpha=0.8, gid=ARROW_GID)
-                ax.add_patch(a)
+                ax.add_artist(a)   # not add_patch: the limits are set below, skip the per-patch update
                 handles["arrows"].append(a)
             lim = 1.12 * max(R_out, np.abs(f_t).max(initial=0.0), 1e-9)
             ax.set_xlim(-lim, lim)
