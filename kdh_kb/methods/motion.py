@@ -101,6 +101,7 @@ class ExecutedMotion:
 
     trajectory: ScrewTrajectory
     move: Move
+    _cache: dict = field(default_factory=dict, repr=False)
 
     def deflection(self, t):
         """(delta (6,), delta' (6,)) in the object frame: K^{-1} (w(t) - w(0)), zero without stiffness."""
@@ -110,7 +111,16 @@ class ExecutedMotion:
         return (w - self.move.wrench_start) / self.move.stiffness, dw / self.move.stiffness
 
     def __call__(self, t):
-        """(r_o_h, A_o_h, twist (6,)) at time t of the move."""
+        """(r_o_h, A_o_h, twist (6,)) at time t of the move (read-only arrays: they are cached, since
+        RK4 asks for t + h/2 twice and the step's record for t + h again)."""
+        hit = self._cache.get(t)
+        if hit is None:
+            if len(self._cache) > 8:
+                self._cache.clear()
+            hit = self._cache[t] = self._evaluate(t)
+        return hit
+
+    def _evaluate(self, t):
         r_c, A_c, V = self.trajectory.pose_twist(t)
         if self.move.stiffness is None:
             return r_c, A_c, V
@@ -242,15 +252,16 @@ class Simulator:
         self._failure = {}      # finger -> why its state could not be computed (IK method)
 
     # ---------------------------------------------------------------------------------------------
-    def step_grasp(self, X, r_o_h, A_o_h, jacobians=None):
+    def step_grasp(self, X, r_o_h, A_o_h, jacobians=None, frames=None):
         """The step's contacts (contact points from xi, frames from the surface) and its Grasp.
 
-        ``jacobians``: finger name -> (6, jno) Jacobian of the finger point at the contact (hand frame),
-        when the caller has it already."""
+        ``jacobians``: finger name -> (6, jno) Jacobian of the finger point at the contact (hand frame), and
+        ``frames``: the contacts' A_oi_o, when the caller has them already."""
         contacts = []
-        for rc, c, x in zip(self.rcs, self.grasp0.contacts, X):
+        for i, (rc, c, x) in enumerate(zip(self.rcs, self.grasp0.contacts, X)):
             _, _, xi = rc.split(x)
-            contacts.append(Contact(model=c.model, r_oi_o=rc.surface.point(xi), A_oi_o=rc.object_contact_frame(xi),
+            A_oi_o = rc.object_contact_frame(xi) if frames is None else frames[i]
+            contacts.append(Contact(model=c.model, r_oi_o=rc.surface.point(xi), A_oi_o=A_oi_o,
                                     mu_t=c.mu_t, mu_n=c.mu_n, f_max=c.f_max, finger=c.finger, name=c.name))
         q = {c.finger: rc.split(x)[0].copy() for rc, c, x in zip(self.rcs, self.grasp0.contacts, X)}
         return StepGrasp(contacts, self.grasp0.hand, r_o_h, A_o_h, joint_angles=q, null_basis=self.grasp0.null_basis,
@@ -355,13 +366,14 @@ class Simulator:
         stop = False
         per = {key: [] for key in ("joint_angles", "eta", "xi", "gamma", "contact_points", "residuals",
                                    "condition")}
-        jacobians = {}
+        jacobians, frames = {}, []
         for rc, x in zip(self.rcs, X):
             g = rc.geometry(x, r_o_h, A_o_h)
             name = rc.finger.name
             jacobians[name] = np.vstack([g["J_c"], g["Jw"]])
             pos, nrm = rc.residuals(x, r_o_h, A_o_h, g)
-            gamma, _ = rc.contact_angle(x, r_o_h, A_o_h, g)
+            frames.append(rc.object_contact_frame(g["xi"]))
+            gamma, _ = rc.contact_angle(x, r_o_h, A_o_h, g, frames[-1])
             sv = np.linalg.svd(g["J_c"], compute_uv=False)
             cond = float(sv[0] / sv[-1]) if sv[-1] > 0 else float("inf")
             per["joint_angles"].append(g["q"].copy())
@@ -425,7 +437,7 @@ class Simulator:
         if stop or self.forces.method == "none":
             return rec, stop
         try:
-            grasp = self.step_grasp(X, r_o_h, A_o_h, jacobians)
+            grasp = self.step_grasp(X, r_o_h, A_o_h, jacobians, frames)
         except GraspError as exc:
             self.event("grasp_lost", k, t, move, f"the step's grasp is unusable: {exc}", stop=True)
             return rec, True

@@ -232,14 +232,16 @@ class RollingContact:
             return np.eye(3)
         return gauss_frame(self.tip, eta)
 
-    def contact_angle(self, x, r_o_h, A_o_h, g=None):
-        """(gamma_i, A_oi_ti) of 3.4: the angle from x_ti to x_oi about z_ti and the relative rotation."""
+    def contact_angle(self, x, r_o_h, A_o_h, g=None, A_oi_o=None):
+        """(gamma_i, A_oi_ti) of 3.4: the angle from x_ti to x_oi about z_ti and the relative rotation.
+
+        ``g`` (the step's geometry) and ``A_oi_o`` (the object contact frame) when the caller has them."""
         q, eta, xi = self.split(x)
         A_f_h = self.kinematics(q)[1] if g is None else g["A_f_h"]
         A_ti_h = A_f_h @ self.tip_contact_frame(eta)
-        A_oi_h = A_o_h @ self.object_contact_frame(xi)
+        A_oi_h = A_o_h @ (self.object_contact_frame(xi) if A_oi_o is None else A_oi_o)
         x_t, x_o, z_t = A_ti_h[:, 0], A_oi_h[:, 0], A_ti_h[:, 2]
-        gamma = float(np.arctan2(np.linalg.det(np.column_stack([x_t, x_o, z_t])), x_t @ x_o))
+        gamma = float(np.arctan2(cross3(x_t, x_o) @ z_t, x_t @ x_o))
         return gamma, contact_angle_rotation(gamma)
 
     def on_hemisphere(self, eta, cos_min=HEMISPHERE_COS):
@@ -365,8 +367,6 @@ class RollingHand:
             T[:, 1, 0], T[:, 1, 1], T[:, 1, 2] = s, c * ca, -c * sa
             T[:, 2, 1], T[:, 2, 2] = sa, ca
             A = A @ T
-        Dv = r[:, :, None] - P
-        Jv = _batch_cross(Z, Dv)
         u1, u2 = X[:, j], X[:, j + 1]
         c1, s1, c2, s2 = np.cos(u1), np.sin(u1), np.cos(u2), np.sin(u2)
         n_t_f = np.empty((F, 3))
@@ -378,21 +378,31 @@ class RollingHand:
         r_t_h = (A @ (self.c_t + self.rho[:, None] * n_t_f)[:, :, None])[:, :, 0]
         n_t_h = (A @ n_t_f[:, :, None])[:, :, 0]
         AJn = A @ J_nt
+        # J_v - S(r_t) J_w = z_k x (p_contact - p_k) and -S(n_t) J_w = z_k x n_t: both in one cross product
+        D2 = np.empty((F, 3, 2 * j))
+        D2[:, :, :j] = (r + r_t_h)[:, :, None] - P
+        D2[:, :, j:] = n_t_h[:, :, None]
+        C = _batch_cross(np.concatenate([Z, Z], axis=2), D2)
         obj = [(rc.surface.point(x[j + 2:]), rc.surface.normal(x[j + 2:]), rc.surface.jacobian_point(x[j + 2:]),
                 rc.surface.jacobian_normal(x[j + 2:])) for rc, x in zip(self.contacts, X)]
-        r_oi_h = np.stack([o[0] for o in obj]) @ A_o_h.T
-        n_o_h = np.stack([o[1] for o in obj]) @ A_o_h.T
+        r_oi_h = np.array([o[0] for o in obj]) @ A_o_h.T
+        n_o_h = np.array([o[1] for o in obj]) @ A_o_h.T
         M = np.zeros((F, 9, j + 4))
-        M[:, 0:3, :j] = Jv - _batch_cross(r_t_h[:, :, None], Z)
+        M[:, 0:3, :j] = C[:, :, :j]
         M[:, 3:6, j:j + 2] = self.rho[:, None, None] * AJn
-        M[:, 3:6, j + 2:] = -(A_o_h @ np.stack([o[2] for o in obj]))
-        M[:, 6:9, :j] = -_batch_cross(n_t_h[:, :, None], Z)
+        M[:, 3:6, j + 2:] = -(A_o_h @ np.array([o[2] for o in obj]))
+        M[:, 6:9, :j] = C[:, :, j:]
         M[:, 6:9, j:j + 2] = AJn
-        M[:, 6:9, j + 2:] = A_o_h @ np.stack([o[3] for o in obj])
-        v, w = twist[:3], twist[3:]
+        M[:, 6:9, j + 2:] = A_o_h @ np.array([o[3] for o in obj])
+        # right-hand sides v + w x r_oi (= v - S(A r_oi) w) and n_o x w (= S(A n_o) w), in one cross product
+        w = twist[3:]
+        L, Rr = np.empty((F, 3, 2)), np.empty((F, 3, 2))
+        L[:, :, 0], L[:, :, 1] = w, n_o_h
+        Rr[:, :, 0], Rr[:, :, 1] = r_oi_h, w
+        Cb = _batch_cross(L, Rr)
         b = np.zeros((F, 9))
-        b[:, 0:3] = v - _batch_cross(r_oi_h[:, :, None], w[None, :, None])[:, :, 0]
-        b[:, 6:9] = _batch_cross(n_o_h[:, :, None], w[None, :, None])[:, :, 0]
+        b[:, 0:3] = twist[:3] + Cb[:, :, 0]
+        b[:, 6:9] = Cb[:, :, 1]
         Mt = np.swapaxes(M, 1, 2)
         try:
             return np.linalg.solve(Mt @ M, (Mt @ b[:, :, None]))[:, :, 0]
