@@ -209,6 +209,17 @@ def test_replace_top_level_block_keeps_everything_else():
         F.replace_top_level_block(text, "d", "d: 1\n")
 
 
+def test_hull_vertices_span_the_same_hull_as_the_lp_extreme_points(coarse):
+    """qhull's vertices include every LP extreme point (the foundation's extreme_rows) and nothing outside
+    their hull (qhull may keep a few points on the boundary)."""
+    from kdh_kb.faces.taskfile import extreme_rows, unique_rows
+
+    W = unique_rows(coarse[3])
+    H, E = F.hull_vertices(W), extreme_rows(W)
+    assert {tuple(np.round(e, 6)) for e in E} <= {tuple(np.round(h, 6)) for h in H}
+    assert np.all(F.in_hull(E, H, tol=1e-6))
+
+
 def test_hull_of_flat_and_degenerate_clouds():
     """Hull vertices in the cloud's own affine subspace: a square in 6-D, a segment, a point."""
     sq = np.array([[0, 0, 0, 0, 0, 0], [1, 0, 0, 0, 0, 0], [0, 0, 1, 0, 0, 0], [1, 0, 1, 0, 0, 0],
