@@ -154,7 +154,7 @@ def normal_lp(A, b, Nz, nz_rhs):
     return HighsLP(M, np.concatenate([b, nz_rhs]), c)
 
 
-def lexicographic_margin(A, b, s, dual_tol=1e-9, max_stages=None):
+def lexicographic_margin(A, b, s, dual_tol=1e-9, max_stages=None, first=None):
     """Lexicographic max-min: maximise the smallest distance, then (rows that are tight in *every* optimum
     held at their level) the next smallest, and so on; a unique lambda instead of an arbitrary vertex of
     the optimal face.
@@ -162,7 +162,8 @@ def lexicographic_margin(A, b, s, dual_tol=1e-9, max_stages=None):
     Rows with a positive dual at a stage's optimum are tight in every optimum of that stage
     (complementary slackness), so they are fixed at the stage's level ``t_k`` (``A_j lambda - s_j t_k
     >= b_j``) and the next stage maximises the margin of the others.  Stops when the fixed rows
-    determine lambda (rank ndim), when no row is left, or after ``max_stages``.
+    determine lambda (rank ndim), when no row is left, or after ``max_stages``.  ``first``: the
+    (x, row duals) of an already solved stage 0 (the plain margin LP), to skip that solve.
 
     Returns
     -------
@@ -171,17 +172,23 @@ def lexicographic_margin(A, b, s, dual_tol=1e-9, max_stages=None):
     A, b, s = np.asarray(A, float), np.asarray(b, float), np.asarray(s, float)
     r, ndim = A.shape
     level = np.full(r, np.nan)             # the level a fixed row is held at
-    levels, iters, lam = [], 0, None
+    levels, iters, lam, lp = [], 0, None, None
+    c = np.zeros(ndim + 1)
+    c[-1] = -1.0
     for stage in range(max_stages or ndim + 1):
         free = np.isnan(level) & (s > 0)
         if not free.any():
             break
-        shift = np.where(np.isnan(level), 0.0, s * np.nan_to_num(level))
-        lo = b + shift
+        lo = b + np.where(np.isnan(level), 0.0, s * np.nan_to_num(level))
         M = np.hstack([A, np.where(free, -s, 0.0)[:, None]])
-        c = np.zeros(ndim + 1)
-        c[-1] = -1.0
-        status, x, y, it = HighsLP(M, lo, c).solve()
+        if stage == 0 and first is not None:
+            status, (x, y), it = "optimal", first, 0
+        else:
+            if lp is None:
+                lp = HighsLP(M, lo, c)
+            else:
+                lp.set_matrix(M, lo)
+            status, x, y, it = lp.solve()
         iters += it
         if status != "optimal":
             if stage == 0:
@@ -194,6 +201,6 @@ def lexicographic_margin(A, b, s, dual_tol=1e-9, max_stages=None):
             break
         level[tight] = t
         fixed = ~np.isnan(level)
-        if np.linalg.matrix_rank(A[fixed]) >= ndim:
+        if fixed.sum() >= ndim and np.linalg.matrix_rank(A[fixed]) >= ndim:
             break
     return "optimal", lam, levels, iters

@@ -257,7 +257,7 @@ def _solve_one(solver, ctx, B, vertices):
         lam, value, details = x[:-1], float(x[-1]), {"duals": y}
         if ctx["opts"].get("lexicographic", True):
             # the optimal face is often more than a point: take its lexicographic max-min point
-            st, lam_lex, levels, it2 = lexicographic_margin(A, b, s)
+            st, lam_lex, levels, it2 = lexicographic_margin(A, b, s, first=(x, y))
             if st == "optimal" and float(margins(A, b, s, lam_lex).min()) >= value - BINDING_RTOL * max(1, abs(value)):
                 lam, iters, details["levels"] = lam_lex, iters + it2, levels
     else:
