@@ -72,6 +72,10 @@ def test_every_solver_returns_balanced_forces_inside_the_constraints(peg, solver
         sides = min(float(cone_margins(c.model, r.F[:, sl], c.mu_t, c.mu_n, c.f_max)["side"].min())
                     for c, sl in zip(g.contacts, g.slices))
         assert r.value <= sides + 1e-6 * r.value
+        cs = constraint_system(g)        # the linear rows (all but the pyramid sides), force-space distance
+        lin = [j for j, lab in enumerate(cs.labels) if not lab["constraint"].startswith("friction ")]
+        R = (r.F @ cs.H[lin].T - cs.g[lin]) / np.linalg.norm(cs.H[lin], axis=1)
+        assert r.value == pytest.approx(min(sides, float(R.min())), rel=1e-6)
         assert r.distance == "force" and "not a second-order cone" in r.details["note"]
     assert r.binding and all({"vertex", "contact", "constraint", "slack"} <= set(e) for e in r.binding)
 
