@@ -174,6 +174,18 @@ def test_unsupported_tolerance_names_its_key_and_line(tmp_path, capsys):
     assert f"{p}:{line}" in err and "tolerances.y" in err and "x, z and phi_y only" in err
 
 
+def test_a_tip_that_misses_the_chamfer_is_reported(tmp_path, capsys):
+    p = coarse_copy(tmp_path, **{"chamfer: {width: 6, angle: 45}": "chamfer: {width: 1, angle: 45}"})
+    assert main(["forces", str(p)]) == 0
+    err = capsys.readouterr().err
+    assert "warning: in " in err and "landed on the hole's top face beyond the chamfer" in err
+    assert "simulator.chamfer.width" in err
+
+
+def test_no_warning_for_the_peg_task(coarse):
+    assert coarse[2]["warnings"] == []
+
+
 def test_missing_simulator_section(tmp_path):
     text = PEG.read_text()
     start = text.index("# The force simulator of")

@@ -256,3 +256,17 @@ def test_every_tolerance_corner_completes(runs):
     for x, z, phi in itertools.product((-5, 5), (-3, 3), (-7, 7)):
         states = P.insertion_run(m, x, z, phi * DEG, DEPTHS, stop_force=500)
         assert states[-1].state in P.STATES
+
+
+def test_a_narrow_chamfer_misses_and_the_stop_force_ends_the_run():
+    """A 5 mm tip error on a 1 mm chamfer lands on the top face: a vertical push only, until the stop force."""
+    m = peg_model(chamfer_width=1)
+    states = P.insertion_run(m, 5, 0, 0, DEPTHS, stop_force=500)
+    missed = [st for st in states if st.state == "missed"]
+    assert missed and states[-1].state == "missed"
+    for st in missed:
+        assert all(c.kind == "corner-top" and c.force[0] == 0 and c.force[1] > 0 for c in st.contacts)
+        # in the (slightly tilted) object frame the vertical push has fx = sin(theta) fz
+        assert np.isclose(st.wrench_o[0], -np.sin(st.q[2]) * np.hypot(st.wrench_o[0], st.wrench_o[2]), rtol=1e-9)
+    assert states[-1].applied_tip[1] >= 500 > states[-2].applied_tip[1]
+    assert states[-1].s < DEPTHS[-1]

@@ -235,8 +235,16 @@ def forces_document(task, vertices="hull"):
     ang = st["angle_unit"]
     states = Counter(s.state for run in res.runs for s in run["states"])
     finals = Counter(run["states"][-1].state for run in res.runs)
+    warnings = []
+    missed = [r for r in res.runs if any(s.state == "missed" for s in r["states"])]
+    if missed:
+        r = missed[0]
+        warnings.append(f"in {len(missed)} of {len(res.runs)} runs the tip landed on the hole's top face beyond "
+                        f"the chamfer (first: x = {r['x']:g}, z = {r['z']:g}, phi_y = {r['phi'] / ang:g}); widen "
+                        f"simulator.chamfer.width or narrow the tolerances (their forces are in the area)")
     doc.update({
         "command": "forces",
+        "warnings": warnings,
         "force_area": {"vertices": V, "keep": "all", "source": f"simulator-{vertices}"},
         "simulated": {
             "runs": len(res.runs), "states": int(len(W)),
@@ -271,6 +279,8 @@ def write_task(task, W, mode, out):
 def run_forces(args):
     task = load_task(find_task(args.task))
     doc, W = forces_document(task, args.vertices)
+    for w in doc["warnings"]:
+        print(f"kdh-plan forces: warning: {w}", file=sys.stderr)
     if args.out:
         write_task(task, W, args.vertices, args.out)
     if args.plot:
