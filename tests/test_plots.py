@@ -19,7 +19,7 @@ from kdh_kb.errors import KdhError  # noqa: E402
 from kdh_kb.faces import plots  # noqa: E402
 from kdh_kb.faces.cmd_grasp import grasp_document  # noqa: E402
 from kdh_kb.faces.contract import jsonable  # noqa: E402
-from kdh_kb.faces.taskfile import load_task  # noqa: E402
+from kdh_kb.faces.taskfile import load_task, load_task_text  # noqa: E402
 from kdh_kb.resources import find_task  # noqa: E402
 from test_plots_helpers import plan_like_document, simulate_like_document  # noqa: E402
 
@@ -358,3 +358,50 @@ def test_missing_matplotlib_names_the_extra(monkeypatch):
     monkeypatch.setitem(sys.modules, "matplotlib", None)      # import matplotlib -> ImportError
     with pytest.raises(KdhError, match=r'pip install "kdh_kb\[plot\]"'):
         plots.require_matplotlib()
+
+
+def test_mixed_contact_models_draw_one_cone_pair_and_arrow_set_each(tmp_path):
+    """P, PF and SF contacts in one grasp (forces of different sizes): counts, P/SF notes, the scene's view."""
+    task = load_task_text(MIXED_TASK)
+    g = task.grasp
+    lam = np.ones(g.ndim) * 100.0
+    doc = grasp_document(task)
+    F = g.contact_force(task.force_area.vertices, lam)
+    doc["contact_forces"] = [[fk[sl] for sl in g.slices] for fk in F]
+    doc["searches"] = [{"name": "security", "contact_forces": doc["contact_forces"]}]
+    panels = plots.search_panels(doc)
+    assert [p[0] for p in panels] == ["security search"]          # the result is that search: no extra panel
+    fig, h = plots.friction_cone_figure(doc["contacts"], panels)
+    try:
+        n, K = len(g.contacts), len(task.force_area.vertices)
+        assert len(h["outer"]) == len(h["inner"]) == n and len(h["arrows"]) == n * K
+        texts = [t.get_text() for t in fig.findobj(matplotlib.text.Text)]
+        assert any("P contact" in t for t in texts)
+        m_r = F[:, g.slices[0]][:, 3]
+        ratio = np.abs(m_r) / (g.contacts[0].mu_n * np.abs(F[:, g.slices[0]][:, 2]))
+        assert f"max |m_r|/(mu_n|f_z|) = {ratio.max():.2f}" in texts
+    finally:
+        plt.close(fig)
+    fig, h = plots.scene_figure(task, doc)
+    try:
+        assert len(h["arrows"]) == n * K and h["links"] == []     # no hand
+        lo = np.array([fig.axes[0].get_xlim()[0], fig.axes[0].get_ylim()[0], fig.axes[0].get_zlim()[0]])
+        hi = np.array([fig.axes[0].get_xlim()[1], fig.axes[0].get_ylim()[1], fig.axes[0].get_zlim()[1]])
+        for a in h["arrows"]:                                       # every arrow inside the view
+            for p in np.asarray(a._segments3d)[0]:
+                assert np.all(p >= lo - 1e-9) and np.all(p <= hi + 1e-9)
+    finally:
+        plt.close(fig)
+
+
+MIXED_TASK = """
+task: mixed
+object: {shape: box, size: [40, 40, 40], position: [0, 0, 0]}
+contacts:
+  - {model: SF, point: [-20, 0, 0], mu_t: 0.5, mu_n: 2.0, f_max: 20000}
+  - {model: SF, point: [20, 0, 0], mu_t: 0.5, mu_n: 2.0, f_max: 20000}
+  - {model: PF, point: [0, -20, 5], mu_t: 0.4, f_max: 15000}
+  - {model: P, point: [0, 0, 20], f_max: 10000}
+force_area:
+  vertices: [[0, 0, -1000, 0, 0, 0], [100, 0, -1000, 0, 0, 0]]
+"""

@@ -91,15 +91,26 @@ def search_panels(doc):
     panels.sort(key=lambda p: (0 if "stab" in p[0] else 1 if "secur" in p[0] else 2))
     if panels and doc.get("contact_forces") is not None:
         # the document's own answer gets a panel of its own unless one of the searches is that answer
-        same = [np.allclose(np.asarray(_array(p[1]), float), np.asarray(_array(doc["contact_forces"]), float),
-                            rtol=1e-9, atol=1e-9) if np.shape(p[1]) == np.shape(doc["contact_forces"]) else False
-                for p in panels]
-        if not any(same):
+        if not any(same_forces(p[1], doc["contact_forces"]) for p in panels):
             panels.append((f"{doc.get('command', 'plan')} result", doc["contact_forces"], doc))
     if not panels:
         label, F = contact_forces_of(doc)
         panels.append((f"{doc.get('command', 'grasp')}: {label}", F, doc))
     return panels
+
+
+def same_forces(A, B, tol=1e-9):
+    """Whether two lists (vertices) of per-contact forces are equal; contacts may differ in size (P/PF/SF)."""
+    if len(A) != len(B):
+        return False
+    for a_k, b_k in zip(A, B):
+        if len(a_k) != len(b_k):
+            return False
+        for a, b in zip(a_k, b_k):
+            a, b = np.asarray(a, float), np.asarray(b, float)
+            if a.shape != b.shape or not np.allclose(a, b, rtol=tol, atol=tol):
+                return False
+    return True
 
 
 def per_contact(forces, contacts):
@@ -191,7 +202,17 @@ def friction_cone_figure(contacts, panels, *, vertex=None, units=None, title=Non
                                     color=color, alpha=0.8, gid=ARROW_GID)
                 ax.add_artist(a)   # not add_patch: the limits are set below, skip the per-patch update
                 handles["arrows"].append(a)
-            lim = 1.12 * max(R_out, np.abs(f_t).max(initial=0.0), 1e-9)
+            # a P contact (or mu_t = 0) has no tangential extent: keep a readable square around the point
+            lim = 1.12 * max(R_out, np.abs(f_t).max(initial=0.0), 0.1 * f_ref, 1e-9)
+            if c["model"] == "P" or mu_t == 0.0:
+                ax.text(0.5, 0.75, "no tangential force\n(" + ("P contact" if c["model"] == "P" else "mu_t = 0")
+                        + ")", transform=ax.transAxes, ha="center", fontsize=7, color="0.4")
+            if c["model"] == "SF":   # the torsion against its limit mu_n |f_z|, worst vertex
+                _, _, m_r = split_components("SF", Fi)
+                mu_n = float(c.get("mu_n") or 0.0)
+                ratio = np.abs(m_r) / np.maximum(mu_n * fz_abs, 1e-300)
+                ax.text(0.98, 0.96, f"max |m_r|/(mu_n|f_z|) = {ratio.max(initial=0.0):.2f}", transform=ax.transAxes,
+                        ha="right", va="top", fontsize=6, color="tab:green" if ratio.max(initial=0.0) <= 1 else "tab:red")
             ax.set_xlim(-lim, lim)
             ax.set_ylim(-lim, lim)
             ax.set_aspect("equal")
@@ -407,6 +428,7 @@ def draw_scene(ax, task, *, joint_angles=None, r_o_h=None, A_o_h=None, forces=No
             span = np.ptp(np.concatenate(pts[1:] or pts), axis=0).max()
             force_scale = 0.35 * span / fmax
         for p, v in zip(contact_points_h, vecs):
+            pts.append(p - force_scale * v)       # the view holds the whole arrows
             for vk in v:
                 # the arrow ends at the contact point: the finger pushes on the object
                 a = ax.quiver(*(p - force_scale * vk), *(force_scale * vk), color="tab:red", lw=1.0,
