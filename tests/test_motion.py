@@ -273,3 +273,21 @@ def test_cli_exit_code_1_when_the_motion_stops(tmp_path, capsys):
     assert main(["simulate", str(task), "--forces", "off", "--json"]) == 1
     doc = json.loads(capsys.readouterr().out)
     assert doc["moves"][0]["ended_by"] == "stopped"
+
+
+def test_step_contact_frames_start_as_the_tasks_even_with_an_x_axis():
+    d = copy.deepcopy(RAW)
+    d["contacts"][0]["x_axis"] = [0, 0, 1]          # the peg's axis instead of the Gauss frame's tangent
+    d["motions"] = down(-2, 2)
+    task = build_task(d)
+    from kdh_kb.faces.cmd_simulate import moves_from_task, rolling_contacts
+    from kdh_kb.methods.motion import Simulator
+
+    rcs = rolling_contacts(task)
+    sim = Simulator(task.grasp, rcs, moves_from_task(task), task.force_area.vertices, forces="none")
+    g0 = task.grasp
+    X = [rc.initial_state(g0.joint_angles[c.finger], c.r_oi_o, g0.r_o_h, g0.A_o_h) for rc, c in zip(rcs, g0.contacts)]
+    g = sim.step_grasp(X, g0.r_o_h, g0.A_o_h)
+    for c, c0 in zip(g.contacts, g0.contacts):
+        assert np.allclose(c.A_oi_o, c0.A_oi_o, atol=1e-12) and np.allclose(c.r_oi_o, c0.r_oi_o, atol=1e-12)
+    assert np.allclose(g.D, g0.D, atol=1e-9 * np.abs(g0.D).max()) and np.allclose(g.G, g0.G, atol=1e-12)
