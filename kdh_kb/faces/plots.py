@@ -365,6 +365,10 @@ def draw_scene(ax, task, *, joint_angles=None, r_o_h=None, A_o_h=None, forces=No
     if hand is not None:
         bases = np.array([f.r_b_h for f in hand.fingers])
         if len(bases) >= 3:
+            # the palm polygon: bases in angular order about their centroid, in their best-fit plane
+            d = bases - bases.mean(0)
+            e = np.linalg.svd(d)[2]
+            bases = bases[np.argsort(np.arctan2(d @ e[1], d @ e[0]))]
             from mpl_toolkits.mplot3d.art3d import Poly3DCollection
             palm = Poly3DCollection([bases], facecolor="0.75", edgecolor="0.4", alpha=0.5, gid="palm")
             ax.add_collection3d(palm)
