@@ -186,6 +186,27 @@ def test_no_warning_for_the_peg_task(coarse):
     assert coarse[2]["warnings"] == []
 
 
+def test_plot_option_of_the_command(tmp_path, capsys):
+    p = coarse_copy(tmp_path, **{"sampling: {x: 5, z: 6, phi_y: 7}": "sampling: {x: 10, z: 6, phi_y: 7}"})
+    assert main(["forces", str(p), "--plot", str(tmp_path / "pics")]) == 0
+    assert (tmp_path / "pics" / "jamming.png").stat().st_size > 1000
+    assert (tmp_path / "pics" / "jamming.svg").read_text().lstrip().startswith("<?xml")
+
+
+def test_a_box_object_needs_the_peg_geometry():
+    from types import SimpleNamespace
+
+    peg = load_task(PEG)
+    task = SimpleNamespace(simulator=peg.simulator, tolerances=peg.tolerances, units=peg.units,
+                           object={"shape": "box", "size": [25, 25, 120], "position": [0, 0, -175]},
+                           path=PEG, lines=peg.lines)
+    with pytest.raises(TaskError, match=r"needs a cylinder object \(got 'box'\) or both simulator.peg_radius"):
+        F.model_from_task(task)
+    task.simulator = dict(peg.simulator, peg_radius=12.5, tip=-60)
+    model, _ = F.model_from_task(task)
+    assert (model.r, model.z_tip) == (12.5, -60)
+
+
 def test_missing_simulator_section(tmp_path):
     text = PEG.read_text()
     start = text.index("# The force simulator of")
