@@ -67,17 +67,20 @@ def bench_motion(quick=False):
                  "value": t_stream * 1e6, "unit": "us", "baseline": t_fresh * 1e6,
                  "baseline_what": "step Grasp + fresh optimize()", "ratio": t_fresh / t_stream})
 
-    best_full, best_kin, n = np.inf, np.inf, 0
+    best_full, best_kin, cpu_full, cpu_kin, n = np.inf, np.inf, np.inf, np.inf, 0
     for _ in range(1 if quick else 3):
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         res = simulate_task(task, record=False)
-        best_full = min(best_full, time.perf_counter() - t0)
+        best_full, cpu_full = min(best_full, time.perf_counter() - t0), min(cpu_full, time.process_time() - c0)
         n = res.n_steps
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         simulate_task(task, record=False, forces=False)
-        best_kin = min(best_kin, time.perf_counter() - t0)
+        best_kin, cpu_kin = min(best_kin, time.perf_counter() - t0), min(cpu_kin, time.process_time() - c0)
     rows.append({"what": f"peg insertion, {n} steps with forces at every step", "value": best_full, "unit": "s",
                  "baseline": best_kin, "baseline_what": "same motion, kinematics only",
                  "ratio": best_kin / best_full})
     rows.append({"what": "peg insertion, cost per motion step", "value": best_full / n * 1e3, "unit": "ms"})
+    # the CPU time of this process: less disturbed than the wall time when the machine is shared
+    rows.append({"what": f"peg insertion, {n} steps with forces, CPU time", "value": cpu_full, "unit": "s",
+                 "baseline": cpu_kin, "baseline_what": "kinematics only, CPU time", "ratio": cpu_kin / cpu_full})
     return rows
