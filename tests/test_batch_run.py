@@ -145,10 +145,10 @@ def test_ctrl_c_stops_cleanly_and_keeps_finished_jobs(tmp_path, backend):
     spec.write_text(f"""sweep: slow
 base: {PEG}
 kind: test_batch_kinds:sleepy_document
-options: {{seconds: 0.3}}
+options: {{seconds: 0.25}}
 parameters:
   - key: contacts[*].mu_t
-    linspace: [0.1, 0.6, 12]
+    linspace: [0.1, 0.6, 24]
 """)
     out = tmp_path / "r.jsonl"
     cmd = [sys.executable, "-m", "kdh_kb.faces.cli", "batch", str(spec), "--out", str(out)] + backend
@@ -162,11 +162,11 @@ parameters:
     assert proc.returncode == 130, stderr
     assert "interrupted:" in stderr and "Run again with --resume" in stderr and "Traceback" not in stderr, stderr
     kept = batch.read_records(out)
-    assert 2 <= len(kept) < 12 and all(r["status"] == "ok" for r in kept)
+    assert 2 <= len(kept) < 24 and all(r["status"] == "ok" for r in kept)
     assert out.read_text().endswith("\n")
     assert main(["batch", str(spec), "--out", str(out), "--resume", "--jobs", "2", "--no-progress"]) == 0
     after = by_hash(out)
-    assert len(after) == 12 and all(after[r["hash"]] == r for r in kept)
+    assert len(after) == 24 and all(after[r["hash"]] == r for r in kept)
 
 
 def test_cli_summary_csv_and_threshold(tmp_path):
