@@ -198,6 +198,11 @@ def test_sensor_conditions_on_margin_joint_limit_and_force():
     assert r.moves[0]["ended_by"] == "sensor"
     r = simulate_task(mk({"kind": "margin", "below": -1.0}))
     assert r.moves[0]["ended_by"] == "completed"
+    r = simulate_task(mk({"kind": "force", "above": 1.0}), forces=False)       # nothing to measure: said so
+    assert r.moves[0]["ended_by"] == "completed"
+    assert [e["kind"] for e in r.events] == ["sensor_unavailable"] and "needs the contact forces" in r.events[0]["message"]
+    with pytest.raises(TaskError, match=r"sensor_spec\[0\].finger.*no contact is made by finger 7 "):
+        simulate_task(mk({"kind": "force", "above": 1.0, "finger": 7}))
 
 
 # ------------------------------------------------------------------------------------------------

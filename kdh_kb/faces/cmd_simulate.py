@@ -62,9 +62,13 @@ def moves_from_task(task):
         if np.linalg.norm(direction) < 1e-12:
             _fail(task, "the screw axis direction must not be the zero vector",
                   path + ("motion_spec", "axis_direction"))
+        fingers = [c.finger for c in task.grasp.contacts]
         for j, s in enumerate(m.get("sensor_spec", [])):
             if s["kind"] == "plane" and np.linalg.norm(s["normal"]) < 1e-12:
                 _fail(task, "a plane's normal must not be the zero vector", path + ("sensor_spec", j, "normal"))
+            if "finger" in s and str(s["finger"]) not in fingers:
+                _fail(task, f"no contact is made by finger {s['finger']!r} (fingers: {fingers})",
+                      path + ("sensor_spec", j, "finger"))
         w_end = np.asarray(fs.get("wrench", np.zeros(6)), float)
         w_start = np.asarray(fs.get("wrench_start", w_end), float)
         stiffness = None

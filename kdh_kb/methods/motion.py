@@ -483,6 +483,12 @@ class Simulator:
         return rec, stop
 
     # ---------------------------------------------------------------------------------------------
+    def _sensor_without_forces(self, move, s, rec):
+        self.event("sensor_unavailable", rec["step"], rec["t"], move,
+                   f"{move.name}: sensor condition {s['index'] + 1} ({s['kind']}) needs the contact forces, which "
+                   f"this step does not have (forces off or not found): it cannot end the move",
+                   quantity=s["kind"], once_key=(move.index, "sensor", s["index"]))
+
     def sensor_hit(self, move, rec, r_o_h, A_o_h, w_nom):
         """The first sensor condition of a guarded move that holds at this step, with its value."""
         for s in move.sensors:
@@ -498,6 +504,7 @@ class Simulator:
                 hit = value <= s.get("tol", 1e-3)
             elif kind == "margin":
                 if rec["margins"] is None:
+                    self._sensor_without_forces(move, s, rec)
                     continue
                 value = float(min(rec["margins"]))
                 hit = value < s["below"]
@@ -510,6 +517,7 @@ class Simulator:
                 hit = value <= within
             elif kind == "torque_limit":
                 if rec["joint_torques"] is None:
+                    self._sensor_without_forces(move, s, rec)
                     continue
                 frac = s.get("fraction", 1.0)
                 ratios = []
@@ -520,6 +528,7 @@ class Simulator:
                 hit = value >= frac
             elif kind == "force":
                 if rec["contact_forces"] is None:
+                    self._sensor_without_forces(move, s, rec)
                     continue
                 vals = [abs(float(f[-1 if c.model == "P" else 2])) for f, c in
                         zip(rec["contact_forces"], self.grasp0.contacts)
