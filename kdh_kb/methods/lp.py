@@ -50,7 +50,7 @@ def new_highs():
             os.dup2(saved, 1)
             os.close(saved)
         _banner_done = True
-    h.silent()
+    h.setOptionValue("output_flag", False)
     return h
 
 
@@ -126,7 +126,11 @@ class HighsLP:
         sol = self.h.getSolution()
         x = np.asarray(sol.col_value, float) if status == "optimal" else np.zeros(self.n)
         y = np.asarray(sol.row_dual, float) if status == "optimal" else np.zeros(self.r)
-        return status, x, y, int(self.h.getInfoValue("simplex_iteration_count")[1])
+        try:
+            iters = int(self.h.getInfoValue("simplex_iteration_count")[1])
+        except AttributeError:      # older highspy
+            iters = int(self.h.getInfo().simplex_iteration_count)
+        return status, x, y, iters
 
 
 def margin_lp(A, b, s):
