@@ -193,8 +193,21 @@ def test_results_file_refuses_to_mix_and_resume_keeps_one_line_per_job(tmp_path)
         batch.ResultsFile(out)
     rf = batch.ResultsFile(out, resume=True)
     rf.close()
-    assert list(rf.done) == ["a"]
+    assert rf.done == {"a"}
     assert [json.loads(line) for line in out.read_text().splitlines()] == [{"hash": "a", "status": "ok"}]
+
+
+def test_two_batches_cannot_write_one_results_file(tmp_path):
+    out = tmp_path / "r.jsonl"
+    first = batch.ResultsFile(out)
+    with pytest.raises(batch.BatchError, match=rf"another batch is writing {out} \(it holds {out}.lock\)"):
+        batch.ResultsFile(out, resume=True)
+    first.append({"hash": "a", "status": "ok"})
+    first.close()
+    assert not (tmp_path / "r.jsonl.lock").exists()
+    again = batch.ResultsFile(out, resume=True)       # free again once the first is closed
+    assert again.done == {"a"}
+    again.close()
 
 
 def test_summary_table_csv_and_threshold():

@@ -22,6 +22,7 @@ from __future__ import annotations
 
 import copy
 import csv
+import fcntl
 import hashlib
 import importlib
 import inspect
@@ -598,64 +599,92 @@ def dask_client(scheduler=None, local=None):
 
 # ------------------------------------------------------------------------------------------------
 # the results file
-def read_records(path):
-    """The records of a results file (a torn last line from a crash is skipped)."""
-    out = []
+def iter_records(path):
+    """The records of a results file one by one (a torn last line from a crash is skipped)."""
     p = Path(path)
     if not p.exists():
-        return out
+        return
     with open(p) as fh:
         for line in fh:
             if not line.endswith("\n"):
                 break
             try:
-                out.append(json.loads(line))
+                yield json.loads(line)
             except json.JSONDecodeError:
                 continue
+
+
+def read_records(path):
+    """All records of a results file (see ``iter_records``)."""
+    return list(iter_records(path))
+
+
+def slim_record(rec, figures=None):
+    """A record with only what the summary needs: the result's top-level scalars and the ``figures``
+    (key paths) -- so that summing up thousands of large documents does not hold them all."""
+    res = rec.get("result")
+    out = {k: rec.get(k) for k in ("hash", "kind", "task", "params", "status")}
+    if isinstance(res, dict):
+        small = {k: v for k, v in res.items() if not isinstance(v, (dict, list))}
+        for f in figures or ():
+            small[f] = get_key(res, f)
+        out["result"] = small
+    else:
+        out["result"] = res
     return out
 
 
 class ResultsFile:
-    """Append-only JSON lines, one per finished job, each flushed and fsynced."""
+    """Append-only JSON lines, one per finished job, each flushed and fsynced.
+
+    A lock (``flock`` on ``OUT.lock``, released by the system when the process ends however it ends)
+    keeps two batches from writing one file.
+    """
 
     def __init__(self, path, resume=False, overwrite=False):
         self.path = Path(path)
-        self.done = {}
-        if self.path.exists() and self.path.stat().st_size > 0 and not (resume or overwrite):
-            n = len(read_records(self.path))
-            raise BatchError(f"{self.path} already holds {n} record(s): pass --resume to go on with it, "
-                             f"--overwrite to start again, or choose another --out")
-        if resume:
-            self._compact()
-        elif overwrite and self.path.exists():
-            self.path.unlink()
+        self.done = set()
         self.path.parent.mkdir(parents=True, exist_ok=True)
-        self.fh = open(self.path, "a")
+        self._lock_path = self.path.with_name(self.path.name + ".lock")
+        self._lock = open(self._lock_path, "a")
+        try:
+            fcntl.flock(self._lock, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except OSError:
+            self._lock.close()
+            raise BatchError(f"another batch is writing {self.path} (it holds {self._lock_path}); wait for it "
+                             f"or choose another --out") from None
+        try:
+            if self.path.exists() and self.path.stat().st_size > 0 and not (resume or overwrite):
+                n = sum(1 for _ in iter_records(self.path))
+                raise BatchError(f"{self.path} already holds {n} record(s): pass --resume to go on with it, "
+                                 f"--overwrite to start again, or choose another --out")
+            if resume:
+                self._compact()
+            elif overwrite and self.path.exists():
+                self.path.unlink()
+            self.fh = open(self.path, "a")
+        except BaseException:
+            self._unlock()
+            raise
 
     def _compact(self):
         """Keep one line per job (its ok line if it has one) and drop the failed ones, which run again.
 
-        Written to a temporary file and renamed over the old one, so a crash here loses nothing.
+        Streamed to a temporary file and renamed over the old one, so a crash here loses nothing.
         """
-        records = read_records(self.path)
-        keep, by_hash = [], {}
-        for r in records:
-            h = r.get("hash")
-            if h is None or h in by_hash:
-                continue
-            if r.get("status") == "ok":
-                by_hash[h] = r
-                keep.append(r)
-        if not records and not self.path.exists():
+        if not self.path.exists():
             return
         tmp = self.path.with_name(self.path.name + ".tmp")
         with open(tmp, "w") as fh:
-            for r in keep:
+            for r in iter_records(self.path):
+                h = r.get("hash")
+                if h is None or h in self.done or r.get("status") != "ok":
+                    continue
+                self.done.add(h)
                 fh.write(json.dumps(r, allow_nan=False) + "\n")
             fh.flush()
             os.fsync(fh.fileno())
         os.replace(tmp, self.path)
-        self.done = by_hash
 
     def append(self, record):
         try:
@@ -666,8 +695,16 @@ class ResultsFile:
             raise BatchError(f"cannot write the results file {self.path}: {exc.strerror}; the jobs recorded so "
                              f"far are kept, --resume goes on") from None
 
+    def _unlock(self):
+        try:
+            self._lock_path.unlink()
+        except OSError:
+            pass
+        self._lock.close()      # closing releases the flock
+
     def close(self):
         self.fh.close()
+        self._unlock()
 
 
 def make_record(job, part):
@@ -833,7 +870,8 @@ def summarize(records, keys, figures=None):
             row[s] = sum(r.get("status") == s for r in recs)
         row["success_rate"] = sum(record_success(r) for r in recs) / len(recs)
         for f in figures:
-            vals = [get_key(r["result"], f) for r in recs if r.get("status") == "ok" and r.get("result")]
+            vals = [r["result"][f] if f in r["result"] else get_key(r["result"], f)
+                    for r in recs if r.get("status") == "ok" and isinstance(r.get("result"), dict)]
             vals = [float(v) for v in vals if isinstance(v, (int, float)) and not isinstance(v, bool)
                     and math.isfinite(v)]
             row[f] = float(np.mean(vals)) if vals else None

@@ -77,12 +77,12 @@ def run_batch_command(args, out=None, err=None):
 def write_summary(jobs, specs, results_path, csv_path, out):
     """The summary of this batch's jobs as recorded in ``results_path`` (one record per job)."""
     hashes = {j["hash"] for j in jobs}
-    records = [r for r in batch.read_records(results_path) if r.get("hash") in hashes]
+    figures = next((s.figures for s in specs if s.figures), None)
+    records = [batch.slim_record(r, figures) for r in batch.iter_records(results_path) if r.get("hash") in hashes]
     keys = [k for k, values in (("kind", {j["kind"] for j in jobs}), ("task", {j["data"].get("task") for j in jobs}))
             if len(values) > 1]                      # a batch of several kinds or tasks: one row each
     for j in jobs:
         keys += [k for k in j["params"] if k not in keys]
-    figures = next((s.figures for s in specs if s.figures), None)
     rows, figures = batch.summarize(records, keys, figures)
     shown = rows[:60]
     print(batch.format_table(shown, keys, figures), file=out)
