@@ -9,7 +9,7 @@ import pytest
 
 from kdh_kb.errors import TaskError
 from kdh_kb.faces.cli import main
-from kdh_kb.faces.cmd_simulate import simulate_document, simulate_task, write_csv
+from kdh_kb.faces.cmd_simulate import simulate_document, simulate_task
 from kdh_kb.faces.contract import dumps
 from kdh_kb.faces.taskfile import build_task, load_task, load_task_text, load_yaml_with_lines
 from kdh_kb.methods.motion import ExecutedMotion, Move, so3_exp, so3_right_jacobian

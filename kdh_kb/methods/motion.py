@@ -39,7 +39,7 @@ from ..errors import GraspError, KdhError, UnreachableError
 from ..math.rigid import rotation_about_axis, rotation_angle_axis, skew
 from ..models.contact import cone_margins, contact_matrix, in_cone
 from ..models.grasp import Contact, Grasp
-from .rolling import RollingContact, RollingHand, batchable, rk4_step
+from .rolling import RollingHand, batchable, rk4_step
 from .trajectory import ScrewTrajectory, step_times, time_law
 
 MOVE_TYPES = ("FREE_MOVE", "GUARDED_MOVE", "COMPLIANT_MOVE")
