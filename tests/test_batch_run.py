@@ -201,3 +201,6 @@ def test_cli_bad_input_exit_2(tmp_path, capsys):
     assert "--timeout must be a positive number of seconds" in capsys.readouterr().err
     assert main(["batch", str(spec), "--out", str(tmp_path / "r.jsonl"), "--resume", "--overwrite"]) == 2
     assert "contradict" in capsys.readouterr().err
+    assert main(["batch", str(spec), "--out", str(tmp_path / "r.jsonl"), "--jobs", "2", "--dask-local", "2"]) == 2
+    assert "with --scheduler or --dask-local the Dask workers run the jobs" in capsys.readouterr().err
+    assert not (tmp_path / "r.jsonl").exists()

@@ -19,7 +19,7 @@ def register(sub):
                                      "results as JSON lines")
     p.add_argument("inputs", nargs="+", metavar="SPEC|TASK",
                    help="sweep specs (YAML with a top-level 'sweep' key) and task files")
-    p.add_argument("--out", required=True, help="results file (JSON lines, one per job)")
+    p.add_argument("--out", required=True, metavar="FILE", help="results file (JSON lines, one per job)")
     p.add_argument("--jobs", type=int, default=None,
                    help="worker processes (default: the number of CPUs; 0 runs in this process, no time limit)")
     g = p.add_mutually_exclusive_group()
@@ -31,8 +31,8 @@ def register(sub):
     p.add_argument("--timeout", type=float, metavar="S", help="time limit per job in seconds (overrides the specs')")
     p.add_argument("--kind", choices=list(batch.KIND_FUNCTIONS),
                    help="job kind (default: the spec's kind, else plan)")
-    p.add_argument("--summary", metavar="CSV", help="write the summary table as CSV (and CSV.png when "
-                                                    "matplotlib is installed)")
+    p.add_argument("--summary", metavar="CSV", help="write the summary table as CSV (and a plot, the same "
+                                                    "name with .png, when matplotlib is installed)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar or progress lines")
     p.set_defaults(func=run_batch_command)
 
@@ -45,6 +45,9 @@ def run_batch_command(args, out=None, err=None):
         raise KdhError(f"--timeout must be a positive number of seconds, got {args.timeout}")
     if args.dask_local is not None and args.dask_local < 1:
         raise KdhError(f"--dask-local needs at least 1 worker, got {args.dask_local}")
+    if args.jobs is not None and (args.scheduler or args.dask_local):
+        raise KdhError("--jobs sets local worker processes; with --scheduler or --dask-local the Dask workers "
+                       "run the jobs (give --dask-local N for N of them)")
     if args.resume and args.overwrite:
         raise KdhError("--resume and --overwrite contradict each other: choose one")
     jobs, specs = batch.load_jobs(args.inputs, kind=args.kind)
