@@ -448,11 +448,10 @@ class WorkerProcess:
 
 # ------------------------------------------------------------------------------------------------
 # back-ends: each yields record parts as jobs finish
-def run_serial(jobs, timeout=None, stop=None):
-    """In this process, one after the other (no time limit: the bench's baseline)."""
+def run_serial(jobs, timeout=None):
+    """In this process, one after the other; ``timeout`` cannot be enforced here and is ignored (the
+    bench's baseline, and a debugging aid)."""
     for job in jobs:
-        if stop is not None and stop.is_set():
-            return
         yield execute_job(job)
 
 
@@ -539,7 +538,7 @@ def dask_run_job(job, timeout=None):
     return w.run(job, timeout)
 
 
-def run_dask(jobs, client, timeout=None, stop=None):
+def run_dask(jobs, client, timeout=None):
     """On a Dask distributed cluster (``client`` a ``distributed.Client``); yields as jobs finish."""
     from distributed import as_completed
 
@@ -736,9 +735,9 @@ class Progress:
 
     def __init__(self, total, initial=0, stream=None, bar=None):
         self.stream = stream or sys.stderr
-        self.total, self.n, self.counts, self.t0, self.last = total, initial, dict.fromkeys(STATUSES, 0), \
-            time.monotonic(), time.monotonic()
-        self.initial = initial
+        self.total, self.initial, self.n = total, initial, initial
+        self.counts = dict.fromkeys(STATUSES, 0)
+        self.t0 = self.last = time.monotonic()
         self.bar = None
         if bar is None:
             bar = hasattr(self.stream, "isatty") and self.stream.isatty()
