@@ -341,3 +341,21 @@ def test_fast_paths_equal_the_foundation_and_each_other():
         assert np.allclose(gauss_frame(s, np.array(u)), s.frame(np.array(u)), atol=1e-15)
     batch = RollingHand(rcs).rates(np.array(X), r_o_h, A_o_h, V)
     assert np.allclose(batch, np.stack([rc.rate(x, r_o_h, A_o_h, V) for rc, x in zip(rcs, X)]), atol=1e-10)
+
+
+def test_stacked_contact_states_equal_the_finger_by_finger_ones():
+    from kdh_kb.methods.rolling import RollingHand
+
+    rng = np.random.default_rng(11)
+    hand = kdh_hand()
+    surf = Cylinder(12.5, 120.0)
+    rcs = [RollingContact(hand.finger(n), surf, x_offset=0.3 * i) for i, n in enumerate(("1", "2", "3"))]
+    r_o_h = np.array([1.0, -2.0, -170.0])
+    A_o_h = ScrewTrajectory(np.zeros(3), np.eye(3), [3, 1, 2], [0, 0, 0], 0.5, 0, 1, "linear").pose(1.0)[1]
+    X = [np.concatenate([Q0 + rng.normal(size=3) * 0.2, rng.normal(size=2) * 0.4, rng.normal(size=2)]) for _ in rcs]
+    for a, rc, x in zip(RollingHand(rcs).contact_states(np.array(X), r_o_h, A_o_h), rcs, X):
+        b = rc.contact_state(x, r_o_h, A_o_h)
+        assert set(a) == set(b)
+        for key in a:
+            assert np.allclose(a[key], b[key], rtol=1e-10, atol=1e-10), key
+        assert b["pos"] > 1e-3 and b["nrm"] > 1e-3          # a state off the contact: residuals say so

@@ -37,7 +37,7 @@ import numpy as np
 
 from ..errors import GraspError, KdhError, UnreachableError
 from ..math.rigid import rotation_about_axis, rotation_angle_axis, skew
-from ..models.contact import cone_margins, contact_matrix, in_cone
+from ..models.contact import cone_margins, contact_matrix
 from ..models.grasp import Contact, Grasp
 from .rolling import RollingHand, batchable, rk4_step
 from .trajectory import ScrewTrajectory, step_times, time_law
@@ -250,6 +250,7 @@ class Simulator:
         self._seen = set()      # keys of events reported once per move (a limit met stays met)
         self._det = {}          # det J_c of every finger at the last step (singularity crossings)
         self._failure = {}      # finger -> why its state could not be computed (IK method)
+        self._tau_limits = {rc.finger.name: (rc.finger.tau_min, rc.finger.tau_max) for rc in self.rcs}
 
     # ---------------------------------------------------------------------------------------------
     def step_grasp(self, X, r_o_h, A_o_h, jacobians=None, frames=None):
@@ -367,15 +368,15 @@ class Simulator:
         per = {key: [] for key in ("joint_angles", "eta", "xi", "gamma", "contact_points", "residuals",
                                    "condition")}
         jacobians, frames = {}, []
-        for rc, x in zip(self.rcs, X):
-            g = rc.geometry(x, r_o_h, A_o_h)
+        if self.hand is not None:
+            states = self.hand.contact_states(X, r_o_h, A_o_h)
+        else:
+            states = [rc.contact_state(x, r_o_h, A_o_h) for rc, x in zip(self.rcs, X)]
+        for rc, g in zip(self.rcs, states):
             name = rc.finger.name
             jacobians[name] = np.vstack([g["J_c"], g["Jw"]])
-            pos, nrm = rc.residuals(x, r_o_h, A_o_h, g)
-            frames.append(rc.object_contact_frame(g["xi"]))
-            gamma, _ = rc.contact_angle(x, r_o_h, A_o_h, g, frames[-1])
-            sv = np.linalg.svd(g["J_c"], compute_uv=False)
-            cond = float(sv[0] / sv[-1]) if sv[-1] > 0 else float("inf")
+            pos, nrm, gamma, cond = g["pos"], g["nrm"], g["gamma"], g["cond"]
+            frames.append(g["A_oi_o"])
             per["joint_angles"].append(g["q"].copy())
             per["eta"].append(g["eta"].copy())
             per["xi"].append(g["xi"].copy())
@@ -417,10 +418,10 @@ class Simulator:
                 self.event("singular", k, t, move, f"finger {name}: contact Jacobian condition number "
                            f"{cond:.4g} above {self.cond_max:g}", finger=name, quantity="condition",
                            value=cond, limit=self.cond_max, once_key=(move.index, "singular", name))
-            if g["J_c"].shape[0] == g["J_c"].shape[1]:
+            if g["det"] is not None:
                 # a sign change of det J_c between two steps: the finger passed through a singular
                 # configuration (e.g. stretched straight) that the discrete steps may not sample
-                det = float(np.linalg.det(g["J_c"]))
+                det = g["det"]
                 prev = self._det.get(name)
                 self._det[name] = det
                 if prev is not None and det * prev < 0:
@@ -463,19 +464,18 @@ class Simulator:
             worst = np.minimum.reduce([np.asarray(v, float) for v in m.values()])
             margins.append(float(np.min(worst)))
             scale = c.f_max if np.isfinite(c.f_max) else max(1.0, float(np.abs(F[:, sl]).max()))
-            inside = in_cone(c.model, F[:, sl], c.mu_t, c.mu_n, c.f_max, tol=CONE_TOL * scale)
-            if not np.all(inside):
+            if worst.min() < -CONE_TOL * scale:    # = models.contact.in_cone with that tolerance
                 v = int(np.argmin(worst))
                 self.event("friction_cone", k, t, move, f"finger {c.finger}: the contact force of vertex {v} "
                            f"leaves the friction cone (margin {worst[v]:.4g})", finger=c.finger,
                            quantity="margin", value=float(worst[v]), limit=0.0,
                            once_key=(move.index, "friction_cone", c.finger))
             T = tau[:, js]
-            fing = self.grasp0.hand.finger(c.finger)
-            over = (T > fing.tau_max + 1e-9 * np.abs(fing.tau_max)) | (T < fing.tau_min - 1e-9 * np.abs(fing.tau_min))
+            tau_min, tau_max = self._tau_limits[c.finger]
+            over = (T > tau_max + 1e-9 * np.abs(tau_max)) | (T < tau_min - 1e-9 * np.abs(tau_min))
             if np.any(over):
                 v, j = map(int, np.argwhere(over)[0])
-                lim = fing.tau_max[j] if T[v, j] > 0 else fing.tau_min[j]
+                lim = tau_max[j] if T[v, j] > 0 else tau_min[j]
                 self.event("torque_limit", k, t, move, f"finger {c.finger} joint {j + 1}: torque {T[v, j]:.6g} of "
                            f"vertex {v} beyond its limit {lim:.6g}", finger=c.finger, quantity=f"tau{j + 1}",
                            value=float(T[v, j]), limit=float(lim), once_key=(move.index, "torque_limit", c.finger))

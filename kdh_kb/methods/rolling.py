@@ -244,6 +244,19 @@ class RollingContact:
         gamma = float(np.arctan2(cross3(x_t, x_o) @ z_t, x_t @ x_o))
         return gamma, contact_angle_rotation(gamma)
 
+    def contact_state(self, x, r_o_h, A_o_h):
+        """What a motion step reports and checks for this finger (see :meth:`RollingHand.contact_states`)."""
+        g = self.geometry(x, r_o_h, A_o_h)
+        pos, nrm = self.residuals(x, r_o_h, A_o_h, g)
+        A_oi_o = self.object_contact_frame(g["xi"])
+        gamma, _ = self.contact_angle(x, r_o_h, A_o_h, g, A_oi_o)
+        sv = np.linalg.svd(g["J_c"], compute_uv=False)
+        J_c = g["J_c"]
+        return {"q": g["q"], "eta": g["eta"], "xi": g["xi"], "J_c": J_c, "Jw": g["Jw"], "p_obj_h": g["p_obj_h"],
+                "pos": pos, "nrm": nrm, "gamma": gamma, "A_oi_o": A_oi_o,
+                "cond": float(sv[0] / sv[-1]) if sv[-1] > 0 else float("inf"),
+                "det": float(np.linalg.det(J_c)) if J_c.shape[0] == J_c.shape[1] else None}
+
     def on_hemisphere(self, eta, cos_min=HEMISPHERE_COS):
         """True while the tip contact lies on the half sphere facing along the fingertip x axis."""
         if self.point_tip:
@@ -346,9 +359,9 @@ class RollingHand:
         self.rho = np.array([f.tip_radius for f in fs])
         self.c_t = np.stack([f.tip_center for f in fs])
 
-    def rates(self, X, r_o_h, A_o_h, twist):
-        """States (F, jno + 4) -> rates (F, jno + 4) for the object pose and twist."""
-        X = np.asarray(X)
+    def _chain(self, X):
+        """Stacked kinematics of all fingers: A_f_h, r_f_h, joint axes Z and origins P (F, 3, jno), the tip
+        normal n_t_f and J_nt (unit sphere), r_t_h (f origin to the contact, hand axes), n_t_h, A_f_h J_nt."""
         F, j = len(X), self.jno
         th = X[:, :j] + self.off
         ct, st = np.cos(th), np.sin(th)
@@ -377,6 +390,42 @@ class RollingHand:
         J_nt[:, 2, 1] = c2
         r_t_h = (A @ (self.c_t + self.rho[:, None] * n_t_f)[:, :, None])[:, :, 0]
         n_t_h = (A @ n_t_f[:, :, None])[:, :, 0]
+        return A, r, Z, P, n_t_f, J_nt, r_t_h, n_t_h
+
+    def contact_states(self, X, r_o_h, A_o_h):
+        """Per finger what a motion step reports and checks: q, eta, xi, the contact Jacobian J_c (3, jno)
+        and J_w, the object contact point (hand frame), the residuals |p_tip - p_obj| and |n_t + n_o|, the
+        contact angle gamma, the object contact frame A_oi_o, cond(J_c) and det(J_c).  The same numbers as
+        :meth:`RollingContact.contact_state`, stacked over the fingers."""
+        X = np.asarray(X)
+        j = self.jno
+        A, r, Z, P, n_t_f, _, r_t_h, n_t_h = self._chain(X)
+        J_c = _batch_cross(Z, (r + r_t_h)[:, :, None] - P)
+        p_tip = r + r_t_h
+        out = []
+        sv = np.linalg.svd(J_c, compute_uv=False)
+        det = np.linalg.det(J_c) if j == 3 else [None] * len(X)
+        for i, (rc, x) in enumerate(zip(self.contacts, X)):
+            xi = x[j + 2:]
+            s = rc.surface
+            p_obj = r_o_h + A_o_h @ s.point(xi)
+            n_o_h = A_o_h @ s.normal(xi)
+            A_oi_o = rc.object_contact_frame(xi)
+            A_ti_h = A[i] @ rc.tip_contact_frame(x[j:j + 2])
+            x_t, x_o = A_ti_h[:, 0], A_o_h @ A_oi_o[:, 0]
+            out.append({"q": x[:j], "eta": x[j:j + 2], "xi": xi, "J_c": J_c[i], "Jw": Z[i], "p_obj_h": p_obj,
+                        "pos": float(np.sqrt((p_tip[i] - p_obj) @ (p_tip[i] - p_obj))),
+                        "nrm": float(np.sqrt((n_t_h[i] + n_o_h) @ (n_t_h[i] + n_o_h))),
+                        "gamma": float(np.arctan2(cross3(x_t, x_o) @ A_ti_h[:, 2], x_t @ x_o)), "A_oi_o": A_oi_o,
+                        "cond": float(sv[i, 0] / sv[i, -1]) if sv[i, -1] > 0 else float("inf"),
+                        "det": None if det[i] is None else float(det[i])})
+        return out
+
+    def rates(self, X, r_o_h, A_o_h, twist):
+        """States (F, jno + 4) -> rates (F, jno + 4) for the object pose and twist."""
+        X = np.asarray(X)
+        F, j = len(X), self.jno
+        A, r, Z, P, n_t_f, J_nt, r_t_h, n_t_h = self._chain(X)
         AJn = A @ J_nt
         # J_v - S(r_t) J_w = z_k x (p_contact - p_k) and -S(n_t) J_w = z_k x n_t: both in one cross product
         D2 = np.empty((F, 3, 2 * j))
