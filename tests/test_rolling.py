@@ -359,3 +359,18 @@ def test_stacked_contact_states_equal_the_finger_by_finger_ones():
         for key in a:
             assert np.allclose(a[key], b[key], rtol=1e-10, atol=1e-10), key
         assert b["pos"] > 1e-3 and b["nrm"] > 1e-3          # a state off the contact: residuals say so
+
+
+@pytest.mark.parametrize("surf", [Cylinder(12.5, 120.0), Sphere(30.0), BoxFace((20, 30, 5), "-x"),
+                                  __import__("kdh_kb.math.surfaces", fromlist=["Plane"]).Plane()])
+def test_stacked_surface_evaluation_equals_the_surface_methods(surf):
+    from kdh_kb.methods.rolling import surface_stack
+
+    rng = np.random.default_rng(3)
+    finger = kdh_hand().finger("1")
+    rcs = [RollingContact(finger, surf) for _ in range(3)]
+    U = rng.normal(size=(3, 2))
+    p, n, Jr, Jn = surface_stack(rcs, U)
+    for i, u in enumerate(U):
+        assert np.allclose(p[i], surf.point(u)) and np.allclose(n[i], surf.normal(u))
+        assert np.allclose(Jr[i], surf.jacobian_point(u)) and np.allclose(Jn[i], surf.jacobian_normal(u))

@@ -41,7 +41,7 @@ import numpy as np
 
 from ..errors import KdhError
 from ..math.rigid import skew, wrench_transform
-from ..math.surfaces import Sphere, Surface
+from ..math.surfaces import BoxFace, Cylinder, Plane, Sphere, Surface
 from ..models.contact import contact_matrix
 from ..models.kinematics import Finger
 
@@ -432,17 +432,16 @@ class RollingHand:
         D2[:, :, :j] = (r + r_t_h)[:, :, None] - P
         D2[:, :, j:] = n_t_h[:, :, None]
         C = _batch_cross(np.concatenate([Z, Z], axis=2), D2)
-        obj = [(rc.surface.point(x[j + 2:]), rc.surface.normal(x[j + 2:]), rc.surface.jacobian_point(x[j + 2:]),
-                rc.surface.jacobian_normal(x[j + 2:])) for rc, x in zip(self.contacts, X)]
-        r_oi_h = np.array([o[0] for o in obj]) @ A_o_h.T
-        n_o_h = np.array([o[1] for o in obj]) @ A_o_h.T
+        p_o, n_o, J_ro, J_no = surface_stack(self.contacts, X[:, j + 2:])
+        r_oi_h = p_o @ A_o_h.T
+        n_o_h = n_o @ A_o_h.T
         M = np.zeros((F, 9, j + 4))
         M[:, 0:3, :j] = C[:, :, :j]
         M[:, 3:6, j:j + 2] = self.rho[:, None, None] * AJn
-        M[:, 3:6, j + 2:] = -(A_o_h @ np.array([o[2] for o in obj]))
+        M[:, 3:6, j + 2:] = -(A_o_h @ J_ro)
         M[:, 6:9, :j] = C[:, :, j:]
         M[:, 6:9, j:j + 2] = AJn
-        M[:, 6:9, j + 2:] = A_o_h @ np.array([o[3] for o in obj])
+        M[:, 6:9, j + 2:] = A_o_h @ J_no
         # right-hand sides v + w x r_oi (= v - S(A r_oi) w) and n_o x w (= S(A n_o) w), in one cross product
         w = twist[3:]
         L, Rr = np.empty((F, 3, 2)), np.empty((F, 3, 2))
@@ -457,6 +456,39 @@ class RollingHand:
             return np.linalg.solve(Mt @ M, (Mt @ b[:, :, None]))[:, :, 0]
         except np.linalg.LinAlgError:
             return np.stack([left_inverse_solve(Mi, bi) for Mi, bi in zip(M, b)])
+
+
+def surface_stack(contacts, U):
+    """Points, normals, J_r, J_n of the object surfaces at the parameters U (F, 2): (F, 3), (F, 3),
+    (F, 3, 2), (F, 3, 2).  One vectorised evaluation when every contact lies on the same cylinder, sphere,
+    plane or box face (the formulas of :mod:`kdh_kb.math.surfaces`); finger by finger otherwise."""
+    surf = contacts[0].surface
+    F = len(U)
+    if all(rc.surface is surf for rc in contacts) and type(surf) in (Cylinder, Sphere, Plane, BoxFace):
+        u1, u2 = U[:, 0], U[:, 1]
+        Jn = np.zeros((F, 3, 2))
+        if type(surf) is Cylinder:
+            c, s = np.cos(u1), np.sin(u1)
+            n = np.stack([c, s, np.zeros(F)], axis=1)
+            p = np.stack([surf.radius * c, surf.radius * s, u2], axis=1)
+            Jr = np.zeros((F, 3, 2))
+            Jr[:, 0, 0], Jr[:, 1, 0], Jr[:, 2, 1] = -surf.radius * s, surf.radius * c, 1.0
+            Jn[:, 0, 0], Jn[:, 1, 0] = -s, c
+            return p, n, Jr, Jn
+        if type(surf) is Sphere:
+            c1, s1, c2, s2 = np.cos(u1), np.sin(u1), np.cos(u2), np.sin(u2)
+            n = np.stack([c2 * c1, c2 * s1, s2], axis=1)
+            Jn[:, 0, 0], Jn[:, 0, 1] = -c2 * s1, -s2 * c1
+            Jn[:, 1, 0], Jn[:, 1, 1] = c2 * c1, -s2 * s1
+            Jn[:, 2, 1] = c2
+            return surf.radius * n, n, surf.radius * Jn, Jn
+        # plane or box face: constant normal and J_r, points affine in u
+        n0, J0 = surf.normal(U[0]), surf.jacobian_point(U[0])
+        p0 = surf.point(np.zeros(2))
+        return p0 + U @ J0.T, np.broadcast_to(n0, (F, 3)), np.broadcast_to(J0, (F, 3, 2)), Jn
+    obj = [(rc.surface.point(u), rc.surface.normal(u), rc.surface.jacobian_point(u), rc.surface.jacobian_normal(u))
+           for rc, u in zip(contacts, U)]
+    return tuple(np.array([o[k] for o in obj]) for k in range(4))
 
 
 def batchable(contacts):
