@@ -357,6 +357,9 @@ class RollingHand:
         dh = np.array([[(np.cos(j.alpha), np.sin(j.alpha), j.a, j.d, j.offset) for j in f.joints] for f in fs])
         self.ca, self.sa, self.a, self.d, self.off = (dh[:, :, k] for k in range(5))
         self.rho = np.array([f.tip_radius for f in fs])
+        offs = [rc.x_offset for rc in contacts]     # the task's x_axis turn of each object contact frame
+        self.x_turn = None if not any(offs) else np.array(
+            [[[np.cos(o), -np.sin(o), 0.0], [np.sin(o), np.cos(o), 0.0], [0.0, 0.0, 1.0]] for o in offs])
         self.c_t = np.stack([f.tip_center for f in fs])
 
     def _chain(self, X):
@@ -399,24 +402,31 @@ class RollingHand:
         :meth:`RollingContact.contact_state`, stacked over the fingers."""
         X = np.asarray(X)
         j = self.jno
-        A, r, Z, P, n_t_f, _, r_t_h, n_t_h = self._chain(X)
+        A, r, Z, P, n_t_f, J_nt, r_t_h, n_t_h = self._chain(X)
         J_c = _batch_cross(Z, (r + r_t_h)[:, :, None] - P)
         p_tip = r + r_t_h
-        out = []
+        p_o, n_o, J_ro, _ = surface_stack(self.contacts, X[:, j + 2:])
+        p_obj = r_o_h + p_o @ A_o_h.T
+        n_o_h = n_o @ A_o_h.T
+        A_oi_o = _batch_gauss_frames(n_o, J_ro)
+        A_t_f = _batch_gauss_frames(n_t_f, J_nt)
+        if A_oi_o is None or A_t_f is None:   # a pole of a parametrisation: the careful per-finger frames
+            A_oi_o = np.array([rc.object_contact_frame(x[j + 2:]) for rc, x in zip(self.contacts, X)])
+            A_t_f = np.array([rc.tip_contact_frame(x[j:j + 2]) for rc, x in zip(self.contacts, X)])
+        elif self.x_turn is not None:
+            A_oi_o = A_oi_o @ self.x_turn
+        x_t = (A @ A_t_f[:, :, :1])[:, :, 0]
+        x_o = A_oi_o[:, :, 0] @ A_o_h.T
+        gamma = np.arctan2(np.einsum("fi,fi->f", _batch_cross(x_t[:, :, None], x_o[:, :, None])[:, :, 0], n_t_h),
+                           np.einsum("fi,fi->f", x_t, x_o))
+        pos = np.linalg.norm(p_tip - p_obj, axis=1)
+        nrm = np.linalg.norm(n_t_h + n_o_h, axis=1)
         sv = np.linalg.svd(J_c, compute_uv=False)
         det = np.linalg.det(J_c) if j == 3 else [None] * len(X)
-        for i, (rc, x) in enumerate(zip(self.contacts, X)):
-            xi = x[j + 2:]
-            s = rc.surface
-            p_obj = r_o_h + A_o_h @ s.point(xi)
-            n_o_h = A_o_h @ s.normal(xi)
-            A_oi_o = rc.object_contact_frame(xi)
-            A_ti_h = A[i] @ rc.tip_contact_frame(x[j:j + 2])
-            x_t, x_o = A_ti_h[:, 0], A_o_h @ A_oi_o[:, 0]
-            out.append({"q": x[:j], "eta": x[j:j + 2], "xi": xi, "J_c": J_c[i], "Jw": Z[i], "p_obj_h": p_obj,
-                        "pos": float(np.sqrt((p_tip[i] - p_obj) @ (p_tip[i] - p_obj))),
-                        "nrm": float(np.sqrt((n_t_h[i] + n_o_h) @ (n_t_h[i] + n_o_h))),
-                        "gamma": float(np.arctan2(cross3(x_t, x_o) @ A_ti_h[:, 2], x_t @ x_o)), "A_oi_o": A_oi_o,
+        out = []
+        for i, x in enumerate(X):
+            out.append({"q": x[:j], "eta": x[j:j + 2], "xi": x[j + 2:], "J_c": J_c[i], "Jw": Z[i], "p_obj_h": p_obj[i],
+                        "pos": float(pos[i]), "nrm": float(nrm[i]), "gamma": float(gamma[i]), "A_oi_o": A_oi_o[i],
                         "cond": float(sv[i, 0] / sv[i, -1]) if sv[i, -1] > 0 else float("inf"),
                         "det": None if det[i] is None else float(det[i])})
         return out
@@ -497,6 +507,17 @@ def batchable(contacts):
 
 
 _I1, _I2 = [1, 2, 0], [2, 0, 1]
+
+
+def _batch_gauss_frames(n, J):
+    """Gauss frames (F, 3, 3) from normals n (F, 3) and J_r (F, 3, 2) as :meth:`Surface.frame` builds them
+    (x = dr/du1 in the tangent plane); None when a first parameter line degenerates (a pole)."""
+    x = J[:, :, 0] - np.einsum("fi,fi->f", J[:, :, 0], n)[:, None] * n
+    norm = np.linalg.norm(x, axis=1)
+    if np.any(norm < 1e-12):
+        return None
+    x = x / norm[:, None]
+    return np.stack([x, _batch_cross(n[:, :, None], x[:, :, None])[:, :, 0], n], axis=2)
 
 
 def _batch_cross(Z, D):
