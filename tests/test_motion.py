@@ -301,3 +301,30 @@ def test_step_contact_frames_start_as_the_tasks_even_with_an_x_axis():
     for c, c0 in zip(g.contacts, g0.contacts):
         assert np.allclose(c.A_oi_o, c0.A_oi_o, atol=1e-12) and np.allclose(c.r_oi_o, c0.r_oi_o, atol=1e-12)
     assert np.allclose(g.D, g0.D, atol=1e-9 * np.abs(g0.D).max()) and np.allclose(g.G, g0.G, atol=1e-12)
+
+
+def test_a_contact_rolling_off_the_object_surface_stops_the_motion():
+    d = copy.deepcopy(RAW)
+    d["object"]["length"] = 8.0          # a short peg: the tips roll up to its rim (xi2 = 4 mm)
+    d["motions"] = down(-30, 60)
+    res = simulate_task(build_task(d), forces=False)
+    off = [e for e in res.events if e["kind"] == "loss_of_reach"]
+    assert {e["finger"] for e in off} == {"1", "2", "3"} and all(e["stop"] and e["quantity"] == "xi" for e in off)
+    assert "left the object surface" in off[0]["message"]
+    assert res.moves[0]["ended_by"] == "stopped" and res.n_steps < 61
+    assert all(abs(x[1]) <= 4.0 + 0.6 for s in res.steps for x in s["xi"])     # at most one step beyond
+
+
+def test_a_low_condition_number_bound_reports_singular_fingers_and_infeasible_steps_say_why():
+    from kdh_kb.faces.cmd_simulate import moves_from_task, rolling_contacts
+    from kdh_kb.methods.motion import simulate
+
+    task = peg_with(down(-2, 2))
+    res = simulate(task.grasp, rolling_contacts(task), moves_from_task(task), forces="none", cond_max=2.0)
+    sing = [e for e in res.events if e["kind"] == "singular"]
+    assert {e["finger"] for e in sing} == {"1", "2", "3"}
+    assert all(e["value"] > 2.0 and "condition number" in e["message"] for e in sing)
+    heavy = peg_with([{"type": "FREE_MOVE", "name": "heavy", "motion_spec": {"s_ges": -2, "steps": 2},
+                       "force_spec": {"wrench": [0, 0, 20000, 0, 0, 0]}}])
+    no = [e for e in simulate_task(heavy).events if e["kind"] == "no_forces"]
+    assert len(no) == 1 and "infeasible" in no[0]["message"] and no[0]["move"] == "heavy"
