@@ -57,6 +57,7 @@ KIND_FUNCTIONS = {
     "optimize": ("kdh_kb.faces.cmd_optimize", "optimize_document"),
     "simulate": ("kdh_kb.faces.cmd_simulate", "simulate_document"),
 }
+BLAS_THREAD_VARS = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS")
 TIMING_KEYS = ("time", "worker", "finished")   # record fields that differ between runs of one job
 STATUSES = ("ok", "error", "timeout")
 
@@ -348,7 +349,9 @@ def serve(stdin=None, stdout=None):
         if not line.strip():
             continue
         rec = execute_job(json.loads(line))
-        stdout.write(json.dumps(rec, allow_nan=False) + "\n")
+        result = rec.pop("result")
+        # header, a tab (never inside JSON text), the result: the parent copies the result without decoding it
+        stdout.write(json.dumps(rec, allow_nan=False) + "\t" + json.dumps(result, allow_nan=False) + "\n")
         stdout.flush()
 
 
@@ -361,6 +364,11 @@ class WorkerProcess:
 
     def start(self):
         env = dict(os.environ, PYTHONUNBUFFERED="1")
+        # one BLAS thread per helper: the parallelism is across jobs, and OpenBLAS threads spinning
+        # between the small calls of a plan job doubled its CPU time for no gain (measured); a user's
+        # own setting wins
+        for var in BLAS_THREAD_VARS:
+            env.setdefault(var, "1")
         # a session of its own: a terminal's Ctrl-C reaches only the batch, which stops the helpers itself
         self.proc = subprocess.Popen([sys.executable, "-m", "kdh_kb.faces.batch"], stdin=subprocess.PIPE,
                                      stdout=subprocess.PIPE, env=env, bufsize=0, start_new_session=True)
@@ -415,7 +423,10 @@ class WorkerProcess:
                     self.proc = None
                 return self._failed(job, "error", f"the worker process died (exit code {code}) while running "
                                                   f"the job", t0)
-            return json.loads(line)
+            header, _, result = line.rstrip(b"\n").partition(b"\t")
+            part = json.loads(header)
+            part["result_json"] = result.decode()
+            return part
 
     @staticmethod
     def _failed(job, status, message, t0):
@@ -685,9 +696,12 @@ class ResultsFile:
             os.fsync(fh.fileno())
         os.replace(tmp, self.path)
 
-    def append(self, record):
+    def append(self, line):
+        """Append one record (a line from ``record_line``, or a dict) and make it durable."""
+        if isinstance(line, dict):
+            line = json.dumps(line, allow_nan=False)
         try:
-            self.fh.write(json.dumps(record, allow_nan=False) + "\n")
+            self.fh.write(line + "\n")
             self.fh.flush()
             os.fsync(self.fh.fileno())
         except OSError as exc:
@@ -706,16 +720,19 @@ class ResultsFile:
         self._unlock()
 
 
-def make_record(job, part):
-    """A results-file line: the job's identity and parameters, then what running it gave."""
+def record_line(job, part):
+    """A results-file line: the job's identity and parameters, then what running it gave, ``result`` last.
+
+    A helper's result arrives as JSON text (``result_json``) and is copied in without being decoded.
+    """
     rec = {"hash": job["hash"], "index": job["index"], "source": job["source"], "base": job["path"],
            "task": job["data"].get("task"), "kind": job["kind"], "params": jsonable(job["params"]),
            "status": part["status"], "time": part.get("time"), "error": part.get("error"),
-           "worker": part.get("worker"), "finished": datetime.now(timezone.utc).isoformat(timespec="seconds"),
-           "result": part.get("result")}
+           "worker": part.get("worker"), "finished": datetime.now(timezone.utc).isoformat(timespec="seconds")}
     if part.get("traceback"):
         rec["traceback"] = part["traceback"]
-    return rec
+    result = part["result_json"] if "result_json" in part else json.dumps(part.get("result"), allow_nan=False)
+    return json.dumps(rec, allow_nan=False)[:-1] + ', "result": ' + result + "}"
 
 
 def strip_timing(record):
@@ -801,7 +818,7 @@ def run_batch(jobs, out, *, workers=None, client=None, timeout=None, resume=Fals
             parts = pool.run(todo, timeout)
         try:
             for part in parts:
-                results.append(make_record(by_hash[part["hash"]], part))
+                results.append(record_line(by_hash[part["hash"]], part))
                 counts["ran"] += 1
                 counts[part["status"]] += 1
                 if bar:
@@ -1026,7 +1043,7 @@ def _throughput(parts, jobs, out):
     t0 = time.perf_counter()
     n = 0
     for part in parts:
-        results.append(make_record(by_hash[part["hash"]], part))
+        results.append(record_line(by_hash[part["hash"]], part))
         n += 1
     dt = time.perf_counter() - t0
     results.close()
@@ -1044,7 +1061,7 @@ def bench_batch(quick=False):
     with tempfile.TemporaryDirectory() as tmp:
         out = Path(tmp) / "bench.jsonl"
         for kind, n in (("grasp", 24 if quick else 96), ("optimize", 8 if quick else 32),
-                        ("plan", 4 if quick else 8)):
+                        ("plan", 4 if quick else 16)):
             try:
                 resolve_kind(kind)
             except BatchError:
