@@ -23,3 +23,8 @@ def mixed_document(task):
 def sleepy_document(task, seconds=0.05):
     time.sleep(seconds)
     return {"mu": task.grasp.contacts[0].mu_t, "success": task.grasp.contacts[0].mu_t >= 0.3}
+
+
+def env_document(task):
+    return {"blas_threads": [os.environ.get(v) for v in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS",
+                                                         "MKL_NUM_THREADS")]}

@@ -1,5 +1,6 @@
 """Batch jobs in worker processes and on a real Dask LocalCluster: identical results, a job that raises
 or dies does not stop the others, time limits, a batch SIGKILLed mid-run and resumed, Ctrl-C."""
+import json
 import os
 import signal
 import subprocess
@@ -204,3 +205,15 @@ def test_cli_bad_input_exit_2(tmp_path, capsys):
     assert main(["batch", str(spec), "--out", str(tmp_path / "r.jsonl"), "--jobs", "2", "--dask-local", "2"]) == 2
     assert "with --scheduler or --dask-local the Dask workers run the jobs" in capsys.readouterr().err
     assert not (tmp_path / "r.jsonl").exists()
+
+
+def test_helpers_run_one_blas_thread_unless_the_user_says(tmp_path, monkeypatch):
+    job = {"kind": "test_batch_kinds:env_document", "options": {}, "data": batch._read_yaml(PEG)[1],
+           "path": str(PEG), "params": {}, "source": "t", "index": 0, "hash": "h"}
+    for var in batch.BLAS_THREAD_VARS:
+        monkeypatch.delenv(var, raising=False)
+    monkeypatch.setenv("MKL_NUM_THREADS", "3")
+    with batch.LocalPool(1) as pool:
+        (part,) = list(pool.run([job]))
+    assert part["status"] == "ok", part["error"]
+    assert json.loads(part["result_json"]) == {"blas_threads": ["1", "1", "3"]}
