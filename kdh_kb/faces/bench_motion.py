@@ -55,11 +55,16 @@ def bench_motion(quick=False):
     r_o_h, A_o_h, _ = motion(1.0)
     stream = MarginStream(g)
 
+    # the step's grasp as the simulator builds it: from the stacked contact states (Jacobians, frames)
+    states = hand.contact_states(np.array(X), r_o_h, A_o_h)
+    jac = {rc.finger.name: np.vstack([st["J_c"], st["Jw"]]) for rc, st in zip(rcs, states)}
+    frames = [st["A_oi_o"] for st in states]
+
     def forces_stream():
-        return stream.solve(sim.step_grasp(X, r_o_h, A_o_h), W)
+        return stream.solve(sim.step_grasp(X, r_o_h, A_o_h, jac, frames), W)
 
     def forces_fresh():
-        return optimize(sim.step_grasp(X, r_o_h, A_o_h), W)
+        return optimize(sim.step_grasp(X, r_o_h, A_o_h, jac, frames), W)
 
     t_stream = best_time(forces_stream, repeat=repeat)
     t_fresh = best_time(forces_fresh, repeat=repeat)
