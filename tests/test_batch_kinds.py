@@ -28,3 +28,9 @@ def sleepy_document(task, seconds=0.05):
 def env_document(task):
     return {"blas_threads": [os.environ.get(v) for v in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS",
                                                          "MKL_NUM_THREADS")]}
+
+
+def noisy_document(task):
+    print("chatter on stdout")                  # what a library or CLIPS might print
+    os.write(1, b"raw chatter on fd 1\n")
+    return {"quiet": True}

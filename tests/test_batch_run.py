@@ -217,3 +217,12 @@ def test_helpers_run_one_blas_thread_unless_the_user_says(tmp_path, monkeypatch)
         (part,) = list(pool.run([job]))
     assert part["status"] == "ok", part["error"]
     assert json.loads(part["result_json"]) == {"blas_threads": ["1", "1", "3"]}
+
+
+def test_a_job_printing_to_stdout_does_not_corrupt_the_protocol():
+    job = {"kind": "test_batch_kinds:noisy_document", "options": {}, "data": batch._read_yaml(PEG)[1],
+           "path": str(PEG), "params": {}, "source": "t", "index": 0, "hash": "h"}
+    with batch.LocalPool(1) as pool:
+        parts = list(pool.run([job, dict(job, hash="h2")]))
+    assert [p["status"] for p in parts] == ["ok", "ok"]
+    assert [json.loads(p["result_json"]) for p in parts] == [{"quiet": True}] * 2
