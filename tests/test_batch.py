@@ -280,3 +280,12 @@ def test_progress_lines_and_bar():
         p.update("ok")
     p.close()
     assert "4/4" in s.getvalue() and "job/s" in s.getvalue()
+
+
+def test_the_documented_grid_spec_is_valid(tmp_path):
+    """docs/batch.md's example spec loads as written (480 = 30 x 2 x 2 x 2 x 2 jobs)."""
+    from conftest import ROOT
+    text = (ROOT / "docs" / "batch.md").read_text()
+    block = re.search(r"```yaml\n(sweep: peg_grid.*?)```", text, re.S).group(1)
+    jobs, (spec,) = batch.load_jobs([spec_file(tmp_path, block)])
+    assert len(jobs) == 480 and spec.kind == "optimize"
