@@ -12,7 +12,7 @@ from kdh_kb.errors import GraspError, InfeasibleError, KdhError, TaskError
 from kdh_kb.faces.cli import main
 from kdh_kb.faces.cmd_optimize import optimize_document, optimize_run
 from kdh_kb.faces.taskfile import load_task, load_task_text
-from kdh_kb.methods.bench_optimize import peg_stream
+from kdh_kb.faces.bench_optimize import peg_stream
 from kdh_kb.methods.constraints import constraint_system
 from kdh_kb.methods.optimize import MarginStream, UnboundedError, optimize
 from kdh_kb.models.contact import cone_margins, in_cone, in_pyramid

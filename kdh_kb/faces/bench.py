@@ -17,8 +17,8 @@ import numpy as np
 from ..resources import find_task
 
 CASES = {}
-CASE_MODULES = ["kdh_kb.faces.bench", "kdh_kb.faces.batch", "kdh_kb.methods.bench_optimize",
-                "kdh_kb.knowledge.bench_plan", "kdh_kb.faces.bench_motion", "kdh_kb.faces.bench_plots",
+CASE_MODULES = ["kdh_kb.faces.bench", "kdh_kb.faces.batch", "kdh_kb.faces.bench_optimize",
+                "kdh_kb.faces.bench_plan", "kdh_kb.faces.bench_motion", "kdh_kb.faces.bench_plots",
                 "kdh_kb.faces.bench_forces"]
 
 

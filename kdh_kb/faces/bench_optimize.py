@@ -14,7 +14,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..faces.bench import bench_case, best_time
+from .bench import bench_case, best_time
 from ..resources import find_task
 
 
@@ -36,10 +36,10 @@ def bench_optimize(quick=False):
     """Margin LP on the peg: MarginStream over changing grasps vs the bare HiGHS core vs plain linprog."""
     from scipy.optimize import linprog
 
-    from ..faces.taskfile import load_task
-    from .constraints import constraint_system, lambda_system, robust_rhs, row_scales
-    from .lp import margin_lp
-    from .optimize import MarginStream, optimize
+    from .taskfile import load_task
+    from ..methods.constraints import constraint_system, lambda_system, robust_rhs, row_scales
+    from ..methods.lp import margin_lp
+    from ..methods.optimize import MarginStream, optimize
 
     task = load_task(find_task("peg_in_hole"))
     g, W = task.grasp, task.force_area.vertices
@@ -121,12 +121,12 @@ def bench_hooke_jeeves_gap(quick=False):
     and the parallel multi-start search with 2 processes against the same starts in one process."""
     import time
 
-    from ..faces.taskfile import load_task
-    from .constraints import constraint_system, lambda_system, margin_function, robust_rhs, row_scales
-    from .hooke_jeeves import hooke_jeeves
-    from .lp import margin_lp
-    from .optimize import _search_box
-    from .parallel_search import parallel_hooke_jeeves
+    from .taskfile import load_task
+    from ..methods.constraints import constraint_system, lambda_system, margin_function, robust_rhs, row_scales
+    from ..methods.hooke_jeeves import hooke_jeeves
+    from ..methods.lp import margin_lp
+    from ..methods.optimize import _search_box
+    from ..methods.parallel_search import parallel_hooke_jeeves
 
     task = load_task(find_task("peg_in_hole"))
     g, W = task.grasp, task.force_area.vertices

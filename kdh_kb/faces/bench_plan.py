@@ -9,7 +9,7 @@ import resource
 import time
 import tracemalloc
 
-from ..faces.bench import bench_case, best_time
+from .bench import bench_case, best_time
 from ..methods.grasp_planning import PlanningProblem
 from ..resources import find_task
 
@@ -38,8 +38,8 @@ def plain_plan(grasp, W, settings):
 def bench_plan(quick=False):
     """Rule-based peg plan (CLIPS + numpy): total time, rule-engine share, peak memory; baseline the same
     helpers driven by a plain Python loop."""
-    from ..faces.taskfile import load_task
-    from .planner import plan_task
+    from .taskfile import load_task
+    from ..knowledge.planner import plan_task
 
     task = load_task(find_task("peg_in_hole"))
     repeat = 2 if quick else 5
