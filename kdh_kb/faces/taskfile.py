@@ -181,6 +181,15 @@ def _explain(e):
         keys = [k for sub in e.validator_value for k in sub["required"]]
         return f"give exactly one of {keys}"
     if e.validator in ("oneOf", "anyOf") and e.context:
+        # a mapping that has every required key of one branch (hand: {builtin: ...}) meant that branch:
+        # its own errors say what is wrong (an unknown builtin), not the other branches' unknown keys
+        if isinstance(e.instance, dict):
+            meant = {i for i, sub in enumerate(e.validator_value)
+                     if isinstance(sub, dict) and sub.get("required") and set(sub["required"]) <= set(e.instance)}
+            if len(meant) == 1:
+                own = [c for c in e.context if c.relative_schema_path and c.relative_schema_path[0] in meant]
+                if own:
+                    return _explain(jsonschema.exceptions.best_match(own))
         # the most specific sub-error is the most helpful: skip branches refused only for their type
         specific = [c for c in e.context if c.validator not in ("const", "type", "enum")] or list(e.context)
         best = jsonschema.exceptions.best_match(specific)
