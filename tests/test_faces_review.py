@@ -26,3 +26,16 @@ def test_unknown_builtin_hand_is_named_not_reported_as_unknown_keys():
 def test_typo_in_builtin_hand_key_names_the_key():
     msg = load_fails(PEG_TEXT.replace("tau_limit: 1.5e6", "tau_limt: 1.5e6"))
     assert "unknown key(s) ['tau_limt']" in msg and "'tau_limit'" in msg, msg
+
+
+def test_compare_offers_allow_rules_that_its_refusal_names(capsys):
+    # the planner row refuses a task's rule files and says "--allow-rules": compare must accept that flag
+    task = str(PEG.parent / "peg_extra_rule.yaml")
+    assert main(["compare", task]) == 0
+    out = capsys.readouterr().out
+    planner_row = next(l for l in out.splitlines() if l.startswith("planner (section 5)"))
+    assert "failed" in planner_row and "--allow-rules" in planner_row, out
+    assert main(["compare", task, "--allow-rules"]) == 0
+    out = capsys.readouterr().out
+    planner_row = next(l for l in out.splitlines() if l.startswith("planner (section 5)"))
+    assert planner_row.split()[3] == "yes", out

@@ -38,8 +38,10 @@ def register(sub):
     p.add_argument("--plot", metavar="DIR", help="draw the result into DIR")
     p.set_defaults(func=run_optimize)
     p = sub.add_parser("compare", help="section 5 planner, Hooke-Jeeves, LP and SOCP on the same task")
-    p.add_argument("task")
-    p.add_argument("--json", action="store_true")
+    p.add_argument("task", help="task file (or the name of a bundled task, e.g. peg_in_hole)")
+    p.add_argument("--json", action="store_true", help="print the rows as JSON ({task, rows}; not the contract)")
+    p.add_argument("--allow-rules", action="store_true",
+                   help="planner row: load the task's own rule files (key 'rules'; CLIPS rules can run system commands)")
     p.set_defaults(func=run_compare)
 
 
@@ -154,8 +156,9 @@ def run_optimize(args):
 
 
 # -----------------------------------------------------------------------------------------------------
-def compare_rows(task):
-    """One row per method on the same task: name, success, lambda, quality, time (s), note."""
+def compare_rows(task, allow_rules=False):
+    """One row per method on the same task: name, success, lambda, quality, time (s), note.
+    ``allow_rules``: let the planner load the task's own rule files (as ``kdh-plan plan --allow-rules``)."""
     g, W = task.grasp, task.force_area.vertices
     rows = []
     try:
@@ -165,7 +168,7 @@ def compare_rows(task):
     else:
         t0 = time.perf_counter()
         try:
-            p = plan_task(task)
+            p = plan_task(task, allow_rules=allow_rules)
             F, tau = np.atleast_2d(p.F), np.atleast_2d(p.tau)
             rows.append({"method": "planner (section 5)", "available": True, "success": bool(p.success),
                          "lambda": np.asarray(p.lam), "time": time.perf_counter() - t0,
@@ -188,7 +191,7 @@ def compare_rows(task):
 
 def run_compare(args):
     task = load_task(find_task(args.task))
-    rows = compare_rows(task)
+    rows = compare_rows(task, allow_rules=getattr(args, "allow_rules", False))
     if args.json:
         print(dumps({"task": task.name, "rows": rows}))
         return 0
