@@ -118,9 +118,10 @@ def simulate_task(task, *, planner="optimizer", forces=True, kinematics="rolling
               ())
     method = "none" if not forces else ("planner" if planner == "rules" else "optimizer")
     opts = {k: v for k, v in task.optimizer.items() if k != "hj"}
+    from ..knowledge.planner import plan_grasp  # handed down: methods/ does not import the knowledge layer
     return simulate(task.grasp, rolling_contacts(task), moves_from_task(task), task.force_area.vertices,
                     kinematics=kinematics, forces=method, record=record, solver_options=opts,
-                    planner_settings=task.planner)
+                    planner_settings=task.planner, plan_grasp=plan_grasp)
 
 
 def simulate_document(task, **opts):

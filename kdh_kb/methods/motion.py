@@ -138,7 +138,7 @@ class ExecutedMotion:
 class ForceSolver:
     """Grasp forces for a step's grasp: the section 6 optimiser (default) or the section 5 planner."""
 
-    def __init__(self, method="optimizer", options=None, planner_settings=None):
+    def __init__(self, method="optimizer", options=None, planner_settings=None, plan_grasp=None):
         self.method = method
         self.options = dict(options or {})
         self.settings = dict(planner_settings or {})
@@ -151,11 +151,10 @@ class ForceSolver:
                                f"(kdh_kb.methods.optimize), which could not be imported: {exc}") from None
             self.opt = opt_mod
         elif method == "planner":
-            try:
-                from ..knowledge.planner import plan_grasp
-            except ImportError as exc:
-                raise KdhError("forces by the section 5 planner need kdh_kb.knowledge.planner, which could "
-                               f"not be imported: {exc}") from None
+            # the planner lives in the knowledge layer above this one: the caller hands it down
+            if plan_grasp is None:
+                raise KdhError("forces by the section 5 planner need its plan_grasp function "
+                               "(kdh_kb.knowledge.planner.plan_grasp) passed as plan_grasp=")
             self.plan_grasp = plan_grasp
         elif method != "none":
             raise KdhError(f"force method must be optimizer, planner or none, got {method!r}")
@@ -231,7 +230,7 @@ class Simulator:
     """Runs a task's move sequence; see :func:`simulate`."""
 
     def __init__(self, grasp, contacts, moves, W_area=None, *, kinematics="rolling", forces="optimizer",
-                 solver_options=None, planner_settings=None, cond_max=COND_MAX, residual_max=RESIDUAL_MAX, residual_drift=RESIDUAL_DRIFT):
+                 solver_options=None, planner_settings=None, plan_grasp=None, cond_max=COND_MAX, residual_max=RESIDUAL_MAX, residual_drift=RESIDUAL_DRIFT):
         if kinematics not in ("rolling", "ik"):
             raise KdhError(f"kinematics must be rolling or ik, got {kinematics!r}")
         if grasp.hand is None:
@@ -244,7 +243,7 @@ class Simulator:
         self.hand = RollingHand(self.rcs) if batchable(self.rcs) else None   # all fingers in one evaluation
         self.moves = list(moves)
         self.W_area = np.zeros((0, 6)) if W_area is None else np.atleast_2d(np.asarray(W_area, float))
-        self.forces = ForceSolver(forces, solver_options, planner_settings)
+        self.forces = ForceSolver(forces, solver_options, planner_settings, plan_grasp)
         self.cond_max, self.residual_max, self.residual_drift = cond_max, residual_max, residual_drift
         self.events = []
         self._seen = set()      # keys of events reported once per move (a limit met stays met)
@@ -573,7 +572,8 @@ def simulate(grasp, contacts, moves, W_area=None, *, kinematics="rolling", force
         ``use_force_area``
     kinematics : "rolling" (RK4 of section 3.3, default) or "ik" (the simple method of 3.2: contact points
         fixed on the object, no rolling)
-    forces : "optimizer" (section 6, default), "planner" (section 5) or "none" (kinematics only)
+    forces : "optimizer" (section 6, default), "planner" (section 5, give ``plan_grasp=``) or "none"
+        (kinematics only)
     record : keep every step's record (False for benchmarks)
 
     Returns a :class:`SimResult`.
