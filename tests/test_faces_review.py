@@ -39,3 +39,14 @@ def test_compare_offers_allow_rules_that_its_refusal_names(capsys):
     out = capsys.readouterr().out
     planner_row = next(l for l in out.splitlines() if l.startswith("planner (section 5)"))
     assert planner_row.split()[3] == "yes", out
+
+
+def test_plot_offers_allow_rules_that_its_skipped_plan_names(capsys, tmp_path):
+    task = str(PEG.parent / "peg_extra_rule.yaml")
+    assert main(["plot", task, "--out", str(tmp_path / "no"), "--only", "plan"]) == 0
+    err = capsys.readouterr().err
+    assert "plan: skipped" in err and "--allow-rules" in err, err
+    assert not (tmp_path / "no" / "peg_extra_rule_plan_cones.png").exists()
+    assert main(["plot", task, "--out", str(tmp_path / "yes"), "--only", "plan", "--allow-rules"]) == 0
+    assert "skipped" not in capsys.readouterr().err
+    assert (tmp_path / "yes" / "peg_extra_rule_plan_cones.png").stat().st_size > 0

@@ -44,6 +44,8 @@ def register(sub):
                         "e.g. the paper's 5400 6300 5200)")
     p.add_argument("--only", nargs="+", choices=[c for c, _, _ in COMMANDS], default=None,
                    help="run only these commands (default: all that are available)")
+    p.add_argument("--allow-rules", action="store_true",
+                   help="plan: load the task's own rule files (key 'rules'; CLIPS rules can run system commands)")
     p.set_defaults(func=run_plot)
 
 
@@ -80,8 +82,9 @@ def lambda_document(task, lam):
     return doc
 
 
-def collect_documents(task, only=None):
-    """[(command, doc)] for every available command, and the notes on those skipped."""
+def collect_documents(task, only=None, allow_rules=False):
+    """[(command, doc)] for every available command, and the notes on those skipped.
+    ``allow_rules``: the plan may load the task's own rule files (as ``kdh-plan plan --allow-rules``)."""
     docs, notes = [], []
     for command, module, func in COMMANDS:
         if only and command not in only:
@@ -94,7 +97,7 @@ def collect_documents(task, only=None):
             notes.append("forces: skipped, the task has no simulator section (no insertion to simulate)")
             continue
         try:
-            doc = make(task)
+            doc = make(task, allow_rules=True) if command == "plan" and allow_rules else make(task)
             if isinstance(doc, tuple):   # a (doc, result) pair: the document is the dict in it
                 doc = next(d for d in doc if isinstance(d, dict))
             docs.append((command, doc))
@@ -114,7 +117,7 @@ def run_plot(args):
     if args.frames is not None and args.frames < 1:
         raise KdhError(f"--frames must be at least 1, got {args.frames}")
     given = lambda_document(task, args.lam) if args.lam is not None else None   # refuse a bad --lambda first
-    docs, notes = collect_documents(task, args.only)
+    docs, notes = collect_documents(task, args.only, allow_rules=getattr(args, "allow_rules", False))
     if given is not None:
         docs.append(("lambda", given))
     for n in notes:
