@@ -50,3 +50,43 @@ def test_plot_offers_allow_rules_that_its_skipped_plan_names(capsys, tmp_path):
     assert main(["plot", task, "--out", str(tmp_path / "yes"), "--only", "plan", "--allow-rules"]) == 0
     assert "skipped" not in capsys.readouterr().err
     assert (tmp_path / "yes" / "peg_extra_rule_plan_cones.png").stat().st_size > 0
+
+
+def test_optimize_refuses_fewer_than_one_start_or_worker(capsys):
+    # the task file's optimizer.hj.starts / workers must be >= 1; the flags were taken as 0 or -1 silently
+    for flag, value in (("--starts", "0"), ("--workers", "0"), ("--workers", "-1")):
+        assert main(["optimize", str(PEG), "--solver", "parallel-hooke-jeeves", flag, value]) == 2
+        err = capsys.readouterr().err
+        assert f"argument {flag}: must be at least 1, got {value}" in err, err
+
+
+def _quick_forces_task(tmp_path):
+    text = PEG_TEXT.replace("sampling: {x: 2.5, z: 3, phi_y: 3.5}", "sampling: {x: 10, z: 6, phi_y: 14}")
+    text = text.replace("depth: {start: -1, end: 30, step: 0.25}", "depth: {start: -1, end: 30, step: 1}")
+    p = tmp_path / "peg.yaml"
+    p.write_text(text)
+    return p
+
+
+def test_forces_out_and_plot_into_unwritable_places_exit_2_with_the_path(tmp_path, capsys):
+    task = str(_quick_forces_task(tmp_path))
+    missing = tmp_path / "no_such_dir" / "peg_sim.yaml"
+    assert main(["forces", task, "--out", str(missing)]) == 2
+    err = capsys.readouterr().err
+    assert f"--out: cannot write the task file {missing}: No such file or directory" in err, err
+    assert "Traceback" not in err
+    a_file = tmp_path / "peg.yaml"   # a file where a directory is wanted
+    assert main(["forces", task, "--plot", str(a_file)]) == 2
+    err = capsys.readouterr().err
+    assert f"--plot: cannot write the pictures into {a_file}: File exists" in err, err
+
+
+def test_simulate_csv_into_a_file_exits_2_with_the_path(tmp_path, capsys):
+    head = PEG_TEXT[:PEG_TEXT.index("\nmotions:")]
+    task = tmp_path / "short.yaml"
+    task.write_text(head + "\nmotions:\n  - type: FREE_MOVE\n    motion_spec: {s_ges: -1, steps: 3}\n")
+    assert main(["simulate", str(task), "--csv", str(task)]) == 2
+    err = capsys.readouterr().err
+    assert f"--csv: cannot write the CSV files into {task}: File exists" in err, err
+    assert main(["simulate", str(task), "--csv", str(tmp_path / "csv")]) == 0
+    assert (tmp_path / "csv" / "steps.csv").read_text().count("\n") == 1 + 4   # header, the start and 3 steps

@@ -5,6 +5,7 @@ optimum is feasible, 1 when the task is infeasible (the verdict names the constr
 """
 from __future__ import annotations
 
+import argparse
 import sys
 import time
 
@@ -20,6 +21,17 @@ from .taskfile import load_task
 HJ_KEYS = ("step", "tol", "max_iter", "starts", "workers", "seed", "start")
 
 
+def _at_least_one(text):
+    """argparse type of --starts / --workers: an integer >= 1 (as the task file's optimizer.hj keys)."""
+    try:
+        n = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"invalid int value: {text!r}") from None
+    if n < 1:
+        raise argparse.ArgumentTypeError(f"must be at least 1, got {n}")
+    return n
+
+
 def register(sub):
     p = sub.add_parser("optimize", help="grasp force optimisation of section 6 (LP, SOCP, Hooke-Jeeves)")
     p.add_argument("task", help="task file (or the name of a bundled task, e.g. peg_in_hole)")
@@ -31,8 +43,8 @@ def register(sub):
     p.add_argument("--no-torque-limits", action="store_true", help="leave the joint-torque rows out")
     p.add_argument("--no-lexicographic", action="store_true",
                    help="LP: keep the simplex's vertex of the optimal face instead of the lexicographic max-min point")
-    p.add_argument("--starts", type=int, help="parallel Hooke-Jeeves: start points in all")
-    p.add_argument("--workers", type=int, help="parallel Hooke-Jeeves: processes")
+    p.add_argument("--starts", type=_at_least_one, help="parallel Hooke-Jeeves: start points in all")
+    p.add_argument("--workers", type=_at_least_one, help="parallel Hooke-Jeeves: processes")
     p.add_argument("--seed", type=int, help="parallel Hooke-Jeeves: random seed")
     p.add_argument("--json", action="store_true", help="print the JSON document (contract + optimisation)")
     p.add_argument("--plot", metavar="DIR", help="draw the result into DIR")
