@@ -271,7 +271,10 @@ def write_task(task, W, mode, out):
     text = Path(task.path).read_text()
     new = replace_top_level_block(text, "force_area", force_area_yaml(W, mode, summary_line(W)))
     out = Path(out)
-    out.write_text(new)
+    try:
+        out.write_text(new)
+    except OSError as exc:
+        raise KdhError(f"--out: cannot write the task file {out}: {exc.strerror}") from None
     load_task(out)   # what we write must load (it raises with the line if not)
     return out
 
@@ -285,7 +288,10 @@ def run_forces(args):
         write_task(task, W, args.vertices, args.out)
     if args.plot:
         from .plot_jamming import plot_jamming
-        plot_jamming(doc, args.plot)
+        try:
+            plot_jamming(doc, args.plot)
+        except OSError as exc:
+            raise KdhError(f"--plot: cannot write the pictures into {args.plot}: {exc.strerror}") from None
     if args.json:
         print(dumps(doc))
         return 0

@@ -213,7 +213,11 @@ def run_simulate(args):
     doc = simulate_document(task, planner="rules" if args.planner == "rules" else "optimizer",
                             forces=args.forces == "on", kinematics=args.kinematics)
     if args.csv:
-        for p in write_csv(doc, args.csv):
+        try:
+            paths = write_csv(doc, args.csv)
+        except OSError as exc:
+            raise KdhError(f"--csv: cannot write the CSV files into {args.csv}: {exc.strerror}") from None
+        for p in paths:
             print(f"wrote {p}", file=sys.stderr)
     if args.plot:
         try:
