@@ -1,4 +1,4 @@
-"""The pictures of the real plan / optimize / simulate documents (skipped while a command is absent)."""
+"""The pictures of the real plan / optimize / simulate documents (every command exists now: a missing one fails)."""
 from __future__ import annotations
 
 import importlib
@@ -21,11 +21,11 @@ def real_document(command, task):
     try:
         make = document_function(module, func)
     except ImportError as exc:            # the module exists but its own dependencies are not there yet
-        pytest.skip(f"{module} cannot be imported yet: {exc}")
+        pytest.fail(f"{module} cannot be imported: {exc}")
     if make is None:
-        pytest.skip(f"{module} is not there yet")
+        pytest.fail(f"{module} has no document function")
     if command == "simulate" and not task.motions:
-        pytest.skip("the peg task has no motions yet")
+        pytest.fail("the peg task has no motions")
     doc = make(task)
     return doc[0] if isinstance(doc, tuple) else doc
 
