@@ -59,6 +59,9 @@ def test_outward_normals_point_away_from_the_centre():
     for surf, u in SURFACES:
         if surf.kind in ("sphere", "ellipsoid", "box"):
             assert surf.point(u) @ surf.normal(u) > 0
+        elif surf.kind == "cylinder":   # outward from the axis (the z component of the point is the height)
+            p = surf.point(u)
+            assert np.array([p[0], p[1], 0.0]) @ surf.normal(u) > 0
 
 
 def test_domain_limits():
