@@ -135,7 +135,8 @@ def test_normal_force_objectives_against_linprog(peg, objective):
     ref = linprog(np.r_[0, 0, 0, 1.0], A_ub=-M, b_ub=-lo, bounds=(None, None), method="highs")
     assert r.value == pytest.approx(ref.fun, rel=1e-8)
     margin_answer = optimize(g, W)                     # feasible for the same rows: never below the minimum
-    assert r.value <= (-margin_answer.F[:, z]).max() if objective == "min-max-normal" else True
+    pushing_margin = -margin_answer.F[:, z]
+    assert r.value <= (pushing_margin.max() if objective == "min-max-normal" else pushing_margin.sum(axis=1).max())
     cone = optimize(g, W, objective=objective, solver="socp")   # exact cones allow more: smaller forces
     check_answer(g, W, cone, cone=True)
     assert cone.value <= r.value * (1 + 1e-6)
