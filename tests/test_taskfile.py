@@ -59,6 +59,18 @@ def test_box_keep_options():
     assert len(E) == 3 and not any(np.allclose(e, [0.2, 0.2, 0, 0, 0, 0]) for e in E)
 
 
+def test_extreme_rows_sees_a_vertex_that_sticks_out_little_in_a_large_column():
+    """Forces in mN beside moments in mN*mm: a vertex 1e-4 (relative) outside the others' hull is kept, and the
+    midpoint of an edge is dropped."""
+    square = np.array([[0, 0, 0, 0, -3e4, 0], [300, 0, 0, 0, -3e4, 0], [0, 0, 0, 0, 3e4, 0],
+                       [300, 0, 0, 0, 3e4, 0]], float)
+    bump = np.array([[150, 0, 0, 0, 3e4 * (1 + 1e-4), 0]])       # just beyond the edge (0..300, +3e4)
+    mid = np.array([[150, 0, 0, 0, -3e4, 0]])                      # on the edge: not a vertex
+    E = extreme_rows(np.vstack([square, bump, mid]))
+    assert len(E) == 5
+    assert any(np.allclose(e, bump[0]) for e in E) and not any(np.allclose(e, mid[0]) for e in E)
+
+
 def test_unknown_key_is_a_typo_with_its_line():
     text = BASE.replace("mu_t: 0.5, f_max: 100}\n  - {model: PF, u: [120", "mu_t: 0.5, fmax: 100}\n  - {model: PF, u: [120")
     fails(text, "unknown key(s) ['fmax']", "contacts[0]", line=5)

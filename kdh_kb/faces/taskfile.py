@@ -397,21 +397,33 @@ def unique_rows(V):
     return V[np.sort(idx)]
 
 
-def extreme_rows(V):
-    """Rows of V that are not convex combinations of the other rows (LP test; works for flat sets)."""
+def extreme_rows(V, rtol=1e-9):
+    """Rows of V that are not convex combinations of the other rows (works for flat sets too).
+
+    Each row is tested by an LP that minimises the L1 distance from the row to the convex hull of the others,
+    with the columns scaled to unit size first: forces (mN) and moments (mN*mm) differ by orders of
+    magnitude, and a plain feasibility LP would accept a vertex that sticks out by less than the solver's
+    tolerance in the large columns.  A row is extreme when that distance exceeds ``rtol``.
+    """
     from scipy.optimize import linprog
 
-    V = unique_rows(V)
+    V = unique_rows(np.asarray(V, float))
+    if len(V) <= 1:
+        return V
+    scale = np.abs(V).max(axis=0)
+    scale[scale == 0] = 1.0
+    Vs = V / scale
+    d = V.shape[1]
     keep = []
     for k in range(len(V)):
-        others = np.delete(V, k, axis=0)
-        if len(others) == 0:
-            keep.append(k)
-            continue
-        A_eq = np.vstack([others.T, np.ones(len(others))])
-        b_eq = np.concatenate([V[k], [1.0]])
-        res = linprog(np.zeros(len(others)), A_eq=A_eq, b_eq=b_eq, bounds=(0, None), method="highs")
-        if res.status != 0:
+        others = np.delete(Vs, k, axis=0)
+        n = len(others)
+        # Vs[k] = others^T a + e_plus - e_minus, sum a = 1, a, e >= 0: minimise sum e
+        A_eq = np.block([[others.T, np.eye(d), -np.eye(d)], [np.ones((1, n)), np.zeros((1, 2 * d))]])
+        b_eq = np.concatenate([Vs[k], [1.0]])
+        cost = np.concatenate([np.zeros(n), np.ones(2 * d)])
+        res = linprog(cost, A_eq=A_eq, b_eq=b_eq, bounds=(0, None), method="highs")
+        if res.status != 0 or res.fun > rtol:
             keep.append(k)
     return V[keep]
 
