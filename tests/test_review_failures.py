@@ -1,0 +1,100 @@
+"""Failure paths of the library layers that no other test provoked (review): each raises with a message
+that says what is wrong."""
+from dataclasses import replace
+
+import numpy as np
+import pytest
+
+from kdh_kb.errors import GraspError, KdhError
+from kdh_kb.math.rigid import frame_from_normal
+from kdh_kb.methods import grasp_planning as gp
+from kdh_kb.methods.hooke_jeeves import hooke_jeeves
+from kdh_kb.methods.motion import ForceSolver, Simulator, simulate
+from kdh_kb.methods.optimize import optimize
+from kdh_kb.methods.rolling import RollingContact, RollingHand
+from kdh_kb.math.surfaces import Cylinder
+from kdh_kb.models.contact import friction_constraints
+from kdh_kb.models.grasp import Contact, Grasp
+from kdh_kb.models.kdh import kdh_finger, kdh_hand
+from kdh_kb.models.kinematics import Hand
+from kdh_kb.faces.taskfile import load_task
+
+from conftest import PEG
+
+
+def triangle_contacts():
+    out = []
+    for k in range(3):
+        n = np.array([np.cos(2 * np.pi * k / 3), np.sin(2 * np.pi * k / 3), 0.0])
+        out.append(Contact("PF", 10.0 * n, frame_from_normal(n), mu_t=0.5, f_max=100.0, name=f"c{k + 1}"))
+    return out
+
+
+def test_grasp_construction_errors():
+    with pytest.raises(GraspError, match="at least one contact"):
+        Grasp([])
+    named = [Contact("PF", [10.0, 0, 0], np.eye(3), 0.5, 0, 100.0, finger="1")]
+    with pytest.raises(GraspError, match="contacts name fingers but the grasp has no hand"):
+        Grasp(named)
+    with pytest.raises(GraspError, match="null_basis must be auto, triangle or svd, got 'qr'"):
+        Grasp(triangle_contacts(), null_basis="qr")
+
+
+def test_hand_names_and_lookups():
+    f = kdh_finger("1", np.zeros(3), np.eye(3))
+    with pytest.raises(ValueError, match="finger names must be unique"):
+        Hand("h", [f, f])
+    hand = kdh_hand()
+    with pytest.raises(KeyError, match="fingers 1..3, not 4"):
+        hand.finger(4)
+    with pytest.raises(KeyError, match="no finger 'x'"):
+        hand.finger("x")
+
+
+def test_friction_and_search_arguments():
+    with pytest.raises(ValueError, match="pyramid must be one of"):
+        friction_constraints("PF", 0.5, 0.0, 10.0, "hexagonal")
+    with pytest.raises(ValueError, match="rho must lie in"):
+        hooke_jeeves(lambda x: 0.0, [0.0], rho=1.0)
+    with pytest.raises(ValueError, match="initial step must be positive"):
+        hooke_jeeves(lambda x: 0.0, [0.0], step=0.0)
+
+
+def test_optimizer_refuses_non_finite_or_misshaped_wrenches():
+    g = Grasp(triangle_contacts())
+    for W in (np.full((1, 6), np.nan), np.zeros((2, 5))):
+        with pytest.raises(KdhError, match="external wrenches must be finite 6-vectors"):
+            optimize(g, W)
+
+
+def test_planner_helpers_refuse_bad_input():
+    g = Grasp(triangle_contacts())
+    with pytest.raises(KdhError, match=r"needs 6-vectors \(fx..mz\), got shape \(1, 3\)"):
+        gp.PlanningProblem(g, np.zeros((1, 3)))
+    p = gp.PlanningProblem(g, np.zeros((1, 6)), {"grid": 5})
+    p.map_forward()
+    p.enumerate_applicable()
+    with pytest.raises(KdhError, match="unknown search kind 'speed'"):
+        p.single_search("speed", 0.0)
+
+
+def test_motion_layer_refuses_bad_setups():
+    task = load_task(PEG)
+    g = task.grasp
+    rcs = [RollingContact(g.hand.finger(c.finger), Cylinder(12.5, 120.0), c.name) for c in g.contacts]
+    with pytest.raises(KdhError, match="no moves to simulate"):
+        simulate(g, rcs, [])
+    with pytest.raises(KdhError, match="kinematics must be rolling or ik, got 'euler'"):
+        Simulator(g, rcs, [], kinematics="euler")
+    with pytest.raises(KdhError, match="2 rolling contacts for a grasp of 3 contacts"):
+        Simulator(g, rcs[:2], [])
+    with pytest.raises(KdhError, match="force method must be optimizer, planner or none, got 'magic'"):
+        ForceSolver("magic")
+    with pytest.raises(KdhError, match="planner need its plan_grasp function"):
+        ForceSolver("planner")
+    bare = Grasp(triangle_contacts())
+    with pytest.raises(KdhError, match="a motion needs a hand"):
+        Simulator(bare, rcs, [])
+    point_tip = RollingContact(replace(g.hand.finger("1"), tip_radius=0.0), Cylinder(12.5, 120.0))
+    with pytest.raises(KdhError, match="same number of joints and spherical tips"):
+        RollingHand([rcs[0], point_tip])
