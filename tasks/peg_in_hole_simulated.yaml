@@ -76,9 +76,11 @@ simulator:
   stop_force: 500           # mN, assumed: the controller stops pushing at this axial force (jam, bottom)
   sampling: {x: 2.5, z: 3, phi_y: 3.5}     # lattice steps of the tolerance sweep (mm, mm, deg)
 
-planner:
+planner:                    # the section 5 planner (kdh-plan plan, docs/planner.md)
   eps0: 0.01                # desired accuracy of the interval search (paper: 0.01)
   omega0: 0                 # minimum security of the first stability search (paper: 0)
+  grid: 41                  # points per axis of the nested alpha/beta/gamma enumeration (not in the paper)
+  interval_when_unstable: true   # section 7's reading: interval search even if the most stable force fails
 
 # Motions (sections 2 and 3): screws in the object frame at the start of each move; s in mm, phi in deg,
 # wrenches in the object frame (mN, mN*mm).  Assumed (the paper shows the insertion, Fig. 9, but gives no
