@@ -90,3 +90,32 @@ def test_simulate_csv_into_a_file_exits_2_with_the_path(tmp_path, capsys):
     assert f"--csv: cannot write the CSV files into {task}: File exists" in err, err
     assert main(["simulate", str(task), "--csv", str(tmp_path / "csv")]) == 0
     assert (tmp_path / "csv" / "steps.csv").read_text().count("\n") == 1 + 4   # header, the start and 3 steps
+
+
+def _with_joint_angles(mapping_text):
+    return PEG_TEXT.replace("\ncontacts:", f"\njoint_angles: {mapping_text}\ncontacts:", 1)
+
+
+def test_joint_angles_of_the_wrong_length_or_finger_are_task_errors_with_their_line():
+    # a wrong length used to escape as a ValueError traceback from the kinematics
+    line = PEG_TEXT[:PEG_TEXT.index("\ncontacts:")].count("\n") + 2
+    msg = load_fails(_with_joint_angles("{1: [0, 0]}"))
+    assert f"bad.yaml:{line}" in msg and "joint_angles[1]" in msg and "finger 1 has 3 joints, got 2" in msg, msg
+    msg = load_fails(_with_joint_angles("{9: [0, 0, 0]}"))
+    assert "joint_angles[9]" in msg and "fingers 1..3, not 9" in msg, msg
+
+
+def test_joint_angles_that_miss_the_contact_are_refused_with_the_distance():
+    from kdh_kb.faces.taskfile import load_task
+    import numpy as np
+    g = load_task(PEG).grasp
+    q_deg = np.rad2deg(g.joint_angles["2"])
+    # the IK's own angles (to 1e-6 deg) are accepted and kept
+    t = load_task_text(_with_joint_angles("{2: %s}" % np.round(q_deg, 6).tolist()), "ok.yaml")
+    assert np.allclose(t.grasp.joint_angles["2"], g.joint_angles["2"], atol=1e-7)
+    # 5 deg off at the first joint: the tip centre moves by r * 5 deg, r its distance from the joint axis
+    q_bad = q_deg + [5, 0, 0]
+    msg = load_fails(_with_joint_angles("{2: %s}" % q_bad.tolist()))
+    finger = g.hand.finger("2")
+    miss = np.linalg.norm(finger.forward_hand(np.deg2rad(q_bad))[0] - g.tip_center_target(g.contacts[1]))
+    assert miss > 1 and f"fingertip centre is {miss:.4g} length units from where it touches contact c2" in msg, msg

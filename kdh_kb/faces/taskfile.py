@@ -231,9 +231,7 @@ def build_task(data, path=None, lines=None):
     r_o_h = np.asarray(obj["position"], float)
     A_o_h = _rotation(obj.get("rotation"), ang, ctx, ("object", "rotation"))
     contacts = [_build_contact(i, c, shape_surfaces, obj, hand, ang, ctx) for i, c in enumerate(data["contacts"])]
-    joint_angles = None
-    if "joint_angles" in data:
-        joint_angles = {str(k): np.asarray(v, float) * ang for k, v in data["joint_angles"].items()}
+    joint_angles = _joint_angles(data.get("joint_angles"), hand, contacts, ang, ctx)
     try:
         grasp = Grasp(contacts, hand, r_o_h, A_o_h, joint_angles=joint_angles,
                       null_basis=data.get("null_basis", "auto"))
@@ -247,6 +245,15 @@ def build_task(data, path=None, lines=None):
             if c.finger is not None:
                 finger = hand.finger(c.finger)
                 q = grasp.joint_angles[c.finger]
+                if joint_angles and c.finger in joint_angles:
+                    # given angles replace the IK: the fingertip must still touch its contact
+                    r_f_h = finger.forward_hand(q)[0]
+                    miss = float(np.linalg.norm(r_f_h - grasp.tip_center_target(c)))
+                    if miss > ON_SURFACE_RTOL * _object_scale(obj):
+                        ctx.fail(f"finger {c.finger}: with these joint angles the fingertip centre is {miss:.4g} "
+                                 f"length units from where it touches contact {c.name} (at most "
+                                 f"{ON_SURFACE_RTOL * _object_scale(obj):.3g}); leave joint_angles out to use the IK",
+                                 ("joint_angles", _joint_angles_key(data["joint_angles"], c.finger)))
                 if not finger.within_limits(q):
                     ctx.fail(f"finger {c.finger}: joint angles {np.round(np.rad2deg(q), 2).tolist()} deg break the "
                              f"joint limits", ("contacts", i))
@@ -257,6 +264,34 @@ def build_task(data, path=None, lines=None):
         motions=data.get("motions", []), rules=data.get("rules", []), tolerances=data.get("tolerances", {}),
         simulator=data.get("simulator", {}), raw=data, lines=lines,
     )
+
+
+def _joint_angles_key(given, finger_name):
+    """The key of ``joint_angles`` in the file that names ``finger_name`` (for the line of an error)."""
+    return next((k for k in given if str(k) == finger_name), finger_name)
+
+
+def _joint_angles(given, hand, contacts, ang, ctx):
+    """``joint_angles: {finger: [q...]}`` checked against the hand: a finger that makes a contact, jno angles."""
+    if given is None:
+        return None
+    if hand is None:
+        ctx.fail("joint angles need a hand (the task has hand: none)", ("joint_angles",))
+    used = {c.finger for c in contacts}
+    out = {}
+    for key, q in given.items():
+        path = ("joint_angles", key)
+        names = [f.name for f in hand.fingers]
+        try:
+            finger = hand.finger(int(key) if isinstance(key, int) and str(key) not in names else str(key))
+        except KeyError as exc:
+            ctx.fail(str(exc.args[0]), path)
+        if finger.name not in used:
+            ctx.fail(f"finger {finger.name} makes no contact in this task, so it has no joint angles to give", path)
+        if len(q) != finger.jno:
+            ctx.fail(f"finger {finger.name} has {finger.jno} joints, got {len(q)} joint angle(s)", path)
+        out[finger.name] = np.asarray(q, float) * ang
+    return out
 
 
 def _rotation(spec, ang, ctx, path):
