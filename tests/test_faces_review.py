@@ -119,3 +119,12 @@ def test_joint_angles_that_miss_the_contact_are_refused_with_the_distance():
     finger = g.hand.finger("2")
     miss = np.linalg.norm(finger.forward_hand(np.deg2rad(q_bad))[0] - g.tip_center_target(g.contacts[1]))
     assert miss > 1 and f"fingertip centre is {miss:.4g} length units from where it touches contact c2" in msg, msg
+
+
+def test_a_point_off_a_sphere_names_the_distance_once():
+    text = ("task: t\nobject: {shape: sphere, radius: 20, position: [0, 0, 0]}\n"
+            "contacts:\n  - {model: PF, point: [0, 0, 25], mu_t: 0.5, f_max: 100}\n"
+            "force_area:\n  vertices: [[0, 0, -1, 0, 0, 0]]\n")
+    msg = load_fails(text)
+    assert "bad.yaml:4" in msg and "contacts[0].point" in msg, msg
+    assert "is 5 length units off the sphere's surface (or outside it)" in msg, msg

@@ -388,8 +388,9 @@ def _build_contact(i, c, shape_surfaces, obj, hand, ang, ctx):
         u = surf.parameters_of(point)
         off = surf.on_surface_error(point)
         if off > ON_SURFACE_RTOL * _object_scale(obj) or not surf.in_domain(u):
-            ctx.fail(f"the contact point {c['point']} is {off:.4g} {'length units'} off the {obj['shape']}'s "
-                     f"{sname} surface (or outside it)", path + ("point",))
+            where = "surface" if sname == "surface" else f"{sname} surface"
+            ctx.fail(f"the contact point {c['point']} is {off:.4g} length units off the {obj['shape']}'s "
+                     f"{where} (or outside it)", path + ("point",))
         point = surf.point(u)
     A_oi_o = surf.frame(u)
     if "x_axis" in c:
