@@ -15,7 +15,7 @@ def register(sub):
     p.add_argument("task", help="task file (or the name of a bundled task, e.g. peg_in_hole)")
     p.set_defaults(func=run_validate)
     p = sub.add_parser("grasp", help="contacts, frames, joint angles, G, N, ndim, f_p and its torques")
-    p.add_argument("task")
+    p.add_argument("task", help="task file (or the name of a bundled task, e.g. peg_in_hole)")
     p.add_argument("--json", action="store_true", help="print the JSON contract document")
     p.set_defaults(func=run_grasp)
 
