@@ -98,3 +98,38 @@ def test_motion_layer_refuses_bad_setups():
     point_tip = RollingContact(replace(g.hand.finger("1"), tip_radius=0.0), Cylinder(12.5, 120.0))
     with pytest.raises(KdhError, match="same number of joints and spherical tips"):
         RollingHand([rcs[0], point_tip])
+
+
+def thin_plate():
+    """Three PF contacts on one line: rank G = 5, a moment about the line cannot be balanced."""
+    contacts = []
+    for x in (-10.0, 0.0, 10.0):
+        n = np.array([0.0, 1.0 if x != 0 else -1.0, 0.0])
+        contacts.append(Contact("PF", [x, 0.0, 0.0], frame_from_normal(n), 0.5, 0, 100.0, name=f"c{x:g}"))
+    return Grasp(contacts)
+
+
+def test_a_wrench_outside_the_range_of_G_is_infeasible_for_every_method():
+    """G f + w_ext = G f_p + w_ext whatever lambda is: the solvers' margins cannot see it, equilibrium can."""
+    from kdh_kb.knowledge.planner import plan_grasp
+    from kdh_kb.methods.optimize import MarginStream
+
+    g = thin_plate()
+    assert g.rank == 5
+    W = np.array([[0.0, 0, 0, 0, 0, 0], [0.0, 0, 0, 1.0, 0, 0]])       # vertex 1: a moment about the line
+    expect = r"cannot balance the external wrench at 1 of 2 vertices \(rank G = 5 < 6\); vertex 1: .*\(mx=1\)"
+    results = [optimize(g, W, **kw) for kw in ({}, {"solver": "socp"}, {"solver": "hooke-jeeves"},
+                                                 {"mode": "per-vertex"})]
+    results.append(MarginStream(g).solve(g, W))
+    for r in results:
+        assert not r.success and r.status == "infeasible"
+        assert np.abs(g.equilibrium_residual(r.F, W)).max() == pytest.approx(1.0)   # the miss is real
+        with pytest.raises(KdhError, match=expect):
+            r.raise_if_infeasible()
+    plan = plan_grasp(g, W, {"grid": 11})
+    assert not plan.success and plan.failed_rule == "equilibrium" and plan.failure["vertex"] == 1
+    assert "vertex 1" in plan.verdict and "rank G = 5" in plan.explanation[-1]
+    # a wrench inside range(G) on the same grasp is still solved and balanced
+    w_in = np.array([[0.0, 1.0, 0.0, 0.0, 0.0, 2.0]])                   # fy and mz lie in range(G)
+    ok = optimize(g, w_in)
+    assert ok.success and np.abs(g.equilibrium_residual(ok.F, w_in)).max() < 1e-9

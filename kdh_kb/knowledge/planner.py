@@ -14,6 +14,7 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import KdhError, TaskError
+from ..methods.constraints import unbalanced_wrenches
 from ..methods.grasp_planning import PlanningProblem, psi
 from ..methods.grasp_planning import omega as omega_of
 from .engine import RuleEngine
@@ -73,6 +74,12 @@ def plan_grasp(grasp, W, settings: dict | None = None, *, explain=False, trace=N
     t_setup = time.perf_counter() - t1
     fired, t_engine, _ = engine.run()
     result = _collect(engine, problem, explain)
+    unbalanced, why = unbalanced_wrenches(grasp, problem.W)
+    if why:                     # Psi never sees this: every returned force would miss equilibrium
+        result.success, result.verdict, result.failed_rule = False, why, "equilibrium"
+        result.failure = {"rule": "equilibrium", "message": why, "vertex": int(unbalanced[0]),
+                          "wrench": problem.W[unbalanced[0]].copy()}
+        result.explanation.append("Verdict: FAILED in equilibrium: " + why)
     result.rules_fired, result.time_engine, result.time_setup = int(fired), float(t_engine), t_setup
     result.trace = engine.trace_text
     if trace is not None:

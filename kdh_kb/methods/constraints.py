@@ -185,6 +185,30 @@ def margin_function(A, b, s):
     return lambda lam: float((A_s @ lam - b_s).min())
 
 
+EQUILIBRIUM_RTOL = 1e-9   # |G f + w_ext| above this (times the largest wrench entry) is not balanced
+
+
+def unbalanced_wrenches(grasp, W, rtol=EQUILIBRIUM_RTOL):
+    """Vertices whose external wrench no contact force balances: w_k outside range(G) (rank G < 6).
+
+    ``G (f_p + N lambda) + w = G f_p + w`` for every lambda (G N = 0), so f_p = -G* w decides it.
+
+    Returns
+    -------
+    (vertices (n,) int array, message or None)
+    """
+    W = np.atleast_2d(np.asarray(W, float))
+    R = grasp.equilibrium_residual(grasp.manipulation_force(W), W)
+    tol = rtol * max(1.0, float(np.abs(W).max(initial=0.0)))
+    bad = np.flatnonzero(np.abs(R).max(axis=1) > tol)
+    if not bad.size:
+        return bad, None
+    k = int(bad[0])
+    miss = ", ".join(f"{n}={v:.4g}" for n, v in zip(("fx", "fy", "fz", "mx", "my", "mz"), R[k]) if abs(v) > tol)
+    return bad, (f"infeasible: the contacts cannot balance the external wrench at {len(bad)} of {len(W)} vertices "
+                 f"(rank G = {grasp.rank} < 6); vertex {k}: G f + w_ext = ({miss}) for every internal force")
+
+
 def describe_row(label, vertex=None):
     """'vertex 3, contact c1 (finger 1): friction +x' for messages."""
     who = f"contact {label['contact']}" + (f" (finger {label['finger']})" if label["finger"] is not None else "")

@@ -28,7 +28,7 @@ import numpy as np
 
 from ..errors import GraspError, InfeasibleError, KdhError
 from .constraints import (DISTANCES, constraint_system, describe_row, lambda_system, margins, robust_rhs,
-                          row_scales)
+                          row_scales, unbalanced_wrenches)
 from .lp import lexicographic_margin, margin_lp, normal_lp
 
 SOLVERS = ("lp", "socp", "hooke-jeeves", "parallel-hooke-jeeves")
@@ -228,6 +228,10 @@ def optimize(grasp, W, *, solver="lp", objective="margin", distance="geometric",
         details = {}
     if note:
         details["note"] = note
+    unbalanced, why = unbalanced_wrenches(grasp, W)
+    if why:                     # no lambda helps: G f + w_ext is the same for every internal force
+        success, status, message = False, "infeasible", why
+        details["unbalanced_vertices"] = unbalanced.tolist()
     return OptResult(success=success, status=status, message=message, lam=lam, value=float(value), F=F,
                      tau=grasp.joint_torques(F), binding=binding, iterations=int(iters),
                      time=time.perf_counter() - t0, solver=solver, objective=objective, distance=distance,
@@ -532,6 +536,9 @@ class MarginStream:
                 raise SolverError(f"HiGHS stopped with status {status} on the margin LP")
         lam, value = x[:-1], float(x[-1])
         r = _result(self.ctx, A, b, s, which, lam, value, iters, {}, y)
+        unbalanced, why = unbalanced_wrenches(grasp, W)
+        if why:
+            r.update(success=False, status="infeasible", message=why)
         rows = [e["row"] for e in r["binding"]]
         self.active = np.array(rows) if len(rows) == len(x) else None
         F = F_p + lam @ N.T
