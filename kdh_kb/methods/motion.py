@@ -30,15 +30,16 @@ Jacobian) and friction-cone violations, each an event with step, finger and quan
 """
 from __future__ import annotations
 
+import copy
 import time
 from dataclasses import dataclass, field
 
 import numpy as np
 
 from ..errors import GraspError, KdhError, UnreachableError
-from ..math.rigid import rotation_about_axis, rotation_angle_axis, skew
+from ..math.rigid import rotation_about_axis, rotation_angle_axis, skew, wrench_transform
 from ..models.contact import cone_margins, contact_matrix
-from ..models.grasp import Contact, Grasp
+from ..models.grasp import RANK_RTOL, Grasp
 from .rolling import RollingHand, batchable, rk4_step
 from .trajectory import ScrewTrajectory, step_times, time_law
 
@@ -48,6 +49,9 @@ RESIDUAL_DRIFT = 1e-3     # contact residual / tip radius above which the steps 
 RESIDUAL_MAX = 0.1        # contact residual / tip radius above which the contact counts as lost (a stop)
 CONE_TOL = 1e-6           # relative tolerance of the friction-cone test (times f_max or the force size)
 SENSOR_KINDS = ("plane", "target", "margin", "joint_limit", "torque_limit", "force", "external_force")
+_Q = {model: contact_matrix(model) for model in ("P", "PF", "SF")}     # Q_i per model, built once
+for _q in _Q.values():
+    _q.flags.writeable = False
 
 
 # ------------------------------------------------------------------------------------------------
@@ -211,19 +215,49 @@ class SimResult:
 class StepGrasp(Grasp):
     """A :class:`Grasp` whose D_i uses the contact Jacobians already computed for the step (same formula as
     :meth:`Grasp.finger_torque_submatrix`: ``D_i = J_c^T diag(A_oi_h, A_oi_h) Q_i``, J_c the geometric
-    Jacobian of the finger point at the contact), instead of recomputing the finger kinematics."""
+    Jacobian of the finger point at the contact), instead of recomputing the finger kinematics.
+
+    For the paper's triangle basis (three PF contacts, rank 6) one SVD of G gives both the rank and
+    ``G* = V_6 S^{-1} U^T`` (``np.linalg.pinv`` would take a second SVD; the rank tolerance
+    ``s > RANK_RTOL s_max`` is the same), and ``N* = (N^T N)^{-1} N^T`` (N has full column rank); every
+    other case is the plain Grasp's.  The same numbers to round-off (tests hold the two together)."""
 
     def __init__(self, *args, jacobians=None, **kw):
         self._jacobians = jacobians or {}
         super().__init__(*args, **kw)
+
+    def grip_submatrix(self, c):
+        return wrench_transform(c.A_oi_o, c.r_oi_o) @ _Q[c.model]
+
+    def _null_space(self):
+        U, s, Vt = np.linalg.svd(self.G)
+        rank = int(np.sum(s > RANK_RTOL * s[0]))
+        triangle = (self.null_basis in ("auto", "triangle") and rank == 6 and len(self.contacts) == 3
+                    and all(c.model == "PF" for c in self.contacts))
+        if not triangle:
+            return super()._null_space()
+        self.rank, self.singular_values = rank, s
+        self.G_pinv = Vt[:6].T @ (U.T / s[:, None])
+        self.N = N = self.triangle_basis()
+        self.null_kind, self.ndim = "triangle", 3
+        self.N_pinv = np.linalg.solve(N.T @ N, N.T)
 
     def finger_torque_submatrix(self, c, finger, q):
         J = self._jacobians.get(c.finger)
         if J is None:
             return super().finger_torque_submatrix(c, finger, q)
         A = self.A_oi_h(c)
-        Q = contact_matrix(c.model)
+        Q = _Q[c.model]
         return J[:3].T @ (A @ Q[:3]) + J[3:].T @ (A @ Q[3:])
+
+
+def moved_contact(c, r_oi_o, A_oi_o):
+    """Contact ``c`` at a new point and frame (object frame), without :class:`Contact`'s checks: the
+    simulator's frames are Gauss frames of the surface, orthonormal by construction, and ``check_rotation``
+    at every step cost a tenth of the step's forces."""
+    moved = copy.copy(c)
+    moved.r_oi_o, moved.A_oi_o = r_oi_o, A_oi_o
+    return moved
 
 
 class Simulator:
@@ -261,8 +295,7 @@ class Simulator:
         for i, (rc, c, x) in enumerate(zip(self.rcs, self.grasp0.contacts, X)):
             _, _, xi = rc.split(x)
             A_oi_o = rc.object_contact_frame(xi) if frames is None else frames[i]
-            contacts.append(Contact(model=c.model, r_oi_o=rc.surface.point(xi), A_oi_o=A_oi_o,
-                                    mu_t=c.mu_t, mu_n=c.mu_n, f_max=c.f_max, finger=c.finger, name=c.name))
+            contacts.append(moved_contact(c, rc.surface.point(xi), A_oi_o))
         q = {c.finger: rc.split(x)[0].copy() for rc, c, x in zip(self.rcs, self.grasp0.contacts, X)}
         return StepGrasp(contacts, self.grasp0.hand, r_o_h, A_o_h, joint_angles=q, null_basis=self.grasp0.null_basis,
                          jacobians=jacobians)

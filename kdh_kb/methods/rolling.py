@@ -356,6 +356,7 @@ class RollingHand:
         self.r_b = np.stack([f.r_b_h for f in fs])
         dh = np.array([[(np.cos(j.alpha), np.sin(j.alpha), j.a, j.d, j.offset) for j in f.joints] for f in fs])
         self.ca, self.sa, self.a, self.d, self.off = (dh[:, :, k] for k in range(5))
+        self._ca_T, self._sa_T, self._a_T, self._d_T = (dh[:, :, k].T.copy() for k in range(4))
         self.rho = np.array([f.tip_radius for f in fs])
         offs = [rc.x_offset for rc in contacts]     # the task's x_axis turn of each object contact frame
         self.x_turn = None if not any(offs) else np.array(
@@ -366,23 +367,24 @@ class RollingHand:
         """Stacked kinematics of all fingers: A_f_h, r_f_h, joint axes Z and origins P (F, 3, jno), the tip
         normal n_t_f and J_nt (unit sphere), r_t_h (f origin to the contact, hand axes), n_t_h, A_f_h J_nt."""
         F, j = len(X), self.jno
-        th = X[:, :j] + self.off
+        th = (X[:, :j] + self.off).T                   # (jno, F): joint-major, so T[k] is contiguous
         ct, st = np.cos(th), np.sin(th)
+        ca, sa = self._ca_T, self._sa_T
+        # every frame k-1 -> k at once: Rz(th) Rx(alpha) (jno, F, 3, 3), its origin Rz(th) (a, 0, d)
+        T = np.empty((j, F, 3, 3))
+        T[..., 0, 0], T[..., 0, 1], T[..., 0, 2] = ct, -st * ca, st * sa
+        T[..., 1, 0], T[..., 1, 1], T[..., 1, 2] = st, ct * ca, -ct * sa
+        T[..., 2, 0], T[..., 2, 1], T[..., 2, 2] = 0.0, sa, ca
+        loc = np.empty((j, F, 3, 1))
+        loc[..., 0, 0], loc[..., 1, 0], loc[..., 2, 0] = self._a_T * ct, self._a_T * st, self._d_T
         A, r = self.A_b, self.r_b
         Z = np.empty((F, 3, j))
         P = np.empty((F, 3, j))
-        T = np.zeros((F, 3, 3))
         for k in range(j):
             Z[:, :, k] = A[:, :, 2]
             P[:, :, k] = r
-            c, s, ca, sa = ct[:, k], st[:, k], self.ca[:, k], self.sa[:, k]
-            loc = np.empty((F, 3, 1))
-            loc[:, 0, 0], loc[:, 1, 0], loc[:, 2, 0] = self.a[:, k] * c, self.a[:, k] * s, self.d[:, k]
-            r = r + (A @ loc)[:, :, 0]
-            T[:, 0, 0], T[:, 0, 1], T[:, 0, 2] = c, -s * ca, s * sa
-            T[:, 1, 0], T[:, 1, 1], T[:, 1, 2] = s, c * ca, -c * sa
-            T[:, 2, 1], T[:, 2, 2] = sa, ca
-            A = A @ T
+            r = r + (A @ loc[k])[:, :, 0]
+            A = A @ T[k]
         u1, u2 = X[:, j], X[:, j + 1]
         c1, s1, c2, s2 = np.cos(u1), np.sin(u1), np.cos(u2), np.sin(u2)
         n_t_f = np.empty((F, 3))
@@ -438,29 +440,24 @@ class RollingHand:
         A, r, Z, P, n_t_f, J_nt, r_t_h, n_t_h = self._chain(X)
         AJn = A @ J_nt
         # J_v - S(r_t) J_w = z_k x (p_contact - p_k) and -S(n_t) J_w = z_k x n_t: both in one cross product
-        D2 = np.empty((F, 3, 2 * j))
-        D2[:, :, :j] = (r + r_t_h)[:, :, None] - P
-        D2[:, :, j:] = n_t_h[:, :, None]
-        C = _batch_cross(np.concatenate([Z, Z], axis=2), D2)
+        D2 = np.empty((F, 3, 2, j))
+        D2[:, :, 0] = (r + r_t_h)[:, :, None] - P
+        D2[:, :, 1] = n_t_h[:, :, None]
+        C = _batch_cross(Z[:, :, None, :], D2)
         p_o, n_o, J_ro, J_no = surface_stack(self.contacts, X[:, j + 2:])
-        r_oi_h = p_o @ A_o_h.T
-        n_o_h = n_o @ A_o_h.T
         M = np.zeros((F, 9, j + 4))
-        M[:, 0:3, :j] = C[:, :, :j]
+        M[:, 0:3, :j] = C[:, :, 0]
         M[:, 3:6, j:j + 2] = self.rho[:, None, None] * AJn
         M[:, 3:6, j + 2:] = -(A_o_h @ J_ro)
-        M[:, 6:9, :j] = C[:, :, j:]
+        M[:, 6:9, :j] = C[:, :, 1]
         M[:, 6:9, j:j + 2] = AJn
         M[:, 6:9, j + 2:] = A_o_h @ J_no
-        # right-hand sides v + w x r_oi (= v - S(A r_oi) w) and n_o x w (= S(A n_o) w), in one cross product
-        w = twist[3:]
-        L, Rr = np.empty((F, 3, 2)), np.empty((F, 3, 2))
-        L[:, :, 0], L[:, :, 1] = w, n_o_h
-        Rr[:, :, 0], Rr[:, :, 1] = r_oi_h, w
-        Cb = _batch_cross(L, Rr)
+        # right-hand sides v + w x r_oi (= v - S(A r_oi) w) and n_o x w (= S(A n_o) w), hand frame:
+        # w x (A_o_h p) = (S(w) A_o_h) p, one product for all fingers
+        SA = skew(twist[3:]) @ A_o_h
         b = np.zeros((F, 9))
-        b[:, 0:3] = twist[:3] + Cb[:, :, 0]
-        b[:, 6:9] = Cb[:, :, 1]
+        b[:, 0:3] = twist[:3] + p_o @ SA.T
+        b[:, 6:9] = -(n_o @ SA.T)
         Mt = np.swapaxes(M, 1, 2)
         try:
             return np.linalg.solve(Mt @ M, (Mt @ b[:, :, None]))[:, :, 0]
@@ -479,8 +476,10 @@ def surface_stack(contacts, U):
         Jn = np.zeros((F, 3, 2))
         if type(surf) is Cylinder:
             c, s = np.cos(u1), np.sin(u1)
-            n = np.stack([c, s, np.zeros(F)], axis=1)
-            p = np.stack([surf.radius * c, surf.radius * s, u2], axis=1)
+            n = np.zeros((F, 3))
+            n[:, 0], n[:, 1] = c, s
+            p = np.empty((F, 3))
+            p[:, 0], p[:, 1], p[:, 2] = surf.radius * c, surf.radius * s, u2
             Jr = np.zeros((F, 3, 2))
             Jr[:, 0, 0], Jr[:, 1, 0], Jr[:, 2, 1] = -surf.radius * s, surf.radius * c, 1.0
             Jn[:, 0, 0], Jn[:, 1, 0] = -s, c
@@ -506,7 +505,7 @@ def batchable(contacts):
     return bool(contacts) and all(rc.finger.jno == contacts[0].finger.jno and not rc.point_tip for rc in contacts)
 
 
-_I1, _I2 = [1, 2, 0], [2, 0, 1]
+_I1, _I2 = np.array([1, 2, 0]), np.array([2, 0, 1])     # index arrays: a list would be converted per call
 
 
 def _batch_gauss_frames(n, J):
