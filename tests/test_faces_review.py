@@ -128,3 +128,10 @@ def test_a_point_off_a_sphere_names_the_distance_once():
     msg = load_fails(text)
     assert "bad.yaml:4" in msg and "contacts[0].point" in msg, msg
     assert "is 5 length units off the sphere's surface (or outside it)" in msg, msg
+
+
+def test_a_sweep_spec_given_as_a_task_says_to_use_batch(capsys):
+    assert main(["validate", "sweep_peg_friction"]) == 2
+    err = capsys.readouterr().err
+    assert "sweep_peg_friction.yaml:" in err and "a sweep spec" in err and "kdh-plan batch" in err, err
+    assert "is a required property" not in err

@@ -213,6 +213,9 @@ def load_task_text(text, path=None):
     data, lines = load_yaml_with_lines(text, source)
     if not isinstance(data, dict):
         raise TaskError("a task file is a mapping of keys (task, object, contacts, force_area, ...)", source, None, 1)
+    if "sweep" in data and "task" not in data:
+        raise TaskError("this is a sweep spec (top-level 'sweep'), not a task file: run it with kdh-plan batch "
+                        "(docs/batch.md)", source, "sweep", lines.get(("sweep",)))
     validate(data, source, lines)
     return build_task(data, Path(path) if path else None, lines)
 
