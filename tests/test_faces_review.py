@@ -135,3 +135,26 @@ def test_a_sweep_spec_given_as_a_task_says_to_use_batch(capsys):
     err = capsys.readouterr().err
     assert "sweep_peg_friction.yaml:" in err and "a sweep spec" in err and "kdh-plan batch" in err, err
     assert "is a required property" not in err
+
+
+def test_validate_also_checks_motions_simulator_and_rule_files(tmp_path, capsys):
+    # these used to pass `validate` and fail only in `simulate` / `forces` / `plan --allow-rules`
+    head = PEG_TEXT[:PEG_TEXT.index("\nmotions:")]
+    bad_move = head + "\nmotions:\n  - type: FREE_MOVE\n    motion_spec: {s_ges: -1}\n    sensor_spec:\n" \
+                      "      - {kind: margin, below: 0}\n"
+    line = bad_move.count("\n") - 1    # the sensor_spec line
+    cases = {
+        "move.yaml": (bad_move, f"move.yaml:{line}", "only a GUARDED_MOVE takes a sensor_spec"),
+        "hole.yaml": (PEG_TEXT.replace("hole_radius: 12.6 ", "hole_radius: 12.0 "), "at 'simulator'",
+                      "hole radius R must exceed the peg radius r"),
+        "tol.yaml": (PEG_TEXT.replace("  y: [0, 0]", "  y: [-1, 1]"), "at 'tolerances.y'", "tolerances.y must be [0, 0]"),
+        "rules.yaml": (PEG_TEXT + "\nrules: [missing.clp]\n", "at 'rules[0]'", "rule file missing.clp not found"),
+    }
+    for name, (text, where, what) in cases.items():
+        p = tmp_path / name
+        p.write_text(text)
+        assert main(["validate", str(p)]) == 2, name
+        err = capsys.readouterr().err
+        assert where in err and what in err, err
+    assert main(["validate", str(PEG)]) == 0
+    assert "motions (3 moves) and simulator checked" in capsys.readouterr().out

@@ -20,11 +20,34 @@ def register(sub):
     p.set_defaults(func=run_grasp)
 
 
+def check_sections(task):
+    """The checks of the motions, simulator and rules sections that `simulate` / `forces` / `plan` would make
+    before they run (cheap: no motion is integrated, no insertion simulated, no rule loaded); returns what was
+    checked."""
+    checked = []
+    if task.motions:
+        from .cmd_simulate import moves_from_task, rolling_contacts
+        moves_from_task(task)
+        rolling_contacts(task)
+        checked.append(f"motions ({len(task.motions)} moves)")
+    if task.simulator and task.tolerances:
+        from .cmd_forces import model_from_task
+        model_from_task(task)
+        checked.append("simulator")
+    if task.rules:
+        from ..knowledge.planner import task_rule_files
+        task_rule_files(task, allow_rules=True)    # only that the files exist: nothing is loaded or run
+        checked.append(f"rule files ({len(task.rules)}, found, not loaded)")
+    return checked
+
+
 def run_validate(args):
     task = load_task(find_task(args.task))
+    checked = check_sections(task)
     g = task.grasp
     print(f"{task.path}: valid. {len(g.contacts)} contacts ({', '.join(c.model for c in g.contacts)}), "
-          f"ndim = {g.ndim}, rank G = {g.rank}, {len(task.force_area.vertices)} force-area vertices")
+          f"ndim = {g.ndim}, rank G = {g.rank}, {len(task.force_area.vertices)} force-area vertices"
+          + (f"; {' and '.join(checked)} checked" if checked else ""))
     return 0
 
 
