@@ -284,6 +284,10 @@ class Simulator:
         self._det = {}          # det J_c of every finger at the last step (singularity crossings)
         self._failure = {}      # finger -> why its state could not be computed (IK method)
         self._tau_limits = {rc.finger.name: (rc.finger.tau_min, rc.finger.tau_max) for rc in self.rcs}
+        lo = np.concatenate([self._tau_limits[c.finger][0] for c in grasp.contacts if c.finger is not None])
+        hi = np.concatenate([self._tau_limits[c.finger][1] for c in grasp.contacts if c.finger is not None])
+        self._tau_lo, self._tau_hi = lo - 1e-9 * np.abs(lo), hi + 1e-9 * np.abs(hi)   # with the test's slack
+        self._q_limits = {rc.finger.name: (rc.finger.q_min, rc.finger.q_max) for rc in self.rcs}
 
     # ---------------------------------------------------------------------------------------------
     def step_grasp(self, X, r_o_h, A_o_h, jacobians=None, frames=None):
@@ -416,15 +420,13 @@ class Simulator:
             per["contact_points"].append(g["p_obj_h"])
             per["residuals"].append({"position": pos, "normal": nrm})
             per["condition"].append(cond if np.isfinite(cond) else None)
-            f = rc.finger
-            for j in range(f.jno):
+            q_min, q_max = self._q_limits[name]
+            for j in np.flatnonzero((g["q"] < q_min) | (g["q"] > q_max)).tolist():
                 qj = g["q"][j]
-                key = ("joint_limit", name, j)
-                if qj < f.q_min[j] or qj > f.q_max[j]:
-                    lim = f.q_min[j] if qj < f.q_min[j] else f.q_max[j]
-                    self.event("joint_limit", k, t, move, f"finger {name} joint {j + 1}: q = {np.rad2deg(qj):.4g} deg "
-                               f"beyond its limit {np.rad2deg(lim):.4g} deg", finger=name,
-                               quantity=f"q{j + 1}", value=qj, limit=lim, once_key=(move.index,) + key)
+                lim = q_min[j] if qj < q_min[j] else q_max[j]
+                self.event("joint_limit", k, t, move, f"finger {name} joint {j + 1}: q = {np.rad2deg(qj):.4g} deg "
+                           f"beyond its limit {np.rad2deg(lim):.4g} deg", finger=name,
+                           quantity=f"q{j + 1}", value=qj, limit=lim, once_key=(move.index, "joint_limit", name, j))
             if not rc.surface.in_domain(g["xi"]):
                 self.event("loss_of_reach", k, t, move, f"finger {name}: the contact left the object surface "
                            f"(xi = {np.round(g['xi'], 4).tolist()})", finger=name, quantity="xi", stop=True)
@@ -491,9 +493,11 @@ class Simulator:
         rec["contact_forces"] = [F[nominal, sl] for sl in grasp.slices]
         rec["joint_torques"] = [tau[nominal, js] for js in grasp.joint_slices]
         margins = []
+        worst_all = self.worst_cone_margins(grasp, F)
+        # torque limits of all joints at once (the per-finger limits, in the grasp's joint order)
+        over_all = (tau > self._tau_hi) | (tau < self._tau_lo)
         for i, (c, sl, js) in enumerate(zip(grasp.contacts, grasp.slices, grasp.joint_slices)):
-            m = cone_margins(c.model, F[:, sl], c.mu_t, c.mu_n, c.f_max)
-            worst = np.minimum.reduce([np.asarray(v, float) for v in m.values()])
+            worst = worst_all[:, i]
             margins.append(float(np.min(worst)))
             scale = c.f_max if np.isfinite(c.f_max) else max(1.0, float(np.abs(F[:, sl]).max()))
             if worst.min() < -CONE_TOL * scale:    # = models.contact.in_cone with that tolerance
@@ -504,8 +508,8 @@ class Simulator:
                            once_key=(move.index, "friction_cone", c.finger))
             T = tau[:, js]
             tau_min, tau_max = self._tau_limits[c.finger]
-            over = (T > tau_max + 1e-9 * np.abs(tau_max)) | (T < tau_min - 1e-9 * np.abs(tau_min))
-            if np.any(over):
+            over = over_all[:, js]
+            if over.any():
                 v, j = map(int, np.argwhere(over)[0])
                 lim = tau_max[j] if T[v, j] > 0 else tau_min[j]
                 self.event("torque_limit", k, t, move, f"finger {c.finger} joint {j + 1}: torque {T[v, j]:.6g} of "
@@ -513,6 +517,23 @@ class Simulator:
                            value=float(T[v, j]), limit=float(lim), once_key=(move.index, "torque_limit", c.finger))
         rec["margins"] = margins
         return rec, stop
+
+    @staticmethod
+    def worst_cone_margins(grasp, F):
+        """The smallest exact-cone margin (:func:`cone_margins`) of every vertex and contact, (K, n).
+
+        One call for all contacts when they share the model and its parameters (the same elementwise
+        formulas on an (K, n, cmod) view), contact by contact otherwise."""
+        cs = grasp.contacts
+        c0 = cs[0]
+        if all((c.model, c.mu_t, c.mu_n, c.f_max) == (c0.model, c0.mu_t, c0.mu_n, c0.f_max) for c in cs):
+            m = cone_margins(c0.model, F.reshape(len(F), len(cs), c0.cmod), c0.mu_t, c0.mu_n, c0.f_max)
+            return np.minimum.reduce([np.asarray(v, float) for v in m.values()])
+        out = np.empty((len(F), len(cs)))
+        for i, (c, sl) in enumerate(zip(cs, grasp.slices)):
+            m = cone_margins(c.model, F[:, sl], c.mu_t, c.mu_n, c.f_max)
+            out[:, i] = np.minimum.reduce([np.asarray(v, float) for v in m.values()])
+        return out
 
     # ---------------------------------------------------------------------------------------------
     def _sensor_without_forces(self, move, s, rec):

@@ -362,6 +362,18 @@ class RollingHand:
         self.x_turn = None if not any(offs) else np.array(
             [[[np.cos(o), -np.sin(o), 0.0], [np.sin(o), np.cos(o), 0.0], [0.0, 0.0, 1.0]] for o in offs])
         self.c_t = np.stack([f.tip_center for f in fs])
+        self._last_key, self._last = None, None     # memo of :meth:`_geometry`
+
+    def _geometry(self, X):
+        """:meth:`_chain` and :func:`surface_stack` at the states X (F, jno + 4), kept for the last X:
+        a step's checks (:meth:`contact_states`) and the next RK4 step's first evaluation (:meth:`rates`)
+        ask for the same states.  The arrays are shared, callers must not write to them."""
+        key = X.tobytes()
+        if key != self._last_key:
+            self._last_key = None                      # no stale hit if an evaluation raises
+            self._last = self._chain(X) + surface_stack(self.contacts, X[:, self.jno + 2:])
+            self._last_key = key
+        return self._last
 
     def _chain(self, X):
         """Stacked kinematics of all fingers: A_f_h, r_f_h, joint axes Z and origins P (F, 3, jno), the tip
@@ -404,10 +416,9 @@ class RollingHand:
         :meth:`RollingContact.contact_state`, stacked over the fingers."""
         X = np.asarray(X)
         j = self.jno
-        A, r, Z, P, n_t_f, J_nt, r_t_h, n_t_h = self._chain(X)
+        A, r, Z, P, n_t_f, J_nt, r_t_h, n_t_h, p_o, n_o, J_ro, _ = self._geometry(X)
         J_c = _batch_cross(Z, (r + r_t_h)[:, :, None] - P)
         p_tip = r + r_t_h
-        p_o, n_o, J_ro, _ = surface_stack(self.contacts, X[:, j + 2:])
         p_obj = r_o_h + p_o @ A_o_h.T
         n_o_h = n_o @ A_o_h.T
         A_oi_o = _batch_gauss_frames(n_o, J_ro)
@@ -437,14 +448,13 @@ class RollingHand:
         """States (F, jno + 4) -> rates (F, jno + 4) for the object pose and twist."""
         X = np.asarray(X)
         F, j = len(X), self.jno
-        A, r, Z, P, n_t_f, J_nt, r_t_h, n_t_h = self._chain(X)
+        A, r, Z, P, n_t_f, J_nt, r_t_h, n_t_h, p_o, n_o, J_ro, J_no = self._geometry(X)
         AJn = A @ J_nt
         # J_v - S(r_t) J_w = z_k x (p_contact - p_k) and -S(n_t) J_w = z_k x n_t: both in one cross product
         D2 = np.empty((F, 3, 2, j))
         D2[:, :, 0] = (r + r_t_h)[:, :, None] - P
         D2[:, :, 1] = n_t_h[:, :, None]
         C = _batch_cross(Z[:, :, None, :], D2)
-        p_o, n_o, J_ro, J_no = surface_stack(self.contacts, X[:, j + 2:])
         M = np.zeros((F, 9, j + 4))
         M[:, 0:3, :j] = C[:, :, 0]
         M[:, 3:6, j:j + 2] = self.rho[:, None, None] * AJn

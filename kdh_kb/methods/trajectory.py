@@ -43,7 +43,7 @@ def time_law(name, tau):
     """
     if name not in TIME_LAWS:
         raise ValueError(f"time law must be one of {sorted(TIME_LAWS)}, got {name!r}")
-    tau = float(np.clip(tau, 0.0, 1.0))
+    tau = min(max(float(tau), 0.0), 1.0)     # np.clip's value; np.clip on a float costs ~3 us a call
     s, ds = TIME_LAWS[name](tau)
     return float(s), float(ds)
 
@@ -87,6 +87,9 @@ class ScrewTrajectory:
         if not self.duration > 0:
             raise ValueError(f"a motion's duration must be positive, got {self.duration}")
         time_law(self.law, 0.0)  # raises for an unknown law
+        # the axis direction and a point of it in the hand frame: fixed along the motion
+        object.__setattr__(self, "_r_h", self.A0_o_h @ self.direction)
+        object.__setattr__(self, "_x_h", self.r0_o_h + self.A0_o_h @ self.point)
 
     def phi_s(self, t):
         """(phi, s, phi', s') at time t (t clipped to [0, T])."""
@@ -114,8 +117,7 @@ class ScrewTrajectory:
         p = self.point
         r_o_h = self.r0_o_h + self.A0_o_h @ (p - R @ p + s * self.direction)
         A_o_h = self.A0_o_h @ R
-        r_h = self.A0_o_h @ self.direction
-        x_h = self.r0_o_h + self.A0_o_h @ p                   # the axis is fixed in the hand frame
+        r_h, x_h = self._r_h, self._x_h                       # the axis is fixed in the hand frame
         w = dphi * r_h
         v = skew(w) @ (r_o_h - x_h) + ds * r_h
         return r_o_h, A_o_h, np.concatenate([v, w])
