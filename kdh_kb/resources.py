@@ -19,9 +19,13 @@ def tasks_dir() -> Path:
 
 
 def find_task(name_or_path) -> Path:
-    """A task file path as given, else a bundled task by name (``peg_in_hole`` or ``peg_in_hole.yaml``)."""
+    """A task file path as given, else a bundled task by name (``peg_in_hole``, ``peg_in_hole.yaml`` or, as the
+    docs write it, ``tasks/peg_in_hole.yaml``).  A missing path in any other folder stays as given, so that
+    the loader says it cannot be read instead of quietly running the bundled file of the same name."""
     p = Path(name_or_path)
     if p.exists():
+        return p
+    if len(p.parts) > 1 and p.parent.as_posix() != "tasks":
         return p
     for cand in (tasks_dir() / p.name, tasks_dir() / (p.name + ".yaml")):
         if cand.exists():

@@ -158,3 +158,15 @@ def test_validate_also_checks_motions_simulator_and_rule_files(tmp_path, capsys)
         assert where in err and what in err, err
     assert main(["validate", str(PEG)]) == 0
     assert "motions (3 moves) and simulator checked" in capsys.readouterr().out
+
+
+def test_a_missing_task_path_is_not_replaced_by_the_bundled_file_of_that_name(tmp_path, monkeypatch, capsys):
+    from kdh_kb.resources import find_task, tasks_dir
+    monkeypatch.chdir(tmp_path)                      # outside the source tree
+    assert find_task("peg_in_hole") == tasks_dir() / "peg_in_hole.yaml"
+    assert find_task("tasks/peg_in_hole.yaml") == tasks_dir() / "peg_in_hole.yaml"   # as the docs write it
+    typo = tmp_path / "my_tasks" / "peg_in_hole.yaml"
+    assert find_task(str(typo)) == typo
+    assert main(["plan", str(typo)]) == 2
+    err = capsys.readouterr().err
+    assert f"{typo}: cannot read the task file: No such file or directory" in err, err
