@@ -170,3 +170,11 @@ def test_a_missing_task_path_is_not_replaced_by_the_bundled_file_of_that_name(tm
     assert main(["plan", str(typo)]) == 2
     err = capsys.readouterr().err
     assert f"{typo}: cannot read the task file: No such file or directory" in err, err
+
+
+def test_bench_list_prints_whole_first_sentences(capsys):
+    # the first docstring line alone cut descriptions mid-sentence ("... vs a per-vertex")
+    assert main(["bench", "--list"]) == 0
+    out = capsys.readouterr().out
+    statics = next(l for l in out.splitlines() if l.startswith("statics:"))
+    assert statics.endswith("least-squares loop (the plain way), same run."), statics

@@ -96,7 +96,8 @@ def run_bench(args):
     cases = load_cases()
     if args.list:
         for name, fn in cases.items():
-            print(f"{name}: {(fn.__doc__ or '').strip().splitlines()[0]}")
+            summary = " ".join((fn.__doc__ or "").strip().split("\n\n")[0].split())   # the first paragraph
+            print(f"{name}: {summary}")
         return 0
     names = args.case or list(cases)
     unknown = [n for n in names if n not in cases]
