@@ -133,3 +133,27 @@ def test_a_wrench_outside_the_range_of_G_is_infeasible_for_every_method():
     w_in = np.array([[0.0, 1.0, 0.0, 0.0, 0.0, 2.0]])                   # fy and mz lie in range(G)
     ok = optimize(g, w_in)
     assert ok.success and np.abs(g.equilibrium_residual(ok.F, w_in)).max() < 1e-9
+
+
+def test_a_determinate_grasp_ndim_0_is_solved_not_called_unbounded():
+    """Six P contacts of a 3-2-1 fixture: rank 6, ndim 0, f = f_p is fixed.  Closed form: f_p below, so the
+    margin is the smallest push 0.5 (every limit f_max - |f_z| is larger) whatever the distance or solver."""
+    from kdh_kb.methods.optimize import unbounded_message
+
+    fixture = [([5, 0, -5], [0, 0, -1]), ([-5, 4, -5], [0, 0, -1]), ([-5, -4, -5], [0, 0, -1]),
+               ([-5, 3, 0], [-1, 0, 0]), ([-5, -3, 0], [-1, 0, 0]), ([0, -5, 0], [0, -1, 0])]
+    g = Grasp([Contact("P", np.array(p, float), frame_from_normal(np.array(n, float)), f_max=100.0, name=f"c{i}")
+               for i, (p, n) in enumerate(fixture)])
+    assert (g.rank, g.ndim) == (6, 0)
+    w = np.array([[-1.0, -1.0, -3.0, 0.0, 0.0, 0.0]])
+    # by hand: z pushes F0 + F1 + F2 = 3 with m_x: 4 F1 = 4 F2 and m_y: 5 F0 = 5 (F1 + F2); x pushes F3 + F4 = 1
+    # with m_z: 3 F3 = 3 F4; y push F5 = 1 (each f_z = -F: the pushes point against the outward normals)
+    f_p = np.array([-1.5, -0.75, -0.75, -0.5, -0.5, -1.0])
+    np.testing.assert_allclose(g.manipulation_force(w)[0], f_p, atol=1e-12)
+    for kw in ({}, {"distance": "force"}, {"distance": "literal"}, {"solver": "socp"}, {"solver": "hooke-jeeves"}):
+        r = optimize(g, w, **kw)
+        assert r.success and r.value == pytest.approx(0.5, abs=1e-8), kw
+    assert optimize(g, w, objective="min-max-normal").value == pytest.approx(1.5)
+    # the unbounded message reads well when every contact has f_max
+    msg = unbounded_message(g, torque_limits=False)
+    assert "(," not in msg and msg.endswith("(no joint torque limits apply); give f_max or torque limits")

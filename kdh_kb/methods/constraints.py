@@ -25,9 +25,10 @@ Distances (6.3).  ``d_j(lambda) = (A_j lambda - b_j) / s_j`` with the row scale 
 - ``force``: ``s_j = ||H_j||``, the distance in the contact's own force space (mN) to the row's
   hyperplane (what the exact-cone SOCP can also measure exactly).
 
-A row with ``A_j = 0`` cannot be changed by lambda: with ``b_j <= 0`` it always holds and gets scale 0
-(it never limits the margin); with ``b_j > 0`` it can never hold and gets scale 1, so its (negative)
-residual is the margin and the verdict names it.
+A row with ``A_j = 0`` cannot be changed by lambda.  Geometric: with ``b_j <= 0`` it always holds and gets
+scale 0 (it never limits the margin); with ``b_j > 0`` it can never hold and gets scale 1, so its
+(negative) residual is the margin and the verdict names it.  Force and literal: its fixed distance
+``-b_j / s_j`` counts like any other row's (for ndim = 0, a determinate grasp, that is every row).
 """
 from __future__ import annotations
 
@@ -152,9 +153,9 @@ def row_scales(A, b, distance="geometric", H=None):
         return np.ones(len(b))
     X = A if distance == "geometric" else H
     norms = np.sqrt(np.einsum("ij,ij->i", X, X))
+    # a row with A_j = 0 has no lambda-space distance (geometric: dropped when it holds); its force-space
+    # distance (-b_j / ||H_j||) is fixed and counts like any other (ndim = 0: every row is such a row)
     zero = norms <= ZERO_ROW_RTOL * max(norms.max(initial=0.0), 1.0)
-    if distance == "force":
-        zero = zero | (np.linalg.norm(A, axis=1) <= ZERO_ROW_RTOL * max(np.abs(A).max(initial=0.0), 1.0))
     return np.where(zero, np.where(b > 0, 1.0, 0.0), norms)
 
 

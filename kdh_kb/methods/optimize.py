@@ -88,9 +88,10 @@ def check_choice(name, value, allowed):
 def unbounded_message(grasp, torque_limits):
     open_contacts = [c.name for c in grasp.contacts if not np.isfinite(c.f_max)]
     has_tau = torque_limits and grasp.D.shape[0] and np.isfinite(np.r_[grasp.tau_min, grasp.tau_max]).any()
+    why = ([f"contacts {open_contacts} have no f_max"] if open_contacts else []) + (
+        [] if has_tau else ["no joint torque limits apply"])
     return ("the margin grows without bound: nothing limits the squeezing forces"
-            + (f" (contacts {open_contacts} have no f_max" if open_contacts else " (")
-            + ("" if has_tau else ", and no joint torque limits apply") + "); give f_max or torque limits")
+            + (f" ({', and '.join(why)})" if why else "") + "; give f_max or torque limits")
 
 
 def _units(solver_options):
