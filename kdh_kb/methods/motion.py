@@ -222,11 +222,34 @@ class StepGrasp(Grasp):
     ``s > RANK_RTOL s_max`` is the same), and ``N* = (N^T N)^{-1} N^T`` (N has full column rank); every
     other case is the plain Grasp's.  The same numbers to round-off (tests hold the two together)."""
 
-    def __init__(self, *args, jacobians=None, **kw):
+    def __init__(self, *args, jacobians=None, start=None, **kw):
         self._jacobians = jacobians or {}
+        self._start = start
         super().__init__(*args, **kw)
 
+    def __post_init__(self):
+        """With ``start`` (the grasp the motion began from, the same contacts moved on the object and the same
+        fingers): its structure (slices, fingers, torque limits, joint slices) is kept and only G, the null
+        space and D are computed; otherwise the plain Grasp's construction."""
+        g0 = self._start
+        if g0 is None:
+            return super().__post_init__()
+        self.slices, self.m, self.joint_slices = g0.slices, g0.m, g0.joint_slices
+        self.tau_min, self.tau_max = g0.tau_min, g0.tau_max
+        self.G = self.grip_matrix()
+        self._null_space()
+        self.D = np.zeros((len(self.tau_min), self.m))
+        for c, sl, js in zip(self.contacts, self.slices, self.joint_slices):
+            if c.finger is not None:
+                self.D[js, sl] = self.finger_torque_submatrix(c, self.hand.finger(c.finger),
+                                                              self.joint_angles[c.finger])
+
     def grip_submatrix(self, c):
+        if c.model == "PF":      # T_oi,o Q_i for Q_i = [I; 0]: the force columns of T_oi,o
+            G_i = np.empty((6, 3))
+            G_i[:3] = c.A_oi_o
+            G_i[3:] = skew(c.r_oi_o) @ c.A_oi_o
+            return G_i
         return wrench_transform(c.A_oi_o, c.r_oi_o) @ _Q[c.model]
 
     def _null_space(self):
@@ -302,7 +325,7 @@ class Simulator:
             contacts.append(moved_contact(c, rc.surface.point(xi), A_oi_o))
         q = {c.finger: rc.split(x)[0].copy() for rc, c, x in zip(self.rcs, self.grasp0.contacts, X)}
         return StepGrasp(contacts, self.grasp0.hand, r_o_h, A_o_h, joint_angles=q, null_basis=self.grasp0.null_basis,
-                         jacobians=jacobians)
+                         jacobians=jacobians, start=self.grasp0)
 
     def event(self, kind, step, t, move, message, finger=None, quantity=None, value=None, limit=None,
               once_key=None, stop=False):

@@ -355,8 +355,19 @@ class RollingHand:
         self.A_b = np.stack([f.A_b_h for f in fs])
         self.r_b = np.stack([f.r_b_h for f in fs])
         dh = np.array([[(np.cos(j.alpha), np.sin(j.alpha), j.a, j.d, j.offset) for j in f.joints] for f in fs])
-        self.ca, self.sa, self.a, self.d, self.off = (dh[:, :, k] for k in range(5))
-        self._ca_T, self._sa_T, self._a_T, self._d_T = (dh[:, :, k].T.copy() for k in range(4))
+        self.off = dh[:, :, 4]
+        # the homogeneous chain of :meth:`_chain`: base pose (F, 4, 4), the constant part Tz(d) Tx(a) Rx(alpha)
+        # of every joint (jno, F, 4, 4) and the fixed entries of Rz(th)
+        F, j = len(fs), self.jno
+        self._H_b = np.zeros((F, 4, 4))
+        self._H_b[:, :3, :3], self._H_b[:, :3, 3], self._H_b[:, 3, 3] = self.A_b, self.r_b, 1.0
+        ca, sa, a, d = (dh[:, :, k].T for k in range(4))
+        C = np.zeros((j, F, 4, 4))
+        C[..., 0, 0], C[..., 0, 3], C[..., 3, 3] = 1.0, a, 1.0
+        C[..., 1, 1], C[..., 1, 2], C[..., 2, 1], C[..., 2, 2], C[..., 2, 3] = ca, -sa, sa, ca, d
+        self._dh_const = C
+        self._Rz_template = np.zeros((j, F, 4, 4))
+        self._Rz_template[..., 2, 2] = self._Rz_template[..., 3, 3] = 1.0
         self.rho = np.array([f.tip_radius for f in fs])
         offs = [rc.x_offset for rc in contacts]     # the task's x_axis turn of each object contact frame
         self.x_turn = None if not any(offs) else np.array(
@@ -379,24 +390,21 @@ class RollingHand:
         """Stacked kinematics of all fingers: A_f_h, r_f_h, joint axes Z and origins P (F, 3, jno), the tip
         normal n_t_f and J_nt (unit sphere), r_t_h (f origin to the contact, hand axes), n_t_h, A_f_h J_nt."""
         F, j = len(X), self.jno
-        th = (X[:, :j] + self.off).T                   # (jno, F): joint-major, so T[k] is contiguous
+        th = (X[:, :j] + self.off).T                   # (jno, F): joint-major, so H_k[k] is contiguous
         ct, st = np.cos(th), np.sin(th)
-        ca, sa = self._ca_T, self._sa_T
-        # every frame k-1 -> k at once: Rz(th) Rx(alpha) (jno, F, 3, 3), its origin Rz(th) (a, 0, d)
-        T = np.empty((j, F, 3, 3))
-        T[..., 0, 0], T[..., 0, 1], T[..., 0, 2] = ct, -st * ca, st * sa
-        T[..., 1, 0], T[..., 1, 1], T[..., 1, 2] = st, ct * ca, -ct * sa
-        T[..., 2, 0], T[..., 2, 1], T[..., 2, 2] = 0.0, sa, ca
-        loc = np.empty((j, F, 3, 1))
-        loc[..., 0, 0], loc[..., 1, 0], loc[..., 2, 0] = self._a_T * ct, self._a_T * st, self._d_T
-        A, r = self.A_b, self.r_b
+        # every frame k-1 -> k at once as a homogeneous transform Rz(th) [Tz(d) Tx(a) Rx(alpha)]
+        # (jno, F, 4, 4); the bracket is constant, and its zeros and ones make the product exact
+        Rz = self._Rz_template.copy()
+        Rz[..., 0, 0], Rz[..., 0, 1], Rz[..., 1, 0], Rz[..., 1, 1] = ct, -st, st, ct
+        H_k = Rz @ self._dh_const
+        H = self._H_b
         Z = np.empty((F, 3, j))
         P = np.empty((F, 3, j))
         for k in range(j):
-            Z[:, :, k] = A[:, :, 2]
-            P[:, :, k] = r
-            r = r + (A @ loc[k])[:, :, 0]
-            A = A @ T[k]
+            Z[:, :, k] = H[:, :3, 2]
+            P[:, :, k] = H[:, :3, 3]
+            H = H @ H_k[k]
+        A, r = H[:, :3, :3], H[:, :3, 3]
         u1, u2 = X[:, j], X[:, j + 1]
         c1, s1, c2, s2 = np.cos(u1), np.sin(u1), np.cos(u2), np.sin(u2)
         n_t_f = np.empty((F, 3))
