@@ -30,7 +30,6 @@ Jacobian) and friction-cone violations, each an event with step, finger and quan
 """
 from __future__ import annotations
 
-import copy
 import time
 from dataclasses import dataclass, field
 
@@ -39,7 +38,7 @@ import numpy as np
 from ..errors import GraspError, KdhError, UnreachableError
 from ..math.rigid import rotation_about_axis, rotation_angle_axis, skew, wrench_transform
 from ..models.contact import cone_margins, contact_matrix
-from ..models.grasp import RANK_RTOL, Grasp
+from ..models.grasp import RANK_RTOL, Contact, Grasp
 from .rolling import RollingHand, batchable, rk4_step
 from .trajectory import ScrewTrajectory, step_times, time_law
 
@@ -278,8 +277,8 @@ def moved_contact(c, r_oi_o, A_oi_o):
     """Contact ``c`` at a new point and frame (object frame), without :class:`Contact`'s checks: the
     simulator's frames are Gauss frames of the surface, orthonormal by construction, and ``check_rotation``
     at every step cost a tenth of the step's forces."""
-    moved = copy.copy(c)
-    moved.r_oi_o, moved.A_oi_o = r_oi_o, A_oi_o
+    moved = object.__new__(Contact)
+    moved.__dict__.update(c.__dict__, r_oi_o=r_oi_o, A_oi_o=A_oi_o)
     return moved
 
 
@@ -360,7 +359,8 @@ class Simulator:
                 elif move is not self.moves[0]:
                     continue   # the previous move's last step is this move's first: recorded once
                 r_o_h, A_o_h, _ = motion(t)
-                bad = [i for i, x in enumerate(X) if not np.all(np.isfinite(x))]
+                bad = [] if np.isfinite(np.concatenate(X)).all() else \
+                    [i for i, x in enumerate(X) if not np.all(np.isfinite(x))]
                 if bad:
                     for i in bad:
                         name = self.rcs[i].finger.name

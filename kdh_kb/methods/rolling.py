@@ -430,13 +430,13 @@ class RollingHand:
         p_obj = r_o_h + p_o @ A_o_h.T
         n_o_h = n_o @ A_o_h.T
         A_oi_o = _batch_gauss_frames(n_o, J_ro)
-        A_t_f = _batch_gauss_frames(n_t_f, J_nt)
-        if A_oi_o is None or A_t_f is None:   # a pole of a parametrisation: the careful per-finger frames
+        x_t_f = _batch_tangent_x(n_t_f, J_nt)   # of the tip's frame only the x axis is needed
+        if A_oi_o is None or x_t_f is None:   # a pole of a parametrisation: the careful per-finger frames
             A_oi_o = np.array([rc.object_contact_frame(x[j + 2:]) for rc, x in zip(self.contacts, X)])
-            A_t_f = np.array([rc.tip_contact_frame(x[j:j + 2]) for rc, x in zip(self.contacts, X)])
+            x_t_f = np.array([rc.tip_contact_frame(x[j:j + 2])[:, 0] for rc, x in zip(self.contacts, X)])
         elif self.x_turn is not None:
             A_oi_o = A_oi_o @ self.x_turn
-        x_t = (A @ A_t_f[:, :, :1])[:, :, 0]
+        x_t = (A @ x_t_f[:, :, None])[:, :, 0]
         x_o = A_oi_o[:, :, 0] @ A_o_h.T
         gamma = np.arctan2(np.einsum("fi,fi->f", _batch_cross(x_t[:, :, None], x_o[:, :, None])[:, :, 0], n_t_h),
                            np.einsum("fi,fi->f", x_t, x_o))
@@ -526,14 +526,21 @@ def batchable(contacts):
 _I1, _I2 = np.array([1, 2, 0]), np.array([2, 0, 1])     # index arrays: a list would be converted per call
 
 
-def _batch_gauss_frames(n, J):
-    """Gauss frames (F, 3, 3) from normals n (F, 3) and J_r (F, 3, 2) as :meth:`Surface.frame` builds them
-    (x = dr/du1 in the tangent plane); None when a first parameter line degenerates (a pole)."""
+def _batch_tangent_x(n, J):
+    """x axes (F, 3) of the Gauss frames of :func:`_batch_gauss_frames`; None at a pole."""
     x = J[:, :, 0] - np.einsum("fi,fi->f", J[:, :, 0], n)[:, None] * n
     norm = np.linalg.norm(x, axis=1)
     if np.any(norm < 1e-12):
         return None
-    x = x / norm[:, None]
+    return x / norm[:, None]
+
+
+def _batch_gauss_frames(n, J):
+    """Gauss frames (F, 3, 3) from normals n (F, 3) and J_r (F, 3, 2) as :meth:`Surface.frame` builds them
+    (x = dr/du1 in the tangent plane); None when a first parameter line degenerates (a pole)."""
+    x = _batch_tangent_x(n, J)
+    if x is None:
+        return None
     return np.stack([x, _batch_cross(n[:, :, None], x[:, :, None])[:, :, 0], n], axis=2)
 
 
