@@ -433,7 +433,7 @@ class Simulator:
             states = [rc.contact_state(x, r_o_h, A_o_h) for rc, x in zip(self.rcs, X)]
         for rc, g in zip(self.rcs, states):
             name = rc.finger.name
-            jacobians[name] = np.vstack([g["J_c"], g["Jw"]])
+            jacobians[name] = g["J"]
             pos, nrm, gamma, cond = g["pos"], g["nrm"], g["gamma"], g["cond"]
             frames.append(g["A_oi_o"])
             per["joint_angles"].append(g["q"].copy())

@@ -252,7 +252,8 @@ class RollingContact:
         gamma, _ = self.contact_angle(x, r_o_h, A_o_h, g, A_oi_o)
         sv = np.linalg.svd(g["J_c"], compute_uv=False)
         J_c = g["J_c"]
-        return {"q": g["q"], "eta": g["eta"], "xi": g["xi"], "J_c": J_c, "Jw": g["Jw"], "p_obj_h": g["p_obj_h"],
+        return {"q": g["q"], "eta": g["eta"], "xi": g["xi"], "J_c": J_c, "Jw": g["Jw"], "J": np.vstack([J_c, g["Jw"]]),
+                "p_obj_h": g["p_obj_h"],
                 "pos": pos, "nrm": nrm, "gamma": gamma, "A_oi_o": A_oi_o,
                 "cond": float(sv[0] / sv[-1]) if sv[-1] > 0 else float("inf"),
                 "det": float(np.linalg.det(J_c)) if J_c.shape[0] == J_c.shape[1] else None}
@@ -418,8 +419,8 @@ class RollingHand:
         return A, r, Z, P, n_t_f, J_nt, r_t_h, n_t_h
 
     def contact_states(self, X, r_o_h, A_o_h):
-        """Per finger what a motion step reports and checks: q, eta, xi, the contact Jacobian J_c (3, jno)
-        and J_w, the object contact point (hand frame), the residuals |p_tip - p_obj| and |n_t + n_o|, the
+        """Per finger what a motion step reports and checks: q, eta, xi, the contact Jacobian J_c (3, jno),
+        J_w and both stacked (J, (6, jno)), the object contact point (hand frame), the residuals |p_tip - p_obj| and |n_t + n_o|, the
         contact angle gamma, the object contact frame A_oi_o, cond(J_c) and det(J_c).  The same numbers as
         :meth:`RollingContact.contact_state`, stacked over the fingers."""
         X = np.asarray(X)
@@ -444,9 +445,11 @@ class RollingHand:
         nrm = np.linalg.norm(n_t_h + n_o_h, axis=1)
         sv = np.linalg.svd(J_c, compute_uv=False)
         det = np.linalg.det(J_c) if j == 3 else [None] * len(X)
+        J = np.concatenate([J_c, Z], axis=1)
         out = []
         for i, x in enumerate(X):
-            out.append({"q": x[:j], "eta": x[j:j + 2], "xi": x[j + 2:], "J_c": J_c[i], "Jw": Z[i], "p_obj_h": p_obj[i],
+            out.append({"q": x[:j], "eta": x[j:j + 2], "xi": x[j + 2:], "J_c": J_c[i], "Jw": Z[i], "J": J[i],
+                        "p_obj_h": p_obj[i],
                         "pos": float(pos[i]), "nrm": float(nrm[i]), "gamma": float(gamma[i]), "A_oi_o": A_oi_o[i],
                         "cond": float(sv[i, 0] / sv[i, -1]) if sv[i, -1] > 0 else float("inf"),
                         "det": None if det[i] is None else float(det[i])})
