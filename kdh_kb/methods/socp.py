@@ -14,7 +14,9 @@ second-order cone constraint, so it is refused here rather than approximated.
 
 Because inscribed pyramid ⊂ cone ⊂ circumscribed pyramid contact by contact, and distances to the
 boundary of a convex set grow with the set, the optimal values obey
-``LP(inscribed) <= SOCP <= LP(circumscribed)`` for the same (force or literal) distance.
+``LP(inscribed) <= SOCP <= LP(circumscribed)`` for the same (force or literal) distance when the task is
+feasible (margins >= 0).  Below 0 the margins are no longer distances to the sets and the order can break
+(seen on random infeasible grasps, e.g. -5.93, -6.74, -4.62).
 """
 from __future__ import annotations
 
