@@ -3,12 +3,10 @@ import subprocess
 import sys
 
 import numpy as np
-import pytest
 
 from kdh_kb.faces.cli import main
-from conftest import PEG, ROOT
+from conftest import PEG, contract_checker
 
-CHECK = ROOT.parent / "shared" / "contract" / "check_contract.py"
 
 
 def test_validate_and_grasp(capsys):
@@ -30,11 +28,7 @@ def test_grasp_json_keeps_the_contract(capsys, tmp_path):
     assert doc["equilibrium_residual"] < 1e-8
     c = doc["contacts"][0]
     assert c["cmod"] == 3 and len(c["joint_angles"]) == 3 and c["tau_max"] == [1.5e6] * 3
-    if CHECK.exists():
-        f = tmp_path / "g.json"
-        f.write_text(text)
-        r = subprocess.run([sys.executable, str(CHECK), str(f)], capture_output=True, text=True)
-        assert r.returncode == 0, r.stdout
+    assert contract_checker().check(doc) == []
 
 
 def test_bad_input_exits_2_with_message_and_no_traceback(capsys, tmp_path):

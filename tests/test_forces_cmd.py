@@ -3,7 +3,6 @@ of the file is kept, the bundled simulated task is up to date, and every failure
 from __future__ import annotations
 
 import json
-import subprocess
 import sys
 from pathlib import Path
 
@@ -12,13 +11,13 @@ import pytest
 
 from kdh_kb.errors import KdhError, TaskError
 from kdh_kb.faces import cmd_forces as F
+from conftest import contract_checker
 from kdh_kb.faces.cli import main
 from kdh_kb.faces.taskfile import load_task
 
 ROOT = Path(__file__).resolve().parents[1]
 PEG = ROOT / "tasks" / "peg_in_hole.yaml"
 PEG_SIM = ROOT / "tasks" / "peg_in_hole_simulated.yaml"
-CONTRACT = Path("/work/shared/contract/check_contract.py")
 
 
 def coarse_copy(tmp_path, name="peg.yaml", **subs):
@@ -112,11 +111,7 @@ def test_json_document_keeps_the_contract(coarse, tmp_path, capsys):
     assert data["command"] == "forces"
     assert len(data["force_area"]["vertices"]) == len(F.hull_vertices(W))
     assert "NaN" not in text and "Infinity" not in text
-    if CONTRACT.exists():
-        p = tmp_path / "forces.json"
-        p.write_text(text)
-        r = subprocess.run([sys.executable, str(CONTRACT), str(p)], capture_output=True, text=True)
-        assert r.returncode == 0, r.stdout + r.stderr
+    assert contract_checker().check(data) == []
 
 
 def test_plan_and_optimize_read_the_written_file(coarse):

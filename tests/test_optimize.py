@@ -1,7 +1,6 @@
 """optimize() and MarginStream: every answer checked independently (equilibrium, cones / pyramids, torque
 limits, the value recomputed from the returned forces), objectives against linprog, infeasible verdicts,
 the commands ``optimize`` and ``compare``."""
-import importlib.util
 import json
 
 import numpy as np
@@ -17,11 +16,8 @@ from kdh_kb.methods.constraints import constraint_system
 from kdh_kb.methods.optimize import MarginStream, UnboundedError, optimize
 from kdh_kb.models.contact import cone_margins, in_cone, in_pyramid
 
-from conftest import PEG, TASKS
+from conftest import PEG, TASKS, contract_checker
 
-spec = importlib.util.spec_from_file_location("check_contract", "/work/shared/contract/check_contract.py")
-check_contract = importlib.util.module_from_spec(spec)
-spec.loader.exec_module(check_contract)
 
 
 @pytest.fixture(scope="module")
@@ -248,7 +244,7 @@ def test_margin_stream_verdict_when_infeasible(weak):
 def test_optimize_command_json_keeps_the_contract(peg, capsys):
     assert main(["optimize", str(PEG), "--json"]) == 0
     doc = json.loads(capsys.readouterr().out)
-    assert check_contract.check(doc, "optimize") == []
+    assert contract_checker().check(doc, "optimize") == []
     assert doc["method"] == "optimization" and doc["solver"] == "lp" and doc["objective"] == "margin"
     assert len(doc["contact_forces"]) == 64 and len(doc["joint_torques"]) == 64
     assert doc["checks"]["equilibrium_residual"] < 1e-8
@@ -264,7 +260,7 @@ def test_optimize_command_text_and_verdict_exit_codes(weak, tmp_path, capsys):
     assert "VERDICT: infeasible" in capsys.readouterr().out
     assert main(["optimize", str(path), "--json"]) == 1
     doc = json.loads(capsys.readouterr().out)
-    assert doc["success"] is False and check_contract.check(doc, "optimize") == []
+    assert doc["success"] is False and contract_checker().check(doc, "optimize") == []
     assert main(["optimize", str(PEG), "--solver", "newton"]) == 2
 
 

@@ -1,7 +1,6 @@
 """The CLIPS-driven planner end to end: physics of every returned force, the same answer as a plain-Python
 driver of the same helpers, the failing task explained, the paper's two readings, the command."""
 import json
-from pathlib import Path
 
 import numpy as np
 import pytest

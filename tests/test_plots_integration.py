@@ -1,7 +1,6 @@
 """The pictures of the real plan / optimize / simulate documents (every command exists now: a missing one fails)."""
 from __future__ import annotations
 
-import importlib
 
 import numpy as np
 import pytest

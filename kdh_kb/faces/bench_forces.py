@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import time
 
-import numpy as np
 
 from ..resources import find_task
 from .bench import bench_case, best_time

@@ -1,7 +1,6 @@
 """Bench case ``plots``: the cost of the pictures, each against a bare figure saved in the same run."""
 from __future__ import annotations
 
-import io
 
 import numpy as np
 

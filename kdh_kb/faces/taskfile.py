@@ -344,7 +344,7 @@ def _need(obj, key, shape, ctx):
 
 
 def _object_surfaces(obj, ctx):
-    """Named surfaces of the object shape, each (surface, placement A, r) in the object frame."""
+    """Named surfaces of the object shape, each given in the object frame."""
     shape = obj["shape"]
     if shape == "sphere":
         return {"surface": surfaces.Sphere(_need(obj, "radius", shape, ctx))}

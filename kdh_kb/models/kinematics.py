@@ -191,11 +191,10 @@ class Finger:
         starts.append((lo + hi) / 2)
         rng = np.random.default_rng(12345)
         starts += [rng.uniform(lo, hi) for _ in range(restarts)]
-        best_q, best_err = None, np.inf
+        best_err = np.inf
         for q_start in starts:
             q, err = self._dls_from(target_h, q_start, damping, tol, max_iter)
-            if err < best_err:
-                best_q, best_err = q, err
+            best_err = min(best_err, err)
             if err < 1e-6 * self._scale():
                 return q
         raise UnreachableError(self.name, best_err, target_h)
