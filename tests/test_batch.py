@@ -289,3 +289,23 @@ def test_the_documented_grid_spec_is_valid(tmp_path):
     block = re.search(r"```yaml\n(sweep: peg_grid.*?)```", text, re.S).group(1)
     jobs, (spec,) = batch.load_jobs([spec_file(tmp_path, block)])
     assert len(jobs) == 480 and spec.kind == "optimize"
+
+
+def test_allow_rules_flag_lets_plan_jobs_load_their_rule_files(tmp_path, capsys):
+    """A task with its own rule file fails in a batch without --allow-rules and plans with it."""
+    import json
+
+    from kdh_kb.faces.cli import main
+    from conftest import TASKS
+
+    out = tmp_path / "r.jsonl"
+    task = str(TASKS / "peg_extra_rule.yaml")
+    assert main(["batch", task, "--kind", "plan", "--out", str(out), "--jobs", "0", "--no-progress"]) == 1
+    refused = json.loads(out.read_text().splitlines()[-1])
+    assert refused["status"] == "error" and "allow-rules" in refused["error"]
+    out2 = tmp_path / "r2.jsonl"
+    assert main(["batch", task, "--kind", "plan", "--out", str(out2), "--jobs", "0", "--no-progress",
+                 "--allow-rules"]) == 0
+    planned = json.loads(out2.read_text().splitlines()[-1])
+    assert planned["status"] == "ok" and planned["result"]["success"] is True
+    assert planned["hash"] != refused["hash"]      # the option is part of the job's inputs

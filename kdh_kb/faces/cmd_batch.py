@@ -34,6 +34,8 @@ def register(sub):
     p.add_argument("--summary", metavar="CSV", help="write the summary table as CSV (and a plot, the same "
                                                     "name with .png, when matplotlib is installed)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar or progress lines")
+    p.add_argument("--allow-rules", action="store_true",
+                   help="let plan jobs load the rule files their tasks name (CLIPS rules can run system commands)")
     p.set_defaults(func=run_batch_command)
 
 
@@ -51,6 +53,8 @@ def run_batch_command(args, out=None, err=None):
     if args.resume and args.overwrite:
         raise KdhError("--resume and --overwrite contradict each other: choose one")
     jobs, specs = batch.load_jobs(args.inputs, kind=args.kind)
+    if args.allow_rules:
+        allow_rules(jobs)
     if args.timeout is not None:
         for job in jobs:
             job["timeout"] = args.timeout
@@ -75,6 +79,16 @@ def run_batch_command(args, out=None, err=None):
           f"({counts['ok']} ok, {counts['error']} error, {counts['timeout']} timeout) -> {args.out}", file=out)
     write_summary(jobs, specs, args.out, args.summary, out)
     return 0 if counts["error"] == counts["timeout"] == 0 else 1
+
+
+def allow_rules(jobs):
+    """--allow-rules: the option goes to every job whose kind takes it (its hash changes with it)."""
+    import inspect
+
+    for job in jobs:
+        if "allow_rules" in inspect.signature(batch.resolve_kind(job["kind"])).parameters:
+            job["options"] = {**job["options"], "allow_rules": True}
+            job["hash"] = batch.job_hash(job["kind"], job["options"], job["data"])
 
 
 def write_summary(jobs, specs, results_path, csv_path, out):
