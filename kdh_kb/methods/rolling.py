@@ -357,6 +357,7 @@ class RollingHand:
         self.r_b = np.stack([f.r_b_h for f in fs])
         dh = np.array([[(np.cos(j.alpha), np.sin(j.alpha), j.a, j.d, j.offset) for j in f.joints] for f in fs])
         self.off = dh[:, :, 4]
+        self._off_eta = np.concatenate([self.off, np.zeros((len(fs), 2))], axis=1)
         # the homogeneous chain of :meth:`_chain`: base pose (F, 4, 4), the constant part Tz(d) Tx(a) Rx(alpha)
         # of every joint (jno, F, 4, 4) and the fixed entries of Rz(th)
         F, j = len(fs), self.jno
@@ -391,8 +392,10 @@ class RollingHand:
         """Stacked kinematics of all fingers: A_f_h, r_f_h, joint axes Z and origins P (F, 3, jno), the tip
         normal n_t_f and J_nt (unit sphere), r_t_h (f origin to the contact, hand axes), n_t_h, A_f_h J_nt."""
         F, j = len(X), self.jno
-        th = (X[:, :j] + self.off).T                   # (jno, F): joint-major, so H_k[k] is contiguous
-        ct, st = np.cos(th), np.sin(th)
+        # the joint angles (joint-major, so H_k[k] is contiguous) and the tip parameters in one cos and sin
+        th = (X[:, :j + 2] + self._off_eta).T          # (jno + 2, F); + 0 leaves eta as it is
+        cos, sin = np.cos(th), np.sin(th)
+        ct, st = cos[:j], sin[:j]
         # every frame k-1 -> k at once as a homogeneous transform Rz(th) [Tz(d) Tx(a) Rx(alpha)]
         # (jno, F, 4, 4); the bracket is constant, and its zeros and ones make the product exact
         Rz = self._Rz_template.copy()
@@ -406,8 +409,7 @@ class RollingHand:
             P[:, :, k] = H[:, :3, 3]
             H = H @ H_k[k]
         A, r = H[:, :3, :3], H[:, :3, 3]
-        u1, u2 = X[:, j], X[:, j + 1]
-        c1, s1, c2, s2 = np.cos(u1), np.sin(u1), np.cos(u2), np.sin(u2)
+        c1, s1, c2, s2 = cos[j], sin[j], cos[j + 1], sin[j + 1]
         n_t_f = np.empty((F, 3))
         n_t_f[:, 0], n_t_f[:, 1], n_t_f[:, 2] = c2 * c1, c2 * s1, s2
         J_nt = np.zeros((F, 3, 2))
@@ -466,24 +468,24 @@ class RollingHand:
         D2[:, :, 0] = (r + r_t_h)[:, :, None] - P
         D2[:, :, 1] = n_t_h[:, :, None]
         C = _batch_cross(Z[:, :, None, :], D2)
-        M = np.zeros((F, 9, j + 4))
+        M = np.zeros((F, 9, j + 5))        # [M' | b]: M'^T [M' | b] gives M'^T M' and M'^T b in one product
         M[:, 0:3, :j] = C[:, :, 0]
         M[:, 3:6, j:j + 2] = self.rho[:, None, None] * AJn
-        M[:, 3:6, j + 2:] = -(A_o_h @ J_ro)
+        M[:, 3:6, j + 2:j + 4] = -(A_o_h @ J_ro)
         M[:, 6:9, :j] = C[:, :, 1]
         M[:, 6:9, j:j + 2] = AJn
-        M[:, 6:9, j + 2:] = A_o_h @ J_no
+        M[:, 6:9, j + 2:j + 4] = A_o_h @ J_no
         # right-hand sides v + w x r_oi (= v - S(A r_oi) w) and n_o x w (= S(A n_o) w), hand frame:
         # w x (A_o_h p) = (S(w) A_o_h) p, one product for all fingers
         SA = skew(twist[3:]) @ A_o_h
-        b = np.zeros((F, 9))
-        b[:, 0:3] = twist[:3] + p_o @ SA.T
-        b[:, 6:9] = -(n_o @ SA.T)
-        Mt = np.swapaxes(M, 1, 2)
+        M[:, 0:3, -1] = twist[:3] + p_o @ SA.T
+        M[:, 6:9, -1] = -(n_o @ SA.T)
+        Mt = np.swapaxes(M[:, :, :-1], 1, 2)
+        normal = Mt @ M
         try:
-            return np.linalg.solve(Mt @ M, (Mt @ b[:, :, None]))[:, :, 0]
+            return np.linalg.solve(normal[:, :, :-1], normal[:, :, -1:])[:, :, 0]
         except np.linalg.LinAlgError:
-            return np.stack([left_inverse_solve(Mi, bi) for Mi, bi in zip(M, b)])
+            return np.stack([left_inverse_solve(Mi[:, :-1], Mi[:, -1]) for Mi in M])
 
 
 def surface_stack(contacts, U):
@@ -533,7 +535,7 @@ def _batch_tangent_x(n, J):
     """x axes (F, 3) of the Gauss frames of :func:`_batch_gauss_frames`; None at a pole."""
     x = J[:, :, 0] - np.einsum("fi,fi->f", J[:, :, 0], n)[:, None] * n
     norm = np.linalg.norm(x, axis=1)
-    if np.any(norm < 1e-12):
+    if (norm < 1e-12).any():
         return None
     return x / norm[:, None]
 
@@ -544,7 +546,9 @@ def _batch_gauss_frames(n, J):
     x = _batch_tangent_x(n, J)
     if x is None:
         return None
-    return np.stack([x, _batch_cross(n[:, :, None], x[:, :, None])[:, :, 0], n], axis=2)
+    A = np.empty((len(n), 3, 3))
+    A[:, :, 0], A[:, :, 1], A[:, :, 2] = x, _batch_cross(n[:, :, None], x[:, :, None])[:, :, 0], n
+    return A
 
 
 def _batch_cross(Z, D):
