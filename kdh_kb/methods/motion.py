@@ -444,7 +444,8 @@ class Simulator:
             per["residuals"].append({"position": pos, "normal": nrm})
             per["condition"].append(cond if np.isfinite(cond) else None)
             q_min, q_max = self._q_limits[name]
-            for j in np.flatnonzero((g["q"] < q_min) | (g["q"] > q_max)).tolist():
+            beyond = (g["q"] < q_min) | (g["q"] > q_max)
+            for j in (np.flatnonzero(beyond).tolist() if beyond.any() else ()):
                 qj = g["q"][j]
                 lim = q_min[j] if qj < q_min[j] else q_max[j]
                 self.event("joint_limit", k, t, move, f"finger {name} joint {j + 1}: q = {np.rad2deg(qj):.4g} deg "
@@ -515,15 +516,14 @@ class Simulator:
         nominal = len(W) - 1                    # the move's own wrench is the last row of W
         rec["contact_forces"] = [F[nominal, sl] for sl in grasp.slices]
         rec["joint_torques"] = [tau[nominal, js] for js in grasp.joint_slices]
-        margins = []
         worst_all = self.worst_cone_margins(grasp, F)
+        margins = worst_all.min(axis=0).tolist()
         # torque limits of all joints at once (the per-finger limits, in the grasp's joint order)
         over_all = (tau > self._tau_hi) | (tau < self._tau_lo)
         for i, (c, sl, js) in enumerate(zip(grasp.contacts, grasp.slices, grasp.joint_slices)):
             worst = worst_all[:, i]
-            margins.append(float(np.min(worst)))
             scale = c.f_max if np.isfinite(c.f_max) else max(1.0, float(np.abs(F[:, sl]).max()))
-            if worst.min() < -CONE_TOL * scale:    # = models.contact.in_cone with that tolerance
+            if margins[i] < -CONE_TOL * scale:    # = models.contact.in_cone with that tolerance
                 v = int(np.argmin(worst))
                 self.event("friction_cone", k, t, move, f"finger {c.finger}: the contact force of vertex {v} "
                            f"leaves the friction cone (margin {worst[v]:.4g})", finger=c.finger,
