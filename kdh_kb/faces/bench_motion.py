@@ -3,7 +3,9 @@
 Rows (each measured against a baseline in the same run):
 
 - one RK4 step of the rolling equations for the three fingers, all fingers in one stacked evaluation
-  (:class:`RollingHand`) vs finger by finger (:meth:`RollingContact.rate`);
+  (:class:`RollingHand`) vs finger by finger (:meth:`RollingContact.rate`); the stacked step's first
+  evaluation reuses the kept geometry of its start states, as in the simulator (where the previous step's
+  checks computed it);
 - one step's forces: the step's Grasp plus the warm-started margin LP (:class:`MarginStream`) vs the same
   Grasp plus a fresh :func:`optimize` call;
 - the whole peg insertion of ``tasks/peg_in_hole.yaml`` (about 1000 steps, forces at every step over the
