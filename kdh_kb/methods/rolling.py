@@ -252,9 +252,9 @@ class RollingContact:
         gamma, _ = self.contact_angle(x, r_o_h, A_o_h, g, A_oi_o)
         sv = np.linalg.svd(g["J_c"], compute_uv=False)
         J_c = g["J_c"]
-        return {"q": g["q"], "eta": g["eta"], "xi": g["xi"], "J_c": J_c, "Jw": g["Jw"], "J": np.vstack([J_c, g["Jw"]]),
-                "p_obj_h": g["p_obj_h"],
-                "pos": pos, "nrm": nrm, "gamma": gamma, "A_oi_o": A_oi_o,
+        return {"q": g["q"], "eta": g["eta"], "xi": g["xi"], "J_c": J_c, "Jw": g["Jw"],
+                "J": np.vstack([J_c, g["Jw"]]), "p_obj_h": g["p_obj_h"], "pos": pos, "nrm": nrm, "gamma": gamma,
+                "A_oi_o": A_oi_o,
                 "cond": float(sv[0] / sv[-1]) if sv[-1] > 0 else float("inf"),
                 "det": float(np.linalg.det(J_c)) if J_c.shape[0] == J_c.shape[1] else None}
 
@@ -381,7 +381,7 @@ class RollingHand:
         """:meth:`_chain` and :func:`surface_stack` at the states X (F, jno + 4), kept for the last X:
         a step's checks (:meth:`contact_states`) and the next RK4 step's first evaluation (:meth:`rates`)
         ask for the same states.  The arrays are shared, callers must not write to them."""
-        key = X.tobytes()
+        key = X.tobytes()                              # X is float (F, jno + 4): its bytes are its values
         if key != self._last_key:
             self._last_key = None                      # no stale hit if an evaluation raises
             self._last = self._chain(X) + surface_stack(self.contacts, X[:, self.jno + 2:])
@@ -422,10 +422,10 @@ class RollingHand:
 
     def contact_states(self, X, r_o_h, A_o_h):
         """Per finger what a motion step reports and checks: q, eta, xi, the contact Jacobian J_c (3, jno),
-        J_w and both stacked (J, (6, jno)), the object contact point (hand frame), the residuals |p_tip - p_obj| and |n_t + n_o|, the
-        contact angle gamma, the object contact frame A_oi_o, cond(J_c) and det(J_c).  The same numbers as
-        :meth:`RollingContact.contact_state`, stacked over the fingers."""
-        X = np.asarray(X)
+        J_w and both stacked (J, (6, jno)), the object contact point (hand frame), the residuals
+        |p_tip - p_obj| and |n_t + n_o|, the contact angle gamma, the object contact frame A_oi_o, cond(J_c)
+        and det(J_c).  The same numbers as :meth:`RollingContact.contact_state`, stacked over the fingers."""
+        X = np.asarray(X, dtype=float)
         j = self.jno
         A, r, Z, P, n_t_f, J_nt, r_t_h, n_t_h, p_o, n_o, J_ro, _ = self._geometry(X)
         J_c = _batch_cross(Z, (r + r_t_h)[:, :, None] - P)
@@ -459,7 +459,7 @@ class RollingHand:
 
     def rates(self, X, r_o_h, A_o_h, twist):
         """States (F, jno + 4) -> rates (F, jno + 4) for the object pose and twist."""
-        X = np.asarray(X)
+        X = np.asarray(X, dtype=float)
         F, j = len(X), self.jno
         A, r, Z, P, n_t_f, J_nt, r_t_h, n_t_h, p_o, n_o, J_ro, J_no = self._geometry(X)
         AJn = A @ J_nt
