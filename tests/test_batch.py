@@ -309,3 +309,12 @@ def test_allow_rules_flag_lets_plan_jobs_load_their_rule_files(tmp_path, capsys)
     planned = json.loads(out2.read_text().splitlines()[-1])
     assert planned["status"] == "ok" and planned["result"]["success"] is True
     assert planned["hash"] != refused["hash"]      # the option is part of the job's inputs
+
+
+def test_a_typo_in_plan_options_is_refused_before_any_job_runs(tmp_path):
+    from kdh_kb.faces.batch import BatchError, check_options
+
+    errors = []
+    check_options("plan", {"explian": True}, errors.append)
+    assert errors and "takes no option(s) ['explian']" in errors[0] and "allow_rules" in errors[0]
+    check_options("plan", {"explain": True, "allow_rules": True}, lambda msg: (_ for _ in ()).throw(BatchError(msg)))

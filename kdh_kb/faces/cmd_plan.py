@@ -23,7 +23,7 @@ def register(sub):
     p.set_defaults(func=run_plan)
 
 
-def plan_document(task, *, explain=False, trace=None, allow_rules=False, **_ignored):
+def plan_document(task, *, explain=False, trace=None, allow_rules=False):
     """The plan's JSON document: the contract plus method, success, lambda, f_h, stability_interval, psi,
     omega, contact_forces (per vertex of force_area.vertices, per contact), joint_torques, explanation."""
     from ..knowledge.planner import plan_task
