@@ -199,6 +199,8 @@ def unbalanced_wrenches(grasp, W, rtol=EQUILIBRIUM_RTOL):
     (vertices (n,) int array, message or None)
     """
     W = np.atleast_2d(np.asarray(W, float))
+    if grasp.rank == 6:   # range(G) is all of R^6: G G* = I balances every wrench (skipped on the hot path)
+        return np.zeros(0, int), None
     R = grasp.equilibrium_residual(grasp.manipulation_force(W), W)
     tol = rtol * max(1.0, float(np.abs(W).max(initial=0.0)))
     bad = np.flatnonzero(np.abs(R).max(axis=1) > tol)
