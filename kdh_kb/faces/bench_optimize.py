@@ -150,7 +150,7 @@ def bench_hooke_jeeves_gap(quick=False):
         rows += [
             {"what": f"{distance}: starts ending > 1e-3 below the LP optimum ({len(starts)} random starts)",
              "value": 100.0 * np.mean(gap > 1e-3), "unit": "%"},
-            {"what": f"{distance}: median gap to the LP optimum {best:.6g} (worst {gap.max():.3g})",
+            {"what": f"{distance}: median gap below the LP optimum (LP value {best:.6g}, worst gap {gap.max():.3g})",
              "value": float(np.median(gap)), "unit": "mN"},
             {"what": f"{distance}: one Hooke-Jeeves run (vs the LP re-solve)", "value": t_hj * 1e3, "unit": "ms",
              "baseline": t_lp * 1e3, "baseline_what": "HiGHS margin LP", "ratio": t_hj / t_lp},
