@@ -115,10 +115,35 @@ def bench_optimize(quick=False):
     return rows
 
 
+def random_max_min_gap(problems, starts_each, seed=1):
+    """Hooke-Jeeves against the LP on seeded random max-min problems (14 rows, 3 unknowns, geometric
+    distance), where the kinks of d(lambda) are not aligned with the coordinate axes as they often are on
+    the peg: the share of starts that end more than 1e-3 below the LP optimum."""
+    from ..methods.constraints import margin_function
+    from ..methods.hooke_jeeves import hooke_jeeves
+    from ..methods.lp import margin_lp
+
+    rng = np.random.default_rng(seed)
+    stalled = total = 0
+    while total < problems * starts_each:
+        A = rng.normal(size=(14, 3))
+        b = rng.normal(size=14) - 2.0
+        s = np.linalg.norm(A, axis=1)
+        status, x, _, _ = margin_lp(A, b, s).solve()
+        if status != "optimal":
+            continue
+        f = margin_function(A, b, s)
+        for x0 in rng.normal(scale=5.0, size=(starts_each, 3)):
+            stalled += hooke_jeeves(f, x0, step=1.0, tol=1e-9, max_iter=1000).value < x[-1] - 1e-3
+            total += 1
+    return {"what": f"random max-min problems: starts ending > 1e-3 below the LP optimum ({total} starts, seed {seed})",
+            "value": 100.0 * stalled / total, "unit": "%"}
+
+
 @bench_case("hooke-jeeves-gap")
 def bench_hooke_jeeves_gap(quick=False):
-    """Hooke-Jeeves (the paper's method) against the exact LP on the peg: gap over random starts, time,
-    and the parallel multi-start search with 2 processes against the same starts in one process."""
+    """Hooke-Jeeves (the paper's method) against the exact LP on the peg and on random max-min problems: gap over
+    random starts, time, and the parallel multi-start search with 2 processes against the same starts in one process."""
     import time
 
     from .taskfile import load_task
@@ -155,6 +180,7 @@ def bench_hooke_jeeves_gap(quick=False):
             {"what": f"{distance}: one Hooke-Jeeves run (vs the LP re-solve)", "value": t_hj * 1e3, "unit": "ms",
              "baseline": t_lp * 1e3, "baseline_what": "HiGHS margin LP", "ratio": t_hj / t_lp},
         ]
+    rows.append(random_max_min_gap(10 if quick else 40, 5))
     s = row_scales(A, b, "geometric")
     center, R = _search_box(A, b, s)
     n = 8 if quick else 32
