@@ -6,7 +6,6 @@ optimum is feasible, 1 when the task is infeasible (the verdict names the constr
 from __future__ import annotations
 
 import argparse
-import sys
 import time
 
 import numpy as np
@@ -124,13 +123,6 @@ def optimize_run(task, **opts):
     return doc, r
 
 
-def _plot(task, doc, outdir, command):
-    try:
-        from .plots import plot_document
-    except ImportError as exc:
-        raise KdhError(f"pictures need matplotlib ({exc}); install it with: pip install \"kdh_kb[plot]\"") from None
-    return plot_document(task, doc, outdir, command)
-
 
 def run_optimize(args):
     task = load_task(find_task(args.task))
@@ -142,8 +134,8 @@ def run_optimize(args):
         overrides["lexicographic"] = False
     doc, r = optimize_run(task, **overrides)
     if args.plot:
-        for p in _plot(task, doc, args.plot, "optimize"):
-            print(f"wrote {p}", file=sys.stderr)
+        from .plots import write_plots
+        write_plots(task, doc, args.plot, "optimize")
     if args.json:
         print(dumps(doc))
         return 0 if r.success else 1

@@ -5,7 +5,6 @@ import sys
 
 import numpy as np
 
-from ..errors import KdhError
 from ..resources import find_task
 from .contract import base_document, dumps, per_vertex_contact_forces
 from .taskfile import load_task
@@ -71,12 +70,8 @@ def run_plan(args):
     task = load_task(find_task(args.task))
     doc = plan_document(task, explain=args.explain, trace=args.trace, allow_rules=args.allow_rules)
     if args.plot:
-        try:
-            from .plots import plot_document
-        except ImportError as exc:
-            raise KdhError(f"--plot needs matplotlib ({exc}); install it with: pip install \"kdh_kb[plot]\"") from None
-        for p in plot_document(task, doc, args.plot, "plan"):
-            print(f"wrote {p}", file=sys.stderr)
+        from .plots import write_plots
+        write_plots(task, doc, args.plot, "plan")
     if args.json:
         print(dumps(doc))
         return 0 if doc["success"] else 1

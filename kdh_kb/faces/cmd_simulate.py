@@ -220,12 +220,8 @@ def run_simulate(args):
         for p in paths:
             print(f"wrote {p}", file=sys.stderr)
     if args.plot:
-        try:
-            from .plots import plot_document
-        except ImportError as exc:
-            raise KdhError(f"--plot needs matplotlib ({exc}); install it with: pip install \"kdh_kb[plot]\"") from None
-        for p in plot_document(task, doc, args.plot, "simulate"):
-            print(f"wrote {p}", file=sys.stderr)
+        from .plots import write_plots
+        write_plots(task, doc, args.plot, "simulate")
     stops = [e for e in doc["events"] if e["stop"] or e["kind"] == "no_forces"]
     if args.json:
         print(dumps(doc))

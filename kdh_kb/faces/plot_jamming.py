@@ -11,18 +11,11 @@ import numpy as np
 
 from ..errors import KdhError
 from ..methods.peg_insertion import jamming_lines
+from .plots import require_matplotlib
 
 COLOURS = {"two-point": "tab:blue", "jammed": "tab:red", "wedged": "tab:purple"}
 
 
-def require_matplotlib():
-    try:
-        import matplotlib
-        matplotlib.use("Agg", force=True)
-        import matplotlib.pyplot as plt
-    except ImportError as exc:
-        raise KdhError(f"pictures need matplotlib ({exc}); install it with: pip install \"kdh_kb[plot]\"") from None
-    return plt
 
 
 def normalised_point(p):

@@ -39,6 +39,16 @@ ANIMATION_MAX_FRAMES = 40          # a GIF to hand on, not a film: subsample lon
 DPI = 90
 
 
+def write_plots(task, doc, outdir, command, stream=None):
+    """The ``--plot DIR`` option of plan, optimize and simulate: draw the document, name each file on stderr."""
+    import sys
+
+    paths = plot_document(task, doc, outdir, command)
+    for p in paths:
+        print(f"wrote {p}", file=stream or sys.stderr)
+    return paths
+
+
 def require_matplotlib():
     """Import matplotlib with the headless Agg backend; a missing install becomes a KdhError."""
     try:
