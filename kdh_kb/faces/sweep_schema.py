@@ -22,7 +22,7 @@ from pathlib import Path
 import jsonschema
 
 from ..errors import TaskError
-from .taskfile import key_path_str, line_of, load_yaml_with_lines
+from .taskfile import key_path_str, line_of, load_yaml_with_lines, validate
 
 KINDS = ("grasp", "plan", "optimize", "simulate")
 # a key path: names and [index] / [*] selectors, e.g. contacts[*].mu_t or force_area.box.fx[1]
@@ -127,18 +127,7 @@ def _explain(e):
 
 def validate_sweep(data, source, lines):
     """Schema validation of a sweep spec; one TaskError listing every breach with its line."""
-    errors = sorted(_VALIDATOR.iter_errors(data), key=lambda e: (list(map(str, e.absolute_path)), e.message))
-    if not errors:
-        return
-    msgs = []
-    for e in errors[:20]:
-        path = tuple(e.absolute_path)
-        line = line_of(lines, path)
-        msgs.append(f"{source}:{line or '?'}: at '{key_path_str(path) or '<top>'}': {_explain(e)}")
-    first = tuple(errors[0].absolute_path)
-    err = TaskError("\n".join(msgs))
-    err.path, err.key_path, err.line = source, key_path_str(first), line_of(lines, first)
-    raise err
+    validate(data, source, lines, _VALIDATOR, _explain)
 
 
 def load_sweep_text(text, path=None):

@@ -153,9 +153,13 @@ class _Ctx:
         raise TaskError(message, self.source, key_path_str(path) or None, line_of(self.lines, path))
 
 
-def validate(data, source, lines):
-    """Schema validation; raises one TaskError listing every breach, each with its line."""
-    errors = sorted(_VALIDATOR.iter_errors(data), key=lambda e: (list(map(str, e.absolute_path)), e.message))
+def validate(data, source, lines, validator=None, explain=None):
+    """Schema validation; raises one TaskError listing every breach, each with its line.
+
+    ``validator`` and ``explain`` default to the task-file schema and its messages (sweep specs pass theirs).
+    """
+    validator, explain = validator or _VALIDATOR, explain or _explain
+    errors = sorted(validator.iter_errors(data), key=lambda e: (list(map(str, e.absolute_path)), e.message))
     if not errors:
         return
     msgs = []
@@ -163,7 +167,7 @@ def validate(data, source, lines):
         path = tuple(e.absolute_path)
         line = line_of(lines, path)
         where = f"{source}:{line}" if line else str(source)
-        msgs.append(f"{where}: at '{key_path_str(path) or '<top>'}': {_explain(e)}")
+        msgs.append(f"{where}: at '{key_path_str(path) or '<top>'}': {explain(e)}")
     extra = f"\n(and {len(errors) - 20} more)" if len(errors) > 20 else ""
     first = errors[0]
     err = TaskError("\n".join(msgs) + extra)
