@@ -207,3 +207,15 @@ def test_plan_command_bad_input_exit_2(capsys, tmp_path):
     assert main(["plan", str(bad)]) == 2
     err = capsys.readouterr().err
     assert "planner.grid" in err and str(bad) in err
+
+
+def test_a_contact_without_f_max_is_refused_with_file_line_and_key(tmp_path, capsys):
+    from kdh_kb.faces.cli import main
+
+    text = (ROOT / "tasks" / "peg_in_hole.yaml").read_text()
+    bad = tmp_path / "no_fmax.yaml"
+    bad.write_text(text.replace("u: [210, 0], mu_t: 0.3, f_max: 10000}", "u: [210, 0], mu_t: 0.3}"))
+    assert main(["plan", str(bad)]) == 2
+    err = capsys.readouterr().err
+    line = next(i for i, l in enumerate(bad.read_text().splitlines(), 1) if "u: [210, 0]" in l)
+    assert f"no_fmax.yaml:{line}: at 'contacts[1]': contact c2: the rule-based planner needs a finite f_max" in err

@@ -7,7 +7,8 @@ import numpy as np
 
 from ..resources import find_task
 from .contract import base_document, dumps, per_vertex_contact_forces
-from .taskfile import load_task
+from ..errors import TaskError
+from .taskfile import line_of, load_task
 
 
 def register(sub):
@@ -22,11 +23,21 @@ def register(sub):
     p.set_defaults(func=run_plan)
 
 
+def require_finite_force_limits(task):
+    """The planner's truncated cones need f_max at every contact: say which contact, file and line."""
+    for i, c in enumerate(task.grasp.contacts):
+        if not np.isfinite(c.f_max):
+            raise TaskError(f"contact {c.name}: the rule-based planner needs a finite f_max (its cones are "
+                            f"truncated there); give 'f_max' for this contact", task.path, f"contacts[{i}]",
+                            line_of(task.lines, ("contacts", i)))
+
+
 def plan_document(task, *, explain=False, trace=None, allow_rules=False):
     """The plan's JSON document: the contract plus method, success, lambda, f_h, stability_interval, psi,
     omega, contact_forces (per vertex of force_area.vertices, per contact), joint_torques, explanation."""
     from ..knowledge.planner import plan_task
 
+    require_finite_force_limits(task)
     res = plan_task(task, explain=explain, trace=trace, allow_rules=allow_rules)
     g = task.grasp
     doc = base_document(task)
