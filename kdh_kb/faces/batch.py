@@ -49,7 +49,7 @@ from ..errors import KdhError, TaskError
 from ..resources import find_task
 from .contract import jsonable
 from .sweep_schema import is_sweep_data, parse_key_path, sweep_from_data
-from .taskfile import build_task, key_path_str, load_task_text, load_yaml_with_lines, validate
+from .taskfile import build_task, key_path_str, load_task_text, load_yaml_with_lines, read_source, validate
 
 KIND_FUNCTIONS = {
     "grasp": ("kdh_kb.faces.cmd_grasp", "grasp_document"),
@@ -167,10 +167,7 @@ def check_options(kind, options, fail):
 
 
 def _read_yaml(path):
-    try:
-        text = Path(path).read_text()
-    except OSError as exc:
-        raise TaskError(f"cannot read the file: {exc.strerror}", path) from None
+    text = read_source(path, "file")
     data, lines = load_yaml_with_lines(text, str(path))
     return text, data, lines
 

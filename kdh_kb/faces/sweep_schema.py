@@ -22,7 +22,7 @@ from pathlib import Path
 import jsonschema
 
 from ..errors import TaskError
-from .taskfile import key_path_str, line_of, load_yaml_with_lines, validate
+from .taskfile import key_path_str, line_of, load_yaml_with_lines, read_source, validate
 
 KINDS = ("grasp", "plan", "optimize", "simulate")
 # a key path: names and [index] / [*] selectors, e.g. contacts[*].mu_t or force_area.box.fx[1]
@@ -141,11 +141,7 @@ def load_sweep_text(text, path=None):
 
 def load_sweep(path):
     path = Path(path)
-    try:
-        text = path.read_text()
-    except OSError as exc:
-        raise TaskError(f"cannot read the sweep spec: {exc.strerror}", path) from None
-    return load_sweep_text(text, path)
+    return load_sweep_text(read_source(path, "sweep spec"), path)
 
 
 def sweep_from_data(data, path, lines):

@@ -202,14 +202,18 @@ def _explain(e):
 
 
 # ------------------------------------------------------------------------------------------------
+def read_source(path, what="task file"):
+    """The text of a task file, sweep spec or other input; a TaskError naming the file if it cannot be read."""
+    try:
+        return Path(path).read_text()
+    except OSError as exc:
+        raise TaskError(f"cannot read the {what}: {exc.strerror}", path) from None
+
+
 def load_task(path):
     """Read, validate and build a task file.  Raises TaskError for every user mistake."""
     path = Path(path)
-    try:
-        text = path.read_text()
-    except OSError as exc:
-        raise TaskError(f"cannot read the task file: {exc.strerror}", path) from None
-    return load_task_text(text, path)
+    return load_task_text(read_source(path), path)
 
 
 def load_task_text(text, path=None):
