@@ -1,6 +1,8 @@
 """kdh_kb: knowledge-based grasp planning and grasp force computation for dextrous multi-finger hands.
 
-Layers, lowest first; each imports only from the layers before it in this list:
-math -> models -> methods -> knowledge -> faces.
+Layers, lowest first; each imports only from the layers before it (checked by import-linter,
+see ``[tool.importlinter]`` in pyproject.toml):
+math -> models -> planning | optimization | motion | peg -> knowledge -> io -> documents
+-> viz | batch -> cli | bench.
 """
 __version__ = "0.1.0"

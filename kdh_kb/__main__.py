@@ -1,3 +1,3 @@
-from .faces.cli import main
+from kdh_kb.cli.main import main
 
 raise SystemExit(main())

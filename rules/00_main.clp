@@ -3,7 +3,7 @@
 ;;; the contact point dependent grasp forces f_h in the contact space are optimal and the resulting grip
 ;;; is both stable and secure with respect to the specific task."
 ;;; Control is by goal facts and focus (one module per phase), not by salience.  Numbers live in Python
-;;; (kdh_kb.methods.grasp_planning); facts refer to them by id.
+;;; (kdh_kb.planning.grasp_planning); facts refer to them by id.
 
 (defmodule MAIN (export ?ALL))
 

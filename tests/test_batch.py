@@ -8,14 +8,14 @@ import re
 import numpy as np
 import pytest
 import yaml
-
 from conftest import PEG
+
 from kdh_kb import __version__
+from kdh_kb.batch import runner as batch
+from kdh_kb.documents.grasp import grasp_document
 from kdh_kb.errors import TaskError
-from kdh_kb.faces import batch
-from kdh_kb.faces.cmd_grasp import grasp_document
-from kdh_kb.faces.sweep_schema import parse_key_path
-from kdh_kb.faces.taskfile import build_task, load_task
+from kdh_kb.io.sweep import parse_key_path
+from kdh_kb.io.taskfile import build_task, load_task
 
 
 def spec_file(tmp_path, text, name="sweep.yaml"):
@@ -295,8 +295,9 @@ def test_allow_rules_flag_lets_plan_jobs_load_their_rule_files(tmp_path, capsys)
     """A task with its own rule file fails in a batch without --allow-rules and plans with it."""
     import json
 
-    from kdh_kb.faces.cli import main
     from conftest import TASKS
+
+    from kdh_kb.cli.main import main
 
     out = tmp_path / "r.jsonl"
     task = str(TASKS / "peg_extra_rule.yaml")
@@ -312,7 +313,7 @@ def test_allow_rules_flag_lets_plan_jobs_load_their_rule_files(tmp_path, capsys)
 
 
 def test_a_typo_in_plan_options_is_refused_before_any_job_runs(tmp_path):
-    from kdh_kb.faces.batch import BatchError, check_options
+    from kdh_kb.batch.runner import BatchError, check_options
 
     errors = []
     check_options("plan", {"explian": True}, errors.append)

@@ -4,11 +4,11 @@ import copy
 
 import numpy as np
 import pytest
+from conftest import TASKS
 from scipy.optimize import linprog
 
-from conftest import TASKS
-from kdh_kb.faces import batch
-from kdh_kb.faces.taskfile import build_task
+from kdh_kb.batch import runner as batch
+from kdh_kb.io.taskfile import build_task
 
 MU_KEY = "contacts[*].mu_t"
 
@@ -16,7 +16,7 @@ MU_KEY = "contacts[*].mu_t"
 def holds(task):
     """Is there one lambda with f_k = f_p(w_k) + N lambda inside every PF contact's inscribed pyramid
     (|f_x|, |f_y| <= mu/sqrt(2) (-f_z)), under f_max and within the joint torque limits, for every
-    force-area vertex w_k?  Written out here, row by row, independently of kdh_kb.methods."""
+    force-area vertex w_k?  Written out here, row by row, independently of kdh_kb.optimization."""
     g = task.grasp
     F_p = g.manipulation_force(task.force_area.vertices)          # (K, m)
     rows, rhs = [], []                                             # rows @ f >= rhs

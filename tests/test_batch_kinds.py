@@ -6,7 +6,7 @@ mu_t = 0.5 raises, mu_t = 0.7 sleeps far past any test's time limit, mu_t = 0.9 
 import os
 import time
 
-from kdh_kb.faces.cmd_grasp import grasp_document
+from kdh_kb.documents.grasp import grasp_document
 
 
 def mixed_document(task):

@@ -9,10 +9,10 @@ import time
 from pathlib import Path
 
 import pytest
-
 from conftest import PEG, ROOT
-from kdh_kb.faces import batch
-from kdh_kb.faces.cli import main
+
+from kdh_kb.batch import runner as batch
+from kdh_kb.cli.main import main
 
 TESTS = Path(__file__).resolve().parent
 
@@ -102,7 +102,7 @@ parameters:
     linspace: [0.1, 0.6, {n}]
 """)
     out = tmp_path / "r.jsonl"
-    cmd = [sys.executable, "-m", "kdh_kb.faces.cli", "batch", str(spec), "--out", str(out), "--jobs", "2"]
+    cmd = [sys.executable, "-m", "kdh_kb.cli.main", "batch", str(spec), "--out", str(out), "--jobs", "2"]
     proc = subprocess.Popen(cmd, cwd=ROOT, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
     t_end = time.monotonic() + 60
     while time.monotonic() < t_end and (not out.exists() or len(batch.read_records(out)) < 4):
@@ -152,7 +152,7 @@ parameters:
     linspace: [0.1, 0.6, 24]
 """)
     out = tmp_path / "r.jsonl"
-    cmd = [sys.executable, "-m", "kdh_kb.faces.cli", "batch", str(spec), "--out", str(out)] + backend
+    cmd = [sys.executable, "-m", "kdh_kb.cli.main", "batch", str(spec), "--out", str(out)] + backend
     proc = subprocess.Popen(cmd, cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
                             start_new_session=True)
     t_end = time.monotonic() + 60

@@ -3,10 +3,9 @@ import subprocess
 import sys
 
 import numpy as np
-
-from kdh_kb.faces.cli import main
 from conftest import PEG, contract_checker
 
+from kdh_kb.cli.main import main
 
 
 def test_validate_and_grasp(capsys):

@@ -1,13 +1,18 @@
 """The constraint system of sections 6.1-6.2: H, g, labels, A = H N, B, distances (methods.constraints)."""
 import numpy as np
 import pytest
-
-from kdh_kb.faces.taskfile import load_task
-from kdh_kb.methods.constraints import (constraint_system, lambda_system, margin, margins, robust_rhs,
-                                        row_scales)
-from kdh_kb.models.contact import in_pyramid
-
 from conftest import PEG, TASKS
+
+from kdh_kb.io.taskfile import load_task
+from kdh_kb.models.contact import in_pyramid
+from kdh_kb.optimization.constraints import (
+    constraint_system,
+    lambda_system,
+    margin,
+    margins,
+    robust_rhs,
+    row_scales,
+)
 
 RNG = np.random.default_rng(4)
 
@@ -110,7 +115,7 @@ def test_rows_that_lambda_cannot_move():
 
 def test_infinite_bounds_leave_rows_out(peg):
     """No f_max and no torque limits: those rows constrain nothing and are not in H."""
-    from kdh_kb.faces.taskfile import load_task_text
+    from kdh_kb.io.taskfile import load_task_text
     text = PEG.read_text().replace(", f_max: 10000", "").replace("tau_limit: 1.5e6", "tau_limit: 1e30")
     t = load_task_text(text)
     cs = constraint_system(t.grasp)

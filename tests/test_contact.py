@@ -1,8 +1,14 @@
 import numpy as np
 import pytest
 
-from kdh_kb.models.contact import (CMOD, cone_margins, contact_matrix, friction_constraints, in_cone,
-                                   in_pyramid)
+from kdh_kb.models.contact import (
+    CMOD,
+    cone_margins,
+    contact_matrix,
+    friction_constraints,
+    in_cone,
+    in_pyramid,
+)
 
 MU, MU_N, FMAX = 0.4, 2.0, 100.0
 

@@ -1,10 +1,10 @@
 """User-facing defects found in review: each test provokes one and checks the message."""
 import pytest
-
-from kdh_kb.errors import TaskError
-from kdh_kb.faces.cli import main
-from kdh_kb.faces.taskfile import load_task_text
 from conftest import PEG
+
+from kdh_kb.cli.main import main
+from kdh_kb.errors import TaskError
+from kdh_kb.io.taskfile import load_task_text
 
 PEG_TEXT = PEG.read_text()
 
@@ -106,8 +106,9 @@ def test_joint_angles_of_the_wrong_length_or_finger_are_task_errors_with_their_l
 
 
 def test_joint_angles_that_miss_the_contact_are_refused_with_the_distance():
-    from kdh_kb.faces.taskfile import load_task
     import numpy as np
+
+    from kdh_kb.io.taskfile import load_task
     g = load_task(PEG).grasp
     q_deg = np.rad2deg(g.joint_angles["2"])
     # the IK's own angles (to 1e-6 deg) are accepted and kept

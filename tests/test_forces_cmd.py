@@ -8,12 +8,12 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-
-from kdh_kb.errors import KdhError, TaskError
-from kdh_kb.faces import cmd_forces as F
 from conftest import contract_checker
-from kdh_kb.faces.cli import main
-from kdh_kb.faces.taskfile import load_task
+
+from kdh_kb.cli.main import main
+from kdh_kb.documents import forces as F
+from kdh_kb.errors import KdhError, TaskError
+from kdh_kb.io.taskfile import load_task
 
 ROOT = Path(__file__).resolve().parents[1]
 PEG = ROOT / "tasks" / "peg_in_hole.yaml"
@@ -119,8 +119,8 @@ def test_plan_and_optimize_read_the_written_file(coarse):
     out = tmp / "for_plan.yaml"
     F.write_task(load_task(src), W, "box", out)
     assert main(["grasp", str(out), "--json"]) == 0
-    from kdh_kb.faces.cli import COMMAND_MODULES
-    for cmd, module in [("optimize", "kdh_kb.faces.cmd_optimize"), ("plan", "kdh_kb.faces.cmd_plan")]:
+    from kdh_kb.cli.main import COMMAND_MODULES
+    for cmd, module in [("optimize", "kdh_kb.documents.optimize"), ("plan", "kdh_kb.documents.plan")]:
         if module in COMMAND_MODULES:
             assert main([cmd, str(out)]) in (0, 1)   # 1: ran, no answer; never a bad-input 2
 
@@ -137,7 +137,7 @@ def test_bundled_simulated_task_is_up_to_date():
 
 def test_jamming_picture(coarse, tmp_path):
     tmp, src, doc, W = coarse
-    from kdh_kb.faces.plot_jamming import plot_jamming
+    from kdh_kb.viz.jamming import plot_jamming
 
     paths = plot_jamming(doc, tmp_path / "pics")
     assert [p.name for p in paths] == ["jamming.png", "jamming.svg"]
@@ -146,7 +146,7 @@ def test_jamming_picture(coarse, tmp_path):
 
 
 def test_jamming_picture_without_matplotlib_says_how_to_install(coarse, monkeypatch):
-    from kdh_kb.faces import plot_jamming
+    from kdh_kb.viz import jamming as plot_jamming
 
     monkeypatch.setitem(sys.modules, "matplotlib", None)
     with pytest.raises(KdhError, match=r'pip install "kdh_kb\[plot\]"'):
@@ -154,7 +154,7 @@ def test_jamming_picture_without_matplotlib_says_how_to_install(coarse, monkeypa
 
 
 def test_jamming_picture_needs_a_forces_document():
-    from kdh_kb.faces.plot_jamming import jamming_figure
+    from kdh_kb.viz.jamming import jamming_figure
 
     with pytest.raises(KdhError, match="only a `kdh-plan forces` document"):
         jamming_figure({"command": "plan"})
@@ -240,7 +240,7 @@ def test_replace_top_level_block_keeps_everything_else():
 def test_hull_vertices_span_the_same_hull_as_the_lp_extreme_points(coarse):
     """qhull's vertices include every LP extreme point (the foundation's extreme_rows) and nothing outside
     their hull (qhull may keep a few points on the boundary)."""
-    from kdh_kb.faces.taskfile import extreme_rows, unique_rows
+    from kdh_kb.io.taskfile import extreme_rows, unique_rows
 
     W = unique_rows(coarse[3])
     H, E = F.hull_vertices(W), extreme_rows(W)

@@ -1,11 +1,11 @@
 import numpy as np
 import pytest
+from conftest import PEG
 
 from kdh_kb.errors import GraspError
+from kdh_kb.io.taskfile import load_task
 from kdh_kb.math.rigid import frame_from_normal
 from kdh_kb.models.grasp import Contact, Grasp
-from kdh_kb.faces.taskfile import load_task
-from conftest import PEG
 
 rng = np.random.default_rng(3)
 

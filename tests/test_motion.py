@@ -7,19 +7,29 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-
-from kdh_kb.errors import TaskError
-from kdh_kb.faces.cli import main
-from kdh_kb.faces.cmd_simulate import simulate_document, simulate_task
-from kdh_kb.faces.contract import dumps
-from kdh_kb.faces.taskfile import build_task, load_task, load_task_text, load_yaml_with_lines
-from kdh_kb.methods.motion import ExecutedMotion, Move, so3_exp, so3_right_jacobian
-from kdh_kb.methods.constraints import constraint_system, lambda_system, margin, robust_rhs, row_scales
-from kdh_kb.methods.optimize import optimize
-from kdh_kb.methods.trajectory import ScrewTrajectory
-from kdh_kb.models.grasp import Contact, Grasp
-
 from conftest import PEG, ROOT
+
+from kdh_kb.cli.main import main
+from kdh_kb.documents.contract import dumps
+from kdh_kb.documents.simulate import simulate_document, simulate_task
+from kdh_kb.errors import TaskError
+from kdh_kb.io.taskfile import (
+    build_task,
+    load_task,
+    load_task_text,
+    load_yaml_with_lines,
+)
+from kdh_kb.math.screw import ScrewTrajectory
+from kdh_kb.models.grasp import Contact, Grasp
+from kdh_kb.motion.moves import ExecutedMotion, Move, so3_exp, so3_right_jacobian
+from kdh_kb.optimization.constraints import (
+    constraint_system,
+    lambda_system,
+    margin,
+    robust_rhs,
+    row_scales,
+)
+from kdh_kb.optimization.optimize import optimize
 
 # the team's contract checker lives in shared/, beside the repository (also in CI's fresh clone)
 CHECKER = next((p for p in (ROOT.parent / "shared" / "contract" / "check_contract.py",
@@ -290,8 +300,8 @@ def test_step_contact_frames_start_as_the_tasks_even_with_an_x_axis():
     d["contacts"][0]["x_axis"] = [0, 0, 1]          # the peg's axis instead of the Gauss frame's tangent
     d["motions"] = down(-2, 2)
     task = build_task(d)
-    from kdh_kb.faces.cmd_simulate import moves_from_task, rolling_contacts
-    from kdh_kb.methods.motion import Simulator
+    from kdh_kb.documents.simulate import moves_from_task, rolling_contacts
+    from kdh_kb.motion.moves import Simulator
 
     rcs = rolling_contacts(task)
     sim = Simulator(task.grasp, rcs, moves_from_task(task), task.force_area.vertices, forces="none")
@@ -316,8 +326,8 @@ def test_a_contact_rolling_off_the_object_surface_stops_the_motion():
 
 
 def test_a_low_condition_number_bound_reports_singular_fingers_and_infeasible_steps_say_why():
-    from kdh_kb.faces.cmd_simulate import moves_from_task, rolling_contacts
-    from kdh_kb.methods.motion import simulate
+    from kdh_kb.documents.simulate import moves_from_task, rolling_contacts
+    from kdh_kb.motion.moves import simulate
 
     task = peg_with(down(-2, 2))
     res = simulate(task.grasp, rolling_contacts(task), moves_from_task(task), forces="none", cond_max=2.0)

@@ -10,18 +10,17 @@ import copy
 
 import numpy as np
 import pytest
+from conftest import PEG
 
-from kdh_kb.faces.cmd_simulate import moves_from_task, rolling_contacts
-from kdh_kb.faces.taskfile import build_task, load_task, load_yaml_with_lines
+from kdh_kb.documents.simulate import moves_from_task, rolling_contacts
+from kdh_kb.io.taskfile import build_task, load_task, load_yaml_with_lines
+from kdh_kb.math.screw import ScrewTrajectory
 from kdh_kb.math.surfaces import Cylinder
-from kdh_kb.methods.motion import ExecutedMotion, Simulator, StepGrasp, moved_contact
-from kdh_kb.methods.rolling import RollingContact, RollingHand, integrate
-from kdh_kb.methods.trajectory import ScrewTrajectory
 from kdh_kb.models.contact import cone_margins
 from kdh_kb.models.grasp import Contact, Grasp
 from kdh_kb.models.kdh import kdh_hand
-
-from conftest import PEG
+from kdh_kb.motion.moves import ExecutedMotion, Simulator, StepGrasp, moved_contact
+from kdh_kb.motion.rolling import RollingContact, RollingHand, integrate
 
 RTOL = 1e-9
 

@@ -5,19 +5,17 @@ import json
 
 import numpy as np
 import pytest
+from conftest import PEG, TASKS, contract_checker
 from scipy.optimize import linprog
 
+from kdh_kb.bench.optimize import peg_stream
+from kdh_kb.cli.main import main
+from kdh_kb.documents.optimize import optimize_document, optimize_run
 from kdh_kb.errors import GraspError, InfeasibleError, KdhError, TaskError
-from kdh_kb.faces.cli import main
-from kdh_kb.faces.cmd_optimize import optimize_document, optimize_run
-from kdh_kb.faces.taskfile import load_task, load_task_text
-from kdh_kb.faces.bench_optimize import peg_stream
-from kdh_kb.methods.constraints import constraint_system
-from kdh_kb.methods.optimize import MarginStream, UnboundedError, optimize
+from kdh_kb.io.taskfile import load_task, load_task_text
 from kdh_kb.models.contact import cone_margins, in_cone, in_pyramid
-
-from conftest import PEG, TASKS, contract_checker
-
+from kdh_kb.optimization.constraints import constraint_system
+from kdh_kb.optimization.optimize import MarginStream, UnboundedError, optimize
 
 
 @pytest.fixture(scope="module")

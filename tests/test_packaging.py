@@ -23,7 +23,7 @@ def test_plain_install_ships_and_finds_rules_and_tasks(tmp_path):
     code = ("import kdh_kb.resources as R, sys; "
             "assert str(R.tasks_dir()).startswith(sys.argv[1]), R.tasks_dir(); "
             "assert (R.tasks_dir() / 'peg_in_hole.yaml').exists(); "
-            "from kdh_kb.faces.cli import main; sys.exit(main(['validate', 'peg_in_hole']))")
+            "from kdh_kb.cli.main import main; sys.exit(main(['validate', 'peg_in_hole']))")
     r = subprocess.run([sys.executable, "-c", code, str(target)], capture_output=True, text=True, cwd=tmp_path,
                        env={"PYTHONPATH": str(target), "PATH": "/usr/bin:/bin"})
     assert r.returncode == 0, r.stdout + r.stderr

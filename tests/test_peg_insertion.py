@@ -1,4 +1,4 @@
-"""The quasi-static peg-in-hole model (kdh_kb/methods/peg_insertion.py): equilibrium in every contact state,
+"""The quasi-static peg-in-hole model (kdh_kb/peg/insertion.py): equilibrium in every contact state,
 the jamming diagram against an independent LP, wedging, chamfer crossing, nested tolerances."""
 from __future__ import annotations
 
@@ -9,7 +9,7 @@ import pytest
 
 from kdh_kb.errors import KdhError
 from kdh_kb.math.rigid import rot_y, wrench_transform
-from kdh_kb.methods import peg_insertion as P
+from kdh_kb.peg import insertion as P
 
 DEG = np.pi / 180
 
@@ -171,7 +171,7 @@ def test_jamming_line_vertices_are_the_one_point_contacts():
 def test_simulated_two_point_states_converge_to_whitneys_line():
     """Sliding two-point states lie on their own lambda's line up to the small-angle error: halving the
     clearance and the tilt halves the distance to the line."""
-    from kdh_kb.faces.cmd_forces import jamming_points
+    from kdh_kb.documents.forces import jamming_points
 
     devs, tilts = [], []
     for R, phi in [(12.51, 0.3), (12.505, 0.15)]:
@@ -220,7 +220,7 @@ def test_tolerance_samples_are_nested_for_lattice_intervals():
 
 def test_nested_tolerances_never_shrink_the_force_area():
     """Wider tolerances, same lattice: the smaller sweep's wrenches lie in the larger sweep's box and hull."""
-    from kdh_kb.faces.cmd_forces import hull_vertices, in_hull
+    from kdh_kb.documents.forces import hull_vertices, in_hull
 
     m = peg_model()
     d = np.arange(-1, 30, 0.5)

@@ -4,13 +4,13 @@ import json
 
 import numpy as np
 import pytest
-
-from kdh_kb.faces.cli import main
-from kdh_kb.faces.taskfile import load_task, load_task_text
-from kdh_kb.knowledge.planner import plan_grasp, plan_task
-from kdh_kb.methods import grasp_planning as gp
-from kdh_kb.models.contact import cone_margins
 from conftest import PEG, ROOT, TASKS
+
+from kdh_kb.cli.main import main
+from kdh_kb.io.taskfile import load_task, load_task_text
+from kdh_kb.knowledge.planner import plan_grasp, plan_task
+from kdh_kb.models.contact import cone_margins
+from kdh_kb.planning import grasp_planning as gp
 
 CHECK = ROOT.parent / "shared" / "contract" / "check_contract.py"
 HOLDABLE = [PEG, TASKS / "peg_mixed_contacts.yaml", TASKS / "four_finger_box.yaml"]
@@ -210,7 +210,7 @@ def test_plan_command_bad_input_exit_2(capsys, tmp_path):
 
 
 def test_a_contact_without_f_max_is_refused_with_file_line_and_key(tmp_path, capsys):
-    from kdh_kb.faces.cli import main
+    from kdh_kb.cli.main import main
 
     text = (ROOT / "tasks" / "peg_in_hole.yaml").read_text()
     bad = tmp_path / "no_fmax.yaml"

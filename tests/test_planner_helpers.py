@@ -1,14 +1,14 @@
 """The numeric helpers of the section 5 planner against independent formulations (no CLIPS here)."""
 import numpy as np
 import pytest
+from conftest import PEG, TASKS
 from scipy.optimize import minimize_scalar
 
 from kdh_kb.errors import BudgetError, KdhError
-from kdh_kb.faces.taskfile import load_task
-from kdh_kb.methods import grasp_planning as gp
+from kdh_kb.io.taskfile import load_task
 from kdh_kb.models.contact import in_cone
 from kdh_kb.models.grasp import Contact, Grasp
-from conftest import PEG, TASKS
+from kdh_kb.planning import grasp_planning as gp
 
 RNG = np.random.default_rng(7)
 

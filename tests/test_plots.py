@@ -14,14 +14,14 @@ import pytest
 
 matplotlib = pytest.importorskip("matplotlib")
 from PIL import Image  # noqa: E402
-
-from kdh_kb.errors import KdhError  # noqa: E402
-from kdh_kb.faces import plots  # noqa: E402
-from kdh_kb.faces.cmd_grasp import grasp_document  # noqa: E402
-from kdh_kb.faces.contract import jsonable  # noqa: E402
-from kdh_kb.faces.taskfile import load_task, load_task_text  # noqa: E402
-from kdh_kb.resources import find_task  # noqa: E402
 from test_plots_helpers import plan_like_document, simulate_like_document  # noqa: E402
+
+from kdh_kb.documents.contract import jsonable  # noqa: E402
+from kdh_kb.documents.grasp import grasp_document  # noqa: E402
+from kdh_kb.errors import KdhError  # noqa: E402
+from kdh_kb.io.taskfile import load_task, load_task_text  # noqa: E402
+from kdh_kb.resources import find_task  # noqa: E402
+from kdh_kb.viz import plots  # noqa: E402
 
 plt = plots.require_matplotlib()
 

@@ -8,8 +8,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from kdh_kb.faces.cmd_grasp import grasp_document
-from kdh_kb.faces.contract import per_vertex_contact_forces
+from kdh_kb.documents.contract import per_vertex_contact_forces
+from kdh_kb.documents.grasp import grasp_document
 from kdh_kb.models.contact import cone_margins
 
 PAPER_LAMBDA = np.array([5400.0, 6300.0, 5200.0])

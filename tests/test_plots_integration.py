@@ -1,16 +1,15 @@
 """The pictures of the real plan / optimize / simulate documents (every command exists now: a missing one fails)."""
 from __future__ import annotations
 
-
 import numpy as np
 import pytest
 
 pytest.importorskip("matplotlib")
 
-from kdh_kb.faces import plots  # noqa: E402
-from kdh_kb.faces.cmd_plot import COMMANDS, document_function  # noqa: E402
-from kdh_kb.faces.taskfile import load_task  # noqa: E402
+from kdh_kb.documents.collect import COMMANDS, document_function  # noqa: E402
+from kdh_kb.io.taskfile import load_task  # noqa: E402
 from kdh_kb.resources import find_task  # noqa: E402
+from kdh_kb.viz import plots  # noqa: E402
 
 plt = plots.require_matplotlib()
 

@@ -2,8 +2,8 @@
 from __future__ import annotations
 
 import base64
-import re
 import io
+import re
 from html.parser import HTMLParser
 
 import numpy as np
@@ -11,14 +11,18 @@ import pytest
 
 pytest.importorskip("matplotlib")
 from PIL import Image  # noqa: E402
-
-from kdh_kb.errors import KdhError  # noqa: E402
-from kdh_kb.faces import cmd_plot, plots, report  # noqa: E402
-from kdh_kb.faces.cli import main  # noqa: E402
-from kdh_kb.faces.cmd_grasp import grasp_document  # noqa: E402
-from kdh_kb.faces.taskfile import load_task  # noqa: E402
-from kdh_kb.resources import find_task  # noqa: E402
 from test_plots_helpers import plan_like_document, simulate_like_document  # noqa: E402
+
+from kdh_kb.cli.main import main  # noqa: E402
+from kdh_kb.documents import collect as cmd_plot  # noqa: E402
+from kdh_kb.documents.grasp import grasp_document  # noqa: E402
+from kdh_kb.errors import KdhError  # noqa: E402
+from kdh_kb.io.taskfile import load_task  # noqa: E402
+from kdh_kb.resources import find_task  # noqa: E402
+from kdh_kb.viz import (
+    plots,  # noqa: E402
+    report,  # noqa: E402
+)
 
 
 class Tags(HTMLParser):
@@ -143,12 +147,12 @@ def test_unavailable_or_failing_commands_are_skipped_with_their_reason(task, mon
         raise InfeasibleError("no motions in the task")
 
     monkeypatch.setattr(cmd_plot, "COMMANDS", [
-        ("grasp", "kdh_kb.faces.cmd_grasp", "grasp_document"),
-        ("plan", "kdh_kb.faces.no_such_module", "plan_document"),
+        ("grasp", "kdh_kb.documents.grasp", "grasp_document"),
+        ("plan", "kdh_kb.documents.no_such_module", "plan_document"),
     ])
     docs, notes = cmd_plot.collect_documents(task)
     assert [c for c, _ in docs] == ["grasp"]
-    assert notes == ["plan: not available in this installation (kdh_kb.faces.no_such_module.plan_document missing)"]
+    assert notes == ["plan: not available in this installation (kdh_kb.documents.no_such_module.plan_document missing)"]
     monkeypatch.setattr(cmd_plot, "document_function", lambda m, f: failing if "grasp" not in m else grasp_document)
     docs, notes = cmd_plot.collect_documents(task)
     assert notes == ["plan: skipped, no motions in the task"]
@@ -178,7 +182,7 @@ def test_plot_command_frames_below_one_exits_2(tmp_path, capsys):
 def test_forces_documents_get_the_jamming_diagram_and_need_a_simulator(task, monkeypatch):
     import copy
 
-    from kdh_kb.faces import plot_jamming
+    from kdh_kb.viz import jamming as plot_jamming
     drawn = []
 
     def fake_jamming_figure(doc):

@@ -4,22 +4,21 @@ from dataclasses import replace
 
 import numpy as np
 import pytest
+from conftest import PEG
 
 from kdh_kb.errors import GraspError, KdhError
+from kdh_kb.io.taskfile import load_task
 from kdh_kb.math.rigid import frame_from_normal
-from kdh_kb.methods import grasp_planning as gp
-from kdh_kb.methods.hooke_jeeves import hooke_jeeves
-from kdh_kb.methods.motion import ForceSolver, Simulator, simulate
-from kdh_kb.methods.optimize import optimize
-from kdh_kb.methods.rolling import RollingContact, RollingHand
 from kdh_kb.math.surfaces import Cylinder
 from kdh_kb.models.contact import friction_constraints
 from kdh_kb.models.grasp import Contact, Grasp
 from kdh_kb.models.kdh import kdh_finger, kdh_hand
 from kdh_kb.models.kinematics import Hand
-from kdh_kb.faces.taskfile import load_task
-
-from conftest import PEG
+from kdh_kb.motion.moves import ForceSolver, Simulator, simulate
+from kdh_kb.motion.rolling import RollingContact, RollingHand
+from kdh_kb.optimization.hooke_jeeves import hooke_jeeves
+from kdh_kb.optimization.optimize import optimize
+from kdh_kb.planning import grasp_planning as gp
 
 
 def triangle_contacts():
@@ -112,7 +111,7 @@ def thin_plate():
 def test_a_wrench_outside_the_range_of_G_is_infeasible_for_every_method():
     """G f + w_ext = G f_p + w_ext whatever lambda is: the solvers' margins cannot see it, equilibrium can."""
     from kdh_kb.knowledge.planner import plan_grasp
-    from kdh_kb.methods.optimize import MarginStream
+    from kdh_kb.optimization.optimize import MarginStream
 
     g = thin_plate()
     assert g.rank == 5
@@ -138,7 +137,7 @@ def test_a_wrench_outside_the_range_of_G_is_infeasible_for_every_method():
 def test_a_determinate_grasp_ndim_0_is_solved_not_called_unbounded():
     """Six P contacts of a 3-2-1 fixture: rank 6, ndim 0, f = f_p is fixed.  Closed form: f_p below, so the
     margin is the smallest push 0.5 (every limit f_max - |f_z| is larger) whatever the distance or solver."""
-    from kdh_kb.methods.optimize import unbounded_message
+    from kdh_kb.optimization.optimize import unbounded_message
 
     fixture = [([5, 0, -5], [0, 0, -1]), ([-5, 4, -5], [0, 0, -1]), ([-5, -4, -5], [0, 0, -1]),
                ([-5, 3, 0], [-1, 0, 0]), ([-5, -3, 0], [-1, 0, 0]), ([0, -5, 0], [0, -1, 0])]

@@ -1,8 +1,17 @@
 import numpy as np
 import pytest
 
-from kdh_kb.math.rigid import (check_rotation, frame_from_normal, rotation_about_axis, rotation_angle_axis,
-                               rotation_between, screw_pose_update, screw_translation, skew, wrench_transform)
+from kdh_kb.math.rigid import (
+    check_rotation,
+    frame_from_normal,
+    rotation_about_axis,
+    rotation_angle_axis,
+    rotation_between,
+    screw_pose_update,
+    screw_translation,
+    skew,
+    wrench_transform,
+)
 
 rng = np.random.default_rng(0)
 

@@ -4,13 +4,18 @@ simple IK method, and the torque chain of 4.2."""
 import numpy as np
 import pytest
 
+from kdh_kb.math.screw import ScrewTrajectory
 from kdh_kb.math.surfaces import BoxFace, Cylinder, Sphere
-from kdh_kb.methods.rolling import (RollingContact, contact_angle_rotation, integrate, rk4_step,
-                                    torque_matrix_paper)
-from kdh_kb.methods.trajectory import ScrewTrajectory
 from kdh_kb.models.grasp import Contact, Grasp
 from kdh_kb.models.kdh import kdh_finger, kdh_hand
 from kdh_kb.models.kinematics import Hand
+from kdh_kb.motion.rolling import (
+    RollingContact,
+    contact_angle_rotation,
+    integrate,
+    rk4_step,
+    torque_matrix_paper,
+)
 
 RHO = 10.0
 Q0 = np.array([0.0, 0.388, -1.497])      # a KDH finger pose of the peg grasp
@@ -318,7 +323,7 @@ def test_tip_contact_off_the_half_sphere_is_detected():
 def test_fast_paths_equal_the_foundation_and_each_other():
     """kinematics = Finger.forward_hand / jacobian, gauss_frame = Surface.frame, the assembled rate =
     the left inverse of rolling_matrices, and the stacked RollingHand = finger by finger."""
-    from kdh_kb.methods.rolling import RollingHand, gauss_frame, left_inverse_solve
+    from kdh_kb.motion.rolling import RollingHand, gauss_frame, left_inverse_solve
 
     rng = np.random.default_rng(7)
     hand = kdh_hand()
@@ -344,7 +349,7 @@ def test_fast_paths_equal_the_foundation_and_each_other():
 
 
 def test_stacked_contact_states_equal_the_finger_by_finger_ones():
-    from kdh_kb.methods.rolling import RollingHand
+    from kdh_kb.motion.rolling import RollingHand
 
     rng = np.random.default_rng(11)
     hand = kdh_hand()
@@ -364,7 +369,7 @@ def test_stacked_contact_states_equal_the_finger_by_finger_ones():
 @pytest.mark.parametrize("surf", [Cylinder(12.5, 120.0), Sphere(30.0), BoxFace((20, 30, 5), "-x"),
                                   __import__("kdh_kb.math.surfaces", fromlist=["Plane"]).Plane()])
 def test_stacked_surface_evaluation_equals_the_surface_methods(surf):
-    from kdh_kb.methods.rolling import surface_stack
+    from kdh_kb.motion.rolling import surface_stack
 
     rng = np.random.default_rng(3)
     finger = kdh_hand().finger("1")

@@ -3,14 +3,14 @@ import re
 
 import numpy as np
 import pytest
+from conftest import PEG, TASKS
 
+from kdh_kb.cli.main import main
 from kdh_kb.errors import RuleEngineError, TaskError
-from kdh_kb.faces.cli import main
-from kdh_kb.faces.taskfile import load_task
+from kdh_kb.io.taskfile import load_task
 from kdh_kb.knowledge import engine as eng
 from kdh_kb.knowledge.planner import plan_grasp, plan_task
-from kdh_kb.methods import grasp_planning as gp
-from conftest import PEG, TASKS
+from kdh_kb.planning import grasp_planning as gp
 
 EXTRA = TASKS / "peg_extra_rule.yaml"
 

@@ -2,16 +2,21 @@
 LPs around the exact cone, and Hooke-Jeeves against the exact LP (its gap measured, never hidden)."""
 import numpy as np
 import pytest
+from conftest import PEG, TASKS
 from scipy.optimize import linprog
 
-from kdh_kb.faces.taskfile import load_task
-from kdh_kb.methods.constraints import constraint_system, lambda_system, margin, robust_rhs, row_scales
-from kdh_kb.methods.hooke_jeeves import exploratory_move, hooke_jeeves
-from kdh_kb.methods.lp import HighsLP, margin_lp
-from kdh_kb.methods.optimize import optimize
-from kdh_kb.methods.parallel_search import parallel_hooke_jeeves, regions
-
-from conftest import PEG, TASKS
+from kdh_kb.io.taskfile import load_task
+from kdh_kb.optimization.constraints import (
+    constraint_system,
+    lambda_system,
+    margin,
+    robust_rhs,
+    row_scales,
+)
+from kdh_kb.optimization.hooke_jeeves import exploratory_move, hooke_jeeves
+from kdh_kb.optimization.lp import HighsLP, margin_lp
+from kdh_kb.optimization.optimize import optimize
+from kdh_kb.optimization.parallel_search import parallel_hooke_jeeves, regions
 
 RNG = np.random.default_rng(11)
 
@@ -218,7 +223,7 @@ def test_socp_between_the_pyramids_and_between_fine_polygons(name):
 
 def test_lexicographic_margin_picks_the_middle_of_the_optimal_face():
     """Box [2, 8] x [-1, 3]: every centre (x, 1) with 4 <= x <= 6 has radius 2; lexicographic max-min is (5, 1)."""
-    from kdh_kb.methods.lp import lexicographic_margin
+    from kdh_kb.optimization.lp import lexicographic_margin
     A = np.array([[1.0, 0], [-1, 0], [0, 1], [0, -1]])
     b = np.array([2.0, -8, -1, -3])
     status, lam, levels, _ = lexicographic_margin(A, b, np.ones(4))
@@ -228,7 +233,7 @@ def test_lexicographic_margin_picks_the_middle_of_the_optimal_face():
 def test_lexicographic_lambda_is_unique_on_the_peg():
     """The same LP with its rows shuffled: the simplex may end on another vertex of the optimal face, the
     lexicographic point is the same; its smallest margin is the LP optimum."""
-    from kdh_kb.methods.lp import lexicographic_margin
+    from kdh_kb.optimization.lp import lexicographic_margin
     t = load_task(PEG)
     g, W = t.grasp, t.force_area.vertices
     cs = constraint_system(g)

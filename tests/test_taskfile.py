@@ -2,10 +2,10 @@ import textwrap
 
 import numpy as np
 import pytest
+from conftest import PEG
 
 from kdh_kb.errors import TaskError
-from kdh_kb.faces.taskfile import box_vertices, extreme_rows, load_task, load_task_text
-from conftest import PEG
+from kdh_kb.io.taskfile import box_vertices, extreme_rows, load_task, load_task_text
 
 BASE = textwrap.dedent("""\
     task: t
@@ -138,8 +138,9 @@ def test_scientific_notation_is_a_number():
 
 
 def test_every_bundled_task_validates():
-    from kdh_kb.resources import tasks_dir
     import yaml
+
+    from kdh_kb.resources import tasks_dir
     for path in sorted(tasks_dir().glob("*.yaml")):
         head = yaml.safe_load(path.read_text())
         if isinstance(head, dict) and "task" in head:   # sweep specs and the like have their own loader

@@ -3,7 +3,7 @@ import numpy as np
 import pytest
 
 from kdh_kb.math.rigid import rotation_about_axis, screw_pose_update, skew
-from kdh_kb.methods.trajectory import TIME_LAWS, ScrewTrajectory, step_times, time_law
+from kdh_kb.math.screw import TIME_LAWS, ScrewTrajectory, step_times, time_law
 
 RNG = np.random.default_rng(5)
 

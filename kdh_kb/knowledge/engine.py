@@ -2,7 +2,7 @@
 
 The rules hold the control knowledge (phases, Rules 1-5, the bisection, verdicts and reasons); the
 helpers registered here with ``env.define_function`` do the numbers through a
-:class:`~kdh_kb.methods.grasp_planning.PlanningProblem`.  A Python function called from a rule that
+:class:`~kdh_kb.planning.grasp_planning.PlanningProblem`.  A Python function called from a rule that
 raises does not raise out of ``env.run()``: every helper records its exception, and after the run the
 bridge checks that record and ``env.error_state`` and raises (the helper's own KdhError, or a
 RuleEngineError naming the helper and the rule).  The trace comes from the engine itself
@@ -16,9 +16,9 @@ from pathlib import Path
 import clips
 import numpy as np
 
-from ..errors import KdhError, RuleEngineError
-from ..methods.grasp_planning import CONSTRAINT_NAMES, describe_wrench
-from ..resources import rules_dir
+from kdh_kb.errors import KdhError, RuleEngineError
+from kdh_kb.planning.grasp_planning import CONSTRAINT_NAMES, describe_wrench
+from kdh_kb.resources import rules_dir
 
 TRACE_NAMES = ("stdout", "wtrace", "wdisplay")
 ERROR_NAMES = ("stderr", "stdwrn", "werror", "wwarning")   # CLIPS 6.4 names and the older ones

@@ -1,7 +1,7 @@
 """The rule-based grasp force planner of section 5: ``plan_grasp`` and ``plan_task``.
 
 The CLIPS knowledge base (``rules/*.clp``) drives the phases and Rules 1-5; the numbers come from
-:mod:`kdh_kb.methods.grasp_planning`.  Reading of the paper (docs/planner.md): when the most stable grasp
+:mod:`kdh_kb.planning.grasp_planning`.  Reading of the paper (docs/planner.md): when the most stable grasp
 force fails, the interval search still runs (section 7) over [0, min_k max_c Psi[c, k]] unless the
 setting ``interval_when_unstable`` is false (section 5).
 """
@@ -13,11 +13,11 @@ from pathlib import Path
 
 import numpy as np
 
-from ..errors import KdhError, TaskError
-from ..methods.constraints import unbalanced_wrenches
-from ..methods.grasp_planning import PlanningProblem, psi
-from ..methods.grasp_planning import omega as omega_of
-from .engine import RuleEngine
+from kdh_kb.errors import KdhError, TaskError
+from kdh_kb.knowledge.engine import RuleEngine
+from kdh_kb.optimization.constraints import unbalanced_wrenches
+from kdh_kb.planning.grasp_planning import PlanningProblem, psi
+from kdh_kb.planning.grasp_planning import omega as omega_of
 
 
 @dataclass

@@ -15,9 +15,9 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..errors import GraspError
-from ..math.rigid import check_rotation, check_vector3, wrench_transform
-from .contact import CMOD, check_model, contact_matrix
+from kdh_kb.errors import GraspError
+from kdh_kb.math.rigid import check_rotation, check_vector3, wrench_transform
+from kdh_kb.models.contact import CMOD, check_model, contact_matrix
 
 RANK_RTOL = 1e-9
 TRIANGLE_EDGES = ((0, 1), (1, 2), (2, 0))

@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .kinematics import Finger, Hand, Joint
+from kdh_kb.models.kinematics import Finger, Hand, Joint
 
 L1, L2, L3 = 20.0, 55.0, 54.0
 TIP_RADIUS = 10.0

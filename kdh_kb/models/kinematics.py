@@ -15,9 +15,9 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..errors import UnreachableError
-from ..math.rigid import check_rotation, check_vector3, rot_x, rot_z
-from ..math.surfaces import Sphere
+from kdh_kb.errors import UnreachableError
+from kdh_kb.math.rigid import check_rotation, check_vector3, rot_x, rot_z
+from kdh_kb.math.surfaces import Sphere
 
 
 @dataclass(frozen=True)

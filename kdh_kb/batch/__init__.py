@@ -1,0 +1,1 @@
+"""Batch jobs: sweeps, worker processes or Dask, the results file, summaries."""

@@ -1,0 +1,121 @@
+"""``kdh-plan bench``: the home of every benchmark.
+
+Each case measures the project's code and a baseline *in the same run* and reports the ratio, so the
+numbers mean something on a shared, noisy machine.  A case is a function registered with
+``@bench_case(name)`` that returns a list of rows (dicts with at least ``what``, ``value``, ``unit``,
+and where it applies ``baseline`` and ``ratio``).  Cases live next to the code they measure and are
+imported through ``CASE_MODULES``.
+"""
+from __future__ import annotations
+
+import importlib
+import json
+import time
+
+import numpy as np
+
+from kdh_kb.resources import find_task
+
+CASES = {}
+CASE_MODULES = ["kdh_kb.bench.runner", "kdh_kb.batch.runner", "kdh_kb.bench.optimize",
+                "kdh_kb.bench.plan", "kdh_kb.bench.motion", "kdh_kb.bench.plots",
+                "kdh_kb.bench.forces"]
+
+
+def bench_case(name):
+    def deco(fn):
+        CASES[name] = fn
+        return fn
+    return deco
+
+
+def best_time(fn, repeat=5, number=None, min_time=0.05):
+    """Best per-call wall time over ``repeat`` rounds (each round long enough to be measurable)."""
+    if number is None:
+        number, t = 1, 0.0
+        while True:
+            t0 = time.perf_counter()
+            for _ in range(number):
+                fn()
+            t = time.perf_counter() - t0
+            if t >= min_time or number >= 1 << 20:
+                break
+            number *= 2
+    best = np.inf
+    for _ in range(repeat):
+        t0 = time.perf_counter()
+        for _ in range(number):
+            fn()
+        best = min(best, (time.perf_counter() - t0) / number)
+    return best
+
+
+@bench_case("statics")
+def bench_statics(quick=False):
+    """f_p = -G* w_ext and tau = D f_p for the peg's 64 vertices: one vectorised call vs a per-vertex
+    least-squares loop (the plain way), same run."""
+    from kdh_kb.io.taskfile import load_task
+
+    task = load_task(find_task("peg_in_hole"))
+    g, W = task.grasp, task.force_area.vertices
+
+    def ours():
+        F = g.manipulation_force(W)
+        return g.joint_torques(F)
+
+    def baseline():
+        out = []
+        for w in W:
+            f = np.linalg.lstsq(g.G, -w, rcond=None)[0]
+            out.append(g.D @ f)
+        return out
+
+    t_ours, t_base = best_time(ours), best_time(baseline)
+    return [{"what": "f_p and tau for 64 vertices", "value": t_ours * 1e6, "unit": "us",
+             "baseline": t_base * 1e6, "baseline_what": "per-vertex lstsq loop", "ratio": t_base / t_ours}]
+
+
+def register(sub):
+    p = sub.add_parser("bench", help="benchmarks, each against a baseline measured in the same run")
+    p.add_argument("--case", action="append", help="run only these cases (repeatable)")
+    p.add_argument("--list", action="store_true", help="list the cases")
+    p.add_argument("--quick", action="store_true", help="fewer repeats (for a smoke test)")
+    p.add_argument("--json", action="store_true")
+    p.set_defaults(func=run_bench)
+
+
+def load_cases():
+    for m in CASE_MODULES:
+        importlib.import_module(m)
+    return CASES
+
+
+def run_bench(args):
+    from kdh_kb.errors import KdhError
+
+    cases = load_cases()
+    if args.list:
+        for name, fn in cases.items():
+            summary = " ".join((fn.__doc__ or "").strip().split("\n\n")[0].split())   # the first paragraph
+            print(f"{name}: {summary}")
+        return 0
+    names = args.case or list(cases)
+    unknown = [n for n in names if n not in cases]
+    if unknown:
+        raise KdhError(f"unknown bench case(s) {unknown}; known: {sorted(cases)}")
+    results = {}
+    for name in names:
+        rows = cases[name](quick=args.quick)
+        results[name] = rows
+        if not args.json:
+            for r in rows:
+                line = f"{name:>12} | {r['what']}: {r['value']:.4g} {r['unit']}"
+                if "baseline" in r:
+                    line += f" | baseline ({r.get('baseline_what', '')}) {r['baseline']:.4g} {r['unit']}"
+                if "ratio" in r:
+                    line += f" | ratio {r['ratio']:.3g}x"
+                print(line, flush=True)
+    if args.json:
+        from kdh_kb.documents.contract import jsonable
+        print(json.dumps(jsonable(results), indent=1))
+    return 0

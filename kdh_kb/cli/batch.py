@@ -1,0 +1,147 @@
+"""``kdh-plan batch SPEC|TASK... --out results.jsonl``: many planning jobs, locally or on a Dask cluster.
+
+Exit codes: 0 every job ran ok, 1 some job failed or passed its time limit (its record says why),
+2 bad input, 130 interrupted (Ctrl-C; everything finished is kept, ``--resume`` goes on).
+"""
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+from kdh_kb.batch import runner as batch
+from kdh_kb.errors import KdhError
+
+EXIT_INTERRUPTED = 130
+
+
+def register(sub):
+    p = sub.add_parser("batch", help="run sweeps and many task files in parallel (worker processes or Dask), "
+                                     "results as JSON lines")
+    p.add_argument("inputs", nargs="+", metavar="SPEC|TASK",
+                   help="sweep specs (YAML with a top-level 'sweep' key) and task files")
+    p.add_argument("--out", required=True, metavar="FILE", help="results file (JSON lines, one per job)")
+    p.add_argument("--jobs", type=int, default=None,
+                   help="worker processes (default: the number of CPUs; 0 runs in this process, no time limit)")
+    g = p.add_mutually_exclusive_group()
+    g.add_argument("--scheduler", metavar="ADDRESS", help="run on a Dask scheduler, e.g. tcp://10.0.0.5:8786")
+    g.add_argument("--dask-local", type=int, metavar="N", help="run on a new local Dask cluster of N worker "
+                                                               "processes (loopback)")
+    p.add_argument("--resume", action="store_true", help="skip the jobs already recorded ok in --out")
+    p.add_argument("--overwrite", action="store_true", help="start --out afresh")
+    p.add_argument("--timeout", type=float, metavar="S", help="time limit per job in seconds (overrides the specs')")
+    p.add_argument("--kind", choices=list(batch.KIND_FUNCTIONS),
+                   help="job kind (default: the spec's kind, else plan)")
+    p.add_argument("--summary", metavar="CSV", help="write the summary table as CSV (and a plot, the same "
+                                                    "name with .png, when matplotlib is installed)")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar or progress lines")
+    p.add_argument("--allow-rules", action="store_true",
+                   help="let plan jobs load the rule files their tasks name (CLIPS rules can run system commands)")
+    p.set_defaults(func=run_batch_command)
+
+
+def run_batch_command(args, out=None, err=None):
+    out, err = out or sys.stdout, err or sys.stderr
+    if args.jobs is not None and args.jobs < 0:
+        raise KdhError(f"--jobs must be 0 (in this process) or more, got {args.jobs}")
+    if args.timeout is not None and not args.timeout > 0:
+        raise KdhError(f"--timeout must be a positive number of seconds, got {args.timeout}")
+    if args.dask_local is not None and args.dask_local < 1:
+        raise KdhError(f"--dask-local needs at least 1 worker, got {args.dask_local}")
+    if args.jobs is not None and (args.scheduler or args.dask_local):
+        raise KdhError("--jobs sets local worker processes; with --scheduler or --dask-local the Dask workers "
+                       "run the jobs (give --dask-local N for N of them)")
+    if args.resume and args.overwrite:
+        raise KdhError("--resume and --overwrite contradict each other: choose one")
+    jobs, specs = batch.load_jobs(args.inputs, kind=args.kind)
+    if args.allow_rules:
+        allow_rules(jobs)
+    if args.timeout is not None:
+        for job in jobs:
+            job["timeout"] = args.timeout
+    if args.jobs == 0 and any("timeout" in j for j in jobs):
+        print("kdh-plan batch: note: --jobs 0 runs in this process and cannot stop a job at its time limit",
+              file=err)
+    client = cluster = None
+    if args.scheduler or args.dask_local:
+        client, cluster = batch.dask_client(args.scheduler, args.dask_local)
+    try:
+        counts = batch.run_batch(jobs, args.out, workers=args.jobs, client=client, resume=args.resume,
+                                 overwrite=args.overwrite, progress=not args.no_progress, stream=err)
+    except batch.BatchInterrupted as exc:
+        print(f"kdh-plan batch: {exc}", file=err)
+        return EXIT_INTERRUPTED
+    finally:
+        if client is not None:
+            client.close()
+        if cluster is not None:
+            cluster.close()
+    print(f"{counts['total']} job(s): {counts['skipped']} already recorded, {counts['ran']} run "
+          f"({counts['ok']} ok, {counts['error']} error, {counts['timeout']} timeout) -> {args.out}", file=out)
+    write_summary(jobs, specs, args.out, args.summary, out)
+    return 0 if counts["error"] == counts["timeout"] == 0 else 1
+
+
+def allow_rules(jobs):
+    """--allow-rules: the option goes to every job whose kind takes it (its hash changes with it)."""
+    import inspect
+
+    for job in jobs:
+        if "allow_rules" in inspect.signature(batch.resolve_kind(job["kind"])).parameters:
+            job["options"] = {**job["options"], "allow_rules": True}
+            job["hash"] = batch.job_hash(job["kind"], job["options"], job["data"])
+
+
+def write_summary(jobs, specs, results_path, csv_path, out):
+    """The summary of this batch's jobs as recorded in ``results_path`` (one record per job)."""
+    hashes = {j["hash"] for j in jobs}
+    figures = next((s.figures for s in specs if s.figures), None)
+    records = [batch.slim_record(r, figures) for r in batch.iter_records(results_path) if r.get("hash") in hashes]
+    keys = [k for k, values in (("kind", {j["kind"] for j in jobs}), ("task", {j["data"].get("task") for j in jobs}))
+            if len(values) > 1]                      # a batch of several kinds or tasks: one row each
+    for j in jobs:
+        keys += [k for k in j["params"] if k not in keys]
+    rows, figures = batch.summarize(records, keys, figures)
+    shown = rows[:60]
+    print(batch.format_table(shown, keys, figures), file=out)
+    if len(rows) > len(shown):
+        print(f"... ({len(rows) - len(shown)} more rows; see --summary CSV)", file=out)
+    threshold = next((s.threshold for s in specs if s.threshold), None)
+    if threshold is None:
+        numeric = [k for k in keys if rows and all(isinstance(r[k], (int, float)) and not isinstance(r[k], bool)
+                                                   for r in rows)]
+        threshold = numeric[0] if len(numeric) == 1 else None
+    if threshold is not None:
+        report_threshold(records, rows, keys, threshold, out)
+    if csv_path:
+        path = batch.write_csv(rows, keys, figures, csv_path)
+        png = batch.plot_summary(rows, keys, figures, Path(csv_path).with_suffix(".png"))
+        print(f"summary: {path}" + (f", {png}" if png else " (no plot: matplotlib is not installed)"), file=out)
+    return rows
+
+
+MAX_THRESHOLD_LINES = 10
+
+
+def report_threshold(records, rows, keys, key, out):
+    """The smallest value of ``key`` at which every job succeeds, per setting of the other keys; for a
+    random sample (one job per setting) the success rate in bins of ``key`` instead."""
+    found = batch.thresholds(rows, keys, key)
+    if len(found) > 1 and all(t["values"] == 1 for t in found):
+        ok = [r["params"][key] for r in records if batch.record_success(r) and key in r.get("params", {})]
+        print(f"success rate against {key} (a random sample: {len(records)} jobs in bins)", file=out)
+        for b in batch.binned_success(records, key):
+            print(f"  [{b['lo']:.4g}, {b['hi']:.4g}]: {b['n']:4d} jobs, success rate {b['success_rate']:.2f}",
+                  file=out)
+        print(f"smallest {key} of a successful job: {min(ok):g}" if ok else "no job succeeds", file=out)
+        return
+    for t in found[:MAX_THRESHOLD_LINES]:
+        at = ", ".join(f"{k}={batch._fmt(v)}" for k, v in t["others"].items())
+        at = f" (at {at})" if at else ""
+        if t["smallest_success"] is None:
+            print(f"no value of {key} succeeds{at}", file=out)
+        else:
+            note = "" if t["monotone"] else f"; but {t['largest_failure']:g} above it fails (not monotone)"
+            print(f"smallest {key} at which every job succeeds{at}: {t['smallest_success']:g}{note}", file=out)
+    if len(found) > MAX_THRESHOLD_LINES:
+        print(f"... ({len(found) - MAX_THRESHOLD_LINES} more settings of the other keys; see --summary CSV)",
+              file=out)

@@ -1,0 +1,53 @@
+"""``kdh-plan validate TASK`` and ``kdh-plan grasp TASK [--json]``."""
+from __future__ import annotations
+
+import sys
+
+import numpy as np
+
+from kdh_kb.documents.contract import dumps
+from kdh_kb.documents.grasp import check_sections, grasp_document
+from kdh_kb.io.taskfile import load_task
+from kdh_kb.resources import find_task
+
+
+def register(sub):
+    p = sub.add_parser("validate", help="check a task file and report every problem with its line")
+    p.add_argument("task", help="task file (or the name of a bundled task, e.g. peg_in_hole)")
+    p.set_defaults(func=run_validate)
+    p = sub.add_parser("grasp", help="contacts, frames, joint angles, G, N, ndim, f_p and its torques")
+    p.add_argument("task", help="task file (or the name of a bundled task, e.g. peg_in_hole)")
+    p.add_argument("--json", action="store_true", help="print the JSON contract document")
+    p.set_defaults(func=run_grasp)
+
+
+def run_validate(args):
+    task = load_task(find_task(args.task))
+    checked = check_sections(task)
+    g = task.grasp
+    print(f"{task.path}: valid. {len(g.contacts)} contacts ({', '.join(c.model for c in g.contacts)}), "
+          f"ndim = {g.ndim}, rank G = {g.rank}, {len(task.force_area.vertices)} force-area vertices"
+          + (f"; {' and '.join(checked)} checked" if checked else ""))
+    return 0
+
+
+def run_grasp(args):
+    task = load_task(find_task(args.task))
+    doc = grasp_document(task)
+    if args.json:
+        print(dumps(doc))
+        return 0
+    g = task.grasp
+    out = sys.stdout
+    print(f"task {task.name}: {len(g.contacts)} contacts, rank G = {g.rank}, ndim = {g.ndim} "
+          f"({g.null_kind} null basis)", file=out)
+    for c in g.contacts:
+        q = g.joint_angles_of(c)
+        print(f"  contact {c.name} (finger {c.finger}, {c.model}, mu_t={c.mu_t:g}, f_max={c.f_max:g}): "
+              f"at {np.round(c.r_oi_o, 3).tolist()}, normal {np.round(c.normal_o, 4).tolist()}, "
+              f"q = {np.round(np.rad2deg(q), 2).tolist()} deg", file=out)
+    np.set_printoptions(precision=4, suppress=True, linewidth=140)
+    print("grip matrix G:\n" + str(g.G), file=out)
+    print("null matrix N:\n" + str(g.N), file=out)
+    print(f"equilibrium residual max |G f_p + w_ext| = {doc['equilibrium_residual']:.3g}", file=out)
+    return 0

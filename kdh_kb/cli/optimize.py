@@ -1,0 +1,115 @@
+"""``kdh-plan optimize TASK`` (section 6 grasp force optimisation) and ``kdh-plan compare TASK``.
+
+Options come from the task's ``optimizer`` section; command-line flags override them.  Exit 0 when the
+optimum is feasible, 1 when the task is infeasible (the verdict names the constraints), 2 on bad input.
+"""
+from __future__ import annotations
+
+import argparse
+
+import numpy as np
+
+from kdh_kb.documents.contract import dumps
+from kdh_kb.documents.optimize import compare_rows, optimize_run
+from kdh_kb.io.taskfile import load_task
+from kdh_kb.optimization.optimize import DISTANCES, MODES, OBJECTIVES, SOLVERS
+from kdh_kb.resources import find_task
+
+
+def _at_least_one(text):
+    """argparse type of --starts / --workers: an integer >= 1 (as the task file's optimizer.hj keys)."""
+    try:
+        n = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"invalid int value: {text!r}") from None
+    if n < 1:
+        raise argparse.ArgumentTypeError(f"must be at least 1, got {n}")
+    return n
+
+
+def register(sub):
+    p = sub.add_parser("optimize", help="grasp force optimisation of section 6 (LP, SOCP, Hooke-Jeeves)")
+    p.add_argument("task", help="task file (or the name of a bundled task, e.g. peg_in_hole)")
+    p.add_argument("--solver", choices=SOLVERS)
+    p.add_argument("--objective", choices=OBJECTIVES)
+    p.add_argument("--distance", choices=DISTANCES, help="margin measure (default geometric: lambda-space)")
+    p.add_argument("--pyramid", choices=("inscribed", "circumscribed"))
+    p.add_argument("--mode", choices=MODES)
+    p.add_argument("--no-torque-limits", action="store_true", help="leave the joint-torque rows out")
+    p.add_argument("--no-lexicographic", action="store_true",
+                   help="LP: keep the simplex's vertex of the optimal face instead of the lexicographic max-min point")
+    p.add_argument("--starts", type=_at_least_one, help="parallel Hooke-Jeeves: start points in all")
+    p.add_argument("--workers", type=_at_least_one, help="parallel Hooke-Jeeves: processes")
+    p.add_argument("--seed", type=int, help="parallel Hooke-Jeeves: random seed")
+    p.add_argument("--json", action="store_true", help="print the JSON document (contract + optimisation)")
+    p.add_argument("--plot", metavar="DIR", help="draw the result into DIR")
+    p.set_defaults(func=run_optimize)
+    p = sub.add_parser("compare", help="section 5 planner, Hooke-Jeeves, LP and SOCP on the same task")
+    p.add_argument("task", help="task file (or the name of a bundled task, e.g. peg_in_hole)")
+    p.add_argument("--json", action="store_true", help="print the rows as JSON ({task, rows}; not the contract)")
+    p.add_argument("--allow-rules", action="store_true",
+                   help="planner row: load the task's own rule files (key 'rules'; CLIPS rules can run system commands)")
+    p.set_defaults(func=run_compare)
+
+
+def run_optimize(args):
+    task = load_task(find_task(args.task))
+    overrides = dict(solver=args.solver, objective=args.objective, distance=args.distance, pyramid=args.pyramid,
+                     mode=args.mode, starts=args.starts, workers=args.workers, seed=args.seed)
+    if args.no_torque_limits:
+        overrides["torque_limits"] = False
+    if args.no_lexicographic:
+        overrides["lexicographic"] = False
+    doc, r = optimize_run(task, **overrides)
+    if args.plot:
+        from kdh_kb.viz.plots import write_plots
+        write_plots(task, doc, args.plot, "optimize")
+    if args.json:
+        print(dumps(doc))
+        return 0 if r.success else 1
+    u = task.units
+    lam = np.atleast_2d(r.lam)
+    print(f"task {task.name}: {r.solver}, objective {r.objective}, {r.mode}, distance {r.distance}, "
+          f"pyramid {r.pyramid}, torque limits {'on' if doc['torque_limits'] else 'off'}")
+    if doc["note"]:
+        print(f"  note: {doc['note']}")
+    if r.mode == "robust":
+        print(f"  lambda = {np.round(r.lam, 2).tolist()} {u['force']}")
+    else:
+        print(f"  lambda per vertex: {len(lam)} rows, e.g. vertex 0: {np.round(lam[0], 2).tolist()} {u['force']}")
+    print(f"  value = {r.value:.6g}   ({r.iterations} iterations, {r.time * 1e3:.2f} ms)")
+    ch = doc["checks"]
+    ratio = "n/a" if ch["largest_torque_ratio"] is None else f"{ch['largest_torque_ratio']:.4f}"
+    print(f"  worst exact-cone margin {ch['worst_cone_margin']:.6g} {u['force']}, largest normal force "
+          f"{ch['largest_normal_force']:.6g} {u['force']}, largest |tau|/tau_max {ratio}, "
+          f"max |G f + w_ext| {ch['equilibrium_residual']:.3g}")
+    print(("  " if r.success else "  VERDICT: ") + r.message)
+    return 0 if r.success else 1
+
+
+# -----------------------------------------------------------------------------------------------------
+def run_compare(args):
+    task = load_task(find_task(args.task))
+    rows = compare_rows(task, allow_rules=getattr(args, "allow_rules", False))
+    if args.json:
+        print(dumps({"task": task.name, "rows": rows}))
+        return 0
+    u = task.units["force"]
+    print(f"task {task.name}: the same grasp and force area for every method ({len(task.force_area.vertices)} "
+          f"vertices); margins and forces in {u}")
+    head = f"{'method':<22} {'ok':<4} {'lambda':<34} {'worst cone margin':>17} {'max normal':>11} " \
+           f"{'max|tau|/lim':>12} {'time ms':>9}"
+    print(head)
+    print("-" * len(head))
+    for r in rows:
+        if not r.get("available", True) or "lambda" not in r:
+            print(f"{r['method']:<22} {r['note']}")
+            continue
+        lam = np.round(np.asarray(r["lambda"], float), 1).tolist()
+        ratio = "n/a" if r["largest_torque_ratio"] is None else f"{r['largest_torque_ratio']:.4f}"
+        print(f"{r['method']:<22} {'yes' if r['success'] else 'NO':<4} {str(lam):<34} "
+              f"{r['worst_cone_margin']:>17.2f} {r['largest_normal_force']:>11.2f} {ratio:>12} "
+              f"{r['time'] * 1e3:>9.2f}")
+        if r["note"]:
+            print(f"{'':<22} {r['note'][:300]}")
+    return 0

@@ -1,0 +1,58 @@
+"""``kdh-plan plan TASK [--json] [--explain] [--trace FILE] [--allow-rules] [--plot DIR]``: the section 5 planner."""
+from __future__ import annotations
+
+import sys
+
+import numpy as np
+
+from kdh_kb.documents.contract import dumps
+from kdh_kb.documents.plan import plan_document
+from kdh_kb.io.taskfile import load_task
+from kdh_kb.resources import find_task
+
+
+def register(sub):
+    p = sub.add_parser("plan", help="rule-based grasp force planning (section 5: Rules 1-5 in CLIPS)")
+    p.add_argument("task", help="task file (or the name of a bundled task, e.g. peg_in_hole)")
+    p.add_argument("--json", action="store_true", help="print the JSON contract document")
+    p.add_argument("--explain", action="store_true", help="print the chain of decisions with their numbers")
+    p.add_argument("--trace", metavar="FILE", help="write the rule firings and fact changes to FILE")
+    p.add_argument("--allow-rules", action="store_true",
+                   help="load the task's own rule files (key 'rules'; CLIPS rules can run system commands)")
+    p.add_argument("--plot", metavar="DIR", help="draw the friction cones with the planned forces into DIR")
+    p.set_defaults(func=run_plan)
+
+
+def run_plan(args):
+    task = load_task(find_task(args.task))
+    doc = plan_document(task, explain=args.explain, trace=args.trace, allow_rules=args.allow_rules)
+    if args.plot:
+        from kdh_kb.viz.plots import write_plots
+        write_plots(task, doc, args.plot, "plan")
+    if args.json:
+        print(dumps(doc))
+        return 0 if doc["success"] else 1
+    out = sys.stdout
+    unit = task.units.get("force", "")
+    lam = ", ".join(f"{v:.1f}" for v in doc["lambda"])
+    lo, hi = doc["stability_interval"]
+    state = "success" if doc["success"] else f"FAILED ({doc['failed_rule']})"
+    print(f"task {task.name}: rule-based plan {state}", file=out)
+    if doc["success"] or np.any(np.asarray(doc["lambda"]) != 0):
+        print(f"  lambda{'_opt' if doc['success'] else ' (best attempt)'} = ({lam}) {unit}", file=out)
+    else:
+        print("  no lambda_opt: no common grasp force was formed", file=out)
+    print(f"  stability interval [{lo:.4g}, {hi:.4g}] {unit}, bisection ended at "
+          f"[{doc['final_interval'][0]:.6g}, {doc['final_interval'][1]:.6g}] after {doc['bisection_steps']} steps",
+          file=out)
+    print(f"  Psi (min over {len(task.force_area.vertices)} vertices) = {doc['psi']:.4g} {unit}, "
+          f"Omega = {doc['omega']:.4g} {unit}", file=out)
+    print(f"  {doc['rules_fired']} rules fired, {doc['candidates']} applicable grasp forces, "
+          f"{doc['time']['total'] * 1e3:.0f} ms (engine {doc['time']['engine'] * 1e3:.1f} ms)", file=out)
+    if args.explain:
+        print("explanation:", file=out)
+        for line in doc["explanation"]:
+            print(f"  - {line}", file=out)
+    elif not doc["success"]:
+        print(f"  {doc['verdict']}", file=out)
+    return 0 if doc["success"] else 1

@@ -1,0 +1,1 @@
+"""The JSON documents every command emits (the shared contract) and the builders of each command's document."""

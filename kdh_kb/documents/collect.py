@@ -1,0 +1,85 @@
+"""``kdh-plan plot TASK --out DIR [--format png|svg] [--report] [--vertex K] [--lambda L..] [--no-animation]``.
+
+Runs every command that is installed on the task -- grasp always; forces (the insertion simulator's jamming
+diagram), plan, optimize and simulate when their modules exist and the task gives them what they need --
+and draws everything each document holds
+(:func:`kdh_kb.viz.plots.plot_document`).  ``--report`` also writes ``DIR/TASK_report.html``, one
+self-contained file with every picture and the numbers.  A command that cannot run on the task is skipped
+with its reason printed (and written in the report); the grasp pictures are always made.  ``--lambda``
+adds the forces of a given internal force (e.g. the paper's result on our assumed peg geometry).
+"""
+from __future__ import annotations
+
+import importlib
+
+from kdh_kb.errors import KdhError
+
+# (command, module, document function); the later ones are written by other issues and may be absent
+COMMANDS = [
+    ("grasp", "kdh_kb.documents.grasp", "grasp_document"),
+    ("forces", "kdh_kb.documents.forces", "forces_document"),
+    ("plan", "kdh_kb.documents.plan", "plan_document"),
+    ("optimize", "kdh_kb.documents.optimize", "optimize_document"),
+    ("simulate", "kdh_kb.documents.simulate", "simulate_document"),
+]
+
+
+def document_function(module, func):
+    """The document function of a command module, or None when the module does not exist (yet)."""
+    try:
+        mod = importlib.import_module(module)
+    except ModuleNotFoundError as exc:
+        if exc.name == module:
+            return None
+        raise
+    return getattr(mod, func, None)
+
+
+def lambda_document(task, lam):
+    """The grasp document plus the contact forces f = f_p + N lambda of a given internal force, per vertex."""
+    import numpy as np
+
+    from kdh_kb.documents.contract import per_vertex_contact_forces
+    from kdh_kb.documents.grasp import grasp_document
+
+    g = task.grasp
+    lam = np.asarray(lam, float)
+    if lam.shape != (g.ndim,):
+        raise KdhError(f"--lambda needs ndim = {g.ndim} numbers for this grasp ({g.null_kind} null basis), "
+                       f"got {lam.size}")
+    if not np.all(np.isfinite(lam)):
+        raise KdhError(f"--lambda must be finite numbers, got {lam.tolist()}")
+    F = g.contact_force(task.force_area.vertices, lam)
+    doc = grasp_document(task)
+    doc.update({"command": "lambda", "lambda": lam, "contact_forces": per_vertex_contact_forces(g, F),
+                "joint_torques": g.joint_torques(F),
+                "equilibrium_residual": float(np.abs(g.equilibrium_residual(F, task.force_area.vertices)).max())})
+    return doc
+
+
+def collect_documents(task, only=None, allow_rules=False):
+    """[(command, doc)] for every available command, and the notes on those skipped.
+    ``allow_rules``: the plan may load the task's own rule files (as ``kdh-plan plan --allow-rules``)."""
+    docs, notes = [], []
+    for command, module, func in COMMANDS:
+        if only and command not in only:
+            continue
+        make = document_function(module, func)
+        if make is None:
+            notes.append(f"{command}: not available in this installation ({module}.{func} missing)")
+            continue
+        if command == "forces" and not task.simulator:
+            notes.append("forces: skipped, the task has no simulator section (no insertion to simulate)")
+            continue
+        try:
+            doc = make(task, allow_rules=True) if command == "plan" and allow_rules else make(task)
+            if isinstance(doc, tuple):   # a (doc, result) pair: the document is the dict in it
+                doc = next(d for d in doc if isinstance(d, dict))
+            docs.append((command, doc))
+        except KdhError as exc:
+            if command == "grasp":
+                raise
+            notes.append(f"{command}: skipped, {exc}")
+    return docs, notes
+
+

@@ -1,0 +1,44 @@
+"""``kdh-plan validate TASK`` and ``kdh-plan grasp TASK [--json]``."""
+from __future__ import annotations
+
+import numpy as np
+
+from kdh_kb.documents.contract import base_document
+
+
+def check_sections(task):
+    """The checks of the motions, simulator and rules sections that `simulate` / `forces` / `plan` would make
+    before they run (cheap: no motion is integrated, no insertion simulated, no rule loaded); returns what was
+    checked."""
+    checked = []
+    if task.motions:
+        from kdh_kb.documents.simulate import moves_from_task, rolling_contacts
+        moves_from_task(task)
+        rolling_contacts(task)
+        checked.append(f"motions ({len(task.motions)} moves)")
+    if task.simulator and task.tolerances:
+        from kdh_kb.documents.forces import model_from_task
+        model_from_task(task)
+        checked.append("simulator")
+    if task.rules:
+        from kdh_kb.knowledge.planner import task_rule_files
+        task_rule_files(task, allow_rules=True)    # only that the files exist: nothing is loaded or run
+        checked.append(f"rule files ({len(task.rules)}, found, not loaded)")
+    return checked
+
+
+def grasp_document(task):
+    g = task.grasp
+    W = task.force_area.vertices
+    F_p = g.manipulation_force(W)
+    doc = base_document(task)
+    doc.update({
+        "command": "grasp",
+        "rank": g.rank,
+        "manipulation_forces": [[fk[sl] for sl in g.slices] for fk in F_p],
+        "manipulation_torques": g.joint_torques(F_p),
+        "equilibrium_residual": float(np.abs(g.equilibrium_residual(F_p, W)).max()),
+    })
+    return doc
+
+

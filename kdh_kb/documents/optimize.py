@@ -1,0 +1,120 @@
+"""``kdh-plan optimize TASK`` (section 6 grasp force optimisation) and ``kdh-plan compare TASK``.
+
+Options come from the task's ``optimizer`` section; command-line flags override them.  Exit 0 when the
+optimum is feasible, 1 when the task is infeasible (the verdict names the constraints), 2 on bad input.
+"""
+from __future__ import annotations
+
+import time
+
+import numpy as np
+
+from kdh_kb.documents.contract import base_document, per_vertex_contact_forces
+from kdh_kb.errors import KdhError
+from kdh_kb.models.contact import cone_margins
+from kdh_kb.optimization.optimize import optimize
+
+HJ_KEYS = ("step", "tol", "max_iter", "starts", "workers", "seed", "start")
+
+
+def options_of(task, **overrides):
+    """The optimize() keywords from the task's optimizer section, overridden by non-None arguments."""
+    sec = dict(task.optimizer)
+    hj = sec.pop("hj", {})
+    opts = {k: v for k, v in sec.items() if k in ("solver", "objective", "distance", "pyramid", "mode",
+                                                 "torque_limits", "lexicographic")}
+    opts.update({k: hj[k] for k in HJ_KEYS if k in hj})
+    opts.update({k: v for k, v in overrides.items() if v is not None})
+    return opts
+
+
+def quality(grasp, F, tau):
+    """Independent checks of a force answer: worst exact-cone margin (min over vertices and contacts of the
+    push, cone-side, force-limit and torsion margins), largest normal force, largest |tau|/tau_max."""
+    worst = np.inf
+    for c, sl in zip(grasp.contacts, grasp.slices):
+        m = cone_margins(c.model, F[:, sl], c.mu_t, c.mu_n, c.f_max)
+        worst = min(worst, min(float(np.min(v)) for v in m.values()))
+    z = [sl.start + (0 if c.model == "P" else 2) for c, sl in zip(grasp.contacts, grasp.slices)]
+    largest_normal = float(np.max(-F[:, z]))
+    ratio = None
+    if tau.size:
+        lim = np.where(tau >= 0, grasp.tau_max[None, :], -grasp.tau_min[None, :])
+        with np.errstate(divide="ignore", invalid="ignore"):
+            r = np.where(np.isfinite(lim) & (lim > 0), np.abs(tau) / lim, 0.0)
+        ratio = float(r.max())
+    return {"worst_cone_margin": worst, "largest_normal_force": largest_normal, "largest_torque_ratio": ratio}
+
+
+def optimize_document(task, **opts):
+    """The optimize JSON document (before jsonable): the contract plus the optimisation's keys."""
+    return optimize_run(task, **opts)[0]
+
+
+def optimize_run(task, **opts):
+    """(document, OptResult) of ``optimize_document``."""
+    opts = options_of(task, **opts)
+    r = optimize(task.grasp, task.force_area.vertices, units=task.units, **opts)
+    g, W = task.grasp, task.force_area.vertices
+    doc = base_document(task)
+    doc.update({
+        "command": "optimize",
+        "method": "optimization",
+        "solver": r.solver,
+        "objective": r.objective,
+        "distance": r.distance,
+        "pyramid": r.pyramid,
+        "mode": r.mode,
+        "torque_limits": opts.get("torque_limits", True),
+        "success": r.success,
+        "status": r.status,
+        "message": r.message,
+        "lambda": r.lam,
+        "value": r.value,
+        "vertex_values": r.vertex_values,
+        "contact_forces": per_vertex_contact_forces(g, r.F),
+        "joint_torques": r.tau,
+        "binding": r.binding,
+        "iterations": r.iterations,
+        "time": r.time,
+        "checks": dict(quality(g, r.F, r.tau),
+                       equilibrium_residual=float(np.abs(g.equilibrium_residual(r.F, W)).max())),
+        "note": r.details.get("note"),
+    })
+    return doc, r
+
+
+
+def compare_rows(task, allow_rules=False):
+    """One row per method on the same task: name, success, lambda, quality, time (s), note.
+    ``allow_rules``: let the planner load the task's own rule files (as ``kdh-plan plan --allow-rules``)."""
+    g, W = task.grasp, task.force_area.vertices
+    rows = []
+    try:
+        from kdh_kb.knowledge.planner import plan_task
+    except ImportError as exc:
+        rows.append({"method": "planner (section 5)", "available": False, "note": f"unavailable ({exc})"})
+    else:
+        t0 = time.perf_counter()
+        try:
+            p = plan_task(task, allow_rules=allow_rules)
+            F, tau = np.atleast_2d(p.F), np.atleast_2d(p.tau)
+            rows.append({"method": "planner (section 5)", "available": True, "success": bool(p.success),
+                         "lambda": np.asarray(p.lam), "time": time.perf_counter() - t0,
+                         **quality(g, F, tau), "note": "" if p.success else p.verdict})
+        except KdhError as exc:
+            rows.append({"method": "planner (section 5)", "available": False, "note": f"failed: {exc}"})
+    opts = options_of(task)
+    base = {k: v for k, v in opts.items() if k in ("pyramid", "torque_limits", "lexicographic")}
+    hj = {k: v for k, v in opts.items() if k in ("step", "tol", "max_iter", "start")}
+    for label, kw in (("hooke-jeeves", dict(solver="hooke-jeeves", **hj)),
+                      ("lp (geometric)", dict(solver="lp")),
+                      ("lp (literal)", dict(solver="lp", distance="literal")),
+                      ("socp (exact cone)", dict(solver="socp"))):
+        r = optimize(g, W, units=task.units, **base, **kw)
+        rows.append({"method": label, "available": True, "success": r.success, "lambda": r.lam,
+                     "value": r.value, "time": r.time, **quality(g, r.F, r.tau),
+                     "note": "" if r.success else r.message})
+    return rows
+
+

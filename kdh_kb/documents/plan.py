@@ -1,0 +1,64 @@
+"""``kdh-plan plan TASK [--json] [--explain] [--trace FILE] [--allow-rules] [--plot DIR]``: the section 5 planner."""
+from __future__ import annotations
+
+import numpy as np
+
+from kdh_kb.documents.contract import base_document, per_vertex_contact_forces
+from kdh_kb.errors import TaskError
+from kdh_kb.io.taskfile import line_of
+
+
+def require_finite_force_limits(task):
+    """The planner's truncated cones need f_max at every contact: say which contact, file and line."""
+    for i, c in enumerate(task.grasp.contacts):
+        if not np.isfinite(c.f_max):
+            raise TaskError(f"contact {c.name}: the rule-based planner needs a finite f_max (its cones are "
+                            f"truncated there); give 'f_max' for this contact", task.path, f"contacts[{i}]",
+                            line_of(task.lines, ("contacts", i)))
+
+
+def plan_document(task, *, explain=False, trace=None, allow_rules=False):
+    """The plan's JSON document: the contract plus method, success, lambda, f_h, stability_interval, psi,
+    omega, contact_forces (per vertex of force_area.vertices, per contact), joint_torques, explanation."""
+    from kdh_kb.knowledge.planner import plan_task
+
+    require_finite_force_limits(task)
+    res = plan_task(task, explain=explain, trace=trace, allow_rules=allow_rules)
+    g = task.grasp
+    doc = base_document(task)
+    doc.update({
+        "command": "plan",
+        "method": "rules",
+        "success": bool(res.success),
+        "lambda": res.lam,
+        "f_h": [res.f_h[sl] for sl in g.slices],
+        "stability_interval": res.stability_interval,
+        "final_interval": res.final_interval,
+        "psi": res.psi,
+        "omega": res.omega,
+        "contact_forces": per_vertex_contact_forces(g, res.F),
+        "joint_torques": res.tau,
+        "equilibrium_residual": float(np.abs(g.equilibrium_residual(res.F, task.force_area.vertices)).max()),
+        "explanation": res.explanation,
+        "verdict": res.verdict,
+        "failed_rule": res.failed_rule,
+        "failure": res.failure,
+        "bisection_steps": res.bisection_steps,
+        "candidates": res.n_candidates,
+        "rules_fired": res.rules_fired,
+        "time": {"total": res.time_total, "engine": res.time_engine},
+        "searches": _searches(task, res),
+    })
+    return doc
+
+
+def _searches(task, res):
+    """The most stable force and the final most secure attempt, for the Fig. 8 panels."""
+    out = []
+    for name, lam in (("stability", res.extra.get("most_stable")), ("security", res.extra.get("most_secure"))):
+        if lam is not None:
+            F = task.grasp.contact_force(task.force_area.vertices, lam)
+            out.append({"name": name, "lambda": lam, "contact_forces": per_vertex_contact_forces(task.grasp, F)})
+    return out
+
+

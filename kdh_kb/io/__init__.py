@@ -1,0 +1,1 @@
+"""Reading task files and sweep specs: YAML with line numbers, JSON Schemas, file/line/key errors."""

@@ -1,0 +1,206 @@
+"""Sweep specs (YAML): the schema and the loader, with file/key/line errors like task files.
+
+A sweep names one or more base task files and the task keys to vary, as dotted key paths into the task
+data (``contacts[*].mu_t``, ``contacts[0].f_max``, ``force_area.scale``, ``optimizer.solver``,
+``contacts[1].u``), expanded as a grid or as a seeded random sample.  docs/batch.md explains every key.
+
+Example::
+
+    sweep: peg_friction
+    base: peg_in_hole.yaml
+    kind: optimize
+    parameters:
+      - key: contacts[*].mu_t
+        linspace: [0.05, 0.5, 10]
+"""
+from __future__ import annotations
+
+import re
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import jsonschema
+
+from kdh_kb.errors import TaskError
+from kdh_kb.io.taskfile import (
+    key_path_str,
+    line_of,
+    load_yaml_with_lines,
+    read_source,
+    validate,
+)
+
+KINDS = ("grasp", "plan", "optimize", "simulate")
+# a key path: names and [index] / [*] selectors, e.g. contacts[*].mu_t or force_area.box.fx[1]
+KEY_PATH_RE = r"^[A-Za-z_]\w*(\[(\d+|\*)\])*(\.[A-Za-z_]\w*(\[(\d+|\*)\])*)*$"
+KIND_RE = r"^(grasp|plan|optimize|simulate|[A-Za-z_][\w.]*:[A-Za-z_]\w*)$"
+
+PARAMETER = {
+    "type": "object",
+    "additionalProperties": False,
+    "required": ["key"],
+    "properties": {
+        "key": {"type": "string", "pattern": KEY_PATH_RE},
+        "values": {"type": "array", "minItems": 1},
+        "linspace": {"type": "array", "prefixItems": [{"type": "number"}, {"type": "number"},
+                                                      {"type": "integer", "minimum": 1}],
+                     "minItems": 3, "maxItems": 3},
+        "uniform": {"type": "array", "items": {"type": "number"}, "minItems": 2, "maxItems": 2},
+        "integers": {"type": "array", "items": {"type": "integer"}, "minItems": 2, "maxItems": 2},
+    },
+    "oneOf": [{"required": ["values"]}, {"required": ["linspace"]}, {"required": ["uniform"]},
+              {"required": ["integers"]}],
+}
+
+SWEEP_SCHEMA = {
+    "$schema": "https://json-schema.org/draft/2020-12/schema",
+    "title": "kdh_kb sweep spec",
+    "type": "object",
+    "additionalProperties": False,
+    "required": ["sweep", "base"],
+    "properties": {
+        "sweep": {"type": "string", "minLength": 1},
+        "description": {"type": "string"},
+        "base": {"oneOf": [{"type": "string", "minLength": 1},
+                           {"type": "array", "items": {"type": "string", "minLength": 1}, "minItems": 1}]},
+        "kind": {"type": "string", "pattern": KIND_RE},
+        "options": {"type": "object"},
+        "sample": {"enum": ["grid", "random"]},
+        "samples": {"type": "integer", "minimum": 1},
+        "seed": {"type": "integer"},
+        "timeout": {"type": "number", "exclusiveMinimum": 0},
+        "parameters": {"type": "array", "items": PARAMETER},
+        "summary": {
+            "type": "object",
+            "additionalProperties": False,
+            "properties": {
+                "figures": {"type": "array", "items": {"type": "string", "pattern": KEY_PATH_RE}},
+                "threshold": {"type": "string", "pattern": KEY_PATH_RE},
+            },
+        },
+    },
+}
+_VALIDATOR = jsonschema.Draft202012Validator(SWEEP_SCHEMA)
+
+
+@dataclass
+class SweepSpec:
+    """A loaded sweep spec; ``lines`` maps key-path tuples of the spec to 1-based lines."""
+
+    name: str
+    path: Path | None
+    bases: list
+    kind: str | None
+    options: dict
+    sample: str
+    samples: int | None
+    seed: int
+    timeout: float | None
+    parameters: list
+    figures: list | None
+    threshold: str | None
+    raw: dict = field(default_factory=dict)
+    lines: dict = field(default_factory=dict)
+
+    def fail(self, message, key_path=()):
+        """Raise a TaskError located at ``key_path`` of this spec."""
+        raise TaskError(message, self.path or "<sweep>", key_path_str(key_path) or None,
+                        line_of(self.lines, key_path))
+
+
+def is_sweep_data(data):
+    """A parsed YAML document is a sweep spec (not a task file) when it has a top-level ``sweep`` key."""
+    return isinstance(data, dict) and "sweep" in data
+
+
+def _explain(e):
+    if e.validator == "additionalProperties":
+        allowed = sorted(e.schema.get("properties", {}))
+        extra = sorted(set(e.instance) - set(allowed))
+        return f"unknown key(s) {extra}; allowed keys are {allowed}"
+    if e.validator == "oneOf" and all(list(sub) == ["required"] for sub in e.validator_value):
+        keys = [sub["required"][0] for sub in e.validator_value]
+        return f"give exactly one of {keys}"
+    if e.validator == "pattern" and e.schema.get("pattern") == KEY_PATH_RE:
+        return (f"{e.instance!r} is not a key path (names joined by '.', list items as [0] or [*], "
+                f"e.g. contacts[*].mu_t)")
+    if e.validator == "pattern" and e.schema.get("pattern") == KIND_RE:
+        return f"{e.instance!r} is not a job kind: one of {list(KINDS)} or 'module:function'"
+    if e.validator in ("oneOf", "anyOf") and e.context:
+        return jsonschema.exceptions.best_match(e.context).message
+    return e.message
+
+
+def validate_sweep(data, source, lines):
+    """Schema validation of a sweep spec; one TaskError listing every breach with its line."""
+    validate(data, source, lines, _VALIDATOR, _explain)
+
+
+def load_sweep_text(text, path=None):
+    """Parse and validate a sweep spec; the cross-key checks (random needs samples, ...) too."""
+    source = str(path) if path else "<sweep>"
+    data, lines = load_yaml_with_lines(text, source)
+    if not isinstance(data, dict):
+        raise TaskError("a sweep spec is a mapping of keys (sweep, base, parameters, ...)", source, None, 1)
+    return sweep_from_data(data, Path(path) if path else None, lines)
+
+
+def load_sweep(path):
+    path = Path(path)
+    return load_sweep_text(read_source(path, "sweep spec"), path)
+
+
+def sweep_from_data(data, path, lines):
+    validate_sweep(data, str(path) if path else "<sweep>", lines)
+    bases = data["base"] if isinstance(data["base"], list) else [data["base"]]
+    spec = SweepSpec(
+        name=data["sweep"], path=path, bases=bases, kind=data.get("kind"), options=data.get("options", {}),
+        sample=data.get("sample", "grid"), samples=data.get("samples"), seed=data.get("seed", 0),
+        timeout=data.get("timeout"), parameters=data.get("parameters", []),
+        figures=data.get("summary", {}).get("figures"), threshold=data.get("summary", {}).get("threshold"),
+        raw=data, lines=lines,
+    )
+    keys = [p["key"] for p in spec.parameters]
+    for i, k in enumerate(keys):
+        if k in keys[:i]:
+            spec.fail(f"the key {k!r} is swept twice (first as parameters[{keys.index(k)}])", ("parameters", i, "key"))
+    if spec.sample == "grid":
+        if "samples" in data:
+            spec.fail("'samples' belongs to sample: random; a grid runs every combination", ("samples",))
+        for i, p in enumerate(spec.parameters):
+            for k in ("uniform", "integers"):
+                if k in p:
+                    spec.fail(f"'{k}' draws random values: use it with sample: random, or give 'values' / "
+                              f"'linspace' for a grid", ("parameters", i, k))
+    else:
+        if spec.samples is None:
+            spec.fail("sample: random needs 'samples' (how many jobs to draw)", ("sample",))
+        for i, p in enumerate(spec.parameters):
+            if "linspace" in p:
+                spec.fail("'linspace' is a grid axis: with sample: random give 'uniform', 'integers' or 'values' "
+                          "(drawn from)", ("parameters", i, "linspace"))
+    for i, p in enumerate(spec.parameters):
+        if "uniform" in p and p["uniform"][0] > p["uniform"][1]:
+            spec.fail(f"uniform [low, high] needs low <= high, got {p['uniform']}", ("parameters", i, "uniform"))
+        if "integers" in p and p["integers"][0] > p["integers"][1]:
+            spec.fail(f"integers [low, high] needs low <= high, got {p['integers']}", ("parameters", i, "integers"))
+    if spec.threshold is not None and spec.threshold not in keys:
+        spec.fail(f"summary.threshold {spec.threshold!r} is not one of the swept keys {keys}", ("summary", "threshold"))
+    return spec
+
+
+KEY_TOKEN_RE = re.compile(r"\.?([A-Za-z_]\w*)|\[(\d+|\*)\]")
+
+
+def parse_key_path(key):
+    """``'contacts[*].mu_t'`` -> ``['contacts', '*', 'mu_t']`` (ints for list indices)."""
+    out, pos = [], 0
+    for m in KEY_TOKEN_RE.finditer(key):
+        if m.start() != pos:
+            raise ValueError(f"{key!r} is not a key path")
+        name, index = m.groups()
+        out.append(name if name is not None else ("*" if index == "*" else int(index)))
+        pos = m.end()
+    if pos != len(key) or not out:
+        raise ValueError(f"{key!r} is not a key path")
+    return out

@@ -1,0 +1,1 @@
+"""Motion (section 3): rolling fingertips, FREE / GUARDED / COMPLIANT moves, events."""

@@ -1,0 +1,112 @@
+"""Direct search of Hooke & Jeeves (1961), the paper's method of section 6.3, written as a maximiser.
+
+Hooke, R., Jeeves, T. A. "Direct search solution of numerical and statistical problems", J. ACM 8 (1961):
+
+1. *Exploratory move* about a point: for each coordinate in turn try ``+h``; keep it if the function
+   improves, else try ``-h`` and keep that if it improves.
+2. *Pattern move*: after a successful exploration from base ``b0`` to ``b1`` jump to ``b1 + (b1 - b0)``
+   and explore there; if that exploration beats ``f(b1)`` it becomes the new base and the pattern
+   continues, otherwise the search returns to ``b1``.
+3. *Step reduction*: when exploration about the base fails, ``h <- rho h``; stop when ``h < tol``.
+
+No gradient is used and the start may be anywhere (also outside the allowed region).  On a max-min of
+linear functions the search can stall on a kink where no coordinate move improves although a diagonal
+one would: the exact LP (optimization.lp) is the reference it is measured against (tests, ``compare``).
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+
+@dataclass
+class HJResult:
+    """x (n,), value f(x), iterations (exploratory moves), evaluations, final step, reason for stopping."""
+
+    x: np.ndarray
+    value: float
+    iterations: int
+    evaluations: int
+    step: float
+    reason: str
+
+
+GAIN_RTOL = 1e-12   # an "improvement" must beat rounding noise, else the search cycles on 1e-12 gains
+
+
+def better(a, b):
+    """a improves on b by more than rounding noise."""
+    return a > b + GAIN_RTOL * max(1.0, abs(b))
+
+
+def exploratory_move(f, x, fx, h):
+    """One exploratory move about x with step(s) h (scalar or (n,)); returns (x', f(x'), evaluations)."""
+    x = np.array(x, float)
+    h = np.broadcast_to(np.asarray(h, float), x.shape)
+    evals = 0
+    for i in range(x.size):
+        for direction in (1.0, -1.0):
+            trial = x.copy()
+            trial[i] += direction * h[i]
+            ft = f(trial)
+            evals += 1
+            if better(ft, fx):
+                x, fx = trial, ft
+                break
+    return x, fx, evals
+
+
+def hooke_jeeves(f, x0, step=1.0, rho=0.5, tol=1e-6, max_iter=100000):
+    """Maximise f from x0 by Hooke-Jeeves direct search.
+
+    Parameters
+    ----------
+    f : callable (n,) -> float
+    x0 : (n,) start point (any point: feasibility is not required)
+    step : initial step length h (scalar or (n,))
+    rho : step reduction factor, 0 < rho < 1
+    tol : stop when every step is below tol
+    max_iter : budget of exploratory moves
+
+    Returns
+    -------
+    HJResult
+
+    >>> r = hooke_jeeves(lambda x: -((x[0] - 1) ** 2 + (x[1] + 2) ** 2), [0.0, 0.0], step=0.5, tol=1e-9)
+    >>> np.round(r.x, 6).tolist()
+    [1.0, -2.0]
+    """
+    if not 0 < rho < 1:
+        raise ValueError(f"rho must lie in (0, 1), got {rho}")
+    base = np.array(x0, float)
+    h = np.array(np.broadcast_to(np.asarray(step, float), base.shape), float)
+    if np.any(h <= 0):
+        raise ValueError(f"the initial step must be positive, got {step}")
+    f_base = f(base)
+    evals, it = 1, 0
+    reason = "step below tolerance"
+    while np.max(h, initial=0.0) >= tol:
+        if it >= max_iter:
+            reason = "iteration budget spent"
+            break
+        x_new, f_new, n = exploratory_move(f, base, f_base, h)
+        evals += n
+        it += 1
+        if better(f_new, f_base):
+            while True:                       # pattern moves while they pay
+                pattern = x_new + (x_new - base)
+                base, f_base = x_new, f_new
+                f_pat = f(pattern)
+                evals += 1
+                x_try, f_try, n = exploratory_move(f, pattern, f_pat, h)
+                evals += n
+                it += 1
+                if better(f_try, f_base) and it < max_iter:
+                    x_new, f_new = x_try, f_try
+                else:
+                    break
+        else:
+            h = h * rho
+    return HJResult(x=base, value=float(f_base), iterations=it, evaluations=evals, step=float(np.max(h, initial=0.0)),
+                    reason=reason)

@@ -1,0 +1,210 @@
+"""The exact linear programs of section 6.3, solved with HiGHS through highspy.
+
+The paper maximises ``d(lambda) = min_j d_j(lambda)`` with Hooke-Jeeves because the function is not
+linear.  Its epigraph is: maximise t subject to ``A_j lambda - s_j t >= b_j`` for every row j, a linear
+program in (lambda, t); with ``s_j = ||A_j||`` its optimum is the Chebyshev centre of the allowed
+polyhedron (the largest inscribed ball).  The other objectives use the same rows with t in the role of
+the largest normal force (``-f_z,i <= t`` for every contact and vertex) or of the sum of normal forces.
+
+Speed: the model is built once (dense column-wise matrix, presolve off); a re-solve changes only the
+row bounds (``set_rhs``) or the matrix values (``set_matrix``, which passes the model again and
+restarts from the previous optimal basis), then runs the dual simplex from that basis.
+"""
+from __future__ import annotations
+
+import ctypes
+import os
+import sys
+
+import numpy as np
+
+try:
+    import highspy
+except ImportError:  # pragma: no cover - highspy is a dependency; said plainly if it is missing
+    highspy = None
+
+from kdh_kb.errors import KdhError
+
+INF = 1e30 if highspy is None else highspy.kHighsInf
+_banner_done = False
+
+
+def new_highs():
+    """A silent highspy.Highs.  The first one in a process prints HiGHS's banner on the C-level stdout
+    (it would corrupt ``--json`` output), so that construction runs with file descriptor 1 on /dev/null."""
+    global _banner_done
+    if _banner_done:
+        h = highspy.Highs()
+    else:
+        sys.stdout.flush()
+        saved = os.dup(1)
+        try:
+            with open(os.devnull, "w") as null:
+                os.dup2(null.fileno(), 1)
+                h = highspy.Highs()
+                try:
+                    ctypes.CDLL(None).fflush(None)   # the banner sits in C's stdout buffer
+                except (OSError, AttributeError):  # pragma: no cover - no libc symbol table
+                    pass
+        finally:
+            os.dup2(saved, 1)
+            os.close(saved)
+        _banner_done = True
+    h.setOptionValue("output_flag", False)
+    return h
+
+
+class HighsLP:
+    """``min c^T x`` subject to ``M x >= lo`` (rows), ``x_lower <= x <= x_upper``; M dense (r, n).
+
+    Parameters
+    ----------
+    M : (r, n) array
+    lo : (r,) array, row lower bounds (upper bounds are +inf)
+    c : (n,) array
+    x_lower, x_upper : (n,) arrays or None (free columns)
+    """
+
+    def __init__(self, M, lo, c, x_lower=None, x_upper=None):
+        if highspy is None:
+            raise KdhError('the LP solver needs highspy: pip install "highspy>=1.7"')
+        M = np.asarray(M, float)
+        self.r, self.n = M.shape
+        self.h = new_highs()
+        self.h.setOptionValue("presolve", "off")
+        lp = highspy.HighsLp()
+        lp.num_col_, lp.num_row_ = self.n, self.r
+        lp.col_cost_ = np.asarray(c, float)
+        lp.col_lower_ = np.full(self.n, -INF) if x_lower is None else np.asarray(x_lower, float)
+        lp.col_upper_ = np.full(self.n, INF) if x_upper is None else np.asarray(x_upper, float)
+        lp.row_lower_ = np.asarray(lo, float)
+        lp.row_upper_ = np.full(self.r, INF)
+        lp.a_matrix_.format_ = highspy.MatrixFormat.kColwise
+        lp.a_matrix_.start_ = np.arange(0, self.r * self.n + 1, self.r, dtype=np.int32)
+        lp.a_matrix_.index_ = np.tile(np.arange(self.r, dtype=np.int32), self.n)
+        lp.a_matrix_.value_ = M.T.ravel()
+        self.lp = lp
+        self._rows = np.arange(self.r, dtype=np.int32)
+        self._upper = np.full(self.r, INF)
+        self.h.passModel(lp)
+        self.solved_once = False
+
+    def set_rhs(self, lo):
+        """New row lower bounds (same matrix): the basis is kept."""
+        lo = np.asarray(lo, float)
+        self.lp.row_lower_ = lo
+        self.h.changeRowsBounds(self.r, self._rows, lo, self._upper)
+
+    def set_matrix(self, M, lo=None):
+        """New matrix values (and bounds), same shape: pass the model again, restart from the last basis."""
+        basis = self.h.getBasis() if self.solved_once else None
+        self.lp.a_matrix_.value_ = np.asarray(M, float).T.ravel()
+        if lo is not None:
+            self.lp.row_lower_ = np.asarray(lo, float)
+        self.h.passModel(self.lp)
+        if basis is not None and basis.valid:
+            self.h.setBasis(basis)
+
+    def solve(self):
+        """Run the simplex.  Returns (status, x (n,), row duals (r,), iterations).
+
+        status is "optimal", "infeasible" or "unbounded" (HiGHS's UnboundedOrInfeasible is resolved
+        by the caller's problem structure: our margin LPs are always feasible in (lambda, t)).
+        """
+        self.h.run()
+        self.solved_once = True
+        st = self.h.getModelStatus()
+        MS = highspy.HighsModelStatus
+        if st == MS.kOptimal:
+            status = "optimal"
+        elif st == MS.kInfeasible:
+            status = "infeasible"
+        elif st in (MS.kUnbounded, MS.kUnboundedOrInfeasible):
+            status = "unbounded"
+        else:
+            status = self.h.modelStatusToString(st)
+        sol = self.h.getSolution()
+        x = np.asarray(sol.col_value, float) if status == "optimal" else np.zeros(self.n)
+        y = np.asarray(sol.row_dual, float) if status == "optimal" else np.zeros(self.r)
+        try:
+            iters = int(self.h.getInfoValue("simplex_iteration_count")[1])
+        except AttributeError:      # older highspy
+            iters = int(self.h.getInfo().simplex_iteration_count)
+        return status, x, y, iters
+
+
+def margin_lp(A, b, s):
+    """The Chebyshev-centre / epigraph LP: maximise t s.t. ``A lambda - s t >= b``.  Columns (lambda, t)."""
+    A = np.asarray(A, float)
+    ndim = A.shape[1]
+    M = np.hstack([A, -np.asarray(s, float)[:, None]])
+    c = np.zeros(ndim + 1)
+    c[-1] = -1.0
+    return HighsLP(M, b, c)
+
+
+def normal_lp(A, b, Nz, nz_rhs):
+    """Minimise t s.t. ``A lambda >= b`` and ``Nz_q lambda + t >= nz_rhs_q`` (the normal-force rows).
+
+    For min-max-normal row q is a contact (its pushing force ``-f_z = -(f_pz + n_z lambda) <= t``);
+    for min-sum-normal a single row sums the contacts.
+    """
+    A = np.asarray(A, float)
+    ndim = A.shape[1]
+    Nz = np.atleast_2d(np.asarray(Nz, float))
+    M = np.vstack([np.hstack([A, np.zeros((len(A), 1))]), np.hstack([Nz, np.ones((len(Nz), 1))])])
+    c = np.zeros(ndim + 1)
+    c[-1] = 1.0
+    return HighsLP(M, np.concatenate([b, nz_rhs]), c)
+
+
+def lexicographic_margin(A, b, s, dual_tol=1e-9, max_stages=None, first=None):
+    """Lexicographic max-min: maximise the smallest distance, then (rows that are tight in *every* optimum
+    held at their level) the next smallest, and so on; a unique lambda instead of an arbitrary vertex of
+    the optimal face.
+
+    Rows with a positive dual at a stage's optimum are tight in every optimum of that stage
+    (complementary slackness), so they are fixed at the stage's level ``t_k`` (``A_j lambda - s_j t_k
+    >= b_j``) and the next stage maximises the margin of the others.  Stops when the fixed rows
+    determine lambda (rank ndim), when no row is left, or after ``max_stages``.  ``first``: the
+    (x, row duals) of an already solved stage 0 (the plain margin LP), to skip that solve.
+
+    Returns
+    -------
+    (status, lam (ndim,), levels (list of t_k), iterations)
+    """
+    A, b, s = np.asarray(A, float), np.asarray(b, float), np.asarray(s, float)
+    r, ndim = A.shape
+    level = np.full(r, np.nan)             # the level a fixed row is held at
+    levels, iters, lam, lp = [], 0, None, None
+    c = np.zeros(ndim + 1)
+    c[-1] = -1.0
+    for stage in range(max_stages or ndim + 1):
+        free = np.isnan(level) & (s > 0)
+        if not free.any():
+            break
+        lo = b + np.where(np.isnan(level), 0.0, s * np.nan_to_num(level))
+        M = np.hstack([A, np.where(free, -s, 0.0)[:, None]])
+        if stage == 0 and first is not None:
+            status, (x, y), it = "optimal", first, 0
+        else:
+            if lp is None:
+                lp = HighsLP(M, lo, c)
+            else:
+                lp.set_matrix(M, lo)
+            status, x, y, it = lp.solve()
+        iters += it
+        if status != "optimal":
+            if stage == 0:
+                return status, np.zeros(ndim), levels, iters
+            break                           # the remaining rows do not bound the margin: keep the last lambda
+        lam, t = x[:-1], x[-1]
+        levels.append(float(t))
+        tight = free & (np.abs(y) > dual_tol * max(1.0, np.abs(y).max()))
+        if not tight.any():
+            break
+        level[tight] = t
+        fixed = ~np.isnan(level)
+        if fixed.sum() >= ndim and np.linalg.matrix_rank(A[fixed]) >= ndim:
+            break
+    return "optimal", lam, levels, iters

@@ -1,0 +1,107 @@
+"""Exact friction cones (section 4.1) instead of pyramids: a second-order cone program, Clarabel direct.
+
+Variables ``x = (lambda, t)``.  For every vertex k and every contact i with friction (PF, SF) the
+force ``f_ik = f_p,ik + N_i lambda`` must lie in its circular cone with margin t:
+
+.. math::  \\|f_{t,ik}\\| \\le \\mu_i (-f_{z,ik}) - \\sigma_i t
+
+with ``sigma_i = sqrt(1 + mu_i^2)`` for the ``force`` distance (then t is the Euclidean distance of f_ik
+to the cone's side in the contact's force space, exactly ``models.contact.cone_margins``' ``side``) or
+``sigma_i = 1`` for ``literal``.  Every other row of H (push, force limit, SF torsion, joint torques)
+stays linear, ``H_j f >= g_j`` with margin ``s_j t`` as in optimization.lp (robust rows collapse to the
+row-wise maximum over the vertices).  The lambda-space (``geometric``) distance of a cone is not a
+second-order cone constraint, so it is refused here rather than approximated.
+
+Because inscribed pyramid ⊂ cone ⊂ circumscribed pyramid contact by contact, and distances to the
+boundary of a convex set grow with the set, the optimal values obey
+``LP(inscribed) <= SOCP <= LP(circumscribed)`` for the same (force or literal) distance when the task is
+feasible (margins >= 0).  Below 0 the margins are no longer distances to the sets and the order can break
+(seen on random infeasible grasps, e.g. -5.93, -6.74, -4.62).
+"""
+from __future__ import annotations
+
+import numpy as np
+import scipy.sparse as sp
+
+try:
+    import clarabel
+except ImportError:  # pragma: no cover
+    clarabel = None
+
+from kdh_kb.errors import KdhError
+
+
+def socp_rows(grasp, cs, F_p, objective="margin", distance="force", scales=None, nz_rows=None):
+    """Assemble Clarabel's ``A x + s = b, s in K`` for the exact-cone problem.
+
+    Parameters
+    ----------
+    grasp : Grasp
+    cs : ConstraintSystem (its friction side rows are replaced by cones)
+    F_p : (K, m) manipulation forces of the vertices solved together
+    objective : "margin" (maximise t) or "min-max-normal" / "min-sum-normal" (minimise t)
+    distance : "force" or "literal" (row scales ``scales`` for the linear rows come with it)
+    scales : (r,) row scales of the linear rows (optimization.constraints.row_scales)
+    nz_rows : (Nz (q, ndim), rhs (q,)) normal-force rows for the normal objectives
+
+    Returns
+    -------
+    (A (rows, ndim+1) sparse, b (rows,), cones list, q (ndim+1,), linear row index -> H row)
+    """
+    N = grasp.N
+    ndim = N.shape[1]
+    side = np.array([lab["kind"] == "friction" and lab["constraint"].startswith("friction ") for lab in cs.labels],
+                    bool)
+    lin = np.flatnonzero(~side)
+    margin_obj = objective == "margin"
+    A_lin = cs.H[lin] @ N
+    B_lin = cs.g[lin][None, :] - F_p @ cs.H[lin].T
+    b_lin = B_lin.max(axis=0) if len(lin) else np.zeros(0)
+    w = scales[lin] if margin_obj else np.zeros(len(lin))
+    blocks_A = [np.hstack([-A_lin, w[:, None]])]
+    blocks_b = [-b_lin]
+    cones = [clarabel.NonnegativeConeT(len(lin))] if len(lin) else []
+    if nz_rows is not None:
+        Nz, rhs = nz_rows
+        blocks_A.append(np.hstack([-Nz, -np.ones((len(Nz), 1))]))
+        blocks_b.append(-np.asarray(rhs, float))
+        cones.append(clarabel.NonnegativeConeT(len(Nz)))
+    for i, (c, sl) in enumerate(zip(grasp.contacts, grasp.slices)):
+        if c.model == "P":
+            continue
+        N_i = N[sl][:3]
+        sigma = (np.sqrt(1.0 + c.mu_t ** 2) if distance == "force" else 1.0) if margin_obj else 0.0
+        for fp in F_p[:, sl]:
+            # s0 = mu (-f_z) - sigma t, (s1, s2) = f_t
+            blocks_A.append(np.array([np.r_[c.mu_t * N_i[2], sigma], np.r_[-N_i[0], 0.0], np.r_[-N_i[1], 0.0]]))
+            blocks_b.append(np.array([-c.mu_t * fp[2], fp[0], fp[1]]))
+            cones.append(clarabel.SecondOrderConeT(3))
+    A = sp.csc_matrix(np.vstack(blocks_A).reshape(-1, ndim + 1))
+    q = np.zeros(ndim + 1)
+    q[-1] = -1.0 if margin_obj else 1.0
+    return A, np.concatenate(blocks_b), cones, q, lin
+
+
+def solve_socp(A, b, cones, q, tol=1e-9):
+    """Clarabel on ``min q^T x, A x + s = b, s in cones``.  Returns (status, x, iterations, solve time)."""
+    if clarabel is None:
+        raise KdhError('the exact-cone solver needs clarabel: pip install "clarabel>=0.9"')
+    n = A.shape[1]
+    settings = clarabel.DefaultSettings()
+    settings.verbose = False
+    settings.tol_gap_abs = tol
+    settings.tol_gap_rel = tol
+    settings.tol_feas = tol
+    P = sp.csc_matrix((n, n))
+    solver = clarabel.DefaultSolver(P, q, A, b, cones, settings)
+    sol = solver.solve()
+    st = str(sol.status).split(".")[-1]       # "Solved" (older releases print "SolverStatus.Solved")
+    if st in ("Solved", "AlmostSolved"):
+        status = "optimal"
+    elif "DualInfeasible" in st:
+        status = "unbounded"
+    elif "PrimalInfeasible" in st:
+        status = "infeasible"
+    else:
+        status = st
+    return status, np.asarray(sol.x, float), int(sol.iterations), float(sol.solve_time)

@@ -1,0 +1,491 @@
+"""Quasi-static insertion of a compliantly held rigid peg into a chamfered hole (the force simulator).
+
+A planar model in the x-z plane of the hole (rotation phi about y), after Whitney (1982) "Quasi-static
+assembly of compliantly supported rigid parts" and Simunovic (1979); docs/force-simulator.md gives the
+equations and what was re-derived here.
+
+The hand holds the peg by a stiffness control law: a spring of stiffness ``K = diag(k_x, k_z, k_theta)`` at
+the compliance centre C (a point on the peg axis) pulls the peg towards the commanded pose, which moves
+down by the commanded depth ``s``.  At every step the peg's pose ``q = (x_C, z_C, theta)`` (hole frame)
+satisfies the quasi-static balance
+
+.. math::  K (q_{cmd} - q) + \\sum_i B_i N_i = 0,\\qquad g_i(q) \\ge 0,\\ N_i \\ge 0,\\ g_i N_i = 0
+
+where ``g_i`` is the gap of contact candidate i (a peg corner on the chamfer, wall, top face or bottom, or
+a hole edge on a peg side) and ``B_i = J_i^T (n_i + mu t_i)`` the generalised force of a unit normal force
+with sliding friction (the peg moves into the hole, so friction on the peg points out of it).  When the
+sliding solution would need the peg to move back out, the peg sticks: it keeps its pose and the contact
+forces inside the friction cones carry the growing spring force (jamming; wedging when the line between
+the two contact points lies inside both cones).
+
+Sign conventions: hole frame x right, z up (the hole axis is z = 0 in x, its top face at z = 0, insertion
+along -z); ``theta`` is a rotation about +y, so ``x' = cos(theta) x + sin(theta) z``.  The wrench returned
+is the one the hole exerts on the peg, in the peg's object frame, about its centre of mass.
+"""
+from __future__ import annotations
+
+import itertools
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from kdh_kb.errors import KdhError
+
+STATES = ("free", "chamfer", "one-point", "two-point", "bottom", "jammed", "wedged", "stuck", "missed")
+GAP_TOL = 1e-9        # mm: a candidate with a gap below this after the solve is in contact
+NEWTON_TOL = 1e-9     # mm (and rad): convergence of the re-linearised contact solve
+NEAR_GAP = 1.0       # mm: candidates this close are tried as active first (all of them only if that fails)
+NEWTON_MAX = 300     # near jamming the fixed-point iteration converges slowly (geometric stiffness left out)
+
+
+@dataclass
+class PegHole:
+    """Geometry, friction and stiffness of the insertion (all lengths mm, forces mN, angles rad).
+
+    Attributes
+    ----------
+    r : peg radius.   R : hole radius (R > r; clearance R - r).
+    chamfer_width, chamfer_angle : the lead-in at the hole entrance, width w in x, angle alpha between
+        the chamfer face and the hole axis (depth h = w / tan(alpha)).
+    hole_depth : depth of the hole's bottom below the top face (from the face, not from the chamfer).
+    mu : Coulomb friction peg/hole.
+    k_x, k_z, k_theta : stiffness of the compliant hand at the compliance centre (mN/mm, mN/mm,
+        mN*mm/rad).
+    z_tip : the tip's z coordinate in the object frame (negative: below the centre of mass).
+    z_c : the compliance centre's z coordinate in the object frame (0: at the centre of mass).
+    z_pivot : the z coordinate (object frame) of the point whose location the tolerances give: the
+        angular error turns the peg about it (None: the tip).
+    """
+
+    r: float
+    R: float
+    chamfer_width: float
+    chamfer_angle: float
+    hole_depth: float
+    mu: float
+    k_x: float
+    k_z: float
+    k_theta: float
+    z_tip: float
+    z_c: float = 0.0
+    z_pivot: float | None = None
+
+    def __post_init__(self):
+        checks = [("hole radius R", self.R > self.r, "must exceed the peg radius r"),
+                  ("chamfer_width", self.chamfer_width >= 0, "must be >= 0"),
+                  ("chamfer_angle", 0 < self.chamfer_angle < np.pi / 2, "must lie in (0, 90) deg"),
+                  ("hole_depth", self.hole_depth > self.chamfer_depth, "must exceed the chamfer's depth"),
+                  ("mu", self.mu >= 0, "must be >= 0"),
+                  ("stiffness", min(self.k_x, self.k_z, self.k_theta) > 0, "must be > 0"),
+                  ("z_tip", self.z_tip < self.z_c, "the tip must lie below the compliance centre")]
+        for name, ok, why in checks:
+            if not ok:
+                raise KdhError(f"peg/hole model: {name} {why}")
+
+    @property
+    def chamfer_depth(self):
+        return self.chamfer_width / np.tan(self.chamfer_angle)
+
+    @property
+    def L(self):
+        """Distance from the compliance centre down to the tip."""
+        return self.z_c - self.z_tip
+
+    @property
+    def K(self):
+        return np.diag([self.k_x, self.k_z, self.k_theta])   # (3, 3) on (x_C, z_C, theta)
+
+
+@dataclass
+class ContactForce:
+    kind: str           # "corner-chamfer", "corner-wall", "corner-top", "corner-bottom", "edge-side"
+    id: tuple           # ("corner" | "edge" | "bottom", side): the candidate, whatever face it is on
+    side: int           # +1 right (x > 0), -1 left
+    point: np.ndarray   # (2,) hole frame (x, z)
+    normal: np.ndarray  # (2,) unit, the direction the hole pushes the peg
+    force: np.ndarray   # (2,) the contact force on the peg (x, z), hole frame
+    sliding: bool
+
+
+@dataclass
+class PegState:
+    s: float                 # commanded tip depth below the top face (nominal, before the z error)
+    q: np.ndarray            # (3,) pose of the compliance centre (x, z, theta) in the hole frame
+    q_cmd: np.ndarray        # (3,) its commanded pose
+    state: str
+    contacts: list = field(default_factory=list)
+    wrench_o: np.ndarray = field(default_factory=lambda: np.zeros(6))  # hole on peg, object frame, at CoM
+    applied_tip: np.ndarray = field(default_factory=lambda: np.zeros(3))  # spring on peg at the tip (Fx, Fz_down, M)
+
+
+def rot2(theta):
+    """The x-z block of rot_y(theta): maps (x, z) of the peg to the hole frame."""
+    c, s = np.cos(theta), np.sin(theta)
+    return np.array([[c, s], [-s, c]])
+
+
+def point_jacobian(p_rel):
+    """J (2, 3): d p / d q for a material point at ``p_rel`` = p - C (hole frame) of the peg."""
+    return np.array([[1.0, 0.0, p_rel[1]], [0.0, 1.0, -p_rel[0]]])
+
+
+def generalized_force(p_rel, f):
+    """B = J^T f: (Fx, Fz, M_y about C) of the force ``f`` (2,) applied at ``p_rel`` = p - C."""
+    return point_jacobian(p_rel).T @ f
+
+
+def wrench_about(points, forces, origin):
+    """Total (fx, fz, my) about ``origin`` of forces (n, 2) at points (n, 2); my = dz fx - dx fz."""
+    F = np.sum(forces, axis=0) if len(forces) else np.zeros(2)
+    m = sum((p[1] - origin[1]) * f[0] - (p[0] - origin[0]) * f[1] for p, f in zip(points, forces))
+    return np.array([F[0], F[1], m])
+
+
+# ------------------------------------------------------------------------------------------------
+# contact candidates: gap, point, normal on the peg, friction tangent (pointing out of the hole)
+def contact_candidates(model: PegHole, q):
+    """Every contact candidate at pose ``q``: list of dicts (kind, side, gap, point, p_rel, n, t).
+
+    ``gap`` is the signed distance along ``n`` (>= 0 apart); ``point`` the peg's material point that would
+    touch; ``n`` the unit direction the hole pushes the peg; ``t`` the unit tangent along which friction
+    acts on a peg moving into the hole.
+    """
+    m = model
+    A = rot2(q[2])
+    C = q[:2]
+    axis = A @ np.array([0.0, 1.0])          # the peg's axis (up) in the hole frame
+    h = m.chamfer_depth
+    sa, ca = np.sin(m.chamfer_angle), np.cos(m.chamfer_angle)
+    out = []
+    for side in (+1, -1):
+        corner = C + A @ np.array([side * m.r, -m.L])
+        x, z = corner
+        xs = side * x                          # mirrored: the side's wall at xs = R
+        # the peg's corner against the hole's body on this side: the body is the convex intersection
+        # of three half-planes (below the top face, beyond the wall, beyond the chamfer face), so the
+        # corner's gap is the largest of the three (continuous across the hole's edges)
+        faces = [("corner-top", z, np.array([0.0, 1.0]), np.array([0.0, 0.0])),
+                 ("corner-wall", m.R - xs, np.array([-side * 1.0, 0.0]), np.array([0.0, 1.0]))]
+        if m.chamfer_width > 0:
+            n = np.array([-side * ca, sa])     # free-side normal of the face through (R, -h), (R + w, 0)
+            faces.append(("corner-chamfer", n @ (corner - np.array([side * m.R, -h])), n,
+                          np.array([side * sa, ca])))
+        kind, gap, n, t = max(faces, key=lambda f: f[1])
+        out.append(dict(id=("corner", side), kind=kind, side=side, gap=gap, point=corner, n=n, t=t))
+        out.append(dict(id=("bottom", side), kind="corner-bottom", side=side, gap=z + m.hole_depth, point=corner,
+                        n=np.array([0.0, 1.0]), t=np.array([0.0, 0.0])))
+        # the hole's edge (chamfer meets wall) against the peg's side on this side
+        E = np.array([side * m.R, -h])
+        e_b = A.T @ (E - C)                    # the edge in peg coordinates about C
+        if e_b[1] >= -m.L:
+            gap = side * e_b[0] - m.r
+            n = -side * (A @ np.array([1.0, 0.0]))
+            p_peg = C + A @ np.array([side * m.r, e_b[1]])   # the side's material point facing the edge
+            out.append(dict(id=("edge", side), kind="edge-side", side=side, gap=gap, point=p_peg, n=n, t=axis))
+    for c in out:
+        c["p_rel"] = c["point"] - C
+    return out
+
+
+def _solve_active(model, q_lin, q_cmd, cands, active, mu):
+    """Linearised balance with the ``active`` candidates closed and sliding: returns (q, N) or None."""
+    K = model.K
+    k = len(active)
+    M = np.zeros((3 + k, 3 + k))
+    b = np.zeros(3 + k)
+    M[:3, :3] = K
+    b[:3] = K @ q_cmd
+    for j, i in enumerate(active):
+        c = cands[i]
+        d = c["n"] + mu * c["t"]
+        M[:3, 3 + j] = -generalized_force(c["p_rel"], d)
+        gradg = c["n"] @ point_jacobian(c["p_rel"])
+        M[3 + j, :3] = gradg
+        b[3 + j] = gradg @ q_lin - c["gap"]
+    try:
+        sol = np.linalg.solve(M, b)
+    except np.linalg.LinAlgError:
+        return None
+    return sol[:3], sol[3:]
+
+
+def _consistent(model, q, q_cmd, cands, S, mu):
+    """(q_new, N) if the active set S gives N >= 0 and keeps every other gap open (linearised), else None."""
+    if any(i >= len(cands) for i in S) or len({cands[i]["id"] for i in S}) < len(S):
+        return None                     # a candidate that is gone, or the same contact twice
+    res = _solve_active(model, q, q_cmd, cands, S, mu)
+    if res is None or np.any(res[1] < -1e-9):
+        return None
+    for i, c in enumerate(cands):
+        if i not in S and c["gap"] + (c["n"] @ point_jacobian(c["p_rel"])) @ (res[0] - q) < -1e-9:
+            return None
+    return res
+
+
+def solve_sliding(model, q_start, q_cmd, first_sets=()):
+    """Quasi-static pose with every contact sliding into the hole (Newton on the re-linearised LCP).
+
+    Returns (q, cands, active, N) or None when no active set is consistent (N >= 0, open gaps >= 0).
+    """
+    mu = model.mu
+    q = np.array(q_start, float)
+    active_prev = None
+    for _ in range(NEWTON_MAX):
+        cands = contact_candidates(model, q)
+        # the LCP may have several solutions: keep the previous active set while it stays consistent,
+        # else take the consistent set that moves the peg least (continuity of the quasi-static path)
+        near = [i for i, c in enumerate(cands) if c["gap"] < NEAR_GAP]
+        near_sets = [s for n in range(0, 4) for s in itertools.combinations(near, n)]
+        all_sets = [s for n in range(0, 4) for s in itertools.combinations(range(len(cands)), n)]
+        found = None
+        for group in ([tuple(s) for s in first_sets], near_sets, all_sets):
+            best = None
+            for S in group:
+                res = _consistent(model, q, q_cmd, cands, S, mu)
+                if res is not None:
+                    dist = np.linalg.norm((res[0] - q) * [1.0, 1.0, model.L])
+                    if best is None or dist < best[0]:
+                        best = (dist, res[0], S, res[1])
+            if best is not None:
+                found = best[1:]
+                break
+        if found is None:
+            return None
+        q_new, S, N = found
+        step = np.abs(q_new - q).max()
+        q = q_new
+        key = tuple(cands[i]["id"] for i in S)
+        if step < NEWTON_TOL and key == active_prev:
+            return q, cands, S, N
+        active_prev = key
+        first_sets = [S]
+    return None
+
+
+def _cone_feasible(model, cands, active, w_needed):
+    """Contact forces inside the friction cones of ``active`` that give the generalised force ``w_needed``.
+
+    LP: sum_i J_i^T (n_i N_i + t_i T_i) = w_needed, N_i >= 0, |T_i| <= mu N_i.  Returns (N, T) or None.
+    """
+    from scipy.optimize import linprog
+
+    k = len(active)
+    if k == 0:
+        return None
+    A_eq = np.zeros((3, 2 * k))
+    for j, i in enumerate(active):
+        c = cands[i]
+        tan = np.array([-c["n"][1], c["n"][0]])
+        A_eq[:, 2 * j] = generalized_force(c["p_rel"], c["n"])
+        A_eq[:, 2 * j + 1] = generalized_force(c["p_rel"], tan)
+    A_ub = np.zeros((2 * k, 2 * k))
+    for j in range(k):
+        A_ub[2 * j, [2 * j, 2 * j + 1]] = [-model.mu, 1.0]
+        A_ub[2 * j + 1, [2 * j, 2 * j + 1]] = [-model.mu, -1.0]
+    bounds = [(0, None), (None, None)] * k
+    scale = max(1.0, np.abs(w_needed).max())
+    # the unknowns in units of the largest needed component (keeps HiGHS's tolerances meaningful)
+    res = linprog(np.tile([1.0, 0.0], k), A_ub=A_ub, b_ub=np.zeros(2 * k), A_eq=A_eq,
+                  b_eq=w_needed / scale, bounds=bounds, method="highs")
+    if res.status != 0:
+        return None
+    x = res.x * scale
+    return x[0::2], x[1::2]
+
+
+def is_wedged(model, p1, n1, p2, n2):
+    """Wedging (Whitney/Simunovic): the line between the two contact points lies inside both friction
+    cones, so a pair of equal and opposite forces along it holds the peg with no spring force at all."""
+    d = np.asarray(p2, float) - np.asarray(p1, float)
+    L = np.linalg.norm(d)
+    if L == 0:
+        return False
+    u = d / L
+    half = np.arctan(model.mu)
+    # at contact 1 the force on the peg is along +u (from 1 to 2) ... it must point into its cone
+    a1 = np.arccos(np.clip(n1 @ u, -1, 1))
+    a2 = np.arccos(np.clip(n2 @ (-u), -1, 1))
+    return bool(a1 <= half and a2 <= half)
+
+
+def _finish(model, s, q, q_cmd, cands, active, forces, sliding, state=None):
+    contacts = []
+    for i, f in zip(active, forces):
+        c = cands[i]
+        contacts.append(ContactForce(kind=c["kind"], id=c["id"], side=c["side"], point=c["point"].copy(), normal=c["n"].copy(),
+                                     force=np.asarray(f, float), sliding=sliding))
+    kinds = {c.kind for c in contacts}
+    if state is None:
+        if not contacts:
+            state = "free"
+        elif "corner-bottom" in kinds:
+            state = "bottom"
+        elif "corner-top" in kinds:
+            state = "missed"
+        elif len(contacts) >= 2:
+            state = "two-point"
+        elif kinds == {"corner-chamfer"}:
+            state = "chamfer"
+        else:
+            state = "one-point"
+    # the hole's wrench on the peg about the centre of mass, hole frame, then the peg's object frame
+    A = rot2(q[2])
+    com = q[:2] + A @ np.array([0.0, -model.z_c])
+    pts = [c.point for c in contacts]
+    fs = [c.force for c in contacts]
+    fx, fz, my = wrench_about(pts, fs, com)
+    f_o = A.T @ np.array([fx, fz])
+    wrench_o = np.array([f_o[0], 0.0, f_o[1], 0.0, my, 0.0])
+    # the spring's wrench on the peg, about the tip centre, Whitney's signs (F_z > 0 pushes into the hole)
+    spring = model.K @ (q_cmd - q)
+    tip = q[:2] + A @ np.array([0.0, -model.L])
+    M_tip = spring[2] + (q[1] - tip[1]) * spring[0] - (q[0] - tip[0]) * spring[1]
+    applied_tip = np.array([spring[0], -spring[1], M_tip])
+    return PegState(s=s, q=q.copy(), q_cmd=q_cmd.copy(), state=state, contacts=contacts, wrench_o=wrench_o,
+                    applied_tip=applied_tip)
+
+
+def step(model, s, q_prev, q_cmd, prev_active_kinds=()):
+    """One quasi-static step: slide if the sliding balance is consistent and moves the peg in, else stick."""
+    cands_cmd = contact_candidates(model, q_cmd)
+    if min(c["gap"] for c in cands_cmd) > 0 and min(c["gap"] for c in contact_candidates(model, q_prev)) > 0:
+        return _finish(model, s, q_cmd.copy(), q_cmd, cands_cmd, (), [], sliding=True)   # free: nothing touches
+    cands_prev = contact_candidates(model, q_prev)
+    first = []
+    if prev_active_kinds:
+        S = tuple(i for i, c in enumerate(cands_prev) if c["id"] in prev_active_kinds)
+        if len(S) == len(prev_active_kinds):
+            first.append(S)
+    sol = solve_sliding(model, q_prev, q_cmd, first)
+    touching = [i for i, c in enumerate(cands_prev) if c["gap"] < 1e-6]
+    if sol is not None:
+        q, cands, S, N = sol
+        moves_in = all(cands[i]["t"] @ point_jacobian(cands[i]["p_rel"]) @ (q - q_prev) <= 1e-9 for i in S)
+        if moves_in or not touching:
+            forces = [N[j] * (cands[i]["n"] + model.mu * cands[i]["t"]) for j, i in enumerate(S)]
+            return _finish(model, s, q, q_cmd, cands, S, forces, sliding=True)
+    # stick: the peg keeps its pose, the cones carry the spring force
+    if touching:
+        need = -(model.K @ (q_cmd - q_prev))   # contacts must supply minus the spring's force
+        cone = _cone_feasible(model, cands_prev, touching, need)
+        if cone is not None:
+            Nn, Tt = cone
+            forces = []
+            for j, i in enumerate(touching):
+                c = cands_prev[i]
+                tan = np.array([-c["n"][1], c["n"][0]])
+                forces.append(Nn[j] * c["n"] + Tt[j] * tan)
+            keep = [j for j in range(len(touching)) if Nn[j] > 1e-9 * max(1.0, Nn.max())]
+            act = [touching[j] for j in keep]
+            forces = [forces[j] for j in keep]
+            kinds = {cands_prev[i]["kind"] for i in act}
+            if "corner-bottom" in kinds:
+                state = "bottom"
+            elif "corner-top" in kinds:
+                state = "missed"
+            elif len(act) >= 2:
+                c1, c2 = cands_prev[act[0]], cands_prev[act[1]]
+                state = "wedged" if is_wedged(model, c1["point"], c1["n"], c2["point"], c2["n"]) else "jammed"
+            else:
+                state = "stuck"
+            return _finish(model, s, q_prev.copy(), q_cmd, cands_prev, act, forces, sliding=False, state=state)
+    if sol is not None:
+        q, cands, S, N = sol
+        forces = [N[j] * (cands[i]["n"] + model.mu * cands[i]["t"]) for j, i in enumerate(S)]
+        return _finish(model, s, q, q_cmd, cands, S, forces, sliding=True)
+    raise KdhError(f"peg/hole model: no quasi-static balance at commanded depth {s:.4g} mm "
+                   f"(pose x={q_prev[0]:.4g} mm, z={q_prev[1]:.4g} mm, phi={np.rad2deg(q_prev[2]):.4g} deg); "
+                   f"try a finer depth step")
+
+
+def commanded_pose(model, x_err, z_err, phi_err, s):
+    """Commanded pose of the compliance centre for a peg whose object frame is off by (x, z, phi).
+
+    Nominally the peg is centred and upright with its tip at depth ``s`` below the top face.
+    """
+    A = rot2(phi_err)
+    z_p = model.z_tip if model.z_pivot is None else model.z_pivot
+    r_p = np.array([x_err, -s + (z_p - model.z_tip) + z_err])   # the pivot, off by the errors
+    r_com = r_p - A @ np.array([0.0, z_p])                        # the object frame's origin (CoM)
+    C = r_com + A @ np.array([0.0, model.z_c])
+    return np.array([C[0], C[1], phi_err])
+
+
+def insertion_run(model, x_err, z_err, phi_err, depths, stop_force=np.inf):
+    """Simulate one insertion over the commanded depths (increasing).  Returns a list of PegState.
+
+    The controller stops pushing (the run ends) once the spring's axial force on the peg reaches
+    ``stop_force`` (a jammed, wedged or bottomed peg would otherwise be pushed without end).
+    """
+    depths = np.asarray(depths, float)
+    q = commanded_pose(model, x_err, z_err, phi_err, depths[0])
+    states = []
+    kinds = ()
+    for s in depths:
+        q_cmd = commanded_pose(model, x_err, z_err, phi_err, s)
+        st = step(model, s, q, q_cmd, kinds)
+        states.append(st)
+        if st.applied_tip[1] >= stop_force:
+            break
+        q = st.q
+        kinds = tuple(c.id for c in st.contacts) if st.contacts and st.contacts[0].sliding else ()
+    return states
+
+
+# ------------------------------------------------------------------------------------------------
+# Whitney's jamming diagram (small angles, forces by the support on the peg, about the tip centre)
+def jamming_lines(mu, lam):
+    """The two two-point-contact lines of the jamming diagram, M/(r F_z) = a + b F_x/F_z.
+
+    Re-derived here (docs/force-simulator.md): tip corner on one wall, the opposite hole edge on the peg's
+    side at the axial distance l above the tip, both sliding, ``lam = l / (2 r mu)``:
+
+    .. math:: M/(r F_z) = \\mp\\lambda + \\mu (1 + \\lambda) F_x / F_z,\\qquad |F_x/F_z| \\le 1/\\mu
+
+    Returns ((a_lower, b), (a_upper, b)).  The peg slides in for points between the lines (and
+    |F_x/F_z| <= 1/mu); above, below or beyond it jams.
+    """
+    b = mu * (1.0 + lam)
+    return (-lam, b), (lam, b)
+
+
+def jamming_region_contains(mu, lam, fx_fz, m_rfz):
+    """True where the applied (F_x/F_z, M/(r F_z)) lets the peg slide in two-point contact (no jamming)."""
+    (a1, b), (a2, _) = jamming_lines(mu, lam)
+    x = np.asarray(fx_fz, float)
+    y = np.asarray(m_rfz, float)
+    return (np.abs(x) <= 1.0 / mu) & (y >= a1 + b * x) & (y <= a2 + b * x)
+
+
+# ------------------------------------------------------------------------------------------------
+def tolerance_samples(lo, hi, step):
+    """Samples of a tolerance interval: the lattice k*step inside [lo, hi] and both ends.
+
+    Anchored at 0, so the samples of a lattice-aligned interval contain those of every lattice-aligned
+    interval inside it (nested tolerances give nested sample sets, hence nested force areas).
+    """
+    lo, hi = min(lo, hi), max(lo, hi)
+    if step <= 0 or lo == hi:
+        return np.unique([lo, hi])
+    k = np.arange(np.ceil(lo / step - 1e-9), np.floor(hi / step + 1e-9) + 1)
+    return np.unique(np.round(np.concatenate([[lo, hi], k * step]), 12))
+
+
+@dataclass
+class SweepResult:
+    wrenches: np.ndarray       # (n, 6) every simulated contact wrench (object frame, at the CoM)
+    runs: list                 # per run: dict(x, z, phi, states)
+    depths: np.ndarray
+
+
+def sweep(model, x_range, z_range, phi_range, depths, steps=(1.0, 1.0, np.deg2rad(1.0)), stop_force=np.inf):
+    """Every combination of sampled tolerances (``tolerance_samples``), each simulated over ``depths``."""
+    xs = tolerance_samples(*x_range, steps[0])
+    zs = tolerance_samples(*z_range, steps[1])
+    ps = tolerance_samples(*phi_range, steps[2])
+    runs, W = [], []
+    for x, z, p in itertools.product(xs, zs, ps):
+        states = insertion_run(model, x, z, p, depths, stop_force)
+        runs.append({"x": x, "z": z, "phi": p, "states": states})
+        W.extend(st.wrench_o for st in states)
+    return SweepResult(wrenches=np.array(W), runs=runs, depths=np.asarray(depths, float))
