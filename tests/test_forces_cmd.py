@@ -11,6 +11,7 @@ import pytest
 from conftest import contract_checker
 
 from kdh_kb.cli.main import main
+from kdh_kb.cli.forces import write_task
 from kdh_kb.documents import forces as F
 from kdh_kb.errors import KdhError, TaskError
 from kdh_kb.io.taskfile import load_task
@@ -74,7 +75,7 @@ def test_the_rest_of_the_file_is_kept(coarse):
     tmp, src, doc, W = coarse
     out = tmp / "kept.yaml"
     task = load_task(src)
-    F.write_task(task, W, "hull", out)
+    write_task(task, W, "hull", out)
     old, new = src.read_text().splitlines(), out.read_text().splitlines()
     start = old.index("force_area:")
     while old[start - 1].startswith("#"):
@@ -117,7 +118,7 @@ def test_json_document_keeps_the_contract(coarse, tmp_path, capsys):
 def test_plan_and_optimize_read_the_written_file(coarse):
     tmp, src, doc, W = coarse
     out = tmp / "for_plan.yaml"
-    F.write_task(load_task(src), W, "box", out)
+    write_task(load_task(src), W, "box", out)
     assert main(["grasp", str(out), "--json"]) == 0
     from kdh_kb.cli.main import COMMAND_MODULES
     for cmd, module in [("optimize", "kdh_kb.documents.optimize"), ("plan", "kdh_kb.documents.plan")]:
