@@ -17,7 +17,7 @@ import numpy as np
 from kdh_kb.resources import find_task
 
 CASES = {}
-CASE_MODULES = ["kdh_kb.bench.runner", "kdh_kb.batch.runner", "kdh_kb.bench.optimize",
+CASE_MODULES = ["kdh_kb.bench.runner", "kdh_kb.bench.batch", "kdh_kb.bench.optimize",
                 "kdh_kb.bench.plan", "kdh_kb.bench.motion", "kdh_kb.bench.plots",
                 "kdh_kb.bench.forces"]
 
