@@ -1,8 +1,93 @@
 """kdh_kb: knowledge-based grasp planning and grasp force computation for dextrous multi-finger hands.
 
+The front door is the public API (:mod:`kdh_kb.api`)::
+
+    import kdh_kb as kb
+    task = kb.load_task("peg_in_hole")      # a path, or a bundled task's name from any folder
+    plan = kb.plan(task)                    # section 5: Rules 1-5 in CLIPS
+    best = kb.optimize(task, solver="socp") # section 6
+
+Its names are imported on first use, so ``import kdh_kb`` stays cheap (numpy, CLIPS and the solvers load
+only when a function needs them).  The errors (:class:`KdhError` and its subclasses) import from here.
+
 Layers, lowest first; each imports only from the layers before it (checked by import-linter,
 see ``[tool.importlinter]`` in pyproject.toml):
 math -> models -> planning | optimization | motion | peg -> knowledge -> io -> documents
--> viz | batch -> cli | bench.
+-> viz | batch -> cli | bench | api.
 """
 __version__ = "0.1.0"
+
+import sys
+import types
+
+from kdh_kb.errors import (
+    BudgetError,
+    GraspError,
+    InfeasibleError,
+    KdhError,
+    RuleEngineError,
+    TaskError,
+    UnreachableError,
+)
+
+_API = ("load_task", "list_tasks", "grasp", "plan", "optimize", "compare", "simulate", "forces", "plot", "batch",
+        "Result", "GraspResult", "PlanResult", "OptimizeResult", "SimulateResult", "ForcesResult", "BatchResult")
+
+__all__ = [
+    "BatchResult",
+    "BudgetError",
+    "ForcesResult",
+    "GraspError",
+    "GraspResult",
+    "InfeasibleError",
+    "KdhError",
+    "OptimizeResult",
+    "PlanResult",
+    "Result",
+    "RuleEngineError",
+    "SimulateResult",
+    "TaskError",
+    "UnreachableError",
+    "__version__",
+    "batch",
+    "compare",
+    "forces",
+    "grasp",
+    "list_tasks",
+    "load_task",
+    "optimize",
+    "plan",
+    "plot",
+    "simulate",
+]
+
+
+def _api(name):
+    import importlib  # by name: the root package sits above no layer, and importing it must stay cheap
+
+    return getattr(importlib.import_module("kdh_kb.api"), name)
+
+
+def __getattr__(name):
+    """The API's names on first use (PEP 562)."""
+    if name in _API:
+        return _api(name)
+    raise AttributeError(f"module 'kdh_kb' has no attribute {name!r}")
+
+
+def __dir__():
+    return sorted(set(globals()) | set(_API))
+
+
+class _Package(types.ModuleType):
+    """``kb.batch`` is the API's function even after the subpackage ``kdh_kb.batch`` was imported (the import
+    system binds a subpackage as an attribute of its parent; ``import kdh_kb.batch.runner`` still works)."""
+
+    def __getattribute__(self, name):
+        if name in _SHADOWED:
+            return _api(name)
+        return super().__getattribute__(name)
+
+
+_SHADOWED = frozenset(("batch",))
+sys.modules[__name__].__class__ = _Package

@@ -9,16 +9,10 @@ block (and the comment right above it) replaced, so every other key and comment 
 from __future__ import annotations
 
 import sys
-from pathlib import Path
 
 from kdh_kb.documents.contract import dumps
-from kdh_kb.documents.forces import (
-    force_area_yaml,
-    forces_document,
-    replace_top_level_block,
-)
+from kdh_kb.documents.forces import forces_document, summary_line, write_task
 from kdh_kb.errors import KdhError
-from kdh_kb.io.schema import WRENCH_KEYS
 from kdh_kb.io.taskfile import load_task
 from kdh_kb.resources import find_task
 
@@ -32,24 +26,6 @@ def register(sub):
     p.add_argument("--json", action="store_true", help="print the JSON document")
     p.add_argument("--plot", metavar="DIR", help="draw the jamming diagram with the simulated states into DIR")
     p.set_defaults(func=run_forces)
-
-
-# ------------------------------------------------------------------------------------------------
-def summary_line(W):
-    lo, hi = W.min(axis=0), W.max(axis=0)
-    return ", ".join(f"{k} in [{lo[i]:.4g}, {hi[i]:.4g}]" for i, k in enumerate(WRENCH_KEYS) if lo[i] or hi[i])
-
-
-def write_task(task, W, mode, out):
-    text = Path(task.path).read_text()
-    new = replace_top_level_block(text, "force_area", force_area_yaml(W, mode, summary_line(W)))
-    out = Path(out)
-    try:
-        out.write_text(new)
-    except OSError as exc:
-        raise KdhError(f"--out: cannot write the task file {out}: {exc.strerror}") from None
-    load_task(out)   # what we write must load (it raises with the line if not)
-    return out
 
 
 def run_forces(args):

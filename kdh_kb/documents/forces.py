@@ -10,13 +10,14 @@ from __future__ import annotations
 
 import re
 from collections import Counter
+from pathlib import Path
 
 import numpy as np
 
 from kdh_kb.documents.contract import base_document
 from kdh_kb.errors import KdhError, TaskError
 from kdh_kb.io.schema import WRENCH_KEYS
-from kdh_kb.io.taskfile import box_vertices, line_of
+from kdh_kb.io.taskfile import box_vertices, line_of, load_task
 from kdh_kb.peg import insertion as peg
 
 RANK_RTOL = 1e-9   # relative singular value below which a direction of the wrench cloud is flat
@@ -245,5 +246,24 @@ def forces_document(task, vertices="hull"):
         "jamming": {"mu": model.mu, "r": model.r, "points": jamming_points(model, res)},
     })
     return doc, W
+
+
+def summary_line(W):
+    """The non-zero wrench components' ranges in one line, e.g. ``fx in [-315.6, 315.6], ...``."""
+    lo, hi = W.min(axis=0), W.max(axis=0)
+    return ", ".join(f"{k} in [{lo[i]:.4g}, {hi[i]:.4g}]" for i, k in enumerate(WRENCH_KEYS) if lo[i] or hi[i])
+
+
+def write_task(task, W, mode, out):
+    """A copy of the task file with its force_area block replaced by ``W`` (hull or box); checked to load."""
+    text = Path(task.path).read_text()
+    new = replace_top_level_block(text, "force_area", force_area_yaml(W, mode, summary_line(W)))
+    out = Path(out)
+    try:
+        out.write_text(new)
+    except OSError as exc:
+        raise KdhError(f"--out: cannot write the task file {out}: {exc.strerror}") from None
+    load_task(out)   # what we write must load (it raises with the line if not)
+    return out
 
 

@@ -1,0 +1,367 @@
+"""The public Python API: ``import kdh_kb as kb``.
+
+Every function takes a :class:`~kdh_kb.io.taskfile.Task` or a task file's path or a bundled task's name
+(``"peg_in_hole"`` works from any folder) and returns a typed result that holds the same JSON document
+as the matching ``kdh-plan ... --json`` command (``result.document``, ``result.to_json()``).
+
+>>> import kdh_kb as kb
+>>> task = kb.load_task("peg_in_hole")
+>>> plan = kb.plan(task)
+>>> plan.success, len(plan.lam)
+(True, 3)
+
+Errors: a user's mistake raises :class:`~kdh_kb.errors.TaskError` (file, line, key path), every other
+deliberate failure a subclass of :class:`~kdh_kb.errors.KdhError`; both are importable from ``kdh_kb``.
+A method that ran and found no answer does not raise: its result has ``success`` False and a ``verdict``.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from kdh_kb.documents.contract import dumps, jsonable
+from kdh_kb.io.taskfile import Task
+from kdh_kb.io.taskfile import load_task as _load_task_file
+from kdh_kb.resources import bundled_tasks, find_task
+
+__all__ = [
+    "BatchResult",
+    "ForcesResult",
+    "GraspResult",
+    "OptimizeResult",
+    "PlanResult",
+    "Result",
+    "SimulateResult",
+    "batch",
+    "compare",
+    "forces",
+    "grasp",
+    "list_tasks",
+    "load_task",
+    "optimize",
+    "plan",
+    "plot",
+    "simulate",
+]
+
+
+# ------------------------------------------------------------------------------------------------
+# results
+@dataclass
+class Result:
+    """A command's answer: its JSON document (``document``) and the task it was computed on.
+
+    ``result["key"]`` reads the document; ``to_json()`` gives the exact text of ``kdh-plan ... --json``."""
+
+    task: Task = field(repr=False)
+    document: dict = field(repr=False)
+
+    @property
+    def success(self) -> bool:
+        """True when the method found an answer that passed the checks made outside it."""
+        return bool(self.document.get("success", True))
+
+    def __getitem__(self, key):
+        return self.document[key]
+
+    def to_json(self) -> str:
+        """The document as JSON text (inf and NaN written as null), as the command's ``--json`` prints it."""
+        return dumps(self.document)
+
+    def to_dict(self) -> dict:
+        """The document as plain JSON types (lists, floats, None for inf)."""
+        return jsonable(self.document)
+
+
+@dataclass
+class GraspResult(Result):
+    """``kb.grasp``: contacts, frames, joint angles, grip matrix G, null matrix N, ndim."""
+
+    @property
+    def G(self) -> np.ndarray:
+        """Grip matrix, shape (6, m)."""
+        return np.asarray(self.document["grip_matrix"], float)
+
+    @property
+    def N(self) -> np.ndarray:
+        """Null matrix of G, shape (m, ndim)."""
+        return np.asarray(self.document["null_matrix"], float)
+
+    @property
+    def ndim(self) -> int:
+        """Dimension of the internal-force space."""
+        return int(self.document["ndim"])
+
+
+@dataclass
+class PlanResult(GraspResult):
+    """``kb.plan``: the section 5 rule-based planner's lambda, stability interval, Psi, Omega, verdict."""
+
+    @property
+    def lam(self) -> np.ndarray:
+        """The planned internal force lambda, shape (ndim,), in the task's force unit."""
+        return np.asarray(self.document["lambda"], float)
+
+    @property
+    def stability_interval(self) -> tuple:
+        """(low, high) of the stability interval, force unit."""
+        lo, hi = self.document["stability_interval"]
+        return float(lo), float(hi)
+
+    @property
+    def psi(self) -> float:
+        """Stability Psi: the smallest margin over the force-area vertices, force unit."""
+        return float(self.document["psi"])
+
+    @property
+    def verdict(self) -> str:
+        """In words: why the plan holds, or which rule, vertex, contact and constraint fail."""
+        return self.document.get("verdict") or ""
+
+    @property
+    def explanation(self) -> list:
+        """The chain of decisions (only when planned with ``explain=True``)."""
+        return list(self.document.get("explanation") or [])
+
+
+@dataclass
+class OptimizeResult(GraspResult):
+    """``kb.optimize``: the section 6 optimum (LP, SOCP, Hooke-Jeeves, parallel Hooke-Jeeves)."""
+
+    @property
+    def lam(self) -> np.ndarray:
+        """lambda, shape (ndim,) (robust mode) or (K, ndim) (per-vertex mode), force unit."""
+        return np.asarray(self.document["lambda"], float)
+
+    @property
+    def value(self) -> float:
+        """The objective's value at lambda."""
+        return float(self.document["value"])
+
+    @property
+    def solver(self) -> str:
+        return self.document["solver"]
+
+    @property
+    def verdict(self) -> str:
+        """The solver's message: the optimum's certificate, or the constraints that cannot be met together."""
+        return self.document.get("message") or ""
+
+    @property
+    def checks(self) -> dict:
+        """Checks made outside the solver: worst exact-cone margin, largest normal force, torque ratio,
+        equilibrium residual."""
+        return dict(self.document["checks"])
+
+
+@dataclass
+class SimulateResult(GraspResult):
+    """``kb.simulate``: the task's motions step by step (``steps``), ``events`` and ``moves``."""
+
+    @property
+    def steps(self) -> list:
+        return self.document["steps"]
+
+    @property
+    def events(self) -> list:
+        return self.document["events"]
+
+    @property
+    def moves(self) -> list:
+        return self.document["moves"]
+
+    @property
+    def success(self) -> bool:
+        """True when no event stopped the motion and every step had its forces."""
+        if "success" in self.document:
+            return bool(self.document["success"])
+        return not any(e["stop"] or e["kind"] == "no_forces" for e in self.events)
+
+
+@dataclass
+class ForcesResult(GraspResult):
+    """``kb.forces``: the force area regenerated by the peg-in-hole simulator from the tolerances."""
+
+    wrenches: np.ndarray = field(default=None, repr=False)
+    mode: str = "hull"
+
+    @property
+    def vertices(self) -> np.ndarray:
+        """The new force area's vertices, shape (K, 6): (fx, fy, fz, mx, my, mz) in the object frame."""
+        return np.asarray(self.document["force_area"]["vertices"], float)
+
+    def write_task(self, path) -> Path:
+        """Write the task file with this force area (every other key and comment kept); returns the path."""
+        from kdh_kb.documents.forces import write_task
+
+        return write_task(self.task, self.wrenches, self.mode, path)
+
+
+@dataclass
+class BatchResult:
+    """``kb.batch``: the job counts and the results file (JSON lines, one record per job)."""
+
+    out: Path
+    counts: dict
+
+    @property
+    def success(self) -> bool:
+        """True when every job ran without error or time-out."""
+        return self.counts.get("error", 0) == 0 and self.counts.get("timeout", 0) == 0
+
+    def records(self) -> list:
+        """Every record of the results file (dicts: params, hash, status, time, document)."""
+        from kdh_kb.batch.runner import read_records
+
+        return read_records(self.out)
+
+    def to_json(self) -> str:
+        return dumps({"out": str(self.out), "counts": self.counts})
+
+
+# ------------------------------------------------------------------------------------------------
+# functions
+def load_task(name_or_path) -> Task:
+    """Read, validate and build a task file, or a bundled task by name (``"peg_in_hole"``) from any folder.
+
+    Raises
+    ------
+    TaskError
+        The file cannot be read or is not a valid task (names the file, the line and the key path); an
+        unknown bundled name lists the nearest ones.
+    """
+    if isinstance(name_or_path, Task):
+        return name_or_path
+    return _load_task_file(find_task(name_or_path))
+
+
+def list_tasks() -> dict:
+    """``{name: one-line description}`` of the bundled tasks and sweep specs (as ``kdh-plan tasks``)."""
+    return bundled_tasks()
+
+
+def grasp(task) -> GraspResult:
+    """Contacts and frames, joint angles by inverse kinematics, G, N, ndim, f_p and its torques."""
+    from kdh_kb.documents.grasp import grasp_document
+
+    task = load_task(task)
+    return GraspResult(task, grasp_document(task))
+
+
+def plan(task, *, explain=False, trace=None, allow_rules=False) -> PlanResult:
+    """The section 5 rule-based planner (Rules 1-5 in CLIPS) on the task's force area.
+
+    Parameters
+    ----------
+    task : Task, path or bundled name
+    explain : bool -- record the chain of decisions (``result.explanation``)
+    trace : path, optional -- write the rule firings and fact changes to this file
+    allow_rules : bool -- load the task's own rule files (key ``rules``; CLIPS can run system commands)
+    """
+    from kdh_kb.documents.plan import plan_document
+
+    task = load_task(task)
+    return PlanResult(task, plan_document(task, explain=explain, trace=trace, allow_rules=allow_rules))
+
+
+def optimize(task, solver=None, **options) -> OptimizeResult:
+    """The section 6 grasp force optimisation.
+
+    Parameters
+    ----------
+    task : Task, path or bundled name
+    solver : {"lp", "socp", "hooke-jeeves", "parallel-hooke-jeeves"}, optional -- default the task's
+        ``optimizer.solver``, else ``lp``
+    **options : the task's ``optimizer`` keys, overriding it: ``objective`` ("margin", "min-max-normal",
+        "min-sum-normal"), ``distance`` ("geometric", "literal", "force"), ``pyramid`` ("inscribed",
+        "circumscribed"), ``mode`` ("robust", "per-vertex"), ``torque_limits``, ``lexicographic``,
+        Hooke-Jeeves' ``step``, ``tol``, ``max_iter``, ``starts``, ``workers``, ``seed``, ``start``
+    """
+    from kdh_kb.documents.optimize import optimize_run
+
+    task = load_task(task)
+    doc, _ = optimize_run(task, solver=solver, **options)
+    return OptimizeResult(task, doc)
+
+
+def compare(task, *, allow_rules=False) -> list:
+    """One row (a dict) per method on the same task: the section 5 planner, Hooke-Jeeves, LP, SOCP."""
+    from kdh_kb.documents.optimize import compare_rows
+
+    return compare_rows(load_task(task), allow_rules=allow_rules)
+
+
+def simulate(task, *, planner="optimizer", forces=True, kinematics="rolling") -> SimulateResult:
+    """The task's ``motions`` with rolling fingertips (section 3) and the grasp forces at every step.
+
+    Parameters
+    ----------
+    planner : {"optimizer", "rules"} -- the section 6 optimiser or the section 5 planner at every step
+    forces : bool -- False for kinematics only
+    kinematics : {"rolling", "ik"} -- RK4 of section 3.3, or the simple method without rolling
+    """
+    from kdh_kb.documents.simulate import simulate_document
+
+    task = load_task(task)
+    return SimulateResult(task, simulate_document(task, planner=planner, forces=forces, kinematics=kinematics))
+
+
+def forces(task, *, vertices="hull") -> ForcesResult:
+    """The task force area from the tolerances by the peg-in-hole force simulator (section 7).
+
+    ``vertices``: "hull" (the simulated wrenches' convex hull) or "box" (their bounding box, 64 vertices).
+    ``result.write_task(path)`` writes a task file with it."""
+    from kdh_kb.documents.forces import forces_document
+
+    task = load_task(task)
+    doc, W = forces_document(task, vertices)
+    return ForcesResult(task, doc, wrenches=W, mode=vertices)
+
+
+def plot(task, result=None, out="out/pictures", *, report=False, fmt="png", animate=True) -> list:
+    """Draw pictures into ``out``; returns the files written.
+
+    With a ``result`` (of plan, optimize, simulate, forces or grasp), its pictures; without one, every
+    command's pictures as ``kdh-plan plot`` makes them, and with ``report=True`` one self-contained HTML
+    report as well.  Needs the ``plot`` extra (``pip install "kdh_kb[plot]"``)."""
+    from kdh_kb.documents.collect import collect_documents
+    from kdh_kb.viz.plots import plot_document, require_matplotlib
+    from kdh_kb.viz.report import write_report
+
+    require_matplotlib()
+    task = load_task(task)
+    if result is not None:
+        command = result.document.get("command") or "grasp"
+        docs, notes = [(command, result.document)], []
+    else:
+        docs, notes = collect_documents(task)
+    paths, sections = [], []
+    for command, doc in docs:
+        pictures = []
+        paths += plot_document(task, doc, out, command, fmt=fmt, animate=animate, collect=pictures)
+        sections.append({"command": command, "doc": doc, "pictures": pictures})
+    if report:
+        paths.append(write_report(Path(out) / f"{task.name}_report.html", task.name, sections, notes=notes))
+    return paths
+
+
+def batch(inputs, out, *, kind=None, jobs=None, resume=False, overwrite=False, progress=False) -> BatchResult:
+    """Run sweep specs and task files as jobs (``kdh-plan batch``); records go to ``out`` (JSON lines).
+
+    Parameters
+    ----------
+    inputs : path or list of paths -- sweep specs (top-level ``sweep``) and task files
+    out : path -- the results file
+    kind : {"grasp", "plan", "optimize", "simulate"}, optional -- default the spec's kind, else plan
+    jobs : int, optional -- worker processes (default the number of CPUs; 0 runs in this process)
+    resume, overwrite : bool -- skip the jobs already recorded ok, or start ``out`` afresh
+    progress : bool -- a progress bar (or lines) on stderr
+    """
+    from kdh_kb.batch import runner
+
+    inputs = [inputs] if isinstance(inputs, (str, Path)) else list(inputs)
+    job_list, _ = runner.load_jobs([str(find_task(p)) for p in inputs], kind=kind)
+    counts = runner.run_batch(job_list, out, workers=jobs, resume=resume, overwrite=overwrite, progress=progress)
+    return BatchResult(Path(out), counts)
