@@ -23,16 +23,16 @@ def register(sub):
     p.add_argument("--jobs", type=int, default=None,
                    help="worker processes (default: the number of CPUs; 0 runs in this process, no time limit)")
     g = p.add_mutually_exclusive_group()
-    g.add_argument("--scheduler", metavar="ADDRESS", help="run on a Dask scheduler, e.g. tcp://10.0.0.5:8786")
+    g.add_argument("--scheduler", metavar="ADDRESS", help="run on a Dask scheduler, e.g. tcp://10.0.0.5:8786 (default: local worker processes)")
     g.add_argument("--dask-local", type=int, metavar="N", help="run on a new local Dask cluster of N worker "
-                                                               "processes (loopback)")
+                                                               "processes (loopback; default: none)")
     p.add_argument("--resume", action="store_true", help="skip the jobs already recorded ok in --out")
     p.add_argument("--overwrite", action="store_true", help="start --out afresh")
-    p.add_argument("--timeout", type=float, metavar="S", help="time limit per job in seconds (overrides the specs')")
+    p.add_argument("--timeout", type=float, metavar="S", help="time limit per job in seconds (default: the spec's timeout, else none)")
     p.add_argument("--kind", choices=list(batch.KIND_FUNCTIONS),
                    help="job kind (default: the spec's kind, else plan)")
     p.add_argument("--summary", metavar="CSV", help="write the summary table as CSV (and a plot, the same "
-                                                    "name with .png, when matplotlib is installed)")
+                                                    "name with .png, when matplotlib is installed; default: the table is only printed)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar or progress lines")
     p.add_argument("--allow-rules", action="store_true",
                    help="let plan jobs load the rule files their tasks name (CLIPS rules can run system commands)")

@@ -33,7 +33,7 @@ def register(sub):
                    help="at most this many frames in the GIF (default 40; the steps are subsampled evenly)")
     p.add_argument("--lambda", dest="lam", nargs="+", type=float, default=None, metavar="L",
                    help="also draw the contact forces f = f_p + N lambda for this internal force (ndim numbers, "
-                        "e.g. the paper's 5400 6300 5200)")
+                        "e.g. the paper's 5400 6300 5200; default: none)")
     p.add_argument("--only", nargs="+", choices=[c for c, _, _ in COMMANDS], default=None,
                    help="run only these commands (default: all that are available)")
     p.add_argument("--allow-rules", action="store_true",
