@@ -11,6 +11,7 @@ its caller ticks the innermost open bar with :func:`tick`.
 """
 from __future__ import annotations
 
+import os
 import sys
 from contextlib import contextmanager
 
@@ -55,6 +56,13 @@ def wanted(quiet=False, stream=None) -> bool:
     return not quiet and bool(getattr(stream, "isatty", lambda: False)())
 
 
+def _columns(stream):
+    try:
+        return os.get_terminal_size(stream.fileno()).columns
+    except (AttributeError, OSError, ValueError):
+        return 0
+
+
 @contextmanager
 def bar(total=None, desc="", unit="it"):
     """A tqdm bar (rate, ETA) when progress is enabled, else a silent stand-in; closed on exit."""
@@ -63,8 +71,10 @@ def bar(total=None, desc="", unit="it"):
     else:
         from tqdm import tqdm
 
-        b = tqdm(total=total, desc=desc, unit=unit, file=_STATE["stream"], dynamic_ncols=True, mininterval=0.25,
-                 leave=False, position=len(_OPEN))
+        sized = _columns(_STATE["stream"]) > 0       # a terminal without a size (e.g. under `script`) gets 100
+        b = tqdm(total=total, desc=desc, unit=unit, file=_STATE["stream"], dynamic_ncols=sized,
+                 ncols=None if sized else 100, nrows=None if sized else 24, mininterval=0.25, leave=False,
+                 position=len(_OPEN))
         b.refresh()        # drawn at once, before the first tick
     _OPEN.append(b)
     try:

@@ -14,6 +14,7 @@ import time
 
 import numpy as np
 
+from kdh_kb import progress
 from kdh_kb.resources import find_task
 
 CASES = {}
@@ -104,7 +105,8 @@ def run_bench(args):
     if unknown:
         raise KdhError(f"unknown bench case(s) {unknown}; known: {sorted(cases)}")
     results = {}
-    for name in names:
+    for i, name in enumerate(names):
+        progress.note(f"bench: case {i + 1} of {len(names)}: {name}")
         rows = cases[name](quick=args.quick)
         results[name] = rows
         if not args.json:

@@ -33,7 +33,8 @@ def register(sub):
                    help="job kind (default: the spec's kind, else plan)")
     p.add_argument("--summary", metavar="CSV", help="write the summary table as CSV (and a plot, the same "
                                                     "name with .png, when matplotlib is installed; default: the table is only printed)")
-    p.add_argument("--no-progress", action="store_true", help="no progress bar or progress lines")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar or progress lines (as --quiet)")
+    p.add_argument("--quiet", action="store_true", help="no progress bar or progress lines")
     p.add_argument("--allow-rules", action="store_true",
                    help="let plan jobs load the rule files their tasks name (CLIPS rules can run system commands)")
     p.set_defaults(func=run_batch_command)
@@ -66,7 +67,7 @@ def run_batch_command(args, out=None, err=None):
         client, cluster = batch.dask_client(args.scheduler, args.dask_local)
     try:
         counts = batch.run_batch(jobs, args.out, workers=args.jobs, client=client, resume=args.resume,
-                                 overwrite=args.overwrite, progress=not args.no_progress, stream=err)
+                                 overwrite=args.overwrite, progress=not (args.no_progress or getattr(args, "quiet", False)), stream=err)
     except batch.BatchInterrupted as exc:
         print(f"kdh-plan batch: {exc}", file=err)
         return EXIT_INTERRUPTED

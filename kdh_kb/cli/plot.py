@@ -14,6 +14,7 @@ import sys
 from pathlib import Path
 
 # (command, module, document function); the later ones are written by other issues and may be absent
+from kdh_kb import progress
 from kdh_kb.documents.collect import COMMANDS, collect_documents, lambda_document
 from kdh_kb.errors import KdhError
 from kdh_kb.io.taskfile import load_task
@@ -50,19 +51,31 @@ def run_plot(args):
     if args.frames is not None and args.frames < 1:
         raise KdhError(f"--frames must be at least 1, got {args.frames}")
     given = lambda_document(task, args.lam) if args.lam is not None else None   # refuse a bad --lambda first
-    docs, notes = collect_documents(task, args.only, allow_rules=getattr(args, "allow_rules", False))
-    if given is not None:
-        docs.append(("lambda", given))
-    for n in notes:
-        print(f"kdh-plan plot: {n}", file=sys.stderr)
-    sections = []
-    for command, doc in docs:
-        pictures = []
-        paths = plot_document(task, doc, args.out, command, fmt=args.format, vertex=args.vertex,
-                              animate=args.animate, collect=pictures, frames=args.frames)
-        sections.append({"command": command, "doc": doc, "pictures": pictures})
-        for p in paths:
-            print(p)
-    if args.report:
-        print(write_report(Path(args.out) / f"{task.name}_report.html", task.name, sections, notes=notes))
+    commands = [c for c, _, _ in COMMANDS if not args.only or c in args.only]
+    docs, notes, sections = [], [], []
+    with progress.bar(total=2 * len(commands) + (given is not None) + args.report, desc="plot", unit="step") as bar:
+        for command in commands:        # one at a time, so the bar says which command runs
+            bar.set_description_str(f"plot: running {command}")
+            d, n = collect_documents(task, [command], allow_rules=getattr(args, "allow_rules", False))
+            docs += d
+            notes += n
+            bar.update()
+        if given is not None:
+            docs.append(("lambda", given))
+        for n in notes:
+            print(f"kdh-plan plot: {n}", file=sys.stderr)
+        bar.update(len(commands) + (given is not None) - len(docs))     # the skipped ones draw nothing
+        for command, doc in docs:
+            bar.set_description_str(f"plot: drawing {command}")
+            pictures = []
+            paths = plot_document(task, doc, args.out, command, fmt=args.format, vertex=args.vertex,
+                                  animate=args.animate, collect=pictures, frames=args.frames)
+            sections.append({"command": command, "doc": doc, "pictures": pictures})
+            for p in paths:
+                print(p)
+            bar.update()
+        if args.report:
+            bar.set_description_str("plot: writing the report")
+            print(write_report(Path(args.out) / f"{task.name}_report.html", task.name, sections, notes=notes))
+            bar.update()
     return 0

@@ -14,6 +14,7 @@ from pathlib import Path
 
 import numpy as np
 
+from kdh_kb import progress
 from kdh_kb.documents.contract import base_document
 from kdh_kb.errors import KdhError, TaskError
 from kdh_kb.io.schema import WRENCH_KEYS
@@ -76,7 +77,9 @@ def model_from_task(task):
 
 def simulate_task(task):
     model, st = model_from_task(task)
-    res = peg.sweep(model, st["x"], st["z"], st["phi"], st["depths"], st["steps"], st["stop_force"])
+    runs = np.prod([len(peg.tolerance_samples(*st[k], st["steps"][i])) for i, k in enumerate(("x", "z", "phi"))])
+    with progress.bar(total=int(runs), desc="forces: insertion runs", unit="run"):
+        res = peg.sweep(model, st["x"], st["z"], st["phi"], st["depths"], st["steps"], st["stop_force"])
     return model, st, res
 
 

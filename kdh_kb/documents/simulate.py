@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from kdh_kb import progress
 from kdh_kb.documents.contract import base_document
 from kdh_kb.errors import TaskError
 from kdh_kb.io.taskfile import _object_surfaces, key_path_str, line_of
@@ -101,9 +102,17 @@ def simulate_task(task, *, planner="optimizer", forces=True, kinematics="rolling
     from kdh_kb.knowledge.planner import (
         plan_grasp,  # handed down: methods/ does not import the knowledge layer
     )
-    return simulate(task.grasp, rolling_contacts(task), moves_from_task(task), task.force_area.vertices,
-                    kinematics=kinematics, forces=method, record=record, solver_options=opts,
-                    planner_settings=task.planner, plan_grasp=plan_grasp)
+    moves = moves_from_task(task)
+
+    def plan_grasp_step(*args, **kwargs):   # the planner at every step is the slow path: one tick each
+        progress.tick()
+        return plan_grasp(*args, **kwargs)
+
+    with progress.bar(total=sum(m.steps for m in moves) if method == "planner" else None,
+                      desc=f"simulate ({method})", unit="step"):
+        return simulate(task.grasp, rolling_contacts(task), moves, task.force_area.vertices,
+                        kinematics=kinematics, forces=method, record=record, solver_options=opts,
+                        planner_settings=task.planner, plan_grasp=plan_grasp_step)
 
 
 def simulate_document(task, **opts):

@@ -29,6 +29,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from kdh_kb import progress
 from kdh_kb.errors import KdhError
 
 STATES = ("free", "chamfer", "one-point", "two-point", "bottom", "jammed", "wedged", "stuck", "missed")
@@ -487,5 +488,6 @@ def sweep(model, x_range, z_range, phi_range, depths, steps=(1.0, 1.0, np.deg2ra
     for x, z, p in itertools.product(xs, zs, ps):
         states = insertion_run(model, x, z, p, depths, stop_force)
         runs.append({"x": x, "z": z, "phi": p, "states": states})
+        progress.tick()
         W.extend(st.wrench_o for st in states)
     return SweepResult(wrenches=np.array(W), runs=runs, depths=np.asarray(depths, float))
