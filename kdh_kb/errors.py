@@ -6,6 +6,10 @@ class KdhError(Exception):
     """Base of every error kdh_kb raises on purpose."""
 
 
+class MissingExtraError(KdhError):
+    """An optional dependency is not installed: names the extra that brings it (``pip install "kdh_kb[plot]"``)."""
+
+
 class TaskError(KdhError):
     """A task (or sweep) file that cannot be used: names the file, the key path and the line."""
 

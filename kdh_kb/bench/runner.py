@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import importlib
 import json
+import sys
 import time
 
 import numpy as np
@@ -91,8 +92,26 @@ def load_cases():
     return CASES
 
 
+TIME_UNITS = {"s": 1.0, "ms": 1e-3, "us": 1e-6, "ns": 1e-9}
+
+
+def against_baseline(row):
+    """The row against its baseline in one direction: "N x faster" or "N x slower" (times: baseline/value;
+    rates per second: value/baseline); another kind of figure keeps the case's own ratio."""
+    value, base = row.get("value"), row.get("baseline")
+    if base is not None and value and base and row["unit"] in TIME_UNITS:
+        speed = base / value
+    elif base is not None and value and base and row["unit"].endswith("/s"):
+        speed = value / base
+    elif "ratio" in row:
+        return f"ratio {row['ratio']:.3g}"
+    else:
+        return ""
+    return f"{speed:.3g}x faster than the baseline" if speed >= 1 else f"{1 / speed:.3g}x slower than the baseline"
+
+
 def run_bench(args):
-    from kdh_kb.errors import KdhError
+    from kdh_kb.errors import KdhError, MissingExtraError
 
     cases = load_cases()
     if args.list:
@@ -104,19 +123,27 @@ def run_bench(args):
     unknown = [n for n in names if n not in cases]
     if unknown:
         raise KdhError(f"unknown bench case(s) {unknown}; known: {sorted(cases)}")
-    results = {}
+    results, skipped = {}, {}
     for i, name in enumerate(names):
         progress.note(f"bench: case {i + 1} of {len(names)}: {name}")
-        rows = cases[name](quick=args.quick)
+        try:
+            rows = cases[name](quick=args.quick)
+        except MissingExtraError as exc:      # say so and run the rest
+            skipped[name] = str(exc)
+            print(f"kdh-plan bench: skipped case {name}: {exc}", file=sys.stderr, flush=True)
+            continue
         results[name] = rows
         if not args.json:
             for r in rows:
                 line = f"{name:>12} | {r['what']}: {r['value']:.4g} {r['unit']}"
                 if "baseline" in r:
                     line += f" | baseline ({r.get('baseline_what', '')}) {r['baseline']:.4g} {r['unit']}"
-                if "ratio" in r:
-                    line += f" | ratio {r['ratio']:.3g}x"
+                compared = against_baseline(r)
+                if compared:
+                    line += f" | {compared}"
                 print(line, flush=True)
+    if skipped and args.json:
+        results["skipped"] = skipped
     if args.json:
         from kdh_kb.documents.contract import jsonable
         print(json.dumps(jsonable(results), indent=1))

@@ -29,7 +29,7 @@ from pathlib import Path
 
 import numpy as np
 
-from kdh_kb.errors import KdhError
+from kdh_kb.errors import KdhError, MissingExtraError
 from kdh_kb.models.contact import CMOD, in_cone, split_components
 
 FORMATS = ("png", "svg")
@@ -56,7 +56,7 @@ def require_matplotlib():
         matplotlib.use("Agg", force=True)
         import matplotlib.pyplot as plt
     except ImportError as exc:
-        raise KdhError(f"pictures need matplotlib ({exc}); install it with: pip install \"kdh_kb[plot]\"") from None
+        raise MissingExtraError(f"pictures need matplotlib ({exc}); install it with: pip install \"kdh_kb[plot]\"") from None
     return plt
 
 
