@@ -338,7 +338,10 @@ def test_animation_subsamples_long_motions(task, tmp_path):
 def test_plot_document_writes_each_picture(task, plan_doc, tmp_path, fmt):
     collected = []
     paths = plots.plot_document(task, plan_doc, tmp_path, "plan", fmt=fmt, collect=collected)
+    html = [p for p in paths if p.suffix == ".html"]
+    paths = [p for p in paths if p.suffix != ".html"]
     assert [p.name for p in paths] == [f"peg_in_hole_plan_cones.{fmt}", f"peg_in_hole_plan_scene.{fmt}"]
+    assert [p.name for p in html] == ["peg_in_hole_plan_scene.html"] or pytest.importorskip("plotly") is None
     for p in paths:
         assert p.stat().st_size > 1000
         if fmt == "png":
@@ -379,7 +382,7 @@ def test_mixed_contact_models_draw_one_cone_pair_and_arrow_set_each(tmp_path):
         assert any("P contact" in t for t in texts)
         m_r = F[:, g.slices[0]][:, 3]
         ratio = np.abs(m_r) / (g.contacts[0].mu_n * np.abs(F[:, g.slices[0]][:, 2]))
-        assert f"max |m_r|/(mu_n|f_z|) = {ratio.max():.2f}" in texts
+        assert f"torsion |m_r| up to {ratio.max():.2f} of mu_n |f_z|" in texts
     finally:
         plt.close(fig)
     fig, h = plots.scene_figure(task, doc)

@@ -1,0 +1,447 @@
+"""Fig. 9 of the paper: the hand holding the object over its hole, with the contact forces as arrows.
+
+The arrows end at the contact points (the finger pushes on the object), coloured as in every picture:
+green a force inside its exact friction cone, red outside.  A scale arrow gives the force per length.
+The 3-D view is turned so that the fingers do not hide each other, and a second view looks down the
+hand's z axis.  Also one step of a motion and the GIF of a whole motion.
+"""
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from kdh_kb.errors import KdhError
+from kdh_kb.models.contact import in_cone, split_components
+from kdh_kb.viz.common import (
+    DPI,
+    HAND,
+    HOLE,
+    INSIDE,
+    JOINT,
+    LIMIT,
+    OBJECT,
+    OUTSIDE,
+    _float,
+    contact_forces_of,
+    per_contact,
+    require_matplotlib,
+)
+from kdh_kb.viz.motion_plots import _get, steps_of
+
+SCENE_ARROW_GID = "scene-force"
+ANIMATION_MAX_FRAMES = 40          # a GIF to hand on, not a film: subsample longer motions
+
+
+def _transform(points_o, r_o_h, A_o_h):
+    return points_o @ np.asarray(A_o_h).T + np.asarray(r_o_h)
+
+
+def object_mesh(obj, n=24):
+    """Surface meshes (X, Y, Z) in the object frame for a task's object section (cylinder, box, sphere)."""
+    shape = obj["shape"]
+    if shape == "cylinder":
+        R, L = float(obj["radius"]), float(obj["length"])
+        th, z = np.meshgrid(np.linspace(0, 2 * np.pi, n), np.linspace(-L / 2, L / 2, 2))
+        side = (R * np.cos(th), R * np.sin(th), z)
+        rr, th2 = np.meshgrid([0.0, R], np.linspace(0, 2 * np.pi, n))
+        caps = [(rr * np.cos(th2), rr * np.sin(th2), np.full_like(rr, s * L / 2)) for s in (-1, 1)]
+        return [side] + caps
+    if shape in ("sphere", "ellipsoid"):
+        a = np.broadcast_to(np.asarray(obj.get("semi_axes", [obj.get("radius", 1.0)] * 3), float), (3,))
+        u, v = np.meshgrid(np.linspace(0, 2 * np.pi, n), np.linspace(0, np.pi, n // 2))
+        return [(a[0] * np.cos(u) * np.sin(v), a[1] * np.sin(u) * np.sin(v), a[2] * np.cos(v))]
+    h = np.asarray(obj["size"], float) / 2
+    meshes = []
+    for k in range(3):
+        i, j = [a for a in range(3) if a != k]
+        for s in (-1, 1):
+            g1, g2 = np.meshgrid([-h[i], h[i]], [-h[j], h[j]])
+            P = [None] * 3
+            P[i], P[j], P[k] = g1, g2, np.full_like(g1, s * h[k])
+            meshes.append(tuple(P))
+    return meshes
+
+
+def hole_geometry(task):
+    """The hole of a peg task in the hand frame (fixed: it does not follow the peg), or None.
+
+    Read from the task's ``simulator`` section: ``hole_radius`` (or ``hole: {radius | diameter |
+    clearance}``), ``hole_depth``, ``chamfer: {width, angle (task angle units, from the hole axis)}`` and
+    an optional ``hole_position`` (the centre of the hole's mouth, hand frame).  Without a position the
+    mouth lies on the peg's initial axis: where that axis meets the plane of the first GUARDED_MOVE plane
+    sensor (the entrance the insertion is guarded against), else 5 length units below the peg's lower end.
+
+    Returns
+    -------
+    dict or None
+        ``centre`` (3,), ``axis`` (3,) unit, pointing out of the hole (the peg's initial z axis),
+        ``radius``, ``depth``, ``chamfer_width``, ``chamfer_depth``, ``source`` (how the centre was found).
+    """
+    sim = task.simulator or {}
+    hole = sim.get("hole") if isinstance(sim.get("hole"), dict) else {}
+    radius = sim.get("hole_radius", hole.get("radius"))
+    if radius is None and "diameter" in hole:
+        radius = float(hole["diameter"]) / 2
+    obj = task.object
+    peg_R = float(obj.get("radius", 0.0))
+    if radius is None and ("clearance" in hole or "clearance" in sim):
+        radius = peg_R + float(hole.get("clearance", sim.get("clearance")))
+    if radius is None:
+        return None
+    L = float(obj.get("length", 0.0))
+    depth = float(sim.get("hole_depth", hole.get("depth", L or 4 * float(radius))))
+    ang = np.pi / 180.0 if (task.units or {}).get("angle") == "deg" else 1.0
+    ch = sim.get("chamfer", hole.get("chamfer")) or {}
+    w = float(ch.get("width", 0.0))
+    h_ch = w / np.tan(float(ch["angle"]) * ang) if w > 0 and ch.get("angle") else 0.0
+    r_o_h, A_o_h = task.grasp.r_o_h, task.grasp.A_o_h
+    axis = A_o_h[:, 2]
+    position = sim.get("hole_position", hole.get("position"))
+    if position is not None:
+        centre, source = np.asarray(position, float), "hole_position"
+    else:
+        centre, source = r_o_h - axis * (L / 2 + 5.0), "below the peg"
+        for m in task.motions or []:
+            plane = next((x for x in m.get("sensor_spec", []) if x.get("kind") == "plane"), None)
+            if m.get("type") == "GUARDED_MOVE" and plane is not None:
+                n = np.asarray(plane["normal"], float)
+                n = n / np.linalg.norm(n)
+                if abs(n @ axis) > 1e-6:    # the entrance plane n . p = offset met by the peg's axis
+                    s_hit = (float(plane["offset"]) - n @ r_o_h) / (n @ axis)
+                    centre, source = r_o_h + s_hit * axis, f"plane sensor of move {m.get('name', '?')}"
+                break
+    return {"centre": centre, "axis": axis, "radius": float(radius), "depth": depth, "chamfer_width": w,
+            "chamfer_depth": h_ch, "source": source}
+
+
+def _frame_from_axis(z):
+    z = np.asarray(z, float) / np.linalg.norm(z)
+    x = np.cross([0.0, 1.0, 0.0], z) if abs(z[1]) < 0.9 else np.cross([1.0, 0.0, 0.0], z)
+    x /= np.linalg.norm(x)
+    return np.column_stack([x, np.cross(z, x), z])
+
+
+
+def _round_force(f):
+    """A round force near ``f`` for the scale arrow (1, 2 or 5 times a power of ten)."""
+    if not f > 0:
+        return 1.0
+    e = 10.0 ** np.floor(np.log10(f))
+    return float(max(m * e for m in (1, 2, 5) if m * e <= f))
+
+
+def _draw_hand(ax, hand, joint_angles, h, pts, gid_suffix):
+    """Palm, links, joints and fingertip spheres of a hand at ``joint_angles``."""
+    bases = np.array([f.r_b_h for f in hand.fingers])
+    if len(bases) >= 3:
+        # the palm polygon: bases in angular order about their centroid, in their best-fit plane
+        d = bases - bases.mean(0)
+        e = np.linalg.svd(d)[2]
+        bases = bases[np.argsort(np.arctan2(d @ e[1], d @ e[0]))]
+        from mpl_toolkits.mplot3d.art3d import Poly3DCollection
+        palm = Poly3DCollection([bases], facecolor="0.8", edgecolor="0.45", alpha=0.5 if not gid_suffix else 0.15,
+                                gid="palm" + gid_suffix)
+        ax.add_collection3d(palm)
+        h["palm"].append(palm)
+    for f in hand.fingers:
+        if f.name not in joint_angles:
+            continue
+        q = np.asarray(joint_angles[f.name], float)
+        _, rs = f.joint_frames(q)
+        r_j_h = np.array([f.r_b_h + f.A_b_h @ r for r in rs])
+        (ln,) = ax.plot(*r_j_h.T, "-", color=HAND, lw=3.2, gid="finger-link" + gid_suffix)
+        h["links"].append(ln)
+        h["joints"].append(ax.scatter(*r_j_h[:-1].T, s=22, color=JOINT, depthshade=False,
+                                      gid="finger-joint" + gid_suffix))
+        c = f.tip_center_hand(q)
+        u, v = np.meshgrid(np.linspace(0, 2 * np.pi, 12), np.linspace(0, np.pi, 7))
+        R = f.tip_radius or 1.0
+        tip = ax.plot_wireframe(c[0] + R * np.cos(u) * np.sin(v), c[1] + R * np.sin(u) * np.sin(v),
+                                c[2] + R * np.cos(v), color=JOINT, lw=0.5, gid="fingertip" + gid_suffix)
+        h["tips"].append(tip)
+        ax.text(*(c + np.array([0, 0, 1.6 * R])), f"finger {f.name}", fontsize=8, color="0.2", ha="center")
+        pts.append(r_j_h)
+
+
+def _draw_hole(ax, hole, h, pts, gid_suffix):
+    A = _frame_from_axis(hole["axis"])
+    R, w, h_ch = hole["radius"], hole["chamfer_width"], hole["chamfer_depth"]
+    th = np.linspace(0, 2 * np.pi, 30)
+
+    def ring(radii, depths):
+        """A surface of revolution about the hole axis through (radius, depth below the mouth)."""
+        rr, tt = np.meshgrid(radii, th)
+        dd = np.broadcast_to(np.asarray(depths, float), rr.shape)
+        return (hole["centre"] + (rr * np.cos(tt))[..., None] * A[:, 0] + (rr * np.sin(tt))[..., None] * A[:, 1]
+                - dd[..., None] * A[:, 2])
+
+    parts = [ring([R, R], [h_ch, hole["depth"]]),                 # the wall
+             ring([R + w, 2.5 * R + w], [0.0, 0.0])]              # the top face
+    if w > 0:
+        parts.append(ring([R, R + w], [h_ch, 0.0]))               # the chamfer
+    h["hole_meshes"] = parts
+    for P, alpha in zip(parts, (0.3, 0.5, 0.4)):
+        h["hole"].append(ax.plot_surface(P[..., 0], P[..., 1], P[..., 2], color=HOLE, alpha=alpha, linewidth=0,
+                                         gid="hole" + gid_suffix))
+        pts.append(P.reshape(-1, 3))
+
+
+def force_vectors_h(contacts, forces, A_o_h):
+    """Per contact: the (K, 3) forces of the finger on the object in the hand frame, and which lie inside
+    their exact cones (K,) bool."""
+    vecs, inside = [], []
+    for c, Fi in zip(contacts, per_contact(forces, contacts)):
+        A_oi_h = A_o_h @ np.asarray(c["rotation"], float)
+        f_t, f_z, _ = split_components(c["model"], Fi)
+        vecs.append(np.column_stack([f_t, f_z]) @ A_oi_h.T)
+        inside.append(in_cone(c["model"], Fi, float(c["mu_t"]), float(c.get("mu_n") or 0.0), _float(c.get("f_max")),
+                              tol=1e-9))
+    return vecs, inside
+
+
+def draw_scene(ax, task, *, joint_angles=None, r_o_h=None, A_o_h=None, forces=None, contacts=None,
+               contact_points_h=None, force_scale=None, bounds=None, gid_suffix=""):
+    """Draw hand, object, hole and contact-force arrows into a 3-D axes; returns the handles.
+
+    Parameters
+    ----------
+    joint_angles : dict finger -> (jno,), optional (default: the grasp's)
+    r_o_h, A_o_h : (3,), (3, 3), optional -- the object pose in the hand frame (default: the grasp's)
+    forces : list over vertices of per-contact forces (contact frames), optional
+    contacts : the document's contact entries (model, mu_t, f_max, rotation A_oi_o, position r_oi_o)
+    contact_points_h : (n, 3), optional -- contact points in the hand frame (default: r_o_h + A_o_h r_oi_o)
+    force_scale : float, optional -- length per force unit of the arrows (default: the largest force
+        drawn is a third of the object's size)
+    bounds : ((3,), (3,)), optional -- the view box (lo, hi); default: everything drawn
+    gid_suffix : str -- appended to every artist's gid (a second view of the same scene)
+
+    Returns
+    -------
+    dict with ``links`` (one Line per finger), ``joints``, ``tips`` (one per finger), ``object``,
+    ``hole``, ``arrows`` (one per contact and vertex), ``force_scale``, ``scale_force`` (the force the
+    scale arrow stands for), ``bounds``.
+    """
+    g = task.grasp
+    r_o_h = g.r_o_h if r_o_h is None else np.asarray(r_o_h, float)
+    A_o_h = g.A_o_h if A_o_h is None else np.asarray(A_o_h, float)
+    joint_angles = dict(g.joint_angles or {}) if joint_angles is None else joint_angles
+    h = {"links": [], "joints": [], "tips": [], "object": [], "hole": [], "arrows": [], "palm": []}
+    pts = [np.asarray(r_o_h)[None, :]]
+    if g.hand is not None:
+        _draw_hand(ax, g.hand, joint_angles, h, pts, gid_suffix)
+    for X, Y, Z in object_mesh(task.object):
+        P = _transform(np.stack([X, Y, Z], -1).reshape(-1, 3), r_o_h, A_o_h).reshape(X.shape + (3,))
+        h["object"].append(ax.plot_surface(P[..., 0], P[..., 1], P[..., 2], color=OBJECT, alpha=0.35, linewidth=0,
+                                           gid="object" + gid_suffix))
+        pts.append(P.reshape(-1, 3))
+    hole = hole_geometry(task)
+    if hole is not None:
+        _draw_hole(ax, hole, h, pts, gid_suffix)
+    if forces is not None and contacts is not None:
+        if contact_points_h is None:
+            contact_points_h = [r_o_h + A_o_h @ np.asarray(c["position"], float) for c in contacts]
+        vecs, inside = force_vectors_h(contacts, forces, A_o_h)
+        fmax = max([np.linalg.norm(v, axis=1).max(initial=0.0) for v in vecs] + [1e-12])
+        if force_scale is None:
+            span = np.ptp(np.concatenate(pts[1:] or pts), axis=0).max()
+            force_scale = 0.35 * span / fmax
+        for p, v, ok in zip(contact_points_h, vecs, inside):
+            pts.append(p - force_scale * v)       # the view holds the whole arrows
+            for vk, okk in zip(v, ok):
+                # the arrow ends at the contact point: the finger pushes on the object
+                a = ax.quiver(*(p - force_scale * vk), *(force_scale * vk), color=INSIDE if okk else OUTSIDE,
+                              lw=1.1, arrow_length_ratio=0.25, gid=SCENE_ARROW_GID + gid_suffix)
+                h["arrows"].append(a)
+        h["force_scale"] = force_scale
+        h["scale_force"] = _round_force(0.6 * fmax)
+    allp = np.concatenate(pts)
+    h["bounds"] = (allp.min(0), allp.max(0))
+    lo, hi = (allp.min(0), allp.max(0)) if bounds is None else bounds
+    if "force_scale" in h:      # the scale arrow along x_h at the bottom front corner of the view
+        start = np.array([lo[0], lo[1], lo[2]], float)
+        length = h["force_scale"] * h["scale_force"]
+        ax.quiver(*start, length, 0, 0, color=LIMIT, lw=2.0, arrow_length_ratio=0.2, gid="force-scale" + gid_suffix)
+        unit = (task.units or {}).get("force", "")
+        span = np.max(np.asarray(hi) - lo)
+        ax.text(*(start + np.array([0.0, -0.06 * span, 0.06 * span])), f"scale: {h['scale_force']:g} {unit}",
+                fontsize=8.5, color=LIMIT)
+    centre, half = (np.asarray(hi) + lo) / 2, np.max(np.asarray(hi) - lo) / 2 * 1.05
+    ax.set_xlim(centre[0] - half, centre[0] + half)
+    ax.set_ylim(centre[1] - half, centre[1] + half)
+    ax.set_zlim(centre[2] - half, centre[2] + half)
+    ax.set_box_aspect((1, 1, 1))
+    length = (task.units or {}).get("length", "")
+    ax.set_xlabel(f"x_h [{length}]", fontsize=8)
+    ax.set_ylabel(f"y_h [{length}]", fontsize=8)
+    ax.set_zlabel(f"z_h [{length}]", fontsize=8)
+    ax.tick_params(labelsize=7)
+    return h
+
+
+def separating_azimuth(task, elev=22.0, joint_angles=None):
+    """The view azimuth (deg) at which the fingertips and middle joints lie farthest apart on the picture:
+    the fingers then do not hide each other."""
+    g = task.grasp
+    if g.hand is None:
+        return -60.0
+    joint_angles = dict(g.joint_angles or {}) if joint_angles is None else joint_angles
+    P = []
+    for f in g.hand.fingers:
+        if f.name in joint_angles:
+            q = np.asarray(joint_angles[f.name], float)
+            _, rs = f.joint_frames(q)
+            P.append([f.r_b_h + f.A_b_h @ rs[len(rs) // 2], f.tip_center_hand(q)])
+    if len(P) < 2:
+        return -60.0
+    P = np.asarray(P)                                # (fingers, 2, 3)
+    el = np.deg2rad(elev)
+    best, best_az = -1.0, -60.0
+    for az in np.arange(-180.0, 180.0, 5.0):
+        a = np.deg2rad(az)
+        right = np.array([-np.sin(a), np.cos(a), 0.0])
+        up = np.array([-np.cos(a) * np.sin(el), -np.sin(a) * np.sin(el), np.cos(el)])
+        uv = np.stack([P @ right, P @ up], -1)        # (fingers, 2, 2) on the picture plane
+        d = min(np.linalg.norm(uv[i] - uv[j], axis=-1).min() for i in range(len(P)) for j in range(i + 1, len(P)))
+        if d > best + 1e-9:
+            best, best_az = d, az
+    return float(best_az)
+
+
+def scene_figure(task, doc=None, *, vertex=None, title=None, elev=22, azim=None):
+    """Fig. 9: the hand holding the object (and the hole) with the document's contact forces, in a 3-D view
+    that separates the fingers (``azim`` None: :func:`separating_azimuth`) and a view from above.
+
+    ``vertex`` None draws the forces of every vertex (one arrow per contact and vertex); an int only that
+    vertex's.  Returns (fig, handles) as :func:`draw_scene` (of the 3-D view; the view from above has the
+    same artists with gids ending in ``-top``).
+    """
+    plt = require_matplotlib()
+    fig = plt.figure(figsize=(13.0, 6.8), dpi=DPI)
+    ax = fig.add_subplot(1, 2, 1, projection="3d")
+    top = fig.add_subplot(1, 2, 2, projection="3d")
+    forces = contacts = None
+    label = ""
+    if doc is not None:
+        contacts = doc["contacts"]
+        label, forces = contact_forces_of(doc)
+        if vertex is not None:
+            if not 0 <= vertex < len(forces):
+                raise KdhError(f"vertex {vertex} does not exist: the force area has vertices 0..{len(forces) - 1}")
+            forces = forces[vertex:vertex + 1]
+    h = draw_scene(ax, task, forces=forces, contacts=contacts)
+    ax.view_init(elev=elev, azim=separating_azimuth(task, elev) if azim is None else azim)
+    draw_scene(top, task, forces=forces, contacts=contacts, force_scale=h.get("force_scale"), gid_suffix="-top")
+    top.view_init(elev=89.9, azim=-90)
+    top.set_zticks([])
+    top.set_zlabel("")
+    ax.set_title("3-D view", fontsize=10)
+    top.set_title("from above (looking down z_h)", fontsize=10)
+    which = "all vertices" if vertex is None else f"vertex {vertex}"
+    fig.suptitle(title or f"{task.name}: hand, object and contact forces {label} ({which})", fontsize=12)
+    fig.text(0.5, 0.02, "arrows: the finger's force on the object, ending at the contact; green inside the "
+             "friction cone, red outside; the grey arrow is the force scale", ha="center", fontsize=9, color="0.3")
+    fig.subplots_adjust(left=0.0, right=0.98, bottom=0.06, top=0.9, wspace=0.02)
+    return fig, h
+
+
+# ------------------------------------------------------------------------------------------------
+# one step of a motion, and the motion as a GIF
+def _step_joint_angles(step, task):
+    q = _get(step, "q")
+    if q is None:
+        return None
+    names = [f.name for f in task.grasp.hand.fingers] if task.grasp.hand is not None else []
+    if isinstance(q, dict):
+        return {str(k): np.asarray(v, float) for k, v in q.items()}
+    fingers = [c.finger for c in task.grasp.contacts if c.finger is not None] or names
+    return {f: np.asarray(v, float) for f, v in zip(fingers, q)}
+
+
+def step_title(task, doc, index):
+    s = steps_of(doc)[index]
+    t = _get(s, "t")
+    return (f"{task.name}: step {index}" + (f", t = {float(t):.3g} s" if t is not None else "")
+            + (f", move {s['move']}" if s.get("move") else ""))
+
+
+def step_scene(ax, task, doc, index, *, bounds=None, force_scale=None):
+    """Draw motion step ``index`` of a simulate document: hand, object at its pose, the step's forces."""
+    s = steps_of(doc)[index]
+    F = _get(s, "F")
+    pts = _get(s, "points")
+    h = draw_scene(ax, task, joint_angles=_step_joint_angles(s, task), r_o_h=_get(s, "r_o_h"),
+                   A_o_h=_get(s, "A_o_h"), forces=[F] if F is not None else None,
+                   contacts=doc["contacts"] if F is not None else None,
+                   contact_points_h=np.asarray(pts, float) if pts is not None else None,
+                   force_scale=force_scale, bounds=bounds)
+    ax.set_title(step_title(task, doc, index), fontsize=9)
+    return h
+
+
+def _motion_view(task, doc, idx):
+    """One view box and one force scale for every frame (the picture must not jump between frames)."""
+    plt = require_matplotlib()
+    fig = plt.figure()
+    ax = fig.add_subplot(projection="3d")
+    lo, hi, fmax = np.full(3, np.inf), np.full(3, -np.inf), 0.0
+    steps = steps_of(doc)
+    for i in sorted({int(idx[0]), int(idx[len(idx) // 2]), int(idx[-1])}):
+        h = step_scene(ax, task, doc, i)
+        lo, hi = np.minimum(lo, h["bounds"][0]), np.maximum(hi, h["bounds"][1])
+        ax.cla()
+    for i in idx:
+        F = _get(steps[i], "F")
+        if F is not None:
+            for c, Fi in zip(doc["contacts"], per_contact([F], doc["contacts"])):
+                f_t, f_z, _ = split_components(c["model"], Fi)
+                fmax = max(fmax, float(np.hypot(np.linalg.norm(f_t, axis=-1), f_z).max()))
+    plt.close(fig)
+    scale = 0.35 * np.max(hi - lo) / fmax if fmax > 0 else None
+    return (lo, hi), scale
+
+
+def write_animation(task, doc, path, *, max_frames=ANIMATION_MAX_FRAMES, fps=6, dpi=100):
+    """A GIF of a simulated motion: the hand, the object at its pose and the contact forces at every step.
+
+    At most ``max_frames`` frames (steps evenly subsampled, the first and last always in), one view box,
+    one view (separating the fingers) and one force scale for all.  Returns the path and the number of
+    frames written.
+    """
+    plt = require_matplotlib()
+    from matplotlib.animation import FuncAnimation, PillowWriter
+
+    steps = steps_of(doc)
+    idx = np.unique(np.linspace(0, len(steps) - 1, min(max_frames, len(steps))).round().astype(int))
+    bounds, scale = _motion_view(task, doc, idx)
+    azim = separating_azimuth(task, 22.0, _step_joint_angles(steps[0], task))
+    fig = plt.figure(figsize=(7.0, 7.0), dpi=dpi)
+    ax = fig.add_subplot(projection="3d")
+    fig.subplots_adjust(left=0.0, right=0.95, bottom=0.02, top=0.9)   # room for the title above the box
+
+    def frame(n):
+        ax.cla()
+        step_scene(ax, task, doc, int(idx[n]), bounds=bounds, force_scale=scale)
+        ax.set_title("")
+        fig.suptitle(step_title(task, doc, int(idx[n])) + "\ngreen: forces inside their friction cones, red: outside",
+                     fontsize=11)
+        ax.view_init(elev=22, azim=azim)
+        return []
+
+    anim = FuncAnimation(fig, frame, frames=len(idx), blit=False)
+    path = Path(path)
+    anim.save(path, writer=PillowWriter(fps=fps), dpi=dpi)
+    plt.close(fig)
+    return path, len(idx)
+
+
+def motion_scene_figure(task, doc, index=-1):
+    """Fig. 9 of a motion: one step (default the last) with its contact forces."""
+    plt = require_matplotlib()
+    steps = steps_of(doc)
+    index = index % len(steps)
+    fig = plt.figure(figsize=(8.0, 8.0), dpi=DPI)
+    ax = fig.add_subplot(projection="3d")
+    h = step_scene(ax, task, doc, index)
+    ax.view_init(elev=22, azim=separating_azimuth(task, 22.0, _step_joint_angles(steps[index], task)))
+    return fig, h
