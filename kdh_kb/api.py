@@ -343,7 +343,10 @@ def plot(task, result=None, out="out/pictures", *, report=False, fmt="png", anim
         paths += plot_document(task, doc, out, command, fmt=fmt, animate=animate, collect=pictures)
         sections.append({"command": command, "doc": doc, "pictures": pictures})
     if report:
-        paths.append(write_report(Path(out) / f"{task.name}_report.html", task.name, sections, notes=notes))
+        from kdh_kb.documents.optimize import compare_rows
+
+        paths.append(write_report(Path(out) / f"{task.name}_report.html", task.name, sections, notes=notes,
+                                  compare=compare_rows(task)))
     return paths
 
 

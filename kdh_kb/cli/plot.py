@@ -75,7 +75,20 @@ def run_plot(args):
                 print(p)
             bar.update()
         if args.report:
-            bar.set_description_str("plot: writing the report")
-            print(write_report(Path(args.out) / f"{task.name}_report.html", task.name, sections, notes=notes))
+            bar.set_description_str("plot: comparing the methods for the report")
+            compare = report_compare(task, notes, allow_rules=getattr(args, "allow_rules", False))
+            print(write_report(Path(args.out) / f"{task.name}_report.html", task.name, sections, notes=notes,
+                               compare=compare))
             bar.update()
     return 0
+
+
+def report_compare(task, notes, allow_rules=False):
+    """The rows of ``kdh-plan compare`` for the report, or None with a note when the task cannot be compared."""
+    from kdh_kb.documents.optimize import compare_rows
+
+    try:
+        return compare_rows(task, allow_rules=allow_rules)
+    except KdhError as exc:
+        notes.append(f"compare: skipped, {exc}")
+        return None

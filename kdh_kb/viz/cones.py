@@ -157,6 +157,11 @@ def _cone_cell(ax, axn, c, Fi, Fi_all_rows, p, i, handles, force_unit):
     xs = np.linspace(-0.3, 0.3, len(fz_abs)) if len(fz_abs) > 1 else np.zeros(1)
     (ln,) = axn.plot(xs, fz_abs, "_", ms=10, mew=1.6, color=NORMAL, gid=NORMAL_GID, label="|f_z|")
     handles["normals"].append(ln)
+    over = fz_abs > _float(c.get("f_max")) * (1 + 1e-9)
+    if over.any():                     # a normal force above f_max is what puts such a vertex outside
+        axn.plot(xs[over], fz_abs[over], "_", ms=10, mew=1.6, color=OUTSIDE)
+        axn.text(0.0, 0.02, f"{int(over.sum())} above\nf_max", transform=axn.transAxes, ha="center", fontsize=7,
+                 color=OUTSIDE)
     axn.axhline(f_ref, color=LIMIT, lw=1.8)
     axn.text(0.0, f_ref, f"{ref_name}\n{f_ref:.6g}", ha="center", va="bottom", fontsize=7.5, color=LIMIT)
     axn.set_ylim(0, 1.18 * max(f_ref, fz_abs.max(initial=0.0), 1e-9))
@@ -220,7 +225,7 @@ def _legend(fig):
         Line2D([], [], color=NORMAL, lw=1.4, ls="--", label="cone at the smallest |f_z| (radius mu_t |f_z|)"),
         Line2D([], [], color=INSIDE, lw=1.4, marker=">", ms=6, label="tangential force inside its cone"),
         Line2D([], [], color=OUTSIDE, lw=1.4, marker=">", ms=6, label="outside its cone (rejected)"),
-        Line2D([], [], color=NORMAL, ls="none", marker="_", ms=10, mew=1.6, label="|f_z| of a vertex"),
+        Line2D([], [], color=NORMAL, ls="none", marker="_", ms=10, mew=1.6, label="|f_z| of a vertex (red: above f_max)"),
         Line2D([], [], color="0.3", ls="none", marker="$n$", ms=7, label="n vertices share this force"),
     ]
     fig.legend(handles=items, loc="lower center", bbox_to_anchor=(0.5, 0.0), ncol=3, fontsize=9.5,

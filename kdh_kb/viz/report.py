@@ -100,39 +100,103 @@ def forces_table(doc, key="contact_forces"):
     names = [str(c.get("name") or f"c{i + 1}") for i, c in enumerate(doc["contacts"])]
     scale = max(float(np.abs(np.asarray(f, float)).max(initial=0.0)) for fk in F for f in fk)
     rows = [[str(k), _fmt(V[k], 5)] + [_fmt(_clean(f, scale), 5) for f in F[k]] for k in range(len(F))]
-    t = table(["vertex", "w_ext (fx, fy, fz, mx, my, mz)"] + [f"f {n}" for n in names], rows)
-    return f"<details><summary>{html.escape(key)} for all {len(F)} vertices</summary>{t}</details>"
+    u = doc.get("units", {})
+    t = table(["vertex", f"w_ext: fx, fy, fz [{u.get('force', '')}], mx, my, mz [{u.get('moment', '')}]"]
+              + [f"force at {n} (contact frame)" for n in names], rows)
+    what = "contact forces f = f_p + f_h" if key == "contact_forces" else "manipulation forces f_p"
+    unit = doc.get("units", {}).get("force", "")
+    return (f"<details><summary>{what} [{html.escape(unit)}] of all {len(F)} vertices (click to open)</summary>"
+            f"{t}</details>")
 
 
 SUMMARY_KEYS = {
     "grasp": ["rank", "ndim", "null_basis", "equilibrium_residual"],
-    "plan": ["method", "success", "verdict", "lambda", "stability_interval", "psi", "omega", "time_total"],
+    "plan": ["method", "success", "verdict", "lambda", "stability_interval", "psi", "omega", "time"],
     "optimize": ["method", "solver", "objective", "mode", "success", "status", "lambda", "value", "iterations",
                  "time"],
     "simulate": ["method", "success"],
     "lambda": ["lambda", "equilibrium_residual"],
 }
 
+# key -> (words, unit kind): the row's caption and the task unit its numbers are in
+WORDS = {
+    "rank": ("rank of the grip matrix G", None), "ndim": ("internal forces (ndim)", None),
+    "null_basis": ("null-space basis", None),
+    "equilibrium_residual": ("largest equilibrium residual |G f + w_ext|", "force"),
+    "method": ("method", None), "success": ("found an answer that holds", None), "verdict": ("verdict", None),
+    "lambda": ("internal force lambda", "force"), "stability_interval": ("stability interval", "force"),
+    "psi": ("stability Psi (smallest margin over the vertices)", "force"),
+    "omega": ("security Omega", "force"), "time": ("computing time", "s"),
+    "solver": ("solver", None), "objective": ("objective", None), "mode": ("mode", None),
+    "status": ("solver status", None), "value": ("objective value at lambda", "force"),
+    "iterations": ("iterations", None),
+}
+
+
+def caption(key, units):
+    """A document key in words with its unit, e.g. 'internal force lambda [mN]'."""
+    words, kind = WORDS.get(key, (key.replace("_", " "), None))
+    unit = "s" if kind == "s" else (units or {}).get(kind, "") if kind else ""
+    return f"{words} [{unit}]" if unit else words
+
 
 def summary_table(doc, command):
     rows = []
+    units = doc.get("units", {})
     for k in SUMMARY_KEYS.get(command, []):
         if k in doc:
             v = doc[k]
+            if k == "time" and isinstance(v, dict):
+                v = v.get("total")
+            if k == "value" and doc.get("objective") != "margin":
+                rows.append([html.escape(WORDS["value"][0]), _fmt(v)])
+                continue
             if k == "lambda" and np.ndim(np.asarray(v, dtype=object)) > 1:
                 v = f"per vertex, {len(v)} rows (mean {_fmt(np.mean(np.asarray(v, float), axis=0))})"
-                rows.append([k, html.escape(v)])
+                rows.append([html.escape(caption(k, units)), html.escape(v)])
                 continue
-            rows.append([html.escape(k), _fmt(v)])
+            rows.append([html.escape(caption(k, units)), _fmt(v)])
     if command == "forces" and isinstance(doc.get("simulated"), dict):
         for k, v in doc["simulated"].items():
             if isinstance(v, (int, float, str, np.integer, np.floating)) or v is None:
                 rows.append([html.escape(f"simulated {k}"), _fmt(v)])
     if command == "simulate" and "steps" in doc:
         steps = doc["steps"]
-        rows.append(["steps", str(len(steps) if not isinstance(steps, dict) else len(next(iter(steps.values()))))])
+        rows.append(["motion steps", str(len(steps) if not isinstance(steps, dict) else len(next(iter(steps.values()))))])
         rows.append(["events", str(len(doc.get("events") or []))])
     return table(["quantity", "value"], rows, left=(0,)) if rows else ""
+
+
+def event_words(e):
+    """An event in a sentence: when, in which move, what happened (no empty fields)."""
+    if isinstance(e, str):
+        return e
+    when = [f"step {e['step']}"] if e.get("step") is not None else []
+    if e.get("t") is not None:
+        when.append(f"t = {float(e['t']):.3g} s")
+    if e.get("move"):
+        when.append(f"move {e['move']}")
+    what = e.get("message") or str(e.get("kind", "")).replace("_", " ")
+    return (", ".join(when) + ": " if when else "") + what + (" (the motion stopped here)" if e.get("stop") else "")
+
+
+def compare_table(rows, units):
+    """The ``kdh-plan compare`` table: every method on the same task and force area."""
+    if not rows:
+        return ""
+    f = (units or {}).get("force", "")
+    body = []
+    for r in rows:
+        if not r.get("available", True) or "lambda" not in r:
+            body.append([html.escape(r["method"]), html.escape(r.get("note", ""))] + [""] * 5)
+            continue
+        ok = '<span class="ok">yes</span>' if r["success"] else '<span class="bad">no</span>'
+        body.append([html.escape(r["method"]), ok, _fmt(np.round(np.asarray(r["lambda"], float), 1)),
+                     _fmt(r["worst_cone_margin"]), _fmt(r["largest_normal_force"]), _fmt(r["largest_torque_ratio"]),
+                     _fmt(1e3 * r["time"], 3)])
+    return ("<h2>All methods on this task (kdh-plan compare)</h2>"
+            + table(["method", "found an answer", f"lambda [{f}]", f"worst exact-cone margin [{f}]",
+                     f"largest normal force [{f}]", "largest |tau| / tau_max", "time [ms]"], body, left=(0, 1)))
 
 
 def binding_table(doc):
@@ -153,9 +217,10 @@ def text_list(title, items, limit=60):
     return f"<h3>{html.escape(title)}</h3><ol>{li}</ol>{more}"
 
 
-def render_report(task_name, sections, *, notes=()):
-    """The HTML text.  ``sections``: list of dicts with ``command``, ``doc``, ``pictures`` [(name, title,
-    bytes)]; ``notes``: strings shown at the top (e.g. commands that were not available)."""
+def render_report(task_name, sections, *, notes=(), compare=None):
+    """The HTML text.  ``sections``: list of dicts with ``command``, ``doc``, ``pictures`` [(name, caption,
+    bytes)]; ``notes``: strings shown at the top (e.g. commands that were not available); ``compare``: the
+    rows of ``kdh-plan compare`` (a table of every method), optional."""
     when = datetime.now(timezone.utc).strftime("%Y-%m-%d %H:%M UTC")
     parts = [f"<!DOCTYPE html><html><head><meta charset='utf-8'><title>kdh_kb report: {html.escape(task_name)}"
              f"</title><style>{STYLE}</style></head><body>",
@@ -169,28 +234,34 @@ def render_report(task_name, sections, *, notes=()):
                                                                    for k, v in units.items()], left=(0, 1)))
         parts.append(contacts_table(first))
         parts.append(f"<p>{len(first['force_area']['vertices'])} force-area vertices, ndim = {first['ndim']}</p>")
+        parts.append(compare_table(compare, units))
     for s in sections:
         cmd, doc = s["command"], s["doc"]
-        parts.append(f"<h2>{html.escape(cmd)}</h2>")
+        parts.append(f"<h2>{html.escape(SECTION_TITLES.get(cmd, cmd))}</h2>")
         parts.append(summary_table(doc, cmd))
         parts.append(binding_table(doc))
         parts.append(text_list("Explanation", doc.get("explanation") or []))
         ev = doc.get("events") or []
-        parts.append(text_list("Events", [e if isinstance(e, str) else ", ".join(f"{k}={v}" for k, v in e.items())
-                                          for e in ev]))
+        parts.append(text_list("Events", [event_words(e) for e in ev]))
         parts.append(forces_table(doc, "contact_forces" if "contact_forces" in doc else "manipulation_forces"))
-        for name, title, data in s.get("pictures", []):
-            parts.append(f"<figure>{img_tag(data, title)}<figcaption>{html.escape(title)} "
-                         f"({html.escape(name)})</figcaption></figure>")
+        for _, words, data in s.get("pictures", []):
+            parts.append(f"<figure>{img_tag(data, words)}<figcaption>{html.escape(words)}</figcaption></figure>")
     parts.append("</body></html>")
     return "\n".join(p for p in parts if p)
 
 
-def write_report(path, task_name, sections, *, notes=()):
+SECTION_TITLES = {
+    "grasp": "The grasp (kdh-plan grasp)", "forces": "The force area from the tolerances (kdh-plan forces)",
+    "plan": "Rule-based plan, section 5 (kdh-plan plan)", "optimize": "Optimisation, section 6 (kdh-plan optimize)",
+    "simulate": "The motion, section 3 (kdh-plan simulate)", "lambda": "A given internal force (--lambda)",
+}
+
+
+def write_report(path, task_name, sections, *, notes=(), compare=None):
     """Write the report file; returns its path."""
     path = Path(path)
     try:
-        path.write_text(render_report(task_name, sections, notes=notes), encoding="utf-8")
+        path.write_text(render_report(task_name, sections, notes=notes, compare=compare), encoding="utf-8")
     except OSError as exc:
         raise KdhError(f"cannot write the report {path}: {exc.strerror}") from None
     return path
