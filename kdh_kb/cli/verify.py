@@ -1,0 +1,90 @@
+"""``kdh-plan verify TASK``: does the planned grip hold when MuJoCo integrates the physics (docs/physics.md)."""
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+from kdh_kb.documents.contract import dumps
+from kdh_kb.documents.verify import METHODS, verify
+from kdh_kb.errors import KdhError
+from kdh_kb.io.taskfile import load_task
+from kdh_kb.physics.verify import Timing
+from kdh_kb.resources import find_task
+
+
+def _positive(text):
+    try:
+        x = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"invalid number: {text!r}") from None
+    if not x > 0 or x != x or x == float("inf"):
+        raise argparse.ArgumentTypeError(f"must be a positive finite number, got {text}")
+    return x
+
+
+def register(sub):
+    p = sub.add_parser("verify", help="check the planned grip in MuJoCo, vertex by vertex (needs the physics extra)")
+    p.add_argument("task", help="task file (or the name of a bundled task, e.g. peg_in_hole)")
+    p.add_argument("--method", choices=METHODS, default="optimize",
+                   help="where the planned contact forces come from (default: optimize)")
+    p.add_argument("--lambda", dest="lam", type=float, nargs="+", metavar="L",
+                   help="use this internal force lambda instead of a method (f = f_p + N lambda)")
+    p.add_argument("--vertices", default="all",
+                   help="'all' distinct vertices (default), K: the K most critical, or indices i,j,... (0-based)")
+    p.add_argument("--duration", type=_positive,
+                   help=f"simulated seconds per vertex (default {Timing().duration:g}: squeeze {Timing().squeeze:g} s, "
+                        f"load ramp {Timing().ramp:g} s, then hold)")
+    p.add_argument("--friction-scale", type=_positive, help="simulate with mu_t and mu_n times this factor (a what-if)")
+    p.add_argument("--gravity", action="store_true", help="gravity on (the plan's force area has none by default)")
+    p.add_argument("--allow-rules", action="store_true", help="--method plan: load the task's own rule files")
+    p.add_argument("--json", action="store_true", help="print the JSON document")
+    p.add_argument("--plot", metavar="DIR", help="one picture per vertex: drift over time, planned vs simulated forces")
+    p.add_argument("--save-model", metavar="FILE", help="write the MuJoCo scene (MJCF) to FILE, for MuJoCo's viewer")
+    p.set_defaults(func=run_verify)
+
+
+def run_verify(args):
+    task = load_task(find_task(args.task))
+    overrides = {"friction_scale": args.friction_scale, "gravity": True if args.gravity else None}
+    doc, check = verify(task, method=args.method, lam=args.lam, vertices=args.vertices, duration=args.duration,
+                        allow_rules=args.allow_rules, **overrides)
+    if args.save_model and check is not None:
+        out = Path(args.save_model)
+        if task.path is not None and out.resolve() == Path(task.path).resolve():
+            raise KdhError(f"--save-model {out}: that is the task file itself")
+        out.write_text(check.xml)
+        print(f"wrote {out}", file=sys.stderr)
+    if args.plot and check is not None:
+        from kdh_kb.viz.verify import plot_check
+        for p in plot_check(task, check, args.plot):
+            print(f"wrote {p}", file=sys.stderr)
+    if args.json:
+        print(dumps(doc))
+    else:
+        print_report(task, doc)
+    return 0 if doc["success"] else 1
+
+
+def print_report(task, doc, out=None):
+    out = out or sys.stdout
+    L, F = task.units.get("length", ""), task.units.get("force", "")
+    print(f"task {task.name}: MuJoCo check of the {doc['method']} grip, lambda = ("
+          + ", ".join(f"{v:.1f}" for v in doc["lambda"]) + f") {F}", file=out)
+    for e in doc["vertices"]:
+        w = ", ".join(f"{v:.4g}" for v in e["wrench"])
+        print(f"  vertex {e['vertex']:>3} w_ext = ({w}): {e['verdict'].upper()}  drift {e['drift_end']:.3g} "
+              f"{L} (peak {e['drift_peak']:.3g}), {e['rotation_end_deg']:.3g} deg (peak {e['rotation_peak_deg']:.3g})",
+              file=out)
+        for r in e["contacts"]:
+            print(f"      {r['contact']}: normal {r['normal_planned']:.0f} planned / {r['normal_simulated']:.0f} "
+                  f"simulated, tangential {r['tangential_planned']:.0f} / {r['tangential_simulated']:.0f} {F}, "
+                  f"error {r['relative_error']:.2%}, slid {r['slide']:.3g} {L}"
+                  + ("" if r["separated_at"] is None else f", SEPARATED at {r['separated_at']:.3f} s"), file=out)
+        if not e["held"]:
+            print(f"      {e['reason']}", file=out)
+    s = doc["summary"]
+    if s:
+        print(f"  summary: {s['held']} of {s['checked']} vertices held; worst drift {s['worst_drift']:.3g} {L}, "
+              f"{s['worst_rotation_deg']:.3g} deg; {s['time']:.2f} s", file=out)
+    print(f"  verdict: {doc['reason']}", file=out)

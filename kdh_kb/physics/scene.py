@@ -1,0 +1,263 @@
+"""The MuJoCo scene of a task as MJCF text: the one place that writes MJCF (importable without mujoco).
+
+The hand frame h is MuJoCo's world frame.  Every finger is a chain of bodies, one per Denavit-Hartenberg
+joint: body j sits at the origin of DH frame j-1 and turns with joint j about its local z axis; the
+grasp's joint angles are baked into the body orientations and given as each hinge's ``ref``, so the
+model's initial configuration (``qpos0``) *is* the planned configuration, the hinge values are the
+task's joint angles, and a viewer opens on the grasp.  The fingertip is a sphere of the finger's tip
+radius (geom ``tip_<finger>``, site ``tip_<finger>`` at its centre); links are capsules that collide
+with nothing.  Each joint has a torque motor (``ctrlrange`` from the torque limits).
+
+The object is a free body whose frame is the task's object frame (at the centre of mass for the bundled
+shapes), with one geom of the task's shape.  Only the explicit contact pairs ``c1..cN`` (object, tip)
+collide, each with the condim of its contact model (P 1, PF 3, SF 4), friction (mu_t, mu_t, mu_n) and
+the soft-contact settings below (docs/physics.md explains the choice).
+
+Units: the task's length and force units with seconds; the consistent mass unit is then force /
+(length / s^2), i.e. kg for mm and mN (and for m and N).  Defaults (documented, override by keyword):
+object mass from ``object.mass`` (kg) or a density of 1000 kg/m^3; 20 g per link and 10 g per tip.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, replace
+
+import numpy as np
+
+from kdh_kb.errors import KdhError
+from kdh_kb.math.rigid import rot_x, rot_z
+
+CONDIM = {"P": 1, "PF": 3, "SF": 4}
+DENSITY_KG_M3 = 1000.0
+LENGTH_PER_METRE = {"mm": 1e3, "m": 1.0, "cm": 1e2}
+GRAVITY_M_S2 = 9.81
+
+
+class SceneError(KdhError):
+    """A task whose hand or object cannot be written as a MuJoCo model (says which part and why)."""
+
+
+@dataclass(frozen=True)
+class SceneSettings:
+    """Numerical settings of the scene (docs/physics.md).
+
+    timestep : s.  solref : (time constant s, damping ratio) of every contact.  solimp : MuJoCo's
+    impedance (d0, dwidth, width, midpoint, power); width in length units.  margin : contact detection distance
+    (length units); MuJoCo's contact acts from ``dist < margin`` on (a contact surface ``margin`` out), so it
+    is kept tiny: the tips start touching (dist = 0) and are detected at once.  tip_stiffness :
+    force/length at each fingertip from the joint stiffness about the planned angles (docs/physics.md).  joint_damping : force*length*s/rad on every finger joint.  armature : rotor
+    inertia (mass*length^2) on every finger joint.  noslip_iterations : MuJoCo's no-slip post-solver.
+    link_mass, tip_mass, object_mass : kg (None: the task's or the density default).  gravity : the
+    task's frame -z (off by default, as in the planner).  friction_scale : the simulated mu_t and mu_n
+    are the task's times this factor (a what-if: a slipperier surface than planned).
+    """
+
+    timestep: float = 2e-4
+    solref: tuple = (2e-3, 1.0)
+    solimp: tuple = (0.99, 0.999, 0.01, 0.5, 2.0)
+    margin: float = 1e-4
+    tip_stiffness: float = 500.0
+    joint_damping: float = 200.0
+    armature: float = 50.0
+    noslip_iterations: int = 0
+    link_mass: float = 0.02
+    tip_mass: float = 0.01
+    object_mass: float | None = None
+    gravity: bool = False
+    friction_scale: float = 1.0
+
+    def with_(self, **kw):
+        return replace(self, **{k: v for k, v in kw.items() if v is not None})
+
+
+def _num(x):
+    return f"{float(x):.10g}"
+
+
+def _vec(v):
+    return " ".join(_num(x) for x in np.asarray(v, float).ravel())
+
+
+def _xyaxes(A):
+    """MJCF orientation of a rotation matrix: its first two columns."""
+    A = np.asarray(A, float)
+    return _vec(np.concatenate([A[:, 0], A[:, 1]]))
+
+
+def _mass_unit_scale(units):
+    length = units.get("length", "mm")
+    if length not in LENGTH_PER_METRE:
+        raise SceneError(f"length unit {length!r} is not one of {sorted(LENGTH_PER_METRE)}: the MuJoCo scene needs "
+                         f"a length unit it can scale gravity and density to")
+    return LENGTH_PER_METRE[length]
+
+
+def object_geom(obj):
+    """(MJCF geom type, size string) of the task's object shape (object frame = geom frame)."""
+    shape = obj["shape"]
+    if shape == "cylinder":
+        return "cylinder", _vec([obj["radius"], obj["length"] / 2])
+    if shape == "sphere":
+        return "sphere", _vec([obj["radius"]])
+    if shape == "box":
+        return "box", _vec(np.asarray(obj["size"], float) / 2)
+    if shape == "ellipsoid":
+        return "ellipsoid", _vec(obj["semi_axes"])
+    raise SceneError(f"object shape {shape!r} has no MuJoCo geom")
+
+
+def object_volume(obj):
+    shape = obj["shape"]
+    if shape == "cylinder":
+        return np.pi * obj["radius"] ** 2 * obj["length"]
+    if shape == "sphere":
+        return 4.0 / 3.0 * np.pi * obj["radius"] ** 3
+    if shape == "box":
+        return float(np.prod(obj["size"]))
+    return 4.0 / 3.0 * np.pi * float(np.prod(obj["semi_axes"]))
+
+
+def object_mass(task, settings):
+    """The object's mass: the settings', the task's ``object.mass``, else 1000 kg/m^3 times its volume."""
+    if settings.object_mass is not None:
+        return float(settings.object_mass)
+    if task.object.get("mass"):
+        return float(task.object["mass"])
+    per_m = _mass_unit_scale(task.units)
+    return DENSITY_KG_M3 * object_volume(task.object) / per_m**3
+
+
+def check_buildable(task):
+    """Raise SceneError (one line) when the task's hand cannot become a MuJoCo model."""
+    g = task.grasp
+    if g.hand is None:
+        raise SceneError("the task has no hand (hand: none): a MuJoCo check needs fingers that hold the object")
+    for c in g.contacts:
+        if c.finger is None:
+            raise SceneError(f"contact {c.name} names no finger: every contact needs a fingertip in MuJoCo")
+        f = g.hand.finger(c.finger)
+        if not f.tip_radius > 0:
+            raise SceneError(f"finger {f.name} has no fingertip sphere (tip_radius 0): MuJoCo needs a tip geom "
+                             f"to make contact {c.name}")
+    _mass_unit_scale(task.units)
+    object_geom(task.object)
+
+
+def _finger_xml(finger, q, settings, indent):
+    """The body chain of one finger at joint angles q (list of lines)."""
+    n = finger.name
+    pad = " " * indent
+    lines = [f'{pad}<body name="base_{n}" pos="{_vec(finger.r_b_h)}" xyaxes="{_xyaxes(finger.A_b_h)}">']
+    pos, A_prev = np.zeros(3), np.eye(3)
+    for j, (joint, qj) in enumerate(zip(finger.joints, q), start=1):
+        pad = " " * (indent + 2 * j)
+        A_body = A_prev @ rot_z(qj + joint.offset)
+        lines.append(f'{pad}<body name="link_{n}_{j}" pos="{_vec(pos)}" xyaxes="{_xyaxes(A_body)}">')
+        rng = (f' range="{_num(joint.q_min)} {_num(joint.q_max)}" limited="true"'
+               if np.isfinite(joint.q_min) and np.isfinite(joint.q_max) else ' limited="false"')
+        lines.append(f'{pad}  <joint name="q_{n}_{j}" type="hinge" axis="0 0 1" ref="{_num(qj)}"{rng} '
+                     f'damping="{_num(settings.joint_damping)}" armature="{_num(settings.armature)}"/>')
+        end = np.array([joint.a, 0.0, joint.d])
+        if np.linalg.norm(end) > 1e-9:
+            lines.append(f'{pad}  <geom name="link_{n}_{j}" type="capsule" fromto="0 0 0 {_vec(end)}" '
+                         f'size="{_num(max(finger.tip_radius, 1.0) / 2)}" mass="{_num(settings.link_mass)}" '
+                         f'contype="0" conaffinity="0" rgba="0.6 0.6 0.7 1"/>')
+        else:
+            lines.append(f'{pad}  <inertial pos="0 0 0" mass="{_num(settings.link_mass)}" '
+                         f'diaginertia="{_vec([settings.link_mass] * 3)}"/>')
+        pos, A_prev = end, rot_x(joint.alpha)
+    tip = pos + A_prev @ finger.tip_center
+    pad = " " * (indent + 2 * finger.jno + 2)
+    lines.append(f'{pad}<geom name="tip_{n}" type="sphere" pos="{_vec(tip)}" size="{_num(finger.tip_radius)}" '
+                 f'mass="{_num(settings.tip_mass)}" contype="0" conaffinity="0" rgba="0.9 0.5 0.2 1"/>')
+    lines.append(f'{pad}<site name="tip_{n}" pos="{_vec(tip)}" size="{_num(finger.tip_radius / 5)}"/>')
+    for j in range(finger.jno, -1, -1):
+        lines.append(" " * (indent + 2 * j) + "</body>")
+    return lines
+
+
+def joint_stiffness(finger, q, k_tip):
+    """Per-joint stiffness (force*length/rad) that gives about ``k_tip`` (force/length) at the fingertip:
+    ``k_j = k_tip |J_v[:, j]|^2``, the diagonal of J_v^T k_tip J_v at the grasp (J_v: the tip centre's)."""
+    J_v = finger.jacobian(q, finger.tip_center)[:3]
+    return k_tip * np.sum(J_v**2, axis=0)
+
+
+def _actuators_xml(hand, q_all, fingers, settings):
+    """One motor per joint: tau = ctrl + k_j (q_grasp - q), clipped to the torque limits (forcerange).
+    ``ctrl`` carries the plan's tau = D f; the stiffness term is zero in the planned configuration."""
+    lines = ["  <actuator>"]
+    for name in fingers:
+        finger = hand.finger(name)
+        q = np.asarray(q_all[name], float)
+        k = joint_stiffness(finger, q, settings.tip_stiffness)
+        for j, joint in enumerate(finger.joints, start=1):
+            lim = (f' forcelimited="true" forcerange="{_num(joint.tau_min)} {_num(joint.tau_max)}"'
+                   if np.isfinite(joint.tau_min) and np.isfinite(joint.tau_max) else ' forcelimited="false"')
+            lines.append(f'    <general name="tau_{name}_{j}" joint="q_{name}_{j}" gaintype="fixed" gainprm="1" '
+                         f'biastype="affine" biasprm="{_num(k[j - 1] * q[j - 1])} {_num(-k[j - 1])} 0" '
+                         f'ctrllimited="false"{lim}/>')
+    lines.append("  </actuator>")
+    return lines
+
+
+def _pairs_xml(grasp, settings):
+    lines = ["  <contact>"]
+    for c in grasp.contacts:
+        mu_t, mu_n = settings.friction_scale * c.mu_t, settings.friction_scale * c.mu_n
+        friction = _vec([mu_t, mu_t, mu_n, 0.0, 0.0])
+        lines.append(f'    <pair name="{c.name}" geom1="object" geom2="tip_{c.finger}" condim="{CONDIM[c.model]}" '
+                     f'friction="{friction}" solref="{_vec(settings.solref)}" solimp="{_vec(settings.solimp)}" '
+                     f'margin="{_num(settings.margin)}" gap="0"/>')
+    lines.append("  </contact>")
+    return lines
+
+
+def build_mjcf(task, q=None, settings=None, **overrides):
+    """MJCF text of the task's hand holding its object in the planned configuration.
+
+    Parameters
+    ----------
+    task : Task
+        Uses ``task.grasp`` (hand, contacts, object pose, joint angles), ``task.object`` (shape, size,
+        mass) and ``task.units``.
+    q : dict, optional
+        finger name -> joint angles (rad) replacing the grasp's IK angles.
+    settings : SceneSettings, optional
+        Numerical settings; keyword ``overrides`` replace single fields (``timestep=1e-4``).
+
+    Returns
+    -------
+    str : the MJCF document (``mujoco.MjModel.from_xml_string`` reads it; MuJoCo's viewer opens it).
+    """
+    settings = (settings or SceneSettings()).with_(**overrides)
+    check_buildable(task)
+    g = task.grasp
+    q_all = dict(g.joint_angles or {})
+    q_all.update({k: np.asarray(v, float) for k, v in (q or {}).items()})
+    used = [c.finger for c in g.contacts]
+    per_m = _mass_unit_scale(task.units)
+    gravity = [0.0, 0.0, -GRAVITY_M_S2 * per_m] if settings.gravity else [0.0, 0.0, 0.0]
+    gtype, gsize = object_geom(task.object)
+    lines = [f'<mujoco model="{task.name}">',
+             '  <compiler angle="radian" autolimits="true"/>',
+             f'  <option timestep="{_num(settings.timestep)}" gravity="{_vec(gravity)}" cone="elliptic" '
+             f'integrator="implicitfast" noslip_iterations="{settings.noslip_iterations}"/>',
+             '  <visual><scale contactwidth="0.05" contactheight="0.02" forcewidth="0.02"/>'
+             '<map force="0.002"/></visual>',
+             "  <worldbody>",
+             '    <light pos="0 0 200" dir="0 0 -1"/>']
+    for name in used:
+        finger = g.hand.finger(name)
+        qf = finger.check_q(q_all[name])
+        lines += _finger_xml(finger, qf, settings, indent=4)
+    lines += [f'    <body name="object" pos="{_vec(g.r_o_h)}" xyaxes="{_xyaxes(g.A_o_h)}">',
+              '      <freejoint name="object"/>',
+              f'      <geom name="object" type="{gtype}" size="{gsize}" mass="{_num(object_mass(task, settings))}" '
+              f'contype="0" conaffinity="0" rgba="0.3 0.6 0.9 1"/>',
+              '      <site name="object" size="1"/>',
+              "    </body>",
+              "  </worldbody>"]
+    lines += _pairs_xml(g, settings)
+    lines += _actuators_xml(g.hand, q_all, used, settings)
+    lines.append("</mujoco>")
+    return "\n".join(lines) + "\n"

@@ -1,0 +1,222 @@
+"""One force-area vertex held in MuJoCo: squeeze, ramp in the wrench, hold, measure (needs ``mujoco``).
+
+The run of one vertex k with planned contact forces f_k (the paper's f = f_p + N lambda) and external
+wrench w_k (object frame, about the object frame's origin):
+
+1. squeeze (``Timing.squeeze`` s): the joint torques ramp from 0 to tau = D f_0, f_0 = f_k + G* w_k the
+   internal part of f_k (in equilibrium with no external wrench), the wrench stays 0;
+2. load (``Timing.ramp`` s): the wrench ramps from 0 to w_k and the torques from D f_0 to D f_k together,
+   tau(s) = D (f_0 - G* s w_k), so that at every instant the torques are the plan's for the wrench applied;
+3. hold until ``Timing.duration``: both constant.
+
+Ramps are smooth (3 s^2 - 2 s^3).  The wrench is applied through ``xfrc_applied`` in the object's current
+frame (the force area is given in the object frame).  Measured: the object's drift from its start pose
+(translation, rotation) at every recorded instant; the contact forces from ``mj_contactForce`` turned
+into the planned contact frames oi (the force the finger exerts on the object, pushing f_z < 0, and for
+SF the torsion about the normal); the sliding distance of each contact (the relative tangential velocity
+of the two material points integrated); whether a contact separated (no active MuJoCo contact).
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+import mujoco
+
+from kdh_kb.errors import KdhError
+from kdh_kb.physics.scene import SceneSettings, build_mjcf
+from kdh_kb.physics.verify import Timing, Tolerances
+
+
+@dataclass
+class VertexRun:
+    """What one vertex check measured.  Arrays over recorded instants t (n,) unless stated."""
+
+    vertex: int
+    wrench: np.ndarray
+    t: np.ndarray
+    drift: np.ndarray            # (n,) translation of the object from its start, length units
+    rotation_deg: np.ndarray     # (n,) rotation angle from its start
+    f_sim: np.ndarray            # (n, m) simulated contact forces in the contact frames oi
+    f_plan: np.ndarray           # (m,) planned contact forces at the vertex
+    f_plan_t: np.ndarray         # (n, m) planned contact forces for the wrench applied at t
+    slide: np.ndarray            # (ncontacts,) sliding distance of each contact
+    separated_at: list           # per contact: first time it separated after the squeeze, or None
+    tau: np.ndarray              # (sum jno,) commanded torques at the vertex
+    tau_clipped: list            # actuator names whose commanded torque passed the ctrlrange
+    verdict: str = ""
+    culprit: str | None = None
+    reason: str = ""
+    extra: dict = field(default_factory=dict)
+
+
+def smoothstep(s):
+    s = np.clip(s, 0.0, 1.0)
+    return s * s * (3.0 - 2.0 * s)
+
+
+def quat_angle_deg(q_a, q_b):
+    """Rotation angle (deg) between two unit quaternions (w, x, y, z)."""
+    c = abs(float(np.dot(q_a, q_b)))
+    return float(np.rad2deg(2.0 * np.arccos(min(1.0, c))))
+
+
+class GraspModel:
+    """The compiled MuJoCo model of a task's grasp with the ids a vertex check needs."""
+
+    def __init__(self, task, settings=None, q=None):
+        self.task, self.grasp = task, task.grasp
+        self.settings = settings or SceneSettings()
+        self.xml = build_mjcf(task, q=q, settings=self.settings)
+        try:
+            self.model = mujoco.MjModel.from_xml_string(self.xml)
+        except ValueError as exc:
+            raise KdhError(f"MuJoCo cannot compile the task's scene: {str(exc).splitlines()[0]}") from None
+        self.data = mujoco.MjData(self.model)
+        m, g = self.model, self.grasp
+        self.body_object = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, "object")
+        self.geom_object = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_GEOM, "object")
+        self.geom_tip = [mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_GEOM, f"tip_{c.finger}") for c in g.contacts]
+        self.site_tip = [mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_SITE, f"tip_{c.finger}") for c in g.contacts]
+        self.site_object = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_SITE, "object")
+        self.pair_of_geoms = {frozenset((self.geom_object, gt)): i for i, gt in enumerate(self.geom_tip)}
+        self.actuators = [mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_ACTUATOR, i) for i in range(m.nu)]
+        if m.nu != g.D.shape[0]:
+            raise KdhError(f"the scene has {m.nu} motors but the grasp {g.D.shape[0]} joint torques")
+
+    def reset(self):
+        mujoco.mj_resetData(self.model, self.data)
+        mujoco.mj_forward(self.model, self.data)
+
+    def start_distances(self):
+        """Signed tip-object distance of every contact in the start configuration (length units)."""
+        self.reset()
+        out = np.full(len(self.geom_tip), np.inf)
+        for i, gt in enumerate(self.geom_tip):
+            out[i] = mujoco.mj_geomDistance(self.model, self.data, self.geom_object, gt,
+                                            10.0 * max(self.settings.margin, 1.0), None)
+        return out
+
+    # --------------------------------------------------------------------------------------------
+    def object_pose(self):
+        d, b = self.data, self.body_object
+        return d.xpos[b].copy(), d.xmat[b].reshape(3, 3).copy(), d.xquat[b].copy()
+
+    def apply_wrench(self, w_o):
+        """xfrc_applied of a wrench given in the object's current frame about its frame origin."""
+        d, b = self.data, self.body_object
+        A_o_h = d.xmat[b].reshape(3, 3)
+        f_h, m_h = A_o_h @ w_o[:3], A_o_h @ w_o[3:]
+        m_com = m_h + np.cross(d.xpos[b] - d.xipos[b], f_h)     # moment about the centre of mass
+        d.xfrc_applied[b, :3] = f_h
+        d.xfrc_applied[b, 3:] = m_com
+
+    def contact_forces(self):
+        """(f (m,), active (ncontacts,) bool): simulated forces of the fingers on the object in the
+        planned contact frames oi (moved with the object), and whether MuJoCo has an active contact."""
+        m, d, g = self.model, self.data, self.grasp
+        f = np.zeros(g.m)
+        active = np.zeros(len(g.contacts), bool)
+        A_o_h = d.xmat[self.body_object].reshape(3, 3)
+        res = np.zeros(6)
+        for k in range(d.ncon):
+            con = d.contact[k]
+            i = self.pair_of_geoms.get(frozenset((con.geom1, con.geom2)))
+            if i is None or con.exclude != 0 or con.efc_address < 0:
+                continue
+            mujoco.mj_contactForce(m, d, k, res)
+            frame = con.frame.reshape(3, 3)            # rows: normal (geom1 -> geom2), tangents, world axes
+            sign = 1.0 if con.geom2 == self.geom_object else -1.0   # force on geom2 is +res
+            F_h, M_h = sign * frame.T @ res[:3], sign * frame.T @ res[3:]
+            c = g.contacts[i]
+            A_oi_h = A_o_h @ c.A_oi_o
+            F_oi, M_oi = A_oi_h.T @ F_h, A_oi_h.T @ M_h
+            sl = g.slices[i]
+            if c.model == "P":
+                f[sl] += F_oi[2]
+            else:
+                f[sl.start:sl.start + 3] += F_oi
+                if c.model == "SF":
+                    f[sl.start + 3] += M_oi[2]
+            active[i] = active[i] or res[0] > 0.0
+        return f, active
+
+    def sliding_speeds(self):
+        """(ncontacts,) tangential speed of the tip's material point relative to the object's at each
+        contact point (0 for a contact MuJoCo does not have)."""
+        m, d = self.model, self.data
+        out = np.zeros(len(self.geom_tip))
+        v_o = np.zeros(6)
+        v_t = np.zeros(6)
+        mujoco.mj_objectVelocity(m, d, mujoco.mjtObj.mjOBJ_SITE, self.site_object, v_o, 0)
+        x_o = d.site_xpos[self.site_object]
+        for k in range(d.ncon):
+            con = d.contact[k]
+            i = self.pair_of_geoms.get(frozenset((con.geom1, con.geom2)))
+            if i is None or con.exclude != 0:
+                continue
+            mujoco.mj_objectVelocity(m, d, mujoco.mjtObj.mjOBJ_SITE, self.site_tip[i], v_t, 0)
+            p = con.pos
+            v_rel = (v_t[3:] + np.cross(v_t[:3], p - d.site_xpos[self.site_tip[i]])
+                     - v_o[3:] - np.cross(v_o[:3], p - x_o))
+            n = con.frame[:3]
+            out[i] = np.linalg.norm(v_rel - (v_rel @ n) * n)
+        return out
+
+
+def run_vertex(gm, k, w_ext, f_plan, timing=Timing(), tol=Tolerances()):
+    """Simulate vertex ``k``: squeeze, ramp in ``w_ext`` with tau = D f(t), hold; return a VertexRun.
+
+    Parameters
+    ----------
+    gm : GraspModel
+    k : int, the vertex's index in the force area (for the report).
+    w_ext : (6,) external wrench on the object, object frame.
+    f_plan : (m,) planned contact forces at the vertex.
+    """
+    g, m, d = gm.grasp, gm.model, gm.data
+    w_ext, f_plan = np.asarray(w_ext, float), np.asarray(f_plan, float)
+    f_p = g.manipulation_force(w_ext)
+    f_0 = f_plan - f_p                        # the internal (squeezing) part, in equilibrium at w = 0
+    gm.reset()
+    r0, _, quat0 = gm.object_pose()
+    dt = m.opt.timestep
+    chunk = max(1, int(round(timing.record / dt)))
+    n_rec = int(np.ceil(timing.duration / (chunk * dt)))
+    ncon = len(g.contacts)
+    t_rec, drift, rot, F_sim, F_plan_t = (np.zeros(n_rec), np.zeros(n_rec), np.zeros(n_rec),
+                                          np.zeros((n_rec, g.m)), np.zeros((n_rec, g.m)))
+    slide, separated = np.zeros(ncon), [None] * ncon
+    lo, hi = m.actuator_ctrlrange[:, 0], m.actuator_ctrlrange[:, 1]
+    limited = m.actuator_ctrllimited.astype(bool)
+    tau_k = g.joint_torques(f_plan)
+    clipped = [gm.actuators[j] for j in range(m.nu) if limited[j] and not lo[j] <= tau_k[j] <= hi[j]]
+    z_index = [sl.start + (0 if c.model == "P" else 2) for c, sl in zip(g.contacts, g.slices)]
+    speed_prev = np.zeros(ncon)
+    stiff = np.zeros(m.nu)
+    for n in range(n_rec):
+        t_mid = d.time + 0.5 * chunk * dt
+        s_sq = smoothstep(t_mid / timing.squeeze) if timing.squeeze > 0 else 1.0
+        s_w = smoothstep((t_mid - timing.squeeze) / timing.ramp) if timing.ramp > 0 else float(t_mid >= timing.squeeze)
+        f_t = s_sq * f_0 + s_w * f_p
+        d.ctrl[:] = g.joint_torques(f_t)
+        gm.apply_wrench(s_w * w_ext)
+        mujoco.mj_step(m, d, nstep=chunk)
+        r, _, quat = gm.object_pose()
+        t_rec[n], drift[n], rot[n] = d.time, np.linalg.norm(r - r0), quat_angle_deg(quat0, quat)
+        F_sim[n], active = gm.contact_forces()
+        F_plan_t[n] = f_t
+        speed = gm.sliding_speeds()
+        slide += 0.5 * (speed + speed_prev) * chunk * dt
+        speed_prev = speed
+        stiff = np.maximum(stiff, np.abs(d.actuator_force - d.ctrl))
+        if d.time > timing.squeeze:
+            push_sim, push_plan = -F_sim[n][z_index], -f_t[z_index]
+            for i in range(ncon):
+                gone = (not active[i]) or push_sim[i] < tol.separation * push_plan[i]
+                if gone and separated[i] is None:
+                    separated[i] = float(d.time)
+    return VertexRun(vertex=k, wrench=w_ext, t=t_rec, drift=drift, rotation_deg=rot, f_sim=F_sim,
+                     f_plan=f_plan, f_plan_t=F_plan_t, slide=slide, separated_at=separated, tau=tau_k,
+                     tau_clipped=clipped, extra={"stiffness_torque": stiff})

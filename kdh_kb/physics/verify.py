@@ -1,0 +1,221 @@
+"""The MuJoCo check of planned contact forces: which vertices, one run each, a verdict per vertex.
+
+Verdicts (thresholds in :class:`~kdh_kb.physics.simulate.Tolerances`):
+
+- ``lost contact``: a fingertip separated from the object after the squeeze (no active MuJoCo contact,
+  or its normal force fell below ``separation`` times the planned one at that instant);
+- ``slipped``: the object drifted more than ``drift`` (length) or ``rotation_deg`` from its start pose at
+  any time, or a contact slid more than ``slide`` (the relative tangential motion of the two surfaces);
+- ``held by stiffness``: neither of the above, but the joint stiffness about the planned angles
+  contributed more than ``stiffness_share`` of a finger's planned torque: the plan's torques alone did
+  not hold the object, so this is no success either;
+- ``held``: none of these.
+
+The contact named as the one that let go: the first to separate; else the one that slid farthest
+relative to its tolerance.
+"""
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from kdh_kb.errors import KdhError
+from kdh_kb.models.contact import split_components
+
+START_TOUCH_RTOL = 1e-3        # a tip may start this far (relative to its radius) off the object's surface
+INSTALL_HINT = "pip install 'kdh_kb[physics]' (or: pip install mujoco)"
+
+
+def require_mujoco():
+    """Import mujoco or say in one line how to install it."""
+    try:
+        import mujoco
+    except ImportError:
+        raise KdhError(f"the MuJoCo check needs the 'physics' extra, which is not installed: {INSTALL_HINT}") from None
+    return mujoco
+
+
+@dataclass(frozen=True)
+class Timing:
+    """Phases of a vertex check in seconds: squeeze ramp, wrench ramp, total duration; record interval."""
+
+    squeeze: float = 0.05
+    ramp: float = 0.1
+    duration: float = 0.4
+    record: float = 1e-3
+
+
+@dataclass(frozen=True)
+class Tolerances:
+    """Verdict thresholds: object drift (length units, deg), sliding per contact (length units), and the
+    normal force below which a contact counts as separated (fraction of its planned normal force); the
+    largest share of a finger's planned torque the joint stiffness may give in a grip that held."""
+
+    drift: float = 1.0
+    rotation_deg: float = 1.0
+    slide: float = 0.5
+    separation: float = 0.02
+    stiffness_share: float = 0.05
+
+
+
+
+def distinct_vertices(W):
+    """Indices of the first occurrence of each distinct row of W, in order."""
+    _, first = np.unique(np.round(np.asarray(W, float), 9), axis=0, return_index=True)
+    return sorted(int(i) for i in first)
+
+
+def critical_order(grasp, W, F, candidates):
+    """``candidates`` sorted by the planned force's smallest exact-cone side margin (most critical first)."""
+    from kdh_kb.models.contact import cone_margins
+
+    def worst(k):
+        return min(float(np.min(cone_margins(c.model, F[k][sl], c.mu_t, c.mu_n, c.f_max)["side"]))
+                   for c, sl in zip(grasp.contacts, grasp.slices))
+    return sorted(candidates, key=worst)
+
+
+def choose_vertices(spec, grasp, W, F):
+    """Vertex indices for ``spec``: 'all' (every distinct vertex), 'K' (the K most critical distinct
+    vertices) or 'i,j,...' (these indices of the force area, 0-based)."""
+    spec = str(spec).strip()
+    distinct = distinct_vertices(W)
+    if spec == "all":
+        return distinct
+    if "," in spec:
+        try:
+            idx = [int(s) for s in spec.split(",") if s.strip()]
+        except ValueError:
+            raise KdhError(f"--vertices {spec!r}: give 'all', a count K, or indices such as 0,5,17") from None
+        bad = [i for i in idx if not 0 <= i < len(W)]
+        if bad or not idx:
+            raise KdhError(f"--vertices {spec!r}: the force area has vertices 0..{len(W) - 1}, not {bad}")
+        return idx
+    try:
+        K = int(spec)
+    except ValueError:
+        raise KdhError(f"--vertices {spec!r}: give 'all', a count K, or indices such as 0,5,17") from None
+    if K < 1:
+        raise KdhError(f"--vertices {spec!r}: a count of vertices is at least 1")
+    return sorted(critical_order(grasp, W, F, distinct)[:K])
+
+
+@dataclass
+class VertexVerdict:
+    vertex: int
+    verdict: str
+    culprit: str | None
+    reason: str
+    held: bool
+
+
+@dataclass
+class PhysicsCheck:
+    """Every vertex's run and verdict, and the settings they were made with."""
+
+    runs: list
+    verdicts: list
+    settings: object
+    timing: object
+    tolerances: object
+    xml: str
+    time: float
+    start_distances: np.ndarray
+    extra: dict = field(default_factory=dict)
+
+    @property
+    def success(self):
+        return bool(self.verdicts) and all(v.held for v in self.verdicts)
+
+
+def judge(run, grasp, tol):
+    """The verdict of one VertexRun against the tolerances (see the module docstring)."""
+    names = [c.name for c in grasp.contacts]
+    gone = [(t, i) for i, t in enumerate(run.separated_at) if t is not None]
+    if gone:
+        t, i = min(gone)
+        return VertexVerdict(run.vertex, "lost contact", names[i],
+                             f"contact {names[i]} (finger {grasp.contacts[i].finger}) separated at t = {t:.3f} s", False)
+    slide_ratio = run.slide / tol.slide
+    i = int(np.argmax(slide_ratio))
+    peak, rot = float(run.drift.max()), float(run.rotation_deg.max())
+    if peak > tol.drift or rot > tol.rotation_deg or slide_ratio[i] > 1.0:
+        return VertexVerdict(run.vertex, "slipped", names[i],
+                             f"the object drifted {peak:.3g} length units and {rot:.3g} deg (tolerances "
+                             f"{tol.drift:g}, {tol.rotation_deg:g}); contact {names[i]} (finger "
+                             f"{grasp.contacts[i].finger}) slid {run.slide[i]:.3g} (tolerance {tol.slide:g})", False)
+    share = stiffness_share(run, grasp)
+    j = int(np.argmax(share))
+    if share[j] > tol.stiffness_share:
+        return VertexVerdict(run.vertex, "held by stiffness", names[j],
+                             f"the joint stiffness gave {share[j]:.0%} of finger {grasp.contacts[j].finger}'s "
+                             f"planned torque (at most {tol.stiffness_share:.0%}): the plan alone did not hold", False)
+    return VertexVerdict(run.vertex, "held", None,
+                         f"drift {peak:.3g} length units, {rot:.3g} deg; largest slide {run.slide.max():.3g}", True)
+
+
+def stiffness_share(run, grasp):
+    """(ncontacts,) the largest stiffness torque of each finger over its largest planned |tau|."""
+    stiff = run.extra["stiffness_torque"]
+    out = np.zeros(len(grasp.contacts))
+    for i, js in enumerate(grasp.joint_slices):
+        if js.stop > js.start:
+            out[i] = float(np.max(stiff[js])) / max(float(np.max(np.abs(run.tau[js]))), 1e-12)
+    return out
+
+
+def force_table(run, grasp, tail=0.1):
+    """Per contact: planned and simulated contact force at the end (mean over the last ``tail`` of the
+    records), normal and tangential parts, torsion, and the relative error |f_sim - f_plan| / |f_plan|."""
+    n = max(1, int(round(tail * len(run.t))))
+    f_sim = run.f_sim[-n:].mean(axis=0)
+    rows = []
+    for c, sl in zip(grasp.contacts, grasp.slices):
+        fp, fs = run.f_plan[sl], f_sim[sl]
+        (tp, zp, mp), (ts, zs, ms) = split_components(c.model, fp), split_components(c.model, fs)
+        rows.append({"contact": c.name, "finger": c.finger, "model": c.model, "planned": fp, "simulated": fs,
+                     "normal_planned": float(-zp), "normal_simulated": float(-zs),
+                     "tangential_planned": float(np.linalg.norm(tp)),
+                     "tangential_simulated": float(np.linalg.norm(ts)),
+                     "torsion_planned": float(mp), "torsion_simulated": float(ms),
+                     "relative_error": float(np.linalg.norm(fs - fp) / max(np.linalg.norm(fp), 1e-12))})
+    return rows
+
+
+def check_start(gm, grasp):
+    """The tips must start touching: raise KdhError (one line) naming a finger that does not."""
+    dist = gm.start_distances()
+    for c, dd in zip(grasp.contacts, dist):
+        r = grasp.hand.finger(c.finger).tip_radius
+        if not abs(dd) <= START_TOUCH_RTOL * r:
+            state = "penetrates the object by" if dd < 0 else "stays away from the object by"
+            raise KdhError(f"unreachable start configuration: finger {c.finger}'s tip {state} "
+                           f"{abs(dd):.4g} length units at contact {c.name} (at most {START_TOUCH_RTOL * r:.3g})")
+    return dist
+
+
+def check_grasp(task, F, vertices, settings=None, timing=None, tolerances=None, q=None):
+    """Run and judge every chosen vertex of the task's force area in MuJoCo.
+
+    Parameters
+    ----------
+    task : Task
+    F : (K, m) planned contact forces, one row per vertex of ``task.force_area.vertices``.
+    vertices : list of int, the vertices to check.
+    settings, timing, tolerances : SceneSettings, Timing, Tolerances (defaults when None).
+    q : dict, optional finger -> joint angles of the start configuration (default: the grasp's).
+    """
+    require_mujoco()
+    from kdh_kb.physics.simulate import GraspModel, run_vertex
+
+    timing, tolerances = timing or Timing(), tolerances or Tolerances()
+    t0 = time.perf_counter()
+    gm = GraspModel(task, settings, q=q)
+    dist = check_start(gm, task.grasp)
+    W = task.force_area.vertices
+    runs = [run_vertex(gm, k, W[k], F[k], timing, tolerances) for k in vertices]
+    verdicts = [judge(r, task.grasp, tolerances) for r in runs]
+    return PhysicsCheck(runs, verdicts, gm.settings, timing, tolerances, gm.xml, time.perf_counter() - t0, dist)
