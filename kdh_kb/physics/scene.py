@@ -58,7 +58,7 @@ class SceneSettings:
     tip_stiffness: float = 500.0
     joint_damping: float = 200.0
     armature: float = 50.0
-    noslip_iterations: int = 0
+    noslip_iterations: int = 5
     link_mass: float = 0.02
     tip_mass: float = 0.01
     object_mass: float | None = None
@@ -70,7 +70,7 @@ class SceneSettings:
 
 
 def _num(x):
-    return f"{float(x):.10g}"
+    return f"{float(x):.17g}"
 
 
 def _vec(v):

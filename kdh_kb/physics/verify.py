@@ -169,7 +169,8 @@ def stiffness_share(run, grasp):
 
 def force_table(run, grasp, tail=0.1):
     """Per contact: planned and simulated contact force at the end (mean over the last ``tail`` of the
-    records), normal and tangential parts, torsion, and the relative error |f_sim - f_plan| / |f_plan|."""
+    records), normal and tangential parts, torsion, and the relative error |f_sim - f_plan| / |f_plan| of the
+    force (f_x, f_y, f_z); for SF the torsion's own relative error."""
     n = max(1, int(round(tail * len(run.t))))
     f_sim = run.f_sim[-n:].mean(axis=0)
     rows = []
@@ -181,8 +182,15 @@ def force_table(run, grasp, tail=0.1):
                      "tangential_planned": float(np.linalg.norm(tp)),
                      "tangential_simulated": float(np.linalg.norm(ts)),
                      "torsion_planned": float(mp), "torsion_simulated": float(ms),
-                     "relative_error": float(np.linalg.norm(fs - fp) / max(np.linalg.norm(fp), 1e-12))})
+                     "relative_error": _relative(fs[:3] if c.model != "P" else fs, fp[:3] if c.model != "P" else fp),
+                     "torsion_error": _relative(ms, mp) if c.model == "SF" else None})
     return rows
+
+
+def _relative(sim, plan):
+    """|sim - plan| / |plan| (forces only: an SF torsion, in force*length, has its own)."""
+    sim, plan = np.atleast_1d(sim), np.atleast_1d(plan)
+    return float(np.linalg.norm(sim - plan) / max(np.linalg.norm(plan), 1e-12))
 
 
 def check_start(gm, grasp):

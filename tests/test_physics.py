@@ -1,0 +1,180 @@
+"""The MuJoCo check (kdh-plan verify): the scene against the kinematics, and that it discriminates in both
+directions on the peg (planned grips hold; weaker squeezes, slipperier surfaces, larger loads do not)."""
+import json
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from kdh_kb.cli.main import main
+from kdh_kb.io.taskfile import load_task
+from kdh_kb.physics.scene import CONDIM, build_mjcf
+from kdh_kb.resources import find_task
+
+mujoco = pytest.importorskip("mujoco")
+
+from kdh_kb.documents.verify import planned_forces, verify  # noqa: E402
+from kdh_kb.errors import KdhError  # noqa: E402
+from kdh_kb.optimization.optimize import optimize  # noqa: E402
+from kdh_kb.physics.verify import Timing, check_grasp  # noqa: E402
+
+FAST = Timing(squeeze=0.05, ramp=0.08, duration=0.25)
+
+
+@pytest.fixture(scope="module")
+def peg():
+    return load_task(find_task("peg_in_hole"))
+
+
+def test_scene_module_imports_without_mujoco():
+    code = ("import sys; sys.modules['mujoco'] = None; from kdh_kb.io.taskfile import load_task; "
+            "from kdh_kb.resources import find_task; from kdh_kb.physics.scene import build_mjcf; "
+            "print(len(build_mjcf(load_task(find_task('peg_in_hole')))) > 0)")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.strip() == "True"
+
+
+@pytest.mark.parametrize("name", ["peg_in_hole", "four_finger_box", "peg_mixed_contacts"])
+def test_scene_matches_the_kinematics(name):
+    """Tip centres, joint values, torque ranges and condims of the compiled model are the task's."""
+    task = load_task(find_task(name))
+    g = task.grasp
+    m = mujoco.MjModel.from_xml_string(build_mjcf(task))
+    d = mujoco.MjData(m)
+    mujoco.mj_forward(m, d)
+    for c in g.contacts:
+        f = g.hand.finger(c.finger)
+        q = g.joint_angles[c.finger]
+        sid = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_SITE, f"tip_{c.finger}")
+        np.testing.assert_allclose(d.site_xpos[sid], f.tip_center_hand(q), atol=1e-7)
+        for j in range(f.jno):
+            jid = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_JOINT, f"q_{c.finger}_{j + 1}")
+            assert d.qpos[m.jnt_qposadr[jid]] == pytest.approx(q[j], abs=1e-12)
+            aid = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_ACTUATOR, f"tau_{c.finger}_{j + 1}")
+            np.testing.assert_allclose(m.actuator_forcerange[aid], [f.tau_min[j], f.tau_max[j]])
+        pid = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_PAIR, c.name)
+        assert m.pair_dim[pid] == CONDIM[c.model]
+        assert m.pair_friction[pid][0] == pytest.approx(c.mu_t)
+        if c.model == "SF":
+            assert m.pair_friction[pid][2] == pytest.approx(c.mu_n)
+    # the tips start touching: signed distances within a micrometre
+    for c in g.contacts:
+        gid = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_GEOM, f"tip_{c.finger}")
+        assert abs(mujoco.mj_geomDistance(m, d, m.geom("object").id, gid, 1.0, None)) < 1e-6
+
+
+def test_stiffness_term_is_zero_at_the_grasp(peg):
+    """The motors give exactly ctrl in the planned configuration: the plan's tau, nothing added."""
+    m = mujoco.MjModel.from_xml_string(build_mjcf(peg))
+    d = mujoco.MjData(m)
+    d.ctrl[:] = np.arange(1, m.nu + 1) * 1000.0
+    mujoco.mj_forward(m, d)
+    np.testing.assert_allclose(d.actuator_force, d.ctrl, atol=1e-6)
+
+
+@pytest.mark.parametrize("method", ["plan", "optimize"])
+def test_planned_grip_holds(peg, method):
+    doc, check = verify(peg, method=method, vertices="3", timing=FAST)
+    assert doc["success"] and check.success, doc["reason"]
+    for e in doc["vertices"]:
+        assert e["verdict"] == "held"
+        assert e["drift_peak"] < 0.1 and e["rotation_peak_deg"] < 0.1
+        for r in e["contacts"]:
+            assert r["relative_error"] < 0.01          # the simulated forces are the planned ones
+            assert r["separated_at"] is None
+
+
+def _fails_clearly(doc):
+    assert not doc["success"]
+    bad = [e for e in doc["vertices"] if not e["held"]]
+    assert bad and all(e["verdict"] in ("slipped", "lost contact") for e in bad)
+    assert max(e["drift_peak"] for e in bad) > 1.0 or max(e["rotation_peak_deg"] for e in bad) > 5.0
+    return bad
+
+
+def test_a_fifth_of_the_squeeze_slips(peg):
+    _, lam, ok, _ = planned_forces(peg, "optimize")
+    doc, _ = verify(peg, lam=0.2 * lam, vertices="2", timing=FAST)
+    _fails_clearly(doc)
+
+
+def test_half_the_friction_slips(peg):
+    doc, _ = verify(peg, method="optimize", vertices="2", timing=FAST, friction_scale=0.5)
+    _fails_clearly(doc)
+
+
+def test_force_area_beyond_the_optimizers_capacity_slips(peg):
+    """Bisection on the force area's scale for the largest one optimize can hold; 1.6x that fails."""
+    g, W = peg.grasp, peg.force_area.vertices
+    lo, hi = 1.0, 8.0
+    assert optimize(g, W).success and not optimize(g, hi * W).success
+    for _ in range(20):
+        mid = (lo + hi) / 2
+        lo, hi = (mid, hi) if optimize(g, mid * W).success else (lo, mid)
+    lam = optimize(g, lo * W).lam
+    peg_big = load_task(find_task("peg_in_hole"))
+    peg_big.force_area.vertices = 1.6 * lo * W
+    doc, _ = verify(peg_big, lam=lam, vertices="2", timing=FAST)
+    _fails_clearly(doc)
+    # the same lambda at the capacity itself still holds: the check is not merely strict
+    peg_cap = load_task(find_task("peg_in_hole"))
+    peg_cap.force_area.vertices = lo * W
+    doc, _ = verify(peg_cap, lam=lam, vertices="2", timing=FAST)
+    assert doc["success"], doc["reason"]
+
+
+@pytest.mark.parametrize("name", ["peg_mixed_contacts", "four_finger_box"])
+def test_other_tasks_hold(name):
+    task = load_task(find_task(name))
+    doc, _ = verify(task, method="optimize", vertices="2", timing=FAST)
+    assert doc["success"], doc["reason"]
+    for e in doc["vertices"]:
+        for r in e["contacts"]:
+            assert r["relative_error"] < 0.01
+            if r["model"] == "SF":
+                assert r["torsion_error"] < 0.01 and abs(r["torsion_planned"]) > 1000
+
+
+def test_start_configuration_off_the_object_is_refused(peg):
+    g = peg.grasp
+    q = {"2": g.joint_angles["2"] + np.array([0.0, 0.0, 0.02])}
+    F, _, _, _ = planned_forces(peg, "optimize")
+    with pytest.raises(KdhError, match="unreachable start configuration: finger 2"):
+        check_grasp(peg, F, [0], timing=FAST, q=q)
+
+
+def test_cli_slip_exit_1_names_vertex_and_contact(capsys):
+    rc = main(["verify", "peg_in_hole", "--lambda", "900", "1000", "1000", "--vertices", "0,", "--duration", "0.25"])
+    out = capsys.readouterr().out
+    assert rc == 1
+    verdict = out.strip().splitlines()[-1]
+    assert "vertex 0" in verdict and "contact c" in verdict
+
+
+def test_cli_json_and_model_file(tmp_path, capsys):
+    model = tmp_path / "peg.xml"
+    rc = main(["verify", "peg_in_hole", "--vertices", "1", "--duration", "0.2", "--json", "--save-model", str(model)])
+    doc = json.loads(capsys.readouterr().out)
+    assert rc == 0 and doc["success"] and doc["summary"]["checked"] == 1
+    m = mujoco.MjModel.from_xml_path(str(model))
+    assert m.nu == 9 and m.npair == 3
+
+
+@pytest.mark.parametrize("argv, words", [
+    (["verify", "bare_box_mixed"], "has no hand"),
+    (["verify", "peg_in_hole", "--lambda", "1", "2"], "ndim = 3"),
+    (["verify", "peg_in_hole", "--vertices", "99,"], "vertices 0..63"),
+    (["verify", "peg_in_hole", "--duration", "0.1"], "--duration"),
+])
+def test_cli_bad_input_one_line_exit_2(argv, words, capsys):
+    assert main(argv) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and words in err
+
+
+def test_cli_missing_extra_exit_2(monkeypatch, capsys):
+    monkeypatch.setitem(sys.modules, "mujoco", None)
+    assert main(["verify", "peg_in_hole"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and "pip install 'kdh_kb[physics]'" in err
