@@ -51,6 +51,11 @@ class VertexRun:
     extra: dict = field(default_factory=dict)
 
 
+def cross3(a, b):
+    """a x b of two 3-vectors (np.cross costs ten times more on single vectors)."""
+    return np.array([a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]])
+
+
 def smoothstep(s):
     s = np.clip(s, 0.0, 1.0)
     return s * s * (3.0 - 2.0 * s)
@@ -108,7 +113,7 @@ class GraspModel:
         d, b = self.data, self.body_object
         A_o_h = d.xmat[b].reshape(3, 3)
         f_h, m_h = A_o_h @ w_o[:3], A_o_h @ w_o[3:]
-        m_com = m_h + np.cross(d.xpos[b] - d.xipos[b], f_h)     # moment about the centre of mass
+        m_com = m_h + cross3(d.xpos[b] - d.xipos[b], f_h)     # moment about the centre of mass
         d.xfrc_applied[b, :3] = f_h
         d.xfrc_applied[b, 3:] = m_com
 
@@ -158,8 +163,8 @@ class GraspModel:
                 continue
             mujoco.mj_objectVelocity(m, d, mujoco.mjtObj.mjOBJ_SITE, self.site_tip[i], v_t, 0)
             p = con.pos
-            v_rel = (v_t[3:] + np.cross(v_t[:3], p - d.site_xpos[self.site_tip[i]])
-                     - v_o[3:] - np.cross(v_o[:3], p - x_o))
+            v_rel = (v_t[3:] + cross3(v_t[:3], p - d.site_xpos[self.site_tip[i]])
+                     - v_o[3:] - cross3(v_o[:3], p - x_o))
             n = con.frame[:3]
             out[i] = np.linalg.norm(v_rel - (v_rel @ n) * n)
         return out
