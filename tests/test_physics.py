@@ -14,10 +14,10 @@ from kdh_kb.resources import find_task
 
 mujoco = pytest.importorskip("mujoco")
 
-from kdh_kb.documents.verify import planned_forces, verify  # noqa: E402
-from kdh_kb.errors import KdhError  # noqa: E402
-from kdh_kb.optimization.optimize import optimize  # noqa: E402
-from kdh_kb.physics.verify import Timing, check_grasp  # noqa: E402
+from kdh_kb.documents.verify import planned_forces, verify
+from kdh_kb.errors import KdhError
+from kdh_kb.optimization.optimize import optimize
+from kdh_kb.physics.verify import Timing, check_grasp
 
 FAST = Timing(squeeze=0.05, ramp=0.08, duration=0.25)
 
@@ -94,7 +94,7 @@ def _fails_clearly(doc):
 
 
 def test_a_fifth_of_the_squeeze_slips(peg):
-    _, lam, ok, _ = planned_forces(peg, "optimize")
+    _, lam, _ok, _ = planned_forces(peg, "optimize")
     doc, _ = verify(peg, lam=0.2 * lam, vertices="2", timing=FAST)
     _fails_clearly(doc)
 
@@ -178,3 +178,86 @@ def test_cli_missing_extra_exit_2(monkeypatch, capsys):
     assert main(["verify", "peg_in_hole"]) == 2
     err = capsys.readouterr().err.strip()
     assert len(err.splitlines()) == 1 and "pip install 'kdh_kb[physics]'" in err
+
+
+def _friction_use(task, F):
+    """(largest |f_t| / (mu_t |f_z|) over vertices and contacts, its vertex)."""
+    from kdh_kb.models.contact import split_components
+    g = task.grasp
+    best = (0.0, 0)
+    for k, fk in enumerate(F):
+        for c, sl in zip(g.contacts, g.slices):
+            f_t, f_z, _ = split_components(c.model, fk[sl])
+            best = max(best, (float(np.linalg.norm(f_t) / (c.mu_t * -f_z)), k))
+    return best
+
+
+def test_slip_threshold_is_the_planned_friction_use(peg):
+    """With exact (elliptic) cones the grip holds when the simulated friction is 10 % above what the plan
+    uses at its most demanding contact, and slips 15 % below it."""
+    F, _, _, _ = planned_forces(peg, "optimize")
+    rho, k = _friction_use(peg, F)
+    assert 0.3 < rho < 0.9
+    held, _ = verify(peg, method="optimize", vertices=f"{k},", timing=FAST, friction_scale=1.1 * rho)
+    slipped, _ = verify(peg, method="optimize", vertices=f"{k},", timing=FAST, friction_scale=0.85 * rho)
+    assert held["success"], held["reason"]
+    assert not slipped["success"] and slipped["vertices"][0]["verdict"] in ("slipped", "lost contact")
+
+
+def test_simulated_forces_balance_the_wrench(peg):
+    """G f_sim + w_ext = 0 from MuJoCo's own contact forces (independent of the plan's numbers)."""
+    g = peg.grasp
+    _, check = verify(peg, method="optimize", vertices="0,40", timing=FAST)
+    for run in check.runs:
+        f_sim = run.f_sim[-10:].mean(axis=0)
+        residual = g.G @ f_sim + run.wrench
+        scale = np.abs(g.G).max() * np.abs(f_sim).max()
+        assert np.abs(residual[:3]).max() < 2e-3 * np.abs(f_sim).max()
+        assert np.abs(residual).max() < 2e-3 * scale
+
+
+def test_vertex_choice(peg):
+    from kdh_kb.models.contact import cone_margins
+    from kdh_kb.physics.verify import choose_vertices, distinct_vertices
+    g, W = peg.grasp, peg.force_area.vertices
+    F, _, _, _ = planned_forces(peg, "optimize")
+    distinct = distinct_vertices(W)
+    assert len(distinct) == 8 and len({tuple(W[i]) for i in distinct}) == 8
+    assert choose_vertices("all", g, W, F) == distinct
+    assert choose_vertices("5,17", g, W, F) == [5, 17]
+
+    def side(k):
+        return min(float(cone_margins(c.model, F[k][sl], c.mu_t, c.mu_n, c.f_max)["side"])
+                   for c, sl in zip(g.contacts, g.slices))
+    two = choose_vertices("2", g, W, F)
+    assert max(side(k) for k in two) <= min(side(k) for k in distinct if k not in two) + 1e-9
+
+
+def test_verdict_held_by_stiffness_is_no_success(peg):
+    """A run whose drift is small but whose fingers' stiffness carried the load is not 'held'."""
+    from kdh_kb.physics.simulate import VertexRun
+    from kdh_kb.physics.verify import Tolerances, judge
+    g = peg.grasp
+    n, nu = 5, g.D.shape[0]
+    run = VertexRun(vertex=3, wrench=np.zeros(6), t=np.arange(n) * 0.1, drift=np.full(n, 0.01),
+                    rotation_deg=np.zeros(n), f_sim=np.zeros((n, g.m)), f_plan=np.zeros(g.m),
+                    f_plan_t=np.zeros((n, g.m)), slide=np.zeros(3), separated_at=[None] * 3,
+                    tau=np.full(nu, 1000.0), tau_clipped=[], extra={"stiffness_torque": np.r_[np.zeros(nu - 1), 200.0]})
+    v = judge(run, g, Tolerances())
+    assert v.verdict == "held by stiffness" and not v.held and v.culprit == "c3"
+    run.extra["stiffness_torque"] = np.full(nu, 10.0)
+    assert judge(run, g, Tolerances()).held
+    run.slide = np.array([0.0, 0.6, 0.1])
+    v = judge(run, g, Tolerances())
+    assert v.verdict == "slipped" and v.culprit == "c2"
+    run.separated_at = [None, None, 0.2]
+    assert judge(run, g, Tolerances()).verdict == "lost contact"
+
+
+def test_cli_unreachable_grasp_exit_2(tmp_path, capsys):
+    text = find_task("peg_in_hole").read_text().replace("position: [0, 0, -175]", "position: [0, 0, -400]")
+    path = tmp_path / "far_peg.yaml"
+    path.write_text(text)
+    assert main(["verify", str(path)]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and "cannot reach" in err and "far_peg.yaml" in err

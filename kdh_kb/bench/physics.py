@@ -25,7 +25,7 @@ def bench_physics(quick=False):
     W = task.force_area.vertices
     timing = Timing()
     gm = GraspModel(task)
-    steps = int(round(timing.duration / gm.model.opt.timestep))
+    steps = round(timing.duration / gm.model.opt.timestep)
     repeat = 1 if quick else 3
 
     def check_one():

@@ -18,7 +18,7 @@ def _positive(text):
         x = float(text)
     except ValueError:
         raise argparse.ArgumentTypeError(f"invalid number: {text!r}") from None
-    if not x > 0 or x != x or x == float("inf"):
+    if not 0 < x < float("inf"):
         raise argparse.ArgumentTypeError(f"must be a positive finite number, got {text}")
     return x
 

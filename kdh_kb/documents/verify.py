@@ -12,8 +12,15 @@ import numpy as np
 from kdh_kb.documents.contract import base_document
 from kdh_kb.errors import KdhError
 from kdh_kb.physics.scene import SceneSettings
-from kdh_kb.physics.verify import (Timing, Tolerances, check_grasp, choose_vertices, force_table, require_mujoco,
-                                   stiffness_share)
+from kdh_kb.physics.verify import (
+    Timing,
+    Tolerances,
+    check_grasp,
+    choose_vertices,
+    force_table,
+    require_mujoco,
+    stiffness_share,
+)
 
 METHODS = ("plan", "optimize", "socp", "hooke-jeeves")
 
@@ -106,7 +113,7 @@ def check_document(task, check):
     s, t, tol = check.settings, check.timing, check.tolerances
     return {
         "success": check.success, "reason": reason, "vertices": entries, "summary": summary,
-        "settings": {"timestep": s.timestep, "solref": s.solref, "solimp": s.solimp, "cone": "elliptic",
+        "settings": {"timestep": s.timestep, "solref": s.solref, "solimp": s.solimp, "cone": s.cone,
                      "margin": s.margin, "tip_stiffness": s.tip_stiffness, "joint_damping": s.joint_damping,
                      "armature": s.armature, "gravity": s.gravity, "friction_scale": s.friction_scale,
                      "noslip_iterations": s.noslip_iterations},

@@ -48,7 +48,8 @@ class SceneSettings:
     inertia (mass*length^2) on every finger joint.  noslip_iterations : MuJoCo's no-slip post-solver.
     link_mass, tip_mass, object_mass : kg (None: the task's or the density default).  gravity : the
     task's frame -z (off by default, as in the planner).  friction_scale : the simulated mu_t and mu_n
-    are the task's times this factor (a what-if: a slipperier surface than planned).
+    are the task's times this factor (a what-if: a slipperier surface than planned).  cone : MuJoCo's
+    friction cone, ``elliptic`` (the paper's exact cone) or ``pyramidal``.
     """
 
     timestep: float = 2e-4
@@ -64,6 +65,7 @@ class SceneSettings:
     object_mass: float | None = None
     gravity: bool = False
     friction_scale: float = 1.0
+    cone: str = "elliptic"
 
     def with_(self, **kw):
         return replace(self, **{k: v for k, v in kw.items() if v is not None})
@@ -240,10 +242,10 @@ def build_mjcf(task, q=None, settings=None, **overrides):
     gtype, gsize = object_geom(task.object)
     lines = [f'<mujoco model="{task.name}">',
              '  <compiler angle="radian" autolimits="true"/>',
-             f'  <option timestep="{_num(settings.timestep)}" gravity="{_vec(gravity)}" cone="elliptic" '
-             f'integrator="implicitfast" noslip_iterations="{settings.noslip_iterations}"/>',
-             '  <visual><scale contactwidth="0.05" contactheight="0.02" forcewidth="0.02"/>'
-             '<map force="0.002"/></visual>',
+             (f'  <option timestep="{_num(settings.timestep)}" gravity="{_vec(gravity)}" cone="{settings.cone}" '
+             f'integrator="implicitfast" noslip_iterations="{settings.noslip_iterations}"/>'),
+             ('  <visual><scale contactwidth="0.05" contactheight="0.02" forcewidth="0.02"/>'
+             '<map force="0.002"/></visual>'),
              "  <worldbody>",
              '    <light pos="0 0 200" dir="0 0 -1"/>']
     for name in used:
@@ -252,8 +254,8 @@ def build_mjcf(task, q=None, settings=None, **overrides):
         lines += _finger_xml(finger, qf, settings, indent=4)
     lines += [f'    <body name="object" pos="{_vec(g.r_o_h)}" xyaxes="{_xyaxes(g.A_o_h)}">',
               '      <freejoint name="object"/>',
-              f'      <geom name="object" type="{gtype}" size="{gsize}" mass="{_num(object_mass(task, settings))}" '
-              f'contype="0" conaffinity="0" rgba="0.3 0.6 0.9 1"/>',
+              (f'      <geom name="object" type="{gtype}" size="{gsize}" mass="{_num(object_mass(task, settings))}" '
+              f'contype="0" conaffinity="0" rgba="0.3 0.6 0.9 1"/>'),
               '      <site name="object" size="1"/>',
               "    </body>",
               "  </worldbody>"]

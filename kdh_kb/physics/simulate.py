@@ -20,9 +20,8 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
-import numpy as np
-
 import mujoco
+import numpy as np
 
 from kdh_kb.errors import KdhError
 from kdh_kb.physics.scene import SceneSettings, build_mjcf
@@ -170,7 +169,7 @@ class GraspModel:
         return out
 
 
-def run_vertex(gm, k, w_ext, f_plan, timing=Timing(), tol=Tolerances()):
+def run_vertex(gm, k, w_ext, f_plan, timing=None, tol=None):
     """Simulate vertex ``k``: squeeze, ramp in ``w_ext`` with tau = D f(t), hold; return a VertexRun.
 
     Parameters
@@ -180,6 +179,7 @@ def run_vertex(gm, k, w_ext, f_plan, timing=Timing(), tol=Tolerances()):
     w_ext : (6,) external wrench on the object, object frame.
     f_plan : (m,) planned contact forces at the vertex.
     """
+    timing, tol = timing or Timing(), tol or Tolerances()
     g, m, d = gm.grasp, gm.model, gm.data
     w_ext, f_plan = np.asarray(w_ext, float), np.asarray(f_plan, float)
     f_p = g.manipulation_force(w_ext)
@@ -187,7 +187,7 @@ def run_vertex(gm, k, w_ext, f_plan, timing=Timing(), tol=Tolerances()):
     gm.reset()
     r0, _, quat0 = gm.object_pose()
     dt = m.opt.timestep
-    chunk = max(1, int(round(timing.record / dt)))
+    chunk = max(1, round(timing.record / dt))
     n_rec = int(np.ceil(timing.duration / (chunk * dt)))
     ncon = len(g.contacts)
     t_rec, drift, rot, F_sim, F_plan_t = (np.zeros(n_rec), np.zeros(n_rec), np.zeros(n_rec),

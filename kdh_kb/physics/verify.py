@@ -171,7 +171,7 @@ def force_table(run, grasp, tail=0.1):
     """Per contact: planned and simulated contact force at the end (mean over the last ``tail`` of the
     records), normal and tangential parts, torsion, and the relative error |f_sim - f_plan| / |f_plan| of the
     force (f_x, f_y, f_z); for SF the torsion's own relative error."""
-    n = max(1, int(round(tail * len(run.t))))
+    n = max(1, round(tail * len(run.t)))
     f_sim = run.f_sim[-n:].mean(axis=0)
     rows = []
     for c, sl in zip(grasp.contacts, grasp.slices):
