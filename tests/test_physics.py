@@ -242,16 +242,22 @@ def test_verdict_held_by_stiffness_is_no_success(peg):
     run = VertexRun(vertex=3, wrench=np.zeros(6), t=np.arange(n) * 0.1, drift=np.full(n, 0.01),
                     rotation_deg=np.zeros(n), f_sim=np.zeros((n, g.m)), f_plan=np.zeros(g.m),
                     f_plan_t=np.zeros((n, g.m)), slide=np.zeros(3), separated_at=[None] * 3,
+                    slid_at=[None] * 3, drifted_at=None,
                     tau=np.full(nu, 1000.0), tau_clipped=[], extra={"stiffness_torque": np.r_[np.zeros(nu - 1), 200.0]})
     v = judge(run, g, Tolerances())
     assert v.verdict == "held by stiffness" and not v.held and v.culprit == "c3"
     run.extra["stiffness_torque"] = np.full(nu, 10.0)
     assert judge(run, g, Tolerances()).held
-    run.slide = np.array([0.0, 0.6, 0.1])
+    run.slide, run.drifted_at = np.array([0.0, 0.3, 0.1]), 0.15
     v = judge(run, g, Tolerances())
-    assert v.verdict == "slipped" and v.culprit == "c2"
+    assert v.verdict == "slipped" and v.culprit == "c2"          # only the drift passed: the largest slide
+    run.slid_at = [None, 0.12, None]
     run.separated_at = [None, None, 0.2]
-    assert judge(run, g, Tolerances()).verdict == "lost contact"
+    v = judge(run, g, Tolerances())
+    assert v.verdict == "slipped" and v.culprit == "c2"          # the slide came first
+    run.separated_at = [None, None, 0.1]
+    v = judge(run, g, Tolerances())
+    assert v.verdict == "lost contact" and v.culprit == "c3"     # the separation came first
 
 
 def test_cli_unreachable_grasp_exit_2(tmp_path, capsys):

@@ -42,6 +42,8 @@ class VertexRun:
     f_plan_t: np.ndarray         # (n, m) planned contact forces for the wrench applied at t
     slide: np.ndarray            # (ncontacts,) sliding distance of each contact
     separated_at: list           # per contact: first time it separated after the squeeze, or None
+    slid_at: list                # per contact: first time its sliding passed the tolerance, or None
+    drifted_at: float | None     # first time the object's drift or rotation passed its tolerance, or None
     tau: np.ndarray              # (sum jno,) commanded torques at the vertex
     tau_clipped: list            # actuator names whose commanded torque passed the ctrlrange
     verdict: str = ""
@@ -192,7 +194,7 @@ def run_vertex(gm, k, w_ext, f_plan, timing=None, tol=None):
     ncon = len(g.contacts)
     t_rec, drift, rot, F_sim, F_plan_t = (np.zeros(n_rec), np.zeros(n_rec), np.zeros(n_rec),
                                           np.zeros((n_rec, g.m)), np.zeros((n_rec, g.m)))
-    slide, separated = np.zeros(ncon), [None] * ncon
+    slide, separated, slid_at, drifted_at = np.zeros(ncon), [None] * ncon, [None] * ncon, None
     lo, hi = m.actuator_ctrlrange[:, 0], m.actuator_ctrlrange[:, 1]
     limited = m.actuator_ctrllimited.astype(bool)
     tau_k = g.joint_torques(f_plan)
@@ -215,6 +217,10 @@ def run_vertex(gm, k, w_ext, f_plan, timing=None, tol=None):
         speed = gm.sliding_speeds()
         slide += 0.5 * (speed + speed_prev) * chunk * dt
         speed_prev = speed
+        for i in np.flatnonzero(slide > tol.slide):
+            slid_at[i] = float(d.time) if slid_at[i] is None else slid_at[i]
+        if drifted_at is None and (drift[n] > tol.drift or rot[n] > tol.rotation_deg):
+            drifted_at = float(d.time)
         stiff = np.maximum(stiff, np.abs(d.actuator_force - d.ctrl))
         if d.time > timing.squeeze:
             push_sim, push_plan = -F_sim[n][z_index], -f_t[z_index]
@@ -223,5 +229,5 @@ def run_vertex(gm, k, w_ext, f_plan, timing=None, tol=None):
                 if gone and separated[i] is None:
                     separated[i] = float(d.time)
     return VertexRun(vertex=k, wrench=w_ext, t=t_rec, drift=drift, rotation_deg=rot, f_sim=F_sim,
-                     f_plan=f_plan, f_plan_t=F_plan_t, slide=slide, separated_at=separated, tau=tau_k,
+                     f_plan=f_plan, f_plan_t=F_plan_t, slide=slide, separated_at=separated, slid_at=slid_at, drifted_at=drifted_at, tau=tau_k,
                      tau_clipped=clipped, extra={"stiffness_torque": stiff})

@@ -3,16 +3,17 @@
 Verdicts (thresholds in :class:`~kdh_kb.physics.simulate.Tolerances`):
 
 - ``lost contact``: a fingertip separated from the object after the squeeze (no active MuJoCo contact,
-  or its normal force fell below ``separation`` times the planned one at that instant);
-- ``slipped``: the object drifted more than ``drift`` (length) or ``rotation_deg`` from its start pose at
-  any time, or a contact slid more than ``slide`` (the relative tangential motion of the two surfaces);
+  or its normal force fell below ``separation`` times the planned one at that instant) before any contact
+  slid past its tolerance;
+- ``slipped``: a contact slid more than ``slide`` (the relative tangential motion of the two surfaces)
+  first, or the object drifted more than ``drift`` (length) or ``rotation_deg`` from its start pose;
 - ``held by stiffness``: neither of the above, but the joint stiffness about the planned angles
   contributed more than ``stiffness_share`` of a finger's planned torque: the plan's torques alone did
   not hold the object, so this is no success either;
 - ``held``: none of these.
 
-The contact named as the one that let go: the first to separate; else the one that slid farthest
-relative to its tolerance.
+The contact named as the one that let go: the first to separate or to slide past its tolerance; when
+only the object's drift passed its tolerance, the one that slid farthest.
 """
 from __future__ import annotations
 
@@ -131,22 +132,31 @@ class PhysicsCheck:
         return bool(self.verdicts) and all(v.held for v in self.verdicts)
 
 
-def judge(run, grasp, tol):
-    """The verdict of one VertexRun against the tolerances (see the module docstring)."""
+def judge(run, grasp, tol, unit="length units"):
+    """The verdict of one VertexRun against the tolerances (see the module docstring): the earliest event
+    decides between 'lost contact' (a separation) and 'slipped' (a contact sliding past its tolerance, or
+    the object drifting past its own)."""
     names = [c.name for c in grasp.contacts]
-    gone = [(t, i) for i, t in enumerate(run.separated_at) if t is not None]
-    if gone:
-        t, i = min(gone)
-        return VertexVerdict(run.vertex, "lost contact", names[i],
-                             f"contact {names[i]} (finger {grasp.contacts[i].finger}) separated at t = {t:.3f} s", False)
-    slide_ratio = run.slide / tol.slide
-    i = int(np.argmax(slide_ratio))
+    events = sorted([(t, 0, i) for i, t in enumerate(run.separated_at) if t is not None]
+                    + [(t, 1, i) for i, t in enumerate(run.slid_at) if t is not None])
     peak, rot = float(run.drift.max()), float(run.rotation_deg.max())
-    if peak > tol.drift or rot > tol.rotation_deg or slide_ratio[i] > 1.0:
-        return VertexVerdict(run.vertex, "slipped", names[i],
-                             f"the object drifted {peak:.3g} length units and {rot:.3g} deg (tolerances "
-                             f"{tol.drift:g}, {tol.rotation_deg:g}); contact {names[i]} (finger "
-                             f"{grasp.contacts[i].finger}) slid {run.slide[i]:.3g} (tolerance {tol.slide:g})", False)
+    moved = (f"the object drifted up to {peak:.3g} {unit} and {rot:.3g} deg (tolerances "
+             f"{tol.drift:g} {unit}, {tol.rotation_deg:g} deg)")
+    if events:
+        t, kind, i = events[0]
+        c = grasp.contacts[i]
+        if kind == 0:
+            return VertexVerdict(run.vertex, "lost contact", c.name,
+                                 f"contact {c.name} (finger {c.finger}) separated first, at t = {t:.3f} s; {moved}", False)
+        return VertexVerdict(run.vertex, "slipped", c.name,
+                             f"contact {c.name} (finger {c.finger}) slid past {tol.slide:g} {unit} first, at t = {t:.3f} s "
+                             f"({run.slide[i]:.3g} {unit} in all); {moved}", False)
+    if run.drifted_at is not None:
+        i = int(np.argmax(run.slide))
+        c = grasp.contacts[i]
+        return VertexVerdict(run.vertex, "slipped", c.name,
+                             f"{moved}, from t = {run.drifted_at:.3f} s; contact {c.name} (finger {c.finger}) slid "
+                             f"the most ({run.slide[i]:.3g})", False)
     share = stiffness_share(run, grasp)
     j = int(np.argmax(share))
     if share[j] > tol.stiffness_share:
@@ -154,7 +164,7 @@ def judge(run, grasp, tol):
                              f"the joint stiffness gave {share[j]:.0%} of finger {grasp.contacts[j].finger}'s "
                              f"planned torque (at most {tol.stiffness_share:.0%}): the plan alone did not hold", False)
     return VertexVerdict(run.vertex, "held", None,
-                         f"drift {peak:.3g} length units, {rot:.3g} deg; largest slide {run.slide.max():.3g}", True)
+                         f"drift {peak:.3g} {unit}, {rot:.3g} deg; largest slide {run.slide.max():.3g} {unit}", True)
 
 
 def stiffness_share(run, grasp):
@@ -225,5 +235,5 @@ def check_grasp(task, F, vertices, settings=None, timing=None, tolerances=None, 
     dist = check_start(gm, task.grasp)
     W = task.force_area.vertices
     runs = [run_vertex(gm, k, W[k], F[k], timing, tolerances) for k in vertices]
-    verdicts = [judge(r, task.grasp, tolerances) for r in runs]
+    verdicts = [judge(r, task.grasp, tolerances, task.units.get("length", "length units")) for r in runs]
     return PhysicsCheck(runs, verdicts, gm.settings, timing, tolerances, gm.xml, time.perf_counter() - t0, dist)
