@@ -7,10 +7,13 @@ forces), 2 bad input (the hand cannot be built, the extra is missing, the start 
 """
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
 
 from kdh_kb.documents.contract import base_document
 from kdh_kb.errors import KdhError
+from kdh_kb.io.taskfile import load_task
 from kdh_kb.physics.scene import SceneSettings
 from kdh_kb.physics.verify import (
     Timing,
@@ -21,6 +24,7 @@ from kdh_kb.physics.verify import (
     require_mujoco,
     stiffness_share,
 )
+from kdh_kb.resources import find_task
 
 METHODS = ("plan", "optimize", "socp", "hooke-jeeves")
 
@@ -53,11 +57,15 @@ def verify(task, method="optimize", lam=None, vertices="all", duration=None, set
            tolerances=None, allow_rules=False, **settings_overrides):
     """Check a task's planned grip in MuJoCo.  Returns (document, PhysicsCheck or None).
 
+    ``task``: a Task, a task file's path or a bundled task's name (``"peg_in_hole"``).
+
     ``settings_overrides`` replace single SceneSettings fields (``friction_scale=0.5``, ``gravity=True``).
     The document has the contract's keys plus ``method``, ``lambda``, ``success``, ``reason``, ``vertices``
     (one entry per checked vertex: verdict, drift, forces planned vs simulated per contact), ``summary``.
     """
     require_mujoco()
+    if isinstance(task, (str, Path)):
+        task = load_task(find_task(task))
     settings = (settings or SceneSettings()).with_(**settings_overrides)
     timing = timing or Timing()
     if duration is not None:
@@ -109,7 +117,7 @@ def check_document(task, check):
         reason = (f"{len(failed)} of {len(entries)} vertices did not hold; first: vertex {e['vertex']} "
                   f"{e['verdict']}: {e['reason']}")
     else:
-        reason = f"every one of the {len(entries)} checked vertices held"
+        reason = "the checked vertex held" if len(entries) == 1 else f"all {len(entries)} checked vertices held"
     s, t, tol = check.settings, check.timing, check.tolerances
     return {
         "success": check.success, "reason": reason, "vertices": entries, "summary": summary,

@@ -47,7 +47,8 @@ class SceneSettings:
     force/length at each fingertip from the joint stiffness about the planned angles (docs/physics.md).  joint_damping : force*length*s/rad on every finger joint.  armature : rotor
     inertia (mass*length^2) on every finger joint.  noslip_iterations : MuJoCo's no-slip post-solver.
     link_mass, tip_mass, object_mass : kg (None: the task's or the density default).  gravity : the
-    task's frame -z (off by default, as in the planner).  friction_scale : the simulated mu_t and mu_n
+    hand frame's -z on the object, off by default as in the planner; the fingers' links are gravity
+    compensated (``gravcomp``), as a hand's controller does.  friction_scale : the simulated mu_t and mu_n
     are the task's times this factor (a what-if: a slipperier surface than planned).  cone : MuJoCo's
     friction cone, ``elliptic`` (the paper's exact cone) or ``pyramidal``.
     """
@@ -153,7 +154,7 @@ def _finger_xml(finger, q, settings, indent):
     for j, (joint, qj) in enumerate(zip(finger.joints, q), start=1):
         pad = " " * (indent + 2 * j)
         A_body = A_prev @ rot_z(qj + joint.offset)
-        lines.append(f'{pad}<body name="link_{n}_{j}" pos="{_vec(pos)}" xyaxes="{_xyaxes(A_body)}">')
+        lines.append(f'{pad}<body name="link_{n}_{j}" pos="{_vec(pos)}" xyaxes="{_xyaxes(A_body)}" gravcomp="1">')
         rng = (f' range="{_num(joint.q_min)} {_num(joint.q_max)}" limited="true"'
                if np.isfinite(joint.q_min) and np.isfinite(joint.q_max) else ' limited="false"')
         lines.append(f'{pad}  <joint name="q_{n}_{j}" type="hinge" axis="0 0 1" ref="{_num(qj)}"{rng} '
