@@ -1,4 +1,4 @@
-# The smallest friction coefficient at which the peg grasp still holds (issue 7's example sweep).
+# The smallest friction coefficient at which the peg grasp still holds.
 #
 # Every job is the peg-in-hole task with all three contacts' mu_t set to one value, optimised
 # (margin objective, robust over the 64 force-area vertices, inscribed pyramid, torque limits):

@@ -1,14 +1,10 @@
 import os
 from pathlib import Path
 
-import matplotlib
-
-matplotlib.use("Agg")  # headless everywhere
-
 ROOT = Path(__file__).resolve().parents[1]
 TASKS = ROOT / "tasks"
 PEG = TASKS / "peg_in_hole.yaml"
-os.environ.setdefault("MPLBACKEND", "Agg")
+os.environ.setdefault("MPLBACKEND", "Agg")   # headless everywhere; matplotlib stays optional (plot extra)
 
 # The team's JSON contract checker lives in shared/, beside the repository (in CI's fresh clone too).
 CONTRACT_CHECKER = next((p for p in (ROOT.parent / "shared" / "contract" / "check_contract.py",

@@ -1,4 +1,4 @@
-"""The motion simulator's fast paths (issue 5, speed) give the plain paths' numbers.
+"""The motion simulator's fast paths give the plain paths' numbers.
 
 Fast paths: all fingers in one stacked evaluation (RollingHand: homogeneous DH chain, the last states'
 geometry kept), the step Grasp built from the start grasp's structure and one SVD of G (StepGrasp), the

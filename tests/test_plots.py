@@ -1,4 +1,4 @@
-"""Pictures render headless and show what they claim (issue 6).
+"""Pictures render headless and show what they claim
 
 Every picture is checked for: being written, not blank (pixel variance), and its content -- the number of
 artists drawn (by the handles the functions return and, independently, by gid in the figure), and their

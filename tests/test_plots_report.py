@@ -1,4 +1,4 @@
-"""The HTML report and ``kdh-plan plot``: one self-contained file, every picture in place (issue 6)."""
+"""The HTML report and ``kdh-plan plot``: one self-contained file, every picture in place"""
 from __future__ import annotations
 
 import base64

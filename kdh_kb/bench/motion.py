@@ -1,4 +1,4 @@
-"""``kdh-plan bench --case motion``: the cost of a motion step for the three-finger hand (issue 5).
+"""``kdh-plan bench --case motion``: the cost of a motion step for the three-finger hand.
 
 Rows (each measured against a baseline in the same run):
 

@@ -1,4 +1,4 @@
-"""User-facing defects found in review: each test provokes one and checks the message."""
+"""Messages a user sees from the command line: each test provokes one mistake and checks what it says."""
 import pytest
 from conftest import PEG
 

@@ -1,4 +1,4 @@
-"""Failure paths of the library layers that no other test provoked (review): each raises with a message
+"""Failure paths of the library layers: each raises with a message
 that says what is wrong."""
 from dataclasses import replace
 
