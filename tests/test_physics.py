@@ -8,16 +8,15 @@ import numpy as np
 import pytest
 
 from kdh_kb.cli.main import main
+from kdh_kb.documents.verify import planned_forces, verify
+from kdh_kb.errors import KdhError
 from kdh_kb.io.taskfile import load_task
+from kdh_kb.optimization.optimize import optimize
 from kdh_kb.physics.scene import CONDIM, build_mjcf
+from kdh_kb.physics.verify import Timing, check_grasp
 from kdh_kb.resources import find_task
 
 mujoco = pytest.importorskip("mujoco")
-
-from kdh_kb.documents.verify import planned_forces, verify
-from kdh_kb.errors import KdhError
-from kdh_kb.optimization.optimize import optimize
-from kdh_kb.physics.verify import Timing, check_grasp
 
 FAST = Timing(squeeze=0.05, ramp=0.08, duration=0.25)
 

@@ -81,6 +81,8 @@ def print_report(task, doc, out=None):
                   f"simulated, tangential {r['tangential_planned']:.0f} / {r['tangential_simulated']:.0f} {F}, "
                   f"error {r['relative_error']:.2%}, slid {r['slide']:.3g} {L}"
                   + ("" if r["separated_at"] is None else f", SEPARATED at {r['separated_at']:.3f} s"), file=out)
+        if e["torques_clipped"]:
+            print(f"      torques beyond their limits, clipped by the motors: {', '.join(e['torques_clipped'])}", file=out)
         if not e["held"]:
             print(f"      {e['reason']}", file=out)
     s = doc["summary"]

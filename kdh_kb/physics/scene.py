@@ -40,17 +40,19 @@ class SceneError(KdhError):
 class SceneSettings:
     """Numerical settings of the scene (docs/physics.md).
 
-    timestep : s.  solref : (time constant s, damping ratio) of every contact.  solimp : MuJoCo's
-    impedance (d0, dwidth, width, midpoint, power); width in length units.  margin : contact detection distance
-    (length units); MuJoCo's contact acts from ``dist < margin`` on (a contact surface ``margin`` out), so it
-    is kept tiny: the tips start touching (dist = 0) and are detected at once.  tip_stiffness :
-    force/length at each fingertip from the joint stiffness about the planned angles (docs/physics.md).  joint_damping : force*length*s/rad on every finger joint.  armature : rotor
-    inertia (mass*length^2) on every finger joint.  noslip_iterations : MuJoCo's no-slip post-solver.
-    link_mass, tip_mass, object_mass : kg (None: the task's or the density default).  gravity : the
-    hand frame's -z on the object, off by default as in the planner; the fingers' links are gravity
-    compensated (``gravcomp``), as a hand's controller does.  friction_scale : the simulated mu_t and mu_n
-    are the task's times this factor (a what-if: a slipperier surface than planned).  cone : MuJoCo's
-    friction cone, ``elliptic`` (the paper's exact cone) or ``pyramidal``.
+    - timestep : s.  solref : (time constant s, damping ratio) of every contact.
+    - solimp : MuJoCo's impedance (d0, dwidth, width, midpoint, power); width in length units.
+    - margin : contact detection distance (length units).  MuJoCo's contact acts from ``dist < margin`` on
+      (a contact surface ``margin`` out), so it is kept tiny: the tips start touching (dist = 0) and are
+      detected at once.
+    - tip_stiffness : force/length at each fingertip from the joint stiffness about the planned angles.
+    - joint_damping : force*length*s/rad, armature : rotor inertia (mass*length^2), on every finger joint.
+    - noslip_iterations : MuJoCo's no-slip post-solver (Coulomb friction without creep).
+    - link_mass, tip_mass, object_mass : kg (None: the task's ``object.mass`` or the density default).
+    - gravity : along the hand frame's -z, off by default as in the planner; the fingers' links are
+      gravity compensated (``gravcomp``), as a hand's controller does.
+    - friction_scale : the simulated mu_t and mu_n are the task's times this factor (a what-if).
+    - cone : MuJoCo's friction cone, ``elliptic`` (the paper's exact cone) or ``pyramidal``.
     """
 
     timestep: float = 2e-4
@@ -95,7 +97,15 @@ def _mass_unit_scale(units):
 
 
 def object_geom(obj):
-    """(MJCF geom type, size string) of the task's object shape (object frame = geom frame)."""
+    """(MJCF geom type, size string) of the task's object shape (object frame = geom frame).
+
+    MuJoCo sizes a cylinder by radius and half length, a box by half extents:
+
+    >>> object_geom({"shape": "cylinder", "radius": 12.5, "length": 120})
+    ('cylinder', '12.5 60')
+    >>> object_geom({"shape": "box", "size": [30, 30, 60]})
+    ('box', '15 15 30')
+    """
     shape = obj["shape"]
     if shape == "cylinder":
         return "cylinder", _vec([obj["radius"], obj["length"] / 2])
@@ -180,7 +190,15 @@ def _finger_xml(finger, q, settings, indent):
 
 def joint_stiffness(finger, q, k_tip):
     """Per-joint stiffness (force*length/rad) that gives about ``k_tip`` (force/length) at the fingertip:
-    ``k_j = k_tip |J_v[:, j]|^2``, the diagonal of J_v^T k_tip J_v at the grasp (J_v: the tip centre's)."""
+    ``k_j = k_tip |J_v[:, j]|^2``, the diagonal of J_v^T k_tip J_v at the grasp (J_v: the tip centre's).
+
+    A stretched planar two-link finger (links 2 and 1): the tip is 3 and 1 from the joint axes.
+
+    >>> from kdh_kb.models.kinematics import Finger, Joint
+    >>> f = Finger("1", np.zeros(3), np.eye(3), [Joint(a=2.0, alpha=0.0), Joint(a=1.0, alpha=0.0)])
+    >>> joint_stiffness(f, np.zeros(2), 10.0).tolist()
+    [90.0, 10.0]
+    """
     J_v = finger.jacobian(q, finger.tip_center)[:3]
     return k_tip * np.sum(J_v**2, axis=0)
 

@@ -63,7 +63,11 @@ def smoothstep(s):
 
 
 def quat_angle_deg(q_a, q_b):
-    """Rotation angle (deg) between two unit quaternions (w, x, y, z)."""
+    """Rotation angle (deg) between two unit quaternions (w, x, y, z).
+
+    >>> round(quat_angle_deg([1, 0, 0, 0], [np.cos(np.pi / 8), 0, 0, np.sin(np.pi / 8)]), 9)
+    45.0
+    """
     c = abs(float(np.dot(q_a, q_b)))
     return float(np.rad2deg(2.0 * np.arccos(min(1.0, c))))
 
@@ -171,6 +175,28 @@ class GraspModel:
         return out
 
 
+def load_fractions(t, timing):
+    """(s_squeeze, s_wrench) in [0, 1] at time t: the squeeze ramp, then the wrench ramp (smooth)."""
+    s_sq = smoothstep(t / timing.squeeze) if timing.squeeze > 0 else 1.0
+    s_w = smoothstep((t - timing.squeeze) / timing.ramp) if timing.ramp > 0 else float(t >= timing.squeeze)
+    return s_sq, s_w
+
+
+def clipped_motors(gm, tau):
+    """Names of the motors whose commanded torque lies outside their torque limits (MuJoCo clips it)."""
+    m = gm.model
+    lo, hi = m.actuator_forcerange[:, 0], m.actuator_forcerange[:, 1]
+    limited = m.actuator_forcelimited.astype(bool)
+    return [gm.actuators[j] for j in range(m.nu) if limited[j] and not lo[j] <= tau[j] <= hi[j]]
+
+
+def stiffness_torques(gm):
+    """(nu,) the joint-stiffness part of every motor's torque, k_j (q_grasp - q), before clipping."""
+    m, d = gm.model, gm.data
+    q = d.qpos[m.jnt_qposadr[m.actuator_trnid[:, 0]]]
+    return m.actuator_biasprm[:, 0] + m.actuator_biasprm[:, 1] * q
+
+
 def run_vertex(gm, k, w_ext, f_plan, timing=None, tol=None):
     """Simulate vertex ``k``: squeeze, ramp in ``w_ext`` with tau = D f(t), hold; return a VertexRun.
 
@@ -188,46 +214,45 @@ def run_vertex(gm, k, w_ext, f_plan, timing=None, tol=None):
     f_0 = f_plan - f_p                        # the internal (squeezing) part, in equilibrium at w = 0
     gm.reset()
     r0, _, quat0 = gm.object_pose()
-    dt = m.opt.timestep
-    chunk = max(1, round(timing.record / dt))
-    n_rec = int(np.ceil(timing.duration / (chunk * dt)))
-    ncon = len(g.contacts)
-    t_rec, drift, rot, F_sim, F_plan_t = (np.zeros(n_rec), np.zeros(n_rec), np.zeros(n_rec),
-                                          np.zeros((n_rec, g.m)), np.zeros((n_rec, g.m)))
-    slide, separated, slid_at, drifted_at = np.zeros(ncon), [None] * ncon, [None] * ncon, None
-    lo, hi = m.actuator_ctrlrange[:, 0], m.actuator_ctrlrange[:, 1]
-    limited = m.actuator_ctrllimited.astype(bool)
-    tau_k = g.joint_torques(f_plan)
-    clipped = [gm.actuators[j] for j in range(m.nu) if limited[j] and not lo[j] <= tau_k[j] <= hi[j]]
+    chunk = max(1, round(timing.record / m.opt.timestep))
+    h = chunk * m.opt.timestep
+    n_rec, ncon = int(np.ceil(timing.duration / h)), len(g.contacts)
+    run = VertexRun(vertex=k, wrench=w_ext, t=np.zeros(n_rec), drift=np.zeros(n_rec), rotation_deg=np.zeros(n_rec),
+                    f_sim=np.zeros((n_rec, g.m)), f_plan=f_plan, f_plan_t=np.zeros((n_rec, g.m)),
+                    slide=np.zeros(ncon), separated_at=[None] * ncon, slid_at=[None] * ncon, drifted_at=None,
+                    tau=g.joint_torques(f_plan), tau_clipped=[], extra={"stiffness_torque": np.zeros(m.nu)})
+    run.tau_clipped = clipped_motors(gm, run.tau)
     z_index = [sl.start + (0 if c.model == "P" else 2) for c, sl in zip(g.contacts, g.slices)]
     speed_prev = np.zeros(ncon)
-    stiff = np.zeros(m.nu)
     for n in range(n_rec):
-        t_mid = d.time + 0.5 * chunk * dt
-        s_sq = smoothstep(t_mid / timing.squeeze) if timing.squeeze > 0 else 1.0
-        s_w = smoothstep((t_mid - timing.squeeze) / timing.ramp) if timing.ramp > 0 else float(t_mid >= timing.squeeze)
-        f_t = s_sq * f_0 + s_w * f_p
+        s_sq, s_w = load_fractions(d.time + 0.5 * h, timing)
+        f_t = s_sq * f_0 + s_w * f_p           # the plan's contact forces for the wrench applied now
         d.ctrl[:] = g.joint_torques(f_t)
         gm.apply_wrench(s_w * w_ext)
         mujoco.mj_step(m, d, nstep=chunk)
         r, _, quat = gm.object_pose()
-        t_rec[n], drift[n], rot[n] = d.time, np.linalg.norm(r - r0), quat_angle_deg(quat0, quat)
-        F_sim[n], active = gm.contact_forces()
-        F_plan_t[n] = f_t
+        run.t[n], run.drift[n], run.rotation_deg[n] = d.time, np.linalg.norm(r - r0), quat_angle_deg(quat0, quat)
+        run.f_sim[n], active = gm.contact_forces()
+        run.f_plan_t[n] = f_t
         speed = gm.sliding_speeds()
-        slide += 0.5 * (speed + speed_prev) * chunk * dt
+        run.slide += 0.5 * (speed + speed_prev) * h
         speed_prev = speed
-        for i in np.flatnonzero(slide > tol.slide):
-            slid_at[i] = float(d.time) if slid_at[i] is None else slid_at[i]
-        if drifted_at is None and (drift[n] > tol.drift or rot[n] > tol.rotation_deg):
-            drifted_at = float(d.time)
-        stiff = np.maximum(stiff, np.abs(d.actuator_force - d.ctrl))
-        if d.time > timing.squeeze:
-            push_sim, push_plan = -F_sim[n][z_index], -f_t[z_index]
-            for i in range(ncon):
-                gone = (not active[i]) or push_sim[i] < tol.separation * push_plan[i]
-                if gone and separated[i] is None:
-                    separated[i] = float(d.time)
-    return VertexRun(vertex=k, wrench=w_ext, t=t_rec, drift=drift, rotation_deg=rot, f_sim=F_sim,
-                     f_plan=f_plan, f_plan_t=F_plan_t, slide=slide, separated_at=separated, slid_at=slid_at, drifted_at=drifted_at, tau=tau_k,
-                     tau_clipped=clipped, extra={"stiffness_torque": stiff})
+        stiff = run.extra["stiffness_torque"]
+        np.maximum(stiff, np.abs(stiffness_torques(gm)), out=stiff)
+        _note_events(run, n, active, z_index, d.time > timing.squeeze, tol)
+    return run
+
+
+def _note_events(run, n, active, z_index, squeezed, tol):
+    """First times of a contact sliding past its tolerance, of the object's drift passing its own, and
+    (after the squeeze) of a contact separating: inactive, or pushing less than ``separation`` of the plan."""
+    t = float(run.t[n])
+    for i in np.flatnonzero(run.slide > tol.slide):
+        run.slid_at[i] = t if run.slid_at[i] is None else run.slid_at[i]
+    if run.drifted_at is None and (run.drift[n] > tol.drift or run.rotation_deg[n] > tol.rotation_deg):
+        run.drifted_at = t
+    if squeezed:
+        push_sim, push_plan = -run.f_sim[n][z_index], -run.f_plan_t[n][z_index]
+        for i, on in enumerate(active):
+            if run.separated_at[i] is None and (not on or push_sim[i] < tol.separation * push_plan[i]):
+                run.separated_at[i] = t

@@ -146,11 +146,11 @@ def judge(run, grasp, tol, unit="length units"):
         t, kind, i = events[0]
         c = grasp.contacts[i]
         if kind == 0:
-            return VertexVerdict(run.vertex, "lost contact", c.name,
-                                 f"contact {c.name} (finger {c.finger}) separated first, at t = {t:.3f} s; {moved}", False)
+            return VertexVerdict(run.vertex, "lost contact", c.name, f"contact {c.name} (finger {c.finger}) "
+                                 f"separated first, at t = {t:.3f} s; {moved}", False)
         return VertexVerdict(run.vertex, "slipped", c.name,
-                             f"contact {c.name} (finger {c.finger}) slid past {tol.slide:g} {unit} first, at t = {t:.3f} s "
-                             f"({run.slide[i]:.3g} {unit} in all); {moved}", False)
+                             f"contact {c.name} (finger {c.finger}) slid past {tol.slide:g} {unit} first, at "
+                             f"t = {t:.3f} s ({run.slide[i]:.3g} {unit} in all); {moved}", False)
     if run.drifted_at is not None:
         i = int(np.argmax(run.slide))
         c = grasp.contacts[i]
