@@ -266,3 +266,9 @@ def test_cli_unreachable_grasp_exit_2(tmp_path, capsys):
     assert main(["verify", str(path)]) == 2
     err = capsys.readouterr().err.strip()
     assert len(err.splitlines()) == 1 and "cannot reach" in err and "far_peg.yaml" in err
+
+
+def test_python_api():
+    import kdh_kb
+    doc, check = kdh_kb.verify("peg_in_hole", method="optimize", vertices="1", duration=0.2)
+    assert doc["success"] and check.success and doc["summary"]["checked"] == 1
