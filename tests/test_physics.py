@@ -272,3 +272,27 @@ def test_python_api():
     import kdh_kb
     doc, check = kdh_kb.verify("peg_in_hole", method="optimize", vertices="1", duration=0.2)
     assert doc["success"] and check.success and doc["summary"]["checked"] == 1
+
+
+def test_cli_plot_writes_one_picture_per_vertex(tmp_path, capsys):
+    pytest.importorskip("matplotlib")
+    rc = main(["verify", "peg_in_hole", "--vertices", "0,40", "--duration", "0.2", "--plot", str(tmp_path)])
+    assert rc == 0
+    pngs = sorted(p.name for p in tmp_path.iterdir())
+    assert pngs == ["peg_in_hole_verify_vertex0.png", "peg_in_hole_verify_vertex40.png"]
+    assert all((tmp_path / p).stat().st_size > 10000 for p in pngs)
+
+
+def test_cli_no_forces_to_check_exit_1(capsys):
+    """A grasp the optimizer cannot hold has no forces to simulate: exit 1 with the method's verdict."""
+    assert main(["verify", "peg_slippery", "--vertices", "1"]) == 1
+    assert "found no contact forces" in capsys.readouterr().out
+
+
+def test_elliptic_cone_use_of_pf_is_the_papers_ratio(peg):
+    from kdh_kb.models.contact import split_components
+    from kdh_kb.physics.verify import elliptic_cone_use
+    F, _, _, _ = planned_forces(peg, "optimize")
+    for c, sl in zip(peg.grasp.contacts, peg.grasp.slices):
+        f_t, f_z, _ = split_components(c.model, F[5][sl])
+        assert elliptic_cone_use(c, F[5][sl]) == pytest.approx(np.linalg.norm(f_t) / (c.mu_t * -f_z))

@@ -66,10 +66,19 @@ def run_verify(args):
     return 0 if doc["success"] else 1
 
 
+def _contact_line(r, F, L):
+    line = (f"{r['contact']}: normal {r['normal_planned']:.0f} planned / {r['normal_simulated']:.0f} simulated, "
+            f"tangential {r['tangential_planned']:.0f} / {r['tangential_simulated']:.0f} {F}, error "
+            f"{r['relative_error']:.2%}, cone use {r['cone_use_planned']:.2f} / {r['cone_use_simulated']:.2f}, "
+            f"slid {r['slide']:.3g} {L}")
+    return line if r["separated_at"] is None else line + f", SEPARATED at {r['separated_at']:.3f} s"
+
+
 def print_report(task, doc, out=None):
     out = out or sys.stdout
     L, F = task.units.get("length", ""), task.units.get("force", "")
-    print(f"task {task.name}: MuJoCo check of the {doc['method']} grip, lambda = ("
+    best = "" if doc["planned_success"] else " (best attempt)"
+    print(f"task {task.name}: MuJoCo check of the {doc['method']} grip, lambda{best} = ("
           + ", ".join(f"{v:.1f}" for v in doc["lambda"]) + f") {F}", file=out)
     for e in doc["vertices"]:
         w = ", ".join(f"{v:.4g}" for v in e["wrench"])
@@ -77,12 +86,10 @@ def print_report(task, doc, out=None):
               f"{L} (peak {e['drift_peak']:.3g}), {e['rotation_end_deg']:.3g} deg (peak {e['rotation_peak_deg']:.3g})",
               file=out)
         for r in e["contacts"]:
-            print(f"      {r['contact']}: normal {r['normal_planned']:.0f} planned / {r['normal_simulated']:.0f} "
-                  f"simulated, tangential {r['tangential_planned']:.0f} / {r['tangential_simulated']:.0f} {F}, "
-                  f"error {r['relative_error']:.2%}, slid {r['slide']:.3g} {L}"
-                  + ("" if r["separated_at"] is None else f", SEPARATED at {r['separated_at']:.3f} s"), file=out)
+            print("      " + _contact_line(r, F, L), file=out)
         if e["torques_clipped"]:
-            print(f"      torques beyond their limits, clipped by the motors: {', '.join(e['torques_clipped'])}", file=out)
+            print("      torques beyond their limits, clipped by the motors: " + ", ".join(e["torques_clipped"]),
+                  file=out)
         if not e["held"]:
             print(f"      {e['reason']}", file=out)
     s = doc["summary"]

@@ -192,9 +192,30 @@ def force_table(run, grasp, tail=0.1):
                      "tangential_planned": float(np.linalg.norm(tp)),
                      "tangential_simulated": float(np.linalg.norm(ts)),
                      "torsion_planned": float(mp), "torsion_simulated": float(ms),
+                     "cone_use_planned": elliptic_cone_use(c, fp), "cone_use_simulated": elliptic_cone_use(c, fs),
                      "relative_error": _relative(fs[:3] if c.model != "P" else fs, fp[:3] if c.model != "P" else fp),
                      "torsion_error": _relative(ms, mp) if c.model == "SF" else None})
     return rows
+
+
+def elliptic_cone_use(c, f):
+    """How much of MuJoCo's elliptic friction cone a contact force uses (1 on its surface, 0 for a pure push):
+    ``sqrt((|f_t| / mu_t)^2 + (m_r / mu_n)^2) / |f_z|``.  For PF this is the paper's |f_t| / (mu_t |f_z|);
+    for SF MuJoCo couples the torsion with the tangential force, where the paper limits each on its own.
+
+    >>> from kdh_kb.models.grasp import Contact
+    >>> sf = Contact("SF", np.zeros(3), np.eye(3), mu_t=0.5, mu_n=2.0)
+    >>> round(elliptic_cone_use(sf, np.array([3.0, 0.0, -10.0, 16.0])), 9)    # 0.6 and 0.8 of each limit
+    1.0
+    """
+    if c.model == "P":
+        return 0.0
+    f_t, f_z, m_r = split_components(c.model, f)
+    push = max(-float(f_z), 1e-12)
+    u = (np.linalg.norm(f_t) / c.mu_t) ** 2 if c.mu_t > 0 else (np.inf if np.linalg.norm(f_t) > 0 else 0.0)
+    if c.model == "SF":
+        u += (float(m_r) / c.mu_n) ** 2 if c.mu_n > 0 else (np.inf if m_r != 0 else 0.0)
+    return float(np.sqrt(u) / push)
 
 
 def _relative(sim, plan):
