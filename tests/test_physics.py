@@ -135,12 +135,31 @@ def test_other_tasks_hold(name):
                 assert r["torsion_error"] < 0.01 and abs(r["torsion_planned"]) > 1000
 
 
-def test_start_configuration_off_the_object_is_refused(peg):
+def _pulled_back(peg, finger, gap):
+    """Joint angles that move a finger's tip centre ``gap`` out along its contact normal (by the IK)."""
     g = peg.grasp
-    q = {"2": g.joint_angles["2"] + np.array([0.0, 0.0, 0.02])}
+    c = next(c for c in g.contacts if c.finger == finger)
+    f = g.hand.finger(finger)
+    return {finger: f.inverse(g.tip_center_target(c) + gap * g.A_oi_h(c)[:, 2], q0=g.joint_angles[finger])}
+
+
+def test_start_configuration_off_the_object_is_refused(peg):
     F, _, _, _ = planned_forces(peg, "optimize")
-    with pytest.raises(KdhError, match="unreachable start configuration: finger 2"):
-        check_grasp(peg, F, [0], timing=FAST, q=q)
+    for gap, words in ((0.5, "stays away from the object by 0.5"), (-0.05, "penetrates the object by 0.05")):
+        with pytest.raises(KdhError, match=f"unreachable start configuration: finger 2's tip {words}"):
+            check_grasp(peg, F, [0], timing=FAST, q=_pulled_back(peg, "2", gap))
+
+
+def test_small_start_gap_is_bridged_by_the_margin(peg):
+    """A tip 0.05 mm off (as on a faceted mesh) acts as touching: the pair's margin takes the gap, the grip
+    holds and the forces are the planned ones."""
+    F, _, _, _ = planned_forces(peg, "optimize")
+    check = check_grasp(peg, F, [40], timing=FAST, q=_pulled_back(peg, "2", 0.05))
+    assert check.extra["start_gaps"] == {"c2": pytest.approx(0.05, abs=1e-6)}
+    assert "margin=\"0.0501" in check.xml
+    assert check.success
+    run = check.runs[0]
+    assert np.linalg.norm(run.f_sim[-1] - run.f_plan) < 0.01 * np.linalg.norm(run.f_plan)
 
 
 def test_cli_slip_exit_1_names_vertex_and_contact(capsys):

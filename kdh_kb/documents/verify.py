@@ -128,5 +128,5 @@ def check_document(task, check):
         "timing": {"squeeze": t.squeeze, "ramp": t.ramp, "duration": t.duration, "record": t.record},
         "tolerances": {"drift": tol.drift, "rotation_deg": tol.rotation_deg, "slide": tol.slide,
                        "separation": tol.separation, "stiffness_share": tol.stiffness_share},
-        "start_distances": check.start_distances,
+        "start_distances": check.start_distances, "start_gaps_bridged": check.extra["start_gaps"],
     }

@@ -24,7 +24,7 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from kdh_kb.errors import KdhError
-from kdh_kb.math.rigid import rot_x, rot_z
+from kdh_kb.math.rigid import rotation_about_axis
 
 CONDIM = {"P": 1, "PF": 3, "SF": 4}
 DENSITY_KG_M3 = 1000.0
@@ -115,6 +115,8 @@ def object_geom(obj):
         return "box", _vec(np.asarray(obj["size"], float) / 2)
     if shape == "ellipsoid":
         return "ellipsoid", _vec(obj["semi_axes"])
+    if shape == "mesh":
+        return "mesh", None
     raise SceneError(f"object shape {shape!r} has no MuJoCo geom")
 
 
@@ -130,13 +132,42 @@ def object_volume(obj):
 
 
 def object_mass(task, settings):
-    """The object's mass: the settings', the task's ``object.mass``, else 1000 kg/m^3 times its volume."""
+    """The object's mass: the settings', the task's ``object.mass``, else 1000 kg/m^3 times its volume
+    (None for a mesh: MuJoCo integrates the density over the mesh itself)."""
     if settings.object_mass is not None:
         return float(settings.object_mass)
     if task.object.get("mass"):
         return float(task.object["mass"])
+    if task.object["shape"] == "mesh":
+        return None
     per_m = _mass_unit_scale(task.units)
     return DENSITY_KG_M3 * object_volume(task.object) / per_m**3
+
+
+def _object_xml(task, settings):
+    """(asset lines, body lines) of the object: a free body in the object frame with its geom, a site at
+    the frame origin and one site per contact frame (named as the contacts, ``c1..cN``)."""
+    g, obj = task.grasp, task.object
+    gtype, gsize = object_geom(obj)
+    mass = object_mass(task, settings)
+    inertia = (f'mass="{_num(mass)}"' if mass is not None
+               else f'density="{_num(DENSITY_KG_M3 / _mass_unit_scale(task.units) ** 3)}"')
+    assets = []
+    if gtype == "mesh":
+        scale = float(obj.get("scale", 1.0))
+        assets = ["  <asset>", f'    <mesh name="object" file="{obj["mesh"]}" scale="{_vec([scale] * 3)}"/>',
+                  "  </asset>"]
+        shape = 'type="mesh" mesh="object"'
+    else:
+        shape = f'type="{gtype}" size="{gsize}"'
+    body = [f'    <body name="object" pos="{_vec(g.r_o_h)}" xyaxes="{_xyaxes(g.A_o_h)}">',
+            '      <freejoint name="object"/>',
+            f'      <geom name="object" {shape} {inertia} contype="0" conaffinity="0" rgba="0.3 0.6 0.9 1"/>',
+            '      <site name="object" size="1"/>']
+    body += [f'      <site name="{c.name}" pos="{_vec(c.r_oi_o)}" xyaxes="{_xyaxes(c.A_oi_o)}" size="0.5"/>'
+             for c in g.contacts]
+    body.append("    </body>")
+    return assets, body
 
 
 def check_buildable(task):
@@ -155,29 +186,64 @@ def check_buildable(task):
     object_geom(task.object)
 
 
+def joint_parts(joint, q):
+    """Split frame j in frame j-1 at joint value q into the joint's motion and the fixed transform after it.
+
+    Returns (kind, axis (3,), A_motion, r_motion, A_post, r_post) with
+    ``A_j_jm1 = A_motion A_post`` and ``r_j_jm1 = r_motion + A_motion r_post``.  A revolute joint turns by
+    q + offset about ``axis`` (z of frame j-1 for a Denavit-Hartenberg joint); a prismatic one slides along
+    it.  Works for any joint with ``transform(q)`` (and ``kind``, ``axis``, ``offset`` when not DH).
+
+    >>> from kdh_kb.math.rigid import rot_x
+    >>> from kdh_kb.models.kinematics import Joint
+    >>> kind, axis, A_m, r_m, A_post, r_post = joint_parts(Joint(a=20.0, alpha=np.pi / 2), 0.3)
+    >>> kind, axis.tolist(), np.allclose(A_post, rot_x(np.pi / 2)), r_post.round(12).tolist()
+    ('revolute', [0.0, 0.0, 1.0], True, [20.0, 0.0, 0.0])
+    """
+    kind = getattr(joint, "kind", "revolute")
+    axis = getattr(joint, "axis", None)
+    axis = np.array([0.0, 0.0, 1.0]) if axis is None else np.asarray(axis, float) / np.linalg.norm(axis)
+    s = q + getattr(joint, "offset", 0.0)
+    A, r = joint.transform(q)
+    if kind == "prismatic":
+        return kind, axis, np.eye(3), s * axis, A, r - s * axis
+    if kind != "revolute":
+        raise SceneError(f"a joint of kind {kind!r} has no MuJoCo hinge or slide")
+    A_m = rotation_about_axis(axis, s)
+    return kind, axis, A_m, np.zeros(3), A_m.T @ A, A_m.T @ r
+
+
+def _joint_xml(finger, j, joint, qj, settings, pad):
+    """The hinge or slide of joint j (1-based) at the body origin, its value ``ref`` = the grasp's."""
+    kind, axis = joint_parts(joint, qj)[:2]
+    rng = (f' range="{_num(joint.q_min)} {_num(joint.q_max)}" limited="true"'
+           if np.isfinite(joint.q_min) and np.isfinite(joint.q_max) else ' limited="false"')
+    return (f'{pad}  <joint name="q_{finger.name}_{j}" type="{"slide" if kind == "prismatic" else "hinge"}" '
+            f'axis="{_vec(axis)}" ref="{_num(qj)}"{rng} damping="{_num(settings.joint_damping)}" '
+            f'armature="{_num(settings.armature)}"/>')
+
+
 def _finger_xml(finger, q, settings, indent):
-    """The body chain of one finger at joint angles q (list of lines)."""
+    """The body chain of one finger at joint values q (list of lines): body j at the origin of frame j-1,
+    turned (or slid) by joint j's value, so that the model's qpos0 is q."""
     n = finger.name
     pad = " " * indent
     lines = [f'{pad}<body name="base_{n}" pos="{_vec(finger.r_b_h)}" xyaxes="{_xyaxes(finger.A_b_h)}">']
     pos, A_prev = np.zeros(3), np.eye(3)
     for j, (joint, qj) in enumerate(zip(finger.joints, q), start=1):
         pad = " " * (indent + 2 * j)
-        A_body = A_prev @ rot_z(qj + joint.offset)
-        lines.append(f'{pad}<body name="link_{n}_{j}" pos="{_vec(pos)}" xyaxes="{_xyaxes(A_body)}" gravcomp="1">')
-        rng = (f' range="{_num(joint.q_min)} {_num(joint.q_max)}" limited="true"'
-               if np.isfinite(joint.q_min) and np.isfinite(joint.q_max) else ' limited="false"')
-        lines.append(f'{pad}  <joint name="q_{n}_{j}" type="hinge" axis="0 0 1" ref="{_num(qj)}"{rng} '
-                     f'damping="{_num(settings.joint_damping)}" armature="{_num(settings.armature)}"/>')
-        end = np.array([joint.a, 0.0, joint.d])
-        if np.linalg.norm(end) > 1e-9:
-            lines.append(f'{pad}  <geom name="link_{n}_{j}" type="capsule" fromto="0 0 0 {_vec(end)}" '
+        _, _, A_m, r_m, A_post, r_post = joint_parts(joint, qj)
+        lines.append(f'{pad}<body name="link_{n}_{j}" pos="{_vec(pos + A_prev @ r_m)}" '
+                     f'xyaxes="{_xyaxes(A_prev @ A_m)}" gravcomp="1">')
+        lines.append(_joint_xml(finger, j, joint, qj, settings, pad))
+        if np.linalg.norm(r_post) > 1e-9:
+            lines.append(f'{pad}  <geom name="link_{n}_{j}" type="capsule" fromto="0 0 0 {_vec(r_post)}" '
                          f'size="{_num(max(finger.tip_radius, 1.0) / 2)}" mass="{_num(settings.link_mass)}" '
                          f'contype="0" conaffinity="0" rgba="0.6 0.6 0.7 1"/>')
         else:
             lines.append(f'{pad}  <inertial pos="0 0 0" mass="{_num(settings.link_mass)}" '
                          f'diaginertia="{_vec([settings.link_mass] * 3)}"/>')
-        pos, A_prev = end, rot_x(joint.alpha)
+        pos, A_prev = r_post, A_post
     tip = pos + A_prev @ finger.tip_center
     pad = " " * (indent + 2 * finger.jno + 2)
     lines.append(f'{pad}<geom name="tip_{n}" type="sphere" pos="{_vec(tip)}" size="{_num(finger.tip_radius)}" '
@@ -221,19 +287,22 @@ def _actuators_xml(hand, q_all, fingers, settings):
     return lines
 
 
-def _pairs_xml(grasp, settings):
+def _pairs_xml(grasp, settings, gaps=None):
+    """The contact pairs; ``gaps`` (contact name -> start gap) widen a pair's margin by its gap, so that
+    a tip that starts that far off (a faceted mesh's surface) acts as touching."""
     lines = ["  <contact>"]
     for c in grasp.contacts:
+        margin = settings.margin + max(0.0, float((gaps or {}).get(c.name, 0.0)))
         mu_t, mu_n = settings.friction_scale * c.mu_t, settings.friction_scale * c.mu_n
         friction = _vec([mu_t, mu_t, mu_n, 0.0, 0.0])
         lines.append(f'    <pair name="{c.name}" geom1="object" geom2="tip_{c.finger}" condim="{CONDIM[c.model]}" '
                      f'friction="{friction}" solref="{_vec(settings.solref)}" solimp="{_vec(settings.solimp)}" '
-                     f'margin="{_num(settings.margin)}" gap="0"/>')
+                     f'margin="{_num(margin)}" gap="0"/>')
     lines.append("  </contact>")
     return lines
 
 
-def build_mjcf(task, q=None, settings=None, **overrides):
+def build_mjcf(task, q=None, settings=None, gaps=None, **overrides):
     """MJCF text of the task's hand holding its object in the planned configuration.
 
     Parameters
@@ -245,6 +314,8 @@ def build_mjcf(task, q=None, settings=None, **overrides):
         finger name -> joint angles (rad) replacing the grasp's IK angles.
     settings : SceneSettings, optional
         Numerical settings; keyword ``overrides`` replace single fields (``timestep=1e-4``).
+    gaps : dict, optional
+        contact name -> the tip's start distance from the object, added to that pair's margin.
 
     Returns
     -------
@@ -258,9 +329,10 @@ def build_mjcf(task, q=None, settings=None, **overrides):
     used = [c.finger for c in g.contacts]
     per_m = _mass_unit_scale(task.units)
     gravity = [0.0, 0.0, -GRAVITY_M_S2 * per_m] if settings.gravity else [0.0, 0.0, 0.0]
-    gtype, gsize = object_geom(task.object)
+    assets, body = _object_xml(task, settings)
     lines = [f'<mujoco model="{task.name}">',
              '  <compiler angle="radian" autolimits="true"/>',
+             *assets,
              (f'  <option timestep="{_num(settings.timestep)}" gravity="{_vec(gravity)}" cone="{settings.cone}" '
              f'integrator="implicitfast" noslip_iterations="{settings.noslip_iterations}"/>'),
              ('  <visual><scale contactwidth="0.05" contactheight="0.02" forcewidth="0.02"/>'
@@ -271,14 +343,8 @@ def build_mjcf(task, q=None, settings=None, **overrides):
         finger = g.hand.finger(name)
         qf = finger.check_q(q_all[name])
         lines += _finger_xml(finger, qf, settings, indent=4)
-    lines += [f'    <body name="object" pos="{_vec(g.r_o_h)}" xyaxes="{_xyaxes(g.A_o_h)}">',
-              '      <freejoint name="object"/>',
-              (f'      <geom name="object" type="{gtype}" size="{gsize}" mass="{_num(object_mass(task, settings))}" '
-              f'contype="0" conaffinity="0" rgba="0.3 0.6 0.9 1"/>'),
-              '      <site name="object" size="1"/>',
-              "    </body>",
-              "  </worldbody>"]
-    lines += _pairs_xml(g, settings)
+    lines += [*body, "  </worldbody>"]
+    lines += _pairs_xml(g, settings, gaps)
     lines += _actuators_xml(g.hand, q_all, used, settings)
     lines.append("</mujoco>")
     return "\n".join(lines) + "\n"

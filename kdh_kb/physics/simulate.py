@@ -75,10 +75,10 @@ def quat_angle_deg(q_a, q_b):
 class GraspModel:
     """The compiled MuJoCo model of a task's grasp with the ids a vertex check needs."""
 
-    def __init__(self, task, settings=None, q=None):
+    def __init__(self, task, settings=None, q=None, gaps=None):
         self.task, self.grasp = task, task.grasp
-        self.settings = settings or SceneSettings()
-        self.xml = build_mjcf(task, q=q, settings=self.settings)
+        self.settings, self.gaps = settings or SceneSettings(), dict(gaps or {})
+        self.xml = build_mjcf(task, q=q, settings=self.settings, gaps=self.gaps)
         try:
             self.model = mujoco.MjModel.from_xml_string(self.xml)
         except ValueError as exc:
@@ -100,12 +100,14 @@ class GraspModel:
         mujoco.mj_forward(self.model, self.data)
 
     def start_distances(self):
-        """Signed tip-object distance of every contact in the start configuration (length units)."""
+        """Signed tip-object distance of every contact in the start configuration (length units), less the
+        gap its pair's margin bridges."""
         self.reset()
         out = np.full(len(self.geom_tip), np.inf)
         for i, gt in enumerate(self.geom_tip):
             out[i] = mujoco.mj_geomDistance(self.model, self.data, self.geom_object, gt,
                                             10.0 * max(self.settings.margin, 1.0), None)
+            out[i] -= max(0.0, self.gaps.get(self.grasp.contacts[i].name, 0.0))
         return out
 
     # --------------------------------------------------------------------------------------------

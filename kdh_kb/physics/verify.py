@@ -26,6 +26,7 @@ from kdh_kb.errors import KdhError
 from kdh_kb.models.contact import split_components
 
 START_TOUCH_RTOL = 1e-3        # a tip may start this far (relative to its radius) off the object's surface
+START_GAP_RTOL = 1e-2          # a start gap up to this (relative to the tip radius) is bridged by the margin
 INSTALL_HINT = "pip install 'kdh_kb[physics]' (or: pip install mujoco)"
 
 
@@ -224,16 +225,23 @@ def _relative(sim, plan):
     return float(np.linalg.norm(sim - plan) / max(np.linalg.norm(plan), 1e-12))
 
 
-def check_start(gm, grasp):
-    """The tips must start touching: raise KdhError (one line) naming a finger that does not."""
-    dist = gm.start_distances()
-    for c, dd in zip(grasp.contacts, dist):
+def start_gaps(gm, grasp):
+    """contact name -> the start gap to bridge with the pair's margin; raise KdhError (one line, an
+    unreachable start configuration) for a tip that penetrates the object or stays too far from it.
+
+    A tip placed by the task's inverse kinematics touches an analytic shape to 1e-9; on a faceted mesh
+    (MuJoCo collides with its convex hull) it may stay up to ``START_GAP_RTOL`` of its radius off."""
+    gaps = {}
+    for c, dd in zip(grasp.contacts, gm.start_distances()):
         r = grasp.hand.finger(c.finger).tip_radius
-        if not abs(dd) <= START_TOUCH_RTOL * r:
+        if dd < -START_TOUCH_RTOL * r or dd > START_GAP_RTOL * r:
             state = "penetrates the object by" if dd < 0 else "stays away from the object by"
+            limit = START_TOUCH_RTOL * r if dd < 0 else START_GAP_RTOL * r
             raise KdhError(f"unreachable start configuration: finger {c.finger}'s tip {state} "
-                           f"{abs(dd):.4g} length units at contact {c.name} (at most {START_TOUCH_RTOL * r:.3g})")
-    return dist
+                           f"{abs(dd):.4g} length units at contact {c.name} (at most {limit:.3g})")
+        if dd > START_TOUCH_RTOL * r:
+            gaps[c.name] = float(dd)
+    return gaps
 
 
 def check_grasp(task, F, vertices, settings=None, timing=None, tolerances=None, q=None):
@@ -253,8 +261,12 @@ def check_grasp(task, F, vertices, settings=None, timing=None, tolerances=None, 
     timing, tolerances = timing or Timing(), tolerances or Tolerances()
     t0 = time.perf_counter()
     gm = GraspModel(task, settings, q=q)
-    dist = check_start(gm, task.grasp)
+    gaps = start_gaps(gm, task.grasp)
+    if gaps:
+        gm = GraspModel(task, settings, q=q, gaps=gaps)
+    dist = gm.start_distances()
     W = task.force_area.vertices
     runs = [run_vertex(gm, k, W[k], F[k], timing, tolerances) for k in vertices]
     verdicts = [judge(r, task.grasp, tolerances, task.units.get("length", "length units")) for r in runs]
-    return PhysicsCheck(runs, verdicts, gm.settings, timing, tolerances, gm.xml, time.perf_counter() - t0, dist)
+    return PhysicsCheck(runs, verdicts, gm.settings, timing, tolerances, gm.xml, time.perf_counter() - t0, dist,
+                        extra={"start_gaps": gaps})
