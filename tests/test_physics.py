@@ -315,3 +315,41 @@ def test_elliptic_cone_use_of_pf_is_the_papers_ratio(peg):
     for c, sl in zip(peg.grasp.contacts, peg.grasp.slices):
         f_t, f_z, _ = split_components(c.model, F[5][sl])
         assert elliptic_cone_use(c, F[5][sl]) == pytest.approx(np.linalg.norm(f_t) / (c.mu_t * -f_z))
+
+
+class _SlideJoint:
+    """A prismatic joint along ``axis`` then a fixed offset (the kind a URDF or MJCF hand brings)."""
+
+    kind, offset, q_min, q_max, tau_min, tau_max = "prismatic", 0.0, -50.0, 50.0, -1e4, 1e4
+
+    def __init__(self, axis, r_post):
+        self.axis, self.r_post = np.asarray(axis, float), np.asarray(r_post, float)
+
+    def transform(self, q):
+        return np.eye(3), q * self.axis + self.r_post
+
+
+def test_scene_of_a_slide_and_hinge_chain_matches_its_kinematics(peg):
+    """A finger of a prismatic joint and two DH hinges: MuJoCo's tip site is the chain's tip centre."""
+    import dataclasses
+
+    from kdh_kb.models.kinematics import Finger, Hand, Joint
+    from kdh_kb.physics.scene import joint_parts
+
+    f1 = peg.grasp.hand.finger("1")
+    joints = [_SlideJoint([0.6, 0.0, 0.8], [5.0, 0.0, 0.0]), Joint(a=55.0, alpha=0.0), Joint(a=54.0, alpha=0.0)]
+    finger = Finger("1", f1.r_b_h, f1.A_b_h, joints, tip_radius=10.0)
+    q = np.array([7.0, 0.4, -0.9])
+    kind, axis, A_m, r_m, A_post, r_post = joint_parts(joints[0], 7.0)
+    assert kind == "prismatic" and np.allclose(r_m + A_m @ r_post, joints[0].transform(7.0)[1])
+    hand = Hand("h", [finger] + list(peg.grasp.hand.fingers[1:]))
+    task = dataclasses.replace(peg, grasp=dataclasses.replace(peg.grasp))
+    task.grasp.hand = hand
+    m = mujoco.MjModel.from_xml_string(build_mjcf(task, q={"1": q}))
+    d = mujoco.MjData(m)
+    mujoco.mj_forward(m, d)
+    assert m.jnt_type[m.joint("q_1_1").id] == mujoco.mjtJoint.mjJNT_SLIDE
+    np.testing.assert_allclose(d.site_xpos[m.site("tip_1").id], finger.tip_center_hand(q), atol=1e-9)
+    d.qpos[m.jnt_qposadr[m.joint("q_1_1").id]] = 2.0     # moving the slide moves the tip along its axis
+    mujoco.mj_forward(m, d)
+    np.testing.assert_allclose(d.site_xpos[m.site("tip_1").id], finger.tip_center_hand([2.0, 0.4, -0.9]), atol=1e-9)
