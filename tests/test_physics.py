@@ -184,6 +184,8 @@ def test_cli_json_and_model_file(tmp_path, capsys):
     (["verify", "peg_in_hole", "--lambda", "1", "2"], "ndim = 3"),
     (["verify", "peg_in_hole", "--vertices", "99,"], "vertices 0..63"),
     (["verify", "peg_in_hole", "--duration", "0.1"], "--duration"),
+    (["verify", "peg_in_hole", "--vertices", "1", "--duration", "0.2", "--save-model", "/"], "--save-model /"),
+    (["verify", "peg_in_hole", "--vertices", "1", "--duration", "0.2", "--plot", "/dev/null/x"], "--plot"),
 ])
 def test_cli_bad_input_one_line_exit_2(argv, words, capsys):
     assert main(argv) == 2

@@ -30,12 +30,13 @@ def register(sub):
                    help="where the planned contact forces come from (default: optimize)")
     p.add_argument("--lambda", dest="lam", type=float, nargs="+", metavar="L",
                    help="use this internal force lambda instead of a method (f = f_p + N lambda)")
-    p.add_argument("--vertices", default="all",
+    p.add_argument("--vertices", default="all", metavar="SPEC",
                    help="'all' distinct vertices (default), K: the K most critical, or indices i,j,... (0-based)")
-    p.add_argument("--duration", type=_positive,
+    p.add_argument("--duration", type=_positive, metavar="S",
                    help=f"simulated seconds per vertex (default {Timing().duration:g}: squeeze {Timing().squeeze:g} s, "
                         f"load ramp {Timing().ramp:g} s, then hold)")
-    p.add_argument("--friction-scale", type=_positive, help="simulate with mu_t and mu_n times this factor (a what-if)")
+    p.add_argument("--friction-scale", type=_positive, metavar="X",
+                   help="simulate with mu_t and mu_n times this factor (a what-if; default 1)")
     p.add_argument("--gravity", action="store_true", help="gravity on (the plan's force area has none by default)")
     p.add_argument("--allow-rules", action="store_true", help="--method plan: load the task's own rule files")
     p.add_argument("--json", action="store_true", help="print the JSON document")
@@ -53,11 +54,18 @@ def run_verify(args):
         out = Path(args.save_model)
         if task.path is not None and out.resolve() == Path(task.path).resolve():
             raise KdhError(f"--save-model {out}: that is the task file itself")
-        out.write_text(check.xml)
+        try:
+            out.write_text(check.xml)
+        except OSError as exc:
+            raise KdhError(f"--save-model {out}: cannot write it ({exc.strerror})") from None
         print(f"wrote {out}", file=sys.stderr)
     if args.plot and check is not None:
         from kdh_kb.viz.verify import plot_check
-        for p in plot_check(task, check, args.plot):
+        try:
+            paths = plot_check(task, check, args.plot)
+        except OSError as exc:
+            raise KdhError(f"--plot {args.plot}: cannot write the pictures there ({exc.strerror})") from None
+        for p in paths:
             print(f"wrote {p}", file=sys.stderr)
     if args.json:
         print(dumps(doc))
