@@ -20,7 +20,9 @@ def plot_vertex(task, run, verdict, path):
     simulated (solid) below; the phases' ends as vertical lines."""
     plt = require_matplotlib()
     g, L, F = task.grasp, task.units.get("length", ""), task.units.get("force", "")
-    fig, (ax_d, ax_n, ax_t) = plt.subplots(3, 1, figsize=(7.5, 8.0), sharex=True)
+    soft = [i for i, c in enumerate(g.contacts) if c.model == "SF"]
+    fig, axes = plt.subplots(3 + bool(soft), 1, figsize=(7.5, 8.0 + 2.5 * bool(soft)), sharex=True)
+    ax_d, ax_n, ax_t = axes[:3]
     ax_d.plot(run.t, run.drift, color="C0", label=f"translation [{L}]")
     ax_r = ax_d.twinx()
     ax_r.plot(run.t, run.rotation_deg, color="C3", label="rotation [deg]")
@@ -35,11 +37,19 @@ def plot_vertex(task, run, verdict, path):
         ax_t.plot(run.t, np.linalg.norm(ts, axis=-1), color=f"C{i}")
         ax_t.plot(run.t, np.linalg.norm(tp, axis=-1), color=f"C{i}", ls="--")
         ax_t.plot(run.t, c.mu_t * np.maximum(-zs, 0.0), color=f"C{i}", ls=":", lw=0.8)
+        if c.model == "SF":
+            axes[3].plot(run.t, np.abs(run.f_sim[:, sl.start + 3]), color=f"C{i}", label=f"{c.name} simulated")
+            axes[3].plot(run.t, np.abs(run.f_plan_t[:, sl.start + 3]), color=f"C{i}", ls="--",
+                         label=f"{c.name} planned")
+            axes[3].plot(run.t, c.mu_n * np.maximum(-zs, 0.0), color=f"C{i}", ls=":", lw=0.8)
+    if soft:
+        axes[3].set_ylabel(f"torsion |m_r| [{task.units.get('moment', '')}]\n(dotted: mu_n |f_z| simulated)")
+        axes[3].legend(fontsize=7)
     ax_n.set_ylabel(f"normal force |f_z| [{F}]")
     ax_t.set_ylabel(f"tangential |f_t| [{F}]\n(dotted: mu_t |f_z| simulated)")
-    ax_t.set_xlabel("time [s]")
+    axes[-1].set_xlabel("time [s]")
     ax_n.legend(fontsize=7, ncol=len(g.contacts))
-    for ax in (ax_d, ax_n, ax_t):
+    for ax in axes:
         ax.grid(alpha=0.3)
     fig.tight_layout()
     fig.savefig(path, dpi=90)
