@@ -59,6 +59,7 @@ __all__ = [
     "plan",
     "plot",
     "simulate",
+    "verify",
 ]
 
 
@@ -69,14 +70,17 @@ def _api(name):
 
 
 def __getattr__(name):
-    """The API's names on first use (PEP 562)."""
+    """The API's names on first use (PEP 562); ``verify``: the MuJoCo check (kdh_kb.documents.verify.verify)."""
     if name in _API:
         return _api(name)
+    if name == "verify":
+        from kdh_kb.documents.verify import verify
+        return verify
     raise AttributeError(f"module 'kdh_kb' has no attribute {name!r}")
 
 
 def __dir__():
-    return sorted(set(globals()) | set(_API))
+    return sorted(set(globals()) | set(_API) | {"verify"})
 
 
 class _Package(types.ModuleType):

@@ -13,7 +13,7 @@ import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
 README = ROOT / "README.md"
-INSTALL = 'python -m pip install -e ".[plot]"'
+INSTALL = 'python -m pip install -e ".[plot,physics]"'
 
 
 def tour_commands():
@@ -43,7 +43,7 @@ def test_the_tour_is_one_install_line_and_plain_commands():
 
 
 def test_every_tour_command_runs_from_a_fresh_folder_and_leaves_the_clone_as_it_was(tmp_path):
-    for module in ("matplotlib", "PIL", "plotly"):      # what the tour's install line brings
+    for module in ("matplotlib", "PIL", "plotly", "mujoco"):      # what the tour's install line brings
         pytest.importorskip(module, reason=f"the tour's install line ({INSTALL}) was not run here")
     before = clone_state()
     env = dict(os.environ, PATH=f"{Path(sys.executable).parent}{os.pathsep}{os.environ['PATH']}", MPLBACKEND="Agg")
