@@ -24,12 +24,18 @@ class TaskError(KdhError):
 class UnreachableError(KdhError):
     """A contact that a finger cannot reach: names the finger and the distance left."""
 
-    def __init__(self, finger, distance, target=None):
+    def __init__(self, finger, distance, target=None, unit=None):
         self.finger, self.distance, self.target = finger, float(distance), target
-        msg = f"finger {finger} cannot reach its contact: the fingertip centre stays {distance:.3g} away from the target"
-        if target is not None:
-            msg += " (" + ", ".join(f"{x:.4g}" for x in target) + " in the hand frame)"
-        super().__init__(msg)
+        super().__init__(self.describe(unit))
+
+    def describe(self, unit=None):
+        """The message with the distance in ``unit`` (the task's length unit), else in "length units"."""
+        u = f" {unit}" if unit else " length units"
+        msg = (f"finger {self.finger} cannot reach its contact: the fingertip centre stays {self.distance:.3g}{u} "
+               f"away from the target")
+        if self.target is not None:
+            msg += " (" + ", ".join(f"{x:.4g}" for x in self.target) + " in the hand frame)"
+        return msg
 
 
 class GraspError(KdhError):

@@ -11,7 +11,6 @@ import re
 from importlib import resources
 from pathlib import Path
 
-from kdh_kb.errors import TaskError
 
 
 def rules_dir() -> Path:
@@ -60,8 +59,8 @@ def nearest_names(word, names, n=3):
 def find_task(name_or_path) -> Path:
     """A task file path as given, else a bundled task by name (``peg_in_hole``, ``peg_in_hole.yaml`` or, as the
     docs write it, ``tasks/peg_in_hole.yaml``).  A missing path in any other folder stays as given, so that
-    the loader says it cannot be read instead of quietly running the bundled file of the same name.  A bare
-    name that is neither a file here nor a bundled task raises a TaskError with the nearest bundled names."""
+    the loader says it cannot be read (with :func:`missing_task_hint`) instead of quietly running the bundled
+    file of the same name."""
     p = Path(name_or_path)
     if p.exists():
         return p
@@ -70,8 +69,12 @@ def find_task(name_or_path) -> Path:
     for cand in (tasks_dir() / p.name, tasks_dir() / (p.name + ".yaml")):
         if cand.exists():
             return cand
-    stem = p.name.removesuffix(".yaml")
+    return p  # let the loader report that it cannot be read
+
+
+def missing_task_hint(path) -> str:
+    """For a task file that does not exist: the nearest bundled task names, and where to see them all."""
+    stem = Path(path).name.removesuffix(".yaml")
     close = nearest_names(stem, bundled_tasks())
-    hint = f"did you mean {' or '.join(close)}? " if close else ""
-    raise TaskError(f"cannot read the task file: no such file here and no bundled task of that name; {hint}"
-                    f"(kdh-plan tasks lists the bundled tasks)", p)
+    return (f"no bundled task of that name either; did you mean {' or '.join(close)}? " if close else
+            "no bundled task of that name either ") + "(kdh-plan tasks lists the bundled tasks)"

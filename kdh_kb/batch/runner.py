@@ -195,7 +195,7 @@ def parameter_axes(spec):
             axes.append(list(p["values"]))
         else:
             lo, hi, num = p["linspace"]
-            axes.append([float(v) for v in np.linspace(lo, hi, num)])
+            axes.append([float(f"{v:.12g}") for v in np.linspace(lo, hi, num)])   # 0.04, not 0.039999999999999994
     return axes
 
 

@@ -28,6 +28,11 @@ def register(sub):
     p.set_defaults(func=run_forces)
 
 
+def counts_in_words(counts):
+    """``{'free': 2, 'jammed': 6}`` -> ``jammed 6, free 2`` (most first)."""
+    return ", ".join(f"{k} {v}" for k, v in sorted(counts.items(), key=lambda kv: (-kv[1], kv[0])))
+
+
 def run_forces(args):
     task = load_task(find_task(args.task))
     doc, W = forces_document(task, args.vertices)
@@ -48,8 +53,8 @@ def run_forces(args):
     out = sys.stdout
     print(f"task {task.name}: {sim['runs']} insertion runs, {sim['states']} quasi-static states", file=out)
     print(f"  simulated wrenches (object frame, at the CoM): {summary_line(W)}", file=out)
-    print(f"  states: {dict(sorted(sim['state_counts'].items()))}", file=out)
-    print(f"  final states: {dict(sorted(sim['final_states'].items()))}", file=out)
+    print(f"  quasi-static states by kind: {counts_in_words(sim['state_counts'])}", file=out)
+    print(f"  how the {sim['runs']} runs ended: {counts_in_words(sim['final_states'])}", file=out)
     print(f"  force area: {len(doc['force_area']['vertices'])} vertices ({args.vertices})", file=out)
     if args.out:
         print(f"  written to {args.out}", file=out)

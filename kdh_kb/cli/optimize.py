@@ -97,7 +97,10 @@ def run_compare(args):
     u = task.units["force"]
     print(f"task {task.name}: the same grasp and force area for every method ({len(task.force_area.vertices)} "
           f"vertices); margins and forces in {u}")
-    head = f"{'method':<22} {'ok':<4} {'lambda':<34} {'worst cone margin':>17} {'max normal':>11} " \
+    lams = {id(r): "(" + ", ".join(f"{v:.1f}" for v in np.ravel(np.asarray(r["lambda"], float))) + ")"
+            for r in rows if "lambda" in r}
+    width = max([len("lambda")] + [len(v) for v in lams.values()])
+    head = f"{'method':<22} {'ok':<4} {'lambda':<{width}} {'worst cone margin':>17} {'max normal':>11} " \
            f"{'max|tau|/lim':>12} {'time ms':>9}"
     print(head)
     print("-" * len(head))
@@ -105,9 +108,9 @@ def run_compare(args):
         if not r.get("available", True) or "lambda" not in r:
             print(f"{r['method']:<22} {r['note']}")
             continue
-        lam = np.round(np.asarray(r["lambda"], float), 1).tolist()
+        lam = lams[id(r)]
         ratio = "n/a" if r["largest_torque_ratio"] is None else f"{r['largest_torque_ratio']:.4f}"
-        print(f"{r['method']:<22} {'yes' if r['success'] else 'NO':<4} {str(lam):<34} "
+        print(f"{r['method']:<22} {'yes' if r['success'] else 'NO':<4} {lam:<{width}} "
               f"{r['worst_cone_margin']:>17.2f} {r['largest_normal_force']:>11.2f} {ratio:>12} "
               f"{r['time'] * 1e3:>9.2f}")
         if r["note"]:

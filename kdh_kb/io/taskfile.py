@@ -207,7 +207,11 @@ def read_source(path, what="task file"):
     try:
         return Path(path).read_text()
     except OSError as exc:
-        raise TaskError(f"cannot read the {what}: {exc.strerror}", path) from None
+        hint = ""
+        if what == "task file" and not Path(path).exists():
+            from kdh_kb.resources import missing_task_hint
+            hint = "; " + missing_task_hint(path)
+        raise TaskError(f"cannot read the {what}: {exc.strerror}{hint}", path) from None
 
 
 def load_task(path):
@@ -248,7 +252,7 @@ def build_task(data, path=None, lines=None):
                       null_basis=data.get("null_basis", "auto"))
     except UnreachableError as exc:
         idx = next(i for i, c in enumerate(contacts) if c.finger == exc.finger)
-        ctx.fail(str(exc), ("contacts", idx))
+        ctx.fail(exc.describe((data.get("units") or {}).get("length")), ("contacts", idx))
     except GraspError as exc:
         ctx.fail(str(exc), ("contacts",))
     if hand is not None:
