@@ -17,7 +17,7 @@ from kdh_kb.models.contact import in_cone, split_components
 from kdh_kb.viz.common import DPI, INSIDE, LIMIT, NORMAL, OUTSIDE, _float, per_contact, require_matplotlib
 
 ARROW_GID, OUTER_GID, INNER_GID, NORMAL_GID = "force-arrow", "cone-outer", "cone-inner", "normal-force"
-CELL_W, CELL_H = 4.6, 4.1          # inches per contact and search: the vertices' forces stay apart
+CELL_W, CELL_H = 3.8, 3.6          # inches per contact and search: the vertices' forces stay apart
 
 
 def _outer_radius(c, Fi_all):
@@ -97,11 +97,11 @@ def friction_cone_figure(contacts, panels, *, vertex=None, units=None, title=Non
             handles["axes"].append(ax)
             _cone_cell(ax, axn, c, Fi, [F[i] for F in per_panel], p, i, handles, force_unit)
         text = f"{panel[0]}" + (f" \u2014 {verdict}" if verdict else "")
-        row.text(0.01, top_p + 0.42 / CELL_H, text, ha="left", va="bottom", fontsize=11.5, weight="bold",
+        row.text(0.01, top_p + 0.42 / CELL_H, text, ha="left", va="bottom", fontsize=12.5, weight="bold",
                  color="0.1" if not verdict or verdict.startswith("accepted") else "0.35")
     _legend(fig)
     if title:
-        fig.suptitle(title, y=0.995, fontsize=12.5)
+        fig.suptitle(title, y=0.995, fontsize=13.5)
     return fig, handles
 
 
@@ -132,12 +132,12 @@ def _cone_cell(ax, axn, c, Fi, Fi_all_rows, p, i, handles, force_unit):
     lim = 1.1 * max(R_out, np.abs(f_t).max(initial=0.0), 0.1 * f_ref, 1e-9)
     if c["model"] == "P" or mu_t == 0.0:
         ax.text(0.5, 0.72, "no tangential force\n(" + ("P contact" if c["model"] == "P" else "mu_t = 0") + ")",
-                transform=ax.transAxes, ha="center", fontsize=9, color="0.4")
+                transform=ax.transAxes, ha="center", fontsize=10, color="0.4")
     if c["model"] == "SF":   # the torsion against its limit mu_n |f_z|, worst vertex
         _, _, m_r = split_components("SF", Fi)
         worst = (np.abs(m_r) / np.maximum(float(c.get("mu_n") or 0.0) * fz_abs, 1e-300)).max(initial=0.0)
         ax.text(0.98, 0.97, f"torsion |m_r| up to {worst:.2f} of mu_n |f_z|", transform=ax.transAxes, ha="right",
-                va="top", fontsize=8, color=INSIDE if worst <= 1 else OUTSIDE)
+                va="top", fontsize=9, color=INSIDE if worst <= 1 else OUTSIDE)
     ax.set_xlim(-lim, lim)
     ax.set_ylim(-lim, lim)
     ax.set_aspect("equal")
@@ -148,28 +148,29 @@ def _cone_cell(ax, axn, c, Fi, Fi_all_rows, p, i, handles, force_unit):
     finger = f", finger {c['finger']}" if c.get("finger") is not None else ""
     name = c.get("name") or f"c{i + 1}"
     ax.set_title(f"{name} ({c['model']}{finger}, mu_t = {mu_t:g})\n{int(ok.sum())} of {len(Fi)} vertices inside "
-                 f"the cone", fontsize=9.5, color="0.1" if ok.all() else OUTSIDE)
-    ax.set_xlabel(f"f_x [{force_unit}]", fontsize=9)
-    ax.set_ylabel(f"f_y [{force_unit}]", fontsize=9, labelpad=1)
+                 f"the cone", fontsize=10.5, color="0.1" if ok.all() else OUTSIDE)
+    ax.set_xlabel(f"f_x [{force_unit}]", fontsize=10)
+    if i == 0:   # the neighbours share it; their labels would fall on the normal-force strips
+        ax.set_ylabel(f"f_y [{force_unit}]", fontsize=10, labelpad=1)
     for axis in (ax.xaxis, ax.yaxis):
         axis.set_major_locator(MaxNLocator(4, symmetric=True))
-    ax.tick_params(labelsize=8)
+    ax.tick_params(labelsize=9)
     xs = np.linspace(-0.3, 0.3, len(fz_abs)) if len(fz_abs) > 1 else np.zeros(1)
     (ln,) = axn.plot(xs, fz_abs, "_", ms=10, mew=1.6, color=NORMAL, gid=NORMAL_GID, label="|f_z|")
     handles["normals"].append(ln)
     over = fz_abs > _float(c.get("f_max")) * (1 + 1e-9)
     if over.any():                     # a normal force above f_max is what puts such a vertex outside
         axn.plot(xs[over], fz_abs[over], "_", ms=10, mew=1.6, color=OUTSIDE)
-        axn.text(0.0, 0.02, f"{int(over.sum())} above\nf_max", transform=axn.transAxes, ha="center", fontsize=7,
+        axn.text(0.0, 0.02, f"{int(over.sum())} above\nf_max", transform=axn.transAxes, ha="center", fontsize=8,
                  color=OUTSIDE)
     axn.axhline(f_ref, color=LIMIT, lw=1.8)
-    axn.text(0.0, f_ref, f"{ref_name}\n{f_ref:.6g}", ha="center", va="bottom", fontsize=7.5, color=LIMIT)
+    axn.text(0.0, f_ref, f"{ref_name}\n{f_ref:.6g}", ha="center", va="bottom", fontsize=8.5, color=LIMIT)
     axn.set_ylim(0, 1.18 * max(f_ref, fz_abs.max(initial=0.0), 1e-9))
     axn.set_xlim(-0.5, 0.5)
     axn.set_xticks([])
     axn.yaxis.set_major_locator(MaxNLocator(5))
-    axn.tick_params(labelsize=7.5)
-    axn.set_title(f"|f_z|\n[{force_unit}]", fontsize=8.5)
+    axn.tick_params(labelsize=8.5)
+    axn.set_title(f"|f_z|\n[{force_unit}]", fontsize=9.5)
 
 
 def tip_clusters(f_t, radius):
@@ -193,7 +194,7 @@ def _mark_distinct_tips(ax, f_t, ok):
     for j, cnt in clusters:
         ax.plot(*f_t[j], "o", ms=3.2, color=INSIDE if ok[j] else OUTSIDE, zorder=3)
         if len(clusters) <= 10:
-            ax.annotate(f"{cnt}", f_t[j], xytext=(5, 2), textcoords="offset points", fontsize=7.5, color="0.3")
+            ax.annotate(f"{cnt}", f_t[j], xytext=(5, 2), textcoords="offset points", fontsize=8.5, color="0.3")
 
 
 def _zoom(ax, f_t, ok, lim):
@@ -213,7 +214,7 @@ def _zoom(ax, f_t, ok, lim):
     inset.set_aspect("equal")
     inset.set_xticks([])
     inset.set_yticks([])
-    inset.set_title(f"zoom \u00d7{lim / r:.0f}", fontsize=7, pad=2)
+    inset.set_title(f"zoom \u00d7{lim / r:.0f}", fontsize=8, pad=2)
 
 
 def _legend(fig):
@@ -228,5 +229,5 @@ def _legend(fig):
         Line2D([], [], color=NORMAL, ls="none", marker="_", ms=10, mew=1.6, label="|f_z| of a vertex (red: above f_max)"),
         Line2D([], [], color="0.3", ls="none", marker="$n$", ms=7, label="n vertices share this force"),
     ]
-    fig.legend(handles=items, loc="lower center", bbox_to_anchor=(0.5, 0.0), ncol=3, fontsize=9.5,
+    fig.legend(handles=items, loc="lower center", bbox_to_anchor=(0.5, 0.0), ncol=3, fontsize=10.5,
                frameon=False, handlelength=2.2, columnspacing=1.6)

@@ -85,7 +85,7 @@ def contacts_table(doc):
     for i, c in enumerate(doc["contacts"]):
         q = np.rad2deg(np.asarray(c.get("joint_angles", []), float))
         rows.append([html.escape(str(c.get("name") or f"c{i + 1}")), html.escape(str(c.get("finger"))),
-                     c["model"], _fmt(c.get("mu_t")), _fmt(c.get("mu_n")), _fmt(c.get("f_max")),
+                     c["model"], _fmt(c.get("mu_t")), _fmt(c.get("mu_n")), _fmt(c.get("f_max"), 8),
                      _fmt(_clean(c.get("position"))), _fmt(q)])
     return table(["contact", "finger", "model", "mu_t", "mu_n", "f_max", "position (object frame)",
                   "joint angles [deg]"], rows, left=(0, 1, 2))
@@ -164,7 +164,7 @@ def summary_table(doc, command):
         steps = doc["steps"]
         rows.append(["motion steps", str(len(steps) if not isinstance(steps, dict) else len(next(iter(steps.values()))))])
         rows.append(["events", str(len(doc.get("events") or []))])
-    return table(["quantity", "value"], rows, left=(0,)) if rows else ""
+    return table(["quantity", "value"], rows, left=(0, 1)) if rows else ""
 
 
 def event_words(e):

@@ -160,7 +160,7 @@ def _draw_hand(ax, hand, joint_angles, h, pts, gid_suffix):
         tip = ax.plot_wireframe(c[0] + R * np.cos(u) * np.sin(v), c[1] + R * np.sin(u) * np.sin(v),
                                 c[2] + R * np.cos(v), color=JOINT, lw=0.5, gid="fingertip" + gid_suffix)
         h["tips"].append(tip)
-        ax.text(*(c + np.array([0, 0, 1.6 * R])), f"finger {f.name}", fontsize=8, color="0.2", ha="center")
+        ax.text(*(c + np.array([0, 0, 1.6 * R])), f"finger {f.name}", fontsize=9, color="0.2", ha="center")
         pts.append(r_j_h)
 
 
@@ -264,18 +264,18 @@ def draw_scene(ax, task, *, joint_angles=None, r_o_h=None, A_o_h=None, forces=No
         ax.quiver(*start, length, 0, 0, color=LIMIT, lw=2.0, arrow_length_ratio=0.2, gid="force-scale" + gid_suffix)
         unit = (task.units or {}).get("force", "")
         span = np.max(np.asarray(hi) - lo)
-        ax.text(*(start + np.array([0.0, -0.06 * span, 0.06 * span])), f"scale: {h['scale_force']:g} {unit}",
-                fontsize=8.5, color=LIMIT)
+        ax.text(*(start - np.array([0.02 * span, 0.0, 0.0])), f"scale: {h['scale_force']:g} {unit} ", ha="right",
+                va="center", fontsize=9.5, color=LIMIT)
     centre, half = (np.asarray(hi) + lo) / 2, np.max(np.asarray(hi) - lo) / 2 * 1.05
     ax.set_xlim(centre[0] - half, centre[0] + half)
     ax.set_ylim(centre[1] - half, centre[1] + half)
     ax.set_zlim(centre[2] - half, centre[2] + half)
     ax.set_box_aspect((1, 1, 1))
     length = (task.units or {}).get("length", "")
-    ax.set_xlabel(f"x_h [{length}]", fontsize=8)
-    ax.set_ylabel(f"y_h [{length}]", fontsize=8)
-    ax.set_zlabel(f"z_h [{length}]", fontsize=8)
-    ax.tick_params(labelsize=7)
+    ax.set_xlabel(f"x_h [{length}]", fontsize=9)
+    ax.set_ylabel(f"y_h [{length}]", fontsize=9)
+    ax.set_zlabel(f"z_h [{length}]", fontsize=9)
+    ax.tick_params(labelsize=8)
     return h
 
 
@@ -317,7 +317,7 @@ def scene_figure(task, doc=None, *, vertex=None, title=None, elev=22, azim=None)
     same artists with gids ending in ``-top``).
     """
     plt = require_matplotlib()
-    fig = plt.figure(figsize=(13.0, 6.8), dpi=DPI)
+    fig = plt.figure(figsize=(11.5, 6.2), dpi=DPI)
     ax = fig.add_subplot(1, 2, 1, projection="3d")
     top = fig.add_subplot(1, 2, 2, projection="3d")
     forces = contacts = None
@@ -335,12 +335,12 @@ def scene_figure(task, doc=None, *, vertex=None, title=None, elev=22, azim=None)
     top.view_init(elev=89.9, azim=-90)
     top.set_zticks([])
     top.set_zlabel("")
-    ax.set_title("3-D view", fontsize=10)
-    top.set_title("from above (looking down z_h)", fontsize=10)
+    ax.set_title("3-D view", fontsize=11)
+    top.set_title("from above (looking down z_h)", fontsize=11)
     which = "all vertices" if vertex is None else f"vertex {vertex}"
-    fig.suptitle(title or f"{task.name}: hand, object and contact forces {label} ({which})", fontsize=12)
+    fig.suptitle(title or f"{task.name}: hand, object and contact forces {label} ({which})", fontsize=13)
     fig.text(0.5, 0.02, "arrows: the finger's force on the object, ending at the contact; green inside the "
-             "friction cone, red outside; the grey arrow is the force scale", ha="center", fontsize=9, color="0.3")
+             "friction cone, red outside; the grey arrow is the force scale", ha="center", fontsize=10, color="0.3")
     fig.subplots_adjust(left=0.0, right=0.98, bottom=0.06, top=0.9, wspace=0.02)
     return fig, h
 
@@ -375,7 +375,7 @@ def step_scene(ax, task, doc, index, *, bounds=None, force_scale=None):
                    contacts=doc["contacts"] if F is not None else None,
                    contact_points_h=np.asarray(pts, float) if pts is not None else None,
                    force_scale=force_scale, bounds=bounds)
-    ax.set_title(step_title(task, doc, index), fontsize=9)
+    ax.set_title(step_title(task, doc, index), fontsize=10)
     return h
 
 
@@ -424,7 +424,7 @@ def write_animation(task, doc, path, *, max_frames=ANIMATION_MAX_FRAMES, fps=6, 
         step_scene(ax, task, doc, int(idx[n]), bounds=bounds, force_scale=scale)
         ax.set_title("")
         fig.suptitle(step_title(task, doc, int(idx[n])) + "\ngreen: forces inside their friction cones, red: outside",
-                     fontsize=11)
+                     fontsize=12)
         ax.view_init(elev=22, azim=azim)
         return []
 
