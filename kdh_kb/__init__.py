@@ -33,34 +33,8 @@ from kdh_kb.errors import (
 _API = ("load_task", "list_tasks", "grasp", "plan", "optimize", "compare", "simulate", "forces", "plot", "batch",
         "Result", "GraspResult", "PlanResult", "OptimizeResult", "SimulateResult", "ForcesResult", "BatchResult")
 
-__all__ = [
-    "BatchResult",
-    "BudgetError",
-    "ForcesResult",
-    "GraspError",
-    "GraspResult",
-    "InfeasibleError",
-    "KdhError",
-    "OptimizeResult",
-    "PlanResult",
-    "Result",
-    "RuleEngineError",
-    "SimulateResult",
-    "TaskError",
-    "UnreachableError",
-    "__version__",
-    "batch",
-    "compare",
-    "forces",
-    "grasp",
-    "list_tasks",
-    "load_task",
-    "optimize",
-    "plan",
-    "plot",
-    "simulate",
-    "verify",
-]
+__all__ = sorted([*_API, "__version__", "verify", "BudgetError", "GraspError", "InfeasibleError", "KdhError",
+                  "RuleEngineError", "TaskError", "UnreachableError"])
 
 
 def _api(name):

@@ -75,3 +75,10 @@ def test_kb_batch_stays_the_function_beside_the_batch_package(tmp_path):
     assert callable(kb.batch) and kb.batch.__module__ == "kdh_kb.api"
     res = kb.batch("peg_in_hole", out=tmp_path / "r.jsonl", kind="grasp", jobs=0)
     assert res.success and res.counts["ok"] == 1 and res.records()[0]["status"] == "ok"
+
+
+def test_the_lazy_names_are_the_apis():
+    from kdh_kb import api
+
+    assert set(kb._API) == set(api.__all__)
+    assert {"plan", "optimize", "TaskError", "verify"} <= set(kb.__all__)
