@@ -20,15 +20,13 @@ __version__ = "0.1.0"
 import sys
 import types
 
-from kdh_kb.errors import (
-    BudgetError,
-    GraspError,
-    InfeasibleError,
-    KdhError,
-    RuleEngineError,
-    TaskError,
-    UnreachableError,
-)
+from kdh_kb.errors import BudgetError as BudgetError
+from kdh_kb.errors import GraspError as GraspError
+from kdh_kb.errors import InfeasibleError as InfeasibleError
+from kdh_kb.errors import KdhError as KdhError
+from kdh_kb.errors import RuleEngineError as RuleEngineError
+from kdh_kb.errors import TaskError as TaskError
+from kdh_kb.errors import UnreachableError as UnreachableError
 
 _API = ("load_task", "list_tasks", "grasp", "plan", "optimize", "compare", "simulate", "forces", "plot", "batch",
         "Result", "GraspResult", "PlanResult", "OptimizeResult", "SimulateResult", "ForcesResult", "BatchResult")

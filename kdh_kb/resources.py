@@ -12,7 +12,6 @@ from importlib import resources
 from pathlib import Path
 
 
-
 def rules_dir() -> Path:
     return Path(str(resources.files("kdh_kb.rules")))
 

@@ -18,8 +18,8 @@ import kdh_kb as kb  # noqa: E402
 from kdh_kb.documents.collect import lambda_document  # noqa: E402
 from kdh_kb.models.contact import in_cone  # noqa: E402
 from kdh_kb.viz import plots  # noqa: E402
-from kdh_kb.viz.cones import search_verdict, tip_clusters  # noqa: E402
 from kdh_kb.viz.common import INSIDE, OUTSIDE  # noqa: E402
+from kdh_kb.viz.cones import search_verdict, tip_clusters  # noqa: E402
 
 
 @pytest.fixture(scope="module")

@@ -79,7 +79,8 @@ def bench_statics(quick=False):
 
 def register(sub):
     p = sub.add_parser("bench", help="benchmarks, each against a baseline measured in the same run")
-    p.add_argument("--case", action="append", help="run only this case; repeat for several (default: every case; --list names them)")
+    p.add_argument("--case", action="append",
+                   help="run only this case; repeat for several (default: every case; --list names them)")
     p.add_argument("--list", action="store_true", help="list the cases")
     p.add_argument("--quick", action="store_true", help="fewer repeats (for a smoke test)")
     p.add_argument("--json", action="store_true", help="print the rows as one JSON document")

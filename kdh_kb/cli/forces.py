@@ -20,11 +20,13 @@ from kdh_kb.resources import find_task
 def register(sub):
     p = sub.add_parser("forces", help="regenerate the task force area from the tolerances (peg-in-hole simulator)")
     p.add_argument("task", help="task file with `tolerances` and `simulator` sections (or a bundled task name)")
-    p.add_argument("--out", metavar="TASK_OUT", help="write the task with the simulated force area to this file (default: not written)")
+    p.add_argument("--out", metavar="TASK_OUT",
+                   help="write the task with the simulated force area to this file (default: not written)")
     p.add_argument("--vertices", choices=["hull", "box"], default="hull",
                    help="force area as the hull's vertices (default) or the bounding box (64 vertices)")
     p.add_argument("--json", action="store_true", help="print the JSON document")
-    p.add_argument("--plot", metavar="DIR", help="draw the jamming diagram with the simulated states into DIR (default: no pictures)")
+    p.add_argument("--plot", metavar="DIR",
+                   help="draw the jamming diagram with the simulated states into DIR (default: no pictures)")
     p.set_defaults(func=run_forces)
 
 

@@ -30,17 +30,33 @@ def _at_least_one(text):
 def register(sub):
     p = sub.add_parser("optimize", help="grasp force optimisation of section 6 (LP, SOCP, Hooke-Jeeves)")
     p.add_argument("task", help="task file (or the name of a bundled task, e.g. peg_in_hole)")
-    p.add_argument("--solver", choices=SOLVERS, help="lp: exact epigraph LP (HiGHS); socp: exact friction cones (Clarabel); hooke-jeeves: the paper's search; parallel-hooke-jeeves: regions in separate processes (default: the task's optimizer.solver, else lp)")
-    p.add_argument("--objective", choices=OBJECTIVES, help="margin: the paper's max-min d(lambda); min-max-normal / min-sum-normal: the smallest largest / total normal force (default: the task's optimizer.objective, else margin)")
-    p.add_argument("--distance", choices=DISTANCES, help="margin measure: geometric (row-normalised, a ball in lambda-space), literal (the paper's d_k), force (default: the task's optimizer.distance, else geometric)")
-    p.add_argument("--pyramid", choices=("inscribed", "circumscribed"), help="friction pyramid inside (mu/sqrt 2, conservative) or around the cone; socp ignores it (default: the task's optimizer.pyramid, else inscribed)")
-    p.add_argument("--mode", choices=MODES, help="robust: one lambda for every force-area vertex; per-vertex: one lambda per vertex (default: the task's optimizer.mode, else robust)")
+    p.add_argument("--solver", choices=SOLVERS,
+                   help="lp: exact epigraph LP (HiGHS); socp: exact friction cones (Clarabel); hooke-jeeves: the "
+                        "paper's search; parallel-hooke-jeeves: regions in separate processes (default: the task's "
+                        "optimizer.solver, else lp)")
+    p.add_argument("--objective", choices=OBJECTIVES,
+                   help="margin: the paper's max-min d(lambda); min-max-normal / min-sum-normal: the smallest "
+                        "largest / total normal force (default: the task's optimizer.objective, else margin)")
+    p.add_argument("--distance", choices=DISTANCES,
+                   help="margin measure: geometric (row-normalised, a ball in lambda-space), literal (the paper's "
+                        "d_k), force (default: the task's optimizer.distance, else geometric)")
+    p.add_argument("--pyramid", choices=("inscribed", "circumscribed"),
+                   help="friction pyramid inside (mu/sqrt 2, conservative) or around the cone; socp ignores it "
+                        "(default: the task's optimizer.pyramid, else inscribed)")
+    p.add_argument("--mode", choices=MODES,
+                   help="robust: one lambda for every force-area vertex; per-vertex: one lambda per vertex (default:"
+                        " the task's optimizer.mode, else robust)")
     p.add_argument("--no-torque-limits", action="store_true", help="leave the joint-torque rows out")
     p.add_argument("--no-lexicographic", action="store_true",
                    help="LP: keep the simplex's vertex of the optimal face instead of the lexicographic max-min point")
-    p.add_argument("--starts", type=_at_least_one, help="parallel Hooke-Jeeves: start points in all (default: the task's optimizer.hj.starts, else 8)")
-    p.add_argument("--workers", type=_at_least_one, help="parallel Hooke-Jeeves: processes (default: the task's optimizer.hj.workers, else up to 8, one per CPU)")
-    p.add_argument("--seed", type=int, help="parallel Hooke-Jeeves: random seed (default: the task's optimizer.hj.seed, else 0)")
+    p.add_argument("--starts", type=_at_least_one,
+                   help="parallel Hooke-Jeeves: start points in all (default: the task's optimizer.hj.starts, else "
+                        "8)")
+    p.add_argument("--workers", type=_at_least_one,
+                   help="parallel Hooke-Jeeves: processes (default: the task's optimizer.hj.workers, else up to 8, "
+                        "one per CPU)")
+    p.add_argument("--seed", type=int,
+                   help="parallel Hooke-Jeeves: random seed (default: the task's optimizer.hj.seed, else 0)")
     p.add_argument("--json", action="store_true", help="print the JSON document (contract + optimisation)")
     p.add_argument("--plot", metavar="DIR", help="draw the result into DIR (default: no pictures)")
     p.set_defaults(func=run_optimize)

@@ -29,7 +29,8 @@ def require_matplotlib():
         matplotlib.use("Agg", force=True)
         import matplotlib.pyplot as plt
     except ImportError as exc:
-        raise MissingExtraError(f"pictures need matplotlib ({exc}); install it with: pip install \"kdh_kb[plot]\"") from None
+        raise MissingExtraError(f"pictures need matplotlib ({exc}); install it with: "
+                                f"pip install \"kdh_kb[plot]\"") from None
     return plt
 
 

@@ -226,7 +226,8 @@ def _legend(fig):
         Line2D([], [], color=NORMAL, lw=1.4, ls="--", label="cone at the smallest |f_z| (radius mu_t |f_z|)"),
         Line2D([], [], color=INSIDE, lw=1.4, marker=">", ms=6, label="tangential force inside its cone"),
         Line2D([], [], color=OUTSIDE, lw=1.4, marker=">", ms=6, label="outside its cone (rejected)"),
-        Line2D([], [], color=NORMAL, ls="none", marker="_", ms=10, mew=1.6, label="|f_z| of a vertex (red: above f_max)"),
+        Line2D([], [], color=NORMAL, ls="none", marker="_", ms=10, mew=1.6,
+               label="|f_z| of a vertex (red: above f_max)"),
         Line2D([], [], color="0.3", ls="none", marker="$n$", ms=7, label="n vertices share this force"),
     ]
     fig.legend(handles=items, loc="lower center", bbox_to_anchor=(0.5, 0.0), ncol=3, fontsize=10.5,

@@ -115,7 +115,8 @@ def _torque_limits(ax, Y, tau_min, tau_max, lines, handles, unit):
     for j in range(min(Y.shape[1], len(tau_max))):
         for lim in (tau_min[j], tau_max[j]):
             if np.isfinite(lim):
-                handles["limits"].append(ax.axhline(lim, color=lines[j].get_color(), ls=":", lw=0.9, gid="torque-limit"))
+                handles["limits"].append(ax.axhline(lim, color=lines[j].get_color(), ls=":", lw=0.9,
+                                                    gid="torque-limit"))
     for lim in sorted({float(v) for v in np.concatenate([tau_min, tau_max]) if np.isfinite(v)}):
         ax.text(0.005, lim, f"joint torque limit {lim:.3g} {unit} (dotted)", transform=ax.get_yaxis_transform(),
                 fontsize=7.5, va="top" if lim > 0 else "bottom", ha="left", color=LIMIT)

@@ -162,7 +162,8 @@ def summary_table(doc, command):
                 rows.append([html.escape(f"simulated {k}"), _fmt(v)])
     if command == "simulate" and "steps" in doc:
         steps = doc["steps"]
-        rows.append(["motion steps", str(len(steps) if not isinstance(steps, dict) else len(next(iter(steps.values()))))])
+        n = len(steps) if not isinstance(steps, dict) else len(next(iter(steps.values())))
+        rows.append(["motion steps", str(n)])
         rows.append(["events", str(len(doc.get("events") or []))])
     return table(["quantity", "value"], rows, left=(0, 1)) if rows else ""
 

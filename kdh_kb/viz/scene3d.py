@@ -59,7 +59,8 @@ def _hole_traces(go, task):
     R, w, h_ch = hole["radius"], hole["chamfer_width"], hole["chamfer_depth"]
     th = np.linspace(0, 2 * np.pi, 40)
     out = []
-    for radii, depths in (([R, R], [h_ch, hole["depth"]]), ([R + w, 2.5 * R + w], [0.0, 0.0]), ([R, R + w], [h_ch, 0.0])):
+    rings = (([R, R], [h_ch, hole["depth"]]), ([R + w, 2.5 * R + w], [0.0, 0.0]), ([R, R + w], [h_ch, 0.0]))
+    for radii, depths in rings:          # the wall, the top face, the chamfer
         rr, tt = np.meshgrid(radii, th)
         dd = np.broadcast_to(np.asarray(depths, float), rr.shape)
         P = (hole["centre"] + (rr * np.cos(tt))[..., None] * A[:, 0] + (rr * np.sin(tt))[..., None] * A[:, 1]
