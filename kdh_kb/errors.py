@@ -42,3 +42,11 @@ class RuleEngineError(KdhError):
 
 class BudgetError(KdhError):
     """A search would exceed its candidate budget."""
+
+
+class DescriptionError(KdhError):
+    """A robot description (URDF, MJCF) or mesh file that cannot be used: names the file and the line."""
+
+    def __init__(self, message, path=None, line=None):
+        self.path, self.line, self.reason = path, line, message
+        super().__init__((f"{path}" + (f":{line}" if line else "") + ": " if path else "") + message)

@@ -50,8 +50,44 @@ FINGER = {
     },
 }
 
+DESCRIBED_FINGER = {
+    "type": "object",
+    "additionalProperties": False,
+    "required": ["name", "tip"],
+    "properties": {
+        "name": NAME,
+        "tip": {"type": "string", "description": "the chain's tip link (URDF) or body (MJCF)"},
+        "base": {"type": "string", "description": "the link/body the finger starts at (default: the palm)"},
+        "tip_radius": {"type": "number", "minimum": 0},
+        "tip_center": VEC3,
+        "elbow": {"enum": [-1, 1]},
+        "tau_limit": {"anyOf": [{"type": "number", "exclusiveMinimum": 0},
+                                {"type": "array", "items": {"type": "number", "exclusiveMinimum": 0}}]},
+    },
+}
+
+DESCRIBED_HAND = {
+    "type": "object",
+    "additionalProperties": False,
+    "required": ["fingers"],
+    "properties": {
+        "urdf": {"type": "string"}, "mjcf": {"type": "string"},
+        "name": {"type": "string"},
+        "palm": {"type": "string", "description": "the link/body whose frame is the hand frame (default: the root)"},
+        "fingers": {"type": "array", "items": DESCRIBED_FINGER, "minItems": 1},
+        "tau_limit": {"type": "number", "exclusiveMinimum": 0},
+        "length_scale": {"type": "number", "exclusiveMinimum": 0,
+                         "description": "task length units per metre (default from units.length)"},
+        "force_scale": {"type": "number", "exclusiveMinimum": 0,
+                        "description": "task force units per newton (default from units.force)"},
+    },
+    "oneOf": [{"required": ["urdf"]}, {"required": ["mjcf"]}],
+}
+
 HAND = {
     "oneOf": [
+        dict(DESCRIBED_HAND, required=["urdf", "fingers"]),
+        dict(DESCRIBED_HAND, required=["mjcf", "fingers"]),
         {"const": "none"},
         {
             "type": "object",

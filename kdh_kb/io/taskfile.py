@@ -15,6 +15,7 @@ import numpy as np
 import yaml
 
 from kdh_kb.errors import GraspError, TaskError, UnreachableError
+from kdh_kb.io.hands import described_hand, is_described
 from kdh_kb.io.schema import TASK_SCHEMA, WRENCH_KEYS
 from kdh_kb.math import surfaces
 from kdh_kb.math.rigid import check_rotation, frame_from_normal, rot_x, rot_y, rot_z
@@ -236,7 +237,11 @@ def build_task(data, path=None, lines=None):
     validate(data, source, lines)
     units = {"length": "mm", "force": "mN", "moment": "mN*mm", "angle": "rad"} | data.get("units", {})
     ang = np.pi / 180.0 if units["angle"] == "deg" else 1.0
-    hand = _build_hand(data.get("hand", "none"), ang, ctx)
+    hand_spec = data.get("hand", "none")
+    if is_described(hand_spec):
+        hand = described_hand(hand_spec, units, ang, ctx, path.parent if path else Path.cwd())
+    else:
+        hand = _build_hand(hand_spec, ang, ctx)
     obj = data["object"]
     shape_surfaces = _object_surfaces(obj, ctx)
     r_o_h = np.asarray(obj["position"], float)

@@ -1,8 +1,14 @@
 """Hand and finger kinematics (sections 3.2 and 7).
 
-A finger is a serial chain of revolute joints described by standard Denavit-Hartenberg parameters
-(our documented choice): joint j turns about the z axis of frame j-1, and frame j-1 -> j is
-``Rz(q_j + offset_j) Tz(d_j) Tx(a_j) Rx(alpha_j)``.  Frame 0 is the finger base b_i, placed in the hand
+A finger is a serial chain of joints.  Joint j moves frame j against frame j-1 by a motion about
+(revolute) or along (prismatic) a fixed axis of frame j-1, followed by a fixed transform:
+``T_j_jm1(q) = Motion(axis_j, q_j + offset_j) Fixed_j``.  Two joint types build such chains:
+
+- :class:`Joint`, standard Denavit-Hartenberg parameters (our documented choice for typed-in hands):
+  the axis is z of frame j-1 and ``Fixed_j = Tz(d_j) Tx(a_j) Rx(alpha_j)``;
+- :class:`AxisJoint`, any axis and any fixed transform: what a URDF or MJCF chain becomes once the next
+  joint's origin (and every fixed joint in between) is folded into ``Fixed_j`` (kdh_kb/models/loaders.py).
+  Frame 0 is the finger base b_i, placed in the hand
 frame h by ``(r_b_h, A_b_h)``; the last frame is the fingertip frame f_i.  The fingertip surface is a
 sphere of radius ``tip_radius`` about ``tip_center`` (in f_i coordinates).
 
@@ -16,7 +22,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from kdh_kb.errors import UnreachableError
-from kdh_kb.math.rigid import check_rotation, check_vector3, rot_x, rot_z
+from kdh_kb.math.rigid import check_rotation, check_vector3, rot_x, rot_z, rotation_about_axis
 from kdh_kb.math.surfaces import Sphere
 
 
@@ -39,6 +45,57 @@ class Joint:
         r = rot_z(q + self.offset) @ np.array([self.a, 0.0, self.d])
         return A, r
 
+    kind = "revolute"
+    axis = None  # z of frame j-1 (the Jacobian takes that column directly)
+
+    @property
+    def length(self):
+        """A length scale of the link (for IK tolerances)."""
+        return abs(self.a) + abs(self.d)
+
+
+@dataclass(frozen=True)
+class AxisJoint:
+    """A revolute or prismatic joint about/along ``axis`` (unit, frame j-1), then the fixed (A_post, r_post).
+
+    Frame j in frame j-1: revolute ``A = R(axis, q + offset) A_post``, ``r = R(axis, q + offset) r_post``;
+    prismatic ``A = A_post``, ``r = (q + offset) axis + r_post``.  Limits in radians or length units,
+    torque limits in moment or force units.
+    """
+
+    axis: np.ndarray
+    A_post: np.ndarray
+    r_post: np.ndarray
+    kind: str = "revolute"
+    name: str = ""
+    offset: float = 0.0
+    q_min: float = -np.pi
+    q_max: float = np.pi
+    tau_min: float = -np.inf
+    tau_max: float = np.inf
+
+    def __post_init__(self):
+        if self.kind not in ("revolute", "prismatic"):
+            raise ValueError(f"joint {self.name}: kind must be revolute or prismatic, got {self.kind!r}")
+        axis = check_vector3(self.axis, f"joint {self.name} axis")
+        n = np.linalg.norm(axis)
+        if not n > 0:
+            raise ValueError(f"joint {self.name}: the axis is zero")
+        object.__setattr__(self, "axis", axis / n)
+        object.__setattr__(self, "A_post", check_rotation(self.A_post, f"joint {self.name} fixed rotation"))
+        object.__setattr__(self, "r_post", check_vector3(self.r_post, f"joint {self.name} fixed offset"))
+
+    def transform(self, q):
+        """(A_j_jm1, r_j_jm1): frame j in frame j-1 for joint value q."""
+        if self.kind == "prismatic":
+            return self.A_post, (q + self.offset) * self.axis + self.r_post
+        R = rotation_about_axis(self.axis, q + self.offset)
+        return R @ self.A_post, R @ self.r_post
+
+    @property
+    def length(self):
+        return float(np.linalg.norm(self.r_post))
+
 
 @dataclass(frozen=True)
 class Finger:
@@ -54,6 +111,8 @@ class Finger:
     closed_form: str | None = None  # "kdh" when the KDH closed-form IK applies
 
     def __post_init__(self):
+        object.__setattr__(self, "_axes", tuple(j.axis for j in self.joints))
+        object.__setattr__(self, "_prismatic", tuple(j.kind == "prismatic" for j in self.joints))
         object.__setattr__(self, "r_b_h", check_vector3(self.r_b_h, f"finger {self.name} base position"))
         object.__setattr__(self, "A_b_h", check_rotation(self.A_b_h, f"finger {self.name} base rotation"))
         object.__setattr__(self, "tip_center", check_vector3(self.tip_center, f"finger {self.name} tip centre"))
@@ -62,6 +121,11 @@ class Finger:
     @property
     def jno(self):
         return len(self.joints)
+
+    @property
+    def is_dh(self):
+        """True when every joint is a DH joint (the batched DH paths of motion/ apply)."""
+        return all(isinstance(j, Joint) for j in self.joints)
 
     @property
     def q_min(self):
@@ -121,8 +185,11 @@ class Finger:
         As, rs = self.joint_frames(q)
         p_b = rs[-1] + (As[-1] @ point_f if point_f is not None else 0.0)
         J = np.zeros((6, self.jno))
-        for j in range(self.jno):
-            z = As[j][:, 2]
+        for j, (axis, prismatic) in enumerate(zip(self._axes, self._prismatic)):
+            z = As[j][:, 2] if axis is None else As[j] @ axis
+            if prismatic:
+                J[:3, j] = z
+                continue
             J[:3, j] = np.cross(z, p_b - rs[j])
             J[3:, j] = z
         J[:3] = self.A_b_h @ J[:3]
@@ -200,7 +267,7 @@ class Finger:
         raise UnreachableError(self.name, best_err, target_h)
 
     def _scale(self):
-        return max(sum(abs(j.a) + abs(j.d) for j in self.joints), 1.0)
+        return max(sum(j.length for j in self.joints), 1.0)
 
     def _dls_from(self, target_h, q, damping, tol, max_iter):
         q = np.clip(q, self.q_min, self.q_max)

@@ -73,7 +73,9 @@ class RollingContact:
 
     def __post_init__(self):
         object.__setattr__(self, "tip", Sphere(self.finger.tip_radius))
-        object.__setattr__(self, "_dh", [(cos(j.alpha), sin(j.alpha), j.a, j.d) for j in self.finger.joints])
+        dh = self.finger.is_dh
+        object.__setattr__(self, "_dh", [(cos(j.alpha), sin(j.alpha), j.a, j.d) for j in self.finger.joints]
+                           if dh else None)
         object.__setattr__(self, "_offsets", np.array([j.offset for j in self.finger.joints]))
 
     @property
@@ -97,6 +99,10 @@ class RollingContact:
         Rx(alpha)), written out with scalar sines and cosines because it runs 12 times per motion step.
         """
         f = self.finger
+        if self._dh is None:       # a chain from a robot description: the general joint frames
+            J = f.jacobian(q)
+            r_f_h, A_f_h = f.forward_hand(q)
+            return r_f_h, A_f_h, J[:3], J[3:]
         n = f.jno
         A = f.A_b_h
         r = f.r_b_h
@@ -525,7 +531,8 @@ def surface_stack(contacts, U):
 
 def batchable(contacts):
     """True when :class:`RollingHand` can take these contacts."""
-    return bool(contacts) and all(rc.finger.jno == contacts[0].finger.jno and not rc.point_tip for rc in contacts)
+    return bool(contacts) and all(rc.finger.jno == contacts[0].finger.jno and not rc.point_tip
+                                  and rc.finger.is_dh for rc in contacts)
 
 
 _I1, _I2 = np.array([1, 2, 0]), np.array([2, 0, 1])     # index arrays: a list would be converted per call

@@ -1,0 +1,1 @@
+"""Writers of robot descriptions: a task's hand, object and contacts as URDF (and MJCF)."""

@@ -1,0 +1,95 @@
+"""The fixed frames of a hand chain, written the way robot descriptions want them (SI units).
+
+Every joint of a :class:`~kdh_kb.models.kinematics.Finger` becomes an origin (a fixed transform from the
+previous joint's frame, in which the joint's axis is given) and an axis; the last joint's fixed part is
+the tip link's origin.  A DH joint ``Rz(q + offset) Tz(d) Tx(a) Rx(alpha)`` has axis z, its offset turns
+the origin (Rz(offset)), and its fixed part ``Tz(d) Tx(a) Rx(alpha)`` is the next joint's origin.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from kdh_kb.math.rigid import rot_x, rot_z, rotation_about_axis
+from kdh_kb.models.descriptions import FORCE_PER_NEWTON, LENGTH_PER_METRE
+
+
+def unit_scales(units):
+    """(length units per metre, force units per newton) of a task's ``units``, or None where unknown."""
+    return LENGTH_PER_METRE.get(units.get("length")), FORCE_PER_NEWTON.get(units.get("force"))
+
+
+@dataclass
+class JointOut:
+    name: str
+    kind: str                   # "revolute" or "prismatic"
+    A: np.ndarray               # origin in the previous frame (task length units)
+    r: np.ndarray
+    axis: np.ndarray
+    q_min: float
+    q_max: float
+    effort: float               # largest |tau| (task units), inf when unlimited
+
+
+def joint_fixed_part(joint):
+    """(A_post, r_post) of a joint: frame j in the joint's moved frame."""
+    if hasattr(joint, "A_post"):
+        return joint.A_post, joint.r_post
+    return rot_x(joint.alpha), np.array([joint.a, 0.0, joint.d])
+
+
+def joint_offset_turn(joint):
+    """(A, r) that the joint's zero offset adds in front of its motion."""
+    axis = np.array([0.0, 0.0, 1.0]) if joint.axis is None else joint.axis
+    if joint.kind == "prismatic":
+        return np.eye(3), joint.offset * axis
+    if joint.offset == 0.0:
+        return np.eye(3), np.zeros(3)
+    return (rot_z(joint.offset) if joint.axis is None else rotation_about_axis(axis, joint.offset)), np.zeros(3)
+
+
+def finger_joints(finger):
+    """The finger's joints as (origin, axis) records and the tip link's origin (A_tip, r_tip)."""
+    out = []
+    A_prev, r_prev = np.eye(3), np.zeros(3)
+    for k, j in enumerate(finger.joints):
+        A_off, r_off = joint_offset_turn(j)
+        axis = np.array([0.0, 0.0, 1.0]) if j.axis is None else j.axis
+        name = getattr(j, "name", "") or f"joint{k + 1}"
+        effort = max(abs(j.tau_min), abs(j.tau_max))
+        out.append(JointOut(name, j.kind, A_prev @ A_off, r_prev + A_prev @ r_off, axis, j.q_min, j.q_max, effort))
+        A_prev, r_prev = joint_fixed_part(j)
+    return out, (A_prev, r_prev)
+
+
+def rpy_of(A):
+    """URDF roll-pitch-yaw of a rotation: A = Rz(yaw) Ry(pitch) Rx(roll)."""
+    A = np.asarray(A, float)
+    pitch = np.arctan2(-A[2, 0], np.hypot(A[0, 0], A[1, 0]))
+    if np.hypot(A[0, 0], A[1, 0]) < 1e-12:      # gimbal lock: put the whole turn into roll
+        return np.array([np.arctan2(-A[1, 2], A[1, 1]), pitch, 0.0])
+    return np.array([np.arctan2(A[2, 1], A[2, 2]), pitch, np.arctan2(A[1, 0], A[0, 0])])
+
+
+def quat_of(A):
+    """Unit quaternion (w, x, y, z) of a rotation (MJCF's convention)."""
+    A = np.asarray(A, float)
+    t = np.trace(A)
+    if t > 0:
+        s = 2.0 * np.sqrt(t + 1.0)
+        q = [0.25 * s, (A[2, 1] - A[1, 2]) / s, (A[0, 2] - A[2, 0]) / s, (A[1, 0] - A[0, 1]) / s]
+    else:
+        i = int(np.argmax(np.diag(A)))
+        j, k = (i + 1) % 3, (i + 2) % 3
+        s = 2.0 * np.sqrt(1.0 + A[i, i] - A[j, j] - A[k, k])
+        q = [0.0] * 4
+        q[0] = (A[k, j] - A[j, k]) / s
+        q[1 + i], q[1 + j], q[1 + k] = 0.25 * s, (A[j, i] + A[i, j]) / s, (A[k, i] + A[i, k]) / s
+    q = np.array(q)
+    return q / np.linalg.norm(q) * (1.0 if q[0] >= 0 else -1.0)
+
+
+def fmt(values):
+    """Numbers written so that they read back exactly (repr of a float)."""
+    return " ".join(repr(float(v)) if v != 0 else "0" for v in np.atleast_1d(values))
