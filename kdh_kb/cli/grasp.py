@@ -46,6 +46,9 @@ def run_grasp(args):
         print(f"  contact {c.name} (finger {c.finger}, {c.model}, mu_t={c.mu_t:g}, f_max={c.f_max:g}): "
               f"at {np.round(c.r_oi_o, 3).tolist()}, normal {np.round(c.normal_o, 4).tolist()}, "
               f"q = {np.round(np.rad2deg(q), 2).tolist()} deg", file=out)
+        if c.name in task.contact_offsets:
+            print(f"    projected onto the mesh: the given point was {task.contact_offsets[c.name]:+.4g} length "
+                  "units from it (outside > 0)", file=out)
     np.set_printoptions(precision=4, suppress=True, linewidth=140)
     print("grip matrix G:\n" + str(g.G), file=out)
     print("null matrix N:\n" + str(g.N), file=out)

@@ -39,6 +39,8 @@ def grasp_document(task):
         "manipulation_torques": g.joint_torques(F_p),
         "equilibrium_residual": float(np.abs(g.equilibrium_residual(F_p, W)).max()),
     })
+    if task.contact_offsets:   # a mesh object: how far each given point was moved onto the mesh (signed)
+        doc["mesh_projection"] = dict(task.contact_offsets)
     return doc
 
 

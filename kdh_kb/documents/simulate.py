@@ -78,6 +78,9 @@ def rolling_contacts(task):
     g = task.grasp
     if g.hand is None:
         _fail(task, "a motion needs a hand (the task has hand: none)", ("hand",))
+    if task.object.get("shape") == "mesh":
+        _fail(task, "rolling on a mesh object is not supported: rolling needs the surface's curvature, which a "
+              "triangle mesh does not give (give the object as a sphere, cylinder, box or ellipsoid)", ("motions",))
     surfaces = _object_surfaces(task.object, None)
     out = []
     for i, (c, spec) in enumerate(zip(g.contacts, task.raw["contacts"])):

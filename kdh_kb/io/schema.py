@@ -110,9 +110,16 @@ HAND = {
 OBJECT = {
     "type": "object",
     "additionalProperties": False,
-    "required": ["shape", "position"],
+    "required": ["position"],
+    "oneOf": [{"required": ["shape"]}, {"required": ["mesh"]}],
     "properties": {
         "name": {"type": "string"},
+        "mesh": {"type": "string", "description": "a closed triangle mesh (.stl, .obj, .ply), relative to the task file"},
+        "scale": {"type": "number", "exclusiveMinimum": 0, "description": "task length units per mesh unit"},
+        "crease_deg": {"type": "number", "minimum": 0, "maximum": 180,
+                       "description": "faces meeting at a larger angle keep their own normals (sharp edge)"},
+        "contact_tolerance": {"type": "number", "minimum": 0,
+                              "description": "largest distance of a contact point from the mesh (length units)"},
         "shape": {"enum": ["sphere", "cylinder", "box", "ellipsoid"]},
         "radius": {"type": "number", "exclusiveMinimum": 0},
         "length": {"type": "number", "exclusiveMinimum": 0},

@@ -16,6 +16,7 @@ import yaml
 
 from kdh_kb.errors import GraspError, TaskError, UnreachableError
 from kdh_kb.io.hands import described_hand, is_described
+from kdh_kb.io.meshes import mesh_object_surfaces, resolve_mesh_path
 from kdh_kb.io.schema import TASK_SCHEMA, WRENCH_KEYS
 from kdh_kb.math import surfaces
 from kdh_kb.math.rigid import check_rotation, frame_from_normal, rot_x, rot_y, rot_z
@@ -138,6 +139,7 @@ class Task:
     simulator: dict = field(default_factory=dict)
     raw: dict = field(default_factory=dict)
     lines: dict = field(default_factory=dict)
+    contact_offsets: dict = field(default_factory=dict)   # mesh objects: signed distance of each given point
 
     @property
     def base_dir(self):
@@ -243,6 +245,8 @@ def build_task(data, path=None, lines=None):
     else:
         hand = _build_hand(hand_spec, ang, ctx)
     obj = data["object"]
+    if "mesh" in obj:   # the object section as every later reader sees it: shape "mesh", the resolved file
+        obj = dict(obj, shape="mesh", mesh=str(resolve_mesh_path(obj["mesh"], path.parent if path else Path.cwd())))
     shape_surfaces = _object_surfaces(obj, ctx)
     r_o_h = np.asarray(obj["position"], float)
     A_o_h = _rotation(obj.get("rotation"), ang, ctx, ("object", "rotation"))
@@ -276,10 +280,17 @@ def build_task(data, path=None, lines=None):
     force_area = _build_force_area(data["force_area"], ctx)
     return Task(
         name=data["task"], path=path, units=units, grasp=grasp, force_area=force_area, object=obj,
+        contact_offsets=_contact_offsets(data["contacts"], grasp, shape_surfaces) if obj["shape"] == "mesh" else {},
         hand_spec=data.get("hand", "none"), planner=data.get("planner", {}), optimizer=data.get("optimizer", {}),
         motions=data.get("motions", []), rules=data.get("rules", []), tolerances=data.get("tolerances", {}),
         simulator=data.get("simulator", {}), raw=data, lines=lines,
     )
+
+
+def _contact_offsets(specs, grasp, shape_surfaces):
+    """Signed distance (outside > 0) from each given contact point to the mesh it was projected onto."""
+    surf = shape_surfaces["surface"]
+    return {c.name: surf.distance(spec["point"]) for c, spec in zip(grasp.contacts, specs)}
 
 
 def _joint_angles_key(given, finger_name):
@@ -359,6 +370,8 @@ def _need(obj, key, shape, ctx):
 def _object_surfaces(obj, ctx):
     """Named surfaces of the object shape, each given in the object frame."""
     shape = obj["shape"]
+    if shape == "mesh":
+        return mesh_object_surfaces(obj, Path.cwd(), ctx)
     if shape == "sphere":
         return {"surface": surfaces.Sphere(_need(obj, "radius", shape, ctx))}
     if shape == "ellipsoid":
@@ -372,10 +385,17 @@ def _object_surfaces(obj, ctx):
 
 
 def _object_scale(obj):
+    if obj["shape"] == "mesh":
+        return mesh_object_surfaces(obj, Path.cwd(), None)["surface"].size
     for k in ("radius", "length"):
         if k in obj:
             return float(obj[k])
     return float(max(obj.get("size", obj.get("semi_axes", [1.0]))))
+
+
+def _contact_tolerance(obj):
+    """How far a contact point may lie from the object's surface (length units)."""
+    return float(obj.get("contact_tolerance", ON_SURFACE_RTOL * _object_scale(obj)))
 
 
 def _build_contact(i, c, shape_surfaces, obj, hand, ang, ctx):
@@ -383,6 +403,9 @@ def _build_contact(i, c, shape_surfaces, obj, hand, ang, ctx):
     names = list(shape_surfaces)
     if "surface" in c and c["surface"] not in shape_surfaces:
         ctx.fail(f"a {obj['shape']} has surfaces {names}, not {c['surface']!r}", path + ("surface",))
+    if "u" in c and obj["shape"] == "mesh":
+        ctx.fail("a mesh has no surface parameters u: give the contact's point (it is projected onto the mesh)",
+                 path + ("u",))
     if "u" in c:
         sname = c.get("surface", names[0])
         surf = shape_surfaces[sname]
@@ -403,10 +426,10 @@ def _build_contact(i, c, shape_surfaces, obj, hand, ang, ctx):
         surf = shape_surfaces[sname]
         u = surf.parameters_of(point)
         off = surf.on_surface_error(point)
-        if off > ON_SURFACE_RTOL * _object_scale(obj) or not surf.in_domain(u):
+        if off > _contact_tolerance(obj) or not surf.in_domain(u):
             where = "surface" if sname == "surface" else f"{sname} surface"
             ctx.fail(f"the contact point {c['point']} is {off:.4g} length units off the {obj['shape']}'s "
-                     f"{where} (or outside it)", path + ("point",))
+                     f"{where} (or outside it; at most {_contact_tolerance(obj):.3g})", path + ("point",))
         point = surf.point(u)
     A_oi_o = surf.frame(u)
     if "x_axis" in c:

@@ -400,7 +400,14 @@ def draw_scene(ax, task, *, joint_angles=None, r_o_h=None, A_o_h=None, forces=No
                                     c[2] + R * np.cos(v), color="tab:orange", lw=0.5, gid="fingertip")
             h["tips"].append(tip)
             pts.append(r_j_h)
-    for X, Y, Z in object_mesh(task.object):
+    if task.object.get("shape") == "mesh":     # a triangle mesh object: its faces, in the hand frame
+        from kdh_kb.io.meshes import mesh_object_surfaces
+        surf = mesh_object_surfaces(task.object, task.base_dir, None)["surface"]
+        V = _transform(surf.vertices, r_o_h, A_o_h)
+        h["object"].append(ax.plot_trisurf(V[:, 0], V[:, 1], V[:, 2], triangles=surf.faces, color="tab:cyan",
+                                           alpha=0.35, linewidth=0, gid="object"))
+        pts.append(V)
+    for X, Y, Z in ([] if task.object.get("shape") == "mesh" else object_mesh(task.object)):
         P = _transform(np.stack([X, Y, Z], -1).reshape(-1, 3), r_o_h, A_o_h).reshape(X.shape + (3,))
         h["object"].append(ax.plot_surface(P[..., 0], P[..., 1], P[..., 2], color="tab:cyan", alpha=0.35,
                                            linewidth=0, gid="object"))
