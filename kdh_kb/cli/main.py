@@ -22,6 +22,7 @@ COMMAND_MODULES = [
     "kdh_kb.cli.plot",
     "kdh_kb.bench.runner",
     "kdh_kb.cli.batch",
+    "kdh_kb.cli.export",
 ]
 
 EXIT_OK, EXIT_NO_ANSWER, EXIT_BAD_INPUT = 0, 1, 2

@@ -17,6 +17,9 @@ from kdh_kb.errors import KdhError
 from kdh_kb.export.frames import finger_joints, fmt, rpy_of, unit_scales
 
 VELOCITY = 1.0   # rad/s or m/s written in <limit> (URDF requires one; kdh_kb uses none)
+# a nominal inertia on every moving link: kdh_kb ignores it, simulators (MuJoCo) refuse massless moving links
+LINK_INERTIAL = ('<inertial><mass value="0.001"/>'
+                 '<inertia ixx="1e-08" ixy="0" ixz="0" iyy="1e-08" iyz="0" izz="1e-08"/></inertial>')
 
 
 def link_name(finger_name, part):
@@ -58,7 +61,7 @@ def finger_urdf(finger, ls, fs, parent="palm"):
         limit = f'effort="{fmt(effort)}" velocity="{VELOCITY}"'
         if kind != "continuous":
             limit = f'lower="{fmt(j.q_min / qs)}" upper="{fmt(j.q_max / qs)}" ' + limit
-        out += [f'  <link name="{link}"/>',
+        out += [f'  <link name="{link}">{LINK_INERTIAL}</link>',
                 f'  <joint name="{link_name(finger.name, j.name)}" type="{kind}">\n    <parent link="{prev}"/>\n'
                 f'    <child link="{link}"/>\n    {_origin(j.A, j.r, ls)}\n    <axis xyz="{fmt(j.axis)}"/>\n'
                 f'    <limit {limit}/>\n  </joint>']

@@ -1,0 +1,59 @@
+"""``kdh-plan export TASK --urdf FILE [--mjcf FILE] [--hand-only]``: the task as robot descriptions.
+
+URDF: palm link = hand frame, one link per finger joint, tip links with the fingertip spheres, the object
+link and one link per contact frame (``c1..cN``).  MJCF: the same as bodies, the contacts as sites and the
+grasp's joint angles as the keyframe ``grasp``.  Both in SI units (m, rad, N, N*m).  ``--hand-only`` writes
+just the hand (the bundled tasks/hands/kdh.urdf and kdh.xml are written so).
+"""
+from __future__ import annotations
+
+from pathlib import Path
+
+from kdh_kb.errors import KdhError
+from kdh_kb.export.mjcf import scene_mjcf
+from kdh_kb.export.urdf import scene_urdf
+from kdh_kb.io.taskfile import load_task
+from kdh_kb.resources import find_task
+
+
+def register(sub):
+    p = sub.add_parser("export", help="write the task's hand, object and contact frames as URDF and/or MJCF")
+    p.add_argument("task", help="task file (or the name of a bundled task, e.g. peg_in_hole)")
+    p.add_argument("--urdf", metavar="FILE", help="write URDF here")
+    p.add_argument("--mjcf", metavar="FILE", help="write MJCF here")
+    p.add_argument("--hand-only", action="store_true", help="only the hand (no object, no contact frames)")
+    p.set_defaults(func=run_export)
+
+
+def _inputs(task):
+    """Files the task was read from (an output must not replace one of them)."""
+    out = [task.path] if task.path else []
+    spec = task.hand_spec if isinstance(task.hand_spec, dict) else {}
+    for key in ("urdf", "mjcf"):
+        if key in spec:
+            out.append(task.base_dir / spec[key])
+    if task.object.get("shape") == "mesh":
+        out.append(Path(task.object["mesh"]))
+    return {p.resolve() for p in out}
+
+
+def run_export(args):
+    if not args.urdf and not args.mjcf:
+        raise KdhError("give --urdf FILE and/or --mjcf FILE")
+    if args.urdf and args.mjcf and Path(args.urdf).resolve() == Path(args.mjcf).resolve():
+        raise KdhError("--urdf and --mjcf name the same file")
+    task = load_task(find_task(args.task))
+    inputs = _inputs(task)
+    for flag, out, write in (("--urdf", args.urdf, scene_urdf), ("--mjcf", args.mjcf, scene_mjcf)):
+        if not out:
+            continue
+        out = Path(out)
+        if out.resolve() in inputs:
+            raise KdhError(f"{flag} {out} is one of the task's input files: choose another output")
+        if out.is_dir():
+            raise KdhError(f"{flag} {out} is a directory: give a file name")
+        if not out.parent.is_dir():
+            raise KdhError(f"{flag} {out}: the directory {out.parent} does not exist")
+        out.write_text(write(task, hand_only=args.hand_only, out_dir=out.parent))
+        print(out)
+    return 0
