@@ -246,7 +246,7 @@ def build_task(data, path=None, lines=None):
         hand = _build_hand(hand_spec, ang, ctx)
     obj = data["object"]
     if "mesh" in obj:   # the object section as every later reader sees it: shape "mesh", the resolved file
-        obj = dict(obj, shape="mesh", mesh=str(resolve_mesh_path(obj["mesh"], path.parent if path else Path.cwd())))
+        obj = dict(obj, shape="mesh", mesh=str(resolve_mesh_path(obj["mesh"], path.parent if path else Path.cwd()).absolute()))
     shape_surfaces = _object_surfaces(obj, ctx)
     r_o_h = np.asarray(obj["position"], float)
     A_o_h = _rotation(obj.get("rotation"), ang, ctx, ("object", "rotation"))
