@@ -47,6 +47,7 @@ class BudgetError(KdhError):
 class DescriptionError(KdhError):
     """A robot description (URDF, MJCF) or mesh file that cannot be used: names the file and the line."""
 
-    def __init__(self, message, path=None, line=None):
+    def __init__(self, message, path=None, line=None, finger=None, key=None):
         self.path, self.line, self.reason = path, line, message
+        self.finger, self.key = finger, key    # the task's finger and its key (tip, base) the error is about
         super().__init__((f"{path}" + (f":{line}" if line else "") + ": " if path else "") + message)

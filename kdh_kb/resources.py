@@ -25,9 +25,10 @@ def find_task(name_or_path) -> Path:
     p = Path(name_or_path)
     if p.exists():
         return p
-    if len(p.parts) > 1 and p.parent.as_posix() != "tasks":
+    if len(p.parts) > 1 and p.parent.as_posix() not in ("tasks", "tasks/hands"):
         return p
-    for cand in (tasks_dir() / p.name, tasks_dir() / (p.name + ".yaml")):
+    for cand in (tasks_dir() / p.name, tasks_dir() / (p.name + ".yaml"),
+                 tasks_dir() / "hands" / p.name, tasks_dir() / "hands" / (p.name + ".yaml")):   # hands from files
         if cand.exists():
             return cand
     return p  # let the loader report that it cannot be read

@@ -45,7 +45,13 @@ def described_hand(spec, units, ang, ctx, base_dir):
     name = spec.get("name", path.stem)
     try:
         return load_hand(path, kind, name, specs, spec.get("palm"), ls, fs)
-    except DescriptionError as exc:
-        ctx.fail(str(exc), ("hand", kind))
+    except DescriptionError as exc:   # at the finger's key when the error is about one finger
+        where = ("hand", kind)
+        if exc.finger is not None:
+            i = next(i for i, s in enumerate(specs) if s.name == exc.finger)
+            where = ("hand", "fingers", i, exc.key) if exc.key else ("hand", "fingers", i)
+        elif exc.key == "palm":
+            where = ("hand", "palm")
+        ctx.fail(str(exc), where)
     except ValueError as exc:   # duplicate finger names, a degenerate axis
         ctx.fail(str(exc), ("hand", "fingers"))

@@ -72,11 +72,13 @@ class Tree:
     def names(self):
         return [self.root] + list(self.parent)
 
-    def check_name(self, name, key):
+    def check_name(self, name, key, finger=None):
         if name not in self.parent and name != self.root:
             names = self.names()
             shown = ", ".join(names[:NAMES_SHOWN]) + (" ..." if len(names) > NAMES_SHOWN else "")
-            raise DescriptionError(f"{key}: no {self.what} named {name!r} (the {self.what}s: {shown})", self.path)
+            what = f"finger {finger} {key}" if finger is not None else key
+            raise DescriptionError(f"{what}: no {self.what} named {name!r} (the {self.what}s: {shown})", self.path,
+                                   finger=finger, key=key)
 
     def path_items(self, top, tip):
         """Items from ``top`` down to ``tip``; raises when tip is not below top."""
@@ -247,7 +249,7 @@ def finger_from_items(spec, items, moment_scale, force_scale, where):
     jidx = [k for k, it in enumerate(items) if it.kind != "fixed"]
     if not jidx:
         raise DescriptionError(f"finger {spec.name}: no revolute or prismatic joint between the palm and "
-                               f"the tip {spec.tip!r}", where)
+                               f"the tip {spec.tip!r}", where, finger=spec.name, key="tip")
     X_b = _fold(items[:jidx[0]])
     taus = _tau_overrides(spec, len(jidx), where)
     joints = []
@@ -274,7 +276,8 @@ def _tau_overrides(spec, jno, where):
         return None
     t = np.atleast_1d(np.asarray(spec.tau_limit, float))
     if t.size not in (1, jno):
-        raise DescriptionError(f"finger {spec.name}: tau_limit gives {t.size} values for {jno} joints", where)
+        raise DescriptionError(f"finger {spec.name}: tau_limit gives {t.size} values for {jno} joints", where,
+                               finger=spec.name, key="tau_limit")
     return np.broadcast_to(t, (jno,))
 
 
@@ -284,17 +287,22 @@ def hand_from_tree(tree, name, specs, palm=None, length_scale=1.0, force_scale=1
     tree.check_name(palm, "palm")
     fingers = []
     for spec in specs:
-        tree.check_name(spec.tip, f"finger {spec.name} tip")
+        tree.check_name(spec.tip, "tip", spec.name)
         top = palm
         if spec.base is not None:
-            tree.check_name(spec.base, f"finger {spec.name} base")
+            tree.check_name(spec.base, "base", spec.name)
             above = tree.path_items(palm, spec.base)
             moving = [it.name for it in above if it.kind != "fixed"]
             if moving:
                 raise DescriptionError(f"finger {spec.name}: joints {moving} lie between the palm {palm!r} "
-                                       f"and the base {spec.base!r} (name a palm below them)", tree.path)
+                                       f"and the base {spec.base!r} (name a palm below them)", tree.path,
+                                       finger=spec.name, key="base")
             top = spec.base
-        items = (tree.path_items(palm, top) if top != palm else []) + tree.path_items(top, spec.tip)
+        try:
+            items = (tree.path_items(palm, top) if top != palm else []) + tree.path_items(top, spec.tip)
+        except DescriptionError as exc:
+            exc.finger, exc.key = spec.name, "tip"
+            raise
         fingers.append(finger_from_items(spec, items, length_scale * force_scale, force_scale, tree.path))
     return Hand(name, fingers)
 
