@@ -22,7 +22,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from kdh_kb.errors import UnreachableError
-from kdh_kb.math.rigid import check_rotation, check_vector3, rot_x, rot_z, rotation_about_axis
+from kdh_kb.math.rigid import check_rotation, check_vector3, rot_x, rot_z
 from kdh_kb.math.surfaces import Sphere
 
 
@@ -84,13 +84,21 @@ class AxisJoint:
         object.__setattr__(self, "axis", axis / n)
         object.__setattr__(self, "A_post", check_rotation(self.A_post, f"joint {self.name} fixed rotation"))
         object.__setattr__(self, "r_post", check_vector3(self.r_post, f"joint {self.name} fixed offset"))
+        # Rodrigues R(axis, th) A_post = A_post + sin(th) K A_post + (1 - cos(th)) K^2 A_post, K = [axis]x:
+        # the three constant (3, 4) blocks [A_post | r_post], [K A_post | K r_post], [K^2 ...] once
+        K = np.array([[0.0, -self.axis[2], self.axis[1]], [self.axis[2], 0.0, -self.axis[0]],
+                      [-self.axis[1], self.axis[0], 0.0]])
+        P = np.column_stack([self.A_post, self.r_post])
+        object.__setattr__(self, "_blocks", (P, K @ P, K @ K @ P))
 
     def transform(self, q):
         """(A_j_jm1, r_j_jm1): frame j in frame j-1 for joint value q."""
         if self.kind == "prismatic":
             return self.A_post, (q + self.offset) * self.axis + self.r_post
-        R = rotation_about_axis(self.axis, q + self.offset)
-        return R @ self.A_post, R @ self.r_post
+        P, KP, KKP = self._blocks
+        th = q + self.offset
+        X = P + np.sin(th) * KP + (1.0 - np.cos(th)) * KKP
+        return X[:, :3], X[:, 3]
 
     @property
     def length(self):
