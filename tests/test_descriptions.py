@@ -148,9 +148,10 @@ force_area: {{box: {{fx: [0, 1], fy: [0, 0], fz: [0, 0], mx: [0, 0], my: [0, 0],
 
 
 def _finger(tmp_path, kind, base=None):
+    import yaml
+
     from kdh_kb.io.hands import described_hand
     from kdh_kb.io.taskfile import _Ctx
-    import yaml
     spec = yaml.safe_load(_gripper_task(tmp_path, kind, base).read_text())["hand"]
     units = {"length": "mm", "force": "mN"}
     return described_hand(spec, units, 1.0, _Ctx("t.yaml", {}), tmp_path).fingers[0]

@@ -45,8 +45,8 @@ def bench_hands(quick=False):
         Q = [[rng.uniform(np.maximum(f.q_min, -3), np.minimum(f.q_max, 3)) for f in loaded.fingers]
              for _ in range(20)]
         repeat = 2 if quick else 5
-        t_loaded = best_time(lambda: _fk_and_jacobians(loaded, Q), repeat=repeat)
-        t_dh = best_time(lambda: _fk_and_jacobians(dh, Q), repeat=repeat)
+        t_loaded = best_time(lambda h=loaded, Q=Q: _fk_and_jacobians(h, Q), repeat=repeat)
+        t_dh = best_time(lambda h=dh, Q=Q: _fk_and_jacobians(h, Q), repeat=repeat)
         n = sum(f.jno for f in loaded.fingers)
         rows.append({"what": f"{what}: FK + Jacobian, {n} joints, per configuration", "value": t_loaded / 20 * 1e6,
                      "unit": "us", "baseline": t_dh / 20 * 1e6, "baseline_what": "DH joints", "ratio": t_dh / t_loaded})

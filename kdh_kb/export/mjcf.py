@@ -84,8 +84,8 @@ def scene_mjcf(task, hand_only=False, out_dir=None):
     ls, fs = si_scales(task.units)
     g = task.grasp
     name = task.name if not hand_only or g.hand is None else g.hand.name
-    lines = [f"<!-- {'hand' if hand_only else 'task'} {name}, written by kdh-plan export; SI units (m, rad, N, "
-             "N*m); the palm body is the hand frame -->", f'<mujoco model="{name}">',
+    lines = [(f"<!-- {'hand' if hand_only else 'task'} {name}, written by kdh-plan export; SI units (m, rad, N, "
+              "N*m); the palm body is the hand frame -->"), f'<mujoco model="{name}">',
              '  <compiler angle="radian" autolimits="true"/>']
     if not hand_only and "mesh" in task.object:
         lines += ["  <asset>", _mesh_asset(task, ls, out_dir), "  </asset>"]

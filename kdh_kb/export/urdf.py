@@ -61,10 +61,10 @@ def finger_urdf(finger, ls, fs, parent="palm"):
         limit = f'effort="{fmt(effort)}" velocity="{VELOCITY}"'
         if kind != "continuous":
             limit = f'lower="{fmt(j.q_min / qs)}" upper="{fmt(j.q_max / qs)}" ' + limit
-        out += [f'  <link name="{link}">{LINK_INERTIAL}</link>',
-                f'  <joint name="{link_name(finger.name, j.name)}" type="{kind}">\n    <parent link="{prev}"/>\n'
-                f'    <child link="{link}"/>\n    {_origin(j.A, j.r, ls)}\n    <axis xyz="{fmt(j.axis)}"/>\n'
-                f'    <limit {limit}/>\n  </joint>']
+        joint = (f'  <joint name="{link_name(finger.name, j.name)}" type="{kind}">\n    <parent link="{prev}"/>\n'
+                 f'    <child link="{link}"/>\n    {_origin(j.A, j.r, ls)}\n    <axis xyz="{fmt(j.axis)}"/>\n'
+                 f'    <limit {limit}/>\n  </joint>')
+        out += [f'  <link name="{link}">{LINK_INERTIAL}</link>', joint]
         prev = link
     tip = link_name(finger.name, "tip")
     sphere = ""
@@ -102,8 +102,8 @@ def scene_urdf(task, hand_only=False, out_dir=None):
     g = task.grasp
     name = task.name if not hand_only or g.hand is None else g.hand.name
     lines = ['<?xml version="1.0"?>',
-             f"<!-- {'hand' if hand_only else 'task'} {name}, written by kdh-plan export; SI units "
-             "(m, rad, N, N*m); the palm link is the hand frame -->",
+             (f"<!-- {'hand' if hand_only else 'task'} {name}, written by kdh-plan export; SI units "
+              "(m, rad, N, N*m); the palm link is the hand frame -->"),
              f'<robot name="{name}">', '  <link name="palm"/>']
     if g.hand is not None:
         for f in g.hand.fingers:

@@ -11,7 +11,12 @@ from pathlib import Path
 import numpy as np
 
 from kdh_kb.errors import DescriptionError
-from kdh_kb.models.descriptions import FORCE_PER_NEWTON, LENGTH_PER_METRE, FingerSpec, load_hand
+from kdh_kb.models.descriptions import (
+    FORCE_PER_NEWTON,
+    LENGTH_PER_METRE,
+    FingerSpec,
+    load_hand,
+)
 
 
 def is_described(spec):

@@ -41,7 +41,7 @@ def _load_cached(path, _mtime, scale, crease_deg):
         raise DescriptionError(f"reading meshes needs trimesh: {EXTRA_HINT}", path) from None
     try:
         mesh = trimesh.load(path, force="mesh", process=True)
-    except Exception as exc:  # trimesh raises many kinds for a broken file: report its words
+    except Exception as exc:  # noqa: BLE001  (trimesh raises many kinds for a broken file: report its words)
         raise DescriptionError(f"trimesh cannot read the mesh: {exc}", path) from None
     if not isinstance(mesh, trimesh.Trimesh) or len(mesh.faces) == 0:
         raise DescriptionError("the mesh has no triangles", path)
