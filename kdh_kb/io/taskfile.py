@@ -429,7 +429,7 @@ def _build_contact(i, c, shape_surfaces, obj, hand, ang, ctx):
         if off > _contact_tolerance(obj) or not surf.in_domain(u):
             where = "surface" if sname == "surface" else f"{sname} surface"
             ctx.fail(f"the contact point {c['point']} is {off:.4g} length units off the {obj['shape']}'s "
-                     f"{where} (or outside it; at most {_contact_tolerance(obj):.3g})", path + ("point",))
+                     f"{where} (or outside it); at most {_contact_tolerance(obj):.3g} is allowed", path + ("point",))
         point = surf.point(u)
     A_oi_o = surf.frame(u)
     if "x_axis" in c:
