@@ -51,3 +51,22 @@ def test_plot_draws_the_mesh_scene(tmp_path, capsys):
     pytest.importorskip("matplotlib")
     assert main(["plot", str(TASK), "--out", str(tmp_path), "--only", "grasp", "--no-animation"]) == 0
     assert (tmp_path / "allegro_bottle_grasp_scene.png").stat().st_size > 10000
+
+
+def test_the_shipped_bottle_is_what_its_script_makes():
+    import importlib.util
+
+    import trimesh
+    spec = importlib.util.spec_from_file_location("make_bottle", TASK.parent / "make_bottle.py")
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    made, shipped = module.bottle_mesh(), trimesh.load(TASK.parent / "bottle.stl")
+    assert shipped.is_watertight and len(shipped.faces) == len(made.faces)
+    np.testing.assert_allclose(np.sort(shipped.vertices, axis=0), np.sort(made.vertices, axis=0), atol=1e-7)
+    assert shipped.volume == pytest.approx(made.volume, rel=1e-6)
+
+
+def test_bench_case_runs(capsys):
+    assert main(["bench", "--case", "hands", "--quick", "--json"]) == 0
+    rows = json.loads(capsys.readouterr().out)["hands"]
+    assert len(rows) == 2 and all(r["ratio"] > 0 and r["baseline"] > 0 for r in rows)

@@ -110,7 +110,8 @@ def scene_urdf(task, hand_only=False, out_dir=None):
             lines += finger_urdf(f, ls, fs)
     if not hand_only:
         geom = object_geometry_urdf(task.object, ls, out_dir, task.base_dir)
-        lines += [f'  <link name="object">\n    <visual><geometry>{geom}</geometry></visual>\n    <collision><geometry>{geom}</geometry></collision>\n  </link>',
+        lines += [(f'  <link name="object">\n    <visual><geometry>{geom}</geometry></visual>\n'
+                   f'    <collision><geometry>{geom}</geometry></collision>\n  </link>'),
                   _fixed("object_fixed", "palm", "object", g.A_o_h, g.r_o_h, ls)]
         for c in g.contacts:
             lines += [f'  <link name="{c.name}"/>', _fixed(f"{c.name}_fixed", "object", c.name, c.A_oi_o, c.r_oi_o, ls)]

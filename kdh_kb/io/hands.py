@@ -41,7 +41,7 @@ def described_hand(spec, units, ang, ctx, base_dir):
     ls = _scale(spec, "length_scale", LENGTH_PER_METRE, units.get("length"), ctx)
     fs = _scale(spec, "force_scale", FORCE_PER_NEWTON, units.get("force"), ctx)
     specs = []
-    for i, f in enumerate(spec["fingers"]):
+    for f in spec["fingers"]:
         tau = f.get("tau_limit", spec.get("tau_limit"))
         specs.append(FingerSpec(name=str(f["name"]), tip=f["tip"], base=f.get("base"),
                                 tip_radius=f.get("tip_radius", 0.0),

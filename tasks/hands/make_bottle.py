@@ -1,9 +1,9 @@
 """Write bottle.stl: a closed, bottle-like body of revolution about its z axis (metres).
 
 A rounded base, a cylindrical body of radius 32 mm from z = -70 mm to +60 mm, a shoulder narrowing to a
-neck of radius 13 mm, the neck up to z = 115 mm with a flat top; 64 sections around the axis, rings every 5 mm along the body (so the
-smoothed normals of the body stay radial up to 5 mm from its ends).  The grasp
-task (allegro_bottle.yaml) puts its fingertips on the cylindrical body.  Run: python make_bottle.py
+neck of radius 13 mm, the neck up to z = 115 mm with a flat top; 64 sections around the axis and rings
+every 5 mm along the body (so the smoothed normals of the body stay radial up to 5 mm from its ends).
+The grasp task (allegro_bottle.yaml) puts its fingertips on the cylindrical body.  Run: python make_bottle.py
 """
 from __future__ import annotations
 
