@@ -133,3 +133,27 @@ def test_export_refuses_to_overwrite_its_input(tmp_path, capsys):
     assert task.read_text() == text
     assert main(["export", str(task)]) == 2
     assert main(["export", str(task), "--urdf", str(tmp_path / "no" / "x.urdf")]) == 2
+
+
+def test_exported_mesh_task_opens_in_mujoco_with_the_tips_on_the_mesh(tmp_path):
+    """The 16-joint hand from URDF and the bottle mesh, written as MJCF: MuJoCo compiles it (mesh asset
+    included) and at the keyframe every tip sphere sits on its contact, one radius out along the normal."""
+    mujoco = pytest.importorskip("mujoco")
+    pytest.importorskip("trimesh")
+    task_path = TASKS / "hands" / "allegro_bottle.yaml"
+    out = tmp_path / "bottle.xml"
+    assert main(["export", str(task_path), "--mjcf", str(out), "--urdf", str(tmp_path / "bottle.urdf")]) == 0
+    assert 'file="/' in out.read_text()                      # the mesh outside the output folder: absolute
+    task = load_task(task_path)
+    m = mujoco.MjModel.from_xml_path(str(out))
+    assert m.nmesh == 1 and m.nq == 16
+    d = mujoco.MjData(m)
+    mujoco.mj_resetDataKeyframe(m, d, m.key("grasp").id)
+    mujoco.mj_kinematics(m, d)
+    g = task.grasp
+    for c in g.contacts:
+        r_oi_h = g.r_o_h + g.A_o_h @ c.r_oi_o
+        np.testing.assert_allclose(d.site_xpos[m.site(c.name).id] * 1000, r_oi_h, atol=1e-9)
+        tip = d.geom_xpos[m.geom(f"finger_{c.finger}_tip_sphere").id] * 1000
+        np.testing.assert_allclose(tip, r_oi_h + 12.0 * (g.A_o_h @ c.normal_o), atol=0.2)   # the task's 1e-3 x size
+    assert mujoco.MjModel.from_xml_path(str(tmp_path / "bottle.urdf")).nq == 16

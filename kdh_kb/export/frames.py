@@ -7,7 +7,9 @@ the origin (Rz(offset)), and its fixed part ``Tz(d) Tx(a) Rx(alpha)`` is the nex
 """
 from __future__ import annotations
 
+import os
 from dataclasses import dataclass
+from pathlib import Path
 
 import numpy as np
 
@@ -93,3 +95,17 @@ def quat_of(A):
 def fmt(values):
     """Numbers written so that they read back exactly (repr of a float)."""
     return " ".join(repr(float(v)) if v != 0 else "0" for v in np.atleast_1d(values))
+
+
+def mesh_file_for(obj, base_dir, out_dir):
+    """The object's mesh file as a written description names it: relative to the output's directory when
+    it lies below it, else absolute."""
+    path = Path(obj["mesh"])
+    if not path.is_absolute():
+        path = Path(base_dir) / path
+    path = path.resolve()
+    if out_dir is not None:
+        rel = Path(os.path.relpath(path, Path(out_dir).resolve()))
+        if ".." not in rel.parts:
+            return rel.as_posix()
+    return path.as_posix()

@@ -10,12 +10,9 @@ the export's, and reading its file back (``hand: {mjcf: ...}``) gives the DH mod
 """
 from __future__ import annotations
 
-import os
-from pathlib import Path
-
 import numpy as np
 
-from kdh_kb.export.frames import finger_joints, fmt, quat_of
+from kdh_kb.export.frames import finger_joints, fmt, mesh_file_for, quat_of
 from kdh_kb.export.urdf import link_name, si_scales
 
 LINK_INERTIAL = '<inertial pos="0 0 0" mass="0.001" diaginertia="1e-08 1e-08 1e-08"/>'
@@ -70,13 +67,9 @@ def object_geom_mjcf(obj, ls):
 
 
 def _mesh_asset(task, ls, out_dir):
-    path = Path(task.object["mesh"])
-    if not path.is_absolute():
-        path = task.base_dir / path
-    if out_dir is not None:
-        path = Path(os.path.relpath(path.resolve(), Path(out_dir).resolve()))
     s = float(task.object.get("scale", 1.0)) / ls
-    return f'    <mesh name="object_mesh" file="{path.as_posix()}" scale="{fmt([s, s, s])}"/>'
+    return (f'    <mesh name="object_mesh" file="{mesh_file_for(task.object, task.base_dir, out_dir)}" '
+            f'scale="{fmt([s, s, s])}"/>')
 
 
 def scene_mjcf(task, hand_only=False, out_dir=None):

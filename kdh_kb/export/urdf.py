@@ -8,13 +8,10 @@ kinematics to rounding (tests/test_descriptions.py).
 """
 from __future__ import annotations
 
-import os
-from pathlib import Path
-
 import numpy as np
 
 from kdh_kb.errors import KdhError
-from kdh_kb.export.frames import finger_joints, fmt, rpy_of, unit_scales
+from kdh_kb.export.frames import finger_joints, fmt, mesh_file_for, rpy_of, unit_scales
 
 VELOCITY = 1.0   # rad/s or m/s written in <limit> (URDF requires one; kdh_kb uses none)
 # a nominal inertia on every moving link: kdh_kb ignores it, simulators (MuJoCo) refuse massless moving links
@@ -80,13 +77,8 @@ def object_geometry_urdf(obj, ls, out_dir=None, base_dir=None):
     """The <geometry> of a task's object section (an ellipsoid has none in URDF: its bounding sphere)."""
     shape = obj.get("shape")
     if "mesh" in obj:
-        path = Path(obj["mesh"])
-        if base_dir is not None and not path.is_absolute():
-            path = Path(base_dir) / path
-        if out_dir is not None:
-            path = Path(os.path.relpath(path.resolve(), Path(out_dir).resolve()))
         s = float(obj.get("scale", 1.0)) / ls
-        return f'<mesh filename="{path.as_posix()}" scale="{fmt([s, s, s])}"/>'
+        return f'<mesh filename="{mesh_file_for(obj, base_dir or ".", out_dir)}" scale="{fmt([s, s, s])}"/>'
     if shape == "sphere":
         return f'<sphere radius="{fmt(obj["radius"] / ls)}"/>'
     if shape == "cylinder":
