@@ -157,3 +157,29 @@ def test_exported_mesh_task_opens_in_mujoco_with_the_tips_on_the_mesh(tmp_path):
         tip = d.geom_xpos[m.geom(f"finger_{c.finger}_tip_sphere").id] * 1000
         np.testing.assert_allclose(tip, r_oi_h + 12.0 * (g.A_o_h @ c.normal_o), atol=0.2)   # the task's 1e-3 x size
     assert mujoco.MjModel.from_xml_path(str(tmp_path / "bottle.urdf")).nq == 16
+
+
+@pytest.mark.parametrize("kind", ["urdf", "mjcf"])
+def test_a_loaded_hand_exports_and_reads_back(tmp_path, kind):
+    """The 16-joint hand read from its URDF, written again (axis joints, fixed parts) and read back."""
+    pytest.importorskip("yourdfpy")
+    pytest.importorskip("mujoco" if kind == "mjcf" else "yourdfpy")
+    pytest.importorskip("trimesh")
+    src = TASKS / "hands" / "allegro_bottle.yaml"
+    out = tmp_path / f"hand.{kind}"
+    assert main(["export", str(src), f"--{kind}", str(out), "--hand-only"]) == 0
+    a = load_task(src).grasp.hand
+    fingers = "\n".join(f"    - {{name: {f.name}, tip: finger_{f.name}_tip, tip_radius: 12}}" for f in a.fingers)
+    text = src.read_text().replace("  urdf: allegro_like.urdf\n", f"  {kind}: {out}\n")
+    start, end = text.index("  fingers:\n"), text.index("\nobject:")
+    text = text[:start] + "  fingers:\n" + fingers + "\n" + text[end:]
+    text = text.replace("mesh: bottle.stl", f"mesh: {TASKS / 'hands' / 'bottle.stl'}")
+    (tmp_path / "t.yaml").write_text(text)
+    b = load_task(tmp_path / "t.yaml").grasp.hand
+    rng = np.random.default_rng(6)
+    for fa, fb in zip(a.fingers, b.fingers):
+        np.testing.assert_allclose(fb.q_min, fa.q_min, atol=1e-12)
+        np.testing.assert_allclose(fb.tau_max, fa.tau_max, rtol=1e-12)
+        for q in rng.uniform(fa.q_min, fa.q_max, size=(50, 4)):
+            np.testing.assert_allclose(fb.forward_hand(q)[0], fa.forward_hand(q)[0], atol=1e-9)
+            np.testing.assert_allclose(fb.jacobian(q, fb.tip_center), fa.jacobian(q, fa.tip_center), atol=1e-9)
