@@ -86,8 +86,7 @@ DESCRIBED_HAND = {
 
 HAND = {
     "oneOf": [
-        dict(DESCRIBED_HAND, required=["urdf", "fingers"]),
-        dict(DESCRIBED_HAND, required=["mjcf", "fingers"]),
+        DESCRIBED_HAND,
         {"const": "none"},
         {
             "type": "object",
