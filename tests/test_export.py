@@ -8,7 +8,7 @@ import pytest
 
 from kdh_kb.cli.main import main
 from kdh_kb.export.frames import quat_of, rpy_of
-from kdh_kb.export.mjcf import scene_mjcf
+from kdh_kb.export.mjcf import hand_mjcf
 from kdh_kb.export.urdf import scene_urdf
 from kdh_kb.io.taskfile import load_task
 from kdh_kb.math.rigid import rot_x, rot_y, rot_z
@@ -62,7 +62,7 @@ def test_rpy_and_quaternion_read_back():
 def test_bundled_kdh_files_are_what_the_exporter_writes():
     task = load_task(PEG)
     assert (TASKS / "hands" / "kdh.urdf").read_text() == scene_urdf(task, hand_only=True)
-    assert (TASKS / "hands" / "kdh.xml").read_text() == scene_mjcf(task, hand_only=True)
+    assert (TASKS / "hands" / "kdh.xml").read_text() == hand_mjcf(task)
 
 
 @pytest.mark.parametrize("kind", ["urdf", "mjcf"])
@@ -92,24 +92,30 @@ def test_dh_offsets_and_d_read_back_through_either_format(tmp_path, kind):
         np.testing.assert_allclose(fb.jacobian(q, fb.tip_center), fa.jacobian(q, fa.tip_center), atol=1e-9)
 
 
-def test_exported_mjcf_puts_the_fingertips_on_the_contacts(tmp_path):
-    """MuJoCo at the keyframe 'grasp': every tip sphere touches its contact site from outside."""
+def _tips_on_contacts(task, out, atol_tip):
+    """MuJoCo at qpos0 (the planned configuration): every contact site at its contact point, every tip
+    sphere one radius out along the contact's normal (task units)."""
     mujoco = pytest.importorskip("mujoco")
-    out = tmp_path / "peg.xml"
-    assert main(["export", str(PEG), "--mjcf", str(out)]) == 0
-    task = load_task(PEG)
     m = mujoco.MjModel.from_xml_path(str(out))
     d = mujoco.MjData(m)
-    mujoco.mj_resetDataKeyframe(m, d, m.key("grasp").id)
     mujoco.mj_kinematics(m, d)
-    for c in task.grasp.contacts:
-        site = m.site(c.name).id
-        tip = m.geom(f"finger_{c.finger}_tip_sphere").id
-        r_oi_h = task.grasp.r_o_h + task.grasp.A_o_h @ c.r_oi_o
-        np.testing.assert_allclose(d.site_xpos[site] * 1000, r_oi_h, atol=1e-9)
-        n_h = task.grasp.A_o_h @ c.normal_o
-        np.testing.assert_allclose(d.geom_xpos[tip] * 1000, r_oi_h + 10.0 * n_h, atol=1e-6)
-        np.testing.assert_allclose(d.site_xmat[site].reshape(3, 3), task.grasp.A_o_h @ c.A_oi_o, atol=1e-12)
+    g = task.grasp
+    for c in g.contacts:
+        r_oi_h = g.r_o_h + g.A_o_h @ c.r_oi_o
+        np.testing.assert_allclose(d.site_xpos[m.site(c.name).id], r_oi_h, atol=1e-6)
+        np.testing.assert_allclose(d.site_xmat[m.site(c.name).id].reshape(3, 3), g.A_o_h @ c.A_oi_o, atol=1e-6)
+        radius = g.hand.finger(c.finger).tip_radius
+        np.testing.assert_allclose(d.geom_xpos[m.geom(f"tip_{c.finger}").id], r_oi_h + radius * (g.A_o_h @ c.normal_o),
+                                   atol=atol_tip)
+    return m
+
+
+def test_exported_mjcf_is_the_physics_scene_with_the_fingertips_on_the_contacts(tmp_path):
+    pytest.importorskip("mujoco")
+    out = tmp_path / "peg.xml"
+    assert main(["export", str(PEG), "--mjcf", str(out)]) == 0
+    m = _tips_on_contacts(load_task(PEG), out, atol_tip=1e-6)
+    assert m.nu == 9 and m.npair == 3        # a motor per joint, a contact pair per contact
 
 
 def test_exported_urdf_contact_frames_in_the_palm(tmp_path):
@@ -136,27 +142,17 @@ def test_export_refuses_to_overwrite_its_input(tmp_path, capsys):
 
 
 def test_exported_mesh_task_opens_in_mujoco_with_the_tips_on_the_mesh(tmp_path):
-    """The 16-joint hand from URDF and the bottle mesh, written as MJCF: MuJoCo compiles it (mesh asset
-    included) and at the keyframe every tip sphere sits on its contact, one radius out along the normal."""
+    """The 16-joint hand from URDF and the bottle mesh: MuJoCo compiles the exported scene (mesh asset
+    included) and every tip sphere sits on its contact, one radius out along the normal."""
     mujoco = pytest.importorskip("mujoco")
     pytest.importorskip("trimesh")
     task_path = TASKS / "hands" / "allegro_bottle.yaml"
     out = tmp_path / "bottle.xml"
     assert main(["export", str(task_path), "--mjcf", str(out), "--urdf", str(tmp_path / "bottle.urdf")]) == 0
-    assert 'file="/' in out.read_text()                      # the mesh outside the output folder: absolute
-    task = load_task(task_path)
-    m = mujoco.MjModel.from_xml_path(str(out))
-    assert m.nmesh == 1 and m.nq == 16
-    d = mujoco.MjData(m)
-    mujoco.mj_resetDataKeyframe(m, d, m.key("grasp").id)
-    mujoco.mj_kinematics(m, d)
-    g = task.grasp
-    for c in g.contacts:
-        r_oi_h = g.r_o_h + g.A_o_h @ c.r_oi_o
-        np.testing.assert_allclose(d.site_xpos[m.site(c.name).id] * 1000, r_oi_h, atol=1e-9)
-        tip = d.geom_xpos[m.geom(f"finger_{c.finger}_tip_sphere").id] * 1000
-        np.testing.assert_allclose(tip, r_oi_h + 12.0 * (g.A_o_h @ c.normal_o), atol=0.2)   # the task's 1e-3 x size
+    m = _tips_on_contacts(load_task(task_path), out, atol_tip=0.2)    # given joint angles: the task's 1e-3 x size
+    assert m.nmesh == 1 and m.nu == 16
     assert mujoco.MjModel.from_xml_path(str(tmp_path / "bottle.urdf")).nq == 16
+    assert 'filename="/' in (tmp_path / "bottle.urdf").read_text()   # the mesh outside the output folder
 
 
 @pytest.mark.parametrize("kind", ["urdf", "mjcf"])

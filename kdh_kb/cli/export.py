@@ -1,16 +1,18 @@
-"""``kdh-plan export TASK --urdf FILE [--mjcf FILE] [--hand-only]``: the task as robot descriptions.
+"""``kdh-plan export TASK --urdf FILE [--mjcf FILE] [--hand-only]``: the task for robotics tools.
 
-URDF: palm link = hand frame, one link per finger joint, tip links with the fingertip spheres, the object
-link and one link per contact frame (``c1..cN``).  MJCF: the same as bodies, the contacts as sites and the
-grasp's joint angles as the keyframe ``grasp``.  Both in SI units (m, rad, N, N*m).  ``--hand-only`` writes
-just the hand (the bundled tasks/hands/kdh.urdf and kdh.xml are written so).
+URDF (SI units: m, rad, N, N*m): palm link = hand frame, one link per finger joint, tip links with the
+fingertip spheres, the object link and one link per contact frame (``c1..cN``).  MJCF: the scene the
+physics check builds on (:func:`kdh_kb.physics.scene.build_mjcf`: the hand in the planned configuration,
+the free object, the contact sites and pairs ``c1..cN``, one motor per joint; the task's units).
+``--hand-only`` writes just the hand, both formats in SI units, as ``hand: {urdf | mjcf: FILE}`` reads
+them back (the bundled tasks/hands/kdh.urdf and kdh.xml are written so).
 """
 from __future__ import annotations
 
 from pathlib import Path
 
 from kdh_kb.errors import KdhError
-from kdh_kb.export.mjcf import scene_mjcf
+from kdh_kb.export.mjcf import hand_mjcf
 from kdh_kb.export.urdf import scene_urdf
 from kdh_kb.io.taskfile import load_task
 from kdh_kb.resources import find_task
@@ -37,6 +39,14 @@ def _inputs(task):
     return {p.resolve() for p in out}
 
 
+def _mjcf(task, hand_only, out_dir):
+    if hand_only:
+        return hand_mjcf(task)
+    from kdh_kb.physics.scene import build_mjcf   # the physics check's scene (imports no MuJoCo)
+
+    return build_mjcf(task)
+
+
 def run_export(args):
     if not args.urdf and not args.mjcf:
         raise KdhError("give --urdf FILE and/or --mjcf FILE")
@@ -44,7 +54,7 @@ def run_export(args):
         raise KdhError("--urdf and --mjcf name the same file")
     task = load_task(find_task(args.task))
     inputs = _inputs(task)
-    for flag, out, write in (("--urdf", args.urdf, scene_urdf), ("--mjcf", args.mjcf, scene_mjcf)):
+    for flag, out, write in (("--urdf", args.urdf, scene_urdf), ("--mjcf", args.mjcf, _mjcf)):
         if not out:
             continue
         out = Path(out)

@@ -1,18 +1,17 @@
-"""A task's hand, object and contacts as MJCF (SI units), readable by MuJoCo's compiler and viewer.
+"""A task's hand alone as an MJCF description (SI units), as ``hand: {mjcf: ...}`` reads it back.
 
 Each finger is a body tree below the palm body (the hand frame): a fixed base body, one body per joint
 (the joint's origin as the body pose, a hinge or slide at the body origin, its range and actuator force
-range) and a tip body with the fingertip sphere geom.  The object is a fixed body with its geom and one
-site per contact frame (``c1..cN``); a keyframe ``grasp`` holds the task's joint angles.
-
-The physics check builds its own simulation scene (kdh_kb/physics/scene.py when present); this writer is
-the export's, and reading its file back (``hand: {mjcf: ...}``) gives the DH model's kinematics.
+range) and a tip body with the fingertip sphere geom.  The whole task as a MuJoCo scene (hand, free
+object, contact pairs, motors, in the task's units) is the physics check's model,
+:func:`kdh_kb.physics.scene.build_mjcf`, which ``kdh-plan export --mjcf`` writes.
 """
 from __future__ import annotations
 
 import numpy as np
 
-from kdh_kb.export.frames import finger_joints, fmt, mesh_file_for, quat_of
+from kdh_kb.errors import KdhError
+from kdh_kb.export.frames import finger_joints, fmt, quat_of
 from kdh_kb.export.urdf import link_name, si_scales
 
 LINK_INERTIAL = '<inertial pos="0 0 0" mass="0.001" diaginertia="1e-08 1e-08 1e-08"/>'
@@ -52,52 +51,16 @@ def finger_mjcf(finger, ls, fs, indent="      "):
     return lines
 
 
-def object_geom_mjcf(obj, ls):
-    """(geom attributes, asset line or None) of a task's object section."""
-    if "mesh" in obj:
-        return 'type="mesh" mesh="object_mesh"', None
-    shape = obj["shape"]
-    if shape == "sphere":
-        return f'type="sphere" size="{fmt(obj["radius"] / ls)}"', None
-    if shape == "cylinder":
-        return f'type="cylinder" size="{fmt([obj["radius"] / ls, obj["length"] / ls / 2])}"', None
-    if shape == "box":
-        return f'type="box" size="{fmt(np.asarray(obj["size"], float) / ls / 2)}"', None
-    return f'type="ellipsoid" size="{fmt(np.asarray(obj["semi_axes"], float) / ls)}"', None
-
-
-def _mesh_asset(task, ls, out_dir):
-    s = float(task.object.get("scale", 1.0)) / ls
-    return (f'    <mesh name="object_mesh" file="{mesh_file_for(task.object, task.base_dir, out_dir)}" '
-            f'scale="{fmt([s, s, s])}"/>')
-
-
-def scene_mjcf(task, hand_only=False, out_dir=None):
-    """The MJCF text of a task: hand (if any), object with contact sites and a ``grasp`` keyframe."""
+def hand_mjcf(task):
+    """The MJCF text of a task's hand alone (SI units): the description ``hand: {mjcf: ...}`` reads back."""
     ls, fs = si_scales(task.units)
-    g = task.grasp
-    name = task.name if not hand_only or g.hand is None else g.hand.name
-    lines = [(f"<!-- {'hand' if hand_only else 'task'} {name}, written by kdh-plan export; SI units (m, rad, N, "
-              "N*m); the palm body is the hand frame -->"), f'<mujoco model="{name}">',
-             '  <compiler angle="radian" autolimits="true"/>']
-    if not hand_only and "mesh" in task.object:
-        lines += ["  <asset>", _mesh_asset(task, ls, out_dir), "  </asset>"]
-    lines += ["  <worldbody>", '    <body name="palm">']
-    if g.hand is not None:
-        for f in g.hand.fingers:
-            lines += finger_mjcf(f, ls, fs)
-    if not hand_only:
-        geom, _ = object_geom_mjcf(task.object, ls)
-        lines += [f'      <body name="object" {_pose(g.A_o_h, g.r_o_h, ls)}>', f'        <geom name="object" {geom}/>']
-        lines += [f'        <site name="{c.name}" {_pose(c.A_oi_o, c.r_oi_o, ls)} size="{fmt(0.002)}"/>'
-                  for c in g.contacts]
-        lines.append("      </body>")
-    lines += ["    </body>", "  </worldbody>"]
-    if not hand_only and g.hand is not None and g.joint_angles:
-        qpos = []
-        for f in g.hand.fingers:
-            q = g.joint_angles.get(f.name, np.zeros(f.jno))
-            qpos += [qj / (ls if j.kind == "prismatic" else 1.0) for qj, j in zip(q, f.joints)]
-        lines += ["  <keyframe>", f'    <key name="grasp" qpos="{fmt(qpos)}"/>', "  </keyframe>"]
-    lines.append("</mujoco>")
+    hand = task.grasp.hand
+    if hand is None:
+        raise KdhError("the task has no hand (hand: none): nothing to write with --hand-only")
+    lines = [f"<!-- hand {hand.name}, written by kdh-plan export; SI units (m, rad, N, N*m); the palm body is "
+             "the hand frame -->", f'<mujoco model="{hand.name}">', '  <compiler angle="radian" autolimits="true"/>',
+             "  <worldbody>", '    <body name="palm">']
+    for f in hand.fingers:
+        lines += finger_mjcf(f, ls, fs)
+    lines += ["    </body>", "  </worldbody>", "</mujoco>"]
     return "\n".join(lines) + "\n"
