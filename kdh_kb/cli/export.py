@@ -42,7 +42,7 @@ def _inputs(task):
 def _mjcf(task, hand_only, out_dir):
     if hand_only:
         return hand_mjcf(task)
-    from kdh_kb.physics.scene import build_mjcf   # the physics check's scene (imports no MuJoCo)
+    from kdh_kb.physics.scene import build_mjcf  # the physics check's scene (imports no MuJoCo)
 
     return build_mjcf(task)
 
