@@ -216,3 +216,19 @@ def test_mjcf_chain_matches_mujoco_kinematics(tmp_path):
         np.testing.assert_allclose(A_f_h, A_p.T @ A_t, atol=1e-12)
     assert f.tau_max[1] == pytest.approx(0.6 * 1e6)
     np.testing.assert_allclose(np.rad2deg([f.q_min[1], f.q_max[1]]), [-60, 70])
+
+
+def test_rolling_kinematics_of_a_loaded_finger_equal_the_dh_rows(builtin):
+    """Motions use the general chain for a loaded finger: pose and Jacobians equal the DH rows' to 1e-9."""
+    pytest.importorskip("yourdfpy")
+    from kdh_kb.math.surfaces import Sphere
+    from kdh_kb.motion.rolling import RollingContact, batchable
+
+    loaded = load_task(LOADED["urdf"])
+    rng = np.random.default_rng(8)
+    for fa, fb in zip(builtin.grasp.hand.fingers, loaded.grasp.hand.fingers):
+        ra, rb = RollingContact(fa, Sphere(20.0)), RollingContact(fb, Sphere(20.0))
+        assert batchable([ra]) and not batchable([rb])       # the batched hand path stays DH-only
+        for q in rng.uniform(fa.q_min, fa.q_max, size=(20, 3)):
+            for xa, xb in zip(ra.kinematics(q), rb.kinematics(q)):
+                np.testing.assert_allclose(xb, xa, rtol=0, atol=1e-9)

@@ -130,3 +130,26 @@ def test_without_the_hands_extra_the_message_names_it(tmp_path, capsys, monkeypa
     monkeypatch.setattr(builtins, "__import__", no_parsers)
     err = _run(capsys, _peg_urdf_task(tmp_path))
     assert "reading URDF needs yourdfpy" in err and "kdh_kb[hands]" in err
+
+
+def test_effort_limits_are_overridable_per_hand_and_per_finger(tmp_path):
+    from kdh_kb.io.taskfile import load_task
+    fingers = ('    - {name: "1", tip: finger_1_tip, tip_radius: 10, tau_limit: [1e6, 2e6, 3e6]}\n'
+               '    - {name: "2", tip: finger_2_tip, tip_radius: 10}\n'
+               '    - {name: "3", tip: finger_3_tip, tip_radius: 10}\n  tau_limit: 4e5')
+    hand = load_task(_peg_urdf_task(tmp_path, fingers=fingers)).grasp.hand
+    np.testing.assert_allclose(hand.finger("1").tau_max, [1e6, 2e6, 3e6])
+    np.testing.assert_allclose(hand.finger("2").tau_min, [-4e5] * 3)
+
+
+def test_a_base_below_moving_joints_is_refused(tmp_path, capsys):
+    fingers = '    - {name: "1", tip: finger_1_tip, base: finger_1_link2, tip_radius: 10}'
+    err = _run(capsys, _peg_urdf_task(tmp_path, fingers=fingers))
+    assert "at 'hand.fingers[0].base'" in err
+    assert "joints ['finger_1_joint1', 'finger_1_joint2'] lie between the palm 'palm' and the base" in err
+
+
+def test_a_wrong_tau_limit_count_is_refused(tmp_path, capsys):
+    fingers = '    - {name: "1", tip: finger_1_tip, tip_radius: 10, tau_limit: [1e6, 2e6]}'
+    err = _run(capsys, _peg_urdf_task(tmp_path, fingers=fingers))
+    assert "at 'hand.fingers[0].tau_limit'" in err and "tau_limit gives 2 values for 3 joints" in err
