@@ -232,3 +232,16 @@ def test_rolling_kinematics_of_a_loaded_finger_equal_the_dh_rows(builtin):
         for q in rng.uniform(fa.q_min, fa.q_max, size=(20, 3)):
             for xa, xb in zip(ra.kinematics(q), rb.kinematics(q)):
                 np.testing.assert_allclose(xb, xa, rtol=0, atol=1e-9)
+
+
+@pytest.mark.parametrize("kind", ["urdf", "mjcf"])
+def test_the_fingertip_sphere_comes_from_the_file_when_the_task_gives_none(builtin, tmp_path, kind):
+    _available(kind)
+    text = LOADED[kind].read_text().replace(", tip_radius: 10}", "}")
+    (tmp_path / "t.yaml").write_text(text)
+    src = TASKS / "hands" / ("kdh.urdf" if kind == "urdf" else "kdh.xml")
+    (tmp_path / src.name).write_text(src.read_text())
+    hand = load_task(tmp_path / "t.yaml").grasp.hand
+    for fa, fb in zip(builtin.grasp.hand.fingers, hand.fingers):
+        assert fb.tip_radius == pytest.approx(fa.tip_radius, rel=1e-12)
+        np.testing.assert_allclose(fb.tip_center, fa.tip_center, atol=1e-12)

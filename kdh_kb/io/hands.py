@@ -43,9 +43,9 @@ def described_hand(spec, units, ang, ctx, base_dir):
     specs = []
     for f in spec["fingers"]:
         tau = f.get("tau_limit", spec.get("tau_limit"))
+        centre = np.asarray(f["tip_center"], float) if "tip_center" in f else None
         specs.append(FingerSpec(name=str(f["name"]), tip=f["tip"], base=f.get("base"),
-                                tip_radius=f.get("tip_radius", 0.0),
-                                tip_center=np.asarray(f.get("tip_center", [0.0, 0.0, 0.0]), float),
+                                tip_radius=f.get("tip_radius"), tip_center=centre,
                                 elbow=f.get("elbow", -1), tau_limit=tau))
     name = spec.get("name", path.stem)
     try:

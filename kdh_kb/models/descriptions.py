@@ -18,7 +18,7 @@ names as given, no mesh loading needed); mujoco compiles MJCF exactly as the sim
 from __future__ import annotations
 
 import xml.etree.ElementTree as ET
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 import numpy as np
@@ -39,8 +39,8 @@ class FingerSpec:
     name: str
     tip: str
     base: str | None = None
-    tip_radius: float = 0.0
-    tip_center: np.ndarray = field(default_factory=lambda: np.zeros(3))
+    tip_radius: float | None = None       # None: the tip link's sphere in the file (else a point tip)
+    tip_center: np.ndarray | None = None  # None: that sphere's centre (else the tip link's origin)
     elbow: float = -1.0
     tau_limit: object = None   # None (the file's effort limits), a number or one per joint
 
@@ -68,6 +68,7 @@ class Tree:
     parent: dict = field(default_factory=dict)   # child -> parent
     items: dict = field(default_factory=dict)    # child -> [ _Item ]
     what: str = "link"
+    spheres: dict = field(default_factory=dict)  # link -> (radius, centre (3,)) of its first sphere geometry
 
     def names(self):
         return [self.root] + list(self.parent)
@@ -152,6 +153,12 @@ def urdf_tree(path, length_scale=1.0):
             raise DescriptionError(f"joint {j.name!r} is {j.type}: only revolute, continuous, prismatic "
                                    "and fixed joints make finger chains", path)
         tree.parent[j.child], tree.items[j.child] = j.parent, items
+    for link in robot.links:
+        for geom in list(link.collisions) + list(link.visuals):
+            if geom.geometry is not None and geom.geometry.sphere is not None:
+                centre = np.zeros(3) if geom.origin is None else np.asarray(geom.origin, float)[:3, 3]
+                tree.spheres[link.name] = (float(geom.geometry.sphere.radius) * length_scale, centre * length_scale)
+                break
     return tree
 
 
@@ -195,6 +202,10 @@ def mjcf_tree(path, length_scale=1.0):
         for j in range(m.body_jntadr[b], m.body_jntadr[b] + m.body_jntnum[b]):
             items += _mjcf_joint(m, j, length_scale, path)
         tree.parent[names[b]], tree.items[names[b]] = names[m.body_parentid[b]], items
+    for g in range(m.ngeom):
+        b = names[m.geom_bodyid[g]]
+        if int(m.geom_type[g]) == int(mujoco.mjtGeom.mjGEOM_SPHERE) and b not in tree.spheres:
+            tree.spheres[b] = (float(m.geom_size[g, 0]) * length_scale, np.array(m.geom_pos[g]) * length_scale)
     return tree
 
 
@@ -263,7 +274,8 @@ def finger_from_items(spec, items, moment_scale, force_scale, where):
                                 name=it.name, offset=it.offset, q_min=it.q_min, q_max=it.q_max,
                                 tau_min=-tau, tau_max=tau))
     return Finger(name=spec.name, r_b_h=X_b[:3, 3], A_b_h=_orthonormal(X_b[:3, :3]), joints=joints,
-                  tip_radius=float(spec.tip_radius), tip_center=spec.tip_center, elbow=spec.elbow)
+                  tip_radius=float(spec.tip_radius or 0.0),
+                  tip_center=np.zeros(3) if spec.tip_center is None else spec.tip_center, elbow=spec.elbow)
 
 
 def _orthonormal(A):
@@ -279,6 +291,14 @@ def _tau_overrides(spec, jno, where):
         raise DescriptionError(f"finger {spec.name}: tau_limit gives {t.size} values for {jno} joints", where,
                                finger=spec.name, key="tau_limit")
     return np.broadcast_to(t, (jno,))
+
+
+def _with_tip_sphere(spec, tree):
+    """The spec with the tip link's sphere (radius, centre) from the file where the task gives none."""
+    if spec.tip_radius is not None or spec.tip not in tree.spheres:
+        return spec
+    radius, centre = tree.spheres[spec.tip]
+    return replace(spec, tip_radius=radius, tip_center=centre if spec.tip_center is None else spec.tip_center)
 
 
 def hand_from_tree(tree, name, specs, palm=None, length_scale=1.0, force_scale=1.0):
@@ -303,7 +323,8 @@ def hand_from_tree(tree, name, specs, palm=None, length_scale=1.0, force_scale=1
         except DescriptionError as exc:
             exc.finger, exc.key = spec.name, "tip"
             raise
-        fingers.append(finger_from_items(spec, items, length_scale * force_scale, force_scale, tree.path))
+        fingers.append(finger_from_items(_with_tip_sphere(spec, tree), items, length_scale * force_scale,
+                                         force_scale, tree.path))
     return Hand(name, fingers)
 
 
