@@ -21,6 +21,11 @@
    (slot multiplicity (type INTEGER))
    (multislot wrench (type NUMBER)))
 
+(deftemplate MAIN::equilibrium                 ; can G f + w_ext = 0 hold at every vertex (w_ext in range G)?
+   (slot status (type SYMBOL) (allowed-symbols balanced unbalanced))
+   (slot vertex (type INTEGER))                ; first unbalanced position in force_area.vertices (-1: none)
+   (slot message (type STRING)))
+
 (deftemplate MAIN::candidates                  ; Rule 1: the applicable grasp forces (array in Python)
    (slot count (type INTEGER))
    (slot outer (type INTEGER))
@@ -41,8 +46,10 @@
 
 (deftemplate MAIN::range-result                ; Rule 3: one grasp force for the whole force area
    (slot search (type INTEGER))
-   (slot status (type SYMBOL) (allowed-symbols success failure))
+   (slot status (type SYMBOL) (allowed-symbols open success failure))   ; open: the success test is pending
+   (slot formed (type SYMBOL) (allowed-symbols TRUE FALSE))            ; FALSE: Rule 2 failed at a vertex
    (slot psi (type NUMBER))
+   (slot needed (type NUMBER) (default 0.0))   ; the bound the success test held psi against
    (slot omega (type NUMBER))
    (slot worst-vertex (type INTEGER))
    (slot contact (type STRING))
@@ -55,13 +62,18 @@
    (slot initial-hi (type NUMBER))
    (slot best (type INTEGER) (default 0))      ; search id of f_h,opt so far (0: none)
    (slot steps (type INTEGER) (default 0))
-   (slot status (type SYMBOL) (allowed-symbols searching converged) (default searching)))
+   (slot status (type SYMBOL) (allowed-symbols searching converged) (default searching))
+   (slot stop (type SYMBOL) (allowed-symbols none accuracy float-resolution step-cap) (default none)))
 
 (deftemplate MAIN::optimum                     ; f_h,opt: the search whose mean force is the answer
    (slot search (type INTEGER)))
 
 (deftemplate MAIN::internal-force              ; lambda_opt = N* f_h,opt
    (multislot lambda (type NUMBER)))
+
+(deftemplate MAIN::torque-check              ; tau = D f of the planned force at every vertex against the limits
+   (slot status (type SYMBOL) (allowed-symbols within exceeded unlimited))
+   (slot message (type STRING)))
 
 (deftemplate MAIN::verdict
    (slot status (type SYMBOL) (allowed-symbols success failure))

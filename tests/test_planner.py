@@ -30,13 +30,20 @@ planner: {grid: 201}
 """
 
 
+def range_success(p, sid):
+    """Rule 3 with the default readings (mean range force, printed success test), written out in Python."""
+    s = p.searches[sid]
+    s.success = bool(p.range_force(sid, "mean") and s.psi > (0.0 if s.kind == "stability" else s.threshold))
+    return s.success
+
+
 def plain_driver(grasp, W, settings):
     """Section 5 written out in Python on the same helpers: the reference for the CLIPS control."""
     p = gp.PlanningProblem(grasp, W, settings)
     p.map_forward()
     p.enumerate_applicable()
     first = p.single_search("stability", float(p.settings["omega0"]))
-    ok = p.range_compensation(first)
+    ok = range_success(p, first)
     if not ok and not p.searches[first].found.all():
         return p, 0, (0.0, 0.0), (0.0, 0.0)
     if not ok and not p.settings["interval_when_unstable"]:
@@ -47,7 +54,7 @@ def plain_driver(grasp, W, settings):
     while hi - lo >= p.settings["eps0"]:
         psi0 = (lo + hi) / 2.0
         s = p.single_search("security", psi0)
-        if p.range_compensation(s):
+        if range_success(p, s):
             hi, best = psi0, s
         else:
             lo = psi0

@@ -152,20 +152,19 @@ def test_single_searches_against_brute_force():
         assert s2.value_k[k] == pytest.approx(oms[(vals > psi0) & (oms > 0)].max())
 
 
-def test_range_compensation_is_the_mean_over_all_vertices():
+def test_range_force_is_the_mean_over_all_vertices():
     task = load_task(PEG)
     g = task.grasp
     p = gp.PlanningProblem(g, task.force_area.vertices, {"grid": 13})
     p.map_forward()
     p.enumerate_applicable()
     sid = p.single_search("stability", 0.0)
-    p.range_compensation(sid)
+    assert p.range_force(sid, "mean")
     s = p.searches[sid]
     # the mean over the 64 (repeated) vertices equals the weighted mean over the 8 distinct ones
     np.testing.assert_allclose(s.lam, s.lam_k[p.index].mean(axis=0))
     F = g.contact_force(task.force_area.vertices, s.lam)
     assert s.psi == pytest.approx(gp.psi(g, F).min())
-    assert s.success == bool(np.all(gp.psi(g, F) > 0))
 
 
 def test_infinite_f_max_is_refused_naming_the_contact():

@@ -27,7 +27,7 @@ def test_knowledge_base_names_rules_1_to_5_and_uses_no_salience():
     assert "MAIN::general-rule-grasp-parameter-optimisation" in rules
     assert "(declare" not in text          # no salience declarations
     modules = set(re.findall(r"\(defmodule\s+(\S+)", text))
-    assert modules == {"MAIN", "FORWARD", "APPLICABLE", "STABILITY", "SECURITY", "RANGE", "INTERVAL", "BACKWARD",
+    assert modules == {"MAIN", "FORWARD", "APPLICABLE", "STABILITY", "COMPENSATION", "RANGE", "INTERVAL", "BACKWARD",
                        "REPORT"}
     assert "allowed-symbols" in text
 
@@ -39,8 +39,9 @@ def test_trace_file_holds_firings_and_fact_changes(tmp_path):
     fired = re.findall(r"^FIRE\s+\d+\s+(\S+):", text, re.M)
     for rule in ("general-rule-grasp-parameter-optimisation", "map-forward-into-contact-space",
                  "rule-1-applicable-grasp-forces", "rule-4-most-stable-grasp-force",
-                 "rule-2-stability-search-with-minimum-security", "rule-3-range-compensating-grasp-force",
-                 "rule-5-most-secure-grasp-force", "rule-2-security-search-with-minimum-stability",
+                 "rule-2-single-compensating-grasp-force", "rule-3-range-compensating-grasp-force",
+                 "rule-3-stable-at-every-vertex", "rule-3-secure-as-printed", "rule-5-most-secure-grasp-force",
+                 "equilibrium-of-every-manipulation-force", "joint-torque-limits",
                  "interval-converged", "map-backward-into-object-space", "report-optimal-internal-force"):
         assert rule in fired, rule
     # the numbers of the trace agree with the plan

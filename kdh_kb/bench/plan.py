@@ -14,20 +14,27 @@ from kdh_kb.planning.grasp_planning import PlanningProblem
 from kdh_kb.resources import find_task
 
 
+def range_success(p, sid):
+    """Rule 3 with the default readings (mean range force, printed success test), written out in Python."""
+    s = p.searches[sid]
+    s.success = bool(p.range_force(sid, "mean") and s.psi > (0.0 if s.kind == "stability" else s.threshold))
+    return s.success
+
+
 def plain_plan(grasp, W, settings):
     """Section 5 without CLIPS: most stable force, interval, bisection with the most secure force."""
     p = PlanningProblem(grasp, W, settings)
     p.map_forward()
     p.enumerate_applicable()
     sid = p.single_search("stability", float(p.settings["omega0"]))
-    ok = p.range_compensation(sid)
+    ok = range_success(p, sid)
     best = sid if ok else 0
     hi = p.searches[sid].psi if ok else p.best_single_stability()
     lo = 0.0
     while hi - lo >= p.settings["eps0"] and (ok or p.settings["interval_when_unstable"]) and hi > 0:
         mid = (lo + hi) / 2.0
         s = p.single_search("security", mid)
-        if p.range_compensation(s):
+        if range_success(p, s):
             hi, best = mid, s
         else:
             lo = mid

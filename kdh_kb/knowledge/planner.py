@@ -14,8 +14,8 @@ from pathlib import Path
 import numpy as np
 
 from kdh_kb.errors import KdhError, TaskError
-from kdh_kb.knowledge.engine import RuleEngine
-from kdh_kb.optimization.constraints import unbalanced_wrenches
+from kdh_kb.knowledge.engine import RuleBudget, RuleEngine
+from kdh_kb.knowledge.sandbox import call_with_time_limit
 from kdh_kb.planning.grasp_planning import PlanningProblem, psi
 from kdh_kb.planning.grasp_planning import omega as omega_of
 
@@ -55,35 +55,42 @@ class PlanResult:
     extra: dict = field(default_factory=dict)   # most_stable / most_secure lambda (Fig. 8 panels)
 
 
-def plan_grasp(grasp, W, settings: dict | None = None, *, explain=False, trace=None, extra_rules=()) -> PlanResult:
+def plan_grasp(grasp, W, settings: dict | None = None, *, explain=False, trace=None, extra_rules=(),
+               budget=None) -> PlanResult:
     """Plan the internal force lambda_opt for a grasp and a task force area with the CLIPS knowledge base.
 
     Parameters
     ----------
     grasp : Grasp
     W : array (K, 6) external wrenches (object frame), the vertices of the task force area EA
-    settings : the planner section (eps0, omega0, grid, budget, refine, interval_when_unstable)
+    settings : the planner section (eps0, omega0, grid, budget, refine, the readings; docs/planner.md)
     explain : add the per-vertex answers of the most stable search to the explanation
     trace : None, a path, or a writable text stream: receives rule firings and fact changes
-    extra_rules : rule files loaded after the built-in ones (the caller checks that they are allowed)
+    extra_rules : rule files loaded after the built-in ones (the caller checks that they are allowed); the
+        plan then runs in a child process that is stopped after ``budget.seconds``
+    budget : RuleBudget (seconds, facts, firings) of the run; default ``RuleBudget()``
     """
+    budget = budget or RuleBudget()
+    if extra_rules:
+        result = call_with_time_limit(_plan, (grasp, W, settings, explain, trace is not None, tuple(extra_rules),
+                                              budget), seconds=budget.seconds)
+    else:
+        result = _plan(grasp, W, settings, explain, trace is not None, (), budget)
+    if trace is not None:
+        _write_trace(trace, result.trace)
+    return result
+
+
+def _plan(grasp, W, settings, explain, traced, extra_rules, budget):
     t0 = time.perf_counter()
     problem = PlanningProblem(grasp, W, settings)
     t1 = time.perf_counter()
-    engine = RuleEngine(problem, extra_rules=extra_rules, trace=trace is not None)
+    engine = RuleEngine(problem, extra_rules=extra_rules, trace=traced, budget=budget)
     t_setup = time.perf_counter() - t1
     fired, t_engine, _ = engine.run()
     result = _collect(engine, problem, explain)
-    unbalanced, why = unbalanced_wrenches(grasp, problem.W)
-    if why:                     # Psi never sees this: every returned force would miss equilibrium
-        result.success, result.verdict, result.failed_rule = False, why, "equilibrium"
-        result.failure = {"rule": "equilibrium", "message": why, "vertex": int(unbalanced[0]),
-                          "wrench": problem.W[unbalanced[0]].copy()}
-        result.explanation.append("Verdict: FAILED in equilibrium: " + why)
     result.rules_fired, result.time_engine, result.time_setup = int(fired), float(t_engine), t_setup
     result.trace = engine.trace_text
-    if trace is not None:
-        _write_trace(trace, result.trace)
     result.time_total = time.perf_counter() - t0
     return result
 
@@ -98,6 +105,12 @@ def _write_trace(trace, text):
         raise KdhError(f"cannot write the trace file {trace}: {exc.strerror}") from None
 
 
+def _most_stable_id(engine):
+    """The search the rules marked as the most stable one (purpose most-stable), 0 if none ran."""
+    marked = [int(f["id"]) for f in engine.facts("search") if str(f["purpose"]) == "most-stable"]
+    return marked[0] if marked else 0
+
+
 def _collect(engine, problem, explain):
     g = problem.grasp
     verdicts = engine.facts("verdict")
@@ -106,12 +119,10 @@ def _collect(engine, problem, explain):
     failures = [v for v in verdicts if str(v["status"]) == "failure"]
     v = failures[0] if failures else verdicts[0]
     success = not failures
-    intervals = engine.facts("interval")
+    first = _most_stable_id(engine)
     optimum = engine.facts("optimum")
-    if optimum:
-        sid = int(optimum[0]["search"])
-    else:  # the best attempt: the most stable force, when it could be formed
-        sid = next((s.id for s in problem.searches.values() if s.lam is not None), 0)
+    sid = int(optimum[0]["search"]) if optimum else (first if first and problem.searches[first].lam is not None
+                                                      else 0)   # else the best attempt: the most stable force
     if sid:
         lam, f_h, F, tau = problem.map_backward(sid)
     else:
@@ -119,42 +130,63 @@ def _collect(engine, problem, explain):
         F = g.manipulation_force(problem.W)
         tau = g.joint_torques(F)
     psi_all = psi(g, F)
+    intervals = engine.facts("interval")
     if intervals:
         iv = intervals[0]
         interval = np.array([0.0, float(iv["initial-hi"])])
         final = np.array([float(iv["lo"]), float(iv["hi"])])
-        steps = int(iv["steps"])
+        steps, stop = int(iv["steps"]), str(iv["stop"])
     else:
-        interval, final, steps = np.zeros(2), np.zeros(2), 0
+        interval, final, steps, stop = np.zeros(2), np.zeros(2), 0, ""
     explanation = [m for _, m in engine.notes()]
-    if explain and problem.searches:
-        first = problem.searches[1]
-        for k, (ok, val) in enumerate(zip(first.found, first.value_k)):
-            K = np.flatnonzero(problem.index == k)
-            lam_k = "none" if not ok else "(" + ", ".join(f"{x:.4g}" for x in first.lam_k[k]) + ")"
-            explanation.append(f"  Rule 2, most stable search, vertex {K[0]} ({len(K)} entries): lambda = {lam_k}, "
-                               f"Psi = {val if ok else 0.0:.4g}")
+    if explain and first:
+        explanation.extend(per_vertex_lines(problem, problem.searches[first]))
     explanation.append(("Verdict: " if success else f"Verdict: FAILED in {v['rule']}: ") + str(v["message"]))
     failure = {}
     if not success:
-        s = problem.searches.get(sid) if sid else None
-        if s is None and problem.searches:
-            s = problem.searches[1]
         failure = {"rule": str(v["rule"]), "message": str(v["message"])}
-        if s is not None and s.worst:
+        detail = problem.details.get(str(v["rule"]))
+        s = problem.searches.get(sid or first)
+        if detail is not None:
+            failure.update(detail)
+        elif s is not None and s.worst:
             failure.update({k: s.worst[k] for k in ("vertex", "wrench", "contact", "constraint", "margin")})
     secure = [s for s in problem.searches.values() if s.kind == "security" and s.lam is not None]
     best_secure = [s for s in secure if s.success]
-    extra = {"most_stable": problem.searches[1].lam if problem.searches else None,
-             "most_secure": (best_secure or secure or [None])[-1]}
-    if extra["most_secure"] is not None:
-        extra["most_secure"] = extra["most_secure"].lam
+    shown = (best_secure or secure or [None])[-1]
+    extra = {"most_stable": problem.searches[first].lam if first else None,
+             "most_secure": None if shown is None else shown.lam,
+             "most_stable_id": first, "most_secure_id": 0 if shown is None else shown.id,
+             "optimum_id": int(optimum[0]["search"]) if optimum else 0, "stop": stop,
+             "searches": search_log(problem, first)}
     return PlanResult(
         extra=extra, success=success, lam=lam, f_h=f_h, stability_interval=interval,
         psi=float(psi_all.min()) if len(psi_all) else 0.0, omega=float(omega_of(g, f_h)), F=F, tau=tau,
         explanation=explanation, verdict=str(v["message"]), time_total=0.0, time_engine=0.0, rules_fired=0,
         final_interval=final, failed_rule="" if success else str(v["rule"]), failure=failure,
         bisection_steps=steps, n_candidates=0 if problem.Lam is None else len(problem.Lam))
+
+
+def per_vertex_lines(problem, s):
+    """The per-vertex answers of one search, vertices numbered by their first position in force_area.vertices."""
+    out = []
+    for k, (ok, val) in enumerate(zip(s.found, s.value_k)):
+        K = np.flatnonzero(problem.index == k)
+        lam_k = "none" if not ok else "(" + ", ".join(f"{x:.4g}" for x in s.lam_k[k]) + ")"
+        out.append(f"  Rule 2, most stable search, vertex {K[0]} ({len(K)} entries): lambda = {lam_k}, "
+                   f"Psi = {val if ok else 0.0:.4g}")
+    return out
+
+
+def search_log(problem, most_stable):
+    """One record per search: its rule, kind, threshold, range force, Psi/Omega and whether it was accepted."""
+    out = []
+    for s in problem.searches.values():
+        out.append({"id": s.id, "rule": "rule-4-most-stable-grasp-force" if s.id == most_stable
+                    else "rule-5-most-secure-grasp-force", "kind": s.kind, "threshold": s.threshold,
+                    "lambda": s.lam, "psi": s.psi, "omega": s.omega, "accepted": bool(s.success),
+                    "needed": s.needed})
+    return out
 
 
 def task_rule_files(task, allow_rules=False):
@@ -176,8 +208,8 @@ def task_rule_files(task, allow_rules=False):
     return paths
 
 
-def plan_task(task, *, explain=False, trace=None, allow_rules=False) -> PlanResult:
+def plan_task(task, *, explain=False, trace=None, allow_rules=False, budget=None) -> PlanResult:
     """``plan_grasp`` on a loaded Task: its grasp, force_area.vertices, planner section and rule files."""
     extra = task_rule_files(task, allow_rules)
     return plan_grasp(task.grasp, task.force_area.vertices, task.planner, explain=explain, trace=trace,
-                      extra_rules=extra)
+                      extra_rules=extra, budget=budget)

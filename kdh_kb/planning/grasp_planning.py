@@ -20,10 +20,14 @@ import numpy as np
 from scipy.optimize import linprog
 
 from kdh_kb.errors import BudgetError, InfeasibleError, KdhError
+from kdh_kb.math.centroid import hull_centroid
 from kdh_kb.models.contact import cone_margins, friction_constraints
 
 DEFAULTS = {"eps0": 0.01, "omega0": 0.0, "grid": 41, "budget": 400_000, "refine": 0,
-            "interval_when_unstable": True}
+            "interval_when_unstable": True, "max_bisection_steps": 200,
+            "security_success": "printed", "psi_max": "min-over-vertices", "range_force": "mean"}
+READINGS = {"security_success": ("printed", "positive"), "psi_max": ("min-over-vertices", "grasp-force-alone"),
+            "range_force": ("mean", "hull-centroid"), "interval_when_unstable": (True, False)}
 CONSTRAINT_NAMES = {"side": "side surface of the friction cone (|f_t| <= mu_t |f_z|)",
                     "limit": "bottom face of the truncated cone (|f_z| <= f_max)",
                     "push": "push (f_z <= 0)",
@@ -125,6 +129,21 @@ def check_truncated(grasp):
         if not np.isfinite(c.f_max):
             raise KdhError(f"contact {c.name}: the rule-based planner needs a finite f_max (the truncated cone "
                            f"of Psi and Omega_max); give contacts[..].f_max for {c.name}")
+
+
+def check_settings(settings):
+    """The numeric settings the rules compare against must be finite (a NaN compares true in CLIPS)."""
+    for key in ("eps0", "omega0"):
+        v = settings[key]
+        if not (isinstance(v, (int, float)) and np.isfinite(v)) or (key == "eps0" and v <= 0):
+            raise KdhError(f"planner.{key} must be a finite number{' > 0' if key == 'eps0' else ''}, got {v!r}")
+    for key, values in READINGS.items():
+        if settings[key] not in values:
+            raise KdhError(f"planner.{key} must be one of {', '.join(map(str, values))}, got {settings[key]!r}")
+    for key in ("grid", "budget", "max_bisection_steps"):
+        v = settings[key]
+        if isinstance(v, bool) or not isinstance(v, (int, np.integer)) or v < 1:
+            raise KdhError(f"planner.{key} must be a positive integer, got {v!r}")
 
 
 # ------------------------------------------------------------------------------------------------
@@ -283,6 +302,7 @@ class Search:
     lam: np.ndarray = None         # (ndim,) mean of the per-vertex answers (f_h,best = N lam)
     psi_k: np.ndarray = None       # (V,) Psi(f_p^k + f_h,best)
     success: bool = False
+    needed: float = 0.0            # the bound the rules held psi against (0 or psi0)
     psi: float = 0.0               # min_k psi_k
     omega: float = 0.0             # Omega(f_h,best)
     worst: dict = field(default_factory=dict)
@@ -301,11 +321,13 @@ class PlanningProblem:
     def __init__(self, grasp, W, settings=None):
         self.grasp = grasp
         self.settings = DEFAULTS | dict(settings or {})
+        check_settings(self.settings)
         check_truncated(grasp)
         self.W = np.atleast_2d(np.asarray(W, float))
         if self.W.shape[1] != 6:
             raise KdhError(f"the force area needs 6-vectors (fx..mz), got shape {self.W.shape}")
         self.searches = {}
+        self.details = {}              # failure details of the checks (equilibrium, joint torques), by rule
         self.Lam = None
 
     # mapping forward ------------------------------------------------------------------------------
@@ -377,31 +399,33 @@ class PlanningProblem:
                     lam_k[k], value_k[k] = cand[j], sc[j]
         return lam_k, value_k
 
-    def range_compensation(self, sid):
-        """Rule 3: f_h,best = weighted mean of the per-vertex answers; success iff every vertex holds.
+    def range_force(self, sid, how="mean"):
+        """Rule 3: f_h,best = N lam from the per-vertex answers, and how it does at every vertex.
 
-        For a stability search success means Psi(f_p^k + f_h,best) > 0 for all k, for a security search
-        Psi > psi0.  Fills the search's lam, psi_k, psi, omega, success and ``worst`` (vertex, contact,
-        constraint, margins).  Returns success.
+        ``how``: ``"mean"``, the mean of the per-vertex answers weighted by multiplicity (the mean over all
+        K vertices as printed), or ``"hull-centroid"``, the centre of gravity of their convex hull (the
+        grasp force area HA).  Fills the search's lam, psi_k, psi = min_k Psi(f_p^k + f_h,best), omega and
+        ``worst`` (vertex, contact, constraint, margins).  The success test is the rules' (RANGE).
+        Returns False when Rule 2 found no answer at some vertex (no range force is formed), else True.
         """
         s = self.searches[sid]
         g = self.grasp
         if not s.found.all():
             k = int(np.flatnonzero(~s.found)[0])
-            s.success = False
             s.worst = self._describe_vertex(k, None)
             s.worst["reason"] = "no single compensating grasp force"
             return False
-        s.lam = (self.weights @ s.lam_k) / self.weights.sum()
+        s.lam = RANGE_FORCES[how](s.lam_k, self.weights)
         f_h = g.N @ s.lam
         s.psi_k = psi(g, self.F_p + f_h)
         s.omega = float(omega(g, f_h))
         s.psi = float(s.psi_k.min())
-        need = 0.0 if s.kind == "stability" else s.threshold
-        s.success = bool(np.all(s.psi_k > need))
-        k = int(np.argmin(s.psi_k))
-        s.worst = self._describe_vertex(k, s.lam)
-        return s.success
+        s.worst = self._describe_vertex(int(np.argmin(s.psi_k)), s.lam)
+        return True
+
+    def psi_of_grasp_force(self, sid):
+        """Psi(f_h,best) of the search's range force by itself (no manipulation force added)."""
+        return float(psi(self.grasp, self.grasp.N @ self.searches[sid].lam))
 
     def _describe_vertex(self, k, lam):
         """Vertex k, its wrench, and (for lam given) the weakest contact and its binding constraint."""
@@ -438,6 +462,12 @@ class PlanningProblem:
         lam = self.grasp.N_pinv @ f_h
         F = self.grasp.manipulation_force(self.W) + f_h
         return lam, f_h, F, self.grasp.joint_torques(F)
+
+
+RANGE_FORCES = {   # the range force of Rule 3 from the per-vertex answers (V, ndim) and their multiplicities
+    "mean": lambda lam_k, weights: (weights @ lam_k) / weights.sum(),
+    "hull-centroid": lambda lam_k, weights: hull_centroid(lam_k),
+}
 
 
 def describe_wrench(w):
