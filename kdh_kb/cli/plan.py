@@ -7,7 +7,9 @@ import numpy as np
 
 from kdh_kb.documents.contract import dumps
 from kdh_kb.documents.plan import plan_document
+from kdh_kb.errors import KdhError
 from kdh_kb.io.taskfile import load_task
+from kdh_kb.knowledge.budget import RuleBudget
 from kdh_kb.resources import find_task
 
 
@@ -19,13 +21,18 @@ def register(sub):
     p.add_argument("--trace", metavar="FILE", help="write the rule firings and fact changes to FILE")
     p.add_argument("--allow-rules", action="store_true",
                    help="load the task's own rule files (key 'rules'; CLIPS rules can run system commands)")
+    p.add_argument("--rules-seconds", type=float, default=RuleBudget.seconds, metavar="S",
+                   help="time budget of the knowledge base when task rule files are loaded (default %(default)s)")
     p.add_argument("--plot", metavar="DIR", help="draw the friction cones with the planned forces into DIR")
     p.set_defaults(func=run_plan)
 
 
 def run_plan(args):
     task = load_task(find_task(args.task))
-    doc = plan_document(task, explain=args.explain, trace=args.trace, allow_rules=args.allow_rules)
+    if not (np.isfinite(args.rules_seconds) and args.rules_seconds > 0):
+        raise KdhError(f"--rules-seconds must be a finite number > 0, got {args.rules_seconds}")
+    doc = plan_document(task, explain=args.explain, trace=args.trace, allow_rules=args.allow_rules,
+                        budget=RuleBudget(seconds=args.rules_seconds))
     if args.plot:
         from kdh_kb.viz.plots import write_plots
         write_plots(task, doc, args.plot, "plan")

@@ -17,13 +17,13 @@ def require_finite_force_limits(task):
                             line_of(task.lines, ("contacts", i)))
 
 
-def plan_document(task, *, explain=False, trace=None, allow_rules=False):
+def plan_document(task, *, explain=False, trace=None, allow_rules=False, budget=None):
     """The plan's JSON document: the contract plus method, success, lambda, f_h, stability_interval, psi,
     omega, contact_forces (per vertex of force_area.vertices, per contact), joint_torques, explanation."""
     from kdh_kb.knowledge.planner import plan_task
 
     require_finite_force_limits(task)
-    res = plan_task(task, explain=explain, trace=trace, allow_rules=allow_rules)
+    res = plan_task(task, explain=explain, trace=trace, allow_rules=allow_rules, budget=budget)
     g = task.grasp
     doc = base_document(task)
     doc.update({

@@ -146,6 +146,17 @@ PLANNER = {
         "interval_when_unstable": {"type": "boolean",
                                    "description": "run the interval search when the most stable force fails "
                                                   "(section 7; false: section 5)"},
+        "max_bisection_steps": {"type": "integer", "minimum": 1, "maximum": 10000,
+                                "description": "cap on the interval search's bisection steps (default 200)"},
+        "security_success": {"enum": ["printed", "positive"],
+                             "description": "Rule 5's success test: Psi > psi0 at every vertex (printed) or "
+                                            "Psi > 0 (positive); docs/planner.md"},
+        "psi_max": {"enum": ["min-over-vertices", "grasp-force-alone"],
+                    "description": "upper end of the stability interval: min_k Psi(f_p^k + f_h,best) or "
+                                   "Psi(f_h,best) of the grasp force alone"},
+        "range_force": {"enum": ["mean", "hull-centroid"],
+                        "description": "Rule 3's range force: mean of the per-vertex answers or the centre of "
+                                       "gravity of their convex hull"},
     },
 }
 

@@ -15,12 +15,12 @@ Router, never to the command's own output.
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass
 from pathlib import Path
 
 import clips
 
 from kdh_kb.errors import KdhError, RuleEngineError
+from kdh_kb.knowledge.budget import RuleBudget
 from kdh_kb.knowledge.helpers import PlannerHelpers
 from kdh_kb.resources import rules_dir
 
@@ -28,20 +28,6 @@ TRACE_NAMES = ("stdout", "wtrace", "wdisplay", "stdin")
 ERROR_NAMES = ("stderr", "werror")        # CLIPS 6.4 names and the older ones
 WARNING_NAMES = ("stdwrn", "wwarning")
 CHUNK = 5000                              # rule firings between two budget checks
-
-
-@dataclass(frozen=True)
-class RuleBudget:
-    """Limits of one run of the knowledge base: seconds, facts and rule firings.
-
-    The built-in knowledge base needs a few hundred firings and facts per plan; the limits are there
-    for a task's own rule files, which may loop.  ``seconds`` is checked between chunks of firings here
-    and enforced from outside (a child process that is ended) when task rule files are loaded.
-    """
-
-    seconds: float = 60.0
-    facts: int = 100_000
-    firings: int = 1_000_000
 
 
 def builtin_rule_files():

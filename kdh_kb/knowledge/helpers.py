@@ -193,7 +193,7 @@ class PlannerHelpers:
 
     def describe_backward(self, sid):
         p = self.p
-        lam, f_h, F, tau = p.map_backward(int(sid))
+        lam, f_h, _, _ = p.map_backward(int(sid))
         parts = ", ".join(f"{c.name} {np.linalg.norm(f_h[sl]):.4g}" for c, sl in zip(p.grasp.contacts, p.grasp.slices))
         return f"Mapping backward: lambda_opt = N* f_h,opt = {_vec(lam)}; |f_h,i| per contact: {parts}."
 

@@ -14,7 +14,8 @@ from pathlib import Path
 import numpy as np
 
 from kdh_kb.errors import KdhError, TaskError
-from kdh_kb.knowledge.engine import RuleBudget, RuleEngine
+from kdh_kb.knowledge.budget import RuleBudget
+from kdh_kb.knowledge.engine import RuleEngine
 from kdh_kb.knowledge.sandbox import call_with_time_limit
 from kdh_kb.planning.grasp_planning import PlanningProblem, psi
 from kdh_kb.planning.grasp_planning import omega as omega_of

@@ -19,7 +19,7 @@ from kdh_kb.errors import RuleEngineError
 def _child(conn, fn, args, kwargs):
     try:
         conn.send(("ok", fn(*args, **kwargs)))
-    except BaseException as exc:           # everything goes back to the parent as a message
+    except BaseException as exc:  # noqa: BLE001 - everything, SystemExit too, goes back as a message
         try:
             conn.send(("error", type(exc).__name__, str(exc)))
         except (OSError, pickle.PicklingError):

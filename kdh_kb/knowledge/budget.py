@@ -1,0 +1,18 @@
+"""The limits of one run of the knowledge base (importable without clips)."""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+
+@dataclass(frozen=True)
+class RuleBudget:
+    """Limits of one run of the knowledge base: seconds, facts and rule firings.
+
+    The built-in knowledge base needs a few hundred firings and facts per plan; the limits are there
+    for a task's own rule files, which may loop.  ``seconds`` is checked between chunks of firings here
+    and enforced from outside (a child process that is ended) when task rule files are loaded.
+    """
+
+    seconds: float = 60.0
+    facts: int = 100_000
+    firings: int = 1_000_000
