@@ -86,6 +86,9 @@ OBJECT = {
         "position": VEC3,
         "rotation": ROTATION,
         "mass": {"type": "number", "minimum": 0},
+        "contact_frames": {"enum": ["gauss", "paper"],
+                           "description": "contact frames: the surface's Gauss frame (default) or the paper's "
+                                          "R(d, delta) of section 3.3 (docs/planner.md)"},
     },
 }
 
@@ -104,6 +107,7 @@ CONTACT = {
         "mu_n": {"type": "number", "minimum": 0},
         "f_max": {"type": "number", "exclusiveMinimum": 0},
         "x_axis": VEC3,
+        "frame": {"enum": ["gauss", "paper"], "description": "this contact's frame (overrides object.contact_frames)"},
     },
     "oneOf": [{"required": ["u"]}, {"required": ["point"]}],
 }

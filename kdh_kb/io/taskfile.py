@@ -17,7 +17,7 @@ import yaml
 from kdh_kb.errors import GraspError, TaskError, UnreachableError
 from kdh_kb.io.schema import TASK_SCHEMA, WRENCH_KEYS
 from kdh_kb.math import surfaces
-from kdh_kb.math.rigid import check_rotation, frame_from_normal, rot_x, rot_y, rot_z
+from kdh_kb.math.rigid import check_rotation, frame_from_normal, rot_x, rot_y, rot_z, rotation_between
 from kdh_kb.models.grasp import Contact, Grasp
 from kdh_kb.models.kdh import kdh_hand
 from kdh_kb.models.kinematics import Finger, Hand, Joint
@@ -345,6 +345,16 @@ def _build_hand(spec, ang, ctx):
         ctx.fail(str(exc), ("hand", "fingers"))
 
 
+def contact_frame(n_o, A_gauss, kind):
+    """The contact frame A_oi,o with z = the outward normal n_o (object frame).
+
+    ``gauss``: the surface's Gauss frame (x along the first parameter's tangent); ``paper``: section 3.3's
+    R(d, delta), the rotation about d = (0,0,1) x n / sin(delta) by delta = acos(z . n) that turns the
+    object's z axis into n (at n = -z, where d is undefined, a half turn about an axis normal to z).
+    """
+    return rotation_between([0.0, 0.0, 1.0], n_o) if kind == "paper" else A_gauss
+
+
 def _need(obj, key, shape, ctx):
     if key not in obj:
         ctx.fail(f"a {shape} object needs '{key}'", ("object",))
@@ -403,7 +413,7 @@ def _build_contact(i, c, shape_surfaces, obj, hand, ang, ctx):
             ctx.fail(f"the contact point {c['point']} is {off:.4g} length units off the {obj['shape']}'s "
                      f"{where} (or outside it)", path + ("point",))
         point = surf.point(u)
-    A_oi_o = surf.frame(u)
+    A_oi_o = contact_frame(surf.frame(u)[:, 2], surf.frame(u), c.get("frame", obj.get("contact_frames", "gauss")))
     if "x_axis" in c:
         A_oi_o = frame_from_normal(A_oi_o[:, 2], c["x_axis"])
     finger = c.get("finger")
