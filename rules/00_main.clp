@@ -82,6 +82,7 @@
 
 (deftemplate MAIN::note                        ; a reason, stored as data, for --explain
    (slot rule (type SYMBOL))
+   (slot search (type INTEGER) (default 0))    ; the search it speaks of (0: none)
    (slot message (type STRING)))
 
 ;;; General rule [Grasp parameter optimization] (section 5): map forward into contact space, enumerate the

@@ -51,5 +51,5 @@
    =>
    (bind ?m (py-describe-range ?s ?st ?t))
    (modify ?r (message ?m))
-   (assert (note (rule rule-3-range-compensating-grasp-force) (message ?m)))
+   (assert (note (rule rule-3-range-compensating-grasp-force) (search ?s) (message ?m)))
    (modify ?f (status ranged)))

@@ -6,6 +6,7 @@ import numpy as np
 from kdh_kb.documents.contract import base_document, per_vertex_contact_forces
 from kdh_kb.errors import TaskError
 from kdh_kb.io.taskfile import line_of
+from kdh_kb.planning.grasp_planning import READINGS
 
 
 def require_finite_force_limits(task):
@@ -48,17 +49,37 @@ def plan_document(task, *, explain=False, trace=None, allow_rules=False, budget=
         "rules_fired": res.rules_fired,
         "time": {"total": res.time_total, "engine": res.time_engine},
         "searches": _searches(task, res),
+        "search_log": res.extra.get("searches", []),
+        "readings": readings_of(task, res.settings),
+        "interval_stop": res.extra.get("stop", ""),
     })
     return doc
 
 
+def readings_of(task, settings):
+    """The readings of the paper a plan used: the planner's switches and the object's contact frames."""
+    default = str(task.object.get("contact_frames", "gauss"))
+    frames = {str(c.get("frame", default)) for c in task.raw.get("contacts", [])} or {default}
+    return {**{k: settings[k] for k in READINGS}, "contact_frames": "/".join(sorted(frames))}
+
+
 def _searches(task, res):
-    """The most stable force and the final most secure attempt, for the Fig. 8 panels."""
+    """The most stable force and the final most secure attempt, for the Fig. 8 panels.
+
+    Each says whether the plan accepted it (``accepted``: it held every vertex by its search's success
+    test) and whether it is the plan's f_h,opt (``optimum``), with its rule, threshold, Psi and Omega.
+    """
     out = []
-    for name, lam in (("stability", res.extra.get("most_stable")), ("security", res.extra.get("most_secure"))):
+    log = {s["id"]: s for s in res.extra.get("searches", [])}
+    for name, key in (("stability", "most_stable"), ("security", "most_secure")):
+        lam = res.extra.get(key)
         if lam is not None:
             F = task.grasp.contact_force(task.force_area.vertices, lam)
-            out.append({"name": name, "lambda": lam, "contact_forces": per_vertex_contact_forces(task.grasp, F)})
+            rec = log[res.extra[key + "_id"]]
+            out.append({"name": name, "lambda": lam, "contact_forces": per_vertex_contact_forces(task.grasp, F),
+                        "accepted": rec["accepted"], "optimum": rec["id"] == res.extra.get("optimum_id"),
+                        "rule": rec["rule"], "threshold": rec["threshold"], "psi": rec["psi"],
+                        "omega": rec["omega"]})
     return out
 
 

@@ -166,7 +166,8 @@ class RuleEngine:
         return [f for f in self.env.facts() if f.template.name == template]
 
     def notes(self):
-        return [(str(f["rule"]), str(f["message"])) for f in self.facts("note")]
+        """(rule, search id or 0, message) of every note, in the order asserted."""
+        return [(str(f["rule"]), int(f["search"]), str(f["message"])) for f in self.facts("note")]
 
     @property
     def trace_text(self):

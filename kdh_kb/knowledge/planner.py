@@ -16,6 +16,7 @@ import numpy as np
 from kdh_kb.errors import KdhError, TaskError
 from kdh_kb.knowledge.budget import RuleBudget
 from kdh_kb.knowledge.engine import RuleEngine
+from kdh_kb.knowledge.explain import compact_explanation
 from kdh_kb.knowledge.sandbox import call_with_time_limit
 from kdh_kb.planning.grasp_planning import PlanningProblem, psi
 from kdh_kb.planning.grasp_planning import omega as omega_of
@@ -54,6 +55,7 @@ class PlanResult:
     trace: str = ""
     time_setup: float = 0.0        # creating the CLIPS environment and loading the rule files
     extra: dict = field(default_factory=dict)   # most_stable / most_secure lambda (Fig. 8 panels)
+    settings: dict = field(default_factory=dict)   # the planner settings used (defaults filled in)
 
 
 def plan_grasp(grasp, W, settings: dict | None = None, *, explain=False, trace=None, extra_rules=(),
@@ -91,6 +93,7 @@ def _plan(grasp, W, settings, explain, traced, extra_rules, budget):
     fired, t_engine, _ = engine.run()
     result = _collect(engine, problem, explain)
     result.rules_fired, result.time_engine, result.time_setup = int(fired), float(t_engine), t_setup
+    result.settings = dict(problem.settings)
     result.trace = engine.trace_text
     result.time_total = time.perf_counter() - t0
     return result
@@ -139,10 +142,10 @@ def _collect(engine, problem, explain):
         steps, stop = int(iv["steps"]), str(iv["stop"])
     else:
         interval, final, steps, stop = np.zeros(2), np.zeros(2), 0, ""
-    explanation = [m for _, m in engine.notes()]
-    if explain and first:
-        explanation.extend(per_vertex_lines(problem, problem.searches[first]))
-    explanation.append(("Verdict: " if success else f"Verdict: FAILED in {v['rule']}: ") + str(v["message"]))
+    notes = engine.notes()
+    verdict_line = ("Verdict: " if success else f"Verdict: FAILED in {v['rule']}: ") + str(v["message"])
+    explanation = (compact_explanation(problem, notes, first, verdict_line) if explain
+                   else [m for _, _, m in notes] + [verdict_line])
     failure = {}
     if not success:
         failure = {"rule": str(v["rule"]), "message": str(v["message"])}
@@ -168,25 +171,16 @@ def _collect(engine, problem, explain):
         bisection_steps=steps, n_candidates=0 if problem.Lam is None else len(problem.Lam))
 
 
-def per_vertex_lines(problem, s):
-    """The per-vertex answers of one search, vertices numbered by their first position in force_area.vertices."""
-    out = []
-    for k, (ok, val) in enumerate(zip(s.found, s.value_k)):
-        K = np.flatnonzero(problem.index == k)
-        lam_k = "none" if not ok else "(" + ", ".join(f"{x:.4g}" for x in s.lam_k[k]) + ")"
-        out.append(f"  Rule 2, most stable search, vertex {K[0]} ({len(K)} entries): lambda = {lam_k}, "
-                   f"Psi = {val if ok else 0.0:.4g}")
-    return out
-
-
 def search_log(problem, most_stable):
     """One record per search: its rule, kind, threshold, range force, Psi/Omega and whether it was accepted."""
     out = []
     for s in problem.searches.values():
+        w = s.worst or {}
         out.append({"id": s.id, "rule": "rule-4-most-stable-grasp-force" if s.id == most_stable
                     else "rule-5-most-secure-grasp-force", "kind": s.kind, "threshold": s.threshold,
                     "lambda": s.lam, "psi": s.psi, "omega": s.omega, "accepted": bool(s.success),
-                    "needed": s.needed})
+                    "needed": s.needed, "weakest_vertex": w.get("vertex"), "weakest_contact": w.get("contact"),
+                    "weakest_constraint": w.get("constraint"), "margin": w.get("margin")})
     return out
 
 
