@@ -17,6 +17,7 @@ COMMAND_MODULES = [
     "kdh_kb.cli.grasp",
     "kdh_kb.cli.forces",
     "kdh_kb.cli.plan",
+    "kdh_kb.cli.readings",
     "kdh_kb.cli.optimize",
     "kdh_kb.cli.simulate",
     "kdh_kb.cli.plot",
