@@ -1,0 +1,115 @@
+"""Each planner reading changes what docs/planner.md says it changes, on two fingers squeezing a sphere
+where the answers are known in closed form (one squeeze parameter; contacts at +-R on x, load fz = w).
+
+Per contact the normal force is n and the tangential force w/2, so at vertex w
+Psi = min((mu n - w/2)/s, f_max - n, n) with s = sqrt(1 + mu^2).
+"""
+import numpy as np
+import pytest
+
+from kdh_kb.io.taskfile import load_task_text
+from kdh_kb.knowledge.planner import plan_task
+from kdh_kb.math.centroid import hull_centroid
+
+MU, F_MAX, W = 0.5, 1000.0, 400.0
+S = np.sqrt(1 + MU**2)
+GRID_TOL = 1.5      # mN: a grid of 2001 squeezes over ~1414 mN, and the interval search's eps0
+
+
+def sphere_task(vertices, **planner):
+    rows = "\n".join(f"    - [0, 0, {w}, 0, 0, 0]" for w in vertices)
+    extra = "".join(f", {k}: {v}" for k, v in planner.items())
+    return load_task_text(f"""
+task: squeeze
+units: {{length: mm, force: mN, moment: mN*mm, angle: deg}}
+object: {{shape: sphere, radius: 20, position: [0, 0, 0]}}
+contacts:
+  - {{model: PF, point: [20, 0, 0], mu_t: {MU}, f_max: {F_MAX}}}
+  - {{model: PF, point: [-20, 0, 0], mu_t: {MU}, f_max: {F_MAX}}}
+force_area:
+  vertices:
+{rows}
+planner: {{grid: 2001, eps0: 0.01{extra}}}
+""")
+
+
+def normal(task, lam):
+    """The squeeze n of f_h = N lambda (the same at both contacts)."""
+    f_h = task.grasp.N @ np.atleast_1d(lam)
+    n = -f_h[[2, 5]]
+    assert n[0] == pytest.approx(n[1], abs=1e-9)
+    return float(n[0])
+
+
+def most_stable_normal(w):
+    """argmax_n min((mu n - w/2)/s, f_max - n): where the side and the bottom margins meet."""
+    return (F_MAX + w / (2 * S)) / (1 + MU / S)
+
+
+def psi_at(n, w):
+    return min((MU * n - w / 2) / S, F_MAX - n, n)
+
+
+def test_hull_centroid_closed_forms():
+    square = [[0, 0], [2, 0], [0, 2], [2, 2], [0.5, 0.5], [0.5, 0.5]]
+    np.testing.assert_allclose(hull_centroid(square), [1, 1], atol=1e-12)   # the mean is (0.83, 0.83)
+    tet = np.array([[0, 0, 0], [3, 0, 0], [0, 3, 0], [0, 0, 3], [3, 0, 0]], float)
+    np.testing.assert_allclose(hull_centroid(tet), [0.75, 0.75, 0.75], atol=1e-12)
+    np.testing.assert_allclose(hull_centroid([[1, 1, 0], [3, 1, 0], [2, 1, 0]]), [2, 1, 0], atol=1e-12)
+    flat = [[0, 0, 5], [4, 0, 5], [0, 4, 5], [1, 1, 5]]                      # a triangle in a plane of R^3
+    np.testing.assert_allclose(hull_centroid(flat), [4 / 3, 4 / 3, 5], atol=1e-12)
+
+
+@pytest.mark.parametrize("how,expected", [
+    ("mean", (2 * most_stable_normal(0) + most_stable_normal(W)) / 3),        # vertex 0 counts twice
+    ("hull-centroid", (most_stable_normal(0) + most_stable_normal(W)) / 2),   # a hull is a set
+])
+def test_range_force_mean_or_hull_centroid(how, expected):
+    task = sphere_task([0, 0, W], range_force=how)
+    res = plan_task(task)
+    first = res.extra["searches"][0]
+    assert first["rule"] == "rule-4-most-stable-grasp-force"
+    assert normal(task, first["lambda"]) == pytest.approx(expected, abs=GRID_TOL)
+
+
+@pytest.mark.parametrize("how", ["min-over-vertices", "grasp-force-alone"])
+def test_psi_max_readings(how):
+    task = sphere_task([0, W], psi_max=how)
+    res = plan_task(task)
+    n_bar = (most_stable_normal(0) + most_stable_normal(W)) / 2
+    expected = (min(psi_at(n_bar, 0), psi_at(n_bar, W)) if how == "min-over-vertices"
+                else min(MU * n_bar / S, F_MAX - n_bar))                     # f_h alone: no tangential load
+    assert res.stability_interval[1] == pytest.approx(expected, abs=GRID_TOL)
+
+
+def test_printed_security_test_never_accepts_the_mean():
+    # each per-vertex answer is the least squeeze with Psi_k > psi0; the mean of them keeps
+    # Psi_W = psi0 - W / (4 s) < psi0 at the loaded vertex, whatever psi0
+    task = sphere_task([0, W], security_success="printed")
+    res = plan_task(task)
+    log = res.extra["searches"]
+    assert res.success and res.bisection_steps > 5
+    assert not any(s["accepted"] for s in log if s["kind"] == "security")
+    for s in log[1:]:
+        assert s["psi"] == pytest.approx(max(s["threshold"] - W / (4 * S), 0.0), abs=GRID_TOL)
+    assert res.extra["optimum_id"] == res.extra["most_stable_id"]
+
+
+def test_positive_security_test_ends_on_the_edge_of_slipping():
+    # Psi_W(mean) = psi0 - W / (4 s) > 0 from psi0* = W / (4 s) on: the bisection closes on psi0*, where
+    # the mean squeeze is n = W / (2 mu), the least that holds the loaded vertex
+    task = sphere_task([0, W], security_success="positive")
+    res = plan_task(task)
+    assert res.success and res.extra["optimum_id"] != res.extra["most_stable_id"]
+    lo, hi = res.final_interval
+    assert lo - GRID_TOL <= W / (4 * S) <= hi + GRID_TOL
+    assert normal(task, res.lam) == pytest.approx(W / (2 * MU), abs=2 * GRID_TOL)
+    assert 0 < res.psi < 2 * GRID_TOL
+
+
+def test_unknown_reading_is_refused():
+    from kdh_kb.errors import KdhError
+    from kdh_kb.knowledge.planner import plan_grasp
+    task = sphere_task([0, W])
+    with pytest.raises(KdhError, match="planner.psi_max must be one of"):
+        plan_grasp(task.grasp, task.force_area.vertices, {"psi_max": "largest"})
