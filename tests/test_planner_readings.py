@@ -4,11 +4,19 @@ where the answers are known in closed form (one squeeze parameter; contacts at +
 Per contact the normal force is n and the tangential force w/2, so at vertex w
 Psi = min((mu n - w/2)/s, f_max - n, n) with s = sqrt(1 + mu^2).
 """
+import json
+from pathlib import Path
+
 import numpy as np
 import pytest
+from conftest import PEG
 
+from kdh_kb.cli.readings import table_lines
+from kdh_kb.documents.contract import dumps
+from kdh_kb.documents.readings import readings_document
+from kdh_kb.errors import KdhError
 from kdh_kb.io.taskfile import load_task_text
-from kdh_kb.knowledge.planner import plan_task
+from kdh_kb.knowledge.planner import plan_grasp, plan_task
 from kdh_kb.math.centroid import hull_centroid
 
 MU, F_MAX, W = 0.5, 1000.0, 400.0
@@ -108,8 +116,20 @@ def test_positive_security_test_ends_on_the_edge_of_slipping():
 
 
 def test_unknown_reading_is_refused():
-    from kdh_kb.errors import KdhError
-    from kdh_kb.knowledge.planner import plan_grasp
     task = sphere_task([0, W])
     with pytest.raises(KdhError, match="planner.psi_max must be one of"):
         plan_grasp(task.grasp, task.force_area.vertices, {"psi_max": "largest"})
+
+
+def test_the_readings_tables_in_the_docs_are_the_commands_output():
+    doc = json.loads(dumps(readings_document(load_task_text(PEG.read_text()))))
+    lines = table_lines(doc, "mN")
+    root = Path(__file__).resolve().parents[1]
+    planner_md = (root / "docs" / "planner.md").read_text()
+    assert "\n".join(lines) in planner_md                       # the whole table
+    readme = (root / "README.md").read_text()
+    block = readme.split("kdh-plan readings peg_in_hole` plans once per combination")[1].split("```")[1]
+    shown = [line for line in block.splitlines() if line.strip()]
+    assert len(shown) == 8 and all(line in lines for line in shown)
+    assert doc["rows"][0]["readings"]["psi_max"] == "min-over-vertices"
+    np.testing.assert_allclose(doc["rows"][0]["lambda"], [4660.923305, 4770.592089, 4761.648219], rtol=1e-9)

@@ -37,7 +37,7 @@ def table_lines(doc, unit=""):
     p = doc["paper"]
     out.append(f"{'':2} {'paper':6} {'':11} {'':13} {'':13} {'':14} "
                f"{'(' + ', '.join(f'{v:.0f}' for v in p['lambda']) + ')':22} "
-               f"{'[%.0f, %.0f]' % tuple(p['stability_interval']):14}")
+               f"{'[{:.0f}, {:.0f}]'.format(*tuple(p['stability_interval'])):14}")
     c = doc["closest"]
     if c["lambda"] is not None:
         r, s = doc["rows"][c["lambda"]], doc["rows"][c["stability_interval"]]

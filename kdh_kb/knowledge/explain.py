@@ -68,7 +68,7 @@ def _bisection_lines(problem, run):
                       for s in searches})
     where = "; ".join(f"vertex {v} [{d}] contact {c} ({what})" for v, d, c, what in weakest)
     verdict = "accepted" if s0.success else "rejected"
-    return [f"Rule 5 search, Rule 3 range force, bisection steps {first}-{first + len(run) - 1}: most secure grasp "
+    return [(f"Rule 5 search, Rule 3 range force, bisection steps {first}-{first + len(run) - 1}: most secure grasp "
             f"force w.r.t. MA at psi0 = {psi0[0]:.6g} ... {psi0[-1]:.6g}, {verdict} {len(run)} times: min Psi over "
             f"the area {min(psi):.4g} ... {max(psi):.4g} against needs > {min(s.needed for s in searches):.6g} ... "
-            f"{max(s.needed for s in searches):.6g}; weakest: {where}."]
+            f"{max(s.needed for s in searches):.6g}; weakest: {where}.")]
