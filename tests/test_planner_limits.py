@@ -180,3 +180,37 @@ force_area:
     assert not res.success and res.failed_rule == "equilibrium" and res.failure["vertex"] == 1
     fired = re.findall(r"^FIRE\s+\d+\s+(\S+):", trace.read_text(), re.MULTILINE)
     assert "equilibrium-fails" in fired
+
+
+def test_explain_on_the_peg_fits_one_screen_and_keeps_every_decision(capsys):
+    assert main(["plan", str(PEG), "--explain"]) == 0
+    out = capsys.readouterr().out.splitlines()
+    assert len(out) <= 40
+    text = "\n".join(out)
+    res = plan_task(load_task(PEG), explain=True)
+    security = [s for s in res.extra["searches"] if s["kind"] == "security"]
+    # every bisection step is accounted for: the merged lines' step ranges and outcomes cover them all
+    runs = re.findall(r"bisection steps (\d+)-(\d+): .*?, (accepted|rejected) (\d+) times", text)
+    covered = [(i, outcome) for a, b, outcome, n in runs for i in range(int(a), int(b) + 1)]
+    single = len(re.findall(r"^  - Rule 5 search, Rule 3 range force: ", text, re.M))
+    assert len(covered) + single == len(security) == res.bisection_steps
+    assert [o == "accepted" for _, o in covered] == [s["accepted"] for s in security][:len(covered)]
+    for decision in ("Rule 1 (applicable grasp forces)", "Rule 4 search", "Stability interval", "Interval search:",
+                     "Mapping backward", "Joint torques", "Verdict:"):
+        assert decision in text
+    assert "Rule 3:" not in text                      # searches are labelled by their rule
+    # vertices by position in force_area.vertices, the distinct index in brackets
+    assert re.search(r"vertex 8 \[2\] \(8 entries\)", text)
+
+
+def test_plan_document_marks_each_search_accepted_or_rejected(capsys):
+    assert main(["plan", str(PEG), "--json"]) == 0
+    doc = json.loads(capsys.readouterr().out)
+    panels = {s["name"]: s for s in doc["searches"]}
+    assert panels["stability"]["accepted"] and panels["stability"]["optimum"]
+    assert not panels["security"]["accepted"] and not panels["security"]["optimum"]
+    assert panels["security"]["psi"] < panels["security"]["threshold"]     # rejected: Psi below psi0
+    log = doc["search_log"]
+    assert len(log) == 1 + doc["bisection_steps"] and log[0]["rule"] == "rule-4-most-stable-grasp-force"
+    assert all(s["accepted"] == (s["psi"] > s["needed"]) for s in log)
+    assert doc["interval_stop"] == "accuracy"
