@@ -46,11 +46,33 @@ class CaptureRouter(clips.Router):
         return name in self.names
 
     def write(self, name, message):
-        self.parts.append(message)
+        self.parts.append((name, message))
+
+    def text_of(self, names):
+        return "".join(m for n, m in self.parts if n in names)
 
     @property
     def text(self):
-        return "".join(self.parts)
+        return "".join(m for _, m in self.parts)
+
+
+class EngineOutput:
+    """One Router for everything the engine writes, read back as errors, warnings or trace."""
+
+    def __init__(self):
+        self.router = CaptureRouter("kdh-output", ERROR_NAMES + WARNING_NAMES + TRACE_NAMES, priority=45)
+
+    @property
+    def errors(self):
+        return self.router.text_of(ERROR_NAMES)
+
+    @property
+    def warnings(self):
+        return self.router.text_of(WARNING_NAMES)
+
+    @property
+    def trace(self):
+        return self.router.text_of(TRACE_NAMES)
 
 
 def one_line(text):
@@ -72,11 +94,8 @@ class RuleEngine:
         self.problem, self.budget = problem, budget or RuleBudget()
         self.helpers = PlannerHelpers(problem)
         self.env = clips.Environment()
-        self.errors = CaptureRouter("kdh-errors", ERROR_NAMES, priority=45)
-        self.warnings = CaptureRouter("kdh-warnings", WARNING_NAMES, priority=45)
-        self.tracer = CaptureRouter("kdh-trace", TRACE_NAMES, priority=40)   # also what rules print
-        for router in (self.errors, self.warnings, self.tracer):
-            self.env.add_router(router)
+        self.output = EngineOutput()             # errors, warnings, the trace and what rules print
+        self.env.add_router(self.output.router)
         self.env.eval("(set-dynamic-constraint-checking TRUE)")
         for name, fn in self.helpers.table().items():
             self.env.define_function(self.helpers.wrapped(name, fn), name)
@@ -104,10 +123,10 @@ class RuleEngine:
         try:
             self.env.load(str(path))
         except clips.CLIPSError as exc:
-            detail = one_line(f"{exc} {self.errors.text}")   # CLIPS' own message, on one line
+            detail = one_line(f"{exc} {self.output.errors}")   # CLIPS' own message, on one line
             raise RuleEngineError(f"rule file {path} does not load: {detail}") from None
-        if self.errors.text:
-            raise RuleEngineError(f"rule file {path} does not load: {one_line(self.errors.text)}")
+        if self.output.errors:
+            raise RuleEngineError(f"rule file {path} does not load: {one_line(self.output.errors)}")
 
     def assert_settings(self, settings):
         tpl = self.env.find_template("setting")
@@ -134,7 +153,7 @@ class RuleEngine:
         while True:
             n = self.env.run(CHUNK)
             fired += n
-            if n < CHUNK or self.helpers.error is not None or self.errors.text:
+            if n < CHUNK or self.helpers.error is not None or self.output.errors:
                 return fired
             n_facts = sum(1 for _ in self.env.facts())
             spent = time.perf_counter() - t0
@@ -150,12 +169,12 @@ class RuleEngine:
             name, exc = self.helpers.error
             if isinstance(exc, KdhError):
                 raise exc
-            where = " ".join(line for line in self.errors.text.splitlines() if "defrule" in line).strip()
+            where = " ".join(line for line in self.output.errors.splitlines() if "defrule" in line).strip()
             raise RuleEngineError(f"the rule engine's helper {name} raised {type(exc).__name__}: {exc}"
                                   + (f" ({where})" if where else "")) from exc
-        if self.errors.text:
-            halted = one_line(self.warnings.text)
-            raise RuleEngineError(f"the rule engine reported an error: {one_line(self.errors.text)}"
+        if self.output.errors:
+            halted = one_line(self.output.warnings)
+            raise RuleEngineError(f"the rule engine reported an error: {one_line(self.output.errors)}"
                                   + (f" ({halted})" if halted else ""))
         state = self.env.error_state
         if state is not None:
@@ -171,4 +190,4 @@ class RuleEngine:
 
     @property
     def trace_text(self):
-        return self.tracer.text if self.traced else ""
+        return self.output.trace if self.traced else ""
