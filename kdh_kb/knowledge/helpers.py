@@ -122,8 +122,8 @@ class PlannerHelpers:
                     f"applicable candidate (largest signed margin) {miss}, force there {_vec(w['force'])}.")
         of = "mean" if self.p.settings["range_force"] == "mean" else "hull centroid"
         rule = "Rule 4" if s.kind == "stability" else "Rule 5"
-        head = (f"{rule} search, Rule 3 range force: {what}: {of} of {len(s.lam_k)} per-vertex answers lambda = {_vec(s.lam)}, "
-                f"Omega = {s.omega:.4g}, min Psi over the area = {s.psi:.4g}")
+        head = (f"{rule} search, Rule 3 range force: {what}: {of} of {len(s.lam_k)} per-vertex answers "
+                f"lambda = {_vec(s.lam)}, Omega = {s.omega:.4g}, min Psi over the area = {s.psi:.4g}")
         if s.success:
             return head + f" > {s.needed:.6g}: holds at every vertex (weakest: {where}, margin {w['margin']:.4g})."
         return head + (f": fails (needs > {s.needed:.6g}) at {where}, margin {w['margin']:.4g}, "
