@@ -133,3 +133,35 @@ def test_the_readings_tables_in_the_docs_are_the_commands_output():
     assert len(shown) == 8 and all(line in lines for line in shown)
     assert doc["rows"][0]["readings"]["psi_max"] == "min-over-vertices"
     np.testing.assert_allclose(doc["rows"][0]["lambda"], [4660.923305, 4770.592089, 4761.648219], rtol=1e-9)
+
+
+def test_readings_add_the_fails_switch_only_where_the_most_stable_force_fails():
+    # a 900 mN push along the squeeze axis: the mean of the two most stable squeezes breaks a cone at one
+    # vertex (docs/planner.md), so the most stable force fails and "fails" is read both ways there
+    held = readings_document(sphere_task([0, W]))
+    assert all(r["readings"]["interval_when_unstable"] == "either" for r in held["rows"])
+    assert len(held["rows"]) == 16
+    task = load_task_text(TWO_FINGERS_FAILING)
+    doc = readings_document(task)
+    both = [r for r in doc["rows"] if r["readings"]["interval_when_unstable"] != "either"]
+    assert both and len(doc["rows"]) == 16 + len(both) // 2
+    for r in both:
+        if r["readings"]["interval_when_unstable"] is False:
+            assert not r["success"] and r["failed_rule"] == "rule-4-most-stable-grasp-force"
+        else:
+            assert r["bisection_steps"] > 0
+
+
+TWO_FINGERS_FAILING = """
+task: two_finger_squeeze
+units: {length: mm, force: mN, moment: mN*mm, angle: deg}
+object: {shape: sphere, radius: 20, position: [0, 0, 0]}
+contacts:
+  - {model: PF, point: [20, 0, 0], mu_t: 0.5, f_max: 1000}
+  - {model: PF, point: [-20, 0, 0], mu_t: 0.5, f_max: 1000}
+force_area:
+  vertices:
+    - [900, 0, 0, 0, 0, 0]
+    - [0, 0, 0, 0, 0, 0]
+planner: {grid: 201}
+"""
