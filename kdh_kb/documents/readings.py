@@ -4,8 +4,9 @@ The paper leaves some steps open (docs/planner.md, "Readings"); each is a switch
 plans the task once per combination: the contact frames (``object.contact_frames``), Rule 5's success
 test, the upper end psi_max of the stability interval and Rule 3's range force.  What "fails" means in
 section 7 (``interval_when_unstable``) only matters where the most stable force fails, so that switch
-adds a row only there.  Beside the rows stands the paper's own result; the distances to it are
-reported for every row, and the rows are never ranked or filtered by them.
+adds a row only there.  Beside the rows stands the paper's own result (its peg-in-hole example); the
+distance of every successful row's lambda to it is reported (ndim 3 only), and the rows are never ranked
+or filtered by it.
 """
 from __future__ import annotations
 
@@ -50,7 +51,7 @@ def readings_document(task, *, allow_rules=False):
                                  extra_rules=extra)
                 worst = float(signed_margin(t.grasp, res.F).min())
                 rows.append(_row(frames, res, worst, len(t.force_area.vertices)))
-                if _most_stable_accepted(res):
+                if not _most_stable_formed_and_rejected(res):
                     rows[-1]["readings"]["interval_when_unstable"] = "either"   # the switch is not read
                     break
     doc = base_document(task)
@@ -60,10 +61,11 @@ def readings_document(task, *, allow_rules=False):
     return doc
 
 
-def _most_stable_accepted(res):
+def _most_stable_formed_and_rejected(res):
+    """Whether the "fails" switch is read: a most stable range force was formed and the rules rejected it."""
     log = {s["id"]: s for s in res.extra.get("searches", [])}
     first = log.get(res.extra.get("most_stable_id"))
-    return first is not None and first["accepted"]
+    return first is not None and first["lambda"] is not None and not first["accepted"]
 
 
 def _row(frames, res, worst, K):
@@ -75,7 +77,7 @@ def _row(frames, res, worst, K):
            "stability_interval": res.stability_interval, "psi": res.psi, "omega": res.omega,
            "worst_exact_cone_margin": worst, "every_vertex_holds": bool(worst > 0.0), "vertices": K,
            "bisection_steps": res.bisection_steps}
-    if lam.shape == (3,):
+    if lam.shape == (3,) and res.success:     # a failed plan's best attempt is no answer to compare
         row["lambda_distance_to_paper"] = float(np.linalg.norm(lam - PAPER["lambda"]) / np.linalg.norm(PAPER["lambda"]))
         row["psi_max_minus_paper"] = float(res.stability_interval[1] - PAPER["stability_interval"][1])
     return row
