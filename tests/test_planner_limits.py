@@ -214,3 +214,9 @@ def test_plan_document_marks_each_search_accepted_or_rejected(capsys):
     assert len(log) == 1 + doc["bisection_steps"] and log[0]["rule"] == "rule-4-most-stable-grasp-force"
     assert all(s["accepted"] == (s["psi"] > s["needed"]) for s in log)
     assert doc["interval_stop"] == "accuracy"
+
+
+@pytest.mark.parametrize("key,value", [("refine", 10**9), ("max_bisection_steps", 0), ("grid", 1), ("refine", 1.5)])
+def test_every_search_loop_has_a_bounded_count(key, value):
+    with pytest.raises(KdhError, match=f"planner.{key} must be an integer in"):
+        plan_task_with(load_task(PEG), **{key: value})

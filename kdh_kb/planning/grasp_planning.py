@@ -140,10 +140,11 @@ def check_settings(settings):
     for key, values in READINGS.items():
         if settings[key] not in values:
             raise KdhError(f"planner.{key} must be one of {', '.join(map(str, values))}, got {settings[key]!r}")
-    for key in ("grid", "budget", "max_bisection_steps"):
+    for key, lo, hi in (("grid", 2, 10_000), ("budget", 1, None), ("max_bisection_steps", 1, 10_000),
+                        ("refine", 0, 30)):
         v = settings[key]
-        if isinstance(v, bool) or not isinstance(v, (int, np.integer)) or v < 1:
-            raise KdhError(f"planner.{key} must be a positive integer, got {v!r}")
+        if isinstance(v, bool) or not isinstance(v, (int, np.integer)) or v < lo or (hi is not None and v > hi):
+            raise KdhError(f"planner.{key} must be an integer in [{lo}, {hi if hi is not None else 'inf'}], got {v!r}")
 
 
 # ------------------------------------------------------------------------------------------------
