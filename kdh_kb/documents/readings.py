@@ -55,8 +55,11 @@ def readings_document(task, *, allow_rules=False):
                     rows[-1]["readings"]["interval_when_unstable"] = "either"   # the switch is not read
                     break
     doc = base_document(task)
+    n_ok = sum(r["success"] for r in rows)
     doc.update({"command": "readings", "method": "rules", "paper": PAPER, "rows": rows,
-                "success": any(r["success"] for r in rows),
+                "success": n_ok > 0,
+                "reason": f"{n_ok} of {len(rows)} readings found a plan" + (
+                    "" if n_ok else f"; the first fails in {rows[0]['failed_rule']}"),
                 "closest": closest_rows(rows)})
     return doc
 
