@@ -220,3 +220,20 @@ def test_plan_document_marks_each_search_accepted_or_rejected(capsys):
 def test_every_search_loop_has_a_bounded_count(key, value):
     with pytest.raises(KdhError, match=f"planner.{key} must be an integer in"):
         plan_task_with(load_task(PEG), **{key: value})
+
+
+def test_explain_merges_only_alike_steps_when_outcomes_alternate():
+    res = plan_task_with_explain(load_task(PEG), security_success="positive")
+    security = [s for s in res.extra["searches"] if s["kind"] == "security"]
+    assert {s["accepted"] for s in security} == {True, False}
+    text = "\n".join(res.explanation)
+    runs = re.findall(r"bisection steps (\d+)-(\d+): .*?, (accepted|rejected) (\d+) times", text)
+    singles = len(re.findall(r"^Rule 5 search, Rule 3 range force: ", text, re.M))
+    outcomes = {i: o == "accepted" for a, b, o, n in runs for i in range(int(a), int(b) + 1)}
+    assert all(int(n) == int(b) - int(a) + 1 for a, b, _, n in runs)
+    assert len(outcomes) + singles == len(security)
+    assert all(security[i - 1]["accepted"] == ok for i, ok in outcomes.items())
+
+
+def plan_task_with_explain(task, **settings):
+    return plan_grasp(task.grasp, task.force_area.vertices, task.planner | settings, explain=True)

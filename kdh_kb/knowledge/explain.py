@@ -37,7 +37,7 @@ def compact_explanation(problem, notes, most_stable, verdict_line):
     for rule, sid, message in notes:
         s = problem.searches.get(sid) if rule == RANGE_NOTE else None
         if s is not None and s.kind == "security":
-            if run and run[-1][0].success != s.success:
+            if run and _outcome(run[-1][0]) != _outcome(s):
                 out.extend(_bisection_lines(problem, run))
                 run = []
             run.append((s, message))
@@ -51,6 +51,11 @@ def compact_explanation(problem, notes, most_stable, verdict_line):
     out.extend(_bisection_lines(problem, run))
     out.append(verdict_line)
     return out
+
+
+def _outcome(s):
+    """What decided a bisection step: accepted, rejected by Rule 3's test, or no range force (Rule 2)."""
+    return (s.success, s.lam is not None)
 
 
 def _bisection_lines(problem, run):
@@ -68,7 +73,9 @@ def _bisection_lines(problem, run):
                       for s in searches})
     where = "; ".join(f"vertex {v} [{d}] contact {c} ({what})" for v, d, c, what in weakest)
     verdict = "accepted" if s0.success else "rejected"
-    return [(f"Rule 5 search, Rule 3 range force, bisection steps {first}-{first + len(run) - 1}: most secure grasp "
-            f"force w.r.t. MA at psi0 = {psi0[0]:.6g} ... {psi0[-1]:.6g}, {verdict} {len(run)} times: min Psi over "
-            f"the area {min(psi):.4g} ... {max(psi):.4g} against needs > {min(s.needed for s in searches):.6g} ... "
+    head = (f"Rule 5 search, Rule 3 range force, bisection steps {first}-{first + len(run) - 1}: most secure grasp "
+            f"force w.r.t. MA at psi0 = {psi0[0]:.6g} ... {psi0[-1]:.6g}, {verdict} {len(run)} times")
+    if s0.lam is None:
+        return [head + f": Rule 2 found no applicable grasp force with Psi > psi0 (and Omega > 0) at {where}."]
+    return [(f"{head}: min Psi over the area {min(psi):.4g} ... {max(psi):.4g} against needs > {min(s.needed for s in searches):.6g} ... "
             f"{max(s.needed for s in searches):.6g}; weakest: {where}.")]
