@@ -77,5 +77,6 @@ def _bisection_lines(problem, run):
             f"force w.r.t. MA at psi0 = {psi0[0]:.6g} ... {psi0[-1]:.6g}, {verdict} {len(run)} times")
     if s0.lam is None:
         return [head + f": Rule 2 found no applicable grasp force with Psi > psi0 (and Omega > 0) at {where}."]
-    return [(f"{head}: min Psi over the area {min(psi):.4g} ... {max(psi):.4g} against needs > {min(s.needed for s in searches):.6g} ... "
-            f"{max(s.needed for s in searches):.6g}; weakest: {where}.")]
+    need = [s.needed for s in searches]
+    return [(f"{head}: min Psi over the area {min(psi):.4g} ... {max(psi):.4g} against needs > {min(need):.6g} ... "
+             f"{max(need):.6g}; weakest: {where}.")]
