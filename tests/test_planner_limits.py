@@ -237,3 +237,11 @@ def test_explain_merges_only_alike_steps_when_outcomes_alternate():
 
 def plan_task_with_explain(task, **settings):
     return plan_grasp(task.grasp, task.force_area.vertices, task.planner | settings, explain=True)
+
+
+def test_plan_command_with_eps0_below_float_spacing_ends(tmp_path, capsys):
+    path = task_copy(tmp_path, "peg_in_hole", "eps0: 0.01 ", "eps0: 1.0e-13 ")
+    assert main(["plan", str(path), "--json"]) == 0
+    doc = json.loads(capsys.readouterr().out)
+    assert doc["interval_stop"] == "float-resolution" and doc["bisection_steps"] < 200
+    np.testing.assert_allclose(doc["lambda"], [4660.923305, 4770.592089, 4761.648219], rtol=1e-9)
