@@ -32,7 +32,7 @@ class PlainSimulator(Simulator):
         super().__init__(*args, **kw)
         self.hand = None                          # rk4_step and the checks finger by finger
 
-    def step_grasp(self, X, r_o_h, A_o_h, jacobians=None, frames=None):
+    def step_grasp(self, X, r_o_h, A_o_h, jacobians=None, frames=None, points=None):
         contacts = []
         for rc, c, x in zip(self.rcs, self.grasp0.contacts, X):
             _, _, xi = rc.split(x)

@@ -7,11 +7,14 @@ Runs the task's ``motions`` (FREE_MOVE, GUARDED_MOVE, COMPLIANT_MOVE; section 2)
 """
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 
 from kdh_kb.documents.contract import base_document
 from kdh_kb.errors import TaskError
 from kdh_kb.io.taskfile import _object_surfaces, key_path_str, line_of
+from kdh_kb.motion.compliance import HoleFrame
 from kdh_kb.motion.moves import Move, simulate
 from kdh_kb.motion.rolling import RollingContact
 
@@ -31,12 +34,20 @@ def moves_from_task(task):
         kind = m["type"]
         if kind == "GUARDED_MOVE" and not m.get("sensor_spec"):
             _fail(task, "a GUARDED_MOVE needs a sensor_spec (its termination conditions)", path)
+        closed = fs.get("environment") == "simulator"
         if kind == "COMPLIANT_MOVE" and "stiffness_spec" not in m:
             _fail(task, "a COMPLIANT_MOVE needs a stiffness_spec", path)
         if kind != "GUARDED_MOVE" and "sensor_spec" in m:
             _fail(task, f"only a GUARDED_MOVE takes a sensor_spec (this is a {kind})", path + ("sensor_spec",))
-        if kind != "COMPLIANT_MOVE" and "stiffness_spec" in m:
-            _fail(task, f"only a COMPLIANT_MOVE takes a stiffness_spec (this is a {kind})",
+        if kind == "FREE_MOVE" and closed:
+            _fail(task, "a FREE_MOVE has no contact with the environment: environment: simulator needs a "
+                        "COMPLIANT_MOVE or a GUARDED_MOVE", path + ("force_spec", "environment"))
+        if closed and "stiffness_spec" not in m:
+            _fail(task, "environment: simulator needs the move's stiffness_spec (the stiffness law the hole "
+                        "acts against)", path)
+        if kind != "COMPLIANT_MOVE" and "stiffness_spec" in m and not closed:
+            _fail(task, f"only a COMPLIANT_MOVE (or a GUARDED_MOVE closed through the force simulator, "
+                        f"environment: simulator) takes a stiffness_spec (this is a {kind})",
                   path + ("stiffness_spec",))
         direction = np.asarray(ms.get("axis_direction", [0.0, 0.0, 1.0]), float)
         if np.linalg.norm(direction) < 1e-12:
@@ -49,6 +60,9 @@ def moves_from_task(task):
             if "finger" in s and str(s["finger"]) not in fingers:
                 _fail(task, f"no contact is made by finger {s['finger']!r} (fingers: {fingers})",
                       path + ("sensor_spec", j, "finger"))
+            if s["kind"] in ("hole_force", "depth") and not closed:
+                _fail(task, f"a {s['kind']} sensor needs the hole in the loop (force_spec.environment: simulator)",
+                      path + ("sensor_spec", j, "kind"))
         w_end = np.asarray(fs.get("wrench", np.zeros(6)), float)
         w_start = np.asarray(fs.get("wrench_start", w_end), float)
         stiffness = None
@@ -69,8 +83,27 @@ def moves_from_task(task):
             phi_ges=float(ms.get("phi_ges", 0.0)) * ang, s_ges=float(ms.get("s_ges", 0.0)),
             law=ms.get("time_law", "quintic"), duration=float(ms.get("duration", 1.0)),
             steps=int(ms.get("steps", 100)), wrench_start=w_start, wrench_end=w_end,
-            use_force_area=fs.get("force_area") == "task", sensors=sensors, stiffness=stiffness, index=i))
+            use_force_area=fs.get("force_area") == "task", sensors=sensors, stiffness=stiffness, index=i,
+            hole=hole_frame(task, stiffness, path) if closed else None))
     return moves
+
+
+def hole_frame(task, stiffness, path):
+    """The force simulator's model of the task with the move's stiffness law, placed at the hole's mouth
+    (``simulator.hole_position``, hand frame; the hole's axes are the hand's)."""
+    from kdh_kb.documents.forces import model_from_task
+
+    if not task.simulator:
+        _fail(task, "environment: simulator needs the task's simulator section (docs/force-simulator.md)",
+              path + ("force_spec", "environment"))
+    if "hole_position" not in task.simulator:
+        _fail(task, "environment: simulator needs simulator.hole_position (the centre of the hole's mouth in "
+                    "the hand frame)", ("simulator",))
+    model, _ = model_from_task(task)
+    # the planar law acts on (x_C, z_C, theta about y): the move's x, z and y-rotation stiffness
+    model = dataclasses.replace(model, k_x=float(stiffness[0]), k_z=float(stiffness[2]),
+                                k_theta=float(stiffness[4]))
+    return HoleFrame(model, np.asarray(task.simulator["hole_position"], float))
 
 
 def rolling_contacts(task):
@@ -79,6 +112,7 @@ def rolling_contacts(task):
     if g.hand is None:
         _fail(task, "a motion needs a hand (the task has hand: none)", ("hand",))
     surfaces = _object_surfaces(task.object, None)
+    tip = tip_shape(task)
     out = []
     for i, (c, spec) in enumerate(zip(g.contacts, task.raw["contacts"])):
         if "surface" in spec:
@@ -87,7 +121,27 @@ def rolling_contacts(task):
             surf = surfaces[min(surfaces, key=lambda n: surfaces[n].on_surface_error(c.r_oi_o))]
         A_gauss = surf.frame(surf.parameters_of(c.r_oi_o))
         x_off = float(np.arctan2(A_gauss[:, 1] @ c.A_oi_o[:, 0], A_gauss[:, 0] @ c.A_oi_o[:, 0]))
-        out.append(RollingContact(g.hand.finger(c.finger), surf, c.name, x_offset=x_off))
+        out.append(RollingContact(g.hand.finger(c.finger), surf, c.name, x_offset=x_off, **tip))
+    return out
+
+
+def tip_shape(task):
+    """The ``fingertip`` section as RollingContact keywords (empty: the KDH's half sphere about x)."""
+    spec = task.raw.get("fingertip") or {}
+    out = {}
+    if "usable_angle" in spec:
+        ang = np.pi / 180.0 if task.units.get("angle") == "deg" else 1.0
+        a = float(spec["usable_angle"]) * ang
+        if a > np.pi * (1 + 1e-12):
+            _fail(task, f"fingertip.usable_angle is the half-angle of a cap: at most 180 deg (got "
+                        f"{np.rad2deg(a):.6g} deg)", ("fingertip", "usable_angle"))
+        out["tip_cos_min"] = -1.0 if a >= np.pi else float(np.cos(a))
+    if "axis" in spec:
+        axis = np.asarray(spec["axis"], float)
+        n = float(np.linalg.norm(axis))
+        if n < 1e-12:
+            _fail(task, "fingertip.axis must not be the zero vector", ("fingertip", "axis"))
+        out["tip_axis"] = tuple((axis / n).tolist())
     return out
 
 
@@ -120,6 +174,8 @@ def simulate_document(task, **opts):
         "events": res.events,
         "summary": summary(res),
     })
+    if res.insertions:
+        doc["insertions"] = res.insertions
     return doc
 
 

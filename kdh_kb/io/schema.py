@@ -193,7 +193,8 @@ FORCE_SPEC = {
     "description": "external wrench on the object (object frame) along the move",
     "type": "object",
     "additionalProperties": False,
-    "properties": {"wrench": VEC6, "wrench_start": VEC6, "force_area": {"enum": ["task", "none"]}},
+    "properties": {"wrench": VEC6, "wrench_start": VEC6, "force_area": {"enum": ["task", "none"]},
+                   "environment": {"enum": ["simulator", "none"]}},   # simulator: the hole's wrench, closed loop
 }
 
 SENSOR = {
@@ -201,7 +202,8 @@ SENSOR = {
     "additionalProperties": False,
     "required": ["kind"],
     "properties": {
-        "kind": {"enum": ["plane", "target", "margin", "joint_limit", "torque_limit", "force", "external_force"]},
+        "kind": {"enum": ["plane", "target", "margin", "joint_limit", "torque_limit", "force", "external_force",
+                          "hole_force", "depth"]},
         "point": VEC3, "normal": VEC3, "offset": NUMBER,            # plane: n . (object point in h) <= offset
         "position": VEC3, "tol": {"type": "number", "exclusiveMinimum": 0},   # target
         "below": NUMBER,                                          # margin
@@ -213,7 +215,8 @@ SENSOR = {
         {"if": {"properties": {"kind": {"const": "plane"}}}, "then": {"required": ["normal", "offset"]}},
         {"if": {"properties": {"kind": {"const": "target"}}}, "then": {"required": ["position"]}},
         {"if": {"properties": {"kind": {"const": "margin"}}}, "then": {"required": ["below"]}},
-        {"if": {"properties": {"kind": {"enum": ["force", "external_force"]}}}, "then": {"required": ["above"]}},
+        {"if": {"properties": {"kind": {"enum": ["force", "external_force", "hole_force", "depth"]}}},
+         "then": {"required": ["above"]}},
     ],
 }
 
@@ -291,6 +294,15 @@ SIMULATOR = {
     },
 }
 
+FINGERTIP = {
+    "description": "the usable part of the spherical fingertips: a cap of half-angle usable_angle (task angle "
+                   "units) about the fingertip frame's axis (default x, along the last link); 90 deg is the "
+                   "KDH's half sphere (the default), 180 deg the whole sphere",
+    "type": "object",
+    "additionalProperties": False,
+    "properties": {"usable_angle": POSITIVE, "axis": VEC3},
+}
+
 TASK_SCHEMA = {
     "$schema": "https://json-schema.org/draft/2020-12/schema",
     "title": "kdh_kb task file",
@@ -322,5 +334,6 @@ TASK_SCHEMA = {
         "motions": {"type": "array", "items": MOVE},
         "tolerances": TOLERANCES,
         "simulator": SIMULATOR,
+        "fingertip": FINGERTIP,
     },
 }

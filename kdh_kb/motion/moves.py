@@ -45,6 +45,7 @@ from kdh_kb.math.rigid import (
 from kdh_kb.math.screw import ScrewTrajectory, step_times, time_law
 from kdh_kb.models.contact import cone_margins, contact_matrix
 from kdh_kb.models.grasp import RANK_RTOL, Contact, Grasp
+from kdh_kb.motion.compliance import ClosedLoopMotion, hole_record, insertion_outcome
 from kdh_kb.motion.rolling import RollingHand, batchable, rk4_step
 
 MOVE_TYPES = ("FREE_MOVE", "GUARDED_MOVE", "COMPLIANT_MOVE")
@@ -52,7 +53,8 @@ COND_MAX = 1e3            # condition number of the contact Jacobian above which
 RESIDUAL_DRIFT = 1e-3     # contact residual / tip radius above which the steps are too coarse (a warning)
 RESIDUAL_MAX = 0.1        # contact residual / tip radius above which the contact counts as lost (a stop)
 CONE_TOL = 1e-6           # relative tolerance of the friction-cone test (times f_max or the force size)
-SENSOR_KINDS = ("plane", "target", "margin", "joint_limit", "torque_limit", "force", "external_force")
+SENSOR_KINDS = ("plane", "target", "margin", "joint_limit", "torque_limit", "force", "external_force",
+                "hole_force", "depth")
 _Q = {model: contact_matrix(model) for model in ("P", "PF", "SF")}     # Q_i per model, built once
 for _q in _Q.values():
     _q.flags.writeable = False
@@ -79,6 +81,7 @@ class Move:
     sensors: list = field(default_factory=list)
     stiffness: np.ndarray | None = None     # (6,) diagonal: translational then rotational
     index: int = 0
+    hole: object = None                     # a compliance.HoleFrame: the wrench comes from the force simulator
 
     def wrench(self, t):
         """External wrench at time t of the move and its time derivative, both (6,)."""
@@ -214,6 +217,7 @@ class SimResult:
     n_steps: int = 0
     kinematics: str = "rolling"
     force_method: str = "optimizer"
+    insertions: list = field(default_factory=list)   # closed-loop moves: what each achieved
 
 
 class StepGrasp(Grasp):
@@ -307,6 +311,7 @@ class Simulator:
         self.forces = ForceSolver(forces, solver_options, planner_settings, plan_grasp)
         self.cond_max, self.residual_max, self.residual_drift = cond_max, residual_max, residual_drift
         self.events = []
+        self.insertions = []    # closed-loop moves: the outcome of each
         self._seen = set()      # keys of events reported once per move (a limit met stays met)
         self._det = {}          # det J_c of every finger at the last step (singularity crossings)
         self._failure = {}      # finger -> why its state could not be computed (IK method)
@@ -317,16 +322,17 @@ class Simulator:
         self._q_limits = {rc.finger.name: (rc.finger.q_min, rc.finger.q_max) for rc in self.rcs}
 
     # ---------------------------------------------------------------------------------------------
-    def step_grasp(self, X, r_o_h, A_o_h, jacobians=None, frames=None):
+    def step_grasp(self, X, r_o_h, A_o_h, jacobians=None, frames=None, points=None):
         """The step's contacts (contact points from xi, frames from the surface) and its Grasp.
 
-        ``jacobians``: finger name -> (6, jno) Jacobian of the finger point at the contact (hand frame), and
-        ``frames``: the contacts' A_oi_o, when the caller has them already."""
+        ``jacobians``: finger name -> (6, jno) Jacobian of the finger point at the contact (hand frame),
+        ``frames``: the contacts' A_oi_o and ``points`` their r_oi_o, when the caller has them already."""
         contacts = []
         for i, (rc, c, x) in enumerate(zip(self.rcs, self.grasp0.contacts, X)):
             _, _, xi = rc.split(x)
             A_oi_o = rc.object_contact_frame(xi) if frames is None else frames[i]
-            contacts.append(moved_contact(c, rc.surface.point(xi), A_oi_o))
+            r_oi_o = rc.surface.point(xi) if points is None else points[i]
+            contacts.append(moved_contact(c, r_oi_o, A_oi_o))
         q = {c.finger: rc.split(x)[0].copy() for rc, c, x in zip(self.rcs, self.grasp0.contacts, X)}
         return StepGrasp(contacts, self.grasp0.hand, r_o_h, A_o_h, joint_angles=q, null_basis=self.grasp0.null_basis,
                          jacobians=jacobians, start=self.grasp0)
@@ -354,11 +360,17 @@ class Simulator:
         for move in self.moves:
             traj = ScrewTrajectory(r_o_h, A_o_h, move.direction, move.point, move.phi_ges, move.s_ges,
                                    move.duration, move.law)
-            motion = ExecutedMotion(traj, move)
+            loop = move.hole is not None
+            motion = ClosedLoopMotion(traj, move.hole) if loop else ExecutedMotion(traj, move)
             times = step_times(move.duration, move.steps)
             W_area = self.W_area
-            ended_by, k_move = "completed", 0
+            ended_by, k_move, sensor_kind = "completed", 0, None
             for k, t in enumerate(times):
+                if loop:   # the executed pose and the hole's wrench at t, before the fingers follow
+                    hs = self.hole_step(motion, k, t, k_global, t_global + t, move)
+                    if hs is None:
+                        stopped, ended_by = True, "stopped"
+                        break
                 if k > 0:
                     X = self.advance(X, motion, times[k - 1], t)
                 elif move is not self.moves[0]:
@@ -372,13 +384,15 @@ class Simulator:
                         why = self._failure.pop(name, "the integrated state is not finite (a singular M'_i)")
                         self.event("loss_of_reach" if self.kinematics == "ik" else "integration_failed", k_global,
                                    t_global + t, move, f"finger {name}: {why}", stop=True, finger=name)
-                    stopped = True
+                    stopped, ended_by = True, "stopped"
                     break
-                w_nom, _ = move.wrench(t)
+                w_nom = hs.wrench if loop else move.wrench(t)[0]
                 W = np.vstack([W_area, w_nom[None]]) if move.use_force_area else w_nom[None]
                 t0 = time.perf_counter()
                 rec, stop = self.evaluate(k_global, t_global + t, move, X, r_o_h, A_o_h, W, motion.deflection(t)[0])
                 t_forces += time.perf_counter() - t0
+                if loop:
+                    rec["hole"] = hole_record(hs)
                 if record:
                     steps.append(rec)
                 k_global += 1
@@ -394,8 +408,10 @@ class Simulator:
                         self.event("guarded_stop", k_global - 1, t_global + t, move,
                                    f"{move.name}: sensor condition {s['index'] + 1} ({s['kind']}) met, "
                                    f"{describe_sensor(s)}; value {value:.6g}", quantity=s["kind"], value=value)
-                        ended_by = "sensor"
+                        ended_by, sensor_kind = "sensor", s["kind"]
                         break
+            if loop:
+                self.insertions.append(insertion_outcome(motion, ended_by, move.name, sensor_kind))
             summaries.append({"name": move.name, "type": move.kind, "steps": k_move, "ended_by": ended_by,
                               "t_start": t_global, "t_end": t_global + times[k_move]})
             t_global += times[k_move]
@@ -405,8 +421,25 @@ class Simulator:
                 break
         res = SimResult(steps=steps, events=self.events, moves=summaries,
                         time_total=time.perf_counter() - t_start, time_forces=t_forces, n_steps=k_global,
-                        kinematics=self.kinematics, force_method=self.forces.method)
+                        kinematics=self.kinematics, force_method=self.forces.method,
+                        insertions=[i for i in self.insertions if i is not None])
         return res
+
+    def hole_step(self, motion, k, t_move, k_global, t, move):
+        """The closed loop's step at the move's k-th time t_move (a HoleStep), or None after a stop event
+        (``k_global`` and ``t`` place the event in the whole motion)."""
+        try:
+            hs = motion.solve(t_move)
+        except KdhError as exc:
+            self.event("hole_model", k_global, t, move, f"{move.name}: the force simulator stops the move: {exc}",
+                       quantity="hole", stop=True)
+            return None
+        if k == 0 and hs.state.contacts:
+            self.event("hole_model", k_global, t, move, f"{move.name}: the peg touches the hole at the start of "
+                       f"the move ({hs.state.state}); the closed loop starts from a peg free of the hole",
+                       quantity="hole", stop=True)
+            return None
+        return hs
 
     def advance(self, X, motion, t0, t1):
         """States at t1 from states at t0: one RK4 step of the rolling equations, or the IK method."""
@@ -431,7 +464,7 @@ class Simulator:
         stop = False
         per = {key: [] for key in ("joint_angles", "eta", "xi", "gamma", "contact_points", "residuals",
                                    "condition")}
-        jacobians, frames = {}, []
+        jacobians, frames, points = {}, [], []
         if self.hand is not None:
             states = self.hand.contact_states(X, r_o_h, A_o_h)
         else:
@@ -441,6 +474,7 @@ class Simulator:
             jacobians[name] = g["J"]
             pos, nrm, gamma, cond = g["pos"], g["nrm"], g["gamma"], g["cond"]
             frames.append(g["A_oi_o"])
+            points.append(rc.surface.point(g["xi"]))
             per["joint_angles"].append(g["q"].copy())
             per["eta"].append(g["eta"].copy())
             per["xi"].append(g["xi"].copy())
@@ -461,8 +495,10 @@ class Simulator:
                            f"(xi = {np.round(g['xi'], 4).tolist()})", finger=name, quantity="xi", stop=True)
                 stop = True
             if not rc.on_hemisphere(g["eta"]):
-                self.event("loss_of_reach", k, t, move, f"finger {name}: the contact left the fingertip's half "
-                           f"sphere (eta = {np.round(g['eta'], 4).tolist()})", finger=name, quantity="eta", stop=True)
+                part = "half sphere" if rc.tip_cos_min == 0.0 and rc.tip_axis == (1.0, 0.0, 0.0) else \
+                    f"usable cap ({np.rad2deg(np.arccos(rc.tip_cos_min)):.4g} deg about {list(rc.tip_axis)})"
+                self.event("loss_of_reach", k, t, move, f"finger {name}: the contact left the fingertip's {part} "
+                           f"(eta = {np.round(g['eta'], 4).tolist()})", finger=name, quantity="eta", stop=True)
                 stop = True
             # residuals in tip radii (points) and radians (normals)
             scale = rc.finger.tip_radius if rc.finger.tip_radius > 0 else 1.0
@@ -496,12 +532,14 @@ class Simulator:
         rec = {"step": k, "t": t, "move": move.name,
                "object_pose": {"position": r_o_h.copy(), "rotation": A_o_h.copy()},
                "deflection": deflection, **per,
+               "contact_frames": [{"position": p, "rotation": A} for p, A in zip(points, frames)],
+               "external_wrench": W[-1].copy(),
                "lambda": None, "objective": None, "contact_forces": None, "joint_torques": None, "margins": None,
                "forces_ok": None}
         if stop or self.forces.method == "none":
             return rec, stop
         try:
-            grasp = self.step_grasp(X, r_o_h, A_o_h, jacobians, frames)
+            grasp = self.step_grasp(X, r_o_h, A_o_h, jacobians, frames, points)
         except GraspError as exc:
             self.event("grasp_lost", k, t, move, f"the step's grasp is unusable: {exc}", stop=True)
             return rec, True
@@ -616,6 +654,9 @@ class Simulator:
                         if s.get("finger") is None or str(s.get("finger")) == c.finger]
                 value = max(vals) if vals else 0.0
                 hit = value >= s["above"]
+            elif kind in ("hole_force", "depth"):    # the closed loop's sensed axial force or tip depth
+                value = float(rec["hole"]["axial_force" if kind == "hole_force" else "depth"])
+                hit = value >= s["above"]
             else:  # external_force
                 value = float(np.linalg.norm(w_nom[:3]))
                 hit = value >= s["above"]
@@ -638,6 +679,10 @@ def describe_sensor(s):
         return f"a joint torque at {s.get('fraction', 1.0):g} of its limit"
     if kind == "force":
         return f"a normal contact force of at least {s['above']}" + (f" on finger {s['finger']}" if s.get("finger") else "")
+    if kind == "hole_force":
+        return f"the axial force pushing the peg into the hole reached {s['above']}"
+    if kind == "depth":
+        return f"the peg's tip reached the depth {s['above']} below the hole's top face"
     return f"external force of at least {s['above']}"
 
 

@@ -63,12 +63,17 @@ class RollingContact:
     x_offset : float
         Angle (rad) about the normal from the surface's Gauss frame to the task's contact frame
         (0 unless the task gave an ``x_axis``); kept constant while the contact rolls.
+    tip_cos_min, tip_axis : float, (3,)
+        The usable part of the tip sphere: the points whose normal n (fingertip frame) has
+        ``n . tip_axis >= tip_cos_min`` (default: the KDH's half sphere about the x axis, along link 3).
     """
 
     finger: Finger
     surface: Surface
     name: str = ""
     x_offset: float = 0.0
+    tip_cos_min: float = HEMISPHERE_COS
+    tip_axis: tuple = (1.0, 0.0, 0.0)
     tip: Surface = field(init=False)
 
     def __post_init__(self):
@@ -258,11 +263,13 @@ class RollingContact:
                 "cond": float(sv[0] / sv[-1]) if sv[-1] > 0 else float("inf"),
                 "det": float(np.linalg.det(J_c)) if J_c.shape[0] == J_c.shape[1] else None}
 
-    def on_hemisphere(self, eta, cos_min=HEMISPHERE_COS):
-        """True while the tip contact lies on the half sphere facing along the fingertip x axis."""
+    def on_hemisphere(self, eta, cos_min=None):
+        """True while the tip contact lies on the tip's usable cap (``tip_cos_min``, ``tip_axis``; by default
+        the half sphere facing along the fingertip x axis)."""
         if self.point_tip:
             return True
-        return bool(self.tip.normal(eta)[0] >= cos_min)
+        cos_min = self.tip_cos_min if cos_min is None else cos_min
+        return bool(self.tip.normal(eta) @ np.asarray(self.tip_axis, float) >= cos_min)
 
     def ik_joint_angles(self, xi, r_o_h, A_o_h, q0=None):
         """The simple method of 3.2: joint angles putting the tip centre at contact + radius * normal
