@@ -102,6 +102,7 @@ def run_simulate(args):
         from kdh_kb.viz.plots import write_plots
         write_plots(task, doc, args.plot, "simulate")
     stops = [e for e in doc["events"] if e["stop"] or e["kind"] == "no_forces"]
+    stops += [i for i in doc.get("insertions", []) if not i["success"]]   # jammed, wedged, stuck: no success
     if args.json:
         print(dumps(doc))
         return 1 if stops else 0
@@ -115,6 +116,8 @@ def run_simulate(args):
           f"normals {_fmt(sm['max_residual_normal'])}; smallest cone margin {_fmt(sm['min_margin'])}")
     for e in doc["events"]:
         print(f"  event step {e['step']} (t = {e['t']:.4g}, {e['move']}): {e['kind']}: {e['message']}")
+    for i in doc.get("insertions", []):
+        print(f"  insertion {i['outcome']}{'' if i['success'] else ' (no success)'}: {i['message']}")
     return 1 if stops else 0
 
 

@@ -119,9 +119,9 @@ class ClosedLoopMotion:
 
     def __call__(self, t):
         """(r_o_h, A_o_h, twist (6,)) at t, on the segment between the last two solved steps."""
-        if self._seg is None:
-            last = self.steps[-1]
-            return last.r_o_h, last.A_o_h, np.zeros(6)
+        if self._seg is None:     # before the second step: at rest (the commanded start if nothing was solved)
+            r, A = (self.steps[-1].r_o_h, self.steps[-1].A_o_h) if self.steps else self.commanded(0.0)
+            return r, A, np.zeros(6)
         t0, t1, r0, A0, dr, theta = self._seg
         h = t1 - t0
         tau = (t - t0) / h
@@ -159,7 +159,9 @@ def insertion_outcome(loop, ended_by, move_name, sensor_kind=None):
     (the tip rests on the bottom) are successes; ``jammed``, ``wedged``, ``stuck`` and ``missed`` name the
     stuck state the peg was in when the move stopped; ``interrupted`` a stop by anything else."""
     if not loop.steps:
-        return None
+        return {"move": move_name, "outcome": "interrupted", "success": False, "state": None, "depth": None,
+                "depth_commanded": None, "axial_force": None, "contacts": [], "ended_by": ended_by,
+                "message": f"{move_name}: the closed loop stopped before its first step (see the events)"}
     last = loop.steps[-1]
     st = last.state
     if st.state == "bottom":
