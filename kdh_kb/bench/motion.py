@@ -9,7 +9,10 @@ Rows (each measured against a baseline in the same run):
 - one step's forces: the step's Grasp plus the warm-started margin LP (:class:`MarginStream`) vs the same
   Grasp plus a fresh :func:`optimize` call;
 - the whole peg insertion of ``tasks/peg_in_hole.yaml`` (about 1000 steps, forces at every step over the
-  65 wrenches of the force area) vs the same run without forces (the ratio is the share of the forces).
+  65 wrenches of the force area) vs the same run without forces (the ratio is the share of the forces);
+- the insertion of ``tasks/peg_insert_closed.yaml`` closed through the force simulator (1000 steps, its
+  depth sensor left out so that it runs to the end) vs the same move open loop (the hole out of the loop:
+  no external wrench), both with forces at every step.
 """
 from __future__ import annotations
 
@@ -94,4 +97,32 @@ def bench_motion(quick=False):
     # the CPU time of this process: less disturbed than the wall time when the machine is shared
     rows.append({"what": f"peg insertion, {n} steps with forces, CPU time", "value": cpu_full, "unit": "s",
                  "baseline": cpu_kin, "baseline_what": "kinematics only, CPU time", "ratio": cpu_kin / cpu_full})
+    rows.extend(closed_loop_rows(quick))
     return rows
+
+
+def closed_loop_rows(quick=False):
+    """The closed-loop insertion against the same move open loop (wall and CPU time, best of runs)."""
+    from kdh_kb.documents.simulate import simulate_task
+    from kdh_kb.io.taskfile import load_task
+
+    task = load_task(find_task("peg_insert_closed"))
+    task.motions[0]["sensor_spec"] = [s for s in task.motions[0]["sensor_spec"] if s["kind"] != "depth"]
+    open_task = load_task(find_task("peg_insert_closed"))
+    open_task.motions[0]["force_spec"] = {}          # no hole: a compliant move without external wrench
+    open_task.motions[0]["type"] = "COMPLIANT_MOVE"
+    del open_task.motions[0]["sensor_spec"]
+    best = {"closed": [np.inf, np.inf], "open": [np.inf, np.inf]}
+    n = {}
+    for _ in range(1 if quick else 3):
+        for key, t in (("closed", task), ("open", open_task)):
+            t0, c0 = time.perf_counter(), time.process_time()
+            res = simulate_task(t, record=False)
+            best[key] = [min(best[key][0], time.perf_counter() - t0), min(best[key][1], time.process_time() - c0)]
+            n[key] = res.n_steps
+    (w_c, c_c), (w_o, c_o) = best["closed"], best["open"]
+    return [{"what": f"closed-loop insertion (force simulator in the loop), {n['closed']} steps with forces",
+             "value": w_c, "unit": "s", "baseline": w_o,
+             "baseline_what": f"the same move open loop, {n['open']} steps", "ratio": w_o / w_c},
+            {"what": "closed-loop insertion, CPU time", "value": c_c, "unit": "s", "baseline": c_o,
+             "baseline_what": "open loop, CPU time", "ratio": c_o / c_c}]
