@@ -244,6 +244,22 @@ def forces_document(task, vertices="hull"):
         },
         "jamming": {"mu": model.mu, "r": model.r, "points": jamming_points(model, res)},
     })
+    doc["simulated"]["wrenches"] = W          # the wrench cloud, one row per state (object frame, at the CoM)
+    for run, out in zip(res.runs, doc["simulated"]["per_run"]):
+        out["states"] = [state_record(model, st) for st in run["states"]]
     return doc, W
+
+
+def state_record(model, st):
+    """One simulated state for the document: the commanded depth, the state, the peg's pose (its centre of
+    mass and its tilt theta about y), the wrench (object frame, about the CoM) and every contact's point,
+    normal (the direction the hole pushes) and force on the peg, hole frame (y = 0)."""
+    def xyz(v):
+        return [float(v[0]), 0.0, float(v[1])]
+
+    com = st.q[:2] + peg.rot2(st.q[2]) @ np.array([0.0, -model.z_c])
+    return {"depth": float(st.s), "state": st.state, "com": xyz(com), "theta": float(st.q[2]), "wrench": st.wrench_o,
+            "contacts": [{"kind": c.kind, "point": xyz(c.point), "normal": xyz(c.normal), "force": xyz(c.force)}
+                         for c in st.contacts]}
 
 
