@@ -121,7 +121,7 @@ def rolling_contacts(task):
             surf = surfaces[min(surfaces, key=lambda n: surfaces[n].on_surface_error(c.r_oi_o))]
         A_gauss = surf.frame(surf.parameters_of(c.r_oi_o))
         x_off = float(np.arctan2(A_gauss[:, 1] @ c.A_oi_o[:, 0], A_gauss[:, 0] @ c.A_oi_o[:, 0]))
-        out.append(RollingContact(g.hand.finger(c.finger), surf, c.name, x_offset=x_off, **tip))
+        out.append(RollingContact(g.hand.finger(c.finger), surf, c.name, x_offset=x_off, model=c.model, **tip))
     return out
 
 

@@ -46,6 +46,7 @@ from kdh_kb.math.screw import ScrewTrajectory, step_times, time_law
 from kdh_kb.models.contact import cone_margins, contact_matrix
 from kdh_kb.models.grasp import RANK_RTOL, Contact, Grasp
 from kdh_kb.motion.compliance import ClosedLoopMotion, hole_record, insertion_outcome
+from kdh_kb.motion.contact_kinematics import has_spin_row, relative_spin, slip_velocity
 from kdh_kb.motion.rolling import RollingHand, batchable, rk4_step
 
 MOVE_TYPES = ("FREE_MOVE", "GUARDED_MOVE", "COMPLIANT_MOVE")
@@ -53,6 +54,7 @@ COND_MAX = 1e3            # condition number of the contact Jacobian above which
 RESIDUAL_DRIFT = 1e-3     # contact residual / tip radius above which the steps are too coarse (a warning)
 RESIDUAL_MAX = 0.1        # contact residual / tip radius above which the contact counts as lost (a stop)
 CONE_TOL = 1e-6           # relative tolerance of the friction-cone test (times f_max or the force size)
+SPIN_TOL = 1e-9           # rad per time unit: an SF contact spinning faster than this is reported
 SENSOR_KINDS = ("plane", "target", "margin", "joint_limit", "torque_limit", "force", "external_force",
                 "hole_force", "depth")
 _Q = {model: contact_matrix(model) for model in ("P", "PF", "SF")}     # Q_i per model, built once
@@ -389,7 +391,8 @@ class Simulator:
                 w_nom = hs.wrench if loop else move.wrench(t)[0]
                 W = np.vstack([W_area, w_nom[None]]) if move.use_force_area else w_nom[None]
                 t0 = time.perf_counter()
-                rec, stop = self.evaluate(k_global, t_global + t, move, X, r_o_h, A_o_h, W, motion.deflection(t)[0])
+                rec, stop = self.evaluate(k_global, t_global + t, move, X, r_o_h, A_o_h, W, motion.deflection(t)[0],
+                                          twist=motion(t)[2])
                 t_forces += time.perf_counter() - t0
                 if loop:
                     rec["hole"] = hole_record(hs)
@@ -459,7 +462,7 @@ class Simulator:
         return out
 
     # ---------------------------------------------------------------------------------------------
-    def evaluate(self, k, t, move, X, r_o_h, A_o_h, W, deflection):
+    def evaluate(self, k, t, move, X, r_o_h, A_o_h, W, deflection, twist=None):
         """Everything of one step (a record for the JSON document) and whether the run must stop."""
         stop = False
         per = {key: [] for key in ("joint_angles", "eta", "xi", "gamma", "contact_points", "residuals",
@@ -536,6 +539,8 @@ class Simulator:
                "external_wrench": W[-1].copy(),
                "lambda": None, "objective": None, "contact_forces": None, "joint_torques": None, "margins": None,
                "forces_ok": None}
+        if twist is not None and any(rc.model != "PF" for rc in self.rcs):
+            self.model_motion(rec, k, t, move, X, r_o_h, A_o_h, twist)
         if stop or self.forces.method == "none":
             return rec, stop
         try:
@@ -583,6 +588,27 @@ class Simulator:
                            value=float(T[v, j]), limit=float(lim), once_key=(move.index, "torque_limit", c.finger))
         rec["margins"] = margins
         return rec, stop
+
+    def model_motion(self, rec, k, t, move, X, r_o_h, A_o_h, twist):
+        """The relative motion the contact models allow, per finger: ``spin`` (SF: the relative spin about the
+        normal) and ``slip`` (P: the speed of the tip's material point over the object); None for the others.
+        An SF contact that has to spin (a finger of three joints: no room for the no-spin row) is reported."""
+        spins, slips = [], []
+        for rc, x in zip(self.rcs, X):
+            if rc.model == "SF" and not rc.point_tip:
+                w = relative_spin(rc, x, r_o_h, A_o_h, twist)
+                spins.append(w)
+                if not has_spin_row(rc) and abs(w) > SPIN_TOL:
+                    self.event("spin", k, t, move, f"finger {rc.finger.name}: the SF contact spins about its normal "
+                               f"at {w:.3g} rad per time unit: a finger of {rc.jno} joints cannot follow this "
+                               f"object motion without torsional slip (its rolling is the PF one)",
+                               finger=rc.finger.name, quantity="spin", value=w, limit=SPIN_TOL,
+                               once_key=(move.index, "spin", rc.finger.name))
+            else:
+                spins.append(None)
+            slips.append(float(np.linalg.norm(slip_velocity(rc, x, r_o_h, A_o_h, twist)))
+                         if rc.model == "P" and not rc.point_tip else None)
+        rec["spin"], rec["slip"] = spins, slips
 
     @staticmethod
     def worst_cone_margins(grasp, F):

@@ -44,6 +44,7 @@ from kdh_kb.math.rigid import skew, wrench_transform
 from kdh_kb.math.surfaces import BoxFace, Cylinder, Plane, Sphere, Surface
 from kdh_kb.models.contact import contact_matrix
 from kdh_kb.models.kinematics import Finger
+from kdh_kb.motion.contact_kinematics import model_rows
 
 HEMISPHERE_COS = 0.0   # the KDH tip is a half sphere about link 3's x axis (paper, section 7)
 
@@ -66,6 +67,9 @@ class RollingContact:
     tip_cos_min, tip_axis : float, (3,)
         The usable part of the tip sphere: the points whose normal n (fingertip frame) has
         ``n . tip_axis >= tip_cos_min`` (default: the KDH's half sphere about the x axis, along link 3).
+    model : str
+        The contact model (P, PF, SF): which relative motions the rolling equations allow
+        (:mod:`kdh_kb.motion.contact_kinematics`; PF: the paper's equations).
     """
 
     finger: Finger
@@ -74,6 +78,7 @@ class RollingContact:
     x_offset: float = 0.0
     tip_cos_min: float = HEMISPHERE_COS
     tip_axis: tuple = (1.0, 0.0, 0.0)
+    model: str = "PF"
     tip: Surface = field(init=False)
 
     def __post_init__(self):
@@ -147,7 +152,9 @@ class RollingContact:
     def rolling_matrices(self, x, r_o_h, A_o_h, g=None):
         """The paper's M'_i (9 x (jno+4)) and R'_i (9 x 6) of 3.3 at state x.
 
-        For a point tip the normal rows are zero (there is no tip normal) and the eta columns too.
+        For a point tip the normal rows are zero (there is no tip normal) and the eta columns too.  For P and
+        SF contacts the rows of their model (:func:`kdh_kb.motion.contact_kinematics.model_rows`; SF on a
+        finger of four joints or more: a tenth row).
         """
         g = self.geometry(x, r_o_h, A_o_h) if g is None else g
         j = self.jno
@@ -164,6 +171,8 @@ class RollingContact:
             M[6:9, j:j + 2] = A_f_h @ g["J_nt"]
             M[6:9, j + 2:] = A_o_h @ g["J_no"]
             R[6:9, 3:] = skew(A_o_h @ g["n_o"])
+        if self.model != "PF" and not self.point_tip:
+            return model_rows(self, g, A_o_h, M, R)
         return M, R
 
     def rate(self, x, r_o_h, A_o_h, twist):
@@ -172,6 +181,9 @@ class RollingContact:
         The same M' and R' V as :meth:`rolling_matrices` (tests hold the two together), assembled
         directly because this runs four times per finger and motion step.
         """
+        if self.model != "PF" and not self.point_tip:
+            M, R = self.rolling_matrices(x, r_o_h, A_o_h)
+            return left_inverse_solve(M, R @ twist)
         if self.point_tip:
             M, R = self.rolling_matrices(x, r_o_h, A_o_h)
             M = np.delete(M, np.s_[self.jno:self.jno + 2], axis=1)
@@ -532,7 +544,8 @@ def surface_stack(contacts, U):
 
 def batchable(contacts):
     """True when :class:`RollingHand` can take these contacts."""
-    return bool(contacts) and all(rc.finger.jno == contacts[0].finger.jno and not rc.point_tip for rc in contacts)
+    return bool(contacts) and all(rc.finger.jno == contacts[0].finger.jno and not rc.point_tip and rc.model == "PF"
+                                  for rc in contacts)
 
 
 _I1, _I2 = np.array([1, 2, 0]), np.array([2, 0, 1])     # index arrays: a list would be converted per call

@@ -1,0 +1,71 @@
+"""Rolling per contact model: the rows the P and SF contacts change in the paper's PF equations of 3.3.
+
+The paper's nine equations ``M' (q', eta', xi') = R' (v, w)`` are those of a point contact with friction:
+the material points of tip and object have the same velocity (no slip), the contact points coincide and
+the normals stay opposite; the relative spin about the normal is free.  The other contact models of 4.1
+constrain the relative motion differently:
+
+- SF (soft finger): no slip *and* no relative spin about the normal, ``n . (J_w q' - w) = 0``: a tenth row
+  ``[n^T J_w, 0, 0] = [0, n^T]``.  With three joints the no-slip rows already fix q', so the row could
+  only be met by a special object motion; it is added for fingers of four joints or more (where it makes
+  the otherwise underdetermined rates unique), and for three joints the spin the motion needs is
+  reported instead (:func:`relative_spin`).
+- P (frictionless point): the tip may slide.  Only the normal component of the no-slip condition holds;
+  the tangential one is replaced by the rule that the fingertip's material point follows the object point
+  along the normal only, ``J_c q' = n n^T (v + w x r_oi)`` (a frictionless contact cannot drag the finger
+  sideways), and the coincidence rows take the whole relative velocity,
+  ``J_c q' + A_f J_rt eta' - A_o J_ro xi' = v + w x r_oi``, so the contact point moves over the object by
+  the tangential slip.
+
+Every row is in the hand frame; ``n`` is the object's outward normal at the contact.
+"""
+from __future__ import annotations
+
+import numpy as np
+
+from kdh_kb.math.rigid import skew
+
+SPIN_JOINTS = 4        # fingers with at least this many joints get the SF no-spin row
+
+
+def has_spin_row(rc):
+    return rc.model == "SF" and rc.jno >= SPIN_JOINTS and not rc.point_tip
+
+
+def model_rows(rc, g, A_o_h, M, R):
+    """The PF rows (M (9, jno + 4), R (9, 6)) turned into the contact model's (returns new arrays)."""
+    j = rc.jno
+    n_h = A_o_h @ g["n_o"]
+    if rc.model == "P":
+        N = np.outer(n_h, n_h)
+        M, R = M.copy(), R.copy()
+        R[0:3] = N @ R[0:3]                     # J_c q' = n n^T (v - S(r_oi) w)
+        M[3:6, :j] = g["J_c"]                   # the whole relative velocity moves the contact points
+        R[3:6, :3] = np.eye(3)
+        R[3:6, 3:] = -skew(A_o_h @ g["r_oi_o"])
+        return M, R
+    if has_spin_row(rc):
+        row_M = np.zeros((1, j + 4))
+        row_M[0, :j] = n_h @ g["Jw"]
+        row_R = np.zeros((1, 6))
+        row_R[0, 3:] = n_h
+        return np.vstack([M, row_M]), np.vstack([R, row_R])
+    return M, R
+
+
+def relative_spin(rc, x, r_o_h, A_o_h, twist, xdot=None):
+    """n . (w_f - w_o): the fingertip's angular velocity relative to the object about the contact normal
+    (hand frame, rad per time unit) at state x under the object twist, with the rates xdot (default: the
+    contact's own :meth:`rate`)."""
+    xdot = rc.rate(x, r_o_h, A_o_h, twist) if xdot is None else xdot
+    g = rc.geometry(x, r_o_h, A_o_h)
+    n_h = A_o_h @ g["n_o"]
+    return float(n_h @ (g["Jw"] @ xdot[:rc.jno] - np.asarray(twist, float)[3:]))
+
+
+def slip_velocity(rc, x, r_o_h, A_o_h, twist, xdot=None):
+    """(3,) velocity of the tip's material point relative to the object's at the contact (hand frame)."""
+    xdot = rc.rate(x, r_o_h, A_o_h, twist) if xdot is None else xdot
+    g = rc.geometry(x, r_o_h, A_o_h)
+    V = np.asarray(twist, float)
+    return g["J_c"] @ xdot[:rc.jno] - (V[:3] + np.cross(V[3:], A_o_h @ g["r_oi_o"]))
