@@ -84,8 +84,27 @@ def moves_from_task(task):
             law=ms.get("time_law", "quintic"), duration=float(ms.get("duration", 1.0)),
             steps=int(ms.get("steps", 100)), wrench_start=w_start, wrench_end=w_end,
             use_force_area=fs.get("force_area") == "task", sensors=sensors, stiffness=stiffness, index=i,
-            hole=hole_frame(task, stiffness, path) if closed else None))
+            hole=hole_frame(task, stiffness, path) if closed else None,
+            drives=finger_drives(task, m.get("finger_spec", {}), ang, path + ("finger_spec",))))
     return moves
+
+
+def finger_drives(task, spec, ang, path):
+    """A move's ``finger_spec`` as :class:`Move` drives (radians), checked against the hand."""
+    fingers = {c.finger: task.grasp.hand.finger(c.finger) for c in task.grasp.contacts if c.finger is not None}
+    drives = {}
+    for name, d in spec.items():
+        if str(name) not in fingers:
+            _fail(task, f"no contact is made by finger {name!r} (fingers: {sorted(fingers)})", path + (name,))
+        f = fingers[str(name)]
+        if "joint_end" in d:
+            if len(d["joint_end"]) != f.jno:
+                _fail(task, f"finger {name} has {f.jno} joints, joint_end gives {len(d['joint_end'])} angles",
+                      path + (name, "joint_end"))
+            drives[str(name)] = {"joint_end": np.asarray(d["joint_end"], float) * ang}
+        else:
+            drives[str(name)] = {"relative_rotation": np.asarray(d["relative_rotation"], float) * ang}
+    return drives
 
 
 def hole_frame(task, stiffness, path):

@@ -235,6 +235,17 @@ STIFFNESS_SPEC = {
     },
 }
 
+FINGER_DRIVE = {
+    "description": "a finger's prescribed motion: its joint angles at the end of the move (task angle units), or "
+                   "the fingertip's total rotation relative to the object in the contact frame (x, y: rolling, "
+                   "z: spin; task angle units); the move's time law distributes either",
+    "type": "object",
+    "additionalProperties": False,
+    "minProperties": 1,
+    "maxProperties": 1,
+    "properties": {"joint_end": {"type": "array", "items": NUMBER, "minItems": 1}, "relative_rotation": VEC3},
+}
+
 MOVE = {
     "type": "object",
     "additionalProperties": False,
@@ -246,6 +257,7 @@ MOVE = {
         "force_spec": FORCE_SPEC,
         "sensor_spec": {"type": "array", "items": SENSOR, "minItems": 1},
         "stiffness_spec": STIFFNESS_SPEC,
+        "finger_spec": {"type": "object", "additionalProperties": FINGER_DRIVE, "minProperties": 1},
     },
 }
 

@@ -69,3 +69,48 @@ def slip_velocity(rc, x, r_o_h, A_o_h, twist, xdot=None):
     g = rc.geometry(x, r_o_h, A_o_h)
     V = np.asarray(twist, float)
     return g["J_c"] @ xdot[:rc.jno] - (V[:3] + np.cross(V[3:], A_o_h @ g["r_oi_o"]))
+
+
+# ------------------------------------------------------------------------------------------------
+# finger-driven rates: the fingertip's motion is prescribed, the contact points follow
+def _tip_rows(rc, g, A_o_h, twist):
+    """The contact-point rows with the finger's joint rates as known: (M (6, 4) on (eta', xi'), b0 (6,), B (6,
+    jno)) with M (eta', xi') = b0 - B q' the full coincidence (3) and the normal rows (3), hand frame."""
+    j = rc.jno
+    A_f_h = g["A_f_h"]
+    V = np.asarray(twist, float)
+    r_oi_h = A_o_h @ g["r_oi_o"]
+    n_t_h = A_f_h @ g["n_t_f"]
+    M = np.zeros((6, 4))
+    M[0:3, :2] = A_f_h @ g["J_rt"]
+    M[0:3, 2:] = -A_o_h @ g["J_ro"]
+    M[3:6, :2] = A_f_h @ g["J_nt"]
+    M[3:6, 2:] = A_o_h @ g["J_no"]
+    b0 = np.concatenate([V[:3] + np.cross(V[3:], r_oi_h), np.cross(A_o_h @ g["n_o"], V[3:])])
+    B = np.zeros((6, j))
+    B[0:3] = g["J_c"]
+    B[3:6] = -skew(n_t_h) @ g["Jw"]
+    return M, b0, B
+
+
+def rate_with_joint_rates(rc, x, r_o_h, A_o_h, twist, qdot):
+    """(q', eta', xi') for prescribed joint rates q': the contact points follow the tip and the object (the
+    tip may slip: :func:`slip_velocity` tells by how much)."""
+    g = rc.geometry(x, r_o_h, A_o_h)
+    M, b0, B = _tip_rows(rc, g, A_o_h, twist)
+    ex = np.linalg.lstsq(M, b0 - B @ qdot, rcond=None)[0]
+    return np.concatenate([qdot, ex])
+
+
+def rate_with_relative_rotation(rc, x, r_o_h, A_o_h, twist, w_rel_h):
+    """(q', eta', xi') for a prescribed angular velocity w_rel_h (hand frame) of the fingertip relative to the
+    object, without slip: J_c q' = v + w x r_oi and J_w q' = w + w_rel_h (least squares when the finger has
+    fewer than six joints), then the contact points roll accordingly."""
+    g = rc.geometry(x, r_o_h, A_o_h)
+    V = np.asarray(twist, float)
+    J = np.vstack([g["J_c"], g["Jw"]])
+    target = np.concatenate([V[:3] + np.cross(V[3:], A_o_h @ g["r_oi_o"]), V[3:] + np.asarray(w_rel_h, float)])
+    qdot = np.linalg.lstsq(J, target, rcond=None)[0]
+    M, b0, B = _tip_rows(rc, g, A_o_h, twist)
+    ex = np.linalg.lstsq(M, b0 - B @ qdot, rcond=None)[0]
+    return np.concatenate([qdot, ex])

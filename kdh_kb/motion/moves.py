@@ -47,6 +47,7 @@ from kdh_kb.models.contact import cone_margins, contact_matrix
 from kdh_kb.models.grasp import RANK_RTOL, Contact, Grasp
 from kdh_kb.motion.compliance import ClosedLoopMotion, hole_record, insertion_outcome
 from kdh_kb.motion.contact_kinematics import has_spin_row, relative_spin, slip_velocity
+from kdh_kb.motion.driven import DrivenFingers
 from kdh_kb.motion.rolling import RollingHand, batchable, rk4_step
 
 MOVE_TYPES = ("FREE_MOVE", "GUARDED_MOVE", "COMPLIANT_MOVE")
@@ -84,6 +85,7 @@ class Move:
     stiffness: np.ndarray | None = None     # (6,) diagonal: translational then rotational
     index: int = 0
     hole: object = None                     # a compliance.HoleFrame: the wrench comes from the force simulator
+    drives: dict = field(default_factory=dict)   # finger name -> {joint_end | relative_rotation} (motion.driven)
 
     def wrench(self, t):
         """External wrench at time t of the move and its time derivative, both (6,)."""
@@ -314,6 +316,7 @@ class Simulator:
         self.cond_max, self.residual_max, self.residual_drift = cond_max, residual_max, residual_drift
         self.events = []
         self.insertions = []    # closed-loop moves: the outcome of each
+        self._driven, self._t_move0 = None, 0.0   # the fingers' drives of the running move
         self._seen = set()      # keys of events reported once per move (a limit met stays met)
         self._det = {}          # det J_c of every finger at the last step (singularity crossings)
         self._failure = {}      # finger -> why its state could not be computed (IK method)
@@ -367,6 +370,8 @@ class Simulator:
             times = step_times(move.duration, move.steps)
             W_area = self.W_area
             ended_by, k_move, sensor_kind = "completed", 0, None
+            self._driven = DrivenFingers(self.rcs, move, X) if move.drives else None
+            self._t_move0 = t_global
             for k, t in enumerate(times):
                 if loop:   # the executed pose and the hole's wrench at t, before the fingers follow
                     hs = self.hole_step(motion, k, t, k_global, t_global + t, move)
@@ -446,6 +451,8 @@ class Simulator:
 
     def advance(self, X, motion, t0, t1):
         """States at t1 from states at t0: one RK4 step of the rolling equations, or the IK method."""
+        if self._driven is not None:
+            return self._driven.step(X, motion, t0, t1 - t0)
         if self.kinematics == "rolling":
             return rk4_step(self.hand if self.hand is not None else self.rcs, X, motion, t0, t1 - t0)
         r, A, _ = motion(t1)
@@ -539,7 +546,7 @@ class Simulator:
                "external_wrench": W[-1].copy(),
                "lambda": None, "objective": None, "contact_forces": None, "joint_torques": None, "margins": None,
                "forces_ok": None}
-        if twist is not None and any(rc.model != "PF" for rc in self.rcs):
+        if twist is not None and (move.drives or any(rc.model != "PF" for rc in self.rcs)):
             self.model_motion(rec, k, t, move, X, r_o_h, A_o_h, twist)
         if stop or self.forces.method == "none":
             return rec, stop
@@ -594,6 +601,8 @@ class Simulator:
         normal) and ``slip`` (P: the speed of the tip's material point over the object); None for the others.
         An SF contact that has to spin (a finger of three joints: no room for the no-spin row) is reported."""
         spins, slips = [], []
+        if move.drives:
+            self.driven_slip(k, t, move, X, r_o_h, A_o_h, twist)
         for rc, x in zip(self.rcs, X):
             if rc.model == "SF" and not rc.point_tip:
                 w = relative_spin(rc, x, r_o_h, A_o_h, twist)
@@ -609,6 +618,20 @@ class Simulator:
             slips.append(float(np.linalg.norm(slip_velocity(rc, x, r_o_h, A_o_h, twist)))
                          if rc.model == "P" and not rc.point_tip else None)
         rec["spin"], rec["slip"] = spins, slips
+
+    def driven_slip(self, k, t, move, X, r_o_h, A_o_h, twist):
+        """A driven finger whose PF or SF contact has to slip (or separate) for its prescribed motion."""
+        rates = self._driven.rates(X, r_o_h, A_o_h, twist, t - self._t_move0)
+        for rc, x, xd in zip(self.rcs, X, rates):
+            if rc.finger.name not in move.drives or rc.model == "P":
+                continue
+            v = float(np.linalg.norm(slip_velocity(rc, x, r_o_h, A_o_h, twist, xd)))
+            scale = max(1.0, rc.finger.tip_radius) * 1e-9
+            if v > scale:
+                self.event("slip", k, t, move, f"finger {rc.finger.name}: its prescribed motion makes the {rc.model} "
+                           f"contact slip at {v:.3g} length units per time unit (no-slip contact)",
+                           finger=rc.finger.name, quantity="slip", value=v, limit=scale,
+                           once_key=(move.index, "slip", rc.finger.name))
 
     @staticmethod
     def worst_cone_margins(grasp, F):
