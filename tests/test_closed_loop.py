@@ -35,7 +35,7 @@ def _loop_model(task):
 
 
 def test_the_peg_goes_in_and_the_document_says_where(inserted):
-    task, doc = inserted
+    _, doc = inserted
     (ins,) = doc["insertions"]
     assert ins["success"] and ins["outcome"] == "inserted" and ins["ended_by"] == "depth"
     assert ins["depth"] >= 15.0

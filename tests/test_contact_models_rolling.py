@@ -9,7 +9,7 @@ from kdh_kb.math.surfaces import Sphere
 from kdh_kb.models.kinematics import Finger, Joint
 from kdh_kb.motion.contact_kinematics import relative_spin, slip_velocity
 from kdh_kb.motion.rolling import RollingContact, integrate
-from tests.test_rolling import RHO, plane_setup, planar_finger
+from tests.test_rolling import RHO, planar_finger, plane_setup
 
 Q0 = np.array([0.0, 0.388, -1.497])
 
@@ -82,11 +82,11 @@ def test_p_contacts_slide_the_contact_over_the_object_while_the_fingertip_stays(
     traj = ScrewTrajectory(r_o_h, A_o_h, A_o_h.T @ t_dir, np.zeros(3), 0.0, s_ges, 1.0, "cubic")
     states = run(rc, traj, x0, steps=20)
     for k, (x,) in enumerate(states):
-        r, A, V = traj.pose_twist(k / 20)
+        r, A, _ = traj.pose_twist(k / 20)
         assert np.abs(x[:3] - Q0).max() < 1e-12 and np.abs(x[3:5] - x0[3:5]).max() < 1e-12
         g = rc.geometry(x, r, A)
         assert np.linalg.norm(g["p_obj_h"] - p_c) < 1e-9 and np.linalg.norm(g["p_tip_h"] - p_c) < 1e-9
-    r1, A1, _ = traj.pose_twist(1.0)
+    _, A1, _ = traj.pose_twist(1.0)
     moved_o = surf.point(states[-1][0][5:]) - surf.point(x0[5:])
     assert np.allclose(A1 @ moved_o, -s_ges * t_dir / np.linalg.norm(t_dir), atol=1e-9)
 

@@ -90,7 +90,7 @@ def test_the_forces_document_carries_the_cloud_and_every_states_contacts():
     task = load_task(find_task("peg_in_hole"))
     task.simulator["sampling"] = {"x": 5, "z": 3, "phi_y": 7}
     task.simulator["depth"] = {"start": -1, "end": 30, "step": 1.0}
-    doc, W = forces_document(task)
+    doc, _ = forces_document(task)
     doc = json.loads(dumps(doc))
     cloud = np.asarray(doc["simulated"]["wrenches"], float)
     assert cloud.shape == (doc["simulated"]["states"], 6)

@@ -69,7 +69,7 @@ def test_finger_driven_rolling_over_a_fixed_sphere_is_two_rolling_spheres(omega)
 
 def test_a_pure_spin_keeps_the_contact_points():
     """Spinning about the normal moves neither contact point (up to RK4's truncation, h^4: 100 steps)."""
-    rc, x0, x1, r_o_h, A_o_h = roll(np.array([0.0, 0.0, 0.8]), steps=100)
+    rc, x0, x1, _, _ = roll(np.array([0.0, 0.0, 0.8]), steps=100)
     j = rc.jno
     assert np.abs(x1[j:] - x0[j:]).max() < 1e-8
     assert np.abs(x1[:j] - x0[:j]).max() > 1e-2           # the finger did turn

@@ -89,7 +89,7 @@ class ClosedLoopMotion:
     trajectory: object            # ScrewTrajectory: the commanded pose
     frame: HoleFrame
     steps: list = field(default_factory=list)
-    _seg: tuple = None
+    _seg: tuple | None = None
     _kinds: tuple = ()
 
     def commanded(self, t):

@@ -18,7 +18,10 @@ from __future__ import annotations
 import numpy as np
 
 from kdh_kb.math.screw import time_law
-from kdh_kb.motion.contact_kinematics import rate_with_joint_rates, rate_with_relative_rotation
+from kdh_kb.motion.contact_kinematics import (
+    rate_with_joint_rates,
+    rate_with_relative_rotation,
+)
 
 
 class DrivenFingers:
