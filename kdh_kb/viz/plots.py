@@ -298,7 +298,8 @@ def hole_geometry(task):
     Returns
     -------
     dict or None
-        ``centre`` (3,), ``axis`` (3,) unit, pointing out of the hole (the peg's initial z axis),
+        ``centre`` (3,), ``axis`` (3,) unit, pointing out of the hole (the peg's initial z axis; the hand's z
+        axis for a ``hole_position``),
         ``radius``, ``depth``, ``chamfer_width``, ``chamfer_depth``, ``source`` (how the centre was found).
     """
     sim = task.simulator or {}
@@ -321,8 +322,8 @@ def hole_geometry(task):
     r_o_h, A_o_h = task.grasp.r_o_h, task.grasp.A_o_h
     axis = A_o_h[:, 2]
     position = sim.get("hole_position", hole.get("position"))
-    if position is not None:
-        centre, source = np.asarray(position, float), "hole_position"
+    if position is not None:   # a hole placed in the hand frame has the hand's axes (as the closed loop reads it)
+        centre, source, axis = np.asarray(position, float), "hole_position", np.array([0.0, 0.0, 1.0])
     else:
         centre, source = r_o_h - axis * (L / 2 + 5.0), "below the peg"
         for m in task.motions or []:
