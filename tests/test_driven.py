@@ -126,3 +126,82 @@ def test_spin_of_a_driven_sf_contact_is_what_was_asked():
     xd = DrivenFingers([rc], move, [x0]).rates([x1], r_o_h, A_o_h, np.zeros(6), 0.5)[0]
     # the object normal points from the object to the tip: the tip spins about -n_oi's opposite sense
     assert abs(relative_spin(rc, x1, r_o_h, A_o_h, np.zeros(6), xd) - drive_rate) < 1e-9
+
+
+# ------------------------------------------------------------------------------------------------
+# a free object moved by its fingers
+def _peg_state():
+    from kdh_kb.documents.simulate import rolling_contacts
+
+    task = load_task(find_task("peg_in_hole"))
+    g = task.grasp
+    rcs = rolling_contacts(task)
+    X = [rc.initial_state(g.joint_angles[c.finger], c.r_oi_o, g.r_o_h, g.A_o_h) for rc, c in zip(rcs, g.contacts)]
+    return task, rcs, X
+
+
+def _free_run(n):
+    """The peg moved as a free object by fingers driven with the joint rates that follow a screw
+    (J_c q' = v + w x r_i at each finger's own state), n steps; and the object-driven rolling run."""
+    from kdh_kb.math.screw import ScrewTrajectory
+    from kdh_kb.motion.driven import FreeObjectMotion
+    from kdh_kb.motion.rolling import rk4_step
+
+    task, rcs, X0 = _peg_state()
+    g = task.grasp
+    traj = ScrewTrajectory(g.r_o_h, g.A_o_h, np.array([1.0, 0.3, 0.5]), np.array([0.0, 0.0, 10.0]), 0.15, -3.0, 1.0,
+                           "quintic")
+
+    def follow(rc, x, r_o_h, A_o_h, t):
+        V = traj.pose_twist(t)[2]
+        st = rc.geometry(x, r_o_h, A_o_h)
+        return np.linalg.solve(st["J_c"], V[:3] + np.cross(V[3:], A_o_h @ st["r_oi_o"]))
+
+    move = Move(kind="FREE_MOVE", name="free", direction=np.array([0, 0, 1.0]), point=np.zeros(3), phi_ges=0.0,
+                s_ges=0.0, law="quintic", duration=1.0, steps=n, object_free=True,
+                drives={rc.finger.name: {"joint_rate": follow} for rc in rcs})
+    drive = DrivenFingers(rcs, move, X0)
+    motion = FreeObjectMotion(g.r_o_h, g.A_o_h)
+    X, Y = list(X0), list(X0)
+    for k in range(n):
+        X = drive.step_free(X, motion, k / n, 1.0 / n)
+        Y = rk4_step(rcs, Y, traj.pose_twist, k / n, 1.0 / n)
+        assert motion.residual < 1e-9 and motion.rank == 6
+    return traj, rcs, motion, X, Y, follow
+
+
+def test_fingers_driven_by_a_rigid_motions_joint_rates_move_the_free_object_along_it():
+    """The free object's twist from the fingers is the screw's (to round-off), and the integrated pose
+    (Runge-Kutta-Munthe-Kaas) converges to the screw's at fourth order (error ratio 16 per halving), the
+    finger states to the object-driven rolling run's."""
+    from kdh_kb.motion.driven import object_twist
+
+    errors = []
+    for n in (50, 100):
+        traj, rcs, motion, X, Y, follow = _free_run(n)
+        r1, A1, V1 = traj.pose_twist(1.0)
+        errors.append(np.abs(motion.r_o_h - r1).max())
+        assert np.abs(motion.A_o_h - A1).max() < 1e-8
+    assert errors[1] < 1e-8 and 14 < errors[0] / errors[1] < 18
+    assert max(np.abs(x - y).max() for x, y in zip(X, Y)) < 1e-8
+    V, res, rank = object_twist(rcs, Y, r1, A1, [follow(rc, y, r1, A1, 1.0) for rc, y in zip(rcs, Y)])
+    assert rank == 6 and res < 1e-12 and np.allclose(V, V1, atol=1e-12)
+
+
+def test_a_free_object_moved_by_disagreeing_or_too_few_fingers_is_reported(tmp_path):
+    _, rcs, X0 = _peg_state()
+    q = {rc.finger.name: np.rad2deg(x[:3]) for rc, x in zip(rcs, X0)}
+
+    def move_yaml(fingers):
+        lines = "".join(f'      "{n}": {{joint_end: [{", ".join(repr(float(v)) for v in q[n] + d)}]}}\n'
+                        for n, d in fingers.items())
+        return ("  - type: FREE_MOVE\n    name: free\n    object: free\n"
+                "    motion_spec: {duration: 1.0, steps: 10}\n    finger_spec:\n" + lines)
+
+    # all three fingers squeeze in a little: no rigid motion of the peg does that
+    doc = simulate_document(_peg_with_move(tmp_path, move_yaml({n: np.array([0.0, 0.1, 0.1]) for n in q})))
+    assert [e["kind"] for e in doc["events"]].count("strain") == 1
+    # one finger alone leaves the free peg's motion undetermined: a stop
+    doc = simulate_document(_peg_with_move(tmp_path, move_yaml({"1": np.array([0.0, 0.1, 0.1])})))
+    ev = [e for e in doc["events"] if e["kind"] == "undetermined"]
+    assert ev and ev[0]["stop"] and doc["moves"][0]["ended_by"] == "stopped"

@@ -85,8 +85,26 @@ def moves_from_task(task):
             steps=int(ms.get("steps", 100)), wrench_start=w_start, wrench_end=w_end,
             use_force_area=fs.get("force_area") == "task", sensors=sensors, stiffness=stiffness, index=i,
             hole=hole_frame(task, stiffness, path) if closed else None,
-            drives=finger_drives(task, m.get("finger_spec", {}), ang, path + ("finger_spec",))))
+            drives=finger_drives(task, m.get("finger_spec", {}), ang, path + ("finger_spec",)),
+            object_free=free_object(task, m, path)))
     return moves
+
+
+def free_object(task, m, path):
+    """True for a move whose object the driven fingers move (``object: free``), checked."""
+    if m.get("object", "screw") != "free":
+        return False
+    ms = m["motion_spec"]
+    if ms.get("s_ges", 0) or ms.get("phi_ges", 0):
+        _fail(task, "a free object follows its driven fingers: the move's screw must be empty (s_ges and phi_ges 0)",
+              path + ("motion_spec",))
+    drives = m.get("finger_spec", {})
+    if not drives or any("joint_end" not in d for d in drives.values()):
+        _fail(task, "object: free needs fingers driven by joint_end (their joint trajectories move the object)",
+              path + ("finger_spec",))
+    if m.get("force_spec", {}).get("environment") == "simulator":
+        _fail(task, "object: free and environment: simulator exclude each other", path + ("object",))
+    return True
 
 
 def finger_drives(task, spec, ang, path):

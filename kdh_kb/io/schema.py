@@ -258,6 +258,7 @@ MOVE = {
         "sensor_spec": {"type": "array", "items": SENSOR, "minItems": 1},
         "stiffness_spec": STIFFNESS_SPEC,
         "finger_spec": {"type": "object", "additionalProperties": FINGER_DRIVE, "minProperties": 1},
+        "object": {"enum": ["screw", "free"]},     # free: the driven fingers move the object
     },
 }
 

@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from kdh_kb.math.rigid import rotation_about_axis, skew
 from kdh_kb.math.screw import time_law
 from kdh_kb.motion.contact_kinematics import (
     rate_with_joint_rates,
@@ -35,15 +36,30 @@ class DrivenFingers:
         T = self.move.duration
         return time_law(self.move.law, t / T)[1] / T
 
+    def joint_rates(self, X, r_o_h, A_o_h, t):
+        """q' of every joint-driven finger (None for the others): the time law's, or a ``joint_rate``
+        callable's (rc, x, r_o_h, A_o_h, t) -> q' (for programs; task files give ``joint_end``)."""
+        ds = self.sigma_rate(t)
+        out = []
+        for rc, x in zip(self.rcs, X):
+            spec = self.move.drives.get(rc.finger.name) or {}
+            if "joint_rate" in spec:
+                out.append(np.asarray(spec["joint_rate"](rc, x, r_o_h, A_o_h, t), float))
+            elif "joint_end" in spec:
+                out.append(ds * (np.asarray(spec["joint_end"], float) - self.q_start[rc.finger.name]))
+            else:
+                out.append(None)
+        return out
+
     def rates(self, X, r_o_h, A_o_h, twist, t):
         out = []
         ds = self.sigma_rate(t)
-        for rc, x in zip(self.rcs, X):
+        qdots = self.joint_rates(X, r_o_h, A_o_h, t)
+        for rc, x, qdot in zip(self.rcs, X, qdots):
             spec = self.move.drives.get(rc.finger.name)
             if spec is None:
                 out.append(rc.rate(x, r_o_h, A_o_h, twist))
-            elif "joint_end" in spec:
-                qdot = ds * (np.asarray(spec["joint_end"], float) - self.q_start[rc.finger.name])
+            elif qdot is not None:
                 out.append(rate_with_joint_rates(rc, x, r_o_h, A_o_h, twist, qdot))
             else:
                 A_oi_h = A_o_h @ rc.object_contact_frame(x[rc.jno + 2:])
@@ -62,3 +78,85 @@ class DrivenFingers:
         k3 = f(t + h / 2, [x + h / 2 * k for x, k in zip(X, k2)])
         k4 = f(t + h, [x + h * k for x, k in zip(X, k3)])
         return [x + h / 6 * (a + 2 * b + 2 * c + d) for x, a, b, c, d in zip(X, k1, k2, k3, k4)]
+
+    def step_free(self, X, motion, t, h):
+        """One Runge-Kutta-Munthe-Kaas step of the fingers and the free object they move: the object pose
+        as (r, theta) with A = exp(S(theta)) A_t, theta' = dexp^-1(theta) w; updates ``motion``."""
+        r0, A0 = motion.r_o_h, motion.A_o_h
+        n = [len(x) for x in X]
+
+        def f(tt, Z):
+            Xs = np.split(Z[6:], np.cumsum(n)[:-1])
+            r, th = Z[:3], Z[3:6]
+            A = _exp(th) @ A0
+            V, _, _ = object_twist(self.rcs, Xs, r, A, self.joint_rates(Xs, r, A, tt))
+            rates = self.rates(Xs, r, A, V, tt)
+            return np.concatenate([V[:3], dexp_inv(th, V[3:]), *rates])
+
+        Z = np.concatenate([r0, np.zeros(3), *X])
+        k1 = f(t, Z)
+        k2 = f(t + h / 2, Z + h / 2 * k1)
+        k3 = f(t + h / 2, Z + h / 2 * k2)
+        k4 = f(t + h, Z + h * k3)
+        Z = Z + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+        X = np.split(Z[6:], np.cumsum(n)[:-1])
+        motion.r_o_h, motion.A_o_h = Z[:3], _exp(Z[3:6]) @ A0
+        qd = self.joint_rates(X, motion.r_o_h, motion.A_o_h, t + h)
+        motion.twist, motion.residual, motion.rank = object_twist(self.rcs, X, motion.r_o_h, motion.A_o_h, qd)
+        return list(X)
+
+
+def _exp(theta):
+    a = float(np.linalg.norm(theta))
+    return np.eye(3) if a == 0.0 else rotation_about_axis(theta / a, a)
+
+
+# ------------------------------------------------------------------------------------------------
+# a free object moved by its driven fingers
+def object_twist(rcs, X, r_o_h, A_o_h, qdots):
+    """The object twist (6,) the driven fingers impose, least squares over their no-slip rows
+    (PF, SF: v + w x r_i = J_c,i q'_i; SF also n_i . w = n_i . J_w,i q'_i; P: the normal component only),
+    with the relative residual (0: the fingers agree on one rigid motion) and the rank of the rows."""
+    rows, rhs = [], []
+    for rc, x, qd in zip(rcs, X, qdots):
+        if qd is None:                                  # an undriven finger follows the object
+            continue
+        g = rc.geometry(x, r_o_h, A_o_h)
+        r = A_o_h @ g["r_oi_o"]
+        n = A_o_h @ g["n_o"]
+        R = np.hstack([np.eye(3), -skew(r)])          # v + w x r = [I, -S(r)] (v, w)
+        v_f = g["J_c"] @ qd
+        if rc.model == "P":
+            rows.append((n @ R)[None]), rhs.append([n @ v_f])
+        else:
+            rows.append(R), rhs.append(v_f)
+        if rc.model == "SF":
+            rows.append(np.concatenate([np.zeros(3), n])[None]), rhs.append([n @ (g["Jw"] @ qd)])
+    A, b = np.vstack(rows), np.concatenate(rhs)
+    V, _, rank, _ = np.linalg.lstsq(A, b, rcond=None)
+    scale = max(1e-12, float(np.linalg.norm(b)))
+    return V, float(np.linalg.norm(A @ V - b)) / scale, int(rank)
+
+
+def dexp_inv(theta, w):
+    """theta' for A = exp(S(theta)) A_0 turning with the hand-frame angular velocity w (inverse left Jacobian)."""
+    a = float(np.linalg.norm(theta))
+    S = skew(theta)
+    if a < 1e-8:
+        return w - 0.5 * S @ w + S @ S @ w / 12.0
+    c = 1.0 / a**2 - (1.0 + np.cos(a)) / (2.0 * a * np.sin(a))
+    return w - 0.5 * S @ w + c * (S @ S @ w)
+
+
+class FreeObjectMotion:
+    """Pose and twist of a free object as the driven fingers move it (updated by :meth:`DrivenFingers.step_free`)."""
+
+    def __init__(self, r_o_h, A_o_h):
+        self.r_o_h, self.A_o_h, self.twist = np.array(r_o_h, float), np.array(A_o_h, float), np.zeros(6)
+        self.residual, self.rank = 0.0, 6
+
+    def __call__(self, t):
+        return self.r_o_h, self.A_o_h, self.twist
+
+    def deflection(self, t):
+        return np.zeros(6), None

@@ -47,7 +47,7 @@ from kdh_kb.models.contact import cone_margins, contact_matrix
 from kdh_kb.models.grasp import RANK_RTOL, Contact, Grasp
 from kdh_kb.motion.compliance import ClosedLoopMotion, hole_record, insertion_outcome
 from kdh_kb.motion.contact_kinematics import has_spin_row, relative_spin, slip_velocity
-from kdh_kb.motion.driven import DrivenFingers
+from kdh_kb.motion.driven import DrivenFingers, FreeObjectMotion
 from kdh_kb.motion.rolling import RollingHand, batchable, rk4_step
 
 MOVE_TYPES = ("FREE_MOVE", "GUARDED_MOVE", "COMPLIANT_MOVE")
@@ -86,6 +86,7 @@ class Move:
     index: int = 0
     hole: object = None                     # a compliance.HoleFrame: the wrench comes from the force simulator
     drives: dict = field(default_factory=dict)   # finger name -> {joint_end | relative_rotation} (motion.driven)
+    object_free: bool = False               # the driven fingers move the object (no screw)
 
     def wrench(self, t):
         """External wrench at time t of the move and its time derivative, both (6,)."""
@@ -316,7 +317,7 @@ class Simulator:
         self.cond_max, self.residual_max, self.residual_drift = cond_max, residual_max, residual_drift
         self.events = []
         self.insertions = []    # closed-loop moves: the outcome of each
-        self._driven, self._t_move0 = None, 0.0   # the fingers' drives of the running move
+        self._driven, self._t_move0, self._motion = None, 0.0, None   # the running move's drives and motion
         self._seen = set()      # keys of events reported once per move (a limit met stays met)
         self._det = {}          # det J_c of every finger at the last step (singularity crossings)
         self._failure = {}      # finger -> why its state could not be computed (IK method)
@@ -366,7 +367,9 @@ class Simulator:
             traj = ScrewTrajectory(r_o_h, A_o_h, move.direction, move.point, move.phi_ges, move.s_ges,
                                    move.duration, move.law)
             loop = move.hole is not None
-            motion = ClosedLoopMotion(traj, move.hole) if loop else ExecutedMotion(traj, move)
+            motion = ClosedLoopMotion(traj, move.hole) if loop else FreeObjectMotion(r_o_h, A_o_h) \
+                if move.object_free else ExecutedMotion(traj, move)
+            self._motion = motion
             times = step_times(move.duration, move.steps)
             W_area = self.W_area
             ended_by, k_move, sensor_kind = "completed", 0, None
@@ -452,6 +455,8 @@ class Simulator:
     def advance(self, X, motion, t0, t1):
         """States at t1 from states at t0: one RK4 step of the rolling equations, or the IK method."""
         if self._driven is not None:
+            if isinstance(motion, FreeObjectMotion):
+                return self._driven.step_free(X, motion, t0, t1 - t0)
             return self._driven.step(X, motion, t0, t1 - t0)
         if self.kinematics == "rolling":
             return rk4_step(self.hand if self.hand is not None else self.rcs, X, motion, t0, t1 - t0)
@@ -547,7 +552,7 @@ class Simulator:
                "lambda": None, "objective": None, "contact_forces": None, "joint_torques": None, "margins": None,
                "forces_ok": None}
         if twist is not None and (move.drives or any(rc.model != "PF" for rc in self.rcs)):
-            self.model_motion(rec, k, t, move, X, r_o_h, A_o_h, twist)
+            stop = self.model_motion(rec, k, t, move, X, r_o_h, A_o_h, twist) or stop
         if stop or self.forces.method == "none":
             return rec, stop
         try:
@@ -601,8 +606,7 @@ class Simulator:
         normal) and ``slip`` (P: the speed of the tip's material point over the object); None for the others.
         An SF contact that has to spin (a finger of three joints: no room for the no-spin row) is reported."""
         spins, slips = [], []
-        if move.drives:
-            self.driven_slip(k, t, move, X, r_o_h, A_o_h, twist)
+        stop = bool(move.drives) and self.driven_slip(k, t, move, X, r_o_h, A_o_h, twist)
         for rc, x in zip(self.rcs, X):
             if rc.model == "SF" and not rc.point_tip:
                 w = relative_spin(rc, x, r_o_h, A_o_h, twist)
@@ -618,9 +622,21 @@ class Simulator:
             slips.append(float(np.linalg.norm(slip_velocity(rc, x, r_o_h, A_o_h, twist)))
                          if rc.model == "P" and not rc.point_tip else None)
         rec["spin"], rec["slip"] = spins, slips
+        return stop
 
     def driven_slip(self, k, t, move, X, r_o_h, A_o_h, twist):
-        """A driven finger whose PF or SF contact has to slip (or separate) for its prescribed motion."""
+        """A driven finger whose PF or SF contact has to slip (or separate) for its prescribed motion; for a
+        free object, driven fingers that disagree on its motion (strain) or leave it undetermined (a stop)."""
+        m = self._motion
+        if isinstance(m, FreeObjectMotion):
+            if m.rank < 6:
+                self.event("undetermined", k, t, move, f"{move.name}: the driven fingers fix only {m.rank} of the "
+                           f"free object's 6 motion directions", quantity="rank", value=m.rank, limit=6, stop=True)
+                return True
+            if m.residual > 1e-9:
+                self.event("strain", k, t, move, f"{move.name}: the driven fingers' motions do not agree on one "
+                           f"rigid motion of the object (relative residual {m.residual:.3g}): their contacts slip",
+                           quantity="residual", value=m.residual, limit=1e-9, once_key=(move.index, "strain"))
         rates = self._driven.rates(X, r_o_h, A_o_h, twist, t - self._t_move0)
         for rc, x, xd in zip(self.rcs, X, rates):
             if rc.finger.name not in move.drives or rc.model == "P":
@@ -632,6 +648,7 @@ class Simulator:
                            f"contact slip at {v:.3g} length units per time unit (no-slip contact)",
                            finger=rc.finger.name, quantity="slip", value=v, limit=scale,
                            once_key=(move.index, "slip", rc.finger.name))
+        return False
 
     @staticmethod
     def worst_cone_margins(grasp, F):
