@@ -63,6 +63,6 @@ def plot_hole_forces(docs, path):
     return Path(path)
 
 
-if __name__ == "__main__":  # pragma: no cover - a helper for the docs' picture
+if __name__ == "__main__":  # pragma: no cover - draws the picture of docs/motion.md
     out, *files = sys.argv[1:]
     plot_hole_forces([json.loads(Path(f).read_text()) for f in files], out)
