@@ -162,3 +162,24 @@ def test_the_move_stiffness_is_the_loops(inserted):
     base, _ = model_from_task(task)
     assert (model.k_x, model.k_z, model.k_theta) == (100.0, 100.0, 3.0e5)
     assert dataclasses.replace(base, k_x=100.0, k_z=100.0, k_theta=3.0e5) == model
+
+
+def test_a_second_closed_loop_move_goes_on_from_where_the_first_left_the_peg(tmp_path):
+    """The insertion split in two closed-loop moves: the second starts in contact (no 'touches the hole'
+    stop) and the peg goes in; each move has its outcome."""
+    text = find_task("peg_insert_closed").read_text()
+    first = """    motion_spec: {axis_direction: [0, 0, 1], s_ges: -21, time_law: linear, duration: 8.4, steps: 1000}"""
+    assert first in text
+    head, move = text.split("motions:\n")
+    half = move.replace(first, first.replace("-21", "-10.5").replace("8.4", "4.2").replace("1000", "500"))
+    half = half.replace("      - {kind: depth, above: 15}          # the tip 15 mm below the top face: inserted\n", "")
+    p = tmp_path / "t.yaml"
+    p.write_text(head + "motions:\n" + half.replace("name: insert", "name: insert-1") +
+                 move.replace(first, first.replace("-21", "-10.5").replace("8.4", "4.2").replace("1000", "500"))
+                 .replace("name: insert", "name: insert-2"))
+    doc = simulate_document(load_task(p))
+    assert not [e for e in doc["events"] if e["stop"]]
+    assert [i["move"] for i in doc["insertions"]] == ["insert-1", "insert-2"]
+    first_end = doc["insertions"][0]
+    assert first_end["state"] != "free" and first_end["success"]      # in contact when the first move ends
+    assert doc["insertions"][1]["success"] and doc["insertions"][1]["depth"] > first_end["depth"] + 5

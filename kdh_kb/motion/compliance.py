@@ -92,6 +92,12 @@ class ClosedLoopMotion:
     _seg: tuple | None = None
     _kinds: tuple = ()
 
+    def continue_from(self, previous):
+        """Start where the previous closed-loop move ended: its last step is this move's first (time 0), with
+        its contacts (the command starts at the executed pose, so the spring starts relaxed)."""
+        self.steps = [previous.steps[-1]]
+        self._kinds, self._t_last = previous._kinds, 0.0
+
     def commanded(self, t):
         r_c, A_c, _ = self.trajectory.pose_twist(t)
         return r_c, A_c

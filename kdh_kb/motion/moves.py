@@ -232,6 +232,8 @@ class Simulator:
             loop = move.hole is not None
             motion = ClosedLoopMotion(traj, move.hole) if loop else FreeObjectMotion(r_o_h, A_o_h) \
                 if move.object_free else ExecutedMotion(traj, move)
+            if loop and isinstance(self._motion, ClosedLoopMotion) and self._motion.steps:
+                motion.continue_from(self._motion)      # the peg stays where the last loop left it
             self._motion = motion
             times = step_times(move.duration, move.steps)
             W_area = self.W_area
@@ -302,6 +304,8 @@ class Simulator:
     def hole_step(self, motion, k, t_move, k_global, t, move):
         """The closed loop's step at the move's k-th time t_move (a HoleStep), or None after a stop event
         (``k_global`` and ``t`` place the event in the whole motion)."""
+        if k == 0 and motion.steps:          # continued from the previous closed-loop move
+            return motion.steps[-1]
         try:
             hs = motion.solve(t_move)
         except KdhError as exc:
