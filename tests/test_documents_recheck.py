@@ -56,29 +56,36 @@ def recheck_steps(doc):
     return n, worst_eq, worst_cone
 
 
-@pytest.mark.parametrize("name", ["peg_insert_closed", "peg_mixed_contacts"])
-def test_every_step_of_the_simulate_document_rechecks(name, tmp_path):
-    task_path = find_task(name)
-    task = load_task(task_path)
-    if not task.motions:   # a task without motions: the peg's insertion moves, shortened
-        text = task_path.read_text() + find_task("peg_in_hole").read_text().split("\nmotions:", 1)[1].join(
-            ["\nmotions:", ""]).replace("steps: 850", "steps: 85").replace("steps: 200", "steps: 20").replace(
-            "steps: 100", "steps: 10")
-        p = tmp_path / "t.yaml"
-        p.write_text(text)
-        task = load_task(p)
-    doc = json.loads(dumps(simulate_document(task)))
+@pytest.fixture(scope="module")
+def closed_doc():
+    """The closed-loop insertion's simulate document, as a reader gets it (through JSON)."""
+    return json.loads(dumps(simulate_document(load_task(find_task("peg_insert_closed")))))
+
+
+def test_every_step_of_the_closed_loop_document_rechecks(closed_doc):
+    n, eq, cone = recheck_steps(closed_doc)
+    assert n >= 10 and eq < 1e-9 and cone < 1e-6
+
+
+def test_every_step_of_a_mixed_contacts_document_rechecks(tmp_path):
+    """SF and PF columns: the peg with an SF contact (a task without motions) given the peg's moves, shortened."""
+    task_path = find_task("peg_mixed_contacts")
+    assert not load_task(task_path).motions
+    moves = find_task("peg_in_hole").read_text().split("\nmotions:", 1)[1]
+    for many, few in (("steps: 850", "steps: 85"), ("steps: 200", "steps: 20"), ("steps: 100", "steps: 10")):
+        moves = moves.replace(many, few)
+    p = tmp_path / "t.yaml"
+    p.write_text(task_path.read_text() + "\nmotions:" + moves)
+    doc = json.loads(dumps(simulate_document(load_task(p))))
     n, eq, cone = recheck_steps(doc)
-    assert n >= 10
-    assert eq < 1e-9
-    assert cone < 1e-6
+    assert n >= 10 and eq < 1e-9 and cone < 1e-6
+    assert any(c["model"] == "SF" for c in doc["contacts"])
 
 
-def test_the_recheck_catches_a_wrong_frame():
+def test_the_recheck_catches_a_wrong_frame(closed_doc):
     """The check is not vacuous: one frame tilted by 0.01 rad breaks the equilibrium."""
-    task = load_task(find_task("peg_insert_closed"))
-    doc = json.loads(dumps(simulate_document(task)))
-    s = next(s for s in doc["steps"] if s["contact_forces"] is not None)
+    doc = dict(closed_doc)
+    s = json.loads(json.dumps(next(s for s in doc["steps"] if s["contact_forces"] is not None)))
     A = np.asarray(s["contact_frames"][0]["rotation"])
     c, si = np.cos(0.01), np.sin(0.01)
     s["contact_frames"][0]["rotation"] = (A @ np.array([[1.0, 0, 0], [0, c, -si], [0, si, c]])).tolist()
