@@ -183,3 +183,19 @@ def test_a_second_closed_loop_move_goes_on_from_where_the_first_left_the_peg(tmp
     first_end = doc["insertions"][0]
     assert first_end["state"] != "free" and first_end["success"]      # in contact when the first move ends
     assert doc["insertions"][1]["success"] and doc["insertions"][1]["depth"] > first_end["depth"] + 5
+
+
+def test_a_compliant_move_closed_through_the_hole_runs_to_its_end_and_names_the_state(tmp_path):
+    """A COMPLIANT_MOVE (no sensors) in the loop: the tilted peg wedges and stays wedged while the command
+    goes on; the outcome says so (no success)."""
+    text = find_task("peg_wedge_closed").read_text()
+    sensors = text[text.index("    sensor_spec:"):]
+    text = text.replace(sensors, "").replace("type: GUARDED_MOVE", "type: COMPLIANT_MOVE")
+    text = text.replace("s_ges: -21, time_law: linear, duration: 8.4, steps: 1000",
+                        "s_ges: -12, time_law: linear, duration: 4.8, steps: 240")
+    p = tmp_path / "t.yaml"
+    p.write_text(text)
+    doc = simulate_document(load_task(p))
+    (ins,) = doc["insertions"]
+    assert doc["moves"][0]["ended_by"] == "completed" and doc["moves"][0]["type"] == "COMPLIANT_MOVE"
+    assert ins["outcome"] == "wedged" and not ins["success"] and ins["ended_by"] == "completed"
