@@ -54,7 +54,7 @@ def test_fig8_is_a_grid_one_row_per_search_and_marks_which_search_the_plan_took(
         rows = [{round(ax.get_position().y0, 3) for ax in h["axes"][p * n:(p + 1) * n]} for p in range(len(panels))]
         assert all(len(r) == 1 for r in rows) and len({next(iter(r)) for r in rows}) == len(panels)
         assert h["verdicts"][0].startswith("accepted")             # the plan's lambda is the most stable force
-        assert h["verdicts"][1].startswith("not taken")
+        assert h["verdicts"][1].startswith(("rejected", "not taken"))
         texts = " ".join(t.get_text() for t in fig.findobj(matplotlib.text.Text))
         assert "f_x [mN]" in texts and "[mN]" in texts and "inside its cone" in texts and "outside its cone" in texts
     finally:
@@ -65,8 +65,9 @@ def test_a_search_says_itself_whether_it_was_accepted():
     doc = {"lambda": [1.0, 2.0]}
     assert search_verdict({"name": "s", "lambda": [1.0, 2.0]}, doc).startswith("accepted")
     assert search_verdict({"name": "s", "lambda": [1.0, 2.5]}, doc).startswith("not taken")
-    assert search_verdict({"name": "s", "lambda": [1.0, 2.0], "accepted": False, "reason": "Omega too small"},
-                          doc) == "not taken (Omega too small)"
+    given = {"name": "s", "lambda": [1.0, 2.0], "accepted": False, "rule": "Rule 5", "psi": 87.5, "threshold": 810.0}
+    assert search_verdict(given, doc) == "rejected by Rule 5 (Psi 87.5, threshold 810)"   # its keys decide
+    assert search_verdict(dict(given, accepted=True, optimum=True), doc) == "accepted: the plan's answer f_h,opt"
     assert search_verdict(doc, doc) is None
 
 

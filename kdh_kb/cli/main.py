@@ -24,11 +24,13 @@ COMMAND_MODULES = [
     "kdh_kb.cli.grasp",
     "kdh_kb.cli.forces",
     "kdh_kb.cli.plan",
+    "kdh_kb.cli.readings",
     "kdh_kb.cli.optimize",
     "kdh_kb.cli.simulate",
     "kdh_kb.cli.plot",
     "kdh_kb.bench.runner",
     "kdh_kb.cli.batch",
+    "kdh_kb.cli.export",
     "kdh_kb.cli.verify",
 ]
 

@@ -50,8 +50,43 @@ FINGER = {
     },
 }
 
+DESCRIBED_FINGER = {
+    "type": "object",
+    "additionalProperties": False,
+    "required": ["name", "tip"],
+    "properties": {
+        "name": NAME,
+        "tip": {"type": "string", "description": "the chain's tip link (URDF) or body (MJCF)"},
+        "base": {"type": "string", "description": "the link/body the finger starts at (default: the palm)"},
+        "tip_radius": {"type": "number", "minimum": 0},
+        "tip_center": VEC3,
+        "elbow": {"enum": [-1, 1]},
+        "tau_limit": {"anyOf": [{"type": "number", "exclusiveMinimum": 0},
+                                {"type": "array", "items": {"type": "number", "exclusiveMinimum": 0}}]},
+    },
+}
+
+DESCRIBED_HAND = {
+    "type": "object",
+    "additionalProperties": False,
+    "required": ["fingers"],
+    "properties": {
+        "urdf": {"type": "string"}, "mjcf": {"type": "string"},
+        "name": {"type": "string"},
+        "palm": {"type": "string", "description": "the link/body whose frame is the hand frame (default: the root)"},
+        "fingers": {"type": "array", "items": DESCRIBED_FINGER, "minItems": 1},
+        "tau_limit": {"type": "number", "exclusiveMinimum": 0},
+        "length_scale": {"type": "number", "exclusiveMinimum": 0,
+                         "description": "task length units per metre (default from units.length)"},
+        "force_scale": {"type": "number", "exclusiveMinimum": 0,
+                        "description": "task force units per newton (default from units.force)"},
+    },
+    "oneOf": [{"required": ["urdf"]}, {"required": ["mjcf"]}],
+}
+
 HAND = {
     "oneOf": [
+        DESCRIBED_HAND,
         {"const": "none"},
         {
             "type": "object",
@@ -74,9 +109,16 @@ HAND = {
 OBJECT = {
     "type": "object",
     "additionalProperties": False,
-    "required": ["shape", "position"],
+    "required": ["position"],
+    "oneOf": [{"required": ["shape"]}, {"required": ["mesh"]}],
     "properties": {
         "name": {"type": "string"},
+        "mesh": {"type": "string", "description": "a closed triangle mesh (.stl, .obj, .ply), relative to the task file"},
+        "scale": {"type": "number", "exclusiveMinimum": 0, "description": "task length units per mesh unit"},
+        "crease_deg": {"type": "number", "minimum": 0, "maximum": 180,
+                       "description": "faces meeting at a larger angle keep their own normals (sharp edge)"},
+        "contact_tolerance": {"type": "number", "minimum": 0,
+                              "description": "largest distance of a contact point from the mesh (length units)"},
         "shape": {"enum": ["sphere", "cylinder", "box", "ellipsoid"]},
         "radius": {"type": "number", "exclusiveMinimum": 0},
         "length": {"type": "number", "exclusiveMinimum": 0},
@@ -86,6 +128,9 @@ OBJECT = {
         "position": VEC3,
         "rotation": ROTATION,
         "mass": {"type": "number", "minimum": 0},
+        "contact_frames": {"enum": ["gauss", "paper"],
+                           "description": "contact frames: the surface's Gauss frame (default) or the paper's "
+                                          "R(d, delta) of section 3.3 (docs/planner.md)"},
     },
 }
 
@@ -104,6 +149,7 @@ CONTACT = {
         "mu_n": {"type": "number", "minimum": 0},
         "f_max": {"type": "number", "exclusiveMinimum": 0},
         "x_axis": VEC3,
+        "frame": {"enum": ["gauss", "paper"], "description": "this contact's frame (overrides object.contact_frames)"},
     },
     "oneOf": [{"required": ["u"]}, {"required": ["point"]}],
 }
@@ -146,6 +192,17 @@ PLANNER = {
         "interval_when_unstable": {"type": "boolean",
                                    "description": "run the interval search when the most stable force fails "
                                                   "(section 7; false: section 5)"},
+        "max_bisection_steps": {"type": "integer", "minimum": 1, "maximum": 10000,
+                                "description": "cap on the interval search's bisection steps (default 200)"},
+        "security_success": {"enum": ["printed", "positive"],
+                             "description": "Rule 5's success test: Psi > psi0 at every vertex (printed) or "
+                                            "Psi > 0 (positive); docs/planner.md"},
+        "psi_max": {"enum": ["min-over-vertices", "grasp-force-alone"],
+                    "description": "upper end of the stability interval: min_k Psi(f_p^k + f_h,best) or "
+                                   "Psi(f_h,best) of the grasp force alone"},
+        "range_force": {"enum": ["mean", "hull-centroid"],
+                        "description": "Rule 3's range force: mean of the per-vertex answers or the centre of "
+                                       "gravity of their convex hull"},
     },
 }
 
@@ -193,7 +250,8 @@ FORCE_SPEC = {
     "description": "external wrench on the object (object frame) along the move",
     "type": "object",
     "additionalProperties": False,
-    "properties": {"wrench": VEC6, "wrench_start": VEC6, "force_area": {"enum": ["task", "none"]}},
+    "properties": {"wrench": VEC6, "wrench_start": VEC6, "force_area": {"enum": ["task", "none"]},
+                   "environment": {"enum": ["simulator", "none"]}},   # simulator: the hole's wrench, closed loop
 }
 
 SENSOR = {
@@ -201,7 +259,8 @@ SENSOR = {
     "additionalProperties": False,
     "required": ["kind"],
     "properties": {
-        "kind": {"enum": ["plane", "target", "margin", "joint_limit", "torque_limit", "force", "external_force"]},
+        "kind": {"enum": ["plane", "target", "margin", "joint_limit", "torque_limit", "force", "external_force",
+                          "hole_force", "depth"]},
         "point": VEC3, "normal": VEC3, "offset": NUMBER,            # plane: n . (object point in h) <= offset
         "position": VEC3, "tol": {"type": "number", "exclusiveMinimum": 0},   # target
         "below": NUMBER,                                          # margin
@@ -213,7 +272,8 @@ SENSOR = {
         {"if": {"properties": {"kind": {"const": "plane"}}}, "then": {"required": ["normal", "offset"]}},
         {"if": {"properties": {"kind": {"const": "target"}}}, "then": {"required": ["position"]}},
         {"if": {"properties": {"kind": {"const": "margin"}}}, "then": {"required": ["below"]}},
-        {"if": {"properties": {"kind": {"enum": ["force", "external_force"]}}}, "then": {"required": ["above"]}},
+        {"if": {"properties": {"kind": {"enum": ["force", "external_force", "hole_force", "depth"]}}},
+         "then": {"required": ["above"]}},
     ],
 }
 
@@ -232,6 +292,17 @@ STIFFNESS_SPEC = {
     },
 }
 
+FINGER_DRIVE = {
+    "description": "a finger's prescribed motion: its joint angles at the end of the move (task angle units), or "
+                   "the fingertip's total rotation relative to the object in the contact frame (x, y: rolling, "
+                   "z: spin; task angle units); the move's time law distributes either",
+    "type": "object",
+    "additionalProperties": False,
+    "minProperties": 1,
+    "maxProperties": 1,
+    "properties": {"joint_end": {"type": "array", "items": NUMBER, "minItems": 1}, "relative_rotation": VEC3},
+}
+
 MOVE = {
     "type": "object",
     "additionalProperties": False,
@@ -243,6 +314,8 @@ MOVE = {
         "force_spec": FORCE_SPEC,
         "sensor_spec": {"type": "array", "items": SENSOR, "minItems": 1},
         "stiffness_spec": STIFFNESS_SPEC,
+        "finger_spec": {"type": "object", "additionalProperties": FINGER_DRIVE, "minProperties": 1},
+        "object": {"enum": ["screw", "free"]},     # free: the driven fingers move the object
     },
 }
 
@@ -291,6 +364,15 @@ SIMULATOR = {
     },
 }
 
+FINGERTIP = {
+    "description": "the usable part of the spherical fingertips: a cap of half-angle usable_angle (task angle "
+                   "units) about the fingertip frame's axis (default x, along the last link); 90 deg is the "
+                   "KDH's half sphere (the default), 180 deg the whole sphere",
+    "type": "object",
+    "additionalProperties": False,
+    "properties": {"usable_angle": POSITIVE, "axis": VEC3},
+}
+
 TASK_SCHEMA = {
     "$schema": "https://json-schema.org/draft/2020-12/schema",
     "title": "kdh_kb task file",
@@ -322,5 +404,6 @@ TASK_SCHEMA = {
         "motions": {"type": "array", "items": MOVE},
         "tolerances": TOLERANCES,
         "simulator": SIMULATOR,
+        "fingertip": FINGERTIP,
     },
 }

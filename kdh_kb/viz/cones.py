@@ -30,19 +30,22 @@ def _outer_radius(c, Fi_all):
 
 
 def search_verdict(search, doc):
-    """In words, whether a search's force is the plan's answer: from the search's own ``accepted`` key
-    when the planner gives it, else by comparing its lambda with the document's.  None for a panel that is
-    not a search (an optimisation's result, a given lambda)."""
+    """In words, whether the plan took a search's force: from the search's own ``accepted`` (and ``optimum``,
+    ``rule``, ``psi``, ``omega``, ``threshold``) when the plan document gives them, else by comparing its
+    lambda with the document's.  None for a panel that is not a search (an optimisation, a given lambda)."""
     if not isinstance(search, dict) or search is doc or "name" not in search:
         return None
     if search.get("accepted") is not None:
-        ok = bool(search["accepted"])
-    elif search.get("lambda") is not None and doc.get("lambda") is not None:
-        ok = np.allclose(np.asarray(search["lambda"], float), np.asarray(doc["lambda"], float), rtol=1e-9)
-    else:
-        return None
-    why = search.get("reason") or ("" if ok else "the plan kept another force")
-    return ("accepted: the plan's answer" if ok else "not taken") + (f" ({why})" if why else "")
+        if search["accepted"]:
+            return "accepted" + (": the plan's answer f_h,opt" if search.get("optimum") else "")
+        numbers = ", ".join(f"{k} {search[k]:.4g}" for k in ("psi", "omega", "threshold")
+                            if isinstance(search.get(k), (int, float)))
+        by = f" by {search['rule']}" if search.get("rule") else ""
+        return f"rejected{by}" + (f" ({numbers.replace('psi', 'Psi').replace('omega', 'Omega')})" if numbers else "")
+    if search.get("lambda") is not None and doc.get("lambda") is not None:
+        same = np.allclose(np.asarray(search["lambda"], float), np.asarray(doc["lambda"], float), rtol=1e-9)
+        return "accepted: the plan's answer" if same else "not taken (the plan kept another force)"
+    return None
 
 
 def friction_cone_figure(contacts, panels, *, vertex=None, units=None, title=None, doc=None):
@@ -98,7 +101,7 @@ def friction_cone_figure(contacts, panels, *, vertex=None, units=None, title=Non
             _cone_cell(ax, axn, c, Fi, [F[i] for F in per_panel], p, i, handles, force_unit)
         text = f"{panel[0]}" + (f" \u2014 {verdict}" if verdict else "")
         row.text(0.01, top_p + 0.42 / CELL_H, text, ha="left", va="bottom", fontsize=12.5, weight="bold",
-                 color="0.1" if not verdict or verdict.startswith("accepted") else "0.35")
+                 color="0.1" if not verdict or verdict.startswith("accepted") else OUTSIDE)
     _legend(fig)
     if title:
         fig.suptitle(title, y=0.995, fontsize=13.5)

@@ -12,7 +12,7 @@ import numpy as np
 
 from kdh_kb.errors import MissingExtraError
 from kdh_kb.viz.common import contact_forces_of
-from kdh_kb.viz.scene import _frame_from_axis, _transform, force_vectors_h, hole_geometry, object_mesh
+from kdh_kb.viz.scene import _frame_from_axis, _transform, force_vectors_h, hole_geometry, mesh_of, object_mesh
 
 GREEN, RED, GREY, ORANGE, CYAN, BROWN = "#2ca02c", "#d62728", "#4d4d4d", "#ff7f0e", "#17becf", "#8c564b"
 
@@ -105,7 +105,11 @@ def scene_html(task, doc, path, *, title=None):
     go = require_plotly()
     g = task.grasp
     traces = _hand_traces(go, task)
-    for X, Y, Z in object_mesh(task.object, n=32):
+    if task.object.get("shape") == "mesh":
+        V, faces = mesh_of(task, g.r_o_h, g.A_o_h)
+        traces.append(go.Mesh3d(x=V[:, 0], y=V[:, 1], z=V[:, 2], i=faces[:, 0], j=faces[:, 1], k=faces[:, 2],
+                                color=CYAN, opacity=0.45, name=task.object.get("name", "object")))
+    for X, Y, Z in ([] if task.object.get("shape") == "mesh" else object_mesh(task.object, n=32)):
         P = _transform(np.stack([X, Y, Z], -1).reshape(-1, 3), g.r_o_h, g.A_o_h).reshape(X.shape + (3,))
         traces.append(_surface(go, P[..., 0], P[..., 1], P[..., 2], CYAN, task.object.get("name", "object"), 0.45))
     traces += _hole_traces(go, task)
