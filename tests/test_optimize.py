@@ -58,7 +58,9 @@ def geometric_value(grasp, W, lam, pyramid="inscribed"):
 def test_every_solver_returns_balanced_forces_inside_the_constraints(peg, solver):
     g, W = peg.grasp, peg.force_area.vertices
     r = optimize(g, W, solver=solver, workers=1, starts=4)
-    assert r.success and r.status == "optimal" and r.value > 0 and r.lam.shape == (3,)
+    # exact solvers carry a certificate; a direct search has none, it converged to the exact LP optimum
+    expected = "optimal" if solver in ("lp", "socp") else "converged"
+    assert r.success and r.status == expected and r.value > 0 and r.lam.shape == (3,)
     check_answer(g, W, r, cone=solver == "socp")
     if solver != "socp":
         assert r.value == pytest.approx(geometric_value(g, W, r.lam), rel=1e-9)

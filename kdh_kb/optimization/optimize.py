@@ -37,13 +37,14 @@ from kdh_kb.optimization.constraints import (
     row_scales,
     unbalanced_wrenches,
 )
+from kdh_kb.optimization.check import check_forces, lp_certificate, recomputed_margin
 from kdh_kb.optimization.lp import lexicographic_margin, margin_lp, normal_lp
 
 SOLVERS = ("lp", "socp", "hooke-jeeves", "parallel-hooke-jeeves")
 OBJECTIVES = ("margin", "min-max-normal", "min-sum-normal")
 MODES = ("robust", "per-vertex")
 BINDING_RTOL = 1e-6       # a row is binding when its distance is within this (relative) of the optimum
-FEAS_RTOL = 1e-9          # a margin above -FEAS_RTOL * scale counts as feasible
+VALUE_RTOL = 1e-6         # the solver's value and the one recomputed from the forces agree to this
 
 
 class UnboundedError(KdhError):
@@ -62,6 +63,10 @@ class OptResult:
     tau : (K, n_joints) joint torques per vertex;  binding : list of dicts (vertex, contact, finger,
     constraint, slack (row residual in its own units), distance (in the chosen distance));
     value : the objective (margin, largest normal force or sum of normal forces).
+    success : the forces passed the check outside the solver (optimization.check), whatever the status;
+    status : what is known: ``optimal`` (certified by LP duals or SOCP KKT residuals), ``feasible`` (checked,
+    not certified), ``converged`` / ``stalled`` (Hooke-Jeeves, with its gap to the exact LP in details),
+    ``infeasible``, ``no feasible point found``, ``failed check``;  reason : why success is what it is.
     """
 
     success: bool
@@ -81,11 +86,18 @@ class OptResult:
     mode: str = "robust"
     vertex_values: np.ndarray | None = None
     details: dict = field(default_factory=dict)
+    reason: str = ""
 
     def raise_if_infeasible(self):
         if not self.success:
             raise InfeasibleError(self.message)
         return self
+
+
+def weakest_status(statuses):
+    """The status of answers taken together: the least that is known of any of them."""
+    order = ("stalled", "feasible", "converged", "optimal")
+    return min(statuses, key=lambda st: order.index(st) if st in order else -1)
 
 
 def check_choice(name, value, allowed):
@@ -149,11 +161,17 @@ def verdict(binding, units, certificate_rows=None, vertex_note=""):
     return head + "; ".join(parts)
 
 
-def success_message(binding, value, objective, distance):
+STATUS_WORDS = {"optimal": "optimal (certified by the LP duals)", "feasible": "feasible (optimality not certified)",
+                "converged": "converged", "stalled": "stalled"}
+CHECKED = "every vertex balanced, every force in its {cone} and every torque within its limit (checked outside the solver)"
+
+
+def success_message(binding, value, objective, distance, status="optimal"):
     what = {"margin": f"margin {value:.6g} ({distance} distance)", "min-max-normal": f"largest normal force {value:.6g}",
             "min-sum-normal": f"sum of normal forces {value:.6g}"}[objective]
     tight = "; ".join(describe_row(e, e["vertex"]) for e in binding[:8])
-    return f"optimal: {what}; binding: {tight}" + (f" (and {len(binding) - 8} more)" if len(binding) > 8 else "")
+    return (f"{STATUS_WORDS.get(status, status)}: {what}; binding: {tight}"
+            + (f" (and {len(binding) - 8} more)" if len(binding) > 8 else ""))
 
 
 # -----------------------------------------------------------------------------------------------------
@@ -209,7 +227,7 @@ def optimize(grasp, W, *, solver="lp", objective="margin", distance="geometric",
         lam, value, vertex_values = res["lam"], res["value"], None
         binding, success, status, message, iters = (res["binding"], res["success"], res["status"], res["message"],
                                                     res["iterations"])
-        details = res["details"]
+        details, reason = res["details"], res["reason"]
     else:
         workers = solver_options.get("workers")
         if solver == "parallel-hooke-jeeves" and (workers is None or workers > 1):
@@ -227,21 +245,22 @@ def optimize(grasp, W, *, solver="lp", objective="margin", distance="geometric",
         binding = [e for r in rs for e in r["binding"]]
         failed = [k for k, r in enumerate(rs) if not r["success"]]
         success, iters = not failed, sum(r["iterations"] for r in rs)
-        status = "optimal" if success else rs[failed[0]]["status"]
+        status = weakest_status([r["status"] for r in rs]) if success else rs[failed[0]]["status"]
         if success:
-            message = f"optimal at every vertex; the worst vertex is {worst}: " + rs[worst]["message"]
+            message = f"{status} at every vertex; the worst vertex is {worst}: " + rs[worst]["message"]
+            reason = rs[worst]["reason"] + " at every vertex"
         else:
-            message = (f"{'infeasible' if status == 'infeasible' else 'no feasible point found'} at {len(failed)} "
-                       f"of {len(W)} vertices ({failed[:10]}"
+            message = (f"{status} at {len(failed)} of {len(W)} vertices ({failed[:10]}"
                        f"{' ...' if len(failed) > 10 else ''}); vertex {failed[0]}: " + rs[failed[0]]["message"])
+            reason = message
         details = {}
     if note:
         details["note"] = note
     unbalanced, why = unbalanced_wrenches(grasp, W)
     if why:                     # no lambda helps: G f + w_ext is the same for every internal force
-        success, status, message = False, "infeasible", why
+        success, status, message, reason = False, "infeasible", why, why
         details["unbalanced_vertices"] = unbalanced.tolist()
-    return OptResult(success=success, status=status, message=message, lam=lam, value=float(value), F=F,
+    return OptResult(success=success, status=status, message=message, reason=reason, lam=lam, value=float(value), F=F,
                      tau=grasp.joint_torques(F), binding=binding, iterations=int(iters),
                      time=time.perf_counter() - t0, solver=solver, objective=objective, distance=distance,
                      pyramid=pyramid if solver != "socp" else "exact cone", mode=mode, vertex_values=vertex_values,
@@ -260,92 +279,75 @@ def _solve_one(solver, ctx, B, vertices):
         return _solve_socp(ctx, B, b, s, vertex, vertices)
     if ctx["objective"] != "margin":
         return _solve_normal(ctx, B, b, vertex, vertices)
-    if solver == "lp":
-        lp = margin_lp(A, b, s)
-        status, x, y, iters = lp.solve()
-        if status == "unbounded":
-            raise UnboundedError(unbounded_message(ctx["grasp"], ctx["torque_limits"]))
-        if status != "optimal":
-            raise SolverError(f"HiGHS stopped with status {status} on the margin LP")
-        lam, value, details = x[:-1], float(x[-1]), {"duals": y}
-        if ctx["opts"].get("lexicographic", True):
-            # the optimal face is often more than a point: take its lexicographic max-min point
-            st, lam_lex, levels, it2 = lexicographic_margin(A, b, s, first=(x, y))
-            if st == "optimal" and float(margins(A, b, s, lam_lex).min()) >= value - BINDING_RTOL * max(1, abs(value)):
-                lam, iters, details["levels"] = lam_lex, iters + it2, levels
-    else:
-        lam, value, iters, details = _solve_hj(solver, A, b, s, ctx)
-        res = _result(ctx, A, b, s, vertex, lam, value, iters, details)
-        if not res["success"]:      # a direct search that ends below 0 has not shown that nothing is above 0
-            res["status"] = "no feasible point found"
-            res["message"] = (f"{solver} found no feasible lambda (it cannot prove infeasibility: the exact LP can, "
-                              f"run --solver lp); at its best point these constraints miss by: "
-                              + res["message"].split("they miss by: ", 1)[-1])
-        return res
-    return _result(ctx, A, b, s, vertex, lam, value, iters, details, y)
+    if solver != "lp":
+        from kdh_kb.optimization.direct_search import solve_direct_search
+        return solve_direct_search(solver, ctx, A, b, s, vertex, vertices)
+    x, y, iters = exact_margin(A, b, s, ctx)
+    lam, value, details = x[:-1], float(x[-1]), {"duals": y}
+    cert = lp_certificate(np.hstack([A, -s[:, None]]), b, -np.eye(len(x))[-1], x, y)
+    if ctx["opts"].get("lexicographic", True):
+        # the optimal face is often more than a point: take its lexicographic max-min point
+        st, lam_lex, levels, it2 = lexicographic_margin(A, b, s, first=(x, y))
+        if st == "optimal" and float(margins(A, b, s, lam_lex).min()) >= value - BINDING_RTOL * max(1, abs(value)):
+            lam, iters, details["levels"] = lam_lex, iters + it2, levels
+    return _result(ctx, A, b, s, vertex, lam, value, iters, details, y, vertices=vertices,
+                   status="optimal" if cert[0] else "feasible")
 
 
-def _result(ctx, A, b, s, vertex, lam, value, iters, details, y=None, status=None):
-    """Binding rows, feasibility and the message (or the verdict) of an answer lambda."""
+def exact_margin(A, b, s, ctx):
+    """The margin LP solved by HiGHS: (x = (lambda, t), row duals, iterations); raises when unbounded."""
+    status, x, y, iters = margin_lp(A, b, s).solve()
+    if status == "unbounded":
+        raise UnboundedError(unbounded_message(ctx["grasp"], ctx["torque_limits"]))
+    if status != "optimal":
+        raise SolverError(f"HiGHS stopped with status {status} on the margin LP")
+    return x, y, iters
+
+
+def vertex_forces(ctx, vertices, lam):
+    """Contact forces (K, m) of the vertices for one lambda."""
+    grasp = ctx["grasp"]
+    return grasp.manipulation_force(ctx["W"][vertices]) + np.asarray(lam, float) @ grasp.N.T
+
+
+def _result(ctx, A, b, s, vertex, lam, value, iters, details, y=None, status="optimal", vertices=None,
+            exact_cone=False, F=None):
+    """Binding rows, the check of the forces outside the solver, status and message of an answer lambda.
+
+    ``status`` is what the solver knows when the answer passes the check ("optimal" with a certificate,
+    "feasible", "converged", "stalled"); the check alone decides success."""
     res = A @ lam - b
-    pos = s > 0
-    d = np.full(len(b), np.inf)
-    d[pos] = res[pos] / s[pos]
-    b_scale = max(1.0, float(np.abs(b).max(initial=0.0)))
+    d = margins(A, b, s, lam)
     if ctx["objective"] == "margin":
         rows = np.flatnonzero(d <= value + BINDING_RTOL * max(1.0, abs(value)))
-        feasible = value >= -FEAS_RTOL * b_scale or bool(res.min(initial=0.0) >= -FEAS_RTOL * b_scale)
     else:
         rows = tight_rows(A, b, lam)
-        feasible = bool(res.min(initial=0.0) >= -FEAS_RTOL * b_scale)
     binding = binding_list(rows, ctx["cs"].labels, vertex, res, d)
-    if feasible:
-        message = success_message(binding, value, ctx["objective"], ctx["distance"])
-        return dict(lam=lam, value=value, binding=binding, success=True, status=status or "optimal",
-                    message=message, iterations=iters, details=details)
+    F = vertex_forces(ctx, vertices, lam) if F is None else F
+    chk = check_forces(ctx["grasp"], ctx["W"][vertices], F, ctx["cs"], exact_cone=exact_cone, units=ctx["units"])
+    reason = chk.reason
+    if chk.ok and ctx["objective"] == "margin" and not exact_cone:
+        recomputed, _ = recomputed_margin(ctx["cs"], F, s)
+        details["margin_recomputed"] = recomputed
+        if np.isfinite(value) and abs(recomputed - value) > VALUE_RTOL * max(abs(value), float(np.abs(F).max())):
+            reason = f"the solver's margin {value:.6g} disagrees with {recomputed:.6g} recomputed from the forces"
+    details["check"] = reason or "passed"
+    if not reason:
+        cone = "exact cone" if exact_cone else f"{ctx['pyramid']} pyramid"
+        return dict(lam=lam, value=value, binding=binding, success=True, status=status,
+                    message=success_message(binding, value, ctx["objective"], ctx["distance"], status),
+                    reason=CHECKED.format(cone=cone), iterations=iters, details=details)
+    if ctx["objective"] == "margin" and value >= 0:
+        message = f"the solver's answer fails the check outside it: {reason}"
+        return dict(lam=lam, value=value, binding=binding, success=False, status="failed check", message=message,
+                    reason=message, iterations=iters, details=details)
     cert = None
     if y is not None and farkas_check(A[rows], b[rows], y[rows]):
         cert = {int(j) for j in rows[np.abs(y[rows]) > 1e-9 * np.abs(y).max()]}
         details["certificate_rows"] = sorted(cert)
     message = verdict(binding, ctx["units"], cert)
     return dict(lam=lam, value=value, binding=binding, success=False, status="infeasible", message=message,
-                iterations=iters, details=details)
-
-
-def _search_box(A, b, s):
-    """A box for the search: centre 0, half-width the distance of the origin to the farthest row plane."""
-    norms = np.linalg.norm(A, axis=1)
-    ok = norms > 0
-    R = float(np.max(np.abs(b[ok]) / norms[ok], initial=1.0)) if ok.any() else 1.0
-    return np.zeros(A.shape[1]), max(R, 1.0)
-
-
-def _solve_hj(solver, A, b, s, ctx):
-    from kdh_kb.optimization.constraints import margin_function
-    from kdh_kb.optimization.hooke_jeeves import hooke_jeeves
-    from kdh_kb.optimization.parallel_search import parallel_hooke_jeeves
-
-    opts = dict(ctx["opts"])
-    center, R = _search_box(A, b, s)
-    step = float(opts.get("step", R / 4))
-    tol = float(opts.get("tol", 1e-9 * R))
-    max_iter = int(opts.get("max_iter", 5000))   # a search creeping along a kink can use them all
-    if solver == "hooke-jeeves":
-        start = np.asarray(opts.get("start", np.zeros(A.shape[1])), float)
-        if start.shape != (A.shape[1],):
-            raise KdhError(f"the Hooke-Jeeves start must have ndim = {A.shape[1]} numbers, got {start.tolist()}")
-        r = hooke_jeeves(margin_function(A, b, s), start, step=step, tol=tol, max_iter=max_iter)
-        details = {"evaluations": r.evaluations, "reason": r.reason, "start": start}
-        value, lam, iters = r.value, r.x, r.iterations
-    else:
-        out = parallel_hooke_jeeves(A, b, s, center=center, half_width=R, starts=int(opts.get("starts", 8)),
-                                    workers=opts.get("workers"), seed=int(opts.get("seed", 0)), step=step, tol=tol,
-                                    max_iter=max_iter, pool=ctx.get("pool"))
-        lam, value, iters = out.pop("x"), out.pop("value"), out.pop("iterations")
-        details = out
-    if not np.isfinite(value) or value > 1e6 * R * max(1.0, np.abs(s).max(initial=1.0)):
-        raise UnboundedError(unbounded_message(ctx["grasp"], ctx["torque_limits"]))
-    return lam, value, iters, details
+                reason=message, iterations=iters, details=details)
 
 
 def normal_rows(grasp, F_p, objective):
@@ -365,7 +367,10 @@ def _solve_normal(ctx, B, b, vertex, vertices):
     lp = normal_lp(A, b, Nz, rhs)
     status, x, y, iters = lp.solve()
     if status == "optimal":
-        return _result(ctx, A, b, np.zeros(len(b)), vertex, x[:-1], float(x[-1]), iters, {})
+        M = np.vstack([np.hstack([A, np.zeros((len(A), 1))]), np.hstack([Nz, np.ones((len(Nz), 1))])])
+        cert = lp_certificate(M, np.concatenate([b, rhs]), np.eye(len(x))[-1], x, y)
+        return _result(ctx, A, b, np.zeros(len(b)), vertex, x[:-1], float(x[-1]), iters, {}, vertices=vertices,
+                       status="optimal" if cert[0] else "feasible")
     if status == "unbounded":
         raise SolverError(f"the {ctx['objective']} LP is unbounded: the pushing forces can be made arbitrarily "
                           "small, which needs a contact without the push row")
@@ -376,7 +381,10 @@ def _infeasible_by_margin(ctx, B, vertices):
     """The verdict of an infeasible normal-force problem: the geometric margin LP's least-violated answer."""
     sub = dict(ctx, objective="margin", distance="geometric" if ctx["distance"] != "literal" else "literal")
     res = _solve_one("lp", sub, B, vertices)
-    res["success"], res["status"] = False, "infeasible"
+    if res["success"]:          # a borderline task: the margin LP's answer passes the check within rounding
+        res["message"] = (f"the {ctx['objective']} problem is infeasible for its solver, although the margin LP's "
+                          f"answer (margin {res['value']:.4g}) passes the check: a task on the border of feasibility")
+    res["success"], res["status"], res["reason"] = False, "infeasible", res["message"]
     return res
 
 
@@ -389,24 +397,58 @@ def _solve_socp(ctx, B, b, s, vertex, vertices):
     nz = normal_rows(grasp, F_p, ctx["objective"]) if ctx["objective"] != "margin" else None
     scales = row_scales(cs.H @ grasp.N, (cs.g[None, :] - F_p @ cs.H.T).max(axis=0), ctx["distance"], cs.H)
     Acl, bcl, cones, q, lin = socp_rows(grasp, cs, F_p, ctx["objective"], ctx["distance"], scales, nz)
-    status, x, iters, t_solve = solve_socp(Acl, bcl, cones, q)
+    status, x, iters, t_solve, kkt = solve_socp(Acl, bcl, cones, q)
     if status == "unbounded":
+        if socp_bounded(ctx, F_p):
+            raise SolverError("Clarabel reported the exact-cone problem unbounded, but the circumscribed-pyramid LP "
+                              "(which bounds it) is bounded: a numerical failure of the cone solver, not of the task")
         raise UnboundedError(unbounded_message(grasp, ctx["torque_limits"]))
     if status == "infeasible" and ctx["objective"] != "margin":
         return _infeasible_by_margin(ctx, B, vertices)
     if status != "optimal":
         raise SolverError(f"Clarabel stopped with status {status} on the exact-cone problem")
     lam, value = x[:-1], float(x[-1])
-    # report the rows of the pyramid system plus the exact cone margins at the answer
-    F = F_p + lam @ grasp.N.T
+    binding, sides = socp_binding(ctx, b, lin, scales, vertex, lam, value, F_p)
+    certified = max(kkt.values()) <= 1e-7
+    details = {"solve_time": t_solve, "kkt_residuals": kkt,
+               "cone_side_margin": {grasp.contacts[i].name: m for m, i in sides}}
+    res = _result(ctx, ctx["A"], b, scales if ctx["objective"] == "margin" else np.zeros(len(b)), vertex, lam,
+                  value, iters, details, vertices=vertices, exact_cone=True,
+                  status="optimal" if certified else "feasible")
+    res["binding"] = binding
+    if res["success"]:
+        res["message"] = (success_message(binding, value, ctx["objective"], ctx["distance"], res["status"])
+                          .replace("the LP duals", "the KKT residuals") + " (exact cones)")
+    elif res["status"] == "infeasible":
+        parts = [describe_row(e, e["vertex"]) + f" (short by {-e['slack']:.4g} {ctx['units'][e['kind']]})"
+                 for e in binding]
+        res["message"] = res["reason"] = ("infeasible with exact cones: no internal force lambda meets these "
+                                          "constraints together; at the least-violated lambda they miss by: "
+                                          + "; ".join(parts))
+    return res
+
+
+def socp_bounded(ctx, F_p):
+    """True when the margin LP over the circumscribed pyramid (force distance) is bounded; its feasible set
+    holds the exact-cone problem's, so the SOCP is bounded too."""
+    grasp = ctx["grasp"]
+    cs = constraint_system(grasp, "circumscribed", ctx["torque_limits"])
+    A = cs.H @ grasp.N
+    b = (cs.g[None, :] - F_p @ cs.H.T).max(axis=0)
+    return margin_lp(A, b, row_scales(A, b, "force", cs.H)).solve()[0] == "optimal"
+
+
+def socp_binding(ctx, b, lin, scales, vertex, lam, value, F_p):
+    """The binding rows of an exact-cone answer: the linear rows plus the cone sides at the answer."""
     from kdh_kb.models.contact import cone_margins
+
+    grasp, cs = ctx["grasp"], ctx["cs"]
+    F = F_p + lam @ grasp.N.T
     sides = []
     for i, (c, sl) in enumerate(zip(grasp.contacts, grasp.slices)):
         if c.model != "P":
             m = cone_margins(c.model, F[:, sl], c.mu_t, c.mu_n, c.f_max)["side"]
             sides.append((float(np.min(m)), i))
-    lin_mask = np.zeros(len(b), bool)
-    lin_mask[lin] = True
     A_lin, b_lin = ctx["A"][lin], b[lin]
     s_lin = scales[lin] if ctx["objective"] == "margin" else np.zeros(len(lin))
     d_lin = margins(A_lin, b_lin, s_lin, lam)
@@ -424,17 +466,7 @@ def _solve_socp(ctx, B, b, s, vertex, vertices):
         if tight:
             binding.append({"vertex": None, "contact": c.name, "finger": c.finger, "constraint": "friction cone",
                             "kind": "friction", "slack": float(raw), "distance": float(d_side), "row": None})
-    details = {"solve_time": t_solve, "cone_side_margin": {grasp.contacts[i].name: m for m, i in sides}}
-    if value >= -FEAS_RTOL * max(1.0, np.abs(bcl).max(initial=0.0)) or ctx["objective"] != "margin":
-        message = success_message(binding, value, ctx["objective"], ctx["distance"]) + " (exact cones)"
-        return dict(lam=lam, value=value, binding=binding, success=True, status="optimal", message=message,
-                    iterations=iters, details=details)
-    parts = [describe_row(e, e["vertex"]) + f" (short by {-e['slack']:.4g} {ctx['units'][e['kind']]})"
-             for e in binding]
-    return dict(lam=lam, value=value, binding=binding, success=False, status="infeasible",
-                message="infeasible with exact cones: no internal force lambda meets these constraints together; "
-                        "at the least-violated lambda they miss by: " + "; ".join(parts),
-                iterations=iters, details=details)
+    return binding, sides
 
 
 # -----------------------------------------------------------------------------------------------------
@@ -476,7 +508,8 @@ class MarginStream:
         self.t_sign = self.cs.torque_sign[self.nf:, None]
         self.signature = self._signature(grasp)
         self.units = _units({"units": units})
-        self.ctx = {"cs": self.cs, "objective": "margin", "distance": distance, "units": self.units}
+        self.ctx = {"cs": self.cs, "objective": "margin", "distance": distance, "units": self.units,
+                    "pyramid": pyramid}
         self.lp = None
         self.H = self.cs.H.copy()
         self.c = np.zeros(grasp.ndim + 1)
@@ -544,14 +577,18 @@ class MarginStream:
             if status != "optimal":
                 raise SolverError(f"HiGHS stopped with status {status} on the margin LP")
         lam, value = x[:-1], float(x[-1])
-        r = _result(self.ctx, A, b, s, which, lam, value, iters, {}, y)
+        certified = y is None or lp_certificate(M, b, self.c, x, y)[0]     # the warm answer is KKT-certified
+        F = F_p + lam @ N.T
+        ctx = dict(self.ctx, grasp=grasp, W=W)
+        r = _result(ctx, A, b, s, which, lam, value, iters, {}, y, status="optimal" if certified else "feasible",
+                    vertices=np.arange(len(W)), F=F)
         unbalanced, why = unbalanced_wrenches(grasp, W)
         if why:
-            r.update(success=False, status="infeasible", message=why)
+            r.update(success=False, status="infeasible", message=why, reason=why)
         rows = [e["row"] for e in r["binding"]]
         self.active = np.array(rows) if len(rows) == len(x) else None
-        F = F_p + lam @ N.T
-        return OptResult(success=r["success"], status=r["status"], message=r["message"], lam=lam, value=value,
+        return OptResult(success=r["success"], status=r["status"], message=r["message"], reason=r["reason"],
+                         lam=lam, value=value,
                          F=F, tau=F @ grasp.D.T, binding=r["binding"], iterations=iters,
                          time=time.perf_counter() - t0, solver="lp", objective="margin", distance=self.distance,
                          pyramid=self.pyramid, mode="robust", details={"warm": iters == 0 and y is None})

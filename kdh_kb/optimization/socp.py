@@ -82,10 +82,47 @@ def socp_rows(grasp, cs, F_p, objective="margin", distance="force", scales=None,
     return A, np.concatenate(blocks_b), cones, q, lin
 
 
+def cone_dims(cones):
+    """The number of rows of each cone block."""
+    return [int(c.dim) for c in cones]
+
+
+def block_row_scales(A, b, cones):
+    """One positive scale per row, equal within a second-order cone block: max(|row|, |b|) of the block.
+
+    Dividing a block by a positive number keeps it in its cone, so the scaled problem has the same
+    solutions; every row then reads in units of its own size (a torque row by its limit, a friction row
+    by its forces), which keeps Clarabel well conditioned for torque limits from 1e3 to 1e15 (unscaled,
+    a limit of 1e12 mN*mm made it report a bounded problem dual infeasible after one iteration)."""
+    A = sp.csr_matrix(A)
+    size = np.maximum(np.sqrt(np.asarray(A.multiply(A).sum(axis=1)).ravel()), np.abs(b))
+    out, i = np.empty(len(b)), 0
+    for c, n in zip(cones, cone_dims(cones)):
+        blk = size[i:i + n]
+        out[i:i + n] = blk if isinstance(c, clarabel.NonnegativeConeT) else blk.max(initial=0.0)
+        i += n
+    return np.where(out > 0, out, 1.0)
+
+
+def kkt_residuals(A, b, q, x, s, z):
+    """Relative KKT residuals of ``min q^T x, A x + s = b, s in K`` at (x, s, z): primal, dual, gap."""
+    Ax = A @ x
+    primal = np.abs(Ax + s - b).max(initial=0.0) / max(1.0, np.abs(b).max(initial=0.0), np.abs(Ax).max(initial=0.0))
+    ATz = A.T @ z
+    dual = np.abs(ATz + q).max(initial=0.0) / max(1.0, np.abs(q).max(initial=0.0), np.abs(ATz).max(initial=0.0))
+    gap = abs(q @ x + b @ z) / max(1.0, abs(q @ x), abs(b @ z))
+    return {"primal": float(primal), "dual": float(dual), "gap": float(gap)}
+
+
 def solve_socp(A, b, cones, q, tol=1e-9):
-    """Clarabel on ``min q^T x, A x + s = b, s in cones``.  Returns (status, x, iterations, solve time)."""
+    """Clarabel on ``min q^T x, A x + s = b, s in cones``, rows scaled (``block_row_scales``).
+
+    Returns (status, x, iterations, solve time, KKT residuals of the scaled problem)."""
     if clarabel is None:
         raise KdhError('the exact-cone solver needs clarabel: pip install "clarabel>=0.9"')
+    d = block_row_scales(A, b, cones)
+    A = sp.diags(1.0 / d) @ sp.csc_matrix(A)
+    A, b = sp.csc_matrix(A), np.asarray(b, float) / d
     n = A.shape[1]
     settings = clarabel.DefaultSettings()
     settings.verbose = False
@@ -104,4 +141,6 @@ def solve_socp(A, b, cones, q, tol=1e-9):
         status = "infeasible"
     else:
         status = st
-    return status, np.asarray(sol.x, float), int(sol.iterations), float(sol.solve_time)
+    x = np.asarray(sol.x, float)
+    kkt = kkt_residuals(A, b, q, x, np.asarray(sol.s, float), np.asarray(sol.z, float)) if status == "optimal" else {}
+    return status, x, int(sol.iterations), float(sol.solve_time), kkt
