@@ -849,7 +849,7 @@ def record_success(rec):
     if rec.get("status") != "ok":
         return False
     res = rec.get("result") or {}
-    return bool(res.get("success", True)) if isinstance(res, dict) else True
+    return isinstance(res, dict) and res.get("success") is True
 
 
 def default_figures(records):

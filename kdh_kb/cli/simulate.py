@@ -42,16 +42,20 @@ def write_csv(doc, outdir):
     out.mkdir(parents=True, exist_ok=True)
     fingers = doc["fingers"]
     ndim = doc["ndim"]
-    head = ["step", "t", "move", "x", "y", "z", "rot_x", "rot_y", "rot_z"]
+    u = doc["units"]
+    L, F, M, ang = (f" [{u[k]}]" for k in ("length", "force", "moment", "angle"))
+    head = ["step", "t [s]", "move", f"x{L}", f"y{L}", f"z{L}", f"rot_x{ang}", f"rot_y{ang}", f"rot_z{ang}"]
     contacts = doc["contacts"]
     for f, c in zip(fingers, contacts):
         nj = len(np.ravel(c["joint_angles"]))
-        head += [f"q{j + 1}_{f}" for j in range(nj)]
-        head += [f"eta1_{f}", f"eta2_{f}", f"xi1_{f}", f"xi2_{f}", f"gamma_{f}"]
-        head += [f"f{j + 1}_{f}" for j in range(c["cmod"])]
-        head += [f"tau{j + 1}_{f}" for j in range(nj)]
-        head += [f"margin_{f}", f"res_pos_{f}", f"res_normal_{f}", f"cond_{f}"]
-    head += [f"lambda{j + 1}" for j in range(ndim)]
+        head += [f"q{j + 1}_{f}{ang}" for j in range(nj)]
+        # surface parameters (eta: the fingertip's, xi: the object's) in the surfaces' own coordinates
+        head += [f"eta1_{f} [surface]", f"eta2_{f} [surface]", f"xi1_{f} [surface]", f"xi2_{f} [surface]",
+                 f"gamma_{f}{ang}"]
+        head += [f"f{j + 1}_{f} [{u['moment'] if j == 3 else u['force']}]" for j in range(c["cmod"])]
+        head += [f"tau{j + 1}_{f}{M}" for j in range(nj)]
+        head += [f"margin_{f}{F}", f"res_pos_{f}{L}", f"res_normal_{f} [1]", f"cond_{f} [1]"]
+    head += [f"lambda{j + 1}{F}" for j in range(ndim)]
     p_steps = out / "steps.csv"
     with p_steps.open("w", newline="") as fh:
         w = csv.writer(fh)
@@ -101,10 +105,9 @@ def run_simulate(args):
     if args.plot:
         from kdh_kb.viz.plots import write_plots
         write_plots(task, doc, args.plot, "simulate")
-    stops = [e for e in doc["events"] if e["stop"] or e["kind"] == "no_forces"]
     if args.json:
         print(dumps(doc))
-        return 1 if stops else 0
+        return 0 if doc["success"] else 1
     sm = doc["summary"]
     print(f"task {task.name}: {sm['steps']} steps in {sm['time_total']:.3g} s "
           f"({1e3 * sm['time_per_step']:.3g} ms/step; kinematics {doc['kinematics']}, forces {doc['force_method']})")
@@ -115,7 +118,9 @@ def run_simulate(args):
           f"normals {_fmt(sm['max_residual_normal'])}; smallest cone margin {_fmt(sm['min_margin'])}")
     for e in doc["events"]:
         print(f"  event step {e['step']} (t = {e['t']:.4g}, {e['move']}): {e['kind']}: {e['message']}")
-    return 1 if stops else 0
+    if not doc["success"]:
+        print(f"  VERDICT: {doc['reason']}")
+    return 0 if doc["success"] else 1
 
 
 def _fmt(v):

@@ -1,6 +1,7 @@
 """The shared JSON contract: the document every ``--json`` output starts from.
 
-Keys (nobody renames them; later commands extend the document): task, units, contacts (finger, model,
+Keys (nobody renames them; later commands extend the document): task, units (the unit of every number in
+the document; angles in radians), task_units (the task file's), contacts (finger, model,
 cmod, mu_t, mu_n, f_max, position, rotation, joint_angles, tau_min, tau_max), grip_matrix, null_matrix,
 ndim, force_area.vertices.  Contact forces anywhere are per contact, in its contact frame, pushing f_z < 0.
 Non-finite numbers (an absent f_max or torque limit) are written as null: JSON has no inf and we never
@@ -54,12 +55,25 @@ def contact_entry(grasp, c, index):
     }
 
 
+DOCUMENT_ANGLE_UNIT = "rad"
+
+
+def document_units(task):
+    """The units of a document's numbers: the task's lengths, forces and moments; angles always in radians
+    (joint angles, rotations, surface angles), whatever unit the task file writes its angles in."""
+    return dict(task.units, angle=DOCUMENT_ANGLE_UNIT)
+
+
 def base_document(task):
-    """The contract's keys for a task (a dict of numpy-free values after ``jsonable``)."""
+    """The contract's keys for a task (a dict of numpy-free values after ``jsonable``).
+
+    ``units`` names the unit of every number in the document (angles: radians); ``task_units`` are the
+    units the task file was written in."""
     g = task.grasp
     return {
         "task": task.name,
-        "units": task.units,
+        "units": document_units(task),
+        "task_units": task.units,
         "contacts": [contact_entry(g, c, i) for i, c in enumerate(g.contacts)],
         "grip_matrix": g.G,
         "null_matrix": g.N,

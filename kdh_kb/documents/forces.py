@@ -225,7 +225,7 @@ def forces_document(task, vertices="hull"):
     if missed:
         r = missed[0]
         warnings.append(f"in {len(missed)} of {len(res.runs)} runs the tip landed on the hole's top face beyond "
-                        f"the chamfer (first: x = {r['x']:g}, z = {r['z']:g}, phi_y = {r['phi'] / ang:g}); widen "
+                        f"the chamfer (first: x = {r['x']:g}, z = {r['z']:g}, phi_y = {r['phi'] / ang:g} {task.units.get('angle', 'rad')}); widen "
                         f"simulator.chamfer.width or narrow the tolerances (their forces are in the area)")
     doc.update({
         "command": "forces",
@@ -236,8 +236,8 @@ def forces_document(task, vertices="hull"):
             "wrench_min": W.min(axis=0), "wrench_max": W.max(axis=0),
             "state_counts": dict(states), "final_states": dict(finals),
             "samples": {"x": sorted({r["x"] for r in res.runs}), "z": sorted({r["z"] for r in res.runs}),
-                        "phi_y": sorted({r["phi"] / ang for r in res.runs})},
-            "per_run": [{"x": r["x"], "z": r["z"], "phi_y": r["phi"] / ang, "final_state": r["states"][-1].state,
+                        "phi_y": sorted({r["phi"] for r in res.runs})},
+            "per_run": [{"x": r["x"], "z": r["z"], "phi_y": r["phi"], "final_state": r["states"][-1].state,
                          "final_depth": r["states"][-1].s,
                          "wrench_min": np.min([s.wrench_o for s in r["states"]], axis=0),
                          "wrench_max": np.max([s.wrench_o for s in r["states"]], axis=0)} for r in res.runs],

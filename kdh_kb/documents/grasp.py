@@ -28,12 +28,19 @@ def check_sections(task):
 
 
 def grasp_document(task):
+    """The contract plus the statics of the grasp: manipulation forces f_p = -G* w_ext and their torques.
+    ``success``: f_p balances every vertex of the force area (else no contact force can)."""
+    from kdh_kb.optimization.constraints import unbalanced_wrenches
+
     g = task.grasp
     W = task.force_area.vertices
     F_p = g.manipulation_force(W)
+    _, why = unbalanced_wrenches(g, W)
     doc = base_document(task)
     doc.update({
         "command": "grasp",
+        "success": why is None,
+        "reason": why or f"the manipulation forces balance every one of the {len(W)} force-area vertices",
         "rank": g.rank,
         "manipulation_forces": [[fk[sl] for sl in g.slices] for fk in F_p],
         "manipulation_torques": g.joint_torques(F_p),

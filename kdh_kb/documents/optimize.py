@@ -67,6 +67,7 @@ def optimize_run(task, **opts):
         "mode": r.mode,
         "torque_limits": opts.get("torque_limits", True),
         "success": r.success,
+        "reason": r.reason,
         "status": r.status,
         "message": r.message,
         "lambda": r.lam,
@@ -93,17 +94,20 @@ def compare_rows(task, allow_rules=False):
     try:
         from kdh_kb.knowledge.planner import plan_task
     except ImportError as exc:
-        rows.append({"method": "planner (section 5)", "available": False, "note": f"unavailable ({exc})"})
+        rows.append({"method": "planner (section 5)", "available": False, "success": False,
+                     "reason": f"unavailable ({exc})", "note": f"unavailable ({exc})"})
     else:
         t0 = time.perf_counter()
         try:
             p = plan_task(task, allow_rules=allow_rules)
             F, tau = np.atleast_2d(p.F), np.atleast_2d(p.tau)
             rows.append({"method": "planner (section 5)", "available": True, "success": bool(p.success),
+                         "reason": "the planner's rules accepted the grasp" if p.success else p.verdict,
                          "lambda": np.asarray(p.lam), "time": time.perf_counter() - t0,
                          **quality(g, F, tau), "note": "" if p.success else p.verdict})
         except KdhError as exc:
-            rows.append({"method": "planner (section 5)", "available": False, "note": f"failed: {exc}"})
+            rows.append({"method": "planner (section 5)", "available": False, "success": False,
+                         "reason": f"failed: {exc}", "note": f"failed: {exc}"})
     opts = options_of(task)
     base = {k: v for k, v in opts.items() if k in ("pyramid", "torque_limits", "lexicographic")}
     hj = {k: v for k, v in opts.items() if k in ("step", "tol", "max_iter", "start")}
@@ -112,7 +116,8 @@ def compare_rows(task, allow_rules=False):
                       ("lp (literal)", dict(solver="lp", distance="literal")),
                       ("socp (exact cone)", dict(solver="socp"))):
         r = optimize(g, W, units=task.units, **base, **kw)
-        rows.append({"method": label, "available": True, "success": r.success, "lambda": r.lam,
+        rows.append({"method": label, "available": True, "success": r.success, "reason": r.reason,
+                     "status": r.status, "lambda": r.lam,
                      "value": r.value, "time": r.time, **quality(g, r.F, r.tau),
                      "note": "" if r.success else r.message})
     return rows

@@ -30,6 +30,7 @@ def plan_document(task, *, explain=False, trace=None, allow_rules=False):
         "command": "plan",
         "method": "rules",
         "success": bool(res.success),
+        "reason": "the planner's rules accepted the grasp" if res.success else str(res.verdict),
         "lambda": res.lam,
         "f_h": [res.f_h[sl] for sl in g.slices],
         "stability_interval": res.stability_interval,

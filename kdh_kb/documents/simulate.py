@@ -110,8 +110,11 @@ def simulate_document(task, **opts):
     """The contract document plus ``steps``, ``events`` and ``moves``."""
     res = simulate_task(task, **opts)
     doc = base_document(task)
+    success, reason = simulation_verdict(res.events, res.force_method)
     doc.update({
         "command": "simulate",
+        "success": success,
+        "reason": reason,
         "kinematics": res.kinematics,
         "force_method": res.force_method,
         "fingers": [c.finger for c in task.grasp.contacts],
@@ -121,6 +124,18 @@ def simulate_document(task, **opts):
         "summary": summary(res),
     })
     return doc
+
+
+def simulation_verdict(events, force_method):
+    """(success, reason): every move ran to its end, and where forces were computed the grasp forces passed
+    their check at every step (an event that stops a move, or a step without forces, is a failure)."""
+    bad = [e for e in events if e["stop"] or e["kind"] == "no_forces"]
+    if bad:
+        e = bad[0]
+        return False, (f"{len(bad)} event(s) broke the simulation; the first: step {e['step']} ({e['move']}): "
+                       f"{e['kind']}: {e['message']}")
+    forces = "" if force_method == "none" else " and the grasp forces were feasible at every step"
+    return True, "every move ran to its end" + forces
 
 
 def summary(res):

@@ -98,7 +98,9 @@ def check_forces(grasp, W, F, cs, *, exact_cone=False, units=None):
     AnswerCheck
     """
     W, F = np.atleast_2d(np.asarray(W, float)), np.atleast_2d(np.asarray(F, float))
-    u = units or {}
+    u = dict(units or {})
+    u.setdefault("force", u.get("friction", "force units"))      # optimize's message units name them so
+    u.setdefault("moment", u.get("torque", "moment units"))
     R_eq = F @ grasp.G.T + W
     eq_size = force_size(F)[:, None] * np.abs(grasp.G).sum(axis=1) + np.abs(W)
     with np.errstate(divide="ignore", invalid="ignore"):
