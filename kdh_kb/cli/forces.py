@@ -55,6 +55,11 @@ def write_task(task, W, mode, out):
 def run_forces(args):
     task = load_task(find_task(args.task))
     doc, W = forces_document(task, args.vertices)
+    if not doc["success"]:
+        if args.json:
+            print(dumps(doc))
+        print(f"kdh-plan forces: VERDICT: {doc['reason']}", file=sys.stderr if args.json else sys.stdout)
+        return 1
     for w in doc["warnings"]:
         print(f"kdh-plan forces: warning: {w}", file=sys.stderr)
     if args.out:

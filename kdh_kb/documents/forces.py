@@ -210,8 +210,17 @@ def jamming_points(model, res):
 
 
 def forces_document(task, vertices="hull"):
-    """The JSON document of ``kdh-plan forces`` (the contract, with the simulated force area)."""
-    model, st, res = simulate_task(task)
+    """The JSON document of ``kdh-plan forces`` (the contract, with the simulated force area); W is None
+    when the simulator found no balance at some step (``success`` false, the reason names the state)."""
+    from kdh_kb.peg.modes import NoBalanceError
+
+    try:
+        model, st, res = simulate_task(task)
+    except NoBalanceError as exc:
+        doc = base_document(task)
+        doc.update({"command": "forces", "success": False, "reason": f"the force simulator: {exc}", "warnings": [],
+                    "failure": {"depth": exc.depth, "pose": exc.pose, "combinations_tried": exc.tried}})
+        return doc, None
     W = res.wrenches
     if not np.all(np.isfinite(W)):
         raise KdhError("the simulator produced non-finite wrenches")
@@ -229,6 +238,8 @@ def forces_document(task, vertices="hull"):
                         f"simulator.chamfer.width or narrow the tolerances (their forces are in the area)")
     doc.update({
         "command": "forces",
+        "success": True,
+        "reason": f"a quasi-static balance at every step of all {len(res.runs)} insertion runs",
         "warnings": warnings,
         "force_area": {"vertices": V, "keep": "all", "source": f"simulator-{vertices}"},
         "simulated": {

@@ -393,9 +393,14 @@ def step(model, s, q_prev, q_cmd, prev_active_kinds=()):
         q, cands, S, N = sol
         forces = [N[j] * (cands[i]["n"] + model.mu * cands[i]["t"]) for j, i in enumerate(S)]
         return _finish(model, s, q, q_cmd, cands, S, forces, sliding=True)
-    raise KdhError(f"peg/hole model: no quasi-static balance at commanded depth {s:.4g} mm "
-                   f"(pose x={q_prev[0]:.4g} mm, z={q_prev[1]:.4g} mm, phi={np.rad2deg(q_prev[2]):.4g} deg); "
-                   f"try a finer depth step")
+    # neither all-sliding nor all-stuck on the touching contacts: every combination and mode, including the
+    # candidates the commanded motion can close (raises NoBalanceError, a verdict, when none balances)
+    from kdh_kb.peg.modes import balance_any_combination
+
+    q, cands, ids, forces, modes = balance_any_combination(model, s, q_prev, q_cmd)
+    c_of = {c["id"]: i for i, c in enumerate(cands)}
+    return _finish(model, s, q, q_cmd, cands, [c_of[i] for i in ids], forces,
+                   sliding=all(m != "stick" for m in modes))
 
 
 def commanded_pose(model, x_err, z_err, phi_err, s):
