@@ -397,9 +397,20 @@ def _solve_socp(ctx, B, b, s, vertex, vertices):
     nz = normal_rows(grasp, F_p, ctx["objective"]) if ctx["objective"] != "margin" else None
     scales = row_scales(cs.H @ grasp.N, (cs.g[None, :] - F_p @ cs.H.T).max(axis=0), ctx["distance"], cs.H)
     Acl, bcl, cones, q, lin = socp_rows(grasp, cs, F_p, ctx["objective"], ctx["distance"], scales, nz)
-    status, x, iters, t_solve, kkt = solve_socp(Acl, bcl, cones, q)
+    bound = circumscribed_margin(ctx, F_p)        # bounds the SOCP; its size is the SOCP's scale
+    x_scale = 1.0 if bound is None else max(float(np.abs(bound).max()), 1e-300)
+    if bound is not None and ctx["objective"] == "margin":
+        # t <= the circumscribed LP's optimum holds at every SOCP-feasible point (a valid cut): with it a
+        # cone solver cannot take the badly scaled bounded problem for an unbounded one
+        import clarabel
+        import scipy.sparse as sp
+        cut = np.zeros((1, Acl.shape[1]))
+        cut[0, -1] = 1.0
+        Acl, cones = sp.vstack([Acl, sp.csc_matrix(cut)]).tocsc(), cones + [clarabel.NonnegativeConeT(1)]
+        bcl = np.r_[bcl, bound[-1] + 1e-9 * abs(bound[-1])]
+    status, x, iters, t_solve, kkt = solve_socp(Acl, bcl, cones, q, x_scale=x_scale)
     if status == "unbounded":
-        if socp_bounded(ctx, F_p):
+        if bound is not None:
             raise SolverError("Clarabel reported the exact-cone problem unbounded, but the circumscribed-pyramid LP "
                               "(which bounds it) is bounded: a numerical failure of the cone solver, not of the task")
         raise UnboundedError(unbounded_message(grasp, ctx["torque_limits"]))
@@ -428,14 +439,15 @@ def _solve_socp(ctx, B, b, s, vertex, vertices):
     return res
 
 
-def socp_bounded(ctx, F_p):
-    """True when the margin LP over the circumscribed pyramid (force distance) is bounded; its feasible set
-    holds the exact-cone problem's, so the SOCP is bounded too."""
+def circumscribed_margin(ctx, F_p):
+    """x = (lambda, t) of the margin LP over the circumscribed pyramid (force distance), or None when it is
+    unbounded.  Its feasible set holds the exact-cone problem's, so a bounded LP proves the SOCP bounded."""
     grasp = ctx["grasp"]
     cs = constraint_system(grasp, "circumscribed", ctx["torque_limits"])
     A = cs.H @ grasp.N
     b = (cs.g[None, :] - F_p @ cs.H.T).max(axis=0)
-    return margin_lp(A, b, row_scales(A, b, "force", cs.H)).solve()[0] == "optimal"
+    status, x, _, _ = margin_lp(A, b, row_scales(A, b, "force", cs.H)).solve()
+    return x if status == "optimal" else None
 
 
 def socp_binding(ctx, b, lin, scales, vertex, lam, value, F_p):

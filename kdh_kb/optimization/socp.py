@@ -114,12 +114,14 @@ def kkt_residuals(A, b, q, x, s, z):
     return {"primal": float(primal), "dual": float(dual), "gap": float(gap)}
 
 
-def solve_socp(A, b, cones, q, tol=1e-9):
-    """Clarabel on ``min q^T x, A x + s = b, s in cones``, rows scaled (``block_row_scales``).
+def solve_socp(A, b, cones, q, tol=1e-9, x_scale=1.0):
+    """Clarabel on ``min q^T x, A x + s = b, s in cones``, in units of ``x_scale`` (the expected size of x,
+    e.g. from the circumscribed LP: ``x = x_scale x'``), rows scaled (``block_row_scales``).
 
     Returns (status, x, iterations, solve time, KKT residuals of the scaled problem)."""
     if clarabel is None:
         raise KdhError('the exact-cone solver needs clarabel: pip install "clarabel>=0.9"')
+    A, q = sp.csc_matrix(A) * x_scale, np.asarray(q, float)   # q * x_scale has the same minimisers
     d = block_row_scales(A, b, cones)
     A = sp.diags(1.0 / d) @ sp.csc_matrix(A)
     A, b = sp.csc_matrix(A), np.asarray(b, float) / d
@@ -143,4 +145,4 @@ def solve_socp(A, b, cones, q, tol=1e-9):
         status = st
     x = np.asarray(sol.x, float)
     kkt = kkt_residuals(A, b, q, x, np.asarray(sol.s, float), np.asarray(sol.z, float)) if status == "optimal" else {}
-    return status, x, int(sol.iterations), float(sol.solve_time), kkt
+    return status, x * x_scale, int(sol.iterations), float(sol.solve_time), kkt
