@@ -145,6 +145,37 @@ def random_max_min_gap(problems, starts_each, seed=1):
             "value": 100.0 * stalled / total, "unit": "%"}
 
 
+def remedies_gap(problems, seed=2):
+    """The kink-stall remedies on seeded random max-min problems (14 rows, 3 unknowns, start at 0, step and
+    tolerance from the active scale as optimize() sets them): stall rate (gap > 1e-6 R), median and worst
+    gap relative to the LP optimum, for the plain 1961 search, random-direction restarts and the exact polish."""
+    from kdh_kb.optimization.direct_search import GAP_RTOL, search
+    from kdh_kb.optimization.lp import margin_lp
+
+    rng = np.random.default_rng(seed)
+    cases = []
+    while len(cases) < problems:
+        A = rng.normal(size=(14, 3))
+        b = rng.normal(size=14) - 2.0
+        s = np.linalg.norm(A, axis=1)
+        status, x, _, _ = margin_lp(A, b, s).solve()
+        if status == "optimal":
+            cases.append((A, b, s, float(x[-1]), float(np.max(np.abs(b) / s))))
+    rows = []
+    for label, opts in (("plain (the 1961 search)", {}), ("restarts: 3", {"restarts": 3}),
+                        ("exact polish", {"polish": True})):
+        gaps, stalled = [], 0
+        for A, b, s, best, R in cases:
+            _, value, _, _ = search("hooke-jeeves", A, b, s, {"opts": opts}, R)
+            gaps.append((best - value) / abs(best))
+            stalled += best - value > GAP_RTOL * R
+        gaps = np.array(gaps)
+        rows.append({"what": f"random max-min, Hooke-Jeeves {label}: stalled ({len(cases)} problems, seed {seed}; "
+                             f"median gap {np.median(gaps):.3g}, worst {gaps.max():.3g} of the LP optimum)",
+                     "value": 100.0 * stalled / len(cases), "unit": "%"})
+    return rows
+
+
 @bench_case("hooke-jeeves-gap")
 def bench_hooke_jeeves_gap(quick=False):
     """Hooke-Jeeves (the paper's method) against the exact LP on the peg and on random max-min problems: gap over
@@ -161,7 +192,7 @@ def bench_hooke_jeeves_gap(quick=False):
     )
     from kdh_kb.optimization.hooke_jeeves import hooke_jeeves
     from kdh_kb.optimization.lp import margin_lp
-    from kdh_kb.optimization.optimize import _search_box
+    from kdh_kb.optimization.direct_search import active_scale
     from kdh_kb.optimization.parallel_search import parallel_hooke_jeeves
 
     task = load_task(find_task("peg_in_hole"))
@@ -175,7 +206,7 @@ def bench_hooke_jeeves_gap(quick=False):
         lp = margin_lp(A, b, s)
         t_lp = best_time(lambda: lp.solve(), 3)
         best = lp.solve()[1][-1]
-        center, R = _search_box(A, b, s)
+        R = active_scale(A, b, {"grasp": g, "cs": cs})
         rng = np.random.default_rng(0)
         starts = rng.uniform(-R, R, size=(40 if quick else 200, A.shape[1]))
         f = margin_function(A, b, s)
@@ -192,8 +223,9 @@ def bench_hooke_jeeves_gap(quick=False):
              "baseline": t_lp * 1e3, "baseline_what": "HiGHS margin LP", "ratio": t_hj / t_lp},
         ]
     rows.append(random_max_min_gap(10 if quick else 40, 5))
+    rows += remedies_gap(20 if quick else 100)
     s = row_scales(A, b, "geometric")
-    center, R = _search_box(A, b, s)
+    center, R = np.zeros(A.shape[1]), active_scale(A, b, {"grasp": g, "cs": cs})
     n = 8 if quick else 32
     t0 = time.perf_counter()
     one = parallel_hooke_jeeves(A, b, s, center=center, half_width=R, starts=n, workers=1)
