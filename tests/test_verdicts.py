@@ -151,3 +151,19 @@ def test_lp_certificate_accepts_duals_and_rejects_a_wrong_value():
     x_bad[-1] -= 1.0                         # 1 mN short of the optimum: the duality gap shows it
     ok, gap, _ = lp_certificate(M, b, c, x_bad, y)
     assert not ok and gap == pytest.approx(1.0, rel=1e-6)
+
+
+def test_kink_stall_remedies_are_options_and_close_the_gap():
+    """peg_mixed_contacts: the plain 1961 search stalls below the LP; restarts along random directions never
+    end lower, the exact polish reaches the LP optimum; the default path stays the plain search."""
+    task = load_task(TASKS / "peg_mixed_contacts.yaml")
+    plain = run(task, solver="hooke-jeeves")
+    again = run(task, solver="hooke-jeeves", restarts=0, polish=False)
+    restarted = run(task, solver="hooke-jeeves", restarts=3)
+    polished = run(task, solver="hooke-jeeves", polish=True)
+    lp = run(task)
+    assert plain.status == "stalled" and plain.details["gap"] > 1.0 and "stalled" in plain.message
+    assert np.array_equal(plain.lam, again.lam)
+    assert restarted.value >= plain.value and restarted.details["restarts"] >= 1
+    assert polished.status == "converged" and polished.details["polished"]
+    assert polished.value == pytest.approx(lp.value, rel=1e-9) and "exact polish" in polished.message

@@ -27,6 +27,17 @@ def _at_least_one(text):
     return n
 
 
+def _non_negative(text):
+    """argparse type of --restarts: an integer >= 0 (at most 1000, as the task file's optimizer.hj key)."""
+    try:
+        n = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"invalid int value: {text!r}") from None
+    if not 0 <= n <= 1000:
+        raise argparse.ArgumentTypeError(f"must be between 0 and 1000, got {n}")
+    return n
+
+
 def register(sub):
     p = sub.add_parser("optimize", help="grasp force optimisation of section 6 (LP, SOCP, Hooke-Jeeves)")
     p.add_argument("task", help="task file (or the name of a bundled task, e.g. peg_in_hole)")
@@ -40,7 +51,11 @@ def register(sub):
                    help="LP: keep the simplex's vertex of the optimal face instead of the lexicographic max-min point")
     p.add_argument("--starts", type=_at_least_one, help="parallel Hooke-Jeeves: start points in all")
     p.add_argument("--workers", type=_at_least_one, help="parallel Hooke-Jeeves: processes")
-    p.add_argument("--seed", type=int, help="parallel Hooke-Jeeves: random seed")
+    p.add_argument("--seed", type=int, help="parallel Hooke-Jeeves: random seed (and the restarts' directions)")
+    p.add_argument("--restarts", type=_non_negative, metavar="N",
+                   help="Hooke-Jeeves: up to N restarts along random directions after a stall (default 0)")
+    p.add_argument("--polish", action="store_true", default=None,
+                   help="Hooke-Jeeves: finish with an exact local LP step about the end point (default off)")
     p.add_argument("--json", action="store_true", help="print the JSON document (contract + optimisation)")
     p.add_argument("--plot", metavar="DIR", help="draw the result into DIR")
     p.set_defaults(func=run_optimize)
@@ -55,7 +70,8 @@ def register(sub):
 def run_optimize(args):
     task = load_task(find_task(args.task))
     overrides = dict(solver=args.solver, objective=args.objective, distance=args.distance, pyramid=args.pyramid,
-                     mode=args.mode, starts=args.starts, workers=args.workers, seed=args.seed)
+                     mode=args.mode, starts=args.starts, workers=args.workers, seed=args.seed,
+                     restarts=args.restarts, polish=args.polish)
     if args.no_torque_limits:
         overrides["torque_limits"] = False
     if args.no_lexicographic:

@@ -14,7 +14,7 @@ from kdh_kb.errors import KdhError
 from kdh_kb.models.contact import cone_margins
 from kdh_kb.optimization.optimize import optimize
 
-HJ_KEYS = ("step", "tol", "max_iter", "starts", "workers", "seed", "start")
+HJ_KEYS = ("step", "tol", "max_iter", "starts", "workers", "seed", "start", "restarts", "polish")
 
 
 def options_of(task, **overrides):

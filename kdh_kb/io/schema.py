@@ -171,6 +171,8 @@ OPTIMIZER = {
                 "workers": {"type": "integer", "minimum": 1},
                 "seed": {"type": "integer"},
                 "start": {"type": "array", "items": NUMBER},
+                "restarts": {"type": "integer", "minimum": 0, "maximum": 1000},
+                "polish": {"type": "boolean"},
             },
         },
     },

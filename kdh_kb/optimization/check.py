@@ -17,7 +17,7 @@ rows would grow with a torque limit of 1e13 mN*mm to 1e4 mN).
 """
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -34,29 +34,27 @@ class AnswerCheck:
 
     ok : every vertex balanced and every force and torque within its constraints (to its own tolerance)
     reason : "" when ok, else the first failure in words (vertex, contact, constraint, amount, unit)
-    equilibrium : largest |G f + w| relative to its own scale
-    worst : dict with the most violated constraint (relative miss, vertex, contact, constraint, miss, kind)
+    equilibrium : largest |G f + w| over the vertices and components (force and moment units)
+    margin : the margin ``min_{k,j} (H_j f_k - g_j) / s_j`` recomputed from the forces (when row scales were
+        given; rows of scale 0 left out), else None
+    row_residual : (r,) ``min_k (H_j f_k - g_j)``, each row at its worst vertex (the rows checked)
+    worst : the most violated constraint (vertex, contact, constraint, miss, relative miss)
     failures : number of (vertex, constraint) pairs that fail
     """
 
     ok: bool
     reason: str
     equilibrium: float
+    margin: float | None = None
     worst: dict | None = None
     failures: int = 0
-    details: dict = field(default_factory=dict)
+    row_residual: np.ndarray | None = None
 
 
-def force_size(F):
-    """The size of a vertex's forces, (K,): the scale of the rounding in every row that sums them."""
-    return np.abs(F).max(axis=1, initial=0.0)
-
-
-def row_check(R, size):
-    """Relative misses of rows ``R >= 0`` whose own terms have size ``size`` (same shape); > 1 fails."""
-    tol = FEAS_RTOL * size
-    with np.errstate(divide="ignore", invalid="ignore"):
-        return np.where(R >= -tol, 0.0, np.where(tol > 0, -R / np.where(tol > 0, tol, 1.0), np.inf))
+def relative_misses(R, tol):
+    """How many times its tolerance each residual of ``R >= -tol`` misses by (0 where it holds)."""
+    miss = np.where(R >= -tol, 0.0, -R)
+    return np.divide(miss, tol, out=np.where(miss > 0, np.inf, 0.0), where=tol > 0)
 
 
 def cone_side_misses(grasp, F):
@@ -68,73 +66,78 @@ def cone_side_misses(grasp, F):
         f = F[:, sl]
         side = cone_margins(c.model, f, c.mu_t, c.mu_n, c.f_max)["side"]
         size = (c.mu_t * np.abs(f[:, 2]) + np.linalg.norm(f[:, :2], axis=1)) / np.sqrt(1 + c.mu_t ** 2)
-        rel = row_check(side, size)
-        out += [(int(k), c.name, "friction cone", float(side[k]), float(rel[k])) for k in np.flatnonzero(rel > 1)]
+        rel = relative_misses(side, FEAS_RTOL * size)
+        out += [(int(k), c.name, "friction cone", float(side[k]), float(rel[k])) for k in np.flatnonzero(rel > 0)]
     return out
 
 
-def row_misses(cs, F, rows):
-    """(vertex, contact, constraint, miss, relative miss) for every failing row ``H_j f_k >= g_j`` in rows."""
-    H, g = cs.H[rows], cs.g[rows]
-    R = F @ H.T - g
-    rel = row_check(R, force_size(F)[:, None] * np.abs(H).sum(axis=1) + np.abs(g))
-    return [(int(k), cs.labels[rows[j]]["contact"], cs.labels[rows[j]]["constraint"], float(R[k, j]),
-             float(rel[k, j])) for k, j in np.argwhere(rel > 1)]
-
-
-def check_forces(grasp, W, F, cs, *, exact_cone=False, units=None):
+def check_forces(grasp, W, F, cs, *, exact_cone=False, units=None, s=None, H=None):
     """Check contact forces F (K, m) against the external wrenches W (K, 6) outside any solver.
 
     Parameters
     ----------
     grasp : models.grasp.Grasp
-    W : (K, 6) external wrenches;  F : (K, m) contact forces, one row per vertex
+    W : (K, 6) external wrenches;  F : (K, m) contact forces, one row per vertex (both 2-D)
     cs : the ConstraintSystem of the answer (its pyramid and its torque rows: ``H f >= g`` per vertex)
     exact_cone : the friction sides are the exact circular cones (SOCP answers), not cs's pyramid sides
     units : the task's units (force, moment) for the words
+    s : (r,) row scales of the margin to recompute from the forces (None: not recomputed)
+    H : (r, m) the rows to use instead of ``cs.H`` (same labels and bounds; a grasp that moved changes D)
 
     Returns
     -------
     AnswerCheck
     """
-    W, F = np.atleast_2d(np.asarray(W, float)), np.atleast_2d(np.asarray(F, float))
+    H, g = (cs.H if H is None else H), cs.g
+    if exact_cone:
+        keep = np.array([not lab["constraint"].startswith("friction ") for lab in cs.labels], bool)
+        H, g = H[keep], g[keep]
+    E = F @ grasp.G.T
+    E += W
+    R = H @ F.T                                     # (r, K): rows first, so the reductions run along memory
+    R -= g[:, None]
+    R_min = R.min(axis=1)                           # (r,): the worst vertex of every row
+    margin = None
+    if s is not None:
+        margin = float((R_min / s).min()) if s.min(initial=1.0) > 0 else float(
+            np.min(R_min / np.where(s > 0, s, 1.0), where=s > 0, initial=np.inf))
+    equilibrium = float(max(E.max(initial=0.0), -E.min(initial=0.0)))
+    size_f = np.abs(F).max(axis=1)[:, None]         # (K, 1): the rounding scale of each vertex's sums
+    sides = cone_side_misses(grasp, F) if exact_cone else []
+    if not sides and R_min.min() >= 0 and equilibrium <= EQ_RTOL * size_f.min():
+        # the common case, without the per-entry sizes
+        return AnswerCheck(True, "", equilibrium, margin, row_residual=R_min)
+    eq_tol = EQ_RTOL * (size_f * np.abs(grasp.G).sum(axis=1) + np.abs(W))
+    R = R.T
+    row_tol = FEAS_RTOL * (size_f * np.abs(H).sum(axis=1) + np.abs(g))
+    if not sides and (np.abs(E) <= eq_tol).all() and (R >= -row_tol).all():
+        return AnswerCheck(True, "", equilibrium, margin, row_residual=R_min)
+    out = failed_check(grasp, cs, E, eq_tol, R, row_tol, sides, exact_cone, units, equilibrium, margin)
+    out.row_residual = R_min
+    return out
+
+
+def failed_check(grasp, cs, E, eq_tol, R, row_tol, sides, exact_cone, units, equilibrium, margin):
+    """The words of a failed check: the unbalanced vertex, or the worst broken constraint."""
     u = dict(units or {})
     u.setdefault("force", u.get("friction", "force units"))      # optimize's message units name them so
     u.setdefault("moment", u.get("torque", "moment units"))
-    R_eq = F @ grasp.G.T + W
-    eq_size = force_size(F)[:, None] * np.abs(grasp.G).sum(axis=1) + np.abs(W)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        eq_rel = np.where(np.abs(R_eq) <= EQ_RTOL * eq_size, 0.0, np.abs(R_eq) / np.maximum(eq_size, 1e-300))
-    rows = np.arange(cs.rows)
-    if exact_cone:
-        rows = np.array([j for j, lab in enumerate(cs.labels) if not lab["constraint"].startswith("friction ")], int)
-    misses = row_misses(cs, F, rows) + (cone_side_misses(grasp, F) if exact_cone else [])
-    equilibrium = float(eq_rel.max(initial=0.0))
-    if equilibrium > 0:
+    eq_rel = relative_misses(-np.abs(E), eq_tol)
+    if (eq_rel > 0).any():
         k, j = np.unravel_index(int(np.argmax(eq_rel)), eq_rel.shape)
         comp = ("fx", "fy", "fz", "mx", "my", "mz")[j]
-        unit = u.get("force", "force units") if j < 3 else u.get("moment", "moment units")
+        unit = u["force"] if j < 3 else u["moment"]
         return AnswerCheck(False, f"the contact forces do not balance vertex {k}: (G f + w_ext).{comp} = "
-                                  f"{R_eq[k, j]:.4g} {unit}", equilibrium, failures=int((eq_rel > 0).sum()) + len(misses))
-    if misses:
-        k, name, what, miss, rel = max(misses, key=lambda e: e[4])
-        unit = u.get("moment", "moment units") if what.startswith("joint") else u.get("force", "force units")
-        worst = {"vertex": k, "contact": name, "constraint": what, "miss": miss, "relative": rel}
-        return AnswerCheck(False, f"{len(misses)} constraint(s) broken; the worst: vertex {k}, contact {name}: "
-                                  f"{what} misses by {-miss:.4g} {unit}", equilibrium, worst, len(misses))
-    return AnswerCheck(True, "", equilibrium)
-
-
-def recomputed_margin(cs, F, s):
-    """The margin min_{k,j} (H_j f_k - g_j) / s_j recomputed from the forces (rows of scale 0 left out).
-
-    F : (K, m);  s : (r,) or (K, r) row scales.  Returns (value, per-vertex values (K,))."""
-    R = np.atleast_2d(F) @ cs.H.T - cs.g
-    s = np.broadcast_to(s, R.shape)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        d = np.where(s > 0, R / np.where(s > 0, s, 1.0), np.inf)
-    per_vertex = d.min(axis=1, initial=np.inf)
-    return float(per_vertex.min(initial=np.inf)), per_vertex
+                                  f"{E[k, j]:.4g} {unit}", equilibrium, margin, failures=int((eq_rel > 0).sum()))
+    rows = [j for j, lab in enumerate(cs.labels) if not (exact_cone and lab["constraint"].startswith("friction "))]
+    rel = relative_misses(R, row_tol)
+    misses = [(int(k), cs.labels[rows[j]]["contact"], cs.labels[rows[j]]["constraint"], float(R[k, j]),
+               float(rel[k, j])) for k, j in np.argwhere(rel > 0)] + sides
+    k, name, what, miss, r = max(misses, key=lambda e: e[4])
+    unit = u["moment"] if what.startswith("joint") else u["force"]
+    worst = {"vertex": k, "contact": name, "constraint": what, "miss": miss, "relative": r}
+    return AnswerCheck(False, f"{len(misses)} constraint(s) broken; the worst: vertex {k}, contact {name}: "
+                              f"{what} misses by {-miss:.4g} {unit}", equilibrium, margin, worst, len(misses))
 
 
 def lp_certificate(M, lo, c, x, y):

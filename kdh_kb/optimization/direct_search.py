@@ -117,6 +117,7 @@ def search(solver, A, b, s, ctx, R):
         details["polish_rounds"] = rounds
         if value_p is not None and value_p > value:
             lam, value = lam_p, float(margin_function(A, b, s)(lam_p))
+            details["polished"] = True
     return lam, value, iters, details
 
 
@@ -132,7 +133,9 @@ def solve_direct_search(solver, ctx, A, b, s, vertex, vertices):
     status = "converged" if gap <= GAP_RTOL * R else "stalled"
     details.update(lp_value=lp_value, gap=gap, relative_gap=gap / max(abs(lp_value), 1e-300))
     res = _result(ctx, A, b, s, vertex, lam, value, iters, details, vertices=vertices, status=status)
-    words = (f" (the exact LP optimum is {lp_value:.6g}; gap {gap:.3g}"
+    words = ((" after the exact polish" if details.get("polished") else "")
+             + (f" after {details['restarts']} random-direction restart(s)" if details.get("restarts") else "")
+             + f" (the exact LP optimum is {lp_value:.6g}; gap {gap:.3g}"
              + (f", {100 * gap / abs(lp_value):.3g} %" if lp_value else "") + ")")
     if res["success"]:
         res["message"] += words

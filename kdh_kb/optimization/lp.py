@@ -54,8 +54,18 @@ def new_highs():
     return h
 
 
+def row_norms(M):
+    """The scale of each row: its largest coefficient (1 for an all-zero row)."""
+    n = np.abs(M).max(axis=1, initial=0.0)
+    return np.where(n > 0, n, 1.0)
+
+
 class HighsLP:
     """``min c^T x`` subject to ``M x >= lo`` (rows), ``x_lower <= x <= x_upper``; M dense (r, n).
+
+    HiGHS sees every row divided by its largest coefficient (a torque row in mN*mm per mN as well as a
+    friction row reads in the unit of its unknowns), so its absolute tolerances mean the same on every
+    row; the row duals are returned for the rows as given.
 
     Parameters
     ----------
@@ -70,6 +80,8 @@ class HighsLP:
             raise KdhError('the LP solver needs highspy: pip install "highspy>=1.7"')
         M = np.asarray(M, float)
         self.r, self.n = M.shape
+        self.sigma = row_norms(M)
+        M, lo = M / self.sigma[:, None], np.asarray(lo, float) / self.sigma
         self.h = new_highs()
         self.h.setOptionValue("presolve", "off")
         lp = highspy.HighsLp()
@@ -91,16 +103,18 @@ class HighsLP:
 
     def set_rhs(self, lo):
         """New row lower bounds (same matrix): the basis is kept."""
-        lo = np.asarray(lo, float)
+        lo = np.asarray(lo, float) / self.sigma
         self.lp.row_lower_ = lo
         self.h.changeRowsBounds(self.r, self._rows, lo, self._upper)
 
     def set_matrix(self, M, lo=None):
         """New matrix values (and bounds), same shape: pass the model again, restart from the last basis."""
         basis = self.h.getBasis() if self.solved_once else None
-        self.lp.a_matrix_.value_ = np.asarray(M, float).T.ravel()
-        if lo is not None:
-            self.lp.row_lower_ = np.asarray(lo, float)
+        M = np.asarray(M, float)
+        sigma = row_norms(M)
+        self.lp.a_matrix_.value_ = (M / sigma[:, None]).T.ravel()
+        self.lp.row_lower_ = (np.asarray(lo, float) if lo is not None else self.lp.row_lower_ * self.sigma) / sigma
+        self.sigma = sigma
         self.h.passModel(self.lp)
         if basis is not None and basis.valid:
             self.h.setBasis(basis)
@@ -125,7 +139,7 @@ class HighsLP:
             status = self.h.modelStatusToString(st)
         sol = self.h.getSolution()
         x = np.asarray(sol.col_value, float) if status == "optimal" else np.zeros(self.n)
-        y = np.asarray(sol.row_dual, float) if status == "optimal" else np.zeros(self.r)
+        y = np.asarray(sol.row_dual, float) / self.sigma if status == "optimal" else np.zeros(self.r)
         try:
             iters = int(self.h.getInfoValue("simplex_iteration_count")[1])
         except AttributeError:      # older highspy

@@ -37,7 +37,7 @@ from kdh_kb.optimization.constraints import (
     row_scales,
     unbalanced_wrenches,
 )
-from kdh_kb.optimization.check import check_forces, lp_certificate, recomputed_margin
+from kdh_kb.optimization.check import check_forces, lp_certificate
 from kdh_kb.optimization.lp import lexicographic_margin, margin_lp, normal_lp
 
 SOLVERS = ("lp", "socp", "hooke-jeeves", "parallel-hooke-jeeves")
@@ -316,21 +316,23 @@ def _result(ctx, A, b, s, vertex, lam, value, iters, details, y=None, status="op
 
     ``status`` is what the solver knows when the answer passes the check ("optimal" with a certificate,
     "feasible", "converged", "stalled"); the check alone decides success."""
-    res = A @ lam - b
-    d = margins(A, b, s, lam)
+    F = vertex_forces(ctx, vertices, lam) if F is None else F
+    margin_obj = ctx["objective"] == "margin" and not exact_cone
+    chk = check_forces(ctx["grasp"], ctx["W"][vertices], F, ctx["cs"], exact_cone=exact_cone, units=ctx["units"],
+                       s=s if margin_obj else None, H=ctx.get("H"))
+    # the rows' residuals at their worst vertex, from the checked forces (= A lambda - b up to rounding)
+    res = A @ lam - b if exact_cone else chk.row_residual
+    d = margins(A, b, s, lam) if exact_cone else np.divide(res, s, out=np.full(len(s), np.inf), where=s > 0)
     if ctx["objective"] == "margin":
         rows = np.flatnonzero(d <= value + BINDING_RTOL * max(1.0, abs(value)))
     else:
         rows = tight_rows(A, b, lam)
     binding = binding_list(rows, ctx["cs"].labels, vertex, res, d)
-    F = vertex_forces(ctx, vertices, lam) if F is None else F
-    chk = check_forces(ctx["grasp"], ctx["W"][vertices], F, ctx["cs"], exact_cone=exact_cone, units=ctx["units"])
     reason = chk.reason
-    if chk.ok and ctx["objective"] == "margin" and not exact_cone:
-        recomputed, _ = recomputed_margin(ctx["cs"], F, s)
-        details["margin_recomputed"] = recomputed
-        if np.isfinite(value) and abs(recomputed - value) > VALUE_RTOL * max(abs(value), float(np.abs(F).max())):
-            reason = f"the solver's margin {value:.6g} disagrees with {recomputed:.6g} recomputed from the forces"
+    if chk.ok and margin_obj:
+        details["margin_recomputed"] = chk.margin
+        if np.isfinite(value) and abs(chk.margin - value) > VALUE_RTOL * max(abs(value), float(np.abs(F).max())):
+            reason = f"the solver's margin {value:.6g} disagrees with {chk.margin:.6g} recomputed from the forces"
     details["check"] = reason or "passed"
     if not reason:
         cone = "exact cone" if exact_cone else f"{ctx['pyramid']} pyramid"
@@ -546,8 +548,11 @@ class MarginStream:
             return None
         x = M_J_inv @ b[J]
         y = self.c @ M_J_inv                          # c = M_J^T y; optimal for min c^T x iff y >= 0
-        tol = self.KKT_RTOL * max(1.0, float(np.abs(b).max()))
-        if (M @ x - b).min() < -tol or y.min() < -self.KKT_RTOL * max(1.0, float(np.abs(y).max())):
+        if y.min() < -self.KKT_RTOL * float(np.abs(y).max()):
+            return None
+        r = M @ x - b
+        # every row to the rounding of its own terms (a bound of 1e13 on a torque row says nothing of the others)
+        if r.min() < 0 and (r < -self.KKT_RTOL * (np.abs(b) + np.abs(M) @ np.abs(x))).any():
             return None
         return x
 
@@ -591,7 +596,7 @@ class MarginStream:
         lam, value = x[:-1], float(x[-1])
         certified = y is None or lp_certificate(M, b, self.c, x, y)[0]     # the warm answer is KKT-certified
         F = F_p + lam @ N.T
-        ctx = dict(self.ctx, grasp=grasp, W=W)
+        ctx = dict(self.ctx, grasp=grasp, W=W, H=H)
         r = _result(ctx, A, b, s, which, lam, value, iters, {}, y, status="optimal" if certified else "feasible",
                     vertices=np.arange(len(W)), F=F)
         unbalanced, why = unbalanced_wrenches(grasp, W)
