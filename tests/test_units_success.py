@@ -32,11 +32,11 @@ def test_grasp_json_angles_are_in_the_unit_the_document_names():
 
 
 def test_simulate_json_and_csv_angles_agree_with_the_grasp_text(tmp_path):
-    code, text = run_cli(["grasp", str(PEG)])
+    _, text = run_cli(["grasp", str(PEG)])
     q_text = [json.loads(m) for m in re.findall(r"q = (\[[^\]]*\]) deg", text)]
     code, js = run_cli(["simulate", str(PEG), "--json", "--csv", str(tmp_path), "--forces", "off"])
     doc = json.loads(js)
-    assert doc["units"]["angle"] == "rad" and doc["success"] is True
+    assert code == 0 and doc["units"]["angle"] == "rad" and doc["success"] is True
     first = doc["steps"][0]["joint_angles"]
     q0 = [first[c["finger"]] if isinstance(first, dict) else first[i] for i, c in enumerate(doc["contacts"])]
     assert all(np.allclose(np.rad2deg(a), b, atol=0.006) for a, b in zip(q0, q_text))
@@ -59,7 +59,7 @@ parameters:
     values: [0.15, 0.3]
 """)
     out = tmp_path / "r.jsonl"
-    code, text = run_cli(["batch", str(spec), "--out", str(out), "--jobs", "1", "--no-progress"])
+    _, text = run_cli(["batch", str(spec), "--out", str(out), "--jobs", "1", "--no-progress"])
     recs = {r["params"]["contacts[*].mu_t"]: r for r in batch.read_records(out)}
     assert recs[0.15]["status"] == "ok" and recs[0.15]["result"]["success"] is False
     assert not batch.record_success(recs[0.15]) and batch.record_success(recs[0.3])

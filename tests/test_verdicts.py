@@ -144,7 +144,7 @@ def test_lp_certificate_accepts_duals_and_rejects_a_wrong_value():
     A, B = lambda_system(g, W, cs)
     b, _ = robust_rhs(B)
     s = row_scales(A, b)
-    st, x, y, _ = margin_lp(A, b, s).solve()
+    _, x, y, _ = margin_lp(A, b, s).solve()
     M, c = np.hstack([A, -s[:, None]]), -np.eye(len(x))[-1]
     assert lp_certificate(M, b, c, x, y)[0]
     x_bad = x.copy()

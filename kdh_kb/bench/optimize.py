@@ -190,9 +190,9 @@ def bench_hooke_jeeves_gap(quick=False):
         robust_rhs,
         row_scales,
     )
+    from kdh_kb.optimization.direct_search import active_scale
     from kdh_kb.optimization.hooke_jeeves import hooke_jeeves
     from kdh_kb.optimization.lp import margin_lp
-    from kdh_kb.optimization.direct_search import active_scale
     from kdh_kb.optimization.parallel_search import parallel_hooke_jeeves
 
     task = load_task(find_task("peg_in_hole"))

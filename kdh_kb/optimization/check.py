@@ -94,21 +94,17 @@ def check_forces(grasp, W, F, cs, *, exact_cone=False, units=None, s=None, H=Non
         H, g = H[keep], g[keep]
     E = F @ grasp.G.T
     E += W
-    R = H @ F.T                                     # (r, K): rows first, so the reductions run along memory
-    R -= g[:, None]
-    R_min = R.min(axis=1)                           # (r,): the worst vertex of every row
-    margin = None
-    if s is not None:
-        margin = float((R_min / s).min()) if s.min(initial=1.0) > 0 else float(
-            np.min(R_min / np.where(s > 0, s, 1.0), where=s > 0, initial=np.inf))
-    equilibrium = float(max(E.max(initial=0.0), -E.min(initial=0.0)))
+    HF = H @ F.T                                    # (r, K): rows first, so the reductions run along memory
+    R_min = HF.min(axis=1) - g                      # (r,): every row at its worst vertex
+    margin = None if s is None else float(np.min(R_min / np.where(s > 0, s, 1.0), where=s > 0, initial=np.inf))
+    equilibrium = float(np.abs(E).max())
     size_f = np.abs(F).max(axis=1)[:, None]         # (K, 1): the rounding scale of each vertex's sums
     sides = cone_side_misses(grasp, F) if exact_cone else []
     if not sides and R_min.min() >= 0 and equilibrium <= EQ_RTOL * size_f.min():
         # the common case, without the per-entry sizes
         return AnswerCheck(True, "", equilibrium, margin, row_residual=R_min)
     eq_tol = EQ_RTOL * (size_f * np.abs(grasp.G).sum(axis=1) + np.abs(W))
-    R = R.T
+    R = HF.T - g
     row_tol = FEAS_RTOL * (size_f * np.abs(H).sum(axis=1) + np.abs(g))
     if not sides and (np.abs(E) <= eq_tol).all() and (R >= -row_tol).all():
         return AnswerCheck(True, "", equilibrium, margin, row_residual=R_min)

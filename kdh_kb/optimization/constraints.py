@@ -153,6 +153,8 @@ def row_scales(A, b, distance="geometric", H=None):
         return np.ones(len(b))
     X = A if distance == "geometric" else H
     norms = np.sqrt(np.einsum("ij,ij->i", X, X))
+    if norms.min(initial=1.0) > ZERO_ROW_RTOL * norms.max(initial=1.0):
+        return norms                                    # no zero row: the common case
     # a row with A_j = 0 has no lambda-space distance (geometric: dropped when it holds); its force-space
     # distance (-b_j / ||H_j||) is fixed and counts like any other (ndim = 0: every row is such a row)
     zero = norms <= ZERO_ROW_RTOL * max(norms.max(initial=0.0), 1.0)

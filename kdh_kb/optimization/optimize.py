@@ -27,6 +27,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from kdh_kb.errors import GraspError, InfeasibleError, KdhError
+from kdh_kb.optimization.check import check_forces, lp_certificate
 from kdh_kb.optimization.constraints import (
     DISTANCES,
     constraint_system,
@@ -37,7 +38,6 @@ from kdh_kb.optimization.constraints import (
     row_scales,
     unbalanced_wrenches,
 )
-from kdh_kb.optimization.check import check_forces, lp_certificate
 from kdh_kb.optimization.lp import lexicographic_margin, margin_lp, normal_lp
 
 SOLVERS = ("lp", "socp", "hooke-jeeves", "parallel-hooke-jeeves")
@@ -318,8 +318,8 @@ def _result(ctx, A, b, s, vertex, lam, value, iters, details, y=None, status="op
     "feasible", "converged", "stalled"); the check alone decides success."""
     F = vertex_forces(ctx, vertices, lam) if F is None else F
     margin_obj = ctx["objective"] == "margin" and not exact_cone
-    chk = check_forces(ctx["grasp"], ctx["W"][vertices], F, ctx["cs"], exact_cone=exact_cone, units=ctx["units"],
-                       s=s if margin_obj else None, H=ctx.get("H"))
+    W = ctx["W"] if vertices is None else ctx["W"][vertices]      # None: every vertex
+    chk = check_forces(ctx["grasp"], W, F, ctx["cs"], exact_cone=exact_cone, units=ctx["units"], H=ctx.get("H"))
     # the rows' residuals at their worst vertex, from the checked forces (= A lambda - b up to rounding)
     res = A @ lam - b if exact_cone else chk.row_residual
     d = margins(A, b, s, lam) if exact_cone else np.divide(res, s, out=np.full(len(s), np.inf), where=s > 0)
@@ -330,9 +330,9 @@ def _result(ctx, A, b, s, vertex, lam, value, iters, details, y=None, status="op
     binding = binding_list(rows, ctx["cs"].labels, vertex, res, d)
     reason = chk.reason
     if chk.ok and margin_obj:
-        details["margin_recomputed"] = chk.margin
-        if np.isfinite(value) and abs(chk.margin - value) > VALUE_RTOL * max(abs(value), float(np.abs(F).max())):
-            reason = f"the solver's margin {value:.6g} disagrees with {chk.margin:.6g} recomputed from the forces"
+        recomputed = details["margin_recomputed"] = float(d.min(initial=np.inf))   # from the checked forces
+        if np.isfinite(value) and abs(recomputed - value) > VALUE_RTOL * max(abs(value), float(np.abs(lam).max(initial=0.0))):
+            reason = f"the solver's margin {value:.6g} disagrees with {recomputed:.6g} recomputed from the forces"
     details["check"] = reason or "passed"
     if not reason:
         cone = "exact cone" if exact_cone else f"{ctx['pyramid']} pyramid"
@@ -391,96 +391,9 @@ def _infeasible_by_margin(ctx, B, vertices):
 
 
 def _solve_socp(ctx, B, b, s, vertex, vertices):
-    from kdh_kb.optimization.socp import socp_rows, solve_socp
+    from kdh_kb.optimization.cone_answer import solve_exact_cone
 
-    grasp, cs = ctx["grasp"], ctx["cs"]
-    F_p = grasp.manipulation_force(ctx["W"][vertices])
-    F_p = np.unique(np.round(F_p, 12), axis=0)       # repeated vertices give repeated cones
-    nz = normal_rows(grasp, F_p, ctx["objective"]) if ctx["objective"] != "margin" else None
-    scales = row_scales(cs.H @ grasp.N, (cs.g[None, :] - F_p @ cs.H.T).max(axis=0), ctx["distance"], cs.H)
-    Acl, bcl, cones, q, lin = socp_rows(grasp, cs, F_p, ctx["objective"], ctx["distance"], scales, nz)
-    bound = circumscribed_margin(ctx, F_p)        # bounds the SOCP; its size is the SOCP's scale
-    x_scale = 1.0 if bound is None else max(float(np.abs(bound).max()), 1e-300)
-    if bound is not None and ctx["objective"] == "margin":
-        # t <= the circumscribed LP's optimum holds at every SOCP-feasible point (a valid cut): with it a
-        # cone solver cannot take the badly scaled bounded problem for an unbounded one
-        import clarabel
-        import scipy.sparse as sp
-        cut = np.zeros((1, Acl.shape[1]))
-        cut[0, -1] = 1.0
-        Acl, cones = sp.vstack([Acl, sp.csc_matrix(cut)]).tocsc(), cones + [clarabel.NonnegativeConeT(1)]
-        bcl = np.r_[bcl, bound[-1] + 1e-9 * abs(bound[-1])]
-    status, x, iters, t_solve, kkt = solve_socp(Acl, bcl, cones, q, x_scale=x_scale)
-    if status == "unbounded":
-        if bound is not None:
-            raise SolverError("Clarabel reported the exact-cone problem unbounded, but the circumscribed-pyramid LP "
-                              "(which bounds it) is bounded: a numerical failure of the cone solver, not of the task")
-        raise UnboundedError(unbounded_message(grasp, ctx["torque_limits"]))
-    if status == "infeasible" and ctx["objective"] != "margin":
-        return _infeasible_by_margin(ctx, B, vertices)
-    if status != "optimal":
-        raise SolverError(f"Clarabel stopped with status {status} on the exact-cone problem")
-    lam, value = x[:-1], float(x[-1])
-    binding, sides = socp_binding(ctx, b, lin, scales, vertex, lam, value, F_p)
-    certified = max(kkt.values()) <= 1e-7
-    details = {"solve_time": t_solve, "kkt_residuals": kkt,
-               "cone_side_margin": {grasp.contacts[i].name: m for m, i in sides}}
-    res = _result(ctx, ctx["A"], b, scales if ctx["objective"] == "margin" else np.zeros(len(b)), vertex, lam,
-                  value, iters, details, vertices=vertices, exact_cone=True,
-                  status="optimal" if certified else "feasible")
-    res["binding"] = binding
-    if res["success"]:
-        res["message"] = (success_message(binding, value, ctx["objective"], ctx["distance"], res["status"])
-                          .replace("the LP duals", "the KKT residuals") + " (exact cones)")
-    elif res["status"] == "infeasible":
-        parts = [describe_row(e, e["vertex"]) + f" (short by {-e['slack']:.4g} {ctx['units'][e['kind']]})"
-                 for e in binding]
-        res["message"] = res["reason"] = ("infeasible with exact cones: no internal force lambda meets these "
-                                          "constraints together; at the least-violated lambda they miss by: "
-                                          + "; ".join(parts))
-    return res
-
-
-def circumscribed_margin(ctx, F_p):
-    """x = (lambda, t) of the margin LP over the circumscribed pyramid (force distance), or None when it is
-    unbounded.  Its feasible set holds the exact-cone problem's, so a bounded LP proves the SOCP bounded."""
-    grasp = ctx["grasp"]
-    cs = constraint_system(grasp, "circumscribed", ctx["torque_limits"])
-    A = cs.H @ grasp.N
-    b = (cs.g[None, :] - F_p @ cs.H.T).max(axis=0)
-    status, x, _, _ = margin_lp(A, b, row_scales(A, b, "force", cs.H)).solve()
-    return x if status == "optimal" else None
-
-
-def socp_binding(ctx, b, lin, scales, vertex, lam, value, F_p):
-    """The binding rows of an exact-cone answer: the linear rows plus the cone sides at the answer."""
-    from kdh_kb.models.contact import cone_margins
-
-    grasp, cs = ctx["grasp"], ctx["cs"]
-    F = F_p + lam @ grasp.N.T
-    sides = []
-    for i, (c, sl) in enumerate(zip(grasp.contacts, grasp.slices)):
-        if c.model != "P":
-            m = cone_margins(c.model, F[:, sl], c.mu_t, c.mu_n, c.f_max)["side"]
-            sides.append((float(np.min(m)), i))
-    A_lin, b_lin = ctx["A"][lin], b[lin]
-    s_lin = scales[lin] if ctx["objective"] == "margin" else np.zeros(len(lin))
-    d_lin = margins(A_lin, b_lin, s_lin, lam)
-    tol = BINDING_RTOL * max(1.0, abs(value)) * 10
-    rows = lin[np.flatnonzero(d_lin <= value + tol)] if ctx["objective"] == "margin" else lin[
-        tight_rows(A_lin, b_lin, lam, rtol=1e-6)]
-    res_all = ctx["A"] @ lam - b
-    binding = binding_list(rows, cs.labels, vertex, res_all, margins(ctx["A"], b, scales, lam))
-    for m_side, i in sides:
-        c = grasp.contacts[i]
-        raw = m_side * np.sqrt(1 + c.mu_t ** 2)               # mu (-f_z) - |f_t| at the worst vertex
-        d_side = raw / (np.sqrt(1 + c.mu_t ** 2) if ctx["distance"] == "force" else 1.0)
-        tight = (d_side <= value + tol) if ctx["objective"] == "margin" else (
-            raw <= 1e-6 * max(1.0, float(np.abs(F[:, grasp.slices[i]]).max())))
-        if tight:
-            binding.append({"vertex": None, "contact": c.name, "finger": c.finger, "constraint": "friction cone",
-                            "kind": "friction", "slack": float(raw), "distance": float(d_side), "row": None})
-    return binding, sides
+    return solve_exact_cone(ctx, B, b, vertex, vertices)
 
 
 # -----------------------------------------------------------------------------------------------------
@@ -548,7 +461,7 @@ class MarginStream:
             return None
         x = M_J_inv @ b[J]
         y = self.c @ M_J_inv                          # c = M_J^T y; optimal for min c^T x iff y >= 0
-        if y.min() < -self.KKT_RTOL * float(np.abs(y).max()):
+        if y.min() < 0 and y.min() < -self.KKT_RTOL * float(np.abs(y).max()):
             return None
         r = M @ x - b
         # every row to the rounding of its own terms (a bound of 1e13 on a torque row says nothing of the others)
@@ -568,10 +481,11 @@ class MarginStream:
             H[self.nf:] = self.t_sign * grasp.D[self.t_joint]
         N = grasp.N
         A = H @ N
-        F_p = W @ (-grasp.G_pinv.T)
-        B = self.cs.g + W @ (H @ grasp.G_pinv).T           # g - H f_p(w_k), every vertex
+        WG = W @ grasp.G_pinv.T                            # -f_p(w_k), every vertex
+        B = WG @ H.T
+        B += self.cs.g                                     # g - H f_p(w_k)
         which = B.argmax(axis=0)
-        b = B[which, np.arange(B.shape[1])]
+        b = B.max(axis=0)
         s = row_scales(A, b, self.distance, H)
         M = np.empty((A.shape[0], A.shape[1] + 1))
         M[:, :-1] = A
@@ -595,10 +509,10 @@ class MarginStream:
                 raise SolverError(f"HiGHS stopped with status {status} on the margin LP")
         lam, value = x[:-1], float(x[-1])
         certified = y is None or lp_certificate(M, b, self.c, x, y)[0]     # the warm answer is KKT-certified
-        F = F_p + lam @ N.T
+        F = lam @ N.T - WG
         ctx = dict(self.ctx, grasp=grasp, W=W, H=H)
         r = _result(ctx, A, b, s, which, lam, value, iters, {}, y, status="optimal" if certified else "feasible",
-                    vertices=np.arange(len(W)), F=F)
+                    F=F)
         unbalanced, why = unbalanced_wrenches(grasp, W)
         if why:
             r.update(success=False, status="infeasible", message=why, reason=why)

@@ -23,7 +23,12 @@ import itertools
 import numpy as np
 
 from kdh_kb.errors import KdhError
-from kdh_kb.peg.insertion import NEWTON_TOL, contact_candidates, generalized_force, point_jacobian
+from kdh_kb.peg.insertion import (
+    NEWTON_TOL,
+    contact_candidates,
+    generalized_force,
+    point_jacobian,
+)
 
 MODES = ("stick", "slide+", "slide-")
 MAX_CONTACTS = 3

@@ -1,0 +1,128 @@
+"""The exact-cone answer (SOCP, optimization.socp) as the dispatch of optimization.optimize reports it.
+
+The circumscribed-pyramid margin LP is solved first: its feasible set holds the exact-cone problem's, so
+its optimum bounds the SOCP's (a valid cut ``t <= t_circ``), proves the SOCP bounded when it is bounded
+itself, and its answer's size is the unit the cone solver works in.  The answer is then checked outside
+the solver with the exact cones (optimization.check) and is ``optimal`` only when Clarabel's KKT
+residuals certify it.
+"""
+from __future__ import annotations
+
+import numpy as np
+
+from kdh_kb.optimization.constraints import (
+    constraint_system,
+    describe_row,
+    margins,
+    row_scales,
+)
+from kdh_kb.optimization.lp import margin_lp
+from kdh_kb.optimization.optimize import (
+    BINDING_RTOL,
+    SolverError,
+    UnboundedError,
+    _infeasible_by_margin,
+    _result,
+    binding_list,
+    normal_rows,
+    success_message,
+    tight_rows,
+    unbounded_message,
+)
+from kdh_kb.optimization.socp import socp_rows, solve_socp
+
+KKT_CERT = 1e-7     # Clarabel's relative KKT residuals below this certify the optimum
+
+
+def solve_exact_cone(ctx, B, b, vertex, vertices):
+    """The exact-cone problem of one robust set of vertices: Clarabel, checked (cones exact) and labelled."""
+
+    grasp, cs = ctx["grasp"], ctx["cs"]
+    F_p = grasp.manipulation_force(ctx["W"][vertices])
+    F_p = np.unique(np.round(F_p, 12), axis=0)       # repeated vertices give repeated cones
+    nz = normal_rows(grasp, F_p, ctx["objective"]) if ctx["objective"] != "margin" else None
+    scales = row_scales(cs.H @ grasp.N, (cs.g[None, :] - F_p @ cs.H.T).max(axis=0), ctx["distance"], cs.H)
+    Acl, bcl, cones, q, lin = socp_rows(grasp, cs, F_p, ctx["objective"], ctx["distance"], scales, nz)
+    bound = circumscribed_margin(ctx, F_p)        # bounds the SOCP; its size is the SOCP's scale
+    x_scale = 1.0 if bound is None else max(float(np.abs(bound).max()), 1e-300)
+    if bound is not None and ctx["objective"] == "margin":
+        # t <= the circumscribed LP's optimum holds at every SOCP-feasible point (a valid cut): with it a
+        # cone solver cannot take the badly scaled bounded problem for an unbounded one
+        import clarabel
+        import scipy.sparse as sp
+
+        cut = np.zeros((1, Acl.shape[1]))
+        cut[0, -1] = 1.0
+        Acl, cones = sp.vstack([Acl, sp.csc_matrix(cut)]).tocsc(), cones + [clarabel.NonnegativeConeT(1)]
+        bcl = np.r_[bcl, bound[-1] + 1e-9 * abs(bound[-1])]
+    status, x, iters, t_solve, kkt = solve_socp(Acl, bcl, cones, q, x_scale=x_scale)
+    if status == "unbounded":
+        if bound is not None:
+            raise SolverError("Clarabel reported the exact-cone problem unbounded, but the circumscribed-pyramid LP "
+                              "(which bounds it) is bounded: a numerical failure of the cone solver, not of the task")
+        raise UnboundedError(unbounded_message(grasp, ctx["torque_limits"]))
+    if status == "infeasible" and ctx["objective"] != "margin":
+        return _infeasible_by_margin(ctx, B, vertices)
+    if status != "optimal":
+        raise SolverError(f"Clarabel stopped with status {status} on the exact-cone problem")
+    lam, value = x[:-1], float(x[-1])
+    binding, sides = socp_binding(ctx, b, lin, scales, vertex, lam, value, F_p)
+    certified = max(kkt.values()) <= KKT_CERT
+    details = {"solve_time": t_solve, "kkt_residuals": kkt,
+               "cone_side_margin": {grasp.contacts[i].name: m for m, i in sides}}
+    res = _result(ctx, ctx["A"], b, scales if ctx["objective"] == "margin" else np.zeros(len(b)), vertex, lam,
+                  value, iters, details, vertices=vertices, exact_cone=True,
+                  status="optimal" if certified else "feasible")
+    res["binding"] = binding
+    if res["success"]:
+        res["message"] = (success_message(binding, value, ctx["objective"], ctx["distance"], res["status"])
+                          .replace("the LP duals", "the KKT residuals") + " (exact cones)")
+    elif res["status"] == "infeasible":
+        parts = [describe_row(e, e["vertex"]) + f" (short by {-e['slack']:.4g} {ctx['units'][e['kind']]})"
+                 for e in binding]
+        res["message"] = res["reason"] = ("infeasible with exact cones: no internal force lambda meets these "
+                                          "constraints together; at the least-violated lambda they miss by: "
+                                          + "; ".join(parts))
+    return res
+
+
+def circumscribed_margin(ctx, F_p):
+    """x = (lambda, t) of the margin LP over the circumscribed pyramid (force distance), or None when it is
+    unbounded.  Its feasible set holds the exact-cone problem's, so a bounded LP proves the SOCP bounded."""
+    grasp = ctx["grasp"]
+    cs = constraint_system(grasp, "circumscribed", ctx["torque_limits"])
+    A = cs.H @ grasp.N
+    b = (cs.g[None, :] - F_p @ cs.H.T).max(axis=0)
+    status, x, _, _ = margin_lp(A, b, row_scales(A, b, "force", cs.H)).solve()
+    return x if status == "optimal" else None
+
+
+def socp_binding(ctx, b, lin, scales, vertex, lam, value, F_p):
+    """The binding rows of an exact-cone answer: the linear rows plus the cone sides at the answer."""
+    from kdh_kb.models.contact import cone_margins
+
+    grasp, cs = ctx["grasp"], ctx["cs"]
+    F = F_p + lam @ grasp.N.T
+    sides = []
+    for i, (c, sl) in enumerate(zip(grasp.contacts, grasp.slices)):
+        if c.model != "P":
+            m = cone_margins(c.model, F[:, sl], c.mu_t, c.mu_n, c.f_max)["side"]
+            sides.append((float(np.min(m)), i))
+    A_lin, b_lin = ctx["A"][lin], b[lin]
+    s_lin = scales[lin] if ctx["objective"] == "margin" else np.zeros(len(lin))
+    d_lin = margins(A_lin, b_lin, s_lin, lam)
+    tol = BINDING_RTOL * max(1.0, abs(value)) * 10
+    rows = lin[np.flatnonzero(d_lin <= value + tol)] if ctx["objective"] == "margin" else lin[
+        tight_rows(A_lin, b_lin, lam, rtol=1e-6)]
+    res_all = ctx["A"] @ lam - b
+    binding = binding_list(rows, cs.labels, vertex, res_all, margins(ctx["A"], b, scales, lam))
+    for m_side, i in sides:
+        c = grasp.contacts[i]
+        raw = m_side * np.sqrt(1 + c.mu_t ** 2)               # mu (-f_z) - |f_t| at the worst vertex
+        d_side = raw / (np.sqrt(1 + c.mu_t ** 2) if ctx["distance"] == "force" else 1.0)
+        tight = (d_side <= value + tol) if ctx["objective"] == "margin" else (
+            raw <= 1e-6 * max(1.0, float(np.abs(F[:, grasp.slices[i]]).max())))
+        if tight:
+            binding.append({"vertex": None, "contact": c.name, "finger": c.finger, "constraint": "friction cone",
+                            "kind": "friction", "slack": float(raw), "distance": float(d_side), "row": None})
+    return binding, sides
