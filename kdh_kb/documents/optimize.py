@@ -110,7 +110,7 @@ def compare_rows(task, allow_rules=False):
                          "reason": f"failed: {exc}", "note": f"failed: {exc}"})
     opts = options_of(task)
     base = {k: v for k, v in opts.items() if k in ("pyramid", "torque_limits", "lexicographic")}
-    hj = {k: v for k, v in opts.items() if k in ("step", "tol", "max_iter", "start")}
+    hj = {k: v for k, v in opts.items() if k in ("step", "tol", "max_iter", "start", "restarts", "polish")}
     for label, kw in (("hooke-jeeves", dict(solver="hooke-jeeves", **hj)),
                       ("lp (geometric)", dict(solver="lp")),
                       ("lp (literal)", dict(solver="lp", distance="literal")),
