@@ -167,3 +167,18 @@ def test_kink_stall_remedies_are_options_and_close_the_gap():
     assert restarted.value >= plain.value and restarted.details["restarts"] >= 1
     assert polished.status == "converged" and polished.details["polished"]
     assert polished.value == pytest.approx(lp.value, rel=1e-9) and "exact polish" in polished.message
+
+
+def test_a_normal_force_answer_that_breaks_a_row_is_a_failed_check(monkeypatch):
+    """min-max-normal: HiGHS says optimal, the forces say otherwise: failed check, never 'optimal'."""
+    from kdh_kb.optimization import lp as L
+    task = load_task(PEG)
+    real = L.HighsLP.solve
+
+    def shifted(self):
+        status, x, y, it = real(self)
+        return status, x + np.r_[3e4, np.zeros(len(x) - 1)], y, it
+
+    monkeypatch.setattr(L.HighsLP, "solve", shifted)
+    r = run(task, objective="min-max-normal")
+    assert not r.success and r.status == "failed check" and not r.message.startswith("optimal")

@@ -339,7 +339,7 @@ def _result(ctx, A, b, s, vertex, lam, value, iters, details, y=None, status="op
         return dict(lam=lam, value=value, binding=binding, success=True, status=status,
                     message=success_message(binding, value, ctx["objective"], ctx["distance"], status),
                     reason=CHECKED.format(cone=cone), iterations=iters, details=details)
-    if ctx["objective"] == "margin" and value >= 0:
+    if ctx["objective"] != "margin" or value >= 0:     # the solver claimed a feasible answer
         message = f"the solver's answer fails the check outside it: {reason}"
         return dict(lam=lam, value=value, binding=binding, success=False, status="failed check", message=message,
                     reason=message, iterations=iters, details=details)
