@@ -25,7 +25,7 @@ from kdh_kb.optimization.constraints import margin_function
 from kdh_kb.optimization.hooke_jeeves import better, hooke_jeeves
 
 GAP_RTOL = 1e-6          # converged: within this (times the active scale R) of the exact LP optimum
-RESTART_DIRECTIONS = 16  # random unit directions tried per restart and step level
+RESTART_DIRECTIONS = 64  # random unit directions tried per restart and step level
 POLISH_ROUNDS = 30       # box doublings of the exact polish
 
 
