@@ -86,6 +86,9 @@ OBJECT = {
         "position": VEC3,
         "rotation": ROTATION,
         "mass": {"type": "number", "minimum": 0},
+        "contact_frames": {"enum": ["gauss", "paper"],
+                           "description": "contact frames: the surface's Gauss frame (default) or the paper's "
+                                          "R(d, delta) of section 3.3 (docs/planner.md)"},
     },
 }
 
@@ -104,6 +107,7 @@ CONTACT = {
         "mu_n": {"type": "number", "minimum": 0},
         "f_max": {"type": "number", "exclusiveMinimum": 0},
         "x_axis": VEC3,
+        "frame": {"enum": ["gauss", "paper"], "description": "this contact's frame (overrides object.contact_frames)"},
     },
     "oneOf": [{"required": ["u"]}, {"required": ["point"]}],
 }
@@ -146,6 +150,17 @@ PLANNER = {
         "interval_when_unstable": {"type": "boolean",
                                    "description": "run the interval search when the most stable force fails "
                                                   "(section 7; false: section 5)"},
+        "max_bisection_steps": {"type": "integer", "minimum": 1, "maximum": 10000,
+                                "description": "cap on the interval search's bisection steps (default 200)"},
+        "security_success": {"enum": ["printed", "positive"],
+                             "description": "Rule 5's success test: Psi > psi0 at every vertex (printed) or "
+                                            "Psi > 0 (positive); docs/planner.md"},
+        "psi_max": {"enum": ["min-over-vertices", "grasp-force-alone"],
+                    "description": "upper end of the stability interval: min_k Psi(f_p^k + f_h,best) or "
+                                   "Psi(f_h,best) of the grasp force alone"},
+        "range_force": {"enum": ["mean", "hull-centroid"],
+                        "description": "Rule 3's range force: mean of the per-vertex answers or the centre of "
+                                       "gravity of their convex hull"},
     },
 }
 
