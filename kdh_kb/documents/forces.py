@@ -210,8 +210,17 @@ def jamming_points(model, res):
 
 
 def forces_document(task, vertices="hull"):
-    """The JSON document of ``kdh-plan forces`` (the contract, with the simulated force area)."""
-    model, st, res = simulate_task(task)
+    """The JSON document of ``kdh-plan forces`` (the contract, with the simulated force area); W is None
+    when the simulator found no balance at some step (``success`` false, the reason names the state)."""
+    from kdh_kb.peg.modes import NoBalanceError
+
+    try:
+        model, st, res = simulate_task(task)
+    except NoBalanceError as exc:
+        doc = base_document(task)
+        doc.update({"command": "forces", "success": False, "reason": f"the force simulator: {exc}", "warnings": [],
+                    "failure": {"depth": exc.depth, "pose": exc.pose, "combinations_tried": exc.tried}})
+        return doc, None
     W = res.wrenches
     if not np.all(np.isfinite(W)):
         raise KdhError("the simulator produced non-finite wrenches")
@@ -225,10 +234,12 @@ def forces_document(task, vertices="hull"):
     if missed:
         r = missed[0]
         warnings.append(f"in {len(missed)} of {len(res.runs)} runs the tip landed on the hole's top face beyond "
-                        f"the chamfer (first: x = {r['x']:g}, z = {r['z']:g}, phi_y = {r['phi'] / ang:g}); widen "
+                        f"the chamfer (first: x = {r['x']:g}, z = {r['z']:g}, phi_y = {r['phi'] / ang:g} {task.units.get('angle', 'rad')}); widen "
                         f"simulator.chamfer.width or narrow the tolerances (their forces are in the area)")
     doc.update({
         "command": "forces",
+        "success": True,
+        "reason": f"a quasi-static balance at every step of all {len(res.runs)} insertion runs",
         "warnings": warnings,
         "force_area": {"vertices": V, "keep": "all", "source": f"simulator-{vertices}"},
         "simulated": {
@@ -236,8 +247,8 @@ def forces_document(task, vertices="hull"):
             "wrench_min": W.min(axis=0), "wrench_max": W.max(axis=0),
             "state_counts": dict(states), "final_states": dict(finals),
             "samples": {"x": sorted({r["x"] for r in res.runs}), "z": sorted({r["z"] for r in res.runs}),
-                        "phi_y": sorted({r["phi"] / ang for r in res.runs})},
-            "per_run": [{"x": r["x"], "z": r["z"], "phi_y": r["phi"] / ang, "final_state": r["states"][-1].state,
+                        "phi_y": sorted({r["phi"] for r in res.runs})},
+            "per_run": [{"x": r["x"], "z": r["z"], "phi_y": r["phi"], "final_state": r["states"][-1].state,
                          "final_depth": r["states"][-1].s,
                          "wrench_min": np.min([s.wrench_o for s in r["states"]], axis=0),
                          "wrench_max": np.max([s.wrench_o for s in r["states"]], axis=0)} for r in res.runs],
