@@ -5,26 +5,14 @@ optimum is feasible, 1 when the task is infeasible (the verdict names the constr
 """
 from __future__ import annotations
 
-import argparse
-
 import numpy as np
 
 from kdh_kb.documents.contract import dumps
 from kdh_kb.documents.optimize import compare_rows, optimize_run
+from kdh_kb.io import options
 from kdh_kb.io.taskfile import load_task
 from kdh_kb.optimization.optimize import DISTANCES, MODES, OBJECTIVES, SOLVERS
 from kdh_kb.resources import find_task
-
-
-def _at_least_one(text):
-    """argparse type of --starts / --workers: an integer >= 1 (as the task file's optimizer.hj keys)."""
-    try:
-        n = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"invalid int value: {text!r}") from None
-    if n < 1:
-        raise argparse.ArgumentTypeError(f"must be at least 1, got {n}")
-    return n
 
 
 def register(sub):
@@ -38,11 +26,11 @@ def register(sub):
     p.add_argument("--no-torque-limits", action="store_true", help="leave the joint-torque rows out")
     p.add_argument("--no-lexicographic", action="store_true",
                    help="LP: keep the simplex's vertex of the optimal face instead of the lexicographic max-min point")
-    p.add_argument("--starts", type=_at_least_one, help="parallel Hooke-Jeeves: start points in all")
-    p.add_argument("--workers", type=_at_least_one, help="parallel Hooke-Jeeves: processes")
-    p.add_argument("--seed", type=int, help="parallel Hooke-Jeeves: random seed")
+    p.add_argument("--starts", type=options.STARTS, help="parallel Hooke-Jeeves: start points in all")
+    p.add_argument("--workers", type=options.WORKERS, help="parallel Hooke-Jeeves: processes")
+    p.add_argument("--seed", type=options.SEED, help="parallel Hooke-Jeeves: random seed")
     p.add_argument("--json", action="store_true", help="print the JSON document (contract + optimisation)")
-    p.add_argument("--plot", metavar="DIR", help="draw the result into DIR")
+    p.add_argument("--plot", type=options.nonempty, metavar="DIR", help="draw the result into DIR")
     p.set_defaults(func=run_optimize)
     p = sub.add_parser("compare", help="section 5 planner, Hooke-Jeeves, LP and SOCP on the same task")
     p.add_argument("task", help="task file (or the name of a bundled task, e.g. peg_in_hole)")

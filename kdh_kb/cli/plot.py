@@ -16,6 +16,7 @@ from pathlib import Path
 # (command, module, document function); the later ones are written by other issues and may be absent
 from kdh_kb.documents.collect import COMMANDS, collect_documents, lambda_document
 from kdh_kb.errors import KdhError
+from kdh_kb.io import options
 from kdh_kb.io.taskfile import load_task
 from kdh_kb.resources import find_task
 
@@ -23,7 +24,7 @@ from kdh_kb.resources import find_task
 def register(sub):
     p = sub.add_parser("plot", help="draw Fig. 8 / Fig. 9, motion plots and an animation; --report for HTML")
     p.add_argument("task", help="task file (or the name of a bundled task, e.g. peg_in_hole)")
-    p.add_argument("--out", required=True, help="directory for the pictures (created if missing)")
+    p.add_argument("--out", required=True, type=options.nonempty, help="directory for the pictures (created if missing)")
     p.add_argument("--format", choices=["png", "svg"], default="png", help="picture format (default png)")
     p.add_argument("--report", action="store_true", help="also write one self-contained HTML report")
     p.add_argument("--vertex", type=int, default=None,
@@ -31,7 +32,7 @@ def register(sub):
     p.add_argument("--no-animation", dest="animate", action="store_false", help="no GIF of the motion")
     p.add_argument("--frames", type=int, default=None,
                    help="at most this many frames in the GIF (default 40; the steps are subsampled evenly)")
-    p.add_argument("--lambda", dest="lam", nargs="+", type=float, default=None, metavar="L",
+    p.add_argument("--lambda", dest="lam", nargs="+", type=options.finite_float(), default=None, metavar="L",
                    help="also draw the contact forces f = f_p + N lambda for this internal force (ndim numbers, "
                         "e.g. the paper's 5400 6300 5200)")
     p.add_argument("--only", nargs="+", choices=[c for c, _, _ in COMMANDS], default=None,

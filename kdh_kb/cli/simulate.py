@@ -16,6 +16,7 @@ import numpy as np
 from kdh_kb.documents.contract import dumps
 from kdh_kb.documents.simulate import simulate_document
 from kdh_kb.errors import KdhError
+from kdh_kb.io import options
 from kdh_kb.io.taskfile import load_task
 from kdh_kb.motion.moves import rotation_vector
 from kdh_kb.resources import find_task
@@ -25,8 +26,8 @@ def register(sub):
     p = sub.add_parser("simulate", help="the task's motions: rolling fingertips, forces and torques at every step")
     p.add_argument("task", help="task file (or the name of a bundled task, e.g. peg_in_hole)")
     p.add_argument("--json", action="store_true", help="print the JSON document (contract + steps + events)")
-    p.add_argument("--csv", metavar="DIR", help="write the time series as CSV files into DIR")
-    p.add_argument("--plot", metavar="DIR", help="draw the motion plots into DIR")
+    p.add_argument("--csv", type=options.nonempty, metavar="DIR", help="write the time series as CSV files into DIR")
+    p.add_argument("--plot", type=options.nonempty, metavar="DIR", help="draw the motion plots into DIR")
     p.add_argument("--planner", choices=["optimizer", "rules"], default="optimizer",
                    help="grasp forces at every step: the section 6 optimiser (default) or the section 5 rules")
     p.add_argument("--forces", choices=["on", "off"], default="on", help="off: kinematics only")

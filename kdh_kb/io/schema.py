@@ -2,8 +2,15 @@
 
 Each later capability owns its section here (``planner``, ``optimizer``, ``motions``, ``rules``,
 ``tolerances``); unknown keys are refused everywhere so that a typo is an error, not a silent default.
+
+Numbers: ``minimum`` / ``exclusiveMinimum`` let NaN through (every comparison with NaN is false), and
+``type: number`` takes infinities, so no field here refuses them: ``yaml_lines.check_numbers`` (run by
+``taskfile.validate`` before this schema) refuses NaN, infinities and out-of-range numbers in every field,
+including sections added later.  Cross-key work limits (steps, eps0) are in ``taskfile.check_workload``.
 """
 from __future__ import annotations
+
+from kdh_kb.io.limits import MAX_HJ_STARTS, MAX_SEED
 
 NUMBER = {"type": "number"}
 VEC3 = {"type": "array", "items": NUMBER, "minItems": 3, "maxItems": 3}
@@ -139,7 +146,7 @@ PLANNER = {
                    "description": "minimum security of the first (most stable) search"},
         "grid": {"type": "integer", "minimum": 2, "maximum": 10000,
                  "description": "points per axis of the applicable-grasp-force enumeration"},
-        "budget": {"type": "integer", "minimum": 1,
+        "budget": {"type": "integer", "minimum": 1, "maximum": 10_000_000,
                    "description": "largest grid^ndim the enumeration may use (BudgetError above it)"},
         "refine": {"type": "integer", "minimum": 0, "maximum": 30,
                    "description": "local refinements (grid step halved each time) of every per-vertex answer"},
@@ -166,10 +173,10 @@ OPTIMIZER = {
             "properties": {
                 "step": {"type": "number", "exclusiveMinimum": 0},
                 "tol": {"type": "number", "exclusiveMinimum": 0},
-                "max_iter": {"type": "integer", "minimum": 1},
-                "starts": {"type": "integer", "minimum": 1},
-                "workers": {"type": "integer", "minimum": 1},
-                "seed": {"type": "integer"},
+                "max_iter": {"type": "integer", "minimum": 1, "maximum": 10_000_000},
+                "starts": {"type": "integer", "minimum": 1, "maximum": MAX_HJ_STARTS},
+                "workers": {"type": "integer", "minimum": 1, "description": "capped by the machine's cores"},
+                "seed": {"type": "integer", "minimum": 0, "maximum": MAX_SEED},
                 "start": {"type": "array", "items": NUMBER},
             },
         },

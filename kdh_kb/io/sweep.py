@@ -15,6 +15,7 @@ Example::
 """
 from __future__ import annotations
 
+import math
 import re
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -22,6 +23,7 @@ from pathlib import Path
 import jsonschema
 
 from kdh_kb.errors import TaskError
+from kdh_kb.io import limits
 from kdh_kb.io.taskfile import (
     key_path_str,
     line_of,
@@ -67,8 +69,8 @@ SWEEP_SCHEMA = {
         "options": {"type": "object"},
         "sample": {"enum": ["grid", "random"]},
         "samples": {"type": "integer", "minimum": 1},
-        "seed": {"type": "integer"},
-        "timeout": {"type": "number", "exclusiveMinimum": 0},
+        "seed": {"type": "integer", "minimum": 0, "maximum": limits.MAX_SEED},
+        "timeout": {"type": "number", "exclusiveMinimum": 0, "maximum": limits.MAX_TIMEOUT},
         "parameters": {"type": "array", "items": PARAMETER},
         "summary": {
             "type": "object",
@@ -116,7 +118,7 @@ def is_sweep_data(data):
 def _explain(e):
     if e.validator == "additionalProperties":
         allowed = sorted(e.schema.get("properties", {}))
-        extra = sorted(set(e.instance) - set(allowed))
+        extra = sorted(set(e.instance) - set(allowed), key=str)
         return f"unknown key(s) {extra}; allowed keys are {allowed}"
     if e.validator == "oneOf" and all(list(sub) == ["required"] for sub in e.validator_value):
         keys = [sub["required"][0] for sub in e.validator_value]
@@ -184,9 +186,24 @@ def sweep_from_data(data, path, lines):
             spec.fail(f"uniform [low, high] needs low <= high, got {p['uniform']}", ("parameters", i, "uniform"))
         if "integers" in p and p["integers"][0] > p["integers"][1]:
             spec.fail(f"integers [low, high] needs low <= high, got {p['integers']}", ("parameters", i, "integers"))
+    check_size(spec)
     if spec.threshold is not None and spec.threshold not in keys:
         spec.fail(f"summary.threshold {spec.threshold!r} is not one of the swept keys {keys}", ("summary", "threshold"))
     return spec
+
+
+def check_size(spec):
+    """Refuse, before it is expanded, a sweep of more than ``limits.MAX_SWEEP_JOBS`` jobs (its size stated)."""
+    if spec.sample == "grid":
+        axes = [len(p["values"]) if "values" in p else p["linspace"][2] for p in spec.parameters]
+        where = ("parameters", max(range(len(axes)), key=axes.__getitem__)) if axes else ("base",)
+    else:
+        axes, where = [spec.samples], ("samples",)
+    size = len(spec.bases) * math.prod(axes)
+    if size > limits.MAX_SWEEP_JOBS:
+        parts = " x ".join(str(a) for a in [len(spec.bases)] + axes)
+        spec.fail(f"the sweep expands to {size} jobs ({parts}: bases x {'grid axes' if spec.sample == 'grid' else 'samples'}); "
+                  f"at most {limits.MAX_SWEEP_JOBS} jobs in one sweep", where)
 
 
 KEY_TOKEN_RE = re.compile(r"\.?([A-Za-z_]\w*)|\[(\d+|\*)\]")

@@ -1,21 +1,29 @@
 """Declarative task files (YAML): safe loading with line numbers, schema validation, the Task object.
 
-Every error names the file, the key path (``contacts[1].mu_t``) and the line.  Loading is
-``yaml.SafeLoader`` only; duplicate keys are refused (PyYAML would silently keep the last one).
+Every error names the file, the key path (``contacts[1].mu_t``) and the line.  Reading and parsing
+(``read_source``, ``load_yaml_with_lines``: safe loading, duplicate keys refused, bounded) live in
+yaml_lines.py; ``validate`` refuses non-finite numbers anywhere, then checks the schema.
 """
 from __future__ import annotations
 
 import itertools
-import re
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import jsonschema
 import numpy as np
-import yaml
 
 from kdh_kb.errors import GraspError, TaskError, UnreachableError
+from kdh_kb.io import limits
 from kdh_kb.io.schema import TASK_SCHEMA, WRENCH_KEYS
+from kdh_kb.io.yaml_lines import (  # noqa: F401  (read_source and the YAML helpers are imported from here)
+    TaskLoader,
+    check_numbers,
+    key_path_str,
+    line_of,
+    load_yaml_with_lines,
+    read_source,
+)
 from kdh_kb.math import surfaces
 from kdh_kb.math.rigid import check_rotation, frame_from_normal, rot_x, rot_y, rot_z
 from kdh_kb.models.grasp import Contact, Grasp
@@ -24,90 +32,6 @@ from kdh_kb.models.kinematics import Finger, Hand, Joint
 
 ON_SURFACE_RTOL = 1e-3   # a contact point may lie this far (relative to the object size) off its surface
 _VALIDATOR = jsonschema.Draft202012Validator(TASK_SCHEMA)
-
-
-# ------------------------------------------------------------------------------------------------
-# YAML with line numbers
-def key_path_str(path):
-    out = ""
-    for p in path:
-        out += f"[{p}]" if isinstance(p, int) else (f".{p}" if out else str(p))
-    return out
-
-
-class TaskLoader(yaml.SafeLoader):
-    """SafeLoader that also reads YAML 1.2 floats such as ``1e6`` and ``1.5e6`` as numbers
-    (PyYAML's YAML 1.1 resolver would leave them strings)."""
-
-
-TaskLoader.add_implicit_resolver(
-    "tag:yaml.org,2002:float",
-    re.compile(r"""^(?:[-+]?(?:[0-9][0-9_]*)\.[0-9_]*(?:[eE][-+]?[0-9]+)?
-                 |[-+]?(?:[0-9][0-9_]*)(?:[eE][-+]?[0-9]+)
-                 |\.[0-9_]+(?:[eE][-+]?[0-9]+)?
-                 |[-+]?\.(?:inf|Inf|INF)
-                 |\.(?:nan|NaN|NAN))$""", re.X),
-    list("-+0123456789."),
-)
-
-
-_PLAIN_TAGS = {f"tag:yaml.org,2002:{t}" for t in ("str", "int", "float", "bool", "null", "seq", "map", "merge")}
-
-
-def load_yaml_with_lines(text, source="<string>"):
-    """Parse YAML safely; return (data, lines) where lines maps key-path tuples to 1-based lines."""
-    loader = TaskLoader(text)
-    lines = {}
-    try:
-        try:
-            node = loader.get_single_node()
-        except yaml.YAMLError as exc:
-            mark = getattr(exc, "problem_mark", None)
-            raise TaskError(f"not valid YAML: {getattr(exc, 'problem', exc)}", source, None,
-                            mark.line + 1 if mark else None) from None
-        if node is None:
-            raise TaskError("the file is empty", source)
-
-        def build(n, path):
-            lines[path] = n.start_mark.line + 1
-            if n.tag not in _PLAIN_TAGS:
-                raise TaskError(f"not valid YAML: the tag {n.tag!r} is not allowed (safe loading only)",
-                                source, key_path_str(path) or None, n.start_mark.line + 1)
-            if isinstance(n, yaml.MappingNode):
-                loader.flatten_mapping(n)
-                out = {}
-                for k_node, v_node in n.value:
-                    key = loader.construct_object(k_node, deep=True)
-                    if not isinstance(key, (str, int, float, bool)):
-                        raise TaskError("mapping keys must be plain scalars", source, key_path_str(path),
-                                        k_node.start_mark.line + 1)
-                    if key in out:
-                        raise TaskError(f"duplicate key '{key}' (first given on line {lines[path + (key,)]})",
-                                        source, key_path_str(path + (key,)), k_node.start_mark.line + 1)
-                    lines[path + (key,)] = k_node.start_mark.line + 1
-                    out[key] = build(v_node, path + (key,))
-                    lines[path + (key,)] = k_node.start_mark.line + 1
-                return out
-            if isinstance(n, yaml.SequenceNode):
-                return [build(v, path + (i,)) for i, v in enumerate(n.value)]
-            try:
-                return loader.construct_object(n, deep=True)
-            except yaml.YAMLError as exc:
-                raise TaskError(f"not valid YAML: {getattr(exc, 'problem', exc)}", source,
-                                key_path_str(path) or None, n.start_mark.line + 1) from None
-
-        data = build(node, ())
-    finally:
-        loader.dispose()
-    return data, lines
-
-
-def line_of(lines, path):
-    """The line of the deepest known prefix of ``path``."""
-    path = tuple(path)
-    while path and path not in lines:
-        path = path[:-1]
-    return lines.get(path)
 
 
 # ------------------------------------------------------------------------------------------------
@@ -159,6 +83,7 @@ def validate(data, source, lines, validator=None, explain=None):
     ``validator`` and ``explain`` default to the task-file schema and its messages (sweep specs pass theirs).
     """
     validator, explain = validator or _VALIDATOR, explain or _explain
+    check_numbers(data, source, lines)
     errors = sorted(validator.iter_errors(data), key=lambda e: (list(map(str, e.absolute_path)), e.message))
     if not errors:
         return
@@ -179,7 +104,7 @@ def validate(data, source, lines, validator=None, explain=None):
 def _explain(e):
     if e.validator == "additionalProperties":
         allowed = sorted(e.schema.get("properties", {}))
-        extra = sorted(set(e.instance) - set(allowed))
+        extra = sorted(set(e.instance) - set(allowed), key=str)
         return f"unknown key(s) {extra}; allowed keys are {allowed}"
     if e.validator == "oneOf" and all(set(sub) == {"required"} for sub in e.validator_value):
         keys = [k for sub in e.validator_value for k in sub["required"]]
@@ -202,14 +127,6 @@ def _explain(e):
 
 
 # ------------------------------------------------------------------------------------------------
-def read_source(path, what="task file"):
-    """The text of a task file, sweep spec or other input; a TaskError naming the file if it cannot be read."""
-    try:
-        return Path(path).read_text()
-    except OSError as exc:
-        raise TaskError(f"cannot read the {what}: {exc.strerror}", path) from None
-
-
 def load_task(path):
     """Read, validate and build a task file.  Raises TaskError for every user mistake."""
     path = Path(path)
@@ -234,6 +151,7 @@ def build_task(data, path=None, lines=None):
     source = str(path) if path else "<task>"
     ctx = _Ctx(source, lines)
     validate(data, source, lines)
+    check_workload(data, ctx)
     units = {"length": "mm", "force": "mN", "moment": "mN*mm", "angle": "rad"} | data.get("units", {})
     ang = np.pi / 180.0 if units["angle"] == "deg" else 1.0
     hand = _build_hand(data.get("hand", "none"), ang, ctx)
@@ -271,10 +189,49 @@ def build_task(data, path=None, lines=None):
     force_area = _build_force_area(data["force_area"], ctx)
     return Task(
         name=data["task"], path=path, units=units, grasp=grasp, force_area=force_area, object=obj,
-        hand_spec=data.get("hand", "none"), planner=data.get("planner", {}), optimizer=data.get("optimizer", {}),
+        hand_spec=data.get("hand", "none"), planner=data.get("planner", {}), optimizer=_capped(data.get("optimizer", {})),
         motions=data.get("motions", []), rules=data.get("rules", []), tolerances=data.get("tolerances", {}),
         simulator=data.get("simulator", {}), raw=data, lines=lines,
     )
+
+
+def check_workload(data, ctx):
+    """Refuse, before any work, what would take more steps than ``limits`` state: a force-simulator depth step
+    or tolerance sampling too fine, motions with too many steps, a planner eps0 below float resolution."""
+    sim = data.get("simulator")
+    if sim:
+        d = sim["depth"]
+        n_depth = (d["end"] - d["start"]) / d["step"] + 1
+        if n_depth > limits.MAX_DEPTH_STEPS:
+            ctx.fail(f"the depth from {d['start']:g} to {d['end']:g} in steps of {d['step']:g} takes {n_depth:.4g} "
+                     f"steps (at most {limits.MAX_DEPTH_STEPS})", ("simulator", "depth", "step"))
+        tol, samp = data.get("tolerances", {}), sim.get("sampling", {})
+        counts = {k: abs(tol[k][1] - tol[k][0]) / samp[k] + 3 if k in samp and k in tol else 3
+                  for k in ("x", "z", "phi_y")}     # the lattice inside [lo, hi] and both ends
+        n_sim = max(n_depth, 1) * float(np.prod(list(counts.values())))
+        if n_sim > limits.MAX_SIMULATOR_STEPS:
+            worst = max(counts, key=counts.get)
+            ctx.fail(f"the tolerance sampling takes {n_sim:.4g} simulator steps ({n_depth:.4g} depths x the samples "
+                     f"of x, z and phi_y; at most {limits.MAX_SIMULATOR_STEPS}): give a coarser step",
+                     ("simulator", "sampling", worst))
+    steps = [m["motion_spec"].get("steps", 100) for m in data.get("motions", [])]
+    if sum(steps) > limits.MAX_MOTION_STEPS:
+        ctx.fail(f"the motions take {sum(steps)} steps in all (at most {limits.MAX_MOTION_STEPS})",
+                 ("motions", int(np.argmax(steps)), "motion_spec", "steps"))
+    eps0 = data.get("planner", {}).get("eps0")
+    f_max = [c["f_max"] for c in data["contacts"] if "f_max" in c]
+    if eps0 is not None and len(f_max) == len(data["contacts"]) and eps0 < limits.EPS0_RTOL * min(f_max):
+        ctx.fail(f"eps0 = {eps0:g} is below {limits.EPS0_RTOL:g} x the smallest f_max ({min(f_max):g}): the "
+                 f"stability interval lies within [0, f_max] and cannot be bisected that finely in floating "
+                 f"point; give eps0 >= {limits.EPS0_RTOL * min(f_max):g}", ("planner", "eps0"))
+
+
+def _capped(optimizer):
+    """The optimizer section with ``hj.workers`` capped by the machine's cores (a file cannot start more)."""
+    hj = optimizer.get("hj", {})
+    if hj.get("workers", 0) <= limits.max_workers():
+        return optimizer
+    return dict(optimizer, hj=dict(hj, workers=limits.max_workers()))
 
 
 def _joint_angles_key(given, finger_name):

@@ -1,0 +1,59 @@
+"""Command-line option types: the same limits as the files (``limits``), one-line errors from argparse.
+
+Each factory returns an argparse ``type=`` callable that raises ``ArgumentTypeError`` with the reason, so
+``--starts 1000000000``, ``--seed -1``, ``--timeout inf`` or ``--plot ''`` end as ``kdh-plan CMD: error: ...``
+(exit 2) instead of running, hanging or being silently ignored.
+"""
+from __future__ import annotations
+
+import argparse
+import math
+
+from kdh_kb.io import limits
+
+
+def integer(low, high=None, what="a whole number"):
+    """An int in [low, high] (``high`` a number or a callable giving it, e.g. the machine's cores)."""
+    def parse(text):
+        try:
+            n = int(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"invalid int value: {text!r} ({what})") from None
+        top = high() if callable(high) else high
+        if n < low or (top is not None and n > top):
+            rng = f"from {low} to {top}" if top is not None else f"at least {low}"
+            raise argparse.ArgumentTypeError(f"must be {rng} ({what}), got {n}")
+        return n
+    return parse
+
+
+def finite_float(positive=False, high=None):
+    """A finite float (NaN and infinities refused), optionally > 0 and <= ``high``."""
+    def parse(text):
+        try:
+            x = float(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"invalid float value: {text!r}") from None
+        if not math.isfinite(x):
+            raise argparse.ArgumentTypeError(f"must be a finite number, got {text!r}")
+        if positive and x <= 0:
+            raise argparse.ArgumentTypeError(f"must be positive, got {x:g}")
+        if high is not None and x > high:
+            raise argparse.ArgumentTypeError(f"must be at most {high:g}, got {x:g}")
+        return x
+    return parse
+
+
+def nonempty(text):
+    """A path or address that is not empty (an empty string would be taken as 'not given')."""
+    if not text.strip():
+        raise argparse.ArgumentTypeError("must not be empty")
+    if "\x00" in text:
+        raise argparse.ArgumentTypeError("must not hold a NUL character")
+    return text
+
+
+STARTS = integer(1, limits.MAX_HJ_STARTS, "start points of parallel Hooke-Jeeves")
+WORKERS = integer(1, limits.max_workers, "processes, at most this machine's cores")
+SEED = integer(0, limits.MAX_SEED, "a random seed")
+TIMEOUT = finite_float(positive=True, high=limits.MAX_TIMEOUT)
