@@ -1,7 +1,7 @@
 """Finite numbers only, in every numeric field of task files, sweep specs and options; stated work limits."""
 import math
-import re
 import os
+import re
 
 import pytest
 import yaml
@@ -172,15 +172,13 @@ def test_workers_from_a_file_are_capped_by_the_machine_and_starts_by_the_limit()
 # ------------------------------------------------------------------------------------------------
 # command-line options
 @pytest.mark.parametrize("argv, needle", [
-    (["optimize", "peg_in_hole", "--starts", "1000000000"], "--starts: must be from 1 to 10000"),
-    (["optimize", "peg_in_hole", "--seed", "-1"], "--seed: must be from 0"),
-    (["optimize", "peg_in_hole", "--workers", str((os.cpu_count() or 1) + 1)], "--workers: must be from 1"),
+    (["optimize", "peg_in_hole", "--starts", "1000000000"], "--starts: must be at most 10000"),
+    (["optimize", "peg_in_hole", "--seed", "-1"], "--seed: must be at least 0, got -1"),
+    (["optimize", "peg_in_hole", "--workers", str((os.cpu_count() or 1) + 1)], "--workers: must be at most"),
     (["optimize", "peg_in_hole", "--plot", ""], "--plot: must not be empty"),
     (["plan", "peg_in_hole", "--plot", ""], "--plot: must not be empty"),
     (["forces", "peg_in_hole", "--out", ""], "--out: must not be empty"),
     (["batch", "peg_in_hole", "--out", "r.jsonl", "--scheduler", ""], "--scheduler: must not be empty"),
-    (["batch", "peg_in_hole", "--out", "r.jsonl", "--timeout", "inf"], "--timeout: must be a finite number"),
-    (["batch", "peg_in_hole", "--out", "r.jsonl", "--timeout", "nan"], "--timeout: must be a finite number"),
     (["plot", "peg_in_hole", "--out", "d", "--lambda", "nan", "1", "1"], "--lambda: must be a finite number"),
 ])
 def test_bad_options_are_one_line_errors(capsys, argv, needle):

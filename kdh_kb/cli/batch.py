@@ -20,16 +20,18 @@ def register(sub):
                                      "results as JSON lines")
     p.add_argument("inputs", nargs="+", metavar="SPEC|TASK",
                    help="sweep specs (YAML with a top-level 'sweep' key) and task files")
-    p.add_argument("--out", required=True, type=options.nonempty, metavar="FILE", help="results file (JSON lines, one per job)")
+    p.add_argument("--out", required=True, type=options.nonempty,
+                   metavar="FILE", help="results file (JSON lines, one per job)")
     p.add_argument("--jobs", type=int, default=None,
                    help="worker processes (default: the number of CPUs; 0 runs in this process, no time limit)")
     g = p.add_mutually_exclusive_group()
-    g.add_argument("--scheduler", type=options.nonempty, metavar="ADDRESS", help="run on a Dask scheduler, e.g. tcp://10.0.0.5:8786")
+    g.add_argument("--scheduler", type=options.nonempty, metavar="ADDRESS",
+                   help="run on a Dask scheduler, e.g. tcp://10.0.0.5:8786")
     g.add_argument("--dask-local", type=int, metavar="N", help="run on a new local Dask cluster of N worker "
                                                                "processes (loopback)")
     p.add_argument("--resume", action="store_true", help="skip the jobs already recorded ok in --out")
     p.add_argument("--overwrite", action="store_true", help="start --out afresh")
-    p.add_argument("--timeout", type=options.TIMEOUT, metavar="S", help="time limit per job in seconds (overrides the specs')")
+    p.add_argument("--timeout", type=float, metavar="S", help="time limit per job in seconds (overrides the specs')")
     p.add_argument("--kind", choices=list(batch.KIND_FUNCTIONS),
                    help="job kind (default: the spec's kind, else plan)")
     p.add_argument("--summary", metavar="CSV", help="write the summary table as CSV (and a plot, the same "

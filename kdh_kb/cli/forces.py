@@ -27,11 +27,13 @@ from kdh_kb.resources import find_task
 def register(sub):
     p = sub.add_parser("forces", help="regenerate the task force area from the tolerances (peg-in-hole simulator)")
     p.add_argument("task", help="task file with `tolerances` and `simulator` sections (or a bundled task name)")
-    p.add_argument("--out", type=options.nonempty, metavar="TASK_OUT", help="write the task with the simulated force area to this file")
+    p.add_argument("--out", type=options.nonempty,
+                   metavar="TASK_OUT", help="write the task with the simulated force area to this file")
     p.add_argument("--vertices", choices=["hull", "box"], default="hull",
                    help="force area as the hull's vertices (default) or the bounding box (64 vertices)")
     p.add_argument("--json", action="store_true", help="print the JSON document")
-    p.add_argument("--plot", type=options.nonempty, metavar="DIR", help="draw the jamming diagram with the simulated states into DIR")
+    p.add_argument("--plot", type=options.nonempty,
+                   metavar="DIR", help="draw the jamming diagram with the simulated states into DIR")
     p.set_defaults(func=run_forces)
 
 

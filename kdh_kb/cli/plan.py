@@ -17,10 +17,12 @@ def register(sub):
     p.add_argument("task", help="task file (or the name of a bundled task, e.g. peg_in_hole)")
     p.add_argument("--json", action="store_true", help="print the JSON contract document")
     p.add_argument("--explain", action="store_true", help="print the chain of decisions with their numbers")
-    p.add_argument("--trace", type=options.nonempty, metavar="FILE", help="write the rule firings and fact changes to FILE")
+    p.add_argument("--trace", type=options.nonempty, metavar="FILE",
+                   help="write the rule firings and fact changes to FILE")
     p.add_argument("--allow-rules", action="store_true",
                    help="load the task's own rule files (key 'rules'; CLIPS rules can run system commands)")
-    p.add_argument("--plot", type=options.nonempty, metavar="DIR", help="draw the friction cones with the planned forces into DIR")
+    p.add_argument("--plot", type=options.nonempty, metavar="DIR",
+                   help="draw the friction cones with the planned forces into DIR")
     p.set_defaults(func=run_plan)
 
 

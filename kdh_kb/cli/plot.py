@@ -24,7 +24,8 @@ from kdh_kb.resources import find_task
 def register(sub):
     p = sub.add_parser("plot", help="draw Fig. 8 / Fig. 9, motion plots and an animation; --report for HTML")
     p.add_argument("task", help="task file (or the name of a bundled task, e.g. peg_in_hole)")
-    p.add_argument("--out", required=True, type=options.nonempty, help="directory for the pictures (created if missing)")
+    p.add_argument("--out", required=True, type=options.nonempty,
+                   help="directory for the pictures (created if missing)")
     p.add_argument("--format", choices=["png", "svg"], default="png", help="picture format (default png)")
     p.add_argument("--report", action="store_true", help="also write one self-contained HTML report")
     p.add_argument("--vertex", type=int, default=None,

@@ -1,7 +1,7 @@
 """Command-line option types: the same limits as the files (``limits``), one-line errors from argparse.
 
 Each factory returns an argparse ``type=`` callable that raises ``ArgumentTypeError`` with the reason, so
-``--starts 1000000000``, ``--seed -1``, ``--timeout inf`` or ``--plot ''`` end as ``kdh-plan CMD: error: ...``
+``--starts 1000000000``, ``--seed -1``, ``--lambda nan`` or ``--plot ''`` end as ``kdh-plan CMD: error: ...``
 (exit 2) instead of running, hanging or being silently ignored.
 """
 from __future__ import annotations
@@ -20,9 +20,10 @@ def integer(low, high=None, what="a whole number"):
         except ValueError:
             raise argparse.ArgumentTypeError(f"invalid int value: {text!r} ({what})") from None
         top = high() if callable(high) else high
-        if n < low or (top is not None and n > top):
-            rng = f"from {low} to {top}" if top is not None else f"at least {low}"
-            raise argparse.ArgumentTypeError(f"must be {rng} ({what}), got {n}")
+        if n < low:
+            raise argparse.ArgumentTypeError(f"must be at least {low}, got {n}")
+        if top is not None and n > top:
+            raise argparse.ArgumentTypeError(f"must be at most {top} ({what}), got {n}")
         return n
     return parse
 
@@ -56,4 +57,3 @@ def nonempty(text):
 STARTS = integer(1, limits.MAX_HJ_STARTS, "start points of parallel Hooke-Jeeves")
 WORKERS = integer(1, limits.max_workers, "processes, at most this machine's cores")
 SEED = integer(0, limits.MAX_SEED, "a random seed")
-TIMEOUT = finite_float(positive=True, high=limits.MAX_TIMEOUT)

@@ -202,7 +202,8 @@ def check_size(spec):
     size = len(spec.bases) * math.prod(axes)
     if size > limits.MAX_SWEEP_JOBS:
         parts = " x ".join(str(a) for a in [len(spec.bases)] + axes)
-        spec.fail(f"the sweep expands to {size} jobs ({parts}: bases x {'grid axes' if spec.sample == 'grid' else 'samples'}); "
+        axes_are = "grid axes" if spec.sample == "grid" else "samples"
+        spec.fail(f"the sweep expands to {size} jobs ({parts}: bases x {axes_are}); "
                   f"at most {limits.MAX_SWEEP_JOBS} jobs in one sweep", where)
 
 

@@ -189,7 +189,8 @@ def build_task(data, path=None, lines=None):
     force_area = _build_force_area(data["force_area"], ctx)
     return Task(
         name=data["task"], path=path, units=units, grasp=grasp, force_area=force_area, object=obj,
-        hand_spec=data.get("hand", "none"), planner=data.get("planner", {}), optimizer=_capped(data.get("optimizer", {})),
+        hand_spec=data.get("hand", "none"), planner=data.get("planner", {}),
+        optimizer=_capped(data.get("optimizer", {})),
         motions=data.get("motions", []), rules=data.get("rules", []), tolerances=data.get("tolerances", {}),
         simulator=data.get("simulator", {}), raw=data, lines=lines,
     )
