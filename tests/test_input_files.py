@@ -144,7 +144,7 @@ def test_billion_laughs_is_refused_under_100_mb(tmp_path, capsys):
     p.write_text(LAUGHS)
     tracemalloc.start()
     try:
-        with pytest.raises(TaskError, match=f"more than {limits.MAX_NODES} YAML nodes"):
+        with pytest.raises(TaskError, match=f"YAML nodes, more than {limits.MAX_NODES}"):
             load_task(p)
         peak = tracemalloc.get_traced_memory()[1]
     finally:

@@ -196,11 +196,39 @@ def load_yaml_with_lines(text, source="<string>"):
                             mark.line + 1 if mark else None) from None
         if node is None:
             raise TaskError("the file is empty", source)
+        check_expansion(node, source)
         builder = _Builder(loader, source)
         data = builder.build(node, (), 0)
     finally:
         loader.dispose()
     return data, builder.lines
+
+
+def _children(n):
+    if isinstance(n, yaml.MappingNode):
+        return [x for kv in n.value for x in kv]
+    return list(n.value) if isinstance(n, yaml.SequenceNode) else []
+
+
+def check_expansion(root, source):
+    """Refuse a node graph that expands (aliases repeated) to more than ``MAX_NODES`` nodes before anything is
+    built: one pass over the composed nodes, sizes memoised per node (a "billion laughs" file in milliseconds)."""
+    size, on_path, stack = {}, set(), [(root, False)]
+    while stack:
+        n, done = stack.pop()
+        if done:
+            on_path.discard(id(n))
+            size[id(n)] = 1 + sum(size.get(id(k), 1) for k in _children(n))
+            if size[id(n)] > limits.MAX_NODES:
+                top = root.value if isinstance(root, yaml.MappingNode) else []
+                key = next((k.value for k, v in top if v is n and isinstance(k, yaml.ScalarNode)), None)
+                raise TaskError(f"this node expands to {size[id(n)]} YAML nodes, more than {limits.MAX_NODES} "
+                                f"(anchors and aliases repeated over and over?) (the limit of one input)",
+                                source, key, n.start_mark.line + 1)
+        elif id(n) not in size and id(n) not in on_path:   # a recursive alias is left to the builder (its key)
+            on_path.add(id(n))
+            stack.append((n, True))
+            stack.extend((k, False) for k in _children(n) if id(k) not in size)
 
 
 class _Builder:
