@@ -9,6 +9,7 @@ import yaml
 from conftest import TASKS
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
+from test_input_numbers import leaves, numeric_leaves, replaced
 
 from kdh_kb.cli.main import main
 from kdh_kb.errors import TaskError
@@ -25,29 +26,7 @@ FUZZ = settings(max_examples=60, deadline=None, database=None,
                 suppress_health_check=[HealthCheck.too_slow, HealthCheck.function_scoped_fixture])
 
 
-def leaves(x, path=()):
-    """Every (path, scalar) of loaded data."""
-    if isinstance(x, dict):
-        for k, v in x.items():
-            yield from leaves(v, path + (k,))
-    elif isinstance(x, list):
-        for i, v in enumerate(x):
-            yield from leaves(v, path + (i,))
-    else:
-        yield path, x
-
-
-NUMERIC = {name: [p for p, v in leaves(d) if isinstance(v, (int, float)) and not isinstance(v, bool)]
-           for name, d in DATA.items()}
-
-
-def set_at(data, path, value):
-    out = copy.deepcopy(data)
-    node = out
-    for p in path[:-1]:
-        node = node[p]
-    node[path[-1]] = value
-    return out
+NUMERIC = {name: [p for p, _ in numeric_leaves(d)] for name, d in DATA.items()}
 
 
 def run(command, path):
@@ -75,7 +54,7 @@ def refused_text(draw):
     text = TEXT[name]
     if family == "number":            # a non-finite or overflowing number in any numeric field
         path = draw(st.sampled_from(NUMERIC[name]))
-        return yaml.safe_dump(set_at(DATA[name], path, draw(BAD_NUMBER)), sort_keys=False).encode()
+        return yaml.safe_dump(replaced(DATA[name], path, draw(BAD_NUMBER)), sort_keys=False).encode()
     if family == "byte":              # a NUL, a control character or an invalid UTF-8 byte anywhere
         pos = draw(st.integers(0, len(text)))
         bad = draw(st.sampled_from([b"\x00", b"\x07", b"\x1b", b"\xff", b"\xc3", b"\x80"]))
@@ -136,7 +115,7 @@ def test_any_scalar_anywhere_is_a_verdict_or_a_refusal(tmp_path_factory, name, d
     d = load_yaml_with_lines((TASKS / f"{name}.yaml").read_text())[0]
     path = data.draw(st.sampled_from([p for p, _ in leaves(d)]))
     value = data.draw(SCALARS)
-    text = yaml.safe_dump(set_at(d, path, value), sort_keys=False)
+    text = yaml.safe_dump(replaced(d, path, value), sort_keys=False)
     p = tmp_path_factory.mktemp("fuzz") / "task.yaml"
     p.write_text(text)
     rc, err = run("validate", p)
@@ -160,10 +139,8 @@ def test_sweep_specs_with_non_finite_numbers_are_refused(data):
     spec = copy.deepcopy(SWEEP_DATA)
     spec["base"] = str(TASKS / "peg_in_hole.yaml")
     spec["options"] = {"solver": "lp"}
-    where = data.draw(st.sampled_from([p for p, v in leaves(spec)
-                                       if isinstance(v, (int, float)) and not isinstance(v, bool)]
-                                      + [("options", "tol"), ("timeout",)]))
-    text = yaml.safe_dump(set_at(spec, where, data.draw(BAD_NUMBER)), sort_keys=False)
+    where = data.draw(st.sampled_from([p for p, _ in numeric_leaves(spec)] + [("options", "tol"), ("timeout",)]))
+    text = yaml.safe_dump(replaced(spec, where, data.draw(BAD_NUMBER)), sort_keys=False)
     try:
         load_sweep_text(text, "s.yaml")
     except TaskError as exc:

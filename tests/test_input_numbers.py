@@ -18,16 +18,21 @@ BAD_NUMBERS = [float("nan"), float("inf"), float("-inf"), 10**400, -(10**30), 1e
 TASK_FILES = ["peg_in_hole.yaml", "four_finger_box.yaml", "peg_mixed_contacts.yaml", "bare_box_mixed.yaml"]
 
 
-def numeric_leaves(x, path=()):
-    """Every (key path, number) of loaded data (booleans are not numbers)."""
+def leaves(x, path=()):
+    """Every (key path, scalar) of loaded data."""
     if isinstance(x, dict):
         for k, v in x.items():
-            yield from numeric_leaves(v, path + (k,))
+            yield from leaves(v, path + (k,))
     elif isinstance(x, list):
         for i, v in enumerate(x):
-            yield from numeric_leaves(v, path + (i,))
-    elif isinstance(x, (int, float)) and not isinstance(x, bool):
+            yield from leaves(v, path + (i,))
+    else:
         yield path, x
+
+
+def numeric_leaves(x):
+    """Every (key path, number) of loaded data (booleans are not numbers)."""
+    return [(p, v) for p, v in leaves(x) if isinstance(v, (int, float)) and not isinstance(v, bool)]
 
 
 def replaced(data, path, value):
