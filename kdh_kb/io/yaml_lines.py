@@ -321,7 +321,7 @@ def _number_problem(x):
     if isinstance(x, int):
         if abs(x) <= limits.MAX_INTEGER:
             return None
-        digits = str(x) if abs(x) < 10**40 else f"a {len(str(abs(x)))}-digit integer"
+        digits = str(x) if abs(x) < 10**40 else f"a {int(abs(x).bit_length() * math.log10(2)) + 1}-digit integer"
         return (f"{digits} is too large a whole number (at most {limits.MAX_INTEGER}; write a large value "
                 f"as a float such as 1.0e+30)")
     if isinstance(x, float):
