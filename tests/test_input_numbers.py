@@ -109,6 +109,15 @@ def test_sweep_specs_refuse_non_finite_numbers_with_their_key(axis, extra, key):
     assert err.value.key_path == key and err.value.line is not None, str(err.value)
 
 
+def test_sweep_options_counts_are_checked_and_workers_capped():
+    spec = load_sweep_text(sweep_text(extra="options: {solver: parallel-hooke-jeeves, workers: 300}"), "s.yaml")
+    assert spec.options["workers"] == min(300, os.cpu_count() or 1)
+    for bad in ("starts: 1000000000", "seed: -1", "starts: 2.5", "max_iter: 0"):
+        with pytest.raises(TaskError, match=f"options.{bad.split(':')[0]} must be a whole number") as err:
+            load_sweep_text(sweep_text(extra=f"options: {{solver: parallel-hooke-jeeves, {bad}}}"), "s.yaml")
+        assert err.value.line == 4
+
+
 def test_sweep_seed_and_timeout_ranges():
     with pytest.raises(TaskError, match="minimum"):
         load_sweep_text(sweep_text(extra="seed: -1"), "s.yaml")

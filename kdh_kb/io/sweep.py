@@ -187,6 +187,7 @@ def sweep_from_data(data, path, lines):
         if "integers" in p and p["integers"][0] > p["integers"][1]:
             spec.fail(f"integers [low, high] needs low <= high, got {p['integers']}", ("parameters", i, "integers"))
     check_size(spec)
+    spec.options = counted_options(spec)
     if spec.threshold is not None and spec.threshold not in keys:
         spec.fail(f"summary.threshold {spec.threshold!r} is not one of the swept keys {keys}", ("summary", "threshold"))
     return spec
@@ -205,6 +206,26 @@ def check_size(spec):
         axes_are = "grid axes" if spec.sample == "grid" else "samples"
         spec.fail(f"the sweep expands to {size} jobs ({parts}: bases x {axes_are}); "
                   f"at most {limits.MAX_SWEEP_JOBS} jobs in one sweep", where)
+
+
+COUNTS = {"starts": (1, limits.MAX_HJ_STARTS), "seed": (0, limits.MAX_SEED), "max_iter": (1, 10_000_000),
+          "workers": (1, None)}
+
+
+def counted_options(spec):
+    """The spec's options with the counts checked as the task file's ``optimizer.hj`` ones: ``starts``,
+    ``seed`` and ``max_iter`` in their ranges, ``workers`` capped by the machine's cores."""
+    out = dict(spec.options)
+    for key, (low, high) in COUNTS.items():
+        if key not in out:
+            continue
+        n = out[key]
+        if isinstance(n, bool) or not isinstance(n, int) or n < low or (high is not None and n > high):
+            rng = f"from {low} to {high}" if high is not None else f"at least {low}"
+            spec.fail(f"options.{key} must be a whole number {rng}, got {n!r}", ("options", key))
+    if out.get("workers", 0) > limits.max_workers():
+        out["workers"] = limits.max_workers()
+    return out
 
 
 KEY_TOKEN_RE = re.compile(r"\.?([A-Za-z_]\w*)|\[(\d+|\*)\]")

@@ -321,7 +321,8 @@ def _number_problem(x):
     if isinstance(x, int):
         if abs(x) <= limits.MAX_INTEGER:
             return None
-        digits = str(x) if abs(x) < 10**40 else f"a {int(abs(x).bit_length() * math.log10(2)) + 1}-digit integer"
+        d = int(abs(x).bit_length() * math.log10(2))       # digits without converting to text (4300-digit cap)
+        digits = str(x) if abs(x) < 10**40 else f"a {d + 1 if abs(x) >= 10**d else d}-digit integer"
         return (f"{digits} is too large a whole number (at most {limits.MAX_INTEGER}; write a large value "
                 f"as a float such as 1.0e+30)")
     if isinstance(x, float):
