@@ -113,9 +113,20 @@ def test_sweep_options_counts_are_checked_and_workers_capped():
     spec = load_sweep_text(sweep_text(extra="options: {solver: parallel-hooke-jeeves, workers: 300}"), "s.yaml")
     assert spec.options["workers"] == min(300, os.cpu_count() or 1)
     for bad in ("starts: 1000000000", "seed: -1", "starts: 2.5", "max_iter: 0"):
-        with pytest.raises(TaskError, match=f"options.{bad.split(':')[0]} must be a whole number") as err:
+        with pytest.raises(TaskError) as err:
             load_sweep_text(sweep_text(extra=f"options: {{solver: parallel-hooke-jeeves, {bad}}}"), "s.yaml")
-        assert err.value.line == 4
+        assert err.value.key_path == "options." + bad.split(":")[0] and err.value.line == 4, str(err.value)
+
+
+@pytest.mark.parametrize("options, key, needle", [
+    ("{sovler: socp}", "options", "unknown key(s) ['sovler']"),
+    ("{solver: nosuch}", "options.solver", "'nosuch' is not one of"),
+    ("{solver: lp, mode: sideways}", "options.mode", "'sideways' is not one of"),
+])
+def test_optimize_options_of_a_sweep_are_checked_up_front(options, key, needle):
+    with pytest.raises(TaskError, match=re.escape(needle)) as err:
+        load_sweep_text(sweep_text(extra=f"options: {options}"), "s.yaml")
+    assert err.value.key_path == key and err.value.line == 4
 
 
 def test_sweep_seed_and_timeout_ranges():

@@ -24,6 +24,7 @@ import jsonschema
 
 from kdh_kb.errors import TaskError
 from kdh_kb.io import limits
+from kdh_kb.io.schema import OPTIMIZER
 from kdh_kb.io.taskfile import (
     key_path_str,
     line_of,
@@ -84,6 +85,15 @@ SWEEP_SCHEMA = {
 }
 _VALIDATOR = jsonschema.Draft202012Validator(SWEEP_SCHEMA)
 
+# the options of kind optimize: the task file's optimizer keys with the hj keys flat, as optimize takes them
+OPTIMIZE_OPTIONS = {
+    "type": "object",
+    "additionalProperties": False,
+    "properties": {k: v for k, v in OPTIMIZER["properties"].items() if k != "hj"}
+    | OPTIMIZER["properties"]["hj"]["properties"],
+}
+_OPTIMIZE_VALIDATOR = jsonschema.Draft202012Validator({"properties": {"options": OPTIMIZE_OPTIONS}})
+
 
 @dataclass
 class SweepSpec:
@@ -134,8 +144,12 @@ def _explain(e):
 
 
 def validate_sweep(data, source, lines):
-    """Schema validation of a sweep spec; one TaskError listing every breach with its line."""
+    """Schema validation of a sweep spec; one TaskError listing every breach with its line.  The options of
+    kind optimize are checked against the task file's optimizer keys (a typo or an unknown solver is refused
+    here, not in every job)."""
     validate(data, source, lines, _VALIDATOR, _explain)
+    if data.get("kind") == "optimize":
+        validate(data, source, lines, _OPTIMIZE_VALIDATOR, _explain)
 
 
 def load_sweep_text(text, path=None):
@@ -208,22 +222,11 @@ def check_size(spec):
                   f"at most {limits.MAX_SWEEP_JOBS} jobs in one sweep", where)
 
 
-COUNTS = {"starts": (1, limits.MAX_HJ_STARTS), "seed": (0, limits.MAX_SEED), "max_iter": (1, 10_000_000),
-          "workers": (1, None)}
-
-
 def counted_options(spec):
-    """The spec's options with the counts checked as the task file's ``optimizer.hj`` ones: ``starts``,
-    ``seed`` and ``max_iter`` in their ranges, ``workers`` capped by the machine's cores."""
+    """The spec's options with ``workers`` capped by the machine's cores (as the task file's ``optimizer.hj``)."""
     out = dict(spec.options)
-    for key, (low, high) in COUNTS.items():
-        if key not in out:
-            continue
-        n = out[key]
-        if isinstance(n, bool) or not isinstance(n, int) or n < low or (high is not None and n > high):
-            rng = f"from {low} to {high}" if high is not None else f"at least {low}"
-            spec.fail(f"options.{key} must be a whole number {rng}, got {n!r}", ("options", key))
-    if out.get("workers", 0) > limits.max_workers():
+    workers = out.get("workers")
+    if isinstance(workers, int) and not isinstance(workers, bool) and workers > limits.max_workers():
         out["workers"] = limits.max_workers()
     return out
 
