@@ -147,3 +147,21 @@ def test_sweep_specs_with_non_finite_numbers_are_refused(data):
         assert exc.path == "s.yaml" and exc.line is not None, str(exc)
     else:
         raise AssertionError(f"accepted a sweep spec with a bad number at {where}")
+
+
+@settings(max_examples=30, deadline=None, database=None,
+          suppress_health_check=[HealthCheck.too_slow, HealthCheck.function_scoped_fixture])
+@given(name=st.sampled_from(["sweep_peg_friction", "sweep_peg_random"]), data=st.data())
+def test_corrupted_sweep_specs_are_refused_before_any_job(tmp_path_factory, name, data):
+    text = (TASKS / f"{name}.yaml").read_text().replace("base: peg_in_hole.yaml", f"base: {TASKS / 'peg_in_hole.yaml'}")
+    pos = data.draw(st.integers(0, len(text)))
+    bad = data.draw(st.sampled_from([b"\x00", b"\x07", b"\xff", b"\xc3("]))
+    raw = data.draw(st.sampled_from([text[:pos].encode() + bad + text[pos:].encode(), text.encode("utf-16"),
+                                     (text + "\nextra: &a [*a]\n").encode(), (text + "\n" + _laughs()).encode()]))
+    folder = tmp_path_factory.mktemp("fuzz")
+    (folder / "s.yaml").write_bytes(raw)
+    out, err = io.StringIO(), io.StringIO()
+    with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
+        rc = main(["batch", str(folder / "s.yaml"), "--out", str(folder / "r.jsonl"), "--jobs", "0", "--no-progress"])
+    assert rc == 2 and err.getvalue().strip().count("\n") == 0, err.getvalue()
+    assert not (folder / "r.jsonl").exists()
