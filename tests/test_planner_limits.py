@@ -240,8 +240,15 @@ def plan_task_with_explain(task, **settings):
 
 
 def test_plan_command_with_eps0_below_float_spacing_ends(tmp_path, capsys):
+    # a task file cannot ask for it (the loader's floor: eps0 >= 1e-9 x the smallest f_max) ...
     path = task_copy(tmp_path, "peg_in_hole", "eps0: 0.01 ", "eps0: 1.0e-13 ")
-    assert main(["plan", str(path), "--json"]) == 0
-    doc = json.loads(capsys.readouterr().out)
+    assert main(["plan", str(path), "--json"]) == 2
+    assert "at 'planner.eps0': eps0 = 1e-13 is below 1e-09 x the smallest f_max" in capsys.readouterr().err
+    # ... and a task built in code that does ends at float resolution, said in its document
+    from kdh_kb.documents.contract import jsonable
+    from kdh_kb.documents.plan import plan_document
+    task = load_task(PEG)
+    task.planner = dict(task.planner, eps0=1e-13)
+    doc = jsonable(plan_document(task))
     assert doc["interval_stop"] == "float-resolution" and doc["bisection_steps"] < 200
     np.testing.assert_allclose(doc["lambda"], [4660.923305, 4770.592089, 4761.648219], rtol=1e-9)
