@@ -15,6 +15,7 @@ Example::
 """
 from __future__ import annotations
 
+import math
 import re
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -22,6 +23,8 @@ from pathlib import Path
 import jsonschema
 
 from kdh_kb.errors import TaskError
+from kdh_kb.io import limits
+from kdh_kb.io.schema import OPTIMIZER
 from kdh_kb.io.taskfile import (
     key_path_str,
     line_of,
@@ -67,8 +70,8 @@ SWEEP_SCHEMA = {
         "options": {"type": "object"},
         "sample": {"enum": ["grid", "random"]},
         "samples": {"type": "integer", "minimum": 1},
-        "seed": {"type": "integer"},
-        "timeout": {"type": "number", "exclusiveMinimum": 0},
+        "seed": {"type": "integer", "minimum": 0, "maximum": limits.MAX_SEED},
+        "timeout": {"type": "number", "exclusiveMinimum": 0, "maximum": limits.MAX_TIMEOUT},
         "parameters": {"type": "array", "items": PARAMETER},
         "summary": {
             "type": "object",
@@ -81,6 +84,15 @@ SWEEP_SCHEMA = {
     },
 }
 _VALIDATOR = jsonschema.Draft202012Validator(SWEEP_SCHEMA)
+
+# the options of kind optimize: the task file's optimizer keys with the hj keys flat, as optimize takes them
+OPTIMIZE_OPTIONS = {
+    "type": "object",
+    "additionalProperties": False,
+    "properties": {k: v for k, v in OPTIMIZER["properties"].items() if k != "hj"}
+    | OPTIMIZER["properties"]["hj"]["properties"],
+}
+_OPTIMIZE_VALIDATOR = jsonschema.Draft202012Validator({"properties": {"options": OPTIMIZE_OPTIONS}})
 
 
 @dataclass
@@ -116,7 +128,7 @@ def is_sweep_data(data):
 def _explain(e):
     if e.validator == "additionalProperties":
         allowed = sorted(e.schema.get("properties", {}))
-        extra = sorted(set(e.instance) - set(allowed))
+        extra = sorted(set(e.instance) - set(allowed), key=str)
         return f"unknown key(s) {extra}; allowed keys are {allowed}"
     if e.validator == "oneOf" and all(list(sub) == ["required"] for sub in e.validator_value):
         keys = [sub["required"][0] for sub in e.validator_value]
@@ -132,8 +144,12 @@ def _explain(e):
 
 
 def validate_sweep(data, source, lines):
-    """Schema validation of a sweep spec; one TaskError listing every breach with its line."""
+    """Schema validation of a sweep spec; one TaskError listing every breach with its line.  The options of
+    kind optimize are checked against the task file's optimizer keys (a typo or an unknown solver is refused
+    here, not in every job)."""
     validate(data, source, lines, _VALIDATOR, _explain)
+    if data.get("kind") == "optimize":
+        validate(data, source, lines, _OPTIMIZE_VALIDATOR, _explain)
 
 
 def load_sweep_text(text, path=None):
@@ -184,9 +200,35 @@ def sweep_from_data(data, path, lines):
             spec.fail(f"uniform [low, high] needs low <= high, got {p['uniform']}", ("parameters", i, "uniform"))
         if "integers" in p and p["integers"][0] > p["integers"][1]:
             spec.fail(f"integers [low, high] needs low <= high, got {p['integers']}", ("parameters", i, "integers"))
+    check_size(spec)
+    spec.options = counted_options(spec)
     if spec.threshold is not None and spec.threshold not in keys:
         spec.fail(f"summary.threshold {spec.threshold!r} is not one of the swept keys {keys}", ("summary", "threshold"))
     return spec
+
+
+def check_size(spec):
+    """Refuse, before it is expanded, a sweep of more than ``limits.MAX_SWEEP_JOBS`` jobs (its size stated)."""
+    if spec.sample == "grid":
+        axes = [len(p["values"]) if "values" in p else p["linspace"][2] for p in spec.parameters]
+        where = ("parameters", max(range(len(axes)), key=axes.__getitem__)) if axes else ("base",)
+    else:
+        axes, where = [spec.samples], ("samples",)
+    size = len(spec.bases) * math.prod(axes)
+    if size > limits.MAX_SWEEP_JOBS:
+        parts = " x ".join(str(a) for a in [len(spec.bases)] + axes)
+        axes_are = "grid axes" if spec.sample == "grid" else "samples"
+        spec.fail(f"the sweep expands to {size} jobs ({parts}: bases x {axes_are}); "
+                  f"at most {limits.MAX_SWEEP_JOBS} jobs in one sweep", where)
+
+
+def counted_options(spec):
+    """The spec's options with ``workers`` capped by the machine's cores (as the task file's ``optimizer.hj``)."""
+    out = dict(spec.options)
+    workers = out.get("workers")
+    if isinstance(workers, int) and not isinstance(workers, bool) and workers > limits.max_workers():
+        out["workers"] = limits.max_workers()
+    return out
 
 
 KEY_TOKEN_RE = re.compile(r"\.?([A-Za-z_]\w*)|\[(\d+|\*)\]")
