@@ -10,6 +10,7 @@ from pathlib import Path
 
 from kdh_kb.batch import runner as batch
 from kdh_kb.errors import KdhError
+from kdh_kb.io import options
 
 EXIT_INTERRUPTED = 130
 
@@ -19,20 +20,24 @@ def register(sub):
                                      "results as JSON lines")
     p.add_argument("inputs", nargs="+", metavar="SPEC|TASK",
                    help="sweep specs (YAML with a top-level 'sweep' key) and task files")
-    p.add_argument("--out", required=True, metavar="FILE", help="results file (JSON lines, one per job)")
+    p.add_argument("--out", required=True, type=options.nonempty,
+                   metavar="FILE", help="results file (JSON lines, one per job)")
     p.add_argument("--jobs", type=int, default=None,
                    help="worker processes (default: the number of CPUs; 0 runs in this process, no time limit)")
     g = p.add_mutually_exclusive_group()
-    g.add_argument("--scheduler", metavar="ADDRESS", help="run on a Dask scheduler, e.g. tcp://10.0.0.5:8786 (default: local worker processes)")
+    g.add_argument("--scheduler", type=options.nonempty, metavar="ADDRESS",
+                   help="run on a Dask scheduler, e.g. tcp://10.0.0.5:8786 (default: local worker processes)")
     g.add_argument("--dask-local", type=int, metavar="N", help="run on a new local Dask cluster of N worker "
                                                                "processes (loopback; default: none)")
     p.add_argument("--resume", action="store_true", help="skip the jobs already recorded ok in --out")
     p.add_argument("--overwrite", action="store_true", help="start --out afresh")
-    p.add_argument("--timeout", type=float, metavar="S", help="time limit per job in seconds (default: the spec's timeout, else none)")
+    p.add_argument("--timeout", type=float, metavar="S",
+                   help="time limit per job in seconds (default: the spec's timeout, else none)")
     p.add_argument("--kind", choices=list(batch.KIND_FUNCTIONS),
                    help="job kind (default: the spec's kind, else plan)")
     p.add_argument("--summary", metavar="CSV", help="write the summary table as CSV (and a plot, the same "
-                                                    "name with .png, when matplotlib is installed; default: the table is only printed)")
+                                                    "name with .png, when matplotlib is installed; "
+                                                    "default: the table is only printed)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar or progress lines (as --quiet)")
     p.add_argument("--quiet", action="store_true", help="no progress bar or progress lines")
     p.add_argument("--allow-rules", action="store_true",
@@ -67,7 +72,8 @@ def run_batch_command(args, out=None, err=None):
         client, cluster = batch.dask_client(args.scheduler, args.dask_local)
     try:
         counts = batch.run_batch(jobs, args.out, workers=args.jobs, client=client, resume=args.resume,
-                                 overwrite=args.overwrite, progress=not (args.no_progress or getattr(args, "quiet", False)), stream=err)
+                                 overwrite=args.overwrite,
+                                 progress=not (args.no_progress or getattr(args, "quiet", False)), stream=err)
     except batch.BatchInterrupted as exc:
         print(f"kdh-plan batch: {exc}", file=err)
         return EXIT_INTERRUPTED

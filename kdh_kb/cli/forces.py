@@ -13,6 +13,7 @@ import sys
 from kdh_kb.documents.contract import dumps
 from kdh_kb.documents.forces import forces_document, summary_line, write_task
 from kdh_kb.errors import KdhError
+from kdh_kb.io import options
 from kdh_kb.io.taskfile import load_task
 from kdh_kb.resources import find_task
 
@@ -20,12 +21,14 @@ from kdh_kb.resources import find_task
 def register(sub):
     p = sub.add_parser("forces", help="regenerate the task force area from the tolerances (peg-in-hole simulator)")
     p.add_argument("task", help="task file with `tolerances` and `simulator` sections (or a bundled task name)")
-    p.add_argument("--out", metavar="TASK_OUT",
+    p.add_argument("--out", type=options.nonempty,
+                   metavar="TASK_OUT",
                    help="write the task with the simulated force area to this file (default: not written)")
     p.add_argument("--vertices", choices=["hull", "box"], default="hull",
                    help="force area as the hull's vertices (default) or the bounding box (64 vertices)")
     p.add_argument("--json", action="store_true", help="print the JSON document")
-    p.add_argument("--plot", metavar="DIR",
+    p.add_argument("--plot", type=options.nonempty,
+                   metavar="DIR",
                    help="draw the jamming diagram with the simulated states into DIR (default: no pictures)")
     p.set_defaults(func=run_forces)
 
@@ -38,6 +41,11 @@ def counts_in_words(counts):
 def run_forces(args):
     task = load_task(find_task(args.task))
     doc, W = forces_document(task, args.vertices)
+    if not doc["success"]:
+        if args.json:
+            print(dumps(doc))
+        print(f"kdh-plan forces: VERDICT: {doc['reason']}", file=sys.stderr if args.json else sys.stdout)
+        return 1
     for w in doc["warnings"]:
         print(f"kdh-plan forces: warning: {w}", file=sys.stderr)
     if args.out:

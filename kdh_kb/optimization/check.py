@@ -1,0 +1,168 @@
+"""Every answer checked outside its solver: the check, not the solver's status, decides ``success``.
+
+For contact forces F (K, m), one row per vertex of the task force area, the check recomputes from the
+forces themselves (not from the solver's rows in lambda, nor from its status):
+
+- equilibrium ``G f_k + w_k = 0`` per vertex;
+- each contact force in its friction pyramid (the rows ``H f >= g`` of optimization.constraints with the
+  pyramid the answer was computed for; LP and Hooke-Jeeves) or with its sides in the exact circular cone
+  (``cone_margins``; SOCP answers): push, sides, torsion, force limit;
+- each joint torque ``tau = D f_k`` within ``[tau_min, tau_max]`` (the torque rows, where they apply).
+
+Each test is made in the scale of what it tests, never in the scale of an unrelated bound: a row
+``h . f >= g`` holds when ``h . f - g >= -FEAS_RTOL * (|g| + sum|h| max|f|)``, the rounding error of that
+row's own terms (a torque row in moment units against its own limit, a friction row in force units).
+So a margin of -5 mN fails whatever the torque limits are (a tolerance built from ``max|b|`` over all
+rows would grow with a torque limit of 1e13 mN*mm to 1e4 mN).
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from kdh_kb.models.contact import cone_margins
+
+FEAS_RTOL = 1e-9        # a row may miss by this much of the size of its own terms (rounding, solver tolerance)
+CERT_RTOL = 1e-7        # dual residual and duality gap of an optimality certificate, relative to their terms
+EQ_RTOL = 1e-9          # |G f + w| relative to |G| |f| + |w|, per wrench component
+
+
+@dataclass
+class AnswerCheck:
+    """The outcome of ``check_forces``.
+
+    ok : every vertex balanced and every force and torque within its constraints (to its own tolerance)
+    reason : "" when ok, else the first failure in words (vertex, contact, constraint, amount, unit)
+    equilibrium : largest |G f + w| over the vertices and components (force and moment units)
+    margin : the margin ``min_{k,j} (H_j f_k - g_j) / s_j`` recomputed from the forces (when row scales were
+        given; rows of scale 0 left out), else None
+    row_residual : (r,) ``min_k (H_j f_k - g_j)``, each row at its worst vertex (the rows checked)
+    worst : the most violated constraint (vertex, contact, constraint, miss, relative miss)
+    failures : number of (vertex, constraint) pairs that fail
+    """
+
+    ok: bool
+    reason: str
+    equilibrium: float
+    margin: float | None = None
+    worst: dict | None = None
+    failures: int = 0
+    row_residual: np.ndarray | None = None
+
+
+def relative_misses(R, tol):
+    """How many times its tolerance each residual of ``R >= -tol`` misses by (0 where it holds)."""
+    miss = np.where(R >= -tol, 0.0, -R)
+    return np.divide(miss, tol, out=np.where(miss > 0, np.inf, 0.0), where=tol > 0)
+
+
+def cone_side_misses(grasp, F):
+    """(vertex, contact, constraint, miss, relative miss) for every force outside its exact circular cone."""
+    out = []
+    for c, sl in zip(grasp.contacts, grasp.slices):
+        if c.model == "P":
+            continue
+        f = F[:, sl]
+        side = cone_margins(c.model, f, c.mu_t, c.mu_n, c.f_max)["side"]
+        size = (c.mu_t * np.abs(f[:, 2]) + np.linalg.norm(f[:, :2], axis=1)) / np.sqrt(1 + c.mu_t ** 2)
+        rel = relative_misses(side, FEAS_RTOL * size)
+        out += [(int(k), c.name, "friction cone", float(side[k]), float(rel[k])) for k in np.flatnonzero(rel > 0)]
+    return out
+
+
+def check_forces(grasp, W, F, cs, *, exact_cone=False, units=None, s=None, H=None):
+    """Check contact forces F (K, m) against the external wrenches W (K, 6) outside any solver.
+
+    Parameters
+    ----------
+    grasp : models.grasp.Grasp
+    W : (K, 6) external wrenches;  F : (K, m) contact forces, one row per vertex (both 2-D)
+    cs : the ConstraintSystem of the answer (its pyramid and its torque rows: ``H f >= g`` per vertex)
+    exact_cone : the friction sides are the exact circular cones (SOCP answers), not cs's pyramid sides
+    units : the task's units (force, moment) for the words
+    s : (r,) row scales of the margin to recompute from the forces (None: not recomputed)
+    H : (r, m) the rows to use instead of ``cs.H`` (same labels and bounds; a grasp that moved changes D)
+
+    Returns
+    -------
+    AnswerCheck
+    """
+    H, g = (cs.H if H is None else H), cs.g
+    if exact_cone:
+        keep = np.array([not lab["constraint"].startswith("friction ") for lab in cs.labels], bool)
+        H, g = H[keep], g[keep]
+    E = F @ grasp.G.T
+    E += W
+    HF = H @ F.T                                    # (r, K): rows first, so the reductions run along memory
+    R_min = HF.min(axis=1) - g                      # (r,): every row at its worst vertex
+    margin = None if s is None else float(np.min(R_min / np.where(s > 0, s, 1.0), where=s > 0, initial=np.inf))
+    equilibrium = float(np.abs(E).max())
+    size_f = np.abs(F).max(axis=1)[:, None]         # (K, 1): the rounding scale of each vertex's sums
+    sides = cone_side_misses(grasp, F) if exact_cone else []
+    if not sides and R_min.min() >= 0 and equilibrium <= EQ_RTOL * size_f.min():
+        # the common case, without the per-entry sizes
+        return AnswerCheck(True, "", equilibrium, margin, row_residual=R_min)
+    eq_tol = EQ_RTOL * (size_f * np.abs(grasp.G).sum(axis=1) + np.abs(W))
+    R = HF.T - g
+    row_tol = FEAS_RTOL * (size_f * np.abs(H).sum(axis=1) + np.abs(g))
+    if not sides and (np.abs(E) <= eq_tol).all() and (R >= -row_tol).all():
+        return AnswerCheck(True, "", equilibrium, margin, row_residual=R_min)
+    out = failed_check(grasp, cs, E, eq_tol, R, row_tol, sides, exact_cone, units, equilibrium, margin)
+    out.row_residual = R_min
+    return out
+
+
+def failed_check(grasp, cs, E, eq_tol, R, row_tol, sides, exact_cone, units, equilibrium, margin):
+    """The words of a failed check: the unbalanced vertex, or the worst broken constraint."""
+    u = dict(units or {})
+    u.setdefault("force", u.get("friction", "force units"))      # optimize's message units name them so
+    u.setdefault("moment", u.get("torque", "moment units"))
+    eq_rel = relative_misses(-np.abs(E), eq_tol)
+    if (eq_rel > 0).any():
+        k, j = np.unravel_index(int(np.argmax(eq_rel)), eq_rel.shape)
+        comp = ("fx", "fy", "fz", "mx", "my", "mz")[j]
+        unit = u["force"] if j < 3 else u["moment"]
+        return AnswerCheck(False, f"the contact forces do not balance vertex {k}: (G f + w_ext).{comp} = "
+                                  f"{E[k, j]:.4g} {unit}", equilibrium, margin, failures=int((eq_rel > 0).sum()))
+    rows = [j for j, lab in enumerate(cs.labels) if not (exact_cone and lab["constraint"].startswith("friction "))]
+    rel = relative_misses(R, row_tol)
+    misses = [(int(k), cs.labels[rows[j]]["contact"], cs.labels[rows[j]]["constraint"], float(R[k, j]),
+               float(rel[k, j])) for k, j in np.argwhere(rel > 0)] + sides
+    k, name, what, miss, r = max(misses, key=lambda e: e[4])
+    unit = u["moment"] if what.startswith("joint") else u["force"]
+    worst = {"vertex": k, "contact": name, "constraint": what, "miss": miss, "relative": r}
+    return AnswerCheck(False, f"{len(misses)} constraint(s) broken; the worst: vertex {k}, contact {name}: "
+                              f"{what} misses by {-miss:.4g} {unit}", equilibrium, margin, worst, len(misses))
+
+
+def lp_certificate(M, lo, c, x, y):
+    """Is x a proven optimum of the LP ``min c^T x s.t. M x >= lo``?  From the back-end's row duals y.
+
+    Weak duality: any y >= 0 with ``M^T y = c`` bounds every feasible objective from below by ``lo^T y``.
+    Certified when the duals have the right sign, their residual ``|M^T y - c|`` is rounding noise
+    (relative to ``|M|^T y + |c|``) and the duality gap ``c^T x - lo^T y`` is within the rows' own
+    rounding (``y . (|M| |x| + |lo|)``).
+
+    Returns
+    -------
+    (certified (bool), duality gap, relative dual residual)
+    """
+    if y is None or not len(y) or not np.all(np.isfinite(x)):
+        return False, np.inf, np.inf
+    M, lo, c, x, y = (np.asarray(v, float) for v in (M, lo, c, x, y))
+    best = (False, np.inf, np.inf)
+    for yy in (y, -y):                    # the back-end's sign convention
+        if yy.min(initial=0.0) < -1e-9 * np.abs(yy).max(initial=0.0):
+            continue
+        yy = np.clip(yy, 0.0, None)
+        scale = np.abs(M).T @ yy + np.abs(c)
+        dual_res = float((np.abs(M.T @ yy - c) / np.maximum(scale, 1e-300)).max(initial=0.0))
+        gap = float(c @ x - lo @ yy)
+        size = float(yy @ (np.abs(M) @ np.abs(x) + np.abs(lo)))
+        ok = dual_res <= CERT_RTOL and abs(gap) <= CERT_RTOL * max(size, 1e-300)
+        if ok or dual_res < best[2]:
+            best = (bool(ok), gap, dual_res)
+        if ok:
+            break
+    return best
