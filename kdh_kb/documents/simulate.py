@@ -7,6 +7,8 @@ Runs the task's ``motions`` (FREE_MOVE, GUARDED_MOVE, COMPLIANT_MOVE; section 2)
 """
 from __future__ import annotations
 
+from contextlib import nullcontext
+
 import dataclasses
 
 import numpy as np
@@ -202,8 +204,8 @@ def simulate_task(task, *, planner="optimizer", forces=True, kinematics="rolling
         progress.tick()
         return plan_grasp(*args, **kwargs)
 
-    with progress.bar(total=sum(m.steps for m in moves) if method == "planner" else None,
-                      desc=f"simulate ({method})", unit="step"):
+    with progress.bar(total=sum(m.steps for m in moves), desc="simulate (planner)", unit="step") \
+            if method == "planner" else nullcontext():     # the optimiser's steps take about a second in all
         return simulate(task.grasp, rolling_contacts(task), moves, task.force_area.vertices,
                         kinematics=kinematics, forces=method, record=record, solver_options=opts,
                         planner_settings=task.planner, plan_grasp=plan_grasp_step)
