@@ -7,9 +7,8 @@ Runs the task's ``motions`` (FREE_MOVE, GUARDED_MOVE, COMPLIANT_MOVE; section 2)
 """
 from __future__ import annotations
 
-from contextlib import nullcontext
-
 import dataclasses
+from contextlib import nullcontext
 
 import numpy as np
 
