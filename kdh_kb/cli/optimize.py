@@ -41,6 +41,10 @@ def register(sub):
     p.add_argument("--starts", type=_at_least_one, help="parallel Hooke-Jeeves: start points in all")
     p.add_argument("--workers", type=_at_least_one, help="parallel Hooke-Jeeves: processes")
     p.add_argument("--seed", type=int, help="parallel Hooke-Jeeves: random seed")
+    p.add_argument("--scheduler", metavar="ADDRESS",
+                   help="parallel Hooke-Jeeves: search the regions on this Dask scheduler (tcp://host:8786)")
+    p.add_argument("--dask-local", type=_at_least_one, metavar="N",
+                   help="parallel Hooke-Jeeves: search the regions on a local Dask cluster of N processes")
     p.add_argument("--json", action="store_true", help="print the JSON document (contract + optimisation)")
     p.add_argument("--plot", metavar="DIR", help="draw the result into DIR")
     p.set_defaults(func=run_optimize)
@@ -60,7 +64,18 @@ def run_optimize(args):
         overrides["torque_limits"] = False
     if args.no_lexicographic:
         overrides["lexicographic"] = False
-    doc, r = optimize_run(task, **overrides)
+    if args.scheduler or args.dask_local:
+        from kdh_kb.batch.runner import dask_client
+
+        client, cluster = dask_client(args.scheduler, args.dask_local)
+        try:
+            doc, r = optimize_run(task, client=client, **overrides)
+        finally:
+            client.close()
+            if cluster is not None:
+                cluster.close()
+    else:
+        doc, r = optimize_run(task, **overrides)
     if args.plot:
         from kdh_kb.viz.plots import write_plots
         write_plots(task, doc, args.plot, "optimize")

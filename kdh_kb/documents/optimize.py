@@ -15,6 +15,9 @@ from kdh_kb.models.contact import cone_margins
 from kdh_kb.optimization.optimize import optimize
 
 HJ_KEYS = ("step", "tol", "max_iter", "starts", "workers", "seed", "start")
+# what a parallel search reports: regions and starts searched, where, and (with the exact LP optimum) how far
+# the best end point is below it and how many starts stalled
+SEARCH_KEYS = ("regions", "starts", "workers", "backend", "evaluations", "optimum", "gap", "stalled")
 
 
 def options_of(task, **overrides):
@@ -81,6 +84,8 @@ def optimize_run(task, **opts):
                        equilibrium_residual=float(np.abs(g.equilibrium_residual(r.F, W)).max())),
         "note": r.details.get("note"),
     })
+    if r.solver == "parallel-hooke-jeeves" and r.mode == "robust":
+        doc["search"] = {k: r.details[k] for k in SEARCH_KEYS if k in r.details}
     return doc, r
 
 

@@ -212,13 +212,11 @@ def optimize(grasp, W, *, solver="lp", objective="margin", distance="geometric",
         details = res["details"]
     else:
         workers = solver_options.get("workers")
-        if solver == "parallel-hooke-jeeves" and (workers is None or workers > 1):
-            from concurrent.futures import ProcessPoolExecutor
-            with ProcessPoolExecutor(max_workers=workers or min(8, os.cpu_count() or 1)) as pool:
-                ctx["pool"] = pool          # one pool for all vertices: start-up paid once
-                rs = [_solve_one(solver, ctx, B[k:k + 1], vertices=np.array([k])) for k in range(len(W))]
-        else:
-            rs = [_solve_one(solver, ctx, B[k:k + 1], vertices=np.array([k])) for k in range(len(W))]
+        if (solver == "parallel-hooke-jeeves" and solver_options.get("client") is None
+                and (workers is None or workers > 1)):
+            from kdh_kb.optimization.parallel_search import process_pool
+            ctx["pool"] = process_pool(workers or min(8, os.cpu_count() or 1))   # kept: start-up paid once
+        rs = [_solve_one(solver, ctx, B[k:k + 1], vertices=np.array([k])) for k in range(len(W))]
         lam = np.array([r["lam"] for r in rs]).reshape(len(W), grasp.ndim)
         F = grasp.manipulation_force(W) + lam @ grasp.N.T
         vertex_values = np.array([r["value"] for r in rs])
@@ -338,9 +336,14 @@ def _solve_hj(solver, A, b, s, ctx):
         details = {"evaluations": r.evaluations, "reason": r.reason, "start": start}
         value, lam, iters = r.value, r.x, r.iterations
     else:
+        from kdh_kb.optimization.lp import margin_lp
+
+        lp_status, lp_x = margin_lp(A, b, s).solve()[:2]     # the exact optimum: gap and stalled starts
+        optimum = float(lp_x[-1]) if lp_status == "optimal" else np.nan
         out = parallel_hooke_jeeves(A, b, s, center=center, half_width=R, starts=int(opts.get("starts", 8)),
                                     workers=opts.get("workers"), seed=int(opts.get("seed", 0)), step=step, tol=tol,
-                                    max_iter=max_iter, pool=ctx.get("pool"))
+                                    max_iter=max_iter, pool=ctx.get("pool"), client=opts.get("client"),
+                                    optimum=optimum if np.isfinite(optimum) else None)
         lam, value, iters = out.pop("x"), out.pop("value"), out.pop("iterations")
         details = out
     if not np.isfinite(value) or value > 1e6 * R * max(1.0, np.abs(s).max(initial=1.0)):

@@ -3,21 +3,31 @@
 "... splitting the whole search space into several regular shaped areas from which independent working
 processes could start their parameter search".  The search box (centre c, half-width R per axis) is
 cut into ``2^q`` cells by halving the first ``q = min(ndim, MAX_SPLIT_AXES)`` axes; each cell gets its
-own random start points (seeded) and is searched by a separate process (concurrent.futures
-ProcessPoolExecutor); the best end point over all cells wins.  Only numpy arrays travel to the workers.
+own random start points, drawn in the calling process from the seed, so the answer does not depend on
+how many workers search or where.  The starts of a chunk of cells are searched together by the vectorised
+Hooke-Jeeves of :mod:`hooke_jeeves_batch` (the serial search's trajectory, start by start).  Cells are
+handed out in chunks to
+
+- ``serial``: this process;
+- ``processes``: a pool of worker processes started once per process (:func:`process_pool`) and kept for
+  every later search of the same command (per-vertex mode, a batch worker's jobs);
+- ``dask``: a Dask ``distributed`` client (one task per chunk), for very large searches;
+
+and the best end point is reduced as results arrive (ties go to the lower cell index: deterministic).
 """
 from __future__ import annotations
 
+import atexit
 import itertools
 import os
-from concurrent.futures import ProcessPoolExecutor
 
 import numpy as np
 
-from kdh_kb.optimization.constraints import margin_function
-from kdh_kb.optimization.hooke_jeeves import hooke_jeeves
+from kdh_kb.optimization.hooke_jeeves_batch import hooke_jeeves_many, margin_values, scaled_rows
 
 MAX_SPLIT_AXES = 4
+STALL_RTOL = 1e-6     # a start ending this far (relative) below the exact optimum has stalled
+BACKENDS = ("serial", "processes", "dask")
 
 
 def regions(center, half_width, ndim):
@@ -38,46 +48,137 @@ def regions(center, half_width, ndim):
     return out
 
 
-def search_region(A, b, s, starts, step, tol, max_iter):
-    """Hooke-Jeeves on d(lambda) from each start of one region; the best (x, value, iterations, evals)."""
-    f = margin_function(A, b, s)
-    best, its, evals = None, 0, 0
-    for x0 in starts:
-        r = hooke_jeeves(f, x0, step=step, tol=tol, max_iter=max_iter)
-        its += r.iterations
-        evals += r.evaluations
-        if best is None or r.value > best.value:
-            best = r
-    return best.x, best.value, its, evals
+def region_starts(cells, starts, seed):
+    """Start points per cell, ``ceil(starts / cells)`` each, uniform in the cell, from one seeded stream."""
+    per_cell = max(1, int(np.ceil(starts / len(cells))))
+    rng = np.random.default_rng(seed)
+    return [rng.uniform(lo, hi, size=(per_cell, len(lo))) for lo, hi in cells]
+
+
+def search_chunk(A_s, b_s, chunk, step, tol, max_iter):
+    """Search the cells of one chunk ``[(cell index, starts (m, n)), ...]``, all their starts in one vectorised
+    call; per cell (index, end values (m,), best x (n,), iterations, evaluations)."""
+    X0 = np.concatenate([X for _, X in chunk])
+    r = hooke_jeeves_many(lambda X: margin_values(A_s, b_s, X), X0, step=step, tol=tol, max_iter=max_iter)
+    out, i = [], 0
+    for index, X in chunk:
+        cell = slice(i, i + len(X))
+        k = i + int(np.argmax(r.value[cell]))
+        out.append((index, r.value[cell], r.x[k], int(r.iterations[cell].sum()), int(r.evaluations[cell].sum())))
+        i += len(X)
+    return out
+
+
+_POOLS = {}
+
+
+def process_pool(workers):
+    """A process pool of ``workers`` processes, started on first use and kept until the process exits."""
+    pool = _POOLS.get(workers)
+    if pool is None:
+        from concurrent.futures import ProcessPoolExecutor
+
+        pool = _POOLS[workers] = ProcessPoolExecutor(max_workers=workers)
+        if len(_POOLS) == 1:
+            atexit.register(close_pools)
+    return pool
+
+
+def close_pools():
+    """Shut every pool of :func:`process_pool` down."""
+    while _POOLS:
+        _POOLS.popitem()[1].shutdown(cancel_futures=True)
+
+
+def _chunks(items, n):
+    """``items`` in ``n`` contiguous chunks of near-equal size (empty chunks dropped)."""
+    k, r = divmod(len(items), n)
+    out, i = [], 0
+    for j in range(n):
+        size = k + (1 if j < r else 0)
+        if size:
+            out.append(items[i:i + size])
+        i += size
+    return out
+
+
+def _run_chunks(chunks, args, backend, workers, client, pool):
+    """Yield the per-cell results of every chunk as they arrive."""
+    if backend == "serial":
+        for chunk in chunks:
+            yield from search_chunk(*args[:2], chunk, *args[2:])
+    elif backend == "processes":
+        from concurrent.futures import as_completed
+
+        pool = pool or process_pool(workers)
+        futures = [pool.submit(search_chunk, *args[:2], chunk, *args[2:]) for chunk in chunks]
+        for fut in as_completed(futures):
+            yield from fut.result()
+    elif backend == "dask":
+        from distributed import as_completed
+
+        A_s, b_s = client.scatter([args[0], args[1]], broadcast=True, hash=False)   # fresh keys per search
+        futures = [client.submit(search_chunk, A_s, b_s, chunk, *args[2:], pure=False) for chunk in chunks]
+        for fut in as_completed(futures):
+            yield from fut.result()
+    else:
+        raise ValueError(f"backend must be one of {BACKENDS}, got {backend!r}")
 
 
 def parallel_hooke_jeeves(A, b, s, *, center, half_width, starts=8, workers=None, seed=0, step=None, tol=None,
-                          max_iter=100000, pool=None):
-    """Multi-start Hooke-Jeeves over the cells of a box, one process per cell (``workers`` at a time).
+                          max_iter=100000, pool=None, backend=None, client=None, optimum=None,
+                          chunks_per_worker=2):
+    """Multi-start Hooke-Jeeves over the cells of a box, maximising d(lambda) = min_j (A_j lambda - b_j)/s_j.
 
-    ``pool``: an open ``concurrent.futures`` executor to use instead of starting one (many problems in a
-    row, e.g. per-vertex mode, pay the process start-up once).
+    Parameters
+    ----------
+    A, b, s : (r, n), (r,), (r,) the margin rows and their scales
+    center, half_width : the search box (scalars or (n,))
+    starts : number of start points in all (rounded up to a multiple of the number of cells)
+    workers : worker processes (``processes``) or the number of chunks per Dask worker
+    seed : the start points' seed (the answer is the same for every backend and number of workers)
+    step, tol, max_iter : as for Hooke-Jeeves (default R/4 and 1e-9 R with R = max(half_width))
+    pool : an open ``concurrent.futures`` executor to use
+    backend : ``serial`` | ``processes`` | ``dask`` (default: ``dask`` with a client, ``serial`` with
+        ``workers=1``, else ``processes``, ``min(cells, cpu count)`` of them unless ``workers`` says)
+    client : a ``distributed.Client`` for the ``dask`` backend
+    optimum : the exact optimum (e.g. the LP's), to count stalled starts and report the gap
 
     Returns
     -------
-    dict with x (ndim,), value, iterations, evaluations, regions, starts, workers, values (per region)
+    dict with x (n,), value, iterations, evaluations, regions, starts, workers, backend, values (per region),
+    and with ``optimum``: gap (optimum - value), stalled (starts ending more than STALL_RTOL below it)
     """
     ndim = A.shape[1]
     cells = regions(center, half_width, ndim)
-    per_cell = max(1, int(np.ceil(starts / len(cells))))
-    rng = np.random.default_rng(seed)
-    step = float(np.max(half_width)) / 4 if step is None else step
-    tol = 1e-9 * max(float(np.max(half_width)), 1.0) if tol is None else tol
-    jobs = [(A, b, s, rng.uniform(lo, hi, size=(per_cell, ndim)), step, tol, max_iter) for lo, hi in cells]
-    workers = workers or min(len(cells), os.cpu_count() or 1)
-    if pool is not None:
-        results = list(pool.map(search_region, *zip(*jobs)))
-    elif workers <= 1:
-        results = [search_region(*job) for job in jobs]
-    else:
-        with ProcessPoolExecutor(max_workers=workers) as pool:
-            results = list(pool.map(search_region, *zip(*jobs)))
-    k = int(np.argmax([r[1] for r in results]))
-    return {"x": results[k][0], "value": float(results[k][1]), "iterations": sum(r[2] for r in results),
-            "evaluations": sum(r[3] for r in results), "regions": len(cells), "starts": per_cell * len(cells),
-            "workers": workers, "values": [float(r[1]) for r in results]}
+    X0s = region_starts(cells, starts, seed)
+    R = float(np.max(half_width))
+    step = R / 4 if step is None else step
+    tol = 1e-9 * max(R, 1.0) if tol is None else tol
+    if backend is None:
+        backend = ("dask" if client is not None
+                   else "processes" if pool is not None or workers is None or workers > 1 else "serial")
+    if backend == "processes" and pool is None:
+        workers = workers or min(len(cells), os.cpu_count() or 1)
+    if backend == "dask":
+        workers = workers or max(1, len(client.scheduler_info().get("workers", {})))
+    workers = workers or 1
+    n_chunks = 1 if backend == "serial" else min(len(cells), workers * chunks_per_worker)
+    A_s, b_s = scaled_rows(A, b, s)
+    chunks = _chunks(list(enumerate(X0s)), n_chunks)
+    best, values, its, evals, ends = None, [None] * len(cells), 0, 0, []
+    for index, vals, x, it, ev in _run_chunks(chunks, (A_s, b_s, step, tol, max_iter), backend, workers, client,
+                                              pool):
+        values[index] = float(vals.max())
+        ends.append(vals)
+        its, evals = its + it, evals + ev
+        if best is None or (vals.max(), -index) > (best[0], -best[1]):
+            best = (float(vals.max()), index, x)
+    out = {"x": best[2], "value": best[0], "iterations": its, "evaluations": evals, "regions": len(cells),
+           "starts": sum(len(X) for X in X0s), "workers": workers, "backend": backend, "values": values}
+    if optimum is not None:
+        ends = np.concatenate(ends)
+        out["optimum"] = float(optimum)
+        out["gap"] = float(optimum) - best[0]
+        out["stalled"] = int(np.sum(ends < optimum - STALL_RTOL * max(1.0, abs(optimum))))
+    return out

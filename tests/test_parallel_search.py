@@ -1,0 +1,93 @@
+"""Section 8's parallel search: the vectorised multi-start Hooke-Jeeves follows the serial search start by
+start, and the parallel back-ends give the same answer for the same seed whatever the number of workers."""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from kdh_kb.io.taskfile import load_task
+from kdh_kb.optimization.constraints import constraint_system, lambda_system, robust_rhs, row_scales
+from kdh_kb.optimization.hooke_jeeves import hooke_jeeves
+from kdh_kb.optimization.hooke_jeeves_batch import hooke_jeeves_many, margin_function_exact, margin_values, scaled_rows
+from kdh_kb.optimization.lp import margin_lp
+from kdh_kb.optimization.parallel_search import close_pools, parallel_hooke_jeeves
+from kdh_kb.resources import find_task
+
+
+def peg_rows():
+    task = load_task(find_task("peg_in_hole"))
+    cs = constraint_system(task.grasp)
+    A, B = lambda_system(task.grasp, task.force_area.vertices, cs)
+    b, _ = robust_rhs(B)
+    return A, b, row_scales(A, b, "geometric", cs.H)
+
+
+def random_rows(seed, ndim=6, rows=40):
+    """A random max-min problem with a bounded optimum: rows whose normals surround the origin."""
+    rng = np.random.default_rng(seed)
+    A = rng.normal(size=(rows, ndim))
+    return A, rng.normal(size=rows) - 3.0, np.linalg.norm(A, axis=1)
+
+
+@pytest.mark.parametrize("problem", ["peg", "random0", "random1"])
+def test_every_start_follows_the_serial_search(problem):
+    A, b, s = peg_rows() if problem == "peg" else random_rows(int(problem[-1]))
+    A_s, b_s = scaled_rows(A, b, s)
+    rng = np.random.default_rng(7)
+    R = 2000.0 if problem == "peg" else 5.0
+    X0 = rng.uniform(-R, R, size=(24, A.shape[1]))
+    step, tol, max_iter = R / 4, 1e-9 * R, 3000
+    many = hooke_jeeves_many(lambda X: margin_values(A_s, b_s, X), X0, step=step, tol=tol, max_iter=max_iter)
+    f = margin_function_exact(A, b, s)
+    for k, x0 in enumerate(X0):
+        one = hooke_jeeves(f, x0, step=step, tol=tol, max_iter=max_iter)
+        assert np.allclose(many.x[k], one.x, rtol=0, atol=1e-12 * R)
+        assert abs(many.value[k] - one.value) <= 1e-12 * max(1.0, abs(one.value))
+        assert (many.iterations[k], many.evaluations[k], many.reason[k]) == (one.iterations, one.evaluations,
+                                                                             one.reason)
+
+
+def test_a_budget_stop_is_the_serial_one():
+    A, b, s = random_rows(3)
+    A_s, b_s = scaled_rows(A, b, s)
+    X0 = np.random.default_rng(1).normal(scale=5.0, size=(10, 6))
+    many = hooke_jeeves_many(lambda X: margin_values(A_s, b_s, X), X0, step=1.0, tol=1e-12, max_iter=7)
+    f = margin_function_exact(A, b, s)
+    for k, x0 in enumerate(X0):
+        one = hooke_jeeves(f, x0, step=1.0, tol=1e-12, max_iter=7)
+        assert (many.iterations[k], many.reason[k]) == (one.iterations, one.reason) == (one.iterations,
+                                                                                        "iteration budget spent")
+        assert np.array_equal(many.x[k], one.x)
+
+
+def test_the_batch_margin_is_the_lp_margin_at_its_optimum():
+    A, b, s = peg_rows()
+    lam, value = margin_lp(A, b, s).solve()[1][:-1], margin_lp(A, b, s).solve()[1][-1]
+    A_s, b_s = scaled_rows(A, b, s)
+    assert margin_values(A_s, b_s, lam[None, :])[0] == pytest.approx(value, rel=1e-9)
+
+
+def test_same_answer_for_every_backend_and_worker_count():
+    A, b, s = peg_rows()
+    kw = dict(center=np.zeros(3), half_width=3000.0, starts=16, seed=5, max_iter=2000)
+    one = parallel_hooke_jeeves(A, b, s, workers=1, **kw)
+    two = parallel_hooke_jeeves(A, b, s, workers=2, **kw)
+    close_pools()
+    assert one["backend"] == "serial" and two["backend"] == "processes"
+    assert np.array_equal(one["x"], two["x"]) and one["value"] == two["value"]
+    assert one["values"] == two["values"] and one["evaluations"] == two["evaluations"]
+    distributed = pytest.importorskip("distributed", reason="Dask is in the dask extra")
+    with distributed.Client(n_workers=1, threads_per_worker=2, processes=False, dashboard_address=None) as client:
+        dask = parallel_hooke_jeeves(A, b, s, client=client, **kw)
+    assert dask["backend"] == "dask"
+    assert np.array_equal(one["x"], dask["x"]) and one["values"] == dask["values"]
+
+
+def test_stalled_starts_and_the_gap_are_counted_against_the_exact_optimum():
+    A, b, s = random_rows(2)
+    opt = margin_lp(A, b, s).solve()[1][-1]
+    out = parallel_hooke_jeeves(A, b, s, center=np.zeros(6), half_width=5.0, starts=32, seed=0, optimum=opt)
+    A_s, b_s = scaled_rows(A, b, s)
+    assert out["gap"] == pytest.approx(opt - out["value"]) and out["gap"] >= -1e-9
+    assert out["value"] == pytest.approx(margin_values(A_s, b_s, out["x"][None, :])[0], rel=1e-12)
+    assert 0 <= out["stalled"] <= out["starts"] == 32
