@@ -118,9 +118,13 @@ def test_applicable_grasp_forces_are_in_the_cones_and_bounds_are_valid():
 def test_budget_error_names_grid_ndim_and_budget():
     task = load_task(TASKS / "four_finger_box.yaml")
     with pytest.raises(BudgetError) as exc:
-        gp.applicable_grasp_forces(task.grasp, grid=20, budget=1000)
+        gp.applicable_grasp_forces(task.grasp, grid=20, budget=1000, method="grid")
     msg = str(exc.value)
     assert "20^6" in msg and "budget of 1000" in msg and "planner.grid" in msg
+    with pytest.raises(BudgetError) as exc:        # nested: what it counts is admissible prefixes
+        gp.applicable_grasp_forces(task.grasp, grid=20, budget=1000)
+    msg = str(exc.value)
+    assert "admissible values of (lambda_1..lambda_" in msg and "budget of 1000" in msg and "planner.grid" in msg
 
 
 def test_distinct_vertices_and_weights():

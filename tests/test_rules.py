@@ -6,7 +6,7 @@ import pytest
 from conftest import PEG, TASKS
 
 from kdh_kb.cli.main import main
-from kdh_kb.errors import RuleEngineError, TaskError
+from kdh_kb.errors import BudgetError, RuleEngineError, TaskError
 from kdh_kb.io.taskfile import load_task
 from kdh_kb.knowledge import engine as eng
 from kdh_kb.knowledge.planner import plan_grasp, plan_task
@@ -114,7 +114,9 @@ def test_a_helper_that_raises_stops_the_plan(monkeypatch):
 
 def test_a_kdh_error_in_a_helper_keeps_its_own_message():
     task = load_task(TASKS / "four_finger_box.yaml")
-    with pytest.raises(gp.BudgetError, match=r"9\^6 = 5.31e\+05 candidates, more than the budget of 1000"):
+    with pytest.raises(BudgetError, match=r"9\^6 = 5.31e\+05 candidates, more than the budget of 1000"):
+        plan_grasp(task.grasp, task.force_area.vertices, {"grid": 9, "budget": 1000, "rule1": "grid"})
+    with pytest.raises(BudgetError, match=r"admissible values of \(lambda_1..lambda_\d\) .* budget of 1000"):
         plan_grasp(task.grasp, task.force_area.vertices, {"grid": 9, "budget": 1000})
 
 

@@ -17,18 +17,20 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 import numpy as np
-from scipy.optimize import linprog
 
-from kdh_kb.errors import BudgetError, InfeasibleError, KdhError
-from kdh_kb.models.contact import cone_margins, friction_constraints
+from kdh_kb.errors import KdhError
+from kdh_kb.models.contact import cone_margins
+from kdh_kb.planning.rule1 import (applicable_grasp_forces, applicable_mask, lambda_bounds,  # noqa: F401
+                                  line_cone_interval)
 
 DEFAULTS = {"eps0": 0.01, "omega0": 0.0, "grid": 41, "budget": 400_000, "refine": 0,
-            "interval_when_unstable": True}
+            "interval_when_unstable": True, "rule1": "nested"}
 CONSTRAINT_NAMES = {"side": "side surface of the friction cone (|f_t| <= mu_t |f_z|)",
                     "limit": "bottom face of the truncated cone (|f_z| <= f_max)",
                     "push": "push (f_z <= 0)",
                     "torsion": "torsion (|m_r| <= mu_n |f_z|)"}
-CHUNK = 16384   # candidates per block when the Psi matrix is built (bounds temporary memory)
+MEMORY_CAP = 256 * 2**20   # bytes the Psi matrix and its temporaries may take (planner.memory_mb overrides)
+TEMPORARIES = 4            # (c, V, m) float arrays alive at once while a block of Psi is computed
 
 
 # ------------------------------------------------------------------------------------------------
@@ -128,137 +130,6 @@ def check_truncated(grasp):
 
 
 # ------------------------------------------------------------------------------------------------
-# Rule 1: applicable grasp forces
-def lambda_bounds(grasp):
-    """[lo, hi] of every lambda_j over the applicable set, from 2 ndim LPs on the circumscribed pyramid.
-
-    The circumscribed pyramid (mu' = mu) contains the exact cone, so these are valid outer bounds of
-    {lambda : N_i lambda in cone_i for all i}.  Returns an array (ndim, 2).
-    """
-    rows, rhs = [], []
-    for c, sl in zip(grasp.contacts, grasp.slices):
-        F_i, c_i = friction_constraints(c.model, c.mu_t, c.mu_n, c.f_max, "circumscribed")
-        rows.append(F_i @ grasp.N[sl])
-        rhs.append(c_i)
-    A, b = np.vstack(rows), np.concatenate(rhs)
-    out = np.zeros((grasp.ndim, 2))
-    for j in range(grasp.ndim):
-        for s, col in ((1.0, 0), (-1.0, 1)):
-            cost = np.zeros(grasp.ndim)
-            cost[j] = s
-            res = linprog(cost, A_ub=-A, b_ub=-b, bounds=(None, None), method="highs")
-            if res.status != 0:
-                raise InfeasibleError(f"Rule 1: the applicable grasp forces are {res.message.lower()} "
-                                      f"along lambda_{j + 1}")
-            out[j, col] = res.x[j] + 0.0     # no "-0" in reports
-    return out
-
-
-def _linear_interval(p, q, lo, hi):
-    """Intersect [lo, hi] with {t : p + t q >= 0} (arrays)."""
-    with np.errstate(divide="ignore", invalid="ignore"):
-        t = -p / q
-    lo = np.where(q > 0, np.maximum(lo, t), lo)
-    hi = np.where(q < 0, np.minimum(hi, t), hi)
-    bad = (q == 0) & (p < 0)
-    return np.where(bad, np.inf, lo), np.where(bad, -np.inf, hi)
-
-
-def line_cone_interval(c, a, b):
-    """{t : a + t b in the truncated exact cone of contact c} as [lo, hi] (empty when lo > hi).
-
-    Parameters
-    ----------
-    c : Contact
-    a : array (P, cmod) points of the lines; b : array (cmod,) their common direction
-
-    The side |f_t| <= mu (-f_z) is the quadratic q(t) = A t^2 + B t + C <= 0 restricted to the push
-    half-space, where it is convex, so the result is one interval.
-    """
-    a = np.atleast_2d(np.asarray(a, float))
-    P = a.shape[0]
-    lo, hi = np.full(P, -np.inf), np.full(P, np.inf)
-    z = 0 if c.model == "P" else 2
-    lo, hi = _linear_interval(-a[:, z], -b[z], lo, hi)                 # push: -f_z >= 0
-    lo, hi = _linear_interval(c.f_max + a[:, z], b[z], lo, hi)         # bottom: f_z >= -f_max
-    if c.model == "SF":
-        lo, hi = _linear_interval(-c.mu_n * a[:, 2] - a[:, 3], -c.mu_n * b[2] - b[3], lo, hi)
-        lo, hi = _linear_interval(-c.mu_n * a[:, 2] + a[:, 3], -c.mu_n * b[2] + b[3], lo, hi)
-    if c.model == "P":
-        return lo, hi
-    mu2 = c.mu_t**2
-    at, az, bt, bz = a[:, :2], a[:, 2], b[:2], b[2]
-    A = bt @ bt - mu2 * bz**2
-    B = 2.0 * (at @ bt - mu2 * az * bz)
-    C = np.einsum("ij,ij->i", at, at) - mu2 * az**2
-    tiny = 1e-12 * (bt @ bt + mu2 * bz**2)
-    if A > tiny:
-        disc = B**2 - 4 * A * C
-        sq = np.sqrt(np.maximum(disc, 0.0))
-        r1, r2 = (-B - sq) / (2 * A), (-B + sq) / (2 * A)
-        lo, hi = np.maximum(lo, r1), np.minimum(hi, r2)
-        hi = np.where(disc < 0, -np.inf, hi)
-    elif A < -tiny:
-        disc = np.maximum(B**2 - 4 * A * C, 0.0)
-        sq = np.sqrt(disc)
-        r_small, r_big = np.minimum((-B - sq) / (2 * A), (-B + sq) / (2 * A)), \
-            np.maximum((-B - sq) / (2 * A), (-B + sq) / (2 * A))
-        if bz < 0:      # pushing harder as t grows: the pushing nappe is the ray t >= r_big
-            lo = np.maximum(lo, r_big)
-        else:
-            hi = np.minimum(hi, r_small)
-    else:
-        lo, hi = _linear_interval(-C, -B * np.ones(P), lo, hi)
-    return lo, hi
-
-
-def applicable_grasp_forces(grasp, grid=41, budget=400_000):
-    """Enumerate applicable grasp forces (Rule 1) by nested intervals; returns (Lambda (C, ndim), info).
-
-    The outer parameters (the paper's alpha, beta for ndim = 3) run over a grid of ``grid`` points
-    spanning their LP bounds; for each outer point the innermost parameter (gamma) runs over ``grid``
-    points of its exact interval, the intersection over contacts of ``line_cone_interval`` (the paper's
-    [gamma_S, gamma_E] = [gamma1_L, gamma1_U] ^ [gamma2_L, gamma2_U]).  Every candidate is checked
-    against the exact truncated cones once more (round-off at the interval ends).
-    """
-    n = grasp.ndim
-    if n == 0:
-        return np.zeros((1, 0)), {"bounds": np.zeros((0, 2)), "grid": grid, "outer": 1, "outer_nonempty": 1}
-    size = float(grid) ** n
-    if size > budget:
-        raise BudgetError(f"Rule 1: enumerating applicable grasp forces on a grid of {grid} points per axis in "
-                          f"ndim = {n} gives up to {grid}^{n} = {size:.3g} candidates, more than the budget of "
-                          f"{budget}; lower planner.grid (e.g. {int(budget ** (1.0 / n))}) or raise planner.budget")
-    bounds = lambda_bounds(grasp)
-    axes = [np.linspace(lo, hi, grid) for lo, hi in bounds[:-1]]
-    outer = np.stack(np.meshgrid(*axes, indexing="ij"), -1).reshape(-1, n - 1) if n > 1 else np.zeros((1, 0))
-    lo, hi = np.full(len(outer), bounds[-1, 0]), np.full(len(outer), bounds[-1, 1])
-    for c, sl in zip(grasp.contacts, grasp.slices):
-        N_i = grasp.N[sl]
-        l_i, h_i = line_cone_interval(c, outer @ N_i[:, :-1].T, N_i[:, -1])
-        lo, hi = np.maximum(lo, l_i), np.minimum(hi, h_i)
-    keep = hi >= lo
-    outer, lo, hi = outer[keep], lo[keep], hi[keep]
-    s = np.linspace(0.0, 1.0, grid)
-    inner = lo[:, None] + (hi - lo)[:, None] * s[None, :]                  # (P, grid)
-    Lam = np.concatenate([np.repeat(outer, grid, axis=0), inner.reshape(-1, 1)], axis=1)
-    scale = max(c.f_max for c in grasp.contacts)
-    ok = applicable_mask(grasp, Lam, tol=1e-9 * scale)
-    Lam = np.unique(Lam[ok], axis=0) if n == 1 else Lam[ok]
-    return Lam, {"bounds": bounds, "grid": grid, "outer": int(keep.size), "outer_nonempty": int(keep.sum())}
-
-
-def applicable_mask(grasp, Lam, tol=0.0):
-    """True where f_h = N lambda lies in every truncated exact cone (Rule 1), array (C,)."""
-    F_h = np.asarray(Lam, float) @ grasp.N.T
-    ok = np.ones(len(F_h), dtype=bool)
-    for c, sl in zip(grasp.contacts, grasp.slices):
-        for v in cone_margins(c.model, F_h[:, sl], c.mu_t, c.mu_n, c.f_max).values():
-            ok &= v >= -tol
-    return ok
-
-
-# ------------------------------------------------------------------------------------------------
 def distinct_vertices(W):
     """Distinct rows of W in order of first appearance: (W_d (V, 6), weights (V,), index (K,) into W_d)."""
     W = np.asarray(W, float)
@@ -317,16 +188,37 @@ class PlanningProblem:
 
     # Rule 1 ---------------------------------------------------------------------------------------
     def enumerate_applicable(self):
-        """Candidates Lambda (C, ndim), Omega (C,) and the Psi matrix (C, V); returns C."""
+        """Candidates Lambda (C, ndim), Omega (C,) and the Psi matrix (C, V); returns C.
+
+        The Psi matrix is kept when it fits the memory cap (``planner.memory_mb``, default 256 MB) and
+        computed again block by block for every search otherwise; blocks of candidates are sized so that
+        the (block, V, m) temporaries fit the cap too, whatever the number of vertices.
+        """
         s = self.settings
-        self.Lam, self.enum_info = applicable_grasp_forces(self.grasp, int(s["grid"]), int(s["budget"]))
-        C = len(self.Lam)
+        self.Lam, self.enum_info = applicable_grasp_forces(self.grasp, int(s["grid"]), int(s["budget"]),
+                                                           s["rule1"])
+        C, V = len(self.Lam), len(self.W_d)
+        cap = float(s.get("memory_mb", MEMORY_CAP / 2**20)) * 2**20
+        self.block = max(1, int(cap // (TEMPORARIES * 8 * V * max(self.grasp.m, 1))))
         self.Omega = omega(self.grasp, self.Lam @ self.grasp.N.T)
-        self.Psi = np.empty((C, len(self.W_d)))
-        for a in range(0, C, CHUNK):
-            F_h = self.Lam[a:a + CHUNK] @ self.grasp.N.T                   # (c, m)
-            self.Psi[a:a + CHUNK] = psi(self.grasp, F_h[:, None, :] + self.F_p[None, :, :])
+        self.Psi = None
+        if C * V * 8 <= cap / 2:
+            kept = np.empty((C, V))
+            for a, P in self.psi_blocks():
+                kept[a:a + len(P)] = P
+            self.Psi = kept
+        self.enum_info["psi_matrix"] = "kept" if self.Psi is not None else "streamed"
         return C
+
+    def psi_blocks(self):
+        """(first row, Psi rows (c, V)) over all candidates, from the kept matrix or computed block by block."""
+        if self.Psi is not None:
+            yield 0, self.Psi
+            return
+        N_T = self.grasp.N.T
+        for a in range(0, len(self.Lam), self.block):
+            F_h = self.Lam[a:a + self.block] @ N_T                               # (c, m)
+            yield a, psi(self.grasp, F_h[:, None, :] + self.F_p[None, :, :])
 
     # Rules 2 + 3 ------------------------------------------------------------------------------------
     def single_search(self, kind, threshold):
@@ -336,19 +228,23 @@ class PlanningProblem:
         security (minimum stability psi0):  argmax_c Omega[c] over {Psi[c, k] > psi0, Omega > 0}.
         Returns the new search id.
         """
-        if kind == "stability":
-            mask = (self.Omega > threshold)[:, None] & (self.Psi > 0.0)
-            score = np.where(mask, self.Psi, -np.inf)
-        elif kind == "security":
-            mask = (self.Psi > threshold) & (self.Omega > 0.0)[:, None]
-            score = np.where(mask, self.Omega[:, None], -np.inf)
-        else:
+        if kind not in ("stability", "security"):
             raise KdhError(f"unknown search kind {kind!r}")
-        best = np.argmax(score, axis=0)                                    # (V,)
-        V = np.arange(score.shape[1])
-        found = np.isfinite(score[best, V])
+        V = len(self.W_d)
+        best, top = np.zeros(V, int), np.full(V, -np.inf)
+        for a, P in self.psi_blocks():           # argmax over all candidates, the first of equal scores
+            Om = self.Omega[a:a + len(P), None]
+            if kind == "stability":
+                score = np.where((Om > threshold) & (P > 0.0), P, -np.inf)
+            else:
+                score = np.where((P > threshold) & (Om > 0.0), Om, -np.inf)
+            j = np.argmax(score, axis=0)
+            s_j = score[j, np.arange(V)]
+            up = s_j > top
+            best[up], top[up] = a + j[up], s_j[up]
+        found = np.isfinite(top)
         lam_k = np.where(found[:, None], self.Lam[best], np.nan)
-        value_k = np.where(found, score[best, V], np.nan)
+        value_k = np.where(found, top, np.nan)
         if int(self.settings["refine"]) > 0 and found.any():
             lam_k, value_k = self._refine(kind, threshold, lam_k, value_k, found)
         sid = len(self.searches) + 1
@@ -414,7 +310,7 @@ class PlanningProblem:
             # the constraint it breaks or touches
             c_best = int(np.argmax(signed_margin(g, self.F_p[k] + self.Lam @ g.N.T)))
             lam = self.Lam[c_best]
-            out["best_single_psi"] = float(self.Psi[c_best, k])
+            out["best_single_psi"] = float(psi(g, self.F_p[k] + g.N @ lam))
         f = self.F_p[k] + g.N @ lam
         # the contact and constraint with the smallest signed margin: broken (< 0) or binding (>= 0)
         lows = [min(margins_of(c, f[sl]).items(), key=lambda kv: float(kv[1]))
@@ -428,7 +324,9 @@ class PlanningProblem:
 
     def best_single_stability(self):
         """min_k max_c Psi[c, k]: no common grasp force can be more stable than this (interval bound)."""
-        return float(self.Psi.max(axis=0).min()) if len(self.Psi) else 0.0
+        if len(self.Lam) == 0:
+            return 0.0
+        return float(np.max([P.max(axis=0) for _, P in self.psi_blocks()], axis=0).min())
 
     # mapping backward -------------------------------------------------------------------------------
     def map_backward(self, sid):

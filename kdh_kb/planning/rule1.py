@@ -1,0 +1,234 @@
+"""Rule 1 of section 5: the applicable grasp forces, enumerated by nested intervals.
+
+The paper enumerates the grasp forces ``f_h = N lambda`` that lie in every truncated friction cone by
+nested intervals: the admissible interval of the first parameter (alpha), for each of its values the
+interval of the next (beta) given the first, and so on down to the innermost one (gamma), whose exact
+interval ``[gamma_S, gamma_E]`` is the intersection over the contacts of a line with a cone.
+
+Two enumerations give the same candidates (tested):
+
+- ``grid`` (the reference): every point of the full outer grid (``grid`` points per outer axis spanning
+  its bounds), ``grid^(ndim-1)`` of them whatever survives, then the exact innermost interval;
+- ``nested`` (the default): level by level, the grid values of parameter j are kept only inside the
+  interval that parameter j can take given the earlier ones (an LP over the circumscribed pyramid,
+  which contains the exact cone, so nothing applicable is cut), and only non-empty intervals are
+  recursed into, so the cost follows the number of admissible prefixes, not ``grid^(ndim-1)``.
+
+The outer values are the grid method's own points (the same linspace over the global LP bounds), and a
+prefix that the LP drops has no applicable completion, so both give the same final set.
+"""
+from __future__ import annotations
+
+import numpy as np
+
+from kdh_kb.errors import BudgetError, InfeasibleError
+from kdh_kb.models.contact import cone_margins, friction_constraints
+from kdh_kb.optimization.lp import HighsLP
+
+RULE1_METHODS = ("nested", "grid")
+KEEP_RTOL = 1e-7     # a grid value this close (relative to the axis span) outside an LP interval is kept
+
+
+def pyramid_rows(grasp):
+    """The circumscribed pyramids of every contact as rows over lambda: ``A lambda >= b``."""
+    rows, rhs = [], []
+    for c, sl in zip(grasp.contacts, grasp.slices):
+        F_i, c_i = friction_constraints(c.model, c.mu_t, c.mu_n, c.f_max, "circumscribed")
+        rows.append(F_i @ grasp.N[sl])
+        rhs.append(c_i)
+    return np.vstack(rows), np.concatenate(rhs)
+
+
+def conditional_bounds(A, b, prefixes):
+    """For each prefix p (P, j) the interval of lambda_j over ``{y : A [p, y] >= b}``: (lo (P,), hi (P,)),
+    (+inf, -inf) where the prefix has no completion.  One LP model per level, warm re-solves; a status
+    other than optimal or infeasible keeps the prefix (an outer bound may only be too wide)."""
+    import highspy
+
+    P, j = prefixes.shape
+    A_p, A_y = A[:, :j], A[:, j:]
+    lo, hi = np.full(P, np.inf), np.full(P, -np.inf)
+    lp = HighsLP(A_y, b, np.zeros(A_y.shape[1]))
+    optimal, infeasible = highspy.HighsModelStatus.kOptimal, highspy.HighsModelStatus.kInfeasible
+    for sign, out in ((1.0, lo), (-1.0, hi)):
+        lp.h.changeColCost(0, sign)
+        for k in range(P):
+            lp.set_rhs(b - A_p @ prefixes[k])
+            lp.h.run()
+            status = lp.h.getModelStatus()
+            if status == optimal:
+                out[k] = float(lp.h.getSolution().col_value[0])
+            elif status != infeasible:
+                out[k] = -sign * np.inf
+    return lo, hi
+
+
+def lambda_bounds(grasp):
+    """[lo, hi] of every lambda_j over the applicable set, from 2 ndim LPs on the circumscribed pyramid.
+
+    The circumscribed pyramid (mu' = mu) contains the exact cone, so these are valid outer bounds of
+    {lambda : N_i lambda in cone_i for all i}.  Returns an array (ndim, 2).
+    """
+    from scipy.optimize import linprog     # here, not at import: it is most of the command's start-up
+
+    A, b = pyramid_rows(grasp)
+    out = np.zeros((grasp.ndim, 2))
+    for j in range(grasp.ndim):
+        for s, col in ((1.0, 0), (-1.0, 1)):
+            cost = np.zeros(grasp.ndim)
+            cost[j] = s
+            res = linprog(cost, A_ub=-A, b_ub=-b, bounds=(None, None), method="highs")
+            if res.status != 0:
+                raise InfeasibleError(f"Rule 1: the applicable grasp forces are {res.message.lower()} "
+                                      f"along lambda_{j + 1}")
+            out[j, col] = res.x[j] + 0.0     # no "-0" in reports
+    return out
+
+
+def _linear_interval(p, q, lo, hi):
+    """Intersect [lo, hi] with {t : p + t q >= 0} (arrays)."""
+    with np.errstate(divide="ignore", invalid="ignore"):
+        t = -p / q
+    lo = np.where(q > 0, np.maximum(lo, t), lo)
+    hi = np.where(q < 0, np.minimum(hi, t), hi)
+    bad = (q == 0) & (p < 0)
+    return np.where(bad, np.inf, lo), np.where(bad, -np.inf, hi)
+
+
+def line_cone_interval(c, a, b):
+    """{t : a + t b in the truncated exact cone of contact c} as [lo, hi] (empty when lo > hi).
+
+    Parameters
+    ----------
+    c : Contact
+    a : array (P, cmod) points of the lines; b : array (cmod,) their common direction
+
+    The side |f_t| <= mu (-f_z) is the quadratic q(t) = A t^2 + B t + C <= 0 restricted to the push
+    half-space, where it is convex, so the result is one interval.
+    """
+    a = np.atleast_2d(np.asarray(a, float))
+    P = a.shape[0]
+    lo, hi = np.full(P, -np.inf), np.full(P, np.inf)
+    z = 0 if c.model == "P" else 2
+    lo, hi = _linear_interval(-a[:, z], -b[z], lo, hi)                 # push: -f_z >= 0
+    lo, hi = _linear_interval(c.f_max + a[:, z], b[z], lo, hi)         # bottom: f_z >= -f_max
+    if c.model == "SF":
+        lo, hi = _linear_interval(-c.mu_n * a[:, 2] - a[:, 3], -c.mu_n * b[2] - b[3], lo, hi)
+        lo, hi = _linear_interval(-c.mu_n * a[:, 2] + a[:, 3], -c.mu_n * b[2] + b[3], lo, hi)
+    if c.model == "P":
+        return lo, hi
+    mu2 = c.mu_t**2
+    at, az, bt, bz = a[:, :2], a[:, 2], b[:2], b[2]
+    A = bt @ bt - mu2 * bz**2
+    B = 2.0 * (at @ bt - mu2 * az * bz)
+    C = np.einsum("ij,ij->i", at, at) - mu2 * az**2
+    tiny = 1e-12 * (bt @ bt + mu2 * bz**2)
+    if A > tiny:
+        disc = B**2 - 4 * A * C
+        sq = np.sqrt(np.maximum(disc, 0.0))
+        r1, r2 = (-B - sq) / (2 * A), (-B + sq) / (2 * A)
+        lo, hi = np.maximum(lo, r1), np.minimum(hi, r2)
+        hi = np.where(disc < 0, -np.inf, hi)
+    elif A < -tiny:
+        disc = np.maximum(B**2 - 4 * A * C, 0.0)
+        sq = np.sqrt(disc)
+        r_small, r_big = np.minimum((-B - sq) / (2 * A), (-B + sq) / (2 * A)), \
+            np.maximum((-B - sq) / (2 * A), (-B + sq) / (2 * A))
+        if bz < 0:      # pushing harder as t grows: the pushing nappe is the ray t >= r_big
+            lo = np.maximum(lo, r_big)
+        else:
+            hi = np.minimum(hi, r_small)
+    else:
+        lo, hi = _linear_interval(-C, -B * np.ones(P), lo, hi)
+    return lo, hi
+
+
+def outer_points_grid(bounds, grid):
+    """Every point of the outer grid (grid^(ndim-1), the reference enumeration): (P, ndim - 1)."""
+    n = len(bounds)
+    if n == 1:
+        return np.zeros((1, 0))
+    axes = [np.linspace(lo, hi, grid) for lo, hi in bounds[:-1]]
+    return np.stack(np.meshgrid(*axes, indexing="ij"), -1).reshape(-1, n - 1)
+
+
+def outer_points_nested(grasp, bounds, grid, budget):
+    """The outer grid points that the nested intervals reach: (P, ndim - 1), in the grid's order."""
+    A, b = pyramid_rows(grasp)
+    prefixes = np.zeros((1, 0))
+    last = len(bounds) - 2
+    for j in range(last + 1):
+        axis = np.linspace(bounds[j, 0], bounds[j, 1], grid)
+        if j == 0 or j == last:     # the last outer level is left to the exact innermost interval (cheaper)
+            lo, hi = np.full(len(prefixes), bounds[j, 0]), np.full(len(prefixes), bounds[j, 1])
+        else:
+            lo, hi = conditional_bounds(A, b, prefixes)
+        slack = KEEP_RTOL * max(bounds[j, 1] - bounds[j, 0], 1.0)
+        inside = (axis[None, :] >= lo[:, None] - slack) & (axis[None, :] <= hi[:, None] + slack)   # (P, grid)
+        parent, child = np.nonzero(inside)
+        if len(parent) > budget:
+            raise BudgetError(f"Rule 1: {len(parent)} admissible values of (lambda_1..lambda_{j + 1}) on a grid "
+                              f"of {grid} points per axis, more than the budget of {budget}; lower planner.grid "
+                              f"or raise planner.budget")
+        prefixes = np.concatenate([prefixes[parent], axis[child][:, None]], axis=1)
+    return prefixes
+
+
+def applicable_grasp_forces(grasp, grid=41, budget=400_000, method="nested"):
+    """Enumerate applicable grasp forces (Rule 1); returns (Lambda (C, ndim), info).
+
+    The outer parameters (the paper's alpha, beta for ndim = 3) take the values of a grid of ``grid``
+    points spanning their LP bounds, reached by ``method`` (``nested`` or ``grid``, see the module);
+    for each outer point the innermost parameter (gamma) runs over ``grid`` points of its exact
+    interval, the intersection over contacts of ``line_cone_interval`` (the paper's
+    [gamma_S, gamma_E] = [gamma1_L, gamma1_U] ^ [gamma2_L, gamma2_U]).  Every candidate is checked
+    against the exact truncated cones once more (round-off at the interval ends).  ``budget`` bounds
+    the outer points examined (grid: grid^(ndim-1) up front; nested: the admissible prefixes of a level)
+    and the candidates.
+    """
+    n = grasp.ndim
+    if n == 0:
+        return np.zeros((1, 0)), {"bounds": np.zeros((0, 2)), "grid": grid, "outer": 1, "outer_nonempty": 1,
+                                  "method": method}
+    if method not in RULE1_METHODS:
+        raise ValueError(f"Rule 1 method must be one of {RULE1_METHODS}, got {method!r}")
+    if method == "grid" and float(grid) ** n > budget:
+        raise BudgetError(f"Rule 1: enumerating applicable grasp forces on a grid of {grid} points per axis in "
+                          f"ndim = {n} gives up to {grid}^{n} = {float(grid) ** n:.3g} candidates, more than the "
+                          f"budget of {budget}; lower planner.grid (e.g. {int(budget ** (1.0 / n))}), raise "
+                          f"planner.budget or use planner.rule1: nested")
+    bounds = lambda_bounds(grasp)
+    if method == "grid":
+        outer = outer_points_grid(bounds, grid)
+    else:
+        outer = outer_points_nested(grasp, bounds, grid, budget)
+    lo, hi = np.full(len(outer), bounds[-1, 0]), np.full(len(outer), bounds[-1, 1])
+    for c, sl in zip(grasp.contacts, grasp.slices):
+        N_i = grasp.N[sl]
+        l_i, h_i = line_cone_interval(c, outer @ N_i[:, :-1].T, N_i[:, -1])
+        lo, hi = np.maximum(lo, l_i), np.minimum(hi, h_i)
+    keep = hi >= lo
+    examined = len(outer)
+    outer, lo, hi = outer[keep], lo[keep], hi[keep]
+    if len(outer) * grid > budget:
+        raise BudgetError(f"Rule 1: {len(outer)} admissible outer points x {grid} inner values = "
+                          f"{len(outer) * grid} candidates, more than the budget of {budget}; lower planner.grid "
+                          f"or raise planner.budget")
+    s = np.linspace(0.0, 1.0, grid)
+    inner = lo[:, None] + (hi - lo)[:, None] * s[None, :]                  # (P, grid)
+    Lam = np.concatenate([np.repeat(outer, grid, axis=0), inner.reshape(-1, 1)], axis=1)
+    scale = max(c.f_max for c in grasp.contacts)
+    ok = applicable_mask(grasp, Lam, tol=1e-9 * scale)
+    Lam = np.unique(Lam[ok], axis=0) if n == 1 else Lam[ok]
+    return Lam, {"bounds": bounds, "grid": grid, "outer": examined, "outer_nonempty": int(keep.sum()),
+                 "method": method}
+
+
+def applicable_mask(grasp, Lam, tol=0.0):
+    """True where f_h = N lambda lies in every truncated exact cone (Rule 1), array (C,)."""
+    F_h = np.asarray(Lam, float) @ grasp.N.T
+    ok = np.ones(len(F_h), dtype=bool)
+    for c, sl in zip(grasp.contacts, grasp.slices):
+        for v in cone_margins(c.model, F_h[:, sl], c.mu_t, c.mu_n, c.f_max).values():
+            ok &= v >= -tol
+    return ok
