@@ -19,7 +19,7 @@ from kdh_kb.resources import find_task
 CASES = {}
 CASE_MODULES = ["kdh_kb.bench.runner", "kdh_kb.bench.batch", "kdh_kb.bench.optimize",
                 "kdh_kb.bench.plan", "kdh_kb.bench.motion", "kdh_kb.bench.plots",
-                "kdh_kb.bench.forces", "kdh_kb.bench.search"]
+                "kdh_kb.bench.forces", "kdh_kb.bench.search", "kdh_kb.bench.plan_scaling"]
 
 
 def bench_case(name):
