@@ -56,4 +56,4 @@ def test_a_plan_under_a_tiny_memory_cap_streams_psi_and_is_the_same_plan():
     prob.map_forward()
     prob.enumerate_applicable()
     assert prob.Psi is None and prob.enum_info["psi_matrix"] == "streamed"
-    assert prob.block * 4 * 8 * len(prob.W_d) * task.grasp.m <= 0.5 * 2**20
+    assert prob.block * 4 * 8 * len(prob.W_d) * task.grasp.m <= 0.25 * 2**20

@@ -58,6 +58,7 @@ def bench_plan_scaling(quick=False):
     if quick:
         cases = cases[:3]
     rows = []
+    _plan_time("peg_in_hole", 41, "grid")          # warm: imports, CLIPS, HiGHS, before any clock runs
     for name, grid in cases:
         t_nested, res, ndim = _plan_time(name, grid, "nested")
         row = {"what": f"{name} (ndim {ndim}), grid {grid}: plan with Rule 1 by nested intervals", "value": t_nested,

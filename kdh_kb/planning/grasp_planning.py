@@ -223,7 +223,7 @@ class PlanningProblem:
                                                            s["rule1"])
         C, V = len(self.Lam), len(self.W_d)
         cap = float(s.get("memory_mb", MEMORY_CAP / 2**20)) * 2**20
-        self.block = max(1, int(cap // (TEMPORARIES * 8 * V * max(self.grasp.m, 1))))
+        self.block = max(1, int(cap / 2 // (TEMPORARIES * 8 * V * max(self.grasp.m, 1))))   # half: temporaries
         self.Omega = omega(self.grasp, self.Lam @ self.grasp.N.T)
         self.Psi = None
         if C * V * 8 <= cap / 2:
@@ -236,8 +236,9 @@ class PlanningProblem:
 
     def psi_blocks(self):
         """(first row, Psi rows (c, V)) over all candidates, from the kept matrix or computed block by block."""
-        if self.Psi is not None:
-            yield 0, self.Psi
+        if self.Psi is not None:          # in blocks too: a search's (c, V) temporaries stay within the cap
+            for a in range(0, len(self.Psi), self.block):
+                yield a, self.Psi[a:a + self.block]
             return
         N_T = self.grasp.N.T
         for a in range(0, len(self.Lam), self.block):
