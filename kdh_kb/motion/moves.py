@@ -40,22 +40,23 @@ from kdh_kb.math.rigid import (
     rotation_about_axis,
     rotation_angle_axis,
     skew,
-    wrench_transform,
 )
 from kdh_kb.math.screw import ScrewTrajectory, step_times, time_law
-from kdh_kb.models.contact import cone_margins, contact_matrix
-from kdh_kb.models.grasp import RANK_RTOL, Contact, Grasp
+from kdh_kb.models.contact import cone_margins
+from kdh_kb.motion.compliance import ClosedLoopMotion, hole_record, insertion_outcome
+from kdh_kb.motion.contact_kinematics import has_spin_row, relative_spin, slip_velocity
+from kdh_kb.motion.driven import DrivenFingers, FreeObjectMotion
 from kdh_kb.motion.rolling import RollingHand, batchable, rk4_step
+from kdh_kb.motion.step_forces import ForceSolver, StepGrasp, moved_contact  # noqa: F401 (also imported from here)
 
 MOVE_TYPES = ("FREE_MOVE", "GUARDED_MOVE", "COMPLIANT_MOVE")
 COND_MAX = 1e3            # condition number of the contact Jacobian above which a finger is "singular"
 RESIDUAL_DRIFT = 1e-3     # contact residual / tip radius above which the steps are too coarse (a warning)
 RESIDUAL_MAX = 0.1        # contact residual / tip radius above which the contact counts as lost (a stop)
 CONE_TOL = 1e-6           # relative tolerance of the friction-cone test (times f_max or the force size)
-SENSOR_KINDS = ("plane", "target", "margin", "joint_limit", "torque_limit", "force", "external_force")
-_Q = {model: contact_matrix(model) for model in ("P", "PF", "SF")}     # Q_i per model, built once
-for _q in _Q.values():
-    _q.flags.writeable = False
+SPIN_TOL = 1e-9           # rad per time unit: an SF contact spinning faster than this is reported
+SENSOR_KINDS = ("plane", "target", "margin", "joint_limit", "torque_limit", "force", "external_force",
+                "hole_force", "depth")
 
 
 # ------------------------------------------------------------------------------------------------
@@ -79,6 +80,9 @@ class Move:
     sensors: list = field(default_factory=list)
     stiffness: np.ndarray | None = None     # (6,) diagonal: translational then rotational
     index: int = 0
+    hole: object = None                     # a compliance.HoleFrame: the wrench comes from the force simulator
+    drives: dict = field(default_factory=dict)   # finger name -> {joint_end | relative_rotation} (motion.driven)
+    object_free: bool = False               # the driven fingers move the object (no screw)
 
     def wrench(self, t):
         """External wrench at time t of the move and its time derivative, both (6,)."""
@@ -142,68 +146,6 @@ class ExecutedMotion:
 
 
 # ------------------------------------------------------------------------------------------------
-# forces at a step
-class ForceSolver:
-    """Grasp forces for a step's grasp: the section 6 optimiser (default) or the section 5 planner."""
-
-    def __init__(self, method="optimizer", options=None, planner_settings=None, plan_grasp=None):
-        self.method = method
-        self.options = dict(options or {})
-        self.settings = dict(planner_settings or {})
-        self.stream = None
-        if method == "optimizer":
-            try:
-                from kdh_kb.optimization import optimize as opt_mod
-            except ImportError as exc:
-                raise KdhError("forces along the motion need the section 6 optimiser "
-                               f"(kdh_kb.optimization.optimize), which could not be imported: {exc}") from None
-            self.opt = opt_mod
-        elif method == "planner":
-            # the planner lives in the knowledge layer above this one: the caller hands it down
-            if plan_grasp is None:
-                raise KdhError("forces by the section 5 planner need its plan_grasp function "
-                               "(kdh_kb.knowledge.planner.plan_grasp) passed as plan_grasp=")
-            self.plan_grasp = plan_grasp
-        elif method != "none":
-            raise KdhError(f"force method must be optimizer, planner or none, got {method!r}")
-
-    def solve(self, grasp, W):
-        """(success, lam (ndim,) or None, F (K, m) or None, tau (K, n) or None, message); the objective
-        value (the optimiser's margin, or the planner's psi) is kept in ``self.value``."""
-        self.value = None
-        if self.method == "none":
-            return True, None, None, None, ""
-        if self.method == "planner":
-            res = self.plan_grasp(grasp, W, self.settings or None)
-            lam = np.asarray(res.lam, float)
-            self.value = float(res.psi) if res.psi is not None else None
-            return bool(res.success), lam, np.asarray(res.F, float), np.asarray(res.tau, float), res.verdict
-        plain = set(self.options) <= {"solver", "objective", "distance", "pyramid", "torque_limits", "mode"} and \
-            self.options.get("solver", "lp") == "lp" and self.options.get("objective", "margin") == "margin" \
-            and self.options.get("mode", "robust") == "robust"
-        if plain and hasattr(self.opt, "MarginStream"):
-            if self.stream is None:
-                kw = {k: v for k, v in self.options.items() if k in ("distance", "pyramid", "torque_limits")}
-                self.stream = self.opt.MarginStream(grasp, **kw)
-            try:
-                res = self.stream.solve(grasp, W)
-            except KdhError as exc:
-                return False, None, None, None, str(exc)
-        else:
-            try:
-                res = self.opt.optimize(grasp, W, **self.options)
-            except KdhError as exc:
-                return False, None, None, None, str(exc)
-        lam = np.asarray(res.lam, float) if res.lam is not None else None
-        self.value = float(res.value) if res.value is not None and np.isfinite(res.value) else None
-        if lam is not None and lam.ndim == 2:  # per-vertex mode: report the mean (forces stay per vertex)
-            lam = lam.mean(axis=0)
-        F = np.asarray(res.F, float) if res.F is not None else None
-        tau = np.asarray(res.tau, float) if res.tau is not None else None
-        return bool(res.success), lam, F, tau, str(res.message)
-
-
-# ------------------------------------------------------------------------------------------------
 @dataclass
 class SimResult:
     steps: list
@@ -214,77 +156,7 @@ class SimResult:
     n_steps: int = 0
     kinematics: str = "rolling"
     force_method: str = "optimizer"
-
-
-class StepGrasp(Grasp):
-    """A :class:`Grasp` whose D_i uses the contact Jacobians already computed for the step (same formula as
-    :meth:`Grasp.finger_torque_submatrix`: ``D_i = J_c^T diag(A_oi_h, A_oi_h) Q_i``, J_c the geometric
-    Jacobian of the finger point at the contact), instead of recomputing the finger kinematics.
-
-    For the paper's triangle basis (three PF contacts, rank 6) one SVD of G gives both the rank and
-    ``G* = V_6 S^{-1} U^T`` (``np.linalg.pinv`` would take a second SVD; the rank tolerance
-    ``s > RANK_RTOL s_max`` is the same), and ``N* = (N^T N)^{-1} N^T`` (N has full column rank); every
-    other case is the plain Grasp's.  The same numbers to round-off (tests hold the two together)."""
-
-    def __init__(self, *args, jacobians=None, start=None, **kw):
-        self._jacobians = jacobians or {}
-        self._start = start
-        super().__init__(*args, **kw)
-
-    def __post_init__(self):
-        """With ``start`` (the grasp the motion began from, the same contacts moved on the object and the same
-        fingers): its structure (slices, fingers, torque limits, joint slices) is kept and only G, the null
-        space and D are computed; otherwise the plain Grasp's construction."""
-        g0 = self._start
-        if g0 is None:
-            return super().__post_init__()
-        self.slices, self.m, self.joint_slices = g0.slices, g0.m, g0.joint_slices
-        self.tau_min, self.tau_max = g0.tau_min, g0.tau_max
-        self.G = self.grip_matrix()
-        self._null_space()
-        self.D = np.zeros((len(self.tau_min), self.m))
-        for c, sl, js in zip(self.contacts, self.slices, self.joint_slices):
-            if c.finger is not None:
-                self.D[js, sl] = self.finger_torque_submatrix(c, self.hand.finger(c.finger),
-                                                              self.joint_angles[c.finger])
-
-    def grip_submatrix(self, c):
-        if c.model == "PF":      # T_oi,o Q_i for Q_i = [I; 0]: the force columns of T_oi,o
-            G_i = np.empty((6, 3))
-            G_i[:3] = c.A_oi_o
-            G_i[3:] = skew(c.r_oi_o) @ c.A_oi_o
-            return G_i
-        return wrench_transform(c.A_oi_o, c.r_oi_o) @ _Q[c.model]
-
-    def _null_space(self):
-        U, s, Vt = np.linalg.svd(self.G)
-        rank = int(np.sum(s > RANK_RTOL * s[0]))
-        triangle = (self.null_basis in ("auto", "triangle") and rank == 6 and len(self.contacts) == 3
-                    and all(c.model == "PF" for c in self.contacts))
-        if not triangle:
-            return super()._null_space()
-        self.rank, self.singular_values = rank, s
-        self.G_pinv = Vt[:6].T @ (U.T / s[:, None])
-        self.N = N = self.triangle_basis()
-        self.null_kind, self.ndim = "triangle", 3
-        self.N_pinv = np.linalg.solve(N.T @ N, N.T)
-
-    def finger_torque_submatrix(self, c, finger, q):
-        J = self._jacobians.get(c.finger)
-        if J is None:
-            return super().finger_torque_submatrix(c, finger, q)
-        A = self.A_oi_h(c)
-        Q = _Q[c.model]
-        return J[:3].T @ (A @ Q[:3]) + J[3:].T @ (A @ Q[3:])
-
-
-def moved_contact(c, r_oi_o, A_oi_o):
-    """Contact ``c`` at a new point and frame (object frame), without :class:`Contact`'s checks: the
-    simulator's frames are Gauss frames of the surface, orthonormal by construction, and ``check_rotation``
-    at every step cost a tenth of the step's forces."""
-    moved = object.__new__(Contact)
-    moved.__dict__.update(c.__dict__, r_oi_o=r_oi_o, A_oi_o=A_oi_o)
-    return moved
+    insertions: list = field(default_factory=list)   # closed-loop moves: what each achieved
 
 
 class Simulator:
@@ -307,6 +179,8 @@ class Simulator:
         self.forces = ForceSolver(forces, solver_options, planner_settings, plan_grasp)
         self.cond_max, self.residual_max, self.residual_drift = cond_max, residual_max, residual_drift
         self.events = []
+        self.insertions = []    # closed-loop moves: the outcome of each
+        self._driven, self._t_move0, self._motion = None, 0.0, None   # the running move's drives and motion
         self._seen = set()      # keys of events reported once per move (a limit met stays met)
         self._det = {}          # det J_c of every finger at the last step (singularity crossings)
         self._failure = {}      # finger -> why its state could not be computed (IK method)
@@ -317,16 +191,17 @@ class Simulator:
         self._q_limits = {rc.finger.name: (rc.finger.q_min, rc.finger.q_max) for rc in self.rcs}
 
     # ---------------------------------------------------------------------------------------------
-    def step_grasp(self, X, r_o_h, A_o_h, jacobians=None, frames=None):
+    def step_grasp(self, X, r_o_h, A_o_h, jacobians=None, frames=None, points=None):
         """The step's contacts (contact points from xi, frames from the surface) and its Grasp.
 
-        ``jacobians``: finger name -> (6, jno) Jacobian of the finger point at the contact (hand frame), and
-        ``frames``: the contacts' A_oi_o, when the caller has them already."""
+        ``jacobians``: finger name -> (6, jno) Jacobian of the finger point at the contact (hand frame),
+        ``frames``: the contacts' A_oi_o and ``points`` their r_oi_o, when the caller has them already."""
         contacts = []
         for i, (rc, c, x) in enumerate(zip(self.rcs, self.grasp0.contacts, X)):
             _, _, xi = rc.split(x)
             A_oi_o = rc.object_contact_frame(xi) if frames is None else frames[i]
-            contacts.append(moved_contact(c, rc.surface.point(xi), A_oi_o))
+            r_oi_o = rc.surface.point(xi) if points is None else points[i]
+            contacts.append(moved_contact(c, r_oi_o, A_oi_o))
         q = {c.finger: rc.split(x)[0].copy() for rc, c, x in zip(self.rcs, self.grasp0.contacts, X)}
         return StepGrasp(contacts, self.grasp0.hand, r_o_h, A_o_h, joint_angles=q, null_basis=self.grasp0.null_basis,
                          jacobians=jacobians, start=self.grasp0)
@@ -354,11 +229,23 @@ class Simulator:
         for move in self.moves:
             traj = ScrewTrajectory(r_o_h, A_o_h, move.direction, move.point, move.phi_ges, move.s_ges,
                                    move.duration, move.law)
-            motion = ExecutedMotion(traj, move)
+            loop = move.hole is not None
+            motion = ClosedLoopMotion(traj, move.hole) if loop else FreeObjectMotion(r_o_h, A_o_h) \
+                if move.object_free else ExecutedMotion(traj, move)
+            if loop and isinstance(self._motion, ClosedLoopMotion) and self._motion.steps:
+                motion.continue_from(self._motion)      # the peg stays where the last loop left it
+            self._motion = motion
             times = step_times(move.duration, move.steps)
             W_area = self.W_area
-            ended_by, k_move = "completed", 0
+            ended_by, k_move, sensor_kind = "completed", 0, None
+            self._driven = DrivenFingers(self.rcs, move, X) if move.drives else None
+            self._t_move0 = t_global
             for k, t in enumerate(times):
+                if loop:   # the executed pose and the hole's wrench at t, before the fingers follow
+                    hs = self.hole_step(motion, k, t, k_global, t_global + t, move)
+                    if hs is None:
+                        stopped, ended_by = True, "stopped"
+                        break
                 if k > 0:
                     X = self.advance(X, motion, times[k - 1], t)
                 elif move is not self.moves[0]:
@@ -372,13 +259,16 @@ class Simulator:
                         why = self._failure.pop(name, "the integrated state is not finite (a singular M'_i)")
                         self.event("loss_of_reach" if self.kinematics == "ik" else "integration_failed", k_global,
                                    t_global + t, move, f"finger {name}: {why}", stop=True, finger=name)
-                    stopped = True
+                    stopped, ended_by = True, "stopped"
                     break
-                w_nom, _ = move.wrench(t)
+                w_nom = hs.wrench if loop else move.wrench(t)[0]
                 W = np.vstack([W_area, w_nom[None]]) if move.use_force_area else w_nom[None]
                 t0 = time.perf_counter()
-                rec, stop = self.evaluate(k_global, t_global + t, move, X, r_o_h, A_o_h, W, motion.deflection(t)[0])
+                rec, stop = self.evaluate(k_global, t_global + t, move, X, r_o_h, A_o_h, W, motion.deflection(t)[0],
+                                          twist=motion(t)[2])
                 t_forces += time.perf_counter() - t0
+                if loop:
+                    rec["hole"] = hole_record(hs)
                 if record:
                     steps.append(rec)
                 k_global += 1
@@ -394,8 +284,10 @@ class Simulator:
                         self.event("guarded_stop", k_global - 1, t_global + t, move,
                                    f"{move.name}: sensor condition {s['index'] + 1} ({s['kind']}) met, "
                                    f"{describe_sensor(s)}; value {value:.6g}", quantity=s["kind"], value=value)
-                        ended_by = "sensor"
+                        ended_by, sensor_kind = "sensor", s["kind"]
                         break
+            if loop:
+                self.insertions.append(insertion_outcome(motion, ended_by, move.name, sensor_kind))
             summaries.append({"name": move.name, "type": move.kind, "steps": k_move, "ended_by": ended_by,
                               "t_start": t_global, "t_end": t_global + times[k_move]})
             t_global += times[k_move]
@@ -405,11 +297,34 @@ class Simulator:
                 break
         res = SimResult(steps=steps, events=self.events, moves=summaries,
                         time_total=time.perf_counter() - t_start, time_forces=t_forces, n_steps=k_global,
-                        kinematics=self.kinematics, force_method=self.forces.method)
+                        kinematics=self.kinematics, force_method=self.forces.method,
+                        insertions=[i for i in self.insertions if i is not None])
         return res
+
+    def hole_step(self, motion, k, t_move, k_global, t, move):
+        """The closed loop's step at the move's k-th time t_move (a HoleStep), or None after a stop event
+        (``k_global`` and ``t`` place the event in the whole motion)."""
+        if k == 0 and motion.steps:          # continued from the previous closed-loop move
+            return motion.steps[-1]
+        try:
+            hs = motion.solve(t_move)
+        except KdhError as exc:
+            self.event("hole_model", k_global, t, move, f"{move.name}: the force simulator stops the move: {exc}",
+                       quantity="hole", stop=True)
+            return None
+        if k == 0 and hs.state.contacts:
+            self.event("hole_model", k_global, t, move, f"{move.name}: the peg touches the hole at the start of "
+                       f"the move ({hs.state.state}); the closed loop starts from a peg free of the hole",
+                       quantity="hole", stop=True)
+            return None
+        return hs
 
     def advance(self, X, motion, t0, t1):
         """States at t1 from states at t0: one RK4 step of the rolling equations, or the IK method."""
+        if self._driven is not None:
+            if isinstance(motion, FreeObjectMotion):
+                return self._driven.step_free(X, motion, t0, t1 - t0)
+            return self._driven.step(X, motion, t0, t1 - t0)
         if self.kinematics == "rolling":
             return rk4_step(self.hand if self.hand is not None else self.rcs, X, motion, t0, t1 - t0)
         r, A, _ = motion(t1)
@@ -426,12 +341,12 @@ class Simulator:
         return out
 
     # ---------------------------------------------------------------------------------------------
-    def evaluate(self, k, t, move, X, r_o_h, A_o_h, W, deflection):
+    def evaluate(self, k, t, move, X, r_o_h, A_o_h, W, deflection, twist=None):
         """Everything of one step (a record for the JSON document) and whether the run must stop."""
         stop = False
         per = {key: [] for key in ("joint_angles", "eta", "xi", "gamma", "contact_points", "residuals",
                                    "condition")}
-        jacobians, frames = {}, []
+        jacobians, frames, points = {}, [], []
         if self.hand is not None:
             states = self.hand.contact_states(X, r_o_h, A_o_h)
         else:
@@ -441,6 +356,7 @@ class Simulator:
             jacobians[name] = g["J"]
             pos, nrm, gamma, cond = g["pos"], g["nrm"], g["gamma"], g["cond"]
             frames.append(g["A_oi_o"])
+            points.append(rc.surface.point(g["xi"]))
             per["joint_angles"].append(g["q"].copy())
             per["eta"].append(g["eta"].copy())
             per["xi"].append(g["xi"].copy())
@@ -461,8 +377,10 @@ class Simulator:
                            f"(xi = {np.round(g['xi'], 4).tolist()})", finger=name, quantity="xi", stop=True)
                 stop = True
             if not rc.on_hemisphere(g["eta"]):
-                self.event("loss_of_reach", k, t, move, f"finger {name}: the contact left the fingertip's half "
-                           f"sphere (eta = {np.round(g['eta'], 4).tolist()})", finger=name, quantity="eta", stop=True)
+                part = "half sphere" if rc.tip_cos_min == 0.0 and rc.tip_axis == (1.0, 0.0, 0.0) else \
+                    f"usable cap ({np.rad2deg(np.arccos(rc.tip_cos_min)):.4g} deg about {list(rc.tip_axis)})"
+                self.event("loss_of_reach", k, t, move, f"finger {name}: the contact left the fingertip's {part} "
+                           f"(eta = {np.round(g['eta'], 4).tolist()})", finger=name, quantity="eta", stop=True)
                 stop = True
             # residuals in tip radii (points) and radians (normals)
             scale = rc.finger.tip_radius if rc.finger.tip_radius > 0 else 1.0
@@ -496,12 +414,16 @@ class Simulator:
         rec = {"step": k, "t": t, "move": move.name,
                "object_pose": {"position": r_o_h.copy(), "rotation": A_o_h.copy()},
                "deflection": deflection, **per,
+               "contact_frames": [{"position": p, "rotation": A} for p, A in zip(points, frames)],
+               "external_wrench": W[-1].copy(),
                "lambda": None, "objective": None, "contact_forces": None, "joint_torques": None, "margins": None,
                "forces_ok": None}
+        if twist is not None and (move.drives or any(rc.model != "PF" for rc in self.rcs)):
+            stop = self.model_motion(rec, k, t, move, X, r_o_h, A_o_h, twist) or stop
         if stop or self.forces.method == "none":
             return rec, stop
         try:
-            grasp = self.step_grasp(X, r_o_h, A_o_h, jacobians, frames)
+            grasp = self.step_grasp(X, r_o_h, A_o_h, jacobians, frames, points)
         except GraspError as exc:
             self.event("grasp_lost", k, t, move, f"the step's grasp is unusable: {exc}", stop=True)
             return rec, True
@@ -545,6 +467,55 @@ class Simulator:
                            value=float(T[v, j]), limit=float(lim), once_key=(move.index, "torque_limit", c.finger))
         rec["margins"] = margins
         return rec, stop
+
+    def model_motion(self, rec, k, t, move, X, r_o_h, A_o_h, twist):
+        """The relative motion the contact models allow, per finger: ``spin`` (SF: the relative spin about the
+        normal) and ``slip`` (P: the speed of the tip's material point over the object); None for the others.
+        An SF contact that has to spin (a finger of three joints: no room for the no-spin row) is reported."""
+        spins, slips = [], []
+        stop = bool(move.drives) and self.driven_slip(k, t, move, X, r_o_h, A_o_h, twist)
+        for rc, x in zip(self.rcs, X):
+            if rc.model == "SF" and not rc.point_tip:
+                w = relative_spin(rc, x, r_o_h, A_o_h, twist)
+                spins.append(w)
+                if not has_spin_row(rc) and abs(w) > SPIN_TOL:
+                    self.event("spin", k, t, move, f"finger {rc.finger.name}: the SF contact spins about its normal "
+                               f"at {w:.3g} rad per time unit: a finger of {rc.jno} joints cannot follow this "
+                               f"object motion without torsional slip (its rolling is the PF one)",
+                               finger=rc.finger.name, quantity="spin", value=w, limit=SPIN_TOL,
+                               once_key=(move.index, "spin", rc.finger.name))
+            else:
+                spins.append(None)
+            slips.append(float(np.linalg.norm(slip_velocity(rc, x, r_o_h, A_o_h, twist)))
+                         if rc.model == "P" and not rc.point_tip else None)
+        rec["spin"], rec["slip"] = spins, slips
+        return stop
+
+    def driven_slip(self, k, t, move, X, r_o_h, A_o_h, twist):
+        """A driven finger whose PF or SF contact has to slip (or separate) for its prescribed motion; for a
+        free object, driven fingers that disagree on its motion (strain) or leave it undetermined (a stop)."""
+        m = self._motion
+        if isinstance(m, FreeObjectMotion):
+            if m.rank < 6:
+                self.event("undetermined", k, t, move, f"{move.name}: the driven fingers fix only {m.rank} of the "
+                           f"free object's 6 motion directions", quantity="rank", value=m.rank, limit=6, stop=True)
+                return True
+            if m.residual > 1e-9:
+                self.event("strain", k, t, move, f"{move.name}: the driven fingers' motions do not agree on one "
+                           f"rigid motion of the object (relative residual {m.residual:.3g}): their contacts slip",
+                           quantity="residual", value=m.residual, limit=1e-9, once_key=(move.index, "strain"))
+        rates = self._driven.rates(X, r_o_h, A_o_h, twist, t - self._t_move0)
+        for rc, x, xd in zip(self.rcs, X, rates):
+            if rc.finger.name not in move.drives or rc.model == "P":
+                continue
+            v = float(np.linalg.norm(slip_velocity(rc, x, r_o_h, A_o_h, twist, xd)))
+            scale = max(1.0, rc.finger.tip_radius) * 1e-9
+            if v > scale:
+                self.event("slip", k, t, move, f"finger {rc.finger.name}: its prescribed motion makes the {rc.model} "
+                           f"contact slip at {v:.3g} length units per time unit (no-slip contact)",
+                           finger=rc.finger.name, quantity="slip", value=v, limit=scale,
+                           once_key=(move.index, "slip", rc.finger.name))
+        return False
 
     @staticmethod
     def worst_cone_margins(grasp, F):
@@ -616,6 +587,9 @@ class Simulator:
                         if s.get("finger") is None or str(s.get("finger")) == c.finger]
                 value = max(vals) if vals else 0.0
                 hit = value >= s["above"]
+            elif kind in ("hole_force", "depth"):    # the closed loop's sensed axial force or tip depth
+                value = float(rec["hole"]["axial_force" if kind == "hole_force" else "depth"])
+                hit = value >= s["above"]
             else:  # external_force
                 value = float(np.linalg.norm(w_nom[:3]))
                 hit = value >= s["above"]
@@ -638,6 +612,10 @@ def describe_sensor(s):
         return f"a joint torque at {s.get('fraction', 1.0):g} of its limit"
     if kind == "force":
         return f"a normal contact force of at least {s['above']}" + (f" on finger {s['finger']}" if s.get("finger") else "")
+    if kind == "hole_force":
+        return f"the axial force pushing the peg into the hole reached {s['above']}"
+    if kind == "depth":
+        return f"the peg's tip reached the depth {s['above']} below the hole's top face"
     return f"external force of at least {s['above']}"
 
 
