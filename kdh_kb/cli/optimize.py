@@ -5,26 +5,14 @@ optimum is feasible, 1 when the task is infeasible (the verdict names the constr
 """
 from __future__ import annotations
 
-import argparse
-
 import numpy as np
 
 from kdh_kb.documents.contract import dumps
 from kdh_kb.documents.optimize import compare_rows, optimize_run
+from kdh_kb.io import options
 from kdh_kb.io.taskfile import load_task
 from kdh_kb.optimization.optimize import DISTANCES, MODES, OBJECTIVES, SOLVERS
 from kdh_kb.resources import find_task
-
-
-def _at_least_one(text):
-    """argparse type of --starts / --workers: an integer >= 1 (as the task file's optimizer.hj keys)."""
-    try:
-        n = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"invalid int value: {text!r}") from None
-    if n < 1:
-        raise argparse.ArgumentTypeError(f"must be at least 1, got {n}")
-    return n
 
 
 def register(sub):
@@ -38,15 +26,19 @@ def register(sub):
     p.add_argument("--no-torque-limits", action="store_true", help="leave the joint-torque rows out")
     p.add_argument("--no-lexicographic", action="store_true",
                    help="LP: keep the simplex's vertex of the optimal face instead of the lexicographic max-min point")
-    p.add_argument("--starts", type=_at_least_one, help="parallel Hooke-Jeeves: start points in all")
-    p.add_argument("--workers", type=_at_least_one, help="parallel Hooke-Jeeves: processes")
-    p.add_argument("--seed", type=int, help="parallel Hooke-Jeeves: random seed")
-    p.add_argument("--scheduler", metavar="ADDRESS",
+    p.add_argument("--starts", type=options.STARTS, help="parallel Hooke-Jeeves: start points in all")
+    p.add_argument("--workers", type=options.WORKERS, help="parallel Hooke-Jeeves: processes")
+    p.add_argument("--seed", type=options.SEED, help="parallel Hooke-Jeeves: random seed (and the restarts' directions)")
+    p.add_argument("--restarts", type=options.integer(0, 1000, "restarts after a stall"), metavar="N",
+                   help="Hooke-Jeeves: up to N restarts along random directions after a stall (default 0)")
+    p.add_argument("--polish", action="store_true", default=None,
+                   help="Hooke-Jeeves: finish with an exact local LP step about the end point (default off)")
+    p.add_argument("--scheduler", type=options.nonempty, metavar="ADDRESS",
                    help="parallel Hooke-Jeeves: search the regions on this Dask scheduler (tcp://host:8786)")
-    p.add_argument("--dask-local", type=_at_least_one, metavar="N",
+    p.add_argument("--dask-local", type=options.integer(1, 64, "local Dask worker processes"), metavar="N",
                    help="parallel Hooke-Jeeves: search the regions on a local Dask cluster of N processes")
     p.add_argument("--json", action="store_true", help="print the JSON document (contract + optimisation)")
-    p.add_argument("--plot", metavar="DIR", help="draw the result into DIR")
+    p.add_argument("--plot", type=options.nonempty, metavar="DIR", help="draw the result into DIR")
     p.set_defaults(func=run_optimize)
     p = sub.add_parser("compare", help="section 5 planner, Hooke-Jeeves, LP and SOCP on the same task")
     p.add_argument("task", help="task file (or the name of a bundled task, e.g. peg_in_hole)")
@@ -59,7 +51,8 @@ def register(sub):
 def run_optimize(args):
     task = load_task(find_task(args.task))
     overrides = dict(solver=args.solver, objective=args.objective, distance=args.distance, pyramid=args.pyramid,
-                     mode=args.mode, starts=args.starts, workers=args.workers, seed=args.seed)
+                     mode=args.mode, starts=args.starts, workers=args.workers, seed=args.seed,
+                     restarts=args.restarts, polish=args.polish)
     if args.no_torque_limits:
         overrides["torque_limits"] = False
     if args.no_lexicographic:
