@@ -238,15 +238,18 @@ def test_replace_top_level_block_keeps_everything_else():
         F.replace_top_level_block(text, "d", "d: 1\n")
 
 
-def test_hull_vertices_span_the_same_hull_as_the_lp_extreme_points(coarse):
-    """qhull's vertices include every LP extreme point (the foundation's extreme_rows) and nothing outside
-    their hull (qhull may keep a few points on the boundary)."""
-    from kdh_kb.io.taskfile import extreme_rows, unique_rows
+def test_hull_vertices_are_the_extreme_points_and_hold_the_whole_cloud(coarse):
+    """One extreme-point method: every wrench of the cloud lies in the hull of the vertices, and no vertex lies
+    in the hull of the others."""
+    from kdh_kb.math.hull import l1_distance_to_hull, unique_rows
 
     W = unique_rows(coarse[3])
-    H, E = F.hull_vertices(W), extreme_rows(W)
-    assert {tuple(np.round(e, 6)) for e in E} <= {tuple(np.round(h, 6)) for h in H}
-    assert np.all(F.in_hull(E, H, tol=1e-6))
+    H = F.hull_vertices(W)
+    assert np.all(F.in_hull(H, W, tol=1e-9))
+    scale = np.abs(H).max(axis=0)
+    scale[scale == 0] = 1.0
+    for k in range(len(H)):
+        assert l1_distance_to_hull(np.delete(H, k, axis=0) / scale, H[k] / scale) > 1e-9
 
 
 def test_hull_of_flat_and_degenerate_clouds():

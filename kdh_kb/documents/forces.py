@@ -17,9 +17,9 @@ from kdh_kb.documents.contract import base_document
 from kdh_kb.errors import KdhError, TaskError
 from kdh_kb.io.schema import WRENCH_KEYS
 from kdh_kb.io.taskfile import box_vertices, line_of
+from kdh_kb.math.hull import affine_basis, extreme_rows, in_hull  # noqa: F401  (tests and bench read them here)
 from kdh_kb.peg import insertion as peg
 
-RANK_RTOL = 1e-9   # relative singular value below which a direction of the wrench cloud is flat
 
 
 def _fail(task, message, key_path):
@@ -80,50 +80,9 @@ def simulate_task(task):
 
 
 # ------------------------------------------------------------------------------------------------
-def affine_basis(W, rtol=RANK_RTOL):
-    """Centre (6,) and orthonormal basis (k, 6) of the affine hull of the rows of W (SVD, rank tol rtol)."""
-    c = W.mean(axis=0)
-    U, s, Vt = np.linalg.svd(W - c, full_matrices=False)
-    scale = max(1.0, np.abs(W).max())
-    k = int(np.sum(s > rtol * scale * np.sqrt(len(W))))
-    return c, Vt[:k]
-
-
 def hull_vertices(W):
-    """Rows of W that are vertices of its convex hull, found in the hull's own affine subspace (qhull)."""
-    from scipy.spatial import ConvexHull, QhullError
-
-    W = np.asarray(W, float)
-    c, B = affine_basis(W)
-    if len(B) == 0:
-        return W[:1].copy()
-    Y = (W - c) @ B.T
-    if len(B) == 1:
-        return W[[int(np.argmin(Y[:, 0])), int(np.argmax(Y[:, 0]))]]
-    try:
-        idx = ConvexHull(Y).vertices
-    except QhullError:
-        idx = ConvexHull(Y, qhull_options="QJ").vertices
-    return W[np.sort(idx)]
-
-
-def in_hull(V, W, tol=1e-7):
-    """For each row of W: is it a convex combination of the rows of V (LP), up to tol (relative)?"""
-    from scipy.optimize import linprog
-
-    V, W = np.atleast_2d(V), np.atleast_2d(W)
-    scale = max(1.0, np.abs(V).max())
-    out = []
-    for w in W:
-        A_eq = np.vstack([V.T / scale, np.ones(len(V))])
-        b_eq = np.concatenate([w / scale, [1.0]])
-        # minimise the L1 residual: w = V^T a + e+ - e-
-        n = len(V)
-        A = np.hstack([A_eq, np.eye(7), -np.eye(7)])
-        cost = np.concatenate([np.zeros(n), np.ones(14)])
-        res = linprog(cost, A_eq=A, b_eq=b_eq, bounds=(0, None), method="highs")
-        out.append(res.status == 0 and res.fun <= tol)
-    return np.array(out)
+    """Rows of W that are vertices of its convex hull (the one extreme-point method, :mod:`kdh_kb.math.hull`)."""
+    return extreme_rows(W)
 
 
 def box_ranges(W):

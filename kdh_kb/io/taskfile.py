@@ -27,6 +27,7 @@ from kdh_kb.io.yaml_lines import (  # noqa: F401  (read_source and the YAML help
     read_source,
 )
 from kdh_kb.math import surfaces
+from kdh_kb.math.hull import extreme_rows, unique_rows  # noqa: F401  (the force area's keep: modes)
 from kdh_kb.math.rigid import check_rotation, frame_from_normal, rot_x, rot_y, rot_z, rotation_between
 from kdh_kb.models.grasp import Contact, Grasp
 from kdh_kb.models.kdh import kdh_hand
@@ -433,42 +434,6 @@ def box_vertices(ranges, keep="all"):
     """
     corners = np.array(list(itertools.product(*[(lo, hi) for lo, hi in ranges])), float)
     return corners if keep == "all" else unique_rows(corners)
-
-
-def unique_rows(V):
-    _, idx = np.unique(np.round(V, 12), axis=0, return_index=True)
-    return V[np.sort(idx)]
-
-
-def extreme_rows(V, rtol=1e-9):
-    """Rows of V that are not convex combinations of the other rows (works for flat sets too).
-
-    Each row is tested by an LP that minimises the L1 distance from the row to the convex hull of the others,
-    with the columns scaled to unit size first: forces (mN) and moments (mN*mm) differ by orders of
-    magnitude, and a plain feasibility LP would accept a vertex that sticks out by less than the solver's
-    tolerance in the large columns.  A row is extreme when that distance exceeds ``rtol``.
-    """
-    from scipy.optimize import linprog
-
-    V = unique_rows(np.asarray(V, float))
-    if len(V) <= 1:
-        return V
-    scale = np.abs(V).max(axis=0)
-    scale[scale == 0] = 1.0
-    Vs = V / scale
-    d = V.shape[1]
-    keep = []
-    for k in range(len(V)):
-        others = np.delete(Vs, k, axis=0)
-        n = len(others)
-        # Vs[k] = others^T a + e_plus - e_minus, sum a = 1, a, e >= 0: minimise sum e
-        A_eq = np.block([[others.T, np.eye(d), -np.eye(d)], [np.ones((1, n)), np.zeros((1, 2 * d))]])
-        b_eq = np.concatenate([Vs[k], [1.0]])
-        cost = np.concatenate([np.zeros(n), np.ones(2 * d)])
-        res = linprog(cost, A_eq=A_eq, b_eq=b_eq, bounds=(0, None), method="highs")
-        if res.status != 0 or res.fun > rtol:
-            keep.append(k)
-    return V[keep]
 
 
 def _build_force_area(fa, ctx):
