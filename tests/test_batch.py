@@ -10,8 +10,8 @@ import pytest
 import yaml
 from conftest import PEG
 
-from kdh_kb import __version__
-from kdh_kb.batch import runner as batch
+from kdh_kb import __version__, batch
+from kdh_kb.documents.contract import jsonable
 from kdh_kb.documents.grasp import grasp_document
 from kdh_kb.errors import TaskError
 from kdh_kb.io.sweep import parse_key_path
@@ -179,7 +179,7 @@ def test_serial_run_records_match_the_document_function(tmp_path):
             assert r["status"] == "error" and r["result"] is None
             assert "contacts[0].u" in r["error"] and "outside the side surface" in r["error"]
         else:
-            expect = json.loads(json.dumps(batch.jsonable(grasp_document(build_task(job["data"], PEG)))))
+            expect = json.loads(json.dumps(jsonable(grasp_document(build_task(job["data"], PEG)))))
             assert r["status"] == "ok" and r["error"] is None and r["result"] == expect
     assert "NaN" not in out.read_text()
 
@@ -286,7 +286,7 @@ def test_the_documented_grid_spec_is_valid(tmp_path):
     """docs/batch.md's example spec loads as written (480 = 30 x 2 x 2 x 2 x 2 jobs)."""
     from conftest import ROOT
     text = (ROOT / "docs" / "batch.md").read_text()
-    block = re.search(r"```yaml\n(sweep: peg_grid.*?)```", text, re.S).group(1)
+    block = re.search(r"```yaml\n(sweep: peg_grid.*?)```", text, re.DOTALL).group(1)
     jobs, (spec,) = batch.load_jobs([spec_file(tmp_path, block)])
     assert len(jobs) == 480 and spec.kind == "optimize"
 
@@ -313,7 +313,7 @@ def test_allow_rules_flag_lets_plan_jobs_load_their_rule_files(tmp_path, capsys)
 
 
 def test_a_typo_in_plan_options_is_refused_before_any_job_runs(tmp_path):
-    from kdh_kb.batch.runner import BatchError, check_options
+    from kdh_kb.batch import BatchError, check_options
 
     errors = []
     check_options("plan", {"explian": True}, errors.append)

@@ -7,7 +7,8 @@ import pytest
 from conftest import TASKS
 from scipy.optimize import linprog
 
-from kdh_kb.batch import runner as batch
+from kdh_kb import batch
+from kdh_kb.io.sweep import parse_key_path
 from kdh_kb.io.taskfile import build_task
 
 MU_KEY = "contacts[*].mu_t"
@@ -54,7 +55,7 @@ def test_friction_sweep_threshold_matches_an_independent_lp(tmp_path):
     base = jobs[0]["data"]
 
     def holds_at(mu):
-        d = batch.set_key(copy.deepcopy(base), batch.parse_key_path(MU_KEY), float(mu))
+        d = batch.set_key(copy.deepcopy(base), parse_key_path(MU_KEY), float(mu))
         return holds(build_task(d, jobs[0]["path"]))
     lo, hi = 0.02, 0.6
     assert not holds_at(lo) and holds_at(hi)

@@ -11,7 +11,7 @@ from pathlib import Path
 import pytest
 from conftest import PEG, ROOT
 
-from kdh_kb.batch import runner as batch
+from kdh_kb import batch
 from kdh_kb.cli.main import main
 
 TESTS = Path(__file__).resolve().parent
@@ -208,7 +208,7 @@ def test_cli_bad_input_exit_2(tmp_path, capsys):
 
 
 def test_helpers_run_one_blas_thread_unless_the_user_says(tmp_path, monkeypatch):
-    job = {"kind": "test_batch_kinds:env_document", "options": {}, "data": batch._read_yaml(PEG)[1],
+    job = {"kind": "test_batch_kinds:env_document", "options": {}, "data": batch.read_yaml(PEG)[1],
            "path": str(PEG), "params": {}, "source": "t", "index": 0, "hash": "h"}
     for var in batch.BLAS_THREAD_VARS:
         monkeypatch.delenv(var, raising=False)
@@ -220,7 +220,7 @@ def test_helpers_run_one_blas_thread_unless_the_user_says(tmp_path, monkeypatch)
 
 
 def test_a_job_printing_to_stdout_does_not_corrupt_the_protocol():
-    job = {"kind": "test_batch_kinds:noisy_document", "options": {}, "data": batch._read_yaml(PEG)[1],
+    job = {"kind": "test_batch_kinds:noisy_document", "options": {}, "data": batch.read_yaml(PEG)[1],
            "path": str(PEG), "params": {}, "source": "t", "index": 0, "hash": "h"}
     with batch.LocalPool(1) as pool:
         parts = list(pool.run([job, dict(job, hash="h2")]))

@@ -7,15 +7,26 @@ from pathlib import Path
 
 import numpy as np
 
-from kdh_kb.batch.runner import (BatchError, LocalPool, ResultsFile, _read_yaml, execute_job, job_hash, record_line,
-                                 resolve_kind, run_serial, set_key)
+from kdh_kb.batch import (
+    BatchError,
+    LocalPool,
+    ResultsFile,
+    execute_job,
+    job_hash,
+    read_yaml,
+    record_line,
+    resolve_kind,
+    run_serial,
+    set_key,
+)
 from kdh_kb.bench.runner import bench_case
 from kdh_kb.resources import find_task
+
 
 def _bench_jobs(n, kind="grasp"):
     """``n`` peg jobs of ``kind``, friction swept over [0.1, 0.8]."""
     path = find_task("peg_in_hole")
-    text, data, _ = _read_yaml(path)
+    text, data, _ = read_yaml(path)
     jobs = []
     for i, mu in enumerate(np.linspace(0.1, 0.8, n)):
         d = set_key(copy.deepcopy(data), ["contacts", "*", "mu_t"], float(mu))

@@ -8,7 +8,7 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
-from kdh_kb.batch import runner as batch
+from kdh_kb import batch
 from kdh_kb.errors import KdhError
 
 EXIT_INTERRUPTED = 130
@@ -135,7 +135,7 @@ def report_threshold(records, rows, keys, key, out):
         print(f"smallest {key} of a successful job: {min(ok):g}" if ok else "no job succeeds", file=out)
         return
     for t in found[:MAX_THRESHOLD_LINES]:
-        at = ", ".join(f"{k}={batch._fmt(v)}" for k, v in t["others"].items())
+        at = ", ".join(f"{k}={batch.format_value(v)}" for k, v in t["others"].items())
         at = f" (at {at})" if at else ""
         if t["smallest_success"] is None:
             print(f"no value of {key} succeeds{at}", file=out)

@@ -1,0 +1,272 @@
+"""Batch jobs: key paths into task data, content hashes, job kinds, sweep expansion, job loading.
+
+A *job* is one task (a base task file with some keys changed) and one document function (its *kind*:
+grasp, plan, optimize, simulate or ``module:function``).  Jobs are plain dicts so that they pickle and
+travel as JSON::
+
+    {"index", "hash", "kind", "options", "data" (the task data), "path" (base task file),
+     "params" ({key path: value}), "source" (the spec or task file given)}
+"""
+from __future__ import annotations
+
+import copy
+import hashlib
+import importlib
+import inspect
+import itertools
+import json
+from pathlib import Path
+
+import numpy as np
+
+from kdh_kb import __version__
+from kdh_kb.documents.contract import jsonable
+from kdh_kb.errors import KdhError, TaskError
+from kdh_kb.io.sweep import is_sweep_data, parse_key_path, sweep_from_data
+from kdh_kb.io.taskfile import (
+    key_path_str,
+    load_task_text,
+    load_yaml_with_lines,
+    read_source,
+    validate,
+)
+from kdh_kb.resources import find_task
+
+KIND_FUNCTIONS = {
+    "grasp": ("kdh_kb.documents.grasp", "grasp_document"),
+    "plan": ("kdh_kb.documents.plan", "plan_document"),
+    "optimize": ("kdh_kb.documents.optimize", "optimize_document"),
+    "simulate": ("kdh_kb.documents.simulate", "simulate_document"),
+}
+
+
+class BatchError(KdhError):
+    """A batch that cannot start or cannot go on (results file, back-end, job kind)."""
+
+
+class BatchInterrupted(KdhError):
+    """Ctrl-C: the batch stopped; every finished job is in the results file."""
+
+
+# ------------------------------------------------------------------------------------------------
+# key paths into task data
+def set_key(data, tokens, value):
+    """Set ``value`` at the key path ``tokens`` (from ``parse_key_path``) of ``data``, in place.
+
+    ``'*'`` selects every item of a list.  Missing mapping keys are created (``optimizer.solver`` in a
+    task without an ``optimizer`` section); a missing list item or a wrong type raises ``KeyError`` with
+    the part of the path that failed.
+    """
+    def walk(node, i, done):
+        tok = tokens[i]
+        last = i == len(tokens) - 1
+        where = key_path_str(done) or "<top>"
+        if tok == "*" or isinstance(tok, int):
+            if not isinstance(node, list):
+                raise KeyError(f"'{where}' is not a list, so [{tok}] selects nothing")
+            idx = range(len(node)) if tok == "*" else [tok]
+            if tok != "*" and not -len(node) <= tok < len(node):
+                raise KeyError(f"'{where}' has {len(node)} items, so [{tok}] is out of range")
+            for j in idx:
+                if last:
+                    node[j] = copy.deepcopy(value)
+                else:
+                    walk(node[j], i + 1, done + (j,))
+            return
+        if not isinstance(node, dict):
+            raise KeyError(f"'{where}' is not a mapping, so it has no key '{tok}'")
+        if last:
+            node[tok] = copy.deepcopy(value)
+            return
+        if tok not in node:
+            node[tok] = [] if isinstance(tokens[i + 1], int) or tokens[i + 1] == "*" else {}
+        walk(node[tok], i + 1, done + (tok,))
+
+    walk(data, 0, ())
+    return data
+
+
+def get_key(data, key, default=None):
+    """The value at a key path without ``*`` (``value``, ``stability_interval[1]``), else ``default``."""
+    node = data
+    for tok in parse_key_path(key):
+        try:
+            node = node[tok]
+        except (KeyError, IndexError, TypeError):
+            return default
+    return node
+
+
+# ------------------------------------------------------------------------------------------------
+# jobs and their hashes
+def canonical_json(x):
+    return json.dumps(jsonable(x), sort_keys=True, separators=(",", ":"), allow_nan=False)
+
+
+def job_hash(kind, options, data):
+    """SHA-256 of everything that decides a job's result: kind, options, the task data, the code version.
+
+    The base file's path is left out on purpose: the same task content is the same job wherever the
+    file lives (so results move between machines).
+    """
+    payload = canonical_json({"kind": kind, "options": options, "task": data, "kdh_kb": __version__})
+    return hashlib.sha256(payload.encode()).hexdigest()
+
+
+def resolve_kind(kind):
+    """The document function of a job kind (imported lazily: the plan/optimize/simulate modules are
+    optional here)."""
+    if kind in KIND_FUNCTIONS:
+        module, name = KIND_FUNCTIONS[kind]
+    elif ":" in kind:
+        module, name = kind.split(":", 1)
+    else:
+        raise BatchError(f"unknown job kind {kind!r}: one of {list(KIND_FUNCTIONS)} or 'module:function'")
+    try:
+        mod = importlib.import_module(module)
+    except ImportError as exc:
+        raise BatchError(f"job kind {kind!r} needs the module {module}, which cannot be imported ({exc})") from None
+    fn = getattr(mod, name, None)
+    if not callable(fn):
+        raise BatchError(f"job kind {kind!r}: the module {module} has no function {name}()")
+    return fn
+
+
+def check_options(kind, options, fail):
+    """Refuse options the kind's document function does not take (a typo would fail every job)."""
+    fn = resolve_kind(kind)
+    params = inspect.signature(fn).parameters.values()
+    if any(p.kind == p.VAR_KEYWORD for p in params):
+        return
+    allowed = [p.name for p in params if p.kind in (p.KEYWORD_ONLY, p.POSITIONAL_OR_KEYWORD)][1:]
+    unknown = sorted(set(options) - set(allowed))
+    if unknown:
+        fail(f"job kind {kind!r} takes no option(s) {unknown}; its options are {allowed}")
+
+
+def read_yaml(path):
+    text = read_source(path, "file")
+    data, lines = load_yaml_with_lines(text, str(path))
+    return text, data, lines
+
+
+def _base_path(spec, base):
+    """A base task named in a spec: relative to the spec's folder, else a bundled task by name."""
+    p = Path(base)
+    if not p.is_absolute() and spec.path is not None and (spec.path.parent / p).exists():
+        return spec.path.parent / p
+    return find_task(base)
+
+
+def parameter_axes(spec):
+    """The values of each parameter of a grid sweep (``values`` or ``linspace``), in spec order."""
+    axes = []
+    for p in spec.parameters:
+        if "values" in p:
+            axes.append(list(p["values"]))
+        else:
+            lo, hi, num = p["linspace"]
+            axes.append([float(v) for v in np.linspace(lo, hi, num)])
+    return axes
+
+
+def random_points(spec):
+    """``samples`` parameter points drawn with ``numpy.random.default_rng(seed)``: reproducible anywhere."""
+    rng = np.random.default_rng(spec.seed)
+    cols = []
+    for p in spec.parameters:
+        if "uniform" in p:
+            cols.append([float(v) for v in rng.uniform(p["uniform"][0], p["uniform"][1], spec.samples)])
+        elif "integers" in p:
+            cols.append([int(v) for v in rng.integers(p["integers"][0], p["integers"][1], spec.samples,
+                                                       endpoint=True)])
+        else:
+            vals = p["values"]
+            cols.append([copy.deepcopy(vals[int(k)]) for k in rng.integers(0, len(vals), spec.samples)])
+    return [tuple(c[s] for c in cols) for s in range(spec.samples)]
+
+
+def expand_sweep(spec, kind=None, options=None):
+    """The jobs of a sweep spec: every base task x every parameter point (grid or random sample).
+
+    Each (parameter, value) is checked once against the task schema so that a bad value is reported at
+    its spec line, before any job runs.  Geometry (an unreachable contact) is left to the job: it
+    fails with its own error and the others go on.
+    """
+    kind = kind or spec.kind or "plan"
+    options = spec.options if options is None else options
+    check_options(kind, options, lambda msg: spec.fail(msg, ("options",) if "options" in spec.raw else ("kind",)))
+    keys = [p["key"] for p in spec.parameters]
+    tokens = [parse_key_path(k) for k in keys]
+    points = list(itertools.product(*parameter_axes(spec))) if spec.sample == "grid" else random_points(spec)
+    jobs = []
+    for b, base in enumerate(spec.bases):
+        path = _base_path(spec, base)
+        where_base = ("base", b) if isinstance(spec.raw["base"], list) else ("base",)
+        try:
+            text, data0, lines0 = read_yaml(path)
+            load_task_text(text, path)          # the base itself must be a valid task
+        except TaskError as exc:
+            spec.fail(f"base task {base!r} cannot be used: {exc}", where_base)
+        checked = set()
+        for point in points:
+            data = copy.deepcopy(data0)
+            for i, (tok, value) in enumerate(zip(tokens, point)):
+                try:
+                    set_key(data, tok, value)
+                except KeyError as exc:
+                    spec.fail(f"key {keys[i]!r} does not fit the base task {base!r}: {exc.args[0]}",
+                              ("parameters", i, "key"))
+                marker = (i, canonical_json(value))
+                if marker not in checked:   # the schema check of this one value, alone on the base
+                    checked.add(marker)
+                    single = set_key(copy.deepcopy(data0), tok, value)
+                    try:
+                        validate(single, str(path), {})
+                    except TaskError as exc:
+                        source = next(k for k in ("values", "linspace", "uniform", "integers")
+                                      if k in spec.parameters[i])
+                        spec.fail(f"the value {value!r} for {keys[i]!r} makes an invalid task: {exc}",
+                                  ("parameters", i, source))
+            job = {"kind": kind, "options": options, "data": data, "path": str(path),
+                   "params": dict(zip(keys, point)), "source": str(spec.path or "<sweep>")}
+            if spec.timeout is not None:
+                job["timeout"] = spec.timeout
+            jobs.append(job)
+    return jobs
+
+
+def task_job(path, kind="plan", options=None):
+    """The job of one plain task file (no sweep)."""
+    text, data, _ = read_yaml(path)
+    load_task_text(text, path)
+    return {"kind": kind, "options": options or {}, "data": data, "path": str(path), "params": {},
+            "source": str(path)}
+
+
+def load_jobs(inputs, kind=None, options=None):
+    """Jobs from sweep specs and task files (a file with a top-level ``sweep`` key is a spec).
+
+    Returns (jobs, specs).  Jobs get their ``index`` (order of expansion) and ``hash``; a job that
+    appears twice (same hash) is kept once.
+    """
+    jobs, specs = [], []
+    for item in inputs:
+        path = find_task(item)
+        text, data, lines = read_yaml(path)
+        if is_sweep_data(data):
+            spec = sweep_from_data(data, Path(path), lines)
+            specs.append(spec)
+            jobs.extend(expand_sweep(spec, kind, options))
+        else:
+            k = kind or "plan"
+            check_options(k, options or {}, lambda msg: (_ for _ in ()).throw(BatchError(msg)))
+            jobs.append(task_job(path, k, options))
+    seen, out = set(), []
+    for job in jobs:
+        job["hash"] = job_hash(job["kind"], job["options"], job["data"])
+        if job["hash"] not in seen:
+            seen.add(job["hash"])
+            job["index"] = len(out)
+            out.append(job)
+    return out, specs

@@ -1,0 +1,102 @@
+"""``run_batch``: jobs through a back-end into the results file, with a progress bar."""
+from __future__ import annotations
+
+import math
+import os
+import sys
+import time
+
+from kdh_kb.batch.backends import LocalPool, run_dask, run_serial
+from kdh_kb.batch.jobs import BatchInterrupted
+from kdh_kb.batch.results import STATUSES, ResultsFile, record_line
+
+
+class Progress:
+    """tqdm bar (rate, ETA) on a terminal; otherwise a quiet line every 10 % or 30 s."""
+
+    def __init__(self, total, initial=0, stream=None, bar=None):
+        self.stream = stream or sys.stderr
+        self.total, self.initial, self.n = total, initial, initial
+        self.counts = dict.fromkeys(STATUSES, 0)
+        self.t0 = self.last = time.monotonic()
+        self.bar = None
+        if bar is None:
+            bar = hasattr(self.stream, "isatty") and self.stream.isatty()
+        if bar:
+            try:
+                from tqdm import tqdm
+                self.bar = tqdm(total=total, initial=initial, unit="job", file=self.stream, dynamic_ncols=True)
+            except ImportError:
+                self.bar = None
+
+    def update(self, status):
+        self.n += 1
+        self.counts[status] += 1
+        if self.bar is not None:
+            self.bar.update(1)
+            self.bar.set_postfix({k: v for k, v in self.counts.items() if v}, refresh=False)
+            return
+        now = time.monotonic()
+        step = max(1, self.total // 10)
+        if self.n == self.total or self.n % step == 0 or now - self.last > 30:
+            self.last = now
+            ran = self.n - self.initial
+            rate = ran / max(now - self.t0, 1e-9)
+            eta = (self.total - self.n) / rate if rate > 0 else float("inf")
+            eta_s = f", ETA {eta:.0f} s" if math.isfinite(eta) else ""
+            print(f"batch: {self.n}/{self.total} jobs ({self._counts()}), {rate:.3g} jobs/s{eta_s}",
+                  file=self.stream, flush=True)
+
+    def _counts(self):
+        return ", ".join(f"{v} {k}" for k, v in self.counts.items() if v) or "none run"
+
+    def close(self):
+        if self.bar is not None:
+            self.bar.close()
+
+
+def run_batch(jobs, out, *, workers=None, client=None, timeout=None, resume=False, overwrite=False,
+              progress=True, stream=None):
+    """Run ``jobs`` and append their records to ``out``.
+
+    ``workers``: 0 runs in this process, N >= 1 in N helper processes (default: the number of CPUs);
+    ``client``: a ``distributed.Client`` (overrides ``workers``).  Returns a dict of counts
+    (``total``, ``skipped``, ``ran``, and one per status); raises BatchInterrupted on Ctrl-C after
+    closing the file, with every finished job kept.
+    """
+    results = ResultsFile(out, resume=resume, overwrite=overwrite)
+    todo = [j for j in jobs if j["hash"] not in results.done]
+    counts = {"total": len(jobs), "skipped": len(jobs) - len(todo), "ran": 0} | dict.fromkeys(STATUSES, 0)
+    bar = Progress(len(jobs), counts["skipped"], stream=stream) if progress else None
+    by_hash = {j["hash"]: j for j in todo}
+    pool = None
+    try:
+        if not todo:
+            return counts
+        if client is not None:
+            parts = run_dask(todo, client, timeout)
+        elif workers == 0:
+            parts = run_serial(todo, timeout)
+        else:
+            pool = LocalPool(min(workers or os.cpu_count() or 1, len(todo))).start()
+            parts = pool.run(todo, timeout)
+        try:
+            for part in parts:
+                results.append(record_line(by_hash[part["hash"]], part))
+                counts["ran"] += 1
+                counts[part["status"]] += 1
+                if bar:
+                    bar.update(part["status"])
+        finally:
+            parts.close()
+    except KeyboardInterrupt:
+        raise BatchInterrupted(f"interrupted: {counts['ran']} job(s) of this run recorded in {out} "
+                               f"({counts['skipped']} were already there); the jobs in flight were dropped. "
+                               f"Run again with --resume to finish.") from None
+    finally:
+        if pool is not None:
+            pool.close()
+        results.close()
+        if bar:
+            bar.close()
+    return counts
