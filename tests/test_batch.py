@@ -156,7 +156,7 @@ def test_bad_base_task_is_reported_at_the_base_key(tmp_path):
 def test_missing_kind_module_is_a_clear_error(tmp_path):
     p = spec_file(tmp_path, GRID.replace("kind: grasp", "kind: no_such_module:doc"))
     with pytest.raises(batch.BatchError, match="needs the module no_such_module, which cannot be imported"):
-        batch.load_jobs([p])
+        batch.load_jobs([p], allow_code=True)
 
 
 # ------------------------------------------------------------------------------------------------
@@ -203,8 +203,7 @@ def test_two_batches_cannot_write_one_results_file(tmp_path):
     with pytest.raises(batch.BatchError, match=rf"another batch is writing {out} \(it holds {out}.lock\)"):
         batch.ResultsFile(out, resume=True)
     first.append({"hash": "a", "status": "ok"})
-    first.close()
-    assert not (tmp_path / "r.jsonl.lock").exists()
+    first.close()                 # the lock file stays (removing it could let two batches in); the lock is free
     again = batch.ResultsFile(out, resume=True)       # free again once the first is closed
     assert again.done == {"a"}
     again.close()

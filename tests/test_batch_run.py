@@ -67,7 +67,7 @@ def test_local_workers_and_dask_local_cluster_give_identical_records(tmp_path):
     from distributed import Client, LocalCluster
 
     values = [0.2, 0.5, 0.7, 0.9, 0.3]
-    jobs, _ = batch.load_jobs([mixed_spec(tmp_path, values)])
+    jobs, _ = batch.load_jobs([mixed_spec(tmp_path, values)], allow_code=True)
     assert batch.run_batch(jobs, tmp_path / "local.jsonl", workers=2, progress=False)["ok"] == 2
     local = by_hash(tmp_path / "local.jsonl")
     check_mixed(local, jobs)
@@ -102,7 +102,7 @@ parameters:
     linspace: [0.1, 0.6, {n}]
 """)
     out = tmp_path / "r.jsonl"
-    cmd = [sys.executable, "-m", "kdh_kb.cli.main", "batch", str(spec), "--out", str(out), "--jobs", "2"]
+    cmd = [sys.executable, "-m", "kdh_kb.cli.main", "batch", str(spec), "--allow-code", "--out", str(out), "--jobs", "2"]
     proc = subprocess.Popen(cmd, cwd=ROOT, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
     t_end = time.monotonic() + 60
     while time.monotonic() < t_end and (not out.exists() or len(batch.read_records(out)) < 4):
@@ -112,26 +112,26 @@ parameters:
     before = by_hash(out)
     assert 4 <= len(before) < n, "the kill came too late to test anything"
     # without --resume the file is not touched
-    assert main(["batch", str(spec), "--out", str(out), "--no-progress"]) == 2
+    assert main(["batch", str(spec), "--allow-code", "--out", str(out), "--no-progress"]) == 2
     assert by_hash(out) == before
-    assert main(["batch", str(spec), "--out", str(out), "--jobs", "2", "--resume", "--no-progress"]) == 0
+    assert main(["batch", str(spec), "--allow-code", "--out", str(out), "--jobs", "2", "--resume", "--no-progress"]) == 0
     after = by_hash(out)
-    jobs, _ = batch.load_jobs([spec])
+    jobs, _ = batch.load_jobs([spec], allow_code=True)
     assert set(after) == {j["hash"] for j in jobs} and len(batch.read_records(out)) == n
     for h, r in before.items():     # what was finished before the kill is kept as it was
         assert after[h] == r
     # resuming a finished batch runs nothing and still writes no second line
-    assert main(["batch", str(spec), "--out", str(out), "--resume", "--no-progress"]) == 0
+    assert main(["batch", str(spec), "--allow-code", "--out", str(out), "--resume", "--no-progress"]) == 0
     assert len(batch.read_records(out)) == n
 
 
 def test_resume_reruns_failed_jobs_without_duplicates(tmp_path):
     spec = mixed_spec(tmp_path, [0.2, 0.5])
     out = tmp_path / "r.jsonl"
-    assert main(["batch", str(spec), "--out", str(out), "--jobs", "1", "--no-progress"]) == 1
+    assert main(["batch", str(spec), "--allow-code", "--out", str(out), "--jobs", "1", "--no-progress"]) == 1
     first = by_hash(out)
     assert sorted(r["status"] for r in first.values()) == ["error", "ok"]
-    assert main(["batch", str(spec), "--out", str(out), "--jobs", "1", "--resume", "--no-progress"]) == 1
+    assert main(["batch", str(spec), "--allow-code", "--out", str(out), "--jobs", "1", "--resume", "--no-progress"]) == 1
     again = by_hash(out)
     assert set(again) == set(first)
     ok = next(h for h, r in first.items() if r["status"] == "ok")
@@ -152,7 +152,7 @@ parameters:
     linspace: [0.1, 0.6, 24]
 """)
     out = tmp_path / "r.jsonl"
-    cmd = [sys.executable, "-m", "kdh_kb.cli.main", "batch", str(spec), "--out", str(out)] + backend
+    cmd = [sys.executable, "-m", "kdh_kb.cli.main", "batch", str(spec), "--allow-code", "--out", str(out)] + backend
     proc = subprocess.Popen(cmd, cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
                             start_new_session=True)
     t_end = time.monotonic() + 60
@@ -165,7 +165,7 @@ parameters:
     kept = batch.read_records(out)
     assert 2 <= len(kept) < 24 and all(r["status"] == "ok" for r in kept)
     assert out.read_text().endswith("\n")
-    assert main(["batch", str(spec), "--out", str(out), "--resume", "--jobs", "2", "--no-progress"]) == 0
+    assert main(["batch", str(spec), "--allow-code", "--out", str(out), "--resume", "--jobs", "2", "--no-progress"]) == 0
     after = by_hash(out)
     assert len(after) == 24 and all(after[r["hash"]] == r for r in kept)
 
@@ -186,7 +186,7 @@ parameters:
     from contextlib import redirect_stdout
     buf = io.StringIO()
     with redirect_stdout(buf):
-        assert main(["batch", str(spec), "--out", str(out), "--jobs", "1", "--summary", str(csv_path),
+        assert main(["batch", str(spec), "--allow-code", "--out", str(out), "--jobs", "1", "--summary", str(csv_path),
                      "--no-progress"]) == 0
     text = buf.getvalue()
     assert "smallest contacts[*].mu_t at which every job succeeds: 0.3" in text
@@ -198,11 +198,11 @@ parameters:
 
 def test_cli_bad_input_exit_2(tmp_path, capsys):
     spec = mixed_spec(tmp_path, [0.2])
-    assert main(["batch", str(spec), "--out", str(tmp_path / "r.jsonl"), "--timeout", "-1"]) == 2
-    assert "--timeout must be a positive number of seconds" in capsys.readouterr().err
-    assert main(["batch", str(spec), "--out", str(tmp_path / "r.jsonl"), "--resume", "--overwrite"]) == 2
+    assert main(["batch", str(spec), "--allow-code", "--out", str(tmp_path / "r.jsonl"), "--timeout", "-1"]) == 2
+    assert "--timeout must be a positive finite number of seconds" in capsys.readouterr().err
+    assert main(["batch", str(spec), "--allow-code", "--out", str(tmp_path / "r.jsonl"), "--resume", "--overwrite"]) == 2
     assert "contradict" in capsys.readouterr().err
-    assert main(["batch", str(spec), "--out", str(tmp_path / "r.jsonl"), "--jobs", "2", "--dask-local", "2"]) == 2
+    assert main(["batch", str(spec), "--allow-code", "--out", str(tmp_path / "r.jsonl"), "--jobs", "2", "--dask-local", "2"]) == 2
     assert "with --scheduler or --dask-local the Dask workers run the jobs" in capsys.readouterr().err
     assert not (tmp_path / "r.jsonl").exists()
 

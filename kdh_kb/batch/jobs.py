@@ -15,6 +15,7 @@ import importlib
 import inspect
 import itertools
 import json
+import math
 from pathlib import Path
 
 import numpy as np
@@ -25,6 +26,7 @@ from kdh_kb.errors import KdhError, TaskError
 from kdh_kb.io.sweep import is_sweep_data, parse_key_path, sweep_from_data
 from kdh_kb.io.taskfile import (
     key_path_str,
+    line_of,
     load_task_text,
     load_yaml_with_lines,
     read_source,
@@ -45,7 +47,13 @@ class BatchError(KdhError):
 
 
 class BatchInterrupted(KdhError):
-    """Ctrl-C: the batch stopped; every finished job is in the results file."""
+    """Ctrl-C, SIGTERM or SIGHUP: the batch stopped; every finished job is in the results file.
+
+    ``signum``: the signal (the command exits with 128 + signum, 130 for Ctrl-C)."""
+
+    def __init__(self, message, signum=2):
+        super().__init__(message)
+        self.signum = signum
 
 
 # ------------------------------------------------------------------------------------------------
@@ -95,6 +103,60 @@ def get_key(data, key, default=None):
         except (KeyError, IndexError, TypeError):
             return default
     return node
+
+
+# ------------------------------------------------------------------------------------------------
+# what a file may ask for: finite numbers, no code and no output files without the command line's consent
+OUTPUT_OPTIONS = ("trace",)        # options that name a file to write: the command line's, never a file's
+
+
+def non_finite(x, where=()):
+    """The key path (tuple) of the first NaN or infinite number in ``x`` (nested lists and mappings),
+    else None."""
+    if isinstance(x, float) and not math.isfinite(x):
+        return where
+    items = x.items() if isinstance(x, dict) else enumerate(x) if isinstance(x, (list, tuple)) else ()
+    for k, v in items:
+        found = non_finite(v, (*where, k))
+        if found is not None:
+            return found
+    return None
+
+
+def time_limit(timeout):
+    """``timeout`` checked: None (no limit) or a positive finite number of seconds; else BatchError."""
+    if timeout is None:
+        return None
+    if isinstance(timeout, bool) or not isinstance(timeout, (int, float)) or not math.isfinite(timeout) \
+            or timeout <= 0:
+        raise BatchError(f"a job's time limit must be a positive finite number of seconds, got {timeout!r}")
+    return float(timeout)
+
+
+def check_consent(kind, options, fail, *, allow_code=False, allow_rules=False):
+    """Refuse what a spec may not decide alone: code it names (``module:function`` kinds, without
+    ``--allow-code``), rule files (``allow_rules``, without ``--allow-rules``), files to write
+    (``trace``).  ``fail(message, key_path)`` raises.  Runs before the kind's module is imported."""
+    if kind not in KIND_FUNCTIONS and not allow_code:
+        fail(f"the job kind {kind!r} imports and runs Python code that the file names; pass --allow-code "
+             f"on the command line to allow it", ("kind",))
+    if options.get("allow_rules") and not allow_rules:
+        fail("'allow_rules' would load the tasks' rule files (CLIPS rules can run system commands); rule "
+             "files load only with the command line's --allow-rules", ("options", "allow_rules"))
+    for name in OUTPUT_OPTIONS:
+        if name in options:
+            fail(f"the option {name!r} names a file to write; files are written only where the command line "
+                 f"says (e.g. kdh-plan plan TASK --trace FILE)", ("options", name))
+    where = non_finite(options)
+    if where is not None:
+        fail("a number in the options is not finite (NaN or infinity)", ("options", *where))
+
+
+def _data_must_be_finite(data, lines, path):
+    where = non_finite(data)
+    if where is not None:
+        raise TaskError("a number is not finite (NaN or infinity); a job needs finite numbers", path,
+                        key_path_str(where), line_of(lines, where))
 
 
 # ------------------------------------------------------------------------------------------------
@@ -158,6 +220,19 @@ def _base_path(spec, base):
     return find_task(base)
 
 
+def check_sweep_numbers(spec):
+    """Every number a sweep spec gives (values, ranges, its time limit) is finite, before expansion."""
+    for i, p in enumerate(spec.parameters):
+        for source in ("values", "linspace", "uniform"):
+            where = non_finite(p.get(source, []))
+            if where is not None:
+                spec.fail(f"a number of {p['key']!r} is not finite (NaN or infinity)", ("parameters", i, source, *where))
+    try:
+        time_limit(spec.timeout)
+    except BatchError as exc:
+        spec.fail(str(exc), ("timeout",))
+
+
 def parameter_axes(spec):
     """The values of each parameter of a grid sweep (``values`` or ``linspace``), in spec order."""
     axes = []
@@ -186,15 +261,18 @@ def random_points(spec):
     return [tuple(c[s] for c in cols) for s in range(spec.samples)]
 
 
-def expand_sweep(spec, kind=None, options=None):
+def expand_sweep(spec, kind=None, options=None, *, allow_code=False, allow_rules=False):
     """The jobs of a sweep spec: every base task x every parameter point (grid or random sample).
 
     Each (parameter, value) is checked once against the task schema so that a bad value is reported at
     its spec line, before any job runs.  Geometry (an unreachable contact) is left to the job: it
-    fails with its own error and the others go on.
+    fails with its own error and the others go on.  What the spec may not decide alone (code, rule
+    files, files to write; see ``check_consent``) and non-finite numbers are refused first.
     """
     kind = kind or spec.kind or "plan"
     options = spec.options if options is None else options
+    check_consent(kind, options, spec.fail, allow_code=allow_code, allow_rules=allow_rules)
+    check_sweep_numbers(spec)
     check_options(kind, options, lambda msg: spec.fail(msg, ("options",) if "options" in spec.raw else ("kind",)))
     keys = [p["key"] for p in spec.parameters]
     tokens = [parse_key_path(k) for k in keys]
@@ -206,6 +284,7 @@ def expand_sweep(spec, kind=None, options=None):
         try:
             text, data0, lines0 = read_yaml(path)
             load_task_text(text, path)          # the base itself must be a valid task
+            _data_must_be_finite(data0, lines0, path)
         except TaskError as exc:
             spec.fail(f"base task {base!r} cannot be used: {exc}", where_base)
         checked = set()
@@ -238,15 +317,18 @@ def expand_sweep(spec, kind=None, options=None):
 
 def task_job(path, kind="plan", options=None):
     """The job of one plain task file (no sweep)."""
-    text, data, _ = read_yaml(path)
+    text, data, lines = read_yaml(path)
     load_task_text(text, path)
+    _data_must_be_finite(data, lines, path)
     return {"kind": kind, "options": options or {}, "data": data, "path": str(path), "params": {},
             "source": str(path)}
 
 
-def load_jobs(inputs, kind=None, options=None):
+def load_jobs(inputs, kind=None, options=None, *, allow_code=False, allow_rules=False):
     """Jobs from sweep specs and task files (a file with a top-level ``sweep`` key is a spec).
 
+    ``allow_code``: ``module:function`` kinds may run (the command line's ``--allow-code``);
+    ``allow_rules``: plan jobs load their tasks' rule files (``--allow-rules``), whatever a spec says.
     Returns (jobs, specs).  Jobs get their ``index`` (order of expansion) and ``hash``; a job that
     appears twice (same hash) is kept once.
     """
@@ -257,11 +339,19 @@ def load_jobs(inputs, kind=None, options=None):
         if is_sweep_data(data):
             spec = sweep_from_data(data, Path(path), lines)
             specs.append(spec)
-            jobs.extend(expand_sweep(spec, kind, options))
+            jobs.extend(expand_sweep(spec, kind, options, allow_code=allow_code, allow_rules=allow_rules))
         else:
             k = kind or "plan"
-            check_options(k, options or {}, lambda msg: (_ for _ in ()).throw(BatchError(msg)))
+
+            def fail(msg, key_path=None):
+                raise BatchError(f"{msg} (job kind and options from the command line or the caller)")
+            check_consent(k, options or {}, fail, allow_code=allow_code, allow_rules=allow_rules)
+            check_options(k, options or {}, fail)
             jobs.append(task_job(path, k, options))
+    if allow_rules:
+        for job in jobs:
+            if "allow_rules" in inspect.signature(resolve_kind(job["kind"])).parameters:
+                job["options"] = {**job["options"], "allow_rules": True}
     seen, out = set(), []
     for job in jobs:
         job["hash"] = job_hash(job["kind"], job["options"], job["data"])

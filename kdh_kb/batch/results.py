@@ -3,7 +3,6 @@ loses at most the jobs in flight; ``--resume`` skips every job whose hash is rec
 the file first so that no job ever has two lines."""
 from __future__ import annotations
 
-import fcntl
 import json
 import os
 from datetime import UTC, datetime
@@ -16,19 +15,60 @@ TIMING_KEYS = ("time", "worker", "finished")   # record fields that differ betwe
 STATUSES = ("ok", "error", "timeout")
 
 
-def iter_records(path):
-    """The records of a results file one by one (a torn last line from a crash is skipped)."""
+def _not_a_constant(name):
+    raise ValueError(f"the number {name} (a result is never NaN or infinite)")
+
+
+def parse_record(raw):
+    """The record of one raw line (bytes, with its newline), or the reason it is unreadable (str)."""
+    if not raw.endswith(b"\n"):
+        return "a torn line (no newline: a crash while it was written)"
+    try:
+        text = raw.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        return f"not UTF-8 (byte {exc.start})"
+    try:
+        rec = json.loads(text, parse_constant=_not_a_constant)
+    except RecursionError:
+        return "JSON nested too deep"
+    except ValueError as exc:
+        return f"not JSON ({exc})" if not isinstance(exc, json.JSONDecodeError) else f"not JSON ({exc.msg})"
+    if not isinstance(rec, dict):
+        return f"a JSON {type(rec).__name__}, not a record (an object)"
+    h = rec.get("hash")
+    if not (isinstance(h, str) and h):
+        return f"the job hash {h!r} is not a string" if "hash" in rec else "no job hash"
+    if rec.get("status") not in STATUSES:
+        return f"the status {rec.get('status')!r} is none of {list(STATUSES)}"
+    if not isinstance(rec.get("params", {}), dict):
+        return "'params' is not a mapping"
+    return rec
+
+
+def iter_records(path, skipped=None):
+    """The records of a results file one by one.  A line that is not a record (torn by a crash, not
+    UTF-8, not a JSON object, without a valid hash or status, holding NaN) is skipped; with a list
+    ``skipped``, (line number, reason) of each is appended to it."""
     p = Path(path)
-    if not p.exists():
+    if not p.is_file():
         return
-    with open(p) as fh:
-        for line in fh:
-            if not line.endswith("\n"):
-                break
-            try:
-                yield json.loads(line)
-            except json.JSONDecodeError:
+    with open(p, "rb") as fh:
+        for lineno, raw in enumerate(fh, 1):
+            if not raw.strip():
                 continue
+            rec = parse_record(raw)
+            if isinstance(rec, str):
+                if skipped is not None:
+                    skipped.append((lineno, rec))
+                continue
+            yield rec
+
+
+def describe_skipped(skipped, limit=5):
+    """'3 unreadable line(s) skipped: line 4 (not UTF-8), ...' for a user."""
+    shown = ", ".join(f"line {n} ({why})" for n, why in skipped[:limit])
+    more = f", and {len(skipped) - limit} more" if len(skipped) > limit else ""
+    return f"{len(skipped)} unreadable line(s) skipped: {shown}{more}"
 
 
 def read_records(path):
@@ -54,54 +94,66 @@ def slim_record(rec, figures=None):
 class ResultsFile:
     """Append-only JSON lines, one per finished job, each flushed and fsynced.
 
-    A lock (``flock`` on ``OUT.lock``, released by the system when the process ends however it ends)
-    keeps two batches from writing one file.
+    Every file operation goes to the resolved path (through symlinks), and a lock on it (``OUT.lock``
+    beside the resolved file, through ``filelock``: released by the system when the process ends however
+    it ends) keeps two batches from writing one file, whatever names they reach it by.  ``skipped``:
+    (line number, reason) of each unreadable line met when resuming, dropped by the rewrite.
     """
 
     def __init__(self, path, resume=False, overwrite=False):
+        from filelock import FileLock, Timeout  # imported here: only a batch needs it
+
         self.path = Path(path)
-        self.done = set()
-        self.path.parent.mkdir(parents=True, exist_ok=True)
-        self._lock_path = self.path.with_name(self.path.name + ".lock")
-        self._lock = open(self._lock_path, "a")
+        self.real = Path(os.path.realpath(self.path))
+        self.done, self.skipped = set(), []
         try:
-            fcntl.flock(self._lock, fcntl.LOCK_EX | fcntl.LOCK_NB)
-        except OSError:
-            self._lock.close()
-            raise BatchError(f"another batch is writing {self.path} (it holds {self._lock_path}); wait for it "
+            self.real.parent.mkdir(parents=True, exist_ok=True)
+        except OSError as exc:
+            raise BatchError(f"cannot create the folder of the results file {self.path}: {exc.strerror}") from None
+        self._lock_path = self.real.with_name(self.real.name + ".lock")
+        self._lock = FileLock(str(self._lock_path))
+        try:
+            self._lock.acquire(blocking=False)
+        except Timeout:
+            raise BatchError(f"another batch is writing {self.real} (it holds {self._lock_path}); wait for it "
                              f"or choose another --out") from None
+        except OSError as exc:
+            raise BatchError(f"cannot lock the results file {self.path} ({self._lock_path}): {exc.strerror}") from None
         try:
-            if self.path.exists() and self.path.stat().st_size > 0 and not (resume or overwrite):
-                n = sum(1 for _ in iter_records(self.path))
-                raise BatchError(f"{self.path} already holds {n} record(s): pass --resume to go on with it, "
-                                 f"--overwrite to start again, or choose another --out")
-            if resume:
-                self._compact()
-            elif overwrite and self.path.exists():
-                self.path.unlink()
-            self.fh = open(self.path, "a")
+            self._open(resume, overwrite)
         except BaseException:
-            self._unlock()
+            self._lock.release()
             raise
 
-    def _compact(self):
-        """Keep one line per job (its ok line if it has one) and drop the failed ones, which run again.
+    def _open(self, resume, overwrite):
+        if self.real.is_file() and self.real.stat().st_size > 0 and not (resume or overwrite):
+            n = sum(1 for _ in iter_records(self.real))
+            raise BatchError(f"{self.path} already holds {n} record(s): pass --resume to go on with it, "
+                             f"--overwrite to start again, or choose another --out")
+        if resume:
+            self._compact()
+        try:
+            self.fh = open(self.real, "w" if overwrite else "a")    # noqa: SIM115 (closed in close())
+        except OSError as exc:
+            raise BatchError(f"cannot write the results file {self.path}: {exc.strerror}") from None
 
-        Streamed to a temporary file and renamed over the old one, so a crash here loses nothing.
-        """
-        if not self.path.exists():
+    def _compact(self):
+        """Keep one line per job (its ok line if it has one) and drop the failed and unreadable ones
+        (their jobs run again).  Streamed to a temporary file renamed over the old one: a crash here
+        loses nothing."""
+        if not self.real.is_file():
             return
-        tmp = self.path.with_name(self.path.name + ".tmp")
+        tmp = self.real.with_name(self.real.name + ".tmp")
         with open(tmp, "w") as fh:
-            for r in iter_records(self.path):
-                h = r.get("hash")
-                if h is None or h in self.done or r.get("status") != "ok":
+            for r in iter_records(self.real, self.skipped):
+                h = r["hash"]
+                if h in self.done or r["status"] != "ok":
                     continue
                 self.done.add(h)
                 fh.write(json.dumps(r, allow_nan=False) + "\n")
             fh.flush()
             os.fsync(fh.fileno())
-        os.replace(tmp, self.path)
+        os.replace(tmp, self.real)
 
     def append(self, line):
         """Append one record (a line from ``record_line``, or a dict) and make it durable."""
@@ -115,16 +167,9 @@ class ResultsFile:
             raise BatchError(f"cannot write the results file {self.path}: {exc.strerror}; the jobs recorded so "
                              f"far are kept, --resume goes on") from None
 
-    def _unlock(self):
-        try:
-            self._lock_path.unlink()
-        except OSError:
-            pass
-        self._lock.close()      # closing releases the flock
-
     def close(self):
         self.fh.close()
-        self._unlock()
+        self._lock.release()
 
 
 def record_line(job, part):

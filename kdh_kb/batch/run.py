@@ -3,11 +3,15 @@ from __future__ import annotations
 
 import math
 import os
+import signal
 import sys
+import threading
 import time
+from contextlib import contextmanager
 
 from kdh_kb.batch.backends import LocalPool, run_dask, run_serial
 from kdh_kb.batch.jobs import BatchInterrupted
+from kdh_kb.batch.outputs import check_batch_paths
 from kdh_kb.batch.results import STATUSES, ResultsFile, record_line
 
 
@@ -55,48 +59,99 @@ class Progress:
             self.bar.close()
 
 
+class Terminated(KeyboardInterrupt):
+    """SIGTERM or SIGHUP: handled like Ctrl-C (helpers ended, finished jobs kept)."""
+
+    def __init__(self, signum):
+        super().__init__(signum)
+        self.signum = signum
+
+
+STOP_SIGNALS = ("SIGTERM", "SIGHUP")      # the ones a platform has
+
+
+@contextmanager
+def signals_stop_the_batch():
+    """While a batch runs, SIGTERM and SIGHUP raise ``Terminated`` in the main thread, so the same
+    clean-up as for Ctrl-C ends every helper process (which run in sessions of their own and so do not
+    get the terminal's signals).  A repeated signal during the clean-up is ignored."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+
+    def stop(signum, frame):
+        for sig in old:
+            signal.signal(sig, signal.SIG_IGN)
+        raise Terminated(signum)
+
+    old = {}
+    for name in STOP_SIGNALS:
+        if hasattr(signal, name):
+            sig = getattr(signal, name)
+            old[sig] = signal.signal(sig, stop)
+    try:
+        yield
+    finally:
+        for sig, handler in old.items():
+            signal.signal(sig, handler)
+
+
 def run_batch(jobs, out, *, workers=None, client=None, timeout=None, resume=False, overwrite=False,
-              progress=True, stream=None):
+              progress=True, stream=None, unreadable=None):
     """Run ``jobs`` and append their records to ``out``.
 
     ``workers``: 0 runs in this process, N >= 1 in N helper processes (default: the number of CPUs);
     ``client``: a ``distributed.Client`` (overrides ``workers``).  Returns a dict of counts
     (``total``, ``skipped``, ``ran``, and one per status); raises BatchInterrupted on Ctrl-C after
-    closing the file, with every finished job kept.
+    closing the file, with every finished job kept (also on SIGTERM and SIGHUP).  ``out`` may not be
+    one of the jobs' files (BatchError before anything is written); (line,
+    reason) of each line of ``out`` that ``resume`` found unreadable (and dropped) are appended to the
+    list ``unreadable`` when one is given.
     """
+    check_batch_paths(out, jobs=jobs)
     results = ResultsFile(out, resume=resume, overwrite=overwrite)
     todo = [j for j in jobs if j["hash"] not in results.done]
     counts = {"total": len(jobs), "skipped": len(jobs) - len(todo), "ran": 0} | dict.fromkeys(STATUSES, 0)
+    if unreadable is not None:
+        unreadable.extend(results.skipped)
     bar = Progress(len(jobs), counts["skipped"], stream=stream) if progress else None
-    by_hash = {j["hash"]: j for j in todo}
-    pool = None
+    pools = []
     try:
-        if not todo:
-            return counts
-        if client is not None:
-            parts = run_dask(todo, client, timeout)
-        elif workers == 0:
-            parts = run_serial(todo, timeout)
-        else:
-            pool = LocalPool(min(workers or os.cpu_count() or 1, len(todo))).start()
-            parts = pool.run(todo, timeout)
-        try:
-            for part in parts:
-                results.append(record_line(by_hash[part["hash"]], part))
-                counts["ran"] += 1
-                counts[part["status"]] += 1
-                if bar:
-                    bar.update(part["status"])
-        finally:
-            parts.close()
-    except KeyboardInterrupt:
-        raise BatchInterrupted(f"interrupted: {counts['ran']} job(s) of this run recorded in {out} "
+        with signals_stop_the_batch():
+            _drain(todo, results, counts, bar, workers=workers, client=client, timeout=timeout, pools=pools)
+    except KeyboardInterrupt as exc:
+        signum = getattr(exc, "signum", signal.SIGINT)
+        how = "interrupted" if signum == signal.SIGINT else f"stopped by {signal.Signals(signum).name}"
+        raise BatchInterrupted(f"{how}: {counts['ran']} job(s) of this run recorded in {out} "
                                f"({counts['skipped']} were already there); the jobs in flight were dropped. "
-                               f"Run again with --resume to finish.") from None
+                               f"Run again with --resume to finish.", signum=int(signum)) from None
     finally:
-        if pool is not None:
+        for pool in pools:
             pool.close()
         results.close()
         if bar:
             bar.close()
     return counts
+
+
+def _drain(todo, results, counts, bar, *, workers, client, timeout, pools):
+    """Run ``todo`` through the chosen back-end, each finished job's line into ``results``."""
+    if not todo:
+        return
+    by_hash = {j["hash"]: j for j in todo}
+    if client is not None:
+        parts = run_dask(todo, client, timeout)
+    elif workers == 0:
+        parts = run_serial(todo, timeout)
+    else:
+        pools.append(LocalPool(min(workers or os.cpu_count() or 1, len(todo))))
+        parts = pools[-1].start().run(todo, timeout)
+    try:
+        for part in parts:
+            results.append(record_line(by_hash[part["hash"]], part))
+            counts["ran"] += 1
+            counts[part["status"]] += 1
+            if bar:
+                bar.update(part["status"])
+    finally:
+        parts.close()

@@ -4,13 +4,19 @@ The protocol: one job per line (JSON) on the helper's stdin, one record per line
 header, a tab, the result document as JSON text).  Each helper has its own CLIPS environment (clipspy
 objects neither pickle nor leave their process), and a job over its time limit is stopped by killing
 its helper, which is then restarted.
+
+Nothing here waits forever on a live helper: a job that cannot be encoded is refused before it is sent,
+a helper whose pipe breaks is killed before it is waited for, and the parent reads each helper's output
+in a thread (portable: no ``select`` on pipes), so every wait has a deadline or ends at end of output.
+The helper, in turn, reads its input in a thread and exits as soon as that pipe closes: when the parent
+dies in any way (even ``kill -9``) its helpers follow, also in the middle of a job.
 """
 from __future__ import annotations
 
 import copy
 import json
 import os
-import select
+import queue
 import signal
 import socket
 import subprocess
@@ -20,7 +26,7 @@ import time
 import traceback
 from pathlib import Path
 
-from kdh_kb.batch.jobs import BatchError, resolve_kind
+from kdh_kb.batch.jobs import BatchError, resolve_kind, time_limit
 from kdh_kb.documents.contract import jsonable
 from kdh_kb.errors import KdhError
 from kdh_kb.io.taskfile import build_task
@@ -58,6 +64,36 @@ def execute_job(job):
     return out
 
 
+JOB_FIELDS = ("hash", "kind", "options", "data", "path")     # what a helper needs of a job
+START_TIMEOUT = 120.0      # s for a new helper to import kdh_kb and say it is ready
+
+
+def _read_jobs(stdin, lines, exit_at_end):
+    """The helper's input thread: each line into ``lines``; at end of input (the parent closed the pipe,
+    or died) leave at once -- also in the middle of a job, which nobody waits for any more."""
+    try:
+        for line in stdin:
+            lines.put(line)
+    except (OSError, ValueError):
+        pass
+    if exit_at_end:
+        os._exit(0)
+    lines.put(None)
+
+
+def answer(line):
+    """The record line (header, a tab, the result) for one job line."""
+    try:
+        job = json.loads(line)
+        rec = execute_job(job)
+    except (ValueError, TypeError, KeyError) as exc:     # a line that is not a job: answered, not fatal
+        rec = {"hash": None, "status": "error", "result": None, "time": 0.0,
+               "error": f"the worker could not read the job: {type(exc).__name__}: {exc}"}
+    result = rec.pop("result")
+    # header, a tab (never inside JSON text), the result: the parent copies the result without decoding it
+    return json.dumps(rec, allow_nan=False) + "\t" + json.dumps(result, allow_nan=False) + "\n"
+
+
 def serve(stdin=None, stdout=None):
     """The helper process: one job per line in, one record per line out, until end of input.
 
@@ -65,21 +101,29 @@ def serve(stdin=None, stdout=None):
     anything a job prints (CLIPS, a library) cannot corrupt the protocol.
     """
     signal.signal(signal.SIGINT, signal.SIG_IGN)   # Ctrl-C is the parent's business
-    if stdout is None:
+    real = stdout is None
+    if real:
         stdout = os.fdopen(os.dup(1), "w")
         os.dup2(2, 1)
         sys.stdout = sys.stderr
-    stdin = stdin or sys.stdin
+    lines = queue.Queue()
+    threading.Thread(target=_read_jobs, args=(stdin or sys.stdin, lines, real), daemon=True).start()
     stdout.write(json.dumps({"ready": os.getpid()}) + "\n")
     stdout.flush()
-    for line in stdin:
-        if not line.strip():
-            continue
-        rec = execute_job(json.loads(line))
-        result = rec.pop("result")
-        # header, a tab (never inside JSON text), the result: the parent copies the result without decoding it
-        stdout.write(json.dumps(rec, allow_nan=False) + "\t" + json.dumps(result, allow_nan=False) + "\n")
-        stdout.flush()
+    while (line := lines.get()) is not None:
+        if line.strip():
+            stdout.write(answer(line))
+            stdout.flush()
+
+
+def _pump(stream, lines):
+    """The parent's reader thread of one helper: its output lines into ``lines``, None at the end."""
+    try:
+        for line in iter(stream.readline, b""):
+            lines.put(line)
+    except (OSError, ValueError):
+        pass
+    lines.put(None)
 
 
 class WorkerProcess:
@@ -87,6 +131,7 @@ class WorkerProcess:
 
     def __init__(self):
         self.proc = None
+        self._lines = None
         self._lock = threading.Lock()
 
     def start(self):
@@ -98,67 +143,84 @@ class WorkerProcess:
             env.setdefault(var, "1")
         # a session of its own: a terminal's Ctrl-C reaches only the batch, which stops the helpers itself
         self.proc = subprocess.Popen([sys.executable, "-m", "kdh_kb.batch.worker"], stdin=subprocess.PIPE,
-                                     stdout=subprocess.PIPE, env=env, bufsize=0, start_new_session=True)
-        line = self._read_line(self.proc, None)
+                                     stdout=subprocess.PIPE, env=env, start_new_session=True)
+        self._lines = queue.Queue()
+        threading.Thread(target=_pump, args=(self.proc.stdout, self._lines), daemon=True).start()
+        try:
+            line = self._read_line(time.monotonic() + START_TIMEOUT)
+        except TimeoutError:
+            line = None
         if line is None:
-            code = self.proc.wait()
-            self.proc = None
-            raise BatchError(f"a batch worker process could not start (exit code {code}); is kdh_kb installed "
-                             f"for {sys.executable}?")
+            self.kill()
+            raise BatchError(f"a batch worker process could not start within {START_TIMEOUT:g} s; is kdh_kb "
+                             f"installed for {sys.executable}?")
 
-    @staticmethod
-    def _read_line(proc, deadline):
-        """One line from the helper ``proc``, or None at end of output; TimeoutError past ``deadline``."""
-        buf = bytearray()
-        fd = proc.stdout.fileno()
-        while True:
-            wait = None if deadline is None else max(0.0, deadline - time.monotonic())
-            ready, _, _ = select.select([fd], [], [], wait)
-            if not ready:
-                raise TimeoutError
-            chunk = os.read(fd, 1 << 16)
-            if not chunk:
-                return None
-            buf += chunk
-            if buf.endswith(b"\n"):
-                return bytes(buf)
+    def _read_line(self, deadline):
+        """The helper's next output line, or None at end of output; TimeoutError past ``deadline``."""
+        if deadline is None:
+            return self._lines.get()           # ends: the reader puts None when the helper's output closes
+        try:
+            return self._lines.get(timeout=max(0.0, deadline - time.monotonic()))
+        except queue.Empty:
+            raise TimeoutError from None
 
     def run(self, job, timeout=None):
         """Run ``job`` in the helper; a record part like ``execute_job``'s, also for timeouts and crashes.
 
         The job's own ``timeout`` (seconds, from its spec or ``--timeout``) wins over ``timeout``.
         """
-        timeout = job.get("timeout", timeout)
+        t0 = time.monotonic()
+        try:
+            timeout = time_limit(job.get("timeout", timeout))
+            line = json.dumps({k: job.get(k) for k in JOB_FIELDS}, allow_nan=False) + "\n"
+        except (BatchError, ValueError, TypeError) as exc:    # refused before the helper sees it
+            why = str(exc) if isinstance(exc, BatchError) else \
+                f"the job holds a value JSON cannot carry (NaN, infinity or a non-JSON type): {exc}"
+            return self._failed(job, "error", why, t0)
         with self._lock:
             if self.proc is None or self.proc.poll() is not None:
                 self.start()
             proc = self.proc        # kill() from another thread (Ctrl-C) may reset self.proc meanwhile
             t0 = time.monotonic()
-            deadline = None if timeout is None else t0 + timeout
             try:
-                proc.stdin.write((json.dumps(job, allow_nan=False) + "\n").encode())
-                line = self._read_line(proc, deadline)
+                proc.stdin.write(line.encode())
+                proc.stdin.flush()
+                out = self._read_line(None if timeout is None else t0 + timeout)
             except TimeoutError:
                 self.kill()
                 return self._failed(job, "timeout", f"the job passed its time limit of {timeout:g} s; its worker "
                                                     f"process was stopped (and is restarted for the next job)", t0)
-            except (BrokenPipeError, ValueError, OSError):   # the pipe closed under us: the helper is gone
-                line = None
-            if line is None:
-                code = proc.wait()
-                if self.proc is proc:
-                    self.proc = None
+            except (OSError, ValueError):   # the pipe broke under us: the helper is gone or going
+                out = None
+            if out is None:
+                code = self._end(proc)
                 return self._failed(job, "error", f"the worker process died (exit code {code}) while running "
                                                   f"the job", t0)
-            header, _, result = line.rstrip(b"\n").partition(b"\t")
+            header, _, result = out.rstrip(b"\n").partition(b"\t")
             part = json.loads(header)
+            part["hash"] = job["hash"]
             part["result_json"] = result.decode()
             return part
+
+    def _end(self, proc):
+        """Exit code of a helper whose output ended; killed first if it lingers (never waited on alive)."""
+        try:
+            code = proc.wait(timeout=5)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+            code = proc.wait()
+        if self.proc is proc:
+            self.kill()
+        return code
 
     @staticmethod
     def _failed(job, status, message, t0):
         return {"hash": job["hash"], "status": status, "error": message, "result": None,
                 "time": time.monotonic() - t0, "worker": f"{socket.gethostname()}:{os.getpid()}"}
+
+    @property
+    def pid(self):
+        return None if self.proc is None else self.proc.pid
 
     def kill(self):
         proc, self.proc = self.proc, None
@@ -177,11 +239,11 @@ class WorkerProcess:
     def close(self):
         if self.proc is not None:
             try:
-                self.proc.stdin.close()   # end of input: the helper leaves its loop
+                self.proc.stdin.close()   # end of input: the helper leaves at once
                 self.proc.wait(timeout=5)
-            except (OSError, subprocess.TimeoutExpired):
-                self.kill()
-            self.proc = None
+            except (OSError, ValueError, subprocess.TimeoutExpired):
+                pass
+            self.kill()
 
 
 if __name__ == "__main__":

@@ -1,17 +1,19 @@
 """``kdh-plan batch SPEC|TASK... --out results.jsonl``: many planning jobs, locally or on a Dask cluster.
 
 Exit codes: 0 every job ran ok, 1 some job failed or passed its time limit (its record says why),
-2 bad input, 130 interrupted (Ctrl-C; everything finished is kept, ``--resume`` goes on).
+2 bad input, 130 interrupted (Ctrl-C), 143 / 129 stopped by SIGTERM / SIGHUP (everything finished is
+kept, ``--resume`` goes on; the helper processes are ended).
 """
 from __future__ import annotations
 
+import math
 import sys
 from pathlib import Path
 
 from kdh_kb import batch
+from kdh_kb.batch.outputs import check_batch_paths
 from kdh_kb.errors import KdhError
-
-EXIT_INTERRUPTED = 130
+from kdh_kb.resources import find_task
 
 
 def register(sub):
@@ -36,6 +38,8 @@ def register(sub):
     p.add_argument("--no-progress", action="store_true", help="no progress bar or progress lines")
     p.add_argument("--allow-rules", action="store_true",
                    help="let plan jobs load the rule files their tasks name (CLIPS rules can run system commands)")
+    p.add_argument("--allow-code", action="store_true",
+                   help="let sweep specs name their own job kind as module:function (it is imported and run)")
     p.set_defaults(func=run_batch_command)
 
 
@@ -43,8 +47,10 @@ def run_batch_command(args, out=None, err=None):
     out, err = out or sys.stdout, err or sys.stderr
     if args.jobs is not None and args.jobs < 0:
         raise KdhError(f"--jobs must be 0 (in this process) or more, got {args.jobs}")
-    if args.timeout is not None and not args.timeout > 0:
-        raise KdhError(f"--timeout must be a positive number of seconds, got {args.timeout}")
+    if args.timeout is not None and not (math.isfinite(args.timeout) and args.timeout > 0):
+        raise KdhError(f"--timeout must be a positive finite number of seconds, got {args.timeout}")
+    if args.scheduler is not None and not args.scheduler.strip():
+        raise KdhError("--scheduler needs an address, e.g. tcp://10.0.0.5:8786 (got an empty string)")
     if args.dask_local is not None and args.dask_local < 1:
         raise KdhError(f"--dask-local needs at least 1 worker, got {args.dask_local}")
     if args.jobs is not None and (args.scheduler or args.dask_local):
@@ -52,9 +58,10 @@ def run_batch_command(args, out=None, err=None):
                        "run the jobs (give --dask-local N for N of them)")
     if args.resume and args.overwrite:
         raise KdhError("--resume and --overwrite contradict each other: choose one")
-    jobs, specs = batch.load_jobs(args.inputs, kind=args.kind)
-    if args.allow_rules:
-        allow_rules(jobs)
+    jobs, specs = batch.load_jobs(args.inputs, kind=args.kind, allow_code=args.allow_code,
+                                  allow_rules=args.allow_rules)
+    inputs = [find_task(item) for item in args.inputs]
+    check_batch_paths(args.out, args.summary, inputs, jobs)        # before any job runs
     if args.timeout is not None:
         for job in jobs:
             job["timeout"] = args.timeout
@@ -66,29 +73,23 @@ def run_batch_command(args, out=None, err=None):
         client, cluster = batch.dask_client(args.scheduler, args.dask_local)
     try:
         counts = batch.run_batch(jobs, args.out, workers=args.jobs, client=client, resume=args.resume,
-                                 overwrite=args.overwrite, progress=not args.no_progress, stream=err)
+                                 overwrite=args.overwrite, progress=not args.no_progress, stream=err,
+                                 unreadable=(unreadable := []))
     except batch.BatchInterrupted as exc:
         print(f"kdh-plan batch: {exc}", file=err)
-        return EXIT_INTERRUPTED
+        return 128 + exc.signum
     finally:
         if client is not None:
             client.close()
         if cluster is not None:
             cluster.close()
+    if unreadable:
+        print(f"kdh-plan batch: note: {args.out}: {batch.describe_skipped(unreadable)} (dropped; "
+              f"their jobs run again)", file=err)
     print(f"{counts['total']} job(s): {counts['skipped']} already recorded, {counts['ran']} run "
           f"({counts['ok']} ok, {counts['error']} error, {counts['timeout']} timeout) -> {args.out}", file=out)
     write_summary(jobs, specs, args.out, args.summary, out)
     return 0 if counts["error"] == counts["timeout"] == 0 else 1
-
-
-def allow_rules(jobs):
-    """--allow-rules: the option goes to every job whose kind takes it (its hash changes with it)."""
-    import inspect
-
-    for job in jobs:
-        if "allow_rules" in inspect.signature(batch.resolve_kind(job["kind"])).parameters:
-            job["options"] = {**job["options"], "allow_rules": True}
-            job["hash"] = batch.job_hash(job["kind"], job["options"], job["data"])
 
 
 def write_summary(jobs, specs, results_path, csv_path, out):
@@ -113,8 +114,12 @@ def write_summary(jobs, specs, results_path, csv_path, out):
     if threshold is not None:
         report_threshold(records, rows, keys, threshold, out)
     if csv_path:
-        path = batch.write_csv(rows, keys, figures, csv_path)
-        png = batch.plot_summary(rows, keys, figures, Path(csv_path).with_suffix(".png"))
+        try:
+            path = batch.write_csv(rows, keys, figures, csv_path)
+            png = batch.plot_summary(rows, keys, figures, Path(csv_path).with_suffix(".png"))
+        except OSError as exc:
+            raise KdhError(f"cannot write the summary {csv_path}: {exc.strerror or exc}; the results are kept in "
+                           f"{results_path}") from None
         print(f"summary: {path}" + (f", {png}" if png else " (no plot: matplotlib is not installed)"), file=out)
     return rows
 
