@@ -34,3 +34,20 @@ def noisy_document(task):
     print("chatter on stdout")                  # what a library or CLIPS might print
     os.write(1, b"raw chatter on fd 1\n")
     return {"quiet": True}
+
+
+def touch_document(task, path):
+    """Creates the file ``path``: the consent tests check that it never exists without --allow-code."""
+    with open(path, "w") as fh:
+        fh.write("ran\n")
+    return {"touched": path}
+
+
+def marked_document(task, folder, seconds=60.0):
+    """Leaves a file named after this helper's PID in ``folder`` (so a test knows the job is running),
+    then sleeps."""
+    from pathlib import Path
+
+    Path(folder, str(os.getpid())).write_text("running\n")
+    time.sleep(seconds)
+    return {"slept": seconds}

@@ -124,9 +124,46 @@ def run_dask(jobs, client, timeout=None):
             client.cancel(list(futures), force=True)
 
 
-def dask_client(scheduler=None, local=None):
+CONNECT_TIMEOUT = 20.0     # s to reach a scheduler and hear it answer
+WORKERS_TIMEOUT = 60.0     # s for a reached scheduler to have a worker
+
+
+def connect_scheduler(scheduler, timeout=CONNECT_TIMEOUT):
+    """``distributed.Client(scheduler)``, reported within ``timeout`` seconds whatever the other end
+    does: the Client's own timeout does not cover a server that accepts the connection and then stays
+    silent, so the connection is made in a thread that is given up on (it is a daemon) after the limit."""
+    from distributed import Client
+
+    box = {}
+
+    def connect():
+        try:
+            box["client"] = Client(scheduler, timeout=f"{timeout}s")
+        except Exception as exc:  # noqa: BLE001 (whatever it is, it becomes the user's one line below)
+            box["error"] = exc
+
+    thread = threading.Thread(target=connect, daemon=True, name="kdh-dask-connect")
+    thread.start()
+    thread.join(timeout + 2.0)
+    if "client" in box:
+        return box["client"]
+    exc = box.get("error")
+    if exc is None:
+        raise BatchError(f"the Dask scheduler at {scheduler} did not answer within {timeout:g} s (something "
+                         f"accepts connections there but does not speak to a Dask client)")
+    if isinstance(exc, (ValueError, TypeError)):
+        raise BatchError(f"--scheduler {scheduler!r} is not a scheduler address such as tcp://10.0.0.5:8786 "
+                         f"({exc})")
+    raise BatchError(f"cannot reach the Dask scheduler at {scheduler} within {timeout:g} s: "
+                     f"{type(exc).__name__}: {exc}")
+
+
+def dask_client(scheduler=None, local=None, timeout=CONNECT_TIMEOUT):
     """A ``distributed.Client`` on ``scheduler`` (``tcp://host:8786``) or on a new LocalCluster of
-    ``local`` worker processes (one thread each) on loopback.  Returns (client, cluster or None)."""
+    ``local`` worker processes (one thread each) on loopback.  Returns (client, cluster or None).
+
+    A scheduler that cannot be reached, or does not answer, is a BatchError after ``timeout`` seconds;
+    one without workers after 60 s more."""
     try:
         import logging
 
@@ -134,12 +171,9 @@ def dask_client(scheduler=None, local=None):
     except ImportError:
         raise BatchError('the Dask back-end needs dask.distributed: pip install "kdh_kb[dask]"') from None
     if scheduler:
+        client = connect_scheduler(scheduler, timeout)
         try:
-            client = Client(scheduler, timeout="20s")
-        except (OSError, TimeoutError) as exc:
-            raise BatchError(f"cannot reach the Dask scheduler at {scheduler}: {exc}") from None
-        try:
-            client.wait_for_workers(1, timeout=60)
+            client.wait_for_workers(1, timeout=WORKERS_TIMEOUT)
         except TimeoutError:
             client.close()
             raise BatchError(f"the Dask scheduler at {scheduler} has no workers after 60 s: start some with "

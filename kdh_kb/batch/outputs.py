@@ -42,16 +42,16 @@ def refuse_clashes(outputs, inputs):
 
 def check_writable(path, what):
     """Raise BatchError unless a file can be written at ``path`` (creating missing folders)."""
-    p = Path(path)
     if str(path) == "":
         raise BatchError(f"{what} needs a file name, got an empty string")
+    p = Path(os.path.realpath(path))       # a symlink (also a dangling one) is written through
     if os.path.lexists(p):
         try:
             mode = p.stat().st_mode
         except OSError as exc:
             raise BatchError(f"{what} {path} cannot be used: {exc.strerror}") from None
         if stat.S_ISDIR(mode):
-            raise BatchError(f"{what} {path} is a folder; give a file name (e.g. {p / 'results.jsonl'})")
+            raise BatchError(f"{what} {path} is a folder; give a file name (e.g. {Path(path) / 'results.jsonl'})")
         if not stat.S_ISREG(mode):
             raise BatchError(f"{what} {path} is not a regular file (a device, pipe or socket)")
         if not os.access(p, os.W_OK):

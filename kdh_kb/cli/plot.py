@@ -42,6 +42,7 @@ def register(sub):
 
 
 def run_plot(args):
+    from kdh_kb.viz.names import file_stem
     from kdh_kb.viz.plots import plot_document, require_matplotlib
     from kdh_kb.viz.report import write_report
 
@@ -64,5 +65,5 @@ def run_plot(args):
         for p in paths:
             print(p)
     if args.report:
-        print(write_report(Path(args.out) / f"{task.name}_report.html", task.name, sections, notes=notes))
+        print(write_report(Path(args.out) / f"{file_stem(task.name)}_report.html", task.name, sections, notes=notes))
     return 0

@@ -31,6 +31,7 @@ import numpy as np
 
 from kdh_kb.errors import KdhError
 from kdh_kb.models.contact import CMOD, in_cone, split_components
+from kdh_kb.viz.names import file_stem
 
 FORMATS = ("png", "svg")
 ARROW_GID, OUTER_GID, INNER_GID, NORMAL_GID = "force-arrow", "cone-outer", "cone-inner", "normal-force"
@@ -800,7 +801,7 @@ def plot_document(task, doc, outdir, command, *, fmt="png", vertex=None, animate
     paths = []
     for name, title, fig, _ in figures_for_document(task, doc, command, vertex=vertex):
         try:
-            p = outdir / f"{task.name}_{name}.{fmt}"
+            p = outdir / f"{file_stem(task.name)}_{name}.{fmt}"
             fig.savefig(p, format=fmt, dpi=fig.dpi, bbox_inches="tight")
             paths.append(p)
             if collect is not None:
@@ -808,7 +809,7 @@ def plot_document(task, doc, outdir, command, *, fmt="png", vertex=None, animate
         finally:
             plt.close(fig)
     if animate and doc.get("steps") is not None:
-        p, _ = write_animation(task, doc, outdir / f"{task.name}_{command}_motion.gif",
+        p, _ = write_animation(task, doc, outdir / f"{file_stem(task.name)}_{command}_motion.gif",
                                max_frames=frames or ANIMATION_MAX_FRAMES)
         paths.append(p)
         if collect is not None:
