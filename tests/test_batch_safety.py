@@ -253,15 +253,33 @@ def test_long_names_stay_distinct():
     assert file_stem("x" * 300 + "a") != file_stem("x" * 300 + "b")
 
 
-@pytest.mark.parametrize("name", ["/abs/dir/NAME", "../escaped", "x" * 300])
+@pytest.mark.parametrize("name", ["/abs/dir/NAME", "../escaped"])
 def test_plot_writes_every_picture_under_out(tmp_path, name):
+    """From a task file; a loader that refuses such a name (exit 2) is safe too: nothing is written."""
     pytest.importorskip("matplotlib")
     task = tmp_path / "named.yaml"
     text = PEG.read_text()
     first = next(line for line in text.splitlines() if line.startswith("task:"))
     task.write_text(text.replace(first, f"task: {json.dumps(name)}"))
     out = tmp_path / "pictures" / "here"
-    assert main(["plot", str(task), "--out", str(out), "--only", "grasp", "--no-animation", "--report"]) == 0
+    code = main(["plot", str(task), "--out", str(out), "--only", "grasp", "--no-animation", "--report"])
     written = sorted(p for p in tmp_path.rglob("*") if p.is_file() and p != task)
-    assert written and all(p.parent == out for p in written), written
+    assert code in (0, 2) and all(p.parent == out for p in written), written
+    assert code == 2 or written
     assert not Path("/abs").exists()
+
+
+@pytest.mark.parametrize("name", ["..", "nul\x00byte/x", "x" * 300, "lone\ud800surrogate"])
+def test_plot_document_names_its_files_inside_outdir(tmp_path, name):
+    pytest.importorskip("matplotlib")
+    from kdh_kb.documents.grasp import grasp_document
+    from kdh_kb.io.taskfile import load_task
+    from kdh_kb.viz.plots import plot_document
+
+    task = load_task(PEG)
+    doc = grasp_document(task)
+    task.name = name
+    out = tmp_path / "out"
+    paths = plot_document(task, doc, out, "grasp", animate=False)
+    written = sorted(p for p in tmp_path.rglob("*") if p.is_file())
+    assert paths and sorted(map(Path, paths)) == written and all(p.parent == out for p in written)

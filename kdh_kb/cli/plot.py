@@ -42,12 +42,13 @@ def register(sub):
 
 
 def run_plot(args):
-    from kdh_kb.viz.names import file_stem
+    from kdh_kb.viz.names import display_name, file_stem
     from kdh_kb.viz.plots import plot_document, require_matplotlib
     from kdh_kb.viz.report import write_report
 
     require_matplotlib()
     task = load_task(find_task(args.task))
+    task.name = display_name(task.name)          # shown in pictures and the report
     if args.frames is not None and args.frames < 1:
         raise KdhError(f"--frames must be at least 1, got {args.frames}")
     given = lambda_document(task, args.lam) if args.lam is not None else None   # refuse a bad --lambda first

@@ -29,3 +29,14 @@ def file_stem(name, limit=STEM_LIMIT):
         digest = hashlib.sha256(text.encode("utf-8", "surrogatepass")).hexdigest()[:8]
         stem = f"{stem[:limit - 9]}_{digest}"
     return stem
+
+
+def display_name(name):
+    """``name`` as text any picture or report can show: lone surrogates (not encodable) become U+FFFD,
+    NUL and other control characters a space.
+
+    >>> display_name("peg\\ud800")
+    'peg\\ufffd'
+    """
+    return "".join("\ufffd" if 0xD800 <= ord(c) <= 0xDFFF else " " if ord(c) < 32 or ord(c) == 127 else c
+                   for c in str(name))

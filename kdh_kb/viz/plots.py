@@ -23,6 +23,7 @@ every artist also carries a ``gid``):
 """
 from __future__ import annotations
 
+import copy
 import io
 import math
 from pathlib import Path
@@ -31,7 +32,7 @@ import numpy as np
 
 from kdh_kb.errors import KdhError
 from kdh_kb.models.contact import CMOD, in_cone, split_components
-from kdh_kb.viz.names import file_stem
+from kdh_kb.viz.names import display_name, file_stem
 
 FORMATS = ("png", "svg")
 ARROW_GID, OUTER_GID, INNER_GID, NORMAL_GID = "force-arrow", "cone-outer", "cone-inner", "normal-force"
@@ -791,6 +792,8 @@ def plot_document(task, doc, outdir, command, *, fmt="png", vertex=None, animate
     frames : int, optional -- at most this many GIF frames (default ANIMATION_MAX_FRAMES)
     """
     plt = require_matplotlib()
+    task = copy.copy(task)                  # shown and named by a name any file system and font take
+    task.name = display_name(task.name)
     if fmt not in FORMATS:
         raise KdhError(f"picture format must be one of {list(FORMATS)}, got {fmt!r}")
     outdir = Path(outdir)
