@@ -198,3 +198,16 @@ def test_the_cli_runs_where_fcntl_does_not_exist(tmp_path):
     assert res.returncode == 0, res.stderr
     assert json.loads(res.stdout[res.stdout.index("{"):res.stdout.rindex("}") + 1])["task"] == "peg_in_hole"
     assert [r["status"] for r in batch.read_records(out)] == ["ok"]
+
+
+@pytest.mark.skipif(not Path("/dev/full").exists(), reason="needs /dev/full (a device that is always full)")
+@pytest.mark.parametrize("argv", [["grasp", "peg_in_hole", "--json"],
+                                  ["batch", "peg_in_hole", "--kind", "grasp", "--jobs", "0", "--no-progress"]])
+def test_a_full_output_is_one_line_not_a_traceback(tmp_path, argv):
+    if argv[0] == "batch":
+        argv = [*argv, "--out", str(tmp_path / "r.jsonl")]
+    with open("/dev/full", "w") as full:
+        res = subprocess.run([sys.executable, "-m", "kdh_kb.cli.main", *argv], stdout=full, stderr=subprocess.PIPE,
+                             text=True, timeout=HANG_GUARD, env=ENV)
+    assert res.returncode == 2 and "Traceback" not in res.stderr, res.stderr
+    assert res.stderr.strip().splitlines() == [f"kdh-plan {argv[0]}: cannot write the output: No space left on device"]

@@ -59,6 +59,25 @@ def main(argv=None) -> int:
         return EXIT_BAD_INPUT
     except BrokenPipeError:
         return 0
+    except OSError as exc:     # a full disk, /dev/full as stdout, a folder gone: one line, not a traceback
+        where = exc.filename if exc.filename else "the output"
+        _quiet_stdout()
+        print(f"kdh-plan {args.command}: cannot write {where}: {exc.strerror or exc}", file=sys.stderr)
+        return EXIT_BAD_INPUT
+
+
+def _quiet_stdout():
+    """Point stdout at the null device, so the interpreter's last flush cannot fail a second time."""
+    import os
+
+    try:
+        sys.stdout.flush()
+    except OSError:
+        pass
+    try:
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+    except (OSError, ValueError, AttributeError):
+        pass
 
 
 if __name__ == "__main__":
