@@ -54,7 +54,8 @@ from kdh_kb.batch.worker import BLAS_THREAD_VARS, WorkerProcess, execute_job
 __all__ = [
     "BLAS_THREAD_VARS", "KIND_FUNCTIONS", "STATUSES", "BatchError", "BatchInterrupted", "LocalPool", "Progress",
     "ResultsFile", "WorkerProcess", "binned_success", "canonical_json", "check_options", "dask_client",
-    "default_figures", "describe_skipped", "execute_job", "expand_sweep", "format_table", "format_value", "get_key", "iter_records", "job_hash",
+    "default_figures", "describe_skipped", "execute_job", "expand_sweep", "format_table", "format_value", "get_key",
+    "iter_records", "job_hash",
     "load_jobs", "parameter_axes", "plot_summary", "random_points", "read_records", "read_yaml", "record_line",
     "record_success", "resolve_kind", "run_batch", "run_dask", "run_serial", "set_key", "slim_record",
     "strip_timing", "summarize", "task_job", "thresholds", "write_csv",

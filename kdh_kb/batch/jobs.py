@@ -226,7 +226,8 @@ def check_sweep_numbers(spec):
         for source in ("values", "linspace", "uniform"):
             where = non_finite(p.get(source, []))
             if where is not None:
-                spec.fail(f"a number of {p['key']!r} is not finite (NaN or infinity)", ("parameters", i, source, *where))
+                spec.fail(f"a number of {p['key']!r} is not finite (NaN or infinity)",
+                          ("parameters", i, source, *where))
     try:
         time_limit(spec.timeout)
     except BatchError as exc:

@@ -163,7 +163,8 @@ def plot_summary(rows, keys, figures, path):
         axes[0, 0].set_ylabel("success rate (binned)")
         for ax, name in zip(axes[1:, 0], panels[1:]):
             for ok, colour in ((True, "tab:green"), (False, "tab:red")):
-                pts = [(r[x_key], r[name]) for r in rows if r.get(name) is not None and (r["success_rate"] == 1.0) == ok]
+                pts = [(r[x_key], r[name]) for r in rows
+                       if r.get(name) is not None and (r["success_rate"] == 1.0) == ok]
                 if pts:
                     ax.scatter(*zip(*pts), s=8, c=colour, label="succeeds" if ok else "fails")
             ax.set_ylabel(name)
