@@ -102,7 +102,8 @@ parameters:
     linspace: [0.1, 0.6, {n}]
 """)
     out = tmp_path / "r.jsonl"
-    cmd = [sys.executable, "-m", "kdh_kb.cli.main", "batch", str(spec), "--allow-code", "--out", str(out), "--jobs", "2"]
+    cmd = [sys.executable, "-m", "kdh_kb.cli.main", "batch", str(spec), "--allow-code",
+           "--out", str(out), "--jobs", "2"]
     proc = subprocess.Popen(cmd, cwd=ROOT, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
     t_end = time.monotonic() + 60
     while time.monotonic() < t_end and (not out.exists() or len(batch.read_records(out)) < 4):
@@ -114,7 +115,8 @@ parameters:
     # without --resume the file is not touched
     assert main(["batch", str(spec), "--allow-code", "--out", str(out), "--no-progress"]) == 2
     assert by_hash(out) == before
-    assert main(["batch", str(spec), "--allow-code", "--out", str(out), "--jobs", "2", "--resume", "--no-progress"]) == 0
+    assert main(["batch", str(spec), "--allow-code",
+                 "--out", str(out), "--jobs", "2", "--resume", "--no-progress"]) == 0
     after = by_hash(out)
     jobs, _ = batch.load_jobs([spec], allow_code=True)
     assert set(after) == {j["hash"] for j in jobs} and len(batch.read_records(out)) == n
@@ -131,7 +133,8 @@ def test_resume_reruns_failed_jobs_without_duplicates(tmp_path):
     assert main(["batch", str(spec), "--allow-code", "--out", str(out), "--jobs", "1", "--no-progress"]) == 1
     first = by_hash(out)
     assert sorted(r["status"] for r in first.values()) == ["error", "ok"]
-    assert main(["batch", str(spec), "--allow-code", "--out", str(out), "--jobs", "1", "--resume", "--no-progress"]) == 1
+    assert main(["batch", str(spec), "--allow-code",
+                 "--out", str(out), "--jobs", "1", "--resume", "--no-progress"]) == 1
     again = by_hash(out)
     assert set(again) == set(first)
     ok = next(h for h, r in first.items() if r["status"] == "ok")
@@ -165,7 +168,8 @@ parameters:
     kept = batch.read_records(out)
     assert 2 <= len(kept) < 24 and all(r["status"] == "ok" for r in kept)
     assert out.read_text().endswith("\n")
-    assert main(["batch", str(spec), "--allow-code", "--out", str(out), "--resume", "--jobs", "2", "--no-progress"]) == 0
+    assert main(["batch", str(spec), "--allow-code",
+                 "--out", str(out), "--resume", "--jobs", "2", "--no-progress"]) == 0
     after = by_hash(out)
     assert len(after) == 24 and all(after[r["hash"]] == r for r in kept)
 
@@ -200,9 +204,11 @@ def test_cli_bad_input_exit_2(tmp_path, capsys):
     spec = mixed_spec(tmp_path, [0.2])
     assert main(["batch", str(spec), "--allow-code", "--out", str(tmp_path / "r.jsonl"), "--timeout", "-1"]) == 2
     assert "--timeout must be a positive finite number of seconds" in capsys.readouterr().err
-    assert main(["batch", str(spec), "--allow-code", "--out", str(tmp_path / "r.jsonl"), "--resume", "--overwrite"]) == 2
+    assert main(["batch", str(spec), "--allow-code",
+                 "--out", str(tmp_path / "r.jsonl"), "--resume", "--overwrite"]) == 2
     assert "contradict" in capsys.readouterr().err
-    assert main(["batch", str(spec), "--allow-code", "--out", str(tmp_path / "r.jsonl"), "--jobs", "2", "--dask-local", "2"]) == 2
+    assert main(["batch", str(spec), "--allow-code",
+                 "--out", str(tmp_path / "r.jsonl"), "--jobs", "2", "--dask-local", "2"]) == 2
     assert "with --scheduler or --dask-local the Dask workers run the jobs" in capsys.readouterr().err
     assert not (tmp_path / "r.jsonl").exists()
 
