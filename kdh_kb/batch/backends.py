@@ -29,11 +29,23 @@ class LocalPool:
         self.workers = [WorkerProcess() for _ in range(n)]
 
     def start(self):
-        threads = [threading.Thread(target=w.start) for w in self.workers]
+        """Start every helper at once; the first that cannot start is raised here, not in its thread."""
+        errors = []
+
+        def start(worker):
+            try:
+                worker.start()
+            except BatchError as exc:
+                errors.append(exc)
+
+        threads = [threading.Thread(target=start, args=(w,)) for w in self.workers]
         for t in threads:
             t.start()
         for t in threads:
             t.join()
+        if errors:
+            self.close()
+            raise errors[0]
         return self
 
     def run(self, jobs, timeout=None, stop=None):
