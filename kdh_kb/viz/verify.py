@@ -2,17 +2,13 @@
 planned against the simulated normal and tangential contact forces."""
 from __future__ import annotations
 
-import re
 from pathlib import Path
 
 import numpy as np
 
 from kdh_kb.models.contact import split_components
+from kdh_kb.viz.names import file_stem
 from kdh_kb.viz.plots import require_matplotlib
-
-
-def _safe(name):
-    return re.sub(r"[^A-Za-z0-9_.-]+", "_", str(name)).strip("._") or "task"
 
 
 def plot_vertex(task, run, verdict, path):
@@ -61,5 +57,5 @@ def plot_check(task, check, outdir):
     """One PNG per checked vertex in ``outdir``; returns the paths."""
     out = Path(outdir)
     out.mkdir(parents=True, exist_ok=True)
-    return [plot_vertex(task, run, v, out / f"{_safe(task.name)}_verify_vertex{run.vertex}.png")
+    return [plot_vertex(task, run, v, out / f"{file_stem(task.name)}_verify_vertex{run.vertex}.png")
             for run, v in zip(check.runs, check.verdicts)]
