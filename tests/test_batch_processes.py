@@ -211,3 +211,10 @@ def test_a_full_output_is_one_line_not_a_traceback(tmp_path, argv):
                              text=True, timeout=HANG_GUARD, env=ENV)
     assert res.returncode == 2 and "Traceback" not in res.stderr, res.stderr
     assert res.stderr.strip().splitlines() == [f"kdh-plan {argv[0]}: cannot write the output: No space left on device"]
+
+
+def test_the_helper_starts_without_a_warning_and_leaves_at_end_of_input():
+    res = subprocess.run([sys.executable, "-W", "error::RuntimeWarning", "-m", "kdh_kb.batch.worker"], input="",
+                         capture_output=True, text=True, timeout=HANG_GUARD, env=ENV)
+    assert res.returncode == 0 and res.stderr == "", res.stderr
+    assert list(json.loads(res.stdout)) == ["ready"]

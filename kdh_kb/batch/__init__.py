@@ -8,55 +8,75 @@ Modules, each importing only those above it:
 - ``results``: the JSON-lines results file (lock, resume, records);
 - ``summary``: statistics, thresholds, table, CSV, plot;
 - ``run``: ``run_batch`` and its progress bar.
-"""
-from kdh_kb.batch.backends import LocalPool, dask_client, run_dask, run_serial
-from kdh_kb.batch.jobs import (
-    KIND_FUNCTIONS,
-    BatchError,
-    BatchInterrupted,
-    canonical_json,
-    check_options,
-    expand_sweep,
-    get_key,
-    job_hash,
-    load_jobs,
-    parameter_axes,
-    random_points,
-    read_yaml,
-    resolve_kind,
-    set_key,
-    task_job,
-)
-from kdh_kb.batch.results import (
-    STATUSES,
-    ResultsFile,
-    describe_skipped,
-    iter_records,
-    read_records,
-    record_line,
-    slim_record,
-    strip_timing,
-)
-from kdh_kb.batch.run import Progress, run_batch
-from kdh_kb.batch.summary import (
-    binned_success,
-    default_figures,
-    format_table,
-    format_value,
-    plot_summary,
-    record_success,
-    summarize,
-    thresholds,
-    write_csv,
-)
-from kdh_kb.batch.worker import BLAS_THREAD_VARS, WorkerProcess, execute_job
 
-__all__ = [
-    "BLAS_THREAD_VARS", "KIND_FUNCTIONS", "STATUSES", "BatchError", "BatchInterrupted", "LocalPool", "Progress",
-    "ResultsFile", "WorkerProcess", "binned_success", "canonical_json", "check_options", "dask_client",
-    "default_figures", "describe_skipped", "execute_job", "expand_sweep", "format_table", "format_value", "get_key",
-    "iter_records", "job_hash",
-    "load_jobs", "parameter_axes", "plot_summary", "random_points", "read_records", "read_yaml", "record_line",
-    "record_success", "resolve_kind", "run_batch", "run_dask", "run_serial", "set_key", "slim_record",
-    "strip_timing", "summarize", "task_job", "thresholds", "write_csv",
-]
+The names below are imported on first use, so that the helper process (``python -m
+kdh_kb.batch.worker``) imports only what it needs, and only once.
+"""
+from __future__ import annotations
+
+import importlib
+
+HOMES = {
+    # backends.py
+    "LocalPool": "backends",
+    "dask_client": "backends",
+    "run_dask": "backends",
+    "run_serial": "backends",
+    # jobs.py
+    "BatchError": "jobs",
+    "BatchInterrupted": "jobs",
+    "KIND_FUNCTIONS": "jobs",
+    "canonical_json": "jobs",
+    "check_options": "jobs",
+    "expand_sweep": "jobs",
+    "get_key": "jobs",
+    "job_hash": "jobs",
+    "load_jobs": "jobs",
+    "parameter_axes": "jobs",
+    "random_points": "jobs",
+    "read_yaml": "jobs",
+    "resolve_kind": "jobs",
+    "set_key": "jobs",
+    "task_job": "jobs",
+    # results.py
+    "ResultsFile": "results",
+    "STATUSES": "results",
+    "describe_skipped": "results",
+    "iter_records": "results",
+    "read_records": "results",
+    "record_line": "results",
+    "slim_record": "results",
+    "strip_timing": "results",
+    # run.py
+    "Progress": "run",
+    "run_batch": "run",
+    # summary.py
+    "binned_success": "summary",
+    "default_figures": "summary",
+    "format_table": "summary",
+    "format_value": "summary",
+    "plot_summary": "summary",
+    "record_success": "summary",
+    "summarize": "summary",
+    "thresholds": "summary",
+    "write_csv": "summary",
+    # worker.py
+    "BLAS_THREAD_VARS": "worker",
+    "WorkerProcess": "worker",
+    "execute_job": "worker",
+}
+__all__ = sorted(HOMES)
+
+
+
+def __getattr__(name):
+    home = HOMES.get(name)
+    if home is None:
+        raise AttributeError(f"module 'kdh_kb.batch' has no attribute {name!r}")
+    value = getattr(importlib.import_module(f"kdh_kb.batch.{home}"), name)
+    globals()[name] = value
+    return value
+
+
+def __dir__():
+    return sorted(set(globals()) | set(HOMES))

@@ -106,10 +106,10 @@ def serve(stdin=None, stdout=None):
         stdout = os.fdopen(os.dup(1), "w")
         os.dup2(2, 1)
         sys.stdout = sys.stderr
-    lines = queue.Queue()
-    threading.Thread(target=_read_jobs, args=(stdin or sys.stdin, lines, real), daemon=True).start()
     stdout.write(json.dumps({"ready": os.getpid()}) + "\n")
     stdout.flush()
+    lines = queue.Queue()       # read after "ready" is out: an input closed at once still hears it
+    threading.Thread(target=_read_jobs, args=(stdin or sys.stdin, lines, real), daemon=True).start()
     while (line := lines.get()) is not None:
         if line.strip():
             stdout.write(answer(line))
