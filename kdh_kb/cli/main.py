@@ -23,6 +23,7 @@ COMMAND_MODULES = [
     "kdh_kb.cli.plot",
     "kdh_kb.bench.runner",
     "kdh_kb.cli.batch",
+    "kdh_kb.cli.export",
     "kdh_kb.cli.verify",
 ]
 

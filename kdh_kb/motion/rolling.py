@@ -44,6 +44,7 @@ from kdh_kb.math.rigid import skew, wrench_transform
 from kdh_kb.math.surfaces import BoxFace, Cylinder, Plane, Sphere, Surface
 from kdh_kb.models.contact import contact_matrix
 from kdh_kb.models.kinematics import Finger
+from kdh_kb.motion.contact_kinematics import model_rows
 
 HEMISPHERE_COS = 0.0   # the KDH tip is a half sphere about link 3's x axis (paper, section 7)
 
@@ -63,17 +64,28 @@ class RollingContact:
     x_offset : float
         Angle (rad) about the normal from the surface's Gauss frame to the task's contact frame
         (0 unless the task gave an ``x_axis``); kept constant while the contact rolls.
+    tip_cos_min, tip_axis : float, (3,)
+        The usable part of the tip sphere: the points whose normal n (fingertip frame) has
+        ``n . tip_axis >= tip_cos_min`` (default: the KDH's half sphere about the x axis, along link 3).
+    model : str
+        The contact model (P, PF, SF): which relative motions the rolling equations allow
+        (:mod:`kdh_kb.motion.contact_kinematics`; PF: the paper's equations).
     """
 
     finger: Finger
     surface: Surface
     name: str = ""
     x_offset: float = 0.0
+    tip_cos_min: float = HEMISPHERE_COS
+    tip_axis: tuple = (1.0, 0.0, 0.0)
+    model: str = "PF"
     tip: Surface = field(init=False)
 
     def __post_init__(self):
         object.__setattr__(self, "tip", Sphere(self.finger.tip_radius))
-        object.__setattr__(self, "_dh", [(cos(j.alpha), sin(j.alpha), j.a, j.d) for j in self.finger.joints])
+        dh = self.finger.is_dh
+        object.__setattr__(self, "_dh", [(cos(j.alpha), sin(j.alpha), j.a, j.d) for j in self.finger.joints]
+                           if dh else None)
         object.__setattr__(self, "_offsets", np.array([j.offset for j in self.finger.joints]))
 
     @property
@@ -97,6 +109,10 @@ class RollingContact:
         Rx(alpha)), written out with scalar sines and cosines because it runs 12 times per motion step.
         """
         f = self.finger
+        if self._dh is None:       # a chain from a robot description: the general joint frames
+            J = f.jacobian(q)
+            r_f_h, A_f_h = f.forward_hand(q)
+            return r_f_h, A_f_h, J[:3], J[3:]
         n = f.jno
         A = f.A_b_h
         r = f.r_b_h
@@ -142,7 +158,9 @@ class RollingContact:
     def rolling_matrices(self, x, r_o_h, A_o_h, g=None):
         """The paper's M'_i (9 x (jno+4)) and R'_i (9 x 6) of 3.3 at state x.
 
-        For a point tip the normal rows are zero (there is no tip normal) and the eta columns too.
+        For a point tip the normal rows are zero (there is no tip normal) and the eta columns too.  For P and
+        SF contacts the rows of their model (:func:`kdh_kb.motion.contact_kinematics.model_rows`; SF on a
+        finger of four joints or more: a tenth row).
         """
         g = self.geometry(x, r_o_h, A_o_h) if g is None else g
         j = self.jno
@@ -159,6 +177,8 @@ class RollingContact:
             M[6:9, j:j + 2] = A_f_h @ g["J_nt"]
             M[6:9, j + 2:] = A_o_h @ g["J_no"]
             R[6:9, 3:] = skew(A_o_h @ g["n_o"])
+        if self.model != "PF" and not self.point_tip:
+            return model_rows(self, g, A_o_h, M, R)
         return M, R
 
     def rate(self, x, r_o_h, A_o_h, twist):
@@ -167,6 +187,9 @@ class RollingContact:
         The same M' and R' V as :meth:`rolling_matrices` (tests hold the two together), assembled
         directly because this runs four times per finger and motion step.
         """
+        if self.model != "PF" and not self.point_tip:
+            M, R = self.rolling_matrices(x, r_o_h, A_o_h)
+            return left_inverse_solve(M, R @ twist)
         if self.point_tip:
             M, R = self.rolling_matrices(x, r_o_h, A_o_h)
             M = np.delete(M, np.s_[self.jno:self.jno + 2], axis=1)
@@ -258,11 +281,13 @@ class RollingContact:
                 "cond": float(sv[0] / sv[-1]) if sv[-1] > 0 else float("inf"),
                 "det": float(np.linalg.det(J_c)) if J_c.shape[0] == J_c.shape[1] else None}
 
-    def on_hemisphere(self, eta, cos_min=HEMISPHERE_COS):
-        """True while the tip contact lies on the half sphere facing along the fingertip x axis."""
+    def on_hemisphere(self, eta, cos_min=None):
+        """True while the tip contact lies on the tip's usable cap (``tip_cos_min``, ``tip_axis``; by default
+        the half sphere facing along the fingertip x axis)."""
         if self.point_tip:
             return True
-        return bool(self.tip.normal(eta)[0] >= cos_min)
+        cos_min = self.tip_cos_min if cos_min is None else cos_min
+        return bool(self.tip.normal(eta) @ np.asarray(self.tip_axis, float) >= cos_min)
 
     def ik_joint_angles(self, xi, r_o_h, A_o_h, q0=None):
         """The simple method of 3.2: joint angles putting the tip centre at contact + radius * normal
@@ -525,7 +550,8 @@ def surface_stack(contacts, U):
 
 def batchable(contacts):
     """True when :class:`RollingHand` can take these contacts."""
-    return bool(contacts) and all(rc.finger.jno == contacts[0].finger.jno and not rc.point_tip for rc in contacts)
+    return bool(contacts) and all(rc.finger.jno == contacts[0].finger.jno and not rc.point_tip
+                                  and rc.model == "PF" and rc.finger.is_dh for rc in contacts)
 
 
 _I1, _I2 = np.array([1, 2, 0]), np.array([2, 0, 1])     # index arrays: a list would be converted per call
