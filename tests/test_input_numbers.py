@@ -7,7 +7,7 @@ import pytest
 import yaml
 from conftest import PEG, TASKS
 
-from kdh_kb.batch.runner import load_jobs
+from kdh_kb.batch.jobs import load_jobs
 from kdh_kb.cli.main import main
 from kdh_kb.errors import TaskError
 from kdh_kb.io import limits

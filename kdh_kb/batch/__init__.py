@@ -1,1 +1,82 @@
-"""Batch jobs: sweeps, worker processes or Dask, the results file, summaries."""
+"""Batch jobs: sweeps, worker processes or Dask, the results file, summaries.
+
+Modules, each importing only those above it:
+
+- ``jobs``: key paths into task data, content hashes, job kinds, sweep expansion, job loading;
+- ``worker``: the helper process (``python -m kdh_kb.batch.worker``) and its parent's handle;
+- ``backends``: serial, a local pool of helpers, Dask;
+- ``results``: the JSON-lines results file (lock, resume, records);
+- ``summary``: statistics, thresholds, table, CSV, plot;
+- ``run``: ``run_batch`` and its progress bar.
+
+The names below are imported on first use, so that the helper process (``python -m
+kdh_kb.batch.worker``) imports only what it needs, and only once.
+"""
+from __future__ import annotations
+
+import importlib
+
+HOMES = {
+    # backends.py
+    "LocalPool": "backends",
+    "dask_client": "backends",
+    "run_dask": "backends",
+    "run_serial": "backends",
+    # jobs.py
+    "BatchError": "jobs",
+    "BatchInterrupted": "jobs",
+    "KIND_FUNCTIONS": "jobs",
+    "canonical_json": "jobs",
+    "check_options": "jobs",
+    "expand_sweep": "jobs",
+    "get_key": "jobs",
+    "job_hash": "jobs",
+    "load_jobs": "jobs",
+    "parameter_axes": "jobs",
+    "random_points": "jobs",
+    "read_yaml": "jobs",
+    "resolve_kind": "jobs",
+    "set_key": "jobs",
+    "task_job": "jobs",
+    # results.py
+    "ResultsFile": "results",
+    "STATUSES": "results",
+    "describe_skipped": "results",
+    "iter_records": "results",
+    "read_records": "results",
+    "record_line": "results",
+    "slim_record": "results",
+    "strip_timing": "results",
+    # run.py
+    "Progress": "run",
+    "run_batch": "run",
+    # summary.py
+    "binned_success": "summary",
+    "default_figures": "summary",
+    "format_table": "summary",
+    "format_value": "summary",
+    "plot_summary": "summary",
+    "record_success": "summary",
+    "summarize": "summary",
+    "thresholds": "summary",
+    "write_csv": "summary",
+    # worker.py
+    "BLAS_THREAD_VARS": "worker",
+    "WorkerProcess": "worker",
+    "execute_job": "worker",
+}
+__all__ = sorted(HOMES)
+
+
+
+def __getattr__(name):
+    home = HOMES.get(name)
+    if home is None:
+        raise AttributeError(f"module 'kdh_kb.batch' has no attribute {name!r}")
+    value = getattr(importlib.import_module(f"kdh_kb.batch.{home}"), name)
+    globals()[name] = value
+    return value
+
+
+def __dir__():
+    return sorted(set(globals()) | set(HOMES))

@@ -58,7 +58,7 @@ def run_optimize(args):
     if args.no_lexicographic:
         overrides["lexicographic"] = False
     if args.scheduler or args.dask_local:
-        from kdh_kb.batch.runner import dask_client
+        from kdh_kb.batch.backends import dask_client
 
         client, cluster = dask_client(args.scheduler, args.dask_local)
         try:
