@@ -203,7 +203,7 @@ def test_workers_from_a_file_are_capped_by_the_machine_and_starts_by_the_limit()
     (["optimize", "peg_in_hole", "--plot", ""], "--plot: must not be empty"),
     (["plan", "peg_in_hole", "--plot", ""], "--plot: must not be empty"),
     (["forces", "peg_in_hole", "--out", ""], "--out: must not be empty"),
-    (["batch", "peg_in_hole", "--out", "r.jsonl", "--scheduler", ""], "--scheduler: must not be empty"),
+    (["batch", "peg_in_hole", "--out", "r.jsonl", "--scheduler", ""], "--scheduler needs an address"),
     (["plot", "peg_in_hole", "--out", "d", "--lambda", "nan", "1", "1"], "--lambda: must be a finite number"),
 ])
 def test_bad_options_are_one_line_errors(capsys, argv, needle):

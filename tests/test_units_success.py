@@ -9,7 +9,7 @@ from contextlib import redirect_stdout
 import numpy as np
 from conftest import PEG, TASKS
 
-from kdh_kb.batch import runner as batch
+from kdh_kb import batch
 from kdh_kb.cli.main import main
 
 

@@ -13,7 +13,6 @@ from pathlib import Path
 from kdh_kb import batch
 from kdh_kb.batch.outputs import check_batch_paths
 from kdh_kb.errors import KdhError
-from kdh_kb.io import options
 from kdh_kb.resources import find_task
 
 
@@ -23,12 +22,12 @@ def register(sub):
                                      "results as JSON lines")
     p.add_argument("inputs", nargs="+", metavar="SPEC|TASK",
                    help="sweep specs (YAML with a top-level 'sweep' key) and task files")
-    p.add_argument("--out", required=True, type=options.nonempty,
+    p.add_argument("--out", required=True,
                    metavar="FILE", help="results file (JSON lines, one per job)")
     p.add_argument("--jobs", type=int, default=None,
                    help="worker processes (default: the number of CPUs; 0 runs in this process, no time limit)")
     g = p.add_mutually_exclusive_group()
-    g.add_argument("--scheduler", type=options.nonempty, metavar="ADDRESS",
+    g.add_argument("--scheduler", metavar="ADDRESS",
                    help="run on a Dask scheduler, e.g. tcp://10.0.0.5:8786")
     g.add_argument("--dask-local", type=int, metavar="N", help="run on a new local Dask cluster of N worker "
                                                                "processes (loopback)")
