@@ -43,6 +43,8 @@ def _api(name):
 
 def __getattr__(name):
     """The API's names on first use (PEP 562); ``verify``: the MuJoCo check (kdh_kb.documents.verify.verify)."""
+    if name == "batch":
+        return _BATCH_FRONT
     if name in _API:
         return _api(name)
     if name == "verify":
@@ -55,15 +57,31 @@ def __dir__():
     return sorted(set(globals()) | set(_API) | {"verify"})
 
 
+class _BatchFront:
+    """``kdh_kb.batch``: callable as the API's ``kb.batch(...)``, and the batch package for everything else
+    (``from kdh_kb import batch; batch.load_jobs(...)``); ``import kdh_kb.batch.jobs`` is unchanged."""
+
+    def __call__(self, *args, **kwargs):
+        return _api("batch")(*args, **kwargs)
+
+    def __getattr__(self, name):
+        import importlib
+
+        return getattr(importlib.import_module("kdh_kb.batch"), name)
+
+    def __repr__(self):
+        return "<kdh_kb.batch: the batch package, callable as kb.batch(inputs, out, ...)>"
+
+
 class _Package(types.ModuleType):
-    """``kb.batch`` is the API's function even after the subpackage ``kdh_kb.batch`` was imported (the import
-    system binds a subpackage as an attribute of its parent; ``import kdh_kb.batch.runner`` still works)."""
+    """The import system binds a subpackage as an attribute of its parent: ``kdh_kb.batch`` is kept callable
+    as the API's function through :class:`_BatchFront`."""
 
     def __getattribute__(self, name):
-        if name in _SHADOWED:
-            return _api(name)
+        if name == "batch":
+            return _BATCH_FRONT
         return super().__getattribute__(name)
 
 
-_SHADOWED = frozenset(("batch",))
+_BATCH_FRONT = _BatchFront()
 sys.modules[__name__].__class__ = _Package

@@ -213,7 +213,7 @@ class BatchResult:
 
     def records(self) -> list:
         """Every record of the results file (dicts: params, hash, status, time, document)."""
-        from kdh_kb.batch.runner import read_records
+        from kdh_kb.batch.results import read_records
 
         return read_records(self.out)
 
@@ -362,9 +362,10 @@ def batch(inputs, out, *, kind=None, jobs=None, resume=False, overwrite=False, p
     resume, overwrite : bool -- skip the jobs already recorded ok, or start ``out`` afresh
     progress : bool -- a progress bar (or lines) on stderr
     """
-    from kdh_kb.batch import runner
+    from kdh_kb.batch.jobs import load_jobs
+    from kdh_kb.batch.run import run_batch
 
     inputs = [inputs] if isinstance(inputs, (str, Path)) else list(inputs)
-    job_list, _ = runner.load_jobs([str(find_task(p)) for p in inputs], kind=kind)
-    counts = runner.run_batch(job_list, out, workers=jobs, resume=resume, overwrite=overwrite, progress=progress)
+    job_list, _ = load_jobs([str(find_task(p)) for p in inputs], kind=kind)
+    counts = run_batch(job_list, out, workers=jobs, resume=resume, overwrite=overwrite, progress=progress)
     return BatchResult(Path(out), counts)

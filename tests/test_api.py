@@ -70,9 +70,11 @@ def test_simulate_and_plan_failures_do_not_raise():
 
 
 def test_kb_batch_stays_the_function_beside_the_batch_package(tmp_path):
-    import kdh_kb.batch.runner  # noqa: F401  (binds the subpackage on kdh_kb)
+    import kdh_kb.batch.jobs  # noqa: F401  (binds the subpackage on kdh_kb)
 
-    assert callable(kb.batch) and kb.batch.__module__ == "kdh_kb.api"
+    from kdh_kb import batch
+
+    assert callable(kb.batch) and callable(batch.load_jobs)          # the API's function and the package
     res = kb.batch("peg_in_hole", out=tmp_path / "r.jsonl", kind="grasp", jobs=0)
     assert res.success and res.counts["ok"] == 1 and res.records()[0]["status"] == "ok"
 

@@ -34,7 +34,7 @@ def test_compare_columns_line_up_at_ndim_6(capsys):
 
 
 def test_grid_values_carry_no_float_noise():
-    from kdh_kb.batch import runner
+    from kdh_kb.batch import jobs as runner
 
     jobs, _ = runner.load_jobs([str(find_task("sweep_peg_friction"))])
     values = [j["params"]["contacts[*].mu_t"] for j in jobs]

@@ -48,6 +48,12 @@ def register(sub):
                    help="Hooke-Jeeves: up to N restarts along random directions after a stall (default 0)")
     p.add_argument("--polish", action="store_true", default=None,
                    help="Hooke-Jeeves: finish with an exact local LP step about the end point (default off)")
+    p.add_argument("--scheduler", type=options.nonempty, metavar="ADDRESS",
+                   help="parallel Hooke-Jeeves: search the regions on this Dask scheduler (tcp://host:8786; "
+                        "default: local processes)")
+    p.add_argument("--dask-local", type=options.integer(1, 64, "local Dask worker processes"), metavar="N",
+                   help="parallel Hooke-Jeeves: search the regions on a local Dask cluster of N processes "
+                        "(default: none)")
     p.add_argument("--json", action="store_true", help="print the JSON document (contract + optimisation)")
     p.add_argument("--plot", type=options.nonempty, metavar="DIR",
                    help="draw the result into DIR (default: no pictures)")
@@ -69,7 +75,18 @@ def run_optimize(args):
         overrides["torque_limits"] = False
     if args.no_lexicographic:
         overrides["lexicographic"] = False
-    doc, r = optimize_run(task, **overrides)
+    if args.scheduler or args.dask_local:
+        from kdh_kb.batch.backends import dask_client
+
+        client, cluster = dask_client(args.scheduler, args.dask_local)
+        try:
+            doc, r = optimize_run(task, client=client, **overrides)
+        finally:
+            client.close()
+            if cluster is not None:
+                cluster.close()
+    else:
+        doc, r = optimize_run(task, **overrides)
     if args.plot:
         from kdh_kb.viz.plots import write_plots
         write_plots(task, doc, args.plot, "optimize")

@@ -45,11 +45,13 @@ def register(sub):
 
 
 def run_plot(args):
+    from kdh_kb.viz.names import display_name, file_stem
     from kdh_kb.viz.plots import plot_document, require_matplotlib
     from kdh_kb.viz.report import write_report
 
     require_matplotlib()
     task = load_task(find_task(args.task))
+    task.name = display_name(task.name)          # shown in pictures and the report
     if args.frames is not None and args.frames < 1:
         raise KdhError(f"--frames must be at least 1, got {args.frames}")
     given = lambda_document(task, args.lam) if args.lam is not None else None   # refuse a bad --lambda first
@@ -79,7 +81,7 @@ def run_plot(args):
         if args.report:
             bar.set_description_str("plot: comparing the methods for the report")
             compare = report_compare(task, notes, allow_rules=getattr(args, "allow_rules", False))
-            print(write_report(Path(args.out) / f"{task.name}_report.html", task.name, sections, notes=notes,
+            print(write_report(Path(args.out) / f"{file_stem(task.name)}_report.html", task.name, sections, notes=notes,
                                compare=compare))
             bar.update()
     return 0

@@ -83,8 +83,9 @@ def exact_polish(A, b, s, x, half_width):
     return lam, float(z[-1]), POLISH_ROUNDS
 
 
-def search(solver, A, b, s, ctx, R):
-    """The direct search itself: (lambda, value, iterations, details)."""
+def search(solver, A, b, s, ctx, R, optimum=None):
+    """The direct search itself: (lambda, value, iterations, details); ``optimum`` the exact LP value (the
+    parallel search counts its stalled starts against it)."""
     from kdh_kb.optimization.parallel_search import parallel_hooke_jeeves
 
     opts = ctx["opts"]
@@ -103,7 +104,7 @@ def search(solver, A, b, s, ctx, R):
         out = parallel_hooke_jeeves(A, b, s, center=np.zeros(A.shape[1]), half_width=R,
                                     starts=int(opts.get("starts", 8)), workers=opts.get("workers"),
                                     seed=int(opts.get("seed", 0)), step=step, tol=tol, max_iter=max_iter,
-                                    pool=ctx.get("pool"))
+                                    pool=ctx.get("pool"), client=opts.get("client"), optimum=optimum)
         lam, value, iters = out.pop("x"), out.pop("value"), out.pop("iterations")
         details.update(out)
     n = int(opts.get("restarts", 0) or 0)
@@ -127,8 +128,8 @@ def solve_direct_search(solver, ctx, A, b, s, vertex, vertices):
 
     R = active_scale(A, b, ctx)
     x_lp, _, _ = exact_margin(A, b, s, ctx)       # the exact reference (raises when the margin is unbounded)
-    lam, value, iters, details = search(solver, A, b, s, ctx, R)
     lp_value = float(x_lp[-1])
+    lam, value, iters, details = search(solver, A, b, s, ctx, R, optimum=lp_value)
     gap = lp_value - value
     status = "converged" if gap <= GAP_RTOL * R else "stalled"
     details.update(lp_value=lp_value, gap=gap, relative_gap=gap / max(abs(lp_value), 1e-300))

@@ -230,13 +230,11 @@ def optimize(grasp, W, *, solver="lp", objective="margin", distance="geometric",
         details, reason = res["details"], res["reason"]
     else:
         workers = solver_options.get("workers")
-        if solver == "parallel-hooke-jeeves" and (workers is None or workers > 1):
-            from concurrent.futures import ProcessPoolExecutor
-            with ProcessPoolExecutor(max_workers=workers or min(8, os.cpu_count() or 1)) as pool:
-                ctx["pool"] = pool          # one pool for all vertices: start-up paid once
-                rs = [_solve_one(solver, ctx, B[k:k + 1], vertices=np.array([k])) for k in range(len(W))]
-        else:
-            rs = [_solve_one(solver, ctx, B[k:k + 1], vertices=np.array([k])) for k in range(len(W))]
+        if (solver == "parallel-hooke-jeeves" and solver_options.get("client") is None
+                and (workers is None or workers > 1)):
+            from kdh_kb.optimization.parallel_search import process_pool
+            ctx["pool"] = process_pool(workers or min(8, os.cpu_count() or 1))   # kept: start-up paid once
+        rs = [_solve_one(solver, ctx, B[k:k + 1], vertices=np.array([k])) for k in range(len(W))]
         lam = np.array([r["lam"] for r in rs]).reshape(len(W), grasp.ndim)
         F = grasp.manipulation_force(W) + lam @ grasp.N.T
         vertex_values = np.array([r["value"] for r in rs])

@@ -19,6 +19,7 @@ artist also carries a ``gid``).  :func:`plot_document` draws what a document hol
 """
 from __future__ import annotations
 
+import copy
 from pathlib import Path
 
 from kdh_kb.errors import KdhError, MissingExtraError
@@ -34,6 +35,7 @@ from kdh_kb.viz.common import (  # noqa: F401  (the picture API in one place)
 )
 from kdh_kb.viz.cones import ARROW_GID, INNER_GID, NORMAL_GID, OUTER_GID, friction_cone_figure  # noqa: F401
 from kdh_kb.viz.motion_plots import _get, motion_figure, steps_of  # noqa: F401
+from kdh_kb.viz.names import display_name, file_stem
 from kdh_kb.viz.scene import (  # noqa: F401
     ANIMATION_MAX_FRAMES,
     SCENE_ARROW_GID,
@@ -109,6 +111,8 @@ def plot_document(task, doc, outdir, command, *, fmt="png", vertex=None, animate
     installed.
     """
     plt = require_matplotlib()
+    task = copy.copy(task)                  # shown and named by a name any file system and font take
+    task.name = display_name(task.name)
     if fmt not in FORMATS:
         raise KdhError(f"picture format must be one of {list(FORMATS)}, got {fmt!r}")
     outdir = Path(outdir)
@@ -119,7 +123,7 @@ def plot_document(task, doc, outdir, command, *, fmt="png", vertex=None, animate
     paths = []
     for name, caption, fig, _ in figures_for_document(task, doc, command, vertex=vertex):
         try:
-            p = outdir / f"{task.name}_{name}.{fmt}"
+            p = outdir / f"{file_stem(task.name)}_{name}.{fmt}"
             fig.savefig(p, format=fmt, dpi=fig.dpi, bbox_inches="tight")
             paths.append(p)
             if collect is not None:
@@ -129,11 +133,11 @@ def plot_document(task, doc, outdir, command, *, fmt="png", vertex=None, animate
     if command in SCENE_COMMANDS and vertex is None:
         from kdh_kb.viz.scene3d import scene_html
         try:
-            paths.append(scene_html(task, doc, outdir / f"{task.name}_{command}_scene.html"))
+            paths.append(scene_html(task, doc, outdir / f"{file_stem(task.name)}_{command}_scene.html"))
         except MissingExtraError:
             pass                                   # the PNG scene stands; plotly is optional
     if animate and doc.get("steps") is not None:
-        p, _ = write_animation(task, doc, outdir / f"{task.name}_{command}_motion.gif",
+        p, _ = write_animation(task, doc, outdir / f"{file_stem(task.name)}_{command}_motion.gif",
                                max_frames=frames or ANIMATION_MAX_FRAMES)
         paths.append(p)
         if collect is not None:

@@ -1,0 +1,198 @@
+"""The results file: JSON lines, one record per finished job, each flushed and fsynced, so a crash
+loses at most the jobs in flight; ``--resume`` skips every job whose hash is recorded ``ok`` and rewrites
+the file first so that no job ever has two lines."""
+from __future__ import annotations
+
+import json
+import os
+from datetime import UTC, datetime
+from pathlib import Path
+
+from kdh_kb.batch.jobs import BatchError, get_key
+from kdh_kb.documents.contract import jsonable
+
+TIMING_KEYS = ("time", "worker", "finished")   # record fields that differ between runs of one job
+STATUSES = ("ok", "error", "timeout")
+
+
+def _not_a_constant(name):
+    raise ValueError(f"the number {name} (a result is never NaN or infinite)")
+
+
+def parse_record(raw):
+    """The record of one raw line (bytes, with its newline), or the reason it is unreadable (str)."""
+    if not raw.endswith(b"\n"):
+        return "a torn line (no newline: a crash while it was written)"
+    try:
+        text = raw.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        return f"not UTF-8 (byte {exc.start})"
+    try:
+        rec = json.loads(text, parse_constant=_not_a_constant)
+    except RecursionError:
+        return "JSON nested too deep"
+    except ValueError as exc:
+        return f"not JSON ({exc})" if not isinstance(exc, json.JSONDecodeError) else f"not JSON ({exc.msg})"
+    if not isinstance(rec, dict):
+        return f"a JSON {type(rec).__name__}, not a record (an object)"
+    h = rec.get("hash")
+    if not (isinstance(h, str) and h):
+        return f"the job hash {h!r} is not a string" if "hash" in rec else "no job hash"
+    if rec.get("status") not in STATUSES:
+        return f"the status {rec.get('status')!r} is none of {list(STATUSES)}"
+    if not isinstance(rec.get("params", {}), dict):
+        return "'params' is not a mapping"
+    return rec
+
+
+def iter_records(path, skipped=None):
+    """The records of a results file one by one.  A line that is not a record (torn by a crash, not
+    UTF-8, not a JSON object, without a valid hash or status, holding NaN) is skipped; with a list
+    ``skipped``, (line number, reason) of each is appended to it."""
+    p = Path(path)
+    if not p.is_file():
+        return
+    with open(p, "rb") as fh:
+        for lineno, raw in enumerate(fh, 1):
+            if not raw.strip():
+                continue
+            rec = parse_record(raw)
+            if isinstance(rec, str):
+                if skipped is not None:
+                    skipped.append((lineno, rec))
+                continue
+            yield rec
+
+
+def describe_skipped(skipped, limit=5):
+    """'3 unreadable line(s) skipped: line 4 (not UTF-8), ...' for a user."""
+    shown = ", ".join(f"line {n} ({why})" for n, why in skipped[:limit])
+    more = f", and {len(skipped) - limit} more" if len(skipped) > limit else ""
+    return f"{len(skipped)} unreadable line(s) skipped: {shown}{more}"
+
+
+def read_records(path):
+    """All records of a results file (see ``iter_records``)."""
+    return list(iter_records(path))
+
+
+def slim_record(rec, figures=None):
+    """A record with only what the summary needs: the result's top-level scalars and the ``figures``
+    (key paths) -- so that summing up thousands of large documents does not hold them all."""
+    res = rec.get("result")
+    out = {k: rec.get(k) for k in ("hash", "kind", "task", "params", "status")}
+    if isinstance(res, dict):
+        small = {k: v for k, v in res.items() if not isinstance(v, (dict, list))}
+        for f in figures or ():
+            small[f] = get_key(res, f)
+        out["result"] = small
+    else:
+        out["result"] = res
+    return out
+
+
+class ResultsFile:
+    """Append-only JSON lines, one per finished job, each flushed and fsynced.
+
+    Every file operation goes to the resolved path (through symlinks), and a lock on it (``OUT.lock``
+    beside the resolved file, through ``filelock``: released by the system when the process ends however
+    it ends) keeps two batches from writing one file, whatever names they reach it by.  ``skipped``:
+    (line number, reason) of each unreadable line met when resuming, dropped by the rewrite.
+    """
+
+    def __init__(self, path, resume=False, overwrite=False):
+        from filelock import FileLock, Timeout  # imported here: only a batch needs it
+
+        self.path = Path(path)
+        self.real = Path(os.path.realpath(self.path))
+        self.done, self.skipped = set(), []
+        try:
+            self.real.parent.mkdir(parents=True, exist_ok=True)
+        except OSError as exc:
+            raise BatchError(f"cannot create the folder of the results file {self.path}: {exc.strerror}") from None
+        self._lock_path = self.real.with_name(self.real.name + ".lock")
+        self._lock = FileLock(str(self._lock_path))
+        try:
+            self._lock.acquire(blocking=False)
+        except Timeout:
+            raise BatchError(f"another batch is writing {self.real} (it holds {self._lock_path}); wait for it "
+                             f"or choose another --out") from None
+        except OSError as exc:
+            raise BatchError(f"cannot lock the results file {self.path} ({self._lock_path}): {exc.strerror}") from None
+        try:
+            self._open(resume, overwrite)
+        except BaseException:
+            self._lock.release()
+            raise
+
+    def _open(self, resume, overwrite):
+        if self.real.is_file() and self.real.stat().st_size > 0 and not (resume or overwrite):
+            n = sum(1 for _ in iter_records(self.real))
+            raise BatchError(f"{self.path} already holds {n} record(s): pass --resume to go on with it, "
+                             f"--overwrite to start again, or choose another --out")
+        if resume:
+            self._compact()
+        try:
+            self.fh = open(self.real, "w" if overwrite else "a")    # noqa: SIM115 (closed in close())
+        except OSError as exc:
+            raise BatchError(f"cannot write the results file {self.path}: {exc.strerror}") from None
+
+    def _compact(self):
+        """Keep one line per job (its ok line if it has one) and drop the failed and unreadable ones
+        (their jobs run again).  Streamed to a temporary file renamed over the old one: a crash here
+        loses nothing."""
+        if not self.real.is_file():
+            return
+        tmp = self.real.with_name(self.real.name + ".tmp")
+        with open(tmp, "w") as fh:
+            for r in iter_records(self.real, self.skipped):
+                h = r["hash"]
+                if h in self.done or r["status"] != "ok":
+                    continue
+                self.done.add(h)
+                fh.write(json.dumps(r, allow_nan=False) + "\n")
+            fh.flush()
+            os.fsync(fh.fileno())
+        os.replace(tmp, self.real)
+
+    def append(self, line):
+        """Append one record (a line from ``record_line``, or a dict) and make it durable."""
+        if isinstance(line, dict):
+            line = json.dumps(line, allow_nan=False)
+        try:
+            self.fh.write(line + "\n")
+            self.fh.flush()
+            os.fsync(self.fh.fileno())
+        except OSError as exc:
+            raise BatchError(f"cannot write the results file {self.path}: {exc.strerror}; the jobs recorded so "
+                             f"far are kept, --resume goes on") from None
+
+    def close(self):
+        self.fh.close()
+        self._lock.release()
+
+
+def record_line(job, part):
+    """A results-file line: the job's identity and parameters, then what running it gave, ``result`` last.
+
+    A helper's result arrives as JSON text (``result_json``) and is copied in without being decoded.
+    """
+    rec = {"hash": job["hash"], "index": job["index"], "source": job["source"], "base": job["path"],
+           "task": job["data"].get("task"), "kind": job["kind"], "params": jsonable(job["params"]),
+           "status": part["status"], "time": part.get("time"), "error": part.get("error"),
+           "worker": part.get("worker"), "finished": datetime.now(UTC).isoformat(timespec="seconds")}
+    if part.get("traceback"):
+        rec["traceback"] = part["traceback"]
+    result = part["result_json"] if "result_json" in part else json.dumps(part.get("result"), allow_nan=False)
+    return json.dumps(rec, allow_nan=False)[:-1] + ', "result": ' + result + "}"
+
+
+def strip_timing(record):
+    """A record without the fields that differ between runs (for comparing back-ends)."""
+    def strip(x):
+        if isinstance(x, dict):
+            return {k: strip(v) for k, v in x.items() if not (k in TIMING_KEYS or k.startswith("time_"))}
+        if isinstance(x, list):
+            return [strip(v) for v in x]
+        return x
+    return strip(record)
