@@ -118,10 +118,9 @@ def _approach_table(quick):
 def bench_parallel_search(quick=False):
     """Section 8's parallel Hooke-Jeeves: the vectorised search of many starts against serial runs, 2 worker
     processes against 1, Dask against the process pool, and the gap to the LP optimum as starts grow."""
-    from kdh_kb.optimization.optimize import _search_box
-
     A, b, s = _peg_rows()
-    _, R = _search_box(A, b, s)
+    norms = np.linalg.norm(A, axis=1)          # the search box: the origin's distance to the farthest row plane
+    R = max(float(np.max(np.abs(b[norms > 0]) / norms[norms > 0], initial=1.0)), 1.0)
     rounds = 1 if quick else 3
     rows = [_vectorised_vs_serial(A, b, s, R, 32, rounds)]
     rows.append(_pools(A, b, s, R, 32, rounds)[0])
