@@ -35,7 +35,9 @@ def jamming_figure(doc):
     jam = doc["jamming"]
     mu, pts = float(jam["mu"]), [p for p in jam["points"] if np.isfinite(p["lam"])]
     fig, (ax0, ax1) = plt.subplots(1, 2, figsize=(12, 5.2))
-    x = np.array([-1 / mu, 1 / mu])
+    # |F_x/F_z| <= 1/mu bounds the diagram; frictionless (mu = 0) has no such bound: span the states instead
+    reach = 1 / mu if mu > 0 else 1.2 * max([abs(p["fx_fz"]) for p in pts] + [1.0])
+    x = np.array([-reach, reach])
     ax0.plot(x, mu * x, "k-", lw=1.2, label="two-point line y = mu x (slides above, jams below)")
     for state, colour in COLOURS.items():
         sel = [normalised_point(p) for p in pts if p["state"] == state]
@@ -59,8 +61,9 @@ def jamming_figure(doc):
     ax1.set_ylabel("M / (r F_z)")
     ax1.set_title("Whitney's parallelogram (support on the peg, about the tip)")
     for ax in (ax0, ax1):
-        ax.axvline(1 / mu, color="grey", lw=0.8, ls="--")
-        ax.axvline(-1 / mu, color="grey", lw=0.8, ls="--")
+        if mu > 0:
+            ax.axvline(1 / mu, color="grey", lw=0.8, ls="--")
+            ax.axvline(-1 / mu, color="grey", lw=0.8, ls="--")
         ax.grid(alpha=0.3)
         ax.legend(fontsize=7, loc="best")
     fig.suptitle(f"Jamming diagram (Whitney 1982), mu = {mu:g}: simulated peg-in-hole states")
