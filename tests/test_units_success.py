@@ -96,3 +96,26 @@ def test_force_simulator_gives_a_verdict_never_bad_input(tmp_path):
     code, js = run_cli(["forces", str(p), "--json"])
     doc = json.loads(js)
     assert doc["success"] is (code == 0) and doc["reason"]
+
+
+def test_a_success_holding_a_nan_is_written_as_a_failure_naming_where(capsys, monkeypatch):
+    """A NaN computed anywhere in a document (a margin, a position) never reaches the user as a success."""
+    import kdh_kb.documents.grasp as grasp_doc
+    from kdh_kb.cli.main import main
+    from kdh_kb.documents.contract import dumps, nan_paths
+
+    doc = {"success": True, "reason": "fine", "steps": [{"margins": [1.0, float("nan")]}], "f_max": float("inf")}
+    out = json.loads(dumps(doc))
+    assert out["success"] is False and out["nan_at"] == ["steps[0].margins[1]"] and "NaN" in out["reason"]
+    assert nan_paths({"f_max": float("inf")}) == []                  # an absent limit is no NaN
+    real = grasp_doc.grasp_document
+
+    def with_nan(task):
+        d = real(task)
+        d["manipulation_torques"] = np.array(d["manipulation_torques"], float)
+        d["manipulation_torques"][0, 0] = np.nan
+        return d
+
+    monkeypatch.setattr("kdh_kb.cli.grasp.grasp_document", with_nan)
+    assert main(["grasp", "peg_in_hole", "--json"]) == 1
+    assert json.loads(capsys.readouterr().out)["nan_at"] == ["manipulation_torques[0, 0]"]

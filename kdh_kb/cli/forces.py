@@ -75,7 +75,7 @@ def run_forces(args):
             raise KdhError(f"--plot: cannot write the pictures into {args.plot}: {exc.strerror}") from None
     if args.json:
         print(dumps(doc))
-        return 0
+        return 0 if doc.get("success", True) else 1
     sim = doc["simulated"]
     out = sys.stdout
     print(f"task {task.name}: {sim['runs']} insertion runs, {sim['states']} quasi-static states", file=out)

@@ -36,7 +36,7 @@ def run_grasp(args):
     doc = grasp_document(task)
     if args.json:
         print(dumps(doc))
-        return 0
+        return 0 if doc.get("success", True) else 1
     g = task.grasp
     out = sys.stdout
     print(f"task {task.name}: {len(g.contacts)} contacts, rank G = {g.rank}, ndim = {g.ndim} "

@@ -74,7 +74,7 @@ def run_optimize(args):
         write_plots(task, doc, args.plot, "optimize")
     if args.json:
         print(dumps(doc))
-        return 0 if r.success else 1
+        return 0 if doc["success"] else 1
     u = task.units
     lam = np.atleast_2d(r.lam)
     print(f"task {task.name}: {r.solver}, objective {r.objective}, {r.mode}, distance {r.distance}, "

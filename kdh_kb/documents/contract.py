@@ -89,5 +89,47 @@ def per_vertex_contact_forces(grasp, F):
     return [[fk[sl] for sl in grasp.slices] for fk in np.atleast_2d(F)]
 
 
+def nan_paths(x, path="", limit=5):
+    """Key paths (``steps[3].margins[1]``) of the NaN numbers in a document, at most ``limit`` of them.
+
+    An infinity stands for an absent limit and is written as null; a NaN is always a computation gone wrong.
+    """
+    out = []
+
+    def walk(v, where):
+        if len(out) >= limit:
+            return
+        if isinstance(v, dict):
+            for k, w in v.items():
+                walk(w, f"{where}.{k}" if where else str(k))
+        elif isinstance(v, (list, tuple)):
+            for i, w in enumerate(v):
+                walk(w, f"{where}[{i}]")
+        elif isinstance(v, np.ndarray):
+            if v.dtype.kind == "f" and np.isnan(v).any():
+                out.append(f"{where}[{', '.join(map(str, np.argwhere(np.isnan(v))[0]))}]")
+            elif v.dtype == object:
+                walk(v.tolist(), where)
+        elif isinstance(v, (float, np.floating)) and math.isnan(v):
+            out.append(where)
+
+    walk(x, path)
+    return out
+
+
+def refuse_nan_success(doc):
+    """A document that claims success while holding a NaN number claims what was not computed: it becomes a
+    failure naming where the NaN is (``success`` False, ``reason``, ``nan_at``)."""
+    if isinstance(doc, dict) and doc.get("success") is True:
+        where = nan_paths(doc)
+        if where:
+            doc["success"] = False
+            doc["reason"] = (f"the computation produced a non-finite number (NaN) at {', '.join(where)}: the answer "
+                             f"cannot be trusted")
+            doc["nan_at"] = where
+    return doc
+
+
 def dumps(doc):
-    return json.dumps(jsonable(doc), indent=1, allow_nan=False)
+    """The document as JSON (inf -> null); a success holding a NaN is turned into a failure first."""
+    return json.dumps(jsonable(refuse_nan_success(doc)), indent=1, allow_nan=False)
