@@ -118,16 +118,15 @@ def _approach_table(quick):
 def bench_parallel_search(quick=False):
     """Section 8's parallel Hooke-Jeeves: the vectorised search of many starts against serial runs, 2 worker
     processes against 1, Dask against the process pool, and the gap to the LP optimum as starts grow."""
-    from kdh_kb.optimization.optimize import _search_box
-
     A, b, s = _peg_rows()
-    _, R = _search_box(A, b, s)
+    norms = np.linalg.norm(A, axis=1)
+    R = float(np.max(np.abs(b) / np.where(norms > 0, norms, np.inf)))     # the farthest row plane: the box
     rounds = 1 if quick else 3
     rows = [_vectorised_vs_serial(A, b, s, R, 32, rounds)]
     rows.append(_pools(A, b, s, R, 32, rounds)[0])
     # a search large enough for processes to pay: the random problem, many starts
     A6, b6, s6 = random_max_min(11)
-    n = 128 if quick else 512
+    n = 128 if quick else 1024
     row, t_pool, v_pool = _pools(A6, b6, s6, 5.0, n, 1, "random ndim 6", max_iter=1000)
     rows += [row, _dask(A6, b6, s6, 5.0, n, 1, t_pool, v_pool, "random ndim 6", max_iter=1000)]
     from kdh_kb.optimization.parallel_search import close_pools

@@ -8,8 +8,8 @@ over the stacked constraint rows.  The per-start trajectory is that of
 point, value, iteration and evaluation counts equal.
 
 The margin ``d(lambda) = min_j (A_j lambda - b_j) / s_j`` is evaluated by :func:`margin_values`, a sum
-over the ndim columns in a fixed order (elementwise multiply-adds, no BLAS reduction), so a point gives
-the same bits whether it is evaluated alone or in a batch.
+over the ndim columns in a fixed order (elementwise multiply-adds; a BLAS product blocks differently for a
+batch of one), so a point gives the same bits whether it is evaluated alone or in a batch.
 """
 from __future__ import annotations
 
@@ -74,23 +74,28 @@ def _better(a, b):
 
 
 def _explore(F, X, FX, H, rows):
-    """Exploratory moves of the starts ``rows`` about X[rows] (in place); evaluations per start."""
-    evals = np.zeros(len(rows), int)
+    """Exploratory moves of the starts ``rows`` about X[rows] (in place); evaluations per start.
+
+    Both trials of a coordinate are evaluated for every start at once (one call each); a start counts, and
+    keeps, the -h trial only where the +h trial did not improve, as the serial search does.
+    """
     if len(rows) == 0:
-        return evals
-    x, fx, h = X[rows].copy(), FX[rows].copy(), H[rows]
+        return np.zeros(0, int)
+    x, fx, h = X[rows], FX[rows], H[rows]
+    m = len(rows)
+    evals = np.zeros(m, int)
     for i in range(x.shape[1]):
-        todo = np.arange(len(rows))
-        for direction in (1.0, -1.0):
-            if len(todo) == 0:
-                break
-            trial = x[todo].copy()
-            trial[:, i] += direction * h[todo, i]
-            ft = F(trial)
-            evals[todo] += 1
-            up = _better(ft, fx[todo])
-            x[todo[up]], fx[todo[up]] = trial[up], ft[up]
-            todo = todo[~up]
+        trials = np.concatenate([x, x])                  # +h and -h trials in one evaluation
+        trials[:m, i] += h[:, i]
+        trials[m:, i] -= h[:, i]
+        f_trials = F(trials)
+        f_plus, f_minus = f_trials[:m], f_trials[m:]
+        beat = fx + GAIN_RTOL * np.maximum(1.0, np.abs(fx))     # what a trial must exceed (see ``better``)
+        up = f_plus > beat
+        down = ~up & (f_minus > beat)
+        evals += 2 - up
+        x[up], fx[up] = trials[:m][up], f_plus[up]
+        x[down], fx[down] = trials[m:][down], f_minus[down]
     X[rows], FX[rows] = x, fx
     return evals
 

@@ -127,7 +127,7 @@ def _run_chunks(chunks, args, backend, workers, client, pool):
 
 def parallel_hooke_jeeves(A, b, s, *, center, half_width, starts=8, workers=None, seed=0, step=None, tol=None,
                           max_iter=100000, pool=None, backend=None, client=None, optimum=None,
-                          chunks_per_worker=2):
+                          chunks_per_worker=1):
     """Multi-start Hooke-Jeeves over the cells of a box, maximising d(lambda) = min_j (A_j lambda - b_j)/s_j.
 
     Parameters
