@@ -198,9 +198,18 @@ def dask_client(scheduler=None, local=None, timeout=CONNECT_TIMEOUT):
     main = threading.current_thread() is threading.main_thread()
     old = signal.signal(signal.SIGINT, signal.SIG_IGN) if main else None
     try:
-        cluster = LocalCluster(n_workers=local, threads_per_worker=1, processes=True, host="127.0.0.1",
-                               dashboard_address="127.0.0.1:0", silence_logs=logging.ERROR)
+        import dask
+
+        with dask.config.set({"distributed.nanny.pre-spawn-environ": WORKER_ENVIRON}):
+            cluster = LocalCluster(n_workers=local, threads_per_worker=1, processes=True, host="127.0.0.1",
+                                   dashboard_address="127.0.0.1:0", silence_logs=logging.ERROR)
     finally:
         if main:
             signal.signal(signal.SIGINT, old)
     return Client(cluster), cluster
+
+
+# Dask's default worker environment without MALLOC_TRIM_THRESHOLD_=65536: setting it turns off glibc's dynamic
+# mmap threshold, so every array above 128 kB is mapped and unmapped afresh; the vectorised Hooke-Jeeves ran
+# 1.9x slower in such workers than in a plain process (measured).  One BLAS thread per worker stays.
+WORKER_ENVIRON = {"OMP_NUM_THREADS": 1, "MKL_NUM_THREADS": 1, "OPENBLAS_NUM_THREADS": 1}

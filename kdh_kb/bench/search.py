@@ -12,6 +12,7 @@ import time
 import numpy as np
 
 from kdh_kb.bench.runner import bench_case
+from kdh_kb.batch.jobs import BatchError
 from kdh_kb.resources import find_task
 
 
@@ -78,19 +79,20 @@ def _pools(A, b, s, R, n, rounds, label="peg", max_iter=5000):
 
 def _dask(A, b, s, R, n, rounds, t_pool, v_pool, label="peg", max_iter=5000):
     """A local Dask cluster of 2 processes against the 2-process pool on the same n starts."""
-    import logging
-
     from kdh_kb.optimization.parallel_search import parallel_hooke_jeeves
     try:
-        from distributed import Client, LocalCluster
-    except ImportError:
-        return {"what": 'Dask: skipped (pip install "kdh_kb[dask]")', "value": float("nan"), "unit": "-"}
+        from kdh_kb.batch.backends import dask_client
+
+        client, cluster = dask_client(local=2)
+    except BatchError as exc:     # the dask extra is missing: say so, run the rest
+        return {"what": f"Dask: skipped ({exc})", "value": float("nan"), "unit": "-"}
     kw = dict(center=np.zeros(A.shape[1]), half_width=R, starts=n, seed=0, max_iter=max_iter, workers=2)
-    with LocalCluster(n_workers=2, threads_per_worker=1, processes=True, host="127.0.0.1",
-                      dashboard_address="127.0.0.1:0", silence_logs=logging.ERROR) as cluster, \
-            Client(cluster) as client:
+    try:
         parallel_hooke_jeeves(A, b, s, client=client, **kw)
         t_dask, out = _best_of(lambda: parallel_hooke_jeeves(A, b, s, client=client, **kw), rounds)
+    finally:
+        client.close()
+        cluster.close()
     return {"what": f"{label}: {n} starts, local Dask cluster of 2 processes (vs the 2-process pool; same answer: "
                     f"{out['value'] == v_pool})", "value": t_dask * 1e3, "unit": "ms", "baseline": t_pool * 1e3,
             "baseline_what": "2-process pool", "ratio": t_pool / t_dask}

@@ -118,7 +118,13 @@ def _run_chunks(chunks, args, backend, workers, client, pool):
         from distributed import as_completed
 
         A_s, b_s = client.scatter([args[0], args[1]], broadcast=True, hash=False)   # fresh keys per search
-        futures = [client.submit(search_chunk, A_s, b_s, chunk, *args[2:], pure=False) for chunk in chunks]
+        # spread the chunks over the workers up front: the scheduler would otherwise queue them on the worker
+        # that holds the data first and steal only later (seen: both chunks on one of two workers)
+        where = sorted(client.scheduler_info().get("workers", {})) or [None]
+        futures = [client.submit(search_chunk, A_s, b_s, chunk, *args[2:], pure=False,
+                                 workers=None if where[0] is None else [where[k % len(where)]],
+                                 allow_other_workers=True)
+                   for k, chunk in enumerate(chunks)]
         for fut in as_completed(futures):
             yield from fut.result()
     else:
