@@ -118,7 +118,13 @@ def _run_chunks(chunks, args, backend, workers, client, pool):
         from distributed import as_completed
 
         A_s, b_s = client.scatter([args[0], args[1]], broadcast=True, hash=False)   # fresh keys per search
-        futures = [client.submit(search_chunk, A_s, b_s, chunk, *args[2:], pure=False) for chunk in chunks]
+        # spread the chunks over the workers up front: the scheduler would otherwise queue them on the worker
+        # that holds the data first and steal only later (seen: both chunks on one of two workers)
+        where = sorted(client.scheduler_info().get("workers", {})) or [None]
+        futures = [client.submit(search_chunk, A_s, b_s, chunk, *args[2:], pure=False,
+                                 workers=None if where[0] is None else [where[k % len(where)]],
+                                 allow_other_workers=True)
+                   for k, chunk in enumerate(chunks)]
         for fut in as_completed(futures):
             yield from fut.result()
     else:
@@ -127,7 +133,7 @@ def _run_chunks(chunks, args, backend, workers, client, pool):
 
 def parallel_hooke_jeeves(A, b, s, *, center, half_width, starts=8, workers=None, seed=0, step=None, tol=None,
                           max_iter=100000, pool=None, backend=None, client=None, optimum=None,
-                          chunks_per_worker=2):
+                          chunks_per_worker=1):
     """Multi-start Hooke-Jeeves over the cells of a box, maximising d(lambda) = min_j (A_j lambda - b_j)/s_j.
 
     Parameters
