@@ -16,3 +16,10 @@ class RuleBudget:
     seconds: float = 60.0
     facts: int = 100_000
     firings: int = 1_000_000
+
+    @classmethod
+    def for_area(cls, vertices):
+        """The default limits grown with the force area: the built-in knowledge base keeps a few facts and
+        firings per vertex, so a large but legal area (10000 vertices) must not look like a looping rule."""
+        v = max(int(vertices), 0)
+        return cls(seconds=60.0 + 0.05 * v, facts=100_000 + 50 * v, firings=1_000_000 + 500 * v)

@@ -71,9 +71,9 @@ def plan_grasp(grasp, W, settings: dict | None = None, *, explain=False, trace=N
     trace : None, a path, or a writable text stream: receives rule firings and fact changes
     extra_rules : rule files loaded after the built-in ones (the caller checks that they are allowed); the
         plan then runs in a child process that is stopped after ``budget.seconds``
-    budget : RuleBudget (seconds, facts, firings) of the run; default ``RuleBudget()``
+    budget : RuleBudget (seconds, facts, firings) of the run; default ``RuleBudget.for_area(len(W))``
     """
-    budget = budget or RuleBudget()
+    budget = budget or RuleBudget.for_area(len(np.atleast_2d(W)))
     if extra_rules:
         result = call_with_time_limit(_plan, (grasp, W, settings, explain, trace is not None, tuple(extra_rules),
                                               budget), seconds=budget.seconds)
