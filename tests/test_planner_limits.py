@@ -252,3 +252,30 @@ def test_plan_command_with_eps0_below_float_spacing_ends(tmp_path, capsys):
     doc = jsonable(plan_document(task))
     assert doc["interval_stop"] == "float-resolution" and doc["bisection_steps"] < 200
     np.testing.assert_allclose(doc["lambda"], [4660.923305, 4770.592089, 4761.648219], rtol=1e-9)
+
+
+@pytest.mark.parametrize("name", WITH_HAND)
+def test_tightened_torque_limits_fail_optimize_naming_a_torque_row(name):
+    """The optimizer honours the same limits: with every limit a thousandth of what the grasp needs, no lambda
+    holds and the verdict names a joint-torque row."""
+    from kdh_kb.optimization.optimize import optimize
+
+    task = load_task(TASKS / f"{name}.yaml")
+    W = task.force_area.vertices
+    assert optimize(task.grasp, W, units=task.units).success
+    scaled_limits(task, 1e-3)
+    r = optimize(task.grasp, W, units=task.units)
+    assert not r.success and r.status == "infeasible"
+    assert re.search(r"joint \d+ tau_m(in|ax)", r.message)
+
+
+def test_tightened_torque_limits_fail_simulate():
+    """A motion whose torques pass the limits somewhere is not a success."""
+    from kdh_kb.documents.simulate import simulate_document
+
+    task = load_task(PEG)
+    assert simulate_document(task)["success"]
+    scaled_limits(task, 0.3)
+    doc = simulate_document(task)
+    assert not doc["success"]
+    assert {e["kind"] for e in doc["events"]} & {"no_forces", "torque_limit"}, doc["reason"]
