@@ -318,3 +318,9 @@ def test_a_typo_in_plan_options_is_refused_before_any_job_runs(tmp_path):
     check_options("plan", {"explian": True}, errors.append)
     assert errors and "takes no option(s) ['explian']" in errors[0] and "allow_rules" in errors[0]
     check_options("plan", {"explain": True, "allow_rules": True}, lambda msg: (_ for _ in ()).throw(BatchError(msg)))
+
+
+def test_the_summary_table_says_what_its_columns_mean():
+    words = batch.table_legend(["value"])
+    assert "success_rate: the share of the jobs whose document says success" in words
+    assert "ok / error / timeout: how the jobs ended" in words and "value: the mean over the ok jobs" in words

@@ -54,6 +54,7 @@ HOMES = {
     "binned_success": "summary",
     "default_figures": "summary",
     "format_table": "summary",
+    "table_legend": "summary",
     "format_value": "summary",
     "plot_summary": "summary",
     "record_success": "summary",

@@ -115,6 +115,17 @@ def format_value(v):
     return v if isinstance(v, str) else canonical_json(v)
 
 
+def table_legend(figures):
+    """What the summary table's columns mean, in words (printed under it)."""
+    words = ["n: jobs at this point", "ok / error / timeout: how the jobs ended (ok: the method ran and wrote its "
+             "document)", "success_rate: the share of the jobs whose document says success (an ok job can fail: "
+             "the method ran and found no answer)"]
+    if figures:
+        words.append(f"{', '.join(figures)}: the mean over the ok jobs of that number of their documents "
+                     f"(value: the optimizer's objective, e.g. the margin)")
+    return "columns: " + "; ".join(words)
+
+
 def format_table(rows, keys, figures):
     cols = list(keys) + ["n", "ok", "error", "timeout", "success_rate"] + list(figures)
     cells = [[format_value(r.get(c)) for c in cols] for r in rows]
@@ -184,12 +195,13 @@ def plot_summary(rows, keys, figures, path):
             ys = [r[name] for r in grp if r.get(name) is not None]
             label = ", ".join(f"{k}={v}" for k, v in zip(others, g)) or None
             ax.plot(xs, ys, "o-", ms=3, label=label)
-        ax.set_ylabel(name)
+        ax.set_ylabel("share of jobs that succeed" if name == "success_rate" else f"mean {name}")
         ax.grid(alpha=0.3)
     axes[0, 0].set_ylim(-0.05, 1.05)
     if others:
         axes[0, 0].legend(fontsize=7)
     axes[-1, 0].set_xlabel(x_key)
+    fig.suptitle(f"Batch summary: {len(rows)} parameter points against {x_key}", fontsize=10)
     fig.tight_layout()
     fig.savefig(path, dpi=120)
     plt.close(fig)

@@ -110,6 +110,7 @@ def write_summary(jobs, specs, results_path, csv_path, out):
     rows, figures = batch.summarize(records, keys, figures)
     shown = rows[:60]
     print(batch.format_table(shown, keys, figures), file=out)
+    print(batch.table_legend(figures), file=out)
     if len(rows) > len(shown):
         print(f"... ({len(rows) - len(shown)} more rows; see --summary CSV)", file=out)
     threshold = next((s.threshold for s in specs if s.threshold), None)
