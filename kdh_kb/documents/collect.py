@@ -1,12 +1,8 @@
-"""``kdh-plan plot TASK --out DIR [--format png|svg] [--report] [--vertex K] [--lambda L..] [--no-animation]``.
+"""Every document of a task for ``kdh-plan plot`` and the HTML report.
 
-Runs every command that is installed on the task -- grasp always; forces (the insertion simulator's jamming
-diagram), plan, optimize and simulate when their modules exist and the task gives them what they need --
-and draws everything each document holds
-(:func:`kdh_kb.viz.plots.plot_document`).  ``--report`` also writes ``DIR/TASK_report.html``, one
-self-contained file with every picture and the numbers.  A command that cannot run on the task is skipped
-with its reason printed (and written in the report); the grasp pictures are always made.  ``--lambda``
-adds the forces of a given internal force (e.g. the paper's result on our assumed peg geometry).
+Runs every command that is installed on the task -- grasp always; forces, plan, optimize and simulate when
+their modules exist and the task gives them what they need -- and says why a command was skipped.
+``lambda_document`` gives the forces of a given internal force (e.g. the paper's result on our peg).
 """
 from __future__ import annotations
 

@@ -1,10 +1,5 @@
-"""``kdh-plan forces TASK [--out TASK_OUT] [--vertices hull|box] [--json] [--plot DIR]``.
-
-Sweeps the task's ``tolerances`` with the quasi-static peg-in-hole simulator (kdh_kb/peg/insertion.py)
-over the insertion depth, collects the hole's wrenches on the peg (object frame, at the centre of mass) and
-turns them into the task force area: the vertices of their convex hull, or their bounding box (the paper's
-2^6 = 64 vertices, 8 distinct).  ``--out`` writes a copy of the task file with only the ``force_area``
-block (and the comment right above it) replaced, so every other key and comment stays as it was.
+"""The forces document (``kdh-plan forces``): the peg-in-hole simulator's sweep of a task's tolerances, the
+wrench cloud's extreme points as the regenerated force area, and its jamming points.
 """
 from __future__ import annotations
 

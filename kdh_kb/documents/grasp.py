@@ -1,4 +1,5 @@
-"""``kdh-plan validate TASK`` and ``kdh-plan grasp TASK [--json]``."""
+"""The checks of ``kdh-plan validate`` and the grasp document (``kdh-plan grasp``).
+"""
 from __future__ import annotations
 
 import numpy as np

@@ -1,7 +1,7 @@
-"""``kdh-plan optimize TASK`` (section 6 grasp force optimisation) and ``kdh-plan compare TASK``.
+"""The optimize document (``kdh-plan optimize``) and the compare rows (``kdh-plan compare``).
 
-Options come from the task's ``optimizer`` section; command-line flags override them.  Exit 0 when the
-optimum is feasible, 1 when the task is infeasible (the verdict names the constraints), 2 on bad input.
+Options come from the task's ``optimizer`` section; keyword arguments override them.  The force answer of
+every method is checked again here (worst exact-cone margin, largest normal force, torque ratio).
 """
 from __future__ import annotations
 

@@ -1,4 +1,5 @@
-"""``kdh-plan plan TASK [--json] [--explain] [--trace FILE] [--allow-rules] [--plot DIR]``: the section 5 planner."""
+"""The plan document (``kdh-plan plan``): the section 5 planner's answer, searches and explanation.
+"""
 from __future__ import annotations
 
 import numpy as np

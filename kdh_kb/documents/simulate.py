@@ -1,9 +1,5 @@
-"""``kdh-plan simulate TASK [--json] [--csv DIR] [--plot DIR] [--planner rules] [--kinematics ik]``.
-
-Runs the task's ``motions`` (FREE_MOVE, GUARDED_MOVE, COMPLIANT_MOVE; section 2) with rolling fingertips
-(section 3) and the grasp forces at every step (section 6 optimiser, or the section 5 planner with
-``--planner rules``).  The JSON document is the contract plus ``steps`` (one record per motion step) and
-``events`` (guarded-move terminations, limits met, lost contacts), plus ``moves`` (how each move ended).
+"""The simulate document (``kdh-plan simulate``): the task's motions read into moves, run, and recorded
+step by step with the verdict.
 """
 from __future__ import annotations
 
