@@ -182,3 +182,14 @@ def test_a_normal_force_answer_that_breaks_a_row_is_a_failed_check(monkeypatch):
     monkeypatch.setattr(L.HighsLP, "solve", shifted)
     r = run(task, objective="min-max-normal")
     assert not r.success and r.status == "failed check" and not r.message.startswith("optimal")
+
+
+def test_hooke_jeeves_per_vertex_finds_the_peg_feasible_at_every_vertex():
+    """From the robust search's end point each vertex's search starts feasible (from lambda = 0 it stalled below
+    0 at 16 of the 64 vertices although every one is feasible)."""
+    from kdh_kb.optimization.optimize import optimize
+
+    task = load_task(PEG)
+    r = optimize(task.grasp, task.force_area.vertices, solver="hooke-jeeves", mode="per-vertex", units=task.units)
+    assert r.success and r.vertex_values.min() > 0
+    assert "at every vertex" in r.message

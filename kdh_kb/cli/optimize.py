@@ -110,7 +110,7 @@ def run_optimize(args):
           f"{ch['largest_normal_force']:.6g} {u['force']}, largest |tau|/tau_max {ratio}, "
           f"max |G f + w_ext| {ch['equilibrium_residual']:.3g}")
     print(("  " if r.success else "  VERDICT: ") + r.message)
-    return 0 if r.success else 1
+    return 0 if doc["success"] else 1
 
 
 # -----------------------------------------------------------------------------------------------------

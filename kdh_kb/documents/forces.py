@@ -18,7 +18,6 @@ from kdh_kb.math.hull import affine_basis, extreme_rows, in_hull  # noqa: F401  
 from kdh_kb.peg import insertion as peg
 
 
-
 def _fail(task, message, key_path):
     raise TaskError(message, task.path, ".".join(key_path), line_of(task.lines, key_path))
 

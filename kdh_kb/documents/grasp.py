@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from kdh_kb.documents.contract import base_document
+from kdh_kb.documents.contract import base_document, refuse_nan_success
 
 
 def check_sections(task):
@@ -49,6 +49,6 @@ def grasp_document(task):
     })
     if task.contact_offsets:   # a mesh object: how far each given point was moved onto the mesh (signed)
         doc["mesh_projection"] = dict(task.contact_offsets)
-    return doc
+    return refuse_nan_success(doc)
 
 

@@ -9,7 +9,7 @@ import time
 
 import numpy as np
 
-from kdh_kb.documents.contract import base_document, per_vertex_contact_forces
+from kdh_kb.documents.contract import base_document, per_vertex_contact_forces, refuse_nan_success
 from kdh_kb.errors import KdhError
 from kdh_kb.models.contact import cone_margins
 from kdh_kb.optimization.optimize import optimize
@@ -87,7 +87,7 @@ def optimize_run(task, **opts):
     })
     if r.solver == "parallel-hooke-jeeves" and r.mode == "robust":
         doc["search"] = {k: r.details[k] for k in SEARCH_KEYS if k in r.details}
-    return doc, r
+    return refuse_nan_success(doc), r
 
 
 

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from kdh_kb.documents.contract import base_document, per_vertex_contact_forces
+from kdh_kb.documents.contract import base_document, per_vertex_contact_forces, refuse_nan_success
 from kdh_kb.errors import TaskError
 from kdh_kb.io.taskfile import line_of
 from kdh_kb.planning.grasp_planning import READINGS
@@ -55,7 +55,7 @@ def plan_document(task, *, explain=False, trace=None, allow_rules=False, budget=
         "readings": readings_of(task, res.settings),
         "interval_stop": res.extra.get("stop", ""),
     })
-    return doc
+    return refuse_nan_success(doc)
 
 
 def readings_of(task, settings):

@@ -9,7 +9,7 @@ from contextlib import nullcontext
 import numpy as np
 
 from kdh_kb import progress
-from kdh_kb.documents.contract import base_document
+from kdh_kb.documents.contract import base_document, refuse_nan_success
 from kdh_kb.errors import TaskError
 from kdh_kb.io.taskfile import _object_surfaces, key_path_str, line_of
 from kdh_kb.motion.compliance import HoleFrame
@@ -225,7 +225,7 @@ def simulate_document(task, **opts):
     })
     if res.insertions:
         doc["insertions"] = res.insertions
-    return doc
+    return refuse_nan_success(doc)
 
 
 def simulation_verdict(events, force_method, insertions=()):

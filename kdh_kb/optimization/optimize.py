@@ -234,6 +234,11 @@ def optimize(grasp, W, *, solver="lp", objective="margin", distance="geometric",
                 and (workers is None or workers > 1)):
             from kdh_kb.optimization.parallel_search import process_pool
             ctx["pool"] = process_pool(workers or min(8, os.cpu_count() or 1))   # kept: start-up paid once
+        if solver == "hooke-jeeves" and "start" not in solver_options and objective == "margin":
+            # each vertex's search starts from the robust search's end point, which holds every vertex when
+            # anything does: from lambda = 0 the search stalled below 0 at 16 of the peg's 64 vertices
+            robust = _solve_one(solver, ctx, B, vertices=np.arange(len(W)))
+            ctx["opts"] = dict(ctx["opts"], start=np.asarray(robust["lam"], float))
         rs = [_solve_one(solver, ctx, B[k:k + 1], vertices=np.array([k])) for k in range(len(W))]
         lam = np.array([r["lam"] for r in rs]).reshape(len(W), grasp.ndim)
         F = grasp.manipulation_force(W) + lam @ grasp.N.T
@@ -245,7 +250,12 @@ def optimize(grasp, W, *, solver="lp", objective="margin", distance="geometric",
         success, iters = not failed, sum(r["iterations"] for r in rs)
         status = weakest_status([r["status"] for r in rs]) if success else rs[failed[0]]["status"]
         if success:
-            message = f"{status} at every vertex; the worst vertex is {worst}: " + rs[worst]["message"]
+            counts = {}
+            for r in rs:
+                counts[r["status"]] = counts.get(r["status"], 0) + 1
+            how = (f"{status} at every vertex" if len(counts) == 1 else
+                   "feasible at every vertex (" + ", ".join(f"{s} at {n}" for s, n in counts.items()) + ")")
+            message = f"{how}; the worst vertex is {worst}: " + rs[worst]["message"]
             reason = rs[worst]["reason"] + " at every vertex"
         else:
             message = (f"{status} at {len(failed)} of {len(W)} vertices ({failed[:10]}"
