@@ -12,8 +12,8 @@ only when a function needs them).  The errors (:class:`KdhError` and its subclas
 
 Layers, lowest first; each imports only from the layers before it (checked by import-linter,
 see ``[tool.importlinter]`` in pyproject.toml):
-math -> models -> planning | optimization | motion | peg -> knowledge -> io -> documents
--> viz | batch -> cli | bench | api.
+math -> models -> optimization | peg -> planning | physics -> motion -> knowledge -> io -> documents
+-> viz | batch | export -> cli | bench | api.
 """
 __version__ = "0.1.0"
 
