@@ -69,14 +69,15 @@ class HJBatchResult:
         return int(np.argmax(self.value))
 
 
-def _better(a, b):
-    return a > b + GAIN_RTOL * np.maximum(1.0, np.abs(b))
+def _to_beat(f):
+    """What a new value must exceed to improve on f: ``better`` of the serial search, for arrays."""
+    return f + GAIN_RTOL * np.maximum(1.0, np.abs(f))
 
 
 def _explore(F, X, FX, H, rows):
     """Exploratory moves of the starts ``rows`` about X[rows] (in place); evaluations per start.
 
-    Both trials of a coordinate are evaluated for every start at once (one call each); a start counts, and
+    The +h and -h trials of a coordinate are evaluated for every start in one call; a start counts, and
     keeps, the -h trial only where the +h trial did not improve, as the serial search does.
     """
     if len(rows) == 0:
@@ -90,7 +91,7 @@ def _explore(F, X, FX, H, rows):
         trials[m:, i] -= h[:, i]
         f_trials = F(trials)
         f_plus, f_minus = f_trials[:m], f_trials[m:]
-        beat = fx + GAIN_RTOL * np.maximum(1.0, np.abs(fx))     # what a trial must exceed (see ``better``)
+        beat = _to_beat(fx)
         up = f_plus > beat
         down = ~up & (f_minus > beat)
         evals += 2 - up
@@ -145,7 +146,7 @@ def hooke_jeeves_many(F, X0, step=1.0, rho=0.5, tol=1e-6, max_iter=100000):
         rows = np.flatnonzero(active)
         evals[rows] += _explore(F, point, f_point, H, rows)
         its[rows] += 1
-        gain = _better(f_point[rows], f_base[rows])
+        gain = f_point[rows] > _to_beat(f_base[rows])
         cont = gain & (~in_pattern[rows] | (its[rows] < max_iter))
         go = rows[cont]                                   # a new base and a pattern move from it
         pattern = point[go] + (point[go] - base[go])

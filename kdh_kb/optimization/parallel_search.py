@@ -118,13 +118,7 @@ def _run_chunks(chunks, args, backend, workers, client, pool):
         from distributed import as_completed
 
         A_s, b_s = client.scatter([args[0], args[1]], broadcast=True, hash=False)   # fresh keys per search
-        # spread the chunks over the workers up front: the scheduler would otherwise queue them on the worker
-        # that holds the data first and steal only later (seen: both chunks on one of two workers)
-        where = sorted(client.scheduler_info().get("workers", {})) or [None]
-        futures = [client.submit(search_chunk, A_s, b_s, chunk, *args[2:], pure=False,
-                                 workers=None if where[0] is None else [where[k % len(where)]],
-                                 allow_other_workers=True)
-                   for k, chunk in enumerate(chunks)]
+        futures = [client.submit(search_chunk, A_s, b_s, chunk, *args[2:], pure=False) for chunk in chunks]
         for fut in as_completed(futures):
             yield from fut.result()
     else:
@@ -132,8 +126,7 @@ def _run_chunks(chunks, args, backend, workers, client, pool):
 
 
 def parallel_hooke_jeeves(A, b, s, *, center, half_width, starts=8, workers=None, seed=0, step=None, tol=None,
-                          max_iter=100000, pool=None, backend=None, client=None, optimum=None,
-                          chunks_per_worker=1):
+                          max_iter=100000, pool=None, backend=None, client=None, optimum=None):
     """Multi-start Hooke-Jeeves over the cells of a box, maximising d(lambda) = min_j (A_j lambda - b_j)/s_j.
 
     Parameters
@@ -141,7 +134,8 @@ def parallel_hooke_jeeves(A, b, s, *, center, half_width, starts=8, workers=None
     A, b, s : (r, n), (r,), (r,) the margin rows and their scales
     center, half_width : the search box (scalars or (n,))
     starts : number of start points in all (rounded up to a multiple of the number of cells)
-    workers : worker processes (``processes``) or the number of chunks per Dask worker
+    workers : worker processes (``processes``) or Dask chunks (default: the client's workers); the cells
+        are cut into that many chunks
     seed : the start points' seed (the answer is the same for every backend and number of workers)
     step, tol, max_iter : as for Hooke-Jeeves (default R/4 and 1e-9 R with R = max(half_width))
     pool : an open ``concurrent.futures`` executor to use
@@ -169,7 +163,7 @@ def parallel_hooke_jeeves(A, b, s, *, center, half_width, starts=8, workers=None
     if backend == "dask":
         workers = workers or max(1, len(client.scheduler_info().get("workers", {})))
     workers = workers or 1
-    n_chunks = 1 if backend == "serial" else min(len(cells), workers * chunks_per_worker)
+    n_chunks = 1 if backend == "serial" else min(len(cells), workers)
     A_s, b_s = scaled_rows(A, b, s)
     chunks = _chunks(list(enumerate(X0s)), n_chunks)
     best, values, its, evals, ends = None, [None] * len(cells), 0, 0, []
