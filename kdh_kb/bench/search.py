@@ -11,8 +11,8 @@ import time
 
 import numpy as np
 
-from kdh_kb.bench.runner import bench_case
 from kdh_kb.batch.jobs import BatchError
+from kdh_kb.bench.runner import bench_case
 from kdh_kb.resources import find_task
 
 

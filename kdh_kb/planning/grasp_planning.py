@@ -214,7 +214,7 @@ class PlanningProblem:
     def enumerate_applicable(self):
         """Candidates Lambda (C, ndim), Omega (C,) and the Psi matrix (C, V); returns C.
 
-        The Psi matrix is kept when it fits the memory cap (``planner.memory_mb``, default 256 MB) and
+        The Psi matrix is kept when it fits half of the memory cap (``planner.memory_mb``, default 256 MB) and
         computed again block by block for every search otherwise; blocks of candidates are sized so that
         the (block, V, m) temporaries fit the cap too, whatever the number of vertices.
         """

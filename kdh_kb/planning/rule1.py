@@ -22,7 +22,8 @@ from __future__ import annotations
 import numpy as np
 
 from kdh_kb.errors import BudgetError, InfeasibleError
-from kdh_kb.models.contact import cone_margins, friction_constraints
+from kdh_kb.models.contact import cone_margins
+from kdh_kb.optimization.constraints import friction_block
 from kdh_kb.optimization.lp import HighsLP
 
 RULE1_METHODS = ("nested", "grid")
@@ -30,13 +31,10 @@ KEEP_RTOL = 1e-7     # a grid value this close (relative to the axis span) outsi
 
 
 def pyramid_rows(grasp):
-    """The circumscribed pyramids of every contact as rows over lambda: ``A lambda >= b``."""
-    rows, rhs = [], []
-    for c, sl in zip(grasp.contacts, grasp.slices):
-        F_i, c_i = friction_constraints(c.model, c.mu_t, c.mu_n, c.f_max, "circumscribed")
-        rows.append(F_i @ grasp.N[sl])
-        rhs.append(c_i)
-    return np.vstack(rows), np.concatenate(rhs)
+    """The circumscribed pyramids of every contact as rows over lambda: ``A lambda >= b`` (section 6's friction
+    rows times N)."""
+    F, c, _, _ = friction_block(grasp, "circumscribed")
+    return F @ grasp.N, c
 
 
 def conditional_bounds(A, b, prefixes):
@@ -69,7 +67,7 @@ def lambda_bounds(grasp):
     The circumscribed pyramid (mu' = mu) contains the exact cone, so these are valid outer bounds of
     {lambda : N_i lambda in cone_i for all i}.  Returns an array (ndim, 2).
     """
-    from scipy.optimize import linprog     # here, not at import: it is most of the command's start-up
+    from scipy.optimize import linprog  # here, not at import: it is most of the command's start-up
 
     A, b = pyramid_rows(grasp)
     out = np.zeros((grasp.ndim, 2))
