@@ -24,3 +24,19 @@ def contract_checker():
     module = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(module)
     return module
+
+
+# Two PF fingers squeezing a sphere along x against a 900 mN push: the planner's closed-form fixture.
+TWO_FINGERS = """
+task: two_finger_squeeze
+units: {length: mm, force: mN, moment: mN*mm, angle: deg}
+object: {shape: sphere, radius: 20, position: [0, 0, 0]}
+contacts:
+  - {model: PF, point: [20, 0, 0], mu_t: 0.5, f_max: 1000}
+  - {model: PF, point: [-20, 0, 0], mu_t: 0.5, f_max: 1000}
+force_area:
+  vertices:
+    - [900, 0, 0, 0, 0, 0]
+    - [0, 0, 0, 0, 0, 0]
+planner: {grid: 201}
+"""

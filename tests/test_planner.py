@@ -4,7 +4,7 @@ import json
 
 import numpy as np
 import pytest
-from conftest import PEG, ROOT, TASKS
+from conftest import PEG, ROOT, TASKS, TWO_FINGERS
 
 from kdh_kb.cli.main import main
 from kdh_kb.io.taskfile import load_task, load_task_text
@@ -14,21 +14,6 @@ from kdh_kb.planning import grasp_planning as gp
 
 CHECK = ROOT.parent / "shared" / "contract" / "check_contract.py"
 HOLDABLE = [PEG, TASKS / "peg_mixed_contacts.yaml", TASKS / "four_finger_box.yaml"]
-
-TWO_FINGERS = """
-task: two_finger_squeeze
-units: {length: mm, force: mN, moment: mN*mm, angle: deg}
-object: {shape: sphere, radius: 20, position: [0, 0, 0]}
-contacts:
-  - {model: PF, point: [20, 0, 0], mu_t: 0.5, f_max: 1000}
-  - {model: PF, point: [-20, 0, 0], mu_t: 0.5, f_max: 1000}
-force_area:
-  vertices:
-    - [900, 0, 0, 0, 0, 0]
-    - [0, 0, 0, 0, 0, 0]
-planner: {grid: 201}
-"""
-
 
 def range_success(p, sid):
     """Rule 3 with the default readings (mean range force, printed success test), written out in Python."""

@@ -9,7 +9,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from conftest import PEG
+from conftest import PEG, TWO_FINGERS
 
 from kdh_kb.cli.readings import table_lines
 from kdh_kb.documents.contract import dumps
@@ -141,7 +141,7 @@ def test_readings_add_the_fails_switch_only_where_the_most_stable_force_fails():
     held = readings_document(sphere_task([0, W]))
     assert all(r["readings"]["interval_when_unstable"] == "either" for r in held["rows"])
     assert len(held["rows"]) == 16
-    task = load_task_text(TWO_FINGERS_FAILING)
+    task = load_task_text(TWO_FINGERS)
     doc = readings_document(task)
     both = [r for r in doc["rows"] if r["readings"]["interval_when_unstable"] != "either"]
     assert both and len(doc["rows"]) == 16 + len(both) // 2
@@ -152,16 +152,3 @@ def test_readings_add_the_fails_switch_only_where_the_most_stable_force_fails():
             assert r["bisection_steps"] > 0
 
 
-TWO_FINGERS_FAILING = """
-task: two_finger_squeeze
-units: {length: mm, force: mN, moment: mN*mm, angle: deg}
-object: {shape: sphere, radius: 20, position: [0, 0, 0]}
-contacts:
-  - {model: PF, point: [20, 0, 0], mu_t: 0.5, f_max: 1000}
-  - {model: PF, point: [-20, 0, 0], mu_t: 0.5, f_max: 1000}
-force_area:
-  vertices:
-    - [900, 0, 0, 0, 0, 0]
-    - [0, 0, 0, 0, 0, 0]
-planner: {grid: 201}
-"""
