@@ -57,6 +57,10 @@ def jamming_figure(doc):
             if sel:
                 ax1.scatter([p["fx_fz"] for p in sel], [p["m_rfz"] for p in sel], s=9, color=colour,
                             label=f"{state}, lambda within 20 % ({len(sel)})")
+    else:
+        ax1.text(0.5, 0.5, "no two-point state with a finite lambda = l / (2 r mu)"
+                 + (" (a frictionless hole)" if mu == 0 else ""), ha="center", va="center",
+                 transform=ax1.transAxes, fontsize=9)
     ax1.set_xlabel("F_x / F_z")
     ax1.set_ylabel("M / (r F_z)")
     ax1.set_title("Whitney's parallelogram (support on the peg, about the tip)")
@@ -65,7 +69,8 @@ def jamming_figure(doc):
             ax.axvline(1 / mu, color="grey", lw=0.8, ls="--")
             ax.axvline(-1 / mu, color="grey", lw=0.8, ls="--")
         ax.grid(alpha=0.3)
-        ax.legend(fontsize=7, loc="best")
+        if ax.get_legend_handles_labels()[0]:
+            ax.legend(fontsize=7, loc="best")
     fig.suptitle(f"Jamming diagram (Whitney 1982), mu = {mu:g}: simulated peg-in-hole states")
     fig.tight_layout()
     return fig
