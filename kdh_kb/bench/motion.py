@@ -17,6 +17,7 @@ Rows (each measured against a baseline in the same run):
 from __future__ import annotations
 
 import time
+from dataclasses import replace
 
 import numpy as np
 
@@ -27,11 +28,7 @@ from kdh_kb.resources import find_task
 @bench_case("motion")
 def bench_motion(quick=False):
     """cost per motion step (rolling RK4, forces, the whole peg insertion) for the three-finger hand"""
-    from kdh_kb.documents.simulate import (
-        moves_from_task,
-        rolling_contacts,
-        simulate_task,
-    )
+    from kdh_kb.documents.simulate import simulate_task
     from kdh_kb.io.taskfile import load_task
     from kdh_kb.motion.moves import Simulator
     from kdh_kb.motion.rolling import RollingHand, rk4_step
@@ -39,10 +36,10 @@ def bench_motion(quick=False):
 
     task = load_task(find_task("peg_in_hole"))
     g = task.grasp
-    rcs = rolling_contacts(task)
+    rcs = list(task.rolling_contacts)
     hand = RollingHand(rcs)
     X = [rc.initial_state(g.joint_angles[c.finger], c.r_oi_o, g.r_o_h, g.A_o_h) for rc, c in zip(rcs, g.contacts)]
-    moves = moves_from_task(task)
+    moves = list(task.motions)
     sim = Simulator(g, rcs, moves, task.force_area.vertices)
     from kdh_kb.math.screw import ScrewTrajectory
     from kdh_kb.motion.moves import ExecutedMotion
@@ -106,12 +103,14 @@ def closed_loop_rows(quick=False):
     from kdh_kb.documents.simulate import simulate_task
     from kdh_kb.io.taskfile import load_task
 
-    task = load_task(find_task("peg_insert_closed"))
-    task.motions[0]["sensor_spec"] = [s for s in task.motions[0]["sensor_spec"] if s["kind"] != "depth"]
-    open_task = load_task(find_task("peg_insert_closed"))
-    open_task.motions[0]["force_spec"] = {}          # no hole: a compliant move without external wrench
-    open_task.motions[0]["type"] = "COMPLIANT_MOVE"
-    del open_task.motions[0]["sensor_spec"]
+    loaded = load_task(find_task("peg_insert_closed"))
+    move = loaded.motions[0]
+    task = replace(loaded, motions=(replace(move, sensors=[s for s in move.sensors if s["kind"] != "depth"]),))
+    # no hole: a compliant move without external wrench
+    no_wrench = np.zeros(6)
+    open_move = replace(move, kind="COMPLIANT_MOVE", sensors=[], hole=None, use_force_area=False,
+                        wrench_start=no_wrench, wrench_end=no_wrench)
+    open_task = replace(loaded, motions=(open_move,))
     best = {"closed": [np.inf, np.inf], "open": [np.inf, np.inf]}
     n = {}
     for _ in range(1 if quick else 3):

@@ -30,7 +30,7 @@ n = int(sys.argv[1])
 W = np.random.default_rng(0).uniform(lo, hi, size=(n, 6))
 before = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
 t0 = time.perf_counter()
-res = plan_grasp(task.grasp, W, dict(task.planner) | {"grid": int(sys.argv[2])})
+res = plan_grasp(task.grasp, W, task.planner.settings() | {"grid": int(sys.argv[2])})
 print(json.dumps({"rss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024, "before_mb": before / 1024,
                   "time": time.perf_counter() - t0, "success": bool(res.success)}))
 """
@@ -41,7 +41,7 @@ def _plan_time(name, grid, rule1):
     from kdh_kb.knowledge.planner import plan_grasp
 
     task = load_task(find_task(name))
-    settings = dict(task.planner) | {"grid": grid, "rule1": rule1, "budget": 10**8}
+    settings = task.planner.settings() | {"grid": grid, "rule1": rule1, "budget": 10**8}
     t0 = time.perf_counter()
     res = plan_grasp(task.grasp, task.force_area.vertices, settings)
     return time.perf_counter() - t0, res, task.grasp.ndim

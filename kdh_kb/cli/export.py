@@ -29,14 +29,7 @@ def register(sub):
 
 def _inputs(task):
     """Files the task was read from (an output must not replace one of them)."""
-    out = [task.path] if task.path else []
-    spec = task.hand_spec if isinstance(task.hand_spec, dict) else {}
-    for key in ("urdf", "mjcf"):
-        if key in spec:
-            out.append(task.base_dir / spec[key])
-    if task.object.get("shape") == "mesh":
-        out.append(Path(task.object["mesh"]))
-    return {p.resolve() for p in out}
+    return {Path(p).resolve() for p in task.input_files}
 
 
 def _mjcf(task, hand_only, out_dir):

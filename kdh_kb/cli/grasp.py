@@ -6,7 +6,6 @@ import sys
 import numpy as np
 
 from kdh_kb.documents.contract import dumps
-from kdh_kb.documents.grasp import check_sections, grasp_document
 from kdh_kb.io.taskfile import load_task
 from kdh_kb.resources import find_task
 
@@ -21,9 +20,21 @@ def register(sub):
     p.set_defaults(func=run_grasp)
 
 
+def checked_sections(task):
+    """What loading the task checked beyond the grasp (the loader makes every check; this only names them)."""
+    checked = []
+    if task.motions:
+        checked.append(f"motions ({len(task.motions)} moves)")
+    if task.simulator is not None and task.tolerances.given:
+        checked.append("simulator")
+    if task.rules:
+        checked.append(f"rule files ({len(task.rules)}, found, not loaded)")
+    return checked
+
+
 def run_validate(args):
     task = load_task(find_task(args.task))
-    checked = check_sections(task)
+    checked = checked_sections(task)
     g = task.grasp
     print(f"{task.path}: valid. {len(g.contacts)} contacts ({', '.join(c.model for c in g.contacts)}), "
           f"ndim = {g.ndim}, rank G = {g.rank}, {len(task.force_area.vertices)} force-area vertices"
@@ -32,6 +43,8 @@ def run_validate(args):
 
 
 def run_grasp(args):
+    from kdh_kb.documents.grasp import grasp_document
+
     task = load_task(find_task(args.task))
     doc = grasp_document(task)
     if args.json:

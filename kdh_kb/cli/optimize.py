@@ -93,7 +93,7 @@ def run_optimize(args):
     if args.json:
         print(dumps(doc))
         return 0 if doc["success"] else 1
-    u = task.units
+    u = task.units.as_dict()
     lam = np.atleast_2d(r.lam)
     print(f"task {task.name}: {r.solver}, objective {r.objective}, {r.mode}, distance {r.distance}, "
           f"pyramid {r.pyramid}, torque limits {'on' if doc['torque_limits'] else 'off'}")
@@ -120,7 +120,7 @@ def run_compare(args):
     if args.json:
         print(dumps({"task": task.name, "rows": rows}))
         return 0
-    u = task.units["force"]
+    u = task.units.force
     print(f"task {task.name}: the same grasp and force area for every method ({len(task.force_area.vertices)} "
           f"vertices); margins and forces in {u}")
     lams = {id(r): "(" + ", ".join(f"{v:.1f}" for v in np.ravel(np.asarray(r["lambda"], float))) + ")"

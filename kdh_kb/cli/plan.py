@@ -43,7 +43,7 @@ def run_plan(args):
         print(dumps(doc))
         return 0 if doc["success"] else 1
     out = sys.stdout
-    unit = task.units.get("force", "")
+    unit = task.units.force
     lam = ", ".join(f"{v:.1f}" for v in doc["lambda"])
     lo, hi = doc["stability_interval"]
     state = "success" if doc["success"] else f"FAILED ({doc['failed_rule']})"

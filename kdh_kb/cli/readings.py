@@ -54,7 +54,7 @@ def run_readings(args):
         print(dumps(doc))
     else:
         print(f"task {task.name}: the section 5 planner under each reading (docs/planner.md, Readings); forces in "
-              f"{task.units.get('force', '')}, margin = worst exact-cone margin over the vertices")
-        for line in table_lines(doc, task.units.get("force", "")):
+              f"{task.units.force}, margin = worst exact-cone margin over the vertices")
+        for line in table_lines(doc, task.units.force):
             print(line)
     return 0 if doc["success"] else 1

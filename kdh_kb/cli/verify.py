@@ -84,7 +84,7 @@ def _contact_line(r, F, L):
 
 def print_report(task, doc, out=None):
     out = out or sys.stdout
-    L, F = task.units.get("length", ""), task.units.get("force", "")
+    L, F = task.units.length, task.units.force
     best = "" if doc["planned_success"] else " (best attempt)"
     print(f"task {task.name}: MuJoCo check of the {doc['method']} grip, lambda{best} = ("
           + ", ".join(f"{v:.1f}" for v in doc["lambda"]) + f") {F}", file=out)

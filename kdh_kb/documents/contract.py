@@ -61,7 +61,7 @@ DOCUMENT_ANGLE_UNIT = "rad"
 def document_units(task):
     """The units of a document's numbers: the task's lengths, forces and moments; angles always in radians
     (joint angles, rotations, surface angles), whatever unit the task file writes its angles in."""
-    return dict(task.units, angle=DOCUMENT_ANGLE_UNIT)
+    return dict(task.units.as_dict(), angle=DOCUMENT_ANGLE_UNIT)
 
 
 def base_document(task):
@@ -73,7 +73,7 @@ def base_document(task):
     return {
         "task": task.name,
         "units": document_units(task),
-        "task_units": task.units,
+        "task_units": task.units.as_dict(),
         "contacts": [contact_entry(g, c, i) for i, c in enumerate(g.contacts)],
         "grip_matrix": g.G,
         "null_matrix": g.N,

@@ -11,69 +11,30 @@ import numpy as np
 
 from kdh_kb import progress
 from kdh_kb.documents.contract import base_document
-from kdh_kb.errors import KdhError, TaskError
+from kdh_kb.errors import KdhError
 from kdh_kb.io.schema import WRENCH_KEYS
-from kdh_kb.io.taskfile import box_vertices, line_of, load_task
+from kdh_kb.io.sections import box_vertices
+from kdh_kb.io.taskfile import load_task
 from kdh_kb.math.hull import affine_basis, extreme_rows, in_hull  # noqa: F401  (tests and bench read them here)
 from kdh_kb.peg import insertion as peg
 
 
-def _fail(task, message, key_path):
-    raise TaskError(message, task.path, ".".join(key_path), line_of(task.lines, key_path))
-
-
-def model_from_task(task):
-    """The PegHole model, the tolerance ranges (x, z in length units, phi in rad) and the sweep settings."""
-    sim, tol, obj = task.simulator, task.tolerances, task.object
-    if not sim:
-        raise TaskError("the task has no 'simulator' section (see docs/force-simulator.md)", task.path)
-    if not tol:
-        raise TaskError("the task has no 'tolerances' section to sweep", task.path)
-    ang = np.pi / 180.0 if task.units.get("angle") == "deg" else 1.0
-    if obj.get("shape") != "cylinder" and ("peg_radius" not in sim or "tip" not in sim):
-        _fail(task, f"the peg simulator needs a cylinder object (got {obj.get('shape')!r}) or both "
-                    f"simulator.peg_radius and simulator.tip", ("object", "shape"))
-    for k in ("y", "phi_x"):
-        lo, hi = tol.get(k, [0, 0])
-        if lo != 0 or hi != 0:
-            _fail(task, f"the planar (x-z) peg model sweeps x, z and phi_y only; tolerances.{k} must be [0, 0] "
-                        f"(got [{lo}, {hi}])", ("tolerances", k))
-    r = float(sim.get("peg_radius", obj.get("radius", 0.0)))
-    z_tip = float(sim.get("tip", -obj.get("length", 0.0) / 2))
-    pivot = sim.get("tolerance_pivot", "tip")
-    z_pivot = z_tip if pivot == "tip" else 0.0 if pivot == "com" else float(pivot)
-    k = sim["stiffness"]
-    try:
-        model = peg.PegHole(r=r, R=float(sim["hole_radius"]), chamfer_width=float(sim["chamfer"]["width"]),
-                            chamfer_angle=float(sim["chamfer"]["angle"]) * ang, hole_depth=float(sim["hole_depth"]),
-                            mu=float(sim["mu"]), k_x=float(k["x"]), k_z=float(k["z"]), k_theta=float(k["phi"]),
-                            z_tip=z_tip, z_c=float(sim.get("compliance_centre", 0.0)), z_pivot=z_pivot)
-    except KdhError as exc:
-        raise TaskError(str(exc), task.path, "simulator", line_of(task.lines, ("simulator",))) from None
-    d = sim["depth"]
-    if d["end"] <= d["start"]:
-        _fail(task, f"depth.end ({d['end']}) must exceed depth.start ({d['start']})", ("simulator", "depth"))
-    depths = np.arange(d["start"], d["end"] + 1e-9 * d["step"], d["step"])
-    ranges = {key: tuple(float(v) for v in tol.get(key, [0, 0])) for key in ("x", "z", "phi_y")}
-    samp = sim.get("sampling", {})
-
-    def step_of(key, scale=1.0):
-        lo, hi = ranges[key]
-        return float(samp[key]) * scale if key in samp else max(abs(hi - lo) / 2, 0.0) * scale
-
-    settings = {
-        "x": ranges["x"], "z": ranges["z"], "phi": (ranges["phi_y"][0] * ang, ranges["phi_y"][1] * ang),
-        "steps": (step_of("x"), step_of("z"), step_of("phi_y", ang)),
-        "depths": depths, "stop_force": float(sim.get("stop_force", np.inf)), "angle_unit": ang,
-    }
-    return model, settings
+def sweep_of(task):
+    """The task's PegHole model and the sweep of its tolerances (the ``simulator`` section, read by
+    ``io.simulator``); refused without a simulator or tolerances section."""
+    if task.simulator is None:
+        raise task.error("the task has no 'simulator' section (see docs/force-simulator.md)")
+    if not task.tolerances.given:
+        raise task.error("the task has no 'tolerances' section to sweep")
+    return task.simulator.peg, task.simulator.sweep
 
 
 def simulate_task(task):
-    model, st = model_from_task(task)
-    runs = np.prod([len(peg.tolerance_samples(*st[k], st["steps"][i])) for i, k in enumerate(("x", "z", "phi"))])
+    """(model, sweep, result) of the insertions over the task's tolerances."""
+    model, st = sweep_of(task)
+    runs = np.prod([len(peg.tolerance_samples(*rng, step)) for rng, step in zip((st.x, st.z, st.phi), st.steps)])
     with progress.bar(total=int(runs), desc="forces: insertion runs", unit="run"):
-        res = peg.sweep(model, st["x"], st["z"], st["phi"], st["depths"], st["steps"], st["stop_force"])
+        res = peg.sweep(model, st.x, st.z, st.phi, st.depths, st.steps, st.stop_force)
     return model, st, res
 
 
@@ -183,7 +144,7 @@ def forces_document(task, vertices="hull"):
         raise KdhError("the simulator produced non-finite wrenches")
     V = hull_vertices(W) if vertices == "hull" else box_vertices(box_ranges(W), "all")
     doc = base_document(task)
-    ang = st["angle_unit"]
+    ang = task.units.per_angle
     states = Counter(s.state for run in res.runs for s in run["states"])
     finals = Counter(run["states"][-1].state for run in res.runs)
     warnings = []
@@ -191,7 +152,8 @@ def forces_document(task, vertices="hull"):
     if missed:
         r = missed[0]
         warnings.append(f"in {len(missed)} of {len(res.runs)} runs the tip landed on the hole's top face beyond "
-                        f"the chamfer (first: x = {r['x']:g}, z = {r['z']:g}, phi_y = {r['phi'] / ang:g} {task.units.get('angle', 'rad')}); widen "
+                        f"the chamfer (first: x = {r['x']:g}, z = {r['z']:g}, phi_y = {r['phi'] / ang:g} "
+                        f"{task.units.angle}); widen "
                         f"simulator.chamfer.width or narrow the tolerances (their forces are in the area)")
     doc.update({
         "command": "forces",

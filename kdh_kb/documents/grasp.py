@@ -1,31 +1,10 @@
-"""The checks of ``kdh-plan validate`` and the grasp document (``kdh-plan grasp``).
+"""The grasp document (``kdh-plan grasp``): the statics of the grasp.
 """
 from __future__ import annotations
 
 import numpy as np
 
 from kdh_kb.documents.contract import base_document, refuse_nan_success
-
-
-def check_sections(task):
-    """The checks of the motions, simulator and rules sections that `simulate` / `forces` / `plan` would make
-    before they run (cheap: no motion is integrated, no insertion simulated, no rule loaded); returns what was
-    checked."""
-    checked = []
-    if task.motions:
-        from kdh_kb.documents.simulate import moves_from_task, rolling_contacts
-        moves_from_task(task)
-        rolling_contacts(task)
-        checked.append(f"motions ({len(task.motions)} moves)")
-    if task.simulator and task.tolerances:
-        from kdh_kb.documents.forces import model_from_task
-        model_from_task(task)
-        checked.append("simulator")
-    if task.rules:
-        from kdh_kb.knowledge.planner import task_rule_files
-        task_rule_files(task, allow_rules=True)    # only that the files exist: nothing is loaded or run
-        checked.append(f"rule files ({len(task.rules)}, found, not loaded)")
-    return checked
 
 
 def grasp_document(task):

@@ -14,21 +14,9 @@ from kdh_kb.errors import KdhError
 from kdh_kb.models.contact import cone_margins
 from kdh_kb.optimization.optimize import optimize
 
-HJ_KEYS = ("step", "tol", "max_iter", "starts", "workers", "seed", "start", "restarts", "polish")
 # what a parallel search reports: regions and starts searched, where, and (with the exact LP optimum) how far
 # the best end point is below it and how many starts stalled
 SEARCH_KEYS = ("regions", "starts", "workers", "backend", "evaluations", "optimum", "gap", "stalled")
-
-
-def options_of(task, **overrides):
-    """The optimize() keywords from the task's optimizer section, overridden by non-None arguments."""
-    sec = dict(task.optimizer)
-    hj = sec.pop("hj", {})
-    opts = {k: v for k, v in sec.items() if k in ("solver", "objective", "distance", "pyramid", "mode",
-                                                 "torque_limits", "lexicographic")}
-    opts.update({k: hj[k] for k in HJ_KEYS if k in hj})
-    opts.update({k: v for k, v in overrides.items() if v is not None})
-    return opts
 
 
 def quality(grasp, F, tau):
@@ -56,8 +44,8 @@ def optimize_document(task, **opts):
 
 def optimize_run(task, **opts):
     """(document, OptResult) of ``optimize_document``."""
-    opts = options_of(task, **opts)
-    r = optimize(task.grasp, task.force_area.vertices, units=task.units, **opts)
+    opts = task.optimizer.options(**opts)
+    r = optimize(task.grasp, task.force_area.vertices, units=task.units.as_dict(), **opts)
     g, W = task.grasp, task.force_area.vertices
     doc = base_document(task)
     doc.update({
@@ -113,14 +101,14 @@ def compare_rows(task, allow_rules=False):
         except KdhError as exc:
             rows.append({"method": "planner (section 5)", "available": False, "success": False,
                          "reason": f"failed: {exc}", "note": f"failed: {exc}"})
-    opts = options_of(task)
+    opts = task.optimizer.options()
     base = {k: v for k, v in opts.items() if k in ("pyramid", "torque_limits", "lexicographic")}
     hj = {k: v for k, v in opts.items() if k in ("step", "tol", "max_iter", "start", "restarts", "polish")}
     for label, kw in (("hooke-jeeves", dict(solver="hooke-jeeves", **hj)),
                       ("lp (geometric)", dict(solver="lp")),
                       ("lp (literal)", dict(solver="lp", distance="literal")),
                       ("socp (exact cone)", dict(solver="socp"))):
-        r = optimize(g, W, units=task.units, **base, **kw)
+        r = optimize(g, W, units=task.units.as_dict(), **base, **kw)
         rows.append({"method": label, "available": True, "success": r.success, "reason": r.reason,
                      "status": r.status, "lambda": r.lam,
                      "value": r.value, "time": r.time, **quality(g, r.F, r.tau),

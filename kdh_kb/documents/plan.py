@@ -5,8 +5,6 @@ from __future__ import annotations
 import numpy as np
 
 from kdh_kb.documents.contract import base_document, per_vertex_contact_forces, refuse_nan_success
-from kdh_kb.errors import TaskError
-from kdh_kb.io.taskfile import line_of
 from kdh_kb.planning.grasp_planning import READINGS
 
 
@@ -14,9 +12,8 @@ def require_finite_force_limits(task):
     """The planner's truncated cones need f_max at every contact: say which contact, file and line."""
     for i, c in enumerate(task.grasp.contacts):
         if not np.isfinite(c.f_max):
-            raise TaskError(f"contact {c.name}: the rule-based planner needs a finite f_max (its cones are "
-                            f"truncated there); give 'f_max' for this contact", task.path, f"contacts[{i}]",
-                            line_of(task.lines, ("contacts", i)))
+            raise task.error(f"contact {c.name}: the rule-based planner needs a finite f_max (its cones are "
+                             f"truncated there); give 'f_max' for this contact", ("contacts", i))
 
 
 def plan_document(task, *, explain=False, trace=None, allow_rules=False, budget=None):
@@ -60,8 +57,7 @@ def plan_document(task, *, explain=False, trace=None, allow_rules=False, budget=
 
 def readings_of(task, settings):
     """The readings of the paper a plan used: the planner's switches and the object's contact frames."""
-    default = str(task.object.get("contact_frames", "gauss"))
-    frames = {str(c.get("frame", default)) for c in task.raw.get("contacts", [])} or {default}
+    frames = {c.frame for c in task.contacts} or {task.object.contact_frames}
     return {**{k: settings[k] for k in READINGS}, "contact_frames": "/".join(sorted(frames))}
 
 

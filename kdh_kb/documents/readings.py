@@ -10,28 +10,18 @@ or filtered by it.
 """
 from __future__ import annotations
 
-import copy
 from itertools import product
 
 import numpy as np
 
 from kdh_kb.documents.contract import base_document
 from kdh_kb.documents.plan import require_finite_force_limits
-from kdh_kb.io.taskfile import build_task
+from kdh_kb.io.taskfile import with_contact_frames
 
 PAPER = {"lambda": [5400.0, 6300.0, 5200.0], "stability_interval": [0.0, 1100.0],
          "source": "section 7: lambda = (5400, 6300, 5200) mN, stability interval [0, 1100]"}
 SWITCHES = {"contact_frames": ("gauss", "paper"), "security_success": ("printed", "positive"),
             "psi_max": ("min-over-vertices", "grasp-force-alone"), "range_force": ("mean", "hull-centroid")}
-
-
-def task_with_frames(task, frames):
-    """The task rebuilt with every contact frame of the given kind (object.contact_frames)."""
-    data = copy.deepcopy(task.raw)
-    data["object"]["contact_frames"] = frames
-    for c in data["contacts"]:
-        c.pop("frame", None)
-    return build_task(data, task.path, task.lines)
 
 
 def readings_document(task, *, allow_rules=False):
@@ -43,9 +33,9 @@ def readings_document(task, *, allow_rules=False):
     extra = task_rule_files(task, allow_rules)
     rows = []
     for frames in SWITCHES["contact_frames"]:
-        t = task_with_frames(task, frames)
+        t = with_contact_frames(task, frames)
         for sec, pmax, rf in product(*(SWITCHES[k] for k in ("security_success", "psi_max", "range_force"))):
-            settings = t.planner | {"security_success": sec, "psi_max": pmax, "range_force": rf}
+            settings = t.planner.settings() | {"security_success": sec, "psi_max": pmax, "range_force": rf}
             for unstable in (True, False):
                 res = plan_grasp(t.grasp, t.force_area.vertices, settings | {"interval_when_unstable": unstable},
                                  extra_rules=extra)

@@ -100,7 +100,7 @@ def fmt(values):
 def mesh_file_for(obj, base_dir, out_dir):
     """The object's mesh file as a written description names it: relative to the output's directory when
     it lies below it, else absolute."""
-    path = Path(obj["mesh"])
+    path = Path(obj.mesh)
     if not path.is_absolute():
         path = Path(base_dir) / path
     path = path.resolve()

@@ -53,7 +53,7 @@ def finger_mjcf(finger, ls, fs, indent="      "):
 
 def hand_mjcf(task):
     """The MJCF text of a task's hand alone (SI units): the description ``hand: {mjcf: ...}`` reads back."""
-    ls, fs = si_scales(task.units)
+    ls, fs = si_scales(task.units.as_dict())
     hand = task.grasp.hand
     if hand is None:
         raise KdhError("the task has no hand (hand: none): nothing to write with --hand-only")

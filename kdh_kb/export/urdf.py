@@ -75,22 +75,21 @@ def finger_urdf(finger, ls, fs, parent="palm"):
 
 def object_geometry_urdf(obj, ls, out_dir=None, base_dir=None):
     """The <geometry> of a task's object section (an ellipsoid has none in URDF: its bounding sphere)."""
-    shape = obj.get("shape")
-    if "mesh" in obj:
-        s = float(obj.get("scale", 1.0)) / ls
+    if obj.shape == "mesh":
+        s = obj.scale / ls
         return f'<mesh filename="{mesh_file_for(obj, base_dir or ".", out_dir)}" scale="{fmt([s, s, s])}"/>'
-    if shape == "sphere":
-        return f'<sphere radius="{fmt(obj["radius"] / ls)}"/>'
-    if shape == "cylinder":
-        return f'<cylinder radius="{fmt(obj["radius"] / ls)}" length="{fmt(obj["length"] / ls)}"/>'
-    if shape == "box":
-        return f'<box size="{fmt(np.asarray(obj["size"], float) / ls)}"/>'
-    return f'<sphere radius="{fmt(max(obj["semi_axes"]) / ls)}"/>'
+    if obj.shape == "sphere":
+        return f'<sphere radius="{fmt(obj.radius / ls)}"/>'
+    if obj.shape == "cylinder":
+        return f'<cylinder radius="{fmt(obj.radius / ls)}" length="{fmt(obj.length / ls)}"/>'
+    if obj.shape == "box":
+        return f'<box size="{fmt(np.asarray(obj.size, float) / ls)}"/>'
+    return f'<sphere radius="{fmt(max(obj.semi_axes) / ls)}"/>'
 
 
 def scene_urdf(task, hand_only=False, out_dir=None):
     """The URDF text of a task: hand (if any), object and contact frames (unless ``hand_only``)."""
-    ls, fs = si_scales(task.units)
+    ls, fs = si_scales(task.units.as_dict())
     g = task.grasp
     name = task.name if not hand_only or g.hand is None else g.hand.name
     lines = ['<?xml version="1.0"?>',

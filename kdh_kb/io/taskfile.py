@@ -1,4 +1,4 @@
-"""Declarative task files (YAML): safe loading with line numbers, schema validation, the Task object.
+"""Declarative task files (YAML): safe loading with line numbers, schema validation, the typed Task.
 
 Every error names the file, the key path (``contacts[1].mu_t``) and the line.  Reading and parsing
 (``read_source``, ``load_yaml_with_lines``: safe loading, duplicate keys refused, bounded) live in
@@ -6,7 +6,7 @@ yaml_lines.py; ``validate`` refuses non-finite numbers anywhere, then checks the
 """
 from __future__ import annotations
 
-import itertools
+import copy
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -14,10 +14,29 @@ import jsonschema
 import numpy as np
 
 from kdh_kb.errors import GraspError, TaskError, UnreachableError
+from kdh_kb.io import limits
 from kdh_kb.io.hands import described_hand, is_described
 from kdh_kb.io.meshes import mesh_object_surfaces, resolve_mesh_path
-from kdh_kb.io import limits
-from kdh_kb.io.schema import TASK_SCHEMA, WRENCH_KEYS
+from kdh_kb.io.motions import read_moves, rolling_contacts
+from kdh_kb.io.schema import TASK_SCHEMA
+from kdh_kb.io.sections import (
+    ContactSection,
+    Fingertip,
+    ForceArea,
+    ObjectSection,
+    OptimizerSection,
+    PlannerSection,
+    Tolerances,
+    Units,
+    fingertip_section,
+    force_area_section,
+    object_section,
+    optimizer_section,
+    planner_section,
+    tolerances_section,
+    units_section,
+)
+from kdh_kb.io.simulator import SimulatorSection, simulator_section
 from kdh_kb.io.yaml_lines import (  # noqa: F401  (read_source and the YAML helpers are imported from here)
     TaskLoader,
     check_numbers,
@@ -27,7 +46,6 @@ from kdh_kb.io.yaml_lines import (  # noqa: F401  (read_source and the YAML help
     read_source,
 )
 from kdh_kb.math import surfaces
-from kdh_kb.math.hull import extreme_rows, unique_rows  # noqa: F401  (the force area's keep: modes)
 from kdh_kb.math.rigid import check_rotation, frame_from_normal, rot_x, rot_y, rot_z, rotation_between
 from kdh_kb.models.grasp import Contact, Grasp
 from kdh_kb.models.kdh import kdh_hand
@@ -39,36 +57,47 @@ _VALIDATOR = jsonschema.Draft202012Validator(TASK_SCHEMA)
 
 # ------------------------------------------------------------------------------------------------
 @dataclass
-class ForceArea:
-    """The task force area EA: external wrenches on the object (object frame), one row a vertex."""
-
-    vertices: np.ndarray
-    keep: str = "all"
-    source: str = "vertices"
-
-
-@dataclass
 class Task:
+    """A task file read once: the grasp, the force area and every section typed and checked (sections.py).
+
+    ``motions`` are the moves (radians, object frame) and ``rolling_contacts`` the rolling geometry of
+    every contact (both empty without motions); ``simulator`` is None without that section; ``rule_files``
+    are the task's own rule files, found; ``input_files`` every file the task was read from.
+    """
+
     name: str
     path: Path | None
-    units: dict
+    units: Units
     grasp: Grasp
     force_area: ForceArea
-    object: dict
-    hand_spec: object
-    planner: dict = field(default_factory=dict)
-    optimizer: dict = field(default_factory=dict)
-    motions: list = field(default_factory=list)
-    rules: list = field(default_factory=list)
-    tolerances: dict = field(default_factory=dict)
-    simulator: dict = field(default_factory=dict)
-    raw: dict = field(default_factory=dict)
-    lines: dict = field(default_factory=dict)
-    contact_offsets: dict = field(default_factory=dict)   # mesh objects: signed distance of each given point
+    object: ObjectSection
+    contacts: tuple = ()
+    planner: PlannerSection = field(default_factory=PlannerSection)
+    optimizer: OptimizerSection = field(default_factory=OptimizerSection)
+    motions: tuple = ()
+    rolling_contacts: tuple = ()
+    tolerances: Tolerances = field(default_factory=Tolerances)
+    simulator: SimulatorSection | None = None
+    fingertip: Fingertip = field(default_factory=Fingertip)
+    rules: tuple = ()
+    rule_files: tuple = ()
+    input_files: tuple = ()
+    lines: dict = field(default_factory=dict, repr=False)
+    _data: dict = field(default_factory=dict, repr=False)
 
     @property
     def base_dir(self):
         return self.path.parent if self.path else Path.cwd()
+
+    @property
+    def contact_offsets(self):
+        """Mesh objects: contact name -> signed distance (outside > 0) of its given point from the mesh."""
+        return {c.name: s.offset for c, s in zip(self.grasp.contacts, self.contacts) if s.offset is not None}
+
+    def error(self, message, key_path=()):
+        """A TaskError at ``key_path`` of this task's file (with its line where the file was read)."""
+        return TaskError(message, str(self.path) if self.path else None, key_path_str(key_path) or None,
+                         line_of(self.lines, key_path))
 
 
 class _Ctx:
@@ -156,61 +185,105 @@ def build_task(data, path=None, lines=None):
     ctx = _Ctx(source, lines)
     validate(data, source, lines)
     check_workload(data, ctx)
-    units = {"length": "mm", "force": "mN", "moment": "mN*mm", "angle": "rad"} | data.get("units", {})
-    ang = np.pi / 180.0 if units["angle"] == "deg" else 1.0
+    units = units_section(data.get("units"))
+    ang = units.per_angle
+    base_dir = path.parent if path else Path.cwd()
     hand_spec = data.get("hand", "none")
     if is_described(hand_spec):
-        hand = described_hand(hand_spec, units, ang, ctx, path.parent if path else Path.cwd())
+        hand = described_hand(hand_spec, units.as_dict(), ang, ctx, base_dir)
     else:
         hand = _build_hand(hand_spec, ang, ctx)
-    obj = data["object"]
-    if "mesh" in obj:   # the object section as every later reader sees it: shape "mesh", the resolved file
-        obj = dict(obj, shape="mesh", mesh=str(resolve_mesh_path(obj["mesh"], path.parent if path else Path.cwd()).absolute()))
-    shape_surfaces = _object_surfaces(obj, ctx)
-    r_o_h = np.asarray(obj["position"], float)
-    A_o_h = _rotation(obj.get("rotation"), ang, ctx, ("object", "rotation"))
-    contacts = [_build_contact(i, c, shape_surfaces, obj, hand, ang, ctx) for i, c in enumerate(data["contacts"])]
+    obj = _read_object(data["object"], base_dir, ang, ctx)
+    built = [_build_contact(i, c, obj, hand, ang, ctx) for i, c in enumerate(data["contacts"])]
+    contacts = [c for c, _ in built]
+    grasp = _build_grasp(data, contacts, hand, obj, ang, ctx)
+    tolerances = tolerances_section(data.get("tolerances"))
+    simulator = (simulator_section(data["simulator"], obj, tolerances, ang, ctx) if data.get("simulator") else None)
+    fingertip = fingertip_section(data.get("fingertip"), ang, ctx)
+    sections = tuple(s for _, s in built)
+    motions = read_moves(data.get("motions", []), grasp, simulator, ang, ctx)
+    rules = tuple(data.get("rules", []))
+    return Task(
+        name=data["task"], path=path, units=units, grasp=grasp, force_area=force_area_section(data["force_area"], ctx),
+        object=obj, contacts=sections, planner=planner_section(data.get("planner")),
+        optimizer=optimizer_section(data.get("optimizer")), motions=motions,
+        rolling_contacts=rolling_contacts(grasp, obj, sections, fingertip, ctx) if motions else (),
+        tolerances=tolerances, simulator=simulator, fingertip=fingertip, rules=rules,
+        rule_files=_rule_files(rules, base_dir, ctx), input_files=_input_files(path, hand_spec, obj, base_dir),
+        lines=lines, _data=data,
+    )
+
+
+def with_contact_frames(task, frames):
+    """The task rebuilt with every contact frame of the given kind (``object.contact_frames``)."""
+    data = copy.deepcopy(task._data)
+    data["object"]["contact_frames"] = frames
+    for c in data["contacts"]:
+        c.pop("frame", None)
+    return build_task(data, task.path, task.lines)
+
+
+def _read_object(spec, base_dir, ang, ctx):
+    """The object section with its surfaces (a mesh file resolved against the task's folder and read)."""
+    mesh_path = resolve_mesh_path(spec["mesh"], base_dir).absolute() if "mesh" in spec else None
+    A_o_h = _rotation(spec.get("rotation"), ang, ctx, ("object", "rotation"))
+    if mesh_path is not None:
+        spec = dict(spec, shape="mesh", mesh=str(mesh_path))
+    return object_section(spec, mesh_path, A_o_h, _object_surfaces(spec, ctx))
+
+
+def _build_grasp(data, contacts, hand, obj, ang, ctx):
+    """The Grasp of the contacts at the object's pose, its joint angles (the IK or the given ones) checked."""
     joint_angles = _joint_angles(data.get("joint_angles"), hand, contacts, ang, ctx)
     try:
-        grasp = Grasp(contacts, hand, r_o_h, A_o_h, joint_angles=joint_angles,
+        grasp = Grasp(contacts, hand, np.asarray(obj.position, float), obj.rotation, joint_angles=joint_angles,
                       null_basis=data.get("null_basis", "auto"))
     except UnreachableError as exc:
         idx = next(i for i, c in enumerate(contacts) if c.finger == exc.finger)
         ctx.fail(exc.describe((data.get("units") or {}).get("length")), ("contacts", idx))
     except GraspError as exc:
         ctx.fail(str(exc), ("contacts",))
-    if hand is not None:
-        for i, c in enumerate(contacts):
-            if c.finger is not None:
-                finger = hand.finger(c.finger)
-                q = grasp.joint_angles[c.finger]
-                if joint_angles and c.finger in joint_angles:
-                    # given angles replace the IK: the fingertip must still touch its contact
-                    r_f_h = finger.forward_hand(q)[0]
-                    miss = float(np.linalg.norm(r_f_h - grasp.tip_center_target(c)))
-                    if miss > ON_SURFACE_RTOL * _object_scale(obj):
-                        ctx.fail(f"finger {c.finger}: with these joint angles the fingertip centre is {miss:.4g} "
-                                 f"length units from where it touches contact {c.name} (at most "
-                                 f"{ON_SURFACE_RTOL * _object_scale(obj):.3g}); leave joint_angles out to use the IK",
-                                 ("joint_angles", _joint_angles_key(data["joint_angles"], c.finger)))
-                if not finger.within_limits(q):
-                    ctx.fail(f"finger {c.finger}: joint angles {np.round(np.rad2deg(q), 2).tolist()} deg break the "
-                             f"joint limits", ("contacts", i))
-    force_area = _build_force_area(data["force_area"], ctx)
-    return Task(
-        name=data["task"], path=path, units=units, grasp=grasp, force_area=force_area, object=obj,
-        contact_offsets=_contact_offsets(data["contacts"], grasp, shape_surfaces) if obj["shape"] == "mesh" else {},
-        hand_spec=data.get("hand", "none"), planner=data.get("planner", {}),
-        optimizer=_capped(data.get("optimizer", {})),
-        motions=data.get("motions", []), rules=data.get("rules", []), tolerances=data.get("tolerances", {}),
-        simulator=data.get("simulator", {}), raw=data, lines=lines,
-    )
+    if hand is None:
+        return grasp
+    for i, c in enumerate(contacts):
+        if c.finger is None:
+            continue
+        finger = hand.finger(c.finger)
+        q = grasp.joint_angles[c.finger]
+        if joint_angles and c.finger in joint_angles:
+            # given angles replace the IK: the fingertip must still touch its contact
+            miss = float(np.linalg.norm(finger.forward_hand(q)[0] - grasp.tip_center_target(c)))
+            if miss > ON_SURFACE_RTOL * _object_scale(obj):
+                ctx.fail(f"finger {c.finger}: with these joint angles the fingertip centre is {miss:.4g} "
+                         f"length units from where it touches contact {c.name} (at most "
+                         f"{ON_SURFACE_RTOL * _object_scale(obj):.3g}); leave joint_angles out to use the IK",
+                         ("joint_angles", _joint_angles_key(data["joint_angles"], c.finger)))
+        if not finger.within_limits(q):
+            ctx.fail(f"finger {c.finger}: joint angles {np.round(np.rad2deg(q), 2).tolist()} deg break the "
+                     f"joint limits", ("contacts", i))
+    return grasp
 
 
-def _contact_offsets(specs, grasp, shape_surfaces):
-    """Signed distance (outside > 0) from each given contact point to the mesh it was projected onto."""
-    surf = shape_surfaces["surface"]
-    return {c.name: surf.distance(spec["point"]) for c, spec in zip(grasp.contacts, specs)}
+def _rule_files(rules, base_dir, ctx):
+    """The task's own rule files resolved against its folder; each must exist (nothing is loaded here)."""
+    paths = []
+    for i, name in enumerate(rules):
+        p = Path(name)
+        p = p if p.is_absolute() else base_dir / p
+        if not p.is_file():
+            ctx.fail(f"rule file {name} not found (looked for {p})", ("rules", i))
+        paths.append(p)
+    return tuple(paths)
+
+
+def _input_files(path, hand_spec, obj, base_dir):
+    """The files a task is read from: the task file, a hand description, a mesh (none may be overwritten)."""
+    out = [path] if path else []
+    if is_described(hand_spec):
+        out += [base_dir / hand_spec[k] for k in ("urdf", "mjcf") if k in hand_spec]
+    if obj.mesh is not None:
+        out.append(Path(obj.mesh))
+    return tuple(out)
 
 
 def check_workload(data, ctx):
@@ -242,14 +315,6 @@ def check_workload(data, ctx):
         ctx.fail(f"eps0 = {eps0:g} is below {limits.EPS0_RTOL:g} x the smallest f_max ({min(f_max):g}): the "
                  f"stability interval lies within [0, f_max] and cannot be bisected that finely in floating "
                  f"point; give eps0 >= {limits.EPS0_RTOL * min(f_max):g}", ("planner", "eps0"))
-
-
-def _capped(optimizer):
-    """The optimizer section with ``hj.workers`` capped by the machine's cores (a file cannot start more)."""
-    hj = optimizer.get("hj", {})
-    if hj.get("workers", 0) <= limits.max_workers():
-        return optimizer
-    return dict(optimizer, hj=dict(hj, workers=limits.max_workers()))
 
 
 def _joint_angles_key(given, finger_name):
@@ -354,25 +419,29 @@ def _object_surfaces(obj, ctx):
 
 
 def _object_scale(obj):
-    if obj["shape"] == "mesh":
-        return mesh_object_surfaces(obj, Path.cwd(), None)["surface"].size
-    for k in ("radius", "length"):
-        if k in obj:
-            return float(obj[k])
-    return float(max(obj.get("size", obj.get("semi_axes", [1.0]))))
+    """The object's size (length units): a mesh's, else its radius, length or largest extent."""
+    if obj.shape == "mesh":
+        return obj.surfaces["surface"].size
+    for value in (obj.radius, obj.length):
+        if value is not None:
+            return float(value)
+    return float(max(obj.size or obj.semi_axes or (1.0,)))
 
 
 def _contact_tolerance(obj):
     """How far a contact point may lie from the object's surface (length units)."""
-    return float(obj.get("contact_tolerance", ON_SURFACE_RTOL * _object_scale(obj)))
+    return float(obj.contact_tolerance if obj.contact_tolerance is not None else ON_SURFACE_RTOL * _object_scale(obj))
 
 
-def _build_contact(i, c, shape_surfaces, obj, hand, ang, ctx):
+def _build_contact(i, c, obj, hand, ang, ctx):
+    """(Contact, ContactSection) of ``contacts[i]``: its point on the object (from ``u`` or projected), its
+    frame, finger and friction."""
     path = ("contacts", i)
+    shape_surfaces = obj.surfaces
     names = list(shape_surfaces)
     if "surface" in c and c["surface"] not in shape_surfaces:
-        ctx.fail(f"a {obj['shape']} has surfaces {names}, not {c['surface']!r}", path + ("surface",))
-    if "u" in c and obj["shape"] == "mesh":
+        ctx.fail(f"a {obj.shape} has surfaces {names}, not {c['surface']!r}", path + ("surface",))
+    if "u" in c and obj.shape == "mesh":
         ctx.fail("a mesh has no surface parameters u: give the contact's point (it is projected onto the mesh)",
                  path + ("u",))
     if "u" in c:
@@ -397,10 +466,11 @@ def _build_contact(i, c, shape_surfaces, obj, hand, ang, ctx):
         off = surf.on_surface_error(point)
         if off > _contact_tolerance(obj) or not surf.in_domain(u):
             where = "surface" if sname == "surface" else f"{sname} surface"
-            ctx.fail(f"the contact point {c['point']} is {off:.4g} length units off the {obj['shape']}'s "
+            ctx.fail(f"the contact point {c['point']} is {off:.4g} length units off the {obj.shape}'s "
                      f"{where} (or outside it); at most {_contact_tolerance(obj):.3g} is allowed", path + ("point",))
         point = surf.point(u)
-    A_oi_o = contact_frame(surf.frame(u)[:, 2], surf.frame(u), c.get("frame", obj.get("contact_frames", "gauss")))
+    frame = c.get("frame", obj.contact_frames)
+    A_oi_o = contact_frame(surf.frame(u)[:, 2], surf.frame(u), frame)
     if "x_axis" in c:
         A_oi_o = frame_from_normal(A_oi_o[:, 2], c["x_axis"])
     finger = c.get("finger")
@@ -421,40 +491,7 @@ def _build_contact(i, c, shape_surfaces, obj, hand, ang, ctx):
         ctx.fail(f"a {model} contact needs 'mu_t'", path)
     if model == "SF" and "mu_n" not in c:
         ctx.fail("an SF contact needs 'mu_n'", path)
-    return Contact(model=model, r_oi_o=point, A_oi_o=A_oi_o, mu_t=mu_t, mu_n=float(c.get("mu_n", 0.0)),
-                   f_max=float(c.get("f_max", np.inf)), finger=finger,
-                   name=str(c.get("name", f"c{i + 1}")))
-
-
-def box_vertices(ranges, keep="all"):
-    """The 2^6 corners of a box [lo, hi] per wrench component (rows fx..mz), paper order.
-
-    ``keep``: "all" keeps the 64 (repeats where lo == hi), "distinct" drops repeats.
-    For a box every distinct corner is extreme, so "extreme" equals "distinct" here.
-    """
-    corners = np.array(list(itertools.product(*[(lo, hi) for lo, hi in ranges])), float)
-    return corners if keep == "all" else unique_rows(corners)
-
-
-def _build_force_area(fa, ctx):
-    keep = fa.get("keep", "all")
-    if "box" in fa:
-        ranges = []
-        for k in WRENCH_KEYS:
-            lo, hi = fa["box"][k]
-            if lo > hi:
-                lo, hi = hi, lo  # the paper writes [0, -33000]: a range, whichever end comes first
-            ranges.append((lo, hi))
-        V = box_vertices(ranges, keep)
-        source = "box"
-    else:
-        V = np.asarray(fa["vertices"], float)
-        source = fa.get("source", "vertices")
-        if keep == "distinct":
-            V = unique_rows(V)
-        elif keep == "extreme":
-            V = extreme_rows(V)
-    V = V * fa.get("scale", 1.0)
-    if not np.all(np.isfinite(V)):
-        ctx.fail("force area vertices must be finite numbers", ("force_area",))
-    return ForceArea(vertices=V, keep=keep, source=source)
+    offset = surf.distance(c["point"]) if obj.shape == "mesh" else None
+    contact = Contact(model=model, r_oi_o=point, A_oi_o=A_oi_o, mu_t=mu_t, mu_n=float(c.get("mu_n", 0.0)),
+                      f_max=float(c.get("f_max", np.inf)), finger=finger, name=str(c.get("name", f"c{i + 1}")))
+    return contact, ContactSection(surface=sname, frame=str(frame), offset=offset)

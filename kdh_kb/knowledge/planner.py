@@ -13,7 +13,7 @@ from pathlib import Path
 
 import numpy as np
 
-from kdh_kb.errors import KdhError, TaskError
+from kdh_kb.errors import KdhError
 from kdh_kb.knowledge.budget import RuleBudget
 from kdh_kb.knowledge.engine import RuleEngine
 from kdh_kb.knowledge.explain import compact_explanation
@@ -185,26 +185,15 @@ def search_log(problem, most_stable):
 
 
 def task_rule_files(task, allow_rules=False):
-    """The task's own rule files (key ``rules``), resolved against the task's folder; refused unless allowed."""
-    if not task.rules:
-        return []
-    src, line = (str(task.path) if task.path else None), task.lines.get(("rules",))
-    if not allow_rules:
-        raise TaskError(f"the task adds its own rule files {task.rules}; CLIPS rules can run system commands, "
-                        f"so they are loaded only with --allow-rules (allow_rules=True)", src, "rules", line)
-    paths = []
-    for i, name in enumerate(task.rules):
-        p = Path(name)
-        p = p if p.is_absolute() else task.base_dir / p
-        if not p.is_file():
-            raise TaskError(f"rule file {name} not found (looked for {p})", src, f"rules[{i}]",
-                            task.lines.get(("rules", i), line))
-        paths.append(p)
-    return paths
+    """The task's own rule files (key ``rules``, found by the loader); refused unless allowed."""
+    if task.rules and not allow_rules:
+        raise task.error(f"the task adds its own rule files {list(task.rules)}; CLIPS rules can run system "
+                         f"commands, so they are loaded only with --allow-rules (allow_rules=True)", ("rules",))
+    return list(task.rule_files)
 
 
 def plan_task(task, *, explain=False, trace=None, allow_rules=False, budget=None) -> PlanResult:
     """``plan_grasp`` on a loaded Task: its grasp, force_area.vertices, planner section and rule files."""
     extra = task_rule_files(task, allow_rules)
-    return plan_grasp(task.grasp, task.force_area.vertices, task.planner, explain=explain, trace=trace,
+    return plan_grasp(task.grasp, task.force_area.vertices, task.planner.settings(), explain=explain, trace=trace,
                       extra_rules=extra, budget=budget)

@@ -89,7 +89,8 @@ def _xyaxes(A):
 
 
 def _mass_unit_scale(units):
-    length = units.get("length", "mm")
+    """Length units per metre of the task's ``units`` (the mass unit follows from it)."""
+    length = units.length
     if length not in LENGTH_PER_METRE:
         raise SceneError(f"length unit {length!r} is not one of {sorted(LENGTH_PER_METRE)}: the MuJoCo scene needs "
                          f"a length unit it can scale gravity and density to")
@@ -101,34 +102,36 @@ def object_geom(obj):
 
     MuJoCo sizes a cylinder by radius and half length, a box by half extents:
 
-    >>> object_geom({"shape": "cylinder", "radius": 12.5, "length": 120})
+    >>> from types import SimpleNamespace as Section
+    >>> object_geom(Section(shape="cylinder", radius=12.5, length=120))
     ('cylinder', '12.5 60')
-    >>> object_geom({"shape": "box", "size": [30, 30, 60]})
+    >>> object_geom(Section(shape="box", size=(30, 30, 60)))
     ('box', '15 15 30')
     """
-    shape = obj["shape"]
+    shape = obj.shape
     if shape == "cylinder":
-        return "cylinder", _vec([obj["radius"], obj["length"] / 2])
+        return "cylinder", _vec([obj.radius, obj.length / 2])
     if shape == "sphere":
-        return "sphere", _vec([obj["radius"]])
+        return "sphere", _vec([obj.radius])
     if shape == "box":
-        return "box", _vec(np.asarray(obj["size"], float) / 2)
+        return "box", _vec(np.asarray(obj.size, float) / 2)
     if shape == "ellipsoid":
-        return "ellipsoid", _vec(obj["semi_axes"])
+        return "ellipsoid", _vec(obj.semi_axes)
     if shape == "mesh":
         return "mesh", None
     raise SceneError(f"object shape {shape!r} has no MuJoCo geom")
 
 
 def object_volume(obj):
-    shape = obj["shape"]
+    """Volume of the object section's shape (length units cubed)."""
+    shape = obj.shape
     if shape == "cylinder":
-        return np.pi * obj["radius"] ** 2 * obj["length"]
+        return np.pi * obj.radius ** 2 * obj.length
     if shape == "sphere":
-        return 4.0 / 3.0 * np.pi * obj["radius"] ** 3
+        return 4.0 / 3.0 * np.pi * obj.radius ** 3
     if shape == "box":
-        return float(np.prod(obj["size"]))
-    return 4.0 / 3.0 * np.pi * float(np.prod(obj["semi_axes"]))
+        return float(np.prod(obj.size))
+    return 4.0 / 3.0 * np.pi * float(np.prod(obj.semi_axes))
 
 
 def object_mass(task, settings):
@@ -136,9 +139,9 @@ def object_mass(task, settings):
     (None for a mesh: MuJoCo integrates the density over the mesh itself)."""
     if settings.object_mass is not None:
         return float(settings.object_mass)
-    if task.object.get("mass"):
-        return float(task.object["mass"])
-    if task.object["shape"] == "mesh":
+    if task.object.mass:
+        return float(task.object.mass)
+    if task.object.shape == "mesh":
         return None
     per_m = _mass_unit_scale(task.units)
     return DENSITY_KG_M3 * object_volume(task.object) / per_m**3
@@ -154,8 +157,7 @@ def _object_xml(task, settings):
                else f'density="{_num(DENSITY_KG_M3 / _mass_unit_scale(task.units) ** 3)}"')
     assets = []
     if gtype == "mesh":
-        scale = float(obj.get("scale", 1.0))
-        assets = ["  <asset>", f'    <mesh name="object" file="{obj["mesh"]}" scale="{_vec([scale] * 3)}"/>',
+        assets = ["  <asset>", f'    <mesh name="object" file="{obj.mesh}" scale="{_vec([obj.scale] * 3)}"/>',
                   "  </asset>"]
         shape = 'type="mesh" mesh="object"'
     else:

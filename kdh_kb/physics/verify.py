@@ -267,6 +267,6 @@ def check_grasp(task, F, vertices, settings=None, timing=None, tolerances=None, 
     dist = gm.start_distances()
     W = task.force_area.vertices
     runs = [run_vertex(gm, k, W[k], F[k], timing, tolerances) for k in vertices]
-    verdicts = [judge(r, task.grasp, tolerances, task.units.get("length", "length units")) for r in runs]
+    verdicts = [judge(r, task.grasp, tolerances, task.units.length) for r in runs]
     return PhysicsCheck(runs, verdicts, gm.settings, timing, tolerances, gm.xml, time.perf_counter() - t0, dist,
                         extra={"start_gaps": gaps})

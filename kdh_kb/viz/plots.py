@@ -65,7 +65,7 @@ def write_plots(task, doc, outdir, command, stream=None):
 def figures_for_document(task, doc, command, *, vertex=None):
     """[(name, caption, fig, handles)] for everything a document holds.  The caller closes the figures."""
     out = []
-    units = doc.get("units", task.units)
+    units = doc.get("units", task.units.as_dict())
     if command in SCENE_COMMANDS or doc.get("contact_forces") is not None:
         panels = search_panels(doc)
         fig, h = friction_cone_figure(doc["contacts"], panels, vertex=vertex, units=units, doc=doc,

@@ -39,19 +39,18 @@ def _transform(points_o, r_o_h, A_o_h):
 
 def object_mesh(obj, n=24):
     """Surface meshes (X, Y, Z) in the object frame for a task's object section (cylinder, box, sphere)."""
-    shape = obj["shape"]
-    if shape == "cylinder":
-        R, L = float(obj["radius"]), float(obj["length"])
+    if obj.shape == "cylinder":
+        R, L = float(obj.radius), float(obj.length)
         th, z = np.meshgrid(np.linspace(0, 2 * np.pi, n), np.linspace(-L / 2, L / 2, 2))
         side = (R * np.cos(th), R * np.sin(th), z)
         rr, th2 = np.meshgrid([0.0, R], np.linspace(0, 2 * np.pi, n))
         caps = [(rr * np.cos(th2), rr * np.sin(th2), np.full_like(rr, s * L / 2)) for s in (-1, 1)]
         return [side] + caps
-    if shape in ("sphere", "ellipsoid"):
-        a = np.broadcast_to(np.asarray(obj.get("semi_axes", [obj.get("radius", 1.0)] * 3), float), (3,))
+    if obj.shape in ("sphere", "ellipsoid"):
+        a = np.broadcast_to(np.asarray(obj.semi_axes or [obj.radius or 1.0] * 3, float), (3,))
         u, v = np.meshgrid(np.linspace(0, 2 * np.pi, n), np.linspace(0, np.pi, n // 2))
         return [(a[0] * np.cos(u) * np.sin(v), a[1] * np.sin(u) * np.sin(v), a[2] * np.cos(v))]
-    h = np.asarray(obj["size"], float) / 2
+    h = np.asarray(obj.size, float) / 2
     meshes = []
     for k in range(3):
         i, j = [a for a in range(3) if a != k]
@@ -66,11 +65,10 @@ def object_mesh(obj, n=24):
 def hole_geometry(task):
     """The hole of a peg task in the hand frame (fixed: it does not follow the peg), or None.
 
-    Read from the task's ``simulator`` section: ``hole_radius`` (or ``hole: {radius | diameter |
-    clearance}``), ``hole_depth``, ``chamfer: {width, angle (task angle units, from the hole axis)}`` and
-    an optional ``hole_position`` (the centre of the hole's mouth, hand frame).  Without a position the
-    mouth lies on the peg's initial axis: where that axis meets the plane of the first GUARDED_MOVE plane
-    sensor (the entrance the insertion is guarded against), else 5 length units below the peg's lower end.
+    Read from the task's ``simulator`` section: ``hole_radius``, ``hole_depth``, the chamfer and an optional
+    ``hole_position`` (the centre of the hole's mouth, hand frame).  Without a position the mouth lies on the
+    peg's initial axis: where that axis meets the plane of the first GUARDED_MOVE plane sensor (the entrance
+    the insertion is guarded against), else 5 length units below the peg's lower end.
 
     Returns
     -------
@@ -79,41 +77,32 @@ def hole_geometry(task):
         axis for a ``hole_position``),
         ``radius``, ``depth``, ``chamfer_width``, ``chamfer_depth``, ``source`` (how the centre was found).
     """
-    sim = task.simulator or {}
-    hole = sim.get("hole") if isinstance(sim.get("hole"), dict) else {}
-    radius = sim.get("hole_radius", hole.get("radius"))
-    if radius is None and "diameter" in hole:
-        radius = float(hole["diameter"]) / 2
-    obj = task.object
-    peg_R = float(obj.get("radius", 0.0))
-    if radius is None and ("clearance" in hole or "clearance" in sim):
-        radius = peg_R + float(hole.get("clearance", sim.get("clearance")))
-    if radius is None:
+    sim = task.simulator
+    if sim is None:
         return None
-    L = float(obj.get("length", 0.0))
-    depth = float(sim.get("hole_depth", hole.get("depth", L or 4 * float(radius))))
-    ang = np.pi / 180.0 if (task.units or {}).get("angle") == "deg" else 1.0
-    ch = sim.get("chamfer", hole.get("chamfer")) or {}
-    w = float(ch.get("width", 0.0))
-    h_ch = w / np.tan(float(ch["angle"]) * ang) if w > 0 and ch.get("angle") else 0.0
-    r_o_h, A_o_h = task.grasp.r_o_h, task.grasp.A_o_h
-    axis = A_o_h[:, 2]
-    position = sim.get("hole_position", hole.get("position"))
-    if position is not None:   # a hole placed in the hand frame has the hand's axes (as the closed loop reads it)
-        centre, source, axis = np.asarray(position, float), "hole_position", np.array([0.0, 0.0, 1.0])
+    L = float(task.object.length or 0.0)
+    r_o_h, axis = task.grasp.r_o_h, task.grasp.A_o_h[:, 2]
+    if sim.hole_position is not None:   # a hole placed in the hand frame has the hand's axes (as the closed loop)
+        centre, source, axis = np.asarray(sim.hole_position, float), "hole_position", np.array([0.0, 0.0, 1.0])
     else:
-        centre, source = r_o_h - axis * (L / 2 + 5.0), "below the peg"
-        for m in task.motions or []:
-            plane = next((x for x in m.get("sensor_spec", []) if x.get("kind") == "plane"), None)
-            if m.get("type") == "GUARDED_MOVE" and plane is not None:
-                n = np.asarray(plane["normal"], float)
-                n = n / np.linalg.norm(n)
-                if abs(n @ axis) > 1e-6:    # the entrance plane n . p = offset met by the peg's axis
-                    s_hit = (float(plane["offset"]) - n @ r_o_h) / (n @ axis)
-                    centre, source = r_o_h + s_hit * axis, f"plane sensor of move {m.get('name', '?')}"
-                break
-    return {"centre": centre, "axis": axis, "radius": float(radius), "depth": depth, "chamfer_width": w,
-            "chamfer_depth": h_ch, "source": source}
+        centre, source = entrance_on_axis(task.motions, r_o_h, axis, L)
+    return {"centre": centre, "axis": axis, "radius": float(sim.hole_radius), "depth": float(sim.hole_depth),
+            "chamfer_width": sim.chamfer.width, "chamfer_depth": sim.chamfer.depth, "source": source}
+
+
+def entrance_on_axis(moves, r_o_h, axis, L):
+    """(centre (3,), source) of a hole on the peg's axis: where the axis meets the plane of the first
+    GUARDED_MOVE's plane sensor, else 5 length units below the peg's lower end (length L)."""
+    for m in moves:
+        plane = next((x for x in m.sensors if x.get("kind") == "plane"), None)
+        if m.kind == "GUARDED_MOVE" and plane is not None:
+            n = np.asarray(plane["normal"], float)
+            n = n / np.linalg.norm(n)
+            if abs(n @ axis) > 1e-6:    # the entrance plane n . p = offset met by the peg's axis
+                s_hit = (float(plane["offset"]) - n @ r_o_h) / (n @ axis)
+                return r_o_h + s_hit * axis, f"plane sensor of move {m.name}"
+            break
+    return r_o_h - axis * (L / 2 + 5.0), "below the peg"
 
 
 def _frame_from_axis(z):
@@ -126,9 +115,7 @@ def _frame_from_axis(z):
 
 def mesh_of(task, r_o_h, A_o_h):
     """A mesh object's vertices (hand frame, (V, 3)) and faces ((F, 3) indices)."""
-    from kdh_kb.io.meshes import mesh_object_surfaces
-
-    surf = mesh_object_surfaces(task.object, task.base_dir, None)["surface"]
+    surf = task.object.surfaces["surface"]
     return _transform(surf.vertices, r_o_h, A_o_h), surf.faces
 
 
@@ -239,12 +226,12 @@ def draw_scene(ax, task, *, joint_angles=None, r_o_h=None, A_o_h=None, forces=No
     pts = [np.asarray(r_o_h)[None, :]]
     if g.hand is not None:
         _draw_hand(ax, g.hand, joint_angles, h, pts, gid_suffix)
-    if task.object.get("shape") == "mesh":     # a triangle mesh object: its faces, in the hand frame
+    if task.object.shape == "mesh":     # a triangle mesh object: its faces, in the hand frame
         V, faces = mesh_of(task, r_o_h, A_o_h)
         h["object"].append(ax.plot_trisurf(V[:, 0], V[:, 1], V[:, 2], triangles=faces, color=OBJECT, alpha=0.35,
                                            linewidth=0, gid="object" + gid_suffix))
         pts.append(V)
-    for X, Y, Z in ([] if task.object.get("shape") == "mesh" else object_mesh(task.object)):
+    for X, Y, Z in ([] if task.object.shape == "mesh" else object_mesh(task.object)):
         P = _transform(np.stack([X, Y, Z], -1).reshape(-1, 3), r_o_h, A_o_h).reshape(X.shape + (3,))
         h["object"].append(ax.plot_surface(P[..., 0], P[..., 1], P[..., 2], color=OBJECT, alpha=0.35, linewidth=0,
                                            gid="object" + gid_suffix))
@@ -276,7 +263,7 @@ def draw_scene(ax, task, *, joint_angles=None, r_o_h=None, A_o_h=None, forces=No
         start = np.array([lo[0], lo[1], lo[2]], float)
         length = h["force_scale"] * h["scale_force"]
         ax.quiver(*start, length, 0, 0, color=LIMIT, lw=2.0, arrow_length_ratio=0.2, gid="force-scale" + gid_suffix)
-        unit = (task.units or {}).get("force", "")
+        unit = task.units.force
         span = np.max(np.asarray(hi) - lo)
         ax.text(*(start - np.array([0.02 * span, 0.0, 0.0])), f"scale: {h['scale_force']:g} {unit} ", ha="right",
                 va="center", fontsize=9.5, color=LIMIT)
@@ -285,7 +272,7 @@ def draw_scene(ax, task, *, joint_angles=None, r_o_h=None, A_o_h=None, forces=No
     ax.set_ylim(centre[1] - half, centre[1] + half)
     ax.set_zlim(centre[2] - half, centre[2] + half)
     ax.set_box_aspect((1, 1, 1))
-    length = (task.units or {}).get("length", "")
+    length = task.units.length
     ax.set_xlabel(f"x_h [{length}]", fontsize=9)
     ax.set_ylabel(f"y_h [{length}]", fontsize=9)
     ax.set_zlabel(f"z_h [{length}]", fontsize=9)

@@ -76,7 +76,7 @@ def _force_traces(go, task, doc, span):
     label, forces = contact_forces_of(doc)
     contacts = doc["contacts"]
     vecs, inside = force_vectors_h(contacts, forces, g.A_o_h)
-    unit = task.units.get("force", "")
+    unit = task.units.force
     fmax = max([np.linalg.norm(v, axis=1).max(initial=0.0) for v in vecs] + [1e-12])
     scale = 0.35 * span / fmax          # the largest force a third of the scene, as in Fig. 9
     traces = []
@@ -105,13 +105,13 @@ def scene_html(task, doc, path, *, title=None):
     go = require_plotly()
     g = task.grasp
     traces = _hand_traces(go, task)
-    if task.object.get("shape") == "mesh":
+    if task.object.shape == "mesh":
         V, faces = mesh_of(task, g.r_o_h, g.A_o_h)
         traces.append(go.Mesh3d(x=V[:, 0], y=V[:, 1], z=V[:, 2], i=faces[:, 0], j=faces[:, 1], k=faces[:, 2],
-                                color=CYAN, opacity=0.45, name=task.object.get("name", "object")))
-    for X, Y, Z in ([] if task.object.get("shape") == "mesh" else object_mesh(task.object, n=32)):
+                                color=CYAN, opacity=0.45, name=task.object.label))
+    for X, Y, Z in ([] if task.object.shape == "mesh" else object_mesh(task.object, n=32)):
         P = _transform(np.stack([X, Y, Z], -1).reshape(-1, 3), g.r_o_h, g.A_o_h).reshape(X.shape + (3,))
-        traces.append(_surface(go, P[..., 0], P[..., 1], P[..., 2], CYAN, task.object.get("name", "object"), 0.45))
+        traces.append(_surface(go, P[..., 0], P[..., 1], P[..., 2], CYAN, task.object.label, 0.45))
     traces += _hole_traces(go, task)
     pts = np.concatenate([np.column_stack([np.ravel(t.x), np.ravel(t.y), np.ravel(t.z)]) for t in traces]).astype(float)
     span = float(np.nanmax(np.ptp(pts[np.isfinite(pts).all(1)], axis=0)))
@@ -119,7 +119,7 @@ def scene_html(task, doc, path, *, title=None):
     if doc is not None and (doc.get("contact_forces") is not None or doc.get("manipulation_forces") is not None):
         force_traces, _, label = _force_traces(go, task, doc, span)
         traces += force_traces
-    length = task.units.get("length", "")
+    length = task.units.length
     fig = go.Figure(traces)
     fig.update_layout(
         title=title or f"{task.name}: hand, object and contact forces {label} (drag to rotate, scroll to zoom)",

@@ -15,7 +15,7 @@ def plot_vertex(task, run, verdict, path):
     """Drift (translation and rotation) over time above, |f_z| and |f_t| per contact planned (dashed) and
     simulated (solid) below; the phases' ends as vertical lines."""
     plt = require_matplotlib()
-    g, L, F = task.grasp, task.units.get("length", ""), task.units.get("force", "")
+    g, L, F = task.grasp, task.units.length, task.units.force
     soft = [i for i, c in enumerate(g.contacts) if c.model == "SF"]
     fig, axes = plt.subplots(3 + bool(soft), 1, figsize=(7.5, 8.0 + 2.5 * bool(soft)), sharex=True)
     ax_d, ax_n, ax_t = axes[:3]
@@ -39,7 +39,7 @@ def plot_vertex(task, run, verdict, path):
                          label=f"{c.name} planned")
             axes[3].plot(run.t, c.mu_n * np.maximum(-zs, 0.0), color=f"C{i}", ls=":", lw=0.8)
     if soft:
-        axes[3].set_ylabel(f"torsion |m_r| [{task.units.get('moment', '')}]\n(dotted: mu_n |f_z| simulated)")
+        axes[3].set_ylabel(f"torsion |m_r| [{task.units.moment}]\n(dotted: mu_n |f_z| simulated)")
         axes[3].legend(fontsize=7)
     ax_n.set_ylabel(f"normal force |f_z| [{F}]")
     ax_t.set_ylabel(f"tangential |f_t| [{F}]\n(dotted: mu_t |f_z| simulated)")
