@@ -6,8 +6,7 @@ import dataclasses
 import numpy as np
 import pytest
 
-from kdh_kb.documents.forces import model_from_task
-from kdh_kb.documents.simulate import moves_from_task, simulate_document
+from kdh_kb.documents.simulate import simulate_document
 from kdh_kb.errors import TaskError
 from kdh_kb.io.taskfile import load_task
 from kdh_kb.math.rigid import rot_y
@@ -30,7 +29,7 @@ def wedged():
 
 def _loop_model(task):
     """The simulator's model with the closed-loop move's stiffness, as the loop builds it."""
-    move = moves_from_task(task)[0]
+    move = task.motions[0]
     return move.hole.model
 
 
@@ -70,7 +69,7 @@ def test_hole_forces_in_the_loop_equal_the_force_simulators(fixture, request):
     task, doc = request.getfixturevalue(fixture)
     model = _loop_model(task)
     steps = doc["steps"]
-    hole = np.asarray(task.simulator["hole_position"], float)
+    hole = np.asarray(task.simulator.hole_position, float)
     # the commanded start pose in the hole frame: the tip's offset and the tilt (tolerance pivot: the tip)
     A0 = np.asarray(steps[0]["object_pose"]["rotation"], float)
     r0 = np.asarray(steps[0]["object_pose"]["position"], float)
@@ -138,13 +137,13 @@ def _with(task_name, tmp_path, old, new):
 def test_a_loop_without_a_hole_position_is_refused_with_its_key(tmp_path):
     p = _with("peg_insert_closed", tmp_path, "  hole_position: [-2, 0, -236]", "")
     with pytest.raises(TaskError, match="hole_position"):
-        moves_from_task(load_task(p))
+        load_task(p)
 
 
 def test_hole_sensors_need_the_loop(tmp_path):
     p = _with("peg_insert_closed", tmp_path, "force_spec: {environment: simulator}", "force_spec: {}")
     with pytest.raises(TaskError, match="hole in the loop|stiffness_spec"):
-        moves_from_task(load_task(p))
+        load_task(p)
 
 
 def test_a_pose_outside_the_planar_model_stops_the_move(tmp_path):
@@ -159,7 +158,7 @@ def test_a_pose_outside_the_planar_model_stops_the_move(tmp_path):
 def test_the_move_stiffness_is_the_loops(inserted):
     task, _ = inserted
     model = _loop_model(task)
-    base, _ = model_from_task(task)
+    base = task.simulator.peg
     assert (model.k_x, model.k_z, model.k_theta) == (100.0, 100.0, 3.0e5)
     assert dataclasses.replace(base, k_x=100.0, k_z=100.0, k_theta=3.0e5) == model
 

@@ -2,7 +2,7 @@
 import numpy as np
 import pytest
 
-from kdh_kb.documents.simulate import moves_from_task, simulate_document
+from kdh_kb.documents.simulate import simulate_document
 from kdh_kb.errors import TaskError
 from kdh_kb.io.taskfile import load_task
 from kdh_kb.math.surfaces import Sphere
@@ -102,20 +102,18 @@ def test_a_three_joint_finger_cannot_roll_over_a_fixed_object_and_says_so(tmp_pa
 
 
 def test_a_drive_for_a_wrong_finger_or_joint_count_is_refused(tmp_path):
-    task = _peg_with_move(tmp_path, """  - type: FREE_MOVE
+    with pytest.raises(TaskError, match="3 joints"):
+        _peg_with_move(tmp_path, """  - type: FREE_MOVE
     motion_spec: {duration: 1.0, steps: 20}
     finger_spec:
       "1": {joint_end: [5, 25]}
 """)
-    with pytest.raises(TaskError, match="3 joints"):
-        moves_from_task(task)
-    task = _peg_with_move(tmp_path, """  - type: FREE_MOVE
+    with pytest.raises(TaskError, match="finger '7'"):
+        _peg_with_move(tmp_path, """  - type: FREE_MOVE
     motion_spec: {duration: 1.0, steps: 20}
     finger_spec:
       "7": {relative_rotation: [0, 0, 10]}
 """)
-    with pytest.raises(TaskError, match="finger '7'"):
-        moves_from_task(task)
 
 
 def test_spin_of_a_driven_sf_contact_is_what_was_asked():
@@ -131,11 +129,9 @@ def test_spin_of_a_driven_sf_contact_is_what_was_asked():
 # ------------------------------------------------------------------------------------------------
 # a free object moved by its fingers
 def _peg_state():
-    from kdh_kb.documents.simulate import rolling_contacts
-
     task = load_task(find_task("peg_in_hole"))
     g = task.grasp
-    rcs = rolling_contacts(task)
+    rcs = list(task.rolling_contacts)
     X = [rc.initial_state(g.joint_angles[c.finger], c.r_oi_o, g.r_o_h, g.A_o_h) for rc, c in zip(rcs, g.contacts)]
     return task, rcs, X
 

@@ -86,7 +86,7 @@ def test_the_rest_of_the_file_is_kept(coarse):
     assert new[-len(tail):] == tail
     assert "# Tolerances of the peg location (paper, section 7): positions in mm, angles in deg." in new
     assert not any("expanded to the paper's 2^6 = 64 vertices" in ln for ln in new)   # the old block's comment
-    assert load_task(out).raw["simulator"] == task.raw["simulator"]
+    assert load_task(out).simulator == task.simulator
 
 
 def test_box_output_is_the_papers_64_vertices(coarse):
@@ -190,17 +190,18 @@ def test_plot_option_of_the_command(tmp_path, capsys):
 
 
 def test_a_box_object_needs_the_peg_geometry():
-    from types import SimpleNamespace
+    from kdh_kb.io.sections import ObjectSection
+    from kdh_kb.io.simulator import simulator_section
+    from kdh_kb.io.taskfile import _Ctx
 
     peg = load_task(PEG)
-    task = SimpleNamespace(simulator=peg.simulator, tolerances=peg.tolerances, units=peg.units,
-                           object={"shape": "box", "size": [25, 25, 120], "position": [0, 0, -175]},
-                           path=PEG, lines=peg.lines)
+    box = ObjectSection("box", (0.0, 0.0, -175.0), size=(25.0, 25.0, 120.0))
+    sim = peg._data["simulator"]
     with pytest.raises(TaskError, match=r"needs a cylinder object \(got 'box'\) or both simulator.peg_radius"):
-        F.model_from_task(task)
-    task.simulator = dict(peg.simulator, peg_radius=12.5, tip=-60)
-    model, _ = F.model_from_task(task)
-    assert (model.r, model.z_tip) == (12.5, -60)
+        simulator_section(sim, box, peg.tolerances, peg.units.per_angle, _Ctx(str(PEG), peg.lines))
+    section = simulator_section(dict(sim, peg_radius=12.5, tip=-60), box, peg.tolerances, peg.units.per_angle,
+                                _Ctx(str(PEG), peg.lines))
+    assert (section.peg.r, section.peg.z_tip) == (12.5, -60)
 
 
 def test_missing_simulator_section(tmp_path):
@@ -210,7 +211,7 @@ def test_missing_simulator_section(tmp_path):
     p = tmp_path / "nosim.yaml"
     p.write_text(text[:start] + text[end:])
     with pytest.raises(TaskError, match="no 'simulator' section"):
-        F.model_from_task(load_task(p))
+        F.sweep_of(load_task(p))
 
 
 def test_unknown_simulator_key_is_refused_with_the_allowed_keys(tmp_path):
@@ -224,10 +225,10 @@ def test_unknown_simulator_key_is_refused_with_the_allowed_keys(tmp_path):
 def test_bad_depth_range_and_bad_geometry_say_where(tmp_path):
     p = coarse_copy(tmp_path, **{"depth: {start: -1, end: 30, step: 0.5}": "depth: {start: 5, end: 1, step: 0.5}"})
     with pytest.raises(TaskError, match=r"simulator\.depth.*depth\.end \(1\) must exceed depth\.start \(5\)"):
-        F.model_from_task(load_task(p))
+        load_task(p)
     p = coarse_copy(tmp_path, "g.yaml", **{"hole_radius: 12.6 ": "hole_radius: 12.0 "})
     with pytest.raises(TaskError, match="at 'simulator'.*hole radius R must exceed the peg radius"):
-        F.model_from_task(load_task(p))
+        load_task(p)
 
 
 def test_replace_top_level_block_keeps_everything_else():

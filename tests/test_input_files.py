@@ -165,7 +165,7 @@ def test_tags_that_do_not_fit_their_value_are_refused(tmp_path, capsys, value, n
 
 def test_a_tag_that_fits_is_read():
     t = load_task_text(PEG_TEXT.replace("radius: 12.5", "radius: !!float 12"))
-    assert t.object["radius"] == 12.0 and isinstance(t.object["radius"], float)
+    assert t.object.radius == 12.0 and isinstance(t.object.radius, float)
 
 
 def test_mixed_integer_and_string_unknown_keys(tmp_path, capsys):

@@ -180,14 +180,14 @@ def test_steps_too_fine_are_refused_with_the_number_of_steps(old, new, key, need
 
 def test_eps0_at_the_floor_is_accepted():
     t = load_task_text(PEG.read_text().replace("eps0: 0.01", "eps0: 1.0e-5"))
-    assert t.planner["eps0"] == 1e-5
+    assert t.planner.eps0 == 1e-5
 
 
 def test_workers_from_a_file_are_capped_by_the_machine_and_starts_by_the_limit():
     text = PEG.read_text() + "\noptimizer: {solver: parallel-hooke-jeeves, hj: {workers: 300, starts: 4}}\n"
     t = load_task_text(text)
-    assert t.optimizer["hj"]["workers"] == min(300, os.cpu_count() or 1)
-    assert t.raw["optimizer"]["hj"]["workers"] == 300        # the file's data itself is kept
+    assert t.optimizer.hj.workers == min(300, os.cpu_count() or 1)
+    assert t.optimizer.options()["workers"] == t.optimizer.hj.workers and t.optimizer.options()["starts"] == 4
     with pytest.raises(TaskError, match="maximum"):
         load_task_text(text.replace("starts: 4", f"starts: {limits.MAX_HJ_STARTS + 1}"))
     with pytest.raises(TaskError, match="minimum"):
@@ -214,8 +214,8 @@ def test_bad_options_are_one_line_errors(capsys, argv, needle):
 
 def test_limits_are_far_above_the_bundled_tasks():
     t = load_task(PEG)
-    depth = t.simulator["depth"]
+    depth = t.simulator.depth
     assert (depth["end"] - depth["start"]) / depth["step"] < limits.MAX_DEPTH_STEPS / 100
-    assert sum(m["motion_spec"]["steps"] for m in t.motions) < limits.MAX_MOTION_STEPS / 100
-    assert limits.EPS0_RTOL * 10000 < t.planner["eps0"] / 100
+    assert sum(m.steps for m in t.motions) < limits.MAX_MOTION_STEPS / 100
+    assert limits.EPS0_RTOL * 10000 < t.planner.eps0 / 100
     assert math.isfinite(limits.MAX_MAGNITUDE ** 3) and math.isfinite(1 / limits.MIN_MAGNITUDE ** 3)

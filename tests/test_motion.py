@@ -300,11 +300,10 @@ def test_step_contact_frames_start_as_the_tasks_even_with_an_x_axis():
     d["contacts"][0]["x_axis"] = [0, 0, 1]          # the peg's axis instead of the Gauss frame's tangent
     d["motions"] = down(-2, 2)
     task = build_task(d)
-    from kdh_kb.documents.simulate import moves_from_task, rolling_contacts
     from kdh_kb.motion.moves import Simulator
 
-    rcs = rolling_contacts(task)
-    sim = Simulator(task.grasp, rcs, moves_from_task(task), task.force_area.vertices, forces="none")
+    rcs = list(task.rolling_contacts)
+    sim = Simulator(task.grasp, rcs, list(task.motions), task.force_area.vertices, forces="none")
     g0 = task.grasp
     X = [rc.initial_state(g0.joint_angles[c.finger], c.r_oi_o, g0.r_o_h, g0.A_o_h) for rc, c in zip(rcs, g0.contacts)]
     g = sim.step_grasp(X, g0.r_o_h, g0.A_o_h)
@@ -326,11 +325,10 @@ def test_a_contact_rolling_off_the_object_surface_stops_the_motion():
 
 
 def test_a_low_condition_number_bound_reports_singular_fingers_and_infeasible_steps_say_why():
-    from kdh_kb.documents.simulate import moves_from_task, rolling_contacts
     from kdh_kb.motion.moves import simulate
 
     task = peg_with(down(-2, 2))
-    res = simulate(task.grasp, rolling_contacts(task), moves_from_task(task), forces="none", cond_max=2.0)
+    res = simulate(task.grasp, list(task.rolling_contacts), list(task.motions), forces="none", cond_max=2.0)
     sing = [e for e in res.events if e["kind"] == "singular"]
     assert {e["finger"] for e in sing} == {"1", "2", "3"}
     assert all(e["value"] > 2.0 and "condition number" in e["message"] for e in sing)

@@ -12,7 +12,6 @@ import numpy as np
 import pytest
 from conftest import PEG
 
-from kdh_kb.documents.simulate import moves_from_task, rolling_contacts
 from kdh_kb.io.taskfile import build_task, load_task, load_yaml_with_lines
 from kdh_kb.math.screw import ScrewTrajectory
 from kdh_kb.math.surfaces import Cylinder
@@ -69,7 +68,7 @@ def peg():
 
 
 def run(cls, task, **kw):
-    sim = cls(task.grasp, rolling_contacts(task), moves_from_task(task), task.force_area.vertices, **kw)
+    sim = cls(task.grasp, list(task.rolling_contacts), list(task.motions), task.force_area.vertices, **kw)
     return sim.run(record=True)
 
 
@@ -102,7 +101,7 @@ def test_fast_path_reports_the_same_limit_and_cone_events(peg):
 
 def _step_grasps(task):
     """The fast and the plain step Grasp after 30 rolling steps of the insertion (contacts rolled)."""
-    sim = Simulator(task.grasp, rolling_contacts(task), moves_from_task(task), task.force_area.vertices)
+    sim = Simulator(task.grasp, list(task.rolling_contacts), list(task.motions), task.force_area.vertices)
     g0 = task.grasp
     X = [rc.initial_state(g0.joint_angles[c.finger], c.r_oi_o, g0.r_o_h, g0.A_o_h)
          for rc, c in zip(sim.rcs, g0.contacts)]

@@ -78,7 +78,7 @@ def test_every_returned_force_is_in_equilibrium_and_inside_its_cone(plans, path)
 @pytest.mark.parametrize("path", HOLDABLE, ids=lambda p: p.stem)
 def test_clips_control_gives_the_plain_python_answer(plans, path):
     task, res = plans[path.name]
-    p, best, start, end = plain_driver(task.grasp, task.force_area.vertices, task.planner)
+    p, best, start, end = plain_driver(task.grasp, task.force_area.vertices, task.planner.settings())
     f_h = task.grasp.N @ p.searches[best].lam
     np.testing.assert_allclose(res.f_h, f_h, rtol=1e-12, atol=1e-9)
     np.testing.assert_allclose(res.stability_interval, start, rtol=1e-12)
@@ -89,7 +89,7 @@ def test_clips_control_gives_the_plain_python_answer(plans, path):
 def test_peg_numbers_and_explanation(plans):
     task, res = plans[PEG.name]
     assert res.stability_interval[0] == 0.0 and res.stability_interval[1] == pytest.approx(res.psi, rel=1e-9)
-    assert res.final_interval[1] - res.final_interval[0] < task.planner["eps0"]
+    assert res.final_interval[1] - res.final_interval[0] < task.planner.eps0
     text = "\n".join(res.explanation)
     for phrase in ("Rule 1", "Rule 3", "Stability interval", "Interval search", "Mapping backward", "Success"):
         assert phrase in text
@@ -124,7 +124,7 @@ def test_section_7_reading_runs_the_interval_search_after_a_failed_stability_sea
     task = load_task_text(TWO_FINGERS)
     g, W = task.grasp, task.force_area.vertices
     res = plan_task(task)
-    p, best, start, end = plain_driver(g, W, task.planner)
+    p, best, start, end = plain_driver(g, W, task.planner.settings())
     assert not p.searches[1].success                    # the mean of the most stable forces fails
     assert res.bisection_steps > 0                       # ... and the interval search still runs
     # its upper bound: min over vertices of the best single-vertex stability, computed one by one
@@ -139,7 +139,7 @@ def test_section_7_reading_runs_the_interval_search_after_a_failed_stability_sea
     squeeze = -735.0 * np.sign(g.N[2, 0])          # SVD sign is arbitrary: push at contact 1 (f_z < 0)
     assert gp.psi(g, g.contact_force(W, np.array([squeeze]))).min() > 0
     # section 5 reading: no interval search, the failure is Rule 4's
-    res5 = plan_grasp(g, W, dict(task.planner, interval_when_unstable=False))
+    res5 = plan_grasp(g, W, task.planner.settings() | {"interval_when_unstable": False})
     assert not res5.success and res5.failed_rule == "rule-4-most-stable-grasp-force"
     assert res5.bisection_steps == 0
     assert "vertex 0 (wrench (fx=900" in res5.explanation[-1]

@@ -1,5 +1,6 @@
 """Limits the rule-based planner must honour: joint torques, a bisection that ends, a bounded rule run,
 errors inside rules and helpers that stop the plan with a message."""
+import dataclasses
 import json
 import re
 
@@ -99,7 +100,7 @@ def test_eps0_must_be_finite_and_positive(value):
 
 
 def plan_task_with(task, **settings):
-    return plan_grasp(task.grasp, task.force_area.vertices, task.planner | settings)
+    return plan_grasp(task.grasp, task.force_area.vertices, task.planner.settings() | settings)
 
 
 def rule_task(tmp_path, rules):
@@ -236,7 +237,7 @@ def test_explain_merges_only_alike_steps_when_outcomes_alternate():
 
 
 def plan_task_with_explain(task, **settings):
-    return plan_grasp(task.grasp, task.force_area.vertices, task.planner | settings, explain=True)
+    return plan_grasp(task.grasp, task.force_area.vertices, task.planner.settings() | settings, explain=True)
 
 
 def test_plan_command_with_eps0_below_float_spacing_ends(tmp_path, capsys):
@@ -248,7 +249,7 @@ def test_plan_command_with_eps0_below_float_spacing_ends(tmp_path, capsys):
     from kdh_kb.documents.contract import jsonable
     from kdh_kb.documents.plan import plan_document
     task = load_task(PEG)
-    task.planner = dict(task.planner, eps0=1e-13)
+    task.planner = dataclasses.replace(task.planner, eps0=1e-13)
     doc = jsonable(plan_document(task))
     assert doc["interval_stop"] == "float-resolution" and doc["bisection_steps"] < 200
     np.testing.assert_allclose(doc["lambda"], [4660.923305, 4770.592089, 4761.648219], rtol=1e-9)
@@ -262,9 +263,9 @@ def test_tightened_torque_limits_fail_optimize_naming_a_torque_row(name):
 
     task = load_task(TASKS / f"{name}.yaml")
     W = task.force_area.vertices
-    assert optimize(task.grasp, W, units=task.units).success
+    assert optimize(task.grasp, W, units=task.units.as_dict()).success
     scaled_limits(task, 1e-3)
-    r = optimize(task.grasp, W, units=task.units)
+    r = optimize(task.grasp, W, units=task.units.as_dict())
     assert not r.success and r.status == "infeasible"
     assert re.search(r"joint \d+ tau_m(in|ax)", r.message)
 

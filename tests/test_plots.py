@@ -182,19 +182,20 @@ def test_scene_arrows_end_at_the_contacts_along_the_forces(task, plan_doc):
 
 
 def test_scene_draws_the_hole_when_the_task_has_one(task):
-    import copy
-    t2 = copy.copy(task)
-    t2.simulator = {"hole": {"clearance": 0.5, "depth": 40}}
-    t2.motions = []
+    from dataclasses import replace
+
+    from kdh_kb.io.simulator import Chamfer
+    t2 = replace(task, simulator=replace(task.simulator, hole_radius=13.0, hole_depth=40.0, chamfer=Chamfer(0.0, 0.0)),
+                 motions=())
     fig, h = plots.scene_figure(t2)
     try:
         assert len(h["hole"]) == 2 and len(by_gid(fig, "hole")) == 2      # wall and top face, no chamfer
         hole = plots.hole_geometry(t2)
-        assert hole["radius"] == pytest.approx(task.object["radius"] + 0.5) and hole["depth"] == 40
-        assert hole["axis"] @ (t2.grasp.r_o_h - hole["centre"]) == pytest.approx(task.object["length"] / 2 + 5)
+        assert hole["radius"] == 13.0 and hole["depth"] == 40
+        assert hole["axis"] @ (t2.grasp.r_o_h - hole["centre"]) == pytest.approx(task.object.length / 2 + 5)
     finally:
         plt.close(fig)
-    t2.simulator = {}
+    t2 = replace(task, simulator=None)
     fig, h = plots.scene_figure(t2)
     try:
         assert h["hole"] == [] and plots.hole_geometry(t2) is None
@@ -204,14 +205,17 @@ def test_scene_draws_the_hole_when_the_task_has_one(task):
 
 def test_hole_mouth_on_the_guarded_moves_entrance_plane(task):
     """The entrance plane n . p = offset of a guarded move meets the peg's axis at the hole's mouth."""
-    import copy
-    t2 = copy.copy(task)
-    t2.simulator = {"hole_radius": 13.0, "hole_depth": 30, "chamfer": {"width": 2, "angle": 45}}
-    t2.motions = [{"type": "GUARDED_MOVE", "name": "g",
-                   "sensor_spec": [{"kind": "plane", "point": [0, 0, -60], "normal": [0, 0, 2], "offset": -250}]}]
+    from dataclasses import replace
+
+    from kdh_kb.io.simulator import Chamfer
+    plane = {"kind": "plane", "point": [0, 0, -60], "normal": [0, 0, 2], "offset": -250, "index": 0}
+    move = replace(task.motions[0], kind="GUARDED_MOVE", name="g", sensors=[plane])
+    t2 = replace(task, motions=(move,), simulator=replace(task.simulator, hole_radius=13.0, hole_depth=30.0,
+                                                          chamfer=Chamfer(2.0, np.pi / 4)))
     hole = plots.hole_geometry(t2)
     assert hole["centre"] == pytest.approx([0.0, 0.0, -250.0])
     assert hole["chamfer_depth"] == pytest.approx(2.0)                     # w / tan(45 deg)
+    assert hole["source"] == "plane sensor of move g"
     fig, h = plots.scene_figure(t2)
     try:
         assert len(h["hole"]) == 3                                          # wall, top face, chamfer

@@ -196,6 +196,6 @@ def test_forces_documents_get_the_jamming_diagram_and_need_a_simulator(task, mon
     for f in figs:
         plots.require_matplotlib().close(f[2])
     t2 = copy.copy(task)
-    t2.simulator = {}
+    t2.simulator = None
     docs, notes = cmd_plot.collect_documents(t2, only=["forces"])
     assert docs == [] and notes == ["forces: skipped, the task has no simulator section (no insertion to simulate)"]

@@ -47,12 +47,12 @@ def test_conditional_bounds_hold_every_applicable_point():
 def test_a_plan_under_a_tiny_memory_cap_streams_psi_and_is_the_same_plan():
     task = load_task(TASKS / "peg_in_hole.yaml")
     W = task.force_area.vertices
-    kept = plan_grasp(task.grasp, W, dict(task.planner))
-    streamed = plan_grasp(task.grasp, W, dict(task.planner) | {"memory_mb": 0.5})
+    kept = plan_grasp(task.grasp, W, task.planner.settings())
+    streamed = plan_grasp(task.grasp, W, task.planner.settings() | {"memory_mb": 0.5})
     assert np.array_equal(kept.lam, streamed.lam)
     assert np.array_equal(kept.stability_interval, streamed.stability_interval)
     assert np.array_equal(kept.final_interval, streamed.final_interval) and kept.explanation == streamed.explanation
-    prob = PlanningProblem(task.grasp, W, dict(task.planner) | {"memory_mb": 0.5})
+    prob = PlanningProblem(task.grasp, W, task.planner.settings() | {"memory_mb": 0.5})
     prob.map_forward()
     prob.enumerate_applicable()
     assert prob.Psi is None and prob.enum_info["psi_matrix"] == "streamed"

@@ -2,7 +2,7 @@
 import numpy as np
 import pytest
 
-from kdh_kb.documents.simulate import rolling_contacts, simulate_document, tip_shape
+from kdh_kb.documents.simulate import simulate_document
 from kdh_kb.errors import TaskError
 from kdh_kb.io.taskfile import load_task
 from kdh_kb.resources import find_task
@@ -22,15 +22,15 @@ motions:
 
 def test_the_default_is_the_kdh_half_sphere(tmp_path):
     task = _peg(tmp_path, "")
-    rc = rolling_contacts(task)[0]
-    assert tip_shape(task) == {} and rc.tip_cos_min == 0.0 and rc.tip_axis == (1.0, 0.0, 0.0)
+    rc = task.rolling_contacts[0]
+    assert task.fingertip.rolling_keywords() == {} and rc.tip_cos_min == 0.0 and rc.tip_axis == (1.0, 0.0, 0.0)
     assert rc.on_hemisphere(np.array([0.0, 1.5])) and not rc.on_hemisphere(np.array([np.pi, 0.0]))
 
 
 def test_a_whole_sphere_and_a_narrow_cap(tmp_path):
-    whole = rolling_contacts(_peg(tmp_path, "\nfingertip: {usable_angle: 180}\n"))[0]
+    whole = _peg(tmp_path, "\nfingertip: {usable_angle: 180}\n").rolling_contacts[0]
     assert whole.on_hemisphere(np.array([np.pi, 0.0])) and whole.on_hemisphere(np.array([0.0, -1.5]))
-    cap = rolling_contacts(_peg(tmp_path, "\nfingertip: {usable_angle: 30, axis: [0, 0, 2]}\n"))[0]
+    cap = _peg(tmp_path, "\nfingertip: {usable_angle: 30, axis: [0, 0, 2]}\n").rolling_contacts[0]
     assert cap.tip_axis == (0.0, 0.0, 1.0) and np.isclose(cap.tip_cos_min, np.cos(np.deg2rad(30)))
     assert cap.on_hemisphere(np.array([0.0, np.deg2rad(61)])) and not cap.on_hemisphere(np.array([0.0, np.deg2rad(59)]))
 
@@ -48,5 +48,5 @@ def test_a_contact_outside_the_usable_cap_stops_the_motion(tmp_path):
 @pytest.mark.parametrize("spec, key", [("{usable_angle: 200}", "usable_angle"), ("{axis: [0, 0, 0]}", "axis")])
 def test_a_bad_fingertip_key_is_refused_with_its_key(tmp_path, spec, key):
     with pytest.raises(TaskError, match=key) as exc:
-        rolling_contacts(_peg(tmp_path, f"\nfingertip: {spec}\n"))
+        _peg(tmp_path, f"\nfingertip: {spec}\n")
     assert exc.value.key_path == f"fingertip.{key}"

@@ -29,7 +29,7 @@ def variant(tmp_path, src, name, tau=None, f_max=None, drop_f_max=False):
 
 
 def run(task, **kw):
-    return O.optimize(task.grasp, task.force_area.vertices, units=task.units, **kw)
+    return O.optimize(task.grasp, task.force_area.vertices, units=task.units.as_dict(), **kw)
 
 
 @pytest.mark.parametrize("solver", SOLVERS)
@@ -127,11 +127,11 @@ def test_check_forces_finds_each_kind_of_failure():
     assert check_forces(g, W, F, cs).ok and check_forces(g, W, F, cs, exact_cone=True).ok
     bad = F.copy()
     bad[3, 0] += 1.0                        # 1 mN more tangential force at one vertex: out of balance
-    chk = check_forces(g, W, bad, cs, units=task.units)
+    chk = check_forces(g, W, bad, cs, units=task.units.as_dict())
     assert not chk.ok and "do not balance vertex 3" in chk.reason and "mN" in chk.reason
     low = load_task(PEG)
     low.grasp.tau_max[:] = 1.0              # every torque beyond its limit
-    chk = check_forces(low.grasp, W, F, constraint_system(low.grasp), units=task.units)
+    chk = check_forces(low.grasp, W, F, constraint_system(low.grasp), units=task.units.as_dict())
     assert not chk.ok and "tau_max" in chk.reason and "mN*mm" in chk.reason
 
 
@@ -190,6 +190,6 @@ def test_hooke_jeeves_per_vertex_finds_the_peg_feasible_at_every_vertex():
     from kdh_kb.optimization.optimize import optimize
 
     task = load_task(PEG)
-    r = optimize(task.grasp, task.force_area.vertices, solver="hooke-jeeves", mode="per-vertex", units=task.units)
+    r = optimize(task.grasp, task.force_area.vertices, solver="hooke-jeeves", mode="per-vertex", units=task.units.as_dict())
     assert r.success and r.vertex_values.min() > 0
     assert "at every vertex" in r.message
