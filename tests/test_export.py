@@ -40,8 +40,9 @@ def _dh_task_text():
     """DH_TASK with the sphere placed under the fingertip at the given joint angles (its top touches it)."""
     import yaml
 
-    from kdh_kb.io.taskfile import _build_hand, _Ctx
-    hand = _build_hand(yaml.safe_load(DH_TASK.replace("OBJECT", "[0, 0, 0]"))["hand"], np.pi / 180, _Ctx("t", {}))
+    from kdh_kb.io.hands import inline_hand
+    from kdh_kb.io.taskfile import _Ctx
+    hand = inline_hand(yaml.safe_load(DH_TASK.replace("OBJECT", "[0, 0, 0]"))["hand"], np.pi / 180, _Ctx("t", {}))
     tip = hand.fingers[0].tip_center_hand(np.deg2rad([10, 20, -30]))
     return DH_TASK.replace("OBJECT", str((tip - [0, 0, 28]).tolist()))
 

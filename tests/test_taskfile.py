@@ -5,7 +5,9 @@ import pytest
 from conftest import PEG
 
 from kdh_kb.errors import TaskError
-from kdh_kb.io.taskfile import box_vertices, extreme_rows, load_task, load_task_text
+from kdh_kb.io.sections import box_vertices
+from kdh_kb.io.taskfile import load_task, load_task_text
+from kdh_kb.math.hull import extreme_rows
 
 BASE = textwrap.dedent("""\
     task: t

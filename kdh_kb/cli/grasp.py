@@ -5,7 +5,6 @@ import sys
 
 import numpy as np
 
-from kdh_kb.documents.contract import dumps
 from kdh_kb.io.taskfile import load_task
 from kdh_kb.resources import find_task
 
@@ -43,6 +42,7 @@ def run_validate(args):
 
 
 def run_grasp(args):
+    from kdh_kb.documents.contract import dumps
     from kdh_kb.documents.grasp import grasp_document
 
     task = load_task(find_task(args.task))

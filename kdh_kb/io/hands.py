@@ -1,4 +1,5 @@
-"""Hands from robot descriptions in task files: ``hand: {urdf: path}`` or ``hand: {mjcf: path}``.
+"""Hands in task files: inline (Denavit-Hartenberg or the built-in KDH) and from robot descriptions,
+``hand: {urdf: path}`` or ``hand: {mjcf: path}``.
 
 The path is relative to the task file.  Lengths in the description are metres and efforts N or N*m
 (as URDF and MJCF are written); they are scaled to the task's units (``units.length`` m, cm or mm,
@@ -11,12 +12,15 @@ from pathlib import Path
 import numpy as np
 
 from kdh_kb.errors import DescriptionError
+from kdh_kb.math.rigid import check_rotation, rot_x, rot_y, rot_z
 from kdh_kb.models.descriptions import (
     FORCE_PER_NEWTON,
     LENGTH_PER_METRE,
     FingerSpec,
     load_hand,
 )
+from kdh_kb.models.kdh import kdh_hand
+from kdh_kb.models.kinematics import Finger, Hand, Joint
 
 
 def is_described(spec):
@@ -59,4 +63,46 @@ def described_hand(spec, units, ang, ctx, base_dir):
             where = ("hand", "palm")
         ctx.fail(str(exc), where)
     except ValueError as exc:   # duplicate finger names, a degenerate axis
+        ctx.fail(str(exc), ("hand", "fingers"))
+
+
+def rotation_of(spec, ang, ctx, path):
+    """A rotation key (a 3x3 matrix or ``{rpy}`` in task angle units) as a checked rotation matrix."""
+    if spec is None:
+        return np.eye(3)
+    if isinstance(spec, dict):
+        r, p, y = np.asarray(spec["rpy"], float) * ang
+        return rot_z(y) @ rot_y(p) @ rot_x(r)
+    try:
+        return check_rotation(spec, "rotation")
+    except ValueError as exc:
+        ctx.fail(str(exc), path)
+
+
+def inline_hand(spec, ang, ctx):
+    """The Hand of ``hand: none`` (None), ``{builtin: kdh}`` or an inline Denavit-Hartenberg hand."""
+    if spec == "none":
+        return None
+    if "builtin" in spec:
+        kw = {"tau_limit": spec["tau_limit"]} if "tau_limit" in spec else {}
+        return kdh_hand(**kw)
+    fingers = []
+    for i, f in enumerate(spec["fingers"]):
+        joints = []
+        for j, js in enumerate(f["joints"]):
+            q_min, q_max = js.get("q_min", -np.pi / ang), js.get("q_max", np.pi / ang)  # default: a full turn
+            if q_min > q_max:
+                ctx.fail("q_min is larger than q_max", ("hand", "fingers", i, "joints", j))
+            t_min, t_max = js.get("tau_min", -np.inf), js.get("tau_max", np.inf)
+            if t_min > t_max:
+                ctx.fail("tau_min is larger than tau_max", ("hand", "fingers", i, "joints", j))
+            joints.append(Joint(a=js["a"], alpha=js["alpha"] * ang, d=js.get("d", 0.0),
+                                offset=js.get("offset", 0.0) * ang, q_min=q_min * ang, q_max=q_max * ang,
+                                tau_min=t_min, tau_max=t_max))
+        A_b_h = rotation_of(f["base"].get("rotation"), ang, ctx, ("hand", "fingers", i, "base", "rotation"))
+        fingers.append(Finger(name=str(f["name"]), r_b_h=f["base"]["position"], A_b_h=A_b_h, joints=joints,
+                              tip_radius=f.get("tip_radius", 0.0), elbow=f.get("elbow", -1)))
+    try:
+        return Hand(spec["name"], fingers)
+    except ValueError as exc:
         ctx.fail(str(exc), ("hand", "fingers"))

@@ -15,7 +15,7 @@ import numpy as np
 
 from kdh_kb.errors import GraspError, TaskError, UnreachableError
 from kdh_kb.io import limits
-from kdh_kb.io.hands import described_hand, is_described
+from kdh_kb.io.hands import described_hand, inline_hand, is_described, rotation_of
 from kdh_kb.io.meshes import mesh_object_surfaces, resolve_mesh_path
 from kdh_kb.io.motions import read_moves, rolling_contacts
 from kdh_kb.io.schema import TASK_SCHEMA
@@ -46,10 +46,8 @@ from kdh_kb.io.yaml_lines import (  # noqa: F401  (read_source and the YAML help
     read_source,
 )
 from kdh_kb.math import surfaces
-from kdh_kb.math.rigid import check_rotation, frame_from_normal, rot_x, rot_y, rot_z, rotation_between
+from kdh_kb.math.rigid import frame_from_normal, rotation_between
 from kdh_kb.models.grasp import Contact, Grasp
-from kdh_kb.models.kdh import kdh_hand
-from kdh_kb.models.kinematics import Finger, Hand, Joint
 
 ON_SURFACE_RTOL = 1e-3   # a contact point may lie this far (relative to the object size) off its surface
 _VALIDATOR = jsonschema.Draft202012Validator(TASK_SCHEMA)
@@ -192,7 +190,7 @@ def build_task(data, path=None, lines=None):
     if is_described(hand_spec):
         hand = described_hand(hand_spec, units.as_dict(), ang, ctx, base_dir)
     else:
-        hand = _build_hand(hand_spec, ang, ctx)
+        hand = inline_hand(hand_spec, ang, ctx)
     obj = _read_object(data["object"], base_dir, ang, ctx)
     built = [_build_contact(i, c, obj, hand, ang, ctx) for i, c in enumerate(data["contacts"])]
     contacts = [c for c, _ in built]
@@ -226,7 +224,7 @@ def with_contact_frames(task, frames):
 def _read_object(spec, base_dir, ang, ctx):
     """The object section with its surfaces (a mesh file resolved against the task's folder and read)."""
     mesh_path = resolve_mesh_path(spec["mesh"], base_dir).absolute() if "mesh" in spec else None
-    A_o_h = _rotation(spec.get("rotation"), ang, ctx, ("object", "rotation"))
+    A_o_h = rotation_of(spec.get("rotation"), ang, ctx, ("object", "rotation"))
     if mesh_path is not None:
         spec = dict(spec, shape="mesh", mesh=str(mesh_path))
     return object_section(spec, mesh_path, A_o_h, _object_surfaces(spec, ctx))
@@ -345,46 +343,6 @@ def _joint_angles(given, hand, contacts, ang, ctx):
     return out
 
 
-def _rotation(spec, ang, ctx, path):
-    if spec is None:
-        return np.eye(3)
-    if isinstance(spec, dict):
-        r, p, y = np.asarray(spec["rpy"], float) * ang
-        return rot_z(y) @ rot_y(p) @ rot_x(r)
-    try:
-        return check_rotation(spec, "rotation")
-    except ValueError as exc:
-        ctx.fail(str(exc), path)
-
-
-def _build_hand(spec, ang, ctx):
-    if spec == "none":
-        return None
-    if "builtin" in spec:
-        kw = {"tau_limit": spec["tau_limit"]} if "tau_limit" in spec else {}
-        return kdh_hand(**kw)
-    fingers = []
-    for i, f in enumerate(spec["fingers"]):
-        joints = []
-        for j, js in enumerate(f["joints"]):
-            q_min, q_max = js.get("q_min", -np.pi / ang), js.get("q_max", np.pi / ang)  # default: a full turn
-            if q_min > q_max:
-                ctx.fail("q_min is larger than q_max", ("hand", "fingers", i, "joints", j))
-            t_min, t_max = js.get("tau_min", -np.inf), js.get("tau_max", np.inf)
-            if t_min > t_max:
-                ctx.fail("tau_min is larger than tau_max", ("hand", "fingers", i, "joints", j))
-            joints.append(Joint(a=js["a"], alpha=js["alpha"] * ang, d=js.get("d", 0.0),
-                                offset=js.get("offset", 0.0) * ang, q_min=q_min * ang, q_max=q_max * ang,
-                                tau_min=t_min, tau_max=t_max))
-        A_b_h = _rotation(f["base"].get("rotation"), ang, ctx, ("hand", "fingers", i, "base", "rotation"))
-        fingers.append(Finger(name=str(f["name"]), r_b_h=f["base"]["position"], A_b_h=A_b_h, joints=joints,
-                              tip_radius=f.get("tip_radius", 0.0), elbow=f.get("elbow", -1)))
-    try:
-        return Hand(spec["name"], fingers)
-    except ValueError as exc:
-        ctx.fail(str(exc), ("hand", "fingers"))
-
-
 def contact_frame(n_o, A_gauss, kind):
     """The contact frame A_oi,o with z = the outward normal n_o (object frame).
 
@@ -437,38 +395,8 @@ def _build_contact(i, c, obj, hand, ang, ctx):
     """(Contact, ContactSection) of ``contacts[i]``: its point on the object (from ``u`` or projected), its
     frame, finger and friction."""
     path = ("contacts", i)
-    shape_surfaces = obj.surfaces
-    names = list(shape_surfaces)
-    if "surface" in c and c["surface"] not in shape_surfaces:
-        ctx.fail(f"a {obj.shape} has surfaces {names}, not {c['surface']!r}", path + ("surface",))
-    if "u" in c and obj.shape == "mesh":
-        ctx.fail("a mesh has no surface parameters u: give the contact's point (it is projected onto the mesh)",
-                 path + ("u",))
-    if "u" in c:
-        sname = c.get("surface", names[0])
-        surf = shape_surfaces[sname]
-        u = np.asarray(c["u"], float)
-        if surf.kind in ("sphere", "ellipsoid"):
-            u = u * ang
-        elif surf.kind == "cylinder":
-            u = np.array([u[0] * ang, u[1]])
-        if not surf.in_domain(u):
-            ctx.fail(f"surface parameters {c['u']} lie outside the {sname} surface", path + ("u",))
-        point = surf.point(u)
-    else:
-        point = np.asarray(c["point"], float)
-        if "surface" in c:
-            sname = c["surface"]
-        else:  # the nearest surface
-            sname = min(names, key=lambda n: shape_surfaces[n].on_surface_error(point))
-        surf = shape_surfaces[sname]
-        u = surf.parameters_of(point)
-        off = surf.on_surface_error(point)
-        if off > _contact_tolerance(obj) or not surf.in_domain(u):
-            where = "surface" if sname == "surface" else f"{sname} surface"
-            ctx.fail(f"the contact point {c['point']} is {off:.4g} length units off the {obj.shape}'s "
-                     f"{where} (or outside it); at most {_contact_tolerance(obj):.3g} is allowed", path + ("point",))
-        point = surf.point(u)
+    sname, u = _surface_point(path, c, obj, ang, ctx)
+    surf = obj.surfaces[sname]
     frame = c.get("frame", obj.contact_frames)
     A_oi_o = contact_frame(surf.frame(u)[:, 2], surf.frame(u), frame)
     if "x_axis" in c:
@@ -486,12 +414,44 @@ def _build_contact(i, c, obj, hand, ang, ctx):
     elif hand is not None:
         ctx.fail("with a hand, every contact names its finger", path)
     model = c["model"]
-    mu_t = float(c.get("mu_t", 0.0))
     if model in ("PF", "SF") and "mu_t" not in c:
         ctx.fail(f"a {model} contact needs 'mu_t'", path)
     if model == "SF" and "mu_n" not in c:
         ctx.fail("an SF contact needs 'mu_n'", path)
     offset = surf.distance(c["point"]) if obj.shape == "mesh" else None
-    contact = Contact(model=model, r_oi_o=point, A_oi_o=A_oi_o, mu_t=mu_t, mu_n=float(c.get("mu_n", 0.0)),
-                      f_max=float(c.get("f_max", np.inf)), finger=finger, name=str(c.get("name", f"c{i + 1}")))
+    contact = Contact(model=model, r_oi_o=surf.point(u), A_oi_o=A_oi_o, mu_t=float(c.get("mu_t", 0.0)),
+                      mu_n=float(c.get("mu_n", 0.0)), f_max=float(c.get("f_max", np.inf)), finger=finger,
+                      name=str(c.get("name", f"c{i + 1}")))
     return contact, ContactSection(surface=sname, frame=str(frame), offset=offset)
+
+
+def _surface_point(path, c, obj, ang, ctx):
+    """(surface name, parameters u) of a contact: from its ``u`` (task angle units) on the given or first
+    surface, or its ``point`` projected onto the given or nearest surface (within the contact tolerance)."""
+    names = list(obj.surfaces)
+    if "surface" in c and c["surface"] not in obj.surfaces:
+        ctx.fail(f"a {obj.shape} has surfaces {names}, not {c['surface']!r}", path + ("surface",))
+    if "u" in c and obj.shape == "mesh":
+        ctx.fail("a mesh has no surface parameters u: give the contact's point (it is projected onto the mesh)",
+                 path + ("u",))
+    if "u" in c:
+        sname = c.get("surface", names[0])
+        surf = obj.surfaces[sname]
+        u = np.asarray(c["u"], float)
+        if surf.kind in ("sphere", "ellipsoid"):
+            u = u * ang
+        elif surf.kind == "cylinder":
+            u = np.array([u[0] * ang, u[1]])
+        if not surf.in_domain(u):
+            ctx.fail(f"surface parameters {c['u']} lie outside the {sname} surface", path + ("u",))
+        return sname, u
+    point = np.asarray(c["point"], float)
+    sname = c["surface"] if "surface" in c else min(names, key=lambda n: obj.surfaces[n].on_surface_error(point))
+    surf = obj.surfaces[sname]
+    u = surf.parameters_of(point)
+    off = surf.on_surface_error(point)
+    if off > _contact_tolerance(obj) or not surf.in_domain(u):
+        where = "surface" if sname == "surface" else f"{sname} surface"
+        ctx.fail(f"the contact point {c['point']} is {off:.4g} length units off the {obj.shape}'s "
+                 f"{where} (or outside it); at most {_contact_tolerance(obj):.3g} is allowed", path + ("point",))
+    return sname, u

@@ -1,0 +1,169 @@
+"""The typed Task: every section read once in io/, its fields the schema's keys, one reader per section."""
+from __future__ import annotations
+
+import dataclasses
+import re
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+from conftest import PEG
+
+from kdh_kb.errors import TaskError
+from kdh_kb.io import schema
+from kdh_kb.io.sections import (
+    Fingertip,
+    HookeJeevesSection,
+    ObjectSection,
+    OptimizerSection,
+    PlannerSection,
+    Tolerances,
+    Units,
+)
+from kdh_kb.io.simulator import SimulatorSection
+from kdh_kb.io.taskfile import load_task, load_task_text, with_contact_frames
+from kdh_kb.math.rigid import rotation_between
+from kdh_kb.peg.insertion import PegHole
+
+PACKAGE = Path(__file__).resolve().parents[1] / "kdh_kb"
+DERIVED = {"surfaces", "peg", "sweep"}      # what a section builds from its keys (not keys of the file)
+
+
+def _field_names(cls):
+    return {f.name for f in dataclasses.fields(cls)} - DERIVED
+
+
+@pytest.mark.parametrize("cls, section", [
+    (Units, schema.TASK_SCHEMA["properties"]["units"]), (ObjectSection, schema.OBJECT),
+    (PlannerSection, schema.PLANNER), (OptimizerSection, schema.OPTIMIZER),
+    (HookeJeevesSection, schema.OPTIMIZER["properties"]["hj"]), (Tolerances, schema.TOLERANCES),
+    (SimulatorSection, schema.SIMULATOR), (Fingertip, schema.FINGERTIP),
+])
+def test_every_key_of_a_section_is_a_field_and_every_field_a_key(cls, section):
+    """A key added to the schema without a field would be dropped silently; a field without a key is dead."""
+    assert _field_names(cls) == set(section["properties"])
+
+
+def test_the_optimizer_section_is_read_once_into_the_keywords_of_optimize():
+    text = PEG.read_text() + ("\noptimizer: {solver: parallel-hooke-jeeves, pyramid: circumscribed, lexicographic: "
+                              "false, hj: {step: 50, starts: 4, seed: 3, start: [1, 2, 3], polish: true}}\n")
+    opt = load_task_text(text).optimizer
+    opts = opt.options()
+    start = opts.pop("start")
+    assert opts == {"solver": "parallel-hooke-jeeves", "pyramid": "circumscribed", "lexicographic": False,
+                    "step": 50, "starts": 4, "seed": 3, "polish": True}
+    assert isinstance(start, np.ndarray) and start.tolist() == [1.0, 2.0, 3.0]
+    over = opt.options(solver="lp", seed=None, starts=8)          # None: not given on the command line
+    assert over["solver"] == "lp" and over["seed"] == 3 and over["starts"] == 8
+    assert load_task(PEG).optimizer.options() == {}
+
+
+def test_simulate_and_optimize_take_the_same_optimizer_keywords(monkeypatch):
+    """Both documents read the section through the one reader: the step solver gets what optimize gets."""
+    from kdh_kb.documents import optimize as opt_doc
+    from kdh_kb.documents import simulate as sim_doc
+
+    text = PEG.read_text() + "\noptimizer: {pyramid: circumscribed, torque_limits: false, hj: {step: 20}}\n"
+    task = load_task_text(text)
+    seen = {}
+
+    def capture(name):
+        def fake(*args, **kwargs):
+            seen[name] = kwargs
+            raise RuntimeError("captured")
+        return fake
+
+    monkeypatch.setattr(opt_doc, "optimize", capture("optimize"))
+    monkeypatch.setattr(sim_doc, "simulate", capture("simulate"))
+    for run in (lambda: opt_doc.optimize_document(task), lambda: sim_doc.simulate_task(task)):
+        with pytest.raises(RuntimeError, match="captured"):
+            run()
+    seen["optimize"].pop("units")
+    assert seen["simulate"]["solver_options"] == seen["optimize"] == {"pyramid": "circumscribed",
+                                                                      "torque_limits": False, "step": 20}
+    assert seen["simulate"]["planner_settings"] == task.planner.settings()
+
+
+def test_the_planner_section_gives_only_the_files_settings():
+    p = load_task(PEG).planner
+    assert p.settings() == {"eps0": 0.01, "omega0": 0, "grid": 41, "interval_when_unstable": True}
+    assert p.eps0 == 0.01 and p.budget is None
+
+
+def test_the_simulator_section_makes_the_peg_model_of_its_keys():
+    """The peg file's numbers (deg in the file) against a PegHole written out by hand."""
+    task = load_task(PEG)
+    sim = task.simulator
+    expect = PegHole(r=12.5, R=12.6, chamfer_width=6.0, chamfer_angle=np.pi / 4, hole_depth=30.0, mu=0.2,
+                     k_x=100.0, k_z=100.0, k_theta=3.0e5, z_tip=-60.0, z_c=0.0, z_pivot=-60.0)
+    assert sim.peg == expect
+    assert sim.chamfer.angle == pytest.approx(np.pi / 4) and sim.chamfer.depth == pytest.approx(6.0)
+    assert sim.sweep.phi == pytest.approx(tuple(np.deg2rad(task.tolerances.phi_y)))
+    assert sim.sweep.steps == pytest.approx((2.5, 3.0, np.deg2rad(3.5)))
+    assert sim.sweep.depths[0] == -1 and sim.sweep.depths[-1] == pytest.approx(30.0)
+    assert len(sim.sweep.depths) == 125
+
+
+def test_moves_are_read_in_radians_with_their_sensors():
+    task = load_task(PEG)
+    data = task._data["motions"]
+    for move, spec in zip(task.motions, data):
+        ms = spec["motion_spec"]
+        assert move.kind == spec["type"] and move.steps == ms.get("steps", 100)
+        assert move.phi_ges == pytest.approx(np.deg2rad(ms.get("phi_ges", 0.0)))
+        assert [s["index"] for s in move.sensors] == list(range(len(spec.get("sensor_spec", []))))
+    assert len(task.rolling_contacts) == len(task.grasp.contacts)
+    for rc, c, sec in zip(task.rolling_contacts, task.grasp.contacts, task.contacts):
+        assert rc.surface is task.object.surfaces[sec.surface] and rc.finger.name == c.finger
+
+
+def test_a_task_without_motions_has_no_moves_and_no_rolling_geometry():
+    task = load_task(PEG.parent / "peg_slippery.yaml")
+    assert task.motions == () and task.rolling_contacts == ()
+
+
+def test_the_hole_key_the_schema_refuses_is_refused():
+    text = PEG.read_text().replace("  hole_radius: 12.6", "  hole: {radius: 12.6}\n  hole_radius: 12.6")
+    with pytest.raises(TaskError, match=r"unknown key\(s\) \['hole'\]"):
+        load_task_text(text)
+
+
+def test_a_missing_rule_file_is_refused_when_the_task_is_read(tmp_path):
+    p = tmp_path / "t.yaml"
+    p.write_text(PEG.read_text() + "\nrules: [nowhere.clp]\n")
+    with pytest.raises(TaskError, match="rule file nowhere.clp not found") as exc:
+        load_task(p)
+    assert exc.value.key_path == "rules[0]" and exc.value.line == len(PEG.read_text().splitlines()) + 2
+
+
+def test_contact_frames_rebuilt_as_the_papers():
+    task = load_task(PEG)
+    assert {c.frame for c in task.contacts} == {"gauss"}
+    paper = with_contact_frames(task, "paper")
+    assert {c.frame for c in paper.contacts} == {"paper"} and paper.object.contact_frames == "paper"
+    for c in paper.grasp.contacts:
+        assert np.allclose(c.A_oi_o, rotation_between([0.0, 0.0, 1.0], c.A_oi_o[:, 2]), atol=1e-12)
+    assert task.object.contact_frames == "gauss"                  # the task itself is unchanged
+
+
+def test_validate_imports_no_document_or_other_command_module():
+    code = ("import argparse, sys\nfrom kdh_kb.cli.grasp import run_validate\n"
+            "rc = run_validate(argparse.Namespace(task='peg_in_hole'))\n"
+            "print(rc, sorted(m for m in sys.modules if m.startswith(('kdh_kb.documents', 'kdh_kb.knowledge', "
+            "'kdh_kb.cli.'))))")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
+    assert out.strip().splitlines()[-1] == "0 ['kdh_kb.cli.grasp']"
+
+
+RAW_READS = re.compile(r"task\.(raw|hand_spec)\b|task\.(object|planner|optimizer|simulator|tolerances|units)"
+                       r"(\[|\.get\(|\.items\(|\s*\|)")
+
+
+def test_no_reader_outside_io_reads_a_raw_section():
+    """Every reader outside io/ takes the typed sections (no ``task.raw``, no ``task.object[...]``)."""
+    found = [f"{p.relative_to(PACKAGE)}:{i}: {line.strip()}"
+             for p in PACKAGE.rglob("*.py") if "io" not in p.relative_to(PACKAGE).parts[:1]
+             for i, line in enumerate(p.read_text().splitlines(), 1) if RAW_READS.search(line)]
+    assert found == []
