@@ -66,7 +66,7 @@ def test_simulate_and_plan_failures_do_not_raise():
     assert not res.success and "Rule 2" in res.verdict
     sim = kb.simulate("peg_in_hole", forces=False)
     assert isinstance(sim, kb.SimulateResult) and len(sim.steps) == sim["summary"]["steps"]
-    assert [m["name"] for m in sim.moves] == [m["name"] for m in kb.load_task("peg_in_hole").motions]
+    assert [m["name"] for m in sim.moves] == [m.name for m in kb.load_task("peg_in_hole").motions]
 
 
 def test_kb_batch_stays_the_function_beside_the_batch_package(tmp_path):

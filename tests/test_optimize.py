@@ -150,7 +150,7 @@ def test_hooke_jeeves_only_maximises_the_margin(peg):
 # ---------------------------------------------------------------------------------------------------
 def test_infeasible_verdict_names_the_constraints_and_its_certificate_holds(weak):
     g, W = weak.grasp, weak.force_area.vertices
-    r = optimize(g, W, units=weak.units)
+    r = optimize(g, W, units=weak.units.as_dict())
     assert not r.success and r.status == "infeasible" and r.value < 0
     assert r.message.startswith("infeasible: no internal force lambda meets these constraints together")
     assert "tau_min" in r.message and "finger 2" in r.message and "vertex 0" in r.message and "mN*mm" in r.message

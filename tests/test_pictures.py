@@ -48,7 +48,7 @@ def test_saved_pictures_are_150_dpi_or_more(peg, plan, tmp_path):
 
 def test_fig8_is_a_grid_one_row_per_search_and_marks_which_search_the_plan_took(peg, plan):
     panels = plots.search_panels(plan)
-    fig, h = plots.friction_cone_figure(plan["contacts"], panels, units=peg.units, doc=plan)
+    fig, h = plots.friction_cone_figure(plan["contacts"], panels, units=peg.units.as_dict(), doc=plan)
     try:
         n = len(plan["contacts"])
         rows = [{round(ax.get_position().y0, 3) for ax in h["axes"][p * n:(p + 1) * n]} for p in range(len(panels))]
@@ -89,7 +89,7 @@ def test_green_means_inside_the_cone_and_red_outside_in_fig8_and_fig9(peg, paper
                          for c, Fi in zip(contacts, F)])
     assert ok.any() and not ok.all()                          # both kinds drawn
     want = [mcolors.to_hex(INSIDE if o else OUTSIDE) for o in ok]
-    fig8, h8 = plots.friction_cone_figure(contacts, [("lambda", paper_lambda["contact_forces"])], units=peg.units)
+    fig8, h8 = plots.friction_cone_figure(contacts, [("lambda", paper_lambda["contact_forces"])], units=peg.units.as_dict())
     fig9, h9 = plots.scene_figure(peg, paper_lambda)
     try:
         assert [mcolors.to_hex(a.get_facecolor()[:3]) for a in h8["arrows"]] == want

@@ -116,6 +116,6 @@ def test_a_success_holding_a_nan_is_written_as_a_failure_naming_where(capsys, mo
         d["manipulation_torques"][0, 0] = np.nan
         return d
 
-    monkeypatch.setattr("kdh_kb.cli.grasp.grasp_document", with_nan)
+    monkeypatch.setattr("kdh_kb.documents.grasp.grasp_document", with_nan)
     assert main(["grasp", "peg_in_hole", "--json"]) == 1
     assert json.loads(capsys.readouterr().out)["nan_at"] == ["manipulation_torques[0, 0]"]

@@ -178,6 +178,7 @@ def load_task_text(text, path=None):
 
 def build_task(data, path=None, lines=None):
     """Build a Task from already-parsed data (batch sweeps use this on modified copies)."""
+    path = Path(path) if path else None
     lines = lines or {}
     source = str(path) if path else "<task>"
     ctx = _Ctx(source, lines)
