@@ -96,7 +96,8 @@ def test_the_recheck_catches_a_wrong_frame(closed_doc):
 def test_the_forces_document_carries_the_cloud_and_every_states_contacts():
     text = find_task("peg_in_hole").read_text()
     text = text.replace("sampling: {x: 2.5, z: 3, phi_y: 3.5}", "sampling: {x: 5, z: 3, phi_y: 7}")
-    task = load_task_text(text.replace("depth: {start: -1, end: 30, step: 0.25}", "depth: {start: -1, end: 30, step: 1.0}"))
+    text = text.replace("depth: {start: -1, end: 30, step: 0.25}", "depth: {start: -1, end: 30, step: 1.0}")
+    task = load_task_text(text)
     assert task.simulator.sweep.steps[0] == 5 and task.simulator.sweep.depths[1] - task.simulator.sweep.depths[0] == 1
     doc, _ = forces_document(task)
     doc = json.loads(dumps(doc))

@@ -89,7 +89,8 @@ def test_green_means_inside_the_cone_and_red_outside_in_fig8_and_fig9(peg, paper
                          for c, Fi in zip(contacts, F)])
     assert ok.any() and not ok.all()                          # both kinds drawn
     want = [mcolors.to_hex(INSIDE if o else OUTSIDE) for o in ok]
-    fig8, h8 = plots.friction_cone_figure(contacts, [("lambda", paper_lambda["contact_forces"])], units=peg.units.as_dict())
+    fig8, h8 = plots.friction_cone_figure(contacts, [("lambda", paper_lambda["contact_forces"])],
+                                          units=peg.units.as_dict())
     fig9, h9 = plots.scene_figure(peg, paper_lambda)
     try:
         assert [mcolors.to_hex(a.get_facecolor()[:3]) for a in h8["arrows"]] == want

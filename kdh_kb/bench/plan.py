@@ -52,8 +52,8 @@ def bench_plan(quick=False):
     repeat = 2 if quick else 5
     results = []
     t_rules = best_time(lambda: results.append(plan_task(task)), repeat=repeat, number=1)
-    t_plain = best_time(lambda: plain_plan(task.grasp, task.force_area.vertices, task.planner.settings()), repeat=repeat,
-                        number=1)
+    settings = task.planner.settings()
+    t_plain = best_time(lambda: plain_plan(task.grasp, task.force_area.vertices, settings), repeat=repeat, number=1)
     best = min(results, key=lambda r: r.time_total)
     tracemalloc.start()
     t0 = time.perf_counter()

@@ -95,7 +95,7 @@ class Task:
     def error(self, message, key_path=()):
         """A TaskError at ``key_path`` of this task's file (with its line where the file was read)."""
         return TaskError(message, str(self.path) if self.path else None, key_path_str(key_path) or None,
-                         line_of(self.lines, key_path))
+                         line_of(self.lines, key_path) if key_path else None)
 
 
 class _Ctx:
