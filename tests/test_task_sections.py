@@ -167,3 +167,21 @@ def test_no_reader_outside_io_reads_a_raw_section():
              for p in PACKAGE.rglob("*.py") if "io" not in p.relative_to(PACKAGE).parts[:1]
              for i, line in enumerate(p.read_text().splitlines(), 1) if RAW_READS.search(line)]
     assert found == []
+
+
+def test_the_read_moves_serve_any_number_of_runs():
+    """A Task is read once and run many times: a run leaves its moves and rolling contacts as they were."""
+    import json
+
+    from kdh_kb.documents.contract import dumps
+    from kdh_kb.documents.simulate import simulate_document
+    from kdh_kb.resources import find_task
+
+    task = load_task(find_task("peg_insert_closed"))
+    task = dataclasses.replace(task, motions=(dataclasses.replace(task.motions[0], steps=40),))
+    runs = [json.loads(dumps(simulate_document(task, forces=False))) for _ in range(2)]
+    for doc in runs:
+        for step in doc["steps"]:
+            step.pop("time", None)
+    assert runs[0]["steps"] == runs[1]["steps"] and runs[0]["events"] == runs[1]["events"]
+    assert runs[0]["insertions"] == runs[1]["insertions"] and len(runs[0]["steps"]) > 1
