@@ -10,7 +10,6 @@ from __future__ import annotations
 
 import itertools
 from dataclasses import asdict, dataclass, field, fields
-from typing import Any
 
 import numpy as np
 
@@ -78,7 +77,7 @@ class ObjectSection:
 
     shape: str
     position: tuple
-    rotation: Any = None
+    rotation: np.ndarray | None = None
     name: str | None = None
     mesh: str | None = None
     scale: float = 1.0

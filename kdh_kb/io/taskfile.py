@@ -48,6 +48,8 @@ from kdh_kb.io.yaml_lines import (  # noqa: F401  (read_source and the YAML help
 from kdh_kb.math import surfaces
 from kdh_kb.math.rigid import frame_from_normal, rotation_between
 from kdh_kb.models.grasp import Contact, Grasp
+from kdh_kb.motion.moves import Move
+from kdh_kb.motion.rolling import RollingContact
 
 ON_SURFACE_RTOL = 1e-3   # a contact point may lie this far (relative to the object size) off its surface
 _VALIDATOR = jsonschema.Draft202012Validator(TASK_SCHEMA)
@@ -69,17 +71,17 @@ class Task:
     grasp: Grasp
     force_area: ForceArea
     object: ObjectSection
-    contacts: tuple = ()
+    contacts: tuple[ContactSection, ...] = ()
     planner: PlannerSection = field(default_factory=PlannerSection)
     optimizer: OptimizerSection = field(default_factory=OptimizerSection)
-    motions: tuple = ()
-    rolling_contacts: tuple = ()
+    motions: tuple[Move, ...] = ()
+    rolling_contacts: tuple[RollingContact, ...] = ()
     tolerances: Tolerances = field(default_factory=Tolerances)
     simulator: SimulatorSection | None = None
     fingertip: Fingertip = field(default_factory=Fingertip)
-    rules: tuple = ()
-    rule_files: tuple = ()
-    input_files: tuple = ()
+    rules: tuple[str, ...] = ()
+    rule_files: tuple[Path, ...] = ()
+    input_files: tuple[Path, ...] = ()
     lines: dict = field(default_factory=dict, repr=False)
     _data: dict = field(default_factory=dict, repr=False)
 
