@@ -215,7 +215,7 @@ def test_bad_options_are_one_line_errors(capsys, argv, needle):
 def test_limits_are_far_above_the_bundled_tasks():
     t = load_task(PEG)
     depth = t.simulator.depth
-    assert (depth["end"] - depth["start"]) / depth["step"] < limits.MAX_DEPTH_STEPS / 100
+    assert (depth.end - depth.start) / depth.step < limits.MAX_DEPTH_STEPS / 100
     assert sum(m.steps for m in t.motions) < limits.MAX_MOTION_STEPS / 100
     assert limits.EPS0_RTOL * 10000 < t.planner.eps0 / 100
     assert math.isfinite(limits.MAX_MAGNITUDE ** 3) and math.isfinite(1 / limits.MIN_MAGNITUDE ** 3)

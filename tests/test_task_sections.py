@@ -185,3 +185,10 @@ def test_the_read_moves_serve_any_number_of_runs():
             step.pop("time", None)
     assert runs[0]["steps"] == runs[1]["steps"] and runs[0]["events"] == runs[1]["events"]
     assert runs[0]["insertions"] == runs[1]["insertions"] and len(runs[0]["steps"]) > 1
+
+
+def test_the_simulator_sections_parts_are_typed_in_the_files_numbers():
+    sim = load_task(PEG).simulator
+    assert (sim.stiffness.x, sim.stiffness.z, sim.stiffness.phi) == (100.0, 100.0, 3.0e5)
+    assert (sim.depth.start, sim.depth.end, sim.depth.step) == (-1.0, 30.0, 0.25)
+    assert sim.sampling == {"x": 2.5, "z": 3, "phi_y": 3.5} and sim.hole_position is None

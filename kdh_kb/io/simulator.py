@@ -43,6 +43,24 @@ class Chamfer:
 
 
 @dataclass(frozen=True)
+class Stiffness:
+    """The compliance's stiffness: ``x``, ``z`` (force/length) and ``phi`` (moment/rad)."""
+
+    x: float
+    z: float
+    phi: float
+
+
+@dataclass(frozen=True)
+class DepthRange:
+    """The commanded tip depths below the hole's top face: ``start`` to ``end`` in steps of ``step``."""
+
+    start: float
+    end: float
+    step: float
+
+
+@dataclass(frozen=True)
 class SimulatorSection:
     """The ``simulator`` keys (task units, the chamfer's angle in radians; None: not given) with the model
     they make (``peg``) and the sweep of the task's tolerances (``sweep``)."""
@@ -51,8 +69,8 @@ class SimulatorSection:
     chamfer: Chamfer
     hole_depth: float
     mu: float
-    stiffness: dict
-    depth: dict
+    stiffness: Stiffness
+    depth: DepthRange
     model: str = "peg_in_hole"
     peg_radius: float | None = None
     tip: float | None = None
@@ -84,7 +102,8 @@ def simulator_section(sim, obj, tolerances, per_angle, ctx):
     if d["end"] <= d["start"]:
         ctx.fail(f"depth.end ({d['end']}) must exceed depth.start ({d['start']})", ("simulator", "depth"))
     given = dict(sim, chamfer=Chamfer(float(sim["chamfer"]["width"]), float(sim["chamfer"]["angle"]) * per_angle),
-                 stiffness=dict(sim["stiffness"]), depth=dict(d), sampling=dict(sim.get("sampling", {})))
+                 stiffness=Stiffness(**{k: float(v) for k, v in sim["stiffness"].items()}),
+                 depth=DepthRange(**{k: float(v) for k, v in d.items()}), sampling=dict(sim.get("sampling", {})))
     if "hole_position" in sim:
         given["hole_position"] = tuple(float(v) for v in sim["hole_position"])
     return SimulatorSection(**given, peg=model, sweep=tolerance_sweep(sim, tolerances, per_angle))
