@@ -2,13 +2,21 @@
 start, and the parallel back-ends give the same answer for the same seed whatever the number of workers."""
 from __future__ import annotations
 
+import pickle
+
 import numpy as np
 import pytest
 
 from kdh_kb.io.taskfile import load_task
 from kdh_kb.optimization.constraints import constraint_system, lambda_system, robust_rhs, row_scales
 from kdh_kb.optimization.hooke_jeeves import hooke_jeeves
-from kdh_kb.optimization.hooke_jeeves_batch import hooke_jeeves_many, margin_function_exact, margin_values, scaled_rows
+from kdh_kb.optimization.hooke_jeeves_batch import (
+    MarginRows,
+    hooke_jeeves_many,
+    margin_function_exact,
+    margin_values,
+    scaled_rows,
+)
 from kdh_kb.optimization.lp import margin_lp
 from kdh_kb.optimization.parallel_search import close_pools, parallel_hooke_jeeves
 from kdh_kb.resources import find_task
@@ -30,14 +38,16 @@ def random_rows(seed, ndim=6, rows=40):
 
 
 @pytest.mark.parametrize("problem", ["peg", "random0", "random1"])
-def test_every_start_follows_the_serial_search(problem):
+@pytest.mark.parametrize("kept_buffers", [False, True])
+def test_every_start_follows_the_serial_search(problem, kept_buffers):
     A, b, s = peg_rows() if problem == "peg" else random_rows(int(problem[-1]))
     A_s, b_s = scaled_rows(A, b, s)
     rng = np.random.default_rng(7)
     R = 2000.0 if problem == "peg" else 5.0
     X0 = rng.uniform(-R, R, size=(24, A.shape[1]))
     step, tol, max_iter = R / 4, 1e-9 * R, 3000
-    many = hooke_jeeves_many(lambda X: margin_values(A_s, b_s, X), X0, step=step, tol=tol, max_iter=max_iter)
+    F = MarginRows(A_s, b_s) if kept_buffers else (lambda X: margin_values(A_s, b_s, X))
+    many = hooke_jeeves_many(F, X0, step=step, tol=tol, max_iter=max_iter)
     f = margin_function_exact(A, b, s)
     for k, x0 in enumerate(X0):
         one = hooke_jeeves(f, x0, step=step, tol=tol, max_iter=max_iter)
@@ -58,6 +68,19 @@ def test_a_budget_stop_is_the_serial_one():
         assert (many.iterations[k], many.reason[k]) == (one.iterations, one.reason) == (one.iterations,
                                                                                         "iteration budget spent")
         assert np.array_equal(many.x[k], one.x)
+
+
+def test_the_kept_buffer_margin_has_the_bits_of_the_reference_for_every_batch_size():
+    A, b, s = random_rows(4)
+    A_s, b_s = scaled_rows(A, b, s)
+    F = MarginRows(A_s, b_s)
+    X = np.random.default_rng(2).normal(scale=4.0, size=(50, 6))
+    for k in (50, 1, 7, 50, 2):                      # a smaller batch after a larger one reuses the buffers
+        assert np.array_equal(F(X[:k]), margin_values(A_s, b_s, X[:k]))
+    again = pickle.loads(pickle.dumps(F))
+    assert np.array_equal(again(X), margin_values(A_s, b_s, X)) and again._acc.shape[0] == 50
+    assert len(pickle.dumps(F)) == len(pickle.dumps(MarginRows(A_s, b_s)))   # the scratch is not shipped
+    assert np.all(MarginRows(np.zeros((0, 6)), np.zeros(0))(X[:3]) == np.inf)
 
 
 def test_the_batch_margin_is_the_lp_margin_at_its_optimum():

@@ -46,14 +46,14 @@ def _best_of(fn, rounds):
 def _vectorised_vs_serial(A, b, s, R, n, rounds):
     from kdh_kb.optimization.constraints import margin_function
     from kdh_kb.optimization.hooke_jeeves import hooke_jeeves
-    from kdh_kb.optimization.hooke_jeeves_batch import hooke_jeeves_many, margin_values, scaled_rows
+    from kdh_kb.optimization.hooke_jeeves_batch import MarginRows, hooke_jeeves_many, scaled_rows
 
     A_s, b_s = scaled_rows(A, b, s)
     X0 = np.random.default_rng(0).uniform(-R, R, size=(n, A.shape[1]))
     kw = dict(step=R / 4, tol=1e-9 * R, max_iter=5000)
     f = margin_function(A, b, s)
     t_serial, ends = _best_of(lambda: [hooke_jeeves(f, x0, **kw).value for x0 in X0], rounds)
-    t_many, many = _best_of(lambda: hooke_jeeves_many(lambda X: margin_values(A_s, b_s, X), X0, **kw), rounds)
+    t_many, many = _best_of(lambda: hooke_jeeves_many(MarginRows(A_s, b_s), X0, **kw), rounds)
     same = bool(np.allclose(ends, many.value, rtol=1e-9, atol=0))
     return {"what": f"peg: {n} starts, vectorised in one call (vs one after another; same end values: {same})",
             "value": t_many * 1e3, "unit": "ms", "baseline": t_serial * 1e3,

@@ -53,6 +53,46 @@ def margin_function_exact(A, b, s):
     return lambda lam: float(margin_values(A_s, b_s, np.asarray(lam, float)[None, :])[0])
 
 
+class MarginRows:
+    """``F(X) = d(x)`` for every row x of X (k, n): :func:`margin_values` with its bits, into kept buffers.
+
+    The vectorised search calls F a few hundred times on small batches; reusing two work buffers (grown
+    to the largest batch seen) instead of allocating the (k, r) products on every call is most of its
+    per-call cost.
+
+    >>> F = MarginRows(np.eye(2), np.zeros(2))
+    >>> F(np.array([[3.0, 1.0], [-1.0, 2.0]])).tolist()
+    [1.0, -1.0]
+    """
+
+    def __init__(self, A_s, b_s):
+        self.A_s_t = np.ascontiguousarray(np.asarray(A_s, float).T)      # (n, r): column i contiguous
+        self.b_s = np.asarray(b_s, float)
+        self._acc = self._term = np.empty((0, self.b_s.size))
+
+    def __call__(self, X):
+        X = np.asarray(X, float)
+        k, r = X.shape[0], self.b_s.size
+        if r == 0:
+            return np.full(k, np.inf)
+        if self._acc.shape[0] < k:
+            self._acc, self._term = np.empty((k, r)), np.empty((k, r))
+        acc, term = self._acc[:k], self._term[:k]
+        np.multiply(X[:, :1], self.A_s_t[0], out=acc)               # columns added in margin_values' order
+        for i in range(1, X.shape[1]):
+            np.multiply(X[:, i:i + 1], self.A_s_t[i], out=term)
+            acc += term
+        acc -= self.b_s
+        return acc.min(axis=1)
+
+    def __getstate__(self):          # the buffers are scratch: do not ship them to a worker
+        return {"A_s_t": self.A_s_t, "b_s": self.b_s}
+
+    def __setstate__(self, state):
+        self.__dict__.update(state)
+        self._acc = self._term = np.empty((0, self.b_s.size))
+
+
 @dataclass
 class HJBatchResult:
     """Per start: x (m, n), value (m,), iterations (m,), evaluations (m,), final step (m,), reason (m,)."""
@@ -74,31 +114,87 @@ def _to_beat(f):
     return f + GAIN_RTOL * np.maximum(1.0, np.abs(f))
 
 
-def _explore(F, X, FX, H, rows):
-    """Exploratory moves of the starts ``rows`` about X[rows] (in place); evaluations per start.
+def _explore(F, x, fx, h):
+    """Exploratory moves of every row of x (k, n) about itself, x and fx (k,) in place; evaluations (k,).
 
     The +h and -h trials of a coordinate are evaluated for every start in one call; a start counts, and
-    keeps, the -h trial only where the +h trial did not improve, as the serial search does.
+    keeps, the -h trial only where the +h trial did not improve, as the serial search does.  A trial
+    differs from x in coordinate i only, so only that column and fx are updated.
     """
-    if len(rows) == 0:
-        return np.zeros(0, int)
-    x, fx, h = X[rows], FX[rows], H[rows]
-    m = len(rows)
-    evals = np.zeros(m, int)
-    for i in range(x.shape[1]):
-        trials = np.concatenate([x, x])                  # +h and -h trials in one evaluation
-        trials[:m, i] += h[:, i]
-        trials[m:, i] -= h[:, i]
-        f_trials = F(trials)
-        f_plus, f_minus = f_trials[:m], f_trials[m:]
-        beat = _to_beat(fx)
-        up = f_plus > beat
-        down = ~up & (f_minus > beat)
-        evals += 2 - up
-        x[up], fx[up] = trials[:m][up], f_plus[up]
-        x[down], fx[down] = trials[m:][down], f_minus[down]
-    X[rows], FX[rows] = x, fx
+    k, n = x.shape
+    evals = np.full(k, 2 * n)
+    trials = np.concatenate([x, x])
+    plus_minus = trials.reshape(2, k, n)
+    for i in range(n):
+        x_i, h_i = x[:, i], h[:, i]
+        x_pm = plus_minus[:, :, i]                        # (2, k): the +h and the -h trials' coordinate i
+        np.add(x_i, h_i, out=x_pm[0])
+        np.subtract(x_i, h_i, out=x_pm[1])
+        f_pm = F(trials).reshape(2, k)
+        gain = f_pm > _to_beat(fx)
+        up, down = gain[0], gain[1] & ~gain[0]
+        evals -= up
+        for sel, j in ((up, 0), (down, 1)):
+            np.copyto(x_i, x_pm[j], where=sel)
+            np.copyto(fx, f_pm[j], where=sel)
+        x_pm[:] = x_i
     return evals
+
+
+@dataclass
+class _Searching:
+    """The starts still searching (k of them), by their index in the batch: base point and value, where
+    the next exploration starts (the base, or a pattern point), step lengths, counters."""
+
+    index: np.ndarray
+    base: np.ndarray
+    f_base: np.ndarray
+    point: np.ndarray
+    f_point: np.ndarray
+    H: np.ndarray
+    its: np.ndarray
+    evals: np.ndarray
+    in_pattern: np.ndarray
+
+    def keep(self, rows):
+        """The same starts less those not in ``rows`` (a boolean mask)."""
+        return _Searching(*(getattr(self, f)[rows] for f in self.__dataclass_fields__))
+
+
+def _advance(F, s, rho, max_iter):
+    """One exploratory move of every start of s, then its pattern move or its return to the base (and a
+    smaller step when the exploration about the base failed); returns where the search went back (k,)."""
+    s.evals += _explore(F, s.point, s.f_point, s.H)
+    s.its += 1
+    cont = (s.f_point > _to_beat(s.f_base)) & (~s.in_pattern | (s.its < max_iter))
+    pattern = s.point + (s.point - s.base)
+    s.base[cont], s.f_base[cont] = s.point[cont], s.f_point[cont]
+    back = ~cont
+    s.point[back], s.f_point[back] = s.base[back], s.f_base[back]
+    go = np.flatnonzero(cont)
+    if go.size:
+        s.point[go] = pattern[go]
+        s.f_point[go] = F(s.point[go])
+        s.evals[go] += 1
+    s.H[back & ~s.in_pattern] *= rho
+    s.in_pattern = cont
+    return back
+
+
+def _retire(s, rows, tol, max_iter, ends):
+    """Starts among ``rows`` (k,) whose step fell below tol or whose budget is spent: written into ``ends``
+    and dropped from s; returns the starts still searching."""
+    small = s.H.max(axis=1, initial=0.0) < tol
+    spent = ~small & (s.its >= max_iter)
+    stop = rows & (small | spent)
+    if not stop.any():
+        return s
+    k = s.index[stop]
+    ends.x[k], ends.value[k], ends.iterations[k] = s.base[stop], s.f_base[stop], s.its[stop]
+    ends.evaluations[k], ends.step[k] = s.evals[stop], s.H[stop].max(axis=1, initial=0.0)
+    for j in s.index[stop & spent]:
+        ends.reason[j] = "iteration budget spent"
+    return s.keep(~stop)
 
 
 def hooke_jeeves_many(F, X0, step=1.0, rho=0.5, tol=1e-6, max_iter=100000):
@@ -106,7 +202,7 @@ def hooke_jeeves_many(F, X0, step=1.0, rho=0.5, tol=1e-6, max_iter=100000):
 
     Parameters
     ----------
-    F : callable, (k, n) array -> (k,) values (e.g. ``lambda X: margin_values(A_s, b_s, X)``)
+    F : callable, (k, n) array -> (k,) values (e.g. ``MarginRows(A_s, b_s)``)
     X0 : (m, n) start points
     step, rho, tol, max_iter : as for :func:`kdh_kb.optimization.hooke_jeeves.hooke_jeeves` (step scalar
         or (n,), the same for every start)
@@ -127,39 +223,13 @@ def hooke_jeeves_many(F, X0, step=1.0, rho=0.5, tol=1e-6, max_iter=100000):
     H = np.array(np.broadcast_to(np.asarray(step, float), (m, n)), float)
     if np.any(H <= 0):
         raise ValueError(f"the initial step must be positive, got {step}")
-    f_base = np.asarray(F(base), float).copy()
-    evals, its = np.ones(m, int), np.zeros(m, int)
-    reason = ["step below tolerance"] * m
-    point, f_point = base.copy(), f_base.copy()     # where the next exploration starts (base or pattern)
-    in_pattern = np.zeros(m, bool)                   # exploring about a pattern point, not the base
-    active = np.ones(m, bool)
-
-    def stop_check(rows):
-        small = H[rows].max(axis=1, initial=0.0) < tol
-        spent = ~small & (its[rows] >= max_iter)
-        active[rows[small | spent]] = False
-        for k in rows[spent]:
-            reason[k] = "iteration budget spent"
-
-    stop_check(np.arange(m))
-    while active.any():
-        rows = np.flatnonzero(active)
-        evals[rows] += _explore(F, point, f_point, H, rows)
-        its[rows] += 1
-        gain = f_point[rows] > _to_beat(f_base[rows])
-        cont = gain & (~in_pattern[rows] | (its[rows] < max_iter))
-        go = rows[cont]                                   # a new base and a pattern move from it
-        pattern = point[go] + (point[go] - base[go])
-        base[go], f_base[go] = point[go], f_point[go]
-        if len(go):
-            point[go], f_point[go] = pattern, F(pattern)
-            evals[go] += 1
-        in_pattern[go] = True
-        back = rows[~cont]                                # exploration failed: back to the base
-        shrink = back[~in_pattern[back]]                  # a failed exploration about the base shrinks h
-        H[shrink] *= rho
-        in_pattern[back] = False
-        point[back], f_point[back] = base[back], f_base[back]
-        stop_check(back)
-    return HJBatchResult(x=base, value=f_base, iterations=its, evaluations=evals,
-                         step=H.max(axis=1, initial=0.0), reason=reason)
+    f_base = np.array(F(base), float)
+    s = _Searching(np.arange(m), base, f_base, base.copy(), f_base.copy(), H, np.zeros(m, int), np.ones(m, int),
+                   np.zeros(m, bool))
+    ends = HJBatchResult(x=base.copy(), value=f_base.copy(), iterations=np.zeros(m, int),
+                         evaluations=np.ones(m, int), step=H.max(axis=1, initial=0.0),
+                         reason=["step below tolerance"] * m)
+    s = _retire(s, np.ones(m, bool), tol, max_iter, ends)
+    while s.index.size:
+        s = _retire(s, _advance(F, s, rho, max_iter), tol, max_iter, ends)
+    return ends

@@ -23,7 +23,7 @@ import os
 
 import numpy as np
 
-from kdh_kb.optimization.hooke_jeeves_batch import hooke_jeeves_many, margin_values, scaled_rows
+from kdh_kb.optimization.hooke_jeeves_batch import MarginRows, hooke_jeeves_many, scaled_rows
 
 MAX_SPLIT_AXES = 4
 STALL_RTOL = 1e-6     # a start ending this far (relative) below the exact optimum has stalled
@@ -59,7 +59,7 @@ def search_chunk(A_s, b_s, chunk, step, tol, max_iter):
     """Search the cells of one chunk ``[(cell index, starts (m, n)), ...]``, all their starts in one vectorised
     call; per cell (index, end values (m,), best x (n,), iterations, evaluations)."""
     X0 = np.concatenate([X for _, X in chunk])
-    r = hooke_jeeves_many(lambda X: margin_values(A_s, b_s, X), X0, step=step, tol=tol, max_iter=max_iter)
+    r = hooke_jeeves_many(MarginRows(A_s, b_s), X0, step=step, tol=tol, max_iter=max_iter)
     out, i = [], 0
     for index, X in chunk:
         cell = slice(i, i + len(X))
