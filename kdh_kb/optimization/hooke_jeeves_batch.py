@@ -118,7 +118,8 @@ def _explore(F, x, fx, h):
     """Exploratory moves of every row of x (k, n) about itself, x and fx (k,) in place; evaluations (k,).
 
     The +h and -h trials of a coordinate are evaluated for every start in one call; a start counts, and
-    keeps, the -h trial only where the +h trial did not improve, as the serial search does.  A trial
+    keeps, the -h trial only where the +h trial did not improve, as the serial search does (which never
+    evaluates it there).  A trial
     differs from x in coordinate i only, so only that column and fx are updated.
     """
     k, n = x.shape
@@ -132,11 +133,10 @@ def _explore(F, x, fx, h):
         np.subtract(x_i, h_i, out=x_pm[1])
         f_pm = F(trials).reshape(2, k)
         gain = f_pm > _to_beat(fx)
-        up, down = gain[0], gain[1] & ~gain[0]
-        evals -= up
-        for sel, j in ((up, 0), (down, 1)):
-            np.copyto(x_i, x_pm[j], where=sel)
-            np.copyto(fx, f_pm[j], where=sel)
+        evals -= gain[0]
+        for j in (1, 0):                                  # the +h trial, written last, wins where both gain
+            np.copyto(x_i, x_pm[j], where=gain[j])
+            np.copyto(fx, f_pm[j], where=gain[j])
         x_pm[:] = x_i
     return evals
 
@@ -167,16 +167,16 @@ def _advance(F, s, rho, max_iter):
     s.evals += _explore(F, s.point, s.f_point, s.H)
     s.its += 1
     cont = (s.f_point > _to_beat(s.f_base)) & (~s.in_pattern | (s.its < max_iter))
-    pattern = s.point + (s.point - s.base)
-    s.base[cont], s.f_base[cont] = s.point[cont], s.f_point[cont]
     back = ~cont
-    s.point[back], s.f_point[back] = s.base[back], s.f_base[back]
-    go = np.flatnonzero(cont)
+    pattern = s.point + (s.point - s.base)
+    np.copyto(s.base, s.point, where=cont[:, None])
+    np.copyto(s.f_base, s.f_point, where=cont)
+    s.point, s.f_point = np.where(cont[:, None], pattern, s.base), s.f_base.copy()
+    go = cont.nonzero()[0]
     if go.size:
-        s.point[go] = pattern[go]
         s.f_point[go] = F(s.point[go])
         s.evals[go] += 1
-    s.H[back & ~s.in_pattern] *= rho
+    np.multiply(s.H, rho, out=s.H, where=(back & ~s.in_pattern)[:, None])
     s.in_pattern = cont
     return back
 
