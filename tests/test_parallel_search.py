@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 
 from kdh_kb.io.taskfile import load_task
+from kdh_kb.optimization import parallel_search
 from kdh_kb.optimization.constraints import constraint_system, lambda_system, robust_rhs, row_scales
 from kdh_kb.optimization.hooke_jeeves import hooke_jeeves
 from kdh_kb.optimization.hooke_jeeves_batch import (
@@ -18,7 +19,7 @@ from kdh_kb.optimization.hooke_jeeves_batch import (
     scaled_rows,
 )
 from kdh_kb.optimization.lp import margin_lp
-from kdh_kb.optimization.parallel_search import close_pools, parallel_hooke_jeeves
+from kdh_kb.optimization.parallel_search import close_pools, parallel_hooke_jeeves, region_starts, regions
 from kdh_kb.resources import find_task
 
 
@@ -90,7 +91,7 @@ def test_the_batch_margin_is_the_lp_margin_at_its_optimum():
     assert margin_values(A_s, b_s, lam[None, :])[0] == pytest.approx(value, rel=1e-9)
 
 
-def test_same_answer_for_every_backend_and_worker_count():
+def test_same_answer_for_every_backend_and_worker_count(monkeypatch):
     A, b, s = peg_rows()
     kw = dict(center=np.zeros(3), half_width=3000.0, starts=16, seed=5, max_iter=2000)
     one = parallel_hooke_jeeves(A, b, s, workers=1, **kw)
@@ -101,9 +102,39 @@ def test_same_answer_for_every_backend_and_worker_count():
     assert one["values"] == two["values"] and one["evaluations"] == two["evaluations"]
     distributed = pytest.importorskip("distributed", reason="Dask is in the dask extra")
     with distributed.Client(n_workers=1, threads_per_worker=2, processes=False, dashboard_address=None) as client:
-        dask = parallel_hooke_jeeves(A, b, s, client=client, **kw)
-    assert dask["backend"] == "dask"
-    assert np.array_equal(one["x"], dask["x"]) and one["values"] == dask["values"]
+        inline = parallel_hooke_jeeves(A, b, s, client=client, **kw)
+        monkeypatch.setattr(parallel_search, "SCATTER_BYTES", 0)     # the rows sent ahead to every worker
+        scattered = parallel_hooke_jeeves(A, b, s, client=client, **kw)
+    for dask in (inline, scattered):
+        assert dask["backend"] == "dask"
+        assert np.array_equal(one["x"], dask["x"]) and one["values"] == dask["values"]
+
+
+def test_the_starts_of_a_smaller_search_are_among_those_of_a_larger_one():
+    cells = regions(np.zeros(6), 5.0, 6)
+    few, many = region_starts(cells, 32, seed=3), region_starts(cells, 256, seed=3)
+    assert all(np.array_equal(X, Y[:len(X)]) for X, Y in zip(few, many))
+    assert not np.array_equal(few[0], region_starts(cells, 32, seed=4)[0])
+    for (lo, hi), X in zip(cells, many):
+        assert np.all((X >= lo) & (X <= hi))
+
+
+def test_the_best_value_never_falls_as_the_starts_grow():
+    A, b, s = random_rows(2)
+    kw = dict(center=np.zeros(6), half_width=5.0, seed=3, workers=1, max_iter=300)
+    runs = [parallel_hooke_jeeves(A, b, s, starts=n, **kw) for n in (16, 48, 96)]
+    for small, large in zip(runs, runs[1:]):
+        assert all(v_large >= v_small for v_small, v_large in zip(small["values"], large["values"]))
+        assert large["value"] >= small["value"]
+
+
+def test_starts_stopped_by_the_budget_are_counted():
+    A, b, s = random_rows(1)
+    kw = dict(center=np.zeros(6), half_width=5.0, starts=32, seed=0, workers=1)
+    assert parallel_hooke_jeeves(A, b, s, max_iter=3, **kw)["budget_spent"] == 32
+    A, b, s = peg_rows()
+    out = parallel_hooke_jeeves(A, b, s, center=np.zeros(3), half_width=3000.0, starts=16, seed=0, workers=1)
+    assert out["budget_spent"] == 0 and out["starts"] == 16
 
 
 def test_stalled_starts_and_the_gap_are_counted_against_the_exact_optimum():

@@ -17,7 +17,7 @@ from kdh_kb.optimization.optimize import optimize
 HJ_KEYS = ("step", "tol", "max_iter", "starts", "workers", "seed", "start", "restarts", "polish")
 # what a parallel search reports: regions and starts searched, where, and (with the exact LP optimum) how far
 # the best end point is below it and how many starts stalled
-SEARCH_KEYS = ("regions", "starts", "workers", "backend", "evaluations", "optimum", "gap", "stalled")
+SEARCH_KEYS = ("regions", "starts", "workers", "backend", "evaluations", "optimum", "gap", "stalled", "budget_spent")
 
 
 def options_of(task, **overrides):

@@ -28,6 +28,7 @@ from kdh_kb.optimization.hooke_jeeves_batch import MarginRows, hooke_jeeves_many
 MAX_SPLIT_AXES = 4
 STALL_RTOL = 1e-6     # a start ending this far (relative) below the exact optimum has stalled
 BACKENDS = ("serial", "processes", "dask")
+SCATTER_BYTES = 1 << 20   # rows larger than this go to the Dask workers once; smaller ones ride with the tasks
 
 
 def regions(center, half_width, ndim):
@@ -49,22 +50,30 @@ def regions(center, half_width, ndim):
 
 
 def region_starts(cells, starts, seed):
-    """Start points per cell, ``ceil(starts / cells)`` each, uniform in the cell, from one seeded stream."""
+    """Start points per cell, ``ceil(starts / cells)`` each, uniform in the cell.
+
+    Every cell draws from its own stream, spawned from the seed, so a cell's first k starts are the same
+    for any number of starts: the starts of a smaller search are among those of a larger one, and the best
+    value found can only rise as the starts grow.
+    """
     per_cell = max(1, int(np.ceil(starts / len(cells))))
-    rng = np.random.default_rng(seed)
-    return [rng.uniform(lo, hi, size=(per_cell, len(lo))) for lo, hi in cells]
+    streams = np.random.SeedSequence(seed).spawn(len(cells))
+    return [np.random.default_rng(stream).uniform(lo, hi, size=(per_cell, len(lo)))
+            for stream, (lo, hi) in zip(streams, cells)]
 
 
 def search_chunk(A_s, b_s, chunk, step, tol, max_iter):
     """Search the cells of one chunk ``[(cell index, starts (m, n)), ...]``, all their starts in one vectorised
-    call; per cell (index, end values (m,), best x (n,), iterations, evaluations)."""
+    call; per cell (index, end values (m,), best x (n,), iterations, evaluations, starts out of budget)."""
     X0 = np.concatenate([X for _, X in chunk])
     r = hooke_jeeves_many(MarginRows(A_s, b_s), X0, step=step, tol=tol, max_iter=max_iter)
+    spent = np.array([reason == "iteration budget spent" for reason in r.reason])
     out, i = [], 0
     for index, X in chunk:
         cell = slice(i, i + len(X))
         k = i + int(np.argmax(r.value[cell]))
-        out.append((index, r.value[cell], r.x[k], int(r.iterations[cell].sum()), int(r.evaluations[cell].sum())))
+        out.append((index, r.value[cell], r.x[k], int(r.iterations[cell].sum()), int(r.evaluations[cell].sum()),
+                    int(spent[cell].sum())))
         i += len(X)
     return out
 
@@ -117,7 +126,9 @@ def _run_chunks(chunks, args, backend, workers, client, pool):
     elif backend == "dask":
         from distributed import as_completed
 
-        A_s, b_s = client.scatter([args[0], args[1]], broadcast=True, hash=False)   # fresh keys per search
+        A_s, b_s = args[0], args[1]
+        if A_s.nbytes + b_s.nbytes > SCATTER_BYTES:      # sent once to every worker, not with every task
+            A_s, b_s = client.scatter([A_s, b_s], broadcast=True, hash=False)   # fresh keys per search
         futures = [client.submit(search_chunk, A_s, b_s, chunk, *args[2:], pure=False) for chunk in chunks]
         for fut in as_completed(futures):
             yield from fut.result()
@@ -146,8 +157,9 @@ def parallel_hooke_jeeves(A, b, s, *, center, half_width, starts=8, workers=None
 
     Returns
     -------
-    dict with x (n,), value, iterations, evaluations, regions, starts, workers, backend, values (per region),
-    and with ``optimum``: gap (optimum - value), stalled (starts ending more than STALL_RTOL below it)
+    dict with x (n,), value, iterations, evaluations, regions, starts, budget_spent (starts stopped by
+    max_iter, not by the step tolerance), workers, backend, values (per region), and with ``optimum``:
+    gap (optimum - value), stalled (starts ending more than STALL_RTOL below it)
     """
     ndim = A.shape[1]
     cells = regions(center, half_width, ndim)
@@ -166,16 +178,17 @@ def parallel_hooke_jeeves(A, b, s, *, center, half_width, starts=8, workers=None
     n_chunks = 1 if backend == "serial" else min(len(cells), workers)
     A_s, b_s = scaled_rows(A, b, s)
     chunks = _chunks(list(enumerate(X0s)), n_chunks)
-    best, values, its, evals, ends = None, [None] * len(cells), 0, 0, []
-    for index, vals, x, it, ev in _run_chunks(chunks, (A_s, b_s, step, tol, max_iter), backend, workers, client,
-                                              pool):
+    best, values, its, evals, spent, ends = None, [None] * len(cells), 0, 0, 0, []
+    for index, vals, x, it, ev, sp in _run_chunks(chunks, (A_s, b_s, step, tol, max_iter), backend, workers,
+                                                  client, pool):
         values[index] = float(vals.max())
         ends.append(vals)
-        its, evals = its + it, evals + ev
+        its, evals, spent = its + it, evals + ev, spent + sp
         if best is None or (vals.max(), -index) > (best[0], -best[1]):
             best = (float(vals.max()), index, x)
     out = {"x": best[2], "value": best[0], "iterations": its, "evaluations": evals, "regions": len(cells),
-           "starts": sum(len(X) for X in X0s), "workers": workers, "backend": backend, "values": values}
+           "starts": sum(len(X) for X in X0s), "budget_spent": spent, "workers": workers, "backend": backend,
+           "values": values}
     if optimum is not None:
         ends = np.concatenate(ends)
         out["optimum"] = float(optimum)
