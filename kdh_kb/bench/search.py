@@ -60,6 +60,31 @@ def _vectorised_vs_serial(A, b, s, R, n, rounds):
             "baseline_what": f"{n} serial Hooke-Jeeves runs", "ratio": t_serial / t_many}
 
 
+def _where_the_time_goes(A, b, s, R, rounds):
+    """The vectorised search's cost split into what every call pays whatever the number of starts (one array
+    operation per move: 1 start alone) and what each start adds, and a warm worker's round trip: the ratio
+    2 processes can reach on 32 starts is bounded by T(32) / T(16) in one process."""
+    from concurrent.futures import ProcessPoolExecutor
+
+    from kdh_kb.optimization.hooke_jeeves_batch import MarginRows, hooke_jeeves_many, scaled_rows
+
+    F = MarginRows(*scaled_rows(A, b, s))
+    X0 = np.random.default_rng(0).uniform(-R, R, size=(32, A.shape[1]))
+    kw = dict(step=R / 4, tol=1e-9 * R, max_iter=5000)
+    t = {m: _best_of(lambda m=m: hooke_jeeves_many(F, X0[:m], **kw), rounds + 2)[0] for m in (1, 16, 32)}
+    with ProcessPoolExecutor(max_workers=1) as pool:
+        pool.submit(int).result()
+        t_trip = _best_of(lambda: pool.submit(int).result(), 10)[0]
+    return [{"what": "peg: the vectorised search of 1 start (what every call pays, one array operation per move)",
+             "value": t[1] * 1e3, "unit": "ms"},
+            {"what": "peg: each further start, from 32 starts ((T(32) - T(1)) / 31)",
+             "value": (t[32] - t[1]) / 31 * 1e3, "unit": "ms"},
+            {"what": "peg: a round trip to a warm worker process (an empty task)", "value": t_trip * 1e3, "unit": "ms"},
+            {"what": "peg: 16 starts against 32 in this process (the most 2 processes can gain on 32 starts)",
+             "value": t[16] * 1e3, "unit": "ms", "baseline": t[32] * 1e3, "baseline_what": "32 starts",
+             "ratio": t[32] / t[16]}]
+
+
 def _pools(A, b, s, R, n, rounds, label="peg", max_iter=5000):
     """2 worker processes against 1 on the same n starts (pools started and warmed before the clock)."""
     from kdh_kb.optimization.parallel_search import parallel_hooke_jeeves, process_pool
@@ -77,28 +102,20 @@ def _pools(A, b, s, R, n, rounds, label="peg", max_iter=5000):
     return row, t[2], v[2]
 
 
-def _dask(A, b, s, R, n, rounds, t_pool, v_pool, label="peg", max_iter=5000):
-    """A local Dask cluster of 2 processes against the 2-process pool on the same n starts."""
+def _dask(client, A, b, s, R, n, rounds, t_pool, v_pool, label="peg", max_iter=5000):
+    """The local Dask cluster of 2 processes against the 2-process pool on the same n starts."""
     from kdh_kb.optimization.parallel_search import parallel_hooke_jeeves
-    try:
-        from kdh_kb.batch.backends import dask_client
 
-        client, cluster = dask_client(local=2)
-    except BatchError as exc:     # the dask extra is missing: say so, run the rest
-        return {"what": f"Dask: skipped ({exc})", "value": float("nan"), "unit": "-"}
     kw = dict(center=np.zeros(A.shape[1]), half_width=R, starts=n, seed=0, max_iter=max_iter, workers=2)
-    try:
-        parallel_hooke_jeeves(A, b, s, client=client, **kw)
-        t_dask, out = _best_of(lambda: parallel_hooke_jeeves(A, b, s, client=client, **kw), rounds)
-    finally:
-        client.close()
-        cluster.close()
+    parallel_hooke_jeeves(A, b, s, client=client, **kw)
+    t_dask, out = _best_of(lambda: parallel_hooke_jeeves(A, b, s, client=client, **kw), rounds)
     return {"what": f"{label}: {n} starts, local Dask cluster of 2 processes (vs the 2-process pool; same answer: "
                     f"{out['value'] == v_pool})", "value": t_dask * 1e3, "unit": "ms", "baseline": t_pool * 1e3,
             "baseline_what": "2-process pool", "ratio": t_pool / t_dask}
 
 
 def _approach_table(quick):
+    """The best of 16 ... 1024 seeded starts against the LP optimum (each set holds the smaller ones)."""
     from kdh_kb.optimization.lp import margin_lp
     from kdh_kb.optimization.parallel_search import parallel_hooke_jeeves
 
@@ -111,28 +128,46 @@ def _approach_table(quick):
                                     optimum=opt, max_iter=1000)
         dt = time.perf_counter() - t0
         rows.append({"what": f"random ndim 6, LP optimum {opt:.6g}: gap of the best of {out['starts']} starts "
-                             f"({out['stalled']} stalled; {dt / out['starts'] * 100 * 1e3:.0f} ms per 100 starts)",
+                             f"({out['stalled']} stalled, {out['budget_spent']} out of budget; "
+                             f"{dt / out['starts'] * 100 * 1e3:.0f} ms per 100 starts)",
                      "value": out["gap"], "unit": "-"})
     return rows
 
 
+def _local_dask():
+    """A local Dask cluster of 2 processes, or the reason there is none."""
+    try:
+        from kdh_kb.batch.backends import dask_client
+
+        return dask_client(local=2), None
+    except BatchError as exc:     # the dask extra is missing: say so, run the rest
+        return (None, None), {"what": f"Dask: skipped ({exc})", "value": float("nan"), "unit": "-"}
+
+
 @bench_case("parallel-search")
 def bench_parallel_search(quick=False):
-    """Section 8's parallel Hooke-Jeeves: the vectorised search of many starts against serial runs, 2 worker
-    processes against 1, Dask against the process pool, and the gap to the LP optimum as starts grow."""
+    """Section 8's parallel Hooke-Jeeves: the vectorised search of many starts against serial runs, where its
+    time goes, 2 worker processes against 1 and Dask against the process pool (on the peg and on a search
+    large enough for processes to pay), and the gap to the LP optimum as starts grow."""
+    from kdh_kb.optimization.parallel_search import close_pools
+
     A, b, s = _peg_rows()
     norms = np.linalg.norm(A, axis=1)
     R = float(np.max(np.abs(b) / np.where(norms > 0, norms, np.inf)))     # the farthest row plane: the box
     rounds = 1 if quick else 3
-    rows = [_vectorised_vs_serial(A, b, s, R, 32, rounds)]
-    rows.append(_pools(A, b, s, R, 32, rounds)[0])
-    # a search large enough for processes to pay: the random problem, many starts
-    A6, b6, s6 = random_max_min(11)
-    n = 128 if quick else 1024
-    row, t_pool, v_pool = _pools(A6, b6, s6, 5.0, n, 1, "random ndim 6", max_iter=1000)
-    rows += [row, _dask(A6, b6, s6, 5.0, n, 1, t_pool, v_pool, "random ndim 6", max_iter=1000)]
-    from kdh_kb.optimization.parallel_search import close_pools
-
-    close_pools()
-    rows += _approach_table(quick)
-    return rows
+    rows = [_vectorised_vs_serial(A, b, s, R, 32, rounds)] + _where_the_time_goes(A, b, s, R, rounds)
+    (client, cluster), skipped = _local_dask()
+    try:
+        peg = (A, b, s, R)
+        row, t_pool, v_pool = _pools(*peg, 32, rounds + 2)
+        rows += [row, skipped or _dask(client, *peg, 32, rounds + 2, t_pool, v_pool)]
+        rows.append(_pools(*peg, 128 if quick else 512, rounds)[0])         # where processes pay on the peg
+        big, n, label = (*random_max_min(11), 5.0), 128 if quick else 1024, "random ndim 6"
+        row, t_pool, v_pool = _pools(*big, n, 1, label, max_iter=1000)
+        rows += [row, skipped or _dask(client, *big, n, 1, t_pool, v_pool, label, max_iter=1000)]
+    finally:
+        close_pools()
+        if client is not None:
+            client.close()
+            cluster.close()
+    return rows + _approach_table(quick)
