@@ -9,7 +9,10 @@ point, value, iteration and evaluation counts equal.
 
 The margin ``d(lambda) = min_j (A_j lambda - b_j) / s_j`` is evaluated by :func:`margin_values`, a sum
 over the ndim columns in a fixed order (elementwise multiply-adds; a BLAS product blocks differently for a
-batch of one), so a point gives the same bits whether it is evaluated alone or in a batch.
+batch of one), so a point gives the same bits whether it is evaluated alone or in a batch;
+:class:`MarginRows` computes the same sums into kept buffers.  Starts that stop leave the working arrays,
+so a move costs what the starts still searching need, plus a fixed cost per array operation that every
+call pays whatever the number of starts (``kdh-plan bench --case parallel-search`` measures both).
 """
 from __future__ import annotations
 
@@ -119,8 +122,8 @@ def _explore(F, x, fx, h):
 
     The +h and -h trials of a coordinate are evaluated for every start in one call; a start counts, and
     keeps, the -h trial only where the +h trial did not improve, as the serial search does (which never
-    evaluates it there).  A trial
-    differs from x in coordinate i only, so only that column and fx are updated.
+    evaluates it there).  A trial differs from x in coordinate i only, so only that column and fx are
+    updated.
     """
     k, n = x.shape
     evals = np.full(k, 2 * n)
