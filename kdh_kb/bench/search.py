@@ -34,12 +34,12 @@ def random_max_min(seed, ndim=6, rows=60):
     return A, rng.normal(size=rows) - 3.0, np.linalg.norm(A, axis=1)
 
 
-def _best_of(fn, rounds):
+def _best_of(fn, rounds, clock=time.perf_counter):
     best, out = np.inf, None
     for _ in range(rounds):
-        t0 = time.perf_counter()
+        t0 = clock()
         out = fn()
-        best = min(best, time.perf_counter() - t0)
+        best = min(best, clock() - t0)
     return best, out
 
 
@@ -71,16 +71,18 @@ def _where_the_time_goes(A, b, s, R, rounds):
     F = MarginRows(*scaled_rows(A, b, s))
     X0 = np.random.default_rng(0).uniform(-R, R, size=(32, A.shape[1]))
     kw = dict(step=R / 4, tol=1e-9 * R, max_iter=5000)
-    t = {m: _best_of(lambda m=m: hooke_jeeves_many(F, X0[:m], **kw), rounds + 2)[0] for m in (1, 16, 32)}
+    t = {m: _best_of(lambda m=m: hooke_jeeves_many(F, X0[:m], **kw), rounds + 2, time.process_time)[0]
+         for m in (1, 16, 32)}        # CPU time: one process's work, less disturbed by others on the cores
     with ProcessPoolExecutor(max_workers=1) as pool:
         pool.submit(int).result()
         t_trip = _best_of(lambda: pool.submit(int).result(), 10)[0]
-    return [{"what": "peg: the vectorised search of 1 start (what every call pays, one array operation per move)",
+    return [{"what": "peg: the vectorised search of 1 start, CPU time (what every call pays: array operations "
+                     "per move whatever the number of starts)",
              "value": t[1] * 1e3, "unit": "ms"},
-            {"what": "peg: each further start, from 32 starts ((T(32) - T(1)) / 31)",
+            {"what": "peg: each further start, CPU time ((T(32) - T(1)) / 31)",
              "value": (t[32] - t[1]) / 31 * 1e3, "unit": "ms"},
             {"what": "peg: a round trip to a warm worker process (an empty task)", "value": t_trip * 1e3, "unit": "ms"},
-            {"what": "peg: 16 starts against 32 in this process (the most 2 processes can gain on 32 starts)",
+            {"what": "peg: 16 starts against 32 in one process, CPU time (the most 2 processes can gain on 32 starts)",
              "value": t[16] * 1e3, "unit": "ms", "baseline": t[32] * 1e3, "baseline_what": "32 starts",
              "ratio": t[32] / t[16]}]
 
