@@ -178,16 +178,22 @@ def parallel_hooke_jeeves(A, b, s, *, center, half_width, starts=8, workers=None
     n_chunks = 1 if backend == "serial" else min(len(cells), workers)
     A_s, b_s = scaled_rows(A, b, s)
     chunks = _chunks(list(enumerate(X0s)), n_chunks)
-    best, values, its, evals, spent, ends = None, [None] * len(cells), 0, 0, 0, []
-    for index, vals, x, it, ev, sp in _run_chunks(chunks, (A_s, b_s, step, tol, max_iter), backend, workers,
-                                                  client, pool):
+    out = _reduce(_run_chunks(chunks, (A_s, b_s, step, tol, max_iter), backend, workers, client, pool),
+                  len(cells), optimum)
+    out.update(regions=len(cells), starts=sum(len(X) for X in X0s), workers=workers, backend=backend)
+    return out
+
+
+def _reduce(results, n_cells, optimum):
+    """The best end point of the per-cell results as they arrive (ties to the lower cell) and the totals."""
+    best, values, its, evals, spent, ends = None, [None] * n_cells, 0, 0, 0, []
+    for index, vals, x, it, ev, sp in results:
         values[index] = float(vals.max())
         ends.append(vals)
         its, evals, spent = its + it, evals + ev, spent + sp
         if best is None or (vals.max(), -index) > (best[0], -best[1]):
             best = (float(vals.max()), index, x)
-    out = {"x": best[2], "value": best[0], "iterations": its, "evaluations": evals, "regions": len(cells),
-           "starts": sum(len(X) for X in X0s), "budget_spent": spent, "workers": workers, "backend": backend,
+    out = {"x": best[2], "value": best[0], "iterations": its, "evaluations": evals, "budget_spent": spent,
            "values": values}
     if optimum is not None:
         ends = np.concatenate(ends)
