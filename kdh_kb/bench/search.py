@@ -87,33 +87,45 @@ def _where_the_time_goes(A, b, s, R, rounds):
              "ratio": t[32] / t[16]}]
 
 
-def _pools(A, b, s, R, n, rounds, label="peg", max_iter=5000):
-    """2 worker processes against 1 on the same n starts (pools started and warmed before the clock)."""
+def _interleaved(runs, warm, rounds):
+    """Best wall time and output of each named run, the runs taken in turn every round (a change in the
+    machine's load then touches all of them alike); ``warm`` runs once each first (imports, first task)."""
+    for fn in warm.values():
+        fn()
+    best, out = dict.fromkeys(runs, np.inf), {}
+    for _ in range(rounds):
+        for key, fn in runs.items():
+            t0 = time.perf_counter()
+            out[key] = fn()
+            best[key] = min(best[key], time.perf_counter() - t0)
+    return best, out
+
+
+def _backends(client, skipped, A, b, s, R, n, rounds, label="peg", max_iter=5000, dask=True):
+    """2 worker processes against 1, and a local Dask cluster of 2 processes against the 2-process pool, on
+    the same n starts, the pools and the cluster warmed before the clock."""
     from kdh_kb.optimization.parallel_search import parallel_hooke_jeeves, process_pool
 
-    kw = dict(center=np.zeros(A.shape[1]), half_width=R, starts=n, seed=0, max_iter=max_iter)
-    t, v = {}, {}
-    for k in (1, 2):
-        pool = process_pool(k)
-        parallel_hooke_jeeves(A, b, s, pool=pool, workers=k, **kw)            # warm: imports, first task
-        t[k], out = _best_of(lambda p=pool, k=k: parallel_hooke_jeeves(A, b, s, pool=p, workers=k, **kw), rounds)
-        v[k] = out["value"]
-    row = {"what": f"{label}: {n} starts, 2 worker processes (vs 1; same answer: {v[1] == v[2]})",
-           "value": t[2] * 1e3, "unit": "ms", "baseline": t[1] * 1e3, "baseline_what": "1 worker process",
-           "ratio": t[1] / t[2]}
-    return row, t[2], v[2]
+    def search(where, starts=n, budget=max_iter):
+        return lambda: parallel_hooke_jeeves(A, b, s, center=np.zeros(A.shape[1]), half_width=R, seed=0,
+                                             starts=starts, max_iter=budget, **where)
 
-
-def _dask(client, A, b, s, R, n, rounds, t_pool, v_pool, label="peg", max_iter=5000):
-    """The local Dask cluster of 2 processes against the 2-process pool on the same n starts."""
-    from kdh_kb.optimization.parallel_search import parallel_hooke_jeeves
-
-    kw = dict(center=np.zeros(A.shape[1]), half_width=R, starts=n, seed=0, max_iter=max_iter, workers=2)
-    parallel_hooke_jeeves(A, b, s, client=client, **kw)
-    t_dask, out = _best_of(lambda: parallel_hooke_jeeves(A, b, s, client=client, **kw), rounds)
-    return {"what": f"{label}: {n} starts, local Dask cluster of 2 processes (vs the 2-process pool; same answer: "
-                    f"{out['value'] == v_pool})", "value": t_dask * 1e3, "unit": "ms", "baseline": t_pool * 1e3,
-            "baseline_what": "2-process pool", "ratio": t_pool / t_dask}
+    where = {1: dict(pool=process_pool(1), workers=1), 2: dict(pool=process_pool(2), workers=2)}
+    if dask and client is not None:
+        where["dask"] = dict(client=client, workers=2)
+    t, out = _interleaved({k: search(w) for k, w in where.items()},
+                          {k: search(w, starts=1, budget=1) for k, w in where.items()}, rounds)
+    same = out[1]["value"] == out[2]["value"]
+    rows = [{"what": f"{label}: {n} starts, 2 worker processes (vs 1; same answer: {same})", "value": t[2] * 1e3,
+             "unit": "ms", "baseline": t[1] * 1e3, "baseline_what": "1 worker process", "ratio": t[1] / t[2]}]
+    if "dask" in where:
+        rows.append({"what": f"{label}: {n} starts, local Dask cluster of 2 processes (vs the 2-process pool; same "
+                             f"answer: {out['dask']['value'] == out[2]['value']})", "value": t["dask"] * 1e3,
+                     "unit": "ms", "baseline": t[2] * 1e3, "baseline_what": "2-process pool",
+                     "ratio": t[2] / t["dask"]})
+    elif dask:
+        rows.append(skipped)
+    return rows
 
 
 def _approach_table(quick):
@@ -160,13 +172,10 @@ def bench_parallel_search(quick=False):
     rows = [_vectorised_vs_serial(A, b, s, R, 32, rounds)] + _where_the_time_goes(A, b, s, R, rounds)
     (client, cluster), skipped = _local_dask()
     try:
-        peg = (A, b, s, R)
-        row, t_pool, v_pool = _pools(*peg, 32, rounds + 2)
-        rows += [row, skipped or _dask(client, *peg, 32, rounds + 2, t_pool, v_pool)]
-        rows.append(_pools(*peg, 128 if quick else 512, rounds)[0])         # where processes pay on the peg
-        big, n, label = (*random_max_min(11), 5.0), 128 if quick else 1024, "random ndim 6"
-        row, t_pool, v_pool = _pools(*big, n, 1, label, max_iter=1000)
-        rows += [row, skipped or _dask(client, *big, n, 1, t_pool, v_pool, label, max_iter=1000)]
+        rows += _backends(client, skipped, A, b, s, R, 32, rounds + 2)
+        rows += _backends(client, skipped, A, b, s, R, 128 if quick else 512, rounds, dask=False)  # where they pay
+        rows += _backends(client, skipped, *random_max_min(11), 5.0, 128 if quick else 1024, 1, "random ndim 6",
+                          max_iter=1000)
     finally:
         close_pools()
         if client is not None:
