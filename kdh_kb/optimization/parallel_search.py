@@ -50,7 +50,7 @@ def regions(center, half_width, ndim):
 
 
 def region_starts(cells, starts, seed):
-    """Start points per cell, ``ceil(starts / cells)`` each, uniform in the cell.
+    """Start points per cell, ``ceil(starts / cells)`` each, uniform in the cell: list of (per_cell, ndim).
 
     Every cell draws from its own stream, spawned from the seed, so a cell's first k starts are the same
     for any number of starts: the starts of a smaller search are among those of a larger one, and the best
