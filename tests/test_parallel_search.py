@@ -71,6 +71,21 @@ def test_a_budget_stop_is_the_serial_one():
         assert np.array_equal(many.x[k], one.x)
 
 
+def test_a_step_per_coordinate_and_a_zero_budget_are_the_serial_ones():
+    A, b, s = random_rows(5)
+    A_s, b_s = scaled_rows(A, b, s)
+    X0 = np.random.default_rng(3).normal(scale=5.0, size=(12, 6))
+    step = np.array([2.0, 0.5, 1.0, 0.25, 3.0, 1.5])
+    f = margin_function_exact(A, b, s)
+    for max_iter in (0, 400):
+        many = hooke_jeeves_many(MarginRows(A_s, b_s), X0, step=step, tol=1e-9, max_iter=max_iter)
+        for k, x0 in enumerate(X0):
+            one = hooke_jeeves(f, x0, step=step, tol=1e-9, max_iter=max_iter)
+            assert np.array_equal(many.x[k], one.x) and many.value[k] == one.value
+            assert (many.iterations[k], many.evaluations[k], many.reason[k], many.step[k]) == (
+                one.iterations, one.evaluations, one.reason, one.step)
+
+
 def test_the_kept_buffer_margin_has_the_bits_of_the_reference_for_every_batch_size():
     A, b, s = random_rows(4)
     A_s, b_s = scaled_rows(A, b, s)
