@@ -2,15 +2,24 @@
 start, and the parallel back-ends give the same answer for the same seed whatever the number of workers."""
 from __future__ import annotations
 
+import pickle
+
 import numpy as np
 import pytest
 
 from kdh_kb.io.taskfile import load_task
+from kdh_kb.optimization import parallel_search
 from kdh_kb.optimization.constraints import constraint_system, lambda_system, robust_rhs, row_scales
 from kdh_kb.optimization.hooke_jeeves import hooke_jeeves
-from kdh_kb.optimization.hooke_jeeves_batch import hooke_jeeves_many, margin_function_exact, margin_values, scaled_rows
+from kdh_kb.optimization.hooke_jeeves_batch import (
+    MarginRows,
+    hooke_jeeves_many,
+    margin_function_exact,
+    margin_values,
+    scaled_rows,
+)
 from kdh_kb.optimization.lp import margin_lp
-from kdh_kb.optimization.parallel_search import close_pools, parallel_hooke_jeeves
+from kdh_kb.optimization.parallel_search import close_pools, parallel_hooke_jeeves, region_starts, regions
 from kdh_kb.resources import find_task
 
 
@@ -30,14 +39,16 @@ def random_rows(seed, ndim=6, rows=40):
 
 
 @pytest.mark.parametrize("problem", ["peg", "random0", "random1"])
-def test_every_start_follows_the_serial_search(problem):
+@pytest.mark.parametrize("kept_buffers", [False, True])
+def test_every_start_follows_the_serial_search(problem, kept_buffers):
     A, b, s = peg_rows() if problem == "peg" else random_rows(int(problem[-1]))
     A_s, b_s = scaled_rows(A, b, s)
     rng = np.random.default_rng(7)
     R = 2000.0 if problem == "peg" else 5.0
     X0 = rng.uniform(-R, R, size=(24, A.shape[1]))
     step, tol, max_iter = R / 4, 1e-9 * R, 3000
-    many = hooke_jeeves_many(lambda X: margin_values(A_s, b_s, X), X0, step=step, tol=tol, max_iter=max_iter)
+    F = MarginRows(A_s, b_s) if kept_buffers else (lambda X: margin_values(A_s, b_s, X))
+    many = hooke_jeeves_many(F, X0, step=step, tol=tol, max_iter=max_iter)
     f = margin_function_exact(A, b, s)
     for k, x0 in enumerate(X0):
         one = hooke_jeeves(f, x0, step=step, tol=tol, max_iter=max_iter)
@@ -60,6 +71,34 @@ def test_a_budget_stop_is_the_serial_one():
         assert np.array_equal(many.x[k], one.x)
 
 
+def test_a_step_per_coordinate_and_a_zero_budget_are_the_serial_ones():
+    A, b, s = random_rows(5)
+    A_s, b_s = scaled_rows(A, b, s)
+    X0 = np.random.default_rng(3).normal(scale=5.0, size=(12, 6))
+    step = np.array([2.0, 0.5, 1.0, 0.25, 3.0, 1.5])
+    f = margin_function_exact(A, b, s)
+    for max_iter in (0, 400):
+        many = hooke_jeeves_many(MarginRows(A_s, b_s), X0, step=step, tol=1e-9, max_iter=max_iter)
+        for k, x0 in enumerate(X0):
+            one = hooke_jeeves(f, x0, step=step, tol=1e-9, max_iter=max_iter)
+            assert np.array_equal(many.x[k], one.x) and many.value[k] == one.value
+            assert (many.iterations[k], many.evaluations[k], many.reason[k], many.step[k]) == (
+                one.iterations, one.evaluations, one.reason, one.step)
+
+
+def test_the_kept_buffer_margin_has_the_bits_of_the_reference_for_every_batch_size():
+    A, b, s = random_rows(4)
+    A_s, b_s = scaled_rows(A, b, s)
+    F = MarginRows(A_s, b_s)
+    X = np.random.default_rng(2).normal(scale=4.0, size=(50, 6))
+    for k in (50, 1, 7, 50, 2):                      # a smaller batch after a larger one reuses the buffers
+        assert np.array_equal(F(X[:k]), margin_values(A_s, b_s, X[:k]))
+    again = pickle.loads(pickle.dumps(F))
+    assert np.array_equal(again(X), margin_values(A_s, b_s, X)) and again._acc.shape[0] == 50
+    assert len(pickle.dumps(F)) == len(pickle.dumps(MarginRows(A_s, b_s)))   # the scratch is not shipped
+    assert np.all(MarginRows(np.zeros((0, 6)), np.zeros(0))(X[:3]) == np.inf)
+
+
 def test_the_batch_margin_is_the_lp_margin_at_its_optimum():
     A, b, s = peg_rows()
     lam, value = margin_lp(A, b, s).solve()[1][:-1], margin_lp(A, b, s).solve()[1][-1]
@@ -67,7 +106,7 @@ def test_the_batch_margin_is_the_lp_margin_at_its_optimum():
     assert margin_values(A_s, b_s, lam[None, :])[0] == pytest.approx(value, rel=1e-9)
 
 
-def test_same_answer_for_every_backend_and_worker_count():
+def test_same_answer_for_every_backend_and_worker_count(monkeypatch):
     A, b, s = peg_rows()
     kw = dict(center=np.zeros(3), half_width=3000.0, starts=16, seed=5, max_iter=2000)
     one = parallel_hooke_jeeves(A, b, s, workers=1, **kw)
@@ -78,9 +117,39 @@ def test_same_answer_for_every_backend_and_worker_count():
     assert one["values"] == two["values"] and one["evaluations"] == two["evaluations"]
     distributed = pytest.importorskip("distributed", reason="Dask is in the dask extra")
     with distributed.Client(n_workers=1, threads_per_worker=2, processes=False, dashboard_address=None) as client:
-        dask = parallel_hooke_jeeves(A, b, s, client=client, **kw)
-    assert dask["backend"] == "dask"
-    assert np.array_equal(one["x"], dask["x"]) and one["values"] == dask["values"]
+        inline = parallel_hooke_jeeves(A, b, s, client=client, **kw)
+        monkeypatch.setattr(parallel_search, "SCATTER_BYTES", 0)     # the rows sent ahead to every worker
+        scattered = parallel_hooke_jeeves(A, b, s, client=client, **kw)
+    for dask in (inline, scattered):
+        assert dask["backend"] == "dask"
+        assert np.array_equal(one["x"], dask["x"]) and one["values"] == dask["values"]
+
+
+def test_the_starts_of_a_smaller_search_are_among_those_of_a_larger_one():
+    cells = regions(np.zeros(6), 5.0, 6)
+    few, many = region_starts(cells, 32, seed=3), region_starts(cells, 256, seed=3)
+    assert all(np.array_equal(X, Y[:len(X)]) for X, Y in zip(few, many))
+    assert not np.array_equal(few[0], region_starts(cells, 32, seed=4)[0])
+    for (lo, hi), X in zip(cells, many):
+        assert np.all((X >= lo) & (X <= hi))
+
+
+def test_the_best_value_never_falls_as_the_starts_grow():
+    A, b, s = random_rows(2)
+    kw = dict(center=np.zeros(6), half_width=5.0, seed=3, workers=1, max_iter=300)
+    runs = [parallel_hooke_jeeves(A, b, s, starts=n, **kw) for n in (16, 48, 96)]
+    for small, large in zip(runs, runs[1:]):
+        assert all(v_large >= v_small for v_small, v_large in zip(small["values"], large["values"]))
+        assert large["value"] >= small["value"]
+
+
+def test_starts_stopped_by_the_budget_are_counted():
+    A, b, s = random_rows(1)
+    kw = dict(center=np.zeros(6), half_width=5.0, starts=32, seed=0, workers=1)
+    assert parallel_hooke_jeeves(A, b, s, max_iter=3, **kw)["budget_spent"] == 32
+    A, b, s = peg_rows()
+    out = parallel_hooke_jeeves(A, b, s, center=np.zeros(3), half_width=3000.0, starts=16, seed=0, workers=1)
+    assert out["budget_spent"] == 0 and out["starts"] == 16
 
 
 def test_stalled_starts_and_the_gap_are_counted_against_the_exact_optimum():
