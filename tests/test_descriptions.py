@@ -222,7 +222,8 @@ def test_rolling_kinematics_of_a_loaded_finger_equal_the_dh_rows(builtin):
     """Motions use the general chain for a loaded finger: pose and Jacobians equal the DH rows' to 1e-9."""
     pytest.importorskip("yourdfpy")
     from kdh_kb.math.surfaces import Sphere
-    from kdh_kb.motion.rolling import RollingContact, batchable
+    from kdh_kb.motion.rolling import RollingContact
+    from kdh_kb.motion.rolling_hand import batchable
 
     loaded = load_task(LOADED["urdf"])
     rng = np.random.default_rng(8)

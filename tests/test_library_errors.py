@@ -14,8 +14,10 @@ from kdh_kb.models.contact import friction_constraints
 from kdh_kb.models.grasp import Contact, Grasp
 from kdh_kb.models.kdh import kdh_finger, kdh_hand
 from kdh_kb.models.kinematics import Hand
-from kdh_kb.motion.moves import ForceSolver, Simulator, simulate
-from kdh_kb.motion.rolling import RollingContact, RollingHand
+from kdh_kb.motion.rolling import RollingContact
+from kdh_kb.motion.rolling_hand import RollingHand
+from kdh_kb.motion.simulator import Simulator, simulate
+from kdh_kb.motion.step_forces import ForceSolver
 from kdh_kb.optimization.hooke_jeeves import hooke_jeeves
 from kdh_kb.optimization.optimize import optimize
 from kdh_kb.planning import grasp_planning as gp

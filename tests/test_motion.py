@@ -301,7 +301,7 @@ def test_step_contact_frames_start_as_the_tasks_even_with_an_x_axis():
     d["motions"] = down(-2, 2)
     task = build_task(d)
     from kdh_kb.documents.simulate import moves_from_task, rolling_contacts
-    from kdh_kb.motion.moves import Simulator
+    from kdh_kb.motion.simulator import Simulator
 
     rcs = rolling_contacts(task)
     sim = Simulator(task.grasp, rcs, moves_from_task(task), task.force_area.vertices, forces="none")
@@ -327,7 +327,7 @@ def test_a_contact_rolling_off_the_object_surface_stops_the_motion():
 
 def test_a_low_condition_number_bound_reports_singular_fingers_and_infeasible_steps_say_why():
     from kdh_kb.documents.simulate import moves_from_task, rolling_contacts
-    from kdh_kb.motion.moves import simulate
+    from kdh_kb.motion.simulator import simulate
 
     task = peg_with(down(-2, 2))
     res = simulate(task.grasp, rolling_contacts(task), moves_from_task(task), forces="none", cond_max=2.0)

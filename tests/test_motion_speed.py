@@ -1,7 +1,7 @@
 """The motion simulator's fast paths give the plain paths' numbers.
 
 Fast paths: all fingers in one stacked evaluation (RollingHand: homogeneous DH chain, the last states'
-geometry kept), the step Grasp built from the start grasp's structure and one SVD of G (StepGrasp), the
+geometry kept), the step Grasp built from the start grasp's structure (Grasp.moved), the
 contacts moved without re-checking their frames, the cone and limit checks of all fingers at once.
 The plain paths: finger by finger (RollingContact.rate / contact_state) and a plain Grasp of validated
 Contacts whose D comes from the finger kinematics.
@@ -19,8 +19,11 @@ from kdh_kb.math.surfaces import Cylinder
 from kdh_kb.models.contact import cone_margins
 from kdh_kb.models.grasp import Contact, Grasp
 from kdh_kb.models.kdh import kdh_hand
-from kdh_kb.motion.moves import ExecutedMotion, Simulator, StepGrasp, moved_contact
-from kdh_kb.motion.rolling import RollingContact, RollingHand, integrate
+from kdh_kb.motion.moves import ExecutedMotion
+from kdh_kb.motion.rolling import RollingContact, integrate
+from kdh_kb.motion.rolling_hand import RollingHand
+from kdh_kb.motion.simulator import Simulator
+from kdh_kb.motion.step_checks import worst_cone_margins
 
 RTOL = 1e-9
 
@@ -121,8 +124,8 @@ def _step_grasps(task):
 
 def test_step_grasp_has_every_attribute_of_a_plain_grasp_with_the_same_values(peg):
     fast, plain = _step_grasps(peg)
-    assert isinstance(fast, StepGrasp) and fast.null_kind == plain.null_kind == "triangle"
-    assert set(vars(fast)) - {"_jacobians", "_start"} == set(vars(plain))
+    assert type(fast) is Grasp and fast.null_kind == plain.null_kind == "triangle"
+    assert set(vars(fast)) == set(vars(plain))
     for key in ("G", "G_pinv", "N", "N_pinv", "D", "singular_values", "tau_min", "tau_max"):
         scale = np.abs(getattr(plain, key)).max()
         assert np.allclose(getattr(fast, key), getattr(plain, key), rtol=0, atol=RTOL * scale), key
@@ -135,7 +138,7 @@ def test_step_grasp_has_every_attribute_of_a_plain_grasp_with_the_same_values(pe
 
 
 def test_step_grasp_outside_the_triangle_case_is_the_plain_grasp(peg):
-    # SVD null basis requested: StepGrasp falls back to Grasp._null_space, the same numbers
+    # SVD null basis requested: the same numbers as the plain grasp's
     raw = copy.deepcopy(load_yaml_with_lines(PEG.read_text())[0])
     raw["null_basis"] = "svd"
     task = build_task(raw)
@@ -150,7 +153,7 @@ def test_moved_contact_copies_the_template_and_leaves_it_alone(peg):
     c = peg.grasp.contacts[0]
     r0, A0 = c.r_oi_o.copy(), c.A_oi_o.copy()
     A = np.array([[0.0, -1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, 1.0]])
-    m = moved_contact(c, np.array([1.0, 2.0, 3.0]), A)
+    m = c.moved(np.array([1.0, 2.0, 3.0]), A)
     assert isinstance(m, Contact) and m is not c
     assert (m.model, m.mu_t, m.mu_n, m.f_max, m.finger, m.name) == (c.model, c.mu_t, c.mu_n, c.f_max, c.finger, c.name)
     assert np.array_equal(m.r_oi_o, [1.0, 2.0, 3.0]) and m.A_oi_o is A
@@ -167,7 +170,7 @@ def test_worst_cone_margins_of_all_contacts_equal_the_per_contact_margins(peg, m
     rng = np.random.default_rng(3)
     F = rng.normal(size=(17, g.m)) * 300.0
     F[:, 2::3] -= 500.0
-    got = Simulator.worst_cone_margins(g, F)
+    got = worst_cone_margins(g, F)
     for i, (c, sl) in enumerate(zip(g.contacts, g.slices)):
         m = cone_margins(c.model, F[:, sl], c.mu_t, c.mu_n, c.f_max)
         assert np.array_equal(got[:, i], np.minimum.reduce([np.asarray(v, float) for v in m.values()]))

@@ -323,7 +323,8 @@ def test_tip_contact_off_the_half_sphere_is_detected():
 def test_fast_paths_equal_the_foundation_and_each_other():
     """kinematics = Finger.forward_hand / jacobian, gauss_frame = Surface.frame, the assembled rate =
     the left inverse of rolling_matrices, and the stacked RollingHand = finger by finger."""
-    from kdh_kb.motion.rolling import RollingHand, gauss_frame, left_inverse_solve
+    from kdh_kb.motion.rolling import gauss_frame, left_inverse_solve
+    from kdh_kb.motion.rolling_hand import RollingHand
 
     rng = np.random.default_rng(7)
     hand = kdh_hand()
@@ -349,7 +350,7 @@ def test_fast_paths_equal_the_foundation_and_each_other():
 
 
 def test_stacked_contact_states_equal_the_finger_by_finger_ones():
-    from kdh_kb.motion.rolling import RollingHand
+    from kdh_kb.motion.rolling_hand import RollingHand
 
     rng = np.random.default_rng(11)
     hand = kdh_hand()
@@ -369,7 +370,7 @@ def test_stacked_contact_states_equal_the_finger_by_finger_ones():
 @pytest.mark.parametrize("surf", [Cylinder(12.5, 120.0), Sphere(30.0), BoxFace((20, 30, 5), "-x"),
                                   __import__("kdh_kb.math.surfaces", fromlist=["Plane"]).Plane()])
 def test_stacked_surface_evaluation_equals_the_surface_methods(surf):
-    from kdh_kb.motion.rolling import surface_stack
+    from kdh_kb.motion.rolling_hand import surface_stack
 
     rng = np.random.default_rng(3)
     finger = kdh_hand().finger("1")

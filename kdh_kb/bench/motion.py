@@ -33,8 +33,9 @@ def bench_motion(quick=False):
         simulate_task,
     )
     from kdh_kb.io.taskfile import load_task
-    from kdh_kb.motion.moves import Simulator
-    from kdh_kb.motion.rolling import RollingHand, rk4_step
+    from kdh_kb.motion.rolling import rk4_step
+    from kdh_kb.motion.rolling_hand import RollingHand
+    from kdh_kb.motion.simulator import Simulator
     from kdh_kb.optimization.optimize import MarginStream, optimize
 
     task = load_task(find_task("peg_in_hole"))

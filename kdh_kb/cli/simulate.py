@@ -13,8 +13,9 @@ from pathlib import Path
 
 import numpy as np
 
-from kdh_kb.documents.contract import dumps
+from kdh_kb.documents.contract import base_document
 from kdh_kb.documents.simulate import simulate_document
+from kdh_kb.documents.steps import NoSteps, StepSpool, write_document
 from kdh_kb.errors import KdhError
 from kdh_kb.io import options
 from kdh_kb.io.taskfile import load_task
@@ -39,51 +40,70 @@ def register(sub):
 
 
 # ------------------------------------------------------------------------------------------------
-def write_csv(doc, outdir):
-    """steps.csv (one row per step) and events.csv into ``outdir``; returns the two paths."""
-    out = Path(outdir)
-    out.mkdir(parents=True, exist_ok=True)
-    fingers = doc["fingers"]
-    ndim = doc["ndim"]
-    u = doc["units"]
+class CsvSteps:
+    """steps.csv (one row per step, written as the steps come) and events.csv (at :meth:`close`) in ``outdir``.
+
+    ``head``: the document's contract keys (``fingers``, ``ndim``, ``units``, ``contacts``: the columns)."""
+
+    def __init__(self, head, outdir):
+        out = Path(outdir)
+        out.mkdir(parents=True, exist_ok=True)
+        self.paths = [out / "steps.csv", out / "events.csv"]
+        self.contacts, self.ndim = head["contacts"], head["ndim"]
+        self._fh = self.paths[0].open("w", newline="")
+        self._w = csv.writer(self._fh)
+        self._w.writerow(csv_header(head))
+
+    def append(self, s):
+        """One step's row."""
+        pose = s["object_pose"]
+        row = [s["step"], s["t"], s["move"], *np.asarray(pose["position"], float),
+               *rotation_vector(np.asarray(pose["rotation"], float))]
+        for i, c in enumerate(self.contacts):
+            nj = len(np.ravel(c["joint_angles"]))
+            row += list(s["joint_angles"][i]) + list(s["eta"][i]) + list(s["xi"][i]) + [s["gamma"][i]]
+            row += list(s["contact_forces"][i]) if s["contact_forces"] is not None else [""] * c["cmod"]
+            row += list(s["joint_torques"][i]) if s["joint_torques"] is not None else [""] * nj
+            row += [s["margins"][i] if s["margins"] is not None else "", s["residuals"][i]["position"],
+                    s["residuals"][i]["normal"], s["condition"][i] if s["condition"][i] is not None else ""]
+        row += list(s["lambda"]) if s["lambda"] is not None else [""] * self.ndim
+        self._w.writerow([_cell(v) for v in row])
+
+    def close(self, events):
+        """steps.csv closed, events.csv written; the two paths."""
+        self._fh.close()
+        keys = ["step", "t", "move", "kind", "finger", "quantity", "value", "limit", "stop", "message"]
+        with self.paths[1].open("w", newline="") as fh:
+            w = csv.writer(fh)
+            w.writerow(keys)
+            for e in events:
+                w.writerow([_cell(e.get(k)) for k in keys])
+        return self.paths
+
+
+def csv_header(head):
+    """The columns of steps.csv, with their units."""
+    u = head["units"]
     L, F, M, ang = (f" [{u[k]}]" for k in ("length", "force", "moment", "angle"))
-    head = ["step", "t [s]", "move", f"x{L}", f"y{L}", f"z{L}", f"rot_x{ang}", f"rot_y{ang}", f"rot_z{ang}"]
-    contacts = doc["contacts"]
-    for f, c in zip(fingers, contacts):
+    cols = ["step", "t [s]", "move", f"x{L}", f"y{L}", f"z{L}", f"rot_x{ang}", f"rot_y{ang}", f"rot_z{ang}"]
+    for f, c in zip(head["fingers"], head["contacts"]):
         nj = len(np.ravel(c["joint_angles"]))
-        head += [f"q{j + 1}_{f}{ang}" for j in range(nj)]
+        cols += [f"q{j + 1}_{f}{ang}" for j in range(nj)]
         # surface parameters (eta: the fingertip's, xi: the object's) in the surfaces' own coordinates
-        head += [f"eta1_{f} [surface]", f"eta2_{f} [surface]", f"xi1_{f} [surface]", f"xi2_{f} [surface]",
+        cols += [f"eta1_{f} [surface]", f"eta2_{f} [surface]", f"xi1_{f} [surface]", f"xi2_{f} [surface]",
                  f"gamma_{f}{ang}"]
-        head += [f"f{j + 1}_{f} [{u['moment'] if j == 3 else u['force']}]" for j in range(c["cmod"])]
-        head += [f"tau{j + 1}_{f}{M}" for j in range(nj)]
-        head += [f"margin_{f}{F}", f"res_pos_{f}{L}", f"res_normal_{f} [1]", f"cond_{f} [1]"]
-    head += [f"lambda{j + 1}{F}" for j in range(ndim)]
-    p_steps = out / "steps.csv"
-    with p_steps.open("w", newline="") as fh:
-        w = csv.writer(fh)
-        w.writerow(head)
-        for s in doc["steps"]:
-            pose = s["object_pose"]
-            row = [s["step"], s["t"], s["move"], *np.asarray(pose["position"], float),
-                   *rotation_vector(np.asarray(pose["rotation"], float))]
-            for i, c in enumerate(contacts):
-                nj = len(np.ravel(c["joint_angles"]))
-                row += list(s["joint_angles"][i]) + list(s["eta"][i]) + list(s["xi"][i]) + [s["gamma"][i]]
-                row += list(s["contact_forces"][i]) if s["contact_forces"] is not None else [""] * c["cmod"]
-                row += list(s["joint_torques"][i]) if s["joint_torques"] is not None else [""] * nj
-                row += [s["margins"][i] if s["margins"] is not None else "", s["residuals"][i]["position"],
-                        s["residuals"][i]["normal"], s["condition"][i] if s["condition"][i] is not None else ""]
-            row += list(s["lambda"]) if s["lambda"] is not None else [""] * ndim
-            w.writerow([_cell(v) for v in row])
-    p_events = out / "events.csv"
-    keys = ["step", "t", "move", "kind", "finger", "quantity", "value", "limit", "stop", "message"]
-    with p_events.open("w", newline="") as fh:
-        w = csv.writer(fh)
-        w.writerow(keys)
-        for e in doc["events"]:
-            w.writerow([_cell(e.get(k)) for k in keys])
-    return [p_steps, p_events]
+        cols += [f"f{j + 1}_{f} [{u['moment'] if j == 3 else u['force']}]" for j in range(c["cmod"])]
+        cols += [f"tau{j + 1}_{f}{M}" for j in range(nj)]
+        cols += [f"margin_{f}{F}", f"res_pos_{f}{L}", f"res_normal_{f} [1]", f"cond_{f} [1]"]
+    return cols + [f"lambda{j + 1}{F}" for j in range(head["ndim"])]
+
+
+def write_csv(doc, outdir):
+    """steps.csv and events.csv of a whole document into ``outdir``; returns the two paths."""
+    out = CsvSteps(doc, outdir)
+    for s in doc["steps"]:
+        out.append(s)
+    return out.close(doc["events"])
 
 
 def _cell(v):
@@ -94,13 +114,26 @@ def _cell(v):
     return v
 
 
+def csv_head(task):
+    """The contract keys the CSV columns come from, known before the run."""
+    return dict(base_document(task), fingers=[c.finger for c in task.grasp.contacts])
+
+
 def run_simulate(args):
     task = load_task(find_task(args.task))
-    doc = simulate_document(task, planner="rules" if args.planner == "rules" else "optimizer",
-                            forces=args.forces == "on", kinematics=args.kinematics)
+    # the steps go out as they are made (memory flat in their number), except for --plot, which draws them all
+    steps = [] if args.plot else StepSpool() if args.json else NoSteps()
+    writers = []
     if args.csv:
         try:
-            paths = write_csv(doc, args.csv)
+            writers.append(CsvSteps(csv_head(task), args.csv))
+        except OSError as exc:
+            raise KdhError(f"--csv: cannot write the CSV files into {args.csv}: {exc.strerror}") from None
+    doc = simulate_document(task, planner="rules" if args.planner == "rules" else "optimizer",
+                            forces=args.forces == "on", kinematics=args.kinematics, steps=steps, writers=writers)
+    if args.csv:
+        try:
+            paths = writers[0].close(doc["events"])
         except OSError as exc:
             raise KdhError(f"--csv: cannot write the CSV files into {args.csv}: {exc.strerror}") from None
         for p in paths:
@@ -109,8 +142,15 @@ def run_simulate(args):
         from kdh_kb.viz.plots import write_plots
         write_plots(task, doc, args.plot, "simulate")
     if args.json:
-        print(dumps(doc))
+        write_document(doc, sys.stdout)
+        print()
         return 0 if doc["success"] else 1
+    print_report(task, doc)
+    return 0 if doc["success"] else 1
+
+
+def print_report(task, doc):
+    """The run in a few lines: steps and time, how each move ended, residuals and margin, events, verdict."""
     sm = doc["summary"]
     print(f"task {task.name}: {sm['steps']} steps in {sm['time_total']:.3g} s "
           f"({1e3 * sm['time_per_step']:.3g} ms/step; kinematics {doc['kinematics']}, forces {doc['force_method']})")
@@ -125,7 +165,6 @@ def run_simulate(args):
         print(f"  insertion {i['outcome']}{'' if i['success'] else ' (no success)'}: {i['message']}")
     if not doc["success"]:
         print(f"  VERDICT: {doc['reason']}")
-    return 0 if doc["success"] else 1
 
 
 def _fmt(v):

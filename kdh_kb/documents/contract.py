@@ -117,11 +117,12 @@ def nan_paths(x, path="", limit=5):
     return out
 
 
-def refuse_nan_success(doc):
+def refuse_nan_success(doc, where=None):
     """A document that claims success while holding a NaN number claims what was not computed: it becomes a
-    failure naming where the NaN is (``success`` False, ``reason``, ``nan_at``)."""
+    failure naming where the NaN is (``success`` False, ``reason``, ``nan_at``).  ``where``: the NaN places
+    when the caller found them (a document whose steps are not in memory), else :func:`nan_paths`."""
     if isinstance(doc, dict) and doc.get("success") is True:
-        where = nan_paths(doc)
+        where = nan_paths(doc) if where is None else where
         if where:
             doc["success"] = False
             doc["reason"] = (f"the computation produced a non-finite number (NaN) at {', '.join(where)}: the answer "

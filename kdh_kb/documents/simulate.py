@@ -10,11 +10,13 @@ import numpy as np
 
 from kdh_kb import progress
 from kdh_kb.documents.contract import base_document, refuse_nan_success
+from kdh_kb.documents.steps import StepRecorder, nan_places
 from kdh_kb.errors import TaskError
 from kdh_kb.io.taskfile import _object_surfaces, key_path_str, line_of
 from kdh_kb.motion.compliance import HoleFrame
-from kdh_kb.motion.moves import Move, simulate
+from kdh_kb.motion.moves import Move
 from kdh_kb.motion.rolling import RollingContact
+from kdh_kb.motion.simulator import simulate
 
 
 def _fail(task, message, path):
@@ -183,8 +185,9 @@ def tip_shape(task):
     return out
 
 
-def simulate_task(task, *, planner="optimizer", forces=True, kinematics="rolling", record=True):
-    """Run a task's motions (a :class:`kdh_kb.motion.moves.SimResult`)."""
+def simulate_task(task, *, planner="optimizer", forces=True, kinematics="rolling", record=True, steps=None):
+    """Run a task's motions (a :class:`kdh_kb.motion.simulator.SimResult`); ``steps``: where the step records
+    go as they are made (anything with ``append``), instead of a list."""
     if not task.motions:
         _fail(task, "the task has no motions: add a 'motions' section (FREE_MOVE, GUARDED_MOVE, COMPLIANT_MOVE)",
               ())
@@ -202,13 +205,19 @@ def simulate_task(task, *, planner="optimizer", forces=True, kinematics="rolling
     with progress.bar(total=sum(m.steps for m in moves), desc="simulate (planner)", unit="step") \
             if method == "planner" else nullcontext():     # the optimiser's steps take about a second in all
         return simulate(task.grasp, rolling_contacts(task), moves, task.force_area.vertices,
-                        kinematics=kinematics, forces=method, record=record, solver_options=opts,
+                        kinematics=kinematics, forces=method, record=record, steps=steps, solver_options=opts,
                         planner_settings=task.planner, plan_grasp=plan_grasp_step)
 
 
-def simulate_document(task, **opts):
-    """The contract document plus ``steps``, ``events`` and ``moves``."""
-    res = simulate_task(task, **opts)
+def simulate_document(task, *, steps=None, writers=(), **opts):
+    """The contract document plus ``steps``, ``events`` and ``moves``.
+
+    ``steps``: where the step records go, the document's ``steps`` (a list by default;
+    :class:`kdh_kb.documents.steps.StepSpool` or ``NoSteps`` keep the memory flat in the number of steps);
+    ``writers``: more sinks given every record as it is made (e.g. a CSV writer)."""
+    steps = [] if steps is None else steps
+    recorder = StepRecorder(steps, *writers)
+    res = simulate_task(task, steps=recorder, **opts)
     doc = base_document(task)
     success, reason = simulation_verdict(res.events, res.force_method, res.insertions)
     doc.update({
@@ -219,13 +228,13 @@ def simulate_document(task, **opts):
         "force_method": res.force_method,
         "fingers": [c.finger for c in task.grasp.contacts],
         "moves": res.moves,
-        "steps": res.steps,
+        "steps": steps,
         "events": res.events,
-        "summary": summary(res),
+        "summary": summary(res, recorder.stats),
     })
     if res.insertions:
         doc["insertions"] = res.insertions
-    return refuse_nan_success(doc)
+    return refuse_nan_success(doc, nan_places(doc))
 
 
 def simulation_verdict(events, force_method, insertions=()):
@@ -244,17 +253,13 @@ def simulation_verdict(events, force_method, insertions=()):
     return True, "every move ran to its end" + forces
 
 
-def summary(res):
-    res_pos = [r["position"] for s in res.steps for r in s["residuals"]]
-    res_nrm = [r["normal"] for s in res.steps for r in s["residuals"]]
-    margins = [m for s in res.steps if s["margins"] is not None for m in s["margins"]]
+def summary(res, stats):
+    """The document's ``summary``: counts, times and the figures of :class:`StepStats` ``stats``."""
     return {
         "steps": res.n_steps,
         "time_total": res.time_total,
         "time_per_step": res.time_total / max(res.n_steps, 1),
-        "max_residual_position": max(res_pos) if res_pos else None,
-        "max_residual_normal": max(res_nrm) if res_nrm else None,
-        "min_margin": min(margins) if margins else None,
+        **stats.figures(),
         "events": len(res.events),
     }
 

@@ -8,6 +8,9 @@ Null basis.  For three non-collinear PF contacts we use the paper's triangle bas
 squeezing pair along edge j, edges ordered (1,2), (2,3), (3,1), so lambda_j is the squeezing force in
 mN between those two contacts.  Otherwise an orthonormal SVD basis of null(G), with rank tolerance
 ``RANK_RTOL * sigma_max``.
+
+A moving grasp (section 6.2: "D_i actualised in each motion step") is :meth:`Grasp.moved`: the same
+contacts at new points and frames, the same fingers at new joint angles, G, N and D computed anew.
 """
 from __future__ import annotations
 
@@ -16,11 +19,31 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from kdh_kb.errors import GraspError
-from kdh_kb.math.rigid import check_rotation, check_vector3, wrench_transform
+from kdh_kb.math.rigid import check_rotation, check_vector3, skew, wrench_transform
 from kdh_kb.models.contact import CMOD, check_model, contact_matrix
 
 RANK_RTOL = 1e-9
 TRIANGLE_EDGES = ((0, 1), (1, 2), (2, 0))
+_Q = {model: contact_matrix(model) for model in CMOD}     # Q_i per model, built once
+for _q in _Q.values():
+    _q.flags.writeable = False
+
+
+def torque_submatrix(J_c, A_oi_h, model):
+    """D_i = J_c^T diag(A_oi_h, A_oi_h) Q_i (section 4.2): contact force components to joint torques.
+
+    Parameters
+    ----------
+    J_c : (6, jno) geometric Jacobian (linear rows, then angular) of the finger point at the contact, hand frame
+    A_oi_h : (3, 3) contact frame oi in the hand frame
+    model : str, the contact model (P, PF, SF)
+
+    Returns
+    -------
+    (jno, cmod) array
+    """
+    Q = _Q[model]
+    return J_c[:3].T @ (A_oi_h @ Q[:3]) + J_c[3:].T @ (A_oi_h @ Q[3:])
 
 
 @dataclass
@@ -49,6 +72,14 @@ class Contact:
     def normal_o(self):
         return self.A_oi_o[:, 2]
 
+    def moved(self, r_oi_o, A_oi_o):
+        """This contact at a new point r_oi_o (3,) and frame A_oi_o (3, 3) (object frame), without the checks
+        of the constructor: for frames orthonormal by construction (the Gauss frames of a surface along a
+        motion, where ``check_rotation`` at every step costs a tenth of the step's forces)."""
+        moved = object.__new__(Contact)
+        moved.__dict__.update(self.__dict__, r_oi_o=r_oi_o, A_oi_o=A_oi_o)
+        return moved
+
 
 @dataclass
 class Grasp:
@@ -72,8 +103,40 @@ class Grasp:
         self.m = int(offsets[-1])
         self._fingers_of_contacts()
         self.G = self.grip_matrix()
-        self._null_space()
+        self.null_space()
         self.D, self.tau_min, self.tau_max, self.joint_slices = self._torque_map()
+
+    @classmethod
+    def moved(cls, start, points, frames, r_o_h, A_o_h, joint_angles, jacobians=None):
+        """The grasp ``start`` moved: contact i at ``points[i]`` with frame ``frames[i]`` (object frame), the
+        object at (r_o_h, A_o_h) (hand frame), the fingers at ``joint_angles`` (finger name -> q).
+
+        The structure of ``start`` (slices, fingers, torque limits, joint order) is kept; G, the null space and
+        D are computed anew.  ``jacobians`` (finger name -> (6, jno) Jacobian of the finger point at the
+        contact, hand frame), when the caller has them, spare the finger kinematics.  The contacts' frames
+        are not checked (see :meth:`Contact.moved`).
+
+        Returns
+        -------
+        Grasp
+        """
+        g = object.__new__(cls)
+        g.contacts = [c.moved(r, A) for c, r, A in zip(start.contacts, points, frames)]
+        g.hand, g.r_o_h, g.A_o_h, g.joint_angles = start.hand, r_o_h, A_o_h, joint_angles
+        g.null_basis = start.null_basis
+        g.slices, g.m, g.joint_slices = start.slices, start.m, start.joint_slices
+        g.tau_min, g.tau_max = start.tau_min, start.tau_max
+        g.G = g.grip_matrix()
+        g.null_space()
+        g.D = np.zeros((len(g.tau_min), g.m))
+        jacobians = jacobians or {}
+        for c, sl, js in zip(g.contacts, g.slices, g.joint_slices):
+            if c.finger is None:
+                continue
+            J = jacobians.get(c.finger)
+            g.D[js, sl] = torque_submatrix(J, g.A_oi_h(c), c.model) if J is not None else \
+                g.finger_torque_submatrix(c, g.hand.finger(c.finger), np.asarray(joint_angles[c.finger], float))
+        return g
 
     # --------------------------------------------------------------------------------------------
     def _fingers_of_contacts(self):
@@ -94,19 +157,28 @@ class Grasp:
         return self.A_o_h @ c.A_oi_o
 
     def grip_submatrix(self, c):
-        """G_i = T_oi,o Q_i (6 x cmod_i)."""
-        return wrench_transform(c.A_oi_o, c.r_oi_o) @ contact_matrix(c.model)
+        """G_i = T_oi,o Q_i (6 x cmod_i); for PF, Q_i = [I; 0] keeps the force columns [A_oi_o; S(r_oi_o) A_oi_o]."""
+        if c.model == "PF":
+            G_i = np.empty((6, 3))
+            G_i[:3] = c.A_oi_o
+            G_i[3:] = skew(c.r_oi_o) @ c.A_oi_o
+            return G_i
+        return wrench_transform(c.A_oi_o, c.r_oi_o) @ _Q[c.model]
 
     def grip_matrix(self):
         return np.hstack([self.grip_submatrix(c) for c in self.contacts])
 
-    def _null_space(self):
+    def null_space(self):
+        """Rank, singular values, G* and the null basis N with N* from one SVD of G.
+
+        ``G* = V_r S_r^{-1} U_r^T`` over the singular values above ``RANK_RTOL * s_max``;
+        ``N* = (N^T N)^{-1} N^T`` (N has full column rank)."""
         U, s, Vt = np.linalg.svd(self.G)
         tol = RANK_RTOL * (s[0] if s.size else 0.0)
-        self.rank = int(np.sum(s > tol))
+        r = self.rank = int(np.sum(s > tol))
         self.singular_values = s
-        self.G_pinv = np.linalg.pinv(self.G, rcond=RANK_RTOL)
-        null_svd = Vt[self.rank:].T
+        self.G_pinv = Vt[:r].T @ (U[:, :r].T / s[:r, None])
+        null_svd = Vt[r:].T
         triangle_ok = (len(self.contacts) == 3 and all(c.model == "PF" for c in self.contacts)
                        and self.rank == 6)
         if self.null_basis == "triangle" and not triangle_ok:
@@ -120,7 +192,7 @@ class Grasp:
         else:
             raise GraspError(f"null_basis must be auto, triangle or svd, got {self.null_basis!r}")
         self.ndim = self.N.shape[1]
-        self.N_pinv = np.linalg.pinv(self.N) if self.ndim else np.zeros((0, self.m))
+        self.N_pinv = np.linalg.solve(self.N.T @ self.N, self.N.T) if self.ndim else np.zeros((0, self.m))
 
     def triangle_basis(self):
         """The paper's basis: column j squeezes the contacts of edge j with unit forces."""
@@ -167,14 +239,10 @@ class Grasp:
         return self.contact_point_h(c) + finger.tip_radius * (self.A_oi_h(c)[:, 2])
 
     def finger_torque_submatrix(self, c, finger, q):
+        """D_i of contact c from the finger kinematics at joint angles q, (jno, cmod)."""
         r_f_h, A_f_h = finger.forward_hand(q)
         point_f = A_f_h.T @ (self.contact_point_h(c) - r_f_h)
-        J_c = finger.jacobian(q, point_f)
-        A = self.A_oi_h(c)
-        rot6 = np.zeros((6, 6))
-        rot6[:3, :3] = A
-        rot6[3:, 3:] = A
-        return J_c.T @ rot6 @ contact_matrix(c.model)
+        return torque_submatrix(finger.jacobian(q, point_f), self.A_oi_h(c), c.model)
 
     # --------------------------------------------------------------------------------------------
     def manipulation_force(self, w_ext):

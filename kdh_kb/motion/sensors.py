@@ -1,0 +1,138 @@
+"""The sensor conditions of a guarded move (section 2's sensor_spec): checked after every step, the first
+that holds ends the move.
+
+A condition is a dict with ``kind`` and its parameters (``index``: its place in the move's sensor_spec):
+
+- ``plane``: an object point (``point``, object frame) reaches the plane ``n . p_h = offset`` (hand frame);
+- ``target``: the object origin within ``tol`` of ``position``;
+- ``margin``: the smallest cone margin below ``below``;
+- ``joint_limit``: a joint within ``within`` (rad) of a limit;
+- ``torque_limit``: a joint torque at ``fraction`` of its limit;
+- ``force``: a normal contact force of at least ``above`` (on ``finger`` when given);
+- ``external_force``: the external force of at least ``above``;
+- ``hole_force``, ``depth``: the closed loop's sensed axial force or tip depth of at least ``above``.
+"""
+from __future__ import annotations
+
+import numpy as np
+
+
+def _plane(s, rec, ctx):
+    p_h = ctx["r_o_h"] + ctx["A_o_h"] @ np.asarray(s.get("point", [0, 0, 0]), float)
+    n = np.asarray(s["normal"], float)
+    value = float(n @ p_h / np.linalg.norm(n) - s["offset"])
+    return value, value <= 0.0
+
+
+def _target(s, rec, ctx):
+    value = float(np.linalg.norm(ctx["r_o_h"] - np.asarray(s["position"], float)))
+    return value, value <= s.get("tol", 1e-3)
+
+
+def _margin(s, rec, ctx):
+    value = float(min(rec["margins"]))
+    return value, value < s["below"]
+
+
+def _joint_limit(s, rec, ctx):
+    gaps = [np.min(np.minimum(q - rc.finger.q_min, rc.finger.q_max - q))
+            for rc, q in zip(ctx["rcs"], rec["joint_angles"])]
+    value = float(min(gaps))
+    return value, value <= s.get("within", 0.0)
+
+
+def _torque_limit(s, rec, ctx):
+    ratios = []
+    for rc, tau in zip(ctx["rcs"], rec["joint_torques"]):
+        lim = np.where(tau >= 0, rc.finger.tau_max, -rc.finger.tau_min)
+        ratios.append(np.max(np.abs(tau) / lim))
+    value = float(max(ratios))
+    return value, value >= s.get("fraction", 1.0)
+
+
+def _force(s, rec, ctx):
+    vals = [abs(float(f[-1 if c.model == "P" else 2])) for f, c in zip(rec["contact_forces"], ctx["contacts"])
+            if s.get("finger") is None or str(s.get("finger")) == c.finger]
+    value = max(vals) if vals else 0.0
+    return value, value >= s["above"]
+
+
+def _hole(s, rec, ctx):
+    value = float(rec["hole"]["axial_force" if s["kind"] == "hole_force" else "depth"])
+    return value, value >= s["above"]
+
+
+def _external_force(s, rec, ctx):
+    value = float(np.linalg.norm(ctx["w_nom"][:3]))
+    return value, value >= s["above"]
+
+
+# kind -> (the step record's entry the condition needs, None: always there; value and hit)
+SENSORS = {
+    "plane": (None, _plane), "target": (None, _target), "margin": ("margins", _margin),
+    "joint_limit": (None, _joint_limit), "torque_limit": ("joint_torques", _torque_limit),
+    "force": ("contact_forces", _force), "hole_force": (None, _hole), "depth": (None, _hole),
+    "external_force": (None, _external_force),
+}
+
+
+def sensor_hit(move, rec, r_o_h, A_o_h, w_nom, rcs, contacts, log):
+    """The first sensor condition of a guarded move that holds at this step and its value, or None.
+
+    Parameters
+    ----------
+    move : Move
+        The guarded move.
+    rec : dict
+        The step's record (joint angles, margins, forces, torques, the hole's step).
+    r_o_h, A_o_h : (3,), (3, 3)
+        The object pose at the step (hand frame).
+    w_nom : (6,)
+        The move's external wrench at the step (object frame).
+    rcs : list of RollingContact
+        The fingers' contacts (their limits).
+    contacts : list of Contact
+        The grasp's contacts (their models and fingers).
+    log : EventLog
+        Where a condition that needs forces the step does not have is reported (once per move).
+
+    Returns
+    -------
+    (dict, float) or None
+    """
+    ctx = {"r_o_h": r_o_h, "A_o_h": A_o_h, "w_nom": w_nom, "rcs": rcs, "contacts": contacts}
+    for s in move.sensors:
+        needs, value_of = SENSORS[s["kind"]]
+        if needs is not None and rec[needs] is None:
+            log.event("sensor_unavailable", rec["step"], rec["t"], move,
+                      f"{move.name}: sensor condition {s['index'] + 1} ({s['kind']}) needs the contact forces, "
+                      f"which this step does not have (forces off or not found): it cannot end the move",
+                      quantity=s["kind"], once_key=(move.index, "sensor", s["index"]))
+            continue
+        value, hit = value_of(s, rec, ctx)
+        if hit:
+            return s, value
+    return None
+
+
+def describe_sensor(s):
+    """The condition ``s`` in words (for the guarded stop's event)."""
+    kind = s["kind"]
+    if kind == "plane":
+        return f"object point {s.get('point', [0, 0, 0])} reached the plane n = {s['normal']}, offset {s['offset']}"
+    if kind == "target":
+        return f"object within {s.get('tol', 1e-3)} of {s['position']}"
+    if kind == "margin":
+        return f"smallest cone margin below {s['below']}"
+    if kind == "joint_limit":
+        return f"a joint within {np.rad2deg(s.get('within', 0.0)):.4g} deg of its limit"
+    if kind == "torque_limit":
+        return f"a joint torque at {s.get('fraction', 1.0):g} of its limit"
+    if kind == "force":
+        on = f" on finger {s['finger']}" if s.get("finger") else ""
+        return f"a normal contact force of at least {s['above']}{on}"
+    if kind == "hole_force":
+        return f"the axial force pushing the peg into the hole reached {s['above']}"
+    if kind == "depth":
+        return f"the peg's tip reached the depth {s['above']} below the hole's top face"
+    return f"external force of at least {s['above']}"
