@@ -321,9 +321,9 @@ def test_tip_contact_off_the_half_sphere_is_detected():
 
 
 def test_fast_paths_equal_the_foundation_and_each_other():
-    """kinematics = Finger.forward_hand / jacobian, gauss_frame = Surface.frame, the assembled rate =
+    """kinematics = Finger.forward_hand / jacobian, the assembled rate =
     the left inverse of rolling_matrices, and the stacked RollingHand = finger by finger."""
-    from kdh_kb.motion.rolling import gauss_frame, left_inverse_solve
+    from kdh_kb.motion.rolling import left_inverse_solve
     from kdh_kb.motion.rolling_hand import RollingHand
 
     rng = np.random.default_rng(7)
@@ -343,8 +343,6 @@ def test_fast_paths_equal_the_foundation_and_each_other():
         M, R = rc.rolling_matrices(x, r_o_h, A_o_h)
         assert np.allclose(rc.rate(x, r_o_h, A_o_h, V), left_inverse_solve(M, R @ V), atol=1e-10)
         assert np.allclose(rc.rate(x, r_o_h, A_o_h, V), np.linalg.lstsq(M, R @ V, rcond=None)[0], atol=1e-8)
-    for s, u in ((surf, [0.3, 2.0]), (Sphere(10.0), [0.4, -0.3]), (BoxFace((1, 2, 3), "-y"), [0.1, 0.2])):
-        assert np.allclose(gauss_frame(s, np.array(u)), s.frame(np.array(u)), atol=1e-15)
     batch = RollingHand(rcs).rates(np.array(X), r_o_h, A_o_h, V)
     assert np.allclose(batch, np.stack([rc.rate(x, r_o_h, A_o_h, V) for rc, x in zip(rcs, X)]), atol=1e-10)
 

@@ -69,3 +69,37 @@ def test_domain_limits():
     assert c.in_domain([0.0, 20.0]) and not c.in_domain([0.0, 20.5])
     b = BoxFace((3.0, 4.0, 5.0), "+z")
     assert b.in_domain([3.0, -4.0]) and not b.in_domain([3.1, 0.0])
+
+
+def _stacked_parameters(u, rng):
+    """Five parameter pairs about u, shape (5, 2)."""
+    return np.asarray(u, float) + 0.2 * rng.normal(size=(5, 2))
+
+
+@pytest.mark.parametrize("surf,u", SURFACES, ids=lambda s: getattr(s, "kind", ""))
+def test_stacked_parameters_give_the_stacked_values_and_their_jacobians_match_finite_differences(surf, u):
+    U = _stacked_parameters(u, np.random.default_rng(5))
+    for name, shape in (("point", (3,)), ("normal", (3,)), ("jacobian_point", (3, 2)), ("jacobian_normal", (3, 2)),
+                        ("frame", (3, 3))):
+        got = getattr(surf, name)(U)
+        assert got.shape == (5,) + shape, name
+        for k in range(5):
+            assert np.array_equal(got[k], getattr(surf, name)(U[k])), (name, k)
+    for k in range(5):       # each stacked row is the derivative of the stacked values (not just a copy)
+        assert np.allclose(surf.jacobian_point(U)[k], central_difference(surf.point, U[k]), atol=1e-7)
+        assert np.allclose(surf.jacobian_normal(U)[k], central_difference(surf.normal, U[k]), atol=1e-7)
+    U3 = U[:4].reshape(2, 2, 2)      # any batch shape
+    assert surf.point(U3).shape == (2, 2, 3) and np.array_equal(surf.point(U3)[1, 0], surf.point(U[2]))
+
+
+def test_gauss_frame_at_a_pole_uses_the_second_parameter_line():
+    s = Sphere(2.0)
+    U = np.array([[0.3, np.pi / 2], [0.3, 0.2]])        # the north pole (dr/du1 = 0) and a regular point
+    F = s.frame(U)
+    assert np.all(np.isfinite(F))
+    for A in F:
+        assert np.allclose(A.T @ A, np.eye(3), atol=1e-12) and np.isclose(np.linalg.det(A), 1.0)
+    # at the pole: y along the projected dr/du2 direction's turn, x = y x n, z the normal
+    t2 = s.jacobian_point(U[0])[:, 1]
+    assert np.allclose(F[0][:, 2], [0.0, 0.0, 1.0], atol=1e-12)
+    assert np.allclose(np.cross(F[0][:, 2], F[0][:, 0]), F[0][:, 1]) and abs(F[0][:, 0] @ t2) < 1e-12

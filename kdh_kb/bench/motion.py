@@ -127,3 +127,70 @@ def closed_loop_rows(quick=False):
              "baseline_what": f"the same move open loop, {n['open']} steps", "ratio": w_o / w_c},
             {"what": "closed-loop insertion, CPU time", "value": c_c, "unit": "s", "baseline": c_o,
              "baseline_what": "open loop, CPU time", "ratio": c_o / c_c}]
+
+
+# the child process of the memory rows: one simulate run through the CLI, its peak RSS on stderr
+_RSS_CHILD = """
+import json, resource, sys
+from kdh_kb.cli.main import main
+task, out, fmt = sys.argv[1:4]
+if fmt == "memory":          # the whole document built in memory, then written (the library's path)
+    from kdh_kb.documents.contract import dumps
+    from kdh_kb.documents.simulate import simulate_document
+    from kdh_kb.io.taskfile import load_task
+    with open(out, "w") as fh:
+        fh.write(dumps(simulate_document(load_task(task))))
+    rc = 0
+else:
+    sys.stdout = open(out, "w")
+    rc = main(["simulate", task, "--json"] if fmt == "json" else ["simulate", task, "--csv", out + ".csv"])
+    sys.stdout.close()
+print(json.dumps({"rc": rc, "maxrss_kb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss}), file=sys.stderr)
+"""
+
+
+def simulate_peak_rss(task_path, fmt, workdir):
+    """Peak RSS (MB) of one ``kdh-plan simulate`` run in a fresh process and its number of steps.
+
+    ``fmt``: ``json`` (``--json``), ``csv`` (``--csv``) or ``memory`` (the document built whole in memory
+    and written with ``dumps``)."""
+    import json
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    out = Path(workdir) / f"{Path(task_path).stem}.{fmt}.out"
+    proc = subprocess.run([sys.executable, "-c", _RSS_CHILD, str(task_path), str(out), fmt],
+                          capture_output=True, text=True, check=False)
+    report = json.loads(proc.stderr.strip().splitlines()[-1])
+    if fmt == "csv":
+        with open(str(out) + ".csv/steps.csv") as fh:
+            n = sum(1 for _ in fh) - 1
+    else:
+        with open(out) as fh:
+            n = json.load(fh)["summary"]["steps"]
+    return report["maxrss_kb"] / 1024.0, n
+
+
+@bench_case("motion_memory")
+def bench_motion_memory(quick=False):
+    """peak RSS of ``simulate --json`` and ``--csv`` (steps written as they are made) for the peg insertion
+    at its own steps and with ten times as many, each in a fresh process (``resource.getrusage``)"""
+    import re
+    import tempfile
+    from pathlib import Path
+
+    text = find_task("peg_in_hole").read_text()
+    rows = []
+    with tempfile.TemporaryDirectory() as tmp:
+        paths = {}
+        for factor in (1, 10):
+            paths[factor] = Path(tmp) / f"peg_steps_x{factor}.yaml"
+            paths[factor].write_text(re.sub(r"steps: (\d+)", lambda m: f"steps: {int(m[1]) * factor}", text))
+        for fmt in ("json", "csv") if quick else ("json", "csv", "memory"):
+            (small, n_small), (large, n_large) = (simulate_peak_rss(paths[f], fmt, tmp) for f in (1, 10))
+            what = {"json": "simulate --json", "csv": "simulate --csv",
+                    "memory": "document built in memory (simulate_document + dumps)"}[fmt]
+            rows.append({"what": f"peak RSS, {what}, {n_large} steps", "value": large, "unit": "MB",
+                         "baseline": small, "baseline_what": f"the same, {n_small} steps", "ratio": large / small})
+    return rows

@@ -3,12 +3,12 @@
 Fingertips and objects both use them (section 3.3: the contact parameters eta_i on the fingertip and
 xi_i on the object).  Every surface is given in its own frame; callers place it with a pose.
 
-Each surface offers:
+Each surface offers (u of shape (2,), or (..., 2) for many parameters at once: one coding for both):
 
-- ``point(u)`` r(u), shape (3,)
-- ``normal(u)`` unit outward normal, shape (3,)
-- ``jacobian_point(u)`` J_r, shape (3, 2)
-- ``jacobian_normal(u)`` J_n, shape (3, 2)
+- ``point(u)`` r(u), shape (..., 3)
+- ``normal(u)`` unit outward normal, shape (..., 3)
+- ``jacobian_point(u)`` J_r, shape (..., 3, 2)
+- ``jacobian_normal(u)`` J_n, shape (..., 3, 2)
 - ``frame(u)`` Gauss frame: columns x = normalised dr/du1, y = z cross x, z = n (right-handed)
 - ``parameters_of(point)`` inverse map, and ``distance(point)`` signed distance (outside > 0)
 - ``in_domain(u)``
@@ -20,21 +20,65 @@ from dataclasses import dataclass
 import numpy as np
 
 
+def _angles(u):
+    """(u (..., 2) as floats, cos u1, sin u1, cos u2, sin u2), each of the batch shape."""
+    u = np.asarray(u, dtype=float)
+    u1, u2 = u[..., 0], u[..., 1]
+    return u, np.cos(u1), np.sin(u1), np.cos(u2), np.sin(u2)
+
+
+def _vectors(u, *components):
+    """Vectors (batch + (3,)) from their three components; a component None is 0."""
+    out = np.zeros(np.shape(u)[:-1] + (3,))
+    for k, c in enumerate(components):
+        if c is not None:
+            out[..., k] = c
+    return out
+
+
+def _matrices(u, entries):
+    """(3, 2) matrices (batch + (3, 2)) from {(row, column): entry}; the other entries 0."""
+    out = np.zeros(np.shape(u)[:-1] + (3, 2))
+    for (i, j), c in entries.items():
+        out[..., i, j] = c
+    return out
+
+
+def _cross(a, b):
+    """a x b along the last axis of (..., 3) arrays."""
+    return _vectors(a[..., :2], a[..., 1] * b[..., 2] - a[..., 2] * b[..., 1],
+                    a[..., 2] * b[..., 0] - a[..., 0] * b[..., 2], a[..., 0] * b[..., 1] - a[..., 1] * b[..., 0])
+
+
+def _tangent(t, n):
+    """t projected into the tangent plane of the unit normal n (both (..., 3))."""
+    return t - (t * n).sum(axis=-1)[..., None] * n
+
+
+def gauss_frames(n, J_r):
+    """Gauss frames from unit normals n (..., 3) and point Jacobians J_r (..., 3, 2): x = dr/du1 projected
+    into the tangent plane and normalised, y = n x x, z = n; where the first parameter line degenerates
+    (a pole) x = (dr/du2 projected) x n.  Shape (..., 3, 3)."""
+    n = np.asarray(n, dtype=float)
+    x = _tangent(J_r[..., :, 0], n)
+    pole = (x * x).sum(axis=-1) < 1e-24
+    if np.any(pole):
+        x = np.where(pole[..., None], _cross(_tangent(J_r[..., :, 1], n), n), x)
+    x = x / np.sqrt((x * x).sum(axis=-1))[..., None]
+    A = np.empty(n.shape + (3,))
+    A[..., :, 0], A[..., :, 1], A[..., :, 2] = x, _cross(n, x), n
+    return A
+
+
 class Surface:
     """Base class: subclasses define point, normal, the Jacobians and parameters_of."""
 
     kind = "surface"
 
     def frame(self, u):
-        """Gauss frame at u: x along dr/du1 in the tangent plane, z the outward normal."""
-        n = self.normal(u)
-        J = self.jacobian_point(u)
-        x = J[:, 0] - (J[:, 0] @ n) * n
-        if np.linalg.norm(x) < 1e-12:  # degenerate parameter line (pole): use the second one
-            x = J[:, 1] - (J[:, 1] @ n) * n
-            x = np.cross(x, n)
-        x = x / np.linalg.norm(x)
-        return np.column_stack([x, np.cross(n, x), n])
+        """Gauss frame(s) at u (2,) or (..., 2): x along dr/du1 in the tangent plane, z the outward normal;
+        (..., 3, 3) (:func:`gauss_frames`)."""
+        return gauss_frames(self.normal(u), self.jacobian_point(u))
 
     def in_domain(self, u):
         return True
@@ -59,23 +103,18 @@ class Sphere(Surface):
     kind = "sphere"
 
     def point(self, u):
-        u1, u2 = u
-        return self.radius * np.array([np.cos(u2) * np.cos(u1), np.cos(u2) * np.sin(u1), np.sin(u2)])
+        return self.radius * self.normal(u)
 
     def normal(self, u):
-        return self.point(u) / self.radius
+        u, c1, s1, c2, s2 = _angles(u)
+        return _vectors(u, c2 * c1, c2 * s1, s2)
 
     def jacobian_point(self, u):
-        u1, u2 = u
-        R = self.radius
-        return R * np.array([
-            [-np.cos(u2) * np.sin(u1), -np.sin(u2) * np.cos(u1)],
-            [np.cos(u2) * np.cos(u1), -np.sin(u2) * np.sin(u1)],
-            [0.0, np.cos(u2)],
-        ])
+        return self.radius * self.jacobian_normal(u)
 
     def jacobian_normal(self, u):
-        return self.jacobian_point(u) / self.radius
+        u, c1, s1, c2, s2 = _angles(u)
+        return _matrices(u, {(0, 0): -c2 * s1, (0, 1): -s2 * c1, (1, 0): c2 * c1, (1, 1): -s2 * s1, (2, 1): c2})
 
     def parameters_of(self, point):
         x, y, z = np.asarray(point, float)
@@ -97,20 +136,22 @@ class Cylinder(Surface):
     kind = "cylinder"
 
     def point(self, u):
-        u1, u2 = u
-        return np.array([self.radius * np.cos(u1), self.radius * np.sin(u1), u2])
+        u = np.asarray(u, dtype=float)
+        c, s = np.cos(u[..., 0]), np.sin(u[..., 0])
+        return _vectors(u, self.radius * c, self.radius * s, u[..., 1])
 
     def normal(self, u):
-        u1, _ = u
-        return np.array([np.cos(u1), np.sin(u1), 0.0])
+        u = np.asarray(u, dtype=float)
+        return _vectors(u, np.cos(u[..., 0]), np.sin(u[..., 0]), None)
 
     def jacobian_point(self, u):
-        u1, _ = u
-        return np.array([[-self.radius * np.sin(u1), 0.0], [self.radius * np.cos(u1), 0.0], [0.0, 1.0]])
+        u = np.asarray(u, dtype=float)
+        c, s = np.cos(u[..., 0]), np.sin(u[..., 0])
+        return _matrices(u, {(0, 0): -self.radius * s, (1, 0): self.radius * c, (2, 1): 1.0})
 
     def jacobian_normal(self, u):
-        u1, _ = u
-        return np.array([[-np.sin(u1), 0.0], [np.cos(u1), 0.0], [0.0, 0.0]])
+        u = np.asarray(u, dtype=float)
+        return _matrices(u, {(0, 0): -np.sin(u[..., 0]), (1, 0): np.cos(u[..., 0])})
 
     def parameters_of(self, point):
         x, y, z = np.asarray(point, float)
@@ -132,16 +173,17 @@ class Plane(Surface):
     kind = "plane"
 
     def point(self, u):
-        return np.array([u[0], u[1], 0.0])
+        u = np.asarray(u, dtype=float)
+        return _vectors(u, u[..., 0], u[..., 1], None)
 
     def normal(self, u):
-        return np.array([0.0, 0.0, 1.0])
+        return _vectors(u, None, None, 1.0)
 
     def jacobian_point(self, u):
-        return np.array([[1.0, 0.0], [0.0, 1.0], [0.0, 0.0]])
+        return _matrices(u, {(0, 0): 1.0, (1, 1): 1.0})
 
     def jacobian_normal(self, u):
-        return np.zeros((3, 2))
+        return _matrices(u, {})
 
     def parameters_of(self, point):
         return np.asarray(point, float)[:2].copy()
@@ -179,26 +221,24 @@ class BoxFace(Surface):
 
     def point(self, u):
         k, sgn, i, j = self._axes()
-        p = np.zeros(3)
-        p[k] = sgn * self.half[k]
-        p[i], p[j] = u
+        u = np.asarray(u, dtype=float)
+        p = _vectors(u)
+        p[..., k] = sgn * self.half[k]
+        p[..., i], p[..., j] = u[..., 0], u[..., 1]
         return p
 
     def normal(self, u):
         k, sgn, _, _ = self._axes()
-        n = np.zeros(3)
-        n[k] = sgn
+        n = _vectors(u)
+        n[..., k] = sgn
         return n
 
     def jacobian_point(self, u):
         _, _, i, j = self._axes()
-        J = np.zeros((3, 2))
-        J[i, 0] = 1.0
-        J[j, 1] = 1.0
-        return J
+        return _matrices(u, {(i, 0): 1.0, (j, 1): 1.0})
 
     def jacobian_normal(self, u):
-        return np.zeros((3, 2))
+        return _matrices(u, {})
 
     def parameters_of(self, point):
         _, _, i, j = self._axes()
@@ -222,36 +262,25 @@ class Ellipsoid(Surface):
     kind = "ellipsoid"
 
     def point(self, u):
-        a, b, c = self.semi_axes
-        u1, u2 = u
-        return np.array([a * np.cos(u2) * np.cos(u1), b * np.cos(u2) * np.sin(u1), c * np.sin(u2)])
+        return np.asarray(self.semi_axes, float) * Sphere(1.0).normal(u)
 
     def _grad(self, u):
-        a, b, c = self.semi_axes
-        p = self.point(u)
-        return p / np.array([a * a, b * b, c * c])
+        return self.point(u) / np.asarray(self.semi_axes, float) ** 2
 
     def normal(self, u):
         g = self._grad(u)
-        return g / np.linalg.norm(g)
+        return g / np.linalg.norm(g, axis=-1, keepdims=True)
 
     def jacobian_point(self, u):
-        a, b, c = self.semi_axes
-        u1, u2 = u
-        return np.array([
-            [-a * np.cos(u2) * np.sin(u1), -a * np.sin(u2) * np.cos(u1)],
-            [b * np.cos(u2) * np.cos(u1), -b * np.sin(u2) * np.sin(u1)],
-            [0.0, c * np.cos(u2)],
-        ])
+        return np.asarray(self.semi_axes, float)[:, None] * Sphere(1.0).jacobian_normal(u)
 
     def jacobian_normal(self, u):
         # n = g/|g| with g = W r, W = diag(1/a^2, 1/b^2, 1/c^2): dn = (I - n n^T) W dr / |g|
-        a, b, c = self.semi_axes
         g = self._grad(u)
-        ng = np.linalg.norm(g)
+        ng = np.linalg.norm(g, axis=-1, keepdims=True)
         n = g / ng
-        W = np.diag([1 / a**2, 1 / b**2, 1 / c**2])
-        return (np.eye(3) - np.outer(n, n)) @ W @ self.jacobian_point(u) / ng
+        WJ = self.jacobian_point(u) / np.asarray(self.semi_axes, float)[:, None] ** 2
+        return (WJ - n[..., :, None] * np.einsum("...i,...ij->...j", n, WJ)[..., None, :]) / ng[..., None]
 
     def parameters_of(self, point):
         a, b, c = self.semi_axes

@@ -14,6 +14,10 @@ sphere of radius ``tip_radius`` about ``tip_center`` (in f_i coordinates).
 
 For the Karlsruhe Dextrous Hand the DH rows (a, alpha, d) = (l1, 90 deg, 0), (l2, 0, 0), (l3, 0, 0)
 reproduce the closed form of section 7 exactly (see tests/test_kinematics.py).
+
+The chain product is coded once, in :class:`ChainStack`: F chains of n joints each evaluated together
+(stacked ``(F, ...)`` arrays), a single finger being the case F = 1 (:meth:`Finger.forward_hand`,
+:meth:`Finger.jacobian`); the rolling fingertips of :mod:`kdh_kb.motion` use the same stack.
 """
 from __future__ import annotations
 
@@ -23,7 +27,6 @@ import numpy as np
 
 from kdh_kb.errors import UnreachableError
 from kdh_kb.math.rigid import check_rotation, check_vector3, rot_x, rot_z
-from kdh_kb.math.surfaces import Sphere
 
 
 @dataclass(frozen=True)
@@ -46,7 +49,13 @@ class Joint:
         return A, r
 
     kind = "revolute"
-    axis = None  # z of frame j-1 (the Jacobian takes that column directly)
+    axis = np.array([0.0, 0.0, 1.0])   # z of frame j-1
+    axis.flags.writeable = False
+
+    @property
+    def fixed(self):
+        """(A_post, r_post): the fixed part Tz(d) Tx(a) Rx(alpha) after the joint's rotation about z."""
+        return rot_x(self.alpha), np.array([self.a, 0.0, self.d])
 
     @property
     def length(self):
@@ -104,6 +113,11 @@ class AxisJoint:
     def length(self):
         return float(np.linalg.norm(self.r_post))
 
+    @property
+    def fixed(self):
+        """(A_post, r_post): the fixed part after the joint's motion."""
+        return self.A_post, self.r_post
+
 
 @dataclass(frozen=True)
 class Finger:
@@ -119,12 +133,11 @@ class Finger:
     closed_form: str | None = None  # "kdh" when the KDH closed-form IK applies
 
     def __post_init__(self):
-        object.__setattr__(self, "_axes", tuple(j.axis for j in self.joints))
-        object.__setattr__(self, "_prismatic", tuple(j.kind == "prismatic" for j in self.joints))
         object.__setattr__(self, "r_b_h", check_vector3(self.r_b_h, f"finger {self.name} base position"))
         object.__setattr__(self, "A_b_h", check_rotation(self.A_b_h, f"finger {self.name} base rotation"))
         object.__setattr__(self, "tip_center", check_vector3(self.tip_center, f"finger {self.name} tip centre"))
         object.__setattr__(self, "joints", tuple(self.joints))
+        object.__setattr__(self, "chain", ChainStack([self]))
 
     @property
     def jno(self):
@@ -151,10 +164,6 @@ class Finger:
     def tau_max(self):
         return np.array([j.tau_max for j in self.joints])
 
-    @property
-    def tip_surface(self):
-        return Sphere(self.tip_radius)
-
     def check_q(self, q):
         q = np.asarray(q, dtype=float)
         if q.shape != (self.jno,):
@@ -163,16 +172,8 @@ class Finger:
 
     def joint_frames(self, q):
         """Frames 0..jno in the base frame: lists of A_j_b (3x3) and r_j_b (3,)."""
-        q = self.check_q(q)
-        A, r = np.eye(3), np.zeros(3)
-        As, rs = [A], [r]
-        for joint, qj in zip(self.joints, q):
-            A_j, r_j = joint.transform(qj)
-            r = r + A @ r_j
-            A = A @ A_j
-            As.append(A)
-            rs.append(r)
-        return As, rs
+        H = self.chain.poses(self.check_q(q)[None], base=False)[:, 0]
+        return list(H[:, :3, :3]), list(H[:, :3, 3])
 
     def forward(self, q):
         """Direct kinematics (r_f_b, A_f_b) of the fingertip frame in the base frame."""
@@ -181,8 +182,8 @@ class Finger:
 
     def forward_hand(self, q):
         """(r_f_h, A_f_h): ``r_f_h = r_b_h + A_b_h r_f_b(q)``, ``A_f_h = A_b_h A_f_b(q)`` (3.2)."""
-        r_f_b, A_f_b = self.forward(q)
-        return self.r_b_h + self.A_b_h @ r_f_b, self.A_b_h @ A_f_b
+        H = self.chain.poses(self.check_q(q)[None])[-1, 0]
+        return H[:3, 3], H[:3, :3]
 
     def jacobian(self, q, point_f=None):
         """Geometric Jacobian (6 x jno) in the hand frame of a point fixed to the fingertip frame.
@@ -190,19 +191,10 @@ class Finger:
         Rows 0-2: linear velocity of the point (J_v); rows 3-5: angular velocity (J_w).
         ``point_f`` is given in fingertip coordinates (default: the fingertip frame origin).
         """
-        As, rs = self.joint_frames(q)
-        p_b = rs[-1] + (As[-1] @ point_f if point_f is not None else 0.0)
-        J = np.zeros((6, self.jno))
-        for j, (axis, prismatic) in enumerate(zip(self._axes, self._prismatic)):
-            z = As[j][:, 2] if axis is None else As[j] @ axis
-            if prismatic:
-                J[:3, j] = z
-                continue
-            J[:3, j] = np.cross(z, p_b - rs[j])
-            J[3:, j] = z
-        J[:3] = self.A_b_h @ J[:3]
-        J[3:] = self.A_b_h @ J[3:]
-        return J
+        A, r, Z, P = self.chain.frames(self.check_q(q)[None])
+        p_h = r if point_f is None else r + A @ np.asarray(point_f, float)
+        J_v, J_w = self.chain.jacobian(Z, P, p_h)
+        return np.concatenate([J_v[0], J_w[0]])
 
     def tip_center_hand(self, q):
         r_f_h, A_f_h = self.forward_hand(q)
@@ -293,6 +285,97 @@ class Finger:
             dq = J.T @ np.linalg.solve(J @ J.T + lam2 * np.eye(3), e)
             q = np.clip(q + dq, self.q_min, self.q_max)
         return best_q, best_err
+
+
+class ChainStack:
+    """F serial chains of n joints each, evaluated together: ``T_f_h = T_b_h prod_j Motion_j(q_j + offset_j)
+    Fixed_j`` (the module's chain) with stacked arrays, a single chain being F = 1.
+
+    Parameters
+    ----------
+    fingers : sequence of Finger, all with the same number of joints n (DH and axis joints alike)
+    """
+
+    def __init__(self, fingers):
+        fingers = list(fingers)
+        n = len(fingers[0].joints)
+        if any(len(f.joints) != n for f in fingers):
+            raise ValueError(f"a chain stack needs chains of one length, got {[len(f.joints) for f in fingers]}")
+        F = self.F = len(fingers)
+        self.n = n
+        self.H_b = np.zeros((F, 4, 4))      # base poses T_b_h
+        self.H_b[:, 3, 3] = 1.0
+        self._C = np.zeros((n, F, 4, 4))    # the fixed parts [A_post, r_post] of every joint
+        self._C[..., 3, 3] = 1.0
+        self._axes = np.zeros((n, F, 3))
+        self._prismatic = np.zeros((n, F), bool)
+        self.offsets = np.zeros((F, n))
+        for i, f in enumerate(fingers):
+            self.H_b[i, :3, :3], self.H_b[i, :3, 3] = f.A_b_h, f.r_b_h
+            for k, j in enumerate(f.joints):
+                self._C[k, i, :3, :3], self._C[k, i, :3, 3] = j.fixed
+                self._axes[k, i], self._prismatic[k, i], self.offsets[i, k] = j.axis, j.kind == "prismatic", j.offset
+        # revolute joints about z (DH): the motion is Rz(th), whose fixed zeros and ones make products exact
+        self._about_z = bool(np.all(self._axes == (0.0, 0.0, 1.0)) and not self._prismatic.any())
+        K = np.zeros((n, F, 3, 3))
+        K[..., 0, 1], K[..., 0, 2], K[..., 1, 2] = -self._axes[..., 2], self._axes[..., 1], -self._axes[..., 0]
+        K -= np.swapaxes(K, -1, -2)
+        self._K, self._K2 = K, K @ K
+        self._M0 = np.zeros((n, F, 4, 4))
+        self._M0[..., 2, 2] = self._M0[..., 3, 3] = 1.0
+
+    def motions(self, th):
+        """The joint motions Motion_j(th) of every joint and chain, (n, F, 4, 4), for th (n, F)."""
+        c, s = np.cos(th), np.sin(th)
+        if self._about_z:
+            M = self._M0.copy()
+            M[..., 0, 0], M[..., 0, 1], M[..., 1, 0], M[..., 1, 1] = c, -s, s, c
+            return M
+        # Rodrigues: R(axis, th) = I + sin(th) K + (1 - cos(th)) K^2; a prismatic joint translates along its axis
+        rev = ~self._prismatic
+        M = np.zeros(th.shape + (4, 4))
+        M[..., :3, :3] = np.eye(3) + np.where(rev, s, 0.0)[..., None, None] * self._K \
+            + np.where(rev, 1.0 - c, 0.0)[..., None, None] * self._K2
+        M[..., :3, 3] = np.where(rev, 0.0, th)[..., None] * self._axes
+        M[..., 3, 3] = 1.0
+        return M
+
+    def poses(self, Q, base=True):
+        """Frames 0..n of every chain at joint values Q (F, n): (n + 1, F, 4, 4) homogeneous transforms in the
+        hand frame (``base``) or in each chain's base frame."""
+        H_k = self.motions((np.asarray(Q, float) + self.offsets).T) @ self._C
+        Hs = np.empty((self.n + 1, self.F, 4, 4))
+        Hs[0] = self.H_b if base else np.eye(4)
+        for k in range(self.n):
+            np.matmul(Hs[k], H_k[k], out=Hs[k + 1])
+        return Hs
+
+    def frames(self, Q):
+        """At joint values Q (F, n): the fingertip frames A_f_h (F, 3, 3), r_f_h (F, 3) and the joint axes Z and
+        origins P (F, 3, n), hand frame."""
+        Hs = self.poses(Q)
+        if self._about_z:
+            Z = Hs[:-1, :, :3, 2]
+        else:
+            Z = np.einsum("kfij,kfj->kfi", Hs[:-1, :, :3, :3], self._axes)
+        return Hs[-1, :, :3, :3], Hs[-1, :, :3, 3], Z.transpose(1, 2, 0), Hs[:-1, :, :3, 3].transpose(1, 2, 0)
+
+    def jacobian(self, Z, P, p_h):
+        """J_v, J_w (F, 3, n) of the points p_h (F, 3) fixed to the fingertips, from the axes Z and origins P
+        of :meth:`frames`: revolute ``z_k x (p - p_k)`` and ``z_k``, prismatic ``z_k`` and 0."""
+        J_v = cross_columns(Z, np.asarray(p_h, float)[:, :, None] - P)
+        if not self._prismatic.any():
+            return J_v, Z
+        pm = self._prismatic.T[:, None, :]
+        return np.where(pm, Z, J_v), np.where(pm, 0.0, Z)
+
+
+_I1, _I2 = np.array([1, 2, 0]), np.array([2, 0, 1])     # index arrays: a list would be converted per call
+
+
+def cross_columns(Z, D):
+    """Column-wise cross products over a batch: Z (F, 3, n) x D (F, 3, n) (either broadcasts), (F, 3, n)."""
+    return Z[:, _I1] * D[:, _I2] - Z[:, _I2] * D[:, _I1]
 
 
 @dataclass(frozen=True)

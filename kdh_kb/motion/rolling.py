@@ -35,18 +35,18 @@ the paper's ``cos^-1`` is its absolute value.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from math import cos, sin
 
 import numpy as np
 
 from kdh_kb.errors import KdhError
-from kdh_kb.math.rigid import skew, wrench_transform
+from kdh_kb.math.rigid import cross3, skew, wrench_transform
 from kdh_kb.math.surfaces import Sphere, Surface
 from kdh_kb.models.contact import contact_matrix
 from kdh_kb.models.kinematics import Finger
 from kdh_kb.motion.contact_kinematics import model_rows
 
 HEMISPHERE_COS = 0.0   # the KDH tip is a half sphere about link 3's x axis (paper, section 7)
+UNIT_SPHERE = Sphere(1.0)   # the tip normal n_t_f(eta) and J_nt, whatever the radius
 
 
 @dataclass(frozen=True)
@@ -83,10 +83,6 @@ class RollingContact:
 
     def __post_init__(self):
         object.__setattr__(self, "tip", Sphere(self.finger.tip_radius))
-        dh = self.finger.is_dh
-        object.__setattr__(self, "_dh", [(cos(j.alpha), sin(j.alpha), j.a, j.d) for j in self.finger.joints]
-                           if dh else None)
-        object.__setattr__(self, "_offsets", np.array([j.offset for j in self.finger.joints]))
 
     @property
     def jno(self):
@@ -103,30 +99,12 @@ class RollingContact:
 
     # -------------------------------------------------------------------------------------------
     def kinematics(self, q):
-        """(r_f_h, A_f_h, J_v, J_w): fingertip frame pose and the Jacobian of its origin (hand frame).
-
-        The same DH chain as :meth:`Finger.joint_frames` (frame j-1 -> j is Rz(q_j + offset) Tz(d) Tx(a)
-        Rx(alpha)), written out with scalar sines and cosines because it runs 12 times per motion step.
-        """
-        f = self.finger
-        if self._dh is None:       # a chain from a robot description: the general joint frames
-            J = f.jacobian(q)
-            r_f_h, A_f_h = f.forward_hand(q)
-            return r_f_h, A_f_h, J[:3], J[3:]
-        n = f.jno
-        A = f.A_b_h
-        r = f.r_b_h
-        Z = np.empty((3, n))
-        P = np.empty((3, n))
-        for j, (th, (ca, sa, a, d)) in enumerate(zip((q + self._offsets).tolist(), self._dh)):
-            Z[:, j] = A[:, 2]
-            P[:, j] = r
-            ct, st = cos(th), sin(th)
-            # frame j-1 -> j: Rz(th) Rx(alpha), origin Rz(th) (a, 0, d)
-            r = r + A @ np.array([a * ct, a * st, d])
-            A = A @ np.array([[ct, -st * ca, st * sa], [st, ct * ca, -ct * sa], [0.0, sa, ca]])
-        Jv = _cols_cross(Z, r[:, None] - P)
-        return r, A, Jv, Z
+        """(r_f_h, A_f_h, J_v, J_w): fingertip frame pose and the Jacobian of its origin (hand frame), from
+        the finger's chain (:class:`kdh_kb.models.kinematics.ChainStack`)."""
+        chain = self.finger.chain
+        A, r, Z, P = chain.frames(np.asarray(q, float)[None])
+        J_v, J_w = chain.jacobian(Z, P, r)
+        return r[0], A[0], J_v[0], J_w[0]
 
     def tip_point_f(self, eta):
         """Contact point on the tip in fingertip coordinates, r_t_f(eta)."""
@@ -197,7 +175,8 @@ class RollingContact:
             return np.concatenate([dx[:self.jno], [0.0, 0.0], dx[self.jno:]])
         j = self.jno
         _, A_f_h, Jv, Jw = self.kinematics(x[:j])
-        n_t_f, J_nt = sphere_normal_and_jacobian(float(x[j]), float(x[j + 1]))
+        eta = x[j:j + 2]
+        n_t_f, J_nt = UNIT_SPHERE.normal(eta), UNIT_SPHERE.jacobian_normal(eta)
         rho = self.finger.tip_radius
         r_t_h = A_f_h @ (self.finger.tip_center + rho * n_t_f)
         n_t_h = A_f_h @ n_t_f
@@ -243,7 +222,7 @@ class RollingContact:
 
     def object_contact_frame(self, xi):
         """A_oi_o at xi: the surface's Gauss frame turned by ``x_offset`` about the normal."""
-        A = gauss_frame(self.surface, xi)
+        A = self.surface.frame(xi)
         if self.x_offset:
             c, s = np.cos(self.x_offset), np.sin(self.x_offset)
             A = A @ np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
@@ -253,7 +232,7 @@ class RollingContact:
         """A_t_f at eta: the tip sphere's Gauss frame (z = the tip's outward normal)."""
         if self.point_tip:
             return np.eye(3)
-        return gauss_frame(self.tip, eta)
+        return self.tip.frame(eta)
 
     def contact_angle(self, x, r_o_h, A_o_h, g=None, A_oi_o=None):
         """(gamma_i, A_oi_ti) of 3.4: the angle from x_ti to x_oi about z_ti and the relative rotation.
@@ -297,42 +276,10 @@ class RollingContact:
         return self.finger.inverse(p_h + self.finger.tip_radius * n_h, q0=q0)
 
 
-def _cols_cross(Z, D):
-    """Column-wise cross products Z[:, j] x D[:, j], shape (3, n)."""
-    return np.array([Z[1] * D[2] - Z[2] * D[1], Z[2] * D[0] - Z[0] * D[2], Z[0] * D[1] - Z[1] * D[0]])
-
-
-def sphere_normal_and_jacobian(u1, u2):
-    """Unit-sphere normal n(u) and J_n = dn/du (the :class:`Sphere` parametrisation), shapes (3,), (3, 2)."""
-    c1, s1, c2, s2 = cos(u1), sin(u1), cos(u2), sin(u2)
-    n = np.array([c2 * c1, c2 * s1, s2])
-    J = np.array([[-c2 * s1, -s2 * c1], [c2 * c1, -s2 * s1], [0.0, c2]])
-    return n, J
-
-
 def skew_times(r, J):
     """S(r) @ J for a 3-vector r and a (3, n) matrix J."""
     x, y, z = r.tolist()
     return np.array([[0.0, -z, y], [z, 0.0, -x], [-y, x, 0.0]]) @ J
-
-
-def cross3(a, b):
-    """a x b for 3-vectors (numpy's cross costs ~20 us of axis handling on such small arrays)."""
-    (a0, a1, a2), (b0, b1, b2) = a.tolist(), b.tolist()
-    return np.array([a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0])
-
-
-def gauss_frame(surface, u):
-    """The same frame as :meth:`Surface.frame` (x along dr/du1 in the tangent plane, z the normal),
-    computed with :func:`cross3`."""
-    n = surface.normal(u)
-    J = surface.jacobian_point(u)
-    x = J[:, 0] - (J[:, 0] @ n) * n
-    if x @ x < 1e-24:  # degenerate parameter line (pole): use the second one
-        x = J[:, 1] - (J[:, 1] @ n) * n
-        x = cross3(x, n)
-    x = x / np.sqrt(x @ x)
-    return np.column_stack([x, cross3(n, x), n])
 
 
 def left_inverse_solve(M, b):

@@ -8,8 +8,9 @@ import numpy as np
 
 from kdh_kb.errors import KdhError
 from kdh_kb.math.rigid import skew
-from kdh_kb.math.surfaces import BoxFace, Cylinder, Plane, Sphere
-from kdh_kb.motion.rolling import left_inverse_solve
+from kdh_kb.math.surfaces import gauss_frames
+from kdh_kb.models.kinematics import ChainStack, cross_columns
+from kdh_kb.motion.rolling import UNIT_SPHERE, left_inverse_solve
 
 
 class RollingHand:
@@ -27,23 +28,7 @@ class RollingHand:
         f0 = contacts[0].finger
         self.jno = f0.jno
         fs = [rc.finger for rc in contacts]
-        self.A_b = np.stack([f.A_b_h for f in fs])
-        self.r_b = np.stack([f.r_b_h for f in fs])
-        dh = np.array([[(np.cos(j.alpha), np.sin(j.alpha), j.a, j.d, j.offset) for j in f.joints] for f in fs])
-        self.off = dh[:, :, 4]
-        self._off_eta = np.concatenate([self.off, np.zeros((len(fs), 2))], axis=1)
-        # the homogeneous chain of :meth:`_chain`: base pose (F, 4, 4), the constant part Tz(d) Tx(a) Rx(alpha)
-        # of every joint (jno, F, 4, 4) and the fixed entries of Rz(th)
-        F, j = len(fs), self.jno
-        self._H_b = np.zeros((F, 4, 4))
-        self._H_b[:, :3, :3], self._H_b[:, :3, 3], self._H_b[:, 3, 3] = self.A_b, self.r_b, 1.0
-        ca, sa, a, d = (dh[:, :, k].T for k in range(4))
-        C = np.zeros((j, F, 4, 4))
-        C[..., 0, 0], C[..., 0, 3], C[..., 3, 3] = 1.0, a, 1.0
-        C[..., 1, 1], C[..., 1, 2], C[..., 2, 1], C[..., 2, 2], C[..., 2, 3] = ca, -sa, sa, ca, d
-        self._dh_const = C
-        self._Rz_template = np.zeros((j, F, 4, 4))
-        self._Rz_template[..., 2, 2] = self._Rz_template[..., 3, 3] = 1.0
+        self.chain = ChainStack(fs)       # the fingers' kinematics, stacked
         self.rho = np.array([f.tip_radius for f in fs])
         offs = [rc.x_offset for rc in contacts]     # the task's x_axis turn of each object contact frame
         self.x_turn = None if not any(offs) else np.array(
@@ -65,31 +50,9 @@ class RollingHand:
     def _chain(self, X):
         """Stacked kinematics of all fingers: A_f_h, r_f_h, joint axes Z and origins P (F, 3, jno), the tip
         normal n_t_f and J_nt (unit sphere), r_t_h (f origin to the contact, hand axes), n_t_h, A_f_h J_nt."""
-        F, j = len(X), self.jno
-        # the joint angles (joint-major, so H_k[k] is contiguous) and the tip parameters in one cos and sin
-        th = (X[:, :j + 2] + self._off_eta).T          # (jno + 2, F); + 0 leaves eta as it is
-        cos, sin = np.cos(th), np.sin(th)
-        ct, st = cos[:j], sin[:j]
-        # every frame k-1 -> k at once as a homogeneous transform Rz(th) [Tz(d) Tx(a) Rx(alpha)]
-        # (jno, F, 4, 4); the bracket is constant, and its zeros and ones make the product exact
-        Rz = self._Rz_template.copy()
-        Rz[..., 0, 0], Rz[..., 0, 1], Rz[..., 1, 0], Rz[..., 1, 1] = ct, -st, st, ct
-        H_k = Rz @ self._dh_const
-        H = self._H_b
-        Z = np.empty((F, 3, j))
-        P = np.empty((F, 3, j))
-        for k in range(j):
-            Z[:, :, k] = H[:, :3, 2]
-            P[:, :, k] = H[:, :3, 3]
-            H = H @ H_k[k]
-        A, r = H[:, :3, :3], H[:, :3, 3]
-        c1, s1, c2, s2 = cos[j], sin[j], cos[j + 1], sin[j + 1]
-        n_t_f = np.empty((F, 3))
-        n_t_f[:, 0], n_t_f[:, 1], n_t_f[:, 2] = c2 * c1, c2 * s1, s2
-        J_nt = np.zeros((F, 3, 2))
-        J_nt[:, 0, 0], J_nt[:, 0, 1] = -c2 * s1, -s2 * c1
-        J_nt[:, 1, 0], J_nt[:, 1, 1] = c2 * c1, -s2 * s1
-        J_nt[:, 2, 1] = c2
+        j = self.jno
+        A, r, Z, P = self.chain.frames(X[:, :j])
+        n_t_f, J_nt = UNIT_SPHERE.normal(X[:, j:j + 2]), UNIT_SPHERE.jacobian_normal(X[:, j:j + 2])
         r_t_h = (A @ (self.c_t + self.rho[:, None] * n_t_f)[:, :, None])[:, :, 0]
         n_t_h = (A @ n_t_f[:, :, None])[:, :, 0]
         return A, r, Z, P, n_t_f, J_nt, r_t_h, n_t_h
@@ -102,20 +65,17 @@ class RollingHand:
         X = np.asarray(X, dtype=float)
         j = self.jno
         A, r, Z, P, n_t_f, J_nt, r_t_h, n_t_h, p_o, n_o, J_ro, _ = self._geometry(X)
-        J_c = _batch_cross(Z, (r + r_t_h)[:, :, None] - P)
+        J_c = cross_columns(Z, (r + r_t_h)[:, :, None] - P)
         p_tip = r + r_t_h
         p_obj = r_o_h + p_o @ A_o_h.T
         n_o_h = n_o @ A_o_h.T
-        A_oi_o = _batch_gauss_frames(n_o, J_ro)
-        x_t_f = _batch_tangent_x(n_t_f, J_nt)   # of the tip's frame only the x axis is needed
-        if A_oi_o is None or x_t_f is None:   # a pole of a parametrisation: the careful per-finger frames
-            A_oi_o = np.array([rc.object_contact_frame(x[j + 2:]) for rc, x in zip(self.contacts, X)])
-            x_t_f = np.array([rc.tip_contact_frame(x[j:j + 2])[:, 0] for rc, x in zip(self.contacts, X)])
-        elif self.x_turn is not None:
+        A_oi_o = gauss_frames(n_o, J_ro)
+        if self.x_turn is not None:
             A_oi_o = A_oi_o @ self.x_turn
+        x_t_f = gauss_frames(n_t_f, J_nt)[:, :, 0]   # of the tip's frame only the x axis is needed
         x_t = (A @ x_t_f[:, :, None])[:, :, 0]
         x_o = A_oi_o[:, :, 0] @ A_o_h.T
-        gamma = np.arctan2(np.einsum("fi,fi->f", _batch_cross(x_t[:, :, None], x_o[:, :, None])[:, :, 0], n_t_h),
+        gamma = np.arctan2(np.einsum("fi,fi->f", cross_columns(x_t[:, :, None], x_o[:, :, None])[:, :, 0], n_t_h),
                            np.einsum("fi,fi->f", x_t, x_o))
         pos = np.linalg.norm(p_tip - p_obj, axis=1)
         nrm = np.linalg.norm(n_t_h + n_o_h, axis=1)
@@ -141,7 +101,7 @@ class RollingHand:
         D2 = np.empty((F, 3, 2, j))
         D2[:, :, 0] = (r + r_t_h)[:, :, None] - P
         D2[:, :, 1] = n_t_h[:, :, None]
-        C = _batch_cross(Z[:, :, None, :], D2)
+        C = cross_columns(Z[:, :, None, :], D2)
         M = np.zeros((F, 9, j + 5))        # [M' | b]: M'^T [M' | b] gives M'^T M' and M'^T b in one product
         M[:, 0:3, :j] = C[:, :, 0]
         M[:, 3:6, j:j + 2] = self.rho[:, None, None] * AJn
@@ -164,34 +124,11 @@ class RollingHand:
 
 def surface_stack(contacts, U):
     """Points, normals, J_r, J_n of the object surfaces at the parameters U (F, 2): (F, 3), (F, 3),
-    (F, 3, 2), (F, 3, 2).  One vectorised evaluation when every contact lies on the same cylinder, sphere,
-    plane or box face (the formulas of :mod:`kdh_kb.math.surfaces`); finger by finger otherwise."""
+    (F, 3, 2), (F, 3, 2).  One evaluation of the surface's formulas for all fingers when every contact lies
+    on the same surface (:mod:`kdh_kb.math.surfaces` takes stacked parameters); finger by finger otherwise."""
     surf = contacts[0].surface
-    F = len(U)
-    if all(rc.surface is surf for rc in contacts) and type(surf) in (Cylinder, Sphere, Plane, BoxFace):
-        u1, u2 = U[:, 0], U[:, 1]
-        Jn = np.zeros((F, 3, 2))
-        if type(surf) is Cylinder:
-            c, s = np.cos(u1), np.sin(u1)
-            n = np.zeros((F, 3))
-            n[:, 0], n[:, 1] = c, s
-            p = np.empty((F, 3))
-            p[:, 0], p[:, 1], p[:, 2] = surf.radius * c, surf.radius * s, u2
-            Jr = np.zeros((F, 3, 2))
-            Jr[:, 0, 0], Jr[:, 1, 0], Jr[:, 2, 1] = -surf.radius * s, surf.radius * c, 1.0
-            Jn[:, 0, 0], Jn[:, 1, 0] = -s, c
-            return p, n, Jr, Jn
-        if type(surf) is Sphere:
-            c1, s1, c2, s2 = np.cos(u1), np.sin(u1), np.cos(u2), np.sin(u2)
-            n = np.stack([c2 * c1, c2 * s1, s2], axis=1)
-            Jn[:, 0, 0], Jn[:, 0, 1] = -c2 * s1, -s2 * c1
-            Jn[:, 1, 0], Jn[:, 1, 1] = c2 * c1, -s2 * s1
-            Jn[:, 2, 1] = c2
-            return surf.radius * n, n, surf.radius * Jn, Jn
-        # plane or box face: constant normal and J_r, points affine in u
-        n0, J0 = surf.normal(U[0]), surf.jacobian_point(U[0])
-        p0 = surf.point(np.zeros(2))
-        return p0 + U @ J0.T, np.broadcast_to(n0, (F, 3)), np.broadcast_to(J0, (F, 3, 2)), Jn
+    if all(rc.surface is surf for rc in contacts):
+        return surf.point(U), surf.normal(U), surf.jacobian_point(U), surf.jacobian_normal(U)
     obj = [(rc.surface.point(u), rc.surface.normal(u), rc.surface.jacobian_point(u), rc.surface.jacobian_normal(u))
            for rc, u in zip(contacts, U)]
     return tuple(np.array([o[k] for o in obj]) for k in range(4))
@@ -201,31 +138,3 @@ def batchable(contacts):
     """True when :class:`RollingHand` can take these contacts."""
     return bool(contacts) and all(rc.finger.jno == contacts[0].finger.jno and not rc.point_tip
                                   and rc.model == "PF" and rc.finger.is_dh for rc in contacts)
-
-
-_I1, _I2 = np.array([1, 2, 0]), np.array([2, 0, 1])     # index arrays: a list would be converted per call
-
-
-def _batch_tangent_x(n, J):
-    """x axes (F, 3) of the Gauss frames of :func:`_batch_gauss_frames`; None at a pole."""
-    x = J[:, :, 0] - np.einsum("fi,fi->f", J[:, :, 0], n)[:, None] * n
-    norm = np.linalg.norm(x, axis=1)
-    if (norm < 1e-12).any():
-        return None
-    return x / norm[:, None]
-
-
-def _batch_gauss_frames(n, J):
-    """Gauss frames (F, 3, 3) from normals n (F, 3) and J_r (F, 3, 2) as :meth:`Surface.frame` builds them
-    (x = dr/du1 in the tangent plane); None when a first parameter line degenerates (a pole)."""
-    x = _batch_tangent_x(n, J)
-    if x is None:
-        return None
-    A = np.empty((len(n), 3, 3))
-    A[:, :, 0], A[:, :, 1], A[:, :, 2] = x, _batch_cross(n[:, :, None], x[:, :, None])[:, :, 0], n
-    return A
-
-
-def _batch_cross(Z, D):
-    """Column-wise cross products over a batch: Z (F, 3, n) x D (F, 3, n) (either broadcasts), (F, 3, n)."""
-    return Z[:, _I1] * D[:, _I2] - Z[:, _I2] * D[:, _I1]
