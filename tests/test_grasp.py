@@ -1,6 +1,6 @@
 import numpy as np
 import pytest
-from conftest import PEG
+from conftest import PEG, TASKS
 
 from kdh_kb.errors import GraspError
 from kdh_kb.io.taskfile import load_task
@@ -136,3 +136,45 @@ def test_finger_used_twice_is_refused(peg):
            Contact(c[1].model, c[1].r_oi_o, c[1].A_oi_o, 0.3, 0, 1e4, finger="1")]
     with pytest.raises(GraspError, match="at most one contact"):
         Grasp(dup, peg.grasp.hand, peg.grasp.r_o_h, peg.grasp.A_o_h)
+
+
+def test_one_svd_pseudo_inverses_equal_numpys(peg):
+    """G* from the one SVD of G and N* = (N^T N)^-1 N^T are numpy's pinv, full rank and rank deficient."""
+    from kdh_kb.models.grasp import RANK_RTOL
+
+    plate = [Contact("PF", [x, 0.0, 0.0], frame_from_normal(np.array([0.0, 1.0 if x else -1.0, 0.0])), 0.5, 0, 100)
+             for x in (-10.0, 0.0, 10.0)]
+    for g in (peg.grasp, Grasp(sphere_contacts(["PF", "SF", "P", "PF"])), Grasp(plate)):
+        assert np.allclose(g.G_pinv, np.linalg.pinv(g.G, rcond=RANK_RTOL), rtol=0, atol=1e-12 * np.abs(g.G_pinv).max())
+        assert np.allclose(g.N_pinv, np.linalg.pinv(g.N), rtol=0, atol=1e-12 * np.abs(g.N_pinv).max())
+    assert Grasp(plate).rank == 5
+
+
+@pytest.mark.parametrize("with_jacobians", [False, True])
+def test_a_moved_grasp_equals_the_grasp_built_from_checked_contacts(with_jacobians):
+    """Grasp.moved (contacts moved, the start's structure kept, D_i from given Jacobians or the kinematics)
+    gives the numbers of a Grasp built from scratch, for mixed contact models."""
+    task = load_task(TASKS / "peg_mixed_contacts.yaml")
+    g0 = task.grasp
+    turn = np.array([[np.cos(0.1), -np.sin(0.1), 0.0], [np.sin(0.1), np.cos(0.1), 0.0], [0.0, 0.0, 1.0]])
+    points = [turn @ c.r_oi_o for c in g0.contacts]
+    frames = [turn @ c.A_oi_o for c in g0.contacts]
+    r_o_h, A_o_h = g0.r_o_h + [1.0, -0.5, 2.0], g0.A_o_h
+    q = {c.finger: np.asarray(g0.joint_angles[c.finger]) + 0.05 for c in g0.contacts}
+    ref = Grasp([Contact(c.model, p, A, c.mu_t, c.mu_n, c.f_max, c.finger, c.name)
+                 for c, p, A in zip(g0.contacts, points, frames)], g0.hand, r_o_h, A_o_h, joint_angles=q)
+    jac = None
+    if with_jacobians:
+        jac = {}
+        for c in ref.contacts:
+            f = g0.hand.finger(c.finger)
+            r_f_h, A_f_h = f.forward_hand(q[c.finger])
+            jac[c.finger] = f.jacobian(q[c.finger], A_f_h.T @ (ref.contact_point_h(c) - r_f_h))
+    moved = Grasp.moved(g0, points, frames, r_o_h, A_o_h, q, jac)
+    assert [c.model for c in moved.contacts] == ["SF", "PF", "PF"]
+    for key in ("G", "G_pinv", "N", "N_pinv", "D", "tau_min", "tau_max"):
+        a, b = getattr(moved, key), getattr(ref, key)
+        assert np.allclose(a, b, rtol=0, atol=1e-12 * max(1.0, np.abs(b).max())), key
+    assert (moved.rank, moved.ndim, moved.null_kind, moved.slices, moved.joint_slices) == \
+        (ref.rank, ref.ndim, ref.null_kind, ref.slices, ref.joint_slices)
+    assert g0.contacts[0].r_oi_o is not moved.contacts[0].r_oi_o     # the start grasp is left alone

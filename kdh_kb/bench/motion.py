@@ -162,7 +162,11 @@ def simulate_peak_rss(task_path, fmt, workdir):
     out = Path(workdir) / f"{Path(task_path).stem}.{fmt}.out"
     proc = subprocess.run([sys.executable, "-c", _RSS_CHILD, str(task_path), str(out), fmt],
                           capture_output=True, text=True, check=False)
-    report = json.loads(proc.stderr.strip().splitlines()[-1])
+    lines = proc.stderr.strip().splitlines()
+    if proc.returncode != 0 or not lines or not lines[-1].startswith("{"):
+        from kdh_kb.errors import KdhError
+        raise KdhError(f"the simulate run of {task_path} ({fmt}) failed: {' / '.join(lines[-3:])}")
+    report = json.loads(lines[-1])
     if fmt == "csv":
         with open(str(out) + ".csv/steps.csv") as fh:
             n = sum(1 for _ in fh) - 1
