@@ -83,7 +83,7 @@ class ClosedLoopMotion:
     """Pose and twist of the object along a closed-loop move (the callable the rolling integrator asks).
 
     :meth:`solve` computes the executed pose at the next step from the commanded one; between the last two
-    solved steps the pose is interpolated with a constant twist.
+    solved steps (``steps``: only those two are kept) the pose is interpolated with a constant twist.
     """
 
     trajectory: object            # ScrewTrajectory: the commanded pose
@@ -121,6 +121,7 @@ class ClosedLoopMotion:
             self._seg = (self._t_last, t, prev.r_o_h, prev.A_o_h, r - prev.r_o_h, so3_log(prev.A_o_h.T @ A))
         self._t_last = t
         self.steps.append(hs)
+        del self.steps[:-2]      # the last two steps are all the loop needs: memory flat in the steps
         return hs
 
     def __call__(self, t):

@@ -115,24 +115,25 @@ def sensor_hit(move, rec, r_o_h, A_o_h, w_nom, rcs, contacts, log):
     return None
 
 
+def _force_words(s):
+    on = f" on finger {s['finger']}" if s.get("finger") else ""
+    return f"a normal contact force of at least {s['above']}{on}"
+
+
+DESCRIPTIONS = {     # kind -> the condition in words
+    "plane": lambda s: f"object point {s.get('point', [0, 0, 0])} reached the plane n = {s['normal']}, "
+                       f"offset {s['offset']}",
+    "target": lambda s: f"object within {s.get('tol', 1e-3)} of {s['position']}",
+    "margin": lambda s: f"smallest cone margin below {s['below']}",
+    "joint_limit": lambda s: f"a joint within {np.rad2deg(s.get('within', 0.0)):.4g} deg of its limit",
+    "torque_limit": lambda s: f"a joint torque at {s.get('fraction', 1.0):g} of its limit",
+    "force": _force_words,
+    "hole_force": lambda s: f"the axial force pushing the peg into the hole reached {s['above']}",
+    "depth": lambda s: f"the peg's tip reached the depth {s['above']} below the hole's top face",
+    "external_force": lambda s: f"external force of at least {s['above']}",
+}
+
+
 def describe_sensor(s):
     """The condition ``s`` in words (for the guarded stop's event)."""
-    kind = s["kind"]
-    if kind == "plane":
-        return f"object point {s.get('point', [0, 0, 0])} reached the plane n = {s['normal']}, offset {s['offset']}"
-    if kind == "target":
-        return f"object within {s.get('tol', 1e-3)} of {s['position']}"
-    if kind == "margin":
-        return f"smallest cone margin below {s['below']}"
-    if kind == "joint_limit":
-        return f"a joint within {np.rad2deg(s.get('within', 0.0)):.4g} deg of its limit"
-    if kind == "torque_limit":
-        return f"a joint torque at {s.get('fraction', 1.0):g} of its limit"
-    if kind == "force":
-        on = f" on finger {s['finger']}" if s.get("finger") else ""
-        return f"a normal contact force of at least {s['above']}{on}"
-    if kind == "hole_force":
-        return f"the axial force pushing the peg into the hole reached {s['above']}"
-    if kind == "depth":
-        return f"the peg's tip reached the depth {s['above']} below the hole's top face"
-    return f"external force of at least {s['above']}"
+    return DESCRIPTIONS[s["kind"]](s)
