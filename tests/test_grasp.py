@@ -138,15 +138,17 @@ def test_finger_used_twice_is_refused(peg):
         Grasp(dup, peg.grasp.hand, peg.grasp.r_o_h, peg.grasp.A_o_h)
 
 
-def test_one_svd_pseudo_inverses_equal_numpys(peg):
-    """G* from the one SVD of G and N* = (N^T N)^-1 N^T are numpy's pinv, full rank and rank deficient."""
-    from kdh_kb.models.grasp import RANK_RTOL
-
+def test_pseudo_inverses_are_the_moore_penrose_ones(peg):
+    """G* and N* satisfy the four Penrose conditions, for full rank and rank-deficient grasps alike."""
     plate = [Contact("PF", [x, 0.0, 0.0], frame_from_normal(np.array([0.0, 1.0 if x else -1.0, 0.0])), 0.5, 0, 100)
              for x in (-10.0, 0.0, 10.0)]
     for g in (peg.grasp, Grasp(sphere_contacts(["PF", "SF", "P", "PF"])), Grasp(plate)):
-        assert np.allclose(g.G_pinv, np.linalg.pinv(g.G, rcond=RANK_RTOL), rtol=0, atol=1e-12 * np.abs(g.G_pinv).max())
-        assert np.allclose(g.N_pinv, np.linalg.pinv(g.N), rtol=0, atol=1e-12 * np.abs(g.N_pinv).max())
+        for M, Mp in ((g.G, g.G_pinv), (g.N, g.N_pinv)):
+            tol = 1e-12 * max(1.0, np.abs(M).max()) * max(1.0, np.abs(Mp).max())
+            assert np.allclose(M @ Mp @ M, M, rtol=0, atol=tol * np.abs(M).max())
+            assert np.allclose(Mp @ M @ Mp, Mp, rtol=0, atol=tol * np.abs(Mp).max())
+            assert np.allclose(M @ Mp, (M @ Mp).T, rtol=0, atol=tol)
+            assert np.allclose(Mp @ M, (Mp @ M).T, rtol=0, atol=tol)
     assert Grasp(plate).rank == 5
 
 

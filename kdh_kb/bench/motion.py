@@ -129,28 +129,41 @@ def closed_loop_rows(quick=False):
              "baseline_what": "open loop, CPU time", "ratio": c_o / c_c}]
 
 
-# the child process of the memory rows: one simulate run through the CLI, its peak RSS on stderr
+# the child process of the memory rows: one simulate run through the CLI; its peak RSS and steps on stderr
 _RSS_CHILD = """
-import json, resource, sys
+import json, re, resource, sys
 from kdh_kb.cli.main import main
 task, out, fmt = sys.argv[1:4]
 if fmt == "memory":          # the whole document built in memory, then written (the library's path)
     from kdh_kb.documents.contract import dumps
     from kdh_kb.documents.simulate import simulate_document
     from kdh_kb.io.taskfile import load_task
+    doc = simulate_document(load_task(task))
     with open(out, "w") as fh:
-        fh.write(dumps(simulate_document(load_task(task))))
-    rc = 0
+        fh.write(dumps(doc))
+    rc, n = 0, doc["summary"]["steps"]
 else:
     sys.stdout = open(out, "w")
     rc = main(["simulate", task, "--json"] if fmt == "json" else ["simulate", task, "--csv", out + ".csv"])
     sys.stdout.close()
-print(json.dumps({"rc": rc, "maxrss_kb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss}), file=sys.stderr)
+rss = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+if fmt == "json":            # the summary's step count, from the end of the document
+    with open(out, "rb") as fh:
+        fh.seek(max(0, fh.seek(0, 2) - 4096))
+        n = int(re.search(rb'"summary": [{]\\s*"steps": (\\d+)', fh.read()).group(1))
+elif fmt == "csv":
+    with open(out + ".csv/steps.csv") as fh:
+        n = sum(1 for _ in fh) - 1
+print(json.dumps({"rc": rc, "maxrss_kb": rss, "steps": n}), file=sys.stderr)
 """
+# a small process between the bench and the child: on Linux a process's peak RSS starts from that of the
+# process that spawned it (the mm it was spawned from), so the child must not be spawned by the bench itself
+_RSS_LAUNCHER = "import subprocess, sys; sys.exit(subprocess.run([sys.executable, '-c', *sys.argv[1:]]).returncode)"
 
 
 def simulate_peak_rss(task_path, fmt, workdir):
-    """Peak RSS (MB) of one ``kdh-plan simulate`` run in a fresh process and its number of steps.
+    """Peak RSS (MB) of one ``kdh-plan simulate`` run in a fresh process (``resource.getrusage``) and its
+    number of steps.
 
     ``fmt``: ``json`` (``--json``), ``csv`` (``--csv``) or ``memory`` (the document built whole in memory
     and written with ``dumps``)."""
@@ -160,20 +173,14 @@ def simulate_peak_rss(task_path, fmt, workdir):
     from pathlib import Path
 
     out = Path(workdir) / f"{Path(task_path).stem}.{fmt}.out"
-    proc = subprocess.run([sys.executable, "-c", _RSS_CHILD, str(task_path), str(out), fmt],
+    proc = subprocess.run([sys.executable, "-c", _RSS_LAUNCHER, _RSS_CHILD, str(task_path), str(out), fmt],
                           capture_output=True, text=True, check=False)
     lines = proc.stderr.strip().splitlines()
     if proc.returncode != 0 or not lines or not lines[-1].startswith("{"):
         from kdh_kb.errors import KdhError
         raise KdhError(f"the simulate run of {task_path} ({fmt}) failed: {' / '.join(lines[-3:])}")
     report = json.loads(lines[-1])
-    if fmt == "csv":
-        with open(str(out) + ".csv/steps.csv") as fh:
-            n = sum(1 for _ in fh) - 1
-    else:
-        with open(out) as fh:
-            n = json.load(fh)["summary"]["steps"]
-    return report["maxrss_kb"] / 1024.0, n
+    return report["maxrss_kb"] / 1024.0, report["steps"]
 
 
 @bench_case("motion_memory")
@@ -190,7 +197,7 @@ def bench_motion_memory(quick=False):
         paths = {}
         for factor in (1, 10):
             paths[factor] = Path(tmp) / f"peg_steps_x{factor}.yaml"
-            paths[factor].write_text(re.sub(r"steps: (\d+)", lambda m: f"steps: {int(m[1]) * factor}", text))
+            paths[factor].write_text(re.sub(r"steps: (\d+)", lambda m, k=factor: f"steps: {int(m[1]) * k}", text))
         for fmt in ("json", "csv") if quick else ("json", "csv", "memory"):
             (small, n_small), (large, n_large) = (simulate_peak_rss(paths[f], fmt, tmp) for f in (1, 10))
             what = {"json": "simulate --json", "csv": "simulate --csv",

@@ -42,8 +42,9 @@ def torque_submatrix(J_c, A_oi_h, model):
     -------
     (jno, cmod) array
     """
-    Q = _Q[model]
-    return J_c[:3].T @ (A_oi_h @ Q[:3]) + J_c[3:].T @ (A_oi_h @ Q[3:])
+    rot6 = np.zeros((6, 6))
+    rot6[:3, :3] = rot6[3:, 3:] = A_oi_h
+    return J_c.T @ rot6 @ _Q[model]
 
 
 @dataclass
@@ -169,16 +170,14 @@ class Grasp:
         return np.hstack([self.grip_submatrix(c) for c in self.contacts])
 
     def null_space(self):
-        """Rank, singular values, G* and the null basis N with N* from one SVD of G.
-
-        ``G* = V_r S_r^{-1} U_r^T`` over the singular values above ``RANK_RTOL * s_max``;
-        ``N* = (N^T N)^{-1} N^T`` (N has full column rank)."""
-        U, s, Vt = np.linalg.svd(self.G)
+        """Rank and singular values of G (rank tolerance ``RANK_RTOL * s_max``), the pseudo-inverse G* with
+        the same tolerance, the null basis N and its pseudo-inverse N*."""
+        _, s, Vt = np.linalg.svd(self.G)
         tol = RANK_RTOL * (s[0] if s.size else 0.0)
-        r = self.rank = int(np.sum(s > tol))
+        self.rank = int(np.sum(s > tol))
         self.singular_values = s
-        self.G_pinv = Vt[:r].T @ (U[:, :r].T / s[:r, None])
-        null_svd = Vt[r:].T
+        self.G_pinv = np.linalg.pinv(self.G, rcond=RANK_RTOL)
+        null_svd = Vt[self.rank:].T
         triangle_ok = (len(self.contacts) == 3 and all(c.model == "PF" for c in self.contacts)
                        and self.rank == 6)
         if self.null_basis == "triangle" and not triangle_ok:
@@ -192,7 +191,7 @@ class Grasp:
         else:
             raise GraspError(f"null_basis must be auto, triangle or svd, got {self.null_basis!r}")
         self.ndim = self.N.shape[1]
-        self.N_pinv = np.linalg.solve(self.N.T @ self.N, self.N.T) if self.ndim else np.zeros((0, self.m))
+        self.N_pinv = np.linalg.pinv(self.N) if self.ndim else np.zeros((0, self.m))
 
     def triangle_basis(self):
         """The paper's basis: column j squeezes the contacts of edge j with unit forces."""
