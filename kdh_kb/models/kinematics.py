@@ -49,8 +49,7 @@ class Joint:
         return A, r
 
     kind = "revolute"
-    axis = np.array([0.0, 0.0, 1.0])   # z of frame j-1
-    axis.flags.writeable = False
+    axis = None  # z of frame j-1
 
     @property
     def fixed(self):
@@ -287,6 +286,9 @@ class Finger:
         return best_q, best_err
 
 
+Z_AXIS = (0.0, 0.0, 1.0)     # the axis of a DH joint (``Joint.axis`` None): z of frame j-1
+
+
 class ChainStack:
     """F serial chains of n joints each, evaluated together: ``T_f_h = T_b_h prod_j Motion_j(q_j + offset_j)
     Fixed_j`` (the module's chain) with stacked arrays, a single chain being F = 1.
@@ -314,7 +316,8 @@ class ChainStack:
             self.H_b[i, :3, :3], self.H_b[i, :3, 3] = f.A_b_h, f.r_b_h
             for k, j in enumerate(f.joints):
                 self._C[k, i, :3, :3], self._C[k, i, :3, 3] = j.fixed
-                self._axes[k, i], self._prismatic[k, i], self.offsets[i, k] = j.axis, j.kind == "prismatic", j.offset
+                self._axes[k, i] = Z_AXIS if j.axis is None else j.axis
+                self._prismatic[k, i], self.offsets[i, k] = j.kind == "prismatic", j.offset
         # revolute joints about z (DH): the motion is Rz(th), whose fixed zeros and ones make products exact
         self._about_z = bool(np.all(self._axes == (0.0, 0.0, 1.0)) and not self._prismatic.any())
         K = np.zeros((n, F, 3, 3))
