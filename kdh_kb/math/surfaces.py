@@ -9,6 +9,7 @@ Each surface offers (u of shape (2,), or (..., 2) for many parameters at once: o
 - ``normal(u)`` unit outward normal, shape (..., 3)
 - ``jacobian_point(u)`` J_r, shape (..., 3, 2)
 - ``jacobian_normal(u)`` J_n, shape (..., 3, 2)
+- ``evaluate(u)`` all four at once (the sphere and the cylinder compute them together)
 - ``frame(u)`` Gauss frame: columns x = normalised dr/du1, y = z cross x, z = n (right-handed)
 - ``parameters_of(point)`` inverse map, and ``distance(point)`` signed distance (outside > 0)
 - ``in_domain(u)``
@@ -23,13 +24,30 @@ import numpy as np
 def _angles(u):
     """(u (..., 2) as floats, cos u1, sin u1, cos u2, sin u2), each of the batch shape."""
     u = np.asarray(u, dtype=float)
-    u1, u2 = u[..., 0], u[..., 1]
-    return u, np.cos(u1), np.sin(u1), np.cos(u2), np.sin(u2)
+    c, s = np.cos(u), np.sin(u)
+    return u, c[..., 0], s[..., 0], c[..., 1], s[..., 1]
+
+
+class _FromEvaluate:
+    """point, normal and the Jacobians as parts of ``evaluate`` (surfaces whose four share their sines and
+    cosines)."""
+
+    def point(self, u):
+        return self.evaluate(u)[0]
+
+    def normal(self, u):
+        return self.evaluate(u)[1]
+
+    def jacobian_point(self, u):
+        return self.evaluate(u)[2]
+
+    def jacobian_normal(self, u):
+        return self.evaluate(u)[3]
 
 
 def _vectors(u, *components):
     """Vectors (batch + (3,)) from their three components; a component None is 0."""
-    out = np.zeros(np.shape(u)[:-1] + (3,))
+    out = np.zeros((u.shape if isinstance(u, np.ndarray) else np.shape(u))[:-1] + (3,))
     for k, c in enumerate(components):
         if c is not None:
             out[..., k] = c
@@ -38,7 +56,7 @@ def _vectors(u, *components):
 
 def _matrices(u, entries):
     """(3, 2) matrices (batch + (3, 2)) from {(row, column): entry}; the other entries 0."""
-    out = np.zeros(np.shape(u)[:-1] + (3, 2))
+    out = np.zeros((u.shape if isinstance(u, np.ndarray) else np.shape(u))[:-1] + (3, 2))
     for (i, j), c in entries.items():
         out[..., i, j] = c
     return out
@@ -55,16 +73,25 @@ def _tangent(t, n):
     return t - (t * n).sum(axis=-1)[..., None] * n
 
 
+def gauss_x(n, J_r):
+    """The x axes (..., 3) of the Gauss frames of :func:`gauss_frames`."""
+    n = np.asarray(n, dtype=float)
+    t = J_r[..., :, 0]
+    x = t - (t * n).sum(axis=-1)[..., None] * n
+    xx = (x * x).sum(axis=-1)
+    pole = xx < 1e-24
+    if pole.any():
+        x = np.where(pole[..., None], _cross(_tangent(J_r[..., :, 1], n), n), x)
+        xx = (x * x).sum(axis=-1)
+    return x / np.sqrt(xx)[..., None]
+
+
 def gauss_frames(n, J_r):
     """Gauss frames from unit normals n (..., 3) and point Jacobians J_r (..., 3, 2): x = dr/du1 projected
     into the tangent plane and normalised, y = n x x, z = n; where the first parameter line degenerates
     (a pole) x = (dr/du2 projected) x n.  Shape (..., 3, 3)."""
     n = np.asarray(n, dtype=float)
-    x = _tangent(J_r[..., :, 0], n)
-    pole = (x * x).sum(axis=-1) < 1e-24
-    if np.any(pole):
-        x = np.where(pole[..., None], _cross(_tangent(J_r[..., :, 1], n), n), x)
-    x = x / np.sqrt((x * x).sum(axis=-1))[..., None]
+    x = gauss_x(n, J_r)
     A = np.empty(n.shape + (3,))
     A[..., :, 0], A[..., :, 1], A[..., :, 2] = x, _cross(n, x), n
     return A
@@ -74,6 +101,10 @@ class Surface:
     """Base class: subclasses define point, normal, the Jacobians and parameters_of."""
 
     kind = "surface"
+
+    def evaluate(self, u):
+        """(point, normal, J_r, J_n) at u (2,) or (..., 2)."""
+        return self.point(u), self.normal(u), self.jacobian_point(u), self.jacobian_normal(u)
 
     def frame(self, u):
         """Gauss frame(s) at u (2,) or (..., 2): x along dr/du1 in the tangent plane, z the outward normal;
@@ -93,7 +124,7 @@ class Surface:
 
 
 @dataclass(frozen=True)
-class Sphere(Surface):
+class Sphere(_FromEvaluate, Surface):
     """Sphere of ``radius`` about the origin. u = (longitude u1, latitude u2) in radians.
 
     r = R (cos u2 cos u1, cos u2 sin u1, sin u2).  Poles (u2 = +-pi/2) are singular for J_r.
@@ -102,19 +133,14 @@ class Sphere(Surface):
     radius: float
     kind = "sphere"
 
-    def point(self, u):
-        return self.radius * self.normal(u)
-
-    def normal(self, u):
+    def evaluate(self, u):
         u, c1, s1, c2, s2 = _angles(u)
-        return _vectors(u, c2 * c1, c2 * s1, s2)
-
-    def jacobian_point(self, u):
-        return self.radius * self.jacobian_normal(u)
-
-    def jacobian_normal(self, u):
-        u, c1, s1, c2, s2 = _angles(u)
-        return _matrices(u, {(0, 0): -c2 * s1, (0, 1): -s2 * c1, (1, 0): c2 * c1, (1, 1): -s2 * s1, (2, 1): c2})
+        n = np.empty(u.shape[:-1] + (3,))
+        n[..., 0], n[..., 1], n[..., 2] = c2 * c1, c2 * s1, s2
+        J_n = np.empty(u.shape[:-1] + (3, 2))
+        J_n[..., 0, 0], J_n[..., 0, 1], J_n[..., 1, 0] = -n[..., 1], -s2 * c1, n[..., 0]
+        J_n[..., 1, 1], J_n[..., 2, 0], J_n[..., 2, 1] = -s2 * s1, 0.0, c2
+        return self.radius * n, n, self.radius * J_n, J_n
 
     def parameters_of(self, point):
         x, y, z = np.asarray(point, float)
@@ -125,7 +151,7 @@ class Sphere(Surface):
 
 
 @dataclass(frozen=True)
-class Cylinder(Surface):
+class Cylinder(_FromEvaluate, Surface):
     """Lateral surface of a cylinder of ``radius`` about the z axis, |z| <= length/2.
 
     u = (angle u1, height u2): r = (R cos u1, R sin u1, u2).
@@ -135,23 +161,15 @@ class Cylinder(Surface):
     length: float
     kind = "cylinder"
 
-    def point(self, u):
+    def evaluate(self, u):
         u = np.asarray(u, dtype=float)
-        c, s = np.cos(u[..., 0]), np.sin(u[..., 0])
-        return _vectors(u, self.radius * c, self.radius * s, u[..., 1])
-
-    def normal(self, u):
-        u = np.asarray(u, dtype=float)
-        return _vectors(u, np.cos(u[..., 0]), np.sin(u[..., 0]), None)
-
-    def jacobian_point(self, u):
-        u = np.asarray(u, dtype=float)
-        c, s = np.cos(u[..., 0]), np.sin(u[..., 0])
-        return _matrices(u, {(0, 0): -self.radius * s, (1, 0): self.radius * c, (2, 1): 1.0})
-
-    def jacobian_normal(self, u):
-        u = np.asarray(u, dtype=float)
-        return _matrices(u, {(0, 0): -np.sin(u[..., 0]), (1, 0): np.cos(u[..., 0])})
+        n = np.zeros(u.shape[:-1] + (3,))
+        n[..., 0], n[..., 1] = np.cos(u[..., 0]), np.sin(u[..., 0])
+        J_n = np.zeros(u.shape[:-1] + (3, 2))
+        J_n[..., 0, 0], J_n[..., 1, 0] = -n[..., 1], n[..., 0]
+        p, J_r = self.radius * n, self.radius * J_n
+        p[..., 2], J_r[..., 2, 1] = u[..., 1], 1.0
+        return p, n, J_r, J_n
 
     def parameters_of(self, point):
         x, y, z = np.asarray(point, float)

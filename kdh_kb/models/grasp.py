@@ -29,6 +29,25 @@ for _q in _Q.values():
     _q.flags.writeable = False
 
 
+def pseudo_inverse(M, rtol, svd=None):
+    """The Moore-Penrose pseudo-inverse ``M* = V_r S_r^{-1} U_r^T`` over the r singular values above
+    ``rtol * s_max``, from the SVD ``(U, s, V^T)`` of M (full or reduced) when the caller has it.
+
+    Parameters
+    ----------
+    M : (p, q) array
+    rtol : float
+    svd : tuple of (p, p or k), (k,), (q or k, q) arrays, k = min(p, q), optional
+
+    Returns
+    -------
+    (q, p) array
+    """
+    u, s, vt = np.linalg.svd(M, full_matrices=False) if svd is None else svd
+    r = int(np.sum(s > rtol * s[0])) if s.size else 0
+    return vt[:r].T @ (u[:, :r].T / s[:r, None])
+
+
 def torque_submatrix(J_c, A_oi_h, model):
     """D_i = J_c^T diag(A_oi_h, A_oi_h) Q_i (section 4.2): contact force components to joint torques.
 
@@ -42,9 +61,8 @@ def torque_submatrix(J_c, A_oi_h, model):
     -------
     (jno, cmod) array
     """
-    rot6 = np.zeros((6, 6))
-    rot6[:3, :3] = rot6[3:, 3:] = A_oi_h
-    return J_c.T @ rot6 @ _Q[model]
+    Q = _Q[model]
+    return J_c[:3].T @ (A_oi_h @ Q[:3]) + J_c[3:].T @ (A_oi_h @ Q[3:])
 
 
 @dataclass
@@ -171,13 +189,12 @@ class Grasp:
 
     def null_space(self):
         """Rank and singular values of G (rank tolerance ``RANK_RTOL * s_max``), the pseudo-inverse G* with
-        the same tolerance, the null basis N and its pseudo-inverse N*."""
-        _, s, Vt = np.linalg.svd(self.G)
-        tol = RANK_RTOL * (s[0] if s.size else 0.0)
-        self.rank = int(np.sum(s > tol))
+        the same tolerance (from the same SVD), the null basis N and its pseudo-inverse N*."""
+        svd = np.linalg.svd(self.G)      # full U and V (for small G faster than the reduced ones)
+        s = svd[1]
+        self.rank = int(np.sum(s > RANK_RTOL * s[0]))
         self.singular_values = s
-        self.G_pinv = np.linalg.pinv(self.G, rcond=RANK_RTOL)
-        null_svd = Vt[self.rank:].T
+        self.G_pinv = pseudo_inverse(self.G, RANK_RTOL, svd)
         triangle_ok = (len(self.contacts) == 3 and all(c.model == "PF" for c in self.contacts)
                        and self.rank == 6)
         if self.null_basis == "triangle" and not triangle_ok:
@@ -186,12 +203,13 @@ class Grasp:
             self.N = self.triangle_basis()
             self.null_kind = "triangle"
         elif self.null_basis in ("auto", "svd"):
-            self.N = null_svd
+            self.N = svd[2][self.rank:].T
             self.null_kind = "svd"
         else:
             raise GraspError(f"null_basis must be auto, triangle or svd, got {self.null_basis!r}")
         self.ndim = self.N.shape[1]
-        self.N_pinv = np.linalg.pinv(self.N) if self.ndim else np.zeros((0, self.m))
+        # N has full column rank (a basis): N* = (N^T N)^{-1} N^T
+        self.N_pinv = np.linalg.solve(self.N.T @ self.N, self.N.T) if self.ndim else np.zeros((0, self.m))
 
     def triangle_basis(self):
         """The paper's basis: column j squeezes the contacts of edge j with unit forces."""

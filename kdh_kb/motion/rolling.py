@@ -118,19 +118,15 @@ class RollingContact:
         r_f_h, A_f_h, Jv, Jw = self.kinematics(q)
         r_t_f = self.tip_point_f(eta)
         r_t_h = A_f_h @ r_t_f                                  # from the f origin, hand axes
-        s = self.surface
-        r_oi_o = s.point(xi)
+        r_oi_o, n_o, J_ro, J_no = self.surface.evaluate(xi)
         g = {
             "q": q, "eta": eta, "xi": xi, "r_f_h": r_f_h, "A_f_h": A_f_h, "Jv": Jv, "Jw": Jw,
-            "r_t_f": r_t_f, "r_oi_o": r_oi_o, "n_o": s.normal(xi),
-            "J_ro": s.jacobian_point(xi), "J_no": s.jacobian_normal(xi),
+            "r_t_f": r_t_f, "r_oi_o": r_oi_o, "n_o": n_o, "J_ro": J_ro, "J_no": J_no,
             "p_tip_h": r_f_h + r_t_h, "p_obj_h": r_o_h + A_o_h @ r_oi_o,
             "J_c": Jv - skew(r_t_h) @ Jw,                       # velocity of the tip's contact point
         }
         if not self.point_tip:
-            g["n_t_f"] = self.tip.normal(eta)
-            g["J_rt"] = self.tip.jacobian_point(eta)
-            g["J_nt"] = self.tip.jacobian_normal(eta)
+            _, g["n_t_f"], g["J_rt"], g["J_nt"] = self.tip.evaluate(eta)
         return g
 
     def rolling_matrices(self, x, r_o_h, A_o_h, g=None):
@@ -175,23 +171,21 @@ class RollingContact:
             return np.concatenate([dx[:self.jno], [0.0, 0.0], dx[self.jno:]])
         j = self.jno
         _, A_f_h, Jv, Jw = self.kinematics(x[:j])
-        eta = x[j:j + 2]
-        n_t_f, J_nt = UNIT_SPHERE.normal(eta), UNIT_SPHERE.jacobian_normal(eta)
+        _, n_t_f, _, J_nt = UNIT_SPHERE.evaluate(x[j:j + 2])
         rho = self.finger.tip_radius
         r_t_h = A_f_h @ (self.finger.tip_center + rho * n_t_f)
         n_t_h = A_f_h @ n_t_f
-        s = self.surface
-        xi = x[j + 2:j + 4]
-        r_oi_h = A_o_h @ s.point(xi)
-        n_o_h = A_o_h @ s.normal(xi)
+        r_oi_o, n_o, J_ro, J_no = self.surface.evaluate(x[j + 2:j + 4])
+        r_oi_h = A_o_h @ r_oi_o
+        n_o_h = A_o_h @ n_o
         AJn = A_f_h @ J_nt
         M = np.zeros((9, j + 4))
         M[0:3, :j] = Jv - skew_times(r_t_h, Jw)
         M[3:6, j:j + 2] = rho * AJn
-        M[3:6, j + 2:] = -A_o_h @ s.jacobian_point(xi)
+        M[3:6, j + 2:] = -A_o_h @ J_ro
         M[6:9, :j] = -skew_times(n_t_h, Jw)
         M[6:9, j:j + 2] = AJn
-        M[6:9, j + 2:] = A_o_h @ s.jacobian_normal(xi)
+        M[6:9, j + 2:] = A_o_h @ J_no
         v, w = twist[:3], twist[3:]
         b = np.zeros(9)
         b[0:3] = v + cross3(w, r_oi_h)        # I v - S(A r_oi) w
@@ -256,7 +250,7 @@ class RollingContact:
         J_c = g["J_c"]
         return {"q": g["q"], "eta": g["eta"], "xi": g["xi"], "J_c": J_c, "Jw": g["Jw"],
                 "J": np.vstack([J_c, g["Jw"]]), "p_obj_h": g["p_obj_h"], "pos": pos, "nrm": nrm, "gamma": gamma,
-                "A_oi_o": A_oi_o,
+                "A_oi_o": A_oi_o, "r_oi_o": g["r_oi_o"],
                 "cond": float(sv[0] / sv[-1]) if sv[-1] > 0 else float("inf"),
                 "det": float(np.linalg.det(J_c)) if J_c.shape[0] == J_c.shape[1] else None}
 

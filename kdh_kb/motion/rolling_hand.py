@@ -8,7 +8,7 @@ import numpy as np
 
 from kdh_kb.errors import KdhError
 from kdh_kb.math.rigid import skew
-from kdh_kb.math.surfaces import gauss_frames
+from kdh_kb.math.surfaces import gauss_frames, gauss_x
 from kdh_kb.models.kinematics import ChainStack, cross_columns
 from kdh_kb.motion.rolling import UNIT_SPHERE, left_inverse_solve
 
@@ -52,14 +52,14 @@ class RollingHand:
         normal n_t_f and J_nt (unit sphere), r_t_h (f origin to the contact, hand axes), n_t_h, A_f_h J_nt."""
         j = self.jno
         A, r, Z, P = self.chain.frames(X[:, :j])
-        n_t_f, J_nt = UNIT_SPHERE.normal(X[:, j:j + 2]), UNIT_SPHERE.jacobian_normal(X[:, j:j + 2])
+        _, n_t_f, _, J_nt = UNIT_SPHERE.evaluate(X[:, j:j + 2])
         r_t_h = (A @ (self.c_t + self.rho[:, None] * n_t_f)[:, :, None])[:, :, 0]
         n_t_h = (A @ n_t_f[:, :, None])[:, :, 0]
         return A, r, Z, P, n_t_f, J_nt, r_t_h, n_t_h
 
     def contact_states(self, X, r_o_h, A_o_h):
         """Per finger what a motion step reports and checks: q, eta, xi, the contact Jacobian J_c (3, jno),
-        J_w and both stacked (J, (6, jno)), the object contact point (hand frame), the residuals
+        J_w and both stacked (J, (6, jno)), the object contact point (hand frame; r_oi_o: object frame), the residuals
         |p_tip - p_obj| and |n_t + n_o|, the contact angle gamma, the object contact frame A_oi_o, cond(J_c)
         and det(J_c).  The same numbers as :meth:`RollingContact.contact_state`, stacked over the fingers."""
         X = np.asarray(X, dtype=float)
@@ -72,7 +72,7 @@ class RollingHand:
         A_oi_o = gauss_frames(n_o, J_ro)
         if self.x_turn is not None:
             A_oi_o = A_oi_o @ self.x_turn
-        x_t_f = gauss_frames(n_t_f, J_nt)[:, :, 0]   # of the tip's frame only the x axis is needed
+        x_t_f = gauss_x(n_t_f, J_nt)   # of the tip's frame only the x axis is needed
         x_t = (A @ x_t_f[:, :, None])[:, :, 0]
         x_o = A_oi_o[:, :, 0] @ A_o_h.T
         gamma = np.arctan2(np.einsum("fi,fi->f", cross_columns(x_t[:, :, None], x_o[:, :, None])[:, :, 0], n_t_h),
@@ -85,7 +85,7 @@ class RollingHand:
         out = []
         for i, x in enumerate(X):
             out.append({"q": x[:j], "eta": x[j:j + 2], "xi": x[j + 2:], "J_c": J_c[i], "Jw": Z[i], "J": J[i],
-                        "p_obj_h": p_obj[i],
+                        "p_obj_h": p_obj[i], "r_oi_o": p_o[i],
                         "pos": float(pos[i]), "nrm": float(nrm[i]), "gamma": float(gamma[i]), "A_oi_o": A_oi_o[i],
                         "cond": float(sv[i, 0] / sv[i, -1]) if sv[i, -1] > 0 else float("inf"),
                         "det": None if det[i] is None else float(det[i])})
@@ -128,9 +128,8 @@ def surface_stack(contacts, U):
     on the same surface (:mod:`kdh_kb.math.surfaces` takes stacked parameters); finger by finger otherwise."""
     surf = contacts[0].surface
     if all(rc.surface is surf for rc in contacts):
-        return surf.point(U), surf.normal(U), surf.jacobian_point(U), surf.jacobian_normal(U)
-    obj = [(rc.surface.point(u), rc.surface.normal(u), rc.surface.jacobian_point(u), rc.surface.jacobian_normal(u))
-           for rc, u in zip(contacts, U)]
+        return surf.evaluate(U)
+    obj = [rc.surface.evaluate(u) for rc, u in zip(contacts, U)]
     return tuple(np.array([o[k] for o in obj]) for k in range(4))
 
 

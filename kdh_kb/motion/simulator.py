@@ -282,12 +282,14 @@ class Simulator:
         for rc, g in zip(self.rcs, states):
             jacobians[rc.finger.name] = g["J"]
             frames.append(g["A_oi_o"])
-            points.append(rc.surface.point(g["xi"]))
-            for key, value in (("joint_angles", g["q"].copy()), ("eta", g["eta"].copy()), ("xi", g["xi"].copy()),
-                               ("gamma", g["gamma"]), ("contact_points", g["p_obj_h"]),
-                               ("residuals", {"position": g["pos"], "normal": g["nrm"]}),
-                               ("condition", g["cond"] if np.isfinite(g["cond"]) else None)):
-                per[key].append(value)
+            points.append(g["r_oi_o"])
+            per["joint_angles"].append(g["q"].copy())
+            per["eta"].append(g["eta"].copy())
+            per["xi"].append(g["xi"].copy())
+            per["gamma"].append(g["gamma"])
+            per["contact_points"].append(g["p_obj_h"])
+            per["residuals"].append({"position": g["pos"], "normal": g["nrm"]})
+            per["condition"].append(g["cond"] if np.isfinite(g["cond"]) else None)
             stop = self.checks.finger(k, t, move, rc, g) or stop
         return per, (jacobians, frames, points), stop
 
