@@ -52,11 +52,6 @@ class Joint:
     axis = None  # z of frame j-1
 
     @property
-    def fixed(self):
-        """(A_post, r_post): the fixed part Tz(d) Tx(a) Rx(alpha) after the joint's rotation about z."""
-        return rot_x(self.alpha), np.array([self.a, 0.0, self.d])
-
-    @property
     def length(self):
         """A length scale of the link (for IK tolerances)."""
         return abs(self.a) + abs(self.d)
@@ -111,11 +106,6 @@ class AxisJoint:
     @property
     def length(self):
         return float(np.linalg.norm(self.r_post))
-
-    @property
-    def fixed(self):
-        """(A_post, r_post): the fixed part after the joint's motion."""
-        return self.A_post, self.r_post
 
 
 @dataclass(frozen=True)
@@ -315,7 +305,8 @@ class ChainStack:
         for i, f in enumerate(fingers):
             self.H_b[i, :3, :3], self.H_b[i, :3, 3] = f.A_b_h, f.r_b_h
             for k, j in enumerate(f.joints):
-                self._C[k, i, :3, :3], self._C[k, i, :3, 3] = j.fixed
+                # the fixed part: the joint's transform where its motion is the identity (q + offset = 0)
+                self._C[k, i, :3, :3], self._C[k, i, :3, 3] = j.transform(-j.offset)
                 self._axes[k, i] = Z_AXIS if j.axis is None else j.axis
                 self._prismatic[k, i], self.offsets[i, k] = j.kind == "prismatic", j.offset
         # revolute joints about z (DH): the motion is Rz(th), whose fixed zeros and ones make products exact
