@@ -91,3 +91,12 @@ def test_the_summary_figures_are_those_of_the_steps(doc):
     assert s["max_residual_normal"] == max(r["normal"] for st in doc["steps"] for r in st["residuals"])
     assert s["min_margin"] == min(m for st in doc["steps"] if st["margins"] for m in st["margins"])
     assert np.isfinite(s["min_margin"])
+
+
+def test_a_task_refused_before_its_run_leaves_no_csv_files(tmp_path, capsys):
+    text = PEG.read_text()
+    no_motion = tmp_path / "none.yaml"
+    no_motion.write_text(text[:text.index("motions:")])
+    assert main(["simulate", str(no_motion), "--csv", str(tmp_path / "out")]) == 2
+    assert "no motions" in capsys.readouterr().err
+    assert not (tmp_path / "out").exists()

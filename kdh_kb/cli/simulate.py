@@ -41,21 +41,30 @@ def register(sub):
 
 # ------------------------------------------------------------------------------------------------
 class CsvSteps:
-    """steps.csv (one row per step, written as the steps come) and events.csv (at :meth:`close`) in ``outdir``.
+    """steps.csv (one row per step, written as the steps come) and events.csv (at :meth:`close`) in ``outdir``;
+    nothing is written before the first step (a task refused before its run leaves no files).
 
     ``head``: the document's contract keys (``fingers``, ``ndim``, ``units``, ``contacts``: the columns)."""
 
     def __init__(self, head, outdir):
         out = Path(outdir)
-        out.mkdir(parents=True, exist_ok=True)
         self.paths = [out / "steps.csv", out / "events.csv"]
-        self.contacts, self.ndim = head["contacts"], head["ndim"]
-        self._fh = self.paths[0].open("w", newline="")
+        self.head, self.contacts, self.ndim = head, head["contacts"], head["ndim"]
+        self._fh = self._w = None
+
+    def _open(self):
+        try:
+            self.paths[0].parent.mkdir(parents=True, exist_ok=True)
+            self._fh = self.paths[0].open("w", newline="")
+        except OSError as exc:
+            raise KdhError(f"--csv: cannot write the CSV files into {self.paths[0].parent}: {exc.strerror}") from None
         self._w = csv.writer(self._fh)
-        self._w.writerow(csv_header(head))
+        self._w.writerow(csv_header(self.head))
 
     def append(self, s):
         """One step's row."""
+        if self._fh is None:
+            self._open()
         pose = s["object_pose"]
         row = [s["step"], s["t"], s["move"], *np.asarray(pose["position"], float),
                *rotation_vector(np.asarray(pose["rotation"], float))]
@@ -71,6 +80,8 @@ class CsvSteps:
 
     def close(self, events):
         """steps.csv closed, events.csv written; the two paths."""
+        if self._fh is None:
+            self._open()
         self._fh.close()
         keys = ["step", "t", "move", "kind", "finger", "quantity", "value", "limit", "stop", "message"]
         with self.paths[1].open("w", newline="") as fh:
@@ -123,12 +134,7 @@ def run_simulate(args):
     task = load_task(find_task(args.task))
     # the steps go out as they are made (memory flat in their number), except for --plot, which draws them all
     steps = [] if args.plot else StepSpool() if args.json else NoSteps()
-    writers = []
-    if args.csv:
-        try:
-            writers.append(CsvSteps(csv_head(task), args.csv))
-        except OSError as exc:
-            raise KdhError(f"--csv: cannot write the CSV files into {args.csv}: {exc.strerror}") from None
+    writers = [CsvSteps(csv_head(task), args.csv)] if args.csv else []
     doc = simulate_document(task, planner="rules" if args.planner == "rules" else "optimizer",
                             forces=args.forces == "on", kinematics=args.kinematics, steps=steps, writers=writers)
     if args.csv:
