@@ -300,7 +300,7 @@ def test_step_contact_frames_start_as_the_tasks_even_with_an_x_axis():
     d["contacts"][0]["x_axis"] = [0, 0, 1]          # the peg's axis instead of the Gauss frame's tangent
     d["motions"] = down(-2, 2)
     task = build_task(d)
-    from kdh_kb.motion.moves import Simulator
+    from kdh_kb.motion.simulator import Simulator
 
     rcs = list(task.rolling_contacts)
     sim = Simulator(task.grasp, rcs, list(task.motions), task.force_area.vertices, forces="none")
@@ -325,7 +325,7 @@ def test_a_contact_rolling_off_the_object_surface_stops_the_motion():
 
 
 def test_a_low_condition_number_bound_reports_singular_fingers_and_infeasible_steps_say_why():
-    from kdh_kb.motion.moves import simulate
+    from kdh_kb.motion.simulator import simulate
 
     task = peg_with(down(-2, 2))
     res = simulate(task.grasp, list(task.rolling_contacts), list(task.motions), forces="none", cond_max=2.0)
