@@ -46,6 +46,14 @@ class InfeasibleError(KdhError):
     """No contact forces satisfy the constraints: carries a verdict in words."""
 
 
+class SolverError(KdhError):
+    """A back-end solver stopped without an answer (its status is translated into words)."""
+
+
+class UnboundedError(KdhError):
+    """The margin grows without bound: nothing limits the squeezing forces."""
+
+
 class RuleEngineError(KdhError):
     """The CLIPS engine reported an error, or a Python helper called from a rule raised."""
 

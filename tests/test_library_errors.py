@@ -137,7 +137,7 @@ def test_a_wrench_outside_the_range_of_G_is_infeasible_for_every_method():
 def test_a_determinate_grasp_ndim_0_is_solved_not_called_unbounded():
     """Six P contacts of a 3-2-1 fixture: rank 6, ndim 0, f = f_p is fixed.  Closed form: f_p below, so the
     margin is the smallest push 0.5 (every limit f_max - |f_z| is larger) whatever the distance or solver."""
-    from kdh_kb.optimization.optimize import unbounded_message
+    from kdh_kb.optimization.result import unbounded_message
 
     fixture = [([5, 0, -5], [0, 0, -1]), ([-5, 4, -5], [0, 0, -1]), ([-5, -4, -5], [0, 0, -1]),
                ([-5, 3, 0], [-1, 0, 0]), ([-5, -3, 0], [-1, 0, 0]), ([0, -5, 0], [0, -1, 0])]

@@ -8,7 +8,6 @@ import pytest
 from conftest import PEG, TASKS, contract_checker
 from scipy.optimize import linprog
 
-from kdh_kb.bench.optimize import peg_stream
 from kdh_kb.cli.main import main
 from kdh_kb.documents.optimize import optimize_document, optimize_run
 from kdh_kb.errors import GraspError, InfeasibleError, KdhError, TaskError
@@ -213,21 +212,6 @@ def test_other_hands_four_fingers_and_mixed_models():
 
 
 # ---------------------------------------------------------------------------------------------------
-def test_margin_stream_equals_fresh_solves_along_a_motion(peg):
-    W = peg.force_area.vertices
-    grasps = peg_stream(peg, 12)
-    warm, highs = MarginStream(peg.grasp), MarginStream(peg.grasp, warm=False)
-    for g in grasps:
-        ref = optimize(g, W)
-        for st in (warm, highs):
-            r = st.solve(g, W)
-            assert r.value == pytest.approx(ref.value, rel=1e-9)
-            assert r.success == ref.success
-            check_answer(g, W, r)
-    assert warm.warm_hits > 0 and highs.warm_hits == 0
-    assert warm.solves == highs.solves == len(grasps)
-
-
 def test_margin_stream_refuses_another_structure(peg):
     st = MarginStream(peg.grasp)
     other = load_task(TASKS / "bare_box_mixed.yaml").grasp

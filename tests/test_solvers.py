@@ -223,17 +223,27 @@ def test_socp_between_the_pyramids_and_between_fine_polygons(name):
 
 def test_lexicographic_margin_picks_the_middle_of_the_optimal_face():
     """Box [2, 8] x [-1, 3]: every centre (x, 1) with 4 <= x <= 6 has radius 2; lexicographic max-min is (5, 1)."""
-    from kdh_kb.optimization.lp import lexicographic_margin
+    from kdh_kb.optimization.lexicographic import MarginSolver
     A = np.array([[1.0, 0], [-1, 0], [0, 1], [0, -1]])
     b = np.array([2.0, -8, -1, -3])
-    status, lam, levels, _ = lexicographic_margin(A, b, np.ones(4))
-    assert status == "optimal" and np.allclose(lam, [5.0, 1.0], atol=1e-9) and np.allclose(levels, [2.0, 3.0])
+    for warm in (False, True):
+        solver = MarginSolver(warm=warm)
+        for _ in range(2):          # the second solve starts from the first one's active sets
+            ans = solver.solve(A, b, np.ones(4))
+            assert ans.status == "optimal" and np.allclose(ans.lam, [5.0, 1.0], atol=1e-9)
+            assert np.allclose(ans.levels, [2.0, 3.0])
+        assert ans.warm_stages == (2 if warm else 0)
 
 
 def test_lexicographic_lambda_is_unique_on_the_peg():
     """The same LP with its rows shuffled: the simplex may end on another vertex of the optimal face, the
     lexicographic point is the same; its smallest margin is the LP optimum."""
-    from kdh_kb.optimization.lp import lexicographic_margin
+    from kdh_kb.optimization.lexicographic import MarginSolver
+
+    def lexicographic_margin(A, b, s):
+        ans = MarginSolver(warm=False).solve(A, b, s)
+        return ans.status, ans.lam, ans.levels, ans.iterations
+
     t = load_task(PEG)
     g, W = t.grasp, t.force_area.vertices
     cs = constraint_system(g)

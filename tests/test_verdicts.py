@@ -10,6 +10,8 @@ from kdh_kb.io.taskfile import load_task
 from kdh_kb.optimization import optimize as O
 from kdh_kb.optimization.check import check_forces, lp_certificate
 from kdh_kb.optimization.constraints import constraint_system
+from kdh_kb.optimization.lexicographic import MarginSolver
+from kdh_kb.optimization.stream import MarginStream
 
 TAU_SWEEP = [1e3, 1e4, 1e5, 1e6, 1e7, 1e8, 1e9, 1e10, 1e11, 1e12, 1e13, 1e14, 1e15]
 SOLVERS = ("lp", "socp", "hooke-jeeves")
@@ -105,18 +107,22 @@ def test_the_check_not_the_solver_decides_success(monkeypatch):
     """A solver that hands back a wrong lambda with status optimal is caught by the check of the forces."""
     task = load_task(PEG)
     good = run(task)
-    real = O.exact_margin
+    real = MarginSolver.solve
 
-    def lying(A, b, s, ctx):
-        x, y, it = real(A, b, s, ctx)
-        x = x.copy()
-        x[:-1] += 1e5                       # far outside the force limits; the value still says feasible
-        return x, y, it
+    def lying(self, A, b, s):
+        ans = real(self, A, b, s)
+        ans.x = ans.x.copy()
+        ans.x[:-1] += 1e5                   # far outside the force limits; the value still says feasible
+        ans.lam = ans.x[:-1]
+        return ans
 
-    monkeypatch.setattr(O, "exact_margin", lying)
-    r = run(task, lexicographic=False)
-    assert good.success and not r.success and r.status == "failed check"
-    assert "fails the check" in r.message and "force limit" in r.reason
+    monkeypatch.setattr(MarginSolver, "solve", lying)
+    for lexicographic in (False, True):
+        r = run(task, lexicographic=lexicographic)
+        assert good.success and not r.success and r.status == "failed check"
+        assert "fails the check" in r.message and "force limit" in r.reason
+    stream = MarginStream(task.grasp).solve(task.grasp, task.force_area.vertices)
+    assert not stream.success and stream.status == "failed check"
 
 
 def test_check_forces_finds_each_kind_of_failure():

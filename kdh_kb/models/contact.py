@@ -19,6 +19,7 @@ import numpy as np
 
 CMOD = {"P": 1, "PF": 3, "SF": 4}
 MODELS = tuple(CMOD)
+NORMAL_INDEX = {"P": 0, "PF": 2, "SF": 2}     # where f_z stands among a contact's components
 
 # Pyramid choices: "inscribed" (mu' = mu/sqrt(2): the pyramid lies inside the cone, conservative,
 # the paper's Fig. 7) and "circumscribed" (mu' = mu: the pyramid's edges reach outside the cone).
@@ -89,15 +90,25 @@ FRICTION_ROW_NAMES = {
 }
 
 
+def normal_columns(contacts, slices):
+    """The column of each contact's normal force f_z,i in the stacked contact force f, int array (n,).
+
+    >>> normal_columns([type("C", (), {"model": m}) for m in ("P", "PF")], [slice(0, 1), slice(1, 4)]).tolist()
+    [0, 3]
+    """
+    return np.array([sl.start + NORMAL_INDEX[c.model] for c, sl in zip(contacts, slices)], dtype=int)
+
+
 def split_components(model, f):
     """(f_t (2,), f_z, m_r) of a contact force; absent components are 0."""
     f = np.asarray(f, dtype=float)
     if f.shape[-1] != CMOD[check_model(model)]:
         raise ValueError(f"a {model} contact force has {CMOD[model]} components, got {f.shape[-1]}")
+    f_z = f[..., NORMAL_INDEX[model]]
     if model == "P":
-        return np.zeros(f.shape[:-1] + (2,)), f[..., 0], np.zeros(f.shape[:-1])
+        return np.zeros(f.shape[:-1] + (2,)), f_z, np.zeros(f.shape[:-1])
     m_r = f[..., 3] if model == "SF" else np.zeros(f.shape[:-1])
-    return f[..., :2], f[..., 2], m_r
+    return f[..., :2], f_z, m_r
 
 
 def cone_margins(model, f, mu_t, mu_n, f_max):

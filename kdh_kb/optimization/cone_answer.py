@@ -10,21 +10,19 @@ from __future__ import annotations
 
 import numpy as np
 
+from kdh_kb.errors import SolverError, UnboundedError
 from kdh_kb.optimization.constraints import (
     constraint_system,
     describe_row,
     margins,
+    normal_force_rows,
     row_scales,
 )
-from kdh_kb.optimization.lp import margin_lp
-from kdh_kb.optimization.optimize import (
+from kdh_kb.optimization.lexicographic import MarginSolver
+from kdh_kb.optimization.result import (
     BINDING_RTOL,
-    SolverError,
-    UnboundedError,
-    _infeasible_by_margin,
-    _result,
     binding_list,
-    normal_rows,
+    checked_answer,
     success_message,
     tight_rows,
     unbounded_message,
@@ -40,7 +38,7 @@ def solve_exact_cone(ctx, B, b, vertex, vertices):
     grasp, cs = ctx["grasp"], ctx["cs"]
     F_p = grasp.manipulation_force(ctx["W"][vertices])
     F_p = np.unique(np.round(F_p, 12), axis=0)       # repeated vertices give repeated cones
-    nz = normal_rows(grasp, F_p, ctx["objective"]) if ctx["objective"] != "margin" else None
+    nz = normal_force_rows(grasp, F_p, ctx["objective"]) if ctx["objective"] != "margin" else None
     scales = row_scales(cs.H @ grasp.N, (cs.g[None, :] - F_p @ cs.H.T).max(axis=0), ctx["distance"], cs.H)
     Acl, bcl, cones, q, lin = socp_rows(grasp, cs, F_p, ctx["objective"], ctx["distance"], scales, nz)
     bound = circumscribed_margin(ctx, F_p)        # bounds the SOCP; its size is the SOCP's scale
@@ -62,7 +60,9 @@ def solve_exact_cone(ctx, B, b, vertex, vertices):
                               "(which bounds it) is bounded: a numerical failure of the cone solver, not of the task")
         raise UnboundedError(unbounded_message(grasp, ctx["torque_limits"]))
     if status == "infeasible" and ctx["objective"] != "margin":
-        return _infeasible_by_margin(ctx, B, vertices)
+        from kdh_kb.optimization.optimize import infeasible_by_margin
+
+        return infeasible_by_margin(ctx, B, vertices)
     if status != "optimal":
         raise SolverError(f"Clarabel stopped with status {status} on the exact-cone problem")
     lam, value = x[:-1], float(x[-1])
@@ -70,7 +70,7 @@ def solve_exact_cone(ctx, B, b, vertex, vertices):
     certified = max(kkt.values()) <= KKT_CERT
     details = {"solve_time": t_solve, "kkt_residuals": kkt,
                "cone_side_margin": {grasp.contacts[i].name: m for m, i in sides}}
-    res = _result(ctx, ctx["A"], b, scales if ctx["objective"] == "margin" else np.zeros(len(b)), vertex, lam,
+    res = checked_answer(ctx, ctx["A"], b, scales if ctx["objective"] == "margin" else np.zeros(len(b)), vertex, lam,
                   value, iters, details, vertices=vertices, exact_cone=True,
                   status="optimal" if certified else "feasible")
     res["binding"] = binding
@@ -93,8 +93,8 @@ def circumscribed_margin(ctx, F_p):
     cs = constraint_system(grasp, "circumscribed", ctx["torque_limits"])
     A = cs.H @ grasp.N
     b = (cs.g[None, :] - F_p @ cs.H.T).max(axis=0)
-    status, x, _, _ = margin_lp(A, b, row_scales(A, b, "force", cs.H)).solve()
-    return x if status == "optimal" else None
+    ans = MarginSolver(lexicographic=False, warm=False).solve(A, b, row_scales(A, b, "force", cs.H))
+    return ans.x if ans.status == "optimal" else None
 
 
 def socp_binding(ctx, b, lin, scales, vertex, lam, value, F_p):

@@ -36,7 +36,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from kdh_kb.models.contact import FRICTION_ROW_NAMES, friction_constraints
+from kdh_kb.models.contact import FRICTION_ROW_NAMES, friction_constraints, normal_columns
 
 DISTANCES = ("geometric", "literal", "force")
 ZERO_ROW_RTOL = 1e-12   # a row of A this small (relative to the largest) is treated as zero
@@ -186,6 +186,16 @@ def margin_function(A, b, s):
     if not keep.any():
         return lambda lam: np.inf
     return lambda lam: float((A_s @ lam - b_s).min())
+
+
+def normal_force_rows(grasp, F_p, objective):
+    """Normal-force rows ``Nz lambda + t >= rhs`` (robust over the rows of F_p (K, m))."""
+    z = normal_columns(grasp.contacts, grasp.slices)
+    Nz = grasp.N[z]                    # f_z,i = f_pz,i + Nz_i lambda
+    rhs = -F_p[:, z]                   # -f_z,i <= t  <=>  Nz_i lambda + t >= -f_pz,i
+    if objective == "min-sum-normal":
+        return Nz.sum(axis=0, keepdims=True), rhs.sum(axis=1, keepdims=True).max(axis=0)
+    return Nz, rhs.max(axis=0)
 
 
 EQUILIBRIUM_RTOL = 1e-9   # |G f + w_ext| above this (times the largest wrench entry) is not balanced

@@ -124,7 +124,7 @@ def search(solver, A, b, s, ctx, R, optimum=None):
 
 def solve_direct_search(solver, ctx, A, b, s, vertex, vertices):
     """Hooke-Jeeves (or its parallel multi-start) on one margin problem, checked and labelled."""
-    from kdh_kb.optimization.optimize import _result, exact_margin
+    from kdh_kb.optimization.optimize import checked_answer, exact_margin
 
     R = active_scale(A, b, ctx)
     x_lp, _, _ = exact_margin(A, b, s, ctx)       # the exact reference (raises when the margin is unbounded)
@@ -133,7 +133,7 @@ def solve_direct_search(solver, ctx, A, b, s, vertex, vertices):
     gap = lp_value - value
     status = "converged" if gap <= GAP_RTOL * R else "stalled"
     details.update(lp_value=lp_value, gap=gap, relative_gap=gap / max(abs(lp_value), 1e-300))
-    res = _result(ctx, A, b, s, vertex, lam, value, iters, details, vertices=vertices, status=status)
+    res = checked_answer(ctx, A, b, s, vertex, lam, value, iters, details, vertices=vertices, status=status)
     words = ((" after the exact polish" if details.get("polished") else "")
              + (f" after {details['restarts']} random-direction restart(s)" if details.get("restarts") else "")
              + f" (the exact LP optimum is {lp_value:.6g}; gap {gap:.3g}"

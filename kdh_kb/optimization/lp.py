@@ -119,6 +119,16 @@ class HighsLP:
         if basis is not None and basis.valid:
             self.h.setBasis(basis)
 
+    def active_rows(self):
+        """The rows at their bound in the last basis when it is a vertex of n such rows (every column basic),
+        else None: the active set a warm re-solve starts from."""
+        basis = self.h.getBasis()
+        basic = highspy.HighsBasisStatus.kBasic
+        if any(st != basic for st in basis.col_status):
+            return None
+        J = np.array([i for i, st in enumerate(basis.row_status) if st != basic], dtype=int)
+        return J if len(J) == self.n else None
+
     def solve(self):
         """Run the simplex.  Returns (status, x (n,), row duals (r,), iterations).
 
@@ -170,55 +180,3 @@ def normal_lp(A, b, Nz, nz_rhs):
     c = np.zeros(ndim + 1)
     c[-1] = 1.0
     return HighsLP(M, np.concatenate([b, nz_rhs]), c)
-
-
-def lexicographic_margin(A, b, s, dual_tol=1e-9, max_stages=None, first=None):
-    """Lexicographic max-min: maximise the smallest distance, then (rows that are tight in *every* optimum
-    held at their level) the next smallest, and so on; a unique lambda instead of an arbitrary vertex of
-    the optimal face.
-
-    Rows with a positive dual at a stage's optimum are tight in every optimum of that stage
-    (complementary slackness), so they are fixed at the stage's level ``t_k`` (``A_j lambda - s_j t_k
-    >= b_j``) and the next stage maximises the margin of the others.  Stops when the fixed rows
-    determine lambda (rank ndim), when no row is left, or after ``max_stages``.  ``first``: the
-    (x, row duals) of an already solved stage 0 (the plain margin LP), to skip that solve.
-
-    Returns
-    -------
-    (status, lam (ndim,), levels (list of t_k), iterations)
-    """
-    A, b, s = np.asarray(A, float), np.asarray(b, float), np.asarray(s, float)
-    r, ndim = A.shape
-    level = np.full(r, np.nan)             # the level a fixed row is held at
-    levels, iters, lam, lp = [], 0, None, None
-    c = np.zeros(ndim + 1)
-    c[-1] = -1.0
-    for stage in range(max_stages or ndim + 1):
-        free = np.isnan(level) & (s > 0)
-        if not free.any():
-            break
-        lo = b + np.where(np.isnan(level), 0.0, s * np.nan_to_num(level))
-        M = np.hstack([A, np.where(free, -s, 0.0)[:, None]])
-        if stage == 0 and first is not None:
-            status, (x, y), it = "optimal", first, 0
-        else:
-            if lp is None:
-                lp = HighsLP(M, lo, c)
-            else:
-                lp.set_matrix(M, lo)
-            status, x, y, it = lp.solve()
-        iters += it
-        if status != "optimal":
-            if stage == 0:
-                return status, np.zeros(ndim), levels, iters
-            break                           # the remaining rows do not bound the margin: keep the last lambda
-        lam, t = x[:-1], x[-1]
-        levels.append(float(t))
-        tight = free & (np.abs(y) > dual_tol * max(1.0, np.abs(y).max()))
-        if not tight.any():
-            break
-        level[tight] = t
-        fixed = ~np.isnan(level)
-        if fixed.sum() >= ndim and np.linalg.matrix_rank(A[fixed]) >= ndim:
-            break
-    return "optimal", lam, levels, iters

@@ -1,0 +1,172 @@
+"""The margin LP of section 6.3 and its lexicographic max-min point: the one path of every margin answer.
+
+The epigraph LP maximises t subject to ``A_j lambda - s_j t >= b_j``.  Its optimal face is often more
+than a point, so the answer is its lexicographic max-min point, which is unique: maximise the smallest
+distance, hold the rows that are tight in *every* optimum of that stage at its level t_k (the rows with a
+positive dual: complementary slackness), maximise the smallest distance of the others, and so on until
+the held rows fix lambda (rank ndim).  Whichever optimal dual a stage's solver returns, each held row is
+tight on the whole optimal face of its stage, so the nested faces and the point they end in are the same:
+a stage solved by HiGHS and the same stage solved from an active set give the same lambda.
+
+Each stage is solved in one of two ways, both exact:
+
+1. from a warm active set (the n = ndim + 1 rows that were basic at this stage last time): the square
+   system ``M_J x = lo_J`` and its multipliers ``y = M_J^{-T} c``; accepted only when they are the
+   stage's KKT point (``y >= 0`` and every row ``M x >= lo`` holds to the rounding of its own terms);
+2. otherwise HiGHS (one model kept, its values replaced, the dual simplex restarted from the last basis),
+   whose basis then seeds the next solve of that stage.
+
+``MarginSolver(warm=False)`` always takes the second way; ``optimize()`` uses a fresh solver per call and
+``MarginStream`` keeps one across a motion, so both end in the same point.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+KKT_RTOL = 1e-9       # a warm KKT point: multipliers and row residuals may miss by this much of their terms
+DUAL_TOL = 1e-9       # a stage's row is held when its dual exceeds this (times the largest, at least 1)
+COND_MAX = 1e12       # an active set this ill-conditioned is not trusted: HiGHS solves the stage
+
+
+@dataclass
+class MarginAnswer:
+    """The outcome of :meth:`MarginSolver.solve`.
+
+    status : "optimal", "unbounded" or HiGHS's status in words (of the first stage; later stages that stop
+        keep the last lambda, as the remaining rows do not bound the margin)
+    x : (ndim + 1,) the first stage's optimum (lambda, t): t is the margin
+    y : (r,) the first stage's row duals (>= 0)
+    lam : (ndim,) the lexicographic max-min point (``x[:-1]`` without the lexicographic stages)
+    levels : the stages' margins t_0 <= t_1 <= ...
+    iterations : simplex iterations (0 for stages solved from the warm active set)
+    warm_stages : stages solved from the warm active set
+    certified : the first stage is a proven optimum (warm KKT point here; HiGHS's duals are certified by
+        the caller, optimization.check.lp_certificate)
+    pinned : the held rows fix lambda (rank ndim): it is the unique lexicographic max-min point, whichever
+        duals and stages led there
+    """
+
+    status: str
+    x: np.ndarray
+    y: np.ndarray
+    lam: np.ndarray
+    levels: list = field(default_factory=list)
+    iterations: int = 0
+    warm_stages: int = 0
+    certified: bool = False
+    pinned: bool = False
+
+
+def stage_kkt_point(M, lo, c, J):
+    """The KKT point of ``min c^T x s.t. M x >= lo`` on the active rows J, or None when it is not one.
+
+    Parameters
+    ----------
+    M : (r, n) array;  lo : (r,) array;  c : (n,) array;  J : (n,) int array, the active rows
+
+    Returns
+    -------
+    (x (n,), y (r,)) with y >= 0 zero off J, or None
+    """
+    M_J = M[J]
+    try:
+        M_J_inv = np.linalg.inv(M_J)
+    except np.linalg.LinAlgError:
+        return None
+    if not np.abs(M_J_inv).max() * np.abs(M_J).max() < COND_MAX:
+        return None
+    x = M_J_inv @ lo[J]
+    y_J = c @ M_J_inv                            # c = M_J^T y_J: optimal iff y_J >= 0 and x is feasible
+    if y_J.min() < -KKT_RTOL * float(np.abs(y_J).max()):
+        return None
+    r = M @ x - lo
+    if r.min() < 0 and (r < -KKT_RTOL * (np.abs(lo) + np.abs(M) @ np.abs(x))).any():
+        return None
+    y = np.zeros(len(lo))
+    y[J] = np.maximum(y_J, 0.0)
+    return x, y
+
+
+class MarginSolver:
+    """Solves the margin LP and its lexicographic stages, warm from the active sets of its last answer.
+
+    Parameters
+    ----------
+    lexicographic : take the lexicographic max-min point (True) or the first stage's vertex (False)
+    warm : try the last answer's active sets before HiGHS
+    """
+
+    def __init__(self, lexicographic=True, warm=True):
+        self.lexicographic, self.warm = lexicographic, warm
+        self.lp = None
+        self.bases = []                 # per stage: the n active rows of the last answer (or None)
+        self.last = None                # the last MarginAnswer
+
+    def solve(self, A, b, s):
+        """The margin answer of ``A lambda - s t >= b``: A (r, ndim), b (r,), s (r,) row scales."""
+        r, ndim = A.shape
+        c = np.zeros(ndim + 1)
+        c[-1] = -1.0
+        level = np.full(r, np.nan)              # the level a held row is held at
+        M = np.empty((r, ndim + 1))
+        M[:, :-1] = A
+        out = None
+        stages = r if self.lexicographic else 1          # each stage holds one row at least
+        for k in range(stages):
+            free = np.isnan(level) & (s > 0)
+            if k > 0 and not free.any():
+                break
+            M[:, -1] = np.where(free, -s, 0.0)
+            lo = b if k == 0 else b + np.where(free, 0.0, s * np.nan_to_num(level))
+            status, x, y, iters, warm = self._stage(k, M, lo, c)
+            if k == 0:
+                if status != "optimal":
+                    self.last = MarginAnswer(status, np.zeros(ndim + 1), np.zeros(r), np.zeros(ndim))
+                    return self.last
+                out = MarginAnswer(status, x, y, x[:-1], certified=warm)
+            elif status != "optimal":
+                break
+            out.lam = x[:-1]
+            out.levels.append(float(x[-1]))
+            out.iterations += iters
+            out.warm_stages += warm
+            pinned = self._hold(level, free, y, x[-1], A)
+            out.pinned = bool(pinned)
+            if pinned is not False:
+                break
+        del self.bases[k + 1:]
+        self.last = out
+        return out
+
+    @staticmethod
+    def _hold(level, free, y, t, A):
+        """Hold the stage's rows with a positive dual at its level t.  Returns True when the held rows fix
+        lambda, None when none was held (the stages end unpinned), False to go on."""
+        tight = free & (np.abs(y) > DUAL_TOL * max(1.0, float(np.abs(y).max())))
+        if not tight.any():
+            return None
+        level[tight] = t
+        held = ~np.isnan(level)
+        return bool(held.sum() >= A.shape[1] and np.linalg.matrix_rank(A[held]) >= A.shape[1])
+
+    def _stage(self, k, M, lo, c):
+        """One stage: (status, x, y, iterations, solved warm)."""
+        J = self.bases[k] if self.warm and k < len(self.bases) else None
+        if J is not None:
+            kkt = stage_kkt_point(M, lo, c, J)
+            if kkt is not None:
+                return "optimal", kkt[0], kkt[1], 0, True
+        if self.lp is None:
+            from kdh_kb.optimization.lp import HighsLP
+            self.lp = HighsLP(M, lo, c)
+        else:
+            self.lp.set_matrix(M, lo)
+        status, x, y, iters = self.lp.solve()
+        basis = self.lp.active_rows() if status == "optimal" else None
+        if k < len(self.bases):
+            self.bases[k] = basis
+        else:
+            self.bases.append(basis)
+        return status, x, y, iters, False

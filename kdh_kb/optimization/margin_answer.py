@@ -1,0 +1,44 @@
+"""The margin LP's answer (section 6.3) as the dispatch and the stream report it.
+
+:class:`~kdh_kb.optimization.lexicographic.MarginSolver` solves the LP and its lexicographic stages; here its
+status becomes an exception where there is no answer (unbounded: the words say what does not limit the
+squeezing forces) and its answer is certified (a warm KKT point, or HiGHS's duals checked by
+``lp_certificate``) and checked outside the solver (``checked_answer``).
+"""
+from __future__ import annotations
+
+import numpy as np
+
+from kdh_kb.errors import SolverError, UnboundedError
+from kdh_kb.optimization.check import lp_certificate
+from kdh_kb.optimization.constraints import margins
+from kdh_kb.optimization.lexicographic import MarginSolver
+from kdh_kb.optimization.result import BINDING_RTOL, checked_answer, unbounded_message
+
+
+def margin_answer(problem, solver, b, s, vertex, vertices=None):
+    """The margin LP's answer by a :class:`MarginSolver`, checked: the dispatch's ``lp`` and the stream's."""
+    A = problem["A"]
+    ans = solver.solve(A, b, s)
+    if ans.status == "unbounded":
+        raise UnboundedError(unbounded_message(problem["grasp"], problem["torque_limits"]))
+    if ans.status != "optimal":
+        raise SolverError(f"HiGHS stopped with status {ans.status} on the margin LP")
+    value, lam = float(ans.x[-1]), ans.lam
+    if float(margins(A, b, s, lam).min()) < value - BINDING_RTOL * max(1.0, abs(value)):
+        lam = ans.x[:-1]                   # the lexicographic stages lost margin (rounding): keep the vertex
+    certified = ans.certified or lp_certificate(np.hstack([A, -s[:, None]]), b, -np.eye(len(ans.x))[-1],
+                                                ans.x, ans.y)[0]
+    details = {"duals": ans.y, "levels": ans.levels} if solver.lexicographic else {"duals": ans.y}
+    return checked_answer(problem, A, b, s, vertex, lam, value, ans.iterations, details, ans.y, vertices=vertices,
+                          status="optimal" if certified else "feasible")
+
+
+def exact_margin(A, b, s, ctx):
+    """The margin LP's vertex optimum: (x = (lambda, t), row duals, iterations); raises when unbounded."""
+    ans = MarginSolver(lexicographic=False, warm=False).solve(A, b, s)
+    if ans.status == "unbounded":
+        raise UnboundedError(unbounded_message(ctx["grasp"], ctx["torque_limits"]))
+    if ans.status != "optimal":
+        raise SolverError(f"HiGHS stopped with status {ans.status} on the margin LP")
+    return ans.x, ans.y, ans.iterations

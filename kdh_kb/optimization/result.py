@@ -1,0 +1,191 @@
+"""What every solver of section 6 hands back: one result type, the check of the answer outside its solver,
+the binding rows, the status and the words (success message or infeasibility verdict).
+
+A back-end returns lambda and its value; :func:`checked_answer` recomputes the contact forces, checks them
+outside the solver (optimization.check), names the binding rows and decides success, status and message.
+The answers of the dispatch (optimization.optimize) and of the stream (optimization.stream) are made here.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from kdh_kb.errors import InfeasibleError, KdhError
+from kdh_kb.optimization.check import check_forces
+from kdh_kb.optimization.constraints import describe_row, margins
+
+BINDING_RTOL = 1e-6       # a row is binding when its distance is within this (relative) of the optimum
+VALUE_RTOL = 1e-6         # the solver's value and the one recomputed from the forces agree to this
+
+
+@dataclass
+class OptResult:
+    """The answer of every solver.
+
+    lam : (ndim,) robust or (K, ndim) per-vertex;  F : (K, m) contact forces per vertex;
+    tau : (K, n_joints) joint torques per vertex;  binding : list of dicts (vertex, contact, finger,
+    constraint, slack (row residual in its own units), distance (in the chosen distance));
+    value : the objective (margin, largest normal force or sum of normal forces).
+    success : the forces passed the check outside the solver (optimization.check), whatever the status;
+    status : what is known: ``optimal`` (certified by LP duals or SOCP KKT residuals), ``feasible`` (checked,
+    not certified), ``converged`` / ``stalled`` (Hooke-Jeeves, with its gap to the exact LP in details),
+    ``infeasible``, ``no feasible point found``, ``failed check``;  reason : why success is what it is.
+    """
+
+    success: bool
+    status: str
+    message: str
+    lam: np.ndarray
+    value: float
+    F: np.ndarray
+    tau: np.ndarray
+    binding: list
+    iterations: int
+    time: float
+    solver: str
+    objective: str
+    distance: str = "geometric"
+    pyramid: str = "inscribed"
+    mode: str = "robust"
+    vertex_values: np.ndarray | None = None
+    details: dict = field(default_factory=dict)
+    reason: str = ""
+
+    def raise_if_infeasible(self):
+        if not self.success:
+            raise InfeasibleError(self.message)
+        return self
+
+
+def weakest_status(statuses):
+    """The status of answers taken together: the least that is known of any of them."""
+    order = ("stalled", "feasible", "converged", "optimal")
+    return min(statuses, key=lambda st: order.index(st) if st in order else -1)
+
+
+def check_choice(name, value, allowed):
+    if value not in allowed:
+        raise KdhError(f"{name} must be one of {', '.join(allowed)}; got {value!r}")
+
+
+def unbounded_message(grasp, torque_limits):
+    open_contacts = [c.name for c in grasp.contacts if not np.isfinite(c.f_max)]
+    has_tau = torque_limits and grasp.D.shape[0] and np.isfinite(np.r_[grasp.tau_min, grasp.tau_max]).any()
+    why = ([f"contacts {open_contacts} have no f_max"] if open_contacts else []) + (
+        [] if has_tau else ["no joint torque limits apply"])
+    return ("the margin grows without bound: nothing limits the squeezing forces"
+            + (f" ({', and '.join(why)})" if why else "") + "; give f_max or torque limits")
+
+
+def message_units(solver_options):
+    u = solver_options.pop("units", None) or {}
+    return {"friction": u.get("force", "force units"), "torque": u.get("moment", "moment units")}
+
+
+def tight_rows(A, b, lam, rtol=BINDING_RTOL):
+    """Rows with zero slack (relative to the row's own size) for the objectives without a margin."""
+    size = np.maximum(1.0, np.maximum(np.abs(b), np.linalg.norm(A, axis=1) * np.linalg.norm(lam)))
+    return np.flatnonzero(np.abs(A @ lam - b) <= rtol * size)
+
+
+def binding_list(rows, labels, vertex, res, d):
+    """Binding rows as dicts: vertex, contact, finger, constraint, kind, slack (raw residual), distance."""
+    out = []
+    for j in rows:
+        lab = labels[j]
+        dj = d[j]
+        out.append({"vertex": int(vertex[j]), "contact": lab["contact"], "finger": lab["finger"],
+                    "constraint": lab["constraint"], "kind": lab["kind"], "slack": float(res[j]),
+                    "distance": float(dj) if dj != np.inf else None, "row": int(j)})
+    return out
+
+
+def farkas_check(A, b, y, rtol=1e-7):
+    """True if y >= 0 certifies that ``A lambda >= b`` has no solution: ``A^T y = 0`` and ``b^T y > 0``."""
+    y = np.abs(y)
+    if not y.any():
+        return False
+    scale = np.abs(A).max(initial=1.0) * y.sum()
+    return bool(np.abs(A.T @ y).max(initial=0.0) <= rtol * scale
+                and b @ y > rtol * np.abs(b).max(initial=1.0) * y.sum())
+
+
+def verdict(binding, units, certificate_rows=None, vertex_note=""):
+    """Words for an infeasible task: which constraints cannot be met together and by how much."""
+    rows = binding if certificate_rows is None else [e for e in binding if e["row"] in certificate_rows] or binding
+    parts = [f"{describe_row(e, e['vertex'])} (short by {-e['slack']:.4g} {units[e['kind']]})" for e in rows]
+    head = ("infeasible" + vertex_note + ": no internal force lambda meets these constraints together"
+            + (" (an LP dual certificate: a non-negative combination of them reads 0 >= a positive number)"
+               if certificate_rows is not None else "")
+            + "; at the least-violated lambda they miss by: ")
+    return head + "; ".join(parts)
+
+
+STATUS_WORDS = {"optimal": "optimal (certified by the LP duals)", "feasible": "feasible (optimality not certified)",
+                "converged": "converged", "stalled": "stalled"}
+CHECKED = ("every vertex balanced, every force in its {cone} and every torque within its limit "
+           "(checked outside the solver)")
+
+
+def success_message(binding, value, objective, distance, status="optimal"):
+    what = {"margin": f"margin {value:.6g} ({distance} distance)",
+            "min-max-normal": f"largest normal force {value:.6g}",
+            "min-sum-normal": f"sum of normal forces {value:.6g}"}[objective]
+    tight = "; ".join(describe_row(e, e["vertex"]) for e in binding[:8])
+    return (f"{STATUS_WORDS.get(status, status)}: {what}; binding: {tight}"
+            + (f" (and {len(binding) - 8} more)" if len(binding) > 8 else ""))
+
+
+def vertex_forces(ctx, vertices, lam):
+    """Contact forces (k, m) of the vertices (None: every vertex) for one lambda; ``ctx["F_p"]`` (K, m) the
+    manipulation forces when the caller has them."""
+    grasp, F_p = ctx["grasp"], ctx.get("F_p")
+    if F_p is None:
+        F_p = grasp.manipulation_force(ctx["W"] if vertices is None else ctx["W"][vertices])
+    elif vertices is not None:
+        F_p = F_p[vertices]
+    return F_p + np.asarray(lam, float) @ grasp.N.T
+
+
+def checked_answer(ctx, A, b, s, vertex, lam, value, iters, details, y=None, status="optimal", vertices=None,
+                   exact_cone=False):
+    """Binding rows, the check of the forces outside the solver, status and message of an answer lambda.
+
+    ``status`` is what the solver knows when the answer passes the check ("optimal" with a certificate,
+    "feasible", "converged", "stalled"); the check alone decides success."""
+    F = vertex_forces(ctx, vertices, lam)
+    margin_obj = ctx["objective"] == "margin" and not exact_cone
+    W = ctx["W"] if vertices is None else ctx["W"][vertices]      # None: every vertex
+    chk = check_forces(ctx["grasp"], W, F, ctx["cs"], exact_cone=exact_cone, units=ctx["units"], H=ctx.get("H"))
+    # the rows' residuals at their worst vertex, from the checked forces (= A lambda - b up to rounding)
+    res = A @ lam - b if exact_cone else chk.row_residual
+    d = margins(A, b, s, lam) if exact_cone else np.divide(res, s, out=np.full(len(s), np.inf), where=s > 0)
+    if ctx["objective"] == "margin":
+        rows = np.flatnonzero(d <= value + BINDING_RTOL * max(1.0, abs(value)))
+    else:
+        rows = tight_rows(A, b, lam)
+    binding = binding_list(rows, ctx["cs"].labels, vertex, res, d)
+    reason = chk.reason
+    if chk.ok and margin_obj:
+        recomputed = details["margin_recomputed"] = float(d.min(initial=np.inf))   # from the checked forces
+        size = max(abs(value), float(np.abs(lam).max(initial=0.0)))
+        if np.isfinite(value) and abs(recomputed - value) > VALUE_RTOL * size:
+            reason = f"the solver's margin {value:.6g} disagrees with {recomputed:.6g} recomputed from the forces"
+    details["check"] = reason or "passed"
+    if not reason:
+        cone = "exact cone" if exact_cone else f"{ctx['pyramid']} pyramid"
+        return dict(lam=lam, F=F, value=value, binding=binding, success=True, status=status,
+                    message=success_message(binding, value, ctx["objective"], ctx["distance"], status),
+                    reason=CHECKED.format(cone=cone), iterations=iters, details=details)
+    if ctx["objective"] != "margin" or value >= 0:     # the solver claimed a feasible answer
+        message = f"the solver's answer fails the check outside it: {reason}"
+        return dict(lam=lam, F=F, value=value, binding=binding, success=False, status="failed check", message=message,
+                    reason=message, iterations=iters, details=details)
+    cert = None
+    if y is not None and farkas_check(A[rows], b[rows], y[rows]):
+        cert = {int(j) for j in rows[np.abs(y[rows]) > 1e-9 * np.abs(y).max()]}
+        details["certificate_rows"] = sorted(cert)
+    message = verdict(binding, ctx["units"], cert)
+    return dict(lam=lam, F=F, value=value, binding=binding, success=False, status="infeasible", message=message,
+                reason=message, iterations=iters, details=details)

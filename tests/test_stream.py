@@ -1,0 +1,120 @@
+"""The stream and the dispatch give one answer: MarginStream's lambda is optimize()'s (the lexicographic
+max-min point) on every bundled task and along a motion, from HiGHS and from the warm active sets alike;
+the lexicographic point is checked against random other points, and a stale active set is never taken."""
+import numpy as np
+import pytest
+from conftest import PEG, TASKS
+
+from kdh_kb.bench.optimize import peg_stream
+from kdh_kb.io.taskfile import load_task
+from kdh_kb.optimization.constraints import constraint_system, lambda_system, margins, robust_rhs, row_scales
+from kdh_kb.optimization.lexicographic import MarginSolver, stage_kkt_point
+from kdh_kb.optimization.optimize import BACKENDS, SOLVERS, optimize
+from kdh_kb.optimization.stream import MarginStream
+
+TASK_FILES = sorted(p for p in TASKS.glob("*.yaml") if not p.name.startswith("sweep_"))
+
+
+def rows_of(grasp, W):
+    cs = constraint_system(grasp)
+    A, B = lambda_system(grasp, W, cs)
+    b, _ = robust_rhs(B)
+    return A, b, row_scales(A, b, "geometric", cs.H)
+
+
+def relative_gap(lam, ref):
+    return float(np.abs(np.asarray(lam) - ref).max() / max(1.0, np.abs(ref).max()))
+
+
+@pytest.mark.parametrize("path", TASK_FILES, ids=lambda p: p.stem)
+def test_stream_gives_the_lambda_of_optimize_on_every_bundled_task(path):
+    """Cold (HiGHS) and warm (the active sets of the first solve): the same lambda as optimize(), the same
+    margin, the same verdict; and the held rows fix lambda, so it is the unique lexicographic point."""
+    task = load_task(path)
+    g, W = task.grasp, task.force_area.vertices
+    ref = optimize(g, W)
+    stream = MarginStream(g)
+    cold, warm = stream.solve(g, W), stream.solve(g, W)
+    assert not cold.details["warm"] and warm.details["warm"]
+    assert stream.solver.last.pinned
+    for r in (cold, warm):
+        assert relative_gap(r.lam, ref.lam) < 1e-9
+        assert r.value == pytest.approx(ref.value, rel=1e-9)
+        assert (r.success, r.status) == (ref.success, ref.status)
+        assert np.allclose(r.F, ref.F, rtol=0, atol=1e-9 * max(1.0, np.abs(ref.F).max()))
+
+
+def test_stream_follows_optimize_along_a_motion():
+    """The peg moved through its tolerance box: every step's lambda equals a fresh optimize() of that grasp,
+    most steps without HiGHS."""
+    task = load_task(PEG)
+    W = task.force_area.vertices
+    warm, highs = MarginStream(task.grasp), MarginStream(task.grasp, warm=False)
+    for g in peg_stream(task, 12):
+        ref = optimize(g, W)
+        for st in (warm, highs):
+            r = st.solve(g, W)
+            assert relative_gap(r.lam, ref.lam) < 1e-9 and r.success == ref.success
+    assert warm.warm_hits >= 8 and highs.warm_hits == 0 and warm.solves == highs.solves == 12
+
+
+def sorted_margins_below(d_other, d_best, tol):
+    """True when the sorted distances d_other are lexicographically at most d_best's (to tol)."""
+    for x, y in zip(np.sort(d_other), np.sort(d_best)):
+        if x < y - tol:
+            return True
+        if x > y + tol:
+            return False
+    return True
+
+
+def test_the_answer_is_the_lexicographic_max_min_point():
+    """No other lambda (random points near it and far away, and the simplex's own vertex of the optimal face,
+    whose margin is the same 879.05) has a lexicographically larger vector of sorted row distances."""
+    task = load_task(PEG)
+    g, W = task.grasp, task.force_area.vertices
+    A, b, s = rows_of(g, W)
+    lam = optimize(g, W).lam
+    vertex = optimize(g, W, lexicographic=False).lam
+    d_best = margins(A, b, s, lam)
+    tol = 1e-9 * np.abs(lam).max()
+    assert margins(A, b, s, vertex).min() == pytest.approx(d_best.min(), rel=1e-9)
+    assert relative_gap(vertex, lam) > 1e-2          # the optimal face is more than a point on the peg
+    rng = np.random.default_rng(3)
+    others = [vertex, (vertex + lam) / 2]
+    for scale in (1e-3, 1.0, 1e2, 1e3):
+        others += list(lam + scale * rng.standard_normal((50, g.ndim)))
+    for other in others:
+        assert sorted_margins_below(margins(A, b, s, other), d_best, tol)
+
+
+def test_a_stale_active_set_is_never_taken():
+    """Box [2, 8] x [-1, 3] (the y rows bind first), then [2, 4] x [-1, 9] (the x rows do): the first box's
+    active sets are no KKT point of the second, HiGHS solves it, and the answer is the new centre; a moved
+    box keeps its active sets and is solved warm."""
+    A = np.array([[1.0, 0], [-1, 0], [0, 1], [0, -1]])
+    solver = MarginSolver()
+    first = solver.solve(A, np.array([2.0, -8, -1, -3]), np.ones(4))
+    assert np.allclose(first.lam, [5.0, 1.0])
+    tall = solver.solve(A, np.array([2.0, -4, -1, -9]), np.ones(4))
+    assert tall.warm_stages == 0 and tall.iterations > 0
+    assert np.allclose(tall.lam, [3.0, 4.0], atol=1e-9) and np.allclose(tall.levels, [1.0, 5.0])
+    moved = solver.solve(A, np.array([12.0, -14, -1, -9]), np.ones(4))   # [12, 14] x [-1, 9]
+    assert moved.warm_stages == 2 and np.allclose(moved.lam, [13.0, 4.0], atol=1e-9)
+
+
+def test_stage_kkt_point_accepts_only_an_optimum():
+    """min -t s.t. x - t >= 0, -x - t >= -2 (t <= x <= 2 - t): optimum x = t = 1 on rows {0, 1}; rows {0, 2}
+    (a row that bounds nothing useful) give a point with a negative multiplier or an infeasible row."""
+    M = np.array([[1.0, -1.0], [-1.0, -1.0], [0.0, -1.0]])
+    lo = np.array([0.0, -2.0, -5.0])
+    c = np.array([0.0, -1.0])
+    x, y = stage_kkt_point(M, lo, c, np.array([0, 1]))
+    assert np.allclose(x, [1.0, 1.0]) and np.allclose(M.T @ y, c) and y.min() >= 0
+    assert stage_kkt_point(M, lo, c, np.array([0, 2])) is None
+
+
+def test_every_backend_is_in_the_one_registry():
+    assert SOLVERS == tuple(BACKENDS) == ("lp", "socp", "hooke-jeeves", "parallel-hooke-jeeves")
+    assert BACKENDS["hooke-jeeves"].objectives == ("margin",)
+    assert set(BACKENDS["lp"].objectives) == {"margin", "min-max-normal", "min-sum-normal"}
