@@ -1,16 +1,24 @@
 """``kdh-plan bench --case optimize``: time per margin solve on the peg (three PF fingers, torque limits).
 
-Measured in the same run:
+Measured in the same run, interleaved round by round (each figure the best round), over a stream of
+changing grasps (the peg moved through its tolerance box: new G, G*, N, D every call):
 
-- the bare solver core: HiGHS re-solving the built 36-row model after a right-hand-side change;
-- ``MarginStream.solve`` over a stream of changing grasps (the peg moved through its tolerance box:
-  new G, G*, N, D every step), everything included (A = H N, b, scales, HiGHS, forces, torques, binding);
-- a single ``optimize(...)`` call (constraint system built from scratch);
-- the baseline: ``scipy.optimize.linprog(method="highs")`` called plainly on the same LP (A, b, s
-  given as arrays), and on the LP stacked over all 64 vertices as one would write it without the
-  row-wise maximum.
+- ``MarginStream.solve``: everything included (A = H N, b, scales, the lexicographic stages from the last
+  active sets, the forces, the check outside the solver, binding rows, words, the result);
+- the bare active-set solve of the same changed LP: A, b, s built from the grasp and the stages solved
+  from the same active sets, nothing else (no forces, no check, no words): the stream's bookkeeping is
+  the difference;
+- a real warm re-solve of the changed LP by HiGHS: the same rows, every stage re-solved by the dual
+  simplex from the last basis (``MarginStream(warm=False)``);
+- the same three for the first stage alone (``lexicographic=False``: the simplex's vertex), as the LP
+  was solved before the lexicographic point;
+- a single ``optimize(...)`` call (constraint system built from scratch) and the baseline
+  ``scipy.optimize.linprog(method="highs")`` called plainly on the same LP (A, b, s given as arrays), and
+  on the LP stacked over all 64 vertices as one would write it without the row-wise maximum.
 """
 from __future__ import annotations
+
+import time
 
 import numpy as np
 
@@ -31,91 +39,115 @@ def peg_stream(task, steps=40):
     return out
 
 
+def interleaved_best(fns, rounds=25, min_time=0.004):
+    """Best per-call time of each function, the functions timed in turn within every round (so a burst of
+    load on the shared machine hits them alike): dict name -> seconds."""
+    number = {}
+    for name, fn in fns.items():
+        n, t = 1, 0.0
+        while t < min_time and n < 1 << 16:
+            n *= 2
+            t0 = time.perf_counter()
+            for _ in range(n):
+                fn()
+            t = time.perf_counter() - t0
+        number[name] = n
+    best = dict.fromkeys(fns, np.inf)
+    for _ in range(rounds):
+        for name, fn in fns.items():
+            t0 = time.perf_counter()
+            for _ in range(number[name]):
+                fn()
+            best[name] = min(best[name], (time.perf_counter() - t0) / number[name])
+    return best
+
+
+def stream_steps(task, grasps, lexicographic):
+    """Step functions over the changing grasps: the stream, the bare active-set solve, HiGHS warm."""
+    from kdh_kb.optimization.lexicographic import MarginSolver
+    from kdh_kb.optimization.stream import MarginStream
+
+    W = task.force_area.vertices
+    stream = MarginStream(task.grasp, lexicographic=lexicographic)
+    highs = MarginStream(task.grasp, lexicographic=lexicographic, warm=False)
+    bare = MarginSolver(lexicographic=lexicographic)
+
+    def bare_solve(g):
+        problem, b, s, _ = stream.rows(g, W)
+        return bare.solve(problem["A"], b, s)
+
+    steps = {}
+    for name, solve in (("stream", lambda g: stream.solve(g, W)), ("bare", bare_solve),
+                        ("highs", lambda g: highs.solve(g, W))):
+        for g in grasps:
+            solve(g)                                    # every active set and basis seen once
+        state = {"i": 0}
+
+        def step(solve=solve, state=state):
+            state["i"] = (state["i"] + 1) % len(grasps)
+            return solve(grasps[state["i"]])
+        steps[name] = step
+    return steps, stream
+
+
 @bench_case("optimize")
 def bench_optimize(quick=False):
-    """Margin LP on the peg: MarginStream over changing grasps vs the bare HiGHS core vs plain linprog."""
+    """Margin LP on the peg: MarginStream over changing grasps vs the bare active-set solve vs HiGHS warm."""
     from scipy.optimize import linprog
 
     from kdh_kb.io.taskfile import load_task
-    from kdh_kb.optimization.constraints import (
-        constraint_system,
-        lambda_system,
-        robust_rhs,
-        row_scales,
-    )
-    from kdh_kb.optimization.lp import margin_lp
-    from kdh_kb.optimization.optimize import MarginStream, optimize
+    from kdh_kb.optimization.constraints import constraint_system, lambda_system, robust_rhs, row_scales
+    from kdh_kb.optimization.optimize import optimize
 
     task = load_task(find_task("peg_in_hole"))
     g, W = task.grasp, task.force_area.vertices
-    repeat = 2 if quick else 5
     cs = constraint_system(g)
     A, B = lambda_system(g, W, cs)
     b, _ = robust_rhs(B)
     s = row_scales(A, b)
-    lp = margin_lp(A, b, s)
-    lp.solve()
-
-    def core():
-        lp.set_rhs(b)
-        return lp.solve()
-
     grasps = peg_stream(task, 10 if quick else 40)
-    stream = MarginStream(g)
-    stream_highs = MarginStream(g, warm=False)
-    stream.solve(grasps[0], W)
-    stream_highs.solve(grasps[0], W)
-    state = {"i": 0, "j": 0}
-
-    def stream_step():
-        state["i"] = (state["i"] + 1) % len(grasps)
-        return stream.solve(grasps[state["i"]], W)
-
-    def stream_highs_step():
-        state["j"] = (state["j"] + 1) % len(grasps)
-        return stream_highs.solve(grasps[state["j"]], W)
-
+    lex, stream = stream_steps(task, grasps, True)
+    vertex, _ = stream_steps(task, grasps, False)
     c = np.zeros(A.shape[1] + 1)
     c[-1] = -1.0
     A_ub, b_ub = -np.hstack([A, -s[:, None]]), -b
     K = len(W)
-    A_stack = -np.hstack([np.tile(A, (K, 1)), -np.tile(s, K)[:, None]])
-    b_stack = -B.ravel()
-
-    def plain():
-        return linprog(c, A_ub=A_ub, b_ub=b_ub, bounds=(None, None), method="highs")
-
-    def plain_stacked():
-        return linprog(c, A_ub=A_stack, b_ub=b_stack, bounds=(None, None), method="highs")
-
-    ref = plain()
-    mine = stream.solve(g, W)
-    agree = abs(-ref.fun - mine.value)
-    t_core = best_time(core, repeat)
-    t_stream = best_time(stream_step, repeat)
-    t_stream_highs = best_time(stream_highs_step, repeat)
+    A_stack, b_stack = -np.hstack([np.tile(A, (K, 1)), -np.tile(s, K)[:, None]]), -B.ravel()
+    t = interleaved_best({**{f"lex {k}": f for k, f in lex.items()}, **{f"vertex {k}": f for k, f in vertex.items()}},
+                         rounds=8 if quick else 40)
+    hits = 100.0 * stream.warm_hits / stream.solves
+    stream.solve(g, W)
+    agree = abs(-linprog(c, A_ub=A_ub, b_ub=b_ub, bounds=(None, None), method="highs").fun - stream.solve(g, W).value)
+    repeat = 2 if quick else 5
     t_single = best_time(lambda: optimize(g, W), repeat)
-    t_plain = best_time(plain, repeat)
-    t_stacked = best_time(plain_stacked, repeat)
-    rows = [
-        {"what": "bare HiGHS core (rhs change + re-solve, 36 x 4)", "value": t_core * 1e6, "unit": "us"},
-        {"what": "MarginStream.solve, changing grasp every call (vs bare core; target <= 2x)",
-         "value": t_stream * 1e6, "unit": "us", "baseline": t_core * 1e6, "baseline_what": "bare HiGHS core",
-         "ratio": t_stream / t_core},
-        {"what": "MarginStream.solve, HiGHS every call (warm=False; vs bare core)", "value": t_stream_highs * 1e6,
-         "unit": "us", "baseline": t_core * 1e6, "baseline_what": "bare HiGHS core", "ratio": t_stream_highs / t_core},
-        {"what": "certified warm active-set answers in the stream", "value": 100.0 * stream.warm_hits / stream.solves,
-         "unit": "%"},
-        {"what": "MarginStream.solve (vs plain linprog on the same LP; target >= 10x)", "value": t_stream * 1e6,
+    t_plain = best_time(lambda: linprog(c, A_ub=A_ub, b_ub=b_ub, bounds=(None, None), method="highs"), repeat)
+    t_stacked = best_time(lambda: linprog(c, A_ub=A_stack, b_ub=b_stack, bounds=(None, None), method="highs"),
+                          repeat)
+    rows = []
+    for kind, words in (("lex", "lexicographic point"), ("vertex", "first stage only")):
+        ts, tb, th = t[f"{kind} stream"], t[f"{kind} bare"], t[f"{kind} highs"]
+        rows += [
+            {"what": f"{words}: bare active-set solve of the changed LP (rows built, stages solved, nothing else)",
+             "value": tb * 1e6, "unit": "us"},
+            {"what": f"{words}: MarginStream.solve, changing grasp every call (vs the bare active-set solve; "
+                     f"target <= 1.3x)", "value": ts * 1e6, "unit": "us", "baseline": tb * 1e6,
+             "baseline_what": "bare active-set solve", "ratio": ts / tb},
+            {"what": f"{words}: MarginStream.solve (vs a real warm HiGHS re-solve of the changed LP, everything "
+                     f"else the same)", "value": ts * 1e6, "unit": "us", "baseline": th * 1e6,
+             "baseline_what": "MarginStream(warm=False)", "ratio": th / ts},
+        ]
+    rows += [
+        {"what": "steps of the stream solved without HiGHS (certified warm active sets)", "value": hits, "unit": "%"},
+        {"what": "MarginStream.solve (vs plain linprog on the same LP; target >= 10x)", "value": t["lex stream"] * 1e6,
          "unit": "us", "baseline": t_plain * 1e6, "baseline_what": "scipy linprog, same 36-row LP",
-         "ratio": t_plain / t_stream},
+         "ratio": t_plain / t["lex stream"]},
         {"what": "optimize() single call, built from scratch", "value": t_single * 1e6, "unit": "us",
          "baseline": t_plain * 1e6, "baseline_what": "scipy linprog, same 36-row LP", "ratio": t_plain / t_single},
-        {"what": "MarginStream.solve (vs linprog on the LP stacked over 64 vertices)", "value": t_stream * 1e6,
+        {"what": "MarginStream.solve (vs linprog on the LP stacked over 64 vertices)", "value": t["lex stream"] * 1e6,
          "unit": "us", "baseline": t_stacked * 1e6, "baseline_what": "scipy linprog, 2304-row stacked LP",
-         "ratio": t_stacked / t_stream},
+         "ratio": t_stacked / t["lex stream"]},
         {"what": "|stream value - linprog value| (same LP, check)", "value": agree, "unit": "mN"},
-        {"what": "1000 motion steps with forces (stream)", "value": t_stream * 1000, "unit": "s"},
+        {"what": "1000 motion steps with forces (stream)", "value": t["lex stream"] * 1000, "unit": "s"},
     ]
     return rows
 
@@ -204,7 +236,7 @@ def bench_hooke_jeeves_gap(quick=False):
     for distance in ("geometric", "literal"):
         s = row_scales(A, b, distance, cs.H)
         lp = margin_lp(A, b, s)
-        t_lp = best_time(lambda: lp.solve(), 3)
+        t_lp = best_time(lambda lp=lp: lp.solve(), 3)
         best = lp.solve()[1][-1]
         R = active_scale(A, b, {"grasp": g, "cs": cs})
         rng = np.random.default_rng(0)

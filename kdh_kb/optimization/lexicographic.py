@@ -16,6 +16,12 @@ Each stage is solved in one of two ways, both exact:
 2. otherwise HiGHS (one model kept, its values replaced, the dual simplex restarted from the last basis),
    whose basis then seeds the next solve of that stage.
 
+When the last answer was pinned and every stage had an active set, all stages are first tried at once
+(:class:`StageStructure`): the held rows at their levels give lambda and the levels in one linear solve,
+the stages' bases give their multipliers in one stacked inverse, and the answer is taken only when every
+stage's KKT conditions hold (multipliers >= 0, the same rows held, every row feasible at its level):
+the same point as stage by stage, at the cost of about one stage.
+
 ``MarginSolver(warm=False)`` always takes the second way; ``optimize()`` uses a fresh solver per call and
 ``MarginStream`` keeps one across a motion, so both end in the same point.
 """
@@ -89,6 +95,72 @@ def stage_kkt_point(M, lo, c, J):
     return x, y
 
 
+class StageStructure:
+    """The stages of a pinned answer, kept to check all of them at once on a changed problem.
+
+    Parameters
+    ----------
+    J : (S, n) int, each stage's basis (n = ndim + 1)
+    stage_of : (r,) int, the stage that held each row (-1: never held)
+    """
+
+    def __init__(self, J, stage_of):
+        S, n = J.shape
+        self.J, self.S, self.ndim = J, S, n - 1
+        stage_J = stage_of[J]
+        k = np.arange(S)[:, None]
+        self.open_J = (stage_J < 0) | (stage_J >= k)         # rows of J[k] with their t column at stage k
+        self.held_J = stage_J == k                            # rows held at stage k
+        self.T = np.flatnonzero(stage_of >= 0)                # held rows: at their levels they fix lambda
+        self.T_rows, self.T_cols = np.arange(len(self.T)), self.ndim + stage_of[self.T]
+        self.row_level = np.where(stage_of >= 0, stage_of, S - 1)     # the level each row must keep
+        self.square = len(self.T) == self.ndim + S
+        self.M_J, self.K = np.empty((S, n, n)), np.zeros((len(self.T), self.ndim + S))
+
+    def kkt_point(self, A, b, s):
+        """(lambda (ndim,), levels (S,), the first stage's multipliers y0 (r,)), or None when this structure
+        is not the changed problem's: every stage's KKT conditions are checked.
+
+        Stage k's basis J[k] gives its multipliers ``y = -(M_J^{-1})[-1]`` (``M_J^T y = -e_t`` for
+        ``min -t``): they must be >= 0 and positive exactly on the rows held at stage k.  The held rows at
+        their levels give (lambda, levels) in one square solve; then every row must hold at its level (the
+        held rows at theirs, the others at the last) and the levels must not decrease.  The multipliers of
+        rows that are not held are below ``DUAL_TOL``, so what they weigh of the duality gap is too.
+        """
+        if not self.square or s.min() <= 0:
+            return None
+        M_J = self.M_J
+        M_J[:, :, :-1] = A[self.J]
+        M_J[:, :, -1] = np.where(self.open_J, -s[self.J], 0.0)
+        try:
+            M_J_inv = np.linalg.inv(M_J)
+        except np.linalg.LinAlgError:
+            return None
+        Y = -M_J_inv[:, -1, :]
+        y_max = np.abs(Y).max(axis=1, keepdims=True)
+        if (not np.abs(M_J_inv).max() * np.abs(M_J).max() < COND_MAX or (Y < -KKT_RTOL * y_max).any()
+                or not ((self.open_J & (Y > DUAL_TOL * np.maximum(1.0, y_max))) == self.held_J).all()):
+            return None                                       # another row would be held: the structure changed
+        K = self.K
+        K[:, :-self.S] = A[self.T]
+        K[self.T_rows, self.T_cols] = -s[self.T]
+        try:
+            z = np.linalg.solve(K, b[self.T])
+        except np.linalg.LinAlgError:
+            return None
+        lam, levels = z[:self.ndim], z[self.ndim:]
+        t = levels.tolist()
+        if any(t_next < t_k - KKT_RTOL * (1.0 + abs(t_next)) for t_k, t_next in zip(t, t[1:])):
+            return None
+        need = s * levels[self.row_level]
+        r = A @ lam - b - need
+        if r.min() < 0 and (r < -KKT_RTOL * (np.abs(b) + np.abs(A) @ np.abs(lam) + np.abs(need))).any():
+            return None
+        y0 = np.zeros(len(b))
+        y0[self.J[0]] = np.maximum(Y[0], 0.0)
+        return lam, levels, y0
+
+
 class MarginSolver:
     """Solves the margin LP and its lexicographic stages, warm from the active sets of its last answer.
 
@@ -102,14 +174,20 @@ class MarginSolver:
         self.lexicographic, self.warm = lexicographic, warm
         self.lp = None
         self.bases = []                 # per stage: the n active rows of the last answer (or None)
+        self.structure = None           # the stages of the last pinned answer (StageStructure)
         self.last = None                # the last MarginAnswer
 
     def solve(self, A, b, s):
         """The margin answer of ``A lambda - s t >= b``: A (r, ndim), b (r,), s (r,) row scales."""
+        joint = self._joint(A, b, s)
+        if joint is not None:
+            self.last = joint
+            return joint
         r, ndim = A.shape
         c = np.zeros(ndim + 1)
         c[-1] = -1.0
         level = np.full(r, np.nan)              # the level a held row is held at
+        stage_of = np.full(r, -1)
         M = np.empty((r, ndim + 1))
         M[:, :-1] = A
         out = None
@@ -132,22 +210,37 @@ class MarginSolver:
             out.levels.append(float(x[-1]))
             out.iterations += iters
             out.warm_stages += warm
-            pinned = self._hold(level, free, y, x[-1], A)
+            pinned = self._hold(level, stage_of, k, free, y, x[-1], A)
             out.pinned = bool(pinned)
             if pinned is not False:
                 break
         del self.bases[k + 1:]
+        complete = out.pinned and self.lexicographic and all(J is not None for J in self.bases)
+        self.structure = StageStructure(np.array(self.bases), stage_of) if complete else None
         self.last = out
         return out
 
+    def _joint(self, A, b, s):
+        """All stages at once from the last pinned answer's structure (StageStructure), or None."""
+        if not (self.warm and self.structure is not None and len(self.structure.row_level) == len(b)):
+            return None
+        found = self.structure.kkt_point(A, b, s)
+        if found is None:
+            return None
+        lam, levels, y0 = found
+        x = np.empty(len(lam) + 1)
+        x[:-1], x[-1] = lam, levels[0]
+        return MarginAnswer("optimal", x, y0, lam, levels.tolist(), 0, len(levels), True, True)
+
     @staticmethod
-    def _hold(level, free, y, t, A):
+    def _hold(level, stage_of, k, free, y, t, A):
         """Hold the stage's rows with a positive dual at its level t.  Returns True when the held rows fix
         lambda, None when none was held (the stages end unpinned), False to go on."""
         tight = free & (np.abs(y) > DUAL_TOL * max(1.0, float(np.abs(y).max())))
         if not tight.any():
             return None
         level[tight] = t
+        stage_of[tight] = k
         held = ~np.isnan(level)
         return bool(held.sum() >= A.shape[1] and np.linalg.matrix_rank(A[held]) >= A.shape[1])
 

@@ -25,7 +25,8 @@ def margin_answer(problem, solver, b, s, vertex, vertices=None):
     if ans.status != "optimal":
         raise SolverError(f"HiGHS stopped with status {ans.status} on the margin LP")
     value, lam = float(ans.x[-1]), ans.lam
-    if float(margins(A, b, s, lam).min()) < value - BINDING_RTOL * max(1.0, abs(value)):
+    by_highs = ans.warm_stages < len(ans.levels)        # HiGHS's tolerances; warm stages are KKT-checked
+    if by_highs and float(margins(A, b, s, lam).min()) < value - BINDING_RTOL * max(1.0, abs(value)):
         lam = ans.x[:-1]                   # the lexicographic stages lost margin (rounding): keep the vertex
     certified = ans.certified or lp_certificate(np.hstack([A, -s[:, None]]), b, -np.eye(len(ans.x))[-1],
                                                 ans.x, ans.y)[0]

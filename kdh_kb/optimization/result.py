@@ -159,10 +159,13 @@ def checked_answer(ctx, A, b, s, vertex, lam, value, iters, details, y=None, sta
     W = ctx["W"] if vertices is None else ctx["W"][vertices]      # None: every vertex
     chk = check_forces(ctx["grasp"], W, F, ctx["cs"], exact_cone=exact_cone, units=ctx["units"], H=ctx.get("H"))
     # the rows' residuals at their worst vertex, from the checked forces (= A lambda - b up to rounding)
-    res = A @ lam - b if exact_cone else chk.row_residual
-    d = margins(A, b, s, lam) if exact_cone else np.divide(res, s, out=np.full(len(s), np.inf), where=s > 0)
+    if exact_cone:
+        res, d = A @ lam - b, margins(A, b, s, lam)
+    else:
+        res = chk.row_residual
+        d = res / s if s.min(initial=np.inf) > 0 else np.divide(res, s, out=np.full(len(s), np.inf), where=s > 0)
     if ctx["objective"] == "margin":
-        rows = np.flatnonzero(d <= value + BINDING_RTOL * max(1.0, abs(value)))
+        rows = (d <= value + BINDING_RTOL * max(1.0, abs(value))).nonzero()[0]
     else:
         rows = tight_rows(A, b, lam)
     binding = binding_list(rows, ctx["cs"].labels, vertex, res, d)

@@ -55,6 +55,7 @@ class MarginStream:
                         "pyramid": pyramid, "torque_limits": torque_limits, "opts": {},
                         "distance": "force" if grasp.ndim == 0 and distance == "geometric" else distance}
         self.H = self.cs.H.copy()
+        self.H_torque = self.H[nf:]                        # a view: the torque rows, rewritten every step
         self.solver = MarginSolver(lexicographic=lexicographic, warm=warm)
         self.solves = self.warm_hits = 0
 
@@ -65,28 +66,28 @@ class MarginStream:
                              "build a new stream")
         H = self.H
         if len(self.t_joint):
-            H[self.nf:] = self.t_sign * grasp.D[self.t_joint]
+            np.multiply(self.t_sign, grasp.D[self.t_joint], out=self.H_torque)
         A = H @ grasp.N
         F_p = W @ grasp.G_pinv.T                           # f_p(w_k) = -G* w_k, every vertex ...
         B = F_p @ H.T                                      # ... negated: B = g - H f_p(w_k)
         B += self.cs.g
         F_p *= -1.0
         which = B.argmax(axis=0)
-        b = B[which, np.arange(B.shape[1])]
+        b = B.max(axis=0)
         problem = dict(self.problem, grasp=grasp, W=W, A=A, H=H, F_p=F_p)
         return problem, b, row_scales(A, b, problem["distance"], H), which
 
     def solve(self, grasp, W):
         """Re-solve for a grasp of the same structure; returns OptResult (robust mode)."""
         t0 = time.perf_counter()
-        W = np.atleast_2d(W)
+        W = W if W.ndim == 2 else np.atleast_2d(W)
         problem, b, s, which = self.rows(grasp, W)
         r = margin_answer(problem, self.solver, b, s, which)
         last = self.solver.last
         warm = last.warm_stages == len(last.levels)
         self.solves += 1
         self.warm_hits += warm
-        _, why = unbalanced_wrenches(grasp, W)
+        why = None if grasp.rank == 6 else unbalanced_wrenches(grasp, W)[1]
         if why:
             r.update(success=False, status="infeasible", message=why, reason=why)
         F = r["F"]
