@@ -11,7 +11,7 @@ import numpy as np
 
 from kdh_kb.documents.contract import base_document, per_vertex_contact_forces, refuse_nan_success
 from kdh_kb.errors import KdhError
-from kdh_kb.models.contact import cone_margins
+from kdh_kb.models.contact import cone_margins, normal_columns
 from kdh_kb.optimization.optimize import optimize
 
 HJ_KEYS = ("step", "tol", "max_iter", "starts", "workers", "seed", "start", "restarts", "polish")
@@ -38,7 +38,7 @@ def quality(grasp, F, tau):
     for c, sl in zip(grasp.contacts, grasp.slices):
         m = cone_margins(c.model, F[:, sl], c.mu_t, c.mu_n, c.f_max)
         worst = min(worst, min(float(np.min(v)) for v in m.values()))
-    z = [sl.start + (0 if c.model == "P" else 2) for c, sl in zip(grasp.contacts, grasp.slices)]
+    z = normal_columns(grasp.contacts, grasp.slices)
     largest_normal = float(np.max(-F[:, z]))
     ratio = None
     if tau.size:

@@ -112,7 +112,7 @@ def split_components(model, f):
 
 
 def cone_margins(model, f, mu_t, mu_n, f_max):
-    """Signed margins of the exact (circular-cone) constraints; all >= 0 inside.
+    """Signed margins of the exact (circular-cone) constraints; all >= 0 inside.  The one coding of them.
 
     Returns a dict of arrays (broadcast over leading axes of ``f``):
 
@@ -121,18 +121,39 @@ def cone_margins(model, f, mu_t, mu_n, f_max):
       (for P the tangential force is 0 and the side is not a constraint: +inf)
     - ``limit``: f_max - |f_z| (distance to the bottom face of the truncated cone at f_max)
     - ``torsion`` (SF only): mu_n |f_z| - |m_r|
+
+    >>> {k: float(v) for k, v in cone_margins("PF", np.array([3.0, 4.0, -10.0]), 1.0, 0.0, 12.0).items()}
+    {'push': 10.0, 'limit': 2.0, 'side': 3.5355339059327373}
     """
-    f_t, f_z, m_r = split_components(model, f)
-    push = -f_z
-    limit = f_max - np.abs(f_z)
-    out = {"push": push, "limit": limit}
+    f = np.asarray(f, dtype=float)
+    if f.shape[-1] != CMOD[check_model(model)]:
+        raise ValueError(f"a {model} contact force has {CMOD[model]} components, got {f.shape[-1]}")
+    push = -f[..., NORMAL_INDEX[model]]
+    out = {"push": push, "limit": f_max - np.abs(push)}
     if model == "P":
-        out["side"] = np.full(np.shape(f_z), np.inf)
+        out["side"] = np.full(np.shape(push), np.inf)
     else:
-        out["side"] = (mu_t * push - np.linalg.norm(f_t, axis=-1)) / np.sqrt(1.0 + mu_t**2)
+        out["side"] = (mu_t * push - np.hypot(f[..., 0], f[..., 1])) / np.sqrt(1.0 + mu_t**2)
     if model == "SF":
-        out["torsion"] = mu_n * push - np.abs(m_r)
+        out["torsion"] = mu_n * push - np.abs(f[..., 3])
     return out
+
+
+def smallest_cone_distance(model, f, mu_t, mu_n, f_max):
+    """The smallest of :func:`cone_margins` as distances: push, side and limit as they are, the SF torsion
+    margin divided by sqrt(1 + mu_n^2) (its distance in the (f_z, m_r) plane, mixing force and moment
+    units); the side of a P contact is its push plane.  Array (...); > 0 inside, < 0 outside.
+
+    >>> float(smallest_cone_distance("SF", np.array([0.0, 0.0, -10.0, 4.0]), 1.0, 0.5, 12.0))
+    0.8944271909999159
+    """
+    M = cone_margins(model, f, mu_t, mu_n, f_max)
+    low = np.minimum(M["push"], M["limit"])
+    if model != "P":
+        low = np.minimum(low, M["side"])
+    if model == "SF":
+        low = np.minimum(low, M["torsion"] / np.sqrt(1.0 + mu_n**2))
+    return low
 
 
 def in_cone(model, f, mu_t, mu_n, f_max, tol=0.0):

@@ -24,6 +24,7 @@ import mujoco
 import numpy as np
 
 from kdh_kb.errors import KdhError
+from kdh_kb.models.contact import normal_columns
 from kdh_kb.physics.scene import SceneSettings, build_mjcf
 from kdh_kb.physics.verify import Timing, Tolerances
 
@@ -224,7 +225,7 @@ def run_vertex(gm, k, w_ext, f_plan, timing=None, tol=None):
                     slide=np.zeros(ncon), separated_at=[None] * ncon, slid_at=[None] * ncon, drifted_at=None,
                     tau=g.joint_torques(f_plan), tau_clipped=[], extra={"stiffness_torque": np.zeros(m.nu)})
     run.tau_clipped = clipped_motors(gm, run.tau)
-    z_index = [sl.start + (0 if c.model == "P" else 2) for c, sl in zip(g.contacts, g.slices)]
+    z_index = normal_columns(g.contacts, g.slices)
     speed_prev = np.zeros(ncon)
     for n in range(n_rec):
         s_sq, s_w = load_fractions(d.time + 0.5 * h, timing)

@@ -20,7 +20,7 @@ import numpy as np
 
 from kdh_kb.errors import KdhError
 from kdh_kb.math.centroid import hull_centroid
-from kdh_kb.models.contact import cone_margins
+from kdh_kb.models.contact import cone_margins, smallest_cone_distance
 from kdh_kb.planning.rule1 import (RULE1_METHODS, applicable_grasp_forces, applicable_mask,  # noqa: F401
                                    lambda_bounds, line_cone_interval)
 
@@ -84,16 +84,8 @@ def constraint_keys(c):
 
 
 def min_margin(c, f):
-    """min of ``margins_of(c, f)`` written out (the hot loop of the Psi matrix); array (...)."""
-    if c.model == "P":
-        push = -f[..., 0]
-        return np.minimum(push, c.f_max - np.abs(f[..., 0]))
-    push = -f[..., 2]
-    side = (c.mu_t * push - np.hypot(f[..., 0], f[..., 1])) / np.sqrt(1.0 + c.mu_t**2)
-    low = np.minimum(np.minimum(side, c.f_max - np.abs(f[..., 2])), push)
-    if c.model == "SF":
-        low = np.minimum(low, (c.mu_n * push - np.abs(f[..., 3])) / np.sqrt(1.0 + c.mu_n**2))
-    return low
+    """min of ``margins_of(c, f)`` (the hot loop of the Psi matrix); array (...)."""
+    return smallest_cone_distance(c.model, f, c.mu_t, c.mu_n, c.f_max)
 
 
 def signed_margin(grasp, F):

@@ -22,7 +22,7 @@ from __future__ import annotations
 import numpy as np
 
 from kdh_kb.errors import BudgetError, InfeasibleError
-from kdh_kb.models.contact import cone_margins
+from kdh_kb.models.contact import NORMAL_INDEX, cone_margins
 from kdh_kb.optimization.constraints import friction_block
 from kdh_kb.optimization.lp import HighsLP
 
@@ -62,20 +62,24 @@ def conditional_bounds(A, b, prefixes):
 
 
 def lambda_bounds(grasp):
-    """[lo, hi] of every lambda_j over the applicable set: conditional_bounds with lambda_j taken first.
+    """[lo, hi] of every lambda_j over the applicable set, from 2 ndim LPs on the circumscribed pyramid.
 
     The circumscribed pyramid (mu' = mu) contains the exact cone, so these are valid outer bounds of
     {lambda : N_i lambda in cone_i for all i}.  Returns an array (ndim, 2).
     """
+    from scipy.optimize import linprog  # here, not at import: it is most of the command's start-up
+
     A, b = pyramid_rows(grasp)
     out = np.zeros((grasp.ndim, 2))
     for j in range(grasp.ndim):
-        first = np.r_[j, np.delete(np.arange(grasp.ndim), j)]
-        lo, hi = conditional_bounds(A[:, first], b, np.zeros((1, 0)))     # lambda = 0 always applies
-        if not np.isfinite([lo[0], hi[0]]).all():
-            raise InfeasibleError(f"Rule 1: the applicable grasp forces are unbounded along lambda_{j + 1} "
-                                  "(a contact without f_max)")
-        out[j] = lo[0] + 0.0, hi[0] + 0.0     # no "-0" in reports
+        for s, col in ((1.0, 0), (-1.0, 1)):
+            cost = np.zeros(grasp.ndim)
+            cost[j] = s
+            res = linprog(cost, A_ub=-A, b_ub=-b, bounds=(None, None), method="highs")
+            if res.status != 0:
+                raise InfeasibleError(f"Rule 1: the applicable grasp forces are {res.message.lower()} "
+                                      f"along lambda_{j + 1}")
+            out[j, col] = res.x[j] + 0.0     # no "-0" in reports
     return out
 
 
@@ -103,7 +107,7 @@ def line_cone_interval(c, a, b):
     a = np.atleast_2d(np.asarray(a, float))
     P = a.shape[0]
     lo, hi = np.full(P, -np.inf), np.full(P, np.inf)
-    z = 0 if c.model == "P" else 2
+    z = NORMAL_INDEX[c.model]
     lo, hi = _linear_interval(-a[:, z], -b[z], lo, hi)                 # push: -f_z >= 0
     lo, hi = _linear_interval(c.f_max + a[:, z], b[z], lo, hi)         # bottom: f_z >= -f_max
     if c.model == "SF":

@@ -13,7 +13,7 @@ import math
 import numpy as np
 
 from kdh_kb.errors import KdhError
-from kdh_kb.models.contact import in_cone, split_components
+from kdh_kb.models.contact import NORMAL_INDEX, in_cone, split_components
 from kdh_kb.viz.common import DPI, INSIDE, LIMIT, NORMAL, OUTSIDE, _float, per_contact, require_matplotlib
 
 ARROW_GID, OUTER_GID, INNER_GID, NORMAL_GID = "force-arrow", "cone-outer", "cone-inner", "normal-force"
@@ -25,7 +25,7 @@ def _outer_radius(c, Fi_all):
     f_max = _float(c.get("f_max"))
     if math.isfinite(f_max):
         return c["mu_t"] * f_max, f_max, "f_max"
-    fz = max([np.abs(F[:, -1 if c["model"] == "P" else 2]).max(initial=0.0) for F in Fi_all] + [1.0])
+    fz = max([np.abs(F[:, NORMAL_INDEX[c["model"]]]).max(initial=0.0) for F in Fi_all] + [1.0])
     return c["mu_t"] * fz, fz, "max |f_z| (no f_max)"
 
 
