@@ -110,6 +110,7 @@ class StageStructure:
         stage_J = stage_of[J]
         k = np.arange(S)[:, None]
         self.open_J = (stage_J < 0) | (stage_J >= k)         # rows of J[k] with their t column at stage k
+        self.minus_open = -self.open_J.astype(float)
         self.held_J = stage_J == k                            # rows held at stage k
         self.T = np.flatnonzero(stage_of >= 0)                # held rows: at their levels they fix lambda
         self.T_rows, self.T_cols = np.arange(len(self.T)), self.ndim + stage_of[self.T]
@@ -131,15 +132,15 @@ class StageStructure:
             return None
         M_J = self.M_J
         M_J[:, :, :-1] = A[self.J]
-        M_J[:, :, -1] = np.where(self.open_J, -s[self.J], 0.0)
+        np.multiply(s[self.J], self.minus_open, out=M_J[:, :, -1])
         try:
             M_J_inv = np.linalg.inv(M_J)
         except np.linalg.LinAlgError:
             return None
-        Y = -M_J_inv[:, -1, :]
-        y_max = np.abs(Y).max(axis=1, keepdims=True)
-        if (not np.abs(M_J_inv).max() * np.abs(M_J).max() < COND_MAX or (Y < -KKT_RTOL * y_max).any()
-                or not ((self.open_J & (Y > DUAL_TOL * np.maximum(1.0, y_max))) == self.held_J).all()):
+        minus_Y = M_J_inv[:, -1, :]                          # -y of every stage
+        y_max = np.abs(minus_Y).max(axis=1, keepdims=True)
+        if (not np.abs(M_J_inv).max() * np.abs(M_J).max() < COND_MAX or (minus_Y > KKT_RTOL * y_max).any()
+                or not ((self.open_J & (minus_Y < -DUAL_TOL * np.maximum(1.0, y_max))) == self.held_J).all()):
             return None                                       # another row would be held: the structure changed
         K = self.K
         K[:, :-self.S] = A[self.T]
@@ -157,7 +158,7 @@ class StageStructure:
         if r.min() < 0 and (r < -KKT_RTOL * (np.abs(b) + np.abs(A) @ np.abs(lam) + np.abs(need))).any():
             return None
         y0 = np.zeros(len(b))
-        y0[self.J[0]] = np.maximum(Y[0], 0.0)
+        y0[self.J[0]] = -np.minimum(minus_Y[0], 0.0)
         return lam, levels, y0
 
 
@@ -210,6 +211,8 @@ class MarginSolver:
             out.levels.append(float(x[-1]))
             out.iterations += iters
             out.warm_stages += warm
+            if not self.lexicographic:
+                break
             pinned = self._hold(level, stage_of, k, free, y, x[-1], A)
             out.pinned = bool(pinned)
             if pinned is not False:
