@@ -44,10 +44,11 @@ def test_stream_gives_the_lambda_of_optimize_on_every_bundled_task(path):
         assert np.allclose(r.F, ref.F, rtol=0, atol=1e-9 * max(1.0, np.abs(ref.F).max()))
 
 
-def test_stream_follows_optimize_along_a_motion():
-    """The peg moved through its tolerance box: every step's lambda equals a fresh optimize() of that grasp,
-    most steps without HiGHS."""
-    task = load_task(PEG)
+@pytest.mark.parametrize("name", ["peg_in_hole", "four_finger_box", "peg_mixed_contacts", "bare_box_mixed"])
+def test_stream_follows_optimize_along_a_motion(name):
+    """The object moved through the peg's tolerance box: every step's lambda equals a fresh optimize() of that
+    grasp, most steps without HiGHS (1 to 7 lexicographic stages, hands and bare contacts, P / PF / SF)."""
+    task = load_task(TASKS / f"{name}.yaml")
     W = task.force_area.vertices
     warm, highs = MarginStream(task.grasp), MarginStream(task.grasp, warm=False)
     for g in peg_stream(task, 12):
