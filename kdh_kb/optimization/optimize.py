@@ -95,6 +95,8 @@ def register_solver(name, objectives, summary):
 
 @register_solver("lp", OBJECTIVES, "exact LP (HiGHS); the margin's lexicographic max-min point")
 def solve_lp(problem, B, b, s, vertex, vertices):
+    """The ``lp`` back-end (arguments and answer: :class:`Backend`): the margin LP's lexicographic max-min point
+    by a fresh :class:`MarginSolver`, or the normal-force LP."""
     if problem["objective"] != "margin":
         return solve_normal(problem, B, b, vertex, vertices)
     solver = MarginSolver(lexicographic=problem["opts"].get("lexicographic", True), warm=False)
@@ -103,6 +105,7 @@ def solve_lp(problem, B, b, s, vertex, vertices):
 
 @register_solver("socp", OBJECTIVES, "exact circular cones (Clarabel)")
 def solve_socp(problem, B, b, s, vertex, vertices):
+    """The ``socp`` back-end (arguments and answer: :class:`Backend`): exact cones, optimization.cone_answer."""
     from kdh_kb.optimization.cone_answer import solve_exact_cone
 
     return solve_exact_cone(problem, B, b, vertex, vertices)
@@ -110,6 +113,7 @@ def solve_socp(problem, B, b, s, vertex, vertices):
 
 @register_solver("hooke-jeeves", ("margin",), "the paper's direct search on d(lambda)")
 def solve_hooke_jeeves(problem, B, b, s, vertex, vertices):
+    """The ``hooke-jeeves`` back-end (arguments and answer: :class:`Backend`): optimization.direct_search."""
     from kdh_kb.optimization.direct_search import solve_direct_search
 
     return solve_direct_search("hooke-jeeves", problem, problem["A"], b, s, vertex, vertices)
@@ -117,6 +121,7 @@ def solve_hooke_jeeves(problem, B, b, s, vertex, vertices):
 
 @register_solver("parallel-hooke-jeeves", ("margin",), "multi-start Hooke-Jeeves over regions (section 8)")
 def solve_parallel_hooke_jeeves(problem, B, b, s, vertex, vertices):
+    """The ``parallel-hooke-jeeves`` back-end (arguments and answer: :class:`Backend`)."""
     from kdh_kb.optimization.direct_search import solve_direct_search
 
     return solve_direct_search("parallel-hooke-jeeves", problem, problem["A"], b, s, vertex, vertices)
@@ -248,6 +253,8 @@ def combined_answer(rs, values, objective):
 
 
 def solve_normal(ctx, B, b, vertex, vertices):
+    """The min-max-normal or min-sum-normal LP of the rows b (r,) over the vertices (k,): the checked answer,
+    or the margin LP's verdict when it is infeasible."""
     grasp, A = ctx["grasp"], ctx["A"]
     F_p = grasp.manipulation_force(ctx["W"][vertices])
     Nz, rhs = normal_force_rows(grasp, F_p, ctx["objective"])
