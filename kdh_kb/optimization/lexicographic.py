@@ -173,7 +173,7 @@ class MarginSolver:
 
     def __init__(self, lexicographic=True, warm=True):
         self.lexicographic, self.warm = lexicographic, warm
-        self.lp = None
+        self.lp = [None, None]          # HiGHS models: the first stage's and the later stages'
         self.bases = []                 # per stage: the n active rows of the last answer (or None)
         self.structure = None           # the stages of the last pinned answer (StageStructure)
         self.last = None                # the last MarginAnswer
@@ -254,13 +254,14 @@ class MarginSolver:
             kkt = stage_kkt_point(M, lo, c, J)
             if kkt is not None:
                 return "optimal", kkt[0], kkt[1], 0, True
-        if self.lp is None:
+        lp = self.lp[min(k, 1)]         # the first stage restarts from its own last basis, the later ones share one
+        if lp is None:
             from kdh_kb.optimization.lp import HighsLP
-            self.lp = HighsLP(M, lo, c)
+            lp = self.lp[min(k, 1)] = HighsLP(M, lo, c)
         else:
-            self.lp.set_matrix(M, lo)
-        status, x, y, iters = self.lp.solve()
-        basis = self.lp.active_rows() if status == "optimal" else None
+            lp.set_matrix(M, lo)
+        status, x, y, iters = lp.solve()
+        basis = lp.active_rows() if status == "optimal" else None
         if k < len(self.bases):
             self.bases[k] = basis
         else:
