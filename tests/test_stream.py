@@ -119,3 +119,36 @@ def test_every_backend_is_in_the_one_registry():
     assert SOLVERS == tuple(BACKENDS) == ("lp", "socp", "hooke-jeeves", "parallel-hooke-jeeves")
     assert BACKENDS["hooke-jeeves"].objectives == ("margin",)
     assert set(BACKENDS["lp"].objectives) == {"margin", "min-max-normal", "min-sum-normal"}
+
+
+def distinct(levels):
+    """The stages' levels without repeats (a solver whose dual holds fewer rows repeats a level)."""
+    return [t for k, t in enumerate(levels) if k == 0 or t > levels[k - 1] + 1e-9 * max(1.0, abs(t))]
+
+
+def test_warm_stages_equal_fresh_solves_on_degenerate_problems():
+    """240 problems whose rows are the 18 directions +-e_i and +-e_i +- e_j (so optimal faces are flats and
+    the lexicographic point takes 1 to 4 stages), changed a little (the structure stays) or a lot (it
+    changes): the solver that remembers its active sets ends where a fresh HiGHS solve does, every time."""
+    import itertools
+
+    dirs = [sign * np.eye(3)[i] for i in range(3) for sign in (1.0, -1.0)]
+    dirs += [si * np.eye(3)[i] + sj * np.eye(3)[j] for i, j in itertools.combinations(range(3), 2)
+             for si, sj in itertools.product((1.0, -1.0), repeat=2)]
+    dirs = np.array(dirs)
+    rng = np.random.default_rng(5)
+    stages, warm_solves = [], 0
+    for _ in range(40):
+        A = dirs[rng.choice(len(dirs), 12, replace=False)]
+        b = -rng.integers(1, 6, size=12).astype(float)
+        s = np.linalg.norm(A, axis=1)
+        solver = MarginSolver()
+        for step in range(6):
+            b_step = b + (rng.normal(scale=1e-3, size=12) if step % 3 else rng.integers(0, 2, size=12))
+            warm, fresh = solver.solve(A, b_step, s), MarginSolver(warm=False).solve(A, b_step, s)
+            assert warm.status == fresh.status == "optimal" and fresh.pinned
+            assert relative_gap(warm.lam, fresh.lam) < 1e-9
+            assert distinct(warm.levels) == pytest.approx(distinct(fresh.levels), rel=1e-9, abs=1e-9)
+            stages.append(len(fresh.levels))
+            warm_solves += warm.warm_stages == len(warm.levels)
+    assert set(stages) == {1, 2, 3, 4} and warm_solves > 50
