@@ -6,10 +6,11 @@ import pytest
 from conftest import PEG, TASKS
 
 from kdh_kb.bench.optimize import peg_stream
+from kdh_kb.errors import KdhError
 from kdh_kb.io.taskfile import load_task
 from kdh_kb.optimization.constraints import constraint_system, lambda_system, margins, robust_rhs, row_scales
 from kdh_kb.optimization.lexicographic import MarginSolver, stage_kkt_point
-from kdh_kb.optimization.optimize import BACKENDS, SOLVERS, optimize
+from kdh_kb.optimization.optimize import BACKENDS, SOLVERS, checked_answer, optimize, register_solver
 from kdh_kb.optimization.stream import MarginStream
 
 TASK_FILES = sorted(p for p in TASKS.glob("*.yaml") if not p.name.startswith("sweep_"))
@@ -115,10 +116,21 @@ def test_stage_kkt_point_accepts_only_an_optimum():
     assert stage_kkt_point(M, lo, c, np.array([0, 2])) is None
 
 
-def test_every_backend_is_in_the_one_registry():
+def test_every_backend_is_in_the_one_registry(monkeypatch):
+    """The four solvers are the registry's; a back-end added to it is dispatched to, and its answer is checked
+    outside it like every other (lambda = 0 on the peg: the manipulation force alone breaks the pyramids)."""
     assert SOLVERS == tuple(BACKENDS) == ("lp", "socp", "hooke-jeeves", "parallel-hooke-jeeves")
     assert BACKENDS["hooke-jeeves"].objectives == ("margin",)
     assert set(BACKENDS["lp"].objectives) == {"margin", "min-max-normal", "min-sum-normal"}
+    monkeypatch.setitem(BACKENDS, "zero", BACKENDS["lp"])
+    register_solver("zero", ("margin",))(
+        lambda problem, B, b, s, vertex, vertices: checked_answer(
+            problem, problem["A"], b, s, vertex, np.zeros(problem["A"].shape[1]), 1.0, 0, {}, vertices=vertices))
+    task = load_task(PEG)
+    r = optimize(task.grasp, task.force_area.vertices, solver="zero")
+    assert r.solver == "zero" and not r.success and r.status == "failed check" and np.all(r.lam == 0)
+    with pytest.raises(KdhError, match="zero maximises the paper's margin"):
+        optimize(task.grasp, task.force_area.vertices, solver="zero", objective="min-sum-normal")
 
 
 def distinct(levels):

@@ -70,7 +70,7 @@ SOCP_NOTE = ("the exact-cone SOCP measures margins in contact-force space (dista
 class Backend:
     """A solver of the dispatch.
 
-    name : what ``solver=`` says;  objectives : the objectives it optimises;  summary : one line for help texts;
+    name : what ``solver=`` says;  objectives : the objectives it optimises;
     solve : ``solve(problem, B, b, s, vertex, vertices) -> answer`` (the dict of ``checked_answer``) for the
     rows ``A lambda >= b`` (b (r,) the row-wise maximum of B (k, r) over the problem's vertices ``vertices``
     (k,), ``vertex`` (r,) the vertex of each row) and the row scales s (r,)
@@ -78,22 +78,21 @@ class Backend:
 
     name: str
     objectives: tuple
-    summary: str
     solve: Callable
 
 
 BACKENDS: dict[str, Backend] = {}
 
 
-def register_solver(name, objectives, summary):
+def register_solver(name, objectives):
     """Add a back-end to the dispatch (a decorator of its solve function)."""
     def add(solve):
-        BACKENDS[name] = Backend(name, tuple(objectives), summary, solve)
+        BACKENDS[name] = Backend(name, tuple(objectives), solve)
         return solve
     return add
 
 
-@register_solver("lp", OBJECTIVES, "exact LP (HiGHS); the margin's lexicographic max-min point")
+@register_solver("lp", OBJECTIVES)
 def solve_lp(problem, B, b, s, vertex, vertices):
     """The ``lp`` back-end (arguments and answer: :class:`Backend`): the margin LP's lexicographic max-min point
     by a fresh :class:`MarginSolver`, or the normal-force LP."""
@@ -103,7 +102,7 @@ def solve_lp(problem, B, b, s, vertex, vertices):
     return margin_answer(problem, solver, b, s, vertex, vertices)
 
 
-@register_solver("socp", OBJECTIVES, "exact circular cones (Clarabel)")
+@register_solver("socp", OBJECTIVES)
 def solve_socp(problem, B, b, s, vertex, vertices):
     """The ``socp`` back-end (arguments and answer: :class:`Backend`): exact cones, optimization.cone_answer."""
     from kdh_kb.optimization.cone_answer import solve_exact_cone
@@ -111,7 +110,7 @@ def solve_socp(problem, B, b, s, vertex, vertices):
     return solve_exact_cone(problem, B, b, vertex, vertices)
 
 
-@register_solver("hooke-jeeves", ("margin",), "the paper's direct search on d(lambda)")
+@register_solver("hooke-jeeves", ("margin",))
 def solve_hooke_jeeves(problem, B, b, s, vertex, vertices):
     """The ``hooke-jeeves`` back-end (arguments and answer: :class:`Backend`): optimization.direct_search."""
     from kdh_kb.optimization.direct_search import solve_direct_search
@@ -119,7 +118,7 @@ def solve_hooke_jeeves(problem, B, b, s, vertex, vertices):
     return solve_direct_search("hooke-jeeves", problem, problem["A"], b, s, vertex, vertices)
 
 
-@register_solver("parallel-hooke-jeeves", ("margin",), "multi-start Hooke-Jeeves over regions (section 8)")
+@register_solver("parallel-hooke-jeeves", ("margin",))
 def solve_parallel_hooke_jeeves(problem, B, b, s, vertex, vertices):
     """The ``parallel-hooke-jeeves`` back-end (arguments and answer: :class:`Backend`)."""
     from kdh_kb.optimization.direct_search import solve_direct_search
@@ -198,7 +197,7 @@ def optimize(grasp, W, *, solver="lp", objective="margin", distance="geometric",
 
 def check_arguments(W, solver, objective, distance, mode, pyramid):
     """The choices checked against what the dispatch offers; W as a finite (K, 6) array."""
-    check_choice("solver", solver, SOLVERS)
+    check_choice("solver", solver, tuple(BACKENDS))
     check_choice("objective", objective, OBJECTIVES)
     check_choice("distance", distance, DISTANCES)
     check_choice("mode", mode, MODES)
