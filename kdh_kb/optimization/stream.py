@@ -49,7 +49,7 @@ class MarginStream:
         self.distance, self.pyramid, self.torque_limits = distance, pyramid, torque_limits
         self.cs = constraint_system(grasp, pyramid, torque_limits)
         nf = len(self.cs.friction_rows)
-        self.nf, self.t_joint, self.t_sign = nf, self.cs.torque_joint[nf:], self.cs.torque_sign[nf:, None]
+        self.t_joint, self.t_sign = self.cs.torque_joint[nf:], self.cs.torque_sign[nf:, None]
         self.signature = (grasp.m, grasp.ndim, grasp.D.shape)
         self.problem = {"cs": self.cs, "objective": "margin", "units": message_units({"units": units}),
                         "pyramid": pyramid, "torque_limits": torque_limits, "opts": {},
@@ -68,10 +68,10 @@ class MarginStream:
         if len(self.t_joint):
             np.multiply(self.t_sign, grasp.D[self.t_joint], out=self.H_torque)
         A = H @ grasp.N
-        F_p = W @ grasp.G_pinv.T                           # f_p(w_k) = -G* w_k, every vertex ...
-        B = F_p @ H.T                                      # ... negated: B = g - H f_p(w_k)
+        F_p = W @ grasp.G_pinv.T                           # G* w_k of every vertex (= -f_p(w_k)), ...
+        B = F_p @ H.T                                      # ... so B = g + H G* w_k = g - H f_p(w_k)
         B += self.cs.g
-        F_p *= -1.0
+        F_p *= -1.0                                        # f_p(w_k)
         which = B.argmax(axis=0)
         b = B.max(axis=0)
         problem = dict(self.problem, grasp=grasp, W=W, A=A, H=H, F_p=F_p)
