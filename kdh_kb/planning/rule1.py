@@ -22,7 +22,7 @@ from __future__ import annotations
 import numpy as np
 
 from kdh_kb.errors import BudgetError, InfeasibleError
-from kdh_kb.models.contact import cone_margins
+from kdh_kb.models.contact import NORMAL_INDEX, cone_margins
 from kdh_kb.optimization.constraints import friction_block
 from kdh_kb.optimization.lp import HighsLP
 
@@ -107,7 +107,7 @@ def line_cone_interval(c, a, b):
     a = np.atleast_2d(np.asarray(a, float))
     P = a.shape[0]
     lo, hi = np.full(P, -np.inf), np.full(P, np.inf)
-    z = 0 if c.model == "P" else 2
+    z = NORMAL_INDEX[c.model]
     lo, hi = _linear_interval(-a[:, z], -b[z], lo, hi)                 # push: -f_z >= 0
     lo, hi = _linear_interval(c.f_max + a[:, z], b[z], lo, hi)         # bottom: f_z >= -f_max
     if c.model == "SF":
