@@ -82,7 +82,13 @@ def test_peg_insertion_fast_path_equals_the_plain_path(peg):
         [(e["kind"], e["step"], e["finger"], e["quantity"], e["stop"]) for e in plain.events]
     assert [(m["name"], m["steps"], m["ended_by"]) for m in fast.moves] == \
         [(m["name"], m["steps"], m["ended_by"]) for m in plain.moves]
-    assert_same(fast.steps, plain.steps, "steps")
+    # lambda and the geometry element by element; the contact forces and torques norm-wise: they are sums of
+    # large terms, so the lambda's 1e-11 round-off between the two step grasps shows up element-wise at 1.2e-9
+    # in a near-zero torque (from step 151, where the lexicographic stages begin to decide lambda)
+    forces = ("joint_torques", "contact_forces")
+    assert_same([{k: v for k, v in s.items() if k not in forces} for s in fast.steps],
+                [{k: v for k, v in s.items() if k not in forces} for s in plain.steps], "steps")
+    assert_same(fast.steps, plain.steps, "steps", normwise=True)
     assert all(s["lambda"] is not None for s in fast.steps)      # forces at every step, compared too
 
 
