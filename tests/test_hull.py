@@ -3,7 +3,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from kdh_kb.math.hull import extreme_rows, in_hull, l1_distance_to_hull
+from kdh_kb.math.hull import extreme_indices, extreme_rows, in_hull, l1_distance_to_hull, strict_maximisers
 
 
 def per_row_lp(V, rtol=1e-9):
@@ -31,3 +31,67 @@ def test_random_clouds_agree_with_the_definition():
         assert np.all(in_hull(E, V, tol=1e-9))
         expected = per_row_lp(V / np.abs(V).max(axis=0))
         assert len(E) == len(expected)
+
+
+def cube_with_points_on_its_faces(d):
+    """The 2^d corners of the unit cube, the centres of its edges and faces and its centre: only the corners are
+    extreme, and every other row lies exactly on the boundary or inside (what qhull may keep by precision)."""
+    corners = np.array(np.meshgrid(*[[0.0, 1.0]] * d, indexing="ij")).reshape(d, -1).T
+    halves = np.array(np.meshgrid(*[[0.0, 0.5, 1.0]] * d, indexing="ij")).reshape(d, -1).T
+    return corners, np.vstack([halves, corners])
+
+
+def test_extreme_indices_of_a_cube_with_boundary_points_are_its_corners():
+    for d in (2, 3, 4):
+        corners, V = cube_with_points_on_its_faces(d)
+        idx = extreme_indices(V)
+        assert sorted(map(tuple, V[idx])) == sorted(map(tuple, corners))
+        assert np.all(np.diff(idx) > 0)                       # ascending: the first of equal rows, in order
+
+
+def test_extreme_indices_agree_with_an_lp_of_every_row_in_a_flat_subspace():
+    """A cloud in a 4-dimensional affine subspace of R^7 (as the mapped force area of a grasp lies in range G*),
+    half of it inside: the same rows as the plain per-row LP, and the hull of the kept rows holds every row."""
+    rng = np.random.default_rng(7)
+    P = rng.normal(size=(25, 4))
+    V = np.vstack([P, rng.dirichlet(np.ones(25), size=25) @ P]) @ rng.normal(size=(4, 7)) + rng.normal(size=7)
+    idx = extreme_indices(V)
+    Vs = V / np.abs(V).max(axis=0)
+    expected = [k for k in range(len(V)) if l1_distance_to_hull(np.delete(Vs, k, axis=0), Vs[k]) > 1e-9]
+    assert idx.tolist() == expected
+    assert np.all(in_hull(V[idx], V, tol=1e-9))
+
+
+def test_a_certified_row_is_always_extreme():
+    """strict_maximisers only certifies rows that the exact LP also calls extreme, whatever the direction given."""
+    rng = np.random.default_rng(11)
+    Y = np.vstack([rng.normal(size=(30, 3)), np.zeros((1, 3))])
+    cand = np.arange(len(Y))
+    D_centre = Y - Y.mean(axis=0)
+    for D in (D_centre, D_centre + rng.normal(size=(len(Y), 3)), np.tile(rng.normal(size=3), (len(Y), 1))):
+        sure = strict_maximisers(Y, cand, D)
+        assert sure.any()
+        for k in np.flatnonzero(sure):
+            assert l1_distance_to_hull(np.delete(Y, k, axis=0), Y[k]) > 1e-9
+    assert not strict_maximisers(Y, np.array([30]), np.ones((1, 3)))[0]    # the origin is inside
+
+
+def test_without_qhull_every_row_is_tested_and_the_answer_is_the_same(monkeypatch):
+    import scipy.spatial
+
+    corners, V = cube_with_points_on_its_faces(3)
+    expected = extreme_indices(V)
+
+    def fails(*args, **kwargs):
+        raise scipy.spatial.QhullError("QH6154 initial simplex is flat")
+
+    monkeypatch.setattr(scipy.spatial, "ConvexHull", fails)
+    assert extreme_indices(V).tolist() == expected.tolist()
+
+
+def test_affinely_independent_and_collinear_rows():
+    simplex = np.array([[0.0, 0.0, 0.0], [1.0, 0.0, 0.0], [0.0, 2.0, 0.0], [0.0, 0.0, 3.0]])
+    assert extreme_indices(simplex).tolist() == [0, 1, 2, 3]
+    line = np.array([[1.0, 1.0], [0.0, 0.0], [0.5, 0.5], [2.0, 2.0], [2.0, 2.0]])
+    assert extreme_indices(line).tolist() == [1, 3]
+    assert extreme_indices(np.ones((3, 4))).tolist() == [0]

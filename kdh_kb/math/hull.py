@@ -1,10 +1,12 @@
 """Convex hulls of point sets in any dimension: distinct rows, extreme rows, membership.
 
 One extreme-point method for the whole package (task files' ``keep: extreme``, the force simulator's wrench
-cloud): qhull proposes candidates in the points' own affine subspace, with every column scaled to unit size
-(forces in mN and moments in mN*mm differ by orders of magnitude), and an exact LP keeps only the candidates
-that are not convex combinations of the other candidates.  qhull's vertex set contains every extreme point;
-the LP removes the points that qhull keeps on a facet within its precision.  A convex constraint that holds
+cloud, the planner's and the optimiser's vertices): qhull proposes candidates in the points' own affine
+subspace, with every column scaled to unit size (forces in mN and moments in mN*mm differ by orders of
+magnitude); a candidate that is the strict maximiser of a linear function (the sum of its facets' normals) is
+extreme at once, and an exact LP keeps only those of the others that are not convex combinations of the other
+candidates.  qhull's vertex set contains every extreme point; the LP removes the points that qhull keeps on a
+facet within its precision.  A convex constraint that holds
 at the extreme rows holds at every row.
 """
 from __future__ import annotations
@@ -15,6 +17,16 @@ FLAT_RTOL = 1e-9       # relative singular value below which a direction of the 
 EXTREME_RTOL = 1e-9    # a row is extreme when its L1 distance to the hull of the others exceeds this (unit columns)
 
 
+def unique_row_indices(V, decimals=12):
+    """Indices of the first of every set of equal rows of V (rounded to ``decimals``), ascending.
+
+    >>> unique_row_indices(np.array([[1.0, 2.0], [0.0, 1.0], [1.0, 2.0]])).tolist()
+    [0, 1]
+    """
+    _, idx = np.unique(np.round(np.asarray(V, float), decimals), axis=0, return_index=True)
+    return np.sort(idx)
+
+
 def unique_rows(V, decimals=12):
     """The distinct rows of V (rounded to ``decimals``) in order of first appearance.
 
@@ -22,8 +34,7 @@ def unique_rows(V, decimals=12):
     [[1.0, 2.0], [0.0, 1.0]]
     """
     V = np.asarray(V, float)
-    _, idx = np.unique(np.round(V, decimals), axis=0, return_index=True)
-    return V[np.sort(idx)]
+    return V[unique_row_indices(V, decimals)]
 
 
 def affine_basis(W, rtol=FLAT_RTOL):
@@ -47,20 +58,44 @@ def _column_scaled(V):
     return V / scale
 
 
-def _qhull_candidates(Vs):
-    """Indices of the rows that qhull calls vertices, in the rows' affine subspace (a superset of the extremes)."""
+def _qhull_candidates(Y):
+    """qhull's vertices of the rows of Y (full-dimensional coordinates, k >= 2) and, for each, the sum of the
+    outward normals of its facets: (indices (c,), directions (c, k)).  The vertex set holds every extreme row;
+    a direction is None where qhull gave up (every row then stays a candidate, to be tested by LP)."""
     from scipy.spatial import ConvexHull, QhullError
 
-    c, B = affine_basis(Vs)
-    if len(B) == 0:
-        return np.array([0])
-    Y = (Vs - c) @ B.T
-    if len(B) == 1:
-        return np.unique([int(np.argmin(Y[:, 0])), int(np.argmax(Y[:, 0]))])
     try:
-        return np.sort(ConvexHull(Y).vertices)
+        hull = ConvexHull(Y)
     except QhullError:            # degenerate in qhull's own precision: every row stays a candidate
-        return np.arange(len(Vs))
+        return np.arange(len(Y)), None
+    D = np.zeros_like(Y)
+    normals = hull.equations[:, :-1]
+    np.add.at(D, hull.simplices.ravel(), np.repeat(normals, hull.simplices.shape[1], axis=0))
+    cand = np.sort(hull.vertices)
+    return cand, D[cand]
+
+
+def strict_maximisers(Y, cand, D, rtol=EXTREME_RTOL, block=2**21):
+    """For each candidate row cand[i]: does the direction D[i] take its maximum over the rows of Y at that row
+    alone, ahead of every other row by more than rtol (Euclidean, D normalised)?  Such a row is a vertex of the
+    hull (a linear function with a unique maximiser over a finite set peaks at a vertex), and its distance to
+    the hull of the other rows exceeds rtol.  Returns a bool array (c,).
+
+    >>> Y = np.array([[0.0, 0.0], [1.0, 0.0], [0.0, 1.0], [0.5, 0.0]])
+    >>> strict_maximisers(Y, np.array([1, 3]), np.array([[1.0, 0.0], [0.0, -1.0]])).tolist()
+    [True, False]
+    """
+    norm = np.linalg.norm(D, axis=1)
+    ok = norm > 0
+    U = D / np.where(ok, norm, 1.0)[:, None]
+    out = np.zeros(len(cand), bool)
+    step = max(1, block // max(len(Y), 1))
+    for a in range(0, len(cand), step):
+        S = Y @ U[a:a + step].T                                   # (n, b) heights of every row
+        own = S[cand[a:a + step], np.arange(S.shape[1])]
+        S[cand[a:a + step], np.arange(S.shape[1])] = -np.inf
+        out[a:a + step] = own - S.max(axis=0) > rtol
+    return out & ok
 
 
 def l1_distance_to_hull(P, x):
@@ -75,6 +110,39 @@ def l1_distance_to_hull(P, x):
     return float(res.fun) if res.status == 0 else np.inf
 
 
+def extreme_indices(V, rtol=EXTREME_RTOL):
+    """Indices into V of its distinct rows that are not convex combinations of the others (the first of equal
+    rows), ascending; flat sets too.
+
+    qhull proposes the candidates; a candidate that is the strict maximiser of the sum of its facets' normals
+    is a vertex at once (``strict_maximisers``), and only the others are tested by an exact LP against the
+    remaining candidates (``l1_distance_to_hull``).
+
+    >>> square = np.array([[0.0, 0.0], [1.0, 0.0], [1.0, 1.0], [0.0, 1.0], [0.5, 0.5], [0.0, 0.0]])
+    >>> extreme_indices(square).tolist()
+    [0, 1, 2, 3]
+    """
+    first = unique_row_indices(V)
+    if len(first) <= 1:
+        return first
+    Vs = _column_scaled(np.asarray(V, float)[first])
+    c, B = affine_basis(Vs)
+    Y = (Vs - c) @ B.T                              # coordinates in the rows' own affine subspace
+    if len(B) == 0:
+        return first[:1]
+    if len(first) <= len(B) + 1:                    # affinely independent: each row is a vertex of a simplex
+        return first
+    if len(B) == 1:
+        return first[np.unique([int(np.argmin(Y[:, 0])), int(np.argmax(Y[:, 0]))])]
+    cand, D = _qhull_candidates(Y)
+    if D is None:
+        D = Y[cand] - Y.mean(axis=0)
+    sure = strict_maximisers(Y, cand, D, rtol)
+    keep = [k for i, k in enumerate(cand)
+            if sure[i] or l1_distance_to_hull(Vs[np.delete(cand, i)], Vs[k]) > rtol]
+    return first[np.asarray(keep, int)]
+
+
 def extreme_rows(V, rtol=EXTREME_RTOL):
     """The distinct rows of V that are not convex combinations of the others, in order (flat sets too).
 
@@ -82,14 +150,8 @@ def extreme_rows(V, rtol=EXTREME_RTOL):
     >>> extreme_rows(square).tolist()
     [[0.0, 0.0], [1.0, 0.0], [1.0, 1.0], [0.0, 1.0]]
     """
-    V = unique_rows(V)
-    if len(V) <= 1:
-        return V
-    Vs = _column_scaled(V)
-    cand = _qhull_candidates(Vs)
-    keep = [k for i, k in enumerate(cand)
-            if len(cand) == 1 or l1_distance_to_hull(Vs[np.delete(cand, i)], Vs[k]) > rtol]
-    return V[np.asarray(keep, int)]
+    V = np.asarray(V, float)
+    return V[extreme_indices(V, rtol)]
 
 
 def in_hull(V, W, tol=1e-7):
