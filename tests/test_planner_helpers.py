@@ -128,10 +128,32 @@ def test_budget_error_names_grid_ndim_and_budget():
 
 
 def test_distinct_vertices_and_weights():
-    W = load_task(PEG).force_area.vertices
-    W_d, w, index = gp.distinct_vertices(W)
-    assert len(W) == 64 and len(W_d) == 8 and w.sum() == 64
-    np.testing.assert_array_equal(W_d[index], W)
+    task = load_task(PEG)
+    W = task.force_area.vertices
+    p = gp.PlanningProblem(task.grasp, W)
+    assert p.map_forward() == 8 and len(W) == 64 and p.weights.sum() == 64
+    np.testing.assert_array_equal(p.W_d[p.index], W)
+
+
+def test_vertices_inside_the_mapped_area_take_no_part():
+    """The peg's box plus its centre, the centres of its faces and random points inside: the same 8 extreme
+    points, weighted as before, so the same plan; Psi over all vertices (checked on every one) is the same."""
+    from kdh_kb.knowledge.planner import plan_grasp
+
+    task = load_task(PEG)
+    W = task.force_area.vertices
+    lo, hi = W.min(axis=0), W.max(axis=0)
+    inside = np.vstack([(lo + hi) / 2, lo + RNG.uniform(size=(40, 6)) * (hi - lo)])
+    W_more = np.vstack([inside[:20], W, inside[20:]])
+    p = gp.PlanningProblem(task.grasp, W_more)
+    assert p.map_forward() == 8 and p.weights.sum() == 64 and (p.index < 0).sum() == 41
+    settings = dict(task.planner) | {"grid": 13}
+    plain, more = plan_grasp(task.grasp, W, settings), plan_grasp(task.grasp, W_more, settings)
+    assert plain.success and more.success
+    np.testing.assert_array_equal(more.lam, plain.lam)
+    assert more.psi == pytest.approx(plain.psi, rel=1e-12) and len(more.F) == len(W_more)
+    assert any("8 distinct extreme points of the mapped area; 41 inside it cannot bind" in line
+               for line in more.explanation)
 
 
 def test_single_searches_against_brute_force():

@@ -71,7 +71,10 @@ class PlannerHelpers:
 
     def describe_forward(self):
         p, g = self.p, self.p.grasp
-        return (f"Mapping forward: {len(p.W)} force-area vertices ({len(p.W_d)} distinct) become manipulation forces "
+        inside = int((p.index < 0).sum())
+        kept = f"{len(p.W_d)} distinct" + (
+            f" extreme points of the mapped area; {inside} inside it cannot bind" if inside else "")
+        return (f"Mapping forward: {len(p.W)} force-area vertices ({kept}) become manipulation forces "
                 f"f_p^k = G* (-w_ext^k) in contact space (m = {g.m}, rank G = {g.rank}, ndim = {g.ndim}, "
                 f"{g.null_kind} null basis).")
 

@@ -154,6 +154,25 @@ def extreme_rows(V, rtol=EXTREME_RTOL):
     return V[extreme_indices(V, rtol)]
 
 
+def extreme_groups(V, rtol=EXTREME_RTOL):
+    """The distinct extreme rows of V and where every row of V went: (keep (E,) indices into V as
+    ``extreme_indices``, weights (E,) how many rows equal each kept one, index (K,) the kept row each row
+    equals, -1 for a row that lies inside the hull of the others).
+
+    >>> keep, weights, index = extreme_groups(np.array([[0.0], [2.0], [1.0], [0.0]]))
+    >>> keep.tolist(), weights.tolist(), index.tolist()
+    ([0, 1], [2.0, 1.0], [0, 1, -1, 0])
+    """
+    V = np.asarray(V, float)
+    _, group = np.unique(np.round(V, 12), axis=0, return_inverse=True)    # the rounding of unique_row_indices
+    group = group.ravel()
+    keep = extreme_indices(V, rtol)
+    slot = np.full(group.max() + 1, -1)
+    slot[group[keep]] = np.arange(len(keep))
+    index = slot[group]
+    return keep, np.bincount(index[index >= 0], minlength=len(keep)).astype(float), index
+
+
 def in_hull(V, W, tol=1e-7):
     """For each row of W: is it a convex combination of the rows of V, up to tol (relative, L1)?
 

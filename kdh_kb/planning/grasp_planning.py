@@ -20,9 +20,15 @@ import numpy as np
 
 from kdh_kb.errors import KdhError
 from kdh_kb.math.centroid import hull_centroid
+from kdh_kb.math.hull import extreme_groups
 from kdh_kb.models.contact import cone_margins
-from kdh_kb.planning.rule1 import (RULE1_METHODS, applicable_grasp_forces, applicable_mask,  # noqa: F401
-                                   lambda_bounds, line_cone_interval)
+from kdh_kb.planning.rule1 import (  # noqa: F401
+    RULE1_METHODS,
+    applicable_grasp_forces,
+    applicable_mask,
+    lambda_bounds,
+    line_cone_interval,
+)
 
 DEFAULTS = {"eps0": 0.01, "omega0": 0.0, "grid": 41, "budget": 400_000, "refine": 0,
             "interval_when_unstable": True, "max_bisection_steps": 200,
@@ -151,17 +157,6 @@ def check_settings(settings):
 
 
 # ------------------------------------------------------------------------------------------------
-def distinct_vertices(W):
-    """Distinct rows of W in order of first appearance: (W_d (V, 6), weights (V,), index (K,) into W_d)."""
-    W = np.asarray(W, float)
-    _, first, inverse, counts = np.unique(np.round(W, 9), axis=0, return_index=True, return_inverse=True,
-                                          return_counts=True)
-    order = np.argsort(first)
-    rank = np.empty_like(order)
-    rank[order] = np.arange(len(order))
-    return W[first[order]], counts[order].astype(float), rank[inverse.ravel()]
-
-
 @dataclass
 class Search:
     """One search over the manipulation force area (Rules 2 and 3): per-vertex answers and their mean."""
@@ -205,10 +200,16 @@ class PlanningProblem:
 
     # mapping forward ------------------------------------------------------------------------------
     def map_forward(self):
-        """f_p^k = G* (-w_ext^k) for the distinct vertices; returns their number V."""
-        self.W_d, self.weights, self.index = distinct_vertices(self.W)
-        self.F_p = self.grasp.manipulation_force(self.W_d)                 # (V, m)
-        return len(self.W_d)
+        """f_p^k = G* (-w_ext^k) for the distinct extreme points of the mapped force area; returns their number V.
+
+        Psi is concave in f (a minimum of concave margins), so min_k Psi(f_p^k + f_h) over the whole area is
+        taken at its extreme points: a vertex inside the mapped area (``index`` -1) can bind no constraint
+        and takes no part in the searches.
+        """
+        F_all = self.grasp.manipulation_force(self.W)
+        keep, self.weights, self.index = extreme_groups(F_all)
+        self.W_d, self.F_p = self.W[keep], F_all[keep]                      # (V, 6), (V, m)
+        return len(keep)
 
     # Rule 1 ---------------------------------------------------------------------------------------
     def enumerate_applicable(self):
