@@ -38,7 +38,12 @@ def unique_rows(V, decimals=12):
 
 
 def affine_basis(W, rtol=FLAT_RTOL):
-    """Centre (d,) and orthonormal basis (k, d) of the affine hull of the rows of W (SVD, rank tolerance rtol).
+    """Centre (d,) and orthonormal basis (k, d) of the affine hull of the rows of W (rank tolerance rtol).
+
+    The directions are the eigenvectors q of the (d, d) scatter matrix; whether one is flat is decided by
+    ``|(W - c) q|`` computed from the rows themselves (the singular value, to the rounding of the rows, not
+    of its square), against ``rtol max(1, max|W|) sqrt(n)``.  Only products of the tall matrix, no
+    factorisation of it: an SVD of 10000 x 24 rows took a second with contended BLAS threads, this 1 ms.
 
     >>> c, B = affine_basis(np.array([[0.0, 0.0, 1.0], [2.0, 0.0, 1.0]]))
     >>> c.tolist(), np.abs(B).round(12).tolist()
@@ -46,10 +51,13 @@ def affine_basis(W, rtol=FLAT_RTOL):
     """
     W = np.asarray(W, float)
     c = W.mean(axis=0)
-    _, s, Vt = np.linalg.svd(W - c, full_matrices=False)
+    X = W - c
+    _, Q = np.linalg.eigh(X.T @ X)
+    s = np.linalg.norm(X @ Q, axis=0)                   # |X q| per direction
+    order = np.argsort(-s, kind="stable")
     scale = max(1.0, np.abs(W).max())
     k = int(np.sum(s > rtol * scale * np.sqrt(len(W))))
-    return c, Vt[:k]
+    return c, Q[:, order[:k]].T
 
 
 def _column_scaled(V):
