@@ -1,9 +1,14 @@
-"""``kdh-plan bench --case plan-scaling``: how the section 5 planner grows with ndim and with the force area.
+"""``kdh-plan bench --case plan-scaling`` and ``--case robust-socp``: how the planner and the robust SOCP grow.
 
-Rows, in one run: the whole plan (CLIPS included) of the bare-sphere tasks of ndim 3, 6, 9 and 12 and
+plan-scaling, in one run: the whole plan (CLIPS included) of the bare-sphere tasks of ndim 3, 6, 9 and 12 and
 of the peg, with Rule 1 by nested intervals against the full outer grid where the grid fits in memory
 (same candidates, tested); and the peak RSS of a peg plan whose force area has 4096 or 10000 distinct
-vertices, each in a fresh process, against the stated memory cap of the Psi matrix.
+vertices, all of them extreme (on an ellipsoid), each in a fresh process, against the stated memory cap of
+the Psi matrix.
+
+robust-socp: the exact-cone optimiser on a sphere held at 8 PF contacts with 10000 force-area vertices (the
+64 corners of a wrench box and points inside it), reduced to the extreme points of the mapped area, against
+the same cone program built over every vertex, each in a fresh process (time and peak RSS).
 """
 from __future__ import annotations
 
@@ -11,6 +16,8 @@ import json
 import subprocess
 import sys
 import time
+
+import numpy as np
 
 from kdh_kb.bench.runner import bench_case
 from kdh_kb.resources import find_task
@@ -27,7 +34,9 @@ task = load_task(find_task("peg_in_hole"))
 W = task.force_area.vertices
 lo, hi = W.min(axis=0), W.max(axis=0)
 n = int(sys.argv[1])
-W = np.random.default_rng(0).uniform(lo, hi, size=(n, 6))
+u = np.random.default_rng(0).normal(size=(n, 3))
+W = np.tile((lo + hi) / 2, (n, 1))
+W[:, [0, 2, 4]] += (hi - lo)[[0, 2, 4]] / 2 * u / np.linalg.norm(u, axis=1)[:, None]   # every vertex extreme
 before = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
 t0 = time.perf_counter()
 res = plan_grasp(task.grasp, W, dict(task.planner) | {"grid": int(sys.argv[2])})
@@ -71,13 +80,94 @@ def bench_plan_scaling(quick=False):
         rows.append(row)
     grid = 21     # ~4000 candidates: every search streams Psi (C x V x 8 bytes is over the cap), in minutes, not hours
     for n in ((4096,) if quick else (4096, 10000)):
-        run = subprocess.run([sys.executable, "-c", _RSS_SCRIPT, str(n), str(grid)], capture_output=True, text=True)
-        if run.returncode != 0:
-            rows.append({"what": f"peg plan, {n} distinct vertices: failed ({run.stderr.strip()[-200:]})",
-                         "value": float("nan"), "unit": "MB"})
+        out, why = _fresh_process(_RSS_SCRIPT, n, grid)
+        if out is None:
+            rows.append({"what": f"peg plan, {n} distinct vertices: failed ({why})", "value": float("nan"),
+                         "unit": "MB"})
             continue
-        out = json.loads(run.stdout.strip().splitlines()[-1])
-        rows.append({"what": f"peg plan, grid {grid}, {n} distinct vertices: peak RSS ({out['time']:.1f} s; Psi cap "
-                             f"{MEMORY_CAP / 2**20:.0f} MB, the process held {out['before_mb']:.0f} MB before)",
+        rows.append({"what": f"peg plan, grid {grid}, {n} distinct extreme vertices: peak RSS ({out['time']:.1f} s; "
+                             f"Psi cap {MEMORY_CAP / 2**20:.0f} MB, the process held {out['before_mb']:.0f} MB before)",
                      "value": out["rss_mb"], "unit": "MB"})
     return rows
+
+
+_SOCP_SCRIPT = """
+import json, resource, sys, time
+import clarabel, scipy.spatial
+import numpy as np
+from kdh_kb.bench.plan_scaling import sphere_at_contacts, corners_and_inside
+from kdh_kb.math.hull import extreme_indices
+from kdh_kb.optimization.constraints import constraint_system, row_scales
+from kdh_kb.optimization.optimize import optimize
+from kdh_kb.optimization.socp import socp_rows, solve_socp
+grasp, W = sphere_at_contacts(8), corners_and_inside(int(sys.argv[1]))
+before = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+t0 = time.perf_counter()
+if sys.argv[2] == "reduced":
+    res = optimize(grasp, W, solver="socp")
+    out = {"value": res.value, "status": res.status}
+else:
+    cs = constraint_system(grasp, "inscribed", True)
+    F_p = grasp.manipulation_force(W)
+    scales = row_scales(cs.H @ grasp.N, (cs.g[None, :] - F_p @ cs.H.T).max(axis=0), "force", cs.H)
+    A, b, cones, q, _ = socp_rows(grasp, cs, F_p, "margin", "force", scales)
+    status, x, _, _, _ = solve_socp(A, b, cones, q, x_scale=1e3)
+    out = {"value": float(x[-1]), "status": status}
+out.update(time=time.perf_counter() - t0, rss_mb=resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024,
+           before_mb=before / 1024, kept=len(extreme_indices(grasp.manipulation_force(W))))
+print(json.dumps(out))
+"""
+
+
+def sphere_at_contacts(n, radius=30.0, mu_t=0.5, f_max=10_000.0):
+    """A sphere held at n bare PF contacts spread around its equator, alternately 20 deg above and below."""
+    from kdh_kb.io.taskfile import load_task_text
+
+    phi = 2 * np.pi * np.arange(n) / n
+    theta = np.deg2rad(np.where(np.arange(n) % 2, 20.0, -20.0))
+    P = radius * np.c_[np.cos(theta) * np.cos(phi), np.cos(theta) * np.sin(phi), np.sin(theta)]
+    contacts = "\n".join(f"  - {{name: c{i + 1}, model: PF, point: [{x:.6f}, {y:.6f}, {z:.6f}], mu_t: {mu_t}, "
+                         f"f_max: {f_max}}}" for i, (x, y, z) in enumerate(P))
+    text = (f"task: sphere_{n}pf\nunits: {{length: mm, force: mN, moment: mN*mm, angle: deg}}\nhand: none\n"
+            f"object: {{name: ball, shape: sphere, radius: {radius}, position: [0, 0, 0]}}\n"
+            f"contacts:\n{contacts}\nforce_area: {{vertices: [[0, 0, -1000, 0, 0, 0]]}}\n")
+    return load_task_text(text).grasp
+
+
+def corners_and_inside(n, seed=0):
+    """n wrenches: the 64 corners of the box fx, fy in [-500, 500], fz in [-2000, -1000] mN, moments in
+    [-5000, 5000] mN*mm, and n - 64 random convex combinations of them (a sampled force area)."""
+    lo, hi = np.array([-500, -500, -2000, -5000, -5000, -5000.0]), np.array([500, 500, -1000, 5000, 5000, 5000.0])
+    bits = np.array(np.meshgrid(*[[0.0, 1.0]] * 6, indexing="ij")).reshape(6, -1).T
+    C = lo + bits * (hi - lo)
+    return np.vstack([C, np.random.default_rng(seed).dirichlet(np.ones(64), size=n - 64) @ C])
+
+
+def _fresh_process(script, *args):
+    run = subprocess.run([sys.executable, "-c", script, *map(str, args)], capture_output=True, text=True)
+    if run.returncode != 0:
+        return None, run.stderr.strip()[-200:]
+    return json.loads(run.stdout.strip().splitlines()[-1]), ""
+
+
+@bench_case("robust-socp")
+def bench_robust_socp(quick=False):
+    """The exact-cone optimiser, robust over 10000 force-area vertices at 8 PF contacts: reduced to the extreme
+    points of the mapped area against the cone program over every vertex (fresh processes; time, peak RSS)."""
+    n = 2000 if quick else 10_000
+    red, why = _fresh_process(_SOCP_SCRIPT, n, "reduced")
+    if red is None:
+        return [{"what": f"robust SOCP, {n} vertices x 8 contacts: failed ({why})", "value": float("nan"),
+                 "unit": "s"}]
+    row = {"what": f"robust SOCP, {n} vertices x 8 contacts, reduced to {red['kept']} extreme points "
+                   f"({red['status']}, margin {red['value']:.6g}; peak RSS {red['rss_mb']:.0f} MB)",
+           "value": red["time"], "unit": "s"}
+    full, why = _fresh_process(_SOCP_SCRIPT, n, "all")
+    if full is not None:
+        same = abs(full["value"] - red["value"]) <= 1e-6 * max(1.0, abs(red["value"]))
+        row.update({"baseline": full["time"], "ratio": full["time"] / red["time"],
+                    "baseline_what": f"the cone program over all {n} vertices ({full['status']}, margin "
+                                     f"{full['value']:.6g}, same: {same}; peak RSS {full['rss_mb']:.0f} MB)"})
+    else:
+        row["baseline_what"] = f"the cone program over all {n} vertices failed: {why}"
+    return [row]

@@ -196,8 +196,9 @@ PLANNER = {
                    "description": "largest number of outer points or candidates Rule 1 may examine (BudgetError)"},
         "memory_mb": {"type": "number", "exclusiveMinimum": 0,
                       "description": "memory cap of the Psi matrix and its temporaries (default 256 MB)"},
-        "rule1": {"enum": ["nested", "grid"],
-                  "description": "Rule 1 enumeration: nested intervals (default) or the full outer grid (reference)"},
+        "rule1": {"enum": ["nested", "grid", "exact"],
+                  "description": "Rule 1: nested intervals (default), the full outer grid (reference) or exact "
+                                 "(no enumeration: each vertex's best grasp force by a convex program)"},
         "refine": {"type": "integer", "minimum": 0, "maximum": 30,
                    "description": "local refinements (grid step halved each time) of every per-vertex answer"},
         "interval_when_unstable": {"type": "boolean",

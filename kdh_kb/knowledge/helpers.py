@@ -87,6 +87,9 @@ class PlannerHelpers:
         b = p.enum_info["bounds"]
         names = ["alpha", "beta", "gamma"] if p.grasp.ndim == 3 else [f"lambda_{j + 1}" for j in range(p.grasp.ndim)]
         rng = ", ".join(f"{n} in [{lo:.4g}, {hi:.4g}]" for n, (lo, hi) in zip(names, b))
+        if p.enum_info["method"] == "exact":
+            return (f"Rule 1 (applicable grasp forces): {rng} (LP bounds); not enumerated (planner.rule1: exact): "
+                    f"the applicable set is convex, and every per-vertex search is a convex program over it.")
         return (f"Rule 1 (applicable grasp forces): {rng} (LP bounds); {p.enum_info['grid']} points per axis, "
                 f"{p.enum_info['outer_nonempty']} of {p.enum_info['outer']} outer points have a non-empty innermost "
                 f"interval; {len(p.Lam)} applicable grasp forces f_h = N lambda lie inside every truncated cone.")

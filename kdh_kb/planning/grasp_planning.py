@@ -29,6 +29,7 @@ from kdh_kb.planning.rule1 import (  # noqa: F401
     lambda_bounds,
     line_cone_interval,
 )
+from kdh_kb.planning.rule1_exact import FOUND_RTOL, solve_vertex
 
 DEFAULTS = {"eps0": 0.01, "omega0": 0.0, "grid": 41, "budget": 400_000, "refine": 0,
             "interval_when_unstable": True, "max_bisection_steps": 200,
@@ -220,6 +221,11 @@ class PlanningProblem:
         the (block, V, m) temporaries fit the cap too, whatever the number of vertices.
         """
         s = self.settings
+        if s["rule1"] == "exact":        # nothing enumerated: every search is a convex program per vertex
+            self.Lam, self.Psi = np.zeros((0, self.grasp.ndim)), None
+            self.enum_info = {"bounds": lambda_bounds(self.grasp), "grid": int(s["grid"]), "outer": 0,
+                              "outer_nonempty": 0, "method": "exact", "psi_matrix": "none"}
+            return 1                     # the applicable set is convex and holds f_h = 0 (every cone's apex)
         self.Lam, self.enum_info = applicable_grasp_forces(self.grasp, int(s["grid"]), int(s["budget"]),
                                                            s["rule1"])
         C, V = len(self.Lam), len(self.W_d)
@@ -256,6 +262,10 @@ class PlanningProblem:
         """
         if kind not in ("stability", "security"):
             raise KdhError(f"unknown search kind {kind!r}")
+        if self.settings["rule1"] == "exact":
+            sid = len(self.searches) + 1
+            self.searches[sid] = Search(sid, kind, float(threshold), *self._exact_search(kind, threshold))
+            return sid
         V = len(self.W_d)
         best, top = np.zeros(V, int), np.full(V, -np.inf)
         for a, P in self.psi_blocks():           # argmax over all candidates, the first of equal scores
@@ -276,6 +286,35 @@ class PlanningProblem:
         sid = len(self.searches) + 1
         self.searches[sid] = Search(sid, kind, float(threshold), lam_k, found, value_k)
         return sid
+
+    def _exact_search(self, kind, threshold):
+        """Rule 2 at every vertex by its convex program (``rule1_exact``), judged by Psi and Omega recomputed
+        from the forces: (lam_k (V, ndim), found (V,), value_k (V,)).  A program's closure may put an
+        answer on its bound, so the bound is met to ``FOUND_RTOL`` of f_max."""
+        g = self.grasp
+        V = len(self.F_p)
+        lam_k, value_k = np.full((V, g.ndim), np.nan), np.full(V, np.nan)
+        tol = FOUND_RTOL * max(c.f_max for c in g.contacts)
+        for k in range(V):
+            lam = solve_vertex(g, self.F_p[k], kind, threshold)
+            if lam is None or not applicable_mask(g, lam[None], tol=tol)[0]:
+                continue
+            f_h = g.N @ lam
+            P, O = float(psi(g, self.F_p[k] + f_h)), float(omega(g, f_h))
+            if kind == "stability" and P > 0.0 and O >= threshold - tol:
+                lam_k[k], value_k[k] = lam, P
+            elif kind == "security" and P >= threshold - tol and O > 0.0:
+                lam_k[k], value_k[k] = lam, O
+        return lam_k, np.isfinite(value_k), value_k
+
+    def closest_at(self, k):
+        """The applicable lambda with the largest signed margin at distinct vertex k: the best candidate (grid) or
+        the exact optimum (``rule1: exact``); lambda (ndim,)."""
+        g = self.grasp
+        if self.settings["rule1"] == "exact":
+            lam = solve_vertex(g, self.F_p[k], "closest")
+            return np.zeros(g.ndim) if lam is None else lam
+        return self.Lam[int(np.argmax(signed_margin(g, self.F_p[k] + self.Lam @ g.N.T)))]
 
     def _refine(self, kind, threshold, lam_k, value_k, found):
         """Local pattern refinement of each per-vertex answer (``refine`` halvings of the grid step)."""
@@ -336,8 +375,7 @@ class PlanningProblem:
         if lam is None:
             # the applicable candidate that comes closest at this vertex (largest signed margin), and
             # the constraint it breaks or touches
-            c_best = int(np.argmax(signed_margin(g, self.F_p[k] + self.Lam @ g.N.T)))
-            lam = self.Lam[c_best]
+            lam = self.closest_at(k)
             out["best_single_psi"] = float(psi(g, self.F_p[k] + g.N @ lam))
         f = self.F_p[k] + g.N @ lam
         # the contact and constraint with the smallest signed margin: broken (< 0) or binding (>= 0)
@@ -352,6 +390,9 @@ class PlanningProblem:
 
     def best_single_stability(self):
         """min_k max_c Psi[c, k]: no common grasp force can be more stable than this (interval bound)."""
+        if self.settings["rule1"] == "exact":
+            return float(min(psi(self.grasp, self.F_p[k] + self.grasp.N @ self.closest_at(k))
+                             for k in range(len(self.F_p))))
         if len(self.Lam) == 0:
             return 0.0
         return float(np.max([P.max(axis=0) for _, P in self.psi_blocks()], axis=0).min())

@@ -26,7 +26,8 @@ from kdh_kb.models.contact import cone_margins
 from kdh_kb.optimization.constraints import friction_block
 from kdh_kb.optimization.lp import HighsLP
 
-RULE1_METHODS = ("nested", "grid")
+ENUMERATIONS = ("nested", "grid")
+RULE1_METHODS = ENUMERATIONS + ("exact",)     # exact: no enumeration, a convex program per vertex (rule1_exact)
 KEEP_RTOL = 1e-7     # a grid value this close (relative to the axis span) outside an LP interval is kept
 
 
@@ -188,8 +189,8 @@ def applicable_grasp_forces(grasp, grid=41, budget=400_000, method="nested"):
     if n == 0:
         return np.zeros((1, 0)), {"bounds": np.zeros((0, 2)), "grid": grid, "outer": 1, "outer_nonempty": 1,
                                   "method": method}
-    if method not in RULE1_METHODS:
-        raise ValueError(f"Rule 1 method must be one of {RULE1_METHODS}, got {method!r}")
+    if method not in ENUMERATIONS:
+        raise ValueError(f"Rule 1 enumeration must be one of {ENUMERATIONS}, got {method!r}")
     if method == "grid" and float(grid) ** n > budget:
         raise BudgetError(f"Rule 1: enumerating applicable grasp forces on a grid of {grid} points per axis in "
                           f"ndim = {n} gives up to {grid}^{n} = {float(grid) ** n:.3g} candidates, more than the "
