@@ -56,6 +56,28 @@ def _plan_time(name, grid, rule1):
     return time.perf_counter() - t0, res, task.grasp.ndim
 
 
+def _exact_row(name, grid, t_nested, res):
+    """The same plan with Rule 2 solved exactly per vertex (``rule1: exact``) against nested intervals."""
+    t_exact, res_exact, ndim = _plan_time(name, grid, "exact")
+    return {"what": f"{name} (ndim {ndim}): plan with the exact per-vertex search (success {res_exact.success}, "
+                    f"Psi {res_exact.psi:.5g}, I_psi [0, {res_exact.stability_interval[1]:.5g}]; nested: "
+                    f"{res.success}, {res.psi:.5g}, [0, {res.stability_interval[1]:.5g}])",
+            "value": t_exact, "unit": "s", "baseline": t_nested, "baseline_what": f"nested intervals, grid {grid}"}
+
+
+def _exact_sphere_row(n):
+    """A sphere at n PF contacts (ndim 3 n - 6), beyond any grid: the plan with the exact per-vertex search."""
+    from kdh_kb.knowledge.planner import plan_grasp
+
+    grasp = sphere_at_contacts(n)
+    W = np.array([[fx, 0.0, fz, 0.0, 0.0, 0.0] for fx in (-500.0, 500.0) for fz in (-2000.0, -1000.0)])  # bare spheres'
+    t0 = time.perf_counter()
+    res = plan_grasp(grasp, W, {"rule1": "exact"})
+    return {"what": f"sphere at {n} PF contacts (ndim {grasp.ndim}), {len(W)} vertices: plan with the exact per-vertex "
+                    f"search (success {res.success}, Psi {res.psi:.5g})", "value": time.perf_counter() - t0,
+            "unit": "s"}
+
+
 @bench_case("plan-scaling")
 def bench_plan_scaling(quick=False):
     """The planner against ndim (bare spheres at 3-6 PF contacts, Rule 1 nested vs the full grid) and its peak
@@ -77,7 +99,8 @@ def bench_plan_scaling(quick=False):
             same = bool((res.lam == res_grid.lam).all())
             row.update({"what": row["what"] + f" (vs the full grid; same lambda: {same})", "baseline": t_grid,
                         "baseline_what": f"full grid, {grid}^{ndim - 1} outer points", "ratio": t_grid / t_nested})
-        rows.append(row)
+        rows += [row, _exact_row(name, grid, t_nested, res)]
+    rows.append(_exact_sphere_row(8))
     grid = 21     # ~4000 candidates: every search streams Psi (C x V x 8 bytes is over the cap), in minutes, not hours
     for n in ((4096,) if quick else (4096, 10000)):
         out, why = _fresh_process(_RSS_SCRIPT, n, grid)
