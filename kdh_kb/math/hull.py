@@ -20,6 +20,14 @@ EXTREME_RTOL = 1e-9    # a row is extreme when its L1 distance to the hull of th
 def unique_row_indices(V, decimals=12):
     """Indices of the first of every set of equal rows of V (rounded to ``decimals``), ascending.
 
+    Parameters
+    ----------
+    V : array (K, d);  decimals : int
+
+    Returns
+    -------
+    array (U,) of int
+
     >>> unique_row_indices(np.array([[1.0, 2.0], [0.0, 1.0], [1.0, 2.0]])).tolist()
     [0, 1]
     """
@@ -87,7 +95,16 @@ def strict_maximisers(Y, cand, D, rtol=EXTREME_RTOL, block=2**21):
     """For each candidate row cand[i]: does the direction D[i] take its maximum over the rows of Y at that row
     alone, ahead of every other row by more than rtol (Euclidean, D normalised)?  Such a row is a vertex of the
     hull (a linear function with a unique maximiser over a finite set peaks at a vertex), and its distance to
-    the hull of the other rows exceeds rtol.  Returns a bool array (c,).
+    the hull of the other rows exceeds rtol.
+
+    Parameters
+    ----------
+    Y : array (n, k) rows;  cand : array (c,) of int, rows of Y;  D : array (c, k) one direction per candidate
+    rtol : float;  block : int, the largest number of heights computed at once
+
+    Returns
+    -------
+    array (c,) of bool
 
     >>> Y = np.array([[0.0, 0.0], [1.0, 0.0], [0.0, 1.0], [0.5, 0.0]])
     >>> strict_maximisers(Y, np.array([1, 3]), np.array([[1.0, 0.0], [0.0, -1.0]])).tolist()
@@ -125,6 +142,15 @@ def extreme_indices(V, rtol=EXTREME_RTOL):
     qhull proposes the candidates; a candidate that is the strict maximiser of the sum of its facets' normals
     is a vertex at once (``strict_maximisers``), and only the others are tested by an exact LP against the
     remaining candidates (``l1_distance_to_hull``).
+
+    Parameters
+    ----------
+    V : array (K, d) rows, any column scales (columns are scaled to unit size first)
+    rtol : float, the L1 distance (unit columns) to the hull of the others above which a row is extreme
+
+    Returns
+    -------
+    array (E,) of int, ascending
 
     >>> square = np.array([[0.0, 0.0], [1.0, 0.0], [1.0, 1.0], [0.0, 1.0], [0.5, 0.5], [0.0, 0.0]])
     >>> extreme_indices(square).tolist()
@@ -166,6 +192,14 @@ def extreme_groups(V, rtol=EXTREME_RTOL):
     """The distinct extreme rows of V and where every row of V went: (keep (E,) indices into V as
     ``extreme_indices``, weights (E,) how many rows equal each kept one, index (K,) the kept row each row
     equals, -1 for a row that lies inside the hull of the others).
+
+    Parameters
+    ----------
+    V : array (K, d);  rtol : float (as ``extreme_indices``)
+
+    Returns
+    -------
+    keep : array (E,) of int;  weights : array (E,);  index : array (K,) of int
 
     >>> keep, weights, index = extreme_groups(np.array([[0.0], [2.0], [1.0], [0.0]]))
     >>> keep.tolist(), weights.tolist(), index.tolist()

@@ -295,8 +295,9 @@ class PlanningProblem:
         V = len(self.F_p)
         lam_k, value_k = np.full((V, g.ndim), np.nan), np.full(V, np.nan)
         tol = FOUND_RTOL * max(c.f_max for c in g.contacts)
+        bound = omega_max(g) - threshold if kind == "stability" else threshold
         for k in range(V):
-            lam = solve_vertex(g, self.F_p[k], kind, threshold)
+            lam = solve_vertex(g, self.F_p[k], kind, bound)
             if lam is None or not applicable_mask(g, lam[None], tol=tol)[0]:
                 continue
             f_h = g.N @ lam

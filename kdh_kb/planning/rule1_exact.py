@@ -48,16 +48,21 @@ def _contact_rows(c, N_i, f_p, t_coef, sigma_side):
     return np.array(lin_A), np.array(lin_b), socs
 
 
-def vertex_program(grasp, f_p, kind, threshold=0.0):
-    """Clarabel data ``(A, b, cones, q)`` of one vertex's search.
+def vertex_program(grasp, f_p, kind, bound=0.0):
+    """Clarabel data of one vertex's search.
 
     Parameters
     ----------
     grasp : Grasp
-    f_p : (m,) manipulation force of the vertex
-    kind : "stability" (max t, Omega >= threshold), "security" (min sum |f_h,i|, margins >= threshold) or
-        "closest" (max t, no Omega bound)
-    threshold : omega0 or psi0
+    f_p : array (m,) manipulation force of the vertex
+    kind : "stability" (max t with ``sum_i |f_h,i| <= bound``, i.e. ``bound = Omega_max - omega0``),
+        "security" (min ``sum_i |f_h,i|`` with every margin ``>= bound = psi0``) or "closest" (max t)
+    bound : float
+
+    Returns
+    -------
+    A : sparse (rows, ndim + 1 + n_contacts);  b : array (rows,);  cones : list of Clarabel cones;
+    q : array (ndim + 1 + n_contacts,) the linear objective (minimised)
     """
     import clarabel
     import scipy.sparse as sp
@@ -77,10 +82,10 @@ def vertex_program(grasp, f_p, kind, threshold=0.0):
     extra_A, extra_b = [], []
     if kind == "stability":                       # sum u <= Omega_max - omega0
         extra_A.append(np.r_[np.zeros(n + 1), np.ones(nc)])
-        extra_b.append(omega_max_of(grasp) - threshold)
+        extra_b.append(bound)
     elif kind == "security":                      # t >= psi0
         extra_A.append(np.r_[np.zeros(n), -1.0, np.zeros(nc)])
-        extra_b.append(-threshold)
+        extra_b.append(-bound)
     blocks_A = [np.vstack([lin_A] + [np.atleast_2d(a) for a in extra_A])]
     blocks_b = [np.r_[lin_b, extra_b]]
     cones = [clarabel.NonnegativeConeT(len(blocks_b[0]))]
@@ -104,14 +109,10 @@ def vertex_program(grasp, f_p, kind, threshold=0.0):
     return sp.csc_matrix(np.vstack(blocks_A)), np.concatenate(blocks_b), cones, q
 
 
-def omega_max_of(grasp):
-    """Omega_max = sum_i sqrt((mu_i f_max,i)^2 + f_max,i^2) (as ``grasp_planning.omega_max``)."""
-    return float(sum(np.hypot(c.mu_t * c.f_max, c.f_max) for c in grasp.contacts))
-
-
-def solve_vertex(grasp, f_p, kind, threshold=0.0):
-    """lambda (n,) of one vertex's search, or None where the program is infeasible or the solver gives up."""
-    A, b, cones, q = vertex_program(grasp, f_p, kind, threshold)
+def solve_vertex(grasp, f_p, kind, bound=0.0):
+    """lambda (ndim,) of one vertex's search (``vertex_program``), or None where the program is infeasible or
+    the solver stops without an optimum."""
+    A, b, cones, q = vertex_program(grasp, f_p, kind, bound)
     scale = max(c.f_max for c in grasp.contacts)
     status, x, _, _, _ = solve_socp(A, b, cones, q, x_scale=scale)
     return x[:grasp.ndim] if status == "optimal" else None
