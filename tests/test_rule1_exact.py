@@ -101,3 +101,16 @@ def test_exact_plan_holds_every_vertex_and_says_how_rule1_ran():
     assert res.success and res.psi > 0 and res.n_candidates == 0
     assert gp.psi(task.grasp, res.F).min() == pytest.approx(res.psi, rel=1e-12)
     assert any("not enumerated (planner.rule1: exact)" in line for line in res.explanation)
+
+
+def test_a_solver_that_stops_is_not_taken_for_no_grasp_force(monkeypatch):
+    """Rule 2 may say "no applicable grasp force" only when the program is proved infeasible; a solver that
+    stops for another reason is an error that names the search and the way out."""
+    from kdh_kb.errors import KdhError
+    from kdh_kb.planning import rule1_exact
+
+    p = problem(load_task_text(TWO_FINGERS), rule1="exact")
+    assert not p.searches[p.single_search("security", 1e6)].found.any()           # proved infeasible
+    monkeypatch.setattr(rule1_exact, "solve_socp", lambda *a, **k: ("MaxIterations", None, 0, 0.0, {}))
+    with pytest.raises(KdhError, match="stability search, exact.*MaxIterations.*planner.rule1: nested"):
+        p.single_search("stability", 0.0)

@@ -312,9 +312,8 @@ class PlanningProblem:
         """The applicable lambda with the largest signed margin at distinct vertex k: the best candidate (grid) or
         the exact optimum (``rule1: exact``); lambda (ndim,)."""
         g = self.grasp
-        if self.settings["rule1"] == "exact":
-            lam = solve_vertex(g, self.F_p[k], "closest")
-            return np.zeros(g.ndim) if lam is None else lam
+        if self.settings["rule1"] == "exact":      # never infeasible: lambda = 0 meets every row (t is free)
+            return solve_vertex(g, self.F_p[k], "closest")
         return self.Lam[int(np.argmax(signed_margin(g, self.F_p[k] + self.Lam @ g.N.T)))]
 
     def _refine(self, kind, threshold, lam_k, value_k, found):

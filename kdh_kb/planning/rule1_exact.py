@@ -23,6 +23,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from kdh_kb.errors import KdhError
 from kdh_kb.optimization.socp import solve_socp
 
 FOUND_RTOL = 1e-9     # a recomputed criterion may miss its closed bound by this much of f_max (solver accuracy)
@@ -110,9 +111,16 @@ def vertex_program(grasp, f_p, kind, bound=0.0):
 
 
 def solve_vertex(grasp, f_p, kind, bound=0.0):
-    """lambda (ndim,) of one vertex's search (``vertex_program``), or None where the program is infeasible or
-    the solver stops without an optimum."""
+    """lambda (ndim,) of one vertex's search (``vertex_program``), or None where the program is infeasible.
+
+    Raises KdhError when the solver stops without either answer: "no grasp force" is said only when the
+    solver proved it."""
     A, b, cones, q = vertex_program(grasp, f_p, kind, bound)
     scale = max(c.f_max for c in grasp.contacts)
     status, x, _, _, _ = solve_socp(A, b, cones, q, x_scale=scale)
-    return x[:grasp.ndim] if status == "optimal" else None
+    if status == "infeasible":
+        return None
+    if status != "optimal":
+        raise KdhError(f"Rule 2 ({kind} search, exact): Clarabel stopped with status {status} on the program of "
+                       f"the vertex with manipulation force {np.round(f_p, 6).tolist()}; use planner.rule1: nested")
+    return x[:grasp.ndim]
