@@ -1,5 +1,6 @@
-"""Every search runs over the distinct extreme points of the mapped force area: a vertex inside the area binds
-no convex constraint, so the LP, the SOCP and the planner give the same answer with or without it."""
+"""A vertex inside the mapped force area binds no convex constraint: the LP (its row-wise maximum), the SOCP
+(one cone per extreme point of each contact's force cloud) and the planner give the same answer with or
+without it."""
 from __future__ import annotations
 
 import numpy as np
@@ -10,7 +11,7 @@ from kdh_kb.io.taskfile import load_task
 from kdh_kb.math.hull import affine_basis
 from kdh_kb.optimization import socp
 from kdh_kb.optimization.check import check_forces
-from kdh_kb.optimization.constraints import constraint_system
+from kdh_kb.optimization.constraints import constraint_system, row_scales
 from kdh_kb.optimization.optimize import optimize
 
 RNG = np.random.default_rng(5)
@@ -31,7 +32,6 @@ def test_points_inside_the_area_leave_the_robust_answer_unchanged(solver):
     assert plain.success and more.success and more.status == plain.status
     np.testing.assert_allclose(more.lam, plain.lam, rtol=0, atol=1e-9 * np.abs(plain.lam).max())
     assert more.value == pytest.approx(plain.value, rel=1e-12)
-    assert {e["vertex"] for e in more.binding} - {None} <= set(range(30, 30 + 64))   # labels: rows of W_more
     # the answer holds at every vertex, the inside ones too, checked from the forces
     chk = check_forces(task.grasp, W_more, more.F, constraint_system(task.grasp, more.pyramid if solver == "lp"
                                                                       else "inscribed"),
@@ -39,19 +39,31 @@ def test_points_inside_the_area_leave_the_robust_answer_unchanged(solver):
     assert chk.ok, chk.reason
 
 
-def test_the_cone_program_is_built_over_the_extreme_points_only(monkeypatch):
-    """49 distinct rows of which 8 extreme: the SOCP gets 8 vertices' cones (3 contacts each), not 49."""
+def test_the_cone_program_has_one_cone_per_extreme_point_of_each_contacts_cloud(monkeypatch):
+    """69 distinct rows, 8 extreme: at most 8 cones per contact (3 contacts), not 69; and the plain program with a
+    cone per vertex and contact has the same optimum."""
     task, _, W_more = peg_with_inside_points()
-    seen = []
+    built = []
     original = socp.socp_rows
 
-    def spy(grasp, cs, F_p, *args, **kwargs):
-        seen.append(len(F_p))
-        return original(grasp, cs, F_p, *args, **kwargs)
+    def spy(*args, **kwargs):
+        out = original(*args, **kwargs)
+        built.append((len(args[2]), sum(int(c.dim) == 3 for c in out[2])))
+        return out
 
     monkeypatch.setattr("kdh_kb.optimization.cone_answer.socp_rows", spy)
-    assert optimize(task.grasp, W_more, solver="socp").success
-    assert seen == [8]
+    res = optimize(task.grasp, W_more, solver="socp")
+    assert res.success and built[0][0] == 69 and built[0][1] <= 3 * 8
+    g, cs = task.grasp, constraint_system(task.grasp, "inscribed", True)
+    F_p = np.unique(np.round(g.manipulation_force(W_more), 12), axis=0)
+    scales = row_scales(cs.H @ g.N, (cs.g[None, :] - F_p @ cs.H.T).max(axis=0), "force", cs.H)
+    values = []
+    for every in (False, True):
+        A, b, cones, q, _ = socp.socp_rows(g, cs, F_p, "margin", "force", scales, every_vertex=every)
+        status, x, _, _, _ = socp.solve_socp(A, b, cones, q, x_scale=1e4)
+        values.append(x[-1])
+        assert status == "optimal" and sum(int(c.dim) == 3 for c in cones) == (3 * 69 if every else built[0][1])
+    assert values[0] == pytest.approx(values[1], rel=1e-7) and res.value == pytest.approx(values[0], rel=1e-7)
 
 
 def test_affine_basis_counts_the_directions_an_svd_counts():

@@ -7,8 +7,9 @@ vertices, all of them extreme (on an ellipsoid), each in a fresh process, agains
 the Psi matrix.
 
 robust-socp: the exact-cone optimiser on a sphere held at 8 PF contacts with 10000 force-area vertices (the
-64 corners of a wrench box and points inside it), reduced to the extreme points of the mapped area, against
-the same cone program built over every vertex, each in a fresh process (time and peak RSS).
+64 corners of a wrench box and points inside it, or uniform random points in the box), one cone per extreme
+point of each contact's force cloud, against the program with a cone per vertex and contact, each in a
+fresh process (time and peak RSS).
 """
 from __future__ import annotations
 
@@ -118,26 +119,26 @@ _SOCP_SCRIPT = """
 import json, resource, sys, time
 import clarabel, scipy.spatial
 import numpy as np
-from kdh_kb.bench.plan_scaling import sphere_at_contacts, corners_and_inside
+from kdh_kb.bench.plan_scaling import sphere_at_contacts, force_area_cloud
 from kdh_kb.math.hull import extreme_indices
 from kdh_kb.optimization.constraints import constraint_system, row_scales
 from kdh_kb.optimization.optimize import optimize
 from kdh_kb.optimization.socp import socp_rows, solve_socp
-grasp, W = sphere_at_contacts(8), corners_and_inside(int(sys.argv[1]))
+grasp, W = sphere_at_contacts(8), force_area_cloud(int(sys.argv[1]), sys.argv[2])
+F_p = grasp.manipulation_force(W)
 before = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
 t0 = time.perf_counter()
-if sys.argv[2] == "reduced":
+if sys.argv[3] == "reduced":
     res = optimize(grasp, W, solver="socp")
     out = {"value": res.value, "status": res.status}
 else:
     cs = constraint_system(grasp, "inscribed", True)
-    F_p = grasp.manipulation_force(W)
     scales = row_scales(cs.H @ grasp.N, (cs.g[None, :] - F_p @ cs.H.T).max(axis=0), "force", cs.H)
-    A, b, cones, q, _ = socp_rows(grasp, cs, F_p, "margin", "force", scales)
+    A, b, cones, q, _ = socp_rows(grasp, cs, F_p, "margin", "force", scales, every_vertex=True)
     status, x, _, _, _ = solve_socp(A, b, cones, q, x_scale=1e3)
     out = {"value": float(x[-1]), "status": status}
 out.update(time=time.perf_counter() - t0, rss_mb=resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024,
-           before_mb=before / 1024, kept=len(extreme_indices(grasp.manipulation_force(W))))
+           before_mb=before / 1024, cones=sum(len(extreme_indices(F_p[:, sl][:, :3])) for sl in grasp.slices))
 print(json.dumps(out))
 """
 
@@ -157,13 +158,17 @@ def sphere_at_contacts(n, radius=30.0, mu_t=0.5, f_max=10_000.0):
     return load_task_text(text).grasp
 
 
-def corners_and_inside(n, seed=0):
-    """n wrenches: the 64 corners of the box fx, fy in [-500, 500], fz in [-2000, -1000] mN, moments in
-    [-5000, 5000] mN*mm, and n - 64 random convex combinations of them (a sampled force area)."""
+def force_area_cloud(n, kind, seed=0):
+    """n wrenches in the box fx, fy in [-500, 500], fz in [-2000, -1000] mN, moments in [-5000, 5000] mN*mm:
+    ``inside``, its 64 corners and n - 64 random convex combinations of them (a sampled force area, 64
+    extreme points); ``box``, n uniform random points (about a sixth of them extreme in 6 dimensions)."""
     lo, hi = np.array([-500, -500, -2000, -5000, -5000, -5000.0]), np.array([500, 500, -1000, 5000, 5000, 5000.0])
+    rng = np.random.default_rng(seed)
+    if kind == "box":
+        return rng.uniform(lo, hi, size=(n, 6))
     bits = np.array(np.meshgrid(*[[0.0, 1.0]] * 6, indexing="ij")).reshape(6, -1).T
     C = lo + bits * (hi - lo)
-    return np.vstack([C, np.random.default_rng(seed).dirichlet(np.ones(64), size=n - 64) @ C])
+    return np.vstack([C, rng.dirichlet(np.ones(64), size=n - 64) @ C])
 
 
 def _fresh_process(script, *args):
@@ -175,22 +180,27 @@ def _fresh_process(script, *args):
 
 @bench_case("robust-socp")
 def bench_robust_socp(quick=False):
-    """The exact-cone optimiser, robust over 10000 force-area vertices at 8 PF contacts: reduced to the extreme
-    points of the mapped area against the cone program over every vertex (fresh processes; time, peak RSS)."""
+    """The exact-cone optimiser, robust over 10000 force-area vertices at 8 PF contacts, one cone per extreme point
+    of each contact's force cloud, against the program with a cone per vertex and contact (fresh processes;
+    time and peak RSS), for a sampled area (64 extreme points) and a uniform cloud."""
     n = 2000 if quick else 10_000
-    red, why = _fresh_process(_SOCP_SCRIPT, n, "reduced")
-    if red is None:
-        return [{"what": f"robust SOCP, {n} vertices x 8 contacts: failed ({why})", "value": float("nan"),
-                 "unit": "s"}]
-    row = {"what": f"robust SOCP, {n} vertices x 8 contacts, reduced to {red['kept']} extreme points "
-                   f"({red['status']}, margin {red['value']:.6g}; peak RSS {red['rss_mb']:.0f} MB)",
-           "value": red["time"], "unit": "s"}
-    full, why = _fresh_process(_SOCP_SCRIPT, n, "all")
-    if full is not None:
-        same = abs(full["value"] - red["value"]) <= 1e-6 * max(1.0, abs(red["value"]))
-        row.update({"baseline": full["time"], "ratio": full["time"] / red["time"],
-                    "baseline_what": f"the cone program over all {n} vertices ({full['status']}, margin "
-                                     f"{full['value']:.6g}, same: {same}; peak RSS {full['rss_mb']:.0f} MB)"})
-    else:
-        row["baseline_what"] = f"the cone program over all {n} vertices failed: {why}"
-    return [row]
+    rows = []
+    for kind in (("inside",) if quick else ("inside", "box")):
+        red, why = _fresh_process(_SOCP_SCRIPT, n, kind, "reduced")
+        if red is None:
+            rows.append({"what": f"robust SOCP, {n} vertices ({kind}) x 8 contacts: failed ({why})",
+                         "value": float("nan"), "unit": "s"})
+            continue
+        row = {"what": f"robust SOCP, {n} vertices ({kind}) x 8 contacts: {red['cones']} cones instead of {8 * n} "
+                       f"({red['status']}, margin {red['value']:.6g}; peak RSS {red['rss_mb']:.0f} MB)",
+               "value": red["time"], "unit": "s"}
+        full, why = _fresh_process(_SOCP_SCRIPT, n, kind, "all")
+        if full is None:
+            row["baseline_what"] = f"the program with a cone per vertex failed: {why}"
+        else:
+            same = abs(full["value"] - red["value"]) <= 1e-6 * max(1.0, abs(red["value"]))
+            row.update({"baseline": full["time"], "ratio": full["time"] / red["time"],
+                        "baseline_what": f"a cone per vertex and contact ({full['status']}, margin {full['value']:.6g},"
+                                         f" same: {same}; peak RSS {full['rss_mb']:.0f} MB)"})
+        rows.append(row)
+    return rows

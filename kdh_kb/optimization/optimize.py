@@ -27,7 +27,6 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from kdh_kb.errors import GraspError, InfeasibleError, KdhError
-from kdh_kb.math.hull import extreme_indices
 from kdh_kb.optimization.check import check_forces, lp_certificate
 from kdh_kb.optimization.constraints import (
     DISTANCES,
@@ -223,8 +222,7 @@ def optimize(grasp, W, *, solver="lp", objective="margin", distance="geometric",
     ctx = dict(grasp=grasp, W=W, cs=cs, A=A, B=B, objective=objective, distance=distance, units=units,
                torque_limits=torque_limits, pyramid=pyramid, opts=solver_options)
     if mode == "robust":
-        keep = extreme_indices(grasp.manipulation_force(W))
-        res = _solve_one(solver, ctx, B[keep], vertices=keep)
+        res = _solve_one(solver, ctx, B, vertices=np.arange(len(W)))
         F = grasp.contact_force(W, res["lam"])
         lam, value, vertex_values = res["lam"], res["value"], None
         binding, success, status, message, iters = (res["binding"], res["success"], res["status"], res["message"],

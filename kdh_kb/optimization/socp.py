@@ -1,7 +1,8 @@
 """Exact friction cones (section 4.1) instead of pyramids: a second-order cone program, Clarabel direct.
 
 Variables ``x = (lambda, t)``.  For every vertex k and every contact i with friction (PF, SF) the
-force ``f_ik = f_p,ik + N_i lambda`` must lie in its circular cone with margin t:
+force ``f_ik = f_p,ik + N_i lambda`` must lie in its circular cone with margin t (a convex condition on
+``f_p,ik``, so only the extreme points of each contact's cloud ``{f_p,ik}_k`` get a cone):
 
 .. math::  \\|f_{t,ik}\\| \\le \\mu_i (-f_{z,ik}) - \\sigma_i t
 
@@ -29,10 +30,16 @@ except ImportError:  # pragma: no cover
     clarabel = None
 
 from kdh_kb.errors import KdhError
+from kdh_kb.math.hull import extreme_indices
 
 
-def socp_rows(grasp, cs, F_p, objective="margin", distance="force", scales=None, nz_rows=None):
+def socp_rows(grasp, cs, F_p, objective="margin", distance="force", scales=None, nz_rows=None, every_vertex=False):
     """Assemble Clarabel's ``A x + s = b, s in K`` for the exact-cone problem.
+
+    The cone of contact i at vertex k asks ``f_p,i^k + N_i lambda`` (its force part) to lie in a convex set,
+    so it holds for every vertex when it holds at the extreme points of the contact's own cloud
+    ``{f_p,i^k}_k`` (3 components): one cone per such point, not per vertex (``every_vertex`` keeps one per
+    vertex, the plain program).
 
     Parameters
     ----------
@@ -43,6 +50,7 @@ def socp_rows(grasp, cs, F_p, objective="margin", distance="force", scales=None,
     distance : "force" or "literal" (row scales ``scales`` for the linear rows come with it)
     scales : (r,) row scales of the linear rows (optimization.constraints.row_scales)
     nz_rows : (Nz (q, ndim), rhs (q,)) normal-force rows for the normal objectives
+    every_vertex : bool, one cone per vertex and contact instead of per extreme point of the contact's cloud
 
     Returns
     -------
@@ -66,12 +74,13 @@ def socp_rows(grasp, cs, F_p, objective="margin", distance="force", scales=None,
         blocks_A.append(np.hstack([-Nz, -np.ones((len(Nz), 1))]))
         blocks_b.append(-np.asarray(rhs, float))
         cones.append(clarabel.NonnegativeConeT(len(Nz)))
-    for i, (c, sl) in enumerate(zip(grasp.contacts, grasp.slices)):
+    for c, sl in zip(grasp.contacts, grasp.slices):
         if c.model == "P":
             continue
         N_i = N[sl][:3]
         sigma = (np.sqrt(1.0 + c.mu_t ** 2) if distance == "force" else 1.0) if margin_obj else 0.0
-        for fp in F_p[:, sl]:
+        F_i = F_p[:, sl][:, :3]
+        for fp in (F_i if every_vertex else F_i[extreme_indices(F_i)]):
             # s0 = mu (-f_z) - sigma t, (s1, s2) = f_t
             blocks_A.append(np.array([np.r_[c.mu_t * N_i[2], sigma], np.r_[-N_i[0], 0.0], np.r_[-N_i[1], 0.0]]))
             blocks_b.append(np.array([-c.mu_t * fp[2], fp[0], fp[1]]))
