@@ -114,3 +114,25 @@ def test_a_solver_that_stops_is_not_taken_for_no_grasp_force(monkeypatch):
     monkeypatch.setattr(rule1_exact, "solve_socp", lambda *a, **k: ("MaxIterations", None, 0, 0.0, {}))
     with pytest.raises(KdhError, match="stability search, exact.*MaxIterations.*planner.rule1: nested"):
         p.single_search("stability", 0.0)
+
+
+def test_the_plan_command_with_rule1_exact_keeps_the_contract(tmp_path, capsys):
+    """From a task file: the setting is read, the document is the plan command's, and a misspelt value is
+    refused with the file, line and key."""
+    import json
+
+    from conftest import contract_checker
+
+    from kdh_kb.cli.main import main
+
+    task = tmp_path / "peg_exact.yaml"
+    task.write_text(PEG.read_text().replace("  eps0: 0.01", "  eps0: 0.01\n  rule1: exact"))
+    assert main(["plan", str(task), "--json"]) == 0
+    doc = json.loads(capsys.readouterr().out)
+    assert doc["success"] is True and doc["psi"] > 0
+    assert contract_checker().check(doc, "plan") == []
+    task.write_text(PEG.read_text().replace("  eps0: 0.01", "  eps0: 0.01\n  rule1: exakt"))
+    assert main(["plan", str(task)]) == 2
+    err = capsys.readouterr().err
+    line = next(i for i, t in enumerate(task.read_text().splitlines(), 1) if "rule1: exakt" in t)
+    assert f"peg_exact.yaml:{line}" in err and "exact" in err
