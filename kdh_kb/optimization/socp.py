@@ -103,8 +103,8 @@ def block_row_scales(A, b, cones):
     solutions; every row then reads in units of its own size (a torque row by its limit, a friction row
     by its forces), which keeps Clarabel well conditioned for torque limits from 1e3 to 1e15 (unscaled,
     a limit of 1e12 mN*mm made it report a bounded problem dual infeasible after one iteration)."""
-    A = sp.csr_matrix(A)
-    size = np.maximum(np.sqrt(np.asarray(A.multiply(A).sum(axis=1)).ravel()), np.abs(b))
+    A = sp.csc_matrix(A)
+    size = np.maximum(np.sqrt(np.bincount(A.indices, weights=A.data**2, minlength=A.shape[0])), np.abs(b))
     out, i = np.empty(len(b)), 0
     for c, n in zip(cones, cone_dims(cones)):
         blk = size[i:i + n]
@@ -130,10 +130,11 @@ def solve_socp(A, b, cones, q, tol=1e-9, x_scale=1.0):
     Returns (status, x, iterations, solve time, KKT residuals of the scaled problem)."""
     if clarabel is None:
         raise KdhError('the exact-cone solver needs clarabel: pip install "clarabel>=0.9"')
-    A, q = sp.csc_matrix(A) * x_scale, np.asarray(q, float)   # q * x_scale has the same minimisers
+    A, q = sp.csc_matrix(A, dtype=float, copy=True), np.asarray(q, float)   # q * x_scale: the same minimisers
+    A.data *= x_scale
     d = block_row_scales(A, b, cones)
-    A = sp.diags(1.0 / d) @ sp.csc_matrix(A)
-    A, b = sp.csc_matrix(A), np.asarray(b, float) / d
+    A.data /= d[A.indices]                       # row i of A divided by d_i (csc: indices are rows)
+    b = np.asarray(b, float) / d
     n = A.shape[1]
     settings = clarabel.DefaultSettings()
     settings.verbose = False

@@ -29,7 +29,7 @@ from kdh_kb.planning.rule1 import (  # noqa: F401
     lambda_bounds,
     line_cone_interval,
 )
-from kdh_kb.planning.rule1_exact import FOUND_RTOL, solve_vertex
+from kdh_kb.planning.rule1_exact import FOUND_RTOL, solve_vertices
 
 DEFAULTS = {"eps0": 0.01, "omega0": 0.0, "grid": 41, "budget": 400_000, "refine": 0,
             "interval_when_unstable": True, "max_bisection_steps": 200,
@@ -296,8 +296,7 @@ class PlanningProblem:
         lam_k, value_k = np.full((V, g.ndim), np.nan), np.full(V, np.nan)
         tol = FOUND_RTOL * max(c.f_max for c in g.contacts)
         bound = omega_max(g) - threshold if kind == "stability" else threshold
-        for k in range(V):
-            lam = solve_vertex(g, self.F_p[k], kind, bound)
+        for k, lam in enumerate(solve_vertices(g, self.F_p, kind, bound)):
             if lam is None or not applicable_mask(g, lam[None], tol=tol)[0]:
                 continue
             f_h = g.N @ lam
@@ -313,7 +312,7 @@ class PlanningProblem:
         the exact optimum (``rule1: exact``); lambda (ndim,)."""
         g = self.grasp
         if self.settings["rule1"] == "exact":      # never infeasible: lambda = 0 meets every row (t is free)
-            return solve_vertex(g, self.F_p[k], "closest")
+            return solve_vertices(g, self.F_p[k], "closest")[0]
         return self.Lam[int(np.argmax(signed_margin(g, self.F_p[k] + self.Lam @ g.N.T)))]
 
     def _refine(self, kind, threshold, lam_k, value_k, found):
@@ -391,8 +390,8 @@ class PlanningProblem:
     def best_single_stability(self):
         """min_k max_c Psi[c, k]: no common grasp force can be more stable than this (interval bound)."""
         if self.settings["rule1"] == "exact":
-            return float(min(psi(self.grasp, self.F_p[k] + self.grasp.N @ self.closest_at(k))
-                             for k in range(len(self.F_p))))
+            lam = np.array(solve_vertices(self.grasp, self.F_p, "closest"))
+            return float(psi(self.grasp, self.F_p + lam @ self.grasp.N.T).min())
         if len(self.Lam) == 0:
             return 0.0
         return float(np.max([P.max(axis=0) for _, P in self.psi_blocks()], axis=0).min())

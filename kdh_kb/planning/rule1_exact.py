@@ -29,98 +29,103 @@ from kdh_kb.optimization.socp import solve_socp
 FOUND_RTOL = 1e-9     # a recomputed criterion may miss its closed bound by this much of f_max (solver accuracy)
 
 
-def _contact_rows(c, N_i, f_p, t_coef, sigma_side):
-    """The margin rows of one contact for ``f = f_p + N_i lambda``: (linear A (r, n+1), b (r,), SOC blocks
-    [(A (3, n+1), b (3,))]); the last column multiplies t (``t_coef`` on the linear rows)."""
+def _contact_rows(c, N_i, t_coef):
+    """The margin rows of one contact for ``f = f_p + N_i lambda`` as ``s = c + E f_p - A (lambda, t)``: linear
+    (A (r, n+1), c (r,), E (r, cmod)) and second-order cone (A (3, n+1), c (3,), E (3, cmod)) rows; the last
+    column of A multiplies t (``t_coef``: 1 for a vertex's margins, 0 for Rule 1's ``f = N_i lambda``)."""
     z = 0 if c.model == "P" else 2
-    Nz, fz = N_i[z], f_p[z]
-    lin_A = [np.r_[Nz, t_coef], np.r_[Nz, t_coef], np.r_[-Nz, t_coef]]        # push, bottom (two sides)
-    lin_b = [-fz, c.f_max - fz, c.f_max + fz]
+    cmod, n = N_i.shape
+    e = np.eye(cmod)
+    lin_A = [np.append(N_i[z], t_coef), np.append(N_i[z], t_coef), np.append(-N_i[z], t_coef)]   # push, bottom
+    lin_c, lin_E = [0.0, c.f_max, c.f_max], [-e[z], -e[z], e[z]]
     if c.model == "SF":
-        sn = np.sqrt(1.0 + c.mu_n**2) if t_coef else 0.0
+        sn = np.sqrt(1.0 + c.mu_n**2) * t_coef
         for sign in (1.0, -1.0):                                              # mu_n (-f_z) -+ m_r >= sn t
-            lin_A.append(np.r_[c.mu_n * Nz + sign * N_i[3], sn])
-            lin_b.append(-c.mu_n * fz - sign * f_p[3])
-    socs = []
+            lin_A.append(np.append(c.mu_n * N_i[z] + sign * N_i[3], sn))
+            lin_c.append(0.0)
+            lin_E.append(-c.mu_n * e[z] - sign * e[3])
+    soc = None
     if c.model != "P":                                                        # |f_t| <= mu (-f_z) - sigma t
-        s = sigma_side * np.sqrt(1.0 + c.mu_t**2)
-        socs.append((np.array([np.r_[c.mu_t * Nz, s], np.r_[-N_i[0], 0.0], np.r_[-N_i[1], 0.0]]),
-                     np.array([-c.mu_t * fz, f_p[0], f_p[1]])))
-    return np.array(lin_A), np.array(lin_b), socs
+        s = t_coef * np.sqrt(1.0 + c.mu_t**2)
+        soc = (np.array([np.append(c.mu_t * N_i[z], s), np.append(-N_i[0], 0.0), np.append(-N_i[1], 0.0)]),
+               np.zeros(3), np.array([-c.mu_t * e[z], e[0], e[1]]))
+    return (np.array(lin_A), np.array(lin_c), np.array(lin_E)), soc
 
 
-def vertex_program(grasp, f_p, kind, bound=0.0):
-    """Clarabel data of one vertex's search.
+def vertex_program(grasp, kind, bound=0.0):
+    """Clarabel data of the search at any vertex: ``A x + s = c + E f_p, s in cones``, minimise ``q^T x``.
 
     Parameters
     ----------
     grasp : Grasp
-    f_p : array (m,) manipulation force of the vertex
     kind : "stability" (max t with ``sum_i |f_h,i| <= bound``, i.e. ``bound = Omega_max - omega0``),
         "security" (min ``sum_i |f_h,i|`` with every margin ``>= bound = psi0``) or "closest" (max t)
     bound : float
 
     Returns
     -------
-    A : sparse (rows, ndim + 1 + n_contacts);  b : array (rows,);  cones : list of Clarabel cones;
-    q : array (ndim + 1 + n_contacts,) the linear objective (minimised)
+    A : sparse (rows, ndim + 1 + n_contacts);  c : array (rows,);  E : array (rows, m), so that a vertex with
+    manipulation force f_p (m,) has ``b = c + E f_p``;  cones : list of Clarabel cones;  q : array (ndim + 1 +
+    n_contacts,)
     """
     import clarabel
     import scipy.sparse as sp
 
-    n, nc = grasp.ndim, len(grasp.contacts)
+    n, nc, m = grasp.ndim, len(grasp.contacts), grasp.m
     width = n + 1 + nc
-    lin_A, lin_b, socs = [], [], []
+    lin, socs = [], []                               # (A (r, width), c (r,), E (r, m)) blocks
     for c, sl in zip(grasp.contacts, grasp.slices):
-        N_i = grasp.N[sl]
-        for f, t_coef in ((f_p[sl], 1.0), (np.zeros(len(N_i)), 0.0)):        # the vertex, then Rule 1 for f_h
-            A, b, blocks = _contact_rows(c, N_i, f, t_coef, t_coef)
-            lin_A.append(A)
-            lin_b.append(b)
-            socs += blocks
-    lin_A = np.hstack([np.vstack(lin_A), np.zeros((sum(len(b) for b in lin_b), nc))])
-    lin_b = np.concatenate(lin_b)
-    extra_A, extra_b = [], []
-    if kind == "stability":                       # sum u <= Omega_max - omega0
-        extra_A.append(np.r_[np.zeros(n + 1), np.ones(nc)])
-        extra_b.append(bound)
-    elif kind == "security":                      # t >= psi0
-        extra_A.append(np.r_[np.zeros(n), -1.0, np.zeros(nc)])
-        extra_b.append(-bound)
-    blocks_A = [np.vstack([lin_A] + [np.atleast_2d(a) for a in extra_A])]
-    blocks_b = [np.r_[lin_b, extra_b]]
-    cones = [clarabel.NonnegativeConeT(len(blocks_b[0]))]
-    for A, b in socs:
-        blocks_A.append(np.hstack([A, np.zeros((3, nc))]))
-        blocks_b.append(b)
-        cones.append(clarabel.SecondOrderConeT(3))
+        for t_coef in (1.0, 0.0):                    # the vertex's margins, then Rule 1 for f_h alone
+            blocks = _contact_rows(c, grasp.N[sl], t_coef)
+            for A_i, c_i, E_i in filter(None, blocks):
+                A, E = np.zeros((len(A_i), width)), np.zeros((len(A_i), m))
+                A[:, :n + 1] = A_i
+                E[:, sl] = E_i * t_coef              # Rule 1's rows do not see f_p
+                (lin if A_i is blocks[0][0] else socs).append((A, c_i, E))
+    extra = np.zeros((1, width))
+    if kind == "stability":                          # sum u <= Omega_max - omega0
+        extra[0, n + 1:] = 1.0
+        lin.append((extra, np.array([bound]), np.zeros((1, m))))
+    elif kind == "security":                         # t >= psi0
+        extra[0, n] = -1.0
+        lin.append((extra, np.array([-bound]), np.zeros((1, m))))
+    blocks = [tuple(np.concatenate(part) for part in zip(*lin))] + socs
+    cones = [clarabel.NonnegativeConeT(len(blocks[0][1]))] + [clarabel.SecondOrderConeT(3)] * len(socs)
     if kind != "closest":
         for i, (c, sl) in enumerate(zip(grasp.contacts, grasp.slices)):     # |N_i lambda| <= u_i (force part)
             N_f = grasp.N[sl][: 1 if c.model == "P" else 3]
-            u = np.zeros((1, width))
-            u[0, n + 1 + i] = -1.0
-            blocks_A.append(np.vstack([u, np.hstack([-N_f, np.zeros((len(N_f), 1 + nc))])]))
-            blocks_b.append(np.zeros(1 + len(N_f)))
-            cones.append(clarabel.SecondOrderConeT(1 + len(N_f)))
+            A = np.zeros((1 + len(N_f), width))
+            A[0, n + 1 + i] = -1.0
+            A[1:, :n] = -N_f
+            blocks.append((A, np.zeros(len(A)), np.zeros((len(A), m))))
+            cones.append(clarabel.SecondOrderConeT(len(A)))
     q = np.zeros(width)
     if kind == "security":
         q[n + 1:] = 1.0
     else:
         q[n] = -1.0
-    return sp.csc_matrix(np.vstack(blocks_A)), np.concatenate(blocks_b), cones, q
+    A, c, E = (np.concatenate(part) for part in zip(*blocks))
+    return sp.csc_matrix(A), c, E, cones, q
 
 
-def solve_vertex(grasp, f_p, kind, bound=0.0):
-    """lambda (ndim,) of one vertex's search (``vertex_program``), or None where the program is infeasible.
+def solve_vertices(grasp, F_p, kind, bound=0.0):
+    """lambda of every vertex's search (``vertex_program``, built once): list of (ndim,) arrays, None where the
+    program is infeasible.
+
+    Parameters
+    ----------
+    grasp : Grasp;  F_p : array (V, m) manipulation forces;  kind, bound : as ``vertex_program``
 
     Raises KdhError when the solver stops without either answer: "no grasp force" is said only when the
     solver proved it."""
-    A, b, cones, q = vertex_program(grasp, f_p, kind, bound)
-    scale = max(c.f_max for c in grasp.contacts)
-    status, x, _, _, _ = solve_socp(A, b, cones, q, x_scale=scale)
-    if status == "infeasible":
-        return None
-    if status != "optimal":
-        raise KdhError(f"Rule 2 ({kind} search, exact): Clarabel stopped with status {status} on the program of "
-                       f"the vertex with manipulation force {np.round(f_p, 6).tolist()}; use planner.rule1: nested")
-    return x[:grasp.ndim]
+    A, c, E, cones, q = vertex_program(grasp, kind, bound)
+    scale = max(ct.f_max for ct in grasp.contacts)
+    out = []
+    for f_p in np.atleast_2d(F_p):
+        status, x, _, _, _ = solve_socp(A, c + E @ f_p, cones, q, x_scale=scale)
+        if status not in ("optimal", "infeasible"):
+            raise KdhError(f"Rule 2 ({kind} search, exact): Clarabel stopped with status {status} on the program "
+                           f"of the vertex with manipulation force {np.round(f_p, 6).tolist()}; use planner.rule1: "
+                           f"nested")
+        out.append(x[:grasp.ndim] if status == "optimal" else None)
+    return out
