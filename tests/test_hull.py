@@ -2,6 +2,8 @@
 from __future__ import annotations
 
 import numpy as np
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from kdh_kb.math.hull import extreme_indices, extreme_rows, in_hull, l1_distance_to_hull, strict_maximisers
 
@@ -95,3 +97,15 @@ def test_affinely_independent_and_collinear_rows():
     line = np.array([[1.0, 1.0], [0.0, 0.0], [0.5, 0.5], [2.0, 2.0], [2.0, 2.0]])
     assert extreme_indices(line).tolist() == [1, 3]
     assert extreme_indices(np.ones((3, 4))).tolist() == [0]
+
+
+@settings(max_examples=30, deadline=None)
+@given(st.integers(2, 4), st.integers(3, 40), st.integers(0, 2**31 - 1))
+def test_lattice_clouds_agree_with_the_per_row_lp(d, n, seed):
+    """Points of a small integer lattice (many on edges and facets, repeated rows): the same rows as the plain
+    per-row LP on the distinct rows, whatever qhull keeps by precision."""
+    V = np.random.default_rng(seed).integers(0, 4, size=(n, d)).astype(float)
+    idx = extreme_indices(V)
+    U = V[np.sort(np.unique(V, axis=0, return_index=True)[1])]
+    expected = per_row_lp(U)
+    assert sorted(map(tuple, V[idx])) == sorted(map(tuple, expected))
