@@ -214,7 +214,8 @@ class PlanningProblem:
 
     # Rule 1 ---------------------------------------------------------------------------------------
     def enumerate_applicable(self):
-        """Candidates Lambda (C, ndim), Omega (C,) and the Psi matrix (C, V); returns C.
+        """Candidates Lambda (C, ndim), Omega (C,) and the Psi matrix (C, V); returns C (``rule1: exact``: none
+        are enumerated, only the LP bounds are kept, and 1 is returned: the applicable set is never empty).
 
         The Psi matrix is kept when it fits half of the memory cap (``planner.memory_mb``, default 256 MB) and
         computed again block by block for every search otherwise; blocks of candidates are sized so that
