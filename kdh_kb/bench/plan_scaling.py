@@ -81,8 +81,9 @@ def _exact_sphere_row(n):
 
 @bench_case("plan-scaling")
 def bench_plan_scaling(quick=False):
-    """The planner against ndim (bare spheres at 3-6 PF contacts, Rule 1 nested vs the full grid) and its peak
-    memory with 4096 and 10000 distinct force-area vertices (fresh processes) against the Psi memory cap."""
+    """The planner against ndim (bare spheres at 3-6 PF contacts, Rule 1 nested vs the full grid, and the exact
+    per-vertex search up to ndim 18) and its peak memory with 4096 and 10000 distinct extreme force-area
+    vertices (fresh processes) against the Psi memory cap."""
     from kdh_kb.planning.grasp_planning import MEMORY_CAP
 
     cases = [("peg_in_hole", 41), ("bare_sphere_3pf", 8), ("bare_sphere_4pf", 8), ("bare_sphere_5pf", 8),
