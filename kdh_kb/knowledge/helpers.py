@@ -71,7 +71,10 @@ class PlannerHelpers:
 
     def describe_forward(self):
         p, g = self.p, self.p.grasp
-        return (f"Mapping forward: {len(p.W)} force-area vertices ({len(p.W_d)} distinct) become manipulation forces "
+        inside = int((p.index < 0).sum())
+        kept = f"{len(p.W_d)} distinct" + (
+            f" extreme points of the mapped area; {inside} inside it cannot bind" if inside else "")
+        return (f"Mapping forward: {len(p.W)} force-area vertices ({kept}) become manipulation forces "
                 f"f_p^k = G* (-w_ext^k) in contact space (m = {g.m}, rank G = {g.rank}, ndim = {g.ndim}, "
                 f"{g.null_kind} null basis).")
 
@@ -84,6 +87,9 @@ class PlannerHelpers:
         b = p.enum_info["bounds"]
         names = ["alpha", "beta", "gamma"] if p.grasp.ndim == 3 else [f"lambda_{j + 1}" for j in range(p.grasp.ndim)]
         rng = ", ".join(f"{n} in [{lo:.4g}, {hi:.4g}]" for n, (lo, hi) in zip(names, b))
+        if p.enum_info["method"] == "exact":
+            return (f"Rule 1 (applicable grasp forces): {rng} (LP bounds); not enumerated (planner.rule1: exact): "
+                    f"the applicable set is convex, and every per-vertex search is a convex program over it.")
         return (f"Rule 1 (applicable grasp forces): {rng} (LP bounds); {p.enum_info['grid']} points per axis, "
                 f"{p.enum_info['outer_nonempty']} of {p.enum_info['outer']} outer points have a non-empty innermost "
                 f"interval; {len(p.Lam)} applicable grasp forces f_h = N lambda lie inside every truncated cone.")

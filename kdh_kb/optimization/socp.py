@@ -1,7 +1,8 @@
 """Exact friction cones (section 4.1) instead of pyramids: a second-order cone program, Clarabel direct.
 
 Variables ``x = (lambda, t)``.  For every vertex k and every contact i with friction (PF, SF) the
-force ``f_ik = f_p,ik + N_i lambda`` must lie in its circular cone with margin t:
+force ``f_ik = f_p,ik + N_i lambda`` must lie in its circular cone with margin t (a convex condition on
+``f_p,ik``, so only the extreme points of each contact's cloud ``{f_p,ik}_k`` get a cone):
 
 .. math::  \\|f_{t,ik}\\| \\le \\mu_i (-f_{z,ik}) - \\sigma_i t
 
@@ -29,10 +30,16 @@ except ImportError:  # pragma: no cover
     clarabel = None
 
 from kdh_kb.errors import KdhError
+from kdh_kb.math.hull import extreme_indices
 
 
-def socp_rows(grasp, cs, F_p, objective="margin", distance="force", scales=None, nz_rows=None):
+def socp_rows(grasp, cs, F_p, objective="margin", distance="force", scales=None, nz_rows=None, every_vertex=False):
     """Assemble Clarabel's ``A x + s = b, s in K`` for the exact-cone problem.
+
+    The cone of contact i at vertex k asks ``f_p,i^k + N_i lambda`` (its force part) to lie in a convex set,
+    so it holds for every vertex when it holds at the extreme points of the contact's own cloud
+    ``{f_p,i^k}_k`` (3 components): one cone per such point, not per vertex (``every_vertex`` keeps one per
+    vertex, the plain program).
 
     Parameters
     ----------
@@ -43,6 +50,7 @@ def socp_rows(grasp, cs, F_p, objective="margin", distance="force", scales=None,
     distance : "force" or "literal" (row scales ``scales`` for the linear rows come with it)
     scales : (r,) row scales of the linear rows (optimization.constraints.row_scales)
     nz_rows : (Nz (q, ndim), rhs (q,)) normal-force rows for the normal objectives
+    every_vertex : bool, one cone per vertex and contact instead of per extreme point of the contact's cloud
 
     Returns
     -------
@@ -66,12 +74,13 @@ def socp_rows(grasp, cs, F_p, objective="margin", distance="force", scales=None,
         blocks_A.append(np.hstack([-Nz, -np.ones((len(Nz), 1))]))
         blocks_b.append(-np.asarray(rhs, float))
         cones.append(clarabel.NonnegativeConeT(len(Nz)))
-    for i, (c, sl) in enumerate(zip(grasp.contacts, grasp.slices)):
+    for c, sl in zip(grasp.contacts, grasp.slices):
         if c.model == "P":
             continue
         N_i = N[sl][:3]
         sigma = (np.sqrt(1.0 + c.mu_t ** 2) if distance == "force" else 1.0) if margin_obj else 0.0
-        for fp in F_p[:, sl]:
+        F_i = F_p[:, sl][:, :3]
+        for fp in (F_i if every_vertex else F_i[extreme_indices(F_i)]):
             # s0 = mu (-f_z) - sigma t, (s1, s2) = f_t
             blocks_A.append(np.array([np.r_[c.mu_t * N_i[2], sigma], np.r_[-N_i[0], 0.0], np.r_[-N_i[1], 0.0]]))
             blocks_b.append(np.array([-c.mu_t * fp[2], fp[0], fp[1]]))
@@ -94,8 +103,8 @@ def block_row_scales(A, b, cones):
     solutions; every row then reads in units of its own size (a torque row by its limit, a friction row
     by its forces), which keeps Clarabel well conditioned for torque limits from 1e3 to 1e15 (unscaled,
     a limit of 1e12 mN*mm made it report a bounded problem dual infeasible after one iteration)."""
-    A = sp.csr_matrix(A)
-    size = np.maximum(np.sqrt(np.asarray(A.multiply(A).sum(axis=1)).ravel()), np.abs(b))
+    A = sp.csc_matrix(A)
+    size = np.maximum(np.sqrt(np.bincount(A.indices, weights=A.data**2, minlength=A.shape[0])), np.abs(b))
     out, i = np.empty(len(b)), 0
     for c, n in zip(cones, cone_dims(cones)):
         blk = size[i:i + n]
@@ -121,10 +130,11 @@ def solve_socp(A, b, cones, q, tol=1e-9, x_scale=1.0):
     Returns (status, x, iterations, solve time, KKT residuals of the scaled problem)."""
     if clarabel is None:
         raise KdhError('the exact-cone solver needs clarabel: pip install "clarabel>=0.9"')
-    A, q = sp.csc_matrix(A) * x_scale, np.asarray(q, float)   # q * x_scale has the same minimisers
+    A, q = sp.csc_matrix(A, dtype=float, copy=True), np.asarray(q, float)   # q * x_scale: the same minimisers
+    A.data *= x_scale
     d = block_row_scales(A, b, cones)
-    A = sp.diags(1.0 / d) @ sp.csc_matrix(A)
-    A, b = sp.csc_matrix(A), np.asarray(b, float) / d
+    A.data /= d[A.indices]                       # row i of A divided by d_i (csc: indices are rows)
+    b = np.asarray(b, float) / d
     n = A.shape[1]
     settings = clarabel.DefaultSettings()
     settings.verbose = False
