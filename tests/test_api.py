@@ -71,7 +71,6 @@ def test_simulate_and_plan_failures_do_not_raise():
 
 def test_kb_batch_stays_the_function_beside_the_batch_package(tmp_path):
     import kdh_kb.batch.jobs  # noqa: F401  (binds the subpackage on kdh_kb)
-
     from kdh_kb import batch
 
     assert callable(kb.batch) and callable(batch.load_jobs)          # the API's function and the package

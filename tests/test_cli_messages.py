@@ -148,7 +148,8 @@ def test_validate_also_checks_motions_simulator_and_rule_files(tmp_path, capsys)
         "move.yaml": (bad_move, f"move.yaml:{line}", "only a GUARDED_MOVE takes a sensor_spec"),
         "hole.yaml": (PEG_TEXT.replace("hole_radius: 12.6 ", "hole_radius: 12.0 "), "at 'simulator'",
                       "hole radius R must exceed the peg radius r"),
-        "tol.yaml": (PEG_TEXT.replace("  y: [0, 0]", "  y: [-1, 1]"), "at 'tolerances.y'", "tolerances.y must be [0, 0]"),
+        "tol.yaml": (PEG_TEXT.replace("  y: [0, 0]", "  y: [-1, 1]"), "at 'tolerances.y'",
+                     "tolerances.y must be [0, 0]"),
         "rules.yaml": (PEG_TEXT + "\nrules: [missing.clp]\n", "at 'rules[0]'", "rule file missing.clp not found"),
     }
     for name, (text, where, what) in cases.items():

@@ -39,7 +39,9 @@ def roll(relative_rotation, steps=100, law="quintic"):
     move = Move(kind="FREE_MOVE", name="roll", direction=np.array([0, 0, 1.0]), point=np.zeros(3), phi_ges=0.0,
                 s_ges=0.0, law=law, duration=1.0, steps=steps, drives={"6": {"relative_rotation": relative_rotation}})
     drive = DrivenFingers([rc], move, [x0])
-    pose = (lambda t: (r_o_h, A_o_h, np.zeros(6)))
+    def pose(t):
+        return r_o_h, A_o_h, np.zeros(6)
+
     X = [x0]
     for k in range(steps):
         X = drive.step(X, pose, k / steps, 1.0 / steps)

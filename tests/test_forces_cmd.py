@@ -10,11 +10,12 @@ import numpy as np
 import pytest
 from conftest import contract_checker
 
-from kdh_kb.cli.main import main
 from kdh_kb.cli.forces import write_task
+from kdh_kb.cli.main import main
 from kdh_kb.documents import forces as F
 from kdh_kb.errors import KdhError, TaskError
 from kdh_kb.io.taskfile import load_task
+from kdh_kb.math.hull import extreme_rows
 
 ROOT = Path(__file__).resolve().parents[1]
 PEG = ROOT / "tasks" / "peg_in_hole.yaml"
@@ -110,7 +111,7 @@ def test_json_document_keeps_the_contract(coarse, tmp_path, capsys):
     text = capsys.readouterr().out
     data = json.loads(text)
     assert data["command"] == "forces"
-    assert len(data["force_area"]["vertices"]) == len(F.hull_vertices(W))
+    assert len(data["force_area"]["vertices"]) == len(extreme_rows(W))
     assert "NaN" not in text and "Infinity" not in text
     assert contract_checker().check(data) == []
 
@@ -238,13 +239,13 @@ def test_replace_top_level_block_keeps_everything_else():
         F.replace_top_level_block(text, "d", "d: 1\n")
 
 
-def test_hull_vertices_are_the_extreme_points_and_hold_the_whole_cloud(coarse):
+def test_extreme_rows_are_the_extreme_points_and_hold_the_whole_cloud(coarse):
     """One extreme-point method: every wrench of the cloud lies in the hull of the vertices, and no vertex lies
     in the hull of the others."""
     from kdh_kb.math.hull import l1_distance_to_hull, unique_rows
 
     W = unique_rows(coarse[3])
-    H = F.hull_vertices(W)
+    H = extreme_rows(W)
     assert np.all(F.in_hull(H, W, tol=1e-9))
     scale = np.abs(H).max(axis=0)
     scale[scale == 0] = 1.0
@@ -256,7 +257,7 @@ def test_hull_of_flat_and_degenerate_clouds():
     """Hull vertices in the cloud's own affine subspace: a square in 6-D, a segment, a point."""
     sq = np.array([[0, 0, 0, 0, 0, 0], [1, 0, 0, 0, 0, 0], [0, 0, 1, 0, 0, 0], [1, 0, 1, 0, 0, 0],
                    [0.5, 0, 0.5, 0, 0, 0]], float)
-    assert len(F.hull_vertices(sq)) == 4
+    assert len(extreme_rows(sq)) == 4
     seg = np.outer(np.linspace(0, 1, 5), [1, 0, 2, 0, -3, 0])
-    assert np.allclose(sorted(F.hull_vertices(seg)[:, 0]), [0, 1])
-    assert len(F.hull_vertices(np.zeros((3, 6)))) == 1
+    assert np.allclose(sorted(extreme_rows(seg)[:, 0]), [0, 1])
+    assert len(extreme_rows(np.zeros((3, 6)))) == 1

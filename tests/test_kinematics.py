@@ -26,7 +26,7 @@ def test_kdh_forward_kinematics_equals_the_papers_closed_form():
 def test_kdh_bases_are_the_papers():
     c30, s30 = np.cos(np.pi / 6), np.sin(np.pi / 6)
     assert np.allclose(BASES["2"][0], [-50 * c30, -50 * s30, -80])
-    for name, (r, A) in BASES.items():
+    for r, A in BASES.values():
         check_rotation(A)
         assert np.isclose(np.hypot(r[0], r[1]), 50.0) and r[2] == -80
         # joint 1 axis (base z) points radially outwards from the hand axis

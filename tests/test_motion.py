@@ -202,9 +202,11 @@ def test_moving_the_peg_out_of_reach_stops_with_a_loss_of_reach_event():
 
 
 def test_sensor_conditions_on_margin_joint_limit_and_force():
-    mk = lambda sensor: peg_with([{"type": "GUARDED_MOVE", "name": "g", "motion_spec": {"s_ges": -5, "steps": 10},
-                                   "force_spec": {"wrench_start": [0, 0, 0, 0, 0, 0], "wrench": [0, 0, 300, 0, 0, 0]},
-                                   "sensor_spec": [sensor]}])
+    def mk(sensor):
+        return peg_with([{"type": "GUARDED_MOVE", "name": "g", "motion_spec": {"s_ges": -5, "steps": 10},
+                          "force_spec": {"wrench_start": [0, 0, 0, 0, 0, 0], "wrench": [0, 0, 300, 0, 0, 0]},
+                          "sensor_spec": [sensor]}])
+
     r = simulate_task(mk({"kind": "force", "above": 1.0}))
     assert r.moves[0]["ended_by"] == "sensor" and r.moves[0]["steps"] == 1
     r = simulate_task(mk({"kind": "external_force", "above": 150.0}))
@@ -215,7 +217,8 @@ def test_sensor_conditions_on_margin_joint_limit_and_force():
     assert r.moves[0]["ended_by"] == "completed"
     r = simulate_task(mk({"kind": "force", "above": 1.0}), forces=False)       # nothing to measure: said so
     assert r.moves[0]["ended_by"] == "completed"
-    assert [e["kind"] for e in r.events] == ["sensor_unavailable"] and "needs the contact forces" in r.events[0]["message"]
+    assert [e["kind"] for e in r.events] == ["sensor_unavailable"]
+    assert "needs the contact forces" in r.events[0]["message"]
     with pytest.raises(TaskError, match=r"sensor_spec\[0\].finger.*no contact is made by finger 7 "):
         simulate_task(mk({"kind": "force", "above": 1.0, "finger": 7}))
 
@@ -265,8 +268,9 @@ def test_cli_simulate_json_and_csv(tmp_path, capsys):
 
 
 def test_coarse_steps_give_a_drift_warning_not_a_stop():
-    tilt = lambda steps: [{"type": "FREE_MOVE", "motion_spec": {"axis_direction": [0, 1, 0], "phi_ges": 20,
-                                                                "steps": steps}}]
+    def tilt(steps):
+        return [{"type": "FREE_MOVE", "motion_spec": {"axis_direction": [0, 1, 0], "phi_ges": 20, "steps": steps}}]
+
     res = simulate_task(peg_with(tilt(3)), forces=False)     # 20 deg in 3 steps: RK4 error above 0.01 mm
     drift = [e for e in res.events if e["kind"] == "contact_drift"]
     assert drift and not any(e["stop"] for e in res.events) and "more steps" in drift[0]["message"]
@@ -275,7 +279,8 @@ def test_coarse_steps_give_a_drift_warning_not_a_stop():
 
 
 def test_forces_by_the_section_5_planner_on_request():
-    task = peg_with([{"type": "FREE_MOVE", "motion_spec": {"s_ges": -2, "steps": 2}, "force_spec": {"force_area": "task"}}])
+    task = peg_with([{"type": "FREE_MOVE", "motion_spec": {"s_ges": -2, "steps": 2},
+                      "force_spec": {"force_area": "task"}}])
     res = simulate_task(task, planner="rules")
     assert res.force_method == "planner" and len(res.steps) == 3
     for s in res.steps:

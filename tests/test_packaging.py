@@ -14,6 +14,7 @@ def test_plain_install_ships_and_finds_rules_and_tasks(tmp_path):
     wheel = next(wheels.glob("kdh_kb-*.whl"))
     names = zipfile.ZipFile(wheel).namelist()
     assert "kdh_kb/tasks/peg_in_hole.yaml" in names
+    assert "kdh_kb/py.typed" in names      # the typed layers say so to a type checker (PEP 561)
     for f in sorted(p.name for p in (ROOT / "tasks" / "hands").iterdir() if p.suffix in (".yaml", ".urdf", ".xml",
                                                                                            ".stl", ".py")):
         assert f"kdh_kb/tasks/hands/{f}" in names      # hands from files, their meshes and the mesh script

@@ -220,7 +220,7 @@ def test_tolerance_samples_are_nested_for_lattice_intervals():
 
 def test_nested_tolerances_never_shrink_the_force_area():
     """Wider tolerances, same lattice: the smaller sweep's wrenches lie in the larger sweep's box and hull."""
-    from kdh_kb.documents.forces import hull_vertices, in_hull
+    from kdh_kb.math.hull import extreme_rows, in_hull
 
     m = peg_model()
     d = np.arange(-1, 30, 0.5)
@@ -228,8 +228,8 @@ def test_nested_tolerances_never_shrink_the_force_area():
     small = P.sweep(m, (0, 2.5), (-3, 0), (0, 3.5 * DEG), d, steps, stop_force=500).wrenches
     large = P.sweep(m, (-2.5, 5), (-3, 3), (-3.5 * DEG, 7 * DEG), d, steps, stop_force=500).wrenches
     assert np.all(small.min(axis=0) >= large.min(axis=0)) and np.all(small.max(axis=0) <= large.max(axis=0))
-    V = hull_vertices(large)
-    assert np.all(in_hull(V, hull_vertices(small)))
+    V = extreme_rows(large)
+    assert np.all(in_hull(V, extreme_rows(small)))
     assert len(V) < len(large)
 
 

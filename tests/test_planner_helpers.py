@@ -20,7 +20,7 @@ def bare_contact(model, mu_t=0.4, mu_n=2.0, f_max=100.0):
 def distance_to_cone_side(f, mu, f_max):
     """Euclidean distance of f to the lateral surface of the truncated cone |f_t| <= mu (-f_z), |f_z| <= f_max,
     by minimising over the surface's generator in f's azimuth (independent of the closed form in the code)."""
-    ft, fz = np.asarray(f[:2]), f[2]
+    ft = np.asarray(f[:2])
     phi = np.arctan2(ft[1], ft[0]) if np.linalg.norm(ft) > 0 else 0.0
     gen = np.array([mu * np.cos(phi), mu * np.sin(phi), -1.0])   # the nearest generator lies in f's azimuth
     best = minimize_scalar(lambda s: np.linalg.norm(f - s * gen), bounds=(0, f_max), method="bounded",

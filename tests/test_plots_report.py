@@ -80,7 +80,7 @@ def test_report_embeds_every_picture_and_the_numbers(task, tmp_path):
     # self-contained: no reference outside the file
     for tag, attrs in p.tags:
         for k in ("src", "href"):
-            assert not attrs.get(k, "data:").split(":")[0] in ("http", "https", "file"), (tag, attrs)
+            assert attrs.get(k, "data:").split(":")[0] not in ("http", "https", "file"), (tag, attrs)
         assert tag not in ("script", "link")
     body = "".join(p.text)
     assert "5400" in body and "6300" in body and "5200" in body          # lambda of the plan document

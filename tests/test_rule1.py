@@ -9,8 +9,13 @@ from conftest import TASKS
 from kdh_kb.io.taskfile import load_task
 from kdh_kb.knowledge.planner import plan_grasp
 from kdh_kb.planning.grasp_planning import PlanningProblem
-from kdh_kb.planning.rule1 import (applicable_grasp_forces, applicable_mask, conditional_bounds, lambda_bounds,
-                                   pyramid_rows)
+from kdh_kb.planning.rule1 import (
+    applicable_grasp_forces,
+    applicable_mask,
+    conditional_bounds,
+    lambda_bounds,
+    pyramid_rows,
+)
 
 CASES = [("peg_in_hole", 41), ("peg_mixed_contacts", 12), ("four_finger_box", 8), ("bare_box_mixed", 8),
          ("bare_sphere_3pf", 12), ("bare_sphere_4pf", 8)]

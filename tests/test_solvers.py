@@ -33,7 +33,8 @@ def test_chebyshev_centre_of_a_box_and_of_a_3_4_5_triangle():
     A = np.array([[1.0, 0], [-1, 0], [0, 1], [0, -1]])
     b = np.array([2.0, -8, -1, -3])
     lam, r = chebyshev_lp(A, b)
-    assert r == pytest.approx(2.0, abs=1e-9) and lam[1] == pytest.approx(1.0, abs=1e-9) and 4 - 1e-9 <= lam[0] <= 6 + 1e-9
+    assert r == pytest.approx(2.0, abs=1e-9) and lam[1] == pytest.approx(1.0, abs=1e-9)
+    assert 4 - 1e-9 <= lam[0] <= 6 + 1e-9
     # right triangle with legs 3 and 4 at the origin: incentre (1, 1), inradius (3 + 4 - 5) / 2 = 1
     A = np.array([[1.0, 0], [0, 1], [-4, -3]])        # x >= 0, y >= 0, 4x + 3y <= 12
     b = np.array([0.0, 0, -12])
@@ -48,7 +49,7 @@ def test_chebyshev_centre_of_a_box_and_of_a_3_4_5_triangle():
 
 
 def test_margin_lp_matches_linprog_on_random_problems():
-    for trial in range(30):
+    for _ in range(30):
         n, r = RNG.integers(1, 6), RNG.integers(8, 40)
         A = RNG.normal(size=(r, n))
         b = RNG.normal(size=r) - 1.0
@@ -141,7 +142,7 @@ def test_hooke_jeeves_gap_on_random_max_min_problems_is_measured():
     the fraction that stalls on a kink more than 1e-3 below it is measured and printed, not asserted
     (`kdh-plan bench --case hooke-jeeves-gap` reports it with the default budget)."""
     stalled, budget, n = 0, 0, 0
-    for trial in range(5):
+    for _ in range(5):
         A = RNG.normal(size=(14, 3))
         b = RNG.normal(size=14) - 2.0
         s = np.linalg.norm(A, axis=1)
@@ -149,7 +150,8 @@ def test_hooke_jeeves_gap_on_random_max_min_problems_is_measured():
         if status != "optimal":
             continue
         for x0 in RNG.normal(scale=5.0, size=(20, 3)):
-            r = hooke_jeeves(lambda lam: float(margin(A, b, s, lam)), x0, step=1.0, tol=1e-9, max_iter=1000)
+            r = hooke_jeeves(lambda lam, A=A, b=b, s=s: float(margin(A, b, s, lam)), x0,
+                             step=1.0, tol=1e-9, max_iter=1000)
             assert r.value <= x[-1] + 1e-9
             assert r.value == float(margin(A, b, s, r.x))
             stalled += r.value < x[-1] - 1e-3

@@ -72,7 +72,8 @@ def test_extreme_rows_sees_a_vertex_that_sticks_out_little_in_a_large_column():
 
 
 def test_unknown_key_is_a_typo_with_its_line():
-    text = BASE.replace("mu_t: 0.5, f_max: 100}\n  - {model: PF, u: [120", "mu_t: 0.5, fmax: 100}\n  - {model: PF, u: [120")
+    text = BASE.replace("mu_t: 0.5, f_max: 100}\n  - {model: PF, u: [120",
+                        "mu_t: 0.5, fmax: 100}\n  - {model: PF, u: [120")
     fails(text, "unknown key(s) ['fmax']", "contacts[0]", line=5)
 
 
@@ -87,7 +88,8 @@ def test_wrong_type_and_shape():
 
 
 def test_physically_meaningless_values():
-    fails(BASE.replace("mu_t: 0.5, f_max: 100}\n  - {model: PF, u: [120", "mu_t: -0.5, f_max: 100}\n  - {model: PF, u: [120"),
+    fails(BASE.replace("mu_t: 0.5, f_max: 100}\n  - {model: PF, u: [120",
+                       "mu_t: -0.5, f_max: 100}\n  - {model: PF, u: [120"),
           "contacts[0].mu_t", "less than the minimum of 0", line=5)
     fails(BASE.replace("u: [240, 0], mu_t: 0.5, f_max: 100", "u: [240, 0], mu_t: 0.5, f_max: 0"),
           "contacts[2].f_max", "less than or equal to the minimum of 0", line=7)

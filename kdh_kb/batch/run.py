@@ -27,11 +27,9 @@ class Progress:
         if bar is None:
             bar = hasattr(self.stream, "isatty") and self.stream.isatty()
         if bar:
-            try:
-                from tqdm import tqdm
-                self.bar = tqdm(total=total, initial=initial, unit="job", file=self.stream, dynamic_ncols=True)
-            except ImportError:
-                self.bar = None
+            from tqdm import tqdm
+
+            self.bar = tqdm(total=total, initial=initial, unit="job", file=self.stream, dynamic_ncols=True)
 
     def update(self, status):
         self.n += 1

@@ -204,7 +204,7 @@ def bench_hooke_jeeves_gap(quick=False):
     for distance in ("geometric", "literal"):
         s = row_scales(A, b, distance, cs.H)
         lp = margin_lp(A, b, s)
-        t_lp = best_time(lambda: lp.solve(), 3)
+        t_lp = best_time(lp.solve, 3)
         best = lp.solve()[1][-1]
         R = active_scale(A, b, {"grasp": g, "cs": cs})
         rng = np.random.default_rng(0)

@@ -49,8 +49,9 @@ def bench_plots(quick=False):
         w, h = size.get_size_inches()
         dpi = size.dpi
         plt.close(size)
-        t_ours = best_time(lambda: draw(make), repeat=repeat, number=1)
-        t_base = best_time(lambda: draw(lambda: plt.figure(figsize=(w, h), dpi=dpi)), repeat=repeat, number=1)
+        t_ours = best_time(lambda make=make: draw(make), repeat=repeat, number=1)
+        t_base = best_time(lambda w=w, h=h, dpi=dpi: draw(lambda: plt.figure(figsize=(w, h), dpi=dpi)),
+                           repeat=repeat, number=1)
         rows.append({"what": what + ", drawn and saved as PNG", "value": t_ours * 1e3, "unit": "ms",
                      "baseline": t_base * 1e3, "baseline_what": "an empty figure of the same size saved as PNG",
                      "ratio": t_ours / t_base})

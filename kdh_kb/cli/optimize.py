@@ -62,7 +62,8 @@ def register(sub):
     p.add_argument("task", help="task file (or the name of a bundled task, e.g. peg_in_hole)")
     p.add_argument("--json", action="store_true", help="print the rows as JSON ({task, rows}; not the contract)")
     p.add_argument("--allow-rules", action="store_true",
-                   help="planner row: load the task's own rule files (key 'rules'; CLIPS rules can run system commands)")
+                   help="planner row: load the task's own rule files (key 'rules'; CLIPS rules can run system "
+                        "commands)")
     p.set_defaults(func=run_compare)
 
 

@@ -29,7 +29,8 @@ def register(sub):
     p.add_argument("--method", choices=METHODS, default="optimize",
                    help="where the planned contact forces come from (default: optimize)")
     p.add_argument("--lambda", dest="lam", type=float, nargs="+", metavar="L",
-                   help="use this internal force lambda instead of a method (f = f_p + N lambda; default: the method's)")
+                   help="use this internal force lambda instead of a method (f = f_p + N lambda; default: the "
+                        "method's)")
     p.add_argument("--vertices", default="all", metavar="SPEC",
                    help="'all' distinct vertices (default), K: the K most critical, or indices i,j,... (0-based)")
     p.add_argument("--duration", type=_positive, metavar="S",
@@ -40,8 +41,10 @@ def register(sub):
     p.add_argument("--gravity", action="store_true", help="gravity on (the plan's force area has none by default)")
     p.add_argument("--allow-rules", action="store_true", help="--method plan: load the task's own rule files")
     p.add_argument("--json", action="store_true", help="print the JSON document")
-    p.add_argument("--plot", metavar="DIR", help="one picture per vertex: drift over time, planned vs simulated forces (default: no pictures)")
-    p.add_argument("--save-model", metavar="FILE", help="write the MuJoCo scene (MJCF) to FILE, for MuJoCo's viewer (default: not written)")
+    p.add_argument("--plot", metavar="DIR",
+                   help="one picture per vertex: drift over time, planned vs simulated forces (default: no pictures)")
+    p.add_argument("--save-model", metavar="FILE",
+                   help="write the MuJoCo scene (MJCF) to FILE, for MuJoCo's viewer (default: not written)")
     p.set_defaults(func=run_verify)
 
 

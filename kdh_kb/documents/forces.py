@@ -78,11 +78,6 @@ def simulate_task(task):
 
 
 # ------------------------------------------------------------------------------------------------
-def hull_vertices(W):
-    """Rows of W that are vertices of its convex hull (the one extreme-point method, :mod:`kdh_kb.math.hull`)."""
-    return extreme_rows(W)
-
-
 def box_ranges(W):
     lo, hi = W.min(axis=0), W.max(axis=0)
     return [(float(a), float(b)) for a, b in zip(lo, hi)]
@@ -111,7 +106,7 @@ def force_area_yaml(W, mode, summary):
     else:
         lines.append("force_area:")
         lines.append("  vertices:")
-        for v in hull_vertices(W):
+        for v in extreme_rows(W):
             lines.append("    - [" + ", ".join(_num(x) for x in v) + "]")
         lines.append("  keep: all")
         lines.append("  source: simulator-hull")
@@ -181,7 +176,7 @@ def forces_document(task, vertices="hull"):
     W = res.wrenches
     if not np.all(np.isfinite(W)):
         raise KdhError("the simulator produced non-finite wrenches")
-    V = hull_vertices(W) if vertices == "hull" else box_vertices(box_ranges(W), "all")
+    V = extreme_rows(W) if vertices == "hull" else box_vertices(box_ranges(W), "all")
     doc = base_document(task)
     ang = st["angle_unit"]
     states = Counter(s.state for run in res.runs for s in run["states"])
@@ -191,7 +186,8 @@ def forces_document(task, vertices="hull"):
     if missed:
         r = missed[0]
         warnings.append(f"in {len(missed)} of {len(res.runs)} runs the tip landed on the hole's top face beyond "
-                        f"the chamfer (first: x = {r['x']:g}, z = {r['z']:g}, phi_y = {r['phi'] / ang:g} {task.units.get('angle', 'rad')}); widen "
+                        f"the chamfer (first: x = {r['x']:g}, z = {r['z']:g}, "
+                        f"phi_y = {r['phi'] / ang:g} {task.units.get('angle', 'rad')}); widen "
                         f"simulator.chamfer.width or narrow the tolerances (their forces are in the area)")
     doc.update({
         "command": "forces",

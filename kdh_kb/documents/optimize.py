@@ -96,23 +96,19 @@ def compare_rows(task, allow_rules=False):
     ``allow_rules``: let the planner load the task's own rule files (as ``kdh-plan plan --allow-rules``)."""
     g, W = task.grasp, task.force_area.vertices
     rows = []
+    from kdh_kb.knowledge.planner import plan_task
+
+    t0 = time.perf_counter()
     try:
-        from kdh_kb.knowledge.planner import plan_task
-    except ImportError as exc:
+        p = plan_task(task, allow_rules=allow_rules)
+        F, tau = np.atleast_2d(p.F), np.atleast_2d(p.tau)
+        rows.append({"method": "planner (section 5)", "available": True, "success": bool(p.success),
+                     "reason": "the planner's rules accepted the grasp" if p.success else p.verdict,
+                     "lambda": np.asarray(p.lam), "time": time.perf_counter() - t0,
+                     **quality(g, F, tau), "note": "" if p.success else p.verdict})
+    except KdhError as exc:
         rows.append({"method": "planner (section 5)", "available": False, "success": False,
-                     "reason": f"unavailable ({exc})", "note": f"unavailable ({exc})"})
-    else:
-        t0 = time.perf_counter()
-        try:
-            p = plan_task(task, allow_rules=allow_rules)
-            F, tau = np.atleast_2d(p.F), np.atleast_2d(p.tau)
-            rows.append({"method": "planner (section 5)", "available": True, "success": bool(p.success),
-                         "reason": "the planner's rules accepted the grasp" if p.success else p.verdict,
-                         "lambda": np.asarray(p.lam), "time": time.perf_counter() - t0,
-                         **quality(g, F, tau), "note": "" if p.success else p.verdict})
-        except KdhError as exc:
-            rows.append({"method": "planner (section 5)", "available": False, "success": False,
-                         "reason": f"failed: {exc}", "note": f"failed: {exc}"})
+                     "reason": f"failed: {exc}", "note": f"failed: {exc}"})
     opts = options_of(task)
     base = {k: v for k, v in opts.items() if k in ("pyramid", "torque_limits", "lexicographic")}
     hj = {k: v for k, v in opts.items() if k in ("step", "tol", "max_iter", "start", "restarts", "polish")}

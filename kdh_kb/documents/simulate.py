@@ -152,7 +152,7 @@ def rolling_contacts(task):
     surfaces = _object_surfaces(task.object, None)
     tip = tip_shape(task)
     out = []
-    for i, (c, spec) in enumerate(zip(g.contacts, task.raw["contacts"])):
+    for c, spec in zip(g.contacts, task.raw["contacts"]):
         if "surface" in spec:
             surf = surfaces[spec["surface"]]
         else:  # the nearest surface, as the loader chose it

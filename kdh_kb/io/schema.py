@@ -120,7 +120,8 @@ OBJECT = {
     "oneOf": [{"required": ["shape"]}, {"required": ["mesh"]}],
     "properties": {
         "name": {"type": "string"},
-        "mesh": {"type": "string", "description": "a closed triangle mesh (.stl, .obj, .ply), relative to the task file"},
+        "mesh": {"type": "string",
+                 "description": "a closed triangle mesh (.stl, .obj, .ply), relative to the task file"},
         "scale": {"type": "number", "exclusiveMinimum": 0, "description": "task length units per mesh unit"},
         "crease_deg": {"type": "number", "minimum": 0, "maximum": 180,
                        "description": "faces meeting at a larger angle keep their own normals (sharp edge)"},

@@ -29,7 +29,6 @@ from kdh_kb.io.taskfile import (
     key_path_str,
     line_of,
     load_yaml_with_lines,
-    read_source,
     validate,
 )
 
@@ -159,11 +158,6 @@ def load_sweep_text(text, path=None):
     if not isinstance(data, dict):
         raise TaskError("a sweep spec is a mapping of keys (sweep, base, parameters, ...)", source, None, 1)
     return sweep_from_data(data, Path(path) if path else None, lines)
-
-
-def load_sweep(path):
-    path = Path(path)
-    return load_sweep_text(read_source(path, "sweep spec"), path)
 
 
 def sweep_from_data(data, path, lines):

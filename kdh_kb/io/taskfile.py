@@ -14,9 +14,9 @@ import jsonschema
 import numpy as np
 
 from kdh_kb.errors import GraspError, TaskError, UnreachableError
+from kdh_kb.io import limits
 from kdh_kb.io.hands import described_hand, is_described
 from kdh_kb.io.meshes import mesh_object_surfaces, resolve_mesh_path
-from kdh_kb.io import limits
 from kdh_kb.io.schema import TASK_SCHEMA, WRENCH_KEYS
 from kdh_kb.io.yaml_lines import (  # noqa: F401  (read_source and the YAML helpers are imported from here)
     TaskLoader,
@@ -165,7 +165,8 @@ def build_task(data, path=None, lines=None):
         hand = _build_hand(hand_spec, ang, ctx)
     obj = data["object"]
     if "mesh" in obj:   # the object section as every later reader sees it: shape "mesh", the resolved file
-        obj = dict(obj, shape="mesh", mesh=str(resolve_mesh_path(obj["mesh"], path.parent if path else Path.cwd()).absolute()))
+        mesh = resolve_mesh_path(obj["mesh"], path.parent if path else Path.cwd())
+        obj = dict(obj, shape="mesh", mesh=str(mesh.absolute()))
     shape_surfaces = _object_surfaces(obj, ctx)
     r_o_h = np.asarray(obj["position"], float)
     A_o_h = _rotation(obj.get("rotation"), ang, ctx, ("object", "rotation"))

@@ -107,11 +107,6 @@ def homogeneous(A_a_b, r_a_b):
     return X
 
 
-def invert_homogeneous(X):
-    A, r = X[:3, :3], X[:3, 3]
-    return homogeneous(A.T, -A.T @ r)
-
-
 def wrench_transform(A_a_b, r_a_b):
     """The 6x6 wrench transform T_{a,b} of section 4.2.
 

@@ -18,7 +18,6 @@ from __future__ import annotations
 import numpy as np
 
 CMOD = {"P": 1, "PF": 3, "SF": 4}
-MODELS = tuple(CMOD)
 
 # Pyramid choices: "inscribed" (mu' = mu/sqrt(2): the pyramid lies inside the cone, conservative,
 # the paper's Fig. 7) and "circumscribed" (mu' = mu: the pyramid's edges reach outside the cone).

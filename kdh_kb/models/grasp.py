@@ -58,7 +58,7 @@ class Grasp:
     hand: object = None                     # kinematics.Hand or None (object-only analysis)
     r_o_h: np.ndarray = field(default_factory=lambda: np.zeros(3))
     A_o_h: np.ndarray = field(default_factory=lambda: np.eye(3))
-    joint_angles: dict = None               # finger name -> q; computed by IK when None
+    joint_angles: dict | None = None        # finger name -> q; computed by IK when None
     null_basis: str = "auto"                # "auto", "triangle" or "svd"
 
     def __post_init__(self):

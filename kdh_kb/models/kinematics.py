@@ -23,7 +23,6 @@ import numpy as np
 
 from kdh_kb.errors import UnreachableError
 from kdh_kb.math.rigid import check_rotation, check_vector3, rot_x, rot_z
-from kdh_kb.math.surfaces import Sphere
 
 
 @dataclass(frozen=True)
@@ -150,10 +149,6 @@ class Finger:
     @property
     def tau_max(self):
         return np.array([j.tau_max for j in self.joints])
-
-    @property
-    def tip_surface(self):
-        return Sphere(self.tip_radius)
 
     def check_q(self, q):
         q = np.asarray(q, dtype=float)

@@ -49,14 +49,11 @@ from kdh_kb.motion.driven import DrivenFingers, FreeObjectMotion
 from kdh_kb.motion.rolling import RollingHand, batchable, rk4_step
 from kdh_kb.motion.step_forces import ForceSolver, StepGrasp, moved_contact  # noqa: F401 (also imported from here)
 
-MOVE_TYPES = ("FREE_MOVE", "GUARDED_MOVE", "COMPLIANT_MOVE")
 COND_MAX = 1e3            # condition number of the contact Jacobian above which a finger is "singular"
 RESIDUAL_DRIFT = 1e-3     # contact residual / tip radius above which the steps are too coarse (a warning)
 RESIDUAL_MAX = 0.1        # contact residual / tip radius above which the contact counts as lost (a stop)
 CONE_TOL = 1e-6           # relative tolerance of the friction-cone test (times f_max or the force size)
 SPIN_TOL = 1e-9           # rad per time unit: an SF contact spinning faster than this is reported
-SENSOR_KINDS = ("plane", "target", "margin", "joint_limit", "torque_limit", "force", "external_force",
-                "hole_force", "depth")
 
 
 # ------------------------------------------------------------------------------------------------
@@ -163,7 +160,8 @@ class Simulator:
     """Runs a task's move sequence; see :func:`simulate`."""
 
     def __init__(self, grasp, contacts, moves, W_area=None, *, kinematics="rolling", forces="optimizer",
-                 solver_options=None, planner_settings=None, plan_grasp=None, cond_max=COND_MAX, residual_max=RESIDUAL_MAX, residual_drift=RESIDUAL_DRIFT):
+                 solver_options=None, planner_settings=None, plan_grasp=None, cond_max=COND_MAX,
+                 residual_max=RESIDUAL_MAX, residual_drift=RESIDUAL_DRIFT):
         if kinematics not in ("rolling", "ik"):
             raise KdhError(f"kinematics must be rolling or ik, got {kinematics!r}")
         if grasp.hand is None:
@@ -611,7 +609,8 @@ def describe_sensor(s):
     if kind == "torque_limit":
         return f"a joint torque at {s.get('fraction', 1.0):g} of its limit"
     if kind == "force":
-        return f"a normal contact force of at least {s['above']}" + (f" on finger {s['finger']}" if s.get("finger") else "")
+        where = f" on finger {s['finger']}" if s.get("finger") else ""
+        return f"a normal contact force of at least {s['above']}{where}"
     if kind == "hole_force":
         return f"the axial force pushing the peg into the hole reached {s['above']}"
     if kind == "depth":

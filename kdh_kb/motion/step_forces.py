@@ -28,11 +28,8 @@ class ForceSolver:
         self.settings = dict(planner_settings or {})
         self.stream = None
         if method == "optimizer":
-            try:
-                from kdh_kb.optimization import optimize as opt_mod
-            except ImportError as exc:
-                raise KdhError("forces along the motion need the section 6 optimiser "
-                               f"(kdh_kb.optimization.optimize), which could not be imported: {exc}") from None
+            from kdh_kb.optimization import optimize as opt_mod
+
             self.opt = opt_mod
         elif method == "planner":
             # the planner lives in the knowledge layer above this one: the caller hands it down

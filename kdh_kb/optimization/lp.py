@@ -16,16 +16,10 @@ import ctypes
 import os
 import sys
 
+import highspy
 import numpy as np
 
-try:
-    import highspy
-except ImportError:  # pragma: no cover - highspy is a dependency; said plainly if it is missing
-    highspy = None
-
-from kdh_kb.errors import KdhError
-
-INF = 1e30 if highspy is None else highspy.kHighsInf
+INF = highspy.kHighsInf
 _banner_done = False
 
 
@@ -76,8 +70,6 @@ class HighsLP:
     """
 
     def __init__(self, M, lo, c, x_lower=None, x_upper=None):
-        if highspy is None:
-            raise KdhError('the LP solver needs highspy: pip install "highspy>=1.7"')
         M = np.asarray(M, float)
         self.r, self.n = M.shape
         self.sigma = row_norms(M)

@@ -125,10 +125,6 @@ def tight_rows(A, b, lam, rtol=BINDING_RTOL):
     return np.flatnonzero(np.abs(A @ lam - b) <= rtol * size)
 
 
-def binding_rows(d, value, tol):
-    return np.flatnonzero(d <= value + tol)
-
-
 def binding_list(rows, labels, vertex, res, d):
     """Binding rows as dicts: vertex, contact, finger, constraint, kind, slack (raw residual), distance."""
     out = []
@@ -147,7 +143,8 @@ def farkas_check(A, b, y, rtol=1e-7):
     if not y.any():
         return False
     scale = np.abs(A).max(initial=1.0) * y.sum()
-    return bool(np.abs(A.T @ y).max(initial=0.0) <= rtol * scale and b @ y > rtol * np.abs(b).max(initial=1.0) * y.sum())
+    return bool(np.abs(A.T @ y).max(initial=0.0) <= rtol * scale
+                and b @ y > rtol * np.abs(b).max(initial=1.0) * y.sum())
 
 
 def verdict(binding, units, certificate_rows=None, vertex_note=""):
@@ -163,11 +160,13 @@ def verdict(binding, units, certificate_rows=None, vertex_note=""):
 
 STATUS_WORDS = {"optimal": "optimal (certified by the LP duals)", "feasible": "feasible (optimality not certified)",
                 "converged": "converged", "stalled": "stalled"}
-CHECKED = "every vertex balanced, every force in its {cone} and every torque within its limit (checked outside the solver)"
+CHECKED = ("every vertex balanced, every force in its {cone} and every torque within its limit "
+           "(checked outside the solver)")
 
 
 def success_message(binding, value, objective, distance, status="optimal"):
-    what = {"margin": f"margin {value:.6g} ({distance} distance)", "min-max-normal": f"largest normal force {value:.6g}",
+    what = {"margin": f"margin {value:.6g} ({distance} distance)",
+            "min-max-normal": f"largest normal force {value:.6g}",
             "min-sum-normal": f"sum of normal forces {value:.6g}"}[objective]
     tight = "; ".join(describe_row(e, e["vertex"]) for e in binding[:8])
     return (f"{STATUS_WORDS.get(status, status)}: {what}; binding: {tight}"
@@ -339,7 +338,8 @@ def _result(ctx, A, b, s, vertex, lam, value, iters, details, y=None, status="op
     reason = chk.reason
     if chk.ok and margin_obj:
         recomputed = details["margin_recomputed"] = float(d.min(initial=np.inf))   # from the checked forces
-        if np.isfinite(value) and abs(recomputed - value) > VALUE_RTOL * max(abs(value), float(np.abs(lam).max(initial=0.0))):
+        size = max(abs(value), float(np.abs(lam).max(initial=0.0)))
+        if np.isfinite(value) and abs(recomputed - value) > VALUE_RTOL * size:
             reason = f"the solver's margin {value:.6g} disagrees with {recomputed:.6g} recomputed from the forces"
     details["check"] = reason or "passed"
     if not reason:

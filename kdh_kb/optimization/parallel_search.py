@@ -69,7 +69,7 @@ def search_chunk(A_s, b_s, chunk, step, tol, max_iter):
     return out
 
 
-_POOLS = {}
+_POOLS: dict = {}
 
 
 def process_pool(workers):

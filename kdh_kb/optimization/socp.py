@@ -20,15 +20,9 @@ feasible (margins >= 0).  Below 0 the margins are no longer distances to the set
 """
 from __future__ import annotations
 
+import clarabel
 import numpy as np
 import scipy.sparse as sp
-
-try:
-    import clarabel
-except ImportError:  # pragma: no cover
-    clarabel = None
-
-from kdh_kb.errors import KdhError
 
 
 def socp_rows(grasp, cs, F_p, objective="margin", distance="force", scales=None, nz_rows=None):
@@ -66,7 +60,7 @@ def socp_rows(grasp, cs, F_p, objective="margin", distance="force", scales=None,
         blocks_A.append(np.hstack([-Nz, -np.ones((len(Nz), 1))]))
         blocks_b.append(-np.asarray(rhs, float))
         cones.append(clarabel.NonnegativeConeT(len(Nz)))
-    for i, (c, sl) in enumerate(zip(grasp.contacts, grasp.slices)):
+    for c, sl in zip(grasp.contacts, grasp.slices):
         if c.model == "P":
             continue
         N_i = N[sl][:3]
@@ -119,8 +113,6 @@ def solve_socp(A, b, cones, q, tol=1e-9, x_scale=1.0):
     e.g. from the circumscribed LP: ``x = x_scale x'``), rows scaled (``block_row_scales``).
 
     Returns (status, x, iterations, solve time, KKT residuals of the scaled problem)."""
-    if clarabel is None:
-        raise KdhError('the exact-cone solver needs clarabel: pip install "clarabel>=0.9"')
     A, q = sp.csc_matrix(A) * x_scale, np.asarray(q, float)   # q * x_scale has the same minimisers
     d = block_row_scales(A, b, cones)
     A = sp.diags(1.0 / d) @ sp.csc_matrix(A)

@@ -33,9 +33,9 @@ from kdh_kb import progress
 from kdh_kb.errors import KdhError
 
 STATES = ("free", "chamfer", "one-point", "two-point", "bottom", "jammed", "wedged", "stuck", "missed")
-GAP_TOL = 1e-9        # mm: a candidate with a gap below this after the solve is in contact
 NEWTON_TOL = 1e-9     # mm (and rad): convergence of the re-linearised contact solve
 NEAR_GAP = 1.0       # mm: candidates this close are tried as active first (all of them only if that fails)
+SWEEP_STEPS = (1.0, 1.0, np.deg2rad(1.0))   # mm, mm, rad: the lattice of x, z and phi samples
 NEWTON_MAX = 300     # near jamming the fixed-point iteration converges slowly (geometric stiffness left out)
 
 
@@ -313,8 +313,8 @@ def _finish(model, s, q, q_cmd, cands, active, forces, sliding, state=None):
     contacts = []
     for i, f in zip(active, forces):
         c = cands[i]
-        contacts.append(ContactForce(kind=c["kind"], id=c["id"], side=c["side"], point=c["point"].copy(), normal=c["n"].copy(),
-                                     force=np.asarray(f, float), sliding=sliding))
+        contacts.append(ContactForce(kind=c["kind"], id=c["id"], side=c["side"], point=c["point"].copy(),
+                                     normal=c["n"].copy(), force=np.asarray(f, float), sliding=sliding))
     kinds = {c.kind for c in contacts}
     if state is None:
         if not contacts:
@@ -455,14 +455,6 @@ def jamming_lines(mu, lam):
     return (-lam, b), (lam, b)
 
 
-def jamming_region_contains(mu, lam, fx_fz, m_rfz):
-    """True where the applied (F_x/F_z, M/(r F_z)) lets the peg slide in two-point contact (no jamming)."""
-    (a1, b), (a2, _) = jamming_lines(mu, lam)
-    x = np.asarray(fx_fz, float)
-    y = np.asarray(m_rfz, float)
-    return (np.abs(x) <= 1.0 / mu) & (y >= a1 + b * x) & (y <= a2 + b * x)
-
-
 # ------------------------------------------------------------------------------------------------
 def tolerance_samples(lo, hi, step):
     """Samples of a tolerance interval: the lattice k*step inside [lo, hi] and both ends.
@@ -484,7 +476,7 @@ class SweepResult:
     depths: np.ndarray
 
 
-def sweep(model, x_range, z_range, phi_range, depths, steps=(1.0, 1.0, np.deg2rad(1.0)), stop_force=np.inf):
+def sweep(model, x_range, z_range, phi_range, depths, steps=SWEEP_STEPS, stop_force=np.inf):
     """Every combination of sampled tolerances (``tolerance_samples``), each simulated over ``depths``."""
     xs = tolerance_samples(*x_range, steps[0])
     zs = tolerance_samples(*z_range, steps[1])

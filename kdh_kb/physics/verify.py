@@ -35,7 +35,8 @@ def require_mujoco():
     try:
         import mujoco
     except ImportError:
-        raise MissingExtraError(f"the MuJoCo check needs the 'physics' extra, which is not installed: {INSTALL_HINT}") from None
+        raise MissingExtraError("the MuJoCo check needs the 'physics' extra, which is not installed: "
+                                f"{INSTALL_HINT}") from None
     return mujoco
 
 

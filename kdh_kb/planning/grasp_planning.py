@@ -21,8 +21,13 @@ import numpy as np
 from kdh_kb.errors import KdhError
 from kdh_kb.math.centroid import hull_centroid
 from kdh_kb.models.contact import cone_margins
-from kdh_kb.planning.rule1 import (RULE1_METHODS, applicable_grasp_forces, applicable_mask,  # noqa: F401
-                                   lambda_bounds, line_cone_interval)
+from kdh_kb.planning.rule1 import (  # noqa: F401
+    RULE1_METHODS,
+    applicable_grasp_forces,
+    applicable_mask,
+    lambda_bounds,
+    line_cone_interval,
+)
 
 DEFAULTS = {"eps0": 0.01, "omega0": 0.0, "grid": 41, "budget": 400_000, "refine": 0,
             "interval_when_unstable": True, "max_bisection_steps": 200,
@@ -51,7 +56,7 @@ def contact_psi(grasp, F):
     Returns
     -------
     psi : array (..., n_contacts)
-    binding : array (..., n_contacts) of int, index into ``constraint_keys(c)`` of the smallest margin
+    binding : array (..., n_contacts) of int, index into ``margins_of(c, f)``'s keys of the smallest margin
     """
     F = np.asarray(F, float)
     psi, binding = [], []
@@ -66,7 +71,7 @@ def contact_psi(grasp, F):
 
 
 def margins_of(c, f):
-    """The margins that make up Psi for one contact, in a fixed order (see ``constraint_keys``).
+    """The margins that make up Psi for one contact, in a fixed order: side, limit, push (and torsion for SF).
 
     ``side`` is the Euclidean distance to the cone surface; for P (no tangential force) the side is the
     push plane f_z = 0; for SF the torsion margin ``(mu_n |f_z| - |m_r|)/sqrt(1 + mu_n^2)`` is added
@@ -77,10 +82,6 @@ def margins_of(c, f):
     if c.model == "SF":
         out["torsion"] = M["torsion"] / np.sqrt(1.0 + c.mu_n**2)
     return out
-
-
-def constraint_keys(c):
-    return ["side", "limit", "push"] + (["torsion"] if c.model == "SF" else [])
 
 
 def min_margin(c, f):

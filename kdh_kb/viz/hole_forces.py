@@ -3,7 +3,8 @@
 ``python -m kdh_kb.viz.hole_forces OUT.png SIM.json [SIM.json ...]`` draws one column per document: the
 hole's wrench on the peg (object frame: f_x, f_z and m_y / 10 mm, so all three read in mN), the axial
 force the hand pushes with and the depth the tip reached, over the commanded tip depth below the hole's top
-face, with the peg simulator's state as background bands.  matplotlib is an optional extra (``pip install "kdh_kb[plot]"``).
+face, with the peg simulator's state as background bands.  matplotlib is an optional extra
+(``pip install "kdh_kb[plot]"``).
 """
 from __future__ import annotations
 
