@@ -5,7 +5,9 @@ with ``--json`` on every bundled task (the sweep specs aside) and stores, per ru
 ``DIR/TASK.LABEL.json`` holding the command line, the exit code and the document.  ``compare A B`` reads
 two such folders and lists every number that differs by more than ``tol * max(1, |a|, |b|)`` (1e-9 unless
 told), every other value that differs, every missing key and file, and every changed exit code.
-Wall-clock keys (``time``, ``time_total``, ...) are left out, since they change from run to run.
+Wall-clock keys (``time`` of plan and optimize, ``time_total`` and ``time_per_step`` of simulate) are left
+out, since they change from run to run; what a run wrote on stderr is kept in its file, to read, but not
+compared (a message's wording may change where its meaning does not).
 
 Usage::
 
@@ -30,8 +32,7 @@ from pathlib import Path
 
 TOL = 1e-9
 SOLVERS = ("lp", "socp", "hooke-jeeves", "parallel-hooke-jeeves")
-TIMING_KEYS = frozenset({"time", "time_total", "time_per_step", "time_engine", "elapsed", "elapsed_s",
-                         "seconds", "wall_time", "timings"})
+TIMING_KEYS = frozenset({"time", "time_total", "time_per_step"})   # plan, optimize: "time"; simulate: summary
 
 
 def runs_of(task):
@@ -190,7 +191,8 @@ def document_differences(a, b, path="", tol=TOL, skip=TIMING_KEYS):
         return [d for i, (u, v) in enumerate(zip(a, b)) for d in document_differences(u, v, f"{path}[{i}]", tol, skip)]
     if _is_number(a) and _is_number(b):
         return [f"{path}: {a!r} vs {b!r}"] if numbers_differ(float(a), float(b), tol) else []
-    return [] if a == b else [f"{path}: {_short(a)} vs {_short(b)}"]
+    same = a == b and isinstance(a, bool) == isinstance(b, bool)    # JSON true is not the number 1
+    return [] if same else [f"{path}: {_short(a)} vs {_short(b)}"]
 
 
 def _is_number(x):

@@ -27,59 +27,81 @@ from kdh_kb.resources import find_task
 @bench_case("motion")
 def bench_motion(quick=False):
     """cost per motion step (rolling RK4, forces, the whole peg insertion) for the three-finger hand"""
-    from kdh_kb.documents.simulate import (
-        moves_from_task,
-        rolling_contacts,
-        simulate_task,
-    )
+    repeat = 3 if quick else 5
+    peg = peg_last_move()
+    return rk4_rows(peg, repeat) + step_force_rows(peg, repeat) + insertion_rows(peg.task, quick) + \
+        closed_loop_rows(quick)
+
+
+def peg_last_move():
+    """The peg task at the start of its last move: the rolling hand, the finger states and the executed move.
+
+    Returns
+    -------
+    types.SimpleNamespace
+        ``task``, ``grasp``, ``rcs`` (one rolling contact per finger), ``hand`` (the stacked RollingHand),
+        ``X`` (list of finger states), ``sim`` (its Simulator), ``move``, ``motion`` (ExecutedMotion) and
+        ``h`` (the step length of the move).
+    """
+    from types import SimpleNamespace
+
+    from kdh_kb.documents.simulate import moves_from_task, rolling_contacts
     from kdh_kb.io.taskfile import load_task
-    from kdh_kb.motion.moves import Simulator
-    from kdh_kb.motion.rolling import RollingHand, rk4_step
-    from kdh_kb.optimization.optimize import MarginStream, optimize
+    from kdh_kb.math.screw import ScrewTrajectory
+    from kdh_kb.motion.moves import ExecutedMotion, Simulator
+    from kdh_kb.motion.rolling import RollingHand
 
     task = load_task(find_task("peg_in_hole"))
     g = task.grasp
     rcs = rolling_contacts(task)
-    hand = RollingHand(rcs)
     X = [rc.initial_state(g.joint_angles[c.finger], c.r_oi_o, g.r_o_h, g.A_o_h) for rc, c in zip(rcs, g.contacts)]
     moves = moves_from_task(task)
-    sim = Simulator(g, rcs, moves, task.force_area.vertices)
-    from kdh_kb.math.screw import ScrewTrajectory
-    from kdh_kb.motion.moves import ExecutedMotion
-
     m = moves[-1]
     motion = ExecutedMotion(ScrewTrajectory(g.r_o_h, g.A_o_h, m.direction, m.point, m.phi_ges, m.s_ges,
                                             m.duration, m.law), m)
-    h = m.duration / m.steps
-    repeat = 3 if quick else 5
-    rows = []
+    return SimpleNamespace(task=task, grasp=g, rcs=rcs, hand=RollingHand(rcs), X=X, move=m, motion=motion,
+                           sim=Simulator(g, rcs, moves, task.force_area.vertices), h=m.duration / m.steps)
 
-    t_hand = best_time(lambda: rk4_step(hand, X, motion, 1.0, h), repeat=repeat)
-    t_fingers = best_time(lambda: rk4_step(rcs, X, motion, 1.0, h), repeat=repeat)
-    rows.append({"what": "RK4 step, 3 fingers (4 evaluations of M'_i, R'_i each)", "value": t_hand * 1e6,
-                 "unit": "us", "baseline": t_fingers * 1e6, "baseline_what": "finger by finger",
-                 "ratio": t_fingers / t_hand})
 
-    W = np.vstack([task.force_area.vertices, m.wrench_end[None]])
-    r_o_h, A_o_h, _ = motion(1.0)
-    stream = MarginStream(g)
+def rk4_rows(peg, repeat):
+    """One RK4 step of the stacked hand against the same step finger by finger."""
+    from kdh_kb.motion.rolling import rk4_step
 
+    t_hand = best_time(lambda: rk4_step(peg.hand, peg.X, peg.motion, 1.0, peg.h), repeat=repeat)
+    t_fingers = best_time(lambda: rk4_step(peg.rcs, peg.X, peg.motion, 1.0, peg.h), repeat=repeat)
+    return [{"what": "RK4 step, 3 fingers (4 evaluations of M'_i, R'_i each)", "value": t_hand * 1e6,
+             "unit": "us", "baseline": t_fingers * 1e6, "baseline_what": "finger by finger",
+             "ratio": t_fingers / t_hand}]
+
+
+def step_force_rows(peg, repeat):
+    """The forces of one step through the warm stream against a fresh ``optimize()``."""
+    from kdh_kb.optimization.optimize import MarginStream, optimize
+
+    W = np.vstack([peg.task.force_area.vertices, peg.move.wrench_end[None]])
+    r_o_h, A_o_h, _ = peg.motion(1.0)
+    stream = MarginStream(peg.grasp)
     # the step's grasp as the simulator builds it: from the stacked contact states (Jacobians, frames)
-    states = hand.contact_states(np.array(X), r_o_h, A_o_h)
-    jac = {rc.finger.name: np.vstack([st["J_c"], st["Jw"]]) for rc, st in zip(rcs, states)}
+    states = peg.hand.contact_states(np.array(peg.X), r_o_h, A_o_h)
+    jac = {rc.finger.name: np.vstack([st["J_c"], st["Jw"]]) for rc, st in zip(peg.rcs, states)}
     frames = [st["A_oi_o"] for st in states]
 
     def forces_stream():
-        return stream.solve(sim.step_grasp(X, r_o_h, A_o_h, jac, frames), W)
+        return stream.solve(peg.sim.step_grasp(peg.X, r_o_h, A_o_h, jac, frames), W)
 
     def forces_fresh():
-        return optimize(sim.step_grasp(X, r_o_h, A_o_h, jac, frames), W)
+        return optimize(peg.sim.step_grasp(peg.X, r_o_h, A_o_h, jac, frames), W)
 
     t_stream = best_time(forces_stream, repeat=repeat)
     t_fresh = best_time(forces_fresh, repeat=repeat)
-    rows.append({"what": f"forces of one step (step Grasp + margin LP over {len(W)} wrenches)",
-                 "value": t_stream * 1e6, "unit": "us", "baseline": t_fresh * 1e6,
-                 "baseline_what": "step Grasp + fresh optimize()", "ratio": t_fresh / t_stream})
+    return [{"what": f"forces of one step (step Grasp + margin LP over {len(W)} wrenches)",
+             "value": t_stream * 1e6, "unit": "us", "baseline": t_fresh * 1e6,
+             "baseline_what": "step Grasp + fresh optimize()", "ratio": t_fresh / t_stream}]
+
+
+def insertion_rows(task, quick=False):
+    """The whole peg insertion with forces at every step against the same motion kinematics only."""
+    from kdh_kb.documents.simulate import simulate_task
 
     best_full, best_kin, cpu_full, cpu_kin, n = np.inf, np.inf, np.inf, np.inf, 0
     for _ in range(1 if quick else 3):
@@ -90,14 +112,13 @@ def bench_motion(quick=False):
         t0, c0 = time.perf_counter(), time.process_time()
         simulate_task(task, record=False, forces=False)
         best_kin, cpu_kin = min(best_kin, time.perf_counter() - t0), min(cpu_kin, time.process_time() - c0)
-    rows.append({"what": f"peg insertion, {n} steps with forces at every step", "value": best_full, "unit": "s",
-                 "baseline": best_kin, "baseline_what": "same motion, kinematics only",
-                 "ratio": best_kin / best_full})
+    rows = [{"what": f"peg insertion, {n} steps with forces at every step", "value": best_full, "unit": "s",
+             "baseline": best_kin, "baseline_what": "same motion, kinematics only",
+             "ratio": best_kin / best_full}]
     rows.append({"what": "peg insertion, cost per motion step", "value": best_full / n * 1e3, "unit": "ms"})
     # the CPU time of this process: less disturbed than the wall time when the machine is shared
     rows.append({"what": f"peg insertion, {n} steps with forces, CPU time", "value": cpu_full, "unit": "s",
                  "baseline": cpu_kin, "baseline_what": "kinematics only, CPU time", "ratio": cpu_kin / cpu_full})
-    rows.extend(closed_loop_rows(quick))
     return rows
 
 

@@ -158,6 +158,13 @@ def _cone_cell(ax, axn, c, Fi, Fi_all_rows, p, i, handles, force_unit):
     for axis in (ax.xaxis, ax.yaxis):
         axis.set_major_locator(MaxNLocator(4, symmetric=True))
     ax.tick_params(labelsize=9)
+    _normal_strip(axn, c, fz_abs, f_ref, ref_name, handles, force_unit)
+
+
+def _normal_strip(axn, c, fz_abs, f_ref, ref_name, handles, force_unit):
+    """The |f_z| of every vertex beside the cone, against the reference normal force (f_max or the largest)."""
+    from matplotlib.ticker import MaxNLocator
+
     xs = np.linspace(-0.3, 0.3, len(fz_abs)) if len(fz_abs) > 1 else np.zeros(1)
     (ln,) = axn.plot(xs, fz_abs, "_", ms=10, mew=1.6, color=NORMAL, gid=NORMAL_GID, label="|f_z|")
     handles["normals"].append(ln)

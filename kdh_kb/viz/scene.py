@@ -239,6 +239,25 @@ def draw_scene(ax, task, *, joint_angles=None, r_o_h=None, A_o_h=None, forces=No
     pts = [np.asarray(r_o_h)[None, :]]
     if g.hand is not None:
         _draw_hand(ax, g.hand, joint_angles, h, pts, gid_suffix)
+    _draw_object(ax, task, r_o_h, A_o_h, h, pts, gid_suffix)
+    hole = hole_geometry(task)
+    if hole is not None:
+        _draw_hole(ax, hole, h, pts, gid_suffix)
+    if forces is not None and contacts is not None:
+        if contact_points_h is None:
+            contact_points_h = [r_o_h + A_o_h @ np.asarray(c["position"], float) for c in contacts]
+        _draw_force_arrows(ax, contacts, forces, A_o_h, contact_points_h, force_scale, h, pts, gid_suffix)
+    allp = np.concatenate(pts)
+    h["bounds"] = (allp.min(0), allp.max(0))
+    lo, hi = (allp.min(0), allp.max(0)) if bounds is None else bounds
+    if "force_scale" in h:
+        _draw_force_scale(ax, lo, hi, h, (task.units or {}).get("force", ""), gid_suffix)
+    _frame_view(ax, lo, hi, (task.units or {}).get("length", ""))
+    return h
+
+
+def _draw_object(ax, task, r_o_h, A_o_h, h, pts, gid_suffix):
+    """The object's surfaces (or its triangle mesh) at pose (r_o_h, A_o_h); their points join ``pts``."""
     if task.object.get("shape") == "mesh":     # a triangle mesh object: its faces, in the hand frame
         V, faces = mesh_of(task, r_o_h, A_o_h)
         h["object"].append(ax.plot_trisurf(V[:, 0], V[:, 1], V[:, 2], triangles=faces, color=OBJECT, alpha=0.35,
@@ -249,48 +268,47 @@ def draw_scene(ax, task, *, joint_angles=None, r_o_h=None, A_o_h=None, forces=No
         h["object"].append(ax.plot_surface(P[..., 0], P[..., 1], P[..., 2], color=OBJECT, alpha=0.35, linewidth=0,
                                            gid="object" + gid_suffix))
         pts.append(P.reshape(-1, 3))
-    hole = hole_geometry(task)
-    if hole is not None:
-        _draw_hole(ax, hole, h, pts, gid_suffix)
-    if forces is not None and contacts is not None:
-        if contact_points_h is None:
-            contact_points_h = [r_o_h + A_o_h @ np.asarray(c["position"], float) for c in contacts]
-        vecs, inside = force_vectors_h(contacts, forces, A_o_h)
-        fmax = max([np.linalg.norm(v, axis=1).max(initial=0.0) for v in vecs] + [1e-12])
-        if force_scale is None:
-            span = np.ptp(np.concatenate(pts[1:] or pts), axis=0).max()
-            force_scale = 0.35 * span / fmax
-        for p, v, ok in zip(contact_points_h, vecs, inside):
-            pts.append(p - force_scale * v)       # the view holds the whole arrows
-            for vk, okk in zip(v, ok):
-                # the arrow ends at the contact point: the finger pushes on the object
-                a = ax.quiver(*(p - force_scale * vk), *(force_scale * vk), color=INSIDE if okk else OUTSIDE,
-                              lw=1.1, arrow_length_ratio=0.25, gid=SCENE_ARROW_GID + gid_suffix)
-                h["arrows"].append(a)
-        h["force_scale"] = force_scale
-        h["scale_force"] = _round_force(0.6 * fmax)
-    allp = np.concatenate(pts)
-    h["bounds"] = (allp.min(0), allp.max(0))
-    lo, hi = (allp.min(0), allp.max(0)) if bounds is None else bounds
-    if "force_scale" in h:      # the scale arrow along x_h at the bottom front corner of the view
-        start = np.array([lo[0], lo[1], lo[2]], float)
-        length = h["force_scale"] * h["scale_force"]
-        ax.quiver(*start, length, 0, 0, color=LIMIT, lw=2.0, arrow_length_ratio=0.2, gid="force-scale" + gid_suffix)
-        unit = (task.units or {}).get("force", "")
-        span = np.max(np.asarray(hi) - lo)
-        ax.text(*(start - np.array([0.02 * span, 0.0, 0.0])), f"scale: {h['scale_force']:g} {unit} ", ha="right",
-                va="center", fontsize=9.5, color=LIMIT)
+
+
+def _draw_force_arrows(ax, contacts, forces, A_o_h, contact_points_h, force_scale, h, pts, gid_suffix):
+    """One arrow per contact and vertex, ending at the contact point (the finger pushes on the object),
+    green inside its exact cone and red outside; sets ``h["force_scale"]`` and ``h["scale_force"]``."""
+    vecs, inside = force_vectors_h(contacts, forces, A_o_h)
+    fmax = max([np.linalg.norm(v, axis=1).max(initial=0.0) for v in vecs] + [1e-12])
+    if force_scale is None:
+        span = np.ptp(np.concatenate(pts[1:] or pts), axis=0).max()
+        force_scale = 0.35 * span / fmax
+    for p, v, ok in zip(contact_points_h, vecs, inside):
+        pts.append(p - force_scale * v)       # the view holds the whole arrows
+        for vk, okk in zip(v, ok):
+            a = ax.quiver(*(p - force_scale * vk), *(force_scale * vk), color=INSIDE if okk else OUTSIDE,
+                          lw=1.1, arrow_length_ratio=0.25, gid=SCENE_ARROW_GID + gid_suffix)
+            h["arrows"].append(a)
+    h["force_scale"] = force_scale
+    h["scale_force"] = _round_force(0.6 * fmax)
+
+
+def _draw_force_scale(ax, lo, hi, h, unit, gid_suffix):
+    """The scale arrow along x_h at the bottom front corner (lo) of the view, labelled with its force."""
+    start = np.array([lo[0], lo[1], lo[2]], float)
+    length = h["force_scale"] * h["scale_force"]
+    ax.quiver(*start, length, 0, 0, color=LIMIT, lw=2.0, arrow_length_ratio=0.2, gid="force-scale" + gid_suffix)
+    span = np.max(np.asarray(hi) - lo)
+    ax.text(*(start - np.array([0.02 * span, 0.0, 0.0])), f"scale: {h['scale_force']:g} {unit} ", ha="right",
+            va="center", fontsize=9.5, color=LIMIT)
+
+
+def _frame_view(ax, lo, hi, length):
+    """A cube view around the box (lo, hi) with equal axes, labelled in the length unit."""
     centre, half = (np.asarray(hi) + lo) / 2, np.max(np.asarray(hi) - lo) / 2 * 1.05
     ax.set_xlim(centre[0] - half, centre[0] + half)
     ax.set_ylim(centre[1] - half, centre[1] + half)
     ax.set_zlim(centre[2] - half, centre[2] + half)
     ax.set_box_aspect((1, 1, 1))
-    length = (task.units or {}).get("length", "")
     ax.set_xlabel(f"x_h [{length}]", fontsize=9)
     ax.set_ylabel(f"y_h [{length}]", fontsize=9)
     ax.set_zlabel(f"z_h [{length}]", fontsize=9)
     ax.tick_params(labelsize=8)
-    return h
 
 
 def separating_azimuth(task, elev=22.0, joint_angles=None):
