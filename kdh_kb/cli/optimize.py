@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from kdh_kb.cli.output import plot_and_print_json
 from kdh_kb.documents.contract import dumps
 from kdh_kb.documents.optimize import compare_rows, optimize_run
 from kdh_kb.io import options
@@ -88,12 +89,9 @@ def run_optimize(args):
                 cluster.close()
     else:
         doc, r = optimize_run(task, **overrides)
-    if args.plot:
-        from kdh_kb.viz.plots import write_plots
-        write_plots(task, doc, args.plot, "optimize")
-    if args.json:
-        print(dumps(doc))
-        return 0 if doc["success"] else 1
+    code = plot_and_print_json(task, doc, args, "optimize")
+    if code is not None:
+        return code
     u = task.units
     lam = np.atleast_2d(r.lam)
     print(f"task {task.name}: {r.solver}, objective {r.objective}, {r.mode}, distance {r.distance}, "

@@ -5,7 +5,7 @@ import sys
 
 import numpy as np
 
-from kdh_kb.documents.contract import dumps
+from kdh_kb.cli.output import plot_and_print_json
 from kdh_kb.documents.plan import plan_document
 from kdh_kb.errors import KdhError
 from kdh_kb.io import options
@@ -36,12 +36,9 @@ def run_plan(args):
         raise KdhError(f"--rules-seconds must be a finite number > 0, got {args.rules_seconds}")
     doc = plan_document(task, explain=args.explain, trace=args.trace, allow_rules=args.allow_rules,
                         budget=RuleBudget(seconds=args.rules_seconds))
-    if args.plot:
-        from kdh_kb.viz.plots import write_plots
-        write_plots(task, doc, args.plot, "plan")
-    if args.json:
-        print(dumps(doc))
-        return 0 if doc["success"] else 1
+    code = plot_and_print_json(task, doc, args, "plan")
+    if code is not None:
+        return code
     out = sys.stdout
     unit = task.units.get("force", "")
     lam = ", ".join(f"{v:.1f}" for v in doc["lambda"])

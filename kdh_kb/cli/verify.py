@@ -41,10 +41,10 @@ def register(sub):
     p.add_argument("--gravity", action="store_true", help="gravity on (the plan's force area has none by default)")
     p.add_argument("--allow-rules", action="store_true", help="--method plan: load the task's own rule files")
     p.add_argument("--json", action="store_true", help="print the JSON document")
-    p.add_argument("--plot", metavar="DIR",
-                   help="one picture per vertex: drift over time, planned vs simulated forces (default: no pictures)")
-    p.add_argument("--save-model", metavar="FILE",
-                   help="write the MuJoCo scene (MJCF) to FILE, for MuJoCo's viewer (default: not written)")
+    p.add_argument("--plot", metavar="DIR", help="one picture per vertex: drift over time, planned vs simulated "
+                   "forces (default: no pictures)")
+    p.add_argument("--save-model", metavar="FILE", help="write the MuJoCo scene (MJCF) to FILE, for MuJoCo's "
+                   "viewer (default: not written)")
     p.set_defaults(func=run_verify)
 
 

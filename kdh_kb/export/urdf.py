@@ -79,13 +79,12 @@ def object_geometry_urdf(obj, ls, out_dir=None, base_dir=None):
     if "mesh" in obj:
         s = float(obj.get("scale", 1.0)) / ls
         return f'<mesh filename="{mesh_file_for(obj, base_dir or ".", out_dir)}" scale="{fmt([s, s, s])}"/>'
-    if shape == "sphere":
-        return f'<sphere radius="{fmt(obj["radius"] / ls)}"/>'
     if shape == "cylinder":
         return f'<cylinder radius="{fmt(obj["radius"] / ls)}" length="{fmt(obj["length"] / ls)}"/>'
     if shape == "box":
         return f'<box size="{fmt(np.asarray(obj["size"], float) / ls)}"/>'
-    return f'<sphere radius="{fmt(max(obj["semi_axes"]) / ls)}"/>'
+    radius = obj["radius"] if shape == "sphere" else max(obj["semi_axes"])
+    return f'<sphere radius="{fmt(radius / ls)}"/>'
 
 
 def scene_urdf(task, hand_only=False, out_dir=None):

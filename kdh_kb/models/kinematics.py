@@ -134,21 +134,14 @@ class Finger:
         """True when every joint is a DH joint (the batched DH paths of motion/ apply)."""
         return all(isinstance(j, Joint) for j in self.joints)
 
-    @property
-    def q_min(self):
-        return np.array([j.q_min for j in self.joints])
+    def per_joint(self, key):
+        """One attribute of every joint, shape (jno,): ``per_joint("q_min")`` are the lower joint limits."""
+        return np.array([getattr(j, key) for j in self.joints])
 
-    @property
-    def q_max(self):
-        return np.array([j.q_max for j in self.joints])
-
-    @property
-    def tau_min(self):
-        return np.array([j.tau_min for j in self.joints])
-
-    @property
-    def tau_max(self):
-        return np.array([j.tau_max for j in self.joints])
+    q_min = property(lambda self: self.per_joint("q_min"), doc="Lower joint limits, shape (jno,).")
+    q_max = property(lambda self: self.per_joint("q_max"), doc="Upper joint limits, shape (jno,).")
+    tau_min = property(lambda self: self.per_joint("tau_min"), doc="Lower joint torque limits, shape (jno,).")
+    tau_max = property(lambda self: self.per_joint("tau_max"), doc="Upper joint torque limits, shape (jno,).")
 
     def check_q(self, q):
         q = np.asarray(q, dtype=float)
