@@ -1,0 +1,290 @@
+"""Numpydoc on every public function of the package, with shapes: checked with the parser that builds the API
+reference (griffe, numpy style: ``mkdocs.yml``), so what passes here is what the reference renders.
+
+The rules, for every public function and method (a name without a leading underscore, in a public module
+and class, not a dunder method):
+
+- it has a docstring (a property needs no more: numpydoc documents it as an attribute);
+- when it takes arguments, a ``Parameters`` section names each of them (``a, b : ...`` names both) and
+  names nothing else;
+- when it returns a value, a ``Returns`` (or ``Yields``) section says what;
+- every parameter or returned value documented as an array states its shape, e.g. ``(3,) array`` or
+  ``array (K, 6)``.
+
+``WAITING`` counts, per file, the functions that do not meet the rules yet.  A count may only go down: a
+file with more failures than its count fails, and so does one with fewer (lower the count, or remove the
+file once it reaches zero), so that the list always says where the work is.
+"""
+from __future__ import annotations
+
+import ast
+import logging
+import re
+from pathlib import Path
+
+import pytest
+
+griffe = pytest.importorskip("griffe", reason="griffe builds the API reference (docs extra, in the test extra)")
+
+ROOT = Path(__file__).resolve().parents[1]
+ARRAY = re.compile(r"\b(nd)?arrays?\b", re.IGNORECASE)
+SHAPE = re.compile(r"\(\s*[^()]*,[^()]*\)|\(\s*\.\.\.\s*\)|shape")
+
+WAITING = {
+    "kdh_kb/api.py": 19,
+    "kdh_kb/batch/backends.py": 8,
+    "kdh_kb/batch/jobs.py": 16,
+    "kdh_kb/batch/outputs.py": 6,
+    "kdh_kb/batch/results.py": 9,
+    "kdh_kb/batch/run.py": 4,
+    "kdh_kb/batch/summary.py": 10,
+    "kdh_kb/batch/worker.py": 8,
+    "kdh_kb/bench/batch.py": 1,
+    "kdh_kb/bench/forces.py": 2,
+    "kdh_kb/bench/hands.py": 1,
+    "kdh_kb/bench/motion.py": 5,
+    "kdh_kb/bench/optimize.py": 5,
+    "kdh_kb/bench/physics.py": 1,
+    "kdh_kb/bench/plan.py": 3,
+    "kdh_kb/bench/plan_scaling.py": 1,
+    "kdh_kb/bench/plots.py": 1,
+    "kdh_kb/bench/runner.py": 7,
+    "kdh_kb/bench/search.py": 2,
+    "kdh_kb/cli/batch.py": 4,
+    "kdh_kb/cli/export.py": 2,
+    "kdh_kb/cli/forces.py": 3,
+    "kdh_kb/cli/grasp.py": 3,
+    "kdh_kb/cli/main.py": 3,
+    "kdh_kb/cli/optimize.py": 3,
+    "kdh_kb/cli/plan.py": 2,
+    "kdh_kb/cli/plot.py": 3,
+    "kdh_kb/cli/readings.py": 3,
+    "kdh_kb/cli/simulate.py": 3,
+    "kdh_kb/cli/tasks.py": 2,
+    "kdh_kb/cli/verify.py": 3,
+    "kdh_kb/documents/collect.py": 3,
+    "kdh_kb/documents/contract.py": 8,
+    "kdh_kb/documents/forces.py": 10,
+    "kdh_kb/documents/grasp.py": 2,
+    "kdh_kb/documents/optimize.py": 5,
+    "kdh_kb/documents/plan.py": 3,
+    "kdh_kb/documents/readings.py": 3,
+    "kdh_kb/documents/simulate.py": 10,
+    "kdh_kb/documents/verify.py": 3,
+    "kdh_kb/errors.py": 1,
+    "kdh_kb/export/frames.py": 8,
+    "kdh_kb/export/mjcf.py": 2,
+    "kdh_kb/export/urdf.py": 5,
+    "kdh_kb/io/hands.py": 2,
+    "kdh_kb/io/limits.py": 1,
+    "kdh_kb/io/meshes.py": 3,
+    "kdh_kb/io/options.py": 3,
+    "kdh_kb/io/sweep.py": 8,
+    "kdh_kb/io/taskfile.py": 8,
+    "kdh_kb/io/yaml_lines.py": 8,
+    "kdh_kb/knowledge/budget.py": 1,
+    "kdh_kb/knowledge/engine.py": 18,
+    "kdh_kb/knowledge/explain.py": 2,
+    "kdh_kb/knowledge/helpers.py": 18,
+    "kdh_kb/knowledge/planner.py": 4,
+    "kdh_kb/knowledge/sandbox.py": 1,
+    "kdh_kb/math/hull.py": 5,
+    "kdh_kb/math/mesh.py": 10,
+    "kdh_kb/math/rigid.py": 14,
+    "kdh_kb/math/screw.py": 6,
+    "kdh_kb/math/surfaces.py": 37,
+    "kdh_kb/models/contact.py": 7,
+    "kdh_kb/models/descriptions.py": 10,
+    "kdh_kb/models/grasp.py": 15,
+    "kdh_kb/models/kdh.py": 3,
+    "kdh_kb/models/kinematics.py": 16,
+    "kdh_kb/motion/compliance.py": 11,
+    "kdh_kb/motion/contact_kinematics.py": 6,
+    "kdh_kb/motion/driven.py": 8,
+    "kdh_kb/motion/moves.py": 17,
+    "kdh_kb/motion/rolling.py": 29,
+    "kdh_kb/motion/step_forces.py": 4,
+    "kdh_kb/optimization/check.py": 5,
+    "kdh_kb/optimization/cone_answer.py": 3,
+    "kdh_kb/optimization/constraints.py": 12,
+    "kdh_kb/optimization/direct_search.py": 5,
+    "kdh_kb/optimization/hooke_jeeves.py": 2,
+    "kdh_kb/optimization/hooke_jeeves_batch.py": 4,
+    "kdh_kb/optimization/lp.py": 8,
+    "kdh_kb/optimization/optimize.py": 13,
+    "kdh_kb/optimization/parallel_search.py": 4,
+    "kdh_kb/optimization/socp.py": 4,
+    "kdh_kb/peg/insertion.py": 15,
+    "kdh_kb/peg/modes.py": 6,
+    "kdh_kb/physics/scene.py": 8,
+    "kdh_kb/physics/simulate.py": 13,
+    "kdh_kb/physics/verify.py": 11,
+    "kdh_kb/planning/grasp_planning.py": 18,
+    "kdh_kb/planning/joint_torques.py": 2,
+    "kdh_kb/planning/rule1.py": 8,
+    "kdh_kb/progress.py": 7,
+    "kdh_kb/resources.py": 7,
+    "kdh_kb/viz/common.py": 6,
+    "kdh_kb/viz/cones.py": 3,
+    "kdh_kb/viz/hole_forces.py": 2,
+    "kdh_kb/viz/jamming.py": 3,
+    "kdh_kb/viz/motion_plots.py": 2,
+    "kdh_kb/viz/names.py": 2,
+    "kdh_kb/viz/plots.py": 3,
+    "kdh_kb/viz/report.py": 12,
+    "kdh_kb/viz/scene.py": 11,
+    "kdh_kb/viz/scene3d.py": 2,
+    "kdh_kb/viz/verify.py": 2,
+}
+
+
+def _returns_value(node):
+    """True when the function's own body (not a nested function's) returns something other than None."""
+    stack = list(node.body)
+    while stack:
+        child = stack.pop()
+        if isinstance(child, (ast.FunctionDef, ast.AsyncFunctionDef, ast.ClassDef, ast.Lambda)):
+            continue
+        if isinstance(child, ast.Return) and child.value is not None and not (
+                isinstance(child.value, ast.Constant) and child.value.value is None):
+            return True
+        if isinstance(child, (ast.Yield, ast.YieldFrom)):
+            return True
+        stack.extend(ast.iter_child_nodes(child))
+    return False
+
+
+def _arguments(node):
+    a = node.args
+    names = [x.arg for x in a.posonlyargs + a.args + a.kwonlyargs]
+    names += [f"*{a.vararg.arg}"] if a.vararg else []
+    names += [f"**{a.kwarg.arg}"] if a.kwarg else []
+    return [n for n in names if n not in ("self", "cls")]
+
+
+def _sections(text):
+    logging.getLogger("griffe").setLevel(logging.ERROR)
+    out = {}
+    for section in griffe.Docstring(text, parser="numpy").parse():
+        out.setdefault(section.kind.value, []).extend(section.value if isinstance(section.value, list) else [])
+    return out
+
+
+def docstring_problems(node, doc):
+    """What keeps one function's docstring from the rules (an empty list when it meets them).
+
+    Parameters
+    ----------
+    node : ast.FunctionDef
+    doc : str or None
+        Its docstring, as ``ast.get_docstring`` gives it.
+
+    Returns
+    -------
+    list of str
+    """
+    if not doc:
+        return ["no docstring"]
+    if any(isinstance(d, ast.Name) and d.id in ("property", "cached_property") for d in node.decorator_list):
+        return []      # an attribute: its docstring says what it is (numpydoc has no sections for it)
+    sections, problems = _sections(doc), []
+    args = _arguments(node)
+    given = [p.name for p in sections.get("parameters", []) + sections.get("other parameters", [])]
+    bare = {n.lstrip("*") for n in given}
+    missing = [a for a in args if a.lstrip("*") not in bare]
+    if missing:
+        problems.append(f"parameters not documented: {', '.join(missing)}")
+    extra = sorted(bare - {a.lstrip("*") for a in args})
+    if extra:
+        problems.append(f"documented but not parameters: {', '.join(extra)}")
+    returned = sections.get("returns", []) + sections.get("yields", [])
+    if _returns_value(node) and not returned:
+        problems.append("returns a value but has no Returns section")
+    for item in sections.get("parameters", []) + returned:
+        kind = str(item.annotation or "")
+        if ARRAY.search(kind) and not SHAPE.search(kind):
+            problems.append(f"array without a shape: {item.name or 'returned'} : {kind}")
+    return problems
+
+
+def public_functions(path):
+    """``(qualified name, node, docstring)`` of every public function and method of one file.
+
+    Parameters
+    ----------
+    path : Path
+
+    Returns
+    -------
+    list of (str, ast.FunctionDef, str or None)
+    """
+    out = []
+
+    def visit(body, prefix):
+        for node in body:
+            if isinstance(node, ast.ClassDef) and not node.name.startswith("_"):
+                visit(node.body, f"{prefix}{node.name}.")
+            elif isinstance(node, (ast.FunctionDef, ast.AsyncFunctionDef)) and not node.name.startswith("_"):
+                out.append((prefix + node.name, node, ast.get_docstring(node)))
+
+    visit(ast.parse(path.read_text()).body, "")
+    return out
+
+
+def _public_files():
+    return sorted(p for p in (ROOT / "kdh_kb").rglob("*.py")
+                  if not any(part.startswith("_") and part != "__init__.py" for part in p.relative_to(ROOT).parts))
+
+
+def _failures():
+    out = {}
+    for path in _public_files():
+        bad = {name: problems for name, node, doc in public_functions(path)
+               if (problems := docstring_problems(node, doc))}
+        if bad:
+            out[str(path.relative_to(ROOT))] = bad
+    return out
+
+
+def test_the_rules_catch_what_they_say(tmp_path):
+    src = '''
+def good(W, lam, scale=1.0):
+    """Forces.
+
+    Parameters
+    ----------
+    W : (K, 6) array
+    lam, scale : float
+
+    Returns
+    -------
+    array (K, m)
+    """
+    return W
+
+def shapeless(W):
+    """Forces.
+
+    Parameters
+    ----------
+    W : array
+    """
+
+def bare(a):
+    """One line, no sections."""
+    return a
+'''
+    (tmp_path / "m.py").write_text(src)
+    found = {name: docstring_problems(node, doc) for name, node, doc in public_functions(tmp_path / "m.py")}
+    assert found == {"good": [], "shapeless": ["array without a shape: W : array"],
+                     "bare": ["parameters not documented: a", "returns a value but has no Returns section"]}
+
+
+def test_every_public_function_has_numpydoc_with_shapes():
+    failures = _failures()
+    counts = {name: len(bad) for name, bad in failures.items()}
+    worse = {name: failures[name] for name, n in counts.items() if n > WAITING.get(name, 0)}
+    assert not worse, "numpydoc rules broken (see this file's docstring):\n" + "\n".join(
+        f"{name}: {fn}: {'; '.join(p)}" for name, bad in worse.items() for fn, p in bad.items())
+    better = {name: counts.get(name, 0) for name, n in WAITING.items() if counts.get(name, 0) < n}
+    assert not better, f"fewer failures than WAITING says: lower these counts to {better}"
