@@ -67,11 +67,21 @@ class Result:
         return self.document[key]
 
     def to_json(self) -> str:
-        """The document as JSON text (inf and NaN written as null), as the command's ``--json`` prints it."""
+        """The document as JSON text (inf and NaN written as null), as the command's ``--json`` prints it.
+
+        Returns
+        -------
+        str
+        """
         return dumps(self.document)
 
     def to_dict(self) -> dict:
-        """The document as plain JSON types (lists, floats, None for inf)."""
+        """The document as plain JSON types (lists, floats, None for inf).
+
+        Returns
+        -------
+        dict
+        """
         return jsonable(self.document)
 
 
@@ -142,6 +152,7 @@ class OptimizeResult(GraspResult):
 
     @property
     def solver(self) -> str:
+        """The solver that ran: lp, socp, hooke-jeeves or parallel-hooke-jeeves."""
         return self.document["solver"]
 
     @property
@@ -162,14 +173,17 @@ class SimulateResult(GraspResult):
 
     @property
     def steps(self) -> list:
+        """One dict per motion step: time, move, object pose, joint angles, contact forces, margins."""
         return self.document["steps"]
 
     @property
     def events(self) -> list:
+        """What happened along the way (a sensor stop, a slipping contact, a step without forces), in words."""
         return self.document["events"]
 
     @property
     def moves(self) -> list:
+        """One dict per move: name, type, steps run and what ended it."""
         return self.document["moves"]
 
     @property
@@ -193,7 +207,17 @@ class ForcesResult(GraspResult):
         return np.asarray(self.document["force_area"]["vertices"], float)
 
     def write_task(self, path) -> Path:
-        """Write the task file with this force area (every other key and comment kept); returns the path."""
+        """Write the task file with this force area (every other key and comment kept).
+
+        Parameters
+        ----------
+        path : str or Path
+
+        Returns
+        -------
+        Path
+            The file written.
+        """
         from kdh_kb.documents.forces import write_task
 
         return write_task(self.task, self.wrenches, self.mode, path)
@@ -212,12 +236,24 @@ class BatchResult:
         return self.counts.get("error", 0) == 0 and self.counts.get("timeout", 0) == 0
 
     def records(self) -> list:
-        """Every record of the results file (dicts: params, hash, status, time, document)."""
+        """Every record of the results file.
+
+        Returns
+        -------
+        list of dict
+            One per job: params, hash, status, time, document.
+        """
         from kdh_kb.batch.results import read_records
 
         return read_records(self.out)
 
     def to_json(self) -> str:
+        """The results file's path and the job counts as JSON text.
+
+        Returns
+        -------
+        str
+        """
         return dumps({"out": str(self.out), "counts": self.counts})
 
 
@@ -225,6 +261,15 @@ class BatchResult:
 # functions
 def load_task(name_or_path) -> Task:
     """Read, validate and build a task file, or a bundled task by name (``"peg_in_hole"``) from any folder.
+
+    Parameters
+    ----------
+    name_or_path : Task, str or Path
+        A task (returned as it is), a task file or a bundled task's name.
+
+    Returns
+    -------
+    Task
 
     Raises
     ------
@@ -238,12 +283,27 @@ def load_task(name_or_path) -> Task:
 
 
 def list_tasks() -> dict:
-    """``{name: one-line description}`` of the bundled tasks and sweep specs (as ``kdh-plan tasks``)."""
+    """``{name: one-line description}`` of the bundled tasks and sweep specs (as ``kdh-plan tasks``).
+
+    Returns
+    -------
+    dict of str to str
+    """
     return bundled_tasks()
 
 
 def grasp(task) -> GraspResult:
-    """Contacts and frames, joint angles by inverse kinematics, G, N, ndim, f_p and its torques."""
+    """Contacts and frames, joint angles by inverse kinematics, G, N, ndim, f_p and its torques.
+
+    Parameters
+    ----------
+    task : Task, str or Path
+        A task, a task file or a bundled task's name.
+
+    Returns
+    -------
+    GraspResult
+    """
     from kdh_kb.documents.grasp import grasp_document
 
     task = load_task(task)
@@ -255,10 +315,18 @@ def plan(task, *, explain=False, trace=None, allow_rules=False) -> PlanResult:
 
     Parameters
     ----------
-    task : Task, path or bundled name
-    explain : bool -- record the chain of decisions (``result.explanation``)
-    trace : path, optional -- write the rule firings and fact changes to this file
-    allow_rules : bool -- load the task's own rule files (key ``rules``; CLIPS can run system commands)
+    task : Task, str or Path
+        A task, a task file or a bundled task's name.
+    explain : bool
+        Record the chain of decisions (``result.explanation``).
+    trace : str or Path, optional
+        Write the rule firings and fact changes to this file.
+    allow_rules : bool
+        Load the task's own rule files (key ``rules``; CLIPS can run system commands).
+
+    Returns
+    -------
+    PlanResult
     """
     from kdh_kb.documents.plan import plan_document
 
@@ -271,13 +339,19 @@ def optimize(task, solver=None, **options) -> OptimizeResult:
 
     Parameters
     ----------
-    task : Task, path or bundled name
-    solver : {"lp", "socp", "hooke-jeeves", "parallel-hooke-jeeves"}, optional -- default the task's
-        ``optimizer.solver``, else ``lp``
-    **options : the task's ``optimizer`` keys, overriding it: ``objective`` ("margin", "min-max-normal",
+    task : Task, str or Path
+        A task, a task file or a bundled task's name.
+    solver : {"lp", "socp", "hooke-jeeves", "parallel-hooke-jeeves"}, optional
+        Default the task's ``optimizer.solver``, else ``lp``.
+    **options
+        The task's ``optimizer`` keys, overriding it: ``objective`` ("margin", "min-max-normal",
         "min-sum-normal"), ``distance`` ("geometric", "literal", "force"), ``pyramid`` ("inscribed",
         "circumscribed"), ``mode`` ("robust", "per-vertex"), ``torque_limits``, ``lexicographic``,
-        Hooke-Jeeves' ``step``, ``tol``, ``max_iter``, ``starts``, ``workers``, ``seed``, ``start``
+        Hooke-Jeeves' ``step``, ``tol``, ``max_iter``, ``starts``, ``workers``, ``seed``, ``start``.
+
+    Returns
+    -------
+    OptimizeResult
     """
     from kdh_kb.documents.optimize import optimize_run
 
@@ -287,7 +361,20 @@ def optimize(task, solver=None, **options) -> OptimizeResult:
 
 
 def compare(task, *, allow_rules=False) -> list:
-    """One row (a dict) per method on the same task: the section 5 planner, Hooke-Jeeves, LP, SOCP."""
+    """One row (a dict) per method on the same task: the section 5 planner, Hooke-Jeeves, LP, SOCP.
+
+    Parameters
+    ----------
+    task : Task, str or Path
+        A task, a task file or a bundled task's name.
+    allow_rules : bool
+        Let the planner load the task's own rule files.
+
+    Returns
+    -------
+    list of dict
+        Method, success, lambda, quality figures, time, note.
+    """
     from kdh_kb.documents.optimize import compare_rows
 
     return compare_rows(load_task(task), allow_rules=allow_rules)
@@ -298,9 +385,18 @@ def simulate(task, *, planner="optimizer", forces=True, kinematics="rolling") ->
 
     Parameters
     ----------
-    planner : {"optimizer", "rules"} -- the section 6 optimiser or the section 5 planner at every step
-    forces : bool -- False for kinematics only
-    kinematics : {"rolling", "ik"} -- RK4 of section 3.3, or the simple method without rolling
+    task : Task, str or Path
+        A task, a task file or a bundled task's name.
+    planner : {"optimizer", "rules"}
+        The section 6 optimiser or the section 5 planner at every step.
+    forces : bool
+        False for kinematics only.
+    kinematics : {"rolling", "ik"}
+        RK4 of section 3.3, or the simple method without rolling.
+
+    Returns
+    -------
+    SimulateResult
     """
     from kdh_kb.documents.simulate import simulate_document
 
@@ -311,8 +407,19 @@ def simulate(task, *, planner="optimizer", forces=True, kinematics="rolling") ->
 def forces(task, *, vertices="hull") -> ForcesResult:
     """The task force area from the tolerances by the peg-in-hole force simulator (section 7).
 
-    ``vertices``: "hull" (the simulated wrenches' convex hull) or "box" (their bounding box, 64 vertices).
-    ``result.write_task(path)`` writes a task file with it."""
+    ``result.write_task(path)`` writes a task file with it.
+
+    Parameters
+    ----------
+    task : Task, str or Path
+        A task with ``tolerances`` and ``simulator`` sections.
+    vertices : {"hull", "box"}
+        The simulated wrenches' convex hull, or their bounding box (64 vertices).
+
+    Returns
+    -------
+    ForcesResult
+    """
     from kdh_kb.documents.forces import forces_document
 
     task = load_task(task)
@@ -325,7 +432,27 @@ def plot(task, result=None, out="out/pictures", *, report=False, fmt="png", anim
 
     With a ``result`` (of plan, optimize, simulate, forces or grasp), its pictures; without one, every
     command's pictures as ``kdh-plan plot`` makes them, and with ``report=True`` one self-contained HTML
-    report as well.  Needs the ``plot`` extra (``pip install "kdh_kb[plot]"``)."""
+    report as well.  Needs the ``plot`` extra (``pip install "kdh_kb[plot]"``).
+
+    Parameters
+    ----------
+    task : Task, str or Path
+        A task, a task file or a bundled task's name.
+    result : Result, optional
+        Draw only this result's pictures.
+    out : str or Path
+        The folder.
+    report : bool
+        Also write one self-contained HTML report.
+    fmt : {"png", "svg"}
+        Picture format.
+    animate : bool
+        Also write the motion's GIF (simulate).
+
+    Returns
+    -------
+    list of Path
+    """
     from kdh_kb.documents.collect import collect_documents
     from kdh_kb.viz.plots import plot_document, require_matplotlib
     from kdh_kb.viz.report import write_report
@@ -355,12 +482,22 @@ def batch(inputs, out, *, kind=None, jobs=None, resume=False, overwrite=False, p
 
     Parameters
     ----------
-    inputs : path or list of paths -- sweep specs (top-level ``sweep``) and task files
-    out : path -- the results file
-    kind : {"grasp", "plan", "optimize", "simulate"}, optional -- default the spec's kind, else plan
-    jobs : int, optional -- worker processes (default the number of CPUs; 0 runs in this process)
-    resume, overwrite : bool -- skip the jobs already recorded ok, or start ``out`` afresh
-    progress : bool -- a progress bar (or lines) on stderr
+    inputs : str, Path or list of them
+        Sweep specs (top-level ``sweep``) and task files.
+    out : str or Path
+        The results file.
+    kind : {"grasp", "plan", "optimize", "simulate"}, optional
+        Default the spec's kind, else plan.
+    jobs : int, optional
+        Worker processes (default the number of CPUs; 0 runs in this process).
+    resume, overwrite : bool
+        Skip the jobs already recorded ok, or start ``out`` afresh.
+    progress : bool
+        A progress bar (or lines) on stderr.
+
+    Returns
+    -------
+    BatchResult
     """
     from kdh_kb.batch.jobs import load_jobs
     from kdh_kb.batch.run import run_batch

@@ -29,7 +29,16 @@ class UnreachableError(KdhError):
         super().__init__(self.describe(unit))
 
     def describe(self, unit=None):
-        """The message with the distance in ``unit`` (the task's length unit), else in "length units"."""
+        """The message with the distance in ``unit`` (the task's length unit), else in "length units".
+
+        Parameters
+        ----------
+        unit : str, optional
+
+        Returns
+        -------
+        str
+        """
         u = f" {unit}" if unit else " length units"
         msg = (f"finger {self.finger} cannot reach its contact: the fingertip centre stays {self.distance:.3g}{u} "
                f"away from the target")

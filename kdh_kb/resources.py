@@ -13,10 +13,22 @@ from pathlib import Path
 
 
 def rules_dir() -> Path:
+    """The folder of the bundled CLIPS rule files.
+
+    Returns
+    -------
+    Path
+    """
     return Path(str(resources.files("kdh_kb.rules")))
 
 
 def tasks_dir() -> Path:
+    """The folder of the bundled task files and sweep specs.
+
+    Returns
+    -------
+    Path
+    """
     return Path(str(resources.files("kdh_kb.tasks")))
 
 
@@ -24,7 +36,12 @@ def bundled_tasks() -> dict:
     """``{name: one-line description}`` of every bundled task file and sweep spec, sorted by name.
 
     The description is the file's first comment line; a sweep spec says so, and a task whose force area
-    was written by ``kdh-plan forces`` says that too (its first line is its source task's)."""
+    was written by ``kdh-plan forces`` says that too (its first line is its source task's).
+
+    Returns
+    -------
+    dict of str to str
+    """
     out = {}
     for path in sorted(tasks_dir().glob("*.yaml")):
         text = path.read_text()
@@ -38,7 +55,24 @@ def bundled_tasks() -> dict:
 
 
 def first_sentence(text, width=110):
-    """The first sentence of a file's leading comment block, cut to ``width`` characters at a word."""
+    """The first sentence of a file's leading comment block, cut to ``width`` characters at a word.
+
+    Parameters
+    ----------
+    text : str
+        The file's text.
+    width : int
+        Longest sentence kept whole; a longer one ends in `` ...``.
+
+    Returns
+    -------
+    str
+
+    Examples
+    --------
+    >>> first_sentence("# A peg held by three fingers. Assumed: mu = 0.3\\nkey: 1\\n")
+    'A peg held by three fingers'
+    """
     words = []
     for line in text.splitlines():
         if not line.startswith("#") or not line.strip("# "):
@@ -51,7 +85,24 @@ def first_sentence(text, width=110):
 
 
 def nearest_names(word, names, n=3):
-    """The names closest to a mistyped ``word`` (difflib's ratio, at least 0.6), best first."""
+    """The names closest to a mistyped ``word`` (difflib's ratio, at least 0.6), best first.
+
+    Parameters
+    ----------
+    word : str
+    names : iterable of str
+    n : int
+        At most this many.
+
+    Returns
+    -------
+    list of str
+
+    Examples
+    --------
+    >>> nearest_names("peg_in_hoel", ["peg_in_hole", "peg_slippery", "four_finger_box"])
+    ['peg_in_hole']
+    """
     return difflib.get_close_matches(word, list(names), n=n, cutoff=0.6)
 
 
@@ -59,7 +110,17 @@ def find_task(name_or_path) -> Path:
     """A task file path as given, else a bundled task by name (``peg_in_hole``, ``peg_in_hole.yaml`` or, as the
     docs write it, ``tasks/peg_in_hole.yaml``).  A missing path in any other folder stays as given, so that
     the loader says it cannot be read (with :func:`missing_task_hint`) instead of quietly running the bundled
-    file of the same name."""
+    file of the same name.
+
+    Parameters
+    ----------
+    name_or_path : str or Path
+
+    Returns
+    -------
+    Path
+        Perhaps one that does not exist (the loader reports it).
+    """
     p = Path(name_or_path)
     if p.exists():
         return p
@@ -73,7 +134,18 @@ def find_task(name_or_path) -> Path:
 
 
 def missing_task_hint(path) -> str:
-    """For a task file that does not exist: the nearest bundled task names, and where to see them all."""
+    """For a task file that does not exist: the nearest bundled task names, and where to see them all.
+
+    Parameters
+    ----------
+    path : str or Path
+        The path that was not found.
+
+    Returns
+    -------
+    str
+        Words to append to the "cannot read" message.
+    """
     stem = Path(path).name.removesuffix(".yaml")
     close = nearest_names(stem, bundled_tasks())
     return (f"no bundled task of that name either; did you mean {' or '.join(close)}? " if close else

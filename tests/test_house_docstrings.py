@@ -31,7 +31,6 @@ ARRAY = re.compile(r"\b(nd)?arrays?\b", re.IGNORECASE)
 SHAPE = re.compile(r"\(\s*[^()]*,[^()]*\)|\(\s*\.\.\.\s*\)|shape")
 
 WAITING = {
-    "kdh_kb/api.py": 19,
     "kdh_kb/batch/backends.py": 8,
     "kdh_kb/batch/jobs.py": 16,
     "kdh_kb/batch/outputs.py": 6,
@@ -71,7 +70,6 @@ WAITING = {
     "kdh_kb/documents/readings.py": 3,
     "kdh_kb/documents/simulate.py": 10,
     "kdh_kb/documents/verify.py": 3,
-    "kdh_kb/errors.py": 1,
     "kdh_kb/export/frames.py": 8,
     "kdh_kb/export/mjcf.py": 2,
     "kdh_kb/export/urdf.py": 5,
@@ -90,8 +88,6 @@ WAITING = {
     "kdh_kb/knowledge/sandbox.py": 1,
     "kdh_kb/math/hull.py": 5,
     "kdh_kb/math/mesh.py": 10,
-    "kdh_kb/math/rigid.py": 14,
-    "kdh_kb/math/screw.py": 6,
     "kdh_kb/math/surfaces.py": 37,
     "kdh_kb/models/contact.py": 7,
     "kdh_kb/models/descriptions.py": 10,
@@ -123,7 +119,6 @@ WAITING = {
     "kdh_kb/planning/joint_torques.py": 2,
     "kdh_kb/planning/rule1.py": 8,
     "kdh_kb/progress.py": 7,
-    "kdh_kb/resources.py": 7,
     "kdh_kb/viz/common.py": 6,
     "kdh_kb/viz/cones.py": 3,
     "kdh_kb/viz/hole_forces.py": 2,

@@ -10,7 +10,23 @@ import numpy as np
 
 
 def check_vector3(v, name="vector"):
-    """Return ``v`` as a float array of shape (3,) or raise ``ValueError`` naming the shape got."""
+    """Return ``v`` as a float array of shape (3,) or raise ``ValueError`` naming the shape got.
+
+    Parameters
+    ----------
+    v : array_like (3,)
+    name : str
+        What ``v`` is, for the message.
+
+    Returns
+    -------
+    (3,) ndarray of float
+
+    Raises
+    ------
+    ValueError
+        When ``v`` does not have shape (3,).
+    """
     v = np.asarray(v, dtype=float)
     if v.shape != (3,):
         raise ValueError(f"{name} must have shape (3,), got {v.shape}")
@@ -18,7 +34,25 @@ def check_vector3(v, name="vector"):
 
 
 def check_rotation(A, name="rotation", tol=1e-6):
-    """Return ``A`` as a proper 3x3 rotation or raise ``ValueError`` saying what is wrong."""
+    """Return ``A`` as a proper 3x3 rotation or raise ``ValueError`` saying what is wrong.
+
+    Parameters
+    ----------
+    A : array_like (3, 3)
+    name : str
+        What ``A`` is, for the message.
+    tol : float
+        Largest accepted entry of ``|A^T A - I|``.
+
+    Returns
+    -------
+    (3, 3) ndarray of float
+
+    Raises
+    ------
+    ValueError
+        When ``A`` is not (3, 3), not orthonormal or a reflection.
+    """
     A = np.asarray(A, dtype=float)
     if A.shape != (3, 3):
         raise ValueError(f"{name} must have shape (3, 3), got {A.shape}")
@@ -33,6 +67,16 @@ def check_rotation(A, name="rotation", tol=1e-6):
 def skew(r):
     """Skew matrix S(r) with ``S(r) @ v == cross(r, v)`` (the paper's operator S).
 
+    Parameters
+    ----------
+    r : array_like (3,)
+
+    Returns
+    -------
+    (3, 3) ndarray
+
+    Examples
+    --------
     >>> skew([1, 2, 3]) @ np.array([4, 5, 6])
     array([-3.,  6., -3.])
     """
@@ -41,16 +85,51 @@ def skew(r):
 
 
 def rot_x(angle):
+    """Rotation by ``angle`` (rad) about the x axis.
+
+    Parameters
+    ----------
+    angle : float
+
+    Returns
+    -------
+    (3, 3) ndarray
+    """
     c, s = np.cos(angle), np.sin(angle)
     return np.array([[1.0, 0.0, 0.0], [0.0, c, -s], [0.0, s, c]])
 
 
 def rot_y(angle):
+    """Rotation by ``angle`` (rad) about the y axis.
+
+    Parameters
+    ----------
+    angle : float
+
+    Returns
+    -------
+    (3, 3) ndarray
+    """
     c, s = np.cos(angle), np.sin(angle)
     return np.array([[c, 0.0, s], [0.0, 1.0, 0.0], [-s, 0.0, c]])
 
 
 def rot_z(angle):
+    """Rotation by ``angle`` (rad) about the z axis.
+
+    Parameters
+    ----------
+    angle : float
+
+    Returns
+    -------
+    (3, 3) ndarray
+
+    Examples
+    --------
+    >>> np.round(rot_z(np.pi / 2) @ [1.0, 0.0, 0.0], 12) + 0.0
+    array([0., 1., 0.])
+    """
     c, s = np.cos(angle), np.sin(angle)
     return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
 
@@ -60,6 +139,19 @@ def rotation_about_axis(r, phi):
 
     Written out as printed (Rodrigues' formula with v_phi = 1 - cos phi).
 
+    Parameters
+    ----------
+    r : array_like (3,)
+        Direction of the axis (normalised here).
+    phi : float
+        Angle (rad), right-handed about ``r``.
+
+    Returns
+    -------
+    (3, 3) ndarray
+
+    Examples
+    --------
     >>> np.allclose(rotation_about_axis([0, 0, 1], np.pi / 2) @ [1, 0, 0], [0, 1, 0])
     True
     """
@@ -79,6 +171,21 @@ def screw_translation(r, p, phi):
 
     The printed components are exactly ``p - R(a, phi) p`` for a unit ``r``; we evaluate that form.
 
+    Parameters
+    ----------
+    r : array_like (3,)
+        Direction of the axis.
+    p : array_like (3,)
+        A point of the axis.
+    phi : float
+        Angle (rad).
+
+    Returns
+    -------
+    (3,) ndarray
+
+    Examples
+    --------
     >>> np.allclose(screw_translation([0, 0, 1], [1, 0, 0], np.pi), [2, 0, 0])
     True
     """
@@ -90,6 +197,30 @@ def screw_pose_update(r_o_h, A_o_h, r, p, phi, s):
     """Pose update of section 3.1 for a screw motion about axis a: x = p + u r (object frame).
 
     ``r_o_h' = r_o_h + A_o_h (t(a, phi) + s r)`` and ``A_o_h' = A_o_h R(a, phi)``.
+
+    Parameters
+    ----------
+    r_o_h : array_like (3,)
+        Object origin in the hand frame.
+    A_o_h : array_like (3, 3)
+        Object rotation in the hand frame.
+    r, p : array_like (3,)
+        Direction and point of the screw axis, object frame.
+    phi : float
+        Rotation about the axis (rad).
+    s : float
+        Translation along the unit axis direction.
+
+    Returns
+    -------
+    r_new : (3,) ndarray
+    A_new : (3, 3) ndarray
+
+    Examples
+    --------
+    >>> r, A = screw_pose_update(np.zeros(3), np.eye(3), [0, 0, 1], [0, 0, 0], 0.0, 2.0)
+    >>> r
+    array([0., 0., 2.])
     """
     r_o_h = check_vector3(r_o_h, "r_o_h")
     A_o_h = np.asarray(A_o_h, dtype=float)
@@ -100,7 +231,25 @@ def screw_pose_update(r_o_h, A_o_h, r, p, phi, s):
 
 
 def homogeneous(A_a_b, r_a_b):
-    """4x4 homogeneous pose X_b_from_a = [[A, r], [0, 1]]."""
+    """4x4 homogeneous pose X_b_from_a = [[A, r], [0, 1]].
+
+    Parameters
+    ----------
+    A_a_b : array_like (3, 3)
+        Rotation of frame a in frame b.
+    r_a_b : array_like (3,)
+        Origin of a in b.
+
+    Returns
+    -------
+    (4, 4) ndarray
+        Maps homogeneous points of frame a to frame b.
+
+    Examples
+    --------
+    >>> homogeneous(np.eye(3), [1, 2, 3]) @ [0, 0, 0, 1]
+    array([1., 2., 3., 1.])
+    """
     X = np.eye(4)
     X[:3, :3] = A_a_b
     X[:3, 3] = r_a_b
@@ -113,6 +262,19 @@ def wrench_transform(A_a_b, r_a_b):
     Maps a wrench (force, moment about a's origin) in frame a to the same wrench in frame b,
     taken about b's origin: ``T = [[A, 0], [S(r) A, A]]``.
 
+    Parameters
+    ----------
+    A_a_b : array_like (3, 3)
+        Rotation of frame a in frame b.
+    r_a_b : array_like (3,)
+        Origin of a in b.
+
+    Returns
+    -------
+    (6, 6) ndarray
+
+    Examples
+    --------
     >>> T = wrench_transform(np.eye(3), [0, 0, 1])
     >>> T @ [1, 0, 0, 0, 0, 0]
     array([1., 0., 0., 0., 1., 0.])
@@ -126,7 +288,25 @@ def wrench_transform(A_a_b, r_a_b):
 
 
 def rotation_between(z_from, z_to):
-    """Smallest rotation turning unit vector ``z_from`` into ``z_to`` (the paper's R(d, delta) of 3.3)."""
+    """Smallest rotation turning unit vector ``z_from`` into ``z_to`` (the paper's R(d, delta) of 3.3).
+
+    Antiparallel vectors give a half turn about an axis perpendicular to ``z_from``.
+
+    Parameters
+    ----------
+    z_from, z_to : array_like (3,)
+        Directions (normalised here).
+
+    Returns
+    -------
+    (3, 3) ndarray
+        ``A`` with ``A @ z_from`` parallel to ``z_to``.
+
+    Examples
+    --------
+    >>> np.allclose(rotation_between([0, 0, 1], [0, 1, 0]) @ [0, 0, 1], [0, 1, 0])
+    True
+    """
     a = np.asarray(z_from, float) / np.linalg.norm(z_from)
     b = np.asarray(z_to, float) / np.linalg.norm(z_to)
     axis = np.cross(a, b)
@@ -148,6 +328,25 @@ def frame_from_normal(n, x_hint=None):
 
     The x axis is ``x_hint`` projected onto the tangent plane when given (and not parallel to n),
     else the axis chosen by :func:`rotation_between` from the canonical frame.
+
+    Parameters
+    ----------
+    n : array_like (3,)
+        The normal (normalised here).
+    x_hint : array_like (3,), optional
+        Preferred x direction.
+
+    Returns
+    -------
+    (3, 3) ndarray
+        Columns x, y, z of the frame.
+
+    Examples
+    --------
+    >>> frame_from_normal([0, 0, 2], x_hint=[1, 0, 5])
+    array([[1., 0., 0.],
+           [0., 1., 0.],
+           [0., 0., 1.]])
     """
     z = np.asarray(n, float) / np.linalg.norm(n)
     if x_hint is not None:
@@ -160,7 +359,26 @@ def frame_from_normal(n, x_hint=None):
 
 
 def rotation_angle_axis(A):
-    """(angle, unit axis) of a rotation matrix; angle in [0, pi]."""
+    """(angle, unit axis) of a rotation matrix; angle in [0, pi].
+
+    Parameters
+    ----------
+    A : (3, 3) array_like
+        A rotation.
+
+    Returns
+    -------
+    angle : float
+        In [0, pi] (rad); the identity gives 0 about z.
+    axis : (3,) ndarray
+        Unit axis, right-handed with the angle.
+
+    Examples
+    --------
+    >>> angle, axis = rotation_angle_axis(rot_x(0.5))
+    >>> round(angle, 12), axis
+    (0.5, array([1., 0., 0.]))
+    """
     c = np.clip((np.trace(A) - 1.0) / 2.0, -1.0, 1.0)
     angle = float(np.arccos(c))
     w = np.array([A[2, 1] - A[1, 2], A[0, 2] - A[2, 0], A[1, 0] - A[0, 1]])

@@ -44,6 +44,27 @@ TIME_LAWS = {"linear": _linear, "cubic": _cubic, "quintic": _quintic}
 def time_law(name, tau):
     """(sigma, dsigma/dtau) of a time law at normalised time ``tau`` in [0, 1] (clipped).
 
+    Parameters
+    ----------
+    name : str
+        ``linear``, ``cubic`` or ``quintic``.
+    tau : float
+        Normalised time t / T.
+
+    Returns
+    -------
+    sigma : float
+        The fraction of the motion done, sigma(0) = 0, sigma(1) = 1.
+    dsigma : float
+        Its derivative with respect to tau.
+
+    Raises
+    ------
+    ValueError
+        For an unknown law.
+
+    Examples
+    --------
     >>> time_law("cubic", 0.5)
     (0.5, 1.5)
     """
@@ -98,13 +119,39 @@ class ScrewTrajectory:
         object.__setattr__(self, "_x_h", self.r0_o_h + self.A0_o_h @ self.point)
 
     def phi_s(self, t):
-        """(phi, s, phi', s') at time t (t clipped to [0, T])."""
+        """(phi, s, phi', s') at time t (t clipped to [0, T]).
+
+        Parameters
+        ----------
+        t : float
+
+        Returns
+        -------
+        phi, s, dphi, ds : float
+            Angle (rad) and slide done by time t, and their rates.
+        """
         sig, dsig = time_law(self.law, t / self.duration)
         rate = dsig / self.duration
         return self.phi_ges * sig, self.s_ges * sig, self.phi_ges * rate, self.s_ges * rate
 
     def pose(self, t):
-        """(r_o_h, A_o_h) at time t: the paper's t(a, phi) and R(a, phi)."""
+        """(r_o_h, A_o_h) at time t: the paper's t(a, phi) and R(a, phi).
+
+        Parameters
+        ----------
+        t : float
+
+        Returns
+        -------
+        r_o_h : (3,) ndarray
+        A_o_h : (3, 3) ndarray
+
+        Examples
+        --------
+        >>> half_turn = ScrewTrajectory(np.zeros(3), np.eye(3), [0, 0, 1], [1, 0, 0], np.pi, 0.0, 1.0)
+        >>> np.round(half_turn.pose(1.0)[0], 12) + 0.0
+        array([2., 0., 0.])
+        """
         phi, s, _, _ = self.phi_s(t)
         r_o_h = self.r0_o_h + self.A0_o_h @ (screw_translation(self.direction, self.point, phi)
                                              + s * self.direction)
@@ -113,11 +160,32 @@ class ScrewTrajectory:
 
     def twist(self, t):
         """Object twist (v_o_h, w_o_h), shape (6,): velocity of the object origin and angular velocity,
-        both in hand coordinates."""
+        both in hand coordinates.
+
+        Parameters
+        ----------
+        t : float
+
+        Returns
+        -------
+        (6,) ndarray
+        """
         return self.pose_twist(t)[2]
 
     def pose_twist(self, t):
-        """(r_o_h, A_o_h, twist) at time t in one evaluation."""
+        """(r_o_h, A_o_h, twist) at time t in one evaluation.
+
+        Parameters
+        ----------
+        t : float
+
+        Returns
+        -------
+        r_o_h : (3,) ndarray
+        A_o_h : (3, 3) ndarray
+        twist : (6,) ndarray
+            (v_o_h, w_o_h) as :meth:`twist`.
+        """
         phi, s, dphi, ds = self.phi_s(t)
         R = rotation_about_axis(self.direction, phi)
         p = self.point
@@ -130,7 +198,23 @@ class ScrewTrajectory:
 
 
 def step_times(duration, steps):
-    """The ``steps + 1`` sample times 0, T/steps, ..., T."""
+    """The ``steps + 1`` sample times 0, T/steps, ..., T.
+
+    Parameters
+    ----------
+    duration : float
+    steps : int
+        At least 1.
+
+    Returns
+    -------
+    (steps + 1,) ndarray
+
+    Examples
+    --------
+    >>> step_times(1.0, 4)
+    array([0.  , 0.25, 0.5 , 0.75, 1.  ])
+    """
     if int(steps) < 1:
         raise ValueError(f"a motion needs at least one step, got {steps}")
     return np.linspace(0.0, float(duration), int(steps) + 1)
