@@ -12,6 +12,7 @@ nav:
   - Force simulator: force-simulator.md
   - Pictures: pictures.md
   - Batch: batch.md
+  - Layout: layout.md
 plugins:
   - search
   - mkdocstrings:

@@ -1,6 +1,6 @@
 """The house rules, checked on every run of the suite: ruff clean with the rule set stated in pyproject.toml,
 mypy clean on the typed layers, no file over 500 lines and no function over 60 lines in the package, every
-module importable, the docstring examples there to be collected.
+module importable, the docstring examples there to be collected, docs/layout.md naming every module.
 
 The two ``WAITING_*`` sets name what is still over a limit.  They may only shrink: a name that is over a
 limit and not listed fails, and so does a listed name that is no longer over it (take it off the list).
@@ -139,3 +139,18 @@ def test_the_suite_collects_the_docstring_examples():
             continue
         examples += sum(len(t.examples) for t in finder.find(module))
     assert examples >= 8
+
+
+def test_the_layout_page_names_every_module():
+    """docs/layout.md describes the layout as it is: every module of a room is named there as ``room/file.py``
+    (and the top-level ones by their file names), and every name there is a module."""
+    import re
+
+    text = (ROOT / "docs" / "layout.md").read_text()
+    named = {name for name in re.findall(r"`([a-z_0-9]+/[a-z_0-9]+\.py)`", text)
+             if name.split("/")[0] not in ("tests", "tools")}
+    rooms = {str(p.relative_to(PACKAGE)) for p in PACKAGE.glob("*/*.py") if p.name != "__init__.py"}
+    assert rooms - named == set(), "modules docs/layout.md does not name"
+    assert named - rooms == set(), "names in docs/layout.md that are not modules"
+    top = {p.name for p in PACKAGE.glob("*.py") if p.name != "__main__.py"}
+    assert {name for name in top if f"`{name}`" not in text} == set(), "top-level modules docs/layout.md leaves out"
