@@ -19,6 +19,23 @@ MAT3 = {"type": "array", "items": VEC3, "minItems": 3, "maxItems": 3}
 RANGE = {"type": "array", "items": NUMBER, "minItems": 2, "maxItems": 2}
 NAME = {"type": ["string", "integer"]}
 
+
+def choice(values, description):
+    """A key that takes one of ``values``, with the words docs/task-files.md and the error messages use.
+
+    Parameters
+    ----------
+    values : list of str
+    description : str
+
+    Returns
+    -------
+    dict
+        The key's JSON Schema.
+    """
+    return {"enum": list(values), "description": description}
+
+
 ROTATION = {
     "description": "a 3x3 matrix (columns = the frame's axes) or {rpy: [roll, pitch, yaw]} (task angle units)",
     "oneOf": [
@@ -136,9 +153,8 @@ OBJECT = {
         "position": VEC3,
         "rotation": ROTATION,
         "mass": {"type": "number", "minimum": 0},
-        "contact_frames": {"enum": ["gauss", "paper"],
-                           "description": "contact frames: the surface's Gauss frame (default) or the paper's "
-                                          "R(d, delta) of section 3.3 (docs/planner.md)"},
+        "contact_frames": choice(["gauss", "paper"], "contact frames: the surface's Gauss frame (default) or the "
+                                 "paper's R(d, delta) of section 3.3 (docs/planner.md)"),
     },
 }
 
@@ -206,15 +222,12 @@ PLANNER = {
                                                   "(section 7; false: section 5)"},
         "max_bisection_steps": {"type": "integer", "minimum": 1, "maximum": 10000,
                                 "description": "cap on the interval search's bisection steps (default 200)"},
-        "security_success": {"enum": ["printed", "positive"],
-                             "description": "Rule 5's success test: Psi > psi0 at every vertex (printed) or "
-                                            "Psi > 0 (positive); docs/planner.md"},
-        "psi_max": {"enum": ["min-over-vertices", "grasp-force-alone"],
-                    "description": "upper end of the stability interval: min_k Psi(f_p^k + f_h,best) or "
-                                   "Psi(f_h,best) of the grasp force alone"},
-        "range_force": {"enum": ["mean", "hull-centroid"],
-                        "description": "Rule 3's range force: mean of the per-vertex answers or the centre of "
-                                       "gravity of their convex hull"},
+        "security_success": choice(["printed", "positive"], "Rule 5's success test: Psi > psi0 at every vertex "
+                                   "(printed) or Psi > 0 (positive); docs/planner.md"),
+        "psi_max": choice(["min-over-vertices", "grasp-force-alone"], "upper end of the stability interval: "
+                          "min_k Psi(f_p^k + f_h,best) or Psi(f_h,best) of the grasp force alone"),
+        "range_force": choice(["mean", "hull-centroid"], "Rule 3's range force: mean of the per-vertex answers or "
+                              "the centre of gravity of their convex hull"),
     },
 }
 

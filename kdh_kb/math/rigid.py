@@ -94,28 +94,41 @@ def rot_x(angle):
     Returns
     -------
     (3, 3) ndarray
+
+    Examples
+    --------
+    >>> rot_x(np.pi / 2).round(12) + 0.0
+    array([[ 1.,  0.,  0.],
+           [ 0.,  0., -1.],
+           [ 0.,  1.,  0.]])
     """
     c, s = np.cos(angle), np.sin(angle)
     return np.array([[1.0, 0.0, 0.0], [0.0, c, -s], [0.0, s, c]])
 
 
 def rot_y(angle):
-    """Rotation by ``angle`` (rad) about the y axis.
+    """Rotation by ``angle`` (rad) about the y axis; ``rot_y(-a)`` is its inverse.
 
     Parameters
     ----------
     angle : float
+        Right-handed about y: z turns towards x.
 
     Returns
     -------
     (3, 3) ndarray
+
+    Examples
+    --------
+    >>> np.allclose(rot_y(0.3) @ rot_y(-0.3), np.eye(3))
+    True
     """
     c, s = np.cos(angle), np.sin(angle)
     return np.array([[c, 0.0, s], [0.0, 1.0, 0.0], [-s, 0.0, c]])
 
 
 def rot_z(angle):
-    """Rotation by ``angle`` (rad) about the z axis.
+    """Rotation by ``angle`` (rad) about the z axis (a DH joint's rotation).
 
     Parameters
     ----------
@@ -123,7 +136,8 @@ def rot_z(angle):
 
     Returns
     -------
-    (3, 3) ndarray
+    A : (3, 3) ndarray
+        Its first column is (cos angle, sin angle, 0).
 
     Examples
     --------
@@ -264,10 +278,8 @@ def wrench_transform(A_a_b, r_a_b):
 
     Parameters
     ----------
-    A_a_b : array_like (3, 3)
-        Rotation of frame a in frame b.
-    r_a_b : array_like (3,)
-        Origin of a in b.
+    A_a_b, r_a_b : array_like (3, 3) and (3,)
+        The pose of frame a in frame b, as :func:`homogeneous` takes it.
 
     Returns
     -------

@@ -119,11 +119,12 @@ class ScrewTrajectory:
         object.__setattr__(self, "_x_h", self.r0_o_h + self.A0_o_h @ self.point)
 
     def phi_s(self, t):
-        """(phi, s, phi', s') at time t (t clipped to [0, T]).
+        """(phi, s, phi', s') at time t.
 
         Parameters
         ----------
         t : float
+            Time since the start of the motion, clipped to [0, duration].
 
         Returns
         -------
@@ -144,7 +145,9 @@ class ScrewTrajectory:
         Returns
         -------
         r_o_h : (3,) ndarray
+            The object's origin in the hand frame.
         A_o_h : (3, 3) ndarray
+            Its rotation.
 
         Examples
         --------
@@ -178,11 +181,12 @@ class ScrewTrajectory:
         Parameters
         ----------
         t : float
+            As for :meth:`phi_s`.
 
         Returns
         -------
-        r_o_h : (3,) ndarray
-        A_o_h : (3, 3) ndarray
+        r_o_h, A_o_h : ndarray (3,) and (3, 3)
+            The pose, as :meth:`pose` gives it.
         twist : (6,) ndarray
             (v_o_h, w_o_h) as :meth:`twist`.
         """
