@@ -38,20 +38,44 @@ class _Silent:
 
 
 def enable(stream=None):
-    """Draw bars on ``stream`` (default sys.stderr) from now on."""
+    """Draw bars on ``stream`` (default sys.stderr) from now on.
+
+    Parameters
+    ----------
+    stream : file-like, optional
+    """
     _STATE["stream"] = stream or sys.stderr
 
 
 def disable():
+    """No bars from now on (the commands call it when they end)."""
     _STATE["stream"] = None
 
 
 def enabled() -> bool:
+    """Whether bars are drawn now.
+
+    Returns
+    -------
+    bool
+        True between :func:`enable` and :func:`disable`.
+    """
     return _STATE["stream"] is not None
 
 
 def wanted(quiet=False, stream=None) -> bool:
-    """Progress is for a person: on when ``stream`` (default stderr) is a terminal and not ``quiet``."""
+    """Progress is for a person: on when ``stream`` (default stderr) is a terminal and not ``quiet``.
+
+    Parameters
+    ----------
+    quiet : bool
+        The user asked for none (``--quiet``).
+    stream : file-like, optional
+
+    Returns
+    -------
+    bool
+    """
     stream = stream or sys.stderr
     return not quiet and bool(getattr(stream, "isatty", lambda: False)())
 
@@ -65,7 +89,22 @@ def _columns(stream):
 
 @contextmanager
 def bar(total=None, desc="", unit="it"):
-    """A tqdm bar (rate, ETA) when progress is enabled, else a silent stand-in; closed on exit."""
+    """A tqdm bar (rate, ETA) when progress is enabled, else a silent stand-in; closed on exit.
+
+    Parameters
+    ----------
+    total : int, optional
+        Steps to come; None when not known.
+    desc : str
+        What is being done, shown before the bar.
+    unit : str
+        What a step is (``run``, ``job``).
+
+    Yields
+    ------
+    tqdm or a silent stand-in
+        With ``update(n)``; :func:`tick` advances the innermost one.
+    """
     if not enabled():
         b = _Silent()
     else:
@@ -86,13 +125,24 @@ def bar(total=None, desc="", unit="it"):
 
 
 def tick(n=1):
-    """Advance the innermost open bar (no-op when none is open)."""
+    """Advance the innermost open bar (no-op when none is open).
+
+    Parameters
+    ----------
+    n : int
+        Steps done.
+    """
     if _OPEN:
         _OPEN[-1].update(n)
 
 
 def note(text):
-    """One line for the person at the terminal (printed above the bars), only when progress is enabled."""
+    """One line for the person at the terminal (printed above the bars), only when progress is enabled.
+
+    Parameters
+    ----------
+    text : str
+    """
     if enabled():
         if _OPEN and hasattr(_OPEN[-1], "write"):
             from tqdm import tqdm

@@ -26,7 +26,18 @@ from kdh_kb.resources import find_task
 
 @bench_case("motion")
 def bench_motion(quick=False):
-    """cost per motion step (rolling RK4, forces, the whole peg insertion) for the three-finger hand"""
+    """cost per motion step (rolling RK4, forces, the whole peg insertion) for the three-finger hand
+
+    Parameters
+    ----------
+    quick : bool
+        Fewer repetitions (``kdh-plan bench --quick``).
+    Returns
+    -------
+    list of dict
+        Bench rows: ``what``, ``value``, ``unit`` and, against a baseline, ``baseline``, ``baseline_what``,
+        ``ratio``.
+    """
     repeat = 3 if quick else 5
     peg = peg_last_move()
     return rk4_rows(peg, repeat) + step_force_rows(peg, repeat) + insertion_rows(peg.task, quick) + \
@@ -64,7 +75,20 @@ def peg_last_move():
 
 
 def rk4_rows(peg, repeat):
-    """One RK4 step of the stacked hand against the same step finger by finger."""
+    """One RK4 step of the stacked hand against the same step finger by finger.
+
+    Parameters
+    ----------
+    peg : types.SimpleNamespace
+        As :func:`peg_last_move` gives it.
+    repeat : int
+        Rounds of :func:`best_time`.
+
+    Returns
+    -------
+    list of dict
+        One bench row.
+    """
     from kdh_kb.motion.rolling import rk4_step
 
     t_hand = best_time(lambda: rk4_step(peg.hand, peg.X, peg.motion, 1.0, peg.h), repeat=repeat)
@@ -75,7 +99,20 @@ def rk4_rows(peg, repeat):
 
 
 def step_force_rows(peg, repeat):
-    """The forces of one step through the warm stream against a fresh ``optimize()``."""
+    """The forces of one step through the warm stream against a fresh ``optimize()``.
+
+    Parameters
+    ----------
+    peg : types.SimpleNamespace
+        The peg at its last move; its simulator builds the step's grasp.
+    repeat : int
+        Rounds of :func:`best_time` for each.
+
+    Returns
+    -------
+    list of dict
+        One bench row: the stream's time, the fresh solve as the baseline.
+    """
     from kdh_kb.optimization.optimize import MarginStream, optimize
 
     W = np.vstack([peg.task.force_area.vertices, peg.move.wrench_end[None]])
@@ -100,7 +137,20 @@ def step_force_rows(peg, repeat):
 
 
 def insertion_rows(task, quick=False):
-    """The whole peg insertion with forces at every step against the same motion kinematics only."""
+    """The whole peg insertion with forces at every step against the same motion kinematics only.
+
+    Parameters
+    ----------
+    task : Task
+        The peg task.
+    quick : bool
+        One run each instead of the best of three.
+
+    Returns
+    -------
+    list of dict
+        Three bench rows: the wall time against kinematics only, the time per step, the CPU time.
+    """
     from kdh_kb.documents.simulate import simulate_task
 
     best_full, best_kin, cpu_full, cpu_kin, n = np.inf, np.inf, np.inf, np.inf, 0
@@ -123,7 +173,18 @@ def insertion_rows(task, quick=False):
 
 
 def closed_loop_rows(quick=False):
-    """The closed-loop insertion against the same move open loop (wall and CPU time, best of runs)."""
+    """The closed-loop insertion against the same move open loop (wall and CPU time, best of runs).
+
+    Parameters
+    ----------
+    quick : bool
+        A single run of each loop.
+
+    Returns
+    -------
+    list of dict
+        Two bench rows, wall and CPU time, the open loop as the baseline.
+    """
     from kdh_kb.documents.simulate import simulate_task
     from kdh_kb.io.taskfile import load_task
 

@@ -32,7 +32,20 @@ def _outer_radius(c, Fi_all):
 def search_verdict(search, doc):
     """In words, whether the plan took a search's force: from the search's own ``accepted`` (and ``optimum``,
     ``rule``, ``psi``, ``omega``, ``threshold``) when the plan document gives them, else by comparing its
-    lambda with the document's.  None for a panel that is not a search (an optimisation, a given lambda)."""
+    lambda with the document's.
+
+    Parameters
+    ----------
+    search : dict or None
+        A search of a plan document (``name``, ``lambda``, ``accepted``, ...), or another panel's data.
+    doc : dict
+        The document the panel comes from.
+
+    Returns
+    -------
+    str or None
+        None for a panel that is not a search (an optimisation, a given lambda).
+    """
     if not isinstance(search, dict) or search is doc or "name" not in search:
         return None
     if search.get("accepted") is not None:
@@ -62,8 +75,12 @@ def friction_cone_figure(contacts, panels, *, vertex=None, units=None, title=Non
     vertex : int or None
         Draw only this vertex; by default all K, with the inner circle at the smallest |f_z| over the
         vertices (the tightest cone: a tangential arrow inside it is inside its own cone).
-    units : dict, optional -- the task's units (axis labels)
-    doc : dict, optional -- the document the panels come from (for the accepted / not taken marks)
+    units : dict, optional
+        The task's units (axis labels).
+    title : str, optional
+        The figure's title.
+    doc : dict, optional
+        The document the panels come from (for the accepted / not taken marks).
 
     Returns
     -------
@@ -184,7 +201,24 @@ def _normal_strip(axn, c, fz_abs, f_ref, ref_name, handles, force_unit):
 
 
 def tip_clusters(f_t, radius):
-    """Greedy clusters of arrow tips closer than ``radius``: [(index of the first tip, count)]."""
+    """Greedy clusters of arrow tips closer than ``radius``.
+
+    Parameters
+    ----------
+    f_t : (K, 2) array
+        Arrow tips (tangential forces).
+    radius : float
+
+    Returns
+    -------
+    list of (int, int)
+        (index of the cluster's first tip, number of tips in it), in the order of the tips.
+
+    Examples
+    --------
+    >>> tip_clusters(np.array([[0.0, 0.0], [0.1, 0.0], [5.0, 0.0]]), radius=0.5)
+    [(0, 2), (2, 1)]
+    """
     left = list(range(len(f_t)))
     out = []
     while left:

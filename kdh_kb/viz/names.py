@@ -14,6 +14,19 @@ def file_stem(name, limit=STEM_LIMIT):
     characters (a longer one keeps its start and gains 8 hex digits of its SHA-256, so distinct long
     names stay distinct).
 
+    Parameters
+    ----------
+    name : str
+        A task's name, from its file (any text).
+    limit : int
+        Longest stem.
+
+    Returns
+    -------
+    str
+
+    Examples
+    --------
     >>> file_stem("peg_in_hole")
     'peg_in_hole'
     >>> file_stem("../../etc/passwd")
@@ -35,6 +48,16 @@ def display_name(name):
     """``name`` as text any picture or report can show: lone surrogates (not encodable) become U+FFFD,
     NUL and other control characters a space.
 
+    Parameters
+    ----------
+    name : str
+
+    Returns
+    -------
+    str
+
+    Examples
+    --------
     >>> display_name("peg\\ud800")
     'peg\\ufffd'
     """
