@@ -13,7 +13,7 @@ axis point in the hand frame, i.e. ``d/dt`` of the pose above (tests check it by
 """
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -101,6 +101,8 @@ class ScrewTrajectory:
     s_ges: float
     duration: float
     law: str = "linear"
+    _r_h: np.ndarray = field(init=False, repr=False, compare=False)    # the axis direction, hand frame
+    _x_h: np.ndarray = field(init=False, repr=False, compare=False)    # a point of the axis, hand frame
 
     def __post_init__(self):
         object.__setattr__(self, "r0_o_h", check_vector3(self.r0_o_h, "start position"))
