@@ -60,7 +60,7 @@ WAITING = {
     "kdh_kb/cli/simulate.py": 3,
     "kdh_kb/cli/tasks.py": 2,
     "kdh_kb/cli/verify.py": 3,
-    "kdh_kb/documents/collect.py": 3,
+    "kdh_kb/documents/collect.py": 2,
     "kdh_kb/documents/contract.py": 8,
     "kdh_kb/documents/forces.py": 10,
     "kdh_kb/documents/grasp.py": 2,

@@ -16,12 +16,7 @@ plt = plots.require_matplotlib()
 
 def real_document(command, task):
     _, module, func = next(c for c in COMMANDS if c[0] == command)
-    try:
-        make = document_function(module, func)
-    except ImportError as exc:            # the module exists but its own dependencies are not there yet
-        pytest.fail(f"{module} cannot be imported: {exc}")
-    if make is None:
-        pytest.fail(f"{module} has no document function")
+    make = document_function(module, func)
     if command == "simulate" and not task.motions:
         pytest.fail("the peg task has no motions")
     doc = make(task)

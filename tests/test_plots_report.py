@@ -140,7 +140,7 @@ def test_plot_command_bad_task_exits_2(tmp_path, capsys):
     assert "cannot read the task file" in capsys.readouterr().err
 
 
-def test_unavailable_or_failing_commands_are_skipped_with_their_reason(task, monkeypatch):
+def test_failing_commands_are_skipped_with_their_reason(task, monkeypatch):
     from kdh_kb.errors import InfeasibleError
 
     def failing(task):
@@ -148,11 +148,8 @@ def test_unavailable_or_failing_commands_are_skipped_with_their_reason(task, mon
 
     monkeypatch.setattr(cmd_plot, "COMMANDS", [
         ("grasp", "kdh_kb.documents.grasp", "grasp_document"),
-        ("plan", "kdh_kb.documents.no_such_module", "plan_document"),
+        ("plan", "kdh_kb.documents.plan", "plan_document"),
     ])
-    docs, notes = cmd_plot.collect_documents(task)
-    assert [c for c, _ in docs] == ["grasp"]
-    assert notes == ["plan: not available in this installation (kdh_kb.documents.no_such_module.plan_document missing)"]
     monkeypatch.setattr(cmd_plot, "document_function", lambda m, f: failing if "grasp" not in m else grasp_document)
     docs, notes = cmd_plot.collect_documents(task)
     assert notes == ["plan: skipped, no motions in the task"]

@@ -1,7 +1,7 @@
 """Every document of a task for ``kdh-plan plot`` and the HTML report.
 
-Runs every command that is installed on the task -- grasp always; forces, plan, optimize and simulate when
-their modules exist and the task gives them what they need -- and says why a command was skipped.
+Runs every command on the task -- grasp always; forces, plan, optimize and simulate when the task gives
+them what they need -- and says why a command was skipped.
 ``lambda_document`` gives the forces of a given internal force (e.g. the paper's result on our peg).
 """
 from __future__ import annotations
@@ -10,7 +10,7 @@ import importlib
 
 from kdh_kb.errors import KdhError
 
-# (command, module, document function); the later ones are written by other issues and may be absent
+# (command, module, document function), imported when a task's documents are collected
 COMMANDS = [
     ("grasp", "kdh_kb.documents.grasp", "grasp_document"),
     ("forces", "kdh_kb.documents.forces", "forces_document"),
@@ -21,14 +21,21 @@ COMMANDS = [
 
 
 def document_function(module, func):
-    """The document function of a command module, or None when the module does not exist (yet)."""
-    try:
-        mod = importlib.import_module(module)
-    except ModuleNotFoundError as exc:
-        if exc.name == module:
-            return None
-        raise
-    return getattr(mod, func, None)
+    """The document function of a command module.
+
+    Parameters
+    ----------
+    module : str
+        The module's dotted name (``kdh_kb.documents.plan``).
+    func : str
+        The function's name in it.
+
+    Returns
+    -------
+    callable
+        ``func(task, ...) -> dict`` (or a (dict, result) pair).
+    """
+    return getattr(importlib.import_module(module), func)
 
 
 def lambda_document(task, lam):
@@ -54,16 +61,13 @@ def lambda_document(task, lam):
 
 
 def collect_documents(task, only=None, allow_rules=False):
-    """[(command, doc)] for every available command, and the notes on those skipped.
+    """[(command, doc)] for every command the task can run, and the notes on those skipped.
     ``allow_rules``: the plan may load the task's own rule files (as ``kdh-plan plan --allow-rules``)."""
     docs, notes = [], []
     for command, module, func in COMMANDS:
         if only and command not in only:
             continue
         make = document_function(module, func)
-        if make is None:
-            notes.append(f"{command}: not available in this installation ({module}.{func} missing)")
-            continue
         if command == "forces" and not task.simulator:
             notes.append("forces: skipped, the task has no simulator section (no insertion to simulate)")
             continue
