@@ -93,12 +93,7 @@ def friction_cone_figure(contacts, panels, *, vertex=None, units=None, title=Non
     plt = require_matplotlib()
     force_unit = (units or {}).get("force", "")
     n, P = len(contacts), len(panels)
-    per_panel = [per_contact(p[1], contacts) for p in panels]
-    if vertex is not None:
-        K = len(panels[0][1])
-        if not 0 <= vertex < K:
-            raise KdhError(f"vertex {vertex} does not exist: the force area has vertices 0..{K - 1}")
-        per_panel = [[Fi[vertex:vertex + 1] for Fi in pp] for pp in per_panel]
+    per_panel = _panel_forces(contacts, panels, vertex)
     height = CELL_H * P + 1.3
     fig = plt.figure(figsize=(CELL_W * n + 0.3, height), dpi=DPI)
     head, legend_h = 0.55 / height, 0.75 / height            # the figure title above, the legend below
@@ -123,6 +118,17 @@ def friction_cone_figure(contacts, panels, *, vertex=None, units=None, title=Non
     if title:
         fig.suptitle(title, y=0.995, fontsize=13.5)
     return fig, handles
+
+
+def _panel_forces(contacts, panels, vertex):
+    """Per panel, per contact: the (K, cmod) forces, or only the given vertex's (1, cmod)."""
+    per_panel = [per_contact(p[1], contacts) for p in panels]
+    if vertex is not None:
+        K = len(panels[0][1])
+        if not 0 <= vertex < K:
+            raise KdhError(f"vertex {vertex} does not exist: the force area has vertices 0..{K - 1}")
+        per_panel = [[Fi[vertex:vertex + 1] for Fi in pp] for pp in per_panel]
+    return per_panel
 
 
 def _cone_cell(ax, axn, c, Fi, Fi_all_rows, p, i, handles, force_unit):
