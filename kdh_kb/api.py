@@ -27,23 +27,8 @@ from kdh_kb.io.taskfile import load_task as _load_task_file
 from kdh_kb.resources import bundled_tasks, find_task
 
 __all__ = [
-    "BatchResult",
-    "ForcesResult",
-    "GraspResult",
-    "OptimizeResult",
-    "PlanResult",
-    "Result",
-    "SimulateResult",
-    "batch",
-    "compare",
-    "forces",
-    "grasp",
-    "list_tasks",
-    "load_task",
-    "optimize",
-    "plan",
-    "plot",
-    "simulate",
+    "BatchResult", "ForcesResult", "GraspResult", "OptimizeResult", "PlanResult", "Result", "SimulateResult",
+    "batch", "compare", "forces", "grasp", "list_tasks", "load_task", "optimize", "plan", "plot", "simulate",
 ]
 
 
