@@ -23,7 +23,18 @@ HAND, JOINT, OBJECT, HOLE = "0.3", "tab:orange", "tab:cyan", "tab:brown"
 
 
 def require_matplotlib():
-    """Import matplotlib with the headless Agg backend; a missing install becomes a KdhError."""
+    """Import matplotlib with the headless Agg backend; a missing install becomes a KdhError.
+
+    Returns
+    -------
+    module
+        ``matplotlib.pyplot``.
+
+    Raises
+    ------
+    MissingExtraError
+        When matplotlib is not installed (the ``plot`` extra).
+    """
     try:
         import matplotlib
         matplotlib.use("Agg", force=True)
@@ -50,6 +61,18 @@ def contact_forces_of(doc):
     """(label, forces) of a document: forces a list over vertices of per-contact force arrays.
 
     plan / optimize documents carry ``contact_forces``; a grasp document only the manipulation forces f_p.
+
+    Parameters
+    ----------
+    doc : dict
+        A grasp, plan, optimize or lambda document.
+
+    Returns
+    -------
+    label : str
+        What the forces are, for a caption.
+    forces : list
+        Over the K vertices: one array per contact (its cmod components, contact frame).
     """
     if doc.get("contact_forces") is not None:
         return "f = f_p + f_h", doc["contact_forces"]
@@ -64,6 +87,17 @@ def search_panels(doc):
 
     A plan document may carry ``searches``: a dict ``{name: {"contact_forces": ..., ...}}`` or a list of
     dicts with a ``name``; every search with contact forces becomes a panel (stability first).
+
+    Parameters
+    ----------
+    doc : dict
+        A plan, optimize, grasp or lambda document.
+
+    Returns
+    -------
+    list of tuple
+        ``(title, forces, source)``: forces as :func:`contact_forces_of` gives them, source the search
+        (or the document) they come from.
     """
     searches = doc.get("searches")
     panels = []
@@ -84,7 +118,19 @@ def search_panels(doc):
 
 
 def same_forces(A, B, tol=1e-9):
-    """Whether two lists (vertices) of per-contact forces are equal; contacts may differ in size (P/PF/SF)."""
+    """Whether two lists (vertices) of per-contact forces are equal; contacts may differ in size (P/PF/SF).
+
+    Parameters
+    ----------
+    A, B : list
+        Over vertices, of per-contact force arrays.
+    tol : float
+        Absolute tolerance on every component.
+
+    Returns
+    -------
+    bool
+    """
     if len(A) != len(B):
         return False
     for a_k, b_k in zip(A, B):
@@ -98,7 +144,20 @@ def same_forces(A, B, tol=1e-9):
 
 
 def per_contact(forces, contacts):
-    """A list over vertices of per-contact forces -> a list over contacts of (K, cmod) arrays."""
+    """A list over vertices of per-contact forces -> a list over contacts of (K, cmod) arrays.
+
+    Parameters
+    ----------
+    forces : list
+        Over the K vertices: one sequence of cmod components per contact.
+    contacts : list of dict
+        The document's contacts (each ``model`` gives its cmod).
+
+    Returns
+    -------
+    list of (K, cmod) ndarray
+        One per contact.
+    """
     K = len(forces)
     out = []
     for i, c in enumerate(contacts):
@@ -111,6 +170,16 @@ def per_contact(forces, contacts):
 
 
 def png_bytes(fig):
+    """A figure as PNG bytes (for the HTML report).
+
+    Parameters
+    ----------
+    fig : matplotlib Figure
+
+    Returns
+    -------
+    bytes
+    """
     buf = io.BytesIO()
     fig.savefig(buf, format="png", dpi=fig.dpi, bbox_inches="tight")
     return buf.getvalue()

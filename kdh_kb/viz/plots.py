@@ -53,7 +53,23 @@ SCENE_COMMANDS = ("grasp", "plan", "optimize", "lambda")
 
 
 def write_plots(task, doc, outdir, command, stream=None):
-    """The ``--plot DIR`` option of plan, optimize and simulate: draw the document, name each file on stderr."""
+    """The ``--plot DIR`` option of plan, optimize and simulate: draw the document, name each file on stderr.
+
+    Parameters
+    ----------
+    task : Task
+    doc : dict
+        The command's document.
+    outdir : str or Path
+    command : str
+        ``plan``, ``optimize`` or ``simulate``.
+    stream : file-like, optional
+        Where the file names go (default stderr).
+
+    Returns
+    -------
+    list of Path
+    """
     import sys
 
     paths = plot_document(task, doc, outdir, command)
@@ -63,7 +79,22 @@ def write_plots(task, doc, outdir, command, stream=None):
 
 
 def figures_for_document(task, doc, command, *, vertex=None):
-    """[(name, caption, fig, handles)] for everything a document holds.  The caller closes the figures."""
+    """Every figure a document holds.  The caller closes the figures.
+
+    Parameters
+    ----------
+    task : Task
+    doc : dict
+    command : str
+        The document's command (``grasp``, ``plan``, ``optimize``, ``simulate``, ``forces``, ``lambda``).
+    vertex : int, optional
+        Only this force-area vertex's forces.
+
+    Returns
+    -------
+    list of tuple
+        ``(name, caption, fig, handles)``.
+    """
     out = []
     units = doc.get("units", task.units)
     if command in SCENE_COMMANDS or doc.get("contact_forces") is not None:
@@ -92,34 +123,51 @@ def figures_for_document(task, doc, command, *, vertex=None):
     return out
 
 
+def _picture_folder(outdir):
+    """``outdir`` as a Path, created if missing; a folder that cannot be made is the user's error."""
+    outdir = Path(outdir)
+    try:
+        outdir.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise KdhError(f"cannot create the picture directory {outdir}: {exc.strerror}") from None
+    return outdir
+
+
 def plot_document(task, doc, outdir, command, *, fmt="png", vertex=None, animate=True, collect=None, frames=None):
     """Draw what a command's document holds into ``outdir``; returns the files written.
+
+    A document with contact forces also gets the interactive 3-D scene (``NAME_scene.html``) when plotly is
+    installed.
 
     Parameters
     ----------
     task : Task
-    doc : dict -- the command's document (before or after ``jsonable``)
-    outdir : path -- created if missing
-    command : "grasp", "plan", "optimize", "simulate", "forces" or "lambda"
-    fmt : "png" or "svg"
-    vertex : int, optional -- draw only this force-area vertex
-    animate : bool -- write a GIF of a simulate document's steps
-    collect : list, optional -- receives (name, caption, png bytes) of every picture (for the report)
-    frames : int, optional -- at most this many GIF frames (default ANIMATION_MAX_FRAMES)
+    doc : dict
+        The command's document (before or after ``jsonable``).
+    outdir : str or Path
+        Created if missing.
+    command : {"grasp", "plan", "optimize", "simulate", "forces", "lambda"}
+    fmt : {"png", "svg"}
+    vertex : int, optional
+        Draw only this force-area vertex.
+    animate : bool
+        Write a GIF of a simulate document's steps.
+    collect : list, optional
+        Receives (name, caption, png bytes) of every picture (for the report).
+    frames : int, optional
+        At most this many GIF frames (default ANIMATION_MAX_FRAMES).
 
-    A document with contact forces also gets the interactive 3-D scene (``NAME_scene.html``) when plotly is
-    installed.
+    Returns
+    -------
+    list of Path
+        The files written.
     """
     plt = require_matplotlib()
     task = copy.copy(task)                  # shown and named by a name any file system and font take
     task.name = display_name(task.name)
     if fmt not in FORMATS:
         raise KdhError(f"picture format must be one of {list(FORMATS)}, got {fmt!r}")
-    outdir = Path(outdir)
-    try:
-        outdir.mkdir(parents=True, exist_ok=True)
-    except OSError as exc:
-        raise KdhError(f"cannot create the picture directory {outdir}: {exc.strerror}") from None
+    outdir = _picture_folder(outdir)
     paths = []
     for name, caption, fig, _ in figures_for_document(task, doc, command, vertex=vertex):
         try:
