@@ -117,13 +117,8 @@ WAITING = {
     "kdh_kb/planning/grasp_planning.py": 18,
     "kdh_kb/planning/joint_torques.py": 2,
     "kdh_kb/planning/rule1.py": 8,
-    "kdh_kb/viz/hole_forces.py": 2,
-    "kdh_kb/viz/jamming.py": 3,
-    "kdh_kb/viz/motion_plots.py": 2,
     "kdh_kb/viz/report.py": 12,
     "kdh_kb/viz/scene.py": 11,
-    "kdh_kb/viz/scene3d.py": 2,
-    "kdh_kb/viz/verify.py": 2,
 }
 
 

@@ -91,7 +91,7 @@ def search_panels(doc):
     Parameters
     ----------
     doc : dict
-        A plan, optimize, grasp or lambda document.
+        Any document with forces; each search of a plan document is a panel of its own.
 
     Returns
     -------

@@ -21,7 +21,17 @@ STATE_COLOURS = {"free": "white", "chamfer": "#cde", "one-point": "#dfd", "two-p
 
 
 def hole_forces_figure(docs):
-    """A figure (one column per document) of the hole's wrench over the tip depth."""
+    """A figure (one column per document) of the hole's wrench over the tip depth.
+
+    Parameters
+    ----------
+    docs : list of dict
+        Closed-loop simulate documents (with ``insertions``).
+
+    Returns
+    -------
+    matplotlib Figure
+    """
     plt = require_matplotlib()
     fig, axes = plt.subplots(1, len(docs), figsize=(6.5 * len(docs), 4.6), squeeze=False)
     for ax, doc in zip(axes[0], docs):
@@ -57,6 +67,17 @@ def hole_forces_figure(docs):
 
 
 def plot_hole_forces(docs, path):
+    """Write :func:`hole_forces_figure` of ``docs`` to ``path`` (its folder created if missing).
+
+    Parameters
+    ----------
+    docs : list of dict
+    path : str or Path
+
+    Returns
+    -------
+    Path
+    """
     fig = hole_forces_figure(docs)
     Path(path).parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(path, dpi=110)

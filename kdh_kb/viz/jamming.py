@@ -21,14 +21,34 @@ COLOURS = {"two-point": "tab:blue", "jammed": "tab:red", "wedged": "tab:purple"}
 def normalised_point(p):
     """A state in the lambda-free diagram: x = s F_x/F_z, y = (s M/(r F_z) + lambda) / (1 + lambda), with
     s = +1 when the tip corner is on the +x wall (else the state is mirrored).  Every state's own
-    two-point line becomes y = mu x: sliding states lie on it, jammed ones below, wedged ones anywhere."""
+    two-point line becomes y = mu x: sliding states lie on it, jammed ones below, wedged ones anywhere.
+
+    Parameters
+    ----------
+    p : dict
+        A two-point state of a forces document (``fx_fz``, ``m_rfz``, ``lam``, ``corner_side``).
+
+    Returns
+    -------
+    x, y : float
+    """
     s, lam = p["corner_side"], p["lam"]
     return s * p["fx_fz"], (s * p["m_rfz"] + lam) / (1 + lam)
 
 
 def jamming_figure(doc):
     """Two panels: the lambda-free jamming diagram with every simulated two-point state, and Whitney's
-    parallelogram in the (F_x/F_z, M/(r F_z)) plane for the median lambda with the states near it."""
+    parallelogram in the (F_x/F_z, M/(r F_z)) plane for the median lambda with the states near it.
+
+    Parameters
+    ----------
+    doc : dict
+        A forces document.
+
+    Returns
+    -------
+    matplotlib Figure
+    """
     if "jamming" not in doc:
         raise KdhError("the document has no 'jamming' section: only a `kdh-plan forces` document holds one")
     plt = require_matplotlib()
@@ -77,7 +97,18 @@ def jamming_figure(doc):
 
 
 def plot_jamming(doc, outdir):
-    """Write jamming.png and jamming.svg into ``outdir``; returns the paths."""
+    """Write jamming.png and jamming.svg into ``outdir``.
+
+    Parameters
+    ----------
+    doc : dict
+        A forces document.
+    outdir : str or Path
+
+    Returns
+    -------
+    list of Path
+    """
     fig = jamming_figure(doc)
     out = Path(outdir)
     out.mkdir(parents=True, exist_ok=True)

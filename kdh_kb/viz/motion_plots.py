@@ -63,7 +63,21 @@ def _get(step, what):
 
 
 def steps_of(doc):
-    """The steps of a simulate document as a list of dicts (a dict of columns is accepted too)."""
+    """The steps of a simulate document as a list of dicts (a dict of columns is accepted too).
+
+    Parameters
+    ----------
+    doc : dict
+
+    Returns
+    -------
+    list of dict
+
+    Raises
+    ------
+    KdhError
+        When the document has no steps (not a simulate document, or an empty motion).
+    """
     steps = doc.get("steps")
     if steps is None:
         raise KdhError("the document has no 'steps': only a simulate document holds a motion to draw")
@@ -165,8 +179,17 @@ def _mark_events(axes, events, t, handles):
 def motion_figure(doc):
     """Time plots along a motion: joint angles, torques with their limits, contact-force margins, lambda.
 
-    Returns (fig, handles); handles[name] lists the lines of each of the four plots (empty when the steps
-    lack the quantity), ``limits`` the torque-limit lines, ``events`` the event marks.
+    Parameters
+    ----------
+    doc : dict
+        A simulate document.
+
+    Returns
+    -------
+    fig : matplotlib Figure
+    handles : dict
+        ``handles[name]`` lists the lines of each of the four plots (empty when the steps lack the
+        quantity), ``limits`` the torque-limit lines, ``events`` the event marks.
     """
     plt = require_matplotlib()
     steps = steps_of(doc)

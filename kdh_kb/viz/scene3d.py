@@ -18,6 +18,13 @@ GREEN, RED, GREY, ORANGE, CYAN, BROWN = "#2ca02c", "#d62728", "#4d4d4d", "#ff7f0
 
 
 def require_plotly():
+    """Import plotly's graph objects; a missing install becomes a MissingExtraError naming the extra.
+
+    Returns
+    -------
+    module
+        ``plotly.graph_objects``.
+    """
     try:
         import plotly.graph_objects as go
     except ImportError as exc:
@@ -101,7 +108,19 @@ def _force_traces(go, task, doc, span):
 
 def scene_html(task, doc, path, *, title=None):
     """Write the interactive scene of a document (grasp, plan, optimize or a given lambda) to ``path``:
-    one HTML file with plotly.js inside, nothing fetched from the network.  Returns the path."""
+    one HTML file with plotly.js inside, nothing fetched from the network.
+
+    Parameters
+    ----------
+    task : Task
+    doc : dict
+    path : str or Path
+    title : str, optional
+
+    Returns
+    -------
+    Path
+    """
     go = require_plotly()
     g = task.grasp
     traces = _hand_traces(go, task)

@@ -13,7 +13,21 @@ from kdh_kb.viz.plots import require_matplotlib
 
 def plot_vertex(task, run, verdict, path):
     """Drift (translation and rotation) over time above, |f_z| and |f_t| per contact planned (dashed) and
-    simulated (solid) below; the phases' ends as vertical lines."""
+    simulated (solid) below; the phases' ends as vertical lines.
+
+    Parameters
+    ----------
+    task : Task
+    run : VertexRun
+        One vertex's MuJoCo run (``kdh_kb.physics.simulate``).
+    verdict : VertexVerdict
+        Its verdict (``kdh_kb.physics.verify``).
+    path : str or Path
+
+    Returns
+    -------
+    Path
+    """
     plt = require_matplotlib()
     g, L, F = task.grasp, task.units.get("length", ""), task.units.get("force", "")
     soft = [i for i, c in enumerate(g.contacts) if c.model == "SF"]
@@ -54,7 +68,19 @@ def plot_vertex(task, run, verdict, path):
 
 
 def plot_check(task, check, outdir):
-    """One PNG per checked vertex in ``outdir``; returns the paths."""
+    """One PNG per checked vertex in ``outdir``.
+
+    Parameters
+    ----------
+    task : Task
+    check : PhysicsCheck
+        The result of the MuJoCo check (``kdh_kb.physics.verify``).
+    outdir : str or Path
+
+    Returns
+    -------
+    list of Path
+    """
     out = Path(outdir)
     out.mkdir(parents=True, exist_ok=True)
     return [plot_vertex(task, run, v, out / f"{file_stem(task.name)}_verify_vertex{run.vertex}.png")
