@@ -66,7 +66,20 @@ def _clean(a, scale=None):
 
 
 def table(header, rows, left=()):
-    """An HTML table; ``left`` names the columns to align left (text)."""
+    """An HTML table.
+
+    Parameters
+    ----------
+    header : list of str
+    rows : list of list
+        Cells, already formatted (escaped text or HTML).
+    left : tuple of int
+        Indices of the columns aligned left (text); the others are numbers, aligned right.
+
+    Returns
+    -------
+    str
+    """
     th = "".join(f'<th class="{"l" if i in left else ""}">{html.escape(h)}</th>' for i, h in enumerate(header))
     body = []
     for r in rows:
@@ -76,11 +89,34 @@ def table(header, rows, left=()):
 
 
 def img_tag(data, alt):
+    """An ``<img>`` with the picture inside it (base64), so the report is one file.
+
+    Parameters
+    ----------
+    data : bytes
+        PNG or GIF bytes.
+    alt : str
+
+    Returns
+    -------
+    str
+    """
     b64 = base64.b64encode(data).decode("ascii")
     return f'<img src="data:{_mime(data)};base64,{b64}" alt="{html.escape(alt)}">'
 
 
 def contacts_table(doc):
+    """The contacts of a document, one row each: name, finger, model, friction, f_max, position, joints.
+
+    Parameters
+    ----------
+    doc : dict
+
+    Returns
+    -------
+    str
+        An HTML table.
+    """
     rows = []
     for i, c in enumerate(doc["contacts"]):
         q = np.rad2deg(np.asarray(c.get("joint_angles", []), float))
@@ -92,7 +128,19 @@ def contacts_table(doc):
 
 
 def forces_table(doc, key="contact_forces"):
-    """Per vertex: the external wrench and every contact's force (contact frame)."""
+    """Per vertex: the external wrench and every contact's force (contact frame), folded away.
+
+    Parameters
+    ----------
+    doc : dict
+    key : str
+        The document's per-vertex forces to show (``contact_forces`` or ``manipulation_forces``).
+
+    Returns
+    -------
+    str
+        A ``<details>`` block, empty when the document lacks ``key``.
+    """
     F = doc.get(key)
     if F is None:
         return ""
@@ -134,13 +182,37 @@ WORDS = {
 
 
 def caption(key, units):
-    """A document key in words with its unit, e.g. 'internal force lambda [mN]'."""
+    """A document key in words with its unit, e.g. 'internal force lambda [mN]'.
+
+    Parameters
+    ----------
+    key : str
+    units : dict
+        The document's units.
+
+    Returns
+    -------
+    str
+    """
     words, kind = WORDS.get(key, (key.replace("_", " "), None))
     unit = "s" if kind == "s" else (units or {}).get(kind, "") if kind else ""
     return f"{words} [{unit}]" if unit else words
 
 
 def summary_table(doc, command):
+    """The headline numbers of one command's document (lambda, margins, intervals, ...) as a two-column table.
+
+    Parameters
+    ----------
+    doc : dict
+    command : str
+        Chooses the keys shown.
+
+    Returns
+    -------
+    str
+        Empty when the document holds none of them.
+    """
     rows = []
     units = doc.get("units", {})
     for k in SUMMARY_KEYS.get(command, []):
@@ -169,7 +241,17 @@ def summary_table(doc, command):
 
 
 def event_words(e):
-    """An event in a sentence: when, in which move, what happened (no empty fields)."""
+    """An event in a sentence: when, in which move, what happened (no empty fields).
+
+    Parameters
+    ----------
+    e : dict
+        An event of a simulate document.
+
+    Returns
+    -------
+    str
+    """
     if isinstance(e, str):
         return e
     when = [f"step {e['step']}"] if e.get("step") is not None else []
@@ -182,7 +264,19 @@ def event_words(e):
 
 
 def compare_table(rows, units):
-    """The ``kdh-plan compare`` table: every method on the same task and force area."""
+    """The ``kdh-plan compare`` table: every method on the same task and force area.
+
+    Parameters
+    ----------
+    rows : list of dict
+        As ``kdh_kb.documents.optimize.compare_rows`` gives them.
+    units : dict
+
+    Returns
+    -------
+    str
+        A heading and the table.
+    """
     if not rows:
         return ""
     f = (units or {}).get("force", "")
@@ -201,6 +295,17 @@ def compare_table(rows, units):
 
 
 def binding_table(doc):
+    """The first 30 binding constraints of an optimize document, with a count of the rest.
+
+    Parameters
+    ----------
+    doc : dict
+        Its ``binding`` rows (vertex, contact, constraint, slack, ...) are shown.
+
+    Returns
+    -------
+    str
+    """
     b = doc.get("binding")
     if not b:
         return ""
@@ -211,6 +316,18 @@ def binding_table(doc):
 
 
 def text_list(title, items, limit=60):
+    """A titled numbered list (the explanation, the notes), cut after ``limit`` items.
+
+    Parameters
+    ----------
+    title : str
+    items : iterable
+    limit : int
+
+    Returns
+    -------
+    str
+    """
     if not items:
         return ""
     li = "".join(f"<li>{html.escape(str(x))}</li>" for x in list(items)[:limit])
@@ -219,9 +336,22 @@ def text_list(title, items, limit=60):
 
 
 def render_report(task_name, sections, *, notes=(), compare=None):
-    """The HTML text.  ``sections``: list of dicts with ``command``, ``doc``, ``pictures`` [(name, caption,
-    bytes)]; ``notes``: strings shown at the top (e.g. commands that were not available); ``compare``: the
-    rows of ``kdh-plan compare`` (a table of every method), optional."""
+    """The report's HTML text.
+
+    Parameters
+    ----------
+    task_name : str
+    sections : list of dict
+        One per command: ``command``, ``doc``, ``pictures`` [(name, caption, bytes)].
+    notes : sequence of str
+        Shown at the top (e.g. commands that were skipped, and why).
+    compare : list of dict, optional
+        The rows of ``kdh-plan compare`` (a table of every method).
+
+    Returns
+    -------
+    str
+    """
     when = datetime.now(timezone.utc).strftime("%Y-%m-%d %H:%M UTC")
     parts = [f"<!DOCTYPE html><html><head><meta charset='utf-8'><title>kdh_kb report: {html.escape(task_name)}"
              f"</title><style>{STYLE}</style></head><body>",
@@ -259,7 +389,18 @@ SECTION_TITLES = {
 
 
 def write_report(path, task_name, sections, *, notes=(), compare=None):
-    """Write the report file; returns its path."""
+    """Write the report file (its folder created if missing).
+
+    Parameters
+    ----------
+    path : str or Path
+    task_name, sections, notes, compare
+        As :func:`render_report` takes them.
+
+    Returns
+    -------
+    Path
+    """
     path = Path(path)
     try:
         path.write_text(render_report(task_name, sections, notes=notes, compare=compare), encoding="utf-8")
