@@ -117,7 +117,7 @@ WAITING = {
     "kdh_kb/planning/grasp_planning.py": 18,
     "kdh_kb/planning/joint_torques.py": 2,
     "kdh_kb/planning/rule1.py": 8,
-    "kdh_kb/viz/scene.py": 11,
+    "kdh_kb/viz/scene.py": 7,
 }
 
 

@@ -35,18 +35,15 @@ from kdh_kb.viz.common import (  # noqa: F401  (the picture API in one place)
 )
 from kdh_kb.viz.cones import ARROW_GID, INNER_GID, NORMAL_GID, OUTER_GID, friction_cone_figure  # noqa: F401
 from kdh_kb.viz.motion_plots import _get, motion_figure, steps_of  # noqa: F401
+from kdh_kb.viz.motion_scene import ANIMATION_MAX_FRAMES, motion_scene_figure, step_scene, write_animation  # noqa: F401
 from kdh_kb.viz.names import display_name, file_stem
 from kdh_kb.viz.scene import (  # noqa: F401
-    ANIMATION_MAX_FRAMES,
     SCENE_ARROW_GID,
     draw_scene,
     hole_geometry,
-    motion_scene_figure,
     object_mesh,
     scene_figure,
     separating_azimuth,
-    step_scene,
-    write_animation,
 )
 
 SCENE_COMMANDS = ("grasp", "plan", "optimize", "lambda")

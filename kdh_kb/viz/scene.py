@@ -3,11 +3,9 @@
 The arrows end at the contact points (the finger pushes on the object), coloured as in every picture:
 green a force inside its exact friction cone, red outside.  A scale arrow gives the force per length.
 The 3-D view is turned so that the fingers do not hide each other, and a second view looks down the
-hand's z axis.  Also one step of a motion and the GIF of a whole motion.
+hand's z axis.  One step of a motion and the GIF of a whole motion: :mod:`kdh_kb.viz.motion_scene`.
 """
 from __future__ import annotations
-
-from pathlib import Path
 
 import numpy as np
 
@@ -27,10 +25,8 @@ from kdh_kb.viz.common import (
     per_contact,
     require_matplotlib,
 )
-from kdh_kb.viz.motion_plots import _get, steps_of
 
 SCENE_ARROW_GID = "scene-force"
-ANIMATION_MAX_FRAMES = 40          # a GIF to hand on, not a film: subsample longer motions
 
 
 def _transform(points_o, r_o_h, A_o_h):
@@ -374,106 +370,4 @@ def scene_figure(task, doc=None, *, vertex=None, title=None, elev=22, azim=None)
     fig.text(0.5, 0.02, "arrows: the finger's force on the object, ending at the contact; green inside the "
              "friction cone, red outside; the grey arrow is the force scale", ha="center", fontsize=10, color="0.3")
     fig.subplots_adjust(left=0.0, right=0.98, bottom=0.06, top=0.9, wspace=0.02)
-    return fig, h
-
-
-# ------------------------------------------------------------------------------------------------
-# one step of a motion, and the motion as a GIF
-def _step_joint_angles(step, task):
-    q = _get(step, "q")
-    if q is None:
-        return None
-    names = [f.name for f in task.grasp.hand.fingers] if task.grasp.hand is not None else []
-    if isinstance(q, dict):
-        return {str(k): np.asarray(v, float) for k, v in q.items()}
-    fingers = [c.finger for c in task.grasp.contacts if c.finger is not None] or names
-    return {f: np.asarray(v, float) for f, v in zip(fingers, q)}
-
-
-def step_title(task, doc, index):
-    s = steps_of(doc)[index]
-    t = _get(s, "t")
-    return (f"{task.name}: step {index}" + (f", t = {float(t):.3g} s" if t is not None else "")
-            + (f", move {s['move']}" if s.get("move") else ""))
-
-
-def step_scene(ax, task, doc, index, *, bounds=None, force_scale=None):
-    """Draw motion step ``index`` of a simulate document: hand, object at its pose, the step's forces."""
-    s = steps_of(doc)[index]
-    F = _get(s, "F")
-    pts = _get(s, "points")
-    h = draw_scene(ax, task, joint_angles=_step_joint_angles(s, task), r_o_h=_get(s, "r_o_h"),
-                   A_o_h=_get(s, "A_o_h"), forces=[F] if F is not None else None,
-                   contacts=doc["contacts"] if F is not None else None,
-                   contact_points_h=np.asarray(pts, float) if pts is not None else None,
-                   force_scale=force_scale, bounds=bounds)
-    ax.set_title(step_title(task, doc, index), fontsize=10)
-    return h
-
-
-def _motion_view(task, doc, idx):
-    """One view box and one force scale for every frame (the picture must not jump between frames)."""
-    plt = require_matplotlib()
-    fig = plt.figure()
-    ax = fig.add_subplot(projection="3d")
-    lo, hi, fmax = np.full(3, np.inf), np.full(3, -np.inf), 0.0
-    steps = steps_of(doc)
-    for i in sorted({int(idx[0]), int(idx[len(idx) // 2]), int(idx[-1])}):
-        h = step_scene(ax, task, doc, i)
-        lo, hi = np.minimum(lo, h["bounds"][0]), np.maximum(hi, h["bounds"][1])
-        ax.cla()
-    for i in idx:
-        F = _get(steps[i], "F")
-        if F is not None:
-            for c, Fi in zip(doc["contacts"], per_contact([F], doc["contacts"])):
-                f_t, f_z, _ = split_components(c["model"], Fi)
-                fmax = max(fmax, float(np.hypot(np.linalg.norm(f_t, axis=-1), f_z).max()))
-    plt.close(fig)
-    scale = 0.35 * np.max(hi - lo) / fmax if fmax > 0 else None
-    return (lo, hi), scale
-
-
-def write_animation(task, doc, path, *, max_frames=ANIMATION_MAX_FRAMES, fps=6, dpi=100):
-    """A GIF of a simulated motion: the hand, the object at its pose and the contact forces at every step.
-
-    At most ``max_frames`` frames (steps evenly subsampled, the first and last always in), one view box,
-    one view (separating the fingers) and one force scale for all.  Returns the path and the number of
-    frames written.
-    """
-    plt = require_matplotlib()
-    from matplotlib.animation import FuncAnimation, PillowWriter
-
-    steps = steps_of(doc)
-    idx = np.unique(np.linspace(0, len(steps) - 1, min(max_frames, len(steps))).round().astype(int))
-    bounds, scale = _motion_view(task, doc, idx)
-    azim = separating_azimuth(task, 22.0, _step_joint_angles(steps[0], task))
-    fig = plt.figure(figsize=(7.0, 7.0), dpi=dpi)
-    ax = fig.add_subplot(projection="3d")
-    fig.subplots_adjust(left=0.0, right=0.95, bottom=0.02, top=0.9)   # room for the title above the box
-
-    def frame(n):
-        ax.cla()
-        step_scene(ax, task, doc, int(idx[n]), bounds=bounds, force_scale=scale)
-        ax.set_title("")
-        fig.suptitle(step_title(task, doc, int(idx[n])) + "\ngreen: forces inside their friction cones, red: outside",
-                     fontsize=12)
-        ax.view_init(elev=22, azim=azim)
-        return []
-
-    anim = FuncAnimation(fig, frame, frames=len(idx), blit=False)
-    path = Path(path)
-    anim.save(path, writer=PillowWriter(fps=fps), dpi=dpi)
-    plt.close(fig)
-    return path, len(idx)
-
-
-def motion_scene_figure(task, doc, index=-1):
-    """Fig. 9 of a motion: one step (default the last) with its contact forces."""
-    plt = require_matplotlib()
-    steps = steps_of(doc)
-    index = index % len(steps)
-    fig = plt.figure(figsize=(8.0, 8.0), dpi=DPI)
-    ax = fig.add_subplot(projection="3d")
-    h = step_scene(ax, task, doc, index)
-    ax.view_init(elev=22, azim=separating_azimuth(task, 22.0, _step_joint_angles(steps[index], task)))
     return fig, h
