@@ -35,7 +35,6 @@ WAITING_FUNCTIONS = {
     "kdh_kb/documents/simulate.py::moves_from_task",
     "kdh_kb/motion/moves.py::Simulator.evaluate",
     "kdh_kb/motion/moves.py::Simulator.run",
-    "kdh_kb/optimization/hooke_jeeves_batch.py::hooke_jeeves_many",
     "kdh_kb/optimization/optimize.py::optimize",
 }
 
