@@ -32,7 +32,6 @@ WAITING_FILES = {
 }
 WAITING_FUNCTIONS = {
     "kdh_kb/bench/optimize.py::bench_optimize",
-    "kdh_kb/documents/simulate.py::moves_from_task",
     "kdh_kb/motion/moves.py::Simulator.evaluate",
     "kdh_kb/motion/moves.py::Simulator.run",
     "kdh_kb/optimization/optimize.py::optimize",

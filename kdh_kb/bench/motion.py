@@ -17,6 +17,7 @@ Rows (each measured against a baseline in the same run):
 from __future__ import annotations
 
 import time
+from dataclasses import replace
 
 import numpy as np
 
@@ -56,7 +57,6 @@ def peg_last_move():
     """
     from types import SimpleNamespace
 
-    from kdh_kb.documents.simulate import moves_from_task, rolling_contacts
     from kdh_kb.io.taskfile import load_task
     from kdh_kb.math.screw import ScrewTrajectory
     from kdh_kb.motion.moves import ExecutedMotion, Simulator
@@ -64,9 +64,9 @@ def peg_last_move():
 
     task = load_task(find_task("peg_in_hole"))
     g = task.grasp
-    rcs = rolling_contacts(task)
+    rcs = list(task.rolling_contacts)
     X = [rc.initial_state(g.joint_angles[c.finger], c.r_oi_o, g.r_o_h, g.A_o_h) for rc, c in zip(rcs, g.contacts)]
-    moves = moves_from_task(task)
+    moves = list(task.motions)
     m = moves[-1]
     motion = ExecutedMotion(ScrewTrajectory(g.r_o_h, g.A_o_h, m.direction, m.point, m.phi_ges, m.s_ges,
                                             m.duration, m.law), m)
@@ -188,12 +188,14 @@ def closed_loop_rows(quick=False):
     from kdh_kb.documents.simulate import simulate_task
     from kdh_kb.io.taskfile import load_task
 
-    task = load_task(find_task("peg_insert_closed"))
-    task.motions[0]["sensor_spec"] = [s for s in task.motions[0]["sensor_spec"] if s["kind"] != "depth"]
-    open_task = load_task(find_task("peg_insert_closed"))
-    open_task.motions[0]["force_spec"] = {}          # no hole: a compliant move without external wrench
-    open_task.motions[0]["type"] = "COMPLIANT_MOVE"
-    del open_task.motions[0]["sensor_spec"]
+    loaded = load_task(find_task("peg_insert_closed"))
+    move = loaded.motions[0]
+    task = replace(loaded, motions=(replace(move, sensors=[s for s in move.sensors if s["kind"] != "depth"]),))
+    # no hole: a compliant move without external wrench
+    no_wrench = np.zeros(6)
+    open_move = replace(move, kind="COMPLIANT_MOVE", sensors=[], hole=None, use_force_area=False,
+                        wrench_start=no_wrench, wrench_end=no_wrench)
+    open_task = replace(loaded, motions=(open_move,))
     best = {"closed": [np.inf, np.inf], "open": [np.inf, np.inf]}
     n = {}
     for _ in range(1 if quick else 3):
