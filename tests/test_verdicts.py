@@ -196,6 +196,7 @@ def test_hooke_jeeves_per_vertex_finds_the_peg_feasible_at_every_vertex():
     from kdh_kb.optimization.optimize import optimize
 
     task = load_task(PEG)
-    r = optimize(task.grasp, task.force_area.vertices, solver="hooke-jeeves", mode="per-vertex", units=task.units.as_dict())
+    r = optimize(task.grasp, task.force_area.vertices, solver="hooke-jeeves", mode="per-vertex",
+                 units=task.units.as_dict())
     assert r.success and r.vertex_values.min() > 0
     assert "at every vertex" in r.message

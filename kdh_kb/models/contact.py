@@ -18,7 +18,6 @@ from __future__ import annotations
 import numpy as np
 
 CMOD = {"P": 1, "PF": 3, "SF": 4}
-MODELS = tuple(CMOD)
 NORMAL_INDEX = {"P": 0, "PF": 2, "SF": 2}     # where f_z stands among a contact's components
 
 # Pyramid choices: "inscribed" (mu' = mu/sqrt(2): the pyramid lies inside the cone, conservative,

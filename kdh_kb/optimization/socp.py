@@ -21,15 +21,10 @@ feasible (margins >= 0).  Below 0 the margins are no longer distances to the set
 """
 from __future__ import annotations
 
+import clarabel
 import numpy as np
 import scipy.sparse as sp
 
-try:
-    import clarabel
-except ImportError:  # pragma: no cover
-    clarabel = None
-
-from kdh_kb.errors import KdhError
 from kdh_kb.math.hull import extreme_indices
 
 
@@ -128,8 +123,6 @@ def solve_socp(A, b, cones, q, tol=1e-9, x_scale=1.0):
     e.g. from the circumscribed LP: ``x = x_scale x'``), rows scaled (``block_row_scales``).
 
     Returns (status, x, iterations, solve time, KKT residuals of the scaled problem)."""
-    if clarabel is None:
-        raise KdhError('the exact-cone solver needs clarabel: pip install "clarabel>=0.9"')
     A, q = sp.csc_matrix(A, dtype=float, copy=True), np.asarray(q, float)   # q * x_scale: the same minimisers
     A.data *= x_scale
     d = block_row_scales(A, b, cones)

@@ -32,7 +32,20 @@ def _outer_radius(c, Fi_all):
 def search_verdict(search, doc):
     """In words, whether the plan took a search's force: from the search's own ``accepted`` (and ``optimum``,
     ``rule``, ``psi``, ``omega``, ``threshold``) when the plan document gives them, else by comparing its
-    lambda with the document's.  None for a panel that is not a search (an optimisation, a given lambda)."""
+    lambda with the document's.
+
+    Parameters
+    ----------
+    search : dict or None
+        A search of a plan document (``name``, ``lambda``, ``accepted``, ...), or another panel's data.
+    doc : dict
+        The document the panel comes from.
+
+    Returns
+    -------
+    str or None
+        None for a panel that is not a search (an optimisation, a given lambda).
+    """
     if not isinstance(search, dict) or search is doc or "name" not in search:
         return None
     if search.get("accepted") is not None:
@@ -62,8 +75,12 @@ def friction_cone_figure(contacts, panels, *, vertex=None, units=None, title=Non
     vertex : int or None
         Draw only this vertex; by default all K, with the inner circle at the smallest |f_z| over the
         vertices (the tightest cone: a tangential arrow inside it is inside its own cone).
-    units : dict, optional -- the task's units (axis labels)
-    doc : dict, optional -- the document the panels come from (for the accepted / not taken marks)
+    units : dict, optional
+        The task's units (axis labels).
+    title : str, optional
+        The figure's title.
+    doc : dict, optional
+        The document the panels come from (for the accepted / not taken marks).
 
     Returns
     -------
@@ -76,12 +93,7 @@ def friction_cone_figure(contacts, panels, *, vertex=None, units=None, title=Non
     plt = require_matplotlib()
     force_unit = (units or {}).get("force", "")
     n, P = len(contacts), len(panels)
-    per_panel = [per_contact(p[1], contacts) for p in panels]
-    if vertex is not None:
-        K = len(panels[0][1])
-        if not 0 <= vertex < K:
-            raise KdhError(f"vertex {vertex} does not exist: the force area has vertices 0..{K - 1}")
-        per_panel = [[Fi[vertex:vertex + 1] for Fi in pp] for pp in per_panel]
+    per_panel = _panel_forces(contacts, panels, vertex)
     height = CELL_H * P + 1.3
     fig = plt.figure(figsize=(CELL_W * n + 0.3, height), dpi=DPI)
     head, legend_h = 0.55 / height, 0.75 / height            # the figure title above, the legend below
@@ -106,6 +118,17 @@ def friction_cone_figure(contacts, panels, *, vertex=None, units=None, title=Non
     if title:
         fig.suptitle(title, y=0.995, fontsize=13.5)
     return fig, handles
+
+
+def _panel_forces(contacts, panels, vertex):
+    """Per panel, per contact: the (K, cmod) forces, or only the given vertex's (1, cmod)."""
+    per_panel = [per_contact(p[1], contacts) for p in panels]
+    if vertex is not None:
+        K = len(panels[0][1])
+        if not 0 <= vertex < K:
+            raise KdhError(f"vertex {vertex} does not exist: the force area has vertices 0..{K - 1}")
+        per_panel = [[Fi[vertex:vertex + 1] for Fi in pp] for pp in per_panel]
+    return per_panel
 
 
 def _cone_cell(ax, axn, c, Fi, Fi_all_rows, p, i, handles, force_unit):
@@ -158,6 +181,13 @@ def _cone_cell(ax, axn, c, Fi, Fi_all_rows, p, i, handles, force_unit):
     for axis in (ax.xaxis, ax.yaxis):
         axis.set_major_locator(MaxNLocator(4, symmetric=True))
     ax.tick_params(labelsize=9)
+    _normal_strip(axn, c, fz_abs, f_ref, ref_name, handles, force_unit)
+
+
+def _normal_strip(axn, c, fz_abs, f_ref, ref_name, handles, force_unit):
+    """The |f_z| of every vertex beside the cone, against the reference normal force (f_max or the largest)."""
+    from matplotlib.ticker import MaxNLocator
+
     xs = np.linspace(-0.3, 0.3, len(fz_abs)) if len(fz_abs) > 1 else np.zeros(1)
     (ln,) = axn.plot(xs, fz_abs, "_", ms=10, mew=1.6, color=NORMAL, gid=NORMAL_GID, label="|f_z|")
     handles["normals"].append(ln)
@@ -177,7 +207,24 @@ def _cone_cell(ax, axn, c, Fi, Fi_all_rows, p, i, handles, force_unit):
 
 
 def tip_clusters(f_t, radius):
-    """Greedy clusters of arrow tips closer than ``radius``: [(index of the first tip, count)]."""
+    """Greedy clusters of arrow tips closer than ``radius``.
+
+    Parameters
+    ----------
+    f_t : (K, 2) array
+        Arrow tips (tangential forces).
+    radius : float
+
+    Returns
+    -------
+    list of (int, int)
+        (index of the cluster's first tip, number of tips in it), in the order of the tips.
+
+    Examples
+    --------
+    >>> tip_clusters(np.array([[0.0, 0.0], [0.1, 0.0], [5.0, 0.0]]), radius=0.5)
+    [(0, 2), (2, 1)]
+    """
     left = list(range(len(f_t)))
     out = []
     while left:

@@ -3,7 +3,8 @@
 ``python -m kdh_kb.viz.hole_forces OUT.png SIM.json [SIM.json ...]`` draws one column per document: the
 hole's wrench on the peg (object frame: f_x, f_z and m_y / 10 mm, so all three read in mN), the axial
 force the hand pushes with and the depth the tip reached, over the commanded tip depth below the hole's top
-face, with the peg simulator's state as background bands.  matplotlib is an optional extra (``pip install "kdh_kb[plot]"``).
+face, with the peg simulator's state as background bands.  matplotlib is an optional extra
+(``pip install "kdh_kb[plot]"``).
 """
 from __future__ import annotations
 
@@ -20,7 +21,17 @@ STATE_COLOURS = {"free": "white", "chamfer": "#cde", "one-point": "#dfd", "two-p
 
 
 def hole_forces_figure(docs):
-    """A figure (one column per document) of the hole's wrench over the tip depth."""
+    """A figure (one column per document) of the hole's wrench over the tip depth.
+
+    Parameters
+    ----------
+    docs : list of dict
+        Closed-loop simulate documents (with ``insertions``).
+
+    Returns
+    -------
+    matplotlib Figure
+    """
     plt = require_matplotlib()
     fig, axes = plt.subplots(1, len(docs), figsize=(6.5 * len(docs), 4.6), squeeze=False)
     for ax, doc in zip(axes[0], docs):
@@ -56,6 +67,17 @@ def hole_forces_figure(docs):
 
 
 def plot_hole_forces(docs, path):
+    """Write :func:`hole_forces_figure` of ``docs`` to ``path`` (its folder created if missing).
+
+    Parameters
+    ----------
+    docs : list of dict
+    path : str or Path
+
+    Returns
+    -------
+    Path
+    """
     fig = hole_forces_figure(docs)
     Path(path).parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(path, dpi=110)
