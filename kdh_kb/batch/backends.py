@@ -9,7 +9,7 @@ import threading
 import time
 
 from kdh_kb.batch.jobs import BatchError
-from kdh_kb.batch.worker import WorkerProcess, execute_job
+from kdh_kb.batch.worker import WorkerProcess, execute_job, one_by_one
 
 
 def run_serial(jobs, timeout=None):
@@ -20,32 +20,39 @@ def run_serial(jobs, timeout=None):
 
 
 class LocalPool:
-    """``n`` helper processes driven by ``n`` threads.  ``start()`` warms them up (imports), ``close()``
-    ends them; ``run(jobs)`` yields record parts as jobs finish."""
+    """``n`` helper processes driven by ``n`` threads.  ``launch()`` starts them without waiting (they
+    import while the caller reads its jobs), ``start(kinds)`` waits for them and has each import the
+    modules of the job kinds, ``close()`` ends them; ``run(jobs)`` yields record parts as jobs finish."""
 
     def __init__(self, n):
         if n < 1:
             raise BatchError(f"--jobs must be at least 1 (0 runs in this process), got {n}")
         self.workers = [WorkerProcess() for _ in range(n)]
 
-    def start(self):
-        """Start every helper at once; the first that cannot start is raised here, not in its thread."""
-        errors = []
+    def launch(self, kinds=()):
+        for w in self.workers:
+            if w.proc is None:
+                w.launch(kinds)
+        return self
 
-        def start(worker):
-            try:
-                worker.start()
-            except BatchError as exc:
-                errors.append(exc)
-
-        threads = [threading.Thread(target=start, args=(w,)) for w in self.workers]
-        for t in threads:
-            t.start()
-        for t in threads:
-            t.join()
-        if errors:
+    def start(self, kinds=()):
+        """Every helper started (at once) and warmed up; the first that cannot start is raised here."""
+        self.launch(kinds)
+        try:
+            for w in self.workers:
+                w.warm(kinds)
+            for w in self.workers:      # they start side by side: waiting in turn costs no time
+                w.ready()
+        except BatchError:
             self.close()
-            raise errors[0]
+            raise
+        return self
+
+    def shrink(self, n):
+        """Keep at most ``n`` helpers (a batch with fewer jobs than helpers ends the others)."""
+        for w in self.workers[max(1, n):]:
+            w.close()
+        del self.workers[max(1, n):]
         return self
 
     def run(self, jobs, timeout=None, stop=None):
@@ -54,25 +61,31 @@ class LocalPool:
             todo.put(job)
         stop = stop or threading.Event()
 
+        def take(ahead):
+            if stop.is_set() or (ahead and todo.qsize() < len(self.workers)):
+                return None         # a job queued behind another while a helper may soon be idle: not yet
+            try:
+                return todo.get_nowait()
+            except queue.Empty:
+                return None
+
         def drive(worker):
-            while not stop.is_set():
-                try:
-                    job = todo.get_nowait()
-                except queue.Empty:
-                    break
-                try:
-                    rec = worker.run(job, timeout)
-                except Exception as exc:  # no thread may die with a traceback; the job is recorded
-                    if stop.is_set():
-                        break
-                    rec = WorkerProcess._failed(job, "error", f"{type(exc).__name__}: {exc}", time.monotonic())
+            try:
+                for rec in worker.run_jobs(take, timeout, stop=stop):
+                    if not stop.is_set():
+                        done.put(rec)
+            except Exception as exc:  # noqa: BLE001 (no thread may die with a traceback: said, the rest go on)
                 if not stop.is_set():
-                    done.put(rec)
+                    done.put(exc)
             done.put(None)
 
         threads = [threading.Thread(target=drive, args=(w,), daemon=True) for w in self.workers]
         for t in threads:
             t.start()
+        yield from self._collect(threads, done, stop)
+
+    def _collect(self, threads, done, stop):
+        """The parts the drive threads put in ``done`` (None: one thread ended), as they come."""
         running = len(threads)
         try:
             while running:
@@ -82,10 +95,12 @@ class LocalPool:
                     continue
                 if rec is None:
                     running -= 1
+                elif isinstance(rec, Exception):
+                    raise rec
                 else:
                     yield rec
         finally:
-            if running:               # interrupted (Ctrl-C or the consumer stopped): drop jobs in flight
+            if running:               # interrupted (Ctrl-C, the consumer stopped, a helper that cannot start)
                 stop.set()
                 for w in self.workers:
                     w.kill()
@@ -103,37 +118,108 @@ class LocalPool:
         self.close()
 
 
-_THREAD_WORKER = threading.local()
+# ------------------------------------------------------------------------------------------------
+# Dask: chunks of jobs, each run through a helper process kept by the Dask worker
+DASK_DROP_ENV = ("MALLOC_TRIM_THRESHOLD_",)    # see WORKER_ENVIRON below
+CHUNK_SECONDS = 0.25        # a chunk's work: Dask's few ms per task become a small share of it
+MAX_CHUNK = 32              # jobs; also what a lost Dask worker takes with it
+_IDLE_HELPERS = []          # in a Dask worker process: helpers between two tasks
+_IDLE_LOCK = threading.Lock()
 
 
-def dask_run_job(job, timeout=None):
-    """The Dask task: run ``job`` in this Dask worker thread's own helper process."""
-    w = getattr(_THREAD_WORKER, "worker", None)
-    if w is None:
-        w = _THREAD_WORKER.worker = WorkerProcess()
-    return w.run(job, timeout)
+def _borrow_helper():
+    with _IDLE_LOCK:
+        return _IDLE_HELPERS.pop() if _IDLE_HELPERS else WorkerProcess(drop_env=DASK_DROP_ENV)
+
+
+def _give_back(helper):
+    with _IDLE_LOCK:
+        _IDLE_HELPERS.append(helper)
+
+
+def dask_run_jobs(jobs, timeout=None):
+    """The Dask task: run a chunk of jobs, one after the other, in a helper process of this Dask
+    worker (kept for the next chunk).  Returns their record parts."""
+    helper = _borrow_helper()
+    try:
+        return list(helper.run_jobs(one_by_one(jobs), timeout))
+    finally:
+        _give_back(helper)
+
+
+def dask_warm(kinds, dask_worker=None):
+    """Run on every Dask worker (``Client.run`` passes the worker as ``dask_worker``): one helper per
+    worker thread launched and told to import ``kinds``, so that the first chunk finds it ready
+    (returns at once; the helpers start in the background)."""
+    nthreads = dask_worker.state.nthreads
+    with _IDLE_LOCK:
+        while len(_IDLE_HELPERS) < nthreads:
+            _IDLE_HELPERS.append(WorkerProcess(drop_env=DASK_DROP_ENV).launch(kinds))
+        for helper in _IDLE_HELPERS:
+            helper.warm(kinds)
+    return nthreads
+
+
+def chunk_size(job_seconds, remaining, threads):
+    """Jobs per Dask task: about CHUNK_SECONDS of work (``job_seconds`` a job; None: not known yet, one
+    job), at most MAX_CHUNK, and small enough that the last ``remaining`` jobs still spread over every
+    thread (two chunks each)."""
+    if job_seconds is None:
+        return 1
+    size = int(CHUNK_SECONDS / max(job_seconds, 1e-6))
+    return max(1, min(size, MAX_CHUNK, remaining // (2 * max(threads, 1))))
 
 
 def run_dask(jobs, client, timeout=None):
-    """On a Dask distributed cluster (``client`` a ``distributed.Client``); yields as jobs finish."""
+    """On a Dask distributed cluster (``client`` a ``distributed.Client``); yields as jobs finish.
+
+    Jobs go out in chunks (``chunk_size``), at most two per worker thread at a time, so each thread
+    always has its next chunk and Dask's per-task cost is spread over several jobs."""
+    import uuid
+
     from distributed import as_completed
 
-    futures = {client.submit(dask_run_job, job, timeout, key=f"kdh-batch-{job['hash'][:20]}", pure=False,
-                             retries=0): job for job in jobs}
+    threads = sum(client.nthreads().values()) or 1
+    try:
+        client.run(dask_warm, sorted({j["kind"] for j in jobs}))
+    except Exception:  # noqa: BLE001 (only a head start: without it each helper starts with its first chunk)
+        pass
+    todo, token = list(jobs), uuid.uuid4().hex[:12]
+    futures, done_time, done_jobs = {}, 0.0, 0
+    pending = as_completed()
+
+    def submit():
+        while todo and len(futures) < 2 * threads:
+            size = chunk_size(done_time / done_jobs if done_jobs else None, len(todo), threads)
+            chunk, todo[:size] = todo[:size], []
+            fut = client.submit(dask_run_jobs, chunk, timeout, pure=False, retries=0,
+                                key=f"kdh-batch-{chunk[0]['hash'][:16]}-{len(chunk)}-{token}")
+            futures[fut] = chunk
+            pending.add(fut)
+
     finished = False
     try:
-        for fut in as_completed(list(futures)):
-            job = futures[fut]
-            try:
-                rec = fut.result()
-            except Exception as exc:  # a Dask worker lost the task (KilledWorker, ...): record it
-                rec = WorkerProcess._failed(job, "error", f"Dask could not run the job: {type(exc).__name__}: "
-                                                          f"{exc}", time.monotonic())
-            yield rec
+        submit()
+        for fut in pending:
+            chunk = futures.pop(fut)
+            for rec in _chunk_parts(fut, chunk):
+                done_time, done_jobs = done_time + rec["time"], done_jobs + 1
+                yield rec
+            submit()
         finished = True
     finally:
         if not finished:
             client.cancel(list(futures), force=True)
+
+
+def _chunk_parts(fut, chunk):
+    """The record parts of a finished chunk; each of its jobs recorded as failed if Dask lost it."""
+    try:
+        return fut.result()
+    except Exception as exc:  # a Dask worker lost the task (KilledWorker, ...): record it
+        t0 = time.monotonic()
+        return [WorkerProcess._failed(job, "error", f"Dask could not run the job: {type(exc).__name__}: {exc}",
+                                      t0) for job in chunk]
 
 
 CONNECT_TIMEOUT = 20.0     # s to reach a scheduler and hear it answer

@@ -97,7 +97,7 @@ def signals_stop_the_batch():
 
 
 def run_batch(jobs, out, *, workers=None, client=None, timeout=None, resume=False, overwrite=False,
-              progress=True, stream=None, unreadable=None):
+              progress=True, stream=None, unreadable=None, pool=None):
     """Run ``jobs`` and append their records to ``out``.
 
     ``workers``: 0 runs in this process, N >= 1 in N helper processes (default: the number of CPUs);
@@ -106,7 +106,8 @@ def run_batch(jobs, out, *, workers=None, client=None, timeout=None, resume=Fals
     closing the file, with every finished job kept (also on SIGTERM and SIGHUP).  ``out`` may not be
     one of the jobs' files (BatchError before anything is written); (line,
     reason) of each line of ``out`` that ``resume`` found unreadable (and dropped) are appended to the
-    list ``unreadable`` when one is given.
+    list ``unreadable`` when one is given.  ``pool``: a LocalPool launched beforehand (its helpers
+    import while the caller reads the jobs); it is used instead of ``workers`` and closed here.
     """
     check_batch_paths(out, jobs=jobs)
     results = ResultsFile(out, resume=resume, overwrite=overwrite)
@@ -115,7 +116,7 @@ def run_batch(jobs, out, *, workers=None, client=None, timeout=None, resume=Fals
     if unreadable is not None:
         unreadable.extend(results.skipped)
     bar = Progress(len(jobs), counts["skipped"], stream=stream) if progress else None
-    pools = []
+    pools = [] if pool is None else [pool]
     try:
         with signals_stop_the_batch():
             _drain(todo, results, counts, bar, workers=workers, client=client, timeout=timeout, pools=pools)
@@ -141,11 +142,13 @@ def _drain(todo, results, counts, bar, *, workers, client, timeout, pools):
     by_hash = {j["hash"]: j for j in todo}
     if client is not None:
         parts = run_dask(todo, client, timeout)
-    elif workers == 0:
+    elif workers == 0 and not pools:
         parts = run_serial(todo, timeout)
     else:
-        pools.append(LocalPool(min(workers or os.cpu_count() or 1, len(todo))))
-        parts = pools[-1].start().run(todo, timeout)
+        if not pools:
+            pools.append(LocalPool(min(workers or os.cpu_count() or 1, len(todo))))
+        kinds = sorted({j["kind"] for j in todo})
+        parts = pools[-1].shrink(len(todo)).start(kinds).run(todo, timeout)
     try:
         for part in parts:
             results.append(record_line(by_hash[part["hash"]], part))

@@ -38,7 +38,8 @@ _KIND_CACHE = {}
 def execute_job(job):
     """Run one job in this process: build its task, call its document function.
 
-    Returns the part of the record the job decides: hash, status, time, error, result, worker.
+    Returns the part of the record the job decides: hash, status, time, error, result (and its JSON
+    text, ``result_json``), worker.
     Never raises for a job's own failure: an exception becomes ``status: error`` with its message.
     """
     t0 = time.perf_counter()
@@ -52,10 +53,11 @@ def execute_job(job):
         if isinstance(doc, tuple):      # optimize_document returns (doc, OptResult): keep the document
             doc = doc[0]
         out["result"] = jsonable(doc)
-        json.dumps(out["result"], allow_nan=False)    # must be writable: catch non-JSON values here
+        # encoded once, here: a non-JSON value fails this job, and the text is what the results file holds
+        out["result_json"] = json.dumps(out["result"], allow_nan=False)
     except Exception as exc:  # a job's failure is data, the batch goes on
         out["status"] = "error"
-        out["result"] = None
+        out["result"], out["result_json"] = None, "null"
         out["error"] = f"{type(exc).__name__}: {exc}"
         if not isinstance(exc, KdhError):
             out["traceback"] = traceback.format_exc(limit=-4)
@@ -65,7 +67,14 @@ def execute_job(job):
 
 
 JOB_FIELDS = ("hash", "kind", "options", "data", "path")     # what a helper needs of a job
-START_TIMEOUT = 120.0      # s for a new helper to import kdh_kb and say it is ready
+START_TIMEOUT = 120.0      # s for a new helper to import kdh_kb (and a warm-up's kinds) and say so
+PIPELINE_DEPTH = 2         # jobs waiting in a helper's input: it never idles between two jobs
+
+
+def one_by_one(jobs):
+    """A ``take`` for ``WorkerProcess.run_jobs`` that hands out ``jobs`` in order."""
+    it = iter(jobs)
+    return lambda ahead: next(it, None)
 
 
 def _read_jobs(stdin, lines, exit_at_end):
@@ -81,17 +90,34 @@ def _read_jobs(stdin, lines, exit_at_end):
     lines.put(None)
 
 
+def warm(kinds):
+    """Import the document functions of ``kinds`` now, before the first job needs them.  A kind that
+    cannot be imported is only noted: its jobs report the same error themselves."""
+    failed = {}
+    for kind in kinds:
+        try:
+            if kind not in _KIND_CACHE:
+                _KIND_CACHE[kind] = resolve_kind(kind)
+        except Exception as exc:  # noqa: BLE001 (reported by each job of the kind)
+            failed[kind] = f"{type(exc).__name__}: {exc}"
+    return {"warmed": list(kinds), "failed": failed}
+
+
 def answer(line):
-    """The record line (header, a tab, the result) for one job line."""
+    """The answer line for one input line: for a job, its record (header, a tab, the result); for a
+    warm-up request ``{"warm": [kinds]}``, one JSON line."""
     try:
         job = json.loads(line)
+        if isinstance(job, dict) and "warm" in job:
+            return json.dumps(warm(job["warm"])) + "\n"
         rec = execute_job(job)
     except (ValueError, TypeError, KeyError) as exc:     # a line that is not a job: answered, not fatal
-        rec = {"hash": None, "status": "error", "result": None, "time": 0.0,
+        rec = {"hash": None, "status": "error", "result_json": "null", "time": 0.0,
                "error": f"the worker could not read the job: {type(exc).__name__}: {exc}"}
-    result = rec.pop("result")
+    rec.pop("result", None)
+    result = rec.pop("result_json")
     # header, a tab (never inside JSON text), the result: the parent copies the result without decoding it
-    return json.dumps(rec, allow_nan=False) + "\t" + json.dumps(result, allow_nan=False) + "\n"
+    return json.dumps(rec, allow_nan=False) + "\t" + result + "\n"
 
 
 def serve(stdin=None, stdout=None):
@@ -127,15 +153,25 @@ def _pump(stream, lines):
 
 
 class WorkerProcess:
-    """One helper process (``python -m kdh_kb.batch.worker``), started on first use and after a kill."""
+    """One helper process (``python -m kdh_kb.batch.worker``), started on first use and after a kill.
 
-    def __init__(self):
+    ``drop_env``: environment variables the helper must not inherit (the Dask path drops the nanny's
+    ``MALLOC_TRIM_THRESHOLD_``, which slows numpy in the helper).  ``launch()`` starts the process and
+    returns at once (it imports while the caller goes on); the first job, or ``start()``, waits for it.
+    """
+
+    def __init__(self, drop_env=()):
         self.proc = None
+        self.drop_env, self.kinds = tuple(drop_env), ()
         self._lines = None
-        self._lock = threading.Lock()
+        self._unread = 0            # answers still due before job answers: "ready", warm-ups
+        self._deadline = None       # by when they are due
 
-    def start(self):
+    def launch(self, kinds=()):
+        """Start the helper without waiting; ``kinds``: job kinds whose modules it imports at once."""
         env = dict(os.environ, PYTHONUNBUFFERED="1")
+        for var in self.drop_env:
+            env.pop(var, None)
         # one BLAS thread per helper: the parallelism is across jobs, and OpenBLAS threads spinning
         # between the small calls of a plan job doubled its CPU time for no gain (measured); a user's
         # own setting wins
@@ -146,14 +182,43 @@ class WorkerProcess:
                                      stdout=subprocess.PIPE, env=env, start_new_session=True)
         self._lines = queue.Queue()
         threading.Thread(target=_pump, args=(self.proc.stdout, self._lines), daemon=True).start()
+        self._unread, self._deadline = 1, time.monotonic() + START_TIMEOUT
+        self.kinds = ()
+        self.warm(kinds)
+        return self
+
+    def warm(self, kinds):
+        """Ask the helper to import the modules of ``kinds`` (answered before the next job's answer)."""
+        new = tuple(k for k in kinds if k not in self.kinds)
+        if not new or self.proc is None:
+            return
+        self.kinds += new
         try:
-            line = self._read_line(time.monotonic() + START_TIMEOUT)
-        except TimeoutError:
-            line = None
-        if line is None:
-            self.kill()
-            raise BatchError(f"a batch worker process could not start within {START_TIMEOUT:g} s; is kdh_kb "
-                             f"installed for {sys.executable}?")
+            self.proc.stdin.write((json.dumps({"warm": list(new)}) + "\n").encode())
+            self.proc.stdin.flush()
+        except (OSError, ValueError):     # gone already: the next wait says so
+            return
+        self._unread += 1
+        self._deadline = time.monotonic() + START_TIMEOUT
+
+    def ready(self):
+        """Wait for the answers due before any job's (``ready``, warm-ups); BatchError if the helper
+        does not give them within START_TIMEOUT."""
+        while self._unread:
+            try:
+                line = self._read_line(self._deadline)
+            except TimeoutError:
+                line = None
+            if line is None:
+                self.kill()
+                raise BatchError(f"a batch worker process could not start within {START_TIMEOUT:g} s; is "
+                                 f"kdh_kb installed for {sys.executable}?")
+            self._unread -= 1
+
+    def start(self, kinds=()):
+        self.launch(kinds)
+        self.ready()
+        return self
 
     def _read_line(self, deadline):
         """The helper's next output line, or None at end of output; TimeoutError past ``deadline``."""
@@ -169,38 +234,84 @@ class WorkerProcess:
 
         The job's own ``timeout`` (seconds, from its spec or ``--timeout``) wins over ``timeout``.
         """
-        t0 = time.monotonic()
+        return next(self.run_jobs(one_by_one([job]), timeout, depth=1))
+
+    def run_jobs(self, take, timeout=None, depth=PIPELINE_DEPTH, stop=None):
+        """Yield a record part for each job that ``take(ahead)`` hands out (None: no more for now).
+
+        Up to ``depth`` jobs wait in the helper's input, so that it goes from one job to the next without
+        waiting for this process; ``ahead`` tells ``take`` that the job would wait behind another (a pool
+        refuses that when other helpers could start it sooner).  A job's clock starts when the one before
+        it answers.  A job past its time limit, or one whose helper dies, is recorded; the helper is
+        restarted and the jobs queued behind it are sent again.  ``stop`` (an Event) ends the stream, dropping the jobs in flight.
+        """
+        waiting, sent = [], []           # jobs to send again after a restart; (job, limit) in the helper
+        head_start = time.monotonic()
+        while stop is None or not stop.is_set():
+            while len(sent) < depth:
+                job = waiting.pop(0) if waiting else take(bool(sent))
+                if job is None:
+                    break
+                line, limit, refused = self._encode(job, timeout)
+                if refused is not None:
+                    yield refused
+                    continue
+                if self.proc is None or self.proc.poll() is not None:
+                    self.start(self.kinds)
+                self.ready()
+                if not sent:
+                    head_start = time.monotonic()
+                self._send(line)
+                sent.append((job, limit))
+            if not sent:
+                return
+            part, head_start, lost = self._answer(sent, head_start)
+            waiting[:0] = lost
+            yield part
+
+    def _answer(self, sent, head_start):
+        """The part of the first job in ``sent`` (removed from it); returns (part, the next job's start,
+        the jobs lost with a stopped or dead helper, to be sent again)."""
+        job, limit = sent.pop(0)
+        proc = self.proc        # kill() from another thread (Ctrl-C) may reset self.proc meanwhile
         try:
-            timeout = time_limit(job.get("timeout", timeout))
+            out = self._read_line(None if limit is None else head_start + limit)
+        except TimeoutError:
+            self.kill()
+            lost = [j for j, _ in sent]
+            sent.clear()
+            return self._failed(job, "timeout", f"the job passed its time limit of {limit:g} s; its worker "
+                                                f"process was stopped (and is restarted for the next job)",
+                                head_start), time.monotonic(), lost
+        if out is None:
+            code = self._end(proc) if proc is not None else None
+            lost = [j for j, _ in sent]
+            sent.clear()
+            return self._failed(job, "error", f"the worker process died (exit code {code}) while running "
+                                              f"the job", head_start), time.monotonic(), lost
+        header, _, result = out.rstrip(b"\n").partition(b"\t")
+        part = json.loads(header)
+        part["hash"] = job["hash"]
+        part["result_json"] = result.decode()
+        return part, time.monotonic(), []
+
+    def _encode(self, job, timeout):
+        """(line, time limit, None), or (None, None, the part of a job refused before the helper sees it)."""
+        try:
+            limit = time_limit(job.get("timeout", timeout))
             line = json.dumps({k: job.get(k) for k in JOB_FIELDS}, allow_nan=False) + "\n"
-        except (BatchError, ValueError, TypeError) as exc:    # refused before the helper sees it
+        except (BatchError, ValueError, TypeError) as exc:
             why = str(exc) if isinstance(exc, BatchError) else \
                 f"the job holds a value JSON cannot carry (NaN, infinity or a non-JSON type): {exc}"
-            return self._failed(job, "error", why, t0)
-        with self._lock:
-            if self.proc is None or self.proc.poll() is not None:
-                self.start()
-            proc = self.proc        # kill() from another thread (Ctrl-C) may reset self.proc meanwhile
-            t0 = time.monotonic()
-            try:
-                proc.stdin.write(line.encode())
-                proc.stdin.flush()
-                out = self._read_line(None if timeout is None else t0 + timeout)
-            except TimeoutError:
-                self.kill()
-                return self._failed(job, "timeout", f"the job passed its time limit of {timeout:g} s; its worker "
-                                                    f"process was stopped (and is restarted for the next job)", t0)
-            except (OSError, ValueError):   # the pipe broke under us: the helper is gone or going
-                out = None
-            if out is None:
-                code = self._end(proc)
-                return self._failed(job, "error", f"the worker process died (exit code {code}) while running "
-                                                  f"the job", t0)
-            header, _, result = out.rstrip(b"\n").partition(b"\t")
-            part = json.loads(header)
-            part["hash"] = job["hash"]
-            part["result_json"] = result.decode()
-            return part
+            return None, None, self._failed(job, "error", why, time.monotonic())
+        return line, limit, None
+
+    def _send(self, line):
+        try:
+            self.proc.stdin.write(line.encode())
+            self.proc.stdin.flush()
+        except (OSError, ValueError, AttributeError):   # the pipe broke: the answer's end of output says so
+            pass
 
     def _end(self, proc):
         """Exit code of a helper whose output ended; killed first if it lingers (never waited on alive)."""
