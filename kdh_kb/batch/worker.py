@@ -243,7 +243,8 @@ class WorkerProcess:
         waiting for this process; ``ahead`` tells ``take`` that the job would wait behind another (a pool
         refuses that when other helpers could start it sooner).  A job's clock starts when the one before
         it answers.  A job past its time limit, or one whose helper dies, is recorded; the helper is
-        restarted and the jobs queued behind it are sent again.  ``stop`` (an Event) ends the stream, dropping the jobs in flight.
+        restarted and the jobs queued behind it are sent again.  ``stop`` (an Event) ends the stream,
+        dropping the jobs in flight.
         """
         waiting, sent = [], []           # jobs to send again after a restart; (job, limit) in the helper
         head_start = time.monotonic()
