@@ -111,6 +111,10 @@ class LocalPool:
         for w in self.workers:
             w.close()
 
+    def kill(self):
+        for w in self.workers:
+            w.kill()
+
     def __enter__(self):
         return self.start()
 

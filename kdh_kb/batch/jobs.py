@@ -265,9 +265,11 @@ def random_points(spec):
 def expand_sweep(spec, kind=None, options=None, *, allow_code=False, allow_rules=False):
     """The jobs of a sweep spec: every base task x every parameter point (grid or random sample).
 
-    Each (parameter, value) is checked once against the task schema so that a bad value is reported at
-    its spec line, before any job runs.  Geometry (an unreachable contact) is left to the job: it
-    fails with its own error and the others go on.  What the spec may not decide alone (code, rule
+    Each (parameter, value) is checked against the task schema so that a bad value is reported at its
+    spec line, before any job runs: each distinct value alone on the base task, or, when that would be
+    more checks than jobs (a random sample), each job's task whole and only a failing job's values
+    alone.  Geometry (an unreachable contact) is left to the job: it fails with its own error and the
+    others go on.  What the spec may not decide alone (code, rule
     files, files to write; see ``check_consent``) and non-finite numbers are refused first.
     """
     kind = kind or spec.kind or "plan"
@@ -288,6 +290,7 @@ def expand_sweep(spec, kind=None, options=None, *, allow_code=False, allow_rules
             _data_must_be_finite(data0, lines0, path)
         except TaskError as exc:
             spec.fail(f"base task {base!r} cannot be used: {exc}", where_base)
+        per_value = _distinct_values(points) <= len(points)
         checked = set()
         for point in points:
             data = copy.deepcopy(data0)
@@ -297,23 +300,48 @@ def expand_sweep(spec, kind=None, options=None, *, allow_code=False, allow_rules
                 except KeyError as exc:
                     spec.fail(f"key {keys[i]!r} does not fit the base task {base!r}: {exc.args[0]}",
                               ("parameters", i, "key"))
-                marker = (i, canonical_json(value))
-                if marker not in checked:   # the schema check of this one value, alone on the base
-                    checked.add(marker)
-                    single = set_key(copy.deepcopy(data0), tok, value)
-                    try:
-                        validate(single, str(path), {})
-                    except TaskError as exc:
-                        source = next(k for k in ("values", "linspace", "uniform", "integers")
-                                      if k in spec.parameters[i])
-                        spec.fail(f"the value {value!r} for {keys[i]!r} makes an invalid task: {exc}",
-                                  ("parameters", i, source))
+            if per_value:
+                _check_each_value(spec, data0, path, tokens, point, checked)
+            else:
+                _check_job(spec, data0, data, path, tokens, point)
             job = {"kind": kind, "options": options, "data": data, "path": str(path),
                    "params": dict(zip(keys, point)), "source": str(spec.path or "<sweep>")}
             if spec.timeout is not None:
                 job["timeout"] = spec.timeout
             jobs.append(job)
     return jobs
+
+
+def _distinct_values(points):
+    return len({(i, canonical_json(v)) for point in points for i, v in enumerate(point)})
+
+
+def _check_each_value(spec, data0, path, tokens, point, checked=None):
+    """The schema check of each value of ``point`` alone on the base task (each (parameter, value) once
+    when ``checked`` is a set): a value that makes an invalid task is refused at its spec line."""
+    for i, (tok, value) in enumerate(zip(tokens, point)):
+        marker = (i, canonical_json(value))
+        if checked is not None:
+            if marker in checked:
+                continue
+            checked.add(marker)
+        try:
+            validate(set_key(copy.deepcopy(data0), tok, value), str(path), {})
+        except TaskError as exc:
+            p = spec.parameters[i]
+            source = next(k for k in ("values", "linspace", "uniform", "integers") if k in p)
+            spec.fail(f"the value {value!r} for {p['key']!r} makes an invalid task: {exc}",
+                      ("parameters", i, source))
+
+
+def _check_job(spec, data0, data, path, tokens, point):
+    """The schema check of one job's task whole (fewer checks than one per value when nearly every value
+    is new, as in a random sample); only if it fails are its values checked alone, to name the one at
+    fault.  A job whose values are each valid alone is left to fail by itself, as with ``_check_each_value``."""
+    try:
+        validate(data, str(path), {})
+    except TaskError:
+        _check_each_value(spec, data0, path, tokens, point)
 
 
 def task_job(path, kind="plan", options=None):

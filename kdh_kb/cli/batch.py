@@ -7,6 +7,7 @@ kept, ``--resume`` goes on; the helper processes are ended).
 from __future__ import annotations
 
 import math
+import os
 import sys
 from pathlib import Path
 
@@ -63,6 +64,20 @@ def run_batch_command(args, out=None, err=None):
                        "run the jobs (give --dask-local N for N of them)")
     if args.resume and args.overwrite:
         raise KdhError("--resume and --overwrite contradict each other: choose one")
+    pool = None
+    if not (args.scheduler or args.dask_local) and args.jobs != 0:
+        # the helpers import while the jobs are read and checked; run_batch closes them
+        pool = batch.LocalPool(args.jobs or os.cpu_count() or 1).launch([args.kind] if args.kind else [])
+    try:
+        return run_batch_jobs(args, out, err, pool)
+    except BaseException:
+        if pool is not None:
+            pool.kill()         # not waited for: a refused input is said at once
+        raise
+
+
+def run_batch_jobs(args, out, err, pool):
+    """Load, check and run the jobs of ``args`` (through ``pool`` when local helpers were launched)."""
     jobs, specs = batch.load_jobs(args.inputs, kind=args.kind, allow_code=args.allow_code,
                                   allow_rules=args.allow_rules)
     inputs = [find_task(item) for item in args.inputs]
@@ -80,7 +95,7 @@ def run_batch_command(args, out=None, err=None):
         counts = batch.run_batch(jobs, args.out, workers=args.jobs, client=client, resume=args.resume,
                                  overwrite=args.overwrite,
                                  progress=not (args.no_progress or getattr(args, "quiet", False)), stream=err,
-                                 unreadable=(unreadable := []))
+                                 unreadable=(unreadable := []), pool=pool)
     except batch.BatchInterrupted as exc:
         print(f"kdh-plan batch: {exc}", file=err)
         return 128 + exc.signum
