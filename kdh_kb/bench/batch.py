@@ -1,8 +1,12 @@
-"""``bench --case batch``: batch throughput with 1 and 2 worker processes against the serial loop."""
+"""``bench --case batch``: batch throughput with 1 and 2 worker processes, and on a local Dask cluster
+against the local pool, every figure measured in the same run."""
 from __future__ import annotations
 
 import copy
+import resource
+import tempfile
 import time
+from contextlib import ExitStack
 from pathlib import Path
 
 import numpy as np
@@ -16,6 +20,7 @@ from kdh_kb.batch import (
     read_yaml,
     record_line,
     resolve_kind,
+    run_batch,
     run_serial,
     set_key,
 )
@@ -49,44 +54,114 @@ def _throughput(parts, jobs, out):
     return n / dt
 
 
-@bench_case("batch")
-def bench_batch(quick=False):
-    """Batch throughput (peg jobs, results written as run_batch does) with 1 and 2 worker processes vs
-    the serial in-process loop, same run: best of 3 interleaved rounds, workers started and warmed (one
-    job each) before the clock runs."""
-    import tempfile
+def _children_cpu():
+    r = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return r.ru_utime + r.ru_stime
 
-    rounds = 1 if quick else 3
+
+def _whole_batches(jobs, out, rounds):
+    """Wall time of ``run_batch`` with 1 and 2 workers from nothing (helpers started and warmed up,
+    results written), best of ``rounds`` interleaved, and the cores the helpers got (their CPU time per
+    second of the 2-worker batch: below 2, other work on the machine took the rest)."""
+    best, cores = {1: np.inf, 2: np.inf}, 0.0
+    for _ in range(rounds):
+        for k in (1, 2):
+            c0, t0 = _children_cpu(), time.perf_counter()
+            counts = run_batch(jobs, out, workers=k, overwrite=True, progress=False)
+            wall = time.perf_counter() - t0
+            if counts["ok"] != len(jobs):
+                raise BatchError(f"bench batch: {counts['ok']} of {len(jobs)} jobs ok")
+            best[k] = min(best[k], wall)
+            if k == 2:
+                cores = max(cores, (_children_cpu() - c0) / wall)   # helpers are reaped when the batch ends
+    return best, cores
+
+
+def _dask_clients(stack, sizes):
+    """A local Dask cluster (as ``--dask-local``) per size, or {} without dask.distributed."""
+    try:
+        from kdh_kb.batch import dask_client
+        clients = {}
+        for k in sizes:
+            client, cluster = dask_client(local=k)
+            stack.callback(cluster.close)
+            stack.callback(client.close)
+            clients[k] = client
+        return clients
+    except BatchError:
+        return {}
+
+
+def _warm_rates(jobs, out, runners, rounds):
+    """Best jobs/s of each runner (name -> function of the jobs giving record parts), interleaved rounds
+    so that a change of load hits every runner; each runner first runs a few jobs untimed (start-up,
+    the kind's imports, the first chunks)."""
+    for run in runners.values():
+        list(run(jobs[:4]))
+    best = dict.fromkeys(runners, 0.0)
+    for _ in range(rounds):
+        for name, run in runners.items():
+            best[name] = max(best[name], _throughput(run(jobs), jobs, out))
+    return best
+
+
+def _rate_rows(kind, n, best, base, base_what):
+    """Rows of jobs/s against the runner ``base``."""
     rows = []
-    with tempfile.TemporaryDirectory() as tmp:
-        out = Path(tmp) / "bench.jsonl"
-        for kind, n in (("grasp", 24 if quick else 96), ("optimize", 8 if quick else 32),
-                        ("plan", 4 if quick else 16)):
-            try:
-                resolve_kind(kind)
-            except BatchError:
-                continue
-            jobs = _bench_jobs(n, kind)
-            if execute_job(jobs[0])["status"] != "ok":   # also warms this process's imports
-                continue
-            pools = {k: LocalPool(k).start() for k in (1, 2)}
-            try:
-                for k, pool in pools.items():
-                    list(pool.run(jobs[:k]))    # each worker's first job pays the kind's imports (CLIPS load)
-                best = {0: 0.0, 1: 0.0, 2: 0.0}
-                for _ in range(rounds):         # interleaved, so a change of load hits every variant
-                    best[0] = max(best[0], _throughput(run_serial(jobs), jobs, out))
-                    for k, pool in pools.items():
-                        best[k] = max(best[k], _throughput(pool.run(jobs), jobs, out))
-            finally:
-                for pool in pools.values():
-                    pool.close()
-            rows.append({"what": f"{kind}: serial in-process loop, {n} jobs", "value": best[0], "unit": "jobs/s"})
-            for k in (1, 2):
-                rows.append({"what": f"{kind}: {k} worker process{'es' if k > 1 else ''}, {n} jobs",
-                             "value": best[k], "unit": "jobs/s", "baseline": best[0],
-                             "baseline_what": "serial in-process loop", "ratio": best[k] / best[0]})
-            rows.append({"what": f"{kind}: 2 vs 1 worker processes", "value": best[2] / best[1], "unit": "x"})
+    for name, rate in best.items():
+        row = {"what": f"{kind}: {name}, {n} jobs", "value": rate, "unit": "jobs/s"}
+        if name != base:
+            row.update(baseline=best[base], baseline_what=base_what, ratio=rate / best[base])
+        rows.append(row)
     return rows
 
 
+def _plan_rows(quick, out):
+    n = 8 if quick else 200
+    best, cores = _whole_batches(_bench_jobs(n, "plan"), out, 1)
+    return [{"what": f"plan: batch of {n} jobs from start, 1 worker process", "value": best[1], "unit": "s"},
+            {"what": f"plan: batch of {n} jobs from start, 2 worker processes", "value": best[2], "unit": "s",
+             "baseline": best[1], "baseline_what": "1 worker process", "ratio": best[1] / best[2]},
+            {"what": "plan: cores the 2 helpers got (CPU s per wall s; 2 on an idle machine)", "value": cores,
+             "unit": "cores"}]
+
+
+def _pool_and_dask_rows(kind, n, rounds, out, pools, clients):
+    """Serial loop, warm local pools and warm local Dask clusters on ``n`` jobs of ``kind``."""
+    from kdh_kb.batch import run_dask
+
+    jobs = _bench_jobs(n, kind)
+    if execute_job(jobs[0])["status"] != "ok":   # also warms this process's imports
+        return []
+    runners = {"serial in-process loop": run_serial}
+    for k, pool in pools.items():
+        runners[f"{k} worker process{'es' if k > 1 else ''}"] = pool.run
+    for k, client in clients.items():
+        runners[f"Dask local cluster of {k}"] = lambda js, c=client: run_dask(js, c)
+    best = _warm_rates(jobs, out, runners, rounds)
+    rows = _rate_rows(kind, n, best, "serial in-process loop", "serial in-process loop")
+    rows.append({"what": f"{kind}: 2 vs 1 worker processes", "value": best["2 worker processes"] /
+                 best["1 worker process"], "unit": "x"})
+    for k in clients:
+        pool = best[f"{k} worker process{'es' if k > 1 else ''}"]
+        rows.append({"what": f"{kind}: time per job, Dask local cluster of {k} over local pool of {k} "
+                             f"(1.15: 15 % slower)", "value": pool / best[f"Dask local cluster of {k}"], "unit": "x"})
+    return rows
+
+
+@bench_case("batch")
+def bench_batch(quick=False):
+    """Batch throughput on peg jobs: 200 plan jobs run as a batch from start (helpers started and warmed,
+    results written) with 1 and 2 worker processes; plan, optimize and grasp jobs through warm pools of 1
+    and 2 workers and warm local Dask clusters of 1 and 2 workers against the serial in-process loop (best
+    of 2-3 interleaved rounds); the time per job on Dask against the local pool of the same size."""
+    rows = []
+    with tempfile.TemporaryDirectory() as tmp, ExitStack() as stack:
+        out = Path(tmp) / "bench.jsonl"
+        resolve_kind("plan")
+        rows += _plan_rows(quick, out)
+        pools = {k: stack.enter_context(LocalPool(k)) for k in (1, 2)}
+        clients = _dask_clients(stack, (1, 2))
+        for kind, n, rounds in (("plan", 24, 2), ("optimize", 200, 3), ("grasp", 96, 3)):
+            rows += _pool_and_dask_rows(kind, 8 if quick else n, 1 if quick else rounds, out, pools, clients)
+    return rows
