@@ -51,3 +51,7 @@ def marked_document(task, folder, seconds=60.0):
     Path(folder, str(os.getpid())).write_text("running\n")
     time.sleep(seconds)
     return {"slept": seconds}
+
+
+def malloc_env_document(task):
+    return {"MALLOC_TRIM_THRESHOLD_": os.environ.get("MALLOC_TRIM_THRESHOLD_")}

@@ -1,0 +1,165 @@
+"""Batch at scale: jobs wait in a helper's input behind the running one (and survive a timeout or a
+death ahead of them), helpers warmed with the job kinds, Dask chunks, the sweep checks' count, helpers
+launched before the jobs are read and ended when the input is refused."""
+import json
+import os
+from pathlib import Path
+
+import pytest
+from conftest import PEG
+
+from kdh_kb import batch
+from kdh_kb.batch import backends
+from kdh_kb.batch import jobs as batch_jobs
+from kdh_kb.batch.worker import WorkerProcess, answer, one_by_one
+from kdh_kb.cli.main import main
+from kdh_kb.errors import TaskError
+
+TESTS = Path(__file__).resolve().parent
+
+
+@pytest.fixture(autouse=True)
+def kinds_importable(monkeypatch):
+    """The helper processes (and Dask workers) import the test kinds through PYTHONPATH."""
+    monkeypatch.setenv("PYTHONPATH", os.pathsep.join([str(TESTS), os.environ.get("PYTHONPATH", "")]))
+    monkeypatch.syspath_prepend(str(TESTS))
+
+
+def job(mu, kind="test_batch_kinds:mixed_document", options=None, **extra):
+    data = batch.read_yaml(PEG)[1]
+    data = batch.set_key(data, ["contacts", "*", "mu_t"], mu)
+    return {"kind": kind, "options": options or {}, "data": data, "path": str(PEG),
+            "params": {"mu": mu}, "source": "t", "index": 0, "hash": batch.job_hash(kind, options or {}, data),
+            **extra}
+
+
+def test_the_next_job_is_sent_before_the_running_one_answers():
+    events = []
+    todo = [job(0.2, "grasp"), job(0.3, "grasp"), job(0.4, "grasp")]
+
+    def take(ahead):
+        events.append(("take", ahead))
+        return todo.pop(0) if todo else None
+
+    w = WorkerProcess()
+    try:
+        for part in w.run_jobs(take):
+            events.append(("answer", part["status"]))
+    finally:
+        w.close()
+    # the second job is taken (to wait behind the first) before the first answer arrives
+    assert events[:3] == [("take", False), ("take", True), ("answer", "ok")]
+    assert [e for e in events if e[0] == "answer"] == [("answer", "ok")] * 3
+
+
+def test_a_timeout_or_a_death_ahead_does_not_lose_the_jobs_queued_behind():
+    """mu 0.7 sleeps past its 1 s limit and 0.9 kills its helper while the next job waits in its input:
+    each is recorded, the helper is restarted and the waiting jobs run there."""
+    jobs = [job(0.7, timeout=1.0), job(0.2), job(0.9), job(0.3)]
+    w = WorkerProcess()
+    try:
+        parts = list(w.run_jobs(one_by_one(jobs)))
+    finally:
+        w.close()
+    assert [p["hash"] for p in parts] == [j["hash"] for j in jobs]
+    assert [p["status"] for p in parts] == ["timeout", "ok", "error", "ok"]
+    assert parts[0]["time"] >= 1.0 and "time limit of 1 s" in parts[0]["error"]
+    assert "worker process died (exit code 3)" in parts[2]["error"]
+    for p, mu in ((parts[1], 0.2), (parts[3], 0.3)):
+        assert {c["mu_t"] for c in json.loads(p["result_json"])["contacts"]} == {mu}
+
+
+def test_a_warm_up_imports_the_kinds_and_a_bad_kind_only_is_noted():
+    reply = json.loads(answer(json.dumps({"warm": ["grasp", "no_such_module:doc"]})))
+    assert reply["warmed"] == ["grasp", "no_such_module:doc"]
+    assert list(reply["failed"]) == ["no_such_module:doc"] and "no_such_module" in reply["failed"]["no_such_module:doc"]
+    with batch.LocalPool(1) as pool:
+        pool.start(["no_such_module:doc", "grasp"])         # answered before the job's answer
+        (part,) = list(pool.run([job(0.3, "grasp")]))
+    assert part["status"] == "ok", part["error"]
+    assert json.loads(part["result_json"])["task"] == "peg_in_hole"
+
+
+def test_chunk_sizes():
+    assert backends.chunk_size(None, 200, 2) == 1                       # nothing measured yet
+    assert backends.chunk_size(0.08, 200, 2) == 3                       # 0.25 s of 80 ms jobs
+    assert backends.chunk_size(0.001, 1000, 2) == backends.MAX_CHUNK
+    assert backends.chunk_size(0.001, 10, 2) == 2                       # the tail spreads over both threads
+    assert backends.chunk_size(0.001, 3, 2) == 1
+    assert backends.chunk_size(10.0, 200, 2) == 1
+
+
+def test_dask_runs_chunks_through_helpers_without_the_nannys_malloc_setting(tmp_path, monkeypatch):
+    from distributed import Client, LocalCluster
+
+    sizes = []
+    real = backends.chunk_size
+    monkeypatch.setattr(backends, "chunk_size", lambda *a: sizes.append(real(*a)) or sizes[-1])
+    jobs = [job(round(0.1 + 0.05 * i, 2), "test_batch_kinds:sleepy_document", {"seconds": 0.0})
+            for i in range(12)]
+    probe = job(0.3, "test_batch_kinds:malloc_env_document")
+    with LocalCluster(n_workers=1, threads_per_worker=1, processes=True, host="127.0.0.1",
+                      dashboard_address="127.0.0.1:0") as cluster, Client(cluster) as client:
+        parts = list(batch.run_dask(jobs, client))
+        chunks = list(sizes)
+        (env,) = batch.run_dask([probe], client)
+        nanny = client.run(lambda: os.environ.get("MALLOC_TRIM_THRESHOLD_"))
+    assert sorted(p["hash"] for p in parts) == sorted(j["hash"] for j in jobs)
+    assert all(p["status"] == "ok" for p in parts)
+    serial = {p["hash"]: json.loads(p["result_json"]) for p in batch.run_serial(jobs)}
+    assert all(json.loads(p["result_json"]) == serial[p["hash"]] for p in parts)
+    assert sum(chunks) == 12 and max(chunks) > 1, chunks             # chunks of several jobs went out
+    assert list(nanny.values()) != [None], "the nanny no longer sets the variable: the check says nothing"
+    assert json.loads(env["result_json"]) == {"MALLOC_TRIM_THRESHOLD_": None}
+
+
+RANDOM = f"""sweep: r
+base: {PEG}
+kind: grasp
+sample: random
+samples: 30
+seed: 7
+parameters:
+  - key: contacts[*].mu_t
+    uniform: [0.1, 0.6]
+  - key: force_area.scale
+    uniform: [0.5, 1.5]
+"""
+
+
+def test_a_random_sample_is_checked_once_per_job_and_a_bad_value_is_still_named(tmp_path, monkeypatch):
+    calls = []
+    real = batch_jobs.validate
+    monkeypatch.setattr(batch_jobs, "validate", lambda *a, **k: calls.append(1) or real(*a, **k))
+    spec = tmp_path / "r.yaml"
+    spec.write_text(RANDOM)
+    by_job, _ = batch.load_jobs([spec])
+    assert len(by_job) == 30 and len(calls) == 30                  # one per job, not one per value (60)
+    monkeypatch.setattr(batch_jobs, "_distinct_values", lambda points: 0)     # force one check per value
+    calls.clear()
+    by_value, _ = batch.load_jobs([spec])
+    assert len(calls) == 60 and by_value == by_job
+    monkeypatch.undo()
+    spec.write_text(RANDOM.replace("uniform: [0.1, 0.6]", "uniform: [-0.6, -0.1]"))
+    with pytest.raises(TaskError) as exc:
+        batch.load_jobs([spec])
+    assert f"{spec}:9: at 'parameters[0].uniform'" in str(exc.value), str(exc.value)
+    assert "makes an invalid task" in str(exc.value)
+
+
+def test_helpers_launched_before_the_jobs_are_read_end_when_the_input_is_refused(tmp_path, monkeypatch):
+    launched = []
+    real = batch.LocalPool.launch
+
+    def spy(self, kinds=()):
+        launched.append(self)
+        return real(self, kinds)
+
+    monkeypatch.setattr(batch.LocalPool, "launch", spy)
+    bad = tmp_path / "bad.yaml"
+    bad.write_text(RANDOM.replace("samples: 30", "samples: 3").replace("uniform: [0.1, 0.6]", "values: [-1]")
+                   .replace("sample: random\n", ""))
+    assert main(["batch", str(bad), "--out", str(tmp_path / "r.jsonl"), "--jobs", "2", "--no-progress"]) == 2
+    pids = [w.pid for pool in launched for w in pool.workers]
+    assert len(launched) == 1 and len(launched[0].workers) == 2 and pids == [None, None]
+    assert not (tmp_path / "r.jsonl").exists()
