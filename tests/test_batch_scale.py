@@ -163,3 +163,40 @@ def test_helpers_launched_before_the_jobs_are_read_end_when_the_input_is_refused
     pids = [w.pid for pool in launched for w in pool.workers]
     assert len(launched) == 1 and len(launched[0].workers) == 2 and pids == [None, None]
     assert not (tmp_path / "r.jsonl").exists()
+
+
+def test_results_lines_are_flushed_at_once_and_the_last_fsync_covers_them_all(tmp_path, monkeypatch):
+    from kdh_kb.batch import results
+
+    synced = []
+    real = os.fsync
+    monkeypatch.setattr(results.os, "fsync", lambda fd: synced.append(os.fstat(fd).st_size) or real(fd))
+    out = tmp_path / "r.jsonl"
+    rf = batch.ResultsFile(out, overwrite=True)
+    for i in range(50):
+        rf.append({"hash": f"h{i}", "status": "ok"})
+        assert out.read_text().count("\n") == i + 1          # readable by others at once: a kill -9 keeps it
+    rf.close()
+    assert synced and synced[-1] == out.stat().st_size and len(batch.read_records(out)) == 50
+
+
+@pytest.mark.parametrize("when", ["append", "close"])
+def test_an_fsync_error_is_a_results_file_error(tmp_path, monkeypatch, when):
+    from kdh_kb.batch import results
+
+    def fail(fd):
+        raise OSError(5, "Input/output error")
+
+    monkeypatch.setattr(results.os, "fsync", fail)
+    rf = batch.ResultsFile(tmp_path / "r.jsonl", overwrite=True)
+    rf.append({"hash": "a", "status": "ok"})
+    with pytest.raises(batch.BatchError, match=r"cannot write the results file .*Input/output error.*--resume"):
+        if when == "append":
+            rf._syncer.thread.join()            # the fsync has failed: the next line says so
+            rf.append({"hash": "b", "status": "ok"})
+        else:
+            rf.close()
+    if when == "append":
+        with pytest.raises(batch.BatchError):
+            rf.close()
+    assert not rf._lock.is_locked

@@ -1,10 +1,13 @@
-"""The results file: JSON lines, one record per finished job, each flushed and fsynced, so a crash
-loses at most the jobs in flight; ``--resume`` skips every job whose hash is recorded ``ok`` and rewrites
-the file first so that no job ever has two lines."""
+"""The results file: JSON lines, one record per finished job, each flushed as its job finishes (in the
+system's hands: a crash of the batch, even ``kill -9``, loses at most the jobs in flight) and fsynced
+within one fsync (in a thread of its own, so that the disk's latency does not hold up the batch);
+``--resume`` skips every job whose hash is recorded ``ok`` and rewrites the file first so that no job
+ever has two lines."""
 from __future__ import annotations
 
 import json
 import os
+import threading
 from datetime import UTC, datetime
 from pathlib import Path
 
@@ -91,8 +94,45 @@ def slim_record(rec, figures=None):
     return out
 
 
+class Syncer:
+    """fsync of one open file in a thread of its own, run again whenever lines were written since the
+    last one began (group commit).  An fsync error is raised by the next ``request`` or by ``finish``."""
+
+    def __init__(self, fh):
+        self.fh, self.error, self.stopping = fh, None, False
+        self.wanted = threading.Event()
+        self.thread = threading.Thread(target=self._loop, daemon=True, name="kdh-results-fsync")
+        self.thread.start()
+
+    def _loop(self):
+        while True:
+            self.wanted.wait()
+            self.wanted.clear()
+            stopping = self.stopping
+            try:
+                os.fsync(self.fh.fileno())
+            except (OSError, ValueError) as exc:
+                self.error = exc
+                return
+            if stopping:
+                return
+
+    def request(self):
+        if self.error is not None:
+            raise self.error
+        self.wanted.set()
+
+    def finish(self):
+        """The last fsync done (it covers every line written before this call)."""
+        self.stopping = True
+        self.wanted.set()
+        self.thread.join()
+        if self.error is not None:
+            raise self.error
+
+
 class ResultsFile:
-    """Append-only JSON lines, one per finished job, each flushed and fsynced.
+    """Append-only JSON lines, one per finished job, each flushed at once and fsynced by a ``Syncer``.
 
     Every file operation goes to the resolved path (through symlinks), and a lock on it (``OUT.lock``
     beside the resolved file, through ``filelock``: released by the system when the process ends however
@@ -136,6 +176,7 @@ class ResultsFile:
             self.fh = open(self.real, "w" if overwrite else "a")    # noqa: SIM115 (closed in close())
         except OSError as exc:
             raise BatchError(f"cannot write the results file {self.path}: {exc.strerror}") from None
+        self._syncer = Syncer(self.fh)
 
     def _compact(self):
         """Keep one line per job (its ok line if it has one) and drop the failed and unreadable ones
@@ -156,20 +197,29 @@ class ResultsFile:
         os.replace(tmp, self.real)
 
     def append(self, line):
-        """Append one record (a line from ``record_line``, or a dict) and make it durable."""
+        """Append one record (a line from ``record_line``, or a dict): flushed now, fsynced soon."""
         if isinstance(line, dict):
             line = json.dumps(line, allow_nan=False)
         try:
             self.fh.write(line + "\n")
             self.fh.flush()
-            os.fsync(self.fh.fileno())
+            self._syncer.request()
         except OSError as exc:
-            raise BatchError(f"cannot write the results file {self.path}: {exc.strerror}; the jobs recorded so "
-                             f"far are kept, --resume goes on") from None
+            raise self._write_error(exc) from None
+
+    def _write_error(self, exc):
+        return BatchError(f"cannot write the results file {self.path}: {exc.strerror or exc}; the jobs recorded "
+                          f"so far are kept, --resume goes on")
 
     def close(self):
-        self.fh.close()
-        self._lock.release()
+        """Every line on disk (the last fsync), the file closed, the lock released."""
+        try:
+            self._syncer.finish()
+        except OSError as exc:
+            raise self._write_error(exc) from None
+        finally:
+            self.fh.close()
+            self._lock.release()
 
 
 def record_line(job, part):

@@ -49,9 +49,8 @@ def _throughput(parts, jobs, out):
     for part in parts:
         results.append(record_line(by_hash[part["hash"]], part))
         n += 1
-    dt = time.perf_counter() - t0
-    results.close()
-    return n / dt
+    results.close()                 # the last fsync included
+    return n / (time.perf_counter() - t0)
 
 
 def _children_cpu():
