@@ -82,7 +82,7 @@ def test_a_warm_up_imports_the_kinds_and_a_bad_kind_only_is_noted():
 
 def test_chunk_sizes():
     assert backends.chunk_size(None, 200, 2) == 1                       # nothing measured yet
-    assert backends.chunk_size(0.08, 200, 2) == 3                       # 0.25 s of 80 ms jobs
+    assert backends.chunk_size(0.08, 200, 2) == 6                       # 0.5 s of 80 ms jobs
     assert backends.chunk_size(0.001, 1000, 2) == backends.MAX_CHUNK
     assert backends.chunk_size(0.001, 10, 2) == 2                       # the tail spreads over both threads
     assert backends.chunk_size(0.001, 3, 2) == 1

@@ -125,7 +125,7 @@ class LocalPool:
 # ------------------------------------------------------------------------------------------------
 # Dask: chunks of jobs, each run through a helper process kept by the Dask worker
 DASK_DROP_ENV = ("MALLOC_TRIM_THRESHOLD_",)    # see WORKER_ENVIRON below
-CHUNK_SECONDS = 0.25        # a chunk's work: Dask's few ms per task become a small share of it
+CHUNK_SECONDS = 0.5         # a chunk's work: Dask's few ms per task become a small share of it
 MAX_CHUNK = 32              # jobs; also what a lost Dask worker takes with it
 _IDLE_HELPERS = []          # in a Dask worker process: helpers between two tasks
 _IDLE_LOCK = threading.Lock()
