@@ -3,6 +3,7 @@ against the local pool, every figure measured in the same run."""
 from __future__ import annotations
 
 import copy
+import os
 import resource
 import tempfile
 import time
@@ -51,6 +52,20 @@ def _throughput(parts, jobs, out):
         n += 1
     results.close()                 # the last fsync included
     return n / (time.perf_counter() - t0)
+
+
+def _fsync_time(out, line, n=30):
+    """Median wall time of writing, flushing and fsyncing one results line (what each finished job cost
+    the batch's main thread when it fsynced there)."""
+    times = []
+    with open(out, "w") as fh:
+        for _ in range(n):
+            t0 = time.perf_counter()
+            fh.write(line + "\n")
+            fh.flush()
+            os.fsync(fh.fileno())
+            times.append(time.perf_counter() - t0)
+    return float(np.median(times))
 
 
 def _children_cpu():
@@ -141,6 +156,11 @@ def _pool_and_dask_rows(kind, n, rounds, out, pools, clients):
     rows = _rate_rows(kind, n, best, "serial in-process loop", "serial in-process loop")
     rows.append({"what": f"{kind}: 2 vs 1 worker processes", "value": best["2 worker processes"] /
                  best["1 worker process"], "unit": "x"})
+    if kind == "optimize":
+        part = execute_job(jobs[0])
+        fsync = _fsync_time(out, record_line(jobs[0], part))
+        rows.append({"what": "write + fsync of one optimize record (1/fsync jobs/s bounded a batch that "
+                             "fsynced each line on its main thread)", "value": fsync * 1e3, "unit": "ms"})
     for k in clients:
         pool = best[f"{k} worker process{'es' if k > 1 else ''}"]
         rows.append({"what": f"{kind}: time per job, Dask local cluster of {k} over local pool of {k} "
