@@ -5,6 +5,8 @@ from __future__ import annotations
 import copy
 import os
 import resource
+import subprocess
+import sys
 import tempfile
 import time
 from contextlib import ExitStack
@@ -21,7 +23,6 @@ from kdh_kb.batch import (
     read_yaml,
     record_line,
     resolve_kind,
-    run_batch,
     run_serial,
     set_key,
 )
@@ -42,7 +43,7 @@ def _bench_jobs(n, kind="grasp"):
 
 
 def _throughput(parts, jobs, out):
-    """Jobs per second of draining ``parts`` into a results file, as run_batch does (fsync per line)."""
+    """Jobs per second of draining ``parts`` into a results file, as run_batch does."""
     by_hash = {j["hash"]: j for j in jobs}
     results = ResultsFile(out, overwrite=True)
     t0 = time.perf_counter()
@@ -73,21 +74,35 @@ def _children_cpu():
     return r.ru_utime + r.ru_stime
 
 
-def _whole_batches(jobs, out, rounds):
-    """Wall time of ``run_batch`` with 1 and 2 workers from nothing (helpers started and warmed up,
-    results written), best of ``rounds`` interleaved, and the cores the helpers got (their CPU time per
-    second of the 2-worker batch: below 2, other work on the machine took the rest)."""
+def _random_plan_spec(folder, n):
+    """The bundled random sample of the peg (friction, f_max, contact height, force-area scale) as a
+    spec of ``n`` plan jobs in ``folder``."""
+    import yaml
+
+    data = read_yaml(find_task("sweep_peg_random"))[1]
+    data.update(samples=n, kind="plan", base=str(find_task("peg_in_hole")))
+    spec = Path(folder) / "plan_sweep.yaml"
+    spec.write_text(yaml.safe_dump(data))
+    return spec
+
+
+def _whole_batches(spec, out, rounds):
+    """Wall time of ``kdh-plan batch SPEC --jobs K`` for K = 1 and 2, from the command's start to its
+    end (start-up, reading the sweep, helpers started and warmed, results, summary), best of ``rounds``
+    interleaved, and the cores the helpers got in the 2-worker run (CPU seconds of the command and its
+    helpers per wall second: 2 on an idle 2-core machine; less means other work took the rest)."""
     best, cores = {1: np.inf, 2: np.inf}, 0.0
     for _ in range(rounds):
         for k in (1, 2):
             c0, t0 = _children_cpu(), time.perf_counter()
-            counts = run_batch(jobs, out, workers=k, overwrite=True, progress=False)
+            res = subprocess.run([sys.executable, "-m", "kdh_kb.cli.main", "batch", str(spec), "--jobs", str(k),
+                                  "--out", str(out), "--overwrite", "--quiet"], capture_output=True, text=True)
             wall = time.perf_counter() - t0
-            if counts["ok"] != len(jobs):
-                raise BatchError(f"bench batch: {counts['ok']} of {len(jobs)} jobs ok")
+            if res.returncode not in (0, 1):
+                raise BatchError(f"bench batch: kdh-plan batch failed: {res.stderr.strip()}")
             best[k] = min(best[k], wall)
             if k == 2:
-                cores = max(cores, (_children_cpu() - c0) / wall)   # helpers are reaped when the batch ends
+                cores = max(cores, (_children_cpu() - c0) / wall)
     return best, cores
 
 
@@ -132,12 +147,13 @@ def _rate_rows(kind, n, best, base, base_what):
 
 def _plan_rows(quick, out):
     n = 8 if quick else 200
-    best, cores = _whole_batches(_bench_jobs(n, "plan"), out, 1)
-    return [{"what": f"plan: batch of {n} jobs from start, 1 worker process", "value": best[1], "unit": "s"},
-            {"what": f"plan: batch of {n} jobs from start, 2 worker processes", "value": best[2], "unit": "s",
-             "baseline": best[1], "baseline_what": "1 worker process", "ratio": best[1] / best[2]},
-            {"what": "plan: cores the 2 helpers got (CPU s per wall s; 2 on an idle machine)", "value": cores,
-             "unit": "cores"}]
+    best, cores = _whole_batches(_random_plan_spec(out.parent, n), out, 1)
+    what = f"plan: kdh-plan batch of {n} random peg jobs, wall clock of the command"
+    return [{"what": f"{what}, --jobs 1", "value": best[1], "unit": "s"},
+            {"what": f"{what}, --jobs 2", "value": best[2], "unit": "s",
+             "baseline": best[1], "baseline_what": "--jobs 1", "ratio": best[1] / best[2]},
+            {"what": "plan: cores the command and its 2 helpers got (CPU s per wall s; 2 on an idle machine)",
+             "value": cores, "unit": "cores"}]
 
 
 def _pool_and_dask_rows(kind, n, rounds, out, pools, clients):
@@ -170,8 +186,8 @@ def _pool_and_dask_rows(kind, n, rounds, out, pools, clients):
 
 @bench_case("batch")
 def bench_batch(quick=False):
-    """Batch throughput on peg jobs: 200 plan jobs run as a batch from start (helpers started and warmed,
-    results written) with 1 and 2 worker processes; plan, optimize and grasp jobs through warm pools of 1
+    """Batch throughput on peg jobs: ``kdh-plan batch`` of 200 random plan jobs with --jobs 1 and 2, wall
+    clock of the whole command; plan, optimize and grasp jobs through warm pools of 1
     and 2 workers and warm local Dask clusters of 1 and 2 workers against the serial in-process loop (best
     of 2-3 interleaved rounds); the time per job on Dask against the local pool of the same size."""
     rows = []
