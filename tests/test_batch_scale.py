@@ -104,6 +104,7 @@ def test_dask_runs_chunks_through_helpers_without_the_nannys_malloc_setting(tmp_
         chunks = list(sizes)
         (env,) = batch.run_dask([probe], client)
         nanny = client.run(lambda: os.environ.get("MALLOC_TRIM_THRESHOLD_"))
+        kept = client.run(lambda: [h.pid for h in backends._IDLE_HELPERS])
     assert sorted(p["hash"] for p in parts) == sorted(j["hash"] for j in jobs)
     assert all(p["status"] == "ok" for p in parts)
     serial = {p["hash"]: json.loads(p["result_json"]) for p in batch.run_serial(jobs)}
@@ -111,6 +112,9 @@ def test_dask_runs_chunks_through_helpers_without_the_nannys_malloc_setting(tmp_
     assert sum(chunks) == 12 and max(chunks) > 1, chunks             # chunks of several jobs went out
     assert list(nanny.values()) != [None], "the nanny no longer sets the variable: the check says nothing"
     assert json.loads(env["result_json"]) == {"MALLOC_TRIM_THRESHOLD_": None}
+    # one helper, warmed when the batch started, ran every chunk and is kept for the next batch
+    (pids,) = kept.values()
+    assert len(pids) == 1 and {p["worker"].rsplit(":", 1)[1] for p in parts + [env]} == {str(pids[0])}
 
 
 RANDOM = f"""sweep: r
