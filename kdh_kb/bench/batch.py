@@ -106,32 +106,45 @@ def _whole_batches(spec, out, rounds):
     return best, cores
 
 
-def _dask_clients(stack, sizes):
-    """A local Dask cluster (as ``--dask-local``) per size, or {} without dask.distributed."""
-    try:
-        from kdh_kb.batch import dask_client
-        clients = {}
-        for k in sizes:
-            client, cluster = dask_client(local=k)
-            stack.callback(cluster.close)
-            stack.callback(client.close)
-            clients[k] = client
-        return clients
-    except BatchError:
-        return {}
-
-
-def _warm_rates(jobs, out, runners, rounds):
-    """Best jobs/s of each runner (name -> function of the jobs giving record parts), interleaved rounds
-    so that a change of load hits every runner; each runner first runs a few jobs untimed (start-up,
-    the kind's imports, the first chunks)."""
+def _warm_rates(jobs, out, runners, rounds, best):
+    """Best jobs/s of each runner (name -> function of the jobs giving record parts) into ``best``,
+    interleaved rounds so that a change of load hits every runner; each runner first runs a few jobs
+    untimed (start-up, the kind's imports, the first chunks)."""
     for run in runners.values():
         list(run(jobs[:4]))
-    best = dict.fromkeys(runners, 0.0)
     for _ in range(rounds):
         for name, run in runners.items():
-            best[name] = max(best[name], _throughput(run(jobs), jobs, out))
-    return best
+            best[name] = max(best.get(name, 0.0), _throughput(run(jobs), jobs, out))
+
+
+def _pool_rates(sets, out, pools, best):
+    for kind, (jobs, rounds) in sets.items():
+        runners = {"serial in-process loop": run_serial}
+        runners.update({_pool_name(k): pool.run for k, pool in pools.items()})
+        _warm_rates(jobs, out, runners, rounds, best[kind])
+
+
+def _dask_rates(sets, out, best):
+    """Each local Dask cluster (as ``--dask-local``) alone in this process, as it is in the command's;
+    nothing without dask.distributed."""
+    from kdh_kb.batch import dask_client, run_dask
+
+    for k in (1, 2):
+        try:
+            client, cluster = dask_client(local=k)
+        except BatchError:
+            return
+        try:
+            for kind, (jobs, rounds) in sets.items():
+                _warm_rates(jobs, out, {f"Dask local cluster of {k}": lambda js, c=client: run_dask(js, c)}, rounds,
+                            best[kind])
+        finally:
+            client.close()
+            cluster.close()
+
+
+def _pool_name(k):
+    return f"{k} worker process{'es' if k > 1 else ''}"
 
 
 def _rate_rows(kind, n, best, base, base_what):
@@ -156,47 +169,44 @@ def _plan_rows(quick, out):
              "value": cores, "unit": "cores"}]
 
 
-def _pool_and_dask_rows(kind, n, rounds, out, pools, clients):
-    """Serial loop, warm local pools and warm local Dask clusters on ``n`` jobs of ``kind``."""
-    from kdh_kb.batch import run_dask
-
-    jobs = _bench_jobs(n, kind)
-    if execute_job(jobs[0])["status"] != "ok":   # also warms this process's imports
-        return []
-    runners = {"serial in-process loop": run_serial}
-    for k, pool in pools.items():
-        runners[f"{k} worker process{'es' if k > 1 else ''}"] = pool.run
-    for k, client in clients.items():
-        runners[f"Dask local cluster of {k}"] = lambda js, c=client: run_dask(js, c)
-    best = _warm_rates(jobs, out, runners, rounds)
-    rows = _rate_rows(kind, n, best, "serial in-process loop", "serial in-process loop")
-    rows.append({"what": f"{kind}: 2 vs 1 worker processes", "value": best["2 worker processes"] /
-                 best["1 worker process"], "unit": "x"})
+def _kind_rows(kind, jobs, best, out):
+    """Rows of one kind: every runner against the serial loop, 2 vs 1 workers, Dask over the pool."""
+    rows = _rate_rows(kind, len(jobs), best, "serial in-process loop", "serial in-process loop")
+    rows.append({"what": f"{kind}: 2 vs 1 worker processes", "value": best[_pool_name(2)] / best[_pool_name(1)],
+                 "unit": "x"})
     if kind == "optimize":
-        part = execute_job(jobs[0])
-        fsync = _fsync_time(out, record_line(jobs[0], part))
+        fsync = _fsync_time(out, record_line(jobs[0], execute_job(jobs[0])))
         rows.append({"what": "write + fsync of one optimize record (1/fsync jobs/s bounded a batch that "
                              "fsynced each line on its main thread)", "value": fsync * 1e3, "unit": "ms"})
-    for k in clients:
-        pool = best[f"{k} worker process{'es' if k > 1 else ''}"]
-        rows.append({"what": f"{kind}: time per job, Dask local cluster of {k} over local pool of {k} "
-                             f"(1.15: 15 % slower)", "value": pool / best[f"Dask local cluster of {k}"], "unit": "x"})
+    for k in (1, 2):
+        if f"Dask local cluster of {k}" in best:
+            rows.append({"what": f"{kind}: time per job, Dask local cluster of {k} over local pool of {k} "
+                                 f"(1.15: 15 % slower)", "value": best[_pool_name(k)] /
+                         best[f"Dask local cluster of {k}"], "unit": "x"})
     return rows
 
 
 @bench_case("batch")
 def bench_batch(quick=False):
     """Batch throughput on peg jobs: ``kdh-plan batch`` of 200 random plan jobs with --jobs 1 and 2, wall
-    clock of the whole command; plan, optimize and grasp jobs through warm pools of 1
-    and 2 workers and warm local Dask clusters of 1 and 2 workers against the serial in-process loop (best
-    of 2-3 interleaved rounds); the time per job on Dask against the local pool of the same size."""
+    clock of the whole command; plan, optimize and grasp jobs through warm pools of 1 and 2 workers and
+    warm local Dask clusters of 1 and 2 workers against the serial in-process loop (best of 2-3
+    interleaved rounds; each cluster alone in this process, the pools before and after with none); the
+    time per job on Dask against the local pool of the same size."""
     rows = []
     with tempfile.TemporaryDirectory() as tmp, ExitStack() as stack:
         out = Path(tmp) / "bench.jsonl"
         resolve_kind("plan")
         rows += _plan_rows(quick, out)
+        sets = {kind: (_bench_jobs(8 if quick else n, kind), 1 if quick else rounds)
+                for kind, n, rounds in (("plan", 24, 2), ("optimize", 200, 3), ("grasp", 96, 3))}
+        for jobs, _ in sets.values():
+            execute_job(jobs[0])                            # this process's imports
         pools = {k: stack.enter_context(LocalPool(k)) for k in (1, 2)}
-        clients = _dask_clients(stack, (1, 2))
-        for kind, n, rounds in (("plan", 24, 2), ("optimize", 200, 3), ("grasp", 96, 3)):
-            rows += _pool_and_dask_rows(kind, 8 if quick else n, 1 if quick else rounds, out, pools, clients)
+        best = {kind: {} for kind in sets}
+        _pool_rates(sets, out, pools, best)     # no Dask cluster in this process: as with --jobs N
+        _dask_rates(sets, out, best)
+        _pool_rates(sets, out, pools, best)     # again, so that the pools' best brackets the Dask runs
+        for kind, (jobs, _) in sets.items():
+            rows += _kind_rows(kind, jobs, best[kind], out)
     return rows
