@@ -49,9 +49,10 @@ class LocalPool:
         return self
 
     def shrink(self, n):
-        """Keep at most ``n`` helpers (a batch with fewer jobs than helpers ends the others)."""
+        """Keep at most ``n`` helpers (a batch with fewer jobs than helpers ends the others at once: they
+        have run nothing)."""
         for w in self.workers[max(1, n):]:
-            w.close()
+            w.kill()
         del self.workers[max(1, n):]
         return self
 
