@@ -204,3 +204,38 @@ def test_an_fsync_error_is_a_results_file_error(tmp_path, monkeypatch, when):
         with pytest.raises(batch.BatchError):
             rf.close()
     assert not rf._lock.is_locked
+
+
+def test_a_helper_dead_before_the_next_job_is_sent_is_not_replaced_under_jobs_in_flight():
+    """mu 0.9 kills its helper at once; the job after it is handed out only once the helper is dead.
+    It must wait for the death to be read (and then go to a new helper), not start one while 0.9 is
+    still in flight: that attributed answers to the wrong jobs and waited forever for the last."""
+    import threading
+    import time
+
+    w = WorkerProcess()
+    jobs = [job(0.2), job(0.9), job(0.3)]
+    todo = list(jobs)
+
+    def take(ahead):
+        if not todo:
+            return None
+        if len(todo) == 1:                  # the job after 0.9: only once 0.9 has killed its helper
+            deadline = time.monotonic() + 60
+            while w.proc is not None and w.proc.poll() is None and time.monotonic() < deadline:
+                time.sleep(0.01)
+        return todo.pop(0)
+
+    box = {}
+    t = threading.Thread(target=lambda: box.setdefault("parts", list(w.run_jobs(take))), daemon=True)
+    t.start()
+    t.join(120)
+    try:
+        assert not t.is_alive(), "the pipeline hung"
+    finally:
+        w.kill()
+    parts = box["parts"]
+    assert [p["hash"] for p in parts] == [j["hash"] for j in jobs]
+    assert [p["status"] for p in parts] == ["ok", "error", "ok"]
+    assert "exit code 3" in parts[1]["error"]
+    assert {c["mu_t"] for c in json.loads(parts[2]["result_json"])["contacts"]} == {0.3}

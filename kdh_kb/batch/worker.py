@@ -257,7 +257,9 @@ class WorkerProcess:
                 if refused is not None:
                     yield refused
                     continue
-                if self.proc is None or self.proc.poll() is not None:
+                # restarted only with nothing in flight: a helper that died under jobs already sent is
+                # found by reading its end of output (below), and those jobs are sent again from there
+                if not sent and (self.proc is None or self.proc.poll() is not None):
                     self.start(self.kinds)
                 self.ready()
                 if not sent:
