@@ -1,8 +1,15 @@
-"""``bench --case batch``: batch throughput with 1 and 2 worker processes against the serial loop."""
+"""``bench --case batch``: batch throughput with 1 and 2 worker processes, and on a local Dask cluster
+against the local pool, every figure measured in the same run."""
 from __future__ import annotations
 
 import copy
+import os
+import resource
+import subprocess
+import sys
+import tempfile
 import time
+from contextlib import ExitStack
 from pathlib import Path
 
 import numpy as np
@@ -36,7 +43,7 @@ def _bench_jobs(n, kind="grasp"):
 
 
 def _throughput(parts, jobs, out):
-    """Jobs per second of draining ``parts`` into a results file, as run_batch does (fsync per line)."""
+    """Jobs per second of draining ``parts`` into a results file, as run_batch does."""
     by_hash = {j["hash"]: j for j in jobs}
     results = ResultsFile(out, overwrite=True)
     t0 = time.perf_counter()
@@ -44,49 +51,162 @@ def _throughput(parts, jobs, out):
     for part in parts:
         results.append(record_line(by_hash[part["hash"]], part))
         n += 1
-    dt = time.perf_counter() - t0
-    results.close()
-    return n / dt
+    results.close()                 # the last fsync included
+    return n / (time.perf_counter() - t0)
+
+
+def _fsync_time(out, line, n=30):
+    """Median wall time of writing, flushing and fsyncing one results line (what each finished job cost
+    the batch's main thread when it fsynced there)."""
+    times = []
+    with open(out, "w") as fh:
+        for _ in range(n):
+            t0 = time.perf_counter()
+            fh.write(line + "\n")
+            fh.flush()
+            os.fsync(fh.fileno())
+            times.append(time.perf_counter() - t0)
+    return float(np.median(times))
+
+
+def _children_cpu():
+    r = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return r.ru_utime + r.ru_stime
+
+
+def _random_plan_spec(folder, n):
+    """The bundled random sample of the peg (friction, f_max, contact height, force-area scale) as a
+    spec of ``n`` plan jobs in ``folder``."""
+    import yaml
+
+    data = read_yaml(find_task("sweep_peg_random"))[1]
+    data.update(samples=n, kind="plan", base=str(find_task("peg_in_hole")))
+    spec = Path(folder) / "plan_sweep.yaml"
+    spec.write_text(yaml.safe_dump(data))
+    return spec
+
+
+def _whole_batches(spec, out, rounds):
+    """Wall time of ``kdh-plan batch SPEC --jobs K`` for K = 1 and 2, from the command's start to its
+    end (start-up, reading the sweep, helpers started and warmed, results, summary), best of ``rounds``
+    interleaved, and the cores the helpers got in the 2-worker run (CPU seconds of the command and its
+    helpers per wall second: 2 on an idle 2-core machine; less means other work took the rest)."""
+    best, cores = {1: np.inf, 2: np.inf}, 0.0
+    for _ in range(rounds):
+        for k in (1, 2):
+            c0, t0 = _children_cpu(), time.perf_counter()
+            res = subprocess.run([sys.executable, "-m", "kdh_kb.cli.main", "batch", str(spec), "--jobs", str(k),
+                                  "--out", str(out), "--overwrite", "--quiet"], capture_output=True, text=True)
+            wall = time.perf_counter() - t0
+            if res.returncode not in (0, 1):
+                raise BatchError(f"bench batch: kdh-plan batch failed: {res.stderr.strip()}")
+            best[k] = min(best[k], wall)
+            if k == 2:
+                cores = max(cores, (_children_cpu() - c0) / wall)
+    return best, cores
+
+
+def _warm_rates(jobs, out, runners, rounds, best):
+    """Best jobs/s of each runner (name -> function of the jobs giving record parts) into ``best``,
+    interleaved rounds so that a change of load hits every runner; each runner first runs a few jobs
+    untimed (start-up, the kind's imports, the first chunks)."""
+    for run in runners.values():
+        list(run(jobs[:4]))
+    for _ in range(rounds):
+        for name, run in runners.items():
+            best[name] = max(best.get(name, 0.0), _throughput(run(jobs), jobs, out))
+
+
+def _pool_rates(sets, out, pools, best):
+    for kind, (jobs, rounds) in sets.items():
+        runners = {"serial in-process loop": run_serial}
+        runners.update({_pool_name(k): pool.run for k, pool in pools.items()})
+        _warm_rates(jobs, out, runners, rounds, best[kind])
+
+
+def _dask_rates(sets, out, best):
+    """Each local Dask cluster (as ``--dask-local``) alone in this process, as it is in the command's;
+    nothing without dask.distributed."""
+    from kdh_kb.batch import dask_client, run_dask
+
+    for k in (1, 2):
+        try:
+            client, cluster = dask_client(local=k)
+        except BatchError:
+            return
+        try:
+            for kind, (jobs, rounds) in sets.items():
+                _warm_rates(jobs, out, {f"Dask local cluster of {k}": lambda js, c=client: run_dask(js, c)}, rounds,
+                            best[kind])
+        finally:
+            client.close()
+            cluster.close()
+
+
+def _pool_name(k):
+    return f"{k} worker process{'es' if k > 1 else ''}"
+
+
+def _rate_rows(kind, n, best, base, base_what):
+    """Rows of jobs/s against the runner ``base``."""
+    rows = []
+    for name, rate in best.items():
+        row = {"what": f"{kind}: {name}, {n} jobs", "value": rate, "unit": "jobs/s"}
+        if name != base:
+            row.update(baseline=best[base], baseline_what=base_what, ratio=rate / best[base])
+        rows.append(row)
+    return rows
+
+
+def _plan_rows(quick, out):
+    n = 8 if quick else 200
+    best, cores = _whole_batches(_random_plan_spec(out.parent, n), out, 1)
+    what = f"plan: kdh-plan batch of {n} random peg jobs, wall clock of the command"
+    return [{"what": f"{what}, --jobs 1", "value": best[1], "unit": "s"},
+            {"what": f"{what}, --jobs 2", "value": best[2], "unit": "s",
+             "baseline": best[1], "baseline_what": "--jobs 1", "ratio": best[1] / best[2]},
+            {"what": "plan: cores the command and its 2 helpers got (CPU s per wall s; 2 on an idle machine)",
+             "value": cores, "unit": "cores"}]
+
+
+def _kind_rows(kind, jobs, best, out):
+    """Rows of one kind: every runner against the serial loop, 2 vs 1 workers, Dask over the pool."""
+    rows = _rate_rows(kind, len(jobs), best, "serial in-process loop", "serial in-process loop")
+    rows.append({"what": f"{kind}: 2 vs 1 worker processes", "value": best[_pool_name(2)] / best[_pool_name(1)],
+                 "unit": "x"})
+    if kind == "optimize":
+        fsync = _fsync_time(out, record_line(jobs[0], execute_job(jobs[0])))
+        rows.append({"what": "write + fsync of one optimize record (1/fsync jobs/s bounded a batch that "
+                             "fsynced each line on its main thread)", "value": fsync * 1e3, "unit": "ms"})
+    for k in (1, 2):
+        if f"Dask local cluster of {k}" in best:
+            rows.append({"what": f"{kind}: time per job, Dask local cluster of {k} over local pool of {k} "
+                                 f"(1.15: 15 % slower)", "value": best[_pool_name(k)] /
+                         best[f"Dask local cluster of {k}"], "unit": "x"})
+    return rows
 
 
 @bench_case("batch")
 def bench_batch(quick=False):
-    """Batch throughput (peg jobs, results written as run_batch does) with 1 and 2 worker processes vs
-    the serial in-process loop, same run: best of 3 interleaved rounds, workers started and warmed (one
-    job each) before the clock runs."""
-    import tempfile
-
-    rounds = 1 if quick else 3
+    """Batch throughput on peg jobs: ``kdh-plan batch`` of 200 random plan jobs with --jobs 1 and 2, wall
+    clock of the whole command; plan, optimize and grasp jobs through warm pools of 1 and 2 workers and
+    warm local Dask clusters of 1 and 2 workers against the serial in-process loop (best of 2-3
+    interleaved rounds; each cluster alone in this process, the pools before and after with none); the
+    time per job on Dask against the local pool of the same size."""
     rows = []
-    with tempfile.TemporaryDirectory() as tmp:
+    with tempfile.TemporaryDirectory() as tmp, ExitStack() as stack:
         out = Path(tmp) / "bench.jsonl"
-        for kind, n in (("grasp", 24 if quick else 96), ("optimize", 8 if quick else 32),
-                        ("plan", 4 if quick else 16)):
-            try:
-                resolve_kind(kind)
-            except BatchError:
-                continue
-            jobs = _bench_jobs(n, kind)
-            if execute_job(jobs[0])["status"] != "ok":   # also warms this process's imports
-                continue
-            pools = {k: LocalPool(k).start() for k in (1, 2)}
-            try:
-                for k, pool in pools.items():
-                    list(pool.run(jobs[:k]))    # each worker's first job pays the kind's imports (CLIPS load)
-                best = {0: 0.0, 1: 0.0, 2: 0.0}
-                for _ in range(rounds):         # interleaved, so a change of load hits every variant
-                    best[0] = max(best[0], _throughput(run_serial(jobs), jobs, out))
-                    for k, pool in pools.items():
-                        best[k] = max(best[k], _throughput(pool.run(jobs), jobs, out))
-            finally:
-                for pool in pools.values():
-                    pool.close()
-            rows.append({"what": f"{kind}: serial in-process loop, {n} jobs", "value": best[0], "unit": "jobs/s"})
-            for k in (1, 2):
-                rows.append({"what": f"{kind}: {k} worker process{'es' if k > 1 else ''}, {n} jobs",
-                             "value": best[k], "unit": "jobs/s", "baseline": best[0],
-                             "baseline_what": "serial in-process loop", "ratio": best[k] / best[0]})
-            rows.append({"what": f"{kind}: 2 vs 1 worker processes", "value": best[2] / best[1], "unit": "x"})
+        resolve_kind("plan")
+        rows += _plan_rows(quick, out)
+        sets = {kind: (_bench_jobs(8 if quick else n, kind), 1 if quick else rounds)
+                for kind, n, rounds in (("plan", 24, 2), ("optimize", 200, 3), ("grasp", 96, 3))}
+        for jobs, _ in sets.values():
+            execute_job(jobs[0])                            # this process's imports
+        pools = {k: stack.enter_context(LocalPool(k)) for k in (1, 2)}
+        best = {kind: {} for kind in sets}
+        _pool_rates(sets, out, pools, best)     # no Dask cluster in this process: as with --jobs N
+        _dask_rates(sets, out, best)
+        _pool_rates(sets, out, pools, best)     # again, so that the pools' best brackets the Dask runs
+        for kind, (jobs, _) in sets.items():
+            rows += _kind_rows(kind, jobs, best[kind], out)
     return rows
-
-
