@@ -13,6 +13,8 @@ as the matching ``kdh-plan ... --json`` command (``result.document``, ``result.t
 Errors: a user's mistake raises :class:`~kdh_kb.errors.TaskError` (file, line, key path), every other
 deliberate failure a subclass of :class:`~kdh_kb.errors.KdhError`; both are importable from ``kdh_kb``.
 A method that ran and found no answer does not raise: its result has ``success`` False and a ``verdict``.
+Planning, optimisation, comparison, simulation, the force simulator and batch run with one BLAS thread
+(the matrices are small; :mod:`kdh_kb.threads`), unless the environment sets a thread count of its own.
 """
 from __future__ import annotations
 
@@ -25,6 +27,7 @@ from kdh_kb.documents.contract import dumps, jsonable
 from kdh_kb.io.taskfile import Task
 from kdh_kb.io.taskfile import load_task as _load_task_file
 from kdh_kb.resources import bundled_tasks, find_task
+from kdh_kb.threads import one_blas_thread
 
 __all__ = [
     "BatchResult",
@@ -250,6 +253,7 @@ def grasp(task) -> GraspResult:
     return GraspResult(task, grasp_document(task))
 
 
+@one_blas_thread()
 def plan(task, *, explain=False, trace=None, allow_rules=False) -> PlanResult:
     """The section 5 rule-based planner (Rules 1-5 in CLIPS) on the task's force area.
 
@@ -266,6 +270,7 @@ def plan(task, *, explain=False, trace=None, allow_rules=False) -> PlanResult:
     return PlanResult(task, plan_document(task, explain=explain, trace=trace, allow_rules=allow_rules))
 
 
+@one_blas_thread()
 def optimize(task, solver=None, **options) -> OptimizeResult:
     """The section 6 grasp force optimisation.
 
@@ -286,6 +291,7 @@ def optimize(task, solver=None, **options) -> OptimizeResult:
     return OptimizeResult(task, doc)
 
 
+@one_blas_thread()
 def compare(task, *, allow_rules=False) -> list:
     """One row (a dict) per method on the same task: the section 5 planner, Hooke-Jeeves, LP, SOCP."""
     from kdh_kb.documents.optimize import compare_rows
@@ -293,6 +299,7 @@ def compare(task, *, allow_rules=False) -> list:
     return compare_rows(load_task(task), allow_rules=allow_rules)
 
 
+@one_blas_thread()
 def simulate(task, *, planner="optimizer", forces=True, kinematics="rolling") -> SimulateResult:
     """The task's ``motions`` with rolling fingertips (section 3) and the grasp forces at every step.
 
@@ -308,6 +315,7 @@ def simulate(task, *, planner="optimizer", forces=True, kinematics="rolling") ->
     return SimulateResult(task, simulate_document(task, planner=planner, forces=forces, kinematics=kinematics))
 
 
+@one_blas_thread()
 def forces(task, *, vertices="hull") -> ForcesResult:
     """The task force area from the tolerances by the peg-in-hole force simulator (section 7).
 
@@ -350,6 +358,7 @@ def plot(task, result=None, out="out/pictures", *, report=False, fmt="png", anim
     return paths
 
 
+@one_blas_thread()
 def batch(inputs, out, *, kind=None, jobs=None, resume=False, overwrite=False, progress=False) -> BatchResult:
     """Run sweep specs and task files as jobs (``kdh-plan batch``); records go to ``out`` (JSON lines).
 

@@ -120,10 +120,8 @@ def test_plan_and_optimize_read_the_written_file(coarse):
     out = tmp / "for_plan.yaml"
     write_task(load_task(src), W, "box", out)
     assert main(["grasp", str(out), "--json"]) == 0
-    from kdh_kb.cli.main import COMMAND_MODULES
-    for cmd, module in [("optimize", "kdh_kb.documents.optimize"), ("plan", "kdh_kb.documents.plan")]:
-        if module in COMMAND_MODULES:
-            assert main([cmd, str(out)]) in (0, 1)   # 1: ran, no answer; never a bad-input 2
+    for cmd in ("optimize", "plan"):
+        assert main([cmd, str(out)]) in (0, 1)   # 1: ran, no answer; never a bad-input 2
 
 
 def test_bundled_simulated_task_is_up_to_date():

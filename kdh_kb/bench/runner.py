@@ -22,7 +22,8 @@ CASES = {}
 CASE_MODULES = ["kdh_kb.bench.runner", "kdh_kb.bench.batch", "kdh_kb.bench.optimize",
                 "kdh_kb.bench.plan", "kdh_kb.bench.motion", "kdh_kb.bench.plots",
                 "kdh_kb.bench.forces", "kdh_kb.bench.physics", "kdh_kb.bench.hands", "kdh_kb.bench.search",
-                "kdh_kb.bench.plan_scaling"]
+                "kdh_kb.bench.plan_scaling",
+                "kdh_kb.bench.startup"]
 
 
 def bench_case(name):

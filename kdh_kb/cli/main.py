@@ -1,7 +1,10 @@
 """The ``kdh-plan`` command.  ``main(argv=None) -> int`` so tests call it directly.
 
 Each sub-command lives in its own module under kdh_kb/cli/ and registers itself through
-``register(subparsers)``; the module list below is the one place that names them.
+``register(subparsers)``; the table ``COMMANDS`` below is the one place that names them, with the module
+and the one-line summary of each.  Only the module of the command being run is imported: ``kdh-plan
+--help`` and a mistyped command list the summaries from the table, so start-up does not pay for every
+command's imports (numpy, scipy, the rule engine).
 Exit codes: 0 success, 1 the planner ran but found no answer (e.g. an infeasible grasp), 2 bad input
 (message on stderr, never a traceback for a user's mistake).  A mistyped sub-command or option names the
 nearest ones, and a bad option prints the usage of its sub-command.  Every option's help says its default
@@ -18,21 +21,26 @@ import sys
 from kdh_kb import __version__, progress
 from kdh_kb.errors import KdhError
 from kdh_kb.resources import nearest_names
+from kdh_kb.threads import one_blas_thread
 
-COMMAND_MODULES = [
-    "kdh_kb.cli.tasks",
-    "kdh_kb.cli.grasp",
-    "kdh_kb.cli.forces",
-    "kdh_kb.cli.plan",
-    "kdh_kb.cli.readings",
-    "kdh_kb.cli.optimize",
-    "kdh_kb.cli.simulate",
-    "kdh_kb.cli.plot",
-    "kdh_kb.bench.runner",
-    "kdh_kb.cli.batch",
-    "kdh_kb.cli.export",
-    "kdh_kb.cli.verify",
-]
+COMMANDS = {     # name: (module that registers it, its summary in ``kdh-plan --help``)
+    "tasks": ("kdh_kb.cli.tasks", "list the bundled tasks and sweep specs, one line each"),
+    "validate": ("kdh_kb.cli.grasp", "check a task file and report every problem with its line"),
+    "grasp": ("kdh_kb.cli.grasp", "contacts, frames, joint angles, G, N, ndim, f_p and its torques"),
+    "forces": ("kdh_kb.cli.forces", "regenerate the task force area from the tolerances (peg-in-hole simulator)"),
+    "plan": ("kdh_kb.cli.plan", "rule-based grasp force planning (section 5: Rules 1-5 in CLIPS)"),
+    "readings": ("kdh_kb.cli.readings", "plan once per reading of the paper's open steps, beside its result"),
+    "optimize": ("kdh_kb.cli.optimize", "grasp force optimisation of section 6 (LP, SOCP, Hooke-Jeeves)"),
+    "compare": ("kdh_kb.cli.optimize", "section 5 planner, Hooke-Jeeves, LP and SOCP on the same task"),
+    "simulate": ("kdh_kb.cli.simulate", "the task's motions: rolling fingertips, forces and torques at every step"),
+    "plot": ("kdh_kb.cli.plot", "draw Fig. 8 / Fig. 9, motion plots and an animation; --report for HTML"),
+    "bench": ("kdh_kb.bench.runner", "benchmarks, each against a baseline measured in the same run"),
+    "batch": ("kdh_kb.cli.batch", "run sweeps and many task files in parallel (worker processes or Dask), "
+                                  "results as JSON lines"),
+    "export": ("kdh_kb.cli.export", "write the task's hand, object and contact frames as URDF and/or MJCF"),
+    "verify": ("kdh_kb.cli.verify", "check the planned grip in MuJoCo, vertex by vertex (needs the physics extra)"),
+}
+COMMAND_MODULES = list(dict.fromkeys(module for module, _ in COMMANDS.values()))
 
 EXIT_OK, EXIT_NO_ANSWER, EXIT_BAD_INPUT = 0, 1, 2
 
@@ -79,19 +87,38 @@ class _Parser(argparse.ArgumentParser):
         return ""
 
 
-def build_parser():
+def build_parser(commands=None):
+    """The ``kdh-plan`` parser.
+
+    Parameters
+    ----------
+    commands : iterable of str or None
+        The commands whose modules are imported to register their full parsers; every other command is a
+        stub that carries only its summary (enough for ``kdh-plan --help`` and for naming the nearest
+        command).  None: all of them (for the tests and the docs, which read every option).
+    """
     parser = _Parser(prog="kdh-plan", description="Knowledge-based grasp planning for dextrous hands (kdh_kb). "
                                                   "'kdh-plan COMMAND --help' shows a command's options.")
     parser.add_argument("--version", action="version", version=f"kdh-plan (kdh_kb) {__version__}")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
     sub.required = True
-    for name in COMMAND_MODULES:
-        importlib.import_module(name).register(sub)
+    wanted = set(COMMANDS) if commands is None else set(commands) & set(COMMANDS)
+    for module in dict.fromkeys(COMMANDS[name][0] for name in COMMANDS if name in wanted):
+        importlib.import_module(module).register(sub)
+    for name, (_, summary) in COMMANDS.items():
+        if name not in sub.choices:
+            sub.add_parser(name, help=summary, add_help=False)
+    sub._choices_actions.sort(key=lambda a: list(COMMANDS).index(a.dest))      # the table's order in --help
     for p in sub.choices.values():
-        if "--quiet" not in p._option_string_actions:
+        if p.add_help and "--quiet" not in p._option_string_actions:
             p.add_argument("--quiet", action="store_true", help="no progress bars (they show only on a terminal)")
-    parser.subcommands = sub.choices
+    parser.subcommands = {name: p for name, p in sub.choices.items() if p.add_help}
     return parser
+
+
+def command_of(argv):
+    """The command that ``argv`` names: its first word that is not an option (None: there is none)."""
+    return next((word for word in argv if not word.startswith("-")), None)
 
 
 def parse(parser, argv):
@@ -103,7 +130,15 @@ def parse(parser, argv):
 
 
 def main(argv=None) -> int:
-    parser = build_parser()
+    """Run ``kdh-plan`` with ``argv`` (default: the command line) and one BLAS thread; returns the exit code."""
+    argv = sys.argv[1:] if argv is None else list(argv)
+    with one_blas_thread():       # entered before the command's module loads numpy
+        return run(argv)
+
+
+def run(argv) -> int:
+    """Parse ``argv`` (importing only the named command's module), run the command, map errors to exit codes."""
+    parser = build_parser([command_of(argv)])
     try:
         args = parse(parser, argv)
     except SystemExit as exc:

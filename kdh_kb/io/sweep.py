@@ -18,9 +18,8 @@ from __future__ import annotations
 import math
 import re
 from dataclasses import dataclass, field
+from functools import cache
 from pathlib import Path
-
-import jsonschema
 
 from kdh_kb.errors import TaskError
 from kdh_kb.io import limits
@@ -83,7 +82,6 @@ SWEEP_SCHEMA = {
         },
     },
 }
-_VALIDATOR = jsonschema.Draft202012Validator(SWEEP_SCHEMA)
 
 # the options of kind optimize: the task file's optimizer keys with the hj keys flat, as optimize takes them
 OPTIMIZE_OPTIONS = {
@@ -92,7 +90,15 @@ OPTIMIZE_OPTIONS = {
     "properties": {k: v for k, v in OPTIMIZER["properties"].items() if k != "hj"}
     | OPTIMIZER["properties"]["hj"]["properties"],
 }
-_OPTIMIZE_VALIDATOR = jsonschema.Draft202012Validator({"properties": {"options": OPTIMIZE_OPTIONS}})
+
+
+@cache
+def sweep_validators():
+    """The validators of a sweep spec and of its optimize options, built on first use."""
+    import jsonschema
+
+    return (jsonschema.Draft202012Validator(SWEEP_SCHEMA),
+            jsonschema.Draft202012Validator({"properties": {"options": OPTIMIZE_OPTIONS}}))
 
 
 @dataclass
@@ -139,7 +145,9 @@ def _explain(e):
     if e.validator == "pattern" and e.schema.get("pattern") == KIND_RE:
         return f"{e.instance!r} is not a job kind: one of {list(KINDS)} or 'module:function'"
     if e.validator in ("oneOf", "anyOf") and e.context:
-        return jsonschema.exceptions.best_match(e.context).message
+        from jsonschema.exceptions import best_match
+
+        return best_match(e.context).message
     return e.message
 
 
@@ -147,9 +155,10 @@ def validate_sweep(data, source, lines):
     """Schema validation of a sweep spec; one TaskError listing every breach with its line.  The options of
     kind optimize are checked against the task file's optimizer keys (a typo or an unknown solver is refused
     here, not in every job)."""
-    validate(data, source, lines, _VALIDATOR, _explain)
+    spec_validator, options_validator = sweep_validators()
+    validate(data, source, lines, spec_validator, _explain)
     if data.get("kind") == "optimize":
-        validate(data, source, lines, _OPTIMIZE_VALIDATOR, _explain)
+        validate(data, source, lines, options_validator, _explain)
 
 
 def load_sweep_text(text, path=None):

@@ -8,9 +8,9 @@ from __future__ import annotations
 
 import itertools
 from dataclasses import dataclass, field
+from functools import cache
 from pathlib import Path
 
-import jsonschema
 import numpy as np
 
 from kdh_kb.errors import GraspError, TaskError, UnreachableError
@@ -34,7 +34,14 @@ from kdh_kb.models.kdh import kdh_hand
 from kdh_kb.models.kinematics import Finger, Hand, Joint
 
 ON_SURFACE_RTOL = 1e-3   # a contact point may lie this far (relative to the object size) off its surface
-_VALIDATOR = jsonschema.Draft202012Validator(TASK_SCHEMA)
+
+
+@cache
+def task_validator():
+    """The task-file schema's validator, built on first use (jsonschema is imported where it is needed)."""
+    import jsonschema
+
+    return jsonschema.Draft202012Validator(TASK_SCHEMA)
 
 
 # ------------------------------------------------------------------------------------------------
@@ -86,7 +93,7 @@ def validate(data, source, lines, validator=None, explain=None):
 
     ``validator`` and ``explain`` default to the task-file schema and its messages (sweep specs pass theirs).
     """
-    validator, explain = validator or _VALIDATOR, explain or _explain
+    validator, explain = validator or task_validator(), explain or _explain
     check_numbers(data, source, lines)
     errors = sorted(validator.iter_errors(data), key=lambda e: (list(map(str, e.absolute_path)), e.message))
     if not errors:
@@ -106,6 +113,8 @@ def validate(data, source, lines, validator=None, explain=None):
 
 
 def _explain(e):
+    from jsonschema.exceptions import best_match
+
     if e.validator == "additionalProperties":
         allowed = sorted(e.schema.get("properties", {}))
         extra = sorted(set(e.instance) - set(allowed), key=str)
@@ -122,10 +131,10 @@ def _explain(e):
             if len(meant) == 1:
                 own = [c for c in e.context if c.relative_schema_path and c.relative_schema_path[0] in meant]
                 if own:
-                    return _explain(jsonschema.exceptions.best_match(own))
+                    return _explain(best_match(own))
         # the most specific sub-error is the most helpful: skip branches refused only for their type
         specific = [c for c in e.context if c.validator not in ("const", "type", "enum")] or list(e.context)
-        best = jsonschema.exceptions.best_match(specific)
+        best = best_match(specific)
         return best.message
     return e.message
 

@@ -4,7 +4,6 @@ from __future__ import annotations
 from math import factorial
 
 import numpy as np
-from scipy.spatial import ConvexHull
 
 RANK_RTOL = 1e-9   # singular values below this (times the largest) span no direction of the hull
 
@@ -38,6 +37,8 @@ def hull_centroid(P):
     if r == 1:
         mid = 0.5 * (Y.min() + Y.max())
         return origin + mid * Vt[0]
+    from scipy.spatial import ConvexHull  # here: scipy.spatial is a third of a plan's start-up
+
     hull = ConvexHull(Y)
     inner = Y[hull.vertices].mean(axis=0)
     tips = Y[hull.simplices]                                            # (F, r, r) facet vertices
