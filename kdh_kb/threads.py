@@ -7,9 +7,12 @@ API's planning, optimisation, simulation and batch functions.
 
 A user's own setting wins: with ``OMP_NUM_THREADS``, ``OPENBLAS_NUM_THREADS`` or ``MKL_NUM_THREADS`` in
 the environment nothing is changed.  Otherwise, before any BLAS library is loaded (a fresh ``kdh-plan``
-process), the environment is set so that every BLAS library loaded from then on, and every child process
-(batch workers, search pools), starts with one thread; once numpy is loaded, threadpoolctl limits the
-loaded libraries and restores them afterwards.  Without threadpoolctl that second case is left alone.
+process loads numpy after this), the thread variables are set to 1 for the duration, so that every BLAS
+library loaded meanwhile and every child process (batch workers, search pools, a local Dask cluster) has
+one thread.  Once numpy is loaded (the public API, a test calling ``main``), threadpoolctl limits the
+loaded libraries and restores them afterwards; the caller's environment is left alone, so nothing of the
+limit outlives the call (forked pool processes started meanwhile keep the one thread they were forked
+with).  Without threadpoolctl that second case changes nothing.
 """
 from __future__ import annotations
 
@@ -38,8 +41,8 @@ def one_blas_thread():
     ------
     how : str
         ``"user"`` (the environment's own setting kept), ``"environment"`` (no BLAS loaded yet: the thread
-        variables set for the body, restored after), ``"threadpoolctl"`` (the loaded libraries limited and
-        restored) or ``"none"`` (BLAS loaded and threadpoolctl not installed).
+        variables set for the body and removed after), ``"threadpoolctl"`` (the loaded libraries limited
+        and restored after) or ``"none"`` (BLAS loaded and threadpoolctl not installed).
 
     Usable as a decorator too: ``@one_blas_thread()``.
     """
@@ -52,11 +55,17 @@ def one_blas_thread():
         finally:
             for var in BLAS_THREAD_VARS:
                 os.environ.pop(var, None)
+    elif (limits := _threadpool_limits()) is None:
+        yield "none"
     else:
-        try:
-            from threadpoolctl import threadpool_limits
-        except ImportError:
-            yield "none"
-            return
-        with threadpool_limits(limits=1, user_api="blas"):
+        with limits(limits=1, user_api="blas"):
             yield "threadpoolctl"
+
+
+def _threadpool_limits():
+    """threadpoolctl's ``threadpool_limits``, or None when it is not installed."""
+    try:
+        from threadpoolctl import threadpool_limits
+    except ImportError:
+        return None
+    return threadpool_limits

@@ -96,3 +96,30 @@ def test_the_api_plans_with_one_thread(no_thread_setting, monkeypatch):
     with threadpool_limits(limits=2, user_api="blas"):
         assert kb.plan("peg_in_hole").success
         assert set(seen[0]) == {1} and set(blas_threads()) == {2}
+
+
+def test_without_threadpoolctl_a_loaded_library_and_the_environment_are_left_alone(no_thread_setting, monkeypatch):
+    import kdh_kb.threads as threads
+
+    monkeypatch.setattr(threads, "_threadpool_limits", lambda: None)
+    with threadpool_limits(limits=2, user_api="blas"):
+        with one_blas_thread() as how:
+            assert how == "none" and set(blas_threads()) == {2}
+            assert not any(var in os.environ for var in BLAS_THREAD_VARS)
+
+
+def _report_threads(queue):
+    queue.put(blas_threads())
+
+
+def test_a_process_forked_inside_keeps_the_one_thread(no_thread_setting):
+    import multiprocessing
+
+    ctx = multiprocessing.get_context("fork")
+    queue = ctx.Queue()
+    with threadpool_limits(limits=2, user_api="blas"):
+        with one_blas_thread():
+            proc = ctx.Process(target=_report_threads, args=(queue,))
+            proc.start()
+        assert set(queue.get(timeout=60)) == {1}
+        proc.join(timeout=60)

@@ -55,7 +55,10 @@ def best_processes(commands, rounds):
 
 
 def in_process_plan(repeat):
-    """Best wall seconds of loading and planning the peg here, with one BLAS thread and with one a CPU."""
+    """Best seconds of loading and planning the peg here, imports done: wall with one BLAS thread, wall with
+    one a CPU, and CPU time (user + system) with one."""
+    from threadpoolctl import threadpool_limits
+
     from kdh_kb.documents.plan import plan_document
     from kdh_kb.io.taskfile import load_task
 
@@ -64,48 +67,86 @@ def in_process_plan(repeat):
     def plan():
         plan_document(load_task(path))
 
-    from threadpoolctl import threadpool_limits
+    def cpu_time():
+        t0 = time.process_time()
+        plan()
+        return time.process_time() - t0
 
     plan()                                              # the imports and first-call costs are start-up
     with threadpool_limits(limits=1, user_api="blas"):
         one = best_time(plan, repeat=repeat, number=1)
+        cpu = min(cpu_time() for _ in range(repeat))
     with threadpool_limits(limits=os.cpu_count() or 1, user_api="blas"):   # the bench itself runs on one
         default = best_time(plan, repeat=repeat, number=1)
-    return one, default
+    return one, default, cpu
+
+
+HEAVY = ("scipy.optimize", "scipy.spatial", "scipy.linalg", "scipy.sparse", "jsonschema", "clips", "highspy",
+         "clarabel", "matplotlib", "yaml")
+
+
+def heavy_imports(argv):
+    """The heavy libraries a fresh ``kdh-plan ARGV`` process has imported when it ends."""
+    code = ("import sys\nfrom kdh_kb.cli.main import main\ncode = main(sys.argv[1:])\n"
+            f"print(' '.join(m for m in {HEAVY!r} if m in sys.modules), file=sys.stderr)")
+    done = subprocess.run([sys.executable, "-c", code, *argv], stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
+                          text=True)
+    return done.stderr.strip().splitlines()[-1].split() if done.stderr.strip() else []
+
+
+def batch_in_process(tmp, rounds):
+    """Best wall seconds of ``kdh-plan batch sweep_peg_friction --kind plan --jobs 0`` (30 plans in one
+    process): the CLI's one BLAS thread, and the library's default (one a CPU)."""
+    argv = cli_command() + ["batch", "sweep_peg_friction", "--kind", "plan", "--jobs", "0", "--overwrite",
+                            "--quiet", "--out", str(Path(tmp) / "plans.jsonl")]
+    t = best_processes({"one": (argv, None), "default": (argv, os.cpu_count() or 1)}, rounds)
+    return t["one"][0], t["default"][0]
+
+
+def compared(what, value, baseline, baseline_what, unit="ms"):
+    """A row of a time (seconds) against its baseline, shown in ``unit``; ratio = value / baseline."""
+    scale = {"ms": 1e3, "s": 1.0}[unit]
+    return {"what": what, "value": value * scale, "unit": unit, "baseline": baseline * scale,
+            "baseline_what": baseline_what, "ratio": value / baseline}
 
 
 @bench_case("startup")
 def bench_startup(quick=False):
     """The peg plan through the CLI (fresh process) vs python -c "import numpy" plus the plan in this process
-    (target: at most 2.5x); kdh-plan --help vs python -c pass; the gain of one BLAS thread."""
+    (target: at most 2.5x); kdh-plan --help vs python -c pass; the gain of one BLAS thread (in-process plan,
+    CLI plan, 30 plans with --jobs 0)."""
+    import tempfile
+
     rounds = 2 if quick else 5
     cli, py = cli_command(), sys.executable
     cpus = os.cpu_count() or 1
     t = best_processes({"cli plan": (cli + ["plan", "peg_in_hole"], None),
                         "cli plan default threads": (cli + ["plan", "peg_in_hole"], cpus),
                         "import numpy": ([py, "-c", "import numpy"], None),
+                        "import scipy": ([py, "-c", "import numpy, scipy.optimize, scipy.spatial"], None),
                         "cli help": (cli + ["--help"], None),
                         "python": ([py, "-c", "pass"], None)}, rounds)
-    plan_one, plan_default = in_process_plan(rounds)
-    floor = t["import numpy"][0] + plan_one
-    floor_cpu = t["import numpy"][1] + plan_one
-    cli_wall, cli_cpu = t["cli plan"]
-    threads_wall, help_wall, python_wall = t["cli plan default threads"][0], t["cli help"][0], t["python"][0]
+    plan_one, plan_default, plan_cpu = in_process_plan(rounds)
+    with tempfile.TemporaryDirectory() as tmp:
+        batch_one, batch_default = batch_in_process(tmp, 1 if quick else 2)
+    heavy = heavy_imports(["plan", "peg_in_hole"])
+    (cli_wall, cli_cpu), (numpy_wall, numpy_cpu) = t["cli plan"], t["import numpy"]
+    default_threads = f"OPENBLAS_NUM_THREADS={cpus}"
     return [
-        {"what": f"peg plan through the CLI, fresh process (target: <= {TARGET}x the baseline)",
-         "value": cli_wall * 1e3, "unit": "ms", "baseline": floor * 1e3,
-         "baseline_what": "python -c 'import numpy' + the plan in-process", "ratio": cli_wall / floor},
-        {"what": "  its CPU time (user + system) against the same floor in CPU time", "value": cli_cpu * 1e3,
-         "unit": "ms", "baseline": floor_cpu * 1e3, "baseline_what": "import numpy CPU + the plan in-process",
-         "ratio": cli_cpu / floor_cpu},
-        {"what": "python -c 'import numpy'", "value": t["import numpy"][0] * 1e3, "unit": "ms"},
-        {"what": "peg load + plan in this process, imports done, one BLAS thread", "value": plan_one * 1e3,
-         "unit": "ms", "baseline": plan_default * 1e3, "baseline_what": f"{cpus} BLAS threads (one a CPU)",
-         "ratio": plan_default / plan_one},
-        {"what": "peg plan through the CLI, one BLAS thread", "value": cli_wall * 1e3, "unit": "ms",
-         "baseline": threads_wall * 1e3, "baseline_what": f"OPENBLAS_NUM_THREADS={cpus}",
-         "ratio": threads_wall / cli_wall},
-        {"what": "kdh-plan --help, fresh process", "value": help_wall * 1e3, "unit": "ms",
-         "baseline": python_wall * 1e3, "baseline_what": "python -c pass", "ratio": help_wall / python_wall},
+        compared(f"peg plan through the CLI, fresh process (target: <= {TARGET}x the baseline)", cli_wall,
+                 numpy_wall + plan_one, "python -c 'import numpy' + the plan in-process"),
+        compared("  its CPU time (user + system) against the same floor in CPU time", cli_cpu,
+                 numpy_cpu + plan_cpu, "import numpy + the plan in-process, CPU time"),
+        {"what": f"  heavy libraries it imports: {', '.join(heavy) or 'none'}", "value": len(heavy),
+         "unit": "libraries"},
+        compared("  python -c 'import numpy, scipy.optimize, scipy.spatial' (scipy's part of a start-up)",
+                 t["import scipy"][0], numpy_wall, "import numpy"),
+        compared("peg load + plan in this process, imports done, one BLAS thread", plan_one, plan_default,
+                 f"{cpus} BLAS threads (one a CPU)"),
+        compared("peg plan through the CLI, one BLAS thread", cli_wall, t["cli plan default threads"][0],
+                 default_threads),
+        compared("30 plans, kdh-plan batch --jobs 0, one BLAS thread", batch_one, batch_default, default_threads,
+                 unit="s"),
+        compared("kdh-plan --help, fresh process", t["cli help"][0], t["python"][0], "python -c pass"),
         {"what": "machine load (1-minute average) at the end", "value": os.getloadavg()[0], "unit": f"/ {cpus} CPUs"},
     ]

@@ -7,7 +7,6 @@ PID) when it overruns, and turns a child that ended without an answer into a Rul
 """
 from __future__ import annotations
 
-import multiprocessing
 import os
 import pickle
 import sys
@@ -31,6 +30,8 @@ def _child(conn, fn, args, kwargs):
 
 def call_with_time_limit(fn, args=(), kwargs=None, *, seconds, what="the task's rule files"):
     """``fn(*args, **kwargs)`` in a forked child; its result, or a RuleEngineError within ``seconds``."""
+    import multiprocessing  # here: only a task's own rule files run in a child process
+
     ctx = multiprocessing.get_context("fork")
     recv, send = ctx.Pipe(duplex=False)
     proc = ctx.Process(target=_child, args=(send, fn, args, kwargs or {}), daemon=True)
