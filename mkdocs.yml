@@ -12,6 +12,7 @@ nav:
   - Force simulator: force-simulator.md
   - Pictures: pictures.md
   - Batch: batch.md
+  - Start-up and threads: startup.md
 plugins:
   - search
   - mkdocstrings:
