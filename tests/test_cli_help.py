@@ -73,3 +73,9 @@ def test_optimize_help_shows_solvers_and_defaults(capsys):
     out = " ".join(capsys.readouterr().out.split())
     assert "one of: lp, socp, hooke-jeeves, parallel-hooke-jeeves" in out
     assert "default: the task's optimizer.solver, else lp" in out
+
+
+def test_a_commands_option_given_before_the_command_says_where_it_goes(capsys):
+    assert main(["--quiet", "plan", "peg_in_hole"]) == 2
+    err = capsys.readouterr().err
+    assert "unrecognized arguments: --quiet; give --quiet after the command: kdh-plan plan ... --quiet" in err

@@ -81,8 +81,11 @@ class _Parser(argparse.ArgumentParser):
         m = re.search(r"unrecognized arguments: (.*)", message)
         if m:
             options = [o for a in self._actions for o in a.option_strings]
-            hints = [f"{' or '.join(c)} (for {w})" for w in m.group(1).split() if w.startswith("-")
-                     for c in [nearest_names(w.split("=")[0], options)] if c]
+            given = [w for w in m.group(1).split() if w.startswith("-")]
+            if given and all(w.split("=")[0] in options for w in given):     # known, but before the command
+                return f"; give {' '.join(given)} after the command: {self.prog} ... {' '.join(given)}"
+            hints = [f"{' or '.join(c)} (for {w})" for w in given for c in [nearest_names(w.split("=")[0], options)]
+                     if c]
             return f"; did you mean {', '.join(hints)}?" if hints else ""
         return ""
 
