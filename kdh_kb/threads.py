@@ -55,17 +55,29 @@ def one_blas_thread():
         finally:
             for var in BLAS_THREAD_VARS:
                 os.environ.pop(var, None)
-    elif (limits := _threadpool_limits()) is None:
+    elif (controller := loaded_libraries()) is None:
         yield "none"
     else:
-        with limits(limits=1, user_api="blas"):
+        with controller.limit(limits=1, user_api="blas"):
             yield "threadpoolctl"
 
 
-def _threadpool_limits():
-    """threadpoolctl's ``threadpool_limits``, or None when it is not installed."""
+_CONTROLLER = {}      # {number of loaded modules: threadpoolctl's controller of the libraries loaded then}
+
+
+def loaded_libraries():
+    """threadpoolctl's controller of the thread pools loaded now, or None when threadpoolctl is not installed.
+
+    Finding the libraries reads the process's map of shared objects (about 0.8 ms); a library loads only with
+    an import, so the controller is kept until the number of loaded modules changes (limiting through a
+    kept one costs about 0.1 ms).
+    """
     try:
-        from threadpoolctl import threadpool_limits
+        from threadpoolctl import ThreadpoolController
     except ImportError:
         return None
-    return threadpool_limits
+    n = len(sys.modules)
+    if n not in _CONTROLLER:
+        _CONTROLLER.clear()
+        _CONTROLLER[n] = ThreadpoolController()
+    return _CONTROLLER[n]

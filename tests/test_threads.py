@@ -101,7 +101,7 @@ def test_the_api_plans_with_one_thread(no_thread_setting, monkeypatch):
 def test_without_threadpoolctl_a_loaded_library_and_the_environment_are_left_alone(no_thread_setting, monkeypatch):
     import kdh_kb.threads as threads
 
-    monkeypatch.setattr(threads, "_threadpool_limits", lambda: None)
+    monkeypatch.setattr(threads, "loaded_libraries", lambda: None)
     with threadpool_limits(limits=2, user_api="blas"):
         with one_blas_thread() as how:
             assert how == "none" and set(blas_threads()) == {2}
@@ -123,3 +123,31 @@ def test_a_process_forked_inside_keeps_the_one_thread(no_thread_setting):
             proc.start()
         assert set(queue.get(timeout=60)) == {1}
         proc.join(timeout=60)
+
+
+KEPT = """
+import json
+import numpy
+from threadpoolctl import threadpool_info
+from kdh_kb.threads import one_blas_thread
+
+def counts():
+    return [i["num_threads"] for i in threadpool_info() if i["user_api"] == "blas"]
+
+with one_blas_thread():
+    before = counts()
+import scipy.linalg            # a second BLAS library, loaded after the first limit
+with one_blas_thread() as how:
+    print(json.dumps({"before": before, "after": counts(), "how": how}))
+"""
+
+
+def test_a_library_loaded_after_a_first_limit_is_limited_the_next_time():
+    import json
+
+    env = {k: v for k, v in os.environ.items() if k not in BLAS_THREAD_VARS}
+    done = subprocess.run([sys.executable, "-c", KEPT], capture_output=True, text=True, env=env)
+    assert done.returncode == 0, done.stderr
+    seen = json.loads(done.stdout)
+    assert seen["how"] == "threadpoolctl" and len(seen["after"]) == len(seen["before"]) + 1
+    assert set(seen["after"]) == {1}
