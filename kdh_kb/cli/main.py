@@ -108,14 +108,14 @@ def build_parser(commands=None):
     wanted = set(COMMANDS) if commands is None else set(commands) & set(COMMANDS)
     for module in dict.fromkeys(COMMANDS[name][0] for name in COMMANDS if name in wanted):
         importlib.import_module(module).register(sub)
+    parser.subcommands = dict(sub.choices)                  # the full parsers; the rest are stubs
     for name, (_, summary) in COMMANDS.items():
         if name not in sub.choices:
             sub.add_parser(name, help=summary, add_help=False)
     sub._choices_actions.sort(key=lambda a: list(COMMANDS).index(a.dest))      # the table's order in --help
-    for p in sub.choices.values():
-        if p.add_help and "--quiet" not in p._option_string_actions:
+    for p in parser.subcommands.values():
+        if "--quiet" not in p._option_string_actions:
             p.add_argument("--quiet", action="store_true", help="no progress bars (they show only on a terminal)")
-    parser.subcommands = {name: p for name, p in sub.choices.items() if p.add_help}
     return parser
 
 
