@@ -84,3 +84,12 @@ def test_the_bench_times_a_child_and_says_why_one_failed():
         run_process([sys.executable, "-c", "import sys; print('no such task', file=sys.stderr); sys.exit(3)"])
     done = subprocess.run(cli_command() + ["--version"], capture_output=True, text=True)
     assert done.returncode == 0 and done.stdout.startswith("kdh-plan (kdh_kb) ")
+
+
+def test_the_peg_plan_loads_only_the_libraries_a_plan_uses():
+    out, loaded = modules_after("from kdh_kb.cli.main import main\nassert main(['plan', 'peg_in_hole']) == 0")
+    assert "rule-based plan success" in out
+    unused = ("matplotlib", "mujoco", "trimesh", "dask", "distributed", "clarabel", "plotly", "yourdfpy", "tqdm")
+    assert loaded.isdisjoint(unused), sorted(loaded & set(unused))
+    assert loaded.isdisjoint(set(COMMAND_MODULES) - {"kdh_kb.cli.plan"})
+    assert {"clips", "highspy", "jsonschema", "yaml"} <= loaded       # what it does use
