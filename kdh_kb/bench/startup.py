@@ -6,6 +6,11 @@ and of the same plan in this process once its imports are done.  The target is t
 sum of the other two.  The same rows for ``kdh-plan --help`` (against a bare ``python -c pass``), and the
 gain of one BLAS thread: the plan in this process and through the CLI with the library's default thread
 count (``OPENBLAS_NUM_THREADS`` set to the number of CPUs, which the CLI honours as the user's own).
+
+The child processes keep their compiled bytecode in a temporary folder, as an installed package has it
+(pip compiles at install time; an environment with ``PYTHONDONTWRITEBYTECODE`` and an editable install
+would compile kdh_kb's sources in every process): one more row gives the CLI plan as this environment
+runs it.
 """
 from __future__ import annotations
 
@@ -29,14 +34,23 @@ def cli_command():
     return [str(script)] if script.exists() else [sys.executable, "-m", "kdh_kb"]
 
 
-def run_process(argv, threads=None):
-    """Wall and CPU seconds (user + system) of one child process; ``threads``: a BLAS thread count for it."""
-    env = {k: v for k, v in os.environ.items() if k not in BLAS_THREAD_VARS}
+def run_process(argv, threads=None, env=None):
+    """Wall and CPU seconds (user + system) of one child process.
+
+    ``threads``: a BLAS thread count for it (default: none set, the CLI chooses); ``env``: variables to set
+    (a value None removes one) on top of this process's environment.
+    """
+    child = {k: v for k, v in os.environ.items() if k not in BLAS_THREAD_VARS}
     if threads is not None:
-        env.update({var: str(threads) for var in BLAS_THREAD_VARS})
+        child.update({var: str(threads) for var in BLAS_THREAD_VARS})
+    for key, value in (env or {}).items():
+        if value is None:
+            child.pop(key, None)
+        else:
+            child[key] = value
     before = resource.getrusage(resource.RUSAGE_CHILDREN)
     t0 = time.perf_counter()
-    done = subprocess.run(argv, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+    done = subprocess.run(argv, env=child, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
     wall = time.perf_counter() - t0
     after = resource.getrusage(resource.RUSAGE_CHILDREN)
     if done.returncode != 0:
@@ -44,14 +58,23 @@ def run_process(argv, threads=None):
     return wall, (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
 
 
-def best_processes(commands, rounds):
-    """{name: (best wall, best CPU)} over ``rounds`` rounds, the commands interleaved within each round."""
+def best_processes(commands, rounds, env=None):
+    """{name: (best wall, best CPU)} over ``rounds`` rounds, the commands interleaved within each round.
+
+    ``commands``: {name: (argv, threads)} or {name: (argv, threads, env of its own)}; ``env``: for the rest.
+    """
     best = {name: (float("inf"), float("inf")) for name in commands}
     for _ in range(rounds):
-        for name, (argv, threads) in commands.items():
-            wall, cpu = run_process(argv, threads)
+        for name, (argv, threads, *own) in commands.items():
+            wall, cpu = run_process(argv, threads, own[0] if own else env)
             best[name] = (min(best[name][0], wall), min(best[name][1], cpu))
     return best
+
+
+def installed_bytecode(folder):
+    """The environment of a child that keeps its compiled bytecode in ``folder``, as an installed package
+    has it (pip compiles at install); the first round compiles, and only the best round counts."""
+    return {"PYTHONDONTWRITEBYTECODE": None, "PYTHONPYCACHEPREFIX": str(folder)}
 
 
 def in_process_plan(repeat):
@@ -94,12 +117,12 @@ def heavy_imports(argv):
     return done.stderr.strip().splitlines()[-1].split() if done.stderr.strip() else []
 
 
-def batch_in_process(tmp, rounds):
+def batch_in_process(tmp, rounds, env):
     """Best wall seconds of ``kdh-plan batch sweep_peg_friction --kind plan --jobs 0`` (30 plans in one
     process): the CLI's one BLAS thread, and the library's default (one a CPU)."""
     argv = cli_command() + ["batch", "sweep_peg_friction", "--kind", "plan", "--jobs", "0", "--overwrite",
                             "--quiet", "--out", str(Path(tmp) / "plans.jsonl")]
-    t = best_processes({"one": (argv, None), "default": (argv, os.cpu_count() or 1)}, rounds)
+    t = best_processes({"one": (argv, None), "default": (argv, os.cpu_count() or 1)}, rounds, env)
     return t["one"][0], t["default"][0]
 
 
@@ -120,18 +143,21 @@ def bench_startup(quick=False):
     rounds = 2 if quick else 5
     cli, py = cli_command(), sys.executable
     cpus = os.cpu_count() or 1
-    t = best_processes({"cli plan": (cli + ["plan", "peg_in_hole"], None),
-                        "cli plan default threads": (cli + ["plan", "peg_in_hole"], cpus),
-                        "import numpy": ([py, "-c", "import numpy"], None),
-                        "import scipy": ([py, "-c", "import numpy, scipy.optimize, scipy.spatial"], None),
-                        "cli help": (cli + ["--help"], None),
-                        "python": ([py, "-c", "pass"], None)}, rounds)
-    plan_one, plan_default, plan_cpu = in_process_plan(rounds)
+    plan = cli + ["plan", "peg_in_hole"]
     with tempfile.TemporaryDirectory() as tmp:
-        batch_one, batch_default = batch_in_process(tmp, 1 if quick else 2)
+        env = installed_bytecode(Path(tmp) / "bytecode")
+        t = best_processes({"cli plan": (plan, None), "cli plan default threads": (plan, cpus),
+                            "cli plan as this environment is": (plan, None, {}),
+                            "import numpy": ([py, "-c", "import numpy"], None),
+                            "import scipy": ([py, "-c", "import numpy, scipy.optimize, scipy.spatial"], None),
+                            "cli help": (cli + ["--help"], None), "python": ([py, "-c", "pass"], None)},
+                           rounds, env)
+        batch_one, batch_default = batch_in_process(tmp, 2 if quick else 3, env)
+    plan_one, plan_default, plan_cpu = in_process_plan(rounds)
     heavy = heavy_imports(["plan", "peg_in_hole"])
     (cli_wall, cli_cpu), (numpy_wall, numpy_cpu) = t["cli plan"], t["import numpy"]
     default_threads = f"OPENBLAS_NUM_THREADS={cpus}"
+    no_write = os.environ.get("PYTHONDONTWRITEBYTECODE", "unset")
     return [
         compared(f"peg plan through the CLI, fresh process (target: <= {TARGET}x the baseline)", cli_wall,
                  numpy_wall + plan_one, "python -c 'import numpy' + the plan in-process"),
@@ -141,6 +167,8 @@ def bench_startup(quick=False):
          "unit": "libraries"},
         compared("  python -c 'import numpy, scipy.optimize, scipy.spatial' (scipy's part of a start-up)",
                  t["import scipy"][0], numpy_wall, "import numpy"),
+        compared(f"  the CLI plan as this environment runs it (PYTHONDONTWRITEBYTECODE={no_write})",
+                 t["cli plan as this environment is"][0], cli_wall, "bytecode kept, as installed"),
         compared("peg load + plan in this process, imports done, one BLAS thread", plan_one, plan_default,
                  f"{cpus} BLAS threads (one a CPU)"),
         compared("peg plan through the CLI, one BLAS thread", cli_wall, t["cli plan default threads"][0],
