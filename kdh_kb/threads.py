@@ -26,6 +26,15 @@ BLAS_THREAD_VARS = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"
 def user_sets_threads(environ=None) -> bool:
     """Does the environment name a BLAS thread count of its own?
 
+    Parameters
+    ----------
+    environ : mapping, optional
+        The environment to look at (default: this process's).
+
+    Returns
+    -------
+    bool
+
     >>> user_sets_threads({"OPENBLAS_NUM_THREADS": "4"}), user_sets_threads({"PATH": "/bin"})
     (True, False)
     """
@@ -66,11 +75,16 @@ _CONTROLLER = {}      # {number of loaded modules: threadpoolctl's controller of
 
 
 def loaded_libraries():
-    """threadpoolctl's controller of the thread pools loaded now, or None when threadpoolctl is not installed.
+    """threadpoolctl's controller of the thread pools loaded now.
 
     Finding the libraries reads the process's map of shared objects (about 0.8 ms); a library loads only with
     an import, so the controller is kept until the number of loaded modules changes (limiting through a
     kept one costs about 0.1 ms).
+
+    Returns
+    -------
+    threadpoolctl.ThreadpoolController or None
+        None when threadpoolctl is not installed.
     """
     try:
         from threadpoolctl import ThreadpoolController

@@ -29,7 +29,13 @@ TARGET = 2.5
 
 
 def cli_command():
-    """The installed ``kdh-plan`` script beside this interpreter, else ``python -m kdh_kb``."""
+    """The command line that starts ``kdh-plan``.
+
+    Returns
+    -------
+    list of str
+        The installed ``kdh-plan`` script beside this interpreter, else ``python -m kdh_kb``.
+    """
     script = Path(sys.executable).with_name("kdh-plan")
     return [str(script)] if script.exists() else [sys.executable, "-m", "kdh_kb"]
 
@@ -37,8 +43,18 @@ def cli_command():
 def run_process(argv, threads=None, env=None):
     """Wall and CPU seconds (user + system) of one child process.
 
-    ``threads``: a BLAS thread count for it (default: none set, the CLI chooses); ``env``: variables to set
-    (a value None removes one) on top of this process's environment.
+    Parameters
+    ----------
+    argv : list of str
+    threads : int, optional
+        A BLAS thread count for it (default: none set, the CLI chooses).
+    env : dict, optional
+        Variables to set on top of this process's environment; a value None removes one.
+
+    Returns
+    -------
+    wall, cpu : float
+        Seconds.  A process that exits other than 0 raises RuntimeError with the end of its stderr.
     """
     child = {k: v for k, v in os.environ.items() if k not in BLAS_THREAD_VARS}
     if threads is not None:
@@ -59,9 +75,20 @@ def run_process(argv, threads=None, env=None):
 
 
 def best_processes(commands, rounds, env=None):
-    """{name: (best wall, best CPU)} over ``rounds`` rounds, the commands interleaved within each round.
+    """The best wall and CPU seconds of each command over ``rounds`` rounds, interleaved within each round.
 
-    ``commands``: {name: (argv, threads)} or {name: (argv, threads, env of its own)}; ``env``: for the rest.
+    Parameters
+    ----------
+    commands : dict
+        ``{name: (argv, threads)}`` or ``{name: (argv, threads, env of its own)}`` (see :func:`run_process`).
+    rounds : int
+    env : dict, optional
+        The environment changes of the commands without their own.
+
+    Returns
+    -------
+    dict
+        ``{name: (best wall, best CPU)}``.
     """
     best = {name: (float("inf"), float("inf")) for name in commands}
     for _ in range(rounds):
@@ -73,13 +100,32 @@ def best_processes(commands, rounds, env=None):
 
 def installed_bytecode(folder):
     """The environment of a child that keeps its compiled bytecode in ``folder``, as an installed package
-    has it (pip compiles at install); the first round compiles, and only the best round counts."""
+    has it (pip compiles at install); the first round compiles, and only the best round counts.
+
+    Parameters
+    ----------
+    folder : Path
+
+    Returns
+    -------
+    dict
+        Environment changes for :func:`run_process`.
+    """
     return {"PYTHONDONTWRITEBYTECODE": None, "PYTHONPYCACHEPREFIX": str(folder)}
 
 
 def in_process_plan(repeat):
-    """Best seconds of loading and planning the peg here, imports done: wall with one BLAS thread, wall with
-    one a CPU, and CPU time (user + system) with one."""
+    """Best seconds of loading and planning the peg in this process, its imports done.
+
+    Parameters
+    ----------
+    repeat : int
+
+    Returns
+    -------
+    one, default, cpu : float
+        Wall seconds with one BLAS thread and with one a CPU; CPU seconds (user + system) with one.
+    """
     from threadpoolctl import threadpool_limits
 
     from kdh_kb.documents.plan import plan_document
@@ -109,7 +155,17 @@ HEAVY = ("scipy.optimize", "scipy.spatial", "scipy.linalg", "scipy.sparse", "jso
 
 
 def heavy_imports(argv):
-    """The heavy libraries a fresh ``kdh-plan ARGV`` process has imported when it ends."""
+    """The heavy libraries a fresh ``kdh-plan ARGV`` process has imported when it ends.
+
+    Parameters
+    ----------
+    argv : list of str
+
+    Returns
+    -------
+    list of str
+        Names from ``HEAVY``.
+    """
     code = ("import sys\nfrom kdh_kb.cli.main import main\ncode = main(sys.argv[1:])\n"
             f"print(' '.join(m for m in {HEAVY!r} if m in sys.modules), file=sys.stderr)")
     done = subprocess.run([sys.executable, "-c", code, *argv], stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
@@ -119,7 +175,21 @@ def heavy_imports(argv):
 
 def batch_in_process(tmp, rounds, env):
     """Best wall seconds of ``kdh-plan batch sweep_peg_friction --kind plan --jobs 0`` (30 plans in one
-    process): the CLI's one BLAS thread, and the library's default (one a CPU)."""
+    process).
+
+    Parameters
+    ----------
+    tmp : path
+        A folder for the results file.
+    rounds : int
+    env : dict
+        Environment changes for the processes (see :func:`run_process`).
+
+    Returns
+    -------
+    one, default : float
+        With the CLI's one BLAS thread, and with the library's default (one a CPU).
+    """
     argv = cli_command() + ["batch", "sweep_peg_friction", "--kind", "plan", "--jobs", "0", "--overwrite",
                             "--quiet", "--out", str(Path(tmp) / "plans.jsonl")]
     t = best_processes({"one": (argv, None), "default": (argv, os.cpu_count() or 1)}, rounds, env)
@@ -127,7 +197,21 @@ def batch_in_process(tmp, rounds, env):
 
 
 def compared(what, value, baseline, baseline_what, unit="ms"):
-    """A row of a time (seconds) against its baseline, shown in ``unit``; ratio = value / baseline."""
+    """A bench row of a time against its baseline.
+
+    Parameters
+    ----------
+    what, baseline_what : str
+    value, baseline : float
+        Seconds.
+    unit : {"ms", "s"}
+        How the row shows them.
+
+    Returns
+    -------
+    dict
+        The row; its ratio is value / baseline.
+    """
     scale = {"ms": 1e3, "s": 1.0}[unit]
     return {"what": what, "value": value * scale, "unit": unit, "baseline": baseline * scale,
             "baseline_what": baseline_what, "ratio": value / baseline}
@@ -137,7 +221,18 @@ def compared(what, value, baseline, baseline_what, unit="ms"):
 def bench_startup(quick=False):
     """The peg plan through the CLI (fresh process) vs python -c "import numpy" plus the plan in this process
     (target: at most 2.5x); kdh-plan --help vs python -c pass; the gain of one BLAS thread (in-process plan,
-    CLI plan, 30 plans with --jobs 0)."""
+    CLI plan, 30 plans with --jobs 0).
+
+    Parameters
+    ----------
+    quick : bool
+        Fewer rounds.
+
+    Returns
+    -------
+    list of dict
+        The rows.
+    """
     import tempfile
 
     rounds = 2 if quick else 5

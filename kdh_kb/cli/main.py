@@ -99,6 +99,11 @@ def build_parser(commands=None):
         The commands whose modules are imported to register their full parsers; every other command is a
         stub that carries only its summary (enough for ``kdh-plan --help`` and for naming the nearest
         command).  None: all of them (for the tests and the docs, which read every option).
+
+    Returns
+    -------
+    argparse.ArgumentParser
+        With ``subcommands``: the full parsers by name.
     """
     parser = _Parser(prog="kdh-plan", description="Knowledge-based grasp planning for dextrous hands (kdh_kb). "
                                                   "'kdh-plan COMMAND --help' shows a command's options.")
@@ -120,12 +125,33 @@ def build_parser(commands=None):
 
 
 def command_of(argv):
-    """The command that ``argv`` names: its first word that is not an option (None: there is none)."""
+    """The command that ``argv`` names: its first word that is not an option.
+
+    Parameters
+    ----------
+    argv : list of str
+
+    Returns
+    -------
+    str or None
+        None when every word is an option.
+    """
     return next((word for word in argv if not word.startswith("-")), None)
 
 
 def parse(parser, argv):
-    """Parse ``argv``; options a sub-command does not know are its error (its usage, the nearest options)."""
+    """Parse ``argv``; options a sub-command does not know are its error (its usage, the nearest options).
+
+    Parameters
+    ----------
+    parser : argparse.ArgumentParser
+        From :func:`build_parser`.
+    argv : list of str
+
+    Returns
+    -------
+    argparse.Namespace
+    """
     args, extra = parser.parse_known_args(argv)
     if extra:
         parser.subcommands[args.command].error(f"unrecognized arguments: {' '.join(extra)}")
@@ -133,14 +159,35 @@ def parse(parser, argv):
 
 
 def main(argv=None) -> int:
-    """Run ``kdh-plan`` with ``argv`` (default: the command line) and one BLAS thread; returns the exit code."""
+    """Run ``kdh-plan`` with one BLAS thread.
+
+    Parameters
+    ----------
+    argv : list of str, optional
+        Default: the command line.
+
+    Returns
+    -------
+    int
+        The exit code: 0 success, 1 ran and found no answer, 2 bad input.
+    """
     argv = sys.argv[1:] if argv is None else list(argv)
     with one_blas_thread():       # entered before the command's module loads numpy
         return run(argv)
 
 
 def run(argv) -> int:
-    """Parse ``argv`` (importing only the named command's module), run the command, map errors to exit codes."""
+    """Parse ``argv`` (importing only the named command's module), run the command, map errors to exit codes.
+
+    Parameters
+    ----------
+    argv : list of str
+
+    Returns
+    -------
+    int
+        The exit code.
+    """
     parser = build_parser([command_of(argv)])
     try:
         args = parse(parser, argv)

@@ -94,7 +94,12 @@ OPTIMIZE_OPTIONS = {
 
 @cache
 def sweep_validators():
-    """The validators of a sweep spec and of its optimize options, built on first use."""
+    """The validators of a sweep spec and of its optimize options, built on first use.
+
+    Returns
+    -------
+    spec, options : jsonschema.Draft202012Validator
+    """
     import jsonschema
 
     return (jsonschema.Draft202012Validator(SWEEP_SCHEMA),

@@ -38,7 +38,12 @@ ON_SURFACE_RTOL = 1e-3   # a contact point may lie this far (relative to the obj
 
 @cache
 def task_validator():
-    """The task-file schema's validator, built on first use (jsonschema is imported where it is needed)."""
+    """The task-file schema's validator, built on first use (jsonschema is imported where it is needed).
+
+    Returns
+    -------
+    jsonschema.Draft202012Validator
+    """
     import jsonschema
 
     return jsonschema.Draft202012Validator(TASK_SCHEMA)
