@@ -34,71 +34,102 @@ def random_max_min(seed, ndim=6, rows=60):
     return A, rng.normal(size=rows) - 3.0, np.linalg.norm(A, axis=1)
 
 
-def _best_of(fn, rounds):
+def _best_of(fn, rounds, clock=time.perf_counter):
     best, out = np.inf, None
     for _ in range(rounds):
-        t0 = time.perf_counter()
+        t0 = clock()
         out = fn()
-        best = min(best, time.perf_counter() - t0)
+        best = min(best, clock() - t0)
     return best, out
 
 
 def _vectorised_vs_serial(A, b, s, R, n, rounds):
     from kdh_kb.optimization.constraints import margin_function
     from kdh_kb.optimization.hooke_jeeves import hooke_jeeves
-    from kdh_kb.optimization.hooke_jeeves_batch import hooke_jeeves_many, margin_values, scaled_rows
+    from kdh_kb.optimization.hooke_jeeves_batch import MarginRows, hooke_jeeves_many, scaled_rows
 
     A_s, b_s = scaled_rows(A, b, s)
     X0 = np.random.default_rng(0).uniform(-R, R, size=(n, A.shape[1]))
     kw = dict(step=R / 4, tol=1e-9 * R, max_iter=5000)
     f = margin_function(A, b, s)
     t_serial, ends = _best_of(lambda: [hooke_jeeves(f, x0, **kw).value for x0 in X0], rounds)
-    t_many, many = _best_of(lambda: hooke_jeeves_many(lambda X: margin_values(A_s, b_s, X), X0, **kw), rounds)
+    t_many, many = _best_of(lambda: hooke_jeeves_many(MarginRows(A_s, b_s), X0, **kw), rounds)
     same = bool(np.allclose(ends, many.value, rtol=1e-9, atol=0))
     return {"what": f"peg: {n} starts, vectorised in one call (vs one after another; same end values: {same})",
             "value": t_many * 1e3, "unit": "ms", "baseline": t_serial * 1e3,
             "baseline_what": f"{n} serial Hooke-Jeeves runs", "ratio": t_serial / t_many}
 
 
-def _pools(A, b, s, R, n, rounds, label="peg", max_iter=5000):
-    """2 worker processes against 1 on the same n starts (pools started and warmed before the clock)."""
+def _where_the_time_goes(A, b, s, R, rounds):
+    """The vectorised search's cost split into what every call pays whatever the number of starts (one array
+    operation per move: 1 start alone) and what each start adds, and a warm worker's round trip: the ratio
+    2 processes can reach on 32 starts is bounded by T(32) / T(16) in one process."""
+    from concurrent.futures import ProcessPoolExecutor
+
+    from kdh_kb.optimization.hooke_jeeves_batch import MarginRows, hooke_jeeves_many, scaled_rows
+
+    F = MarginRows(*scaled_rows(A, b, s))
+    X0 = np.random.default_rng(0).uniform(-R, R, size=(32, A.shape[1]))
+    kw = dict(step=R / 4, tol=1e-9 * R, max_iter=5000)
+    t = {m: _best_of(lambda m=m: hooke_jeeves_many(F, X0[:m], **kw), rounds + 2, time.process_time)[0]
+         for m in (1, 16, 32)}        # CPU time: one process's work, less disturbed by others on the cores
+    with ProcessPoolExecutor(max_workers=1) as pool:
+        pool.submit(int).result()
+        t_trip = _best_of(lambda: pool.submit(int).result(), 10)[0]
+    return [{"what": "peg: the vectorised search of 1 start, CPU time (what every call pays: array operations "
+                     "per move whatever the number of starts)",
+             "value": t[1] * 1e3, "unit": "ms"},
+            {"what": "peg: each further start, CPU time ((T(32) - T(1)) / 31)",
+             "value": (t[32] - t[1]) / 31 * 1e3, "unit": "ms"},
+            {"what": "peg: a round trip to a warm worker process (an empty task)", "value": t_trip * 1e3, "unit": "ms"},
+            {"what": "peg: 16 starts against 32 in one process, CPU time (the most 2 processes can gain on 32 starts)",
+             "value": t[16] * 1e3, "unit": "ms", "baseline": t[32] * 1e3, "baseline_what": "32 starts",
+             "ratio": t[32] / t[16]}]
+
+
+def _interleaved(runs, warm, rounds):
+    """Best wall time and output of each named run, the runs taken in turn every round (a change in the
+    machine's load then touches all of them alike); ``warm`` runs once each first (imports, first task)."""
+    for fn in warm.values():
+        fn()
+    best, out = dict.fromkeys(runs, np.inf), {}
+    for _ in range(rounds):
+        for key, fn in runs.items():
+            t0 = time.perf_counter()
+            out[key] = fn()
+            best[key] = min(best[key], time.perf_counter() - t0)
+    return best, out
+
+
+def _backends(client, skipped, A, b, s, R, n, rounds, label="peg", max_iter=5000, dask=True):
+    """2 worker processes against 1, and a local Dask cluster of 2 processes against the 2-process pool, on
+    the same n starts, the pools and the cluster warmed before the clock."""
     from kdh_kb.optimization.parallel_search import parallel_hooke_jeeves, process_pool
 
-    kw = dict(center=np.zeros(A.shape[1]), half_width=R, starts=n, seed=0, max_iter=max_iter)
-    t, v = {}, {}
-    for k in (1, 2):
-        pool = process_pool(k)
-        parallel_hooke_jeeves(A, b, s, pool=pool, workers=k, **kw)            # warm: imports, first task
-        t[k], out = _best_of(lambda p=pool, k=k: parallel_hooke_jeeves(A, b, s, pool=p, workers=k, **kw), rounds)
-        v[k] = out["value"]
-    row = {"what": f"{label}: {n} starts, 2 worker processes (vs 1; same answer: {v[1] == v[2]})",
-           "value": t[2] * 1e3, "unit": "ms", "baseline": t[1] * 1e3, "baseline_what": "1 worker process",
-           "ratio": t[1] / t[2]}
-    return row, t[2], v[2]
+    def search(where, starts=n, budget=max_iter):
+        return lambda: parallel_hooke_jeeves(A, b, s, center=np.zeros(A.shape[1]), half_width=R, seed=0,
+                                             starts=starts, max_iter=budget, **where)
 
-
-def _dask(A, b, s, R, n, rounds, t_pool, v_pool, label="peg", max_iter=5000):
-    """A local Dask cluster of 2 processes against the 2-process pool on the same n starts."""
-    from kdh_kb.optimization.parallel_search import parallel_hooke_jeeves
-    try:
-        from kdh_kb.batch.backends import dask_client
-
-        client, cluster = dask_client(local=2)
-    except BatchError as exc:     # the dask extra is missing: say so, run the rest
-        return {"what": f"Dask: skipped ({exc})", "value": float("nan"), "unit": "-"}
-    kw = dict(center=np.zeros(A.shape[1]), half_width=R, starts=n, seed=0, max_iter=max_iter, workers=2)
-    try:
-        parallel_hooke_jeeves(A, b, s, client=client, **kw)
-        t_dask, out = _best_of(lambda: parallel_hooke_jeeves(A, b, s, client=client, **kw), rounds)
-    finally:
-        client.close()
-        cluster.close()
-    return {"what": f"{label}: {n} starts, local Dask cluster of 2 processes (vs the 2-process pool; same answer: "
-                    f"{out['value'] == v_pool})", "value": t_dask * 1e3, "unit": "ms", "baseline": t_pool * 1e3,
-            "baseline_what": "2-process pool", "ratio": t_pool / t_dask}
+    where = {1: dict(pool=process_pool(1), workers=1), 2: dict(pool=process_pool(2), workers=2)}
+    if dask and client is not None:
+        where["dask"] = dict(client=client, workers=2)
+    t, out = _interleaved({k: search(w) for k, w in where.items()},
+                          {k: search(w, starts=1, budget=1) for k, w in where.items()}, rounds)
+    same = out[1]["value"] == out[2]["value"]
+    rows = [{"what": f"{label}: {n} starts, 2 worker processes (vs 1; same answer: {same})", "value": t[2] * 1e3,
+             "unit": "ms", "baseline": t[1] * 1e3, "baseline_what": "1 worker process", "ratio": t[1] / t[2]}]
+    if "dask" in where:
+        rows.append({"what": f"{label}: {n} starts, local Dask cluster of 2 processes (vs the 2-process pool; same "
+                             f"answer: {out['dask']['value'] == out[2]['value']})", "value": t["dask"] * 1e3,
+                     "unit": "ms", "baseline": t[2] * 1e3, "baseline_what": "2-process pool",
+                     "ratio": t[2] / t["dask"]})
+    elif dask:
+        rows.append(skipped)
+    return rows
 
 
 def _approach_table(quick):
+    """The best of 16 ... 1024 seeded starts against the LP optimum (each set holds the smaller ones)."""
     from kdh_kb.optimization.lp import margin_lp
     from kdh_kb.optimization.parallel_search import parallel_hooke_jeeves
 
@@ -111,28 +142,43 @@ def _approach_table(quick):
                                     optimum=opt, max_iter=1000)
         dt = time.perf_counter() - t0
         rows.append({"what": f"random ndim 6, LP optimum {opt:.6g}: gap of the best of {out['starts']} starts "
-                             f"({out['stalled']} stalled; {dt / out['starts'] * 100 * 1e3:.0f} ms per 100 starts)",
+                             f"({out['stalled']} stalled, {out['budget_spent']} out of budget; "
+                             f"{dt / out['starts'] * 100 * 1e3:.0f} ms per 100 starts)",
                      "value": out["gap"], "unit": "-"})
     return rows
 
 
+def _local_dask():
+    """A local Dask cluster of 2 processes, or the reason there is none."""
+    try:
+        from kdh_kb.batch.backends import dask_client
+
+        return dask_client(local=2), None
+    except BatchError as exc:     # the dask extra is missing: say so, run the rest
+        return (None, None), {"what": f"Dask: skipped ({exc})", "value": float("nan"), "unit": "-"}
+
+
 @bench_case("parallel-search")
 def bench_parallel_search(quick=False):
-    """Section 8's parallel Hooke-Jeeves: the vectorised search of many starts against serial runs, 2 worker
-    processes against 1, Dask against the process pool, and the gap to the LP optimum as starts grow."""
+    """Section 8's parallel Hooke-Jeeves: the vectorised search of many starts against serial runs, where its
+    time goes, 2 worker processes against 1 and Dask against the process pool (on the peg and on a search
+    large enough for processes to pay), and the gap to the LP optimum as starts grow."""
+    from kdh_kb.optimization.parallel_search import close_pools
+
     A, b, s = _peg_rows()
     norms = np.linalg.norm(A, axis=1)
     R = float(np.max(np.abs(b) / np.where(norms > 0, norms, np.inf)))     # the farthest row plane: the box
     rounds = 1 if quick else 3
-    rows = [_vectorised_vs_serial(A, b, s, R, 32, rounds)]
-    rows.append(_pools(A, b, s, R, 32, rounds)[0])
-    # a search large enough for processes to pay: the random problem, many starts
-    A6, b6, s6 = random_max_min(11)
-    n = 128 if quick else 1024
-    row, t_pool, v_pool = _pools(A6, b6, s6, 5.0, n, 1, "random ndim 6", max_iter=1000)
-    rows += [row, _dask(A6, b6, s6, 5.0, n, 1, t_pool, v_pool, "random ndim 6", max_iter=1000)]
-    from kdh_kb.optimization.parallel_search import close_pools
-
-    close_pools()
-    rows += _approach_table(quick)
-    return rows
+    rows = [_vectorised_vs_serial(A, b, s, R, 32, rounds)] + _where_the_time_goes(A, b, s, R, rounds)
+    (client, cluster), skipped = _local_dask()
+    try:
+        rows += _backends(client, skipped, A, b, s, R, 32, rounds + 2)
+        rows += _backends(client, skipped, A, b, s, R, 128 if quick else 512, rounds, dask=False)  # where they pay
+        rows += _backends(client, skipped, *random_max_min(11), 5.0, 128 if quick else 1024, 1, "random ndim 6",
+                          max_iter=1000)
+    finally:
+        close_pools()
+        if client is not None:
+            client.close()
+            cluster.close()
+    return rows + _approach_table(quick)
