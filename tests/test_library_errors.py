@@ -14,8 +14,10 @@ from kdh_kb.models.contact import friction_constraints
 from kdh_kb.models.grasp import Contact, Grasp
 from kdh_kb.models.kdh import kdh_finger, kdh_hand
 from kdh_kb.models.kinematics import Hand
-from kdh_kb.motion.moves import ForceSolver, Simulator, simulate
-from kdh_kb.motion.rolling import RollingContact, RollingHand
+from kdh_kb.motion.rolling import RollingContact
+from kdh_kb.motion.rolling_hand import RollingHand
+from kdh_kb.motion.simulator import Simulator, simulate
+from kdh_kb.motion.step_forces import ForceSolver
 from kdh_kb.optimization.hooke_jeeves import hooke_jeeves
 from kdh_kb.optimization.optimize import optimize
 from kdh_kb.planning import grasp_planning as gp
@@ -137,7 +139,7 @@ def test_a_wrench_outside_the_range_of_G_is_infeasible_for_every_method():
 def test_a_determinate_grasp_ndim_0_is_solved_not_called_unbounded():
     """Six P contacts of a 3-2-1 fixture: rank 6, ndim 0, f = f_p is fixed.  Closed form: f_p below, so the
     margin is the smallest push 0.5 (every limit f_max - |f_z| is larger) whatever the distance or solver."""
-    from kdh_kb.optimization.optimize import unbounded_message
+    from kdh_kb.optimization.result import unbounded_message
 
     fixture = [([5, 0, -5], [0, 0, -1]), ([-5, 4, -5], [0, 0, -1]), ([-5, -4, -5], [0, 0, -1]),
                ([-5, 3, 0], [-1, 0, 0]), ([-5, -3, 0], [-1, 0, 0]), ([0, -5, 0], [0, -1, 0])]

@@ -20,9 +20,16 @@ import numpy as np
 
 from kdh_kb.errors import KdhError
 from kdh_kb.math.centroid import hull_centroid
-from kdh_kb.models.contact import cone_margins
-from kdh_kb.planning.rule1 import (RULE1_METHODS, applicable_grasp_forces, applicable_mask,  # noqa: F401
-                                   lambda_bounds, line_cone_interval)
+from kdh_kb.math.hull import extreme_groups
+from kdh_kb.models.contact import cone_margins, smallest_cone_distance
+from kdh_kb.planning.rule1 import (  # noqa: F401
+    RULE1_METHODS,
+    applicable_grasp_forces,
+    applicable_mask,
+    lambda_bounds,
+    line_cone_interval,
+)
+from kdh_kb.planning.rule1_exact import FOUND_RTOL, solve_vertices
 
 DEFAULTS = {"eps0": 0.01, "omega0": 0.0, "grid": 41, "budget": 400_000, "refine": 0,
             "interval_when_unstable": True, "max_bisection_steps": 200,
@@ -84,16 +91,8 @@ def constraint_keys(c):
 
 
 def min_margin(c, f):
-    """min of ``margins_of(c, f)`` written out (the hot loop of the Psi matrix); array (...)."""
-    if c.model == "P":
-        push = -f[..., 0]
-        return np.minimum(push, c.f_max - np.abs(f[..., 0]))
-    push = -f[..., 2]
-    side = (c.mu_t * push - np.hypot(f[..., 0], f[..., 1])) / np.sqrt(1.0 + c.mu_t**2)
-    low = np.minimum(np.minimum(side, c.f_max - np.abs(f[..., 2])), push)
-    if c.model == "SF":
-        low = np.minimum(low, (c.mu_n * push - np.abs(f[..., 3])) / np.sqrt(1.0 + c.mu_n**2))
-    return low
+    """min of ``margins_of(c, f)`` (the hot loop of the Psi matrix); array (...)."""
+    return smallest_cone_distance(c.model, f, c.mu_t, c.mu_n, c.f_max)
 
 
 def signed_margin(grasp, F):
@@ -151,17 +150,6 @@ def check_settings(settings):
 
 
 # ------------------------------------------------------------------------------------------------
-def distinct_vertices(W):
-    """Distinct rows of W in order of first appearance: (W_d (V, 6), weights (V,), index (K,) into W_d)."""
-    W = np.asarray(W, float)
-    _, first, inverse, counts = np.unique(np.round(W, 9), axis=0, return_index=True, return_inverse=True,
-                                          return_counts=True)
-    order = np.argsort(first)
-    rank = np.empty_like(order)
-    rank[order] = np.arange(len(order))
-    return W[first[order]], counts[order].astype(float), rank[inverse.ravel()]
-
-
 @dataclass
 class Search:
     """One search over the manipulation force area (Rules 2 and 3): per-vertex answers and their mean."""
@@ -205,20 +193,32 @@ class PlanningProblem:
 
     # mapping forward ------------------------------------------------------------------------------
     def map_forward(self):
-        """f_p^k = G* (-w_ext^k) for the distinct vertices; returns their number V."""
-        self.W_d, self.weights, self.index = distinct_vertices(self.W)
-        self.F_p = self.grasp.manipulation_force(self.W_d)                 # (V, m)
-        return len(self.W_d)
+        """f_p^k = G* (-w_ext^k) for the distinct extreme points of the mapped force area; returns their number V.
+
+        Psi is concave in f (a minimum of concave margins), so min_k Psi(f_p^k + f_h) over the whole area is
+        taken at its extreme points: a vertex inside the mapped area (``index`` -1) can bind no constraint
+        and takes no part in the searches.
+        """
+        F_all = self.grasp.manipulation_force(self.W)
+        keep, self.weights, self.index = extreme_groups(F_all)
+        self.W_d, self.F_p = self.W[keep], F_all[keep]                      # (V, 6), (V, m)
+        return len(keep)
 
     # Rule 1 ---------------------------------------------------------------------------------------
     def enumerate_applicable(self):
-        """Candidates Lambda (C, ndim), Omega (C,) and the Psi matrix (C, V); returns C.
+        """Candidates Lambda (C, ndim), Omega (C,) and the Psi matrix (C, V); returns C (``rule1: exact``: none
+        are enumerated, only the LP bounds are kept, and 1 is returned: the applicable set is never empty).
 
         The Psi matrix is kept when it fits half of the memory cap (``planner.memory_mb``, default 256 MB) and
         computed again block by block for every search otherwise; blocks of candidates are sized so that
         the (block, V, m) temporaries fit the cap too, whatever the number of vertices.
         """
         s = self.settings
+        if s["rule1"] == "exact":        # nothing enumerated: every search is a convex program per vertex
+            self.Lam, self.Psi = np.zeros((0, self.grasp.ndim)), None
+            self.enum_info = {"bounds": lambda_bounds(self.grasp), "grid": int(s["grid"]), "outer": 0,
+                              "outer_nonempty": 0, "method": "exact", "psi_matrix": "none"}
+            return 1                     # the applicable set is convex and holds f_h = 0 (every cone's apex)
         self.Lam, self.enum_info = applicable_grasp_forces(self.grasp, int(s["grid"]), int(s["budget"]),
                                                            s["rule1"])
         C, V = len(self.Lam), len(self.W_d)
@@ -255,6 +255,10 @@ class PlanningProblem:
         """
         if kind not in ("stability", "security"):
             raise KdhError(f"unknown search kind {kind!r}")
+        if self.settings["rule1"] == "exact":
+            sid = len(self.searches) + 1
+            self.searches[sid] = Search(sid, kind, float(threshold), *self._exact_search(kind, threshold))
+            return sid
         V = len(self.W_d)
         best, top = np.zeros(V, int), np.full(V, -np.inf)
         for a, P in self.psi_blocks():           # argmax over all candidates, the first of equal scores
@@ -275,6 +279,34 @@ class PlanningProblem:
         sid = len(self.searches) + 1
         self.searches[sid] = Search(sid, kind, float(threshold), lam_k, found, value_k)
         return sid
+
+    def _exact_search(self, kind, threshold):
+        """Rule 2 at every vertex by its convex program (``rule1_exact``), judged by Psi and Omega recomputed
+        from the forces: (lam_k (V, ndim), found (V,), value_k (V,)).  A program's closure may put an
+        answer on its bound, so the bound is met to ``FOUND_RTOL`` of f_max."""
+        g = self.grasp
+        V = len(self.F_p)
+        lam_k, value_k = np.full((V, g.ndim), np.nan), np.full(V, np.nan)
+        tol = FOUND_RTOL * max(c.f_max for c in g.contacts)
+        bound = omega_max(g) - threshold if kind == "stability" else threshold
+        for k, lam in enumerate(solve_vertices(g, self.F_p, kind, bound)):
+            if lam is None or not applicable_mask(g, lam[None], tol=tol)[0]:
+                continue
+            f_h = g.N @ lam
+            P, O = float(psi(g, self.F_p[k] + f_h)), float(omega(g, f_h))
+            if kind == "stability" and P > 0.0 and O >= threshold - tol:
+                lam_k[k], value_k[k] = lam, P
+            elif kind == "security" and P >= threshold - tol and O > 0.0:
+                lam_k[k], value_k[k] = lam, O
+        return lam_k, np.isfinite(value_k), value_k
+
+    def closest_at(self, k):
+        """The applicable lambda with the largest signed margin at distinct vertex k: the best candidate (grid) or
+        the exact optimum (``rule1: exact``); lambda (ndim,)."""
+        g = self.grasp
+        if self.settings["rule1"] == "exact":      # never infeasible: lambda = 0 meets every row (t is free)
+            return solve_vertices(g, self.F_p[k], "closest")[0]
+        return self.Lam[int(np.argmax(signed_margin(g, self.F_p[k] + self.Lam @ g.N.T)))]
 
     def _refine(self, kind, threshold, lam_k, value_k, found):
         """Local pattern refinement of each per-vertex answer (``refine`` halvings of the grid step)."""
@@ -335,8 +367,7 @@ class PlanningProblem:
         if lam is None:
             # the applicable candidate that comes closest at this vertex (largest signed margin), and
             # the constraint it breaks or touches
-            c_best = int(np.argmax(signed_margin(g, self.F_p[k] + self.Lam @ g.N.T)))
-            lam = self.Lam[c_best]
+            lam = self.closest_at(k)
             out["best_single_psi"] = float(psi(g, self.F_p[k] + g.N @ lam))
         f = self.F_p[k] + g.N @ lam
         # the contact and constraint with the smallest signed margin: broken (< 0) or binding (>= 0)
@@ -351,6 +382,9 @@ class PlanningProblem:
 
     def best_single_stability(self):
         """min_k max_c Psi[c, k]: no common grasp force can be more stable than this (interval bound)."""
+        if self.settings["rule1"] == "exact":
+            lam = np.array(solve_vertices(self.grasp, self.F_p, "closest"))
+            return float(psi(self.grasp, self.F_p + lam @ self.grasp.N.T).min())
         if len(self.Lam) == 0:
             return 0.0
         return float(np.max([P.max(axis=0) for _, P in self.psi_blocks()], axis=0).min())
