@@ -107,11 +107,11 @@ def test_a_solver_that_stops_is_not_taken_for_no_grasp_force(monkeypatch):
     """Rule 2 may say "no applicable grasp force" only when the program is proved infeasible; a solver that
     stops for another reason is an error that names the search and the way out."""
     from kdh_kb.errors import KdhError
-    from kdh_kb.planning import rule1_exact
+    from kdh_kb.optimization import socp
 
     p = problem(load_task_text(TWO_FINGERS), rule1="exact")
     assert not p.searches[p.single_search("security", 1e6)].found.any()           # proved infeasible
-    monkeypatch.setattr(rule1_exact, "solve_socp", lambda *a, **k: ("MaxIterations", None, 0, 0.0, {}))
+    monkeypatch.setattr(socp, "solve_socp", lambda *a, **k: ("MaxIterations", None, 0, 0.0, {}))
     with pytest.raises(KdhError, match="stability search, exact.*MaxIterations.*planner.rule1: nested"):
         p.single_search("stability", 0.0)
 

@@ -24,7 +24,6 @@ from __future__ import annotations
 import numpy as np
 
 from kdh_kb.errors import KdhError
-from kdh_kb.optimization.socp import solve_socp
 
 FOUND_RTOL = 1e-9     # a recomputed criterion may miss its closed bound by this much of f_max (solver accuracy)
 
@@ -118,6 +117,8 @@ def solve_vertices(grasp, F_p, kind, bound=0.0):
 
     Raises KdhError when the solver stops without either answer: "no grasp force" is said only when the
     solver proved it."""
+    from kdh_kb.optimization.socp import solve_socp  # here: Clarabel and scipy.sparse load only for rule1: exact
+
     A, c, E, cones, q = vertex_program(grasp, kind, bound)
     scale = max(ct.f_max for ct in grasp.contacts)
     out = []
