@@ -13,6 +13,7 @@ nav:
   - Pictures: pictures.md
   - Batch: batch.md
   - Layout: layout.md
+  - Start-up and threads: startup.md
 plugins:
   - search
   - mkdocstrings:

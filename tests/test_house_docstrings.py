@@ -53,7 +53,6 @@ WAITING = {
     "kdh_kb/cli/export.py": 2,
     "kdh_kb/cli/forces.py": 3,
     "kdh_kb/cli/grasp.py": 4,
-    "kdh_kb/cli/main.py": 3,
     "kdh_kb/cli/optimize.py": 3,
     "kdh_kb/cli/plan.py": 2,
     "kdh_kb/cli/plot.py": 3,
