@@ -24,6 +24,7 @@ import mujoco
 import numpy as np
 
 from kdh_kb.errors import KdhError
+from kdh_kb.math.rigid import cross3
 from kdh_kb.models.contact import normal_columns
 from kdh_kb.physics.scene import SceneSettings, build_mjcf
 from kdh_kb.physics.verify import Timing, Tolerances
@@ -51,11 +52,6 @@ class VertexRun:
     culprit: str | None = None
     reason: str = ""
     extra: dict = field(default_factory=dict)
-
-
-def cross3(a, b):
-    """a x b of two 3-vectors (np.cross costs ten times more on single vectors)."""
-    return np.array([a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]])
 
 
 def smoothstep(s):
