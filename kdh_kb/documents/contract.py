@@ -117,12 +117,13 @@ def nan_paths(x, path="", limit=5):
     return out
 
 
-def refuse_nan_success(doc, where=None):
+def refuse_nan_success(doc, find_nans=nan_paths):
     """A document that claims success while holding a NaN number claims what was not computed: it becomes a
-    failure naming where the NaN is (``success`` False, ``reason``, ``nan_at``).  ``where``: the NaN places
-    when the caller found them (a document whose steps are not in memory), else :func:`nan_paths`."""
+    failure naming where the NaN is (``success`` False, ``reason``, ``nan_at``).  ``find_nans(doc)``: the NaN
+    places, looked for only in a document that claims success (:func:`nan_paths`; a document whose steps are
+    not in memory passes its own finder)."""
     if isinstance(doc, dict) and doc.get("success") is True:
-        where = nan_paths(doc) if where is None else where
+        where = find_nans(doc)
         if where:
             doc["success"] = False
             doc["reason"] = (f"the computation produced a non-finite number (NaN) at {', '.join(where)}: the answer "

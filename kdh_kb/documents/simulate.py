@@ -60,7 +60,7 @@ def simulate_document(task, *, steps=None, writers=(), **opts):
     })
     if res.insertions:
         doc["insertions"] = res.insertions
-    return refuse_nan_success(doc, nan_places(doc))
+    return refuse_nan_success(doc, nan_places)
 
 
 def simulation_verdict(events, force_method, insertions=()):

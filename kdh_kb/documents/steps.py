@@ -113,6 +113,6 @@ def write_document(doc, fp):
     """Write ``doc`` to ``fp`` as :func:`kdh_kb.documents.contract.dumps` writes it (the same text), the
     steps of a :class:`StepSpool` read back one record at a time; a success holding a NaN is turned into a
     failure first."""
-    refuse_nan_success(doc, nan_places(doc))
+    refuse_nan_success(doc, nan_places)
     out = {str(k): v if isinstance(v, StepSpool) else jsonable(v) for k, v in doc.items()}
     json.dump(out, fp, indent=1, allow_nan=False)
