@@ -126,7 +126,7 @@ WAITING = {
     "kdh_kb/peg/insertion.py": 15,
     "kdh_kb/peg/modes.py": 6,
     "kdh_kb/physics/scene.py": 8,
-    "kdh_kb/physics/simulate.py": 13,
+    "kdh_kb/physics/simulate.py": 12,
     "kdh_kb/physics/verify.py": 11,
     "kdh_kb/planning/grasp_planning.py": 19,
     "kdh_kb/planning/joint_torques.py": 2,
