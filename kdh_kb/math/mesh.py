@@ -31,7 +31,21 @@ def _unit_rows(X):
 
 
 def closest_points_on_triangles(tri, p):
-    """Closest point of every triangle ``tri`` (F, 3, 3) to the point ``p`` (3,): (F, 3) (Ericson 5.1.5)."""
+    """Closest point of every triangle to one point (Ericson, Real-Time Collision Detection, 5.1.5).
+
+    Parameters
+    ----------
+    tri : (F, 3, 3) array
+        Triangles, one row of three corner points each (length units).
+    p : (3,) array
+        The query point, in the triangles' frame.
+
+    Returns
+    -------
+    (F, 3) array
+        The closest point of each triangle (in its face, on an edge or at a corner); a degenerate triangle
+        may give nan in its row.
+    """
     a, b, c = tri[:, 0], tri[:, 1], tri[:, 2]
     ab, ac, ap = b - a, c - a, p - a
     d1, d2 = np.einsum("ij,ij->i", ab, ap), np.einsum("ij,ij->i", ac, ap)
@@ -57,7 +71,25 @@ def closest_points_on_triangles(tri, p):
 
 
 def corner_normals(vertices, faces, crease_deg=30.0):
-    """Per-face corner normals (F, 3, 3): angle-weighted face normals around each corner within the crease."""
+    """Per-face corner normals: Max-weighted face normals around each corner, within the crease angle.
+
+    Parameters
+    ----------
+    vertices : (V, 3) array
+        Mesh vertices.
+    faces : (F, 3) int array
+        Vertex indices of each triangle, counter-clockwise seen from outside.
+    crease_deg : float
+        Faces whose normal differs from the triangle's own by more than this angle (degrees) are left out of
+        its corner normals, so sharp edges keep their face normals.
+
+    Returns
+    -------
+    corner : (F, 3, 3) array
+        Unit corner normal of each face's three corners (row k: corner k).
+    n_face : (F, 3) array
+        Unit face normals.
+    """
     tri = vertices[faces]
     n_face = _unit_rows(np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0]))
     weights = np.empty((len(faces), 3))      # Max's weights |e1 x e2| / (|e1|^2 |e2|^2) at each corner
@@ -106,7 +138,22 @@ class MeshSurface(Surface):
         return float(np.ptp(self.vertices, axis=0).max())
 
     def closest(self, point):
-        """(closest point (3,), face index, barycentric coordinates (3,)) on the mesh."""
+        """Closest point of the mesh to ``point``.
+
+        Parameters
+        ----------
+        point : (3,) array_like
+            Query point in the object frame.
+
+        Returns
+        -------
+        c : (3,) array
+            Closest point on the mesh.
+        face : int
+            Index of the triangle it lies on.
+        bary : (3,) array
+            Its barycentric coordinates in that triangle (non-negative, summing to 1).
+        """
         p = np.asarray(point, float)
         c = closest_points_on_triangles(self._tri, p)
         d2 = np.einsum("ij,ij->i", c - p, c - p)
@@ -118,36 +165,119 @@ class MeshSurface(Surface):
         return c[f], f, bary / bary.sum()
 
     def normal_at(self, face, bary):
-        """Phong normal: the barycentric mix of the face's corner normals, normalised."""
+        """Phong normal: the barycentric mix of the face's corner normals, normalised.
+
+        Parameters
+        ----------
+        face : int
+            Triangle index.
+        bary : (3,) array
+            Barycentric coordinates in that triangle.
+
+        Returns
+        -------
+        (3,) array
+            Unit outward normal in the object frame.
+        """
         n = bary @ self._corner_n[face]
         return n / np.linalg.norm(n)
 
     # the Surface protocol (u = a point of the mesh)
     def parameters_of(self, point):
+        """Parameters of the mesh point closest to ``point`` (a mesh point is its own parameter).
+
+        Parameters
+        ----------
+        point : (3,) array_like
+            Point in the object frame.
+
+        Returns
+        -------
+        (3,) array
+            The closest point on the mesh.
+        """
         return self.closest(point)[0]
 
     def point(self, u):
+        """The point of parameter ``u`` (the identity: u is the point).
+
+        Parameters
+        ----------
+        u : (3,) array_like
+            A point of the mesh.
+
+        Returns
+        -------
+        (3,) array
+            ``u`` as floats.
+        """
         return np.asarray(u, float)
 
     def normal(self, u):
+        """Phong normal at the mesh point closest to ``u``.
+
+        Parameters
+        ----------
+        u : (3,) array_like
+            A point of the mesh (or near it).
+
+        Returns
+        -------
+        (3,) array
+            Unit outward normal (:meth:`normal_at` of the closest face).
+        """
         _, f, bary = self.closest(u)
         return self.normal_at(f, bary)
 
     def frame(self, u):
-        """Contact frame: z the normal, x along e_z x n (as the Gauss frames of spheres and cylinders about
-        z, so friction pyramids line up with the primitive's), x along e_x where n is parallel to e_z."""
+        """Contact frame at ``u``: z the normal, x along e_z x n (as the Gauss frames of spheres and cylinders about
+        z, so friction pyramids line up with the primitive's), x along e_x where n is parallel to e_z.
+
+        Parameters
+        ----------
+        u : (3,) array_like
+            A point of the mesh.
+
+        Returns
+        -------
+        (3, 3) array
+            Columns x, y, z of the frame in the object frame.
+        """
         n = self.normal(u)
         x = np.cross([0.0, 0.0, 1.0], n)
         return frame_from_normal(n, x if np.linalg.norm(x) > 1e-9 else [1.0, 0.0, 0.0])
 
     def distance(self, point):
-        """Signed distance (outside > 0): the offset from the closest point along the face normal's side."""
+        """Signed distance (outside > 0): the offset from the closest point, signed by the side of its face normal.
+
+        Parameters
+        ----------
+        point : (3,) array_like
+            Point in the object frame.
+
+        Returns
+        -------
+        float
+            Distance in length units.
+        """
         p = np.asarray(point, float)
         c, f, _ = self.closest(p)
         d = float(np.linalg.norm(p - c))
         return d if (p - c) @ self.face_normals[f] >= 0 else -d
 
     def jacobian_point(self, u):
+        """A mesh has no point Jacobian (no second-order geometry); ``jacobian_normal`` is the same method.
+
+        Parameters
+        ----------
+        u : (3,) array_like
+            A point of the mesh (unused).
+
+        Raises
+        ------
+        MeshCurvatureError
+            Always: rolling on a mesh is not supported.
+        """
         raise MeshCurvatureError("a mesh surface has no curvature: rolling on a mesh is not supported")
 
     jacobian_normal = jacobian_point

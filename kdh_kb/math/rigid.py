@@ -85,8 +85,20 @@ def skew(r):
 
 
 def cross3(a, b):
-    """a x b for two 3-vectors (numpy's cross costs ~20 us of axis handling on such small arrays), shape (3,).
+    """a x b for two 3-vectors (numpy's cross costs ~20 us of axis handling on such small arrays).
 
+    Parameters
+    ----------
+    a, b : (3,) array
+        The two vectors.
+
+    Returns
+    -------
+    (3,) array
+        Their cross product.
+
+    Examples
+    --------
     >>> cross3(np.array([1.0, 0.0, 0.0]), np.array([0.0, 1.0, 0.0]))
     array([0., 0., 1.])
     """

@@ -74,7 +74,20 @@ def _tangent(t, n):
 
 
 def gauss_x(n, J_r):
-    """The x axes (..., 3) of the Gauss frames of :func:`gauss_frames`."""
+    """The x axes of the Gauss frames of :func:`gauss_frames`.
+
+    Parameters
+    ----------
+    n : (..., 3) array_like
+        Unit outward normals.
+    J_r : (..., 3, 2) array
+        Point Jacobians dr/du.
+
+    Returns
+    -------
+    (..., 3) array
+        Unit x axes: dr/du1 projected into the tangent plane, or (dr/du2 projected) x n at a pole.
+    """
     n = np.asarray(n, dtype=float)
     t = J_r[..., :, 0]
     x = t - (t * n).sum(axis=-1)[..., None] * n
@@ -87,9 +100,21 @@ def gauss_x(n, J_r):
 
 
 def gauss_frames(n, J_r):
-    """Gauss frames from unit normals n (..., 3) and point Jacobians J_r (..., 3, 2): x = dr/du1 projected
-    into the tangent plane and normalised, y = n x x, z = n; where the first parameter line degenerates
-    (a pole) x = (dr/du2 projected) x n.  Shape (..., 3, 3)."""
+    """Gauss frames: x = dr/du1 projected into the tangent plane and normalised, y = n x x, z = n; where the
+    first parameter line degenerates (a pole) x = (dr/du2 projected) x n.
+
+    Parameters
+    ----------
+    n : (..., 3) array_like
+        Unit outward normals.
+    J_r : (..., 3, 2) array
+        Point Jacobians dr/du.
+
+    Returns
+    -------
+    (..., 3, 3) array
+        Columns x, y, z of each frame, in the surface's frame.
+    """
     n = np.asarray(n, dtype=float)
     x = gauss_x(n, J_r)
     A = np.empty(n.shape + (3,))
@@ -103,23 +128,84 @@ class Surface:
     kind = "surface"
 
     def evaluate(self, u):
-        """(point, normal, J_r, J_n) at u (2,) or (..., 2)."""
+        """Point, normal and both Jacobians at ``u``.
+
+        Parameters
+        ----------
+        u : (2,) or (..., 2) array_like
+            Surface parameters.
+
+        Returns
+        -------
+        r : (..., 3) array
+            Point r(u).
+        n : (..., 3) array
+            Unit outward normal.
+        J_r : (..., 3, 2) array
+            dr/du.
+        J_n : (..., 3, 2) array
+            dn/du.
+        """
         return self.point(u), self.normal(u), self.jacobian_point(u), self.jacobian_normal(u)
 
     def frame(self, u):
-        """Gauss frame(s) at u (2,) or (..., 2): x along dr/du1 in the tangent plane, z the outward normal;
-        (..., 3, 3) (:func:`gauss_frames`)."""
+        """Gauss frame(s) at ``u``: x along dr/du1 in the tangent plane, z the outward normal (:func:`gauss_frames`).
+
+        Parameters
+        ----------
+        u : (2,) or (..., 2) array_like
+            Surface parameters.
+
+        Returns
+        -------
+        (..., 3, 3) array
+            Columns x, y, z of each frame.
+        """
         return gauss_frames(self.normal(u), self.jacobian_point(u))
 
     def in_domain(self, u):
+        """Whether the parameters ``u`` lie in the surface's domain (always, unless a subclass bounds it).
+
+        Parameters
+        ----------
+        u : (2,) array_like
+            Surface parameters.
+
+        Returns
+        -------
+        bool
+        """
         return True
 
     def distance(self, point):
+        """Signed distance of ``point`` from the surface (outside > 0), along the normal at its parameters.
+
+        Parameters
+        ----------
+        point : (3,) array_like
+            Point in the surface's frame.
+
+        Returns
+        -------
+        float
+            (point - r(u)) . n(u) with u = ``parameters_of(point)`` (length units).
+        """
         u = self.parameters_of(point)
         return float((np.asarray(point, float) - self.point(u)) @ self.normal(u))
 
     def on_surface_error(self, point):
-        """Distance of ``point`` from the surface (0 on it)."""
+        """Distance of ``point`` from the surface (0 on it).
+
+        Parameters
+        ----------
+        point : (3,) array_like
+            Point in the surface's frame.
+
+        Returns
+        -------
+        float
+            ``abs(distance(point))``.
+        """
         return abs(self.distance(point))
 
 
@@ -134,6 +220,24 @@ class Sphere(_FromEvaluate, Surface):
     kind = "sphere"
 
     def evaluate(self, u):
+        """Point, normal and both Jacobians at ``u`` = (longitude, latitude), computed from one set of sines.
+
+        Parameters
+        ----------
+        u : (2,) or (..., 2) array_like
+            Longitude u1 and latitude u2 (rad).
+
+        Returns
+        -------
+        r : (..., 3) array
+            R n.
+        n : (..., 3) array
+            (cos u2 cos u1, cos u2 sin u1, sin u2).
+        J_r : (..., 3, 2) array
+            R J_n.
+        J_n : (..., 3, 2) array
+            dn/du.
+        """
         u, c1, s1, c2, s2 = _angles(u)
         n = np.empty(u.shape[:-1] + (3,))
         n[..., 0], n[..., 1], n[..., 2] = c2 * c1, c2 * s1, s2
@@ -143,10 +247,33 @@ class Sphere(_FromEvaluate, Surface):
         return self.radius * n, n, self.radius * J_n, J_n
 
     def parameters_of(self, point):
+        """Longitude and latitude of the direction of ``point``.
+
+        Parameters
+        ----------
+        point : (3,) array_like
+            Point in the sphere's frame (need not lie on it).
+
+        Returns
+        -------
+        (2,) array
+            (u1, u2) in radians.
+        """
         x, y, z = np.asarray(point, float)
         return np.array([np.arctan2(y, x), np.arctan2(z, np.hypot(x, y))])
 
     def distance(self, point):
+        """Signed distance |point| - R (outside > 0).
+
+        Parameters
+        ----------
+        point : (3,) array_like
+            Point in the sphere's frame.
+
+        Returns
+        -------
+        float
+        """
         return float(np.linalg.norm(point) - self.radius)
 
 
@@ -162,6 +289,24 @@ class Cylinder(_FromEvaluate, Surface):
     kind = "cylinder"
 
     def evaluate(self, u):
+        """Point, normal and both Jacobians at ``u`` = (angle, height).
+
+        Parameters
+        ----------
+        u : (2,) or (..., 2) array_like
+            Angle u1 (rad) about z and height u2 (length units).
+
+        Returns
+        -------
+        r : (..., 3) array
+            (R cos u1, R sin u1, u2).
+        n : (..., 3) array
+            (cos u1, sin u1, 0).
+        J_r : (..., 3, 2) array
+            dr/du.
+        J_n : (..., 3, 2) array
+            dn/du.
+        """
         u = np.asarray(u, dtype=float)
         n = np.zeros(u.shape[:-1] + (3,))
         n[..., 0], n[..., 1] = np.cos(u[..., 0]), np.sin(u[..., 0])
@@ -172,13 +317,47 @@ class Cylinder(_FromEvaluate, Surface):
         return p, n, J_r, J_n
 
     def parameters_of(self, point):
+        """Angle about z and height of ``point``.
+
+        Parameters
+        ----------
+        point : (3,) array_like
+            Point in the cylinder's frame.
+
+        Returns
+        -------
+        (2,) array
+            (atan2(y, x), z).
+        """
         x, y, z = np.asarray(point, float)
         return np.array([np.arctan2(y, x), z])
 
     def in_domain(self, u):
+        """Whether the height ``u[1]`` lies within |z| <= length/2 (1e-9 slack).
+
+        Parameters
+        ----------
+        u : (2,) array_like
+            Surface parameters.
+
+        Returns
+        -------
+        bool
+        """
         return abs(u[1]) <= self.length / 2 + 1e-9
 
     def distance(self, point):
+        """Signed radial distance hypot(x, y) - R (outside > 0); the end caps are not part of the surface.
+
+        Parameters
+        ----------
+        point : (3,) array_like
+            Point in the cylinder's frame.
+
+        Returns
+        -------
+        float
+        """
         x, y, _ = np.asarray(point, float)
         return float(np.hypot(x, y) - self.radius)
 
@@ -191,25 +370,102 @@ class Plane(Surface):
     kind = "plane"
 
     def point(self, u):
+        """The point (u1, u2, 0).
+
+        Parameters
+        ----------
+        u : (2,) or (..., 2) array_like
+            In-plane coordinates (x, y).
+
+        Returns
+        -------
+        (..., 3) array
+        """
         u = np.asarray(u, dtype=float)
         return _vectors(u, u[..., 0], u[..., 1], None)
 
     def normal(self, u):
+        """The normal +z at every ``u``.
+
+        Parameters
+        ----------
+        u : (2,) or (..., 2) array_like
+            In-plane coordinates (only their batch shape is used).
+
+        Returns
+        -------
+        (..., 3) array
+        """
         return _vectors(u, None, None, 1.0)
 
     def jacobian_point(self, u):
+        """dr/du: the first two unit columns.
+
+        Parameters
+        ----------
+        u : (2,) or (..., 2) array_like
+            In-plane coordinates (only their batch shape is used).
+
+        Returns
+        -------
+        (..., 3, 2) array
+        """
         return _matrices(u, {(0, 0): 1.0, (1, 1): 1.0})
 
     def jacobian_normal(self, u):
+        """dn/du: zero (a plane does not curve).
+
+        Parameters
+        ----------
+        u : (2,) or (..., 2) array_like
+            In-plane coordinates (only their batch shape is used).
+
+        Returns
+        -------
+        (..., 3, 2) array
+        """
         return _matrices(u, {})
 
     def parameters_of(self, point):
+        """The (x, y) of ``point`` (its projection onto the plane).
+
+        Parameters
+        ----------
+        point : (3,) array_like
+            Point in the plane's frame.
+
+        Returns
+        -------
+        (2,) array
+        """
         return np.asarray(point, float)[:2].copy()
 
     def in_domain(self, u):
+        """Whether |u1| and |u2| lie within ``half_size`` (1e-9 slack).
+
+        Parameters
+        ----------
+        u : (2,) array_like
+            In-plane coordinates.
+
+        Returns
+        -------
+        bool
+        """
         return abs(u[0]) <= self.half_size[0] + 1e-9 and abs(u[1]) <= self.half_size[1] + 1e-9
 
     def distance(self, point):
+        """Signed distance: the z coordinate of ``point``.
+
+        Parameters
+        ----------
+        point : (3,) array_like
+            Point in the plane's frame.
+
+        Returns
+        -------
+        float
+        """
         return float(np.asarray(point, float)[2])
 
 
@@ -238,6 +494,18 @@ class BoxFace(Surface):
         return k, sgn, i, j
 
     def point(self, u):
+        """The point of the face at in-plane coordinates ``u``.
+
+        Parameters
+        ----------
+        u : (2,) or (..., 2) array_like
+            Coordinates along the face's two in-plane axes.
+
+        Returns
+        -------
+        (..., 3) array
+            Point in the box's frame (the normal coordinate at +-half).
+        """
         k, sgn, i, j = self._axes()
         u = np.asarray(u, dtype=float)
         p = _vectors(u)
@@ -246,28 +514,94 @@ class BoxFace(Surface):
         return p
 
     def normal(self, u):
+        """The face's outward axis at every ``u``.
+
+        Parameters
+        ----------
+        u : (2,) or (..., 2) array_like
+            In-plane coordinates (only their batch shape is used).
+
+        Returns
+        -------
+        (..., 3) array
+        """
         k, sgn, _, _ = self._axes()
         n = _vectors(u)
         n[..., k] = sgn
         return n
 
     def jacobian_point(self, u):
+        """dr/du: unit columns along the face's two in-plane axes.
+
+        Parameters
+        ----------
+        u : (2,) or (..., 2) array_like
+            In-plane coordinates (only their batch shape is used).
+
+        Returns
+        -------
+        (..., 3, 2) array
+        """
         _, _, i, j = self._axes()
         return _matrices(u, {(i, 0): 1.0, (j, 1): 1.0})
 
     def jacobian_normal(self, u):
+        """dn/du: zero (a flat face).
+
+        Parameters
+        ----------
+        u : (2,) or (..., 2) array_like
+            In-plane coordinates (only their batch shape is used).
+
+        Returns
+        -------
+        (..., 3, 2) array
+        """
         return _matrices(u, {})
 
     def parameters_of(self, point):
+        """The in-plane coordinates of ``point`` (its projection onto the face's plane).
+
+        Parameters
+        ----------
+        point : (3,) array_like
+            Point in the box's frame.
+
+        Returns
+        -------
+        (2,) array
+        """
         _, _, i, j = self._axes()
         p = np.asarray(point, float)
         return np.array([p[i], p[j]])
 
     def in_domain(self, u):
+        """Whether ``u`` lies within the face's half extents (1e-9 slack).
+
+        Parameters
+        ----------
+        u : (2,) array_like
+            In-plane coordinates.
+
+        Returns
+        -------
+        bool
+        """
         _, _, i, j = self._axes()
         return abs(u[0]) <= self.half[i] + 1e-9 and abs(u[1]) <= self.half[j] + 1e-9
 
     def distance(self, point):
+        """Signed distance from the face's plane along its outward normal (outside > 0).
+
+        Parameters
+        ----------
+        point : (3,) array_like
+            Point in the box's frame.
+
+        Returns
+        -------
+        float
+        """
         k, sgn, _, _ = self._axes()
         return float(sgn * np.asarray(point, float)[k] - self.half[k])
 
@@ -280,20 +614,64 @@ class Ellipsoid(Surface):
     kind = "ellipsoid"
 
     def point(self, u):
+        """r(u) = (a cos u2 cos u1, b cos u2 sin u1, c sin u2).
+
+        Parameters
+        ----------
+        u : (2,) or (..., 2) array_like
+            Longitude u1 and parametric latitude u2 (rad).
+
+        Returns
+        -------
+        (..., 3) array
+        """
         return np.asarray(self.semi_axes, float) * Sphere(1.0).normal(u)
 
     def _grad(self, u):
         return self.point(u) / np.asarray(self.semi_axes, float) ** 2
 
     def normal(self, u):
+        """Unit outward normal: the gradient (x/a^2, y/b^2, z/c^2) of the level function, normalised.
+
+        Parameters
+        ----------
+        u : (2,) or (..., 2) array_like
+            Surface parameters.
+
+        Returns
+        -------
+        (..., 3) array
+        """
         g = self._grad(u)
         return g / np.linalg.norm(g, axis=-1, keepdims=True)
 
     def jacobian_point(self, u):
+        """dr/du: the unit sphere's dn/du scaled row-wise by (a, b, c).
+
+        Parameters
+        ----------
+        u : (2,) or (..., 2) array_like
+            Surface parameters.
+
+        Returns
+        -------
+        (..., 3, 2) array
+        """
         return np.asarray(self.semi_axes, float)[:, None] * Sphere(1.0).jacobian_normal(u)
 
     def jacobian_normal(self, u):
         # n = g/|g| with g = W r, W = diag(1/a^2, 1/b^2, 1/c^2): dn = (I - n n^T) W dr / |g|
+        """dn/du = (I - n n^T) W dr/du / |g| with g = W r, W = diag(1/a^2, 1/b^2, 1/c^2).
+
+        Parameters
+        ----------
+        u : (2,) or (..., 2) array_like
+            Surface parameters.
+
+        Returns
+        -------
+        (..., 3, 2) array
+        """
         g = self._grad(u)
         ng = np.linalg.norm(g, axis=-1, keepdims=True)
         n = g / ng
@@ -301,6 +679,18 @@ class Ellipsoid(Surface):
         return (WJ - n[..., :, None] * np.einsum("...i,...ij->...j", n, WJ)[..., None, :]) / ng[..., None]
 
     def parameters_of(self, point):
+        """Parameters of ``point`` after scaling it onto the unit sphere (exact for a point on the surface).
+
+        Parameters
+        ----------
+        point : (3,) array_like
+            Point in the ellipsoid's frame.
+
+        Returns
+        -------
+        (2,) array
+            (u1, u2) in radians.
+        """
         a, b, c = self.semi_axes
         x, y, z = np.asarray(point, float) / np.array([a, b, c])
         return np.array([np.arctan2(y, x), np.arctan2(z, np.hypot(x, y))])
@@ -308,6 +698,18 @@ class Ellipsoid(Surface):
     def distance(self, point):
         # exact distance needs a root find; the algebraic level gives the sign and is 0 on the surface,
         # scaled by the smallest semi-axis so that it reads as a length near the surface
+        """Signed algebraic distance (outside > 0): (level - 1) times the smallest semi-axis, with level =
+        |(x/a, y/b, z/c)|; 0 on the surface and a length near it, not the exact Euclidean distance.
+
+        Parameters
+        ----------
+        point : (3,) array_like
+            Point in the ellipsoid's frame.
+
+        Returns
+        -------
+        float
+        """
         a, b, c = self.semi_axes
         p = np.asarray(point, float)
         level = np.sqrt((p[0] / a) ** 2 + (p[1] / b) ** 2 + (p[2] / c) ** 2)
