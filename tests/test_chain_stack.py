@@ -4,8 +4,9 @@ import numpy as np
 import pytest
 
 from kdh_kb.math.rigid import rotation_about_axis
+from kdh_kb.models.chain import ChainStack
 from kdh_kb.models.kdh import kdh_hand
-from kdh_kb.models.kinematics import AxisJoint, ChainStack, Finger
+from kdh_kb.models.kinematics import AxisJoint, Finger
 
 rng = np.random.default_rng(21)
 

@@ -4,8 +4,9 @@ simple IK method, and the torque chain of 4.2."""
 import numpy as np
 import pytest
 
+from kdh_kb.math.planar_surfaces import BoxFace
 from kdh_kb.math.screw import ScrewTrajectory
-from kdh_kb.math.surfaces import BoxFace, Cylinder, Sphere
+from kdh_kb.math.surfaces import Cylinder, Sphere
 from kdh_kb.models.grasp import Contact, Grasp
 from kdh_kb.models.kdh import kdh_finger, kdh_hand
 from kdh_kb.models.kinematics import Hand
@@ -366,7 +367,7 @@ def test_stacked_contact_states_equal_the_finger_by_finger_ones():
 
 
 @pytest.mark.parametrize("surf", [Cylinder(12.5, 120.0), Sphere(30.0), BoxFace((20, 30, 5), "-x"),
-                                  __import__("kdh_kb.math.surfaces", fromlist=["Plane"]).Plane()])
+                                  __import__("kdh_kb.math.planar_surfaces", fromlist=["Plane"]).Plane()])
 def test_stacked_surface_evaluation_equals_the_surface_methods(surf):
     from kdh_kb.motion.rolling_hand import surface_stack
 

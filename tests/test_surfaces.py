@@ -1,7 +1,8 @@
 import numpy as np
 import pytest
 
-from kdh_kb.math.surfaces import BoxFace, Cylinder, Ellipsoid, Plane, Sphere
+from kdh_kb.math.planar_surfaces import BoxFace, Plane
+from kdh_kb.math.surfaces import Cylinder, Ellipsoid, Sphere
 
 SURFACES = [
     (Sphere(7.0), [0.4, 0.3]),

@@ -46,6 +46,7 @@ from kdh_kb.io.yaml_lines import (  # noqa: F401  (read_source and the YAML help
     read_source,
 )
 from kdh_kb.math import surfaces
+from kdh_kb.math.planar_surfaces import BoxFace
 from kdh_kb.math.rigid import frame_from_normal, rotation_between
 from kdh_kb.models.grasp import Contact, Grasp
 from kdh_kb.motion.moves import Move
@@ -388,9 +389,9 @@ def _object_surfaces(obj, ctx):
     if shape == "cylinder":
         R, L = _need(obj, "radius", shape, ctx), _need(obj, "length", shape, ctx)
         return {"side": surfaces.Cylinder(R, L),
-                "top": surfaces.BoxFace((R, R, L / 2), "+z"), "bottom": surfaces.BoxFace((R, R, L / 2), "-z")}
+                "top": BoxFace((R, R, L / 2), "+z"), "bottom": BoxFace((R, R, L / 2), "-z")}
     size = np.asarray(_need(obj, "size", shape, ctx), float) / 2
-    return {face: surfaces.BoxFace(tuple(size), face) for face in ("+x", "-x", "+y", "-y", "+z", "-z")}
+    return {face: BoxFace(tuple(size), face) for face in ("+x", "-x", "+y", "-y", "+z", "-z")}
 
 
 def _object_scale(obj):

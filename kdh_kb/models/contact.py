@@ -26,13 +26,41 @@ PYRAMIDS = {"inscribed": 1.0 / np.sqrt(2.0), "circumscribed": 1.0}
 
 
 def check_model(model):
+    """The contact model name, checked.
+
+    Parameters
+    ----------
+    model : str
+        One of ``"P"``, ``"PF"``, ``"SF"``.
+
+    Returns
+    -------
+    str
+        ``model`` unchanged.
+
+    Raises
+    ------
+    ValueError
+        When ``model`` is none of them.
+    """
     if model not in CMOD:
         raise ValueError(f"contact model must be one of P, PF, SF, got {model!r}")
     return model
 
 
 def contact_matrix(model):
-    """Q_i (6 x cmod_i): maps the contact force components to a wrench (force, moment) in frame oi."""
+    """Q_i: maps the contact force components to a wrench (force, moment) in frame oi.
+
+    Parameters
+    ----------
+    model : str
+        ``"P"``, ``"PF"`` or ``"SF"``.
+
+    Returns
+    -------
+    (6, cmod) array
+        Q_i with cmod = 1, 3 or 4: f_z onto the normal force; for SF m_r onto the moment about z.
+    """
     check_model(model)
     if model == "P":
         Q = np.zeros((6, 1))
@@ -48,11 +76,38 @@ def contact_matrix(model):
 
 
 def friction_constraints(model, mu_t, mu_n, f_max, pyramid="inscribed"):
-    """Friction matrix F_i (2 cmod x cmod) and constraint vector c_i with ``F_i f_i >= c_i`` (6.1).
+    """Friction matrix F_i and constraint vector c_i with ``F_i f_i >= c_i`` (6.1).
 
     Row order: pushing (-f_z >= 0); for PF/SF the four pyramid sides (+f_x, -f_x, +f_y, -f_y);
     for SF the two torsion rows (+m_r, -m_r); last the force limit (f_z >= -f_max).
 
+    Parameters
+    ----------
+    model : str
+        ``"P"``, ``"PF"`` or ``"SF"``.
+    mu_t : float
+        Coefficient of tangential friction; the pyramid sides use mu' = ``PYRAMIDS[pyramid]`` * mu_t.
+    mu_n : float
+        Coefficient of torsional friction (SF rows only; units of length: m_r is a moment).
+    f_max : float
+        Largest normal force magnitude (force units).
+    pyramid : str
+        ``"inscribed"`` (mu/sqrt(2), conservative) or ``"circumscribed"`` (mu).
+
+    Returns
+    -------
+    F : (R, cmod) array
+        R = 2 (P), 6 (PF) or 8 (SF) rows.
+    c : (R,) array
+        Zeros, except -f_max in the last row.
+
+    Raises
+    ------
+    ValueError
+        For an unknown model or pyramid.
+
+    Examples
+    --------
     >>> F, c = friction_constraints("P", 0.0, 0.0, 10.0)
     >>> F.ravel().tolist(), c.tolist()
     ([-1.0, 1.0], [0.0, -10.0])
@@ -90,8 +145,22 @@ FRICTION_ROW_NAMES = {
 
 
 def normal_columns(contacts, slices):
-    """The column of each contact's normal force f_z,i in the stacked contact force f, int array (n,).
+    """The column of each contact's normal force f_z,i in the stacked contact force f.
 
+    Parameters
+    ----------
+    contacts : sequence
+        Contacts, each with a ``model`` attribute (``"P"``, ``"PF"`` or ``"SF"``).
+    slices : sequence of slice
+        Each contact's columns in f, in the same order.
+
+    Returns
+    -------
+    (n,) int array
+        One column index per contact.
+
+    Examples
+    --------
     >>> normal_columns([type("C", (), {"model": m}) for m in ("P", "PF")], [slice(0, 1), slice(1, 4)]).tolist()
     [0, 3]
     """
@@ -99,7 +168,29 @@ def normal_columns(contacts, slices):
 
 
 def split_components(model, f):
-    """(f_t (2,), f_z, m_r) of a contact force; absent components are 0."""
+    """The tangential force, normal force and torsion of contact forces; absent components are 0.
+
+    Parameters
+    ----------
+    model : str
+        ``"P"``, ``"PF"`` or ``"SF"``.
+    f : (..., cmod) array_like
+        Contact force components in frame oi.
+
+    Returns
+    -------
+    f_t : (..., 2) array
+        (f_x, f_y).
+    f_z : (...) array
+        Normal force (<= 0 when pushing).
+    m_r : (...) array
+        Torsion about the normal.
+
+    Raises
+    ------
+    ValueError
+        When the last axis of ``f`` is not the model's cmod.
+    """
     f = np.asarray(f, dtype=float)
     if f.shape[-1] != CMOD[check_model(model)]:
         raise ValueError(f"a {model} contact force has {CMOD[model]} components, got {f.shape[-1]}")
@@ -113,14 +204,30 @@ def split_components(model, f):
 def cone_margins(model, f, mu_t, mu_n, f_max):
     """Signed margins of the exact (circular-cone) constraints; all >= 0 inside.  The one coding of them.
 
-    Returns a dict of arrays (broadcast over leading axes of ``f``):
-
     - ``push``: -f_z (the normal force pushes)
     - ``side``: Euclidean distance to the cone's side surface, (mu_t |f_z| - |f_t|)/sqrt(1 + mu_t^2)
       (for P the tangential force is 0 and the side is not a constraint: +inf)
     - ``limit``: f_max - |f_z| (distance to the bottom face of the truncated cone at f_max)
     - ``torsion`` (SF only): mu_n |f_z| - |m_r|
 
+    Parameters
+    ----------
+    model : str
+        ``"P"``, ``"PF"`` or ``"SF"``.
+    f : (..., cmod) array_like
+        Contact force components in frame oi.
+    mu_t, mu_n : float
+        Tangential and torsional friction coefficients.
+    f_max : float
+        Largest normal force magnitude.
+
+    Returns
+    -------
+    dict of str to (...) array
+        The margins above, broadcast over the leading axes of ``f`` (force units; torsion in moment units).
+
+    Examples
+    --------
     >>> {k: float(v) for k, v in cone_margins("PF", np.array([3.0, 4.0, -10.0]), 1.0, 0.0, 12.0).items()}
     {'push': 10.0, 'limit': 2.0, 'side': 3.5355339059327373}
     """
@@ -141,8 +248,26 @@ def cone_margins(model, f, mu_t, mu_n, f_max):
 def smallest_cone_distance(model, f, mu_t, mu_n, f_max):
     """The smallest of :func:`cone_margins` as distances: push, side and limit as they are, the SF torsion
     margin divided by sqrt(1 + mu_n^2) (its distance in the (f_z, m_r) plane, mixing force and moment
-    units); the side of a P contact is its push plane.  Array (...); > 0 inside, < 0 outside.
+    units); the side of a P contact is its push plane.
 
+    Parameters
+    ----------
+    model : str
+        ``"P"``, ``"PF"`` or ``"SF"``.
+    f : (..., cmod) array_like
+        Contact force components in frame oi.
+    mu_t, mu_n : float
+        Tangential and torsional friction coefficients.
+    f_max : float
+        Largest normal force magnitude.
+
+    Returns
+    -------
+    (...) array
+        > 0 inside, < 0 outside.
+
+    Examples
+    --------
     >>> float(smallest_cone_distance("SF", np.array([0.0, 0.0, -10.0, 4.0]), 1.0, 0.5, 12.0))
     0.8944271909999159
     """
@@ -156,7 +281,26 @@ def smallest_cone_distance(model, f, mu_t, mu_n, f_max):
 
 
 def in_cone(model, f, mu_t, mu_n, f_max, tol=0.0):
-    """True where the force satisfies the exact model constraints of 4.1 (within ``tol``)."""
+    """True where the force satisfies the exact model constraints of 4.1 (every margin of :func:`cone_margins`
+    >= -tol).
+
+    Parameters
+    ----------
+    model : str
+        ``"P"``, ``"PF"`` or ``"SF"``.
+    f : (..., cmod) array_like
+        Contact force components in frame oi.
+    mu_t, mu_n : float
+        Tangential and torsional friction coefficients.
+    f_max : float
+        Largest normal force magnitude.
+    tol : float
+        Slack allowed on every margin (the same number for force and torsion margins).
+
+    Returns
+    -------
+    (...) bool array
+    """
     margins = cone_margins(model, f, mu_t, mu_n, f_max)
     ok = np.ones(np.shape(margins["push"]), dtype=bool)
     for v in margins.values():
@@ -165,6 +309,26 @@ def in_cone(model, f, mu_t, mu_n, f_max, tol=0.0):
 
 
 def in_pyramid(model, f, mu_t, mu_n, f_max, pyramid="inscribed", tol=0.0):
-    """True where ``F_i f >= c_i`` (the linearised constraints of 6.1)."""
+    """True where ``F_i f >= c_i - tol`` (the linearised constraints of 6.1).
+
+    Parameters
+    ----------
+    model : str
+        ``"P"``, ``"PF"`` or ``"SF"``.
+    f : (..., cmod) array_like
+        Contact force components in frame oi.
+    mu_t, mu_n : float
+        Tangential and torsional friction coefficients.
+    f_max : float
+        Largest normal force magnitude.
+    pyramid : str
+        ``"inscribed"`` or ``"circumscribed"`` (:func:`friction_constraints`).
+    tol : float
+        Slack allowed on every row.
+
+    Returns
+    -------
+    (...) bool array
+    """
     F, c = friction_constraints(model, mu_t, mu_n, f_max, pyramid)
     return np.all(np.asarray(f, float) @ F.T - c >= -tol, axis=-1)

@@ -71,9 +71,31 @@ class Tree:
     spheres: dict = field(default_factory=dict)  # link -> (radius, centre (3,)) of its first sphere geometry
 
     def names(self):
+        """Every link/body name, the root first.
+
+        Returns
+        -------
+        list of str
+        """
         return [self.root] + list(self.parent)
 
     def check_name(self, name, key, finger=None):
+        """Check that a task names a link/body of this tree.
+
+        Parameters
+        ----------
+        name : str
+            The name the task gives.
+        key : str
+            The task key it came from (``"palm"``, ``"tip"``, ``"base"``), for the message.
+        finger : str, optional
+            The finger it belongs to, for the message.
+
+        Raises
+        ------
+        DescriptionError
+            When no link/body has that name (the message lists up to ``NAMES_SHOWN`` of the names).
+        """
         if name not in self.parent and name != self.root:
             names = self.names()
             shown = ", ".join(names[:NAMES_SHOWN]) + (" ..." if len(names) > NAMES_SHOWN else "")
@@ -82,7 +104,23 @@ class Tree:
                                    finger=finger, key=key)
 
     def path_items(self, top, tip):
-        """Items from ``top`` down to ``tip``; raises when tip is not below top."""
+        """Items from ``top`` down to ``tip``, in order (parent to child).
+
+        Parameters
+        ----------
+        top, tip : str
+            The upper link/body (the palm or a finger's base) and one below it.
+
+        Returns
+        -------
+        list of _Item
+            Fixed transforms and joints from the frame of ``top`` to the frame of ``tip``.
+
+        Raises
+        ------
+        DescriptionError
+            When ``tip`` is not below ``top`` (the message names its ancestors).
+        """
         chain, node = [], tip
         while node != top:
             if node not in self.parent:
@@ -101,6 +139,17 @@ class Tree:
 
 
 def homogeneous4(A, r):
+    """The 4x4 homogeneous transform [[A, r], [0, 1]] of a rotation A (3, 3) and a translation r (3,).
+
+    Parameters
+    ----------
+    A : (3, 3) array
+    r : (3,) array
+
+    Returns
+    -------
+    (4, 4) array
+    """
     X = np.eye(4)
     X[:3, :3], X[:3, 3] = A, r
     return X
@@ -113,7 +162,23 @@ def _translation4(r):
 # ------------------------------------------------------------------------------------------------
 # files
 def check_xml(path):
-    """Parse ``path`` as XML; a syntax error becomes one line with the parser's line number."""
+    """Parse ``path`` as XML; a syntax error becomes one line with the parser's line number.
+
+    Parameters
+    ----------
+    path : str or Path
+        A URDF or MJCF file.
+
+    Returns
+    -------
+    xml.etree.ElementTree.Element
+        The root element.
+
+    Raises
+    ------
+    DescriptionError
+        When the file is missing, not a regular file, or malformed XML.
+    """
     path = Path(path)
     if not path.is_file():
         raise DescriptionError("the file does not exist" if not path.exists() else "not a regular file", path)
@@ -125,7 +190,27 @@ def check_xml(path):
 
 
 def urdf_tree(path, length_scale=1.0):
-    """The link tree of a URDF file (yourdfpy)."""
+    """The link tree of a URDF file (yourdfpy).
+
+    Parameters
+    ----------
+    path : str or Path
+        The URDF file (SI units).
+    length_scale : float
+        Task length units per metre: joint origins, prismatic limits and tip spheres are scaled by it.
+
+    Returns
+    -------
+    Tree
+        Links with their parent and items (each joint's origin as a fixed item, then the joint), and the
+        first sphere geometry of each link.
+
+    Raises
+    ------
+    DescriptionError
+        When the root is not <robot>, yourdfpy is missing, the links do not form one tree, or a joint is
+        mimic, floating, planar or has bad limits or a zero axis.
+    """
     root = check_xml(path)
     if root.tag != "robot":
         raise DescriptionError(f"a URDF file has a <robot> root element, this one has <{root.tag}>", path)
@@ -182,7 +267,26 @@ def _urdf_joint(j, length_scale, path):
 
 
 def mjcf_tree(path, length_scale=1.0):
-    """The body tree of an MJCF file, as mujoco compiles it."""
+    """The body tree of an MJCF file, as mujoco compiles it.
+
+    Parameters
+    ----------
+    path : str or Path
+        The MJCF file (SI units).
+    length_scale : float
+        Task length units per metre: body and joint positions, slide limits and sphere geometry are scaled.
+
+    Returns
+    -------
+    Tree
+        Bodies with their parent and items (the body pose, then each joint about its anchor), and the first
+        sphere geometry of each body.
+
+    Raises
+    ------
+    DescriptionError
+        When mujoco is missing, the file does not compile, or a joint is free or ball.
+    """
     check_xml(path)
     try:
         import mujoco
@@ -256,7 +360,30 @@ def _fold(items):
 
 
 def finger_from_items(spec, items, moment_scale, force_scale, where):
-    """One Finger from the items between the palm and the tip link."""
+    """One Finger from the items between the palm and the tip link.
+
+    Parameters
+    ----------
+    spec : FingerSpec
+        The task's finger (name, tip sphere, elbow, tau_limit).
+    items : list of _Item
+        The items from the palm's frame to the tip's frame (:meth:`Tree.path_items`).
+    moment_scale, force_scale : float
+        Task moment units per N*m (revolute effort limits) and force units per N (prismatic ones).
+    where : str
+        The description file, for error messages.
+
+    Returns
+    -------
+    Finger
+        Base pose from the fixed items before the first joint, one AxisJoint per joint with the fixed
+        items after it; torque limits +-tau from the file's efforts unless ``spec.tau_limit`` overrides them.
+
+    Raises
+    ------
+    DescriptionError
+        When there is no joint on the path or tau_limit has the wrong number of values.
+    """
     jidx = [k for k, it in enumerate(items) if it.kind != "fixed"]
     if not jidx:
         raise DescriptionError(f"finger {spec.name}: no revolute or prismatic joint between the palm and "
@@ -302,7 +429,28 @@ def _with_tip_sphere(spec, tree):
 
 
 def hand_from_tree(tree, name, specs, palm=None, length_scale=1.0, force_scale=1.0):
-    """A Hand whose frame is the ``palm`` link/body (default: the tree's root)."""
+    """A Hand whose frame is the ``palm`` link/body (default: the tree's root).
+
+    Parameters
+    ----------
+    tree : Tree
+        From :func:`urdf_tree` or :func:`mjcf_tree` (already in task length units).
+    name : str
+    specs : sequence of FingerSpec
+        One per finger.
+    palm : str, optional
+    length_scale, force_scale : float
+        Task length units per metre and force units per newton (moment limits scale with their product).
+
+    Returns
+    -------
+    Hand
+
+    Raises
+    ------
+    DescriptionError
+        When a name is unknown, a tip is not below its palm/base, or joints lie between the palm and a base.
+    """
     palm = tree.root if palm is None else palm
     tree.check_name(palm, "palm")
     fingers = []
@@ -329,6 +477,22 @@ def hand_from_tree(tree, name, specs, palm=None, length_scale=1.0, force_scale=1
 
 
 def load_hand(path, kind, name, specs, palm=None, length_scale=1.0, force_scale=1.0):
-    """A Hand from a URDF (``kind="urdf"``) or MJCF (``kind="mjcf"``) file."""
+    """A Hand from a URDF (``kind="urdf"``) or MJCF (``kind="mjcf"``, or anything else) file.
+
+    Parameters
+    ----------
+    path : str or Path
+    kind : str
+    name : str
+    specs : sequence of FingerSpec
+    palm : str, optional
+        The link/body whose frame is the hand frame (default: the tree's root).
+    length_scale, force_scale : float
+        Task length units per metre and force units per newton.
+
+    Returns
+    -------
+    Hand
+    """
     tree = (urdf_tree if kind == "urdf" else mjcf_tree)(path, length_scale)
     return hand_from_tree(tree, name, specs, palm, length_scale, force_scale)

@@ -27,6 +27,26 @@ BASES = {
 
 
 def kdh_finger(name, r_b_h, A_b_h, tau_limit=TAU_LIMIT, q_limits=Q_LIMITS):
+    """One KDH finger: three revolute DH joints (a, alpha) = (l1, pi/2), (l2, 0), (l3, 0) and a 10 mm tip.
+
+    Parameters
+    ----------
+    name : str
+        The finger's name.
+    r_b_h : (3,) array
+        Origin of the finger's base frame b in the hand frame h (mm).
+    A_b_h : (3, 3) array
+        Rotation of frame b in frame h.
+    tau_limit : float or (3,) array_like
+        Torque limit per joint (mN*mm): tau in [-tau_limit, tau_limit].
+    q_limits : (3, 2) array_like
+        Joint limits (q_min, q_max) per joint (rad).
+
+    Returns
+    -------
+    Finger
+        With the paper's closed-form kinematics (``closed_form="kdh"``) and elbow -1.
+    """
     links = ((L1, np.pi / 2), (L2, 0.0), (L3, 0.0))
     tau = np.broadcast_to(np.asarray(tau_limit, float), (3,))
     joints = [Joint(a=a, alpha=alpha, q_min=lo, q_max=hi, tau_min=-t, tau_max=t)
@@ -36,12 +56,37 @@ def kdh_finger(name, r_b_h, A_b_h, tau_limit=TAU_LIMIT, q_limits=Q_LIMITS):
 
 
 def kdh_hand(tau_limit=TAU_LIMIT, q_limits=Q_LIMITS):
-    """The Karlsruhe Dextrous Hand with fingers named "1", "2", "3"."""
+    """The Karlsruhe Dextrous Hand with fingers named "1", "2", "3" at the bases ``BASES``.
+
+    Parameters
+    ----------
+    tau_limit : float or (3,) array_like
+        Torque limit per joint (mN*mm), the same for every finger.
+    q_limits : (3, 2) array_like
+        Joint limits (q_min, q_max) per joint (rad), the same for every finger.
+
+    Returns
+    -------
+    Hand
+    """
     return Hand("kdh", [kdh_finger(n, r, A, tau_limit, q_limits) for n, (r, A) in BASES.items()])
 
 
 def kdh_closed_form(q):
-    """The paper's closed-form direct kinematics (r_f_b, A_f_b) of one KDH finger (section 7)."""
+    """The paper's closed-form direct kinematics of one KDH finger (section 7).
+
+    Parameters
+    ----------
+    q : (3,) array_like
+        Joint angles q1, q2, q3 (rad).
+
+    Returns
+    -------
+    r_f_b : (3,) array
+        Origin of the fingertip frame f in the base frame b (mm).
+    A_f_b : (3, 3) array
+        Rotation of frame f in frame b.
+    """
     q1, q2, q3 = q
     c1, s1, c2, s2, c3, s3 = np.cos(q1), np.sin(q1), np.cos(q2), np.sin(q2), np.cos(q3), np.sin(q3)
     reach = L3 * (c2 * c3 - s2 * s3) + L2 * c2 + L1

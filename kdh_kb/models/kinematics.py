@@ -15,8 +15,8 @@ sphere of radius ``tip_radius`` about ``tip_center`` (in f_i coordinates).
 For the Karlsruhe Dextrous Hand the DH rows (a, alpha, d) = (l1, 90 deg, 0), (l2, 0, 0), (l3, 0, 0)
 reproduce the closed form of section 7 exactly (see tests/test_kinematics.py).
 
-The chain product is coded once, in :class:`ChainStack`: F chains of n joints each evaluated together
-(stacked ``(F, ...)`` arrays), a single finger being the case F = 1 (:meth:`Finger.forward_hand`,
+The chain product is coded once, in :class:`~kdh_kb.models.chain.ChainStack`: F chains of n joints each
+evaluated together (stacked ``(F, ...)`` arrays), a single finger being the case F = 1 (:meth:`Finger.forward_hand`,
 :meth:`Finger.jacobian`); the rolling fingertips of :mod:`kdh_kb.motion` use the same stack.
 """
 from __future__ import annotations
@@ -27,6 +27,7 @@ import numpy as np
 
 from kdh_kb.errors import UnreachableError
 from kdh_kb.math.rigid import check_rotation, check_vector3, rot_x, rot_z
+from kdh_kb.models.chain import ChainStack
 
 
 @dataclass(frozen=True)
@@ -43,7 +44,20 @@ class Joint:
     tau_max: float = np.inf
 
     def transform(self, q):
-        """(A_j_jm1, r_j_jm1): frame j in frame j-1 for joint angle q."""
+        """Frame j in frame j-1 for joint angle q: ``Rz(q + offset) Tz(d) Tx(a) Rx(alpha)``.
+
+        Parameters
+        ----------
+        q : float
+            Joint angle (rad).
+
+        Returns
+        -------
+        A_j_jm1 : (3, 3) array
+            Rotation of frame j in frame j-1.
+        r_j_jm1 : (3,) array
+            Origin of frame j in frame j-1 (length units).
+        """
         A = rot_z(q + self.offset) @ rot_x(self.alpha)
         r = rot_z(q + self.offset) @ np.array([self.a, 0.0, self.d])
         return A, r
@@ -95,7 +109,20 @@ class AxisJoint:
         object.__setattr__(self, "_blocks", (P, K @ P, K @ K @ P))
 
     def transform(self, q):
-        """(A_j_jm1, r_j_jm1): frame j in frame j-1 for joint value q."""
+        """Frame j in frame j-1 for joint value q (the class docstring's formulas; Rodrigues' blocks for revolute).
+
+        Parameters
+        ----------
+        q : float
+            Joint value: an angle (rad) for a revolute joint, a length for a prismatic one.
+
+        Returns
+        -------
+        A_j_jm1 : (3, 3) array
+            Rotation of frame j in frame j-1.
+        r_j_jm1 : (3,) array
+            Origin of frame j in frame j-1 (length units).
+        """
         if self.kind == "prismatic":
             return self.A_post, (q + self.offset) * self.axis + self.r_post
         P, KP, KKP = self._blocks
@@ -105,6 +132,7 @@ class AxisJoint:
 
     @property
     def length(self):
+        """A length scale of the link, |r_post| (for IK tolerances)."""
         return float(np.linalg.norm(self.r_post))
 
 
@@ -130,6 +158,7 @@ class Finger:
 
     @property
     def jno(self):
+        """The number of joints."""
         return len(self.joints)
 
     @property
@@ -138,7 +167,17 @@ class Finger:
         return all(isinstance(j, Joint) for j in self.joints)
 
     def per_joint(self, key):
-        """One attribute of every joint, shape (jno,): ``per_joint("q_min")`` are the lower joint limits."""
+        """One attribute of every joint: ``per_joint("q_min")`` are the lower joint limits.
+
+        Parameters
+        ----------
+        key : str
+            A joint attribute (``q_min``, ``q_max``, ``tau_min``, ``tau_max``, ``offset``, ...).
+
+        Returns
+        -------
+        (jno,) array
+        """
         return np.array([getattr(j, key) for j in self.joints])
 
     q_min = property(lambda self: self.per_joint("q_min"), doc="Lower joint limits, shape (jno,).")
@@ -147,31 +186,95 @@ class Finger:
     tau_max = property(lambda self: self.per_joint("tau_max"), doc="Upper joint torque limits, shape (jno,).")
 
     def check_q(self, q):
+        """Joint values as a float array of the finger's length.
+
+        Parameters
+        ----------
+        q : (jno,) array_like
+            Joint values (rad or length units per joint).
+
+        Returns
+        -------
+        (jno,) array
+
+        Raises
+        ------
+        ValueError
+            When ``q`` does not have shape (jno,).
+        """
         q = np.asarray(q, dtype=float)
         if q.shape != (self.jno,):
             raise ValueError(f"finger {self.name} has {self.jno} joints, got joint angles of shape {q.shape}")
         return q
 
     def joint_frames(self, q):
-        """Frames 0..jno in the base frame: lists of A_j_b (3x3) and r_j_b (3,)."""
+        """Frames 0..jno of the chain in the base frame b.
+
+        Parameters
+        ----------
+        q : (jno,) array_like
+            Joint values.
+
+        Returns
+        -------
+        A_j_b : list of (3, 3) array
+            Rotation of frame j in frame b, j = 0..jno (frame 0 is b itself, the last the fingertip frame f).
+        r_j_b : list of (3,) array
+            Origin of frame j in frame b.
+        """
         H = self.chain.poses(self.check_q(q)[None], base=False)[:, 0]
         return list(H[:, :3, :3]), list(H[:, :3, 3])
 
     def forward(self, q):
-        """Direct kinematics (r_f_b, A_f_b) of the fingertip frame in the base frame."""
+        """Direct kinematics of the fingertip frame in the base frame.
+
+        Parameters
+        ----------
+        q : (jno,) array_like
+            Joint values.
+
+        Returns
+        -------
+        r_f_b : (3,) array
+            Origin of the fingertip frame f in frame b.
+        A_f_b : (3, 3) array
+            Rotation of frame f in frame b.
+        """
         As, rs = self.joint_frames(q)
         return rs[-1], As[-1]
 
     def forward_hand(self, q):
-        """(r_f_h, A_f_h): ``r_f_h = r_b_h + A_b_h r_f_b(q)``, ``A_f_h = A_b_h A_f_b(q)`` (3.2)."""
+        """The fingertip frame in the hand frame: ``r_f_h = r_b_h + A_b_h r_f_b(q)``, ``A_f_h = A_b_h A_f_b(q)`` (3.2).
+
+        Parameters
+        ----------
+        q : (jno,) array_like
+            Joint values.
+
+        Returns
+        -------
+        r_f_h : (3,) array
+            Origin of the fingertip frame f in the hand frame h.
+        A_f_h : (3, 3) array
+            Rotation of frame f in frame h.
+        """
         H = self.chain.poses(self.check_q(q)[None])[-1, 0]
         return H[:3, 3], H[:3, :3]
 
     def jacobian(self, q, point_f=None):
-        """Geometric Jacobian (6 x jno) in the hand frame of a point fixed to the fingertip frame.
+        """Geometric Jacobian in the hand frame of a point fixed to the fingertip frame.
 
-        Rows 0-2: linear velocity of the point (J_v); rows 3-5: angular velocity (J_w).
-        ``point_f`` is given in fingertip coordinates (default: the fingertip frame origin).
+        Parameters
+        ----------
+        q : (jno,) array_like
+            Joint values.
+        point_f : (3,) array_like, optional
+            The point in fingertip coordinates (default: the fingertip frame origin).
+
+        Returns
+        -------
+        (6, jno) array
+            Rows 0-2: linear velocity of the point (J_v); rows 3-5: angular velocity (J_w), per unit joint rate.
         """
         A, r, Z, P = self.chain.frames(self.check_q(q)[None])
         p_h = r if point_f is None else r + A @ np.asarray(point_f, float)
@@ -179,10 +282,35 @@ class Finger:
         return np.concatenate([J_v[0], J_w[0]])
 
     def tip_center_hand(self, q):
+        """Centre of the fingertip sphere in the hand frame.
+
+        Parameters
+        ----------
+        q : (jno,) array_like
+            Joint values.
+
+        Returns
+        -------
+        (3,) array
+            r_f_h + A_f_h tip_center.
+        """
         r_f_h, A_f_h = self.forward_hand(q)
         return r_f_h + A_f_h @ self.tip_center
 
     def within_limits(self, q, tol=1e-9):
+        """Whether every joint value lies within its limits (``tol`` slack).
+
+        Parameters
+        ----------
+        q : (jno,) array_like
+            Joint values.
+        tol : float
+            Slack on each limit (rad or length units).
+
+        Returns
+        -------
+        bool
+        """
         q = self.check_q(q)
         return bool(np.all(q >= self.q_min - tol) and np.all(q <= self.q_max + tol))
 
@@ -192,8 +320,24 @@ class Finger:
         """Joint angles that put the fingertip sphere's centre at ``target_h`` (hand frame).
 
         Closed form for the KDH finger, damped least squares otherwise (and as a fallback when the
-        closed form's solutions break a joint limit).  Raises :class:`UnreachableError` naming the
-        finger and how far the target is out of reach.
+        closed form's solutions break a joint limit).
+
+        Parameters
+        ----------
+        target_h : (3,) array_like
+            Wanted tip-sphere centre in the hand frame.
+        q0 : (jno,) array_like, optional
+            First start of the damped least squares (default zeros); the closed form ignores it.
+
+        Returns
+        -------
+        (jno,) array
+            Joint values within the limits.
+
+        Raises
+        ------
+        UnreachableError
+            Naming the finger and how far the target is out of reach.
         """
         target_h = check_vector3(target_h, "IK target")
         if self.closed_form == "kdh":
@@ -233,6 +377,32 @@ class Finger:
 
         Clamped DLS can stall in a local minimum; it restarts from the middle of the joint ranges and from
         seeded random points (deterministic), and reports the closest approach when all fail.
+
+        Parameters
+        ----------
+        target_h : (3,) array
+            Wanted tip-sphere centre in the hand frame.
+        q0 : (jno,) array_like, optional
+            First start (default zeros).
+        damping : float
+            Damping factor, relative to the chain's length scale (lambda = damping * scale, 1e-2 of it near
+            the target).
+        tol : float
+            Stop a start when the error is below ``tol`` times the length scale.
+        max_iter : int
+            Iterations per start.
+        restarts : int
+            Random starts after the given one and the mid-range one.
+
+        Returns
+        -------
+        (jno,) array
+            The first start's result whose error is below 1e-6 times the length scale.
+
+        Raises
+        ------
+        UnreachableError
+            When no start gets there (with the smallest error reached).
         """
         starts = [np.zeros(self.jno) if q0 is None else np.asarray(q0, float)]
         lo = np.where(np.isfinite(self.q_min), self.q_min, -np.pi)
@@ -269,102 +439,6 @@ class Finger:
         return best_q, best_err
 
 
-Z_AXIS = (0.0, 0.0, 1.0)     # the axis of a DH joint (``Joint.axis`` None): z of frame j-1
-
-
-class ChainStack:
-    """F serial chains of n joints each, evaluated together: ``T_f_h = T_b_h prod_j Motion_j(q_j + offset_j)
-    Fixed_j`` (the module's chain) with stacked arrays, a single chain being F = 1.
-
-    Parameters
-    ----------
-    fingers : sequence of Finger, all with the same number of joints n (DH and axis joints alike)
-    """
-
-    def __init__(self, fingers):
-        fingers = list(fingers)
-        n = len(fingers[0].joints)
-        if any(len(f.joints) != n for f in fingers):
-            raise ValueError(f"a chain stack needs chains of one length, got {[len(f.joints) for f in fingers]}")
-        F = self.F = len(fingers)
-        self.n = n
-        self.H_b = np.zeros((F, 4, 4))      # base poses T_b_h
-        self.H_b[:, 3, 3] = 1.0
-        self._C = np.zeros((n, F, 4, 4))    # the fixed parts [A_post, r_post] of every joint
-        self._C[..., 3, 3] = 1.0
-        self._axes = np.zeros((n, F, 3))
-        self._prismatic = np.zeros((n, F), bool)
-        self.offsets = np.zeros((F, n))
-        for i, f in enumerate(fingers):
-            self.H_b[i, :3, :3], self.H_b[i, :3, 3] = f.A_b_h, f.r_b_h
-            for k, j in enumerate(f.joints):
-                # the fixed part: the joint's transform where its motion is the identity (q + offset = 0)
-                self._C[k, i, :3, :3], self._C[k, i, :3, 3] = j.transform(-j.offset)
-                self._axes[k, i] = Z_AXIS if j.axis is None else j.axis
-                self._prismatic[k, i], self.offsets[i, k] = j.kind == "prismatic", j.offset
-        # revolute joints about z (DH): the motion is Rz(th), whose fixed zeros and ones make products exact
-        self._about_z = bool(np.all(self._axes == (0.0, 0.0, 1.0)) and not self._prismatic.any())
-        K = np.zeros((n, F, 3, 3))
-        K[..., 0, 1], K[..., 0, 2], K[..., 1, 2] = -self._axes[..., 2], self._axes[..., 1], -self._axes[..., 0]
-        K -= np.swapaxes(K, -1, -2)
-        self._K, self._K2 = K, K @ K
-        self._M0 = np.zeros((n, F, 4, 4))
-        self._M0[..., 2, 2] = self._M0[..., 3, 3] = 1.0
-
-    def motions(self, th):
-        """The joint motions Motion_j(th) of every joint and chain, (n, F, 4, 4), for th (n, F)."""
-        c, s = np.cos(th), np.sin(th)
-        if self._about_z:
-            M = self._M0.copy()
-            M[..., 0, 0], M[..., 0, 1], M[..., 1, 0], M[..., 1, 1] = c, -s, s, c
-            return M
-        # Rodrigues: R(axis, th) = I + sin(th) K + (1 - cos(th)) K^2; a prismatic joint translates along its axis
-        rev = ~self._prismatic
-        M = np.zeros(th.shape + (4, 4))
-        M[..., :3, :3] = np.eye(3) + np.where(rev, s, 0.0)[..., None, None] * self._K \
-            + np.where(rev, 1.0 - c, 0.0)[..., None, None] * self._K2
-        M[..., :3, 3] = np.where(rev, 0.0, th)[..., None] * self._axes
-        M[..., 3, 3] = 1.0
-        return M
-
-    def poses(self, Q, base=True):
-        """Frames 0..n of every chain at joint values Q (F, n): (n + 1, F, 4, 4) homogeneous transforms in the
-        hand frame (``base``) or in each chain's base frame."""
-        H_k = self.motions((np.asarray(Q, float) + self.offsets).T) @ self._C
-        Hs = np.empty((self.n + 1, self.F, 4, 4))
-        Hs[0] = self.H_b if base else np.eye(4)
-        for k in range(self.n):
-            np.matmul(Hs[k], H_k[k], out=Hs[k + 1])
-        return Hs
-
-    def frames(self, Q):
-        """At joint values Q (F, n): the fingertip frames A_f_h (F, 3, 3), r_f_h (F, 3) and the joint axes Z and
-        origins P (F, 3, n), hand frame."""
-        Hs = self.poses(Q)
-        if self._about_z:
-            Z = Hs[:-1, :, :3, 2]
-        else:
-            Z = np.einsum("kfij,kfj->kfi", Hs[:-1, :, :3, :3], self._axes)
-        return Hs[-1, :, :3, :3], Hs[-1, :, :3, 3], Z.transpose(1, 2, 0), Hs[:-1, :, :3, 3].transpose(1, 2, 0)
-
-    def jacobian(self, Z, P, p_h):
-        """J_v, J_w (F, 3, n) of the points p_h (F, 3) fixed to the fingertips, from the axes Z and origins P
-        of :meth:`frames`: revolute ``z_k x (p - p_k)`` and ``z_k``, prismatic ``z_k`` and 0."""
-        J_v = cross_columns(Z, np.asarray(p_h, float)[:, :, None] - P)
-        if not self._prismatic.any():
-            return J_v, Z
-        pm = self._prismatic.T[:, None, :]
-        return np.where(pm, Z, J_v), np.where(pm, 0.0, Z)
-
-
-_I1, _I2 = np.array([1, 2, 0]), np.array([2, 0, 1])     # index arrays: a list would be converted per call
-
-
-def cross_columns(Z, D):
-    """Column-wise cross products over a batch: Z (F, 3, n) x D (F, 3, n) (either broadcasts), (F, 3, n)."""
-    return Z[:, _I1] * D[:, _I2] - Z[:, _I2] * D[:, _I1]
-
-
 @dataclass(frozen=True)
 class Hand:
     """A hand: any number of fingers (fno), each with its own number of joints (jno_i)."""
@@ -380,10 +454,26 @@ class Hand:
 
     @property
     def fno(self):
+        """The number of fingers."""
         return len(self.fingers)
 
     def finger(self, key):
-        """Finger by 1-based index (int) or by name."""
+        """Finger by 1-based index or by name.
+
+        Parameters
+        ----------
+        key : int or str
+            1..fno, or a finger's name.
+
+        Returns
+        -------
+        Finger
+
+        Raises
+        ------
+        KeyError
+            When no finger has that index or name.
+        """
         if isinstance(key, (int, np.integer)) and not isinstance(key, bool):
             if not 1 <= key <= self.fno:
                 raise KeyError(f"hand {self.name} has fingers 1..{self.fno}, not {key}")

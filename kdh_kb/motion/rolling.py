@@ -100,7 +100,7 @@ class RollingContact:
     # -------------------------------------------------------------------------------------------
     def kinematics(self, q):
         """(r_f_h, A_f_h, J_v, J_w): fingertip frame pose and the Jacobian of its origin (hand frame), from
-        the finger's chain (:class:`kdh_kb.models.kinematics.ChainStack`)."""
+        the finger's chain (:class:`kdh_kb.models.chain.ChainStack`)."""
         chain = self.finger.chain
         A, r, Z, P = chain.frames(np.asarray(q, float)[None])
         J_v, J_w = chain.jacobian(Z, P, r)
