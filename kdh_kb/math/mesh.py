@@ -189,7 +189,7 @@ class MeshSurface(Surface):
         Parameters
         ----------
         point : (3,) array_like
-            Point in the object frame.
+            Any point, in the object frame.
 
         Returns
         -------
@@ -204,7 +204,7 @@ class MeshSurface(Surface):
         Parameters
         ----------
         u : (3,) array_like
-            A point of the mesh.
+            A point of the mesh, which is its own parameter.
 
         Returns
         -------
@@ -236,7 +236,7 @@ class MeshSurface(Surface):
         Parameters
         ----------
         u : (3,) array_like
-            A point of the mesh.
+            Where on the mesh.
 
         Returns
         -------
@@ -253,7 +253,7 @@ class MeshSurface(Surface):
         Parameters
         ----------
         point : (3,) array_like
-            Point in the object frame.
+            The point to measure from (object frame).
 
         Returns
         -------

@@ -18,7 +18,7 @@ class Plane(Surface):
     kind = "plane"
 
     def point(self, u):
-        """The point (u1, u2, 0).
+        """The point (u1, u2, 0) of the plane.
 
         Parameters
         ----------
@@ -33,26 +33,27 @@ class Plane(Surface):
         return _vectors(u, u[..., 0], u[..., 1], None)
 
     def normal(self, u):
-        """The normal +z at every ``u``.
+        """The normal +z, the same at every parameter.
 
         Parameters
         ----------
         u : (2,) or (..., 2) array_like
-            In-plane coordinates (only their batch shape is used).
+            Only its batch shape is read.
 
         Returns
         -------
         (..., 3) array
+            Copies of (0, 0, 1).
         """
         return _vectors(u, None, None, 1.0)
 
     def jacobian_point(self, u):
-        """dr/du: the first two unit columns.
+        """dr/du, constant: the first two unit columns of the identity.
 
         Parameters
         ----------
         u : (2,) or (..., 2) array_like
-            In-plane coordinates (only their batch shape is used).
+            Parameters, for the batch shape.
 
         Returns
         -------
@@ -61,26 +62,27 @@ class Plane(Surface):
         return _matrices(u, {(0, 0): 1.0, (1, 1): 1.0})
 
     def jacobian_normal(self, u):
-        """dn/du: zero (a plane does not curve).
+        """dn/du = 0: a plane does not curve.
 
         Parameters
         ----------
         u : (2,) or (..., 2) array_like
-            In-plane coordinates (only their batch shape is used).
+            Parameters; only their batch shape counts.
 
         Returns
         -------
         (..., 3, 2) array
+            Zeros.
         """
         return _matrices(u, {})
 
     def parameters_of(self, point):
-        """The (x, y) of ``point`` (its projection onto the plane).
+        """The (x, y) of ``point``: its orthogonal projection onto the plane.
 
         Parameters
         ----------
         point : (3,) array_like
-            Point in the plane's frame.
+            A point, in the plane's own frame.
 
         Returns
         -------
@@ -89,12 +91,12 @@ class Plane(Surface):
         return np.asarray(point, float)[:2].copy()
 
     def in_domain(self, u):
-        """Whether |u1| and |u2| lie within ``half_size`` (1e-9 slack).
+        """Whether |u1| <= half_size[0] and |u2| <= half_size[1], with 1e-9 slack.
 
         Parameters
         ----------
         u : (2,) array_like
-            In-plane coordinates.
+            Plane coordinates (x, y).
 
         Returns
         -------
@@ -103,12 +105,12 @@ class Plane(Surface):
         return abs(u[0]) <= self.half_size[0] + 1e-9 and abs(u[1]) <= self.half_size[1] + 1e-9
 
     def distance(self, point):
-        """Signed distance: the z coordinate of ``point``.
+        """Signed distance of ``point``: its z coordinate (above the plane > 0).
 
         Parameters
         ----------
         point : (3,) array_like
-            Point in the plane's frame.
+            Point, plane frame.
 
         Returns
         -------
@@ -142,17 +144,17 @@ class BoxFace(Surface):
         return k, sgn, i, j
 
     def point(self, u):
-        """The point of the face at in-plane coordinates ``u``.
+        """The point of the face at in-plane coordinates ``u``; its normal coordinate is +-half.
 
         Parameters
         ----------
         u : (2,) or (..., 2) array_like
-            Coordinates along the face's two in-plane axes.
+            Coordinates along the face's first and second in-plane axes.
 
         Returns
         -------
         (..., 3) array
-            Point in the box's frame (the normal coordinate at +-half).
+            Points in the box's frame.
         """
         k, sgn, i, j = self._axes()
         u = np.asarray(u, dtype=float)
@@ -162,12 +164,12 @@ class BoxFace(Surface):
         return p
 
     def normal(self, u):
-        """The face's outward axis at every ``u``.
+        """The face's outward axis (a signed unit vector of the box frame) at every ``u``.
 
         Parameters
         ----------
         u : (2,) or (..., 2) array_like
-            In-plane coordinates (only their batch shape is used).
+            Face coordinates; the normal does not depend on them.
 
         Returns
         -------
@@ -179,27 +181,28 @@ class BoxFace(Surface):
         return n
 
     def jacobian_point(self, u):
-        """dr/du: unit columns along the face's two in-plane axes.
+        """dr/du, constant: unit columns along the face's two in-plane axes.
 
         Parameters
         ----------
         u : (2,) or (..., 2) array_like
-            In-plane coordinates (only their batch shape is used).
+            Face coordinates (batch shape only).
 
         Returns
         -------
         (..., 3, 2) array
+            Column k is the unit vector of in-plane axis k.
         """
         _, _, i, j = self._axes()
         return _matrices(u, {(i, 0): 1.0, (j, 1): 1.0})
 
     def jacobian_normal(self, u):
-        """dn/du: zero (a flat face).
+        """dn/du = 0 on a flat face.
 
         Parameters
         ----------
         u : (2,) or (..., 2) array_like
-            In-plane coordinates (only their batch shape is used).
+            Face coordinates, read for their batch shape only.
 
         Returns
         -------
@@ -208,28 +211,29 @@ class BoxFace(Surface):
         return _matrices(u, {})
 
     def parameters_of(self, point):
-        """The in-plane coordinates of ``point`` (its projection onto the face's plane).
+        """The in-plane coordinates of ``point``, i.e. of its projection onto the face's plane.
 
         Parameters
         ----------
         point : (3,) array_like
-            Point in the box's frame.
+            A point given in coordinates of the box frame.
 
         Returns
         -------
         (2,) array
+            (u1, u2).
         """
         _, _, i, j = self._axes()
         p = np.asarray(point, float)
         return np.array([p[i], p[j]])
 
     def in_domain(self, u):
-        """Whether ``u`` lies within the face's half extents (1e-9 slack).
+        """Whether ``u`` lies within the face's half extents (1e-9 slack on each).
 
         Parameters
         ----------
         u : (2,) array_like
-            In-plane coordinates.
+            Face coordinates to test.
 
         Returns
         -------
@@ -239,12 +243,12 @@ class BoxFace(Surface):
         return abs(u[0]) <= self.half[i] + 1e-9 and abs(u[1]) <= self.half[j] + 1e-9
 
     def distance(self, point):
-        """Signed distance from the face's plane along its outward normal (outside > 0).
+        """Signed distance from the face's plane along its outward normal: outside > 0 (the box's other faces are
+        not considered).
 
         Parameters
         ----------
         point : (3,) array_like
-            Point in the box's frame.
 
         Returns
         -------

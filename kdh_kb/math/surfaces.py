@@ -83,7 +83,7 @@ def gauss_x(n, J_r):
     n : (..., 3) array_like
         Unit outward normals.
     J_r : (..., 3, 2) array
-        Point Jacobians dr/du.
+        Point Jacobians dr/du, whose first column gives x.
 
     Returns
     -------
@@ -108,9 +108,9 @@ def gauss_frames(n, J_r):
     Parameters
     ----------
     n : (..., 3) array_like
-        Unit outward normals.
+        The z axes.
     J_r : (..., 3, 2) array
-        Point Jacobians dr/du.
+        dr/du at the same points.
 
     Returns
     -------
@@ -135,7 +135,7 @@ class Surface:
         Parameters
         ----------
         u : (2,) or (..., 2) array_like
-            Surface parameters.
+            Surface parameters, one pair or a batch of them.
 
         Returns
         -------
@@ -143,10 +143,8 @@ class Surface:
             Point r(u).
         n : (..., 3) array
             Unit outward normal.
-        J_r : (..., 3, 2) array
-            dr/du.
-        J_n : (..., 3, 2) array
-            dn/du.
+        J_r, J_n : (..., 3, 2) array
+            dr/du and dn/du.
         """
         return self.point(u), self.normal(u), self.jacobian_point(u), self.jacobian_normal(u)
 
@@ -156,7 +154,7 @@ class Surface:
         Parameters
         ----------
         u : (2,) or (..., 2) array_like
-            Surface parameters.
+            Surface parameters, one pair or a batch.
 
         Returns
         -------
@@ -171,7 +169,7 @@ class Surface:
         Parameters
         ----------
         u : (2,) array_like
-            Surface parameters.
+            One parameter pair.
 
         Returns
         -------
@@ -201,12 +199,12 @@ class Surface:
         Parameters
         ----------
         point : (3,) array_like
-            Point in the surface's frame.
+            Where to measure, in the surface's frame.
 
         Returns
         -------
         float
-            ``abs(distance(point))``.
+            ``abs(distance(point))``, length units.
         """
         return abs(self.distance(point))
 
@@ -254,7 +252,7 @@ class Sphere(_FromEvaluate, Surface):
         Parameters
         ----------
         point : (3,) array_like
-            Point in the sphere's frame (need not lie on it).
+            Any point but the centre, sphere frame (it need not lie on the sphere).
 
         Returns
         -------
@@ -270,7 +268,7 @@ class Sphere(_FromEvaluate, Surface):
         Parameters
         ----------
         point : (3,) array_like
-            Point in the sphere's frame.
+            A point in the sphere's frame.
 
         Returns
         -------
@@ -304,10 +302,8 @@ class Cylinder(_FromEvaluate, Surface):
             (R cos u1, R sin u1, u2).
         n : (..., 3) array
             (cos u1, sin u1, 0).
-        J_r : (..., 3, 2) array
-            dr/du.
-        J_n : (..., 3, 2) array
-            dn/du.
+        J_r, J_n : (..., 3, 2) array
+            dr/du and dn/du (J_n's second column is 0).
         """
         u = np.asarray(u, dtype=float)
         n = np.zeros(u.shape[:-1] + (3,))
@@ -324,7 +320,7 @@ class Cylinder(_FromEvaluate, Surface):
         Parameters
         ----------
         point : (3,) array_like
-            Point in the cylinder's frame.
+            In the cylinder's frame.
 
         Returns
         -------
@@ -340,7 +336,7 @@ class Cylinder(_FromEvaluate, Surface):
         Parameters
         ----------
         u : (2,) array_like
-            Surface parameters.
+            (angle, height).
 
         Returns
         -------
@@ -354,7 +350,7 @@ class Cylinder(_FromEvaluate, Surface):
         Parameters
         ----------
         point : (3,) array_like
-            Point in the cylinder's frame.
+            A point in the cylinder's frame; z is ignored.
 
         Returns
         -------
@@ -394,11 +390,12 @@ class Ellipsoid(Surface):
         Parameters
         ----------
         u : (2,) or (..., 2) array_like
-            Surface parameters.
+            The parameters of :meth:`point`.
 
         Returns
         -------
         (..., 3) array
+            Unit vectors.
         """
         g = self._grad(u)
         return g / np.linalg.norm(g, axis=-1, keepdims=True)
@@ -409,7 +406,7 @@ class Ellipsoid(Surface):
         Parameters
         ----------
         u : (2,) or (..., 2) array_like
-            Surface parameters.
+            Parameters.
 
         Returns
         -------
@@ -424,11 +421,12 @@ class Ellipsoid(Surface):
         Parameters
         ----------
         u : (2,) or (..., 2) array_like
-            Surface parameters.
+            Parameters of the points where the normal turns.
 
         Returns
         -------
         (..., 3, 2) array
+            Tangent to the surface (n^T dn/du = 0).
         """
         g = self._grad(u)
         ng = np.linalg.norm(g, axis=-1, keepdims=True)
@@ -442,7 +440,7 @@ class Ellipsoid(Surface):
         Parameters
         ----------
         point : (3,) array_like
-            Point in the ellipsoid's frame.
+            Point in the ellipsoid's frame, not its centre.
 
         Returns
         -------
@@ -462,7 +460,7 @@ class Ellipsoid(Surface):
         Parameters
         ----------
         point : (3,) array_like
-            Point in the ellipsoid's frame.
+            Ellipsoid frame.
 
         Returns
         -------

@@ -173,9 +173,9 @@ def split_components(model, f):
     Parameters
     ----------
     model : str
-        ``"P"``, ``"PF"`` or ``"SF"``.
+        Which components ``f`` has: P (f_z), PF (f_x, f_y, f_z) or SF (f_x, f_y, f_z, m_r).
     f : (..., cmod) array_like
-        Contact force components in frame oi.
+        Contact forces in frame oi, one per row.
 
     Returns
     -------
@@ -252,14 +252,8 @@ def smallest_cone_distance(model, f, mu_t, mu_n, f_max):
 
     Parameters
     ----------
-    model : str
-        ``"P"``, ``"PF"`` or ``"SF"``.
-    f : (..., cmod) array_like
-        Contact force components in frame oi.
-    mu_t, mu_n : float
-        Tangential and torsional friction coefficients.
-    f_max : float
-        Largest normal force magnitude.
+    model, f, mu_t, mu_n, f_max
+        As for :func:`cone_margins`: the model name, the forces (..., cmod) and the friction numbers.
 
     Returns
     -------
@@ -286,14 +280,8 @@ def in_cone(model, f, mu_t, mu_n, f_max, tol=0.0):
 
     Parameters
     ----------
-    model : str
-        ``"P"``, ``"PF"`` or ``"SF"``.
-    f : (..., cmod) array_like
-        Contact force components in frame oi.
-    mu_t, mu_n : float
-        Tangential and torsional friction coefficients.
-    f_max : float
-        Largest normal force magnitude.
+    model, f, mu_t, mu_n, f_max
+        The arguments of :func:`cone_margins` (f of shape (..., cmod)).
     tol : float
         Slack allowed on every margin (the same number for force and torsion margins).
 
@@ -316,13 +304,11 @@ def in_pyramid(model, f, mu_t, mu_n, f_max, pyramid="inscribed", tol=0.0):
     model : str
         ``"P"``, ``"PF"`` or ``"SF"``.
     f : (..., cmod) array_like
-        Contact force components in frame oi.
-    mu_t, mu_n : float
-        Tangential and torsional friction coefficients.
-    f_max : float
-        Largest normal force magnitude.
+        Forces to test, in their contact frames.
+    mu_t, mu_n, f_max : float
+        Friction coefficients and force limit of :func:`friction_constraints`.
     pyramid : str
-        ``"inscribed"`` or ``"circumscribed"`` (:func:`friction_constraints`).
+        ``"inscribed"`` or ``"circumscribed"``.
     tol : float
         Slack allowed on every row.
 

@@ -272,7 +272,7 @@ def mjcf_tree(path, length_scale=1.0):
     Parameters
     ----------
     path : str or Path
-        The MJCF file (SI units).
+        The MJCF file (SI units; mujoco resolves its includes and defaults).
     length_scale : float
         Task length units per metre: body and joint positions, slide limits and sphere geometry are scaled.
 

@@ -119,7 +119,7 @@ class AxisJoint:
         Returns
         -------
         A_j_jm1 : (3, 3) array
-            Rotation of frame j in frame j-1.
+            A_post, turned about the axis for a revolute joint.
         r_j_jm1 : (3,) array
             Origin of frame j in frame j-1 (length units).
         """
@@ -231,7 +231,7 @@ class Finger:
         Parameters
         ----------
         q : (jno,) array_like
-            Joint values.
+            Joint values (rad, or length units for prismatic joints).
 
         Returns
         -------
@@ -249,7 +249,7 @@ class Finger:
         Parameters
         ----------
         q : (jno,) array_like
-            Joint values.
+            One value per joint.
 
         Returns
         -------
@@ -267,7 +267,7 @@ class Finger:
         Parameters
         ----------
         q : (jno,) array_like
-            Joint values.
+            The configuration.
         point_f : (3,) array_like, optional
             The point in fingertip coordinates (default: the fingertip frame origin).
 
@@ -287,7 +287,7 @@ class Finger:
         Parameters
         ----------
         q : (jno,) array_like
-            Joint values.
+            Joint values of the finger, in order from the base.
 
         Returns
         -------
@@ -303,7 +303,7 @@ class Finger:
         Parameters
         ----------
         q : (jno,) array_like
-            Joint values.
+            Values to test against q_min and q_max.
         tol : float
             Slack on each limit (rad or length units).
 
