@@ -116,8 +116,6 @@ WAITING = {
     "kdh_kb/optimization/result.py": 12,
     "kdh_kb/optimization/socp.py": 4,
     "kdh_kb/optimization/stream.py": 2,
-    "kdh_kb/peg/insertion.py": 15,
-    "kdh_kb/peg/modes.py": 6,
     "kdh_kb/physics/scene.py": 8,
     "kdh_kb/physics/simulate.py": 12,
     "kdh_kb/physics/verify.py": 11,

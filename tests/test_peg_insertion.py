@@ -10,6 +10,7 @@ import pytest
 from kdh_kb.errors import KdhError
 from kdh_kb.math.rigid import rot_y, wrench_transform
 from kdh_kb.peg import insertion as P
+from kdh_kb.peg.jamming import jamming_lines
 
 DEG = np.pi / 180
 
@@ -124,7 +125,7 @@ def test_jamming_line_against_an_independent_lp():
         model = peg_model(mu=mu)
         cands = ideal_two_point(r, l, mu)
         lam = l / (2 * r * mu)
-        (a1, b), _ = P.jamming_lines(mu, lam)
+        (a1, b), _ = jamming_lines(mu, lam)
         n_jam = n_slide = 0
         for _ in range(300):
             x = rng.uniform(-0.98, 0.98) / mu
@@ -146,7 +147,7 @@ def test_wedging_geometry_holds_above_the_line_too():
     r, l, mu = 5.0, 2.0, 0.5
     lam = l / (2 * r * mu)
     assert lam < 1
-    (a1, b), _ = P.jamming_lines(mu, lam)
+    (a1, b), _ = jamming_lines(mu, lam)
     model = peg_model(mu=mu)
     cands = ideal_two_point(r, l, mu)
     Fz = 1000.0
@@ -160,7 +161,7 @@ def test_jamming_line_vertices_are_the_one_point_contacts():
     """The line's ends (|F_x/F_z| = 1/mu) are the wrenches of each contact alone, sliding."""
     mu, r, l = 0.25, 10.0, 6.0
     lam = l / (2 * r * mu)
-    (a1, b), _ = P.jamming_lines(mu, lam)
+    (a1, b), _ = jamming_lines(mu, lam)
     for c in ideal_two_point(r, l, mu):
         f = -(c["n"] + mu * c["t"])                      # the support balances the contact force
         Fx, Fz_up, M = -P.generalized_force(c["p_rel"], c["n"] + mu * c["t"])

@@ -31,6 +31,14 @@ import numpy as np
 
 from kdh_kb import progress
 from kdh_kb.errors import KdhError
+from kdh_kb.peg.contacts import (  # also read from here: insertion is the model's front door
+    contact_candidates,
+    generalized_force,
+    is_wedged,
+    point_jacobian,
+    rot2,
+    wrench_about,
+)
 
 STATES = ("free", "chamfer", "one-point", "two-point", "bottom", "jammed", "wedged", "stuck", "missed")
 NEWTON_TOL = 1e-9     # mm (and rad): convergence of the re-linearised contact solve
@@ -85,6 +93,7 @@ class PegHole:
 
     @property
     def chamfer_depth(self):
+        """Depth h = w / tan(alpha) of the chamfer below the top face (mm)."""
         return self.chamfer_width / np.tan(self.chamfer_angle)
 
     @property
@@ -94,6 +103,7 @@ class PegHole:
 
     @property
     def K(self):
+        """The stiffness matrix diag(k_x, k_z, k_theta), (3, 3) on (x_C, z_C, theta)."""
         return np.diag([self.k_x, self.k_z, self.k_theta])   # (3, 3) on (x_C, z_C, theta)
 
 
@@ -117,75 +127,6 @@ class PegState:
     contacts: list = field(default_factory=list)
     wrench_o: np.ndarray = field(default_factory=lambda: np.zeros(6))  # hole on peg, object frame, at CoM
     applied_tip: np.ndarray = field(default_factory=lambda: np.zeros(3))  # spring on peg at the tip (Fx, Fz_down, M)
-
-
-def rot2(theta):
-    """The x-z block of rot_y(theta): maps (x, z) of the peg to the hole frame."""
-    c, s = np.cos(theta), np.sin(theta)
-    return np.array([[c, s], [-s, c]])
-
-
-def point_jacobian(p_rel):
-    """J (2, 3): d p / d q for a material point at ``p_rel`` = p - C (hole frame) of the peg."""
-    return np.array([[1.0, 0.0, p_rel[1]], [0.0, 1.0, -p_rel[0]]])
-
-
-def generalized_force(p_rel, f):
-    """B = J^T f: (Fx, Fz, M_y about C) of the force ``f`` (2,) applied at ``p_rel`` = p - C."""
-    return point_jacobian(p_rel).T @ f
-
-
-def wrench_about(points, forces, origin):
-    """Total (fx, fz, my) about ``origin`` of forces (n, 2) at points (n, 2); my = dz fx - dx fz."""
-    F = np.sum(forces, axis=0) if len(forces) else np.zeros(2)
-    m = sum((p[1] - origin[1]) * f[0] - (p[0] - origin[0]) * f[1] for p, f in zip(points, forces))
-    return np.array([F[0], F[1], m])
-
-
-# ------------------------------------------------------------------------------------------------
-# contact candidates: gap, point, normal on the peg, friction tangent (pointing out of the hole)
-def contact_candidates(model: PegHole, q):
-    """Every contact candidate at pose ``q``: list of dicts (kind, side, gap, point, p_rel, n, t).
-
-    ``gap`` is the signed distance along ``n`` (>= 0 apart); ``point`` the peg's material point that would
-    touch; ``n`` the unit direction the hole pushes the peg; ``t`` the unit tangent along which friction
-    acts on a peg moving into the hole.
-    """
-    m = model
-    A = rot2(q[2])
-    C = q[:2]
-    axis = A @ np.array([0.0, 1.0])          # the peg's axis (up) in the hole frame
-    h = m.chamfer_depth
-    sa, ca = np.sin(m.chamfer_angle), np.cos(m.chamfer_angle)
-    out = []
-    for side in (+1, -1):
-        corner = C + A @ np.array([side * m.r, -m.L])
-        x, z = corner
-        xs = side * x                          # mirrored: the side's wall at xs = R
-        # the peg's corner against the hole's body on this side: the body is the convex intersection
-        # of three half-planes (below the top face, beyond the wall, beyond the chamfer face), so the
-        # corner's gap is the largest of the three (continuous across the hole's edges)
-        faces = [("corner-top", z, np.array([0.0, 1.0]), np.array([0.0, 0.0])),
-                 ("corner-wall", m.R - xs, np.array([-side * 1.0, 0.0]), np.array([0.0, 1.0]))]
-        if m.chamfer_width > 0:
-            n = np.array([-side * ca, sa])     # free-side normal of the face through (R, -h), (R + w, 0)
-            faces.append(("corner-chamfer", n @ (corner - np.array([side * m.R, -h])), n,
-                          np.array([side * sa, ca])))
-        kind, gap, n, t = max(faces, key=lambda f: f[1])
-        out.append(dict(id=("corner", side), kind=kind, side=side, gap=gap, point=corner, n=n, t=t))
-        out.append(dict(id=("bottom", side), kind="corner-bottom", side=side, gap=z + m.hole_depth, point=corner,
-                        n=np.array([0.0, 1.0]), t=np.array([0.0, 0.0])))
-        # the hole's edge (chamfer meets wall) against the peg's side on this side
-        E = np.array([side * m.R, -h])
-        e_b = A.T @ (E - C)                    # the edge in peg coordinates about C
-        if e_b[1] >= -m.L:
-            gap = side * e_b[0] - m.r
-            n = -side * (A @ np.array([1.0, 0.0]))
-            p_peg = C + A @ np.array([side * m.r, e_b[1]])   # the side's material point facing the edge
-            out.append(dict(id=("edge", side), kind="edge-side", side=side, gap=gap, point=p_peg, n=n, t=axis))
-    for c in out:
-        c["p_rel"] = c["point"] - C
-    return out
 
 
 def _solve_active(model, q_lin, q_cmd, cands, active, mu):
@@ -226,7 +167,22 @@ def _consistent(model, q, q_cmd, cands, S, mu):
 def solve_sliding(model, q_start, q_cmd, first_sets=()):
     """Quasi-static pose with every contact sliding into the hole (Newton on the re-linearised LCP).
 
-    Returns (q, cands, active, N) or None when no active set is consistent (N >= 0, open gaps >= 0).
+    Active sets are tried in order (``first_sets``, the sets of up to three candidates nearer than
+    ``NEAR_GAP``, all sets of up to three); of the consistent ones the one that moves the peg least is kept.
+
+    Parameters
+    ----------
+    model : PegHole
+    q_start, q_cmd : (3,) array_like
+        First and commanded poses (x_C, z_C, theta).
+    first_sets : sequence of tuple of int
+        Active sets (candidate indices) to try first, e.g. the previous step's.
+
+    Returns
+    -------
+    tuple of ((3,) array, list of dict, tuple of int, (k,) array) or None
+        (q, cands, active, N): the pose, the candidates there, the active indices and their normal forces
+        (mN); None when no active set is consistent or Newton does not converge in ``NEWTON_MAX`` steps.
     """
     mu = model.mu
     q = np.array(q_start, float)
@@ -294,21 +250,6 @@ def _cone_feasible(model, cands, active, w_needed):
     return x[0::2], x[1::2]
 
 
-def is_wedged(model, p1, n1, p2, n2):
-    """Wedging (Whitney/Simunovic): the line between the two contact points lies inside both friction
-    cones, so a pair of equal and opposite forces along it holds the peg with no spring force at all."""
-    d = np.asarray(p2, float) - np.asarray(p1, float)
-    L = np.linalg.norm(d)
-    if L == 0:
-        return False
-    u = d / L
-    half = np.arctan(model.mu)
-    # at contact 1 the force on the peg is along +u (from 1 to 2) ... it must point into its cone
-    a1 = np.arccos(np.clip(n1 @ u, -1, 1))
-    a2 = np.arccos(np.clip(n2 @ (-u), -1, 1))
-    return bool(a1 <= half and a2 <= half)
-
-
 def _finish(model, s, q, q_cmd, cands, active, forces, sliding, state=None):
     contacts = []
     for i, f in zip(active, forces):
@@ -346,8 +287,59 @@ def _finish(model, s, q, q_cmd, cands, active, forces, sliding, state=None):
                     applied_tip=applied_tip)
 
 
+def _stuck(model, s, q_prev, q_cmd, cands_prev, touching):
+    """The peg keeps its pose and the cones of the ``touching`` candidates carry the spring force: the
+    PegState (stuck, jammed, wedged, bottom or missed), or None when no forces inside the cones can."""
+    need = -(model.K @ (q_cmd - q_prev))   # contacts must supply minus the spring's force
+    cone = _cone_feasible(model, cands_prev, touching, need)
+    if cone is None:
+        return None
+    Nn, Tt = cone
+    forces = []
+    for j, i in enumerate(touching):
+        c = cands_prev[i]
+        tan = np.array([-c["n"][1], c["n"][0]])
+        forces.append(Nn[j] * c["n"] + Tt[j] * tan)
+    keep = [j for j in range(len(touching)) if Nn[j] > 1e-9 * max(1.0, Nn.max())]
+    act = [touching[j] for j in keep]
+    forces = [forces[j] for j in keep]
+    kinds = {cands_prev[i]["kind"] for i in act}
+    if "corner-bottom" in kinds:
+        state = "bottom"
+    elif "corner-top" in kinds:
+        state = "missed"
+    elif len(act) >= 2:
+        c1, c2 = cands_prev[act[0]], cands_prev[act[1]]
+        state = "wedged" if is_wedged(model, c1["point"], c1["n"], c2["point"], c2["n"]) else "jammed"
+    else:
+        state = "stuck"
+    return _finish(model, s, q_prev.copy(), q_cmd, cands_prev, act, forces, sliding=False, state=state)
+
+
 def step(model, s, q_prev, q_cmd, prev_active_kinds=()):
-    """One quasi-static step: slide if the sliding balance is consistent and moves the peg in, else stick."""
+    """One quasi-static step: slide if the sliding balance is consistent and moves the peg in, else stick; when
+    neither holds, every combination of contacts and modes (:func:`kdh_kb.peg.modes.balance_any_combination`).
+
+    Parameters
+    ----------
+    model : PegHole
+    s : float
+        Commanded tip depth (mm).
+    q_prev, q_cmd : (3,) array
+        Pose at the previous step and commanded pose at this one.
+    prev_active_kinds : tuple
+        Ids of the contacts that slid at the previous step (tried first).
+
+    Returns
+    -------
+    PegState
+        Pose, state (one of ``STATES``), contact forces and the hole's wrench on the peg.
+
+    Raises
+    ------
+    NoBalanceError
+        When no combination balances.
+    """
     cands_cmd = contact_candidates(model, q_cmd)
     if min(c["gap"] for c in cands_cmd) > 0 and min(c["gap"] for c in contact_candidates(model, q_prev)) > 0:
         return _finish(model, s, q_cmd.copy(), q_cmd, cands_cmd, (), [], sliding=True)   # free: nothing touches
@@ -365,31 +357,9 @@ def step(model, s, q_prev, q_cmd, prev_active_kinds=()):
         if moves_in or not touching:
             forces = [N[j] * (cands[i]["n"] + model.mu * cands[i]["t"]) for j, i in enumerate(S)]
             return _finish(model, s, q, q_cmd, cands, S, forces, sliding=True)
-    # stick: the peg keeps its pose, the cones carry the spring force
-    if touching:
-        need = -(model.K @ (q_cmd - q_prev))   # contacts must supply minus the spring's force
-        cone = _cone_feasible(model, cands_prev, touching, need)
-        if cone is not None:
-            Nn, Tt = cone
-            forces = []
-            for j, i in enumerate(touching):
-                c = cands_prev[i]
-                tan = np.array([-c["n"][1], c["n"][0]])
-                forces.append(Nn[j] * c["n"] + Tt[j] * tan)
-            keep = [j for j in range(len(touching)) if Nn[j] > 1e-9 * max(1.0, Nn.max())]
-            act = [touching[j] for j in keep]
-            forces = [forces[j] for j in keep]
-            kinds = {cands_prev[i]["kind"] for i in act}
-            if "corner-bottom" in kinds:
-                state = "bottom"
-            elif "corner-top" in kinds:
-                state = "missed"
-            elif len(act) >= 2:
-                c1, c2 = cands_prev[act[0]], cands_prev[act[1]]
-                state = "wedged" if is_wedged(model, c1["point"], c1["n"], c2["point"], c2["n"]) else "jammed"
-            else:
-                state = "stuck"
-            return _finish(model, s, q_prev.copy(), q_cmd, cands_prev, act, forces, sliding=False, state=state)
+    stuck = _stuck(model, s, q_prev, q_cmd, cands_prev, touching) if touching else None
+    if stuck is not None:
+        return stuck
     if sol is not None:
         q, cands, S, N = sol
         forces = [N[j] * (cands[i]["n"] + model.mu * cands[i]["t"]) for j, i in enumerate(S)]
@@ -407,7 +377,21 @@ def step(model, s, q_prev, q_cmd, prev_active_kinds=()):
 def commanded_pose(model, x_err, z_err, phi_err, s):
     """Commanded pose of the compliance centre for a peg whose object frame is off by (x, z, phi).
 
-    Nominally the peg is centred and upright with its tip at depth ``s`` below the top face.
+    Nominally the peg is centred and upright with its tip at depth ``s`` below the top face; the angular
+    error turns it about the pivot (``z_pivot``, default the tip).
+
+    Parameters
+    ----------
+    model : PegHole
+    x_err, z_err, phi_err : float
+        Position errors of the pivot (mm) and angular error about +y (rad).
+    s : float
+        Commanded tip depth (mm).
+
+    Returns
+    -------
+    (3,) array
+        (x_C, z_C, theta) in the hole frame.
     """
     A = rot2(phi_err)
     z_p = model.z_tip if model.z_pivot is None else model.z_pivot
@@ -418,10 +402,23 @@ def commanded_pose(model, x_err, z_err, phi_err, s):
 
 
 def insertion_run(model, x_err, z_err, phi_err, depths, stop_force=np.inf):
-    """Simulate one insertion over the commanded depths (increasing).  Returns a list of PegState.
+    """Simulate one insertion over the commanded depths (increasing).
 
-    The controller stops pushing (the run ends) once the spring's axial force on the peg reaches
-    ``stop_force`` (a jammed, wedged or bottomed peg would otherwise be pushed without end).
+    Parameters
+    ----------
+    model : PegHole
+    x_err, z_err, phi_err : float
+        The peg's errors (mm, mm, rad) of :func:`commanded_pose`.
+    depths : (S,) array_like
+        Commanded tip depths (mm).
+    stop_force : float
+        Axial spring force on the peg (mN) at which the controller stops pushing and the run ends (a
+        jammed, wedged or bottomed peg would otherwise be pushed without end).
+
+    Returns
+    -------
+    list of PegState
+        One per depth reached (fewer than S when the run stops early).
     """
     depths = np.asarray(depths, float)
     q = commanded_pose(model, x_err, z_err, phi_err, depths[0])
@@ -439,28 +436,21 @@ def insertion_run(model, x_err, z_err, phi_err, depths, stop_force=np.inf):
 
 
 # ------------------------------------------------------------------------------------------------
-# Whitney's jamming diagram (small angles, forces by the support on the peg, about the tip centre)
-def jamming_lines(mu, lam):
-    """The two two-point-contact lines of the jamming diagram, M/(r F_z) = a + b F_x/F_z.
-
-    Re-derived here (docs/force-simulator.md): tip corner on one wall, the opposite hole edge on the peg's
-    side at the axial distance l above the tip, both sliding, ``lam = l / (2 r mu)``:
-
-    .. math:: M/(r F_z) = \\mp\\lambda + \\mu (1 + \\lambda) F_x / F_z,\\qquad |F_x/F_z| \\le 1/\\mu
-
-    Returns ((a_lower, b), (a_upper, b)).  The peg slides in for points between the lines (and
-    |F_x/F_z| <= 1/mu); above, below or beyond it jams.
-    """
-    b = mu * (1.0 + lam)
-    return (-lam, b), (lam, b)
-
-
-# ------------------------------------------------------------------------------------------------
 def tolerance_samples(lo, hi, step):
     """Samples of a tolerance interval: the lattice k*step inside [lo, hi] and both ends.
 
     Anchored at 0, so the samples of a lattice-aligned interval contain those of every lattice-aligned
     interval inside it (nested tolerances give nested sample sets, hence nested force areas).
+
+    Parameters
+    ----------
+    lo, hi, step : float
+        The interval's ends (either order) and the lattice spacing (<= 0: the two ends only).
+
+    Returns
+    -------
+    (k,) array
+        Sorted distinct samples, rounded to 12 decimals.
     """
     lo, hi = min(lo, hi), max(lo, hi)
     if step <= 0 or lo == hi:
@@ -477,7 +467,25 @@ class SweepResult:
 
 
 def sweep(model, x_range, z_range, phi_range, depths, steps=SWEEP_STEPS, stop_force=np.inf):
-    """Every combination of sampled tolerances (``tolerance_samples``), each simulated over ``depths``."""
+    """Every combination of sampled tolerances (``tolerance_samples``), each simulated over ``depths``.
+
+    Parameters
+    ----------
+    model : PegHole
+    x_range, z_range, phi_range : tuple of float
+        (lo, hi) of the errors in x and z (mm) and in phi (rad).
+    depths : (S,) array_like
+        Commanded tip depths of every run (mm).
+    steps : tuple of float
+        Lattice spacing of the x, z and phi samples (mm, mm, rad).
+    stop_force : float
+        Axial force that ends a run (:func:`insertion_run`).
+
+    Returns
+    -------
+    SweepResult
+        The wrench of every simulated state, (n, 6) in the object frame at the centre of mass, and every run.
+    """
     xs = tolerance_samples(*x_range, steps[0])
     zs = tolerance_samples(*z_range, steps[1])
     ps = tolerance_samples(*phi_range, steps[2])

@@ -23,12 +23,8 @@ import itertools
 import numpy as np
 
 from kdh_kb.errors import KdhError
-from kdh_kb.peg.insertion import (
-    NEWTON_TOL,
-    contact_candidates,
-    generalized_force,
-    point_jacobian,
-)
+from kdh_kb.peg.contacts import contact_candidates, generalized_force, point_jacobian
+from kdh_kb.peg.insertion import NEWTON_TOL
 
 MODES = ("stick", "slide+", "slide-")
 MAX_CONTACTS = 3
@@ -44,17 +40,37 @@ class NoBalanceError(KdhError):
         super().__init__(message)
 
 
-def tangent(n):
+def _tangent(n):
+    """The unit tangent of a unit normal n (2,): n turned by +90 degrees in the (x, z) plane, (-n_z, n_x)."""
     return np.array([-n[1], n[0]])
 
 
-def by_id(cands):
+def _by_id(cands):
+    """The candidates keyed by their id."""
     return {c["id"]: c for c in cands}
 
 
 def solve_combination(model, q_lin, q_prev, q_cmd, cands, ids, modes):
-    """The linearised balance of contacts ``ids`` in ``modes`` at q_lin: (q, N, T) or None (singular)."""
-    c_of = by_id(cands)
+    """The linearised balance of contacts ``ids`` in ``modes`` at ``q_lin``: gaps closed to first order, a
+    sticking contact's material point held where it was at ``q_prev`` (T unknown), a sliding one's T = +-mu N.
+
+    Parameters
+    ----------
+    model : PegHole
+    q_lin, q_prev, q_cmd : (3,) array
+        Poses (x_C, z_C, theta): the linearisation point, the previous step's, the commanded one.
+    cands : list of dict
+        Candidates at ``q_lin`` (:func:`~kdh_kb.peg.contacts.contact_candidates`).
+    ids, modes : tuple
+        Closed contacts and their modes (``"stick"``, ``"slide+"``, ``"slide-"``: the sign of T / mu N).
+
+    Returns
+    -------
+    tuple of ((3,) array, (k,) array, (k,) array) or None
+        (q, N, T): pose, normal forces and tangential forces along ``_tangent(n)`` (mN); None when a
+        contact is gone or the system is singular.
+    """
+    c_of = _by_id(cands)
     if any(i not in c_of for i in ids):
         return None
     k = len(ids)
@@ -66,7 +82,7 @@ def solve_combination(model, q_lin, q_prev, q_cmd, cands, ids, modes):
     rhs[:3] = model.K @ q_cmd
     for j, (i, mode) in enumerate(zip(ids, modes)):
         c = c_of[i]
-        n, t = c["n"], tangent(c["n"])
+        n, t = c["n"], _tangent(c["n"])
         J = point_jacobian(c["p_rel"])
         d = n if mode == "stick" else n + (1.0 if mode == "slide+" else -1.0) * model.mu * t
         M[:3, 3 + j] = -generalized_force(c["p_rel"], d)
@@ -75,9 +91,9 @@ def solve_combination(model, q_lin, q_prev, q_cmd, cands, ids, modes):
     for s, j in enumerate(stick):
         c = c_of[ids[j]]
         J = point_jacobian(c["p_rel"])
-        M[:3, 3 + k + s] = -generalized_force(c["p_rel"], tangent(c["n"]))
-        M[3 + k + s, :3] = tangent(c["n"]) @ J
-        rhs[3 + k + s] = tangent(c["n"]) @ J @ q_prev
+        M[:3, 3 + k + s] = -generalized_force(c["p_rel"], _tangent(c["n"]))
+        M[3 + k + s, :3] = _tangent(c["n"]) @ J
+        rhs[3 + k + s] = _tangent(c["n"]) @ J @ q_prev
     try:
         x = np.linalg.solve(M, rhs)
     except np.linalg.LinAlgError:
@@ -93,15 +109,36 @@ def solve_combination(model, q_lin, q_prev, q_cmd, cands, ids, modes):
 
 
 def consistent(model, q_lin, q_prev, cands, ids, modes, sol):
-    """Every inequality of the modes and every other gap (linearised about q_lin)."""
+    """Whether a solution of :func:`solve_combination` keeps every inequality of its modes and every other gap
+    open (linearised about ``q_lin``): N >= 0, |T| <= mu N where sticking, friction opposing the slip where
+    sliding.
+
+    Parameters
+    ----------
+    model : PegHole
+    q_lin : (3,) array
+        Pose the gaps were linearised about.
+    q_prev : (3,) array
+        Previous pose (the slip is measured from it).
+    cands : list of dict
+        Candidates at ``q_lin``.
+    ids, modes : tuple
+        The closed contacts and their modes.
+    sol : tuple of (3,) array, (k,) array, (k,) array
+        (q, N, T) from :func:`solve_combination`.
+
+    Returns
+    -------
+    bool
+    """
     q, N, T = sol
     scale = max(1.0, float(np.abs(N).max(initial=0.0)))
     if np.any(N < -TOL * scale):
         return False
-    c_of = by_id(cands)
+    c_of = _by_id(cands)
     for i, mode, Ni, Ti in zip(ids, modes, N, T):
         c = c_of[i]
-        v = tangent(c["n"]) @ point_jacobian(c["p_rel"]) @ (q - q_prev)
+        v = _tangent(c["n"]) @ point_jacobian(c["p_rel"]) @ (q - q_prev)
         if mode == "stick" and abs(Ti) > model.mu * Ni + TOL * scale:
             return False
         if mode != "stick" and Ti * v > TOL * scale * max(1.0, abs(v)):
@@ -113,7 +150,24 @@ def consistent(model, q_lin, q_prev, cands, ids, modes, sol):
 
 
 def refine(model, q0, q_prev, q_cmd, ids, modes):
-    """Newton on the combination from q0: the converged (q, N, T, cands) or None."""
+    """Newton on one combination from ``q0``: re-linearise the candidates at each pose until it moves less than
+    ``NEWTON_TOL`` (at most ``NEWTON_STEPS`` times), keeping the combination consistent all the way.
+
+    Parameters
+    ----------
+    model : PegHole
+    q0 : (3,) array_like
+        Starting pose.
+    q_prev, q_cmd : (3,) array
+        Previous and commanded poses.
+    ids, modes : tuple
+        The closed contacts and their modes.
+
+    Returns
+    -------
+    tuple of ((3,) array, (k,) array, (k,) array, list of dict) or None
+        (q, N, T, cands at q) once converged, None when it turns inconsistent or does not converge.
+    """
     q = np.array(q0, float)
     for _ in range(NEWTON_STEPS):
         cands = contact_candidates(model, q)
@@ -129,10 +183,34 @@ def refine(model, q0, q_prev, q_cmd, ids, modes):
 
 
 def balance_any_combination(model, s, q_prev, q_cmd):
-    """The balance of the step over every combination of up to three candidates in every mode.
+    """The balance of the step over every combination of up to three candidates in every mode: the fewest
+    contacts first, and of the balanced combinations the one that moves the peg least (x, z and L theta).
 
-    Returns (q, cands, ids, forces, modes) of the combination that moves the peg least; raises
-    NoBalanceError (naming the state and what was tried) when none balances."""
+    Parameters
+    ----------
+    model : PegHole
+    s : float
+        Commanded depth (mm), for the message.
+    q_prev, q_cmd : (3,) array
+        Pose at the previous step and commanded pose.
+
+    Returns
+    -------
+    q : (3,) array
+        The balanced pose.
+    cands : list of dict
+        Candidates at ``q``.
+    ids : tuple
+        The contacts that carry force.
+    forces : list of (2,) array
+        Force of each on the peg (x, z), hole frame (mN).
+    modes : tuple of str
+
+    Raises
+    ------
+    NoBalanceError
+        When no combination balances (the message names the pose, the candidates and what was tried).
+    """
     cands0 = contact_candidates(model, q_prev)
     ids_all = [c["id"] for c in cands0]
     best, tried = None, 0
@@ -160,6 +238,6 @@ def balance_any_combination(model, s, q_prev, q_cmd):
             f"in stick, slide+ and slide- modes; none balances the spring with forces inside the friction cones",
             s, q_prev, tried)
     _, ids, modes, (q, N, T, cands) = best
-    c_of = by_id(cands)
-    forces = [Ni * c_of[i]["n"] + Ti * tangent(c_of[i]["n"]) for i, Ni, Ti in zip(ids, N, T)]
+    c_of = _by_id(cands)
+    forces = [Ni * c_of[i]["n"] + Ti * _tangent(c_of[i]["n"]) for i, Ni, Ti in zip(ids, N, T)]
     return q, cands, ids, forces, modes

@@ -10,7 +10,7 @@ from pathlib import Path
 import numpy as np
 
 from kdh_kb.errors import KdhError
-from kdh_kb.peg.insertion import jamming_lines
+from kdh_kb.peg.jamming import jamming_lines
 from kdh_kb.viz.plots import require_matplotlib
 
 COLOURS = {"two-point": "tab:blue", "jammed": "tab:red", "wedged": "tab:purple"}
