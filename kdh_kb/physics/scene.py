@@ -71,6 +71,17 @@ class SceneSettings:
     cone: str = "elliptic"
 
     def with_(self, **kw):
+        """A copy with the given fields replaced; a keyword whose value is None keeps the field as it is.
+
+        Parameters
+        ----------
+        **kw
+            Field names and their new values.
+
+        Returns
+        -------
+        SceneSettings
+        """
         return replace(self, **{k: v for k, v in kw.items() if v is not None})
 
 
@@ -98,10 +109,29 @@ def _mass_unit_scale(units):
 
 
 def object_geom(obj):
-    """(MJCF geom type, size string) of the task's object shape (object frame = geom frame).
+    """The MJCF geom type and size string of the task's object shape (object frame = geom frame).
 
     MuJoCo sizes a cylinder by radius and half length, a box by half extents:
 
+    Parameters
+    ----------
+    obj : object section
+        With ``shape`` and that shape's sizes (``radius``, ``length``, ``size``, ``semi_axes``).
+
+    Returns
+    -------
+    gtype : str
+        ``"cylinder"``, ``"sphere"``, ``"box"``, ``"ellipsoid"`` or ``"mesh"``.
+    size : str or None
+        MJCF ``size`` attribute (length units); None for a mesh.
+
+    Raises
+    ------
+    SceneError
+        For a shape with no MuJoCo geom.
+
+    Examples
+    --------
     >>> from types import SimpleNamespace as Section
     >>> object_geom(Section(shape="cylinder", radius=12.5, length=120))
     ('cylinder', '12.5 60')
@@ -123,7 +153,18 @@ def object_geom(obj):
 
 
 def object_volume(obj):
-    """Volume of the object section's shape (length units cubed)."""
+    """Volume of the object section's shape (length units cubed); any shape not named here is read as an
+    ellipsoid.
+
+    Parameters
+    ----------
+    obj : object section
+        A cylinder, sphere, box or ellipsoid.
+
+    Returns
+    -------
+    float
+    """
     shape = obj.shape
     if shape == "cylinder":
         return np.pi * obj.radius ** 2 * obj.length
@@ -135,8 +176,21 @@ def object_volume(obj):
 
 
 def object_mass(task, settings):
-    """The object's mass: the settings', the task's ``object.mass``, else 1000 kg/m^3 times its volume
-    (None for a mesh: MuJoCo integrates the density over the mesh itself)."""
+    """The object's mass: the settings', the task's ``object.mass``, else 1000 kg/m^3 times its volume.
+
+    Parameters
+    ----------
+    task : Task
+        Reads ``task.object`` and ``task.units``.
+    settings : SceneSettings
+        Its ``object_mass`` wins when set.
+
+    Returns
+    -------
+    float or None
+        Mass in the consistent mass unit (kg for mm and mN); None for a mesh without a mass (MuJoCo
+        integrates the density over the mesh itself).
+    """
     if settings.object_mass is not None:
         return float(settings.object_mass)
     if task.object.mass:
@@ -173,7 +227,19 @@ def _object_xml(task, settings):
 
 
 def check_buildable(task):
-    """Raise SceneError (one line) when the task's hand cannot become a MuJoCo model."""
+    """Raise SceneError (one line) when the task's hand cannot become a MuJoCo model.
+
+    Parameters
+    ----------
+    task : Task
+        Its grasp must have a hand, every contact a finger with a tip sphere; its length unit must be one
+        of ``LENGTH_PER_METRE`` and its object shape one MuJoCo has.
+
+    Raises
+    ------
+    SceneError
+        Naming the contact, finger or unit at fault.
+    """
     g = task.grasp
     if g.hand is None:
         raise SceneError("the task has no hand (hand: none): a MuJoCo check needs fingers that hold the object")
@@ -191,11 +257,38 @@ def check_buildable(task):
 def joint_parts(joint, q):
     """Split frame j in frame j-1 at joint value q into the joint's motion and the fixed transform after it.
 
-    Returns (kind, axis (3,), A_motion, r_motion, A_post, r_post) with
     ``A_j_jm1 = A_motion A_post`` and ``r_j_jm1 = r_motion + A_motion r_post``.  A revolute joint turns by
     q + offset about ``axis`` (z of frame j-1 for a Denavit-Hartenberg joint); a prismatic one slides along
     it.  Works for any joint with ``transform(q)`` (and ``kind``, ``axis``, ``offset`` when not DH).
 
+    Parameters
+    ----------
+    joint : Joint or AxisJoint
+    q : float
+        Joint value (rad or length units).
+
+    Returns
+    -------
+    kind : str
+        ``"revolute"`` or ``"prismatic"``.
+    axis : (3,) array
+        Unit joint axis in frame j-1.
+    A_motion : (3, 3) array
+        Rotation by q + offset about the axis (the identity for a prismatic joint).
+    r_motion : (3,) array
+        (q + offset) axis for a prismatic joint, else zero.
+    A_post : (3, 3) array
+        Fixed rotation after the motion.
+    r_post : (3,) array
+        Fixed offset after the motion.
+
+    Raises
+    ------
+    SceneError
+        For a joint kind that is neither revolute nor prismatic (no MuJoCo hinge or slide).
+
+    Examples
+    --------
     >>> from kdh_kb.math.rigid import rot_x
     >>> from kdh_kb.models.kinematics import Joint
     >>> kind, axis, A_m, r_m, A_post, r_post = joint_parts(Joint(a=20.0, alpha=np.pi / 2), 0.3)
@@ -257,11 +350,26 @@ def _finger_xml(finger, q, settings, indent):
 
 
 def joint_stiffness(finger, q, k_tip):
-    """Per-joint stiffness (force*length/rad) that gives about ``k_tip`` (force/length) at the fingertip:
-    ``k_j = k_tip |J_v[:, j]|^2``, the diagonal of J_v^T k_tip J_v at the grasp (J_v: the tip centre's).
+    """Per-joint stiffness that gives about ``k_tip`` at the fingertip: ``k_j = k_tip |J_v[:, j]|^2``, the
+    diagonal of J_v^T k_tip J_v at the grasp (J_v: the tip centre's).
 
     A stretched planar two-link finger (links 2 and 1): the tip is 3 and 1 from the joint axes.
 
+    Parameters
+    ----------
+    finger : Finger
+    q : (jno,) array_like
+        The grasp's joint values.
+    k_tip : float
+        Wanted tip stiffness (force/length).
+
+    Returns
+    -------
+    (jno,) array
+        k_j in force*length/rad (force/length for a prismatic joint).
+
+    Examples
+    --------
     >>> from kdh_kb.models.kinematics import Finger, Joint
     >>> f = Finger("1", np.zeros(3), np.eye(3), [Joint(a=2.0, alpha=0.0), Joint(a=1.0, alpha=0.0)])
     >>> joint_stiffness(f, np.zeros(2), 10.0).tolist()
@@ -315,13 +423,21 @@ def build_mjcf(task, q=None, settings=None, gaps=None, **overrides):
     q : dict, optional
         finger name -> joint angles (rad) replacing the grasp's IK angles.
     settings : SceneSettings, optional
-        Numerical settings; keyword ``overrides`` replace single fields (``timestep=1e-4``).
+        Numerical settings (default: ``SceneSettings()``).
     gaps : dict, optional
         contact name -> the tip's start distance from the object, added to that pair's margin.
+    **overrides
+        Single fields of ``settings`` replaced (``timestep=1e-4``; None keeps a field).
 
     Returns
     -------
-    str : the MJCF document (``mujoco.MjModel.from_xml_string`` reads it; MuJoCo's viewer opens it).
+    str
+        The MJCF document (``mujoco.MjModel.from_xml_string`` reads it; MuJoCo's viewer opens it).
+
+    Raises
+    ------
+    SceneError
+        From :func:`check_buildable`.
     """
     settings = (settings or SceneSettings()).with_(**overrides)
     check_buildable(task)

@@ -55,6 +55,18 @@ class VertexRun:
 
 
 def smoothstep(s):
+    """The smooth ramp 3 s^2 - 2 s^3 of s clipped to [0, 1].
+
+    Parameters
+    ----------
+    s : float or (...) array_like
+        Ramp fraction (time over the ramp's length).
+
+    Returns
+    -------
+    float or (...) array
+        0 at s <= 0, 1 at s >= 1, with zero slope at both ends.
+    """
     s = np.clip(s, 0.0, 1.0)
     return s * s * (3.0 - 2.0 * s)
 
@@ -62,6 +74,18 @@ def smoothstep(s):
 def quat_angle_deg(q_a, q_b):
     """Rotation angle (deg) between two unit quaternions (w, x, y, z).
 
+    Parameters
+    ----------
+    q_a, q_b : (4,) array_like
+        Unit quaternions; q and -q give the same rotation.
+
+    Returns
+    -------
+    float
+        In [0, 180].
+
+    Examples
+    --------
     >>> round(quat_angle_deg([1, 0, 0, 0], [np.cos(np.pi / 8), 0, 0, np.sin(np.pi / 8)]), 9)
     45.0
     """
@@ -93,12 +117,22 @@ class GraspModel:
             raise KdhError(f"the scene has {m.nu} motors but the grasp {g.D.shape[0]} joint torques")
 
     def reset(self):
+        """Back to the start configuration (MuJoCo's qpos0 is the planned grasp), with the derived quantities
+        computed (mj_forward).
+        """
         mujoco.mj_resetData(self.model, self.data)
         mujoco.mj_forward(self.model, self.data)
 
     def start_distances(self):
-        """Signed tip-object distance of every contact in the start configuration (length units), less the
-        gap its pair's margin bridges."""
+        """Signed tip-object distance of every contact in the start configuration, less the gap its pair's
+        margin bridges (resets the simulation).
+
+        Returns
+        -------
+        (ncontacts,) array
+            Length units; <= 0 where a tip touches or penetrates, inf where MuJoCo finds nothing within ten
+            margins (at least 10 length units).
+        """
         self.reset()
         out = np.full(len(self.geom_tip), np.inf)
         for i, gt in enumerate(self.geom_tip):
@@ -109,11 +143,29 @@ class GraspModel:
 
     # --------------------------------------------------------------------------------------------
     def object_pose(self):
+        """The object body's current pose in the hand (world) frame.
+
+        Returns
+        -------
+        r_o_h : (3,) array
+            Origin of the object frame.
+        A_o_h : (3, 3) array
+            Its rotation.
+        quat : (4,) array
+            The same rotation as a quaternion (w, x, y, z).
+        """
         d, b = self.data, self.body_object
         return d.xpos[b].copy(), d.xmat[b].reshape(3, 3).copy(), d.xquat[b].copy()
 
     def apply_wrench(self, w_o):
-        """xfrc_applied of a wrench given in the object's current frame about its frame origin."""
+        """Set ``xfrc_applied`` to a wrench given in the object's current frame about its frame origin (MuJoCo
+        applies it at the centre of mass: the moment is shifted there).
+
+        Parameters
+        ----------
+        w_o : (6,) array
+            (force, moment) in the object frame o.
+        """
         d, b = self.data, self.body_object
         A_o_h = d.xmat[b].reshape(3, 3)
         f_h, m_h = A_o_h @ w_o[:3], A_o_h @ w_o[3:]
@@ -122,8 +174,16 @@ class GraspModel:
         d.xfrc_applied[b, 3:] = m_com
 
     def contact_forces(self):
-        """(f (m,), active (ncontacts,) bool): simulated forces of the fingers on the object in the
-        planned contact frames oi (moved with the object), and whether MuJoCo has an active contact."""
+        """The simulated forces of the fingers on the object in the planned contact frames oi (moved with the
+        object), and which contacts MuJoCo has active.
+
+        Returns
+        -------
+        f : (m,) array
+            Stacked contact force components in the grasp's order (f_z < 0 pushing; SF: the torsion about z).
+        active : (ncontacts,) bool array
+            Whether MuJoCo has an active contact with a positive normal force on that pair.
+        """
         m, d, g = self.model, self.data, self.grasp
         f = np.zeros(g.m)
         active = np.zeros(len(g.contacts), bool)
@@ -152,8 +212,13 @@ class GraspModel:
         return f, active
 
     def sliding_speeds(self):
-        """(ncontacts,) tangential speed of the tip's material point relative to the object's at each
-        contact point (0 for a contact MuJoCo does not have)."""
+        """Tangential speed of the tip's material point relative to the object's at each contact point.
+
+        Returns
+        -------
+        (ncontacts,) array
+            Length units per second; 0 for a contact MuJoCo does not have.
+        """
         m, d = self.model, self.data
         out = np.zeros(len(self.geom_tip))
         v_o = np.zeros(6)
@@ -175,14 +240,38 @@ class GraspModel:
 
 
 def load_fractions(t, timing):
-    """(s_squeeze, s_wrench) in [0, 1] at time t: the squeeze ramp, then the wrench ramp (smooth)."""
+    """The squeeze and wrench ramp fractions at time t: the squeeze ramp, then the wrench ramp (smooth).
+
+    Parameters
+    ----------
+    t : float
+        Simulated time (s).
+    timing : Timing
+        The squeeze and ramp durations (s); a zero duration is a step.
+
+    Returns
+    -------
+    s_squeeze, s_wrench : float
+        Both in [0, 1].
+    """
     s_sq = smoothstep(t / timing.squeeze) if timing.squeeze > 0 else 1.0
     s_w = smoothstep((t - timing.squeeze) / timing.ramp) if timing.ramp > 0 else float(t >= timing.squeeze)
     return s_sq, s_w
 
 
 def clipped_motors(gm, tau):
-    """Names of the motors whose commanded torque lies outside their torque limits (MuJoCo clips it)."""
+    """Names of the motors whose commanded torque lies outside their torque limits (MuJoCo clips it).
+
+    Parameters
+    ----------
+    gm : GraspModel
+    tau : (nu,) array
+        Commanded torques, one per motor in the model's order.
+
+    Returns
+    -------
+    list of str
+    """
     m = gm.model
     lo, hi = m.actuator_forcerange[:, 0], m.actuator_forcerange[:, 1]
     limited = m.actuator_forcelimited.astype(bool)
@@ -190,21 +279,44 @@ def clipped_motors(gm, tau):
 
 
 def stiffness_torques(gm):
-    """(nu,) the joint-stiffness part of every motor's torque, k_j (q_grasp - q), before clipping."""
+    """The joint-stiffness part of every motor's torque, k_j (q_grasp - q), before clipping.
+
+    Parameters
+    ----------
+    gm : GraspModel
+        At its current state.
+
+    Returns
+    -------
+    (nu,) array
+        Moment units (force units for a slide joint).
+    """
     m, d = gm.model, gm.data
     q = d.qpos[m.jnt_qposadr[m.actuator_trnid[:, 0]]]
     return m.actuator_biasprm[:, 0] + m.actuator_biasprm[:, 1] * q
 
 
 def run_vertex(gm, k, w_ext, f_plan, timing=None, tol=None):
-    """Simulate vertex ``k``: squeeze, ramp in ``w_ext`` with tau = D f(t), hold; return a VertexRun.
+    """Simulate vertex ``k``: squeeze, ramp in ``w_ext`` with tau = D f(t), hold.
 
     Parameters
     ----------
     gm : GraspModel
-    k : int, the vertex's index in the force area (for the report).
-    w_ext : (6,) external wrench on the object, object frame.
-    f_plan : (m,) planned contact forces at the vertex.
+    k : int
+        The vertex's index in the force area (for the report).
+    w_ext : (6,) array_like
+        External wrench on the object, object frame.
+    f_plan : (m,) array_like
+        Planned contact forces at the vertex.
+    timing : Timing, optional
+        Phase durations and recording interval (default ``Timing()``).
+    tol : Tolerances, optional
+        Slide, drift, rotation and separation tolerances (default ``Tolerances()``).
+
+    Returns
+    -------
+    VertexRun
+        Everything recorded, the verdict not yet set.
     """
     timing, tol = timing or Timing(), tol or Tolerances()
     g, m, d = gm.grasp, gm.model, gm.data

@@ -1,6 +1,6 @@
 """The MuJoCo check of planned contact forces: which vertices, one run each, a verdict per vertex.
 
-Verdicts (thresholds in :class:`~kdh_kb.physics.simulate.Tolerances`):
+Verdicts (thresholds in :class:`Tolerances`):
 
 - ``lost contact``: a fingertip separated from the object after the squeeze (no active MuJoCo contact,
   or its normal force fell below ``separation`` times the planned one at that instant) before any contact
@@ -31,7 +31,18 @@ INSTALL_HINT = "pip install 'kdh_kb[physics]' (or: pip install mujoco)"
 
 
 def require_mujoco():
-    """Import mujoco or say in one line how to install it."""
+    """Import mujoco or say in one line how to install it.
+
+    Returns
+    -------
+    module
+        The ``mujoco`` package.
+
+    Raises
+    ------
+    MissingExtraError
+        When mujoco is not installed.
+    """
     try:
         import mujoco
     except ImportError:
@@ -66,13 +77,39 @@ class Tolerances:
 
 
 def distinct_vertices(W):
-    """Indices of the first occurrence of each distinct row of W, in order."""
+    """Indices of the first occurrence of each distinct row of W (rows equal to 9 decimals), in order.
+
+    Parameters
+    ----------
+    W : (K, 6) array_like
+        Force-area vertices, one wrench per row.
+
+    Returns
+    -------
+    list of int
+    """
     _, first = np.unique(np.round(np.asarray(W, float), 9), axis=0, return_index=True)
     return sorted(int(i) for i in first)
 
 
 def critical_order(grasp, W, F, candidates):
-    """``candidates`` sorted by the planned force's smallest exact-cone side margin (most critical first)."""
+    """``candidates`` sorted by the planned force's smallest exact-cone side margin (most critical first).
+
+    Parameters
+    ----------
+    grasp : Grasp
+        For its contacts (model, mu_t, mu_n, f_max) and their slices of f.
+    W : (K, 6) array
+        Force-area vertices (unused: the order is by F).
+    F : (K, m) array
+        Planned contact forces, one row per vertex.
+    candidates : list of int
+        Vertex indices to sort.
+
+    Returns
+    -------
+    list of int
+    """
     from kdh_kb.models.contact import cone_margins
 
     def worst(k):
@@ -82,8 +119,28 @@ def critical_order(grasp, W, F, candidates):
 
 
 def choose_vertices(spec, grasp, W, F):
-    """Vertex indices for ``spec``: 'all' (every distinct vertex), 'K' (the K most critical distinct
-    vertices) or 'i,j,...' (these indices of the force area, 0-based)."""
+    """Vertex indices for ``spec``: 'all' (every distinct vertex), 'K' (the K most critical distinct vertices,
+    in index order) or 'i,j,...' (these indices of the force area, 0-based).
+
+    Parameters
+    ----------
+    spec : str or int
+        The ``--vertices`` value.
+    grasp : Grasp
+    W : (K, 6) array
+        Force-area vertices.
+    F : (K, m) array
+        Planned contact forces per vertex.
+
+    Returns
+    -------
+    list of int
+
+    Raises
+    ------
+    KdhError
+        For a spec that is none of these or an index outside 0..K-1.
+    """
     spec = str(spec).strip()
     distinct = distinct_vertices(W)
     if spec == "all":
@@ -131,13 +188,27 @@ class PhysicsCheck:
 
     @property
     def success(self):
+        """True when at least one vertex was checked and every one held."""
         return bool(self.verdicts) and all(v.held for v in self.verdicts)
 
 
 def judge(run, grasp, tol, unit="length units"):
     """The verdict of one VertexRun against the tolerances (see the module docstring): the earliest event
     decides between 'lost contact' (a separation) and 'slipped' (a contact sliding past its tolerance, or
-    the object drifting past its own)."""
+    the object drifting past its own).
+
+    Parameters
+    ----------
+    run : VertexRun
+    grasp : Grasp
+    tol : Tolerances
+    unit : str
+        Name of the length unit, for the reason.
+
+    Returns
+    -------
+    VertexVerdict
+    """
     names = [c.name for c in grasp.contacts]
     events = sorted([(t, 0, i) for i, t in enumerate(run.separated_at) if t is not None]
                     + [(t, 1, i) for i, t in enumerate(run.slid_at) if t is not None])
@@ -170,7 +241,20 @@ def judge(run, grasp, tol, unit="length units"):
 
 
 def stiffness_share(run, grasp):
-    """(ncontacts,) the largest stiffness torque of each finger over its largest planned |tau|."""
+    """Each finger's largest joint-stiffness torque over its largest planned |tau|.
+
+    Parameters
+    ----------
+    run : VertexRun
+        With ``extra["stiffness_torque"]`` (per motor, the largest over the run).
+    grasp : Grasp
+        For the fingers' joint slices.
+
+    Returns
+    -------
+    (ncontacts,) array
+        One share per contact's finger (0 for a finger without joints).
+    """
     stiff = run.extra["stiffness_torque"]
     out = np.zeros(len(grasp.contacts))
     for i, js in enumerate(grasp.joint_slices):
@@ -182,7 +266,21 @@ def stiffness_share(run, grasp):
 def force_table(run, grasp, tail=0.1):
     """Per contact: planned and simulated contact force at the end (mean over the last ``tail`` of the
     records), normal and tangential parts, torsion, and the relative error |f_sim - f_plan| / |f_plan| of the
-    force (f_x, f_y, f_z); for SF the torsion's own relative error."""
+    force (f_x, f_y, f_z); for SF the torsion's own relative error.
+
+    Parameters
+    ----------
+    run : VertexRun
+    grasp : Grasp
+    tail : float
+        Fraction of the records averaged (at least one record).
+
+    Returns
+    -------
+    list of dict
+        One row per contact (``contact``, ``finger``, ``model``, ``planned``, ``simulated``, the normal,
+        tangential and torsion parts, ``cone_use_*``, ``relative_error``, ``torsion_error``).
+    """
     n = max(1, round(tail * len(run.t)))
     f_sim = run.f_sim[-n:].mean(axis=0)
     rows = []
@@ -205,6 +303,20 @@ def elliptic_cone_use(c, f):
     ``sqrt((|f_t| / mu_t)^2 + (m_r / mu_n)^2) / |f_z|``.  For PF this is the paper's |f_t| / (mu_t |f_z|);
     for SF MuJoCo couples the torsion with the tangential force, where the paper limits each on its own.
 
+    Parameters
+    ----------
+    c : Contact
+        Its model and friction coefficients.
+    f : (cmod,) array
+        The contact force in frame oi.
+
+    Returns
+    -------
+    float
+        0 for a P contact; inf when a coefficient is 0 and its component is not.
+
+    Examples
+    --------
     >>> from kdh_kb.models.grasp import Contact
     >>> sf = Contact("SF", np.zeros(3), np.eye(3), mu_t=0.5, mu_n=2.0)
     >>> round(elliptic_cone_use(sf, np.array([3.0, 0.0, -10.0, 16.0])), 9)    # 0.6 and 0.8 of each limit
@@ -227,11 +339,28 @@ def _relative(sim, plan):
 
 
 def start_gaps(gm, grasp):
-    """contact name -> the start gap to bridge with the pair's margin; raise KdhError (one line, an
-    unreachable start configuration) for a tip that penetrates the object or stays too far from it.
+    """The start gap of each contact to bridge with its pair's margin.
 
     A tip placed by the task's inverse kinematics touches an analytic shape to 1e-9; on a faceted mesh
-    (MuJoCo collides with its convex hull) it may stay up to ``START_GAP_RTOL`` of its radius off."""
+    (MuJoCo collides with its convex hull) it may stay up to ``START_GAP_RTOL`` of its radius off.
+
+    Parameters
+    ----------
+    gm : GraspModel
+    grasp : Grasp
+
+    Returns
+    -------
+    dict of str to float
+        contact name -> gap (length units), for the contacts more than ``START_TOUCH_RTOL`` of the tip
+        radius off.
+
+    Raises
+    ------
+    KdhError
+        (one line, an unreachable start configuration) for a tip that penetrates the object or stays too far
+        from it.
+    """
     gaps = {}
     for c, dd in zip(grasp.contacts, gm.start_distances()):
         r = grasp.hand.finger(c.finger).tip_radius
@@ -251,10 +380,18 @@ def check_grasp(task, F, vertices, settings=None, timing=None, tolerances=None, 
     Parameters
     ----------
     task : Task
-    F : (K, m) planned contact forces, one row per vertex of ``task.force_area.vertices``.
-    vertices : list of int, the vertices to check.
-    settings, timing, tolerances : SceneSettings, Timing, Tolerances (defaults when None).
-    q : dict, optional finger -> joint angles of the start configuration (default: the grasp's).
+    F : (K, m) array
+        Planned contact forces, one row per vertex of ``task.force_area.vertices``.
+    vertices : list of int
+        The vertices to check.
+    settings, timing, tolerances : SceneSettings, Timing, Tolerances
+        Defaults when None.
+    q : dict, optional
+        finger -> joint angles of the start configuration (default: the grasp's).
+
+    Returns
+    -------
+    PhysicsCheck
     """
     require_mujoco()
     from kdh_kb.physics.simulate import GraspModel, run_vertex
