@@ -96,7 +96,7 @@ WAITING = {
     "kdh_kb/motion/driven.py": 8,
     "kdh_kb/motion/events.py": 1,
     "kdh_kb/motion/moves.py": 5,
-    "kdh_kb/motion/rolling.py": 22,
+    "kdh_kb/motion/rk4.py": 2,
     "kdh_kb/motion/rolling_hand.py": 4,
     "kdh_kb/motion/sensors.py": 1,
     "kdh_kb/motion/simulator.py": 15,

@@ -15,8 +15,8 @@ from kdh_kb.motion.rolling import (
     contact_angle_rotation,
     integrate,
     rk4_step,
-    torque_matrix_paper,
 )
+from kdh_kb.motion.rolling_math import torque_matrix_paper
 
 RHO = 10.0
 Q0 = np.array([0.0, 0.388, -1.497])      # a KDH finger pose of the peg grasp
@@ -324,8 +324,8 @@ def test_tip_contact_off_the_half_sphere_is_detected():
 def test_fast_paths_equal_the_foundation_and_each_other():
     """kinematics = Finger.forward_hand / jacobian, the assembled rate =
     the left inverse of rolling_matrices, and the stacked RollingHand = finger by finger."""
-    from kdh_kb.motion.rolling import left_inverse_solve
     from kdh_kb.motion.rolling_hand import RollingHand
+    from kdh_kb.motion.rolling_math import left_inverse_solve
 
     rng = np.random.default_rng(7)
     hand = kdh_hand()

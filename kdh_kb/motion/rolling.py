@@ -38,12 +38,13 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from kdh_kb.errors import KdhError
-from kdh_kb.math.rigid import cross3, skew, wrench_transform
+from kdh_kb.math.rigid import cross3, skew
 from kdh_kb.math.surfaces import Sphere, Surface
-from kdh_kb.models.contact import contact_matrix
 from kdh_kb.models.kinematics import Finger
 from kdh_kb.motion.contact_kinematics import model_rows
+from kdh_kb.motion.rk4 import integrate as integrate  # re-exported: the integration is read from here too
+from kdh_kb.motion.rk4 import rk4_step as rk4_step
+from kdh_kb.motion.rolling_math import contact_angle_rotation, left_inverse_solve, skew_times
 
 HEMISPHERE_COS = 0.0   # the KDH tip is a half sphere about link 3's x axis (paper, section 7)
 UNIT_SPHERE = Sphere(1.0)   # the tip normal n_t_f(eta) and J_nt, whatever the radius
@@ -86,34 +87,92 @@ class RollingContact:
 
     @property
     def jno(self):
+        """The finger's number of joints."""
         return self.finger.jno
 
     @property
     def point_tip(self):
+        """True for a fingertip of radius 0 (a point: no normal, eta unused)."""
         return self.finger.tip_radius <= 0.0
 
     def split(self, x):
-        """(q, eta, xi) of a state vector of length jno + 4."""
+        """The three parts of a state vector.
+
+        Parameters
+        ----------
+        x : (jno + 4,) array
+            State (q, eta, xi).
+
+        Returns
+        -------
+        q : (jno,) array
+            Joint values.
+        eta : (2,) array
+            Contact parameters on the tip sphere.
+        xi : (2,) array
+            Contact parameters on the object surface.
+        """
         j = self.jno
         return x[:j], x[j:j + 2], x[j + 2:j + 4]
 
     # -------------------------------------------------------------------------------------------
     def kinematics(self, q):
-        """(r_f_h, A_f_h, J_v, J_w): fingertip frame pose and the Jacobian of its origin (hand frame), from
-        the finger's chain (:class:`kdh_kb.models.chain.ChainStack`)."""
+        """Fingertip frame pose and the Jacobian of its origin (hand frame), from the finger's chain
+        (:class:`kdh_kb.models.chain.ChainStack`).
+
+        Parameters
+        ----------
+        q : (jno,) array_like
+            The finger's joint values (the first jno entries of a state).
+
+        Returns
+        -------
+        r_f_h : (3,) array
+            Origin of the fingertip frame f.
+        A_f_h : (3, 3) array
+            Rotation of frame f in the hand frame.
+        J_v, J_w : (3, jno) array
+            Linear and angular velocity Jacobians of the f origin.
+        """
         chain = self.finger.chain
         A, r, Z, P = chain.frames(np.asarray(q, float)[None])
         J_v, J_w = chain.jacobian(Z, P, r)
         return r[0], A[0], J_v[0], J_w[0]
 
     def tip_point_f(self, eta):
-        """Contact point on the tip in fingertip coordinates, r_t_f(eta)."""
+        """Contact point on the tip in fingertip coordinates, r_t_f(eta) (the tip centre for a point tip).
+
+        Parameters
+        ----------
+        eta : (2,) array
+            Tip sphere parameters (longitude, latitude).
+
+        Returns
+        -------
+        (3,) array
+        """
         if self.point_tip:
             return self.finger.tip_center.copy()
         return self.finger.tip_center + self.tip.point(eta)
 
     def geometry(self, x, r_o_h, A_o_h):
-        """Every quantity of the contact at state x: a dict of hand-frame vectors and Jacobians."""
+        """Every quantity of the contact at state x, in the hand frame unless its name says otherwise.
+
+        Parameters
+        ----------
+        x : (jno + 4,) array
+            State (q, eta, xi).
+        r_o_h, A_o_h : (3,) array, (3, 3) array
+            Object pose in the hand frame.
+
+        Returns
+        -------
+        dict
+            ``q``, ``eta``, ``xi``; ``r_f_h``, ``A_f_h``, ``Jv``, ``Jw`` (:meth:`kinematics`); ``r_t_f``;
+            ``r_oi_o``, ``n_o``, ``J_ro``, ``J_no`` (object surface at xi, object frame); ``p_tip_h``,
+            ``p_obj_h`` (the two contact points); ``J_c`` (3, jno), the velocity Jacobian of the tip's contact
+            point; for a sphere tip also ``n_t_f``, ``J_rt``, ``J_nt``.
+        """
         q, eta, xi = self.split(x)
         r_f_h, A_f_h, Jv, Jw = self.kinematics(q)
         r_t_f = self.tip_point_f(eta)
@@ -130,11 +189,27 @@ class RollingContact:
         return g
 
     def rolling_matrices(self, x, r_o_h, A_o_h, g=None):
-        """The paper's M'_i (9 x (jno+4)) and R'_i (9 x 6) of 3.3 at state x.
+        """The paper's M'_i and R'_i of 3.3 at state x.
 
         For a point tip the normal rows are zero (there is no tip normal) and the eta columns too.  For P and
         SF contacts the rows of their model (:func:`kdh_kb.motion.contact_kinematics.model_rows`; SF on a
         finger of four joints or more: a tenth row).
+
+        Parameters
+        ----------
+        x : (jno + 4,) array
+            The state at which M' and R' are taken.
+        r_o_h, A_o_h : (3,) array, (3, 3) array
+            Object pose.
+        g : dict, optional
+            :meth:`geometry` at x when the caller has it.
+
+        Returns
+        -------
+        M : (9, jno + 4) array
+            M'_i (rows no-slip, coincidence, normals; ten rows with the SF row).
+        R : (9, 6) array
+            R'_i, acting on the object twist (v_o_h, w_o_h).
         """
         g = self.geometry(x, r_o_h, A_o_h) if g is None else g
         j = self.jno
@@ -160,6 +235,18 @@ class RollingContact:
 
         The same M' and R' V as :meth:`rolling_matrices` (tests hold the two together), assembled
         directly because this runs four times per finger and motion step.
+
+        Parameters
+        ----------
+        x : (jno + 4,) array
+        r_o_h, A_o_h : (3,) array, (3, 3) array
+        twist : (6,) array
+            Object twist (v_o_h, w_o_h) in the hand frame.
+
+        Returns
+        -------
+        (jno + 4,) array
+            The state's time derivative (eta' = 0 for a point tip).
         """
         if self.model != "PF" and not self.point_tip:
             M, R = self.rolling_matrices(x, r_o_h, A_o_h)
@@ -194,7 +281,23 @@ class RollingContact:
 
     # -------------------------------------------------------------------------------------------
     def initial_state(self, q, r_oi_o, r_o_h, A_o_h):
-        """State (q, eta, xi) for joint angles q touching the object point r_oi_o (object frame)."""
+        """State (q, eta, xi) for joint angles q touching the object point r_oi_o (object frame).
+
+        Parameters
+        ----------
+        q : (jno,) array_like
+            Joint angles that put the tip on the object.
+        r_oi_o : (3,) array
+            The contact point on the object, object frame.
+        r_o_h, A_o_h : (3,) array, (3, 3) array
+            Object pose.
+
+        Returns
+        -------
+        (jno + 4,) array
+            eta from the contact point seen from the tip centre (zeros for a point tip), xi from
+            ``surface.parameters_of``.
+        """
         q = self.finger.check_q(q)
         xi = self.surface.parameters_of(r_oi_o)
         if self.point_tip:
@@ -206,7 +309,24 @@ class RollingContact:
         return np.concatenate([q, eta, xi])
 
     def residuals(self, x, r_o_h, A_o_h, g=None):
-        """(position, normal) residuals: |p_tip - p_obj| and |n_t + n_o| (hand frame, both 0 in contact)."""
+        """Position and normal residuals of the contact (hand frame, both 0 in contact).
+
+        Parameters
+        ----------
+        x : (jno + 4,) array
+            A state to check.
+        r_o_h, A_o_h : (3,) array, (3, 3) array
+            Object pose.
+        g : dict, optional
+            :meth:`geometry` at x.
+
+        Returns
+        -------
+        pos : float
+            |p_tip - p_obj| (length units).
+        nrm : float
+            |n_t + n_o| (0 for a point tip).
+        """
         g = self.geometry(x, r_o_h, A_o_h) if g is None else g
         pos = float(np.linalg.norm(g["p_tip_h"] - g["p_obj_h"]))
         if self.point_tip:
@@ -215,7 +335,18 @@ class RollingContact:
         return pos, nrm
 
     def object_contact_frame(self, xi):
-        """A_oi_o at xi: the surface's Gauss frame turned by ``x_offset`` about the normal."""
+        """A_oi_o at xi: the surface's Gauss frame turned by ``x_offset`` about the normal.
+
+        Parameters
+        ----------
+        xi : (2,) array
+            Object surface parameters.
+
+        Returns
+        -------
+        (3, 3) array
+            Columns x, y, z of the contact frame oi in the object frame.
+        """
         A = self.surface.frame(xi)
         if self.x_offset:
             c, s = np.cos(self.x_offset), np.sin(self.x_offset)
@@ -223,15 +354,40 @@ class RollingContact:
         return A
 
     def tip_contact_frame(self, eta):
-        """A_t_f at eta: the tip sphere's Gauss frame (z = the tip's outward normal)."""
+        """A_t_f at eta: the tip sphere's Gauss frame (z = the tip's outward normal); the identity for a point tip.
+
+        Parameters
+        ----------
+        eta : (2,) array
+            Where on the tip.
+
+        Returns
+        -------
+        (3, 3) array
+        """
         if self.point_tip:
             return np.eye(3)
         return self.tip.frame(eta)
 
     def contact_angle(self, x, r_o_h, A_o_h, g=None, A_oi_o=None):
-        """(gamma_i, A_oi_ti) of 3.4: the angle from x_ti to x_oi about z_ti and the relative rotation.
+        """gamma_i and A_oi_ti of 3.4: the angle from x_ti to x_oi about z_ti and the relative rotation.
 
-        ``g`` (the step's geometry) and ``A_oi_o`` (the object contact frame) when the caller has them."""
+        Parameters
+        ----------
+        x : (jno + 4,) array
+        r_o_h, A_o_h : (3,) array, (3, 3) array
+        g : dict, optional
+            The step's :meth:`geometry`, when the caller has it.
+        A_oi_o : (3, 3) array, optional
+            The object contact frame, when the caller has it.
+
+        Returns
+        -------
+        gamma : float
+            Signed angle (rad).
+        A_oi_ti : (3, 3) array
+            :func:`contact_angle_rotation` of gamma.
+        """
         q, eta, xi = self.split(x)
         A_f_h = self.kinematics(q)[1] if g is None else g["A_f_h"]
         A_ti_h = A_f_h @ self.tip_contact_frame(eta)
@@ -241,7 +397,22 @@ class RollingContact:
         return gamma, contact_angle_rotation(gamma)
 
     def contact_state(self, x, r_o_h, A_o_h):
-        """What a motion step reports and checks for this finger (see :meth:`RollingHand.contact_states`)."""
+        """What a motion step reports and checks for this finger (see :meth:`RollingHand.contact_states`).
+
+        Parameters
+        ----------
+        x : (jno + 4,) array
+            The finger's state at the step.
+        r_o_h, A_o_h : (3,) array, (3, 3) array
+            Object pose at the step.
+
+        Returns
+        -------
+        dict
+            ``q``, ``eta``, ``xi``, ``J_c`` (3, jno), ``Jw`` (3, jno), ``J`` (6, jno), ``p_obj_h``, ``pos``,
+            ``nrm``, ``gamma``, ``A_oi_o``, ``r_oi_o``, ``cond`` (condition number of J_c) and ``det`` (its
+            determinant when square, else None).
+        """
         g = self.geometry(x, r_o_h, A_o_h)
         pos, nrm = self.residuals(x, r_o_h, A_o_h, g)
         A_oi_o = self.object_contact_frame(g["xi"])
@@ -256,7 +427,19 @@ class RollingContact:
 
     def on_hemisphere(self, eta, cos_min=None):
         """True while the tip contact lies on the tip's usable cap (``tip_cos_min``, ``tip_axis``; by default
-        the half sphere facing along the fingertip x axis)."""
+        the half sphere facing along the fingertip x axis); always for a point tip.
+
+        Parameters
+        ----------
+        eta : (2,) array
+            Tip sphere parameters.
+        cos_min : float, optional
+            A cap other than ``tip_cos_min``.
+
+        Returns
+        -------
+        bool
+        """
         if self.point_tip:
             return True
         cos_min = self.tip_cos_min if cos_min is None else cos_min
@@ -264,90 +447,26 @@ class RollingContact:
 
     def ik_joint_angles(self, xi, r_o_h, A_o_h, q0=None):
         """The simple method of 3.2: joint angles putting the tip centre at contact + radius * normal
-        for the object contact xi (no rolling: the contact point on the tip is not tracked)."""
+        for the object contact xi (no rolling: the contact point on the tip is not tracked).
+
+        Parameters
+        ----------
+        xi : (2,) array
+            Object contact parameters.
+        r_o_h, A_o_h : (3,) array, (3, 3) array
+            The object's pose.
+        q0 : (jno,) array_like, optional
+            Start of the iterative IK.
+
+        Returns
+        -------
+        (jno,) array
+
+        Raises
+        ------
+        UnreachableError
+            From :meth:`Finger.inverse`.
+        """
         p_h = r_o_h + A_o_h @ self.surface.point(xi)
         n_h = A_o_h @ self.surface.normal(xi)
         return self.finger.inverse(p_h + self.finger.tip_radius * n_h, q0=q0)
-
-
-def skew_times(r, J):
-    """S(r) @ J for a 3-vector r and a (3, n) matrix J."""
-    x, y, z = r.tolist()
-    return np.array([[0.0, -z, y], [z, 0.0, -x], [-y, x, 0.0]]) @ J
-
-
-def left_inverse_solve(M, b):
-    """x = (M^T M)^{-1} M^T b, the paper's left generalised inverse (Gaussian elimination on the normal
-    equations, as the paper solves it); falls back to a least-squares SVD solve when M^T M is singular."""
-    try:
-        return np.linalg.solve(M.T @ M, M.T @ b)
-    except np.linalg.LinAlgError:
-        return np.linalg.lstsq(M, b, rcond=None)[0]
-
-
-def contact_angle_rotation(gamma):
-    """A_oi,ti of 3.4: frame oi in frame ti when the normals are opposite and x_oi is x_ti turned by gamma."""
-    c, s = np.cos(gamma), np.sin(gamma)
-    return np.array([[c, s, 0.0], [s, -c, 0.0], [0.0, 0.0, -1.0]])
-
-
-def torque_matrix_paper(rc, x, A_oi_ti, model="PF"):
-    """D_i = f_J^T T_ti,fi T_oi,ti Q_i (section 4.2), with the Jacobian in fingertip coordinates.
-
-    Used to check that the chain of 3.4/4.2 gives the same torques as the hand-frame D of grasp.py.
-    """
-    q, eta, _ = rc.split(x)
-    _, A_f_h, Jv, Jw = rc.kinematics(q)
-    J_f = np.vstack([A_f_h.T @ Jv, A_f_h.T @ Jw])              # f_J: twist of the f origin in f axes
-    T_t_f = wrench_transform(rc.tip_contact_frame(eta), rc.tip_point_f(eta))
-    T_oi_t = wrench_transform(A_oi_ti, np.zeros(3))
-    return J_f.T @ T_t_f @ T_oi_t @ contact_matrix(model)
-
-
-def rk4_step(contacts, X, pose_rate, t, h):
-    """One classical Runge-Kutta step for all fingers.
-
-    Parameters
-    ----------
-    contacts : list of RollingContact, or a RollingHand (all fingers in one evaluation)
-    X : list of (jno_i + 4,) arrays, the states at time t
-    pose_rate : callable t -> (r_o_h, A_o_h, twist (6,))
-    t, h : float, the time and the step
-
-    Returns the list of states at t + h.
-    """
-    if hasattr(contacts, "rates"):           # a RollingHand: all fingers in one evaluation
-        X = np.asarray(X)
-
-        def f(tt, XX):
-            r, A, V = pose_rate(tt)
-            return contacts.rates(XX, r, A, V)
-
-        k1 = f(t, X)
-        k2 = f(t + h / 2, X + h / 2 * k1)
-        k3 = f(t + h / 2, X + h / 2 * k2)
-        k4 = f(t + h, X + h * k3)
-        return list(X + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4))
-
-    def f(tt, XX):
-        r, A, V = pose_rate(tt)
-        return [rc.rate(x, r, A, V) for rc, x in zip(contacts, XX)]
-
-    k1 = f(t, X)
-    k2 = f(t + h / 2, [x + h / 2 * k for x, k in zip(X, k1)])
-    k3 = f(t + h / 2, [x + h / 2 * k for x, k in zip(X, k2)])
-    k4 = f(t + h, [x + h * k for x, k in zip(X, k3)])
-    return [x + h / 6 * (a + 2 * b + 2 * c + d) for x, a, b, c, d in zip(X, k1, k2, k3, k4)]
-
-
-def integrate(contacts, X0, pose_rate, t0, t1, steps):
-    """Integrate from t0 to t1 in ``steps`` RK4 steps; returns the list of state lists (steps + 1)."""
-    if steps < 1:
-        raise KdhError(f"rolling integration needs at least one step, got {steps}")
-    h = (t1 - t0) / steps
-    out = [list(X0)]
-    X = list(X0)
-    for k in range(steps):
-        X = rk4_step(contacts, X, pose_rate, t0 + k * h, h)
-        out.append(X)
-    return out

@@ -10,7 +10,8 @@ from kdh_kb.errors import KdhError
 from kdh_kb.math.rigid import skew
 from kdh_kb.math.surfaces import gauss_frames, gauss_x
 from kdh_kb.models.chain import ChainStack, cross_columns
-from kdh_kb.motion.rolling import UNIT_SPHERE, left_inverse_solve
+from kdh_kb.motion.rolling import UNIT_SPHERE
+from kdh_kb.motion.rolling_math import left_inverse_solve
 
 
 class RollingHand:
