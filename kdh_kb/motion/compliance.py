@@ -39,7 +39,26 @@ class HoleFrame:
     r_hole_h: np.ndarray
 
     def planar_pose(self, r_o_h, A_o_h):
-        """(q = (x_C, z_C, theta) (3,), B (3, 3) the spin about the peg axis, y offset, x tilt) of a pose."""
+        """The planar simulator's view of an object pose, and what it cannot represent.
+
+        Parameters
+        ----------
+        r_o_h : (3,) array_like
+            Object origin in the hand frame.
+        A_o_h : (3, 3) array_like
+            Object rotation in the hand frame (its z axis the peg axis).
+
+        Returns
+        -------
+        q : (3,) array
+            (x_C, z_C, theta) of the compliance centre in the hole frame.
+        B : (3, 3) array
+            The spin about the peg axis, A_o_h = R_y(theta) B.
+        y : float
+            Offset of the object origin out of the hole's x-z plane.
+        tilt_x : float
+            y component of the peg axis (its tilt about x).
+        """
         A = np.asarray(A_o_h, float)
         axis = A[:, 2]
         theta = float(np.arctan2(axis[0], axis[2]))
@@ -49,19 +68,58 @@ class HoleFrame:
         return np.array([C[0], C[1], theta]), B, float(r[1]), float(axis[1])
 
     def object_pose(self, q, B, y):
-        """The inverse of :meth:`planar_pose`: (r_o_h (3,), A_o_h (3, 3))."""
+        """The inverse of :meth:`planar_pose`.
+
+        Parameters
+        ----------
+        q : (3,) array
+            Planar pose (x_C, z_C, theta).
+        B : (3, 3) array
+            Spin about the peg axis.
+        y : float
+            Out-of-plane offset to restore.
+
+        Returns
+        -------
+        r_o_h : (3,) array
+        A_o_h : (3, 3) array
+        """
         com = q[:2] - peg.rot2(q[2]) @ np.array([0.0, self.model.z_c])
         return self.r_hole_h + np.array([com[0], y, com[1]]), rot_y(q[2]) @ B
 
     def tip_depth(self, q):
-        """Depth of the tip centre below the hole's top face at the planar pose q."""
+        """Depth of the tip centre below the hole's top face at the planar pose q.
+
+        Parameters
+        ----------
+        q : (3,) array
+            (x_C, z_C, theta).
+
+        Returns
+        -------
+        float
+            Length units, > 0 below the face.
+        """
         tip = q[:2] + peg.rot2(q[2]) @ np.array([0.0, self.model.z_tip - self.model.z_c])
         return float(-tip[1])
 
     @staticmethod
     def object_wrench(state, B):
-        """The hole's wrench on the peg (6,) in the task's object frame: the simulator's peg frame R_y(theta)
-        turned by the spin B (A_o_hole = R_y(theta) B, so w_o = diag(B^T, B^T) w_peg)."""
+        """The hole's wrench on the peg in the task's object frame: the simulator's peg frame R_y(theta)
+        turned by the spin B (A_o_hole = R_y(theta) B, so w_o = diag(B^T, B^T) w_peg).
+
+        Parameters
+        ----------
+        state : PegState
+            Its ``wrench_o`` (6,) is in the simulator's peg frame.
+        B : (3, 3) array
+            The spin.
+
+        Returns
+        -------
+        (6,) array
+            (force, moment) about the object origin.
+        """
         w = state.wrench_o
         return np.concatenate([B.T @ w[:3], B.T @ w[3:]])
 
@@ -94,16 +152,52 @@ class ClosedLoopMotion:
 
     def continue_from(self, previous):
         """Start where the previous closed-loop move ended: its last step is this move's first (time 0), with
-        its contacts (the command starts at the executed pose, so the spring starts relaxed)."""
+        its contacts (the command starts at the executed pose, so the spring starts relaxed).
+
+        Parameters
+        ----------
+        previous : ClosedLoopMotion
+            The move before, with at least one solved step.
+        """
         self.steps = [previous.steps[-1]]
         self._kinds, self._t_last = previous._kinds, 0.0
 
     def commanded(self, t):
+        """The commanded object pose at time t (the move's screw).
+
+        Parameters
+        ----------
+        t : float
+            Time within the move.
+
+        Returns
+        -------
+        r_c : (3,) array
+            Commanded object origin, hand frame.
+        A_c : (3, 3) array
+            Commanded object rotation.
+        """
         r_c, A_c, _ = self.trajectory.pose_twist(t)
         return r_c, A_c
 
     def solve(self, t):
-        """The step at time t (the simulator's step from the last one); raises KdhError outside its model."""
+        """The step at time t: the simulator's step from the last solved one; the segment from that one to this is
+        what :meth:`__call__` interpolates afterwards.
+
+        Parameters
+        ----------
+        t : float
+            Time of the motion step.
+
+        Returns
+        -------
+        HoleStep
+
+        Raises
+        ------
+        KdhError
+            When the commanded pose leaves the hole's x-z plane.
+        """
         r_c, A_c = self.commanded(t)
         q_cmd, B, y, tilt_x = self.frame.planar_pose(r_c, A_c)
         if abs(y) > PLANE_TOL or abs(tilt_x) > PLANE_TOL:
@@ -136,8 +230,20 @@ class ClosedLoopMotion:
         return r0 + tau * dr, A, np.concatenate([dr / h, A0 @ theta / h])
 
     def deflection(self, t):
-        """(delta (6,), None): the executed pose relative to the commanded one, object frame of the
-        commanded pose (translation, rotation vector)."""
+        """The executed pose relative to the commanded one, in the object frame of the commanded pose.
+
+        Parameters
+        ----------
+        t : float
+            Time on the current segment.
+
+        Returns
+        -------
+        delta : (6,) array
+            (translation, rotation vector).
+        None
+            No wrench goes with it here.
+        """
         r_c, A_c = self.commanded(t)
         r, A, _ = self(t)
         return np.concatenate([A_c.T @ (r - r_c), so3_log(A_c.T @ A)]), None
@@ -149,8 +255,19 @@ def _exp(theta):
 
 
 def so3_log(A):
-    """Rotation vector (3,) of a rotation matrix away from pi, accurate for small angles (atan2 of the
-    skew part's norm and the trace, not arccos of the trace)."""
+    """Rotation vector of a rotation matrix away from pi, accurate for small angles (atan2 of the skew part's
+    norm and the trace, not arccos of the trace).
+
+    Parameters
+    ----------
+    A : (3, 3) array
+        A rotation by less than pi.
+
+    Returns
+    -------
+    (3,) array
+        Axis times angle (rad).
+    """
     w = 0.5 * np.array([A[2, 1] - A[1, 2], A[0, 2] - A[2, 0], A[1, 0] - A[0, 1]])
     s = float(np.linalg.norm(w))
     if s == 0.0:
@@ -160,11 +277,27 @@ def so3_log(A):
 
 
 def insertion_outcome(loop, ended_by, move_name, sensor_kind=None):
-    """What the closed loop's move achieved: a dict (outcome, success, state, depths, contacts, message).
+    """What the closed loop's move achieved.
 
     ``inserted`` (the move reached its end or a depth sensor with the peg sliding or free) and ``bottom``
     (the tip rests on the bottom) are successes; ``jammed``, ``wedged``, ``stuck`` and ``missed`` name the
-    stuck state the peg was in when the move stopped; ``interrupted`` a stop by anything else."""
+    stuck state the peg was in when the move stopped; ``interrupted`` a stop by anything else.
+
+    Parameters
+    ----------
+    loop : ClosedLoopMotion
+    ended_by : str
+        How the move ended (``"stopped"`` when something else stopped it).
+    move_name : str
+    sensor_kind : str, optional
+        The sensor that ended it, named in the message instead of ``ended_by``.
+
+    Returns
+    -------
+    dict
+        ``move``, ``outcome``, ``success``, ``state``, ``depth``, ``depth_commanded``, ``axial_force``,
+        ``contacts`` (hole frame, y = 0), ``ended_by`` and a one-line ``message``.
+    """
     if not loop.steps:
         return {"move": move_name, "outcome": "interrupted", "success": False, "state": None, "depth": None,
                 "depth_commanded": None, "axial_force": None, "contacts": [], "ended_by": ended_by,
@@ -195,7 +328,18 @@ def insertion_outcome(loop, ended_by, move_name, sensor_kind=None):
 
 
 def hole_record(hs):
-    """The per-step ``hole`` record of a closed-loop step (hole frame points, normals and forces)."""
+    """The per-step ``hole`` record of a closed-loop step (hole frame points, normals and forces).
+
+    Parameters
+    ----------
+    hs : HoleStep
+
+    Returns
+    -------
+    dict
+        ``state``, ``depth``, ``depth_commanded``, ``pose`` and ``pose_commanded`` (3,), ``axial_force``,
+        and ``contacts`` with 3-vectors (y = 0) and ``sliding``.
+    """
     st = hs.state
     return {"state": st.state, "depth": hs.depth, "depth_commanded": hs.depth_commanded,
             "pose": st.q.copy(), "pose_commanded": st.q_cmd.copy(), "axial_force": float(st.applied_tip[1]),

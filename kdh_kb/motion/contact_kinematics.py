@@ -29,11 +29,41 @@ SPIN_JOINTS = 4        # fingers with at least this many joints get the SF no-sp
 
 
 def has_spin_row(rc):
+    """Whether the contact gets the SF no-spin row: an SF contact on a sphere tip of a finger with at least
+    ``SPIN_JOINTS`` joints.
+
+    Parameters
+    ----------
+    rc : RollingContact
+
+    Returns
+    -------
+    bool
+    """
     return rc.model == "SF" and rc.jno >= SPIN_JOINTS and not rc.point_tip
 
 
 def model_rows(rc, g, A_o_h, M, R):
-    """The PF rows (M (9, jno + 4), R (9, 6)) turned into the contact model's (returns new arrays)."""
+    """The PF rows turned into the contact model's (new arrays; the inputs are not changed).
+
+    Parameters
+    ----------
+    rc : RollingContact
+        Its ``model`` says which rows change (P: the no-slip and coincidence rows; SF: a tenth row).
+    g : dict
+        :meth:`RollingContact.geometry` at the state.
+    A_o_h : (3, 3) array
+        Object rotation in the hand frame.
+    M : (9, jno + 4) array
+        The PF M'.
+    R : (9, 6) array
+        The PF R'.
+
+    Returns
+    -------
+    M : (9, jno + 4) or (10, jno + 4) array
+    R : (9, 6) or (10, 6) array
+    """
     j = rc.jno
     n_h = A_o_h @ g["n_o"]
     if rc.model == "P":
@@ -55,8 +85,24 @@ def model_rows(rc, g, A_o_h, M, R):
 
 def relative_spin(rc, x, r_o_h, A_o_h, twist, xdot=None):
     """n . (w_f - w_o): the fingertip's angular velocity relative to the object about the contact normal
-    (hand frame, rad per time unit) at state x under the object twist, with the rates xdot (default: the
-    contact's own :meth:`rate`)."""
+    (hand frame, rad per time unit) at state x under the object twist.
+
+    Parameters
+    ----------
+    rc : RollingContact
+    x : (jno + 4,) array
+        The state.
+    r_o_h, A_o_h : (3,) array, (3, 3) array
+        Object pose, hand frame.
+    twist : (6,) array_like
+        Object twist (v, w), hand frame.
+    xdot : (jno + 4,) array, optional
+        The state's rates (default: the contact's own :meth:`~RollingContact.rate`).
+
+    Returns
+    -------
+    float
+    """
     xdot = rc.rate(x, r_o_h, A_o_h, twist) if xdot is None else xdot
     g = rc.geometry(x, r_o_h, A_o_h)
     n_h = A_o_h @ g["n_o"]
@@ -64,7 +110,25 @@ def relative_spin(rc, x, r_o_h, A_o_h, twist, xdot=None):
 
 
 def slip_velocity(rc, x, r_o_h, A_o_h, twist, xdot=None):
-    """(3,) velocity of the tip's material point relative to the object's at the contact (hand frame)."""
+    """Velocity of the tip's material point relative to the object's at the contact (hand frame).
+
+    Parameters
+    ----------
+    rc : RollingContact
+    x : (jno + 4,) array
+        State (q, eta, xi).
+    r_o_h, A_o_h : (3,) array, (3, 3) array
+        Where the object is.
+    twist : (6,) array_like
+        How it moves (v, w).
+    xdot : (jno + 4,) array, optional
+        Rates of the state; only q' is read (default: :meth:`~RollingContact.rate`).
+
+    Returns
+    -------
+    (3,) array
+        J_c q' - (v + w x r_oi), length units per time unit.
+    """
     xdot = rc.rate(x, r_o_h, A_o_h, twist) if xdot is None else xdot
     g = rc.geometry(x, r_o_h, A_o_h)
     V = np.asarray(twist, float)
@@ -95,7 +159,24 @@ def _tip_rows(rc, g, A_o_h, twist):
 
 def rate_with_joint_rates(rc, x, r_o_h, A_o_h, twist, qdot):
     """(q', eta', xi') for prescribed joint rates q': the contact points follow the tip and the object (the
-    tip may slip: :func:`slip_velocity` tells by how much)."""
+    tip may slip: :func:`slip_velocity` tells by how much).
+
+    Parameters
+    ----------
+    rc : RollingContact
+        A contact with a sphere tip.
+    x : (jno + 4,) array
+    r_o_h, A_o_h : (3,) array, (3, 3) array
+    twist : (6,) array_like
+        The object's twist, hand frame.
+    qdot : (jno,) array
+        The prescribed joint rates.
+
+    Returns
+    -------
+    (jno + 4,) array
+        qdot followed by the least-squares (eta', xi').
+    """
     g = rc.geometry(x, r_o_h, A_o_h)
     M, b0, B = _tip_rows(rc, g, A_o_h, twist)
     ex = np.linalg.lstsq(M, b0 - B @ qdot, rcond=None)[0]
@@ -105,7 +186,23 @@ def rate_with_joint_rates(rc, x, r_o_h, A_o_h, twist, qdot):
 def rate_with_relative_rotation(rc, x, r_o_h, A_o_h, twist, w_rel_h):
     """(q', eta', xi') for a prescribed angular velocity w_rel_h (hand frame) of the fingertip relative to the
     object, without slip: J_c q' = v + w x r_oi and J_w q' = w + w_rel_h (least squares when the finger has
-    fewer than six joints), then the contact points roll accordingly."""
+    fewer than six joints), then the contact points roll accordingly.
+
+    Parameters
+    ----------
+    rc : RollingContact
+    x : (jno + 4,) array
+        The finger's state now.
+    r_o_h, A_o_h : (3,) array, (3, 3) array
+        Pose of the object.
+    twist : (6,) array_like
+    w_rel_h : (3,) array_like
+        Relative angular velocity wanted (rad per time unit).
+
+    Returns
+    -------
+    (jno + 4,) array
+    """
     g = rc.geometry(x, r_o_h, A_o_h)
     V = np.asarray(twist, float)
     J = np.vstack([g["J_c"], g["Jw"]])

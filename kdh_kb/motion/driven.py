@@ -33,12 +33,37 @@ class DrivenFingers:
         self.q_start = {rc.finger.name: np.asarray(x[:rc.jno], float).copy() for rc, x in zip(rcs, X_start)}
 
     def sigma_rate(self, t):
+        """d sigma / dt of the move's time law at time t (per time unit).
+
+        Parameters
+        ----------
+        t : float
+            Time within the move (0..duration).
+
+        Returns
+        -------
+        float
+        """
         T = self.move.duration
         return time_law(self.move.law, t / T)[1] / T
 
     def joint_rates(self, X, r_o_h, A_o_h, t):
         """q' of every joint-driven finger (None for the others): the time law's, or a ``joint_rate``
-        callable's (rc, x, r_o_h, A_o_h, t) -> q' (for programs; task files give ``joint_end``)."""
+        callable's (rc, x, r_o_h, A_o_h, t) -> q' (for programs; task files give ``joint_end``).
+
+        Parameters
+        ----------
+        X : list of (jno_i + 4,) array
+            The fingers' states.
+        r_o_h, A_o_h : (3,) array, (3, 3) array
+            Object pose, hand frame.
+        t : float
+            Time within the move.
+
+        Returns
+        -------
+        list of (jno_i,) array or None
+        """
         ds = self.sigma_rate(t)
         out = []
         for rc, x in zip(self.rcs, X):
@@ -52,6 +77,22 @@ class DrivenFingers:
         return out
 
     def rates(self, X, r_o_h, A_o_h, twist, t):
+        """The state rates of every finger: rolling for an undriven finger, the contact points following a
+        joint-driven one, no slip with the prescribed relative rotation for a rotation-driven one.
+
+        Parameters
+        ----------
+        X : list of (jno_i + 4,) array
+            States, one per finger.
+        r_o_h, A_o_h : (3,) array, (3, 3) array
+        twist : (6,) array
+            Object twist (v, w), hand frame.
+        t : float
+
+        Returns
+        -------
+        list of (jno_i + 4,) array
+        """
         out = []
         ds = self.sigma_rate(t)
         qdots = self.joint_rates(X, r_o_h, A_o_h, t)
@@ -68,7 +109,22 @@ class DrivenFingers:
         return out
 
     def step(self, X, pose_rate, t, h):
-        """One classical Runge-Kutta step of all fingers from t to t + h."""
+        """One classical Runge-Kutta step of all fingers from t to t + h, the object following ``pose_rate``.
+
+        Parameters
+        ----------
+        X : list of (jno_i + 4,) array
+            States at t.
+        pose_rate : callable
+            t -> (r_o_h, A_o_h, twist) of the object.
+        t, h : float
+            Time and step.
+
+        Returns
+        -------
+        list of (jno_i + 4,) array
+            States at t + h.
+        """
         def f(tt, XX):
             r, A, V = pose_rate(tt)
             return self.rates(XX, r, A, V, tt)
@@ -81,7 +137,22 @@ class DrivenFingers:
 
     def step_free(self, X, motion, t, h):
         """One Runge-Kutta-Munthe-Kaas step of the fingers and the free object they move: the object pose
-        as (r, theta) with A = exp(S(theta)) A_t, theta' = dexp^-1(theta) w; updates ``motion``."""
+        as (r, theta) with A = exp(S(theta)) A_t, theta' = dexp^-1(theta) w; updates ``motion``.
+
+        Parameters
+        ----------
+        X : list of (jno_i + 4,) array
+            The fingers' states at t.
+        motion : FreeObjectMotion
+            The object's pose at t; on return its pose, twist, residual and rank at t + h.
+        t, h : float
+            Time and step.
+
+        Returns
+        -------
+        list of (jno_i + 4,) array
+            The fingers' states at t + h.
+        """
         r0, A0 = motion.r_o_h, motion.A_o_h
         n = [len(x) for x in X]
 
@@ -114,9 +185,28 @@ def _exp(theta):
 # ------------------------------------------------------------------------------------------------
 # a free object moved by its driven fingers
 def object_twist(rcs, X, r_o_h, A_o_h, qdots):
-    """The object twist (6,) the driven fingers impose, least squares over their no-slip rows
-    (PF, SF: v + w x r_i = J_c,i q'_i; SF also n_i . w = n_i . J_w,i q'_i; P: the normal component only),
-    with the relative residual (0: the fingers agree on one rigid motion) and the rank of the rows."""
+    """The object twist the driven fingers impose, least squares over their no-slip rows
+    (PF, SF: v + w x r_i = J_c,i q'_i; SF also n_i . w = n_i . J_w,i q'_i; P: the normal component only).
+
+    Parameters
+    ----------
+    rcs : list of RollingContact
+    X : list of (jno_i + 4,) array
+        The fingers' states.
+    r_o_h, A_o_h : (3,) array, (3, 3) array
+        Object pose.
+    qdots : list of (jno_i,) array or None
+        Joint rates of the driven fingers (None: a finger that follows the object).
+
+    Returns
+    -------
+    V : (6,) array
+        Object twist (v, w), hand frame.
+    residual : float
+        |A V - b| / |b| (0: the fingers agree on one rigid motion).
+    rank : int
+        Rank of the rows.
+    """
     rows, rhs = [], []
     for rc, x, qd in zip(rcs, X, qdots):
         if qd is None:                                  # an undriven finger follows the object
@@ -139,7 +229,20 @@ def object_twist(rcs, X, r_o_h, A_o_h, qdots):
 
 
 def dexp_inv(theta, w):
-    """theta' for A = exp(S(theta)) A_0 turning with the hand-frame angular velocity w (inverse left Jacobian)."""
+    """theta' for A = exp(S(theta)) A_0 turning with the hand-frame angular velocity w (inverse left Jacobian;
+    a series for |theta| < 1e-8).
+
+    Parameters
+    ----------
+    theta : (3,) array
+        Rotation vector.
+    w : (3,) array
+        Angular velocity, hand frame.
+
+    Returns
+    -------
+    (3,) array
+    """
     a = float(np.linalg.norm(theta))
     S = skew(theta)
     if a < 1e-8:
@@ -159,4 +262,18 @@ class FreeObjectMotion:
         return self.r_o_h, self.A_o_h, self.twist
 
     def deflection(self, t):
+        """No deflection: a free object is where its fingers put it.
+
+        Parameters
+        ----------
+        t : float
+            Unused.
+
+        Returns
+        -------
+        delta : (6,) array
+            Zeros.
+        None
+            No wrench.
+        """
         return np.zeros(6), None

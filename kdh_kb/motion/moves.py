@@ -58,7 +58,21 @@ class Move:
     object_free: bool = False               # the driven fingers move the object (no screw)
 
     def wrench(self, t):
-        """External wrench at time t of the move and its time derivative, both (6,)."""
+        """External wrench at time t of the move and its time derivative, linear in the time law from
+        ``wrench_start`` to ``wrench_end``.
+
+        Parameters
+        ----------
+        t : float
+            Time since the move's start.
+
+        Returns
+        -------
+        w : (6,) array
+            (force, moment), object frame.
+        w_dot : (6,) array
+            dw/dt.
+        """
         sig, dsig = time_law(self.law, t / self.duration)
         dw = self.wrench_end - self.wrench_start
         return self.wrench_start + sig * dw, dsig / self.duration * dw
@@ -67,7 +81,17 @@ class Move:
 # ------------------------------------------------------------------------------------------------
 # executed object motion (commanded screw plus the compliant deflection)
 def so3_right_jacobian(theta):
-    """J_r(theta) with d/dt exp(S(theta)) = exp(S(theta)) S(J_r(theta) theta'), shape (3, 3)."""
+    """J_r(theta) with d/dt exp(S(theta)) = exp(S(theta)) S(J_r(theta) theta') (a series for |theta| < 1e-8).
+
+    Parameters
+    ----------
+    theta : (3,) array
+        Rotation vector (rad).
+
+    Returns
+    -------
+    (3, 3) array
+    """
     a = float(np.linalg.norm(theta))
     S = skew(theta)
     if a < 1e-8:
@@ -76,6 +100,17 @@ def so3_right_jacobian(theta):
 
 
 def so3_exp(theta):
+    """exp(S(theta)): the rotation by |theta| about theta / |theta| (the identity below 1e-15).
+
+    Parameters
+    ----------
+    theta : (3,) array_like
+        Rotation vector (rad).
+
+    Returns
+    -------
+    (3, 3) array
+    """
     a = float(np.linalg.norm(theta))
     return np.eye(3) if a < 1e-15 else rotation_about_axis(np.asarray(theta) / a, a)
 
@@ -89,7 +124,20 @@ class ExecutedMotion:
     _cache: dict = field(default_factory=dict, repr=False)
 
     def deflection(self, t):
-        """(delta (6,), delta' (6,)) in the object frame: K^{-1} (w(t) - w(0)), zero without stiffness."""
+        """The compliant deflection K^{-1} (w(t) - w(0)) and its rate, in the object frame; zero without stiffness.
+
+        Parameters
+        ----------
+        t : float
+            Time since the start of the move, where the wrench is read.
+
+        Returns
+        -------
+        delta : (6,) array
+            (translation, rotation vector).
+        delta_dot : (6,) array
+            Its time derivative.
+        """
         if self.move.stiffness is None:
             return np.zeros(6), np.zeros(6)
         w, dw = self.move.wrench(t)
@@ -119,6 +167,16 @@ class ExecutedMotion:
 
 
 def rotation_vector(A):
-    """Rotation vector (axis * angle, (3,)) of a rotation matrix (for the CSV time series)."""
+    """Rotation vector (axis times angle) of a rotation matrix (for the CSV time series).
+
+    Parameters
+    ----------
+    A : (3, 3) array
+        A rotation matrix.
+
+    Returns
+    -------
+    (3,) array
+    """
     angle, axis = rotation_angle_axis(A)
     return angle * axis

@@ -14,12 +14,19 @@ def rk4_step(contacts, X, pose_rate, t, h):
 
     Parameters
     ----------
-    contacts : list of RollingContact, or a RollingHand (all fingers in one evaluation)
-    X : list of (jno_i + 4,) arrays, the states at time t
-    pose_rate : callable t -> (r_o_h, A_o_h, twist (6,))
-    t, h : float, the time and the step
+    contacts : list of RollingContact, or RollingHand
+        The fingers (a RollingHand evaluates all of them at once).
+    X : list of (jno_i + 4,) array
+        The states at time t (for a RollingHand, rows of one stacked array).
+    pose_rate : callable
+        t -> (r_o_h (3,), A_o_h (3, 3), twist (6,)): the object's pose and twist in the hand frame.
+    t, h : float
+        The time and the step (s).
 
-    Returns the list of states at t + h.
+    Returns
+    -------
+    list of (jno_i + 4,) array
+        The states at t + h.
     """
     if hasattr(contacts, "rates"):           # a RollingHand: all fingers in one evaluation
         X = np.asarray(X)
@@ -46,7 +53,30 @@ def rk4_step(contacts, X, pose_rate, t, h):
 
 
 def integrate(contacts, X0, pose_rate, t0, t1, steps):
-    """Integrate from t0 to t1 in ``steps`` RK4 steps; returns the list of state lists (steps + 1)."""
+    """Integrate from t0 to t1 in ``steps`` RK4 steps (:func:`rk4_step`).
+
+    Parameters
+    ----------
+    contacts : list of RollingContact, or RollingHand
+    X0 : list of (jno_i + 4,) array
+        States at t0.
+    pose_rate : callable
+        t -> (r_o_h, A_o_h, twist) of the object.
+    t0, t1 : float
+        Start and end times.
+    steps : int
+        Number of equal steps, at least 1.
+
+    Returns
+    -------
+    list of list of (jno_i + 4,) array
+        The states at the steps + 1 times t0, t0 + h, ..., t1.
+
+    Raises
+    ------
+    KdhError
+        For fewer than one step.
+    """
     if steps < 1:
         raise KdhError(f"rolling integration needs at least one step, got {steps}")
     h = (t1 - t0) / steps

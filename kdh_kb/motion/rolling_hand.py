@@ -59,10 +59,24 @@ class RollingHand:
         return A, r, Z, P, n_t_f, J_nt, r_t_h, n_t_h
 
     def contact_states(self, X, r_o_h, A_o_h):
-        """Per finger what a motion step reports and checks: q, eta, xi, the contact Jacobian J_c (3, jno),
-        J_w and both stacked (J, (6, jno)), the object contact point (hand frame; r_oi_o: object frame), the residuals
-        |p_tip - p_obj| and |n_t + n_o|, the contact angle gamma, the object contact frame A_oi_o, cond(J_c)
-        and det(J_c).  The same numbers as :meth:`RollingContact.contact_state`, stacked over the fingers."""
+        """Per finger what a motion step reports and checks, the same numbers as
+        :meth:`RollingContact.contact_state`, stacked over the fingers.
+
+        Parameters
+        ----------
+        X : (F, jno + 4) array_like
+            The fingers' states, one row each.
+        r_o_h, A_o_h : (3,) array, (3, 3) array
+            Object pose, hand frame.
+
+        Returns
+        -------
+        list of dict
+            One per finger: ``q``, ``eta``, ``xi``, ``J_c`` (3, jno), ``Jw`` (3, jno), ``J`` (6, jno),
+            ``p_obj_h`` (hand frame), ``r_oi_o`` (object frame), the residuals ``pos`` = |p_tip - p_obj| and
+            ``nrm`` = |n_t + n_o|, the contact angle ``gamma``, ``A_oi_o``, ``cond`` = cond(J_c) and ``det`` =
+            det(J_c) (None unless jno = 3).
+        """
         X = np.asarray(X, dtype=float)
         j = self.jno
         A, r, Z, P, n_t_f, J_nt, r_t_h, n_t_h, p_o, n_o, J_ro, _ = self._geometry(X)
@@ -93,7 +107,22 @@ class RollingHand:
         return out
 
     def rates(self, X, r_o_h, A_o_h, twist):
-        """States (F, jno + 4) -> rates (F, jno + 4) for the object pose and twist."""
+        """The rolling rates M'_i^+ R'_i V of every finger, in one batched solve of the normal equations.
+
+        Parameters
+        ----------
+        X : (F, jno + 4) array_like
+            States.
+        r_o_h, A_o_h : (3,) array, (3, 3) array
+            The object's pose.
+        twist : (6,) array
+            Object twist (v, w), hand frame.
+
+        Returns
+        -------
+        (F, jno + 4) array
+            The states' time derivatives.
+        """
         X = np.asarray(X, dtype=float)
         F, j = len(X), self.jno
         A, r, Z, P, n_t_f, J_nt, r_t_h, n_t_h, p_o, n_o, J_ro, J_no = self._geometry(X)
@@ -124,9 +153,24 @@ class RollingHand:
 
 
 def surface_stack(contacts, U):
-    """Points, normals, J_r, J_n of the object surfaces at the parameters U (F, 2): (F, 3), (F, 3),
-    (F, 3, 2), (F, 3, 2).  One evaluation of the surface's formulas for all fingers when every contact lies
-    on the same surface (:mod:`kdh_kb.math.surfaces` takes stacked parameters); finger by finger otherwise."""
+    """Points, normals, J_r and J_n of the object surfaces at the parameters U.  One evaluation of the surface's
+    formulas for all fingers when every contact lies on the same surface (:mod:`kdh_kb.math.surfaces` takes
+    stacked parameters); finger by finger otherwise.
+
+    Parameters
+    ----------
+    contacts : list of RollingContact
+    U : (F, 2) array
+        Object surface parameters xi, one row per contact.
+
+    Returns
+    -------
+    r : (F, 3) array
+    n : (F, 3) array
+    J_r : (F, 3, 2) array
+    J_n : (F, 3, 2) array
+        All in the object frame.
+    """
     surf = contacts[0].surface
     if all(rc.surface is surf for rc in contacts):
         return surf.evaluate(U)
@@ -135,6 +179,16 @@ def surface_stack(contacts, U):
 
 
 def batchable(contacts):
-    """True when :class:`RollingHand` can take these contacts."""
+    """True when :class:`RollingHand` can take these contacts: at least one, all PF on sphere tips of DH
+    fingers with one number of joints.
+
+    Parameters
+    ----------
+    contacts : sequence of RollingContact
+
+    Returns
+    -------
+    bool
+    """
     return bool(contacts) and all(rc.finger.jno == contacts[0].finger.jno and not rc.point_tip
                                   and rc.model == "PF" and rc.finger.is_dh for rc in contacts)

@@ -69,14 +69,39 @@ class StepChecks:
 
     # ---------------------------------------------------------------------------------------------
     def finger(self, k, t, move, rc, g):
-        """Every check of one finger's contact state ``g`` (:meth:`RollingContact.contact_state`); True
-        when the run must stop."""
+        """Every check of one finger's contact state ``g`` (:meth:`RollingContact.contact_state`): joint limits,
+        reach, residuals, singularity.
+
+        Parameters
+        ----------
+        k, t, move : int, float, Move
+            The step's index and time and the move it belongs to (for the events).
+        rc : RollingContact
+        g : dict
+            The finger's contact state at the step.
+
+        Returns
+        -------
+        bool
+            True when the run must stop.
+        """
         self.joint_limits(k, t, move, rc.finger.name, g["q"])
         stop = self.reach(k, t, move, rc, g)
         stop = self.residual(k, t, move, rc, g["pos"], g["nrm"]) or stop
         return self.singular(k, t, move, rc.finger.name, g["cond"], g["det"]) or stop
 
     def joint_limits(self, k, t, move, name, q):
+        """An event for every joint beyond its limits (once per move, joint and finger).
+
+        Parameters
+        ----------
+        k, t, move : int, float, Move
+            Where in the run the events are logged.
+        name : str
+            The finger.
+        q : (jno,) array
+            Its joint values (rad).
+        """
         q_min, q_max = self.q_limits[name]
         beyond = (q < q_min) | (q > q_max)
         for j in (np.flatnonzero(beyond).tolist() if beyond.any() else ()):
@@ -86,7 +111,21 @@ class StepChecks:
                            quantity=f"q{j + 1}", value=q[j], limit=lim, once_key=(move.index, "joint_limit", name, j))
 
     def reach(self, k, t, move, rc, g):
-        """The contact left the object surface or the tip's usable cap (a stop)."""
+        """The contact left the object surface or the tip's usable cap (a stop).
+
+        Parameters
+        ----------
+        k, t, move : int, float, Move
+            Step index, time, move.
+        rc : RollingContact
+        g : dict
+            Contact state with ``xi`` and ``eta``.
+
+        Returns
+        -------
+        bool
+            True when the contact was lost.
+        """
         name, stop = rc.finger.name, False
         if not rc.surface.in_domain(g["xi"]):
             self.log.event("loss_of_reach", k, t, move, f"finger {name}: the contact left the object surface "
@@ -101,7 +140,23 @@ class StepChecks:
         return stop
 
     def residual(self, k, t, move, rc, pos, nrm):
-        """Residuals in tip radii (points) and radians (normals): a lost contact (a stop) or drift."""
+        """Residuals in tip radii (points) and radians (normals): a lost contact (a stop) or drift (a warning).
+
+        Parameters
+        ----------
+        k, t, move : int, float, Move
+            The step these residuals belong to.
+        rc : RollingContact
+        pos : float
+            |p_tip - p_obj| (length units).
+        nrm : float
+            |n_t + n_o|.
+
+        Returns
+        -------
+        bool
+            True when the residual exceeds ``residual_max``.
+        """
         name = rc.finger.name
         scale = rc.finger.tip_radius if rc.finger.tip_radius > 0 else 1.0
         worst = max(pos / scale, nrm)
@@ -119,7 +174,24 @@ class StepChecks:
 
     def singular(self, k, t, move, name, cond, det):
         """Condition number above ``cond_max``; a sign change of det J_c between two steps (a stop): the finger
-        passed through a singular configuration (e.g. stretched straight) that the discrete steps may miss."""
+        passed through a singular configuration (e.g. stretched straight) that the discrete steps may miss.
+
+        Parameters
+        ----------
+        k, t, move : int, float, Move
+            Step, time and move of the event.
+        name : str
+            The finger.
+        cond : float
+            Condition number of its contact Jacobian.
+        det : float or None
+            Its determinant (None: not square, no crossing test).
+
+        Returns
+        -------
+        bool
+            True on a sign change.
+        """
         if not cond < self.cond_max:
             self.log.event("singular", k, t, move, f"finger {name}: contact Jacobian condition number "
                            f"{cond:.4g} above {self.cond_max:g}", finger=name, quantity="condition",
@@ -138,8 +210,23 @@ class StepChecks:
 
     # ---------------------------------------------------------------------------------------------
     def forces(self, k, t, move, grasp, F, tau):
-        """The exact cone and the torque limits of every contact and vertex (events); the smallest margin
-        of every contact over the vertices, a list of n floats."""
+        """The exact cone and the torque limits of every contact and vertex (events, once per move and finger).
+
+        Parameters
+        ----------
+        k, t, move : int, float, Move
+            Step index and time, and the move (for the events and their once-keys).
+        grasp : Grasp
+        F : (K, m) array
+            Contact forces of the K vertices.
+        tau : (K, sum jno) array
+            Their joint torques, in the grasp's joint order.
+
+        Returns
+        -------
+        list of float
+            The smallest exact-cone margin of every contact over the vertices (n values).
+        """
         worst_all = worst_cone_margins(grasp, F)
         margins = worst_all.min(axis=0).tolist()
         over_all = (tau > self._tau_hi) | (tau < self._tau_lo)     # all joints at once, the grasp's order
