@@ -113,7 +113,6 @@ WAITING = {
     "kdh_kb/planning/joint_torques.py": 2,
     "kdh_kb/planning/rule1.py": 8,
     "kdh_kb/planning/rule1_exact.py": 1,
-    "kdh_kb/viz/scene.py": 8,
 }
 
 

@@ -34,7 +34,21 @@ def _transform(points_o, r_o_h, A_o_h):
 
 
 def object_mesh(obj, n=24):
-    """Surface meshes (X, Y, Z) in the object frame for a task's object section (cylinder, box, sphere)."""
+    """Surface meshes in the object frame for a task's object section: a cylinder's side and caps, a sphere or
+    ellipsoid, else the six faces of a box.
+
+    Parameters
+    ----------
+    obj : object section
+        ``shape`` and its sizes.
+    n : int
+        Samples around (and, halved, along the latitude of) curved surfaces.
+
+    Returns
+    -------
+    list of tuple of three (a, b) array
+        (X, Y, Z) grids, one per surface patch, as ``plot_surface`` takes them.
+    """
     if obj.shape == "cylinder":
         R, L = float(obj.radius), float(obj.length)
         th, z = np.meshgrid(np.linspace(0, 2 * np.pi, n), np.linspace(-L / 2, L / 2, 2))
@@ -66,12 +80,18 @@ def hole_geometry(task):
     peg's initial axis: where that axis meets the plane of the first GUARDED_MOVE plane sensor (the entrance
     the insertion is guarded against), else 5 length units below the peg's lower end.
 
+    Parameters
+    ----------
+    task : Task
+        Its ``simulator``, ``object.length``, grasp pose and motions are read.
+
     Returns
     -------
     dict or None
         ``centre`` (3,), ``axis`` (3,) unit, pointing out of the hole (the peg's initial z axis; the hand's z
         axis for a ``hole_position``),
-        ``radius``, ``depth``, ``chamfer_width``, ``chamfer_depth``, ``source`` (how the centre was found).
+        ``radius``, ``depth``, ``chamfer_width``, ``chamfer_depth``, ``source`` (how the centre was found);
+        None for a task without a simulator section.
     """
     sim = task.simulator
     if sim is None:
@@ -87,8 +107,25 @@ def hole_geometry(task):
 
 
 def entrance_on_axis(moves, r_o_h, axis, L):
-    """(centre (3,), source) of a hole on the peg's axis: where the axis meets the plane of the first
-    GUARDED_MOVE's plane sensor, else 5 length units below the peg's lower end (length L)."""
+    """Centre of a hole on the peg's axis: where the axis meets the plane of the first GUARDED_MOVE's plane
+    sensor, else 5 length units below the peg's lower end.
+
+    Parameters
+    ----------
+    moves : list of Move
+    r_o_h : (3,) array
+        The peg's initial origin (its centre), hand frame.
+    axis : (3,) array
+        Its initial z axis, hand frame.
+    L : float
+        Its length.
+
+    Returns
+    -------
+    centre : (3,) array
+    source : str
+        How the centre was found.
+    """
     for m in moves:
         plane = next((x for x in m.sensors if x.get("kind") == "plane"), None)
         if m.kind == "GUARDED_MOVE" and plane is not None:
@@ -110,7 +147,21 @@ def _frame_from_axis(z):
 
 
 def mesh_of(task, r_o_h, A_o_h):
-    """A mesh object's vertices (hand frame, (V, 3)) and faces ((F, 3) indices)."""
+    """A mesh object's vertices and faces, placed in the hand frame.
+
+    Parameters
+    ----------
+    task : Task
+        With a mesh object (its ``surface``).
+    r_o_h, A_o_h : (3,) array, (3, 3) array
+        Object pose.
+
+    Returns
+    -------
+    vertices : (V, 3) array
+        Hand frame.
+    faces : (F, 3) int array
+    """
     surf = task.object.surfaces["surface"]
     return _transform(surf.vertices, r_o_h, A_o_h), surf.faces
 
@@ -180,8 +231,24 @@ def _draw_hole(ax, hole, h, pts, gid_suffix):
 
 
 def force_vectors_h(contacts, forces, A_o_h):
-    """Per contact: the (K, 3) forces of the finger on the object in the hand frame, and which lie inside
-    their exact cones (K,) bool."""
+    """Per contact: the forces of the finger on the object in the hand frame, and which lie inside their
+    exact cones (1e-9 slack).
+
+    Parameters
+    ----------
+    contacts : list of dict
+        The document's contact entries (``model``, ``rotation`` A_oi_o, ``mu_t``, ``mu_n``, ``f_max``).
+    forces : list
+        Per vertex the stacked contact forces (contact frames), as :func:`per_contact` reads them.
+    A_o_h : (3, 3) array
+        Object rotation.
+
+    Returns
+    -------
+    vecs : list of (K, 3) array
+        One per contact, one row per vertex.
+    inside : list of (K,) bool array
+    """
     vecs, inside = [], []
     for c, Fi in zip(contacts, per_contact(forces, contacts)):
         A_oi_h = A_o_h @ np.asarray(c["rotation"], float)
@@ -198,21 +265,31 @@ def draw_scene(ax, task, *, joint_angles=None, r_o_h=None, A_o_h=None, forces=No
 
     Parameters
     ----------
-    joint_angles : dict finger -> (jno,), optional (default: the grasp's)
-    r_o_h, A_o_h : (3,), (3, 3), optional -- the object pose in the hand frame (default: the grasp's)
-    forces : list over vertices of per-contact forces (contact frames), optional
-    contacts : the document's contact entries (model, mu_t, f_max, rotation A_oi_o, position r_oi_o)
-    contact_points_h : (n, 3), optional -- contact points in the hand frame (default: r_o_h + A_o_h r_oi_o)
-    force_scale : float, optional -- length per force unit of the arrows (default: the largest force
-        drawn is a third of the object's size)
-    bounds : ((3,), (3,)), optional -- the view box (lo, hi); default: everything drawn
-    gid_suffix : str -- appended to every artist's gid (a second view of the same scene)
+    ax : mpl_toolkits.mplot3d.Axes3D
+    task : Task
+    joint_angles : dict, optional
+        finger -> (jno,) joint angles (default: the grasp's).
+    r_o_h, A_o_h : (3,) array, (3, 3) array, optional
+        The object pose in the hand frame (default: the grasp's).
+    forces : list, optional
+        Per vertex the per-contact forces (contact frames).
+    contacts : list of dict, optional
+        The document's contact entries (model, mu_t, f_max, rotation A_oi_o, position r_oi_o).
+    contact_points_h : (n, 3) array, optional
+        Contact points in the hand frame (default: r_o_h + A_o_h r_oi_o).
+    force_scale : float, optional
+        Length per force unit of the arrows (default: the largest force drawn is a third of the object's size).
+    bounds : tuple of two (3,) array, optional
+        The view box (lo, hi); default: everything drawn.
+    gid_suffix : str
+        Appended to every artist's gid (a second view of the same scene).
 
     Returns
     -------
-    dict with ``links`` (one Line per finger), ``joints``, ``tips`` (one per finger), ``object``,
-    ``hole``, ``arrows`` (one per contact and vertex), ``force_scale``, ``scale_force`` (the force the
-    scale arrow stands for), ``bounds``.
+    dict
+        ``links`` (one Line per finger), ``joints``, ``tips`` (one per finger), ``object``, ``hole``, ``arrows``
+        (one per contact and vertex), ``force_scale``, ``scale_force`` (the force the scale arrow stands for),
+        ``bounds``.
     """
     g = task.grasp
     r_o_h = g.r_o_h if r_o_h is None else np.asarray(r_o_h, float)
@@ -295,8 +372,22 @@ def _frame_view(ax, lo, hi, length):
 
 
 def separating_azimuth(task, elev=22.0, joint_angles=None):
-    """The view azimuth (deg) at which the fingertips and middle joints lie farthest apart on the picture:
-    the fingers then do not hide each other."""
+    """The view azimuth (deg, in 5 deg steps) at which the fingertips and middle joints lie farthest apart on
+    the picture: the fingers then do not hide each other.
+
+    Parameters
+    ----------
+    task : Task
+    elev : float
+        The view's elevation (deg).
+    joint_angles : dict, optional
+        finger -> joint angles (default: the grasp's).
+
+    Returns
+    -------
+    float
+        -60 when fewer than two fingers are drawn.
+    """
     g = task.grasp
     if g.hand is None:
         return -60.0
@@ -325,11 +416,30 @@ def separating_azimuth(task, elev=22.0, joint_angles=None):
 
 def scene_figure(task, doc=None, *, vertex=None, title=None, elev=22, azim=None):
     """Fig. 9: the hand holding the object (and the hole) with the document's contact forces, in a 3-D view
-    that separates the fingers (``azim`` None: :func:`separating_azimuth`) and a view from above.
+    that separates the fingers and a view from above.
 
-    ``vertex`` None draws the forces of every vertex (one arrow per contact and vertex); an int only that
-    vertex's.  Returns (fig, handles) as :func:`draw_scene` (of the 3-D view; the view from above has the
-    same artists with gids ending in ``-top``).
+    Parameters
+    ----------
+    task : Task
+    doc : dict, optional
+        A document with ``contacts`` and contact forces (none: no arrows).
+    vertex : int, optional
+        Only this vertex's forces (None: one arrow per contact and vertex).
+    title : str, optional
+    elev, azim : float
+        3-D view angles (deg); ``azim`` None: :func:`separating_azimuth`.
+
+    Returns
+    -------
+    fig : matplotlib.figure.Figure
+    h : dict
+        :func:`draw_scene`'s handles of the 3-D view (the view from above has the same artists with gids
+        ending in ``-top``).
+
+    Raises
+    ------
+    KdhError
+        For a vertex the force area does not have.
     """
     plt = require_matplotlib()
     fig = plt.figure(figsize=(11.5, 6.2), dpi=DPI)
