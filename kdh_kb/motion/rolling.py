@@ -206,9 +206,9 @@ class RollingContact:
 
         Returns
         -------
-        M : (9, jno + 4) array
-            M'_i (rows no-slip, coincidence, normals; ten rows with the SF row).
-        R : (9, 6) array
+        M : (9, jno + 4) or (10, jno + 4) array
+            M'_i (rows no-slip, coincidence, normals; a tenth with the SF row).
+        R : (9, 6) or (10, 6) array
             R'_i, acting on the object twist (v_o_h, w_o_h).
         """
         g = self.geometry(x, r_o_h, A_o_h) if g is None else g

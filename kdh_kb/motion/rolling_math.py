@@ -32,7 +32,7 @@ def left_inverse_solve(M, b):
     Parameters
     ----------
     M : (k, n) array
-        Full column rank on the contact manifold (k >= n).
+        The equations' matrix (k >= n).
     b : (k,) array
 
     Returns

@@ -450,7 +450,7 @@ def tolerance_samples(lo, hi, step):
     Returns
     -------
     (k,) array
-        Sorted distinct samples, rounded to 12 decimals.
+        Sorted distinct samples (those of a lattice rounded to 12 decimals).
     """
     lo, hi = min(lo, hi), max(lo, hi)
     if step <= 0 or lo == hi:

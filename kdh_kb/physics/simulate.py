@@ -130,8 +130,8 @@ class GraspModel:
         Returns
         -------
         (ncontacts,) array
-            Length units; <= 0 where a tip touches or penetrates, inf where MuJoCo finds nothing within ten
-            margins (at least 10 length units).
+            Length units; <= 0 where a tip touches or penetrates; a tip farther than ten margins (at least
+            10 length units) reads as that cap.
         """
         self.reset()
         out = np.full(len(self.geom_tip), np.inf)
