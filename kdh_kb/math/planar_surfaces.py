@@ -233,7 +233,7 @@ class BoxFace(Surface):
         Parameters
         ----------
         u : (2,) array_like
-            Face coordinates to test.
+            Face coordinates (u1, u2) to test.
 
         Returns
         -------

@@ -169,7 +169,7 @@ class Surface:
         Parameters
         ----------
         u : (2,) array_like
-            One parameter pair.
+            Surface parameters of one point.
 
         Returns
         -------
@@ -221,6 +221,8 @@ class Sphere(_FromEvaluate, Surface):
 
     def evaluate(self, u):
         """Point, normal and both Jacobians at ``u`` = (longitude, latitude), computed from one set of sines.
+
+        The poles (u2 = +-pi/2) are singular for J_r.
 
         Parameters
         ----------
@@ -290,6 +292,8 @@ class Cylinder(_FromEvaluate, Surface):
 
     def evaluate(self, u):
         """Point, normal and both Jacobians at ``u`` = (angle, height).
+
+        Any height is evaluated here; :meth:`in_domain` says whether it lies on the cylinder.
 
         Parameters
         ----------
