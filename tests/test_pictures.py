@@ -122,6 +122,37 @@ def test_fig9_has_a_force_scale_and_a_view_that_keeps_the_fingers_apart(peg, pla
     assert spread(plots.separating_azimuth(peg)) > 20.0        # mm on the picture plane: apart
 
 
+def _screen_box(ax, text, renderer):
+    """Where a 3-D axis's text lands on the canvas, with half a line's height around it: its size, centred on its
+    projected anchor (a Text3D keeps its data coordinates between draws, so its own window extent does not say
+    where it was drawn)."""
+    from matplotlib.transforms import Bbox
+    from mpl_toolkits.mplot3d import proj3d
+
+    x, y, _ = proj3d.proj_transform(*text.get_position_3d(), ax.get_proj())
+    cx, cy = ax.transData.transform((x, y))
+    size = text.get_window_extent(renderer)
+    pad = size.height / 2          # two names closer than a line's height read as one
+    return Bbox.from_bounds(cx - size.width / 2 - pad, cy - size.height / 2 - pad, size.width + 2 * pad,
+                            size.height + 2 * pad)
+
+
+def test_fig9_finger_names_stay_clear_of_each_other_and_of_the_scale(peg, plan):
+    fig, _ = plots.scene_figure(peg, plan)
+    try:
+        fig.canvas.draw()
+        renderer = fig.canvas.get_renderer()
+        for ax in fig.axes:
+            names = [t for t in ax.texts if t.get_text().startswith("finger ")]
+            others = [_screen_box(ax, t, renderer) for t in ax.texts if t not in names]
+            boxes = [_screen_box(ax, t, renderer) for t in names]
+            assert len(boxes) == 3 and others        # the force scale's label is the other text
+            assert not any(boxes[i].overlaps(boxes[j]) for i in range(3) for j in range(i + 1, 3))
+            assert not any(b.overlaps(o) for b in boxes for o in others)
+    finally:
+        plt.close(fig)
+
+
 def test_motion_legends_say_finger_joint_and_lambdas_edge():
     doc = kb.simulate("peg_in_hole", forces=True).document
     fig, h = plots.motion_figure(doc)

@@ -126,10 +126,12 @@ def _round_force(f):
 def _draw_hand(ax, hand, joint_angles, h, pts, gid_suffix):
     """Palm, links, joints and fingertip spheres of a hand at ``joint_angles``."""
     bases = np.array([f.r_b_h for f in hand.fingers])
+    centre, normal = bases.mean(0), np.array([0.0, 0.0, 1.0])
     if len(bases) >= 3:
         # the palm polygon: bases in angular order about their centroid, in their best-fit plane
         d = bases - bases.mean(0)
         e = np.linalg.svd(d)[2]
+        normal = e[2]
         bases = bases[np.argsort(np.arctan2(d @ e[1], d @ e[0]))]
         from mpl_toolkits.mplot3d.art3d import Poly3DCollection
         palm = Poly3DCollection([bases], facecolor="0.8", edgecolor="0.45", alpha=0.5 if not gid_suffix else 0.15,
@@ -152,8 +154,34 @@ def _draw_hand(ax, hand, joint_angles, h, pts, gid_suffix):
         tip = ax.plot_wireframe(c[0] + R * np.cos(u) * np.sin(v), c[1] + R * np.sin(u) * np.sin(v),
                                 c[2] + R * np.cos(v), color=JOINT, lw=0.5, gid="fingertip" + gid_suffix)
         h["tips"].append(tip)
-        ax.text(*(c + np.array([0, 0, 1.6 * R])), f"finger {f.name}", fontsize=9, color="0.2", ha="center")
-        pts.append(r_j_h)
+        r_label_h = _label_point(r_j_h, centre, normal, 2.0 * R)
+        ax.text(*r_label_h, f"finger {f.name}", fontsize=9, color="0.2", ha="center", va="center")
+        pts.append(np.vstack([r_j_h, r_label_h]))       # the view's bounds hold the name too
+
+
+def _label_point(r_j_h, centre, normal, gap):
+    """Where a finger's name goes: beside its joint farthest from the hand's axis (the line through the bases'
+    centre along the palm normal), pushed outwards by ``gap``, so that the names of fingers whose tips meet
+    at the object stay apart.
+
+    Parameters
+    ----------
+    r_j_h : (J, 3) array
+        The finger's joints and tip, hand frame.
+    centre, normal : (3,) array
+        The bases' centre and the palm's unit normal (hand frame).
+    gap : float
+        How far outwards, in the drawing's length unit.
+
+    Returns
+    -------
+    (3,) array
+    """
+    d = r_j_h - centre
+    out = d - np.outer(d @ normal, normal)                # components across the hand's axis
+    k = int(np.argmax(np.linalg.norm(out, axis=1)))
+    n = np.linalg.norm(out[k])
+    return r_j_h[k] + (gap * out[k] / n if n > 0 else 0.0)
 
 
 def _draw_hole(ax, hole, h, pts, gid_suffix):
@@ -234,7 +262,7 @@ def draw_scene(ax, task, *, joint_angles=None, r_o_h=None, A_o_h=None, forces=No
     h["bounds"] = (allp.min(0), allp.max(0))
     lo, hi = (allp.min(0), allp.max(0)) if bounds is None else bounds
     if "force_scale" in h:
-        _draw_force_scale(ax, lo, hi, h, task.units.force, gid_suffix)
+        lo = np.minimum(lo, _draw_force_scale(ax, lo, hi, h, task.units.force, gid_suffix))
     _frame_view(ax, lo, hi, task.units.length)
     return h
 
@@ -272,18 +300,20 @@ def _draw_force_arrows(ax, contacts, forces, A_o_h, contact_points_h, force_scal
 
 
 def _draw_force_scale(ax, lo, hi, h, unit, gid_suffix):
-    """The scale arrow along x_h at the bottom front corner (lo) of the view, labelled with its force."""
-    start = np.array([lo[0], lo[1], lo[2]], float)
+    """The scale arrow along x_h, a little below the bottom front corner (lo) of what is drawn (so that its label
+    stays clear of the finger names), labelled with its force; returns its start (3,)."""
+    span = np.max(np.asarray(hi) - lo)
+    start = np.array([lo[0], lo[1] - 0.12 * span, lo[2]], float)
     length = h["force_scale"] * h["scale_force"]
     ax.quiver(*start, length, 0, 0, color=LIMIT, lw=2.0, arrow_length_ratio=0.2, gid="force-scale" + gid_suffix)
-    span = np.max(np.asarray(hi) - lo)
     ax.text(*(start - np.array([0.02 * span, 0.0, 0.0])), f"scale: {h['scale_force']:g} {unit} ", ha="right",
             va="center", fontsize=9.5, color=LIMIT)
+    return start
 
 
 def _frame_view(ax, lo, hi, length):
     """A cube view around the box (lo, hi) with equal axes, labelled in the length unit."""
-    centre, half = (np.asarray(hi) + lo) / 2, np.max(np.asarray(hi) - lo) / 2 * 1.05
+    centre, half = (np.asarray(hi) + lo) / 2, np.max(np.asarray(hi) - lo) / 2 * 1.12   # room for the names
     ax.set_xlim(centre[0] - half, centre[0] + half)
     ax.set_ylim(centre[1] - half, centre[1] + half)
     ax.set_zlim(centre[2] - half, centre[2] + half)
