@@ -196,3 +196,12 @@ def test_forces_documents_get_the_jamming_diagram_and_need_a_simulator(task, mon
     t2.simulator = None
     docs, notes = cmd_plot.collect_documents(t2, only=["forces"])
     assert docs == [] and notes == ["forces: skipped, the task has no simulator section (no insertion to simulate)"]
+
+
+def test_report_event_names_its_move_once():
+    import kdh_kb as kb
+
+    events = kb.simulate("peg_in_hole").document["events"]
+    sensor = next(e for e in events if e.get("move") and str(e.get("message", "")).startswith(f"{e['move']}: "))
+    words = report.event_words(sensor)
+    assert words.count(sensor["move"]) == 1 and "sensor condition 1 (plane) met" in words

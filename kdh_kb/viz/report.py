@@ -260,6 +260,8 @@ def event_words(e):
     if e.get("move"):
         when.append(f"move {e['move']}")
     what = e.get("message") or str(e.get("kind", "")).replace("_", " ")
+    if e.get("move") and what.startswith(f"{e['move']}: "):
+        what = what[len(e["move"]) + 2:]          # the message names its move, which is said already
     return (", ".join(when) + ": " if when else "") + what + (" (the motion stopped here)" if e.get("stop") else "")
 
 
