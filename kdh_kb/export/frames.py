@@ -13,8 +13,8 @@ from pathlib import Path
 
 import numpy as np
 
-from kdh_kb.math.rigid import rot_x, rot_z, rotation_about_axis
 from kdh_kb.models.descriptions import FORCE_PER_NEWTON, LENGTH_PER_METRE
+from kdh_kb.models.kinematics import Z_AXIS
 
 
 def unit_scales(units):
@@ -35,20 +35,18 @@ class JointOut:
 
 
 def joint_fixed_part(joint):
-    """(A_post, r_post) of a joint: frame j in the joint's moved frame."""
-    if hasattr(joint, "A_post"):
-        return joint.A_post, joint.r_post
-    return rot_x(joint.alpha), np.array([joint.a, 0.0, joint.d])
+    """(A_post, r_post) of a joint: frame j in the joint's moved frame, i.e. the joint's own transform where
+    its motion is the identity (q + offset = 0), as :class:`~kdh_kb.models.kinematics.ChainStack` takes it."""
+    return joint.transform(-joint.offset)
 
 
 def joint_offset_turn(joint):
-    """(A, r) that the joint's zero offset adds in front of its motion."""
-    axis = np.array([0.0, 0.0, 1.0]) if joint.axis is None else joint.axis
-    if joint.kind == "prismatic":
-        return np.eye(3), joint.offset * axis
-    if joint.offset == 0.0:
-        return np.eye(3), np.zeros(3)
-    return (rot_z(joint.offset) if joint.axis is None else rotation_about_axis(axis, joint.offset)), np.zeros(3)
+    """(A, r) that the joint's zero offset adds in front of its motion: Motion(offset) = T(0) Fixed^-1, from
+    the joint's own transform (a turn about the axis, or a shift along it for a prismatic joint)."""
+    A_0, r_0 = joint.transform(0.0)
+    A_f, r_f = joint_fixed_part(joint)
+    A = A_0 @ A_f.T
+    return A, r_0 - A @ r_f
 
 
 def finger_joints(finger):
@@ -57,7 +55,7 @@ def finger_joints(finger):
     A_prev, r_prev = np.eye(3), np.zeros(3)
     for k, j in enumerate(finger.joints):
         A_off, r_off = joint_offset_turn(j)
-        axis = np.array([0.0, 0.0, 1.0]) if j.axis is None else j.axis
+        axis = np.array(Z_AXIS if j.axis is None else j.axis, float)
         name = getattr(j, "name", "") or f"joint{k + 1}"
         effort = max(abs(j.tau_min), abs(j.tau_max))
         out.append(JointOut(name, j.kind, A_prev @ A_off, r_prev + A_prev @ r_off, axis, j.q_min, j.q_max, effort))
