@@ -127,7 +127,7 @@ WAITING = {
     "kdh_kb/peg/modes.py": 6,
     "kdh_kb/physics/scene.py": 8,
     "kdh_kb/physics/simulate.py": 12,
-    "kdh_kb/physics/verify.py": 11,
+    "kdh_kb/physics/verify.py": 10,
     "kdh_kb/planning/grasp_planning.py": 19,
     "kdh_kb/planning/joint_torques.py": 2,
     "kdh_kb/planning/rule1.py": 8,

@@ -238,10 +238,11 @@ def test_simulated_forces_balance_the_wrench(peg):
 
 def test_vertex_choice(peg):
     from kdh_kb.models.contact import cone_margins
-    from kdh_kb.physics.verify import choose_vertices, distinct_vertices
+    from kdh_kb.math.hull import unique_row_indices
+    from kdh_kb.physics.verify import choose_vertices
     g, W = peg.grasp, peg.force_area.vertices
     F, _, _, _ = planned_forces(peg, "optimize")
-    distinct = distinct_vertices(W)
+    distinct = unique_row_indices(W).tolist()
     assert len(distinct) == 8 and len({tuple(W[i]) for i in distinct}) == 8
     assert choose_vertices("all", g, W, F) == distinct
     assert choose_vertices("5,17", g, W, F) == [5, 17]

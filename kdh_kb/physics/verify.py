@@ -23,6 +23,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from kdh_kb.errors import KdhError, MissingExtraError
+from kdh_kb.math.hull import unique_row_indices
 from kdh_kb.models.contact import split_components
 
 START_TOUCH_RTOL = 1e-3        # a tip may start this far (relative to its radius) off the object's surface
@@ -65,12 +66,6 @@ class Tolerances:
 
 
 
-def distinct_vertices(W):
-    """Indices of the first occurrence of each distinct row of W, in order."""
-    _, first = np.unique(np.round(np.asarray(W, float), 9), axis=0, return_index=True)
-    return sorted(int(i) for i in first)
-
-
 def critical_order(grasp, W, F, candidates):
     """``candidates`` sorted by the planned force's smallest exact-cone side margin (most critical first)."""
     from kdh_kb.models.contact import cone_margins
@@ -85,7 +80,7 @@ def choose_vertices(spec, grasp, W, F):
     """Vertex indices for ``spec``: 'all' (every distinct vertex), 'K' (the K most critical distinct
     vertices) or 'i,j,...' (these indices of the force area, 0-based)."""
     spec = str(spec).strip()
-    distinct = distinct_vertices(W)
+    distinct = unique_row_indices(W).tolist()        # the planner's and the LP's distinct rows
     if spec == "all":
         return distinct
     if "," in spec:
