@@ -474,3 +474,13 @@ class Ellipsoid(Surface):
         p = np.asarray(point, float)
         level = np.sqrt((p[0] / a) ** 2 + (p[1] / b) ** 2 + (p[2] / c) ** 2)
         return float((level - 1.0) * min(a, b, c))
+
+
+def __getattr__(name):
+    """The flat surfaces, still found here: they live in :mod:`kdh_kb.math.planar_surfaces`, which imports this
+    module (PEP 562, so that ``from kdh_kb.math.surfaces import BoxFace`` keeps working without a cycle)."""
+    if name in ("Plane", "BoxFace"):
+        from kdh_kb.math import planar_surfaces
+
+        return getattr(planar_surfaces, name)
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

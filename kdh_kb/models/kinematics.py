@@ -27,7 +27,9 @@ import numpy as np
 
 from kdh_kb.errors import UnreachableError
 from kdh_kb.math.rigid import check_rotation, check_vector3, rot_x, rot_z
+from kdh_kb.models.chain import Z_AXIS as Z_AXIS  # re-exported: the chain's names are read from here too
 from kdh_kb.models.chain import ChainStack
+from kdh_kb.models.chain import cross_columns as cross_columns
 
 
 @dataclass(frozen=True)
