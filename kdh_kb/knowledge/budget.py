@@ -20,6 +20,17 @@ class RuleBudget:
     @classmethod
     def for_area(cls, vertices):
         """The default limits grown with the force area: the built-in knowledge base keeps a few facts and
-        firings per vertex, so a large but legal area (10000 vertices) must not look like a looping rule."""
+        firings per vertex, so a large but legal area (10000 vertices) must not look like a looping rule.
+
+        Parameters
+        ----------
+        vertices : int
+            Number of force-area vertices (a negative number counts as 0).
+
+        Returns
+        -------
+        RuleBudget
+            60 s + 0.05 s, 100000 + 50 facts and 1000000 + 500 firings per vertex.
+        """
         v = max(int(vertices), 0)
         return cls(seconds=60.0 + 0.05 * v, facts=100_000 + 50 * v, firings=1_000_000 + 500 * v)

@@ -31,7 +31,13 @@ CHUNK = 5000                              # rule firings between two budget chec
 
 
 def builtin_rule_files():
-    """The knowledge base, loaded in name order (00_main.clp first: it defines the templates)."""
+    """The knowledge base, loaded in name order (00_main.clp first: it defines the templates).
+
+    Returns
+    -------
+    list of Path
+        The ``*.clp`` files of the bundled ``rules/`` folder, sorted by name.
+    """
     return sorted(rules_dir().glob("*.clp"))
 
 
@@ -43,16 +49,49 @@ class CaptureRouter(clips.Router):
         self.names, self.parts = set(names), []
 
     def query(self, name):
+        """Whether this router takes what the engine writes to one logical name.
+
+        Parameters
+        ----------
+        name : str
+            A CLIPS logical name such as ``stdout`` or ``werror``.
+
+        Returns
+        -------
+        bool
+            True for the names given at construction.
+        """
         return name in self.names
 
     def write(self, name, message):
+        """Keep one piece of output with the logical name it was written to.
+
+        Parameters
+        ----------
+        name : str
+            The logical name.
+        message : str
+            The text as the engine wrote it (not split into lines).
+        """
         self.parts.append((name, message))
 
     def text_of(self, names):
+        """Everything written so far to some of the logical names, in the order written.
+
+        Parameters
+        ----------
+        names : collection of str
+            The logical names to read back.
+
+        Returns
+        -------
+        str
+        """
         return "".join(m for n, m in self.parts if n in names)
 
     @property
     def text(self):
+        """Everything written so far, to any of the router's names, in the order written."""
         return "".join(m for _, m in self.parts)
 
 
@@ -64,18 +103,31 @@ class EngineOutput:
 
     @property
     def errors(self):
+        """What the engine wrote to its error names (``stderr``, ``werror``), as one string."""
         return self.router.text_of(ERROR_NAMES)
 
     @property
     def warnings(self):
+        """What the engine wrote to its warning names (``stdwrn``, ``wwarning``), as one string."""
         return self.router.text_of(WARNING_NAMES)
 
     @property
     def trace(self):
+        """What the engine wrote to its trace and display names (watched firings, facts, printout)."""
         return self.router.text_of(TRACE_NAMES)
 
 
 def one_line(text):
+    """A message on one line: every run of white space (newlines too) becomes one space.
+
+    Parameters
+    ----------
+    text : str
+
+    Returns
+    -------
+    str
+    """
     return " ".join(text.split())
 
 
@@ -106,6 +158,7 @@ class RuleEngine:
             self.watch_all()
 
     def watch_all(self):
+        """Watch the firings of every rule and the facts of every explicit template, in every module."""
         main = self.env.current_module
         for module in self.env.modules():   # rules() and templates() list the current module only
             self.env.current_module = module
@@ -117,6 +170,19 @@ class RuleEngine:
         self.env.current_module = main
 
     def load(self, path):
+        """Load one rule file into the environment.
+
+        Parameters
+        ----------
+        path : str or Path
+            A ``.clp`` file.
+
+        Raises
+        ------
+        RuleEngineError
+            When the file does not exist, or CLIPS refuses it or reports an error while loading it (the
+            message carries CLIPS' own words on one line).
+        """
         path = Path(path)
         if not path.is_file():
             raise RuleEngineError(f"rule file {path} does not exist")
@@ -129,6 +195,14 @@ class RuleEngine:
             raise RuleEngineError(f"rule file {path} does not load: {one_line(self.output.errors)}")
 
     def assert_settings(self, settings):
+        """Assert one ``setting`` fact per planner setting.
+
+        Parameters
+        ----------
+        settings : mapping of str to bool, str or number
+            Keys become the ``name`` slot with ``_`` written as ``-``; a bool becomes the symbol
+            ``TRUE``/``FALSE``, a string a symbol, a number stays a number.
+        """
         tpl = self.env.find_template("setting")
         for key, value in settings.items():
             if isinstance(value, bool):
@@ -138,7 +212,17 @@ class RuleEngine:
             tpl.assert_fact(name=clips.Symbol(key.replace("_", "-")), value=value)
 
     def run(self):
-        """Assert the goal, run within the budget, check errors; returns (fired, engine-only s, total s)."""
+        """Assert the settings and the goal, run within the budget, then raise what went wrong.
+
+        Returns
+        -------
+        fired : int
+            Rule firings.
+        engine_s : float
+            Seconds of the run spent outside the Python helpers.
+        total_s : float
+            Seconds of the whole run.
+        """
         self.assert_settings(self.problem.settings)
         self.env.find_template("goal").assert_fact(name=clips.Symbol("optimal-internal-force"))
         t0 = time.perf_counter()
@@ -148,7 +232,23 @@ class RuleEngine:
         return fired, total - self.helpers.time, total
 
     def run_bounded(self, t0):
-        """``env.run`` in chunks of CHUNK firings; between chunks the budget is checked."""
+        """``env.run`` in chunks of CHUNK firings; between chunks the budget is checked.
+
+        Parameters
+        ----------
+        t0 : float
+            ``time.perf_counter()`` at the start of the run: the budget's seconds count from it.
+
+        Returns
+        -------
+        int
+            Rule firings, when the agenda is empty or a helper or the engine reported an error.
+
+        Raises
+        ------
+        RuleEngineError
+            When the firings, the facts or the seconds exceed the budget.
+        """
         b, fired = self.budget, 0
         while True:
             n = self.env.run(CHUNK)
@@ -165,6 +265,16 @@ class RuleEngine:
                     f"keeps firing; check the task's own rule files for a loop")
 
     def check(self):
+        """Raise what went wrong in the run, if anything.
+
+        Raises
+        ------
+        KdhError
+            A helper's own KdhError, as it was raised.
+        RuleEngineError
+            Any other helper exception (naming the helper and the rule), an error the engine wrote, or
+            the environment's ``error_state``.
+        """
         if self.helpers.error is not None:
             name, exc = self.helpers.error
             if isinstance(exc, KdhError):
@@ -182,12 +292,30 @@ class RuleEngine:
 
     # ---------------------------------------------------------------------------------------------
     def facts(self, template):
+        """The facts of one template, in the order asserted.
+
+        Parameters
+        ----------
+        template : str
+            The template's name, e.g. ``"search"`` or ``"verdict"``.
+
+        Returns
+        -------
+        list of clips.Fact
+        """
         return [f for f in self.env.facts() if f.template.name == template]
 
     def notes(self):
-        """(rule, search id or 0, message) of every note, in the order asserted."""
+        """Every ``note`` fact, in the order asserted.
+
+        Returns
+        -------
+        list of (str, int, str)
+            (rule, search id or 0, message) of each note.
+        """
         return [(str(f["rule"]), int(f["search"]), str(f["message"])) for f in self.facts("note")]
 
     @property
     def trace_text(self):
+        """The recorded firings and fact changes (an empty string unless built with ``trace``)."""
         return self.output.trace if self.traced else ""

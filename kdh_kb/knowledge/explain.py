@@ -12,7 +12,21 @@ RANGE_NOTE = "rule-3-range-compensating-grasp-force"
 
 
 def per_vertex_lines(problem, s):
-    """The per-vertex answers (Rule 2) of one search."""
+    """The per-vertex answers (Rule 2) of one search, one line per distinct vertex.
+
+    Parameters
+    ----------
+    problem : PlanningProblem
+        After the run (its ``index`` maps force-area entries to distinct vertices).
+    s : Search
+        One search: its ``found``, ``value_k`` and ``lam_k`` per distinct vertex.
+
+    Returns
+    -------
+    list of str
+        Each line names the vertex (first position, distinct index, entries), lambda (or ``none``) and
+        Psi (stability search) or Omega (security search).
+    """
     out = []
     rule = "Rule 4" if s.kind == "stability" else "Rule 5"
     for k, (ok, val) in enumerate(zip(s.found, s.value_k)):
@@ -32,6 +46,11 @@ def compact_explanation(problem, notes, most_stable, verdict_line):
     notes : list of (rule, search id, message) in the order the rules asserted them
     most_stable : id of the search marked most-stable (0: none)
     verdict_line : the last line
+
+    Returns
+    -------
+    list of str
+        The lines of the explanation, ``verdict_line`` last.
     """
     out, run = [], []
     for rule, sid, message in notes:

@@ -27,6 +27,13 @@ class PlannerHelpers:
         self.error = None               # (helper name, exception) of the first helper that raised
 
     def table(self):
+        """The helpers by the name the rules call them.
+
+        Returns
+        -------
+        dict of str to callable
+            ``py-...`` name -> bound method or small lambda over the PlanningProblem.
+        """
         return {
             "py-map-forward": self.map_forward,
             "py-vertex-first": lambda k: int(np.flatnonzero(self.p.index == int(k))[0]),
@@ -52,6 +59,24 @@ class PlannerHelpers:
         }
 
     def wrapped(self, name, fn):
+        """``fn`` as the engine calls it: its time added to ``self.time``, its first exception kept.
+
+        CLIPS swallows an exception raised in a Python function and only sets its error state, so the
+        first one is recorded in ``self.error`` as ``(name, exception)`` for the engine to raise after
+        the run; the exception is still re-raised into CLIPS.
+
+        Parameters
+        ----------
+        name : str
+            The ``py-...`` name the rules call it by.
+        fn : callable
+            The helper.
+
+        Returns
+        -------
+        callable
+            The wrapper, named ``name`` with ``-`` written as ``_``.
+        """
         def helper(*args):
             t0 = time.perf_counter()
             try:
@@ -67,9 +92,22 @@ class PlannerHelpers:
 
     # ---------------------------------------------------------------------------------------------
     def map_forward(self):
+        """Map the force area into contact space (f_p^k = G* (-w_ext^k)).
+
+        Returns
+        -------
+        int
+            V, the number of distinct extreme points of the mapped area.
+        """
         return self.p.map_forward()
 
     def describe_forward(self):
+        """The note on the forward mapping: vertices kept, m, rank G, ndim and the null basis.
+
+        Returns
+        -------
+        str
+        """
         p, g = self.p, self.p.grasp
         inside = int((p.index < 0).sum())
         kept = f"{len(p.W_d)} distinct" + (
@@ -79,10 +117,24 @@ class PlannerHelpers:
                 f"{g.null_kind} null basis).")
 
     def enumerate_applicable(self):
+        """Rule 1: enumerate the applicable grasp forces.
+
+        Returns
+        -------
+        list of int
+            [C candidates (1 for ``rule1: exact``), outer grid points, outer points with a non-empty
+            innermost interval].
+        """
         C = self.p.enumerate_applicable()
         return [C, self.p.enum_info["outer"], self.p.enum_info["outer_nonempty"]]
 
     def describe_applicable(self):
+        """The note on Rule 1: the LP bounds of lambda and what the grid (or the exact reading) kept.
+
+        Returns
+        -------
+        str
+        """
         p = self.p
         b = p.enum_info["bounds"]
         names = ["alpha", "beta", "gamma"] if p.grasp.ndim == 3 else [f"lambda_{j + 1}" for j in range(p.grasp.ndim)]
@@ -95,12 +147,41 @@ class PlannerHelpers:
                 f"interval; {len(p.Lam)} applicable grasp forces f_h = N lambda lie inside every truncated cone.")
 
     def compensation(self, sid, k):
+        """Rule 2's answer of one search at one distinct vertex.
+
+        Parameters
+        ----------
+        sid : int
+            Search id.
+        k : int
+            Distinct vertex index.
+
+        Returns
+        -------
+        list
+            [``found`` or ``none`` (symbol), the best value there (Psi for a stability search, Omega for
+            a security search) or 0.0 when none was found].
+        """
         s = self.p.searches[int(sid)]
         k = int(k)
         return [clips.Symbol("found" if s.found[k] else "none"), float(s.value_k[k]) if s.found[k] else 0.0]
 
     def range_force(self, sid, how):
-        """(formed TRUE/FALSE, psi, omega, worst vertex, contact, constraint) of Rule 3's range force."""
+        """Rule 3: form the search's range force from its per-vertex answers and test it at every vertex.
+
+        Parameters
+        ----------
+        sid : int
+            Search id.
+        how : str
+            ``mean`` or ``hull-centroid`` (see ``PlanningProblem.range_force``).
+
+        Returns
+        -------
+        list
+            [formed ``TRUE``/``FALSE`` (symbol), min Psi over the area, Omega, worst vertex (first
+            position in the force area), worst contact's name, its constraint (symbol)].
+        """
         p = self.p
         formed = p.range_force(int(sid), str(how))
         s = p.searches[int(sid)]
@@ -109,12 +190,37 @@ class PlannerHelpers:
                 str(w["contact"]), clips.Symbol(w["constraint"])]
 
     def describe_range(self, sid, status, needed):
-        """Records the rules' verdict on the search and returns its sentence."""
+        """Record the rules' verdict on a search (success, needed value) and return its sentence.
+
+        Parameters
+        ----------
+        sid : int
+            Search id.
+        status : str
+            ``success`` or ``failure``, as the RANGE rules decided.
+        needed : float
+            The value min Psi had to exceed.
+
+        Returns
+        -------
+        str
+        """
         s = self.p.searches[int(sid)]
         s.success, s.needed = str(status) == "success", float(needed)
         return self.search_message(s)
 
     def search_message(self, s):
+        """The sentence on one search: its range force and how it holds, or where Rule 2 found none.
+
+        Parameters
+        ----------
+        s : Search
+            A search of the problem after Rule 3 (its ``worst`` filled).
+
+        Returns
+        -------
+        str
+        """
         w = s.worst
         what = ("most stable grasp force w.r.t. MA with minimum security omega0 = " if s.kind == "stability"
                 else "most secure grasp force w.r.t. MA with minimum stability psi0 = ") + f"{s.threshold:.6g}"
@@ -136,6 +242,22 @@ class PlannerHelpers:
                        f"force there {_vec(w['force'])}.")
 
     def describe_interval_start(self, sid, hi, how):
+        """The note that opens the stability interval [0, psi_max], saying which reading gave psi_max.
+
+        Parameters
+        ----------
+        sid : int
+            The search the rule starts from (the sentence does not read it).
+        hi : float
+            psi_max.
+        how : str
+            ``most-stable-over-area``, ``grasp-force-alone``, ``best-single-stability`` or
+            ``grasp-force-alone-failed``.
+
+        Returns
+        -------
+        str
+        """
         texts = {
             "most-stable-over-area": "psi_max = Psi of the most stable grasp force, min over the area (section 5)",
             "grasp-force-alone": "psi_max = Psi(f_h,best) of the most stable grasp force by itself (section 5, "
@@ -152,6 +274,21 @@ class PlannerHelpers:
         return f"Stability interval I_psi = [0, {float(hi):.6g}]: {texts[str(how)]}{tail}"
 
     def describe_interval_end(self, lo, hi, best, why):
+        """The note that closes the interval search: steps, the final interval, why it stopped, f_h,opt.
+
+        Parameters
+        ----------
+        lo, hi : float
+            The final interval I_psi.
+        best : int
+            The search that gives f_h,opt (0: none).
+        why : str
+            ``accuracy``, ``float-resolution`` or ``step-cap``.
+
+        Returns
+        -------
+        str
+        """
         p = self.p
         n = sum(1 for s in p.searches.values() if s.kind == "security")
         if int(best) > 0:
@@ -169,12 +306,31 @@ class PlannerHelpers:
                 f"({stop[str(why)]}); f_h,opt is {src}.")
 
     def describe_no_optimum(self, most_stable):
+        """The failure verdict's sentence when no search held every vertex.
+
+        Parameters
+        ----------
+        most_stable : int
+            Id of the most stable search (its sentence is appended).
+
+        Returns
+        -------
+        str
+        """
         first = self.p.searches[int(most_stable)]
         return ("Rule 5 failed: no most secure grasp force held every vertex for any psi0 of the interval, and "
                 "the most stable one did not either. " + self.search_message(first))
 
     def equilibrium(self):
-        """(balanced | unbalanced, first unbalanced vertex or -1, message): G f + w_ext = 0 reachable?"""
+        """Whether G f + w_ext = 0 has a solution f at every vertex of the force area.
+
+        The first unbalanced vertex and its wrench are kept in the problem's ``details``.
+
+        Returns
+        -------
+        list
+            [``balanced`` or ``unbalanced`` (symbol), first unbalanced vertex or -1, message or ``""``].
+        """
         p = self.p
         bad, why = unbalanced_wrenches(p.grasp, p.W)
         if why is None:
@@ -184,7 +340,20 @@ class PlannerHelpers:
         return [clips.Symbol("unbalanced"), k, why]
 
     def torque_check(self, sid):
-        """(within | exceeded | unlimited, message): tau = D f of the search's force at every vertex."""
+        """Joint torques tau = D f of the search's forces at every vertex against the joint limits.
+
+        When a limit is exceeded the worst case is kept in the problem's ``details``.
+
+        Parameters
+        ----------
+        sid : int
+            Search id.
+
+        Returns
+        -------
+        list
+            [``within``, ``exceeded`` or ``unlimited`` (symbol), the sentence on the check].
+        """
         p = self.p
         tau = p.map_backward(int(sid))[3]
         check = joint_torque_check(p.grasp, tau)
@@ -195,16 +364,50 @@ class PlannerHelpers:
         return [clips.Symbol(check["status"]), describe_torque_check(check, len(p.W))]
 
     def map_backward(self, sid):
+        """lambda_opt = N* f_h,opt of one search, for the ``internal-force`` fact.
+
+        Parameters
+        ----------
+        sid : int
+            Search id.
+
+        Returns
+        -------
+        list of float
+            The ndim components of lambda_opt.
+        """
         lam = self.p.map_backward(int(sid))[0]
         return [float(v) for v in lam]
 
     def describe_backward(self, sid):
+        """The note on the backward mapping: lambda_opt and the magnitude of f_h,opt at each contact.
+
+        Parameters
+        ----------
+        sid : int
+            Search id.
+
+        Returns
+        -------
+        str
+        """
         p = self.p
         lam, f_h, _, _ = p.map_backward(int(sid))
         parts = ", ".join(f"{c.name} {np.linalg.norm(f_h[sl]):.4g}" for c, sl in zip(p.grasp.contacts, p.grasp.slices))
         return f"Mapping backward: lambda_opt = N* f_h,opt = {_vec(lam)}; |f_h,i| per contact: {parts}."
 
     def describe_optimum(self, sid):
+        """The success verdict's sentence: Psi (with its weakest vertex, contact, constraint) and Omega.
+
+        Parameters
+        ----------
+        sid : int
+            The search that gives f_h,opt.
+
+        Returns
+        -------
+        str
+        """
         s = self.p.searches[int(sid)]
         return (f"Success: one grasp force compensates all {len(self.p.W)} manipulation forces with stability "
                 f"Psi = {s.psi:.4g} (weakest: vertex {s.worst['vertex']}, contact {s.worst['contact']}, "

@@ -29,7 +29,33 @@ def _child(conn, fn, args, kwargs):
 
 
 def call_with_time_limit(fn, args=(), kwargs=None, *, seconds, what="the task's rule files"):
-    """``fn(*args, **kwargs)`` in a forked child; its result, or a RuleEngineError within ``seconds``."""
+    """``fn(*args, **kwargs)`` in a forked child; its result, or a RuleEngineError within ``seconds``.
+
+    Parameters
+    ----------
+    fn : callable
+        Called in the child; it and its result must pickle through a pipe.
+    args : tuple
+        Positional arguments of ``fn``.
+    kwargs : dict or None
+        Keyword arguments of ``fn``.
+    seconds : float
+        How long the parent waits for the answer before it ends the child.
+    what : str
+        What runs, for the messages.
+
+    Returns
+    -------
+    object
+        What ``fn`` returned.
+
+    Raises
+    ------
+    KdhError
+        The child's KdhError (same class and message) when ``fn`` raised one.
+    RuleEngineError
+        When the child overran ``seconds``, ended without an answer, or raised anything else.
+    """
     import multiprocessing  # here: only a task's own rule files run in a child process
 
     ctx = multiprocessing.get_context("fork")
