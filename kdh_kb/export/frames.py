@@ -18,7 +18,17 @@ from kdh_kb.models.descriptions import FORCE_PER_NEWTON, LENGTH_PER_METRE
 
 
 def unit_scales(units):
-    """(length units per metre, force units per newton) of a task's ``units``, or None where unknown."""
+    """(length units per metre, force units per newton) of a task's ``units``, or None where unknown.
+
+    Parameters
+    ----------
+    units : mapping
+        The task's units, read at its ``length`` and ``force`` keys (e.g. ``mm``, ``mN``).
+
+    Returns
+    -------
+    length_per_metre, force_per_newton : float or None
+    """
     return LENGTH_PER_METRE.get(units.get("length")), FORCE_PER_NEWTON.get(units.get("force"))
 
 
@@ -35,14 +45,40 @@ class JointOut:
 
 
 def joint_fixed_part(joint):
-    """(A_post, r_post) of a joint: frame j in the joint's moved frame."""
+    """(A_post, r_post) of a joint: frame j in the joint's moved frame.
+
+    Parameters
+    ----------
+    joint : Joint
+        A chain joint with ``A_post``/``r_post``, or a DH joint (``alpha``, ``a``, ``d``: the fixed part
+        ``Tz(d) Tx(a) Rx(alpha)``).
+
+    Returns
+    -------
+    A_post : (3, 3) array
+    r_post : (3,) array
+        In the task's length unit.
+    """
     if hasattr(joint, "A_post"):
         return joint.A_post, joint.r_post
     return rot_x(joint.alpha), np.array([joint.a, 0.0, joint.d])
 
 
 def joint_offset_turn(joint):
-    """(A, r) that the joint's zero offset adds in front of its motion."""
+    """(A, r) that the joint's zero offset adds in front of its motion.
+
+    Parameters
+    ----------
+    joint : Joint
+        Its ``offset`` turns about its axis (z when ``axis`` is None) for a revolute joint and slides
+        along it for a prismatic one.
+
+    Returns
+    -------
+    A : (3, 3) array
+    r : (3,) array
+        In the task's length unit (zero for a revolute joint).
+    """
     axis = np.array([0.0, 0.0, 1.0]) if joint.axis is None else joint.axis
     if joint.kind == "prismatic":
         return np.eye(3), joint.offset * axis
@@ -52,7 +88,20 @@ def joint_offset_turn(joint):
 
 
 def finger_joints(finger):
-    """The finger's joints as (origin, axis) records and the tip link's origin (A_tip, r_tip)."""
+    """The finger's joints as (origin, axis) records and the tip link's origin (A_tip, r_tip).
+
+    Parameters
+    ----------
+    finger : Finger
+
+    Returns
+    -------
+    joints : list of JointOut
+        One per joint, in chain order: origin in the previous joint's frame (offset included), axis,
+        limits and effort.
+    tip : tuple of ((3, 3) array, (3,) array)
+        The last joint's fixed part: the tip link's origin in that joint's moved frame.
+    """
     out = []
     A_prev, r_prev = np.eye(3), np.zeros(3)
     for k, j in enumerate(finger.joints):
@@ -66,7 +115,18 @@ def finger_joints(finger):
 
 
 def rpy_of(A):
-    """URDF roll-pitch-yaw of a rotation: A = Rz(yaw) Ry(pitch) Rx(roll)."""
+    """URDF roll-pitch-yaw of a rotation: A = Rz(yaw) Ry(pitch) Rx(roll).
+
+    Parameters
+    ----------
+    A : (3, 3) array
+        A rotation matrix.
+
+    Returns
+    -------
+    (3,) array
+        (roll, pitch, yaw) in radians; at gimbal lock (cos pitch < 1e-12) yaw is 0 and the turn is roll.
+    """
     A = np.asarray(A, float)
     pitch = np.arctan2(-A[2, 0], np.hypot(A[0, 0], A[1, 0]))
     if np.hypot(A[0, 0], A[1, 0]) < 1e-12:      # gimbal lock: put the whole turn into roll
@@ -75,7 +135,18 @@ def rpy_of(A):
 
 
 def quat_of(A):
-    """Unit quaternion (w, x, y, z) of a rotation (MJCF's convention)."""
+    """Unit quaternion (w, x, y, z) of a rotation (MJCF's convention).
+
+    Parameters
+    ----------
+    A : (3, 3) array
+        A rotation matrix.
+
+    Returns
+    -------
+    (4,) array
+        (w, x, y, z), normalised, with w >= 0.
+    """
     A = np.asarray(A, float)
     t = np.trace(A)
     if t > 0:
@@ -93,13 +164,39 @@ def quat_of(A):
 
 
 def fmt(values):
-    """Numbers written so that they read back exactly (repr of a float)."""
+    """Numbers written so that they read back exactly (repr of a float).
+
+    Parameters
+    ----------
+    values : float or (n,) array
+        A scalar counts as one number.
+
+    Returns
+    -------
+    str
+        The numbers separated by spaces, a zero written ``0``.
+    """
     return " ".join(repr(float(v)) if v != 0 else "0" for v in np.atleast_1d(values))
 
 
 def mesh_file_for(obj, base_dir, out_dir):
     """The object's mesh file as a written description names it: relative to the output's directory when
-    it lies below it, else absolute."""
+    it lies below it, else absolute.
+
+    Parameters
+    ----------
+    obj : ObjectSection
+        Its ``mesh`` path, relative to ``base_dir`` unless absolute.
+    base_dir : str or Path
+        The task file's directory.
+    out_dir : str or Path or None
+        The directory of the written description (None: always absolute).
+
+    Returns
+    -------
+    str
+        A POSIX path.
+    """
     path = Path(obj.mesh)
     if not path.is_absolute():
         path = Path(base_dir) / path

@@ -22,7 +22,23 @@ def _pose(A, r, ls):
 
 
 def finger_mjcf(finger, ls, fs, indent="      "):
-    """The nested bodies of one finger (a list of lines)."""
+    """The nested bodies of one finger: base, one body per joint, tip with its sphere geom.
+
+    Parameters
+    ----------
+    finger : Finger
+    ls : float
+        Task length units per metre (lengths are divided by it).
+    fs : float
+        Task force units per newton (efforts are divided by it, torques by ``fs * ls``).
+    indent : str
+        The indentation of the base body's line.
+
+    Returns
+    -------
+    list of str
+        The MJCF lines, without line ends.
+    """
     joints, (A_tip, r_tip) = finger_joints(finger)
     lines = [f'{indent}<body name="{link_name(finger.name, "base")}" {_pose(finger.A_b_h, finger.r_b_h, ls)}>']
     depth = 1
@@ -52,7 +68,22 @@ def finger_mjcf(finger, ls, fs, indent="      "):
 
 
 def hand_mjcf(task):
-    """The MJCF text of a task's hand alone (SI units): the description ``hand: {mjcf: ...}`` reads back."""
+    """The MJCF text of a task's hand alone (SI units): the description ``hand: {mjcf: ...}`` reads back.
+
+    Parameters
+    ----------
+    task : Task
+
+    Returns
+    -------
+    str
+        The whole file, ending in a newline.
+
+    Raises
+    ------
+    KdhError
+        When the task has no hand, or its units have no SI scale.
+    """
     ls, fs = si_scales(task.units.as_dict())
     hand = task.grasp.hand
     if hand is None:

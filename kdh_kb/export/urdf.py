@@ -20,11 +20,39 @@ LINK_INERTIAL = ('<inertial><mass value="0.001"/>'
 
 
 def link_name(finger_name, part):
+    """The name of one link or joint of a finger in a written description.
+
+    Parameters
+    ----------
+    finger_name : str
+    part : str
+        E.g. ``base``, ``link2``, ``tip`` or the joint's own name.
+
+    Returns
+    -------
+    str
+        ``finger_<finger_name>_<part>``.
+    """
     return f"finger_{finger_name}_{part}"
 
 
 def si_scales(units):
-    """(length units per metre, force units per newton) or a KdhError naming the unknown unit."""
+    """(length units per metre, force units per newton) or a KdhError naming the unknown unit.
+
+    Parameters
+    ----------
+    units : mapping
+        The task's units, read at ``length`` and ``force``.
+
+    Returns
+    -------
+    ls, fs : float
+
+    Raises
+    ------
+    KdhError
+        When the length is not m, cm or mm, or the force not N or mN.
+    """
     ls, fs = unit_scales(units)
     if ls is None or fs is None:
         raise KdhError(f"cannot write SI units from length {units.get('length')!r} and force "
@@ -42,7 +70,23 @@ def _fixed(name, parent, child, A, r, ls):
 
 
 def finger_urdf(finger, ls, fs, parent="palm"):
-    """URDF elements of one finger below ``parent``."""
+    """URDF elements of one finger below ``parent``: base link, one link and joint per joint, tip link.
+
+    Parameters
+    ----------
+    finger : Finger
+    ls : float
+        Task length units per metre.
+    fs : float
+        Task force units per newton.
+    parent : str
+        The link the finger's base is fixed to.
+
+    Returns
+    -------
+    list of str
+        Link and joint elements, each possibly over several lines.
+    """
     out = []
     base = link_name(finger.name, "base")
     out += [f'  <link name="{base}"/>', _fixed(link_name(finger.name, "base_fixed"), parent, base,
@@ -74,7 +118,23 @@ def finger_urdf(finger, ls, fs, parent="palm"):
 
 
 def object_geometry_urdf(obj, ls, out_dir=None, base_dir=None):
-    """The <geometry> of a task's object section (an ellipsoid has none in URDF: its bounding sphere)."""
+    """The <geometry> of a task's object section (an ellipsoid has none in URDF: its bounding sphere).
+
+    Parameters
+    ----------
+    obj : ObjectSection
+    ls : float
+        Task length units per metre.
+    out_dir : str or Path or None
+        The written file's directory (a mesh below it is named relative to it).
+    base_dir : str or Path or None
+        The task file's directory (None: the current one), against which a relative mesh path is read.
+
+    Returns
+    -------
+    str
+        One element: ``<mesh>``, ``<cylinder>``, ``<box>`` or ``<sphere>``.
+    """
     if obj.shape == "mesh":
         s = obj.scale / ls
         return f'<mesh filename="{mesh_file_for(obj, base_dir or ".", out_dir)}" scale="{fmt([s, s, s])}"/>'
@@ -87,7 +147,26 @@ def object_geometry_urdf(obj, ls, out_dir=None, base_dir=None):
 
 
 def scene_urdf(task, hand_only=False, out_dir=None):
-    """The URDF text of a task: hand (if any), object and contact frames (unless ``hand_only``)."""
+    """The URDF text of a task: hand (if any), object and contact frames (unless ``hand_only``).
+
+    Parameters
+    ----------
+    task : Task
+    hand_only : bool
+        Write the hand alone, named after it.
+    out_dir : str or Path or None
+        The written file's directory (for the object's mesh path).
+
+    Returns
+    -------
+    str
+        The whole file, ending in a newline.
+
+    Raises
+    ------
+    KdhError
+        When the task's units have no SI scale.
+    """
     ls, fs = si_scales(task.units.as_dict())
     g = task.grasp
     name = task.name if not hand_only or g.hand is None else g.hand.name
