@@ -24,6 +24,17 @@ from kdh_kb.models.kinematics import Finger, Hand, Joint
 
 
 def is_described(spec):
+    """Whether a ``hand`` section names a robot description (``urdf`` or ``mjcf`` key).
+
+    Parameters
+    ----------
+    spec : object
+        The ``hand`` value as read from the file.
+
+    Returns
+    -------
+    bool
+    """
     return isinstance(spec, dict) and ("urdf" in spec or "mjcf" in spec)
 
 
@@ -37,7 +48,28 @@ def _scale(spec, key, table, unit, ctx):
 
 
 def described_hand(spec, units, ang, ctx, base_dir):
-    """The Hand of a ``hand: {urdf|mjcf: ...}`` section; every failure is a located TaskError."""
+    """The Hand of a ``hand: {urdf|mjcf: ...}`` section; every failure is a located TaskError.
+
+    Parameters
+    ----------
+    spec : dict
+        The ``hand`` mapping: ``urdf`` or ``mjcf`` path, ``fingers`` (name, tip, base, tip_radius,
+        tip_center, elbow, tau_limit), optional ``name``, ``palm``, ``tau_limit``, ``length_scale``,
+        ``force_scale``.
+    units : mapping
+        The task's units at ``length`` and ``force`` (the SI factors unless the scales are given).
+    ang : float
+        Radians per task angle unit (not read: a description's angles are radians).
+    ctx : object
+        Error helper of the task file: ``ctx.fail(message, key_path)`` raises a located TaskError.
+    base_dir : str or Path
+        The task file's directory, against which a relative description path is read.
+
+    Returns
+    -------
+    Hand
+        Lengths in task units (metres times the length scale), efforts in task units.
+    """
     kind = "urdf" if "urdf" in spec else "mjcf"
     path = Path(spec[kind])
     if not path.is_absolute():
@@ -67,7 +99,23 @@ def described_hand(spec, units, ang, ctx, base_dir):
 
 
 def rotation_of(spec, ang, ctx, path):
-    """A rotation key (a 3x3 matrix or ``{rpy}`` in task angle units) as a checked rotation matrix."""
+    """A rotation key (a 3x3 matrix or ``{rpy}`` in task angle units) as a checked rotation matrix.
+
+    Parameters
+    ----------
+    spec : None, (3, 3) nested list or dict
+        None (identity), a matrix, or ``{rpy: [roll, pitch, yaw]}`` meaning Rz(yaw) Ry(pitch) Rx(roll).
+    ang : float
+        Radians per task angle unit.
+    ctx : object
+        Error helper: ``ctx.fail(message, key_path)`` raises a located TaskError.
+    path : tuple
+        The key path of the rotation, for the error (a matrix that is not a rotation).
+
+    Returns
+    -------
+    (3, 3) array
+    """
     if spec is None:
         return np.eye(3)
     if isinstance(spec, dict):
@@ -80,7 +128,24 @@ def rotation_of(spec, ang, ctx, path):
 
 
 def inline_hand(spec, ang, ctx):
-    """The Hand of ``hand: none`` (None), ``{builtin: kdh}`` or an inline Denavit-Hartenberg hand."""
+    """The Hand of ``hand: none`` (None), ``{builtin: kdh}`` or an inline Denavit-Hartenberg hand.
+
+    Parameters
+    ----------
+    spec : str or dict
+        The ``hand`` value: ``none``, ``{builtin: kdh, tau_limit}``, or ``{name, fingers}`` with each
+        finger's ``base`` (position, rotation) and DH ``joints`` (a, alpha, d, offset, q_min, q_max,
+        tau_min, tau_max; angles in task angle units, a full turn when q limits are not given).
+    ang : float
+        Radians per task angle unit.
+    ctx : object
+        Error helper: ``ctx.fail(message, key_path)`` raises a located TaskError (q_min > q_max,
+        tau_min > tau_max, a bad rotation, duplicate finger names).
+
+    Returns
+    -------
+    Hand or None
+    """
     if spec == "none":
         return None
     if "builtin" in spec:

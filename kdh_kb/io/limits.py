@@ -24,5 +24,11 @@ EPS0_RTOL = 1e-9                 # planner.eps0 >= EPS0_RTOL * the largest f_max
 
 
 def max_workers():
-    """Processes a command may start: the machine's cores (files and options are capped by it)."""
+    """Processes a command may start: the machine's cores (files and options are capped by it).
+
+    Returns
+    -------
+    int
+        ``os.cpu_count()``, at least 1.
+    """
     return max(1, os.cpu_count() or 1)

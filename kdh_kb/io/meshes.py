@@ -19,12 +19,48 @@ EXTRA_HINT = "install the 'hands' extra: pip install 'kdh_kb[hands]'"
 
 
 def resolve_mesh_path(spec, base_dir):
+    """A mesh path from a task file, read against the task file's directory unless absolute.
+
+    Parameters
+    ----------
+    spec : str or Path
+        The ``mesh`` value.
+    base_dir : str or Path
+        The task file's directory.
+
+    Returns
+    -------
+    Path
+        Not resolved (symbolic links and ``..`` kept).
+    """
     path = Path(spec)
     return path if path.is_absolute() else Path(base_dir) / path
 
 
 def load_mesh_surface(path, scale=1.0, crease_deg=30.0):
-    """The MeshSurface of a mesh file (cached by resolved path, modification time, scale, crease)."""
+    """The MeshSurface of a mesh file (cached by resolved path, modification time, scale, crease).
+
+    Parameters
+    ----------
+    path : str or Path
+        An ``.stl``, ``.obj`` or ``.ply`` file.
+    scale : float
+        Task length units per mesh unit (vertices are multiplied by it).
+    crease_deg : float
+        Degrees: a corner normal averages only the faces within this angle of its own face's normal, so
+        a sharper edge keeps the face normals on each side.
+
+    Returns
+    -------
+    MeshSurface
+        Outward wound (a mesh of negative volume is inverted).
+
+    Raises
+    ------
+    DescriptionError
+        When the file is missing, has another suffix, cannot be read (or trimesh is not installed), has
+        no triangles, is not watertight or not consistently wound.
+    """
     path = Path(path)
     if not path.is_file():
         raise DescriptionError("the mesh file does not exist" if not path.exists() else "not a regular file", path)
@@ -57,7 +93,22 @@ def _load_cached(path, _mtime, scale, crease_deg):
 
 
 def mesh_object_surfaces(obj, base_dir, ctx):
-    """``{"surface": MeshSurface}`` of a mesh object section; failures located at ``object.mesh``."""
+    """``{"surface": MeshSurface}`` of a mesh object section; failures located at ``object.mesh``.
+
+    Parameters
+    ----------
+    obj : dict
+        The ``object`` mapping: ``mesh``, optional ``scale`` (1) and ``crease_deg`` (30).
+    base_dir : str or Path
+        The task file's directory.
+    ctx : object or None
+        Error helper (``ctx.fail(message, key_path)``); None lets the DescriptionError through.
+
+    Returns
+    -------
+    dict
+        ``{"surface": MeshSurface}``.
+    """
     try:
         return {"surface": load_mesh_surface(resolve_mesh_path(obj["mesh"], base_dir), obj.get("scale", 1.0),
                                              obj.get("crease_deg", 30.0))}

@@ -13,7 +13,21 @@ from kdh_kb.io import limits
 
 
 def integer(low, high=None, what="a whole number"):
-    """An int in [low, high] (``high`` a number or a callable giving it, e.g. the machine's cores)."""
+    """An int in [low, high] (``high`` a number or a callable giving it, e.g. the machine's cores).
+
+    Parameters
+    ----------
+    low : int
+    high : int, callable or None
+        None: no upper bound; a callable is asked at parse time.
+    what : str
+        What the number is, for the messages.
+
+    Returns
+    -------
+    callable
+        ``parse(text) -> int``, raising ``argparse.ArgumentTypeError``.
+    """
     def parse(text):
         try:
             n = int(text)
@@ -29,7 +43,20 @@ def integer(low, high=None, what="a whole number"):
 
 
 def finite_float(positive=False, high=None):
-    """A finite float (NaN and infinities refused), optionally > 0 and <= ``high``."""
+    """A finite float (NaN and infinities refused), optionally > 0 and <= ``high``.
+
+    Parameters
+    ----------
+    positive : bool
+        Refuse zero and negative numbers.
+    high : float or None
+        Upper bound (None: none).
+
+    Returns
+    -------
+    callable
+        ``parse(text) -> float``, raising ``argparse.ArgumentTypeError``.
+    """
     def parse(text):
         try:
             x = float(text)
@@ -46,7 +73,23 @@ def finite_float(positive=False, high=None):
 
 
 def nonempty(text):
-    """A path or address that is not empty (an empty string would be taken as 'not given')."""
+    """A path or address that is not empty (an empty string would be taken as 'not given').
+
+    Parameters
+    ----------
+    text : str
+        The option's value.
+
+    Returns
+    -------
+    str
+        ``text`` unchanged.
+
+    Raises
+    ------
+    argparse.ArgumentTypeError
+        When it is blank or holds a NUL character.
+    """
     if not text.strip():
         raise argparse.ArgumentTypeError("must not be empty")
     if "\x00" in text:

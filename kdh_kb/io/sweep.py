@@ -125,13 +125,36 @@ class SweepSpec:
     lines: dict = field(default_factory=dict)
 
     def fail(self, message, key_path=()):
-        """Raise a TaskError located at ``key_path`` of this spec."""
+        """Raise a TaskError located at ``key_path`` of this spec.
+
+        Parameters
+        ----------
+        message : str
+        key_path : tuple of str and int
+            Keys and list indices from the spec's top, e.g. ``("parameters", 0, "key")``; its line is
+            looked up in ``lines``.
+
+        Raises
+        ------
+        TaskError
+            Always.
+        """
         raise TaskError(message, self.path or "<sweep>", key_path_str(key_path) or None,
                         line_of(self.lines, key_path))
 
 
 def is_sweep_data(data):
-    """A parsed YAML document is a sweep spec (not a task file) when it has a top-level ``sweep`` key."""
+    """A parsed YAML document is a sweep spec (not a task file) when it has a top-level ``sweep`` key.
+
+    Parameters
+    ----------
+    data : object
+        The parsed document.
+
+    Returns
+    -------
+    bool
+    """
     return isinstance(data, dict) and "sweep" in data
 
 
@@ -158,7 +181,22 @@ def _explain(e):
 def validate_sweep(data, source, lines):
     """Schema validation of a sweep spec; one TaskError listing every breach with its line.  The options of
     kind optimize are checked against the task file's optimizer keys (a typo or an unknown solver is refused
-    here, not in every job)."""
+    here, not in every job).
+
+    Parameters
+    ----------
+    data : dict
+        The parsed spec.
+    source : str
+        The file's name, for the messages.
+    lines : dict
+        Key-path tuples to 1-based lines.
+
+    Raises
+    ------
+    TaskError
+        Listing every breach.
+    """
     spec_validator, options_validator = sweep_validators()
     validate(data, source, lines, spec_validator, _explain)
     if data.get("kind") == "optimize":
@@ -166,7 +204,24 @@ def validate_sweep(data, source, lines):
 
 
 def load_sweep_text(text, path=None):
-    """Parse and validate a sweep spec; the cross-key checks (random needs samples, ...) too."""
+    """Parse and validate a sweep spec; the cross-key checks (random needs samples, ...) too.
+
+    Parameters
+    ----------
+    text : str
+        The spec's YAML.
+    path : str or Path or None
+        Where it was read from (None: ``<sweep>`` in the messages).
+
+    Returns
+    -------
+    SweepSpec
+
+    Raises
+    ------
+    TaskError
+        Located at the file, key and line of the first breach.
+    """
     source = str(path) if path else "<sweep>"
     data, lines = load_yaml_with_lines(text, source)
     if not isinstance(data, dict):
@@ -175,6 +230,27 @@ def load_sweep_text(text, path=None):
 
 
 def sweep_from_data(data, path, lines):
+    """A SweepSpec from a parsed spec: schema, cross-key checks, the size limit, the counted options.
+
+    Parameters
+    ----------
+    data : dict
+        The parsed spec.
+    path : Path or None
+        Where it was read from.
+    lines : dict
+        Key-path tuples to 1-based lines.
+
+    Returns
+    -------
+    SweepSpec
+
+    Raises
+    ------
+    TaskError
+        On a schema breach, a key swept twice, grid/random keys mixed, an empty range, too many jobs, or
+        a ``summary.threshold`` that is not a swept key.
+    """
     validate_sweep(data, str(path) if path else "<sweep>", lines)
     bases = data["base"] if isinstance(data["base"], list) else [data["base"]]
     spec = SweepSpec(
@@ -216,7 +292,18 @@ def sweep_from_data(data, path, lines):
 
 
 def check_size(spec):
-    """Refuse, before it is expanded, a sweep of more than ``limits.MAX_SWEEP_JOBS`` jobs (its size stated)."""
+    """Refuse, before it is expanded, a sweep of more than ``limits.MAX_SWEEP_JOBS`` jobs (its size stated).
+
+    Parameters
+    ----------
+    spec : SweepSpec
+        Bases times the grid axes' lengths (grid) or times ``samples`` (random) is its size.
+
+    Raises
+    ------
+    TaskError
+        Located at the longest axis (grid) or at ``samples``.
+    """
     if spec.sample == "grid":
         axes = [len(p["values"]) if "values" in p else p["linspace"][2] for p in spec.parameters]
         where = ("parameters", max(range(len(axes)), key=axes.__getitem__)) if axes else ("base",)
@@ -231,7 +318,17 @@ def check_size(spec):
 
 
 def counted_options(spec):
-    """The spec's options with ``workers`` capped by the machine's cores (as the task file's ``optimizer.hj``)."""
+    """The spec's options with ``workers`` capped by the machine's cores (as the task file's ``optimizer.hj``).
+
+    Parameters
+    ----------
+    spec : SweepSpec
+
+    Returns
+    -------
+    dict
+        A copy of ``spec.options``.
+    """
     out = dict(spec.options)
     workers = out.get("workers")
     if isinstance(workers, int) and not isinstance(workers, bool) and workers > limits.max_workers():
@@ -243,7 +340,22 @@ KEY_TOKEN_RE = re.compile(r"\.?([A-Za-z_]\w*)|\[(\d+|\*)\]")
 
 
 def parse_key_path(key):
-    """``'contacts[*].mu_t'`` -> ``['contacts', '*', 'mu_t']`` (ints for list indices)."""
+    """``'contacts[*].mu_t'`` -> ``['contacts', '*', 'mu_t']`` (ints for list indices).
+
+    Parameters
+    ----------
+    key : str
+        A dotted key path with ``[i]`` or ``[*]`` selectors.
+
+    Returns
+    -------
+    list of str and int
+
+    Raises
+    ------
+    ValueError
+        When ``key`` is not a key path.
+    """
     out, pos = [], 0
     for m in KEY_TOKEN_RE.finditer(key):
         if m.start() != pos:

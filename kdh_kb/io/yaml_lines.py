@@ -37,7 +37,20 @@ _BAD_TEXT = re.compile("[\x00\ud800-\udfff]")   # NUL and lone surrogates (from 
 
 
 def key_path_str(path, most=12):
-    """``('contacts', 1, 'mu_t')`` -> ``contacts[1].mu_t`` (deep paths shortened after ``most`` parts)."""
+    """``('contacts', 1, 'mu_t')`` -> ``contacts[1].mu_t`` (deep paths shortened after ``most`` parts).
+
+    Parameters
+    ----------
+    path : sequence of str and int
+        Mapping keys and list indices from the top.
+    most : int
+        Parts written before ``...`` ends the path.
+
+    Returns
+    -------
+    str
+        Empty for an empty path.
+    """
     out = ""
     if len(path) > most:
         path = list(path[:most]) + ["..."]
@@ -47,7 +60,19 @@ def key_path_str(path, most=12):
 
 
 def line_of(lines, path):
-    """The line of the deepest known prefix of ``path``."""
+    """The line of the deepest known prefix of ``path``.
+
+    Parameters
+    ----------
+    lines : dict
+        Key-path tuples to 1-based lines (as ``load_yaml_with_lines`` gives them).
+    path : sequence of str and int
+
+    Returns
+    -------
+    int or None
+        None when not even the empty prefix is known.
+    """
     path = tuple(path)
     while path and path not in lines:
         path = path[:-1]
@@ -57,7 +82,25 @@ def line_of(lines, path):
 # ------------------------------------------------------------------------------------------------
 # bytes -> text
 def read_source(path, what="task file"):
-    """The text of a task file, sweep spec or other input; a TaskError naming the file if it cannot be used."""
+    """The text of a task file, sweep spec or other input; a TaskError naming the file if it cannot be used.
+
+    Parameters
+    ----------
+    path : str or Path
+        A regular file of at most ``limits.MAX_SOURCE_BYTES`` bytes of UTF-8.
+    what : str
+        What the file is, for the messages (``task file`` adds a hint on the bundled tasks when the file
+        does not exist).
+
+    Returns
+    -------
+    str
+
+    Raises
+    ------
+    TaskError
+        When it cannot be opened or read, is not a regular file, is too large, or is not UTF-8 text.
+    """
     flags = os.O_RDONLY | getattr(os, "O_NONBLOCK", 0) | getattr(os, "O_BINARY", 0)
     try:
         fd = os.open(path, flags)   # non-blocking: opening a FIFO without a writer must not wait
@@ -89,7 +132,26 @@ def _line_col(data, pos, newline):
 
 
 def decode_source(data, source, what="task file"):
-    """UTF-8 bytes -> text (a UTF-8 byte-order mark is dropped); anything else is one located TaskError."""
+    """UTF-8 bytes -> text (a UTF-8 byte-order mark is dropped); anything else is one located TaskError.
+
+    Parameters
+    ----------
+    data : bytes
+    source : str or Path
+        The file's name, for the messages.
+    what : str
+        What the file is, for the messages.
+
+    Returns
+    -------
+    str
+
+    Raises
+    ------
+    TaskError
+        On a UTF-16/32 byte-order mark (line 1), a NUL byte or bytes that are not UTF-8 (their line,
+        column and, where it can be found, key).
+    """
     for bom, name in ((codecs.BOM_UTF32_LE, "UTF-32"), (codecs.BOM_UTF32_BE, "UTF-32"),
                       (codecs.BOM_UTF16_LE, "UTF-16"), (codecs.BOM_UTF16_BE, "UTF-16")):
         if data.startswith(bom):
@@ -154,6 +216,18 @@ class TaskLoader(yaml.SafeLoader):
         self.source, self.depth, self.nodes, self.path = source, 0, 0, []
 
     def compose_node(self, parent, index):
+        """PyYAML's composer step, refused beyond ``MAX_DEPTH`` levels or ``MAX_NODES`` nodes.
+
+        Parameters
+        ----------
+        parent : yaml.Node or None
+        index : yaml.Node or int or None
+            The key node (in a mapping) or the position (in a sequence); kept for the error's key path.
+
+        Returns
+        -------
+        yaml.Node
+        """
         if self.depth >= limits.MAX_DEPTH or self.nodes >= limits.MAX_NODES:
             what = (f"nested deeper than {limits.MAX_DEPTH} levels" if self.depth >= limits.MAX_DEPTH
                     else f"more than {limits.MAX_NODES} YAML nodes")
@@ -188,7 +262,27 @@ _FORM_NAMES = {TAG + "int": "a whole number", TAG + "float": "a number", TAG + "
 # ------------------------------------------------------------------------------------------------
 # nodes -> data
 def load_yaml_with_lines(text, source="<string>"):
-    """Parse YAML safely; return (data, lines) where lines maps key-path tuples to 1-based lines."""
+    """Parse YAML safely; return (data, lines) where lines maps key-path tuples to 1-based lines.
+
+    Parameters
+    ----------
+    text : str
+    source : str
+        The file's name, for the messages.
+
+    Returns
+    -------
+    data : object
+        Plain dicts, lists and scalars.
+    lines : dict
+        Key-path tuples (``()`` for the top) to 1-based lines.
+
+    Raises
+    ------
+    TaskError
+        On text that is not printable, not valid YAML, empty, too deep or too large, with a refused tag,
+        key or duplicate key.
+    """
     _check_printable(text, source)
     loader = TaskLoader(text, source)
     try:
@@ -216,7 +310,20 @@ def _children(n):
 
 def check_expansion(root, source):
     """Refuse a node graph that expands (aliases repeated) to more than ``MAX_NODES`` nodes before anything is
-    built: one pass over the composed nodes, sizes memoised per node (a "billion laughs" file in milliseconds)."""
+    built: one pass over the composed nodes, sizes memoised per node (a "billion laughs" file in milliseconds).
+
+    Parameters
+    ----------
+    root : yaml.Node
+        The composed document.
+    source : str
+        The file's name, for the messages.
+
+    Raises
+    ------
+    TaskError
+        At the first node found to expand too far (its line, and its key when it is a top-level value).
+    """
     size, on_path, stack = {}, set(), [(root, False)]
     while stack:
         n, done = stack.pop()
@@ -341,7 +448,23 @@ def _number_problem(x):
 
 def check_numbers(data, source, lines):
     """Refuse, with file, line and key, the first non-finite or out-of-range number (and any text holding a
-    NUL or a lone surrogate) anywhere in ``data`` (task data, sweep spec, options)."""
+    NUL or a lone surrogate) anywhere in ``data`` (task data, sweep spec, options).
+
+    Parameters
+    ----------
+    data : object
+        Parsed data: dicts (keys checked too), lists, tuples and scalars.
+    source : str or Path
+        The file's name, for the messages.
+    lines : dict
+        Key-path tuples to 1-based lines.
+
+    Raises
+    ------
+    TaskError
+        For NaN, an infinity, a float of magnitude outside [MIN_MAGNITUDE, MAX_MAGNITUDE] (zero allowed),
+        an integer beyond MAX_INTEGER, or such text.
+    """
     stack = [((), data)]
     while stack:
         path, x = stack.pop()
