@@ -39,7 +39,25 @@ def document_function(module, func):
 
 
 def lambda_document(task, lam):
-    """The grasp document plus the contact forces f = f_p + N lambda of a given internal force, per vertex."""
+    """The grasp document plus the contact forces f = f_p + N lambda of a given internal force, per vertex.
+
+    Parameters
+    ----------
+    task : Task
+    lam : (ndim,) array_like
+        The internal force lambda, finite (the peg: mN along the triangle's edges).
+
+    Returns
+    -------
+    dict
+        The grasp document with ``command`` ``lambda``, ``lambda``, ``contact_forces`` (per vertex, per
+        contact), ``joint_torques`` (K, n_joints) and the largest ``equilibrium_residual``.
+
+    Raises
+    ------
+    KdhError
+        When ``lam`` has not ndim numbers or is not finite.
+    """
     import numpy as np
 
     from kdh_kb.documents.contract import per_vertex_contact_forces
@@ -62,7 +80,27 @@ def lambda_document(task, lam):
 
 def collect_documents(task, only=None, allow_rules=False):
     """[(command, doc)] for every command the task can run, and the notes on those skipped.
-    ``allow_rules``: the plan may load the task's own rule files (as ``kdh-plan plan --allow-rules``)."""
+    ``allow_rules``: the plan may load the task's own rule files (as ``kdh-plan plan --allow-rules``).
+
+    Parameters
+    ----------
+    task : Task
+    only : collection of str or None
+        The commands to run (None or empty: all of ``COMMANDS``).
+    allow_rules : bool
+
+    Returns
+    -------
+    docs : list of (str, dict)
+        (command, document), in the order of ``COMMANDS``.
+    notes : list of str
+        One line per command skipped (no simulator section, or the command's KdhError).
+
+    Raises
+    ------
+    KdhError
+        The grasp document's: a task without a grasp has nothing to show.
+    """
     docs, notes = [], []
     for command, module, func in COMMANDS:
         if only and command not in only:

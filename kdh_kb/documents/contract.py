@@ -16,7 +16,18 @@ import numpy as np
 
 
 def jsonable(x):
-    """Plain JSON types; inf and nan become None."""
+    """Plain JSON types; inf and nan become None.
+
+    Parameters
+    ----------
+    x : object
+        Dicts (keys made strings), lists, tuples, numpy arrays and scalars, anything else as it is.
+
+    Returns
+    -------
+    object
+        The same structure with lists for arrays and tuples and Python numbers for numpy ones.
+    """
     if isinstance(x, dict):
         return {str(k): jsonable(v) for k, v in x.items()}
     if isinstance(x, (list, tuple)):
@@ -34,6 +45,22 @@ def jsonable(x):
 
 
 def contact_entry(grasp, c, index):
+    """One contact as the contract writes it: model, friction, limits, frame, joint angles, finger torques.
+
+    Parameters
+    ----------
+    grasp : Grasp
+    c : Contact
+        One of the grasp's contacts.
+    index : int
+        Its position in the grasp (not read).
+
+    Returns
+    -------
+    dict
+        ``position`` (3,) and ``rotation`` (3, 3) are r_oi_o and A_oi_o; ``tau_min``/``tau_max`` are
+        the finger's joint limits, empty arrays without a hand or finger.
+    """
     if grasp.hand is not None and c.finger is not None:
         f = grasp.hand.finger(c.finger)
         tau_min, tau_max = f.tau_min, f.tau_max
@@ -60,7 +87,17 @@ DOCUMENT_ANGLE_UNIT = "rad"
 
 def document_units(task):
     """The units of a document's numbers: the task's lengths, forces and moments; angles always in radians
-    (joint angles, rotations, surface angles), whatever unit the task file writes its angles in."""
+    (joint angles, rotations, surface angles), whatever unit the task file writes its angles in.
+
+    Parameters
+    ----------
+    task : Task
+
+    Returns
+    -------
+    dict
+        The task's units with ``angle`` set to ``rad``.
+    """
     return dict(task.units.as_dict(), angle=DOCUMENT_ANGLE_UNIT)
 
 
@@ -68,7 +105,18 @@ def base_document(task):
     """The contract's keys for a task (a dict of numpy-free values after ``jsonable``).
 
     ``units`` names the unit of every number in the document (angles: radians); ``task_units`` are the
-    units the task file was written in."""
+    units the task file was written in.
+
+    Parameters
+    ----------
+    task : Task
+
+    Returns
+    -------
+    dict
+        ``task``, ``units``, ``task_units``, ``contacts``, ``grip_matrix`` G (6, m), ``null_matrix`` N
+        (m, ndim), ``ndim``, ``null_basis`` and ``force_area`` (vertices (K, 6), keep, source).
+    """
     g = task.grasp
     return {
         "task": task.name,
@@ -85,7 +133,20 @@ def base_document(task):
 
 
 def per_vertex_contact_forces(grasp, F):
-    """(K, m) stacked forces -> K lists of per-contact force lists (the contract's contact_forces)."""
+    """(K, m) stacked forces -> K lists of per-contact force lists (the contract's contact_forces).
+
+    Parameters
+    ----------
+    grasp : Grasp
+        Its ``slices`` cut a contact-space vector into the contacts' forces.
+    F : (K, m) or (m,) array
+        Contact forces per vertex (one vertex when 1-d).
+
+    Returns
+    -------
+    list of list of (m_i,) array
+        ``out[k][i]``: the force of contact i (m_i components) at vertex k, in its contact frame.
+    """
     return [[fk[sl] for sl in grasp.slices] for fk in np.atleast_2d(F)]
 
 
@@ -93,6 +154,20 @@ def nan_paths(x, path="", limit=5):
     """Key paths (``steps[3].margins[1]``) of the NaN numbers in a document, at most ``limit`` of them.
 
     An infinity stands for an absent limit and is written as null; a NaN is always a computation gone wrong.
+
+    Parameters
+    ----------
+    x : object
+        A document or part of one (dicts, lists, tuples, numpy arrays, numbers).
+    path : str
+        The key path of ``x`` itself.
+    limit : int
+        Stop after this many.
+
+    Returns
+    -------
+    list of str
+        In document order; an array with NaNs gives one path, at its first NaN.
     """
     out = []
 
@@ -121,7 +196,20 @@ def refuse_nan_success(doc, find_nans=nan_paths):
     """A document that claims success while holding a NaN number claims what was not computed: it becomes a
     failure naming where the NaN is (``success`` False, ``reason``, ``nan_at``).  ``find_nans(doc)``: the NaN
     places, looked for only in a document that claims success (:func:`nan_paths`; a document whose steps are
-    not in memory passes its own finder)."""
+    not in memory passes its own finder).
+
+    Parameters
+    ----------
+    doc : dict
+        Changed in place.
+    find_nans : callable
+        ``find_nans(doc) -> list of str``.
+
+    Returns
+    -------
+    dict
+        ``doc``.
+    """
     if isinstance(doc, dict) and doc.get("success") is True:
         where = find_nans(doc)
         if where:
@@ -133,5 +221,15 @@ def refuse_nan_success(doc, find_nans=nan_paths):
 
 
 def dumps(doc):
-    """The document as JSON (inf -> null); a success holding a NaN is turned into a failure first."""
+    """The document as JSON (inf -> null); a success holding a NaN is turned into a failure first.
+
+    Parameters
+    ----------
+    doc : dict
+
+    Returns
+    -------
+    str
+        Indented by one space.
+    """
     return json.dumps(jsonable(refuse_nan_success(doc)), indent=1, allow_nan=False)

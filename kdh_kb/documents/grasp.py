@@ -9,7 +9,19 @@ from kdh_kb.documents.contract import base_document, refuse_nan_success
 
 def grasp_document(task):
     """The contract plus the statics of the grasp: manipulation forces f_p = -G* w_ext and their torques.
-    ``success``: f_p balances every vertex of the force area (else no contact force can)."""
+    ``success``: f_p balances every vertex of the force area (else no contact force can).
+
+    Parameters
+    ----------
+    task : Task
+
+    Returns
+    -------
+    dict
+        The base document with ``command``, ``success``, ``reason``, ``rank``, ``manipulation_forces``
+        (per vertex, per contact), ``manipulation_torques`` (K, n_joints), the largest
+        ``equilibrium_residual`` and, for a mesh object, ``mesh_projection``.
+    """
     from kdh_kb.optimization.constraints import unbalanced_wrenches
 
     g = task.grasp

@@ -21,7 +21,23 @@ SEARCH_KEYS = ("regions", "starts", "workers", "backend", "evaluations", "optimu
 
 def quality(grasp, F, tau):
     """Independent checks of a force answer: worst exact-cone margin (min over vertices and contacts of the
-    push, cone-side, force-limit and torsion margins), largest normal force, largest |tau|/tau_max."""
+    push, cone-side, force-limit and torsion margins), largest normal force, largest |tau|/tau_max.
+
+    Parameters
+    ----------
+    grasp : Grasp
+    F : (K, m) array
+        Contact forces per vertex, each contact's in its contact frame (pushing f_z < 0).
+    tau : (K, n_joints) array
+        Joint torques per vertex (``n_joints`` may be 0: no hand).
+
+    Returns
+    -------
+    dict
+        ``worst_cone_margin`` (force units), ``largest_normal_force`` (the largest -f_z) and
+        ``largest_torque_ratio`` (|tau| over the limit on its side, unlimited joints 0; None without
+        joints).
+    """
     worst = np.inf
     for c, sl in zip(grasp.contacts, grasp.slices):
         m = cone_margins(c.model, F[:, sl], c.mu_t, c.mu_n, c.f_max)
@@ -38,12 +54,38 @@ def quality(grasp, F, tau):
 
 
 def optimize_document(task, **opts):
-    """The optimize JSON document (before jsonable): the contract plus the optimisation's keys."""
+    """The optimize JSON document (before jsonable): the contract plus the optimisation's keys.
+
+    Parameters
+    ----------
+    task : Task
+    **opts
+        Keywords of ``optimize()``; the non-None ones override the task's optimizer section.
+
+    Returns
+    -------
+    dict
+    """
     return optimize_run(task, **opts)[0]
 
 
 def optimize_run(task, **opts):
-    """(document, OptResult) of ``optimize_document``."""
+    """(document, OptResult) of ``optimize_document``.
+
+    Parameters
+    ----------
+    task : Task
+    **opts
+        Keywords of ``optimize()``; the non-None ones override the task's optimizer section.
+
+    Returns
+    -------
+    doc : dict
+        The contract plus solver, objective, success, lambda, contact forces, joint torques, binding rows,
+        the independent ``checks`` (:func:`quality` and the equilibrium residual) and, for a robust
+        parallel Hooke-Jeeves search, ``search``.
+    result : OptResult
+    """
     opts = task.optimizer.options(**opts)
     r = optimize(task.grasp, task.force_area.vertices, units=task.units.as_dict(), **opts)
     g, W = task.grasp, task.force_area.vertices
@@ -81,7 +123,20 @@ def optimize_run(task, **opts):
 
 def compare_rows(task, allow_rules=False):
     """One row per method on the same task: name, success, lambda, quality, time (s), note.
-    ``allow_rules``: let the planner load the task's own rule files (as ``kdh-plan plan --allow-rules``)."""
+    ``allow_rules``: let the planner load the task's own rule files (as ``kdh-plan plan --allow-rules``).
+
+    Parameters
+    ----------
+    task : Task
+    allow_rules : bool
+
+    Returns
+    -------
+    list of dict
+        The planner first (``available`` False when it raised a KdhError), then Hooke-Jeeves, the
+        geometric and the literal LP and the exact-cone SOCP, each with the :func:`quality` keys; the
+        time is wall-clock seconds.
+    """
     g, W = task.grasp, task.force_area.vertices
     rows = []
     from kdh_kb.knowledge.planner import plan_task

@@ -9,7 +9,17 @@ from kdh_kb.planning.grasp_planning import READINGS
 
 
 def require_finite_force_limits(task):
-    """The planner's truncated cones need f_max at every contact: say which contact, file and line."""
+    """The planner's truncated cones need f_max at every contact: say which contact, file and line.
+
+    Parameters
+    ----------
+    task : Task
+
+    Raises
+    ------
+    TaskError
+        At ``contacts[i]`` of the first contact whose f_max is not finite.
+    """
     for i, c in enumerate(task.grasp.contacts):
         if not np.isfinite(c.f_max):
             raise task.error(f"contact {c.name}: the rule-based planner needs a finite f_max (its cones are "
@@ -18,7 +28,29 @@ def require_finite_force_limits(task):
 
 def plan_document(task, *, explain=False, trace=None, allow_rules=False, budget=None):
     """The plan's JSON document: the contract plus method, success, lambda, f_h, stability_interval, psi,
-    omega, contact_forces (per vertex of force_area.vertices, per contact), joint_torques, explanation."""
+    omega, contact_forces (per vertex of force_area.vertices, per contact), joint_torques, explanation.
+
+    Parameters
+    ----------
+    task : Task
+    explain : bool
+        Add the per-vertex answers of the most stable search to the explanation.
+    trace : None, path or writable text stream
+        Receives the rule firings and fact changes.
+    allow_rules : bool
+        Load the task's own rule files.
+    budget : RuleBudget or None
+        Limits of the rule engine's run (None: grown with the force area).
+
+    Returns
+    -------
+    dict
+
+    Raises
+    ------
+    TaskError
+        When a contact has no finite f_max, or the task's rule files are not allowed.
+    """
     from kdh_kb.knowledge.planner import plan_task
 
     require_finite_force_limits(task)
@@ -56,7 +88,19 @@ def plan_document(task, *, explain=False, trace=None, allow_rules=False, budget=
 
 
 def readings_of(task, settings):
-    """The readings of the paper a plan used: the planner's switches and the object's contact frames."""
+    """The readings of the paper a plan used: the planner's switches and the object's contact frames.
+
+    Parameters
+    ----------
+    task : Task
+    settings : dict
+        The plan's settings (each key of ``READINGS`` is read).
+
+    Returns
+    -------
+    dict
+        The switches and ``contact_frames`` (the contacts' frame kinds joined by ``/``).
+    """
     frames = {c.frame for c in task.contacts} or {task.object.contact_frames}
     return {**{k: settings[k] for k in READINGS}, "contact_frames": "/".join(sorted(frames))}
 

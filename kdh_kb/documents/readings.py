@@ -25,7 +25,24 @@ SWITCHES = {"contact_frames": ("gauss", "paper"), "security_success": ("printed"
 
 
 def readings_document(task, *, allow_rules=False):
-    """The document: the contract, ``paper`` and ``rows`` (one per combination of readings that matters)."""
+    """The document: the contract, ``paper`` and ``rows`` (one per combination of readings that matters).
+
+    Parameters
+    ----------
+    task : Task
+    allow_rules : bool
+        Load the task's own rule files.
+
+    Returns
+    -------
+    dict
+        ``success`` when at least one reading found a plan; ``closest`` as :func:`closest_rows`.
+
+    Raises
+    ------
+    TaskError
+        When a contact has no finite f_max, or the task's rule files are not allowed.
+    """
     from kdh_kb.knowledge.planner import plan_grasp, task_rule_files
     from kdh_kb.planning.grasp_planning import signed_margin
 
@@ -77,7 +94,18 @@ def _row(frames, res, worst, K):
 
 
 def closest_rows(rows):
-    """Index of the row nearest the paper's lambda and of the row nearest its interval (None without ndim 3)."""
+    """Index of the row nearest the paper's lambda and of the row nearest its interval (None without ndim 3).
+
+    Parameters
+    ----------
+    rows : list of dict
+        The readings rows; only successful ndim-3 rows carry the distances to the paper.
+
+    Returns
+    -------
+    dict
+        ``lambda`` and ``stability_interval``: a row index or None.
+    """
     lam = [(r["lambda_distance_to_paper"], i) for i, r in enumerate(rows) if "lambda_distance_to_paper" in r]
     itv = [(abs(r["psi_max_minus_paper"]), i) for i, r in enumerate(rows) if "psi_max_minus_paper" in r]
     return {"lambda": min(lam)[1] if lam else None, "stability_interval": min(itv)[1] if itv else None}

@@ -13,7 +13,32 @@ from kdh_kb.motion.simulator import simulate
 
 def simulate_task(task, *, planner="optimizer", forces=True, kinematics="rolling", record=True, steps=None):
     """Run a task's motions (a :class:`kdh_kb.motion.simulator.SimResult`); ``steps``: where the step records
-    go as they are made (anything with ``append``), instead of a list."""
+    go as they are made (anything with ``append``), instead of a list.
+
+    Parameters
+    ----------
+    task : Task
+        With a ``motions`` section.
+    planner : str
+        ``rules``: the section 5 planner gives the forces at every step; anything else the optimizer.
+    forces : bool
+        Compute the grasp forces at every step (False: kinematics only).
+    kinematics : str
+        ``rolling`` (section 3.3) or ``ik`` (section 3.2, contact points fixed on the object).
+    record : bool
+        Keep every step's record.
+    steps : object with ``append`` or None
+        Where the step records go.
+
+    Returns
+    -------
+    SimResult
+
+    Raises
+    ------
+    TaskError
+        When the task has no motions.
+    """
     if not task.motions:
         raise task.error("the task has no motions: add a 'motions' section (FREE_MOVE, GUARDED_MOVE, "
                          "COMPLIANT_MOVE)")
@@ -40,7 +65,23 @@ def simulate_document(task, *, steps=None, writers=(), **opts):
 
     ``steps``: where the step records go, the document's ``steps`` (a list by default;
     :class:`kdh_kb.documents.steps.StepSpool` or ``NoSteps`` keep the memory flat in the number of steps);
-    ``writers``: more sinks given every record as it is made (e.g. a CSV writer)."""
+    ``writers``: more sinks given every record as it is made (e.g. a CSV writer).
+
+    Parameters
+    ----------
+    task : Task
+    steps : list, StepSpool, NoSteps or None
+        The step records' first sink.
+    writers : sequence
+        More sinks (each with ``append``).
+    **opts
+        ``planner``, ``forces``, ``kinematics``, ``record`` of :func:`simulate_task`.
+
+    Returns
+    -------
+    dict
+        A success holding a NaN is turned into a failure.
+    """
     steps = [] if steps is None else steps
     recorder = StepRecorder(steps, *writers)
     res = simulate_task(task, steps=recorder, **opts)
@@ -66,7 +107,23 @@ def simulate_document(task, *, steps=None, writers=(), **opts):
 def simulation_verdict(events, force_method, insertions=()):
     """(success, reason): every move ran to its end, every closed-loop insertion succeeded, and where forces
     were computed the grasp forces passed their check at every step (an event that stops a move, a step
-    without forces, or an insertion that jammed, wedged or stuck, is a failure)."""
+    without forces, or an insertion that jammed, wedged or stuck, is a failure).
+
+    Parameters
+    ----------
+    events : list of dict
+        The run's events (``stop``, ``kind``, ``step``, ``move``, ``message``).
+    force_method : str
+        ``none`` when no forces were computed.
+    insertions : sequence of dict
+        Closed-loop insertions (``success``, ``outcome``, ``message``).
+
+    Returns
+    -------
+    success : bool
+    reason : str
+        The first breaking event or failed insertion, in words.
+    """
     bad = [e for e in events if e["stop"] or e["kind"] == "no_forces"]
     if bad:
         e = bad[0]
@@ -80,7 +137,18 @@ def simulation_verdict(events, force_method, insertions=()):
 
 
 def summary(res, stats):
-    """The document's ``summary``: counts, times and the figures of :class:`StepStats` ``stats``."""
+    """The document's ``summary``: counts, times and the figures of :class:`StepStats` ``stats``.
+
+    Parameters
+    ----------
+    res : SimResult
+    stats : StepStats
+
+    Returns
+    -------
+    dict
+        ``steps``, ``time_total`` and ``time_per_step`` (s), the figures, ``events`` (their count).
+    """
     return {
         "steps": res.n_steps,
         "time_total": res.time_total,

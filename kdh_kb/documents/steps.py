@@ -26,7 +26,14 @@ class StepStats:
         self.min_margin = None
 
     def add(self, rec):
-        """Take one step record into the figures."""
+        """Take one step record into the figures.
+
+        Parameters
+        ----------
+        rec : dict
+            A step record: ``residuals`` (per finger, ``position`` and ``normal``) and ``margins`` (None
+            when no forces were computed).
+        """
         for r in rec["residuals"]:
             self.max_residual_position = _max(self.max_residual_position, r["position"])
             self.max_residual_normal = _max(self.max_residual_normal, r["normal"])
@@ -35,7 +42,12 @@ class StepStats:
                 self.min_margin = m if self.min_margin is None else min(self.min_margin, m)
 
     def figures(self):
-        """max_residual_position, max_residual_normal, min_margin (None without steps or margins)."""
+        """max_residual_position, max_residual_normal, min_margin (None without steps or margins).
+
+        Returns
+        -------
+        dict
+        """
         return {"max_residual_position": self.max_residual_position,
                 "max_residual_normal": self.max_residual_normal, "min_margin": self.min_margin}
 
@@ -53,6 +65,13 @@ class StepRecorder:
         self.sinks = sinks
 
     def append(self, rec):
+        """Take one step record into the figures and hand it to every sink.
+
+        Parameters
+        ----------
+        rec : dict
+            A step record.
+        """
         self.stats.add(rec)
         for sink in self.sinks:
             sink.append(rec)
@@ -62,7 +81,12 @@ class NoSteps(list):
     """A sink that keeps no step (an empty ``steps`` list)."""
 
     def append(self, rec):
-        pass
+        """Drop one step record.
+
+        Parameters
+        ----------
+        rec : dict
+        """
 
 
 class StepSpool(list):
@@ -80,6 +104,13 @@ class StepSpool(list):
         self.nan_at = []
 
     def append(self, rec):
+        """Write one step record as a JSON line, after noting its NaN places.
+
+        Parameters
+        ----------
+        rec : dict
+            A step record (numpy values allowed; inf written as null).
+        """
         if len(self.nan_at) < NAN_LIMIT:
             self.nan_at += nan_paths(rec, f"steps[{self._n}]", NAN_LIMIT - len(self.nan_at))
         self._file.write(json.dumps(jsonable(rec), allow_nan=False))
@@ -97,12 +128,24 @@ class StepSpool(list):
         self._file.seek(0, 2)
 
     def close(self):
+        """Close (and so delete) the temporary file."""
         self._file.close()
 
 
 def nan_places(doc):
     """The NaN places of a document (:func:`nan_paths`, at most ``NAN_LIMIT``), those of spooled steps from
-    the spool's record."""
+    the spool's record.
+
+    Parameters
+    ----------
+    doc : dict
+        A document whose values may be StepSpools.
+
+    Returns
+    -------
+    list of str
+        Key paths such as ``steps[3].margins[1]``.
+    """
     where = []
     for k, v in doc.items():   # in the document's order, as nan_paths walks it
         where += v.nan_at if isinstance(v, StepSpool) else nan_paths(v, str(k))
@@ -112,7 +155,14 @@ def nan_places(doc):
 def write_document(doc, fp):
     """Write ``doc`` to ``fp`` as :func:`kdh_kb.documents.contract.dumps` writes it (the same text), the
     steps of a :class:`StepSpool` read back one record at a time; a success holding a NaN is turned into a
-    failure first."""
+    failure first.
+
+    Parameters
+    ----------
+    doc : dict
+        Changed in place by the NaN check.
+    fp : writable text stream
+    """
     refuse_nan_success(doc, nan_places)
     out = {str(k): v if isinstance(v, StepSpool) else jsonable(v) for k, v in doc.items()}
     json.dump(out, fp, indent=1, allow_nan=False)

@@ -30,7 +30,32 @@ METHODS = ("plan", "optimize", "socp", "hooke-jeeves")
 
 
 def planned_forces(task, method="optimize", lam=None, allow_rules=False):
-    """(F (K, m), lambda, success, message): the contact forces at every vertex of the task's force area."""
+    """(F (K, m), lambda, success, message): the contact forces at every vertex of the task's force area.
+
+    Parameters
+    ----------
+    task : Task
+    method : str
+        One of ``METHODS``; not read when ``lam`` is given.
+    lam : (ndim,) array_like or None
+        A given internal force: f = f_p + N lambda at every vertex.
+    allow_rules : bool
+        Let the planner load the task's own rule files.
+
+    Returns
+    -------
+    F : (K, m) array
+        Contact forces per vertex of ``force_area.vertices``, each in its contact frame.
+    lam : (ndim,) array
+    success : bool
+        Whether the method found forces (True for a given lambda).
+    message : str
+
+    Raises
+    ------
+    KdhError
+        When ``lam`` has not ndim numbers or ``method`` is unknown.
+    """
     g, W = task.grasp, task.force_area.vertices
     if lam is not None:
         lam = np.asarray(lam, float)
@@ -62,6 +87,38 @@ def verify(task, method="optimize", lam=None, vertices="all", duration=None, set
     ``settings_overrides`` replace single SceneSettings fields (``friction_scale=0.5``, ``gravity=True``).
     The document has the contract's keys plus ``method``, ``lambda``, ``success``, ``reason``, ``vertices``
     (one entry per checked vertex: verdict, drift, forces planned vs simulated per contact), ``summary``.
+
+    Parameters
+    ----------
+    task : Task, str or Path
+    method : str
+        One of ``METHODS``.
+    lam : (ndim,) array_like or None
+        A given internal force instead of a method.
+    vertices : str
+        ``all``, ``K`` (the K most critical distinct vertices) or ``i,j,...`` (0-based force-area
+        indices).
+    duration : float or None
+        Seconds of each vertex check (more than the squeeze and load ramps); None: ``timing``'s.
+    settings : SceneSettings or None
+    timing : Timing or None
+    tolerances : Tolerances or None
+        The verdict thresholds.
+    allow_rules : bool
+        Let the planner load the task's own rule files.
+    **settings_overrides
+        SceneSettings fields to replace.
+
+    Returns
+    -------
+    doc : dict
+    check : PhysicsCheck or None
+        None when the method found no contact forces (nothing was simulated).
+
+    Raises
+    ------
+    KdhError
+        Without MuJoCo, for a duration too short, a bad lambda or an unknown method.
     """
     require_mujoco()
     if isinstance(task, (str, Path)):
@@ -89,7 +146,20 @@ def verify(task, method="optimize", lam=None, vertices="all", duration=None, set
 
 
 def check_document(task, check):
-    """The verify document's own keys from a PhysicsCheck."""
+    """The verify document's own keys from a PhysicsCheck.
+
+    Parameters
+    ----------
+    task : Task
+    check : PhysicsCheck
+
+    Returns
+    -------
+    dict
+        ``success``, ``reason``, ``vertices`` (per checked vertex: verdict, drift and rotation, stiffness
+        share, joint torques, per-contact forces), ``summary``, ``settings``, ``timing``, ``tolerances``,
+        ``start_distances`` and ``start_gaps_bridged``.
+    """
     g = task.grasp
     entries = []
     for run, v in zip(check.runs, check.verdicts):
