@@ -11,7 +11,21 @@ from kdh_kb.resources import find_task
 
 
 def extreme_rows_per_row_lp(V, rtol=1e-9):
-    """The plain method, as baseline: every row tested by an LP against all the other rows (unit columns)."""
+    """The plain method, as baseline: every row tested by an LP against all the other rows (unit columns).
+
+    Parameters
+    ----------
+    V : (K, 6) array
+        Distinct rows.
+    rtol : float
+        A row whose L1 distance to the hull of the others (columns scaled by their largest |value|) is
+        above this is extreme.
+
+    Returns
+    -------
+    (E, 6) array
+        The extreme rows, in their order in ``V``.
+    """
     from kdh_kb.math.hull import l1_distance_to_hull
 
     scale = np.abs(V).max(axis=0)
@@ -23,7 +37,19 @@ def extreme_rows_per_row_lp(V, rtol=1e-9):
 @bench_case("forces")
 def bench_forces(quick=False):
     """Peg sweep (kdh-plan forces) per state, and the extreme points of its wrench cloud (qhull candidates
-    confirmed by LP, kdh_kb.math.hull) against an LP test of every row, same cloud."""
+    confirmed by LP, kdh_kb.math.hull) against an LP test of every row, same cloud.
+
+    Parameters
+    ----------
+    quick : bool
+        Thin the distinct wrenches to about 150 rows.
+
+    Returns
+    -------
+    list of dict
+        Bench rows: the sweep (s, with ``per_state_us``) and the extreme points against the per-row LP
+        (ms).
+    """
     from kdh_kb.documents import forces as F
     from kdh_kb.io.taskfile import load_task
     from kdh_kb.math.hull import extreme_rows, unique_rows

@@ -32,7 +32,18 @@ def _dh_sixteen_joint_hand(loaded):
 @bench_case("hands")
 def bench_hands(quick=False):
     """FK + Jacobian of the loaded 16-joint hand (URDF) vs a 16-joint DH hand, and of the KDH read from
-    kdh.urdf vs the built-in DH KDH (the same chain), 20 configurations each."""
+    kdh.urdf vs the built-in DH KDH (the same chain), 20 configurations each.
+
+    Parameters
+    ----------
+    quick : bool
+        2 rounds instead of 5.
+
+    Returns
+    -------
+    list of dict
+        One bench row per pair (loaded hand against its DH baseline).
+    """
     from kdh_kb.io.taskfile import load_task
 
     rows = []

@@ -250,7 +250,29 @@ def simulate_peak_rss(task_path, fmt, workdir):
     number of steps.
 
     ``fmt``: ``json`` (``--json``), ``csv`` (``--csv``) or ``memory`` (the document built whole in memory
-    and written with ``dumps``)."""
+    and written with ``dumps``).
+
+    Parameters
+    ----------
+    task_path : str or Path
+        The task file to simulate.
+    fmt : str
+        ``json``, ``csv`` or ``memory``.
+    workdir : str or Path
+        Where the output is written.
+
+    Returns
+    -------
+    peak_mb : float
+        The child's peak RSS in MB.
+    steps : int
+        The steps it wrote.
+
+    Raises
+    ------
+    KdhError
+        When the run failed or reported nothing.
+    """
     import json
     import subprocess
     import sys
@@ -270,7 +292,18 @@ def simulate_peak_rss(task_path, fmt, workdir):
 @bench_case("motion_memory")
 def bench_motion_memory(quick=False):
     """peak RSS of ``simulate --json`` and ``--csv`` (steps written as they are made) for the peg insertion
-    at its own steps and with ten times as many, each in a fresh process (``resource.getrusage``)"""
+    at its own steps and with ten times as many, each in a fresh process (``resource.getrusage``)
+
+    Parameters
+    ----------
+    quick : bool
+        Leave out the document built in memory.
+
+    Returns
+    -------
+    list of dict
+        One bench row per output kind: peak RSS (MB) at ten times the steps against the task's own steps.
+    """
     import re
     import tempfile
     from pathlib import Path

@@ -11,7 +11,23 @@ from kdh_kb.resources import find_task
 @bench_case("physics")
 def bench_physics(quick=False):
     """One peg vertex check (squeeze, load ramp, hold; forces, drift and sliding recorded every 1 ms) vs bare
-    mj_step for the same model and step count; a whole peg check (8 distinct vertices, the optimize grip)."""
+    mj_step for the same model and step count; a whole peg check (8 distinct vertices, the optimize grip).
+
+    Parameters
+    ----------
+    quick : bool
+        1 round instead of 3.
+
+    Returns
+    -------
+    list of dict
+        Bench rows: one vertex check (ms) and the whole check (s), each against bare mj_step.
+
+    Raises
+    ------
+    MissingExtraError
+        Without MuJoCo (the runner skips the case).
+    """
     from kdh_kb.physics.verify import require_mujoco
 
     mujoco = require_mujoco()

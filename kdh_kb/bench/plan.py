@@ -15,14 +15,42 @@ from kdh_kb.resources import find_task
 
 
 def range_success(p, sid):
-    """Rule 3 with the default readings (mean range force, printed success test), written out in Python."""
+    """Rule 3 with the default readings (mean range force, printed success test), written out in Python.
+
+    Parameters
+    ----------
+    p : PlanningProblem
+    sid : int
+        A search id; its ``success`` is set.
+
+    Returns
+    -------
+    bool
+        Whether the range force was formed and its min Psi exceeds 0 (stability) or the search's
+        threshold (security).
+    """
     s = p.searches[sid]
     s.success = bool(p.range_force(sid, "mean") and s.psi > (0.0 if s.kind == "stability" else s.threshold))
     return s.success
 
 
 def plain_plan(grasp, W, settings):
-    """Section 5 without CLIPS: most stable force, interval, bisection with the most secure force."""
+    """Section 5 without CLIPS: most stable force, interval, bisection with the most secure force.
+
+    Parameters
+    ----------
+    grasp : Grasp
+    W : (K, 6) array
+        The force area's vertices (object frame).
+    settings : dict
+        The planner settings (``omega0``, ``eps0``, ``interval_when_unstable``, ...).
+
+    Returns
+    -------
+    p : PlanningProblem
+    best : int
+        The search that gives f_h,opt (0: none).
+    """
     p = PlanningProblem(grasp, W, settings)
     p.map_forward()
     p.enumerate_applicable()
@@ -44,7 +72,19 @@ def plain_plan(grasp, W, settings):
 @bench_case("plan")
 def bench_plan(quick=False):
     """Rule-based peg plan (CLIPS + numpy): total time, rule-engine share, peak memory; baseline the same
-    helpers driven by a plain Python loop."""
+    helpers driven by a plain Python loop.
+
+    Parameters
+    ----------
+    quick : bool
+        2 rounds instead of 5.
+
+    Returns
+    -------
+    list of dict
+        Bench rows: the plan against the plain loop (ms), the engine's and the set-up's times and shares,
+        rules fired, memory.
+    """
     from kdh_kb.io.taskfile import load_task
     from kdh_kb.knowledge.planner import plan_task
 

@@ -10,7 +10,18 @@ from kdh_kb.resources import find_task
 @bench_case("plots")
 def bench_plots(quick=False):
     """Fig. 8 (3 contacts x 64 vertices, two panels) and Fig. 9 of the peg, drawn and saved as PNG, against
-    a figure of the same size with nothing in it saved the same way (the fixed cost of a PNG)."""
+    a figure of the same size with nothing in it saved the same way (the fixed cost of a PNG).
+
+    Parameters
+    ----------
+    quick : bool
+        1 round instead of 3.
+
+    Returns
+    -------
+    list of dict
+        One bench row per figure (ms), against the empty figure.
+    """
     from kdh_kb.documents.contract import per_vertex_contact_forces
     from kdh_kb.documents.grasp import grasp_document
     from kdh_kb.io.taskfile import load_task

@@ -27,6 +27,18 @@ CASE_MODULES = ["kdh_kb.bench.runner", "kdh_kb.bench.batch", "kdh_kb.bench.optim
 
 
 def bench_case(name):
+    """Register the decorated function as the bench case ``name`` (in ``CASES``).
+
+    Parameters
+    ----------
+    name : str
+        The case's name for ``kdh-plan bench --case``.
+
+    Returns
+    -------
+    callable
+        The decorator; it returns the function unchanged.
+    """
     def deco(fn):
         CASES[name] = fn
         return fn
@@ -34,7 +46,24 @@ def bench_case(name):
 
 
 def best_time(fn, repeat=5, number=None, min_time=0.05):
-    """Best per-call wall time over ``repeat`` rounds (each round long enough to be measurable)."""
+    """Best per-call wall time over ``repeat`` rounds (each round long enough to be measurable).
+
+    Parameters
+    ----------
+    fn : callable
+        Called with no arguments.
+    repeat : int
+        Rounds; the best one counts.
+    number : int or None
+        Calls per round; None: doubled from 1 until a round takes ``min_time`` (at most 2**20 calls).
+    min_time : float
+        Seconds a round should last when ``number`` is chosen.
+
+    Returns
+    -------
+    float
+        Seconds per call.
+    """
     if number is None:
         number, t = 1, 0.0
         while True:
@@ -57,7 +86,18 @@ def best_time(fn, repeat=5, number=None, min_time=0.05):
 @bench_case("statics")
 def bench_statics(quick=False):
     """f_p = -G* w_ext and tau = D f_p for the peg's 64 vertices: one vectorised call vs a per-vertex
-    least-squares loop (the plain way), same run."""
+    least-squares loop (the plain way), same run.
+
+    Parameters
+    ----------
+    quick : bool
+        Not read: the case is short either way.
+
+    Returns
+    -------
+    list of dict
+        One bench row (``what``, ``value`` in us, ``unit``, ``baseline``, ``baseline_what``, ``ratio``).
+    """
     from kdh_kb.io.taskfile import load_task
 
     task = load_task(find_task("peg_in_hole"))
@@ -80,6 +120,13 @@ def bench_statics(quick=False):
 
 
 def register(sub):
+    """Add the ``bench`` command (``--case``, ``--list``, ``--quick``, ``--json``) to the command parsers.
+
+    Parameters
+    ----------
+    sub : argparse._SubParsersAction
+        The sub-parsers of ``kdh-plan``.
+    """
     p = sub.add_parser("bench", help="benchmarks, each against a baseline measured in the same run")
     p.add_argument("--case", action="append",
                    help="run only this case; repeat for several (default: every case; --list names them)")
@@ -90,6 +137,13 @@ def register(sub):
 
 
 def load_cases():
+    """Import every module of ``CASE_MODULES``, so that their cases register themselves.
+
+    Returns
+    -------
+    dict of str to callable
+        ``CASES``: name -> case function.
+    """
     for m in CASE_MODULES:
         importlib.import_module(m)
     return CASES
@@ -100,7 +154,18 @@ TIME_UNITS = {"s": 1.0, "ms": 1e-3, "us": 1e-6, "ns": 1e-9}
 
 def against_baseline(row):
     """The row against its baseline in one direction: "N x faster" or "N x slower" (times: baseline/value;
-    rates per second: value/baseline); another kind of figure keeps the case's own ratio."""
+    rates per second: value/baseline); another kind of figure keeps the case's own ratio.
+
+    Parameters
+    ----------
+    row : dict
+        A bench row (``value``, ``unit``, optional ``baseline`` and ``ratio``).
+
+    Returns
+    -------
+    str
+        Empty when the row has neither a baseline nor a ratio.
+    """
     value, base = row.get("value"), row.get("baseline")
     if base is not None and value and base and row["unit"] in TIME_UNITS:
         speed = base / value
@@ -114,6 +179,25 @@ def against_baseline(row):
 
 
 def run_bench(args):
+    """``kdh-plan bench``: list the cases, or run the chosen ones and print their rows (or one JSON document).
+
+    A case whose optional extra is missing is skipped with a line on stderr; the others still run.
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        ``case`` (list of names or None: all), ``list``, ``quick``, ``json``.
+
+    Returns
+    -------
+    int
+        0.
+
+    Raises
+    ------
+    KdhError
+        For an unknown case name.
+    """
     from kdh_kb.errors import KdhError, MissingExtraError
 
     cases = load_cases()
