@@ -19,6 +19,13 @@ from kdh_kb.resources import find_task
 
 
 def register(sub):
+    """Add ``export`` (``task``, ``--urdf``, ``--mjcf``, ``--hand-only``) to the command parsers.
+
+    Parameters
+    ----------
+    sub : argparse._SubParsersAction
+        The sub-parsers of ``kdh-plan``.
+    """
     p = sub.add_parser("export", help="write the task's hand, object and contact frames as URDF and/or MJCF")
     p.add_argument("task", help="task file (or the name of a bundled task, e.g. peg_in_hole)")
     p.add_argument("--urdf", metavar="FILE", help="write URDF here (default: not written)")
@@ -41,6 +48,24 @@ def _mjcf(task, hand_only, out_dir):
 
 
 def run_export(args):
+    """``kdh-plan export``: write the URDF and/or MJCF files and print each path written.
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        ``task``, ``urdf``, ``mjcf``, ``hand_only``.
+
+    Returns
+    -------
+    int
+        0.
+
+    Raises
+    ------
+    KdhError
+        When no output is given, both name the same file, an output is one of the task's inputs or a
+        directory, or its directory does not exist (and the writers' own refusals).
+    """
     if not args.urdf and not args.mjcf:
         raise KdhError("give --urdf FILE and/or --mjcf FILE")
     if args.urdf and args.mjcf and Path(args.urdf).resolve() == Path(args.mjcf).resolve():

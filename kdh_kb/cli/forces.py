@@ -19,6 +19,13 @@ from kdh_kb.resources import find_task
 
 
 def register(sub):
+    """Add ``forces`` (``task``, ``--out``, ``--vertices``, ``--json``, ``--plot``) to the command parsers.
+
+    Parameters
+    ----------
+    sub : argparse._SubParsersAction
+        The sub-parsers of ``kdh-plan``.
+    """
     p = sub.add_parser("forces", help="regenerate the task force area from the tolerances (peg-in-hole simulator)")
     p.add_argument("task", help="task file with `tolerances` and `simulator` sections (or a bundled task name)")
     p.add_argument("--out", type=options.nonempty,
@@ -34,11 +41,39 @@ def register(sub):
 
 
 def counts_in_words(counts):
-    """``{'free': 2, 'jammed': 6}`` -> ``jammed 6, free 2`` (most first)."""
+    """``{'free': 2, 'jammed': 6}`` -> ``jammed 6, free 2`` (most first).
+
+    Parameters
+    ----------
+    counts : mapping of str to int
+        States and how often they occurred.
+
+    Returns
+    -------
+    str
+        Ties in name order.
+    """
     return ", ".join(f"{k} {v}" for k, v in sorted(counts.items(), key=lambda kv: (-kv[1], kv[0])))
 
 
 def run_forces(args):
+    """``kdh-plan forces``: sweep the tolerances, print the force area (or the document), write and draw.
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        ``task``, ``out``, ``vertices``, ``json``, ``plot``.
+
+    Returns
+    -------
+    int
+        0, or 1 when the simulator found no balance at some step (the verdict printed).
+
+    Raises
+    ------
+    KdhError
+        When ``--out`` or ``--plot`` cannot be written.
+    """
     task = load_task(find_task(args.task))
     doc, W = forces_document(task, args.vertices)
     if not doc["success"]:

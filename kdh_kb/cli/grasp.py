@@ -10,6 +10,13 @@ from kdh_kb.resources import find_task
 
 
 def register(sub):
+    """Add ``validate`` (``task``) and ``grasp`` (``task``, ``--json``) to the command parsers.
+
+    Parameters
+    ----------
+    sub : argparse._SubParsersAction
+        The sub-parsers of ``kdh-plan``.
+    """
     p = sub.add_parser("validate", help="check a task file and report every problem with its line")
     p.add_argument("task", help="task file (or the name of a bundled task, e.g. peg_in_hole)")
     p.set_defaults(func=run_validate)
@@ -20,7 +27,17 @@ def register(sub):
 
 
 def checked_sections(task):
-    """What loading the task checked beyond the grasp (the loader makes every check; this only names them)."""
+    """What loading the task checked beyond the grasp (the loader makes every check; this only names them).
+
+    Parameters
+    ----------
+    task : Task
+
+    Returns
+    -------
+    list of str
+        Motions, simulator, rule files: those the task has.
+    """
     checked = []
     if task.motions:
         checked.append(f"motions ({len(task.motions)} moves)")
@@ -32,6 +49,18 @@ def checked_sections(task):
 
 
 def run_validate(args):
+    """``kdh-plan validate``: load the task (every check is the loader's) and print one line on it.
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        ``task``.
+
+    Returns
+    -------
+    int
+        0 (a task that does not load raises its TaskError).
+    """
     task = load_task(find_task(args.task))
     checked = checked_sections(task)
     g = task.grasp
@@ -42,6 +71,18 @@ def run_validate(args):
 
 
 def run_grasp(args):
+    """``kdh-plan grasp``: contacts, frames, joint angles, G, N and the equilibrium residual (or the document).
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        ``task``, ``json``.
+
+    Returns
+    -------
+    int
+        0; with ``--json``, 1 when the manipulation forces do not balance every vertex.
+    """
     from kdh_kb.documents.contract import dumps
     from kdh_kb.documents.grasp import grasp_document
 

@@ -17,6 +17,14 @@ from kdh_kb.resources import find_task
 
 
 def register(sub):
+    """Add ``optimize`` (``task`` and the optimizer's flags) and ``compare`` (``task``, ``--json``,
+    ``--allow-rules``) to the command parsers.
+
+    Parameters
+    ----------
+    sub : argparse._SubParsersAction
+        The sub-parsers of ``kdh-plan``.
+    """
     p = sub.add_parser("optimize", help="grasp force optimisation of section 6 (LP, SOCP, Hooke-Jeeves)")
     p.add_argument("task", help="task file (or the name of a bundled task, e.g. peg_in_hole)")
     p.add_argument("--solver", choices=SOLVERS,
@@ -69,6 +77,23 @@ def register(sub):
 
 
 def run_optimize(args):
+    """``kdh-plan optimize``: the task's optimisation with the flags over its optimizer section, printed
+    as a table (or the document), drawn with ``--plot``.
+
+    With ``--scheduler`` or ``--dask-local`` the search runs on a Dask client, closed afterwards.
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        ``task``, ``solver``, ``objective``, ``distance``, ``pyramid``, ``mode``, ``no_torque_limits``,
+        ``no_lexicographic``, ``starts``, ``workers``, ``seed``, ``restarts``, ``polish``, ``scheduler``,
+        ``dask_local``, ``json``, ``plot``.
+
+    Returns
+    -------
+    int
+        0 when the optimum is feasible, 1 when not (the verdict printed).
+    """
     task = load_task(find_task(args.task))
     overrides = dict(solver=args.solver, objective=args.objective, distance=args.distance, pyramid=args.pyramid,
                      mode=args.mode, starts=args.starts, workers=args.workers, seed=args.seed,
@@ -114,6 +139,18 @@ def run_optimize(args):
 
 # -----------------------------------------------------------------------------------------------------
 def run_compare(args):
+    """``kdh-plan compare``: the planner, Hooke-Jeeves, both LPs and the SOCP on the task, one row each.
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        ``task``, ``json``, ``allow_rules``.
+
+    Returns
+    -------
+    int
+        0, whatever the methods found (each row says).
+    """
     task = load_task(find_task(args.task))
     rows = compare_rows(task, allow_rules=getattr(args, "allow_rules", False))
     if args.json:

@@ -15,6 +15,14 @@ from kdh_kb.resources import find_task
 
 
 def register(sub):
+    """Add ``plan`` (``task``, ``--json``, ``--explain``, ``--trace``, ``--allow-rules``, ``--rules-seconds``,
+    ``--plot``) to the command parsers.
+
+    Parameters
+    ----------
+    sub : argparse._SubParsersAction
+        The sub-parsers of ``kdh-plan``.
+    """
     p = sub.add_parser("plan", help="rule-based grasp force planning (section 5: Rules 1-5 in CLIPS)")
     p.add_argument("task", help="task file (or the name of a bundled task, e.g. peg_in_hole)")
     p.add_argument("--json", action="store_true", help="print the JSON contract document")
@@ -31,6 +39,24 @@ def register(sub):
 
 
 def run_plan(args):
+    """``kdh-plan plan``: the section 5 planner on the task, printed as lambda, interval, Psi and Omega (or
+    the document), with the explanation on ``--explain``.
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        ``task``, ``json``, ``explain``, ``trace``, ``allow_rules``, ``rules_seconds``, ``plot``.
+
+    Returns
+    -------
+    int
+        0 when the rules accepted the grasp, 1 when not (the verdict printed).
+
+    Raises
+    ------
+    KdhError
+        When ``--rules-seconds`` is not a finite number > 0.
+    """
     task = load_task(find_task(args.task))
     if not (np.isfinite(args.rules_seconds) and args.rules_seconds > 0):
         raise KdhError(f"--rules-seconds must be a finite number > 0, got {args.rules_seconds}")

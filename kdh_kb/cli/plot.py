@@ -23,6 +23,14 @@ from kdh_kb.resources import find_task
 
 
 def register(sub):
+    """Add ``plot`` (``task``, ``--out``, ``--format``, ``--report``, ``--vertex``, ``--no-animation``,
+    ``--frames``, ``--lambda``, ``--only``, ``--allow-rules``) to the command parsers.
+
+    Parameters
+    ----------
+    sub : argparse._SubParsersAction
+        The sub-parsers of ``kdh-plan``.
+    """
     p = sub.add_parser("plot", help="draw Fig. 8 / Fig. 9, motion plots and an animation; --report for HTML")
     p.add_argument("task", help="task file (or the name of a bundled task, e.g. peg_in_hole)")
     p.add_argument("--out", required=True, type=options.nonempty,
@@ -45,6 +53,25 @@ def register(sub):
 
 
 def run_plot(args):
+    """``kdh-plan plot``: run the commands the task can run, draw every document into ``--out`` (printing
+    each picture's path), and write the HTML report on ``--report``.
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        ``task``, ``out``, ``format``, ``report``, ``vertex``, ``animate``, ``frames``, ``lam``, ``only``,
+        ``allow_rules``.
+
+    Returns
+    -------
+    int
+        0 (a skipped command is a note on stderr and in the report, not a failure).
+
+    Raises
+    ------
+    KdhError
+        Without matplotlib, for ``--frames`` below 1 or a bad ``--lambda``.
+    """
     from kdh_kb.viz.names import display_name, file_stem
     from kdh_kb.viz.plots import plot_document, require_matplotlib
     from kdh_kb.viz.report import write_report
@@ -88,7 +115,20 @@ def run_plot(args):
 
 
 def report_compare(task, notes, allow_rules=False):
-    """The rows of ``kdh-plan compare`` for the report, or None with a note when the task cannot be compared."""
+    """The rows of ``kdh-plan compare`` for the report, or None with a note when the task cannot be compared.
+
+    Parameters
+    ----------
+    task : Task
+    notes : list of str
+        The report's notes; the reason is appended when the comparison raised a KdhError.
+    allow_rules : bool
+        Let the planner load the task's own rule files.
+
+    Returns
+    -------
+    list of dict or None
+    """
     from kdh_kb.documents.optimize import compare_rows
 
     try:

@@ -12,6 +12,13 @@ SHORT = {"gauss": "gauss", "paper": "paper", "printed": "printed", "positive": "
 
 
 def register(sub):
+    """Add ``readings`` (``task``, ``--json``, ``--allow-rules``) to the command parsers.
+
+    Parameters
+    ----------
+    sub : argparse._SubParsersAction
+        The sub-parsers of ``kdh-plan``.
+    """
     p = sub.add_parser("readings", help="plan once per reading of the paper's open steps, beside its result")
     p.add_argument("task", help="task file (or the name of a bundled task, e.g. peg_in_hole)")
     p.add_argument("--json", action="store_true", help="print the JSON document")
@@ -20,7 +27,20 @@ def register(sub):
 
 
 def table_lines(doc, unit=""):
-    """The readings table as text lines (the README and docs/planner.md show it)."""
+    """The readings table as text lines (the README and docs/planner.md show it).
+
+    Parameters
+    ----------
+    doc : dict
+        The readings document (``rows``, ``paper``, ``closest``).
+    unit : str
+        The force unit, for the closing line.
+
+    Returns
+    -------
+    list of str
+        Header, one line per row, the paper's line and (for ndim 3) the rows nearest the paper.
+    """
     head = (f"{'#':>2} {'frames':6} {'Rule 5 test':11} {'psi_max':13} {'range force':13} {'fails (s.7)':14} "
             f"{'lambda':22} {'I_psi':14} {'Psi':>7} {'Omega':>7} {'margin':>7} {'holds':5} {'d(lambda)':>9}")
     out = [head]
@@ -48,6 +68,18 @@ def table_lines(doc, unit=""):
 
 
 def run_readings(args):
+    """``kdh-plan readings``: the readings table (or the document).
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        ``task``, ``json``, ``allow_rules``.
+
+    Returns
+    -------
+    int
+        0 when at least one reading found a plan, else 1.
+    """
     task = load_task(find_task(args.task))
     doc = readings_document(task, allow_rules=args.allow_rules)
     if args.json:

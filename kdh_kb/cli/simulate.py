@@ -24,6 +24,14 @@ from kdh_kb.resources import find_task
 
 
 def register(sub):
+    """Add ``simulate`` (``task``, ``--json``, ``--csv``, ``--plot``, ``--planner``, ``--forces``,
+    ``--kinematics``) to the command parsers.
+
+    Parameters
+    ----------
+    sub : argparse._SubParsersAction
+        The sub-parsers of ``kdh-plan``.
+    """
     p = sub.add_parser("simulate", help="the task's motions: rolling fingertips, forces and torques at every step")
     p.add_argument("task", help="task file (or the name of a bundled task, e.g. peg_in_hole)")
     p.add_argument("--json", action="store_true", help="print the JSON document (contract + steps + events)")
@@ -62,7 +70,19 @@ class CsvSteps:
         self._w.writerow(csv_header(self.head))
 
     def append(self, s):
-        """One step's row."""
+        """Write one step's row (steps.csv is opened with its header at the first step).
+
+        Parameters
+        ----------
+        s : dict
+            A step record: pose, per-contact joint angles, surface parameters, forces, torques, margins,
+            residuals, condition, and lambda (forces, torques, margins and lambda may be None: empty cells).
+
+        Raises
+        ------
+        KdhError
+            When steps.csv cannot be written.
+        """
         if self._fh is None:
             self._open()
         pose = s["object_pose"]
@@ -79,7 +99,18 @@ class CsvSteps:
         self._w.writerow([_cell(v) for v in row])
 
     def close(self, events):
-        """steps.csv closed, events.csv written; the two paths."""
+        """steps.csv closed, events.csv written; the two paths.
+
+        Parameters
+        ----------
+        events : list of dict
+            The run's events, one row each.
+
+        Returns
+        -------
+        list of Path
+            steps.csv and events.csv.
+        """
         if self._fh is None:
             self._open()
         self._fh.close()
@@ -93,7 +124,19 @@ class CsvSteps:
 
 
 def csv_header(head):
-    """The columns of steps.csv, with their units."""
+    """The columns of steps.csv, with their units.
+
+    Parameters
+    ----------
+    head : dict
+        The contract keys ``units``, ``fingers``, ``contacts`` and ``ndim``.
+
+    Returns
+    -------
+    list of str
+        Step, time, object pose, then per finger its joint angles, surface parameters, contact force,
+        torques, margin, residuals and condition, then lambda.
+    """
     u = head["units"]
     L, F, M, ang = (f" [{u[k]}]" for k in ("length", "force", "moment", "angle"))
     cols = ["step", "t [s]", "move", f"x{L}", f"y{L}", f"z{L}", f"rot_x{ang}", f"rot_y{ang}", f"rot_z{ang}"]
@@ -110,7 +153,18 @@ def csv_header(head):
 
 
 def write_csv(doc, outdir):
-    """steps.csv and events.csv of a whole document into ``outdir``; returns the two paths."""
+    """steps.csv and events.csv of a whole document into ``outdir``; returns the two paths.
+
+    Parameters
+    ----------
+    doc : dict
+        A simulate document with its ``steps`` and ``events``.
+    outdir : str or Path
+
+    Returns
+    -------
+    list of Path
+    """
     out = CsvSteps(doc, outdir)
     for s in doc["steps"]:
         out.append(s)
@@ -126,11 +180,39 @@ def _cell(v):
 
 
 def csv_head(task):
-    """The contract keys the CSV columns come from, known before the run."""
+    """The contract keys the CSV columns come from, known before the run.
+
+    Parameters
+    ----------
+    task : Task
+
+    Returns
+    -------
+    dict
+        The base document with ``fingers`` (each contact's finger).
+    """
     return dict(base_document(task), fingers=[c.finger for c in task.grasp.contacts])
 
 
 def run_simulate(args):
+    """``kdh-plan simulate``: run the task's motions; steps to the JSON document, CSV files or pictures.
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        ``task``, ``json``, ``csv``, ``plot``, ``planner``, ``forces``, ``kinematics``.
+
+    Returns
+    -------
+    int
+        0 when the run succeeded (every move to its end, every insertion, feasible forces at every step
+        where they were computed), else 1 (the verdict printed).
+
+    Raises
+    ------
+    KdhError
+        When the CSV files cannot be written.
+    """
     task = load_task(find_task(args.task))
     # the steps go out as they are made (memory flat in their number), except for --plot, which draws them all
     steps = [] if args.plot else StepSpool() if args.json else NoSteps()
@@ -156,7 +238,14 @@ def run_simulate(args):
 
 
 def print_report(task, doc):
-    """The run in a few lines: steps and time, how each move ended, residuals and margin, events, verdict."""
+    """The run in a few lines: steps and time, how each move ended, residuals and margin, events, verdict.
+
+    Parameters
+    ----------
+    task : Task
+    doc : dict
+        The simulate document.
+    """
     sm = doc["summary"]
     print(f"task {task.name}: {sm['steps']} steps in {sm['time_total']:.3g} s "
           f"({1e3 * sm['time_per_step']:.3g} ms/step; kinematics {doc['kinematics']}, forces {doc['force_method']})")

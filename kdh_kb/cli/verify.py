@@ -24,6 +24,14 @@ def _positive(text):
 
 
 def register(sub):
+    """Add ``verify`` (``task``, ``--method``, ``--lambda``, ``--vertices``, ``--duration``, ``--friction-scale``,
+    ``--gravity``, ``--allow-rules``, ``--json``, ``--plot``, ``--save-model``) to the command parsers.
+
+    Parameters
+    ----------
+    sub : argparse._SubParsersAction
+        The sub-parsers of ``kdh-plan``.
+    """
     p = sub.add_parser("verify", help="check the planned grip in MuJoCo, vertex by vertex (needs the physics extra)")
     p.add_argument("task", help="task file (or the name of a bundled task, e.g. peg_in_hole)")
     p.add_argument("--method", choices=METHODS, default="optimize",
@@ -49,6 +57,25 @@ def register(sub):
 
 
 def run_verify(args):
+    """``kdh-plan verify``: the planned grip in MuJoCo; the report (or the document), the scene and pictures.
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        ``task``, ``method``, ``lam``, ``vertices``, ``duration``, ``friction_scale``, ``gravity``,
+        ``allow_rules``, ``json``, ``plot``, ``save_model``.
+
+    Returns
+    -------
+    int
+        0 when every checked vertex held, 1 when one did not or the method found no forces.
+
+    Raises
+    ------
+    KdhError
+        When ``--save-model`` names the task file or cannot be written, or ``--plot`` cannot be written
+        (and the errors of :func:`kdh_kb.documents.verify.verify`).
+    """
     task = load_task(find_task(args.task))
     overrides = {"friction_scale": args.friction_scale, "gravity": True if args.gravity else None}
     doc, check = verify(task, method=args.method, lam=args.lam, vertices=args.vertices, duration=args.duration,
@@ -86,6 +113,16 @@ def _contact_line(r, F, L):
 
 
 def print_report(task, doc, out=None):
+    """The check in lines: lambda, each vertex's verdict, drift and per-contact forces, the summary, the verdict.
+
+    Parameters
+    ----------
+    task : Task
+    doc : dict
+        The verify document.
+    out : writable text stream or None
+        Where to print (None: stdout).
+    """
     out = out or sys.stdout
     L, F = task.units.length, task.units.force
     best = "" if doc["planned_success"] else " (best attempt)"
