@@ -59,7 +59,7 @@ def contact_entry(grasp, c, index):
     -------
     dict
         ``position`` (3,) and ``rotation`` (3, 3) are r_oi_o and A_oi_o; ``tau_min``/``tau_max`` are
-        the finger's joint limits, empty arrays without a hand or finger.
+        the finger's joint torque limits, empty arrays without a hand or finger.
     """
     if grasp.hand is not None and c.finger is not None:
         f = grasp.hand.finger(c.finger)

@@ -34,9 +34,9 @@ def quality(grasp, F, tau):
     Returns
     -------
     dict
-        ``worst_cone_margin`` (force units), ``largest_normal_force`` (the largest -f_z) and
-        ``largest_torque_ratio`` (|tau| over the limit on its side, unlimited joints 0; None without
-        joints).
+        ``worst_cone_margin`` (a torsion margin is a moment), ``largest_normal_force`` (the largest
+        -f_z) and ``largest_torque_ratio`` (|tau| over the limit on its side, unlimited joints 0; None
+        without joints).
     """
     worst = np.inf
     for c, sl in zip(grasp.contacts, grasp.slices):

@@ -248,8 +248,8 @@ def sweep_from_data(data, path, lines):
     Raises
     ------
     TaskError
-        On a schema breach, a key swept twice, grid/random keys mixed, an empty range, too many jobs, or
-        a ``summary.threshold`` that is not a swept key.
+        On a schema breach, a key swept twice, grid and random keys mixed, random without ``samples``, a
+        range with low > high, too many jobs, or a ``summary.threshold`` that is not a swept key.
     """
     validate_sweep(data, str(path) if path else "<sweep>", lines)
     bases = data["base"] if isinstance(data["base"], list) else [data["base"]]
