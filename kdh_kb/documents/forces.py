@@ -210,27 +210,17 @@ def jamming_points(model, res):
 
 
 def forces_document(task, vertices="hull"):
-    """The JSON document of ``kdh-plan forces`` (the contract, with the simulated force area); W is None
-    when the simulator found no balance at some step (``success`` false, the reason names the state).
+    """The ``kdh-plan forces`` document and the wrench cloud; the force area: its hull's or its box's vertices.
 
     Parameters
     ----------
     task : Task
-    vertices : str
-        ``hull``: the force area is the wrench cloud's extreme rows; otherwise the vertices of its
-        bounding box.
+    vertices : {"hull", "box"}
 
     Returns
     -------
-    doc : dict
-    W : (n, 6) array or None
-        The simulated wrench cloud (object frame, at the CoM).
-
-    Raises
-    ------
-    KdhError
-        When the simulator produced non-finite wrenches (and the errors of :func:`sweep_of`).
-    """
+    tuple of (dict, (n, 6) array or None)
+        The document and W (object frame, at the CoM); W is None when the simulator found no balance."""
     from kdh_kb.peg.modes import NoBalanceError
 
     try:

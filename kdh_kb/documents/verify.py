@@ -80,38 +80,32 @@ def planned_forces(task, method="optimize", lam=None, allow_rules=False):
 
 def verify(task, method="optimize", lam=None, vertices="all", duration=None, settings=None, timing=None,
            tolerances=None, allow_rules=False, **settings_overrides):
-    """Check a task's planned grip in MuJoCo.  Returns (document, PhysicsCheck or None).
-
-    ``task``: a Task, a task file's path or a bundled task's name (``"peg_in_hole"``).
-
-    ``settings_overrides`` replace single SceneSettings fields (``friction_scale=0.5``, ``gravity=True``).
-    The document has the contract's keys plus ``method``, ``lambda``, ``success``, ``reason``, ``vertices``
-    (one entry per checked vertex: verdict, drift, forces planned vs simulated per contact), ``summary``.
+    """Check a task's planned grip in MuJoCo, vertex by vertex.
 
     Parameters
     ----------
     task : Task, str or Path
+        A Task, a task file's path or a bundled task's name (``"peg_in_hole"``).
     method : str
         One of ``METHODS``.
     lam : (ndim,) array_like or None
         A given internal force instead of a method.
     vertices : str
-        ``all``, ``K`` (the K most critical distinct vertices) or ``i,j,...`` (0-based force-area
-        indices).
+        ``all``, ``K`` (the K most critical distinct vertices) or ``i,j,...`` (0-based force-area indices).
     duration : float or None
         Seconds of each vertex check (more than the squeeze and load ramps); None: ``timing``'s.
-    settings : SceneSettings or None
-    timing : Timing or None
-    tolerances : Tolerances or None
-        The verdict thresholds.
+    settings, timing, tolerances : SceneSettings, Timing, Tolerances or None
+        The scene, the phases of a check and the verdict thresholds (None: their defaults).
     allow_rules : bool
         Let the planner load the task's own rule files.
     **settings_overrides
-        SceneSettings fields to replace.
+        Single SceneSettings fields to replace (``friction_scale=0.5``, ``gravity=True``).
 
     Returns
     -------
     doc : dict
+        The contract plus ``method``, ``lambda``, ``success``, ``reason``, ``vertices`` (per checked
+        vertex: verdict, drift, forces planned vs simulated per contact), ``summary``.
     check : PhysicsCheck or None
         None when the method found no contact forces (nothing was simulated).
 
