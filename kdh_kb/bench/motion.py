@@ -266,7 +266,7 @@ def simulate_peak_rss(task_path, fmt, workdir):
     peak_mb : float
         The child's peak RSS in MB.
     steps : int
-        The steps it wrote.
+        The run's steps (from the document's summary, or the rows of steps.csv).
 
     Raises
     ------

@@ -220,7 +220,8 @@ def load_sweep_text(text, path=None):
     Raises
     ------
     TaskError
-        Located at the file, key and line of the first breach.
+        When the text is not YAML or not a mapping, listing every schema breach with its line, or at the
+        key and line of the first cross-key breach.
     """
     source = str(path) if path else "<sweep>"
     data, lines = load_yaml_with_lines(text, source)
