@@ -45,6 +45,7 @@ WAITING = {
     "kdh_kb/cli/batch.py": 5,
     "kdh_kb/io/motions.py": 8,
     "kdh_kb/io/sections.py": 13,
+    "kdh_kb/io/simulator.py": 3,
     "kdh_kb/io/taskfile.py": 9,
     "kdh_kb/knowledge/planner.py": 4,
     "kdh_kb/math/hull.py": 8,

@@ -88,21 +88,6 @@ def simulator_section(sim, obj, tolerances, per_angle, ctx):
 
     ``obj``: the ObjectSection (a cylinder gives the peg's radius and tip), ``tolerances``: the
     Tolerances section (only x, z and phi_y may be non-zero: the model is planar).
-
-    Parameters
-    ----------
-    sim : dict
-        The schema-validated ``simulator`` mapping (task units, the chamfer angle in task angle units).
-    obj : ObjectSection
-    tolerances : Tolerances
-    per_angle : float
-        Radians per task angle unit.
-    ctx : object
-        Error helper: ``ctx.fail(message, key_path)`` raises a located TaskError.
-
-    Returns
-    -------
-    SimulatorSection
     """
     if obj.shape != "cylinder" and ("peg_radius" not in sim or "tip" not in sim):
         ctx.fail(f"the peg simulator needs a cylinder object (got {obj.shape!r}) or both "
@@ -126,24 +111,7 @@ def simulator_section(sim, obj, tolerances, per_angle, ctx):
 
 def peg_model(sim, obj, per_angle, ctx):
     """The PegHole of the section: the peg from the cylinder object (or ``peg_radius`` and ``tip``), the hole,
-    its chamfer, friction and the compliance's stiffness and centre.
-
-    Parameters
-    ----------
-    sim : dict
-        The ``simulator`` mapping; ``tolerance_pivot`` ``tip`` (default), ``com`` (z = 0) or a height.
-    obj : ObjectSection
-        A cylinder's ``radius`` and ``length`` give the peg's radius and tip (z = -length/2) unless
-        ``peg_radius`` and ``tip`` are given.
-    per_angle : float
-        Radians per task angle unit (the chamfer's angle).
-    ctx : object
-        Error helper: ``ctx.fail(message, key_path)``; the model's own refusal is located at ``simulator``.
-
-    Returns
-    -------
-    PegHole
-    """
+    its chamfer, friction and the compliance's stiffness and centre."""
     r = float(sim.get("peg_radius", obj.radius or 0.0))
     z_tip = float(sim.get("tip", -(obj.length or 0.0) / 2))
     pivot = sim.get("tolerance_pivot", "tip")
@@ -160,22 +128,7 @@ def peg_model(sim, obj, per_angle, ctx):
 
 
 def tolerance_sweep(sim, tolerances, per_angle):
-    """The Sweep: ranges of x, z, phi_y; sampling steps (``sampling``, else half the range); the depths.
-
-    Parameters
-    ----------
-    sim : dict
-        The ``simulator`` mapping: ``depth`` (start, end, step), optional ``sampling`` and ``stop_force``
-        (default infinite).
-    tolerances : Tolerances
-    per_angle : float
-        Radians per task angle unit (phi_y's range and step are turned into radians).
-
-    Returns
-    -------
-    Sweep
-        The depths run from start to end inclusive.
-    """
+    """The Sweep: ranges of x, z, phi_y; sampling steps (``sampling``, else half the range); the depths."""
     d = sim["depth"]
     depths = np.arange(d["start"], d["end"] + 1e-9 * d["step"], d["step"])
     ranges = {key: tuple(float(v) for v in tolerances.range_of(key)) for key in SAMPLED}
