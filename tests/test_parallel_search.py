@@ -160,3 +160,48 @@ def test_stalled_starts_and_the_gap_are_counted_against_the_exact_optimum():
     assert out["gap"] == pytest.approx(opt - out["value"]) and out["gap"] >= -1e-9
     assert out["value"] == pytest.approx(margin_values(A_s, b_s, out["x"][None, :])[0], rel=1e-12)
     assert 0 <= out["stalled"] <= out["starts"] == 32
+
+
+def test_a_small_search_with_no_worker_count_stays_in_this_process(monkeypatch):
+    A, b, s = peg_rows()
+    kw = dict(center=np.zeros(3), half_width=3000.0, starts=16, seed=5, max_iter=2000)
+    assert parallel_search.search_size(16, scaled_rows(A, b, s)[0].shape) < parallel_search.IN_PROCESS_BELOW
+    here = parallel_hooke_jeeves(A, b, s, **kw)
+    kept_pool = parallel_hooke_jeeves(A, b, s, pool=parallel_search.process_pool(2), **kw)
+    asked = parallel_hooke_jeeves(A, b, s, workers=2, **kw)
+    monkeypatch.setattr(parallel_search, "IN_PROCESS_BELOW", 16 * 36 * 3)      # the same search, no longer small
+    large = parallel_hooke_jeeves(A, b, s, pool=parallel_search.process_pool(2), **kw)
+    close_pools()
+    assert (here["backend"], here["workers"]) == ("serial", 1) and kept_pool["backend"] == "serial"
+    assert (asked["backend"], asked["workers"]) == ("processes", 2)
+    assert (large["backend"], large["workers"]) == ("processes", 2)          # the kept pool's size
+    for other in (kept_pool, asked, large):
+        assert np.array_equal(other["x"], here["x"]) and other["values"] == here["values"]
+
+
+class _LostActor:
+    """An actor whose worker has died: every call fails as a lost connection does."""
+
+    class _Call:
+        def result(self):
+            raise OSError("the worker holding the actor is gone")
+
+    def search(self, *args):
+        return self._Call()
+
+
+def test_a_chunk_whose_actor_is_lost_is_searched_again_as_a_task(monkeypatch):
+    distributed = pytest.importorskip("distributed", reason="Dask is in the dask extra")
+    A, b, s = peg_rows()
+    kw = dict(center=np.zeros(3), half_width=3000.0, starts=16, seed=5, max_iter=2000)
+    one = parallel_hooke_jeeves(A, b, s, workers=1, **kw)
+    with distributed.Client(n_workers=2, threads_per_worker=1, processes=False, dashboard_address=None) as client:
+        kept = parallel_hooke_jeeves(A, b, s, client=client, **kw)
+        first = sorted(client.scheduler_info()["workers"])[0]
+        assert type(parallel_search._ACTORS[(client.id, first)]).__name__ == "Actor"     # made once, kept
+        monkeypatch.setitem(parallel_search._ACTORS, (client.id, first), _LostActor())
+        again = parallel_hooke_jeeves(A, b, s, client=client, **kw)
+        assert (client.id, first) not in parallel_search._ACTORS                    # dropped: made anew next time
+    for dask in (kept, again):
+        assert dask["backend"] == "dask" and dask["workers"] == 2
+        assert np.array_equal(one["x"], dask["x"]) and one["values"] == dask["values"]

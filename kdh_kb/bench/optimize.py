@@ -211,9 +211,10 @@ def remedies_gap(problems, seed=2):
 @bench_case("hooke-jeeves-gap")
 def bench_hooke_jeeves_gap(quick=False):
     """Hooke-Jeeves (the paper's method) against the exact LP on the peg and on random max-min problems: gap over
-    random starts, time, and the parallel multi-start search with 2 processes against the same starts in one process."""
+    random starts, time, and the parallel multi-start search with 2 warm worker processes against 1 on the same starts."""
     import time
 
+    from kdh_kb.bench.search import warm_pools_row
     from kdh_kb.io.taskfile import load_task
     from kdh_kb.optimization.constraints import (
         constraint_system,
@@ -225,7 +226,6 @@ def bench_hooke_jeeves_gap(quick=False):
     from kdh_kb.optimization.direct_search import active_scale
     from kdh_kb.optimization.hooke_jeeves import hooke_jeeves
     from kdh_kb.optimization.lp import margin_lp
-    from kdh_kb.optimization.parallel_search import parallel_hooke_jeeves
 
     task = load_task(find_task("peg_in_hole"))
     g, W = task.grasp, task.force_area.vertices
@@ -258,14 +258,5 @@ def bench_hooke_jeeves_gap(quick=False):
     rows += remedies_gap(20 if quick else 100)
     s = row_scales(A, b, "geometric")
     center, R = np.zeros(A.shape[1]), active_scale(A, b, {"grasp": g, "cs": cs})
-    n = 8 if quick else 32
-    t0 = time.perf_counter()
-    one = parallel_hooke_jeeves(A, b, s, center=center, half_width=R, starts=n, workers=1)
-    t_one = time.perf_counter() - t0
-    t0 = time.perf_counter()
-    two = parallel_hooke_jeeves(A, b, s, center=center, half_width=R, starts=n, workers=2)
-    t_two = time.perf_counter() - t0
-    rows.append({"what": f"parallel Hooke-Jeeves, {one['starts']} starts in {one['regions']} regions, 2 processes "
-                         f"(vs 1; same answer: {one['value'] == two['value']})", "value": t_two * 1e3, "unit": "ms",
-                 "baseline": t_one * 1e3, "baseline_what": "one process", "ratio": t_one / t_two})
+    rows.append(warm_pools_row(A, b, s, center, R, 8 if quick else 32, 1 if quick else 3))
     return rows

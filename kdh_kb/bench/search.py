@@ -128,6 +128,51 @@ def _backends(client, skipped, A, b, s, R, n, rounds, label="peg", max_iter=5000
     return rows
 
 
+def warm_pools_row(A, b, s, center, R, n, rounds):
+    """2 warm worker processes against 1 warm worker process on the same n starts: one bench row.
+
+    Both pools are started, and their workers' imports done, by a search of one start before the clock
+    runs, so the row times the searches and the hand-off, not the start of the processes.
+
+    Parameters
+    ----------
+    A : (r, n_lambda) array
+        The margin rows.
+    b : (r,) array
+        Their right-hand sides.
+    s : (r,) array
+        Their scales.
+    center : (n_lambda,) array
+        The centre of the search box.
+    R : float
+        The half-width of the search box.
+    n : int
+        The number of starts.
+    rounds : int
+        Rounds of the interleaved timing (the best is kept).
+
+    Returns
+    -------
+    dict
+        The bench row (what, value and baseline in ms, ratio).
+    """
+    from kdh_kb.optimization.parallel_search import close_pools, parallel_hooke_jeeves, process_pool
+
+    def search(workers, starts=n, budget=5000):
+        return lambda: parallel_hooke_jeeves(A, b, s, center=center, half_width=R, starts=starts, max_iter=budget,
+                                             workers=workers, pool=process_pool(workers))
+
+    try:
+        t, out = _interleaved({w: search(w) for w in (1, 2)}, {w: search(w, 1, 1) for w in (1, 2)}, rounds)
+    finally:
+        close_pools()
+    one, two = out[1], out[2]
+    return {"what": f"parallel Hooke-Jeeves, {one['starts']} starts in {one['regions']} regions, 2 warm worker "
+                    f"processes (vs 1 warm worker process; same answer: {one['value'] == two['value']})",
+            "value": t[2] * 1e3, "unit": "ms", "baseline": t[1] * 1e3, "baseline_what": "1 warm worker process",
+            "ratio": t[1] / t[2]}
+
+
 def _approach_table(quick):
     """The best of 16 ... 1024 seeded starts against the LP optimum (each set holds the smaller ones)."""
     from kdh_kb.optimization.lp import margin_lp

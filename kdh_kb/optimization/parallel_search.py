@@ -29,6 +29,10 @@ MAX_SPLIT_AXES = 4
 STALL_RTOL = 1e-6     # a start ending this far (relative) below the exact optimum has stalled
 BACKENDS = ("serial", "processes", "dask")
 SCATTER_BYTES = 1 << 20   # rows larger than this go to the Dask workers once; smaller ones ride with the tasks
+# with the worker count not set, searches of fewer multiply-adds per evaluation round (starts * rows * ndim,
+# search_size) than this stay in this process: on the peg (36 rows, ndim 3) 2 worker processes overtook the
+# search in this process between 32 and 64 starts (kdh-plan bench --case parallel-search, "in this process")
+IN_PROCESS_BELOW = 64 * 36 * 3
 
 
 def regions(center, half_width, ndim):
@@ -124,16 +128,142 @@ def _run_chunks(chunks, args, backend, workers, client, pool):
         for fut in as_completed(futures):
             yield from fut.result()
     elif backend == "dask":
-        from distributed import as_completed
-
-        A_s, b_s = args[0], args[1]
-        if A_s.nbytes + b_s.nbytes > SCATTER_BYTES:      # sent once to every worker, not with every task
-            A_s, b_s = client.scatter([A_s, b_s], broadcast=True, hash=False)   # fresh keys per search
-        futures = [client.submit(search_chunk, A_s, b_s, chunk, *args[2:], pure=False) for chunk in chunks]
-        for fut in as_completed(futures):
-            yield from fut.result()
+        yield from _dask_chunks(chunks, args, client)
     else:
         raise ValueError(f"backend must be one of {BACKENDS}, got {backend!r}")
+
+
+def search_size(starts, rows_shape):
+    """The multiply-adds of one evaluation of every start: ``starts * rows * ndim`` (the rows of scale > 0).
+
+    Parameters
+    ----------
+    starts : int
+        The number of start points.
+    rows_shape : tuple of int
+        ``(rows, ndim)``, the shape of the scaled rows ``A_s``.
+
+    Returns
+    -------
+    int
+        The size that :data:`IN_PROCESS_BELOW` is compared with.
+
+    >>> search_size(32, (36, 3))
+    3456
+    """
+    return int(starts) * int(rows_shape[0]) * int(rows_shape[1])
+
+
+def default_backend(starts, rows_shape, workers, pool, client):
+    """Where a search goes when the caller named no backend.
+
+    A client means Dask; ``workers=1`` means this process; ``workers > 1`` means the process pool.  With
+    ``workers`` not set, a search smaller than :data:`IN_PROCESS_BELOW` stays in this process (handing it
+    to worker processes costs more than it saves, a kept pool or not) and a larger one goes to the pool.
+
+    Parameters
+    ----------
+    starts : int
+        The number of start points.
+    rows_shape : tuple of int
+        ``(rows, ndim)`` of the scaled rows.
+    workers : int or None
+        The worker count the caller asked for, None when not set.
+    pool : concurrent.futures.Executor or None
+        An open pool the caller passed.
+    client : distributed.Client or None
+        A Dask client the caller passed.
+
+    Returns
+    -------
+    str
+        ``"dask"``, ``"processes"`` or ``"serial"``.
+
+    >>> default_backend(8, (36, 3), None, None, None), default_backend(8, (36, 3), 2, None, None)
+    ('serial', 'processes')
+    """
+    if client is not None:
+        return "dask"
+    if workers is None:
+        return "serial" if search_size(starts, rows_shape) < IN_PROCESS_BELOW else "processes"
+    return "processes" if workers > 1 else "serial"
+
+
+class ChunkSearcher:
+    """A Dask actor on one worker that searches the chunks it is sent (:func:`search_chunk`).
+
+    A call on an actor goes from the client straight to its worker and back; a task goes through the
+    scheduler, whose batched streams hold a message up to 10 ms behind the one before: on a search of
+    milliseconds that is most of the time (``kdh-plan bench --case parallel-search``).
+    """
+
+    def search(self, A_s, b_s, chunk, step, tol, max_iter):
+        """:func:`search_chunk` on this worker.
+
+        Parameters
+        ----------
+        A_s : (r, n) array
+            The scaled margin rows.
+        b_s : (r,) array
+            Their scaled right-hand sides.
+        chunk : list of (int, (m, n) array)
+            The cells of the chunk: index and start points.
+        step : float or (n,) array
+            The initial step.
+        tol : float
+            The step tolerance.
+        max_iter : int
+            The budget of exploratory moves per start.
+
+        Returns
+        -------
+        list of tuple
+            Per cell, as :func:`search_chunk`.
+        """
+        return search_chunk(A_s, b_s, chunk, step, tol, max_iter)
+
+
+_ACTORS: dict = {}     # (client id, worker address) -> a ChunkSearcher actor, kept while the client lives
+
+
+def _searchers(client, n):
+    """n ChunkSearcher actors on the client's workers (round robin), made on first use and kept."""
+    workers = sorted(client.scheduler_info()["workers"])
+    out = []
+    for j in range(n):
+        key = (client.id, workers[j % len(workers)])
+        if key not in _ACTORS:
+            _ACTORS[key] = client.submit(ChunkSearcher, actor=True, workers=[key[1]], allow_other_workers=False,
+                                         pure=False).result()
+        out.append((key, _ACTORS[key]))
+    return out
+
+
+def _dask_chunks(chunks, args, client):
+    """Yield the per-cell results of every chunk searched on the Dask workers, as they arrive.
+
+    Small rows ride with the calls to the kept actors, one per worker; a chunk whose actor is lost (its
+    worker died) is searched again as a task, which the scheduler gives to a worker that lives.  Rows
+    larger than :data:`SCATTER_BYTES` are sent once to every worker and searched as tasks.
+    """
+    from distributed import as_completed
+
+    A_s, b_s = args[0], args[1]
+    if A_s.nbytes + b_s.nbytes > SCATTER_BYTES:      # sent once to every worker, not with every task
+        A_s, b_s = client.scatter([A_s, b_s], broadcast=True, hash=False)   # fresh keys per search
+        futures = [client.submit(search_chunk, A_s, b_s, chunk, *args[2:], pure=False) for chunk in chunks]
+        for _, result in as_completed(futures, with_results=True):
+            yield from result
+        return
+    calls = [(chunk, key, actor.search(A_s, b_s, chunk, *args[2:]))
+             for chunk, (key, actor) in zip(chunks, _searchers(client, len(chunks)))]
+    for chunk, key, call in calls:
+        try:
+            result = call.result()
+        except Exception:          # the actor's worker is gone (any other error comes back from the task)
+            _ACTORS.pop(key, None)
+            result = client.submit(search_chunk, A_s, b_s, chunk, *args[2:], pure=False).result()
+        yield from result
 
 
 def parallel_hooke_jeeves(A, b, s, *, center, half_width, starts=8, workers=None, seed=0, step=None, tol=None,
@@ -150,8 +280,9 @@ def parallel_hooke_jeeves(A, b, s, *, center, half_width, starts=8, workers=None
     seed : the start points' seed (the answer is the same for every backend and number of workers)
     step, tol, max_iter : as for Hooke-Jeeves (default R/4 and 1e-9 R with R = max(half_width))
     pool : an open ``concurrent.futures`` executor to use
-    backend : ``serial`` | ``processes`` | ``dask`` (default: ``dask`` with a client, ``serial`` with
-        ``workers=1``, else ``processes``, ``min(cells, cpu count)`` of them unless ``workers`` says)
+    backend : ``serial`` | ``processes`` | ``dask`` (default: :func:`default_backend`: ``dask`` with a client,
+        ``serial`` with ``workers=1`` or, ``workers`` not set, below :data:`IN_PROCESS_BELOW`, else
+        ``processes``, ``min(cells, cpu count)`` of them unless ``workers`` says)
     client : a ``distributed.Client`` for the ``dask`` backend
     optimum : the exact optimum (e.g. the LP's), to count stalled starts and report the gap
 
@@ -167,16 +298,15 @@ def parallel_hooke_jeeves(A, b, s, *, center, half_width, starts=8, workers=None
     R = float(np.max(half_width))
     step = R / 4 if step is None else step
     tol = 1e-9 * max(R, 1.0) if tol is None else tol
+    A_s, b_s = scaled_rows(A, b, s)
     if backend is None:
-        backend = ("dask" if client is not None
-                   else "processes" if pool is not None or workers is None or workers > 1 else "serial")
-    if backend == "processes" and pool is None:
-        workers = workers or min(len(cells), os.cpu_count() or 1)
+        backend = default_backend(sum(len(X) for X in X0s), A_s.shape, workers, pool, client)
+    if backend == "processes":         # a kept pool of its own size gets that many chunks
+        workers = workers or getattr(pool, "_max_workers", None) or min(len(cells), os.cpu_count() or 1)
     if backend == "dask":
         workers = workers or max(1, len(client.scheduler_info().get("workers", {})))
     workers = workers or 1
     n_chunks = 1 if backend == "serial" else min(len(cells), workers)
-    A_s, b_s = scaled_rows(A, b, s)
     chunks = _chunks(list(enumerate(X0s)), n_chunks)
     out = _reduce(_run_chunks(chunks, (A_s, b_s, step, tol, max_iter), backend, workers, client, pool),
                   len(cells), optimum)
