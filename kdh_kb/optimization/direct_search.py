@@ -104,7 +104,8 @@ def search(solver, A, b, s, ctx, R, optimum=None):
         out = parallel_hooke_jeeves(A, b, s, center=np.zeros(A.shape[1]), half_width=R,
                                     starts=int(opts.get("starts", 8)), workers=opts.get("workers"),
                                     seed=int(opts.get("seed", 0)), step=step, tol=tol, max_iter=max_iter,
-                                    pool=ctx.get("pool"), client=opts.get("client"), optimum=optimum)
+                                    pool=ctx.get("pool"), client=opts.get("client"), optimum=optimum,
+                                    kernel=opts.get("kernel") or "numpy")
         lam, value, iters = out.pop("x"), out.pop("value"), out.pop("iterations")
         details.update(out)
     n = int(opts.get("restarts", 0) or 0)

@@ -23,6 +23,7 @@ import os
 
 import numpy as np
 
+from kdh_kb.errors import KdhError
 from kdh_kb.optimization.hooke_jeeves_batch import MarginRows, hooke_jeeves_many, scaled_rows
 
 MAX_SPLIT_AXES = 4
@@ -66,11 +67,39 @@ def region_starts(cells, starts, seed):
             for stream, (lo, hi) in zip(streams, cells)]
 
 
-def search_chunk(A_s, b_s, chunk, step, tol, max_iter):
-    """Search the cells of one chunk ``[(cell index, starts (m, n)), ...]``, all their starts in one vectorised
-    call; per cell (index, end values (m,), best x (n,), iterations, evaluations, starts out of budget)."""
+def search_chunk(A_s, b_s, chunk, step, tol, max_iter, kernel="numpy"):
+    """Search the cells of one chunk, all their starts in one call of the chosen kernel.
+
+    Parameters
+    ----------
+    A_s : (r, n) array
+        The scaled margin rows.
+    b_s : (r,) array
+        Their scaled right-hand sides.
+    chunk : list of (int, (m, n) array)
+        The cells of the chunk: cell index and start points.
+    step : float or (n,) array
+        The initial step.
+    tol : float
+        The step tolerance.
+    max_iter : int
+        The budget of exploratory moves per start.
+    kernel : {"numpy", "numba"}
+        The vectorised numpy search (:func:`hooke_jeeves_many`) or the compiled one
+        (:func:`kdh_kb.optimization.hooke_jeeves_kernel.hooke_jeeves_compiled`): the same end points.
+
+    Returns
+    -------
+    list of tuple
+        Per cell: (index, end values (m,), best x (n,), iterations, evaluations, starts out of budget).
+    """
     X0 = np.concatenate([X for _, X in chunk])
-    r = hooke_jeeves_many(MarginRows(A_s, b_s), X0, step=step, tol=tol, max_iter=max_iter)
+    if kernel == "numba":
+        from kdh_kb.optimization.hooke_jeeves_kernel import hooke_jeeves_compiled
+
+        r = hooke_jeeves_compiled(A_s, b_s, X0, step=step, tol=tol, max_iter=max_iter)
+    else:
+        r = hooke_jeeves_many(MarginRows(A_s, b_s), X0, step=step, tol=tol, max_iter=max_iter)
     spent = np.array([reason == "iteration budget spent" for reason in r.reason])
     out, i = [], 0
     for index, X in chunk:
@@ -131,6 +160,34 @@ def _run_chunks(chunks, args, backend, workers, client, pool):
         yield from _dask_chunks(chunks, args, client)
     else:
         raise ValueError(f"backend must be one of {BACKENDS}, got {backend!r}")
+
+
+def check_kernel(kernel):
+    """The kernel's name, checked: one of ``KERNELS``, and ``numba`` only where numba is installed.
+
+    Parameters
+    ----------
+    kernel : str
+        ``"numpy"`` or ``"numba"``.
+
+    Returns
+    -------
+    str
+        The same name.
+
+    Raises
+    ------
+    KdhError
+        An unknown kernel, or ``numba`` without numba installed (what to install is said).
+    """
+    from kdh_kb.optimization.hooke_jeeves_kernel import KERNELS, available
+
+    if kernel not in KERNELS:
+        raise KdhError(f"the Hooke-Jeeves kernel must be one of {', '.join(KERNELS)}, got {kernel!r}")
+    if kernel == "numba" and not available():
+        raise KdhError('the compiled Hooke-Jeeves kernel needs numba: pip install "kdh_kb[fast]" (or use the '
+                       'numpy kernel: the same answers)')
+    return kernel
 
 
 def search_size(starts, rows_shape):
@@ -197,30 +254,20 @@ class ChunkSearcher:
     milliseconds that is most of the time (``kdh-plan bench --case parallel-search``).
     """
 
-    def search(self, A_s, b_s, chunk, step, tol, max_iter):
+    def search(self, *args):
         """:func:`search_chunk` on this worker.
 
         Parameters
         ----------
-        A_s : (r, n) array
-            The scaled margin rows.
-        b_s : (r,) array
-            Their scaled right-hand sides.
-        chunk : list of (int, (m, n) array)
-            The cells of the chunk: index and start points.
-        step : float or (n,) array
-            The initial step.
-        tol : float
-            The step tolerance.
-        max_iter : int
-            The budget of exploratory moves per start.
+        *args : tuple
+            The arguments of :func:`search_chunk`.
 
         Returns
         -------
         list of tuple
             Per cell, as :func:`search_chunk`.
         """
-        return search_chunk(A_s, b_s, chunk, step, tol, max_iter)
+        return search_chunk(*args)
 
 
 _ACTORS: dict = {}     # (client id, worker address) -> a ChunkSearcher actor, kept while the client lives
@@ -267,7 +314,7 @@ def _dask_chunks(chunks, args, client):
 
 
 def parallel_hooke_jeeves(A, b, s, *, center, half_width, starts=8, workers=None, seed=0, step=None, tol=None,
-                          max_iter=100000, pool=None, backend=None, client=None, optimum=None):
+                          max_iter=100000, pool=None, backend=None, client=None, optimum=None, kernel="numpy"):
     """Multi-start Hooke-Jeeves over the cells of a box, maximising d(lambda) = min_j (A_j lambda - b_j)/s_j.
 
     Parameters
@@ -285,6 +332,7 @@ def parallel_hooke_jeeves(A, b, s, *, center, half_width, starts=8, workers=None
         ``processes``, ``min(cells, cpu count)`` of them unless ``workers`` says)
     client : a ``distributed.Client`` for the ``dask`` backend
     optimum : the exact optimum (e.g. the LP's), to count stalled starts and report the gap
+    kernel : ``numpy`` (the vectorised search) | ``numba`` (compiled, the ``fast`` extra): the same answer
 
     Returns
     -------
@@ -308,9 +356,10 @@ def parallel_hooke_jeeves(A, b, s, *, center, half_width, starts=8, workers=None
     workers = workers or 1
     n_chunks = 1 if backend == "serial" else min(len(cells), workers)
     chunks = _chunks(list(enumerate(X0s)), n_chunks)
-    out = _reduce(_run_chunks(chunks, (A_s, b_s, step, tol, max_iter), backend, workers, client, pool),
+    out = _reduce(_run_chunks(chunks, (A_s, b_s, step, tol, max_iter, check_kernel(kernel)), backend, workers,
+                              client, pool),
                   len(cells), optimum)
-    out.update(regions=len(cells), starts=sum(len(X) for X in X0s), workers=workers, backend=backend)
+    out.update(regions=len(cells), starts=sum(len(X) for X in X0s), workers=workers, backend=backend, kernel=kernel)
     return out
 
 
