@@ -210,10 +210,18 @@ def remedies_gap(problems, seed=2):
 
 @bench_case("hooke-jeeves-gap")
 def bench_hooke_jeeves_gap(quick=False):
-    """Hooke-Jeeves (the paper's method) against the exact LP on the peg and on random max-min problems: gap over
-    random starts, time, and the parallel multi-start search with 2 warm worker processes against 1 on the same starts."""
-    import time
+    """Hooke-Jeeves against the exact LP (peg, random max-min problems), and 2 warm worker processes against 1.
 
+    Parameters
+    ----------
+    quick : bool
+        Fewer starts and problems.
+
+    Returns
+    -------
+    list of dict
+        The bench rows.
+    """
     from kdh_kb.bench.search import warm_pools_row
     from kdh_kb.io.taskfile import load_task
     from kdh_kb.optimization.constraints import (

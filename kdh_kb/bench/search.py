@@ -28,7 +28,22 @@ def _peg_rows():
 
 
 def random_max_min(seed, ndim=6, rows=60):
-    """A seeded max-min problem d(x) = min_j (a_j x - b_j)/|a_j| with a bounded optimum near the origin."""
+    """A seeded max-min problem d(x) = min_j (a_j x - b_j)/|a_j| with a bounded optimum near the origin.
+
+    Parameters
+    ----------
+    seed : int
+        The seed of the rows.
+    ndim : int
+        The number of unknowns.
+    rows : int
+        The number of rows.
+
+    Returns
+    -------
+    tuple of ((rows, ndim) array, (rows,) array, (rows,) array)
+        A, b and the scales |a_j|.
+    """
     rng = np.random.default_rng(seed)
     A = rng.normal(size=(rows, ndim))
     return A, rng.normal(size=rows) - 3.0, np.linalg.norm(A, axis=1)
@@ -58,6 +73,45 @@ def _vectorised_vs_serial(A, b, s, R, n, rounds):
     return {"what": f"peg: {n} starts, vectorised in one call (vs one after another; same end values: {same})",
             "value": t_many * 1e3, "unit": "ms", "baseline": t_serial * 1e3,
             "baseline_what": f"{n} serial Hooke-Jeeves runs", "ratio": t_serial / t_many}
+
+
+def _compiled_vs_vectorised(A, b, s, R, n, rounds):
+    """The compiled kernel against the vectorised numpy search on the same n starts, in this process."""
+    from kdh_kb.optimization.hooke_jeeves_batch import MarginRows, hooke_jeeves_many, scaled_rows
+    from kdh_kb.optimization.hooke_jeeves_kernel import hooke_jeeves_compiled
+
+    A_s, b_s = scaled_rows(A, b, s)
+    X0 = np.random.default_rng(0).uniform(-R, R, size=(n, A.shape[1]))
+    kw = dict(step=R / 4, tol=1e-9 * R, max_iter=5000)
+    hooke_jeeves_compiled(A_s, b_s, X0[:1], **kw)               # compiled (or loaded from the cache) first
+    t_many, many = _best_of(lambda: hooke_jeeves_many(MarginRows(A_s, b_s), X0, **kw), rounds)
+    t_comp, comp = _best_of(lambda: hooke_jeeves_compiled(A_s, b_s, X0, **kw), rounds + 2)
+    same = bool(np.array_equal(comp.x, many.x) and np.array_equal(comp.value, many.value))
+    return {"what": f"peg: {n} starts, the compiled (numba) kernel in one call (vs the vectorised numpy search; "
+                    f"the same end points, bit for bit: {same})",
+            "value": t_comp * 1e3, "unit": "ms", "baseline": t_many * 1e3, "baseline_what": "vectorised numpy",
+            "ratio": t_many / t_comp}
+
+
+def _here_or_processes(A, b, s, R, sizes, rounds):
+    """The search in this process against 2 warm worker processes for growing numbers of peg starts: where
+    the processes overtake (``IN_PROCESS_BELOW``, the default with no worker count, is set from it)."""
+    from kdh_kb.optimization.parallel_search import parallel_hooke_jeeves, process_pool, search_size
+
+    rows = []
+    for n in sizes:
+        def search(where, starts=n, budget=5000):
+            return lambda: parallel_hooke_jeeves(A, b, s, center=np.zeros(A.shape[1]), half_width=R, seed=0,
+                                                 starts=starts, max_iter=budget, **where)
+
+        where = {"here": dict(workers=1), 2: dict(pool=process_pool(2), workers=2)}
+        t, out = _interleaved({k: search(w) for k, w in where.items()},
+                              {k: search(w, starts=1, budget=1) for k, w in where.items()}, rounds)
+        size = search_size(out["here"]["starts"], np.shape(A[s > 0]))
+        rows.append({"what": f"peg: {n} starts (size {size}), 2 warm worker processes (vs this process)",
+                     "value": t[2] * 1e3, "unit": "ms", "baseline": t["here"] * 1e3,
+                     "baseline_what": "this process", "ratio": t["here"] / t[2]})
+    return rows
 
 
 def _where_the_time_goes(A, b, s, R, rounds):
@@ -101,16 +155,18 @@ def _interleaved(runs, warm, rounds):
     return best, out
 
 
-def _backends(client, skipped, A, b, s, R, n, rounds, label="peg", max_iter=5000, dask=True):
+def _backends(client, skipped, A, b, s, R, n, rounds, label="peg", max_iter=5000, dask=True, kernel="numpy"):
     """2 worker processes against 1, and a local Dask cluster of 2 processes against the 2-process pool, on
     the same n starts, the pools and the cluster warmed before the clock."""
     from kdh_kb.optimization.parallel_search import parallel_hooke_jeeves, process_pool
 
     def search(where, starts=n, budget=max_iter):
         return lambda: parallel_hooke_jeeves(A, b, s, center=np.zeros(A.shape[1]), half_width=R, seed=0,
-                                             starts=starts, max_iter=budget, **where)
+                                             starts=starts, max_iter=budget, kernel=kernel, **where)
 
     where = {1: dict(pool=process_pool(1), workers=1), 2: dict(pool=process_pool(2), workers=2)}
+    if kernel != "numpy":
+        label = f"{label}, {kernel} kernel"
     if dask and client is not None:
         where["dask"] = dict(client=client, workers=2)
     t, out = _interleaved({k: search(w) for k, w in where.items()},
@@ -136,12 +192,8 @@ def warm_pools_row(A, b, s, center, R, n, rounds):
 
     Parameters
     ----------
-    A : (r, n_lambda) array
-        The margin rows.
-    b : (r,) array
-        Their right-hand sides.
-    s : (r,) array
-        Their scales.
+    A, b, s : (r, n_lambda) array, (r,) array, (r,) array
+        The margin rows, their right-hand sides and their scales.
     center : (n_lambda,) array
         The centre of the search box.
     R : float
@@ -207,7 +259,19 @@ def _local_dask():
 def bench_parallel_search(quick=False):
     """Section 8's parallel Hooke-Jeeves: the vectorised search of many starts against serial runs, where its
     time goes, 2 worker processes against 1 and Dask against the process pool (on the peg and on a search
-    large enough for processes to pay), and the gap to the LP optimum as starts grow."""
+    large enough for processes to pay), and the gap to the LP optimum as starts grow.
+
+    Parameters
+    ----------
+    quick : bool
+        Fewer rounds and smaller searches.
+
+    Returns
+    -------
+    list of dict
+        The bench rows.
+    """
+    from kdh_kb.optimization.hooke_jeeves_kernel import available
     from kdh_kb.optimization.parallel_search import close_pools
 
     A, b, s = _peg_rows()
@@ -215,9 +279,18 @@ def bench_parallel_search(quick=False):
     R = float(np.max(np.abs(b) / np.where(norms > 0, norms, np.inf)))     # the farthest row plane: the box
     rounds = 1 if quick else 3
     rows = [_vectorised_vs_serial(A, b, s, R, 32, rounds)] + _where_the_time_goes(A, b, s, R, rounds)
+    compiled = available()
+    if compiled:
+        rows.append(_compiled_vs_vectorised(A, b, s, R, 32, rounds))
+    else:
+        rows.append({"what": 'compiled kernel: skipped (numba is not installed: pip install "kdh_kb[fast]")',
+                     "value": float("nan"), "unit": "-"})
+    rows += _here_or_processes(A, b, s, R, (32, 64) if quick else (32, 64, 128), rounds + 2)
     (client, cluster), skipped = _local_dask()
     try:
         rows += _backends(client, skipped, A, b, s, R, 32, rounds + 2)
+        if compiled:
+            rows += _backends(client, skipped, A, b, s, R, 32, rounds + 2, kernel="numba")
         rows += _backends(client, skipped, A, b, s, R, 128 if quick else 512, rounds, dask=False)  # where they pay
         rows += _backends(client, skipped, *random_max_min(11), 5.0, 128 if quick else 1024, 1, "random ndim 6",
                           max_iter=1000)

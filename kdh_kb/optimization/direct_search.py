@@ -30,7 +30,23 @@ POLISH_ROUNDS = 30       # box doublings of the exact polish
 
 
 def active_scale(A, b, ctx):
-    """The active scale R of the margin problem (see the module docstring); > 0."""
+    """The active scale R of the margin problem (see the module docstring).
+
+    Parameters
+    ----------
+    A : (r, n) array
+        The margin rows.
+    b : (r,) array
+        Their right-hand sides.
+    ctx : dict
+        The problem: ``grasp`` (its contacts' ``f_max``) and ``cs`` (the rows' labels).
+
+    Returns
+    -------
+    float
+        The distance from the origin to the farthest plane of the rows that bound the region on their own;
+        1.0 when there is none (R > 0 always).
+    """
     norms = np.linalg.norm(A, axis=1)
     bounded_by_forces = all(np.isfinite(c.f_max) for c in ctx["grasp"].contacts)
     rows = np.array([lab["kind"] == "friction" or not bounded_by_forces for lab in ctx["cs"].labels], bool)
@@ -40,7 +56,32 @@ def active_scale(A, b, ctx):
 
 
 def random_restarts(f, x, fx, step, tol, n, seed, max_iter):
-    """Up to n restarts of Hooke-Jeeves from better points found along random unit directions about x."""
+    """Up to n restarts of Hooke-Jeeves from better points found along random unit directions about x.
+
+    Parameters
+    ----------
+    f : callable
+        The margin, (ndim,) array -> float.
+    x : (ndim,) array
+        The end point of the search.
+    fx : float
+        f(x).
+    step : float
+        The first step length tried along the directions (halved down to tol).
+    tol : float
+        The step tolerance.
+    n : int
+        The most restarts.
+    seed : int
+        The seed of the directions.
+    max_iter : int
+        The budget of each restarted search.
+
+    Returns
+    -------
+    tuple of ((ndim,) array, float, dict)
+        The best point, its value, and the counts (``restarts``, ``iterations``, ``evaluations``).
+    """
     rng = np.random.default_rng(seed)
     used, iters, evals = 0, 0, 0
     while used < n:
@@ -65,7 +106,22 @@ def random_restarts(f, x, fx, step, tol, n, seed, max_iter):
 
 
 def exact_polish(A, b, s, x, half_width):
-    """The margin LP in a box about x, the box doubled while it binds; returns (lambda, value, rounds)."""
+    """The margin LP in a box about x, the box doubled while it binds.
+
+    Parameters
+    ----------
+    A, b, s : (r, ndim) array, (r,) array, (r,) array
+        The margin rows, their right-hand sides and their scales.
+    x : (ndim,) array
+        The centre of the first box (the search's end point).
+    half_width : float
+        The first box's half-width.
+
+    Returns
+    -------
+    tuple of ((ndim,) array, float or None, int)
+        lambda, its margin (None when the LP did not solve) and the rounds used.
+    """
     from kdh_kb.optimization.lp import HighsLP
 
     M = np.hstack([A, -s[:, None]])
@@ -84,8 +140,26 @@ def exact_polish(A, b, s, x, half_width):
 
 
 def search(solver, A, b, s, ctx, R, optimum=None):
-    """The direct search itself: (lambda, value, iterations, details); ``optimum`` the exact LP value (the
-    parallel search counts its stalled starts against it)."""
+    """The direct search itself, with the remedies the options ask for.
+
+    Parameters
+    ----------
+    solver : str
+        ``"hooke-jeeves"`` or ``"parallel-hooke-jeeves"``.
+    A, b, s : (r, ndim) array, (r,) array, (r,) array
+        The margin rows, their right-hand sides and their scales.
+    ctx : dict
+        The problem: ``opts`` (the solver options), ``pool`` (a kept process pool, optional).
+    R : float
+        The active scale (start step R/4, tolerance 1e-9 R unless the options say).
+    optimum : float, optional
+        The exact LP value (the parallel search counts its stalled starts against it).
+
+    Returns
+    -------
+    tuple of ((ndim,) array, float, int, dict)
+        lambda, its margin, the iterations and the details (scale, step, tol, the search's counts).
+    """
     from kdh_kb.optimization.parallel_search import parallel_hooke_jeeves
 
     opts = ctx["opts"]
@@ -124,7 +198,27 @@ def search(solver, A, b, s, ctx, R, optimum=None):
 
 
 def solve_direct_search(solver, ctx, A, b, s, vertex, vertices):
-    """Hooke-Jeeves (or its parallel multi-start) on one margin problem, checked and labelled."""
+    """Hooke-Jeeves (or its parallel multi-start) on one margin problem, checked and labelled.
+
+    Parameters
+    ----------
+    solver : str
+        ``"hooke-jeeves"`` or ``"parallel-hooke-jeeves"``.
+    ctx : dict
+        The problem (as the solvers' dispatch builds it).
+    A, b, s : (r, ndim) array, (r,) array, (r,) array
+        The margin rows, their right-hand sides and their scales.
+    vertex : (r,) array
+        Per row, the index of the force-area vertex its right-hand side comes from.
+    vertices : (K,) array
+        The indices of the vertices the answer is checked at.
+
+    Returns
+    -------
+    dict
+        The checked answer (``success``, ``status`` converged or stalled, ``message``, ``lam``, ``value``,
+        ``details`` with the gap to the exact LP optimum).
+    """
     from kdh_kb.optimization.optimize import checked_answer, exact_margin
 
     R = active_scale(A, b, ctx)

@@ -36,12 +36,49 @@ GAIN_RTOL = 1e-12   # an "improvement" must beat rounding noise, else the search
 
 
 def better(a, b):
-    """a improves on b by more than rounding noise."""
+    """Whether a improves on b by more than rounding noise.
+
+    Parameters
+    ----------
+    a : float
+        The new value.
+    b : float
+        The value to beat.
+
+    Returns
+    -------
+    bool
+        ``a > b + GAIN_RTOL * max(1, |b|)``.
+
+    >>> better(1.0 + 1e-13, 1.0), better(1.0 + 1e-9, 1.0)
+    (False, True)
+    """
     return a > b + GAIN_RTOL * max(1.0, abs(b))
 
 
 def exploratory_move(f, x, fx, h):
-    """One exploratory move about x with step(s) h (scalar or (n,)); returns (x', f(x'), evaluations)."""
+    """One exploratory move about x: per coordinate try +h, else -h, and keep a trial where it improves.
+
+    Parameters
+    ----------
+    f : callable
+        The function maximised, (n,) array -> float.
+    x : (n,) array
+        The point explored about.
+    fx : float
+        f(x).
+    h : float or (n,) array
+        The step per coordinate.
+
+    Returns
+    -------
+    tuple of ((n,) array, float, int)
+        The point the move ends on, f there, and the number of evaluations.
+
+    >>> x, fx, n = exploratory_move(lambda x: -abs(x[0] + 1.0) - abs(x[1] - 2.0), [0.0, 0.0], -3.0, 1.0)
+    >>> x.tolist(), float(fx), n
+    ([-1.0, 1.0], -1.0, 3)
+    """
     x = np.array(x, float)
     h = np.broadcast_to(np.asarray(h, float), x.shape)
     evals = 0

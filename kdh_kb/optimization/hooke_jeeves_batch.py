@@ -24,7 +24,17 @@ from kdh_kb.optimization.hooke_jeeves import GAIN_RTOL
 
 
 def scaled_rows(A, b, s):
-    """Rows divided by their scales, rows of scale 0 dropped: (A_s (r, n), b_s (r,)).
+    """The margin rows divided by their scales, rows of scale 0 dropped.
+
+    Parameters
+    ----------
+    A, b, s : (r0, n) array, (r0,) array, (r0,) array
+        The margin rows, their right-hand sides and their scales (0: the row is dropped).
+
+    Returns
+    -------
+    tuple of ((r, n) array, (r,) array)
+        ``A_s`` (C-contiguous) and ``b_s``, the r rows of positive scale.
 
     >>> A_s, b_s = scaled_rows(np.array([[2.0, 0.0], [0.0, 1.0]]), np.array([2.0, 0.0]), np.array([2.0, 0.0]))
     >>> A_s.tolist(), b_s.tolist()
@@ -35,7 +45,19 @@ def scaled_rows(A, b, s):
 
 
 def margin_values(A_s, b_s, X):
-    """``d(x) = min_j (A_s x - b_s)_j`` for every row x of X (m, n): (m,); +inf without rows.
+    """The margin ``d(x) = min_j (A_s x - b_s)_j`` of every row x of X, summed column by column in order.
+
+    Parameters
+    ----------
+    A_s, b_s : (r, n) array, (r,) array
+        The scaled rows and their scaled right-hand sides.
+    X : (m, n) array
+        The points.
+
+    Returns
+    -------
+    (m,) array
+        The margin of each point; +inf without rows.
 
     >>> margin_values(np.eye(2), np.zeros(2), np.array([[3.0, 1.0], [-1.0, 2.0]])).tolist()
     [1.0, -1.0]
@@ -51,7 +73,18 @@ def margin_values(A_s, b_s, X):
 
 
 def margin_function_exact(A, b, s):
-    """The single-point d(lambda) with the bits of :func:`margin_values` (for the serial search)."""
+    """The single-point margin d(lambda) with the bits of :func:`margin_values` (for the serial search).
+
+    Parameters
+    ----------
+    A, b, s : (r0, n) array, (r0,) array, (r0,) array
+        The margin rows, their right-hand sides and their scales.
+
+    Returns
+    -------
+    callable
+        ``(n,) array -> float``.
+    """
     A_s, b_s = scaled_rows(A, b, s)
     return lambda lam: float(margin_values(A_s, b_s, np.asarray(lam, float)[None, :])[0])
 
@@ -108,7 +141,13 @@ class HJBatchResult:
     reason: list
 
     def best(self):
-        """Index of the best end point (the first of equal values: deterministic)."""
+        """The index of the best end point (the first of equal values: deterministic).
+
+        Returns
+        -------
+        int
+            ``argmax(value)``.
+        """
         return int(np.argmax(self.value))
 
 

@@ -37,7 +37,25 @@ IN_PROCESS_BELOW = 64 * 36 * 3
 
 
 def regions(center, half_width, ndim):
-    """The cells of the split box: list of (lower (ndim,), upper (ndim,))."""
+    """The cells of the split box: its first ``min(ndim, MAX_SPLIT_AXES)`` axes halved.
+
+    Parameters
+    ----------
+    center : float or (ndim,) array
+        The centre of the box.
+    half_width : float or (ndim,) array
+        Its half-width per axis.
+    ndim : int
+        The number of axes.
+
+    Returns
+    -------
+    list of tuple of ((ndim,) array, (ndim,) array)
+        ``2^q`` cells, each (lower corner, upper corner).
+
+    >>> [(lo.tolist(), hi.tolist()) for lo, hi in regions(0.0, 1.0, 1)]
+    [([-1.0], [0.0]), ([0.0], [1.0])]
+    """
     center = np.broadcast_to(np.asarray(center, float), (ndim,))
     half = np.broadcast_to(np.asarray(half_width, float), (ndim,))
     lo, hi = center - half, center + half
@@ -55,11 +73,25 @@ def regions(center, half_width, ndim):
 
 
 def region_starts(cells, starts, seed):
-    """Start points per cell, ``ceil(starts / cells)`` each, uniform in the cell: list of (per_cell, ndim).
+    """Start points per cell, ``ceil(starts / cells)`` each, uniform in the cell.
 
     Every cell draws from its own stream, spawned from the seed, so a cell's first k starts are the same
     for any number of starts: the starts of a smaller search are among those of a larger one, and the best
     value found can only rise as the starts grow.
+
+    Parameters
+    ----------
+    cells : list of tuple of ((ndim,) array, (ndim,) array)
+        The cells, as :func:`regions` gives them.
+    starts : int
+        The number of starts in all.
+    seed : int
+        The seed the cells' streams are spawned from.
+
+    Returns
+    -------
+    list of (per_cell, ndim) array
+        The start points of each cell.
     """
     per_cell = max(1, int(np.ceil(starts / len(cells))))
     streams = np.random.SeedSequence(seed).spawn(len(cells))
@@ -115,7 +147,18 @@ _POOLS: dict = {}
 
 
 def process_pool(workers):
-    """A process pool of ``workers`` processes, started on first use and kept until the process exits."""
+    """A process pool of ``workers`` processes, made on first use and kept until the process exits.
+
+    Parameters
+    ----------
+    workers : int
+        The number of worker processes.
+
+    Returns
+    -------
+    concurrent.futures.ProcessPoolExecutor
+        The kept pool of that size.
+    """
     pool = _POOLS.get(workers)
     if pool is None:
         from concurrent.futures import ProcessPoolExecutor
