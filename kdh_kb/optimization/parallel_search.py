@@ -317,11 +317,15 @@ _ACTORS: dict = {}     # (client id, worker address) -> a ChunkSearcher actor, k
 
 
 def _searchers(client, n):
-    """n ChunkSearcher actors on the client's workers (round robin), made on first use and kept."""
-    workers = sorted(client.scheduler_info()["workers"])
+    """n ChunkSearcher actors on the client's workers (round robin), made on first use and kept: a search
+    that finds enough kept actors for its chunks does not ask the scheduler for its workers."""
+    kept = sorted(key for key in _ACTORS if key[0] == client.id)
+    if len(kept) < n:
+        workers = sorted(client.scheduler_info()["workers"])
+        kept = [(client.id, w) for w in workers[:n]]
     out = []
     for j in range(n):
-        key = (client.id, workers[j % len(workers)])
+        key = kept[j % len(kept)]
         if key not in _ACTORS:
             _ACTORS[key] = client.submit(ChunkSearcher, actor=True, workers=[key[1]], allow_other_workers=False,
                                          pure=False).result()
