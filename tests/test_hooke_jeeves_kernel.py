@@ -83,3 +83,17 @@ def test_an_unknown_kernel_or_a_missing_numba_is_said_in_words(monkeypatch):
     with pytest.raises(KdhError, match=r'needs numba: pip install "kdh_kb\[fast\]"'):
         check_kernel("numba")
     assert check_kernel("numpy") == "numpy"
+
+
+def test_optimize_with_the_compiled_kernel_gives_the_numpy_kernels_answer():
+    from kdh_kb.io.taskfile import load_task
+    from kdh_kb.optimization.optimize import optimize
+    from kdh_kb.resources import find_task
+
+    task = load_task(find_task("peg_in_hole"))
+    kw = dict(solver="parallel-hooke-jeeves", starts=16, workers=1)
+    numpy_answer = optimize(task.grasp, task.force_area.vertices, **kw)
+    compiled = optimize(task.grasp, task.force_area.vertices, kernel="numba", **kw)
+    assert compiled.details["kernel"] == "numba" and numpy_answer.details["kernel"] == "numpy"
+    assert np.array_equal(compiled.lam, numpy_answer.lam) and compiled.value == numpy_answer.value
+    assert compiled.success and compiled.status == numpy_answer.status
