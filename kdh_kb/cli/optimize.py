@@ -41,7 +41,8 @@ def register(sub):
     p.add_argument("--starts", type=options.STARTS,
                    help="parallel Hooke-Jeeves: start points in all (default: the task's optimizer.hj.starts, else 8)")
     p.add_argument("--workers", type=options.WORKERS,
-                   help="parallel Hooke-Jeeves: processes (default: the task's optimizer.hj.workers, else up to 8)")
+                   help="parallel Hooke-Jeeves: processes (default: the task's optimizer.hj.workers, else this process "
+                        "for a small search, up to 8 processes for a large one)")
     p.add_argument("--seed", type=options.SEED,
                    help="parallel Hooke-Jeeves: random seed and the restarts' directions (default: the task's "
                         "optimizer.hj.seed, else 0)")

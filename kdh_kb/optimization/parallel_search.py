@@ -323,14 +323,12 @@ def _searchers(client, n):
     if len(kept) < n:
         workers = sorted(client.scheduler_info()["workers"])
         kept = [(client.id, w) for w in workers[:n]]
-    out = []
-    for j in range(n):
-        key = kept[j % len(kept)]
-        if key not in _ACTORS:
-            _ACTORS[key] = client.submit(ChunkSearcher, actor=True, workers=[key[1]], allow_other_workers=False,
-                                         pure=False).result()
-        out.append((key, _ACTORS[key]))
-    return out
+    keys = [kept[j % len(kept)] for j in range(n)]
+    new = sorted({key for key in keys if key not in _ACTORS})
+    made = [client.submit(ChunkSearcher, actor=True, workers=[key[1]], allow_other_workers=False, pure=False)
+            for key in new]                                   # made together: one round trip, not one each
+    _ACTORS.update(zip(new, client.gather(made)))
+    return [(key, _ACTORS[key]) for key in keys]
 
 
 def _dask_chunks(chunks, args, client):
