@@ -225,22 +225,27 @@ def warm_pools_row(A, b, s, center, R, n, rounds):
             "ratio": t[1] / t[2]}
 
 
-def _approach_table(quick):
-    """The best of 16 ... 1024 seeded starts against the LP optimum (each set holds the smaller ones)."""
+def _approach_table(quick, compiled):
+    """The best of 16 ... 1024 seeded starts against the LP optimum (each set holds the smaller ones), with the
+    time per 100 starts of the numpy kernel (and of the compiled one, when installed: the same gap)."""
     from kdh_kb.optimization.lp import margin_lp
     from kdh_kb.optimization.parallel_search import parallel_hooke_jeeves
 
     A, b, s = random_max_min(11)
     opt = float(margin_lp(A, b, s).solve()[1][-1])
+    if compiled:          # numba imported and the kernel compiled (or loaded from its cache) before the clock
+        parallel_hooke_jeeves(A, b, s, center=np.zeros(6), half_width=5.0, starts=1, workers=1, kernel="numba")
     rows = []
     for n in ((16, 64, 256) if quick else (16, 64, 256, 1024)):
-        t0 = time.perf_counter()
-        out = parallel_hooke_jeeves(A, b, s, center=np.zeros(6), half_width=5.0, starts=n, seed=3, workers=1,
-                                    optimum=opt, max_iter=1000)
-        dt = time.perf_counter() - t0
+        per_100 = {}
+        for kernel in ("numpy", "numba") if compiled else ("numpy",):
+            t0 = time.perf_counter()
+            out = parallel_hooke_jeeves(A, b, s, center=np.zeros(6), half_width=5.0, starts=n, seed=3, workers=1,
+                                        optimum=opt, max_iter=1000, kernel=kernel)
+            per_100[kernel] = f"{(time.perf_counter() - t0) / out['starts'] * 100 * 1e3:.0f} ms per 100 starts {kernel}"
         rows.append({"what": f"random ndim 6, LP optimum {opt:.6g}: gap of the best of {out['starts']} starts "
                              f"({out['stalled']} stalled, {out['budget_spent']} out of budget; "
-                             f"{dt / out['starts'] * 100 * 1e3:.0f} ms per 100 starts)",
+                             f"{', '.join(per_100.values())})",
                      "value": out["gap"], "unit": "-"})
     return rows
 
@@ -294,9 +299,12 @@ def bench_parallel_search(quick=False):
         rows += _backends(client, skipped, A, b, s, R, 128 if quick else 512, rounds, dask=False)  # where they pay
         rows += _backends(client, skipped, *random_max_min(11), 5.0, 128 if quick else 1024, 1, "random ndim 6",
                           max_iter=1000)
+        if compiled:
+            rows += _backends(client, skipped, *random_max_min(11), 5.0, 128 if quick else 1024, 1, "random ndim 6",
+                              max_iter=1000, kernel="numba")
     finally:
         close_pools()
         if client is not None:
             client.close()
             cluster.close()
-    return rows + _approach_table(quick)
+    return rows + _approach_table(quick, compiled)
