@@ -169,13 +169,15 @@ def test_a_small_search_with_no_worker_count_stays_in_this_process(monkeypatch):
     here = parallel_hooke_jeeves(A, b, s, **kw)
     kept_pool = parallel_hooke_jeeves(A, b, s, pool=parallel_search.process_pool(2), **kw)
     asked = parallel_hooke_jeeves(A, b, s, workers=2, **kw)
+    one_worker = parallel_hooke_jeeves(A, b, s, workers=1, pool=parallel_search.process_pool(1), **kw)
     monkeypatch.setattr(parallel_search, "IN_PROCESS_BELOW", 16 * 36 * 3)      # the same search, no longer small
     large = parallel_hooke_jeeves(A, b, s, pool=parallel_search.process_pool(2), **kw)
     close_pools()
     assert (here["backend"], here["workers"]) == ("serial", 1) and kept_pool["backend"] == "serial"
     assert (asked["backend"], asked["workers"]) == ("processes", 2)
+    assert (one_worker["backend"], one_worker["workers"]) == ("processes", 1)     # a pool and a count: used
     assert (large["backend"], large["workers"]) == ("processes", 2)          # the kept pool's size
-    for other in (kept_pool, asked, large):
+    for other in (kept_pool, asked, one_worker, large):
         assert np.array_equal(other["x"], here["x"]) and other["values"] == here["values"]
 
 

@@ -257,9 +257,10 @@ def search_size(starts, rows_shape):
 def default_backend(starts, rows_shape, workers, pool, client):
     """Where a search goes when the caller named no backend.
 
-    A client means Dask; ``workers=1`` means this process; ``workers > 1`` means the process pool.  With
-    ``workers`` not set, a search smaller than :data:`IN_PROCESS_BELOW` stays in this process (handing it
-    to worker processes costs more than it saves, a kept pool or not) and a larger one goes to the pool.
+    A client means Dask.  With ``workers`` set, a pool passed or ``workers > 1`` means the process pool and
+    ``workers=1`` alone this process.  With ``workers`` not set, a search smaller than
+    :data:`IN_PROCESS_BELOW` stays in this process (handing it to worker processes costs more than it
+    saves, a kept pool offered or not) and a larger one goes to the pool.
 
     Parameters
     ----------
@@ -270,7 +271,7 @@ def default_backend(starts, rows_shape, workers, pool, client):
     workers : int or None
         The worker count the caller asked for, None when not set.
     pool : concurrent.futures.Executor or None
-        An open pool the caller passed.
+        An open pool the caller passed (used with a worker count, offered without one).
     client : distributed.Client or None
         A Dask client the caller passed.
 
@@ -286,7 +287,7 @@ def default_backend(starts, rows_shape, workers, pool, client):
         return "dask"
     if workers is None:
         return "serial" if search_size(starts, rows_shape) < IN_PROCESS_BELOW else "processes"
-    return "processes" if workers > 1 else "serial"
+    return "processes" if pool is not None or workers > 1 else "serial"
 
 
 class ChunkSearcher:
