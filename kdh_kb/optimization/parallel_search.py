@@ -333,11 +333,13 @@ def _searchers(client, n):
 
 
 def _dask_chunks(chunks, args, client):
-    """Yield the per-cell results of every chunk searched on the Dask workers, as they arrive.
+    """Yield the per-cell results of every chunk searched on the Dask workers.
 
-    Small rows ride with the calls to the kept actors, one per worker; a chunk whose actor is lost (its
-    worker died) is searched again as a task, which the scheduler gives to a worker that lives.  Rows
-    larger than :data:`SCATTER_BYTES` are sent once to every worker and searched as tasks.
+    Small rows ride with the calls to the kept actors, one per worker, all sent before the first answer is
+    awaited; the answers are taken in chunk order (the reduction does not depend on the order).  A chunk
+    whose actor is lost (its worker died) is searched again as a task, which the scheduler gives to a
+    worker that lives.  Rows larger than :data:`SCATTER_BYTES` are sent once to every worker and searched
+    as tasks, their answers taken as they arrive.
     """
     from distributed import as_completed
 
@@ -374,8 +376,8 @@ def parallel_hooke_jeeves(A, b, s, *, center, half_width, starts=8, workers=None
     step, tol, max_iter : as for Hooke-Jeeves (default R/4 and 1e-9 R with R = max(half_width))
     pool : an open ``concurrent.futures`` executor to use
     backend : ``serial`` | ``processes`` | ``dask`` (default: :func:`default_backend`: ``dask`` with a client,
-        ``serial`` with ``workers=1`` or, ``workers`` not set, below :data:`IN_PROCESS_BELOW`, else
-        ``processes``, ``min(cells, cpu count)`` of them unless ``workers`` says)
+        ``serial`` with ``workers=1`` and no pool or, ``workers`` not set, below :data:`IN_PROCESS_BELOW`,
+        else ``processes``: the pool's size, or ``min(cells, cpu count)``, unless ``workers`` says)
     client : a ``distributed.Client`` for the ``dask`` backend
     optimum : the exact optimum (e.g. the LP's), to count stalled starts and report the gap
     kernel : ``numpy`` (the vectorised search) | ``numba`` (compiled, the ``fast`` extra): the same answer
@@ -383,7 +385,7 @@ def parallel_hooke_jeeves(A, b, s, *, center, half_width, starts=8, workers=None
     Returns
     -------
     dict with x (n,), value, iterations, evaluations, regions, starts, budget_spent (starts stopped by
-    max_iter, not by the step tolerance), workers, backend, values (per region), and with ``optimum``:
+    max_iter, not by the step tolerance), workers, backend, kernel, values (per region), and with ``optimum``:
     gap (optimum - value), stalled (starts ending more than STALL_RTOL below it)
     """
     ndim = A.shape[1]
