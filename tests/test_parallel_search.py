@@ -207,3 +207,23 @@ def test_a_chunk_whose_actor_is_lost_is_searched_again_as_a_task(monkeypatch):
     for dask in (kept, again):
         assert dask["backend"] == "dask" and dask["workers"] == 2
         assert np.array_equal(one["x"], dask["x"]) and one["values"] == dask["values"]
+
+
+def test_per_vertex_searches_handed_out_whole_to_the_pool_give_the_answers_of_this_process(monkeypatch):
+    from kdh_kb.optimization import direct_search
+    from kdh_kb.optimization.optimize import optimize
+
+    task = load_task(find_task("peg_in_hole"))
+    g, W = task.grasp, task.force_area.vertices[::8]            # 8 vertices: 8 searches
+    kw = dict(solver="parallel-hooke-jeeves", mode="per-vertex", starts=8, max_iter=2000)
+    here = optimize(g, W, workers=1, **kw)
+    handed_out = []
+    solve_vertices = direct_search.solve_vertices
+    monkeypatch.setattr(direct_search, "solve_vertices", lambda p, s: handed_out.append(len(p["B"])) or
+                        solve_vertices(p, s))
+    pooled = optimize(g, W, workers=2, **kw)
+    close_pools()
+    assert handed_out == [8]                                    # the pool searched them, not this process
+    assert np.array_equal(here.lam, pooled.lam) and np.array_equal(here.vertex_values, pooled.vertex_values)
+    assert (here.success, here.status, here.iterations) == (pooled.success, pooled.status, pooled.iterations)
+    assert here.lam.shape == (8, 3) and len(set(map(tuple, here.lam))) > 1      # one lambda per vertex

@@ -114,6 +114,25 @@ def _here_or_processes(A, b, s, R, sizes, rounds):
     return rows
 
 
+def _per_vertex(n_vertices, rounds):
+    """Per-vertex mode on the peg: whole vertices to each of 2 warm worker processes against this process."""
+    from kdh_kb.io.taskfile import load_task
+    from kdh_kb.optimization.optimize import optimize
+
+    task = load_task(find_task("peg_in_hole"))
+    g, W = task.grasp, task.force_area.vertices[:n_vertices]
+
+    def run(workers, vertices=W):
+        return lambda: optimize(g, vertices, solver="parallel-hooke-jeeves", mode="per-vertex", workers=workers)
+
+    t, out = _interleaved({1: run(1), 2: run(2)}, {2: run(2, W[:2])}, rounds)
+    same = bool(np.array_equal(out[1].lam, out[2].lam))
+    return {"what": f"peg, per-vertex mode ({len(W)} vertices, 8 starts each): whole vertices to 2 warm worker "
+                    f"processes (vs this process; the same lambdas: {same})",
+            "value": t[2] * 1e3, "unit": "ms", "baseline": t[1] * 1e3, "baseline_what": "this process",
+            "ratio": t[1] / t[2]}
+
+
 def _where_the_time_goes(A, b, s, R, rounds):
     """The vectorised search's cost split into what every call pays whatever the number of starts (one array
     operation per move: 1 start alone) and what each start adds, and a warm worker's round trip: the ratio
@@ -291,6 +310,7 @@ def bench_parallel_search(quick=False):
         rows.append({"what": 'compiled kernel: skipped (numba is not installed: pip install "kdh_kb[fast]")',
                      "value": float("nan"), "unit": "-"})
     rows += _here_or_processes(A, b, s, R, (32, 64) if quick else (32, 64, 128), rounds + 2)
+    rows.append(_per_vertex(16 if quick else 64, rounds))
     (client, cluster), skipped = _local_dask()
     try:
         rows += _backends(client, skipped, A, b, s, R, 32, rounds + 2)

@@ -242,3 +242,42 @@ def solve_direct_search(solver, ctx, A, b, s, vertex, vertices):
                           + res["message"].split("they miss by: ", 1)[-1])
         res["reason"] = res["message"]
     return res
+
+
+def solve_vertices(problem, solver):
+    """Per-vertex mode's searches with whole vertices handed to the kept pool's worker processes.
+
+    Each vertex's margin problem is small (on the peg 8 starts, a few milliseconds), too small to split
+    over processes; the vertices are cut into one contiguous run per worker instead, and every vertex is
+    searched whole in its worker's own process (``workers`` 1 there).  Each vertex's answer is the one it
+    gets in this process (the same starts, the same search: tested); the answers come back in vertex order.
+
+    Parameters
+    ----------
+    problem : dict
+        The problem as the solvers' dispatch builds it, with ``pool`` (the kept process pool) and ``B``
+        (K, r) the right-hand sides per vertex.
+    solver : str
+        The back-end's name (``"parallel-hooke-jeeves"``).
+
+    Returns
+    -------
+    list of dict
+        The K checked answers, one per vertex, in vertex order.
+    """
+    from kdh_kb.optimization.parallel_search import contiguous_chunks
+
+    pool = problem["pool"]
+    sent = {key: value for key, value in problem.items() if key != "pool"}
+    sent["opts"] = dict(problem["opts"], workers=1)
+    runs = contiguous_chunks(list(range(len(problem["B"]))), getattr(pool, "_max_workers", 1))
+    futures = [pool.submit(_solve_vertex_run, sent, solver, ks) for ks in runs]
+    return [answer for fut in futures for answer in fut.result()]
+
+
+def _solve_vertex_run(problem, solver, vertices):
+    """The answers of a run of vertices, each its own margin problem (in a worker process)."""
+    from kdh_kb.optimization.optimize import solve_problem
+
+    return [solve_problem(problem, solver, problem["B"][k:k + 1], np.array([k])) for k in vertices]
+

@@ -223,7 +223,11 @@ def per_vertex(problem, solver):
         # anything does: from lambda = 0 the search stalled below 0 at 16 of the peg's 64 vertices
         robust = solve_problem(problem, solver, problem["B"], np.arange(len(W)))
         problem["opts"] = dict(opts, start=np.asarray(robust["lam"], float))
-    rs = [solve_problem(problem, solver, problem["B"][k:k + 1], np.array([k])) for k in range(len(W))]
+    if "pool" in problem:           # whole vertices to each worker process (each vertex's search is small)
+        from kdh_kb.optimization.direct_search import solve_vertices
+        rs = solve_vertices(problem, solver)
+    else:
+        rs = [solve_problem(problem, solver, problem["B"][k:k + 1], np.array([k])) for k in range(len(W))]
     lam = np.array([r["lam"] for r in rs]).reshape(len(W), problem["grasp"].ndim)
     values = np.array([r["value"] for r in rs])
     return combined_answer(rs, values, problem["objective"]), lam, values

@@ -175,8 +175,24 @@ def close_pools():
         _POOLS.popitem()[1].shutdown(cancel_futures=True)
 
 
-def _chunks(items, n):
-    """``items`` in ``n`` contiguous chunks of near-equal size (empty chunks dropped)."""
+def contiguous_chunks(items, n):
+    """``items`` in ``n`` contiguous chunks of near-equal size, the longer ones first (empty chunks dropped).
+
+    Parameters
+    ----------
+    items : list
+        What is cut.
+    n : int
+        The number of chunks.
+
+    Returns
+    -------
+    list of list
+        The chunks, in order.
+
+    >>> contiguous_chunks([0, 1, 2, 3, 4], 2), contiguous_chunks([0], 3)
+    ([[0, 1, 2], [3, 4]], [[0]])
+    """
     k, r = divmod(len(items), n)
     out, i = [], 0
     for j in range(n):
@@ -403,7 +419,7 @@ def parallel_hooke_jeeves(A, b, s, *, center, half_width, starts=8, workers=None
         workers = workers or max(1, len(client.scheduler_info().get("workers", {})))
     workers = workers or 1
     n_chunks = 1 if backend == "serial" else min(len(cells), workers)
-    chunks = _chunks(list(enumerate(X0s)), n_chunks)
+    chunks = contiguous_chunks(list(enumerate(X0s)), n_chunks)
     out = _reduce(_run_chunks(chunks, (A_s, b_s, step, tol, max_iter, check_kernel(kernel)), backend, workers,
                               client, pool),
                   len(cells), optimum)
