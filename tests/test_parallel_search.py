@@ -227,3 +227,11 @@ def test_per_vertex_searches_handed_out_whole_to_the_pool_give_the_answers_of_th
     assert np.array_equal(here.lam, pooled.lam) and np.array_equal(here.vertex_values, pooled.vertex_values)
     assert (here.success, here.status, here.iterations) == (pooled.success, pooled.status, pooled.iterations)
     assert here.lam.shape == (8, 3) and len(set(map(tuple, here.lam))) > 1      # one lambda per vertex
+    def cannot_pickle(obj):
+        handed_out.append("pickled")
+        raise TypeError("cannot pickle 'MjModel' object")
+
+    monkeypatch.setattr(pickle, "dumps", cannot_pickle)        # a grasp that cannot be sent: searched here
+    kept_here = optimize(g, W, workers=2, **kw)
+    close_pools()
+    assert handed_out == [8, 8, "pickled"] and np.array_equal(kept_here.lam, here.lam)

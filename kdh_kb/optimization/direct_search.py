@@ -251,6 +251,8 @@ def solve_vertices(problem, solver):
     over processes; the vertices are cut into one contiguous run per worker instead, and every vertex is
     searched whole in its worker's own process (``workers`` 1 there).  Each vertex's answer is the one it
     gets in this process (the same starts, the same search: tested); the answers come back in vertex order.
+    A problem that cannot be pickled is searched from this process, vertex after vertex (each vertex's
+    search where its own size sends it).
 
     Parameters
     ----------
@@ -265,12 +267,18 @@ def solve_vertices(problem, solver):
     list of dict
         The K checked answers, one per vertex, in vertex order.
     """
+    import pickle
+
     from kdh_kb.optimization.parallel_search import contiguous_chunks
 
-    pool = problem["pool"]
+    pool, vertices = problem["pool"], list(range(len(problem["B"])))
     sent = {key: value for key, value in problem.items() if key != "pool"}
     sent["opts"] = dict(problem["opts"], workers=1)
-    runs = contiguous_chunks(list(range(len(problem["B"]))), getattr(pool, "_max_workers", 1))
+    try:
+        pickle.dumps(sent)
+    except Exception:          # a grasp that cannot be sent (a model held open): vertex after vertex, from here
+        return _solve_vertex_run(problem, solver, vertices)
+    runs = contiguous_chunks(vertices, getattr(pool, "_max_workers", 1))
     futures = [pool.submit(_solve_vertex_run, sent, solver, ks) for ks in runs]
     return [answer for fut in futures for answer in fut.result()]
 

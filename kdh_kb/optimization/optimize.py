@@ -223,7 +223,7 @@ def per_vertex(problem, solver):
         # anything does: from lambda = 0 the search stalled below 0 at 16 of the peg's 64 vertices
         robust = solve_problem(problem, solver, problem["B"], np.arange(len(W)))
         problem["opts"] = dict(opts, start=np.asarray(robust["lam"], float))
-    if "pool" in problem:           # whole vertices to each worker process (each vertex's search is small)
+    if getattr(problem.get("pool"), "_max_workers", 1) > 1:     # whole vertices to each worker process
         from kdh_kb.optimization.direct_search import solve_vertices
         rs = solve_vertices(problem, solver)
     else:
