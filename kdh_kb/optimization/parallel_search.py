@@ -31,8 +31,10 @@ STALL_RTOL = 1e-6     # a start ending this far (relative) below the exact optim
 BACKENDS = ("serial", "processes", "dask")
 SCATTER_BYTES = 1 << 20   # rows larger than this go to the Dask workers once; smaller ones ride with the tasks
 # with the worker count not set, searches of fewer multiply-adds per evaluation round (starts * rows * ndim,
-# search_size) than this stay in this process: on the peg (36 rows, ndim 3) 2 worker processes overtook the
-# search in this process between 32 and 64 starts (kdh-plan bench --case parallel-search, "in this process")
+# search_size) than this stay in this process: 64 peg starts (36 rows, ndim 3).  Set from the quiet-machine
+# figures of kdh-plan bench --case parallel-search, where 32 peg starts took 8.5 ms in this process and
+# 9.1 ms on 2 warm worker processes (processes pay from a little above 32 starts on); the bench's rows
+# "2 warm worker processes (vs this process)" measure the crossover for 32, 64 and 128 starts
 IN_PROCESS_BELOW = 64 * 36 * 3
 
 
