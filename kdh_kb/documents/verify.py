@@ -30,7 +30,32 @@ METHODS = ("plan", "optimize", "socp", "hooke-jeeves")
 
 
 def planned_forces(task, method="optimize", lam=None, allow_rules=False):
-    """(F (K, m), lambda, success, message): the contact forces at every vertex of the task's force area."""
+    """(F (K, m), lambda, success, message): the contact forces at every vertex of the task's force area.
+
+    Parameters
+    ----------
+    task : Task
+    method : str
+        One of ``METHODS``; not read when ``lam`` is given.
+    lam : (ndim,) array_like or None
+        A given internal force: f = f_p + N lambda at every vertex.
+    allow_rules : bool
+        Let the planner load the task's own rule files.
+
+    Returns
+    -------
+    F : (K, m) array
+        Contact forces per vertex of ``force_area.vertices``, each in its contact frame.
+    lam : (ndim,) array
+    success : bool
+        Whether the method found forces (True for a given lambda).
+    message : str
+
+    Raises
+    ------
+    KdhError
+        When ``lam`` has not ndim numbers or ``method`` is unknown.
+    """
     g, W = task.grasp, task.force_area.vertices
     if lam is not None:
         lam = np.asarray(lam, float)
@@ -55,13 +80,39 @@ def planned_forces(task, method="optimize", lam=None, allow_rules=False):
 
 def verify(task, method="optimize", lam=None, vertices="all", duration=None, settings=None, timing=None,
            tolerances=None, allow_rules=False, **settings_overrides):
-    """Check a task's planned grip in MuJoCo.  Returns (document, PhysicsCheck or None).
+    """Check a task's planned grip in MuJoCo, vertex by vertex.
 
-    ``task``: a Task, a task file's path or a bundled task's name (``"peg_in_hole"``).
+    Parameters
+    ----------
+    task : Task, str or Path
+        A Task, a task file's path or a bundled task's name (``"peg_in_hole"``).
+    method : str
+        One of ``METHODS``.
+    lam : (ndim,) array_like or None
+        A given internal force instead of a method.
+    vertices : str
+        ``all``, ``K`` (the K most critical distinct vertices) or ``i,j,...`` (0-based force-area indices).
+    duration : float or None
+        Seconds of each vertex check (more than the squeeze and load ramps); None: ``timing``'s.
+    settings, timing, tolerances : SceneSettings, Timing, Tolerances or None
+        The scene, the phases of a check and the verdict thresholds (None: their defaults).
+    allow_rules : bool
+        Let the planner load the task's own rule files.
+    **settings_overrides
+        Single SceneSettings fields to replace (``friction_scale=0.5``, ``gravity=True``).
 
-    ``settings_overrides`` replace single SceneSettings fields (``friction_scale=0.5``, ``gravity=True``).
-    The document has the contract's keys plus ``method``, ``lambda``, ``success``, ``reason``, ``vertices``
-    (one entry per checked vertex: verdict, drift, forces planned vs simulated per contact), ``summary``.
+    Returns
+    -------
+    doc : dict
+        The contract plus ``method``, ``lambda``, ``success``, ``reason``, ``vertices`` (per checked
+        vertex: verdict, drift, forces planned vs simulated per contact), ``summary``.
+    check : PhysicsCheck or None
+        None when the method found no contact forces (nothing was simulated).
+
+    Raises
+    ------
+    KdhError
+        Without MuJoCo, for a duration too short, a bad lambda or an unknown method.
     """
     require_mujoco()
     if isinstance(task, (str, Path)):
@@ -89,7 +140,20 @@ def verify(task, method="optimize", lam=None, vertices="all", duration=None, set
 
 
 def check_document(task, check):
-    """The verify document's own keys from a PhysicsCheck."""
+    """The verify document's own keys from a PhysicsCheck.
+
+    Parameters
+    ----------
+    task : Task
+    check : PhysicsCheck
+
+    Returns
+    -------
+    dict
+        ``success``, ``reason``, ``vertices`` (per checked vertex: verdict, drift and rotation, stiffness
+        share, joint torques, per-contact forces), ``summary``, ``settings``, ``timing``, ``tolerances``,
+        ``start_distances`` and ``start_gaps_bridged``.
+    """
     g = task.grasp
     entries = []
     for run, v in zip(check.runs, check.verdicts):
