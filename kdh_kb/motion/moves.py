@@ -172,11 +172,12 @@ def rotation_vector(A):
     Parameters
     ----------
     A : (3, 3) array
-        A rotation matrix.
+        Orthonormal, determinant +1.
 
     Returns
     -------
     (3,) array
+        Angle in [0, pi] (rad) times the unit axis.
     """
     angle, axis = rotation_angle_axis(A)
     return angle * axis
