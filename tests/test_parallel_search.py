@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from kdh_kb.io.taskfile import load_task
-from kdh_kb.optimization import parallel_search
+from kdh_kb.optimization import hooke_jeeves_kernel, parallel_search
 from kdh_kb.optimization.constraints import constraint_system, lambda_system, robust_rhs, row_scales
 from kdh_kb.optimization.hooke_jeeves import hooke_jeeves
 from kdh_kb.optimization.hooke_jeeves_batch import (
@@ -235,3 +235,17 @@ def test_per_vertex_searches_handed_out_whole_to_the_pool_give_the_answers_of_th
     kept_here = optimize(g, W, workers=2, **kw)
     close_pools()
     assert handed_out == [8, 8, "pickled"] and np.array_equal(kept_here.lam, here.lam)
+
+
+@pytest.mark.parametrize("rho, step, words", [(1.0, 0.5, "rho must lie in"), (0.0, 0.5, "rho must lie in"),
+                                              (0.5, [0.5, 0.0], "initial step must be positive")])
+def test_the_serial_search_and_both_kernels_refuse_a_bad_rho_or_step_in_the_same_words(rho, step, words):
+    A_s, b_s = scaled_rows(*random_rows(0))
+    X0 = np.zeros((3, A_s.shape[1]))
+    step = step if np.isscalar(step) else np.resize(step, A_s.shape[1])
+    with pytest.raises(ValueError, match=words):
+        hooke_jeeves(lambda x: margin_values(A_s, b_s, x[None])[0], X0[0], step=step, rho=rho)
+    with pytest.raises(ValueError, match=words):
+        hooke_jeeves_many(MarginRows(A_s, b_s), X0, step=step, rho=rho)
+    with pytest.raises(ValueError, match=words):
+        hooke_jeeves_kernel.hooke_jeeves_compiled(A_s, b_s, X0, step=step, rho=rho)

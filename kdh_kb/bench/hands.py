@@ -37,7 +37,7 @@ def bench_hands(quick=False):
     Parameters
     ----------
     quick : bool
-        2 rounds instead of 5.
+        Best of 2 timings of the 20 configurations instead of 5.
 
     Returns
     -------

@@ -297,7 +297,8 @@ def bench_motion_memory(quick=False):
     Parameters
     ----------
     quick : bool
-        Leave out the document built in memory.
+        Measure only ``--json`` and ``--csv``, not the document built in memory (``simulate_document`` +
+        ``dumps``).
 
     Returns
     -------

@@ -16,7 +16,7 @@ def bench_physics(quick=False):
     Parameters
     ----------
     quick : bool
-        1 round instead of 3.
+        One timing of the vertex check and of bare mj_step instead of the best of 3.
 
     Returns
     -------

@@ -77,7 +77,7 @@ def bench_plan(quick=False):
     Parameters
     ----------
     quick : bool
-        2 rounds instead of 5.
+        Best of 2 whole plans (and 2 plain loops) instead of 5.
 
     Returns
     -------

@@ -15,7 +15,7 @@ def bench_plots(quick=False):
     Parameters
     ----------
     quick : bool
-        1 round instead of 3.
+        One drawing of each figure instead of the best of 3.
 
     Returns
     -------

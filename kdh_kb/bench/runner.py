@@ -125,7 +125,7 @@ def register(sub):
     Parameters
     ----------
     sub : argparse._SubParsersAction
-        The sub-parsers of ``kdh-plan``.
+        Where ``kdh-plan bench`` joins the other commands.
     """
     p = sub.add_parser("bench", help="benchmarks, each against a baseline measured in the same run")
     p.add_argument("--case", action="append",
@@ -191,7 +191,7 @@ def run_bench(args):
     Returns
     -------
     int
-        0.
+        0, also when a case was skipped for a missing extra.
 
     Raises
     ------

@@ -51,7 +51,7 @@ def joint_fixed_part(joint):
     Parameters
     ----------
     joint : Joint or AxisJoint
-        Anything with ``transform(q)`` and ``offset``.
+        Anything with ``transform(q)`` and ``offset``; its transform at q = -offset is the fixed part.
 
     Returns
     -------
@@ -69,13 +69,14 @@ def joint_offset_turn(joint):
     Parameters
     ----------
     joint : Joint or AxisJoint
-        Anything with ``transform(q)`` and ``offset``.
+        Anything with ``transform(q)`` and ``offset``; read at q = 0 and at q = -offset.
 
     Returns
     -------
     A : (3, 3) array
+        The offset's turn (the identity when the offset is 0).
     r : (3,) array
-        In the task's length unit.
+        Its shift, in the task's length unit (along the axis for a prismatic joint).
     """
     A_0, r_0 = joint.transform(0.0)
     A_f, r_f = joint_fixed_part(joint)
@@ -116,7 +117,7 @@ def rpy_of(A):
     Parameters
     ----------
     A : (3, 3) array
-        A rotation matrix.
+        A joint's or link's orientation in its parent frame, as a URDF ``<origin rpy>`` writes it.
 
     Returns
     -------
@@ -136,7 +137,7 @@ def quat_of(A):
     Parameters
     ----------
     A : (3, 3) array
-        A rotation matrix.
+        A body's orientation in its parent body, as an MJCF ``quat`` attribute writes it.
 
     Returns
     -------

@@ -152,7 +152,7 @@ class PlannerHelpers:
         Parameters
         ----------
         sid : int
-            Search id.
+            The stability or security search Rule 2 ran for.
         k : int
             Distinct vertex index.
 
@@ -172,7 +172,7 @@ class PlannerHelpers:
         Parameters
         ----------
         sid : int
-            Search id.
+            The search whose per-vertex answers are combined.
         how : str
             ``mean`` or ``hull-centroid`` (see ``PlanningProblem.range_force``).
 
@@ -195,7 +195,7 @@ class PlannerHelpers:
         Parameters
         ----------
         sid : int
-            Search id.
+            The search the verdict is written into.
         status : str
             ``success`` or ``failure``, as the RANGE rules decided.
         needed : float
@@ -347,7 +347,7 @@ class PlannerHelpers:
         Parameters
         ----------
         sid : int
-            Search id.
+            The search whose f_h,opt (with the manipulation forces) loads the joints.
 
         Returns
         -------
@@ -369,7 +369,7 @@ class PlannerHelpers:
         Parameters
         ----------
         sid : int
-            Search id.
+            The search that gave f_h,opt (its index in the problem's searches).
 
         Returns
         -------
@@ -385,7 +385,7 @@ class PlannerHelpers:
         Parameters
         ----------
         sid : int
-            Search id.
+            The search whose grasp force is mapped back and written in the note.
 
         Returns
         -------

@@ -94,6 +94,39 @@ def exploratory_move(f, x, fx, h):
     return x, fx, evals
 
 
+def start_steps(X0, step, rho):
+    """The start points of a search and their initial steps, once rho and the step are checked.
+
+    Parameters
+    ----------
+    X0 : (n,) or (m, n) array
+        One start point, or m of them in rows (a batch search).
+    step : float or (n,) array
+        Initial step, broadcast to every start.
+    rho : float
+        Step reduction factor; refused unless 0 < rho < 1.
+
+    Returns
+    -------
+    X0 : (n,) or (m, n) array
+        A float copy of the start points.
+    H : (n,) or (m, n) array
+        The initial step of every start along every coordinate.
+
+    Raises
+    ------
+    ValueError
+        When rho is outside (0, 1) or a step is not positive.
+    """
+    if not 0 < rho < 1:
+        raise ValueError(f"rho must lie in (0, 1), got {rho}")
+    X0 = np.array(X0, float)
+    H = np.array(np.broadcast_to(np.asarray(step, float), X0.shape), float)
+    if np.any(H <= 0):
+        raise ValueError(f"the initial step must be positive, got {step}")
+    return X0, H
+
+
 def hooke_jeeves(f, x0, step=1.0, rho=0.5, tol=1e-6, max_iter=100000):
     """Maximise f from x0 by Hooke-Jeeves direct search.
 
@@ -114,12 +147,7 @@ def hooke_jeeves(f, x0, step=1.0, rho=0.5, tol=1e-6, max_iter=100000):
     >>> np.round(r.x, 6).tolist()
     [1.0, -2.0]
     """
-    if not 0 < rho < 1:
-        raise ValueError(f"rho must lie in (0, 1), got {rho}")
-    base = np.array(x0, float)
-    h = np.array(np.broadcast_to(np.asarray(step, float), base.shape), float)
-    if np.any(h <= 0):
-        raise ValueError(f"the initial step must be positive, got {step}")
+    base, h = start_steps(x0, step, rho)
     f_base = f(base)
     evals, it = 1, 0
     reason = "step below tolerance"
