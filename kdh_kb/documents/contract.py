@@ -50,6 +50,7 @@ def contact_entry(grasp, c, index):
     Parameters
     ----------
     grasp : Grasp
+        The grasp that holds ``c``: its hand gives the finger's torque limits, its joint angles the finger's.
     c : Contact
         One of the grasp's contacts.
     index : int
@@ -92,6 +93,7 @@ def document_units(task):
     Parameters
     ----------
     task : Task
+        Only its ``units`` are read.
 
     Returns
     -------
@@ -110,6 +112,7 @@ def base_document(task):
     Parameters
     ----------
     task : Task
+        The task every command's document starts from: its grasp, force area and units.
 
     Returns
     -------
@@ -226,6 +229,7 @@ def dumps(doc):
     Parameters
     ----------
     doc : dict
+        Any command's document, numpy values allowed.
 
     Returns
     -------

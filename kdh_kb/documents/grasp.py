@@ -14,6 +14,7 @@ def grasp_document(task):
     Parameters
     ----------
     task : Task
+        Its grasp's G and D and the vertices of its force area give f_p and the torques.
 
     Returns
     -------

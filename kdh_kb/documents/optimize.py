@@ -59,12 +59,14 @@ def optimize_document(task, **opts):
     Parameters
     ----------
     task : Task
+        The grasp, force area and optimizer section to optimise.
     **opts
-        Keywords of ``optimize()``; the non-None ones override the task's optimizer section.
+        Passed on to :func:`optimize_run`.
 
     Returns
     -------
     dict
+        The first part of :func:`optimize_run`'s answer, without the OptResult.
     """
     return optimize_run(task, **opts)[0]
 

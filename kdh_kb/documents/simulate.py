@@ -142,7 +142,9 @@ def summary(res, stats):
     Parameters
     ----------
     res : SimResult
+        The finished run: its step count, total time and events are read.
     stats : StepStats
+        The figures gathered step by step as the run was written.
 
     Returns
     -------

@@ -145,7 +145,9 @@ def check_document(task, check):
     Parameters
     ----------
     task : Task
+        The checked task: its grasp gives each contact's force table.
     check : PhysicsCheck
+        The MuJoCo runs and verdicts of the checked vertices.
 
     Returns
     -------

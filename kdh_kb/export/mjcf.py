@@ -73,11 +73,12 @@ def hand_mjcf(task):
     Parameters
     ----------
     task : Task
+        Its hand's fingers, joint limits and efforts are written, converted from the task's units.
 
     Returns
     -------
     str
-        The whole file, ending in a newline.
+        The whole ``<mujoco>`` file, ending in a newline.
 
     Raises
     ------

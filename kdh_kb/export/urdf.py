@@ -152,6 +152,7 @@ def scene_urdf(task, hand_only=False, out_dir=None):
     Parameters
     ----------
     task : Task
+        Its hand, object (shape or mesh) and contacts, converted from the task's units.
     hand_only : bool
         Write the hand alone, named after it.
     out_dir : str or Path or None
@@ -160,7 +161,7 @@ def scene_urdf(task, hand_only=False, out_dir=None):
     Returns
     -------
     str
-        The whole file, ending in a newline.
+        The whole ``<robot>`` file, ending in a newline.
 
     Raises
     ------

@@ -18,6 +18,7 @@ def integer(low, high=None, what="a whole number"):
     Parameters
     ----------
     low : int
+        The smallest value accepted.
     high : int, callable or None
         None: no upper bound; a callable is asked at parse time.
     what : str
@@ -55,7 +56,8 @@ def finite_float(positive=False, high=None):
     Returns
     -------
     callable
-        ``parse(text) -> float``, raising ``argparse.ArgumentTypeError``.
+        ``parse(text) -> float``; text that is no number, NaN, an infinity or a number out of bounds raises
+        ``argparse.ArgumentTypeError`` saying which.
     """
     def parse(text):
         try:
@@ -78,7 +80,7 @@ def nonempty(text):
     Parameters
     ----------
     text : str
-        The option's value.
+        The option's value as typed (an output path, a scheduler's address, ...).
 
     Returns
     -------

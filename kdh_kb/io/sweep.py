@@ -186,11 +186,11 @@ def validate_sweep(data, source, lines):
     Parameters
     ----------
     data : dict
-        The parsed spec.
+        The parsed spec; its ``options`` are checked too when ``kind`` is optimize.
     source : str
-        The file's name, for the messages.
+        The spec's file name, at the head of the error.
     lines : dict
-        Key-path tuples to 1-based lines.
+        Key-path tuples to 1-based lines: each breach is listed at the line of its key.
 
     Raises
     ------
@@ -216,6 +216,7 @@ def load_sweep_text(text, path=None):
     Returns
     -------
     SweepSpec
+        The whole spec checked, its jobs not yet expanded.
 
     Raises
     ------
@@ -236,15 +237,16 @@ def sweep_from_data(data, path, lines):
     Parameters
     ----------
     data : dict
-        The parsed spec.
+        The parsed spec, not yet validated.
     path : Path or None
-        Where it was read from.
+        Where it was read from, kept in the SweepSpec (None: ``<sweep>`` in the messages).
     lines : dict
-        Key-path tuples to 1-based lines.
+        Key-path tuples to 1-based lines, kept in the SweepSpec so that later breaches name their line too.
 
     Returns
     -------
     SweepSpec
+        Its ``options`` with ``workers`` capped by the machine's cores (:func:`counted_options`).
 
     Raises
     ------
@@ -281,10 +283,9 @@ def sweep_from_data(data, path, lines):
                 spec.fail("'linspace' is a grid axis: with sample: random give 'uniform', 'integers' or 'values' "
                           "(drawn from)", ("parameters", i, "linspace"))
     for i, p in enumerate(spec.parameters):
-        if "uniform" in p and p["uniform"][0] > p["uniform"][1]:
-            spec.fail(f"uniform [low, high] needs low <= high, got {p['uniform']}", ("parameters", i, "uniform"))
-        if "integers" in p and p["integers"][0] > p["integers"][1]:
-            spec.fail(f"integers [low, high] needs low <= high, got {p['integers']}", ("parameters", i, "integers"))
+        for k in ("uniform", "integers"):
+            if k in p and p[k][0] > p[k][1]:
+                spec.fail(f"{k} [low, high] needs low <= high, got {p[k]}", ("parameters", i, k))
     check_size(spec)
     spec.options = counted_options(spec)
     if spec.threshold is not None and spec.threshold not in keys:

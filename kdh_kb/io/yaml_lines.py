@@ -95,6 +95,7 @@ def read_source(path, what="task file"):
     Returns
     -------
     str
+        The file's text, decoded by :func:`decode_source`.
 
     Raises
     ------
@@ -137,6 +138,7 @@ def decode_source(data, source, what="task file"):
     Parameters
     ----------
     data : bytes
+        The file's bytes, as read.
     source : str or Path
         The file's name, for the messages.
     what : str
@@ -145,6 +147,7 @@ def decode_source(data, source, what="task file"):
     Returns
     -------
     str
+        The text, without its UTF-8 byte-order mark.
 
     Raises
     ------
@@ -455,9 +458,9 @@ def check_numbers(data, source, lines):
     data : object
         Parsed data: dicts (keys checked too), lists, tuples and scalars.
     source : str or Path
-        The file's name, for the messages.
+        The file the data came from, named in the error.
     lines : dict
-        Key-path tuples to 1-based lines.
+        Key-path tuples to 1-based lines, to give the offending number's line.
 
     Raises
     ------

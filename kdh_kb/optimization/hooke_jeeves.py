@@ -41,9 +41,9 @@ def better(a, b):
     Parameters
     ----------
     a : float
-        The new value.
+        The value at a trial point (the search maximises).
     b : float
-        The value to beat.
+        The value at the current base point, to beat.
 
     Returns
     -------

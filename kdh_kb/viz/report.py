@@ -111,6 +111,7 @@ def contacts_table(doc):
     Parameters
     ----------
     doc : dict
+        A document holding the contract's ``contacts`` list (numpy values allowed).
 
     Returns
     -------

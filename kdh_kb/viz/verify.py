@@ -73,13 +73,16 @@ def plot_check(task, check, outdir):
     Parameters
     ----------
     task : Task
+        The checked task: its grasp's contacts label the curves, its name the files.
     check : PhysicsCheck
         The result of the MuJoCo check (``kdh_kb.physics.verify``).
     outdir : str or Path
+        Made if missing.
 
     Returns
     -------
     list of Path
+        The PNGs written, ``<task>_verify_vertex<k>.png``, in the order of the checked vertices.
     """
     out = Path(outdir)
     out.mkdir(parents=True, exist_ok=True)
