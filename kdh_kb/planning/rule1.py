@@ -24,7 +24,7 @@ import numpy as np
 from kdh_kb.errors import BudgetError, InfeasibleError
 from kdh_kb.models.contact import NORMAL_INDEX, cone_margins
 from kdh_kb.optimization.constraints import friction_block
-from kdh_kb.optimization.lp import HighsLP
+from kdh_kb.optimization.lp import HighsLP, row_norms
 
 ENUMERATIONS = ("nested", "grid")
 RULE1_METHODS = ENUMERATIONS + ("exact",)     # exact: no enumeration, a convex program per vertex (rule1_exact)
@@ -66,22 +66,110 @@ def lambda_bounds(grasp):
     """[lo, hi] of every lambda_j over the applicable set, from 2 ndim LPs on the circumscribed pyramid.
 
     The circumscribed pyramid (mu' = mu) contains the exact cone, so these are valid outer bounds of
-    {lambda : N_i lambda in cone_i for all i}.  Returns an array (ndim, 2).
-    """
-    from scipy.optimize import linprog  # here, not at import: it is most of the command's start-up
+    ``{lambda : N_i lambda in cone_i for all i}``.  One HiGHS model (``HighsLP``) is built once and
+    re-solved warm with the cost ``+-e_j`` changed; its final vertex is then made exactly optimal by
+    ``optimal_vertex`` (HiGHS stops within its dual tolerance, 1e-7, which on a 12-dimensional sphere
+    grasp left a bound 1.5e-4 mN inside the true one).
 
+    Parameters
+    ----------
+    grasp : Grasp
+
+    Returns
+    -------
+    bounds : (ndim, 2) array
+        ``bounds[j] = (min lambda_j, max lambda_j)`` over the pyramids.
+
+    Raises
+    ------
+    InfeasibleError
+        When an LP is not solved to optimality (the set is unbounded along lambda_j, or HiGHS stopped).
+    """
     A, b = pyramid_rows(grasp)
-    out = np.zeros((grasp.ndim, 2))
-    for j in range(grasp.ndim):
+    n = grasp.ndim
+    lp = HighsLP(A, b, np.zeros(n))
+    columns = np.arange(n, dtype=np.int32)
+    out = np.zeros((n, 2))
+    for j in range(n):
         for s, col in ((1.0, 0), (-1.0, 1)):
-            cost = np.zeros(grasp.ndim)
+            cost = np.zeros(n)
             cost[j] = s
-            res = linprog(cost, A_ub=-A, b_ub=-b, bounds=(None, None), method="highs")
-            if res.status != 0:
-                raise InfeasibleError(f"Rule 1: the applicable grasp forces are {res.message.lower()} "
-                                      f"along lambda_{j + 1}")
-            out[j, col] = res.x[j] + 0.0     # no "-0" in reports
+            lp.h.changeColsCost(n, columns, cost)
+            status, x, _, _ = lp.solve()
+            J = lp.active_rows() if status == "optimal" else None
+            x = optimal_vertex(A, b, cost, J if J is not None else tightest_rows(A, b, x)) \
+                if status == "optimal" else None
+            if x is None:
+                raise InfeasibleError(f"Rule 1: the applicable grasp forces are {status} along lambda_{j + 1} "
+                                      f"(the LP bound of lambda_{j + 1} over the friction pyramids)")
+            out[j, col] = x[j] + 0.0     # no "-0" in reports
     return out
+
+
+def tightest_rows(A, b, x):
+    """n linearly independent rows of ``A x >= b`` with the smallest slacks at x, greedily: (n,) int array.
+
+    Parameters
+    ----------
+    A : (r, n) array
+    b : (r,) array
+    x : (n,) array, a point on the polyhedron's boundary
+
+    Returns
+    -------
+    (n,) int array, or fewer entries when A has rank below n
+    """
+    slack = (A @ x - b) / row_norms(A)
+    J = []
+    for i in np.argsort(slack, kind="stable"):
+        if np.linalg.matrix_rank(A[J + [i]]) == len(J) + 1:
+            J.append(int(i))
+            if len(J) == A.shape[1]:
+                break
+    return np.array(J, dtype=int)
+
+
+def optimal_vertex(A, b, c, J, rtol=1e-12):
+    """The minimiser of ``c^T x`` over ``A x >= b`` from the vertex of rows J, by dense simplex pivots.
+
+    At the vertex ``A_J x = b_J`` the multipliers ``y = A_J^{-T} c`` prove optimality when ``y >= 0``
+    (``c^T x' = y^T A_J x' >= y^T b_J = c^T x`` for every feasible x').  While one is negative
+    (below ``-rtol`` in the scale of c and its row), its row leaves (the lowest such position) and the
+    first row met along the edge enters (ties to the lowest index): Bland's rule, which does not cycle.
+
+    Parameters
+    ----------
+    A : (r, n) array
+    b : (r,) array
+    c : (n,) array
+    J : (n,) int array, rows active at a feasible vertex
+    rtol : float
+
+    Returns
+    -------
+    x : (n,) array, or None when J is not a vertex (rank) or the LP is unbounded along an edge
+    """
+    J = [int(i) for i in J]
+    n = A.shape[1]
+    if len(J) != n or np.linalg.matrix_rank(A[J]) < n:
+        return None
+    scale = row_norms(A)
+    for _ in range(10 * len(A)):
+        x = np.linalg.solve(A[J], b[J])
+        y = np.linalg.solve(A[J].T, c) * scale[J]
+        leaving = np.flatnonzero(y < -rtol * np.abs(c).max())
+        if len(leaving) == 0:
+            return x
+        k = leaving[np.argmin(np.asarray(J)[leaving])]
+        d = np.linalg.solve(A[J], np.eye(n)[k])           # row J[k] leaves its bound, the others stay
+        rate = (A @ d) / scale
+        rate[J] = 0.0
+        hits = np.flatnonzero(rate < -1e-14)
+        if len(hits) == 0:
+            return None
+        t = np.maximum((A[hits] @ x - b[hits]) / scale[hits], 0.0) / -rate[hits]
+        J[k] = int(hits[np.flatnonzero(t <= t.min())[0]])
+    return None
 
 
 def _linear_interval(p, q, lo, hi):
