@@ -6,8 +6,9 @@ Conventions (guide section 2): contact forces per contact in its frame oi, pushi
 
 Null basis.  For three non-collinear PF contacts we use the paper's triangle basis: column j is a unit
 squeezing pair along edge j, edges ordered (1,2), (2,3), (3,1), so lambda_j is the squeezing force in
-mN between those two contacts.  Otherwise an orthonormal SVD basis of null(G), with rank tolerance
-``RANK_RTOL * sigma_max``.
+mN between those two contacts.  Otherwise an orthonormal basis of null(G) (rank tolerance
+``RANK_RTOL * sigma_max``) that depends only on the null space, not on the particular singular vectors
+LAPACK returns (``canonical_null_basis``).
 
 A moving grasp (section 6.2: "D_i actualised in each motion step") is :meth:`Grasp.moved`: the same
 contacts at new points and frames, the same fingers at new joint angles, G, N and D computed anew.
@@ -23,6 +24,7 @@ from kdh_kb.math.rigid import check_rotation, check_vector3, skew, wrench_transf
 from kdh_kb.models.contact import CMOD, check_model, contact_matrix
 
 RANK_RTOL = 1e-9
+PIVOT_RTOL = 1e-9    # force components whose projections onto null(G) are this close in length count as equal
 TRIANGLE_EDGES = ((0, 1), (1, 2), (2, 0))
 _Q = {model: contact_matrix(model) for model in CMOD}     # Q_i per model, built once
 for _q in _Q.values():
@@ -46,6 +48,58 @@ def pseudo_inverse(M, rtol, svd=None):
     u, s, vt = np.linalg.svd(M, full_matrices=False) if svd is None else svd
     r = int(np.sum(s > rtol * s[0])) if s.size else 0
     return vt[:r].T @ (u[:, :r].T / s[:r, None])
+
+
+def canonical_null_basis(N):
+    """The orthonormal basis of the span of N that depends only on that span: ``N_c = N polar(N_S^T)``.
+
+    S are ndim force components (rows) chosen from the projector ``P = N N^T`` alone, by pivoted
+    Gram-Schmidt on the rows of N: each time the row with the longest residual, the first (lowest
+    index) of those within ``PIVOT_RTOL`` of the longest, so that round-off cannot swap equal rows.
+    ``polar(M)`` is the orthogonal factor of M.  Then ``N_c[S]`` is symmetric positive definite, which
+    fixes order and signs: ``N_c`` is the symmetric (Loewdin) orthonormalisation of the projections
+    ``P e_s`` (s in S, ascending) of the coordinate axes onto the span, i.e. ``P[:, S] P[S, S]^{-1/2}``.
+    For any orthogonal Q, ``N Q`` gives the same ``N_c`` (``polar(Q^T M) = Q^T polar(M)``); the pivoting
+    keeps ``N_S`` well conditioned (its smallest singular value is that of the pivoted residuals).
+
+    Parameters
+    ----------
+    N : (m, ndim) array with orthonormal columns
+
+    Returns
+    -------
+    N_c : (m, ndim) array with orthonormal columns, the same span
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> N = np.array([[1.0], [-1.0]]) / np.sqrt(2.0)
+    >>> canonical_null_basis(-N).ravel().round(4).tolist()
+    [0.7071, -0.7071]
+    """
+    u, _, vt = np.linalg.svd(N[null_pivots(N)].T)
+    return N @ (u @ vt)
+
+
+def null_pivots(N):
+    """The rows S of ``canonical_null_basis``, by pivoted Gram-Schmidt on the rows of N (ascending).
+
+    Parameters
+    ----------
+    N : (m, ndim) array with orthonormal columns
+
+    Returns
+    -------
+    S : list of ndim int, ascending
+    """
+    residual, S = N.copy(), []
+    for _ in range(N.shape[1]):
+        length2 = np.einsum("ij,ij->i", residual, residual)
+        i = int(np.flatnonzero(length2 >= (1.0 - PIVOT_RTOL) * length2.max())[0])
+        S.append(i)
+        q = residual[i] / np.sqrt(length2[i])
+        residual = residual - np.outer(residual @ q, q)
+    return sorted(S)
 
 
 def torque_submatrix(J_c, A_oi_h, model):
@@ -189,7 +243,8 @@ class Grasp:
 
     def null_space(self):
         """Rank and singular values of G (rank tolerance ``RANK_RTOL * s_max``), the pseudo-inverse G* with
-        the same tolerance (from the same SVD), the null basis N and its pseudo-inverse N*."""
+        the same tolerance (from the same SVD), the null basis N (the triangle basis, or the canonical basis
+        of the SVD's null space) and its pseudo-inverse N*."""
         svd = np.linalg.svd(self.G)      # full U and V (for small G faster than the reduced ones)
         s = svd[1]
         self.rank = int(np.sum(s > RANK_RTOL * s[0]))
@@ -203,7 +258,7 @@ class Grasp:
             self.N = self.triangle_basis()
             self.null_kind = "triangle"
         elif self.null_basis in ("auto", "svd"):
-            self.N = svd[2][self.rank:].T
+            self.N = canonical_null_basis(svd[2][self.rank:].T)
             self.null_kind = "svd"
         else:
             raise GraspError(f"null_basis must be auto, triangle or svd, got {self.null_basis!r}")
