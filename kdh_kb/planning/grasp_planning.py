@@ -43,6 +43,7 @@ CONSTRAINT_NAMES = {"side": "side surface of the friction cone (|f_t| <= mu_t |f
                     "torsion": "torsion (|m_r| <= mu_n |f_z|)"}
 MEMORY_CAP = 256 * 2**20   # bytes the Psi matrix and its temporaries may take (planner.memory_mb overrides)
 TEMPORARIES = 4            # (c, V, m) float arrays alive at once while a block of Psi is computed
+TIE_RTOL = 1e-9            # scores this close (of f_max for Psi, of Omega_max for Omega) are equally good
 
 
 # ------------------------------------------------------------------------------------------------
@@ -149,6 +150,41 @@ def check_settings(settings):
             raise KdhError(f"planner.{key} must be an integer in [{lo}, {hi if hi is not None else 'inf'}], got {v!r}")
 
 
+def search_score(kind, threshold, P, Om):
+    """The score a search maximises, -inf where a candidate does not qualify.
+
+    Parameters
+    ----------
+    kind : str, "stability" (Psi over ``Omega > threshold``, ``Psi > 0``) or "security" (Omega over
+        ``Psi > threshold``, ``Omega > 0``)
+    threshold : float, omega0 or psi0 (mN)
+    P : array (c, V) or (c,), Psi of the candidates (at the vertices)
+    Om : array broadcasting with P, Omega of the candidates
+
+    Returns
+    -------
+    array (c, V) or (c,)
+    """
+    if kind == "stability":
+        return np.where((Om > threshold) & (P > 0.0), P, -np.inf)
+    return np.where((P > threshold) & (Om > 0.0), Om, -np.inf)
+
+
+def first_within(values, tol):
+    """Index of the first entry within ``tol`` of the largest of ``values`` (n,): the round-off-proof argmax.
+
+    Parameters
+    ----------
+    values : (n,) array
+    tol : float
+
+    Returns
+    -------
+    int
+    """
+    return int(np.argmax(values >= np.max(values) - tol))
+
+
 # ------------------------------------------------------------------------------------------------
 @dataclass
 class Search:
@@ -236,14 +272,22 @@ class PlanningProblem:
 
     def psi_blocks(self):
         """(first row, Psi rows (c, V)) over all candidates, from the kept matrix or computed block by block."""
-        if self.Psi is not None:          # in blocks too: a search's (c, V) temporaries stay within the cap
-            for a in range(0, len(self.Psi), self.block):
-                yield a, self.Psi[a:a + self.block]
-            return
-        N_T = self.grasp.N.T
         for a in range(0, len(self.Lam), self.block):
-            F_h = self.Lam[a:a + self.block] @ N_T                               # (c, m)
-            yield a, psi(self.grasp, F_h[:, None, :] + self.F_p[None, :, :])
+            yield a, self.psi_block(a)
+
+    def psi_block(self, a):
+        """Psi rows ``a .. a + block`` of the candidates at every distinct vertex, (c, V): a view of the kept
+        matrix (in blocks too: a search's (c, V) temporaries stay within the cap) or computed anew."""
+        if self.Psi is not None:
+            return self.Psi[a:a + self.block]
+        F_h = self.Lam[a:a + self.block] @ self.grasp.N.T                               # (c, m)
+        return psi(self.grasp, F_h[:, None, :] + self.F_p[None, :, :])
+
+    def tie_tolerance(self, kind):
+        """How close two scores of a search count as equal: ``TIE_RTOL`` of the largest Psi (max f_max) for
+        the stability search, of Omega_max for the security search (mN)."""
+        g = self.grasp
+        return TIE_RTOL * (max(c.f_max for c in g.contacts) if kind == "stability" else omega_max(g))
 
     # Rules 2 + 3 ------------------------------------------------------------------------------------
     def single_search(self, kind, threshold):
@@ -251,6 +295,8 @@ class PlanningProblem:
 
         stability (minimum security omega0): argmax_c Psi[c, k] over {Omega > omega0, Psi > 0};
         security (minimum stability psi0):  argmax_c Omega[c] over {Psi[c, k] > psi0, Omega > 0}.
+        Of candidates whose scores are within ``tie_tolerance`` of the best, the first in grid order is
+        taken, so that round-off cannot choose between equally good candidates (``first_best``).
         Returns the new search id.
         """
         if kind not in ("stability", "security"):
@@ -259,26 +305,39 @@ class PlanningProblem:
             sid = len(self.searches) + 1
             self.searches[sid] = Search(sid, kind, float(threshold), *self._exact_search(kind, threshold))
             return sid
-        V = len(self.W_d)
-        best, top = np.zeros(V, int), np.full(V, -np.inf)
-        for a, P in self.psi_blocks():           # argmax over all candidates, the first of equal scores
-            Om = self.Omega[a:a + len(P), None]
-            if kind == "stability":
-                score = np.where((Om > threshold) & (P > 0.0), P, -np.inf)
-            else:
-                score = np.where((P > threshold) & (Om > 0.0), Om, -np.inf)
-            j = np.argmax(score, axis=0)
-            s_j = score[j, np.arange(V)]
-            up = s_j > top
-            best[up], top[up] = a + j[up], s_j[up]
-        found = np.isfinite(top)
+        best, value_k = self.first_best(kind, threshold)
+        found = best >= 0
         lam_k = np.where(found[:, None], self.Lam[best], np.nan)
-        value_k = np.where(found, top, np.nan)
         if int(self.settings["refine"]) > 0 and found.any():
             lam_k, value_k = self._refine(kind, threshold, lam_k, value_k, found)
         sid = len(self.searches) + 1
         self.searches[sid] = Search(sid, kind, float(threshold), lam_k, found, value_k)
         return sid
+
+    def first_best(self, kind, threshold):
+        """Per distinct vertex the first candidate (grid order) whose score is within ``tie_tolerance`` of the
+        best score: (index (V,) int, -1 where no candidate qualifies; its score (V,), nan there).
+
+        Two passes over the Psi blocks: the best score of every vertex and block, then the first index in
+        the blocks that hold a score within the tolerance (a streamed Psi recomputes only those blocks).
+        """
+        V = len(self.W_d)
+        top, block_top = np.full(V, -np.inf), {}
+        for a, P in self.psi_blocks():
+            block_top[a] = search_score(kind, threshold, P, self.Omega[a:a + len(P), None]).max(axis=0)
+            top = np.maximum(top, block_top[a])
+        low = top - self.tie_tolerance(kind)
+        best, value = np.full(V, -1), np.full(V, np.nan)
+        for a, m in block_top.items():
+            todo = (best < 0) & np.isfinite(top) & (m >= low)
+            if not todo.any():
+                continue
+            P = self.psi_block(a)
+            score = search_score(kind, threshold, P, self.Omega[a:a + len(P), None])
+            near = score >= low[None, :]
+            j = np.argmax(near, axis=0)                                   # the first within the tolerance
+            best[todo], value[todo] = a + j[todo], score[j[todo], np.flatnonzero(todo)]
+        return best, value
 
     def _exact_search(self, kind, threshold):
         """Rule 2 at every vertex by its convex program (``rule1_exact``), judged by Psi and Omega recomputed
@@ -306,27 +365,24 @@ class PlanningProblem:
         g = self.grasp
         if self.settings["rule1"] == "exact":      # never infeasible: lambda = 0 meets every row (t is free)
             return solve_vertices(g, self.F_p[k], "closest")[0]
-        return self.Lam[int(np.argmax(signed_margin(g, self.F_p[k] + self.Lam @ g.N.T)))]
+        margin = signed_margin(g, self.F_p[k] + self.Lam @ g.N.T)
+        return self.Lam[first_within(margin, self.tie_tolerance("stability"))]
 
     def _refine(self, kind, threshold, lam_k, value_k, found):
         """Local pattern refinement of each per-vertex answer (``refine`` halvings of the grid step)."""
         g = self.grasp
         h = (self.enum_info["bounds"][:, 1] - self.enum_info["bounds"][:, 0]) / (int(self.settings["grid"]) - 1)
         offs = np.stack(np.meshgrid(*[[-1.0, 0.0, 1.0]] * g.ndim, indexing="ij"), -1).reshape(-1, g.ndim)
-        scale = max(c.f_max for c in g.contacts)
+        scale, tie = max(c.f_max for c in g.contacts), self.tie_tolerance(kind)
         for _ in range(int(self.settings["refine"])):
             h = h / 2.0
             for k in np.flatnonzero(found):
                 cand = lam_k[k] + offs * h
                 cand = cand[applicable_mask(g, cand, tol=1e-9 * scale)]
                 F_h = cand @ g.N.T
-                P, O = psi(g, F_h + self.F_p[k]), omega(g, F_h)
-                if kind == "stability":
-                    sc = np.where((O > threshold) & (P > 0), P, -np.inf)
-                else:
-                    sc = np.where((P > threshold) & (O > 0), O, -np.inf)
-                j = int(np.argmax(sc))
-                if sc[j] > value_k[k]:
+                sc = search_score(kind, threshold, psi(g, F_h + self.F_p[k]), omega(g, F_h))
+                j = first_within(sc, tie)
+                if sc[j] > value_k[k] + tie:          # a move only for a real gain, not for round-off
                     lam_k[k], value_k[k] = cand[j], sc[j]
         return lam_k, value_k
 
