@@ -159,10 +159,30 @@ def test_lp_certificate_accepts_duals_and_rejects_a_wrong_value():
     assert not ok and gap == pytest.approx(1.0, rel=1e-6)
 
 
+def test_lp_certificate_reads_a_column_of_rounding_noise_as_zero():
+    """A variable whose coefficients are rounding noise (1e-17, as a null basis column orthogonal to the
+    binding rows gives) leaves the certificate; a column of real coefficients with a dual residual does not."""
+    task = load_task(PEG)
+    g, W = task.grasp, task.force_area.vertices
+    from kdh_kb.optimization.constraints import lambda_system, robust_rhs, row_scales
+    from kdh_kb.optimization.lp import margin_lp
+    A, B = lambda_system(g, W, constraint_system(g))
+    b, _ = robust_rhs(B)
+    s = row_scales(A, b)
+    _, x, y, _ = margin_lp(A, b, s).solve()
+    noise = 1e-17 * np.random.default_rng(0).uniform(-1.0, 1.0, len(A))
+    M, c = np.hstack([A, noise[:, None], -s[:, None]]), -np.eye(len(x) + 1)[-1]
+    x2 = np.insert(x, len(x) - 1, 0.0)
+    assert lp_certificate(M, b, c, x2, y)[0]
+    M[:, -2] = 1e-3 * np.abs(noise) / np.abs(noise).max()        # real coefficients, M^T y - c off by their sum
+    assert not lp_certificate(M, b, c, x2, y)[0]
+
+
 def test_kink_stall_remedies_are_options_and_close_the_gap():
-    """peg_mixed_contacts: the plain 1961 search stalls below the LP; restarts along random directions never
-    end lower, the exact polish reaches the LP optimum; the default path stays the plain search."""
-    task = load_task(TASKS / "peg_mixed_contacts.yaml")
+    """bare_box_mixed: the plain 1961 search stalls below the LP (in the canonical null basis, where peg_mixed_contacts
+    converges); restarts along random directions never end lower, the exact
+    polish reaches the LP optimum; the default path stays the plain search."""
+    task = load_task(TASKS / "bare_box_mixed.yaml")
     plain = run(task, solver="hooke-jeeves")
     again = run(task, solver="hooke-jeeves", restarts=0, polish=False)
     restarted = run(task, solver="hooke-jeeves", restarts=3)

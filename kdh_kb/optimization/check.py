@@ -141,7 +141,9 @@ def lp_certificate(M, lo, c, x, y):
 
     Weak duality: any y >= 0 with ``M^T y = c`` bounds every feasible objective from below by ``lo^T y``.
     Certified when the duals have the right sign, their residual ``|M^T y - c|`` is rounding noise
-    (relative to ``|M|^T y + |c|``) and the duality gap ``c^T x - lo^T y`` is within the rows' own
+    (relative to ``|M|^T y + |c|``, and to no less than 1e-8 of the size of the rows y combines: a
+    column whose coefficients in those rows are all rounding noise, e.g. of a null basis, has a residual
+    of the same noise) and the duality gap ``c^T x - lo^T y`` is within the rows' own
     rounding (``y . (|M| |x| + |lo|)``).
 
     Returns
@@ -156,7 +158,8 @@ def lp_certificate(M, lo, c, x, y):
         if yy.min(initial=0.0) < -1e-9 * np.abs(yy).max(initial=0.0):
             continue
         yy = np.clip(yy, 0.0, None)
-        scale = np.abs(M).T @ yy + np.abs(c)
+        rows = np.abs(M).max(axis=1) @ yy + np.abs(c).max(initial=0.0)     # the size of the rows y combines
+        scale = np.maximum(np.abs(M).T @ yy + np.abs(c), 1e-8 * rows)      # a column of rounding noise only
         dual_res = float((np.abs(M.T @ yy - c) / np.maximum(scale, 1e-300)).max(initial=0.0))
         gap = float(c @ x - lo @ yy)
         size = float(yy @ (np.abs(M) @ np.abs(x) + np.abs(lo)))
