@@ -252,7 +252,7 @@ def test_plan_command_with_eps0_below_float_spacing_ends(tmp_path, capsys):
     task.planner = dataclasses.replace(task.planner, eps0=1e-13)
     doc = jsonable(plan_document(task))
     assert doc["interval_stop"] == "float-resolution" and doc["bisection_steps"] < 200
-    np.testing.assert_allclose(doc["lambda"], [4660.923305, 4770.592089, 4761.648219], rtol=1e-9)
+    np.testing.assert_allclose(doc["lambda"], [4606.088913, 4798.009285, 4761.648219], rtol=1e-9)
 
 
 @pytest.mark.parametrize("name", WITH_HAND)

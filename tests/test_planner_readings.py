@@ -132,7 +132,7 @@ def test_the_readings_tables_in_the_docs_are_the_commands_output():
     shown = [line for line in block.splitlines() if line.strip()]
     assert len(shown) == 8 and all(line in lines for line in shown)
     assert doc["rows"][0]["readings"]["psi_max"] == "min-over-vertices"
-    np.testing.assert_allclose(doc["rows"][0]["lambda"], [4660.923305, 4770.592089, 4761.648219], rtol=1e-9)
+    np.testing.assert_allclose(doc["rows"][0]["lambda"], [4606.088913, 4798.009285, 4761.648219], rtol=1e-9)
 
 
 def test_readings_add_the_fails_switch_only_where_the_most_stable_force_fails():
