@@ -83,7 +83,18 @@ def _exact_sphere_row(n):
 def bench_plan_scaling(quick=False):
     """The planner against ndim (bare spheres at 3-6 PF contacts, Rule 1 nested vs the full grid, and the exact
     per-vertex search up to ndim 18) and its peak memory with 4096 and 10000 distinct extreme force-area
-    vertices (fresh processes) against the Psi memory cap."""
+    vertices (fresh processes) against the Psi memory cap.
+
+    Parameters
+    ----------
+    quick : bool, only the three smallest tasks and 4096 vertices
+
+    Returns
+    -------
+    list of dict
+        bench rows: "what", "value", "unit" and, where measured in the same run, "baseline",
+        "baseline_what" and "ratio"
+    """
     from kdh_kb.planning.grasp_planning import MEMORY_CAP
 
     cases = [("peg_in_hole", 41), ("bare_sphere_3pf", 8), ("bare_sphere_4pf", 8), ("bare_sphere_5pf", 8),
@@ -145,7 +156,19 @@ print(json.dumps(out))
 
 
 def sphere_at_contacts(n, radius=30.0, mu_t=0.5, f_max=10_000.0):
-    """A sphere held at n bare PF contacts spread around its equator, alternately 20 deg above and below."""
+    """A sphere held at n bare PF contacts spread around its equator, alternately 20 deg above and below.
+
+    Parameters
+    ----------
+    n : int, contacts (ndim 3 n - 6)
+    radius : float, mm
+    mu_t : float
+    f_max : float, mN
+
+    Returns
+    -------
+    Grasp
+    """
     from kdh_kb.io.taskfile import load_task_text
 
     phi = 2 * np.pi * np.arange(n) / n
@@ -160,9 +183,21 @@ def sphere_at_contacts(n, radius=30.0, mu_t=0.5, f_max=10_000.0):
 
 
 def force_area_cloud(n, kind, seed=0):
-    """n wrenches in the box fx, fy in [-500, 500], fz in [-2000, -1000] mN, moments in [-5000, 5000] mN*mm:
-    ``inside``, its 64 corners and n - 64 random convex combinations of them (a sampled force area, 64
-    extreme points); ``box``, n uniform random points (about a sixth of them extreme in 6 dimensions)."""
+    """n wrenches in the box fx, fy in [-500, 500], fz in [-2000, -1000] mN, moments in [-5000, 5000] mN*mm.
+
+    ``inside``: its 64 corners and n - 64 random convex combinations of them (a sampled force area, 64
+    extreme points); ``box``: n uniform random points (about a sixth of them extreme in 6 dimensions).
+
+    Parameters
+    ----------
+    n : int, wrenches (at least 64 for ``inside``)
+    kind : str, "inside" or "box"
+    seed : int
+
+    Returns
+    -------
+    (n, 6) array
+    """
     lo, hi = np.array([-500, -500, -2000, -5000, -5000, -5000.0]), np.array([500, 500, -1000, 5000, 5000, 5000.0])
     rng = np.random.default_rng(seed)
     if kind == "box":
@@ -183,7 +218,17 @@ def _fresh_process(script, *args):
 def bench_robust_socp(quick=False):
     """The exact-cone optimiser, robust over 10000 force-area vertices at 8 PF contacts, one cone per extreme point
     of each contact's force cloud, against the program with a cone per vertex and contact (fresh processes;
-    time and peak RSS), for a sampled area (64 extreme points) and a uniform cloud."""
+    time and peak RSS), for a sampled area (64 extreme points) and a uniform cloud.
+
+    Parameters
+    ----------
+    quick : bool, 2000 vertices and the sampled area only
+
+    Returns
+    -------
+    list of dict
+        bench rows: "what", "value" (s), "unit" and the per-vertex program as "baseline" and "ratio"
+    """
     n = 2000 if quick else 10_000
     rows = []
     for kind in (("inside",) if quick else ("inside", "box")):

@@ -139,16 +139,28 @@ class Contact:
 
     @property
     def cmod(self):
+        """The number of force components this contact transmits (P 1, PF 3, SF 4)."""
         return CMOD[self.model]
 
     @property
     def normal_o(self):
+        """The outward surface normal at the contact, object frame: the z axis of frame oi, (3,)."""
         return self.A_oi_o[:, 2]
 
     def moved(self, r_oi_o, A_oi_o):
-        """This contact at a new point r_oi_o (3,) and frame A_oi_o (3, 3) (object frame), without the checks
-        of the constructor: for frames orthonormal by construction (the Gauss frames of a surface along a
-        motion, where ``check_rotation`` at every step costs a tenth of the step's forces)."""
+        """This contact at a new point and frame (object frame), without the checks of the constructor: for
+        frames orthonormal by construction (the Gauss frames of a surface along a motion, where
+        ``check_rotation`` at every step costs a tenth of the step's forces).
+
+        Parameters
+        ----------
+        r_oi_o : (3,) array, the contact point
+        A_oi_o : (3, 3) array, the contact frame's axes
+
+        Returns
+        -------
+        Contact
+        """
         moved = object.__new__(Contact)
         moved.__dict__.update(self.__dict__, r_oi_o=r_oi_o, A_oi_o=A_oi_o)
         return moved
@@ -182,12 +194,22 @@ class Grasp:
     @classmethod
     def moved(cls, start, points, frames, r_o_h, A_o_h, joint_angles, jacobians=None):
         """The grasp ``start`` moved: contact i at ``points[i]`` with frame ``frames[i]`` (object frame), the
-        object at (r_o_h, A_o_h) (hand frame), the fingers at ``joint_angles`` (finger name -> q).
+        object at (r_o_h, A_o_h) (hand frame), the fingers at ``joint_angles``.
 
         The structure of ``start`` (slices, fingers, torque limits, joint order) is kept; G, the null space and
-        D are computed anew.  ``jacobians`` (finger name -> (6, jno) Jacobian of the finger point at the
-        contact, hand frame), when the caller has them, spare the finger kinematics.  The contacts' frames
-        are not checked (see :meth:`Contact.moved`).
+        D are computed anew.  The contacts' frames are not checked (see :meth:`Contact.moved`).
+
+        Parameters
+        ----------
+        start : Grasp
+        points : (n_contacts, 3) array, or a list of (3,) arrays
+        frames : (n_contacts, 3, 3) array, or a list of (3, 3) arrays
+        r_o_h : (3,) array
+        A_o_h : (3, 3) array
+        joint_angles : dict, finger name -> (jno,) joint angles
+        jacobians : dict, optional
+            finger name -> (6, jno) Jacobian of the finger point at the contact (hand frame), when the caller
+            has them: they spare the finger kinematics
 
         Returns
         -------
@@ -224,13 +246,42 @@ class Grasp:
                     self.hand.finger(c.finger)  # KeyError names the finger
 
     def contact_point_h(self, c):
+        """The contact point of c in the hand frame, ``r_o_h + A_o_h r_oi_o``.
+
+        Parameters
+        ----------
+        c : Contact
+
+        Returns
+        -------
+        (3,) array
+        """
         return self.r_o_h + self.A_o_h @ c.r_oi_o
 
     def A_oi_h(self, c):
+        """The contact frame oi of c in the hand frame, ``A_o_h A_oi_o``.
+
+        Parameters
+        ----------
+        c : Contact
+
+        Returns
+        -------
+        (3, 3) array
+        """
         return self.A_o_h @ c.A_oi_o
 
     def grip_submatrix(self, c):
-        """G_i = T_oi,o Q_i (6 x cmod_i); for PF, Q_i = [I; 0] keeps the force columns [A_oi_o; S(r_oi_o) A_oi_o]."""
+        """G_i = T_oi,o Q_i; for PF, Q_i = [I; 0] keeps the force columns [A_oi_o; S(r_oi_o) A_oi_o].
+
+        Parameters
+        ----------
+        c : Contact
+
+        Returns
+        -------
+        (6, cmod) array
+        """
         if c.model == "PF":
             G_i = np.empty((6, 3))
             G_i[:3] = c.A_oi_o
@@ -239,6 +290,12 @@ class Grasp:
         return wrench_transform(c.A_oi_o, c.r_oi_o) @ _Q[c.model]
 
     def grip_matrix(self):
+        """G = [G_1 ... G_n], the contact forces (contact frames) to the object wrench (object frame).
+
+        Returns
+        -------
+        (6, m) array
+        """
         return np.hstack([self.grip_submatrix(c) for c in self.contacts])
 
     def null_space(self):
@@ -267,7 +324,12 @@ class Grasp:
         self.N_pinv = np.linalg.solve(self.N.T @ self.N, self.N.T) if self.ndim else np.zeros((0, self.m))
 
     def triangle_basis(self):
-        """The paper's basis: column j squeezes the contacts of edge j with unit forces."""
+        """The paper's basis: column j squeezes the contacts of edge j with unit forces.
+
+        Returns
+        -------
+        (m, 3) array
+        """
         N = np.zeros((self.m, 3))
         for j, (a, b) in enumerate(TRIANGLE_EDGES):
             ca, cb = self.contacts[a], self.contacts[b]
@@ -306,39 +368,116 @@ class Grasp:
         return D, tau_min, tau_max, jslices
 
     def tip_center_target(self, c):
-        """Fingertip sphere centre for contact c: on the outward normal, one tip radius off the object."""
+        """Fingertip sphere centre for contact c: on the outward normal, one tip radius off the object.
+
+        Parameters
+        ----------
+        c : Contact
+
+        Returns
+        -------
+        (3,) array, hand frame
+        """
         finger = self.hand.finger(c.finger)
         return self.contact_point_h(c) + finger.tip_radius * (self.A_oi_h(c)[:, 2])
 
     def finger_torque_submatrix(self, c, finger, q):
-        """D_i of contact c from the finger kinematics at joint angles q, (jno, cmod)."""
+        """D_i of contact c from the finger kinematics at joint angles q.
+
+        Parameters
+        ----------
+        c : Contact
+        finger : the finger of the hand that makes contact c (``Hand.finger``)
+        q : (jno,) array, its joint angles
+
+        Returns
+        -------
+        (jno, cmod) array
+        """
         r_f_h, A_f_h = finger.forward_hand(q)
         point_f = A_f_h.T @ (self.contact_point_h(c) - r_f_h)
         return torque_submatrix(finger.jacobian(q, point_f), self.A_oi_h(c), c.model)
 
     # --------------------------------------------------------------------------------------------
     def manipulation_force(self, w_ext):
-        """f_p = G* w_o = -G* w_ext for external wrench(es) of shape (..., 6)."""
+        """f_p = G* w_o = -G* w_ext for external wrench(es).
+
+        Parameters
+        ----------
+        w_ext : (..., 6) array, object frame
+
+        Returns
+        -------
+        (..., m) array
+        """
         return -np.asarray(w_ext, float) @ self.G_pinv.T
 
     def contact_force(self, w_ext, lam):
-        """f = f_p + N lambda (section 4.3)."""
+        """f = f_p + N lambda (section 4.3).
+
+        Parameters
+        ----------
+        w_ext : (..., 6) array, object frame
+        lam : (ndim,) or (..., ndim) array
+
+        Returns
+        -------
+        (..., m) array
+        """
         return self.manipulation_force(w_ext) + np.asarray(lam, float) @ self.N.T
 
     def joint_torques(self, f):
-        """tau = D f (section 4.2); shape (..., sum jno_i)."""
+        """tau = D f (section 4.2).
+
+        Parameters
+        ----------
+        f : (..., m) array
+
+        Returns
+        -------
+        (..., n_joints) array
+        """
         return np.asarray(f, float) @ self.D.T
 
     def equilibrium_residual(self, f, w_ext):
-        """G f + w_ext, zero when the contact forces balance the external wrench."""
+        """G f + w_ext, zero when the contact forces balance the external wrench.
+
+        Parameters
+        ----------
+        f : (..., m) array
+        w_ext : (..., 6) array
+
+        Returns
+        -------
+        (..., 6) array
+        """
         return np.asarray(f, float) @ self.G.T + np.asarray(w_ext, float)
 
     def split(self, f):
-        """Per-contact pieces of a stacked contact force vector (..., m)."""
+        """Per-contact pieces of a stacked contact force vector.
+
+        Parameters
+        ----------
+        f : (..., m) array
+
+        Returns
+        -------
+        list of (..., cmod_i) arrays
+        """
         f = np.asarray(f, float)
         return [f[..., sl] for sl in self.slices]
 
     def joint_angles_of(self, c):
+        """The joint angles of the finger that makes contact c (empty for a bare contact).
+
+        Parameters
+        ----------
+        c : Contact
+
+        Returns
+        -------
+        (jno,) array
+        """
         if c.finger is None or self.hand is None:
             return np.zeros(0)
         return np.asarray(self.joint_angles[c.finger], float)

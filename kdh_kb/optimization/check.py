@@ -52,13 +52,34 @@ class AnswerCheck:
 
 
 def relative_misses(R, tol):
-    """How many times its tolerance each residual of ``R >= -tol`` misses by (0 where it holds)."""
+    """How many times its tolerance each residual of ``R >= -tol`` misses by (0 where it holds).
+
+    Parameters
+    ----------
+    R : (...) array, residuals
+    tol : (...) array or float, broadcasting with R, >= 0
+
+    Returns
+    -------
+    (...) array, inf where a residual misses a zero tolerance
+    """
     miss = np.where(R >= -tol, 0.0, -R)
     return np.divide(miss, tol, out=np.where(miss > 0, np.inf, 0.0), where=tol > 0)
 
 
 def cone_side_misses(grasp, F):
-    """(vertex, contact, constraint, miss, relative miss) for every force outside its exact circular cone."""
+    """Every force outside its exact circular cone (beyond the feasibility tolerance).
+
+    Parameters
+    ----------
+    grasp : Grasp
+    F : (K, m) array, contact forces, one row per vertex
+
+    Returns
+    -------
+    list of (int, str, str, float, float)
+        (vertex, contact, "friction cone", side margin, relative miss)
+    """
     out = []
     for c, sl in zip(grasp.contacts, grasp.slices):
         if c.model == "P":
@@ -77,7 +98,8 @@ def check_forces(grasp, W, F, cs, *, exact_cone=False, units=None, s=None, H=Non
     Parameters
     ----------
     grasp : models.grasp.Grasp
-    W : (K, 6) external wrenches;  F : (K, m) contact forces, one row per vertex (both 2-D)
+    W : (K, 6) array, external wrenches
+    F : (K, m) array, contact forces, one row per vertex
     cs : the ConstraintSystem of the answer (its pyramid and its torque rows: ``H f >= g`` per vertex)
     exact_cone : the friction sides are the exact circular cones (SOCP answers), not cs's pyramid sides
     units : the task's units (force, moment) for the words
@@ -114,7 +136,26 @@ def check_forces(grasp, W, F, cs, *, exact_cone=False, units=None, s=None, H=Non
 
 
 def failed_check(grasp, cs, E, eq_tol, R, row_tol, sides, exact_cone, units, equilibrium, margin):
-    """The words of a failed check: the unbalanced vertex, or the worst broken constraint."""
+    """The words of a failed check: the unbalanced vertex, or the worst broken constraint.
+
+    Parameters
+    ----------
+    grasp : Grasp
+    cs : ConstraintSystem
+    E : (K, 6) array, ``G f + w`` per vertex
+    eq_tol : (K, 6) array, its tolerances
+    R : (K, r) array, row residuals ``H f_k - g`` of the rows checked
+    row_tol : (K, r) array, their tolerances
+    sides : list, ``cone_side_misses`` (exact cones) or empty
+    exact_cone : bool, the friction rows are left to ``sides``
+    units : dict or None, the task's units for the words
+    equilibrium : float, largest ``|G f + w|``
+    margin : float or None, the recomputed margin
+
+    Returns
+    -------
+    AnswerCheck
+    """
     u = dict(units or {})
     u.setdefault("force", u.get("friction", "force units"))      # optimize's message units name them so
     u.setdefault("moment", u.get("torque", "moment units"))
@@ -146,9 +187,19 @@ def lp_certificate(M, lo, c, x, y):
     of the same noise) and the duality gap ``c^T x - lo^T y`` is within the rows' own
     rounding (``y . (|M| |x| + |lo|)``).
 
+    Parameters
+    ----------
+    M : (r, n) array
+    lo : (r,) array, row lower bounds
+    c : (n,) array
+    x : (n,) array, the answer
+    y : (r,) array, the back-end's row duals (either sign convention)
+
     Returns
     -------
-    (certified (bool), duality gap, relative dual residual)
+    certified : bool
+    gap : float, the duality gap ``c^T x - lo^T y``
+    dual_residual : float, the relative dual residual
     """
     if y is None or not len(y) or not np.all(np.isfinite(x)):
         return False, np.inf, np.inf

@@ -1,4 +1,5 @@
-"""Numeric helpers of the rule-based grasp force planner (section 5 of the paper); no CLIPS here.
+"""Numeric helpers of the rule-based grasp force planner (section 5 of the paper); no CLIPS here.  The
+criteria (Psi, Omega, margins) are in ``planning.criteria`` and importable from here.
 
 The rules in ``rules/*.clp`` decide *what* to compute and in which order; this module computes it,
 vectorised over candidates and force-area vertices.  Symbols follow the paper:
@@ -21,7 +22,19 @@ import numpy as np
 from kdh_kb.errors import KdhError
 from kdh_kb.math.centroid import hull_centroid
 from kdh_kb.math.hull import extreme_groups
-from kdh_kb.models.contact import cone_margins, smallest_cone_distance
+from kdh_kb.planning.criteria import (  # noqa: F401
+    check_truncated,
+    constraint_keys,
+    contact_psi,
+    first_within,
+    margins_of,
+    min_margin,
+    omega,
+    omega_max,
+    psi,
+    search_score,
+    signed_margin,
+)
 from kdh_kb.planning.rule1 import (  # noqa: F401
     RULE1_METHODS,
     applicable_grasp_forces,
@@ -47,95 +60,18 @@ TIE_RTOL = 1e-9            # scores this close (of f_max for Psi, of Omega_max f
 
 
 # ------------------------------------------------------------------------------------------------
-# Criteria
-def contact_psi(grasp, F):
-    """Psi_i of every contact: distance to the truncated exact cone's side and bottom, 0 outside.
+def check_settings(settings):
+    """The numeric settings the rules compare against must be finite (a NaN compares true in CLIPS).
 
     Parameters
     ----------
-    grasp : Grasp
-    F : array (..., m) stacked contact forces (contact frames, pushing f_z < 0)
+    settings : dict, the planner settings (keys of ``DEFAULTS``)
 
-    Returns
-    -------
-    psi : array (..., n_contacts)
-    binding : array (..., n_contacts) of int, index into ``constraint_keys(c)`` of the smallest margin
+    Raises
+    ------
+    KdhError
+        Naming the key, what it must be and the value given.
     """
-    F = np.asarray(F, float)
-    psi, binding = [], []
-    for c, sl in zip(grasp.contacts, grasp.slices):
-        M = margins_of(c, F[..., sl])
-        stack = np.stack(list(M.values()), axis=-1)
-        k = np.argmin(stack, axis=-1)
-        low = np.take_along_axis(stack, k[..., None], axis=-1)[..., 0]
-        psi.append(np.where(low >= 0.0, low, 0.0))
-        binding.append(k)
-    return np.stack(psi, axis=-1), np.stack(binding, axis=-1)
-
-
-def margins_of(c, f):
-    """The margins that make up Psi for one contact, in a fixed order (see ``constraint_keys``).
-
-    ``side`` is the Euclidean distance to the cone surface; for P (no tangential force) the side is the
-    push plane f_z = 0; for SF the torsion margin ``(mu_n |f_z| - |m_r|)/sqrt(1 + mu_n^2)`` is added
-    (a distance in the (f_z, m_r) plane, mixing force and moment units: documented in docs/planner.md).
-    """
-    M = cone_margins(c.model, f, c.mu_t, c.mu_n, c.f_max)
-    out = {"side": M["push"] if c.model == "P" else M["side"], "limit": M["limit"], "push": M["push"]}
-    if c.model == "SF":
-        out["torsion"] = M["torsion"] / np.sqrt(1.0 + c.mu_n**2)
-    return out
-
-
-def constraint_keys(c):
-    return ["side", "limit", "push"] + (["torsion"] if c.model == "SF" else [])
-
-
-def min_margin(c, f):
-    """min of ``margins_of(c, f)`` (the hot loop of the Psi matrix); array (...)."""
-    return smallest_cone_distance(c.model, f, c.mu_t, c.mu_n, c.f_max)
-
-
-def signed_margin(grasp, F):
-    """min over contacts and constraints of the unclipped margins: > 0 inside, < 0 outside; array (...)."""
-    F = np.asarray(F, float)
-    low = None
-    for c, sl in zip(grasp.contacts, grasp.slices):
-        m = min_margin(c, F[..., sl])
-        low = m if low is None else np.minimum(low, m)
-    return low
-
-
-def psi(grasp, F):
-    """Psi(f) = min over contacts of Psi_i(f_i) = max(signed margin, 0); array (...)."""
-    return np.maximum(signed_margin(grasp, F), 0.0)
-
-
-def omega_max(grasp):
-    """Omega_max = sum_i sqrt((mu_i f_max,i)^2 + f_max,i^2), the maximal length of the grasp forces."""
-    return float(sum(np.hypot(c.mu_t * c.f_max, c.f_max) for c in grasp.contacts))
-
-
-def omega(grasp, F_h):
-    """Omega(f_h) = Omega_max - sum_i |f_h,i| (force part; an SF torsion is not a length); array (...)."""
-    F_h = np.asarray(F_h, float)
-    total = 0.0
-    for c, sl in zip(grasp.contacts, grasp.slices):
-        part = F_h[..., sl][..., :3] if c.model != "P" else F_h[..., sl]
-        total = total + np.linalg.norm(part, axis=-1)
-    return omega_max(grasp) - total
-
-
-def check_truncated(grasp):
-    """The planner's criteria need a finite f_max at every contact (the cone is truncated there)."""
-    for c in grasp.contacts:
-        if not np.isfinite(c.f_max):
-            raise KdhError(f"contact {c.name}: the rule-based planner needs a finite f_max (the truncated cone "
-                           f"of Psi and Omega_max); give contacts[..].f_max for {c.name}")
-
-
-def check_settings(settings):
-    """The numeric settings the rules compare against must be finite (a NaN compares true in CLIPS)."""
     for key in ("eps0", "omega0"):
         v = settings[key]
         if not (isinstance(v, (int, float)) and np.isfinite(v)) or (key == "eps0" and v <= 0):
@@ -148,41 +84,6 @@ def check_settings(settings):
         v = settings[key]
         if isinstance(v, bool) or not isinstance(v, (int, np.integer)) or v < lo or (hi is not None and v > hi):
             raise KdhError(f"planner.{key} must be an integer in [{lo}, {hi if hi is not None else 'inf'}], got {v!r}")
-
-
-def search_score(kind, threshold, P, Om):
-    """The score a search maximises, -inf where a candidate does not qualify.
-
-    Parameters
-    ----------
-    kind : str, "stability" (Psi over ``Omega > threshold``, ``Psi > 0``) or "security" (Omega over
-        ``Psi > threshold``, ``Omega > 0``)
-    threshold : float, omega0 or psi0 (mN)
-    P : array (c, V) or (c,), Psi of the candidates (at the vertices)
-    Om : array broadcasting with P, Omega of the candidates
-
-    Returns
-    -------
-    array (c, V) or (c,)
-    """
-    if kind == "stability":
-        return np.where((Om > threshold) & (P > 0.0), P, -np.inf)
-    return np.where((P > threshold) & (Om > 0.0), Om, -np.inf)
-
-
-def first_within(values, tol):
-    """Index of the first entry within ``tol`` of the largest of ``values`` (n,): the round-off-proof argmax.
-
-    Parameters
-    ----------
-    values : (n,) array
-    tol : float
-
-    Returns
-    -------
-    int
-    """
-    return int(np.argmax(values >= np.max(values) - tol))
 
 
 # ------------------------------------------------------------------------------------------------
@@ -229,11 +130,16 @@ class PlanningProblem:
 
     # mapping forward ------------------------------------------------------------------------------
     def map_forward(self):
-        """f_p^k = G* (-w_ext^k) for the distinct extreme points of the mapped force area; returns their number V.
+        """f_p^k = G* (-w_ext^k) for the distinct extreme points of the mapped force area.
 
         Psi is concave in f (a minimum of concave margins), so min_k Psi(f_p^k + f_h) over the whole area is
         taken at its extreme points: a vertex inside the mapped area (``index`` -1) can bind no constraint
-        and takes no part in the searches.
+        and takes no part in the searches.  Sets ``W_d`` (V, 6), ``F_p`` (V, m), ``weights`` (V,) and ``index`` (K,).
+
+        Returns
+        -------
+        int
+            V, the number of distinct extreme points
         """
         F_all = self.grasp.manipulation_force(self.W)
         keep, self.weights, self.index = extreme_groups(F_all)
@@ -242,12 +148,17 @@ class PlanningProblem:
 
     # Rule 1 ---------------------------------------------------------------------------------------
     def enumerate_applicable(self):
-        """Candidates Lambda (C, ndim), Omega (C,) and the Psi matrix (C, V); returns C (``rule1: exact``: none
-        are enumerated, only the LP bounds are kept, and 1 is returned: the applicable set is never empty).
+        """Candidates Lambda (C, ndim), Omega (C,) and the Psi matrix (C, V) (Rule 1).
 
-        The Psi matrix is kept when it fits half of the memory cap (``planner.memory_mb``, default 256 MB) and
-        computed again block by block for every search otherwise; blocks of candidates are sized so that
-        the (block, V, m) temporaries fit the cap too, whatever the number of vertices.
+        With ``rule1: exact`` none are enumerated, only the LP bounds are kept.  The Psi matrix is kept when it
+        fits half of the memory cap (``planner.memory_mb``, default 256 MB) and computed again block by block for
+        every search otherwise; blocks of candidates are sized so that the (block, V, m) temporaries fit the cap
+        too, whatever the number of vertices.
+
+        Returns
+        -------
+        int
+            C, the number of candidates (``rule1: exact``: 1, the applicable set is never empty)
         """
         s = self.settings
         if s["rule1"] == "exact":        # nothing enumerated: every search is a convex program per vertex
@@ -271,13 +182,30 @@ class PlanningProblem:
         return C
 
     def psi_blocks(self):
-        """(first row, Psi rows (c, V)) over all candidates, from the kept matrix or computed block by block."""
+        """Psi over all candidates, block by block, from the kept matrix or computed anew.
+
+        Yields
+        ------
+        a : int
+            the first candidate row of the block
+        P : (c, V) array
+            Psi of candidates ``a .. a + c`` at every distinct vertex
+        """
         for a in range(0, len(self.Lam), self.block):
             yield a, self.psi_block(a)
 
     def psi_block(self, a):
-        """Psi rows ``a .. a + block`` of the candidates at every distinct vertex, (c, V): a view of the kept
-        matrix (in blocks too: a search's (c, V) temporaries stay within the cap) or computed anew."""
+        """Psi rows ``a .. a + block`` of the candidates at every distinct vertex: a view of the kept matrix (in
+        blocks too: a search's (c, V) temporaries stay within the cap) or computed anew.
+
+        Parameters
+        ----------
+        a : int, the first candidate row
+
+        Returns
+        -------
+        (c, V) array
+        """
         if self.Psi is not None:
             return self.Psi[a:a + self.block]
         F_h = self.Lam[a:a + self.block] @ self.grasp.N.T                               # (c, m)
@@ -285,7 +213,16 @@ class PlanningProblem:
 
     def tie_tolerance(self, kind):
         """How close two scores of a search count as equal: ``TIE_RTOL`` of the largest Psi (max f_max) for
-        the stability search, of Omega_max for the security search (mN)."""
+        the stability search, of Omega_max for the security search.
+
+        Parameters
+        ----------
+        kind : str, "stability" or "security"
+
+        Returns
+        -------
+        float, in force units
+        """
         g = self.grasp
         return TIE_RTOL * (max(c.f_max for c in g.contacts) if kind == "stability" else omega_max(g))
 
@@ -297,7 +234,16 @@ class PlanningProblem:
         security (minimum stability psi0):  argmax_c Omega[c] over {Psi[c, k] > psi0, Omega > 0}.
         Of candidates whose scores are within ``tie_tolerance`` of the best, the first in grid order is
         taken, so that round-off cannot choose between equally good candidates (``first_best``).
-        Returns the new search id.
+
+        Parameters
+        ----------
+        kind : str, "stability" or "security"
+        threshold : float, omega0 (stability) or psi0 (security), force units
+
+        Returns
+        -------
+        int
+            the new search's id (``searches[id]``)
         """
         if kind not in ("stability", "security"):
             raise KdhError(f"unknown search kind {kind!r}")
@@ -316,10 +262,22 @@ class PlanningProblem:
 
     def first_best(self, kind, threshold):
         """Per distinct vertex the first candidate (grid order) whose score is within ``tie_tolerance`` of the
-        best score: (index (V,) int, -1 where no candidate qualifies; its score (V,), nan there).
+        best score.
 
         Two passes over the Psi blocks: the best score of every vertex and block, then the first index in
         the blocks that hold a score within the tolerance (a streamed Psi recomputes only those blocks).
+
+        Parameters
+        ----------
+        kind : str, "stability" or "security"
+        threshold : float, omega0 or psi0 (force units)
+
+        Returns
+        -------
+        best : (V,) int array
+            the candidate row, -1 where no candidate qualifies
+        value : (V,) array
+            its score (Psi or Omega), nan where none qualifies
         """
         V = len(self.W_d)
         top, block_top = np.full(V, -np.inf), {}
@@ -360,8 +318,17 @@ class PlanningProblem:
         return lam_k, np.isfinite(value_k), value_k
 
     def closest_at(self, k):
-        """The applicable lambda with the largest signed margin at distinct vertex k: the best candidate (grid) or
-        the exact optimum (``rule1: exact``); lambda (ndim,)."""
+        """The applicable lambda with the largest signed margin at distinct vertex k: the first candidate within
+        the tie tolerance of the best (grid) or the exact optimum (``rule1: exact``).
+
+        Parameters
+        ----------
+        k : int, the distinct vertex
+
+        Returns
+        -------
+        (ndim,) array
+        """
         g = self.grasp
         if self.settings["rule1"] == "exact":      # never infeasible: lambda = 0 meets every row (t is free)
             return solve_vertices(g, self.F_p[k], "closest")[0]
@@ -393,7 +360,16 @@ class PlanningProblem:
         K vertices as printed), or ``"hull-centroid"``, the centre of gravity of their convex hull (the
         grasp force area HA).  Fills the search's lam, psi_k, psi = min_k Psi(f_p^k + f_h,best), omega and
         ``worst`` (vertex, contact, constraint, margins).  The success test is the rules' (RANGE).
-        Returns False when Rule 2 found no answer at some vertex (no range force is formed), else True.
+
+        Parameters
+        ----------
+        sid : int, the search
+        how : str, "mean" or "hull-centroid"
+
+        Returns
+        -------
+        bool
+            False when Rule 2 found no answer at some vertex (no range force is formed), else True
         """
         s = self.searches[sid]
         g = self.grasp
@@ -411,7 +387,16 @@ class PlanningProblem:
         return True
 
     def psi_of_grasp_force(self, sid):
-        """Psi(f_h,best) of the search's range force by itself (no manipulation force added)."""
+        """Psi(f_h,best) of the search's range force by itself (no manipulation force added).
+
+        Parameters
+        ----------
+        sid : int, the search
+
+        Returns
+        -------
+        float
+        """
         return float(psi(self.grasp, self.grasp.N @ self.searches[sid].lam))
 
     def _describe_vertex(self, k, lam):
@@ -437,7 +422,12 @@ class PlanningProblem:
         return out
 
     def best_single_stability(self):
-        """min_k max_c Psi[c, k]: no common grasp force can be more stable than this (interval bound)."""
+        """min_k max_c Psi[c, k]: no common grasp force can be more stable than this (interval bound).
+
+        Returns
+        -------
+        float, force units
+        """
         if self.settings["rule1"] == "exact":
             lam = np.array(solve_vertices(self.grasp, self.F_p, "closest"))
             return float(psi(self.grasp, self.F_p + lam @ self.grasp.N.T).min())
@@ -447,7 +437,20 @@ class PlanningProblem:
 
     # mapping backward -------------------------------------------------------------------------------
     def map_backward(self, sid):
-        """lambda_opt = N* f_h,opt, F (K, m) for every vertex of W (in its order) and tau (K, n_joints)."""
+        """The general rule's last step: lambda_opt = N* f_h,opt, the contact forces at every vertex of W (in its
+        order) and their joint torques.
+
+        Parameters
+        ----------
+        sid : int, the search whose range force is f_h,opt
+
+        Returns
+        -------
+        lam : (ndim,) array
+        f_h : (m,) array
+        F : (K, m) array
+        tau : (K, n_joints) array
+        """
         s = self.searches[sid]
         f_h = self.grasp.N @ s.lam
         lam = self.grasp.N_pinv @ f_h
@@ -462,4 +465,14 @@ RANGE_FORCES = {   # the range force of Rule 3 from the per-vertex answers (V, n
 
 
 def describe_wrench(w):
+    """A wrench as the text ``(fx=.., fy=.., fz=.., mx=.., my=.., mz=..)``.
+
+    Parameters
+    ----------
+    w : (6,) array
+
+    Returns
+    -------
+    str
+    """
     return "(" + ", ".join(f"{k}={v:g}" for k, v in zip(("fx", "fy", "fz", "mx", "my", "mz"), w)) + ")"

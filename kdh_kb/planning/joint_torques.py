@@ -12,7 +12,17 @@ TORQUE_RTOL = 1e-9   # relative to the largest torque or limit of the grasp: rou
 
 
 def joint_owners(grasp):
-    """For every row j of D: (contact index, finger name, joint number 1.. within its finger)."""
+    """For every row j of D (every joint of the hand's fingers in contact): who owns it.
+
+    Parameters
+    ----------
+    grasp : Grasp
+
+    Returns
+    -------
+    list of (int, str, int)
+        (contact index, finger name, joint number 1.. within its finger), one per row of D
+    """
     out = []
     for i, (c, js) in enumerate(zip(grasp.contacts, grasp.joint_slices)):
         out.extend((i, c.finger, jj + 1) for jj in range(js.stop - js.start))
@@ -68,7 +78,17 @@ def _largest_ratio(tau, lo, hi):
 
 
 def describe_torque_check(check, n_vertices):
-    """One sentence for the explanation and the verdict."""
+    """One sentence for the explanation and the verdict.
+
+    Parameters
+    ----------
+    check : dict, the result of ``joint_torque_check``
+    n_vertices : int, the force-area vertices checked
+
+    Returns
+    -------
+    str
+    """
     if check["status"] == "unlimited":
         return "Joint torques: the grasp has no finite joint torque limit, nothing to check."
     if check["status"] == "within":

@@ -33,15 +33,38 @@ KEEP_RTOL = 1e-7     # a grid value this close (relative to the axis span) outsi
 
 def pyramid_rows(grasp):
     """The circumscribed pyramids of every contact as rows over lambda: ``A lambda >= b`` (section 6's friction
-    rows times N)."""
+    rows times N).
+
+    Parameters
+    ----------
+    grasp : Grasp
+
+    Returns
+    -------
+    A : (r, ndim) array
+    b : (r,) array
+    """
     F, c, _, _ = friction_block(grasp, "circumscribed")
     return F @ grasp.N, c
 
 
 def conditional_bounds(A, b, prefixes):
-    """For each prefix p (P, j) the interval of lambda_j over ``{y : A [p, y] >= b}``: (lo (P,), hi (P,)),
-    (+inf, -inf) where the prefix has no completion.  One LP model per level, warm re-solves; a status
-    other than optimal or infeasible keeps the prefix (an outer bound may only be too wide)."""
+    """For each prefix p the interval of lambda_j over ``{y : A [p, y] >= b}``.
+
+    One LP model per level, warm re-solves; a status other than optimal or infeasible keeps the prefix
+    (an outer bound may only be too wide).
+
+    Parameters
+    ----------
+    A : (r, ndim) array
+    b : (r,) array
+    prefixes : (P, j) array, values of lambda_1 .. lambda_j
+
+    Returns
+    -------
+    lo, hi : (P,) arrays
+        the interval of lambda_(j+1); (+inf, -inf) where the prefix has no completion
+    """
     import highspy
 
     P, j = prefixes.shape
@@ -185,13 +208,18 @@ def _linear_interval(p, q, lo, hi):
 def line_cone_interval(c, a, b):
     """{t : a + t b in the truncated exact cone of contact c} as [lo, hi] (empty when lo > hi).
 
+    The side |f_t| <= mu (-f_z) is the quadratic q(t) = A t^2 + B t + C <= 0 restricted to the push
+    half-space, where it is convex, so the result is one interval.
+
     Parameters
     ----------
     c : Contact
-    a : array (P, cmod) points of the lines; b : array (cmod,) their common direction
+    a : (P, cmod) array, points of the lines
+    b : (cmod,) array, their common direction
 
-    The side |f_t| <= mu (-f_z) is the quadratic q(t) = A t^2 + B t + C <= 0 restricted to the push
-    half-space, where it is convex, so the result is one interval.
+    Returns
+    -------
+    lo, hi : (P,) arrays
     """
     a = np.atleast_2d(np.asarray(a, float))
     P = a.shape[0]
@@ -231,7 +259,17 @@ def line_cone_interval(c, a, b):
 
 
 def outer_points_grid(bounds, grid):
-    """Every point of the outer grid (grid^(ndim-1), the reference enumeration): (P, ndim - 1)."""
+    """Every point of the outer grid (grid^(ndim-1), the reference enumeration).
+
+    Parameters
+    ----------
+    bounds : (ndim, 2) array, ``lambda_bounds``
+    grid : int, points per axis
+
+    Returns
+    -------
+    (P, ndim - 1) array
+    """
     n = len(bounds)
     if n == 1:
         return np.zeros((1, 0))
@@ -240,7 +278,24 @@ def outer_points_grid(bounds, grid):
 
 
 def outer_points_nested(grasp, bounds, grid, budget):
-    """The outer grid points that the nested intervals reach: (P, ndim - 1), in the grid's order."""
+    """The outer grid points that the nested intervals reach, in the grid's order.
+
+    Parameters
+    ----------
+    grasp : Grasp
+    bounds : (ndim, 2) array, ``lambda_bounds``
+    grid : int, points per axis
+    budget : int, the most admissible prefixes a level may hold
+
+    Returns
+    -------
+    (P, ndim - 1) array
+
+    Raises
+    ------
+    BudgetError
+        When a level holds more admissible prefixes than ``budget``.
+    """
     A, b = pyramid_rows(grasp)
     prefixes = np.zeros((1, 0))
     last = len(bounds) - 2
@@ -262,7 +317,7 @@ def outer_points_nested(grasp, bounds, grid, budget):
 
 
 def applicable_grasp_forces(grasp, grid=41, budget=400_000, method="nested"):
-    """Enumerate applicable grasp forces (Rule 1); returns (Lambda (C, ndim), info).
+    """Enumerate applicable grasp forces (Rule 1).
 
     The outer parameters (the paper's alpha, beta for ndim = 3) take the values of a grid of ``grid``
     points spanning their LP bounds, reached by ``method`` (``nested`` or ``grid``, see the module);
@@ -272,6 +327,20 @@ def applicable_grasp_forces(grasp, grid=41, budget=400_000, method="nested"):
     against the exact truncated cones once more (round-off at the interval ends).  ``budget`` bounds
     the outer points examined (grid: grid^(ndim-1) up front; nested: the admissible prefixes of a level)
     and the candidates.
+
+    Parameters
+    ----------
+    grasp : Grasp
+    grid : int, points per axis
+    budget : int
+    method : str, "nested" or "grid"
+
+    Returns
+    -------
+    Lam : (C, ndim) array
+        the candidates, in grid order
+    info : dict
+        "bounds" (ndim, 2), "grid", "outer" (outer points examined), "outer_nonempty", "method"
     """
     n = grasp.ndim
     if n == 0:
@@ -289,11 +358,7 @@ def applicable_grasp_forces(grasp, grid=41, budget=400_000, method="nested"):
         outer = outer_points_grid(bounds, grid)
     else:
         outer = outer_points_nested(grasp, bounds, grid, budget)
-    lo, hi = np.full(len(outer), bounds[-1, 0]), np.full(len(outer), bounds[-1, 1])
-    for c, sl in zip(grasp.contacts, grasp.slices):
-        N_i = grasp.N[sl]
-        l_i, h_i = line_cone_interval(c, outer @ N_i[:, :-1].T, N_i[:, -1])
-        lo, hi = np.maximum(lo, l_i), np.minimum(hi, h_i)
+    lo, hi = innermost_intervals(grasp, outer, bounds[-1])
     keep = hi >= lo
     examined = len(outer)
     outer, lo, hi = outer[keep], lo[keep], hi[keep]
@@ -311,8 +376,41 @@ def applicable_grasp_forces(grasp, grid=41, budget=400_000, method="nested"):
                  "method": method}
 
 
+def innermost_intervals(grasp, outer, bounds):
+    """The exact interval of the innermost parameter at every outer point: the intersection over contacts of
+    ``line_cone_interval`` and of its LP bounds (the paper's [gamma_S, gamma_E]).
+
+    Parameters
+    ----------
+    grasp : Grasp
+    outer : (P, ndim - 1) array, outer points
+    bounds : (2,) array, the LP bounds of the innermost parameter
+
+    Returns
+    -------
+    lo, hi : (P,) arrays, empty where lo > hi
+    """
+    lo, hi = np.full(len(outer), bounds[0]), np.full(len(outer), bounds[1])
+    for c, sl in zip(grasp.contacts, grasp.slices):
+        N_i = grasp.N[sl]
+        l_i, h_i = line_cone_interval(c, outer @ N_i[:, :-1].T, N_i[:, -1])
+        lo, hi = np.maximum(lo, l_i), np.minimum(hi, h_i)
+    return lo, hi
+
+
 def applicable_mask(grasp, Lam, tol=0.0):
-    """True where f_h = N lambda lies in every truncated exact cone (Rule 1), array (C,)."""
+    """True where f_h = N lambda lies in every truncated exact cone (Rule 1).
+
+    Parameters
+    ----------
+    grasp : Grasp
+    Lam : (C, ndim) array
+    tol : float, how far (force units) a margin may fall below 0
+
+    Returns
+    -------
+    (C,) bool array
+    """
     F_h = np.asarray(Lam, float) @ grasp.N.T
     ok = np.ones(len(F_h), dtype=bool)
     for c, sl in zip(grasp.contacts, grasp.slices):

@@ -108,15 +108,25 @@ def vertex_program(grasp, kind, bound=0.0):
 
 
 def solve_vertices(grasp, F_p, kind, bound=0.0):
-    """lambda of every vertex's search (``vertex_program``, built once): list of (ndim,) arrays, None where the
-    program is infeasible.
+    """lambda of every vertex's search (``vertex_program``, built once).
 
     Parameters
     ----------
-    grasp : Grasp;  F_p : array (V, m) manipulation forces;  kind, bound : as ``vertex_program``
+    grasp : Grasp
+    F_p : (V, m) array, manipulation forces
+    kind : str, as ``vertex_program``
+    bound : float, as ``vertex_program``
 
-    Raises KdhError when the solver stops without either answer: "no grasp force" is said only when the
-    solver proved it."""
+    Returns
+    -------
+    list of (ndim,) arrays, None where the program is infeasible
+
+    Raises
+    ------
+    KdhError
+        When the solver stops without either answer: "no grasp force" is said only when the solver
+        proved it.
+    """
     from kdh_kb.optimization.socp import solve_socp  # here: Clarabel and scipy.sparse load only for rule1: exact
 
     A, c, E, cones, q = vertex_program(grasp, kind, bound)
