@@ -124,7 +124,7 @@ WAITING = {
     "kdh_kb/peg/modes.py": 6,
     "kdh_kb/physics/scene.py": 8,
     "kdh_kb/physics/simulate.py": 12,
-    "kdh_kb/physics/verify.py": 11,
+    "kdh_kb/physics/verify.py": 10,
     "kdh_kb/viz/scene.py": 8,
 }
 
