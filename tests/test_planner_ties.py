@@ -81,3 +81,19 @@ def test_round_off_in_the_contact_points_leaves_the_plan(name, seed):
     assert res.success == reference.success
     np.testing.assert_allclose(res.lam, reference.lam, rtol=1e-9)
     np.testing.assert_allclose(res.stability_interval, reference.stability_interval, rtol=1e-9, atol=1e-9)
+
+
+@pytest.mark.parametrize("block", [1, 2, 3, 5])
+def test_first_best_over_blocks_is_the_first_within_the_tolerance_of_the_overall_best(block):
+    """Scores chosen so that a block's first candidate near its own best falls short of the overall best
+    (block 2: rows 0, 1 = 0.85, 0.95 against the best 1.02, tolerance 0.1: row 1, not row 0)."""
+    P = np.array([[0.85, 0.3], [0.95, 0.3], [1.0, 0.7], [1.02, 0.71], [0.2, 0.71], [0.0, 0.0]])
+    p = object.__new__(gp.PlanningProblem)
+    p.Psi, p.block, p.W_d = P, block, np.zeros((2, 6))
+    p.Lam, p.Omega = np.zeros((len(P), 1)), np.ones(len(P))
+    p.tie_tolerance = lambda kind: 0.1
+    best, value = p.first_best("stability", 0.0)
+    assert best.tolist() == [1, 2] and value.tolist() == [0.95, 0.7]
+    p.Omega = np.zeros(len(P))                        # Omega > omega0 nowhere: no candidate qualifies
+    best, value = p.first_best("stability", 0.0)
+    assert best.tolist() == [-1, -1] and np.isnan(value).all()

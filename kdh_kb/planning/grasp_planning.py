@@ -264,8 +264,10 @@ class PlanningProblem:
         """Per distinct vertex the first candidate (grid order) whose score is within ``tie_tolerance`` of the
         best score.
 
-        Two passes over the Psi blocks: the best score of every vertex and block, then the first index in
-        the blocks that hold a score within the tolerance (a streamed Psi recomputes only those blocks).
+        One pass over the Psi blocks keeps, per block and vertex, the block's best score and its first
+        candidate within the tolerance of it.  The answer lies in the first block whose best is within the
+        tolerance of the overall best, and it is that block's kept candidate unless that one falls short of
+        the overall best by more than the tolerance; only such blocks are computed again.
 
         Parameters
         ----------
@@ -279,23 +281,31 @@ class PlanningProblem:
         value : (V,) array
             its score (Psi or Omega), nan where none qualifies
         """
-        V = len(self.W_d)
-        top, block_top = np.full(V, -np.inf), {}
+        tol = self.tie_tolerance(kind)
+        starts, tops, firsts, first_scores = [], [], [], []
         for a, P in self.psi_blocks():
-            block_top[a] = search_score(kind, threshold, P, self.Omega[a:a + len(P), None]).max(axis=0)
-            top = np.maximum(top, block_top[a])
-        low = top - self.tie_tolerance(kind)
-        best, value = np.full(V, -1), np.full(V, np.nan)
-        for a, m in block_top.items():
-            todo = (best < 0) & np.isfinite(top) & (m >= low)
-            if not todo.any():
-                continue
+            score = search_score(kind, threshold, P, self.Omega[a:a + len(P), None])
+            m = score.max(axis=0)
+            j = np.argmax(score >= m - tol, axis=0)                     # first within the tolerance of m
+            starts.append(a)
+            tops.append(m)
+            firsts.append(a + j)
+            first_scores.append(score[j, np.arange(score.shape[1])])
+        tops, firsts, first_scores = np.array(tops), np.array(firsts), np.array(first_scores)    # (blocks, V)
+        top = tops.max(axis=0)
+        found = np.isfinite(top)
+        V = len(top)
+        block = np.argmax(tops >= top - tol, axis=0)                    # the first block holding an answer
+        best, value = firsts[block, np.arange(V)], first_scores[block, np.arange(V)]
+        again = found & (value < top - tol)
+        for b in np.unique(block[again]):
+            a = starts[b]
             P = self.psi_block(a)
             score = search_score(kind, threshold, P, self.Omega[a:a + len(P), None])
-            near = score >= low[None, :]
-            j = np.argmax(near, axis=0)                                   # the first within the tolerance
-            best[todo], value[todo] = a + j[todo], score[j[todo], np.flatnonzero(todo)]
-        return best, value
+            ks = np.flatnonzero(again & (block == b))
+            j = np.argmax(score[:, ks] >= (top[ks] - tol)[None, :], axis=0)
+            best[ks], value[ks] = a + j, score[j, ks]
+        return np.where(found, best, -1), np.where(found, value, np.nan)
 
     def _exact_search(self, kind, threshold):
         """Rule 2 at every vertex by its convex program (``rule1_exact``), judged by Psi and Omega recomputed
