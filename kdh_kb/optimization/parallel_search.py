@@ -23,16 +23,41 @@ import os
 
 import numpy as np
 
+from kdh_kb.errors import KdhError
 from kdh_kb.optimization.hooke_jeeves_batch import MarginRows, hooke_jeeves_many, scaled_rows
 
 MAX_SPLIT_AXES = 4
 STALL_RTOL = 1e-6     # a start ending this far (relative) below the exact optimum has stalled
 BACKENDS = ("serial", "processes", "dask")
 SCATTER_BYTES = 1 << 20   # rows larger than this go to the Dask workers once; smaller ones ride with the tasks
+# with the worker count not set, searches of fewer multiply-adds per evaluation round (starts * rows * ndim,
+# search_size) than this stay in this process: 64 peg starts (36 rows, ndim 3).  Set from the quiet-machine
+# figures of kdh-plan bench --case parallel-search, where 32 peg starts took 8.5 ms in this process and
+# 9.1 ms on 2 warm worker processes (processes pay from a little above 32 starts on); the bench's rows
+# "2 warm worker processes (vs this process)" measure the crossover for 32, 64 and 128 starts
+IN_PROCESS_BELOW = 64 * 36 * 3
 
 
 def regions(center, half_width, ndim):
-    """The cells of the split box: list of (lower (ndim,), upper (ndim,))."""
+    """The cells of the split box: its first ``min(ndim, MAX_SPLIT_AXES)`` axes halved.
+
+    Parameters
+    ----------
+    center : float or (ndim,) array
+        The centre of the box.
+    half_width : float or (ndim,) array
+        Its half-width per axis.
+    ndim : int
+        The number of axes.
+
+    Returns
+    -------
+    list of tuple of ((ndim,) array, (ndim,) array)
+        ``2^q`` cells, each (lower corner, upper corner).
+
+    >>> [(lo.tolist(), hi.tolist()) for lo, hi in regions(0.0, 1.0, 1)]
+    [([-1.0], [0.0]), ([0.0], [1.0])]
+    """
     center = np.broadcast_to(np.asarray(center, float), (ndim,))
     half = np.broadcast_to(np.asarray(half_width, float), (ndim,))
     lo, hi = center - half, center + half
@@ -50,11 +75,25 @@ def regions(center, half_width, ndim):
 
 
 def region_starts(cells, starts, seed):
-    """Start points per cell, ``ceil(starts / cells)`` each, uniform in the cell: list of (per_cell, ndim).
+    """Start points per cell, ``ceil(starts / cells)`` each, uniform in the cell.
 
     Every cell draws from its own stream, spawned from the seed, so a cell's first k starts are the same
     for any number of starts: the starts of a smaller search are among those of a larger one, and the best
     value found can only rise as the starts grow.
+
+    Parameters
+    ----------
+    cells : list of tuple of ((ndim,) array, (ndim,) array)
+        The cells, as :func:`regions` gives them.
+    starts : int
+        The number of starts in all.
+    seed : int
+        The seed the cells' streams are spawned from.
+
+    Returns
+    -------
+    list of (per_cell, ndim) array
+        The start points of each cell.
     """
     per_cell = max(1, int(np.ceil(starts / len(cells))))
     streams = np.random.SeedSequence(seed).spawn(len(cells))
@@ -62,11 +101,39 @@ def region_starts(cells, starts, seed):
             for stream, (lo, hi) in zip(streams, cells)]
 
 
-def search_chunk(A_s, b_s, chunk, step, tol, max_iter):
-    """Search the cells of one chunk ``[(cell index, starts (m, n)), ...]``, all their starts in one vectorised
-    call; per cell (index, end values (m,), best x (n,), iterations, evaluations, starts out of budget)."""
+def search_chunk(A_s, b_s, chunk, step, tol, max_iter, kernel="numpy"):
+    """Search the cells of one chunk, all their starts in one call of the chosen kernel.
+
+    Parameters
+    ----------
+    A_s : (r, n) array
+        The scaled margin rows.
+    b_s : (r,) array
+        Their scaled right-hand sides.
+    chunk : list of (int, (m, n) array)
+        The cells of the chunk: cell index and start points.
+    step : float or (n,) array
+        The initial step.
+    tol : float
+        The step tolerance.
+    max_iter : int
+        The budget of exploratory moves per start.
+    kernel : {"numpy", "numba"}
+        The vectorised numpy search (:func:`hooke_jeeves_many`) or the compiled one
+        (:func:`kdh_kb.optimization.hooke_jeeves_kernel.hooke_jeeves_compiled`): the same end points.
+
+    Returns
+    -------
+    list of tuple
+        Per cell: (index, end values (m,), best x (n,), iterations, evaluations, starts out of budget).
+    """
     X0 = np.concatenate([X for _, X in chunk])
-    r = hooke_jeeves_many(MarginRows(A_s, b_s), X0, step=step, tol=tol, max_iter=max_iter)
+    if kernel == "numba":
+        from kdh_kb.optimization.hooke_jeeves_kernel import hooke_jeeves_compiled
+
+        r = hooke_jeeves_compiled(A_s, b_s, X0, step=step, tol=tol, max_iter=max_iter)
+    else:
+        r = hooke_jeeves_many(MarginRows(A_s, b_s), X0, step=step, tol=tol, max_iter=max_iter)
     spent = np.array([reason == "iteration budget spent" for reason in r.reason])
     out, i = [], 0
     for index, X in chunk:
@@ -82,7 +149,18 @@ _POOLS: dict = {}
 
 
 def process_pool(workers):
-    """A process pool of ``workers`` processes, started on first use and kept until the process exits."""
+    """A process pool of ``workers`` processes, made on first use and kept until the process exits.
+
+    Parameters
+    ----------
+    workers : int
+        The number of worker processes.
+
+    Returns
+    -------
+    concurrent.futures.ProcessPoolExecutor
+        The kept pool of that size.
+    """
     pool = _POOLS.get(workers)
     if pool is None:
         from concurrent.futures import ProcessPoolExecutor
@@ -99,8 +177,24 @@ def close_pools():
         _POOLS.popitem()[1].shutdown(cancel_futures=True)
 
 
-def _chunks(items, n):
-    """``items`` in ``n`` contiguous chunks of near-equal size (empty chunks dropped)."""
+def contiguous_chunks(items, n):
+    """``items`` in ``n`` contiguous chunks of near-equal size, the longer ones first (empty chunks dropped).
+
+    Parameters
+    ----------
+    items : list
+        What is cut.
+    n : int
+        The number of chunks.
+
+    Returns
+    -------
+    list of list
+        The chunks, in order.
+
+    >>> contiguous_chunks([0, 1, 2, 3, 4], 2), contiguous_chunks([0], 3)
+    ([[0, 1, 2], [3, 4]], [[0]])
+    """
     k, r = divmod(len(items), n)
     out, i = [], 0
     for j in range(n):
@@ -124,20 +218,169 @@ def _run_chunks(chunks, args, backend, workers, client, pool):
         for fut in as_completed(futures):
             yield from fut.result()
     elif backend == "dask":
-        from distributed import as_completed
-
-        A_s, b_s = args[0], args[1]
-        if A_s.nbytes + b_s.nbytes > SCATTER_BYTES:      # sent once to every worker, not with every task
-            A_s, b_s = client.scatter([A_s, b_s], broadcast=True, hash=False)   # fresh keys per search
-        futures = [client.submit(search_chunk, A_s, b_s, chunk, *args[2:], pure=False) for chunk in chunks]
-        for fut in as_completed(futures):
-            yield from fut.result()
+        yield from _dask_chunks(chunks, args, client)
     else:
         raise ValueError(f"backend must be one of {BACKENDS}, got {backend!r}")
 
 
+def check_kernel(kernel):
+    """The kernel's name, checked: one of ``KERNELS``, and ``numba`` only where numba is installed.
+
+    Parameters
+    ----------
+    kernel : str
+        ``"numpy"`` or ``"numba"``.
+
+    Returns
+    -------
+    str
+        The same name.
+
+    Raises
+    ------
+    KdhError
+        An unknown kernel, or ``numba`` without numba installed (what to install is said).
+    """
+    from kdh_kb.optimization.hooke_jeeves_kernel import KERNELS, available
+
+    if kernel not in KERNELS:
+        raise KdhError(f"the Hooke-Jeeves kernel must be one of {', '.join(KERNELS)}, got {kernel!r}")
+    if kernel == "numba" and not available():
+        raise KdhError('the compiled Hooke-Jeeves kernel needs numba: pip install "kdh_kb[fast]" (or use the '
+                       'numpy kernel: the same answers)')
+    return kernel
+
+
+def search_size(starts, rows_shape):
+    """The multiply-adds of one evaluation of every start: ``starts * rows * ndim`` (the rows of scale > 0).
+
+    Parameters
+    ----------
+    starts : int
+        The number of start points.
+    rows_shape : tuple of int
+        ``(rows, ndim)``, the shape of the scaled rows ``A_s``.
+
+    Returns
+    -------
+    int
+        The size that :data:`IN_PROCESS_BELOW` is compared with.
+
+    >>> search_size(32, (36, 3))
+    3456
+    """
+    return int(starts) * int(rows_shape[0]) * int(rows_shape[1])
+
+
+def default_backend(starts, rows_shape, workers, pool, client):
+    """Where a search goes when the caller named no backend.
+
+    A client means Dask.  With ``workers`` set, a pool passed or ``workers > 1`` means the process pool and
+    ``workers=1`` alone this process.  With ``workers`` not set, a search smaller than
+    :data:`IN_PROCESS_BELOW` stays in this process (handing it to worker processes costs more than it
+    saves, a kept pool offered or not) and a larger one goes to the pool.
+
+    Parameters
+    ----------
+    starts : int
+        The number of start points.
+    rows_shape : tuple of int
+        ``(rows, ndim)`` of the scaled rows.
+    workers : int or None
+        The worker count the caller asked for, None when not set.
+    pool : concurrent.futures.Executor or None
+        An open pool the caller passed (used with a worker count, offered without one).
+    client : distributed.Client or None
+        A Dask client the caller passed.
+
+    Returns
+    -------
+    str
+        ``"dask"``, ``"processes"`` or ``"serial"``.
+
+    >>> default_backend(8, (36, 3), None, None, None), default_backend(8, (36, 3), 2, None, None)
+    ('serial', 'processes')
+    """
+    if client is not None:
+        return "dask"
+    if workers is None:
+        return "serial" if search_size(starts, rows_shape) < IN_PROCESS_BELOW else "processes"
+    return "processes" if pool is not None or workers > 1 else "serial"
+
+
+class ChunkSearcher:
+    """A Dask actor on one worker that searches the chunks it is sent (:func:`search_chunk`).
+
+    A call on an actor goes from the client straight to its worker and back; a task goes through the
+    scheduler, whose batched streams hold a message up to 10 ms behind the one before: on a search of
+    milliseconds that is most of the time (``kdh-plan bench --case parallel-search``).
+    """
+
+    def search(self, *args):
+        """:func:`search_chunk` on this worker.
+
+        Parameters
+        ----------
+        *args : tuple
+            The arguments of :func:`search_chunk`.
+
+        Returns
+        -------
+        list of tuple
+            Per cell, as :func:`search_chunk`.
+        """
+        return search_chunk(*args)
+
+
+_ACTORS: dict = {}     # (client id, worker address) -> a ChunkSearcher actor, kept while the client lives
+
+
+def _searchers(client, n):
+    """n ChunkSearcher actors on the client's workers (round robin), made on first use and kept: a search
+    that finds enough kept actors for its chunks does not ask the scheduler for its workers."""
+    kept = sorted(key for key in _ACTORS if key[0] == client.id)
+    if len(kept) < n:
+        workers = sorted(client.scheduler_info()["workers"])
+        kept = [(client.id, w) for w in workers[:n]]
+    keys = [kept[j % len(kept)] for j in range(n)]
+    new = sorted({key for key in keys if key not in _ACTORS})
+    made = [client.submit(ChunkSearcher, actor=True, workers=[key[1]], allow_other_workers=False, pure=False)
+            for key in new]                                   # made together: one round trip, not one each
+    _ACTORS.update(zip(new, client.gather(made)))
+    return [(key, _ACTORS[key]) for key in keys]
+
+
+def _dask_chunks(chunks, args, client):
+    """Yield the per-cell results of every chunk searched on the Dask workers.
+
+    Small rows ride with the calls to the kept actors, one per worker, all sent before the first answer is
+    awaited; the answers are taken in chunk order (the reduction does not depend on the order).  A chunk
+    whose actor is lost (its worker died) is searched again as a task, which the scheduler gives to a
+    worker that lives.  Rows larger than :data:`SCATTER_BYTES` are sent once to every worker and searched
+    as tasks, their answers taken as they arrive.
+    """
+    from distributed import as_completed
+
+    A_s, b_s = args[0], args[1]
+    if A_s.nbytes + b_s.nbytes > SCATTER_BYTES:      # sent once to every worker, not with every task
+        A_s, b_s = client.scatter([A_s, b_s], broadcast=True, hash=False)   # fresh keys per search
+        futures = [client.submit(search_chunk, A_s, b_s, chunk, *args[2:], pure=False) for chunk in chunks]
+        for _, result in as_completed(futures, with_results=True):
+            yield from result
+        return
+    calls = [(chunk, key, actor.search(A_s, b_s, chunk, *args[2:]))
+             for chunk, (key, actor) in zip(chunks, _searchers(client, len(chunks)))]
+    for chunk, key, call in calls:
+        try:
+            result = call.result()
+        except Exception:          # the actor's worker is gone (any other error comes back from the task)
+            _ACTORS.pop(key, None)
+            result = client.submit(search_chunk, A_s, b_s, chunk, *args[2:], pure=False).result()
+        yield from result
+
+
 def parallel_hooke_jeeves(A, b, s, *, center, half_width, starts=8, workers=None, seed=0, step=None, tol=None,
-                          max_iter=100000, pool=None, backend=None, client=None, optimum=None):
+                          max_iter=100000, pool=None, backend=None, client=None, optimum=None, kernel="numpy"):
     """Multi-start Hooke-Jeeves over the cells of a box, maximising d(lambda) = min_j (A_j lambda - b_j)/s_j.
 
     Parameters
@@ -150,15 +393,17 @@ def parallel_hooke_jeeves(A, b, s, *, center, half_width, starts=8, workers=None
     seed : the start points' seed (the answer is the same for every backend and number of workers)
     step, tol, max_iter : as for Hooke-Jeeves (default R/4 and 1e-9 R with R = max(half_width))
     pool : an open ``concurrent.futures`` executor to use
-    backend : ``serial`` | ``processes`` | ``dask`` (default: ``dask`` with a client, ``serial`` with
-        ``workers=1``, else ``processes``, ``min(cells, cpu count)`` of them unless ``workers`` says)
+    backend : ``serial`` | ``processes`` | ``dask`` (default: :func:`default_backend`: ``dask`` with a client,
+        ``serial`` with ``workers=1`` and no pool or, ``workers`` not set, below :data:`IN_PROCESS_BELOW`,
+        else ``processes``: the pool's size, or ``min(cells, cpu count)``, unless ``workers`` says)
     client : a ``distributed.Client`` for the ``dask`` backend
     optimum : the exact optimum (e.g. the LP's), to count stalled starts and report the gap
+    kernel : ``numpy`` (the vectorised search) | ``numba`` (compiled, the ``fast`` extra): the same answer
 
     Returns
     -------
     dict with x (n,), value, iterations, evaluations, regions, starts, budget_spent (starts stopped by
-    max_iter, not by the step tolerance), workers, backend, values (per region), and with ``optimum``:
+    max_iter, not by the step tolerance), workers, backend, kernel, values (per region), and with ``optimum``:
     gap (optimum - value), stalled (starts ending more than STALL_RTOL below it)
     """
     ndim = A.shape[1]
@@ -167,20 +412,20 @@ def parallel_hooke_jeeves(A, b, s, *, center, half_width, starts=8, workers=None
     R = float(np.max(half_width))
     step = R / 4 if step is None else step
     tol = 1e-9 * max(R, 1.0) if tol is None else tol
+    A_s, b_s = scaled_rows(A, b, s)
     if backend is None:
-        backend = ("dask" if client is not None
-                   else "processes" if pool is not None or workers is None or workers > 1 else "serial")
-    if backend == "processes" and pool is None:
-        workers = workers or min(len(cells), os.cpu_count() or 1)
+        backend = default_backend(sum(len(X) for X in X0s), A_s.shape, workers, pool, client)
+    if backend == "processes":         # a kept pool of its own size gets that many chunks
+        workers = workers or getattr(pool, "_max_workers", None) or min(len(cells), os.cpu_count() or 1)
     if backend == "dask":
         workers = workers or max(1, len(client.scheduler_info().get("workers", {})))
     workers = workers or 1
     n_chunks = 1 if backend == "serial" else min(len(cells), workers)
-    A_s, b_s = scaled_rows(A, b, s)
-    chunks = _chunks(list(enumerate(X0s)), n_chunks)
-    out = _reduce(_run_chunks(chunks, (A_s, b_s, step, tol, max_iter), backend, workers, client, pool),
+    chunks = contiguous_chunks(list(enumerate(X0s)), n_chunks)
+    out = _reduce(_run_chunks(chunks, (A_s, b_s, step, tol, max_iter, check_kernel(kernel)), backend, workers,
+                              client, pool),
                   len(cells), optimum)
-    out.update(regions=len(cells), starts=sum(len(X) for X in X0s), workers=workers, backend=backend)
+    out.update(regions=len(cells), starts=sum(len(X) for X in X0s), workers=workers, backend=backend, kernel=kernel)
     return out
 
 
