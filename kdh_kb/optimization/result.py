@@ -8,6 +8,7 @@ The answers of the dispatch (optimization.optimize) and of the stream (optimizat
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from functools import cached_property
 
 import numpy as np
 
@@ -56,6 +57,53 @@ class OptResult:
         if not self.success:
             raise InfeasibleError(self.message)
         return self
+
+
+class LazyOptResult(OptResult):
+    """A successful margin answer whose binding rows and success message are made when first read.
+
+    A stream of steps reads the forces of every step and the words of few; the binding rows (one dict
+    each) and the message cost more than the check of the forces.  They are made here from the checked
+    rows' residuals, by the same ``margin_binding_rows``, ``binding_list`` and ``success_message`` as
+    ``checked_answer`` makes them, and kept once made.
+
+    Parameters
+    ----------
+    words : tuple (labels, vertex, res, d): the rows' labels (list of r dicts), the vertex of each row
+        ((r,) int array), each row's residual at its worst vertex ((r,) array, from the checked forces,
+        in the row's own units) and its distance ((r,) array, ``res / s``)
+    fields : dict, every other field of :class:`OptResult` (all but ``binding`` and ``message``)
+    """
+
+    def __init__(self, words, fields):
+        self.__dict__.update(fields)
+        self._words = words
+
+    @cached_property
+    def binding(self):
+        """The binding rows (list of dicts, as :func:`binding_list`), made when first read."""
+        labels, vertex, res, d = self._words
+        return binding_list(margin_binding_rows(d, self.value), labels, vertex, res, d)
+
+    @cached_property
+    def message(self):
+        """The success message (str, as :func:`success_message`), made when first read."""
+        return success_message(self.binding, self.value, self.objective, self.distance, self.status)
+
+
+def margin_binding_rows(d, value):
+    """The rows whose distance is the margin (to ``BINDING_RTOL``): the binding rows of a margin answer.
+
+    Parameters
+    ----------
+    d : (r,) array, each row's distance (inf for rows of scale 0)
+    value : float, the margin
+
+    Returns
+    -------
+    (n,) int array, the binding rows' indices
+    """
+    return (d <= value + BINDING_RTOL * max(1.0, abs(value))).nonzero()[0]
 
 
 def weakest_status(statuses):
@@ -165,7 +213,7 @@ def checked_answer(ctx, A, b, s, vertex, lam, value, iters, details, y=None, sta
         res = chk.row_residual
         d = res / s if s.min(initial=np.inf) > 0 else np.divide(res, s, out=np.full(len(s), np.inf), where=s > 0)
     if ctx["objective"] == "margin":
-        rows = (d <= value + BINDING_RTOL * max(1.0, abs(value))).nonzero()[0]
+        rows = margin_binding_rows(d, value)
     else:
         rows = tight_rows(A, b, lam)
     binding = binding_list(rows, ctx["cs"].labels, vertex, res, d)

@@ -25,10 +25,20 @@ import time
 import numpy as np
 
 from kdh_kb.errors import GraspError
+from kdh_kb.models.contact import normal_columns
+from kdh_kb.optimization.check import stacked_check
 from kdh_kb.optimization.constraints import DISTANCES, constraint_system, row_scales, unbalanced_wrenches
 from kdh_kb.optimization.lexicographic import MarginSolver
-from kdh_kb.optimization.margin_answer import margin_answer
-from kdh_kb.optimization.result import OptResult, check_choice, message_units
+from kdh_kb.optimization.margin_answer import solved_margin
+from kdh_kb.optimization.result import (
+    CHECKED,
+    VALUE_RTOL,
+    LazyOptResult,
+    OptResult,
+    check_choice,
+    checked_answer,
+    message_units,
+)
 
 
 class MarginStream:
@@ -54,13 +64,31 @@ class MarginStream:
         self.problem = {"cs": self.cs, "objective": "margin", "units": message_units({"units": units}),
                         "pyramid": pyramid, "torque_limits": torque_limits, "opts": {},
                         "distance": "force" if grasp.ndim == 0 and distance == "geometric" else distance}
-        self.H = self.cs.H.copy()
+        r = self.cs.rows
+        # [G; H; u; D], the rows of the check and of the torques, for one product with the forces
+        self.stacked = np.zeros((7 + r + grasp.D.shape[0], grasp.m))
+        self.stacked[6:6 + r] = self.cs.H
+        z = normal_columns(grasp.contacts, grasp.slices)
+        self.stacked[6 + r, z] = -1.0 / len(z)            # u: the mean push -f_z (|u|_1 = 1), a scale of |f_k|
+        self.H = self.stacked[6:6 + r]                     # a view: the LP's rows and the check's are one array
         self.H_torque = self.H[nf:]                        # a view: the torque rows, rewritten every step
+        self.reason = CHECKED.format(cone=f"{pyramid} pyramid")
         self.solver = MarginSolver(lexicographic=lexicographic, warm=warm)
         self.solves = self.warm_hits = 0
 
     def rows(self, grasp, W):
-        """The problem of one step: (problem dict, b (r,), s (r,), the vertex of each row (r,))."""
+        """The problem of one step: the LP's rows for the grasp and the wrenches.
+
+        Parameters
+        ----------
+        grasp : models.grasp.Grasp of the stream's structure
+        W : (K, 6) array, the external wrenches (the force area's vertices)
+
+        Returns
+        -------
+        (problem dict (with ``A`` (r, ndim), ``H`` (r, m), ``F_p`` (K, m) the manipulation forces),
+        b (r,) array, s (r,) array the row scales, the vertex of each row (r,) int array)
+        """
         if (grasp.m, grasp.ndim, grasp.D.shape) != self.signature:
             raise GraspError("MarginStream: the grasp's structure changed (contacts, models, ndim or joints); "
                              "build a new stream")
@@ -78,21 +106,81 @@ class MarginStream:
         return problem, b, row_scales(A, b, problem["distance"], H), which
 
     def solve(self, grasp, W):
-        """Re-solve for a grasp of the same structure; returns OptResult (robust mode)."""
+        """Re-solve for a grasp of the same structure.
+
+        Parameters
+        ----------
+        grasp : models.grasp.Grasp of the stream's structure (new G, N, D)
+        W : (K, 6) or (6,) array, the external wrenches
+
+        Returns
+        -------
+        OptResult
+            robust mode, the forces F (K, m) and torques tau (K, n_joints) checked outside the solver; a
+            passing answer makes its binding rows and message when they are first read
+        """
         t0 = time.perf_counter()
         W = W if W.ndim == 2 else np.atleast_2d(W)
         problem, b, s, which = self.rows(grasp, W)
-        r = margin_answer(problem, self.solver, b, s, which)
-        last = self.solver.last
-        warm = last.warm_stages == len(last.levels)
+        ans, lam, value, status = solved_margin(problem, self.solver, b, s)
+        warm = ans.warm_stages == len(ans.levels)
         self.solves += 1
         self.warm_hits += warm
+        details = {"warm": warm, "levels": ans.levels}
+        F = problem["F_p"] + lam @ grasp.N.T
+        kept = {"lam": lam, "value": value, "F": F, "iterations": ans.iterations, "solver": "lp",
+                "objective": "margin", "distance": self.distance, "pyramid": self.pyramid, "mode": "robust",
+                "details": details}
+        P = self.stacked_product(grasp, F)
+        words = self.passed(P, W, s, lam, value) if grasp.rank == 6 else None
+        tau = P[7 + self.cs.rows:].T                       # D f_k of every vertex: (K, n_joints)
+        if words is not None:
+            return LazyOptResult((self.cs.labels, which, *words), dict(
+                success=True, status=status, reason=self.reason, tau=tau, time=time.perf_counter() - t0, **kept))
+        r = checked_answer(problem, problem["A"], b, s, which, lam, value, ans.iterations, {}, ans.y, status=status)
         why = None if grasp.rank == 6 else unbalanced_wrenches(grasp, W)[1]
         if why:
             r.update(success=False, status="infeasible", message=why, reason=why)
-        F = r["F"]
         return OptResult(success=r["success"], status=r["status"], message=r["message"], reason=r["reason"],
-                         lam=r["lam"], value=r["value"], F=F, tau=F @ grasp.D.T, binding=r["binding"],
-                         iterations=r["iterations"], time=time.perf_counter() - t0, solver="lp", objective="margin",
-                         distance=self.distance, pyramid=self.pyramid, mode="robust",
-                         details={"warm": warm, "levels": last.levels})
+                         binding=r["binding"], tau=tau, time=time.perf_counter() - t0, **kept)
+
+    def stacked_product(self, grasp, F):
+        """``[G; H; u; D] F^T`` for the step's grasp: equilibrium, constraint rows, force scale and torques.
+
+        Parameters
+        ----------
+        grasp : models.grasp.Grasp of the step (its H rows are already in place: :meth:`rows`)
+        F : (K, m) array, the contact forces of the K vertices
+
+        Returns
+        -------
+        (6 + r + 1 + n_joints, K) array
+        """
+        stacked = self.stacked
+        stacked[:6] = grasp.G
+        if grasp.D.shape[0]:
+            stacked[7 + self.cs.rows:] = grasp.D
+        return stacked @ F.T
+
+    def passed(self, P, W, s, lam, value):
+        """The check of the common case, outside the solver: every vertex balanced, every row held, the margin
+        recomputed from the forces equal to the solver's.
+
+        Parameters
+        ----------
+        P : (6 + r + 1 + n_joints, K) array, :meth:`stacked_product`;  W : (K, 6) array
+        s : (r,) array, the row scales;  lam : (ndim,) array;  value : float, the solver's margin
+
+        Returns
+        -------
+        (res (r,) array, d (r,) array) or None
+            each row's residual at its worst vertex and its distance when all holds; None when
+            ``checked_answer`` must decide and word it (a broken row, an unbalanced vertex, a row of scale
+            0, a margin that disagrees)
+        """
+        found = stacked_check(P[:7 + self.cs.rows], W, self.cs.g, s)
+        if found is None:
+            return None
+        res, d, margin = found
+        size = max([abs(value), *map(abs, lam.tolist())])
+        return (res, d) if abs(margin - value) <= VALUE_RTOL * size else None
