@@ -113,54 +113,58 @@ def check_forces(grasp, W, F, cs, *, exact_cone=False, units=None, s=None, H=Non
     return out
 
 
-def stacked_check(P, W, g, s):
-    """The common case of :func:`check_forces` from one product of the stacked rows with the forces.
+def stacked_check(P, W, g, s, value, value_tol):
+    """The common case of :func:`check_forces` from one product of the forces with the stacked rows.
 
-    ``P = [G; H; u] F^T`` holds ``G f_k``, ``H f_k`` and ``u . f_k`` of every vertex k, with u any vector of
-    ``|u|_1 <= 1`` (the stream takes the mean pushing direction, ``-f_z`` averaged over the contacts), so
-    that ``u . f_k <= max |f_k|`` (Hoelder).  The forces pass when every row holds at its worst vertex
-    (its distance ``(min_k H_j f_k - g_j) / s_j`` is at least 0) and every equilibrium residual
-    ``|G f_k + w_k|`` is within ``EQ_RTOL`` of ``min_k u . f_k``: a lower bound of the per-vertex scale
-    ``max |f_k|`` that ``check_forces`` tests against, so what passes here passes there.  Anything
-    else is for ``check_forces`` to decide and word.
+    ``P = F [G; H; u; ...]^T`` holds ``G f_k``, ``H f_k`` and ``u . f_k`` of every vertex k (columns after
+    those are not read), with u any vector of ``|u|_1 <= 1`` (the stream takes the mean pushing direction,
+    ``-f_z`` averaged over the contacts), so that ``u . f_k <= max |f_k|`` (Hoelder).  The forces pass
+    when every row holds at its worst vertex (its distance ``(min_k H_j f_k - g_j) / s_j`` is at least 0),
+    the margin ``min_j`` of those distances is the solver's ``value`` to ``value_tol``, and every
+    equilibrium residual ``|G f_k + w_k|`` is within ``EQ_RTOL`` of ``min_k u . f_k``: a lower bound of
+    the per-vertex scale ``max |f_k|`` that ``check_forces`` tests against, so what passes here passes
+    there.  Anything else is for ``check_forces`` to decide and word.
 
     Parameters
     ----------
-    P : (6 + r + 1, K) array, the product of the stacked rows with the forces F (K, m) of the K vertices
+    P : (K, 6 + r + 1 + n) array, the forces F (K, m) of the K vertices times the stacked rows
     W : (K, 6) array, the external wrenches, one per vertex
     g : (r,) array, the bounds of the constraint rows ``H f >= g``
     s : (r,) array, the rows' scales (all positive: a row of scale 0 is for ``check_forces``)
+    value : float, the solver's margin
+    value_tol : float, how far the margin recomputed from the forces may be from ``value``
 
     Returns
     -------
-    (res (r,) array, d (r,) array, margin) or None
-        ``res_j = min_k (H_j f_k) - g_j``, each row at its worst vertex, its distance ``d_j = res_j / s_j``
-        and the margin ``min_j d_j`` when the forces pass; None when they do not pass this test
+    (res (r,) array, d (r,) array) or None
+        ``res_j = min_k (H_j f_k) - g_j``, each row at its worst vertex, and its distance
+        ``d_j = res_j / s_j`` when the forces pass; None when they do not pass this test
 
     Examples
     --------
     One contact force f = (0, 0, -2) (a push) against w = (0, 0, 2, 0, 0, 0), the row ``-f_z >= 1``:
 
     >>> G = np.hstack([np.eye(3), np.zeros((3, 3))]).T
-    >>> rows = np.vstack([G.T, [[0.0, 0.0, -1.0]], [[0.0, 0.0, -1.0]]])
-    >>> P = rows @ np.array([[0.0, 0.0, -2.0]]).T
-    >>> res, d, margin = stacked_check(P, np.array([[0.0, 0, 2, 0, 0, 0]]), np.array([1.0]), np.array([1.0]))
-    >>> margin
-    1.0
-    >>> stacked_check(P, np.array([[0.0, 0, 1, 0, 0, 0]]), np.array([1.0]), np.array([1.0])) is None
+    >>> P = np.array([[0.0, 0.0, -2.0]]) @ np.vstack([G.T, [[0.0, 0.0, -1.0]], [[0.0, 0.0, -1.0]]]).T
+    >>> res, d = stacked_check(P, np.array([[0.0, 0, 2, 0, 0, 0]]), np.array([1.0]), np.array([1.0]), 1.0, 1e-9)
+    >>> d
+    array([1.])
+    >>> stacked_check(P, np.array([[0.0, 0, 1, 0, 0, 0]]), np.array([1.0]), np.array([1.0]), 1.0, 1e-9) is None
     True
     """
-    if not s.min(initial=1.0) > 0.0:
+    r = len(g)
+    if not np.minimum.reduce(s, initial=1.0) > 0.0:
         return None
-    res = P[6:-1].min(axis=1, initial=np.inf)       # each row at its worst vertex
+    worst = np.minimum.reduce(P[:, 6:7 + r], axis=0, initial=np.inf)   # each row and u at its worst vertex
+    res = worst[:r]
     res -= g
     d = res / s
-    margin = float(d.min(initial=np.inf))
-    if not margin >= 0.0:
+    margin = np.minimum.reduce(d, initial=np.inf)
+    if not (margin >= 0.0 and abs(margin - value) <= value_tol):
         return None
-    if not float(np.abs(P[:6] + W.T).max(initial=0.0)) <= EQ_RTOL * float(P[-1].min(initial=np.inf)):
+    if not np.maximum.reduce(np.abs(P[:, :6] + W), None, initial=0.0) <= EQ_RTOL * worst[r]:
         return None
-    return res, d, margin
+    return res, d
 
 
 def failed_check(grasp, cs, E, eq_tol, R, row_tol, sides, exact_cone, units, equilibrium, margin):

@@ -76,8 +76,8 @@ class LazyOptResult(OptResult):
     """
 
     def __init__(self, words, fields):
-        self.__dict__.update(fields)
-        self._words = words
+        fields["_words"] = words
+        self.__dict__ = fields                  # the fields as given (taken, not copied)
 
     @cached_property
     def binding(self):

@@ -72,7 +72,9 @@ class MarginStream:
         self.stacked[6 + r, z] = -1.0 / len(z)            # u: the mean push -f_z (|u|_1 = 1), a scale of |f_k|
         self.H = self.stacked[6:6 + r]                     # a view: the LP's rows and the check's are one array
         self.H_torque = self.H[nf:]                        # a view: the torque rows, rewritten every step
+        self.tau_columns = slice(7 + r, None)              # the columns D f_k of the product with the forces
         self.reason = CHECKED.format(cone=f"{pyramid} pyramid")
+        self.g, self.labels = self.cs.g, self.cs.labels
         self.solver = MarginSolver(lexicographic=lexicographic, warm=warm)
         self.solves = self.warm_hits = 0
 
@@ -126,26 +128,28 @@ class MarginStream:
         warm = ans.warm_stages == len(ans.levels)
         self.solves += 1
         self.warm_hits += warm
-        details = {"warm": warm, "levels": ans.levels}
         F = problem["F_p"] + lam @ grasp.N.T
-        kept = {"lam": lam, "value": value, "F": F, "iterations": ans.iterations, "solver": "lp",
-                "objective": "margin", "distance": self.distance, "pyramid": self.pyramid, "mode": "robust",
-                "details": details}
         P = self.stacked_product(grasp, F)
-        words = self.passed(P, W, s, lam, value) if grasp.rank == 6 else None
-        tau = P[7 + self.cs.rows:].T                       # D f_k of every vertex: (K, n_joints)
-        if words is not None:
-            return LazyOptResult((self.cs.labels, which, *words), dict(
-                success=True, status=status, reason=self.reason, tau=tau, time=time.perf_counter() - t0, **kept))
+        details = {"warm": warm, "levels": ans.levels}
+        if grasp.rank == 6:
+            words = stacked_check(P, W, self.g, s, value, VALUE_RTOL * max([abs(value), *map(abs, lam.tolist())]))
+            if words is not None:                      # passed: the binding rows and words wait to be read
+                return LazyOptResult((self.labels, which, *words), {
+                    "success": True, "status": status, "reason": self.reason, "lam": lam, "value": value, "F": F,
+                    "tau": P[:, self.tau_columns], "iterations": ans.iterations, "time": time.perf_counter() - t0,
+                    "solver": "lp", "objective": "margin", "distance": self.distance, "pyramid": self.pyramid,
+                    "mode": "robust", "details": details})
         r = checked_answer(problem, problem["A"], b, s, which, lam, value, ans.iterations, {}, ans.y, status=status)
         why = None if grasp.rank == 6 else unbalanced_wrenches(grasp, W)[1]
         if why:
             r.update(success=False, status="infeasible", message=why, reason=why)
         return OptResult(success=r["success"], status=r["status"], message=r["message"], reason=r["reason"],
-                         binding=r["binding"], tau=tau, time=time.perf_counter() - t0, **kept)
+                         lam=lam, value=value, F=F, tau=P[:, self.tau_columns], binding=r["binding"],
+                         iterations=ans.iterations, time=time.perf_counter() - t0, solver="lp", objective="margin",
+                         distance=self.distance, pyramid=self.pyramid, mode="robust", details=details)
 
     def stacked_product(self, grasp, F):
-        """``[G; H; u; D] F^T`` for the step's grasp: equilibrium, constraint rows, force scale and torques.
+        """``F [G; H; u; D]^T`` for the step's grasp: equilibrium, constraint rows, force scale and torques.
 
         Parameters
         ----------
@@ -154,33 +158,9 @@ class MarginStream:
 
         Returns
         -------
-        (6 + r + 1 + n_joints, K) array
+        (K, 6 + r + 1 + n_joints) array
         """
         stacked = self.stacked
         stacked[:6] = grasp.G
-        if grasp.D.shape[0]:
-            stacked[7 + self.cs.rows:] = grasp.D
-        return stacked @ F.T
-
-    def passed(self, P, W, s, lam, value):
-        """The check of the common case, outside the solver: every vertex balanced, every row held, the margin
-        recomputed from the forces equal to the solver's.
-
-        Parameters
-        ----------
-        P : (6 + r + 1 + n_joints, K) array, :meth:`stacked_product`;  W : (K, 6) array
-        s : (r,) array, the row scales;  lam : (ndim,) array;  value : float, the solver's margin
-
-        Returns
-        -------
-        (res (r,) array, d (r,) array) or None
-            each row's residual at its worst vertex and its distance when all holds; None when
-            ``checked_answer`` must decide and word it (a broken row, an unbalanced vertex, a row of scale
-            0, a margin that disagrees)
-        """
-        found = stacked_check(P[:7 + self.cs.rows], W, self.cs.g, s)
-        if found is None:
-            return None
-        res, d, margin = found
-        size = max([abs(value), *map(abs, lam.tolist())])
-        return (res, d) if abs(margin - value) <= VALUE_RTOL * size else None
+        stacked[self.tau_columns] = grasp.D
+        return F @ stacked.T
