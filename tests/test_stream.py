@@ -1,6 +1,10 @@
 """The stream and the dispatch give one answer: MarginStream's lambda is optimize()'s (the lexicographic
-max-min point) on every bundled task and along a motion, from HiGHS and from the warm active sets alike;
-the lexicographic point is checked against random other points, and a stale active set is never taken."""
+max-min point) on every bundled task and along a motion, from HiGHS and from the warm active sets alike,
+with the same binding rows and words; the lexicographic point is checked against random other points, a
+stale active set is never taken, and the stream's own check of the forces rejects what check_forces does."""
+import dataclasses
+import pickle
+
 import numpy as np
 import pytest
 from conftest import PEG, TASKS
@@ -8,9 +12,12 @@ from conftest import PEG, TASKS
 from kdh_kb.bench.optimize import peg_stream
 from kdh_kb.errors import KdhError
 from kdh_kb.io.taskfile import load_task
+from kdh_kb.motion.step_forces import ForceSolver
+from kdh_kb.optimization.check import EQ_RTOL, check_forces, stacked_check
 from kdh_kb.optimization.constraints import constraint_system, lambda_system, margins, robust_rhs, row_scales
 from kdh_kb.optimization.lexicographic import MarginSolver, stage_kkt_point
 from kdh_kb.optimization.optimize import BACKENDS, SOLVERS, checked_answer, optimize, register_solver
+from kdh_kb.optimization.result import LazyOptResult
 from kdh_kb.optimization.stream import MarginStream
 
 TASK_FILES = sorted(p for p in TASKS.glob("*.yaml") if not p.name.startswith("sweep_"))
@@ -43,6 +50,21 @@ def test_stream_gives_the_lambda_of_optimize_on_every_bundled_task(path):
         assert r.value == pytest.approx(ref.value, rel=1e-9)
         assert (r.success, r.status) == (ref.success, ref.status)
         assert np.allclose(r.F, ref.F, rtol=0, atol=1e-9 * max(1.0, np.abs(ref.F).max()))
+        assert np.allclose(r.tau, ref.tau, rtol=0, atol=1e-9 * max(1.0, np.abs(ref.tau).max(initial=0.0)))
+        assert_same_words(r, ref)
+
+
+def assert_same_words(r, ref):
+    """The same binding rows (row, vertex, constraint; slack to rounding), message and reason as optimize()'s;
+    a passing stream answer makes its rows and words only when they are read."""
+    if isinstance(r, LazyOptResult):
+        assert r.success and "binding" not in vars(r) and "message" not in vars(r)
+    rows = [(e["row"], e["vertex"], e["contact"], e["constraint"]) for e in r.binding]
+    assert rows == [(e["row"], e["vertex"], e["contact"], e["constraint"]) for e in ref.binding]
+    scale = max(1.0, abs(ref.value)) * 1e-9
+    for e, e_ref in zip(r.binding, ref.binding):
+        assert e["slack"] == pytest.approx(e_ref["slack"], abs=scale * 1e3) and e["kind"] == e_ref["kind"]
+    assert (r.message, r.reason) == (ref.message, ref.reason)
 
 
 @pytest.mark.parametrize("name", ["peg_in_hole", "four_finger_box", "peg_mixed_contacts", "bare_box_mixed"])
@@ -164,3 +186,136 @@ def test_warm_stages_equal_fresh_solves_on_degenerate_problems():
             stages.append(len(fresh.levels))
             warm_solves += warm.warm_stages == len(warm.levels)
     assert set(stages) == {1, 2, 3, 4} and warm_solves > 50
+
+
+def peg_answer():
+    task = load_task(PEG)
+    return task.grasp, task.force_area.vertices, optimize(task.grasp, task.force_area.vertices)
+
+
+def test_the_lazy_answer_reads_pickles_and_prints_as_a_plain_one():
+    """The binding rows and message of a passing stream answer are made once, on first reading, kept, and
+    survive pickling (batch results cross processes) and dataclass printing."""
+    g, W, ref = peg_answer()
+    r = MarginStream(g).solve(g, W)
+    assert isinstance(r, LazyOptResult) and "binding" not in vars(r)
+    back = pickle.loads(pickle.dumps(r))
+    assert back.binding == r.binding and back.message == ref.message and "binding" in vars(r)
+    assert "margin 879.051" in repr(r) and dataclasses.asdict(r)["message"] == ref.message
+
+
+def corrupted(stream, change):
+    """The stream's solver with its answer changed by ``change(answer) -> answer`` (a solver that lies)."""
+    solve = stream.solver.solve
+
+    def lying(A, b, s):
+        return change(solve(A, b, s))
+    stream.solver.solve = lying
+    return stream
+
+
+def test_a_wrong_lambda_or_margin_fails_the_stream_s_check():
+    """The check outside the solver decides: lambda = 0 claimed with the optimum's margin (the manipulation
+    forces alone break the pyramids), and the right lambda with a margin 1 mN too high, both fail the check
+    with words; the stream's fast check passes neither."""
+    g, W, ref = peg_answer()
+    zero = corrupted(MarginStream(g), lambda a: dataclasses.replace(a, lam=np.zeros_like(a.lam),
+                                                                     x=np.r_[np.zeros_like(a.lam), a.x[-1]]))
+    r = zero.solve(g, W)
+    assert not isinstance(r, LazyOptResult) and not r.success and r.status == "failed check"
+    assert "constraint(s) broken; the worst: vertex" in r.message and np.all(r.lam == 0)
+    high = corrupted(MarginStream(g), lambda a: dataclasses.replace(a, x=a.x + np.eye(len(a.x))[-1]))
+    r = high.solve(g, W)
+    assert not r.success and r.status == "failed check"
+    assert f"the solver's margin {ref.value + 1:.6g} disagrees with {ref.value:.6g} recomputed" in r.message
+
+
+def test_forces_that_do_not_balance_fail_the_stream_s_check():
+    """A grasp whose G* is off by 1e-6 (so f_p = -G* w does not balance w): the LP is solved on those rows,
+    but the check of the forces finds the unbalanced vertex."""
+    g, W, _ = peg_answer()
+    stream = MarginStream(g)
+    bad = object.__new__(type(g))
+    bad.__dict__.update(vars(g), G_pinv=g.G_pinv * (1.0 + 1e-6))
+    r = stream.solve(bad, W)
+    assert not r.success and r.status == "failed check" and "do not balance vertex" in r.message
+
+
+def test_the_stacked_check_passes_only_what_check_forces_passes():
+    """The peg's optimal forces, then one vertex's force moved along each of 200 random directions by 1e-15
+    to 1e-3 of its size (across the equilibrium tolerance): whatever the stacked check passes, check_forces
+    passes; it rejects every force that breaks equilibrium by more than check_forces allows, and every broken
+    row."""
+    g, W, ref = peg_answer()
+    stream = MarginStream(g)
+    problem, b, s, _ = stream.rows(g, W)
+    rng = np.random.default_rng(11)
+    passed = rejected = 0
+    for size in np.logspace(-15, -3, 200):
+        F = ref.F.copy()
+        k = rng.integers(len(W))
+        F[k] += size * np.abs(F[k]).max() * rng.standard_normal(g.m)
+        P = stream.stacked_product(g, F)
+        margin = float((P[:, 6:6 + len(s)].min(axis=0) - stream.g).__truediv__(s).min())
+        found = stacked_check(P, W, stream.g, s, margin, 1e-9 * abs(margin))
+        full = check_forces(g, W, F, stream.cs, H=stream.H)
+        if found is not None:
+            passed += 1
+            assert full.ok and np.allclose(found[0], full.row_residual, rtol=0, atol=1e-9 * abs(ref.value))
+        else:
+            rejected += 1
+        if full.equilibrium > EQ_RTOL * np.abs(F).max():
+            assert found is None
+    assert passed > 50 and rejected > 50
+    broken = ref.F.copy()
+    broken[5] += 100.0 * ref.value * g.N[:, 0]        # an internal force: still balanced, far out of the pyramids
+    full = check_forces(g, W, broken, stream.cs, H=stream.H)
+    assert not full.ok and "constraint(s) broken; the worst: vertex 5" in full.reason
+    assert stacked_check(stream.stacked_product(g, broken), W, stream.g, s, ref.value, 1e-9 * ref.value) is None
+
+
+def motion_grasps(task, steps):
+    return [task.grasp] + peg_stream(task, steps)
+
+
+@pytest.mark.parametrize("path", TASK_FILES, ids=lambda p: p.stem)
+def test_the_motion_s_stream_serves_lexicographic_false_with_optimize_s_vertex(path):
+    """``lexicographic: false`` asks for the first stage's vertex, which is not unique (the peg's optimal face
+    is more than a point) and depends on where the simplex starts: the motion's stream solves each step
+    from scratch and gives optimize()'s vertex exactly, step after step; ``lexicographic: true`` is served
+    warm and gives optimize()'s point."""
+    task = load_task(path)
+    W = task.force_area.vertices
+    for lexicographic in (False, True):
+        forces = ForceSolver("optimizer", {"lexicographic": lexicographic})
+        assert forces.streamed
+        for g in motion_grasps(task, 5):
+            ok, lam, F, tau, msg = forces.solve(g, W)
+            ref = optimize(g, W, lexicographic=lexicographic)
+            assert ok == ref.success and (msg == "") == ref.success
+            assert relative_gap(lam, ref.lam) <= (0.0 if not lexicographic else 1e-9)
+            assert forces.value == pytest.approx(ref.value, rel=1e-12)
+        assert forces.stream.fresh == (not lexicographic)
+
+
+def test_a_simulated_motion_with_lexicographic_false_keeps_optimize_s_vertex(monkeypatch):
+    """The peg's motions simulated with ``lexicographic: false``: every 10th step's lambda equals a fresh
+    optimize() of that step's grasp, and no step went to optimize()."""
+    from kdh_kb.api import simulate
+
+    task = load_task(PEG)
+    task = dataclasses.replace(task, optimizer=dataclasses.replace(task.optimizer, lexicographic=False))
+    seen = []
+    stream_solve = ForceSolver.stream_solve
+
+    def recorded(self, grasp, W):
+        r = stream_solve(self, grasp, W)
+        seen.append((grasp, W.copy(), r.lam.copy()))
+        return r
+    monkeypatch.setattr(ForceSolver, "stream_solve", recorded)
+    monkeypatch.setattr("kdh_kb.optimization.optimize.optimize", lambda *a, **k: pytest.fail("optimize() called"))
+    simulate(task)
+    assert len(seen) > 20
+    monkeypatch.undo()
+    for grasp, W, lam in seen[::10]:
+        assert np.array_equal(lam, optimize(grasp, W, lexicographic=False).lam)

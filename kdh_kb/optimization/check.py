@@ -144,8 +144,8 @@ def stacked_check(P, W, g, s, value, value_tol):
     --------
     One contact force f = (0, 0, -2) (a push) against w = (0, 0, 2, 0, 0, 0), the row ``-f_z >= 1``:
 
-    >>> G = np.hstack([np.eye(3), np.zeros((3, 3))]).T
-    >>> P = np.array([[0.0, 0.0, -2.0]]) @ np.vstack([G.T, [[0.0, 0.0, -1.0]], [[0.0, 0.0, -1.0]]]).T
+    >>> G = np.vstack([np.eye(3), np.zeros((3, 3))])              # a point contact at the origin
+    >>> P = np.array([[0.0, 0.0, -2.0]]) @ np.vstack([G, [[0.0, 0.0, -1.0]], [[0.0, 0.0, -1.0]]]).T
     >>> res, d = stacked_check(P, np.array([[0.0, 0, 2, 0, 0, 0]]), np.array([1.0]), np.array([1.0]), 1.0, 1e-9)
     >>> d
     array([1.])

@@ -51,10 +51,14 @@ class MarginStream:
     units : the task's units (force, moment), for the words
     warm : start each stage from its last active set (False: HiGHS every time)
     lexicographic : the lexicographic max-min point (True, as ``optimize()``) or the first stage's vertex
+    fresh : solve every step with a new solver, from no basis, as ``optimize()`` does.  The lexicographic
+        point is unique, so it needs no such care; the first stage's vertex is not (the peg's optimal face
+        is more than a point) and depends on where the simplex starts, so only a fresh solve gives
+        ``optimize(..., lexicographic=False)``'s vertex
     """
 
     def __init__(self, grasp, *, distance="geometric", pyramid="inscribed", torque_limits=True, units=None,
-                 warm=True, lexicographic=True):
+                 warm=True, lexicographic=True, fresh=False):
         check_choice("distance", distance, DISTANCES)
         self.distance, self.pyramid, self.torque_limits = distance, pyramid, torque_limits
         self.cs = constraint_system(grasp, pyramid, torque_limits)
@@ -75,7 +79,8 @@ class MarginStream:
         self.tau_columns = slice(7 + r, None)              # the columns D f_k of the product with the forces
         self.reason = CHECKED.format(cone=f"{pyramid} pyramid")
         self.g, self.labels = self.cs.g, self.cs.labels
-        self.solver = MarginSolver(lexicographic=lexicographic, warm=warm)
+        self.solver = MarginSolver(lexicographic=lexicographic, warm=warm and not fresh)
+        self.fresh = fresh
         self.solves = self.warm_hits = 0
 
     def rows(self, grasp, W):
@@ -124,6 +129,8 @@ class MarginStream:
         t0 = time.perf_counter()
         W = W if W.ndim == 2 else np.atleast_2d(W)
         problem, b, s, which = self.rows(grasp, W)
+        if self.fresh:
+            self.solver = MarginSolver(lexicographic=self.solver.lexicographic, warm=False)
         ans, lam, value, status = solved_margin(problem, self.solver, b, s)
         warm = ans.warm_stages == len(ans.levels)
         self.solves += 1
