@@ -27,7 +27,18 @@ from kdh_kb.resources import find_task
 
 
 def peg_stream(task, steps=40):
-    """Grasps of the peg displaced through its tolerance box (x in [-5, 5] mm, phi_y in [-7, 7] deg)."""
+    """Grasps of the task's object displaced through the peg's tolerance box (x in [-5, 5] mm, phi_y in
+    [-7, 7] deg), the contacts carried with the object.
+
+    Parameters
+    ----------
+    task : Task, whose grasp is moved
+    steps : int, how many grasps, evenly along the box's diagonal
+
+    Returns
+    -------
+    list of models.grasp.Grasp
+    """
     from kdh_kb.math.rigid import rot_y
     from kdh_kb.models.grasp import Grasp
 
@@ -39,9 +50,20 @@ def peg_stream(task, steps=40):
     return out
 
 
-def interleaved_best(fns, rounds=25, min_time=0.004):
+def interleaved_best(fns, rounds=25, min_time=0.001):
     """Best per-call time of each function, the functions timed in turn within every round (so a burst of
-    load on the shared machine hits them alike): dict name -> seconds."""
+    load on the shared machine hits them alike).
+
+    Parameters
+    ----------
+    fns : dict name -> callable without arguments
+    rounds : int, how many rounds (each figure is the best round)
+    min_time : float, seconds: each function's calls per round double until they take this long
+
+    Returns
+    -------
+    dict name -> seconds per call
+    """
     number = {}
     for name, fn in fns.items():
         n, t = 1, 0.0
@@ -63,7 +85,20 @@ def interleaved_best(fns, rounds=25, min_time=0.004):
 
 
 def stream_steps(task, grasps, lexicographic):
-    """Step functions over the changing grasps: the stream, the bare active-set solve, HiGHS warm."""
+    """Step functions over the changing grasps: the stream, the bare active-set solve, HiGHS warm.
+
+    Parameters
+    ----------
+    task : Task, the force area's vertices are the wrenches
+    grasps : list of models.grasp.Grasp of the task's structure, gone through in turn
+    lexicographic : bool, the lexicographic point (True) or the first stage's vertex
+
+    Returns
+    -------
+    (dict name -> step function ("stream", "bare", "highs", "words": the stream's answer read in words),
+    the stream)
+        every active set and basis seen once before
+    """
     from kdh_kb.optimization.lexicographic import MarginSolver
     from kdh_kb.optimization.stream import MarginStream
 
@@ -77,8 +112,9 @@ def stream_steps(task, grasps, lexicographic):
         return bare.solve(problem["A"], b, s)
 
     steps = {}
+    words = MarginStream(task.grasp, lexicographic=lexicographic)
     for name, solve in (("stream", lambda g: stream.solve(g, W)), ("bare", bare_solve),
-                        ("highs", lambda g: highs.solve(g, W))):
+                        ("highs", lambda g: highs.solve(g, W)), ("words", lambda g: words.solve(g, W).message)):
         for g in grasps:
             solve(g)                                    # every active set and basis seen once
         state = {"i": 0}
@@ -90,9 +126,50 @@ def stream_steps(task, grasps, lexicographic):
     return steps, stream
 
 
+def stream_rows(t):
+    """The stream's rows of the bench: against the bare active-set solve and a real warm HiGHS re-solve.
+
+    Parameters
+    ----------
+    t : dict name -> seconds per call (``interleaved_best`` of ``stream_steps``' functions, "lex " and
+        "vertex " names; "lex words": the stream with its binding rows and message read)
+
+    Returns
+    -------
+    list of dicts, the bench's rows
+    """
+    rows = []
+    for kind, words in (("lex", "lexicographic point"), ("vertex", "first stage only")):
+        ts, tb, th = t[f"{kind} stream"], t[f"{kind} bare"], t[f"{kind} highs"]
+        rows += [
+            {"what": f"{words}: bare active-set solve of the changed LP (rows built, stages solved, nothing else)",
+             "value": tb * 1e6, "unit": "us"},
+            {"what": f"{words}: MarginStream.solve, changing grasp every call (vs the bare active-set solve; "
+                     f"target <= 1.3x)", "value": ts * 1e6, "unit": "us", "baseline": tb * 1e6,
+             "baseline_what": "bare active-set solve", "ratio": ts / tb},
+            {"what": f"{words}: MarginStream.solve (vs a real warm HiGHS re-solve of the changed LP, everything "
+                     f"else the same)", "value": ts * 1e6, "unit": "us", "baseline": th * 1e6,
+             "baseline_what": "MarginStream(warm=False)", "ratio": th / ts},
+        ]
+    rows.append({"what": "lexicographic point: MarginStream.solve with its binding rows and message read (a caller "
+                         "that prints every step; vs the bare active-set solve)", "value": t["lex words"] * 1e6,
+                 "unit": "us", "baseline": t["lex bare"] * 1e6, "baseline_what": "bare active-set solve",
+                 "ratio": t["lex words"] / t["lex bare"]})
+    return rows
+
+
 @bench_case("optimize")
 def bench_optimize(quick=False):
-    """Margin LP on the peg: MarginStream over changing grasps vs the bare active-set solve vs HiGHS warm."""
+    """Margin LP on the peg: MarginStream over changing grasps vs the bare active-set solve vs HiGHS warm.
+
+    Parameters
+    ----------
+    quick : bool, 10 grasps and 8 rounds instead of 40 and 40
+
+    Returns
+    -------
+    list of dicts, a row per figure (value, unit; a baseline and ratio where one is compared)
+    """
     from scipy.optimize import linprog
 
     from kdh_kb.io.taskfile import load_task
@@ -113,8 +190,11 @@ def bench_optimize(quick=False):
     A_ub, b_ub = -np.hstack([A, -s[:, None]]), -b
     K = len(W)
     A_stack, b_stack = -np.hstack([np.tile(A, (K, 1)), -np.tile(s, K)[:, None]]), -B.ravel()
+    vertex.pop("words")
+    # many short rounds: on a shared machine a round of about 1 ms is often not preempted, so the best
+    # round of each is its unloaded time (the functions are timed in turn within every round)
     t = interleaved_best({**{f"lex {k}": f for k, f in lex.items()}, **{f"vertex {k}": f for k, f in vertex.items()}},
-                         rounds=8 if quick else 40)
+                         rounds=40 if quick else 200)
     hits = 100.0 * stream.warm_hits / stream.solves
     stream.solve(g, W)
     agree = abs(-linprog(c, A_ub=A_ub, b_ub=b_ub, bounds=(None, None), method="highs").fun - stream.solve(g, W).value)
@@ -123,19 +203,7 @@ def bench_optimize(quick=False):
     t_plain = best_time(lambda: linprog(c, A_ub=A_ub, b_ub=b_ub, bounds=(None, None), method="highs"), repeat)
     t_stacked = best_time(lambda: linprog(c, A_ub=A_stack, b_ub=b_stack, bounds=(None, None), method="highs"),
                           repeat)
-    rows = []
-    for kind, words in (("lex", "lexicographic point"), ("vertex", "first stage only")):
-        ts, tb, th = t[f"{kind} stream"], t[f"{kind} bare"], t[f"{kind} highs"]
-        rows += [
-            {"what": f"{words}: bare active-set solve of the changed LP (rows built, stages solved, nothing else)",
-             "value": tb * 1e6, "unit": "us"},
-            {"what": f"{words}: MarginStream.solve, changing grasp every call (vs the bare active-set solve; "
-                     f"target <= 1.3x)", "value": ts * 1e6, "unit": "us", "baseline": tb * 1e6,
-             "baseline_what": "bare active-set solve", "ratio": ts / tb},
-            {"what": f"{words}: MarginStream.solve (vs a real warm HiGHS re-solve of the changed LP, everything "
-                     f"else the same)", "value": ts * 1e6, "unit": "us", "baseline": th * 1e6,
-             "baseline_what": "MarginStream(warm=False)", "ratio": th / ts},
-        ]
+    rows = stream_rows(t)
     rows += [
         {"what": "steps of the stream solved without HiGHS (certified warm active sets)", "value": hits, "unit": "%"},
         {"what": "MarginStream.solve (vs plain linprog on the same LP; target >= 10x)", "value": t["lex stream"] * 1e6,
@@ -155,7 +223,18 @@ def bench_optimize(quick=False):
 def random_max_min_gap(problems, starts_each, seed=1):
     """Hooke-Jeeves against the LP on seeded random max-min problems (14 rows, 3 unknowns, geometric
     distance), where the kinks of d(lambda) are not aligned with the coordinate axes as they often are on
-    the peg: the share of starts that end more than 1e-3 below the LP optimum."""
+    the peg: the share of starts that end more than 1e-3 below the LP optimum.
+
+    Parameters
+    ----------
+    problems : int, how many problems at least (infeasible or unbounded ones are drawn again)
+    starts_each : int, random starts per problem
+    seed : int
+
+    Returns
+    -------
+    dict, a bench row (percent of starts)
+    """
     from kdh_kb.optimization.constraints import margin_function
     from kdh_kb.optimization.hooke_jeeves import hooke_jeeves
     from kdh_kb.optimization.lp import margin_lp
@@ -180,7 +259,17 @@ def random_max_min_gap(problems, starts_each, seed=1):
 def remedies_gap(problems, seed=2):
     """The kink-stall remedies on seeded random max-min problems (14 rows, 3 unknowns, start at 0, step and
     tolerance from the active scale as optimize() sets them): stall rate (gap > 1e-6 R), median and worst
-    gap relative to the LP optimum, for the plain 1961 search, random-direction restarts and the exact polish."""
+    gap relative to the LP optimum, for the plain 1961 search, random-direction restarts and the exact polish.
+
+    Parameters
+    ----------
+    problems : int, how many problems (only those with an optimum are kept)
+    seed : int
+
+    Returns
+    -------
+    list of dicts, a bench row per remedy
+    """
     from kdh_kb.optimization.direct_search import GAP_RTOL, search
     from kdh_kb.optimization.lp import margin_lp
 

@@ -82,7 +82,8 @@ class ForceSolver:
 
         Parameters
         ----------
-        grasp : models.grasp.Grasp, the step's grasp;  W : (K, 6) array, the external wrenches
+        grasp : models.grasp.Grasp, the step's grasp
+        W : (K, 6) array, the external wrenches
 
         Returns
         -------

@@ -52,13 +52,38 @@ class AnswerCheck:
 
 
 def relative_misses(R, tol):
-    """How many times its tolerance each residual of ``R >= -tol`` misses by (0 where it holds)."""
+    """How many times its tolerance each residual of ``R >= -tol`` misses by (0 where it holds).
+
+    Parameters
+    ----------
+    R : (...) array, residuals (a row holds when its residual is at least ``-tol``)
+    tol : (...) array, their tolerances (broadcast against R; 0: any miss is an infinite one)
+
+    Returns
+    -------
+    (...) array, ``-R / tol`` where ``R < -tol``, else 0
+
+    Examples
+    --------
+    >>> relative_misses(np.array([1.0, -0.5, -3.0]), np.array([1.0, 1.0, 1.0])).tolist()
+    [0.0, 0.0, 3.0]
+    """
     miss = np.where(R >= -tol, 0.0, -R)
     return np.divide(miss, tol, out=np.where(miss > 0, np.inf, 0.0), where=tol > 0)
 
 
 def cone_side_misses(grasp, F):
-    """(vertex, contact, constraint, miss, relative miss) for every force outside its exact circular cone."""
+    """Every contact force outside its exact circular friction cone (SOCP answers).
+
+    Parameters
+    ----------
+    grasp : models.grasp.Grasp
+    F : (K, m) array, the contact forces, one row per vertex
+
+    Returns
+    -------
+    list of (vertex, contact name, "friction cone", side margin (force units), miss relative to its tolerance)
+    """
     out = []
     for c, sl in zip(grasp.contacts, grasp.slices):
         if c.model == "P":
@@ -77,7 +102,8 @@ def check_forces(grasp, W, F, cs, *, exact_cone=False, units=None, s=None, H=Non
     Parameters
     ----------
     grasp : models.grasp.Grasp
-    W : (K, 6) external wrenches;  F : (K, m) contact forces, one row per vertex (both 2-D)
+    W : (K, 6) array, the external wrenches
+    F : (K, m) array, the contact forces, one row per vertex
     cs : the ConstraintSystem of the answer (its pyramid and its torque rows: ``H f >= g`` per vertex)
     exact_cone : the friction sides are the exact circular cones (SOCP answers), not cs's pyramid sides
     units : the task's units (force, moment) for the words
@@ -168,7 +194,27 @@ def stacked_check(P, W, g, s, value, value_tol):
 
 
 def failed_check(grasp, cs, E, eq_tol, R, row_tol, sides, exact_cone, units, equilibrium, margin):
-    """The words of a failed check: the unbalanced vertex, or the worst broken constraint."""
+    """The words of a failed check: the unbalanced vertex, or the worst broken constraint.
+
+    Parameters
+    ----------
+    grasp : models.grasp.Grasp
+    cs : ConstraintSystem, the rows' labels
+    E : (K, 6) array, ``G f_k + w_k`` per vertex
+    eq_tol : (K, 6) array, the tolerance of each entry of E
+    R : (K, r) array, ``H_j f_k - g_j`` per vertex and checked row
+    row_tol : (K, r) array, the tolerance of each entry of R
+    sides : list, the exact-cone misses of :func:`cone_side_misses` (empty for pyramid answers)
+    exact_cone : bool, the friction sides were checked against the exact cones (R holds the other rows)
+    units : dict, the task's units (force, moment) for the words
+    equilibrium : float, the largest ``|G f + w|``
+    margin : float or None, the margin recomputed from the forces
+
+    Returns
+    -------
+    AnswerCheck
+        not ok, with the reason in words (vertex, contact, constraint, amount and unit)
+    """
     u = dict(units or {})
     u.setdefault("force", u.get("friction", "force units"))      # optimize's message units name them so
     u.setdefault("moment", u.get("torque", "moment units"))
@@ -197,6 +243,14 @@ def lp_certificate(M, lo, c, x, y):
     Certified when the duals have the right sign, their residual ``|M^T y - c|`` is rounding noise
     (relative to ``|M|^T y + |c|``) and the duality gap ``c^T x - lo^T y`` is within the rows' own
     rounding (``y . (|M| |x| + |lo|)``).
+
+    Parameters
+    ----------
+    M : (r, n) array, the rows
+    lo : (r,) array, their lower bounds
+    c : (n,) array, the objective
+    x : (n,) array, the answer
+    y : (r,) array or None, the back-end's row duals (either sign convention)
 
     Returns
     -------

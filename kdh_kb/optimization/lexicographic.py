@@ -70,11 +70,16 @@ def stage_kkt_point(M, lo, c, J):
 
     Parameters
     ----------
-    M : (r, n) array;  lo : (r,) array;  c : (n,) array;  J : (n,) int array, the active rows
+    M : (r, n) array, the rows
+    lo : (r,) array, their lower bounds
+    c : (n,) array, the objective
+    J : (n,) int array, the active rows
 
     Returns
     -------
-    (x (n,), y (r,)) with y >= 0 zero off J, or None
+    tuple or None
+        (x (n,) array, y (r,) array) with y >= 0 zero off J; None when J's square system is singular or
+        ill-conditioned, a multiplier is negative or a row is broken
     """
     M_J = M[J]
     try:
@@ -119,14 +124,25 @@ class StageStructure:
         self.M_J, self.K = np.empty((S, n, n)), np.zeros((len(self.T), self.ndim + S))
 
     def kkt_point(self, A, b, s):
-        """(lambda (ndim,), levels (S,), the first stage's multipliers y0 (r,)), or None when this structure
-        is not the changed problem's: every stage's KKT conditions are checked.
+        """The answer of a changed problem from this structure, when it is still the problem's.
 
         Stage k's basis J[k] gives its multipliers ``y = -(M_J^{-1})[-1]`` (``M_J^T y = -e_t`` for
         ``min -t``): they must be >= 0 and positive exactly on the rows held at stage k.  The held rows at
         their levels give (lambda, levels) in one square solve; then every row must hold at its level (the
         held rows at theirs, the others at the last) and the levels must not decrease.  The multipliers of
         rows that are not held are below ``DUAL_TOL``, so what they weigh of the duality gap is too.
+
+        Parameters
+        ----------
+        A : (r, ndim) array, the rows of ``A lambda - s t >= b``
+        b : (r,) array, their right-hand sides
+        s : (r,) array, the row scales
+
+        Returns
+        -------
+        tuple or None
+            (lambda (ndim,) array, the levels (S,) array, the first stage's multipliers y0 (r,) array), or
+            None when some stage's KKT conditions fail (the structure changed)
         """
         if not self.square or s.min() <= 0:
             return None
@@ -179,7 +195,18 @@ class MarginSolver:
         self.last = None                # the last MarginAnswer
 
     def solve(self, A, b, s):
-        """The margin answer of ``A lambda - s t >= b``: A (r, ndim), b (r,), s (r,) row scales."""
+        """The margin answer of ``A lambda - s t >= b``: all stages at once, or stage by stage.
+
+        Parameters
+        ----------
+        A : (r, ndim) array, the rows
+        b : (r,) array, their right-hand sides
+        s : (r,) array, the row scales (0: a row that never limits the margin)
+
+        Returns
+        -------
+        MarginAnswer
+        """
         joint = self._joint(A, b, s)
         if joint is not None:
             self.last = joint

@@ -25,7 +25,13 @@ _banner_done = False
 
 def new_highs():
     """A silent highspy.Highs.  The first one in a process prints HiGHS's banner on the C-level stdout
-    (it would corrupt ``--json`` output), so that construction runs with file descriptor 1 on /dev/null."""
+    (it would corrupt ``--json`` output), so that construction runs with file descriptor 1 on /dev/null.
+
+    Returns
+    -------
+    highspy.Highs
+        with ``output_flag`` off
+    """
     global _banner_done
     if _banner_done:
         h = highspy.Highs()
@@ -49,7 +55,21 @@ def new_highs():
 
 
 def row_norms(M):
-    """The scale of each row: its largest coefficient (1 for an all-zero row)."""
+    """The scale of each row: its largest coefficient in magnitude (1 for an all-zero row).
+
+    Parameters
+    ----------
+    M : (r, n) array
+
+    Returns
+    -------
+    (r,) array
+
+    Examples
+    --------
+    >>> row_norms(np.array([[3.0, -4.0], [0.0, 0.0]])).tolist()
+    [4.0, 1.0]
+    """
     n = np.abs(M).max(axis=1, initial=0.0)
     return np.where(n > 0, n, 1.0)
 
@@ -94,13 +114,24 @@ class HighsLP:
         self.solved_once = False
 
     def set_rhs(self, lo):
-        """New row lower bounds (same matrix): the basis is kept."""
+        """New row lower bounds (same matrix): the basis is kept.
+
+        Parameters
+        ----------
+        lo : (r,) array, the rows' lower bounds as given (unscaled)
+        """
         lo = np.asarray(lo, float) / self.sigma
         self.lp.row_lower_ = lo
         self.h.changeRowsBounds(self.r, self._rows, lo, self._upper)
 
     def set_matrix(self, M, lo=None):
-        """New matrix values (and bounds), same shape: pass the model again, restart from the last basis."""
+        """New matrix values (and bounds), same shape: pass the model again, restart from the last basis.
+
+        Parameters
+        ----------
+        M : (r, n) array, the new rows as given (unscaled)
+        lo : (r,) array or None, the new lower bounds (None: the last ones)
+        """
         basis = self.h.getBasis() if self.solved_once else None
         M = np.asarray(M, float)
         sigma = row_norms(M)
@@ -112,8 +143,13 @@ class HighsLP:
             self.h.setBasis(basis)
 
     def active_rows(self):
-        """The rows at their bound in the last basis when it is a vertex of n such rows (every column basic),
-        else None: the active set a warm re-solve starts from."""
+        """The rows at their bound in the last basis: the active set a warm re-solve starts from.
+
+        Returns
+        -------
+        (n,) int array or None
+            the nonbasic rows when the basis is a vertex of n such rows (every column basic), else None
+        """
         basis = self.h.getBasis()
         basic = highspy.HighsBasisStatus.kBasic
         if any(st != basic for st in basis.col_status):
@@ -122,10 +158,14 @@ class HighsLP:
         return J if len(J) == self.n else None
 
     def solve(self):
-        """Run the simplex.  Returns (status, x (n,), row duals (r,), iterations).
+        """Run the simplex (the dual simplex from the last basis when there is one).
 
-        status is "optimal", "infeasible" or "unbounded" (HiGHS's UnboundedOrInfeasible is resolved
-        by the caller's problem structure: our margin LPs are always feasible in (lambda, t)).
+        Returns
+        -------
+        (status, x (n,) array, row duals (r,) array, iterations)
+            status is "optimal", "infeasible", "unbounded" (HiGHS's UnboundedOrInfeasible is resolved by
+            the caller's problem structure: our margin LPs are always feasible in (lambda, t)) or HiGHS's
+            status in words; x and the duals are zeros unless optimal
         """
         self.h.run()
         self.solved_once = True
@@ -150,7 +190,18 @@ class HighsLP:
 
 
 def margin_lp(A, b, s):
-    """The Chebyshev-centre / epigraph LP: maximise t s.t. ``A lambda - s t >= b``.  Columns (lambda, t)."""
+    """The Chebyshev-centre / epigraph LP: maximise t s.t. ``A lambda - s t >= b``.  Columns (lambda, t).
+
+    Parameters
+    ----------
+    A : (r, ndim) array, the rows
+    b : (r,) array, their right-hand sides
+    s : (r,) array, the row scales
+
+    Returns
+    -------
+    HighsLP
+    """
     A = np.asarray(A, float)
     ndim = A.shape[1]
     M = np.hstack([A, -np.asarray(s, float)[:, None]])
@@ -164,6 +215,18 @@ def normal_lp(A, b, Nz, nz_rhs):
 
     For min-max-normal row q is a contact (its pushing force ``-f_z = -(f_pz + n_z lambda) <= t``);
     for min-sum-normal a single row sums the contacts.
+
+    Parameters
+    ----------
+    A : (r, ndim) array, the constraint rows ``A lambda >= b``
+    b : (r,) array, their right-hand sides
+    Nz : (q, ndim) array, the normal-force rows
+    nz_rhs : (q,) array, their right-hand sides
+
+    Returns
+    -------
+    HighsLP
+        columns (lambda, t)
     """
     A = np.asarray(A, float)
     ndim = A.shape[1]

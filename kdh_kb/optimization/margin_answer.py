@@ -80,7 +80,9 @@ def exact_margin(A, b, s, ctx):
 
     Parameters
     ----------
-    A : (r, ndim) array;  b : (r,) array;  s : (r,) array, the rows ``A lambda - s t >= b``
+    A : (r, ndim) array, the rows ``A lambda - s t >= b``
+    b : (r,) array, their right-hand sides
+    s : (r,) array, the row scales
     ctx : dict with the ``grasp`` and ``torque_limits`` (for the words when it is unbounded)
 
     Returns

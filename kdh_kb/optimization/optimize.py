@@ -85,7 +85,18 @@ BACKENDS: dict[str, Backend] = {}
 
 
 def register_solver(name, objectives):
-    """Add a back-end to the dispatch (a decorator of its solve function)."""
+    """Add a back-end to the dispatch (a decorator of its solve function).
+
+    Parameters
+    ----------
+    name : str, what ``solver=`` will say
+    objectives : iterable of str, the objectives it optimises
+
+    Returns
+    -------
+    callable
+        the decorator: it registers ``solve`` under ``name`` and returns it unchanged
+    """
     def add(solve):
         BACKENDS[name] = Backend(name, tuple(objectives), solve)
         return solve
@@ -93,7 +104,7 @@ def register_solver(name, objectives):
 
 
 @register_solver("lp", OBJECTIVES)
-def solve_lp(problem, B, b, s, vertex, vertices):
+def _solve_lp(problem, B, b, s, vertex, vertices):
     """The ``lp`` back-end (arguments and answer: :class:`Backend`): the margin LP's lexicographic max-min point
     by a fresh :class:`MarginSolver`, or the normal-force LP."""
     if problem["objective"] != "margin":
@@ -103,7 +114,7 @@ def solve_lp(problem, B, b, s, vertex, vertices):
 
 
 @register_solver("socp", OBJECTIVES)
-def solve_socp(problem, B, b, s, vertex, vertices):
+def _solve_socp(problem, B, b, s, vertex, vertices):
     """The ``socp`` back-end (arguments and answer: :class:`Backend`): exact cones, optimization.cone_answer."""
     from kdh_kb.optimization.cone_answer import solve_exact_cone
 
@@ -111,7 +122,7 @@ def solve_socp(problem, B, b, s, vertex, vertices):
 
 
 @register_solver("hooke-jeeves", ("margin",))
-def solve_hooke_jeeves(problem, B, b, s, vertex, vertices):
+def _solve_hooke_jeeves(problem, B, b, s, vertex, vertices):
     """The ``hooke-jeeves`` back-end (arguments and answer: :class:`Backend`): optimization.direct_search."""
     from kdh_kb.optimization.direct_search import solve_direct_search
 
@@ -119,8 +130,8 @@ def solve_hooke_jeeves(problem, B, b, s, vertex, vertices):
 
 
 @register_solver("parallel-hooke-jeeves", ("margin",))
-def solve_parallel_hooke_jeeves(problem, B, b, s, vertex, vertices):
-    """The ``parallel-hooke-jeeves`` back-end (arguments and answer: :class:`Backend`)."""
+def _solve_parallel_hooke_jeeves(problem, B, b, s, vertex, vertices):
+    """The ``parallel-hooke-jeeves`` back-end (arguments and answer: :class:`Backend`): multi-start over regions."""
     from kdh_kb.optimization.direct_search import solve_direct_search
 
     return solve_direct_search("parallel-hooke-jeeves", problem, problem["A"], b, s, vertex, vertices)
@@ -130,7 +141,19 @@ SOLVERS = tuple(BACKENDS)
 
 
 def solve_problem(problem, solver, B, vertices):
-    """The one dispatch point: the problem ``A lambda >= rows of B`` (robust over the rows of B) by ``solver``."""
+    """The one dispatch point: the problem ``A lambda >= rows of B`` (robust over the rows of B) by ``solver``.
+
+    Parameters
+    ----------
+    problem : dict, the problem (``grasp``, ``W``, ``cs``, ``A`` (r, ndim), the choices, ``opts``)
+    solver : str, a name of ``BACKENDS``
+    B : (k, r) array, the right-hand sides of the k vertices taken
+    vertices : (k,) int array, which vertices of the problem's W those are
+
+    Returns
+    -------
+    dict, the back-end's answer (``checked_answer``)
+    """
     b, which = robust_rhs(B)
     vertex = vertices[which]
     A, cs = problem["A"], problem["cs"]
@@ -196,7 +219,23 @@ def optimize(grasp, W, *, solver="lp", objective="margin", distance="geometric",
 
 
 def check_arguments(W, solver, objective, distance, mode, pyramid):
-    """The choices checked against what the dispatch offers; W as a finite (K, 6) array."""
+    """The choices checked against what the dispatch offers; W as a finite (K, 6) array.
+
+    Parameters
+    ----------
+    W : (K, 6) or (6,) array, the external wrenches
+    solver, objective, distance, mode, pyramid : str, the choices of ``optimize()``
+
+    Returns
+    -------
+    (K, 6) array
+
+    Raises
+    ------
+    KdhError
+        a choice that is not offered, an objective the solver does not optimise, or wrenches that are not
+        finite 6-vectors
+    """
     check_choice("solver", solver, tuple(BACKENDS))
     check_choice("objective", objective, OBJECTIVES)
     check_choice("distance", distance, DISTANCES)
@@ -212,7 +251,17 @@ def check_arguments(W, solver, objective, distance, mode, pyramid):
 
 
 def per_vertex(problem, solver):
-    """One lambda per vertex: (the answer taken together, lam (K, ndim), the vertices' values (K,))."""
+    """One lambda per vertex, each vertex's problem solved by ``solver``.
+
+    Parameters
+    ----------
+    problem : dict, the problem of ``optimize()`` (``W`` (K, 6), ``B`` (K, r), ``opts``, ...)
+    solver : str, a name of ``BACKENDS``
+
+    Returns
+    -------
+    (the answer taken together (dict, :func:`combined_answer`), lam (K, ndim) array, the vertices' values (K,) array)
+    """
     W, opts = problem["W"], problem["opts"]
     workers = opts.get("workers")
     if solver == "parallel-hooke-jeeves" and opts.get("client") is None and (workers is None or workers > 1):
@@ -230,7 +279,19 @@ def per_vertex(problem, solver):
 
 
 def combined_answer(rs, values, objective):
-    """The per-vertex answers taken together: the worst vertex's value, every binding row, the weakest status."""
+    """The per-vertex answers taken together: the worst vertex's value, every binding row, the weakest status.
+
+    Parameters
+    ----------
+    rs : list of K dicts, the vertices' answers (``checked_answer``)
+    values : (K,) array, their objective values
+    objective : str, "margin" (the worst is the smallest) or a normal-force objective (the largest)
+
+    Returns
+    -------
+    dict
+        success, status, message, reason, value, binding, iterations, details
+    """
     worst = int(np.argmin(values)) if objective == "margin" else int(np.argmax(values))
     failed = [k for k, r in enumerate(rs) if not r["success"]]
     status = weakest_status([r["status"] for r in rs]) if not failed else rs[failed[0]]["status"]
@@ -253,7 +314,25 @@ def combined_answer(rs, values, objective):
 
 def solve_normal(ctx, B, b, vertex, vertices):
     """The min-max-normal or min-sum-normal LP of the rows b (r,) over the vertices (k,): the checked answer,
-    or the margin LP's verdict when it is infeasible."""
+    or the margin LP's verdict when it is infeasible.
+
+    Parameters
+    ----------
+    ctx : dict, the problem (``grasp``, ``W``, ``A`` (r, ndim), ``objective``, ...)
+    B : (k, r) array, the right-hand sides of the vertices taken
+    b : (r,) array, their row-wise maximum
+    vertex : (r,) int array, the vertex that gives each row its right-hand side
+    vertices : (k,) int array, which vertices of W are taken
+
+    Returns
+    -------
+    dict, the answer of ``checked_answer``
+
+    Raises
+    ------
+    SolverError
+        the LP is unbounded (a contact without the push row)
+    """
     grasp, A = ctx["grasp"], ctx["A"]
     F_p = grasp.manipulation_force(ctx["W"][vertices])
     Nz, rhs = normal_force_rows(grasp, F_p, ctx["objective"])
@@ -271,7 +350,19 @@ def solve_normal(ctx, B, b, vertex, vertices):
 
 
 def infeasible_by_margin(ctx, B, vertices):
-    """The verdict of an infeasible normal-force problem: the geometric margin LP's least-violated answer."""
+    """The verdict of an infeasible normal-force problem: the geometric margin LP's least-violated answer.
+
+    Parameters
+    ----------
+    ctx : dict, the normal-force problem
+    B : (k, r) array, the right-hand sides of the vertices taken
+    vertices : (k,) int array, which vertices of W are taken
+
+    Returns
+    -------
+    dict
+        the margin LP's answer with ``success`` False and status "infeasible"
+    """
     sub = dict(ctx, objective="margin", distance="geometric" if ctx["distance"] != "literal" else "literal")
     res = solve_problem(sub, "lp", B, vertices)
     if res["success"]:          # a borderline task: the margin LP's answer passes the check within rounding

@@ -54,6 +54,18 @@ class OptResult:
     reason: str = ""
 
     def raise_if_infeasible(self):
+        """This result, or InfeasibleError with its message when the answer failed.
+
+        Returns
+        -------
+        OptResult
+            self, when ``success``
+
+        Raises
+        ------
+        InfeasibleError
+            carrying the verdict (``message``) when not ``success``
+        """
         if not self.success:
             raise InfeasibleError(self.message)
         return self
@@ -107,17 +119,56 @@ def margin_binding_rows(d, value):
 
 
 def weakest_status(statuses):
-    """The status of answers taken together: the least that is known of any of them."""
+    """The status of answers taken together: the least that is known of any of them.
+
+    Parameters
+    ----------
+    statuses : iterable of str, the answers' statuses ("stalled" < "feasible" < "converged" < "optimal";
+        any other status counts least)
+
+    Returns
+    -------
+    str
+
+    Examples
+    --------
+    >>> weakest_status(["optimal", "feasible", "optimal"])
+    'feasible'
+    """
     order = ("stalled", "feasible", "converged", "optimal")
     return min(statuses, key=lambda st: order.index(st) if st in order else -1)
 
 
 def check_choice(name, value, allowed):
+    """Refuse a choice that is not one of those allowed, naming them.
+
+    Parameters
+    ----------
+    name : str, the option's name (for the words)
+    value : the choice given
+    allowed : tuple of str, the choices offered
+
+    Raises
+    ------
+    KdhError
+        ``value`` is not in ``allowed``
+    """
     if value not in allowed:
         raise KdhError(f"{name} must be one of {', '.join(allowed)}; got {value!r}")
 
 
 def unbounded_message(grasp, torque_limits):
+    """The words of an unbounded margin LP: what does not limit the squeezing forces.
+
+    Parameters
+    ----------
+    grasp : models.grasp.Grasp
+    torque_limits : bool, the joint-torque rows were included
+
+    Returns
+    -------
+    str
+    """
     open_contacts = [c.name for c in grasp.contacts if not np.isfinite(c.f_max)]
     has_tau = torque_limits and grasp.D.shape[0] and np.isfinite(np.r_[grasp.tau_min, grasp.tau_max]).any()
     why = ([f"contacts {open_contacts} have no f_max"] if open_contacts else []) + (
@@ -127,18 +178,55 @@ def unbounded_message(grasp, torque_limits):
 
 
 def message_units(solver_options):
+    """The units of the words, taken out of the solver options.
+
+    Parameters
+    ----------
+    solver_options : dict, the options of ``optimize()``; its ``units`` entry (the task's units: force,
+        moment) is removed
+
+    Returns
+    -------
+    dict
+        ``friction`` (the force unit) and ``torque`` (the moment unit), by the kind of row they word
+    """
     u = solver_options.pop("units", None) or {}
     return {"friction": u.get("force", "force units"), "torque": u.get("moment", "moment units")}
 
 
 def tight_rows(A, b, lam, rtol=BINDING_RTOL):
-    """Rows with zero slack (relative to the row's own size) for the objectives without a margin."""
+    """Rows with zero slack (relative to the row's own size) for the objectives without a margin.
+
+    Parameters
+    ----------
+    A : (r, ndim) array, the rows of ``A lambda >= b``
+    b : (r,) array, their right-hand sides
+    lam : (ndim,) array, the answer
+    rtol : float, the slack allowed, relative to ``max(1, |b_j|, |A_j| |lam|)``
+
+    Returns
+    -------
+    (n,) int array, the tight rows' indices
+    """
     size = np.maximum(1.0, np.maximum(np.abs(b), np.linalg.norm(A, axis=1) * np.linalg.norm(lam)))
     return np.flatnonzero(np.abs(A @ lam - b) <= rtol * size)
 
 
 def binding_list(rows, labels, vertex, res, d):
-    """Binding rows as dicts: vertex, contact, finger, constraint, kind, slack (raw residual), distance."""
+    """Binding rows as dicts: vertex, contact, finger, constraint, kind, slack (raw residual), distance, row.
+
+    Parameters
+    ----------
+    rows : (n,) int array, the binding rows' indices
+    labels : list of r dicts, every row's label (ConstraintSystem.labels)
+    vertex : (r,) int array, the vertex that gives each row its right-hand side
+    res : (r,) array, each row's residual in its own units (force or moment)
+    d : (r,) array, each row's distance (inf: a row of scale 0, given as None)
+
+    Returns
+    -------
+    list of n dicts
+    """
     out = []
     for j in rows:
         lab = labels[j]
@@ -150,7 +238,26 @@ def binding_list(rows, labels, vertex, res, d):
 
 
 def farkas_check(A, b, y, rtol=1e-7):
-    """True if y >= 0 certifies that ``A lambda >= b`` has no solution: ``A^T y = 0`` and ``b^T y > 0``."""
+    """True if y >= 0 certifies that ``A lambda >= b`` has no solution: ``A^T y = 0`` and ``b^T y > 0``.
+
+    Parameters
+    ----------
+    A : (r, ndim) array, the rows
+    b : (r,) array, their right-hand sides
+    y : (r,) array, the multipliers (their magnitudes are used: a back-end's duals of either sign)
+    rtol : float, the rounding allowed in ``A^T y = 0`` and ``b^T y > 0``, relative to their terms
+
+    Returns
+    -------
+    bool
+
+    Examples
+    --------
+    ``x >= 1`` and ``-x >= 0`` together: their sum reads ``0 >= 1``.
+
+    >>> farkas_check(np.array([[1.0], [-1.0]]), np.array([1.0, 0.0]), np.array([1.0, 1.0]))
+    True
+    """
     y = np.abs(y)
     if not y.any():
         return False
@@ -160,7 +267,19 @@ def farkas_check(A, b, y, rtol=1e-7):
 
 
 def verdict(binding, units, certificate_rows=None, vertex_note=""):
-    """Words for an infeasible task: which constraints cannot be met together and by how much."""
+    """Words for an infeasible task: which constraints cannot be met together and by how much.
+
+    Parameters
+    ----------
+    binding : list of dicts, the binding rows (:func:`binding_list`) at the least-violated lambda
+    units : dict, the unit of each kind of row (``friction``, ``torque``)
+    certificate_rows : set of int or None, the rows of an LP dual certificate (only those are named)
+    vertex_note : str, words after "infeasible" (which vertex, in per-vertex mode)
+
+    Returns
+    -------
+    str
+    """
     rows = binding if certificate_rows is None else [e for e in binding if e["row"] in certificate_rows] or binding
     parts = [f"{describe_row(e, e['vertex'])} (short by {-e['slack']:.4g} {units[e['kind']]})" for e in rows]
     head = ("infeasible" + vertex_note + ": no internal force lambda meets these constraints together"
@@ -177,6 +296,20 @@ CHECKED = ("every vertex balanced, every force in its {cone} and every torque wi
 
 
 def success_message(binding, value, objective, distance, status="optimal"):
+    """The words of a passing answer: what is known, the objective's value and the first binding rows.
+
+    Parameters
+    ----------
+    binding : list of dicts, the binding rows (:func:`binding_list`)
+    value : float, the objective's value
+    objective : str, "margin", "min-max-normal" or "min-sum-normal"
+    distance : str, the margin's distance (for the words)
+    status : str, what the solver knows ("optimal", "feasible", "converged", "stalled")
+
+    Returns
+    -------
+    str
+    """
     what = {"margin": f"margin {value:.6g} ({distance} distance)",
             "min-max-normal": f"largest normal force {value:.6g}",
             "min-sum-normal": f"sum of normal forces {value:.6g}"}[objective]
@@ -186,8 +319,19 @@ def success_message(binding, value, objective, distance, status="optimal"):
 
 
 def vertex_forces(ctx, vertices, lam):
-    """Contact forces (k, m) of the vertices (None: every vertex) for one lambda; ``ctx["F_p"]`` (K, m) the
-    manipulation forces when the caller has them."""
+    """Contact forces of the vertices for one lambda: ``f_k = f_p(w_k) + N lambda``.
+
+    Parameters
+    ----------
+    ctx : dict, the problem (``grasp``, ``W`` (K, 6); ``F_p`` (K, m) the manipulation forces when the caller
+        has them)
+    vertices : (k,) int array or None, the vertices (None: every vertex)
+    lam : (ndim,) array
+
+    Returns
+    -------
+    (k, m) array
+    """
     grasp, F_p = ctx["grasp"], ctx.get("F_p")
     if F_p is None:
         F_p = grasp.manipulation_force(ctx["W"] if vertices is None else ctx["W"][vertices])
@@ -201,7 +345,28 @@ def checked_answer(ctx, A, b, s, vertex, lam, value, iters, details, y=None, sta
     """Binding rows, the check of the forces outside the solver, status and message of an answer lambda.
 
     ``status`` is what the solver knows when the answer passes the check ("optimal" with a certificate,
-    "feasible", "converged", "stalled"); the check alone decides success."""
+    "feasible", "converged", "stalled"); the check alone decides success.
+
+    Parameters
+    ----------
+    ctx : dict, the problem (``grasp``, ``W`` (K, 6), ``cs``, ``objective``, ``distance``, ``pyramid``,
+        ``units``; ``H`` and ``F_p`` where the caller has them)
+    A, b : (r, ndim) and (r,) arrays, the rows ``A lambda >= b``
+    s : (r,) array, the row scales (zeros for the objectives without a margin)
+    vertex : (r,) int array, the vertex that gives each row its right-hand side
+    lam : (ndim,) array, the answer
+    value, iters : the solver's objective value (float) and iterations (int)
+    details : dict, the solver's details (``check`` and ``margin_recomputed`` are added)
+    y : (r,) array or None, the row duals (for a Farkas certificate when infeasible)
+    status : str, what the solver knows when the answer passes
+    vertices : (k,) int array or None, the vertices of W the answer is for (None: all)
+    exact_cone : bool, check the friction sides against the exact cones (SOCP answers)
+
+    Returns
+    -------
+    dict
+        lam, F (k, m), value, binding, success, status, message, reason, iterations, details
+    """
     F = vertex_forces(ctx, vertices, lam)
     margin_obj = ctx["objective"] == "margin" and not exact_cone
     W = ctx["W"] if vertices is None else ctx["W"][vertices]      # None: every vertex
@@ -230,13 +395,32 @@ def checked_answer(ctx, A, b, s, vertex, lam, value, iters, details, y=None, sta
                     message=success_message(binding, value, ctx["objective"], ctx["distance"], status),
                     reason=CHECKED.format(cone=cone), iterations=iters, details=details)
     if ctx["objective"] != "margin" or value >= 0:     # the solver claimed a feasible answer
-        message = f"the solver's answer fails the check outside it: {reason}"
-        return dict(lam=lam, F=F, value=value, binding=binding, success=False, status="failed check", message=message,
-                    reason=message, iterations=iters, details=details)
+        status, message = "failed check", f"the solver's answer fails the check outside it: {reason}"
+    else:
+        status, message = "infeasible", infeasible_verdict(A, b, y, rows, binding, ctx["units"], details)
+    return dict(lam=lam, F=F, value=value, binding=binding, success=False, status=status, message=message,
+                reason=message, iterations=iters, details=details)
+
+
+def infeasible_verdict(A, b, y, rows, binding, units, details):
+    """The verdict of an infeasible margin answer, naming the rows of an LP dual certificate where there is one.
+
+    Parameters
+    ----------
+    A : (r, ndim) array, the rows ``A lambda >= b``
+    b : (r,) array, their right-hand sides
+    y : (r,) array or None, the row duals
+    rows : (n,) int array, the binding rows at the least-violated lambda
+    binding : list of n dicts, those rows (:func:`binding_list`)
+    units : dict, the unit of each kind of row
+    details : dict, the answer's details (``certificate_rows`` is added when there is a certificate)
+
+    Returns
+    -------
+    str
+    """
     cert = None
     if y is not None and farkas_check(A[rows], b[rows], y[rows]):
         cert = {int(j) for j in rows[np.abs(y[rows]) > 1e-9 * np.abs(y).max()]}
         details["certificate_rows"] = sorted(cert)
-    message = verdict(binding, ctx["units"], cert)
-    return dict(lam=lam, F=F, value=value, binding=binding, success=False, status="infeasible", message=message,
-                reason=message, iterations=iters, details=details)
+    return verdict(binding, units, cert)
