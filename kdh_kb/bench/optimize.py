@@ -52,7 +52,8 @@ def peg_stream(task, steps=40):
 
 def interleaved_best(fns, rounds=25, min_time=0.001):
     """Best per-call time of each function, the functions timed in turn within every round (so a burst of
-    load on the shared machine hits them alike).
+    load on the shared machine hits them alike), in the one order and then in the other (so what a
+    function leaves in the caches weighs on its neighbours alike).
 
     Parameters
     ----------
@@ -75,8 +76,10 @@ def interleaved_best(fns, rounds=25, min_time=0.001):
             t = time.perf_counter() - t0
         number[name] = n
     best = dict.fromkeys(fns, np.inf)
-    for _ in range(rounds):
-        for name, fn in fns.items():
+    names = list(fns)
+    for k in range(rounds):
+        for name in names if k % 2 else names[::-1]:      # each follows the same neighbours both ways round
+            fn = fns[name]
             t0 = time.perf_counter()
             for _ in range(number[name]):
                 fn()
@@ -124,6 +127,32 @@ def stream_steps(task, grasps, lexicographic):
             return solve(grasps[state["i"]])
         steps[name] = step
     return steps, stream
+
+
+def stream_times(task, quick):
+    """The stream, the bare active-set solve, the stream read in words and HiGHS, timed over the peg's moves.
+
+    Parameters
+    ----------
+    task : Task, the peg
+    quick : bool, 10 grasps and 40 rounds instead of 40 and 200
+
+    Returns
+    -------
+    (dict name -> seconds per call ("lex stream", "vertex bare", ...), the lexicographic stream)
+    """
+    grasps = peg_stream(task, 10 if quick else 40)
+    lex, stream = stream_steps(task, grasps, True)
+    vertex, _ = stream_steps(task, grasps, False)
+    vertex.pop("words")
+    # many short rounds: on a shared machine a round of about 1 ms is often not preempted, so the best
+    # round of each is its unloaded time.  HiGHS's re-solves are timed apart: a millisecond of simplex
+    # sweeps the caches of whatever is timed after it
+    highs = {f"{kind} highs": steps.pop("highs") for kind, steps in (("lex", lex), ("vertex", vertex))}
+    t = interleaved_best({**{f"lex {k}": f for k, f in lex.items()}, **{f"vertex {k}": f for k, f in vertex.items()}},
+                         rounds=40 if quick else 200)
+    t.update(interleaved_best(highs, rounds=8 if quick else 20))
+    return t, stream
 
 
 def stream_rows(t):
@@ -182,19 +211,12 @@ def bench_optimize(quick=False):
     A, B = lambda_system(g, W, cs)
     b, _ = robust_rhs(B)
     s = row_scales(A, b)
-    grasps = peg_stream(task, 10 if quick else 40)
-    lex, stream = stream_steps(task, grasps, True)
-    vertex, _ = stream_steps(task, grasps, False)
+    t, stream = stream_times(task, quick)
     c = np.zeros(A.shape[1] + 1)
     c[-1] = -1.0
     A_ub, b_ub = -np.hstack([A, -s[:, None]]), -b
     K = len(W)
     A_stack, b_stack = -np.hstack([np.tile(A, (K, 1)), -np.tile(s, K)[:, None]]), -B.ravel()
-    vertex.pop("words")
-    # many short rounds: on a shared machine a round of about 1 ms is often not preempted, so the best
-    # round of each is its unloaded time (the functions are timed in turn within every round)
-    t = interleaved_best({**{f"lex {k}": f for k, f in lex.items()}, **{f"vertex {k}": f for k, f in vertex.items()}},
-                         rounds=40 if quick else 200)
     hits = 100.0 * stream.warm_hits / stream.solves
     stream.solve(g, W)
     agree = abs(-linprog(c, A_ub=A_ub, b_ub=b_ub, bounds=(None, None), method="highs").fun - stream.solve(g, W).value)
