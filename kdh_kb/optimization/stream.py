@@ -4,10 +4,16 @@ The structure (contacts, models, friction coefficients, fingers, joints, the row
 construction; each ``solve(grasp, W)`` takes a grasp of the same structure (new G, N, D from a motion
 step) and the wrenches W (K, 6), rebuilds ``A = H N`` and ``b = max_k (g - H f_p(w_k))`` with a few numpy
 products and hands them to the same :class:`~kdh_kb.optimization.lexicographic.MarginSolver` and the same
-answer (``margin_answer``: certificate, check outside the solver, binding rows, words) as ``optimize()``.
-The solver keeps the active set of every lexicographic stage, so a step whose stages keep their active
-sets is solved without HiGHS, exactly (each stage's KKT conditions are checked); the answer is the
-lexicographic max-min point either way, the same lambda ``optimize()`` gives for that grasp.
+certificate (``solved_margin``) as ``optimize()``.  The solver keeps the active set of every lexicographic
+stage, so a step whose stages keep their active sets is solved without HiGHS, exactly (each stage's KKT
+conditions are checked); the answer is the lexicographic max-min point either way, the same lambda
+``optimize()`` gives for that grasp.
+
+The forces of every vertex are then checked outside the solver from one product with the stacked rows
+``[G; H; u; D]`` (:func:`~kdh_kb.optimization.check.stacked_check`: every row at its worst vertex, the
+margin recomputed, every vertex balanced; the torques are the product's last columns).  A passing answer
+is a :class:`~kdh_kb.optimization.result.LazyOptResult` whose binding rows and message are made when first
+read; anything else goes through ``checked_answer``, as in ``optimize()``, for its words.
 
 Use it for the motion simulator::
 
