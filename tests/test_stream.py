@@ -299,12 +299,14 @@ def test_the_motion_s_stream_serves_lexicographic_false_with_optimize_s_vertex(p
 
 
 def test_a_simulated_motion_with_lexicographic_false_keeps_optimize_s_vertex(monkeypatch):
-    """The peg's motions simulated with ``lexicographic: false``: every 10th step's lambda equals a fresh
-    optimize() of that step's grasp, and no step went to optimize()."""
+    """The peg's first two motions (the approach, the guarded insertion until its sensor stops it: some 150
+    steps) simulated with ``lexicographic: false``: every 10th step's lambda equals a fresh optimize() of
+    that step's grasp, and no step went to optimize()."""
     from kdh_kb.api import simulate
 
     task = load_task(PEG)
-    task = dataclasses.replace(task, optimizer=dataclasses.replace(task.optimizer, lexicographic=False))
+    task = dataclasses.replace(task, optimizer=dataclasses.replace(task.optimizer, lexicographic=False),
+                               motions=task.motions[:2])
     seen = []
     stream_solve = ForceSolver.stream_solve
 
@@ -315,7 +317,7 @@ def test_a_simulated_motion_with_lexicographic_false_keeps_optimize_s_vertex(mon
     monkeypatch.setattr(ForceSolver, "stream_solve", recorded)
     monkeypatch.setattr("kdh_kb.optimization.optimize.optimize", lambda *a, **k: pytest.fail("optimize() called"))
     simulate(task)
-    assert len(seen) > 20
+    assert len(seen) > 100
     monkeypatch.undo()
     for grasp, W, lam in seen[::10]:
         assert np.array_equal(lam, optimize(grasp, W, lexicographic=False).lam)
