@@ -141,7 +141,8 @@ class MarginStream:
         warm = ans.warm_stages == len(ans.levels)
         self.solves += 1
         self.warm_hits += warm
-        F = problem["F_p"] + lam @ grasp.N.T
+        F = problem.pop("F_p")                         # f_p(w_k) of this step, made by rows(): now the forces
+        F += lam @ grasp.N.T
         P = self.stacked_product(grasp, F)
         details = {"warm": warm, "levels": ans.levels}
         if grasp.rank == 6:
