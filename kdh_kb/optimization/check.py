@@ -52,13 +52,38 @@ class AnswerCheck:
 
 
 def relative_misses(R, tol):
-    """How many times its tolerance each residual of ``R >= -tol`` misses by (0 where it holds)."""
+    """How many times its tolerance each residual of ``R >= -tol`` misses by (0 where it holds).
+
+    Parameters
+    ----------
+    R : (...) array, residuals (a row holds when its residual is at least ``-tol``)
+    tol : (...) array, their tolerances (broadcast against R; 0: any miss is an infinite one)
+
+    Returns
+    -------
+    (...) array, ``-R / tol`` where ``R < -tol``, else 0
+
+    Examples
+    --------
+    >>> relative_misses(np.array([1.0, -0.5, -3.0]), np.array([1.0, 1.0, 1.0])).tolist()
+    [0.0, 0.0, 3.0]
+    """
     miss = np.where(R >= -tol, 0.0, -R)
     return np.divide(miss, tol, out=np.where(miss > 0, np.inf, 0.0), where=tol > 0)
 
 
 def cone_side_misses(grasp, F):
-    """(vertex, contact, constraint, miss, relative miss) for every force outside its exact circular cone."""
+    """Every contact force outside its exact circular friction cone (SOCP answers).
+
+    Parameters
+    ----------
+    grasp : models.grasp.Grasp
+    F : (K, m) array, the contact forces, one row per vertex
+
+    Returns
+    -------
+    list of (vertex, contact name, "friction cone", side margin (force units), miss relative to its tolerance)
+    """
     out = []
     for c, sl in zip(grasp.contacts, grasp.slices):
         if c.model == "P":
@@ -77,7 +102,8 @@ def check_forces(grasp, W, F, cs, *, exact_cone=False, units=None, s=None, H=Non
     Parameters
     ----------
     grasp : models.grasp.Grasp
-    W : (K, 6) external wrenches;  F : (K, m) contact forces, one row per vertex (both 2-D)
+    W : (K, 6) array, the external wrenches
+    F : (K, m) array, the contact forces, one row per vertex
     cs : the ConstraintSystem of the answer (its pyramid and its torque rows: ``H f >= g`` per vertex)
     exact_cone : the friction sides are the exact circular cones (SOCP answers), not cs's pyramid sides
     units : the task's units (force, moment) for the words
@@ -113,8 +139,82 @@ def check_forces(grasp, W, F, cs, *, exact_cone=False, units=None, s=None, H=Non
     return out
 
 
+def stacked_check(P, W, g, s, value, value_tol):
+    """The common case of :func:`check_forces` from one product of the forces with the stacked rows.
+
+    ``P = F [G; H; u; ...]^T`` holds ``G f_k``, ``H f_k`` and ``u . f_k`` of every vertex k (columns after
+    those are not read), with u any vector of ``|u|_1 <= 1`` (the stream takes the mean pushing direction,
+    ``-f_z`` averaged over the contacts), so that ``u . f_k <= max |f_k|`` (Hoelder).  The forces pass
+    when every row holds at its worst vertex (its distance ``(min_k H_j f_k - g_j) / s_j`` is at least 0),
+    the margin ``min_j`` of those distances is the solver's ``value`` to ``value_tol``, and every
+    equilibrium residual ``|G f_k + w_k|`` is within ``EQ_RTOL`` of ``min_k u . f_k``: a lower bound of
+    the per-vertex scale ``max |f_k|`` that ``check_forces`` tests against, so what passes here passes
+    there.  Anything else is for ``check_forces`` to decide and word.
+
+    Parameters
+    ----------
+    P : (K, 6 + r + 1 + n) array, the forces F (K, m) of the K vertices times the stacked rows
+    W : (K, 6) array, the external wrenches, one per vertex
+    g : (r,) array, the bounds of the constraint rows ``H f >= g``
+    s : (r,) array, the rows' scales (all positive: a row of scale 0 is for ``check_forces``)
+    value : float, the solver's margin
+    value_tol : float, how far the margin recomputed from the forces may be from ``value``
+
+    Returns
+    -------
+    (res (r,) array, d (r,) array) or None
+        ``res_j = min_k (H_j f_k) - g_j``, each row at its worst vertex, and its distance
+        ``d_j = res_j / s_j`` when the forces pass; None when they do not pass this test
+
+    Examples
+    --------
+    One contact force f = (0, 0, -2) (a push) against w = (0, 0, 2, 0, 0, 0), the row ``-f_z >= 1``:
+
+    >>> G = np.vstack([np.eye(3), np.zeros((3, 3))])              # a point contact at the origin
+    >>> P = np.array([[0.0, 0.0, -2.0]]) @ np.vstack([G, [[0.0, 0.0, -1.0]], [[0.0, 0.0, -1.0]]]).T
+    >>> res, d = stacked_check(P, np.array([[0.0, 0, 2, 0, 0, 0]]), np.array([1.0]), np.array([1.0]), 1.0, 1e-9)
+    >>> d
+    array([1.])
+    >>> stacked_check(P, np.array([[0.0, 0, 1, 0, 0, 0]]), np.array([1.0]), np.array([1.0]), 1.0, 1e-9) is None
+    True
+    """
+    r = len(g)
+    if not np.minimum.reduce(s, initial=1.0) > 0.0:
+        return None
+    worst = np.minimum.reduce(P[:, 6:7 + r], axis=0, initial=np.inf)   # each row and u at its worst vertex
+    res = worst[:r]
+    res -= g
+    d = res / s
+    margin = np.minimum.reduce(d, initial=np.inf)
+    if not (margin >= 0.0 and abs(margin - value) <= value_tol):
+        return None
+    if not np.maximum.reduce(np.abs(P[:, :6] + W), None, initial=0.0) <= EQ_RTOL * worst[r]:
+        return None
+    return res, d
+
+
 def failed_check(grasp, cs, E, eq_tol, R, row_tol, sides, exact_cone, units, equilibrium, margin):
-    """The words of a failed check: the unbalanced vertex, or the worst broken constraint."""
+    """The words of a failed check: the unbalanced vertex, or the worst broken constraint.
+
+    Parameters
+    ----------
+    grasp : models.grasp.Grasp
+    cs : ConstraintSystem, the rows' labels
+    E : (K, 6) array, ``G f_k + w_k`` per vertex
+    eq_tol : (K, 6) array, the tolerance of each entry of E
+    R : (K, r) array, ``H_j f_k - g_j`` per vertex and checked row
+    row_tol : (K, r) array, the tolerance of each entry of R
+    sides : list, the exact-cone misses of :func:`cone_side_misses` (empty for pyramid answers)
+    exact_cone : bool, the friction sides were checked against the exact cones (R holds the other rows)
+    units : dict, the task's units (force, moment) for the words
+    equilibrium : float, the largest ``|G f + w|``
+    margin : float or None, the margin recomputed from the forces
+
+    Returns
+    -------
+    AnswerCheck
+        not ok, with the reason in words (vertex, contact, constraint, amount and unit)
+    """
     u = dict(units or {})
     u.setdefault("force", u.get("friction", "force units"))      # optimize's message units name them so
     u.setdefault("moment", u.get("torque", "moment units"))
@@ -143,6 +243,14 @@ def lp_certificate(M, lo, c, x, y):
     Certified when the duals have the right sign, their residual ``|M^T y - c|`` is rounding noise
     (relative to ``|M|^T y + |c|``) and the duality gap ``c^T x - lo^T y`` is within the rows' own
     rounding (``y . (|M| |x| + |lo|)``).
+
+    Parameters
+    ----------
+    M : (r, n) array, the rows
+    lo : (r,) array, their lower bounds
+    c : (n,) array, the objective
+    x : (n,) array, the answer
+    y : (r,) array or None, the back-end's row duals (either sign convention)
 
     Returns
     -------
