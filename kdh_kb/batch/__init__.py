@@ -3,6 +3,7 @@
 Modules, each importing only those above it:
 
 - ``jobs``: key paths into task data, content hashes, job kinds, sweep expansion, job loading;
+- ``checked``: each task section's schema check once per content, a document's JSON text in one pass;
 - ``worker``: the helper process (``python -m kdh_kb.batch.worker``) and its parent's handle;
 - ``backends``: serial, a local pool of helpers, Dask;
 - ``results``: the JSON-lines results file (lock, resume, records);

@@ -26,8 +26,8 @@ import time
 import traceback
 from pathlib import Path
 
+from kdh_kb.batch.checked import check_task_data, document_json
 from kdh_kb.batch.jobs import BatchError, resolve_kind, time_limit
-from kdh_kb.documents.contract import jsonable
 from kdh_kb.errors import KdhError
 from kdh_kb.io.taskfile import build_task
 
@@ -38,26 +38,36 @@ _KIND_CACHE = {}
 def execute_job(job):
     """Run one job in this process: build its task, call its document function.
 
-    Returns the part of the record the job decides: hash, status, time, error, result (and its JSON
-    text, ``result_json``), worker.
-    Never raises for a job's own failure: an exception becomes ``status: error`` with its message.
+    Parameters
+    ----------
+    job : dict
+        A job (``jobs.py``): ``hash``, ``kind``, ``options``, ``data``, ``path``.
+
+    Returns
+    -------
+    dict
+        The part of the record the job decides: ``hash``, ``status``, ``time`` (s), ``error``,
+        ``result_json`` (the result document as JSON text), ``worker``; ``traceback`` for an
+        unexpected exception.  A job's own failure never raises: it becomes ``status: error`` with
+        its message.
     """
     t0 = time.perf_counter()
-    out = {"hash": job["hash"], "status": "ok", "error": None, "result": None}
+    out = {"hash": job["hash"], "status": "ok", "error": None}
     try:
         fn = _KIND_CACHE.get(job["kind"])
         if fn is None:
             fn = _KIND_CACHE[job["kind"]] = resolve_kind(job["kind"])
-        task = build_task(copy.deepcopy(job["data"]), Path(job["path"]) if job.get("path") else None)
-        doc = fn(task, **job["options"])
+        path = Path(job["path"]) if job.get("path") else None
+        data = copy.deepcopy(job["data"])
+        check_task_data(data, str(path) if path else "<task>")     # each section once per content
+        doc = fn(build_task(data, path, checked=True), **job["options"])
         if isinstance(doc, tuple):      # optimize_document returns (doc, OptResult): keep the document
             doc = doc[0]
-        out["result"] = jsonable(doc)
         # encoded once, here: a non-JSON value fails this job, and the text is what the results file holds
-        out["result_json"] = json.dumps(out["result"], allow_nan=False)
+        out["result_json"] = document_json(doc)
     except Exception as exc:  # a job's failure is data, the batch goes on
         out["status"] = "error"
-        out["result"], out["result_json"] = None, "null"
+        out["result_json"] = "null"
         out["error"] = f"{type(exc).__name__}: {exc}"
         if not isinstance(exc, KdhError):
             out["traceback"] = traceback.format_exc(limit=-4)

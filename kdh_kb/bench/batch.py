@@ -131,7 +131,7 @@ def _dask_rates(sets, out, best):
 
     for k in (1, 2):
         try:
-            client, cluster = dask_client(local=k)
+            client, cluster = dask_client(local=k, threads=True)
         except BatchError:
             return
         try:

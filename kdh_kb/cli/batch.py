@@ -90,7 +90,7 @@ def run_batch_jobs(args, out, err, pool):
               file=err)
     client = cluster = None
     if args.scheduler or args.dask_local:
-        client, cluster = batch.dask_client(args.scheduler, args.dask_local)
+        client, cluster = batch.dask_client(args.scheduler, args.dask_local, threads=True)
     try:
         counts = batch.run_batch(jobs, args.out, workers=args.jobs, client=client, resume=args.resume,
                                  overwrite=args.overwrite,

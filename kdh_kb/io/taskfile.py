@@ -192,13 +192,15 @@ def load_task_text(text, path=None):
     return build_task(data, Path(path) if path else None, lines)
 
 
-def build_task(data, path=None, lines=None):
-    """Build a Task from already-parsed data (batch sweeps use this on modified copies)."""
+def build_task(data, path=None, lines=None, checked=False):
+    """Build a Task from already-parsed data (batch sweeps use this on modified copies); ``checked``:
+    ``data`` has passed ``validate`` already (the batch helpers check each section once by content)."""
     path = Path(path) if path else None
     lines = lines or {}
     source = str(path) if path else "<task>"
     ctx = _Ctx(source, lines)
-    validate(data, source, lines)
+    if not checked:
+        validate(data, source, lines)
     check_workload(data, ctx)
     units = units_section(data.get("units"))
     ang = units.per_angle
