@@ -9,7 +9,7 @@ import pytest
 from conftest import PEG
 
 from kdh_kb import batch
-from kdh_kb.batch import backends
+from kdh_kb.batch import dask_backend as backends
 from kdh_kb.batch import jobs as batch_jobs
 from kdh_kb.batch.worker import WorkerProcess, answer, one_by_one
 from kdh_kb.cli.main import main

@@ -31,14 +31,6 @@ ARRAY = re.compile(r"\b(nd)?arrays?\b", re.IGNORECASE)
 SHAPE = re.compile(r"\(\s*[^()]*,[^()]*\)|\(\s*\.\.\.\s*\)|shape")
 
 WAITING = {
-    "kdh_kb/batch/backends.py": 13,
-    "kdh_kb/batch/jobs.py": 16,
-    "kdh_kb/batch/outputs.py": 6,
-    "kdh_kb/batch/results.py": 9,
-    "kdh_kb/batch/run.py": 4,
-    "kdh_kb/batch/summary.py": 10,
-    "kdh_kb/batch/worker.py": 13,
-    "kdh_kb/bench/batch.py": 1,
     "kdh_kb/bench/forces.py": 2,
     "kdh_kb/bench/hands.py": 1,
     "kdh_kb/bench/motion.py": 2,
@@ -49,7 +41,6 @@ WAITING = {
     "kdh_kb/bench/plots.py": 1,
     "kdh_kb/bench/runner.py": 7,
     "kdh_kb/bench/search.py": 2,
-    "kdh_kb/cli/batch.py": 5,
     "kdh_kb/cli/export.py": 2,
     "kdh_kb/cli/forces.py": 3,
     "kdh_kb/cli/grasp.py": 4,

@@ -2,10 +2,12 @@
 
 Modules, each importing only those above it:
 
-- ``jobs``: key paths into task data, content hashes, job kinds, sweep expansion, job loading;
+- ``keys``: key paths into task data;
+- ``jobs``: content hashes, job kinds, sweep expansion, job loading;
 - ``checked``: each task section's schema check once per content, a document's JSON text in one pass;
 - ``worker``: the helper process (``python -m kdh_kb.batch.worker``) and its parent's handle;
-- ``backends``: serial, a local pool of helpers, Dask;
+- ``dask_backend``: chunks of jobs on a Dask cluster, through helpers kept by each Dask worker;
+- ``backends``: serial, a local pool of helpers, and the Dask back-end;
 - ``results``: the JSON-lines results file (lock, resume, records);
 - ``summary``: statistics, thresholds, table, CSV, plot;
 - ``run``: ``run_batch`` and its progress bar.
@@ -20,9 +22,10 @@ import importlib
 HOMES = {
     # backends.py
     "LocalPool": "backends",
-    "dask_client": "backends",
-    "run_dask": "backends",
     "run_serial": "backends",
+    # dask_backend.py
+    "dask_client": "dask_backend",
+    "run_dask": "dask_backend",
     # jobs.py
     "BatchError": "jobs",
     "BatchInterrupted": "jobs",
@@ -30,14 +33,14 @@ HOMES = {
     "canonical_json": "jobs",
     "check_options": "jobs",
     "expand_sweep": "jobs",
-    "get_key": "jobs",
+    "get_key": "keys",
     "job_hash": "jobs",
     "load_jobs": "jobs",
     "parameter_axes": "jobs",
     "random_points": "jobs",
     "read_yaml": "jobs",
     "resolve_kind": "jobs",
-    "set_key": "jobs",
+    "set_key": "keys",
     "task_job": "jobs",
     # results.py
     "ResultsFile": "results",

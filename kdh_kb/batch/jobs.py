@@ -1,4 +1,4 @@
-"""Batch jobs: key paths into task data, content hashes, job kinds, sweep expansion, job loading.
+"""Batch jobs: content hashes, job kinds, sweep expansion, job loading (key paths: ``keys.py``).
 
 A *job* is one task (a base task file with some keys changed) and one document function (its *kind*:
 grasp, plan, optimize, simulate or ``module:function``).  Jobs are plain dicts so that they pickle and
@@ -21,6 +21,7 @@ from pathlib import Path
 import numpy as np
 
 from kdh_kb import __version__
+from kdh_kb.batch.keys import get_key, non_finite, set_key  # noqa: F401  (part of this module's interface)
 from kdh_kb.documents.contract import jsonable
 from kdh_kb.errors import KdhError, TaskError
 from kdh_kb.io.sweep import is_sweep_data, parse_key_path, sweep_from_data
@@ -57,74 +58,25 @@ class BatchInterrupted(KdhError):
 
 
 # ------------------------------------------------------------------------------------------------
-# key paths into task data
-def set_key(data, tokens, value):
-    """Set ``value`` at the key path ``tokens`` (from ``parse_key_path``) of ``data``, in place.
-
-    ``'*'`` selects every item of a list.  Missing mapping keys are created (``optimizer.solver`` in a
-    task without an ``optimizer`` section); a missing list item or a wrong type raises ``KeyError`` with
-    the part of the path that failed.
-    """
-    def walk(node, i, done):
-        tok = tokens[i]
-        last = i == len(tokens) - 1
-        where = key_path_str(done) or "<top>"
-        if tok == "*" or isinstance(tok, int):
-            if not isinstance(node, list):
-                raise KeyError(f"'{where}' is not a list, so [{tok}] selects nothing")
-            idx = range(len(node)) if tok == "*" else [tok]
-            if tok != "*" and not -len(node) <= tok < len(node):
-                raise KeyError(f"'{where}' has {len(node)} items, so [{tok}] is out of range")
-            for j in idx:
-                if last:
-                    node[j] = copy.deepcopy(value)
-                else:
-                    walk(node[j], i + 1, done + (j,))
-            return
-        if not isinstance(node, dict):
-            raise KeyError(f"'{where}' is not a mapping, so it has no key '{tok}'")
-        if last:
-            node[tok] = copy.deepcopy(value)
-            return
-        if tok not in node:
-            node[tok] = [] if isinstance(tokens[i + 1], int) or tokens[i + 1] == "*" else {}
-        walk(node[tok], i + 1, done + (tok,))
-
-    walk(data, 0, ())
-    return data
-
-
-def get_key(data, key, default=None):
-    """The value at a key path without ``*`` (``value``, ``stability_interval[1]``), else ``default``."""
-    node = data
-    for tok in parse_key_path(key):
-        try:
-            node = node[tok]
-        except (KeyError, IndexError, TypeError):
-            return default
-    return node
-
-
-# ------------------------------------------------------------------------------------------------
 # what a file may ask for: finite numbers, no code and no output files without the command line's consent
 OUTPUT_OPTIONS = ("trace",)        # options that name a file to write: the command line's, never a file's
 
 
-def non_finite(x, where=()):
-    """The key path (tuple) of the first NaN or infinite number in ``x`` (nested lists and mappings),
-    else None."""
-    if isinstance(x, float) and not math.isfinite(x):
-        return where
-    items = x.items() if isinstance(x, dict) else enumerate(x) if isinstance(x, (list, tuple)) else ()
-    for k, v in items:
-        found = non_finite(v, (*where, k))
-        if found is not None:
-            return found
-    return None
-
-
 def time_limit(timeout):
-    """``timeout`` checked: None (no limit) or a positive finite number of seconds; else BatchError."""
+    """``timeout`` checked: None (no limit) or a positive finite number of seconds.
+
+    Parameters
+    ----------
+    timeout : object
+
+    Returns
+    -------
+    float or None
+
+    Raises
+    ------
+    BatchError
+    """
     if timeout is None:
         return None
     if isinstance(timeout, bool) or not isinstance(timeout, (int, float)) or not math.isfinite(timeout) \
@@ -136,7 +88,17 @@ def time_limit(timeout):
 def check_consent(kind, options, fail, *, allow_code=False, allow_rules=False):
     """Refuse what a spec may not decide alone: code it names (``module:function`` kinds, without
     ``--allow-code``), rule files (``allow_rules``, without ``--allow-rules``), files to write
-    (``trace``).  ``fail(message, key_path)`` raises.  Runs before the kind's module is imported."""
+    (``trace``), non-finite numbers in the options.  Runs before the kind's module is imported.
+
+    Parameters
+    ----------
+    kind : str
+    options : dict
+    fail : callable
+        ``fail(message, key_path)`` raises.
+    allow_code, allow_rules : bool
+        The command line's consent.
+    """
     if kind not in KIND_FUNCTIONS and not allow_code:
         fail(f"the job kind {kind!r} imports and runs Python code that the file names; pass --allow-code "
              f"on the command line to allow it", ("kind",))
@@ -162,6 +124,16 @@ def _data_must_be_finite(data, lines, path):
 # ------------------------------------------------------------------------------------------------
 # jobs and their hashes
 def canonical_json(x):
+    """Compact JSON with sorted keys (the text hashes and groupings compare).
+
+    Parameters
+    ----------
+    x : object
+
+    Returns
+    -------
+    str
+    """
     return json.dumps(jsonable(x), sort_keys=True, separators=(",", ":"), allow_nan=False)
 
 
@@ -170,6 +142,17 @@ def job_hash(kind, options, data):
 
     The base file's path is left out on purpose: the same task content is the same job wherever the
     file lives (so results move between machines).
+
+    Parameters
+    ----------
+    kind : str
+    options : dict
+    data : dict
+
+    Returns
+    -------
+    str
+        64 hex digits.
     """
     payload = canonical_json({"kind": kind, "options": options, "task": data, "kdh_kb": __version__})
     return hashlib.sha256(payload.encode()).hexdigest()
@@ -177,7 +160,22 @@ def job_hash(kind, options, data):
 
 def resolve_kind(kind):
     """The document function of a job kind (imported lazily: the plan/optimize/simulate modules are
-    optional here)."""
+    optional here).
+
+    Parameters
+    ----------
+    kind : str
+        grasp, plan, optimize, simulate or ``module:function``.
+
+    Returns
+    -------
+    callable
+
+    Raises
+    ------
+    BatchError
+        An unknown kind, a module that cannot be imported, no such function.
+    """
     if kind in KIND_FUNCTIONS:
         module, name = KIND_FUNCTIONS[kind]
     elif ":" in kind:
@@ -195,7 +193,15 @@ def resolve_kind(kind):
 
 
 def check_options(kind, options, fail):
-    """Refuse options the kind's document function does not take (a typo would fail every job)."""
+    """Refuse options the kind's document function does not take (a typo would fail every job).
+
+    Parameters
+    ----------
+    kind : str
+    options : dict
+    fail : callable
+        ``fail(message)`` raises.
+    """
     fn = resolve_kind(kind)
     params = inspect.signature(fn).parameters.values()
     if any(p.kind == p.VAR_KEYWORD for p in params):
@@ -207,6 +213,19 @@ def check_options(kind, options, fail):
 
 
 def read_yaml(path):
+    """A YAML file read with the line of every key.
+
+    Parameters
+    ----------
+    path : str or Path
+
+    Returns
+    -------
+    text : str
+    data : object
+    lines : dict
+        Key path -> line number.
+    """
     text = read_source(path, "file")
     data, lines = load_yaml_with_lines(text, str(path))
     return text, data, lines
@@ -221,7 +240,13 @@ def _base_path(spec, base):
 
 
 def check_sweep_numbers(spec):
-    """Every number a sweep spec gives (values, ranges, its time limit) is finite, before expansion."""
+    """Every number a sweep spec gives (values, ranges, its time limit) is finite, before expansion.
+
+    Parameters
+    ----------
+    spec : SweepSpec
+        Its ``fail(message, key_path)`` raises.
+    """
     for i, p in enumerate(spec.parameters):
         for source in ("values", "linspace", "uniform"):
             where = non_finite(p.get(source, []))
@@ -235,7 +260,16 @@ def check_sweep_numbers(spec):
 
 
 def parameter_axes(spec):
-    """The values of each parameter of a grid sweep (``values`` or ``linspace``), in spec order."""
+    """The values of each parameter of a grid sweep (``values`` or ``linspace``), in spec order.
+
+    Parameters
+    ----------
+    spec : SweepSpec
+
+    Returns
+    -------
+    list of list
+    """
     axes = []
     for p in spec.parameters:
         if "values" in p:
@@ -247,7 +281,17 @@ def parameter_axes(spec):
 
 
 def random_points(spec):
-    """``samples`` parameter points drawn with ``numpy.random.default_rng(seed)``: reproducible anywhere."""
+    """``samples`` parameter points drawn with ``numpy.random.default_rng(seed)``: reproducible anywhere.
+
+    Parameters
+    ----------
+    spec : SweepSpec
+
+    Returns
+    -------
+    list of tuple
+        One value per parameter, in spec order.
+    """
     rng = np.random.default_rng(spec.seed)
     cols = []
     for p in spec.parameters:
@@ -268,9 +312,21 @@ def expand_sweep(spec, kind=None, options=None, *, allow_code=False, allow_rules
     Each (parameter, value) is checked against the task schema so that a bad value is reported at its
     spec line, before any job runs: each distinct value alone on the base task, or, when that would be
     more checks than jobs (a random sample), each job's task whole and only a failing job's values
-    alone.  Geometry (an unreachable contact) is left to the job: it fails with its own error and the
-    others go on.  What the spec may not decide alone (code, rule
-    files, files to write; see ``check_consent``) and non-finite numbers are refused first.
+    alone.  Geometry (an unreachable contact) is left to the job.  What the spec may not decide alone
+    (``check_consent``) and non-finite numbers are refused first.
+
+    Parameters
+    ----------
+    spec : SweepSpec
+    kind : str or None
+        Overrides the spec's kind (default plan); ``options`` (dict or None) its options.
+    options : dict or None
+    allow_code, allow_rules : bool
+
+    Returns
+    -------
+    list of dict
+        Jobs without ``index`` and ``hash`` (``load_jobs`` adds them).
     """
     kind = kind or spec.kind or "plan"
     options = spec.options if options is None else options
@@ -345,7 +401,18 @@ def _check_job(spec, data0, data, path, tokens, point):
 
 
 def task_job(path, kind="plan", options=None):
-    """The job of one plain task file (no sweep)."""
+    """The job of one plain task file (no sweep).
+
+    Parameters
+    ----------
+    path : str or Path
+    kind : str
+    options : dict or None
+
+    Returns
+    -------
+    dict
+    """
     text, data, lines = read_yaml(path)
     load_task_text(text, path)
     _data_must_be_finite(data, lines, path)
@@ -356,10 +423,24 @@ def task_job(path, kind="plan", options=None):
 def load_jobs(inputs, kind=None, options=None, *, allow_code=False, allow_rules=False):
     """Jobs from sweep specs and task files (a file with a top-level ``sweep`` key is a spec).
 
-    ``allow_code``: ``module:function`` kinds may run (the command line's ``--allow-code``);
-    ``allow_rules``: plan jobs load their tasks' rule files (``--allow-rules``), whatever a spec says.
-    Returns (jobs, specs).  Jobs get their ``index`` (order of expansion) and ``hash``; a job that
-    appears twice (same hash) is kept once.
+    Parameters
+    ----------
+    inputs : list of str or Path
+        Files, or bundled task names.
+    kind : str or None
+        The job kind for every input (None: a spec's own, else plan).
+    options : dict or None
+        Options for every job (None: a spec's own).
+    allow_code : bool
+        ``module:function`` kinds may run (the command line's ``--allow-code``).
+    allow_rules : bool
+        Plan jobs load their tasks' rule files (``--allow-rules``), whatever a spec says.
+
+    Returns
+    -------
+    jobs : list of dict
+        With their ``index`` (order of expansion) and ``hash``; a job that appears twice is kept once.
+    specs : list of SweepSpec
     """
     jobs, specs = [], []
     for item in inputs:

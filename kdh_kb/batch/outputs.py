@@ -11,7 +11,16 @@ from kdh_kb.batch.jobs import BatchError
 
 
 def file_keys(path):
-    """What identifies the file ``path`` reaches: its resolved path and, when it exists, (device, inode)."""
+    """What identifies the file ``path`` reaches: its resolved path and, when it exists, (device, inode).
+
+    Parameters
+    ----------
+    path : str or Path
+
+    Returns
+    -------
+    set of tuple
+    """
     p = Path(path)
     keys = {("path", os.path.realpath(p))}
     try:
@@ -25,7 +34,14 @@ def file_keys(path):
 def refuse_clashes(outputs, inputs):
     """Raise BatchError when two of ``outputs`` or an output and one of ``inputs`` are the same file.
 
-    ``outputs``, ``inputs``: lists of (what, path), e.g. ``("--summary", "r.jsonl")``.
+    Parameters
+    ----------
+    outputs, inputs : list of (str, str or Path)
+        (what, path), e.g. ``("--summary", "r.jsonl")``.
+
+    Raises
+    ------
+    BatchError
     """
     seen = []
     for what, path in inputs:
@@ -41,7 +57,18 @@ def refuse_clashes(outputs, inputs):
 
 
 def check_writable(path, what):
-    """Raise BatchError unless a file can be written at ``path`` (creating missing folders)."""
+    """Raise BatchError unless a file can be written at ``path`` (creating missing folders).
+
+    Parameters
+    ----------
+    path : str or Path
+    what : str
+        How the user named it (``--out``), for the message.
+
+    Raises
+    ------
+    BatchError
+    """
     if str(path) == "":
         raise BatchError(f"{what} needs a file name, got an empty string")
     p = Path(os.path.realpath(path))       # a symlink (also a dangling one) is written through
@@ -67,13 +94,31 @@ def check_writable(path, what):
 
 
 def results_side_files(out):
-    """The files a results file ``out`` brings with it: its lock and the temporary file of ``--resume``."""
+    """The files a results file ``out`` brings with it: its lock and the temporary file of ``--resume``.
+
+    Parameters
+    ----------
+    out : str or Path
+
+    Returns
+    -------
+    lock, tmp : Path
+    """
     real = Path(os.path.realpath(out))
     return real.with_name(real.name + ".lock"), real.with_name(real.name + ".tmp")
 
 
 def job_inputs(jobs):
-    """(what, path) of every file the jobs were read from: sweep specs, task files, base tasks."""
+    """(what, path) of every file the jobs were read from: sweep specs, task files, base tasks.
+
+    Parameters
+    ----------
+    jobs : list of dict
+
+    Returns
+    -------
+    list of (str, str)
+    """
     found = {}
     for job in jobs:
         for key in ("source", "path"):
@@ -86,8 +131,20 @@ def job_inputs(jobs):
 def check_batch_paths(out, summary=None, inputs=(), jobs=()):
     """Every check of where a batch will write, before any job runs.
 
-    ``out``: the results file; ``summary``: the CSV (with its plot, the same name with ``.png``);
-    ``inputs``: the files given on the command line; ``jobs``: the loaded jobs (their task files).
+    Parameters
+    ----------
+    out : str or Path
+        The results file.
+    summary : str or Path or None
+        The CSV (with its plot, the same name with ``.png``).
+    inputs : list of str or Path
+        The files given on the command line.
+    jobs : list of dict
+        The loaded jobs (their task files).
+
+    Raises
+    ------
+    BatchError
     """
     check_writable(out, "--out")
     lock, tmp = results_side_files(out)

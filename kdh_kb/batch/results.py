@@ -11,7 +11,8 @@ import threading
 from datetime import UTC, datetime
 from pathlib import Path
 
-from kdh_kb.batch.jobs import BatchError, get_key
+from kdh_kb.batch.jobs import BatchError
+from kdh_kb.batch.keys import get_key
 from kdh_kb.documents.contract import jsonable
 
 TIMING_KEYS = ("time", "worker", "finished")   # record fields that differ between runs of one job
@@ -23,7 +24,18 @@ def _not_a_constant(name):
 
 
 def parse_record(raw):
-    """The record of one raw line (bytes, with its newline), or the reason it is unreadable (str)."""
+    """The record of one raw line of a results file, or the reason it is unreadable.
+
+    Parameters
+    ----------
+    raw : bytes
+        One line, with its newline.
+
+    Returns
+    -------
+    dict or str
+        The record, or the reason (a torn line, not UTF-8, not JSON, NaN, no valid hash or status).
+    """
     if not raw.endswith(b"\n"):
         return "a torn line (no newline: a crash while it was written)"
     try:
@@ -50,8 +62,19 @@ def parse_record(raw):
 
 def iter_records(path, skipped=None):
     """The records of a results file one by one.  A line that is not a record (torn by a crash, not
-    UTF-8, not a JSON object, without a valid hash or status, holding NaN) is skipped; with a list
-    ``skipped``, (line number, reason) of each is appended to it."""
+    UTF-8, not a JSON object, without a valid hash or status, holding NaN) is skipped.
+
+    Parameters
+    ----------
+    path : str or Path
+        The results file (none there: no records).
+    skipped : list or None
+        (line number, reason) of each skipped line is appended to it.
+
+    Yields
+    ------
+    dict
+    """
     p = Path(path)
     if not p.is_file():
         return
@@ -68,20 +91,51 @@ def iter_records(path, skipped=None):
 
 
 def describe_skipped(skipped, limit=5):
-    """'3 unreadable line(s) skipped: line 4 (not UTF-8), ...' for a user."""
+    """'3 unreadable line(s) skipped: line 4 (not UTF-8), ...' for a user.
+
+    Parameters
+    ----------
+    skipped : list of (int, str)
+    limit : int
+        Lines named before "and N more".
+
+    Returns
+    -------
+    str
+    """
     shown = ", ".join(f"line {n} ({why})" for n, why in skipped[:limit])
     more = f", and {len(skipped) - limit} more" if len(skipped) > limit else ""
     return f"{len(skipped)} unreadable line(s) skipped: {shown}{more}"
 
 
 def read_records(path):
-    """All records of a results file (see ``iter_records``)."""
+    """All records of a results file (see ``iter_records``).
+
+    Parameters
+    ----------
+    path : str or Path
+
+    Returns
+    -------
+    list of dict
+    """
     return list(iter_records(path))
 
 
 def slim_record(rec, figures=None):
     """A record with only what the summary needs: the result's top-level scalars and the ``figures``
-    (key paths) -- so that summing up thousands of large documents does not hold them all."""
+    (key paths) -- so that summing up thousands of large documents does not hold them all.
+
+    Parameters
+    ----------
+    rec : dict
+    figures : list of str or None
+
+    Returns
+    -------
+    dict
+        ``hash``, ``kind``, ``task``, ``params``, ``status``, ``result``.
+    """
     res = rec.get("result")
     out = {k: rec.get(k) for k in ("hash", "kind", "task", "params", "status")}
     if isinstance(res, dict):
@@ -118,6 +172,13 @@ class Syncer:
                 return
 
     def request(self):
+        """Ask for an fsync of what was written so far (it runs in the syncer's thread).
+
+        Raises
+        ------
+        OSError
+            The error of an earlier fsync.
+        """
         if self.error is not None:
             raise self.error
         self.wanted.set()
@@ -197,7 +258,18 @@ class ResultsFile:
         os.replace(tmp, self.real)
 
     def append(self, line):
-        """Append one record (a line from ``record_line``, or a dict): flushed now, fsynced soon."""
+        """Append one record: flushed now, fsynced soon.
+
+        Parameters
+        ----------
+        line : str or dict
+            A line from ``record_line`` (without its newline), or a record.
+
+        Raises
+        ------
+        BatchError
+            The file cannot be written (the records so far are kept).
+        """
         if isinstance(line, dict):
             line = json.dumps(line, allow_nan=False)
         try:
@@ -226,6 +298,17 @@ def record_line(job, part):
     """A results-file line: the job's identity and parameters, then what running it gave, ``result`` last.
 
     A helper's result arrives as JSON text (``result_json``) and is copied in without being decoded.
+
+    Parameters
+    ----------
+    job : dict
+    part : dict
+        The job's record part (``execute_job``, a helper's answer).
+
+    Returns
+    -------
+    str
+        One JSON object, without a newline.
     """
     rec = {"hash": job["hash"], "index": job["index"], "source": job["source"], "base": job["path"],
            "task": job["data"].get("task"), "kind": job["kind"], "params": jsonable(job["params"]),
@@ -238,7 +321,16 @@ def record_line(job, part):
 
 
 def strip_timing(record):
-    """A record without the fields that differ between runs (for comparing back-ends)."""
+    """A record without the fields that differ between runs (for comparing back-ends).
+
+    Parameters
+    ----------
+    record : dict
+
+    Returns
+    -------
+    dict
+    """
     def strip(x):
         if isinstance(x, dict):
             return {k: strip(v) for k, v in x.items() if not (k in TIMING_KEYS or k.startswith("time_"))}

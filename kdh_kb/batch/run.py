@@ -9,7 +9,8 @@ import threading
 import time
 from contextlib import contextmanager
 
-from kdh_kb.batch.backends import LocalPool, run_dask, run_serial
+from kdh_kb.batch.backends import LocalPool, run_serial
+from kdh_kb.batch.dask_backend import run_dask
 from kdh_kb.batch.jobs import BatchInterrupted
 from kdh_kb.batch.outputs import check_batch_paths
 from kdh_kb.batch.results import STATUSES, ResultsFile, record_line
@@ -32,6 +33,13 @@ class Progress:
             self.bar = tqdm(total=total, initial=initial, unit="job", file=self.stream, dynamic_ncols=True)
 
     def update(self, status):
+        """Count one finished job.
+
+        Parameters
+        ----------
+        status : str
+            One of STATUSES.
+        """
         self.n += 1
         self.counts[status] += 1
         if self.bar is not None:
@@ -53,6 +61,7 @@ class Progress:
         return ", ".join(f"{v} {k}" for k, v in self.counts.items() if v) or "none run"
 
     def close(self):
+        """Close the tqdm bar (nothing for the quiet lines)."""
         if self.bar is not None:
             self.bar.close()
 
@@ -72,7 +81,13 @@ STOP_SIGNALS = ("SIGTERM", "SIGHUP")      # the ones a platform has
 def signals_stop_the_batch():
     """While a batch runs, SIGTERM and SIGHUP raise ``Terminated`` in the main thread, so the same
     clean-up as for Ctrl-C ends every helper process (which run in sessions of their own and so do not
-    get the terminal's signals).  A repeated signal during the clean-up is ignored."""
+    get the terminal's signals).  A repeated signal during the clean-up is ignored.  Outside the main
+    thread nothing is changed.
+
+    Yields
+    ------
+    None
+    """
     if threading.current_thread() is not threading.main_thread():
         yield
         return
@@ -98,14 +113,37 @@ def run_batch(jobs, out, *, workers=None, client=None, timeout=None, resume=Fals
               progress=True, stream=None, unreadable=None, pool=None):
     """Run ``jobs`` and append their records to ``out``.
 
-    ``workers``: 0 runs in this process, N >= 1 in N helper processes (default: the number of CPUs);
-    ``client``: a ``distributed.Client`` (overrides ``workers``).  Returns a dict of counts
-    (``total``, ``skipped``, ``ran``, and one per status); raises BatchInterrupted on Ctrl-C after
-    closing the file, with every finished job kept (also on SIGTERM and SIGHUP).  ``out`` may not be
-    one of the jobs' files (BatchError before anything is written); (line,
-    reason) of each line of ``out`` that ``resume`` found unreadable (and dropped) are appended to the
-    list ``unreadable`` when one is given.  ``pool``: a LocalPool launched beforehand (its helpers
-    import while the caller reads the jobs); it is used instead of ``workers`` and closed here.
+    Parameters
+    ----------
+    jobs : list of dict
+        Jobs of ``load_jobs``.
+    out : str or Path
+        The results file; it may not be one of the jobs' files (BatchError before anything is written).
+    workers : int or None
+        0 runs in this process, N >= 1 in N helper processes (None: the number of CPUs).
+    client : distributed.Client or None
+        Run on Dask instead (overrides ``workers``).
+    timeout : float or None
+        Time limit per job in seconds where the job sets none.
+    resume, overwrite : bool
+        Skip the jobs recorded ok in ``out``; start ``out`` afresh.
+    progress : bool
+        Show a progress bar (or lines) on ``stream`` (text file or None: stderr).
+    stream : text file or None
+    unreadable : list or None
+        Gets (line, reason) of each line of ``out`` that ``resume`` found unreadable (and dropped).
+    pool : LocalPool or None
+        Helpers launched beforehand, used instead of ``workers`` and closed here.
+
+    Returns
+    -------
+    dict
+        Counts: ``total``, ``skipped``, ``ran`` and one per status.
+
+    Raises
+    ------
+    BatchInterrupted
+        Ctrl-C, SIGTERM or SIGHUP, after closing the file with every finished job kept.
     """
     check_batch_paths(out, jobs=jobs)
     results = ResultsFile(out, resume=resume, overwrite=overwrite)

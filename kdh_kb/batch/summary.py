@@ -9,12 +9,23 @@ from pathlib import Path
 
 import numpy as np
 
-from kdh_kb.batch.jobs import canonical_json, get_key
+from kdh_kb.batch.jobs import canonical_json
+from kdh_kb.batch.keys import get_key
 from kdh_kb.batch.results import STATUSES
 
 
 def record_success(rec):
-    """A job succeeded when it ran (status ok) and its document says so (``success`` is true)."""
+    """A job succeeded when it ran (status ok) and its document says so (``success`` is true).
+
+    Parameters
+    ----------
+    rec : dict
+        A record (or a slim one, ``slim_record``).
+
+    Returns
+    -------
+    bool
+    """
     if rec.get("status") != "ok":
         return False
     res = rec.get("result") or {}
@@ -22,7 +33,17 @@ def record_success(rec):
 
 
 def default_figures(records):
-    """Top-level numbers of the ok documents (psi, omega, value, ...); success, ndim and times left out."""
+    """Top-level numbers of the ok documents (psi, omega, value, ...); success, ndim and times left out.
+
+    Parameters
+    ----------
+    records : list of dict
+
+    Returns
+    -------
+    list of str
+        Their names, in the order first met.
+    """
     names = []
     for r in records:
         res = r.get("result")
@@ -41,8 +62,19 @@ def _sort_key(v):
 def summarize(records, keys, figures=None):
     """One row per parameter point: n, ok, errors, timeouts, success rate, mean of each figure.
 
-    ``keys``: the swept key paths and record fields (the grouping); ``figures``: key paths into the result documents
-    (default: every top-level number).  Returns (rows, figures).
+    Parameters
+    ----------
+    records : list of dict
+    keys : list of str
+        The swept key paths and record fields (``kind``, ``task``) that make a point.
+    figures : list of str or None
+        Key paths into the result documents whose mean each row gives (None: every top-level number).
+
+    Returns
+    -------
+    rows : list of dict
+        Sorted by the values of ``keys``; a figure no ok job has is None.
+    figures : list of str
     """
     figures = list(figures) if figures is not None else default_figures(records)
     groups = {}
@@ -72,8 +104,23 @@ def summarize(records, keys, figures=None):
 def thresholds(rows, keys, key):
     """Per setting of the other swept keys: the smallest value of ``key`` whose jobs all succeed, and
     whether every larger value succeeds too (monotone) -- e.g. the smallest friction coefficient at which
-    the peg grasp still holds.  Returns a list of dicts (others, smallest_success, largest_failure,
-    monotone)."""
+    the peg grasp still holds.
+
+    Parameters
+    ----------
+    rows : list of dict
+        Rows of ``summarize``.
+    keys : list of str
+        Their keys.
+    key : str
+        The numeric key to find the threshold of.
+
+    Returns
+    -------
+    list of dict
+        ``others``, ``smallest_success`` (None: no value succeeds), ``largest_failure``, ``monotone``,
+        ``values`` (how many values of ``key``).
+    """
     others = [k for k in keys if k != key]
     groups = {}
     for row in rows:
@@ -93,8 +140,20 @@ def thresholds(rows, keys, key):
 
 def binned_success(records, key, bins=10):
     """Success rate of the jobs in ``bins`` equal intervals of the numeric swept ``key`` (a random
-    sample has one job per point, so a threshold per point says nothing; this does).  Returns a list of
-    dicts (lo, hi, n, success_rate), empty bins left out."""
+    sample has one job per point, so a threshold per point says nothing; this does).
+
+    Parameters
+    ----------
+    records : list of dict
+    key : str
+        A swept key path with numeric values.
+    bins : int
+
+    Returns
+    -------
+    list of dict
+        ``lo``, ``hi``, ``n``, ``success_rate`` of each bin that holds a job.
+    """
     pts = [(r["params"][key], record_success(r)) for r in records
            if isinstance(r.get("params", {}).get(key), (int, float)) and not isinstance(r["params"][key], bool)]
     if not pts:
@@ -108,6 +167,16 @@ def binned_success(records, key, bins=10):
 
 
 def format_value(v):
+    """A table cell: ``-`` for None, 4 significant digits for a float, compact JSON for a list or mapping.
+
+    Parameters
+    ----------
+    v : object
+
+    Returns
+    -------
+    str
+    """
     if v is None:
         return "-"
     if isinstance(v, float):
@@ -116,7 +185,16 @@ def format_value(v):
 
 
 def table_legend(figures):
-    """What the summary table's columns mean, in words (printed under it)."""
+    """What the summary table's columns mean, in words (printed under it).
+
+    Parameters
+    ----------
+    figures : list of str
+
+    Returns
+    -------
+    str
+    """
     words = ["n: jobs at this point", "ok / error / timeout: how the jobs ended (ok: the method ran and wrote its "
              "document)", "success_rate: the share of the jobs whose document says success (an ok job can fail: "
              "the method ran and found no answer)"]
@@ -127,6 +205,19 @@ def table_legend(figures):
 
 
 def format_table(rows, keys, figures):
+    """The summary table as text, one line per row, columns right-aligned.
+
+    Parameters
+    ----------
+    rows : list of dict
+        Rows of ``summarize``.
+    keys : list of str
+    figures : list of str
+
+    Returns
+    -------
+    str
+    """
     cols = list(keys) + ["n", "ok", "error", "timeout", "success_rate"] + list(figures)
     cells = [[format_value(r.get(c)) for c in cols] for r in rows]
     widths = [max([len(c)] + [len(row[i]) for row in cells]) for i, c in enumerate(cols)]
@@ -136,6 +227,19 @@ def format_table(rows, keys, figures):
 
 
 def write_csv(rows, keys, figures, path):
+    """The summary table as CSV (lists and mappings as JSON text, None as an empty cell).
+
+    Parameters
+    ----------
+    rows : list of dict
+    keys : list of str
+    figures : list of str
+    path : str or Path
+
+    Returns
+    -------
+    Path
+    """
     cols = list(keys) + ["n", "ok", "error", "timeout", "success_rate"] + list(figures)
     with open(path, "w", newline="") as fh:
         w = csv.writer(fh)
@@ -147,7 +251,21 @@ def write_csv(rows, keys, figures, path):
 
 
 def plot_summary(rows, keys, figures, path):
-    """Success rate (and each figure) against the first numeric swept key; None without matplotlib."""
+    """Success rate (and each figure) against the first numeric swept key.
+
+    Parameters
+    ----------
+    rows : list of dict
+    keys : list of str
+    figures : list of str
+    path : str or Path
+        The PNG to write.
+
+    Returns
+    -------
+    Path or None
+        None without matplotlib or without a numeric key.
+    """
     try:
         import matplotlib
         matplotlib.use("Agg")
@@ -165,29 +283,7 @@ def plot_summary(rows, keys, figures, path):
     panels = ["success_rate"] + [f for f in figures if any(r.get(f) is not None for r in rows)][:3]
     fig, axes = plt.subplots(len(panels), 1, figsize=(6, 2.2 * len(panels) + 0.6), sharex=True, squeeze=False)
     if len(groups) > 8 and all(len(g) == 1 for g in groups.values()):
-        # a random sample: the success rate in bins, each figure as a scatter coloured by success
-        fake = [{"params": {x_key: r[x_key]}, "status": "ok", "result": {"success": r["success_rate"] == 1.0}}
-                for r in rows]
-        b = binned_success(fake, x_key)
-        axes[0, 0].step([v["lo"] for v in b] + [b[-1]["hi"]], [v["success_rate"] for v in b] + [b[-1]["success_rate"]],
-                        where="post")
-        axes[0, 0].set_ylabel("success rate (binned)")
-        for ax, name in zip(axes[1:, 0], panels[1:]):
-            for ok, colour in ((True, "tab:green"), (False, "tab:red")):
-                pts = [(r[x_key], r[name]) for r in rows
-                       if r.get(name) is not None and (r["success_rate"] == 1.0) == ok]
-                if pts:
-                    ax.scatter(*zip(*pts), s=8, c=colour, label="succeeds" if ok else "fails")
-            ax.set_ylabel(name)
-            ax.legend(fontsize=7)
-        for ax in axes[:, 0]:
-            ax.grid(alpha=0.3)
-        axes[0, 0].set_ylim(-0.05, 1.05)
-        axes[-1, 0].set_xlabel(x_key)
-        fig.tight_layout()
-        fig.savefig(path, dpi=120)
-        plt.close(fig)
-        return Path(path)
+        return _plot_random_sample(fig, axes, rows, x_key, panels, path)
     for ax, name in zip(axes[:, 0], panels):
         for g, grp in list(groups.items())[:8]:
             grp = sorted(grp, key=lambda r: r[x_key])
@@ -204,5 +300,34 @@ def plot_summary(rows, keys, figures, path):
     fig.suptitle(f"Batch summary: {len(rows)} parameter points against {x_key}", fontsize=10)
     fig.tight_layout()
     fig.savefig(path, dpi=120)
+    plt.close(fig)
+    return Path(path)
+
+
+def _plot_random_sample(fig, axes, rows, x_key, panels, path):
+    """A random sample's summary plot: the success rate in bins, each figure as a scatter coloured by
+    success; written to ``path``."""
+    fake = [{"params": {x_key: r[x_key]}, "status": "ok", "result": {"success": r["success_rate"] == 1.0}}
+            for r in rows]
+    b = binned_success(fake, x_key)
+    axes[0, 0].step([v["lo"] for v in b] + [b[-1]["hi"]], [v["success_rate"] for v in b] + [b[-1]["success_rate"]],
+                    where="post")
+    axes[0, 0].set_ylabel("success rate (binned)")
+    for ax, name in zip(axes[1:, 0], panels[1:]):
+        for ok, colour in ((True, "tab:green"), (False, "tab:red")):
+            pts = [(r[x_key], r[name]) for r in rows
+                   if r.get(name) is not None and (r["success_rate"] == 1.0) == ok]
+            if pts:
+                ax.scatter(*zip(*pts), s=8, c=colour, label="succeeds" if ok else "fails")
+        ax.set_ylabel(name)
+        ax.legend(fontsize=7)
+    for ax in axes[:, 0]:
+        ax.grid(alpha=0.3)
+    axes[0, 0].set_ylim(-0.05, 1.05)
+    axes[-1, 0].set_xlabel(x_key)
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    import matplotlib.pyplot as plt
+
     plt.close(fig)
     return Path(path)

@@ -82,7 +82,17 @@ PIPELINE_DEPTH = 2         # jobs waiting in a helper's input: it never idles be
 
 
 def one_by_one(jobs):
-    """A ``take`` for ``WorkerProcess.run_jobs`` that hands out ``jobs`` in order."""
+    """A ``take`` for ``WorkerProcess.run_jobs`` that hands out ``jobs`` in order.
+
+    Parameters
+    ----------
+    jobs : iterable of dict
+
+    Returns
+    -------
+    callable
+        ``take(ahead) -> dict or None``: the next job, None when there is none left.
+    """
     it = iter(jobs)
     return lambda ahead: next(it, None)
 
@@ -102,7 +112,17 @@ def _read_jobs(stdin, lines, exit_at_end):
 
 def warm(kinds):
     """Import the document functions of ``kinds`` now, before the first job needs them.  A kind that
-    cannot be imported is only noted: its jobs report the same error themselves."""
+    cannot be imported is only noted: its jobs report the same error themselves.
+
+    Parameters
+    ----------
+    kinds : list of str
+
+    Returns
+    -------
+    dict
+        ``{"warmed": kinds, "failed": {kind: reason}}``.
+    """
     failed = {}
     for kind in kinds:
         try:
@@ -115,7 +135,18 @@ def warm(kinds):
 
 def answer(line):
     """The answer line for one input line: for a job, its record (header, a tab, the result); for a
-    warm-up request ``{"warm": [kinds]}``, one JSON line."""
+    warm-up request ``{"warm": [kinds]}``, one JSON line.
+
+    Parameters
+    ----------
+    line : str
+        One input line (JSON).
+
+    Returns
+    -------
+    str
+        One output line, with its newline.  A line that is not a job is answered with an error record.
+    """
     try:
         job = json.loads(line)
         if isinstance(job, dict) and "warm" in job:
@@ -124,7 +155,6 @@ def answer(line):
     except (ValueError, TypeError, KeyError) as exc:     # a line that is not a job: answered, not fatal
         rec = {"hash": None, "status": "error", "result_json": "null", "time": 0.0,
                "error": f"the worker could not read the job: {type(exc).__name__}: {exc}"}
-    rec.pop("result", None)
     result = rec.pop("result_json")
     # header, a tab (never inside JSON text), the result: the parent copies the result without decoding it
     return json.dumps(rec, allow_nan=False) + "\t" + result + "\n"
@@ -135,6 +165,13 @@ def serve(stdin=None, stdout=None):
 
     The protocol uses a duplicate of the original stdout; fd 1 itself is pointed at stderr so that
     anything a job prints (CLIPS, a library) cannot corrupt the protocol.
+
+    Parameters
+    ----------
+    stdin : text file or None
+        Where jobs come from (None: the process's stdin; the helper then leaves at its end at once).
+    stdout : text file or None
+        Where answers go (None: a duplicate of the process's stdout).
     """
     signal.signal(signal.SIGINT, signal.SIG_IGN)   # Ctrl-C is the parent's business
     real = stdout is None
@@ -178,7 +215,18 @@ class WorkerProcess:
         self._deadline = None       # by when they are due
 
     def launch(self, kinds=()):
-        """Start the helper without waiting; ``kinds``: job kinds whose modules it imports at once."""
+        """Start the helper without waiting.
+
+        Parameters
+        ----------
+        kinds : iterable of str
+            Job kinds whose modules it imports at once.
+
+        Returns
+        -------
+        WorkerProcess
+            This handle.
+        """
         env = dict(os.environ, PYTHONUNBUFFERED="1")
         for var in self.drop_env:
             env.pop(var, None)
@@ -198,7 +246,13 @@ class WorkerProcess:
         return self
 
     def warm(self, kinds):
-        """Ask the helper to import the modules of ``kinds`` (answered before the next job's answer)."""
+        """Ask the helper to import the modules of ``kinds`` (answered before the next job's answer).
+
+        Parameters
+        ----------
+        kinds : iterable of str
+            Job kinds; those asked for before are not asked again.
+        """
         new = tuple(k for k in kinds if k not in self.kinds)
         if not new or self.proc is None:
             return
@@ -226,6 +280,23 @@ class WorkerProcess:
             self._unread -= 1
 
     def start(self, kinds=()):
+        """Start the helper and wait until it (and its warm-up) is ready.
+
+        Parameters
+        ----------
+        kinds : iterable of str
+            Job kinds whose modules it imports first.
+
+        Returns
+        -------
+        WorkerProcess
+            This handle.
+
+        Raises
+        ------
+        BatchError
+            The helper did not answer within START_TIMEOUT.
+        """
         self.launch(kinds)
         self.ready()
         return self
@@ -242,7 +313,16 @@ class WorkerProcess:
     def run(self, job, timeout=None):
         """Run ``job`` in the helper; a record part like ``execute_job``'s, also for timeouts and crashes.
 
-        The job's own ``timeout`` (seconds, from its spec or ``--timeout``) wins over ``timeout``.
+        Parameters
+        ----------
+        job : dict
+        timeout : float or None
+            Seconds; the job's own ``timeout`` (from its spec or ``--timeout``) wins over it.
+
+        Returns
+        -------
+        dict
+            The record part.
         """
         return next(self.run_jobs(one_by_one([job]), timeout, depth=1))
 
@@ -253,8 +333,23 @@ class WorkerProcess:
         waiting for this process; ``ahead`` tells ``take`` that the job would wait behind another (a pool
         refuses that when other helpers could start it sooner).  A job's clock starts when the one before
         it answers.  A job past its time limit, or one whose helper dies, is recorded; the helper is
-        restarted and the jobs queued behind it are sent again.  ``stop`` (an Event) ends the stream,
-        dropping the jobs in flight.
+        restarted and the jobs queued behind it are sent again.
+
+        Parameters
+        ----------
+        take : callable
+            ``take(ahead) -> dict or None``, the next job.
+        timeout : float or None
+            Seconds per job where the job sets none.
+        depth : int
+            Jobs in the helper at a time.
+        stop : threading.Event or None
+            Set: the stream ends, dropping the jobs in flight.
+
+        Yields
+        ------
+        dict
+            The record part of each job, in the order they were taken.
         """
         waiting, sent = [], []           # jobs to send again after a restart; (job, limit) in the helper
         head_start = time.monotonic()
@@ -344,9 +439,16 @@ class WorkerProcess:
 
     @property
     def pid(self):
+        """The helper's process id, None when it is not running.
+
+        Returns
+        -------
+        int or None
+        """
         return None if self.proc is None else self.proc.pid
 
     def kill(self):
+        """Kill the helper now and close its pipes (it is started again on next use)."""
         proc, self.proc = self.proc, None
         if proc is not None:
             try:
@@ -361,6 +463,7 @@ class WorkerProcess:
                     pass
 
     def close(self):
+        """End the helper: its input closed (it leaves at once), killed if it has not left within 5 s."""
         if self.proc is not None:
             try:
                 self.proc.stdin.close()   # end of input: the helper leaves at once

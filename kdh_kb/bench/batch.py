@@ -190,9 +190,20 @@ def _kind_rows(kind, jobs, best, out):
 def bench_batch(quick=False):
     """Batch throughput on peg jobs: ``kdh-plan batch`` of 200 random plan jobs with --jobs 1 and 2, wall
     clock of the whole command; plan, optimize and grasp jobs through warm pools of 1 and 2 workers and
-    warm local Dask clusters of 1 and 2 workers against the serial in-process loop (best of 2-3
-    interleaved rounds; each cluster alone in this process, the pools before and after with none); the
-    time per job on Dask against the local pool of the same size."""
+    warm local Dask clusters of 1 and 2 workers (as ``--dask-local``) against the serial in-process loop
+    (best of 2-3 interleaved rounds; each cluster alone in this process, the pools before and after
+    with none); the time per job on Dask against the local pool of the same size.
+
+    Parameters
+    ----------
+    quick : bool
+        A few jobs of each kind and one round (checks that the case runs).
+
+    Returns
+    -------
+    list of dict
+        The bench rows (``what``, ``value``, ``unit``; ratios with their baseline).
+    """
     rows = []
     with tempfile.TemporaryDirectory() as tmp, ExitStack() as stack:
         out = Path(tmp) / "bench.jsonl"

@@ -18,6 +18,12 @@ from kdh_kb.resources import find_task
 
 
 def register(sub):
+    """Add the ``batch`` command to the CLI's subparsers.
+
+    Parameters
+    ----------
+    sub : argparse._SubParsersAction
+    """
     p = sub.add_parser("batch", help="run sweeps and many task files in parallel (worker processes or Dask), "
                                      "results as JSON lines")
     p.add_argument("inputs", nargs="+", metavar="SPEC|TASK",
@@ -50,6 +56,25 @@ def register(sub):
 
 
 def run_batch_command(args, out=None, err=None):
+    """``kdh-plan batch``: check the arguments, launch the local helpers (they import while the jobs are
+    read), run the jobs.
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+    out, err : text file or None
+        Where the summary and the messages go (None: stdout, stderr).
+
+    Returns
+    -------
+    int
+        The exit code: 0 every job ok, 1 some job failed, 128 + signal when interrupted.
+
+    Raises
+    ------
+    KdhError
+        Bad arguments (the CLI says them in one line, exit 2).
+    """
     out, err = out or sys.stdout, err or sys.stderr
     if args.jobs is not None and args.jobs < 0:
         raise KdhError(f"--jobs must be 0 (in this process) or more, got {args.jobs}")
@@ -77,7 +102,20 @@ def run_batch_command(args, out=None, err=None):
 
 
 def run_batch_jobs(args, out, err, pool):
-    """Load, check and run the jobs of ``args`` (through ``pool`` when local helpers were launched)."""
+    """Load, check and run the jobs of ``args``, then print the summary.
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+    out, err : text file
+    pool : LocalPool or None
+        Helpers launched beforehand (None: Dask, or in this process).
+
+    Returns
+    -------
+    int
+        The exit code.
+    """
     jobs, specs = batch.load_jobs(args.inputs, kind=args.kind, allow_code=args.allow_code,
                                   allow_rules=args.allow_rules)
     inputs = [find_task(item) for item in args.inputs]
@@ -114,7 +152,27 @@ def run_batch_jobs(args, out, err, pool):
 
 
 def write_summary(jobs, specs, results_path, csv_path, out):
-    """The summary of this batch's jobs as recorded in ``results_path`` (one record per job)."""
+    """The summary of this batch's jobs as recorded in ``results_path`` (one record per job).
+
+    Parameters
+    ----------
+    jobs : list of dict
+    specs : list of SweepSpec
+    results_path : str or Path
+    csv_path : str or Path or None
+        Also write the table as CSV (and its plot beside it).
+    out : text file
+
+    Returns
+    -------
+    list of dict
+        The summary rows.
+
+    Raises
+    ------
+    KdhError
+        The CSV or the plot cannot be written.
+    """
     hashes = {j["hash"] for j in jobs}
     figures = next((s.figures for s in specs if s.figures), None)
     records = [batch.slim_record(r, figures) for r in batch.iter_records(results_path) if r.get("hash") in hashes]
@@ -151,7 +209,19 @@ MAX_THRESHOLD_LINES = 10
 
 def report_threshold(records, rows, keys, key, out):
     """The smallest value of ``key`` at which every job succeeds, per setting of the other keys; for a
-    random sample (one job per setting) the success rate in bins of ``key`` instead."""
+    random sample (one job per setting) the success rate in bins of ``key`` instead.
+
+    Parameters
+    ----------
+    records : list of dict
+        Slim records of the batch.
+    rows : list of dict
+        Rows of ``summarize``.
+    keys : list of str
+    key : str
+        The threshold key.
+    out : text file
+    """
     found = batch.thresholds(rows, keys, key)
     if len(found) > 1 and all(t["values"] == 1 for t in found):
         ok = [r["params"][key] for r in records if batch.record_success(r) and key in r.get("params", {})]
