@@ -98,7 +98,8 @@ def dask_run_jobs(jobs, timeout=None):
     home = helpers_of(get_worker().address)
     helper = home.borrow()
     try:
-        return list(helper.run_jobs(one_by_one(jobs), timeout, stop=home.stop))
+        # the whole chunk in the helper's input: it goes from job to job without waiting for this thread
+        return list(helper.run_jobs(one_by_one(jobs), timeout, depth=max(1, len(jobs)), stop=home.stop))
     finally:
         home.give_back(helper)
 

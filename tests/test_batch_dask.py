@@ -1,0 +1,110 @@
+"""The Dask back-end's local cluster of worker threads: each worker keeps helpers of its own, they end
+with the cluster, the workers are warmed once per client, and no job of a chunk goes unrecorded."""
+import json
+import os
+from pathlib import Path
+
+import psutil
+import pytest
+from conftest import PEG
+
+from kdh_kb import batch
+from kdh_kb.batch import dask_backend
+
+TESTS = Path(__file__).resolve().parent
+
+
+@pytest.fixture(autouse=True)
+def kinds_importable(monkeypatch):
+    """The helper processes import the test kinds through PYTHONPATH."""
+    monkeypatch.setenv("PYTHONPATH", os.pathsep.join([str(TESTS), os.environ.get("PYTHONPATH", "")]))
+    monkeypatch.syspath_prepend(str(TESTS))
+
+
+def job(mu, kind="test_batch_kinds:sleepy_document", options=None):
+    data = batch.set_key(batch.read_yaml(PEG)[1], ["contacts", "*", "mu_t"], mu)
+    options = {"seconds": 0.0} if options is None else options
+    return {"kind": kind, "options": options, "data": data, "path": str(PEG), "params": {"mu": mu},
+            "source": "t", "index": 0, "hash": batch.job_hash(kind, options, data)}
+
+
+def helper_pids():
+    return {p.pid for p in psutil.Process().children(recursive=True)
+            if "kdh_kb.batch.worker" in " ".join(p.cmdline())}
+
+
+def test_thread_workers_keep_their_own_helpers_which_end_with_the_cluster(monkeypatch):
+    before = helper_pids()
+    runs = []
+    client, cluster = batch.dask_client(local=2, threads=True)
+    try:
+        workers = client.scheduler_info()["workers"]
+        assert all(w["nthreads"] == 1 for w in workers.values()) and len(workers) == 2
+        assert all(addr.startswith("inproc://") for addr in workers)        # threads of this process
+        real_run = client.run
+        monkeypatch.setattr(client, "run", lambda *a, **k: runs.append(a[0].__name__) or real_run(*a, **k))
+        jobs = [job(round(0.1 + 0.02 * i, 2)) for i in range(16)]
+        parts = list(batch.run_dask(jobs, client))
+        again = list(batch.run_dask(jobs[:4], client))
+        homes = {addr: dask_backend.helpers_of(addr) for addr in workers}
+        pids = {addr: [h.pid for h in home.started] for addr, home in homes.items()}
+        assert all(len(p) == 1 for p in pids.values()), pids           # one helper per worker thread
+        assert len({p[0] for p in pids.values()}) == 2                  # and not shared between workers
+        assert {p[0] for p in pids.values()} <= helper_pids() - before
+    finally:
+        client.close()
+        cluster.close()
+    assert sorted(p["hash"] for p in parts) == sorted(j["hash"] for j in jobs)
+    assert all(p["status"] == "ok" for p in parts + again)
+    assert {int(p["worker"].rsplit(":", 1)[1]) for p in parts} <= {p[0] for p in pids.values()}
+    assert runs == ["dask_warm"]                        # the second batch on the same workers: no warm-up
+    assert helper_pids() - before == set()              # ended with their workers
+    assert all(addr not in dask_backend._HELPERS for addr in workers)
+
+
+class FakeFuture:
+    def __init__(self, result=None, error=None):
+        self._result, self._error = result, error
+
+    def result(self):
+        if self._error is not None:
+            raise self._error
+        return self._result
+
+
+def test_every_job_of_a_chunk_gets_a_record_whatever_dask_returns():
+    chunk = [job(0.2), job(0.3), job(0.4)]
+    done = {"hash": chunk[0]["hash"], "status": "ok", "time": 0.1, "error": None, "result_json": "{}"}
+    parts = dask_backend.chunk_parts(FakeFuture([done]), chunk)     # the worker closed under the chunk
+    assert [p["hash"] for p in parts] == [j["hash"] for j in chunk]
+    assert parts[0] is done
+    assert all(p["status"] == "error" and "worker closed" in p["error"] for p in parts[1:])
+    lost = dask_backend.chunk_parts(FakeFuture(error=RuntimeError("KilledWorker: gone")), chunk)
+    assert [p["hash"] for p in lost] == [j["hash"] for j in chunk]
+    assert all(p["error"] == "Dask could not run the job: RuntimeError: KilledWorker: gone" for p in lost)
+
+
+def test_a_chunk_runs_in_the_helper_back_to_back(monkeypatch):
+    """The whole chunk waits in the helper's input (a job never waits for the relaying thread), and the
+    answers keep the chunk's order, a time limit and a death in the middle included."""
+    depths = []
+    real = batch.WorkerProcess.run_jobs
+    monkeypatch.setattr(batch.WorkerProcess, "run_jobs",
+                        lambda self, take, timeout=None, depth=2, stop=None: depths.append(depth)
+                        or real(self, take, timeout, depth, stop))
+    jobs = [job(0.2, "test_batch_kinds:mixed_document", {}), job(0.9, "test_batch_kinds:mixed_document", {}),
+            job(0.3, "test_batch_kinds:mixed_document", {})]
+
+    class Worker:
+        address = "test-worker"
+
+    monkeypatch.setattr("distributed.get_worker", lambda: Worker)
+    try:
+        parts = dask_backend.dask_run_jobs(jobs)
+    finally:
+        dask_backend.close_helpers("test-worker")
+    assert depths == [3]
+    assert [p["hash"] for p in parts] == [j["hash"] for j in jobs]
+    assert [p["status"] for p in parts] == ["ok", "error", "ok"]
+    assert "worker process died (exit code 3)" in parts[1]["error"]
+    assert json.loads(parts[2]["result_json"])["contacts"][0]["mu_t"] == 0.3
