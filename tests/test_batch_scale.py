@@ -84,8 +84,10 @@ def test_chunk_sizes():
     assert backends.chunk_size(None, 200, 2) == 1                       # nothing measured yet
     assert backends.chunk_size(0.08, 200, 2) == 6                       # 0.5 s of 80 ms jobs
     assert backends.chunk_size(0.001, 1000, 2) == backends.MAX_CHUNK
-    assert backends.chunk_size(0.001, 10, 2) == 2                       # the tail spreads over both threads
-    assert backends.chunk_size(0.001, 3, 2) == 1
+    assert backends.chunk_size(0.01, 40, 2) == 10                       # the tail spreads over both threads
+    assert backends.chunk_size(0.01, 6, 2) == 2                         # in chunks of 20 ms of work at least
+    assert backends.chunk_size(0.001, 10, 2) == 10                      # 10 ms: one task costs less than two
+    assert backends.chunk_size(0.001, 3, 2) == 3
     assert backends.chunk_size(10.0, 200, 2) == 1
 
 

@@ -13,6 +13,9 @@ from kdh_kb.batch.worker import WorkerProcess, one_by_one
 DASK_DROP_ENV = ("MALLOC_TRIM_THRESHOLD_",)    # see WORKER_ENVIRON below
 CHUNK_SECONDS = 0.5         # a chunk's work: Dask's few ms per task become a small share of it
 MAX_CHUNK = 32              # jobs; also what a lost Dask worker takes with it
+# the least work a chunk carries: a task costs the batch process 2-3 ms of CPU (scheduler, client, worker
+# threads; measured on a local cluster of threads under load), so the tail is not cut into one-job chunks
+MIN_CHUNK_SECONDS = 0.02
 
 
 class WorkerHelpers:
@@ -134,7 +137,8 @@ def dask_warm(kinds, dask_worker=None):
 
 def chunk_size(job_seconds, remaining, threads):
     """Jobs per Dask task: about CHUNK_SECONDS of work, at most MAX_CHUNK, and small enough that the
-    last ``remaining`` jobs still spread over every thread (two chunks each).
+    last ``remaining`` jobs still spread over every thread (two chunks each) -- but never less than
+    MIN_CHUNK_SECONDS of work while that many jobs remain.
 
     Parameters
     ----------
@@ -152,8 +156,10 @@ def chunk_size(job_seconds, remaining, threads):
     """
     if job_seconds is None:
         return 1
-    size = int(CHUNK_SECONDS / max(job_seconds, 1e-6))
-    return max(1, min(size, MAX_CHUNK, remaining // (2 * max(threads, 1))))
+    per_job = max(job_seconds, 1e-6)
+    size = min(int(CHUNK_SECONDS / per_job), MAX_CHUNK, remaining // (2 * max(threads, 1)))
+    least = min(int(MIN_CHUNK_SECONDS / per_job), MAX_CHUNK, remaining)
+    return max(1, size, least)
 
 
 _WARMED = weakref.WeakKeyDictionary()      # client -> (worker addresses, kinds) its workers were told to import
