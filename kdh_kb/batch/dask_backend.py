@@ -430,8 +430,8 @@ def close_helpers(address):
 
 
 # What a local cluster's servers do besides the work, for the dashboard only: a stack sample of every worker
-# thread each 10 ms, psutil figures each 500 ms, an event-loop watch each 20 ms.  Together with the memory
-# monitor they cost an idle 2-worker cluster 6.6 % of a core; 1.6 % with these (measured).
+# thread each 10 ms, psutil figures each 500 ms, an event-loop watch each 20 ms.  An idle 2-worker cluster of
+# processes took 5.1-6.6 % of a core with Dask's defaults, 2.2 % with these (measured).
 QUIET_CLUSTER = {"distributed.worker.profile.enabled": False, "distributed.admin.system-monitor.interval": "2s",
                  "distributed.admin.tick.interval": "500ms"}
 
