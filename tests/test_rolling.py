@@ -4,8 +4,9 @@ simple IK method, and the torque chain of 4.2."""
 import numpy as np
 import pytest
 
+from kdh_kb.math.planar_surfaces import BoxFace
 from kdh_kb.math.screw import ScrewTrajectory
-from kdh_kb.math.surfaces import BoxFace, Cylinder, Sphere
+from kdh_kb.math.surfaces import Cylinder, Sphere
 from kdh_kb.models.grasp import Contact, Grasp
 from kdh_kb.models.kdh import kdh_finger, kdh_hand
 from kdh_kb.models.kinematics import Hand
@@ -14,8 +15,8 @@ from kdh_kb.motion.rolling import (
     contact_angle_rotation,
     integrate,
     rk4_step,
-    torque_matrix_paper,
 )
+from kdh_kb.motion.rolling_math import torque_matrix_paper
 
 RHO = 10.0
 Q0 = np.array([0.0, 0.388, -1.497])      # a KDH finger pose of the peg grasp
@@ -323,8 +324,8 @@ def test_tip_contact_off_the_half_sphere_is_detected():
 def test_fast_paths_equal_the_foundation_and_each_other():
     """kinematics = Finger.forward_hand / jacobian, the assembled rate =
     the left inverse of rolling_matrices, and the stacked RollingHand = finger by finger."""
-    from kdh_kb.motion.rolling import left_inverse_solve
     from kdh_kb.motion.rolling_hand import RollingHand
+    from kdh_kb.motion.rolling_math import left_inverse_solve
 
     rng = np.random.default_rng(7)
     hand = kdh_hand()
@@ -366,7 +367,7 @@ def test_stacked_contact_states_equal_the_finger_by_finger_ones():
 
 
 @pytest.mark.parametrize("surf", [Cylinder(12.5, 120.0), Sphere(30.0), BoxFace((20, 30, 5), "-x"),
-                                  __import__("kdh_kb.math.surfaces", fromlist=["Plane"]).Plane()])
+                                  __import__("kdh_kb.math.planar_surfaces", fromlist=["Plane"]).Plane()])
 def test_stacked_surface_evaluation_equals_the_surface_methods(surf):
     from kdh_kb.motion.rolling_hand import surface_stack
 

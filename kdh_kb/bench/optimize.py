@@ -27,7 +27,18 @@ from kdh_kb.resources import find_task
 
 
 def peg_stream(task, steps=40):
-    """Grasps of the peg displaced through its tolerance box (x in [-5, 5] mm, phi_y in [-7, 7] deg)."""
+    """Grasps of the task's object displaced through the peg's tolerance box (x in [-5, 5] mm, phi_y in
+    [-7, 7] deg), the contacts carried with the object.
+
+    Parameters
+    ----------
+    task : Task, whose grasp is moved
+    steps : int, how many grasps, evenly along the box's diagonal
+
+    Returns
+    -------
+    list of models.grasp.Grasp
+    """
     from kdh_kb.math.rigid import rot_y
     from kdh_kb.models.grasp import Grasp
 
@@ -39,9 +50,21 @@ def peg_stream(task, steps=40):
     return out
 
 
-def interleaved_best(fns, rounds=25, min_time=0.004):
+def interleaved_best(fns, rounds=25, min_time=0.001):
     """Best per-call time of each function, the functions timed in turn within every round (so a burst of
-    load on the shared machine hits them alike): dict name -> seconds."""
+    load on the shared machine hits them alike), in the one order and then in the other (so what a
+    function leaves in the caches weighs on its neighbours alike).
+
+    Parameters
+    ----------
+    fns : dict name -> callable without arguments
+    rounds : int, how many rounds (each figure is the best round)
+    min_time : float, seconds: each function's calls per round double until they take this long
+
+    Returns
+    -------
+    dict name -> seconds per call
+    """
     number = {}
     for name, fn in fns.items():
         n, t = 1, 0.0
@@ -53,8 +76,10 @@ def interleaved_best(fns, rounds=25, min_time=0.004):
             t = time.perf_counter() - t0
         number[name] = n
     best = dict.fromkeys(fns, np.inf)
-    for _ in range(rounds):
-        for name, fn in fns.items():
+    names = list(fns)
+    for k in range(rounds):
+        for name in names if k % 2 else names[::-1]:      # each follows the same neighbours both ways round
+            fn = fns[name]
             t0 = time.perf_counter()
             for _ in range(number[name]):
                 fn()
@@ -63,7 +88,20 @@ def interleaved_best(fns, rounds=25, min_time=0.004):
 
 
 def stream_steps(task, grasps, lexicographic):
-    """Step functions over the changing grasps: the stream, the bare active-set solve, HiGHS warm."""
+    """Step functions over the changing grasps: the stream, the bare active-set solve, HiGHS warm.
+
+    Parameters
+    ----------
+    task : Task, the force area's vertices are the wrenches
+    grasps : list of models.grasp.Grasp of the task's structure, gone through in turn
+    lexicographic : bool, the lexicographic point (True) or the first stage's vertex
+
+    Returns
+    -------
+    (dict name -> step function ("stream", "bare", "highs", "words": the stream's answer read in words),
+    the stream)
+        every active set and basis seen once before
+    """
     from kdh_kb.optimization.lexicographic import MarginSolver
     from kdh_kb.optimization.stream import MarginStream
 
@@ -77,8 +115,9 @@ def stream_steps(task, grasps, lexicographic):
         return bare.solve(problem["A"], b, s)
 
     steps = {}
+    words = MarginStream(task.grasp, lexicographic=lexicographic)
     for name, solve in (("stream", lambda g: stream.solve(g, W)), ("bare", bare_solve),
-                        ("highs", lambda g: highs.solve(g, W))):
+                        ("highs", lambda g: highs.solve(g, W)), ("words", lambda g: words.solve(g, W).message)):
         for g in grasps:
             solve(g)                                    # every active set and basis seen once
         state = {"i": 0}
@@ -90,39 +129,44 @@ def stream_steps(task, grasps, lexicographic):
     return steps, stream
 
 
-@bench_case("optimize")
-def bench_optimize(quick=False):
-    """Margin LP on the peg: MarginStream over changing grasps vs the bare active-set solve vs HiGHS warm."""
-    from scipy.optimize import linprog
+def stream_times(task, quick):
+    """The stream, the bare active-set solve, the stream read in words and HiGHS, timed over the peg's moves.
 
-    from kdh_kb.io.taskfile import load_task
-    from kdh_kb.optimization.constraints import constraint_system, lambda_system, robust_rhs, row_scales
-    from kdh_kb.optimization.optimize import optimize
+    Parameters
+    ----------
+    task : Task, the peg
+    quick : bool, 10 grasps and 40 rounds instead of 40 and 200
 
-    task = load_task(find_task("peg_in_hole"))
-    g, W = task.grasp, task.force_area.vertices
-    cs = constraint_system(g)
-    A, B = lambda_system(g, W, cs)
-    b, _ = robust_rhs(B)
-    s = row_scales(A, b)
+    Returns
+    -------
+    (dict name -> seconds per call ("lex stream", "vertex bare", ...), the lexicographic stream)
+    """
     grasps = peg_stream(task, 10 if quick else 40)
     lex, stream = stream_steps(task, grasps, True)
     vertex, _ = stream_steps(task, grasps, False)
-    c = np.zeros(A.shape[1] + 1)
-    c[-1] = -1.0
-    A_ub, b_ub = -np.hstack([A, -s[:, None]]), -b
-    K = len(W)
-    A_stack, b_stack = -np.hstack([np.tile(A, (K, 1)), -np.tile(s, K)[:, None]]), -B.ravel()
+    vertex.pop("words")
+    # many short rounds: on a shared machine a round of about 1 ms is often not preempted, so the best
+    # round of each is its unloaded time.  HiGHS's re-solves are timed apart: a millisecond of simplex
+    # sweeps the caches of whatever is timed after it
+    highs = {f"{kind} highs": steps.pop("highs") for kind, steps in (("lex", lex), ("vertex", vertex))}
     t = interleaved_best({**{f"lex {k}": f for k, f in lex.items()}, **{f"vertex {k}": f for k, f in vertex.items()}},
-                         rounds=8 if quick else 40)
-    hits = 100.0 * stream.warm_hits / stream.solves
-    stream.solve(g, W)
-    agree = abs(-linprog(c, A_ub=A_ub, b_ub=b_ub, bounds=(None, None), method="highs").fun - stream.solve(g, W).value)
-    repeat = 2 if quick else 5
-    t_single = best_time(lambda: optimize(g, W), repeat)
-    t_plain = best_time(lambda: linprog(c, A_ub=A_ub, b_ub=b_ub, bounds=(None, None), method="highs"), repeat)
-    t_stacked = best_time(lambda: linprog(c, A_ub=A_stack, b_ub=b_stack, bounds=(None, None), method="highs"),
-                          repeat)
+                         rounds=40 if quick else 200)
+    t.update(interleaved_best(highs, rounds=8 if quick else 20))
+    return t, stream
+
+
+def stream_rows(t):
+    """The stream's rows of the bench: against the bare active-set solve and a real warm HiGHS re-solve.
+
+    Parameters
+    ----------
+    t : dict name -> seconds per call (``interleaved_best`` of ``stream_steps``' functions, "lex " and
+        "vertex " names; "lex words": the stream with its binding rows and message read)
+
+    Returns
+    -------
+    list of dicts, the bench's rows
+    """
     rows = []
     for kind, words in (("lex", "lexicographic point"), ("vertex", "first stage only")):
         ts, tb, th = t[f"{kind} stream"], t[f"{kind} bare"], t[f"{kind} highs"]
@@ -136,6 +180,52 @@ def bench_optimize(quick=False):
                      f"else the same)", "value": ts * 1e6, "unit": "us", "baseline": th * 1e6,
              "baseline_what": "MarginStream(warm=False)", "ratio": th / ts},
         ]
+    rows.append({"what": "lexicographic point: MarginStream.solve with its binding rows and message read (a caller "
+                         "that prints every step; vs the bare active-set solve)", "value": t["lex words"] * 1e6,
+                 "unit": "us", "baseline": t["lex bare"] * 1e6, "baseline_what": "bare active-set solve",
+                 "ratio": t["lex words"] / t["lex bare"]})
+    return rows
+
+
+@bench_case("optimize")
+def bench_optimize(quick=False):
+    """Margin LP on the peg: MarginStream over changing grasps vs the bare active-set solve vs HiGHS warm.
+
+    Parameters
+    ----------
+    quick : bool, 10 grasps and 8 rounds instead of 40 and 40
+
+    Returns
+    -------
+    list of dicts, a row per figure (value, unit; a baseline and ratio where one is compared)
+    """
+    from scipy.optimize import linprog
+
+    from kdh_kb.io.taskfile import load_task
+    from kdh_kb.optimization.constraints import constraint_system, lambda_system, robust_rhs, row_scales
+    from kdh_kb.optimization.optimize import optimize
+
+    task = load_task(find_task("peg_in_hole"))
+    g, W = task.grasp, task.force_area.vertices
+    cs = constraint_system(g)
+    A, B = lambda_system(g, W, cs)
+    b, _ = robust_rhs(B)
+    s = row_scales(A, b)
+    t, stream = stream_times(task, quick)
+    c = np.zeros(A.shape[1] + 1)
+    c[-1] = -1.0
+    A_ub, b_ub = -np.hstack([A, -s[:, None]]), -b
+    K = len(W)
+    A_stack, b_stack = -np.hstack([np.tile(A, (K, 1)), -np.tile(s, K)[:, None]]), -B.ravel()
+    hits = 100.0 * stream.warm_hits / stream.solves
+    stream.solve(g, W)
+    agree = abs(-linprog(c, A_ub=A_ub, b_ub=b_ub, bounds=(None, None), method="highs").fun - stream.solve(g, W).value)
+    repeat = 2 if quick else 5
+    t_single = best_time(lambda: optimize(g, W), repeat)
+    t_plain = best_time(lambda: linprog(c, A_ub=A_ub, b_ub=b_ub, bounds=(None, None), method="highs"), repeat)
+    t_stacked = best_time(lambda: linprog(c, A_ub=A_stack, b_ub=b_stack, bounds=(None, None), method="highs"),
+                          repeat)
+    rows = stream_rows(t)
     rows += [
         {"what": "steps of the stream solved without HiGHS (certified warm active sets)", "value": hits, "unit": "%"},
         {"what": "MarginStream.solve (vs plain linprog on the same LP; target >= 10x)", "value": t["lex stream"] * 1e6,
@@ -155,7 +245,18 @@ def bench_optimize(quick=False):
 def random_max_min_gap(problems, starts_each, seed=1):
     """Hooke-Jeeves against the LP on seeded random max-min problems (14 rows, 3 unknowns, geometric
     distance), where the kinks of d(lambda) are not aligned with the coordinate axes as they often are on
-    the peg: the share of starts that end more than 1e-3 below the LP optimum."""
+    the peg: the share of starts that end more than 1e-3 below the LP optimum.
+
+    Parameters
+    ----------
+    problems : int, how many problems at least (infeasible or unbounded ones are drawn again)
+    starts_each : int, random starts per problem
+    seed : int
+
+    Returns
+    -------
+    dict, a bench row (percent of starts)
+    """
     from kdh_kb.optimization.constraints import margin_function
     from kdh_kb.optimization.hooke_jeeves import hooke_jeeves
     from kdh_kb.optimization.lp import margin_lp
@@ -180,7 +281,17 @@ def random_max_min_gap(problems, starts_each, seed=1):
 def remedies_gap(problems, seed=2):
     """The kink-stall remedies on seeded random max-min problems (14 rows, 3 unknowns, start at 0, step and
     tolerance from the active scale as optimize() sets them): stall rate (gap > 1e-6 R), median and worst
-    gap relative to the LP optimum, for the plain 1961 search, random-direction restarts and the exact polish."""
+    gap relative to the LP optimum, for the plain 1961 search, random-direction restarts and the exact polish.
+
+    Parameters
+    ----------
+    problems : int, how many problems (only those with an optimum are kept)
+    seed : int
+
+    Returns
+    -------
+    list of dicts, a bench row per remedy
+    """
     from kdh_kb.optimization.direct_search import GAP_RTOL, search
     from kdh_kb.optimization.lp import margin_lp
 

@@ -46,6 +46,7 @@ from kdh_kb.io.yaml_lines import (  # noqa: F401  (read_source and the YAML help
     read_source,
 )
 from kdh_kb.math import surfaces
+from kdh_kb.math.planar_surfaces import BoxFace
 from kdh_kb.math.rigid import frame_from_normal, rotation_between
 from kdh_kb.models.grasp import Contact, Grasp
 from kdh_kb.motion.moves import Move
@@ -192,13 +193,15 @@ def load_task_text(text, path=None):
     return build_task(data, Path(path) if path else None, lines)
 
 
-def build_task(data, path=None, lines=None):
-    """Build a Task from already-parsed data (batch sweeps use this on modified copies)."""
+def build_task(data, path=None, lines=None, checked=False):
+    """Build a Task from already-parsed data (batch sweeps use this on modified copies); ``checked``:
+    ``data`` has passed ``validate`` already (the batch helpers check each section once by content)."""
     path = Path(path) if path else None
     lines = lines or {}
     source = str(path) if path else "<task>"
     ctx = _Ctx(source, lines)
-    validate(data, source, lines)
+    if not checked:
+        validate(data, source, lines)
     check_workload(data, ctx)
     units = units_section(data.get("units"))
     ang = units.per_angle
@@ -388,9 +391,9 @@ def _object_surfaces(obj, ctx):
     if shape == "cylinder":
         R, L = _need(obj, "radius", shape, ctx), _need(obj, "length", shape, ctx)
         return {"side": surfaces.Cylinder(R, L),
-                "top": surfaces.BoxFace((R, R, L / 2), "+z"), "bottom": surfaces.BoxFace((R, R, L / 2), "-z")}
+                "top": BoxFace((R, R, L / 2), "+z"), "bottom": BoxFace((R, R, L / 2), "-z")}
     size = np.asarray(_need(obj, "size", shape, ctx), float) / 2
-    return {face: surfaces.BoxFace(tuple(size), face) for face in ("+x", "-x", "+y", "-y", "+z", "-z")}
+    return {face: BoxFace(tuple(size), face) for face in ("+x", "-x", "+y", "-y", "+z", "-z")}
 
 
 def _object_scale(obj):
