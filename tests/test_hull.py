@@ -5,7 +5,15 @@ import numpy as np
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from kdh_kb.math.hull import extreme_indices, extreme_rows, in_hull, l1_distance_to_hull, strict_maximisers
+import kdh_kb.math.hull as hull
+from kdh_kb.math.hull import (
+    certified_vertices,
+    extreme_indices,
+    extreme_rows,
+    in_hull,
+    l1_distance_to_hull,
+    strict_maximisers,
+)
 
 
 def per_row_lp(V, rtol=1e-9):
@@ -109,3 +117,81 @@ def test_lattice_clouds_agree_with_the_per_row_lp(d, n, seed):
     U = V[np.sort(np.unique(V, axis=0, return_index=True)[1])]
     expected = per_row_lp(U)
     assert sorted(map(tuple, V[idx])) == sorted(map(tuple, expected))
+
+
+def qhull_path(monkeypatch, V):
+    """extreme_indices(V) with the certificate switched off: qhull's candidates and the LP, as the reference."""
+    with monkeypatch.context() as m:
+        m.setattr(hull, "WHITENED_MAX", 0)
+        return extreme_indices(V)
+
+
+def no_qhull(monkeypatch):
+    import scipy.spatial
+
+    def fails(*args, **kwargs):
+        raise AssertionError("qhull was called")
+
+    monkeypatch.setattr(scipy.spatial, "ConvexHull", fails)
+
+
+@settings(max_examples=25, deadline=None)
+@given(st.integers(2, 6), st.integers(0, 3), st.integers(0, 2**31 - 1))
+def test_every_corner_of_a_parallelotope_is_certified_without_qhull(k, extra, seed):
+    """The corners c + M s (s in {-1, 1}^k, M random and full rank, embedded in k + extra columns of mixed
+    scales) are all certified and the centre is not; with repeats and the centre they are exactly the
+    extreme indices."""
+    rng = np.random.default_rng(seed)
+    signs = np.array(np.meshgrid(*[[-1.0, 1.0]] * k)).reshape(k, -1).T
+    M = rng.normal(size=(k, k)) + 2 * np.eye(k)
+    E = rng.normal(size=(k, k + extra)) * 10.0 ** rng.integers(-2, 4, size=k + extra)
+    corners = (rng.normal(size=k) + signs @ M.T) @ E
+    assert certified_vertices(corners @ np.linalg.pinv(E)).all()
+    centred = np.vstack([corners, corners.mean(axis=0, keepdims=True)])
+    sure = certified_vertices(centred @ np.linalg.pinv(E))
+    assert sure[:-1].all() and not sure[-1]
+    V = np.vstack([corners, corners[:3], centred[-1:]])
+    assert extreme_indices(corners).tolist() == list(range(len(corners)))
+    assert extreme_indices(V).tolist() == list(range(len(corners)))
+
+
+def test_a_certified_vertex_is_extreme_by_the_per_row_lp():
+    """certified_vertices claims only rows that the exact LP, against all the other rows, calls extreme."""
+    rng = np.random.default_rng(5)
+    for Y in (rng.normal(size=(40, 3)), rng.uniform(size=(30, 4)), rng.integers(0, 3, size=(25, 2)) * 1.0):
+        Y = np.unique(Y, axis=0)
+        sure = certified_vertices(Y)
+        assert 0 < sure.sum() < len(Y)
+        for k in range(len(Y)):
+            inside = l1_distance_to_hull(np.delete(Y, k, axis=0), Y[k]) <= 1e-9
+            assert not (sure[k] and inside), k
+
+
+def test_the_bundled_tasks_mapped_force_areas_need_no_qhull_and_keep_qhulls_answer(monkeypatch):
+    """The planner's vertices (G* of every bundled task's force area): the same extreme groups as qhull's
+    path, found without qhull."""
+    from kdh_kb.io.taskfile import load_task
+    from kdh_kb.math.hull import extreme_groups
+    from kdh_kb.resources import bundled_tasks, find_task
+
+    seen = 0
+    for name, about in bundled_tasks().items():
+        if about.startswith("[sweep spec"):
+            continue
+        task = load_task(find_task(name))
+        F = task.grasp.manipulation_force(task.force_area.vertices)
+        expected = qhull_path(monkeypatch, F)
+        with monkeypatch.context() as m:
+            no_qhull(m)
+            keep, weights, index = extreme_groups(F)
+        assert keep.tolist() == expected.tolist(), name
+        assert weights.sum() == len(F) and np.all(index >= 0), name
+        seen += 1
+    assert seen >= 10
+
+
+def test_clouds_the_certificate_cannot_settle_go_to_qhull_with_the_same_answer(monkeypatch):
+    """A cube with points on its faces: some rows are not certified, and the answer is qhull's path's."""
+    corners, V = cube_with_points_on_its_faces(3)
+    assert not certified_vertices(V - V.mean(axis=0)).all()
+    assert extreme_indices(V).tolist() == qhull_path(monkeypatch, V).tolist()

@@ -92,4 +92,6 @@ def test_the_peg_plan_loads_only_the_libraries_a_plan_uses():
     unused = ("matplotlib", "mujoco", "trimesh", "dask", "distributed", "clarabel", "plotly", "yourdfpy", "tqdm")
     assert loaded.isdisjoint(unused), sorted(loaded & set(unused))
     assert loaded.isdisjoint(set(COMMAND_MODULES) - {"kdh_kb.cli.plan"})
-    assert {"clips", "highspy", "jsonschema", "yaml"} <= loaded       # what it does use
+    assert {"clips", "highspy", "yaml"} <= loaded                     # what it does use
+    # the extreme points without qhull, the task file's schema by the fast check
+    assert loaded.isdisjoint({"scipy.spatial", "jsonschema"}), sorted(loaded & {"scipy.spatial", "jsonschema"})

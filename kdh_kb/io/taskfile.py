@@ -19,6 +19,7 @@ from kdh_kb.io.hands import described_hand, inline_hand, is_described, rotation_
 from kdh_kb.io.meshes import mesh_object_surfaces, resolve_mesh_path
 from kdh_kb.io.motions import read_moves, rolling_contacts
 from kdh_kb.io.schema import TASK_SCHEMA
+from kdh_kb.io.schema_check import Unsupported, conforms
 from kdh_kb.io.sections import (
     ContactSection,
     Fingertip,
@@ -52,6 +53,25 @@ from kdh_kb.motion.moves import Move
 from kdh_kb.motion.rolling import RollingContact
 
 ON_SURFACE_RTOL = 1e-3   # a contact point may lie this far (relative to the object size) off its surface
+
+
+def task_conforms(data):
+    """Does parsed task-file data conform to the task-file schema, by the fast check (``io/schema_check.py``)?
+
+    Parameters
+    ----------
+    data : dict
+        The parsed file.
+
+    Returns
+    -------
+    bool
+        False also where the fast check cannot answer (a keyword it does not read): jsonschema then decides.
+    """
+    try:
+        return conforms(TASK_SCHEMA, data)
+    except Unsupported:
+        return False
 
 
 @cache
@@ -127,8 +147,10 @@ def validate(data, source, lines, validator=None, explain=None):
 
     ``validator`` and ``explain`` default to the task-file schema and its messages (sweep specs pass theirs).
     """
-    validator, explain = validator or task_validator(), explain or _explain
     check_numbers(data, source, lines)
+    if validator is None and task_conforms(data):
+        return                                         # no breach, no message: jsonschema is not needed
+    validator, explain = validator or task_validator(), explain or _explain
     errors = sorted(validator.iter_errors(data), key=lambda e: (list(map(str, e.absolute_path)), e.message))
     if not errors:
         return

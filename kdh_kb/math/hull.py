@@ -1,7 +1,10 @@
 """Convex hulls of point sets in any dimension: distinct rows, extreme rows, membership.
 
 One extreme-point method for the whole package (task files' ``keep: extreme``, the force simulator's wrench
-cloud, the planner's and the optimiser's vertices): qhull proposes candidates in the points' own affine
+cloud, the planner's and the optimiser's vertices).  First, without qhull: every row is tried as the strict
+maximiser of its whitened direction (``whitened_directions``), which certifies every corner of a
+parallelotope, the shape of a box force area mapped by G*; when every row is certified the answer is all
+rows.  Otherwise qhull proposes candidates in the points' own affine
 subspace, with every column scaled to unit size (forces in mN and moments in mN*mm differ by orders of
 magnitude); a candidate that is the strict maximiser of a linear function (the sum of its facets' normals) is
 extreme at once, and an exact LP keeps only those of the others that are not convex combinations of the other
@@ -15,6 +18,7 @@ import numpy as np
 
 FLAT_RTOL = 1e-9       # relative singular value below which a direction of the point set is flat
 EXTREME_RTOL = 1e-9    # a row is extreme when its L1 distance to the hull of the others exceeds this (unit columns)
+WHITENED_MAX = 2048    # rows up to which every row is first tried as the strict maximiser of its whitened direction
 
 
 def unique_row_indices(V, decimals=12):
@@ -66,6 +70,61 @@ def affine_basis(W, rtol=FLAT_RTOL):
     scale = max(1.0, np.abs(W).max())
     k = int(np.sum(s > rtol * scale * np.sqrt(len(W))))
     return c, Q[:, order[:k]].T
+
+
+def whitened_directions(Y):
+    """One direction per row: ``d_i = S^-1 (y_i - c)``, c the mean row and S the scatter matrix
+    ``(Y - c)^T (Y - c)``.
+
+    In whitened coordinates ``z = S^(-1/2) (y - c)`` the height of row j along ``d_i`` is ``z_i . z_j``, so
+    row i is the strict maximiser of its own direction whenever ``|z_i|`` exceeds its projection on every
+    other ``z_j``.  That is always so for the vertex set of a parallelotope (the affine image of a cube's
+    corners, whose whitened image is a rotated cube), which is what a box-shaped force area mapped by
+    G* gives; for any point set it is a candidate certificate, to be checked by ``strict_maximisers``.
+
+    Parameters
+    ----------
+    Y : (n, k) array
+        Rows in full-dimensional coordinates (rank k after centring).
+
+    Returns
+    -------
+    D : (n, k) array
+        The direction of each row.
+
+    >>> square = np.array([[0.0, 0.0], [4.0, 0.0], [5.0, 1.0], [1.0, 1.0]])   # a parallelogram
+    >>> bool(strict_maximisers(square, np.arange(4), whitened_directions(square)).all())
+    True
+    """
+    X = Y - Y.mean(axis=0)
+    return np.linalg.solve(X.T @ X, X.T).T
+
+
+def certified_vertices(Y, rtol=EXTREME_RTOL):
+    """Rows of Y certified as vertices of its hull without qhull or an LP: the strict maximisers (by more
+    than rtol) of their whitened direction or of their direction from the mean row.
+
+    Parameters
+    ----------
+    Y : (n, k) array
+        Rows in full-dimensional coordinates (rank k after centring).
+    rtol : float
+        The margin (Euclidean, in the units of Y) by which a row must lead every other row.
+
+    Returns
+    -------
+    sure : (n,) bool array
+        True where the row is a vertex; False says only that neither direction proves it.
+
+    >>> Y = np.array([[0.0, 0.0], [4.0, 0.0], [5.0, 1.0], [1.0, 1.0], [2.0, 0.5]])
+    >>> certified_vertices(Y).tolist()
+    [True, True, True, True, False]
+    """
+    rows = np.arange(len(Y))
+    sure = strict_maximisers(Y, rows, whitened_directions(Y), rtol)
+    if not sure.all():
+        sure[~sure] = strict_maximisers(Y, rows[~sure], (Y - Y.mean(axis=0))[~sure], rtol)
+    return sure
 
 
 def _column_scaled(V):
@@ -168,6 +227,8 @@ def extreme_indices(V, rtol=EXTREME_RTOL):
         return first
     if len(B) == 1:
         return first[np.unique([int(np.argmin(Y[:, 0])), int(np.argmax(Y[:, 0]))])]
+    if len(Y) <= WHITENED_MAX and certified_vertices(Y, rtol).all():
+        return first                                # every row certified a vertex: no qhull, no LP
     cand, D = _qhull_candidates(Y)
     if D is None:
         D = Y[cand] - Y.mean(axis=0)
