@@ -145,7 +145,21 @@ class _Ctx:
 def validate(data, source, lines, validator=None, explain=None):
     """Schema validation; raises one TaskError listing every breach, each with its line.
 
-    ``validator`` and ``explain`` default to the task-file schema and its messages (sweep specs pass theirs).
+    A task file that conforms by the fast check (``task_conforms``) is not handed to jsonschema at all;
+    every other document is, and its errors make the message.
+
+    Parameters
+    ----------
+    data : dict
+        The parsed document.
+    source : str
+        Its file name, for the messages.
+    lines : dict
+        Key path (tuple) to line number, from ``load_yaml_with_lines``.
+    validator : jsonschema validator, optional
+        Default: the task-file schema's (sweep specs pass theirs).
+    explain : callable, optional
+        ``explain(error) -> str``, the words of one breach; default: the task-file schema's.
     """
     check_numbers(data, source, lines)
     if validator is None and task_conforms(data):
@@ -197,12 +211,35 @@ def _explain(e):
 
 # ------------------------------------------------------------------------------------------------
 def load_task(path):
-    """Read, validate and build a task file.  Raises TaskError for every user mistake."""
+    """Read, validate and build a task file.  Raises TaskError for every user mistake.
+
+    Parameters
+    ----------
+    path : str or Path
+        The task file.
+
+    Returns
+    -------
+    Task
+    """
     path = Path(path)
     return load_task_text(read_source(path), path)
 
 
 def load_task_text(text, path=None):
+    """Validate and build a task from the text of a task file.
+
+    Parameters
+    ----------
+    text : str
+        The YAML text.
+    path : str or Path, optional
+        The file it came from (messages, relative paths); None: ``<string>``.
+
+    Returns
+    -------
+    Task
+    """
     source = str(path) if path else "<string>"
     data, lines = load_yaml_with_lines(text, source)
     if not isinstance(data, dict):

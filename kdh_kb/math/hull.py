@@ -26,11 +26,15 @@ def unique_row_indices(V, decimals=12):
 
     Parameters
     ----------
-    V : array (K, d);  decimals : int
+    V : (K, d) array
+        Rows.
+    decimals : int
+        Rows equal after rounding to this many decimals are one row.
 
     Returns
     -------
-    array (U,) of int
+    idx : (U,) int array
+        Ascending.
 
     >>> unique_row_indices(np.array([[1.0, 2.0], [0.0, 1.0], [1.0, 2.0]])).tolist()
     [0, 1]
@@ -41,6 +45,18 @@ def unique_row_indices(V, decimals=12):
 
 def unique_rows(V, decimals=12):
     """The distinct rows of V (rounded to ``decimals``) in order of first appearance.
+
+    Parameters
+    ----------
+    V : (K, d) array
+        Rows.
+    decimals : int
+        As ``unique_row_indices``.
+
+    Returns
+    -------
+    (U, d) array
+        The first of every set of equal rows, unrounded.
 
     >>> unique_rows(np.array([[1.0, 2.0], [1.0, 2.0], [0.0, 1.0]])).tolist()
     [[1.0, 2.0], [0.0, 1.0]]
@@ -56,6 +72,20 @@ def affine_basis(W, rtol=FLAT_RTOL):
     ``|(W - c) q|`` computed from the rows themselves (the singular value, to the rounding of the rows, not
     of its square), against ``rtol max(1, max|W|) sqrt(n)``.  Only products of the tall matrix, no
     factorisation of it: an SVD of 10000 x 24 rows took a second with contended BLAS threads, this 1 ms.
+
+    Parameters
+    ----------
+    W : (n, d) array
+        Rows.
+    rtol : float
+        Relative tolerance of a flat direction.
+
+    Returns
+    -------
+    c : (d,) array
+        The mean row.
+    B : (k, d) array
+        Orthonormal rows spanning the directions of W about c, the widest first.
 
     >>> c, B = affine_basis(np.array([[0.0, 0.0, 1.0], [2.0, 0.0, 1.0]]))
     >>> c.tolist(), np.abs(B).round(12).tolist()
@@ -158,12 +188,21 @@ def strict_maximisers(Y, cand, D, rtol=EXTREME_RTOL, block=2**21):
 
     Parameters
     ----------
-    Y : array (n, k) rows;  cand : array (c,) of int, rows of Y;  D : array (c, k) one direction per candidate
-    rtol : float;  block : int, the largest number of heights computed at once
+    Y : (n, k) array
+        Rows.
+    cand : (c,) int array
+        The candidate rows of Y.
+    D : (c, k) array
+        One direction per candidate (any length; zero: not certified).
+    rtol : float
+        The lead (Euclidean, in the units of Y) a certified row has over every other row.
+    block : int
+        The largest number of heights computed at once.
 
     Returns
     -------
-    array (c,) of bool
+    (c,) bool array
+        True where the candidate is certified a vertex.
 
     >>> Y = np.array([[0.0, 0.0], [1.0, 0.0], [0.0, 1.0], [0.5, 0.0]])
     >>> strict_maximisers(Y, np.array([1, 3]), np.array([[1.0, 0.0], [0.0, -1.0]])).tolist()
@@ -183,7 +222,20 @@ def strict_maximisers(Y, cand, D, rtol=EXTREME_RTOL, block=2**21):
 
 
 def l1_distance_to_hull(P, x):
-    """min ||x - P^T a||_1 over a >= 0, sum a = 1 (an LP): how far x lies outside the convex hull of the rows of P."""
+    """min ||x - P^T a||_1 over a >= 0, sum a = 1 (an LP): how far x lies outside the convex hull of the rows of P.
+
+    Parameters
+    ----------
+    P : (n, d) array
+        Rows spanning the hull.
+    x : (d,) array
+        The point.
+
+    Returns
+    -------
+    float
+        The L1 distance (0 inside, up to HiGHS's tolerances); inf when the LP is not solved.
+    """
     from scipy.optimize import linprog
 
     n, d = P.shape
@@ -241,6 +293,18 @@ def extreme_indices(V, rtol=EXTREME_RTOL):
 def extreme_rows(V, rtol=EXTREME_RTOL):
     """The distinct rows of V that are not convex combinations of the others, in order (flat sets too).
 
+    Parameters
+    ----------
+    V : (K, d) array
+        Rows, any column scales.
+    rtol : float
+        As ``extreme_indices``.
+
+    Returns
+    -------
+    (E, d) array
+        ``V[extreme_indices(V, rtol)]``.
+
     >>> square = np.array([[0.0, 0.0], [1.0, 0.0], [1.0, 1.0], [0.0, 1.0], [0.5, 0.5], [0.5, 0.0]])
     >>> extreme_rows(square).tolist()
     [[0.0, 0.0], [1.0, 0.0], [1.0, 1.0], [0.0, 1.0]]
@@ -256,11 +320,19 @@ def extreme_groups(V, rtol=EXTREME_RTOL):
 
     Parameters
     ----------
-    V : array (K, d);  rtol : float (as ``extreme_indices``)
+    V : (K, d) array
+        Rows.
+    rtol : float
+        As ``extreme_indices``.
 
     Returns
     -------
-    keep : array (E,) of int;  weights : array (E,);  index : array (K,) of int
+    keep : (E,) int array
+        The kept rows, as ``extreme_indices``.
+    weights : (E,) array
+        How many rows of V equal each kept row.
+    index : (K,) int array
+        The position in ``keep`` of the row each row equals; -1 inside the hull.
 
     >>> keep, weights, index = extreme_groups(np.array([[0.0], [2.0], [1.0], [0.0]]))
     >>> keep.tolist(), weights.tolist(), index.tolist()
@@ -278,6 +350,19 @@ def extreme_groups(V, rtol=EXTREME_RTOL):
 
 def in_hull(V, W, tol=1e-7):
     """For each row of W: is it a convex combination of the rows of V, up to tol (relative, L1)?
+
+    Parameters
+    ----------
+    V : (n, d) array
+        Rows spanning the hull.
+    W : (m, d) array
+        The points to test.
+    tol : float
+        L1 distance allowed, relative to max(1, max|V|).
+
+    Returns
+    -------
+    (m,) bool array
 
     >>> in_hull(np.eye(2), np.array([[0.5, 0.5], [1.0, 1.0]])).tolist()
     [True, False]
