@@ -10,7 +10,8 @@ import pytest
 
 from kdh_kb.io.schema import TASK_SCHEMA
 from kdh_kb.io.schema_check import ANNOTATIONS, KEYWORDS, Unsupported, conforms, json_equal
-from kdh_kb.io.taskfile import load_yaml_with_lines, task_conforms
+from kdh_kb.io.taskfile import load_yaml_with_lines
+from kdh_kb.io.validation import task_conforms
 from kdh_kb.resources import bundled_tasks, find_task
 
 VALIDATOR = jsonschema.Draft202012Validator(TASK_SCHEMA)

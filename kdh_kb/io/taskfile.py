@@ -8,7 +8,6 @@ from __future__ import annotations
 
 import copy
 from dataclasses import dataclass, field
-from functools import cache
 from pathlib import Path
 
 import numpy as np
@@ -18,8 +17,6 @@ from kdh_kb.io import limits
 from kdh_kb.io.hands import described_hand, inline_hand, is_described, rotation_of
 from kdh_kb.io.meshes import mesh_object_surfaces, resolve_mesh_path
 from kdh_kb.io.motions import read_moves, rolling_contacts
-from kdh_kb.io.schema import TASK_SCHEMA
-from kdh_kb.io.schema_check import Unsupported, conforms
 from kdh_kb.io.sections import (
     ContactSection,
     Fingertip,
@@ -38,6 +35,7 @@ from kdh_kb.io.sections import (
     units_section,
 )
 from kdh_kb.io.simulator import SimulatorSection, simulator_section
+from kdh_kb.io.validation import task_validator, validate  # noqa: F401  (imported from here)
 from kdh_kb.io.yaml_lines import (  # noqa: F401  (read_source and the YAML helpers are imported from here)
     TaskLoader,
     check_numbers,
@@ -53,38 +51,6 @@ from kdh_kb.motion.moves import Move
 from kdh_kb.motion.rolling import RollingContact
 
 ON_SURFACE_RTOL = 1e-3   # a contact point may lie this far (relative to the object size) off its surface
-
-
-def task_conforms(data):
-    """Does parsed task-file data conform to the task-file schema, by the fast check (``io/schema_check.py``)?
-
-    Parameters
-    ----------
-    data : dict
-        The parsed file.
-
-    Returns
-    -------
-    bool
-        False also where the fast check cannot answer (a keyword it does not read): jsonschema then decides.
-    """
-    try:
-        return conforms(TASK_SCHEMA, data)
-    except Unsupported:
-        return False
-
-
-@cache
-def task_validator():
-    """The task-file schema's validator, built on first use (jsonschema is imported where it is needed).
-
-    Returns
-    -------
-    jsonschema.Draft202012Validator
-    """
-    import jsonschema
-
-    return jsonschema.Draft202012Validator(TASK_SCHEMA)
 
 
 # ------------------------------------------------------------------------------------------------
@@ -140,73 +106,6 @@ class _Ctx:
 
     def fail(self, message, path=()):
         raise TaskError(message, self.source, key_path_str(path) or None, line_of(self.lines, path))
-
-
-def validate(data, source, lines, validator=None, explain=None):
-    """Schema validation; raises one TaskError listing every breach, each with its line.
-
-    A task file that conforms by the fast check (``task_conforms``) is not handed to jsonschema at all;
-    every other document is, and its errors make the message.
-
-    Parameters
-    ----------
-    data : dict
-        The parsed document.
-    source : str
-        Its file name, for the messages.
-    lines : dict
-        Key path (tuple) to line number, from ``load_yaml_with_lines``.
-    validator : jsonschema validator, optional
-        Default: the task-file schema's (sweep specs pass theirs).
-    explain : callable, optional
-        ``explain(error) -> str``, the words of one breach; default: the task-file schema's.
-    """
-    check_numbers(data, source, lines)
-    if validator is None and task_conforms(data):
-        return                                         # no breach, no message: jsonschema is not needed
-    validator, explain = validator or task_validator(), explain or _explain
-    errors = sorted(validator.iter_errors(data), key=lambda e: (list(map(str, e.absolute_path)), e.message))
-    if not errors:
-        return
-    msgs = []
-    for e in errors[:20]:
-        path = tuple(e.absolute_path)
-        line = line_of(lines, path)
-        where = f"{source}:{line}" if line else str(source)
-        msgs.append(f"{where}: at '{key_path_str(path) or '<top>'}': {explain(e)}")
-    extra = f"\n(and {len(errors) - 20} more)" if len(errors) > 20 else ""
-    first = errors[0]
-    err = TaskError("\n".join(msgs) + extra)
-    err.path, err.key_path = source, key_path_str(tuple(first.absolute_path))
-    err.line = line_of(lines, tuple(first.absolute_path))
-    raise err
-
-
-def _explain(e):
-    from jsonschema.exceptions import best_match
-
-    if e.validator == "additionalProperties":
-        allowed = sorted(e.schema.get("properties", {}))
-        extra = sorted(set(e.instance) - set(allowed), key=str)
-        return f"unknown key(s) {extra}; allowed keys are {allowed}"
-    if e.validator == "oneOf" and all(set(sub) == {"required"} for sub in e.validator_value):
-        keys = [k for sub in e.validator_value for k in sub["required"]]
-        return f"give exactly one of {keys}"
-    if e.validator in ("oneOf", "anyOf") and e.context:
-        # a mapping that has every required key of one branch (hand: {builtin: ...}) meant that branch:
-        # its own errors say what is wrong (an unknown builtin), not the other branches' unknown keys
-        if isinstance(e.instance, dict):
-            meant = {i for i, sub in enumerate(e.validator_value)
-                     if isinstance(sub, dict) and sub.get("required") and set(sub["required"]) <= set(e.instance)}
-            if len(meant) == 1:
-                own = [c for c in e.context if c.relative_schema_path and c.relative_schema_path[0] in meant]
-                if own:
-                    return _explain(best_match(own))
-        # the most specific sub-error is the most helpful: skip branches refused only for their type
-        specific = [c for c in e.context if c.validator not in ("const", "type", "enum")] or list(e.context)
-        best = best_match(specific)
-        return best.message
-    return e.message
 
 
 # ------------------------------------------------------------------------------------------------
