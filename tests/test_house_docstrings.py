@@ -39,7 +39,7 @@ WAITING = {
     "kdh_kb/batch/summary.py": 10,
     "kdh_kb/batch/worker.py": 13,
     "kdh_kb/bench/batch.py": 1,
-    "kdh_kb/bench/forces.py": 2,
+    "kdh_kb/bench/forces.py": 1,
     "kdh_kb/bench/hands.py": 1,
     "kdh_kb/bench/motion.py": 2,
     "kdh_kb/bench/optimize.py": 7,

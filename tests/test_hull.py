@@ -195,3 +195,19 @@ def test_clouds_the_certificate_cannot_settle_go_to_qhull_with_the_same_answer(m
     corners, V = cube_with_points_on_its_faces(3)
     assert not certified_vertices(V - V.mean(axis=0)).all()
     assert extreme_indices(V).tolist() == qhull_path(monkeypatch, V).tolist()
+
+
+@settings(max_examples=15, deadline=None)
+@given(st.integers(2, 3), st.integers(4, 25), st.integers(0, 2**31 - 1))
+def test_elimination_by_lp_keeps_the_same_rows_near_twins_too(d, n, seed):
+    """The forces bench's baseline (each row tested against the rows still kept) agrees with extreme_rows on
+    lattice clouds with near-twin copies of some rows (1.6e-13 apart, distinct at 12 decimals): the same
+    corners, one of each pair of twins."""
+    from kdh_kb.bench.forces import extreme_rows_by_elimination
+
+    rng = np.random.default_rng(seed)
+    V = np.unique(rng.integers(0, 4, size=(n, d)).astype(float), axis=0)
+    V = np.vstack([V, V[:2] + 1.6e-13])
+    A, B = extreme_rows(V), extreme_rows_by_elimination(V)
+    assert len(A) == len(B)                      # the same corners, either twin of a pair
+    assert np.abs(A[:, None, :] - B[None, :, :]).sum(axis=2).min(axis=1).max() < 1e-12
