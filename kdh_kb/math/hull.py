@@ -127,7 +127,10 @@ def whitened_directions(Y):
     True
     """
     X = Y - Y.mean(axis=0)
-    return np.linalg.solve(X.T @ X, X.T).T
+    try:
+        return np.linalg.solve(X.T @ X, X.T).T
+    except np.linalg.LinAlgError:               # singular to the last bit: the plain directions, still checked
+        return X
 
 
 def certified_vertices(Y, rtol=EXTREME_RTOL):
