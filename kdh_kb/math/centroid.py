@@ -48,6 +48,8 @@ def hull_centroid(P):
     if r == 1 or comb(len(Y), r) <= ENUMERATION_MAX:
         tol = FACET_RTOL * float(np.linalg.norm(Y - Y.mean(axis=0), axis=1).max())
         c = solid_volume_centroid(Y, tol)[1]
+        if not np.all(np.isfinite(c)):           # a slab thinner than the tolerance: no volume to weigh by
+            c = qhull_centroid(Y)
     else:
         c = qhull_centroid(Y)
     return origin + c @ Vt[:r]
