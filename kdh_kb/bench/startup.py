@@ -150,6 +150,31 @@ def in_process_plan(repeat):
     return one, default, cpu
 
 
+def schema_checks(repeat):
+    """Best seconds of the peg task file's schema check: the plain-Python yes (``task_conforms``) and
+    jsonschema's full list of errors (empty) on the same parsed data, jsonschema's validator built once.
+
+    Parameters
+    ----------
+    repeat : int
+
+    Returns
+    -------
+    fast, full : float
+        Seconds per check.
+    """
+    from kdh_kb.io.validation import task_conforms, task_validator
+    from kdh_kb.io.yaml_lines import load_yaml_with_lines
+
+    path = find_task("peg_in_hole")
+    data, _ = load_yaml_with_lines(path.read_text(), str(path))
+    validator = task_validator()
+    if not task_conforms(data) or list(validator.iter_errors(data)):
+        raise RuntimeError("the peg task file does not conform to its schema")
+    return (best_time(lambda: task_conforms(data), repeat=repeat),
+            best_time(lambda: list(validator.iter_errors(data)), repeat=repeat))
+
+
 HEAVY = ("scipy.optimize", "scipy.spatial", "scipy.linalg", "scipy.sparse", "jsonschema", "clips", "highspy",
          "clarabel", "matplotlib", "yaml")
 
@@ -204,7 +229,7 @@ def compared(what, value, baseline, baseline_what, unit="ms"):
     what, baseline_what : str
     value, baseline : float
         Seconds.
-    unit : {"ms", "s"}
+    unit : {"us", "ms", "s"}
         How the row shows them.
 
     Returns
@@ -212,7 +237,7 @@ def compared(what, value, baseline, baseline_what, unit="ms"):
     dict
         The row; its ratio is value / baseline.
     """
-    scale = {"ms": 1e3, "s": 1.0}[unit]
+    scale = {"us": 1e6, "ms": 1e3, "s": 1.0}[unit]
     return {"what": what, "value": value * scale, "unit": unit, "baseline": baseline * scale,
             "baseline_what": baseline_what, "ratio": value / baseline}
 
@@ -249,6 +274,7 @@ def bench_startup(quick=False):
                            rounds, env)
         batch_one, batch_default = batch_in_process(tmp, 2 if quick else 3, env)
     plan_one, plan_default, plan_cpu = in_process_plan(rounds)
+    schema_fast, schema_full = schema_checks(rounds)
     heavy = heavy_imports(["plan", "peg_in_hole"])
     (cli_wall, cli_cpu), (numpy_wall, numpy_cpu) = t["cli plan"], t["import numpy"]
     default_threads = f"OPENBLAS_NUM_THREADS={cpus}"
@@ -264,6 +290,8 @@ def bench_startup(quick=False):
                  t["import scipy"][0], numpy_wall, "import numpy"),
         compared(f"  the CLI plan as this environment runs it (PYTHONDONTWRITEBYTECODE={no_write})",
                  t["cli plan as this environment is"][0], cli_wall, "bytecode kept, as installed"),
+        compared("  the peg task's schema check, plain Python (jsonschema only words a breach)", schema_fast,
+                 schema_full, "jsonschema, validator built", unit="us"),
         compared("peg load + plan in this process, imports done, one BLAS thread", plan_one, plan_default,
                  f"{cpus} BLAS threads (one a CPU)"),
         compared("peg plan through the CLI, one BLAS thread", cli_wall, t["cli plan default threads"][0],
