@@ -20,7 +20,7 @@ ROOT = Path(__file__).resolve().parents[1]
 PACKAGE = ROOT / "kdh_kb"
 MAX_FILE_LINES = 500
 MAX_FUNCTION_LINES = 60
-OPTIONAL = {"matplotlib", "mujoco", "trimesh", "yourdfpy", "dask", "distributed", "plotly"}
+OPTIONAL = {"matplotlib", "mujoco", "trimesh", "yourdfpy", "dask", "distributed", "plotly", "numba"}
 
 
 def _run_tool(module, *args):
