@@ -45,7 +45,19 @@ def extreme_rows_by_elimination(V, rtol=1e-9):
 @bench_case("forces")
 def bench_forces(quick=False):
     """Peg sweep (kdh-plan forces) per state, and the extreme points of its wrench cloud (qhull candidates
-    confirmed by LP, kdh_kb.math.hull) against an LP test of each row against the rows still kept, same cloud."""
+    confirmed by LP, kdh_kb.math.hull) against an LP test of each row against the rows still kept, same cloud.
+
+    Parameters
+    ----------
+    quick : bool
+        Thin the distinct wrenches to about 150 rows.
+
+    Returns
+    -------
+    list of dict
+        Bench rows: the sweep (s, with ``per_state_us``) and the extreme points against elimination by LP
+        (ms).
+    """
     from kdh_kb.documents import forces as F
     from kdh_kb.io.taskfile import load_task
     from kdh_kb.math.hull import extreme_rows, unique_rows
