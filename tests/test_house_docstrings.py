@@ -31,16 +31,7 @@ ARRAY = re.compile(r"\b(nd)?arrays?\b", re.IGNORECASE)
 SHAPE = re.compile(r"\(\s*[^()]*,[^()]*\)|\(\s*\.\.\.\s*\)|shape")
 
 WAITING = {
-    "kdh_kb/batch/backends.py": 13,
-    "kdh_kb/batch/jobs.py": 16,
-    "kdh_kb/batch/outputs.py": 6,
-    "kdh_kb/batch/results.py": 9,
-    "kdh_kb/batch/run.py": 4,
-    "kdh_kb/batch/summary.py": 10,
-    "kdh_kb/batch/worker.py": 13,
-    "kdh_kb/bench/batch.py": 1,
     "kdh_kb/bench/plan_scaling.py": 4,
-    "kdh_kb/cli/batch.py": 5,
     "kdh_kb/io/motions.py": 8,
     "kdh_kb/io/sections.py": 13,
     "kdh_kb/io/simulator.py": 3,
