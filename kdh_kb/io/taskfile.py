@@ -8,7 +8,6 @@ from __future__ import annotations
 
 import copy
 from dataclasses import dataclass, field
-from functools import cache
 from pathlib import Path
 
 import numpy as np
@@ -18,7 +17,6 @@ from kdh_kb.io import limits
 from kdh_kb.io.hands import described_hand, inline_hand, is_described, rotation_of
 from kdh_kb.io.meshes import mesh_object_surfaces, resolve_mesh_path
 from kdh_kb.io.motions import read_moves, rolling_contacts
-from kdh_kb.io.schema import TASK_SCHEMA
 from kdh_kb.io.sections import (
     ContactSection,
     Fingertip,
@@ -37,6 +35,7 @@ from kdh_kb.io.sections import (
     units_section,
 )
 from kdh_kb.io.simulator import SimulatorSection, simulator_section
+from kdh_kb.io.validation import task_validator, validate  # noqa: F401  (imported from here)
 from kdh_kb.io.yaml_lines import (  # noqa: F401  (read_source and the YAML helpers are imported from here)
     TaskLoader,
     check_numbers,
@@ -53,19 +52,6 @@ from kdh_kb.motion.moves import Move
 from kdh_kb.motion.rolling import RollingContact
 
 ON_SURFACE_RTOL = 1e-3   # a contact point may lie this far (relative to the object size) off its surface
-
-
-@cache
-def task_validator():
-    """The task-file schema's validator, built on first use (jsonschema is imported where it is needed).
-
-    Returns
-    -------
-    jsonschema.Draft202012Validator
-    """
-    import jsonschema
-
-    return jsonschema.Draft202012Validator(TASK_SCHEMA)
 
 
 # ------------------------------------------------------------------------------------------------
@@ -123,65 +109,37 @@ class _Ctx:
         raise TaskError(message, self.source, key_path_str(path) or None, line_of(self.lines, path))
 
 
-def validate(data, source, lines, validator=None, explain=None):
-    """Schema validation; raises one TaskError listing every breach, each with its line.
-
-    ``validator`` and ``explain`` default to the task-file schema and its messages (sweep specs pass theirs).
-    """
-    validator, explain = validator or task_validator(), explain or _explain
-    check_numbers(data, source, lines)
-    errors = sorted(validator.iter_errors(data), key=lambda e: (list(map(str, e.absolute_path)), e.message))
-    if not errors:
-        return
-    msgs = []
-    for e in errors[:20]:
-        path = tuple(e.absolute_path)
-        line = line_of(lines, path)
-        where = f"{source}:{line}" if line else str(source)
-        msgs.append(f"{where}: at '{key_path_str(path) or '<top>'}': {explain(e)}")
-    extra = f"\n(and {len(errors) - 20} more)" if len(errors) > 20 else ""
-    first = errors[0]
-    err = TaskError("\n".join(msgs) + extra)
-    err.path, err.key_path = source, key_path_str(tuple(first.absolute_path))
-    err.line = line_of(lines, tuple(first.absolute_path))
-    raise err
-
-
-def _explain(e):
-    from jsonschema.exceptions import best_match
-
-    if e.validator == "additionalProperties":
-        allowed = sorted(e.schema.get("properties", {}))
-        extra = sorted(set(e.instance) - set(allowed), key=str)
-        return f"unknown key(s) {extra}; allowed keys are {allowed}"
-    if e.validator == "oneOf" and all(set(sub) == {"required"} for sub in e.validator_value):
-        keys = [k for sub in e.validator_value for k in sub["required"]]
-        return f"give exactly one of {keys}"
-    if e.validator in ("oneOf", "anyOf") and e.context:
-        # a mapping that has every required key of one branch (hand: {builtin: ...}) meant that branch:
-        # its own errors say what is wrong (an unknown builtin), not the other branches' unknown keys
-        if isinstance(e.instance, dict):
-            meant = {i for i, sub in enumerate(e.validator_value)
-                     if isinstance(sub, dict) and sub.get("required") and set(sub["required"]) <= set(e.instance)}
-            if len(meant) == 1:
-                own = [c for c in e.context if c.relative_schema_path and c.relative_schema_path[0] in meant]
-                if own:
-                    return _explain(best_match(own))
-        # the most specific sub-error is the most helpful: skip branches refused only for their type
-        specific = [c for c in e.context if c.validator not in ("const", "type", "enum")] or list(e.context)
-        best = best_match(specific)
-        return best.message
-    return e.message
-
-
 # ------------------------------------------------------------------------------------------------
 def load_task(path):
-    """Read, validate and build a task file.  Raises TaskError for every user mistake."""
+    """Read, validate and build a task file.  Raises TaskError for every user mistake.
+
+    Parameters
+    ----------
+    path : str or Path
+        The task file.
+
+    Returns
+    -------
+    Task
+    """
     path = Path(path)
     return load_task_text(read_source(path), path)
 
 
 def load_task_text(text, path=None):
+    """Validate and build a task from the text of a task file.
+
+    Parameters
+    ----------
+    text : str
+        The YAML text.
+    path : str or Path, optional
+        The file it came from (messages, relative paths); None: ``<string>``.
+
+    Returns
+    -------
+    Task
+    """
     source = str(path) if path else "<string>"
     data, lines = load_yaml_with_lines(text, source)
     if not isinstance(data, dict):
