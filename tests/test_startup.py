@@ -94,6 +94,7 @@ def test_the_peg_plan_loads_only_the_libraries_a_plan_uses():
     assert loaded.isdisjoint(set(COMMAND_MODULES) - {"kdh_kb.cli.plan"})
     assert {"clips", "highspy", "yaml"} <= loaded                     # what it does use
     assert "jsonschema" not in loaded                                  # the task file's schema by the fast check
+    assert "scipy" not in loaded          # Rule 1's bounds on HiGHS, extreme points certified without qhull
 
 
 IMPORTERS = """
@@ -111,12 +112,11 @@ sys.meta_path.insert(0, Recorder())
 """
 
 
-def test_no_step_of_the_peg_plan_imports_qhull_or_jsonschema_itself():
-    """Which module first asks for each scipy and jsonschema module during a peg plan: none of kdh_kb's asks
-    for scipy.spatial or jsonschema (the extreme points are certified without qhull, the task file checked
-    by the fast check); a scipy module kdh_kb asks for directly is scipy.optimize alone."""
+def test_no_step_of_the_peg_plan_imports_scipy_or_jsonschema_itself():
+    """Which module first asks for each scipy and jsonschema module during a peg plan: none (Rule 1's bounds
+    are solved by HiGHS, the extreme points certified without qhull, the task file checked by the fast
+    check)."""
     out, _ = modules_after(IMPORTERS + "from kdh_kb.cli.main import main\nassert main(['plan', 'peg_in_hole']) == 0\n"
                            "import json\nprint(json.dumps(importers))")
     importers = json.loads(out.strip().splitlines()[-1])
-    direct = {name for name, by in importers.items() if by.startswith("kdh_kb")}
-    assert direct <= {"scipy", "scipy.optimize"}, {name: importers[name] for name in direct}
+    assert not importers, importers                # {module: the module that first asked for it}
