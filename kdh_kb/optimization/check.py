@@ -52,13 +52,42 @@ class AnswerCheck:
 
 
 def relative_misses(R, tol):
-    """How many times its tolerance each residual of ``R >= -tol`` misses by (0 where it holds)."""
+    """How many times its tolerance each residual of ``R >= -tol`` misses by (0 where it holds).
+
+    Parameters
+    ----------
+    R : array (..., n)
+        Residuals, each meant to be ``>= -tol`` (a row's ``h . f - g``, or ``-|G f + w|``).
+    tol : array (..., n)
+        The tolerance of each residual, in its own unit (broadcast against ``R``).
+
+    Returns
+    -------
+    array (..., n)
+        ``-R / tol`` where ``R < -tol``, else 0; ``inf`` where a residual misses with a tolerance of 0.
+    """
     miss = np.where(R >= -tol, 0.0, -R)
     return np.divide(miss, tol, out=np.where(miss > 0, np.inf, 0.0), where=tol > 0)
 
 
 def cone_side_misses(grasp, F):
-    """(vertex, contact, constraint, miss, relative miss) for every force outside its exact circular cone."""
+    """(vertex, contact, constraint, miss, relative miss) for every force outside its exact circular cone.
+
+    The miss is ``models.contact.cone_margins``' ``side`` (force units, the Euclidean distance to the
+    cone's side, negative outside); its tolerance is ``FEAS_RTOL`` times the size of the side's own terms,
+    ``(mu |f_z| + |f_t|) / sqrt(1 + mu^2)``.  Point contacts (P) have no side and are skipped.
+
+    Parameters
+    ----------
+    grasp : models.grasp.Grasp
+    F : (K, m) array
+        Contact forces, one row per vertex, each contact's components in its contact frame.
+
+    Returns
+    -------
+    list of tuple
+        ``(vertex k, contact name, "friction cone", side margin, relative miss)`` per miss, in contact order.
+    """
     out = []
     for c, sl in zip(grasp.contacts, grasp.slices):
         if c.model == "P":
@@ -77,16 +106,31 @@ def check_forces(grasp, W, F, cs, *, exact_cone=False, units=None, s=None, H=Non
     Parameters
     ----------
     grasp : models.grasp.Grasp
-    W : (K, 6) external wrenches;  F : (K, m) contact forces, one row per vertex (both 2-D)
-    cs : the ConstraintSystem of the answer (its pyramid and its torque rows: ``H f >= g`` per vertex)
-    exact_cone : the friction sides are the exact circular cones (SOCP answers), not cs's pyramid sides
-    units : the task's units (force, moment) for the words
-    s : (r,) row scales of the margin to recompute from the forces (None: not recomputed)
-    H : (r, m) the rows to use instead of ``cs.H`` (same labels and bounds; a grasp that moved changes D)
+        Its grasp matrix ``G`` (6, m) gives the equilibrium ``G f_k + w_k`` in the object frame.
+    W : (K, 6) array
+        External wrenches (force, moment), object frame, one row per vertex (2-D).
+    F : (K, m) array
+        Contact forces, one row per vertex, each contact's components in its contact frame (2-D).
+    cs : optimization.constraints.ConstraintSystem
+        The rows ``H f >= g`` of the answer (its pyramid and its torque rows), checked at every vertex.
+    exact_cone : bool
+        The friction sides are the exact circular cones (SOCP answers): cs's "friction ..." rows are
+        left out and ``cone_side_misses`` checks the sides instead.
+    units : dict or None
+        The task's units, keys ``force`` and ``moment`` (or ``friction`` and ``torque``), for the words.
+    s : (r,) array or None
+        Row scales of the margin to recompute from the forces (None: not recomputed).  Only with
+        ``exact_cone=False``: with exact cones the friction side rows are dropped and an (r,) ``s`` no
+        longer matches the rows left (numpy raises ``ValueError``).
+    H : (r, m) array or None
+        The rows to use instead of ``cs.H`` (same labels and bounds; a grasp that moved changes D).
 
     Returns
     -------
     AnswerCheck
+        ``ok`` only when every vertex balances (``EQ_RTOL``) and every row (with ``exact_cone``, every cone
+        side) holds (``FEAS_RTOL``), each to its own scale; ``row_residual`` (r,) (fewer rows with
+        ``exact_cone``) in any case.
     """
     H, g = (cs.H if H is None else H), cs.g
     if exact_cone:
@@ -114,7 +158,41 @@ def check_forces(grasp, W, F, cs, *, exact_cone=False, units=None, s=None, H=Non
 
 
 def failed_check(grasp, cs, E, eq_tol, R, row_tol, sides, exact_cone, units, equilibrium, margin):
-    """The words of a failed check: the unbalanced vertex, or the worst broken constraint."""
+    """The words of a failed check: the unbalanced vertex, or the worst broken constraint.
+
+    An unbalanced vertex is reported first (the largest ``|G f + w|`` relative to its tolerance); else
+    the constraint that misses by the most times its own tolerance, rows and cone sides together.
+
+    Parameters
+    ----------
+    grasp : models.grasp.Grasp
+    cs : optimization.constraints.ConstraintSystem
+        The rows checked; their labels name the contact and constraint.
+    E : (K, 6) array
+        ``G f_k + w_k`` per vertex (force, moment units).
+    eq_tol : (K, 6) array
+        The tolerance of each entry of ``E``.
+    R : (K, r') array
+        Row residuals ``H_j f_k - g_j`` (r' rows: cs's rows, less the friction sides with ``exact_cone``).
+    row_tol : (K, r') array
+        The tolerance of each entry of ``R``.
+    sides : list of tuple
+        The cone side misses of ``cone_side_misses`` (empty unless ``exact_cone``).
+    exact_cone : bool
+        cs's "friction ..." rows were left out of ``R``.
+    units : dict or None
+        The task's units (``force``/``moment`` or ``friction``/``torque``) for the words.
+    equilibrium : float
+        Largest ``|G f + w|``, carried into the answer.
+    margin : float or None
+        The margin recomputed from the forces, carried into the answer.
+
+    Returns
+    -------
+    AnswerCheck
+        ``ok`` False, ``reason`` in words (vertex, contact, constraint, amount, unit), ``failures`` the
+        number of failing (vertex, component or constraint) pairs, ``worst`` set for a broken constraint.
+    """
     u = dict(units or {})
     u.setdefault("force", u.get("friction", "force units"))      # optimize's message units name them so
     u.setdefault("moment", u.get("torque", "moment units"))
@@ -142,11 +220,29 @@ def lp_certificate(M, lo, c, x, y):
     Weak duality: any y >= 0 with ``M^T y = c`` bounds every feasible objective from below by ``lo^T y``.
     Certified when the duals have the right sign, their residual ``|M^T y - c|`` is rounding noise
     (relative to ``|M|^T y + |c|``) and the duality gap ``c^T x - lo^T y`` is within the rows' own
-    rounding (``y . (|M| |x| + |lo|)``).
+    rounding (``y . (|M| |x| + |lo|)``).  Both signs of y are tried (back-ends differ in their sign
+    convention); the one with the smaller dual residual is reported when neither certifies.
+
+    Parameters
+    ----------
+    M : (p, n) array
+        The LP's constraint rows.
+    lo : (p,) array
+        Their lower bounds.
+    c : (n,) array
+        The objective (minimised).
+    x : (n,) array
+        The candidate optimum.
+    y : (p,) array or None
+        The back-end's row duals (None or empty: not certified).
 
     Returns
     -------
-    (certified (bool), duality gap, relative dual residual)
+    certified : bool
+    gap : float
+        The duality gap ``c^T x - lo^T y`` (inf when nothing could be tried).
+    dual_residual : float
+        ``max |M^T y - c| / (|M|^T y + |c|)`` (inf when nothing could be tried).
     """
     if y is None or not len(y) or not np.all(np.isfinite(x)):
         return False, np.inf, np.inf

@@ -33,8 +33,23 @@ KKT_CERT = 1e-7     # Clarabel's relative KKT residuals below this certify the o
 
 
 def solve_exact_cone(ctx, B, b, vertex, vertices):
-    """The exact-cone problem of one robust set of vertices: Clarabel, checked (cones exact) and labelled."""
+    """One robust set of vertices' exact-cone problem by Clarabel, checked, labelled (or Unbounded/SolverError).
 
+    Parameters
+    ----------
+    ctx : dict
+        The problem of ``optimization.optimize`` (``grasp``, ``W`` (K, 6), ``cs``, ``A`` (r, ndim) = H N, ...).
+    B : (k, r) array
+        The vertices' right-hand sides ``g - H f_p(w)``; read only for a normal-force problem's verdict.
+    b, vertex : (r,) array
+        The row-wise maximum of B (``A lambda >= b``) and the vertex (index into ``W``) that sets it.
+    vertices : (k,) int array
+
+    Returns
+    -------
+    dict
+        ``result.checked_answer``'s; "optimal" only if the KKT residuals are <= ``KKT_CERT``, else "feasible".
+    """
     grasp, cs = ctx["grasp"], ctx["cs"]
     F_p = grasp.manipulation_force(ctx["W"][vertices])
     F_p = np.unique(np.round(F_p, 12), axis=0)       # repeated vertices give repeated cones
@@ -44,15 +59,8 @@ def solve_exact_cone(ctx, B, b, vertex, vertices):
     bound = circumscribed_margin(ctx, F_p)        # bounds the SOCP; its size is the SOCP's scale
     x_scale = 1.0 if bound is None else max(float(np.abs(bound).max()), 1e-300)
     if bound is not None and ctx["objective"] == "margin":
-        # t <= the circumscribed LP's optimum holds at every SOCP-feasible point (a valid cut): with it a
-        # cone solver cannot take the badly scaled bounded problem for an unbounded one
-        import clarabel
-        import scipy.sparse as sp
-
-        cut = np.zeros((1, Acl.shape[1]))
-        cut[0, -1] = 1.0
-        Acl, cones = sp.vstack([Acl, sp.csc_matrix(cut)]).tocsc(), cones + [clarabel.NonnegativeConeT(1)]
-        bcl = np.r_[bcl, bound[-1] + 1e-9 * abs(bound[-1])]
+        # t <= t_circ (valid for the force distance: circumscribed_margin): not taken for unbounded
+        Acl, bcl, cones = _margin_cut(Acl, bcl, cones, bound[-1])
     status, x, iters, t_solve, kkt = solve_socp(Acl, bcl, cones, q, x_scale=x_scale)
     if status == "unbounded":
         if bound is not None:
@@ -86,9 +94,39 @@ def solve_exact_cone(ctx, B, b, vertex, vertices):
     return res
 
 
+def _margin_cut(Acl, bcl, cones, t_circ):
+    """Clarabel's rows ``(A, b, cones)`` with the row ``t <= t_circ`` (t the last variable) added."""
+    import clarabel
+    import scipy.sparse as sp
+
+    cut = np.zeros((1, Acl.shape[1]))
+    cut[0, -1] = 1.0
+    return (sp.vstack([Acl, sp.csc_matrix(cut)]).tocsc(), np.r_[bcl, t_circ + 1e-9 * abs(t_circ)],
+            cones + [clarabel.NonnegativeConeT(1)])
+
+
 def circumscribed_margin(ctx, F_p):
-    """x = (lambda, t) of the margin LP over the circumscribed pyramid (force distance), or None when it is
-    unbounded.  Its feasible set holds the exact-cone problem's, so a bounded LP proves the SOCP bounded."""
+    """x = (lambda, t) of the margin LP over the circumscribed pyramid (force distance), or None.
+
+    Its feasible set holds the exact-cone problem's, so for the ``force`` distance its optimum bounds the
+    SOCP's t (``solve_exact_cone`` adds the cut ``t <= t_circ`` to margin problems).  The LP is always
+    measured in the force distance, whatever ``ctx["distance"]`` is: for ``literal`` its t is not the
+    SOCP's t and the cut is not implied by the cones (on tasks/peg_in_hole.yaml it lowers the literal
+    exact-cone margin from 1016.5 to 983.2 mN, the force-distance value).
+
+    Parameters
+    ----------
+    ctx : dict
+        The problem (``grasp``, ``torque_limits`` are read).
+    F_p : (k, m) array
+        Manipulation forces of the vertices solved together, one row per vertex.
+
+    Returns
+    -------
+    (ndim + 1,) array or None
+        ``(lambda, t)`` at the LP's optimum; None when the LP ends on any status other than optimal
+        (unbounded, or a solver failure).
+    """
     grasp = ctx["grasp"]
     cs = constraint_system(grasp, "circumscribed", ctx["torque_limits"])
     A = cs.H @ grasp.N
@@ -98,7 +136,37 @@ def circumscribed_margin(ctx, F_p):
 
 
 def socp_binding(ctx, b, lin, scales, vertex, lam, value, F_p):
-    """The binding rows of an exact-cone answer: the linear rows plus the cone sides at the answer."""
+    """The binding rows of an exact-cone answer: the linear rows plus the cone sides at the answer.
+
+    Margin: a row or cone within ``10 BINDING_RTOL max(1, |t|)`` of t binds; normal-force: rows tight to a
+    relative 1e-6 (``tight_rows``), cones with ``mu (-f_z) - |f_t| <= 1e-6 max(1, max |f_i|)``.
+
+    Parameters
+    ----------
+    ctx : dict
+        The problem (``grasp``, ``cs``, ``A`` (r, ndim), ``objective``, ``distance``).
+    b, vertex : (r,) array
+        Robust right-hand sides of ``A lambda >= b`` and the vertex that sets each.
+    lin : (r_lin,) int array
+        The rows of H kept linear (all but the friction sides), as ``socp_rows`` returns them.
+    scales : (r,) array
+        Row scales: the binding rows' distances (margin: also which rows bind).
+    lam : (ndim,) array
+        The answer's internal force.
+    value : float
+        The answer's t (margin, or largest / summed normal force).
+    F_p : (k, m) array
+        Manipulation forces of the vertices (the cones' points).
+
+    Returns
+    -------
+    binding : list of dict
+        ``optimization.result.binding_list`` entries for the linear rows, then one per tight cone (its
+        ``vertex`` and ``row`` None, ``slack`` = ``mu (-f_z) - |f_t|`` at the worst vertex, force units,
+        ``distance`` = the slack over ``sqrt(1 + mu^2)`` for the force distance, the slack for literal).
+    sides : list of tuple
+        ``(smallest cone_margins side over the vertices (force units), contact index)``, PF/SF contacts.
+    """
     from kdh_kb.models.contact import cone_margins
 
     grasp, cs = ctx["grasp"], ctx["cs"]

@@ -68,11 +68,32 @@ class ConstraintSystem:
 
     @property
     def rows(self):
+        """The number of rows r."""
         return len(self.g)
 
 
 def friction_block(grasp, pyramid="inscribed"):
-    """The friction rows of all contacts: (F (r_f, m), c (r_f,), labels); rows with c = -inf dropped."""
+    """The friction rows of all contacts, stacked: ``F f >= c`` in the contact frames; rows with c = -inf dropped.
+
+    Per contact, the rows of ``models.contact.friction_constraints`` in its order (push, pyramid sides,
+    SF torsion, force limit) placed in the contact's columns; a row whose bound is not finite (no
+    ``f_max``) is left out.
+
+    Parameters
+    ----------
+    grasp : models.grasp.Grasp
+    pyramid : str
+        "inscribed" (mu' = mu / sqrt(2)) or "circumscribed" (mu' = mu) friction pyramid.
+
+    Returns
+    -------
+    F : (r_f, m) array
+    c : (r_f,) array
+    labels : list of dict
+        r_f labels (``contact``, ``contact_index``, ``finger``, ``constraint``, ``kind`` = "friction").
+    owner : (r_f,) int array
+        The contact index of each row.
+    """
     F_rows, c_rows, labels, owner = [], [], [], []
     for i, (c, sl) in enumerate(zip(grasp.contacts, grasp.slices)):
         F_i, c_i = friction_constraints(c.model, c.mu_t, c.mu_n, c.f_max, pyramid)
@@ -91,7 +112,21 @@ def friction_block(grasp, pyramid="inscribed"):
 
 
 def torque_rows(grasp):
-    """Joint-torque rows of the hand: list of (joint row of D, sign, bound, label)."""
+    """Joint-torque rows of the hand: list of (joint row of D, sign, bound, label).
+
+    Per joint j of a contact's finger, ``D_j f >= tau_min_j`` (sign +1, bound tau_min_j) and
+    ``-D_j f >= -tau_max_j`` (sign -1, bound -tau_max_j), each only where its limit is finite.
+
+    Parameters
+    ----------
+    grasp : models.grasp.Grasp
+        Its ``D`` (n_joints, m) maps contact forces to joint torques (moment units).
+
+    Returns
+    -------
+    list of tuple
+        ``(j, sign, bound, label)``; empty for a grasp without a hand or without joints.
+    """
     out = []
     if grasp.hand is None or grasp.D.shape[0] == 0:
         return out
@@ -107,9 +142,18 @@ def torque_rows(grasp):
 def constraint_system(grasp, pyramid="inscribed", torque_limits=True):
     """H and g of section 6.2 for a grasp (torque rows only where the grasp has a hand).
 
+    Parameters
+    ----------
+    grasp : models.grasp.Grasp
+    pyramid : str
+        "inscribed" or "circumscribed" friction pyramid (``friction_block``).
+    torque_limits : bool
+        Include the joint-torque rows (after the friction rows).
+
     Returns
     -------
     ConstraintSystem
+        ``H`` (r, m) and ``g`` (r,): friction rows (force units) first, then torque rows (moment units).
     """
     F, c, labels, owner = friction_block(grasp, pyramid)
     t_rows = torque_rows(grasp) if torque_limits else []
@@ -129,8 +173,17 @@ def lambda_system(grasp, W, cs):
     Parameters
     ----------
     grasp : Grasp
-    W : (K, 6) array, external wrenches (object frame)
-    cs : ConstraintSystem of the grasp
+    W : (K, 6) array
+        External wrenches (force, moment), object frame; a single (6,) wrench counts as K = 1.
+    cs : ConstraintSystem
+        The rows ``H f >= g`` of the grasp.
+
+    Returns
+    -------
+    A : (r, ndim) array
+        ``H N``, the same for every vertex.
+    B : (K, r) array
+        ``g - H f_p(w_k)`` per vertex, with ``f_p = -G* w_k`` the manipulation force.
     """
     W = np.atleast_2d(np.asarray(W, float))
     F_p = grasp.manipulation_force(W)
@@ -140,13 +193,49 @@ def lambda_system(grasp, W, cs):
 
 
 def robust_rhs(B):
-    """Row-wise maximum over the vertices and the vertex that attains it: (b (r,), vertex (r,))."""
+    """Row-wise maximum over the vertices and the vertex that attains it.
+
+    Parameters
+    ----------
+    B : (K, r) array
+        Per-vertex right-hand sides (``lambda_system``).
+
+    Returns
+    -------
+    b : (r,) array
+        ``max_k B[k, j]``: one lambda meets every vertex iff ``A lambda >= b``.
+    vertex : (r,) int array
+        The first vertex k attaining each maximum.
+    """
     vertex = np.argmax(B, axis=0)
     return B[vertex, np.arange(B.shape[1])], vertex
 
 
 def row_scales(A, b, distance="geometric", H=None):
-    """Row scales s_j of the chosen distance (see the module docstring), shape (r,)."""
+    """Row scales s_j of the chosen distance (see the module docstring), shape (r,).
+
+    Parameters
+    ----------
+    A : (r, ndim) array
+        ``H N``.
+    b : (r,) array
+        Right-hand sides of ``A lambda >= b`` (decide the scale of a zero row of A).
+    distance : str
+        "geometric" (``||A_j||``), "literal" (1) or "force" (``||H_j||``).
+    H : (r, m) array or None
+        The rows in force space; required for "force".
+
+    Returns
+    -------
+    (r,) array
+        For "geometric" a zero row of A gets 1 when ``b_j > 0`` (it can never hold) and 0 otherwise (it
+        never limits); for "force" a zero row of H gets the same.
+
+    Raises
+    ------
+    ValueError
+        ``distance`` is not one of ``DISTANCES``.
+    """
     if distance not in DISTANCES:
         raise ValueError(f"distance must be one of {DISTANCES}, got {distance!r}")
     if distance == "literal":
@@ -162,19 +251,62 @@ def row_scales(A, b, distance="geometric", H=None):
 
 
 def margins(A, b, s, lam):
-    """Row distances d_j(lambda) = (A_j lambda - b_j) / s_j; rows of scale 0 give +inf.  lam (..., ndim)."""
+    """Row distances d_j(lambda) = (A_j lambda - b_j) / s_j; rows of scale 0 give +inf.
+
+    Parameters
+    ----------
+    A : (r, ndim) array
+    b : (r,) array
+    s : (r,) array
+        Row scales (``row_scales``).
+    lam : (..., ndim) array
+        One internal force or a stack of them.
+
+    Returns
+    -------
+    (..., r) array
+        The distance of each row (units of the distance: lambda's, force or raw row units).
+    """
     res = np.asarray(lam, float) @ A.T - b
     with np.errstate(divide="ignore", invalid="ignore"):
         return np.where(s > 0, res / np.where(s > 0, s, 1.0), np.inf)
 
 
 def margin(A, b, s, lam):
-    """d(lambda) = min_j d_j(lambda) (6.3)."""
+    """d(lambda) = min_j d_j(lambda) (6.3).
+
+    Parameters
+    ----------
+    A : (r, ndim) array
+    b : (r,) array
+    s : (r,) array
+        Row scales (``row_scales``); rows of scale 0 never limit d.
+    lam : (..., ndim) array
+        One internal force or a stack of them.
+
+    Returns
+    -------
+    float or (...,) array
+        The smallest row distance (+inf when every row has scale 0).
+    """
     return np.min(margins(A, b, s, lam), axis=-1)
 
 
 def margin_function(A, b, s):
     """A fast d(lambda) for direct search: the rows pre-divided by their scales, rows of scale 0 dropped.
+
+    Parameters
+    ----------
+    A : (r, ndim) array
+    b : (r,) array
+    s : (r,) array
+        Row scales (``row_scales``).
+
+    Returns
+    -------
+    callable
+        ``d(lam)`` for one lam (ndim,) array, a float equal to ``margin(A, b, s, lam)`` up to rounding
+        (+inf when every row has scale 0).
 
     >>> d = margin_function(np.eye(2), np.zeros(2), np.ones(2))
     >>> float(d(np.array([3.0, 1.0])))
@@ -189,7 +321,26 @@ def margin_function(A, b, s):
 
 
 def normal_force_rows(grasp, F_p, objective):
-    """Normal-force rows ``Nz lambda + t >= rhs`` (robust over the rows of F_p (K, m))."""
+    """Normal-force rows ``Nz lambda + t >= rhs`` (robust over the rows of F_p (K, m)).
+
+    ``-f_z,i <= t`` for every contact i (``min-max-normal``), or ``-sum_i f_z,i <= t``
+    (``min-sum-normal``), at every vertex: t bounds the normal forces from above.
+
+    Parameters
+    ----------
+    grasp : models.grasp.Grasp
+    F_p : (K, m) array
+        Manipulation forces, one row per vertex.
+    objective : str
+        "min-sum-normal" gives one summed row; anything else one row per contact.
+
+    Returns
+    -------
+    Nz : (q, ndim) array
+        The rows of N of the contacts' normal components (q = number of contacts), or their sum (q = 1).
+    rhs : (q,) array
+        ``max_k -f_pz`` per row (force units).
+    """
     z = normal_columns(grasp.contacts, grasp.slices)
     Nz = grasp.N[z]                    # f_z,i = f_pz,i + Nz_i lambda
     rhs = -F_p[:, z]                   # -f_z,i <= t  <=>  Nz_i lambda + t >= -f_pz,i
@@ -206,9 +357,20 @@ def unbalanced_wrenches(grasp, W, rtol=EQUILIBRIUM_RTOL):
 
     ``G (f_p + N lambda) + w = G f_p + w`` for every lambda (G N = 0), so f_p = -G* w decides it.
 
+    Parameters
+    ----------
+    grasp : models.grasp.Grasp
+    W : (K, 6) array
+        External wrenches (force, moment), object frame; a (6,) wrench counts as K = 1.
+    rtol : float
+        ``|G f_p + w|`` above ``rtol max(1, max|W|)`` (any component) is not balanced.
+
     Returns
     -------
-    (vertices (n,) int array, message or None)
+    vertices : (n,) int array
+        The unbalanced vertices (empty when rank G = 6: every wrench is balanced).
+    message : str or None
+        The verdict in words (the first such vertex and its residual components), None when all balance.
     """
     W = np.atleast_2d(np.asarray(W, float))
     if grasp.rank == 6:   # range(G) is all of R^6: G G* = I balances every wrench (skipped on the hot path)
@@ -225,6 +387,18 @@ def unbalanced_wrenches(grasp, W, rtol=EQUILIBRIUM_RTOL):
 
 
 def describe_row(label, vertex=None):
-    """'vertex 3, contact c1 (finger 1): friction +x' for messages."""
+    """'vertex 3, contact c1 (finger 1): friction +x' for messages.
+
+    Parameters
+    ----------
+    label : dict
+        A row label of ``ConstraintSystem.labels`` (``contact``, ``finger``, ``constraint``).
+    vertex : int or None
+        The vertex to name first (None: no vertex).
+
+    Returns
+    -------
+    str
+    """
     who = f"contact {label['contact']}" + (f" (finger {label['finger']})" if label["finger"] is not None else "")
     return (f"vertex {vertex}, " if vertex is not None else "") + f"{who}: {label['constraint']}"

@@ -87,7 +87,18 @@ def socp_rows(grasp, cs, F_p, objective="margin", distance="force", scales=None,
 
 
 def cone_dims(cones):
-    """The number of rows of each cone block."""
+    """The number of rows of each cone block.
+
+    Parameters
+    ----------
+    cones : list of clarabel cones
+        The blocks of ``K``, in row order (``NonnegativeConeT``, ``SecondOrderConeT``, ...).
+
+    Returns
+    -------
+    list of int
+        Each block's ``dim``.
+    """
     return [int(c.dim) for c in cones]
 
 
@@ -97,7 +108,22 @@ def block_row_scales(A, b, cones):
     Dividing a block by a positive number keeps it in its cone, so the scaled problem has the same
     solutions; every row then reads in units of its own size (a torque row by its limit, a friction row
     by its forces), which keeps Clarabel well conditioned for torque limits from 1e3 to 1e15 (unscaled,
-    a limit of 1e12 mN*mm made it report a bounded problem dual infeasible after one iteration)."""
+    a limit of 1e12 mN*mm made it report a bounded problem dual infeasible after one iteration).
+
+    Parameters
+    ----------
+    A : (p, n) array or sparse matrix
+        The rows of ``A x + s = b``.
+    b : (p,) array
+    cones : list of clarabel cones
+        The blocks of the rows, in order; their dimensions add up to p.
+
+    Returns
+    -------
+    (p,) array
+        ``max(||A_i||_2, |b_i|)`` for a row of a nonnegative cone, the largest of these over its block
+        for a row of any other cone; a row (or block) of size 0 gets 1.
+    """
     A = sp.csc_matrix(A)
     size = np.maximum(np.sqrt(np.bincount(A.indices, weights=A.data**2, minlength=A.shape[0])), np.abs(b))
     out, i = np.empty(len(b)), 0
@@ -109,7 +135,28 @@ def block_row_scales(A, b, cones):
 
 
 def kkt_residuals(A, b, q, x, s, z):
-    """Relative KKT residuals of ``min q^T x, A x + s = b, s in K`` at (x, s, z): primal, dual, gap."""
+    """Relative KKT residuals of ``min q^T x, A x + s = b, s in K`` at (x, s, z): primal, dual, gap.
+
+    Each is a max-norm divided by the size of its terms (at least 1): primal ``|A x + s - b|``, dual
+    ``|A^T z + q|`` (no quadratic term), gap ``|q^T x + b^T z|``.  Cone membership of s and z is not checked.
+
+    Parameters
+    ----------
+    A : (p, n) array or sparse matrix
+    b : (p,) array
+    q : (n,) array
+    x : (n,) array
+        Primal point.
+    s : (p,) array
+        Primal slacks.
+    z : (p,) array
+        Dual variables of the rows.
+
+    Returns
+    -------
+    dict
+        ``{"primal": float, "dual": float, "gap": float}``.
+    """
     Ax = A @ x
     primal = np.abs(Ax + s - b).max(initial=0.0) / max(1.0, np.abs(b).max(initial=0.0), np.abs(Ax).max(initial=0.0))
     ATz = A.T @ z
@@ -122,7 +169,34 @@ def solve_socp(A, b, cones, q, tol=1e-9, x_scale=1.0):
     """Clarabel on ``min q^T x, A x + s = b, s in cones``, in units of ``x_scale`` (the expected size of x,
     e.g. from the circumscribed LP: ``x = x_scale x'``), rows scaled (``block_row_scales``).
 
-    Returns (status, x, iterations, solve time, KKT residuals of the scaled problem)."""
+    Parameters
+    ----------
+    A : (p, n) array or sparse matrix
+        The rows of ``A x + s = b`` (copied, not changed).
+    b : (p,) array
+    cones : list of clarabel cones
+        The blocks of K, in row order.
+    q : (n,) array
+        The objective (minimised; no quadratic term).
+    tol : float
+        Clarabel's ``tol_gap_abs``, ``tol_gap_rel`` and ``tol_feas``.
+    x_scale : float
+        The expected size of x (> 0); the solver works on ``x' = x / x_scale``.
+
+    Returns
+    -------
+    status : str
+        "optimal" (Clarabel's ``Solved`` or ``AlmostSolved``), "unbounded" (dual infeasible),
+        "infeasible" (primal infeasible), else Clarabel's own status name.
+    x : (n,) array
+        Clarabel's last iterate in the units of x (whatever the status).
+    iterations : int
+    solve_time : float
+        Clarabel's solve time, seconds.
+    kkt : dict
+        ``kkt_residuals`` of the scaled problem (rows over ``block_row_scales``, x over x_scale) when
+        optimal, else empty.
+    """
     A, q = sp.csc_matrix(A, dtype=float, copy=True), np.asarray(q, float)   # q * x_scale: the same minimisers
     A.data *= x_scale
     d = block_row_scales(A, b, cones)
