@@ -59,7 +59,7 @@ def solve_exact_cone(ctx, B, b, vertex, vertices):
     bound = circumscribed_margin(ctx, F_p)        # bounds the SOCP; its size is the SOCP's scale
     x_scale = 1.0 if bound is None else max(float(np.abs(bound).max()), 1e-300)
     if bound is not None and ctx["objective"] == "margin":
-        # t <= t_circ (valid for the force distance: circumscribed_margin): not taken for unbounded
+        # t <= t_circ (valid for the force distance only, circumscribed_margin): Clarabel then cannot say unbounded
         Acl, bcl, cones = _margin_cut(Acl, bcl, cones, bound[-1])
     status, x, iters, t_solve, kkt = solve_socp(Acl, bcl, cones, q, x_scale=x_scale)
     if status == "unbounded":
@@ -112,7 +112,7 @@ def circumscribed_margin(ctx, F_p):
     SOCP's t (``solve_exact_cone`` adds the cut ``t <= t_circ`` to margin problems).  The LP is always
     measured in the force distance, whatever ``ctx["distance"]`` is: for ``literal`` its t is not the
     SOCP's t and the cut is not implied by the cones (on tasks/peg_in_hole.yaml it lowers the literal
-    exact-cone margin from 1016.5 to 983.2 mN, the force-distance value).
+    exact-cone margin from 1016.5 to 983.2, the force-distance value, and it is still reported optimal).
 
     Parameters
     ----------
