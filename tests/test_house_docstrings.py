@@ -39,9 +39,6 @@ WAITING = {
     "kdh_kb/motion/events.py": 1,
     "kdh_kb/motion/sensors.py": 1,
     "kdh_kb/motion/simulator.py": 15,
-    "kdh_kb/optimization/cone_answer.py": 3,
-    "kdh_kb/optimization/constraints.py": 13,
-    "kdh_kb/optimization/socp.py": 4,
 }
 
 

@@ -56,19 +56,6 @@ def relative_misses(R, tol):
 
     Parameters
     ----------
-<<<<<<< HEAD
-    R : (...) array, residuals (a row holds when its residual is at least ``-tol``)
-    tol : (...) array, their tolerances (broadcast against R; 0: any miss is an infinite one)
-
-    Returns
-    -------
-    (...) array, ``-R / tol`` where ``R < -tol``, else 0
-
-    Examples
-    --------
-    >>> relative_misses(np.array([1.0, -0.5, -3.0]), np.array([1.0, 1.0, 1.0])).tolist()
-    [0.0, 0.0, 3.0]
-=======
     R : array (..., n)
         Residuals, each meant to be ``>= -tol`` (a row's ``h . f - g``, or ``-|G f + w|``).
     tol : array (..., n)
@@ -78,33 +65,26 @@ def relative_misses(R, tol):
     -------
     array (..., n)
         ``-R / tol`` where ``R < -tol``, else 0; ``inf`` where a residual misses with a tolerance of 0.
->>>>>>> docs-c
+
+    Examples
+    --------
+    >>> relative_misses(np.array([1.0, -0.5, -3.0]), np.array([1.0, 1.0, 1.0])).tolist()
+    [0.0, 0.0, 3.0]
     """
     miss = np.where(R >= -tol, 0.0, -R)
     return np.divide(miss, tol, out=np.where(miss > 0, np.inf, 0.0), where=tol > 0)
 
 
 def cone_side_misses(grasp, F):
-<<<<<<< HEAD
-    """Every contact force outside its exact circular friction cone (SOCP answers).
-=======
     """(vertex, contact, constraint, miss, relative miss) for every force outside its exact circular cone.
 
     The miss is ``models.contact.cone_margins``' ``side`` (force units, the Euclidean distance to the
     cone's side, negative outside); its tolerance is ``FEAS_RTOL`` times the size of the side's own terms,
     ``(mu |f_z| + |f_t|) / sqrt(1 + mu^2)``.  Point contacts (P) have no side and are skipped.
->>>>>>> docs-c
 
     Parameters
     ----------
     grasp : models.grasp.Grasp
-<<<<<<< HEAD
-    F : (K, m) array, the contact forces, one row per vertex
-
-    Returns
-    -------
-    list of (vertex, contact name, "friction cone", side margin (force units), miss relative to its tolerance)
-=======
     F : (K, m) array
         Contact forces, one row per vertex, each contact's components in its contact frame.
 
@@ -112,7 +92,6 @@ def cone_side_misses(grasp, F):
     -------
     list of tuple
         ``(vertex k, contact name, "friction cone", side margin, relative miss)`` per miss, in contact order.
->>>>>>> docs-c
     """
     out = []
     for c, sl in zip(grasp.contacts, grasp.slices):
@@ -132,15 +111,6 @@ def check_forces(grasp, W, F, cs, *, exact_cone=False, units=None, s=None, H=Non
     Parameters
     ----------
     grasp : models.grasp.Grasp
-<<<<<<< HEAD
-    W : (K, 6) array, the external wrenches
-    F : (K, m) array, the contact forces, one row per vertex
-    cs : the ConstraintSystem of the answer (its pyramid and its torque rows: ``H f >= g`` per vertex)
-    exact_cone : the friction sides are the exact circular cones (SOCP answers), not cs's pyramid sides
-    units : the task's units (force, moment) for the words
-    s : (r,) row scales of the margin to recompute from the forces (None: not recomputed)
-    H : (r, m) the rows to use instead of ``cs.H`` (same labels and bounds; a grasp that moved changes D)
-=======
         Its grasp matrix ``G`` (6, m) gives the equilibrium ``G f_k + w_k`` in the object frame.
     W : (K, 6) array
         External wrenches (force, moment), object frame, one row per vertex (2-D).
@@ -159,7 +129,6 @@ def check_forces(grasp, W, F, cs, *, exact_cone=False, units=None, s=None, H=Non
         longer matches the rows left (numpy raises ``ValueError``).
     H : (r, m) array or None
         The rows to use instead of ``cs.H`` (same labels and bounds; a grasp that moved changes D).
->>>>>>> docs-c
 
     Returns
     -------
@@ -250,21 +219,6 @@ def stacked_check(P, W, g, s, value, value_tol):
 def failed_check(grasp, cs, E, eq_tol, R, row_tol, sides, exact_cone, units, equilibrium, margin):
     """The words of a failed check: the unbalanced vertex, or the worst broken constraint.
 
-<<<<<<< HEAD
-    Parameters
-    ----------
-    grasp : models.grasp.Grasp
-    cs : ConstraintSystem, the rows' labels
-    E : (K, 6) array, ``G f_k + w_k`` per vertex
-    eq_tol : (K, 6) array, the tolerance of each entry of E
-    R : (K, r) array, ``H_j f_k - g_j`` per vertex and checked row
-    row_tol : (K, r) array, the tolerance of each entry of R
-    sides : list, the exact-cone misses of :func:`cone_side_misses` (empty for pyramid answers)
-    exact_cone : bool, the friction sides were checked against the exact cones (R holds the other rows)
-    units : dict, the task's units (force, moment) for the words
-    equilibrium : float, the largest ``|G f + w|``
-    margin : float or None, the margin recomputed from the forces
-=======
     An unbalanced vertex is reported first (the largest ``|G f + w|`` relative to its tolerance); else
     the constraint that misses by the most times its own tolerance, rows and cone sides together.
 
@@ -291,17 +245,12 @@ def failed_check(grasp, cs, E, eq_tol, R, row_tol, sides, exact_cone, units, equ
         Largest ``|G f + w|``, carried into the answer.
     margin : float or None
         The margin recomputed from the forces, carried into the answer.
->>>>>>> docs-c
 
     Returns
     -------
     AnswerCheck
-<<<<<<< HEAD
-        not ok, with the reason in words (vertex, contact, constraint, amount and unit)
-=======
         ``ok`` False, ``reason`` in words (vertex, contact, constraint, amount, unit), ``failures`` the
         number of failing (vertex, component or constraint) pairs, ``worst`` set for a broken constraint.
->>>>>>> docs-c
     """
     u = dict(units or {})
     u.setdefault("force", u.get("friction", "force units"))      # optimize's message units name them so
@@ -329,13 +278,9 @@ def lp_certificate(M, lo, c, x, y):
 
     Weak duality: any y >= 0 with ``M^T y = c`` bounds every feasible objective from below by ``lo^T y``.
     Certified when the duals have the right sign, their residual ``|M^T y - c|`` is rounding noise
-<<<<<<< HEAD
     (relative to ``|M|^T y + |c|``, and to no less than 1e-8 of the size of the rows y combines: a
     column whose coefficients in those rows are all rounding noise, e.g. of a null basis, has a residual
     of the same noise) and the duality gap ``c^T x - lo^T y`` is within the rows' own
-    rounding (``y . (|M| |x| + |lo|)``).
-=======
-    (relative to ``|M|^T y + |c|``) and the duality gap ``c^T x - lo^T y`` is within the rows' own
     rounding (``y . (|M| |x| + |lo|)``).  Both signs of y are tried (back-ends differ in their sign
     convention); the one with the smaller dual residual is reported when neither certifies.
 
@@ -351,15 +296,6 @@ def lp_certificate(M, lo, c, x, y):
         The candidate optimum.
     y : (p,) array or None
         The back-end's row duals (None or empty: not certified).
->>>>>>> docs-c
-
-    Parameters
-    ----------
-    M : (r, n) array, the rows
-    lo : (r,) array, their lower bounds
-    c : (n,) array, the objective
-    x : (n,) array, the answer
-    y : (r,) array or None, the back-end's row duals (either sign convention)
 
     Returns
     -------
