@@ -262,3 +262,20 @@ def test_lexicographic_lambda_is_unique_on_the_peg():
     plain = optimize(g, W, lexicographic=False)
     lex = optimize(g, W)
     assert plain.value == pytest.approx(lex.value, rel=1e-9) and np.allclose(lex.lam, lam)
+
+
+@pytest.mark.parametrize("name", ["peg_in_hole.yaml", "bare_sphere_4pf.yaml"])
+@pytest.mark.parametrize("distance", ["force", "literal"])
+def test_socp_margin_cut_never_moves_the_optimum(name, distance, monkeypatch):
+    """The cut t <= t_circ that keeps Clarabel off an unbounded problem is implied by the cones: the SOCP
+    without it reaches the same margin, in either distance (a cut measured in the wrong distance once lowered
+    the literal margin of the peg from 1016.5 to 983.2 and still reported it optimal)."""
+    from kdh_kb.optimization import cone_answer
+
+    t = load_task(TASKS / name)
+    g, W = t.grasp, t.force_area.vertices
+    cut = optimize(g, W, solver="socp", distance=distance)
+    monkeypatch.setattr(cone_answer, "_margin_cut", lambda Acl, bcl, cones, t_circ: (Acl, bcl, cones))
+    free = optimize(g, W, solver="socp", distance=distance)
+    assert cut.success and free.success
+    assert cut.value == pytest.approx(free.value, rel=1e-6)

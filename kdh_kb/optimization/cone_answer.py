@@ -59,7 +59,7 @@ def solve_exact_cone(ctx, B, b, vertex, vertices):
     bound = circumscribed_margin(ctx, F_p)        # bounds the SOCP; its size is the SOCP's scale
     x_scale = 1.0 if bound is None else max(float(np.abs(bound).max()), 1e-300)
     if bound is not None and ctx["objective"] == "margin":
-        # t <= t_circ (valid for the force distance only, circumscribed_margin): Clarabel then cannot say unbounded
+        # t <= t_circ, implied by the cones (circumscribed_margin): Clarabel then cannot say unbounded
         Acl, bcl, cones = _margin_cut(Acl, bcl, cones, bound[-1])
     status, x, iters, t_solve, kkt = solve_socp(Acl, bcl, cones, q, x_scale=x_scale)
     if status == "unbounded":
@@ -106,18 +106,19 @@ def _margin_cut(Acl, bcl, cones, t_circ):
 
 
 def circumscribed_margin(ctx, F_p):
-    """x = (lambda, t) of the margin LP over the circumscribed pyramid (force distance), or None.
+    """x = (lambda, t) of the margin LP over the circumscribed pyramid, in the problem's distance, or None.
 
-    Its feasible set holds the exact-cone problem's, so for the ``force`` distance its optimum bounds the
-    SOCP's t (``solve_exact_cone`` adds the cut ``t <= t_circ`` to margin problems).  The LP is always
-    measured in the force distance, whatever ``ctx["distance"]`` is: for ``literal`` its t is not the
-    SOCP's t and the cut is not implied by the cones (on tasks/peg_in_hole.yaml it lowers the literal
-    exact-cone margin from 1016.5 to 983.2, the force-distance value, and it is still reported optimal).
+    Its feasible set holds the exact-cone problem's with the same t: each pyramid side
+    ``mu (-f_z) -+ f_x >= s t`` follows from the cone's ``mu (-f_z) - |f_t| >= sigma t``, because
+    ``|f_x| <= |f_t|`` and the side's scale s equals the cone's sigma in either distance (``sqrt(1 + mu^2)``
+    for ``force``, 1 for ``literal``); the other rows are the same rows.  So its optimum bounds the SOCP's t
+    (``solve_exact_cone`` adds the cut ``t <= t_circ`` to margin problems) only when it is measured in the
+    SOCP's own distance, which it is.
 
     Parameters
     ----------
     ctx : dict
-        The problem (``grasp``, ``torque_limits`` are read).
+        The problem (``grasp``, ``torque_limits``, ``distance`` are read).
     F_p : (k, m) array
         Manipulation forces of the vertices solved together, one row per vertex.
 
@@ -131,7 +132,7 @@ def circumscribed_margin(ctx, F_p):
     cs = constraint_system(grasp, "circumscribed", ctx["torque_limits"])
     A = cs.H @ grasp.N
     b = (cs.g[None, :] - F_p @ cs.H.T).max(axis=0)
-    ans = MarginSolver(lexicographic=False, warm=False).solve(A, b, row_scales(A, b, "force", cs.H))
+    ans = MarginSolver(lexicographic=False, warm=False).solve(A, b, row_scales(A, b, ctx["distance"], cs.H))
     return ans.x if ans.status == "optimal" else None
 
 
