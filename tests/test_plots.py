@@ -208,8 +208,9 @@ def test_hole_mouth_on_the_guarded_moves_entrance_plane(task):
     from dataclasses import replace
 
     from kdh_kb.io.simulator import Chamfer
-    plane = {"kind": "plane", "point": [0, 0, -60], "normal": [0, 0, 2], "offset": -250, "index": 0}
-    move = replace(task.motions[0], kind="GUARDED_MOVE", name="g", sensors=[plane])
+    from kdh_kb.motion.sensors import Sensor
+    plane = Sensor("plane", point=(0, 0, -60), normal=(0, 0, 2), offset=-250)
+    move = replace(task.motions[0], kind="GUARDED_MOVE", name="g", sensors=(plane,))
     t2 = replace(task, motions=(move,), simulator=replace(task.simulator, hole_radius=13.0, hole_depth=30.0,
                                                           chamfer=Chamfer(2.0, np.pi / 4)))
     hole = plots.hole_geometry(t2)

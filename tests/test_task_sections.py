@@ -25,14 +25,17 @@ from kdh_kb.io.sections import (
 from kdh_kb.io.simulator import SimulatorSection
 from kdh_kb.io.taskfile import load_task, load_task_text, with_contact_frames
 from kdh_kb.math.rigid import rotation_between
+from kdh_kb.motion.driven import FingerDrive
+from kdh_kb.motion.sensors import Sensor, describe_sensor
 from kdh_kb.peg.insertion import PegHole
 
 PACKAGE = Path(__file__).resolve().parents[1] / "kdh_kb"
 DERIVED = {"surfaces", "peg", "sweep"}      # what a section builds from its keys (not keys of the file)
+PLACED = {"index", "finger", "joint_rate"}  # where an entry stands (its place, its key), or what a program gives
 
 
 def _field_names(cls):
-    return {f.name for f in dataclasses.fields(cls)} - DERIVED
+    return {f.name for f in dataclasses.fields(cls)} - DERIVED - (PLACED if cls in (Sensor, FingerDrive) else set())
 
 
 @pytest.mark.parametrize("cls, section", [
@@ -40,6 +43,7 @@ def _field_names(cls):
     (PlannerSection, schema.PLANNER), (OptimizerSection, schema.OPTIMIZER),
     (HookeJeevesSection, schema.OPTIMIZER["properties"]["hj"]), (Tolerances, schema.TOLERANCES),
     (SimulatorSection, schema.SIMULATOR), (Fingertip, schema.FINGERTIP),
+    (Sensor, {"properties": set(schema.SENSOR["properties"]) - {"finger"}}), (FingerDrive, schema.FINGER_DRIVE),
 ])
 def test_every_key_of_a_section_is_a_field_and_every_field_a_key(cls, section):
     """A key added to the schema without a field would be dropped silently; a field without a key is dead."""
@@ -113,10 +117,54 @@ def test_moves_are_read_in_radians_with_their_sensors():
         ms = spec["motion_spec"]
         assert move.kind == spec["type"] and move.steps == ms.get("steps", 100)
         assert move.phi_ges == pytest.approx(np.deg2rad(ms.get("phi_ges", 0.0)))
-        assert [s["index"] for s in move.sensors] == list(range(len(spec.get("sensor_spec", []))))
+        assert [s.index for s in move.sensors] == list(range(len(spec.get("sensor_spec", []))))
     assert len(task.rolling_contacts) == len(task.grasp.contacts)
     for rc, c, sec in zip(task.rolling_contacts, task.grasp.contacts, task.contacts):
         assert rc.surface is task.object.surfaces[sec.surface] and rc.finger.name == c.finger
+
+
+GUARDED = """  - type: GUARDED_MOVE
+    name: guarded
+    motion_spec: {axis_direction: [0, 0, 1], s_ges: -5, duration: 1.0, steps: 10}
+    sensor_spec:
+      - {kind: joint_limit, within: 2}
+      - {kind: force, above: 900, finger: 1}
+      - {kind: target, position: [0, 0, -255]}
+  - type: FREE_MOVE
+    name: driven
+    motion_spec: {duration: 1.0, steps: 10}
+    finger_spec:
+      "1": {joint_end: [10, 20, 30]}
+      "2": {relative_rotation: [0, 90, 0]}
+"""
+
+
+def _peg_with_moves(text):
+    """The peg task with its motions (the file's last section) replaced by ``text``."""
+    body = PEG.read_text()
+    return load_task_text(body[:body.index("\nmotions:")] + "\nmotions:\n" + text)
+
+
+def test_sensors_and_drives_are_read_into_typed_entries_in_radians():
+    """The file's degrees become radians once, in io; a finger named by a number is its name as text."""
+    guarded, driven = _peg_with_moves(GUARDED).motions
+    limit, force, target = guarded.sensors
+    assert all(isinstance(s, Sensor) for s in guarded.sensors) and [s.index for s in guarded.sensors] == [0, 1, 2]
+    assert limit == Sensor("joint_limit", index=0, within=pytest.approx(np.deg2rad(2.0)))
+    assert force.finger == "1" and force.above == 900 and force.kind == "force"
+    assert target.position == (0, 0, -255) and target.tol == 1e-3             # the documented default
+    assert describe_sensor(limit) == "a joint within 2 deg of its limit"
+    assert describe_sensor(target) == "object within 0.001 of [0, 0, -255]"
+    assert driven.drive_of("1") == FingerDrive("1", joint_end=pytest.approx(tuple(np.deg2rad([10, 20, 30]))))
+    assert driven.drive_of("2").relative_rotation == pytest.approx((0.0, np.pi / 2, 0.0))
+    assert driven.drive_of("2").joint_end is None and driven.drive_of("3") is None
+    assert guarded.drives == () and driven.sensors == ()
+
+
+def test_a_sensor_of_a_finger_without_contact_is_refused_at_its_key():
+    with pytest.raises(TaskError, match="no contact is made by finger 7") as err:
+        _peg_with_moves(GUARDED.replace("finger: 1}", "finger: 7}"))
+    assert err.value.key_path == "motions[0].sensor_spec[1].finger" and err.value.line is not None
 
 
 def test_a_task_without_motions_has_no_moves_and_no_rolling_geometry():

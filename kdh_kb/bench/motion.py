@@ -191,10 +191,10 @@ def closed_loop_rows(quick=False):
 
     loaded = load_task(find_task("peg_insert_closed"))
     move = loaded.motions[0]
-    task = replace(loaded, motions=(replace(move, sensors=[s for s in move.sensors if s["kind"] != "depth"]),))
+    task = replace(loaded, motions=(replace(move, sensors=tuple(s for s in move.sensors if s.kind != "depth")),))
     # no hole: a compliant move without external wrench
     no_wrench = np.zeros(6)
-    open_move = replace(move, kind="COMPLIANT_MOVE", sensors=[], hole=None, use_force_area=False,
+    open_move = replace(move, kind="COMPLIANT_MOVE", sensors=(), hole=None, use_force_area=False,
                         wrench_start=no_wrench, wrench_end=no_wrench)
     open_task = replace(loaded, motions=(open_move,))
     best = {"closed": [np.inf, np.inf], "open": [np.inf, np.inf]}

@@ -12,8 +12,10 @@ import dataclasses
 import numpy as np
 
 from kdh_kb.motion.compliance import HoleFrame
+from kdh_kb.motion.driven import FingerDrive
 from kdh_kb.motion.moves import Move
 from kdh_kb.motion.rolling import RollingContact
+from kdh_kb.motion.sensors import Sensor
 
 
 def read_moves(motions, grasp, simulator, per_angle, ctx):
@@ -72,8 +74,29 @@ def check_move_kind(m, closed, path, ctx):
 
 
 def read_sensors(spec, grasp, closed, per_angle, path, ctx):
-    """The move's sensors as the simulator reads them: each a copy with its ``index`` in the list and
-    ``within`` (joint_limit) in radians; planes with a normal, fingers that make a contact."""
+    """The move's sensor conditions as Sensors, checked: planes with a normal, fingers that make a contact,
+    the hole's sensors only with the hole in the loop.
+
+    Parameters
+    ----------
+    spec : list of dict
+        The move's ``sensor_spec`` (schema-validated).
+    grasp : Grasp
+        The task's grasp (its contacts' fingers).
+    closed : bool
+        Whether the move runs against the force simulator (``environment: simulator``).
+    per_angle : float
+        Radians per task angle unit (``joint_limit``'s ``within``).
+    path : tuple
+        The move's key path, ``("motions", i)``.
+    ctx : object
+        The file's error helper: ``ctx.fail(message, key_path)`` raises a located TaskError.
+
+    Returns
+    -------
+    tuple of Sensor
+        In the order of the spec, each with its ``index``.
+    """
     fingers = [c.finger for c in grasp.contacts]
     sensors = []
     for j, s in enumerate(spec):
@@ -85,11 +108,13 @@ def read_sensors(spec, grasp, closed, per_angle, path, ctx):
         if s["kind"] in ("hole_force", "depth") and not closed:
             ctx.fail(f"a {s['kind']} sensor needs the hole in the loop (force_spec.environment: simulator)",
                      at + ("kind",))
-        s = dict(s, index=j)
-        if s["kind"] == "joint_limit" and "within" in s:
-            s["within"] = float(s["within"]) * per_angle
-        sensors.append(s)
-    return sensors
+        given = {k: tuple(v) if isinstance(v, list) else v for k, v in s.items()}
+        if "finger" in s:
+            given["finger"] = str(s["finger"])
+        if "within" in s:
+            given["within"] = float(s["within"]) * per_angle
+        sensors.append(Sensor(**given, index=j))
+    return tuple(sensors)
 
 
 def free_object(m, path, ctx):
@@ -110,9 +135,28 @@ def free_object(m, path, ctx):
 
 
 def finger_drives(grasp, spec, per_angle, path, ctx):
-    """A move's ``finger_spec`` as Move drives (radians), checked against the hand."""
+    """A move's ``finger_spec`` as FingerDrives (radians), checked against the hand.
+
+    Parameters
+    ----------
+    grasp : Grasp
+        The task's grasp (its hand and the fingers that make a contact).
+    spec : dict
+        The ``finger_spec`` (schema-validated): finger name -> ``joint_end`` or ``relative_rotation``.
+    per_angle : float
+        Radians per task angle unit.
+    path : tuple
+        The key path of the ``finger_spec``.
+    ctx : object
+        The file's error helper: ``ctx.fail(message, key_path)`` raises a located TaskError.
+
+    Returns
+    -------
+    tuple of FingerDrive
+        One a driven finger, in the order of the spec.
+    """
     fingers = {c.finger: grasp.hand.finger(c.finger) for c in grasp.contacts if c.finger is not None}
-    drives = {}
+    drives = []
     for name, d in spec.items():
         if str(name) not in fingers:
             ctx.fail(f"no contact is made by finger {name!r} (fingers: {sorted(fingers)})", path + (name,))
@@ -121,10 +165,15 @@ def finger_drives(grasp, spec, per_angle, path, ctx):
             if len(d["joint_end"]) != f.jno:
                 ctx.fail(f"finger {name} has {f.jno} joints, joint_end gives {len(d['joint_end'])} angles",
                          path + (name, "joint_end"))
-            drives[str(name)] = {"joint_end": np.asarray(d["joint_end"], float) * per_angle}
+            drives.append(FingerDrive(str(name), joint_end=_radians(d["joint_end"], per_angle)))
         else:
-            drives[str(name)] = {"relative_rotation": np.asarray(d["relative_rotation"], float) * per_angle}
-    return drives
+            drives.append(FingerDrive(str(name), relative_rotation=_radians(d["relative_rotation"], per_angle)))
+    return tuple(drives)
+
+
+def _radians(angles, per_angle):
+    """Angles in task units as a tuple of floats in radians."""
+    return tuple(float(a) * per_angle for a in angles)
 
 
 def hole_frame(simulator, stiffness, path, ctx):

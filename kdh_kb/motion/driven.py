@@ -1,6 +1,6 @@
 """Finger-driven motion: moves that prescribe the fingers' motion instead of (or besides) the object's.
 
-A move's ``drives`` map a finger to
+A move's ``drives`` are :class:`FingerDrive` entries, one a driven finger, each giving
 
 - ``joint_end``: its joint trajectory q(t) = q_0 + sigma(t / T) (q_end - q_0) from the joint angles at the
   start of the move, with the move's time law sigma; the contact points follow the tip and the object
@@ -15,6 +15,9 @@ moves (the rolling equations of their contact model).
 """
 from __future__ import annotations
 
+from collections.abc import Callable
+from dataclasses import dataclass
+
 import numpy as np
 
 from kdh_kb.math.rigid import rotation_about_axis, skew
@@ -23,6 +26,31 @@ from kdh_kb.motion.contact_kinematics import (
     rate_with_joint_rates,
     rate_with_relative_rotation,
 )
+
+
+@dataclass(frozen=True)
+class FingerDrive:
+    """How a move drives one finger (an entry of its ``finger_spec``, read by :mod:`kdh_kb.io.motions`).
+
+    Exactly one of the three is given.
+
+    Attributes
+    ----------
+    finger : str
+        The finger's name.
+    joint_end : (n,) tuple of float or None
+        The joint angles (rad) the finger's n joints reach at the end of the move.
+    relative_rotation : (3,) tuple of float or None
+        The fingertip's total rotation relative to the object (rad), a vector in the contact frame oi.
+    joint_rate : callable or None
+        For programs (a task file cannot give one): ``(rc, x, r_o_h, A_o_h, t) -> q'``, the finger's joint
+        rates (n,) at time t of the move.
+    """
+
+    finger: str
+    joint_end: tuple | None = None
+    relative_rotation: tuple | None = None
+    joint_rate: Callable | None = None
 
 
 class DrivenFingers:
@@ -42,11 +70,11 @@ class DrivenFingers:
         ds = self.sigma_rate(t)
         out = []
         for rc, x in zip(self.rcs, X):
-            spec = self.move.drives.get(rc.finger.name) or {}
-            if "joint_rate" in spec:
-                out.append(np.asarray(spec["joint_rate"](rc, x, r_o_h, A_o_h, t), float))
-            elif "joint_end" in spec:
-                out.append(ds * (np.asarray(spec["joint_end"], float) - self.q_start[rc.finger.name]))
+            drive = self.move.drive_of(rc.finger.name)
+            if drive is not None and drive.joint_rate is not None:
+                out.append(np.asarray(drive.joint_rate(rc, x, r_o_h, A_o_h, t), float))
+            elif drive is not None and drive.joint_end is not None:
+                out.append(ds * (np.asarray(drive.joint_end, float) - self.q_start[rc.finger.name]))
             else:
                 out.append(None)
         return out
@@ -56,14 +84,14 @@ class DrivenFingers:
         ds = self.sigma_rate(t)
         qdots = self.joint_rates(X, r_o_h, A_o_h, t)
         for rc, x, qdot in zip(self.rcs, X, qdots):
-            spec = self.move.drives.get(rc.finger.name)
-            if spec is None:
+            drive = self.move.drive_of(rc.finger.name)
+            if drive is None:
                 out.append(rc.rate(x, r_o_h, A_o_h, twist))
             elif qdot is not None:
                 out.append(rate_with_joint_rates(rc, x, r_o_h, A_o_h, twist, qdot))
             else:
                 A_oi_h = A_o_h @ rc.object_contact_frame(x[rc.jno + 2:])
-                w_rel_h = ds * (A_oi_h @ np.asarray(spec["relative_rotation"], float))
+                w_rel_h = ds * (A_oi_h @ np.asarray(drive.relative_rotation, float))
                 out.append(rate_with_relative_rotation(rc, x, r_o_h, A_o_h, twist, w_rel_h))
         return out
 

@@ -50,12 +50,26 @@ class Move:
     wrench_start: np.ndarray = field(default_factory=lambda: np.zeros(6))
     wrench_end: np.ndarray = field(default_factory=lambda: np.zeros(6))
     use_force_area: bool = False
-    sensors: list = field(default_factory=list)
+    sensors: tuple = ()                     # motion.sensors.Sensor, in the order of the sensor_spec
     stiffness: np.ndarray | None = None     # (6,) diagonal: translational then rotational
     index: int = 0
     hole: object = None                     # a compliance.HoleFrame: the wrench comes from the force simulator
-    drives: dict = field(default_factory=dict)   # finger name -> {joint_end | relative_rotation} (motion.driven)
+    drives: tuple = ()                      # motion.driven.FingerDrive, one a driven finger
     object_free: bool = False               # the driven fingers move the object (no screw)
+
+    def drive_of(self, finger):
+        """The drive of one finger, None when the move does not drive it.
+
+        Parameters
+        ----------
+        finger : str
+            The finger's name.
+
+        Returns
+        -------
+        FingerDrive or None
+        """
+        return next((d for d in self.drives if d.finger == finger), None)
 
     def wrench(self, t):
         """External wrench at time t of the move and its time derivative, both (6,)."""

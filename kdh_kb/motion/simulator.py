@@ -195,9 +195,9 @@ class Simulator:
             if hit is not None:
                 s, value = hit
                 self.log.event("guarded_stop", self._k - 1, self._t + t, move,
-                               f"{move.name}: sensor condition {s['index'] + 1} ({s['kind']}) met, "
-                               f"{describe_sensor(s)}; value {value:.6g}", quantity=s["kind"], value=value)
-                return "sensor", s["kind"]
+                               f"{move.name}: sensor condition {s.index + 1} ({s.kind}) met, "
+                               f"{describe_sensor(s)}; value {value:.6g}", quantity=s.kind, value=value)
+                return "sensor", s.kind
         return "next", None
 
     def lost_states(self, move, t):
@@ -359,7 +359,7 @@ class Simulator:
                                once_key=(move.index, "strain"))
         rates = self._driven.rates(X, r_o_h, A_o_h, twist, t - self._t_move0)
         for rc, x, xd in zip(self.rcs, X, rates):
-            if rc.finger.name not in move.drives or rc.model == "P":
+            if move.drive_of(rc.finger.name) is None or rc.model == "P":
                 continue
             v = float(np.linalg.norm(slip_velocity(rc, x, r_o_h, A_o_h, twist, xd)))
             scale = max(1.0, rc.finger.tip_radius) * 1e-9

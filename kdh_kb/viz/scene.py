@@ -90,12 +90,12 @@ def entrance_on_axis(moves, r_o_h, axis, L):
     """(centre (3,), source) of a hole on the peg's axis: where the axis meets the plane of the first
     GUARDED_MOVE's plane sensor, else 5 length units below the peg's lower end (length L)."""
     for m in moves:
-        plane = next((x for x in m.sensors if x.get("kind") == "plane"), None)
+        plane = next((x for x in m.sensors if x.kind == "plane"), None)
         if m.kind == "GUARDED_MOVE" and plane is not None:
-            n = np.asarray(plane["normal"], float)
+            n = np.asarray(plane.normal, float)
             n = n / np.linalg.norm(n)
             if abs(n @ axis) > 1e-6:    # the entrance plane n . p = offset met by the peg's axis
-                s_hit = (float(plane["offset"]) - n @ r_o_h) / (n @ axis)
+                s_hit = (float(plane.offset) - n @ r_o_h) / (n @ axis)
                 return r_o_h + s_hit * axis, f"plane sensor of move {m.name}"
             break
     return r_o_h - axis * (L / 2 + 5.0), "below the peg"
