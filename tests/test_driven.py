@@ -37,7 +37,8 @@ def roll(relative_rotation, steps=100, law="quintic"):
     r_o_h, A_o_h = r_f_h + (RHO_F + RHO_O) * d_h, np.eye(3)      # the fixed object sphere touching the tip
     x0 = rc.initial_state(q, r_f_h + RHO_F * d_h - r_o_h, r_o_h, A_o_h)
     move = Move(kind="FREE_MOVE", name="roll", direction=np.array([0, 0, 1.0]), point=np.zeros(3), phi_ges=0.0,
-                s_ges=0.0, law=law, duration=1.0, steps=steps, drives=(FingerDrive("6", relative_rotation=tuple(relative_rotation)),))
+                s_ges=0.0, law=law, duration=1.0, steps=steps,
+                drives=(FingerDrive("6", relative_rotation=tuple(relative_rotation)),))
     drive = DrivenFingers([rc], move, [x0])
     def pose(t):
         return r_o_h, A_o_h, np.zeros(6)
@@ -122,7 +123,8 @@ def test_spin_of_a_driven_sf_contact_is_what_was_asked():
     rc, x0, x1, r_o_h, A_o_h = roll(np.array([0.0, 0.0, 0.8]), steps=10, law="linear")
     drive_rate = 0.8                                       # rad per time unit over the unit duration
     move = Move(kind="FREE_MOVE", name="s", direction=np.array([0, 0, 1.0]), point=np.zeros(3), phi_ges=0.0,
-                s_ges=0.0, law="linear", duration=1.0, steps=10, drives=(FingerDrive("6", relative_rotation=(0, 0, 0.8)),))
+                s_ges=0.0, law="linear", duration=1.0, steps=10,
+                drives=(FingerDrive("6", relative_rotation=(0, 0, 0.8)),))
     xd = DrivenFingers([rc], move, [x0]).rates([x1], r_o_h, A_o_h, np.zeros(6), 0.5)[0]
     # the object normal points from the object to the tip: the tip spins about -n_oi's opposite sense
     assert abs(relative_spin(rc, x1, r_o_h, A_o_h, np.zeros(6), xd) - drive_rate) < 1e-9

@@ -113,6 +113,7 @@ def thin_plate():
 def test_a_wrench_outside_the_range_of_G_is_infeasible_for_every_method():
     """G f + w_ext = G f_p + w_ext whatever lambda is: the solvers' margins cannot see it, equilibrium can."""
     from kdh_kb.knowledge.planner import plan_grasp
+    from kdh_kb.knowledge.planner_section import PlannerSection
     from kdh_kb.optimization.optimize import MarginStream
 
     g = thin_plate()
@@ -127,7 +128,7 @@ def test_a_wrench_outside_the_range_of_G_is_infeasible_for_every_method():
         assert np.abs(g.equilibrium_residual(r.F, W)).max() == pytest.approx(1.0)   # the miss is real
         with pytest.raises(KdhError, match=expect):
             r.raise_if_infeasible()
-    plan = plan_grasp(g, W, {"grid": 11})
+    plan = plan_grasp(g, W, PlannerSection(grid=11))
     assert not plan.success and plan.failed_rule == "equilibrium" and plan.failure["vertex"] == 1
     assert "vertex 1" in plan.verdict and "rank G = 5" in plan.explanation[-1]
     # a wrench inside range(G) on the same grasp is still solved and balanced

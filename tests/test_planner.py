@@ -1,6 +1,7 @@
 """The CLIPS-driven planner end to end: physics of every returned force, the same answer as a plain-Python
 driver of the same helpers, the failing task explained, the paper's two readings, the command."""
 import json
+from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -139,7 +140,7 @@ def test_section_7_reading_runs_the_interval_search_after_a_failed_stability_sea
     squeeze = -735.0 * np.sign(g.N[2, 0])          # SVD sign is arbitrary: push at contact 1 (f_z < 0)
     assert gp.psi(g, g.contact_force(W, np.array([squeeze]))).min() > 0
     # section 5 reading: no interval search, the failure is Rule 4's
-    res5 = plan_grasp(g, W, task.planner.settings() | {"interval_when_unstable": False})
+    res5 = plan_grasp(g, W, replace(task.planner, interval_when_unstable=False))
     assert not res5.success and res5.failed_rule == "rule-4-most-stable-grasp-force"
     assert res5.bisection_steps == 0
     assert "vertex 0 (wrench (fx=900" in res5.explanation[-1]

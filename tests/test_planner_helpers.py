@@ -1,4 +1,6 @@
 """The numeric helpers of the section 5 planner against independent formulations (no CLIPS here)."""
+from dataclasses import replace
+
 import numpy as np
 import pytest
 from conftest import PEG, TASKS
@@ -147,8 +149,8 @@ def test_vertices_inside_the_mapped_area_take_no_part():
     W_more = np.vstack([inside[:20], W, inside[20:]])
     p = gp.PlanningProblem(task.grasp, W_more)
     assert p.map_forward() == 8 and p.weights.sum() == 64 and (p.index < 0).sum() == 41
-    settings = task.planner.settings() | {"grid": 13}
-    plain, more = plan_grasp(task.grasp, W, settings), plan_grasp(task.grasp, W_more, settings)
+    planner = replace(task.planner, grid=13)
+    plain, more = plan_grasp(task.grasp, W, planner), plan_grasp(task.grasp, W_more, planner)
     assert plain.success and more.success
     np.testing.assert_array_equal(more.lam, plain.lam)
     assert more.psi == pytest.approx(plain.psi, rel=1e-12) and len(more.F) == len(W_more)

@@ -3,6 +3,7 @@ errors inside rules and helpers that stop the plan with a message."""
 import dataclasses
 import json
 import re
+from dataclasses import replace
 
 import clips
 import numpy as np
@@ -100,7 +101,7 @@ def test_eps0_must_be_finite_and_positive(value):
 
 
 def plan_task_with(task, **settings):
-    return plan_grasp(task.grasp, task.force_area.vertices, task.planner.settings() | settings)
+    return plan_grasp(task.grasp, task.force_area.vertices, replace(task.planner, **settings))
 
 
 def rule_task(tmp_path, rules):
@@ -237,7 +238,7 @@ def test_explain_merges_only_alike_steps_when_outcomes_alternate():
 
 
 def plan_task_with_explain(task, **settings):
-    return plan_grasp(task.grasp, task.force_area.vertices, task.planner.settings() | settings, explain=True)
+    return plan_grasp(task.grasp, task.force_area.vertices, replace(task.planner, **settings), explain=True)
 
 
 def test_plan_command_with_eps0_below_float_spacing_ends(tmp_path, capsys):

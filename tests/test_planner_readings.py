@@ -17,6 +17,7 @@ from kdh_kb.documents.readings import readings_document
 from kdh_kb.errors import KdhError
 from kdh_kb.io.taskfile import load_task_text
 from kdh_kb.knowledge.planner import plan_grasp, plan_task
+from kdh_kb.knowledge.planner_section import PlannerSection
 from kdh_kb.math.centroid import hull_centroid
 
 MU, F_MAX, W = 0.5, 1000.0, 400.0
@@ -118,7 +119,7 @@ def test_positive_security_test_ends_on_the_edge_of_slipping():
 def test_unknown_reading_is_refused():
     task = sphere_task([0, W])
     with pytest.raises(KdhError, match="planner.psi_max must be one of"):
-        plan_grasp(task.grasp, task.force_area.vertices, {"psi_max": "largest"})
+        plan_grasp(task.grasp, task.force_area.vertices, PlannerSection(psi_max="largest"))
 
 
 def test_the_readings_tables_in_the_docs_are_the_commands_output():

@@ -2,6 +2,8 @@
 follows the admissible prefixes; the Psi matrix streamed under a memory cap gives the same plan."""
 from __future__ import annotations
 
+from dataclasses import replace
+
 import numpy as np
 import pytest
 from conftest import TASKS
@@ -52,8 +54,8 @@ def test_conditional_bounds_hold_every_applicable_point():
 def test_a_plan_under_a_tiny_memory_cap_streams_psi_and_is_the_same_plan():
     task = load_task(TASKS / "peg_in_hole.yaml")
     W = task.force_area.vertices
-    kept = plan_grasp(task.grasp, W, task.planner.settings())
-    streamed = plan_grasp(task.grasp, W, task.planner.settings() | {"memory_mb": 0.5})
+    kept = plan_grasp(task.grasp, W, task.planner)
+    streamed = plan_grasp(task.grasp, W, replace(task.planner, memory_mb=0.5))
     assert np.array_equal(kept.lam, streamed.lam)
     assert np.array_equal(kept.stability_interval, streamed.stability_interval)
     assert np.array_equal(kept.final_interval, streamed.final_interval) and kept.explanation == streamed.explanation

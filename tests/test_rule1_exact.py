@@ -2,6 +2,8 @@
 to an independent optimum of the same convex problem."""
 from __future__ import annotations
 
+from dataclasses import replace
+
 import numpy as np
 import pytest
 from conftest import PEG, TASKS, TWO_FINGERS
@@ -97,7 +99,7 @@ def test_never_worse_on_mixed_contacts(name):
 
 def test_exact_plan_holds_every_vertex_and_says_how_rule1_ran():
     task = load_task(PEG)
-    res = plan_grasp(task.grasp, task.force_area.vertices, task.planner.settings() | {"rule1": "exact"})
+    res = plan_grasp(task.grasp, task.force_area.vertices, replace(task.planner, rule1="exact"))
     assert res.success and res.psi > 0 and res.n_candidates == 0
     assert gp.psi(task.grasp, res.F).min() == pytest.approx(res.psi, rel=1e-12)
     assert any("not enumerated (planner.rule1: exact)" in line for line in res.explanation)

@@ -10,6 +10,7 @@ from kdh_kb.errors import BudgetError, RuleEngineError, TaskError
 from kdh_kb.io.taskfile import load_task
 from kdh_kb.knowledge import engine as eng
 from kdh_kb.knowledge.planner import plan_grasp, plan_task
+from kdh_kb.knowledge.planner_section import PlannerSection
 from kdh_kb.planning import grasp_planning as gp
 
 EXTRA = TASKS / "peg_extra_rule.yaml"
@@ -73,7 +74,7 @@ def test_a_task_rule_can_fail_the_plan(tmp_path):
     clp = tmp_path / "strict.clp"
     clp.write_text((TASKS / "peg_extra_rule.clp").read_text().replace("= 500.0)", "= 5000.0)"))
     task = load_task(PEG)
-    res = plan_grasp(task.grasp, task.force_area.vertices, task.planner.settings(), extra_rules=[clp])
+    res = plan_grasp(task.grasp, task.force_area.vertices, task.planner, extra_rules=[clp])
     assert not res.success and res.failed_rule == "task-minimum-stability-reserve"
     assert "Psi = " in res.verdict and "< 5000.0 mN at vertex" in res.verdict
 
@@ -90,7 +91,7 @@ def test_a_rule_file_that_does_not_parse_is_named(tmp_path):
     clp.write_text("(defrule REPORT::oops (verdict) => (assert (x)\n")
     task = load_task(PEG)
     with pytest.raises(RuleEngineError, match=r"broken.clp does not load"):
-        plan_grasp(task.grasp, task.force_area.vertices, task.planner.settings(), extra_rules=[clp])
+        plan_grasp(task.grasp, task.force_area.vertices, task.planner, extra_rules=[clp])
 
 
 def test_a_python_error_in_a_helper_is_a_rule_engine_error(tmp_path):
@@ -98,7 +99,7 @@ def test_a_python_error_in_a_helper_is_a_rule_engine_error(tmp_path):
     clp.write_text("(defrule FORWARD::ask-for-nothing (manipulation-force) => (py-compensation 999 0))\n")
     task = load_task(PEG)
     with pytest.raises(RuleEngineError) as exc:
-        plan_grasp(task.grasp, task.force_area.vertices, task.planner.settings(), extra_rules=[clp])
+        plan_grasp(task.grasp, task.force_area.vertices, task.planner, extra_rules=[clp])
     msg = str(exc.value)
     assert "helper py-compensation raised KeyError: 999" in msg
     assert "ask-for-nothing" in msg
@@ -116,9 +117,9 @@ def test_a_helper_that_raises_stops_the_plan(monkeypatch):
 def test_a_kdh_error_in_a_helper_keeps_its_own_message():
     task = load_task(TASKS / "four_finger_box.yaml")
     with pytest.raises(BudgetError, match=r"9\^6 = 5.31e\+05 candidates, more than the budget of 1000"):
-        plan_grasp(task.grasp, task.force_area.vertices, {"grid": 9, "budget": 1000, "rule1": "grid"})
+        plan_grasp(task.grasp, task.force_area.vertices, PlannerSection(grid=9, budget=1000, rule1="grid"))
     with pytest.raises(BudgetError, match=r"admissible values of \(lambda_1..lambda_\d\) .* budget of 1000"):
-        plan_grasp(task.grasp, task.force_area.vertices, {"grid": 9, "budget": 1000})
+        plan_grasp(task.grasp, task.force_area.vertices, PlannerSection(grid=9, budget=1000))
 
 
 def test_each_plan_gets_a_fresh_environment():

@@ -87,13 +87,28 @@ def test_simulate_and_optimize_take_the_same_optimizer_keywords(monkeypatch):
     seen["optimize"].pop("units")
     assert seen["simulate"]["solver_options"] == seen["optimize"] == {"pyramid": "circumscribed",
                                                                       "torque_limits": False, "step": 20}
-    assert seen["simulate"]["planner_settings"] == task.planner.settings()
+    assert seen["simulate"]["planner_settings"] is task.planner          # the typed section, handed down
 
 
 def test_the_planner_section_gives_only_the_files_settings():
     p = load_task(PEG).planner
     assert p.settings() == {"eps0": 0.01, "omega0": 0, "grid": 41, "interval_when_unstable": True}
     assert p.eps0 == 0.01 and p.budget is None
+
+
+def test_plan_grasp_takes_the_typed_planner_section_and_refuses_a_mapping():
+    """The section is what the planner reads: a key it leaves out is the planner's default, and a plain
+    mapping (whose misspelt key would be dropped silently) is refused."""
+    from kdh_kb.knowledge.planner import plan_grasp, plan_task
+
+    task = load_task(PEG)
+    res = plan_grasp(task.grasp, task.force_area.vertices, task.planner)
+    assert res.settings["grid"] == 41 and res.settings["budget"] == 400_000          # the file's; the default
+    assert np.array_equal(res.lam, plan_task(task).lam)
+    with pytest.raises(TypeError, match="PlannerSection"):
+        plan_grasp(task.grasp, task.force_area.vertices, {"grid": 41})
+    with pytest.raises(TypeError, match="grdi"):
+        PlannerSection(grdi=41)
 
 
 def test_the_simulator_section_makes_the_peg_model_of_its_keys():
@@ -197,12 +212,14 @@ def test_contact_frames_rebuilt_as_the_papers():
 
 
 def test_validate_imports_no_document_or_other_command_module():
+    """validate reads the task (the planner's typed section included) and loads neither the documents nor
+    the knowledge base (no CLIPS) nor another command."""
     code = ("import argparse, sys\nfrom kdh_kb.cli.grasp import run_validate\n"
             "rc = run_validate(argparse.Namespace(task='peg_in_hole'))\n"
-            "print(rc, sorted(m for m in sys.modules if m.startswith(('kdh_kb.documents', 'kdh_kb.knowledge', "
-            "'kdh_kb.cli.'))))")
+            "print(rc, 'clips' in sys.modules, sorted(m for m in sys.modules if m.startswith(('kdh_kb.documents', "
+            "'kdh_kb.knowledge.', 'kdh_kb.cli.'))))")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
-    assert out.strip().splitlines()[-1] == "0 ['kdh_kb.cli.grasp']"
+    assert out.strip().splitlines()[-1] == "0 False ['kdh_kb.cli.grasp', 'kdh_kb.knowledge.planner_section']"
 
 
 RAW_READS = re.compile(r"task\.(raw|hand_spec)\b|task\.(object|planner|optimizer|simulator|tolerances|units)"

@@ -17,6 +17,7 @@ import json
 import subprocess
 import sys
 import time
+from dataclasses import replace
 
 import numpy as np
 
@@ -27,6 +28,7 @@ GRID_OUTER_LIMIT = 2_000_000     # outer points above which the reference grid i
 
 _RSS_SCRIPT = """
 import json, resource, sys, time
+from dataclasses import replace
 import numpy as np
 from kdh_kb.io.taskfile import load_task
 from kdh_kb.knowledge.planner import plan_grasp
@@ -40,7 +42,7 @@ W = np.tile((lo + hi) / 2, (n, 1))
 W[:, [0, 2, 4]] += (hi - lo)[[0, 2, 4]] / 2 * u / np.linalg.norm(u, axis=1)[:, None]   # every vertex extreme
 before = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
 t0 = time.perf_counter()
-res = plan_grasp(task.grasp, W, task.planner.settings() | {"grid": int(sys.argv[2])})
+res = plan_grasp(task.grasp, W, replace(task.planner, grid=int(sys.argv[2])))
 print(json.dumps({"rss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024, "before_mb": before / 1024,
                   "time": time.perf_counter() - t0, "success": bool(res.success)}))
 """
@@ -51,9 +53,9 @@ def _plan_time(name, grid, rule1):
     from kdh_kb.knowledge.planner import plan_grasp
 
     task = load_task(find_task(name))
-    settings = task.planner.settings() | {"grid": grid, "rule1": rule1, "budget": 10**8}
+    planner = replace(task.planner, grid=grid, rule1=rule1, budget=10**8)
     t0 = time.perf_counter()
-    res = plan_grasp(task.grasp, task.force_area.vertices, settings)
+    res = plan_grasp(task.grasp, task.force_area.vertices, planner)
     return time.perf_counter() - t0, res, task.grasp.ndim
 
 
@@ -69,11 +71,12 @@ def _exact_row(name, grid, t_nested, res):
 def _exact_sphere_row(n):
     """A sphere at n PF contacts (ndim 3 n - 6), beyond any grid: the plan with the exact per-vertex search."""
     from kdh_kb.knowledge.planner import plan_grasp
+    from kdh_kb.knowledge.planner_section import PlannerSection
 
     grasp = sphere_at_contacts(n)
     W = np.array([[fx, 0.0, fz, 0.0, 0.0, 0.0] for fx in (-500.0, 500.0) for fz in (-2000.0, -1000.0)])  # bare spheres'
     t0 = time.perf_counter()
-    res = plan_grasp(grasp, W, {"rule1": "exact"})
+    res = plan_grasp(grasp, W, PlannerSection(rule1="exact"))
     return {"what": f"sphere at {n} PF contacts (ndim {grasp.ndim}), {len(W)} vertices: plan with the exact per-vertex "
                     f"search (success {res.success}, Psi {res.psi:.5g})", "value": time.perf_counter() - t0,
             "unit": "s"}

@@ -10,6 +10,7 @@ or filtered by it.
 """
 from __future__ import annotations
 
+from dataclasses import replace
 from itertools import product
 
 import numpy as np
@@ -35,9 +36,9 @@ def readings_document(task, *, allow_rules=False):
     for frames in SWITCHES["contact_frames"]:
         t = with_contact_frames(task, frames)
         for sec, pmax, rf in product(*(SWITCHES[k] for k in ("security_success", "psi_max", "range_force"))):
-            settings = t.planner.settings() | {"security_success": sec, "psi_max": pmax, "range_force": rf}
+            readings = replace(t.planner, security_success=sec, psi_max=pmax, range_force=rf)
             for unstable in (True, False):
-                res = plan_grasp(t.grasp, t.force_area.vertices, settings | {"interval_when_unstable": unstable},
+                res = plan_grasp(t.grasp, t.force_area.vertices, replace(readings, interval_when_unstable=unstable),
                                  extra_rules=extra)
                 worst = float(signed_margin(t.grasp, res.F).min())
                 rows.append(_row(frames, res, worst, len(t.force_area.vertices)))

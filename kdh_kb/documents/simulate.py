@@ -32,7 +32,7 @@ def simulate_task(task, *, planner="optimizer", forces=True, kinematics="rolling
         return simulate(task.grasp, list(task.rolling_contacts), moves, task.force_area.vertices,
                         kinematics=kinematics, forces=method, record=record, steps=steps,
                         solver_options=task.optimizer.options(),
-                        planner_settings=task.planner.settings(), plan_grasp=plan_grasp_step)
+                        planner_settings=task.planner, plan_grasp=plan_grasp_step)
 
 
 def simulate_document(task, *, steps=None, writers=(), **opts):

@@ -9,13 +9,15 @@ them (``taskfile``, ``motions``, ``simulator``).
 from __future__ import annotations
 
 import itertools
-from dataclasses import asdict, dataclass, field, fields
+from dataclasses import asdict, dataclass, field
 
 import numpy as np
 
 from kdh_kb.io import limits
 from kdh_kb.io.schema import WRENCH_KEYS
+from kdh_kb.knowledge.planner_section import PlannerSection
 from kdh_kb.math.hull import extreme_rows, unique_rows
+from kdh_kb.optional import given_keys, optional_keys
 
 DEFAULT_UNITS = {"length": "mm", "force": "mN", "moment": "mN*mm", "angle": "rad"}
 
@@ -27,11 +29,6 @@ def _vec(value):
 
 def _range(value):
     return None if value is None else (float(value[0]), float(value[1]))
-
-
-def _given(section):
-    """``{key: value}`` of the fields a section gives (not None), in field order."""
-    return {f.name: getattr(section, f.name) for f in fields(section) if getattr(section, f.name) is not None}
 
 
 # ------------------------------------------------------------------------------------------------
@@ -81,13 +78,13 @@ class ObjectSection:
     name: str | None = None
     mesh: str | None = None
     scale: float = 1.0
-    crease_deg: float = 30.0
-    contact_tolerance: float | None = None
-    radius: float | None = None
+    radius: float | None = None             # the shape's size: the keys its shape takes are given
     length: float | None = None
     size: tuple | None = None
     semi_axes: tuple | None = None
     mass: float | None = None
+    crease_deg: float = 30.0                # how its contacts are placed and framed
+    contact_tolerance: float | None = None
     contact_frames: str = "gauss"
     surfaces: dict = field(default_factory=dict, compare=False, repr=False)
 
@@ -120,61 +117,24 @@ class ContactSection:
 
 
 # ------------------------------------------------------------------------------------------------
-@dataclass(frozen=True)
-class PlannerSection:
-    """The section 5 planner's settings (``planner``; docs/planner.md).  None: the planner's default."""
-
-    eps0: float | None = None
-    omega0: float | None = None
-    grid: int | None = None
-    budget: int | None = None
-    memory_mb: float | None = None
-    rule1: str | None = None
-    refine: int | None = None
-    interval_when_unstable: bool | None = None
-    max_bisection_steps: int | None = None
-    security_success: str | None = None
-    psi_max: str | None = None
-    range_force: str | None = None
-
-    def settings(self) -> dict:
-        """The settings the file gives, as ``plan_grasp`` takes them (the planner fills in the rest)."""
-        return _given(self)
-
-
-@dataclass(frozen=True)
+@optional_keys(step=float, tol=float, max_iter=int, starts=int, workers=int, seed=int, start=tuple, restarts=int,
+               polish=bool)
 class HookeJeevesSection:
     """Hooke-Jeeves and parallel search settings (``optimizer.hj``); ``workers`` capped by the cores."""
 
-    step: float | None = None
-    tol: float | None = None
-    max_iter: int | None = None
-    starts: int | None = None
-    workers: int | None = None
-    seed: int | None = None
-    start: tuple | None = None
-    restarts: int | None = None
-    polish: bool | None = None
 
-
-@dataclass(frozen=True)
+@optional_keys(solver=str, objective=str, distance=str, pyramid=str, mode=str, torque_limits=bool,
+               lexicographic=bool)
 class OptimizerSection:
     """The section 6 optimiser's choices (``optimizer``).  None: ``optimize``'s default."""
 
-    solver: str | None = None
-    objective: str | None = None
-    distance: str | None = None
-    pyramid: str | None = None
-    mode: str | None = None
-    torque_limits: bool | None = None
-    lexicographic: bool | None = None
     hj: HookeJeevesSection = field(default_factory=HookeJeevesSection)
 
     def options(self, **overrides) -> dict:
         """The keywords of ``optimize()`` the file gives (the search's flattened in), overridden by the
         non-None ``overrides`` (command-line options)."""
-        opts = {k: v for k, v in _given(self).items() if k != "hj"}
-        opts.update({k: (np.asarray(v, float) if k == "start" else v) for k, v in _given(self.hj).items()})
+        opts = {k: v for k, v in given_keys(self).items() if k != "hj"}
+        opts.update({k: (np.asarray(v, float) if k == "start" else v) for k, v in given_keys(self.hj).items()})
         opts.update({k: v for k, v in overrides.items() if v is not None})
         return opts
 
@@ -199,21 +159,15 @@ def optimizer_section(data: dict | None) -> OptimizerSection:
 TOLERANCE_KEYS = ("x", "y", "z", "phi_x", "phi_y", "phi_z")
 
 
-@dataclass(frozen=True)
+@optional_keys(**dict.fromkeys(TOLERANCE_KEYS, tuple))
 class Tolerances:
-    """Ranges [lo, hi] of the object's location (``tolerances``): lengths, angles in task angle units."""
-
-    x: tuple | None = None
-    y: tuple | None = None
-    z: tuple | None = None
-    phi_x: tuple | None = None
-    phi_y: tuple | None = None
-    phi_z: tuple | None = None
+    """Ranges [lo, hi] of the object's location (``tolerances``): lengths (x, y, z), angles in task angle
+    units (phi_x, phi_y, phi_z)."""
 
     @property
     def given(self) -> bool:
         """Whether the task gives any tolerance."""
-        return bool(_given(self))
+        return bool(given_keys(self))
 
     def range_of(self, key: str) -> tuple:
         """The range of one coordinate, (0, 0) when the file gives none."""

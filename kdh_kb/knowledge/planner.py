@@ -17,6 +17,7 @@ from kdh_kb.errors import KdhError
 from kdh_kb.knowledge.budget import RuleBudget
 from kdh_kb.knowledge.engine import RuleEngine
 from kdh_kb.knowledge.explain import compact_explanation
+from kdh_kb.knowledge.planner_section import PlannerSection
 from kdh_kb.knowledge.sandbox import call_with_time_limit
 from kdh_kb.planning.grasp_planning import PlanningProblem, psi
 from kdh_kb.planning.grasp_planning import omega as omega_of
@@ -58,21 +59,39 @@ class PlanResult:
     settings: dict = field(default_factory=dict)   # the planner settings used (defaults filled in)
 
 
-def plan_grasp(grasp, W, settings: dict | None = None, *, explain=False, trace=None, extra_rules=(),
+def plan_grasp(grasp, W, planner: PlannerSection | None = None, *, explain=False, trace=None, extra_rules=(),
                budget=None) -> PlanResult:
     """Plan the internal force lambda_opt for a grasp and a task force area with the CLIPS knowledge base.
 
     Parameters
     ----------
     grasp : Grasp
-    W : array (K, 6) external wrenches (object frame), the vertices of the task force area EA
-    settings : the planner section (eps0, omega0, grid, budget, refine, the readings; docs/planner.md)
-    explain : add the per-vertex answers of the most stable search to the explanation
-    trace : None, a path, or a writable text stream: receives rule firings and fact changes
-    extra_rules : rule files loaded after the built-in ones (the caller checks that they are allowed); the
-        plan then runs in a child process that is stopped after ``budget.seconds``
-    budget : RuleBudget (seconds, facts, firings) of the run; default ``RuleBudget.for_area(len(W))``
+        The grasp (contacts, G, N, the hand's joint limits).
+    W : (K, 6) array
+        External wrenches (object frame), the vertices of the task force area EA.
+    planner : PlannerSection, optional
+        The planner section (eps0, omega0, grid, budget, refine, the readings; docs/planner.md); None, or a
+        key it leaves out: the planner's default.
+    explain : bool
+        Add the per-vertex answers of the most stable search to the explanation.
+    trace : None, path or writable text stream
+        Receives the rule firings and fact changes.
+    extra_rules : sequence of paths
+        Rule files loaded after the built-in ones (the caller checks that they are allowed); the plan then
+        runs in a child process that is stopped after ``budget.seconds``.
+    budget : RuleBudget, optional
+        The limits (seconds, facts, firings) of the run; default ``RuleBudget.for_area(len(W))``.
+
+    Returns
+    -------
+    PlanResult
+        The planned force, its stability interval and Psi/Omega, the explanation and the verdict.
     """
+    planner = PlannerSection() if planner is None else planner
+    if not isinstance(planner, PlannerSection):
+        raise TypeError(f"plan_grasp takes the planner settings as a PlannerSection "
+                       f"(kdh_kb.knowledge.planner_section), got a {type(planner).__name__}")
+    settings = planner.settings()
     budget = budget or RuleBudget.for_area(len(np.atleast_2d(W)))
     if extra_rules:
         result = call_with_time_limit(_plan, (grasp, W, settings, explain, trace is not None, tuple(extra_rules),
@@ -193,7 +212,25 @@ def task_rule_files(task, allow_rules=False):
 
 
 def plan_task(task, *, explain=False, trace=None, allow_rules=False, budget=None) -> PlanResult:
-    """``plan_grasp`` on a loaded Task: its grasp, force_area.vertices, planner section and rule files."""
+    """``plan_grasp`` on a loaded Task: its grasp, force_area.vertices, planner section and rule files.
+
+    Parameters
+    ----------
+    task : Task
+        A loaded task.
+    explain : bool
+        Add the per-vertex answers of the most stable search to the explanation.
+    trace : None, path or writable text stream
+        Receives the rule firings and fact changes.
+    allow_rules : bool
+        Whether the task's own rule files may be loaded (CLIPS rules can run system commands).
+    budget : RuleBudget, optional
+        The limits of the run (default: for the task's force area).
+
+    Returns
+    -------
+    PlanResult
+    """
     extra = task_rule_files(task, allow_rules)
-    return plan_grasp(task.grasp, task.force_area.vertices, task.planner.settings(), explain=explain, trace=trace,
+    return plan_grasp(task.grasp, task.force_area.vertices, task.planner, explain=explain, trace=trace,
                       extra_rules=extra, budget=budget)

@@ -16,7 +16,7 @@ class ForceSolver:
     def __init__(self, method="optimizer", options=None, planner_settings=None, plan_grasp=None):
         self.method = method
         self.options = dict(options or {})
-        self.settings = dict(planner_settings or {})
+        self.planner_settings = planner_settings     # handed to plan_grasp as it is (the planner section)
         self.stream = None
         if method == "optimizer":
             from kdh_kb.optimization import optimize as opt_mod
@@ -38,7 +38,7 @@ class ForceSolver:
         if self.method == "none":
             return True, None, None, None, ""
         if self.method == "planner":
-            res = self.plan_grasp(grasp, W, self.settings or None)
+            res = self.plan_grasp(grasp, W, self.planner_settings)
             lam = np.asarray(res.lam, float)
             self.value = float(res.psi) if res.psi is not None else None
             return bool(res.success), lam, np.asarray(res.F, float), np.asarray(res.tau, float), res.verdict
