@@ -178,6 +178,15 @@ def test_steps_too_fine_are_refused_with_the_number_of_steps(old, new, key, need
     assert err.value.key_path == key
 
 
+def test_eps0_is_bounded_by_f_max_only_where_every_contact_gives_one():
+    """The bound reads the grasp's contacts: one contact without f_max (no limit) leaves eps0 unbounded, and
+    the smallest f_max given sets the floor."""
+    text = PEG.read_text().replace("eps0: 0.01", "eps0: 1.0e-13")
+    assert load_task_text(text.replace(", f_max: 10000}", "}", 1)).planner.eps0 == 1e-13
+    with pytest.raises(TaskError, match=re.escape("the smallest f_max (500)")):
+        load_task_text(text.replace("f_max: 10000}", "f_max: 500}", 1))
+
+
 def test_eps0_at_the_floor_is_accepted():
     t = load_task_text(PEG.read_text().replace("eps0: 0.01", "eps0: 1.0e-5"))
     assert t.planner.eps0 == 1e-5

@@ -6,7 +6,7 @@
 """
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
@@ -84,10 +84,26 @@ class SimulatorSection:
 
 
 def simulator_section(sim, obj, tolerances, per_angle, ctx):
-    """The section with its PegHole and sweep; every breach a located TaskError (``ctx.fail``).
+    """The section with its PegHole, not yet its sweep (:func:`with_sweep`, once the workload is known to be
+    within the limits); every breach a located TaskError (``ctx.fail``).
 
-    ``obj``: the ObjectSection (a cylinder gives the peg's radius and tip), ``tolerances``: the
-    Tolerances section (only x, z and phi_y may be non-zero: the model is planar).
+    Parameters
+    ----------
+    sim : dict
+        The schema-validated ``simulator`` mapping.
+    obj : ObjectSection
+        The object (a cylinder gives the peg's radius and tip).
+    tolerances : Tolerances
+        The tolerances (only x, z and phi_y may be non-zero: the model is planar).
+    per_angle : float
+        Radians per task angle unit.
+    ctx : object
+        The file's error helper: ``ctx.fail(message, key_path)`` raises a located TaskError.
+
+    Returns
+    -------
+    SimulatorSection
+        With ``peg`` and without ``sweep``.
     """
     if obj.shape != "cylinder" and ("peg_radius" not in sim or "tip" not in sim):
         ctx.fail(f"the peg simulator needs a cylinder object (got {obj.shape!r}) or both "
@@ -106,7 +122,7 @@ def simulator_section(sim, obj, tolerances, per_angle, ctx):
                  depth=DepthRange(**{k: float(v) for k, v in d.items()}), sampling=dict(sim.get("sampling", {})))
     if "hole_position" in sim:
         given["hole_position"] = tuple(float(v) for v in sim["hole_position"])
-    return SimulatorSection(**given, peg=model, sweep=tolerance_sweep(sim, tolerances, per_angle))
+    return SimulatorSection(**given, peg=model)
 
 
 def peg_model(sim, obj, per_angle, ctx):
@@ -127,17 +143,52 @@ def peg_model(sim, obj, per_angle, ctx):
         ctx.fail(str(exc), ("simulator",))
 
 
-def tolerance_sweep(sim, tolerances, per_angle):
-    """The Sweep: ranges of x, z, phi_y; sampling steps (``sampling``, else half the range); the depths."""
-    d = sim["depth"]
-    depths = np.arange(d["start"], d["end"] + 1e-9 * d["step"], d["step"])
+def with_sweep(section, tolerances, per_angle):
+    """The section with the sweep of its tolerances (``kdh-plan forces``).
+
+    Parameters
+    ----------
+    section : SimulatorSection
+        The section without its sweep.
+    tolerances : Tolerances
+        The task's tolerances (task units).
+    per_angle : float
+        Radians per task angle unit.
+
+    Returns
+    -------
+    SimulatorSection
+        The same keys, with ``sweep``.
+    """
+    return replace(section, sweep=tolerance_sweep(section, tolerances, per_angle))
+
+
+def tolerance_sweep(section, tolerances, per_angle):
+    """The Sweep: ranges of x, z, phi_y; sampling steps (``sampling``, else half the range); the depths.
+
+    Parameters
+    ----------
+    section : SimulatorSection
+        The simulator section (its depth range, sampling and stop force).
+    tolerances : Tolerances
+        The task's tolerances (task units).
+    per_angle : float
+        Radians per task angle unit.
+
+    Returns
+    -------
+    Sweep
+    """
+    d = section.depth
+    depths = np.arange(d.start, d.end + 1e-9 * d.step, d.step)
     ranges = {key: tuple(float(v) for v in tolerances.range_of(key)) for key in SAMPLED}
-    samp = sim.get("sampling", {})
+    samp = section.sampling
 
     def step_of(key, scale=1.0):
         lo, hi = ranges[key]
         return float(samp[key]) * scale if key in samp else max(abs(hi - lo) / 2, 0.0) * scale
 
+    stop_force = np.inf if section.stop_force is None else float(section.stop_force)
     return Sweep(x=ranges["x"], z=ranges["z"], phi=(ranges["phi_y"][0] * per_angle, ranges["phi_y"][1] * per_angle),
                  steps=(step_of("x"), step_of("z"), step_of("phi_y", per_angle)), depths=depths,
-                 stop_force=float(sim.get("stop_force", np.inf)))
+                 stop_force=stop_force)

@@ -36,7 +36,7 @@ from kdh_kb.io.sections import (
     tolerances_section,
     units_section,
 )
-from kdh_kb.io.simulator import SimulatorSection, simulator_section
+from kdh_kb.io.simulator import SimulatorSection, simulator_section, with_sweep
 from kdh_kb.io.yaml_lines import (  # noqa: F401  (read_source and the YAML helpers are imported from here)
     TaskLoader,
     check_numbers,
@@ -199,7 +199,6 @@ def build_task(data, path=None, lines=None):
     source = str(path) if path else "<task>"
     ctx = _Ctx(source, lines)
     validate(data, source, lines)
-    check_workload(data, ctx)
     units = units_section(data.get("units"))
     ang = units.per_angle
     base_dir = path.parent if path else Path.cwd()
@@ -217,10 +216,13 @@ def build_task(data, path=None, lines=None):
     fingertip = fingertip_section(data.get("fingertip"), ang, ctx)
     sections = tuple(s for _, s in built)
     motions = read_moves(data.get("motions", []), grasp, simulator, ang, ctx)
+    planner = planner_section(data.get("planner"))
+    check_workload(simulator, tolerances, motions, planner, grasp, ctx)
+    simulator = None if simulator is None else with_sweep(simulator, tolerances, ang)
     rules = tuple(data.get("rules", []))
     return Task(
         name=data["task"], path=path, units=units, grasp=grasp, force_area=force_area_section(data["force_area"], ctx),
-        object=obj, contacts=sections, planner=planner_section(data.get("planner")),
+        object=obj, contacts=sections, planner=planner,
         optimizer=optimizer_section(data.get("optimizer")), motions=motions,
         rolling_contacts=rolling_contacts(grasp, obj, sections, fingertip, ctx) if motions else (),
         tolerances=tolerances, simulator=simulator, fingertip=fingertip, rules=rules,
@@ -301,34 +303,49 @@ def _input_files(path, hand_spec, obj, base_dir):
     return tuple(out)
 
 
-def check_workload(data, ctx):
+def check_workload(simulator, tolerances, motions, planner, grasp, ctx):
     """Refuse, before any work, what would take more steps than ``limits`` state: a force-simulator depth step
-    or tolerance sampling too fine, motions with too many steps, a planner eps0 below float resolution."""
-    sim = data.get("simulator")
-    if sim:
-        d = sim["depth"]
-        n_depth = (d["end"] - d["start"]) / d["step"] + 1
+    or tolerance sampling too fine, motions with too many steps, a planner eps0 below float resolution.
+
+    Parameters
+    ----------
+    simulator : SimulatorSection or None
+        The simulator section, read but without its sweep (whose depths the first check bounds).
+    tolerances : Tolerances
+        The tolerances the simulator samples.
+    motions : tuple of Move
+        The moves.
+    planner : PlannerSection
+        The planner section (its eps0).
+    grasp : Grasp
+        The grasp (its contacts' f_max).
+    ctx : object
+        The file's error helper: ``ctx.fail(message, key_path)`` raises a located TaskError.
+    """
+    if simulator is not None:
+        d = simulator.depth
+        n_depth = (d.end - d.start) / d.step + 1
         if n_depth > limits.MAX_DEPTH_STEPS:
-            ctx.fail(f"the depth from {d['start']:g} to {d['end']:g} in steps of {d['step']:g} takes {n_depth:.4g} "
+            ctx.fail(f"the depth from {d.start:g} to {d.end:g} in steps of {d.step:g} takes {n_depth:.4g} "
                      f"steps (at most {limits.MAX_DEPTH_STEPS})", ("simulator", "depth", "step"))
-        tol, samp = data.get("tolerances", {}), sim.get("sampling", {})
-        counts = {k: abs(tol[k][1] - tol[k][0]) / samp[k] + 3 if k in samp and k in tol else 3
-                  for k in ("x", "z", "phi_y")}     # the lattice inside [lo, hi] and both ends
+        samp, counts = simulator.sampling, {}
+        for k in ("x", "z", "phi_y"):              # the lattice inside [lo, hi] and both ends
+            lo, hi = tolerances.range_of(k)
+            counts[k] = abs(hi - lo) / samp[k] + 3 if k in samp and getattr(tolerances, k) is not None else 3
         n_sim = max(n_depth, 1) * float(np.prod(list(counts.values())))
         if n_sim > limits.MAX_SIMULATOR_STEPS:
             worst = max(counts, key=counts.get)
             ctx.fail(f"the tolerance sampling takes {n_sim:.4g} simulator steps ({n_depth:.4g} depths x the samples "
                      f"of x, z and phi_y; at most {limits.MAX_SIMULATOR_STEPS}): give a coarser step",
                      ("simulator", "sampling", worst))
-    steps = [m["motion_spec"].get("steps", 100) for m in data.get("motions", [])]
+    steps = [m.steps for m in motions]
     if sum(steps) > limits.MAX_MOTION_STEPS:
         ctx.fail(f"the motions take {sum(steps)} steps in all (at most {limits.MAX_MOTION_STEPS})",
                  ("motions", int(np.argmax(steps)), "motion_spec", "steps"))
-    eps0 = data.get("planner", {}).get("eps0")
-    f_max = [c["f_max"] for c in data["contacts"] if "f_max" in c]
-    if eps0 is not None and len(f_max) == len(data["contacts"]) and eps0 < limits.EPS0_RTOL * min(f_max):
-        ctx.fail(f"eps0 = {eps0:g} is below {limits.EPS0_RTOL:g} x the smallest f_max ({min(f_max):g}): the "
-                 f"stability interval lies within [0, f_max] and cannot be bisected that finely in floating "
+    f_max = [c.f_max for c in grasp.contacts]       # inf where a contact gives none: then no bound applies
+    if planner.eps0 is not None and np.isfinite(f_max).all() and planner.eps0 < limits.EPS0_RTOL * min(f_max):
+        ctx.fail(f"eps0 = {planner.eps0:g} is below {limits.EPS0_RTOL:g} x the smallest f_max ({min(f_max):g}): "
+                 f"the stability interval lies within [0, f_max] and cannot be bisected that finely in floating "
                  f"point; give eps0 >= {limits.EPS0_RTOL * min(f_max):g}", ("planner", "eps0"))
 
 
