@@ -147,6 +147,18 @@ def test_a_huge_grid_is_refused_before_expansion_with_its_size():
         load_sweep_text(sweep_text(axis="uniform: [0.1, 0.5]", extra="sample: random\nsamples: 1000000000"), "s.yaml")
 
 
+def test_a_non_finite_number_in_a_sweeps_base_task_is_refused_at_its_line(tmp_path):
+    """The base task is read as any task file is: its NaN is named with the base's file, line and key."""
+    base = tmp_path / "base.yaml"
+    base.write_text(PEG.read_text().replace("mu_t: 0.3", "mu_t: .nan", 1))
+    spec = tmp_path / "s.yaml"
+    spec.write_text(SWEEP.format(base=base, axis="values: [0.3]", extra=""))
+    line = next(i for i, t in enumerate(base.read_text().splitlines(), 1) if ".nan" in t)
+    with pytest.raises(TaskError, match=re.escape(f"{base}:{line}: at 'contacts[0].mu_t'")) as err:
+        load_jobs([str(spec)])
+    assert err.value.key_path == "base" and err.value.line == 2 and "not a finite number" in str(err.value)
+
+
 def test_a_sweep_within_the_limit_expands(tmp_path):
     p = tmp_path / "s.yaml"
     p.write_text(sweep_text(axis="linspace: [0.2, 0.5, 4]"))

@@ -26,7 +26,6 @@ from kdh_kb.errors import KdhError, TaskError
 from kdh_kb.io.sweep import is_sweep_data, parse_key_path, sweep_from_data
 from kdh_kb.io.taskfile import (
     key_path_str,
-    line_of,
     load_task_text,
     load_yaml_with_lines,
     read_source,
@@ -152,13 +151,6 @@ def check_consent(kind, options, fail, *, allow_code=False, allow_rules=False):
         fail("a number in the options is not finite (NaN or infinity)", ("options", *where))
 
 
-def _data_must_be_finite(data, lines, path):
-    where = non_finite(data)
-    if where is not None:
-        raise TaskError("a number is not finite (NaN or infinity); a job needs finite numbers", path,
-                        key_path_str(where), line_of(lines, where))
-
-
 # ------------------------------------------------------------------------------------------------
 # jobs and their hashes
 def canonical_json(x):
@@ -220,20 +212,6 @@ def _base_path(spec, base):
     return find_task(base)
 
 
-def check_sweep_numbers(spec):
-    """Every number a sweep spec gives (values, ranges, its time limit) is finite, before expansion."""
-    for i, p in enumerate(spec.parameters):
-        for source in ("values", "linspace", "uniform"):
-            where = non_finite(p.get(source, []))
-            if where is not None:
-                spec.fail(f"a number of {p['key']!r} is not finite (NaN or infinity)",
-                          ("parameters", i, source, *where))
-    try:
-        time_limit(spec.timeout)
-    except BatchError as exc:
-        spec.fail(str(exc), ("timeout",))
-
-
 def parameter_axes(spec):
     """The values of each parameter of a grid sweep (``values`` or ``linspace``), in spec order."""
     axes = []
@@ -270,12 +248,12 @@ def expand_sweep(spec, kind=None, options=None, *, allow_code=False, allow_rules
     more checks than jobs (a random sample), each job's task whole and only a failing job's values
     alone.  Geometry (an unreachable contact) is left to the job: it fails with its own error and the
     others go on.  What the spec may not decide alone (code, rule
-    files, files to write; see ``check_consent``) and non-finite numbers are refused first.
+    files, files to write; see ``check_consent``) is refused first; a non-finite number or a time limit out
+    of range was refused, at its line, when the spec was read (``kdh_kb.io.sweep``).
     """
     kind = kind or spec.kind or "plan"
     options = spec.options if options is None else options
     check_consent(kind, options, spec.fail, allow_code=allow_code, allow_rules=allow_rules)
-    check_sweep_numbers(spec)
     check_options(kind, options, lambda msg: spec.fail(msg, ("options",) if "options" in spec.raw else ("kind",)))
     keys = [p["key"] for p in spec.parameters]
     tokens = [parse_key_path(k) for k in keys]
@@ -285,9 +263,8 @@ def expand_sweep(spec, kind=None, options=None, *, allow_code=False, allow_rules
         path = _base_path(spec, base)
         where_base = ("base", b) if isinstance(spec.raw["base"], list) else ("base",)
         try:
-            text, data0, lines0 = read_yaml(path)
-            load_task_text(text, path)          # the base itself must be a valid task
-            _data_must_be_finite(data0, lines0, path)
+            text, data0, _ = read_yaml(path)
+            load_task_text(text, path)          # the base itself must be a valid task (finite numbers too)
         except TaskError as exc:
             spec.fail(f"base task {base!r} cannot be used: {exc}", where_base)
         per_value = _distinct_values(points) <= len(points)
@@ -346,9 +323,8 @@ def _check_job(spec, data0, data, path, tokens, point):
 
 def task_job(path, kind="plan", options=None):
     """The job of one plain task file (no sweep)."""
-    text, data, lines = read_yaml(path)
-    load_task_text(text, path)
-    _data_must_be_finite(data, lines, path)
+    text, data, _ = read_yaml(path)
+    load_task_text(text, path)          # a valid task, its numbers finite (refused at their line)
     return {"kind": kind, "options": options or {}, "data": data, "path": str(path), "params": {},
             "source": str(path)}
 
