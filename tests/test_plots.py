@@ -8,6 +8,7 @@ arrow tips at (f_x, f_y), scene arrows ending at the contact points along A_oi_h
 from __future__ import annotations
 
 import json
+import re
 
 import numpy as np
 import pytest
@@ -239,7 +240,7 @@ def test_motion_plots_show_every_joint_torque_limit_margin_and_lambda(task):
         assert len(h["limits"]) == 2 * n_joints                  # every joint has finite limits here
         assert len(h["margin"]) == len(task.grasp.contacts)
         assert len(h["lam"]) == task.grasp.ndim
-        q_11 = [np.rad2deg(s["joint_angles"]["1"][0]) for s in doc["steps"]]
+        q_11 = [np.rad2deg(s["joint_angles"][0][0]) for s in doc["steps"]]          # finger 1, joint 1
         assert np.allclose(h["q"][0].get_ydata(), q_11)
         assert np.allclose(h["lam"][1].get_ydata(), [s["lambda"][1] for s in doc["steps"]])
         assert np.allclose(h["q"][0].get_xdata(), [s["t"] for s in doc["steps"]])
@@ -248,30 +249,28 @@ def test_motion_plots_show_every_joint_torque_limit_margin_and_lambda(task):
         plt.close(fig)
 
 
-def test_motion_plots_read_per_finger_steps_and_mark_events(task):
-    """The same motion with its quantities under ``fingers`` draws the same curves."""
+def test_motion_plots_mark_the_events_and_read_the_steps_pose(task):
     doc = simulate_like_document(task, n_steps=5)
-    flat = simulate_like_document(task, n_steps=5)
-    for s in doc["steps"]:
-        tau = np.split(np.asarray(s.pop("joint_torques")), 3)
-        s["fingers"] = [{"finger": c.finger, "q": s["joint_angles"][c.finger], "torque": tau[i],
-                         "contact_force": s["contact_forces"][i], "margin": s["margins"][i]}
-                        for i, c in enumerate(task.grasp.contacts)]
-        del s["joint_angles"], s["contact_forces"], s["margins"]
-        s["object"] = {"position": s.pop("object_position"), "rotation": s.pop("object_rotation")}
     fig, h = plots.motion_figure(doc)
-    fig2, h2 = plots.motion_figure(flat)
     try:
-        for key in ("q", "tau", "margin", "lam"):
-            assert len(h[key]) == len(h2[key]) > 0
-            for a, b in zip(h[key], h2[key]):
-                assert np.allclose(a.get_ydata(), b.get_ydata())
         assert len(h["events"]) == 4                              # one event, marked on the four plots
         assert h["events"][0].get_xdata()[0] == pytest.approx(doc["steps"][-1]["t"])
-        assert plots._get(doc["steps"][2], "r_o_h") is doc["steps"][2]["object"]["position"]
+        assert plots.step_value(doc["steps"][2], "r_o_h") is doc["steps"][2]["object_pose"]["position"]
+        assert plots.step_value(doc["steps"][2], "A_o_h") is doc["steps"][2]["object_pose"]["rotation"]
     finally:
         plt.close(fig)
-        plt.close(fig2)
+
+
+def test_steps_of_another_shape_are_refused_in_words(task):
+    """Only the simulate document's steps are drawn: a dict of columns, or steps that lack a key the
+    pictures read, is refused with what it lacks (not drawn as empty plots)."""
+    doc = simulate_like_document(task, n_steps=3)
+    columns = {k: [s[k] for s in doc["steps"]] for k in doc["steps"][0]}
+    with pytest.raises(KdhError, match="not a list of step records"):
+        plots.motion_figure(dict(doc, steps=columns))
+    old = [{("object_position" if k == "object_pose" else k): v for k, v in s.items()} for s in doc["steps"]]
+    with pytest.raises(KdhError, match=re.escape("lack ['object_pose']")):
+        plots.motion_figure(dict(doc, steps=old))
 
 
 def test_motion_plots_of_a_json_document_equal_those_of_the_numpy_one(task):
@@ -321,13 +320,13 @@ def test_motion_scene_draws_the_step_with_its_forces_at_its_pose(task):
     try:
         last = doc["steps"][-1]
         assert len(h["arrows"]) == len(g.contacts)
-        A_o_h, r_o_h = last["object_rotation"], last["object_position"]
+        A_o_h, r_o_h = last["object_pose"]["rotation"], last["object_pose"]["position"]
         for i, c in enumerate(g.contacts):
             head, tail = np.asarray(h["arrows"][i]._segments3d)[0]
             assert np.allclose(head, r_o_h + A_o_h @ c.r_oi_o)
             assert np.allclose(head - tail, h["force_scale"] * (A_o_h @ c.A_oi_o @ last["contact_forces"][i]))
         tip = np.array([a[-1] for a in h["links"][0].get_data_3d()])
-        assert np.allclose(tip, g.hand.finger("1").forward_hand(last["joint_angles"]["1"])[0])
+        assert np.allclose(tip, g.hand.finger("1").forward_hand(last["joint_angles"][0])[0])
     finally:
         plt.close(fig)
 

@@ -35,7 +35,9 @@ def plan_like_document(task, lam_stability=PAPER_LAMBDA * 1.4, lam_security=PAPE
 
 
 def simulate_like_document(task, n_steps=12, dz=-20.0, lam=PAPER_LAMBDA):
-    """A simulate-shaped document: the object moves dz along z_h, fingers follow by IK, forces per step."""
+    """A document of the simulate document's shape (its steps, moves and events; the keys the pictures read
+    are checked against a real one in tests/test_plots_integration.py): the object moves dz along z_h, the
+    fingers follow by IK, forces per step, one move and an event at its last step."""
     g = task.grasp
     w = task.force_area.vertices[-1]
     doc = grasp_document(task)
@@ -43,18 +45,23 @@ def simulate_like_document(task, n_steps=12, dz=-20.0, lam=PAPER_LAMBDA):
     for k in range(n_steps):
         s = k / max(n_steps - 1, 1)
         r_o_h = g.r_o_h + np.array([0.0, 0.0, dz * s])
-        q = {}
+        q, points = [], []
         for c in g.contacts:
             f = g.hand.finger(c.finger)
-            target = r_o_h + g.A_o_h @ c.r_oi_o + f.tip_radius * (g.A_o_h @ c.A_oi_o[:, 2])
-            q[c.finger] = f.inverse(target)
+            points.append(r_o_h + g.A_o_h @ c.r_oi_o)
+            q.append(f.inverse(points[-1] + f.tip_radius * (g.A_o_h @ c.A_oi_o[:, 2])))
         l_k = lam * (1.0 + 0.2 * s)
         f_all = g.contact_force(w, l_k)
         forces = g.split(f_all)
         margins = [min(v for v in cone_margins(c.model, fi, c.mu_t, c.mu_n, c.f_max).values())
                    for c, fi in zip(g.contacts, forces)]
-        steps.append({"t": 0.1 * k, "object_position": r_o_h, "object_rotation": g.A_o_h, "joint_angles": q,
-                      "contact_forces": forces, "joint_torques": g.joint_torques(f_all), "margins": margins,
+        tau = g.joint_torques(f_all)
+        steps.append({"step": k, "t": 0.1 * k, "move": "down", "object_pose": {"position": r_o_h, "rotation": g.A_o_h},
+                      "joint_angles": q, "contact_points": points, "contact_forces": forces,
+                      "joint_torques": np.split(tau, np.cumsum([len(x) for x in q])[:-1]), "margins": margins,
                       "lambda": l_k})
-    doc.update({"command": "simulate", "steps": steps, "events": [{"step": n_steps - 1, "kind": "end"}]})
+    t_end = 0.1 * (n_steps - 1)
+    doc.update({"command": "simulate", "steps": steps,
+                "moves": [{"name": "down", "type": "FREE_MOVE", "t_start": 0.0, "t_end": t_end}],
+                "events": [{"kind": "guarded_stop", "step": n_steps - 1, "t": t_end, "move": "down"}]})
     return doc

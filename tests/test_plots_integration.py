@@ -57,7 +57,17 @@ def test_real_document_cones_and_scene_show_every_force(task, command):
 
 
 def test_real_simulate_document_plots_and_animation(task, tmp_path):
+    from test_plots_helpers import simulate_like_document
+
     doc = real_document("simulate", task)
+    # the synthetic document of the picture tests has the real one's shape where the pictures read it
+    like = simulate_like_document(task, n_steps=2)
+    read = set(plots.STEP_KEYS.values())
+    assert read <= set(doc["steps"][0]) and read <= set(like["steps"][0])
+    for key in ("joint_angles", "joint_torques", "contact_forces", "contact_points", "margins"):
+        assert [np.shape(x) for x in doc["steps"][0][key]] == [np.shape(x) for x in like["steps"][0][key]], key
+    assert set(doc["steps"][0]["object_pose"]) == set(like["steps"][0]["object_pose"])
+    assert set(like["moves"][0]) <= set(doc["moves"][0]) and set(like["events"][0]) <= set(doc["events"][0])
     fig, h = plots.motion_figure(doc)
     try:
         assert len(h["q"]) == sum(len(np.ravel(c["joint_angles"])) for c in doc["contacts"])

@@ -2,72 +2,50 @@
 the contact forces' smallest cone margins, and lambda; the moves shaded and named, the events marked."""
 from __future__ import annotations
 
-import math
-
 import numpy as np
 
 from kdh_kb.errors import KdhError
-from kdh_kb.viz.common import DPI, LIMIT, OUTSIDE, _array, _float, require_matplotlib
+from kdh_kb.viz.common import DPI, LIMIT, OUTSIDE, _array, require_matplotlib
 
 # ------------------------------------------------------------------------------------------------
 # motions (simulate documents)
-_STEP_KEYS = {
-    "t": ("t", "time"),
-    "q": ("joint_angles", "q"),
-    "tau": ("joint_torques", "tau", "torques"),
-    "margin": ("margins", "margin", "contact_margins"),
-    "lam": ("lambda", "lam"),
-    "r_o_h": ("object_position", "r_o_h", "position"),
-    "A_o_h": ("object_rotation", "A_o_h", "rotation"),
-    "F": ("contact_forces", "forces", "f"),
-    "points": ("contact_points", "contact_points_h"),
-}
+# what the pictures read from a step record of the simulate document (kdh_kb.motion.simulator, the
+# document's ``steps``): the quantity's name here -> its key; the per-finger and per-contact ones are lists
+# in the order of the document's contacts
+STEP_KEYS = {"t": "t", "move": "move", "q": "joint_angles", "tau": "joint_torques", "margin": "margins",
+             "lam": "lambda", "F": "contact_forces", "points": "contact_points", "pose": "object_pose"}
 
 
-_FINGER_KEYS = {
-    "q": ("q", "joint_angles"),
-    "tau": ("tau", "torque", "torques", "joint_torques"),
-    "margin": ("margin", "margins"),
-    "F": ("contact_force", "force", "f"),
-    "points": ("contact_point", "contact_point_h", "point"),
-}
+def step_value(step, what):
+    """A quantity of one step of a simulate document.
 
+    Parameters
+    ----------
+    step : dict
+        A step record (an item of :func:`steps_of`).
+    what : str
+        ``t``, ``move`` (its name), ``q`` (joint angles, a list per contact), ``tau`` (joint torques,
+        likewise), ``margin`` (the smallest cone margin per contact), ``lam``, ``F`` (contact forces per
+        contact), ``points`` (the contact points, hand frame), ``r_o_h`` or ``A_o_h`` (the object pose).
 
-def _get(step, what):
-    """A quantity of one motion step, wherever the simulate document keeps it (None when absent).
-
-    Accepted layouts: top-level keys (``joint_angles``, ``contact_forces``, ...), an ``object_pose`` /
-    ``object`` dict for the pose, and per-finger entries under ``fingers`` (a list or a dict of dicts).
+    Returns
+    -------
+    object
+        The step's value as the document holds it; None for the forces, torques, margins and lambda of a
+        step without forces.
     """
-    for k in _STEP_KEYS[what]:
-        if k in step and step[k] is not None and not (what in ("r_o_h", "A_o_h") and isinstance(step[k], dict)):
-            return step[k]
-    for pk in ("object_pose", "pose", "object"):
-        pose = step.get(pk)
-        if isinstance(pose, dict) and what in ("r_o_h", "A_o_h"):
-            for k in _STEP_KEYS[what]:
-                if pose.get(k) is not None:
-                    return pose[k]
-    fingers = step.get("fingers")
-    if what in _FINGER_KEYS and fingers:
-        entries = list(fingers.items()) if isinstance(fingers, dict) else \
-            [(f.get("finger", f.get("name", i + 1)), f) for i, f in enumerate(fingers)]
-        vals = []
-        for name, f in entries:
-            v = next((f[k] for k in _FINGER_KEYS[what] if f.get(k) is not None), None)
-            if v is None:
-                return None
-            vals.append((str(name), v))
-        return dict(vals) if what == "q" else [v for _, v in vals]
-    return None
+    if what in ("r_o_h", "A_o_h"):
+        return step["object_pose"]["position" if what == "r_o_h" else "rotation"]
+    return step[STEP_KEYS[what]]
 
 
 def steps_of(doc):
-    """The steps of a simulate document as a list of dicts (a dict of columns is accepted too).
+    """The steps of a simulate document: a list of step records, each with every key of ``STEP_KEYS``.
 
     Parameters
     ----------
     doc : dict
+        A simulate document.
 
     Returns
     -------
@@ -76,33 +54,33 @@ def steps_of(doc):
     Raises
     ------
     KdhError
-        When the document has no steps (not a simulate document, or an empty motion).
+        When the document has no steps (not a simulate document, or an empty motion), or steps of another
+        shape.
     """
     steps = doc.get("steps")
     if steps is None:
         raise KdhError("the document has no 'steps': only a simulate document holds a motion to draw")
-    if isinstance(steps, dict):   # columns -> rows
-        n = len(next(iter(steps.values())))
-        steps = [{k: v[i] for k, v in steps.items()} for i in range(n)]
     if not steps:
         raise KdhError("the simulate document has no steps: the motion is empty")
+    if not isinstance(steps, list) or not isinstance(steps[0], dict):
+        raise KdhError("the document's 'steps' is not a list of step records, as a simulate document's is")
+    missing = sorted(set(STEP_KEYS.values()) - set(steps[0]))
+    if missing:
+        raise KdhError(f"the document's steps lack {missing}: they are not the steps of a simulate document")
     return steps
 
 
 def _flat_series(steps, what):
-    """(T, ...) array of a per-step quantity; per-finger dicts / per-contact lists are flattened in order."""
+    """(T, n) array of a per-step quantity, the per-contact entries side by side in the contacts' order."""
     rows = []
     for s in steps:
-        v = _get(s, what)
-        if v is None:   # e.g. a step without forces (kinematics only, or the run stopped): a gap
+        v = step_value(s, what)
+        if v is None:   # a step without forces (kinematics only, or the run stopped): a gap
             rows.append(None)
-            continue
-        if isinstance(v, dict):
-            v = [v[k] for k in v]
-        if isinstance(v, (list, tuple)) and v and isinstance(v[0], dict):   # per contact dicts of margins
-            v = [min(_float(x, math.inf) for x in d.values()) for d in v]
-        rows.append(np.concatenate([np.atleast_1d(np.asarray(_array(x), float)).ravel() for x in v])
-                    if isinstance(v, (list, tuple)) else np.atleast_1d(_array(v)).ravel())
+        elif isinstance(v, list):
+            rows.append(np.concatenate([np.ravel(_array(x)) for x in v]))
+        else:
+            rows.append(np.atleast_1d(_array(v)).ravel())
     width = max((len(r) for r in rows if r is not None), default=None)
     if width is None:
         return None
@@ -112,12 +90,11 @@ def _flat_series(steps, what):
 
 def _series_labels(doc):
     """Legend words for the four plots' lines: finger and joint, contact, lambda's edge."""
-    contacts = doc.get("contacts", [])
-    joints = [f"finger {c.get('finger', i + 1)}, joint {j + 1}" for i, c in enumerate(contacts)
-              for j in range(len(np.ravel(c.get("joint_angles", []))))]
-    margins = [f"{c.get('name', f'c{i + 1}')} (finger {c.get('finger', i + 1)})" for i, c in enumerate(contacts)]
-    ndim = int(doc.get("ndim") or 0)
-    if doc.get("null_basis") == "triangle" and ndim == 3:
+    contacts = doc["contacts"]
+    joints = [f"finger {c['finger']}, joint {j + 1}" for c in contacts for j in range(len(np.ravel(c["joint_angles"])))]
+    margins = [f"{c['name']} (finger {c['finger']})" for c in contacts]
+    ndim = int(doc["ndim"])
+    if doc["null_basis"] == "triangle" and ndim == 3:
         lam = [f"lambda_{j + 1}: squeeze along edge {e}" for j, e in enumerate(("1-2", "2-3", "3-1"))]
     else:
         lam = [f"lambda_{j + 1}" for j in range(ndim)]
@@ -140,38 +117,29 @@ def _mark_moves(axes, moves, t_span):
     """The moves shaded in turn and named above the first plot; short neighbours' names are staggered."""
     last_end = -np.inf
     level = 0
-    for j, mv in enumerate(moves or []):
-        if not (isinstance(mv, dict) and mv.get("t_start") is not None and mv.get("t_end") is not None):
-            continue
+    for j, mv in enumerate(moves):
         t0, t1 = float(mv["t_start"]), float(mv["t_end"])
         for ax in axes:
             if j % 2:
                 ax.axvspan(t0, t1, color="0.93", zorder=0)
         level = level + 1 if (t0 - last_end) < 0.12 * t_span and (t1 - t0) < 0.15 * t_span else 0
         last_end = (t0 + t1) / 2
-        axes[0].text((t0 + t1) / 2, 1.03 + 0.13 * (level % 3), f"{mv.get('name', '')} ({mv.get('type', '')})".strip(),
+        axes[0].text((t0 + t1) / 2, 1.03 + 0.13 * (level % 3), f"{mv['name']} ({mv['type']})",
                      transform=axes[0].get_xaxis_transform(), ha="center", va="bottom", fontsize=8, color="0.25")
 
 
-def _mark_events(axes, events, t, handles):
+def _mark_events(axes, events, handles):
     """Guarded-move terminations and limits met: a dash-dot line on every plot, named in words."""
     marked = set()
-    for ev in events or []:
-        if not isinstance(ev, dict) or len(marked) >= 12:
-            continue
-        if ev.get("t") is not None:
-            te = float(ev["t"])
-        elif ev.get("step") is not None and 0 <= int(ev["step"]) < len(t):
-            te = float(t[int(ev["step"])])
-        else:
-            continue
-        if te in marked:
+    for ev in events:
+        te = float(ev["t"])
+        if te in marked or len(marked) >= 12:
             continue
         marked.add(te)
         for ax in axes:
             handles.setdefault("events", []).append(ax.axvline(te, color="tab:purple", lw=0.9, ls="-.",
                                                                gid="motion-event"))
-        what = str(ev.get("kind") or ev.get("type") or ev.get("event") or ev.get("message") or "").replace("_", " ")
+        what = ev["kind"].replace("_", " ")
         axes[-1].annotate(f"event: {what[:30]}", (te, 0.97), xycoords=("data", "axes fraction"), fontsize=7.5,
                           rotation=90, va="top", ha="right", color="tab:purple")
 
@@ -193,18 +161,16 @@ def motion_figure(doc):
     """
     plt = require_matplotlib()
     steps = steps_of(doc)
-    t = _flat_series(steps, "t")
-    t = np.arange(len(steps), dtype=float) if t is None else t[:, 0]
+    t = _flat_series(steps, "t")[:, 0]
     fig, axes = plt.subplots(4, 1, figsize=(11.0, 11.0), dpi=DPI, sharex=True)
-    units = doc.get("units", {})
+    units = doc["units"]
     handles = {"q": [], "tau": [], "margin": [], "lam": [], "limits": []}
-    contacts = doc.get("contacts", [])
-    tau_min = np.concatenate([_array(c.get("tau_min", [])).ravel() for c in contacts]) if contacts else np.zeros(0)
-    tau_max = np.concatenate([_array(c.get("tau_max", [])).ravel() for c in contacts]) if contacts else np.zeros(0)
+    tau_min = np.concatenate([_array(c["tau_min"]).ravel() for c in doc["contacts"]])
+    tau_max = np.concatenate([_array(c["tau_max"]).ravel() for c in doc["contacts"]])
     labels = _series_labels(doc)
-    spec = [("q", "joint angles [deg]", np.rad2deg), ("tau", f"joint torques [{units.get('moment', '')}]", None),
-            ("margin", f"smallest friction-cone\nmargin [{units.get('force', '')}]", None),
-            ("lam", f"internal force lambda\n[{units.get('force', '')}]", None)]
+    spec = [("q", "joint angles [deg]", np.rad2deg), ("tau", f"joint torques [{units['moment']}]", None),
+            ("margin", f"smallest friction-cone\nmargin [{units['force']}]", None),
+            ("lam", f"internal force lambda\n[{units['force']}]", None)]
     for ax, (key, ylabel, conv) in zip(axes, spec):
         Y = _flat_series(steps, key)
         ax.set_ylabel(ylabel, fontsize=9.5)
@@ -219,14 +185,14 @@ def motion_figure(doc):
             (ln,) = ax.plot(t, Y[:, j], lw=1.3, label=lab, gid=f"motion-{key}")
             handles[key].append(ln)
         if key == "tau":
-            _torque_limits(ax, Y, tau_min, tau_max, handles["tau"], handles, units.get("moment", ""))
+            _torque_limits(ax, Y, tau_min, tau_max, handles["tau"], handles, units["moment"])
         if key == "margin":
             ax.axhline(0.0, color=OUTSIDE, lw=1.1, ls="--", label="0: the cone's border")
         ax.legend(fontsize=7.5, loc="upper left", bbox_to_anchor=(1.01, 1.0),
                   frameon=False, borderaxespad=0.0)
-    _mark_moves(axes, doc.get("moves"), float(np.nanmax(t) - np.nanmin(t)) or 1.0)
-    _mark_events(axes, doc.get("events"), t, handles)
-    axes[-1].set_xlabel("t [s]" if _flat_series(steps, "t") is not None else "step", fontsize=9.5)
-    fig.suptitle(f"{doc.get('task', '')}: the motion, {len(steps)} steps (moves shaded in turn)", fontsize=12)
+    _mark_moves(axes, doc["moves"], float(np.nanmax(t) - np.nanmin(t)) or 1.0)
+    _mark_events(axes, doc["events"], handles)
+    axes[-1].set_xlabel("t [s]", fontsize=9.5)
+    fig.suptitle(f"{doc['task']}: the motion, {len(steps)} steps (moves shaded in turn)", fontsize=12)
     fig.subplots_adjust(left=0.09, right=0.72, bottom=0.05, top=0.88, hspace=0.12)
     return fig, handles

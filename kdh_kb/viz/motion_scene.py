@@ -9,21 +9,15 @@ import numpy as np
 
 from kdh_kb.models.contact import split_components
 from kdh_kb.viz.common import DPI, per_contact, require_matplotlib
-from kdh_kb.viz.motion_plots import _get, steps_of
+from kdh_kb.viz.motion_plots import step_value, steps_of
 from kdh_kb.viz.scene import draw_scene, separating_azimuth
 
 ANIMATION_MAX_FRAMES = 40          # a GIF to hand on, not a film: subsample longer motions
 
 
 def _step_joint_angles(step, task):
-    q = _get(step, "q")
-    if q is None:
-        return None
-    names = [f.name for f in task.grasp.hand.fingers] if task.grasp.hand is not None else []
-    if isinstance(q, dict):
-        return {str(k): np.asarray(v, float) for k, v in q.items()}
-    fingers = [c.finger for c in task.grasp.contacts if c.finger is not None] or names
-    return {f: np.asarray(v, float) for f, v in zip(fingers, q)}
+    """Finger name -> joint angles (rad) of a step: the document lists them per contact."""
+    return {c.finger: np.asarray(q, float) for c, q in zip(task.grasp.contacts, step_value(step, "q"))}
 
 
 def step_title(task, doc, index):
@@ -41,9 +35,7 @@ def step_title(task, doc, index):
     str
     """
     s = steps_of(doc)[index]
-    t = _get(s, "t")
-    return (f"{task.name}: step {index}" + (f", t = {float(t):.3g} s" if t is not None else "")
-            + (f", move {s['move']}" if s.get("move") else ""))
+    return f"{task.name}: step {index}, t = {float(step_value(s, 't')):.3g} s, move {step_value(s, 'move')}"
 
 
 def step_scene(ax, task, doc, index, *, bounds=None, force_scale=None):
@@ -67,12 +59,11 @@ def step_scene(ax, task, doc, index, *, bounds=None, force_scale=None):
         The handles of :func:`~kdh_kb.viz.scene.draw_scene`.
     """
     s = steps_of(doc)[index]
-    F = _get(s, "F")
-    pts = _get(s, "points")
-    h = draw_scene(ax, task, joint_angles=_step_joint_angles(s, task), r_o_h=_get(s, "r_o_h"),
-                   A_o_h=_get(s, "A_o_h"), forces=[F] if F is not None else None,
+    F = step_value(s, "F")
+    h = draw_scene(ax, task, joint_angles=_step_joint_angles(s, task), r_o_h=step_value(s, "r_o_h"),
+                   A_o_h=step_value(s, "A_o_h"), forces=[F] if F is not None else None,
                    contacts=doc["contacts"] if F is not None else None,
-                   contact_points_h=np.asarray(pts, float) if pts is not None else None,
+                   contact_points_h=np.asarray(step_value(s, "points"), float),
                    force_scale=force_scale, bounds=bounds)
     ax.set_title(step_title(task, doc, index), fontsize=10)
     return h
@@ -90,7 +81,7 @@ def _motion_view(task, doc, idx):
         lo, hi = np.minimum(lo, h["bounds"][0]), np.maximum(hi, h["bounds"][1])
         ax.cla()
     for i in idx:
-        F = _get(steps[i], "F")
+        F = step_value(steps[i], "F")
         if F is not None:
             for c, Fi in zip(doc["contacts"], per_contact([F], doc["contacts"])):
                 f_t, f_z, _ = split_components(c["model"], Fi)

@@ -34,7 +34,7 @@ from kdh_kb.viz.common import (  # noqa: F401  (the picture API in one place)
     search_panels,
 )
 from kdh_kb.viz.cones import ARROW_GID, INNER_GID, NORMAL_GID, OUTER_GID, friction_cone_figure  # noqa: F401
-from kdh_kb.viz.motion_plots import _get, motion_figure, steps_of  # noqa: F401
+from kdh_kb.viz.motion_plots import STEP_KEYS, motion_figure, step_value, steps_of  # noqa: F401
 from kdh_kb.viz.motion_scene import ANIMATION_MAX_FRAMES, motion_scene_figure, step_scene, write_animation  # noqa: F401
 from kdh_kb.viz.names import display_name, file_stem
 from kdh_kb.viz.scene import (  # noqa: F401
