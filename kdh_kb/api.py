@@ -72,105 +72,105 @@ class Result:
         return jsonable(self.document)
 
 
-@dataclass
+class _Entry:
+    """A read-only attribute of a result: ``convert(document[key])``; with ``optional``, a key the
+    document leaves out reads as ``convert(None)``."""
+
+    def __init__(self, key, convert=lambda value: value, optional=False):
+        self.key, self.convert, self.optional = key, convert, optional
+
+    def __get__(self, result, owner=None):
+        if result is None:
+            return self
+        return self.convert(result.document.get(self.key) if self.optional else result.document[self.key])
+
+
+def _floats(value):
+    return np.asarray(value, float)
+
+
 class GraspResult(Result):
-    """``kb.grasp``: contacts, frames, joint angles, grip matrix G, null matrix N, ndim."""
+    """``kb.grasp``: contacts, frames, joint angles, grip matrix G, null matrix N, ndim.
 
-    @property
-    def G(self) -> np.ndarray:
-        """Grip matrix, shape (6, m)."""
-        return np.asarray(self.document["grip_matrix"], float)
+    Attributes
+    ----------
+    G : (6, m) array
+        The grip matrix.
+    N : (m, ndim) array
+        The null matrix of G.
+    ndim : int
+        The dimension of the internal-force space.
+    """
 
-    @property
-    def N(self) -> np.ndarray:
-        """Null matrix of G, shape (m, ndim)."""
-        return np.asarray(self.document["null_matrix"], float)
-
-    @property
-    def ndim(self) -> int:
-        """Dimension of the internal-force space."""
-        return int(self.document["ndim"])
+    G = _Entry("grip_matrix", _floats)
+    N = _Entry("null_matrix", _floats)
+    ndim = _Entry("ndim", int)
 
 
-@dataclass
 class PlanResult(GraspResult):
-    """``kb.plan``: the section 5 rule-based planner's lambda, stability interval, Psi, Omega, verdict."""
+    """``kb.plan``: the section 5 rule-based planner's lambda, stability interval, Psi, Omega, verdict.
 
-    @property
-    def lam(self) -> np.ndarray:
-        """The planned internal force lambda, shape (ndim,), in the task's force unit."""
-        return np.asarray(self.document["lambda"], float)
+    Attributes
+    ----------
+    lam : (ndim,) array
+        The planned internal force lambda, in the task's force unit.
+    stability_interval : tuple of two floats
+        (low, high) of the stability interval, force unit.
+    psi : float
+        Stability Psi: the smallest margin over the force-area vertices, force unit.
+    verdict : str
+        In words: why the plan holds, or which rule, vertex, contact and constraint fail.
+    explanation : list of str
+        The chain of decisions (only when planned with ``explain=True``).
+    """
 
-    @property
-    def stability_interval(self) -> tuple:
-        """(low, high) of the stability interval, force unit."""
-        lo, hi = self.document["stability_interval"]
-        return float(lo), float(hi)
-
-    @property
-    def psi(self) -> float:
-        """Stability Psi: the smallest margin over the force-area vertices, force unit."""
-        return float(self.document["psi"])
-
-    @property
-    def verdict(self) -> str:
-        """In words: why the plan holds, or which rule, vertex, contact and constraint fail."""
-        return self.document.get("verdict") or ""
-
-    @property
-    def explanation(self) -> list:
-        """The chain of decisions (only when planned with ``explain=True``)."""
-        return list(self.document.get("explanation") or [])
+    lam = _Entry("lambda", _floats)
+    stability_interval = _Entry("stability_interval", lambda v: (float(v[0]), float(v[1])))
+    psi = _Entry("psi", float)
+    verdict = _Entry("verdict", lambda v: v or "", optional=True)
+    explanation = _Entry("explanation", lambda v: list(v or []), optional=True)
 
 
-@dataclass
 class OptimizeResult(GraspResult):
-    """``kb.optimize``: the section 6 optimum (LP, SOCP, Hooke-Jeeves, parallel Hooke-Jeeves)."""
+    """``kb.optimize``: the section 6 optimum (LP, SOCP, Hooke-Jeeves, parallel Hooke-Jeeves).
 
-    @property
-    def lam(self) -> np.ndarray:
-        """lambda, shape (ndim,) (robust mode) or (K, ndim) (per-vertex mode), force unit."""
-        return np.asarray(self.document["lambda"], float)
+    Attributes
+    ----------
+    lam : (ndim,) or (K, ndim) array
+        lambda (robust mode, or per vertex in per-vertex mode), force unit.
+    value : float
+        The objective's value at lambda.
+    solver : str
+        The solver that ran: lp, socp, hooke-jeeves or parallel-hooke-jeeves.
+    verdict : str
+        The solver's message: the optimum's certificate, or the constraints that cannot be met together.
+    checks : dict
+        Checks outside the solver: worst exact-cone margin, largest normal force, torque ratio, equilibrium.
+    """
 
-    @property
-    def value(self) -> float:
-        """The objective's value at lambda."""
-        return float(self.document["value"])
-
-    @property
-    def solver(self) -> str:
-        """The solver that ran: lp, socp, hooke-jeeves or parallel-hooke-jeeves."""
-        return self.document["solver"]
-
-    @property
-    def verdict(self) -> str:
-        """The solver's message: the optimum's certificate, or the constraints that cannot be met together."""
-        return self.document.get("message") or ""
-
-    @property
-    def checks(self) -> dict:
-        """Checks outside the solver: worst exact-cone margin, largest normal force, torque ratio, equilibrium."""
-        return dict(self.document["checks"])
+    lam = _Entry("lambda", _floats)
+    value = _Entry("value", float)
+    solver = _Entry("solver")
+    verdict = _Entry("message", lambda v: v or "", optional=True)
+    checks = _Entry("checks", dict)
 
 
-@dataclass
 class SimulateResult(GraspResult):
-    """``kb.simulate``: the task's motions step by step (``steps``), ``events`` and ``moves``."""
+    """``kb.simulate``: the task's motions step by step (``steps``), ``events`` and ``moves``.
 
-    @property
-    def steps(self) -> list:
-        """One dict per motion step: time, move, object pose, joint angles, contact forces, margins."""
-        return self.document["steps"]
+    Attributes
+    ----------
+    steps : list of dict
+        One per motion step: time, move, object pose, joint angles, contact forces, margins.
+    events : list of dict
+        What happened along the way (a sensor stop, a slipping contact, a step without forces), in words.
+    moves : list of dict
+        One per move: name, type, steps run and what ended it.
+    """
 
-    @property
-    def events(self) -> list:
-        """What happened along the way (a sensor stop, a slipping contact, a step without forces), in words."""
-        return self.document["events"]
-
-    @property
-    def moves(self) -> list:
-        """One dict per move: name, type, steps run and what ended it."""
-        return self.document["moves"]
+    steps = _Entry("steps")
+    events = _Entry("events")
+    moves = _Entry("moves")
 
     @property
     def success(self) -> bool:
@@ -278,6 +278,15 @@ def list_tasks() -> dict:
     return bundled_tasks()
 
 
+def _result(command, result_type, task, **options):
+    """``result_type`` holding the document of ``command`` (documents.collect.COMMANDS) for ``task``."""
+    from kdh_kb.documents.collect import COMMANDS, document_function
+
+    _, module, func = next(c for c in COMMANDS if c[0] == command)
+    task = load_task(task)
+    return result_type(task, document_function(module, func)(task, **options))
+
+
 def grasp(task) -> GraspResult:
     """Contacts and frames, joint angles by inverse kinematics, G, N, ndim, f_p and its torques.
 
@@ -290,10 +299,7 @@ def grasp(task) -> GraspResult:
     -------
     GraspResult
     """
-    from kdh_kb.documents.grasp import grasp_document
-
-    task = load_task(task)
-    return GraspResult(task, grasp_document(task))
+    return _result("grasp", GraspResult, task)
 
 
 @one_blas_thread()
@@ -315,10 +321,7 @@ def plan(task, *, explain=False, trace=None, allow_rules=False) -> PlanResult:
     -------
     PlanResult
     """
-    from kdh_kb.documents.plan import plan_document
-
-    task = load_task(task)
-    return PlanResult(task, plan_document(task, explain=explain, trace=trace, allow_rules=allow_rules))
+    return _result("plan", PlanResult, task, explain=explain, trace=trace, allow_rules=allow_rules)
 
 
 @one_blas_thread()
@@ -388,10 +391,7 @@ def simulate(task, *, planner="optimizer", forces=True, kinematics="rolling") ->
     -------
     SimulateResult
     """
-    from kdh_kb.documents.simulate import simulate_document
-
-    task = load_task(task)
-    return SimulateResult(task, simulate_document(task, planner=planner, forces=forces, kinematics=kinematics))
+    return _result("simulate", SimulateResult, task, planner=planner, forces=forces, kinematics=kinematics)
 
 
 @one_blas_thread()

@@ -32,7 +32,7 @@ SHAPE = re.compile(r"\(\s*[^()]*,[^()]*\)|\(\s*\.\.\.\s*\)|shape")
 
 WAITING = {
     "kdh_kb/batch/backends.py": 13,
-    "kdh_kb/batch/jobs.py": 16,
+    "kdh_kb/batch/jobs.py": 15,
     "kdh_kb/batch/outputs.py": 6,
     "kdh_kb/batch/results.py": 9,
     "kdh_kb/batch/run.py": 4,
@@ -79,9 +79,9 @@ WAITING = {
     "kdh_kb/io/motions.py": 6,
     "kdh_kb/io/options.py": 3,
     "kdh_kb/io/sections.py": 12,
-    "kdh_kb/io/simulator.py": 3,
+    "kdh_kb/io/simulator.py": 1,
     "kdh_kb/io/sweep.py": 8,
-    "kdh_kb/io/taskfile.py": 9,
+    "kdh_kb/io/taskfile.py": 8,
     "kdh_kb/io/yaml_lines.py": 8,
     "kdh_kb/knowledge/budget.py": 1,
     "kdh_kb/knowledge/engine.py": 18,

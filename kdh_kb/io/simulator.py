@@ -144,7 +144,8 @@ def peg_model(sim, obj, per_angle, ctx):
 
 
 def with_sweep(section, tolerances, per_angle):
-    """The section with the sweep of its tolerances (``kdh-plan forces``).
+    """The section with the sweep of its tolerances (``kdh-plan forces``): the ranges of x, z and phi_y, the
+    sampling steps (``sampling``, else half the range) and the commanded depths.
 
     Parameters
     ----------
@@ -160,25 +161,11 @@ def with_sweep(section, tolerances, per_angle):
     SimulatorSection
         The same keys, with ``sweep``.
     """
-    return replace(section, sweep=tolerance_sweep(section, tolerances, per_angle))
+    return replace(section, sweep=_tolerance_sweep(section, tolerances, per_angle))
 
 
-def tolerance_sweep(section, tolerances, per_angle):
-    """The Sweep: ranges of x, z, phi_y; sampling steps (``sampling``, else half the range); the depths.
-
-    Parameters
-    ----------
-    section : SimulatorSection
-        The simulator section (its depth range, sampling and stop force).
-    tolerances : Tolerances
-        The task's tolerances (task units).
-    per_angle : float
-        Radians per task angle unit.
-
-    Returns
-    -------
-    Sweep
-    """
+def _tolerance_sweep(section, tolerances, per_angle):
+    """The Sweep: ranges of x, z, phi_y; sampling steps (``sampling``, else half the range); the depths."""
     d = section.depth
     depths = np.arange(d.start, d.end + 1e-9 * d.step, d.step)
     ranges = {key: tuple(float(v) for v in tolerances.range_of(key)) for key in SAMPLED}

@@ -45,7 +45,7 @@ def steps_of(doc):
     Parameters
     ----------
     doc : dict
-        A simulate document.
+        The document to draw, which must be a simulate document.
 
     Returns
     -------
