@@ -19,16 +19,35 @@ from kdh_kb.motion.sensors import Sensor
 
 
 def read_moves(motions, grasp, simulator, per_angle, ctx):
-    """The ``motions`` list as a tuple of Moves, checked against the grasp and the simulator section."""
-    return tuple(read_move(i, m, grasp, simulator, per_angle, ctx) for i, m in enumerate(motions))
+    """The ``motions`` list as a tuple of Moves, checked against the grasp and the simulator section.
+
+    Parameters
+    ----------
+    motions : list of dict
+        The schema-validated ``motions`` section (empty: no motions).
+    grasp : Grasp
+        The task's grasp: the fingers that make a contact, their joints.
+    simulator : SimulatorSection or None
+        The force simulator a move closed through the hole (``environment: simulator``) acts against.
+    per_angle : float
+        Radians per task angle unit (the screw's angle, sensors' and drives' angles).
+    ctx : object
+        Raises the located TaskError of a breach: ``ctx.fail(message, key_path)``.
+
+    Returns
+    -------
+    tuple of Move
+        In the order of the section, each with its ``index``.
+    """
+    return tuple(_read_move(i, m, grasp, simulator, per_angle, ctx) for i, m in enumerate(motions))
 
 
-def read_move(i, m, grasp, simulator, per_angle, ctx):
+def _read_move(i, m, grasp, simulator, per_angle, ctx):
     """Move ``i`` of the section (the mapping ``m``): its screw, wrenches, stiffness, sensors and drives."""
     path = ("motions", i)
     ms, fs = m["motion_spec"], m.get("force_spec", {})
     closed = fs.get("environment") == "simulator"
-    check_move_kind(m, closed, path, ctx)
+    _check_move_kind(m, closed, path, ctx)
     direction = np.asarray(ms.get("axis_direction", [0.0, 0.0, 1.0]), float)
     if np.linalg.norm(direction) < 1e-12:
         ctx.fail("the screw axis direction must not be the zero vector", path + ("motion_spec", "axis_direction"))
@@ -47,12 +66,12 @@ def read_move(i, m, grasp, simulator, per_angle, ctx):
         wrench_end=w_end, use_force_area=fs.get("force_area") == "task",
         sensors=read_sensors(m.get("sensor_spec", []), grasp, closed, per_angle, path, ctx),
         stiffness=stiffness, index=i,
-        hole=hole_frame(simulator, stiffness, path, ctx) if closed else None,
+        hole=_hole_frame(simulator, stiffness, path, ctx) if closed else None,
         drives=finger_drives(grasp, m.get("finger_spec", {}), per_angle, path + ("finger_spec",), ctx),
-        object_free=free_object(m, path, ctx))
+        object_free=_free_object(m, path, ctx))
 
 
-def check_move_kind(m, closed, path, ctx):
+def _check_move_kind(m, closed, path, ctx):
     """Which specs the move's type takes: sensors only on a GUARDED_MOVE (which needs them), a stiffness on a
     COMPLIANT_MOVE (which needs one) or on a move closed through the simulator (which needs one too)."""
     kind = m["type"]
@@ -117,7 +136,7 @@ def read_sensors(spec, grasp, closed, per_angle, path, ctx):
     return tuple(sensors)
 
 
-def free_object(m, path, ctx):
+def _free_object(m, path, ctx):
     """True for a move whose object the driven fingers move (``object: free``), checked."""
     if m.get("object", "screw") != "free":
         return False
@@ -176,7 +195,7 @@ def _radians(angles, per_angle):
     return tuple(float(a) * per_angle for a in angles)
 
 
-def hole_frame(simulator, stiffness, path, ctx):
+def _hole_frame(simulator, stiffness, path, ctx):
     """The force simulator's model with the move's stiffness law, placed at the hole's mouth
     (``simulator.hole_position``, hand frame; the hole's axes are the hand's)."""
     if simulator is None:
@@ -193,7 +212,26 @@ def hole_frame(simulator, stiffness, path, ctx):
 
 def rolling_contacts(grasp, obj, contacts, fingertip, ctx):
     """One RollingContact per contact: the finger, the object surface the contact lies on (the loader's
-    choice), the frame's turn from the surface's Gauss frame and the fingertip's usable cap."""
+    choice), the frame's turn from the surface's Gauss frame and the fingertip's usable cap.
+
+    Parameters
+    ----------
+    grasp : Grasp
+        The grasp (its hand and contacts).
+    obj : ObjectSection
+        The object and its surfaces (rolling needs a surface's curvature: no mesh).
+    contacts : tuple of ContactSection
+        Per contact, the name of the surface it lies on.
+    fingertip : Fingertip
+        The usable cap of the fingertips.
+    ctx : object
+        Its ``fail(message, key_path)`` raises the TaskError of a task without a hand or with a mesh.
+
+    Returns
+    -------
+    tuple of RollingContact
+        In the order of the grasp's contacts.
+    """
     if grasp.hand is None:
         ctx.fail("a motion needs a hand (the task has hand: none)", ("hand",))
     if obj.shape == "mesh":

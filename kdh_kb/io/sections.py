@@ -47,11 +47,29 @@ class Units:
         return np.pi / 180.0 if self.angle == "deg" else 1.0
 
     def as_dict(self) -> dict:
-        """``{length, force, moment, angle}`` (the documents' ``task_units``)."""
+        """The four units by name (the documents' ``task_units``).
+
+        Returns
+        -------
+        dict
+            ``{length, force, moment, angle}`` -> the unit's name.
+        """
         return asdict(self)
 
 
 def units_section(data: dict | None) -> Units:
+    """The ``units`` mapping, the library's defaults (mm, mN, mN*mm, rad) where it gives none.
+
+    Parameters
+    ----------
+    data : dict or None
+        The file's ``units``, if it has them.
+
+    Returns
+    -------
+    Units
+        Each unit the file names, the others the defaults.
+    """
     return Units(**(DEFAULT_UNITS | dict(data or {})))
 
 
@@ -95,7 +113,23 @@ class ObjectSection:
 
 
 def object_section(obj: dict, mesh_path=None, A_o_h=None, shape_surfaces=None) -> ObjectSection:
-    """The ``object`` mapping as an ObjectSection (``mesh_path``: the mesh file resolved against the task)."""
+    """The ``object`` mapping as an ObjectSection.
+
+    Parameters
+    ----------
+    obj : dict
+        The schema-validated ``object`` mapping.
+    mesh_path : Path, optional
+        The mesh file resolved against the task's folder (a mesh object).
+    A_o_h : (3, 3) array, optional
+        The object's rotation in the hand frame, read from the mapping's rotation keys.
+    shape_surfaces : dict, optional
+        The object's named surfaces (object frame), built by the task reader.
+
+    Returns
+    -------
+    ObjectSection
+    """
     return ObjectSection(
         shape="mesh" if mesh_path is not None else obj["shape"], position=_vec(obj["position"]),
         rotation=A_o_h, name=obj.get("name"), mesh=None if mesh_path is None else str(mesh_path),
@@ -131,8 +165,18 @@ class OptimizerSection:
     hj: HookeJeevesSection = field(default_factory=HookeJeevesSection)
 
     def options(self, **overrides) -> dict:
-        """The keywords of ``optimize()`` the file gives (the search's flattened in), overridden by the
-        non-None ``overrides`` (command-line options)."""
+        """The keywords of ``optimize()`` the file gives (the search's flattened in), overridden.
+
+        Parameters
+        ----------
+        **overrides
+            Keywords of ``optimize()`` (command-line options); a None one leaves the file's value.
+
+        Returns
+        -------
+        dict
+            Keyword -> value; ``start`` as a float array (ndim,).
+        """
         opts = {k: v for k, v in given_keys(self).items() if k != "hj"}
         opts.update({k: (np.asarray(v, float) if k == "start" else v) for k, v in given_keys(self.hj).items()})
         opts.update({k: v for k, v in overrides.items() if v is not None})
@@ -140,12 +184,34 @@ class OptimizerSection:
 
 
 def planner_section(data: dict | None) -> PlannerSection:
+    """The ``planner`` mapping as the planner's typed settings.
+
+    Parameters
+    ----------
+    data : dict or None
+        What the file's ``planner`` says; None, or a key it leaves out: the planner's default.
+
+    Returns
+    -------
+    PlannerSection
+    """
     return PlannerSection(**(data or {}))
 
 
 def optimizer_section(data: dict | None) -> OptimizerSection:
     """The optimizer mapping as a section; a file cannot start more search processes than the machine has
-    cores (``hj.workers`` is capped)."""
+    cores (``hj.workers`` is capped).
+
+    Parameters
+    ----------
+    data : dict or None
+        The file's choices of solver, objective, ... and of the search (``hj``), if any.
+
+    Returns
+    -------
+    OptimizerSection
+        None for each key the file leaves to ``optimize()``.
+    """
     data = dict(data or {})
     hj = dict(data.pop("hj", {}))
     if hj.get("workers", 0) > limits.max_workers():
@@ -170,12 +236,35 @@ class Tolerances:
         return bool(given_keys(self))
 
     def range_of(self, key: str) -> tuple:
-        """The range of one coordinate, (0, 0) when the file gives none."""
+        """The range of one coordinate, (0, 0) when the file gives none.
+
+        Parameters
+        ----------
+        key : str
+            One of ``TOLERANCE_KEYS``.
+
+        Returns
+        -------
+        tuple of two floats
+            (lo, hi) in task units.
+        """
         value = getattr(self, key)
         return (0.0, 0.0) if value is None else value
 
 
 def tolerances_section(data: dict | None) -> Tolerances:
+    """The ``tolerances`` mapping as ranges of floats (task units).
+
+    Parameters
+    ----------
+    data : dict or None
+        Coordinate -> [lo, hi] (task units); None without the key.
+
+    Returns
+    -------
+    Tolerances
+        The ranges as pairs of floats.
+    """
     return Tolerances(**{k: _range(v) for k, v in (data or {}).items()})
 
 
@@ -188,7 +277,13 @@ class Fingertip:
     axis: tuple | None = None
 
     def rolling_keywords(self) -> dict:
-        """The ``RollingContact`` keywords ``tip_cos_min`` and ``tip_axis`` the section sets."""
+        """The ``RollingContact`` keywords ``tip_cos_min`` and ``tip_axis`` the section sets.
+
+        Returns
+        -------
+        dict
+            Only the keywords the file's keys set (none: the KDH's half sphere about x).
+        """
         out = {}
         if self.usable_angle is not None:
             a = self.usable_angle
@@ -199,7 +294,21 @@ class Fingertip:
 
 
 def fingertip_section(data: dict | None, per_angle: float, ctx) -> Fingertip:
-    """The ``fingertip`` mapping (task angle units) as a Fingertip (radians, unit axis), checked."""
+    """The ``fingertip`` mapping (task angle units) as a Fingertip (radians, unit axis), checked.
+
+    Parameters
+    ----------
+    data : dict or None
+        The schema-validated mapping (None: the KDH's fingertips).
+    per_angle : float
+        Radians per task angle unit.
+    ctx : object
+        Raises, with ``ctx.fail(message, key_path)``, a cap over 180 deg or a zero axis at its key.
+
+    Returns
+    -------
+    Fingertip
+    """
     data = data or {}
     angle = axis = None
     if "usable_angle" in data:
@@ -219,15 +328,39 @@ def fingertip_section(data: dict | None, per_angle: float, ctx) -> Fingertip:
 def box_vertices(ranges, keep="all"):
     """The 2^6 corners of a box [lo, hi] per wrench component (rows fx..mz), paper order.
 
-    ``keep``: "all" keeps the 64 (repeats where lo == hi), "distinct" drops repeats.
     For a box every distinct corner is extreme, so "extreme" equals "distinct" here.
+
+    Parameters
+    ----------
+    ranges : sequence of six (lo, hi) pairs
+        The ranges of fx, fy, fz, mx, my, mz (object frame).
+    keep : {"all", "distinct", "extreme"}
+        "all" keeps the 64 (repeats where lo == hi), "distinct" (and "extreme") drops repeats.
+
+    Returns
+    -------
+    (K, 6) array
+        The corners, K = 64 with ``keep="all"``.
     """
     corners = np.array(list(itertools.product(*[(lo, hi) for lo, hi in ranges])), float)
     return corners if keep == "all" else unique_rows(corners)
 
 
 def force_area_section(fa, ctx):
-    """The ``force_area`` mapping (a box or vertices, kept all, distinct or extreme, scaled) as a ForceArea."""
+    """The ``force_area`` mapping (a box or vertices, kept all, distinct or extreme, scaled) as a ForceArea.
+
+    Parameters
+    ----------
+    fa : dict
+        The schema-validated ``force_area`` mapping.
+    ctx : object
+        Its ``fail(message, key_path)`` refuses vertices that are not finite once scaled.
+
+    Returns
+    -------
+    ForceArea
+        The vertices (K, 6) in the object frame, how they were kept and where they came from.
+    """
     keep = fa.get("keep", "all")
     if "box" in fa:
         ranges = []

@@ -113,7 +113,7 @@ def simulator_section(sim, obj, tolerances, per_angle, ctx):
         if lo != 0 or hi != 0:
             ctx.fail(f"the planar (x-z) peg model sweeps x, z and phi_y only; tolerances.{k} must be [0, 0] "
                      f"(got [{lo:g}, {hi:g}])", ("tolerances", k))
-    model = peg_model(sim, obj, per_angle, ctx)
+    model = _peg_model(sim, obj, per_angle, ctx)
     d = sim["depth"]
     if d["end"] <= d["start"]:
         ctx.fail(f"depth.end ({d['end']}) must exceed depth.start ({d['start']})", ("simulator", "depth"))
@@ -125,7 +125,7 @@ def simulator_section(sim, obj, tolerances, per_angle, ctx):
     return SimulatorSection(**given, peg=model)
 
 
-def peg_model(sim, obj, per_angle, ctx):
+def _peg_model(sim, obj, per_angle, ctx):
     """The PegHole of the section: the peg from the cylinder object (or ``peg_radius`` and ``tip``), the hole,
     its chamfer, friction and the compliance's stiffness and centre."""
     r = float(sim.get("peg_radius", obj.radius or 0.0))

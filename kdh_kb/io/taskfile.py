@@ -99,6 +99,7 @@ class Task:
 
     @property
     def base_dir(self):
+        """The folder the task's relative file names are read against: the file's, else the working folder."""
         return self.path.parent if self.path else Path.cwd()
 
     @property
@@ -107,7 +108,20 @@ class Task:
         return {c.name: s.offset for c, s in zip(self.grasp.contacts, self.contacts) if s.offset is not None}
 
     def error(self, message, key_path=()):
-        """A TaskError at ``key_path`` of this task's file (with its line where the file was read)."""
+        """A TaskError at ``key_path`` of this task's file (with its line where the file was read).
+
+        Parameters
+        ----------
+        message : str
+            What is wrong, in words.
+        key_path : tuple
+            The key path, e.g. ``("contacts", 1, "mu_t")``; empty: the file as a whole.
+
+        Returns
+        -------
+        TaskError
+            To raise.
+        """
         return TaskError(message, str(self.path) if self.path else None, key_path_str(key_path) or None,
                          line_of(self.lines, key_path) if key_path else None)
 
@@ -125,7 +139,18 @@ class _Ctx:
 def validate(data, source, lines, validator=None, explain=None):
     """Schema validation; raises one TaskError listing every breach, each with its line.
 
-    ``validator`` and ``explain`` default to the task-file schema and its messages (sweep specs pass theirs).
+    Parameters
+    ----------
+    data : dict
+        The parsed file.
+    source : str
+        The file's name, for the messages.
+    lines : dict
+        Key path (tuple) -> 1-based line of the file.
+    validator : jsonschema validator, optional
+        Default the task-file schema (sweep specs pass theirs).
+    explain : callable, optional
+        A breach (jsonschema error) -> its words; default the task file's.
     """
     validator, explain = validator or task_validator(), explain or _explain
     check_numbers(data, source, lines)
@@ -175,12 +200,35 @@ def _explain(e):
 
 # ------------------------------------------------------------------------------------------------
 def load_task(path):
-    """Read, validate and build a task file.  Raises TaskError for every user mistake."""
+    """Read, validate and build a task file.  Raises TaskError for every user mistake.
+
+    Parameters
+    ----------
+    path : str or Path
+        The task file.
+
+    Returns
+    -------
+    Task
+    """
     path = Path(path)
     return load_task_text(read_source(path), path)
 
 
 def load_task_text(text, path=None):
+    """A task from the text of a task file.
+
+    Parameters
+    ----------
+    text : str
+        The YAML text.
+    path : str or Path, optional
+        Where it was read from: the name in the messages and the folder of its relative file names.
+
+    Returns
+    -------
+    Task
+    """
     source = str(path) if path else "<string>"
     data, lines = load_yaml_with_lines(text, source)
     if not isinstance(data, dict):
@@ -193,7 +241,21 @@ def load_task_text(text, path=None):
 
 
 def build_task(data, path=None, lines=None):
-    """Build a Task from already-parsed data (batch sweeps use this on modified copies)."""
+    """Build a Task from already-parsed data (batch sweeps use this on modified copies).
+
+    Parameters
+    ----------
+    data : dict
+        The parsed task file (validated here).
+    path : str or Path, optional
+        The task file it came from.
+    lines : dict, optional
+        Key path (tuple) -> 1-based line, for the located errors.
+
+    Returns
+    -------
+    Task
+    """
     path = Path(path) if path else None
     lines = lines or {}
     source = str(path) if path else "<task>"
@@ -232,7 +294,19 @@ def build_task(data, path=None, lines=None):
 
 
 def with_contact_frames(task, frames):
-    """The task rebuilt with every contact frame of the given kind (``object.contact_frames``)."""
+    """The task rebuilt with every contact frame of the given kind (``object.contact_frames``).
+
+    Parameters
+    ----------
+    task : Task
+        A loaded task (it is not changed).
+    frames : {"gauss", "paper"}
+        The kind of every contact frame.
+
+    Returns
+    -------
+    Task
+    """
     data = copy.deepcopy(task._data)
     data["object"]["contact_frames"] = frames
     for c in data["contacts"]:
@@ -377,7 +451,7 @@ def _joint_angles(given, hand, contacts, ang, ctx):
     return out
 
 
-def contact_frame(n_o, A_gauss, kind):
+def _contact_frame(n_o, A_gauss, kind):
     """The contact frame A_oi,o with z = the outward normal n_o (object frame).
 
     ``gauss``: the surface's Gauss frame (x along the first parameter's tangent); ``paper``: section 3.3's
@@ -432,7 +506,7 @@ def _build_contact(i, c, obj, hand, ang, ctx):
     sname, u = _surface_point(path, c, obj, ang, ctx)
     surf = obj.surfaces[sname]
     frame = c.get("frame", obj.contact_frames)
-    A_oi_o = contact_frame(surf.frame(u)[:, 2], surf.frame(u), frame)
+    A_oi_o = _contact_frame(surf.frame(u)[:, 2], surf.frame(u), frame)
     if "x_axis" in c:
         A_oi_o = frame_from_normal(A_oi_o[:, 2], c["x_axis"])
     finger = c.get("finger")

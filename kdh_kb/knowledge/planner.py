@@ -191,7 +191,20 @@ def _collect(engine, problem, explain):
 
 
 def search_log(problem, most_stable):
-    """One record per search: its rule, kind, threshold, range force, Psi/Omega and whether it was accepted."""
+    """One record per search: its rule, kind, threshold, range force, Psi/Omega and whether it was accepted.
+
+    Parameters
+    ----------
+    problem : PlanningProblem
+        The planning problem the rules ran on (its searches).
+    most_stable : int
+        The id of the search the rules marked as the most stable one (0: none).
+
+    Returns
+    -------
+    list of dict
+        In the order the searches ran; ``lambda`` (ndim,) each, None where a search formed none.
+    """
     out = []
     for s in problem.searches.values():
         w = s.worst or {}
@@ -204,7 +217,25 @@ def search_log(problem, most_stable):
 
 
 def task_rule_files(task, allow_rules=False):
-    """The task's own rule files (key ``rules``, found by the loader); refused unless allowed."""
+    """The task's own rule files (key ``rules``, found by the loader); refused unless allowed.
+
+    Parameters
+    ----------
+    task : Task
+        The task, its rule files as the loader found them.
+    allow_rules : bool
+        Whether they may be loaded (CLIPS rules can run system commands).
+
+    Returns
+    -------
+    list of Path
+        Empty when the task names none.
+
+    Raises
+    ------
+    TaskError
+        At the key ``rules``, when the task names rule files and they are not allowed.
+    """
     if task.rules and not allow_rules:
         raise task.error(f"the task adds its own rule files {list(task.rules)}; CLIPS rules can run system "
                          f"commands, so they are loaded only with --allow-rules (allow_rules=True)", ("rules",))

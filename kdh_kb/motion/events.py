@@ -23,9 +23,31 @@ class EventLog:
 
     def event(self, kind, step, t, move, message, finger=None, quantity=None, value=None, limit=None,
               once_key=None, stop=False):
-        """Record an event of ``move`` (a :class:`kdh_kb.motion.moves.Move`) at step ``step``, time ``t``.
+        """Record an event of a move at one step.
 
-        ``once_key``: an event with a key seen before is not recorded again."""
+        Parameters
+        ----------
+        kind : str
+            guarded_stop, joint_limit, torque_limit, slip, ... (the module's list).
+        step : int
+            The step of the run (from 0).
+        t : float
+            The time of the run.
+        move : Move
+            The move it happened in (its name is recorded).
+        message : str
+            The event in words.
+        finger : str, optional
+            The finger it concerns.
+        quantity : str, optional
+            What was measured (a sensor's kind, ``residual``, ``slip``, ...).
+        value, limit : float, optional
+            The quantity's value and the limit it met.
+        once_key : hashable, optional
+            An event whose key was seen before is not recorded again.
+        stop : bool
+            Whether the event ends the motion.
+        """
         if once_key is not None:
             if once_key in self._seen:
                 return

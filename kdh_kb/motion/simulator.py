@@ -74,6 +74,7 @@ class Simulator:
 
     @property
     def events(self):
+        """The events of the run so far (dicts, :mod:`kdh_kb.motion.events`), in the order they happened."""
         return self.log.events
 
     # ---------------------------------------------------------------------------------------------
@@ -81,8 +82,25 @@ class Simulator:
         """The step's Grasp: the start grasp's contacts moved to the points xi of the states X (frames from
         the surface), the integrated joint angles, the object pose (r_o_h, A_o_h).
 
-        ``jacobians``: finger name -> (6, jno) Jacobian of the finger point at the contact (hand frame),
-        ``frames``: the contacts' A_oi_o and ``points`` their r_oi_o, when the caller has them already."""
+        Parameters
+        ----------
+        X : list of (n_i,) arrays
+            Each finger's rolling state (joint angles, tip and object surface coordinates).
+        r_o_h : (3,) array
+            The object origin in the hand frame.
+        A_o_h : (3, 3) array
+            The object's rotation in the hand frame.
+        jacobians : dict, optional
+            Finger name -> (6, jno) Jacobian of the finger point at the contact (hand frame).
+        frames : list of (3, 3) arrays, optional
+            The contacts' A_oi_o, when the caller has them already.
+        points : list of (3,) arrays, optional
+            The contacts' r_oi_o, likewise.
+
+        Returns
+        -------
+        Grasp
+        """
         if frames is None or points is None:
             xis = [rc.split(x)[2] for rc, x in zip(self.rcs, X)]
             frames = [rc.object_contact_frame(xi) for rc, xi in zip(self.rcs, xis)] if frames is None else frames
@@ -92,10 +110,20 @@ class Simulator:
 
     # ---------------------------------------------------------------------------------------------
     def run(self, record=True, steps=None):
-        """Run the moves one after the other; a :class:`SimResult`.
+        """Run the moves one after the other.
 
-        ``steps``: where the step records go (anything with ``append``, e.g. a writer that streams them out);
-        by default a list when ``record``, nowhere otherwise."""
+        Parameters
+        ----------
+        record : bool
+            Keep every step's record (when ``steps`` is not given).
+        steps : object with ``append``, optional
+            Where the step records go (e.g. a writer that streams them out); by default a list when
+            ``record``, nowhere otherwise.
+
+        Returns
+        -------
+        SimResult
+        """
         t_start = time.perf_counter()
         g0 = self.grasp0
         self._steps = steps if steps is not None else ([] if record else None)
@@ -105,7 +133,7 @@ class Simulator:
         self._k, self._t, self._t_forces = 0, 0.0, 0.0
         summaries = []
         for move in self.moves:
-            summary, stopped = self.run_move(move)
+            summary, stopped = self._run_move(move)
             summaries.append(summary)
             if stopped:
                 break
@@ -114,7 +142,7 @@ class Simulator:
                          kinematics=self.kinematics, force_method=self.forces.method,
                          insertions=[i for i in self.insertions if i is not None])
 
-    def move_motion(self, move):
+    def _move_motion(self, move):
         """The object's motion along ``move`` from the current pose: closed through the hole, driven by the
         fingers (a free object), or the screw (deflected for a compliant move)."""
         r_o_h, A_o_h = self._pose
@@ -131,15 +159,15 @@ class Simulator:
         self._motion = motion
         return motion
 
-    def run_move(self, move):
+    def _run_move(self, move):
         """One move, step by step; (the move's summary, whether the run stopped)."""
-        motion = self.move_motion(move)
+        motion = self._move_motion(move)
         times = step_times(move.duration, move.steps)
         ended_by, k_move, sensor_kind, stopped = "completed", 0, None, False
         self._driven = DrivenFingers(self.rcs, move, self._X) if move.drives else None
         self._t_move0 = self._t
         for k in range(len(times)):
-            status, kind = self.move_step(move, motion, times, k)
+            status, kind = self._move_step(move, motion, times, k)
             if status == "skip":
                 continue
             if status != "lost":
@@ -159,7 +187,7 @@ class Simulator:
         self._pose = motion(times[k_move])[:2]
         return summary, stopped
 
-    def move_step(self, move, motion, times, k):
+    def _move_step(self, move, motion, times, k):
         """Step k of a move: (status, sensor kind).  Status "skip" (the previous move's last step is this
         move's first: recorded once), "lost" (no state to record: the hole model or the integration
         stopped), "stop" (recorded, then a stop event), "sensor" (recorded, a sensor condition met) or
@@ -167,20 +195,20 @@ class Simulator:
         t = times[k]
         hs = None
         if move.hole is not None:   # the executed pose and the hole's wrench at t, before the fingers follow
-            hs = self.hole_step(motion, k, t, self._k, self._t + t, move)
+            hs = self._hole_step(motion, k, t, self._k, self._t + t, move)
             if hs is None:
                 return "lost", None
         if k > 0:
-            self._X = self.advance(self._X, motion, times[k - 1], t)
+            self._X = self._advance(self._X, motion, times[k - 1], t)
         elif move is not self.moves[0]:
             return "skip", None
         r_o_h, A_o_h, _ = motion(t)
-        if self.lost_states(move, t):
+        if self._lost_states(move, t):
             return "lost", None
         w_nom = hs.wrench if hs is not None else move.wrench(t)[0]
         W = np.vstack([self.W_area, w_nom[None]]) if move.use_force_area else w_nom[None]
         t0 = time.perf_counter()
-        rec, stop = self.evaluate(self._k, self._t + t, move, self._X, r_o_h, A_o_h, W, motion.deflection(t)[0],
+        rec, stop = self._evaluate(self._k, self._t + t, move, self._X, r_o_h, A_o_h, W, motion.deflection(t)[0],
                                   twist=motion(t)[2])
         self._t_forces += time.perf_counter() - t0
         if hs is not None:
@@ -200,7 +228,7 @@ class Simulator:
                 return "sensor", s.kind
         return "next", None
 
-    def lost_states(self, move, t):
+    def _lost_states(self, move, t):
         """True (with a stop event per finger) when a finger's state is not finite."""
         X = self._X
         if np.isfinite(np.concatenate(X)).all():
@@ -213,7 +241,7 @@ class Simulator:
                                self._t + t, move, f"finger {name}: {why}", stop=True, finger=name)
         return True
 
-    def hole_step(self, motion, k, t_move, k_global, t, move):
+    def _hole_step(self, motion, k, t_move, k_global, t, move):
         """The closed loop's step at the move's k-th time t_move (a HoleStep), or None after a stop event
         (``k_global`` and ``t`` place the event in the whole motion)."""
         if k == 0 and motion.steps:          # continued from the previous closed-loop move
@@ -231,7 +259,7 @@ class Simulator:
             return None
         return hs
 
-    def advance(self, X, motion, t0, t1):
+    def _advance(self, X, motion, t0, t1):
         """States at t1 from states at t0: one RK4 step of the rolling equations, or the IK method."""
         if self._driven is not None:
             if isinstance(motion, FreeObjectMotion):
@@ -253,13 +281,13 @@ class Simulator:
         return out
 
     # ---------------------------------------------------------------------------------------------
-    def evaluate(self, k, t, move, X, r_o_h, A_o_h, W, deflection, twist=None):
+    def _evaluate(self, k, t, move, X, r_o_h, A_o_h, W, deflection, twist=None):
         """Everything of one step (a record for the JSON document) and whether the run must stop."""
         if self.hand is not None:
             states = self.hand.contact_states(X, r_o_h, A_o_h)
         else:
             states = [rc.contact_state(x, r_o_h, A_o_h) for rc, x in zip(self.rcs, X)]
-        per, geometry, stop = self.finger_records(k, t, move, states)
+        per, geometry, stop = self._finger_records(k, t, move, states)
         rec = {"step": k, "t": t, "move": move.name,
                "object_pose": {"position": r_o_h.copy(), "rotation": A_o_h.copy()},
                "deflection": deflection, **per,
@@ -268,12 +296,12 @@ class Simulator:
                "lambda": None, "objective": None, "contact_forces": None, "joint_torques": None, "margins": None,
                "forces_ok": None}
         if twist is not None and (move.drives or any(rc.model != "PF" for rc in self.rcs)):
-            stop = self.model_motion(rec, k, t, move, X, r_o_h, A_o_h, twist) or stop
+            stop = self._model_motion(rec, k, t, move, X, r_o_h, A_o_h, twist) or stop
         if stop or self.forces.method == "none":
             return rec, stop
-        return rec, self.step_forces(rec, k, t, move, X, r_o_h, A_o_h, W, geometry)
+        return rec, self._step_forces(rec, k, t, move, X, r_o_h, A_o_h, W, geometry)
 
-    def finger_records(self, k, t, move, states):
+    def _finger_records(self, k, t, move, states):
         """The per-finger entries of a step's record, the step's (Jacobians, frames, points) and whether a
         finger's check stops the run."""
         per = {key: [] for key in PER_FINGER}
@@ -293,7 +321,7 @@ class Simulator:
             stop = self.checks.finger(k, t, move, rc, g) or stop
         return per, (jacobians, frames, points), stop
 
-    def step_forces(self, rec, k, t, move, X, r_o_h, A_o_h, W, geometry):
+    def _step_forces(self, rec, k, t, move, X, r_o_h, A_o_h, W, geometry):
         """The step's grasp forces, torques and margins into ``rec``; True when the grasp is lost (a stop)."""
         try:
             grasp = self.step_grasp(X, r_o_h, A_o_h, *geometry)
@@ -319,12 +347,12 @@ class Simulator:
         rec["margins"] = self.checks.forces(k, t, move, grasp, F, tau)
         return False
 
-    def model_motion(self, rec, k, t, move, X, r_o_h, A_o_h, twist):
+    def _model_motion(self, rec, k, t, move, X, r_o_h, A_o_h, twist):
         """The relative motion the contact models allow, per finger: ``spin`` (SF: the relative spin about the
         normal) and ``slip`` (P: the speed of the tip's material point over the object); None for the others.
         An SF contact that has to spin (a finger of three joints: no room for the no-spin row) is reported."""
         spins, slips = [], []
-        stop = bool(move.drives) and self.driven_slip(k, t, move, X, r_o_h, A_o_h, twist)
+        stop = bool(move.drives) and self._driven_slip(k, t, move, X, r_o_h, A_o_h, twist)
         for rc, x in zip(self.rcs, X):
             if rc.model == "SF" and not rc.point_tip:
                 w = relative_spin(rc, x, r_o_h, A_o_h, twist)
@@ -342,7 +370,7 @@ class Simulator:
         rec["spin"], rec["slip"] = spins, slips
         return stop
 
-    def driven_slip(self, k, t, move, X, r_o_h, A_o_h, twist):
+    def _driven_slip(self, k, t, move, X, r_o_h, A_o_h, twist):
         """A driven finger whose PF or SF contact has to slip (or separate) for its prescribed motion; for a
         free object, driven fingers that disagree on its motion (strain) or leave it undetermined (a stop)."""
         m = self._motion
@@ -377,17 +405,26 @@ def simulate(grasp, contacts, moves, W_area=None, *, kinematics="rolling", force
 
     Parameters
     ----------
-    grasp : Grasp, the start (contacts, joint angles, object pose)
-    contacts : list of RollingContact, one per grasp contact (same order)
+    grasp : Grasp
+        The start (contacts, joint angles, object pose).
+    contacts : list of RollingContact
+        One per grasp contact (same order).
     moves : list of Move
-    W_area : (K, 6) external wrenches of the force area (object frame), used by moves with
-        ``use_force_area``
-    kinematics : "rolling" (RK4 of section 3.3, default) or "ik" (the simple method of 3.2: contact points
-        fixed on the object, no rolling)
-    forces : "optimizer" (section 6, default), "planner" (section 5, give ``plan_grasp=``) or "none"
-        (kinematics only)
-    record : keep every step's record (False for benchmarks)
-    steps : where the step records go as they are made (anything with ``append``), instead of a list
+        The sequence.
+    W_area : (K, 6) array, optional
+        External wrenches of the force area (object frame), used by moves with ``use_force_area``.
+    kinematics : {"rolling", "ik"}
+        RK4 of section 3.3 (default), or the simple method of 3.2 (contact points fixed on the object, no
+        rolling).
+    forces : {"optimizer", "planner", "none"}
+        Section 6 (default), section 5 (give ``plan_grasp=``), or kinematics only.
+    record : bool
+        Keep every step's record (False for benchmarks).
+    steps : object with ``append``, optional
+        Where the step records go as they are made, instead of a list.
+    **options
+        ``solver_options`` (keywords of ``optimize()``), ``planner_settings`` (the planner section, handed to
+        ``plan_grasp``), ``plan_grasp``, and the limits ``cond_max``, ``residual_max``, ``residual_drift``.
 
     Returns
     -------
