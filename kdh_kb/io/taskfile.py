@@ -15,8 +15,8 @@ import numpy as np
 
 from kdh_kb.errors import GraspError, TaskError, UnreachableError
 from kdh_kb.io import limits
-from kdh_kb.io.hands import described_hand, inline_hand, is_described, rotation_of
-from kdh_kb.io.meshes import mesh_object_surfaces, resolve_mesh_path
+from kdh_kb.io.contacts import ON_SURFACE_RTOL, object_scale, read_contact, read_object
+from kdh_kb.io.hands import described_hand, inline_hand, is_described
 from kdh_kb.io.motions import read_moves, rolling_contacts
 from kdh_kb.io.schema import TASK_SCHEMA
 from kdh_kb.io.sections import (
@@ -30,7 +30,6 @@ from kdh_kb.io.sections import (
     Units,
     fingertip_section,
     force_area_section,
-    object_section,
     optimizer_section,
     planner_section,
     tolerances_section,
@@ -45,13 +44,9 @@ from kdh_kb.io.yaml_lines import (  # noqa: F401  (read_source and the YAML help
     load_yaml_with_lines,
     read_source,
 )
-from kdh_kb.math import surfaces
-from kdh_kb.math.rigid import frame_from_normal, rotation_between
-from kdh_kb.models.grasp import Contact, Grasp
+from kdh_kb.models.grasp import Grasp
 from kdh_kb.motion.moves import Move
 from kdh_kb.motion.rolling import RollingContact
-
-ON_SURFACE_RTOL = 1e-3   # a contact point may lie this far (relative to the object size) off its surface
 
 
 @cache
@@ -269,8 +264,8 @@ def build_task(data, path=None, lines=None):
         hand = described_hand(hand_spec, units.as_dict(), ang, ctx, base_dir)
     else:
         hand = inline_hand(hand_spec, ang, ctx)
-    obj = _read_object(data["object"], base_dir, ang, ctx)
-    built = [_build_contact(i, c, obj, hand, ang, ctx) for i, c in enumerate(data["contacts"])]
+    obj = read_object(data["object"], base_dir, ang, ctx)
+    built = [read_contact(i, c, obj, hand, ang, ctx) for i, c in enumerate(data["contacts"])]
     contacts = [c for c, _ in built]
     grasp = _build_grasp(data, contacts, hand, obj, ang, ctx)
     tolerances = tolerances_section(data.get("tolerances"))
@@ -314,15 +309,6 @@ def with_contact_frames(task, frames):
     return build_task(data, task.path, task.lines)
 
 
-def _read_object(spec, base_dir, ang, ctx):
-    """The object section with its surfaces (a mesh file resolved against the task's folder and read)."""
-    mesh_path = resolve_mesh_path(spec["mesh"], base_dir).absolute() if "mesh" in spec else None
-    A_o_h = rotation_of(spec.get("rotation"), ang, ctx, ("object", "rotation"))
-    if mesh_path is not None:
-        spec = dict(spec, shape="mesh", mesh=str(mesh_path))
-    return object_section(spec, mesh_path, A_o_h, _object_surfaces(spec, ctx))
-
-
 def _build_grasp(data, contacts, hand, obj, ang, ctx):
     """The Grasp of the contacts at the object's pose, its joint angles (the IK or the given ones) checked."""
     joint_angles = _joint_angles(data.get("joint_angles"), hand, contacts, ang, ctx)
@@ -344,10 +330,10 @@ def _build_grasp(data, contacts, hand, obj, ang, ctx):
         if joint_angles and c.finger in joint_angles:
             # given angles replace the IK: the fingertip must still touch its contact
             miss = float(np.linalg.norm(finger.forward_hand(q)[0] - grasp.tip_center_target(c)))
-            if miss > ON_SURFACE_RTOL * _object_scale(obj):
+            if miss > ON_SURFACE_RTOL * object_scale(obj):
                 ctx.fail(f"finger {c.finger}: with these joint angles the fingertip centre is {miss:.4g} "
                          f"length units from where it touches contact {c.name} (at most "
-                         f"{ON_SURFACE_RTOL * _object_scale(obj):.3g}); leave joint_angles out to use the IK",
+                         f"{ON_SURFACE_RTOL * object_scale(obj):.3g}); leave joint_angles out to use the IK",
                          ("joint_angles", _joint_angles_key(data["joint_angles"], c.finger)))
         if not finger.within_limits(q):
             ctx.fail(f"finger {c.finger}: joint angles {np.round(np.rad2deg(q), 2).tolist()} deg break the "
@@ -449,117 +435,3 @@ def _joint_angles(given, hand, contacts, ang, ctx):
             ctx.fail(f"finger {finger.name} has {finger.jno} joints, got {len(q)} joint angle(s)", path)
         out[finger.name] = np.asarray(q, float) * ang
     return out
-
-
-def _contact_frame(n_o, A_gauss, kind):
-    """The contact frame A_oi,o with z = the outward normal n_o (object frame).
-
-    ``gauss``: the surface's Gauss frame (x along the first parameter's tangent); ``paper``: section 3.3's
-    R(d, delta), the rotation about d = (0,0,1) x n / sin(delta) by delta = acos(z . n) that turns the
-    object's z axis into n (at n = -z, where d is undefined, a half turn about an axis normal to z).
-    """
-    return rotation_between([0.0, 0.0, 1.0], n_o) if kind == "paper" else A_gauss
-
-
-def _need(obj, key, shape, ctx):
-    if key not in obj:
-        ctx.fail(f"a {shape} object needs '{key}'", ("object",))
-    return obj[key]
-
-
-def _object_surfaces(obj, ctx):
-    """Named surfaces of the object shape, each given in the object frame."""
-    shape = obj["shape"]
-    if shape == "mesh":
-        return mesh_object_surfaces(obj, Path.cwd(), ctx)
-    if shape == "sphere":
-        return {"surface": surfaces.Sphere(_need(obj, "radius", shape, ctx))}
-    if shape == "ellipsoid":
-        return {"surface": surfaces.Ellipsoid(tuple(_need(obj, "semi_axes", shape, ctx)))}
-    if shape == "cylinder":
-        R, L = _need(obj, "radius", shape, ctx), _need(obj, "length", shape, ctx)
-        return {"side": surfaces.Cylinder(R, L),
-                "top": surfaces.BoxFace((R, R, L / 2), "+z"), "bottom": surfaces.BoxFace((R, R, L / 2), "-z")}
-    size = np.asarray(_need(obj, "size", shape, ctx), float) / 2
-    return {face: surfaces.BoxFace(tuple(size), face) for face in ("+x", "-x", "+y", "-y", "+z", "-z")}
-
-
-def _object_scale(obj):
-    """The object's size (length units): a mesh's, else its radius, length or largest extent."""
-    if obj.shape == "mesh":
-        return obj.surfaces["surface"].size
-    for value in (obj.radius, obj.length):
-        if value is not None:
-            return float(value)
-    return float(max(obj.size or obj.semi_axes or (1.0,)))
-
-
-def _contact_tolerance(obj):
-    """How far a contact point may lie from the object's surface (length units)."""
-    return float(obj.contact_tolerance if obj.contact_tolerance is not None else ON_SURFACE_RTOL * _object_scale(obj))
-
-
-def _build_contact(i, c, obj, hand, ang, ctx):
-    """(Contact, ContactSection) of ``contacts[i]``: its point on the object (from ``u`` or projected), its
-    frame, finger and friction."""
-    path = ("contacts", i)
-    sname, u = _surface_point(path, c, obj, ang, ctx)
-    surf = obj.surfaces[sname]
-    frame = c.get("frame", obj.contact_frames)
-    A_oi_o = _contact_frame(surf.frame(u)[:, 2], surf.frame(u), frame)
-    if "x_axis" in c:
-        A_oi_o = frame_from_normal(A_oi_o[:, 2], c["x_axis"])
-    finger = c.get("finger")
-    if finger is not None:
-        if hand is None:
-            ctx.fail("the contact names a finger but the task has no hand", path + ("finger",))
-        names = [f.name for f in hand.fingers]
-        key = int(finger) if isinstance(finger, int) and str(finger) not in names else str(finger)
-        try:
-            finger = hand.finger(key).name  # by name, or by 1-based index
-        except KeyError as exc:
-            ctx.fail(str(exc.args[0]), path + ("finger",))
-    elif hand is not None:
-        ctx.fail("with a hand, every contact names its finger", path)
-    model = c["model"]
-    if model in ("PF", "SF") and "mu_t" not in c:
-        ctx.fail(f"a {model} contact needs 'mu_t'", path)
-    if model == "SF" and "mu_n" not in c:
-        ctx.fail("an SF contact needs 'mu_n'", path)
-    offset = surf.distance(c["point"]) if obj.shape == "mesh" else None
-    contact = Contact(model=model, r_oi_o=surf.point(u), A_oi_o=A_oi_o, mu_t=float(c.get("mu_t", 0.0)),
-                      mu_n=float(c.get("mu_n", 0.0)), f_max=float(c.get("f_max", np.inf)), finger=finger,
-                      name=str(c.get("name", f"c{i + 1}")))
-    return contact, ContactSection(surface=sname, frame=str(frame), offset=offset)
-
-
-def _surface_point(path, c, obj, ang, ctx):
-    """(surface name, parameters u) of a contact: from its ``u`` (task angle units) on the given or first
-    surface, or its ``point`` projected onto the given or nearest surface (within the contact tolerance)."""
-    names = list(obj.surfaces)
-    if "surface" in c and c["surface"] not in obj.surfaces:
-        ctx.fail(f"a {obj.shape} has surfaces {names}, not {c['surface']!r}", path + ("surface",))
-    if "u" in c and obj.shape == "mesh":
-        ctx.fail("a mesh has no surface parameters u: give the contact's point (it is projected onto the mesh)",
-                 path + ("u",))
-    if "u" in c:
-        sname = c.get("surface", names[0])
-        surf = obj.surfaces[sname]
-        u = np.asarray(c["u"], float)
-        if surf.kind in ("sphere", "ellipsoid"):
-            u = u * ang
-        elif surf.kind == "cylinder":
-            u = np.array([u[0] * ang, u[1]])
-        if not surf.in_domain(u):
-            ctx.fail(f"surface parameters {c['u']} lie outside the {sname} surface", path + ("u",))
-        return sname, u
-    point = np.asarray(c["point"], float)
-    sname = c["surface"] if "surface" in c else min(names, key=lambda n: obj.surfaces[n].on_surface_error(point))
-    surf = obj.surfaces[sname]
-    u = surf.parameters_of(point)
-    off = surf.on_surface_error(point)
-    if off > _contact_tolerance(obj) or not surf.in_domain(u):
-        where = "surface" if sname == "surface" else f"{sname} surface"
-        ctx.fail(f"the contact point {c['point']} is {off:.4g} length units off the {obj.shape}'s "
-                 f"{where} (or outside it); at most {_contact_tolerance(obj):.3g} is allowed", path + ("point",))
-    return sname, u
