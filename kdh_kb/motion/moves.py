@@ -25,11 +25,16 @@ The run itself (rolling, forces and checks at every step) is :mod:`kdh_kb.motion
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from kdh_kb.math.rigid import rotation_about_axis, rotation_angle_axis, skew
 from kdh_kb.math.screw import ScrewTrajectory, time_law
+
+if TYPE_CHECKING:
+    from kdh_kb.motion.driven import FingerDrive
+    from kdh_kb.motion.sensors import Sensor
 
 
 # ------------------------------------------------------------------------------------------------
@@ -50,11 +55,11 @@ class Move:
     wrench_start: np.ndarray = field(default_factory=lambda: np.zeros(6))
     wrench_end: np.ndarray = field(default_factory=lambda: np.zeros(6))
     use_force_area: bool = False
-    sensors: tuple = ()                     # motion.sensors.Sensor, in the order of the sensor_spec
+    sensors: tuple[Sensor, ...] = ()        # in the order of the sensor_spec
     stiffness: np.ndarray | None = None     # (6,) diagonal: translational then rotational
     index: int = 0
     hole: object = None                     # a compliance.HoleFrame: the wrench comes from the force simulator
-    drives: tuple = ()                      # motion.driven.FingerDrive, one a driven finger
+    drives: tuple[FingerDrive, ...] = ()    # one a driven finger
     object_free: bool = False               # the driven fingers move the object (no screw)
 
     def drive_of(self, finger):
