@@ -237,8 +237,8 @@ def test_simulated_forces_balance_the_wrench(peg):
 
 
 def test_vertex_choice(peg):
-    from kdh_kb.models.contact import cone_margins
     from kdh_kb.math.hull import unique_row_indices
+    from kdh_kb.models.contact import cone_margins
     from kdh_kb.physics.verify import choose_vertices
     g, W = peg.grasp, peg.force_area.vertices
     F, _, _, _ = planned_forces(peg, "optimize")
