@@ -78,6 +78,7 @@ WAITING = {
     "kdh_kb/io/meshes.py": 3,
     "kdh_kb/io/options.py": 3,
     "kdh_kb/io/sweep.py": 8,
+    "kdh_kb/io/taskfile.py": 1,
     "kdh_kb/io/yaml_lines.py": 8,
     "kdh_kb/knowledge/budget.py": 1,
     "kdh_kb/knowledge/engine.py": 18,

@@ -113,7 +113,7 @@ def simulator_section(sim, obj, tolerances, per_angle, ctx):
         if lo != 0 or hi != 0:
             ctx.fail(f"the planar (x-z) peg model sweeps x, z and phi_y only; tolerances.{k} must be [0, 0] "
                      f"(got [{lo:g}, {hi:g}])", ("tolerances", k))
-    model = _peg_model(sim, obj, per_angle, ctx)
+    model = peg_model(sim, obj, per_angle, ctx)
     d = sim["depth"]
     if d["end"] <= d["start"]:
         ctx.fail(f"depth.end ({d['end']}) must exceed depth.start ({d['start']})", ("simulator", "depth"))
@@ -125,9 +125,26 @@ def simulator_section(sim, obj, tolerances, per_angle, ctx):
     return SimulatorSection(**given, peg=model)
 
 
-def _peg_model(sim, obj, per_angle, ctx):
+def peg_model(sim, obj, per_angle, ctx):
     """The PegHole of the section: the peg from the cylinder object (or ``peg_radius`` and ``tip``), the hole,
-    its chamfer, friction and the compliance's stiffness and centre."""
+    its chamfer, friction and the compliance's stiffness and centre.
+
+    Parameters
+    ----------
+    sim : dict
+        The ``simulator`` mapping; ``tolerance_pivot`` ``tip`` (default), ``com`` (z = 0) or a height.
+    obj : ObjectSection
+        A cylinder's ``radius`` and ``length`` give the peg's radius and tip (z = -length/2) unless
+        ``peg_radius`` and ``tip`` are given.
+    per_angle : float
+        Radians per task angle unit (the chamfer's angle).
+    ctx : object
+        Error helper: ``ctx.fail(message, key_path)``; the model's own refusal is located at ``simulator``.
+
+    Returns
+    -------
+    PegHole
+    """
     r = float(sim.get("peg_radius", obj.radius or 0.0))
     z_tip = float(sim.get("tip", -(obj.length or 0.0) / 2))
     pivot = sim.get("tolerance_pivot", "tip")

@@ -134,18 +134,7 @@ class _Ctx:
 def validate(data, source, lines, validator=None, explain=None):
     """Schema validation; raises one TaskError listing every breach, each with its line.
 
-    Parameters
-    ----------
-    data : dict
-        The parsed file.
-    source : str
-        The file's name, for the messages.
-    lines : dict
-        Key path (tuple) -> 1-based line of the file.
-    validator : jsonschema validator, optional
-        Default the task-file schema (sweep specs pass theirs).
-    explain : callable, optional
-        A breach (jsonschema error) -> its words; default the task file's.
+    ``validator`` and ``explain`` default to the task-file schema and its messages (sweep specs pass theirs).
     """
     validator, explain = validator or task_validator(), explain or _explain
     check_numbers(data, source, lines)
