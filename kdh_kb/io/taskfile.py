@@ -200,14 +200,14 @@ def load_task(path):
 
 
 def load_task_text(text, path=None):
-    """A task from the text of a task file.
+    """Validate and build a task from the text of a task file.
 
     Parameters
     ----------
     text : str
         The YAML text.
     path : str or Path, optional
-        Where it was read from: the name in the messages and the folder of its relative file names.
+        The file it came from (messages, relative paths); None: ``<string>``.
 
     Returns
     -------
