@@ -32,7 +32,7 @@ SHAPE = re.compile(r"\(\s*[^()]*,[^()]*\)|\(\s*\.\.\.\s*\)|shape")
 
 WAITING = {
     "kdh_kb/batch/backends.py": 13,
-    "kdh_kb/batch/jobs.py": 15,
+    "kdh_kb/batch/jobs.py": 13,
     "kdh_kb/batch/outputs.py": 6,
     "kdh_kb/batch/results.py": 9,
     "kdh_kb/batch/run.py": 4,

@@ -246,10 +246,21 @@ def expand_sweep(spec, kind=None, options=None, *, allow_code=False, allow_rules
     Each (parameter, value) is checked against the task schema so that a bad value is reported at its
     spec line, before any job runs: each distinct value alone on the base task, or, when that would be
     more checks than jobs (a random sample), each job's task whole and only a failing job's values
-    alone.  Geometry (an unreachable contact) is left to the job: it fails with its own error and the
-    others go on.  What the spec may not decide alone (code, rule
-    files, files to write; see ``check_consent``) is refused first; a non-finite number or a time limit out
-    of range was refused, at its line, when the spec was read (``kdh_kb.io.sweep``).
+    alone.  Geometry (an unreachable contact) is left to the job.  What the spec may not decide alone
+    (``check_consent``) and non-finite numbers are refused first.
+
+    Parameters
+    ----------
+    spec : SweepSpec
+    kind : str or None
+        Overrides the spec's kind (default plan); ``options`` (dict or None) its options.
+    options : dict or None
+    allow_code, allow_rules : bool
+
+    Returns
+    -------
+    list of dict
+        Jobs without ``index`` and ``hash`` (``load_jobs`` adds them).
     """
     kind = kind or spec.kind or "plan"
     options = spec.options if options is None else options
@@ -263,8 +274,8 @@ def expand_sweep(spec, kind=None, options=None, *, allow_code=False, allow_rules
         path = _base_path(spec, base)
         where_base = ("base", b) if isinstance(spec.raw["base"], list) else ("base",)
         try:
-            text, data0, _ = read_yaml(path)
-            load_task_text(text, path)          # the base itself must be a valid task (finite numbers too)
+            text, data0, lines0 = read_yaml(path)
+            load_task_text(text, path)          # the base itself must be a valid task
         except TaskError as exc:
             spec.fail(f"base task {base!r} cannot be used: {exc}", where_base)
         per_value = _distinct_values(points) <= len(points)
@@ -322,9 +333,20 @@ def _check_job(spec, data0, data, path, tokens, point):
 
 
 def task_job(path, kind="plan", options=None):
-    """The job of one plain task file (no sweep)."""
-    text, data, _ = read_yaml(path)
-    load_task_text(text, path)          # a valid task, its numbers finite (refused at their line)
+    """The job of one plain task file (no sweep).
+
+    Parameters
+    ----------
+    path : str or Path
+    kind : str
+    options : dict or None
+
+    Returns
+    -------
+    dict
+    """
+    text, data, lines = read_yaml(path)
+    load_task_text(text, path)
     return {"kind": kind, "options": options or {}, "data": data, "path": str(path), "params": {},
             "source": str(path)}
 
