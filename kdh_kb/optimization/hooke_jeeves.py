@@ -35,6 +35,34 @@ class HJResult:
 GAIN_RTOL = 1e-12   # an "improvement" must beat rounding noise, else the search cycles on 1e-12 gains
 
 
+def start_points_and_steps(X0, step, rho):
+    """The start point(s) of a search (or of a batch of searches) and their initial steps, checked.
+
+    Parameters
+    ----------
+    X0 : (n,) or (m, n) array_like
+        The start point, or one start point a row.
+    step : float or array_like
+        The initial step, broadcast to the shape of ``X0``; every one must be positive.
+    rho : float
+        The step's reduction factor, in (0, 1).
+
+    Returns
+    -------
+    X0 : (n,) or (m, n) array
+        A float copy of the start point(s).
+    H : (n,) or (m, n) array
+        The initial steps.
+    """
+    if not 0 < rho < 1:
+        raise ValueError(f"rho must lie in (0, 1), got {rho}")
+    X0 = np.array(X0, float)
+    H = np.array(np.broadcast_to(np.asarray(step, float), X0.shape), float)
+    if np.any(H <= 0):
+        raise ValueError(f"the initial step must be positive, got {step}")
+    return X0, H
+
+
 def better(a, b):
     """Whether a improves on b by more than rounding noise.
 
@@ -114,12 +142,7 @@ def hooke_jeeves(f, x0, step=1.0, rho=0.5, tol=1e-6, max_iter=100000):
     >>> np.round(r.x, 6).tolist()
     [1.0, -2.0]
     """
-    if not 0 < rho < 1:
-        raise ValueError(f"rho must lie in (0, 1), got {rho}")
-    base = np.array(x0, float)
-    h = np.array(np.broadcast_to(np.asarray(step, float), base.shape), float)
-    if np.any(h <= 0):
-        raise ValueError(f"the initial step must be positive, got {step}")
+    base, h = start_points_and_steps(x0, step, rho)
     f_base = f(base)
     evals, it = 1, 0
     reason = "step below tolerance"

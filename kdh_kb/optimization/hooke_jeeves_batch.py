@@ -20,7 +20,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from kdh_kb.optimization.hooke_jeeves import GAIN_RTOL
+from kdh_kb.optimization.hooke_jeeves import GAIN_RTOL, start_points_and_steps
 
 
 def scaled_rows(A, b, s):
@@ -258,13 +258,8 @@ def hooke_jeeves_many(F, X0, step=1.0, rho=0.5, tol=1e-6, max_iter=100000):
     >>> np.round(r.x, 6).tolist()
     [[1.0, -2.0], [1.0, -2.0]]
     """
-    if not 0 < rho < 1:
-        raise ValueError(f"rho must lie in (0, 1), got {rho}")
-    base = np.array(X0, float)
-    m, n = base.shape
-    H = np.array(np.broadcast_to(np.asarray(step, float), (m, n)), float)
-    if np.any(H <= 0):
-        raise ValueError(f"the initial step must be positive, got {step}")
+    base, H = start_points_and_steps(X0, step, rho)
+    m = len(base)
     f_base = np.array(F(base), float)
     s = _Searching(np.arange(m), base, f_base, base.copy(), f_base.copy(), H, np.zeros(m, int), np.ones(m, int),
                    np.zeros(m, bool))

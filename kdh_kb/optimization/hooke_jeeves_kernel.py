@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from kdh_kb.optimization.hooke_jeeves import start_points_and_steps
 from kdh_kb.optimization.hooke_jeeves_batch import HJBatchResult
 
 KERNELS = ("numpy", "numba")
@@ -61,13 +62,8 @@ def hooke_jeeves_compiled(A_s, b_s, X0, step=1.0, rho=0.5, tol=1e-6, max_iter=10
     HJBatchResult
         Per start: end point (m, n), value (m,), iterations (m,), evaluations (m,), final step (m,), reason.
     """
-    if not 0 < rho < 1:
-        raise ValueError(f"rho must lie in (0, 1), got {rho}")
-    X0 = np.array(X0, float)
+    X0, H0 = start_points_and_steps(X0, step, rho)
     m, n = X0.shape
-    H0 = np.array(np.broadcast_to(np.asarray(step, float), (m, n)), float)
-    if np.any(H0 <= 0):
-        raise ValueError(f"the initial step must be positive, got {step}")
     from kdh_kb.optimization.hooke_jeeves_numba import search_all
 
     A_s = np.ascontiguousarray(A_s, float).reshape(-1, n)

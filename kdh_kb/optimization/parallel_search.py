@@ -183,9 +183,9 @@ def contiguous_chunks(items, n):
     Parameters
     ----------
     items : list
-        What is cut.
+        What is cut, in order.
     n : int
-        The number of chunks.
+        How many chunks at the most (fewer when there are fewer items).
 
     Returns
     -------
