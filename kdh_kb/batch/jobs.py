@@ -26,8 +26,6 @@ from kdh_kb.documents.contract import jsonable
 from kdh_kb.errors import KdhError, TaskError
 from kdh_kb.io.sweep import is_sweep_data, parse_key_path, sweep_from_data
 from kdh_kb.io.taskfile import (
-    key_path_str,
-    line_of,
     load_task_text,
     load_yaml_with_lines,
     read_source,
@@ -112,13 +110,6 @@ def check_consent(kind, options, fail, *, allow_code=False, allow_rules=False):
     where = non_finite(options)
     if where is not None:
         fail("a number in the options is not finite (NaN or infinity)", ("options", *where))
-
-
-def _data_must_be_finite(data, lines, path):
-    where = non_finite(data)
-    if where is not None:
-        raise TaskError("a number is not finite (NaN or infinity); a job needs finite numbers", path,
-                        key_path_str(where), line_of(lines, where))
 
 
 # ------------------------------------------------------------------------------------------------
@@ -239,26 +230,6 @@ def _base_path(spec, base):
     return find_task(base)
 
 
-def check_sweep_numbers(spec):
-    """Every number a sweep spec gives (values, ranges, its time limit) is finite, before expansion.
-
-    Parameters
-    ----------
-    spec : SweepSpec
-        Its ``fail(message, key_path)`` raises.
-    """
-    for i, p in enumerate(spec.parameters):
-        for source in ("values", "linspace", "uniform"):
-            where = non_finite(p.get(source, []))
-            if where is not None:
-                spec.fail(f"a number of {p['key']!r} is not finite (NaN or infinity)",
-                          ("parameters", i, source, *where))
-    try:
-        time_limit(spec.timeout)
-    except BatchError as exc:
-        spec.fail(str(exc), ("timeout",))
-
-
 def parameter_axes(spec):
     """The values of each parameter of a grid sweep (``values`` or ``linspace``), in spec order.
 
@@ -331,7 +302,6 @@ def expand_sweep(spec, kind=None, options=None, *, allow_code=False, allow_rules
     kind = kind or spec.kind or "plan"
     options = spec.options if options is None else options
     check_consent(kind, options, spec.fail, allow_code=allow_code, allow_rules=allow_rules)
-    check_sweep_numbers(spec)
     check_options(kind, options, lambda msg: spec.fail(msg, ("options",) if "options" in spec.raw else ("kind",)))
     keys = [p["key"] for p in spec.parameters]
     tokens = [parse_key_path(k) for k in keys]
@@ -343,7 +313,6 @@ def expand_sweep(spec, kind=None, options=None, *, allow_code=False, allow_rules
         try:
             text, data0, lines0 = read_yaml(path)
             load_task_text(text, path)          # the base itself must be a valid task
-            _data_must_be_finite(data0, lines0, path)
         except TaskError as exc:
             spec.fail(f"base task {base!r} cannot be used: {exc}", where_base)
         per_value = _distinct_values(points) <= len(points)
@@ -415,7 +384,6 @@ def task_job(path, kind="plan", options=None):
     """
     text, data, lines = read_yaml(path)
     load_task_text(text, path)
-    _data_must_be_finite(data, lines, path)
     return {"kind": kind, "options": options or {}, "data": data, "path": str(path), "params": {},
             "source": str(path)}
 
