@@ -83,6 +83,8 @@ def test_the_centroid_moves_with_an_affine_map(r, seed):
 def test_rule_3s_per_vertex_answers_of_every_bundled_task(monkeypatch):
     """The hull-centroid reading on every bundled task (the two of ndim 9 and 12 at grid 4): each range force
     as qhull's triangulation gives it, and no qhull on the way."""
+    import dataclasses
+
     import scipy.spatial
 
     import kdh_kb.planning.grasp_planning as gp
@@ -105,7 +107,7 @@ def test_rule_3s_per_vertex_answers_of_every_bundled_task(monkeypatch):
             t = load_task(find_task(name))
             coarse = {"grid": 4} if t.grasp.ndim >= 9 else {}     # ndim 9 and 12 at grid 8 take seconds and more
             plan_grasp(t.grasp, t.force_area.vertices,
-                       t.planner.settings() | {"range_force": "hull-centroid"} | coarse)
+                       dataclasses.replace(t.planner, range_force="hull-centroid", **coarse))
     spans = {np.linalg.matrix_rank(P - P.mean(axis=0), tol=1e-6 * np.abs(P).max()) for P in seen}
     assert len(seen) > 50 and {0, 1, 2, 3} <= spans
     for P in seen:
