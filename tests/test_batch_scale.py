@@ -9,7 +9,7 @@ import pytest
 from conftest import PEG
 
 from kdh_kb import batch
-from kdh_kb.batch import backends
+from kdh_kb.batch import dask_backend as backends
 from kdh_kb.batch import jobs as batch_jobs
 from kdh_kb.batch.worker import WorkerProcess, answer, one_by_one
 from kdh_kb.cli.main import main
@@ -84,8 +84,10 @@ def test_chunk_sizes():
     assert backends.chunk_size(None, 200, 2) == 1                       # nothing measured yet
     assert backends.chunk_size(0.08, 200, 2) == 6                       # 0.5 s of 80 ms jobs
     assert backends.chunk_size(0.001, 1000, 2) == backends.MAX_CHUNK
-    assert backends.chunk_size(0.001, 10, 2) == 2                       # the tail spreads over both threads
-    assert backends.chunk_size(0.001, 3, 2) == 1
+    assert backends.chunk_size(0.01, 40, 2) == 10                       # the tail spreads over both threads
+    assert backends.chunk_size(0.01, 6, 2) == 2                         # in chunks of 20 ms of work at least
+    assert backends.chunk_size(0.001, 10, 2) == 10                      # 10 ms: one task costs less than two
+    assert backends.chunk_size(0.001, 3, 2) == 3
     assert backends.chunk_size(10.0, 200, 2) == 1
 
 
@@ -104,7 +106,7 @@ def test_dask_runs_chunks_through_helpers_without_the_nannys_malloc_setting(tmp_
         chunks = list(sizes)
         (env,) = batch.run_dask([probe], client)
         nanny = client.run(lambda: os.environ.get("MALLOC_TRIM_THRESHOLD_"))
-        kept = client.run(lambda: [h.pid for h in backends._IDLE_HELPERS])
+        kept = client.run(lambda dask_worker: [h.pid for h in backends.helpers_of(dask_worker.address).idle])
     assert sorted(p["hash"] for p in parts) == sorted(j["hash"] for j in jobs)
     assert all(p["status"] == "ok" for p in parts)
     serial = {p["hash"]: json.loads(p["result_json"]) for p in batch.run_serial(jobs)}

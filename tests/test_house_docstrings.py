@@ -11,9 +11,7 @@ and class, not a dunder method):
 - every parameter or returned value documented as an array states its shape, e.g. ``(3,) array`` or
   ``array (K, 6)``.
 
-``WAITING`` counts, per file, the functions that do not meet the rules yet.  A count may only go down: a
-file with more failures than its count fails, and so does one with fewer (lower the count, or remove the
-file once it reaches zero), so that the list always says where the work is.
+Every public function meets them: the test lists each one that does not, with what it misses.
 """
 from __future__ import annotations
 
@@ -22,52 +20,11 @@ import logging
 import re
 from pathlib import Path
 
-import pytest
-
-griffe = pytest.importorskip("griffe", reason="griffe builds the API reference (docs extra, in the test extra)")
+import griffe  # the parser of the API reference: the docs extra, part of the test extra)
 
 ROOT = Path(__file__).resolve().parents[1]
 ARRAY = re.compile(r"\b(nd)?arrays?\b", re.IGNORECASE)
 SHAPE = re.compile(r"\(\s*[^()]*,[^()]*\)|\(\s*\.\.\.\s*\)|shape")
-
-WAITING = {
-    "kdh_kb/batch/backends.py": 13,
-    "kdh_kb/batch/jobs.py": 16,
-    "kdh_kb/batch/outputs.py": 6,
-    "kdh_kb/batch/results.py": 9,
-    "kdh_kb/batch/run.py": 4,
-    "kdh_kb/batch/summary.py": 10,
-    "kdh_kb/batch/worker.py": 13,
-    "kdh_kb/bench/batch.py": 1,
-    "kdh_kb/bench/optimize.py": 6,
-    "kdh_kb/bench/plan_scaling.py": 4,
-    "kdh_kb/cli/batch.py": 5,
-    "kdh_kb/io/motions.py": 8,
-    "kdh_kb/io/sections.py": 13,
-    "kdh_kb/io/simulator.py": 3,
-    "kdh_kb/io/taskfile.py": 9,
-    "kdh_kb/knowledge/planner.py": 4,
-    "kdh_kb/math/hull.py": 8,
-    "kdh_kb/models/grasp.py": 17,
-    "kdh_kb/motion/events.py": 1,
-    "kdh_kb/motion/sensors.py": 1,
-    "kdh_kb/motion/simulator.py": 15,
-    "kdh_kb/motion/step_forces.py": 1,
-    "kdh_kb/optimization/check.py": 5,
-    "kdh_kb/optimization/cone_answer.py": 3,
-    "kdh_kb/optimization/constraints.py": 13,
-    "kdh_kb/optimization/lexicographic.py": 3,
-    "kdh_kb/optimization/lp.py": 8,
-    "kdh_kb/optimization/margin_answer.py": 2,
-    "kdh_kb/optimization/optimize.py": 11,
-    "kdh_kb/optimization/result.py": 12,
-    "kdh_kb/optimization/socp.py": 4,
-    "kdh_kb/optimization/stream.py": 2,
-    "kdh_kb/planning/grasp_planning.py": 19,
-    "kdh_kb/planning/joint_torques.py": 2,
-    "kdh_kb/planning/rule1.py": 8,
-    "kdh_kb/planning/rule1_exact.py": 1,
-}
 
 
 def _returns_value(node):
@@ -214,9 +171,5 @@ def bare(a):
 
 def test_every_public_function_has_numpydoc_with_shapes():
     failures = _failures()
-    counts = {name: len(bad) for name, bad in failures.items()}
-    worse = {name: failures[name] for name, n in counts.items() if n > WAITING.get(name, 0)}
-    assert not worse, "numpydoc rules broken (see this file's docstring):\n" + "\n".join(
-        f"{name}: {fn}: {'; '.join(p)}" for name, bad in worse.items() for fn, p in bad.items())
-    better = {name: counts.get(name, 0) for name, n in WAITING.items() if counts.get(name, 0) < n}
-    assert not better, f"fewer failures than WAITING says: lower these counts to {better}"
+    assert not failures, "numpydoc rules broken (see this file's docstring):\n" + "\n".join(
+        f"{name}: {fn}: {'; '.join(p)}" for name, bad in failures.items() for fn, p in bad.items())

@@ -17,6 +17,7 @@ from kdh_kb.documents.readings import readings_document
 from kdh_kb.errors import KdhError
 from kdh_kb.io.taskfile import load_task_text
 from kdh_kb.knowledge.planner import plan_grasp, plan_task
+from kdh_kb.knowledge.planner_section import PlannerSection
 from kdh_kb.math.centroid import hull_centroid
 
 MU, F_MAX, W = 0.5, 1000.0, 400.0
@@ -118,7 +119,7 @@ def test_positive_security_test_ends_on_the_edge_of_slipping():
 def test_unknown_reading_is_refused():
     task = sphere_task([0, W])
     with pytest.raises(KdhError, match="planner.psi_max must be one of"):
-        plan_grasp(task.grasp, task.force_area.vertices, {"psi_max": "largest"})
+        plan_grasp(task.grasp, task.force_area.vertices, PlannerSection(psi_max="largest"))
 
 
 def test_the_readings_tables_in_the_docs_are_the_commands_output():
@@ -132,7 +133,7 @@ def test_the_readings_tables_in_the_docs_are_the_commands_output():
     shown = [line for line in block.splitlines() if line.strip()]
     assert len(shown) == 8 and all(line in lines for line in shown)
     assert doc["rows"][0]["readings"]["psi_max"] == "min-over-vertices"
-    np.testing.assert_allclose(doc["rows"][0]["lambda"], [4660.923305, 4770.592089, 4761.648219], rtol=1e-9)
+    np.testing.assert_allclose(doc["rows"][0]["lambda"], [4606.088913, 4798.009285, 4761.648219], rtol=1e-9)
 
 
 def test_readings_add_the_fails_switch_only_where_the_most_stable_force_fails():

@@ -92,4 +92,31 @@ def test_the_peg_plan_loads_only_the_libraries_a_plan_uses():
     unused = ("matplotlib", "mujoco", "trimesh", "dask", "distributed", "clarabel", "plotly", "yourdfpy", "tqdm")
     assert loaded.isdisjoint(unused), sorted(loaded & set(unused))
     assert loaded.isdisjoint(set(COMMAND_MODULES) - {"kdh_kb.cli.plan"})
-    assert {"clips", "highspy", "jsonschema", "yaml"} <= loaded       # what it does use
+    assert {"clips", "highspy", "yaml"} <= loaded                     # what it does use
+    assert "jsonschema" not in loaded                                  # the task file's schema by the fast check
+    assert "scipy" not in loaded          # Rule 1's bounds on HiGHS, extreme points certified without qhull
+
+
+IMPORTERS = """
+import sys, importlib.abc
+importers = {}
+class Recorder(importlib.abc.MetaPathFinder):
+    def find_spec(self, name, path=None, target=None):
+        if name.split(".")[0] in ("scipy", "jsonschema") and name not in importers:
+            f = sys._getframe(1)
+            while f is not None and f.f_globals.get("__name__", "").startswith(("importlib", "_frozen")):
+                f = f.f_back
+            importers[name] = f.f_globals.get("__name__", "") if f is not None else ""
+        return None
+sys.meta_path.insert(0, Recorder())
+"""
+
+
+def test_no_step_of_the_peg_plan_imports_scipy_or_jsonschema_itself():
+    """Which module first asks for each scipy and jsonschema module during a peg plan: none (Rule 1's bounds
+    are solved by HiGHS, the extreme points certified without qhull, the task file checked by the fast
+    check)."""
+    out, _ = modules_after(IMPORTERS + "from kdh_kb.cli.main import main\nassert main(['plan', 'peg_in_hole']) == 0\n"
+                           "import json\nprint(json.dumps(importers))")
+    importers = json.loads(out.strip().splitlines()[-1])
+    assert not importers, importers                # {module: the module that first asked for it}

@@ -25,14 +25,17 @@ from kdh_kb.io.sections import (
 from kdh_kb.io.simulator import SimulatorSection
 from kdh_kb.io.taskfile import load_task, load_task_text, with_contact_frames
 from kdh_kb.math.rigid import rotation_between
+from kdh_kb.motion.driven import FingerDrive
+from kdh_kb.motion.sensors import Sensor, describe_sensor
 from kdh_kb.peg.insertion import PegHole
 
 PACKAGE = Path(__file__).resolve().parents[1] / "kdh_kb"
 DERIVED = {"surfaces", "peg", "sweep"}      # what a section builds from its keys (not keys of the file)
+PLACED = {"index", "finger", "joint_rate"}  # where an entry stands (its place, its key), or what a program gives
 
 
 def _field_names(cls):
-    return {f.name for f in dataclasses.fields(cls)} - DERIVED
+    return {f.name for f in dataclasses.fields(cls)} - DERIVED - (PLACED if cls in (Sensor, FingerDrive) else set())
 
 
 @pytest.mark.parametrize("cls, section", [
@@ -40,6 +43,7 @@ def _field_names(cls):
     (PlannerSection, schema.PLANNER), (OptimizerSection, schema.OPTIMIZER),
     (HookeJeevesSection, schema.OPTIMIZER["properties"]["hj"]), (Tolerances, schema.TOLERANCES),
     (SimulatorSection, schema.SIMULATOR), (Fingertip, schema.FINGERTIP),
+    (Sensor, {"properties": set(schema.SENSOR["properties"]) - {"finger"}}), (FingerDrive, schema.FINGER_DRIVE),
 ])
 def test_every_key_of_a_section_is_a_field_and_every_field_a_key(cls, section):
     """A key added to the schema without a field would be dropped silently; a field without a key is dead."""
@@ -83,13 +87,28 @@ def test_simulate_and_optimize_take_the_same_optimizer_keywords(monkeypatch):
     seen["optimize"].pop("units")
     assert seen["simulate"]["solver_options"] == seen["optimize"] == {"pyramid": "circumscribed",
                                                                       "torque_limits": False, "step": 20}
-    assert seen["simulate"]["planner_settings"] == task.planner.settings()
+    assert seen["simulate"]["planner_settings"] is task.planner          # the typed section, handed down
 
 
 def test_the_planner_section_gives_only_the_files_settings():
     p = load_task(PEG).planner
     assert p.settings() == {"eps0": 0.01, "omega0": 0, "grid": 41, "interval_when_unstable": True}
     assert p.eps0 == 0.01 and p.budget is None
+
+
+def test_plan_grasp_takes_the_typed_planner_section_and_refuses_a_mapping():
+    """The section is what the planner reads: a key it leaves out is the planner's default, and a plain
+    mapping (whose misspelt key would be dropped silently) is refused."""
+    from kdh_kb.knowledge.planner import plan_grasp, plan_task
+
+    task = load_task(PEG)
+    res = plan_grasp(task.grasp, task.force_area.vertices, task.planner)
+    assert res.settings["grid"] == 41 and res.settings["budget"] == 400_000          # the file's; the default
+    assert np.array_equal(res.lam, plan_task(task).lam)
+    with pytest.raises(TypeError, match="PlannerSection"):
+        plan_grasp(task.grasp, task.force_area.vertices, {"grid": 41})
+    with pytest.raises(TypeError, match="grdi"):
+        PlannerSection(grdi=41)
 
 
 def test_the_simulator_section_makes_the_peg_model_of_its_keys():
@@ -113,10 +132,54 @@ def test_moves_are_read_in_radians_with_their_sensors():
         ms = spec["motion_spec"]
         assert move.kind == spec["type"] and move.steps == ms.get("steps", 100)
         assert move.phi_ges == pytest.approx(np.deg2rad(ms.get("phi_ges", 0.0)))
-        assert [s["index"] for s in move.sensors] == list(range(len(spec.get("sensor_spec", []))))
+        assert [s.index for s in move.sensors] == list(range(len(spec.get("sensor_spec", []))))
     assert len(task.rolling_contacts) == len(task.grasp.contacts)
     for rc, c, sec in zip(task.rolling_contacts, task.grasp.contacts, task.contacts):
         assert rc.surface is task.object.surfaces[sec.surface] and rc.finger.name == c.finger
+
+
+GUARDED = """  - type: GUARDED_MOVE
+    name: guarded
+    motion_spec: {axis_direction: [0, 0, 1], s_ges: -5, duration: 1.0, steps: 10}
+    sensor_spec:
+      - {kind: joint_limit, within: 2}
+      - {kind: force, above: 900, finger: 1}
+      - {kind: target, position: [0, 0, -255]}
+  - type: FREE_MOVE
+    name: driven
+    motion_spec: {duration: 1.0, steps: 10}
+    finger_spec:
+      "1": {joint_end: [10, 20, 30]}
+      "2": {relative_rotation: [0, 90, 0]}
+"""
+
+
+def _peg_with_moves(text):
+    """The peg task with its motions (the file's last section) replaced by ``text``."""
+    body = PEG.read_text()
+    return load_task_text(body[:body.index("\nmotions:")] + "\nmotions:\n" + text)
+
+
+def test_sensors_and_drives_are_read_into_typed_entries_in_radians():
+    """The file's degrees become radians once, in io; a finger named by a number is its name as text."""
+    guarded, driven = _peg_with_moves(GUARDED).motions
+    limit, force, target = guarded.sensors
+    assert all(isinstance(s, Sensor) for s in guarded.sensors) and [s.index for s in guarded.sensors] == [0, 1, 2]
+    assert limit == Sensor("joint_limit", index=0, within=pytest.approx(np.deg2rad(2.0)))
+    assert force.finger == "1" and force.above == 900 and force.kind == "force"
+    assert target.position == (0, 0, -255) and target.tol == 1e-3             # the documented default
+    assert describe_sensor(limit) == "a joint within 2 deg of its limit"
+    assert describe_sensor(target) == "object within 0.001 of [0, 0, -255]"
+    assert driven.drive_of("1") == FingerDrive("1", joint_end=pytest.approx(tuple(np.deg2rad([10, 20, 30]))))
+    assert driven.drive_of("2").relative_rotation == pytest.approx((0.0, np.pi / 2, 0.0))
+    assert driven.drive_of("2").joint_end is None and driven.drive_of("3") is None
+    assert guarded.drives == () and driven.sensors == ()
+
+
+def test_a_sensor_of_a_finger_without_contact_is_refused_at_its_key():
+    with pytest.raises(TaskError, match="no contact is made by finger 7") as err:
+        _peg_with_moves(GUARDED.replace("finger: 1}", "finger: 7}"))
+    assert err.value.key_path == "motions[0].sensor_spec[1].finger" and err.value.line is not None
 
 
 def test_a_task_without_motions_has_no_moves_and_no_rolling_geometry():
@@ -149,12 +212,14 @@ def test_contact_frames_rebuilt_as_the_papers():
 
 
 def test_validate_imports_no_document_or_other_command_module():
+    """validate reads the task (the planner's typed section included) and loads neither the documents nor
+    the knowledge base (no CLIPS) nor another command."""
     code = ("import argparse, sys\nfrom kdh_kb.cli.grasp import run_validate\n"
             "rc = run_validate(argparse.Namespace(task='peg_in_hole'))\n"
-            "print(rc, sorted(m for m in sys.modules if m.startswith(('kdh_kb.documents', 'kdh_kb.knowledge', "
-            "'kdh_kb.cli.'))))")
+            "print(rc, 'clips' in sys.modules, sorted(m for m in sys.modules if m.startswith(('kdh_kb.documents', "
+            "'kdh_kb.knowledge.', 'kdh_kb.cli.'))))")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
-    assert out.strip().splitlines()[-1] == "0 ['kdh_kb.cli.grasp']"
+    assert out.strip().splitlines()[-1] == "0 False ['kdh_kb.cli.grasp', 'kdh_kb.knowledge.planner_section']"
 
 
 RAW_READS = re.compile(r"task\.(raw|hand_spec)\b|task\.(object|planner|optimizer|simulator|tolerances|units)"

@@ -17,6 +17,7 @@ import json
 import subprocess
 import sys
 import time
+from dataclasses import replace
 
 import numpy as np
 
@@ -27,6 +28,7 @@ GRID_OUTER_LIMIT = 2_000_000     # outer points above which the reference grid i
 
 _RSS_SCRIPT = """
 import json, resource, sys, time
+from dataclasses import replace
 import numpy as np
 from kdh_kb.io.taskfile import load_task
 from kdh_kb.knowledge.planner import plan_grasp
@@ -40,7 +42,7 @@ W = np.tile((lo + hi) / 2, (n, 1))
 W[:, [0, 2, 4]] += (hi - lo)[[0, 2, 4]] / 2 * u / np.linalg.norm(u, axis=1)[:, None]   # every vertex extreme
 before = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
 t0 = time.perf_counter()
-res = plan_grasp(task.grasp, W, task.planner.settings() | {"grid": int(sys.argv[2])})
+res = plan_grasp(task.grasp, W, replace(task.planner, grid=int(sys.argv[2])))
 print(json.dumps({"rss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024, "before_mb": before / 1024,
                   "time": time.perf_counter() - t0, "success": bool(res.success)}))
 """
@@ -51,9 +53,9 @@ def _plan_time(name, grid, rule1):
     from kdh_kb.knowledge.planner import plan_grasp
 
     task = load_task(find_task(name))
-    settings = task.planner.settings() | {"grid": grid, "rule1": rule1, "budget": 10**8}
+    planner = replace(task.planner, grid=grid, rule1=rule1, budget=10**8)
     t0 = time.perf_counter()
-    res = plan_grasp(task.grasp, task.force_area.vertices, settings)
+    res = plan_grasp(task.grasp, task.force_area.vertices, planner)
     return time.perf_counter() - t0, res, task.grasp.ndim
 
 
@@ -69,11 +71,12 @@ def _exact_row(name, grid, t_nested, res):
 def _exact_sphere_row(n):
     """A sphere at n PF contacts (ndim 3 n - 6), beyond any grid: the plan with the exact per-vertex search."""
     from kdh_kb.knowledge.planner import plan_grasp
+    from kdh_kb.knowledge.planner_section import PlannerSection
 
     grasp = sphere_at_contacts(n)
     W = np.array([[fx, 0.0, fz, 0.0, 0.0, 0.0] for fx in (-500.0, 500.0) for fz in (-2000.0, -1000.0)])  # bare spheres'
     t0 = time.perf_counter()
-    res = plan_grasp(grasp, W, {"rule1": "exact"})
+    res = plan_grasp(grasp, W, PlannerSection(rule1="exact"))
     return {"what": f"sphere at {n} PF contacts (ndim {grasp.ndim}), {len(W)} vertices: plan with the exact per-vertex "
                     f"search (success {res.success}, Psi {res.psi:.5g})", "value": time.perf_counter() - t0,
             "unit": "s"}
@@ -83,7 +86,18 @@ def _exact_sphere_row(n):
 def bench_plan_scaling(quick=False):
     """The planner against ndim (bare spheres at 3-6 PF contacts, Rule 1 nested vs the full grid, and the exact
     per-vertex search up to ndim 18) and its peak memory with 4096 and 10000 distinct extreme force-area
-    vertices (fresh processes) against the Psi memory cap."""
+    vertices (fresh processes) against the Psi memory cap.
+
+    Parameters
+    ----------
+    quick : bool, only the three smallest tasks and 4096 vertices
+
+    Returns
+    -------
+    list of dict
+        bench rows: "what", "value", "unit" and, where measured in the same run, "baseline",
+        "baseline_what" and "ratio"
+    """
     from kdh_kb.planning.grasp_planning import MEMORY_CAP
 
     cases = [("peg_in_hole", 41), ("bare_sphere_3pf", 8), ("bare_sphere_4pf", 8), ("bare_sphere_5pf", 8),
@@ -145,7 +159,19 @@ print(json.dumps(out))
 
 
 def sphere_at_contacts(n, radius=30.0, mu_t=0.5, f_max=10_000.0):
-    """A sphere held at n bare PF contacts spread around its equator, alternately 20 deg above and below."""
+    """A sphere held at n bare PF contacts spread around its equator, alternately 20 deg above and below.
+
+    Parameters
+    ----------
+    n : int, contacts (ndim 3 n - 6)
+    radius : float, mm
+    mu_t : float
+    f_max : float, mN
+
+    Returns
+    -------
+    Grasp
+    """
     from kdh_kb.io.taskfile import load_task_text
 
     phi = 2 * np.pi * np.arange(n) / n
@@ -160,9 +186,21 @@ def sphere_at_contacts(n, radius=30.0, mu_t=0.5, f_max=10_000.0):
 
 
 def force_area_cloud(n, kind, seed=0):
-    """n wrenches in the box fx, fy in [-500, 500], fz in [-2000, -1000] mN, moments in [-5000, 5000] mN*mm:
-    ``inside``, its 64 corners and n - 64 random convex combinations of them (a sampled force area, 64
-    extreme points); ``box``, n uniform random points (about a sixth of them extreme in 6 dimensions)."""
+    """n wrenches in the box fx, fy in [-500, 500], fz in [-2000, -1000] mN, moments in [-5000, 5000] mN*mm.
+
+    ``inside``: its 64 corners and n - 64 random convex combinations of them (a sampled force area, 64
+    extreme points); ``box``: n uniform random points (about a sixth of them extreme in 6 dimensions).
+
+    Parameters
+    ----------
+    n : int, wrenches (at least 64 for ``inside``)
+    kind : str, "inside" or "box"
+    seed : int
+
+    Returns
+    -------
+    (n, 6) array
+    """
     lo, hi = np.array([-500, -500, -2000, -5000, -5000, -5000.0]), np.array([500, 500, -1000, 5000, 5000, 5000.0])
     rng = np.random.default_rng(seed)
     if kind == "box":
@@ -183,7 +221,17 @@ def _fresh_process(script, *args):
 def bench_robust_socp(quick=False):
     """The exact-cone optimiser, robust over 10000 force-area vertices at 8 PF contacts, one cone per extreme point
     of each contact's force cloud, against the program with a cone per vertex and contact (fresh processes;
-    time and peak RSS), for a sampled area (64 extreme points) and a uniform cloud."""
+    time and peak RSS), for a sampled area (64 extreme points) and a uniform cloud.
+
+    Parameters
+    ----------
+    quick : bool, 2000 vertices and the sampled area only
+
+    Returns
+    -------
+    list of dict
+        bench rows: "what", "value" (s), "unit" and the per-vertex program as "baseline" and "ratio"
+    """
     n = 2000 if quick else 10_000
     rows = []
     for kind in (("inside",) if quick else ("inside", "box")):

@@ -12,21 +12,42 @@ import dataclasses
 import numpy as np
 
 from kdh_kb.motion.compliance import HoleFrame
+from kdh_kb.motion.driven import FingerDrive
 from kdh_kb.motion.moves import Move
 from kdh_kb.motion.rolling import RollingContact
+from kdh_kb.motion.sensors import Sensor
 
 
 def read_moves(motions, grasp, simulator, per_angle, ctx):
-    """The ``motions`` list as a tuple of Moves, checked against the grasp and the simulator section."""
-    return tuple(read_move(i, m, grasp, simulator, per_angle, ctx) for i, m in enumerate(motions))
+    """The ``motions`` list as a tuple of Moves, checked against the grasp and the simulator section.
+
+    Parameters
+    ----------
+    motions : list of dict
+        The schema-validated ``motions`` section (empty: no motions).
+    grasp : Grasp
+        The task's grasp: the fingers that make a contact, their joints.
+    simulator : SimulatorSection or None
+        The force simulator a move closed through the hole (``environment: simulator``) acts against.
+    per_angle : float
+        Radians per task angle unit (the screw's angle, sensors' and drives' angles).
+    ctx : object
+        Raises the located TaskError of a breach: ``ctx.fail(message, key_path)``.
+
+    Returns
+    -------
+    tuple of Move
+        In the order of the section, each with its ``index``.
+    """
+    return tuple(_read_move(i, m, grasp, simulator, per_angle, ctx) for i, m in enumerate(motions))
 
 
-def read_move(i, m, grasp, simulator, per_angle, ctx):
+def _read_move(i, m, grasp, simulator, per_angle, ctx):
     """Move ``i`` of the section (the mapping ``m``): its screw, wrenches, stiffness, sensors and drives."""
     path = ("motions", i)
     ms, fs = m["motion_spec"], m.get("force_spec", {})
     closed = fs.get("environment") == "simulator"
-    check_move_kind(m, closed, path, ctx)
+    _check_move_kind(m, closed, path, ctx)
     direction = np.asarray(ms.get("axis_direction", [0.0, 0.0, 1.0]), float)
     if np.linalg.norm(direction) < 1e-12:
         ctx.fail("the screw axis direction must not be the zero vector", path + ("motion_spec", "axis_direction"))
@@ -45,12 +66,12 @@ def read_move(i, m, grasp, simulator, per_angle, ctx):
         wrench_end=w_end, use_force_area=fs.get("force_area") == "task",
         sensors=read_sensors(m.get("sensor_spec", []), grasp, closed, per_angle, path, ctx),
         stiffness=stiffness, index=i,
-        hole=hole_frame(simulator, stiffness, path, ctx) if closed else None,
+        hole=_hole_frame(simulator, stiffness, path, ctx) if closed else None,
         drives=finger_drives(grasp, m.get("finger_spec", {}), per_angle, path + ("finger_spec",), ctx),
-        object_free=free_object(m, path, ctx))
+        object_free=_free_object(m, path, ctx))
 
 
-def check_move_kind(m, closed, path, ctx):
+def _check_move_kind(m, closed, path, ctx):
     """Which specs the move's type takes: sensors only on a GUARDED_MOVE (which needs them), a stiffness on a
     COMPLIANT_MOVE (which needs one) or on a move closed through the simulator (which needs one too)."""
     kind = m["type"]
@@ -72,8 +93,29 @@ def check_move_kind(m, closed, path, ctx):
 
 
 def read_sensors(spec, grasp, closed, per_angle, path, ctx):
-    """The move's sensors as the simulator reads them: each a copy with its ``index`` in the list and
-    ``within`` (joint_limit) in radians; planes with a normal, fingers that make a contact."""
+    """The move's sensor conditions as Sensors, checked: planes with a normal, fingers that make a contact,
+    the hole's sensors only with the hole in the loop.
+
+    Parameters
+    ----------
+    spec : list of dict
+        The move's ``sensor_spec`` (schema-validated).
+    grasp : Grasp
+        The task's grasp (its contacts' fingers).
+    closed : bool
+        Whether the move runs against the force simulator (``environment: simulator``).
+    per_angle : float
+        Radians per task angle unit (``joint_limit``'s ``within``).
+    path : tuple
+        The move's key path, ``("motions", i)``.
+    ctx : object
+        The file's error helper: ``ctx.fail(message, key_path)`` raises a located TaskError.
+
+    Returns
+    -------
+    tuple of Sensor
+        In the order of the spec, each with its ``index``.
+    """
     fingers = [c.finger for c in grasp.contacts]
     sensors = []
     for j, s in enumerate(spec):
@@ -85,14 +127,16 @@ def read_sensors(spec, grasp, closed, per_angle, path, ctx):
         if s["kind"] in ("hole_force", "depth") and not closed:
             ctx.fail(f"a {s['kind']} sensor needs the hole in the loop (force_spec.environment: simulator)",
                      at + ("kind",))
-        s = dict(s, index=j)
-        if s["kind"] == "joint_limit" and "within" in s:
-            s["within"] = float(s["within"]) * per_angle
-        sensors.append(s)
-    return sensors
+        given = {k: tuple(v) if isinstance(v, list) else v for k, v in s.items()}
+        if "finger" in s:
+            given["finger"] = str(s["finger"])
+        if "within" in s:
+            given["within"] = float(s["within"]) * per_angle
+        sensors.append(Sensor(**given, index=j))
+    return tuple(sensors)
 
 
-def free_object(m, path, ctx):
+def _free_object(m, path, ctx):
     """True for a move whose object the driven fingers move (``object: free``), checked."""
     if m.get("object", "screw") != "free":
         return False
@@ -110,9 +154,28 @@ def free_object(m, path, ctx):
 
 
 def finger_drives(grasp, spec, per_angle, path, ctx):
-    """A move's ``finger_spec`` as Move drives (radians), checked against the hand."""
+    """A move's ``finger_spec`` as FingerDrives (radians), checked against the hand.
+
+    Parameters
+    ----------
+    grasp : Grasp
+        The task's grasp (its hand and the fingers that make a contact).
+    spec : dict
+        The ``finger_spec`` (schema-validated): finger name -> ``joint_end`` or ``relative_rotation``.
+    per_angle : float
+        Radians per task angle unit.
+    path : tuple
+        The key path of the ``finger_spec``.
+    ctx : object
+        The file's error helper: ``ctx.fail(message, key_path)`` raises a located TaskError.
+
+    Returns
+    -------
+    tuple of FingerDrive
+        One a driven finger, in the order of the spec.
+    """
     fingers = {c.finger: grasp.hand.finger(c.finger) for c in grasp.contacts if c.finger is not None}
-    drives = {}
+    drives = []
     for name, d in spec.items():
         if str(name) not in fingers:
             ctx.fail(f"no contact is made by finger {name!r} (fingers: {sorted(fingers)})", path + (name,))
@@ -121,13 +184,18 @@ def finger_drives(grasp, spec, per_angle, path, ctx):
             if len(d["joint_end"]) != f.jno:
                 ctx.fail(f"finger {name} has {f.jno} joints, joint_end gives {len(d['joint_end'])} angles",
                          path + (name, "joint_end"))
-            drives[str(name)] = {"joint_end": np.asarray(d["joint_end"], float) * per_angle}
+            drives.append(FingerDrive(str(name), joint_end=_radians(d["joint_end"], per_angle)))
         else:
-            drives[str(name)] = {"relative_rotation": np.asarray(d["relative_rotation"], float) * per_angle}
-    return drives
+            drives.append(FingerDrive(str(name), relative_rotation=_radians(d["relative_rotation"], per_angle)))
+    return tuple(drives)
 
 
-def hole_frame(simulator, stiffness, path, ctx):
+def _radians(angles, per_angle):
+    """Angles in task units as a tuple of floats in radians."""
+    return tuple(float(a) * per_angle for a in angles)
+
+
+def _hole_frame(simulator, stiffness, path, ctx):
     """The force simulator's model with the move's stiffness law, placed at the hole's mouth
     (``simulator.hole_position``, hand frame; the hole's axes are the hand's)."""
     if simulator is None:
@@ -144,7 +212,26 @@ def hole_frame(simulator, stiffness, path, ctx):
 
 def rolling_contacts(grasp, obj, contacts, fingertip, ctx):
     """One RollingContact per contact: the finger, the object surface the contact lies on (the loader's
-    choice), the frame's turn from the surface's Gauss frame and the fingertip's usable cap."""
+    choice), the frame's turn from the surface's Gauss frame and the fingertip's usable cap.
+
+    Parameters
+    ----------
+    grasp : Grasp
+        The grasp (its hand and contacts).
+    obj : ObjectSection
+        The object and its surfaces (rolling needs a surface's curvature: no mesh).
+    contacts : tuple of ContactSection
+        Per contact, the name of the surface it lies on.
+    fingertip : Fingertip
+        The usable cap of the fingertips.
+    ctx : object
+        Its ``fail(message, key_path)`` raises the TaskError of a task without a hand or with a mesh.
+
+    Returns
+    -------
+    tuple of RollingContact
+        In the order of the grasp's contacts.
+    """
     if grasp.hand is None:
         ctx.fail("a motion needs a hand (the task has hand: none)", ("hand",))
     if obj.shape == "mesh":

@@ -8,17 +8,15 @@ from __future__ import annotations
 
 import copy
 from dataclasses import dataclass, field
-from functools import cache
 from pathlib import Path
 
 import numpy as np
 
 from kdh_kb.errors import GraspError, TaskError, UnreachableError
 from kdh_kb.io import limits
-from kdh_kb.io.hands import described_hand, inline_hand, is_described, rotation_of
-from kdh_kb.io.meshes import mesh_object_surfaces, resolve_mesh_path
+from kdh_kb.io.contacts import ON_SURFACE_RTOL, object_scale, read_contact, read_object
+from kdh_kb.io.hands import described_hand, inline_hand, is_described
 from kdh_kb.io.motions import read_moves, rolling_contacts
-from kdh_kb.io.schema import TASK_SCHEMA
 from kdh_kb.io.sections import (
     ContactSection,
     Fingertip,
@@ -30,13 +28,13 @@ from kdh_kb.io.sections import (
     Units,
     fingertip_section,
     force_area_section,
-    object_section,
     optimizer_section,
     planner_section,
     tolerances_section,
     units_section,
 )
-from kdh_kb.io.simulator import SimulatorSection, simulator_section
+from kdh_kb.io.simulator import SimulatorSection, simulator_section, with_sweep
+from kdh_kb.io.validation import task_validator, validate  # noqa: F401  (imported from here)
 from kdh_kb.io.yaml_lines import (  # noqa: F401  (read_source and the YAML helpers are imported from here)
     TaskLoader,
     check_numbers,
@@ -45,27 +43,9 @@ from kdh_kb.io.yaml_lines import (  # noqa: F401  (read_source and the YAML help
     load_yaml_with_lines,
     read_source,
 )
-from kdh_kb.math import surfaces
-from kdh_kb.math.planar_surfaces import BoxFace
-from kdh_kb.math.rigid import frame_from_normal, rotation_between
-from kdh_kb.models.grasp import Contact, Grasp
+from kdh_kb.models.grasp import Grasp
 from kdh_kb.motion.moves import Move
 from kdh_kb.motion.rolling import RollingContact
-
-ON_SURFACE_RTOL = 1e-3   # a contact point may lie this far (relative to the object size) off its surface
-
-
-@cache
-def task_validator():
-    """The task-file schema's validator, built on first use (jsonschema is imported where it is needed).
-
-    Returns
-    -------
-    jsonschema.Draft202012Validator
-    """
-    import jsonschema
-
-    return jsonschema.Draft202012Validator(TASK_SCHEMA)
 
 
 # ------------------------------------------------------------------------------------------------
@@ -100,6 +80,7 @@ class Task:
 
     @property
     def base_dir(self):
+        """The folder the task's relative file names are read against: the file's, else the working folder."""
         return self.path.parent if self.path else Path.cwd()
 
     @property
@@ -108,7 +89,20 @@ class Task:
         return {c.name: s.offset for c, s in zip(self.grasp.contacts, self.contacts) if s.offset is not None}
 
     def error(self, message, key_path=()):
-        """A TaskError at ``key_path`` of this task's file (with its line where the file was read)."""
+        """A TaskError at ``key_path`` of this task's file (with its line where the file was read).
+
+        Parameters
+        ----------
+        message : str
+            What is wrong, in words.
+        key_path : tuple
+            The key path, e.g. ``("contacts", 1, "mu_t")``; empty: the file as a whole.
+
+        Returns
+        -------
+        TaskError
+            To raise.
+        """
         return TaskError(message, str(self.path) if self.path else None, key_path_str(key_path) or None,
                          line_of(self.lines, key_path) if key_path else None)
 
@@ -123,65 +117,37 @@ class _Ctx:
         raise TaskError(message, self.source, key_path_str(path) or None, line_of(self.lines, path))
 
 
-def validate(data, source, lines, validator=None, explain=None):
-    """Schema validation; raises one TaskError listing every breach, each with its line.
-
-    ``validator`` and ``explain`` default to the task-file schema and its messages (sweep specs pass theirs).
-    """
-    validator, explain = validator or task_validator(), explain or _explain
-    check_numbers(data, source, lines)
-    errors = sorted(validator.iter_errors(data), key=lambda e: (list(map(str, e.absolute_path)), e.message))
-    if not errors:
-        return
-    msgs = []
-    for e in errors[:20]:
-        path = tuple(e.absolute_path)
-        line = line_of(lines, path)
-        where = f"{source}:{line}" if line else str(source)
-        msgs.append(f"{where}: at '{key_path_str(path) or '<top>'}': {explain(e)}")
-    extra = f"\n(and {len(errors) - 20} more)" if len(errors) > 20 else ""
-    first = errors[0]
-    err = TaskError("\n".join(msgs) + extra)
-    err.path, err.key_path = source, key_path_str(tuple(first.absolute_path))
-    err.line = line_of(lines, tuple(first.absolute_path))
-    raise err
-
-
-def _explain(e):
-    from jsonschema.exceptions import best_match
-
-    if e.validator == "additionalProperties":
-        allowed = sorted(e.schema.get("properties", {}))
-        extra = sorted(set(e.instance) - set(allowed), key=str)
-        return f"unknown key(s) {extra}; allowed keys are {allowed}"
-    if e.validator == "oneOf" and all(set(sub) == {"required"} for sub in e.validator_value):
-        keys = [k for sub in e.validator_value for k in sub["required"]]
-        return f"give exactly one of {keys}"
-    if e.validator in ("oneOf", "anyOf") and e.context:
-        # a mapping that has every required key of one branch (hand: {builtin: ...}) meant that branch:
-        # its own errors say what is wrong (an unknown builtin), not the other branches' unknown keys
-        if isinstance(e.instance, dict):
-            meant = {i for i, sub in enumerate(e.validator_value)
-                     if isinstance(sub, dict) and sub.get("required") and set(sub["required"]) <= set(e.instance)}
-            if len(meant) == 1:
-                own = [c for c in e.context if c.relative_schema_path and c.relative_schema_path[0] in meant]
-                if own:
-                    return _explain(best_match(own))
-        # the most specific sub-error is the most helpful: skip branches refused only for their type
-        specific = [c for c in e.context if c.validator not in ("const", "type", "enum")] or list(e.context)
-        best = best_match(specific)
-        return best.message
-    return e.message
-
-
 # ------------------------------------------------------------------------------------------------
 def load_task(path):
-    """Read, validate and build a task file.  Raises TaskError for every user mistake."""
+    """Read, validate and build a task file.  Raises TaskError for every user mistake.
+
+    Parameters
+    ----------
+    path : str or Path
+        The task file.
+
+    Returns
+    -------
+    Task
+    """
     path = Path(path)
     return load_task_text(read_source(path), path)
 
 
 def load_task_text(text, path=None):
+    """Validate and build a task from the text of a task file.
+
+    Parameters
+    ----------
+    text : str
+        The YAML text.
+    path : str or Path, optional
+        The file it came from (messages, relative paths); None: ``<string>``.
+
+    Returns
+    -------
+    Task
+    """
     source = str(path) if path else "<string>"
     data, lines = load_yaml_with_lines(text, source)
     if not isinstance(data, dict):
@@ -193,14 +159,30 @@ def load_task_text(text, path=None):
     return build_task(data, Path(path) if path else None, lines)
 
 
-def build_task(data, path=None, lines=None):
-    """Build a Task from already-parsed data (batch sweeps use this on modified copies)."""
+def build_task(data, path=None, lines=None, checked=False):
+    """Build a Task from already-parsed data (batch sweeps use this on modified copies).
+
+    Parameters
+    ----------
+    data : dict
+        The parsed task file (validated here unless ``checked``).
+    path : str or Path, optional
+        The task file it came from.
+    lines : dict, optional
+        Key path (tuple) -> 1-based line, for the located errors.
+    checked : bool
+        ``data`` has passed ``validate`` already (the batch helpers check each section once by content).
+
+    Returns
+    -------
+    Task
+    """
     path = Path(path) if path else None
     lines = lines or {}
     source = str(path) if path else "<task>"
     ctx = _Ctx(source, lines)
-    validate(data, source, lines)
-    check_workload(data, ctx)
+    if not checked:
+        validate(data, source, lines)
     units = units_section(data.get("units"))
     ang = units.per_angle
     base_dir = path.parent if path else Path.cwd()
@@ -209,8 +191,8 @@ def build_task(data, path=None, lines=None):
         hand = described_hand(hand_spec, units.as_dict(), ang, ctx, base_dir)
     else:
         hand = inline_hand(hand_spec, ang, ctx)
-    obj = _read_object(data["object"], base_dir, ang, ctx)
-    built = [_build_contact(i, c, obj, hand, ang, ctx) for i, c in enumerate(data["contacts"])]
+    obj = read_object(data["object"], base_dir, ang, ctx)
+    built = [read_contact(i, c, obj, hand, ang, ctx) for i, c in enumerate(data["contacts"])]
     contacts = [c for c, _ in built]
     grasp = _build_grasp(data, contacts, hand, obj, ang, ctx)
     tolerances = tolerances_section(data.get("tolerances"))
@@ -218,10 +200,13 @@ def build_task(data, path=None, lines=None):
     fingertip = fingertip_section(data.get("fingertip"), ang, ctx)
     sections = tuple(s for _, s in built)
     motions = read_moves(data.get("motions", []), grasp, simulator, ang, ctx)
+    planner = planner_section(data.get("planner"))
+    check_workload(simulator, tolerances, motions, planner, grasp, ctx)
+    simulator = None if simulator is None else with_sweep(simulator, tolerances, ang)
     rules = tuple(data.get("rules", []))
     return Task(
         name=data["task"], path=path, units=units, grasp=grasp, force_area=force_area_section(data["force_area"], ctx),
-        object=obj, contacts=sections, planner=planner_section(data.get("planner")),
+        object=obj, contacts=sections, planner=planner,
         optimizer=optimizer_section(data.get("optimizer")), motions=motions,
         rolling_contacts=rolling_contacts(grasp, obj, sections, fingertip, ctx) if motions else (),
         tolerances=tolerances, simulator=simulator, fingertip=fingertip, rules=rules,
@@ -231,21 +216,24 @@ def build_task(data, path=None, lines=None):
 
 
 def with_contact_frames(task, frames):
-    """The task rebuilt with every contact frame of the given kind (``object.contact_frames``)."""
+    """The task rebuilt with every contact frame of the given kind (``object.contact_frames``).
+
+    Parameters
+    ----------
+    task : Task
+        A loaded task (it is not changed).
+    frames : {"gauss", "paper"}
+        The kind of every contact frame.
+
+    Returns
+    -------
+    Task
+    """
     data = copy.deepcopy(task._data)
     data["object"]["contact_frames"] = frames
     for c in data["contacts"]:
         c.pop("frame", None)
     return build_task(data, task.path, task.lines)
-
-
-def _read_object(spec, base_dir, ang, ctx):
-    """The object section with its surfaces (a mesh file resolved against the task's folder and read)."""
-    mesh_path = resolve_mesh_path(spec["mesh"], base_dir).absolute() if "mesh" in spec else None
-    A_o_h = rotation_of(spec.get("rotation"), ang, ctx, ("object", "rotation"))
-    if mesh_path is not None:
-        spec = dict(spec, shape="mesh", mesh=str(mesh_path))
-    return object_section(spec, mesh_path, A_o_h, _object_surfaces(spec, ctx))
 
 
 def _build_grasp(data, contacts, hand, obj, ang, ctx):
@@ -269,10 +257,10 @@ def _build_grasp(data, contacts, hand, obj, ang, ctx):
         if joint_angles and c.finger in joint_angles:
             # given angles replace the IK: the fingertip must still touch its contact
             miss = float(np.linalg.norm(finger.forward_hand(q)[0] - grasp.tip_center_target(c)))
-            if miss > ON_SURFACE_RTOL * _object_scale(obj):
+            if miss > ON_SURFACE_RTOL * object_scale(obj):
                 ctx.fail(f"finger {c.finger}: with these joint angles the fingertip centre is {miss:.4g} "
                          f"length units from where it touches contact {c.name} (at most "
-                         f"{ON_SURFACE_RTOL * _object_scale(obj):.3g}); leave joint_angles out to use the IK",
+                         f"{ON_SURFACE_RTOL * object_scale(obj):.3g}); leave joint_angles out to use the IK",
                          ("joint_angles", _joint_angles_key(data["joint_angles"], c.finger)))
         if not finger.within_limits(q):
             ctx.fail(f"finger {c.finger}: joint angles {np.round(np.rad2deg(q), 2).tolist()} deg break the "
@@ -302,34 +290,49 @@ def _input_files(path, hand_spec, obj, base_dir):
     return tuple(out)
 
 
-def check_workload(data, ctx):
+def check_workload(simulator, tolerances, motions, planner, grasp, ctx):
     """Refuse, before any work, what would take more steps than ``limits`` state: a force-simulator depth step
-    or tolerance sampling too fine, motions with too many steps, a planner eps0 below float resolution."""
-    sim = data.get("simulator")
-    if sim:
-        d = sim["depth"]
-        n_depth = (d["end"] - d["start"]) / d["step"] + 1
+    or tolerance sampling too fine, motions with too many steps, a planner eps0 below float resolution.
+
+    Parameters
+    ----------
+    simulator : SimulatorSection or None
+        The simulator section, read but without its sweep (whose depths the first check bounds).
+    tolerances : Tolerances
+        The tolerances the simulator samples.
+    motions : tuple of Move
+        The moves.
+    planner : PlannerSection
+        The planner section (its eps0).
+    grasp : Grasp
+        The grasp (its contacts' f_max).
+    ctx : object
+        The file's error helper: ``ctx.fail(message, key_path)`` raises a located TaskError.
+    """
+    if simulator is not None:
+        d = simulator.depth
+        n_depth = (d.end - d.start) / d.step + 1
         if n_depth > limits.MAX_DEPTH_STEPS:
-            ctx.fail(f"the depth from {d['start']:g} to {d['end']:g} in steps of {d['step']:g} takes {n_depth:.4g} "
+            ctx.fail(f"the depth from {d.start:g} to {d.end:g} in steps of {d.step:g} takes {n_depth:.4g} "
                      f"steps (at most {limits.MAX_DEPTH_STEPS})", ("simulator", "depth", "step"))
-        tol, samp = data.get("tolerances", {}), sim.get("sampling", {})
-        counts = {k: abs(tol[k][1] - tol[k][0]) / samp[k] + 3 if k in samp and k in tol else 3
-                  for k in ("x", "z", "phi_y")}     # the lattice inside [lo, hi] and both ends
+        samp, counts = simulator.sampling, {}
+        for k in ("x", "z", "phi_y"):              # the lattice inside [lo, hi] and both ends
+            lo, hi = tolerances.range_of(k)
+            counts[k] = abs(hi - lo) / samp[k] + 3 if k in samp and getattr(tolerances, k) is not None else 3
         n_sim = max(n_depth, 1) * float(np.prod(list(counts.values())))
         if n_sim > limits.MAX_SIMULATOR_STEPS:
             worst = max(counts, key=counts.get)
             ctx.fail(f"the tolerance sampling takes {n_sim:.4g} simulator steps ({n_depth:.4g} depths x the samples "
                      f"of x, z and phi_y; at most {limits.MAX_SIMULATOR_STEPS}): give a coarser step",
                      ("simulator", "sampling", worst))
-    steps = [m["motion_spec"].get("steps", 100) for m in data.get("motions", [])]
+    steps = [m.steps for m in motions]
     if sum(steps) > limits.MAX_MOTION_STEPS:
         ctx.fail(f"the motions take {sum(steps)} steps in all (at most {limits.MAX_MOTION_STEPS})",
                  ("motions", int(np.argmax(steps)), "motion_spec", "steps"))
-    eps0 = data.get("planner", {}).get("eps0")
-    f_max = [c["f_max"] for c in data["contacts"] if "f_max" in c]
-    if eps0 is not None and len(f_max) == len(data["contacts"]) and eps0 < limits.EPS0_RTOL * min(f_max):
-        ctx.fail(f"eps0 = {eps0:g} is below {limits.EPS0_RTOL:g} x the smallest f_max ({min(f_max):g}): the "
-                 f"stability interval lies within [0, f_max] and cannot be bisected that finely in floating "
+    f_max = [c.f_max for c in grasp.contacts]       # inf where a contact gives none: then no bound applies
+    if planner.eps0 is not None and np.isfinite(f_max).all() and planner.eps0 < limits.EPS0_RTOL * min(f_max):
+        ctx.fail(f"eps0 = {planner.eps0:g} is below {limits.EPS0_RTOL:g} x the smallest f_max ({min(f_max):g}): "
+                 f"the stability interval lies within [0, f_max] and cannot be bisected that finely in floating "
                  f"point; give eps0 >= {limits.EPS0_RTOL * min(f_max):g}", ("planner", "eps0"))
 
 
@@ -359,117 +362,3 @@ def _joint_angles(given, hand, contacts, ang, ctx):
             ctx.fail(f"finger {finger.name} has {finger.jno} joints, got {len(q)} joint angle(s)", path)
         out[finger.name] = np.asarray(q, float) * ang
     return out
-
-
-def contact_frame(n_o, A_gauss, kind):
-    """The contact frame A_oi,o with z = the outward normal n_o (object frame).
-
-    ``gauss``: the surface's Gauss frame (x along the first parameter's tangent); ``paper``: section 3.3's
-    R(d, delta), the rotation about d = (0,0,1) x n / sin(delta) by delta = acos(z . n) that turns the
-    object's z axis into n (at n = -z, where d is undefined, a half turn about an axis normal to z).
-    """
-    return rotation_between([0.0, 0.0, 1.0], n_o) if kind == "paper" else A_gauss
-
-
-def _need(obj, key, shape, ctx):
-    if key not in obj:
-        ctx.fail(f"a {shape} object needs '{key}'", ("object",))
-    return obj[key]
-
-
-def _object_surfaces(obj, ctx):
-    """Named surfaces of the object shape, each given in the object frame."""
-    shape = obj["shape"]
-    if shape == "mesh":
-        return mesh_object_surfaces(obj, Path.cwd(), ctx)
-    if shape == "sphere":
-        return {"surface": surfaces.Sphere(_need(obj, "radius", shape, ctx))}
-    if shape == "ellipsoid":
-        return {"surface": surfaces.Ellipsoid(tuple(_need(obj, "semi_axes", shape, ctx)))}
-    if shape == "cylinder":
-        R, L = _need(obj, "radius", shape, ctx), _need(obj, "length", shape, ctx)
-        return {"side": surfaces.Cylinder(R, L),
-                "top": BoxFace((R, R, L / 2), "+z"), "bottom": BoxFace((R, R, L / 2), "-z")}
-    size = np.asarray(_need(obj, "size", shape, ctx), float) / 2
-    return {face: BoxFace(tuple(size), face) for face in ("+x", "-x", "+y", "-y", "+z", "-z")}
-
-
-def _object_scale(obj):
-    """The object's size (length units): a mesh's, else its radius, length or largest extent."""
-    if obj.shape == "mesh":
-        return obj.surfaces["surface"].size
-    for value in (obj.radius, obj.length):
-        if value is not None:
-            return float(value)
-    return float(max(obj.size or obj.semi_axes or (1.0,)))
-
-
-def _contact_tolerance(obj):
-    """How far a contact point may lie from the object's surface (length units)."""
-    return float(obj.contact_tolerance if obj.contact_tolerance is not None else ON_SURFACE_RTOL * _object_scale(obj))
-
-
-def _build_contact(i, c, obj, hand, ang, ctx):
-    """(Contact, ContactSection) of ``contacts[i]``: its point on the object (from ``u`` or projected), its
-    frame, finger and friction."""
-    path = ("contacts", i)
-    sname, u = _surface_point(path, c, obj, ang, ctx)
-    surf = obj.surfaces[sname]
-    frame = c.get("frame", obj.contact_frames)
-    A_oi_o = contact_frame(surf.frame(u)[:, 2], surf.frame(u), frame)
-    if "x_axis" in c:
-        A_oi_o = frame_from_normal(A_oi_o[:, 2], c["x_axis"])
-    finger = c.get("finger")
-    if finger is not None:
-        if hand is None:
-            ctx.fail("the contact names a finger but the task has no hand", path + ("finger",))
-        names = [f.name for f in hand.fingers]
-        key = int(finger) if isinstance(finger, int) and str(finger) not in names else str(finger)
-        try:
-            finger = hand.finger(key).name  # by name, or by 1-based index
-        except KeyError as exc:
-            ctx.fail(str(exc.args[0]), path + ("finger",))
-    elif hand is not None:
-        ctx.fail("with a hand, every contact names its finger", path)
-    model = c["model"]
-    if model in ("PF", "SF") and "mu_t" not in c:
-        ctx.fail(f"a {model} contact needs 'mu_t'", path)
-    if model == "SF" and "mu_n" not in c:
-        ctx.fail("an SF contact needs 'mu_n'", path)
-    offset = surf.distance(c["point"]) if obj.shape == "mesh" else None
-    contact = Contact(model=model, r_oi_o=surf.point(u), A_oi_o=A_oi_o, mu_t=float(c.get("mu_t", 0.0)),
-                      mu_n=float(c.get("mu_n", 0.0)), f_max=float(c.get("f_max", np.inf)), finger=finger,
-                      name=str(c.get("name", f"c{i + 1}")))
-    return contact, ContactSection(surface=sname, frame=str(frame), offset=offset)
-
-
-def _surface_point(path, c, obj, ang, ctx):
-    """(surface name, parameters u) of a contact: from its ``u`` (task angle units) on the given or first
-    surface, or its ``point`` projected onto the given or nearest surface (within the contact tolerance)."""
-    names = list(obj.surfaces)
-    if "surface" in c and c["surface"] not in obj.surfaces:
-        ctx.fail(f"a {obj.shape} has surfaces {names}, not {c['surface']!r}", path + ("surface",))
-    if "u" in c and obj.shape == "mesh":
-        ctx.fail("a mesh has no surface parameters u: give the contact's point (it is projected onto the mesh)",
-                 path + ("u",))
-    if "u" in c:
-        sname = c.get("surface", names[0])
-        surf = obj.surfaces[sname]
-        u = np.asarray(c["u"], float)
-        if surf.kind in ("sphere", "ellipsoid"):
-            u = u * ang
-        elif surf.kind == "cylinder":
-            u = np.array([u[0] * ang, u[1]])
-        if not surf.in_domain(u):
-            ctx.fail(f"surface parameters {c['u']} lie outside the {sname} surface", path + ("u",))
-        return sname, u
-    point = np.asarray(c["point"], float)
-    sname = c["surface"] if "surface" in c else min(names, key=lambda n: obj.surfaces[n].on_surface_error(point))
-    surf = obj.surfaces[sname]
-    u = surf.parameters_of(point)
-    off = surf.on_surface_error(point)
-    if off > _contact_tolerance(obj) or not surf.in_domain(u):
-        where = "surface" if sname == "surface" else f"{sname} surface"
-        ctx.fail(f"the contact point {c['point']} is {off:.4g} length units off the {obj.shape}'s "
-                 f"{where} (or outside it); at most {_contact_tolerance(obj):.3g} is allowed", path + ("point",))
-    return sname, u

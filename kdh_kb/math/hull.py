@@ -1,7 +1,10 @@
 """Convex hulls of point sets in any dimension: distinct rows, extreme rows, membership.
 
 One extreme-point method for the whole package (task files' ``keep: extreme``, the force simulator's wrench
-cloud, the planner's and the optimiser's vertices): qhull proposes candidates in the points' own affine
+cloud, the planner's and the optimiser's vertices).  First, without qhull: every row is tried as the strict
+maximiser of its whitened direction (``whitened_directions``), which certifies every corner of a
+parallelotope, the shape of a box force area mapped by G*; when every row is certified the answer is all
+rows.  Otherwise qhull proposes candidates in the points' own affine
 subspace, with every column scaled to unit size (forces in mN and moments in mN*mm differ by orders of
 magnitude); a candidate that is the strict maximiser of a linear function (the sum of its facets' normals) is
 extreme at once, and an exact LP keeps only those of the others that are not convex combinations of the other
@@ -15,6 +18,7 @@ import numpy as np
 
 FLAT_RTOL = 1e-9       # relative singular value below which a direction of the point set is flat
 EXTREME_RTOL = 1e-9    # a row is extreme when its L1 distance to the hull of the others exceeds this (unit columns)
+WHITENED_MAX = 2048    # rows up to which every row is first tried as the strict maximiser of its whitened direction
 
 
 def unique_row_indices(V, decimals=12):
@@ -22,11 +26,15 @@ def unique_row_indices(V, decimals=12):
 
     Parameters
     ----------
-    V : array (K, d);  decimals : int
+    V : (K, d) array
+        Rows.
+    decimals : int
+        Rows equal after rounding to this many decimals are one row.
 
     Returns
     -------
-    array (U,) of int
+    idx : (U,) int array
+        Ascending.
 
     >>> unique_row_indices(np.array([[1.0, 2.0], [0.0, 1.0], [1.0, 2.0]])).tolist()
     [0, 1]
@@ -37,6 +45,18 @@ def unique_row_indices(V, decimals=12):
 
 def unique_rows(V, decimals=12):
     """The distinct rows of V (rounded to ``decimals``) in order of first appearance.
+
+    Parameters
+    ----------
+    V : (K, d) array
+        Rows.
+    decimals : int
+        As ``unique_row_indices``.
+
+    Returns
+    -------
+    (U, d) array
+        The first of every set of equal rows, unrounded.
 
     >>> unique_rows(np.array([[1.0, 2.0], [1.0, 2.0], [0.0, 1.0]])).tolist()
     [[1.0, 2.0], [0.0, 1.0]]
@@ -53,6 +73,20 @@ def affine_basis(W, rtol=FLAT_RTOL):
     of its square), against ``rtol max(1, max|W|) sqrt(n)``.  Only products of the tall matrix, no
     factorisation of it: an SVD of 10000 x 24 rows took a second with contended BLAS threads, this 1 ms.
 
+    Parameters
+    ----------
+    W : (n, d) array
+        Rows.
+    rtol : float
+        Relative tolerance of a flat direction.
+
+    Returns
+    -------
+    c : (d,) array
+        The mean row.
+    B : (k, d) array
+        Orthonormal rows spanning the directions of W about c, the widest first.
+
     >>> c, B = affine_basis(np.array([[0.0, 0.0, 1.0], [2.0, 0.0, 1.0]]))
     >>> c.tolist(), np.abs(B).round(12).tolist()
     ([1.0, 0.0, 1.0], [[1.0, 0.0, 0.0]])
@@ -66,6 +100,64 @@ def affine_basis(W, rtol=FLAT_RTOL):
     scale = max(1.0, np.abs(W).max())
     k = int(np.sum(s > rtol * scale * np.sqrt(len(W))))
     return c, Q[:, order[:k]].T
+
+
+def whitened_directions(Y):
+    """One direction per row: ``d_i = S^-1 (y_i - c)``, c the mean row and S the scatter matrix
+    ``(Y - c)^T (Y - c)``.
+
+    In whitened coordinates ``z = S^(-1/2) (y - c)`` the height of row j along ``d_i`` is ``z_i . z_j``, so
+    row i is the strict maximiser of its own direction whenever ``|z_i|`` exceeds its projection on every
+    other ``z_j``.  That is always so for the vertex set of a parallelotope (the affine image of a cube's
+    corners, whose whitened image is a rotated cube), which is what a box-shaped force area mapped by
+    G* gives; for any point set it is a candidate certificate, to be checked by ``strict_maximisers``.
+
+    Parameters
+    ----------
+    Y : (n, k) array
+        Rows in full-dimensional coordinates (rank k after centring).
+
+    Returns
+    -------
+    D : (n, k) array
+        The direction of each row.
+
+    >>> square = np.array([[0.0, 0.0], [4.0, 0.0], [5.0, 1.0], [1.0, 1.0]])   # a parallelogram
+    >>> bool(strict_maximisers(square, np.arange(4), whitened_directions(square)).all())
+    True
+    """
+    X = Y - Y.mean(axis=0)
+    try:
+        return np.linalg.solve(X.T @ X, X.T).T
+    except np.linalg.LinAlgError:               # singular to the last bit: the plain directions, still checked
+        return X
+
+
+def certified_vertices(Y, rtol=EXTREME_RTOL):
+    """Rows of Y certified as vertices of its hull without qhull or an LP: the strict maximisers (by more
+    than rtol) of their whitened direction or of their direction from the mean row.
+
+    Parameters
+    ----------
+    Y : (n, k) array
+        Rows in full-dimensional coordinates (rank k after centring).
+    rtol : float
+        The margin (Euclidean, in the units of Y) by which a row must lead every other row.
+
+    Returns
+    -------
+    sure : (n,) bool array
+        True where the row is a vertex; False says only that neither direction proves it.
+
+    >>> Y = np.array([[0.0, 0.0], [4.0, 0.0], [5.0, 1.0], [1.0, 1.0], [2.0, 0.5]])
+    >>> certified_vertices(Y).tolist()
+    [True, True, True, True, False]
+    """
+    rows = np.arange(len(Y))
+    sure = strict_maximisers(Y, rows, whitened_directions(Y), rtol)
+    if not sure.all():
+        sure[~sure] = strict_maximisers(Y, rows[~sure], (Y - Y.mean(axis=0))[~sure], rtol)
+    return sure
 
 
 def _column_scaled(V):
@@ -99,12 +191,21 @@ def strict_maximisers(Y, cand, D, rtol=EXTREME_RTOL, block=2**21):
 
     Parameters
     ----------
-    Y : array (n, k) rows;  cand : array (c,) of int, rows of Y;  D : array (c, k) one direction per candidate
-    rtol : float;  block : int, the largest number of heights computed at once
+    Y : (n, k) array
+        Rows.
+    cand : (c,) int array
+        The candidate rows of Y.
+    D : (c, k) array
+        One direction per candidate (any length; zero: not certified).
+    rtol : float
+        The lead (Euclidean, in the units of Y) a certified row has over every other row.
+    block : int
+        The largest number of heights computed at once.
 
     Returns
     -------
-    array (c,) of bool
+    (c,) bool array
+        True where the candidate is certified a vertex.
 
     >>> Y = np.array([[0.0, 0.0], [1.0, 0.0], [0.0, 1.0], [0.5, 0.0]])
     >>> strict_maximisers(Y, np.array([1, 3]), np.array([[1.0, 0.0], [0.0, -1.0]])).tolist()
@@ -124,7 +225,20 @@ def strict_maximisers(Y, cand, D, rtol=EXTREME_RTOL, block=2**21):
 
 
 def l1_distance_to_hull(P, x):
-    """min ||x - P^T a||_1 over a >= 0, sum a = 1 (an LP): how far x lies outside the convex hull of the rows of P."""
+    """min ||x - P^T a||_1 over a >= 0, sum a = 1 (an LP): how far x lies outside the convex hull of the rows of P.
+
+    Parameters
+    ----------
+    P : (n, d) array
+        Rows spanning the hull.
+    x : (d,) array
+        The point.
+
+    Returns
+    -------
+    float
+        The L1 distance (0 inside, up to HiGHS's tolerances); inf when the LP is not solved.
+    """
     from scipy.optimize import linprog
 
     n, d = P.shape
@@ -168,6 +282,8 @@ def extreme_indices(V, rtol=EXTREME_RTOL):
         return first
     if len(B) == 1:
         return first[np.unique([int(np.argmin(Y[:, 0])), int(np.argmax(Y[:, 0]))])]
+    if len(Y) <= WHITENED_MAX and certified_vertices(Y, rtol).all():
+        return first                                # every row certified a vertex: no qhull, no LP
     cand, D = _qhull_candidates(Y)
     if D is None:
         D = Y[cand] - Y.mean(axis=0)
@@ -179,6 +295,18 @@ def extreme_indices(V, rtol=EXTREME_RTOL):
 
 def extreme_rows(V, rtol=EXTREME_RTOL):
     """The distinct rows of V that are not convex combinations of the others, in order (flat sets too).
+
+    Parameters
+    ----------
+    V : (K, d) array
+        Rows, any column scales.
+    rtol : float
+        As ``extreme_indices``.
+
+    Returns
+    -------
+    (E, d) array
+        ``V[extreme_indices(V, rtol)]``.
 
     >>> square = np.array([[0.0, 0.0], [1.0, 0.0], [1.0, 1.0], [0.0, 1.0], [0.5, 0.5], [0.5, 0.0]])
     >>> extreme_rows(square).tolist()
@@ -195,11 +323,19 @@ def extreme_groups(V, rtol=EXTREME_RTOL):
 
     Parameters
     ----------
-    V : array (K, d);  rtol : float (as ``extreme_indices``)
+    V : (K, d) array
+        Rows.
+    rtol : float
+        As ``extreme_indices``.
 
     Returns
     -------
-    keep : array (E,) of int;  weights : array (E,);  index : array (K,) of int
+    keep : (E,) int array
+        The kept rows, as ``extreme_indices``.
+    weights : (E,) array
+        How many rows of V equal each kept row.
+    index : (K,) int array
+        The position in ``keep`` of the row each row equals; -1 inside the hull.
 
     >>> keep, weights, index = extreme_groups(np.array([[0.0], [2.0], [1.0], [0.0]]))
     >>> keep.tolist(), weights.tolist(), index.tolist()
@@ -217,6 +353,19 @@ def extreme_groups(V, rtol=EXTREME_RTOL):
 
 def in_hull(V, W, tol=1e-7):
     """For each row of W: is it a convex combination of the rows of V, up to tol (relative, L1)?
+
+    Parameters
+    ----------
+    V : (n, d) array
+        Rows spanning the hull.
+    W : (m, d) array
+        The points to test.
+    tol : float
+        L1 distance allowed, relative to max(1, max|V|).
+
+    Returns
+    -------
+    (m,) bool array
 
     >>> in_hull(np.eye(2), np.array([[0.5, 0.5], [1.0, 1.0]])).tolist()
     [True, False]

@@ -15,7 +15,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from kdh_kb.optimization.hooke_jeeves import start_steps
+from kdh_kb.optimization.hooke_jeeves import start_points_and_steps
 from kdh_kb.optimization.hooke_jeeves_batch import HJBatchResult
 
 KERNELS = ("numpy", "numba")
@@ -62,7 +62,7 @@ def hooke_jeeves_compiled(A_s, b_s, X0, step=1.0, rho=0.5, tol=1e-6, max_iter=10
     HJBatchResult
         Per start: end point (m, n), value (m,), iterations (m,), evaluations (m,), final step (m,), reason.
     """
-    X0, H0 = start_steps(X0, step, rho)
+    X0, H0 = start_points_and_steps(X0, step, rho)
     m, n = X0.shape
     from kdh_kb.optimization.hooke_jeeves_numba import search_all
 

@@ -24,7 +24,7 @@ import numpy as np
 from kdh_kb.errors import BudgetError, InfeasibleError
 from kdh_kb.models.contact import NORMAL_INDEX, cone_margins
 from kdh_kb.optimization.constraints import friction_block
-from kdh_kb.optimization.lp import HighsLP
+from kdh_kb.optimization.lp import HighsLP, row_norms
 
 ENUMERATIONS = ("nested", "grid")
 RULE1_METHODS = ENUMERATIONS + ("exact",)     # exact: no enumeration, a convex program per vertex (rule1_exact)
@@ -33,15 +33,38 @@ KEEP_RTOL = 1e-7     # a grid value this close (relative to the axis span) outsi
 
 def pyramid_rows(grasp):
     """The circumscribed pyramids of every contact as rows over lambda: ``A lambda >= b`` (section 6's friction
-    rows times N)."""
+    rows times N).
+
+    Parameters
+    ----------
+    grasp : Grasp
+
+    Returns
+    -------
+    A : (r, ndim) array
+    b : (r,) array
+    """
     F, c, _, _ = friction_block(grasp, "circumscribed")
     return F @ grasp.N, c
 
 
 def conditional_bounds(A, b, prefixes):
-    """For each prefix p (P, j) the interval of lambda_j over ``{y : A [p, y] >= b}``: (lo (P,), hi (P,)),
-    (+inf, -inf) where the prefix has no completion.  One LP model per level, warm re-solves; a status
-    other than optimal or infeasible keeps the prefix (an outer bound may only be too wide)."""
+    """For each prefix p the interval of lambda_j over ``{y : A [p, y] >= b}``.
+
+    One LP model per level, warm re-solves; a status other than optimal or infeasible keeps the prefix
+    (an outer bound may only be too wide).
+
+    Parameters
+    ----------
+    A : (r, ndim) array
+    b : (r,) array
+    prefixes : (P, j) array, values of lambda_1 .. lambda_j
+
+    Returns
+    -------
+    lo, hi : (P,) arrays
+        the interval of lambda_(j+1); (+inf, -inf) where the prefix has no completion
+    """
     import highspy
 
     P, j = prefixes.shape
@@ -66,22 +89,110 @@ def lambda_bounds(grasp):
     """[lo, hi] of every lambda_j over the applicable set, from 2 ndim LPs on the circumscribed pyramid.
 
     The circumscribed pyramid (mu' = mu) contains the exact cone, so these are valid outer bounds of
-    {lambda : N_i lambda in cone_i for all i}.  Returns an array (ndim, 2).
-    """
-    from scipy.optimize import linprog  # here, not at import: it is most of the command's start-up
+    ``{lambda : N_i lambda in cone_i for all i}``.  One HiGHS model (``HighsLP``) is built once and
+    re-solved warm with the cost ``+-e_j`` changed; its final vertex is then made exactly optimal by
+    ``optimal_vertex`` (HiGHS stops within its dual tolerance, 1e-7, which on a 12-dimensional sphere
+    grasp left a bound 1.5e-4 mN inside the true one).
 
+    Parameters
+    ----------
+    grasp : Grasp
+
+    Returns
+    -------
+    bounds : (ndim, 2) array
+        ``bounds[j] = (min lambda_j, max lambda_j)`` over the pyramids.
+
+    Raises
+    ------
+    InfeasibleError
+        When an LP is not solved to optimality (the set is unbounded along lambda_j, or HiGHS stopped).
+    """
     A, b = pyramid_rows(grasp)
-    out = np.zeros((grasp.ndim, 2))
-    for j in range(grasp.ndim):
+    n = grasp.ndim
+    lp = HighsLP(A, b, np.zeros(n))
+    columns = np.arange(n, dtype=np.int32)
+    out = np.zeros((n, 2))
+    for j in range(n):
         for s, col in ((1.0, 0), (-1.0, 1)):
-            cost = np.zeros(grasp.ndim)
+            cost = np.zeros(n)
             cost[j] = s
-            res = linprog(cost, A_ub=-A, b_ub=-b, bounds=(None, None), method="highs")
-            if res.status != 0:
-                raise InfeasibleError(f"Rule 1: the applicable grasp forces are {res.message.lower()} "
-                                      f"along lambda_{j + 1}")
-            out[j, col] = res.x[j] + 0.0     # no "-0" in reports
+            lp.h.changeColsCost(n, columns, cost)
+            status, x, _, _ = lp.solve()
+            J = lp.active_rows() if status == "optimal" else None
+            x = optimal_vertex(A, b, cost, J if J is not None else tightest_rows(A, b, x)) \
+                if status == "optimal" else None
+            if x is None:
+                raise InfeasibleError(f"Rule 1: the applicable grasp forces are {status} along lambda_{j + 1} "
+                                      f"(the LP bound of lambda_{j + 1} over the friction pyramids)")
+            out[j, col] = x[j] + 0.0     # no "-0" in reports
     return out
+
+
+def tightest_rows(A, b, x):
+    """n linearly independent rows of ``A x >= b`` with the smallest slacks at x, greedily: (n,) int array.
+
+    Parameters
+    ----------
+    A : (r, n) array
+    b : (r,) array
+    x : (n,) array, a point on the polyhedron's boundary
+
+    Returns
+    -------
+    (n,) int array, or fewer entries when A has rank below n
+    """
+    slack = (A @ x - b) / row_norms(A)
+    J = []
+    for i in np.argsort(slack, kind="stable"):
+        if np.linalg.matrix_rank(A[J + [i]]) == len(J) + 1:
+            J.append(int(i))
+            if len(J) == A.shape[1]:
+                break
+    return np.array(J, dtype=int)
+
+
+def optimal_vertex(A, b, c, J, rtol=1e-12):
+    """The minimiser of ``c^T x`` over ``A x >= b`` from the vertex of rows J, by dense simplex pivots.
+
+    At the vertex ``A_J x = b_J`` the multipliers ``y = A_J^{-T} c`` prove optimality when ``y >= 0``
+    (``c^T x' = y^T A_J x' >= y^T b_J = c^T x`` for every feasible x').  While one is negative
+    (below ``-rtol`` in the scale of c and its row), its row leaves (the lowest such position) and the
+    first row met along the edge enters (ties to the lowest index): Bland's rule, which does not cycle.
+
+    Parameters
+    ----------
+    A : (r, n) array
+    b : (r,) array
+    c : (n,) array
+    J : (n,) int array, rows active at a feasible vertex
+    rtol : float
+
+    Returns
+    -------
+    x : (n,) array, or None when J is not a vertex (rank) or the LP is unbounded along an edge
+    """
+    J = [int(i) for i in J]
+    n = A.shape[1]
+    if len(J) != n or np.linalg.matrix_rank(A[J]) < n:
+        return None
+    scale = row_norms(A)
+    for _ in range(10 * len(A)):
+        x = np.linalg.solve(A[J], b[J])
+        y = np.linalg.solve(A[J].T, c) * scale[J]
+        leaving = np.flatnonzero(y < -rtol * np.abs(c).max())
+        if len(leaving) == 0:
+            return x
+        k = leaving[np.argmin(np.asarray(J)[leaving])]
+        d = np.linalg.solve(A[J], np.eye(n)[k])           # row J[k] leaves its bound, the others stay
+        rate = (A @ d) / scale
+        rate[J] = 0.0
+        hits = np.flatnonzero(rate < -1e-14)
+        if len(hits) == 0:
+            return None
+        t = np.maximum((A[hits] @ x - b[hits]) / scale[hits], 0.0) / -rate[hits]
+        J[k] = int(hits[np.flatnonzero(t <= t.min())[0]])
+    return None
 
 
 def _linear_interval(p, q, lo, hi):
@@ -97,13 +208,18 @@ def _linear_interval(p, q, lo, hi):
 def line_cone_interval(c, a, b):
     """{t : a + t b in the truncated exact cone of contact c} as [lo, hi] (empty when lo > hi).
 
+    The side |f_t| <= mu (-f_z) is the quadratic q(t) = A t^2 + B t + C <= 0 restricted to the push
+    half-space, where it is convex, so the result is one interval.
+
     Parameters
     ----------
     c : Contact
-    a : array (P, cmod) points of the lines; b : array (cmod,) their common direction
+    a : (P, cmod) array, points of the lines
+    b : (cmod,) array, their common direction
 
-    The side |f_t| <= mu (-f_z) is the quadratic q(t) = A t^2 + B t + C <= 0 restricted to the push
-    half-space, where it is convex, so the result is one interval.
+    Returns
+    -------
+    lo, hi : (P,) arrays
     """
     a = np.atleast_2d(np.asarray(a, float))
     P = a.shape[0]
@@ -143,7 +259,17 @@ def line_cone_interval(c, a, b):
 
 
 def outer_points_grid(bounds, grid):
-    """Every point of the outer grid (grid^(ndim-1), the reference enumeration): (P, ndim - 1)."""
+    """Every point of the outer grid (grid^(ndim-1), the reference enumeration).
+
+    Parameters
+    ----------
+    bounds : (ndim, 2) array, ``lambda_bounds``
+    grid : int, points per axis
+
+    Returns
+    -------
+    (P, ndim - 1) array
+    """
     n = len(bounds)
     if n == 1:
         return np.zeros((1, 0))
@@ -152,7 +278,24 @@ def outer_points_grid(bounds, grid):
 
 
 def outer_points_nested(grasp, bounds, grid, budget):
-    """The outer grid points that the nested intervals reach: (P, ndim - 1), in the grid's order."""
+    """The outer grid points that the nested intervals reach, in the grid's order.
+
+    Parameters
+    ----------
+    grasp : Grasp
+    bounds : (ndim, 2) array, ``lambda_bounds``
+    grid : int, points per axis
+    budget : int, the most admissible prefixes a level may hold
+
+    Returns
+    -------
+    (P, ndim - 1) array
+
+    Raises
+    ------
+    BudgetError
+        When a level holds more admissible prefixes than ``budget``.
+    """
     A, b = pyramid_rows(grasp)
     prefixes = np.zeros((1, 0))
     last = len(bounds) - 2
@@ -174,7 +317,7 @@ def outer_points_nested(grasp, bounds, grid, budget):
 
 
 def applicable_grasp_forces(grasp, grid=41, budget=400_000, method="nested"):
-    """Enumerate applicable grasp forces (Rule 1); returns (Lambda (C, ndim), info).
+    """Enumerate applicable grasp forces (Rule 1).
 
     The outer parameters (the paper's alpha, beta for ndim = 3) take the values of a grid of ``grid``
     points spanning their LP bounds, reached by ``method`` (``nested`` or ``grid``, see the module);
@@ -184,6 +327,20 @@ def applicable_grasp_forces(grasp, grid=41, budget=400_000, method="nested"):
     against the exact truncated cones once more (round-off at the interval ends).  ``budget`` bounds
     the outer points examined (grid: grid^(ndim-1) up front; nested: the admissible prefixes of a level)
     and the candidates.
+
+    Parameters
+    ----------
+    grasp : Grasp
+    grid : int, points per axis
+    budget : int
+    method : str, "nested" or "grid"
+
+    Returns
+    -------
+    Lam : (C, ndim) array
+        the candidates, in grid order
+    info : dict
+        "bounds" (ndim, 2), "grid", "outer" (outer points examined), "outer_nonempty", "method"
     """
     n = grasp.ndim
     if n == 0:
@@ -201,11 +358,7 @@ def applicable_grasp_forces(grasp, grid=41, budget=400_000, method="nested"):
         outer = outer_points_grid(bounds, grid)
     else:
         outer = outer_points_nested(grasp, bounds, grid, budget)
-    lo, hi = np.full(len(outer), bounds[-1, 0]), np.full(len(outer), bounds[-1, 1])
-    for c, sl in zip(grasp.contacts, grasp.slices):
-        N_i = grasp.N[sl]
-        l_i, h_i = line_cone_interval(c, outer @ N_i[:, :-1].T, N_i[:, -1])
-        lo, hi = np.maximum(lo, l_i), np.minimum(hi, h_i)
+    lo, hi = innermost_intervals(grasp, outer, bounds[-1])
     keep = hi >= lo
     examined = len(outer)
     outer, lo, hi = outer[keep], lo[keep], hi[keep]
@@ -223,8 +376,41 @@ def applicable_grasp_forces(grasp, grid=41, budget=400_000, method="nested"):
                  "method": method}
 
 
+def innermost_intervals(grasp, outer, bounds):
+    """The exact interval of the innermost parameter at every outer point: the intersection over contacts of
+    ``line_cone_interval`` and of its LP bounds (the paper's [gamma_S, gamma_E]).
+
+    Parameters
+    ----------
+    grasp : Grasp
+    outer : (P, ndim - 1) array, outer points
+    bounds : (2,) array, the LP bounds of the innermost parameter
+
+    Returns
+    -------
+    lo, hi : (P,) arrays, empty where lo > hi
+    """
+    lo, hi = np.full(len(outer), bounds[0]), np.full(len(outer), bounds[1])
+    for c, sl in zip(grasp.contacts, grasp.slices):
+        N_i = grasp.N[sl]
+        l_i, h_i = line_cone_interval(c, outer @ N_i[:, :-1].T, N_i[:, -1])
+        lo, hi = np.maximum(lo, l_i), np.minimum(hi, h_i)
+    return lo, hi
+
+
 def applicable_mask(grasp, Lam, tol=0.0):
-    """True where f_h = N lambda lies in every truncated exact cone (Rule 1), array (C,)."""
+    """True where f_h = N lambda lies in every truncated exact cone (Rule 1).
+
+    Parameters
+    ----------
+    grasp : Grasp
+    Lam : (C, ndim) array
+    tol : float, how far (force units) a margin may fall below 0
+
+    Returns
+    -------
+    (C,) bool array
+    """
     F_h = np.asarray(Lam, float) @ grasp.N.T
     ok = np.ones(len(F_h), dtype=bool)
     for c, sl in zip(grasp.contacts, grasp.slices):

@@ -127,12 +127,12 @@ def entrance_on_axis(moves, r_o_h, axis, L):
         How the centre was found.
     """
     for m in moves:
-        plane = next((x for x in m.sensors if x.get("kind") == "plane"), None)
+        plane = next((x for x in m.sensors if x.kind == "plane"), None)
         if m.kind == "GUARDED_MOVE" and plane is not None:
-            n = np.asarray(plane["normal"], float)
+            n = np.asarray(plane.normal, float)
             n = n / np.linalg.norm(n)
             if abs(n @ axis) > 1e-6:    # the entrance plane n . p = offset met by the peg's axis
-                s_hit = (float(plane["offset"]) - n @ r_o_h) / (n @ axis)
+                s_hit = (float(plane.offset) - n @ r_o_h) / (n @ axis)
                 return r_o_h + s_hit * axis, f"plane sensor of move {m.name}"
             break
     return r_o_h - axis * (L / 2 + 5.0), "below the peg"
