@@ -14,20 +14,21 @@ from pathlib import Path
 from kdh_kb.errors import KdhError
 from kdh_kb.export.mjcf import hand_mjcf
 from kdh_kb.export.urdf import scene_urdf
+from kdh_kb.io import options
 from kdh_kb.io.taskfile import load_task
 from kdh_kb.resources import find_task
 
 
 def register(sub):
-    """Add ``export`` (``task``, ``--urdf``, ``--mjcf``, ``--hand-only``) to the command parsers.
+    """Add ``kdh-plan export`` to the command parsers.
 
     Parameters
     ----------
     sub : argparse._SubParsersAction
-        The sub-parsers of ``kdh-plan``.
+        The sub-parsers; ``export`` adds ``task``, ``--urdf``, ``--mjcf`` and ``--hand-only``.
     """
     p = sub.add_parser("export", help="write the task's hand, object and contact frames as URDF and/or MJCF")
-    p.add_argument("task", help="task file (or the name of a bundled task, e.g. peg_in_hole)")
+    p.add_argument("task", help=options.TASK_HELP)
     p.add_argument("--urdf", metavar="FILE", help="write URDF here (default: not written)")
     p.add_argument("--mjcf", metavar="FILE", help="write MJCF here (default: not written)")
     p.add_argument("--hand-only", action="store_true", help="only the hand (no object, no contact frames)")

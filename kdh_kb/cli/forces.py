@@ -19,12 +19,12 @@ from kdh_kb.resources import find_task
 
 
 def register(sub):
-    """Add ``forces`` (``task``, ``--out``, ``--vertices``, ``--json``, ``--plot``) to the command parsers.
+    """Add ``kdh-plan forces`` to the command parsers.
 
     Parameters
     ----------
     sub : argparse._SubParsersAction
-        The sub-parsers of ``kdh-plan``.
+        The sub-parsers; ``forces`` adds ``task``, ``--out``, ``--vertices``, ``--json`` and ``--plot``.
     """
     p = sub.add_parser("forces", help="regenerate the task force area from the tolerances (peg-in-hole simulator)")
     p.add_argument("task", help="task file with `tolerances` and `simulator` sections (or a bundled task name)")

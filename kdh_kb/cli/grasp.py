@@ -5,23 +5,24 @@ import sys
 
 import numpy as np
 
+from kdh_kb.io import options
 from kdh_kb.io.taskfile import load_task
 from kdh_kb.resources import find_task
 
 
 def register(sub):
-    """Add ``validate`` (``task``) and ``grasp`` (``task``, ``--json``) to the command parsers.
+    """Add ``kdh-plan validate`` and ``kdh-plan grasp`` to the command parsers.
 
     Parameters
     ----------
     sub : argparse._SubParsersAction
-        The sub-parsers of ``kdh-plan``.
+        The sub-parsers; ``validate`` adds ``task``; ``grasp`` adds ``task`` and ``--json``.
     """
     p = sub.add_parser("validate", help="check a task file and report every problem with its line")
-    p.add_argument("task", help="task file (or the name of a bundled task, e.g. peg_in_hole)")
+    p.add_argument("task", help=options.TASK_HELP)
     p.set_defaults(func=run_validate)
     p = sub.add_parser("grasp", help="contacts, frames, joint angles, G, N, ndim, f_p and its torques")
-    p.add_argument("task", help="task file (or the name of a bundled task, e.g. peg_in_hole)")
+    p.add_argument("task", help=options.TASK_HELP)
     p.add_argument("--json", action="store_true", help="print the JSON contract document")
     p.set_defaults(func=run_grasp)
 

@@ -17,16 +17,16 @@ from kdh_kb.resources import find_task
 
 
 def register(sub):
-    """Add ``optimize`` (``task`` and the optimizer's flags) and ``compare`` (``task``, ``--json``,
-    ``--allow-rules``) to the command parsers.
+    """Add ``kdh-plan optimize`` and ``kdh-plan compare`` to the command parsers.
 
     Parameters
     ----------
     sub : argparse._SubParsersAction
-        The sub-parsers of ``kdh-plan``.
+        The sub-parsers; ``optimize`` adds ``task`` and the optimizer's flags; ``compare`` adds ``task``,
+        ``--json`` and ``--allow-rules``.
     """
     p = sub.add_parser("optimize", help="grasp force optimisation of section 6 (LP, SOCP, Hooke-Jeeves)")
-    p.add_argument("task", help="task file (or the name of a bundled task, e.g. peg_in_hole)")
+    p.add_argument("task", help=options.TASK_HELP)
     p.add_argument("--solver", choices=SOLVERS,
                    help="lp: exact epigraph LP (HiGHS); socp: exact friction cones (Clarabel); hooke-jeeves: the "
                         "paper's search; parallel-hooke-jeeves: regions in separate processes (default: the task's "
@@ -69,7 +69,7 @@ def register(sub):
                    help="draw the result into DIR (default: no pictures)")
     p.set_defaults(func=run_optimize)
     p = sub.add_parser("compare", help="section 5 planner, Hooke-Jeeves, LP and SOCP on the same task")
-    p.add_argument("task", help="task file (or the name of a bundled task, e.g. peg_in_hole)")
+    p.add_argument("task", help=options.TASK_HELP)
     p.add_argument("--json", action="store_true", help="print the rows as JSON ({task, rows}; not the contract)")
     p.add_argument("--allow-rules", action="store_true",
                    help="planner row: load the task's own rule files (key 'rules'; CLIPS rules can run system "
@@ -145,7 +145,7 @@ def run_compare(args):
     Parameters
     ----------
     args : argparse.Namespace
-        ``task``, ``json``, ``allow_rules``.
+        ``task``, ``json``, ``allow_rules`` (the task's rule files, for the planner's row).
 
     Returns
     -------

@@ -15,16 +15,16 @@ from kdh_kb.resources import find_task
 
 
 def register(sub):
-    """Add ``plan`` (``task``, ``--json``, ``--explain``, ``--trace``, ``--allow-rules``, ``--rules-seconds``,
-    ``--plot``) to the command parsers.
+    """Add ``kdh-plan plan`` to the command parsers.
 
     Parameters
     ----------
     sub : argparse._SubParsersAction
-        The sub-parsers of ``kdh-plan``.
+        The sub-parsers; ``plan`` adds ``task``, ``--json``, ``--explain``, ``--trace``, ``--allow-rules``,
+        ``--rules-seconds`` and ``--plot``.
     """
     p = sub.add_parser("plan", help="rule-based grasp force planning (section 5: Rules 1-5 in CLIPS)")
-    p.add_argument("task", help="task file (or the name of a bundled task, e.g. peg_in_hole)")
+    p.add_argument("task", help=options.TASK_HELP)
     p.add_argument("--json", action="store_true", help="print the JSON contract document")
     p.add_argument("--explain", action="store_true", help="print the chain of decisions with their numbers")
     p.add_argument("--trace", type=options.nonempty, metavar="FILE",

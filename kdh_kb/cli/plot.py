@@ -23,16 +23,16 @@ from kdh_kb.resources import find_task
 
 
 def register(sub):
-    """Add ``plot`` (``task``, ``--out``, ``--format``, ``--report``, ``--vertex``, ``--no-animation``,
-    ``--frames``, ``--lambda``, ``--only``, ``--allow-rules``) to the command parsers.
+    """Add ``kdh-plan plot`` to the command parsers.
 
     Parameters
     ----------
     sub : argparse._SubParsersAction
-        The sub-parsers of ``kdh-plan``.
+        The sub-parsers; ``plot`` adds ``task``, ``--out``, ``--format``, ``--report``, ``--vertex``,
+        ``--no-animation``, ``--frames``, ``--lambda``, ``--only`` and ``--allow-rules``.
     """
     p = sub.add_parser("plot", help="draw Fig. 8 / Fig. 9, motion plots and an animation; --report for HTML")
-    p.add_argument("task", help="task file (or the name of a bundled task, e.g. peg_in_hole)")
+    p.add_argument("task", help=options.TASK_HELP)
     p.add_argument("--out", required=True, type=options.nonempty,
                    help="directory for the pictures (created if missing)")
     p.add_argument("--format", choices=["png", "svg"], default="png", help="picture format (default png)")

@@ -3,6 +3,7 @@ from __future__ import annotations
 
 from kdh_kb.documents.contract import dumps
 from kdh_kb.documents.readings import readings_document
+from kdh_kb.io import options
 from kdh_kb.io.taskfile import load_task
 from kdh_kb.resources import find_task
 
@@ -12,15 +13,15 @@ SHORT = {"gauss": "gauss", "paper": "paper", "printed": "printed", "positive": "
 
 
 def register(sub):
-    """Add ``readings`` (``task``, ``--json``, ``--allow-rules``) to the command parsers.
+    """Add ``kdh-plan readings`` to the command parsers.
 
     Parameters
     ----------
     sub : argparse._SubParsersAction
-        The sub-parsers of ``kdh-plan``.
+        The sub-parsers; ``readings`` adds ``task``, ``--json`` and ``--allow-rules``.
     """
     p = sub.add_parser("readings", help="plan once per reading of the paper's open steps, beside its result")
-    p.add_argument("task", help="task file (or the name of a bundled task, e.g. peg_in_hole)")
+    p.add_argument("task", help=options.TASK_HELP)
     p.add_argument("--json", action="store_true", help="print the JSON document")
     p.add_argument("--allow-rules", action="store_true", help="load the task's own rule files (key 'rules')")
     p.set_defaults(func=run_readings)
@@ -73,7 +74,7 @@ def run_readings(args):
     Parameters
     ----------
     args : argparse.Namespace
-        ``task``, ``json``, ``allow_rules``.
+        ``task``, ``json``, ``allow_rules`` (the task's rule files, loaded for every reading).
 
     Returns
     -------

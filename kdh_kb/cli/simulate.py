@@ -24,16 +24,16 @@ from kdh_kb.resources import find_task
 
 
 def register(sub):
-    """Add ``simulate`` (``task``, ``--json``, ``--csv``, ``--plot``, ``--planner``, ``--forces``,
-    ``--kinematics``) to the command parsers.
+    """Add ``kdh-plan simulate`` to the command parsers.
 
     Parameters
     ----------
     sub : argparse._SubParsersAction
-        The sub-parsers of ``kdh-plan``.
+        The sub-parsers; ``simulate`` adds ``task``, ``--json``, ``--csv``, ``--plot``, ``--planner``, ``--forces``
+        and ``--kinematics``.
     """
     p = sub.add_parser("simulate", help="the task's motions: rolling fingertips, forces and torques at every step")
-    p.add_argument("task", help="task file (or the name of a bundled task, e.g. peg_in_hole)")
+    p.add_argument("task", help=options.TASK_HELP)
     p.add_argument("--json", action="store_true", help="print the JSON document (contract + steps + events)")
     p.add_argument("--csv", type=options.nonempty, metavar="DIR",
                    help="write the time series as CSV files into DIR (default: none written)")
@@ -200,7 +200,7 @@ def run_simulate(args):
     Parameters
     ----------
     args : argparse.Namespace
-        ``task``, ``json``, ``csv``, ``plot``, ``planner``, ``forces``, ``kinematics``.
+        ``task``, ``json``, ``csv`` and ``plot`` (folders, or None), ``planner``, ``forces``, ``kinematics``.
 
     Returns
     -------

@@ -5,12 +5,12 @@ from kdh_kb.resources import bundled_tasks
 
 
 def register(sub):
-    """Add ``tasks`` (no arguments) to the command parsers.
+    """Add ``kdh-plan tasks`` to the command parsers.
 
     Parameters
     ----------
     sub : argparse._SubParsersAction
-        The sub-parsers of ``kdh-plan``.
+        The sub-parsers; ``tasks`` takes no arguments.
     """
     p = sub.add_parser("tasks", help="list the bundled tasks and sweep specs, one line each")
     p.set_defaults(func=run_tasks)

@@ -8,6 +8,7 @@ from pathlib import Path
 from kdh_kb.documents.contract import dumps
 from kdh_kb.documents.verify import METHODS, verify
 from kdh_kb.errors import KdhError
+from kdh_kb.io import options
 from kdh_kb.io.taskfile import load_task
 from kdh_kb.physics.verify import Timing
 from kdh_kb.resources import find_task
@@ -24,16 +25,16 @@ def _positive(text):
 
 
 def register(sub):
-    """Add ``verify`` (``task``, ``--method``, ``--lambda``, ``--vertices``, ``--duration``, ``--friction-scale``,
-    ``--gravity``, ``--allow-rules``, ``--json``, ``--plot``, ``--save-model``) to the command parsers.
+    """Add ``kdh-plan verify`` to the command parsers.
 
     Parameters
     ----------
     sub : argparse._SubParsersAction
-        The sub-parsers of ``kdh-plan``.
+        The sub-parsers; ``verify`` adds ``task``, ``--method``, ``--lambda``, ``--vertices``, ``--duration``,
+        ``--friction-scale``, ``--gravity``, ``--allow-rules``, ``--json``, ``--plot`` and ``--save-model``.
     """
     p = sub.add_parser("verify", help="check the planned grip in MuJoCo, vertex by vertex (needs the physics extra)")
-    p.add_argument("task", help="task file (or the name of a bundled task, e.g. peg_in_hole)")
+    p.add_argument("task", help=options.TASK_HELP)
     p.add_argument("--method", choices=METHODS, default="optimize",
                    help="where the planned contact forces come from (default: optimize)")
     p.add_argument("--lambda", dest="lam", type=float, nargs="+", metavar="L",

@@ -99,6 +99,8 @@ def nonempty(text):
     return text
 
 
+TASK_HELP = "task file (or the name of a bundled task, e.g. peg_in_hole)"   # the ``task`` argument of a command
+
 STARTS = integer(1, limits.MAX_HJ_STARTS, "start points of parallel Hooke-Jeeves")
 WORKERS = integer(1, limits.max_workers, "processes, at most this machine's cores")
 SEED = integer(0, limits.MAX_SEED, "a random seed")

@@ -251,10 +251,12 @@ class Grasp:
         Parameters
         ----------
         c : Contact
+            Its point r_oi_o in the object frame.
 
         Returns
         -------
         (3,) array
+            r_oi_h, in the task's length unit.
         """
         return self.r_o_h + self.A_o_h @ c.r_oi_o
 
@@ -264,10 +266,12 @@ class Grasp:
         Parameters
         ----------
         c : Contact
+            Its frame A_oi_o in the object frame.
 
         Returns
         -------
         (3, 3) array
+            A_oi_h: columns are the contact's tangents and outward normal in the hand frame.
         """
         return self.A_o_h @ c.A_oi_o
 
@@ -277,10 +281,12 @@ class Grasp:
         Parameters
         ----------
         c : Contact
+            Its model (which force components it transmits) and frame (A_oi_o, r_oi_o).
 
         Returns
         -------
         (6, cmod) array
+            Maps the contact's force (its frame) to the wrench on the object (object frame).
         """
         if c.model == "PF":
             G_i = np.empty((6, 3))
@@ -373,6 +379,7 @@ class Grasp:
         Parameters
         ----------
         c : Contact
+            A contact made by a finger of the hand (``c.finger`` set).
 
         Returns
         -------
@@ -387,6 +394,7 @@ class Grasp:
         Parameters
         ----------
         c : Contact
+            Its point and frame in the hand frame, and its model, shape D_i.
         finger : the finger of the hand that makes contact c (``Hand.finger``)
         q : (jno,) array, its joint angles
 
@@ -473,10 +481,12 @@ class Grasp:
         Parameters
         ----------
         c : Contact
+            Any contact of the grasp.
 
         Returns
         -------
         (jno,) array
+            In radians; (0,) when c has no finger or the grasp no hand.
         """
         if c.finger is None or self.hand is None:
             return np.zeros(0)

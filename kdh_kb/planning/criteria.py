@@ -98,11 +98,13 @@ def signed_margin(grasp, F):
     Parameters
     ----------
     grasp : Grasp
+        Its contacts (model, mu_t, mu_n, f_max) set the truncated cones.
     F : (..., m) array, stacked contact forces (contact frames)
 
     Returns
     -------
     (...) array
+        The smallest margin over every contact and constraint, force units.
     """
     F = np.asarray(F, float)
     low = None
@@ -118,7 +120,8 @@ def psi(grasp, F):
     Parameters
     ----------
     grasp : Grasp
-    F : (..., m) array, stacked contact forces (contact frames)
+        The grasp whose contacts' cones are measured.
+    F : (..., m) array, contact forces f = f_p + f_h stacked in the grasp's contact order (contact frames)
 
     Returns
     -------
@@ -133,10 +136,12 @@ def omega_max(grasp):
     Parameters
     ----------
     grasp : Grasp
+        Its contacts' mu_t and f_max.
 
     Returns
     -------
     float
+        In the task's force unit.
     """
     return float(sum(np.hypot(c.mu_t * c.f_max, c.f_max) for c in grasp.contacts))
 
@@ -147,11 +152,13 @@ def omega(grasp, F_h):
     Parameters
     ----------
     grasp : Grasp
+        Its contacts' models (which components are a force) and Omega_max.
     F_h : (..., m) array, stacked grasp forces (contact frames)
 
     Returns
     -------
     (...) array
+        Omega, force units: > 0 while sum_i |f_h,i| < Omega_max.
     """
     F_h = np.asarray(F_h, float)
     total = 0.0
