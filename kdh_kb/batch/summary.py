@@ -204,6 +204,26 @@ def table_legend(figures):
     return "columns: " + "; ".join(words)
 
 
+COUNT_COLUMNS = ("n", "ok", "error", "timeout", "success_rate")   # the columns every summary row has
+
+
+def table_columns(keys, figures):
+    """The summary table's columns: the swept keys, the job counts and the success rate, then the figures.
+
+    Parameters
+    ----------
+    keys : list of str
+        The swept keys, one column each.
+    figures : list of str
+        The documents' numbers averaged per row.
+
+    Returns
+    -------
+    list of str
+    """
+    return list(keys) + list(COUNT_COLUMNS) + list(figures)
+
+
 def format_table(rows, keys, figures):
     """The summary table as text, one line per row, columns right-aligned.
 
@@ -218,7 +238,7 @@ def format_table(rows, keys, figures):
     -------
     str
     """
-    cols = list(keys) + ["n", "ok", "error", "timeout", "success_rate"] + list(figures)
+    cols = table_columns(keys, figures)
     cells = [[format_value(r.get(c)) for c in cols] for r in rows]
     widths = [max([len(c)] + [len(row[i]) for row in cells]) for i, c in enumerate(cols)]
     lines = [" | ".join(c.rjust(w) for c, w in zip(cols, widths)), "-+-".join("-" * w for w in widths)]
@@ -232,15 +252,18 @@ def write_csv(rows, keys, figures, path):
     Parameters
     ----------
     rows : list of dict
+        Rows of ``summarize``, one CSV line each.
     keys : list of str
     figures : list of str
+        With ``keys``, the columns (:func:`table_columns`).
     path : str or Path
+        The CSV file, replaced if it exists.
 
     Returns
     -------
     Path
     """
-    cols = list(keys) + ["n", "ok", "error", "timeout", "success_rate"] + list(figures)
+    cols = table_columns(keys, figures)
     with open(path, "w", newline="") as fh:
         w = csv.writer(fh)
         w.writerow(cols)
@@ -256,8 +279,11 @@ def plot_summary(rows, keys, figures, path):
     Parameters
     ----------
     rows : list of dict
+        Rows of ``summarize``: points of the curves.
     keys : list of str
+        The swept keys: the first numeric one is the x axis, the others split the curves.
     figures : list of str
+        The first three that have values get a panel each under the success rate.
     path : str or Path
         The PNG to write.
 

@@ -27,7 +27,7 @@ def unique_row_indices(V, decimals=12):
     Parameters
     ----------
     V : (K, d) array
-        Rows.
+        The rows to compare, e.g. a force area's vertices.
     decimals : int
         Rows equal after rounding to this many decimals are one row.
 
@@ -49,7 +49,7 @@ def unique_rows(V, decimals=12):
     Parameters
     ----------
     V : (K, d) array
-        Rows.
+        Rows, kept in their first order.
     decimals : int
         As ``unique_row_indices``.
 
@@ -324,7 +324,7 @@ def extreme_groups(V, rtol=EXTREME_RTOL):
     Parameters
     ----------
     V : (K, d) array
-        Rows.
+        Rows, e.g. the wrenches of a force area (a repeated row maps to its kept twin, an inner one to -1).
     rtol : float
         As ``extreme_indices``.
 

@@ -251,12 +251,12 @@ class Grasp:
         Parameters
         ----------
         c : Contact
-            Its point r_oi_o in the object frame.
+            Its r_oi_o (object frame) is read.
 
         Returns
         -------
         (3,) array
-            r_oi_h, in the task's length unit.
+            r_oi_h (length unit of the task).
         """
         return self.r_o_h + self.A_o_h @ c.r_oi_o
 
@@ -266,7 +266,7 @@ class Grasp:
         Parameters
         ----------
         c : Contact
-            Its frame A_oi_o in the object frame.
+            Its A_oi_o, the contact frame's axes as columns in the object frame, is turned.
 
         Returns
         -------
@@ -440,10 +440,12 @@ class Grasp:
         Parameters
         ----------
         f : (..., m) array
+            Contact forces (contact frames), stacked in the grasp's order.
 
         Returns
         -------
         (..., n_joints) array
+            The joint torques (a force at a prismatic joint); shape (..., 0) for a grasp without a hand.
         """
         return np.asarray(f, float) @ self.D.T
 
@@ -467,10 +469,12 @@ class Grasp:
         Parameters
         ----------
         f : (..., m) array
+            Any stacked per-contact vector: contact forces, grasp forces f_h or manipulation forces f_p.
 
         Returns
         -------
         list of (..., cmod_i) arrays
+            One per contact, in the grasp's order.
         """
         f = np.asarray(f, float)
         return [f[..., sl] for sl in self.slices]
@@ -481,7 +485,7 @@ class Grasp:
         Parameters
         ----------
         c : Contact
-            Any contact of the grasp.
+            Any contact of the grasp, made by a finger or bare.
 
         Returns
         -------

@@ -256,6 +256,7 @@ def margins(A, b, s, lam):
     Parameters
     ----------
     A : (r, ndim) array
+        The constraint rows in lambda; row j holds where A_j lambda >= b_j.
     b : (r,) array
     s : (r,) array
         Row scales (``row_scales``).
@@ -279,10 +280,11 @@ def margin(A, b, s, lam):
     ----------
     A : (r, ndim) array
     b : (r,) array
+        With A, the system of :func:`margins`.
     s : (r,) array
         Row scales (``row_scales``); rows of scale 0 never limit d.
     lam : (..., ndim) array
-        One internal force or a stack of them.
+        Internal forces, each measured alone.
 
     Returns
     -------
