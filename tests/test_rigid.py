@@ -10,6 +10,8 @@ from kdh_kb.math.rigid import (
     screw_pose_update,
     screw_translation,
     skew,
+    so3_exp,
+    so3_log,
     wrench_transform,
 )
 
@@ -47,6 +49,17 @@ def test_rotation_about_axis_is_exponential_of_skew():
         assert np.allclose(R, expm(phi * skew(r)), atol=1e-12)
         assert np.allclose(R @ r, r)  # the axis is fixed
         check_rotation(R)
+
+
+def test_so3_exp_is_the_matrix_exponential_and_so3_log_its_inverse_below_pi():
+    from scipy.linalg import expm
+    for scale in (3.0, 1.0, 1e-4, 1e-9):
+        theta = random_unit() * rng.uniform(0.1, 1.0) * scale
+        E = so3_exp(theta)
+        assert np.allclose(E, expm(skew(theta)), rtol=0, atol=1e-13)
+        assert np.allclose(so3_log(E), theta, rtol=1e-10, atol=1e-22)   # atan2: relative accuracy when small
+    assert np.array_equal(so3_exp(np.zeros(3)), np.eye(3))
+    assert np.array_equal(so3_log(np.eye(3)), np.zeros(3))
 
 
 def test_screw_translation_matches_the_printed_formula():

@@ -425,3 +425,41 @@ def rotation_angle_axis(A):
         axis = M[:, int(np.argmax(np.diag(M)))]
         return angle, axis / np.linalg.norm(axis)
     return angle, w / n
+
+
+def so3_exp(theta):
+    """exp(S(theta)): the rotation by |theta| about theta / |theta| (the identity below 1e-15).
+
+    Parameters
+    ----------
+    theta : (3,) array_like
+        Rotation vector (rad).
+
+    Returns
+    -------
+    (3, 3) array
+    """
+    a = float(np.linalg.norm(theta))
+    return np.eye(3) if a < 1e-15 else rotation_about_axis(np.asarray(theta) / a, a)
+
+
+def so3_log(A):
+    """Rotation vector of a rotation matrix away from pi, accurate for small angles (atan2 of the skew part's
+    norm and the trace, not arccos of the trace).
+
+    Parameters
+    ----------
+    A : (3, 3) array
+        A rotation by less than pi.
+
+    Returns
+    -------
+    (3,) array
+        Axis times angle (rad).
+    """
+    w = 0.5 * np.array([A[2, 1] - A[1, 2], A[0, 2] - A[2, 0], A[1, 0] - A[0, 1]])
+    s = float(np.linalg.norm(w))
+    if s == 0.0:
+        return np.zeros(3)
+    angle = float(np.arctan2(s, 0.5 * (np.trace(A) - 1.0)))
+    return w * (angle / s)

@@ -24,7 +24,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from kdh_kb.errors import KdhError
-from kdh_kb.math.rigid import rot_y, rotation_about_axis
+from kdh_kb.math.rigid import rot_y, so3_exp, so3_log  # noqa: F401  (so3_log: also imported from here)
 from kdh_kb.peg import insertion as peg
 
 PLANE_TOL = 1e-6       # length units / rad: how far the peg may leave the hole's x-z plane
@@ -226,7 +226,7 @@ class ClosedLoopMotion:
         t0, t1, r0, A0, dr, theta = self._seg
         h = t1 - t0
         tau = (t - t0) / h
-        A = A0 @ _exp(theta * tau)
+        A = A0 @ so3_exp(theta * tau)
         return r0 + tau * dr, A, np.concatenate([dr / h, A0 @ theta / h])
 
     def deflection(self, t):
@@ -247,33 +247,6 @@ class ClosedLoopMotion:
         r_c, A_c = self.commanded(t)
         r, A, _ = self(t)
         return np.concatenate([A_c.T @ (r - r_c), so3_log(A_c.T @ A)]), None
-
-
-def _exp(theta):
-    a = float(np.linalg.norm(theta))
-    return np.eye(3) if a == 0.0 else rotation_about_axis(theta / a, a)
-
-
-def so3_log(A):
-    """Rotation vector of a rotation matrix away from pi, accurate for small angles (atan2 of the skew part's
-    norm and the trace, not arccos of the trace).
-
-    Parameters
-    ----------
-    A : (3, 3) array
-        A rotation by less than pi.
-
-    Returns
-    -------
-    (3,) array
-        Axis times angle (rad).
-    """
-    w = 0.5 * np.array([A[2, 1] - A[1, 2], A[0, 2] - A[2, 0], A[1, 0] - A[0, 1]])
-    s = float(np.linalg.norm(w))
-    if s == 0.0:
-        return np.zeros(3)
-    angle = float(np.arctan2(s, 0.5 * (np.trace(A) - 1.0)))
-    return w * (angle / s)
 
 
 def insertion_outcome(loop, ended_by, move_name, sensor_kind=None):

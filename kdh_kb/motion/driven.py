@@ -20,7 +20,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from kdh_kb.math.rigid import rotation_about_axis, skew
+from kdh_kb.math.rigid import skew, so3_exp
 from kdh_kb.math.screw import time_law
 from kdh_kb.motion.contact_kinematics import (
     rate_with_joint_rates,
@@ -187,7 +187,7 @@ class DrivenFingers:
         def f(tt, Z):
             Xs = np.split(Z[6:], np.cumsum(n)[:-1])
             r, th = Z[:3], Z[3:6]
-            A = _exp(th) @ A0
+            A = so3_exp(th) @ A0
             V, _, _ = object_twist(self.rcs, Xs, r, A, self.joint_rates(Xs, r, A, tt))
             rates = self.rates(Xs, r, A, V, tt)
             return np.concatenate([V[:3], dexp_inv(th, V[3:]), *rates])
@@ -199,15 +199,10 @@ class DrivenFingers:
         k4 = f(t + h, Z + h * k3)
         Z = Z + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
         X = np.split(Z[6:], np.cumsum(n)[:-1])
-        motion.r_o_h, motion.A_o_h = Z[:3], _exp(Z[3:6]) @ A0
+        motion.r_o_h, motion.A_o_h = Z[:3], so3_exp(Z[3:6]) @ A0
         qd = self.joint_rates(X, motion.r_o_h, motion.A_o_h, t + h)
         motion.twist, motion.residual, motion.rank = object_twist(self.rcs, X, motion.r_o_h, motion.A_o_h, qd)
         return list(X)
-
-
-def _exp(theta):
-    a = float(np.linalg.norm(theta))
-    return np.eye(3) if a == 0.0 else rotation_about_axis(theta / a, a)
 
 
 # ------------------------------------------------------------------------------------------------

@@ -29,7 +29,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from kdh_kb.math.rigid import rotation_about_axis, rotation_angle_axis, skew
+from kdh_kb.math.rigid import rotation_angle_axis, skew, so3_exp  # noqa: F401  (so3_exp: also imported from here)
 from kdh_kb.math.screw import ScrewTrajectory, time_law
 
 if TYPE_CHECKING:
@@ -116,22 +116,6 @@ def so3_right_jacobian(theta):
     if a < 1e-8:
         return np.eye(3) - 0.5 * S + S @ S / 6.0
     return np.eye(3) - (1 - np.cos(a)) / a**2 * S + (a - np.sin(a)) / a**3 * S @ S
-
-
-def so3_exp(theta):
-    """exp(S(theta)): the rotation by |theta| about theta / |theta| (the identity below 1e-15).
-
-    Parameters
-    ----------
-    theta : (3,) array_like
-        Rotation vector (rad).
-
-    Returns
-    -------
-    (3, 3) array
-    """
-    a = float(np.linalg.norm(theta))
-    return np.eye(3) if a < 1e-15 else rotation_about_axis(np.asarray(theta) / a, a)
 
 
 @dataclass
