@@ -25,9 +25,8 @@ from kdh_kb.errors import TaskError
 from kdh_kb.io import limits
 from kdh_kb.io.schema import OPTIMIZER
 from kdh_kb.io.taskfile import (
-    key_path_str,
-    line_of,
     load_yaml_with_lines,
+    located_error,
     validate,
 )
 
@@ -139,8 +138,7 @@ class SweepSpec:
         TaskError
             Always.
         """
-        raise TaskError(message, self.path or "<sweep>", key_path_str(key_path) or None,
-                        line_of(self.lines, key_path))
+        raise located_error(message, self.path or "<sweep>", self.lines, key_path)
 
 
 def is_sweep_data(data):

@@ -41,6 +41,7 @@ from kdh_kb.io.yaml_lines import (  # noqa: F401  (read_source and the YAML help
     key_path_str,
     line_of,
     load_yaml_with_lines,
+    located_error,
     read_source,
 )
 from kdh_kb.models.grasp import Grasp
@@ -103,8 +104,7 @@ class Task:
         TaskError
             To raise.
         """
-        return TaskError(message, str(self.path) if self.path else None, key_path_str(key_path) or None,
-                         line_of(self.lines, key_path) if key_path else None)
+        return located_error(message, self.path, self.lines, key_path)
 
 
 class _Ctx:
@@ -114,7 +114,7 @@ class _Ctx:
         self.source, self.lines = source, lines
 
     def fail(self, message, path=()):
-        raise TaskError(message, self.source, key_path_str(path) or None, line_of(self.lines, path))
+        raise located_error(message, self.source, self.lines, path)
 
 
 # ------------------------------------------------------------------------------------------------

@@ -79,6 +79,29 @@ def line_of(lines, path):
     return lines.get(path)
 
 
+
+def located_error(message, source, lines, key_path=()):
+    """A TaskError at ``key_path`` of an input, with the line of its deepest known prefix.
+
+    Parameters
+    ----------
+    message : str
+        What is wrong, in words.
+    source : str or Path or None
+        The file (None: an input without a file).
+    lines : dict
+        Key-path tuples to 1-based lines (as ``load_yaml_with_lines`` gives them).
+    key_path : sequence of str and int
+        Keys and list indices from the top; empty: the input as a whole (its first line, where known).
+
+    Returns
+    -------
+    TaskError
+        To raise.
+    """
+    return TaskError(message, str(source) if source else None, key_path_str(key_path) or None,
+                     line_of(lines, key_path))
+
 # ------------------------------------------------------------------------------------------------
 # bytes -> text
 def read_source(path, what="task file"):
