@@ -264,6 +264,29 @@ def test_lexicographic_lambda_is_unique_on_the_peg():
     assert plain.value == pytest.approx(lex.value, rel=1e-9) and np.allclose(lex.lam, lam)
 
 
+def test_a_failed_bounding_lp_is_a_solver_error_never_an_unbounded_verdict(monkeypatch):
+    """Without the circumscribed-pyramid LP's bound, a cone solver's "unbounded" could not be told from a
+    failure: a bounding LP that stops without an answer stops the exact-cone solve in words."""
+    from kdh_kb.errors import SolverError, UnboundedError
+    from kdh_kb.optimization import cone_answer
+    from kdh_kb.optimization.lexicographic import MarginAnswer
+
+    t = load_task(TASKS / "peg_in_hole.yaml")
+
+    class Stopped:
+        def __init__(self, **kw):
+            pass
+
+        def solve(self, A, b, s):
+            return MarginAnswer("time limit reached", np.zeros(A.shape[1] + 1), np.zeros(len(b)), np.zeros(A.shape[1]))
+
+    monkeypatch.setattr(cone_answer, "MarginSolver", Stopped)
+    monkeypatch.setattr(cone_answer, "solve_socp", lambda *a, **k: ("unbounded", None, 0, 0.0, {}))
+    with pytest.raises(SolverError, match="time limit reached on the circumscribed-pyramid LP") as info:
+        optimize(t.grasp, t.force_area.vertices, solver="socp")
+    assert not isinstance(info.value, UnboundedError)
+
+
 @pytest.mark.parametrize("name", ["peg_in_hole.yaml", "bare_sphere_4pf.yaml"])
 @pytest.mark.parametrize("distance", ["force", "literal"])
 def test_socp_margin_cut_never_moves_the_optimum(name, distance, monkeypatch):

@@ -125,14 +125,22 @@ def circumscribed_margin(ctx, F_p):
     Returns
     -------
     (ndim + 1,) array or None
-        ``(lambda, t)`` at the LP's optimum; None when the LP ends on any status other than optimal
-        (unbounded, or a solver failure).
+        ``(lambda, t)`` at the LP's optimum; None when the LP is unbounded (it then bounds nothing).
+
+    Raises
+    ------
+    SolverError
+        HiGHS stopped on the LP without an answer: without the bound, an "unbounded" from the cone solver
+        could not be told from a failure, so no verdict is given.
     """
     grasp = ctx["grasp"]
     cs = constraint_system(grasp, "circumscribed", ctx["torque_limits"])
     A = cs.H @ grasp.N
     b = (cs.g[None, :] - F_p @ cs.H.T).max(axis=0)
     ans = MarginSolver(lexicographic=False, warm=False).solve(A, b, row_scales(A, b, ctx["distance"], cs.H))
+    if ans.status not in ("optimal", "unbounded"):
+        raise SolverError(f"HiGHS stopped with status {ans.status} on the circumscribed-pyramid LP that bounds the "
+                          "exact-cone problem; no exact-cone answer was attempted")
     return ans.x if ans.status == "optimal" else None
 
 
