@@ -1,9 +1,10 @@
 """Names that moved to a module of their own are still found where callers read them: the flat surfaces in
 math.surfaces, the chain's names in models.kinematics, the contact geometry in peg.insertion, the
 Runge-Kutta steps and the rolling algebra in motion.rolling, the rotation exponential and logarithm in
-motion.moves and motion.compliance."""
+motion.moves and motion.compliance, the key paths and their lines in io.yaml_lines."""
 import pytest
 
+from kdh_kb.io import locations, yaml_lines
 from kdh_kb.math import planar_surfaces, rigid, surfaces
 from kdh_kb.models import chain, kinematics
 from kdh_kb.motion import compliance, moves, rk4, rolling, rolling_math
@@ -19,6 +20,7 @@ from kdh_kb.peg import contacts, insertion
     (rolling, rolling_math, ["contact_angle_rotation", "left_inverse_solve", "skew_times"]),
     (moves, rigid, ["so3_exp"]),
     (compliance, rigid, ["so3_log"]),
+    (yaml_lines, locations, ["key_path_str", "line_of", "located_error"]),
 ])
 def test_a_moved_name_is_the_same_object_in_its_old_module(old, new, names):
     for name in names:
