@@ -6,6 +6,16 @@ TASKS = ROOT / "tasks"
 PEG = TASKS / "peg_in_hole.yaml"
 os.environ.setdefault("MPLBACKEND", "Agg")   # headless everywhere; matplotlib stays optional (plot extra)
 
+try:
+    from hypothesis import settings
+except ImportError:       # the test extra brings it; without it the property tests fail at their import
+    pass
+else:
+    # every run draws the same examples (a fresh clone's run is this run); HYPOTHESIS_PROFILE=explore draws anew
+    settings.register_profile("repeatable", derandomize=True)
+    settings.register_profile("explore", derandomize=False)
+    settings.load_profile(os.environ.get("HYPOTHESIS_PROFILE", "repeatable"))
+
 # The team's JSON contract checker lives in shared/, beside the repository (in CI's fresh clone too).
 CONTRACT_CHECKER = next((p for p in (ROOT.parent / "shared" / "contract" / "check_contract.py",
                                      Path("/work/shared/contract/check_contract.py")) if p.exists()), None)

@@ -2,7 +2,7 @@
 from __future__ import annotations
 
 import numpy as np
-from hypothesis import given, settings
+from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 
 import kdh_kb.math.hull as hull
@@ -201,12 +201,15 @@ def test_clouds_the_certificate_cannot_settle_go_to_qhull_with_the_same_answer(m
 @given(st.integers(2, 3), st.integers(4, 25), st.integers(0, 2**31 - 1))
 def test_elimination_by_lp_keeps_the_same_rows_near_twins_too(d, n, seed):
     """The forces bench's baseline (each row tested against the rows still kept) agrees with extreme_rows on
-    lattice clouds with near-twin copies of some rows (1.6e-13 apart, distinct at 12 decimals): the same
-    corners, one of each pair of twins."""
+    full-dimensional lattice clouds with near-twin copies of some rows (1.6e-13 apart, distinct at 12
+    decimals): the same corners, one of each pair of twins."""
     from kdh_kb.bench.forces import extreme_rows_by_elimination
 
     rng = np.random.default_rng(seed)
     V = np.unique(rng.integers(0, 4, size=(n, d)).astype(float), axis=0)
+    # a flat lattice cloud (collinear points in the plane) with a twin lifted 1.6e-13 off it is a sliver whose
+    # corners are a matter of tolerance: the two methods may rightly differ there
+    assume(np.linalg.matrix_rank(V - V.mean(axis=0)) == d)
     V = np.vstack([V, V[:2] + 1.6e-13])
     A, B = extreme_rows(V), extreme_rows_by_elimination(V)
     assert len(A) == len(B)                      # the same corners, either twin of a pair

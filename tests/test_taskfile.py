@@ -89,6 +89,14 @@ def test_wrong_type_and_shape():
     fails(BASE.replace("position: [0, 0, 0]", "position: [0, 0]"), "object.position", "too short", line=3)
 
 
+def test_a_value_that_breaks_several_rules_is_one_line_naming_each():
+    msg = fails(BASE.replace("radius: 20", "radius: -0.5"), "object.radius", line=3)
+    assert msg.count("\n") == 0 and msg.count("at 'object.radius'") == 1, msg
+    msg = fails(PEG.read_text().replace("grid: 41", "grid: 0.5"), "planner.grid", "less than the minimum of 2",
+                "not of type 'integer'")
+    assert msg.count("\n") == 0, msg
+
+
 def test_physically_meaningless_values():
     fails(BASE.replace("mu_t: 0.5, f_max: 100}\n  - {model: PF, u: [120",
                        "mu_t: -0.5, f_max: 100}\n  - {model: PF, u: [120"),

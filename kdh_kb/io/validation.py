@@ -43,7 +43,7 @@ def task_validator():
 
 
 def validate(data, source, lines, validator=None, explain=None):
-    """Schema validation; raises one TaskError listing every breach, each with its line.
+    """Schema validation; raises one TaskError listing every breach, one line per key path with its line.
 
     A task file that conforms by the fast check (``task_conforms``) is not handed to jsonschema at all;
     every other document is, and its errors make the message.
@@ -68,13 +68,17 @@ def validate(data, source, lines, validator=None, explain=None):
     errors = sorted(validator.iter_errors(data), key=lambda e: (list(map(str, e.absolute_path)), e.message))
     if not errors:
         return
+    by_path = {}                                       # one line per key path: a value may break several rules
+    for e in errors:
+        words = by_path.setdefault(tuple(e.absolute_path), [])
+        if explain(e) not in words:
+            words.append(explain(e))
     msgs = []
-    for e in errors[:20]:
-        path = tuple(e.absolute_path)
+    for path, words in list(by_path.items())[:20]:
         line = line_of(lines, path)
         where = f"{source}:{line}" if line else str(source)
-        msgs.append(f"{where}: at '{key_path_str(path) or '<top>'}': {explain(e)}")
-    extra = f"\n(and {len(errors) - 20} more)" if len(errors) > 20 else ""
+        msgs.append(f"{where}: at '{key_path_str(path) or '<top>'}': {'; '.join(words)}")
+    extra = f"\n(and {len(by_path) - 20} more)" if len(by_path) > 20 else ""
     first = errors[0]
     err = TaskError("\n".join(msgs) + extra)
     err.path, err.key_path = source, key_path_str(tuple(first.absolute_path))
