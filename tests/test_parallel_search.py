@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from kdh_kb.io.taskfile import load_task
-from kdh_kb.optimization import hooke_jeeves_kernel, parallel_search
+from kdh_kb.optimization import hooke_jeeves_kernel, parallel_dask, parallel_search
 from kdh_kb.optimization.constraints import constraint_system, lambda_system, robust_rhs, row_scales
 from kdh_kb.optimization.hooke_jeeves import hooke_jeeves
 from kdh_kb.optimization.hooke_jeeves_batch import (
@@ -118,7 +118,7 @@ def test_same_answer_for_every_backend_and_worker_count(monkeypatch):
     distributed = pytest.importorskip("distributed", reason="Dask is in the dask extra")
     with distributed.Client(n_workers=1, threads_per_worker=2, processes=False, dashboard_address=None) as client:
         inline = parallel_hooke_jeeves(A, b, s, client=client, **kw)
-        monkeypatch.setattr(parallel_search, "SCATTER_BYTES", 0)     # the rows sent ahead to every worker
+        monkeypatch.setattr(parallel_dask, "SCATTER_BYTES", 0)     # the rows sent ahead to every worker
         scattered = parallel_hooke_jeeves(A, b, s, client=client, **kw)
     for dask in (inline, scattered):
         assert dask["backend"] == "dask"
@@ -182,7 +182,10 @@ def test_a_small_search_with_no_worker_count_stays_in_this_process(monkeypatch):
 
 
 class _LostActor:
-    """An actor whose worker has died: every call fails as a lost connection does."""
+    """The handle of an actor whose worker no longer holds it (restarted at the same address): the worker
+    answers every call with an error; through the scheduler's relay the call fails as a lost connection does."""
+
+    key = "ChunkSearcher-no-longer-held"
 
     class _Call:
         def result(self):
@@ -192,7 +195,8 @@ class _LostActor:
         return self._Call()
 
 
-def test_a_chunk_whose_actor_is_lost_is_searched_again_as_a_task(monkeypatch):
+@pytest.mark.parametrize("direct", [True, False])
+def test_a_chunk_whose_actor_is_lost_is_searched_again_as_a_task(monkeypatch, direct):
     distributed = pytest.importorskip("distributed", reason="Dask is in the dask extra")
     A, b, s = peg_rows()
     kw = dict(center=np.zeros(3), half_width=3000.0, starts=16, seed=5, max_iter=2000)
@@ -200,13 +204,27 @@ def test_a_chunk_whose_actor_is_lost_is_searched_again_as_a_task(monkeypatch):
     with distributed.Client(n_workers=2, threads_per_worker=1, processes=False, dashboard_address=None) as client:
         kept = parallel_hooke_jeeves(A, b, s, client=client, **kw)
         first = sorted(client.scheduler_info()["workers"])[0]
-        assert type(parallel_search._ACTORS[(client.id, first)]).__name__ == "Actor"     # made once, kept
-        monkeypatch.setitem(parallel_search._ACTORS, (client.id, first), _LostActor())
+        assert parallel_dask.goes_direct(client, first)                           # an in-process worker
+        assert type(parallel_dask._ACTORS[(client.id, first)]).__name__ == "Actor"     # made once, kept
+        monkeypatch.setitem(parallel_dask._ACTORS, (client.id, first), _LostActor())
+        if not direct:                                                            # through the scheduler
+            monkeypatch.setattr(parallel_dask, "goes_direct", lambda client, address: False)
         again = parallel_hooke_jeeves(A, b, s, client=client, **kw)
-        assert (client.id, first) not in parallel_search._ACTORS                    # dropped: made anew next time
-    for dask in (kept, again):
+        assert (client.id, first) not in parallel_dask._ACTORS                    # dropped: made anew next time
+        anew = parallel_hooke_jeeves(A, b, s, client=client, **kw)
+        assert type(parallel_dask._ACTORS[(client.id, first)]).__name__ == "Actor"
+    for dask in (kept, again, anew):
         assert dask["backend"] == "dask" and dask["workers"] == 2
         assert np.array_equal(one["x"], dask["x"]) and one["values"] == dask["values"]
+
+
+def test_an_error_in_the_search_on_a_worker_comes_back_to_the_caller():
+    distributed = pytest.importorskip("distributed", reason="Dask is in the dask extra")
+    A, b, s = peg_rows()
+    with distributed.Client(n_workers=1, threads_per_worker=1, processes=False, dashboard_address=None) as client:
+        with pytest.raises(ValueError, match="initial step must be positive"):     # raised on the worker
+            parallel_hooke_jeeves(A, b, s, client=client, center=np.zeros(3), half_width=3000.0, starts=4,
+                                  step=-1.0)
 
 
 def test_per_vertex_searches_handed_out_whole_to_the_pool_give_the_answers_of_this_process(monkeypatch):

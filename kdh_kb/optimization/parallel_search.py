@@ -11,7 +11,7 @@ handed out in chunks to
 - ``serial``: this process;
 - ``processes``: a pool of worker processes started once per process (:func:`process_pool`) and kept for
   every later search of the same command (per-vertex mode, a batch worker's jobs);
-- ``dask``: a Dask ``distributed`` client (one task per chunk), for very large searches;
+- ``dask``: a Dask ``distributed`` client (one kept actor per worker, a chunk each: :mod:`parallel_dask`);
 
 and the best end point is reduced as results arrive (ties go to the lower cell index: deterministic).
 """
@@ -29,7 +29,6 @@ from kdh_kb.optimization.hooke_jeeves_batch import MarginRows, hooke_jeeves_many
 MAX_SPLIT_AXES = 4
 STALL_RTOL = 1e-6     # a start ending this far (relative) below the exact optimum has stalled
 BACKENDS = ("serial", "processes", "dask")
-SCATTER_BYTES = 1 << 20   # rows larger than this go to the Dask workers once; smaller ones ride with the tasks
 # with the worker count not set, searches of fewer multiply-adds per evaluation round (starts * rows * ndim,
 # search_size) than this stay in this process: 64 peg starts (36 rows, ndim 3).  Set from the quiet-machine
 # figures of kdh-plan bench --case parallel-search, where 32 peg starts took 8.5 ms in this process and
@@ -218,7 +217,9 @@ def _run_chunks(chunks, args, backend, workers, client, pool):
         for fut in as_completed(futures):
             yield from fut.result()
     elif backend == "dask":
-        yield from _dask_chunks(chunks, args, client)
+        from kdh_kb.optimization.parallel_dask import dask_chunks
+
+        yield from dask_chunks(chunks, args, client)
     else:
         raise ValueError(f"backend must be one of {BACKENDS}, got {backend!r}")
 
@@ -306,77 +307,6 @@ def default_backend(starts, rows_shape, workers, pool, client):
     if workers is None:
         return "serial" if search_size(starts, rows_shape) < IN_PROCESS_BELOW else "processes"
     return "processes" if pool is not None or workers > 1 else "serial"
-
-
-class ChunkSearcher:
-    """A Dask actor on one worker that searches the chunks it is sent (:func:`search_chunk`).
-
-    A call on an actor goes from the client straight to its worker and back; a task goes through the
-    scheduler, whose batched streams hold a message up to 10 ms behind the one before: on a search of
-    milliseconds that is most of the time (``kdh-plan bench --case parallel-search``).
-    """
-
-    def search(self, *args):
-        """:func:`search_chunk` on this worker.
-
-        Parameters
-        ----------
-        *args : tuple
-            The arguments of :func:`search_chunk`.
-
-        Returns
-        -------
-        list of tuple
-            Per cell, as :func:`search_chunk`.
-        """
-        return search_chunk(*args)
-
-
-_ACTORS: dict = {}     # (client id, worker address) -> a ChunkSearcher actor, kept while the client lives
-
-
-def _searchers(client, n):
-    """n ChunkSearcher actors on the client's workers (round robin), made on first use and kept: a search
-    that finds enough kept actors for its chunks does not ask the scheduler for its workers."""
-    kept = sorted(key for key in _ACTORS if key[0] == client.id)
-    if len(kept) < n:
-        workers = sorted(client.scheduler_info()["workers"])
-        kept = [(client.id, w) for w in workers[:n]]
-    keys = [kept[j % len(kept)] for j in range(n)]
-    new = sorted({key for key in keys if key not in _ACTORS})
-    made = [client.submit(ChunkSearcher, actor=True, workers=[key[1]], allow_other_workers=False, pure=False)
-            for key in new]                                   # made together: one round trip, not one each
-    _ACTORS.update(zip(new, client.gather(made)))
-    return [(key, _ACTORS[key]) for key in keys]
-
-
-def _dask_chunks(chunks, args, client):
-    """Yield the per-cell results of every chunk searched on the Dask workers.
-
-    Small rows ride with the calls to the kept actors, one per worker, all sent before the first answer is
-    awaited; the answers are taken in chunk order (the reduction does not depend on the order).  A chunk
-    whose actor is lost (its worker died) is searched again as a task, which the scheduler gives to a
-    worker that lives.  Rows larger than :data:`SCATTER_BYTES` are sent once to every worker and searched
-    as tasks, their answers taken as they arrive.
-    """
-    from distributed import as_completed
-
-    A_s, b_s = args[0], args[1]
-    if A_s.nbytes + b_s.nbytes > SCATTER_BYTES:      # sent once to every worker, not with every task
-        A_s, b_s = client.scatter([A_s, b_s], broadcast=True, hash=False)   # fresh keys per search
-        futures = [client.submit(search_chunk, A_s, b_s, chunk, *args[2:], pure=False) for chunk in chunks]
-        for _, result in as_completed(futures, with_results=True):
-            yield from result
-        return
-    calls = [(chunk, key, actor.search(A_s, b_s, chunk, *args[2:]))
-             for chunk, (key, actor) in zip(chunks, _searchers(client, len(chunks)))]
-    for chunk, key, call in calls:
-        try:
-            result = call.result()
-        except Exception:          # the actor's worker is gone (any other error comes back from the task)
-            _ACTORS.pop(key, None)
-            result = client.submit(search_chunk, A_s, b_s, chunk, *args[2:], pure=False).result()
-        yield from result
 
 
 def parallel_hooke_jeeves(A, b, s, *, center, half_width, starts=8, workers=None, seed=0, step=None, tol=None,
