@@ -59,9 +59,10 @@ def _searchers(client, n):
         kept = [(client.id, w) for w in workers[:n]]
     keys = [kept[j % len(kept)] for j in range(n)]
     new = sorted({key for key in keys if key not in _ACTORS})
-    made = [client.submit(ChunkSearcher, actor=True, workers=[key[1]], allow_other_workers=False, pure=False)
-            for key in new]                                   # made together: one round trip, not one each
-    _ACTORS.update(zip(new, client.gather(made)))
+    if new:                  # made together: one round trip, not one each (and none when all are kept)
+        made = [client.submit(ChunkSearcher, actor=True, workers=[key[1]], allow_other_workers=False, pure=False)
+                for key in new]
+        _ACTORS.update(zip(new, client.gather(made)))
     return [(key, _ACTORS[key]) for key in keys]
 
 
