@@ -31,6 +31,12 @@ def peg_rows():
     return A, b, row_scales(A, b, "geometric", cs.H)
 
 
+def in_process_client(distributed, workers, threads):
+    """A Dask client of a cluster in this process (a free port for its dashboard: none would still take 8787)."""
+    return distributed.Client(n_workers=workers, threads_per_worker=threads, processes=False,
+                              dashboard_address="127.0.0.1:0")
+
+
 def random_rows(seed, ndim=6, rows=40):
     """A random max-min problem with a bounded optimum: rows whose normals surround the origin."""
     rng = np.random.default_rng(seed)
@@ -116,7 +122,7 @@ def test_same_answer_for_every_backend_and_worker_count(monkeypatch):
     assert np.array_equal(one["x"], two["x"]) and one["value"] == two["value"]
     assert one["values"] == two["values"] and one["evaluations"] == two["evaluations"]
     distributed = pytest.importorskip("distributed", reason="Dask is in the dask extra")
-    with distributed.Client(n_workers=1, threads_per_worker=2, processes=False, dashboard_address=None) as client:
+    with in_process_client(distributed, 1, 2) as client:
         inline = parallel_hooke_jeeves(A, b, s, client=client, **kw)
         monkeypatch.setattr(parallel_dask, "SCATTER_BYTES", 0)     # the rows sent ahead to every worker
         scattered = parallel_hooke_jeeves(A, b, s, client=client, **kw)
@@ -194,6 +200,8 @@ class _LostActor:
     def search(self, *args):
         return self._Call()
 
+    search_on_loop = search
+
 
 @pytest.mark.parametrize("direct", [True, False])
 def test_a_chunk_whose_actor_is_lost_is_searched_again_as_a_task(monkeypatch, direct):
@@ -201,7 +209,7 @@ def test_a_chunk_whose_actor_is_lost_is_searched_again_as_a_task(monkeypatch, di
     A, b, s = peg_rows()
     kw = dict(center=np.zeros(3), half_width=3000.0, starts=16, seed=5, max_iter=2000)
     one = parallel_hooke_jeeves(A, b, s, workers=1, **kw)
-    with distributed.Client(n_workers=2, threads_per_worker=1, processes=False, dashboard_address=None) as client:
+    with in_process_client(distributed, 2, 1) as client:
         kept = parallel_hooke_jeeves(A, b, s, client=client, **kw)
         first = sorted(client.scheduler_info()["workers"])[0]
         assert parallel_dask.goes_direct(client, first)                           # an in-process worker
@@ -218,10 +226,32 @@ def test_a_chunk_whose_actor_is_lost_is_searched_again_as_a_task(monkeypatch, di
         assert np.array_equal(one["x"], dask["x"]) and one["values"] == dask["values"]
 
 
+def test_small_chunks_are_searched_on_the_workers_loop_large_ones_in_the_actors_thread(monkeypatch):
+    import threading
+
+    distributed = pytest.importorskip("distributed", reason="Dask is in the dask extra")
+    A, b, s = peg_rows()
+    kw = dict(center=np.zeros(3), half_width=3000.0, starts=16, seed=5, max_iter=2000)
+    one = parallel_hooke_jeeves(A, b, s, workers=1, **kw)
+    where = []
+    search = parallel_dask.ChunkSearcher.search
+    monkeypatch.setattr(parallel_dask.ChunkSearcher, "search",       # in-process workers: the spy runs there
+                        lambda self, payload: where.append(threading.current_thread().name) or search(self, payload))
+    with in_process_client(distributed, 2, 1) as client:
+        small = parallel_hooke_jeeves(A, b, s, client=client, **kw)
+        on_loop, where[:] = list(where), []
+        monkeypatch.setattr(parallel_dask, "ON_LOOP_BELOW", 0)                 # the same chunks, no longer small
+        large = parallel_hooke_jeeves(A, b, s, client=client, **kw)
+    assert len(on_loop) == len(where) == 2
+    assert not any("Actor" in name for name in on_loop) and all("Actor" in name for name in where)
+    for dask in (small, large):
+        assert np.array_equal(one["x"], dask["x"]) and one["values"] == dask["values"]
+
+
 def test_an_error_in_the_search_on_a_worker_comes_back_to_the_caller():
     distributed = pytest.importorskip("distributed", reason="Dask is in the dask extra")
     A, b, s = peg_rows()
-    with distributed.Client(n_workers=1, threads_per_worker=1, processes=False, dashboard_address=None) as client:
+    with in_process_client(distributed, 1, 1) as client:
         with pytest.raises(ValueError, match="initial step must be positive"):     # raised on the worker
             parallel_hooke_jeeves(A, b, s, client=client, center=np.zeros(3), half_width=3000.0, starts=4,
                                   step=-1.0)

@@ -140,6 +140,7 @@ def _where_the_time_goes(A, b, s, R, rounds):
     from concurrent.futures import ProcessPoolExecutor
 
     from kdh_kb.optimization.hooke_jeeves_batch import MarginRows, hooke_jeeves_many, scaled_rows
+    from kdh_kb.optimization.hooke_jeeves_kernel import available
 
     F = MarginRows(*scaled_rows(A, b, s))
     X0 = np.random.default_rng(0).uniform(-R, R, size=(32, A.shape[1]))
@@ -149,7 +150,8 @@ def _where_the_time_goes(A, b, s, R, rounds):
     with ProcessPoolExecutor(max_workers=1) as pool:
         pool.submit(int).result()
         t_trip = _best_of(lambda: pool.submit(int).result(), 10)[0]
-    return [{"what": "peg: the vectorised search of 1 start, CPU time (what every call pays: array operations "
+    bound = _compiled_bound(A, b, s, R, t_trip, rounds) if available() else []
+    return bound + [{"what": "peg: the vectorised search of 1 start, CPU time (what every call pays: array operations "
                      "per move whatever the number of starts)",
              "value": t[1] * 1e3, "unit": "ms"},
             {"what": "peg: each further start, CPU time ((T(32) - T(1)) / 31)",
@@ -158,6 +160,40 @@ def _where_the_time_goes(A, b, s, R, rounds):
             {"what": "peg: 16 starts against 32 in one process, CPU time (the most 2 processes can gain on 32 starts)",
              "value": t[16] * 1e3, "unit": "ms", "baseline": t[32] * 1e3, "baseline_what": "32 starts",
              "ratio": t[32] / t[16]}]
+
+
+def _compiled_bound(A, b, s, R, t_trip, rounds):
+    """With the compiled kernel a start costs its own arithmetic, so T(32) / T(16) nears 2; what bounds 2
+    processes on 32 starts is the hand-off.  Either half on a worker costs at least the kernel's T(16) plus a
+    warm worker's round trip (an empty task, the cheapest hand-off), so 2 processes gain at most
+    T(32) / (T(16) + round trip) over this process; a whole search call (cells, seeded starts, the kernel,
+    the reduction) adds a fixed cost to both sides, which only lowers the bound (also shown)."""
+    from kdh_kb.optimization.hooke_jeeves_batch import scaled_rows
+    from kdh_kb.optimization.hooke_jeeves_kernel import hooke_jeeves_compiled
+    from kdh_kb.optimization.parallel_search import parallel_hooke_jeeves, region_starts, regions
+
+    A_s, b_s = scaled_rows(A, b, s)
+    X0 = np.concatenate(region_starts(regions(np.zeros(A.shape[1]), R, A.shape[1]), 32, 0))     # a call's starts
+    hooke_jeeves_compiled(A_s, b_s, X0[:1], step=R / 4, tol=1e-9 * R, max_iter=5000)   # compiled (or loaded) first
+
+    def kernel(n):
+        return lambda: hooke_jeeves_compiled(A_s, b_s, X0[:n], step=R / 4, tol=1e-9 * R, max_iter=5000)
+
+    def call(n):
+        return lambda: parallel_hooke_jeeves(A, b, s, center=np.zeros(A.shape[1]), half_width=R, seed=0, starts=n,
+                                             max_iter=5000, workers=1, kernel="numba")
+
+    k = {n: _best_of(kernel(n), 4 * rounds + 8, time.process_time)[0] for n in (16, 32)}
+    c = {n: _best_of(call(n), 4 * rounds + 8, time.process_time)[0] for n in (16, 32)}
+    return [{"what": "peg, compiled kernel: 16 starts against 32, the kernel alone, CPU time (a whole search call: "
+                     f"{c[16] * 1e3:.3g} ms against {c[32] * 1e3:.3g} ms, {c[32] / c[16]:.2f}x)",
+             "value": k[16] * 1e3, "unit": "ms", "baseline": k[32] * 1e3, "baseline_what": "32 starts",
+             "ratio": k[32] / k[16]},
+            {"what": "peg, compiled kernel: the most 2 processes can gain on 32 starts over this process, "
+                     "T(32) / (T(16) + a warm worker's round trip) (with the whole calls' times: "
+                     f"{c[32] / (c[16] + t_trip):.2f}x)",
+             "value": (k[16] + t_trip) * 1e3, "unit": "ms", "baseline": k[32] * 1e3, "baseline_what": "T(32)",
+             "ratio": k[32] / (k[16] + t_trip)}]
 
 
 def _interleaved(runs, warm, rounds):

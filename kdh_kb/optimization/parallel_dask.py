@@ -11,7 +11,9 @@ not the search, and three things make that trip dear (``kdh-plan bench --case pa
   client's kept connections, where the worker is on this machine (a loopback or in-process address) or the
   client is set ``direct_to_workers``; elsewhere the scheduler relays as before (it may be the only way in);
 - Dask serialises every argument on its own (each array of the chunk a frame of its own, each checked for
-  compression, each of the answer's arrays again): the chunk and its answer travel as one pickle each.
+  compression, each of the answer's arrays again): the chunk and its answer travel as one pickle each;
+- the actor's methods run in a thread of their own, a hand-over each way: a chunk smaller than
+  :data:`ON_LOOP_BELOW` (a search of milliseconds) is searched on the worker's event loop instead.
 
 A chunk whose actor is lost (its worker died or no longer holds it) is searched again as an ordinary task,
 which the scheduler gives to a worker that lives.  Rows larger than :data:`SCATTER_BYTES` are sent once to
@@ -22,9 +24,10 @@ from __future__ import annotations
 import asyncio
 import pickle
 
-from kdh_kb.optimization.parallel_search import search_chunk
+from kdh_kb.optimization.parallel_search import IN_PROCESS_BELOW, search_chunk, search_size
 
 SCATTER_BYTES = 1 << 20   # rows larger than this go to the Dask workers once; smaller ones ride with the calls
+ON_LOOP_BELOW = IN_PROCESS_BELOW   # a chunk smaller than this (search_size) is searched on the worker's event loop
 LOCAL_SCHEMES = ("inproc://", "tcp://127.", "tcp://localhost:", "tcp://[::1]:", "tls://127.", "ucx://127.")
 
 
@@ -45,6 +48,23 @@ class ChunkSearcher:
             The pickled list of per-cell results of :func:`search_chunk`.
         """
         return pickle.dumps(search_chunk(*pickle.loads(payload)), protocol=pickle.HIGHEST_PROTOCOL)
+
+    async def search_on_loop(self, payload):
+        """:meth:`search` on the worker's event loop, not in the actor's thread: for a chunk of a few
+        milliseconds, which then holds the loop no longer than that and saves the hand-over to the thread and
+        back.
+
+        Parameters
+        ----------
+        payload : bytes
+            The pickled tuple of :func:`search_chunk`'s arguments.
+
+        Returns
+        -------
+        bytes
+            The pickled list of per-cell results of :func:`search_chunk`.
+        """
+        return self.search(payload)
 
 
 _ACTORS: dict = {}     # (client id, worker address) -> a ChunkSearcher actor, kept while the client lives
@@ -95,12 +115,12 @@ def _lost(actor):
 
 
 async def _direct_calls(client, calls):
-    """The answers (bytes, or the exception raised) of ``ChunkSearcher.search`` for each (address, actor,
-    payload) of ``calls``, all sent at once on the client's kept connections to the workers."""
+    """The answers (bytes, or the exception raised) of the ChunkSearcher methods named in ``calls`` (address,
+    actor, method, payload), all sent at once on the client's kept connections to the workers."""
     from distributed.protocol import to_serialize
 
-    async def one(address, actor, payload):
-        reply = await client.rpc(address).actor_execute(function="search", actor=actor.key,
+    async def one(address, actor, method, payload):
+        reply = await client.rpc(address).actor_execute(function=method, actor=actor.key,
                                                         args=[to_serialize(payload)], kwargs={})
         if reply["status"] != "OK":
             raise reply["exception"]
@@ -110,17 +130,17 @@ async def _direct_calls(client, calls):
 
 
 def _actor_answers(client, calls):
-    """The answer of each (address, actor, payload) of ``calls``: bytes, or None where the actor is lost."""
-    direct = [j for j, (address, actor, _) in enumerate(calls) if goes_direct(client, address) and not _lost(actor)]
+    """The answer of each (address, actor, method, payload) of ``calls``: bytes, or None where the actor is lost."""
+    direct = [j for j, (address, actor, _, _) in enumerate(calls) if goes_direct(client, address) and not _lost(actor)]
     answers = [None] * len(calls)
     if direct:
         for j, reply in zip(direct, client.sync(_direct_calls, client, [calls[j] for j in direct])):
             answers[j] = None if isinstance(reply, BaseException) else reply
     relayed = []
-    for j, (_, actor, payload) in enumerate(calls):
+    for j, (_, actor, method, payload) in enumerate(calls):
         if j not in direct and not _lost(actor):
             try:
-                relayed.append((j, actor.search(payload)))
+                relayed.append((j, getattr(actor, method)(payload)))
             except Exception:      # the handle itself knows its worker is lost
                 pass
     for j, call in relayed:
@@ -159,7 +179,10 @@ def dask_chunks(chunks, args, client):
         return
     searchers = _searchers(client, len(chunks))
     payloads = [pickle.dumps((A_s, b_s, chunk, *args[2:]), protocol=pickle.HIGHEST_PROTOCOL) for chunk in chunks]
-    answers = _actor_answers(client, [(key[1], actor, p) for (key, actor), p in zip(searchers, payloads)])
+    methods = ["search_on_loop" if search_size(sum(len(X) for _, X in chunk), A_s.shape) < ON_LOOP_BELOW else "search"
+               for chunk in chunks]
+    answers = _actor_answers(client, [(key[1], actor, method, p)
+                                      for (key, actor), method, p in zip(searchers, methods, payloads)])
     for chunk, (key, _), answer in zip(chunks, searchers, answers):
         if answer is None:         # lost: made anew next time; this chunk searched as a task
             _ACTORS.pop(key, None)
