@@ -239,6 +239,49 @@ def _backends(client, skipped, A, b, s, R, n, rounds, label="peg", max_iter=5000
     return rows
 
 
+def _process_cpu(pids):
+    """The CPU time (user and system, s) the processes ``pids`` have used so far."""
+    import psutil
+
+    return sum(sum(psutil.Process(pid).cpu_times()[:2]) for pid in pids)
+
+
+def _cpu_per_search(client, A, b, s, R, n, blocks, per_block=40):
+    """The CPU time per search of this process and of the worker processes doing it, local Dask against the
+    2-process pool on the same n starts: what each way of handing out the chunks costs, which the load of
+    the machine does not enter as it enters wall time (blocks of searches, for the 10 ms tick of the counts)."""
+    import os
+
+    import psutil
+
+    from kdh_kb.optimization.parallel_search import parallel_hooke_jeeves, process_pool
+
+    def search(where):
+        return lambda: parallel_hooke_jeeves(A, b, s, center=np.zeros(A.shape[1]), half_width=R, seed=0, starts=n,
+                                             max_iter=5000, **where)
+
+    runs = {"pool": search(dict(pool=process_pool(2), workers=2)), "dask": search(dict(client=client, workers=2))}
+    for fn in runs.values():
+        fn()                                                       # warm: the workers started, the actors made
+    dask = set(client.run(os.getpid).values())
+    dask = (dask | {psutil.Process(pid).ppid() for pid in dask}) - {os.getpid()}          # workers and nannies
+    pids = {"dask": dask, "pool": {p.pid for p in psutil.Process().children(recursive=True)} - dask}
+    cpu = {key: [0.0, 0.0] for key in runs}
+    for _ in range(blocks):
+        for key, fn in runs.items():
+            here, there = time.process_time(), _process_cpu(pids[key])
+            for _ in range(per_block):
+                fn()
+            cpu[key][0] += time.process_time() - here
+            cpu[key][1] += _process_cpu(pids[key]) - there
+    per = {key: (mine / (blocks * per_block), theirs / (blocks * per_block)) for key, (mine, theirs) in cpu.items()}
+    return {"what": f"peg: {n} starts, CPU time per search of this process and its workers, local Dask cluster of "
+                    f"2 processes (this process {per['dask'][0] * 1e3:.2f} ms, workers {per['dask'][1] * 1e3:.2f} ms; "
+                    f"vs the 2-process pool: {per['pool'][0] * 1e3:.2f} ms and {per['pool'][1] * 1e3:.2f} ms)",
+            "value": sum(per["dask"]) * 1e3, "unit": "ms", "baseline": sum(per["pool"]) * 1e3,
+            "baseline_what": "2-process pool", "ratio": sum(per["pool"]) / sum(per["dask"])}
+
+
 def warm_pools_row(A, b, s, center, R, n, rounds):
     """2 warm worker processes against 1 warm worker process on the same n starts: one bench row.
 
@@ -350,6 +393,8 @@ def bench_parallel_search(quick=False):
     (client, cluster), skipped = _local_dask()
     try:
         rows += _backends(client, skipped, A, b, s, R, 32, rounds + 2)
+        if client is not None:
+            rows.append(_cpu_per_search(client, A, b, s, R, 32, 1 if quick else 3))
         if compiled:
             rows += _backends(client, skipped, A, b, s, R, 32, rounds + 2, kernel="numba")
         rows += _backends(client, skipped, A, b, s, R, 128 if quick else 512, rounds, dask=False)  # where they pay
