@@ -248,6 +248,30 @@ def test_small_chunks_are_searched_on_the_workers_loop_large_ones_in_the_actors_
         assert np.array_equal(one["x"], dask["x"]) and one["values"] == dask["values"]
 
 
+def test_worker_processes_called_directly_and_through_the_scheduler_give_the_serial_answer(monkeypatch):
+    pytest.importorskip("distributed", reason="Dask is in the dask extra")
+    from kdh_kb.batch.backends import dask_client
+
+    A, b, s = peg_rows()
+    kw = dict(center=np.zeros(3), half_width=3000.0, starts=16, seed=5, max_iter=2000)
+    one = parallel_hooke_jeeves(A, b, s, workers=1, **kw)
+    client, cluster = dask_client(local=2)                # worker processes on loopback: messages over TCP
+    try:
+        workers = sorted(client.scheduler_info()["workers"])
+        assert all(w.startswith("tcp://127.") and parallel_dask.goes_direct(client, w) for w in workers)
+        direct = parallel_hooke_jeeves(A, b, s, client=client, **kw)
+        kept = dict(parallel_dask._ACTORS)
+        monkeypatch.setattr(parallel_dask, "goes_direct", lambda client, address: False)
+        relayed = parallel_hooke_jeeves(A, b, s, client=client, **kw)
+        assert all(parallel_dask._ACTORS[(client.id, w)] is kept[(client.id, w)] for w in workers)   # none lost
+    finally:
+        client.close()
+        cluster.close()
+    for dask in (direct, relayed):
+        assert dask["backend"] == "dask" and dask["workers"] == 2
+        assert np.array_equal(one["x"], dask["x"]) and one["values"] == dask["values"]
+
+
 def test_an_error_in_the_search_on_a_worker_comes_back_to_the_caller():
     distributed = pytest.importorskip("distributed", reason="Dask is in the dask extra")
     A, b, s = peg_rows()

@@ -11,7 +11,8 @@ not the search, and three things make that trip dear (``kdh-plan bench --case pa
   client's kept connections, where the worker is on this machine (a loopback or in-process address) or the
   client is set ``direct_to_workers``; elsewhere the scheduler relays as before (it may be the only way in);
 - Dask serialises every argument on its own (each array of the chunk a frame of its own, each checked for
-  compression, each of the answer's arrays again): the chunk and its answer travel as one pickle each;
+  compression, each of the answer's arrays again): the chunk and its answer travel as one pickle each,
+  a small chunk's inside the call's message rather than as a frame of its own;
 - the actor's methods run in a thread of their own, a hand-over each way: a chunk smaller than
   :data:`ON_LOOP_BELOW` (a search of milliseconds) is searched on the worker's event loop instead.
 
@@ -120,8 +121,8 @@ async def _direct_calls(client, calls):
     from distributed.protocol import to_serialize
 
     async def one(address, actor, method, payload):
-        reply = await client.rpc(address).actor_execute(function=method, actor=actor.key,
-                                                        args=[to_serialize(payload)], kwargs={})
+        arg = payload if len(payload) < SCATTER_BYTES else to_serialize(payload)    # small: in the message itself
+        reply = await client.rpc(address).actor_execute(function=method, actor=actor.key, args=[arg], kwargs={})
         if reply["status"] != "OK":
             raise reply["exception"]
         return reply["result"]
