@@ -58,12 +58,12 @@ class ChunkSearcher:
         Parameters
         ----------
         payload : bytes
-            The pickled tuple of :func:`search_chunk`'s arguments.
+            As for :meth:`search`: the chunk's arguments, one pickle.
 
         Returns
         -------
         bytes
-            The pickled list of per-cell results of :func:`search_chunk`.
+            As from :meth:`search`: the chunk's answer, one pickle.
         """
         return self.search(payload)
 
