@@ -392,11 +392,11 @@ def bench_parallel_search(quick=False):
     rows.append(_per_vertex(16 if quick else 64, rounds))
     (client, cluster), skipped = _local_dask()
     try:
-        rows += _backends(client, skipped, A, b, s, R, 32, rounds + 2)
+        rows += _backends(client, skipped, A, b, s, R, 32, 4 * rounds + 8)     # searches of ms: many short rounds
         if client is not None:
             rows.append(_cpu_per_search(client, A, b, s, R, 32, 1 if quick else 3))
         if compiled:
-            rows += _backends(client, skipped, A, b, s, R, 32, rounds + 2, kernel="numba")
+            rows += _backends(client, skipped, A, b, s, R, 32, 4 * rounds + 8, kernel="numba")
         rows += _backends(client, skipped, A, b, s, R, 128 if quick else 512, rounds, dask=False)  # where they pay
         rows += _backends(client, skipped, *random_max_min(11), 5.0, 128 if quick else 1024, 1, "random ndim 6",
                           max_iter=1000)
