@@ -8,8 +8,9 @@ not the search, and three things make that trip dear (``kdh-plan bench --case pa
   before: an actor call does not;
 - an actor call from a client that is not set ``direct_to_workers`` is relayed by the scheduler, which opens
   a new connection to the worker for every call: the search calls the actor's worker itself, on the
-  client's kept connections, where the worker is on this machine (a loopback or in-process address) or the
-  client is set ``direct_to_workers``; elsewhere the scheduler relays as before (it may be the only way in);
+  client's kept connections, where the client is set ``direct_to_workers=True`` or, not set, the worker is
+  on this machine (a loopback or in-process address); elsewhere, or set False, the scheduler relays as
+  before (it may be the only way in);
 - Dask serialises every argument on its own (each array of the chunk a frame of its own, each checked for
   compression, each of the answer's arrays again): the chunk and its answer travel as one pickle each,
   a small chunk's inside the call's message rather than as a frame of its own;
@@ -100,13 +101,14 @@ def goes_direct(client, address):
     Returns
     -------
     bool
-        True where the worker is on this machine or in this process, or the client is set
-        ``direct_to_workers``.
+        The client's ``direct_to_workers`` where it is set (True or False); not set, whether the worker is on
+        this machine or in this process.
 
-    >>> goes_direct(type("C", (), {"direct_to_workers": None})(), "tcp://127.0.0.1:40123")
-    True
+    >>> [goes_direct(type("C", (), {"direct_to_workers": d})(), "tcp://127.0.0.1:40123") for d in (None, False)]
+    [True, False]
     """
-    return bool(getattr(client, "direct_to_workers", False)) or address.startswith(LOCAL_SCHEMES)
+    direct = getattr(client, "direct_to_workers", None)
+    return address.startswith(LOCAL_SCHEMES) if direct is None else bool(direct)
 
 
 def _lost(actor):
