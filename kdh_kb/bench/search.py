@@ -249,7 +249,8 @@ def _process_cpu(pids):
 def _cpu_per_search(client, A, b, s, R, n, blocks, per_block=40):
     """The CPU time per search of this process and of the worker processes doing it, local Dask against the
     2-process pool on the same n starts: what each way of handing out the chunks costs, which the load of
-    the machine does not enter as it enters wall time (blocks of searches, for the 10 ms tick of the counts)."""
+    the machine enters less than it enters wall time, though it does enter: Dask's event loops do periodic
+    work for as long as a search lasts (blocks of searches, for the 10 ms tick of the counts)."""
     import os
 
     import psutil
