@@ -18,7 +18,7 @@ from kdh_kb.optimization.constraints import constraint_system, lambda_system, ma
 from kdh_kb.optimization.lexicographic import MarginSolver, stage_kkt_point
 from kdh_kb.optimization.optimize import BACKENDS, SOLVERS, checked_answer, optimize, register_solver
 from kdh_kb.optimization.result import LazyOptResult
-from kdh_kb.optimization.stream import MarginStream
+from kdh_kb.optimization.stream import MarginStream, force_wrench_rows
 
 TASK_FILES = sorted(p for p in TASKS.glob("*.yaml") if not p.name.startswith("sweep_"))
 
@@ -255,9 +255,9 @@ def test_the_stacked_check_passes_only_what_check_forces_passes():
         F = ref.F.copy()
         k = rng.integers(len(W))
         F[k] += size * np.abs(F[k]).max() * rng.standard_normal(g.m)
-        P = stream.stacked_product(g, F)
-        margin = float((P[:, 6:6 + len(s)].min(axis=0) - stream.g).__truediv__(s).min())
-        found = stacked_check(P, W, stream.g, s, margin, 1e-9 * abs(margin))
+        P = stream.stacked_product(g, force_wrench_rows(F, W))
+        margin = float((P[:, 6:6 + len(s)].min(axis=0) / s).min())
+        found = stacked_check(P, s, margin, 1e-9 * abs(margin))
         full = check_forces(g, W, F, stream.cs, H=stream.H)
         if found is not None:
             passed += 1
@@ -271,7 +271,8 @@ def test_the_stacked_check_passes_only_what_check_forces_passes():
     broken[5] += 100.0 * ref.value * g.N[:, 0]        # an internal force: still balanced, far out of the pyramids
     full = check_forces(g, W, broken, stream.cs, H=stream.H)
     assert not full.ok and "constraint(s) broken; the worst: vertex 5" in full.reason
-    assert stacked_check(stream.stacked_product(g, broken), W, stream.g, s, ref.value, 1e-9 * ref.value) is None
+    P = stream.stacked_product(g, force_wrench_rows(broken, W))
+    assert stacked_check(P, s, ref.value, 1e-9 * ref.value) is None
 
 
 def motion_grasps(task, steps):

@@ -162,23 +162,22 @@ def check_forces(grasp, W, F, cs, *, exact_cone=False, units=None, s=None, H=Non
     return out
 
 
-def stacked_check(P, W, g, s, value, value_tol):
+def stacked_check(P, s, value, value_tol):
     """The common case of :func:`check_forces` from one product of the forces with the stacked rows.
 
-    ``P = F [G; H; u; ...]^T`` holds ``G f_k``, ``H f_k`` and ``u . f_k`` of every vertex k (columns after
-    those are not read), with u any vector of ``|u|_1 <= 1`` (the stream takes the mean pushing direction,
-    ``-f_z`` averaged over the contacts), so that ``u . f_k <= max |f_k|`` (Hoelder).  The forces pass
-    when every row holds at its worst vertex (its distance ``(min_k H_j f_k - g_j) / s_j`` is at least 0),
-    the margin ``min_j`` of those distances is the solver's ``value`` to ``value_tol``, and every
-    equilibrium residual ``|G f_k + w_k|`` is within ``EQ_RTOL`` of ``min_k u . f_k``: a lower bound of
-    the per-vertex scale ``max |f_k|`` that ``check_forces`` tests against, so what passes here passes
-    there.  Anything else is for ``check_forces`` to decide and word.
+    ``P = [F, W, 1] [G I 0; H 0 -g; u 0 0; ...]^T`` holds ``G f_k + w_k``, ``H f_k - g`` and ``u . f_k``
+    of every vertex k (columns after those are not read), with u any vector of ``|u|_1 <= 1`` (the stream
+    takes the mean pushing direction, ``-f_z`` averaged over the contacts), so that
+    ``u . f_k <= max |f_k|`` (Hoelder).  The forces pass when every row holds at its worst vertex (its
+    distance ``(min_k H_j f_k - g_j) / s_j`` is at least 0), the margin ``min_j`` of those distances is the
+    solver's ``value`` to ``value_tol``, and every equilibrium residual ``|G f_k + w_k|`` is within
+    ``EQ_RTOL`` of ``min_k u . f_k``: a lower bound of the per-vertex scale ``max |f_k|`` that
+    ``check_forces`` tests against, so what passes here passes there.  Anything else is for
+    ``check_forces`` to decide and word.
 
     Parameters
     ----------
-    P : (K, 6 + r + 1 + n) array, the forces F (K, m) of the K vertices times the stacked rows
-    W : (K, 6) array, the external wrenches, one per vertex
-    g : (r,) array, the bounds of the constraint rows ``H f >= g``
+    P : (K, 6 + r + 1 + n) array, ``[f_k, w_k, 1]`` of the K vertices times the stacked rows
     s : (r,) array, the rows' scales (all positive: a row of scale 0 is for ``check_forces``)
     value : float, the solver's margin
     value_tol : float, how far the margin recomputed from the forces may be from ``value``
@@ -194,24 +193,26 @@ def stacked_check(P, W, g, s, value, value_tol):
     One contact force f = (0, 0, -2) (a push) against w = (0, 0, 2, 0, 0, 0), the row ``-f_z >= 1``:
 
     >>> G = np.vstack([np.eye(3), np.zeros((3, 3))])              # a point contact at the origin
-    >>> P = np.array([[0.0, 0.0, -2.0]]) @ np.vstack([G, [[0.0, 0.0, -1.0]], [[0.0, 0.0, -1.0]]]).T
-    >>> res, d = stacked_check(P, np.array([[0.0, 0, 2, 0, 0, 0]]), np.array([1.0]), np.array([1.0]), 1.0, 1e-9)
+    >>> S = np.zeros((8, 10))
+    >>> S[:6, :3], S[:6, 3:9], S[6:8, 2], S[6, 9] = G, np.eye(6), -1.0, -1.0
+    >>> X = np.array([[0.0, 0, -2, 0, 0, 2, 0, 0, 0, 1]])        # [f, w, 1]
+    >>> res, d = stacked_check(X @ S.T, np.array([1.0]), 1.0, 1e-9)
     >>> d
     array([1.])
-    >>> stacked_check(P, np.array([[0.0, 0, 1, 0, 0, 0]]), np.array([1.0]), np.array([1.0]), 1.0, 1e-9) is None
+    >>> X[0, 5] = 1.0                                             # w = (0, 0, 1, 0, 0, 0): unbalanced
+    >>> stacked_check(X @ S.T, np.array([1.0]), 1.0, 1e-9) is None
     True
     """
-    r = len(g)
+    r = len(s)
     if not np.minimum.reduce(s, initial=1.0) > 0.0:
         return None
-    worst = np.minimum.reduce(P[:, 6:7 + r], axis=0, initial=np.inf)   # each row and u at its worst vertex
+    worst = np.minimum.reduce(P[:, 6:7 + r], 0, initial=np.inf)    # each row and u at its worst vertex
     res = worst[:r]
-    res -= g
     d = res / s
     margin = np.minimum.reduce(d, initial=np.inf)
     if not (margin >= 0.0 and abs(margin - value) <= value_tol):
         return None
-    if not np.maximum.reduce(np.abs(P[:, :6] + W), None, initial=0.0) <= EQ_RTOL * worst[r]:
+    if not np.maximum.reduce(np.abs(P[:, :6]), None) <= EQ_RTOL * worst[r]:          # K >= 1
         return None
     return res, d
 

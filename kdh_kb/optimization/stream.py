@@ -9,11 +9,20 @@ stage, so a step whose stages keep their active sets is solved without HiGHS, ex
 conditions are checked); the answer is the lexicographic max-min point either way, the same lambda
 ``optimize()`` gives for that grasp.
 
-The forces of every vertex are then checked outside the solver from one product with the stacked rows
-``[G; H; u; D]`` (:func:`~kdh_kb.optimization.check.stacked_check`: every row at its worst vertex, the
-margin recomputed, every vertex balanced; the torques are the product's last columns).  A passing answer
-is a :class:`~kdh_kb.optimization.result.LazyOptResult` whose binding rows and message are made when first
-read; anything else goes through ``checked_answer``, as in ``optimize()``, for its words.
+A force area's vertices often repeat a wrench (the peg's 64 vertices hold 8 distinct ones): the stream
+works on the bitwise-distinct wrenches (:class:`DistinctRows`: W's bytes are compared with the last W's
+at every step; only the rows after the first that changed are placed anew).  Every vertex's wrench is
+bit for bit its distinct row's, so its right-hand sides, forces and residuals are those of its distinct
+row: a check of the distinct rows is a check of every vertex, and the forces F (K, m) of all vertices
+are one index from the distinct ones.
+
+The forces are checked outside the solver from one product of ``[f_k, w_k, 1]`` with the stacked rows
+``[G I 0; H 0 -g; u 0 0; D 0 0; I 0 0]`` (:func:`~kdh_kb.optimization.check.stacked_check`: every row at
+its worst vertex, the margin recomputed, every vertex balanced); the product's last columns are the
+torques and the forces themselves (times 1 plus zeros: the same bits), so one index of its rows gives
+every vertex's forces and torques.
+A passing answer is a :class:`~kdh_kb.optimization.result.LazyOptResult` whose binding rows and message
+are made when first read; anything else goes through ``checked_answer``, as in ``optimize()``, for its words.
 
 Use it for the motion simulator::
 
@@ -47,6 +56,137 @@ from kdh_kb.optimization.result import (
 )
 
 
+def common_rows(a, b, row_bytes):
+    """How many leading rows of ``row_bytes`` bytes each two byte strings have in common.
+
+    Parameters
+    ----------
+    a, b : bytes, the data of two matrices of the same row length, row after row
+    row_bytes : int, the bytes of one row (> 0)
+
+    Returns
+    -------
+    int
+
+    Examples
+    --------
+    >>> common_rows(b"aabbcc", b"aabbxc", 2), common_rows(b"aabb", b"aabb", 2), common_rows(b"ab", b"", 2)
+    (2, 2, 0)
+    """
+    lo, hi = 0, min(len(a), len(b)) // row_bytes
+    if a[:hi * row_bytes] == b[:hi * row_bytes]:
+        return hi
+    while hi - lo > 1:                   # the first lo rows agree, the first hi do not
+        mid = (lo + hi) // 2
+        if a[:mid * row_bytes] == b[:mid * row_bytes]:
+            lo = mid
+        else:
+            hi = mid
+    return lo
+
+
+class DistinctRows:
+    """The bitwise-distinct rows of the last array seen, in the order of their first occurrence.
+
+    Two rows are one only when their bytes are the same (0.0 and -0.0, or two values one ulp apart, make
+    two rows), so every row of W is bit for bit its distinct row, and whatever is computed from the
+    distinct row is what the same computation gives for the row itself.  :meth:`update` compares a new W
+    with the last by its bytes: the same bytes keep everything; otherwise the distinct rows first met in
+    the rows the two have in common are kept (their order and rows are the same) and the rows after are
+    placed anew, so a motion that changes only W's last row places one row a step.
+
+    Attributes
+    ----------
+    W_d : (k, n) float array, the distinct rows (``W_d = W[first]``)
+    first : (k,) int array, the first row of W equal to each distinct row (increasing)
+    inv : (K,) int array, the distinct row of each row of W (``W_d[inv]`` is W bit for bit)
+    """
+
+    def __init__(self):
+        self.key, self.data, self.keys = None, b"", []
+        self.W_d, self.first, self.inv = np.zeros((0, 0)), np.zeros(0, int), np.zeros(0, int)
+
+    def update(self, W):
+        """Make the distinct rows those of W.
+
+        Parameters
+        ----------
+        W : (K, n) array
+
+        Returns
+        -------
+        int
+            how many of the distinct rows (the first ones) are those of the last W (k: none changed)
+        """
+        data, key = W.tobytes(), (W.shape, W.dtype.str)
+        if key == self.key and data == self.data:
+            return len(self.keys)
+        K, n = W.shape
+        row_bytes = W.dtype.itemsize * n
+        i0 = common_rows(data, self.data, row_bytes) if key == self.key and row_bytes else 0
+        n0 = int(np.searchsorted(self.first, i0))         # the distinct rows first met before row i0
+        keys, first = self.keys[:n0], self.first[:n0].tolist()
+        index = dict(zip(keys, range(n0)))
+        tail = []
+        for j in range(i0, K):
+            row = data[j * row_bytes:(j + 1) * row_bytes]
+            i = index.get(row)
+            if i is None:
+                i = index[row] = len(keys)
+                keys.append(row)
+                first.append(j)
+            tail.append(i)
+        inv = np.empty(K, int)
+        inv[:i0], inv[i0:] = self.inv[:i0], tail
+        self.key, self.data, self.keys, self.inv = key, data, keys, inv
+        self.first = np.array(first, int)
+        self.W_d = np.asarray(W, dtype=float)[self.first]
+        return n0
+
+
+def distinct_rows(W):
+    """The bitwise-distinct rows of W in the order of their first occurrence, and the distinct row of each.
+
+    A fresh :class:`DistinctRows` made for W alone (a stream keeps one and updates it step by step).
+
+    Parameters
+    ----------
+    W : (K, n) array
+
+    Returns
+    -------
+    W_d : (k, n) float array, the distinct rows (:class:`DistinctRows`: bit for bit, ``W_d = W[first]``)
+    first : (k,) int array, the first row of W equal to each distinct row
+    inv : (K,) int array, the distinct row of each row of W (``W_d[inv]`` is W bit for bit)
+
+    Examples
+    --------
+    >>> W_d, first, inv = distinct_rows(np.array([[1.0, 2.0], [0.0, 1.0], [1.0, 2.0], [-0.0, 1.0]]))
+    >>> first.tolist(), inv.tolist()
+    ([0, 1, 3], [0, 1, 0, 2])
+    """
+    rows = DistinctRows()
+    rows.update(W)
+    return rows.W_d, rows.first, rows.inv
+
+
+def force_wrench_rows(F, W):
+    """``X = [F, W, 1]``: each vertex's forces, its wrench and a one, the left factor of the stacked product.
+
+    Parameters
+    ----------
+    F : (K, m) array, the contact forces of the K vertices
+    W : (K, 6) array, their external wrenches
+
+    Returns
+    -------
+    (K, m + 7) array
+    """
+    X = np.empty((len(F), F.shape[1] + 7))
+    X[:, :-7], X[:, -7:-1], X[:, -1] = F, W, 1.0
+    return X
+
+
 class MarginStream:
     """The robust margin LP built once for a grasp's structure, re-solved fast for changing grasps.
 
@@ -68,26 +208,59 @@ class MarginStream:
         check_choice("distance", distance, DISTANCES)
         self.distance, self.pyramid, self.torque_limits = distance, pyramid, torque_limits
         self.cs = constraint_system(grasp, pyramid, torque_limits)
-        nf = len(self.cs.friction_rows)
+        nf, r, m = len(self.cs.friction_rows), self.cs.rows, grasp.m
         self.t_joint, self.t_sign = self.cs.torque_joint[nf:], self.cs.torque_sign[nf:, None]
         self.signature = (grasp.m, grasp.ndim, grasp.D.shape)
         self.problem = {"cs": self.cs, "objective": "margin", "units": message_units({"units": units}),
                         "pyramid": pyramid, "torque_limits": torque_limits, "opts": {},
                         "distance": "force" if grasp.ndim == 0 and distance == "geometric" else distance}
-        r = self.cs.rows
-        # [G; H; u; D], the rows of the check and of the torques, for one product with the forces
-        self.stacked = np.zeros((7 + r + grasp.D.shape[0], grasp.m))
-        self.stacked[6:6 + r] = self.cs.H
+        # S = [G I 0; H 0 -g; u 0 0; D 0 0; I 0 0]: times [f_k, w_k, 1] it gives G f_k + w_k, H f_k - g,
+        # u . f_k, D f_k and f_k itself (each f_k times 1 plus zeros: bit for bit)
+        nD = grasp.D.shape[0]
+        S = self.stacked = np.zeros((7 + r + nD + m, m + 7))
+        S[:6, m:m + 6] = np.eye(6)
+        S[6:6 + r, :m], S[6:6 + r, -1] = self.cs.H, -self.cs.g
         z = normal_columns(grasp.contacts, grasp.slices)
-        self.stacked[6 + r, z] = -1.0 / len(z)            # u: the mean push -f_z (|u|_1 = 1), a scale of |f_k|
-        self.H = self.stacked[6:6 + r]                     # a view: the LP's rows and the check's are one array
-        self.H_torque = self.H[nf:]                        # a view: the torque rows, rewritten every step
-        self.tau_columns = slice(7 + r, None)              # the columns D f_k of the product with the forces
+        S[6 + r, z] = -1.0 / len(z)                    # u: the mean push -f_z (|u|_1 = 1), a scale of |f_k|
+        S[7 + r + nD:, :m] = np.eye(m)
+        self.H = S[6:6 + r, :m]                        # a view: the LP's rows and the check's are one array
+        self.H_torque = self.H[nf:]                    # a view: the torque rows, rewritten every step
+        self.G_block, self.D_block = S[:6, :m], S[7 + r:7 + r + nD, :m]
+        self.tau_columns = slice(7 + r, 7 + r + nD)    # the columns D f_k of the product ...
+        self.F_columns = slice(7 + r + nD, None)       # ... and f_k
+        self.row_index = np.arange(r)
         self.reason = CHECKED.format(cone=f"{pyramid} pyramid")
-        self.g, self.labels = self.cs.g, self.cs.labels
+        self.g, self.labels, self.m = self.cs.g, self.cs.labels, m
         self.solver = MarginSolver(lexicographic=lexicographic, warm=warm and not fresh)
         self.fresh = fresh
         self.solves = self.warm_hits = 0
+        self.wrenches = DistinctRows()
+        self.X = np.zeros((0, m + 7))                  # [f_k, w_k, 1] of the distinct wrenches (distinct())
+        self.F_d = self.X[:, :m]
+
+    def distinct(self, W):
+        """The distinct wrenches of W (:class:`DistinctRows`, kept from the last W), and ``X = [f_k, w_k, 1]``.
+
+        ``self.X`` (k, m + 7) holds the k distinct wrenches and a one after m columns for their forces
+        (``self.F_d``, a view of them, written at every step).
+
+        Parameters
+        ----------
+        W : (K, 6) array, the external wrenches
+
+        Returns
+        -------
+        DistinctRows
+        """
+        wrenches = self.wrenches
+        kept = wrenches.update(W)
+        k = len(wrenches.first)
+        if self.X.shape[0] != k:
+            self.X = force_wrench_rows(np.zeros((k, self.m)), wrenches.W_d)
+            self.F_d = self.X[:, :self.m]
+        elif kept < k:
+            self.X[kept:, self.m:self.m + 6] = wrenches.W_d[kept:]
+        return wrenches
 
     def rows(self, grasp, W):
         """The problem of one step: the LP's rows for the grasp and the wrenches.
@@ -99,24 +272,25 @@ class MarginStream:
 
         Returns
         -------
-        (problem dict (with ``A`` (r, ndim), ``H`` (r, m), ``F_p`` (K, m) the manipulation forces),
-        b (r,) array, s (r,) array the row scales, the vertex of each row (r,) int array)
+        (problem dict (with ``A`` (r, ndim), ``H`` (r, m), ``G_pinv_W`` (k, m) ``G* w`` of the k distinct
+        wrenches), b (r,) array, s (r,) array the row scales, the vertex of each row (r,) int array: the
+        first vertex whose wrench gives the row its right-hand side)
         """
         if (grasp.m, grasp.ndim, grasp.D.shape) != self.signature:
             raise GraspError("MarginStream: the grasp's structure changed (contacts, models, ndim or joints); "
                              "build a new stream")
+        wrenches = self.distinct(W)
         H = self.H
         if len(self.t_joint):
             np.multiply(self.t_sign, grasp.D[self.t_joint], out=self.H_torque)
         A = H @ grasp.N
-        F_p = W @ grasp.G_pinv.T                           # G* w_k of every vertex (= -f_p(w_k)), ...
-        B = F_p @ H.T                                      # ... so B = g + H G* w_k = g - H f_p(w_k)
+        GW = wrenches.W_d @ grasp.G_pinv.T                 # G* w_k of every distinct wrench (= -f_p(w_k)), ...
+        B = GW @ H.T                                       # ... so B = g + H G* w_k = g - H f_p(w_k)
         B += self.cs.g
-        F_p *= -1.0                                        # f_p(w_k)
-        which = B.argmax(axis=0)
-        b = B.max(axis=0)
-        problem = dict(self.problem, grasp=grasp, W=W, A=A, H=H, F_p=F_p)
-        return problem, b, row_scales(A, b, problem["distance"], H), which
+        which = B.argmax(axis=0)                           # the first distinct wrench: the first vertex
+        b = B[which, self.row_index]
+        problem = dict(self.problem, grasp=grasp, W=W, A=A, H=H, G_pinv_W=GW)
+        return problem, b, row_scales(A, b, problem["distance"], H), wrenches.first[which]
 
     def solve(self, grasp, W):
         """Re-solve for a grasp of the same structure.
@@ -141,16 +315,17 @@ class MarginStream:
         warm = ans.warm_stages == len(ans.levels)
         self.solves += 1
         self.warm_hits += warm
-        F = problem.pop("F_p")                         # f_p(w_k) of this step, made by rows(): now the forces
-        F += lam @ grasp.N.T
-        P = self.stacked_product(grasp, F)
+        np.subtract(grasp.N @ lam, problem.pop("G_pinv_W"), self.F_d)         # f_k = N lambda - G* w_k
+        P = self.stacked_product(grasp, self.X)
+        P_K = P.take(self.wrenches.inv, axis=0)        # every vertex's row: its distinct wrench's
+        F, tau = P_K[:, self.F_columns], P_K[:, self.tau_columns]
         details = {"warm": warm, "levels": ans.levels}
         if grasp.rank == 6:
-            words = stacked_check(P, W, self.g, s, value, VALUE_RTOL * max([abs(value), *map(abs, lam.tolist())]))
+            words = stacked_check(P, s, value, VALUE_RTOL * max([abs(value), *map(abs, lam.tolist())]))
             if words is not None:                      # passed: the binding rows and words wait to be read
                 return LazyOptResult((self.labels, which, *words), {
                     "success": True, "status": status, "reason": self.reason, "lam": lam, "value": value, "F": F,
-                    "tau": P[:, self.tau_columns], "iterations": ans.iterations, "time": time.perf_counter() - t0,
+                    "tau": tau, "iterations": ans.iterations, "time": time.perf_counter() - t0,
                     "solver": "lp", "objective": "margin", "distance": self.distance, "pyramid": self.pyramid,
                     "mode": "robust", "details": details})
         r = checked_answer(problem, problem["A"], b, s, which, lam, value, ans.iterations, {}, ans.y, status=status)
@@ -158,23 +333,23 @@ class MarginStream:
         if why:
             r.update(success=False, status="infeasible", message=why, reason=why)
         return OptResult(success=r["success"], status=r["status"], message=r["message"], reason=r["reason"],
-                         lam=lam, value=value, F=F, tau=P[:, self.tau_columns], binding=r["binding"],
+                         lam=lam, value=value, F=F, tau=tau, binding=r["binding"],
                          iterations=ans.iterations, time=time.perf_counter() - t0, solver="lp", objective="margin",
                          distance=self.distance, pyramid=self.pyramid, mode="robust", details=details)
 
-    def stacked_product(self, grasp, F):
-        """``F [G; H; u; D]^T`` for the step's grasp: equilibrium, constraint rows, force scale and torques.
+    def stacked_product(self, grasp, X):
+        """``X S^T`` with ``S = [G I 0; H 0 -g; u 0 0; D 0 0; I 0 0]`` for the step's grasp.
 
         Parameters
         ----------
         grasp : models.grasp.Grasp of the step (its H rows are already in place: :meth:`rows`)
-        F : (K, m) array, the contact forces of the K vertices
+        X : (k, m + 7) array, ``[f_k, w_k, 1]`` of k vertices (:func:`force_wrench_rows`)
 
         Returns
         -------
-        (K, 6 + r + 1 + n_joints) array
+        (k, 7 + r + n_joints + m) array
+            per vertex: ``G f_k + w_k``, ``H f_k - g``, ``u . f_k``, ``D f_k`` and ``f_k``
         """
-        stacked = self.stacked
-        stacked[:6] = grasp.G
-        stacked[self.tau_columns] = grasp.D
-        return F @ stacked.T
+        self.G_block[...] = grasp.G
+        self.D_block[...] = grasp.D
+        return X @ self.stacked.T
