@@ -322,3 +322,28 @@ def test_a_simulated_motion_with_lexicographic_false_keeps_optimize_s_vertex(mon
     monkeypatch.undo()
     for grasp, W, lam in seen[::10]:
         assert np.array_equal(lam, optimize(grasp, W, lexicographic=False).lam)
+
+
+def test_the_scales_are_said_positive_only_when_every_one_is():
+    """signed_row_scales' flag: True for the peg's rows and for the literal distance; False with a zero row of A
+    (its scale is 0 or 1 by its right-hand side) and with a NaN row; the scales are row_scales' own.  Without the
+    flag the stacked check tests the scales itself: a scale of 0 sends the answer to check_forces."""
+    from kdh_kb.optimization.constraints import signed_row_scales
+
+    g, W, ref = peg_answer()
+    A, b, s = rows_of(g, W)
+    for distance in ("geometric", "literal"):
+        scales, positive = signed_row_scales(A, b, distance)
+        assert positive and scales.min() > 0 and np.array_equal(scales, row_scales(A, b, distance))
+    for bad in (0.0, np.nan):
+        A_bad = A.copy()
+        A_bad[3] = bad
+        scales, positive = signed_row_scales(A_bad, b)
+        assert not positive and np.array_equal(scales, row_scales(A_bad, b), equal_nan=True)
+    stream = MarginStream(g)
+    problem, b, s, _ = stream.rows(g, W)
+    assert problem["s_positive"]
+    P = stream.stacked_product(g, force_wrench_rows(ref.F, W))
+    assert stacked_check(P, s, ref.value, 1e-9 * ref.value, True) is not None
+    s[3] = 0.0
+    assert stacked_check(P, s, ref.value, 1e-9 * ref.value) is None

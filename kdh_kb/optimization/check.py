@@ -162,7 +162,7 @@ def check_forces(grasp, W, F, cs, *, exact_cone=False, units=None, s=None, H=Non
     return out
 
 
-def stacked_check(P, s, value, value_tol):
+def stacked_check(P, s, value, value_tol, s_positive=False):
     """The common case of :func:`check_forces` from one product of the forces with the stacked rows.
 
     ``P = [F, W, 1] [G I 0; H 0 -g; u 0 0; ...]^T`` holds ``G f_k + w_k``, ``H f_k - g`` and ``u . f_k``
@@ -181,6 +181,7 @@ def stacked_check(P, s, value, value_tol):
     s : (r,) array, the rows' scales (all positive: a row of scale 0 is for ``check_forces``)
     value : float, the solver's margin
     value_tol : float, how far the margin recomputed from the forces may be from ``value``
+    s_positive : bool, every ``s_j > 0`` is known (``constraints.signed_row_scales``' own test): not tested again
 
     Returns
     -------
@@ -204,7 +205,7 @@ def stacked_check(P, s, value, value_tol):
     True
     """
     r = len(s)
-    if not np.minimum.reduce(s, initial=1.0) > 0.0:
+    if not (s_positive or np.minimum.reduce(s, initial=1.0) > 0.0):
         return None
     worst = np.minimum.reduce(P[:, 6:7 + r], 0, initial=np.inf)    # each row and u at its worst vertex
     res = worst[:r]

@@ -236,18 +236,42 @@ def row_scales(A, b, distance="geometric", H=None):
     ValueError
         ``distance`` is not one of ``DISTANCES``.
     """
+    return signed_row_scales(A, b, distance, H)[0]
+
+
+def signed_row_scales(A, b, distance="geometric", H=None):
+    """:func:`row_scales` and whether every scale is known positive (no zero row, no NaN), from its own test.
+
+    Parameters
+    ----------
+    A : (r, ndim) array, ``H N``
+    b : (r,) array, the right-hand sides of ``A lambda >= b``
+    distance : str, "geometric", "literal" or "force"
+    H : (r, m) array or None, the rows in force space; required for "force"
+
+    Returns
+    -------
+    (s (r,) array, positive: bool)
+        ``positive`` is True only when every ``s_j > 0`` (the common case: no row is zero); False does not
+        say that some scale is not positive
+
+    Raises
+    ------
+    ValueError
+        ``distance`` is not one of ``DISTANCES``.
+    """
     if distance not in DISTANCES:
         raise ValueError(f"distance must be one of {DISTANCES}, got {distance!r}")
     if distance == "literal":
-        return np.ones(len(b))
+        return np.ones(len(b)), True
     X = A if distance == "geometric" else H
     norms = np.sqrt(np.einsum("ij,ij->i", X, X))
     if norms.min(initial=1.0) > ZERO_ROW_RTOL * norms.max(initial=1.0):
-        return norms                                    # no zero row: the common case
+        return norms, True                              # no zero row: the common case
     # a row with A_j = 0 has no lambda-space distance (geometric: dropped when it holds); its force-space
     # distance (-b_j / ||H_j||) is fixed and counts like any other (ndim = 0: every row is such a row)
     zero = norms <= ZERO_ROW_RTOL * max(norms.max(initial=0.0), 1.0)
-    return np.where(zero, np.where(b > 0, 1.0, 0.0), norms)
+    return np.where(zero, np.where(b > 0, 1.0, 0.0), norms), False
 
 
 def margins(A, b, s, lam):

@@ -42,7 +42,7 @@ import numpy as np
 from kdh_kb.errors import GraspError
 from kdh_kb.models.contact import normal_columns
 from kdh_kb.optimization.check import stacked_check
-from kdh_kb.optimization.constraints import DISTANCES, constraint_system, row_scales, unbalanced_wrenches
+from kdh_kb.optimization.constraints import DISTANCES, constraint_system, signed_row_scales, unbalanced_wrenches
 from kdh_kb.optimization.lexicographic import MarginSolver
 from kdh_kb.optimization.margin_answer import solved_margin
 from kdh_kb.optimization.result import (
@@ -273,8 +273,9 @@ class MarginStream:
         Returns
         -------
         (problem dict (with ``A`` (r, ndim), ``H`` (r, m), ``G_pinv_W`` (k, m) ``G* w`` of the k distinct
-        wrenches), b (r,) array, s (r,) array the row scales, the vertex of each row (r,) int array: the
-        first vertex whose wrench gives the row its right-hand side)
+        wrenches, ``s_positive``: the scales' own test found every one positive), b (r,) array, s (r,)
+        array the row scales, the vertex of each row (r,) int array: the first vertex whose wrench gives the
+        row its right-hand side)
         """
         if (grasp.m, grasp.ndim, grasp.D.shape) != self.signature:
             raise GraspError("MarginStream: the grasp's structure changed (contacts, models, ndim or joints); "
@@ -289,8 +290,9 @@ class MarginStream:
         B += self.cs.g
         which = B.argmax(axis=0)                           # the first distinct wrench: the first vertex
         b = B[which, self.row_index]
-        problem = dict(self.problem, grasp=grasp, W=W, A=A, H=H, G_pinv_W=GW)
-        return problem, b, row_scales(A, b, problem["distance"], H), wrenches.first[which]
+        s, positive = signed_row_scales(A, b, self.problem["distance"], H)
+        problem = dict(self.problem, grasp=grasp, W=W, A=A, H=H, G_pinv_W=GW, s_positive=positive)
+        return problem, b, s, wrenches.first[which]
 
     def solve(self, grasp, W):
         """Re-solve for a grasp of the same structure.
@@ -321,7 +323,8 @@ class MarginStream:
         F, tau = P_K[:, self.F_columns], P_K[:, self.tau_columns]
         details = {"warm": warm, "levels": ans.levels}
         if grasp.rank == 6:
-            words = stacked_check(P, s, value, VALUE_RTOL * max([abs(value), *map(abs, lam.tolist())]))
+            words = stacked_check(P, s, value, VALUE_RTOL * max([abs(value), *map(abs, lam.tolist())]),
+                                  problem["s_positive"])
             if words is not None:                      # passed: the binding rows and words wait to be read
                 return LazyOptResult((self.labels, which, *words), {
                     "success": True, "status": status, "reason": self.reason, "lam": lam, "value": value, "F": F,
