@@ -317,7 +317,7 @@ class MarginStream:
         warm = ans.warm_stages == len(ans.levels)
         self.solves += 1
         self.warm_hits += warm
-        np.subtract(grasp.N @ lam, problem.pop("G_pinv_W"), self.F_d)         # f_k = N lambda - G* w_k
+        np.subtract(np.dot(grasp.N, lam), problem.pop("G_pinv_W"), self.F_d)  # f_k = N lambda - G* w_k
         P = self.stacked_product(grasp, self.X)
         P_K = P.take(self.wrenches.inv, axis=0)        # every vertex's row: its distinct wrench's
         F, tau = P_K[:, self.F_columns], P_K[:, self.tau_columns]
