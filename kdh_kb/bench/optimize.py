@@ -5,7 +5,8 @@ changing grasps (the peg moved through its tolerance box: new G, G*, N, D every 
 
 - ``MarginStream.solve``: everything included (A = H N, b, scales, the lexicographic stages from the last
   active sets, the forces, the check outside the solver, binding rows, words, the result);
-- the bare active-set solve of the same changed LP: A, b, s built from the grasp and the stages solved
+- the bare active-set solve of the same changed LP: A, b, s built from the grasp (by the stream's own
+  ``rows``, so on the same bitwise-distinct wrenches: the peg's 64 vertices hold 8) and the stages solved
   from the same active sets, nothing else (no forces, no check, no words): the stream's bookkeeping is
   the difference;
 - a real warm re-solve of the changed LP by HiGHS: the same rows, every stage re-solved by the dual
@@ -228,6 +229,9 @@ def bench_optimize(quick=False):
     rows = stream_rows(t)
     rows += [
         {"what": "steps of the stream solved without HiGHS (certified warm active sets)", "value": hits, "unit": "%"},
+        {"what": f"bitwise-distinct wrenches among the {K} vertices (the stream's rows, forces and check work on "
+                 f"these; every vertex's forces are its distinct wrench's)", "value": len(stream.wrenches.first),
+         "unit": "rows"},
         {"what": "MarginStream.solve (vs plain linprog on the same LP; target >= 10x)", "value": t["lex stream"] * 1e6,
          "unit": "us", "baseline": t_plain * 1e6, "baseline_what": "scipy linprog, same 36-row LP",
          "ratio": t_plain / t["lex stream"]},
