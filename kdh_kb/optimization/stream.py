@@ -36,6 +36,7 @@ HiGHS.  Only the margin objective with the LP.
 from __future__ import annotations
 
 import time
+from bisect import bisect_left
 
 import numpy as np
 
@@ -76,6 +77,8 @@ def common_rows(a, b, row_bytes):
     lo, hi = 0, min(len(a), len(b)) // row_bytes
     if a[:hi * row_bytes] == b[:hi * row_bytes]:
         return hi
+    if hi > 1 and a[:(hi - 1) * row_bytes] == b[:(hi - 1) * row_bytes]:
+        return hi - 1                    # the last row alone differs (a motion's own wrench): no search
     while hi - lo > 1:                   # the first lo rows agree, the first hi do not
         mid = (lo + hi) // 2
         if a[:mid * row_bytes] == b[:mid * row_bytes]:
@@ -103,7 +106,8 @@ class DistinctRows:
     """
 
     def __init__(self):
-        self.key, self.data, self.keys = None, b"", []
+        self.key, self.data = None, b""
+        self.keys, self.first_rows, self.index = [], [], {}      # each distinct row's bytes, first row; bytes -> row
         self.W_d, self.first, self.inv = np.zeros((0, 0)), np.zeros(0, int), np.zeros(0, int)
 
     def update(self, W):
@@ -119,14 +123,19 @@ class DistinctRows:
             how many of the distinct rows (the first ones) are those of the last W (k: none changed)
         """
         data, key = W.tobytes(), (W.shape, W.dtype.str)
-        if key == self.key and data == self.data:
-            return len(self.keys)
         K, n = W.shape
         row_bytes = W.dtype.itemsize * n
-        i0 = common_rows(data, self.data, row_bytes) if key == self.key and row_bytes else 0
-        n0 = int(np.searchsorted(self.first, i0))         # the distinct rows first met before row i0
-        keys, first = self.keys[:n0], self.first[:n0].tolist()
-        index = dict(zip(keys, range(n0)))
+        if key == self.key:
+            if data == self.data:
+                return len(self.keys)
+            i0 = common_rows(data, self.data, row_bytes) if row_bytes else 0
+        else:
+            i0, self.inv = 0, np.empty(K, int)
+        n0 = bisect_left(self.first_rows, i0)             # the distinct rows first met before row i0 stay
+        keys, first_rows, index = self.keys, self.first_rows, self.index
+        for gone in keys[n0:]:
+            del index[gone]
+        del keys[n0:], first_rows[n0:]
         tail = []
         for j in range(i0, K):
             row = data[j * row_bytes:(j + 1) * row_bytes]
@@ -134,13 +143,12 @@ class DistinctRows:
             if i is None:
                 i = index[row] = len(keys)
                 keys.append(row)
-                first.append(j)
+                first_rows.append(j)
             tail.append(i)
-        inv = np.empty(K, int)
-        inv[:i0], inv[i0:] = self.inv[:i0], tail
-        self.key, self.data, self.keys, self.inv = key, data, keys, inv
-        self.first = np.array(first, int)
-        self.W_d = np.asarray(W, dtype=float)[self.first]
+        self.inv[i0:] = tail
+        self.key, self.data = key, data
+        self.first = np.array(first_rows, int)
+        self.W_d = np.frombuffer(b"".join(keys), W.dtype).reshape(len(keys), n).astype(float, copy=False)
         return n0
 
 
