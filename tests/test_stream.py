@@ -18,7 +18,7 @@ from kdh_kb.optimization.constraints import constraint_system, lambda_system, ma
 from kdh_kb.optimization.lexicographic import MarginSolver, stage_kkt_point
 from kdh_kb.optimization.optimize import BACKENDS, SOLVERS, checked_answer, optimize, register_solver
 from kdh_kb.optimization.result import LazyOptResult
-from kdh_kb.optimization.stream import MarginStream
+from kdh_kb.optimization.stream import MarginStream, force_wrench_rows
 
 TASK_FILES = sorted(p for p in TASKS.glob("*.yaml") if not p.name.startswith("sweep_"))
 
@@ -255,9 +255,9 @@ def test_the_stacked_check_passes_only_what_check_forces_passes():
         F = ref.F.copy()
         k = rng.integers(len(W))
         F[k] += size * np.abs(F[k]).max() * rng.standard_normal(g.m)
-        P = stream.stacked_product(g, F)
-        margin = float((P[:, 6:6 + len(s)].min(axis=0) - stream.g).__truediv__(s).min())
-        found = stacked_check(P, W, stream.g, s, margin, 1e-9 * abs(margin))
+        P = stream.stacked_product(g, force_wrench_rows(F, W))
+        margin = float((P[:, 6:6 + len(s)].min(axis=0) / s).min())
+        found = stacked_check(P, s, margin, 1e-9 * abs(margin))
         full = check_forces(g, W, F, stream.cs, H=stream.H)
         if found is not None:
             passed += 1
@@ -271,7 +271,8 @@ def test_the_stacked_check_passes_only_what_check_forces_passes():
     broken[5] += 100.0 * ref.value * g.N[:, 0]        # an internal force: still balanced, far out of the pyramids
     full = check_forces(g, W, broken, stream.cs, H=stream.H)
     assert not full.ok and "constraint(s) broken; the worst: vertex 5" in full.reason
-    assert stacked_check(stream.stacked_product(g, broken), W, stream.g, s, ref.value, 1e-9 * ref.value) is None
+    P = stream.stacked_product(g, force_wrench_rows(broken, W))
+    assert stacked_check(P, s, ref.value, 1e-9 * ref.value) is None
 
 
 def motion_grasps(task, steps):
@@ -321,3 +322,28 @@ def test_a_simulated_motion_with_lexicographic_false_keeps_optimize_s_vertex(mon
     monkeypatch.undo()
     for grasp, W, lam in seen[::10]:
         assert np.array_equal(lam, optimize(grasp, W, lexicographic=False).lam)
+
+
+def test_the_scales_are_said_positive_only_when_every_one_is():
+    """signed_row_scales' flag: True for the peg's rows and for the literal distance; False with a zero row of A
+    (its scale is 0 or 1 by its right-hand side) and with a NaN row; the scales are row_scales' own.  Without the
+    flag the stacked check tests the scales itself: a scale of 0 sends the answer to check_forces."""
+    from kdh_kb.optimization.constraints import signed_row_scales
+
+    g, W, ref = peg_answer()
+    A, b, s = rows_of(g, W)
+    for distance in ("geometric", "literal"):
+        scales, positive = signed_row_scales(A, b, distance)
+        assert positive and scales.min() > 0 and np.array_equal(scales, row_scales(A, b, distance))
+    for bad in (0.0, np.nan):
+        A_bad = A.copy()
+        A_bad[3] = bad
+        scales, positive = signed_row_scales(A_bad, b)
+        assert not positive and np.array_equal(scales, row_scales(A_bad, b), equal_nan=True)
+    stream = MarginStream(g)
+    problem, b, s, _ = stream.rows(g, W)
+    assert problem["s_positive"]
+    P = stream.stacked_product(g, force_wrench_rows(ref.F, W))
+    assert stacked_check(P, s, ref.value, 1e-9 * ref.value, True) is not None
+    s[3] = 0.0
+    assert stacked_check(P, s, ref.value, 1e-9 * ref.value) is None
