@@ -25,13 +25,31 @@ CASES = [("peg_in_hole", 41), ("peg_mixed_contacts", 12), ("four_finger_box", 8)
 
 @pytest.mark.parametrize("name,grid", CASES)
 def test_nested_intervals_give_the_grid_candidates(name, grid):
+    """With an LP at every inner level (tail 0) and with the default tail left to the grid."""
     g = load_task(TASKS / f"{name}.yaml").grasp
     L_grid, info_grid = applicable_grasp_forces(g, grid, 10**7, "grid")
+    L_lp, info_lp = applicable_grasp_forces(g, grid, 10**7, "nested", tail=0)
     L_nested, info_nested = applicable_grasp_forces(g, grid, 10**7, "nested")
     assert len(L_grid) > 0
-    assert np.array_equal(L_grid, L_nested)
-    if g.ndim > 3:      # and it examined fewer outer points than the grid's grid^(ndim-1)
-        assert info_nested["outer"] < info_grid["outer"] == grid ** (g.ndim - 1)
+    assert np.array_equal(L_grid, L_lp) and np.array_equal(L_grid, L_nested)
+    if g.ndim > 3:      # the LPs examined fewer outer points than the grid's grid^(ndim-1)
+        assert info_lp["outer"] < info_grid["outer"] == grid ** (g.ndim - 1)
+    assert info_nested["outer"] <= info_grid["outer"]
+
+
+def test_a_level_leaves_a_small_tail_to_the_grid():
+    """bare_sphere_5pf at grid 4: a tail of at most 4^8 outer points is the whole grid, no LP at all; a tail of
+    500 lets the LPs cut the first levels and the grid take the last ones (more points than LPs throughout,
+    fewer than the grid), and every variant keeps the same candidates."""
+    g = load_task(TASKS / "bare_sphere_5pf.yaml").grasp
+    L_grid, info_grid = applicable_grasp_forces(g, 4, 10**7, "grid")
+    L_all, info_all = applicable_grasp_forces(g, 4, 10**7, "nested", tail=4**8)
+    L_mid, info_mid = applicable_grasp_forces(g, 4, 10**7, "nested", tail=500)
+    L_lp, info_lp = applicable_grasp_forces(g, 4, 10**7, "nested", tail=0)
+    assert info_all["outer"] == info_grid["outer"] == 4**8
+    assert info_lp["outer"] < info_mid["outer"] < info_grid["outer"]
+    for L in (L_all, L_mid, L_lp):
+        assert np.array_equal(L, L_grid)
 
 
 def test_conditional_bounds_hold_every_applicable_point():

@@ -25,10 +25,12 @@ from kdh_kb.errors import BudgetError, InfeasibleError
 from kdh_kb.models.contact import NORMAL_INDEX, cone_margins
 from kdh_kb.optimization.constraints import friction_block
 from kdh_kb.optimization.lp import HighsLP, row_norms
+from kdh_kb.planning.parametric_lp import conditional_bounds
 
 ENUMERATIONS = ("nested", "grid")
 RULE1_METHODS = ENUMERATIONS + ("exact",)     # exact: no enumeration, a convex program per vertex (rule1_exact)
 KEEP_RTOL = 1e-7     # a grid value this close (relative to the axis span) outside an LP interval is kept
+TAIL_OUTER = 2**16   # outer points a nested level leaves to the grid rather than to LPs (about 20 ms to test)
 
 
 def pyramid_rows(grasp):
@@ -46,43 +48,6 @@ def pyramid_rows(grasp):
     """
     F, c, _, _ = friction_block(grasp, "circumscribed")
     return F @ grasp.N, c
-
-
-def conditional_bounds(A, b, prefixes):
-    """For each prefix p the interval of lambda_j over ``{y : A [p, y] >= b}``.
-
-    One LP model per level, warm re-solves; a status other than optimal or infeasible keeps the prefix
-    (an outer bound may only be too wide).
-
-    Parameters
-    ----------
-    A : (r, ndim) array
-    b : (r,) array
-    prefixes : (P, j) array, values of lambda_1 .. lambda_j
-
-    Returns
-    -------
-    lo, hi : (P,) arrays
-        the interval of lambda_(j+1); (+inf, -inf) where the prefix has no completion
-    """
-    import highspy
-
-    P, j = prefixes.shape
-    A_p, A_y = A[:, :j], A[:, j:]
-    lo, hi = np.full(P, np.inf), np.full(P, -np.inf)
-    lp = HighsLP(A_y, b, np.zeros(A_y.shape[1]))
-    optimal, infeasible = highspy.HighsModelStatus.kOptimal, highspy.HighsModelStatus.kInfeasible
-    for sign, out in ((1.0, lo), (-1.0, hi)):
-        lp.h.changeColCost(0, sign)
-        for k in range(P):
-            lp.set_rhs(b - A_p @ prefixes[k])
-            lp.h.run()
-            status = lp.h.getModelStatus()
-            if status == optimal:
-                out[k] = float(lp.h.getSolution().col_value[0])
-            elif status != infeasible:
-                out[k] = -sign * np.inf
-    return lo, hi
 
 
 def lambda_bounds(grasp):
@@ -277,8 +242,13 @@ def outer_points_grid(bounds, grid):
     return np.stack(np.meshgrid(*axes, indexing="ij"), -1).reshape(-1, n - 1)
 
 
-def outer_points_nested(grasp, bounds, grid, budget):
+def outer_points_nested(grasp, bounds, grid, budget, tail=TAIL_OUTER):
     """The outer grid points that the nested intervals reach, in the grid's order.
+
+    A level whose prefixes would give at most ``tail`` outer points (and no more than ``budget``) on the full
+    grid of the levels left is expanded on that grid without LPs: the exact innermost interval of an outer
+    point costs far less than an LP, so a small tail is cheaper to test than to bound (the same points are
+    kept in the end: a prefix an LP would drop has no applicable completion).
 
     Parameters
     ----------
@@ -286,6 +256,7 @@ def outer_points_nested(grasp, bounds, grid, budget):
     bounds : (ndim, 2) array, ``lambda_bounds``
     grid : int, points per axis
     budget : int, the most admissible prefixes a level may hold
+    tail : int, the most outer points a level may leave to the grid (0: an LP at every inner level)
 
     Returns
     -------
@@ -296,15 +267,19 @@ def outer_points_nested(grasp, bounds, grid, budget):
     BudgetError
         When a level holds more admissible prefixes than ``budget``.
     """
-    A, b = pyramid_rows(grasp)
-    prefixes = np.zeros((1, 0))
     last = len(bounds) - 2
+    if float(grid) ** (last + 1) <= min(tail, budget):              # the whole outer grid is a small tail
+        return outer_points_grid(bounds, grid)
+    rows = None
+    prefixes = np.zeros((1, 0))
     for j in range(last + 1):
         axis = np.linspace(bounds[j, 0], bounds[j, 1], grid)
-        if j == 0 or j == last:     # the last outer level is left to the exact innermost interval (cheaper)
+        left = len(prefixes) * float(grid) ** (last + 1 - j)       # outer points if the grid takes over here
+        if j == 0 or j == last or left <= min(tail, budget):      # the last level: the exact innermost interval
             lo, hi = np.full(len(prefixes), bounds[j, 0]), np.full(len(prefixes), bounds[j, 1])
         else:
-            lo, hi = conditional_bounds(A, b, prefixes)
+            rows = pyramid_rows(grasp) if rows is None else rows
+            lo, hi = conditional_bounds(*rows, prefixes)
         slack = KEEP_RTOL * max(bounds[j, 1] - bounds[j, 0], 1.0)
         inside = (axis[None, :] >= lo[:, None] - slack) & (axis[None, :] <= hi[:, None] + slack)   # (P, grid)
         parent, child = np.nonzero(inside)
@@ -316,7 +291,7 @@ def outer_points_nested(grasp, bounds, grid, budget):
     return prefixes
 
 
-def applicable_grasp_forces(grasp, grid=41, budget=400_000, method="nested"):
+def applicable_grasp_forces(grasp, grid=41, budget=400_000, method="nested", tail=TAIL_OUTER):
     """Enumerate applicable grasp forces (Rule 1).
 
     The outer parameters (the paper's alpha, beta for ndim = 3) take the values of a grid of ``grid``
@@ -334,6 +309,7 @@ def applicable_grasp_forces(grasp, grid=41, budget=400_000, method="nested"):
     grid : int, points per axis
     budget : int
     method : str, "nested" or "grid"
+    tail : int, with ``nested``: the most outer points a level leaves to the grid (``outer_points_nested``)
 
     Returns
     -------
@@ -357,7 +333,7 @@ def applicable_grasp_forces(grasp, grid=41, budget=400_000, method="nested"):
     if method == "grid":
         outer = outer_points_grid(bounds, grid)
     else:
-        outer = outer_points_nested(grasp, bounds, grid, budget)
+        outer = outer_points_nested(grasp, bounds, grid, budget, tail)
     lo, hi = innermost_intervals(grasp, outer, bounds[-1])
     keep = hi >= lo
     examined = len(outer)

@@ -1,0 +1,63 @@
+"""Rule 1's conditional bounds by critical regions: the exact LP optimum at every prefix (a closed form, and an
+independent solve per prefix), a dual bound that is never above the optimum, and one solve per region."""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from conftest import TASKS
+from scipy.optimize import linprog
+
+from kdh_kb.io.taskfile import load_task
+from kdh_kb.planning.parametric_lp import CriticalRegions, conditional_bounds, parametric_minimum
+from kdh_kb.planning.rule1 import applicable_mask, lambda_bounds, pyramid_rows
+
+
+def test_a_wedge_has_the_closed_form_interval():
+    """{(p, y) : y >= p, y >= -p, y <= 1} (the first row twice: a degenerate vertex): y in [|p|, 1] for
+    |p| <= 1, empty outside."""
+    A = np.array([[-1.0, 1.0], [-1.0, 1.0], [1.0, 1.0], [0.0, -1.0]])
+    b = np.array([0.0, 0.0, 0.0, -1.0])
+    p = np.linspace(-2.0, 2.0, 41)
+    lo, hi = conditional_bounds(A, b, p[:, None])
+    inside = np.abs(p) <= 1.0
+    np.testing.assert_allclose(lo[inside], np.abs(p[inside]), rtol=0, atol=1e-15)
+    np.testing.assert_allclose(hi[inside], 1.0, rtol=0, atol=1e-15)
+    assert np.all(lo[~inside] == np.inf) and np.all(hi[~inside] == -np.inf)
+
+
+def reference_minimum(A_y, r, c):
+    """min c^T y over A_y y >= r by scipy's linprog with tolerances 1e-10 (inf when infeasible)."""
+    tight = {"dual_feasibility_tolerance": 1e-10, "primal_feasibility_tolerance": 1e-10}
+    res = linprog(c, A_ub=-A_y, b_ub=-r, bounds=(None, None), method="highs", options=tight)
+    return res.fun if res.status == 0 else np.inf
+
+
+@pytest.mark.parametrize("j", [2, 5])
+def test_every_prefix_gets_the_lp_optimum_from_few_solves(j):
+    """bare_sphere_5pf's pyramids, 300 prefixes (of applicable points and of points beside them): the
+    minimum of lambda_(j+1) equals an independent solve per prefix to 1e-9 of f_max, with far fewer solves
+    than prefixes, and every known basis's dual value is a lower bound at every prefix."""
+    g = load_task(TASKS / "bare_sphere_5pf.yaml").grasp
+    A, b = pyramid_rows(g)
+    bounds = lambda_bounds(g)
+    rng = np.random.default_rng(1)
+    S = rng.uniform(bounds[:, 0], bounds[:, 1], size=(400000, g.ndim))
+    S = S[applicable_mask(g, S)][:150, :j]
+    S = np.vstack([S, S + rng.normal(scale=200.0, size=S.shape)])        # some of these have no completion
+    A_y, R = A[:, j:], b[None, :] - S @ A[:, :j].T
+    c = np.eye(A_y.shape[1])[0]
+    value, solves = parametric_minimum(A_y, R, c, window=64)
+    ref = np.array([reference_minimum(A_y, r, c) for r in R])
+    scale = max(ct.f_max for ct in g.contacts)
+    assert np.array_equal(np.isinf(value), np.isinf(ref)) and np.isfinite(ref).sum() >= 150
+    np.testing.assert_allclose(value[np.isfinite(ref)], ref[np.isfinite(ref)], rtol=0, atol=1e-9 * scale)
+    assert solves < len(S) / 2
+    regions = CriticalRegions(A_y, c, 0.0)
+    for k in rng.choice(np.flatnonzero(np.isfinite(ref)), 20, replace=False):
+        res = linprog(c, A_ub=-A_y, b_ub=-R[k], bounds=(None, None), method="highs")
+        J = np.flatnonzero(np.abs(res.ineqlin.marginals) > 1e-12)
+        if len(J) == A_y.shape[1]:
+            regions.add(J)
+    assert len(regions.slack_maps) >= 5
+    lower = regions.dual_values(R[np.isfinite(ref)]).max(axis=1)
+    assert np.all(lower <= ref[np.isfinite(ref)] + 1e-9 * scale)
