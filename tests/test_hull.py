@@ -201,13 +201,16 @@ def test_clouds_the_certificate_cannot_settle_go_to_qhull_with_the_same_answer(m
 @given(st.integers(2, 3), st.integers(4, 25), st.integers(0, 2**31 - 1))
 def test_elimination_by_lp_keeps_the_same_rows_near_twins_too(d, n, seed):
     """The forces bench's baseline (each row tested against the rows still kept) agrees with extreme_rows on
-    lattice clouds with near-twin copies of some rows (1.6e-13 apart, distinct at 12 decimals): the same
-    corners, one of each pair of twins."""
+    lattice clouds with near-twin copies of some rows, 1.6e-11 apart: distinct rows (more than GROUP_RTOL
+    of the largest entry), closer than EXTREME_RTOL (each in the hull of the other): the same corners, one of
+    each pair of twins (testing each against all the others dropped both and lost the corner).  Twins
+    1.6e-13 apart are equal rows: the same rows as without them."""
     from kdh_kb.bench.forces import extreme_rows_by_elimination
 
     rng = np.random.default_rng(seed)
     V = np.unique(rng.integers(0, 4, size=(n, d)).astype(float), axis=0)
-    V = np.vstack([V, V[:2] + 1.6e-13])
+    assert np.array_equal(extreme_rows(np.vstack([V, V[:2] + 1.6e-13])), extreme_rows(V))
+    V = np.vstack([V, V[:2] + 1.6e-11])
     A, B = extreme_rows(V), extreme_rows_by_elimination(V)
     assert len(A) == len(B)                      # the same corners, either twin of a pair
-    assert np.abs(A[:, None, :] - B[None, :, :]).sum(axis=2).min(axis=1).max() < 1e-12
+    assert np.abs(A[:, None, :] - B[None, :, :]).sum(axis=2).min(axis=1).max() < 1e-10

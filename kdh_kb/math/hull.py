@@ -1,5 +1,8 @@
 """Convex hulls of point sets in any dimension: distinct rows, extreme rows, membership.
 
+Distinct rows are decided by a tolerance, never a rounding (``round_off_groups``: rows within ``GROUP_RTOL``
+of the largest entry in every entry are one row, the first of them represents it).
+
 One extreme-point method for the whole package (task files' ``keep: extreme``, the force simulator's wrench
 cloud, the planner's and the optimiser's vertices).  First, without qhull: every row is tried as the strict
 maximiser of its whitened direction (``whitened_directions``), which certifies every corner of a
@@ -18,18 +21,78 @@ import numpy as np
 
 FLAT_RTOL = 1e-9       # relative singular value below which a direction of the point set is flat
 EXTREME_RTOL = 1e-9    # a row is extreme when its L1 distance to the hull of the others exceeds this (unit columns)
+GROUP_RTOL = 1e-12     # rows this close (relative to the largest entry) in every entry are one row (round-off)
 WHITENED_MAX = 2048    # rows up to which every row is first tried as the strict maximiser of its whitened direction
 
 
-def unique_row_indices(V, decimals=12):
-    """Indices of the first of every set of equal rows of V (rounded to ``decimals``), ascending.
+def round_off_groups(V, rtol=GROUP_RTOL):
+    """For every row of V the first row (lowest index) of its group: rows that differ by at most
+    ``rtol max|V|`` in every entry are one row, and so are chains of such rows (a ~ b ~ c: one group, in
+    whatever order the rows come).
+
+    A tolerance relative to the largest entry, not a rounding: rows a few ulps apart fall on either side of
+    a rounding boundary, never on either side of a tolerance.  The rows are sorted by one fixed projection
+    and only rows whose projections lie within reach of each other are compared.
+
+    Parameters
+    ----------
+    V : (K, d) array
+        The rows, e.g. a force area's wrenches or their manipulation forces.
+    rtol : float
+        Entries this close, relative to max|V|, are equal.
+
+    Returns
+    -------
+    first : (K,) int array
+        ``first[k]`` is the lowest index of the rows in row k's group (``first[k] == k`` for the first).
+
+    >>> round_off_groups(np.array([[1.0, 2.0], [0.0, 1.0], [1.0, 2.0 + 1e-15], [0.0, 1.0]])).tolist()
+    [0, 1, 0, 1]
+    """
+    V = np.asarray(V, float)
+    K, d = V.shape
+    if K < 2 or d == 0:
+        return np.zeros(K, int) if d == 0 else np.arange(K)
+    _, lowest, exact = np.unique(V, axis=0, return_index=True, return_inverse=True)   # exact copies first
+    D = V[lowest]                                  # (U, d) distinct rows, each labelled by its lowest index
+    label = lowest.copy()
+    edges = _near_pairs(D, rtol * np.abs(V).max())
+    while edges.shape[1]:                          # the smallest label along the edges, until stable
+        low = np.minimum(label[edges[0]], label[edges[1]])
+        if np.all(label[edges[0]] == low) and np.all(label[edges[1]] == low):
+            break
+        np.minimum.at(label, edges[0], low)
+        np.minimum.at(label, edges[1], low)
+    return label[exact.ravel()]
+
+
+def _near_pairs(D, tol):
+    """The pairs (2, p) of rows of D that differ by at most tol in every entry: rows sorted by one fixed
+    projection, each compared with those whose projection is within reach."""
+    K, d = D.shape
+    w = 1.0 / np.sqrt(np.arange(1.0, d + 1.0) + 0.5)            # a fixed generic direction
+    key = D @ w
+    order = np.argsort(key, kind="stable")
+    ks = key[order]
+    reach = np.searchsorted(ks, ks + 2.0 * tol * w.sum(), side="right") - np.arange(K)   # >= 1 (itself)
+    pairs = [np.zeros((2, 0), int)]
+    for offset in range(1, int(reach.max())):
+        a = np.flatnonzero(reach > offset)
+        near = np.abs(D[order[a]] - D[order[a + offset]]).max(axis=1) <= tol
+        pairs.append(np.stack([order[a[near]], order[a[near] + offset]]))
+    return np.concatenate(pairs, axis=1)
+
+
+def unique_row_indices(V, rtol=GROUP_RTOL):
+    """Indices of the first of every group of equal rows of V (equal to ``rtol``: ``round_off_groups``),
+    ascending.
 
     Parameters
     ----------
     V : (K, d) array
         The rows to compare, e.g. a force area's vertices.
-    decimals : int
-        Rows equal after rounding to this many decimals are one row.
+    rtol : float
+        Rows equal to this, relative to max|V|, in every entry are one row.
 
     Returns
     -------
@@ -39,30 +102,30 @@ def unique_row_indices(V, decimals=12):
     >>> unique_row_indices(np.array([[1.0, 2.0], [0.0, 1.0], [1.0, 2.0]])).tolist()
     [0, 1]
     """
-    _, idx = np.unique(np.round(np.asarray(V, float), decimals), axis=0, return_index=True)
-    return np.sort(idx)
+    first = round_off_groups(V, rtol)
+    return np.flatnonzero(first == np.arange(len(first)))
 
 
-def unique_rows(V, decimals=12):
-    """The distinct rows of V (rounded to ``decimals``) in order of first appearance.
+def unique_rows(V, rtol=GROUP_RTOL):
+    """The distinct rows of V (equal to ``rtol``: ``round_off_groups``) in order of first appearance.
 
     Parameters
     ----------
     V : (K, d) array
         Rows, kept in their first order.
-    decimals : int
+    rtol : float
         As ``unique_row_indices``.
 
     Returns
     -------
     (U, d) array
-        The first of every set of equal rows, unrounded.
+        The first of every group of equal rows, as given.
 
     >>> unique_rows(np.array([[1.0, 2.0], [1.0, 2.0], [0.0, 1.0]])).tolist()
     [[1.0, 2.0], [0.0, 1.0]]
     """
     V = np.asarray(V, float)
-    return V[unique_row_indices(V, decimals)]
+    return V[unique_row_indices(V, rtol)]
 
 
 def affine_basis(W, rtol=FLAT_RTOL):
@@ -254,8 +317,9 @@ def extreme_indices(V, rtol=EXTREME_RTOL):
     rows), ascending; flat sets too.
 
     qhull proposes the candidates; a candidate that is the strict maximiser of the sum of its facets' normals
-    is a vertex at once (``strict_maximisers``), and only the others are tested by an exact LP against the
-    remaining candidates (``l1_distance_to_hull``).
+    is a vertex at once (``strict_maximisers``), and only the others are tested in turn by an exact LP
+    against the candidates still kept (``l1_distance_to_hull``): a dropped row lies within rtol of the hull
+    of the kept ones, and of two rows closer than rtol (each in the hull of the other) one is kept.
 
     Parameters
     ----------
@@ -288,9 +352,11 @@ def extreme_indices(V, rtol=EXTREME_RTOL):
     if D is None:
         D = Y[cand] - Y.mean(axis=0)
     sure = strict_maximisers(Y, cand, D, rtol)
-    keep = [k for i, k in enumerate(cand)
-            if sure[i] or l1_distance_to_hull(Vs[np.delete(cand, i)], Vs[k]) > rtol]
-    return first[np.asarray(keep, int)]
+    alive = np.ones(len(cand), bool)
+    for i in np.flatnonzero(~sure):      # against the candidates still kept: of near twins one stays
+        alive[i] = False
+        alive[i] = l1_distance_to_hull(Vs[cand[alive]], Vs[cand[i]]) > rtol
+    return first[cand[alive]]
 
 
 def extreme_rows(V, rtol=EXTREME_RTOL):
@@ -342,12 +408,11 @@ def extreme_groups(V, rtol=EXTREME_RTOL):
     ([0, 1], [2.0, 1.0], [0, 1, -1, 0])
     """
     V = np.asarray(V, float)
-    _, group = np.unique(np.round(V, 12), axis=0, return_inverse=True)    # the rounding of unique_row_indices
-    group = group.ravel()
+    first = round_off_groups(V)                    # the groups of unique_row_indices
     keep = extreme_indices(V, rtol)
-    slot = np.full(group.max() + 1, -1)
-    slot[group[keep]] = np.arange(len(keep))
-    index = slot[group]
+    slot = np.full(len(V), -1)
+    slot[keep] = np.arange(len(keep))
+    index = slot[first]
     return keep, np.bincount(index[index >= 0], minlength=len(keep)).astype(float), index
 
 
