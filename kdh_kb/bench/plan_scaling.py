@@ -25,6 +25,8 @@ from kdh_kb.bench.runner import bench_case
 from kdh_kb.resources import find_task
 
 GRID_OUTER_LIMIT = 2_000_000     # outer points above which the reference grid is not run (memory, minutes)
+ROUNDS = 3                       # plans timed per row, the best kept
+LONG_PLAN = 5.0                  # s: a plan this long is timed once
 
 _RSS_SCRIPT = """
 import json, resource, sys, time
@@ -48,15 +50,22 @@ print(json.dumps({"rss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss /
 """
 
 
-def _plan_time(name, grid, rule1):
+def _plan_time(name, grid, rule1, rounds=ROUNDS):
+    """The best wall time of ``rounds`` plans (one when the first takes over ``LONG_PLAN`` s): on a shared
+    machine the least disturbed round is the closest to the plan's own cost."""
     from kdh_kb.io.taskfile import load_task
     from kdh_kb.knowledge.planner import plan_grasp
 
     task = load_task(find_task(name))
     planner = replace(task.planner, grid=grid, rule1=rule1, budget=10**8)
-    t0 = time.perf_counter()
-    res = plan_grasp(task.grasp, task.force_area.vertices, planner)
-    return time.perf_counter() - t0, res, task.grasp.ndim
+    best = np.inf
+    for _ in range(rounds):
+        t0 = time.perf_counter()
+        res = plan_grasp(task.grasp, task.force_area.vertices, planner)
+        best = min(best, time.perf_counter() - t0)
+        if best > LONG_PLAN:
+            break
+    return best, res, task.grasp.ndim
 
 
 def _exact_row(name, grid, t_nested, res):
@@ -105,11 +114,11 @@ def bench_plan_scaling(quick=False):
     if quick:
         cases = cases[:3]
     rows = []
-    _plan_time("peg_in_hole", 41, "grid")          # warm: imports, CLIPS, HiGHS, before any clock runs
+    _plan_time("peg_in_hole", 41, "grid", rounds=1)    # warm: imports, CLIPS, HiGHS, before any clock runs
     for name, grid in cases:
         t_nested, res, ndim = _plan_time(name, grid, "nested")
-        row = {"what": f"{name} (ndim {ndim}), grid {grid}: plan with Rule 1 by nested intervals", "value": t_nested,
-               "unit": "s"}
+        row = {"what": f"{name} (ndim {ndim}), grid {grid}: plan with Rule 1 by nested intervals (best of {ROUNDS})",
+               "value": t_nested, "unit": "s"}
         if grid ** (ndim - 1) <= GRID_OUTER_LIMIT:
             t_grid, res_grid, _ = _plan_time(name, grid, "grid")
             same = bool((res.lam == res_grid.lam).all())
