@@ -57,7 +57,7 @@ def test_every_prefix_gets_the_lp_optimum_from_few_solves(j):
         res = linprog(c, A_ub=-A_y, b_ub=-R[k], bounds=(None, None), method="highs")
         J = np.flatnonzero(np.abs(res.ineqlin.marginals) > 1e-12)
         if len(J) == A_y.shape[1]:
-            regions.add(J)
+            regions.add(J, np.linalg.inv(A_y[J]))
     assert len(regions.slack_maps) >= 5
     lower = regions.dual_values(R[np.isfinite(ref)]).max(axis=1)
     assert np.all(lower <= ref[np.isfinite(ref)] + 1e-9 * scale)

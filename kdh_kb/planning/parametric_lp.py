@@ -25,6 +25,7 @@ from kdh_kb.optimization.lp import HighsLP, row_norms
 
 FEASIBLE_RTOL = 1e-9   # a vertex within this (relative to the largest right-hand side) of a row is on it
 DUAL_RTOL = 1e-12      # a multiplier this far below 0 (relative to the largest one) is round-off of a 0
+MAX_COND = 1e10        # a basis worse conditioned than this (1-norm, scaled rows) is not reused
 WINDOW = 256           # right-hand sides (consecutive prefixes) whose regions are sought together
 
 
@@ -69,12 +70,12 @@ def parametric_minimum(A_y, R, c, window=WINDOW):
             lp.set_rhs(R[k])
             status, y, _, _ = lp.solve()
             solves += 1
-            J = dual_feasible_basis(lp, A_y, c, regions.scale) if status == "optimal" else None
-            if J is None:
+            basis = dual_feasible_basis(lp, A_y, c, regions.scale) if status == "optimal" else None
+            if basis is None:
                 value[k] = {"optimal": c @ y, "infeasible": np.inf}.get(status, -np.inf)
                 open_ = open_[1:]
                 continue
-            regions.add(J)
+            regions.add(*basis)
             done = regions.resolve(R, open_, value, only_last=True)
             if not done[0]:        # round-off at k itself: J is HiGHS's optimal basis there, its dual value is safe
                 value[k], done[0] = regions.dual_values(R[k:k + 1])[0, -1], True
@@ -101,15 +102,15 @@ class CriticalRegions:
         self.slack_maps = []                   # per basis J: (r, r) map from r to the scaled slacks at y_J(r)
         self.U = np.zeros((A_y.shape[0], 0))   # (r, nb) their multipliers, 0 off J
 
-    def add(self, J):
+    def add(self, J, A_J_inv):
         """Keep basis J (dual feasible: ``A_J^T u = c``, ``u >= 0``).
 
         Parameters
         ----------
         J : (n,) int array
+        A_J_inv : (n, n) array, the inverse of its rows ``A_y[J]``
         """
         r = self.A_y.shape[0]
-        A_J_inv = np.linalg.inv(self.A_y[J])
         u = np.zeros(r)
         u[J] = A_J_inv.T @ self.c
         S = -np.eye(r)
@@ -165,7 +166,8 @@ class CriticalRegions:
 
 
 def dual_feasible_basis(lp, A_y, c, scale):
-    """The rows of HiGHS's last optimal basis when they form a regular basis with multipliers >= 0.
+    """The rows of HiGHS's last optimal basis and their inverse, when they form a well-conditioned basis with
+    multipliers >= 0.
 
     Parameters
     ----------
@@ -180,21 +182,23 @@ def dual_feasible_basis(lp, A_y, c, scale):
 
     Returns
     -------
-    (n,) int array or None
-        None when the basis holds a nonbasic column, is singular, or has a multiplier below
-        ``-DUAL_RTOL`` of the largest.
+    (J (n,) int array, A_J_inv (n, n) array) or None
+        None when the basis holds a nonbasic column, is singular or worse conditioned than ``MAX_COND``
+        (its rows scaled), or has a multiplier below ``-DUAL_RTOL`` of the largest.
     """
     J = lp.active_rows()
     if J is None:
         return None
-    A_J = A_y[J]
+    A_J = A_y[J] / scale[J, None]
     try:
-        u = np.linalg.solve(A_J.T, c) * scale[J]
+        A_J_inv = np.linalg.inv(A_J)
     except np.linalg.LinAlgError:
         return None
-    if not np.all(np.isfinite(u)) or u.min() < -DUAL_RTOL * max(np.abs(u).max(), 1e-300):
+    u = A_J_inv.T @ c                             # the multipliers of the scaled rows
+    cond = np.abs(A_J).sum(axis=0).max() * np.abs(A_J_inv).sum(axis=0).max()
+    if not (np.all(np.isfinite(u)) and cond <= MAX_COND) or u.min() < -DUAL_RTOL * max(np.abs(u).max(), 1e-300):
         return None
-    return J
+    return J, A_J_inv / scale[None, J]            # the inverse of the unscaled rows
 
 
 def conditional_bounds(A, b, prefixes):
