@@ -50,22 +50,29 @@ print(json.dumps({"rss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss /
 """
 
 
-def _plan_time(name, grid, rule1, rounds=ROUNDS):
-    """The best wall time of ``rounds`` plans (one when the first takes over ``LONG_PLAN`` s): on a shared
-    machine the least disturbed round is the closest to the plan's own cost."""
+def _plan_times(name, grid, methods, rounds=ROUNDS):
+    """Per Rule 1 method the best wall time of ``rounds`` plans, the methods taking turns within each round
+    (so that both meet the same disturbances of a shared machine; one round when a plan takes over
+    ``LONG_PLAN`` s): ({method: seconds}, {method: PlanResult}, ndim)."""
     from kdh_kb.io.taskfile import load_task
     from kdh_kb.knowledge.planner import plan_grasp
 
     task = load_task(find_task(name))
-    planner = replace(task.planner, grid=grid, rule1=rule1, budget=10**8)
-    best = np.inf
+    best, res = dict.fromkeys(methods, np.inf), {}
     for _ in range(rounds):
-        t0 = time.perf_counter()
-        res = plan_grasp(task.grasp, task.force_area.vertices, planner)
-        best = min(best, time.perf_counter() - t0)
-        if best > LONG_PLAN:
+        for m in methods:
+            planner = replace(task.planner, grid=grid, rule1=m, budget=10**8)
+            t0 = time.perf_counter()
+            res[m] = plan_grasp(task.grasp, task.force_area.vertices, planner)
+            best[m] = min(best[m], time.perf_counter() - t0)
+        if max(best.values()) > LONG_PLAN:
             break
     return best, res, task.grasp.ndim
+
+
+def _plan_time(name, grid, rule1, rounds=ROUNDS):
+    best, res, ndim = _plan_times(name, grid, (rule1,), rounds)
+    return best[rule1], res[rule1], ndim
 
 
 def _exact_row(name, grid, t_nested, res):
@@ -107,6 +114,7 @@ def bench_plan_scaling(quick=False):
         bench rows: "what", "value", "unit" and, where measured in the same run, "baseline",
         "baseline_what" and "ratio"
     """
+    from kdh_kb.io.taskfile import load_task
     from kdh_kb.planning.grasp_planning import MEMORY_CAP
 
     cases = [("peg_in_hole", 41), ("bare_sphere_3pf", 8), ("bare_sphere_4pf", 8), ("bare_sphere_5pf", 8),
@@ -116,11 +124,14 @@ def bench_plan_scaling(quick=False):
     rows = []
     _plan_time("peg_in_hole", 41, "grid", rounds=1)    # warm: imports, CLIPS, HiGHS, before any clock runs
     for name, grid in cases:
-        t_nested, res, ndim = _plan_time(name, grid, "nested")
+        ndim = load_task(find_task(name)).grasp.ndim
+        both = grid ** (ndim - 1) <= GRID_OUTER_LIMIT
+        t, plans, _ = _plan_times(name, grid, ("nested", "grid") if both else ("nested",))
+        t_nested, res = t["nested"], plans["nested"]
         row = {"what": f"{name} (ndim {ndim}), grid {grid}: plan with Rule 1 by nested intervals (best of {ROUNDS})",
                "value": t_nested, "unit": "s"}
-        if grid ** (ndim - 1) <= GRID_OUTER_LIMIT:
-            t_grid, res_grid, _ = _plan_time(name, grid, "grid")
+        if both:
+            t_grid, res_grid = t["grid"], plans["grid"]
             same = bool((res.lam == res_grid.lam).all())
             row.update({"what": row["what"] + f" (vs the full grid; same lambda: {same})", "baseline": t_grid,
                         "baseline_what": f"full grid, {grid}^{ndim - 1} outer points", "ratio": t_grid / t_nested})
