@@ -8,7 +8,7 @@ from conftest import TASKS
 from scipy.optimize import linprog
 
 from kdh_kb.io.taskfile import load_task
-from kdh_kb.planning.parametric_lp import CriticalRegions, conditional_bounds, parametric_minimum
+from kdh_kb.planning.parametric_lp import CriticalRegions, conditional_bounds, dual_simplex, parametric_minimum
 from kdh_kb.planning.rule1 import applicable_mask, lambda_bounds, pyramid_rows
 
 
@@ -61,3 +61,41 @@ def test_every_prefix_gets_the_lp_optimum_from_few_solves(j):
     assert len(regions.slack_maps) >= 5
     lower = regions.dual_values(R[np.isfinite(ref)]).max(axis=1)
     assert np.all(lower <= ref[np.isfinite(ref)] + 1e-9 * scale)
+
+
+def test_dual_simplex_pivots_from_the_origin_to_the_optimum():
+    """min x + y over x, y >= 0, x + 2y >= 2, 2x + y >= 2: from the dual feasible basis {x >= 0, y >= 0} (the
+    vertex (0, 0) violates both cuts) to the basis of the two cuts, the vertex (2/3, 2/3); with the cuts
+    contradicting the bounds (x + y <= -1) no row may leave and the answer is left to HiGHS (None)."""
+    A_y = np.array([[1.0, 0.0], [0.0, 1.0], [1.0, 2.0], [2.0, 1.0]])
+    r = np.array([0.0, 0.0, 2.0, 2.0])
+    c = np.array([1.0, 1.0])
+    regions = CriticalRegions(A_y, c, 1e-12)
+    J, A_J_inv = dual_simplex(regions, r / regions.scale, [0, 1])
+    assert sorted(J.tolist()) == [2, 3]
+    np.testing.assert_allclose(A_J_inv @ r[J], [2 / 3, 2 / 3], rtol=0, atol=1e-15)
+    A_bad, r_bad = np.vstack([A_y, [-1.0, -1.0]]), np.append(r, 1.0)
+    regions = CriticalRegions(A_bad, c, 1e-12)
+    assert dual_simplex(regions, r_bad / regions.scale, [0, 1]) is None
+
+
+def test_without_the_pivots_every_prefix_goes_to_highs_with_the_same_bounds(monkeypatch):
+    """bare_sphere_5pf's level-4 intervals of the nested enumeration at grid 6: the same values when every
+    region is found by HiGHS (the pivots switched off), from more solves."""
+    import kdh_kb.planning.parametric_lp as plp
+
+    g = load_task(TASKS / "bare_sphere_5pf.yaml").grasp
+    A, b = pyramid_rows(g)
+    bounds = lambda_bounds(g)
+    axes = [np.linspace(lo, hi, 6) for lo, hi in bounds[:4]]
+    S = np.stack(np.meshgrid(*axes, indexing="ij"), -1).reshape(-1, 4)
+    A_y, R = A[:, 4:], b[None, :] - S @ A[:, :4].T
+    c = np.eye(A_y.shape[1])[0]
+    value, solves = parametric_minimum(A_y, R, c)
+    monkeypatch.setattr(plp, "dual_simplex", lambda *args: None)
+    value_highs, solves_highs = parametric_minimum(A_y, R, c)
+    finite = np.isfinite(value_highs)
+    assert np.array_equal(np.isfinite(value), finite) and finite.sum() > 100
+    scale = max(ct.f_max for ct in g.contacts)
+    np.testing.assert_allclose(value[finite], value_highs[finite], rtol=0, atol=1e-9 * scale)
+    assert solves < solves_highs

@@ -12,8 +12,10 @@ square and regular) with multipliers ``u_J = A_J^-T c >= 0`` gives at every pref
 - the optimum itself wherever its vertex ``y_J(p)`` is feasible, ``A_y y_J(p) >= r(p)`` (the basis's
   critical region: primal and dual feasible, so optimal).
 
-One HiGHS solve per critical region met, not one per prefix: the first prefix not yet covered is solved,
-its optimal basis is tested at every prefix still open, and the prefixes inside its region take its value.
+One optimal basis per critical region met, not one LP per prefix: for the first prefix not yet covered the
+basis is found by dual simplex pivots from the known basis of the best dual bound there (HiGHS when none
+is known or the pivots do not get there), certified, and tested at the prefixes still open; those inside
+its region take its value.
 A value is never above the true minimum (beyond the round-off of one solve of a ``len(J)`` system), so an
 interval built from these values is an outer bound and Rule 1 cuts nothing applicable.
 """
@@ -26,6 +28,7 @@ from kdh_kb.optimization.lp import HighsLP, row_norms
 FEASIBLE_RTOL = 1e-9   # a vertex within this (relative to the largest right-hand side) of a row is on it
 DUAL_RTOL = 1e-12      # a multiplier this far below 0 (relative to the largest one) is round-off of a 0
 MAX_COND = 1e10        # a basis worse conditioned than this (1-norm, scaled rows) is not reused
+MAX_PIVOTS = 30        # dual simplex pivots from a known basis before HiGHS is asked instead
 WINDOW = 256           # right-hand sides (consecutive prefixes) whose regions are sought together
 
 
@@ -53,7 +56,8 @@ def parametric_minimum(A_y, R, c, window=WINDOW):
     value : (P,) array
         The minimum of each LP; +inf where it is infeasible, -inf where HiGHS stopped otherwise (no bound).
     solves : int
-        How many LPs HiGHS solved (one per critical region met, plus the infeasible right-hand sides).
+        How many LPs HiGHS solved (the regions the pivots from a known basis did not reach, and the
+        infeasible right-hand sides).
     """
     P = len(R)
     value = np.full(P, np.nan)
@@ -67,12 +71,9 @@ def parametric_minimum(A_y, R, c, window=WINDOW):
         open_ = rows[~regions.resolve(R, rows, value)]
         while len(open_):
             k = open_[0]
-            lp.set_rhs(R[k])
-            status, y, _, _ = lp.solve()
-            solves += 1
-            basis = dual_feasible_basis(lp, A_y, c, regions.scale) if status == "optimal" else None
+            basis, value[k], used = optimal_basis(lp, regions, R[k])
+            solves += used
             if basis is None:
-                value[k] = {"optimal": c @ y, "infeasible": np.inf}.get(status, -np.inf)
                 open_ = open_[1:]
                 continue
             regions.add(*basis)
@@ -99,6 +100,8 @@ class CriticalRegions:
     def __init__(self, A_y, c, tol):
         self.A_y, self.c, self.tol = A_y, c, tol
         self.scale = row_norms(A_y)
+        self.A_s = A_y / self.scale[:, None]    # the rows scaled, in which slacks and multipliers are compared
+        self.bases = []                        # the row sets J
         self.slack_maps = []                   # per basis J: (r, r) map from r to the scaled slacks at y_J(r)
         self.U = np.zeros((A_y.shape[0], 0))   # (r, nb) their multipliers, 0 off J
 
@@ -116,6 +119,7 @@ class CriticalRegions:
         S = -np.eye(r)
         S[:, J] += self.A_y @ A_J_inv            # A_y y_J(r) - r, linear in r
         self.slack_maps.append(S / self.scale[:, None])
+        self.bases.append(np.asarray(J))
         self.U = np.column_stack([self.U, u])
 
     def dual_values(self, R):
@@ -165,40 +169,113 @@ class CriticalRegions:
         return done
 
 
-def dual_feasible_basis(lp, A_y, c, scale):
-    """The rows of HiGHS's last optimal basis and their inverse, when they form a well-conditioned basis with
-    multipliers >= 0.
+def optimal_basis(lp, regions, r):
+    """The optimal basis of ``min c^T y, A_y y >= r``: by dual simplex pivots from the known basis of the best
+    dual bound at r (``dual_simplex``), else by HiGHS (warm, from its last basis).
 
     Parameters
     ----------
     lp : HighsLP
-        Just solved to optimality.
-    A_y : (r, n) array
-        Its rows, unscaled.
-    c : (n,) array
-        Its cost.
-    scale : (r,) array
-        The rows' scales (``row_norms``), in which the multipliers are compared.
+        The LP's HiGHS model.
+    regions : CriticalRegions
+        The bases known.
+    r : (r,) array
+        The right-hand side.
+
+    Returns
+    -------
+    basis : (J (n,) int array, A_J_inv (n, n) array) or None
+        None when no certified basis was found (then ``value`` is the answer).
+    value : float
+        nan with a basis; else HiGHS's minimum, +inf when infeasible, -inf when it stopped otherwise.
+    solves : int
+        1 when HiGHS was called, else 0.
+    """
+    if regions.bases:
+        start = regions.bases[int(np.argmax(regions.dual_values(r[None, :])[0]))]
+        basis = dual_simplex(regions, r / regions.scale, start)
+        if basis is not None:
+            return basis, np.nan, 0
+    lp.set_rhs(r)
+    status, y, _, _ = lp.solve()
+    J = lp.active_rows() if status == "optimal" else None
+    basis = certified_basis(regions, J) if J is not None else None
+    if basis is not None:
+        return basis, np.nan, 1
+    return None, {"optimal": regions.c @ y, "infeasible": np.inf}.get(status, -np.inf), 1
+
+
+def dual_simplex(regions, r_s, J, max_pivots=MAX_PIVOTS):
+    """Dual simplex pivots from a dual feasible basis J to the optimal basis at the scaled right-hand side r_s.
+
+    The most violated row i enters; the row l of J that leaves is the dual ratio test's
+    ``argmin u_l / w_l`` over ``w_l > 0``, ``w = A_J^-T a_i``, which keeps every multiplier ``>= 0`` and
+    raises the dual value by ``t (r_i - a_i y)``.  The answer is certified (``certified_basis`` and every
+    row held), so the pivoting rule can cost only pivots, never a wrong value.
+
+    Parameters
+    ----------
+    regions : CriticalRegions
+        The rows (scaled), the cost and the tolerance.
+    r_s : (r,) array
+        The right-hand side of the scaled rows.
+    J : (n,) int array
+        A dual feasible basis.
+    max_pivots : int
 
     Returns
     -------
     (J (n,) int array, A_J_inv (n, n) array) or None
-        None when the basis holds a nonbasic column, is singular or worse conditioned than ``MAX_COND``
-        (its rows scaled), or has a multiplier below ``-DUAL_RTOL`` of the largest.
+        None after ``max_pivots``, at a singular basis, or when no row may leave (an infeasible LP: left to
+        HiGHS to say).
     """
-    J = lp.active_rows()
-    if J is None:
-        return None
-    A_J = A_y[J] / scale[J, None]
+    A_s, c = regions.A_s, regions.c
+    J = np.array(J)
+    for _ in range(max_pivots):
+        try:
+            B_inv = np.linalg.inv(A_s[J])
+        except np.linalg.LinAlgError:
+            return None
+        slack = A_s @ (B_inv @ r_s[J]) - r_s
+        i = int(np.argmin(slack))
+        if slack[i] >= -regions.tol:
+            return certified_basis(regions, J)
+        u, w = B_inv.T @ c, B_inv.T @ A_s[i]
+        leave = w > 1e-12 * np.abs(w).max()
+        if not leave.any():
+            return None
+        ratio = np.where(leave, np.maximum(u, 0.0) / np.where(leave, w, 1.0), np.inf)
+        J[int(np.argmin(ratio))] = i
+    return None
+
+
+def certified_basis(regions, J):
+    """Rows J with their inverse when they form a well-conditioned basis with multipliers >= 0.
+
+    Parameters
+    ----------
+    regions : CriticalRegions
+        The rows (scaled) and the cost.
+    J : (n,) int array
+        Row indices.
+
+    Returns
+    -------
+    (J (n,) int array, A_J_inv (n, n) array) or None
+        The inverse is of the unscaled rows ``A_y[J]``.  None when the rows are singular or worse
+        conditioned than ``MAX_COND`` (scaled, 1-norm), or a multiplier is below ``-DUAL_RTOL`` of the
+        largest.
+    """
+    A_J = regions.A_s[J]
     try:
         A_J_inv = np.linalg.inv(A_J)
     except np.linalg.LinAlgError:
         return None
-    u = A_J_inv.T @ c                             # the multipliers of the scaled rows
+    u = A_J_inv.T @ regions.c                     # the multipliers of the scaled rows
     cond = np.abs(A_J).sum(axis=0).max() * np.abs(A_J_inv).sum(axis=0).max()
     if not (np.all(np.isfinite(u)) and cond <= MAX_COND) or u.min() < -DUAL_RTOL * max(np.abs(u).max(), 1e-300):
         return None
-    return J, A_J_inv / scale[None, J]            # the inverse of the unscaled rows
+    return np.asarray(J), A_J_inv / regions.scale[None, J]
 
 
 def conditional_bounds(A, b, prefixes):
