@@ -6,6 +6,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 from conftest import TASKS
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from kdh_kb.io.taskfile import load_task
 from kdh_kb.knowledge.planner import plan_grasp
@@ -66,3 +68,20 @@ def test_the_peg_plan_does_not_move_when_its_wrenches_move_by_ulps(seed):
     assert moved.success == base.success
     np.testing.assert_allclose(moved.lam, base.lam, rtol=0, atol=1e-9)
     np.testing.assert_allclose(moved.stability_interval, base.stability_interval, rtol=0, atol=1e-9)
+
+
+@settings(max_examples=25, deadline=None)
+@given(st.integers(1, 6), st.integers(1, 30), st.integers(0, 2**31 - 1))
+def test_copies_a_few_ulps_apart_are_one_row_in_any_order(d, n, seed):
+    """Distinct lattice rows (any scale) each copied up to 4 times, every copy moved by up to 8 ulps per
+    entry and the rows shuffled: exactly one group per original row, labelled by its first copy."""
+    rng = np.random.default_rng(seed)
+    base = np.unique(rng.integers(-5, 6, size=(n, d)).astype(float), axis=0) * 10.0 ** rng.integers(-3, 7)
+    owner = np.repeat(np.arange(len(base)), rng.integers(1, 5, size=len(base)))
+    V = base[owner] * (1.0 + rng.integers(-8, 9, size=(len(owner), d)) * EPS)
+    p = rng.permutation(len(V))
+    V, owner = V[p], owner[p]
+    first = round_off_groups(V)
+    for o in np.unique(owner):
+        rows = np.flatnonzero(owner == o)
+        assert np.all(first[rows] == rows.min())
