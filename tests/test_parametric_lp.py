@@ -9,7 +9,7 @@ from scipy.optimize import linprog
 
 from kdh_kb.io.taskfile import load_task
 from kdh_kb.planning.parametric_lp import CriticalRegions, conditional_bounds, dual_simplex, parametric_minimum
-from kdh_kb.planning.rule1 import applicable_mask, lambda_bounds, pyramid_rows
+from kdh_kb.planning.rule1 import applicable_grasp_forces, applicable_mask, lambda_bounds, pyramid_rows
 
 
 def test_a_wedge_has_the_closed_form_interval():
@@ -39,16 +39,16 @@ def test_every_prefix_gets_the_lp_optimum_from_few_solves(j):
     than prefixes, and every known basis's dual value is a lower bound at every prefix."""
     g = load_task(TASKS / "bare_sphere_5pf.yaml").grasp
     A, b = pyramid_rows(g)
-    bounds = lambda_bounds(g)
     rng = np.random.default_rng(1)
-    S = rng.uniform(bounds[:, 0], bounds[:, 1], size=(400000, g.ndim))
-    S = S[applicable_mask(g, S)][:150, :j]
+    scale = max(ct.f_max for ct in g.contacts)
+    L, _ = applicable_grasp_forces(g, 5)                                  # applicable points (to round-off)
+    assert applicable_mask(g, L, tol=1e-9 * scale).all()
+    S = L[rng.choice(len(L), 150, replace=False), :j]
     S = np.vstack([S, S + rng.normal(scale=200.0, size=S.shape)])        # some of these have no completion
     A_y, R = A[:, j:], b[None, :] - S @ A[:, :j].T
     c = np.eye(A_y.shape[1])[0]
     value, solves = parametric_minimum(A_y, R, c, window=64)
     ref = np.array([reference_minimum(A_y, r, c) for r in R])
-    scale = max(ct.f_max for ct in g.contacts)
     assert np.array_equal(np.isinf(value), np.isinf(ref)) and np.isfinite(ref).sum() >= 150
     np.testing.assert_allclose(value[np.isfinite(ref)], ref[np.isfinite(ref)], rtol=0, atol=1e-9 * scale)
     assert solves < len(S) / 2
