@@ -25,6 +25,8 @@ from kdh_kb.bench.runner import bench_case
 from kdh_kb.resources import find_task
 
 GRID_OUTER_LIMIT = 2_000_000     # outer points above which the reference grid is not run (memory, minutes)
+ROUNDS = 3                       # plans timed per row, the best kept
+LONG_PLAN = 5.0                  # s: a plan this long is timed once
 
 _RSS_SCRIPT = """
 import json, resource, sys, time
@@ -48,15 +50,29 @@ print(json.dumps({"rss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss /
 """
 
 
-def _plan_time(name, grid, rule1):
+def _plan_times(name, grid, methods, rounds=ROUNDS):
+    """Per Rule 1 method the best wall time of ``rounds`` plans, the methods taking turns within each round
+    (so that both meet the same disturbances of a shared machine; one round when a plan takes over
+    ``LONG_PLAN`` s): ({method: seconds}, {method: PlanResult}, ndim)."""
     from kdh_kb.io.taskfile import load_task
     from kdh_kb.knowledge.planner import plan_grasp
 
     task = load_task(find_task(name))
-    planner = replace(task.planner, grid=grid, rule1=rule1, budget=10**8)
-    t0 = time.perf_counter()
-    res = plan_grasp(task.grasp, task.force_area.vertices, planner)
-    return time.perf_counter() - t0, res, task.grasp.ndim
+    best, res = dict.fromkeys(methods, np.inf), {}
+    for _ in range(rounds):
+        for m in methods:
+            planner = replace(task.planner, grid=grid, rule1=m, budget=10**8)
+            t0 = time.perf_counter()
+            res[m] = plan_grasp(task.grasp, task.force_area.vertices, planner)
+            best[m] = min(best[m], time.perf_counter() - t0)
+        if max(best.values()) > LONG_PLAN:
+            break
+    return best, res, task.grasp.ndim
+
+
+def _plan_time(name, grid, rule1, rounds=ROUNDS):
+    best, res, ndim = _plan_times(name, grid, (rule1,), rounds)
+    return best[rule1], res[rule1], ndim
 
 
 def _exact_row(name, grid, t_nested, res):
@@ -98,6 +114,7 @@ def bench_plan_scaling(quick=False):
         bench rows: "what", "value", "unit" and, where measured in the same run, "baseline",
         "baseline_what" and "ratio"
     """
+    from kdh_kb.io.taskfile import load_task
     from kdh_kb.planning.grasp_planning import MEMORY_CAP
 
     cases = [("peg_in_hole", 41), ("bare_sphere_3pf", 8), ("bare_sphere_4pf", 8), ("bare_sphere_5pf", 8),
@@ -105,13 +122,16 @@ def bench_plan_scaling(quick=False):
     if quick:
         cases = cases[:3]
     rows = []
-    _plan_time("peg_in_hole", 41, "grid")          # warm: imports, CLIPS, HiGHS, before any clock runs
+    _plan_time("peg_in_hole", 41, "grid", rounds=1)    # warm: imports, CLIPS, HiGHS, before any clock runs
     for name, grid in cases:
-        t_nested, res, ndim = _plan_time(name, grid, "nested")
-        row = {"what": f"{name} (ndim {ndim}), grid {grid}: plan with Rule 1 by nested intervals", "value": t_nested,
-               "unit": "s"}
-        if grid ** (ndim - 1) <= GRID_OUTER_LIMIT:
-            t_grid, res_grid, _ = _plan_time(name, grid, "grid")
+        ndim = load_task(find_task(name)).grasp.ndim
+        both = grid ** (ndim - 1) <= GRID_OUTER_LIMIT
+        t, plans, _ = _plan_times(name, grid, ("nested", "grid") if both else ("nested",))
+        t_nested, res = t["nested"], plans["nested"]
+        row = {"what": f"{name} (ndim {ndim}), grid {grid}: plan with Rule 1 by nested intervals (best of {ROUNDS})",
+               "value": t_nested, "unit": "s"}
+        if both:
+            t_grid, res_grid = t["grid"], plans["grid"]
             same = bool((res.lam == res_grid.lam).all())
             row.update({"what": row["what"] + f" (vs the full grid; same lambda: {same})", "baseline": t_grid,
                         "baseline_what": f"full grid, {grid}^{ndim - 1} outer points", "ratio": t_grid / t_nested})
