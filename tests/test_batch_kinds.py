@@ -54,4 +54,21 @@ def marked_document(task, folder, seconds=60.0):
 
 
 def malloc_env_document(task):
-    return {"MALLOC_TRIM_THRESHOLD_": os.environ.get("MALLOC_TRIM_THRESHOLD_")}
+    return {v: os.environ.get(v) for v in ("MALLOC_TRIM_THRESHOLD_", "MALLOC_MMAP_THRESHOLD_")}
+
+
+def refault_document(task, megabytes=64):
+    """Minor page faults of filling a fresh ``megabytes`` MB array, after one of the same size was filled
+    and freed in this process (what a job's big temporaries cost the next job).  numpy's transparent huge
+    pages are turned off here, so that each 4 kB page mapped afresh is one fault."""
+    import resource
+
+    import numpy as np
+    from numpy._core import multiarray
+
+    multiarray._set_madvise_hugepage(False)
+    n = megabytes * (1 << 20) // 8
+    np.ones(n).sum()
+    before = resource.getrusage(resource.RUSAGE_SELF).ru_minflt
+    np.ones(n).sum()
+    return {"faults": resource.getrusage(resource.RUSAGE_SELF).ru_minflt - before, "pages": n * 8 // 4096}

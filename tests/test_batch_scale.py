@@ -3,6 +3,7 @@ death ahead of them), helpers warmed with the job kinds, Dask chunks, the sweep 
 launched before the jobs are read and ended when the input is refused."""
 import json
 import os
+import platform
 from pathlib import Path
 
 import pytest
@@ -11,7 +12,7 @@ from conftest import PEG
 from kdh_kb import batch
 from kdh_kb.batch import dask_backend as backends
 from kdh_kb.batch import jobs as batch_jobs
-from kdh_kb.batch.worker import WorkerProcess, answer, one_by_one
+from kdh_kb.batch.worker import HELPER_MALLOC_ENV, WorkerProcess, answer, one_by_one
 from kdh_kb.cli.main import main
 from kdh_kb.errors import TaskError
 
@@ -113,7 +114,8 @@ def test_dask_runs_chunks_through_helpers_without_the_nannys_malloc_setting(tmp_
     assert all(json.loads(p["result_json"]) == serial[p["hash"]] for p in parts)
     assert sum(chunks) == 12 and max(chunks) > 1, chunks             # chunks of several jobs went out
     assert list(nanny.values()) != [None], "the nanny no longer sets the variable: the check says nothing"
-    assert json.loads(env["result_json"]) == {"MALLOC_TRIM_THRESHOLD_": None}
+    assert json.loads(env["result_json"]) == {"MALLOC_TRIM_THRESHOLD_": HELPER_MALLOC_ENV["MALLOC_TRIM_THRESHOLD_"],
+                                              "MALLOC_MMAP_THRESHOLD_": HELPER_MALLOC_ENV["MALLOC_MMAP_THRESHOLD_"]}
     # one helper, warmed when the batch started, ran every chunk and is kept for the next batch
     (pids,) = kept.values()
     assert len(pids) == 1 and {p["worker"].rsplit(":", 1)[1] for p in parts + [env]} == {str(pids[0])}
@@ -241,3 +243,29 @@ def test_a_helper_dead_before_the_next_job_is_sent_is_not_replaced_under_jobs_in
     assert [p["status"] for p in parts] == ["ok", "error", "ok"]
     assert "exit code 3" in parts[1]["error"]
     assert {c["mu_t"] for c in json.loads(parts[2]["result_json"])["contacts"]} == {0.3}
+
+
+@pytest.mark.skipif(platform.libc_ver()[0] != "glibc", reason="the allocator settings are glibc's")
+def test_a_helper_reuses_freed_memory_instead_of_faulting_it_in_again(monkeypatch):
+    """The second 64 MB array in a helper comes from the heap the first one left (glibc's defaults map
+    it afresh: one fault per page); a user's own setting still wins."""
+    w = WorkerProcess()
+    try:
+        part = w.run(job(0.3, "test_batch_kinds:refault_document"))
+        env = json.loads(w.run(job(0.3, "test_batch_kinds:malloc_env_document"))["result_json"])
+    finally:
+        w.close()
+    got = json.loads(part["result_json"])
+    assert env == HELPER_MALLOC_ENV
+    assert got["faults"] < got["pages"] // 100, got
+    for var in HELPER_MALLOC_ENV:
+        monkeypatch.delenv(var, raising=False)
+    monkeypatch.setenv("MALLOC_TRIM_THRESHOLD_", "131072")
+    monkeypatch.setenv("MALLOC_MMAP_THRESHOLD_", "131072")      # the user's: glibc's small default again
+    w = WorkerProcess()
+    try:
+        part = w.run(job(0.3, "test_batch_kinds:refault_document"))
+    finally:
+        w.close()
+    got = json.loads(part["result_json"])
+    assert got["faults"] > got["pages"] // 2, got               # mapped afresh: the check can tell

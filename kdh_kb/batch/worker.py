@@ -32,6 +32,13 @@ from kdh_kb.errors import KdhError
 from kdh_kb.io.taskfile import build_task
 
 BLAS_THREAD_VARS = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS")
+# glibc's allocator in a helper: arrays up to 256 MB come from the heap and freed memory stays there
+# (up to 512 MB at its top) for the next job.  With glibc's defaults every array above its mmap
+# threshold (at most 32 MB) is mapped afresh and every page touched again faults: a peg plan job took
+# about 1200 minor page faults and 5 ms of system time (of 80 ms), and none with these (measured).
+# Both are needed: either alone turns off glibc's adaptive threshold and faults more.  Other C
+# libraries ignore the variables; a user's own setting wins.
+HELPER_MALLOC_ENV = {"MALLOC_MMAP_THRESHOLD_": str(256 << 20), "MALLOC_TRIM_THRESHOLD_": str(512 << 20)}
 _KIND_CACHE = {}
 
 
@@ -203,7 +210,7 @@ class WorkerProcess:
     """One helper process (``python -m kdh_kb.batch.worker``), started on first use and after a kill.
 
     ``drop_env``: environment variables the helper must not inherit (the Dask path drops the nanny's
-    ``MALLOC_TRIM_THRESHOLD_``, which slows numpy in the helper).  ``launch()`` starts the process and
+    ``MALLOC_TRIM_THRESHOLD_`` of 64 kB, which slows numpy in the helper; it gets HELPER_MALLOC_ENV).  ``launch()`` starts the process and
     returns at once (it imports while the caller goes on); the first job, or ``start()``, waits for it.
     """
 
@@ -235,6 +242,8 @@ class WorkerProcess:
         # own setting wins
         for var in BLAS_THREAD_VARS:
             env.setdefault(var, "1")
+        for var, value in HELPER_MALLOC_ENV.items():
+            env.setdefault(var, value)
         # a session of its own: a terminal's Ctrl-C reaches only the batch, which stops the helpers itself
         self.proc = subprocess.Popen([sys.executable, "-m", "kdh_kb.batch.worker"], stdin=subprocess.PIPE,
                                      stdout=subprocess.PIPE, env=env, start_new_session=True)
