@@ -188,6 +188,34 @@ def test_results_lines_are_flushed_at_once_and_the_last_fsync_covers_them_all(tm
     assert synced and synced[-1] == out.stat().st_size and len(batch.read_records(out)) == 50
 
 
+def test_lines_of_one_interval_share_an_fsync_and_each_line_is_fsynced_within_it(tmp_path, monkeypatch):
+    """However fast lines come, fsyncs start at most once per interval (counted against the time the
+    lines took, so a slow machine only makes fewer); a line written is covered by an fsync without
+    waiting for the next line or for close()."""
+    import time
+
+    from kdh_kb.batch import results
+
+    synced = []
+    real = os.fsync
+    monkeypatch.setattr(results.os, "fsync", lambda fd: synced.append(os.fstat(fd).st_size) or real(fd))
+    out = tmp_path / "r.jsonl"
+    rf = batch.ResultsFile(out, overwrite=True)
+    t0 = time.monotonic()
+    for i in range(2000):
+        rf.append({"hash": f"h{i}", "status": "ok"})
+    elapsed = time.monotonic() - t0
+    assert len(synced) <= 2 + elapsed / results.SYNC_INTERVAL, (len(synced), elapsed)
+    rf.append({"hash": "last", "status": "ok"})
+    size, deadline = out.stat().st_size, time.monotonic() + 30
+    while not any(s >= size for s in synced) and time.monotonic() < deadline:
+        time.sleep(0.01)
+    assert any(s >= size for s in synced), "the last line was never fsynced while the file stayed open"
+    n = len(synced)
+    rf.close()
+    assert len(synced) == n + 1 and synced[-1] == out.stat().st_size
+
+
 @pytest.mark.parametrize("when", ["append", "close"])
 def test_an_fsync_error_is_a_results_file_error(tmp_path, monkeypatch, when):
     from kdh_kb.batch import results

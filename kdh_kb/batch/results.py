@@ -1,6 +1,7 @@
 """The results file: JSON lines, one record per finished job, each flushed as its job finishes (in the
 system's hands: a crash of the batch, even ``kill -9``, loses at most the jobs in flight) and fsynced
-within one fsync (in a thread of its own, so that the disk's latency does not hold up the batch);
+within SYNC_INTERVAL and one fsync (in a thread of its own, so that the disk's latency does not hold
+up the batch);
 ``--resume`` skips every job whose hash is recorded ``ok`` and rewrites the file first so that no job
 ever has two lines."""
 from __future__ import annotations
@@ -148,13 +149,18 @@ def slim_record(rec, figures=None):
     return out
 
 
+SYNC_INTERVAL = 0.1     # s between the starts of two fsyncs: one covers every line of its interval
+
+
 class Syncer:
     """fsync of one open file in a thread of its own, run again whenever lines were written since the
-    last one began (group commit).  An fsync error is raised by the next ``request`` or by ``finish``."""
+    last one began, at most one each ``interval`` seconds (group commit: a batch of short jobs costs
+    one fsync per interval, not one per line; ``finish`` does not wait for it).  An fsync error is
+    raised by the next ``request`` or by ``finish``."""
 
-    def __init__(self, fh):
-        self.fh, self.error, self.stopping = fh, None, False
-        self.wanted = threading.Event()
+    def __init__(self, fh, interval=SYNC_INTERVAL):
+        self.fh, self.error, self.stopping, self.interval = fh, None, False, interval
+        self.wanted, self.closing = threading.Event(), threading.Event()
         self.thread = threading.Thread(target=self._loop, daemon=True, name="kdh-results-fsync")
         self.thread.start()
 
@@ -170,6 +176,7 @@ class Syncer:
                 return
             if stopping:
                 return
+            self.closing.wait(self.interval)        # the lines of the next interval wait for one fsync
 
     def request(self):
         """Ask for an fsync of what was written so far (it runs in the syncer's thread).
@@ -186,6 +193,7 @@ class Syncer:
     def finish(self):
         """The last fsync done (it covers every line written before this call)."""
         self.stopping = True
+        self.closing.set()
         self.wanted.set()
         self.thread.join()
         if self.error is not None:
