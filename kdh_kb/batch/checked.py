@@ -22,6 +22,7 @@ import numpy as np
 from kdh_kb.documents.contract import jsonable
 from kdh_kb.errors import TaskError
 from kdh_kb.io.schema import TASK_SCHEMA
+from kdh_kb.io.schema_check import Unsupported, conforms
 from kdh_kb.io.taskfile import task_validator, validate
 from kdh_kb.io.yaml_lines import check_numbers
 
@@ -110,7 +111,11 @@ def _section_passes(key, section, source):
         check_numbers(section, source, {})
     except TaskError:
         return False
-    return task_validator().evolve(schema=TASK_SCHEMA["properties"][key]).is_valid(section)
+    schema = TASK_SCHEMA["properties"][key]
+    try:
+        return conforms(schema, section)            # the plain-Python yes validate() gives a whole task
+    except Unsupported:
+        return task_validator().evolve(schema=schema).is_valid(section)
 
 
 def forget_sections():

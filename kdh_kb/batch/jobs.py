@@ -22,6 +22,7 @@ import numpy as np
 
 from kdh_kb import __version__
 from kdh_kb.batch.keys import get_key, non_finite, set_key  # noqa: F401  (part of this module's interface)
+from kdh_kb.batch.checked import check_task_data
 from kdh_kb.documents.contract import jsonable
 from kdh_kb.errors import KdhError, TaskError
 from kdh_kb.io.sweep import is_sweep_data, parse_key_path, sweep_from_data
@@ -364,7 +365,7 @@ def _check_job(spec, data0, data, path, tokens, point):
     is new, as in a random sample); only if it fails are its values checked alone, to name the one at
     fault.  A job whose values are each valid alone is left to fail by itself, as with ``_check_each_value``."""
     try:
-        validate(data, str(path), {})
+        check_task_data(data, str(path))            # the sections the base shares checked once
     except TaskError:
         _check_each_value(spec, data0, path, tokens, point)
 
