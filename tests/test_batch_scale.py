@@ -137,8 +137,12 @@ parameters:
 
 def test_a_random_sample_is_checked_once_per_job_and_a_bad_value_is_still_named(tmp_path, monkeypatch):
     calls = []
-    real = batch_jobs.validate
-    monkeypatch.setattr(batch_jobs, "validate", lambda *a, **k: calls.append(1) or real(*a, **k))
+
+    def counted(real):
+        return lambda *a, **k: calls.append(1) or real(*a, **k)
+
+    for name in ("validate", "check_task_data"):       # a value alone; a job's task by section
+        monkeypatch.setattr(batch_jobs, name, counted(getattr(batch_jobs, name)))
     spec = tmp_path / "r.yaml"
     spec.write_text(RANDOM)
     by_job, _ = batch.load_jobs([spec])
@@ -277,6 +281,8 @@ def test_a_helper_dead_before_the_next_job_is_sent_is_not_replaced_under_jobs_in
 def test_a_helper_reuses_freed_memory_instead_of_faulting_it_in_again(monkeypatch):
     """The second 64 MB array in a helper comes from the heap the first one left (glibc's defaults map
     it afresh: one fault per page); a user's own setting still wins."""
+    for var in HELPER_MALLOC_ENV:       # a nanny of a local cluster of processes sets one in this process
+        monkeypatch.delenv(var, raising=False)
     w = WorkerProcess()
     try:
         part = w.run(job(0.3, "test_batch_kinds:refault_document"))
@@ -286,8 +292,6 @@ def test_a_helper_reuses_freed_memory_instead_of_faulting_it_in_again(monkeypatc
     got = json.loads(part["result_json"])
     assert env == HELPER_MALLOC_ENV
     assert got["faults"] < got["pages"] // 100, got
-    for var in HELPER_MALLOC_ENV:
-        monkeypatch.delenv(var, raising=False)
     monkeypatch.setenv("MALLOC_TRIM_THRESHOLD_", "131072")
     monkeypatch.setenv("MALLOC_MMAP_THRESHOLD_", "131072")      # the user's: glibc's small default again
     w = WorkerProcess()

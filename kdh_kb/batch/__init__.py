@@ -2,6 +2,7 @@
 
 Modules, each importing only those above it:
 
+- ``base``: the batch's errors and the time-limit check (all a helper's launch needs);
 - ``keys``: key paths into task data;
 - ``jobs``: content hashes, job kinds, sweep expansion, job loading;
 - ``checked``: each task section's schema check once per content, a document's JSON text in one pass;
@@ -27,8 +28,8 @@ HOMES = {
     "dask_client": "dask_backend",
     "run_dask": "dask_backend",
     # jobs.py
-    "BatchError": "jobs",
-    "BatchInterrupted": "jobs",
+    "BatchError": "base",
+    "BatchInterrupted": "base",
     "KIND_FUNCTIONS": "jobs",
     "canonical_json": "jobs",
     "check_options": "jobs",

@@ -7,8 +7,8 @@ from __future__ import annotations
 import queue
 import threading
 
+from kdh_kb.batch.base import BatchError
 from kdh_kb.batch.dask_backend import dask_client, run_dask  # noqa: F401  (the back-ends, one import)
-from kdh_kb.batch.jobs import BatchError
 from kdh_kb.batch.worker import WorkerProcess, execute_job
 
 

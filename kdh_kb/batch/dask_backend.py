@@ -7,7 +7,7 @@ import threading
 import time
 import weakref
 
-from kdh_kb.batch.jobs import BatchError
+from kdh_kb.batch.base import BatchError
 from kdh_kb.batch.worker import WorkerProcess, one_by_one
 
 DASK_DROP_ENV = ("MALLOC_TRIM_THRESHOLD_",)    # see WORKER_ENVIRON below

@@ -15,16 +15,16 @@ import importlib
 import inspect
 import itertools
 import json
-import math
 from pathlib import Path
 
 import numpy as np
 
 from kdh_kb import __version__
-from kdh_kb.batch.keys import get_key, non_finite, set_key  # noqa: F401  (part of this module's interface)
+from kdh_kb.batch.base import BatchError, BatchInterrupted, time_limit  # noqa: F401  (part of this module's interface)
 from kdh_kb.batch.checked import check_task_data
+from kdh_kb.batch.keys import get_key, non_finite, set_key  # noqa: F401  (part of this module's interface)
 from kdh_kb.documents.contract import jsonable
-from kdh_kb.errors import KdhError, TaskError
+from kdh_kb.errors import TaskError
 from kdh_kb.io.sweep import is_sweep_data, parse_key_path, sweep_from_data
 from kdh_kb.io.taskfile import (
     load_task_text,
@@ -42,46 +42,9 @@ KIND_FUNCTIONS = {
 }
 
 
-class BatchError(KdhError):
-    """A batch that cannot start or cannot go on (results file, back-end, job kind)."""
-
-
-class BatchInterrupted(KdhError):
-    """Ctrl-C, SIGTERM or SIGHUP: the batch stopped; every finished job is in the results file.
-
-    ``signum``: the signal (the command exits with 128 + signum, 130 for Ctrl-C)."""
-
-    def __init__(self, message, signum=2):
-        super().__init__(message)
-        self.signum = signum
-
-
 # ------------------------------------------------------------------------------------------------
 # what a file may ask for: finite numbers, no code and no output files without the command line's consent
 OUTPUT_OPTIONS = ("trace",)        # options that name a file to write: the command line's, never a file's
-
-
-def time_limit(timeout):
-    """``timeout`` checked: None (no limit) or a positive finite number of seconds.
-
-    Parameters
-    ----------
-    timeout : object
-
-    Returns
-    -------
-    float or None
-
-    Raises
-    ------
-    BatchError
-    """
-    if timeout is None:
-        return None
-    if isinstance(timeout, bool) or not isinstance(timeout, (int, float)) or not math.isfinite(timeout) \
-            or timeout <= 0:
-        raise BatchError(f"a job's time limit must be a positive finite number of seconds, got {timeout!r}")
-    return float(timeout)
 
 
 def check_consent(kind, options, fail, *, allow_code=False, allow_rules=False):

@@ -7,7 +7,7 @@ import os
 import stat
 from pathlib import Path
 
-from kdh_kb.batch.jobs import BatchError
+from kdh_kb.batch.base import BatchError
 
 
 def file_keys(path):

@@ -12,7 +12,7 @@ import threading
 from datetime import UTC, datetime
 from pathlib import Path
 
-from kdh_kb.batch.jobs import BatchError
+from kdh_kb.batch.base import BatchError
 from kdh_kb.batch.keys import get_key
 from kdh_kb.documents.contract import jsonable
 

@@ -10,8 +10,8 @@ import time
 from contextlib import contextmanager
 
 from kdh_kb.batch.backends import LocalPool, run_serial
+from kdh_kb.batch.base import BatchInterrupted
 from kdh_kb.batch.dask_backend import run_dask
-from kdh_kb.batch.jobs import BatchInterrupted
 from kdh_kb.batch.outputs import check_batch_paths
 from kdh_kb.batch.results import STATUSES, ResultsFile, record_line
 

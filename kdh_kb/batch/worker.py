@@ -26,10 +26,8 @@ import time
 import traceback
 from pathlib import Path
 
-from kdh_kb.batch.checked import check_task_data, document_json
-from kdh_kb.batch.jobs import BatchError, resolve_kind, time_limit
+from kdh_kb.batch.base import BatchError, time_limit
 from kdh_kb.errors import KdhError
-from kdh_kb.io.taskfile import build_task
 
 BLAS_THREAD_VARS = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS")
 # glibc's allocator in a helper: arrays up to 256 MB come from the heap and freed memory stays there
@@ -58,12 +56,16 @@ def execute_job(job):
         unexpected exception.  A job's own failure never raises: it becomes ``status: error`` with
         its message.
     """
+    # imported here, not above: a batch launches its helpers with only this module's handle imported
+    from kdh_kb.batch.checked import check_task_data, document_json
+    from kdh_kb.io.taskfile import build_task
+
     t0 = time.perf_counter()
     out = {"hash": job["hash"], "status": "ok", "error": None}
     try:
         fn = _KIND_CACHE.get(job["kind"])
         if fn is None:
-            fn = _KIND_CACHE[job["kind"]] = resolve_kind(job["kind"])
+            fn = _KIND_CACHE[job["kind"]] = _resolve_kind(job["kind"])
         path = Path(job["path"]) if job.get("path") else None
         data = copy.deepcopy(job["data"])
         check_task_data(data, str(path) if path else "<task>")     # each section once per content
@@ -81,6 +83,12 @@ def execute_job(job):
     out["time"] = time.perf_counter() - t0
     out["worker"] = f"{socket.gethostname()}:{os.getpid()}"
     return out
+
+
+def _resolve_kind(kind):
+    from kdh_kb.batch.jobs import resolve_kind
+
+    return resolve_kind(kind)
 
 
 JOB_FIELDS = ("hash", "kind", "options", "data", "path")     # what a helper needs of a job
@@ -134,7 +142,7 @@ def warm(kinds):
     for kind in kinds:
         try:
             if kind not in _KIND_CACHE:
-                _KIND_CACHE[kind] = resolve_kind(kind)
+                _KIND_CACHE[kind] = _resolve_kind(kind)
         except Exception as exc:  # noqa: BLE001 (reported by each job of the kind)
             failed[kind] = f"{type(exc).__name__}: {exc}"
     return {"warmed": list(kinds), "failed": failed}
@@ -181,6 +189,9 @@ def serve(stdin=None, stdout=None):
         Where answers go (None: a duplicate of the process's stdout).
     """
     signal.signal(signal.SIGINT, signal.SIG_IGN)   # Ctrl-C is the parent's business
+    import kdh_kb.batch.checked  # noqa: F401  (what every job uses, imported before "ready")
+    import kdh_kb.batch.jobs  # noqa: F401
+    import kdh_kb.io.taskfile  # noqa: F401
     real = stdout is None
     if real:
         stdout = os.fdopen(os.dup(1), "w")
@@ -210,8 +221,9 @@ class WorkerProcess:
     """One helper process (``python -m kdh_kb.batch.worker``), started on first use and after a kill.
 
     ``drop_env``: environment variables the helper must not inherit (the Dask path drops the nanny's
-    ``MALLOC_TRIM_THRESHOLD_`` of 64 kB, which slows numpy in the helper; it gets HELPER_MALLOC_ENV).  ``launch()`` starts the process and
-    returns at once (it imports while the caller goes on); the first job, or ``start()``, waits for it.
+    ``MALLOC_TRIM_THRESHOLD_`` of 64 kB, which slows numpy in the helper; it gets HELPER_MALLOC_ENV).
+    ``launch()`` starts the process and returns at once (it imports while the caller goes on); the first
+    job, or ``start()``, waits for it.
     """
 
     def __init__(self, drop_env=()):
