@@ -56,7 +56,7 @@ def test_thread_workers_keep_their_own_helpers_which_end_with_the_cluster(monkey
         cluster.close()
     assert sorted(p["hash"] for p in parts) == sorted(j["hash"] for j in jobs)
     assert all(p["status"] == "ok" for p in parts + again)
-    assert {int(p["worker"].rsplit(":", 1)[1]) for p in parts} <= {p[0] for p in pids.values()}
+    assert {int(p["worker"].rsplit(":", 1)[1]) for p in parts} == {p[0] for p in pids.values()}   # both worked
     assert runs == ["dask_warm"]                        # the second batch on the same workers: no warm-up
     assert helper_pids() - before == set()              # ended with their workers
     assert all(addr not in dask_backend._HELPERS for addr in workers)
@@ -103,8 +103,66 @@ def test_a_chunk_runs_in_the_helper_back_to_back(monkeypatch):
         parts = dask_backend.dask_run_jobs(jobs)
     finally:
         dask_backend.close_helpers("test-worker")
-    assert depths == [3]
+    assert len(depths) == 1 and depths[0] >= len(jobs)          # the whole chunk in the helper's input
     assert [p["hash"] for p in parts] == [j["hash"] for j in jobs]
     assert [p["status"] for p in parts] == ["ok", "error", "ok"]
     assert "worker process died (exit code 3)" in parts[1]["error"]
     assert json.loads(parts[2]["result_json"])["contacts"][0]["mu_t"] == 0.3
+
+
+def test_the_next_chunk_queues_in_the_helper_behind_the_running_one(monkeypatch):
+    """Two chunks handed to one helper's feeder: the second chunk's first job goes into the helper's
+    input before the first chunk has answered (the helper never waits for a task to end and the next
+    to start); each chunk gets exactly its own parts."""
+    from kdh_kb.batch.feeder import HelperFeeder
+
+    events = []
+    real_send, real_answer = batch.WorkerProcess._send, batch.WorkerProcess._answer
+
+    def send(self, line):
+        events.append(("send", json.loads(line)["hash"]))
+        return real_send(self, line)
+
+    def answer(self, sent, head_start):
+        out = real_answer(self, sent, head_start)
+        events.append(("answer", out[0]["hash"]))
+        return out
+
+    monkeypatch.setattr(batch.WorkerProcess, "_send", send)
+    monkeypatch.setattr(batch.WorkerProcess, "_answer", answer)
+    first = [job(0.2, options={"seconds": 0.3}), job(0.3, options={"seconds": 0.3})]
+    second = [job(0.4), job(0.6)]
+    helper = batch.WorkerProcess()
+    feeder = HelperFeeder(helper, __import__("threading").Event())
+    try:
+        box1 = feeder.hand_over(first)
+        box2 = feeder.hand_over(second)
+        parts2 = feeder.collect(box2, len(second))
+        parts1 = feeder.collect(box1, len(first))
+    finally:
+        feeder.stop.set()
+        helper.close()
+    assert [p["hash"] for p in parts1] == [j["hash"] for j in first]
+    assert [p["hash"] for p in parts2] == [j["hash"] for j in second]
+    assert all(p["status"] == "ok" for p in parts1 + parts2)
+    assert events.index(("send", second[0]["hash"])) < events.index(("answer", first[0]["hash"])), events
+    assert feeder.queued == 0
+
+
+def test_a_stopped_feeder_returns_what_finished_and_no_caller_waits():
+    import threading
+
+    from kdh_kb.batch.feeder import HelperFeeder
+
+    stop = threading.Event()
+    helper = batch.WorkerProcess()
+    feeder = HelperFeeder(helper, stop)
+    try:
+        box = feeder.hand_over([job(0.2, options={"seconds": 60.0}), job(0.3)])
+        threading.Timer(0.5, stop.set).start()
+        parts = feeder.collect(box, 2)
+    finally:
+        helper.kill()
+    assert parts == []              # chunk_parts records both as lost with the worker
+    lost = dask_backend.chunk_parts(FakeFuture(parts), [job(0.2, options={"seconds": 60.0}), job(0.3)])
+    assert [p["status"] for p in lost] == ["error", "error"]

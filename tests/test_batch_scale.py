@@ -107,7 +107,7 @@ def test_dask_runs_chunks_through_helpers_without_the_nannys_malloc_setting(tmp_
         chunks = list(sizes)
         (env,) = batch.run_dask([probe], client)
         nanny = client.run(lambda: os.environ.get("MALLOC_TRIM_THRESHOLD_"))
-        kept = client.run(lambda dask_worker: [h.pid for h in backends.helpers_of(dask_worker.address).idle])
+        kept = client.run(lambda dask_worker: [h.pid for h in backends.helpers_of(dask_worker.address).started])
     assert sorted(p["hash"] for p in parts) == sorted(j["hash"] for j in jobs)
     assert all(p["status"] == "ok" for p in parts)
     serial = {p["hash"]: json.loads(p["result_json"]) for p in batch.run_serial(jobs)}

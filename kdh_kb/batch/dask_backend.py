@@ -8,7 +8,8 @@ import time
 import weakref
 
 from kdh_kb.batch.base import BatchError
-from kdh_kb.batch.worker import WorkerProcess, one_by_one
+from kdh_kb.batch.feeder import HelperFeeder
+from kdh_kb.batch.worker import WorkerProcess
 
 DASK_DROP_ENV = ("MALLOC_TRIM_THRESHOLD_",)    # see WORKER_ENVIRON below
 CHUNK_SECONDS = 0.5         # a chunk's work: Dask's few ms per task become a small share of it
@@ -19,42 +20,51 @@ MIN_CHUNK_SECONDS = 0.02
 
 
 class WorkerHelpers:
-    """The helper processes of one Dask worker: the idle ones between two tasks, every one it started,
+    """The helper processes of one Dask worker (one per worker thread, each with its ``HelperFeeder``),
     and the event that stops its chunks when the worker closes.  A process may hold several workers (the
     threads of a local cluster), so helpers are kept per worker address, never shared between workers."""
 
     def __init__(self):
-        self.idle, self.started, self.stop = [], [], threading.Event()
+        self.feeders, self.started, self.stop = [], [], threading.Event()
 
-    def borrow(self):
-        """An idle helper, else a new one (started with its first job).
-
-        Returns
-        -------
-        WorkerProcess
-        """
-        with _HELPERS_LOCK:
-            if self.idle:
-                return self.idle.pop()
-            helper = WorkerProcess(drop_env=DASK_DROP_ENV)
-            self.started.append(helper)
-            return helper
-
-    def give_back(self, helper):
-        """Return a borrowed helper for the next task.
+    def add(self, helper):
+        """Keep ``helper`` (launched or not) with a feeder of its own.
 
         Parameters
         ----------
         helper : WorkerProcess
+
+        Returns
+        -------
+        HelperFeeder
+        """
+        feeder = HelperFeeder(helper, self.stop)
+        self.started.append(helper)
+        self.feeders.append(feeder)
+        return feeder
+
+    def feeder(self, nthreads):
+        """The feeder with the fewest jobs queued; a new helper's while there are fewer than ``nthreads``.
+
+        Parameters
+        ----------
+        nthreads : int
+            The worker's threads.
+
+        Returns
+        -------
+        HelperFeeder
         """
         with _HELPERS_LOCK:
-            self.idle.append(helper)
+            if len(self.feeders) < max(1, nthreads):
+                return self.add(WorkerProcess(drop_env=DASK_DROP_ENV))
+            return min(self.feeders, key=lambda f: f.queued)
 
     def close(self):
         """Stop the chunks in flight and end every helper (the worker is closing)."""
         self.stop.set()
         with _HELPERS_LOCK:
-            helpers, self.started, self.idle = list(self.started), [], []
+            helpers, self.started, self.feeders = list(self.started), [], []
         for helper in helpers:
             helper.kill()
 
@@ -80,8 +90,10 @@ def helpers_of(address):
 
 
 def dask_run_jobs(jobs, timeout=None):
-    """The Dask task: run a chunk of jobs, one after the other, in a helper process of this Dask
-    worker (kept for the next chunk).
+    """The Dask task: run a chunk of jobs in a helper process of this Dask worker (kept for the next
+    chunk).  The chunk is handed to the helper's feeder, and the task then leaves the worker's thread
+    pool (``secede``) while it waits, so that the worker starts the next chunk at once and its jobs
+    queue behind these in the helper: the helper never waits between two chunks.
 
     Parameters
     ----------
@@ -93,18 +105,20 @@ def dask_run_jobs(jobs, timeout=None):
     Returns
     -------
     list of dict
-        Their record parts; fewer than ``jobs`` only when the worker closed meanwhile (``chunk_parts``
-        records the others).
+        Their record parts, in the order they finished; fewer than ``jobs`` only when the worker closed
+        meanwhile (``chunk_parts`` records the others).
     """
-    from distributed import get_worker
+    from distributed import get_worker, secede
 
-    home = helpers_of(get_worker().address)
-    helper = home.borrow()
+    worker = get_worker()
+    home = helpers_of(worker.address)
+    feeder = home.feeder(getattr(getattr(worker, "state", None), "nthreads", 1))
+    box = feeder.hand_over(jobs, timeout)
     try:
-        # the whole chunk in the helper's input: it goes from job to job without waiting for this thread
-        return list(helper.run_jobs(one_by_one(jobs), timeout, depth=max(1, len(jobs)), stop=home.stop))
-    finally:
-        home.give_back(helper)
+        secede()
+    except Exception:  # noqa: BLE001 (outside a worker's thread pool: the wait simply keeps the thread)
+        pass
+    return feeder.collect(box, len(jobs))
 
 
 def dask_warm(kinds, dask_worker=None):
@@ -127,11 +141,9 @@ def dask_warm(kinds, dask_worker=None):
     home = helpers_of(dask_worker.address)
     with _HELPERS_LOCK:
         while len(home.started) < nthreads:
-            helper = WorkerProcess(drop_env=DASK_DROP_ENV).launch(kinds)
-            home.started.append(helper)
-            home.idle.append(helper)
-        for helper in home.idle:
-            helper.warm(kinds)
+            home.add(WorkerProcess(drop_env=DASK_DROP_ENV).launch(kinds))
+        for feeder in home.feeders:
+            feeder.warm(kinds)
     return nthreads
 
 
@@ -177,8 +189,8 @@ def warm_workers(client, kinds):
 
     Returns
     -------
-    int
-        Worker threads of the cluster (at least 1).
+    dict
+        Worker address -> its threads.
     """
     nthreads = client.nthreads()
     asked = (frozenset(nthreads), frozenset(kinds))
@@ -186,9 +198,9 @@ def warm_workers(client, kinds):
         try:
             client.run(dask_warm, sorted(kinds))
         except Exception:  # noqa: BLE001 (only a head start: without it each helper starts with its first chunk)
-            return sum(nthreads.values()) or 1
+            return nthreads
         _WARMED[client] = asked
-    return sum(nthreads.values()) or 1
+    return nthreads
 
 
 def run_dask(jobs, client, timeout=None):
@@ -215,25 +227,35 @@ def run_dask(jobs, client, timeout=None):
 
     from distributed import as_completed
 
-    threads = warm_workers(client, {j["kind"] for j in jobs})
+    slots = warm_workers(client, {j["kind"] for j in jobs})
+    threads = sum(slots.values()) or 1
     todo, token = list(jobs), uuid.uuid4().hex[:12]
     futures, done_time, done_jobs = {}, 0.0, 0
+    queued = dict.fromkeys(slots, 0)       # jobs sent to each worker and not back yet
     pending = as_completed()
 
     def submit():
         while todo and len(futures) < 2 * threads:
             size = chunk_size(done_time / done_jobs if done_jobs else None, len(todo), threads)
             chunk, todo[:size] = todo[:size], []
+            # to the worker with the least work per thread (its helpers queue chunks, see dask_run_jobs);
+            # a preference, not a rule, so a lost worker's chunk goes elsewhere
+            where = min(queued, key=lambda a: queued[a] / slots[a]) if queued else None
             fut = client.submit(dask_run_jobs, chunk, timeout, pure=False, retries=0,
-                                key=f"kdh-batch-{chunk[0]['hash'][:16]}-{len(chunk)}-{token}")
-            futures[fut] = chunk
+                                key=f"kdh-batch-{chunk[0]['hash'][:16]}-{len(chunk)}-{token}",
+                                workers=None if where is None else [where], allow_other_workers=True)
+            if where is not None:
+                queued[where] += len(chunk)
+            futures[fut] = chunk, where
             pending.add(fut)
 
     finished = False
     try:
         submit()
         for fut in pending:
-            chunk = futures.pop(fut)
+            chunk, where = futures.pop(fut)
+            if where is not None:
+                queued[where] -= len(chunk)
             for rec in chunk_parts(fut, chunk):
                 done_time, done_jobs = done_time + rec["time"], done_jobs + 1
                 yield rec
