@@ -206,8 +206,9 @@ def warm_workers(client, kinds):
 def run_dask(jobs, client, timeout=None):
     """Run ``jobs`` on a Dask distributed cluster; yields as jobs finish.
 
-    Jobs go out in chunks (``chunk_size``), at most two per worker thread at a time, so each thread
-    always has its next chunk and Dask's per-task cost is spread over several jobs.
+    Jobs go out in chunks (``chunk_size``), at most two per worker thread at a time, each to the worker
+    with the least work queued, so each helper always has its next chunk and Dask's per-task cost is
+    spread over several jobs.
 
     Parameters
     ----------
@@ -238,9 +239,7 @@ def run_dask(jobs, client, timeout=None):
         while todo and len(futures) < 2 * threads:
             size = chunk_size(done_time / done_jobs if done_jobs else None, len(todo), threads)
             chunk, todo[:size] = todo[:size], []
-            # to the worker with the least work per thread (its helpers queue chunks, see dask_run_jobs);
-            # a preference, not a rule, so a lost worker's chunk goes elsewhere
-            where = min(queued, key=lambda a: queued[a] / slots[a]) if queued else None
+            where = min(queued, key=lambda a: queued[a] / slots[a]) if queued else None   # a preference only
             fut = client.submit(dask_run_jobs, chunk, timeout, pure=False, retries=0,
                                 key=f"kdh-batch-{chunk[0]['hash'][:16]}-{len(chunk)}-{token}",
                                 workers=None if where is None else [where], allow_other_workers=True)
