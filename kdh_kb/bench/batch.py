@@ -3,8 +3,8 @@ against the local pool, every figure measured in the same run."""
 from __future__ import annotations
 
 import copy
+import json
 import os
-import resource
 import subprocess
 import sys
 import tempfile
@@ -69,11 +69,6 @@ def _fsync_time(out, line, n=30):
     return float(np.median(times))
 
 
-def _children_cpu():
-    r = resource.getrusage(resource.RUSAGE_CHILDREN)
-    return r.ru_utime + r.ru_stime
-
-
 def _random_plan_spec(folder, n):
     """The bundled random sample of the peg (friction, f_max, contact height, force-area scale) as a
     spec of ``n`` plan jobs in ``folder``."""
@@ -86,24 +81,41 @@ def _random_plan_spec(folder, n):
     return spec
 
 
+# the command run as ``kdh-plan batch`` runs it, then the CPU of its own process and of its helpers (reaped
+# by then) written to the file named first: what each side spent, whatever the load
+_ACCOUNTED = """import json, resource, sys
+from kdh_kb.cli.main import main
+code = main(sys.argv[2:])
+own, helpers = resource.getrusage(resource.RUSAGE_SELF), resource.getrusage(resource.RUSAGE_CHILDREN)
+with open(sys.argv[1], "w") as fh:
+    json.dump({"own": own.ru_utime + own.ru_stime, "helpers": helpers.ru_utime + helpers.ru_stime}, fh)
+sys.exit(code)
+"""
+
+
 def _whole_batches(spec, out, rounds):
     """Wall time of ``kdh-plan batch SPEC --jobs K`` for K = 1 and 2, from the command's start to its
     end (start-up, reading the sweep, helpers started and warmed, results, summary), best of ``rounds``
-    interleaved, and the cores the helpers got in the 2-worker run (CPU seconds of the command and its
-    helpers per wall second: 2 on an idle 2-core machine; less means other work took the rest)."""
+    interleaved; the CPU seconds of the command's own process and of its helpers (least over the
+    rounds); and the cores they got in the 2-worker run (CPU seconds per wall second: 2 on an idle
+    2-core machine; less means other work took the rest)."""
     best, cores = {1: np.inf, 2: np.inf}, 0.0
+    cpu = {k: {"own": np.inf, "helpers": np.inf} for k in (1, 2)}
+    acct = Path(out).with_suffix(".cpu.json")
     for _ in range(rounds):
         for k in (1, 2):
-            c0, t0 = _children_cpu(), time.perf_counter()
-            res = subprocess.run([sys.executable, "-m", "kdh_kb.cli.main", "batch", str(spec), "--jobs", str(k),
+            t0 = time.perf_counter()
+            res = subprocess.run([sys.executable, "-c", _ACCOUNTED, str(acct), "batch", str(spec), "--jobs", str(k),
                                   "--out", str(out), "--overwrite", "--quiet"], capture_output=True, text=True)
             wall = time.perf_counter() - t0
             if res.returncode not in (0, 1):
                 raise BatchError(f"bench batch: kdh-plan batch failed: {res.stderr.strip()}")
             best[k] = min(best[k], wall)
+            used = json.loads(acct.read_text())
+            cpu[k] = {side: min(cpu[k][side], used[side]) for side in cpu[k]}
             if k == 2:
-                cores = max(cores, (_children_cpu() - c0) / wall)
-    return best, cores
+                cores = max(cores, (used["own"] + used["helpers"]) / wall)
+    return best, cores, cpu
 
 
 def _warm_rates(jobs, out, runners, rounds, best):
@@ -160,13 +172,22 @@ def _rate_rows(kind, n, best, base, base_what):
 
 def _plan_rows(quick, out):
     n = 8 if quick else 200
-    best, cores = _whole_batches(_random_plan_spec(out.parent, n), out, 1)
+    best, cores, cpu = _whole_batches(_random_plan_spec(out.parent, n), out, 1)
     what = f"plan: kdh-plan batch of {n} random peg jobs, wall clock of the command"
-    return [{"what": f"{what}, --jobs 1", "value": best[1], "unit": "s"},
+    rows = [{"what": f"{what}, --jobs 1", "value": best[1], "unit": "s"},
             {"what": f"{what}, --jobs 2", "value": best[2], "unit": "s",
              "baseline": best[1], "baseline_what": "--jobs 1", "ratio": best[1] / best[2]},
             {"what": "plan: cores the command and its 2 helpers got (CPU s per wall s; 2 on an idle machine)",
              "value": cores, "unit": "cores"}]
+    for k in (1, 2):
+        rows.append({"what": f"plan: CPU of the command's own process (start-up, reading and checking the sweep, "
+                             f"relaying, results, summary), --jobs {k}", "value": cpu[k]["own"], "unit": "s"})
+    rows.append({"what": f"plan: CPU of the helpers for the {n} jobs (their start-up included), --jobs 1",
+                 "value": cpu[1]["helpers"], "unit": "s"})
+    rows.append({"what": f"plan: CPU of the helpers for the {n} jobs, --jobs 2 (both cores busy: each job costs "
+                         f"more)", "value": cpu[2]["helpers"], "unit": "s", "baseline": cpu[1]["helpers"],
+                 "baseline_what": "--jobs 1", "ratio": cpu[2]["helpers"] / cpu[1]["helpers"]})
+    return rows
 
 
 def _kind_rows(kind, jobs, best, out):
