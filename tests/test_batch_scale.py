@@ -301,3 +301,29 @@ def test_a_helper_reuses_freed_memory_instead_of_faulting_it_in_again(monkeypatc
         w.close()
     got = json.loads(part["result_json"])
     assert got["faults"] > got["pages"] // 2, got               # mapped afresh: the check can tell
+
+
+LAUNCH_SPY = """import sys
+from kdh_kb.batch import backends
+real = backends.LocalPool.launch
+def launch(self, kinds=()):
+    heavy = sorted(m for m in ("numpy", "kdh_kb.batch.jobs", "kdh_kb.io.taskfile") if m in sys.modules)
+    print("imported at launch:", heavy, flush=True)
+    return real(self, kinds)
+backends.LocalPool.launch = launch
+from kdh_kb.cli.main import main
+sys.exit(main(sys.argv[1:]))
+"""
+
+
+def test_the_command_launches_its_helpers_before_it_imports_numpy_and_the_sweep_code(tmp_path):
+    """The helpers import kdh_kb side by side with the command (which has imported only the standard
+    library and the batch's handles when it launches them), not after it."""
+    import subprocess
+    import sys
+
+    res = subprocess.run([sys.executable, "-c", LAUNCH_SPY, "batch", str(PEG), "--kind", "grasp", "--jobs", "1",
+                          "--out", str(tmp_path / "r.jsonl"), "--quiet"], capture_output=True, text=True)
+    assert res.returncode == 0, res.stderr
+    assert "imported at launch: []" in res.stdout, res.stdout
+    assert len(batch.read_records(tmp_path / "r.jsonl")) == 1

@@ -31,7 +31,7 @@ HOMES = {
     # jobs.py
     "BatchError": "base",
     "BatchInterrupted": "base",
-    "KIND_FUNCTIONS": "jobs",
+    "KIND_FUNCTIONS": "base",
     "canonical_json": "jobs",
     "check_options": "jobs",
     "expand_sweep": "jobs",

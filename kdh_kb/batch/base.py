@@ -1,11 +1,18 @@
-"""What the parent of a batch needs before it imports the rest: the batch's errors and the time limit
-check (helpers are launched with only this, ``worker.py``'s handle and the standard library, so they
-import kdh_kb while the parent does)."""
+"""What the parent of a batch needs before it imports the rest: the job kinds' names, the batch's errors
+and the time limit check (the command line is built and the helpers are launched with only this,
+``worker.py``'s handle and the standard library, so they import kdh_kb while the parent does)."""
 from __future__ import annotations
 
 import math
 
 from kdh_kb.errors import KdhError
+
+KIND_FUNCTIONS = {      # job kind -> (module, document function), imported when a job needs it
+    "grasp": ("kdh_kb.documents.grasp", "grasp_document"),
+    "plan": ("kdh_kb.documents.plan", "plan_document"),
+    "optimize": ("kdh_kb.documents.optimize", "optimize_document"),
+    "simulate": ("kdh_kb.documents.simulate", "simulate_document"),
+}
 
 
 class BatchError(KdhError):

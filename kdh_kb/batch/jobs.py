@@ -20,7 +20,12 @@ from pathlib import Path
 import numpy as np
 
 from kdh_kb import __version__
-from kdh_kb.batch.base import BatchError, BatchInterrupted, time_limit  # noqa: F401  (part of this module's interface)
+from kdh_kb.batch.base import (  # noqa: F401  (part of this module's interface)
+    KIND_FUNCTIONS,
+    BatchError,
+    BatchInterrupted,
+    time_limit,
+)
 from kdh_kb.batch.checked import check_task_data
 from kdh_kb.batch.keys import get_key, non_finite, set_key  # noqa: F401  (part of this module's interface)
 from kdh_kb.documents.contract import jsonable
@@ -33,14 +38,6 @@ from kdh_kb.io.taskfile import (
     validate,
 )
 from kdh_kb.resources import find_task
-
-KIND_FUNCTIONS = {
-    "grasp": ("kdh_kb.documents.grasp", "grasp_document"),
-    "plan": ("kdh_kb.documents.plan", "plan_document"),
-    "optimize": ("kdh_kb.documents.optimize", "optimize_document"),
-    "simulate": ("kdh_kb.documents.simulate", "simulate_document"),
-}
-
 
 # ------------------------------------------------------------------------------------------------
 # what a file may ask for: finite numbers, no code and no output files without the command line's consent
