@@ -137,8 +137,8 @@ def test_the_next_chunk_queues_in_the_helper_behind_the_running_one(monkeypatch)
     try:
         box1 = feeder.hand_over(first)
         box2 = feeder.hand_over(second)
-        parts2 = feeder.collect(box2, len(second))
-        parts1 = feeder.collect(box1, len(first))
+        parts2 = feeder.collect(box2)
+        parts1 = feeder.collect(box1)
     finally:
         feeder.stop.set()
         helper.close()
@@ -160,7 +160,7 @@ def test_a_stopped_feeder_returns_what_finished_and_no_caller_waits():
     try:
         box = feeder.hand_over([job(0.2, options={"seconds": 60.0}), job(0.3)])
         threading.Timer(0.5, stop.set).start()
-        parts = feeder.collect(box, 2)
+        parts = feeder.collect(box)
     finally:
         helper.kill()
     assert parts == []              # chunk_parts records both as lost with the worker

@@ -118,7 +118,7 @@ def dask_run_jobs(jobs, timeout=None):
         secede()
     except Exception:  # noqa: BLE001 (outside a worker's thread pool: the wait simply keeps the thread)
         pass
-    return feeder.collect(box, len(jobs))
+    return feeder.collect(box)
 
 
 def dask_warm(kinds, dask_worker=None):
@@ -240,9 +240,9 @@ def run_dask(jobs, client, timeout=None):
             size = chunk_size(done_time / done_jobs if done_jobs else None, len(todo), threads)
             chunk, todo[:size] = todo[:size], []
             where = min(queued, key=lambda a: queued[a] / slots[a]) if queued else None   # a preference only
+            placed = {} if where is None else {"workers": [where], "allow_other_workers": True}
             fut = client.submit(dask_run_jobs, chunk, timeout, pure=False, retries=0,
-                                key=f"kdh-batch-{chunk[0]['hash'][:16]}-{len(chunk)}-{token}",
-                                workers=None if where is None else [where], allow_other_workers=True)
+                                key=f"kdh-batch-{chunk[0]['hash'][:16]}-{len(chunk)}-{token}", **placed)
             if where is not None:
                 queued[where] += len(chunk)
             futures[fut] = chunk, where

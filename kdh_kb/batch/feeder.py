@@ -19,6 +19,20 @@ from kdh_kb.batch.worker import WorkerProcess
 FEED_DEPTH = 4      # jobs in the helper's input at a time: the next ones are there while one runs
 
 
+class _Box:
+    """Where the parts of one handed-over chunk gather; its waiter is woken once, when all are in."""
+
+    def __init__(self, n):
+        self.parts, self.n, self.full = [], n, threading.Event()
+        if n == 0:
+            self.full.set()
+
+    def put(self, part):
+        self.parts.append(part)
+        if len(self.parts) >= self.n:
+            self.full.set()
+
+
 class HelperFeeder:
     """The feeder of one helper (``WorkerProcess``); ``stop`` (a threading.Event) ends it."""
 
@@ -52,10 +66,10 @@ class HelperFeeder:
 
         Returns
         -------
-        queue.Queue
-            Where their record parts arrive (``collect``).
+        object
+            Where their record parts gather (``collect``).
         """
-        box = queue.Queue()
+        box = _Box(len(jobs))
         with self.lock:
             for job in jobs:
                 if timeout is not None and job.get("timeout") is None:
@@ -80,29 +94,24 @@ class HelperFeeder:
             if self.thread is None:
                 self.helper.warm(kinds)
 
-    def collect(self, box, n):
-        """The record parts of ``n`` jobs handed over with ``box``, in the order they finish; fewer when
+    def collect(self, box):
+        """The record parts of the jobs handed over with ``box``, in the order they finished; fewer when
         the feeder is stopped meanwhile (the worker closes).
 
         Parameters
         ----------
-        box : queue.Queue
+        box : object
             From ``hand_over``.
-        n : int
-            Jobs handed over with it.
 
         Returns
         -------
         list of dict
         """
-        parts = []
-        while len(parts) < n:
-            try:
-                parts.append(box.get(timeout=0.2))
-            except queue.Empty:
-                if self.stop.is_set():
-                    break
-        return parts
+        while not box.full.wait(0.2):
+            if self.stop.is_set():
+                break
+        with self.lock:
+            return list(box.parts)
 
     def _take(self, ahead):
         """The next job for the helper; None when none is queued (with none in the helper either, the
@@ -134,7 +143,7 @@ class HelperFeeder:
             box, _ = waiting.pop(0)
             if not waiting:
                 del self.waiting[part["hash"]]
-        box.put(part)
+            box.put(part)
 
     def _fail_all(self, why):
         with self.lock:
