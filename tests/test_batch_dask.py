@@ -166,3 +166,24 @@ def test_a_stopped_feeder_returns_what_finished_and_no_caller_waits():
     assert parts == []              # chunk_parts records both as lost with the worker
     lost = dask_backend.chunk_parts(FakeFuture(parts), [job(0.2, options={"seconds": 60.0}), job(0.3)])
     assert [p["status"] for p in lost] == ["error", "error"]
+
+
+def test_a_feeder_applies_the_batch_time_limit_and_goes_on_with_the_jobs_behind():
+    """mu 0.7 sleeps far past the batch's 1 s limit (it sets none itself): recorded as a timeout, the
+    helper restarted, and the job queued behind it runs there."""
+    import threading
+
+    from kdh_kb.batch.feeder import HelperFeeder
+
+    helper = batch.WorkerProcess()
+    feeder = HelperFeeder(helper, threading.Event())
+    jobs = [job(0.7, "test_batch_kinds:mixed_document", {}), job(0.3, "test_batch_kinds:mixed_document", {})]
+    try:
+        parts = feeder.collect(feeder.hand_over(jobs, timeout=1.0))
+    finally:
+        feeder.stop.set()
+        helper.close()
+    assert [p["hash"] for p in parts] == [j["hash"] for j in jobs]
+    assert [p["status"] for p in parts] == ["timeout", "ok"]
+    assert "time limit of 1 s" in parts[0]["error"]
+    assert "timeout" not in jobs[0]                      # the caller's job is left as it was
