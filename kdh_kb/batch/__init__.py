@@ -53,6 +53,8 @@ HOMES = {
     "record_line": "results",
     "slim_record": "results",
     "strip_timing": "results",
+    "streamed_slim": "results",
+    "summary_records": "results",
     # run.py
     "Progress": "run",
     "run_batch": "run",

@@ -164,3 +164,30 @@ def document_json(doc):
         return json.dumps(doc, default=_plain, allow_nan=False)
     except (ValueError, TypeError):
         return json.dumps(jsonable(doc), allow_nan=False)
+
+
+def top_scalars(doc):
+    """The top-level values of a document that are neither mappings nor lists, exactly as its JSON text
+    (``document_json``) decodes to (what a batch summary reads of each result), from the document itself:
+    only those values are encoded and decoded, not the whole document.
+
+    Parameters
+    ----------
+    doc : object
+        A document.
+
+    Returns
+    -------
+    dict or None
+        None for a document that is not a mapping.
+
+    Raises
+    ------
+    TypeError, ValueError
+        As ``document_json`` raises them.
+    """
+    if not isinstance(doc, dict):
+        return None
+    small = {k: v for k, v in doc.items() if not isinstance(v, (dict, list, tuple, np.ndarray))}
+    decoded = json.loads(document_json(small))
+    return {k: v for k, v in decoded.items() if not isinstance(v, (dict, list))}

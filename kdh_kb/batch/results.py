@@ -8,12 +8,13 @@ from __future__ import annotations
 
 import json
 import os
+import re
 import threading
 from datetime import UTC, datetime
 from pathlib import Path
 
 from kdh_kb.batch.base import BatchError
-from kdh_kb.batch.keys import get_key
+from kdh_kb.batch.keys import get_key, parse_key_path
 from kdh_kb.documents.contract import jsonable
 
 TIMING_KEYS = ("time", "worker", "finished")   # record fields that differ between runs of one job
@@ -150,6 +151,84 @@ def slim_record(rec, figures=None):
 
 
 SYNC_INTERVAL = 0.1     # s between the starts of two fsyncs: one covers every line of its interval
+
+
+_HASH_PREFIX = re.compile(rb'\{"hash": "([0-9a-f]{64})"')     # how record_line begins a line
+
+
+def streamed_slim(job, part):
+    """What the summary needs of a job that just finished, from its record part's ``top`` and ``nested``
+    (the helper's ``top_scalars`` of its document and the names of the other top-level keys), without
+    decoding its result; None when the part has none (a failed job, a document that is not a mapping).
+
+    Parameters
+    ----------
+    job : dict
+    part : dict
+
+    Returns
+    -------
+    dict or None
+        ``slim``: its ``slim_record`` without figures; ``nested``: set of str.
+    """
+    if part.get("top") is None or part["status"] != "ok":
+        return None
+    slim = {"hash": job["hash"], "kind": job["kind"], "task": job["data"].get("task"),
+            "params": json.loads(json.dumps(jsonable(job["params"]), allow_nan=False)), "status": part["status"],
+            "result": part["top"]}
+    return {"slim": slim, "nested": set(part.get("nested", ()))}
+
+
+def _top_level(figure):
+    try:
+        return parse_key_path(figure) == [figure]
+    except ValueError:
+        return False
+
+
+def _kept_slim(kept, figures):
+    """``slim_record(record, figures)`` from a job's kept summary, or None when a figure is not a
+    top-level value of its document (a key path into it, or a top-level list or mapping)."""
+    if kept is None or not all(_top_level(f) and f not in kept["nested"] for f in figures or ()):
+        return None
+    slim = dict(kept["slim"], result=dict(kept["slim"]["result"]))
+    for f in figures or ():
+        slim["result"][f] = slim["result"].get(f)            # get_key's None where the document has none
+    return slim
+
+
+def summary_records(path, hashes, figures=None, streamed=None):
+    """The slim records (``slim_record``) of the jobs ``hashes`` in a results file, in file order.  The
+    line of a job in ``streamed`` (``streamed_slim``, kept as the batch ran) is not decoded when every
+    figure is a top-level value of its document; every other line is read as ``iter_records`` reads it.
+
+    Parameters
+    ----------
+    path : str or Path
+    hashes : set of str
+    figures : list of str or None
+    streamed : dict or None
+        Job hash -> what ``streamed_slim`` kept of it.
+
+    Yields
+    ------
+    dict
+    """
+    streamed = streamed or {}
+    p = Path(path)
+    if not p.is_file():
+        return
+    with open(p, "rb") as fh:
+        for raw in fh:
+            m = _HASH_PREFIX.match(raw)
+            slim = _kept_slim(streamed.get(m.group(1).decode()), figures) if m and raw.endswith(b"\n") else None
+            if slim is not None:
+                if slim["hash"] in hashes:
+                    yield slim
+                continue
+            rec = parse_record(raw) if raw.strip() else "blank"
+            if isinstance(rec, dict) and rec["hash"] in hashes:
+                yield slim_record(rec, figures)
 
 
 class Syncer:

@@ -13,7 +13,7 @@ from kdh_kb.batch.backends import LocalPool, run_serial
 from kdh_kb.batch.base import BatchInterrupted
 from kdh_kb.batch.dask_backend import run_dask
 from kdh_kb.batch.outputs import check_batch_paths
-from kdh_kb.batch.results import STATUSES, ResultsFile, record_line
+from kdh_kb.batch.results import STATUSES, ResultsFile, record_line, streamed_slim
 
 
 class Progress:
@@ -110,7 +110,7 @@ def signals_stop_the_batch():
 
 
 def run_batch(jobs, out, *, workers=None, client=None, timeout=None, resume=False, overwrite=False,
-              progress=True, stream=None, unreadable=None, pool=None):
+              progress=True, stream=None, unreadable=None, pool=None, summaries=None):
     """Run ``jobs`` and append their records to ``out``.
 
     Parameters
@@ -134,6 +134,9 @@ def run_batch(jobs, out, *, workers=None, client=None, timeout=None, resume=Fals
         Gets (line, reason) of each line of ``out`` that ``resume`` found unreadable (and dropped).
     pool : LocalPool or None
         Helpers launched beforehand, used instead of ``workers`` and closed here.
+    summaries : dict or None
+        Gets job hash -> what the summary needs of each job of this run (``streamed_slim``), so that it
+        need not decode the job's line again (``summary_records``).
 
     Returns
     -------
@@ -155,13 +158,10 @@ def run_batch(jobs, out, *, workers=None, client=None, timeout=None, resume=Fals
     pools = [] if pool is None else [pool]
     try:
         with signals_stop_the_batch():
-            _drain(todo, results, counts, bar, workers=workers, client=client, timeout=timeout, pools=pools)
+            _drain(todo, results, counts, bar, workers=workers, client=client, timeout=timeout, pools=pools,
+                   summaries=summaries)
     except KeyboardInterrupt as exc:
-        signum = getattr(exc, "signum", signal.SIGINT)
-        how = "interrupted" if signum == signal.SIGINT else f"stopped by {signal.Signals(signum).name}"
-        raise BatchInterrupted(f"{how}: {counts['ran']} job(s) of this run recorded in {out} "
-                               f"({counts['skipped']} were already there); the jobs in flight were dropped. "
-                               f"Run again with --resume to finish.", signum=int(signum)) from None
+        raise _interrupted(exc, counts, out) from None
     finally:
         for pool in pools:
             pool.close()
@@ -171,7 +171,16 @@ def run_batch(jobs, out, *, workers=None, client=None, timeout=None, resume=Fals
     return counts
 
 
-def _drain(todo, results, counts, bar, *, workers, client, timeout, pools):
+def _interrupted(exc, counts, out):
+    """The BatchInterrupted that says what Ctrl-C or a stop signal left in ``out``."""
+    signum = getattr(exc, "signum", signal.SIGINT)
+    how = "interrupted" if signum == signal.SIGINT else f"stopped by {signal.Signals(signum).name}"
+    return BatchInterrupted(f"{how}: {counts['ran']} job(s) of this run recorded in {out} "
+                            f"({counts['skipped']} were already there); the jobs in flight were dropped. "
+                            f"Run again with --resume to finish.", signum=int(signum))
+
+
+def _drain(todo, results, counts, bar, *, workers, client, timeout, pools, summaries=None):
     """Run ``todo`` through the chosen back-end, each finished job's line into ``results``."""
     if not todo:
         return
@@ -187,7 +196,10 @@ def _drain(todo, results, counts, bar, *, workers, client, timeout, pools):
         parts = pools[-1].shrink(len(todo)).start(kinds).run(todo, timeout)
     try:
         for part in parts:
-            results.append(record_line(by_hash[part["hash"]], part))
+            job = by_hash[part["hash"]]
+            results.append(record_line(job, part))
+            if summaries is not None and (slim := streamed_slim(job, part)) is not None:
+                summaries[job["hash"]] = slim
             counts["ran"] += 1
             counts[part["status"]] += 1
             if bar:

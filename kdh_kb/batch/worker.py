@@ -14,6 +14,7 @@ dies in any way (even ``kill -9``) its helpers follow, also in the middle of a j
 from __future__ import annotations
 
 import copy
+import importlib
 import json
 import os
 import queue
@@ -52,12 +53,15 @@ def execute_job(job):
     -------
     dict
         The part of the record the job decides: ``hash``, ``status``, ``time`` (s), ``error``,
-        ``result_json`` (the result document as JSON text), ``worker``; ``traceback`` for an
+        ``result_json`` (the result document as JSON text), ``top`` (its top-level values that are
+        neither mappings nor lists, ``top_scalars``) and ``nested`` (the names of the others), ``worker``;
+        ``traceback`` for an
         unexpected exception.  A job's own failure never raises: it becomes ``status: error`` with
         its message.
     """
     # imported here, not above: a batch launches its helpers with only this module's handle imported
-    from kdh_kb.batch.checked import check_task_data, document_json
+    from kdh_kb.batch.checked import check_task_data, document_json, top_scalars
+    from kdh_kb.batch.jobs import resolve_kind
     from kdh_kb.io.taskfile import build_task
 
     t0 = time.perf_counter()
@@ -65,7 +69,7 @@ def execute_job(job):
     try:
         fn = _KIND_CACHE.get(job["kind"])
         if fn is None:
-            fn = _KIND_CACHE[job["kind"]] = _resolve_kind(job["kind"])
+            fn = _KIND_CACHE[job["kind"]] = resolve_kind(job["kind"])
         path = Path(job["path"]) if job.get("path") else None
         data = copy.deepcopy(job["data"])
         check_task_data(data, str(path) if path else "<task>")     # each section once per content
@@ -74,6 +78,9 @@ def execute_job(job):
             doc = doc[0]
         # encoded once, here: a non-JSON value fails this job, and the text is what the results file holds
         out["result_json"] = document_json(doc)
+        out["top"] = top_scalars(doc)       # the summary's part of it, so that the batch need not decode it
+        if out["top"] is not None:
+            out["nested"] = sorted(str(k) for k in doc if str(k) not in out["top"])
     except Exception as exc:  # a job's failure is data, the batch goes on
         out["status"] = "error"
         out["result_json"] = "null"
@@ -83,12 +90,6 @@ def execute_job(job):
     out["time"] = time.perf_counter() - t0
     out["worker"] = f"{socket.gethostname()}:{os.getpid()}"
     return out
-
-
-def _resolve_kind(kind):
-    from kdh_kb.batch.jobs import resolve_kind
-
-    return resolve_kind(kind)
 
 
 JOB_FIELDS = ("hash", "kind", "options", "data", "path")     # what a helper needs of a job
@@ -138,11 +139,13 @@ def warm(kinds):
     dict
         ``{"warmed": kinds, "failed": {kind: reason}}``.
     """
+    from kdh_kb.batch.jobs import resolve_kind
+
     failed = {}
     for kind in kinds:
         try:
             if kind not in _KIND_CACHE:
-                _KIND_CACHE[kind] = _resolve_kind(kind)
+                _KIND_CACHE[kind] = resolve_kind(kind)
         except Exception as exc:  # noqa: BLE001 (reported by each job of the kind)
             failed[kind] = f"{type(exc).__name__}: {exc}"
     return {"warmed": list(kinds), "failed": failed}
@@ -189,9 +192,8 @@ def serve(stdin=None, stdout=None):
         Where answers go (None: a duplicate of the process's stdout).
     """
     signal.signal(signal.SIGINT, signal.SIG_IGN)   # Ctrl-C is the parent's business
-    import kdh_kb.batch.checked  # noqa: F401  (what every job uses, imported before "ready")
-    import kdh_kb.batch.jobs  # noqa: F401
-    import kdh_kb.io.taskfile  # noqa: F401
+    for module in ("kdh_kb.batch.checked", "kdh_kb.batch.jobs", "kdh_kb.io.taskfile"):   # every job's, before "ready"
+        importlib.import_module(module)
     real = stdout is None
     if real:
         stdout = os.fdopen(os.dup(1), "w")

@@ -134,7 +134,7 @@ def run_batch_jobs(args, out, err, pool):
         counts = batch.run_batch(jobs, args.out, workers=args.jobs, client=client, resume=args.resume,
                                  overwrite=args.overwrite,
                                  progress=not (args.no_progress or getattr(args, "quiet", False)), stream=err,
-                                 unreadable=(unreadable := []), pool=pool)
+                                 unreadable=(unreadable := []), pool=pool, summaries=(streamed := {}))
     except batch.BatchInterrupted as exc:
         print(f"kdh-plan batch: {exc}", file=err)
         return 128 + exc.signum
@@ -148,11 +148,11 @@ def run_batch_jobs(args, out, err, pool):
               f"their jobs run again)", file=err)
     print(f"{counts['total']} job(s): {counts['skipped']} already recorded, {counts['ran']} run "
           f"({counts['ok']} ok, {counts['error']} error, {counts['timeout']} timeout) -> {args.out}", file=out)
-    write_summary(jobs, specs, args.out, args.summary, out)
+    write_summary(jobs, specs, args.out, args.summary, out, streamed)
     return 0 if counts["error"] == counts["timeout"] == 0 else 1
 
 
-def write_summary(jobs, specs, results_path, csv_path, out):
+def write_summary(jobs, specs, results_path, csv_path, out, streamed=None):
     """The summary of this batch's jobs as recorded in ``results_path`` (one record per job).
 
     Parameters
@@ -163,6 +163,8 @@ def write_summary(jobs, specs, results_path, csv_path, out):
     csv_path : str or Path or None
         Also write the table as CSV (and its plot beside it).
     out : text file
+    streamed : dict or None
+        Job hash -> slim record of the jobs this run ran (their lines are then not decoded again).
 
     Returns
     -------
@@ -176,7 +178,7 @@ def write_summary(jobs, specs, results_path, csv_path, out):
     """
     hashes = {j["hash"] for j in jobs}
     figures = next((s.figures for s in specs if s.figures), None)
-    records = [batch.slim_record(r, figures) for r in batch.iter_records(results_path) if r.get("hash") in hashes]
+    records = list(batch.summary_records(results_path, hashes, figures, streamed))
     keys = [k for k, values in (("kind", {j["kind"] for j in jobs}), ("task", {j["data"].get("task") for j in jobs}))
             if len(values) > 1]                      # a batch of several kinds or tasks: one row each
     for j in jobs:
