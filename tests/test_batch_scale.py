@@ -3,6 +3,7 @@ death ahead of them), helpers warmed with the job kinds, Dask chunks, the sweep 
 launched before the jobs are read and ended when the input is refused."""
 import json
 import os
+import platform
 from pathlib import Path
 
 import pytest
@@ -11,7 +12,7 @@ from conftest import PEG
 from kdh_kb import batch
 from kdh_kb.batch import dask_backend as backends
 from kdh_kb.batch import jobs as batch_jobs
-from kdh_kb.batch.worker import WorkerProcess, answer, one_by_one
+from kdh_kb.batch.worker import HELPER_MALLOC_ENV, WorkerProcess, answer, one_by_one
 from kdh_kb.cli.main import main
 from kdh_kb.errors import TaskError
 
@@ -106,14 +107,15 @@ def test_dask_runs_chunks_through_helpers_without_the_nannys_malloc_setting(tmp_
         chunks = list(sizes)
         (env,) = batch.run_dask([probe], client)
         nanny = client.run(lambda: os.environ.get("MALLOC_TRIM_THRESHOLD_"))
-        kept = client.run(lambda dask_worker: [h.pid for h in backends.helpers_of(dask_worker.address).idle])
+        kept = client.run(lambda dask_worker: [h.pid for h in backends.helpers_of(dask_worker.address).started])
     assert sorted(p["hash"] for p in parts) == sorted(j["hash"] for j in jobs)
     assert all(p["status"] == "ok" for p in parts)
     serial = {p["hash"]: json.loads(p["result_json"]) for p in batch.run_serial(jobs)}
     assert all(json.loads(p["result_json"]) == serial[p["hash"]] for p in parts)
     assert sum(chunks) == 12 and max(chunks) > 1, chunks             # chunks of several jobs went out
     assert list(nanny.values()) != [None], "the nanny no longer sets the variable: the check says nothing"
-    assert json.loads(env["result_json"]) == {"MALLOC_TRIM_THRESHOLD_": None}
+    assert json.loads(env["result_json"]) == {"MALLOC_TRIM_THRESHOLD_": HELPER_MALLOC_ENV["MALLOC_TRIM_THRESHOLD_"],
+                                              "MALLOC_MMAP_THRESHOLD_": HELPER_MALLOC_ENV["MALLOC_MMAP_THRESHOLD_"]}
     # one helper, warmed when the batch started, ran every chunk and is kept for the next batch
     (pids,) = kept.values()
     assert len(pids) == 1 and {p["worker"].rsplit(":", 1)[1] for p in parts + [env]} == {str(pids[0])}
@@ -135,8 +137,12 @@ parameters:
 
 def test_a_random_sample_is_checked_once_per_job_and_a_bad_value_is_still_named(tmp_path, monkeypatch):
     calls = []
-    real = batch_jobs.validate
-    monkeypatch.setattr(batch_jobs, "validate", lambda *a, **k: calls.append(1) or real(*a, **k))
+
+    def counted(real):
+        return lambda *a, **k: calls.append(1) or real(*a, **k)
+
+    for name in ("validate", "check_task_data"):       # a value alone; a job's task by section
+        monkeypatch.setattr(batch_jobs, name, counted(getattr(batch_jobs, name)))
     spec = tmp_path / "r.yaml"
     spec.write_text(RANDOM)
     by_job, _ = batch.load_jobs([spec])
@@ -184,6 +190,34 @@ def test_results_lines_are_flushed_at_once_and_the_last_fsync_covers_them_all(tm
         assert out.read_text().count("\n") == i + 1          # readable by others at once: a kill -9 keeps it
     rf.close()
     assert synced and synced[-1] == out.stat().st_size and len(batch.read_records(out)) == 50
+
+
+def test_lines_of_one_interval_share_an_fsync_and_each_line_is_fsynced_within_it(tmp_path, monkeypatch):
+    """However fast lines come, fsyncs start at most once per interval (counted against the time the
+    lines took, so a slow machine only makes fewer); a line written is covered by an fsync without
+    waiting for the next line or for close()."""
+    import time
+
+    from kdh_kb.batch import results
+
+    synced = []
+    real = os.fsync
+    monkeypatch.setattr(results.os, "fsync", lambda fd: synced.append(os.fstat(fd).st_size) or real(fd))
+    out = tmp_path / "r.jsonl"
+    rf = batch.ResultsFile(out, overwrite=True)
+    t0 = time.monotonic()
+    for i in range(2000):
+        rf.append({"hash": f"h{i}", "status": "ok"})
+    elapsed = time.monotonic() - t0
+    assert len(synced) <= 2 + elapsed / results.SYNC_INTERVAL, (len(synced), elapsed)
+    rf.append({"hash": "last", "status": "ok"})
+    size, deadline = out.stat().st_size, time.monotonic() + 30
+    while not any(s >= size for s in synced) and time.monotonic() < deadline:
+        time.sleep(0.01)
+    assert any(s >= size for s in synced), "the last line was never fsynced while the file stayed open"
+    n = len(synced)
+    rf.close()
+    assert len(synced) == n + 1 and synced[-1] == out.stat().st_size
 
 
 @pytest.mark.parametrize("when", ["append", "close"])
@@ -241,3 +275,55 @@ def test_a_helper_dead_before_the_next_job_is_sent_is_not_replaced_under_jobs_in
     assert [p["status"] for p in parts] == ["ok", "error", "ok"]
     assert "exit code 3" in parts[1]["error"]
     assert {c["mu_t"] for c in json.loads(parts[2]["result_json"])["contacts"]} == {0.3}
+
+
+@pytest.mark.skipif(platform.libc_ver()[0] != "glibc", reason="the allocator settings are glibc's")
+def test_a_helper_reuses_freed_memory_instead_of_faulting_it_in_again(monkeypatch):
+    """The second 64 MB array in a helper comes from the heap the first one left (glibc's defaults map
+    it afresh: one fault per page); a user's own setting still wins."""
+    for var in HELPER_MALLOC_ENV:       # a nanny of a local cluster of processes sets one in this process
+        monkeypatch.delenv(var, raising=False)
+    w = WorkerProcess()
+    try:
+        part = w.run(job(0.3, "test_batch_kinds:refault_document"))
+        env = json.loads(w.run(job(0.3, "test_batch_kinds:malloc_env_document"))["result_json"])
+    finally:
+        w.close()
+    got = json.loads(part["result_json"])
+    assert env == HELPER_MALLOC_ENV
+    assert got["faults"] < got["pages"] // 100, got
+    monkeypatch.setenv("MALLOC_TRIM_THRESHOLD_", "131072")
+    monkeypatch.setenv("MALLOC_MMAP_THRESHOLD_", "131072")      # the user's: glibc's small default again
+    w = WorkerProcess()
+    try:
+        part = w.run(job(0.3, "test_batch_kinds:refault_document"))
+    finally:
+        w.close()
+    got = json.loads(part["result_json"])
+    assert got["faults"] > got["pages"] // 2, got               # mapped afresh: the check can tell
+
+
+LAUNCH_SPY = """import sys
+from kdh_kb.batch import backends
+real = backends.LocalPool.launch
+def launch(self, kinds=()):
+    heavy = sorted(m for m in ("numpy", "kdh_kb.batch.jobs", "kdh_kb.io.taskfile") if m in sys.modules)
+    print("imported at launch:", heavy, flush=True)
+    return real(self, kinds)
+backends.LocalPool.launch = launch
+from kdh_kb.cli.main import main
+sys.exit(main(sys.argv[1:]))
+"""
+
+
+def test_the_command_launches_its_helpers_before_it_imports_numpy_and_the_sweep_code(tmp_path):
+    """The helpers import kdh_kb side by side with the command (which has imported only the standard
+    library and the batch's handles when it launches them), not after it."""
+    import subprocess
+    import sys
+
+    res = subprocess.run([sys.executable, "-c", LAUNCH_SPY, "batch", str(PEG), "--kind", "grasp", "--jobs", "1",
+                          "--out", str(tmp_path / "r.jsonl"), "--quiet"], capture_output=True, text=True)
+    assert res.returncode == 0, res.stderr
+    assert "imported at launch: []" in res.stdout, res.stdout
+    assert len(batch.read_records(tmp_path / "r.jsonl")) == 1

@@ -2,10 +2,12 @@
 
 Modules, each importing only those above it:
 
+- ``base``: the batch's errors and the time-limit check (all a helper's launch needs);
 - ``keys``: key paths into task data;
 - ``jobs``: content hashes, job kinds, sweep expansion, job loading;
 - ``checked``: each task section's schema check once per content, a document's JSON text in one pass;
 - ``worker``: the helper process (``python -m kdh_kb.batch.worker``) and its parent's handle;
+- ``feeder``: one helper fed by several callers (the Dask tasks of one worker) at once;
 - ``dask_backend``: chunks of jobs on a Dask cluster, through helpers kept by each Dask worker;
 - ``backends``: serial, a local pool of helpers, and the Dask back-end;
 - ``results``: the JSON-lines results file (lock, resume, records);
@@ -27,9 +29,9 @@ HOMES = {
     "dask_client": "dask_backend",
     "run_dask": "dask_backend",
     # jobs.py
-    "BatchError": "jobs",
-    "BatchInterrupted": "jobs",
-    "KIND_FUNCTIONS": "jobs",
+    "BatchError": "base",
+    "BatchInterrupted": "base",
+    "KIND_FUNCTIONS": "base",
     "canonical_json": "jobs",
     "check_options": "jobs",
     "expand_sweep": "jobs",
@@ -51,6 +53,8 @@ HOMES = {
     "record_line": "results",
     "slim_record": "results",
     "strip_timing": "results",
+    "streamed_slim": "results",
+    "summary_records": "results",
     # run.py
     "Progress": "run",
     "run_batch": "run",

@@ -15,15 +15,21 @@ import importlib
 import inspect
 import itertools
 import json
-import math
 from pathlib import Path
 
 import numpy as np
 
 from kdh_kb import __version__
+from kdh_kb.batch.base import (  # noqa: F401  (part of this module's interface)
+    KIND_FUNCTIONS,
+    BatchError,
+    BatchInterrupted,
+    time_limit,
+)
+from kdh_kb.batch.checked import check_task_data
 from kdh_kb.batch.keys import get_key, non_finite, set_key  # noqa: F401  (part of this module's interface)
 from kdh_kb.documents.contract import jsonable
-from kdh_kb.errors import KdhError, TaskError
+from kdh_kb.errors import TaskError
 from kdh_kb.io.sweep import is_sweep_data, parse_key_path, sweep_from_data
 from kdh_kb.io.taskfile import (
     load_task_text,
@@ -33,54 +39,9 @@ from kdh_kb.io.taskfile import (
 )
 from kdh_kb.resources import find_task
 
-KIND_FUNCTIONS = {
-    "grasp": ("kdh_kb.documents.grasp", "grasp_document"),
-    "plan": ("kdh_kb.documents.plan", "plan_document"),
-    "optimize": ("kdh_kb.documents.optimize", "optimize_document"),
-    "simulate": ("kdh_kb.documents.simulate", "simulate_document"),
-}
-
-
-class BatchError(KdhError):
-    """A batch that cannot start or cannot go on (results file, back-end, job kind)."""
-
-
-class BatchInterrupted(KdhError):
-    """Ctrl-C, SIGTERM or SIGHUP: the batch stopped; every finished job is in the results file.
-
-    ``signum``: the signal (the command exits with 128 + signum, 130 for Ctrl-C)."""
-
-    def __init__(self, message, signum=2):
-        super().__init__(message)
-        self.signum = signum
-
-
 # ------------------------------------------------------------------------------------------------
 # what a file may ask for: finite numbers, no code and no output files without the command line's consent
 OUTPUT_OPTIONS = ("trace",)        # options that name a file to write: the command line's, never a file's
-
-
-def time_limit(timeout):
-    """``timeout`` checked: None (no limit) or a positive finite number of seconds.
-
-    Parameters
-    ----------
-    timeout : object
-
-    Returns
-    -------
-    float or None
-
-    Raises
-    ------
-    BatchError
-    """
-    if timeout is None:
-        return None
-    if isinstance(timeout, bool) or not isinstance(timeout, (int, float)) or not math.isfinite(timeout) \
-            or timeout <= 0:
-        raise BatchError(f"a job's time limit must be a positive finite number of seconds, got {timeout!r}")
-    return float(timeout)
 
 
 def check_consent(kind, options, fail, *, allow_code=False, allow_rules=False):
@@ -364,7 +325,7 @@ def _check_job(spec, data0, data, path, tokens, point):
     is new, as in a random sample); only if it fails are its values checked alone, to name the one at
     fault.  A job whose values are each valid alone is left to fail by itself, as with ``_check_each_value``."""
     try:
-        validate(data, str(path), {})
+        check_task_data(data, str(path))            # the sections the base shares checked once
     except TaskError:
         _check_each_value(spec, data0, path, tokens, point)
 

@@ -14,6 +14,7 @@ dies in any way (even ``kill -9``) its helpers follow, also in the middle of a j
 from __future__ import annotations
 
 import copy
+import importlib
 import json
 import os
 import queue
@@ -26,12 +27,17 @@ import time
 import traceback
 from pathlib import Path
 
-from kdh_kb.batch.checked import check_task_data, document_json
-from kdh_kb.batch.jobs import BatchError, resolve_kind, time_limit
+from kdh_kb.batch.base import BatchError, time_limit
 from kdh_kb.errors import KdhError
-from kdh_kb.io.taskfile import build_task
 
 BLAS_THREAD_VARS = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS")
+# glibc's allocator in a helper: arrays up to 256 MB come from the heap and freed memory stays there
+# (up to 512 MB at its top) for the next job.  With glibc's defaults every array above its mmap
+# threshold (at most 32 MB) is mapped afresh and every page touched again faults: a peg plan job took
+# about 1200 minor page faults and 5 ms of system time (of 80 ms), and none with these (measured).
+# Both are needed: either alone turns off glibc's adaptive threshold and faults more.  Other C
+# libraries ignore the variables; a user's own setting wins.
+HELPER_MALLOC_ENV = {"MALLOC_MMAP_THRESHOLD_": str(256 << 20), "MALLOC_TRIM_THRESHOLD_": str(512 << 20)}
 _KIND_CACHE = {}
 
 
@@ -47,10 +53,17 @@ def execute_job(job):
     -------
     dict
         The part of the record the job decides: ``hash``, ``status``, ``time`` (s), ``error``,
-        ``result_json`` (the result document as JSON text), ``worker``; ``traceback`` for an
+        ``result_json`` (the result document as JSON text), ``top`` (its top-level values that are
+        neither mappings nor lists, ``top_scalars``) and ``nested`` (the names of the others), ``worker``;
+        ``traceback`` for an
         unexpected exception.  A job's own failure never raises: it becomes ``status: error`` with
         its message.
     """
+    # imported here, not above: a batch launches its helpers with only this module's handle imported
+    from kdh_kb.batch.checked import check_task_data, document_json, top_scalars
+    from kdh_kb.batch.jobs import resolve_kind
+    from kdh_kb.io.taskfile import build_task
+
     t0 = time.perf_counter()
     out = {"hash": job["hash"], "status": "ok", "error": None}
     try:
@@ -65,6 +78,9 @@ def execute_job(job):
             doc = doc[0]
         # encoded once, here: a non-JSON value fails this job, and the text is what the results file holds
         out["result_json"] = document_json(doc)
+        out["top"] = top_scalars(doc)       # the summary's part of it, so that the batch need not decode it
+        if out["top"] is not None:
+            out["nested"] = sorted(str(k) for k in doc if str(k) not in out["top"])
     except Exception as exc:  # a job's failure is data, the batch goes on
         out["status"] = "error"
         out["result_json"] = "null"
@@ -123,6 +139,8 @@ def warm(kinds):
     dict
         ``{"warmed": kinds, "failed": {kind: reason}}``.
     """
+    from kdh_kb.batch.jobs import resolve_kind
+
     failed = {}
     for kind in kinds:
         try:
@@ -174,6 +192,8 @@ def serve(stdin=None, stdout=None):
         Where answers go (None: a duplicate of the process's stdout).
     """
     signal.signal(signal.SIGINT, signal.SIG_IGN)   # Ctrl-C is the parent's business
+    for module in ("kdh_kb.batch.checked", "kdh_kb.batch.jobs", "kdh_kb.io.taskfile"):   # every job's, before "ready"
+        importlib.import_module(module)
     real = stdout is None
     if real:
         stdout = os.fdopen(os.dup(1), "w")
@@ -203,8 +223,9 @@ class WorkerProcess:
     """One helper process (``python -m kdh_kb.batch.worker``), started on first use and after a kill.
 
     ``drop_env``: environment variables the helper must not inherit (the Dask path drops the nanny's
-    ``MALLOC_TRIM_THRESHOLD_``, which slows numpy in the helper).  ``launch()`` starts the process and
-    returns at once (it imports while the caller goes on); the first job, or ``start()``, waits for it.
+    ``MALLOC_TRIM_THRESHOLD_`` of 64 kB, which slows numpy in the helper; it gets HELPER_MALLOC_ENV).
+    ``launch()`` starts the process and returns at once (it imports while the caller goes on); the first
+    job, or ``start()``, waits for it.
     """
 
     def __init__(self, drop_env=()):
@@ -235,6 +256,8 @@ class WorkerProcess:
         # own setting wins
         for var in BLAS_THREAD_VARS:
             env.setdefault(var, "1")
+        for var, value in HELPER_MALLOC_ENV.items():
+            env.setdefault(var, value)
         # a session of its own: a terminal's Ctrl-C reaches only the batch, which stops the helpers itself
         self.proc = subprocess.Popen([sys.executable, "-m", "kdh_kb.batch.worker"], stdin=subprocess.PIPE,
                                      stdout=subprocess.PIPE, env=env, start_new_session=True)
