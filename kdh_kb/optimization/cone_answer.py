@@ -11,7 +11,6 @@ from __future__ import annotations
 import numpy as np
 
 from kdh_kb.errors import SolverError, UnboundedError
-from kdh_kb.math.hull import unique_rows
 from kdh_kb.optimization.constraints import (
     constraint_system,
     describe_row,
@@ -53,7 +52,7 @@ def solve_exact_cone(ctx, B, b, vertex, vertices):
     """
     grasp, cs = ctx["grasp"], ctx["cs"]
     F_p = grasp.manipulation_force(ctx["W"][vertices])
-    F_p = unique_rows(F_p)                           # repeated vertices (to round-off) give repeated cones
+    F_p = np.unique(np.round(F_p, 12), axis=0)       # repeated vertices give repeated cones
     nz = normal_force_rows(grasp, F_p, ctx["objective"]) if ctx["objective"] != "margin" else None
     scales = row_scales(cs.H @ grasp.N, (cs.g[None, :] - F_p @ cs.H.T).max(axis=0), ctx["distance"], cs.H)
     Acl, bcl, cones, q, lin = socp_rows(grasp, cs, F_p, ctx["objective"], ctx["distance"], scales, nz)
