@@ -33,6 +33,7 @@ class WorkerHelpers:
         Parameters
         ----------
         helper : WorkerProcess
+            A helper process of this Dask worker, launched or not yet.
 
         Returns
         -------
@@ -49,11 +50,13 @@ class WorkerHelpers:
         Parameters
         ----------
         nthreads : int
-            The worker's threads.
+            The worker's threads: it keeps at most this many helpers, one for each thread that may run a
+            chunk at the same time.
 
         Returns
         -------
         HelperFeeder
+            A new helper's feeder, or the least loaded one's.
         """
         with _HELPERS_LOCK:
             if len(self.feeders) < max(1, nthreads):

@@ -116,6 +116,7 @@ class DistinctRows:
         Parameters
         ----------
         W : (K, n) array
+            The step's wrenches, compared with the last W by their bytes.
 
         Returns
         -------

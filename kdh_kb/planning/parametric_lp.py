@@ -128,6 +128,7 @@ class CriticalRegions:
         Parameters
         ----------
         R : (P, r) array
+            One right-hand side per prefix, a row each.
 
         Returns
         -------
