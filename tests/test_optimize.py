@@ -215,7 +215,7 @@ def test_other_hands_four_fingers_and_mixed_models():
 def test_margin_stream_refuses_another_structure(peg):
     st = MarginStream(peg.grasp)
     other = load_task(TASKS / "bare_box_mixed.yaml").grasp
-    with pytest.raises(GraspError, match="structure changed"):
+    with pytest.raises(GraspError, match="structure or limits changed"):
         st.solve(other, peg.force_area.vertices)
 
 

@@ -144,3 +144,47 @@ def test_every_vertex_carries_its_distinct_wrench_s_forces_bit_for_bit():
     assert np.array_equal(r.F, stream.F_d[inv]) and r.F.shape == (64, g.m) and r.tau.shape == (64, g.D.shape[0])
     assert np.allclose(r.F, g.manipulation_force(W) + r.lam @ g.N.T, rtol=0, atol=1e-12 * np.abs(r.F).max())
     assert np.allclose(r.tau, r.F @ g.D.T, rtol=0, atol=1e-12 * np.abs(r.tau).max())
+
+
+def test_a_step_grasp_with_other_limits_is_refused_never_checked_against_the_first_grasps_rows():
+    """The rows and bounds are the first grasp's: a step grasp whose friction, force limits or torque limits
+    differ is refused (the first grasp's rows once passed forces that the step's own rows reject)."""
+    import pytest
+
+    from kdh_kb.errors import GraspError
+
+    task = load_task(PEG)
+    g, W = task.grasp, task.force_area.vertices
+    stream = MarginStream(g)
+    assert stream.solve(g, W).success
+    for change in (dict(mu_t=0.2), dict(f_max=6000.0)):
+        g2 = dataclasses.replace(g, contacts=[dataclasses.replace(c, **change) for c in g.contacts])
+        assert not optimize(g2, W).success             # the step's own rows reject the first grasp's forces
+        with pytest.raises(GraspError, match="limits changed"):
+            stream.solve(g2, W)
+    g3 = dataclasses.replace(g)
+    g3.tau_max = np.asarray(g.tau_max) * 0.5
+    with pytest.raises(GraspError, match="limits changed"):
+        stream.solve(g3, W)
+    assert stream.solve(g, W).success                  # the stream's own grasp still goes through
+
+
+def test_a_wrench_array_refused_at_conversion_leaves_no_stale_map():
+    """A W that cannot be taken as float (a complex W under warnings-as-errors) is refused before the map
+    changes, so the next call cannot take it for the W seen last and reuse that W's forces."""
+    import warnings
+
+    import pytest
+
+    task = load_task(PEG)
+    g, W0 = task.grasp, task.force_area.vertices
+    stream = MarginStream(g)
+    stream.solve(g, W0)
+    Wc = (3.0 * W0).astype(complex)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        for _ in range(2):
+            with pytest.raises(Warning):
+                stream.solve(g, Wc)
+    r = stream.solve(g, 3.0 * W0)
+    assert np.abs(r.F @ g.G.T + 3.0 * W0).max() <= EQ_RTOL * np.abs(r.F).max()

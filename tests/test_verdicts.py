@@ -141,6 +141,15 @@ def test_check_forces_finds_each_kind_of_failure():
     assert not chk.ok and "tau_max" in chk.reason and "mN*mm" in chk.reason
 
 
+def test_check_forces_reports_forces_that_are_not_numbers_in_words():
+    t = load_task(PEG)
+    g, W = t.grasp, t.force_area.vertices
+    F = O.optimize(g, W).F.copy()
+    F[3, 0] = np.nan
+    out = check_forces(g, W, F, constraint_system(g))
+    assert not out.ok and "not all finite numbers" in out.reason
+
+
 def test_lp_certificate_accepts_duals_and_rejects_a_wrong_value():
     task = load_task(PEG)
     g, W = task.grasp, task.force_area.vertices

@@ -268,6 +268,9 @@ def failed_check(grasp, cs, E, eq_tol, R, row_tol, sides, exact_cone, units, equ
     rel = relative_misses(R, row_tol)
     misses = [(int(k), cs.labels[rows[j]]["contact"], cs.labels[rows[j]]["constraint"], float(R[k, j]),
                float(rel[k, j])) for k, j in np.argwhere(rel > 0)] + sides
+    if not misses:                      # nothing measurably broken, yet not passed: NaN forces compare false
+        return AnswerCheck(False, "the contact forces are not all finite numbers: no constraint can be checked",
+                           equilibrium, margin)
     k, name, what, miss, r = max(misses, key=lambda e: e[4])
     unit = u["moment"] if what.startswith("joint") else u["force"]
     worst = {"vertex": k, "contact": name, "constraint": what, "miss": miss, "relative": r}

@@ -147,9 +147,9 @@ class DistinctRows:
                 first_rows.append(j)
             tail.append(i)
         self.inv[i0:] = tail
-        self.key, self.data = key, data
         self.first = np.array(first_rows, int)
         self.W_d = np.frombuffer(b"".join(keys), W.dtype).reshape(len(keys), n).astype(float, copy=False)
+        self.key, self.data = key, data                # last: a W that fails above is never taken as seen
         return n0
 
 
@@ -177,6 +177,23 @@ def distinct_rows(W):
     rows = DistinctRows()
     rows.update(W)
     return rows.W_d, rows.first, rows.inv
+
+
+def limits_of(grasp):
+    """What the stream's rows and bounds are built from besides the geometry: each contact's model, friction
+    coefficients and force limit, and the joints' torque limits (a step's grasp must keep them).
+
+    Parameters
+    ----------
+    grasp : models.grasp.Grasp
+
+    Returns
+    -------
+    tuple
+        ``([(model, mu_t, mu_n, f_max) per contact], tau_min bytes, tau_max bytes)``, compared with ``==``
+    """
+    return ([(c.model, c.mu_t, c.mu_n, c.f_max) for c in grasp.contacts], np.asarray(grasp.tau_min).tobytes(),
+            np.asarray(grasp.tau_max).tobytes())
 
 
 def force_wrench_rows(F, W):
@@ -220,6 +237,7 @@ class MarginStream:
         nf, r, m = len(self.cs.friction_rows), self.cs.rows, grasp.m
         self.t_joint, self.t_sign = self.cs.torque_joint[nf:], self.cs.torque_sign[nf:, None]
         self.signature = (grasp.m, grasp.ndim, grasp.D.shape)
+        self.limits = limits_of(grasp)
         self.problem = {"cs": self.cs, "objective": "margin", "units": message_units({"units": units}),
                         "pyramid": pyramid, "torque_limits": torque_limits, "opts": {},
                         "distance": "force" if grasp.ndim == 0 and distance == "geometric" else distance}
@@ -286,9 +304,9 @@ class MarginStream:
         array the row scales, the vertex of each row (r,) int array: the first vertex whose wrench gives the
         row its right-hand side)
         """
-        if (grasp.m, grasp.ndim, grasp.D.shape) != self.signature:
-            raise GraspError("MarginStream: the grasp's structure changed (contacts, models, ndim or joints); "
-                             "build a new stream")
+        if (grasp.m, grasp.ndim, grasp.D.shape) != self.signature or limits_of(grasp) != self.limits:
+            raise GraspError("MarginStream: the grasp's structure or limits changed (contact models, friction "
+                             "coefficients, force or torque limits, ndim or joints): build a new stream")
         wrenches = self.distinct(W)
         H = self.H
         if len(self.t_joint):
@@ -318,6 +336,7 @@ class MarginStream:
             passing answer makes its binding rows and message when they are first read
         """
         t0 = time.perf_counter()
+        W = np.asarray(W, dtype=float)                 # a complex or object W is refused before any state changes
         W = W if W.ndim == 2 else np.atleast_2d(W)
         problem, b, s, which = self.rows(grasp, W)
         if self.fresh:
