@@ -99,3 +99,26 @@ def test_without_the_pivots_every_prefix_goes_to_highs_with_the_same_bounds(monk
     scale = max(ct.f_max for ct in g.contacts)
     np.testing.assert_allclose(value[finite], value_highs[finite], rtol=0, atol=1e-9 * scale)
     assert solves < solves_highs
+
+
+def test_a_row_that_reaches_the_later_lambdas_only_by_round_off_never_narrows_the_interval():
+    """``p <= 0`` written with a round-off coefficient 1e-17 on y, beside ``-1 <= y <= 1``: scaled by that
+    round-off the first row was a constraint on y, which gave [0, 1] at p = 0 (the interval is [-1, 1]) and no
+    interval at all at p = 1e-13; an outer bound may only be too wide."""
+    A = np.array([[-1.0, 1e-17], [0.0, 1.0], [0.0, -1.0]])
+    b = np.array([0.0, -1.0, -1.0])
+    for p in (0.0, 1e-13, -1e-13):
+        lo, hi = conditional_bounds(A, b, np.array([[p]]))
+        assert lo[0] <= -1.0 + 1e-12 and hi[0] >= 1.0 - 1e-12, (p, lo, hi)
+    lo, hi = conditional_bounds(np.vstack([A, [1.0, 1.0]]), np.r_[b, -5.0], np.array([[0.0], [-0.5]]))
+    assert np.all(lo <= -1.0 + 1e-12) and np.all(hi >= 1.0 - 1e-12), (lo, hi)
+
+
+def test_bare_box_mixed_plans_the_same_candidates_with_every_level_on_lps():
+    """bare_box_mixed has push and force-limit rows whose later coefficients are round-off (1e-17 of the
+    row): with no level left to the grid the nested enumeration still gives the grid's candidates."""
+    g = load_task(TASKS / "bare_box_mixed.yaml").grasp
+    for grid in (6, 8):
+        nested, _ = applicable_grasp_forces(g, grid=grid, method="nested", tail=0)
+        full, _ = applicable_grasp_forces(g, grid=grid, method="grid")
+        assert np.array_equal(nested, full), grid

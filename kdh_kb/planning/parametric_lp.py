@@ -30,6 +30,7 @@ DUAL_RTOL = 1e-12      # a multiplier this far below 0 (relative to the largest 
 MAX_COND = 1e10        # a basis worse conditioned than this (1-norm, scaled rows) is not reused
 MAX_PIVOTS = 30        # dual simplex pivots from a known basis before HiGHS is asked instead
 WINDOW = 256           # right-hand sides (consecutive prefixes) whose regions are sought together
+FLAT_RTOL = 1e-9       # a row whose later coefficients are below this (relative to its largest) does not reach y
 
 
 def parametric_minimum(A_y, R, c, window=WINDOW):
@@ -283,7 +284,10 @@ def conditional_bounds(A, b, prefixes):
     """For each prefix p the interval of lambda_j over ``{y : A [p, y] >= b}``.
 
     The minimum and the maximum are each one parametric LP over the prefixes (``parametric_minimum``); a
-    status other than optimal or infeasible keeps the prefix (an outer bound may only be too wide).
+    status other than optimal or infeasible keeps the prefix (an outer bound may only be too wide).  A row
+    that reaches the later lambdas only through round-off (its coefficients there below ``FLAT_RTOL`` of its
+    largest) is left out: scaled by that round-off it would be a spurious constraint on y that can empty an
+    admissible prefix, and leaving a row out only widens the interval (the candidates' own check decides).
 
     Parameters
     ----------
@@ -297,6 +301,8 @@ def conditional_bounds(A, b, prefixes):
         the interval of lambda_(j+1); (+inf, -inf) where the prefix has no completion
     """
     j = prefixes.shape[1]
+    reaches = np.abs(A[:, j:]).max(axis=1) > FLAT_RTOL * np.abs(A).max(axis=1)
+    A, b = A[reaches], b[reaches]
     A_p, A_y = A[:, :j], A[:, j:]
     R = b[None, :] - prefixes @ A_p.T                                           # (P, r)
     e_1 = np.eye(A_y.shape[1])[0]
