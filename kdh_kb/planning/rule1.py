@@ -268,8 +268,6 @@ def outer_points_nested(grasp, bounds, grid, budget, tail=TAIL_OUTER):
         When a level holds more admissible prefixes than ``budget``.
     """
     last = len(bounds) - 2
-    if float(grid) ** (last + 1) <= min(tail, budget):              # the whole outer grid is a small tail
-        return outer_points_grid(bounds, grid)
     rows = None
     prefixes = np.zeros((1, 0))
     for j in range(last + 1):
