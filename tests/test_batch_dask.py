@@ -1,5 +1,6 @@
-"""The Dask back-end's local cluster of worker threads: each worker keeps helpers of its own, they end
-with the cluster, the workers are warmed once per client, and no job of a chunk goes unrecorded."""
+"""The Dask back-end's local cluster of worker threads: one worker whose helpers share the jobs of its
+chunks, they end with the cluster, the workers are warmed once per client, and no job of a chunk goes
+unrecorded."""
 import json
 import os
 from pathlib import Path
@@ -33,33 +34,59 @@ def helper_pids():
             if "kdh_kb.batch.worker" in " ".join(p.cmdline())}
 
 
-def test_thread_workers_keep_their_own_helpers_which_end_with_the_cluster(monkeypatch):
+def test_a_local_cluster_of_threads_is_one_worker_whose_helpers_share_the_jobs_and_end_with_it(monkeypatch):
     before = helper_pids()
     runs = []
     client, cluster = batch.dask_client(local=2, threads=True)
     try:
         workers = client.scheduler_info()["workers"]
-        assert all(w["nthreads"] == 1 for w in workers.values()) and len(workers) == 2
-        assert all(addr.startswith("inproc://") for addr in workers)        # threads of this process
+        assert [w["nthreads"] for w in workers.values()] == [2]
+        assert all(addr.startswith("inproc://") for addr in workers)        # a thread of this process
         real_run = client.run
         monkeypatch.setattr(client, "run", lambda *a, **k: runs.append(a[0].__name__) or real_run(*a, **k))
         jobs = [job(round(0.1 + 0.02 * i, 2)) for i in range(16)]
         parts = list(batch.run_dask(jobs, client))
         again = list(batch.run_dask(jobs[:4], client))
-        homes = {addr: dask_backend.helpers_of(addr) for addr in workers}
-        pids = {addr: [h.pid for h in home.started] for addr, home in homes.items()}
-        assert all(len(p) == 1 for p in pids.values()), pids           # one helper per worker thread
-        assert len({p[0] for p in pids.values()}) == 2                  # and not shared between workers
-        assert {p[0] for p in pids.values()} <= helper_pids() - before
+        (addr,) = workers
+        pids = [h.pid for h in dask_backend.helpers_of(addr).started]
+        assert len(pids) == 2 and len(set(pids)) == 2                   # one helper per worker thread
+        assert set(pids) <= helper_pids() - before
     finally:
         client.close()
         cluster.close()
     assert sorted(p["hash"] for p in parts) == sorted(j["hash"] for j in jobs)
     assert all(p["status"] == "ok" for p in parts + again)
-    assert {int(p["worker"].rsplit(":", 1)[1]) for p in parts} == {p[0] for p in pids.values()}   # both worked
+    assert {int(p["worker"].rsplit(":", 1)[1]) for p in parts} == set(pids)   # both worked
     assert runs == ["dask_warm"]                        # the second batch on the same workers: no warm-up
-    assert helper_pids() - before == set()              # ended with their workers
-    assert all(addr not in dask_backend._HELPERS for addr in workers)
+    assert helper_pids() - before == set()              # ended with their worker
+    assert addr not in dask_backend._HELPERS
+
+
+def test_the_helpers_of_one_worker_share_a_chunk_and_none_queues_a_job_while_another_is_idle():
+    """One chunk of a long job and a short one, handed to a feeder of two helpers: each helper takes one
+    (a chunk is not tied to one helper, and the short job does not wait behind the long one); a job of a
+    second chunk handed over meanwhile goes to the helper that is free (fewer jobs are queued than there
+    are helpers, so none waits behind a running one)."""
+    import threading
+
+    from kdh_kb.batch.feeder import HelperFeeder
+
+    helpers = [batch.WorkerProcess(), batch.WorkerProcess()]
+    feeder = HelperFeeder(helpers, threading.Event())
+    long, short = job(0.2, options={"seconds": 1.5}), job(0.3, options={"seconds": 0.0})
+    try:
+        box = feeder.hand_over([long, short])
+        later = feeder.collect(feeder.hand_over([job(0.4)]))
+        parts = feeder.collect(box)
+    finally:
+        feeder.stop.set()
+        for h in helpers:
+            h.close()
+    by_hash = {p["hash"]: p["worker"] for p in parts + later}
+    assert [p["hash"] for p in parts] == [short["hash"], long["hash"]]      # the short one did not wait
+    assert by_hash[long["hash"]] != by_hash[short["hash"]]
+    assert [p["worker"] for p in later] == [by_hash[short["hash"]]]    # the free helper's
+    assert all(p["status"] == "ok" for p in parts + later) and feeder.queued == 0
 
 
 class FakeFuture:
@@ -133,7 +160,7 @@ def test_the_next_chunk_queues_in_the_helper_behind_the_running_one(monkeypatch)
     first = [job(0.2, options={"seconds": 0.3}), job(0.3, options={"seconds": 0.3})]
     second = [job(0.4), job(0.6)]
     helper = batch.WorkerProcess()
-    feeder = HelperFeeder(helper, __import__("threading").Event())
+    feeder = HelperFeeder([helper], __import__("threading").Event())
     try:
         box1 = feeder.hand_over(first)
         box2 = feeder.hand_over(second)
@@ -156,7 +183,7 @@ def test_a_stopped_feeder_returns_what_finished_and_no_caller_waits():
 
     stop = threading.Event()
     helper = batch.WorkerProcess()
-    feeder = HelperFeeder(helper, stop)
+    feeder = HelperFeeder([helper], stop)
     try:
         box = feeder.hand_over([job(0.2, options={"seconds": 60.0}), job(0.3)])
         threading.Timer(0.5, stop.set).start()
@@ -176,7 +203,7 @@ def test_a_feeder_applies_the_batch_time_limit_and_goes_on_with_the_jobs_behind(
     from kdh_kb.batch.feeder import HelperFeeder
 
     helper = batch.WorkerProcess()
-    feeder = HelperFeeder(helper, threading.Event())
+    feeder = HelperFeeder([helper], threading.Event())
     jobs = [job(0.7, "test_batch_kinds:mixed_document", {}), job(0.3, "test_batch_kinds:mixed_document", {})]
     try:
         parts = feeder.collect(feeder.hand_over(jobs, timeout=1.0))

@@ -84,9 +84,11 @@ def test_a_warm_up_imports_the_kinds_and_a_bad_kind_only_is_noted():
 def test_chunk_sizes():
     assert backends.chunk_size(None, 200, 2) == 1                       # nothing measured yet
     assert backends.chunk_size(0.08, 200, 2) == 6                       # 0.5 s of 80 ms jobs
-    assert backends.chunk_size(0.001, 1000, 2) == backends.MAX_CHUNK
-    assert backends.chunk_size(0.01, 40, 2) == 10                       # the tail spreads over both threads
+    assert backends.chunk_size(0.0001, 100000, 2) == backends.MAX_CHUNK
+    assert backends.chunk_size(0.01, 40, 2) == 10                       # the tail spreads over both workers
+    assert backends.chunk_size(0.01, 40, 1) == 40                       # one worker's queue balances its helpers
     assert backends.chunk_size(0.01, 6, 2) == 2                         # in chunks of 20 ms of work at least
+    assert backends.chunk_size(0.01, 6, 2, threads=2) == 4              # ... for each thread of a worker
     assert backends.chunk_size(0.001, 10, 2) == 10                      # 10 ms: one task costs less than two
     assert backends.chunk_size(0.001, 3, 2) == 3
     assert backends.chunk_size(10.0, 200, 2) == 1

@@ -7,7 +7,7 @@ Modules, each importing only those above it:
 - ``jobs``: content hashes, job kinds, sweep expansion, job loading;
 - ``checked``: each task section's schema check once per content, a document's JSON text in one pass;
 - ``worker``: the helper process (``python -m kdh_kb.batch.worker``) and its parent's handle;
-- ``feeder``: one helper fed by several callers (the Dask tasks of one worker) at once;
+- ``feeder``: the helpers of one Dask worker, fed from one queue by all its tasks at once;
 - ``dask_backend``: chunks of jobs on a Dask cluster, through helpers kept by each Dask worker;
 - ``backends``: serial, a local pool of helpers, and the Dask back-end;
 - ``results``: the JSON-lines results file (lock, resume, records);

@@ -13,63 +13,89 @@ from kdh_kb.batch.worker import WorkerProcess
 
 DASK_DROP_ENV = ("MALLOC_TRIM_THRESHOLD_",)    # see WORKER_ENVIRON below
 CHUNK_SECONDS = 0.5         # a chunk's work: Dask's few ms per task become a small share of it
-MAX_CHUNK = 32              # jobs; also what a lost Dask worker takes with it
+MAX_CHUNK = 256             # jobs (of at most CHUNK_SECONDS of work): what a lost Dask worker takes with it
 # the least work a chunk carries: a task costs the batch process 2-3 ms of CPU (scheduler, client, worker
 # threads; measured on a local cluster of threads under load), so the tail is not cut into one-job chunks
 MIN_CHUNK_SECONDS = 0.02
 
 
 class WorkerHelpers:
-    """The helper processes of one Dask worker (one per worker thread, each with its ``HelperFeeder``),
-    and the event that stops its chunks when the worker closes.  A process may hold several workers (the
-    threads of a local cluster), so helpers are kept per worker address, never shared between workers."""
+    """The helper processes of one Dask worker (one per worker thread), the feeder that serves them all
+    from one queue, and the event that stops its chunks when the worker closes.  A process may hold
+    several workers (the threads of a local cluster of several workers), so helpers are kept per worker
+    address, never shared between workers."""
 
     def __init__(self):
-        self.feeders, self.started, self.stop = [], [], threading.Event()
+        self.started, self.stop = [], threading.Event()
+        self.feeder = HelperFeeder([], self.stop)
 
-    def add(self, helper):
-        """Keep ``helper`` (launched or not) with a feeder of its own.
-
-        Parameters
-        ----------
-        helper : WorkerProcess
-            A helper process of this Dask worker, launched or not yet.
-
-        Returns
-        -------
-        HelperFeeder
-        """
-        feeder = HelperFeeder(helper, self.stop)
-        self.started.append(helper)
-        self.feeders.append(feeder)
-        return feeder
-
-    def feeder(self, nthreads):
-        """The feeder with the fewest jobs queued; a new helper's while there are fewer than ``nthreads``.
+    def fill(self, nthreads, kinds=None):
+        """Give the worker ``nthreads`` helpers (new ones launched at once when ``kinds`` is given, else
+        on their first job); the ones it has are kept.
 
         Parameters
         ----------
         nthreads : int
-            The worker's threads: it keeps at most this many helpers, one for each thread that may run a
-            chunk at the same time.
+            The worker's threads: one helper for each thread that may run a chunk at the same time.
+        kinds : list of str or None
+            Job kinds the new helpers import as they start (None: they start with their first job).
 
         Returns
         -------
         HelperFeeder
-            A new helper's feeder, or the least loaded one's.
+            The feeder of all of them.
         """
         with _HELPERS_LOCK:
-            if len(self.feeders) < max(1, nthreads):
-                return self.add(WorkerProcess(drop_env=DASK_DROP_ENV))
-            return min(self.feeders, key=lambda f: f.queued)
+            while len(self.started) < max(1, nthreads):
+                helper = WorkerProcess(drop_env=DASK_DROP_ENV)
+                self.started.append(helper.launch(kinds) if kinds is not None else helper)
+                self.feeder.add(helper)
+        return self.feeder
 
     def close(self):
         """Stop the chunks in flight and end every helper (the worker is closing)."""
         self.stop.set()
         with _HELPERS_LOCK:
-            helpers, self.started, self.feeders = list(self.started), [], []
+            helpers, self.started = list(self.started), []
         for helper in helpers:
             helper.kill()
+
+
+class Sealed:
+    """A list Dask carries as one object: ``Client.submit`` walks a list or dict argument to its leaves
+    looking for futures (``dask._task_spec.parse_input``), and a chunk of jobs holds every job's whole
+    task; sealed, the walk stops at once.  It cost the batch process more CPU than the rest of the task.
+
+    Parameters
+    ----------
+    items : list
+        The jobs of a chunk, or its record parts.
+    """
+
+    __slots__ = ("items",)
+
+    def __init__(self, items):
+        self.items = items
+
+    def __getstate__(self):
+        return self.items
+
+    def __setstate__(self, items):
+        self.items = items
+
+
+def unsealed(value):
+    """The list inside a :class:`Sealed` (a plain list is given back as it is).
+
+    Parameters
+    ----------
+    value : Sealed or list
+
+    Returns
+    -------
+    list
+    """
+    return value.items if isinstance(value, Sealed) else value
 
 
 _HELPERS = {}               # Dask worker address -> WorkerHelpers (in the worker's process)
@@ -93,35 +119,37 @@ def helpers_of(address):
 
 
 def dask_run_jobs(jobs, timeout=None):
-    """The Dask task: run a chunk of jobs in a helper process of this Dask worker (kept for the next
-    chunk).  The chunk is handed to the helper's feeder, and the task then leaves the worker's thread
-    pool (``secede``) while it waits, so that the worker starts the next chunk at once and its jobs
-    queue behind these in the helper: the helper never waits between two chunks.
+    """The Dask task: run a chunk of jobs in the helper processes of this Dask worker (kept for the next
+    chunk).  The chunk joins the queue of the worker's feeder, which every helper of the worker takes
+    from, and the task then leaves the worker's thread pool (``secede``) while it waits, so that the
+    worker starts the next chunk at once and its jobs queue behind these: no helper waits between two
+    chunks, nor while another helper of the worker has jobs queued.
 
     Parameters
     ----------
-    jobs : list of dict
+    jobs : Sealed or list of dict
         The chunk's jobs.
     timeout : float or None
         Time limit per job in seconds where the job sets none.
 
     Returns
     -------
-    list of dict
-        Their record parts, in the order they finished; fewer than ``jobs`` only when the worker closed
-        meanwhile (``chunk_parts`` records the others).
+    Sealed or list of dict
+        Their record parts, in the order they finished (sealed when the jobs came sealed); fewer than
+        ``jobs`` only when the worker closed meanwhile (``chunk_parts`` records the others).
     """
     from distributed import get_worker, secede
 
+    sealed, jobs = isinstance(jobs, Sealed), unsealed(jobs)
     worker = get_worker()
-    home = helpers_of(worker.address)
-    feeder = home.feeder(getattr(getattr(worker, "state", None), "nthreads", 1))
+    feeder = helpers_of(worker.address).fill(getattr(getattr(worker, "state", None), "nthreads", 1))
     box = feeder.hand_over(jobs, timeout)
     try:
         secede()
     except Exception:  # noqa: BLE001 (outside a worker's thread pool: the wait simply keeps the thread)
         pass
-    return feeder.collect(box)
+    parts = feeder.collect(box)
+    return Sealed(parts) if sealed else parts
 
 
 def dask_warm(kinds, dask_worker=None):
@@ -141,19 +169,16 @@ def dask_warm(kinds, dask_worker=None):
         The worker's threads (returned at once: the helpers start in the background).
     """
     nthreads = dask_worker.state.nthreads
-    home = helpers_of(dask_worker.address)
-    with _HELPERS_LOCK:
-        while len(home.started) < nthreads:
-            home.add(WorkerProcess(drop_env=DASK_DROP_ENV).launch(kinds))
-        for feeder in home.feeders:
-            feeder.warm(kinds)
+    helpers_of(dask_worker.address).fill(nthreads, kinds).warm(kinds)
     return nthreads
 
 
-def chunk_size(job_seconds, remaining, threads):
-    """Jobs per Dask task: about CHUNK_SECONDS of work, at most MAX_CHUNK, and small enough that the
-    last ``remaining`` jobs still spread over every thread (two chunks each) -- but never less than
-    MIN_CHUNK_SECONDS of work while that many jobs remain.
+def chunk_size(job_seconds, remaining, workers, threads=1):
+    """Jobs per Dask task: about CHUNK_SECONDS of work, at most MAX_CHUNK, and with several workers small
+    enough that the last ``remaining`` jobs still spread over every worker (two chunks each) -- but never
+    less than MIN_CHUNK_SECONDS of work for each of a worker's threads while that many jobs remain.  A
+    worker's helpers share its chunks' jobs (one queue), so within a worker a smaller chunk would only
+    add a task's cost, and one worker needs no split of the rest.
 
     Parameters
     ----------
@@ -161,8 +186,10 @@ def chunk_size(job_seconds, remaining, threads):
         Mean seconds a job took so far; None: not known yet (one job).
     remaining : int
         Jobs not sent yet.
+    workers : int
+        Workers of the cluster.
     threads : int
-        Worker threads of the cluster.
+        Threads of a worker (the mean over the cluster's workers).
 
     Returns
     -------
@@ -172,8 +199,9 @@ def chunk_size(job_seconds, remaining, threads):
     if job_seconds is None:
         return 1
     per_job = max(job_seconds, 1e-6)
-    size = min(int(CHUNK_SECONDS / per_job), MAX_CHUNK, remaining // (2 * max(threads, 1)))
-    least = min(int(MIN_CHUNK_SECONDS / per_job), MAX_CHUNK, remaining)
+    spread = remaining // (2 * workers) if workers > 1 else remaining
+    size = min(int(CHUNK_SECONDS / per_job), MAX_CHUNK, spread)
+    least = min(int(MIN_CHUNK_SECONDS * max(threads, 1) / per_job), MAX_CHUNK, remaining)
     return max(1, size, least)
 
 
@@ -210,8 +238,9 @@ def run_dask(jobs, client, timeout=None):
     """Run ``jobs`` on a Dask distributed cluster; yields as jobs finish.
 
     Jobs go out in chunks (``chunk_size``), at most two per worker thread at a time, each to the worker
-    with the least work queued, so each helper always has its next chunk and Dask's per-task cost is
-    spread over several jobs.
+    with the least work queued per thread, so each worker's helpers always have their next jobs and
+    Dask's per-task cost is spread over several jobs.  Until a job's time is known, each chunk is of one
+    job.
 
     Parameters
     ----------
@@ -240,11 +269,12 @@ def run_dask(jobs, client, timeout=None):
 
     def submit():
         while todo and len(futures) < 2 * threads:
-            size = chunk_size(done_time / done_jobs if done_jobs else None, len(todo), threads)
+            size = chunk_size(done_time / done_jobs if done_jobs else None, len(todo), len(slots),
+                              threads / max(len(slots), 1))
             chunk, todo[:size] = todo[:size], []
             where = min(queued, key=lambda a: queued[a] / slots[a]) if queued else None   # a preference only
             placed = {} if where is None else {"workers": [where], "allow_other_workers": True}
-            fut = client.submit(dask_run_jobs, chunk, timeout, pure=False, retries=0,
+            fut = client.submit(dask_run_jobs, Sealed(chunk), timeout, pure=False, retries=0,
                                 key=f"kdh-batch-{chunk[0]['hash'][:16]}-{len(chunk)}-{token}", **placed)
             if where is not None:
                 queued[where] += len(chunk)
@@ -285,7 +315,7 @@ def chunk_parts(fut, chunk):
         One record part per job of ``chunk``.
     """
     try:
-        parts, why = fut.result(), "the Dask worker closed while the job waited or ran"
+        parts, why = unsealed(fut.result()), "the Dask worker closed while the job waited or ran"
     except Exception as exc:  # noqa: BLE001 (a lost task: each of its jobs is recorded with the reason)
         parts, why = [], f"Dask could not run the job: {type(exc).__name__}: {exc}"
     answered = {p["hash"] for p in parts}
@@ -352,13 +382,16 @@ def dask_client(scheduler=None, local=None, timeout=CONNECT_TIMEOUT, threads=Fal
     scheduler : str or None
         Address of a running scheduler (``tcp://host:8786``); None: start a local cluster.
     local : int or None
-        Workers of the local cluster, one thread each.
+        Workers of the local cluster: worker processes of one thread each, or with ``threads`` the
+        threads of one worker.
     timeout : float
         Seconds to reach ``scheduler`` and hear it answer (its workers get 60 s more).
     threads : bool
-        The local workers are threads of this process (True) or processes on loopback (False).  Batch
-        jobs run in helper processes of each worker, so a worker only relays them: as a thread it
-        costs no process of its own, no nanny and no serialisation of jobs and results.
+        The local workers are the threads of one worker in this process (True) or processes on
+        loopback (False).  Batch jobs run in helper processes of each worker, so a worker only relays
+        them: in this process it costs no process of its own, no nanny and no serialisation of results,
+        and as one worker its helpers (one per thread) share the jobs of all its chunks, as a local
+        pool's helpers do.
 
     Returns
     -------
@@ -385,7 +418,7 @@ def dask_client(scheduler=None, local=None, timeout=CONNECT_TIMEOUT, threads=Fal
     # port at least never collides with another cluster's :8787
     if threads:
         with dask.config.set(QUIET_CLUSTER):
-            cluster = LocalCluster(n_workers=local, threads_per_worker=1, processes=False, memory_limit=0,
+            cluster = LocalCluster(n_workers=1, threads_per_worker=local, processes=False, memory_limit=0,
                                    dashboard_address="127.0.0.1:0", silence_logs=logging.ERROR)
         client = Client(cluster)
         client.register_plugin(helper_teardown_plugin())

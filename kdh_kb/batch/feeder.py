@@ -1,12 +1,13 @@
-"""One helper process fed by several callers at once: the chunks of one Dask worker.
+"""The helper processes of one Dask worker fed from one queue by all of the worker's tasks at once.
 
-A Dask task hands its chunk of jobs to a feeder and waits for their record parts; the feeder's thread
-keeps the helper's input full from every chunk handed over, so the helper goes from the last job of
-one chunk to the first of the next without waiting for Dask to finish one task and start the next
-(a round trip through the worker, its event loop and a thread, a few ms each time: as long as a short
-job).  The helper's own rules hold as with one caller (``WorkerProcess.run_jobs``): a job past its
-time limit or one whose helper dies is recorded, the helper is restarted and the jobs behind it are
-sent again.
+A Dask task hands its chunk of jobs to the worker's feeder and waits for their record parts.  The jobs
+join one queue that every helper of the worker takes from, one job at a time as it frees up (the local
+pool's rule: a job waits in a helper's input behind another only while enough are queued for every
+helper), so no helper idles while another has jobs waiting, and a helper goes from the last job of one
+chunk to the first of the next without waiting for Dask to finish one task and start the next (a round
+trip through the worker, its event loop and a thread: a few ms each time, as long as a short job).  The
+helpers' own rules hold as with one caller (``WorkerProcess.run_jobs``): a job past its time limit or one
+whose helper dies is recorded, the helper is restarted and the jobs behind it are sent again.
 """
 from __future__ import annotations
 
@@ -16,7 +17,7 @@ import time
 
 from kdh_kb.batch.worker import WorkerProcess
 
-FEED_DEPTH = 4      # jobs in the helper's input at a time: the next ones are there while one runs
+FEED_DEPTH = 4      # jobs in a helper's input at a time: the next ones are there while one runs
 
 
 class _Box:
@@ -34,14 +35,33 @@ class _Box:
 
 
 class HelperFeeder:
-    """The feeder of one helper (``WorkerProcess``); ``stop`` (a threading.Event) ends it."""
+    """The feeder of a Dask worker's helpers (``WorkerProcess``), one relay thread each while it has
+    work; ``stop`` (a threading.Event) ends them.
 
-    def __init__(self, helper, stop):
-        self.helper, self.stop = helper, stop
+    Parameters
+    ----------
+    helpers : list of WorkerProcess
+        The worker's helpers, launched or not (more may be added with :meth:`add`).
+    stop : threading.Event
+        Set when the worker closes: the relays end and every waiter is woken.
+    """
+
+    def __init__(self, helpers, stop):
+        self.helpers, self.stop = list(helpers), stop
         self.todo = queue.Queue()
-        self.waiting = {}           # job hash -> [(reply queue, job)], oldest first
+        self.waiting = {}           # job hash -> [(box, job)], oldest first
         self.lock = threading.Lock()
-        self.thread = None
+        self.threads = {}           # helper index -> its relay thread, while it has work
+
+    def add(self, helper):
+        """Feed ``helper`` too, from the next hand-over on.
+
+        Parameters
+        ----------
+        helper : WorkerProcess
+        """
+        with self.lock:
+            self.helpers.append(helper)
 
     @property
     def queued(self):
@@ -55,7 +75,7 @@ class HelperFeeder:
             return sum(len(w) for w in self.waiting.values())
 
     def hand_over(self, jobs, timeout=None):
-        """Queue ``jobs`` for the helper (behind those handed over before) and return at once.
+        """Queue ``jobs`` for the helpers (behind those handed over before) and return at once.
 
         Parameters
         ----------
@@ -76,13 +96,15 @@ class HelperFeeder:
                     job = {**job, "timeout": timeout}
                 self.waiting.setdefault(job["hash"], []).append((box, job))
                 self.todo.put(job)
-            if self.thread is None:
-                self.thread = threading.Thread(target=self._drive, daemon=True, name="kdh-helper-feeder")
-                self.thread.start()
+            idle = [i for i in range(len(self.helpers)) if i not in self.threads]
+            for i in idle[:self.todo.qsize()]:          # a relay for each job queued, at most one per helper
+                self.threads[i] = threading.Thread(target=self._drive, args=(i, self.helpers[i]), daemon=True,
+                                                   name="kdh-helper-feeder")
+                self.threads[i].start()
         return box
 
     def warm(self, kinds):
-        """Have an idle helper import the modules of ``kinds`` (a helper at work is left alone: its
+        """Have the idle helpers import the modules of ``kinds`` (a helper at work is left alone: its
         answers must come in the order its jobs went in, and its next jobs import what they need).
 
         Parameters
@@ -91,8 +113,9 @@ class HelperFeeder:
             Job kinds.
         """
         with self.lock:
-            if self.thread is None:
-                self.helper.warm(kinds)
+            for i, helper in enumerate(self.helpers):
+                if i not in self.threads:
+                    helper.warm(kinds)
 
     def collect(self, box):
         """The record parts of the jobs handed over with ``box``, in the order they finished; fewer when
@@ -113,10 +136,11 @@ class HelperFeeder:
         with self.lock:
             return list(box.parts)
 
-    def _take(self, ahead):
-        """The next job for the helper; None when none is queued (with none in the helper either, the
-        thread then ends, under the lock that ``hand_over`` starts a new one under)."""
-        if self.stop.is_set():
+    def _take(self, i, ahead):
+        """The next job for helper ``i``; None when none is queued, or when ``ahead`` (it would wait in the
+        helper behind another) and too few are queued for every helper to have one.  With none in the
+        helper either, its relay then ends, under the lock that ``hand_over`` starts a new one under."""
+        if self.stop.is_set() or (ahead and self.todo.qsize() < len(self.helpers)):
             return None
         try:
             return self.todo.get_nowait()
@@ -126,20 +150,27 @@ class HelperFeeder:
             return None
         with self.lock:
             if self.todo.empty():
-                self.thread = None
+                del self.threads[i]
                 return None
         return self.todo.get_nowait()
 
-    def _drive(self):
+    def _drive(self, i, helper):
         try:
-            for part in self.helper.run_jobs(self._take, None, depth=FEED_DEPTH, stop=self.stop):
+            for part in helper.run_jobs(lambda ahead: self._take(i, ahead), None, depth=FEED_DEPTH,
+                                        stop=self.stop):
                 self._route(part)
         except Exception as exc:  # noqa: BLE001 (no job waits forever: each is answered with the reason)
             self._fail_all(f"the helper's relay thread failed: {type(exc).__name__}: {exc}")
+        finally:
+            with self.lock:         # ended otherwise than by _take (stopped, failed): helper i is idle again
+                if self.threads.get(i) is threading.current_thread():
+                    del self.threads[i]
 
     def _route(self, part):
         with self.lock:
-            waiting = self.waiting[part["hash"]]
+            waiting = self.waiting.get(part["hash"])
+            if not waiting:                     # answered already, as failed with a relay (_fail_all)
+                return
             box, _ = waiting.pop(0)
             if not waiting:
                 del self.waiting[part["hash"]]
@@ -151,7 +182,6 @@ class HelperFeeder:
             self.waiting.clear()
             while not self.todo.empty():
                 self.todo.get_nowait()
-            self.thread = None
         t0 = time.monotonic()
         for box, job in pending:
             box.put(WorkerProcess._failed(job, "error", why, t0))

@@ -155,6 +155,56 @@ def _dask_rates(sets, out, best):
             cluster.close()
 
 
+def _batch_seconds(run, jobs):
+    """Wall seconds of ``run(jobs)`` drained, start to last part."""
+    t0 = time.perf_counter()
+    for _ in run(jobs):
+        pass
+    return time.perf_counter() - t0
+
+
+def _marginal_rows(kind, pools, n, rounds):
+    """The time per job of a local Dask cluster over the local pool's, of k = 1 and 2 workers, from the
+    slope between batches of ``n`` and ``4 n`` jobs (the small batch every fourth job of the large):
+    ``(T(4n) - T(n)) / 3n``, free of what a batch costs once whatever its size (on Dask the first
+    chunk's round trip through the scheduler and the last one's, 10-20 ms on a local cluster: Dask
+    batches the messages of each connection, 2-10 ms apart), which is given beside it as ``T(n)`` less
+    ``n`` times the slope.  Best of ``rounds`` interleaved rounds; nothing without dask.distributed."""
+    from kdh_kb.batch import dask_client, run_dask
+
+    large = _bench_jobs(4 * n, kind)
+    small = large[::4]
+    rows = []
+    for k in (1, 2):
+        try:
+            client, cluster = dask_client(local=k, threads=True)
+        except BatchError:
+            return rows
+        runners = {"pool": pools[k].run, "dask": lambda js, c=client: run_dask(js, c)}
+        try:
+            for run in runners.values():
+                list(run(small[:4]))
+            best = {(name, len(js)): np.inf for name in runners for js in (small, large)}
+            for _ in range(rounds):
+                for name, run in runners.items():
+                    for js in (small, large):
+                        best[name, len(js)] = min(best[name, len(js)], _batch_seconds(run, js))
+        finally:
+            client.close()
+            cluster.close()
+        slope = {name: (best[name, len(large)] - best[name, len(small)]) / (len(large) - len(small))
+                 for name in runners}
+        rows.append({"what": f"{kind}: time per job from the slope between {len(small)} and {len(large)} jobs, "
+                             f"Dask local cluster of {k} over local pool of {k} (1.15: 15 % slower)",
+                     "value": slope["dask"] / slope["pool"], "unit": "x"})
+        rows.append({"what": f"{kind}: what a batch costs once (T({len(small)}) less {len(small)} times the "
+                             f"slope), Dask local cluster of {k}",
+                     "value": (best["dask", len(small)] - len(small) * slope["dask"]) * 1e3, "unit": "ms",
+                     "baseline": (best["pool", len(small)] - len(small) * slope["pool"]) * 1e3,
+                     "baseline_what": f"local pool of {k}"})
+    return rows
+
+
 def _pool_name(k):
     return f"{k} worker process{'es' if k > 1 else ''}"
 
@@ -213,7 +263,8 @@ def bench_batch(quick=False):
     clock of the whole command; plan, optimize and grasp jobs through warm pools of 1 and 2 workers and
     warm local Dask clusters of 1 and 2 workers (as ``--dask-local``) against the serial in-process loop
     (best of 2-3 interleaved rounds; each cluster alone in this process, the pools before and after
-    with none); the time per job on Dask against the local pool of the same size.
+    with none); the time per job on Dask against the local pool of the same size, over the bench's
+    batches and from the slope between grasp batches of 96 and 384 jobs (what a batch costs once apart).
 
     Parameters
     ----------
@@ -241,4 +292,5 @@ def bench_batch(quick=False):
         _pool_rates(sets, out, pools, best)     # again, so that the pools' best brackets the Dask runs
         for kind, (jobs, _) in sets.items():
             rows += _kind_rows(kind, jobs, best[kind], out)
+        rows += _marginal_rows("grasp", pools, 8 if quick else 96, 1 if quick else 3)
     return rows

@@ -35,9 +35,9 @@ def register(sub):
     g = p.add_mutually_exclusive_group()
     g.add_argument("--scheduler", metavar="ADDRESS",
                    help="run on a Dask scheduler, e.g. tcp://10.0.0.5:8786 (default: local worker processes)")
-    g.add_argument("--dask-local", type=int, metavar="N", help="run on a new local Dask cluster of N workers "
-                                                               "(threads of this process, each relaying jobs to "
-                                                               "its own helper process; default: none)")
+    g.add_argument("--dask-local", type=int, metavar="N", help="run on a new local Dask cluster of N worker "
+                                                               "threads (one Dask worker in this process, its N "
+                                                               "helper processes sharing the jobs; default: none)")
     p.add_argument("--resume", action="store_true", help="skip the jobs already recorded ok in --out")
     p.add_argument("--overwrite", action="store_true", help="start --out afresh")
     p.add_argument("--timeout", type=float, metavar="S",
