@@ -89,6 +89,18 @@ def test_the_helpers_of_one_worker_share_a_chunk_and_none_queues_a_job_while_ano
     assert all(p["status"] == "ok" for p in parts + later) and feeder.queued == 0
 
 
+def test_a_sealed_chunk_is_one_object_to_dask_and_keeps_its_jobs_through_pickle():
+    import pickle
+
+    from dask._task_spec import parse_input
+
+    chunk = [job(0.2), job(0.3)]
+    sealed = dask_backend.Sealed(chunk)
+    assert parse_input(sealed) is sealed                    # not walked: no job is looked into
+    assert dask_backend.unsealed(pickle.loads(pickle.dumps(sealed))) == chunk   # a worker process gets them
+    assert dask_backend.unsealed(chunk) is chunk
+
+
 class FakeFuture:
     def __init__(self, result=None, error=None):
         self._result, self._error = result, error

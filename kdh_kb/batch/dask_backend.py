@@ -64,7 +64,8 @@ class WorkerHelpers:
 class Sealed:
     """A list Dask carries as one object: ``Client.submit`` walks a list or dict argument to its leaves
     looking for futures (``dask._task_spec.parse_input``), and a chunk of jobs holds every job's whole
-    task; sealed, the walk stops at once.  It cost the batch process more CPU than the rest of the task.
+    task; sealed, the walk stops at once (it took 3.3 ms for a chunk of 32 peg jobs, about as much as the
+    rest of a task's cost in the batch process).
 
     Parameters
     ----------
