@@ -47,6 +47,7 @@ def test_a_local_cluster_of_threads_is_one_worker_whose_helpers_share_the_jobs_a
         jobs = [job(round(0.1 + 0.02 * i, 2)) for i in range(16)]
         parts = list(batch.run_dask(jobs, client))
         again = list(batch.run_dask(jobs[:4], client))
+        twins = list(batch.run_dask([jobs[0], jobs[0]], client))    # two chunks of the same job: two tasks
         (addr,) = workers
         pids = [h.pid for h in dask_backend.helpers_of(addr).started]
         assert len(pids) == 2 and len(set(pids)) == 2                   # one helper per worker thread
@@ -55,7 +56,8 @@ def test_a_local_cluster_of_threads_is_one_worker_whose_helpers_share_the_jobs_a
         client.close()
         cluster.close()
     assert sorted(p["hash"] for p in parts) == sorted(j["hash"] for j in jobs)
-    assert all(p["status"] == "ok" for p in parts + again)
+    assert all(p["status"] == "ok" for p in parts + again + twins)
+    assert [p["hash"] for p in twins] == [jobs[0]["hash"]] * 2
     assert {int(p["worker"].rsplit(":", 1)[1]) for p in parts} == set(pids)   # both worked
     assert runs == ["dask_warm"]                        # the second batch on the same workers: no warm-up
     assert helper_pids() - before == set()              # ended with their worker
@@ -87,6 +89,66 @@ def test_the_helpers_of_one_worker_share_a_chunk_and_none_queues_a_job_while_ano
     assert by_hash[long["hash"]] != by_hash[short["hash"]]
     assert [p["worker"] for p in later] == [by_hash[short["hash"]]]    # the free helper's
     assert all(p["status"] == "ok" for p in parts + later) and feeder.queued == 0
+
+
+def cannot_start(helper, times):
+    """Make ``helper`` fail to start its first ``times`` times, as a helper past its start-up limit does."""
+    real, left = helper.start, [times]
+
+    def start(kinds=()):
+        if left[0]:
+            left[0] -= 1
+            raise batch.BatchError("a batch worker process could not start within 30 s")
+        return real(kinds)
+    helper.start = start
+
+
+def test_a_helper_that_cannot_start_fails_only_the_job_it_took_and_the_others_run_the_rest():
+    import threading
+
+    from kdh_kb.batch.feeder import HelperFeeder
+
+    broken, healthy = batch.WorkerProcess(), batch.WorkerProcess()
+    cannot_start(broken, 1)
+    feeder = HelperFeeder([broken, healthy], threading.Event())
+    jobs = [job(round(0.2 + 0.1 * i, 1)) for i in range(4)]
+    try:
+        parts = feeder.collect(feeder.hand_over(jobs))
+    finally:
+        feeder.stop.set()
+        for h in (broken, healthy):
+            h.close()
+    assert sorted(p["hash"] for p in parts) == sorted(j["hash"] for j in jobs)
+    failed = [p for p in parts if p["status"] != "ok"]
+    assert len(failed) == 1 and "could not start within 30 s" in failed[0]["error"]
+    assert feeder.queued == 0
+
+
+def test_a_chunk_handed_over_as_a_relay_fails_is_still_served():
+    """One helper (a worker of one thread) whose relay fails: a chunk handed over while the failing
+    relay is still ending gets a relay of its own (the failed one no longer counts as running)."""
+    import threading
+
+    from kdh_kb.batch.feeder import HelperFeeder
+
+    helper = batch.WorkerProcess()
+    cannot_start(helper, 1)
+    feeder = HelperFeeder([helper], threading.Event())
+    later, handed, real = [], threading.Event(), feeder._fail_taken
+
+    def fail_then_hand_over(i, why):
+        real(i, why)
+        later.append(feeder.hand_over([job(0.5)]))      # in the failing relay, before it has ended
+        handed.set()
+    feeder._fail_taken = fail_then_hand_over
+    try:
+        first = feeder.collect(feeder.hand_over([job(0.4)]))
+        assert handed.wait(60) and later[0].full.wait(60), "the second chunk was never served"
+        second = feeder.collect(later[0])
+    finally:
+        feeder.stop.set()
+        helper.close()
+    assert [p["status"] for p in first] == ["error"] and [p["status"] for p in second] == ["ok"]
 
 
 def test_a_sealed_chunk_is_one_object_to_dask_and_keeps_its_jobs_through_pickle():

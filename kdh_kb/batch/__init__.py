@@ -7,6 +7,7 @@ Modules, each importing only those above it:
 - ``jobs``: content hashes, job kinds, sweep expansion, job loading;
 - ``checked``: each task section's schema check once per content, a document's JSON text in one pass;
 - ``worker``: the helper process (``python -m kdh_kb.batch.worker``) and its parent's handle;
+- ``chunks``: the size of a Dask chunk in seconds of work, and the chunk sealed for the trip;
 - ``feeder``: the helpers of one Dask worker, fed from one queue by all its tasks at once;
 - ``dask_backend``: chunks of jobs on a Dask cluster, through helpers kept by each Dask worker;
 - ``backends``: serial, a local pool of helpers, and the Dask back-end;

@@ -2,21 +2,26 @@
 scheduler's cluster or on a local cluster (of worker threads for batch jobs, which run in helpers)."""
 from __future__ import annotations
 
+import itertools
 import signal
 import threading
 import time
+import uuid
 import weakref
 
 from kdh_kb.batch.base import BatchError
+from kdh_kb.batch.chunks import (  # noqa: F401  (part of this module's interface)
+    CHUNK_SECONDS,
+    MAX_CHUNK,
+    MIN_CHUNK_SECONDS,
+    Sealed,
+    chunk_size,
+    unsealed,
+)
 from kdh_kb.batch.feeder import HelperFeeder
 from kdh_kb.batch.worker import WorkerProcess
 
 DASK_DROP_ENV = ("MALLOC_TRIM_THRESHOLD_",)    # see WORKER_ENVIRON below
-CHUNK_SECONDS = 0.5         # a chunk's work: Dask's few ms per task become a small share of it
-MAX_CHUNK = 256             # jobs (of at most CHUNK_SECONDS of work): what a lost Dask worker takes with it
-# the least work a chunk carries: a task costs the batch process 2-3 ms of CPU (scheduler, client, worker
-# threads; measured on a local cluster of threads under load), so the tail is not cut into one-job chunks
-MIN_CHUNK_SECONDS = 0.02
 
 
 class WorkerHelpers:
@@ -59,44 +64,6 @@ class WorkerHelpers:
             helpers, self.started = list(self.started), []
         for helper in helpers:
             helper.kill()
-
-
-class Sealed:
-    """A list Dask carries as one object: ``Client.submit`` walks a list or dict argument to its leaves
-    looking for futures (``dask._task_spec.parse_input``), and a chunk of jobs holds every job's whole
-    task; sealed, the walk stops at once (it took 3.3 ms for a chunk of 32 peg jobs, about as much as the
-    rest of a task's cost in the batch process).
-
-    Parameters
-    ----------
-    items : list
-        The jobs of a chunk, or its record parts.
-    """
-
-    __slots__ = ("items",)
-
-    def __init__(self, items):
-        self.items = items
-
-    def __getstate__(self):
-        return self.items
-
-    def __setstate__(self, items):
-        self.items = items
-
-
-def unsealed(value):
-    """The list inside a :class:`Sealed` (a plain list is given back as it is).
-
-    Parameters
-    ----------
-    value : Sealed or list
-
-    Returns
-    -------
-    list
-    """
-    return value.items if isinstance(value, Sealed) else value
 
 
 _HELPERS = {}               # Dask worker address -> WorkerHelpers (in the worker's process)
@@ -174,38 +141,6 @@ def dask_warm(kinds, dask_worker=None):
     return nthreads
 
 
-def chunk_size(job_seconds, remaining, workers, threads=1):
-    """Jobs per Dask task: about CHUNK_SECONDS of work, at most MAX_CHUNK, and with several workers small
-    enough that the last ``remaining`` jobs still spread over every worker (two chunks each) -- but never
-    less than MIN_CHUNK_SECONDS of work for each of a worker's threads while that many jobs remain.  A
-    worker's helpers share its chunks' jobs (one queue), so within a worker a smaller chunk would only
-    add a task's cost, and one worker needs no split of the rest.
-
-    Parameters
-    ----------
-    job_seconds : float or None
-        Mean seconds a job took so far; None: not known yet (one job).
-    remaining : int
-        Jobs not sent yet.
-    workers : int
-        Workers of the cluster.
-    threads : int
-        Threads of a worker (the mean over the cluster's workers).
-
-    Returns
-    -------
-    int
-        At least 1.
-    """
-    if job_seconds is None:
-        return 1
-    per_job = max(job_seconds, 1e-6)
-    spread = remaining // (2 * workers) if workers > 1 else remaining
-    size = min(int(CHUNK_SECONDS / per_job), MAX_CHUNK, spread)
-    least = min(int(MIN_CHUNK_SECONDS * max(threads, 1) / per_job), MAX_CHUNK, remaining)
-    return max(1, size, least)
-
-
 _WARMED = weakref.WeakKeyDictionary()      # client -> (worker addresses, kinds) its workers were told to import
 
 
@@ -240,8 +175,7 @@ def run_dask(jobs, client, timeout=None):
 
     Jobs go out in chunks (``chunk_size``), at most two per worker thread at a time, each to the worker
     with the least work queued per thread, so each worker's helpers always have their next jobs and
-    Dask's per-task cost is spread over several jobs.  Until a job's time is known, each chunk is of one
-    job.
+    Dask's per-task cost is spread over several jobs (one job each until a job's time is known).
 
     Parameters
     ----------
@@ -257,13 +191,11 @@ def run_dask(jobs, client, timeout=None):
         The record part of each job, chunk by chunk as chunks finish; every job gets one, also when
         Dask loses its chunk.
     """
-    import uuid
-
     from distributed import as_completed
 
     slots = warm_workers(client, {j["kind"] for j in jobs})
     threads = sum(slots.values()) or 1
-    todo, token = list(jobs), uuid.uuid4().hex[:12]
+    todo, token, chunks = list(jobs), uuid.uuid4().hex[:12], itertools.count()
     futures, done_time, done_jobs = {}, 0.0, 0
     queued = dict.fromkeys(slots, 0)       # jobs sent to each worker and not back yet
     pending = as_completed()
@@ -275,8 +207,8 @@ def run_dask(jobs, client, timeout=None):
             chunk, todo[:size] = todo[:size], []
             where = min(queued, key=lambda a: queued[a] / slots[a]) if queued else None   # a preference only
             placed = {} if where is None else {"workers": [where], "allow_other_workers": True}
-            fut = client.submit(dask_run_jobs, Sealed(chunk), timeout, pure=False, retries=0,
-                                key=f"kdh-batch-{chunk[0]['hash'][:16]}-{len(chunk)}-{token}", **placed)
+            key = f"kdh-batch-{chunk[0]['hash'][:16]}-{len(chunk)}-{token}-{next(chunks)}"
+            fut = client.submit(dask_run_jobs, Sealed(chunk), timeout, pure=False, retries=0, key=key, **placed)
             if where is not None:
                 queued[where] += len(chunk)
             futures[fut] = chunk, where
@@ -390,9 +322,8 @@ def dask_client(scheduler=None, local=None, timeout=CONNECT_TIMEOUT, threads=Fal
     threads : bool
         The local workers are the threads of one worker in this process (True) or processes on
         loopback (False).  Batch jobs run in helper processes of each worker, so a worker only relays
-        them: in this process it costs no process of its own, no nanny and no serialisation of results,
-        and as one worker its helpers (one per thread) share the jobs of all its chunks, as a local
-        pool's helpers do.
+        them: here it costs no process, nanny or serialisation, and its helpers (one per thread) share
+        the jobs of all its chunks, as a local pool's helpers do.
 
     Returns
     -------

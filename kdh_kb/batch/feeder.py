@@ -3,17 +3,19 @@
 A Dask task hands its chunk of jobs to the worker's feeder and waits for their record parts.  The jobs
 join one queue that every helper of the worker takes from, one job at a time as it frees up (the local
 pool's rule: a job waits in a helper's input behind another only while enough are queued for every
-helper), so no helper idles while another has jobs waiting, and a helper goes from the last job of one
+helper), so no helper idles while jobs are queued, and a helper goes from the last job of one
 chunk to the first of the next without waiting for Dask to finish one task and start the next (a round
 trip through the worker, its event loop and a thread: a few ms each time, as long as a short job).  The
 helpers' own rules hold as with one caller (``WorkerProcess.run_jobs``): a job past its time limit or one
-whose helper dies is recorded, the helper is restarted and the jobs behind it are sent again.
+whose helper dies is recorded, the helper is restarted and the jobs behind it are sent again.  A helper
+whose relay fails (it cannot start, say) answers the jobs it took as failed, with the reason, and leaves
+the queued ones to the others.
 """
 from __future__ import annotations
 
-import queue
 import threading
 import time
+from collections import deque
 
 from kdh_kb.batch.worker import WorkerProcess
 
@@ -48,8 +50,9 @@ class HelperFeeder:
 
     def __init__(self, helpers, stop):
         self.helpers, self.stop = list(helpers), stop
-        self.todo = queue.Queue()
+        self.todo = deque()         # jobs handed over and not taken by a helper yet
         self.waiting = {}           # job hash -> [(box, job)], oldest first
+        self.taken = [[] for _ in self.helpers]     # per helper: hashes of the jobs it took, not answered
         self.lock = threading.Lock()
         self.threads = {}           # helper index -> its relay thread, while it has work
 
@@ -62,6 +65,7 @@ class HelperFeeder:
         """
         with self.lock:
             self.helpers.append(helper)
+            self.taken.append([])
 
     @property
     def queued(self):
@@ -95,13 +99,18 @@ class HelperFeeder:
                 if timeout is not None and job.get("timeout") is None:
                     job = {**job, "timeout": timeout}
                 self.waiting.setdefault(job["hash"], []).append((box, job))
-                self.todo.put(job)
-            idle = [i for i in range(len(self.helpers)) if i not in self.threads]
-            for i in idle[:self.todo.qsize()]:          # a relay for each job queued, at most one per helper
-                self.threads[i] = threading.Thread(target=self._drive, args=(i, self.helpers[i]), daemon=True,
-                                                   name="kdh-helper-feeder")
-                self.threads[i].start()
+                self.todo.append(job)
+            self._start_relays()
         return box
+
+    def _start_relays(self, but=None):
+        """A relay for each idle helper (but ``but``) while jobs are queued, one per job at most (under
+        the lock)."""
+        idle = [i for i in range(len(self.helpers)) if i not in self.threads and i != but]
+        for i in idle[:len(self.todo)]:
+            self.threads[i] = threading.Thread(target=self._drive, args=(i, self.helpers[i]), daemon=True,
+                                               name="kdh-helper-feeder")
+            self.threads[i].start()
 
     def warm(self, kinds):
         """Have the idle helpers import the modules of ``kinds`` (a helper at work is left alone: its
@@ -140,48 +149,59 @@ class HelperFeeder:
         """The next job for helper ``i``; None when none is queued, or when ``ahead`` (it would wait in the
         helper behind another) and too few are queued for every helper to have one.  With none in the
         helper either, its relay then ends, under the lock that ``hand_over`` starts a new one under."""
-        if self.stop.is_set() or (ahead and self.todo.qsize() < len(self.helpers)):
-            return None
-        try:
-            return self.todo.get_nowait()
-        except queue.Empty:
-            pass
-        if ahead:
-            return None
         with self.lock:
-            if self.todo.empty():
-                del self.threads[i]
+            if self.stop.is_set() or (ahead and len(self.todo) < len(self.helpers)):
                 return None
-        return self.todo.get_nowait()
+            if not self.todo:
+                if not ahead:
+                    del self.threads[i]
+                return None
+            job = self.todo.popleft()
+            self.taken[i].append(job["hash"])
+            return job
 
     def _drive(self, i, helper):
         try:
             for part in helper.run_jobs(lambda ahead: self._take(i, ahead), None, depth=FEED_DEPTH,
                                         stop=self.stop):
-                self._route(part)
+                self._route(i, part)
         except Exception as exc:  # noqa: BLE001 (no job waits forever: each is answered with the reason)
-            self._fail_all(f"the helper's relay thread failed: {type(exc).__name__}: {exc}")
+            helper.kill()           # what it still holds would be read as the answers of the next jobs
+            self._fail_taken(i, f"the helper's relay thread failed: {type(exc).__name__}: {exc}")
         finally:
-            with self.lock:         # ended otherwise than by _take (stopped, failed): helper i is idle again
+            with self.lock:         # ended otherwise than by _take (stopped): helper i is idle again
                 if self.threads.get(i) is threading.current_thread():
                     del self.threads[i]
 
-    def _route(self, part):
+    def _route(self, i, part):
         with self.lock:
+            if part["hash"] in self.taken[i]:
+                self.taken[i].remove(part["hash"])
             waiting = self.waiting.get(part["hash"])
-            if not waiting:                     # answered already, as failed with a relay (_fail_all)
+            if not waiting:                     # answered already, as failed (_fail_taken)
                 return
             box, _ = waiting.pop(0)
             if not waiting:
                 del self.waiting[part["hash"]]
             box.put(part)
 
-    def _fail_all(self, why):
-        with self.lock:
-            pending = [item for items in self.waiting.values() for item in items]
-            self.waiting.clear()
-            while not self.todo.empty():
-                self.todo.get_nowait()
+    def _fail_taken(self, i, why):
+        """Answer the jobs helper ``i`` took and did not answer as failed with ``why``; the queued ones stay
+        for the other helpers (idle ones get a relay), unless there is none (then nobody would take them:
+        a relay started again for helper ``i`` could fail the same way before it took any)."""
         t0 = time.monotonic()
-        for box, job in pending:
-            box.put(WorkerProcess._failed(job, "error", why, t0))
+        with self.lock:
+            if self.threads.get(i) is threading.current_thread():
+                del self.threads[i]             # now: a hand-over from here on starts a new relay
+            hashes, self.taken[i] = self.taken[i], []
+            self._start_relays(but=i)
+            if not self.threads:
+                hashes += [job["hash"] for job in self.todo]
+                self.todo.clear()
+            for h in hashes:
+                waiting = self.waiting.get(h)
+                if waiting:
+                    box, job = waiting.pop(0)
+                    if not waiting:
+                        del self.waiting[h]
+                    box.put(WorkerProcess._failed(job, "error", why, t0))

@@ -84,7 +84,7 @@ def run_batch_command(args, out=None, err=None):
     if args.scheduler is not None and not args.scheduler.strip():
         raise KdhError("--scheduler needs an address, e.g. tcp://10.0.0.5:8786 (got an empty string)")
     if args.dask_local is not None and args.dask_local < 1:
-        raise KdhError(f"--dask-local needs at least 1 worker, got {args.dask_local}")
+        raise KdhError(f"--dask-local needs at least 1 worker thread, got {args.dask_local}")
     if args.jobs is not None and (args.scheduler or args.dask_local):
         raise KdhError("--jobs sets local worker processes; with --scheduler or --dask-local the Dask workers "
                        "run the jobs (give --dask-local N for N of them)")
