@@ -197,11 +197,10 @@ def _marginal_rows(kind, pools, n, rounds):
         rows.append({"what": f"{kind}: time per job from the slope between {len(small)} and {len(large)} jobs, "
                              f"Dask local cluster of {k} over local pool of {k} (1.15: 15 % slower)",
                      "value": slope["dask"] / slope["pool"], "unit": "x"})
-        rows.append({"what": f"{kind}: what a batch costs once (T({len(small)}) less {len(small)} times the "
-                             f"slope), Dask local cluster of {k}",
-                     "value": (best["dask", len(small)] - len(small) * slope["dask"]) * 1e3, "unit": "ms",
-                     "baseline": (best["pool", len(small)] - len(small) * slope["pool"]) * 1e3,
-                     "baseline_what": f"local pool of {k}"})
+        for name, what in (("dask", f"Dask local cluster of {k}"), ("pool", f"local pool of {k}")):
+            rows.append({"what": f"{kind}: what a batch costs once (T({len(small)}) less {len(small)} times the "
+                                 f"slope), {what}",
+                         "value": (best[name, len(small)] - len(small) * slope[name]) * 1e3, "unit": "ms"})
     return rows
 
 
@@ -292,5 +291,5 @@ def bench_batch(quick=False):
         _pool_rates(sets, out, pools, best)     # again, so that the pools' best brackets the Dask runs
         for kind, (jobs, _) in sets.items():
             rows += _kind_rows(kind, jobs, best[kind], out)
-        rows += _marginal_rows("grasp", pools, 8 if quick else 96, 1 if quick else 3)
+        rows += _marginal_rows("grasp", pools, 8 if quick else 96, 1 if quick else 5)
     return rows
