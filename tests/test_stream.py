@@ -19,6 +19,7 @@ from kdh_kb.optimization.lexicographic import MarginSolver, stage_kkt_point
 from kdh_kb.optimization.optimize import BACKENDS, SOLVERS, checked_answer, optimize, register_solver
 from kdh_kb.optimization.result import LazyOptResult
 from kdh_kb.optimization.stream import MarginStream, force_wrench_rows
+from tests.test_stream_kernel import KERNEL_PARAMS
 
 TASK_FILES = sorted(p for p in TASKS.glob("*.yaml") if not p.name.startswith("sweep_"))
 
@@ -34,14 +35,16 @@ def relative_gap(lam, ref):
     return float(np.abs(np.asarray(lam) - ref).max() / max(1.0, np.abs(ref).max()))
 
 
+@pytest.mark.parametrize("kernel", KERNEL_PARAMS)
 @pytest.mark.parametrize("path", TASK_FILES, ids=lambda p: p.stem)
-def test_stream_gives_the_lambda_of_optimize_on_every_bundled_task(path):
-    """Cold (HiGHS) and warm (the active sets of the first solve): the same lambda as optimize(), the same
-    margin, the same verdict; and the held rows fix lambda, so it is the unique lexicographic point."""
+def test_stream_gives_the_lambda_of_optimize_on_every_bundled_task(path, kernel):
+    """Cold (HiGHS) and warm (the active sets of the first solve), with either kernel: the same lambda as
+    optimize(), the same margin, the same verdict; and the held rows fix lambda, so it is the unique
+    lexicographic point."""
     task = load_task(path)
     g, W = task.grasp, task.force_area.vertices
     ref = optimize(g, W)
-    stream = MarginStream(g)
+    stream = MarginStream(g, kernel=kernel)
     cold, warm = stream.solve(g, W), stream.solve(g, W)
     assert not cold.details["warm"] and warm.details["warm"]
     assert stream.solver.last.pinned
@@ -214,27 +217,29 @@ def corrupted(stream, change):
     return stream
 
 
-def test_a_wrong_lambda_or_margin_fails_the_stream_s_check():
+@pytest.mark.parametrize("kernel", KERNEL_PARAMS)
+def test_a_wrong_lambda_or_margin_fails_the_stream_s_check(kernel):
     """The check outside the solver decides: lambda = 0 claimed with the optimum's margin (the manipulation
     forces alone break the pyramids), and the right lambda with a margin 1 mN too high, both fail the check
     with words; the stream's fast check passes neither."""
     g, W, ref = peg_answer()
-    zero = corrupted(MarginStream(g), lambda a: dataclasses.replace(a, lam=np.zeros_like(a.lam),
+    zero = corrupted(MarginStream(g, kernel=kernel), lambda a: dataclasses.replace(a, lam=np.zeros_like(a.lam),
                                                                      x=np.r_[np.zeros_like(a.lam), a.x[-1]]))
     r = zero.solve(g, W)
     assert not isinstance(r, LazyOptResult) and not r.success and r.status == "failed check"
     assert "constraint(s) broken; the worst: vertex" in r.message and np.all(r.lam == 0)
-    high = corrupted(MarginStream(g), lambda a: dataclasses.replace(a, x=a.x + np.eye(len(a.x))[-1]))
+    high = corrupted(MarginStream(g, kernel=kernel), lambda a: dataclasses.replace(a, x=a.x + np.eye(len(a.x))[-1]))
     r = high.solve(g, W)
     assert not r.success and r.status == "failed check"
     assert f"the solver's margin {ref.value + 1:.6g} disagrees with {ref.value:.6g} recomputed" in r.message
 
 
-def test_forces_that_do_not_balance_fail_the_stream_s_check():
+@pytest.mark.parametrize("kernel", KERNEL_PARAMS)
+def test_forces_that_do_not_balance_fail_the_stream_s_check(kernel):
     """A grasp whose G* is off by 1e-6 (so f_p = -G* w does not balance w): the LP is solved on those rows,
     but the check of the forces finds the unbalanced vertex."""
     g, W, _ = peg_answer()
-    stream = MarginStream(g)
+    stream = MarginStream(g, kernel=kernel)
     bad = object.__new__(type(g))
     bad.__dict__.update(vars(g), G_pinv=g.G_pinv * (1.0 + 1e-6))
     r = stream.solve(bad, W)

@@ -4,6 +4,7 @@ differs from its distinct row's can pass unchecked."""
 import dataclasses
 
 import numpy as np
+import pytest
 from conftest import PEG
 from hypothesis import given, settings
 from hypothesis import strategies as st
@@ -13,6 +14,7 @@ from kdh_kb.optimization.check import EQ_RTOL
 from kdh_kb.optimization.optimize import optimize
 from kdh_kb.optimization.result import LazyOptResult
 from kdh_kb.optimization.stream import DistinctRows, MarginStream, distinct_rows
+from tests.test_stream_kernel import KERNEL_PARAMS
 
 
 def row_bytes(W):
@@ -117,12 +119,13 @@ def test_a_one_ulp_neighbour_is_a_vertex_of_its_own():
     assert unbalanced(g, W, r.F) <= 1.0
 
 
-def test_a_changed_vertex_never_passes_on_its_old_wrench_s_check():
+@pytest.mark.parametrize("kernel", KERNEL_PARAMS)
+def test_a_changed_vertex_never_passes_on_its_old_wrench_s_check(kernel):
     """A solver that answers the last W's optimum after vertex 33's wrench was changed in place to 100 times
     vertex 32's: had the stream kept the old map, vertex 33 would carry vertex 32's forces and pass; it is its
     own distinct row, its forces break the pyramids, and the answer fails the check at vertex 33."""
     g, W = peg()
-    stream = MarginStream(g)
+    stream = MarginStream(g, kernel=kernel)
     stream.solve(g, W)
     good = stream.solve(g, W)                         # from the active sets: the solver's lambda as it is
     last = stream.solver.last
@@ -134,14 +137,18 @@ def test_a_changed_vertex_never_passes_on_its_old_wrench_s_check():
     assert "the worst: vertex 33" in r.message
 
 
-def test_every_vertex_carries_its_distinct_wrench_s_forces_bit_for_bit():
+@pytest.mark.parametrize("kernel", KERNEL_PARAMS)
+def test_every_vertex_carries_its_distinct_wrench_s_forces_bit_for_bit(kernel):
     """The forces and torques the stream returns for every vertex are its distinct row's (the product's copy of
-    f_k is f_k's bits), and they are f_p(w_k) + N lambda recomputed for each vertex on its own."""
+    f_k is f_k's bits; the compiled kernel's copy too), and they are f_p(w_k) + N lambda recomputed for each
+    vertex on its own."""
     g, W = peg()
-    stream = MarginStream(g)
+    stream = MarginStream(g, kernel=kernel)
     r = stream.solve(g, W)
-    inv = stream.wrenches.inv
-    assert np.array_equal(r.F, stream.F_d[inv]) and r.F.shape == (64, g.m) and r.tau.shape == (64, g.D.shape[0])
+    first, inv = stream.wrenches.first, stream.wrenches.inv
+    assert np.array_equal(r.F, r.F[first][inv]) and np.array_equal(r.tau, r.tau[first][inv])
+    assert kernel == "numba" or np.array_equal(r.F, stream.F_d[inv])
+    assert r.F.shape == (64, g.m) and r.tau.shape == (64, g.D.shape[0])
     assert np.allclose(r.F, g.manipulation_force(W) + r.lam @ g.N.T, rtol=0, atol=1e-12 * np.abs(r.F).max())
     assert np.allclose(r.tau, r.F @ g.D.T, rtol=0, atol=1e-12 * np.abs(r.tau).max())
 
@@ -149,8 +156,6 @@ def test_every_vertex_carries_its_distinct_wrench_s_forces_bit_for_bit():
 def test_a_step_grasp_with_other_limits_is_refused_never_checked_against_the_first_grasps_rows():
     """The rows and bounds are the first grasp's: a step grasp whose friction, force limits or torque limits
     differ is refused (the first grasp's rows once passed forces that the step's own rows reject)."""
-    import pytest
-
     from kdh_kb.errors import GraspError
 
     task = load_task(PEG)
@@ -173,8 +178,6 @@ def test_a_wrench_array_refused_at_conversion_leaves_no_stale_map():
     """A W that cannot be taken as float (a complex W under warnings-as-errors) is refused before the map
     changes, so the next call cannot take it for the W seen last and reuse that W's forces."""
     import warnings
-
-    import pytest
 
     task = load_task(PEG)
     g, W0 = task.grasp, task.force_area.vertices

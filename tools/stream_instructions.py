@@ -4,11 +4,12 @@
 load, the instructions do not.  This runs the bench's two step functions (the peg moved through its
 tolerance box, 40 grasps in turn, every active set seen once before) under ``valgrind --tool=callgrind``,
 counting only inside the timed calls, and prints the instructions per call and their ratio, for the
-lexicographic point and for the first stage alone.  Needs valgrind on PATH; takes about a minute a count.
+lexicographic point and for the first stage alone, with the stream's forces made and checked by each
+kernel (``numba`` only where it is installed).  Needs valgrind on PATH; takes about a minute a count.
 
 Usage::
 
-    python tools/stream_instructions.py [--calls 400]
+    python tools/stream_instructions.py [--calls 400] [--kernel numpy|numba]
 
 An older tree is counted the same way with ``PYTHONPATH`` pointing at an export of it (the tool uses
 only ``MarginStream``, ``MarginSolver`` and the bench's ``peg_stream``).
@@ -22,6 +23,7 @@ import os
 import subprocess
 import sys
 import tempfile
+from importlib.util import find_spec
 
 
 def count(kind, what, calls):
@@ -30,7 +32,7 @@ def count(kind, what, calls):
     Parameters
     ----------
     kind : str, "lex" (the lexicographic point) or "vertex" (the first stage alone)
-    what : str, "stream" or "bare"
+    what : str, "bare" or the stream's kernel ("numpy" or "numba")
     calls : int, timed calls (after two passes over the grasps)
 
     Returns
@@ -56,7 +58,7 @@ def inner(kind, what, calls):
     Parameters
     ----------
     kind : str, "lex" or "vertex"
-    what : str, "stream" or "bare"
+    what : str, "bare" or the stream's kernel ("numpy" or "numba")
     calls : int
     """
     from threadpoolctl import threadpool_limits
@@ -70,7 +72,8 @@ def inner(kind, what, calls):
     threadpool_limits(1)
     task = load_task(find_task("peg_in_hole"))
     W, grasps, lex = task.force_area.vertices, peg_stream(task, 40), kind == "lex"
-    stream, bare = MarginStream(task.grasp, lexicographic=lex), MarginSolver(lexicographic=lex)
+    kernel = "numpy" if what == "bare" else what
+    stream, bare = MarginStream(task.grasp, lexicographic=lex, kernel=kernel), MarginSolver(lexicographic=lex)
 
     def bare_solve(g):
         problem, b, s, _ = stream.rows(g, W)
@@ -98,11 +101,16 @@ def main(argv=None):
         return 0
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--calls", type=int, default=400)
-    calls = parser.parse_args(argv).calls
+    parser.add_argument("--kernel", choices=("numpy", "numba"), action="append",
+                        help="the stream's kernel (repeatable; default: numpy, and numba where it is installed)")
+    args = parser.parse_args(argv)
+    kernels = args.kernel or ["numpy"] + (["numba"] if find_spec("numba") else [])
     for kind, words in (("lex", "lexicographic point"), ("vertex", "first stage only")):
-        stream, bare = count(kind, "stream", calls), count(kind, "bare", calls)
-        print(f"{words}: MarginStream.solve {stream:,.0f}, bare active-set solve {bare:,.0f} instructions a call: "
-              f"{stream / bare:.3f}x")
+        bare = count(kind, "bare", args.calls)
+        for kernel in kernels:
+            stream = count(kind, kernel, args.calls)
+            print(f"{words}: MarginStream.solve ({kernel}) {stream:,.0f}, bare active-set solve {bare:,.0f} "
+                  f"instructions a call: {stream / bare:.3f}x", flush=True)
     return 0
 
 

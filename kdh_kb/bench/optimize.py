@@ -4,7 +4,9 @@ Measured in the same run, interleaved round by round (each figure the best round
 changing grasps (the peg moved through its tolerance box: new G, G*, N, D every call):
 
 - ``MarginStream.solve``: everything included (A = H N, b, scales, the lexicographic stages from the last
-  active sets, the forces, the check outside the solver, binding rows, words, the result);
+  active sets, the forces, the check outside the solver, binding rows, words, the result), with the
+  forces made and checked by the kernel that runs by default (numba where it is installed, the ``fast``
+  extra) and, where that is numba, by the numpy path as well (each row names its kernel);
 - the bare active-set solve of the same changed LP: A, b, s built from the grasp (by the stream's own
   ``rows``, so on the same bitwise-distinct wrenches: the peg's 64 vertices hold 8) and the stages solved
   from the same active sets, nothing else (no forces, no check, no words): the stream's bookkeeping is
@@ -99,8 +101,8 @@ def stream_steps(task, grasps, lexicographic):
 
     Returns
     -------
-    (dict name -> step function ("stream", "bare", "highs", "words": the stream's answer read in words),
-    the stream)
+    (dict name -> step function ("stream", "bare", "highs", "words": the stream's answer read in words, and
+    "stream numpy": the stream with the numpy kernel, where the default kernel is numba), the stream)
         every active set and basis seen once before
     """
     from kdh_kb.optimization.lexicographic import MarginSolver
@@ -117,8 +119,12 @@ def stream_steps(task, grasps, lexicographic):
 
     steps = {}
     words = MarginStream(task.grasp, lexicographic=lexicographic)
-    for name, solve in (("stream", lambda g: stream.solve(g, W)), ("bare", bare_solve),
-                        ("highs", lambda g: highs.solve(g, W)), ("words", lambda g: words.solve(g, W).message)):
+    solves = [("stream", lambda g: stream.solve(g, W)), ("bare", bare_solve), ("highs", lambda g: highs.solve(g, W)),
+              ("words", lambda g: words.solve(g, W).message)]
+    if stream.kernel != "numpy":
+        numpy_stream = MarginStream(task.grasp, lexicographic=lexicographic, kernel="numpy")
+        solves.append(("stream numpy", lambda g: numpy_stream.solve(g, W)))
+    for name, solve in solves:
         for g in grasps:
             solve(g)                                    # every active set and basis seen once
         state = {"i": 0}
@@ -156,13 +162,15 @@ def stream_times(task, quick):
     return t, stream
 
 
-def stream_rows(t):
+def stream_rows(t, kernel):
     """The stream's rows of the bench: against the bare active-set solve and a real warm HiGHS re-solve.
 
     Parameters
     ----------
     t : dict name -> seconds per call (``interleaved_best`` of ``stream_steps``' functions, "lex " and
-        "vertex " names; "lex words": the stream with its binding rows and message read)
+        "vertex " names; "lex words": the stream with its binding rows and message read; "lex stream numpy":
+        the numpy kernel, where ``kernel`` is numba)
+    kernel : str, the kernel of the default stream ("numba" or "numpy")
 
     Returns
     -------
@@ -174,13 +182,18 @@ def stream_rows(t):
         rows += [
             {"what": f"{words}: bare active-set solve of the changed LP (rows built, stages solved, nothing else)",
              "value": tb * 1e6, "unit": "us"},
-            {"what": f"{words}: MarginStream.solve, changing grasp every call (vs the bare active-set solve; "
-                     f"target <= 1.3x)", "value": ts * 1e6, "unit": "us", "baseline": tb * 1e6,
+            {"what": f"{words}: MarginStream.solve, {kernel} kernel, changing grasp every call (vs the bare "
+                     f"active-set solve; target <= 1.3x)", "value": ts * 1e6, "unit": "us", "baseline": tb * 1e6,
              "baseline_what": "bare active-set solve", "ratio": ts / tb},
-            {"what": f"{words}: MarginStream.solve (vs a real warm HiGHS re-solve of the changed LP, everything "
-                     f"else the same)", "value": ts * 1e6, "unit": "us", "baseline": th * 1e6,
-             "baseline_what": "MarginStream(warm=False)", "ratio": th / ts},
         ]
+        if f"{kind} stream numpy" in t:
+            tn = t[f"{kind} stream numpy"]
+            rows.append({"what": f"{words}: MarginStream.solve, numpy kernel (vs the bare active-set solve)",
+                         "value": tn * 1e6, "unit": "us", "baseline": tb * 1e6,
+                         "baseline_what": "bare active-set solve", "ratio": tn / tb})
+        rows.append({"what": f"{words}: MarginStream.solve, {kernel} kernel (vs a real warm HiGHS re-solve of the "
+                             f"changed LP, everything else the same)", "value": ts * 1e6, "unit": "us",
+                     "baseline": th * 1e6, "baseline_what": "MarginStream(warm=False)", "ratio": th / ts})
     rows.append({"what": "lexicographic point: MarginStream.solve with its binding rows and message read (a caller "
                          "that prints every step; vs the bare active-set solve)", "value": t["lex words"] * 1e6,
                  "unit": "us", "baseline": t["lex bare"] * 1e6, "baseline_what": "bare active-set solve",
@@ -226,7 +239,7 @@ def bench_optimize(quick=False):
     t_plain = best_time(lambda: linprog(c, A_ub=A_ub, b_ub=b_ub, bounds=(None, None), method="highs"), repeat)
     t_stacked = best_time(lambda: linprog(c, A_ub=A_stack, b_ub=b_stack, bounds=(None, None), method="highs"),
                           repeat)
-    rows = stream_rows(t)
+    rows = stream_rows(t, stream.kernel)
     rows += [
         {"what": "steps of the stream solved without HiGHS (certified warm active sets)", "value": hits, "unit": "%"},
         {"what": f"bitwise-distinct wrenches among the {K} vertices (the stream's rows, forces and check work on "

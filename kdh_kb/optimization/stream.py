@@ -40,7 +40,7 @@ from bisect import bisect_left
 
 import numpy as np
 
-from kdh_kb.errors import GraspError
+from kdh_kb.errors import GraspError, KdhError
 from kdh_kb.models.contact import normal_columns
 from kdh_kb.optimization.check import stacked_check
 from kdh_kb.optimization.constraints import DISTANCES, constraint_system, signed_row_scales, unbalanced_wrenches
@@ -148,7 +148,8 @@ class DistinctRows:
             tail.append(i)
         self.inv[i0:] = tail
         self.first = np.array(first_rows, int)
-        self.W_d = np.frombuffer(b"".join(keys), W.dtype).reshape(len(keys), n).astype(float, copy=False)
+        # writable (a bytearray's): numba's dispatcher types a read-only array on its slow path
+        self.W_d = np.frombuffer(bytearray(b"".join(keys)), W.dtype).reshape(len(keys), n).astype(float, copy=False)
         self.key, self.data = key, data                # last: a W that fails above is never taken as seen
         return n0
 
@@ -196,6 +197,40 @@ def limits_of(grasp):
             np.asarray(grasp.tau_max).tobytes())
 
 
+KERNELS = ("auto", "numpy", "numba")
+
+
+def stream_kernel(kernel):
+    """The kernel that makes and checks the stream's forces, by name (:class:`MarginStream`'s ``kernel``).
+
+    Parameters
+    ----------
+    kernel : str, one of :data:`KERNELS` (``"auto"``: numba where it is installed, else numpy)
+
+    Returns
+    -------
+    (str, callable or None)
+        the kernel that runs (``"numpy"`` or ``"numba"``) and the compiled
+        :func:`~kdh_kb.optimization.stream_numba.checked_forces` (None for numpy)
+
+    Raises
+    ------
+    KdhError
+        an unknown kernel, or ``"numba"`` without numba installed (what to install is said)
+    """
+    from importlib.util import find_spec
+
+    check_choice("kernel", kernel, KERNELS)
+    if kernel == "numpy" or (kernel == "auto" and find_spec("numba") is None):
+        return "numpy", None
+    if find_spec("numba") is None:
+        raise KdhError('the compiled stream kernel needs numba: pip install "kdh_kb[fast]" (or kernel="numpy": '
+                       'the same check)')
+    from kdh_kb.optimization.stream_numba import checked_forces
+
+    return "numba", checked_forces
+
+
 def force_wrench_rows(F, W):
     """``X = [F, W, 1]``: each vertex's forces, its wrench and a one, the left factor of the stacked product.
 
@@ -227,10 +262,14 @@ class MarginStream:
         point is unique, so it needs no such care; the first stage's vertex is not (the peg's optimal face
         is more than a point) and depends on where the simplex starts, so only a fresh solve gives
         ``optimize(..., lexicographic=False)``'s vertex
+    kernel : how the forces are made and checked after the solve (:data:`KERNELS`): ``"numba"`` one compiled
+        call (:func:`~kdh_kb.optimization.stream_numba.checked_forces`, the ``fast`` extra), ``"numpy"`` the
+        stacked product and :func:`~kdh_kb.optimization.check.stacked_check`, ``"auto"`` numba where it is
+        installed; the same test either way, the forces equal to round-off
     """
 
     def __init__(self, grasp, *, distance="geometric", pyramid="inscribed", torque_limits=True, units=None,
-                 warm=True, lexicographic=True, fresh=False):
+                 warm=True, lexicographic=True, fresh=False, kernel="auto"):
         check_choice("distance", distance, DISTANCES)
         self.distance, self.pyramid, self.torque_limits = distance, pyramid, torque_limits
         self.cs = constraint_system(grasp, pyramid, torque_limits)
@@ -249,6 +288,7 @@ class MarginStream:
         S[6:6 + r, :m], S[6:6 + r, -1] = self.cs.H, -self.cs.g
         z = normal_columns(grasp.contacts, grasp.slices)
         S[6 + r, z] = -1.0 / len(z)                    # u: the mean push -f_z (|u|_1 = 1), a scale of |f_k|
+        self.u = S[6 + r, :m]
         S[7 + r + nD:, :m] = np.eye(m)
         self.H = S[6:6 + r, :m]                        # a view: the LP's rows and the check's are one array
         self.H_torque = self.H[nf:]                    # a view: the torque rows, rewritten every step
@@ -260,6 +300,7 @@ class MarginStream:
         self.g, self.labels, self.m = self.cs.g, self.cs.labels, m
         self.solver = MarginSolver(lexicographic=lexicographic, warm=warm and not fresh)
         self.fresh = fresh
+        self.kernel, self.checked = stream_kernel(kernel)
         self.solves = self.warm_hits = 0
         self.wrenches = DistinctRows()
         self.X = np.zeros((0, m + 7))                  # [f_k, w_k, 1] of the distinct wrenches (distinct())
@@ -345,20 +386,14 @@ class MarginStream:
         warm = ans.warm_stages == len(ans.levels)
         self.solves += 1
         self.warm_hits += warm
-        np.subtract(np.dot(grasp.N, lam), problem.pop("G_pinv_W"), self.F_d)  # f_k = N lambda - G* w_k
-        P = self.stacked_product(grasp, self.X)
-        P_K = P.take(self.wrenches.inv, axis=0)        # every vertex's row: its distinct wrench's
-        F, tau = P_K[:, self.F_columns], P_K[:, self.tau_columns]
-        details = {"warm": warm, "levels": ans.levels}
-        if grasp.rank == 6:
-            words = stacked_check(P, s, value, VALUE_RTOL * max([abs(value), *map(abs, lam.tolist())]),
-                                  problem["s_positive"])
-            if words is not None:                      # passed: the binding rows and words wait to be read
-                return LazyOptResult((self.labels, which, *words), {
-                    "success": True, "status": status, "reason": self.reason, "lam": lam, "value": value, "F": F,
-                    "tau": tau, "iterations": ans.iterations, "time": time.perf_counter() - t0,
-                    "solver": "lp", "objective": "margin", "distance": self.distance, "pyramid": self.pyramid,
-                    "mode": "robust", "details": details})
+        F, tau, words = self.checked_forces(grasp, problem.pop("G_pinv_W"), lam, value, s, problem["s_positive"])
+        details = {"warm": warm, "levels": ans.levels, "kernel": self.kernel}
+        if words is not None and grasp.rank == 6:  # passed: the binding rows and words wait to be read
+            return LazyOptResult((self.labels, which, *words), {
+                "success": True, "status": status, "reason": self.reason, "lam": lam, "value": value, "F": F,
+                "tau": tau, "iterations": ans.iterations, "time": time.perf_counter() - t0,
+                "solver": "lp", "objective": "margin", "distance": self.distance, "pyramid": self.pyramid,
+                "mode": "robust", "details": details})
         r = checked_answer(problem, problem["A"], b, s, which, lam, value, ans.iterations, {}, ans.y, status=status)
         why = None if grasp.rank == 6 else unbalanced_wrenches(grasp, W)[1]
         if why:
@@ -367,6 +402,37 @@ class MarginStream:
                          lam=lam, value=value, F=F, tau=tau, binding=r["binding"],
                          iterations=ans.iterations, time=time.perf_counter() - t0, solver="lp", objective="margin",
                          distance=self.distance, pyramid=self.pyramid, mode="robust", details=details)
+
+    def checked_forces(self, grasp, GW, lam, value, s, s_positive):
+        """Every vertex's forces and torques, and the test of :func:`~kdh_kb.optimization.check.stacked_check`.
+
+        Parameters
+        ----------
+        grasp : models.grasp.Grasp of the step (its H rows are already in place: :meth:`rows`)
+        GW : (k, m) array, ``G* w_q`` of the k distinct wrenches
+        lam : (ndim,) array, the solver's lambda
+        value : float, the solver's margin
+        s : (r,) array, the rows' scales
+        s_positive : bool, every scale is known to be positive
+
+        Returns
+        -------
+        (F (K, m) array, tau (K, n_joints) array, (res (r,) array, d (r,) array) or None)
+            the forces and torques of every vertex, and each row's residual at its worst vertex and its
+            distance when the forces pass (None: for ``check_forces`` to decide and word)
+        """
+        inv = self.wrenches.inv
+        if self.checked is not None:
+            F, tau = np.empty((len(inv), self.m)), np.empty((len(inv), grasp.D.shape[0]))
+            res, d = np.empty(len(s)), np.empty(len(s))
+            ok = self.checked(grasp.N, lam, GW, self.wrenches.W_d, grasp.G, grasp.D, self.H, self.g, self.u, s,
+                              inv, value, F, tau, res, d)
+            return F, tau, (res, d) if ok else None
+        np.subtract(np.dot(grasp.N, lam), GW, self.F_d)   # f_k = N lambda - G* w_k
+        P = self.stacked_product(grasp, self.X)
+        P_K = P.take(inv, axis=0)                          # every vertex's row: its distinct wrench's
+        words = stacked_check(P, s, value, VALUE_RTOL * max([abs(value), *map(abs, lam.tolist())]), s_positive)
+        return P_K[:, self.F_columns], P_K[:, self.tau_columns], words
 
     def stacked_product(self, grasp, X):
         """``X S^T`` with ``S = [G I 0; H 0 -g; u 0 0; D 0 0; I 0 0]`` for the step's grasp.
