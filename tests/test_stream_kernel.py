@@ -31,7 +31,7 @@ def round_off(*terms):
 
 def test_an_unknown_kernel_or_a_missing_numba_is_said_in_words(monkeypatch):
     """An unknown kernel is refused naming the choices; without numba, "numba" says what to install and "auto"
-    runs the numpy path (and says so in the answer's details)."""
+    runs the numpy path (and says so in the answer's details), as the default does."""
     task = load_task(PEG)
     g, W = task.grasp, task.force_area.vertices
     with pytest.raises(KdhError, match="kernel must be one of auto, numpy, numba; got 'c'"):
@@ -40,16 +40,17 @@ def test_an_unknown_kernel_or_a_missing_numba_is_said_in_words(monkeypatch):
     monkeypatch.setattr(importlib.util, "find_spec", lambda name, *a: None if name == "numba" else find_spec(name, *a))
     with pytest.raises(KdhError, match=r'needs numba: pip install "kdh_kb\[fast\]"'):
         MarginStream(g, kernel="numba")
-    stream = MarginStream(g)
+    stream = MarginStream(g, kernel="auto")
     r = stream.solve(g, W)
     assert stream.kernel == "numpy" and r.details["kernel"] == "numpy" and r.success
-    assert MarginStream(g, kernel="numpy").checked is None
+    assert MarginStream(g).checked is None
 
 
 @needs_numba
-def test_auto_runs_the_compiled_kernel_where_numba_is_installed():
+def test_auto_runs_the_compiled_kernel_where_numba_is_installed_and_numpy_is_the_default():
     g = load_task(PEG).grasp
-    assert MarginStream(g).kernel == MarginStream(g, kernel="numba").kernel == "numba"
+    assert MarginStream(g, kernel="auto").kernel == MarginStream(g, kernel="numba").kernel == "numba"
+    assert MarginStream(g).kernel == "numpy"
 
 
 @needs_numba

@@ -5,8 +5,8 @@ changing grasps (the peg moved through its tolerance box: new G, G*, N, D every 
 
 - ``MarginStream.solve``: everything included (A = H N, b, scales, the lexicographic stages from the last
   active sets, the forces, the check outside the solver, binding rows, words, the result), with the
-  forces made and checked by the kernel that runs by default (numba where it is installed, the ``fast``
-  extra) and, where that is numba, by the numpy path as well (each row names its kernel);
+  forces made and checked by the compiled kernel where numba is installed (``kernel="auto"``, the ``fast``
+  extra) and by the numpy path (the default) as well (each row names its kernel);
 - the bare active-set solve of the same changed LP: A, b, s built from the grasp (by the stream's own
   ``rows``, so on the same bitwise-distinct wrenches: the peg's 64 vertices hold 8) and the stages solved
   from the same active sets, nothing else (no forces, no check, no words): the stream's bookkeeping is
@@ -109,7 +109,7 @@ def stream_steps(task, grasps, lexicographic):
     from kdh_kb.optimization.stream import MarginStream
 
     W = task.force_area.vertices
-    stream = MarginStream(task.grasp, lexicographic=lexicographic)
+    stream = MarginStream(task.grasp, lexicographic=lexicographic, kernel="auto")
     highs = MarginStream(task.grasp, lexicographic=lexicographic, warm=False)
     bare = MarginSolver(lexicographic=lexicographic)
 
@@ -118,7 +118,7 @@ def stream_steps(task, grasps, lexicographic):
         return bare.solve(problem["A"], b, s)
 
     steps = {}
-    words = MarginStream(task.grasp, lexicographic=lexicographic)
+    words = MarginStream(task.grasp, lexicographic=lexicographic, kernel="auto")
     solves = [("stream", lambda g: stream.solve(g, W)), ("bare", bare_solve), ("highs", lambda g: highs.solve(g, W)),
               ("words", lambda g: words.solve(g, W).message)]
     if stream.kernel != "numpy":

@@ -262,14 +262,16 @@ class MarginStream:
         point is unique, so it needs no such care; the first stage's vertex is not (the peg's optimal face
         is more than a point) and depends on where the simplex starts, so only a fresh solve gives
         ``optimize(..., lexicographic=False)``'s vertex
-    kernel : how the forces are made and checked after the solve (:data:`KERNELS`): ``"numba"`` one compiled
-        call (:func:`~kdh_kb.optimization.stream_numba.checked_forces`, the ``fast`` extra), ``"numpy"`` the
-        stacked product and :func:`~kdh_kb.optimization.check.stacked_check`, ``"auto"`` numba where it is
-        installed; the same test either way, the forces equal to round-off
+    kernel : how the forces are made and checked after the solve (:data:`KERNELS`): ``"numpy"`` the stacked
+        product and :func:`~kdh_kb.optimization.check.stacked_check`, ``"numba"`` one compiled call
+        (:func:`~kdh_kb.optimization.stream_numba.checked_forces`, the ``fast`` extra), ``"auto"`` numba where
+        it is installed; the same test either way, the forces equal to round-off.  numba saves some 10 us a
+        step and costs some 0.5 s once in a process (its import and the kernel's load from its cache): it
+        pays after tens of thousands of steps, not on one simulated task (about 1000)
     """
 
     def __init__(self, grasp, *, distance="geometric", pyramid="inscribed", torque_limits=True, units=None,
-                 warm=True, lexicographic=True, fresh=False, kernel="auto"):
+                 warm=True, lexicographic=True, fresh=False, kernel="numpy"):
         check_choice("distance", distance, DISTANCES)
         self.distance, self.pyramid, self.torque_limits = distance, pyramid, torque_limits
         self.cs = constraint_system(grasp, pyramid, torque_limits)
