@@ -169,3 +169,19 @@ def test_the_compiled_check_rejects_what_check_forces_rejects():
     for F, scales, value in ((ref.F, s, ref.value * (1 + 1e-5)), (ref.F, s, np.nan), (ref.F, s_zero, ref.value)):
         assert compiled_check(stream, g, F, W, scales, ref.lam, value) is None
         assert numpy_check(stream, g, F, W, scales, ref.lam, value) is None
+
+
+@pytest.mark.parametrize("kernel", KERNEL_PARAMS)
+def test_a_solver_that_answers_nan_never_passes(kernel):
+    """A solver whose lambda is NaN (its margin as it was): the forces are NaN, neither kernel passes them, and
+    the answer fails the check in words."""
+    import dataclasses
+
+    task = load_task(PEG)
+    g, W = task.grasp, task.force_area.vertices
+    stream = MarginStream(g, kernel=kernel)
+    solve = stream.solver.solve
+    stream.solver.solve = lambda A, b, s: dataclasses.replace(solve(A, b, s), lam=np.full(g.ndim, np.nan))
+    r = stream.solve(g, W)
+    assert not isinstance(r, LazyOptResult) and not r.success and r.status == "failed check"
+    assert np.isnan(r.F).all() and "the contact forces are not all finite numbers" in r.message
