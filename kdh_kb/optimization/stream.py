@@ -20,7 +20,10 @@ The forces are checked outside the solver from one product of ``[f_k, w_k, 1]`` 
 ``[G I 0; H 0 -g; u 0 0; D 0 0; I 0 0]`` (:func:`~kdh_kb.optimization.check.stacked_check`: every row at
 its worst vertex, the margin recomputed, every vertex balanced); the product's last columns are the
 torques and the forces themselves (times 1 plus zeros: the same bits), so one index of its rows gives
-every vertex's forces and torques.
+every vertex's forces and torques.  With ``kernel="numba"`` (the ``fast`` extra) one compiled call,
+:func:`~kdh_kb.optimization.stream_numba.checked_forces`, makes the forces, their torques and every
+vertex's copies and runs the same test on those forces (numpy is the default: numba's import costs more
+than it saves on a motion of a thousand steps).
 A passing answer is a :class:`~kdh_kb.optimization.result.LazyOptResult` whose binding rows and message
 are made when first read; anything else goes through ``checked_answer``, as in ``optimize()``, for its words.
 
@@ -148,8 +151,7 @@ class DistinctRows:
             tail.append(i)
         self.inv[i0:] = tail
         self.first = np.array(first_rows, int)
-        # writable (a bytearray's): numba's dispatcher types a read-only array on its slow path
-        self.W_d = np.frombuffer(bytearray(b"".join(keys)), W.dtype).reshape(len(keys), n).astype(float, copy=False)
+        self.W_d = np.frombuffer(b"".join(keys), W.dtype).reshape(len(keys), n).astype(float, copy=False)
         self.key, self.data = key, data                # last: a W that fails above is never taken as seen
         return n0
 
