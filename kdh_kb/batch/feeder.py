@@ -1,22 +1,25 @@
-"""One helper process fed by several callers at once: the chunks of one Dask worker.
+"""The helper processes of one Dask worker fed from one queue by all of the worker's tasks at once.
 
-A Dask task hands its chunk of jobs to a feeder and waits for their record parts; the feeder's thread
-keeps the helper's input full from every chunk handed over, so the helper goes from the last job of
-one chunk to the first of the next without waiting for Dask to finish one task and start the next
-(a round trip through the worker, its event loop and a thread, a few ms each time: as long as a short
-job).  The helper's own rules hold as with one caller (``WorkerProcess.run_jobs``): a job past its
-time limit or one whose helper dies is recorded, the helper is restarted and the jobs behind it are
-sent again.
+A Dask task hands its chunk of jobs to the worker's feeder and waits for their record parts.  The jobs
+join one queue that every helper of the worker takes from, one job at a time as it frees up (the local
+pool's rule: a job waits in a helper's input behind another only while enough are queued for every
+helper), so no helper idles while jobs are queued, and a helper goes from the last job of one
+chunk to the first of the next without waiting for Dask to finish one task and start the next (a round
+trip through the worker, its event loop and a thread: a few ms each time, as long as a short job).  The
+helpers' own rules hold as with one caller (``WorkerProcess.run_jobs``): a job past its time limit or one
+whose helper dies is recorded, the helper is restarted and the jobs behind it are sent again.  A helper
+whose relay fails (it cannot start, say) answers the jobs it took as failed, with the reason, and leaves
+the queued ones to the others.
 """
 from __future__ import annotations
 
-import queue
 import threading
 import time
+from collections import deque
 
 from kdh_kb.batch.worker import WorkerProcess
 
-FEED_DEPTH = 4      # jobs in the helper's input at a time: the next ones are there while one runs
+FEED_DEPTH = 4      # jobs in a helper's input at a time: the next ones are there while one runs
 
 
 class _Box:
@@ -34,14 +37,35 @@ class _Box:
 
 
 class HelperFeeder:
-    """The feeder of one helper (``WorkerProcess``); ``stop`` (a threading.Event) ends it."""
+    """The feeder of a Dask worker's helpers (``WorkerProcess``), one relay thread each while it has
+    work; ``stop`` (a threading.Event) ends them.
 
-    def __init__(self, helper, stop):
-        self.helper, self.stop = helper, stop
-        self.todo = queue.Queue()
-        self.waiting = {}           # job hash -> [(reply queue, job)], oldest first
+    Parameters
+    ----------
+    helpers : list of WorkerProcess
+        The worker's helpers, launched or not (more may be added with :meth:`add`).
+    stop : threading.Event
+        Set when the worker closes: the relays end and every waiter is woken.
+    """
+
+    def __init__(self, helpers, stop):
+        self.helpers, self.stop = list(helpers), stop
+        self.todo = deque()         # jobs handed over and not taken by a helper yet
+        self.waiting = {}           # job hash -> [(box, job)], oldest first
+        self.taken = [[] for _ in self.helpers]     # per helper: hashes of the jobs it took, not answered
         self.lock = threading.Lock()
-        self.thread = None
+        self.threads = {}           # helper index -> its relay thread, while it has work
+
+    def add(self, helper):
+        """Feed ``helper`` too, from the next hand-over on.
+
+        Parameters
+        ----------
+        helper : WorkerProcess
+        """
+        with self.lock:
+            self.helpers.append(helper)
+            self.taken.append([])
 
     @property
     def queued(self):
@@ -55,7 +79,7 @@ class HelperFeeder:
             return sum(len(w) for w in self.waiting.values())
 
     def hand_over(self, jobs, timeout=None):
-        """Queue ``jobs`` for the helper (behind those handed over before) and return at once.
+        """Queue ``jobs`` for the helpers (behind those handed over before) and return at once.
 
         Parameters
         ----------
@@ -75,14 +99,21 @@ class HelperFeeder:
                 if timeout is not None and job.get("timeout") is None:
                     job = {**job, "timeout": timeout}
                 self.waiting.setdefault(job["hash"], []).append((box, job))
-                self.todo.put(job)
-            if self.thread is None:
-                self.thread = threading.Thread(target=self._drive, daemon=True, name="kdh-helper-feeder")
-                self.thread.start()
+                self.todo.append(job)
+            self._start_relays()
         return box
 
+    def _start_relays(self, but=None):
+        """A relay for each idle helper (but ``but``) while jobs are queued, one per job at most (under
+        the lock)."""
+        idle = [i for i in range(len(self.helpers)) if i not in self.threads and i != but]
+        for i in idle[:len(self.todo)]:
+            self.threads[i] = threading.Thread(target=self._drive, args=(i, self.helpers[i]), daemon=True,
+                                               name="kdh-helper-feeder")
+            self.threads[i].start()
+
     def warm(self, kinds):
-        """Have an idle helper import the modules of ``kinds`` (a helper at work is left alone: its
+        """Have the idle helpers import the modules of ``kinds`` (a helper at work is left alone: its
         answers must come in the order its jobs went in, and its next jobs import what they need).
 
         Parameters
@@ -91,8 +122,9 @@ class HelperFeeder:
             Job kinds.
         """
         with self.lock:
-            if self.thread is None:
-                self.helper.warm(kinds)
+            for i, helper in enumerate(self.helpers):
+                if i not in self.threads:
+                    helper.warm(kinds)
 
     def collect(self, box):
         """The record parts of the jobs handed over with ``box``, in the order they finished; fewer when
@@ -113,45 +145,63 @@ class HelperFeeder:
         with self.lock:
             return list(box.parts)
 
-    def _take(self, ahead):
-        """The next job for the helper; None when none is queued (with none in the helper either, the
-        thread then ends, under the lock that ``hand_over`` starts a new one under)."""
-        if self.stop.is_set():
-            return None
-        try:
-            return self.todo.get_nowait()
-        except queue.Empty:
-            pass
-        if ahead:
-            return None
+    def _take(self, i, ahead):
+        """The next job for helper ``i``; None when none is queued, or when ``ahead`` (it would wait in the
+        helper behind another) and too few are queued for every helper to have one.  With none in the
+        helper either, its relay then ends, under the lock that ``hand_over`` starts a new one under."""
         with self.lock:
-            if self.todo.empty():
-                self.thread = None
+            if self.stop.is_set() or (ahead and len(self.todo) < len(self.helpers)):
                 return None
-        return self.todo.get_nowait()
+            if not self.todo:
+                if not ahead:
+                    del self.threads[i]
+                return None
+            job = self.todo.popleft()
+            self.taken[i].append(job["hash"])
+            return job
 
-    def _drive(self):
+    def _drive(self, i, helper):
         try:
-            for part in self.helper.run_jobs(self._take, None, depth=FEED_DEPTH, stop=self.stop):
-                self._route(part)
+            for part in helper.run_jobs(lambda ahead: self._take(i, ahead), None, depth=FEED_DEPTH,
+                                        stop=self.stop):
+                self._route(i, part)
         except Exception as exc:  # noqa: BLE001 (no job waits forever: each is answered with the reason)
-            self._fail_all(f"the helper's relay thread failed: {type(exc).__name__}: {exc}")
+            helper.kill()           # what it still holds would be read as the answers of the next jobs
+            self._fail_taken(i, f"the helper's relay thread failed: {type(exc).__name__}: {exc}")
+        finally:
+            with self.lock:         # ended otherwise than by _take (stopped): helper i is idle again
+                if self.threads.get(i) is threading.current_thread():
+                    del self.threads[i]
 
-    def _route(self, part):
+    def _route(self, i, part):
         with self.lock:
-            waiting = self.waiting[part["hash"]]
+            if part["hash"] in self.taken[i]:
+                self.taken[i].remove(part["hash"])
+            waiting = self.waiting.get(part["hash"])
+            if not waiting:                     # answered already, as failed (_fail_taken)
+                return
             box, _ = waiting.pop(0)
             if not waiting:
                 del self.waiting[part["hash"]]
             box.put(part)
 
-    def _fail_all(self, why):
-        with self.lock:
-            pending = [item for items in self.waiting.values() for item in items]
-            self.waiting.clear()
-            while not self.todo.empty():
-                self.todo.get_nowait()
-            self.thread = None
+    def _fail_taken(self, i, why):
+        """Answer the jobs helper ``i`` took and did not answer as failed with ``why``; the queued ones stay
+        for the other helpers (idle ones get a relay), unless there is none (then nobody would take them:
+        a relay started again for helper ``i`` could fail the same way before it took any)."""
         t0 = time.monotonic()
-        for box, job in pending:
-            box.put(WorkerProcess._failed(job, "error", why, t0))
+        with self.lock:
+            if self.threads.get(i) is threading.current_thread():
+                del self.threads[i]             # now: a hand-over from here on starts a new relay
+            hashes, self.taken[i] = self.taken[i], []
+            self._start_relays(but=i)
+            if not self.threads:
+                hashes += [job["hash"] for job in self.todo]
+                self.todo.clear()
+            for h in hashes:
+                waiting = self.waiting.get(h)
+                if waiting:
+                    box, job = waiting.pop(0)
+                    if not waiting:
+                        del self.waiting[h]
+                    box.put(WorkerProcess._failed(job, "error", why, t0))
