@@ -245,16 +245,19 @@ def bench_optimize(quick=False):
         {"what": f"bitwise-distinct wrenches among the {K} vertices (the stream's rows, forces and check work on "
                  f"these; every vertex's forces are its distinct wrench's)", "value": len(stream.wrenches.first),
          "unit": "rows"},
-        {"what": "MarginStream.solve (vs plain linprog on the same LP; target >= 10x)", "value": t["lex stream"] * 1e6,
+        {"what": f"MarginStream.solve, {stream.kernel} kernel (vs plain linprog on the same LP; target >= 10x)",
+         "value": t["lex stream"] * 1e6,
          "unit": "us", "baseline": t_plain * 1e6, "baseline_what": "scipy linprog, same 36-row LP",
          "ratio": t_plain / t["lex stream"]},
         {"what": "optimize() single call, built from scratch", "value": t_single * 1e6, "unit": "us",
          "baseline": t_plain * 1e6, "baseline_what": "scipy linprog, same 36-row LP", "ratio": t_plain / t_single},
-        {"what": "MarginStream.solve (vs linprog on the LP stacked over 64 vertices)", "value": t["lex stream"] * 1e6,
+        {"what": f"MarginStream.solve, {stream.kernel} kernel (vs linprog on the LP stacked over 64 vertices)",
+         "value": t["lex stream"] * 1e6,
          "unit": "us", "baseline": t_stacked * 1e6, "baseline_what": "scipy linprog, 2304-row stacked LP",
          "ratio": t_stacked / t["lex stream"]},
         {"what": "|stream value - linprog value| (same LP, check)", "value": agree, "unit": "mN"},
-        {"what": "1000 motion steps with forces (stream)", "value": t["lex stream"] * 1000, "unit": "s"},
+        {"what": f"1000 motion steps with forces (stream, {stream.kernel} kernel)", "value": t["lex stream"] * 1000,
+         "unit": "s"},
     ]
     return rows
 
