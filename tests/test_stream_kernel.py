@@ -185,3 +185,24 @@ def test_a_solver_that_answers_nan_never_passes(kernel):
     r = stream.solve(g, W)
     assert not isinstance(r, LazyOptResult) and not r.success and r.status == "failed check"
     assert np.isnan(r.F).all() and "the contact forces are not all finite numbers" in r.message
+
+
+def test_the_bench_says_which_kernel_ran_and_times_both_where_numba_is_installed():
+    """The bench's stream is kernel="auto"; where that is numba, the numpy kernel is timed in the same rounds,
+    and every stream row names its kernel, the numpy row against the same bare solve."""
+    from kdh_kb.bench.optimize import stream_rows, stream_steps
+
+    task = load_task(PEG)
+    steps, stream = stream_steps(task, peg_stream(task, 2), True)
+    assert stream.kernel == ("numba" if HAS_NUMBA else "numpy")
+    assert ("stream numpy" in steps) == HAS_NUMBA and {"stream", "bare", "highs", "words"} <= set(steps)
+    t = {f"{kind} {name}": 1e-6 * (i + 1) for kind in ("lex", "vertex")
+         for i, name in enumerate(("bare", "stream", "highs", "stream numpy"))}
+    t["lex words"] = 5e-6
+    rows = stream_rows(t, "numba")
+    numpy_rows = [r for r in rows if "numpy kernel" in r["what"]]
+    assert len(numpy_rows) == 2 and all(r["ratio"] == 4.0 for r in numpy_rows)
+    assert all("numba kernel" in r["what"] for r in rows if "MarginStream.solve," in r["what"] and r not in numpy_rows)
+    del t["lex stream numpy"], t["vertex stream numpy"]
+    rows = stream_rows(t, "numpy")
+    assert not [r for r in rows if "numba" in r["what"]] and sum("numpy kernel" in r["what"] for r in rows) == 4
