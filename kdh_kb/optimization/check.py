@@ -173,7 +173,8 @@ def stacked_check(P, s, value, value_tol, s_positive=False):
     solver's ``value`` to ``value_tol``, and every equilibrium residual ``|G f_k + w_k|`` is within
     ``EQ_RTOL`` of ``min_k u . f_k``: a lower bound of the per-vertex scale ``max |f_k|`` that
     ``check_forces`` tests against, so what passes here passes there.  Anything else is for
-    ``check_forces`` to decide and word.
+    ``check_forces`` to decide and word.  The stream's compiled kernel makes the same test on the forces
+    themselves (:func:`~kdh_kb.optimization.stream_numba.forces_pass`).
 
     Parameters
     ----------
