@@ -206,3 +206,24 @@ def test_the_bench_says_which_kernel_ran_and_times_both_where_numba_is_installed
     del t["lex stream numpy"], t["vertex stream numpy"]
     rows = stream_rows(t, "numpy")
     assert not [r for r in rows if "numba" in r["what"]] and sum("numpy kernel" in r["what"] for r in rows) == 4
+
+
+@pytest.mark.parametrize("kernel", KERNEL_PARAMS)
+def test_a_wrench_that_is_not_a_finite_six_vector_is_refused_in_words_and_the_stream_goes_on(kernel):
+    """A NaN or infinite wrench is bad input, as optimize() says, not an infeasible grasp: the stream names the
+    first bad vertex (it looks only when a step fails, and a NaN fails every step); the next good W is solved."""
+    task = load_task(PEG)
+    g, W = task.grasp, task.force_area.vertices
+    stream = MarginStream(g, kernel=kernel)
+    ref = optimize(g, W)
+    for bad, words in ((np.nan, "vertex 3 is \\[0.0, 0.0, nan"), (np.inf, "vertex 3 is \\[0.0, 0.0, inf")):
+        W_bad = W.copy()
+        W_bad[3, 2] = bad
+        with pytest.raises(KdhError, match=f"external wrenches must be finite 6-vectors: {words}"):
+            stream.solve(g, W_bad)
+        with pytest.raises(KdhError, match="external wrenches must be finite 6-vectors"):
+            optimize(g, W_bad)
+    with pytest.raises(KdhError, match=r"finite 6-vectors, got shape \(3, 5\)"):
+        stream.solve(g, np.zeros((3, 5)))
+    again = stream.solve(g, W)              # optimize()'s lambda, to the stream tests' round-off
+    assert again.success and np.abs(again.lam - ref.lam).max() < 1e-9 * np.abs(ref.lam).max()

@@ -233,6 +233,26 @@ def stream_kernel(kernel):
     return "numba", checked_forces
 
 
+def refuse_bad_wrenches(W):
+    """Refuse wrenches that are not finite 6-vectors, in the words of ``optimize()``, naming the first bad
+    vertex (the stream tests them only when a step fails: its check fails on every NaN).
+
+    Parameters
+    ----------
+    W : (K, n) float array, the step's wrenches
+
+    Raises
+    ------
+    KdhError
+        W is not (K, 6), or a wrench holds NaN or infinity
+    """
+    if W.shape[1:] != (6,):
+        raise KdhError(f"external wrenches must be finite 6-vectors, got shape {W.shape}")
+    bad = np.flatnonzero(~np.isfinite(W).all(axis=1))
+    if len(bad):
+        raise KdhError(f"external wrenches must be finite 6-vectors: vertex {bad[0]} is {W[bad[0]].tolist()}")
+
+
 def force_wrench_rows(F, W):
     """``X = [F, W, 1]``: each vertex's forces, its wrench and a one, the left factor of the stacked product.
 
@@ -383,10 +403,14 @@ class MarginStream:
         t0 = time.perf_counter()
         W = np.asarray(W, dtype=float)                 # a complex or object W is refused before any state changes
         W = W if W.ndim == 2 else np.atleast_2d(W)
-        problem, b, s, which = self.rows(grasp, W)
-        if self.fresh:
-            self.solver = MarginSolver(lexicographic=self.solver.lexicographic, warm=False)
-        ans, lam, value, status = solved_margin(problem, self.solver, b, s)
+        try:
+            problem, b, s, which = self.rows(grasp, W)
+            if self.fresh:
+                self.solver = MarginSolver(lexicographic=self.solver.lexicographic, warm=False)
+            ans, lam, value, status = solved_margin(problem, self.solver, b, s)
+        except Exception:
+            refuse_bad_wrenches(W)          # the words for what made the solve fail, when W did
+            raise
         warm = ans.warm_stages == len(ans.levels)
         self.solves += 1
         self.warm_hits += warm
@@ -398,6 +422,7 @@ class MarginStream:
                 "tau": tau, "iterations": ans.iterations, "time": time.perf_counter() - t0,
                 "solver": "lp", "objective": "margin", "distance": self.distance, "pyramid": self.pyramid,
                 "mode": "robust", "details": details})
+        refuse_bad_wrenches(W)              # a NaN wrench fails the check: it is bad input, not an infeasible grasp
         r = checked_answer(problem, problem["A"], b, s, which, lam, value, ans.iterations, {}, ans.y, status=status)
         why = None if grasp.rank == 6 else unbalanced_wrenches(grasp, W)[1]
         if why:
