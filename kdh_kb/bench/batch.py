@@ -221,7 +221,7 @@ def _rate_rows(kind, n, best, base, base_what):
 
 def _plan_rows(quick, out):
     n = 8 if quick else 200
-    best, cores, cpu = _whole_batches(_random_plan_spec(out.parent, n), out, 1)
+    best, cores, cpu = _whole_batches(_random_plan_spec(out.parent, n), out, 1 if quick else 3)
     what = f"plan: kdh-plan batch of {n} random peg jobs, wall clock of the command"
     rows = [{"what": f"{what}, --jobs 1", "value": best[1], "unit": "s"},
             {"what": f"{what}, --jobs 2", "value": best[2], "unit": "s",
@@ -259,7 +259,7 @@ def _kind_rows(kind, jobs, best, out):
 @bench_case("batch")
 def bench_batch(quick=False):
     """Batch throughput on peg jobs: ``kdh-plan batch`` of 200 random plan jobs with --jobs 1 and 2, wall
-    clock of the whole command; plan, optimize and grasp jobs through warm pools of 1 and 2 workers and
+    clock of the whole command (best of 3 interleaved rounds); plan, optimize and grasp jobs through warm pools of 1 and 2 workers and
     warm local Dask clusters of 1 and 2 workers (as ``--dask-local``) against the serial in-process loop
     (best of 2-3 interleaved rounds; each cluster alone in this process, the pools before and after
     with none); the time per job on Dask against the local pool of the same size, over the bench's
