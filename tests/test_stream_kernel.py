@@ -95,7 +95,7 @@ def compiled_check(stream, g, F, W, s, lam, value):
 
     res, d = np.empty(len(s)), np.empty(len(s))
     ok = forces_pass(np.ascontiguousarray(F), np.ascontiguousarray(W), g.G, stream.H, stream.g, stream.u, s,
-                     np.asarray(lam, float), float(value), res, d)
+                     np.asarray(lam, float), float(value), VALUE_RTOL, EQ_RTOL, res, d)
     return (res, d) if ok else None
 
 
@@ -227,3 +227,43 @@ def test_a_wrench_that_is_not_a_finite_six_vector_is_refused_in_words_and_the_st
         stream.solve(g, np.zeros((3, 5)))
     again = stream.solve(g, W)              # optimize()'s lambda, to the stream tests' round-off
     assert again.success and np.abs(again.lam - ref.lam).max() < 1e-9 * np.abs(ref.lam).max()
+
+
+@needs_numba
+def test_the_compiled_check_fails_an_infinite_distance_and_no_vertices_at_all():
+    """A row whose residual and scale are both infinite has a NaN distance (inf / inf), which min() would drop:
+    it fails, as in the stacked check; so does a check of no vertices."""
+    from kdh_kb.optimization.stream_numba import forces_pass
+
+    task = load_task(PEG)
+    g, W = task.grasp, task.force_area.vertices
+    stream = MarginStream(g, kernel="numba")
+    ref = stream.solve(g, W)
+    F, s = ref.F, stream.rows(g, W)[2]
+    assert compiled_check(stream, g, F, W, s, ref.lam, ref.value) is not None
+    H_saved = stream.H.copy()
+    try:
+        stream.H[0, np.flatnonzero(stream.H[0])[0]] = np.inf * np.sign(F[0, np.flatnonzero(stream.H[0])[0]])
+        s_inf = s.copy()
+        s_inf[0] = np.inf
+        assert compiled_check(stream, g, F, W, s_inf, ref.lam, ref.value) is None
+    finally:
+        stream.H[...] = H_saved
+    res, d = np.empty(len(s)), np.empty(len(s))
+    empty = np.zeros((0, F.shape[1]))
+    assert not forces_pass(empty, np.zeros((0, 6)), g.G, stream.H, stream.g, stream.u, s, ref.lam, ref.value,
+                           VALUE_RTOL, EQ_RTOL, res, d)
+
+
+@needs_numba
+def test_auto_falls_back_to_numpy_when_numba_cannot_load_the_kernel(monkeypatch):
+    """numba installed but unusable (no writable cache location raises at import): "auto" runs the numpy path,
+    "numba" says what to do."""
+    import sys
+
+    import kdh_kb.optimization.stream as stream_module
+
+    monkeypatch.setitem(sys.modules, "kdh_kb.optimization.stream_numba", None)      # the import fails
+    assert stream_module.stream_kernel("auto") == ("numpy", None)
+    with pytest.raises(KdhError, match="could not be loaded .*NUMBA_CACHE_DIR"):
+        stream_module.stream_kernel("numba")

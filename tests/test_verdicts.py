@@ -150,6 +150,30 @@ def test_check_forces_reports_forces_that_are_not_numbers_in_words():
     assert not out.ok and "not all finite numbers" in out.reason
 
 
+@pytest.mark.parametrize("kernel", ["numpy", "numba"])
+def test_a_row_that_holds_an_infinity_fails_the_check_in_words_whatever_its_tolerance(kernel):
+    """A torque row of D holding +inf makes that joint's torque infinite: the row's tolerance (its size times
+    FEAS_RTOL) is infinite too and once let -inf pass.  check_forces and the stream (either kernel) fail it,
+    naming the row, with finite forces."""
+    if kernel == "numba":
+        pytest.importorskip("numba")
+    t = load_task(PEG)
+    g, W = t.grasp, t.force_area.vertices
+    stream = MarginStream(g, kernel=kernel)
+    F = stream.solve(g, W).F
+    torque = next(j for j, lab in enumerate(stream.cs.labels) if lab["constraint"].endswith("tau_min"))
+    joint = int(stream.cs.torque_joint[torque])
+    bad = load_task(PEG).grasp
+    bad.D = bad.D.copy()
+    bad.D[joint, np.flatnonzero(bad.D[joint])[0]] = np.inf
+    H = stream.cs.H.copy()
+    H[stream.cs.torque_joint == joint] = stream.cs.torque_sign[stream.cs.torque_joint == joint, None] * bad.D[joint]
+    out = check_forces(bad, W, F, stream.cs, H=H)
+    assert not out.ok and "is -inf (its row or bound is not finite" in out.reason
+    r = stream.solve(bad, W)
+    assert not r.success and np.isfinite(r.F).all() and "not finite" in r.message
+
+
 def test_lp_certificate_accepts_duals_and_rejects_a_wrong_value():
     task = load_task(PEG)
     g, W = task.grasp, task.force_area.vertices

@@ -259,11 +259,12 @@ def _kind_rows(kind, jobs, best, out):
 @bench_case("batch")
 def bench_batch(quick=False):
     """Batch throughput on peg jobs: ``kdh-plan batch`` of 200 random plan jobs with --jobs 1 and 2, wall
-    clock of the whole command (best of 3 interleaved rounds); plan, optimize and grasp jobs through warm pools of 1 and 2 workers and
-    warm local Dask clusters of 1 and 2 workers (as ``--dask-local``) against the serial in-process loop
-    (best of 2-3 interleaved rounds; each cluster alone in this process, the pools before and after
-    with none); the time per job on Dask against the local pool of the same size, over the bench's
-    batches and from the slope between grasp batches of 96 and 384 jobs (what a batch costs once apart).
+    clock of the whole command (best of 3 interleaved rounds); plan, optimize and grasp jobs through warm
+    pools of 1 and 2 workers and warm local Dask clusters of 1 and 2 workers (as ``--dask-local``)
+    against the serial in-process loop (best of 2-3 interleaved rounds; each cluster alone in this
+    process, the pools before and after with none); the time per job on Dask against the local pool of
+    the same size, over the bench's batches and from the slope between grasp batches of 96 and 384 jobs
+    (what a batch costs once apart).
 
     Parameters
     ----------

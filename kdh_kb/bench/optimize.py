@@ -110,7 +110,7 @@ def stream_steps(task, grasps, lexicographic):
 
     W = task.force_area.vertices
     stream = MarginStream(task.grasp, lexicographic=lexicographic, kernel="auto")
-    highs = MarginStream(task.grasp, lexicographic=lexicographic, warm=False)
+    highs = MarginStream(task.grasp, lexicographic=lexicographic, warm=False, kernel="auto")
     bare = MarginSolver(lexicographic=lexicographic)
 
     def bare_solve(g):
@@ -256,8 +256,9 @@ def bench_optimize(quick=False):
          "unit": "us", "baseline": t_stacked * 1e6, "baseline_what": "scipy linprog, 2304-row stacked LP",
          "ratio": t_stacked / t["lex stream"]},
         {"what": "|stream value - linprog value| (same LP, check)", "value": agree, "unit": "mN"},
-        {"what": f"1000 motion steps with forces (stream, {stream.kernel} kernel)", "value": t["lex stream"] * 1000,
-         "unit": "s"},
+        {"what": f"1000 motion steps with forces (stream, {stream.kernel} kernel"
+                 + ("; numba's import and the kernel's load, some 0.5 s once per process, not counted)"
+                    if stream.kernel == "numba" else ")"), "value": t["lex stream"] * 1000, "unit": "s"},
     ]
     return rows
 

@@ -149,13 +149,14 @@ def check_forces(grasp, W, F, cs, *, exact_cone=False, units=None, s=None, H=Non
     equilibrium = float(np.abs(E).max())
     size_f = np.abs(F).max(axis=1)[:, None]         # (K, 1): the rounding scale of each vertex's sums
     sides = cone_side_misses(grasp, F) if exact_cone else []
-    if not sides and R_min.min() >= 0 and equilibrium <= EQ_RTOL * size_f.min():
+    if not sides and R_min.min() >= 0 and np.isfinite(R_min).all() and equilibrium <= EQ_RTOL * size_f.min():
         # the common case, without the per-entry sizes
         return AnswerCheck(True, "", equilibrium, margin, row_residual=R_min)
     eq_tol = EQ_RTOL * (size_f * np.abs(grasp.G).sum(axis=1) + np.abs(W))
     R = HF.T - g
     row_tol = FEAS_RTOL * (size_f * np.abs(H).sum(axis=1) + np.abs(g))
-    if not sides and (np.abs(E) <= eq_tol).all() and (R >= -row_tol).all():
+    # a row whose coefficients or bound hold an infinity has an infinite tolerance: it proves nothing
+    if not sides and (np.abs(E) <= eq_tol).all() and (R >= -row_tol).all() and np.isfinite(R).all():
         return AnswerCheck(True, "", equilibrium, margin, row_residual=R_min)
     out = failed_check(grasp, cs, E, eq_tol, R, row_tol, sides, exact_cone, units, equilibrium, margin)
     out.row_residual = R_min
@@ -219,6 +220,29 @@ def stacked_check(P, s, value, value_tol, s_positive=False):
     return res, d
 
 
+def not_finite_row(R, labels, equilibrium, margin):
+    """The failed check of forces whose row residuals are not all finite numbers (a row or bound is not),
+    in words naming the first such row.
+
+    Parameters
+    ----------
+    R : (K, r) array, the row residuals ``H_j f_k - g_j``, at least one not finite
+    labels : list of r dicts, the rows' labels (``contact``, ``constraint``)
+    equilibrium : float, as :class:`AnswerCheck`'s
+    margin : float or None, as :class:`AnswerCheck`'s
+
+    Returns
+    -------
+    AnswerCheck
+        not ok; ``failures`` the (vertex, row) pairs that are not finite
+    """
+    bad = np.argwhere(~np.isfinite(R))
+    k, j = bad[0]
+    return AnswerCheck(False, f"vertex {k}, contact {labels[j]['contact']}: {labels[j]['constraint']} is "
+                              f"{R[k, j]} (its row or bound is not finite: the grasp's matrices hold NaN or "
+                              f"infinity)", equilibrium, margin, failures=len(bad))
+
+
 def failed_check(grasp, cs, E, eq_tol, R, row_tol, sides, exact_cone, units, equilibrium, margin):
     """The words of a failed check: the unbalanced vertex, or the worst broken constraint.
 
@@ -266,6 +290,8 @@ def failed_check(grasp, cs, E, eq_tol, R, row_tol, sides, exact_cone, units, equ
         return AnswerCheck(False, f"the contact forces do not balance vertex {k}: (G f + w_ext).{comp} = "
                                   f"{E[k, j]:.4g} {unit}", equilibrium, margin, failures=int((eq_rel > 0).sum()))
     rows = [j for j, lab in enumerate(cs.labels) if not (exact_cone and lab["constraint"].startswith("friction "))]
+    if np.isfinite(E).all() and not np.isfinite(R).all():        # finite forces, a row that is not
+        return not_finite_row(R, [cs.labels[j] for j in rows], equilibrium, margin)
     rel = relative_misses(R, row_tol)
     misses = [(int(k), cs.labels[rows[j]]["contact"], cs.labels[rows[j]]["constraint"], float(R[k, j]),
                float(rel[k, j])) for k, j in np.argwhere(rel > 0)] + sides

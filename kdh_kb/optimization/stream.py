@@ -22,8 +22,8 @@ its worst vertex, the margin recomputed, every vertex balanced); the product's l
 torques and the forces themselves (times 1 plus zeros: the same bits), so one index of its rows gives
 every vertex's forces and torques.  With ``kernel="numba"`` (the ``fast`` extra) one compiled call,
 :func:`~kdh_kb.optimization.stream_numba.checked_forces`, makes the forces, their torques and every
-vertex's copies and runs the same test on those forces (numpy is the default: numba's import costs more
-than it saves on a motion of a thousand steps).
+vertex's copies and runs the same test on those forces, each scale tested again (numpy is the default:
+numba's import costs more than it saves on a motion of a thousand steps).
 A passing answer is a :class:`~kdh_kb.optimization.result.LazyOptResult` whose binding rows and message
 are made when first read; anything else goes through ``checked_answer``, as in ``optimize()``, for its words.
 
@@ -45,7 +45,7 @@ import numpy as np
 
 from kdh_kb.errors import GraspError, KdhError
 from kdh_kb.models.contact import normal_columns
-from kdh_kb.optimization.check import stacked_check
+from kdh_kb.optimization.check import EQ_RTOL, stacked_check
 from kdh_kb.optimization.constraints import DISTANCES, constraint_system, signed_row_scales, unbalanced_wrenches
 from kdh_kb.optimization.lexicographic import MarginSolver
 from kdh_kb.optimization.margin_answer import solved_margin
@@ -228,8 +228,13 @@ def stream_kernel(kernel):
     if find_spec("numba") is None:
         raise KdhError('the compiled stream kernel needs numba: pip install "kdh_kb[fast]" (or kernel="numpy": '
                        'the same check)')
-    from kdh_kb.optimization.stream_numba import checked_forces
-
+    try:
+        from kdh_kb.optimization.stream_numba import checked_forces
+    except Exception as exc:  # noqa: BLE001 (numba there but unusable: no writable cache location, say)
+        if kernel == "auto":
+            return "numpy", None
+        raise KdhError(f"the compiled stream kernel could not be loaded ({type(exc).__name__}: {exc}); set "
+                       f"NUMBA_CACHE_DIR to a writable folder, or use kernel=\"numpy\" (the same check)") from exc
     return "numba", checked_forces
 
 
@@ -287,7 +292,8 @@ class MarginStream:
     kernel : how the forces are made and checked after the solve (:data:`KERNELS`): ``"numpy"`` the stacked
         product and :func:`~kdh_kb.optimization.check.stacked_check`, ``"numba"`` one compiled call
         (:func:`~kdh_kb.optimization.stream_numba.checked_forces`, the ``fast`` extra), ``"auto"`` numba where
-        it is installed; the same test either way, the forces equal to round-off.  numba saves some 10 us a
+        it is installed and loads (numpy where it cannot: no writable cache location, say); the same test
+        either way (the compiled one tests every scale again), the forces equal to round-off.  numba saves some 10 us a
         step and costs some 0.5 s once in a process (its import and the kernel's load from its cache): it
         pays after tens of thousands of steps, not on one simulated task (about 1000)
     """
@@ -455,7 +461,7 @@ class MarginStream:
             F, tau = np.empty((len(inv), self.m)), np.empty((len(inv), grasp.D.shape[0]))
             res, d = np.empty(len(s)), np.empty(len(s))
             ok = self.checked(grasp.N, lam, GW, self.wrenches.W_d, grasp.G, grasp.D, self.H, self.g, self.u, s,
-                              inv, value, F, tau, res, d)
+                              inv, value, VALUE_RTOL, EQ_RTOL, F, tau, res, d)
             return F, tau, (res, d) if ok else None
         np.subtract(np.dot(grasp.N, lam), GW, self.F_d)   # f_k = N lambda - G* w_k
         P = self.stacked_product(grasp, self.X)

@@ -15,9 +15,6 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from kdh_kb.optimization.check import EQ_RTOL
-from kdh_kb.optimization.result import VALUE_RTOL
-
 
 @njit(cache=True)
 def row_dot(A, j, f):
@@ -104,13 +101,39 @@ def rows_hold(F_d, H, g, res):
 
 
 @njit(cache=True)
-def forces_pass(F_d, W_d, G, H, g, u, s, lam, value, res, d):
+def least_scale(F_d, u):
+    """``min_q u . f_q`` over the vertices (inf for none), NaN when any ``u . f_q`` is NaN.
+
+    Parameters
+    ----------
+    F_d : (k, m) array, the forces of k vertices
+    u : (m,) array, the scale direction
+
+    Returns
+    -------
+    float
+    """
+    scale_min = np.inf
+    for q in range(F_d.shape[0]):
+        uf = u[0] * F_d[q, 0]
+        for i in range(1, u.shape[0]):
+            uf += u[i] * F_d[q, i]
+        if np.isnan(uf):
+            return np.nan
+        scale_min = min(scale_min, uf)
+    return scale_min
+
+
+@njit(cache=True)
+def forces_pass(F_d, W_d, G, H, g, u, s, lam, value, value_rtol, eq_rtol, res, d):
     """The test of :func:`~kdh_kb.optimization.check.stacked_check` on forces F_d against wrenches W_d.
 
     The forces pass when every scale ``s_j`` is positive, every row holds at every vertex
     (``H_j f_q - g_j >= 0``), the margin ``min_j res_j / s_j`` is the solver's ``value`` to
-    ``VALUE_RTOL * max(|value|, |lambda|)``, and every ``|G f_q + w_q|`` is within ``EQ_RTOL`` of
-    ``min_q u . f_q`` (u of ``|u|_1 <= 1``: a lower bound of every ``max |f_q|``).  A NaN anywhere fails.
+    ``value_rtol * max(|value|, |lambda|)``, and every ``|G f_q + w_q|`` is within ``eq_rtol`` of
+    ``min_q u . f_q`` (u of ``|u|_1 <= 1``: a lower bound of every ``max |f_q|``).  A NaN anywhere fails,
+    and so do no vertices at all.  The tolerances come as arguments: a constant read here would be compiled
+    into numba's cache, which follows only this file.
 
     Parameters
     ----------
@@ -123,6 +146,8 @@ def forces_pass(F_d, W_d, G, H, g, u, s, lam, value, res, d):
     s : (r,) array, the rows' scales
     lam : (ndim,) array, the solver's lambda (the scale of the margin's tolerance)
     value : float, the solver's margin
+    value_rtol : float, the margin's tolerance relative to ``max(|value|, |lambda|)`` (``VALUE_RTOL``)
+    eq_rtol : float, the equilibrium's tolerance relative to ``min_q u . f_q`` (``EQ_RTOL``)
     res : (r,) array, out: ``min_q (H_j f_q - g_j)``, each row at its worst vertex
     d : (r,) array, out: each row's distance ``res_j / s_j``
 
@@ -132,28 +157,23 @@ def forces_pass(F_d, W_d, G, H, g, u, s, lam, value, res, d):
         True when the forces pass (res and d are then complete)
     """
     k = F_d.shape[0]
-    scale_min = np.inf                                   # min_q u . f_q
-    for q in range(k):
-        uf = u[0] * F_d[q, 0]
-        for i in range(1, u.shape[0]):
-            uf += u[i] * F_d[q, i]
-        if np.isnan(uf):
-            return False
-        scale_min = min(scale_min, uf)
-    if not rows_hold(F_d, H, g, res):
+    scale_min = least_scale(F_d, u)
+    if k == 0 or np.isnan(scale_min) or not rows_hold(F_d, H, g, res):
         return False
     margin = np.inf
     for j in range(H.shape[0]):
         if not s[j] > 0.0:
             return False
         d[j] = res[j] / s[j]
+        if not d[j] >= 0.0:                              # NaN (inf / inf): min() below would drop it
+            return False
         margin = min(margin, d[j])
     size = abs(value)
     for i in range(lam.shape[0]):
         size = max(size, abs(lam[i]))
-    if not abs(margin - value) <= VALUE_RTOL * size:
+    if not abs(margin - value) <= value_rtol * size:
         return False
-    bound = EQ_RTOL * scale_min
+    bound = eq_rtol * scale_min
     for q in range(k):
         for c in range(6):
             if not abs(row_dot(G, c, F_d[q]) + W_d[q, c]) <= bound:
@@ -162,7 +182,7 @@ def forces_pass(F_d, W_d, G, H, g, u, s, lam, value, res, d):
 
 
 @njit(cache=True)
-def checked_forces(N, lam, GW, W_d, G, D, H, g, u, s, inv, value, F, tau, res, d):
+def checked_forces(N, lam, GW, W_d, G, D, H, g, u, s, inv, value, value_rtol, eq_rtol, F, tau, res, d):
     """Every vertex's forces and torques, and whether the forces pass (:func:`forces_pass`).
 
     Parameters
@@ -179,6 +199,8 @@ def checked_forces(N, lam, GW, W_d, G, D, H, g, u, s, inv, value, F, tau, res, d
     s : (r,) array, the rows' scales
     inv : (K,) int array, the distinct wrench of each vertex
     value : float, the solver's margin
+    value_rtol : float, ``VALUE_RTOL`` (:func:`forces_pass`)
+    eq_rtol : float, ``EQ_RTOL`` (:func:`forces_pass`)
     F : (K, m) array, out: every vertex's forces (its distinct wrench's, bit for bit)
     tau : (K, n_joints) array, out: every vertex's torques
     res : (r,) array, out: each row's residual at its worst vertex (when the forces pass)
@@ -197,4 +219,4 @@ def checked_forces(N, lam, GW, W_d, G, D, H, g, u, s, inv, value, F, tau, res, d
             F[K, i] = F_d[q, i]
         for j in range(tau.shape[1]):
             tau[K, j] = tau_d[q, j]
-    return forces_pass(F_d, W_d, G, H, g, u, s, lam, value, res, d)
+    return forces_pass(F_d, W_d, G, H, g, u, s, lam, value, value_rtol, eq_rtol, res, d)
