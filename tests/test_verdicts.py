@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 from conftest import PEG, TASKS
 
+from kdh_kb.errors import KdhError
 from kdh_kb.io.taskfile import load_task
 from kdh_kb.optimization import optimize as O
 from kdh_kb.optimization.check import check_forces, lp_certificate
@@ -172,6 +173,9 @@ def test_a_row_that_holds_an_infinity_fails_the_check_in_words_whatever_its_tole
     assert not out.ok and "is -inf (its row or bound is not finite" in out.reason
     r = stream.solve(bad, W)
     assert not r.success and np.isfinite(r.F).all() and "not finite" in r.message
+    with pytest.raises(KdhError, match=f"torque matrix D holds inf at row {joint}, column .* \\(joint {joint}, a "
+                                       f"force component of contact c"):
+        O.optimize(bad, W)                  # refused up front, in words (HiGHS once stopped with "Empty")
 
 
 def test_lp_certificate_accepts_duals_and_rejects_a_wrong_value():

@@ -189,6 +189,7 @@ def optimize(grasp, W, *, solver="lp", objective="margin", distance="geometric",
     OptResult
     """
     W = check_arguments(W, solver, objective, distance, mode, pyramid)
+    refuse_non_finite_grasp(grasp)
     units = message_units(solver_options)
     note = None
     if solver == "socp" and distance == "geometric":
@@ -216,6 +217,29 @@ def optimize(grasp, W, *, solver="lp", objective="margin", distance="geometric",
                      iterations=int(res["iterations"]), time=time.perf_counter() - t0, solver=solver,
                      objective=objective, distance=distance, pyramid=pyramid if solver != "socp" else "exact cone",
                      mode=mode, vertex_values=vertex_values, details=details)
+
+
+def refuse_non_finite_grasp(grasp):
+    """Refuse a grasp whose grip matrix G, null basis N or torque matrix D holds NaN or infinity, naming
+    the entry (a solver would fail on it without saying why, and a check's tolerance would be infinite).
+
+    Parameters
+    ----------
+    grasp : models.grasp.Grasp
+
+    Raises
+    ------
+    KdhError
+        the first entry that is not finite, with its contact (and joint, for D)
+    """
+    for name, M in (("grip matrix G", grasp.G), ("null-space basis N", grasp.N), ("torque matrix D", grasp.D)):
+        if not np.isfinite(M).all():
+            i, j = np.argwhere(~np.isfinite(M))[0]
+            component = i if name.startswith("null") else j            # N's rows, G's and D's columns
+            contact = next(c.name for c, sl in zip(grasp.contacts, grasp.slices) if sl.start <= component < sl.stop)
+            joint = f"joint {i}, " if name.startswith("torque") else ""
+            raise KdhError(f"the grasp's {name} holds {M[i, j]} at row {i}, column {j} ({joint}a force component "
+                           f"of contact {contact}): its geometry or kinematics gave a number that is not finite")
 
 
 def check_arguments(W, solver, objective, distance, mode, pyramid):
