@@ -201,7 +201,7 @@ def test_a_chunk_runs_in_the_helper_back_to_back(monkeypatch):
 
     monkeypatch.setattr("distributed.get_worker", lambda: Worker)
     try:
-        parts = dask_backend.dask_run_jobs(jobs)
+        parts = dask_backend.unsealed(dask_backend.dask_run_jobs(jobs))
     finally:
         dask_backend.close_helpers("test-worker")
     assert len(depths) == 1 and depths[0] >= len(jobs)          # the whole chunk in the helper's input

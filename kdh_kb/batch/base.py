@@ -29,7 +29,6 @@ class BatchInterrupted(KdhError):
         self.signum = signum
 
 
-
 def time_limit(timeout):
     """``timeout`` checked: None (no limit) or a positive finite number of seconds.
 

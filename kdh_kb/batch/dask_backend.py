@@ -31,8 +31,13 @@ class WorkerHelpers:
     address, never shared between workers."""
 
     def __init__(self):
-        self.started, self.stop = [], threading.Event()
+        self.stop = threading.Event()
         self.feeder = HelperFeeder([], self.stop)
+
+    @property
+    def started(self):
+        """Every helper of the worker, launched or not (list of WorkerProcess; the feeder's)."""
+        return list(self.feeder.helpers)
 
     def fill(self, nthreads, kinds=None):
         """Give the worker ``nthreads`` helpers (new ones launched at once when ``kinds`` is given, else
@@ -51,18 +56,15 @@ class WorkerHelpers:
             The feeder of all of them.
         """
         with _HELPERS_LOCK:
-            while len(self.started) < max(1, nthreads):
+            while len(self.feeder.helpers) < max(1, nthreads):
                 helper = WorkerProcess(drop_env=DASK_DROP_ENV)
-                self.started.append(helper.launch(kinds) if kinds is not None else helper)
-                self.feeder.add(helper)
+                self.feeder.add(helper.launch(kinds) if kinds is not None else helper)
         return self.feeder
 
     def close(self):
         """Stop the chunks in flight and end every helper (the worker is closing)."""
         self.stop.set()
-        with _HELPERS_LOCK:
-            helpers, self.started = list(self.started), []
-        for helper in helpers:
+        for helper in self.started:
             helper.kill()
 
 
@@ -102,13 +104,13 @@ def dask_run_jobs(jobs, timeout=None):
 
     Returns
     -------
-    Sealed or list of dict
-        Their record parts, in the order they finished (sealed when the jobs came sealed); fewer than
-        ``jobs`` only when the worker closed meanwhile (``chunk_parts`` records the others).
+    Sealed
+        Their record parts (a list of dict), in the order they finished; fewer than ``jobs`` only when
+        the worker closed meanwhile (``chunk_parts`` records the others).
     """
     from distributed import get_worker, secede
 
-    sealed, jobs = isinstance(jobs, Sealed), unsealed(jobs)
+    jobs = unsealed(jobs)
     worker = get_worker()
     feeder = helpers_of(worker.address).fill(getattr(getattr(worker, "state", None), "nthreads", 1))
     box = feeder.hand_over(jobs, timeout)
@@ -116,8 +118,7 @@ def dask_run_jobs(jobs, timeout=None):
         secede()
     except Exception:  # noqa: BLE001 (outside a worker's thread pool: the wait simply keeps the thread)
         pass
-    parts = feeder.collect(box)
-    return Sealed(parts) if sealed else parts
+    return Sealed(feeder.collect(box))
 
 
 def dask_warm(kinds, dask_worker=None):

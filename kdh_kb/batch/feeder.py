@@ -177,13 +177,20 @@ class HelperFeeder:
         with self.lock:
             if part["hash"] in self.taken[i]:
                 self.taken[i].remove(part["hash"])
-            waiting = self.waiting.get(part["hash"])
-            if not waiting:                     # answered already, as failed (_fail_taken)
-                return
-            box, _ = waiting.pop(0)
-            if not waiting:
-                del self.waiting[part["hash"]]
-            box.put(part)
+            waiter = self._pop_waiter(part["hash"])
+            if waiter is not None:              # None: answered already, as failed (_fail_taken)
+                waiter[0].put(part)
+
+    def _pop_waiter(self, h):
+        """The oldest ``(box, job)`` waiting for an answer of hash ``h``, taken off; None when none waits
+        (under the lock)."""
+        waiting = self.waiting.get(h)
+        if not waiting:
+            return None
+        waiter = waiting.pop(0)
+        if not waiting:
+            del self.waiting[h]
+        return waiter
 
     def _fail_taken(self, i, why):
         """Answer the jobs helper ``i`` took and did not answer as failed with ``why``; the queued ones stay
@@ -199,9 +206,7 @@ class HelperFeeder:
                 hashes += [job["hash"] for job in self.todo]
                 self.todo.clear()
             for h in hashes:
-                waiting = self.waiting.get(h)
-                if waiting:
-                    box, job = waiting.pop(0)
-                    if not waiting:
-                        del self.waiting[h]
+                waiter = self._pop_waiter(h)
+                if waiter is not None:
+                    box, job = waiter
                     box.put(WorkerProcess._failed(job, "error", why, t0))
