@@ -36,6 +36,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from kdh_kb.errors import KdhError
 from kdh_kb.models.contact import FRICTION_ROW_NAMES, friction_constraints, normal_columns
 
 DISTANCES = ("geometric", "literal", "force")
@@ -376,6 +377,26 @@ def normal_force_rows(grasp, F_p, objective):
 
 
 EQUILIBRIUM_RTOL = 1e-9   # |G f + w_ext| above this (times the largest wrench entry) is not balanced
+
+
+def refuse_bad_wrenches(W):
+    """Refuse wrenches that are not finite 6-vectors, naming the first bad vertex (``optimize()`` tests them
+    up front; the stream only when a step fails: its check fails on every NaN).
+
+    Parameters
+    ----------
+    W : (K, n) float array, the step's wrenches
+
+    Raises
+    ------
+    KdhError
+        W is not (K, 6), or a wrench holds NaN or infinity
+    """
+    if W.shape[1:] != (6,):
+        raise KdhError(f"external wrenches must be finite 6-vectors, got shape {W.shape}")
+    bad = np.flatnonzero(~np.isfinite(W).all(axis=1))
+    if len(bad):
+        raise KdhError(f"external wrenches must be finite 6-vectors: vertex {bad[0]} is {W[bad[0]].tolist()}")
 
 
 def unbalanced_wrenches(grasp, W, rtol=EQUILIBRIUM_RTOL):

@@ -40,6 +40,7 @@ from kdh_kb.optimization.constraints import (
     constraint_system,
     lambda_system,
     normal_force_rows,
+    refuse_bad_wrenches,
     robust_rhs,
     row_scales,
     unbalanced_wrenches,
@@ -269,8 +270,7 @@ def check_arguments(W, solver, objective, distance, mode, pyramid):
         raise KdhError(f"{solver} maximises the paper's margin d(lambda) only; use --solver lp or socp "
                        f"for {objective}")
     W = np.atleast_2d(np.asarray(W, float))
-    if W.shape[1] != 6 or not np.all(np.isfinite(W)):
-        raise KdhError(f"external wrenches must be finite 6-vectors, got shape {W.shape}")
+    refuse_bad_wrenches(W)
     return W
 
 

@@ -46,7 +46,13 @@ import numpy as np
 from kdh_kb.errors import GraspError, KdhError
 from kdh_kb.models.contact import normal_columns
 from kdh_kb.optimization.check import EQ_RTOL, stacked_check
-from kdh_kb.optimization.constraints import DISTANCES, constraint_system, signed_row_scales, unbalanced_wrenches
+from kdh_kb.optimization.constraints import (
+    DISTANCES,
+    constraint_system,
+    refuse_bad_wrenches,
+    signed_row_scales,
+    unbalanced_wrenches,
+)
 from kdh_kb.optimization.lexicographic import MarginSolver
 from kdh_kb.optimization.margin_answer import solved_margin
 from kdh_kb.optimization.result import (
@@ -236,26 +242,6 @@ def stream_kernel(kernel):
         raise KdhError(f"the compiled stream kernel could not be loaded ({type(exc).__name__}: {exc}); set "
                        f"NUMBA_CACHE_DIR to a writable folder, or use kernel=\"numpy\" (the same check)") from exc
     return "numba", checked_forces
-
-
-def refuse_bad_wrenches(W):
-    """Refuse wrenches that are not finite 6-vectors, in the words of ``optimize()``, naming the first bad
-    vertex (the stream tests them only when a step fails: its check fails on every NaN).
-
-    Parameters
-    ----------
-    W : (K, n) float array, the step's wrenches
-
-    Raises
-    ------
-    KdhError
-        W is not (K, 6), or a wrench holds NaN or infinity
-    """
-    if W.shape[1:] != (6,):
-        raise KdhError(f"external wrenches must be finite 6-vectors, got shape {W.shape}")
-    bad = np.flatnonzero(~np.isfinite(W).all(axis=1))
-    if len(bad):
-        raise KdhError(f"external wrenches must be finite 6-vectors: vertex {bad[0]} is {W[bad[0]].tolist()}")
 
 
 def force_wrench_rows(F, W):
