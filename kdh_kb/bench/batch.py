@@ -136,9 +136,10 @@ def _pool_rates(sets, out, pools, best):
         _warm_rates(jobs, out, runners, rounds, best[kind])
 
 
-def _dask_rates(sets, out, best):
-    """Each local Dask cluster (as ``--dask-local``) alone in this process, as it is in the command's;
-    nothing without dask.distributed."""
+def _local_clusters():
+    """``(k, run)`` for local Dask clusters of k = 1 and 2 (as ``--dask-local``), each alone in this process
+    while its turn lasts, as it is in the command's; ``run(jobs)`` runs jobs on it.  Nothing without
+    dask.distributed."""
     from kdh_kb.batch import dask_client, run_dask
 
     for k in (1, 2):
@@ -147,12 +148,17 @@ def _dask_rates(sets, out, best):
         except BatchError:
             return
         try:
-            for kind, (jobs, rounds) in sets.items():
-                _warm_rates(jobs, out, {f"Dask local cluster of {k}": lambda js, c=client: run_dask(js, c)}, rounds,
-                            best[kind])
+            yield k, lambda js, c=client: run_dask(js, c)
         finally:
             client.close()
             cluster.close()
+
+
+def _dask_rates(sets, out, best):
+    """The jobs/s of each local Dask cluster on each kind's jobs, into ``best``."""
+    for k, run in _local_clusters():
+        for kind, (jobs, rounds) in sets.items():
+            _warm_rates(jobs, out, {f"Dask local cluster of {k}": run}, rounds, best[kind])
 
 
 def _batch_seconds(run, jobs):
@@ -167,31 +173,21 @@ def _marginal_rows(kind, pools, n, rounds):
     """The time per job of a local Dask cluster over the local pool's, of k = 1 and 2 workers, from the
     slope between batches of ``n`` and ``4 n`` jobs (the small batch every fourth job of the large):
     ``(T(4n) - T(n)) / 3n``, free of what a batch costs once whatever its size (on Dask the first
-    chunk's round trip through the scheduler and the last one's, 10-20 ms on a local cluster: Dask
+    chunk's round trip through the scheduler and the last one's, 10-30 ms on a local cluster: Dask
     batches the messages of each connection, 2-10 ms apart), which is given beside it as ``T(n)`` less
     ``n`` times the slope.  Best of ``rounds`` interleaved rounds; nothing without dask.distributed."""
-    from kdh_kb.batch import dask_client, run_dask
-
     large = _bench_jobs(4 * n, kind)
     small = large[::4]
     rows = []
-    for k in (1, 2):
-        try:
-            client, cluster = dask_client(local=k, threads=True)
-        except BatchError:
-            return rows
-        runners = {"pool": pools[k].run, "dask": lambda js, c=client: run_dask(js, c)}
-        try:
-            for run in runners.values():
-                list(run(small[:4]))
-            best = {(name, len(js)): np.inf for name in runners for js in (small, large)}
-            for _ in range(rounds):
-                for name, run in runners.items():
-                    for js in (small, large):
-                        best[name, len(js)] = min(best[name, len(js)], _batch_seconds(run, js))
-        finally:
-            client.close()
-            cluster.close()
+    for k, dask_run in _local_clusters():
+        runners = {"pool": pools[k].run, "dask": dask_run}
+        for run in runners.values():
+            list(run(small[:4]))
+        best = {(name, len(js)): np.inf for name in runners for js in (small, large)}
+        for _ in range(rounds):
+            for name, run in runners.items():
+                for js in (small, large):
+                    best[name, len(js)] = min(best[name, len(js)], _batch_seconds(run, js))
         slope = {name: (best[name, len(large)] - best[name, len(small)]) / (len(large) - len(small))
                  for name in runners}
         rows.append({"what": f"{kind}: time per job from the slope between {len(small)} and {len(large)} jobs, "
