@@ -47,7 +47,6 @@ def line_of(lines, path):
     return lines.get(path)
 
 
-
 def located_error(message, source, lines, key_path=()):
     """A TaskError at ``key_path`` of an input, with the line of its deepest known prefix.
 
